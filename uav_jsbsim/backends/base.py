@@ -1,0 +1,57 @@
+"""The backend interface: one object steps N members of one airframe in lockstep."""
+
+from __future__ import annotations
+
+from abc import ABC, abstractmethod
+
+import numpy as np
+
+
+class Backend(ABC):
+    """Common interface of :class:`JSBSimBackend` and :class:`TwinBackend`.
+
+    States are ``(N, 12)`` and commands ``(N, 4)`` arrays in the layout of
+    :mod:`uav_jsbsim.state` (SI units, local NED mission frame).
+
+    Input timing (both backends): a command passed to :meth:`step` at time t_k is
+    the one the flight-control system sees from t_k on; because JSBSim integrates
+    first with the accelerations of the previous step, it acts on the motion over
+    [t_{k+1}, t_{k+2}]. The twin reproduces this one-step latency by default.
+    """
+
+    n_members: int
+    dt_s: float
+
+    @abstractmethod
+    def reset(self, x0: np.ndarray, u0: np.ndarray) -> np.ndarray:
+        """Place every member at ``x0`` with command ``u0``; return the state at t = 0."""
+
+    @abstractmethod
+    def step(self, u: np.ndarray) -> np.ndarray:
+        """Write command ``u`` and advance all members by ``dt_s``; return the new state.
+
+        The returned array is owned by the backend and overwritten on the next
+        call: copy it to keep it.
+        """
+
+    @abstractmethod
+    def derivatives(self, x: np.ndarray, u: np.ndarray) -> np.ndarray:
+        """The model's state derivative at ``(x, u)`` (for trim and linearisation).
+
+        Does not change the running simulation's state except that a later
+        :meth:`reset` is needed (JSBSim re-initialises to evaluate).
+        """
+
+    @property
+    @abstractmethod
+    def time_s(self) -> float:
+        """Simulation time (s)."""
+
+    def close(self) -> None:  # noqa: B027 - optional hook
+        """Release resources (JSBSim executives)."""
+
+    def __enter__(self) -> Backend:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()

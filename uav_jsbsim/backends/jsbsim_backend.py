@@ -1,0 +1,256 @@
+"""Backend that flies each member in its own JSBSim ``FGFDMExec``.
+
+All traffic with JSBSim goes through property nodes looked up once at
+construction (no string look-ups in :meth:`JSBSimBackend.step`). Units are
+converted here, once: JSBSim works in ft, lbf, slug, degR; the rest of the
+package in SI.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+from dataclasses import dataclass
+from typing import Literal
+
+import numpy as np
+
+from uav_jsbsim.backends.base import Backend
+from uav_jsbsim.errors import UserError
+from uav_jsbsim.geodesy import WGS84_A_M, WGS84_B_M, Ellipsoid, MissionFrame
+from uav_jsbsim.model.params import AircraftParams, load_params
+from uav_jsbsim.model.twin import flat_planet
+from uav_jsbsim.paths import aircraft_file, jsbsim_root, planet_file
+from uav_jsbsim.state import (
+    ALPHA, BETA, N_CMD, N_STATE, P, PHI, PSI, Q, R, THETA, VT, X, Y, Z, as_members,
+)  # fmt: skip
+
+FT_M = 0.3048
+KELVIN_TO_RANKINE = 1.8
+
+EarthModel = Literal["flat", "wgs84"]
+
+#: JSBSim integrator codes (simulation/integrator/...): 1 rectangular Euler,
+#: 2 trapezoidal, 3/4/5 Adams-Bashforth 2/3/4.
+INTEGRATORS = {"euler": 1, "trapezoidal": 2, "ab2": 3, "ab3": 4, "ab4": 5}
+
+_COMMAND_PROPS = ("fcs/aileron-cmd-rad", "fcs/elevator-cmd-rad", "fcs/rudder-cmd-rad", "fcs/throttle-cmd")
+# (property, scale to SI, state column); position comes from ECEF separately.
+_STATE_PROPS = (
+    ("velocities/vt-fps", FT_M, VT),
+    ("aero/alpha-rad", 1.0, ALPHA),
+    ("aero/beta-rad", 1.0, BETA),
+    ("attitude/phi-rad", 1.0, PHI),
+    ("attitude/theta-rad", 1.0, THETA),
+    ("attitude/psi-rad", 1.0, PSI),
+    ("velocities/p-rad_sec", 1.0, P),
+    ("velocities/q-rad_sec", 1.0, Q),
+    ("velocities/r-rad_sec", 1.0, R),
+)
+_ECEF_PROPS = ("position/ecef-x-ft", "position/ecef-y-ft", "position/ecef-z-ft")
+
+
+def quiet_jsbsim() -> None:
+    """Silence JSBSim's banner and debug text for this process."""
+    os.environ.setdefault("JSBSIM_DEBUG", "0")
+    import jsbsim
+
+    jsbsim.FGJSBBase().debug_lvl = 0
+
+
+@dataclass(frozen=True)
+class EarthOptions:
+    """Which earth JSBSim flies on, and where the mission frame sits on it.
+
+    ``flat``: non-rotating sphere of radius 1e9 m with point-mass gravity
+    (``uav_jsbsim/data/flat_earth.xml``), the model the twin matches.
+    ``wgs84``: JSBSim's own rotating WGS84 earth with J2 gravity.
+    """
+
+    model: EarthModel = "flat"
+    lat0_rad: float = 0.0
+    lon0_rad: float = 0.0
+    h_ref_m: float = 1000.0
+    temperature_offset_K: float = 0.0
+
+
+class JSBSimBackend(Backend):
+    """One JSBSim executive per member, stepped in lockstep.
+
+    Parameters
+    ----------
+    n_members : number of aircraft
+    dt_s : JSBSim step (s)
+    aircraft : aircraft name under ``aircraft/``
+    earth : earth model and mission-frame origin
+    integrator : JSBSim integrator for rates and positions (see :data:`INTEGRATORS`)
+    overrides : aircraft properties to set on every member after loading
+        (e.g. ``{"aero/coef/Cm_alpha": -2.5}``), for robustness studies
+    """
+
+    def __init__(
+        self,
+        n_members: int = 1,
+        dt_s: float = 0.005,
+        *,
+        aircraft: str = "aerosonde",
+        earth: EarthOptions | None = None,
+        integrator: str = "ab2",
+        overrides: dict[str, float] | None = None,
+    ) -> None:
+        quiet_jsbsim()
+        import jsbsim
+
+        if integrator not in INTEGRATORS:
+            raise UserError(f"unknown JSBSim integrator '{integrator}'; use one of {sorted(INTEGRATORS)}")
+        aircraft_file(aircraft)  # clear error for an unknown aircraft before JSBSim prints anything
+        self.n_members = int(n_members)
+        self.dt_s = float(dt_s)
+        self.aircraft = aircraft
+        self.earth = earth or EarthOptions()
+        self.params: AircraftParams = load_params(aircraft)
+        if self.earth.model == "flat":
+            radius_m = flat_planet()[0]
+            ell = Ellipsoid(radius_m, radius_m)
+        elif self.earth.model == "wgs84":
+            ell = Ellipsoid(WGS84_A_M, WGS84_B_M)
+        else:
+            raise UserError(f"unknown earth model '{self.earth.model}'; use 'flat' or 'wgs84'")
+        self.frame = MissionFrame(self.earth.lat0_rad, self.earth.lon0_rad, self.earth.h_ref_m, ell)
+        self._fdms = []
+        self._cmd_nodes = []
+        self._state_nodes = []
+        self._ecef_nodes = []
+        root = str(jsbsim_root())
+        for _ in range(self.n_members):
+            fdm = jsbsim.FGFDMExec(root, None)
+            fdm.set_debug_level(0)
+            if self.earth.model == "flat":
+                if not fdm.load_planet(str(planet_file("flat_earth")), False):
+                    raise RuntimeError("JSBSim could not load the flat-earth planet file")  # pragma: no cover
+            if not fdm.load_model(aircraft):
+                raise UserError(f"JSBSim could not load aircraft '{aircraft}' from {root}/aircraft")
+            fdm.set_dt(self.dt_s)
+            if self.earth.model == "flat":
+                fdm["simulation/gravity-model"] = 0  # point mass GM/r^2 (the planet has J2 = 0)
+            code = INTEGRATORS[integrator]
+            for kind in ("rate/rotational", "rate/translational", "position/rotational", "position/translational"):
+                fdm[f"simulation/integrator/{kind}"] = code
+            fdm["atmosphere/delta-T"] = self.earth.temperature_offset_K * KELVIN_TO_RANKINE
+            for name, value in (overrides or {}).items():
+                fdm[name] = float(value)
+            pm = fdm.get_property_manager()
+            self._cmd_nodes.append([pm.get_node(n) for n in _COMMAND_PROPS])
+            self._state_nodes.append([(pm.get_node(n), s, c) for n, s, c in _STATE_PROPS])
+            self._ecef_nodes.append([pm.get_node(n) for n in _ECEF_PROPS])
+            self._fdms.append(fdm)
+        self._x = np.zeros((self.n_members, N_STATE))
+        self._ecef_ft = np.zeros(3)
+        self._steps = 0
+
+    # --- initial conditions -------------------------------------------------
+    def _set_ic(self, fdm, x: np.ndarray, u: np.ndarray) -> None:
+        lat, lon, h = self.frame.geodetic_from_ned(x[X : Z + 1])
+        vt, a, b = x[VT], x[ALPHA], x[BETA]
+        fdm["ic/lat-geod-rad"] = lat
+        fdm["ic/long-gc-rad"] = lon
+        fdm["ic/h-sl-ft"] = h / FT_M
+        # Attitude first, then body velocities: JSBSim keeps the body-axis
+        # velocity when it is set last.
+        fdm["ic/phi-rad"] = x[PHI]
+        fdm["ic/theta-rad"] = x[THETA]
+        fdm["ic/psi-true-rad"] = x[PSI]
+        fdm["ic/u-fps"] = vt * math.cos(a) * math.cos(b) / FT_M
+        fdm["ic/v-fps"] = vt * math.sin(b) / FT_M
+        fdm["ic/w-fps"] = vt * math.sin(a) * math.cos(b) / FT_M
+        fdm["ic/p-rad_sec"] = x[P]
+        fdm["ic/q-rad_sec"] = x[Q]
+        fdm["ic/r-rad_sec"] = x[R]
+        for node, value in zip(self._cmd_nodes[self._fdms.index(fdm)], u):
+            node.set_double_value(float(value))
+        if not fdm.run_ic():
+            raise RuntimeError("JSBSim run_ic failed")  # pragma: no cover
+
+    def reset(self, x0: np.ndarray, u0: np.ndarray) -> np.ndarray:
+        x0 = as_members(x0, N_STATE)
+        u0 = as_members(u0, N_CMD)
+        if x0.shape[0] != self.n_members:
+            raise ValueError(f"x0 has {x0.shape[0]} members, backend has {self.n_members}")
+        for i, fdm in enumerate(self._fdms):
+            self._set_ic(fdm, x0[i], u0[min(i, len(u0) - 1)])
+            self._read(i)
+        self._steps = 0
+        return self._x
+
+    # --- stepping -------------------------------------------------------------
+    def _read(self, i: int) -> None:
+        row = self._x[i]
+        for node, scale, col in self._state_nodes[i]:
+            row[col] = node.get_double_value() * scale
+        e = self._ecef_nodes[i]
+        ecef = self._ecef_ft
+        ecef[0] = e[0].get_double_value() * FT_M
+        ecef[1] = e[1].get_double_value() * FT_M
+        ecef[2] = e[2].get_double_value() * FT_M
+        row[X : Z + 1] = self.frame.ned_from_ecef(ecef)
+        if row[PSI] > math.pi:  # JSBSim reports psi in [0, 2 pi)
+            row[PSI] -= 2.0 * math.pi
+
+    def step(self, u: np.ndarray) -> np.ndarray:
+        for i, fdm in enumerate(self._fdms):
+            ui = u[i]
+            nodes = self._cmd_nodes[i]
+            nodes[0].set_double_value(ui[0])
+            nodes[1].set_double_value(ui[1])
+            nodes[2].set_double_value(ui[2])
+            nodes[3].set_double_value(ui[3])
+            fdm.run()
+            self._read(i)
+        self._steps += 1
+        return self._x
+
+    # --- model evaluation -------------------------------------------------------
+    def derivatives(self, x: np.ndarray, u: np.ndarray) -> np.ndarray:
+        """JSBSim's own state derivative, evaluated with ``run_ic`` at each ``(x, u)``.
+
+        V_T, alpha and beta rates come from JSBSim's body accelerations
+        (``accelerations/[uvw]dot``), angular accelerations from
+        ``accelerations/[pqr]dot``, Euler rates from ``velocities/*dot``.
+        """
+        x = as_members(x, N_STATE)
+        u = as_members(u, N_CMD)
+        out = np.empty_like(x)
+        fdm = self._fdms[0]
+        for k in range(x.shape[0]):
+            self._set_ic(fdm, x[k], u[k])
+            uu, vv, ww = fdm["velocities/u-fps"], fdm["velocities/v-fps"], fdm["velocities/w-fps"]
+            ud, vd, wd = (fdm[f"accelerations/{c}dot-ft_sec2"] for c in "uvw")
+            vt = math.sqrt(uu * uu + vv * vv + ww * ww)
+            vtd = (uu * ud + vv * vd + ww * wd) / vt
+            out[k, VT] = vtd * FT_M
+            out[k, ALPHA] = (uu * wd - ww * ud) / (uu * uu + ww * ww)
+            out[k, BETA] = (vt * vd - vv * vtd) / (vt * math.sqrt(uu * uu + ww * ww))
+            out[k, PHI] = fdm["velocities/phidot-rad_sec"]
+            out[k, THETA] = fdm["velocities/thetadot-rad_sec"]
+            out[k, PSI] = fdm["velocities/psidot-rad_sec"]
+            out[k, P] = fdm["accelerations/pdot-rad_sec2"]
+            out[k, Q] = fdm["accelerations/qdot-rad_sec2"]
+            out[k, R] = fdm["accelerations/rdot-rad_sec2"]
+            out[k, X] = fdm["velocities/v-north-fps"] * FT_M
+            out[k, Y] = fdm["velocities/v-east-fps"] * FT_M
+            out[k, Z] = fdm["velocities/v-down-fps"] * FT_M
+        return out
+
+    def read_property(self, member: int, name: str) -> float:
+        """Read any JSBSim property of one member (slow string look-up; not for loops)."""
+        return float(self._fdms[member][name])
+
+    @property
+    def time_s(self) -> float:
+        return self._steps * self.dt_s
+
+    def close(self) -> None:
+        self._fdms.clear()
+        self._cmd_nodes.clear()
+        self._state_nodes.clear()
+        self._ecef_nodes.clear()

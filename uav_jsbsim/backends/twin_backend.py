@@ -1,0 +1,101 @@
+"""Backend that integrates the Python twin (vectorised over members)."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from uav_jsbsim.backends.base import Backend
+from uav_jsbsim.errors import UserError
+from uav_jsbsim.model.params import AircraftParams, load_params
+from uav_jsbsim.model.twin import Environment, clip_command, derivatives, rk4_step
+from uav_jsbsim.state import N_CMD, N_STATE, PSI, as_members
+
+
+class TwinBackend(Backend):
+    """N members of the twin model, stepped together with RK4.
+
+    Parameters
+    ----------
+    n_members : number of aircraft
+    dt_s : step (s)
+    params : aircraft parameters (default: parsed from ``aircraft/aerosonde``)
+    env : environment (reference altitude, temperature offset, gravity)
+    input_delay_steps : 1 (default) reproduces JSBSim's one-step input latency
+        (a command acts from the next step on); 0 applies it at once.
+    integrator : ``"ab2"`` (default) is the two-step Adams-Bashforth scheme that
+        the JSBSim backend uses, with JSBSim's start-up (the derivative history is
+        filled with the initial derivative); ``"rk4"`` is classical Runge-Kutta;
+        ``"euler"`` rectangular Euler. Matching JSBSim's scheme removes the
+        integrator's own error from a cross-check: Adams-Bashforth over a step
+        change of a control overshoots by dt/2 times the jump in acceleration
+        (0.05 rad/s in roll rate for an 0.08 rad aileron step at dt = 0.005 s),
+        which RK4 does not do.
+    substeps : integration sub-steps per ``dt_s`` (RK4 and Euler only)
+    """
+
+    def __init__(
+        self,
+        n_members: int = 1,
+        dt_s: float = 0.005,
+        *,
+        params: AircraftParams | None = None,
+        env: Environment | None = None,
+        input_delay_steps: int = 1,
+        integrator: str = "ab2",
+        substeps: int = 1,
+    ) -> None:
+        if input_delay_steps not in (0, 1):
+            raise ValueError("input_delay_steps must be 0 or 1")
+        if integrator not in ("ab2", "rk4", "euler"):
+            raise UserError(f"unknown twin integrator '{integrator}'; use 'ab2', 'rk4' or 'euler'")
+        self.integrator = integrator
+        self.n_members = int(n_members)
+        self.dt_s = float(dt_s)
+        self.params = params or load_params("aerosonde")
+        self.env = env or Environment()
+        self.input_delay_steps = input_delay_steps
+        self.substeps = int(substeps)
+        self._x = np.zeros((self.n_members, N_STATE))
+        self._u_active = np.zeros((self.n_members, N_CMD))
+        self._f_prev: np.ndarray | None = None
+        self._steps = 0
+
+    def reset(self, x0: np.ndarray, u0: np.ndarray) -> np.ndarray:
+        self._x = as_members(x0, N_STATE).copy()
+        if self._x.shape[0] != self.n_members:
+            raise ValueError(f"x0 has {self._x.shape[0]} members, backend has {self.n_members}")
+        self._u_active = clip_command(as_members(u0, N_CMD), self.params).copy()
+        self._f_prev = None
+        self._steps = 0
+        return self._x
+
+    def step(self, u: np.ndarray) -> np.ndarray:
+        u = clip_command(as_members(u, N_CMD), self.params)
+        if self.input_delay_steps == 0:
+            self._u_active = u
+        x = self._x
+        if self.integrator == "ab2":
+            f = derivatives(x, self._u_active, self.params, self.env)
+            f_prev = f if self._f_prev is None else self._f_prev
+            x = x + self.dt_s * (1.5 * f - 0.5 * f_prev)
+            self._f_prev = f
+        else:
+            h = self.dt_s / self.substeps
+            for _ in range(self.substeps):
+                if self.integrator == "rk4":
+                    x = rk4_step(x, self._u_active, h, self.params, self.env)
+                else:
+                    x = x + h * derivatives(x, self._u_active, self.params, self.env)
+        # Keep psi in (-pi, pi] like JSBSim reports it.
+        x[:, PSI] = np.mod(x[:, PSI] + np.pi, 2.0 * np.pi) - np.pi
+        self._x = x
+        self._u_active = u
+        self._steps += 1
+        return self._x
+
+    def derivatives(self, x: np.ndarray, u: np.ndarray) -> np.ndarray:
+        return derivatives(as_members(x, N_STATE), as_members(u, N_CMD), self.params, self.env)
+
+    @property
+    def time_s(self) -> float:
+        return self._steps * self.dt_s

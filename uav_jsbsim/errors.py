@@ -1,0 +1,18 @@
+"""Exceptions a user can cause; the CLI turns them into one message and exit code 2."""
+
+from __future__ import annotations
+
+
+class UserError(Exception):
+    """A problem with the user's input (file, option, setting) that the user can fix.
+
+    The message names the problem and the fix; the CLI prints it without a traceback.
+    """
+
+
+class TrimError(UserError):
+    """Trim did not converge; carries the final residual."""
+
+    def __init__(self, message: str, residual: float) -> None:
+        super().__init__(message)
+        self.residual = residual

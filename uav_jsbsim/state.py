@@ -1,0 +1,81 @@
+"""State and command vectors shared by both backends, the controllers and the logger.
+
+A state is a float array of shape ``(N, 12)`` (N members), SI units, local NED
+mission frame, in the paper's variables:
+
+====  ============  =====================================================
+col   name          meaning
+====  ============  =====================================================
+0     ``x_m``       north position of the CG in the mission frame (m)
+1     ``y_m``       east position (m)
+2     ``z_m``       down position (m); ``z = -50`` is 50 m above the origin
+3     ``vt_m_s``    true airspeed V_T (m/s)
+4     ``alpha_rad`` angle of attack
+5     ``beta_rad``  sideslip angle
+6-8   ``phi_rad``, ``theta_rad``, ``psi_rad``: 3-2-1 Euler angles w.r.t. local NED
+9-11  ``p_rad_s``, ``q_rad_s``, ``r_rad_s``: body angular rates
+====  ============  =====================================================
+
+A command is an array of shape ``(N, 4)``: aileron, elevator, rudder (rad,
+signs of the reference airframe: positive elevator pitches the nose down),
+throttle (0..1).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+STATE_NAMES: tuple[str, ...] = (
+    "x_m", "y_m", "z_m", "vt_m_s", "alpha_rad", "beta_rad",
+    "phi_rad", "theta_rad", "psi_rad", "p_rad_s", "q_rad_s", "r_rad_s",
+)  # fmt: skip
+COMMAND_NAMES: tuple[str, ...] = ("aileron_rad", "elevator_rad", "rudder_rad", "throttle")
+
+X, Y, Z, VT, ALPHA, BETA, PHI, THETA, PSI, P, Q, R = range(12)
+POS = slice(0, 3)
+EULER = slice(6, 9)
+RATES = slice(9, 12)
+AIL, ELE, RUD, THR = range(4)
+N_STATE = 12
+N_CMD = 4
+
+
+def as_members(x: np.ndarray, width: int) -> np.ndarray:
+    """View ``x`` as ``(N, width)``; a single vector becomes one member."""
+    arr = np.asarray(x, dtype=float)
+    if arr.ndim == 1:
+        arr = arr[None, :]
+    if arr.ndim != 2 or arr.shape[1] != width:
+        raise ValueError(f"expected shape (N, {width}), got {np.shape(x)}")
+    return arr
+
+
+def body_velocity_m_s(x: np.ndarray) -> np.ndarray:
+    """Body-axis velocity [u, v, w] (m/s), shape (N, 3), from V_T, alpha, beta."""
+    vt, a, b = x[:, VT], x[:, ALPHA], x[:, BETA]
+    cb = np.cos(b)
+    return np.stack([vt * np.cos(a) * cb, vt * np.sin(b), vt * np.sin(a) * cb], axis=1)
+
+
+def dcm_body_to_ned(phi: np.ndarray, theta: np.ndarray, psi: np.ndarray) -> np.ndarray:
+    """Rotation matrices body -> NED for 3-2-1 Euler angles, shape (N, 3, 3)."""
+    cf, sf = np.cos(phi), np.sin(phi)
+    ct, st = np.cos(theta), np.sin(theta)
+    cp, sp = np.cos(psi), np.sin(psi)
+    m = np.empty(np.shape(phi) + (3, 3))
+    m[..., 0, 0] = ct * cp
+    m[..., 0, 1] = sf * st * cp - cf * sp
+    m[..., 0, 2] = cf * st * cp + sf * sp
+    m[..., 1, 0] = ct * sp
+    m[..., 1, 1] = sf * st * sp + cf * cp
+    m[..., 1, 2] = cf * st * sp - sf * cp
+    m[..., 2, 0] = -st
+    m[..., 2, 1] = sf * ct
+    m[..., 2, 2] = cf * ct
+    return m
+
+
+def velocity_ned_m_s(x: np.ndarray) -> np.ndarray:
+    """Ground velocity in NED (m/s), shape (N, 3) (no wind: equals the air velocity)."""
+    r = dcm_body_to_ned(x[:, PHI], x[:, THETA], x[:, PSI])
+    return np.einsum("nij,nj->ni", r, body_velocity_m_s(x))
