@@ -145,7 +145,8 @@ class JSBSimBackend(Backend):
             self._ecef_nodes.append([pm.get_node(n) for n in _ECEF_PROPS])
             self._fdms.append(fdm)
         self._x = np.zeros((self.n_members, N_STATE))
-        self._ecef_ft = np.zeros(3)
+        self._o0, self._o1, self._o2 = (float(v) for v in self.frame.origin_ecef_m)
+        self._r_ecef2ned = tuple(float(v) for v in self.frame.R_ecef2ned.ravel())
         self._steps = 0
 
     # --- initial conditions -------------------------------------------------
@@ -184,15 +185,18 @@ class JSBSimBackend(Backend):
 
     # --- stepping -------------------------------------------------------------
     def _read(self, i: int) -> None:
+        # Hot path: cached nodes and scalar arithmetic only (no array temporaries).
         row = self._x[i]
         for node, scale, col in self._state_nodes[i]:
             row[col] = node.get_double_value() * scale
         e = self._ecef_nodes[i]
-        ecef = self._ecef_ft
-        ecef[0] = e[0].get_double_value() * FT_M
-        ecef[1] = e[1].get_double_value() * FT_M
-        ecef[2] = e[2].get_double_value() * FT_M
-        row[X : Z + 1] = self.frame.ned_from_ecef(ecef)
+        dx = e[0].get_double_value() * FT_M - self._o0
+        dy = e[1].get_double_value() * FT_M - self._o1
+        dz = e[2].get_double_value() * FT_M - self._o2
+        r = self._r_ecef2ned
+        row[X] = r[0] * dx + r[1] * dy + r[2] * dz
+        row[Y] = r[3] * dx + r[4] * dy + r[5] * dz
+        row[Z] = r[6] * dx + r[7] * dy + r[8] * dz
         if row[PSI] > math.pi:  # JSBSim reports psi in [0, 2 pi)
             row[PSI] -= 2.0 * math.pi
 

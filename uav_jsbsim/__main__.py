@@ -1,0 +1,5 @@
+import sys
+
+from uav_jsbsim.cli import main
+
+sys.exit(main())

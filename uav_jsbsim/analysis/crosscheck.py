@@ -1,0 +1,238 @@
+"""Cross-validation of the twin against JSBSim under the same open-loop inputs.
+
+Both backends start from the same trimmed state (JSBSim's trim) and receive the
+same command at every step; their trajectories and differences go to one tidy
+CSV (``source`` = ``jsbsim`` | ``twin`` | ``difference``, difference = JSBSim
+minus twin, heading wrapped to (-pi, pi]).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from uav_jsbsim.analysis.trim import Trim, trim
+from uav_jsbsim.backends.jsbsim_backend import EarthOptions, JSBSimBackend
+from uav_jsbsim.backends.twin_backend import TwinBackend
+from uav_jsbsim.errors import UserError
+from uav_jsbsim.model.params import AircraftParams
+from uav_jsbsim.model.twin import Environment
+from uav_jsbsim.state import COMMAND_NAMES, PSI, STATE_NAMES
+
+INPUT_COLUMNS = ("t_s", "aileron_rad", "elevator_rad", "rudder_rad", "throttle")
+
+
+@dataclass(frozen=True)
+class Tolerances:
+    """Largest acceptable |JSBSim - twin| over the run (defaults: issue 2's targets)."""
+
+    position_m: float = 0.5
+    airspeed_m_s: float = 0.05
+    angle_rad: float = 2e-3
+    rate_rad_s: float = 1e-2
+
+    def for_column(self, col: str) -> float:
+        if col in ("x_m", "y_m", "z_m"):
+            return self.position_m
+        if col == "vt_m_s":
+            return self.airspeed_m_s
+        if col.endswith("_rad_s"):
+            return self.rate_rad_s
+        return self.angle_rad
+
+
+@dataclass
+class CrosscheckResult:
+    frame: pd.DataFrame
+    max_error: dict[str, float]
+    rms_error: dict[str, float]
+    tolerances: dict[str, float]
+    passed: bool
+    trim: Trim
+    info: dict = field(default_factory=dict)
+
+
+def builtin_inputs(tr: Trim, duration_s: float) -> pd.DataFrame:
+    """Doublets on every control, then multi-sines on all four (absolute commands).
+
+    Elevator doublet at 1 s, aileron at 4 s, rudder at 7 s (0.5 s halves),
+    throttle at 10 s (1 s halves), multi-sines from 13 s on. Sampled every
+    10 ms; the sequence is truncated at ``duration_s``.
+    """
+    t = np.round(np.arange(0.0, duration_s, 0.01), 10)
+    u = np.tile(tr.command(), (len(t), 1))
+
+    def doublet(t0: float, half: float, amp: float) -> np.ndarray:
+        return np.where((t >= t0) & (t < t0 + half), amp, 0.0) - np.where(
+            (t >= t0 + half) & (t < t0 + 2 * half), amp, 0.0
+        )
+
+    u[:, 1] += doublet(1.0, 0.5, 0.05)
+    u[:, 0] += doublet(4.0, 0.5, 0.08)
+    u[:, 2] += doublet(7.0, 0.5, 0.08)
+    u[:, 3] += doublet(10.0, 1.0, 0.15)
+    ms = t >= 13.0
+    tm = t[ms]
+    u[ms, 0] += 0.03 * np.sin(2 * np.pi * 0.7 * tm) + 0.02 * np.sin(2 * np.pi * 1.9 * tm)
+    u[ms, 1] += 0.03 * np.sin(2 * np.pi * 0.5 * tm + 1.0) + 0.02 * np.sin(2 * np.pi * 1.3 * tm)
+    u[ms, 2] += 0.03 * np.sin(2 * np.pi * 0.9 * tm + 2.0)
+    u[ms, 3] += 0.1 * np.sin(2 * np.pi * 0.3 * tm)
+    u[:, 3] = np.clip(u[:, 3], 0.0, 1.0)
+    return pd.DataFrame({"t_s": t, **{c: u[:, i] for i, c in enumerate(INPUT_COLUMNS[1:])}})
+
+
+def read_inputs(path: str | Path, params: AircraftParams) -> pd.DataFrame:
+    """Read and validate a control-history CSV (t_s, aileron_rad, elevator_rad, rudder_rad, throttle)."""
+    path = Path(path)
+    if not path.is_file():
+        raise UserError(f"inputs file {path} does not exist")
+    try:
+        df = pd.read_csv(path)
+    except Exception as exc:  # pandas raises several types for malformed text
+        raise UserError(f"inputs file {path} is not a readable CSV ({exc})") from exc
+    missing = [c for c in INPUT_COLUMNS if c not in df.columns]
+    if missing:
+        raise UserError(
+            f"inputs file {path} lacks column(s) {missing}; it needs the header "
+            f"{','.join(INPUT_COLUMNS)} (absolute commands, rad and 0..1)"
+        )
+    if df.empty:
+        raise UserError(f"inputs file {path} has no rows")
+    for c in INPUT_COLUMNS:
+        vals = pd.to_numeric(df[c], errors="coerce")
+        bad = vals.isna() | ~np.isfinite(vals.to_numpy(dtype=float, na_value=np.nan))
+        if bad.any():
+            row = int(np.flatnonzero(bad.to_numpy())[0])
+            raise UserError(
+                f"inputs file {path}: column {c} has a missing, NaN or non-numeric value "
+                f"at data row {row + 1} ({df[c].iloc[row]!r}); every cell must be a finite number"
+            )
+        df[c] = vals.astype(float)
+    dt = np.diff(df["t_s"].to_numpy())
+    if np.any(dt <= 0):
+        row = int(np.flatnonzero(dt <= 0)[0]) + 1
+        raise UserError(
+            f"inputs file {path}: t_s must be strictly increasing, but row {row + 1} "
+            f"(t_s={df['t_s'].iloc[row]}) does not come after row {row} (t_s={df['t_s'].iloc[row - 1]})"
+        )
+    for name, col in zip(("aileron", "elevator", "rudder", "throttle"), INPUT_COLUMNS[1:]):
+        lo, hi = params.limits[name]
+        v = df[col].to_numpy()
+        out = (v < lo - 1e-12) | (v > hi + 1e-12)
+        if out.any():
+            row = int(np.flatnonzero(out)[0])
+            raise UserError(
+                f"inputs file {path}: {col}={v[row]:g} at data row {row + 1} is outside the "
+                f"aircraft's limits [{lo:g}, {hi:g}]; scale the input into that range"
+            )
+    return df[list(INPUT_COLUMNS)].reset_index(drop=True)
+
+
+def command_schedule(inputs: pd.DataFrame, u_trim: np.ndarray, dt_s: float, n_steps: int) -> np.ndarray:
+    """Commands at each step time k*dt (zero-order hold; trim before the first row)."""
+    t = np.arange(n_steps) * dt_s
+    t_in = inputs["t_s"].to_numpy()
+    idx = np.searchsorted(t_in, t + 1e-9, side="right") - 1
+    u = np.tile(u_trim, (n_steps, 1))
+    have = idx >= 0
+    u[have] = inputs[list(INPUT_COLUMNS[1:])].to_numpy()[idx[have]]
+    return u
+
+
+def run_crosscheck(
+    *,
+    airspeed_m_s: float = 25.0,
+    altitude_m: float = 1000.0,
+    temperature_offset_K: float = 0.0,
+    duration_s: float = 20.0,
+    dt_s: float = 0.005,
+    earth: str = "flat",
+    inputs: pd.DataFrame | None = None,
+    tolerances: Tolerances | None = None,
+) -> CrosscheckResult:
+    """Fly both backends from JSBSim's trim with the same commands and compare."""
+    if duration_s <= 0 or not math.isfinite(duration_s):
+        raise UserError(f"--duration must be a positive number of seconds, got {duration_s}")
+    if dt_s <= 0 or not math.isfinite(dt_s):
+        raise UserError(f"--dt must be a positive number of seconds, got {dt_s}")
+    tol = tolerances or Tolerances()
+    jsb = JSBSimBackend(
+        1, dt_s, earth=EarthOptions(model=earth, h_ref_m=altitude_m, temperature_offset_K=temperature_offset_K)
+    )
+    twin = TwinBackend(1, dt_s, env=Environment(h_ref_m=altitude_m, temperature_offset_K=temperature_offset_K))
+    tr = trim(jsb, airspeed_m_s, altitude_m=altitude_m, temperature_offset_K=temperature_offset_K, name="jsbsim")
+    n = int(round(duration_s / dt_s))
+    if inputs is None:
+        inputs = builtin_inputs(tr, duration_s)
+    u = command_schedule(inputs, tr.command(), dt_s, n)
+    x0, u0 = tr.state(), tr.command()
+    xj = np.empty((n + 1, 12))
+    xt = np.empty((n + 1, 12))
+    xj[0] = jsb.reset(x0, u0)[0]
+    xt[0] = twin.reset(x0, u0)[0]
+    t0 = time.perf_counter()
+    for k in range(n):
+        xj[k + 1] = jsb.step(u[k : k + 1])[0]
+    t1 = time.perf_counter()
+    for k in range(n):
+        xt[k + 1] = twin.step(u[k : k + 1])[0]
+    t2 = time.perf_counter()
+    diff = xj - xt
+    diff[:, PSI] = np.mod(diff[:, PSI] + np.pi, 2 * np.pi) - np.pi
+    t = np.arange(n + 1) * dt_s
+    u_log = np.vstack([u, u[-1:]])  # command written at each step (last one repeated)
+    frames = []
+    for source, arr in (("jsbsim", xj), ("twin", xt), ("difference", diff)):
+        f = pd.DataFrame(arr, columns=list(STATE_NAMES))
+        f.insert(0, "source", source)
+        f.insert(0, "t_s", t)
+        for i, c in enumerate(COMMAND_NAMES):
+            f[c] = u_log[:, i]
+        frames.append(f)
+    frame = pd.concat(frames, ignore_index=True)
+    max_err = {c: float(np.max(np.abs(diff[:, i]))) for i, c in enumerate(STATE_NAMES)}
+    rms_err = {c: float(np.sqrt(np.mean(diff[:, i] ** 2))) for i, c in enumerate(STATE_NAMES)}
+    tols = {c: tol.for_column(c) for c in STATE_NAMES}
+    passed = all(max_err[c] <= tols[c] for c in STATE_NAMES)
+    info = {
+        "airspeed_m_s": airspeed_m_s,
+        "altitude_m": altitude_m,
+        "temperature_offset_K": temperature_offset_K,
+        "duration_s": duration_s,
+        "dt_s": dt_s,
+        "earth": earth,
+        "steps": n,
+        "wall_time_jsbsim_s": t1 - t0,
+        "wall_time_twin_s": t2 - t1,
+    }
+    return CrosscheckResult(frame, max_err, rms_err, tols, passed, tr, info)
+
+
+def write_crosscheck(result: CrosscheckResult, out_dir: str | Path) -> dict:
+    """Write crosscheck.csv, crosscheck.png and summary.json into ``out_dir``; return the summary."""
+    from uav_jsbsim.analysis.crosscheck_plot import plot_crosscheck
+
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    result.frame.to_csv(out / "crosscheck.csv", index=False, float_format="%.10g")
+    plot_crosscheck(result.frame, out / "crosscheck.png", result.tolerances)
+    failed = [c for c in result.max_error if result.max_error[c] > result.tolerances[c]]
+    summary = {
+        "passed": result.passed,
+        "failed_columns": failed,
+        "max_error": result.max_error,
+        "rms_error": result.rms_error,
+        "tolerance": result.tolerances,
+        "trim": result.trim.as_dict(),
+        "settings": result.info,
+    }
+    tmp = out / "summary.json.tmp"
+    tmp.write_text(json.dumps(summary, indent=2))
+    tmp.replace(out / "summary.json")
+    return summary
