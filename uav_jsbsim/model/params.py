@@ -57,15 +57,18 @@ class AircraftParams:
     coef: dict[str, float] = field(repr=False)
     #: (min, max) of each control: rad for surfaces, 0..1 for throttle.
     limits: dict[str, tuple[float, float]] = field(default_factory=dict)
+    #: coefficient name -> JSBSim property it is declared as (e.g. aero/coef/CL0)
+    coef_property: dict[str, str] = field(default_factory=dict, repr=False)
     source: str = ""
 
-    def __getattr__(self, item: str) -> float:
-        # Coefficients read as attributes: params.CL_alpha. Only called when
-        # normal lookup fails, so dataclass fields are unaffected.
-        coef = self.__dict__.get("coef")
-        if coef is not None and item in coef:
-            return coef[item]
-        raise AttributeError(item)
+    def __post_init__(self) -> None:
+        # Coefficients also read as plain attributes (params.CL_alpha): set once
+        # here so the twin's hot path pays a normal attribute look-up.
+        fields = {f.name for f in dataclasses.fields(self)}
+        for k, v in self.coef.items():
+            if k in fields:
+                raise UserError(f"{self.source}: coefficient name '{k}' clashes with a parameter field")
+            object.__setattr__(self, k, v)
 
     @property
     def AR(self) -> float:
@@ -85,6 +88,11 @@ class AircraftParams:
         new_coef = dict(self.coef)
         new_coef.update(coefs)
         return dataclasses.replace(self, coef=new_coef, **direct)
+
+    def jsbsim_overrides(self, **coefs: float) -> dict[str, float]:
+        """JSBSim property assignments that set the given coefficients (validated names)."""
+        self.replace(**coefs)
+        return {self.coef_property[k]: float(v) for k, v in coefs.items()}
 
     def limit_arrays(self) -> tuple[list[float], list[float]]:
         """Lower and upper command limits in :data:`CONTROL_NAMES` order."""
@@ -126,11 +134,14 @@ def load_params(aircraft: str | Path = "aerosonde") -> AircraftParams:
     negated = mb.get("negated_crossproduct_inertia", "true").lower() == "true"
     ixz = _number(mb.find("ixz"), "ixz", _INERTIA_TO_KG_M2, path) if mb.find("ixz") is not None else 0.0
     coef: dict[str, float] = {}
+    coef_property: dict[str, str] = {}
     for prop in aero.findall("property"):
         if prop.get("value") is None or prop.text is None:
             continue
-        name = prop.text.strip().rsplit("/", 1)[-1]
+        full = prop.text.strip()
+        name = full.rsplit("/", 1)[-1]
         coef[name] = float(prop.get("value"))
+        coef_property[name] = full
     limits: dict[str, tuple[float, float]] = {}
     for block in [*root.findall("flight_control"), *root.findall("system")]:
         for comp in block.iter():
@@ -154,5 +165,6 @@ def load_params(aircraft: str | Path = "aerosonde") -> AircraftParams:
         c_m=_number(metrics.find("chord"), "chord", _LENGTH_TO_M, path),
         coef=coef,
         limits=limits,
+        coef_property=coef_property,
         source=str(path),
     )

@@ -1,0 +1,109 @@
+"""Airspeed hold on throttle, shared by every controller, and small helpers."""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+
+import numpy as np
+
+#: Default proportional gain of the airspeed loop (throttle per m/s). At 25 m/s
+#: and 1000 m one unit of throttle gives about 7.3 m/s^2 of VT_dot on the
+#: Aerosonde, so this is a 0.7 1/s speed loop.
+KP_AIRSPEED_S_M = 0.1
+#: Default integral gain (throttle per m of accumulated airspeed error); with the
+#: gain above the speed loop has two real poles near 0.25 and 0.6 1/s.
+KI_AIRSPEED_1_M = 0.03
+
+
+def per_axis(name: str, value: float | Sequence[float], *, allow_zero: bool = True) -> np.ndarray:
+    """Validate a scalar or 3-sequence setting and return it as a (3,) array.
+
+    Raises
+    ------
+    ValueError
+        If the value is not finite, negative, or zero when ``allow_zero`` is False.
+    """
+    try:
+        arr = np.asarray(value, dtype=float)
+    except (TypeError, ValueError):
+        raise ValueError(f"{name} must be a number or 3 numbers (roll, pitch, yaw axes), got {value!r}") from None
+    if arr.ndim == 0:
+        arr = np.full(3, float(arr))
+    elif arr.shape != (3,):
+        raise ValueError(f"{name} must be a number or 3 numbers (roll, pitch, yaw axes), got {value!r}")
+    if not np.all(np.isfinite(arr)):
+        raise ValueError(f"{name} must be finite, got {value!r}")
+    if np.any(arr < 0.0) or (not allow_zero and np.any(arr == 0.0)):
+        kind = "positive" if not allow_zero else "non-negative"
+        raise ValueError(f"{name} must be {kind}, got {value!r}")
+    return arr
+
+
+def positive(name: str, value: float) -> float:
+    """Validate a positive finite scalar (a period, a gain)."""
+    v = float(value)
+    if not math.isfinite(v) or v <= 0.0:
+        raise ValueError(f"{name} must be a positive finite number, got {value!r}")
+    return v
+
+
+def non_negative(name: str, value: float) -> float:
+    """Validate a non-negative finite scalar."""
+    v = float(value)
+    if not math.isfinite(v) or v < 0.0:
+        raise ValueError(f"{name} must be a non-negative finite number, got {value!r}")
+    return v
+
+
+class AirspeedPI:
+    """PI airspeed hold on throttle around the trim throttle, with anti-windup.
+
+    ``throttle = throttle_trim + kp (VT_ref - VT) + ki * integral(VT_ref - VT)``,
+    clipped to [throttle_min, throttle_max]. The integrator stops while the
+    output is saturated in the direction of the error (conditional integration).
+
+    Parameters
+    ----------
+    dt_s : control period (s)
+    n_members : number of members (rows)
+    kp_s_m : proportional gain (throttle per m/s)
+    ki_1_m : integral gain (throttle per m)
+    throttle_min, throttle_max : output limits (the aircraft's, 0..1 by default)
+    """
+
+    def __init__(
+        self,
+        *,
+        dt_s: float,
+        n_members: int = 1,
+        kp_s_m: float = KP_AIRSPEED_S_M,
+        ki_1_m: float = KI_AIRSPEED_1_M,
+        throttle_min: float = 0.0,
+        throttle_max: float = 1.0,
+    ) -> None:
+        self.dt_s = positive("dt_s", dt_s)
+        self.kp_s_m = non_negative("kp_airspeed_s_m", kp_s_m)
+        self.ki_1_m = non_negative("ki_airspeed_1_m", ki_1_m)
+        if not throttle_min < throttle_max:
+            raise ValueError(f"throttle limits must satisfy min < max, got {throttle_min}, {throttle_max}")
+        self.throttle_min, self.throttle_max = float(throttle_min), float(throttle_max)
+        self.n_members = int(n_members)
+        self._trim = np.zeros(self.n_members)
+        self._integral_m = np.zeros(self.n_members)
+
+    def reset(self, throttle_trim: np.ndarray) -> None:
+        """Clear the integrator; ``throttle_trim`` (N,) is the feed-forward."""
+        self._trim = np.broadcast_to(np.asarray(throttle_trim, dtype=float), (self.n_members,)).copy()
+        self._integral_m = np.zeros(self.n_members)
+
+    def step(self, vt_m_s: np.ndarray, vt_ref_m_s: np.ndarray) -> np.ndarray:
+        """Throttle command (N,) for airspeeds ``vt_m_s`` (N,) and references (N,)."""
+        err = np.broadcast_to(np.asarray(vt_ref_m_s, dtype=float), vt_m_s.shape) - vt_m_s
+        integral = self._integral_m + err * self.dt_s
+        raw = self._trim + self.kp_s_m * err + self.ki_1_m * integral
+        out = np.clip(raw, self.throttle_min, self.throttle_max)
+        # Integrate only when it does not push further into the saturation.
+        wind_up = ((raw > self.throttle_max) & (err > 0.0)) | ((raw < self.throttle_min) & (err < 0.0))
+        self._integral_m = np.where(wind_up, self._integral_m, integral)
+        return out

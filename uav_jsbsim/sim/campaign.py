@@ -1,0 +1,64 @@
+"""Many runs of picklable missions over a ``concurrent.futures`` executor.
+
+A :class:`~uav_jsbsim.mission.Mission` is the unit of work. Workers build
+their own backends (``FGFDMExec`` cannot be pickled), write their logs to
+their own folders, and send back only the small summary dict. The default
+executor is a local process pool; a Dask cluster plugs in through
+``distributed.Client(...).get_executor()``.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from concurrent.futures import Executor, ProcessPoolExecutor
+from pathlib import Path
+
+from uav_jsbsim.mission import Mission
+from uav_jsbsim.sim.runner import RunResult, replace_controller, run_mission, write_json_atomic
+
+
+def _run_one(mission: Mission, out_dir: str) -> dict:
+    return run_mission(mission, out_dir, progress=False).summary
+
+
+def run_many(
+    missions: Sequence[Mission],
+    out_root: str | Path,
+    *,
+    executor: Executor | None = None,
+    max_workers: int | None = None,
+) -> list[dict]:
+    """Fly ``missions`` (each into ``out_root/<index>_<name>``) and return their summaries in order."""
+    out_root = Path(out_root)
+    out_root.mkdir(parents=True, exist_ok=True)
+    dirs = [str(out_root / f"{i:04d}_{m.name}") for i, m in enumerate(missions)]
+    own = executor is None
+    ex = executor or ProcessPoolExecutor(max_workers=max_workers)
+    try:
+        futures = [ex.submit(_run_one, m, d) for m, d in zip(missions, dirs)]
+        return [f.result() for f in futures]
+    finally:
+        if own:
+            ex.shutdown()
+
+
+def run_with_comparisons(mission: Mission, out_dir: str | Path, *, progress: bool | None = None) -> RunResult:
+    """Run a mission, then the same mission with each ``[compare]`` controller; add the comparison."""
+    from uav_jsbsim.sim.summary import comparison_table
+
+    out = Path(out_dir)
+    result = run_mission(mission, out, progress=progress)
+    if mission.compare.controllers:
+        others = {}
+        for kind in mission.compare.controllers:
+            other = replace_controller(mission, kind)
+            sub = out / f"compare_{kind}"
+            others[kind] = run_mission(other, sub, progress=progress).summary
+        table = comparison_table(mission.controller.kind, result.summary, others)
+        result.summary["comparison"] = table
+        result.summary.setdefault("headline", []).extend(table.get("headline", []))
+        write_json_atomic(out / "summary.json", result.summary)
+    return result
+
+
+__all__ = ["run_many", "run_with_comparisons"]
