@@ -54,8 +54,10 @@ class SimSection:
     temperature_offset_K: float = 0.0
     #: terrain altitude above MSL; a member at or below it has crashed, m
     ground_altitude_m: float = 0.0
-    #: end the run early when every member has passed its last waypoint
+    #: end the run early when every member has passed its last waypoint ...
     stop_when_done: bool = True
+    #: ... and then flown on for this long, so the log holds the closest approach, s
+    linger_s: float = 5.0
     #: consecutive fallback (failed) MPC solves of one member that end the run
     max_solver_failures: int = 200
     twin_integrator: Literal["ab2", "rk4", "euler"] = "ab2"
@@ -67,6 +69,7 @@ class SimSection:
         _require(self.guidance_every >= 1, f"sim.guidance_every must be >= 1 step, got {self.guidance_every}")
         _require(-90 <= self.lat0_deg <= 90, f"sim.lat0_deg must be within [-90, 90], got {self.lat0_deg}")
         _require(self.max_solver_failures >= 1, "sim.max_solver_failures must be >= 1")
+        _require(self.linger_s >= 0, f"sim.linger_s must be >= 0 s, got {self.linger_s}")
         _require(
             self.h_ref_m > self.ground_altitude_m,
             f"sim.h_ref_m ({self.h_ref_m} m) must be above sim.ground_altitude_m ({self.ground_altitude_m} m)",
@@ -88,25 +91,38 @@ class ControllerSection:
 
 @dataclass(frozen=True)
 class MPCSection:
-    """``[mpc]``: the model predictive controller on the DI-linearised rate dynamics."""
+    """``[mpc]``: the model predictive controller on the DI-linearised rate dynamics.
+
+    Weights and limits left out take the controller's documented defaults
+    (:class:`uav_jsbsim.control.mpc.RateMPC`). Used by the ``*_mpc`` kinds.
+    """
 
     ts_s: float = 0.005
     horizon: int = 20
     solver: str = "daqp"
-    w_rate: float = 1.0
-    w_input: float = 1e-4
-    w_input_rate: float = 0.0
-    v_max_rad_s2: float = 30.0
-    rate_max_rad_s: float = 2.0
+    w_rate: float | None = None
+    w_input: float | None = None
+    w_dinput: float | None = None
+    v_max_rad_s2: float | None = None
+    rate_max_rad_s: float | None = None
 
     def __post_init__(self) -> None:
         _require(self.ts_s > 0, f"mpc.ts_s must be > 0 s, got {self.ts_s}")
         _require(self.horizon >= 1, f"mpc.horizon must be a positive number of steps, got {self.horizon}")
         _require(self.horizon <= 2000, f"mpc.horizon = {self.horizon} is too long; use at most 2000 steps")
-        _require(self.w_rate > 0, f"mpc.w_rate must be > 0, got {self.w_rate}")
-        _require(self.w_input >= 0 and self.w_input_rate >= 0, "mpc.w_input and mpc.w_input_rate must be >= 0")
-        _require(self.v_max_rad_s2 > 0, f"mpc.v_max_rad_s2 must be > 0, got {self.v_max_rad_s2}")
-        _require(self.rate_max_rad_s > 0, f"mpc.rate_max_rad_s must be > 0, got {self.rate_max_rad_s}")
+        for name in ("w_rate", "v_max_rad_s2", "rate_max_rad_s"):
+            v = getattr(self, name)
+            _require(v is None or v > 0, f"mpc.{name} must be > 0, got {v}")
+        for name in ("w_input", "w_dinput"):
+            v = getattr(self, name)
+            _require(v is None or v >= 0, f"mpc.{name} must be >= 0, got {v}")
+
+    def controller_kwargs(self) -> dict[str, Any]:
+        d = {"ts_s": self.ts_s, "horizon": self.horizon, "solver": self.solver}
+        for name in ("w_rate", "w_input", "w_dinput", "v_max_rad_s2", "rate_max_rad_s"):
+            if getattr(self, name) is not None:
+                d[name] = getattr(self, name)
+        return d
 
 
 @dataclass(frozen=True)

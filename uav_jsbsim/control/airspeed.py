@@ -27,7 +27,9 @@ def per_axis(name: str, value: float | Sequence[float], *, allow_zero: bool = Tr
     try:
         arr = np.asarray(value, dtype=float)
     except (TypeError, ValueError):
-        raise ValueError(f"{name} must be a number or 3 numbers (roll, pitch, yaw axes), got {value!r}") from None
+        raise ValueError(
+            f"{name} must be a number or 3 numbers (roll, pitch, yaw axes), got {value!r}"
+        ) from None
     if arr.ndim == 0:
         arr = np.full(3, float(arr))
     elif arr.shape != (3,):

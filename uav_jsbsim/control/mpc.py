@@ -186,7 +186,9 @@ class _DaqpAxis:
         settings.update(options)
         self.model.settings = settings
 
-    def solve(self, f: np.ndarray, omega0: float, sense: np.ndarray) -> tuple[np.ndarray | None, int, np.ndarray]:
+    def solve(
+        self, f: np.ndarray, omega0: float, sense: np.ndarray
+    ) -> tuple[np.ndarray | None, int, np.ndarray]:
         n = self.prob.n
         bu, bl = self._bu.copy(), self._bl.copy()
         bu[n:] -= omega0
@@ -227,7 +229,11 @@ class _OsqpAxis:
         p_z = prob.c_v * sp.eye(n) + prob.c_dv * (diff.T @ diff)
         p = sp.block_diag([p_z, sp.eye(n)], format="csc")
         a = sp.vstack(
-            [sp.hstack([-sp.eye(n), diff]), sp.hstack([sp.eye(n), sp.csc_matrix((n, n))]), sp.eye(2 * n, format="csc")[n:]],
+            [
+                sp.hstack([-sp.eye(n), diff]),
+                sp.hstack([sp.eye(n), sp.csc_matrix((n, n))]),
+                sp.eye(2 * n, format="csc")[n:],
+            ],
             format="csc",
         )
         self._l = np.concatenate([np.zeros(n), np.full(n, -prob.z_max), np.full(n, -prob.w_max)])
@@ -267,16 +273,20 @@ class _QpsolversAxis:
         self.name = name
         self.options = dict(_QPSOLVERS_DEFAULTS.get(name, {}))
         self.options.update(options)
-        self._g = np.vstack([prob.lower, -prob.lower])
+        g = np.vstack([prob.lower, -prob.lower])
+        # Sparse solvers want CSC input (else qpsolvers converts, and warns, on every call).
+        sparse = name in qpsolvers.sparse_solvers and name not in qpsolvers.dense_solvers
+        self._p = sp.csc_matrix(prob.hessian) if sparse else prob.hessian
+        self._g = sp.csc_matrix(g) if sparse else g
         self._box = np.full(prob.n, prob.z_max)
 
     def solve(self, f: np.ndarray, omega0: float, z_warm: np.ndarray) -> tuple[np.ndarray | None, int]:
         w = self.prob.w_max
         h = np.concatenate([np.full(self.prob.n, w - omega0), np.full(self.prob.n, w + omega0)])
-        problem = self._qp.Problem(self.prob.hessian, f, self._g, h, lb=-self._box, ub=self._box)
+        problem = self._qp.Problem(self._p, f, self._g, h, lb=-self._box, ub=self._box)
         try:
             sol = self._qp.solve_problem(problem, solver=self.name, initvals=z_warm, **self.options)
-        except Exception:  # noqa: BLE001 - any solver error means "use the fallback"
+        except Exception:  # any solver error means "use the fallback"
             return None, 0
         extras = sol.extras if isinstance(sol.extras, dict) else {}
         info = extras.get("info")
@@ -334,16 +344,23 @@ class IntegratorMPC:
         self.w_input = per_axis("w_input", w_input)
         self.w_dinput = per_axis("w_dinput", w_dinput)
         if np.any(self.w_input + self.w_dinput <= 0.0):
-            raise ValueError("w_input + w_dinput must be > 0 on every axis (the problem must be strictly convex)")
+            raise ValueError(
+                "w_input + w_dinput must be > 0 on every axis (the problem must be strictly convex)"
+            )
         self.v_max = per_axis("v_max_rad_s2", v_max_rad_s2, allow_zero=False)
         self.rate_max = per_axis("rate_max_rad_s", rate_max_rad_s, allow_zero=False)
         self.solver_name = self._check_solver(solver)
         options = dict(solver_options or {})
         self.problems = [
             _AxisProblem(
-                self.horizon, self.ts_s, self.w_rate[a], self.w_input[a], self.w_dinput[a],
-                self.v_max[a], self.rate_max[a],
-            )  # fmt: skip
+                self.horizon,
+                self.ts_s,
+                self.w_rate[a],
+                self.w_input[a],
+                self.w_dinput[a],
+                self.v_max[a],
+                self.rate_max[a],
+            )
             for a in range(3)
         ]
         self._gain = np.stack([p.gain for p in self.problems])  # (3, n, n)
@@ -383,7 +400,9 @@ class IntegratorMPC:
         self._sense = np.zeros((n, 3, 2 * h), dtype=np.int32)  # DAQP active sets
         self._y_osqp = np.zeros((n, 3, 3 * h))  # OSQP duals
 
-    def unconstrained(self, omega0: np.ndarray, ref: np.ndarray, v_prev: np.ndarray | None = None) -> np.ndarray:
+    def unconstrained(
+        self, omega0: np.ndarray, ref: np.ndarray, v_prev: np.ndarray | None = None
+    ) -> np.ndarray:
         """Closed-form unconstrained plans (N, 3, n) of all members and axes at once.
 
         Parameters
@@ -412,7 +431,9 @@ class IntegratorMPC:
         omega0 = np.asarray(omega0, dtype=float)
         ref = np.asarray(ref, dtype=float)
         if omega0.shape != (nm, 3) or ref.shape != (nm, 3, h):
-            raise ValueError(f"expected omega0 (N, 3) and ref (N, 3, {h}) with N = {nm}, got {omega0.shape}, {ref.shape}")
+            raise ValueError(
+                f"expected omega0 (N, 3) and ref (N, 3, {h}) with N = {nm}, got {omega0.shape}, {ref.shape}"
+            )
         v_prev = np.zeros((nm, 3)) if v_prev is None else np.asarray(v_prev, dtype=float)
 
         t0 = time.perf_counter()
@@ -434,7 +455,9 @@ class IntegratorMPC:
                 t1 = time.perf_counter()
                 z = None
                 if self.solver_name != "closed_form" and not infeasible[i, a]:
-                    z, iters = self._solve_qp(i, a, omega0[i, a], ref[i, a], v_prev[i, a], warm_z[i, a], warm_sense[i, a])
+                    z, iters = self._solve_qp(
+                        i, a, omega0[i, a], ref[i, a], v_prev[i, a], warm_z[i, a], warm_sense[i, a]
+                    )
                     iterations[i, a] = iters
                 if z is None:
                     v[i, a] = clipped[i, a]
@@ -443,11 +466,21 @@ class IntegratorMPC:
                     v[i, a] = z / ts
                 times[i] += time.perf_counter() - t1
             rates = omega0[:, :, None] + ts * np.cumsum(v, axis=2)
+        # Closed-form pairs have no active constraints: their next warm start is "none active".
+        self._sense[~violated] = 0
+        self._y_osqp[~violated] = 0.0
         self._z_plan = ts * v
         return MPCSolution(v, rates, status, iterations, times)
 
     def _solve_qp(
-        self, i: int, a: int, omega0: float, ref: np.ndarray, v_prev: float, z_warm: np.ndarray, sense: np.ndarray
+        self,
+        i: int,
+        a: int,
+        omega0: float,
+        ref: np.ndarray,
+        v_prev: float,
+        z_warm: np.ndarray,
+        sense: np.ndarray,
     ) -> tuple[np.ndarray | None, int]:
         prob, axis = self.problems[a], self._axes[a]
         z_prev = self.ts_s * v_prev

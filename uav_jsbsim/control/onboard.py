@@ -25,7 +25,7 @@ import numpy as np
 
 from uav_jsbsim.model.params import AircraftParams
 from uav_jsbsim.model.twin import Environment, aero_forces_moments, clip_command, derivatives, rate_dynamics
-from uav_jsbsim.state import ALPHA, BETA, N_CMD, P, R, THR, Z
+from uav_jsbsim.state import ALPHA, BETA, N_CMD, THR, P, R, Z
 
 
 def _tile_params(params: AircraftParams, k: int) -> AircraftParams:

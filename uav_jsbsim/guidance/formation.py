@@ -172,6 +172,14 @@ class FormationParams:
         avoidance (0.51 rad/s) beats the largest LOS course-rate command (the
         bank-limited 0.27 rad/s), so the member keeps turning away.
     max_obstacle_rad_s : clip of the obstacle course-rate increment (rad/s).
+    obstacle_avoiders : ``"all"`` (default): every member runs the obstacle law
+        with the trigger above; ``"leader"``: as in the paper, only the master's
+        yaw rate is modified at ``obstacle_trigger_m``, and the followers, which
+        keep their slots on the master, react only as a safety net inside
+        ``follower_obstacle_trigger_m``. With ``"all"`` a follower on the other
+        side of the obstacle turns the other way and the formation splits.
+    follower_obstacle_trigger_m : followers' trigger (and log-law d0) in the
+        ``"leader"`` mode (m).
     leader_index : index of the leader (master); None: no leader/follower law
         and no exemptions.
     slot_frame : ``"ned"`` (offsets in NED, as the paper's waypoint lists) or
@@ -210,6 +218,8 @@ class FormationParams:
     obstacle_trigger_m: float = 250.0
     k_obs_rad_s: float = 1.0
     max_obstacle_rad_s: float = 1.0
+    obstacle_avoiders: Literal["all", "leader"] = "all"
+    follower_obstacle_trigger_m: float = 100.0
     leader_index: int | None = None
     slot_frame: Literal["ned", "heading"] = "ned"
     follower_correction: Literal["rate", "waypoint"] = "rate"
@@ -227,6 +237,7 @@ class FormationParams:
         positive = (
             "d0_m", "d_max_m", "min_separation_m", "obstacle_trigger_m", "align_radius_m",
             "max_repulsion_m_s", "max_repulsion_rad_s", "max_obstacle_rad_s", "max_along_m_s",
+            "follower_obstacle_trigger_m",
             "max_cross_rad_s", "slot_lookahead_m", "airspeed_min_m_s",
         )  # fmt: skip
         for name in positive:
@@ -250,13 +261,15 @@ class FormationParams:
             raise UserError("formation.airspeed_max_m_s must exceed formation.airspeed_min_m_s")
         if self.repulsion_channel not in ("throttle", "yaw_rate"):
             raise UserError(
-                f"formation.repulsion_channel must be 'throttle' or 'yaw_rate', got {self.repulsion_channel!r}"
+                "formation.repulsion_channel must be 'throttle' or 'yaw_rate', "
+                f"got {self.repulsion_channel!r}"
             )
         if self.slot_frame not in ("ned", "heading"):
             raise UserError(f"formation.slot_frame must be 'ned' or 'heading', got {self.slot_frame!r}")
         if self.follower_correction not in ("rate", "waypoint"):
             raise UserError(
-                f"formation.follower_correction must be 'rate' or 'waypoint', got {self.follower_correction!r}"
+                "formation.follower_correction must be 'rate' or 'waypoint', "
+                f"got {self.follower_correction!r}"
             )
         if self.leader_index is not None and self.leader_index < 0:
             raise UserError(f"formation.leader_index must be >= 0 or None, got {self.leader_index!r}")
@@ -423,7 +436,10 @@ def formation_commands(
     Returns
     -------
     FormationOutput
-        ``diagnostics`` holds (N,) arrays: ``nn_distance_m`` (inf when N = 1),
+        ``diagnostics`` holds (N,) arrays: the final ``phi_cmd_rad`` (bank
+        command, NaN in the pure form), ``psi_dot_cmd_rad_s`` and
+        ``gamma_dot_cmd_rad_s`` (course/flight-path-rate commands including the
+        corrections), ``nn_distance_m`` (inf when N = 1),
         ``nn_index`` (-1), ``obstacle_clearance_m`` (distance to the nearest
         obstacle centre; NaN without obstacles), ``obstacle_index`` (-1),
         ``obstacle_margin_m`` (clearance - safety radius of that obstacle),
@@ -444,6 +460,8 @@ def formation_commands(
     pos = x[:, POS]
     v_ned = velocity_ned_m_s(x)
     chi, _ = course_and_flight_path(v_ned)
+    if fp.leader_index is not None and fp.leader_index >= n:
+        raise UserError(f"formation.leader_index {fp.leader_index} is not a member (N = {n})")
     slots = _check_slots(slots_m, n)
     follow = _followers(n, fp, slots)
     exempt = np.zeros(n, dtype=bool)
@@ -515,10 +533,14 @@ def formation_commands(
         obs_margin = obs_clear - radius[obs_idx]
         obs_violation = obs_margin < 0
         if fp.enable_obstacles:
-            delta = log_law(d_o, fp.obstacle_trigger_m, fp.k_obs_rad_s, fp.max_obstacle_rad_s)
+            trigger = np.full((n, 1), fp.obstacle_trigger_m)
+            if fp.obstacle_avoiders == "leader" and fp.leader_index is not None:
+                trigger[:] = fp.follower_obstacle_trigger_m
+                trigger[fp.leader_index] = fp.obstacle_trigger_m
+            delta = log_law(d_o, trigger, fp.k_obs_rad_s, fp.max_obstacle_rad_s)
             side = _side_toward(np.repeat(v_ned[:, None, :], obs.shape[0], axis=1), rel)
             d_obs = np.clip((side * delta).sum(axis=1), -fp.max_obstacle_rad_s, fp.max_obstacle_rad_s)
-            obs_active = (d_o < fp.obstacle_trigger_m).any(axis=1)
+            obs_active = (d_o < trigger).any(axis=1)
             d_psi += d_obs
 
     # --- leader / follower slot keeping --------------------------------------
@@ -541,13 +563,14 @@ def formation_commands(
 
     # --- combine ----------------------------------------------------------
     airspeed = np.clip(base_v + d_v, fp.airspeed_min_m_s, fp.airspeed_max_m_s)
+    psi_dot_cmd = los.psi_dot_cmd_rad_s + d_psi
+    gamma_dot_cmd = los.gamma_dot_cmd_rad_s + d_gamma
     if lp.coordinated:
-        rates, _ = coordinated_body_rates(
-            x, los.psi_dot_cmd_rad_s + d_psi, los.gamma_dot_cmd_rad_s + d_gamma, lp
-        )
+        rates, phi_cmd = coordinated_body_rates(x, psi_dot_cmd, gamma_dot_cmd, lp)
     else:
         lim = np.asarray(lp.rate_limit_rad_s, dtype=float)
         rates = np.clip(los.rates_rad_s + np.stack([np.zeros(n), d_gamma, d_psi], axis=1), -lim, lim)
+        phi_cmd = np.full(n, np.nan)
 
     slot_law = follow.copy()
     active = (
@@ -558,6 +581,9 @@ def formation_commands(
         + slot_law * LAW_SLOT
     ).astype(int)
     diagnostics = {
+        "phi_cmd_rad": phi_cmd,
+        "psi_dot_cmd_rad_s": psi_dot_cmd,
+        "gamma_dot_cmd_rad_s": gamma_dot_cmd,
         "nn_distance_m": nn_d,
         "nn_index": nn_idx.astype(int),
         "obstacle_clearance_m": obs_clear,

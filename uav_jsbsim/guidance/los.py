@@ -197,7 +197,11 @@ class LOSCommand:
     valid: np.ndarray
 
     def log_columns(self, prefix: str = "los_") -> dict[str, np.ndarray]:
-        """Flat ``(N,)`` arrays for the tidy log, e.g. ``los_eps_rad``, ``los_n_x``."""
+        """Flat ``(N,)`` arrays for the tidy log, e.g. ``los_eps_rad``, ``los_n_x``.
+
+        These are the LOS-only values; the final commands (after the formation
+        laws) are in :class:`~uav_jsbsim.guidance.formation.FormationOutput`.
+        """
         return {
             f"{prefix}eps_rad": self.eps_rad,
             f"{prefix}n_x": self.n_ned[:, 0],
@@ -205,10 +209,10 @@ class LOSCommand:
             f"{prefix}n_z": self.n_ned[:, 2],
             f"{prefix}distance_m": self.distance_m,
             f"{prefix}chi_err_rad": self.chi_err_rad,
-            "psi_dot_cmd_rad_s": self.psi_dot_cmd_rad_s,
-            "gamma_cmd_rad": self.gamma_cmd_rad,
-            "gamma_dot_cmd_rad_s": self.gamma_dot_cmd_rad_s,
-            "phi_cmd_rad": self.phi_cmd_rad,
+            f"{prefix}psi_dot_cmd_rad_s": self.psi_dot_cmd_rad_s,
+            f"{prefix}gamma_cmd_rad": self.gamma_cmd_rad,
+            f"{prefix}gamma_dot_cmd_rad_s": self.gamma_dot_cmd_rad_s,
+            f"{prefix}phi_cmd_rad": self.phi_cmd_rad,
         }
 
 

@@ -172,7 +172,7 @@ def run_mission(
     progress : show a progress bar (default: when stderr is a terminal)
     plots : write PNG plots (default: ``mission.logging.plots``)
     """
-    from uav_jsbsim.control import controller_for_mission
+    from uav_jsbsim.sim.wiring import controller_for_mission
     from uav_jsbsim.sim.laws import GuidanceLaws
     from uav_jsbsim.sim.summary import write_outputs
 
@@ -208,6 +208,7 @@ def run_mission(
         bar = tqdm(total=n_steps, desc=mission.name, unit="step", unit_scale=True, leave=False)
     wall0 = time.perf_counter()
     k = 0
+    t_done: float | None = None
     try:
         for k in range(n_steps + 1):
             t = k * sim.dt_s
@@ -230,8 +231,11 @@ def run_mission(
             if k == n_steps:
                 break
             if laws is not None and sim.stop_when_done and laws.done:
-                detail = f"every member passed its last waypoint at t = {t:.2f} s"
-                break
+                if t_done is None:
+                    t_done = t
+                if t >= t_done + sim.linger_s:
+                    detail = f"every member passed its last waypoint at t = {t_done:.2f} s"
+                    break
             x = backend.step(u)
             if not np.all(np.isfinite(x)) or np.any(x[:, 3] <= 1.0) or np.any(x[:, 3] > 200.0):
                 status = ExitStatus.DIVERGED

@@ -1,0 +1,275 @@
+"""The rate MPC against independent QP solutions, its preview lead, constraints and fallbacks.
+
+The reference QP is built here from the cost as written in the issue, in the
+physical variables (v in rad/s^2), and solved by the Lawson-Hanson least-
+distance method through scipy's NNLS: an exact active-set method that shares
+no code with the controller. Unconstrained cases are checked against
+``numpy.linalg.lstsq`` on the stacked least-squares form of the same cost.
+"""
+
+import functools
+
+import numpy as np
+import pytest
+import qpsolvers
+from scipy.optimize import nnls
+
+from uav_jsbsim.analysis.trim import trim
+from uav_jsbsim.backends.twin_backend import TwinBackend
+from uav_jsbsim.control import (
+    STATUS_CLOSED_FORM,
+    STATUS_FALLBACK,
+    STATUS_SOLVED,
+    IntegratorMPC,
+    RateDI,
+    RateMPC,
+    Reference,
+)
+from uav_jsbsim.model.twin import Environment
+
+# qpsolvers calls OSQP's solve() without raise_error, which OSQP 1.x warns about.
+pytestmark = pytest.mark.filterwarnings("ignore:The default value of raise_error:PendingDeprecationWarning")
+
+TS = 0.005
+ENV = Environment(h_ref_m=1000.0)
+QP_SOLVERS = ["daqp", "osqp"] + [f"qpsolvers:{s}" for s in sorted(qpsolvers.available_solvers)]
+HORIZONS = [10, 20, 200]
+
+
+def dense_qp(n, ts, w_y, w_v, w_dv, v_max, w_max, omega0, ref, v_prev):
+    """The issue's cost as 0.5 v'Hv + f'v subject to Cv <= d.
+
+    sum_i w_y (omega_i - r_i)^2 + w_v v_{i-1}^2 + w_dv (v_{i-1} - v_{i-2})^2, |v| <= v_max, |omega| <= w_max.
+    """
+    low = np.tril(np.ones((n, n)))  # omega_{k+1..k+n} = omega0 + ts * low @ v
+    diff = np.eye(n) - np.eye(n, k=-1)
+    e1 = np.eye(n)[0]
+    h = 2.0 * (w_y * ts**2 * low.T @ low + w_v * np.eye(n) + w_dv * diff.T @ diff)
+    f = 2.0 * (w_y * ts * low.T @ (omega0 - ref) - w_dv * v_prev * diff.T @ e1)
+    c = np.vstack([np.eye(n), -np.eye(n), ts * low, -ts * low])
+    d = np.concatenate([np.full(2 * n, v_max), np.full(n, w_max - omega0), np.full(n, w_max + omega0)])
+    return h, f, c, d
+
+
+def reference_qp(h, f, c, d):
+    """Exact solution of min 0.5 x'Hx + f'x s.t. Cx <= d (Lawson & Hanson, ch. 23: LDP by NNLS)."""
+    r = np.linalg.cholesky(h).T  # H = R'R
+    r_inv = np.linalg.inv(r)
+    x0 = -np.linalg.solve(h, f)
+    g = -c @ r_inv  # with x = R^-1 w + x0: G w >= hh
+    hh = c @ x0 - d
+    n = h.shape[0]
+    e = np.vstack([g.T, hh[None, :]])
+    rhs = np.zeros(n + 1)
+    rhs[-1] = 1.0
+    u, _ = nnls(e, rhs, maxiter=20 * e.shape[1])
+    res = e @ u - rhs
+    assert abs(res[-1]) > 1e-9, "reference problem infeasible"
+    return r_inv @ (-res[:n] / res[-1]) + x0
+
+
+def lstsq_plan(n, ts, w_y, w_v, w_dv, omega0, ref, v_prev):
+    """Unconstrained optimum as a stacked linear least-squares problem."""
+    low = np.tril(np.ones((n, n)))
+    diff = np.eye(n) - np.eye(n, k=-1)
+    a = np.vstack([np.sqrt(w_y) * ts * low, np.sqrt(w_v) * np.eye(n), np.sqrt(w_dv) * diff])
+    b = np.concatenate([np.sqrt(w_y) * (ref - omega0), np.zeros(n), np.sqrt(w_dv) * v_prev * np.eye(n)[0]])
+    return np.linalg.lstsq(a, b, rcond=None)[0]
+
+
+def _square_refs(rng, n_members, n):
+    """References with steps larger than the rate bound, so constraints are active."""
+    level = rng.uniform(-8.0, 8.0, (n_members, 3, 1))
+    edge = rng.integers(1, n, (n_members, 3, 1))
+    idx = np.arange(n)[None, None, :]
+    return np.where(idx < edge, level, -0.6 * level)
+
+
+def _mpc(n, solver, n_members=3, **kw):
+    kw.setdefault("w_dinput", (0.0, 1e-4, 1e-3))
+    kw.setdefault("w_input", (2.5e-3, 1e-2, 4e-3))
+    return IntegratorMPC(n_members=n_members, horizon=n, ts_s=TS, solver=solver, **kw)
+
+
+@functools.cache
+def _reference_sequence(n, n_steps=4):
+    """A receding-horizon sequence solved by the reference QP: inputs and optimal plans."""
+    rng = np.random.default_rng(n)
+    mpc = _mpc(n, "closed_form")  # only for its weights and bounds
+    omega = rng.uniform(-0.8, 0.8, (3, 3))
+    v_prev = rng.uniform(-5.0, 5.0, (3, 3))
+    refs = _square_refs(rng, 3, n + n_steps)
+    steps = []
+    for k in range(n_steps):
+        ref = refs[:, :, k : k + n]
+        v_ref = np.empty((3, 3, n))
+        active = np.zeros((3, 3), dtype=bool)
+        for i in range(3):
+            for a in range(3):
+                prob = dense_qp(
+                    n, TS, mpc.w_rate[a], mpc.w_input[a], mpc.w_dinput[a], mpc.v_max[a], mpc.rate_max[a],
+                    omega[i, a], ref[i, a], v_prev[i, a],
+                )  # fmt: skip
+                v_ref[i, a] = reference_qp(*prob)
+                active[i, a] = np.any(prob[2] @ v_ref[i, a] >= prob[3] - 1e-9)
+        steps.append((omega, ref, v_prev, v_ref, active))
+        v_prev = v_ref[:, :, 0]
+        omega = omega + TS * v_prev
+    return steps
+
+
+@pytest.mark.parametrize("n", HORIZONS)
+@pytest.mark.parametrize("solver", QP_SOLVERS)
+def test_constrained_plans_equal_the_reference_qp(n, solver):
+    """Consecutive receding-horizon problems (so the warm starts are in play) against the reference."""
+    mpc = _mpc(n, solver)
+    steps = _reference_sequence(n)
+    n_active = sum(int(step[4].sum()) for step in steps)
+    assert n_active >= 12  # most of the 36 problems have active constraints
+    for k, (omega, ref, v_prev, v_ref, active) in enumerate(steps):
+        sol = mpc.solve(omega, ref, v_prev)
+        err = np.max(np.abs(sol.v_rad_s2 - v_ref), axis=2)
+        assert np.all(err < 1e-6 * mpc.v_max), (k, err)
+        assert np.array_equal(sol.status, np.where(active, STATUS_SOLVED, STATUS_CLOSED_FORM))
+        assert np.allclose(sol.rates_rad_s, omega[:, :, None] + TS * np.cumsum(sol.v_rad_s2, axis=2))
+
+
+@pytest.mark.parametrize("n", HORIZONS)
+@pytest.mark.parametrize("solver", ["closed_form", *QP_SOLVERS])
+def test_closed_form_equals_least_squares_when_constraints_are_inactive(n, solver):
+    rng = np.random.default_rng(100 + n)
+    mpc = _mpc(n, solver, n_members=4, v_max_rad_s2=1e4, rate_max_rad_s=1e3)
+    omega = rng.uniform(-0.5, 0.5, (4, 3))
+    v_prev = rng.uniform(-2.0, 2.0, (4, 3))
+    ref = rng.uniform(-0.5, 0.5, (4, 3, n))
+    sol = mpc.solve(omega, ref, v_prev)
+    assert np.all(sol.status == STATUS_CLOSED_FORM) and np.all(sol.iterations == 0)
+    for i in range(4):
+        for a in range(3):
+            v_ls = lstsq_plan(
+                n, TS, mpc.w_rate[a], mpc.w_input[a], mpc.w_dinput[a], omega[i, a], ref[i, a], v_prev[i, a]
+            )
+            assert np.max(np.abs(sol.v_rad_s2[i, a] - v_ls)) < 1e-9 * max(1.0, np.abs(v_ls).max())
+
+
+@pytest.mark.parametrize("solver", ["closed_form", *QP_SOLVERS])
+def test_constraints_hold_on_the_plans(solver):
+    rng = np.random.default_rng(7)
+    for n in (10, 200):
+        mpc = _mpc(n, solver, n_members=5)
+        omega = rng.uniform(-0.9, 0.9, (5, 3)) * mpc.rate_max
+        sol = mpc.solve(omega, _square_refs(rng, 5, n) * 3.0, rng.uniform(-5, 5, (5, 3)))
+        tol = 1e-9
+        assert np.all(np.abs(sol.v_rad_s2) <= mpc.v_max[None, :, None] * (1 + tol))
+        solved = sol.status != STATUS_FALLBACK
+        assert np.all(np.abs(sol.rates_rad_s[solved]) <= mpc.rate_max[np.nonzero(solved)[1], None] + tol)
+        if solver == "closed_form":
+            assert np.any(sol.status == STATUS_FALLBACK)  # no QP: violators get the clipped plan
+        else:
+            assert np.all(solved) and np.any(sol.status == STATUS_SOLVED)
+
+
+@pytest.mark.parametrize("solver", ["closed_form", *QP_SOLVERS])
+def test_infeasible_problem_falls_back_without_raising(solver):
+    mpc = _mpc(20, solver, n_members=2, v_max_rad_s2=2.0, rate_max_rad_s=1.0)
+    # Member 0 rolls at 1.5 rad/s, beyond the 1.0 bound, and 2 rad/s^2 cannot bring it back in one step.
+    omega = np.array([[1.5, 0.0, 0.0], [0.01, 0.0, 0.0]])
+    ref = np.zeros((2, 3, 20))
+    sol = mpc.solve(omega, ref)
+    assert sol.status[0, 0] == STATUS_FALLBACK
+    assert np.all(np.isfinite(sol.v_rad_s2))
+    assert sol.v_rad_s2[0, 0, 0] == pytest.approx(-2.0)  # full effort back towards the bound
+    assert np.all(sol.status[1] == STATUS_CLOSED_FORM)  # the other member is unaffected
+    assert np.array_equal(sol.member_status(), [STATUS_FALLBACK, STATUS_CLOSED_FORM])
+
+
+@pytest.mark.parametrize(("solver", "options"), [("osqp", {"max_iter": 1}), ("daqp", {"iter_limit": 1})])
+def test_solver_failure_falls_back(solver, options):
+    mpc = _mpc(200, solver, n_members=1, solver_options=options)
+    ref = np.full((1, 3, 200), 3.0)  # far beyond the rate bounds: many active constraints
+    sol = mpc.solve(np.zeros((1, 3)), ref)
+    assert np.all(sol.status == STATUS_FALLBACK)
+    assert np.all(np.isfinite(sol.v_rad_s2))
+    assert np.all(np.abs(sol.v_rad_s2) <= mpc.v_max[None, :, None])
+
+
+def _integrator_loop(n, w_input, n_steps=300, edge_s=0.5, amp=0.5):
+    """Closed loop of the MPC on the DI-linearised plant (exact integrators)."""
+    mpc = IntegratorMPC(
+        n_members=1, horizon=n, ts_s=TS, w_input=w_input, v_max_rad_s2=1e3, rate_max_rad_s=10.0
+    )
+    omega, vs, ws = np.zeros((1, 3)), [], []
+    for k in range(n_steps):
+        t = (k + 1 + np.arange(n)) * TS
+        ref = np.zeros((1, 3, n))
+        ref[0, 0] = np.where(t >= edge_s - 1e-12, amp, 0.0)
+        v = mpc.solve(omega, ref).v_rad_s2[:, :, 0]
+        omega = omega + TS * v
+        vs.append(v[0, 0])
+        ws.append(omega[0, 0])
+    return np.array(vs), np.array(ws)
+
+
+def test_preview_moves_before_the_edge_and_long_horizon_is_smoother():
+    edge_k = round(0.5 / TS) - 1  # ws[k] is omega at t = (k + 1) Ts
+    v20, w20 = _integrator_loop(20, 1e-2)
+    v200, w200 = _integrator_loop(200, 1e-2)
+    assert np.all(w20[: edge_k - 20] == 0.0)  # the edge is not yet in the 20-step view
+    assert w20[edge_k - 19] > 0.0  # ... and the response starts as soon as it is
+    for w in (w20, w200):
+        assert w[edge_k] > 0.2 * 0.5  # a fifth of the step done when the step is commanded
+    assert w200[edge_k - 10] > 0.2 * 0.5  # the long horizon starts 50 ms earlier still
+    assert np.max(np.abs(np.diff(v200))) < 0.85 * np.max(np.abs(np.diff(v20)))
+
+
+def test_preview_lead_on_the_twin(params):
+    """DI + MPC on the twin (AB2, one-step latency): p starts before a square-wave edge, DI-P does not."""
+    backend = TwinBackend(1, TS, env=ENV, params=params)
+    tr = trim(backend, 25.0)
+    edge_k, n, amp = 100, 200, 0.3
+
+    def fly(ctrl):
+        x = backend.reset(tr.state(), tr.command()).copy()
+        ctrl.reset(tr.state(), tr.command())
+        ps, infos = [x[0, 9]], []
+        for k in range(160):
+            t = (k + np.arange(n + 1)) * TS
+            rates = np.zeros((1, n + 1, 3))
+            rates[0, :, 0] = np.where(t >= edge_k * TS - 1e-12, amp, 0.0)
+            u, info = ctrl.step(k * TS, x, Reference(airspeed_m_s=np.array([25.0]), rates_rad_s=rates))
+            x = backend.step(u).copy()
+            ps.append(x[0, 9])
+            infos.append(info)
+        return np.array(ps), infos
+
+    p_mpc, infos = fly(RateMPC(params=params, env=ENV, horizon=n, ts_s=TS))
+    p_di, _ = fly(RateDI(params=params, env=ENV, dt_s=TS))
+    assert p_mpc[edge_k] > 0.3 * amp and p_mpc[edge_k - 10] > 0.1 * amp
+    assert abs(p_di[edge_k]) < 1e-3 * amp
+    assert abs(p_mpc[-1] - amp) < 0.03 * amp and abs(p_di[-1] - amp) < 0.03 * amp
+    assert infos[edge_k].rate_cmd_rad_s[0, 0] == amp and infos[edge_k - 1].rate_cmd_rad_s[0, 0] == 0.0
+    assert all(np.all(i.solve_time_s >= 0.0) and i.iterations.dtype.kind == "i" for i in infos)
+
+
+def test_rate_mpc_fallback_in_closed_loop_gives_a_finite_command(params):
+    ctrl = RateMPC(params=params, env=ENV, horizon=20, v_max_rad_s2=1.0, rate_max_rad_s=0.5)
+    tr = trim(TwinBackend(1, TS, env=ENV, params=params), 25.0)
+    x = tr.state()
+    x[9] = 1.0  # rolling at twice the rate bound
+    ctrl.reset(x, tr.command())
+    ref = Reference(airspeed_m_s=np.array([25.0]), rates_rad_s=np.zeros((1, 21, 3)))
+    u, info = ctrl.step(0.0, x, ref)
+    assert info.status[0] == STATUS_FALLBACK and np.all(np.isfinite(u))
+    lo, hi = params.limit_arrays()
+    assert np.all(u >= lo) and np.all(u <= hi)
+
+
+def test_short_preview_holds_the_last_reference_column(params):
+    ctrl = RateMPC(params=params, env=ENV, horizon=10, ts_s=TS)
+    rates = np.arange(4 * 3, dtype=float).reshape(1, 4, 3)  # H = 3 < n_h = 10
+    r = ctrl.horizon_reference(Reference(airspeed_m_s=np.array([25.0]), rates_rad_s=rates))
+    expected_cols = [1, 2, 3, 3, 3, 3, 3, 3, 3, 3]
+    assert np.array_equal(r[0], rates[0, expected_cols, :].T)
+    shifted = RateMPC(params=params, env=ENV, horizon=10, ts_s=TS, input_delay_s=TS)
+    r = shifted.horizon_reference(Reference(airspeed_m_s=np.array([25.0]), rates_rad_s=rates))
+    assert np.array_equal(r[0], rates[0, [2, 3, 3, 3, 3, 3, 3, 3, 3, 3], :].T)

@@ -1,0 +1,247 @@
+"""Classical baseline autopilots: PID attitude/sideslip hold and PI rate loops.
+
+Successive loop closure in the style of Beard & McLain, *Small Unmanned
+Aircraft* (2012), chapter 6, on the Aerosonde at 25 m/s and 1000 m
+(rho = 1.112 kg/m^3, qbar = 347 Pa). Their transfer-function coefficients
+for this airframe, from the aircraft file's coefficients, are
+
+==========  ========  =============================================================
+a_phi1      19.8 1/s  roll damping: -qbar S b C_p_p b / (2 Va), C_p = Gamma3 Cl + Gamma4 Cn
+a_phi2      115       roll control power qbar S b C_p_da (rad/s^2 per rad of aileron)
+a_theta1    4.6 1/s   pitch damping -qbar S c Cm_q c / (2 Va) / Jy
+a_theta2    87.6      pitch stiffness -qbar S c Cm_alpha / Jy (1/s^2)
+a_theta3    -31.7     elevator power qbar S c Cm_de / Jy (rad/s^2 per rad)
+a_r         -21.8     yaw control power of the rudder (rad/s^2 per rad)
+==========  ========  =============================================================
+
+and the gains below follow their design rules (surface limit 0.52 rad):
+
+* Roll (aileron, PID): ``da = da_trim + kp_phi e_phi + ki_phi int(e_phi) - kd_phi p``.
+  kp_phi = 1.5 puts omega_n = sqrt(a_phi2 kp) = 13 rad/s; kd_phi = 0.035 gives
+  zeta = (a_phi1 + a_phi2 kd) / (2 omega_n) = 0.9; ki_phi = 0.5 removes the
+  steady error a turn's yaw-roll coupling leaves.
+* Pitch (elevator, PID): ``de = de_trim + kp_theta e_theta + ki_theta int(e_theta) - kd_theta q``
+  with negative gains (positive elevator pitches nose down): kp_theta = -1.0
+  (omega_n = sqrt(a_theta2 + kp a_theta3) = 10.9 rad/s), kd_theta = -0.33
+  (zeta = 0.7). The loop's DC gain is only kp a3 / (a2 + kp a3) = 0.27, so an
+  integrator ki_theta = -2.0 carries the steady pitch.
+* Sideslip (rudder, PI + yaw damper): ``dr = dr_trim + kp_beta e_beta + ki_beta int(e_beta)
+  + k_r (r - r_turn)``: a positive rudder yaws the nose left (Cn_dr < 0) and
+  so increases beta, mostly through the yaw rate, a little through CY_dr;
+  this is B&M's sideslip hold plus a damper on the yaw rate in excess of the
+  coordinated-turn rate r_turn = g sin(phi) cos(theta) / VT (the Dutch roll
+  of this airframe is lightly damped).
+
+:class:`ClassicalRate` closes PI loops on p, q, r directly, with the same
+trim feed-forward: ``delta = delta_trim + kp e_omega + ki int(e_omega)``.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import numpy as np
+
+from uav_jsbsim.control.airspeed import KI_AIRSPEED_1_M, KP_AIRSPEED_S_M, AirspeedPI, positive
+from uav_jsbsim.control.base import Controller, Reference, StepInfo
+from uav_jsbsim.control.di import rate_reference
+from uav_jsbsim.model.params import AircraftParams
+from uav_jsbsim.state import BETA, N_CMD, N_STATE, PHI, RATES, THETA, THR, VT, P, Q, R, as_members
+
+_G_M_S2 = 9.81  # only used for the coordinated-turn yaw rate of the damper
+
+#: Default attitude/sideslip gains (see the module docstring for the design).
+KP_PHI = 1.5
+KI_PHI = 0.5
+KD_PHI = 0.035
+KP_THETA = -1.0
+KI_THETA = -2.0
+KD_THETA = -0.33
+KP_BETA = 2.0
+KI_BETA = 4.0
+K_YAW_DAMPER = 0.5
+#: Default PI rate-loop gains [p, q, r]: rad of surface per rad/s (kp) and per rad (ki).
+KP_RATE = (0.25, -0.6, -0.8)
+KI_RATE = (10.0, -6.0, -8.0)
+
+
+def _finite(name: str, value: float | Sequence[float], shape: tuple[int, ...] = ()) -> np.ndarray:
+    try:
+        arr = np.asarray(value, dtype=float)
+    except (TypeError, ValueError):
+        raise ValueError(f"{name} must be a number, got {value!r}") from None
+    if shape and arr.ndim == 0:
+        arr = np.full(shape, float(arr))
+    if arr.shape != shape:
+        raise ValueError(f"{name} must have shape {shape or 'scalar'}, got {value!r}")
+    if not np.all(np.isfinite(arr)):
+        raise ValueError(f"{name} must be finite, got {value!r}")
+    return arr
+
+
+class _Classical(Controller):
+    """Trim feed-forward, surface limits with anti-windup, airspeed loop."""
+
+    def __init__(
+        self,
+        *,
+        params: AircraftParams,
+        n_members: int,
+        dt_s: float,
+        kp_airspeed_s_m: float,
+        ki_airspeed_1_m: float,
+    ) -> None:
+        if isinstance(n_members, bool) or int(n_members) != n_members or n_members < 1:
+            raise ValueError(f"n_members must be an integer >= 1, got {n_members!r}")
+        self.n_members = int(n_members)
+        self.dt_s = positive("dt_s", dt_s)
+        self.params = params
+        lo, hi = params.limit_arrays()
+        self._lo, self._hi = np.asarray(lo[:3], dtype=float), np.asarray(hi[:3], dtype=float)
+        self.airspeed = AirspeedPI(
+            dt_s=self.dt_s, n_members=self.n_members, kp_s_m=kp_airspeed_s_m, ki_1_m=ki_airspeed_1_m,
+            throttle_min=lo[THR], throttle_max=hi[THR],
+        )  # fmt: skip
+        self._trim = np.zeros((self.n_members, 3))
+        self._integral = np.zeros((self.n_members, 3))
+
+    def reset(self, x0: np.ndarray, u_trim: np.ndarray) -> None:
+        u = np.broadcast_to(as_members(u_trim, N_CMD), (self.n_members, N_CMD))
+        self._trim = u[:, :3].copy()
+        self._integral = np.zeros((self.n_members, 3))
+        self.airspeed.reset(u[:, THR])
+
+    def _members(self, x: np.ndarray) -> np.ndarray:
+        x = as_members(x, N_STATE)
+        if x.shape[0] != self.n_members:
+            raise ValueError(f"state has {x.shape[0]} members, controller has {self.n_members}")
+        return x
+
+    def _surfaces(self, raw: np.ndarray, err: np.ndarray, ki: np.ndarray) -> np.ndarray:
+        """Clip to the limits; integrate only where that does not deepen a saturation."""
+        out = np.clip(raw, self._lo, self._hi)
+        push = ki * err  # direction the integrator would move the surface
+        wind_up = ((raw > self._hi) & (push > 0.0)) | ((raw < self._lo) & (push < 0.0))
+        self._integral = np.where(wind_up, self._integral, self._integral + err * self.dt_s)
+        return out
+
+    def _command(self, delta: np.ndarray, throttle: np.ndarray) -> np.ndarray:
+        u = np.empty((self.n_members, N_CMD))
+        u[:, :3] = delta
+        u[:, THR] = throttle
+        return u
+
+
+class ClassicalAttitude(_Classical):
+    """PID roll and pitch hold, PI sideslip hold with yaw damper, trim feed-forward.
+
+    Parameters
+    ----------
+    params : aircraft parameters (for the surface and throttle limits only)
+    n_members : number of members
+    dt_s : control period (s)
+    kp_phi, ki_phi, kd_phi : aileron per rad, per rad s, per rad/s
+    kp_theta, ki_theta, kd_theta : elevator gains (negative: positive elevator is nose down)
+    kp_beta, ki_beta : rudder per rad of sideslip, per rad s
+    k_yaw_damper : rudder per rad/s of yaw rate beyond the coordinated-turn rate
+    kp_airspeed_s_m, ki_airspeed_1_m : airspeed loop gains
+
+    Reference fields used: ``attitude_rad`` (N, 3) [phi, theta, beta], ``airspeed_m_s``.
+    """
+
+    def __init__(
+        self,
+        *,
+        params: AircraftParams,
+        n_members: int = 1,
+        dt_s: float = 0.005,
+        kp_phi: float = KP_PHI,
+        ki_phi: float = KI_PHI,
+        kd_phi: float = KD_PHI,
+        kp_theta: float = KP_THETA,
+        ki_theta: float = KI_THETA,
+        kd_theta: float = KD_THETA,
+        kp_beta: float = KP_BETA,
+        ki_beta: float = KI_BETA,
+        k_yaw_damper: float = K_YAW_DAMPER,
+        kp_airspeed_s_m: float = KP_AIRSPEED_S_M,
+        ki_airspeed_1_m: float = KI_AIRSPEED_1_M,
+    ) -> None:
+        super().__init__(
+            params=params, n_members=n_members, dt_s=dt_s,
+            kp_airspeed_s_m=kp_airspeed_s_m, ki_airspeed_1_m=ki_airspeed_1_m,
+        )  # fmt: skip
+        # Per channel [aileron, elevator, rudder].
+        self.kp = np.array(
+            [_finite("kp_phi", kp_phi), _finite("kp_theta", kp_theta), _finite("kp_beta", kp_beta)]
+        )
+        self.ki = np.array(
+            [_finite("ki_phi", ki_phi), _finite("ki_theta", ki_theta), _finite("ki_beta", ki_beta)]
+        )
+        self.kd = np.array([_finite("kd_phi", kd_phi), _finite("kd_theta", kd_theta)])
+        self.k_yaw_damper = float(_finite("k_yaw_damper", k_yaw_damper))
+
+    def step(self, t_s: float, x: np.ndarray, ref: Reference) -> tuple[np.ndarray, StepInfo]:
+        x = self._members(x)
+        if ref.attitude_rad is None:
+            raise ValueError(
+                "ClassicalAttitude needs Reference.attitude_rad (N, 3) = [phi, theta, beta] (rad)"
+            )
+        att_ref = np.broadcast_to(np.asarray(ref.attitude_rad, dtype=float), (self.n_members, 3))
+        throttle = self.airspeed.step(x[:, VT], ref.airspeed_m_s)
+        err = att_ref - x[:, [PHI, THETA, BETA]]
+        err[:, 0] = np.mod(err[:, 0] + np.pi, 2.0 * np.pi) - np.pi
+        r_turn = _G_M_S2 * np.sin(x[:, PHI]) * np.cos(x[:, THETA]) / x[:, VT]
+        raw = self._trim + self.kp * err + self.ki * (self._integral + err * self.dt_s)
+        raw[:, 0] -= self.kd[0] * x[:, P]
+        raw[:, 1] -= self.kd[1] * x[:, Q]
+        raw[:, 2] += self.k_yaw_damper * (x[:, R] - r_turn)
+        delta = self._surfaces(raw, err, self.ki)
+        info = StepInfo.empty(self.n_members)
+        info.extra = {"attitude_error_rad": err}
+        return self._command(delta, throttle), info
+
+
+class ClassicalRate(_Classical):
+    """PI body-rate loops on aileron (p), elevator (q) and rudder (r) with trim feed-forward.
+
+    Parameters
+    ----------
+    params : aircraft parameters (surface and throttle limits)
+    n_members : number of members
+    dt_s : control period (s)
+    kp_rate : (3,) rad of surface per rad/s of rate error, default :data:`KP_RATE`
+    ki_rate : (3,) rad of surface per rad of integrated rate error, default :data:`KI_RATE`
+    kp_airspeed_s_m, ki_airspeed_1_m : airspeed loop gains
+
+    Reference fields used: ``rates_rad_s`` (column 0), ``airspeed_m_s``.
+    """
+
+    def __init__(
+        self,
+        *,
+        params: AircraftParams,
+        n_members: int = 1,
+        dt_s: float = 0.005,
+        kp_rate: float | Sequence[float] = KP_RATE,
+        ki_rate: float | Sequence[float] = KI_RATE,
+        kp_airspeed_s_m: float = KP_AIRSPEED_S_M,
+        ki_airspeed_1_m: float = KI_AIRSPEED_1_M,
+    ) -> None:
+        super().__init__(
+            params=params, n_members=n_members, dt_s=dt_s,
+            kp_airspeed_s_m=kp_airspeed_s_m, ki_airspeed_1_m=ki_airspeed_1_m,
+        )  # fmt: skip
+        self.kp = _finite("kp_rate", kp_rate, (3,))
+        self.ki = _finite("ki_rate", ki_rate, (3,))
+
+    def step(self, t_s: float, x: np.ndarray, ref: Reference) -> tuple[np.ndarray, StepInfo]:
+        x = self._members(x)
+        omega_ref = rate_reference(ref, self.n_members)[:, 0, :]
+        throttle = self.airspeed.step(x[:, VT], ref.airspeed_m_s)
+        err = omega_ref - x[:, RATES]
+        raw = self._trim + self.kp * err + self.ki * (self._integral + err * self.dt_s)
+        delta = self._surfaces(raw, err, self.ki)
+        info = StepInfo.empty(self.n_members)
+        info.rate_cmd_rad_s = omega_ref.copy()
+        return self._command(delta, throttle), info

@@ -1,0 +1,524 @@
+"""Metrics from a tidy flight log, returned as JSON-serialisable dicts.
+
+The log is a :class:`pandas.DataFrame` with one row per member per logged step
+and at least the columns ``t_s``, ``member``, ``x_m``, ``y_m``, ``z_m`` (SI,
+NED mission frame). Optional columns enable more metrics: ``psi_rad`` (slots
+in the leader's heading frame), ``wp_index`` (waypoint windows), ``*_ref*``
+(tracking errors, e.g. ``p_ref_rad_s`` against ``p_rad_s``), ``mpc_solve_time_s``,
+``mpc_iterations``, ``mpc_status``.
+
+Between two logged samples the trajectory is taken as a straight segment, so
+closest approaches (to waypoints, obstacles, other members) and their times
+are exact for straight-line motion and do not depend on the logging rate.
+Time integrals use the trapezoid rule. Missing values are ``None`` in the
+output (strict JSON has no NaN). Members are keyed by ``str(member)``.
+
+Geometry arguments indexed per member (waypoints, slots) accept either a
+mapping ``member -> array`` or a sequence in the order of
+``sorted(log["member"].unique())`` (for members 0..N-1 that is the member id).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from itertools import combinations
+from typing import Any, Literal
+
+import numpy as np
+import pandas as pd
+from numpy.typing import ArrayLike
+
+from uav_jsbsim.control.base import STATUS_CLOSED_FORM, STATUS_FALLBACK, STATUS_NONE, STATUS_SOLVED
+from uav_jsbsim.guidance.formation import slot_positions_ned_m
+
+__all__ = [
+    "compute_metrics",
+    "formation_metrics",
+    "members",
+    "mpc_metrics",
+    "obstacle_metrics",
+    "per_member_geometry",
+    "separation_metrics",
+    "settling_time",
+    "tracking_metrics",
+    "waypoint_metrics",
+]
+
+POS_COLUMNS = ("x_m", "y_m", "z_m")
+STATUS_NAMES = {
+    STATUS_NONE: "none",
+    STATUS_CLOSED_FORM: "closed_form",
+    STATUS_SOLVED: "solved",
+    STATUS_FALLBACK: "fallback",
+}
+
+
+def _f(value: Any) -> float | None:
+    """Float, or None for NaN/inf/None (strict JSON)."""
+    if value is None:
+        return None
+    v = float(value)
+    return v if np.isfinite(v) else None
+
+
+def members(log: pd.DataFrame) -> list[Any]:
+    """Sorted member ids of the log."""
+    return sorted(log["member"].unique().tolist())
+
+
+def _member_track(log: pd.DataFrame, member: Any) -> pd.DataFrame:
+    return log[log["member"] == member].sort_values("t_s", kind="stable")
+
+
+def per_member_geometry(geometry: Mapping[Any, Any] | Sequence[Any], ids: list[Any]) -> dict[Any, Any]:
+    """``{member: item}`` from a mapping or a sequence in the order of ``ids``."""
+    if isinstance(geometry, Mapping):
+        return {m: geometry[m] for m in ids if m in geometry}
+    if len(geometry) != len(ids):
+        raise ValueError(f"geometry has {len(geometry)} entries for {len(ids)} members {ids}")
+    return dict(zip(ids, geometry, strict=True))
+
+
+def _segments_closest(t_s: np.ndarray, rel_m: np.ndarray) -> tuple[float, float]:
+    """Minimum of |rel(t)| for rel piecewise linear between samples; (distance, time).
+
+    Parameters
+    ----------
+    t_s : (T,) sample times
+    rel_m : (T, 3) relative position at the samples
+    """
+    if len(t_s) == 0:
+        return np.nan, np.nan
+    d_samples = np.linalg.norm(rel_m, axis=1)
+    if len(t_s) == 1:
+        return float(d_samples[0]), float(t_s[0])
+    r0, dr = rel_m[:-1], np.diff(rel_m, axis=0)
+    dd = np.einsum("ni,ni->n", dr, dr)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        s = np.where(dd > 0, -np.einsum("ni,ni->n", r0, dr) / dd, 0.0)
+    s = np.clip(np.nan_to_num(s), 0.0, 1.0)
+    d_seg = np.linalg.norm(r0 + s[:, None] * dr, axis=1)
+    k = int(np.nanargmin(d_seg))
+    return float(d_seg[k]), float(t_s[k] + s[k] * (t_s[k + 1] - t_s[k]))
+
+
+def _first_entry(t_s: np.ndarray, rel_m: np.ndarray, radius_m: float) -> float:
+    """First time |rel(t)| <= radius (piecewise linear rel), NaN if never."""
+    d = np.linalg.norm(rel_m, axis=1)
+    if len(d) == 0:
+        return np.nan
+    if d[0] <= radius_m:
+        return float(t_s[0])
+    r0, dr = rel_m[:-1], np.diff(rel_m, axis=0)
+    a = np.einsum("ni,ni->n", dr, dr)
+    b = 2.0 * np.einsum("ni,ni->n", r0, dr)
+    c = np.einsum("ni,ni->n", r0, r0) - radius_m**2
+    disc = b * b - 4.0 * a * c
+    for k in range(len(a)):
+        if a[k] <= 0 or disc[k] < 0:
+            continue
+        s = (-b[k] - np.sqrt(disc[k])) / (2.0 * a[k])
+        if 0.0 <= s <= 1.0:
+            return float(t_s[k] + s * (t_s[k + 1] - t_s[k]))
+    return np.nan
+
+
+def waypoint_metrics(
+    log: pd.DataFrame,
+    waypoints_ned_m: Mapping[Any, ArrayLike] | Sequence[ArrayLike],
+    *,
+    acceptance_radius_m: float = 30.0,
+) -> dict[str, list[dict[str, Any]]]:
+    """Per member, per waypoint: closest approach (miss distance) and times.
+
+    Window of waypoint k: with a ``wp_index`` column, the rows where the
+    waypoint is active or the next one is (the closest approach of a waypoint
+    accepted on a radius usually lies just after the switch); without it, from
+    the closest-approach time of waypoint k-1 (the start for k = 0) to the end.
+
+    Returns
+    -------
+    ``{member: [{"index", "waypoint_ned_m", "miss_distance_m", "t_closest_s",
+    "t_accept_s", "reached"}, ...]}``; ``t_accept_s`` is the first entry into
+    the acceptance radius within the window, or the switching time from
+    ``wp_index`` when available; ``reached`` is whether it was accepted.
+    """
+    ids = members(log)
+    geometry = per_member_geometry(waypoints_ned_m, ids)
+    out: dict[str, list[dict[str, Any]]] = {}
+    for m, wps_raw in geometry.items():
+        track = _member_track(log, m)
+        t = track["t_s"].to_numpy(float)
+        pos = track[list(POS_COLUMNS)].to_numpy(float)
+        wp_idx = track["wp_index"].to_numpy() if "wp_index" in track else None
+        wps = np.asarray(wps_raw, dtype=float).reshape(-1, 3)
+        rows: list[dict[str, Any]] = []
+        t_prev = t[0] if len(t) else np.nan
+        for k, wp in enumerate(wps):
+            if wp_idx is not None:
+                sel = (wp_idx == k) | (wp_idx == k + 1)
+                switched = np.flatnonzero(wp_idx > k)
+                t_switch = float(t[switched[0]]) if len(switched) else np.nan
+                if not sel.any():
+                    rows.append(_wp_row(k, wp, np.nan, np.nan, t_switch))
+                    continue
+                # keep the segment that leads into the window (the switch happened on it)
+                sel[max(int(np.flatnonzero(sel)[0]) - 1, 0)] = True
+                tw, pw = t[sel], pos[sel]
+                t_acc = t_switch
+            else:
+                tw, pw = _window(t, pos, t_prev)
+                if len(tw) == 0:
+                    rows.append(_wp_row(k, wp, np.nan, np.nan, np.nan))
+                    continue
+                t_acc = _first_entry(tw, pw - wp, acceptance_radius_m)
+            d, tc = _segments_closest(tw, pw - wp)
+            rows.append(_wp_row(k, wp, d, tc, t_acc))
+            if np.isfinite(tc):
+                t_prev = tc
+        out[str(m)] = rows
+    return out
+
+
+def _window(t: np.ndarray, pos: np.ndarray, t_from: float) -> tuple[np.ndarray, np.ndarray]:
+    """Samples from ``t_from`` on, starting with the interpolated position at ``t_from``."""
+    after = t > t_from
+    if not after.any() and not (len(t) and t[-1] == t_from):
+        return t[:0], pos[:0]
+    p_from = np.array([np.interp(t_from, t, pos[:, c]) for c in range(pos.shape[1])])
+    return np.concatenate([[t_from], t[after]]), np.vstack([p_from, pos[after]])
+
+
+def _wp_row(k: int, wp: np.ndarray, d: float, tc: float, t_acc: float) -> dict[str, Any]:
+    return {
+        "index": k,
+        "waypoint_ned_m": [float(v) for v in wp],
+        "miss_distance_m": _f(d),
+        "t_closest_s": _f(tc),
+        "t_accept_s": _f(t_acc),
+        "reached": bool(np.isfinite(t_acc)),
+    }
+
+
+def obstacle_metrics(
+    log: pd.DataFrame,
+    obstacles_ned_m: ArrayLike,
+    safety_radius_m: ArrayLike | None = None,
+) -> dict[str, Any]:
+    """Minimum clearance (distance to the obstacle centre) of each member to each obstacle.
+
+    Returns
+    -------
+    ``{"per_member": {member: [{"obstacle", "min_clearance_m", "t_s",
+    "safety_radius_m", "margin_m", "violated"}, ...]}, "min_clearance_m",
+    "t_s", "member", "obstacle"}`` (overall minimum and where it happened).
+    """
+    obs = np.asarray(obstacles_ned_m, dtype=float).reshape(-1, 3)
+    radius = np.broadcast_to(
+        np.asarray(np.nan if safety_radius_m is None else safety_radius_m, dtype=float), (obs.shape[0],)
+    )
+    per_member: dict[str, list[dict[str, Any]]] = {}
+    best: tuple[float, float, Any, int] = (np.inf, np.nan, None, -1)
+    for m in members(log):
+        track = _member_track(log, m)
+        t = track["t_s"].to_numpy(float)
+        pos = track[list(POS_COLUMNS)].to_numpy(float)
+        rows = []
+        for j, o in enumerate(obs):
+            d, tc = _segments_closest(t, pos - o)
+            margin = d - radius[j]
+            rows.append(
+                {
+                    "obstacle": j,
+                    "min_clearance_m": _f(d),
+                    "t_s": _f(tc),
+                    "safety_radius_m": _f(radius[j]),
+                    "margin_m": _f(margin),
+                    "violated": bool(np.isfinite(margin) and margin < 0),
+                }
+            )
+            if d < best[0]:
+                best = (d, tc, m, j)
+        per_member[str(m)] = rows
+    return {
+        "per_member": per_member,
+        "min_clearance_m": _f(best[0]),
+        "t_s": _f(best[1]),
+        "member": None if best[2] is None else str(best[2]),
+        "obstacle": int(best[3]),
+    }
+
+
+def _aligned_positions(log: pd.DataFrame) -> tuple[np.ndarray, list[Any], np.ndarray]:
+    """Times present for all members, the member ids and positions (T, N, 3)."""
+    ids = members(log)
+    piv = log.pivot_table(index="t_s", columns="member", values=list(POS_COLUMNS), aggfunc="first")
+    piv = piv.dropna()
+    t = piv.index.to_numpy(float)
+    pos = np.stack([piv[c].loc[:, ids].to_numpy(float) for c in POS_COLUMNS], axis=-1)
+    return t, ids, pos
+
+
+def separation_metrics(log: pd.DataFrame, *, min_separation_m: float | None = None) -> dict[str, Any]:
+    """Minimum distance between any two members, when and which pair; per pair too.
+
+    Uses the times at which all members were logged (lockstep).
+
+    Returns
+    -------
+    ``{"min_distance_m", "t_s", "pair": [a, b], "pairs": {"a-b": {"min_distance_m",
+    "t_s"}}, "violated"}`` (``violated`` only with ``min_separation_m``).
+    """
+    t, ids, pos = _aligned_positions(log)
+    out: dict[str, Any] = {"min_distance_m": None, "t_s": None, "pair": None, "pairs": {}}
+    best = np.inf
+    for a, b in combinations(range(len(ids)), 2):
+        d, tc = _segments_closest(t, pos[:, a] - pos[:, b])
+        out["pairs"][f"{ids[a]}-{ids[b]}"] = {"min_distance_m": _f(d), "t_s": _f(tc)}
+        if d < best:
+            best = d
+            out.update(min_distance_m=_f(d), t_s=_f(tc), pair=[str(ids[a]), str(ids[b])])
+    if min_separation_m is not None:
+        out["violated"] = bool(np.isfinite(best) and best < min_separation_m)
+    return out
+
+
+def _trapz(y: np.ndarray, t: np.ndarray) -> float:
+    if len(t) < 2:
+        return 0.0
+    return float(np.sum(0.5 * (y[1:] + y[:-1]) * np.diff(t)))
+
+
+def _rms(y: np.ndarray, t: np.ndarray) -> float:
+    """Time-weighted RMS (trapezoid); the sample RMS for a single sample."""
+    if len(t) == 0:
+        return np.nan
+    if len(t) < 2 or t[-1] <= t[0]:
+        return float(np.sqrt(np.mean(y**2)))
+    return float(np.sqrt(_trapz(y**2, t) / (t[-1] - t[0])))
+
+
+def formation_metrics(
+    log: pd.DataFrame,
+    leader: Any,
+    slots_m: Mapping[Any, ArrayLike] | Sequence[ArrayLike],
+    *,
+    slot_frame: Literal["ned", "heading"] = "ned",
+    t_start_s: float | None = None,
+) -> dict[str, dict[str, float | None]]:
+    """Formation-keeping error of each follower: distance to its commanded slot.
+
+    The slot is recomputed from the leader's logged position (and ``psi_rad``
+    for ``slot_frame="heading"``) at the same time stamp, as the guidance does.
+
+    Parameters
+    ----------
+    log : tidy log
+    leader : member id of the leader
+    slots_m : per-member (3,) offsets (the leader's entry is ignored)
+    slot_frame : ``"ned"`` or ``"heading"`` (see :mod:`uav_jsbsim.guidance.formation`)
+    t_start_s : ignore samples before this time (e.g. the join-up)
+
+    Returns
+    -------
+    ``{member: {"rms_m", "max_m", "t_max_s", "mean_m", "final_m"}}`` for every follower
+    """
+    t, ids, pos = _aligned_positions(log)
+    geometry = per_member_geometry(slots_m, ids)
+    lead = ids.index(leader)
+    if slot_frame == "heading":
+        lead_rows = log[log["member"] == leader]
+        psi = lead_rows.groupby("t_s")["psi_rad"].first().reindex(t).to_numpy(float)
+    else:
+        psi = np.zeros(len(t))
+    keep = np.ones(len(t), dtype=bool) if t_start_s is None else t >= t_start_s
+    out: dict[str, dict[str, float | None]] = {}
+    for m, slot in geometry.items():
+        if m == leader:
+            continue
+        i = ids.index(m)
+        slot_pos = slot_positions_ned_m(pos[:, lead], psi, np.asarray(slot, float).reshape(1, 3), slot_frame)
+        err = np.linalg.norm(pos[:, i] - slot_pos[:, 0], axis=1)[keep]
+        tk = t[keep]
+        if len(err) == 0:
+            out[str(m)] = {"rms_m": None, "max_m": None, "t_max_s": None, "mean_m": None, "final_m": None}
+            continue
+        k = int(np.argmax(err))
+        mean = _trapz(err, tk) / (tk[-1] - tk[0]) if len(tk) > 1 and tk[-1] > tk[0] else float(err.mean())
+        out[str(m)] = {
+            "rms_m": _f(_rms(err, tk)),
+            "max_m": _f(err[k]),
+            "t_max_s": _f(tk[k]),
+            "mean_m": _f(mean),
+            "final_m": _f(err[-1]),
+        }
+    return out
+
+
+def _ref_pairs(columns: Sequence[str]) -> list[tuple[str, str]]:
+    """(signal, reference) column pairs: ``p_ref_rad_s`` -> ``p_rad_s`` etc."""
+    cols = set(columns)
+    pairs = []
+    for c in columns:
+        if "_ref" in c:
+            base = c.replace("_ref", "", 1)
+            if base in cols:
+                pairs.append((base, c))
+    return pairs
+
+
+def tracking_metrics(log: pd.DataFrame, *, t_start_s: float | None = None) -> dict[str, dict[str, Any]]:
+    """Tracking errors for every signal with a reference column (``X_ref...`` vs ``X...``).
+
+    Error = signal - reference. ``ise`` is the integral of the squared error over
+    time (units^2 s), ``rms`` the time-weighted RMS, ``max_abs`` the largest
+    absolute error. Rate columns (``p_rad_s`` with ``p_ref_rad_s``) are the
+    main use, but any pair (``vt_m_s``/``vt_ref_m_s``, ``phi_rad``/``phi_ref_rad``)
+    is included.
+
+    Returns
+    -------
+    ``{signal: {member: {"ise", "rms", "max_abs"}}}``
+    """
+    out: dict[str, dict[str, Any]] = {}
+    pairs = _ref_pairs(list(log.columns))
+    for m in members(log):
+        track = _member_track(log, m)
+        if t_start_s is not None:
+            track = track[track["t_s"] >= t_start_s]
+        t = track["t_s"].to_numpy(float)
+        for sig, ref in pairs:
+            e = track[sig].to_numpy(float) - track[ref].to_numpy(float)
+            ok = np.isfinite(e)
+            te, ee = t[ok], e[ok]
+            out.setdefault(sig, {})[str(m)] = {
+                "ise": _f(_trapz(ee**2, te)) if len(ee) else None,
+                "rms": _f(_rms(ee, te)) if len(ee) else None,
+                "max_abs": _f(np.max(np.abs(ee))) if len(ee) else None,
+            }
+    return out
+
+
+def settling_time(
+    t_s: ArrayLike,
+    y: ArrayLike,
+    target: float,
+    tol: float,
+    *,
+    t_start_s: float | None = None,
+) -> float:
+    """Time from ``t_start_s`` until ``y`` enters the band ``|y - target| <= tol`` for good.
+
+    Parameters
+    ----------
+    t_s : (T,) sample times (s), increasing
+    y : (T,) signal
+    target : final value of the band centre
+    tol : half-width of the band (same units as y), > 0
+    t_start_s : start of the manoeuvre (default: first sample)
+
+    Returns
+    -------
+    Settling time (s): 0 if always inside, NaN if the last sample is outside
+    (not settled within the record). The exit is located at the sample after
+    the last sample outside the band (no interpolation).
+    """
+    t = np.asarray(t_s, dtype=float)
+    yy = np.asarray(y, dtype=float)
+    t0 = t[0] if t_start_s is None else float(t_start_s)
+    keep = t >= t0
+    t, yy = t[keep], yy[keep]
+    if len(t) == 0:
+        return np.nan
+    outside = ~(np.abs(yy - target) <= tol)
+    if not outside.any():
+        return 0.0
+    last = int(np.flatnonzero(outside)[-1])
+    if last == len(t) - 1:
+        return np.nan
+    return float(t[last + 1] - t0)
+
+
+def _stats(values: np.ndarray) -> dict[str, float | None]:
+    if len(values) == 0:
+        return {"mean": None, "max": None, "p50": None, "p95": None, "p99": None}
+    return {
+        "mean": _f(np.mean(values)),
+        "max": _f(np.max(values)),
+        "p50": _f(np.percentile(values, 50)),
+        "p95": _f(np.percentile(values, 95)),
+        "p99": _f(np.percentile(values, 99)),
+    }
+
+
+def mpc_metrics(log: pd.DataFrame) -> dict[str, Any]:
+    """Solve-time, iteration and status statistics of the MPC columns.
+
+    Time and iteration statistics use the rows where an optimisation ran
+    (``mpc_status != -1``, i.e. not ``STATUS_NONE``); status counts use all rows.
+
+    Returns
+    -------
+    ``{"solve_time_s": {"mean", "max", "p50", "p95", "p99"}, "iterations":
+    {...}, "status_counts": {"solved": n, ...}, "n_steps", "fallback_fraction"}``;
+    empty dict without MPC columns.
+    """
+    if "mpc_status" not in log and "mpc_solve_time_s" not in log:
+        return {}
+    status = log["mpc_status"].to_numpy() if "mpc_status" in log else np.full(len(log), STATUS_SOLVED)
+    status = np.nan_to_num(status.astype(float), nan=STATUS_NONE).astype(int)
+    ran = status != STATUS_NONE
+    out: dict[str, Any] = {"n_steps": len(log)}
+    if "mpc_solve_time_s" in log:
+        out["solve_time_s"] = _stats(log["mpc_solve_time_s"].to_numpy(float)[ran])
+    if "mpc_iterations" in log:
+        out["iterations"] = _stats(log["mpc_iterations"].to_numpy(float)[ran])
+    values, counts = np.unique(status, return_counts=True)
+    out["status_counts"] = {
+        STATUS_NAMES.get(int(v), str(int(v))): int(c) for v, c in zip(values, counts, strict=True)
+    }
+    out["fallback_fraction"] = _f(np.mean(status[ran] == STATUS_FALLBACK)) if ran.any() else None
+    return out
+
+
+def compute_metrics(
+    log: pd.DataFrame,
+    *,
+    waypoints_ned_m: Mapping[Any, ArrayLike] | Sequence[ArrayLike] | None = None,
+    acceptance_radius_m: float = 30.0,
+    obstacles_ned_m: ArrayLike | None = None,
+    safety_radius_m: ArrayLike | None = None,
+    leader: Any | None = None,
+    slots_m: Mapping[Any, ArrayLike] | Sequence[ArrayLike] | None = None,
+    slot_frame: Literal["ned", "heading"] = "ned",
+    min_separation_m: float | None = None,
+    t_start_s: float | None = None,
+) -> dict[str, Any]:
+    """All metrics the geometry allows, as one JSON-serialisable dict.
+
+    Keys: ``duration_s``, ``members``, and when applicable ``waypoints``,
+    ``obstacles``, ``separation`` (N > 1), ``formation`` (leader and slots
+    given), ``tracking`` (reference columns present), ``mpc`` (MPC columns).
+    ``t_start_s`` applies to the formation and tracking errors only.
+    """
+    t = log["t_s"].to_numpy(float)
+    ids = members(log)
+    out: dict[str, Any] = {
+        "duration_s": _f(t.max() - t.min()) if len(t) else None,
+        "members": [str(m) for m in ids],
+    }
+    if waypoints_ned_m is not None:
+        out["waypoints"] = waypoint_metrics(log, waypoints_ned_m, acceptance_radius_m=acceptance_radius_m)
+    if obstacles_ned_m is not None and np.size(obstacles_ned_m) > 0:
+        out["obstacles"] = obstacle_metrics(log, obstacles_ned_m, safety_radius_m)
+    if len(ids) > 1:
+        out["separation"] = separation_metrics(log, min_separation_m=min_separation_m)
+    if leader is not None and slots_m is not None:
+        out["formation"] = formation_metrics(log, leader, slots_m, slot_frame=slot_frame, t_start_s=t_start_s)
+    tracking = tracking_metrics(log, t_start_s=t_start_s)
+    if tracking:
+        out["tracking"] = tracking
+    mpc = mpc_metrics(log)
+    if mpc:
+        out["mpc"] = mpc
+    return out

@@ -1,0 +1,412 @@
+"""Plots of a tidy flight log (PNG files), for N = 1..10 members.
+
+Every function takes the log DataFrame (columns ``t_s``, ``member``, ``x_m``,
+... as written by the logger), optional mission geometry and an output path,
+writes one PNG and returns its path. Figures are built on the Agg canvas
+directly (no pyplot, no display, no global state), so plotting is safe in
+worker processes and threads.
+
+Conventions: the horizontal plots put **east on the horizontal axis and north
+on the vertical axis** (a map); altitude is ``-z`` (m above the mission
+origin); angles and rates are shown in degrees and deg/s; each member has one
+colour in all figures; references are dashed in the member's colour. Columns
+that are not in the log are skipped (the panel says so).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterable, Mapping, Sequence
+from itertools import combinations
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pandas as pd
+from matplotlib.backends.backend_agg import FigureCanvasAgg
+from matplotlib.figure import Figure
+from matplotlib.lines import Line2D
+from matplotlib.patches import Circle
+from mpl_toolkits.mplot3d import Axes3D  # noqa: F401  (registers the 3d projection)
+from numpy.typing import ArrayLike
+
+from uav_jsbsim.sim.metrics import members, per_member_geometry
+
+__all__ = [
+    "plot_air_data",
+    "plot_all",
+    "plot_attitude",
+    "plot_clearance",
+    "plot_controls",
+    "plot_rates",
+    "plot_top_view",
+    "plot_trajectory_3d",
+]
+
+Geometry = Mapping[Any, ArrayLike] | Sequence[ArrayLike] | None
+
+#: Candidate column names of the actuator commands (first found is used).
+CONTROL_COLUMNS: dict[str, tuple[str, ...]] = {
+    "aileron": ("aileron_rad", "da_rad", "aileron_cmd_rad"),
+    "elevator": ("elevator_rad", "de_rad", "elevator_cmd_rad"),
+    "rudder": ("rudder_rad", "dr_rad", "rudder_cmd_rad"),
+    "throttle": ("throttle", "dt", "throttle_cmd"),
+}
+DPI = 120
+
+
+def _colour(i: int) -> str:
+    return f"C{i % 10}"
+
+
+def _new_figure(*, size: tuple[float, float] = (10.0, 7.0)) -> Figure:
+    fig = Figure(figsize=size, layout="constrained")
+    FigureCanvasAgg(fig)
+    return fig
+
+
+def _save(fig: Figure, path: str | Path) -> Path:
+    out = Path(path)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(out, dpi=DPI)
+    return out
+
+
+def _tracks(log: pd.DataFrame) -> list[tuple[int, Any, pd.DataFrame]]:
+    return [
+        (i, m, log[log["member"] == m].sort_values("t_s", kind="stable")) for i, m in enumerate(members(log))
+    ]
+
+
+def _member_legend(fig: Figure, ids: Sequence[Any], extra: Iterable[Line2D] = ()) -> None:
+    handles = [Line2D([], [], color=_colour(i), label=f"member {m}") for i, m in enumerate(ids)]
+    handles += list(extra)
+    fig.legend(handles=handles, loc="outside upper center", ncol=min(len(handles), 6), fontsize="small")
+
+
+def _obstacles(obstacles_ned_m: ArrayLike | None, radius: ArrayLike | None) -> tuple[np.ndarray, np.ndarray]:
+    if obstacles_ned_m is None or np.size(obstacles_ned_m) == 0:
+        return np.zeros((0, 3)), np.zeros(0)
+    obs = np.asarray(obstacles_ned_m, dtype=float).reshape(-1, 3)
+    r = np.broadcast_to(np.asarray(np.nan if radius is None else radius, dtype=float), (obs.shape[0],))
+    return obs, np.asarray(r)
+
+
+def plot_trajectory_3d(
+    log: pd.DataFrame,
+    path: str | Path,
+    *,
+    waypoints_ned_m: Geometry = None,
+    obstacles_ned_m: ArrayLike | None = None,
+    safety_radius_m: ArrayLike | None = None,
+) -> Path:
+    """3D trajectories (east, north, altitude) with waypoints and obstacle safety spheres."""
+    fig = _new_figure(size=(10.0, 8.0))
+    ax = fig.add_subplot(projection="3d")
+    tracks = _tracks(log)
+    ids = [m for _, m, _ in tracks]
+    for i, _m, tr in tracks:
+        e, n, h = tr["y_m"].to_numpy(), tr["x_m"].to_numpy(), -tr["z_m"].to_numpy()
+        ax.plot(e, n, h, color=_colour(i), lw=1.5)
+        ax.scatter(e[:1], n[:1], h[:1], color=_colour(i), marker="o", s=25)
+    extra = [
+        Line2D([], [], color="k", marker="o", ls="", label="start"),
+    ]
+    if waypoints_ned_m is not None:
+        for m, wps in per_member_geometry(waypoints_ned_m, ids).items():
+            w = np.asarray(wps, dtype=float).reshape(-1, 3)
+            i = ids.index(m)
+            ax.scatter(w[:, 1], w[:, 0], -w[:, 2], color=_colour(i), marker="^", s=40, edgecolors="k")
+        extra.append(Line2D([], [], color="k", marker="^", ls="", label="waypoint"))
+    obs, radius = _obstacles(obstacles_ned_m, safety_radius_m)
+    u, v = np.mgrid[0 : 2 * np.pi : 24j, 0 : np.pi : 12j]
+    for o, r in zip(obs, radius, strict=True):
+        ax.scatter([o[1]], [o[0]], [-o[2]], color="k", marker="X", s=60)
+        if np.isfinite(r) and r > 0:
+            ax.plot_wireframe(
+                o[1] + r * np.cos(u) * np.sin(v),
+                o[0] + r * np.sin(u) * np.sin(v),
+                -o[2] + r * np.cos(v),
+                color="0.4",
+                lw=0.4,
+                alpha=0.6,
+            )
+    if len(obs):
+        extra.append(Line2D([], [], color="k", marker="X", ls="", label="obstacle (sphere: safety radius)"))
+    ax.set_xlabel("east y (m)")
+    ax.set_ylabel("north x (m)")
+    ax.set_zlabel("altitude -z (m)")
+    ax.set_title("3D trajectories (mission NED frame; axes not to equal scale)")
+    _member_legend(fig, ids, extra)
+    return _save(fig, path)
+
+
+def plot_top_view(
+    log: pd.DataFrame,
+    path: str | Path,
+    *,
+    waypoints_ned_m: Geometry = None,
+    acceptance_radius_m: float | None = 30.0,
+    obstacles_ned_m: ArrayLike | None = None,
+    safety_radius_m: ArrayLike | None = None,
+    obstacle_trigger_m: float | None = 250.0,
+) -> Path:
+    """Top view: east horizontal, north vertical, equal scale; trigger and acceptance circles."""
+    fig = _new_figure(size=(9.0, 9.0))
+    ax = fig.add_subplot()
+    tracks = _tracks(log)
+    ids = [m for _, m, _ in tracks]
+    for i, _m, tr in tracks:
+        e, n = tr["y_m"].to_numpy(), tr["x_m"].to_numpy()
+        ax.plot(e, n, color=_colour(i), lw=1.5)
+        ax.plot(e[:1], n[:1], "o", color=_colour(i))
+        ax.plot(e[-1:], n[-1:], "s", color=_colour(i), ms=4)
+    extra = [
+        Line2D([], [], color="k", marker="o", ls="", label="start"),
+        Line2D([], [], color="k", marker="s", ls="", ms=4, label="end"),
+    ]
+    if waypoints_ned_m is not None:
+        for m, wps in per_member_geometry(waypoints_ned_m, ids).items():
+            w = np.asarray(wps, dtype=float).reshape(-1, 3)
+            i = ids.index(m)
+            ax.plot(w[:, 1], w[:, 0], "^", color=_colour(i), mec="k", ms=7)
+            ax.plot(w[:, 1], w[:, 0], ":", color=_colour(i), lw=0.8)
+            if acceptance_radius_m:
+                for wp in w:
+                    ax.add_patch(
+                        Circle((wp[1], wp[0]), acceptance_radius_m, fill=False, ec=_colour(i), ls=":")
+                    )
+        label = "waypoint" + (f" ({acceptance_radius_m:g} m acceptance)" if acceptance_radius_m else "")
+        extra.append(Line2D([], [], color="k", marker="^", ls=":", label=label))
+    obs, radius = _obstacles(obstacles_ned_m, safety_radius_m)
+    for o, r in zip(obs, radius, strict=True):
+        ax.plot(o[1], o[0], "kX", ms=9)
+        if np.isfinite(r) and r > 0:
+            ax.add_patch(Circle((o[1], o[0]), r, fc="0.6", ec="k", alpha=0.5))
+        if obstacle_trigger_m:
+            ax.add_patch(Circle((o[1], o[0]), obstacle_trigger_m, fill=False, ec="r", ls="--"))
+    if len(obs):
+        extra.append(Line2D([], [], color="k", marker="X", ls="", label="obstacle (grey: safety radius)"))
+        if obstacle_trigger_m:
+            extra.append(Line2D([], [], color="r", ls="--", label=f"trigger {obstacle_trigger_m:g} m"))
+    ax.set_aspect("equal", adjustable="datalim")
+    ax.autoscale_view()
+    ax.grid(True, alpha=0.3)
+    ax.set_xlabel("east y (m)")
+    ax.set_ylabel("north x (m)")
+    ax.set_title("Top view (north up)")
+    _member_legend(fig, ids, extra)
+    return _save(fig, path)
+
+
+def plot_clearance(
+    log: pd.DataFrame,
+    path: str | Path,
+    *,
+    obstacles_ned_m: ArrayLike | None = None,
+    safety_radius_m: ArrayLike | None = None,
+    obstacle_trigger_m: float | None = 250.0,
+    d0_m: float | None = None,
+    min_separation_m: float | None = None,
+    d_max_m: float | None = None,
+) -> Path:
+    """Member-obstacle clearance and member-member distance vs time, with threshold lines.
+
+    Member-member: every pair when there are at most 10 pairs (N <= 5), else
+    each member's nearest-neighbour distance.
+    """
+    fig = _new_figure(size=(10.0, 7.5))
+    ax_o, ax_m = fig.subplots(2, 1, sharex=True)
+    tracks = _tracks(log)
+    ids = [m for _, m, _ in tracks]
+    obs, radius = _obstacles(obstacles_ned_m, safety_radius_m)
+    styles = ["-", "--", "-.", ":"]
+    if len(obs):
+        for i, _m, tr in tracks:
+            p = tr[["x_m", "y_m", "z_m"]].to_numpy(float)
+            for j, o in enumerate(obs):
+                ax_o.plot(
+                    tr["t_s"],
+                    np.linalg.norm(p - o, axis=1),
+                    color=_colour(i),
+                    ls=styles[j % len(styles)],
+                    lw=1.2,
+                )
+        if obstacle_trigger_m:
+            ax_o.axhline(
+                obstacle_trigger_m, color="r", ls="--", lw=1, label=f"trigger {obstacle_trigger_m:g} m"
+            )
+        for j, r in enumerate(radius):
+            if np.isfinite(r):
+                ax_o.axhline(
+                    r, color="k", ls=styles[j % len(styles)], lw=1, label=f"safety radius obs {j}: {r:g} m"
+                )
+        ax_o.legend(fontsize="small", loc="upper right")
+        if len(obs) > 1:
+            ax_o.set_title("line style = obstacle index", fontsize="small")
+    else:
+        ax_o.text(0.5, 0.5, "no obstacles", ha="center", va="center", transform=ax_o.transAxes)
+    ax_o.set_ylabel("clearance to obstacle centre (m)")
+    ax_o.grid(True, alpha=0.3)
+
+    if len(ids) > 1:
+        piv = log.pivot_table(index="t_s", columns="member", values=["x_m", "y_m", "z_m"], aggfunc="first")
+        t = piv.index.to_numpy(float)
+        pos = np.stack([piv[c].loc[:, ids].to_numpy(float) for c in ("x_m", "y_m", "z_m")], axis=-1)
+        pairs = list(combinations(range(len(ids)), 2))
+        if len(pairs) <= 10:
+            for k, (a, b) in enumerate(pairs):
+                ax_m.plot(t, np.linalg.norm(pos[:, a] - pos[:, b], axis=1), color=f"C{k % 10}",
+                          label=f"{ids[a]}-{ids[b]}")  # fmt: skip
+            ax_m.set_title("member pairs", fontsize="small")
+        else:
+            d = np.linalg.norm(pos[:, :, None, :] - pos[:, None, :, :], axis=-1)
+            idx = np.arange(len(ids))
+            d[:, idx, idx] = np.inf
+            for i in idx:
+                ax_m.plot(t, d[:, i].min(axis=1), color=_colour(i), label=f"member {ids[i]} nearest")
+            ax_m.set_title("nearest-neighbour distance per member", fontsize="small")
+        for value, style, name in (
+            (d0_m, "--", "repulsion d0"),
+            (min_separation_m, "-", "min separation"),
+            (d_max_m, ":", "d_max"),
+        ):
+            if value:
+                ax_m.axhline(value, color="k", ls=style, lw=1, label=f"{name} {value:g} m")
+        ax_m.legend(fontsize="x-small", ncol=2, loc="upper right")
+    else:
+        ax_m.text(0.5, 0.5, "single member", ha="center", va="center", transform=ax_m.transAxes)
+    ax_m.set_ylabel("member-member distance (m)")
+    ax_m.set_xlabel("time t (s)")
+    ax_m.grid(True, alpha=0.3)
+    _member_legend(fig, ids)
+    return _save(fig, path)
+
+
+def _panels(
+    log: pd.DataFrame,
+    path: str | Path,
+    panels: Sequence[tuple[Sequence[str], Sequence[str], str, float]],
+    title: str,
+    *,
+    unwrap: Sequence[bool] | None = None,
+) -> Path:
+    """Time-series panels: (signal candidates, reference candidates, y label, scale)."""
+    fig = _new_figure(size=(10.0, 2.4 * len(panels) + 1.0))
+    axes = np.atleast_1d(fig.subplots(len(panels), 1, sharex=True))
+    tracks = _tracks(log)
+    ids = [m for _, m, _ in tracks]
+    any_ref = False
+    for k, (ax, (sig_names, ref_names, ylabel, scale)) in enumerate(zip(axes, panels, strict=True)):
+        sig = next((c for c in sig_names if c in log.columns), None)
+        ref = next((c for c in ref_names if c in log.columns), None)
+        if sig is None and ref is None:
+            ax.text(0.5, 0.5, f"{sig_names[0]} not logged", ha="center", va="center", transform=ax.transAxes)
+        for i, _m, tr in tracks:
+            t = tr["t_s"].to_numpy(float)
+            for col, ls in ((sig, "-"), (ref, "--")):
+                if col is None:
+                    continue
+                y = tr[col].to_numpy(float)
+                if unwrap is not None and unwrap[k]:
+                    ok = np.isfinite(y)
+                    y = y.copy()
+                    y[ok] = np.unwrap(y[ok])
+                ax.plot(t, y * scale, color=_colour(i), ls=ls, lw=1.2 if ls == "-" else 1.0)
+        any_ref |= ref is not None
+        ax.set_ylabel(ylabel)
+        ax.grid(True, alpha=0.3)
+    axes[-1].set_xlabel("time t (s)")
+    axes[0].set_title(title)
+    extra = [Line2D([], [], color="k", ls="--", label="reference / command")] if any_ref else []
+    _member_legend(fig, ids, extra)
+    return _save(fig, path)
+
+
+DEG = 180.0 / np.pi
+
+
+def plot_rates(log: pd.DataFrame, path: str | Path) -> Path:
+    """Body rates p, q, r (deg/s) and their references/commands (``*_ref_rad_s``)."""
+    panels = [
+        (["p_rad_s"], ["p_ref_rad_s", "p_cmd_rad_s"], "roll rate p (deg/s)", DEG),
+        (["q_rad_s"], ["q_ref_rad_s", "q_cmd_rad_s"], "pitch rate q (deg/s)", DEG),
+        (["r_rad_s"], ["r_ref_rad_s", "r_cmd_rad_s"], "yaw rate r (deg/s)", DEG),
+    ]
+    return _panels(log, path, panels, "Body rates and references")
+
+
+def plot_controls(log: pd.DataFrame, path: str | Path) -> Path:
+    """Surface deflections (deg) and throttle (0..1)."""
+    panels = [
+        (CONTROL_COLUMNS["aileron"], (), "aileron (deg)", DEG),
+        (CONTROL_COLUMNS["elevator"], (), "elevator (deg, + nose down)", DEG),
+        (CONTROL_COLUMNS["rudder"], (), "rudder (deg)", DEG),
+        (CONTROL_COLUMNS["throttle"], (), "throttle (0..1)", 1.0),
+    ]
+    return _panels(log, path, panels, "Actuator commands")
+
+
+def plot_air_data(log: pd.DataFrame, path: str | Path) -> Path:
+    """Airspeed (m/s), angle of attack and sideslip (deg), with references when logged."""
+    panels = [
+        (["vt_m_s"], ["vt_ref_m_s", "airspeed_ref_m_s"], "airspeed V_T (m/s)", 1.0),
+        (["alpha_rad"], ["alpha_ref_rad"], "angle of attack alpha (deg)", DEG),
+        (["beta_rad"], ["beta_ref_rad"], "sideslip beta (deg)", DEG),
+    ]
+    return _panels(log, path, panels, "Airspeed and aerodynamic angles")
+
+
+def plot_attitude(log: pd.DataFrame, path: str | Path) -> Path:
+    """Euler angles phi, theta, psi (deg, psi unwrapped), with references when logged."""
+    panels = [
+        (["phi_rad"], ["phi_ref_rad", "phi_cmd_rad"], "bank phi (deg)", DEG),
+        (["theta_rad"], ["theta_ref_rad"], "pitch theta (deg)", DEG),
+        (["psi_rad"], ["psi_ref_rad"], "heading psi (deg, unwrapped)", DEG),
+    ]
+    return _panels(log, path, panels, "Euler angles", unwrap=[False, False, True])
+
+
+def plot_all(
+    log: pd.DataFrame,
+    out_dir: str | Path,
+    *,
+    waypoints_ned_m: Geometry = None,
+    acceptance_radius_m: float | None = 30.0,
+    obstacles_ned_m: ArrayLike | None = None,
+    safety_radius_m: ArrayLike | None = None,
+    obstacle_trigger_m: float | None = 250.0,
+    d0_m: float | None = None,
+    min_separation_m: float | None = None,
+    d_max_m: float | None = None,
+    prefix: str = "",
+) -> dict[str, Path]:
+    """Write every plot into ``out_dir``; returns ``{name: path}``.
+
+    Names: ``trajectory_3d``, ``top_view``, ``clearance``, ``rates``,
+    ``controls``, ``air_data``, ``attitude`` (files ``<prefix><name>.png``).
+    """
+    out = Path(out_dir)
+
+    def p(name: str) -> Path:
+        return out / f"{prefix}{name}.png"
+
+    return {
+        "trajectory_3d": plot_trajectory_3d(
+            log, p("trajectory_3d"), waypoints_ned_m=waypoints_ned_m,
+            obstacles_ned_m=obstacles_ned_m, safety_radius_m=safety_radius_m,
+        ),
+        "top_view": plot_top_view(
+            log, p("top_view"), waypoints_ned_m=waypoints_ned_m, acceptance_radius_m=acceptance_radius_m,
+            obstacles_ned_m=obstacles_ned_m, safety_radius_m=safety_radius_m,
+            obstacle_trigger_m=obstacle_trigger_m,
+        ),
+        "clearance": plot_clearance(
+            log, p("clearance"), obstacles_ned_m=obstacles_ned_m, safety_radius_m=safety_radius_m,
+            obstacle_trigger_m=obstacle_trigger_m, d0_m=d0_m, min_separation_m=min_separation_m,
+            d_max_m=d_max_m,
+        ),
+        "rates": plot_rates(log, p("rates")),
+        "controls": plot_controls(log, p("controls")),
+        "air_data": plot_air_data(log, p("air_data")),
+        "attitude": plot_attitude(log, p("attitude")),
+    }  # fmt: skip

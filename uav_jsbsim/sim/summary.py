@@ -1,0 +1,257 @@
+"""After a run: metrics into ``summary.json``, plots into PNG files.
+
+Reads the run's own ``log.csv`` back (so the summary describes exactly what
+was logged), computes the metrics of :mod:`uav_jsbsim.sim.metrics`, adds the
+experiment-specific ones (rate tracking with preview lead, attitude hold), and
+writes the JSON atomically.
+"""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pandas as pd
+
+from uav_jsbsim.mission import Mission, mission_to_toml_dict
+from uav_jsbsim.sim.metrics import compute_metrics, settling_time
+
+#: Band for "settled" and "steady" attitude errors (rad): the paper's 0.01 rad.
+ATTITUDE_BAND_RAD = 0.01
+
+
+def _f(v: Any) -> float | None:
+    try:
+        x = float(v)
+    except (TypeError, ValueError):
+        return None
+    return x if math.isfinite(x) else None
+
+
+def rate_tracking_metrics(log: pd.DataFrame, mission: Mission) -> dict:
+    """Preview lead at every square-wave edge, and how much the command moves.
+
+    For each edge of the p and q references (time t_e, jump from r- to r+):
+    ``fraction_at_edge`` is (y(t_e) - r-) / (r+ - r-), the share of the jump the
+    rate has already made when the reference jumps (> 0 means the response
+    started before the edge: preview); ``lead_s`` is how long before t_e the
+    rate had made 10 % of the jump (NaN if it had not by t_e).
+    """
+    out: dict[str, Any] = {}
+    m0 = log[log.member == log.member.min()].sort_values("t_s")
+    t = m0.t_s.to_numpy()
+    for axis in ("p", "q", "r"):
+        sig = getattr(mission.reference, axis)
+        y = m0[f"{axis}_rad_s"].to_numpy()
+        edges = []
+        for te in sig.edges_s(t[-1] - 0.5):
+            before = float(sig(te - 1e-6))
+            after = float(sig(te + 1e-6))
+            jump = after - before
+            if abs(jump) < 1e-9 or sig.shape != "square":
+                continue
+            frac = float((np.interp(te, t, y) - before) / jump)
+            win = (t >= te - 0.5) & (t <= te)
+            moved = (y[win] - before) / jump >= 0.1
+            lead = float(te - t[win][np.argmax(moved)]) if moved.any() else float("nan")
+            edges.append({"t_edge_s": float(te), "fraction_at_edge": frac, "lead_s": _f(lead)})
+        if edges:
+            out[axis] = {
+                "edges": edges,
+                "mean_fraction_at_edge": float(np.mean([e["fraction_at_edge"] for e in edges])),
+                "mean_lead_s": _f(np.nanmean([e["lead_s"] if e["lead_s"] is not None else np.nan for e in edges]))
+                if any(e["lead_s"] is not None for e in edges) else None,
+            }  # fmt: skip
+    # Smoothness of the virtual input: largest step-to-step change of each surface.
+    for c in ("aileron_rad", "elevator_rad", "rudder_rad"):
+        out.setdefault("max_surface_step_rad", {})[c] = float(np.max(np.abs(np.diff(m0[c].to_numpy()))))
+    return out
+
+
+def attitude_metrics(log: pd.DataFrame, mission: Mission) -> dict:
+    """Steady error (mean |e| over the last quarter), ISE and settling time per attitude axis."""
+    out: dict[str, Any] = {}
+    m0 = log[log.member == log.member.min()].sort_values("t_s")
+    t = m0.t_s.to_numpy()
+    t_start = max(
+        (getattr(mission.reference, a).start_s for a in ("phi", "theta", "beta")), default=0.0
+    )
+    tail = t >= t[0] + 0.75 * (t[-1] - t[0])
+    after = t >= t_start
+    for axis in ("phi", "theta", "beta"):
+        y = m0[f"{axis}_rad"].to_numpy()
+        r = m0[f"{axis}_ref_rad"].to_numpy()
+        e = y - r
+        ise = float(np.sum(0.5 * (e[after][1:] ** 2 + e[after][:-1] ** 2) * np.diff(t[after])))
+        ts = settling_time(t, y, float(r[-1]), ATTITUDE_BAND_RAD, t_start_s=t_start)
+        out[axis] = {
+            "steady_error_rad": float(np.mean(np.abs(e[tail]))),
+            "max_abs_error_after_settling_rad": float(np.max(np.abs(e[tail]))),
+            "ise_rad2_s": ise,
+            "settling_time_s": _f(ts),
+        }
+    out["band_rad"] = ATTITUDE_BAND_RAD
+    return out
+
+
+def _geometry(mission: Mission) -> dict:
+    from uav_jsbsim.sim.laws import formation_params, guidance_params
+
+    _, wp = guidance_params(mission.guidance)
+    fp = formation_params(mission.formation)
+    g: dict[str, Any] = {
+        "waypoints_ned_m": [np.asarray(m.waypoints_m, dtype=float).reshape(-1, 3) for m in mission.members],
+        "acceptance_radius_m": wp.acceptance_radius_m,
+        "obstacles_ned_m": np.array([o.position_m for o in mission.obstacles], dtype=float).reshape(-1, 3)
+        if mission.obstacles else None,
+        "safety_radius_m": np.array([o.safety_radius_m for o in mission.obstacles]) if mission.obstacles else None,
+    }  # fmt: skip
+    leaders = {m.leader for m in mission.members if m.leader is not None}
+    return g | {"fp": fp, "leader": next(iter(leaders)) if len(leaders) == 1 else None}
+
+
+def write_outputs(
+    mission: Mission,
+    out: Path,
+    *,
+    status: str,
+    detail: str,
+    steps: int,
+    wall_time_s: float,
+    trims: list,
+    laws,
+    plots: bool,
+) -> dict:
+    from uav_jsbsim.sim.runner import write_json_atomic
+
+    log_path = out / "log.csv"
+    log = pd.read_csv(log_path) if log_path.is_file() else pd.DataFrame()
+    sim_time = float(log.t_s.max()) if len(log) else 0.0
+    summary: dict[str, Any] = {
+        "mission": mission.name,
+        "status": status,
+        "detail": detail,
+        "backend": mission.sim.backend,
+        "earth": mission.sim.earth,
+        "controller": mission.controller.kind,
+        "members": mission.member_names(),
+        "steps": steps,
+        "sim_time_s": sim_time,
+        "wall_time_s": wall_time_s,
+        "realtime_factor": sim_time / wall_time_s if wall_time_s > 0 else None,
+        "trim": [t.as_dict() for t in trims],
+        "headline": [],
+    }
+    if len(log) == 0:
+        write_json_atomic(out / "summary.json", summary)
+        return summary
+    kind = mission.reference.kind
+    geo = _geometry(mission)
+    fp = geo["fp"]
+    slots = None
+    if geo["leader"] is not None:
+        slots = [np.asarray(m.slot_offset_m or (0.0, 0.0, 0.0), dtype=float) for m in mission.members]
+    metrics = compute_metrics(
+        log,
+        waypoints_ned_m=geo["waypoints_ned_m"] if kind == "waypoints" else None,
+        acceptance_radius_m=geo["acceptance_radius_m"],
+        obstacles_ned_m=geo["obstacles_ned_m"],
+        safety_radius_m=geo["safety_radius_m"],
+        leader=geo["leader"],
+        slots_m=slots,
+        slot_frame=fp.slot_frame,
+        min_separation_m=fp.min_separation_m,
+    )
+    summary["metrics"] = metrics
+    if kind == "rates":
+        summary["rate_tracking"] = rate_tracking_metrics(log, mission)
+        for ax, v in summary["rate_tracking"].items():
+            if isinstance(v, dict) and "mean_fraction_at_edge" in v:
+                summary["headline"].append(
+                    f"{ax}: at the square-wave edges the rate has already made "
+                    f"{100 * v['mean_fraction_at_edge']:.0f}% of the jump (preview); "
+                    f"RMS error {metrics['tracking'][f'{ax}_rad_s']['0']['rms']:.3g} rad/s"
+                )
+    elif kind == "attitude":
+        summary["attitude"] = attitude_metrics(log, mission)
+        for ax in ("phi", "theta", "beta"):
+            a = summary["attitude"][ax]
+            summary["headline"].append(
+                f"{ax}: steady error {a['steady_error_rad']:.2e} rad, ISE {a['ise_rad2_s']:.3e} rad^2 s, "
+                f"settling {a['settling_time_s']} s"
+            )
+    else:
+        if laws is not None:
+            summary["waypoint_manager"] = laws.manager.summary()
+        wps = metrics.get("waypoints")
+        if wps:
+            summary["headline"].append(_waypoint_headline(wps, geo["acceptance_radius_m"]))
+        if metrics.get("obstacles"):
+            summary["headline"].append(_obstacle_headline(metrics["obstacles"]))
+        if metrics.get("separation"):
+            s = metrics["separation"]
+            summary["headline"].append(f"minimum member separation {s.get('min_distance_m'):.1f} m at t = {s.get('time_s')} s")
+        if metrics.get("formation"):
+            summary["headline"].append(f"formation error: {metrics['formation'].get('overall', metrics['formation'])}")
+    mpc = metrics.get("mpc")
+    if mpc:
+        summary["headline"].append(f"MPC: {mpc}")
+    summary["mission_resolved"] = mission_to_toml_dict(mission)
+    if plots:
+        from uav_jsbsim.sim.plots import plot_all
+
+        files = plot_all(
+            log, out,
+            waypoints_ned_m=geo["waypoints_ned_m"] if kind == "waypoints" else None,
+            acceptance_radius_m=geo["acceptance_radius_m"],
+            obstacles_ned_m=geo["obstacles_ned_m"], safety_radius_m=geo["safety_radius_m"],
+            obstacle_trigger_m=fp.obstacle_trigger_m if mission.obstacles else None,
+            d0_m=fp.d0_m if mission.n_members > 1 else None,
+            min_separation_m=fp.min_separation_m if mission.n_members > 1 else None,
+            d_max_m=fp.d_max_m if mission.n_members > 1 else None,
+        )  # fmt: skip
+        summary["plots"] = sorted(Path(p).name for p in files.values())
+    write_json_atomic(out / "summary.json", summary)
+    return summary
+
+
+def _waypoint_headline(wps: Any, radius: float) -> str:
+    return f"waypoints (acceptance {radius:g} m): {wps}"
+
+
+def _obstacle_headline(obs: Any) -> str:
+    return f"obstacles: {obs}"
+
+
+def comparison_table(main_kind: str, main: dict, others: dict[str, dict]) -> dict:
+    """ISE and settling time of each controller on the same mission, and who wins."""
+    rows = {main_kind: main}
+    rows.update(others)
+    table: dict[str, Any] = {"controllers": {}, "headline": []}
+    for kind, s in rows.items():
+        att = s.get("attitude")
+        if att:
+            table["controllers"][kind] = {
+                ax: {k: att[ax][k] for k in ("ise_rad2_s", "settling_time_s", "steady_error_rad")}
+                for ax in ("phi", "theta", "beta")
+            }
+        elif s.get("metrics", {}).get("tracking"):
+            table["controllers"][kind] = {
+                sig: v.get("0", next(iter(v.values()))) for sig, v in s["metrics"]["tracking"].items()
+            }
+    if all("phi" in v for v in table["controllers"].values()) and len(table["controllers"]) > 1:
+        total = {k: sum(v[ax]["ise_rad2_s"] for ax in ("phi", "theta", "beta")) for k, v in table["controllers"].items()}
+        best = min(total, key=total.get)
+        table["total_ise_rad2_s"] = total
+        table["winner_by_ise"] = best
+        for other in total:
+            if other != main_kind:
+                ratio = total[other] / total[main_kind] if total[main_kind] > 0 else float("inf")
+                verdict = "wins" if best == main_kind else "does NOT win"
+                table["headline"].append(
+                    f"comparison: {main_kind} {verdict} against {other}: total ISE "
+                    f"{total[main_kind]:.3e} vs {total[other]:.3e} rad^2 s ({ratio:.1f}x)"
+                )
+    return table
