@@ -180,7 +180,8 @@ def write_outputs(
             a = summary["attitude"][ax]
             summary["headline"].append(
                 f"{ax}: steady error {a['steady_error_rad']:.2e} rad, ISE {a['ise_rad2_s']:.3e} rad^2 s, "
-                f"settling {a['settling_time_s']} s"
+                f"settling ({ATTITUDE_BAND_RAD} rad band) "
+                + (f"{a['settling_time_s']:.2f} s" if a["settling_time_s"] is not None else "never")
             )
     else:
         if laws is not None:
@@ -192,12 +193,24 @@ def write_outputs(
             summary["headline"].append(_obstacle_headline(metrics["obstacles"]))
         if metrics.get("separation"):
             s = metrics["separation"]
-            summary["headline"].append(f"minimum member separation {s.get('min_distance_m'):.1f} m at t = {s.get('time_s')} s")
+            summary["headline"].append(
+                f"minimum separation {s['min_distance_m']:.1f} m between members {'-'.join(s['pair'])} "
+                f"at t = {s['t_s']:.1f} s"
+            )
         if metrics.get("formation"):
-            summary["headline"].append(f"formation error: {metrics['formation'].get('overall', metrics['formation'])}")
+            for member, f in metrics["formation"].items():
+                summary["headline"].append(
+                    f"slot error of member {member}: RMS {f['rms_m']:.1f} m, max {f['max_m']:.1f} m "
+                    f"(t = {f['t_max_s']:.1f} s), final {f['final_m']:.2f} m"
+                )
     mpc = metrics.get("mpc")
-    if mpc:
-        summary["headline"].append(f"MPC: {mpc}")
+    if mpc and mpc.get("solve_time_s", {}).get("mean") is not None:
+        st = mpc["solve_time_s"]
+        counts = ", ".join(f"{k} {v}" for k, v in mpc.get("status_counts", {}).items())
+        summary["headline"].append(
+            f"MPC solve time mean {1e6 * st['mean']:.1f} us, p99 {1e6 * st['p99']:.1f} us per member-step; "
+            f"status counts: {counts}"
+        )
     summary["mission_resolved"] = mission_to_toml_dict(mission)
     if plots:
         from uav_jsbsim.sim.plots import plot_all
@@ -217,12 +230,21 @@ def write_outputs(
     return summary
 
 
-def _waypoint_headline(wps: Any, radius: float) -> str:
-    return f"waypoints (acceptance {radius:g} m): {wps}"
+def _waypoint_headline(wps: dict, radius: float) -> str:
+    parts = []
+    for member, rows in wps.items():
+        if rows:
+            ok = sum(bool(r["reached"]) for r in rows)
+            worst = max(r["miss_distance_m"] for r in rows if r["miss_distance_m"] is not None)
+            parts.append(f"member {member}: {ok}/{len(rows)} reached (worst miss {worst:.1f} m)")
+    return f"waypoints (acceptance radius {radius:g} m): " + "; ".join(parts)
 
 
-def _obstacle_headline(obs: Any) -> str:
-    return f"obstacles: {obs}"
+def _obstacle_headline(obs: dict) -> str:
+    return (
+        f"closest approach to an obstacle centre: {obs['min_clearance_m']:.1f} m "
+        f"(member {obs['member']}, obstacle {obs['obstacle']}, t = {obs['t_s']:.1f} s)"
+    )
 
 
 def comparison_table(main_kind: str, main: dict, others: dict[str, dict]) -> dict:

@@ -26,11 +26,16 @@ def controller_for_mission(mission: Mission, trims: list | None = None) -> tuple
         raise ConfigError(f"aircraft.onboard_overrides: {exc}") from exc
     env = Environment(h_ref_m=mission.sim.h_ref_m, temperature_offset_K=mission.sim.temperature_offset_K)
     gains = dict(ctrl.gains)
+    if ctrl.kind not in ("classical", "classical_rate"):
+        # Both backends act on a command one step late (JSBSim integrates before
+        # it reads inputs); DI and MPC predict the state one step ahead for it.
+        gains.setdefault("input_delay_s", mission.sim.dt_s)
     horizon = 0
     if ctrl.kind in MPC_KINDS:
         for k, v in mission.mpc.controller_kwargs().items():
             gains.setdefault(k, v)
-        horizon = mission.mpc.horizon
+        # The MPC shifts its reference by the latency: it needs that many more preview columns.
+        horizon = mission.mpc.horizon + round(gains["input_delay_s"] / mission.mpc.ts_s)
     try:
         controller = make_controller(
             ctrl.kind, params=params, env=env, dt_s=mission.sim.dt_s * ctrl.every,
