@@ -9,13 +9,22 @@ from uav_jsbsim.analysis.modes import linearise, rigid_body_modes
 from uav_jsbsim.analysis.trim import trim
 from uav_jsbsim.backends.jsbsim_backend import EarthOptions, JSBSimBackend
 from uav_jsbsim.model.atmosphere import StandardAtmosphere
-from uav_jsbsim.state import ALPHA, BETA, P, PHI, PSI, Q, R, THETA, VT
+from uav_jsbsim.state import ALPHA, BETA, PHI, PSI, THETA, VT, P, Q, R
 
 SLUG_KG = 14.593902937206364
 SLUG_FT2_KG_M2 = 1.3558179483314004
 
 # Beard & McLain's Aerosonde (shared/reference/aerosonde.md), typed in by hand.
-PUBLISHED = {"mass_kg": 11.0, "Jx": 0.8244, "Jy": 1.135, "Jz": 1.759, "Jxz": 0.1204, "S": 0.55, "b": 2.8956, "c": 0.18994}
+PUBLISHED = {
+    "mass_kg": 11.0,
+    "Jx": 0.8244,
+    "Jy": 1.135,
+    "Jz": 1.759,
+    "Jxz": 0.1204,
+    "S": 0.55,
+    "b": 2.8956,
+    "c": 0.18994,
+}
 
 
 def _initialised(jsb):
@@ -56,7 +65,11 @@ def test_geometry_read_back_from_jsbsim(jsb, params):
 
 def test_coefficients_in_jsbsim_are_the_files(jsb, params):
     for name, value in params.coef.items():
-        prop = next(p for p in ("aero/coef/", "propulsion/prop/", "propulsion/motor/") if jsb._fdms[0].get_property_manager().hasNode(p + name))
+        prop = next(
+            p
+            for p in ("aero/coef/", "propulsion/prop/", "propulsion/motor/")
+            if jsb._fdms[0].get_property_manager().hasNode(p + name)
+        )
         assert jsb.read_property(0, prop + name) == pytest.approx(value, abs=1e-15)
     # A few spot values from the published parameter set.
     assert params.CL_alpha == 5.61 and params.Cm_de == -0.99 and params.Cn_dr == -0.069
@@ -89,7 +102,7 @@ def _random_conditions(n, seed):
     x[:, PHI] = rng.uniform(-1.2, 1.2, n)
     x[:, THETA] = rng.uniform(-0.8, 0.8, n)
     x[:, PSI] = rng.uniform(-3, 3, n)
-    x[:, P:R + 1] = rng.uniform(-2, 2, (n, 3))
+    x[:, P : R + 1] = rng.uniform(-2, 2, (n, 3))
     u = np.column_stack([rng.uniform(-0.5, 0.5, (n, 3)), rng.uniform(0, 1, n)])
     return x, u
 
@@ -149,8 +162,13 @@ def test_modes_agree_between_backends_and_with_roll_approximation(jsb, twin, par
     # Roll-subsidence approximation lambda ~ (rho V S b^2 / 4)(c3 Cl_p + c4 Cn_p).
     rho = StandardAtmosphere(0.0).density_kg_m3(1000.0)
     gam = params.Jx_kg_m2 * params.Jz_kg_m2 - params.Jxz_kg_m2**2
-    lam = rho * 25.0 * params.S_m2 * params.b_m**2 / 4 * (
-        params.Jz_kg_m2 / gam * params.Cl_p + params.Jxz_kg_m2 / gam * params.Cn_p
+    lam = (
+        rho
+        * 25.0
+        * params.S_m2
+        * params.b_m**2
+        / 4
+        * (params.Jz_kg_m2 / gam * params.Cl_p + params.Jxz_kg_m2 / gam * params.Cn_p)
     )
     assert modes["jsbsim"]["roll"].real == pytest.approx(lam, rel=0.03)
     # Short period faster than phugoid, Dutch roll oscillatory: the textbook picture.

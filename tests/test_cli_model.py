@@ -19,7 +19,12 @@ def run_cli(*args, cwd=None):
     env = dict(os.environ)
     env.pop("JSBSIM_DEBUG", None)  # the CLI must keep JSBSim quiet by itself
     return subprocess.run(
-        [sys.executable, "-m", "uav_jsbsim", *args], capture_output=True, text=True, env=env, cwd=cwd, timeout=300
+        [sys.executable, "-m", "uav_jsbsim", *args],
+        capture_output=True,
+        text=True,
+        env=env,
+        cwd=cwd,
+        timeout=300,
     )
 
 
@@ -58,7 +63,20 @@ def test_modes_json(capsys):
 
 def test_crosscheck_writes_outputs_and_exits_zero(tmp_path, capsys):
     out = tmp_path / "xc"
-    code = main(["crosscheck", "--airspeed", "25", "--altitude", "1000", "--duration", "5", "--out", str(out), "--json"])
+    code = main(
+        [
+            "crosscheck",
+            "--airspeed",
+            "25",
+            "--altitude",
+            "1000",
+            "--duration",
+            "5",
+            "--out",
+            str(out),
+            "--json",
+        ]
+    )
     assert code == 0
     summary = json.loads((out / "summary.json").read_text())
     assert summary == json.loads(capsys.readouterr().out)
@@ -74,7 +92,7 @@ def test_crosscheck_exits_one_when_a_tolerance_is_missed(tmp_path):
     code = main(["crosscheck", "--duration", "2", "--out", str(tmp_path), "--tol-position", "1e-12"])
     assert code == 1
     s = json.loads((tmp_path / "summary.json").read_text())
-    assert not s["passed"] and "x_m" in s["failed_columns"] or "y_m" in s["failed_columns"]
+    assert (not s["passed"] and "x_m" in s["failed_columns"]) or "y_m" in s["failed_columns"]
 
 
 def test_crosscheck_with_user_inputs_file(tmp_path):
@@ -92,10 +110,16 @@ def test_crosscheck_with_user_inputs_file(tmp_path):
 
 BAD_INPUTS = {
     "missing column": ("t_s,aileron_rad,elevator_rad,throttle\n0,0,0,0.5\n", "rudder_rad"),
-    "time not increasing": ("t_s,aileron_rad,elevator_rad,rudder_rad,throttle\n0,0,0,0,0.5\n1,0,0,0,0.5\n1,0,0,0,0.5\n", "strictly increasing"),
+    "time not increasing": (
+        "t_s,aileron_rad,elevator_rad,rudder_rad,throttle\n0,0,0,0,0.5\n1,0,0,0,0.5\n1,0,0,0,0.5\n",
+        "strictly increasing",
+    ),
     "nan": ("t_s,aileron_rad,elevator_rad,rudder_rad,throttle\n0,0,nan,0,0.5\n", "NaN"),
     "text": ("t_s,aileron_rad,elevator_rad,rudder_rad,throttle\n0,0,abc,0,0.5\n", "elevator_rad"),
-    "deflection beyond limits": ("t_s,aileron_rad,elevator_rad,rudder_rad,throttle\n0,0.9,0,0,0.5\n", "limits"),
+    "deflection beyond limits": (
+        "t_s,aileron_rad,elevator_rad,rudder_rad,throttle\n0,0.9,0,0,0.5\n",
+        "limits",
+    ),
     "throttle beyond limits": ("t_s,aileron_rad,elevator_rad,rudder_rad,throttle\n0,0,0,0,1.5\n", "throttle"),
 }
 

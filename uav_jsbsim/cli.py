@@ -63,7 +63,9 @@ def _backend(args: argparse.Namespace):
         return JSBSimBackend(
             1,
             aircraft=args.aircraft,
-            earth=EarthOptions(model=args.earth, h_ref_m=args.altitude, temperature_offset_K=args.temperature_offset),
+            earth=EarthOptions(
+                model=args.earth, h_ref_m=args.altitude, temperature_offset_K=args.temperature_offset
+            ),
         )
     from uav_jsbsim.backends.twin_backend import TwinBackend
     from uav_jsbsim.model.params import load_params
@@ -91,8 +93,19 @@ def cmd_trim(args: argparse.Namespace) -> int:
     if args.json:
         print(json.dumps(d))
     else:
-        print(f"Trim on {args.backend}: V_T {tr.airspeed_m_s:g} m/s at {tr.altitude_m:g} m, dT {tr.temperature_offset_K:g} K")
-        for k in ("alpha_rad", "beta_rad", "theta_rad", "elevator_rad", "aileron_rad", "rudder_rad", "throttle"):
+        print(
+            f"Trim on {args.backend}: V_T {tr.airspeed_m_s:g} m/s at {tr.altitude_m:g} m, "
+            f"dT {tr.temperature_offset_K:g} K"
+        )
+        for k in (
+            "alpha_rad",
+            "beta_rad",
+            "theta_rad",
+            "elevator_rad",
+            "aileron_rad",
+            "rudder_rad",
+            "throttle",
+        ):
             print(f"  {k:14s} {d[k]: .6f}")
         print(f"  {'residual':14s} {tr.residual:.2e}")
     return EXIT_OK
@@ -108,7 +121,9 @@ def cmd_modes(args: argparse.Namespace) -> int:
     a, _ = linearise(backend, tr)
     modes = rigid_body_modes(a)
     if args.json:
-        print(json.dumps({"backend": args.backend, "trim": tr.as_dict(), "modes": [m.as_dict() for m in modes]}))
+        print(
+            json.dumps({"backend": args.backend, "trim": tr.as_dict(), "modes": [m.as_dict() for m in modes]})
+        )
     else:
         print(f"Rigid-body modes on {args.backend} at {args.airspeed:g} m/s, {args.altitude:g} m:")
         print(f"  {'mode':14s} {'eigenvalue (1/s)':>26s} {'wn (rad/s)':>11s} {'zeta':>8s}")
@@ -132,7 +147,10 @@ def cmd_crosscheck(args: argparse.Namespace) -> int:
     if args.json:
         print(json.dumps(summary))
     else:
-        print(f"Cross-check twin vs JSBSim ({args.earth} earth), {args.duration:g} s at dt {args.dt:g} s -> {args.out}")
+        print(
+            f"Cross-check twin vs JSBSim ({args.earth} earth), {args.duration:g} s "
+            f"at dt {args.dt:g} s -> {args.out}"
+        )
         print(f"  {'column':10s} {'max |err|':>11s} {'rms':>11s} {'tolerance':>10s}")
         for c, v in res.max_error.items():
             flag = "" if v <= res.tolerances[c] else "  FAIL"
@@ -163,7 +181,9 @@ def build_parser() -> argparse.ArgumentParser:
     c.add_argument("--dt", type=_positive("--dt"), default=0.005, help="step, s (default 0.005)")
     c.add_argument("--out", required=True, help="output folder")
     c.add_argument("--tol-position", type=_positive("--tol-position"), default=0.5, help="m (default 0.5)")
-    c.add_argument("--tol-airspeed", type=_positive("--tol-airspeed"), default=0.05, help="m/s (default 0.05)")
+    c.add_argument(
+        "--tol-airspeed", type=_positive("--tol-airspeed"), default=0.05, help="m/s (default 0.05)"
+    )
     c.add_argument("--tol-angle", type=_positive("--tol-angle"), default=2e-3, help="rad (default 2e-3)")
     c.add_argument("--tol-rate", type=_positive("--tol-rate"), default=1e-2, help="rad/s (default 1e-2)")
     c.set_defaults(func=cmd_crosscheck)

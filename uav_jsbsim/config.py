@@ -52,7 +52,9 @@ def _convert(value: Any, tp: Any, path: str) -> Any:
         raise ConfigError(errors[0] if errors else f"{path}: bad value {value!r}")
     if origin is Literal:
         if value not in args:
-            raise ConfigError(f"{path} = {value!r} is not allowed; use one of {', '.join(repr(a) for a in args)}")
+            raise ConfigError(
+                f"{path} = {value!r} is not allowed; use one of {', '.join(repr(a) for a in args)}"
+            )
         return value
     if tp is Any:
         return value
@@ -82,7 +84,9 @@ def _convert(value: Any, tp: Any, path: str) -> Any:
             return tuple(_convert(v, args[0], f"{path}[{i}]") for i, v in enumerate(value))
         if len(value) != len(args):
             raise ConfigError(f"{path} must have {len(args)} elements, got {len(value)}")
-        return tuple(_convert(v, a, f"{path}[{i}]") for i, (v, a) in enumerate(zip(value, args)))
+        return tuple(
+            _convert(v, a, f"{path}[{i}]") for i, (v, a) in enumerate(zip(value, args, strict=False))
+        )
     if origin is dict:
         if not isinstance(value, dict):
             raise ConfigError(f"{path} must be a table, got {value!r}")
@@ -155,7 +159,9 @@ def apply_override(data: dict, keys: list[str], value: Any) -> None:
     for i, k in enumerate(keys[:-1]):
         if isinstance(node, list):
             if not k.isdigit() or int(k) >= len(node):
-                raise ConfigError(f"--set {'.'.join(keys)}: {'.'.join(keys[: i + 1])} is not an index of the list")
+                raise ConfigError(
+                    f"--set {'.'.join(keys)}: {'.'.join(keys[: i + 1])} is not an index of the list"
+                )
             node = node[int(k)]
         else:
             node = node.setdefault(k, {})

@@ -72,7 +72,8 @@ class SimSection:
         _require(self.linger_s >= 0, f"sim.linger_s must be >= 0 s, got {self.linger_s}")
         _require(
             self.h_ref_m > self.ground_altitude_m,
-            f"sim.h_ref_m ({self.h_ref_m} m) must be above sim.ground_altitude_m ({self.ground_altitude_m} m)",
+            f"sim.h_ref_m ({self.h_ref_m} m) must be above "
+            f"sim.ground_altitude_m ({self.ground_altitude_m} m)",
         )
 
 
@@ -161,7 +162,10 @@ class MemberSpec:
     slot_offset_m: Vec3 | None = None
 
     def __post_init__(self) -> None:
-        _require(10.0 <= self.airspeed_m_s <= 60.0, f"airspeed_m_s must be within [10, 60] m/s, got {self.airspeed_m_s}")
+        _require(
+            10.0 <= self.airspeed_m_s <= 60.0,
+            f"airspeed_m_s must be within [10, 60] m/s, got {self.airspeed_m_s}",
+        )
 
 
 @dataclass(frozen=True)
@@ -220,12 +224,16 @@ class Mission:
         n = len(self.members)
         for i, m in enumerate(self.members):
             if m.leader is not None:
-                _require(0 <= m.leader < n and m.leader != i, f"members[{i}].leader = {m.leader} is not another member's index (0..{n - 1})")
+                _require(
+                    0 <= m.leader < n and m.leader != i,
+                    f"members[{i}].leader = {m.leader} is not another member's index (0..{n - 1})",
+                )
         if self.reference.kind == "waypoints":
             for i, m in enumerate(self.members):
                 _require(
                     len(m.waypoints_m) > 0 or m.leader is not None,
-                    f"members[{i}] has no waypoints_m; reference.kind = 'waypoints' needs them (or a leader to follow)",
+                    f"members[{i}] has no waypoints_m; reference.kind = 'waypoints' "
+                    "needs them (or a leader to follow)",
                 )
         for i, m in enumerate(self.members):
             h = self.sim.h_ref_m - m.initial_position_m[2]

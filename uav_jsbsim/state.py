@@ -62,7 +62,7 @@ def dcm_body_to_ned(phi: np.ndarray, theta: np.ndarray, psi: np.ndarray) -> np.n
     cf, sf = np.cos(phi), np.sin(phi)
     ct, st = np.cos(theta), np.sin(theta)
     cp, sp = np.cos(psi), np.sin(psi)
-    m = np.empty(np.shape(phi) + (3, 3))
+    m = np.empty((*np.shape(phi), 3, 3))
     m[..., 0, 0] = ct * cp
     m[..., 0, 1] = sf * st * cp - cf * sp
     m[..., 0, 2] = cf * st * cp + sf * sp

@@ -121,7 +121,7 @@ def read_inputs(path: str | Path, params: AircraftParams) -> pd.DataFrame:
             f"inputs file {path}: t_s must be strictly increasing, but row {row + 1} "
             f"(t_s={df['t_s'].iloc[row]}) does not come after row {row} (t_s={df['t_s'].iloc[row - 1]})"
         )
-    for name, col in zip(("aileron", "elevator", "rudder", "throttle"), INPUT_COLUMNS[1:]):
+    for name, col in zip(("aileron", "elevator", "rudder", "throttle"), INPUT_COLUMNS[1:], strict=False):
         lo, hi = params.limits[name]
         v = df[col].to_numpy()
         out = (v < lo - 1e-12) | (v > hi + 1e-12)
@@ -163,11 +163,17 @@ def run_crosscheck(
         raise UserError(f"--dt must be a positive number of seconds, got {dt_s}")
     tol = tolerances or Tolerances()
     jsb = JSBSimBackend(
-        1, dt_s, earth=EarthOptions(model=earth, h_ref_m=altitude_m, temperature_offset_K=temperature_offset_K)
+        1,
+        dt_s,
+        earth=EarthOptions(model=earth, h_ref_m=altitude_m, temperature_offset_K=temperature_offset_K),
     )
-    twin = TwinBackend(1, dt_s, env=Environment(h_ref_m=altitude_m, temperature_offset_K=temperature_offset_K))
-    tr = trim(jsb, airspeed_m_s, altitude_m=altitude_m, temperature_offset_K=temperature_offset_K, name="jsbsim")
-    n = int(round(duration_s / dt_s))
+    twin = TwinBackend(
+        1, dt_s, env=Environment(h_ref_m=altitude_m, temperature_offset_K=temperature_offset_K)
+    )
+    tr = trim(
+        jsb, airspeed_m_s, altitude_m=altitude_m, temperature_offset_K=temperature_offset_K, name="jsbsim"
+    )
+    n = round(duration_s / dt_s)
     if inputs is None:
         inputs = builtin_inputs(tr, duration_s)
     u = command_schedule(inputs, tr.command(), dt_s, n)

@@ -7,10 +7,10 @@ from pathlib import Path
 import matplotlib
 
 matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import pandas as pd  # noqa: E402
+import matplotlib.pyplot as plt
+import pandas as pd
 
-from uav_jsbsim.state import STATE_NAMES  # noqa: E402
+from uav_jsbsim.state import STATE_NAMES
 
 _LABELS = {
     "x_m": "x north (m)", "y_m": "y east (m)", "z_m": "z down (m)", "vt_m_s": "V_T (m/s)",

@@ -20,10 +20,19 @@ import numpy as np
 
 from uav_jsbsim.analysis.trim import Trim
 from uav_jsbsim.backends.base import Backend
-from uav_jsbsim.state import ALPHA, BETA, P, PHI, Q, R, THETA, VT
+from uav_jsbsim.state import ALPHA, BETA, PHI, THETA, VT, P, Q, R
 
 LINEAR_STATES = (VT, ALPHA, BETA, PHI, THETA, P, Q, R)
-LINEAR_STATE_NAMES = ("vt_m_s", "alpha_rad", "beta_rad", "phi_rad", "theta_rad", "p_rad_s", "q_rad_s", "r_rad_s")
+LINEAR_STATE_NAMES = (
+    "vt_m_s",
+    "alpha_rad",
+    "beta_rad",
+    "phi_rad",
+    "theta_rad",
+    "p_rad_s",
+    "q_rad_s",
+    "r_rad_s",
+)
 _LON = (0, 1, 4, 6)  # indices into LINEAR_STATES
 _LAT = (2, 3, 5, 7)
 _STEP = np.array([1e-4, 1e-6, 1e-6, 1e-6, 1e-6, 1e-6, 1e-6, 1e-6])
@@ -80,7 +89,7 @@ def _classify_block(eigs: np.ndarray, kind: str) -> list[tuple[str, complex]]:
     if kind == "lon":
         names = ["phugoid", "short_period"]
         if len(cplx) == 2:
-            out = list(zip(names, cplx))
+            out = list(zip(names, cplx, strict=False))
         elif len(cplx) == 1:  # one pair oscillatory, the other split into real roots
             slow_real = sorted(real, key=abs)
             if abs(cplx[0]) > max(abs(r) for r in real):

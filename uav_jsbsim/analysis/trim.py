@@ -20,7 +20,7 @@ from scipy.optimize import least_squares
 
 from uav_jsbsim.backends.base import Backend
 from uav_jsbsim.errors import TrimError, UserError
-from uav_jsbsim.state import ALPHA, BETA, N_STATE, P, Q, R, THETA, VT
+from uav_jsbsim.state import ALPHA, BETA, N_STATE, THETA, VT, P, Q, R
 
 _RESIDUAL_COLS = (VT, BETA, ALPHA, P, Q, R)
 #: A trim counts as converged when the largest acceleration residual is below this.
@@ -120,10 +120,10 @@ def trim(
             break
     z, res = best
     if not res < TRIM_TOLERANCE:
+        names = ("alpha", "beta", "elevator", "aileron", "rudder", "throttle")
         at_limit = [
-            n for n, v, a, b in zip(("alpha", "beta", "elevator", "aileron", "rudder", "throttle"), z, lo, hi)
-            if np.isclose(v, a) or np.isclose(v, b)
-        ]  # fmt: skip
+            n for n, v, a, b in zip(names, z, lo, hi, strict=True) if np.isclose(v, a) or np.isclose(v, b)
+        ]
         hint = f" ({', '.join(at_limit)} at its limit)" if at_limit else ""
         raise TrimError(
             f"trim did not converge at {airspeed_m_s:g} m/s: largest acceleration residual {res:.3g}"

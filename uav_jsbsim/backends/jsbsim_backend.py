@@ -22,7 +22,21 @@ from uav_jsbsim.model.params import AircraftParams, load_params
 from uav_jsbsim.model.twin import flat_planet
 from uav_jsbsim.paths import aircraft_file, jsbsim_root, planet_file
 from uav_jsbsim.state import (
-    ALPHA, BETA, N_CMD, N_STATE, P, PHI, PSI, Q, R, THETA, VT, X, Y, Z, as_members,
+    ALPHA,
+    BETA,
+    N_CMD,
+    N_STATE,
+    PHI,
+    PSI,
+    THETA,
+    VT,
+    P,
+    Q,
+    R,
+    X,
+    Y,
+    Z,
+    as_members,
 )  # fmt: skip
 
 FT_M = 0.3048
@@ -134,7 +148,12 @@ class JSBSimBackend(Backend):
             if self.earth.model == "flat":
                 fdm["simulation/gravity-model"] = 0  # point mass GM/r^2 (the planet has J2 = 0)
             code = INTEGRATORS[integrator]
-            for kind in ("rate/rotational", "rate/translational", "position/rotational", "position/translational"):
+            for kind in (
+                "rate/rotational",
+                "rate/translational",
+                "position/rotational",
+                "position/translational",
+            ):
                 fdm[f"simulation/integrator/{kind}"] = code
             fdm["atmosphere/delta-T"] = self.earth.temperature_offset_K * KELVIN_TO_RANKINE
             for name, value in (overrides or {}).items():
@@ -167,7 +186,7 @@ class JSBSimBackend(Backend):
         fdm["ic/p-rad_sec"] = x[P]
         fdm["ic/q-rad_sec"] = x[Q]
         fdm["ic/r-rad_sec"] = x[R]
-        for node, value in zip(self._cmd_nodes[self._fdms.index(fdm)], u):
+        for node, value in zip(self._cmd_nodes[self._fdms.index(fdm)], u, strict=False):
             node.set_double_value(float(value))
         if not fdm.run_ic():
             raise RuntimeError("JSBSim run_ic failed")  # pragma: no cover

@@ -24,7 +24,7 @@ import numpy as np
 from uav_jsbsim.model.atmosphere import StandardAtmosphere
 from uav_jsbsim.model.params import AircraftParams
 from uav_jsbsim.paths import planet_file
-from uav_jsbsim.state import ALPHA, BETA, P, PHI, PSI, Q, R, THETA, VT, Z, dcm_body_to_ned
+from uav_jsbsim.state import ALPHA, BETA, PHI, PSI, THETA, VT, P, Q, R, Z, dcm_body_to_ned
 
 TWO_PI = 2.0 * math.pi
 
@@ -128,8 +128,8 @@ def aero_forces_moments(x: np.ndarray, u: np.ndarray, params: AircraftParams, rh
         params.Cl0 + params.Cl_beta * b + params.Cl_p * bi2v * p + params.Cl_r * bi2v * r
         + params.Cl_da * da + params.Cl_dr * dr
     ) - torque  # fmt: skip
-    pitch = qbar_S * params.c_m * (
-        params.Cm0 + params.Cm_alpha * a + params.Cm_q * ci2v * q + params.Cm_de * de
+    pitch = (
+        qbar_S * params.c_m * (params.Cm0 + params.Cm_alpha * a + params.Cm_q * ci2v * q + params.Cm_de * de)
     )
     yaw = qbar_S * params.b_m * (
         params.Cn0 + params.Cn_beta * b + params.Cn_p * bi2v * p + params.Cn_r * bi2v * r
@@ -221,7 +221,9 @@ def derivatives(x: np.ndarray, u: np.ndarray, params: AircraftParams, env: Envir
     return xdot
 
 
-def rk4_step(x: np.ndarray, u: np.ndarray, dt_s: float, params: AircraftParams, env: Environment) -> np.ndarray:
+def rk4_step(
+    x: np.ndarray, u: np.ndarray, dt_s: float, params: AircraftParams, env: Environment
+) -> np.ndarray:
     """One classical Runge-Kutta step of length ``dt_s`` with the command held (ZOH)."""
     k1 = derivatives(x, u, params, env)
     k2 = derivatives(x + 0.5 * dt_s * k1, u, params, env)

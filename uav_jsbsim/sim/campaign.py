@@ -35,7 +35,7 @@ def run_many(
     own = executor is None
     ex = executor or ProcessPoolExecutor(max_workers=max_workers)
     try:
-        futures = [ex.submit(_run_one, m, d) for m, d in zip(missions, dirs)]
+        futures = [ex.submit(_run_one, m, d) for m, d in zip(missions, dirs, strict=False)]
         return [f.result() for f in futures]
     finally:
         if own:

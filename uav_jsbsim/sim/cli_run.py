@@ -38,7 +38,9 @@ def cmd_reproduce(args: argparse.Namespace) -> int:
 
 def add_run_commands(sub) -> None:
     r = sub.add_parser("run", help="fly a mission file; write log.csv, summary.json and plots")
-    r.add_argument("mission", help="mission TOML (a path, or the name of a shipped mission such as waypoints.toml)")
+    r.add_argument(
+        "mission", help="mission TOML (a path, or the name of a shipped mission such as waypoints.toml)"
+    )
     r.add_argument("--out", required=True, help="output folder")
     r.add_argument("--backend", choices=("jsbsim", "twin"), help="override sim.backend")
     r.add_argument("--set", action="append", metavar="KEY=VALUE",

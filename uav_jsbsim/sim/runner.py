@@ -19,7 +19,7 @@ import json
 import math
 import time
 from dataclasses import dataclass, field
-from enum import Enum
+from enum import Enum, StrEnum
 from pathlib import Path
 
 import numpy as np
@@ -34,7 +34,7 @@ from uav_jsbsim.sim.logger import CsvLogger
 from uav_jsbsim.state import COMMAND_NAMES, N_CMD, STATE_NAMES, Z
 
 
-class ExitStatus(str, Enum):
+class ExitStatus(StrEnum):
     """How a run ended (recorded in ``summary.json``)."""
 
     COMPLETED = "completed"
@@ -122,7 +122,9 @@ class _References:
         self.rates = np.zeros((self.n, horizon + 1 if self.kind == "rates" else 1, 3))
         self.attitude = np.zeros((self.n, 3)) if self.kind == "attitude" else None
         self.diag: dict[str, np.ndarray] = {}
-        self.reference = Reference(airspeed_m_s=self.airspeed.copy(), rates_rad_s=self.rates, attitude_rad=self.attitude)
+        self.reference = Reference(
+            airspeed_m_s=self.airspeed.copy(), rates_rad_s=self.rates, attitude_rad=self.attitude
+        )
 
     def update(self, k: int, t: float, x: np.ndarray) -> Reference:
         ref = self.mission.reference
@@ -146,7 +148,16 @@ class _References:
 
 
 def _columns(mission: Mission, ref: _References, info: StepInfo, diag_keys: list[str]) -> list[str]:
-    cols = ["t_s", "member", *STATE_NAMES, *COMMAND_NAMES, "p_ref_rad_s", "q_ref_rad_s", "r_ref_rad_s", "vt_ref_m_s"]
+    cols = [
+        "t_s",
+        "member",
+        *STATE_NAMES,
+        *COMMAND_NAMES,
+        "p_ref_rad_s",
+        "q_ref_rad_s",
+        "r_ref_rad_s",
+        "vt_ref_m_s",
+    ]
     if ref.kind == "attitude":
         cols += ["phi_ref_rad", "theta_ref_rad", "beta_ref_rad"]
     cols += ["mpc_iterations", "mpc_status"]
@@ -172,9 +183,9 @@ def run_mission(
     progress : show a progress bar (default: when stderr is a terminal)
     plots : write PNG plots (default: ``mission.logging.plots``)
     """
-    from uav_jsbsim.sim.wiring import controller_for_mission
     from uav_jsbsim.sim.laws import GuidanceLaws
     from uav_jsbsim.sim.summary import write_outputs
+    from uav_jsbsim.sim.wiring import controller_for_mission
 
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
@@ -188,7 +199,7 @@ def run_mission(
 
     x = backend.reset(x0, u0)
     controller.reset(x.copy(), u0)
-    n_steps = int(round(sim.duration_s / sim.dt_s))
+    n_steps = round(sim.duration_s / sim.dt_s)
     u = u0.copy()
     info = StepInfo.empty(n)
     fallback_run = np.zeros(n, dtype=int)
@@ -226,7 +237,9 @@ def run_mission(
             if np.any(fallback_run >= sim.max_solver_failures):
                 status = ExitStatus.SOLVER_FAILURE
                 worst = int(np.argmax(fallback_run))
-                detail = f"member {worst}: {fallback_run[worst]} consecutive failed MPC solves at t = {t:.3f} s"
+                detail = (
+                    f"member {worst}: {fallback_run[worst]} consecutive failed MPC solves at t = {t:.3f} s"
+                )
                 break
             if k == n_steps:
                 break
@@ -240,14 +253,39 @@ def run_mission(
             if not np.all(np.isfinite(x)) or np.any(x[:, 3] <= 1.0) or np.any(x[:, 3] > 200.0):
                 status = ExitStatus.DIVERGED
                 bad = np.flatnonzero(~np.all(np.isfinite(x), axis=1) | (x[:, 3] <= 1.0) | (x[:, 3] > 200.0))
-                detail = f"member {int(bad[0])} state not finite or airspeed out of range at t = {t + sim.dt_s:.3f} s"
-                _log(logger, t + sim.dt_s, x, u, ref, info, refs, diag_keys, has_att, mission.logging.solve_time)
+                detail = (
+                    f"member {int(bad[0])} state not finite or airspeed out of range "
+                    f"at t = {t + sim.dt_s:.3f} s"
+                )
+                _log(
+                    logger,
+                    t + sim.dt_s,
+                    x,
+                    u,
+                    ref,
+                    info,
+                    refs,
+                    diag_keys,
+                    has_att,
+                    mission.logging.solve_time,
+                )
                 break
             if np.any(x[:, Z] >= h_floor):
                 status = ExitStatus.CRASHED
                 who = int(np.flatnonzero(x[:, Z] >= h_floor)[0])
                 detail = f"member {who} reached the ground at t = {t + sim.dt_s:.3f} s"
-                _log(logger, t + sim.dt_s, x, u, ref, info, refs, diag_keys, has_att, mission.logging.solve_time)
+                _log(
+                    logger,
+                    t + sim.dt_s,
+                    x,
+                    u,
+                    ref,
+                    info,
+                    refs,
+                    diag_keys,
+                    has_att,
+                    mission.logging.solve_time,
+                )
                 break
             if bar is not None and k % 200 == 0:
                 bar.update(200 if k else 0)
@@ -268,14 +306,22 @@ def run_mission(
     return RunResult(status, summary, out, k, wall)
 
 
-def _log(logger, t, x, u, ref: Reference, info: StepInfo, refs: _References, diag_keys, has_att, solve_time) -> None:
+def _log(
+    logger, t, x, u, ref: Reference, info: StepInfo, refs: _References, diag_keys, has_att, solve_time
+) -> None:
     n = x.shape[0]
     rows = logger.block(n)
     rows[:, 0] = t
     rows[:, 1] = np.arange(n)
     rows[:, 2:14] = x
     rows[:, 14:18] = u
-    rc = info.rate_cmd_rad_s if info.rate_cmd_rad_s is not None else ref.rates_rad_s[:, 0, :] if ref.rates_rad_s is not None else np.nan
+    rc = (
+        info.rate_cmd_rad_s
+        if info.rate_cmd_rad_s is not None
+        else ref.rates_rad_s[:, 0, :]
+        if ref.rates_rad_s is not None
+        else np.nan
+    )
     rows[:, 18:21] = rc
     rows[:, 21] = ref.airspeed_m_s
     c = 22
@@ -296,7 +342,9 @@ def _log(logger, t, x, u, ref: Reference, info: StepInfo, refs: _References, dia
 def replace_controller(mission: Mission, kind: str) -> Mission:
     """The same mission flown with another controller kind (for comparisons)."""
     ctrl = dataclasses.replace(mission.controller, kind=kind, gains={})
-    return dataclasses.replace(mission, controller=ctrl, compare=dataclasses.replace(mission.compare, controllers=()))
+    return dataclasses.replace(
+        mission, controller=ctrl, compare=dataclasses.replace(mission.compare, controllers=())
+    )
 
 
 def write_json_atomic(path: Path, obj: dict) -> None:
@@ -313,4 +361,3 @@ def _json_default(o):
     if isinstance(o, Enum):
         return o.value
     raise TypeError(f"not JSON serialisable: {type(o)}")
-

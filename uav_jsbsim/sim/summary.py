@@ -58,12 +58,12 @@ def rate_tracking_metrics(log: pd.DataFrame, mission: Mission) -> dict:
             lead = float(te - t[win][np.argmax(moved)]) if moved.any() else float("nan")
             edges.append({"t_edge_s": float(te), "fraction_at_edge": frac, "lead_s": _f(lead)})
         if edges:
+            leads = [e["lead_s"] for e in edges if e["lead_s"] is not None]
             out[axis] = {
                 "edges": edges,
                 "mean_fraction_at_edge": float(np.mean([e["fraction_at_edge"] for e in edges])),
-                "mean_lead_s": _f(np.nanmean([e["lead_s"] if e["lead_s"] is not None else np.nan for e in edges]))
-                if any(e["lead_s"] is not None for e in edges) else None,
-            }  # fmt: skip
+                "mean_lead_s": float(np.mean(leads)) if leads else None,
+            }
     # Smoothness of the virtual input: largest step-to-step change of each surface.
     for c in ("aileron_rad", "elevator_rad", "rudder_rad"):
         out.setdefault("max_surface_step_rad", {})[c] = float(np.max(np.abs(np.diff(m0[c].to_numpy()))))
@@ -75,9 +75,7 @@ def attitude_metrics(log: pd.DataFrame, mission: Mission) -> dict:
     out: dict[str, Any] = {}
     m0 = log[log.member == log.member.min()].sort_values("t_s")
     t = m0.t_s.to_numpy()
-    t_start = max(
-        (getattr(mission.reference, a).start_s for a in ("phi", "theta", "beta")), default=0.0
-    )
+    t_start = max((getattr(mission.reference, a).start_s for a in ("phi", "theta", "beta")), default=0.0)
     tail = t >= t[0] + 0.75 * (t[-1] - t[0])
     after = t >= t_start
     for axis in ("phi", "theta", "beta"):
@@ -101,13 +99,15 @@ def _geometry(mission: Mission) -> dict:
 
     _, wp = guidance_params(mission.guidance)
     fp = formation_params(mission.formation)
+    obstacles = mission.obstacles
     g: dict[str, Any] = {
         "waypoints_ned_m": [np.asarray(m.waypoints_m, dtype=float).reshape(-1, 3) for m in mission.members],
         "acceptance_radius_m": wp.acceptance_radius_m,
-        "obstacles_ned_m": np.array([o.position_m for o in mission.obstacles], dtype=float).reshape(-1, 3)
-        if mission.obstacles else None,
-        "safety_radius_m": np.array([o.safety_radius_m for o in mission.obstacles]) if mission.obstacles else None,
-    }  # fmt: skip
+        "obstacles_ned_m": np.array([o.position_m for o in obstacles], dtype=float).reshape(-1, 3)
+        if obstacles
+        else None,
+        "safety_radius_m": np.array([o.safety_radius_m for o in obstacles]) if obstacles else None,
+    }
     leaders = {m.leader for m in mission.members if m.leader is not None}
     return g | {"fp": fp, "leader": next(iter(leaders)) if len(leaders) == 1 else None}
 
@@ -264,7 +264,10 @@ def comparison_table(main_kind: str, main: dict, others: dict[str, dict]) -> dic
                 sig: v.get("0", next(iter(v.values()))) for sig, v in s["metrics"]["tracking"].items()
             }
     if all("phi" in v for v in table["controllers"].values()) and len(table["controllers"]) > 1:
-        total = {k: sum(v[ax]["ise_rad2_s"] for ax in ("phi", "theta", "beta")) for k, v in table["controllers"].items()}
+        total = {
+            k: sum(v[ax]["ise_rad2_s"] for ax in ("phi", "theta", "beta"))
+            for k, v in table["controllers"].items()
+        }
         best = min(total, key=total.get)
         table["total_ise_rad2_s"] = total
         table["winner_by_ise"] = best
