@@ -272,11 +272,14 @@ def load_mission(path: str | Path, overrides: list[str] | tuple[str, ...] = ()) 
     """
     path = Path(path)
     if not path.is_file():
-        shipped = Path(__file__).resolve().parent / "missions" / path.name
-        if shipped.is_file():
-            path = shipped
+        from uav_jsbsim.paths import missions_dir
+
+        shipped = missions_dir() / path.name
+        if shipped.is_file() and len(path.parts) <= 2:
+            path = shipped  # "waypoints.toml" or "missions/waypoints.toml" from anywhere
         else:
-            raise UserError(f"mission file {path} does not exist")
+            known = ", ".join(sorted(p.name for p in missions_dir().glob("*.toml")))
+            raise UserError(f"mission file {path} does not exist (shipped missions: {known})")
     try:
         data = tomllib.loads(path.read_text())
     except tomllib.TOMLDecodeError as exc:

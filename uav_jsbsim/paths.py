@@ -68,6 +68,14 @@ def aircraft_file(name: str) -> Path:
     return path
 
 
+def missions_dir() -> Path:
+    """Folder of the shipped mission files (installed package or source checkout)."""
+    for d in (_PKG_DIR / "missions", _PKG_DIR.parent / "missions"):
+        if d.is_dir():
+            return d
+    raise UserError("cannot find the shipped missions folder; reinstall uav-jsbsim")  # pragma: no cover
+
+
 def planet_file(name: str) -> Path:
     """Path of a planet definition shipped in ``uav_jsbsim/data``."""
     path = _PKG_DIR / "data" / f"{name}.xml"

@@ -225,6 +225,9 @@ def write_outputs(
             min_separation_m=fp.min_separation_m if mission.n_members > 1 else None,
             d_max_m=fp.d_max_m if mission.n_members > 1 else None,
         )  # fmt: skip
+        if mission.n_members == 1 and not mission.obstacles:
+            # Nothing to be clear of: the clearance figure would be empty.
+            Path(files.pop("clearance")).unlink(missing_ok=True)
         summary["plots"] = sorted(Path(p).name for p in files.values())
     write_json_atomic(out / "summary.json", summary)
     return summary

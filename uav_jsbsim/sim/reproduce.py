@@ -1,0 +1,178 @@
+"""``uav-jsbsim reproduce``: every experiment of the paper, one report.
+
+Runs the shipped missions (rate tracking with n_h = 20 and 200, single-UAV
+waypoints with n_h = 20 and 200, the two-UAV formation with the obstacle, and
+the inner/outer-loop DI attitude hold against the classical controller) and
+writes ``DIR/report.md`` with every figure and a table of our metrics next to
+what the paper reports or shows.
+"""
+
+from __future__ import annotations
+
+import os
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+from uav_jsbsim.mission import load_mission
+from uav_jsbsim.sim.campaign import run_with_comparisons
+
+
+@dataclass(frozen=True)
+class Experiment:
+    key: str
+    mission: str
+    overrides: tuple[str, ...]
+    title: str
+    paper: str
+
+
+EXPERIMENTS = (
+    Experiment("rate_nh20", "rate_tracking.toml", ("mpc.horizon=20",), "Rate tracking, DI + MPC, n_h = 20",
+               "Fig. 3: p, q square waves and r sawtooth tracked; the response changes before the commanded change"),
+    Experiment("rate_nh200", "rate_tracking.toml", ("mpc.horizon=200",), "Rate tracking, DI + MPC, n_h = 200",
+               "Fig. 4b: the long horizon smooths the surface command"),
+    Experiment("waypoints_nh20", "waypoints.toml", ("mpc.horizon=20",), "Single UAV, LOS waypoints, n_h = 20",
+               "Figs. 4a, 5: the UAV follows the path [100,0,0] -> [500,50,-50] -> [750,60,-80]"),
+    Experiment("waypoints_nh200", "waypoints.toml", ("mpc.horizon=200",), "Single UAV, LOS waypoints, n_h = 200",
+               "Fig. 4b: same path, smoother command"),
+    Experiment("formation", "formation_obstacle.toml", (), "Two UAVs, formation and obstacle, n_h = 10",
+               "Figs. 6-9: avoidance starts below 250 m clearance; both follow the path and keep the formation"),
+    Experiment("attitude", "attitude_hold.toml", (), "Inner/outer-loop DI attitude hold vs classical",
+               "Figs. 10-12: phi = 0.2, theta = 0.1, beta = 0 rad held; DI superior to the classical controller"),
+)  # fmt: skip
+
+_QUICK = {
+    "rate_tracking.toml": ("sim.duration_s=6",),
+    "waypoints.toml": ("sim.duration_s=20",),
+    "formation_obstacle.toml": ("sim.duration_s=30", "logging.every_n_steps=40"),
+    "attitude_hold.toml": ("sim.duration_s=8",),
+}
+
+
+def _num(v: float | None, fmt: str) -> str:
+    return "n/a" if v is None else format(v, fmt)
+
+
+def _rows(key: str, s: dict) -> list[tuple[str, str, str]]:
+    """(quantity, ours, paper) rows for the report table."""
+    m = s.get("metrics", {})
+    rows: list[tuple[str, str, str]] = [("exit status", s["status"], "-")]
+    if "rate_tracking" in s:
+        rt = s["rate_tracking"]
+        for ax in ("p", "q"):
+            if ax in rt:
+                rows.append(
+                    (f"{ax}: share of each square-wave jump made before the edge",
+                     f"{100 * rt[ax]['mean_fraction_at_edge']:.0f} %", "> 0 (response leads the command)")
+                )  # fmt: skip
+        for ax in ("p", "q", "r"):
+            tr = m.get("tracking", {}).get(f"{ax}_rad_s", {}).get("0")
+            if tr:
+                rows.append((f"{ax} RMS tracking error", f"{tr['rms']:.3g} rad/s", "small (Fig. 3: tracked)"))
+        mss = rt.get("max_surface_step_rad", {})
+        rows.append(
+            ("largest surface step per 5 ms (a, e, r)",
+             ", ".join(f"{v:.2e}" for v in mss.values()) + " rad", "smaller with n_h = 200")
+        )  # fmt: skip
+    if "attitude" in s:
+        for ax in ("phi", "theta", "beta"):
+            a = s["attitude"][ax]
+            rows.append((f"{ax} steady error", f"{a['steady_error_rad']:.1e} rad", "< 0.01 rad (held)"))
+        comp = s.get("comparison", {})
+        if "total_ise_rad2_s" in comp:
+            tot = comp["total_ise_rad2_s"]
+            rows.append(
+                ("total attitude ISE, DI vs classical",
+                 " vs ".join(f"{k} {v:.3e}" for k, v in tot.items()) + " rad^2 s",
+                 "DI superior")
+            )  # fmt: skip
+            rows.append(("winner (ISE)", comp["winner_by_ise"], "dynamic inversion"))
+            for kind, c in comp["controllers"].items():
+                ts = [c[ax]["settling_time_s"] for ax in ("phi", "theta")]
+                txt = ", ".join("never" if v is None else f"{v:.2f} s" for v in ts)
+                rows.append((f"{kind}: phi, theta settling (0.01 rad band)", txt, "-"))
+    wps = m.get("waypoints")
+    if wps:
+        for member, rs in wps.items():
+            for r in rs:
+                rows.append(
+                    (f"member {member} waypoint {r['index']} {r['waypoint_ned_m']} miss distance",
+                     f"{_num(r['miss_distance_m'], '.2f')} m ({'reached' if r['reached'] else 'MISSED'})", "passed")
+                )  # fmt: skip
+    obs = m.get("obstacles")
+    if obs:
+        for member, rs in obs["per_member"].items():
+            for r in rs:
+                rows.append(
+                    (f"member {member} min clearance to obstacle {r['obstacle']}",
+                     f"{r['min_clearance_m']:.1f} m (safety radius {r['safety_radius_m']:g} m)",
+                     "avoidance triggered below 250 m (Fig. 6)")
+                )  # fmt: skip
+    sep = m.get("separation")
+    if sep:
+        rows.append(("minimum distance between members", f"{sep['min_distance_m']:.1f} m at {sep['t_s']:.1f} s",
+                     "no collision (Fig. 9)"))  # fmt: skip
+    form = m.get("formation")
+    if form:
+        for member, f in form.items():
+            rows.append(
+                (f"member {member} slot error RMS / max / final",
+                 f"{f['rms_m']:.1f} / {f['max_m']:.1f} / {f['final_m']:.2f} m", "formation kept (Fig. 9)")
+            )  # fmt: skip
+    mpc = m.get("mpc", {})
+    st = mpc.get("solve_time_s", {})
+    if st.get("mean") is not None:
+        rows.append(("MPC solve time mean / p99", f"{1e6 * st['mean']:.1f} / {1e6 * st['p99']:.1f} us", "-"))
+    rows.append(
+        ("wall time (real-time factor)", f"{s['wall_time_s']:.1f} s ({s['realtime_factor']:.1f}x)", "-")
+    )
+    return rows
+
+
+def reproduce(out_dir: str | Path, *, backend: str = "jsbsim", quick: bool = False) -> Path:
+    """Run every experiment into ``out_dir/<key>`` and write ``out_dir/report.md``."""
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    sections = []
+    t0 = time.perf_counter()
+    for ex in EXPERIMENTS:
+        overrides = [*ex.overrides, f"sim.backend={backend}"]
+        if quick:
+            overrides += list(_QUICK.get(ex.mission, ()))
+        mission = load_mission(ex.mission, overrides)
+        print(f"[reproduce] {ex.title} ...", flush=True)
+        res = run_with_comparisons(mission, out / ex.key, progress=None)
+        sections.append((ex, res.summary))
+    lines = [
+        '# Reproduction of "Nonlinear control for UAV formation flying"',
+        "",
+        f"Backend: `{backend}`{' (quick: shortened runs)' if quick else ''}. "
+        f"Total wall time {time.perf_counter() - t0:.0f} s. Every number below is read from the run's "
+        "`summary.json`; the paper gives figures, not tables, so its column says what the figure shows.",
+        "",
+        "The paper's aircraft data is not available: the airframe is Beard & McLain's Aerosonde "
+        "(see README). Positions are NED in metres, z = -50 is 50 m above the mission origin (1000 m MSL).",
+        "",
+    ]
+    for ex, s in sections:
+        lines += [
+            f"## {ex.title}",
+            "",
+            f"Paper: {ex.paper}.",
+            "",
+            "| quantity | this run | paper |",
+            "|---|---|---|",
+        ]
+        lines += [f"| {a} | {b} | {c} |" for a, b, c in _rows(ex.key, s)]
+        lines.append("")
+        for png in s.get("plots", []):
+            lines.append(f"![{ex.key} {png}]({os.path.join(ex.key, png)})")
+        if s.get("comparison"):
+            for kind in s["comparison"]["controllers"]:
+                if kind != s["controller"]:
+                    lines.append(f"![{kind} attitude]({ex.key}/compare_{kind}/attitude.png)")
+        lines.append("")
+    report = out / "report.md"
+    report.write_text("\n".join(lines))
+    return report
