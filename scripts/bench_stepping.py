@@ -1,0 +1,312 @@
+"""Per-member-step cost of the physics paths, as ratios to raw JSBSim stepping.
+
+What is measured (all members fly wings-level from a trim at 25 m/s, 50 m above
+the mission-frame origin, with the constant trim command, so every member flies
+level for the whole measurement):
+
+``raw``
+    N ``jsbsim.FGFDMExec`` instances configured exactly as
+    :class:`~uav_jsbsim.backends.jsbsim_backend.JSBSimBackend` configures them
+    (flat-earth planet file, point-mass gravity, same dt, Adams-Bashforth 2 for
+    rates and positions, same atmosphere offset). Each step writes the four
+    command properties through cached property nodes and calls ``fdm.run()``;
+    no state is read back. This is the floor: JSBSim's own cost plus the
+    minimum of Python needed to drive it.
+``backend``
+    ``JSBSimBackend.step(u)``: the same commands written, ``run()``, and the
+    12-state read back into the (N, 12) array (unit conversion, ECEF -> NED).
+``twin-ab2`` / ``twin-rk4``
+    ``TwinBackend.step(u)`` with the Adams-Bashforth 2 (one derivative call per
+    step) and RK4 (four) integrators, vectorised over the members with numpy.
+
+Every path is timed for ``--steps`` steps, ``--reps`` times, the paths
+interleaved within each repetition; the table shows the median of the
+repetitions. Times are microseconds per member-step (wall time of a step
+divided by N). Read the ratios, not the absolute numbers (the machine is
+shared): ``backend/raw`` is the harness overhead of the JSBSim backend (1.0 =
+free), ``ab2/raw`` and ``rk4/raw`` what the Python twin costs relative to
+JSBSim (below 1 = the twin is cheaper). The scaling table divides each path's
+per-member cost at N by its cost at the smallest N (1.0 = perfectly linear in
+N; below 1 = fixed per-step overhead amortised over members, as the
+vectorised twin does). ``spread`` is the largest (max - min) / median over the
+paths' repetitions at that N: a hint of how noisy the machine was.
+
+A check at the end confirms that ``raw`` and ``backend`` flew the same
+trajectory (same physics, so the comparison is fair) and that the flight stayed
+level.
+
+Usage::
+
+    python scripts/bench_stepping.py            # N = 1 2 6 20 50 100, < 2 min on 2 cores
+    python scripts/bench_stepping.py --quick    # N = 1 6 50, fewer steps, < 30 s
+"""
+
+from __future__ import annotations
+
+import argparse
+import gc
+import math
+import os
+import statistics
+import time
+from collections.abc import Callable
+
+os.environ["JSBSIM_DEBUG"] = "0"  # before jsbsim is imported anywhere
+
+import numpy as np
+
+from uav_jsbsim.analysis.trim import Trim, trim
+from uav_jsbsim.backends.jsbsim_backend import (
+    _COMMAND_PROPS,
+    FT_M,
+    INTEGRATORS,
+    KELVIN_TO_RANKINE,
+    EarthOptions,
+    JSBSimBackend,
+    quiet_jsbsim,
+)
+from uav_jsbsim.backends.twin_backend import TwinBackend
+from uav_jsbsim.geodesy import Ellipsoid, MissionFrame
+from uav_jsbsim.model.twin import flat_planet
+from uav_jsbsim.paths import jsbsim_root, planet_file
+from uav_jsbsim.state import ALPHA, BETA, PHI, PSI, THETA, VT, P, Q, R, X, Z
+
+DT_S = 0.005
+AIRSPEED_M_S = 25.0
+Z_DOWN_M = -50.0
+SPACING_M = 100.0  # members side by side, 100 m apart in east
+FULL_NS = (1, 2, 6, 20, 50, 100)
+QUICK_NS = (1, 6, 50)
+PATHS = ("raw", "backend", "twin-ab2", "twin-rk4")
+
+
+class RawJSBSim:
+    """N bare FGFDMExec instances, set up as JSBSimBackend does (flat earth, ab2)."""
+
+    def __init__(self, n_members: int, dt_s: float = DT_S, *, integrator: str = "ab2") -> None:
+        quiet_jsbsim()
+        import jsbsim
+
+        earth = EarthOptions()  # JSBSimBackend's default: flat, origin at 0/0, 1000 m
+        radius_m = flat_planet()[0]
+        self.frame = MissionFrame(
+            earth.lat0_rad, earth.lon0_rad, earth.h_ref_m, Ellipsoid(radius_m, radius_m)
+        )
+        root = str(jsbsim_root())
+        self.fdms = []
+        self.cmd_nodes = []
+        for _ in range(n_members):
+            fdm = jsbsim.FGFDMExec(root, None)
+            fdm.set_debug_level(0)
+            if not fdm.load_planet(str(planet_file("flat_earth")), False):
+                raise RuntimeError("JSBSim could not load the flat-earth planet file")
+            if not fdm.load_model("aerosonde"):
+                raise RuntimeError("JSBSim could not load the aerosonde")
+            fdm.set_dt(dt_s)
+            fdm["simulation/gravity-model"] = 0
+            for kind in (
+                "rate/rotational",
+                "rate/translational",
+                "position/rotational",
+                "position/translational",
+            ):
+                fdm[f"simulation/integrator/{kind}"] = INTEGRATORS[integrator]
+            fdm["atmosphere/delta-T"] = earth.temperature_offset_K * KELVIN_TO_RANKINE
+            pm = fdm.get_property_manager()
+            self.cmd_nodes.append(tuple(pm.get_node(name) for name in _COMMAND_PROPS))
+            self.fdms.append(fdm)
+        self._plan: list[tuple] = []
+
+    def reset(self, x0: np.ndarray, u0: np.ndarray) -> None:
+        """Initial conditions as ``JSBSimBackend._set_ic``; ``u0`` is also the command flown."""
+        self._plan = []
+        for fdm, nodes, x, u in zip(self.fdms, self.cmd_nodes, x0, u0, strict=True):
+            lat, lon, h = self.frame.geodetic_from_ned(x[X : Z + 1])
+            vt, a, b = x[VT], x[ALPHA], x[BETA]
+            fdm["ic/lat-geod-rad"] = lat
+            fdm["ic/long-gc-rad"] = lon
+            fdm["ic/h-sl-ft"] = h / FT_M
+            fdm["ic/phi-rad"] = x[PHI]
+            fdm["ic/theta-rad"] = x[THETA]
+            fdm["ic/psi-true-rad"] = x[PSI]
+            fdm["ic/u-fps"] = vt * math.cos(a) * math.cos(b) / FT_M
+            fdm["ic/v-fps"] = vt * math.sin(b) / FT_M
+            fdm["ic/w-fps"] = vt * math.sin(a) * math.cos(b) / FT_M
+            fdm["ic/p-rad_sec"] = x[P]
+            fdm["ic/q-rad_sec"] = x[Q]
+            fdm["ic/r-rad_sec"] = x[R]
+            cmd = tuple(float(v) for v in u)
+            for node, value in zip(nodes, cmd, strict=True):
+                node.set_double_value(value)
+            if not fdm.run_ic():
+                raise RuntimeError("JSBSim run_ic failed")
+            self._plan.append((fdm.run, *(node.set_double_value for node in nodes), *cmd))
+
+    def step_many(self, steps: int) -> None:
+        """``steps`` lockstep steps: per member, 4 command writes and ``run()``."""
+        plan = self._plan
+        for _ in range(steps):
+            for run, s0, s1, s2, s3, c0, c1, c2, c3 in plan:
+                s0(c0)
+                s1(c1)
+                s2(c2)
+                s3(c3)
+                run()
+
+    def airspeed_m_s(self) -> np.ndarray:
+        return np.array([fdm["velocities/vt-fps"] * FT_M for fdm in self.fdms])
+
+    def altitude_m(self) -> np.ndarray:
+        return np.array([fdm["position/h-sl-ft"] * FT_M for fdm in self.fdms])
+
+
+def level_trims() -> tuple[Trim, Trim]:
+    """Trim at 25 m/s, 50 m above the origin, on JSBSim and on the twin (each its own)."""
+    with JSBSimBackend(1, DT_S) as b:
+        tj = trim(b, AIRSPEED_M_S, z_down_m=Z_DOWN_M, name="jsbsim")
+    tt = trim(TwinBackend(1, DT_S), AIRSPEED_M_S, z_down_m=Z_DOWN_M, name="twin")
+    return tj, tt
+
+
+def initial_conditions(n: int, tr: Trim) -> tuple[np.ndarray, np.ndarray]:
+    """N members side by side, heading north, all at the trim; the trim command for each."""
+    x0 = np.array([tr.state((0.0, SPACING_M * i, Z_DOWN_M), 0.0) for i in range(n)])
+    u0 = np.tile(tr.command(), (n, 1))
+    return x0, u0
+
+
+def timed(fn: Callable[[], None]) -> float:
+    """Wall time (s) of ``fn()`` with the garbage collector off (as timeit does)."""
+    gc_was_on = gc.isenabled()
+    gc.disable()
+    try:
+        t0 = time.perf_counter()
+        fn()
+        return time.perf_counter() - t0
+    finally:
+        if gc_was_on:
+            gc.enable()
+
+
+def _stepper(backend, u: np.ndarray, steps: int) -> Callable[[], None]:
+    step = backend.step
+
+    def loop() -> None:
+        for _ in range(steps):
+            step(u)
+
+    return loop
+
+
+class StepPaths:
+    """The four stepping paths for one N, each ready to be reset and timed."""
+
+    def __init__(self, n: int, trims: tuple[Trim, Trim], dt_s: float = DT_S) -> None:
+        self.n = n
+        self.xj, self.uj = initial_conditions(n, trims[0])
+        self.xt, self.ut = initial_conditions(n, trims[1])
+        self.raw = RawJSBSim(n, dt_s)
+        self.backend = JSBSimBackend(n, dt_s)
+        self.ab2 = TwinBackend(n, dt_s, integrator="ab2")
+        self.rk4 = TwinBackend(n, dt_s, integrator="rk4")
+
+    def run(self, path: str, steps: int) -> float:
+        """Reset ``path`` to the trim and return the wall time (s) of ``steps`` steps."""
+        if path == "raw":
+            self.raw.reset(self.xj, self.uj)
+            return timed(lambda: self.raw.step_many(steps))
+        if path == "backend":
+            self.backend.reset(self.xj, self.uj)
+            return timed(_stepper(self.backend, self.uj, steps))
+        twin = self.ab2 if path == "twin-ab2" else self.rk4
+        twin.reset(self.xt, self.ut)
+        return timed(_stepper(twin, self.ut, steps))
+
+    def close(self) -> None:
+        self.backend.close()
+
+
+def measure(ns, steps: int, reps: int, warmup: int = 20) -> tuple[dict, dict, dict]:
+    """Median per-member-step time (s) per (N, path), the spread per N, and the sanity checks."""
+    trims = level_trims()
+    med: dict[tuple[int, str], float] = {}
+    spread: dict[int, float] = {}
+    checks: dict[int, dict[str, float]] = {}
+    for n in ns:
+        paths = StepPaths(n, trims)
+        for p in PATHS:
+            paths.run(p, warmup)
+        samples: dict[str, list[float]] = {p: [] for p in PATHS}
+        for _ in range(reps):
+            for p in PATHS:
+                samples[p].append(paths.run(p, steps) / (steps * n))
+        for p in PATHS:
+            med[n, p] = statistics.median(samples[p])
+        spread[n] = max((max(s) - min(s)) / statistics.median(s) for s in samples.values())
+        # Same trajectory for raw and backend (both just flew `steps` steps from the trim)?
+        vt_raw = paths.raw.airspeed_m_s()
+        h0 = paths.xj[:, Z]
+        checks[n] = {
+            "raw_vs_backend_vt": float(np.max(np.abs(vt_raw - paths.backend._x[:, VT]))),
+            "dz_backend": float(np.max(np.abs(paths.backend._x[:, Z] - h0))),
+            "dvt_backend": float(np.max(np.abs(paths.backend._x[:, VT] - AIRSPEED_M_S))),
+            "dz_twin": float(np.max(np.abs(paths.rk4._x[:, Z] - paths.xt[:, Z]))),
+            "dvt_twin": float(np.max(np.abs(paths.rk4._x[:, VT] - AIRSPEED_M_S))),
+        }
+        paths.close()
+    return med, spread, checks
+
+
+def print_tables(ns, med: dict, spread: dict, checks: dict, steps: int, reps: int) -> None:
+    us = 1e6
+    print(
+        f"Per-member-step wall time, dt = {DT_S} s, {steps} steps x {reps} reps (median), level trim flight"
+    )
+    print("ratios against raw JSBSim stepping of the same N, measured in this run\n")
+    head = (
+        f"{'N':>4} {'raw us':>8} {'backend us':>10} {'ab2 us':>8} {'rk4 us':>8} "
+        f"{'backend/raw':>11} {'ab2/raw':>8} {'rk4/raw':>8} {'spread':>7}"
+    )
+    print(head)
+    print("-" * len(head))
+    for n in ns:
+        raw = med[n, "raw"]
+        print(
+            f"{n:>4} {raw * us:>8.2f} {med[n, 'backend'] * us:>10.2f} {med[n, 'twin-ab2'] * us:>8.2f} "
+            f"{med[n, 'twin-rk4'] * us:>8.2f} {med[n, 'backend'] / raw:>11.2f} "
+            f"{med[n, 'twin-ab2'] / raw:>8.2f} {med[n, 'twin-rk4'] / raw:>8.2f} {100 * spread[n]:>6.0f}%"
+        )
+    n0 = ns[0]
+    print(f"\nScaling: per-member cost at N / per-member cost at N = {n0} (1.0 = linear in N)\n")
+    head = f"{'N':>4} " + " ".join(f"{p:>9}" for p in PATHS)
+    print(head)
+    print("-" * len(head))
+    for n in ns:
+        print(f"{n:>4} " + " ".join(f"{med[n, p] / med[n0, p]:>9.2f}" for p in PATHS))
+    worst = {k: max(c[k] for c in checks.values()) for k in next(iter(checks.values()))}
+    print(
+        "\nChecks (all N, after the last repetition): "
+        f"max |VT_raw - VT_backend| = {worst['raw_vs_backend_vt']:.1e} m/s (same physics); "
+        f"level flight over {steps * DT_S:g} s: JSBSim |dz| <= {worst['dz_backend']:.1e} m, "
+        f"|dVT| <= {worst['dvt_backend']:.1e} m/s; twin (rk4) |dz| <= {worst['dz_twin']:.1e} m, "
+        f"|dVT| <= {worst['dvt_twin']:.1e} m/s"
+    )
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--quick", action="store_true", help=f"N in {QUICK_NS}, 400 steps x 3 reps")
+    ap.add_argument("--ns", type=int, nargs="+", help=f"member counts (default {FULL_NS})")
+    ap.add_argument("--steps", type=int, help="steps per repetition (default 1000, quick 400)")
+    ap.add_argument("--reps", type=int, help="repetitions, median reported (default 5, quick 3)")
+    args = ap.parse_args()
+    quiet_jsbsim()
+    ns = tuple(args.ns or (QUICK_NS if args.quick else FULL_NS))
+    steps = args.steps or (400 if args.quick else 1000)
+    reps = args.reps or (3 if args.quick else 5)
+    med, spread, checks = measure(ns, steps, reps)
+    print_tables(ns, med, spread, checks, steps, reps)
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,230 @@
+"""The runner: lockstep order, exit statuses, incremental log, determinism."""
+
+import json
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from uav_jsbsim.control.base import STATUS_FALLBACK
+from uav_jsbsim.mission import load_mission, mission_from_dict
+from uav_jsbsim.sim import runner as runner_mod
+from uav_jsbsim.sim.runner import ExitStatus, run_mission
+
+REQUIRED = [
+    "t_s", "member", "x_m", "y_m", "z_m", "vt_m_s", "alpha_rad", "beta_rad", "phi_rad", "theta_rad",
+    "psi_rad", "p_rad_s", "q_rad_s", "r_rad_s", "aileron_rad", "elevator_rad", "rudder_rad", "throttle",
+    "p_ref_rad_s", "q_ref_rad_s", "r_ref_rad_s", "mpc_solve_time_s", "mpc_iterations", "mpc_status",
+]  # fmt: skip
+
+
+def two_member_mission(backend="twin", **sim):
+    d = {
+        "name": "pair",
+        "sim": {"backend": backend, "duration_s": 3.0, **sim},
+        "reference": {"kind": "waypoints"},
+        "logging": {"every_n_steps": 1, "plots": False},
+        "members": [
+            {"initial_position_m": [0.0, 0.0, -50.0], "waypoints_m": [[2000.0, 300.0, -50.0]]},
+            {"initial_position_m": [0.0, 60.0, -50.0], "waypoints_m": [[2000.0, 360.0, -80.0]]},
+        ],
+    }
+    return mission_from_dict(d)
+
+
+class Recorder:
+    """Wraps a controller; remembers the states it was given at every tick."""
+
+    def __init__(self, inner):
+        self.inner = inner
+        self.seen = []
+        self.commands = []
+
+    def reset(self, x0, u_trim):
+        self.inner.reset(x0, u_trim)
+
+    def step(self, t, x, ref):
+        self.seen.append(x.copy())
+        u, info = self.inner.step(t, x, ref)
+        self.commands.append(u.copy())
+        return u, info
+
+
+def test_lockstep_every_member_sees_the_same_tick(monkeypatch, tmp_path):
+    rec = {}
+    real = runner_mod.build_backend
+
+    def spy_backend(mission):
+        b = real(mission)
+        orig = b.step
+        rec["stepped_with"] = []
+
+        def step(u):
+            rec["stepped_with"].append(np.array(u, copy=True))
+            return orig(u)
+
+        b.step = step
+        return b
+
+    from uav_jsbsim.sim import wiring
+
+    real_ctrl = wiring.controller_for_mission
+
+    def spy_controller(mission, trims=None):
+        c, h = real_ctrl(mission, trims)
+        rec["ctrl"] = Recorder(c)
+        return rec["ctrl"], h
+
+    monkeypatch.setattr(runner_mod, "build_backend", spy_backend)
+    monkeypatch.setattr(wiring, "controller_for_mission", spy_controller)
+    m = two_member_mission(duration_s=1.0)
+    res = run_mission(m, tmp_path)
+    assert res.status is ExitStatus.COMPLETED
+    log = pd.read_csv(tmp_path / "log.csv")
+    seen = np.array(rec["ctrl"].seen)  # (ticks, N, 12)
+    # The controller at tick k saw exactly the logged states of tick k for *both* members ...
+    for member in (0, 1):
+        lm = log[log.member == member].sort_values("t_s")
+        np.testing.assert_allclose(seen[:, member, 0], lm.x_m.to_numpy(), atol=1e-5)
+        np.testing.assert_allclose(seen[:, member, 3], lm.vt_m_s.to_numpy(), atol=1e-8)
+    # ... and the command of tick k is what the physics stepped with from tick k.
+    cmds = np.array(rec["ctrl"].commands)[: len(rec["stepped_with"])]
+    np.testing.assert_array_equal(cmds, np.array(rec["stepped_with"]))
+
+
+def test_member_coupling_goes_only_through_same_tick_states():
+    # Member 0's command is a function of the tick's states: with the swarm rules
+    # off, moving member 1 leaves it unchanged; with attraction on (d > d_max),
+    # it changes, and only through member 1's state at this tick.
+    import dataclasses
+
+    from uav_jsbsim.sim.laws import GuidanceLaws
+
+    x = np.zeros((2, 12))
+    x[:, 3] = 25.0
+    x[1, 1] = 60.0
+    x_far = x.copy()
+    x_far[1, 0] += 500.0
+    off = {"enable_attraction": False, "enable_alignment": False, "enable_repulsion": False}
+    m_off = dataclasses.replace(two_member_mission(), formation=off)
+    r0, _, _ = GuidanceLaws(m_off).update(0.0, x)
+    r1, _, _ = GuidanceLaws(m_off).update(0.0, x_far)
+    np.testing.assert_array_equal(r0[0], r1[0])
+    m_on = two_member_mission()
+    a0, _, d0 = GuidanceLaws(m_on).update(0.0, x)
+    a1, _, d1 = GuidanceLaws(m_on).update(0.0, x_far)
+    assert not np.allclose(a0[0], a1[0]) and bool(d1["law_attraction"][0])
+    # Same states, fresh laws: same commands (no hidden dependence on anything else).
+    np.testing.assert_array_equal(GuidanceLaws(m_on).update(0.0, x_far)[0], a1)
+
+
+def test_log_has_the_issue_columns_and_summary(tmp_path):
+    m = load_mission("waypoints.toml", ["sim.backend=twin", "sim.duration_s=2", "logging.plots=false"])
+    res = run_mission(m, tmp_path)
+    log = pd.read_csv(tmp_path / "log.csv")
+    assert set(REQUIRED) <= set(log.columns)
+    s = json.loads((tmp_path / "summary.json").read_text())
+    assert s["status"] == "completed" and s["controller"] == "di_mpc"
+    assert res.summary["metrics"]["mpc"]["n_steps"] == len(log)
+
+
+@pytest.mark.parametrize("backend", ["twin", "jsbsim"])
+def test_same_mission_same_log(backend, tmp_path):
+    m = load_mission(
+        "formation_obstacle.toml",
+        [f"sim.backend={backend}", "sim.duration_s=3", "logging.solve_time=false", "logging.plots=false",
+         "logging.every_n_steps=1"],
+    )  # fmt: skip
+    run_mission(m, tmp_path / "a")
+    run_mission(m, tmp_path / "b")
+    a = (tmp_path / "a" / "log.csv").read_bytes()
+    b = (tmp_path / "b" / "log.csv").read_bytes()
+    assert a == b and len(a) > 10_000
+
+
+def test_crash_into_terrain_is_reported(tmp_path):
+    d = {
+        "name": "dive",
+        "sim": {"backend": "twin", "duration_s": 30.0, "h_ref_m": 1000.0, "ground_altitude_m": 980.0},
+        "controller": {"kind": "di"},
+        "reference": {"kind": "rates", "q": {"shape": "step", "amplitude": -0.3, "start_s": 0.5}},
+        "logging": {"plots": False},
+        "members": [{"initial_position_m": [0.0, 0.0, 0.0]}],
+    }
+    res = run_mission(mission_from_dict(d), tmp_path)
+    assert res.status is ExitStatus.CRASHED and "ground" in res.summary["detail"]
+    log = pd.read_csv(tmp_path / "log.csv")
+    assert (1000.0 - log.z_m).min() <= 980.0 + 1e-6  # the last row is the impact
+    assert json.loads((tmp_path / "summary.json").read_text())["status"] == "crashed"
+
+
+def test_divergence_is_reported(monkeypatch, tmp_path):
+    from uav_jsbsim.backends.twin_backend import TwinBackend
+
+    orig = TwinBackend.step
+
+    def step(self, u):
+        x = orig(self, u)
+        if self.time_s > 0.5:
+            x[0, 4] = np.nan
+        return x
+
+    monkeypatch.setattr(TwinBackend, "step", step)
+    m = load_mission("waypoints.toml", ["sim.backend=twin", "sim.duration_s=2", "logging.plots=false"])
+    res = run_mission(m, tmp_path)
+    assert res.status is ExitStatus.DIVERGED
+    assert pd.read_csv(tmp_path / "log.csv").t_s.max() == pytest.approx(0.505, abs=0.03)
+
+
+def test_solver_failure_ends_the_run_with_fallbacks_logged(monkeypatch, tmp_path):
+    from uav_jsbsim.control.mpc import RateMPC
+
+    orig = RateMPC.step
+
+    def failing(self, t, x, ref):
+        u, info = orig(self, t, x, ref)
+        if t > 0.2:
+            info.status[:] = STATUS_FALLBACK
+        return u, info
+
+    monkeypatch.setattr(RateMPC, "step", failing)
+    m = load_mission("waypoints.toml", ["sim.backend=twin", "sim.duration_s=5", "sim.max_solver_failures=50",
+                                        "logging.plots=false", "logging.every_n_steps=1"])  # fmt: skip
+    res = run_mission(m, tmp_path)
+    assert res.status is ExitStatus.SOLVER_FAILURE and "50 consecutive" in res.summary["detail"]
+    log = pd.read_csv(tmp_path / "log.csv")
+    assert (log.mpc_status == STATUS_FALLBACK).sum() == 50
+
+
+def test_interrupted_run_keeps_what_it_flew(monkeypatch, tmp_path):
+    from uav_jsbsim.control.mpc import RateMPC
+
+    orig = RateMPC.step
+
+    def interrupt(self, t, x, ref):
+        if t >= 1.5:
+            raise KeyboardInterrupt
+        return orig(self, t, x, ref)
+
+    monkeypatch.setattr(RateMPC, "step", interrupt)
+    m = load_mission("waypoints.toml", ["sim.backend=jsbsim", "sim.duration_s=10", "logging.plots=false",
+                                        "logging.every_n_steps=1"])  # fmt: skip
+    res = run_mission(m, tmp_path)
+    assert res.status is ExitStatus.INTERRUPTED
+    log = pd.read_csv(tmp_path / "log.csv")
+    assert log.t_s.max() == pytest.approx(1.495, abs=1e-9)  # every tick before the interrupt
+    assert np.isfinite(log[REQUIRED].to_numpy(dtype=float)).all()
+    assert json.loads((tmp_path / "summary.json").read_text())["status"] == "interrupted"
+
+
+def test_campaign_runs_missions_in_worker_processes(tmp_path):
+    from uav_jsbsim.sim.campaign import run_many
+
+    base = load_mission("waypoints.toml", ["sim.duration_s=1", "logging.plots=false", "sim.backend=twin"])
+    import dataclasses
+
+    ms = [base, dataclasses.replace(base, name="second")]
+    out = run_many(ms, tmp_path, max_workers=2)
+    assert [s["mission"] for s in out] == ["waypoints", "second"]
+    assert all(s["status"] == "completed" for s in out)
+    assert (tmp_path / "0001_second" / "log.csv").is_file()
