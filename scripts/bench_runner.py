@@ -210,6 +210,37 @@ def _where(filename: str, lineno: int, func: str) -> str:
     return f"{func} ({p.name}:{lineno})"
 
 
+#: (label, file suffix, function name) of the run's parts, for the cumulative breakdown
+_PARTS = (
+    ("backend.step (physics + state I/O)", "backends/{backend}_backend.py", "step"),
+    ("controller.step (DI + MPC)", "uav_jsbsim/control/", "step"),
+    ("references (guidance + formation laws)", "uav_jsbsim/sim/runner.py", "update"),
+    ("logging (_log rows + CSV flush)", "uav_jsbsim/sim/runner.py", "_log"),
+    ("", "uav_jsbsim/sim/logger.py", "flush"),
+    ("setup (backend, trims, controller)", "uav_jsbsim/sim/runner.py", "build_backend"),
+    ("", "uav_jsbsim/sim/runner.py", "initial_conditions"),
+    ("", "uav_jsbsim/sim/wiring.py", "controller_for_mission"),
+    ("summary (write_outputs)", "uav_jsbsim/sim/summary.py", "write_outputs"),
+)
+
+
+def _breakdown(st: pstats.Stats, backend: str, total: float) -> list[tuple[str, float]]:
+    """Cumulative time of each part of the run (the outermost matching function of each)."""
+    out: list[list] = []
+    for label, suffix, func in _PARTS:
+        suffix = suffix.format(backend=backend)
+        cts = [
+            v[3] for (f, _line, fn), v in st.stats.items() if fn == func and suffix in f.replace("\\", "/")
+        ]
+        ct = max(cts, default=0.0)
+        if label:
+            out.append([label, ct])
+        else:
+            out[-1][1] += ct
+    out.append(["rest of run_mission (loop checks, arrays)", total - sum(ct for _, ct in out)])
+    return [(label, ct) for label, ct in out]
+
+
 def profile(duration_s: float, top: int = 10) -> None:
     n = PROFILE_FOLLOWERS + 1
     for b in BACKENDS:
@@ -236,6 +267,10 @@ def profile(duration_s: float, top: int = 10) -> None:
                 f"{tt:>9.3f} {100 * tt / total:>5.1f}% {nc:>9} {1e6 * tt / nc:>8.2f} {ct:>9.3f}  "
                 f"{_where(filename, lineno, func)}"
             )
+        call = max(v[3] for (f, _l, fn), v in st.stats.items() if fn == "run_mission")
+        print(f"\nwhere the time goes (cumulative, share of the {call:.2f} s run_mission call):")
+        for label, ct in _breakdown(st, b, call):
+            print(f"  {ct:>7.3f} s {100 * ct / call:>5.1f}%  {label}")
 
 
 def main() -> None:

@@ -118,7 +118,7 @@ def test_attitude_hold_and_comparison(backend, tmp_path):
 
 @pytest.mark.parametrize("backend", BACKENDS)
 def test_swarm_of_six(backend, tmp_path):
-    m, s = fly("swarm.toml", tmp_path, f"sim.backend={backend}")
+    _m, s = fly("swarm.toml", tmp_path, f"sim.backend={backend}")
     assert s["status"] == "completed" and len(s["members"]) >= 6
     met = s["metrics"]
     assert all(r["reached"] for r in met["waypoints"]["0"])

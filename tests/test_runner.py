@@ -111,7 +111,7 @@ def test_member_coupling_goes_only_through_same_tick_states():
     r1, _, _ = GuidanceLaws(m_off).update(0.0, x_far)
     np.testing.assert_array_equal(r0[0], r1[0])
     m_on = two_member_mission()
-    a0, _, d0 = GuidanceLaws(m_on).update(0.0, x)
+    a0, _, _d0 = GuidanceLaws(m_on).update(0.0, x)
     a1, _, d1 = GuidanceLaws(m_on).update(0.0, x_far)
     assert not np.allclose(a0[0], a1[0]) and bool(d1["law_attraction"][0])
     # Same states, fresh laws: same commands (no hidden dependence on anything else).
