@@ -32,6 +32,13 @@ baseline are interleaved within each repetition):
     ``run_mission`` call time minus the loop (backend construction, trims,
     controller set-up, summary writing), per run; not in the ratios.
 
+Below the table the loop time per tick is fitted as ``a + b N``: ``a`` is the
+fixed cost of a tick whatever the member count (Python and numpy call
+overhead of the vectorised controller and laws), ``b`` the cost of one more
+member, also shown as a multiple of the raw JSBSim slope (the marginal
+closed-loop overhead factor). ``spread`` is the larger (max - min) / median of
+the run's and the baseline's repetitions: a hint of how noisy the machine was.
+
 Absolute times depend on the (shared, noisy) machine; read the ratios.
 ``--profile`` adds a cProfile breakdown of one run with F = 20 followers on
 each backend (top 10 functions by own time); profiling inflates Python-heavy
@@ -60,6 +67,7 @@ from pathlib import Path
 os.environ["JSBSIM_DEBUG"] = "0"  # before jsbsim is imported anywhere
 sys.path.insert(0, str(Path(__file__).resolve().parent))  # bench_stepping, next to this file
 
+import numpy as np
 from bench_stepping import DT_S, RawJSBSim, initial_conditions, level_trims, timed
 
 from uav_jsbsim.backends.jsbsim_backend import quiet_jsbsim
@@ -192,6 +200,17 @@ def print_table(rows: list[dict], duration_s: float, reps: int) -> None:
             f"{r['per_member_step_s'] * 1e6:>9.1f} {r['raw_s'] * 1e6:>7.2f} {r['ratio']:>6.1f} "
             f"{share} {r['setup_s']:>7.2f} {100 * spread:>5.0f}% {r['status']:>9}"
         )
+    ns = sorted({r["n"] for r in rows})
+    if len(ns) >= 2:
+        print("\nPer-tick loop time fitted as a + b N (least squares over the N above):")
+        raw_b = np.polyfit(ns, [next(r["raw_s"] * r["n"] for r in rows if r["n"] == n) for n in ns], 1)[0]
+        for b in BACKENDS:
+            sel = [r for r in rows if r["backend"] == b]
+            slope, icpt = np.polyfit([r["n"] for r in sel], [r["per_member_step_s"] * r["n"] for r in sel], 1)
+            print(
+                f"  {b:>6}: a = {icpt * 1e6:7.1f} us per tick (fixed), b = {slope * 1e6:5.1f} us per member "
+                f"= {slope / raw_b:4.1f} x the raw JSBSim slope ({raw_b * 1e6:.1f} us per member)"
+            )
     short = [r for r in rows if r["steps"] < round(duration_s / DT_S)]
     if short:
         print(f"\nnote: {len(short)} run(s) ended before {duration_s:g} s; per-step numbers still hold")

@@ -216,7 +216,8 @@ def run_mission(
     if progress:
         from tqdm import tqdm
 
-        bar = tqdm(total=n_steps, desc=mission.name, unit="step", unit_scale=True, leave=False)
+        fmt = "{desc}: {percentage:3.0f}%|{bar}| {n:.1f}/{total:.1f} s simulated [{elapsed}<{remaining}]"
+        bar = tqdm(total=round(sim.duration_s, 3), desc=mission.name, leave=False, bar_format=fmt)
     wall0 = time.perf_counter()
     k = 0
     t_done: float | None = None
@@ -287,8 +288,8 @@ def run_mission(
                     mission.logging.solve_time,
                 )
                 break
-            if bar is not None and k % 200 == 0:
-                bar.update(200 if k else 0)
+            if bar is not None and k % 200 == 0 and k:
+                bar.update(200 * sim.dt_s)
     except KeyboardInterrupt:
         status = ExitStatus.INTERRUPTED
         detail = f"interrupted at t = {k * sim.dt_s:.3f} s"
