@@ -9,8 +9,9 @@ obstacles, logging every 20 steps, ``--duration`` simulated seconds (default
 10 s) at dt = 0.005 s, flown once on the JSBSim backend and once on the twin
 backend (AB2). With F followers there are N = F + 1 members.
 
-Columns (medians over ``--reps`` repetitions; the closed-loop runs and the
-baseline are interleaved within each repetition):
+Columns (medians over ``--reps`` repetitions; every repetition flies every F
+on both backends, each F preceded by its baseline, so the runs are
+interleaved):
 
 ``wall/sim``
     wall seconds of the run loop (``RunResult.wall_time_s``: from the first
@@ -137,44 +138,53 @@ def raw_per_member_step(raw: RawJSBSim, x0, u0, steps: int) -> float:
 
 
 def measure(followers, duration_s: float, reps: int) -> list[dict]:
+    """Median loop time per member-step for each (F, backend), with the raw baseline of the same N.
+
+    Each repetition flies every F on both backends, each preceded by its raw
+    baseline, so a slow spell of the machine hits all of them alike.
+    """
     trim_jsbsim = level_trims()[0]
-    rows = []
+    setups = {}
     for nf in followers:
         n = nf + 1
-        missions = {b: swarm_mission(nf, b, duration_s) for b in BACKENDS}
         raw = RawJSBSim(n, DT_S)
         x0, u0 = initial_conditions(n, trim_jsbsim)
         raw_per_member_step(raw, x0, u0, 20)  # warm-up
-        raw_s: list[float] = []
-        loop: dict[str, list[float]] = {b: [] for b in BACKENDS}
-        setup: dict[str, list[float]] = {b: [] for b in BACKENDS}
-        steps: dict[str, int] = {}
-        status: dict[str, set[str]] = {b: set() for b in BACKENDS}
-        for _ in range(reps):
-            raw_s.append(raw_per_member_step(raw, x0, u0, RAW_STEPS))
+        setups[nf] = (raw, x0, u0, {b: swarm_mission(nf, b, duration_s) for b in BACKENDS})
+    raw_s: dict[int, list[float]] = {nf: [] for nf in followers}
+    loop = {(nf, b): [] for nf in followers for b in BACKENDS}
+    setup = {(nf, b): [] for nf in followers for b in BACKENDS}
+    steps: dict[tuple[int, str], int] = {}
+    status = {(nf, b): set() for nf in followers for b in BACKENDS}
+    for _ in range(reps):
+        for nf, (raw, x0, u0, missions) in setups.items():
+            raw_s[nf].append(raw_per_member_step(raw, x0, u0, RAW_STEPS))
             for b in BACKENDS:
                 wall, call, k, st = fly(missions[b])
-                loop[b].append(wall / (k * n))
-                setup[b].append(call - wall)
-                steps[b] = k
-                status[b].add(st)
-        raw_med = statistics.median(raw_s)
+                loop[nf, b].append(wall / (k * (nf + 1)))
+                setup[nf, b].append(call - wall)
+                steps[nf, b] = k
+                status[nf, b].add(st)
+    rows = []
+    for nf in followers:
+        n = nf + 1
+        raw_med = statistics.median(raw_s[nf])
         for b in BACKENDS:
-            per = statistics.median(loop[b])
+            per = statistics.median(loop[nf, b])
             rows.append(
                 {
                     "followers": nf,
                     "n": n,
                     "backend": b,
-                    "steps": steps[b],
-                    "status": ",".join(sorted(status[b])),
+                    "steps": steps[nf, b],
+                    "status": ",".join(sorted(status[nf, b])),
                     "per_member_step_s": per,
                     "wall_per_sim_s": per * n / DT_S,
                     "raw_s": raw_med,
                     "ratio": per / raw_med,
-                    "setup_s": statistics.median(setup[b]),
-                    "spread": (max(loop[b]) - min(loop[b])) / per,
-                    "raw_spread": (max(raw_s) - min(raw_s)) / raw_med,
+                    "setup_s": statistics.median(setup[nf, b]),
+                    "spread": (max(loop[nf, b]) - min(loop[nf, b])) / per,
+                    "raw_spread": (max(raw_s[nf]) - min(raw_s[nf])) / raw_med,
                 }
             )
     return rows

@@ -19,17 +19,18 @@ level for the whole measurement):
     ``TwinBackend.step(u)`` with the Adams-Bashforth 2 (one derivative call per
     step) and RK4 (four) integrators, vectorised over the members with numpy.
 
-Every path is timed for ``--steps`` steps, ``--reps`` times, the paths
-interleaved within each repetition; the table shows the median of the
-repetitions. Times are microseconds per member-step (wall time of a step
-divided by N). Read the ratios, not the absolute numbers (the machine is
-shared): ``backend/raw`` is the harness overhead of the JSBSim backend (1.0 =
-free), ``ab2/raw`` and ``rk4/raw`` what the Python twin costs relative to
-JSBSim (below 1 = the twin is cheaper). The scaling table divides each path's
-per-member cost at N by its cost at the smallest N (1.0 = perfectly linear in
-N; below 1 = fixed per-step overhead amortised over members, as the
-vectorised twin does). ``spread`` is the largest (max - min) / median over the
-paths' repetitions at that N: a hint of how noisy the machine was.
+Every path is timed for ``--steps`` steps, ``--reps`` times, all paths and
+all N interleaved within each repetition (a slow spell of the machine hits
+them alike); the table shows the median of the repetitions. Times are
+microseconds per member-step (wall time of a step divided by N). Read the
+ratios, not the absolute numbers (the machine is shared): ``backend/raw`` is
+the harness overhead of the JSBSim backend (1.0 = free), ``ab2/raw`` and
+``rk4/raw`` what the Python twin costs relative to JSBSim (below 1 = the twin
+is cheaper). The scaling table divides each path's per-member cost at N by
+its cost at the smallest N (1.0 = perfectly linear in N; below 1 = a fixed
+per-step overhead amortised over the members, as in the vectorised twin).
+``spread`` is the largest (max - min) / median over the paths' repetitions at
+that N: a hint of how noisy the machine was.
 
 A check at the end confirms that ``raw`` and ``backend`` flew the same
 trajectory (same physics, so the comparison is fair) and that the flight stayed
@@ -227,28 +228,30 @@ class StepPaths:
 
 
 def measure(ns, steps: int, reps: int, warmup: int = 20) -> tuple[dict, dict, dict]:
-    """Median per-member-step time (s) per (N, path), the spread per N, and the sanity checks."""
+    """Median per-member-step time (s) per (N, path), the spread per N, and the sanity checks.
+
+    Every repetition times every (N, path) once, so that a slow spell of the
+    machine hits all of them alike rather than one N or one path.
+    """
     trims = level_trims()
-    med: dict[tuple[int, str], float] = {}
-    spread: dict[int, float] = {}
-    checks: dict[int, dict[str, float]] = {}
-    for n in ns:
-        paths = StepPaths(n, trims)
+    all_paths = {n: StepPaths(n, trims) for n in ns}
+    for paths in all_paths.values():
         for p in PATHS:
             paths.run(p, warmup)
-        samples: dict[str, list[float]] = {p: [] for p in PATHS}
-        for _ in range(reps):
+    samples: dict[tuple[int, str], list[float]] = {(n, p): [] for n in ns for p in PATHS}
+    for _ in range(reps):
+        for n, paths in all_paths.items():
             for p in PATHS:
-                samples[p].append(paths.run(p, steps) / (steps * n))
-        for p in PATHS:
-            med[n, p] = statistics.median(samples[p])
-        spread[n] = max((max(s) - min(s)) / statistics.median(s) for s in samples.values())
+                samples[n, p].append(paths.run(p, steps) / (steps * n))
+    med = {key: statistics.median(s) for key, s in samples.items()}
+    spread = {n: max((max(s) - min(s)) / med[n, p] for (m, p), s in samples.items() if m == n) for n in ns}
+    checks: dict[int, dict[str, float]] = {}
+    for n, paths in all_paths.items():
         # Same trajectory for raw and backend (both just flew `steps` steps from the trim)?
         vt_raw = paths.raw.airspeed_m_s()
-        h0 = paths.xj[:, Z]
         checks[n] = {
             "raw_vs_backend_vt": float(np.max(np.abs(vt_raw - paths.backend._x[:, VT]))),
-            "dz_backend": float(np.max(np.abs(paths.backend._x[:, Z] - h0))),
+            "dz_backend": float(np.max(np.abs(paths.backend._x[:, Z] - paths.xj[:, Z]))),
             "dvt_backend": float(np.max(np.abs(paths.backend._x[:, VT] - AIRSPEED_M_S))),
             "dz_twin": float(np.max(np.abs(paths.rk4._x[:, Z] - paths.xt[:, Z]))),
             "dvt_twin": float(np.max(np.abs(paths.rk4._x[:, VT] - AIRSPEED_M_S))),
