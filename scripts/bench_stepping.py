@@ -46,7 +46,6 @@ from __future__ import annotations
 
 import argparse
 import gc
-import math
 import os
 import statistics
 import time
@@ -58,19 +57,17 @@ import numpy as np
 
 from uav_jsbsim.analysis.trim import Trim, trim
 from uav_jsbsim.backends.jsbsim_backend import (
-    _COMMAND_PROPS,
     FT_M,
-    INTEGRATORS,
-    KELVIN_TO_RANKINE,
     EarthOptions,
     JSBSimBackend,
+    command_nodes,
+    create_fdm,
+    mission_frame,
     quiet_jsbsim,
+    set_initial_condition,
 )
 from uav_jsbsim.backends.twin_backend import TwinBackend
-from uav_jsbsim.geodesy import Ellipsoid, MissionFrame
-from uav_jsbsim.model.twin import flat_planet
-from uav_jsbsim.paths import jsbsim_root, planet_file
-from uav_jsbsim.state import ALPHA, BETA, PHI, PSI, THETA, VT, P, Q, R, X, Z
+from uav_jsbsim.state import VT, Z
 
 DT_S = 0.005
 AIRSPEED_M_S = 25.0
@@ -85,62 +82,19 @@ class RawJSBSim:
     """N bare FGFDMExec instances, set up as JSBSimBackend does (flat earth, ab2)."""
 
     def __init__(self, n_members: int, dt_s: float = DT_S, *, integrator: str = "ab2") -> None:
-        quiet_jsbsim()
-        import jsbsim
-
         earth = EarthOptions()  # JSBSimBackend's default: flat, origin at 0/0, 1000 m
-        radius_m = flat_planet()[0]
-        self.frame = MissionFrame(
-            earth.lat0_rad, earth.lon0_rad, earth.h_ref_m, Ellipsoid(radius_m, radius_m)
-        )
-        root = str(jsbsim_root())
-        self.fdms = []
-        self.cmd_nodes = []
-        for _ in range(n_members):
-            fdm = jsbsim.FGFDMExec(root, None)
-            fdm.set_debug_level(0)
-            if not fdm.load_planet(str(planet_file("flat_earth")), False):
-                raise RuntimeError("JSBSim could not load the flat-earth planet file")
-            if not fdm.load_model("aerosonde"):
-                raise RuntimeError("JSBSim could not load the aerosonde")
-            fdm.set_dt(dt_s)
-            fdm["simulation/gravity-model"] = 0
-            for kind in (
-                "rate/rotational",
-                "rate/translational",
-                "position/rotational",
-                "position/translational",
-            ):
-                fdm[f"simulation/integrator/{kind}"] = INTEGRATORS[integrator]
-            fdm["atmosphere/delta-T"] = earth.temperature_offset_K * KELVIN_TO_RANKINE
-            pm = fdm.get_property_manager()
-            self.cmd_nodes.append(tuple(pm.get_node(name) for name in _COMMAND_PROPS))
-            self.fdms.append(fdm)
+        self.frame = mission_frame(earth)
+        # The same builder JSBSimBackend uses, so the floor is configured identically.
+        self.fdms = [create_fdm("aerosonde", dt_s, earth, integrator) for _ in range(n_members)]
+        self.cmd_nodes = [command_nodes(fdm) for fdm in self.fdms]
         self._plan: list[tuple] = []
 
     def reset(self, x0: np.ndarray, u0: np.ndarray) -> None:
-        """Initial conditions as ``JSBSimBackend._set_ic``; ``u0`` is also the command flown."""
+        """Initial conditions as ``JSBSimBackend``; ``u0`` is also the command flown."""
         self._plan = []
         for fdm, nodes, x, u in zip(self.fdms, self.cmd_nodes, x0, u0, strict=True):
-            lat, lon, h = self.frame.geodetic_from_ned(x[X : Z + 1])
-            vt, a, b = x[VT], x[ALPHA], x[BETA]
-            fdm["ic/lat-geod-rad"] = lat
-            fdm["ic/long-gc-rad"] = lon
-            fdm["ic/h-sl-ft"] = h / FT_M
-            fdm["ic/phi-rad"] = x[PHI]
-            fdm["ic/theta-rad"] = x[THETA]
-            fdm["ic/psi-true-rad"] = x[PSI]
-            fdm["ic/u-fps"] = vt * math.cos(a) * math.cos(b) / FT_M
-            fdm["ic/v-fps"] = vt * math.sin(b) / FT_M
-            fdm["ic/w-fps"] = vt * math.sin(a) * math.cos(b) / FT_M
-            fdm["ic/p-rad_sec"] = x[P]
-            fdm["ic/q-rad_sec"] = x[Q]
-            fdm["ic/r-rad_sec"] = x[R]
+            set_initial_condition(fdm, self.frame, x, u, nodes)
             cmd = tuple(float(v) for v in u)
-            for node, value in zip(nodes, cmd, strict=True):
-                node.set_double_value(value)
-            if not fdm.run_ic():
-                raise RuntimeError("JSBSim run_ic failed")
             self._plan.append((fdm.run, *(node.set_double_value for node in nodes), *cmd))
 
     def step_many(self, steps: int) -> None:

@@ -88,6 +88,80 @@ class EarthOptions:
     temperature_offset_K: float = 0.0
 
 
+def mission_frame(earth: EarthOptions) -> MissionFrame:
+    """The local NED mission frame of an earth option (on its ellipsoid)."""
+    if earth.model == "flat":
+        radius_m = flat_planet()[0]
+        ell = Ellipsoid(radius_m, radius_m)
+    elif earth.model == "wgs84":
+        ell = Ellipsoid(WGS84_A_M, WGS84_B_M)
+    else:
+        raise UserError(f"unknown earth model '{earth.model}'; use 'flat' or 'wgs84'")
+    return MissionFrame(earth.lat0_rad, earth.lon0_rad, earth.h_ref_m, ell)
+
+
+def create_fdm(
+    aircraft: str,
+    dt_s: float,
+    earth: EarthOptions,
+    integrator: str = "ab2",
+    overrides: dict[str, float] | None = None,
+):
+    """One configured ``FGFDMExec``: planet, aircraft, step, integrators, atmosphere, overrides."""
+    quiet_jsbsim()
+    import jsbsim
+
+    if integrator not in INTEGRATORS:
+        raise UserError(f"unknown JSBSim integrator '{integrator}'; use one of {sorted(INTEGRATORS)}")
+    root = str(jsbsim_root())
+    fdm = jsbsim.FGFDMExec(root, None)
+    fdm.set_debug_level(0)
+    if earth.model == "flat" and not fdm.load_planet(str(planet_file("flat_earth")), False):
+        raise RuntimeError("JSBSim could not load the flat-earth planet file")  # pragma: no cover
+    if not fdm.load_model(aircraft):
+        raise UserError(f"JSBSim could not load aircraft '{aircraft}' from {root}/aircraft")
+    fdm.set_dt(dt_s)
+    if earth.model == "flat":
+        fdm["simulation/gravity-model"] = 0  # point mass GM/r^2 (the planet has J2 = 0)
+    code = INTEGRATORS[integrator]
+    for kind in ("rate/rotational", "rate/translational", "position/rotational", "position/translational"):
+        fdm[f"simulation/integrator/{kind}"] = code
+    fdm["atmosphere/delta-T"] = earth.temperature_offset_K * KELVIN_TO_RANKINE
+    for name, value in (overrides or {}).items():
+        fdm[name] = float(value)
+    return fdm
+
+
+def command_nodes(fdm) -> list:
+    """Cached property nodes of the four commands, in command-vector order."""
+    pm = fdm.get_property_manager()
+    return [pm.get_node(n) for n in _COMMAND_PROPS]
+
+
+def set_initial_condition(fdm, frame: MissionFrame, x: np.ndarray, u: np.ndarray, cmd_nodes: list) -> None:
+    """Initialise one executive at state ``x`` (12,) with command ``u`` (4,) and run ``run_ic``."""
+    lat, lon, h = frame.geodetic_from_ned(x[X : Z + 1])
+    vt, a, b = x[VT], x[ALPHA], x[BETA]
+    fdm["ic/lat-geod-rad"] = lat
+    fdm["ic/long-gc-rad"] = lon
+    fdm["ic/h-sl-ft"] = h / FT_M
+    # Attitude first, then body velocities: JSBSim keeps the body-axis
+    # velocity when it is set last.
+    fdm["ic/phi-rad"] = x[PHI]
+    fdm["ic/theta-rad"] = x[THETA]
+    fdm["ic/psi-true-rad"] = x[PSI]
+    fdm["ic/u-fps"] = vt * math.cos(a) * math.cos(b) / FT_M
+    fdm["ic/v-fps"] = vt * math.sin(b) / FT_M
+    fdm["ic/w-fps"] = vt * math.sin(a) * math.cos(b) / FT_M
+    fdm["ic/p-rad_sec"] = x[P]
+    fdm["ic/q-rad_sec"] = x[Q]
+    fdm["ic/r-rad_sec"] = x[R]
+    for node, value in zip(cmd_nodes, u, strict=True):
+        node.set_double_value(float(value))
+    if not fdm.run_ic():
+        raise RuntimeError("JSBSim run_ic failed")  # pragma: no cover
+
+
 class JSBSimBackend(Backend):
     """One JSBSim executive per member, stepped in lockstep.
 
@@ -112,54 +186,21 @@ class JSBSimBackend(Backend):
         integrator: str = "ab2",
         overrides: dict[str, float] | None = None,
     ) -> None:
-        quiet_jsbsim()
-        import jsbsim
-
-        if integrator not in INTEGRATORS:
-            raise UserError(f"unknown JSBSim integrator '{integrator}'; use one of {sorted(INTEGRATORS)}")
         aircraft_file(aircraft)  # clear error for an unknown aircraft before JSBSim prints anything
         self.n_members = int(n_members)
         self.dt_s = float(dt_s)
         self.aircraft = aircraft
         self.earth = earth or EarthOptions()
         self.params: AircraftParams = load_params(aircraft)
-        if self.earth.model == "flat":
-            radius_m = flat_planet()[0]
-            ell = Ellipsoid(radius_m, radius_m)
-        elif self.earth.model == "wgs84":
-            ell = Ellipsoid(WGS84_A_M, WGS84_B_M)
-        else:
-            raise UserError(f"unknown earth model '{self.earth.model}'; use 'flat' or 'wgs84'")
-        self.frame = MissionFrame(self.earth.lat0_rad, self.earth.lon0_rad, self.earth.h_ref_m, ell)
+        self.frame = mission_frame(self.earth)
         self._fdms = []
         self._cmd_nodes = []
         self._state_nodes = []
         self._ecef_nodes = []
-        root = str(jsbsim_root())
         for _ in range(self.n_members):
-            fdm = jsbsim.FGFDMExec(root, None)
-            fdm.set_debug_level(0)
-            if self.earth.model == "flat":
-                if not fdm.load_planet(str(planet_file("flat_earth")), False):
-                    raise RuntimeError("JSBSim could not load the flat-earth planet file")  # pragma: no cover
-            if not fdm.load_model(aircraft):
-                raise UserError(f"JSBSim could not load aircraft '{aircraft}' from {root}/aircraft")
-            fdm.set_dt(self.dt_s)
-            if self.earth.model == "flat":
-                fdm["simulation/gravity-model"] = 0  # point mass GM/r^2 (the planet has J2 = 0)
-            code = INTEGRATORS[integrator]
-            for kind in (
-                "rate/rotational",
-                "rate/translational",
-                "position/rotational",
-                "position/translational",
-            ):
-                fdm[f"simulation/integrator/{kind}"] = code
-            fdm["atmosphere/delta-T"] = self.earth.temperature_offset_K * KELVIN_TO_RANKINE
-            for name, value in (overrides or {}).items():
-                fdm[name] = float(value)
+            fdm = create_fdm(aircraft, self.dt_s, self.earth, integrator, overrides)
             pm = fdm.get_property_manager()
-            self._cmd_nodes.append([pm.get_node(n) for n in _COMMAND_PROPS])
+            self._cmd_nodes.append(command_nodes(fdm))
             self._state_nodes.append([(pm.get_node(n), s, c) for n, s, c in _STATE_PROPS])
             self._ecef_nodes.append([pm.get_node(n) for n in _ECEF_PROPS])
             self._fdms.append(fdm)
@@ -170,26 +211,7 @@ class JSBSimBackend(Backend):
 
     # --- initial conditions -------------------------------------------------
     def _set_ic(self, fdm, x: np.ndarray, u: np.ndarray) -> None:
-        lat, lon, h = self.frame.geodetic_from_ned(x[X : Z + 1])
-        vt, a, b = x[VT], x[ALPHA], x[BETA]
-        fdm["ic/lat-geod-rad"] = lat
-        fdm["ic/long-gc-rad"] = lon
-        fdm["ic/h-sl-ft"] = h / FT_M
-        # Attitude first, then body velocities: JSBSim keeps the body-axis
-        # velocity when it is set last.
-        fdm["ic/phi-rad"] = x[PHI]
-        fdm["ic/theta-rad"] = x[THETA]
-        fdm["ic/psi-true-rad"] = x[PSI]
-        fdm["ic/u-fps"] = vt * math.cos(a) * math.cos(b) / FT_M
-        fdm["ic/v-fps"] = vt * math.sin(b) / FT_M
-        fdm["ic/w-fps"] = vt * math.sin(a) * math.cos(b) / FT_M
-        fdm["ic/p-rad_sec"] = x[P]
-        fdm["ic/q-rad_sec"] = x[Q]
-        fdm["ic/r-rad_sec"] = x[R]
-        for node, value in zip(self._cmd_nodes[self._fdms.index(fdm)], u, strict=False):
-            node.set_double_value(float(value))
-        if not fdm.run_ic():
-            raise RuntimeError("JSBSim run_ic failed")  # pragma: no cover
+        set_initial_condition(fdm, self.frame, x, u, self._cmd_nodes[self._fdms.index(fdm)])
 
     def reset(self, x0: np.ndarray, u0: np.ndarray) -> np.ndarray:
         x0 = as_members(x0, N_STATE)

@@ -207,6 +207,7 @@ def run_mission(
     detail = ""
     logger: CsvLogger | None = None
     log_every = mission.logging.every_n_steps
+    solve_time = mission.logging.solve_time
     h_floor = sim.h_ref_m - sim.ground_altitude_m  # crash when z >= this
     bar = None
     if progress is None:
@@ -234,7 +235,7 @@ def run_mission(
                 diag_keys = sorted(refs.diag)
                 has_att = refs.kind == "attitude"
             if k % log_every == 0 or k == n_steps:
-                _log(logger, t, x, u, ref, info, refs, diag_keys, has_att, mission.logging.solve_time)
+                _log(logger, t, x, u, ref, info, refs, diag_keys, has_att, solve_time)
             if np.any(fallback_run >= sim.max_solver_failures):
                 status = ExitStatus.SOLVER_FAILURE
                 worst = int(np.argmax(fallback_run))
@@ -258,35 +259,15 @@ def run_mission(
                     f"member {int(bad[0])} state not finite or airspeed out of range "
                     f"at t = {t + sim.dt_s:.3f} s"
                 )
-                _log(
-                    logger,
-                    t + sim.dt_s,
-                    x,
-                    u,
-                    ref,
-                    info,
-                    refs,
-                    diag_keys,
-                    has_att,
-                    mission.logging.solve_time,
-                )
+                # The row that shows what went wrong: state after the step, last command.
+                _log(logger, t + sim.dt_s, x, u, ref, info, refs, diag_keys, has_att, solve_time)
                 break
             if np.any(x[:, Z] >= h_floor):
                 status = ExitStatus.CRASHED
                 who = int(np.flatnonzero(x[:, Z] >= h_floor)[0])
                 detail = f"member {who} reached the ground at t = {t + sim.dt_s:.3f} s"
-                _log(
-                    logger,
-                    t + sim.dt_s,
-                    x,
-                    u,
-                    ref,
-                    info,
-                    refs,
-                    diag_keys,
-                    has_att,
-                    mission.logging.solve_time,
-                )
+                # The row that shows what went wrong: state after the step, last command.
+                _log(logger, t + sim.dt_s, x, u, ref, info, refs, diag_keys, has_att, solve_time)
                 break
             if bar is not None and k % 200 == 0 and k:
                 bar.update(200 * sim.dt_s)
