@@ -228,3 +228,16 @@ def test_campaign_runs_missions_in_worker_processes(tmp_path):
     assert [s["mission"] for s in out] == ["waypoints", "second"]
     assert all(s["status"] == "completed" for s in out)
     assert (tmp_path / "0001_second" / "log.csv").is_file()
+
+
+def test_waypoints_on_the_rotating_wgs84_earth(tmp_path):
+    m = load_mission(
+        "waypoints.toml",
+        ["sim.earth=\"wgs84\"", "sim.lat0_deg=47.0", "sim.lon0_deg=8.0", "logging.plots=false"],
+    )
+    res = run_mission(m, tmp_path)
+    assert res.status is ExitStatus.COMPLETED
+    rows = res.summary["metrics"]["waypoints"]["0"]
+    assert all(r["reached"] for r in rows)
+    log = pd.read_csv(tmp_path / "log.csv")
+    assert log.x_m.iloc[0] == pytest.approx(100.0, abs=1e-3)  # mission frame held on the ellipsoid
