@@ -233,7 +233,7 @@ def test_campaign_runs_missions_in_worker_processes(tmp_path):
 def test_waypoints_on_the_rotating_wgs84_earth(tmp_path):
     m = load_mission(
         "waypoints.toml",
-        ["sim.earth=\"wgs84\"", "sim.lat0_deg=47.0", "sim.lon0_deg=8.0", "logging.plots=false"],
+        ['sim.earth="wgs84"', "sim.lat0_deg=47.0", "sim.lon0_deg=8.0", "logging.plots=false"],
     )
     res = run_mission(m, tmp_path)
     assert res.status is ExitStatus.COMPLETED

@@ -54,28 +54,44 @@ def body_velocity_m_s(x: np.ndarray) -> np.ndarray:
     """Body-axis velocity [u, v, w] (m/s), shape (N, 3), from V_T, alpha, beta."""
     vt, a, b = x[:, VT], x[:, ALPHA], x[:, BETA]
     cb = np.cos(b)
-    return np.stack([vt * np.cos(a) * cb, vt * np.sin(b), vt * np.sin(a) * cb], axis=1)
+    out = np.empty((vt.shape[0], 3))  # assignment: cheaper than np.stack for few members
+    out[:, 0] = vt * np.cos(a) * cb
+    out[:, 1] = vt * np.sin(b)
+    out[:, 2] = vt * np.sin(a) * cb
+    return out
+
+
+def dcm_elements(cf, sf, ct, st, cp, sp) -> tuple[np.ndarray, ...]:
+    """The nine elements (row-major) of the body -> NED rotation for 3-2-1 Euler angles.
+
+    Arguments are the cosines and sines of phi, theta, psi; the twin's hot path
+    has them already and uses the elements directly instead of a (N, 3, 3) matrix.
+    """
+    return (
+        ct * cp, sf * st * cp - cf * sp, cf * st * cp + sf * sp,
+        ct * sp, sf * st * sp + cf * cp, cf * st * sp - sf * cp,
+        -st, sf * ct, cf * ct,
+    )  # fmt: skip
 
 
 def dcm_body_to_ned(phi: np.ndarray, theta: np.ndarray, psi: np.ndarray) -> np.ndarray:
     """Rotation matrices body -> NED for 3-2-1 Euler angles, shape (N, 3, 3)."""
-    cf, sf = np.cos(phi), np.sin(phi)
-    ct, st = np.cos(theta), np.sin(theta)
-    cp, sp = np.cos(psi), np.sin(psi)
-    m = np.empty((*np.shape(phi), 3, 3))
-    m[..., 0, 0] = ct * cp
-    m[..., 0, 1] = sf * st * cp - cf * sp
-    m[..., 0, 2] = cf * st * cp + sf * sp
-    m[..., 1, 0] = ct * sp
-    m[..., 1, 1] = sf * st * sp + cf * cp
-    m[..., 1, 2] = cf * st * sp - sf * cp
-    m[..., 2, 0] = -st
-    m[..., 2, 1] = sf * ct
-    m[..., 2, 2] = cf * ct
-    return m
+    elements = dcm_elements(np.cos(phi), np.sin(phi), np.cos(theta), np.sin(theta), np.cos(psi), np.sin(psi))
+    m = np.empty((*np.shape(phi), 9))
+    for i, e in enumerate(elements):
+        m[..., i] = e
+    return m.reshape((*np.shape(phi), 3, 3))
 
 
 def velocity_ned_m_s(x: np.ndarray) -> np.ndarray:
     """Ground velocity in NED (m/s), shape (N, 3) (no wind: equals the air velocity)."""
-    r = dcm_body_to_ned(x[:, PHI], x[:, THETA], x[:, PSI])
-    return np.einsum("nij,nj->ni", r, body_velocity_m_s(x))
+    phi, theta, psi = x[:, PHI], x[:, THETA], x[:, PSI]
+    r = dcm_elements(np.cos(phi), np.sin(phi), np.cos(theta), np.sin(theta), np.cos(psi), np.sin(psi))
+    uvw = body_velocity_m_s(x)
+    u, v, w = uvw[:, 0], uvw[:, 1], uvw[:, 2]
+    # The matrix-vector product written out (cheaper than building 3x3 matrices for
+    # einsum), summed in the order einsum adds the terms: the same numbers to the bit.
+    out = np.empty_like(uvw)
+    for i in range(3):
+        out[:, i] = r[3 * i] * u + r[3 * i + 2] * w + r[3 * i + 1] * v
+    return out

@@ -4,8 +4,9 @@ Built from an :class:`~uav_jsbsim.model.params.AircraftParams` and an
 :class:`~uav_jsbsim.model.twin.Environment` that may differ from the truth
 model (robustness studies give the controller a perturbed copy through
 ``params.replace(...)``). Every number and formula comes from the twin's own
-functions (:func:`~uav_jsbsim.model.twin.aero_forces_moments`,
-:func:`~uav_jsbsim.model.twin.rate_dynamics`,
+functions (:func:`~uav_jsbsim.model.twin.angular_acceleration_basis`, i.e.
+:func:`~uav_jsbsim.model.twin.rate_dynamics` of the moments of
+:func:`~uav_jsbsim.model.twin.aero_forces_moments`, and
 :func:`~uav_jsbsim.model.twin.derivatives`); nothing is copied here.
 
 In this model the moments are linear in the surface deflections and the rate
@@ -24,21 +25,8 @@ from __future__ import annotations
 import numpy as np
 
 from uav_jsbsim.model.params import AircraftParams
-from uav_jsbsim.model.twin import Environment, aero_forces_moments, clip_command, derivatives, rate_dynamics
-from uav_jsbsim.state import ALPHA, BETA, N_CMD, THR, P, R, Z
-
-
-def _tile_params(params: AircraftParams, k: int) -> AircraftParams:
-    """Copy of ``params`` whose per-member (N,) arrays are repeated ``k`` times."""
-    changes = {}
-    for name in ("mass_kg", "Jx_kg_m2", "Jy_kg_m2", "Jz_kg_m2", "Jxz_kg_m2", "S_m2", "b_m", "c_m"):
-        value = getattr(params, name)
-        if np.ndim(value) > 0:
-            changes[name] = np.tile(np.asarray(value, dtype=float), k)
-    for name, value in params.coef.items():
-        if np.ndim(value) > 0:
-            changes[name] = np.tile(np.asarray(value, dtype=float), k)
-    return params.replace(**changes) if changes else params
+from uav_jsbsim.model.twin import Environment, angular_acceleration_basis, clip_command, derivatives
+from uav_jsbsim.state import ALPHA, BETA, P, R, Z
 
 
 class OnboardModel:
@@ -53,14 +41,14 @@ class OnboardModel:
     def __init__(self, params: AircraftParams, env: Environment) -> None:
         self.params = params
         self.env = env
-        # One stacked call of the twin's moment function serves F and the three
-        # columns of G (the call costs about the same for N or 4N rows); per-member
-        # parameter arrays are tiled to match the stacked rows.
-        self._params4 = _tile_params(params, 4)
         lo, hi = params.limit_arrays()
         #: (4,) lower and upper command limits (rad, rad, rad, 0..1)
         self.u_min = np.asarray(lo, dtype=float)
         self.u_max = np.asarray(hi, dtype=float)
+        # The last derivatives call: (x, clipped u, result). A tick of the attitude
+        # loop evaluates the model twice at the same state and command
+        # (beta_dot_force_term, then the latency prediction); the second is a copy.
+        self._last_derivatives: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
 
     def density_kg_m3(self, x: np.ndarray) -> np.ndarray:
         """Air density (kg/m^3), shape (N,), at the members' altitudes."""
@@ -80,16 +68,8 @@ class OnboardModel:
         G : (N, 3, 3) d omega_dot / d [da, de, dr] (rad/s^2 per rad); column j
             is the effect of a unit deflection of surface j
         """
-        n = x.shape[0]
-        rho = np.tile(self.density_kg_m3(x), 4)
-        x4 = np.tile(x, (4, 1))
-        # Rows [0, n): zero deflections; rows [n (j + 1), n (j + 2)): unit deflection j.
-        u4 = np.zeros((4 * n, N_CMD))
-        u4[:, THR] = np.tile(np.broadcast_to(throttle, (n,)), 4)
-        for j in range(3):
-            u4[(j + 1) * n : (j + 2) * n, j] = 1.0
-        _, _, m4 = aero_forces_moments(x4, u4, self._params4, rho)
-        w4 = rate_dynamics(x4, m4, self._params4).reshape(4, n, 3)
+        # Angular accelerations with zero deflections and with each unit deflection.
+        w4 = angular_acceleration_basis(x, throttle, self.params, self.density_kg_m3(x))
         f = w4[0]
         # Moments are linear in the deflections and rate_dynamics is affine in the
         # moments, so each difference is exactly one column of G.
@@ -122,7 +102,19 @@ class OnboardModel:
 
     def derivatives(self, x: np.ndarray, u: np.ndarray) -> np.ndarray:
         """Full state derivative (N, 12) of the onboard model (twin's equations)."""
-        return derivatives(x, u, self.params, self.env)
+        u = clip_command(u, self.params)  # as derivatives() does; clipping twice changes nothing
+        last = self._last_derivatives
+        if (
+            last is not None
+            and last[0].shape == x.shape
+            and last[1].shape == u.shape
+            and (last[0] == x).all()
+            and (last[1] == u).all()
+        ):
+            return last[2].copy()
+        xdot = derivatives(x, u, self.params, self.env)
+        self._last_derivatives = (x.copy(), u, xdot.copy())
+        return xdot
 
     def predict(self, x: np.ndarray, u: np.ndarray, dt_s: float) -> np.ndarray:
         """State ``dt_s`` ahead by one Euler step with command ``u`` held.
@@ -143,6 +135,6 @@ class OnboardModel:
         this returns the last term, evaluated through the twin's ``derivatives``
         (with command ``u``) minus the rate term, so no formula is duplicated.
         """
-        xdot = self.derivatives(x, clip_command(u, self.params))
+        xdot = self.derivatives(x, u)
         a = x[:, ALPHA]
         return xdot[:, BETA] - (x[:, P] * np.sin(a) - x[:, R] * np.cos(a))

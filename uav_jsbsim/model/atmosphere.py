@@ -12,6 +12,8 @@ Everything is vectorised over altitude; SI units (m, K, Pa, kg/m^3).
 
 from __future__ import annotations
 
+import bisect
+
 import numpy as np
 
 R_STAR_J_MOL_K = 8.31432
@@ -30,12 +32,16 @@ _H_BASE_M = np.array([0.0, 11000.0, 20000.0, 32000.0, 47000.0, 51000.0, 71000.0,
 _T_BASE_STD_K = np.array([288.15, 216.65, 216.65, 228.65, 270.65, 270.65, 214.65, 186.946])
 _LAPSE_K_M = np.diff(_T_BASE_STD_K) / np.diff(_H_BASE_M)
 _LAPSE_K_M = np.append(_LAPSE_K_M, 0.0)
+_RADIUS_1976 = np.asarray(EARTH_RADIUS_1976_M)  # 0-d: numpy's cheapest operand for arrays
 
 
 def geopotential_altitude_m(h_m: np.ndarray | float) -> np.ndarray:
     """Geopotential altitude (m) of a geometric altitude above mean sea level (m)."""
     h = np.asarray(h_m, dtype=float)
-    return h * EARTH_RADIUS_1976_M / (EARTH_RADIUS_1976_M + h)
+    if h.ndim == 0:
+        h = h[()]  # a numpy scalar: Python floats are its cheapest operands
+        return h * EARTH_RADIUS_1976_M / (EARTH_RADIUS_1976_M + h)
+    return h * _RADIUS_1976 / (_RADIUS_1976 + h)
 
 
 def _base_pressures_pa(dT_K: float) -> np.ndarray:
@@ -53,6 +59,12 @@ def _base_pressures_pa(dT_K: float) -> np.ndarray:
     return p
 
 
+# The tables as Python lists, for bisect and the per-layer branches.
+_H_BASE_LIST = _H_BASE_M.tolist()
+_T_BASE_STD_LIST = _T_BASE_STD_K.tolist()
+_LAPSE_LIST = _LAPSE_K_M.tolist()
+
+
 class StandardAtmosphere:
     """1976 standard atmosphere with a temperature offset, as JSBSim computes it.
 
@@ -66,6 +78,20 @@ class StandardAtmosphere:
     def __init__(self, temperature_offset_K: float = 0.0) -> None:
         self.temperature_offset_K = float(temperature_offset_K)
         self._p_base = _base_pressures_pa(self.temperature_offset_K)
+        # Per layer, the numbers of the single-layer fast path's formulas, as 0-d
+        # arrays (numpy's cheapest operands for arrays) and as np.float64 (for scalars).
+        dT = self.temperature_offset_K
+        layers = []
+        for h_b, t_std, lapse, p_b in zip(
+            _H_BASE_LIST, _T_BASE_STD_LIST, _LAPSE_LIST, self._p_base, strict=True
+        ):
+            exponent = G0_M_S2 / (R_AIR_J_KG_K * lapse) if lapse != 0.0 else 0.0
+            t_b = t_std + dT
+            layers.append(
+                (h_b, t_std, lapse, t_b, p_b, exponent, R_AIR_J_KG_K * t_b, dT, -G0_M_S2, R_AIR_J_KG_K)
+            )
+        self._layers_0d = [tuple(np.asarray(v, dtype=float) for v in layer) for layer in layers]
+        self._layers_scalar = [tuple(np.float64(v) for v in layer) for layer in layers]
 
     def __getstate__(self) -> dict:
         return {"temperature_offset_K": self.temperature_offset_K}
@@ -73,29 +99,56 @@ class StandardAtmosphere:
     def __setstate__(self, state: dict) -> None:
         self.__init__(state["temperature_offset_K"])
 
-    def _layer(self, h_m: np.ndarray | float) -> tuple[np.ndarray, np.ndarray]:
-        hg = geopotential_altitude_m(h_m)
-        # Below sea level JSBSim extrapolates the first layer.
-        idx = np.clip(np.searchsorted(_H_BASE_M, hg, side="right") - 1, 0, len(_H_BASE_M) - 1)
-        return hg, idx
-
     def temperature_K(self, h_m: np.ndarray | float) -> np.ndarray:
         """Static temperature (K) at geometric altitude ``h_m`` above MSL."""
-        hg, i = self._layer(h_m)
-        return _T_BASE_STD_K[i] + _LAPSE_K_M[i] * (hg - _H_BASE_M[i]) + self.temperature_offset_K
+        return self.temperature_pressure_density(h_m)[0]
 
     def pressure_Pa(self, h_m: np.ndarray | float) -> np.ndarray:
         """Static pressure (Pa) at geometric altitude ``h_m`` above MSL."""
-        hg, i = self._layer(h_m)
-        t_b = _T_BASE_STD_K[i] + self.temperature_offset_K
+        return self.temperature_pressure_density(h_m)[1]
+
+    def density_kg_m3(self, h_m: np.ndarray | float) -> np.ndarray:
+        """Air density (kg/m^3) at geometric altitude ``h_m`` above MSL."""
+        return self.temperature_pressure_density(h_m)[2]
+
+    def temperature_pressure_density(
+        self, h_m: np.ndarray | float
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Temperature (K), pressure (Pa) and density (kg/m^3) at ``h_m`` (m above MSL), in one pass."""
+        hg = geopotential_altitude_m(h_m)
+        if hg.size == 0:
+            return self._any_layers(hg)
+        # Usually all members are in one layer: then its constants are scalars and only
+        # its branch (gradient or isothermal) is evaluated. With a NaN, lo is NaN and
+        # the general path handles it.
+        lo, hi = (hg.item(), hg.item()) if hg.size == 1 else (hg.min().item(), hg.max().item())
+        i = max(bisect.bisect_right(_H_BASE_LIST, lo) - 1, 0)  # below MSL: the first layer
+        if lo == lo and i == max(bisect.bisect_right(_H_BASE_LIST, hi) - 1, 0):
+            return self._one_layer(hg, i)
+        return self._any_layers(hg)
+
+    def _one_layer(self, hg: np.ndarray, i: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        layers = self._layers_0d if isinstance(hg, np.ndarray) else self._layers_scalar
+        h_b, t_std, lapse, t_b, p_b, exponent, r_t_b, d_t, minus_g0, r_air = layers[i]
+        dh = hg - h_b
+        temperature = t_std + lapse * dh + d_t
+        if _LAPSE_LIST[i] != 0.0:
+            # np.power, not **: on a numpy scalar ** is the C library's pow, which can
+            # differ in the last bit from numpy's (used for arrays, and here).
+            pressure = p_b * np.power(t_b / (t_b + lapse * dh), exponent)
+        else:
+            pressure = p_b * np.exp(minus_g0 * dh / r_t_b)
+        return temperature, pressure, pressure / (r_air * temperature)
+
+    def _any_layers(self, hg: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        i = np.clip(np.searchsorted(_H_BASE_M, hg, side="right") - 1, 0, len(_H_BASE_M) - 1)
         lapse = _LAPSE_K_M[i]
         dh = hg - _H_BASE_M[i]
+        temperature = _T_BASE_STD_K[i] + lapse * dh + self.temperature_offset_K
+        t_b = _T_BASE_STD_K[i] + self.temperature_offset_K
         with np.errstate(divide="ignore", invalid="ignore"):
             safe = np.where(lapse != 0.0, lapse, 1.0)
             p_grad = self._p_base[i] * (t_b / (t_b + lapse * dh)) ** (G0_M_S2 / (R_AIR_J_KG_K * safe))
         p_iso = self._p_base[i] * np.exp(-G0_M_S2 * dh / (R_AIR_J_KG_K * t_b))
-        return np.where(lapse != 0.0, p_grad, p_iso)
-
-    def density_kg_m3(self, h_m: np.ndarray | float) -> np.ndarray:
-        """Air density (kg/m^3) at geometric altitude ``h_m`` above MSL."""
-        return self.pressure_Pa(h_m) / (R_AIR_J_KG_K * self.temperature_K(h_m))
+        pressure = np.where(lapse != 0.0, p_grad, p_iso)
+        return temperature, pressure, pressure / (R_AIR_J_KG_K * temperature)

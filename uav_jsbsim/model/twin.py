@@ -11,20 +11,36 @@ model; every number comes from :class:`~uav_jsbsim.model.params.AircraftParams`
 
 All functions accept ``(N, 12)`` states and ``(N, 4)`` commands and broadcast
 parameters of shape ``()`` or ``(N,)``.
+
+Speed: the controllers call these functions several times per tick for a
+handful of members, where numpy's fixed cost per operation (~0.25 us), not the
+arithmetic, is the bill. So the equations are written once, in private
+functions on "rows": (N,) arrays with one value per member or, for a few
+members, the numpy scalars of one member at a time (an operation on np.float64
+costs ~40 ns). They take the sines and cosines of all angles in one call,
+assemble outputs by assignment (no ``np.stack``, ``einsum`` or ``np.clip``) and
+read every number from a per-``AircraftParams`` cache, in the operand type
+numpy handles fastest for the row type (see :class:`_Constants`). Every
+expression keeps the operand order of the formula it codes (squares are
+written ``x * x``, which is what numpy computes for ``x ** 2`` on arrays), so
+the speed-up changed no bit of the results.
 """
 
 from __future__ import annotations
 
 import math
+import weakref
 import xml.etree.ElementTree as ET
 from dataclasses import dataclass, field
+from types import SimpleNamespace
 
 import numpy as np
 
+from uav_jsbsim.errors import UserError
 from uav_jsbsim.model.atmosphere import StandardAtmosphere
 from uav_jsbsim.model.params import AircraftParams
 from uav_jsbsim.paths import planet_file
-from uav_jsbsim.state import ALPHA, BETA, PHI, PSI, THETA, VT, P, Q, R, Z, dcm_body_to_ned
+from uav_jsbsim.state import ALPHA, BETA, PHI, PSI, THETA, VT, P, Q, R, Z, dcm_elements
 
 TWO_PI = 2.0 * math.pi
 
@@ -55,87 +71,21 @@ class Environment:
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "atmosphere", StandardAtmosphere(self.temperature_offset_K))
+        # 0-d copies: numpy's cheapest operand for arrays (floats are for numpy scalars).
+        for name in ("h_ref_m", "planet_radius_m", "gm_m3_s2"):
+            object.__setattr__(self, "_" + name, np.asarray(getattr(self, name), dtype=float))
 
     def altitude_m(self, z_m: np.ndarray) -> np.ndarray:
         """Altitude above MSL (m) of a mission-frame down coordinate."""
-        return self.h_ref_m - z_m
+        h_ref = self._h_ref_m if isinstance(z_m, np.ndarray) else self.h_ref_m
+        return h_ref - z_m
 
     def gravity_m_s2(self, h_m: np.ndarray) -> np.ndarray:
-        return self.gm_m3_s2 / (self.planet_radius_m + h_m) ** 2
-
-
-def stall_sigma(alpha: np.ndarray, params: AircraftParams) -> np.ndarray:
-    """Beard & McLain's stall blending function sigma(alpha) in [0, 1]."""
-    m, a0 = params.M_stall, params.alpha0_stall_rad
-    e1 = np.exp(-m * (alpha - a0))
-    e2 = np.exp(m * (alpha + a0))
-    return (1.0 + e1 + e2) / ((1.0 + e1) * (1.0 + e2))
-
-
-def propeller(va_m_s: np.ndarray, throttle: np.ndarray, rho: np.ndarray, params: AircraftParams):
-    """Motor/propeller thrust (N), reaction torque (N m) and shaft speed (rad/s)."""
-    d = params.D_m
-    kq, kv, r_ohm = params.KQ_N_m_A, params.KV_V_s_rad, params.R_ohm
-    v_in = params.V_max_V * throttle
-    a = rho * d**5 * params.C_Q0 / TWO_PI**2
-    b = rho * d**4 * params.C_Q1 * va_m_s / TWO_PI + kq * kv / r_ohm
-    c = rho * d**3 * params.C_Q2 * va_m_s**2 - kq * v_in / r_ohm + kq * params.i0_A
-    omega = (-b + np.sqrt(b**2 - 4.0 * a * c)) / (2.0 * a)
-    j = TWO_PI * va_m_s / (omega * d)
-    n2 = (omega / TWO_PI) ** 2
-    thrust = rho * n2 * d**4 * (params.C_T2 * j**2 + params.C_T1 * j + params.C_T0)
-    torque = rho * n2 * d**5 * (params.C_Q2 * j**2 + params.C_Q1 * j + params.C_Q0)
-    return thrust, torque, omega
-
-
-def clip_command(u: np.ndarray, params: AircraftParams) -> np.ndarray:
-    """Apply the aircraft file's deflection and throttle limits (as JSBSim's FCS does)."""
-    lo, hi = params.limit_arrays()
-    return np.clip(u, lo, hi)
-
-
-def aero_forces_moments(x: np.ndarray, u: np.ndarray, params: AircraftParams, rho: np.ndarray):
-    """Aerodynamic + propulsive forces and moments.
-
-    Returns
-    -------
-    thrust_N : (N,) propeller thrust along body x
-    f_aero_b_N : (N, 3) aerodynamic force in body axes (without thrust and gravity)
-    m_b_N_m : (N, 3) total moment about the CG in body axes (aero + propeller torque)
-    """
-    vt, a, b = x[:, VT], x[:, ALPHA], x[:, BETA]
-    p, q, r = x[:, P], x[:, Q], x[:, R]
-    da, de, dr, dt = u[:, 0], u[:, 1], u[:, 2], u[:, 3]
-    qbar_S = 0.5 * rho * vt**2 * params.S_m2
-    bi2v = params.b_m / (2.0 * vt)
-    ci2v = params.c_m / (2.0 * vt)
-
-    sigma = stall_sigma(a, params)
-    cl_lin = params.CL0 + params.CL_alpha * a
-    cl_a = (1.0 - sigma) * cl_lin + sigma * 2.0 * np.sign(a) * np.sin(a) ** 2 * np.cos(a)
-    cd_a = params.CD_p + cl_lin**2 / (math.pi * params.e_oswald * params.AR)
-    cl = cl_a + params.CL_q * ci2v * q + params.CL_de * de
-    cd = cd_a + params.CD_q * ci2v * q + params.CD_de * de
-    ca, sa = np.cos(a), np.sin(a)
-    fx = qbar_S * (-ca * cd + sa * cl)
-    fz = qbar_S * (-sa * cd - ca * cl)
-    fy = qbar_S * (
-        params.CY0 + params.CY_beta * b + params.CY_p * bi2v * p + params.CY_r * bi2v * r
-        + params.CY_da * da + params.CY_dr * dr
-    )  # fmt: skip
-    thrust, torque, _ = propeller(vt, dt, rho, params)
-    roll = qbar_S * params.b_m * (
-        params.Cl0 + params.Cl_beta * b + params.Cl_p * bi2v * p + params.Cl_r * bi2v * r
-        + params.Cl_da * da + params.Cl_dr * dr
-    ) - torque  # fmt: skip
-    pitch = (
-        qbar_S * params.c_m * (params.Cm0 + params.Cm_alpha * a + params.Cm_q * ci2v * q + params.Cm_de * de)
-    )
-    yaw = qbar_S * params.b_m * (
-        params.Cn0 + params.Cn_beta * b + params.Cn_p * bi2v * p + params.Cn_r * bi2v * r
-        + params.Cn_da * da + params.Cn_dr * dr
-    )  # fmt: skip
-    return thrust, np.stack([fx, fy, fz], axis=1), np.stack([roll, pitch, yaw], axis=1)
+        if isinstance(h_m, np.ndarray):
+            r_h = self._planet_radius_m + h_m
+            return self._gm_m3_s2 / (r_h * r_h)
+        r_h = self.planet_radius_m + h_m
+        return self.gm_m3_s2 / (r_h * r_h)
 
 
 def inertia_constants(params: AircraftParams) -> tuple[float, ...]:
@@ -155,22 +105,325 @@ def inertia_constants(params: AircraftParams) -> tuple[float, ...]:
     )
 
 
-def rate_dynamics(x: np.ndarray, moments_N_m: np.ndarray, params: AircraftParams) -> np.ndarray:
-    """Body angular accelerations [p_dot, q_dot, r_dot] (rad/s^2), shape (N, 3)."""
-    c1, c2, c3, c4, c5, c6, c7, c8, c9 = inertia_constants(params)
-    p, q, r = x[:, P], x[:, Q], x[:, R]
-    ll, mm, nn = moments_N_m[:, 0], moments_N_m[:, 1], moments_N_m[:, 2]
-    return np.stack(
-        [
-            (c1 * r + c2 * p) * q + c3 * ll + c4 * nn,
-            c5 * p * r - c6 * (p**2 - r**2) + c7 * mm,
-            (c8 * p - c2 * r) * q + c4 * ll + c9 * nn,
-        ],
-        axis=1,
+# --- Per-parameter-set constants ----------------------------------------------------------
+
+_PARAM_FIELDS = ("mass_kg", "Jx_kg_m2", "Jy_kg_m2", "Jz_kg_m2", "Jxz_kg_m2", "S_m2", "b_m", "c_m")
+
+
+def _numbers(params: AircraftParams) -> dict:
+    """Every number the model equations read, by name: the parameters and derived constants.
+
+    Derived constants are evaluated with the same expressions (and operand
+    types) as an evaluation inside the equations would use, so caching them
+    changes no bit.
+    """
+    d = params.D_m
+    derived = {
+        "induced_drag": math.pi * params.e_oswald * params.AR,  # pi e AR
+        "d3": d**3,
+        "d4": d**4,
+        "d5": d**5,
+        "kq_kv_r": params.KQ_N_m_A * params.KV_V_s_rad / params.R_ohm,
+        "kq_i0": params.KQ_N_m_A * params.i0_A,
+        "neg_m_stall": -params.M_stall,
+        **dict(zip([f"c{i}" for i in range(1, 10)], inertia_constants(params), strict=True)),
+        # The formulas' literals too, so that they come in the row type's fastest operand type.
+        **dict(half=0.5, one=1.0, two=2.0, four=4.0, two_pi=TWO_PI, two_pi_sq=TWO_PI**2),
+    }
+    clash = sorted((derived.keys() | _CONSTANTS_OWN) & set(params.coef))
+    if clash:
+        raise UserError(f"{params.source}: coefficient name(s) {clash} clash with names the twin uses")
+    return {**{name: getattr(params, name) for name in _PARAM_FIELDS}, **params.coef, **derived}
+
+
+# Attributes _Constants sets besides the numbers.
+_CONSTANTS_OWN = {"c", "u_lo", "u_hi", "u_lo_rows", "u_hi_rows", "roll_cases", "pitch_cases", "yaw_cases"}
+
+
+class _Constants(SimpleNamespace):
+    """One AircraftParams' numbers in one of two flavours, for the two kinds of rows.
+
+    ``scalar=False``: 0-d arrays (or (N,) per-member arrays), for (N,) rows: an
+    operation between an (N,) array and a 0-d array costs about half one with
+    a Python float. ``scalar=True`` (only when every parameter is a scalar):
+    np.float64, for the numpy-scalar rows of one member (np.float64 with
+    np.float64 is numpy's fast scalar arithmetic; with a 0-d array it is not).
+
+    Built once per params object (see :func:`_constants`). AircraftParams is a
+    frozen dataclass, so the cache cannot go stale (unless someone writes into
+    a per-member parameter array in place: don't).
+    """
+
+    def __init__(self, params: AircraftParams, numbers: dict, *, scalar: bool) -> None:
+        to = np.float64 if scalar else (lambda v: np.asarray(v, dtype=float))
+        super().__init__(**{name: to(v) for name, v in numbers.items()})
+        self.c = tuple(getattr(self, f"c{i}") for i in range(1, 10))
+        lo, hi = params.limit_arrays()
+        #: (4,) command limits, for (N, 4) commands
+        self.u_lo, self.u_hi = np.array(lo, dtype=float), np.array(hi, dtype=float)
+        #: the limits laid out like the command rows: (4,) for a single member, (4, 1) for (4, N)
+        self.u_lo_rows = self.u_lo if scalar else self.u_lo[:, None]
+        self.u_hi_rows = self.u_hi if scalar else self.u_hi[:, None]
+
+        # Deflection terms of the roll, pitch and yaw sums for the commands [none, unit
+        # aileron, unit elevator, unit rudder], on a leading axis of 4 (see
+        # angular_acceleration_basis).
+        def cases(*values) -> np.ndarray:
+            block = np.stack(np.broadcast_arrays(*(np.asarray(v, dtype=float) for v in values)))
+            return block if scalar else block.reshape(4, -1)  # (4,), or (4, 1) / (4, N) for (N,) rows
+
+        self.roll_cases = cases(0.0, self.Cl_da, 0.0, self.Cl_dr)
+        self.pitch_cases = cases(0.0, 0.0, self.Cm_de, 0.0)
+        self.yaw_cases = cases(0.0, self.Cn_da, 0.0, self.Cn_dr)
+
+
+_CONSTANTS: dict[int, tuple[_Constants, _Constants | None]] = {}
+
+#: Up to this many members, derivatives() evaluates member by member on numpy
+#: scalars (~20 us each) rather than on (N,) arrays (~90 us whatever N is, for small N).
+_MAX_MEMBERS_SCALAR_ROWS = 4
+
+
+def _flavours(params: AircraftParams) -> tuple[_Constants, _Constants | None]:
+    """Cached (array, scalar) :class:`_Constants` of ``params``; scalar is None with per-member arrays."""
+    key = id(params)  # params are unhashable (dict fields)
+    entry = _CONSTANTS.get(key)
+    if entry is None:
+        numbers = _numbers(params)
+        scalar = all(np.ndim(v) == 0 for v in numbers.values())
+        entry = (
+            _Constants(params, numbers, scalar=False),
+            _Constants(params, numbers, scalar=True) if scalar else None,
+        )
+        _CONSTANTS[key] = entry
+        weakref.finalize(params, _CONSTANTS.pop, key, None)  # dropped with the params object
+    return entry
+
+
+def _constants(params: AircraftParams) -> _Constants:
+    return _flavours(params)[0]
+
+
+def _columns(*rows: np.ndarray) -> np.ndarray:
+    """(N, k) array with the given (N,) rows as columns (cheaper than np.stack)."""
+    out = np.empty((rows[0].shape[0], len(rows)))
+    for i, row in enumerate(rows):
+        out[:, i] = row
+    return out
+
+
+# --- The model on rows: arguments are rows (see the module docstring) or broadcast to them ---
+
+
+def _stall_sigma(k: _Constants, alpha):
+    e1 = np.exp(k.neg_m_stall * (alpha - k.alpha0_stall_rad))
+    e2 = np.exp(k.M_stall * (alpha + k.alpha0_stall_rad))
+    one_e1 = k.one + e1
+    return (one_e1 + e2) / (one_e1 * (k.one + e2))
+
+
+def _propeller(k: _Constants, va, throttle, rho):
+    v_in = k.V_max_V * throttle
+    a = rho * k.d5 * k.C_Q0 / k.two_pi_sq
+    b = rho * k.d4 * k.C_Q1 * va / k.two_pi + k.kq_kv_r
+    c = rho * k.d3 * k.C_Q2 * (va * va) - k.KQ_N_m_A * v_in / k.R_ohm + k.kq_i0
+    omega = (np.sqrt(b * b - k.four * a * c) - b) / (k.two * a)
+    j = k.two_pi * va / (omega * k.D_m)
+    n = omega / k.two_pi
+    rho_n2 = rho * (n * n)
+    j2 = j * j
+    thrust = rho_n2 * k.d4 * (k.C_T2 * j2 + k.C_T1 * j + k.C_T0)
+    torque = rho_n2 * k.d5 * (k.C_Q2 * j2 + k.C_Q1 * j + k.C_Q0)
+    return thrust, torque, omega
+
+
+def _moment_parts(k: _Constants, xt, rho, throttle):
+    """What the moments need besides the deflections (and the forces reuse).
+
+    Returns ``(qbar S, qbar S b, qbar S c, b/(2 VT), c/(2 VT), thrust, torque,
+    roll0, pitch0, yaw0)``, the last three the deflection-free parts of the
+    roll, pitch and yaw coefficient sums. Sums evaluate left to right, so adding
+    the deflection terms to these parts is the arithmetic of the whole sums.
+    """
+    vt, a, b, p, q, r = xt[VT], xt[ALPHA], xt[BETA], xt[P], xt[Q], xt[R]
+    qbar_S = k.half * rho * (vt * vt) * k.S_m2
+    two_vt = k.two * vt
+    bi2v = k.b_m / two_vt
+    ci2v = k.c_m / two_vt
+    thrust, torque, _ = _propeller(k, vt, throttle, rho)
+    roll = k.Cl0 + k.Cl_beta * b + k.Cl_p * bi2v * p + k.Cl_r * bi2v * r
+    pitch = k.Cm0 + k.Cm_alpha * a + k.Cm_q * ci2v * q
+    yaw = k.Cn0 + k.Cn_beta * b + k.Cn_p * bi2v * p + k.Cn_r * bi2v * r
+    return qbar_S, qbar_S * k.b_m, qbar_S * k.c_m, bi2v, ci2v, thrust, torque, roll, pitch, yaw
+
+
+def _aero(k: _Constants, xt, ut, rho, sa, ca):
+    """Thrust, body-axis aero force rows fx, fy, fz and moment rows roll, pitch, yaw.
+
+    ``xt``, ``ut``: state and command rows; ``sa``, ``ca``: sine and cosine of alpha.
+    """
+    a, b, p, q, r = xt[ALPHA], xt[BETA], xt[P], xt[Q], xt[R]
+    da, de, dr, dt = ut[0], ut[1], ut[2], ut[3]
+    qbar_S, qbar_S_b, qbar_S_c, bi2v, ci2v, thrust, torque, roll0, pitch0, yaw0 = _moment_parts(
+        k, xt, rho, dt
+    )
+    roll = qbar_S_b * (roll0 + k.Cl_da * da + k.Cl_dr * dr) - torque
+    pitch = qbar_S_c * (pitch0 + k.Cm_de * de)
+    yaw = qbar_S_b * (yaw0 + k.Cn_da * da + k.Cn_dr * dr)
+    sigma = _stall_sigma(k, a)
+    cl_lin = k.CL0 + k.CL_alpha * a
+    cl_a = (k.one - sigma) * cl_lin + sigma * k.two * np.sign(a) * (sa * sa) * ca
+    cd_a = k.CD_p + cl_lin * cl_lin / k.induced_drag
+    cl = cl_a + k.CL_q * ci2v * q + k.CL_de * de
+    cd = cd_a + k.CD_q * ci2v * q + k.CD_de * de
+    fx = qbar_S * (sa * cl - ca * cd)
+    fz = qbar_S * (-sa * cd - ca * cl)
+    fy = qbar_S * (
+        k.CY0 + k.CY_beta * b + k.CY_p * bi2v * p + k.CY_r * bi2v * r + k.CY_da * da + k.CY_dr * dr
+    )  # fmt: skip
+    return thrust, fx, fy, fz, roll, pitch, yaw
+
+
+def _rate_dynamics(k: _Constants, p, q, r, ll, mm, nn):
+    c1, c2, c3, c4, c5, c6, c7, c8, c9 = k.c
+    return (
+        (c1 * r + c2 * p) * q + c3 * ll + c4 * nn,
+        c5 * p * r - c6 * (p * p - r * r) + c7 * mm,
+        (c8 * p - c2 * r) * q + c4 * ll + c9 * nn,
     )
 
 
-def derivatives(x: np.ndarray, u: np.ndarray, params: AircraftParams, env: Environment) -> np.ndarray:
+def _derivatives(k: _Constants, xt, ut, env: Environment, rho):
+    """State derivative rows (a (12,) or (12, N) array) of state rows ``xt``, clipped command rows ``ut``."""
+    h = env.altitude_m(xt[Z])
+    if rho is None:
+        rho = env.atmosphere.density_kg_m3(h)
+    g = env.gravity_m_s2(h)
+    m = k.mass_kg
+    vt, p, q, r = xt[VT], xt[P], xt[Q], xt[R]
+    # One sin and one cos call for alpha, beta, phi, theta, psi (rows 4..8).
+    sa, sb, sf, st, sp = np.sin(xt[ALPHA : PSI + 1])
+    ca, cb, cf, ct, cp = np.cos(xt[ALPHA : PSI + 1])
+
+    thrust, fx, fy, fz, ll, mm, nn = _aero(k, xt, ut, rho, sa, ca)
+    # Aerodynamic force in wind axes: [-D, Y, -L].
+    ca_cb, sa_cb, ca_sb, sa_sb = ca * cb, sa * cb, ca * sb, sa * sb
+    drag = -(ca_cb * fx + sb * fy + sa_cb * fz)
+    side = cb * fy - ca_sb * fx - sa_sb * fz
+    lift = sa * fx - ca * fz
+    # Paper eq. (2): wind-axis rates; eq. (3): gravity in wind axes.
+    q_w = q * cb - p * ca * sb - r * sa * sb
+    r_w = r * ca - p * sa
+    g1 = g * (sb * sf * ct - ca_cb * st + sa_cb * cf * ct)
+    g2 = g * (ca_sb * st + cb * sf * ct - sa_sb * cf * ct)
+    g3 = g * (sa * st + ca * cf * ct)
+    thrust_ca = thrust * ca
+    m_vt = m * vt
+    qs_rc = q * sf + r * cf
+
+    xdot = np.empty(xt.shape)
+    xdot[VT] = (thrust_ca * cb - drag) / m + g1
+    xdot[BETA] = (side - thrust_ca * sb) / m_vt + g2 / vt - r_w
+    xdot[ALPHA] = ((-thrust * sa - lift) / m_vt + g3 / vt + q_w) / cb
+    xdot[PHI] = p + np.tan(xt[THETA]) * qs_rc
+    xdot[THETA] = q * cf - r * sf
+    xdot[PSI] = qs_rc / ct
+    xdot[P], xdot[Q], xdot[R] = _rate_dynamics(k, p, q, r, ll, mm, nn)
+    # Navigation equation: body velocity [u, v, w] rotated to NED (each sum in the
+    # order numpy's einsum adds the terms, so the numbers are einsum's to the bit).
+    u_b, v_b, w_b = vt * ca * cb, vt * sb, vt * sa * cb
+    r00, r01, r02, r10, r11, r12, r20, r21, r22 = dcm_elements(cf, sf, ct, st, cp, sp)
+    xdot[0] = r00 * u_b + r02 * w_b + r01 * v_b
+    xdot[1] = r10 * u_b + r12 * w_b + r11 * v_b
+    xdot[2] = r20 * u_b + r22 * w_b + r21 * v_b
+    return xdot
+
+
+# --- Public functions ----------------------------------------------------------------------
+
+
+def stall_sigma(alpha: np.ndarray, params: AircraftParams) -> np.ndarray:
+    """Beard & McLain's stall blending function sigma(alpha) in [0, 1]."""
+    return _stall_sigma(_constants(params), alpha)
+
+
+def propeller(va_m_s: np.ndarray, throttle: np.ndarray, rho: np.ndarray, params: AircraftParams):
+    """Motor/propeller thrust (N), reaction torque (N m) and shaft speed (rad/s)."""
+    return _propeller(_constants(params), va_m_s, throttle, rho)
+
+
+def clip_command(u: np.ndarray, params: AircraftParams) -> np.ndarray:
+    """Apply the aircraft file's deflection and throttle limits (as JSBSim's FCS does)."""
+    k = _constants(params)
+    return np.minimum(np.maximum(u, k.u_lo), k.u_hi)  # np.clip without its Python wrapper's cost
+
+
+def aero_forces_moments(x: np.ndarray, u: np.ndarray, params: AircraftParams, rho: np.ndarray):
+    """Aerodynamic + propulsive forces and moments.
+
+    Returns
+    -------
+    thrust_N : (N,) propeller thrust along body x
+    f_aero_b_N : (N, 3) aerodynamic force in body axes (without thrust and gravity)
+    m_b_N_m : (N, 3) total moment about the CG in body axes (aero + propeller torque)
+    """
+    xt = x.T.copy()
+    a = xt[ALPHA]
+    thrust, fx, fy, fz, roll, pitch, yaw = _aero(_constants(params), xt, u.T, rho, np.sin(a), np.cos(a))
+    return thrust, _columns(fx, fy, fz), _columns(roll, pitch, yaw)
+
+
+def rate_dynamics(x: np.ndarray, moments_N_m: np.ndarray, params: AircraftParams) -> np.ndarray:
+    """Body angular accelerations [p_dot, q_dot, r_dot] (rad/s^2), shape (N, 3)."""
+    mt = moments_N_m.T
+    return _columns(*_rate_dynamics(_constants(params), x[:, P], x[:, Q], x[:, R], mt[0], mt[1], mt[2]))
+
+
+def angular_acceleration_basis(
+    x: np.ndarray, throttle: np.ndarray, params: AircraftParams, rho: np.ndarray
+) -> np.ndarray:
+    """Body angular accelerations for zero deflections and for each unit deflection.
+
+    Parameters
+    ----------
+    x : (N, 12) state
+    throttle : (N,) throttle (or a scalar for all members)
+    params : aircraft parameters
+    rho : (N,) air density at the members' altitudes
+
+    Returns
+    -------
+    (4, N, 3) array: ``[0]`` is ``rate_dynamics`` of the moments of
+    ``aero_forces_moments`` with command [0, 0, 0, throttle]; ``[1 + j]`` the same
+    with a deflection of 1 rad on surface j (aileron, elevator, rudder). The
+    same numbers as those calls (to the bit: a deflection term ``C * 0.0`` adds
+    nothing, ``C * 1.0`` is ``C``), for about the cost of one evaluation on N
+    rows instead of four.
+    """
+    n = x.shape[0]
+    arrays, scalars = _flavours(params)
+    if scalars is not None and n == 1:
+        k, xt, throttle, rho = scalars, x[0], np.ravel(throttle)[0], np.ravel(rho)[0]
+    else:
+        k, xt, throttle = arrays, x.T.copy(), np.broadcast_to(throttle, (n,))
+    _, qbar_S_b, qbar_S_c, _, _, _, torque, roll0, pitch0, yaw0 = _moment_parts(k, xt, rho, throttle)
+    # Leading axis: the four commands (k.*_cases hold their deflection terms).
+    roll = qbar_S_b * (roll0 + k.roll_cases) - torque
+    pitch = qbar_S_c * (pitch0 + k.pitch_cases)
+    yaw = qbar_S_b * (yaw0 + k.yaw_cases)
+    w = np.empty((3, 4, n))
+    w[0], w[1], w[2] = (a.reshape(4, n) for a in _rate_dynamics(k, xt[P], xt[Q], xt[R], roll, pitch, yaw))
+    return w.transpose(1, 2, 0)
+
+
+def derivatives(
+    x: np.ndarray,
+    u: np.ndarray,
+    params: AircraftParams,
+    env: Environment,
+    *,
+    rho: np.ndarray | None = None,
+) -> np.ndarray:
     """Time derivative of the state, the paper's model.
 
     Parameters
@@ -179,45 +432,27 @@ def derivatives(x: np.ndarray, u: np.ndarray, params: AircraftParams, env: Envir
     u : (N, 4) command; clipped to the aircraft's limits here, as JSBSim's FCS does
     params : aircraft parameters
     env : atmosphere, reference altitude and gravity
+    rho : (N,) air density at the members' altitudes, if the caller has it already
+        (it must equal ``env.atmosphere.density_kg_m3(env.altitude_m(x[:, Z]))``)
 
     Returns
     -------
     (N, 12) array: [x_dot, y_dot, z_dot, VT_dot, alpha_dot, beta_dot,
     phi_dot, theta_dot, psi_dot, p_dot, q_dot, r_dot] in SI units.
     """
-    u = clip_command(u, params)
-    h = env.altitude_m(x[:, Z])
-    rho = env.atmosphere.density_kg_m3(h)
-    g = env.gravity_m_s2(h)
-    m = params.mass_kg
-    vt, a, b = x[:, VT], x[:, ALPHA], x[:, BETA]
-    phi, theta, psi = x[:, PHI], x[:, THETA], x[:, PSI]
-    p, q, r = x[:, P], x[:, Q], x[:, R]
-    ca, sa, cb, sb = np.cos(a), np.sin(a), np.cos(b), np.sin(b)
-    cf, sf, ct, st = np.cos(phi), np.sin(phi), np.cos(theta), np.sin(theta)
-
-    thrust, f_b, mom = aero_forces_moments(x, u, params, rho)
-    # Aerodynamic force in wind axes: [-D, Y, -L].
-    drag = -(ca * cb * f_b[:, 0] + sb * f_b[:, 1] + sa * cb * f_b[:, 2])
-    side = -ca * sb * f_b[:, 0] + cb * f_b[:, 1] - sa * sb * f_b[:, 2]
-    lift = -(-sa * f_b[:, 0] + ca * f_b[:, 2])
-    # Paper eq. (2): wind-axis rates; eq. (3): gravity in wind axes.
-    q_w = -p * ca * sb + q * cb - r * sa * sb
-    r_w = -p * sa + r * ca
-    g1 = g * (-ca * cb * st + sb * sf * ct + sa * cb * cf * ct)
-    g2 = g * (ca * sb * st + cb * sf * ct - sa * sb * cf * ct)
-    g3 = g * (sa * st + ca * cf * ct)
-
-    xdot = np.empty_like(x)
-    xdot[:, VT] = (thrust * ca * cb - drag) / m + g1
-    xdot[:, BETA] = (-thrust * ca * sb + side) / (m * vt) + g2 / vt - r_w
-    xdot[:, ALPHA] = ((-thrust * sa - lift) / (m * vt) + g3 / vt + q_w) / cb
-    xdot[:, PHI] = p + np.tan(theta) * (q * sf + r * cf)
-    xdot[:, THETA] = q * cf - r * sf
-    xdot[:, PSI] = (q * sf + r * cf) / ct
-    xdot[:, 9:12] = rate_dynamics(x, mom, params)
-    uvw = np.stack([vt * ca * cb, vt * sb, vt * sa * cb], axis=1)
-    xdot[:, 0:3] = np.einsum("nij,nj->ni", dcm_body_to_ned(phi, theta, psi), uvw)
+    arrays, scalars = _flavours(params)
+    n = x.shape[0]
+    if scalars is None or n > _MAX_MEMBERS_SCALAR_ROWS:
+        ut = np.minimum(np.maximum(u.T, arrays.u_lo_rows), arrays.u_hi_rows)  # clip_command, as rows
+        return _derivatives(arrays, x.T.copy(), ut, env, rho).T.copy()
+    # Few members: member by member on numpy scalars (x[i] is a (12,) array of np.float64).
+    if u.shape[0] != n:
+        u = np.broadcast_to(u, (n, u.shape[1]))  # a (1, 4) command for all members
+    rho = None if rho is None else np.broadcast_to(rho, (n,))
+    xdot = np.empty((n, x.shape[1]))
+    for i in range(n):
+        ui = np.minimum(np.maximum(u[i], scalars.u_lo), scalars.u_hi)
+        xdot[i] = _derivatives(scalars, x[i], ui, env, None if rho is None else rho[i])
     return xdot
 
 
