@@ -50,6 +50,13 @@ def positive(name: str, value: float) -> float:
     return v
 
 
+def member_count(n_members: int) -> int:
+    """Validate a number of members (a whole number >= 1)."""
+    if isinstance(n_members, bool) or int(n_members) != n_members or n_members < 1:
+        raise ValueError(f"n_members must be an integer >= 1, got {n_members!r}")
+    return int(n_members)
+
+
 def non_negative(name: str, value: float) -> float:
     """Validate a non-negative finite scalar."""
     v = float(value)

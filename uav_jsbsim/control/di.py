@@ -39,6 +39,7 @@ from uav_jsbsim.control.airspeed import (
     KI_AIRSPEED_1_M,
     KP_AIRSPEED_S_M,
     AirspeedPI,
+    member_count,
     non_negative,
     per_axis,
     positive,
@@ -111,9 +112,7 @@ class SurfaceLoop(Controller):
         kp_airspeed_s_m: float,
         ki_airspeed_1_m: float,
     ) -> None:
-        if isinstance(n_members, bool) or int(n_members) != n_members or n_members < 1:
-            raise ValueError(f"n_members must be an integer >= 1, got {n_members!r}")
-        self.n_members = int(n_members)
+        self.n_members = member_count(n_members)
         self.dt_s = positive("dt_s", dt_s)
         self.input_delay_s = non_negative("input_delay_s", input_delay_s)
         self.params = params

@@ -42,7 +42,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from uav_jsbsim.control.airspeed import KI_AIRSPEED_1_M, KP_AIRSPEED_S_M, AirspeedPI, positive
+from uav_jsbsim.control.airspeed import KI_AIRSPEED_1_M, KP_AIRSPEED_S_M, AirspeedPI, member_count, positive
 from uav_jsbsim.control.base import Controller, Reference, StepInfo
 from uav_jsbsim.control.di import rate_reference
 from uav_jsbsim.model.params import AircraftParams
@@ -91,9 +91,7 @@ class _Classical(Controller):
         kp_airspeed_s_m: float,
         ki_airspeed_1_m: float,
     ) -> None:
-        if isinstance(n_members, bool) or int(n_members) != n_members or n_members < 1:
-            raise ValueError(f"n_members must be an integer >= 1, got {n_members!r}")
-        self.n_members = int(n_members)
+        self.n_members = member_count(n_members)
         self.dt_s = positive("dt_s", dt_s)
         self.params = params
         lo, hi = params.limit_arrays()
