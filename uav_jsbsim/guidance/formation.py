@@ -180,6 +180,9 @@ class FormationParams:
         side of the obstacle turns the other way and the formation splits.
     follower_obstacle_trigger_m : followers' trigger (and log-law d0) in the
         ``"leader"`` mode (m).
+        ``"formation"``: every member reacts at ``obstacle_trigger_m``, but all
+        turn to the side the leader turns to, so the formation passes the
+        obstacle on one side.
     leader_index : index of the leader (master); None: no leader/follower law
         and no exemptions.
     slot_frame : ``"ned"`` (offsets in NED, as the paper's waypoint lists) or
@@ -218,7 +221,7 @@ class FormationParams:
     obstacle_trigger_m: float = 250.0
     k_obs_rad_s: float = 1.0
     max_obstacle_rad_s: float = 1.0
-    obstacle_avoiders: Literal["all", "leader"] = "all"
+    obstacle_avoiders: Literal["all", "leader", "formation"] = "all"
     follower_obstacle_trigger_m: float = 100.0
     leader_index: int | None = None
     slot_frame: Literal["ned", "heading"] = "ned"
@@ -539,6 +542,10 @@ def formation_commands(
                 trigger[fp.leader_index] = fp.obstacle_trigger_m
             delta = log_law(d_o, trigger, fp.k_obs_rad_s, fp.max_obstacle_rad_s)
             side = _side_toward(np.repeat(v_ned[:, None, :], obs.shape[0], axis=1), rel)
+            if fp.obstacle_avoiders == "formation" and fp.leader_index is not None:
+                # Everyone turns to the side the leader turns to, so the formation
+                # passes the obstacle as one instead of splitting around it.
+                side = np.broadcast_to(side[fp.leader_index], side.shape)
             d_obs = np.clip((side * delta).sum(axis=1), -fp.max_obstacle_rad_s, fp.max_obstacle_rad_s)
             obs_active = (d_o < trigger).any(axis=1)
             d_psi += d_obs
