@@ -241,3 +241,24 @@ def test_waypoints_on_the_rotating_wgs84_earth(tmp_path):
     assert all(r["reached"] for r in rows)
     log = pd.read_csv(tmp_path / "log.csv")
     assert log.x_m.iloc[0] == pytest.approx(100.0, abs=1e-3)  # mission frame held on the ellipsoid
+
+
+def test_constrained_mpc_flies_the_qp_path_and_solvers_agree(tmp_path):
+    # A tight virtual-input bound makes the unconstrained optimum infeasible at
+    # every square-wave edge: the QP is solved in flight, and DAQP and OSQP fly
+    # the same aircraft to within their tolerances.
+    logs = {}
+    for solver in ("daqp", "osqp"):
+        m = load_mission(
+            "rate_tracking.toml",
+            ["sim.duration_s=6", "mpc.v_max_rad_s2=2.0", "mpc.rate_max_rad_s=0.31", f'mpc.solver="{solver}"',
+             "logging.plots=false"],
+        )  # fmt: skip
+        res = run_mission(m, tmp_path / solver)
+        assert res.status is ExitStatus.COMPLETED
+        counts = res.summary["metrics"]["mpc"]["status_counts"]
+        assert counts.get("solved", 0) > 20 and counts.get("fallback", 0) == 0
+        logs[solver] = pd.read_csv(tmp_path / solver / "log.csv")
+    for col in ("p_rad_s", "q_rad_s", "aileron_rad", "elevator_rad"):
+        assert np.max(np.abs(logs["daqp"][col] - logs["osqp"][col])) < 1e-6
+    assert logs["daqp"].p_rad_s.abs().max() <= 0.31 + 1e-3  # the rate bound holds in flight

@@ -32,6 +32,8 @@ EXPERIMENTS = (
                "Fig. 3: p, q square waves and r sawtooth tracked; the response changes before the commanded change"),
     Experiment("rate_nh200", "rate_tracking.toml", ("mpc.horizon=200",), "Rate tracking, DI + MPC, n_h = 200",
                "Fig. 4b: the long horizon smooths the surface command"),
+    Experiment("rate_constrained", "rate_tracking.toml", ("mpc.horizon=20", "mpc.v_max_rad_s2=2.0", "mpc.rate_max_rad_s=0.31"), "Rate tracking with active MPC constraints (|v| <= 2 rad/s^2, |omega| <= 0.31 rad/s)",
+               "(not in the paper) the QP path in flight: constraints bind at the edges"),
     Experiment("waypoints_nh20", "waypoints.toml", ("mpc.horizon=20",), "Single UAV, LOS waypoints, n_h = 20",
                "Figs. 4a, 5: the UAV follows the path [100,0,0] -> [500,50,-50] -> [750,60,-80]"),
     Experiment("waypoints_nh200", "waypoints.toml", ("mpc.horizon=200",), "Single UAV, LOS waypoints, n_h = 200",
@@ -124,6 +126,8 @@ def _rows(key: str, s: dict) -> list[tuple[str, str, str]]:
     st = mpc.get("solve_time_s", {})
     if st.get("mean") is not None:
         rows.append(("MPC solve time mean / p99", f"{1e6 * st['mean']:.1f} / {1e6 * st['p99']:.1f} us", "-"))
+        counts = ", ".join(f"{k} {v}" for k, v in mpc.get("status_counts", {}).items())
+        rows.append(("MPC steps by status", counts, "-"))
     rows.append(
         ("wall time (real-time factor)", f"{s['wall_time_s']:.1f} s ({s['realtime_factor']:.1f}x)", "-")
     )
