@@ -13,6 +13,7 @@ import math
 import tomllib
 import types
 import typing
+from pathlib import Path
 from typing import Any, Literal, get_args, get_origin, get_type_hints
 
 from uav_jsbsim.errors import UserError
@@ -35,6 +36,18 @@ def _type_name(tp: Any) -> str:
     return getattr(tp, "__name__", str(tp))
 
 
+def _describe(tp: Any) -> str:
+    origin = get_origin(tp)
+    if origin is tuple:
+        args = get_args(tp)
+        if len(args) == 2 and args[1] is Ellipsis:
+            return f"a list of {_describe(args[0])}s"
+        return f"a list of {len(args)} {_describe(args[0])}s"
+    return {float: "a number", int: "a whole number", bool: "true or false", str: "a string"}.get(
+        tp, _type_name(tp)
+    )
+
+
 def _convert(value: Any, tp: Any, path: str) -> Any:
     origin = get_origin(tp)
     args = get_args(tp)
@@ -42,14 +55,16 @@ def _convert(value: Any, tp: Any, path: str) -> Any:
         if value is None and type(None) in args:
             return None
         errors = []
-        for a in args:
-            if a is type(None):
-                continue
+        options = [a for a in args if a is not type(None)]
+        for a in options:
             try:
                 return _convert(value, a, path)
             except ConfigError as exc:
                 errors.append(str(exc))
-        raise ConfigError(errors[0] if errors else f"{path}: bad value {value!r}")
+        if len(errors) == 1:
+            raise ConfigError(errors[0])
+        kinds = " or ".join(_describe(a) for a in options)
+        raise ConfigError(f"{path} must be {kinds}, got {value!r}")
     if origin is Literal:
         if value not in args:
             raise ConfigError(
@@ -138,6 +153,104 @@ def to_dict(obj: Any) -> Any:
     return obj
 
 
+#: Largest mission or spec file read (bytes): a mission is a few kB.
+MAX_FILE_BYTES = 4_000_000
+
+
+def read_toml(path: str | Path) -> dict:
+    """Read a TOML file (UTF-8, an optional byte-order mark) into a dict.
+
+    Raises
+    ------
+    ConfigError
+        Naming the file: unreadable, too large, not UTF-8, nested too deeply, or not valid TOML.
+    """
+    path = Path(path)
+    try:
+        size = path.stat().st_size
+        if size > MAX_FILE_BYTES:
+            raise ConfigError(
+                f"{path}: {size:,} bytes is too large for a mission file (max {MAX_FILE_BYTES:,})"
+            )
+        raw = path.read_bytes()
+    except OSError as exc:
+        raise ConfigError(f"{path}: cannot be read ({exc.strerror or exc})") from None
+    try:
+        text = raw.decode("utf-8-sig")  # a UTF-8 byte-order mark is allowed and dropped
+    except UnicodeDecodeError as exc:
+        raise ConfigError(
+            f"{path}: not UTF-8 text (byte {exc.start}: {raw[exc.start : exc.start + 1]!r}); save it as UTF-8"
+        ) from None
+    try:
+        return tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise ConfigError(f"{path}: not valid TOML ({exc})") from None
+    except RecursionError:
+        raise ConfigError(f"{path}: arrays or tables nested too deeply") from None
+
+
+def dumps_toml(data: dict) -> str:
+    """Write a plain dict (str keys; str, bool, int, finite float, lists, dicts) as TOML.
+
+    ``tomllib.loads(dumps_toml(d)) == d`` for every such dict (tested).
+    """
+    lines: list[str] = []
+    _dump_table(data, [], lines)
+    return "\n".join(lines).lstrip("\n") + "\n"
+
+
+def _key(k: str) -> str:
+    return k if k and all(c.isalnum() or c in "_-" for c in k) else _toml_value(k)
+
+
+def _toml_value(v: Any) -> str:
+    if isinstance(v, bool):
+        return "true" if v else "false"
+    if isinstance(v, int):
+        return str(v)
+    if isinstance(v, float):
+        if not math.isfinite(v):
+            raise ValueError(f"TOML cannot hold {v!r} here")
+        return repr(v)
+    if isinstance(v, str):
+        out = ['"']
+        for ch in v:
+            if ch in '"\\':
+                out.append("\\" + ch)
+            elif ord(ch) < 0x20 or ord(ch) == 0x7F:
+                out.append(f"\\u{ord(ch):04x}")
+            else:
+                out.append(ch)
+        return "".join(out) + '"'
+    if isinstance(v, list | tuple):
+        return "[" + ", ".join(_toml_value(x) for x in v) + "]"
+    if isinstance(v, dict):
+        return "{" + ", ".join(f"{_key(k)} = {_toml_value(x)}" for k, x in v.items()) + "}"
+    raise TypeError(f"cannot write {type(v).__name__} as TOML")
+
+
+def _is_table_list(v: Any) -> bool:
+    return isinstance(v, list | tuple) and len(v) > 0 and all(isinstance(x, dict) for x in v)
+
+
+def _dump_table(d: dict, prefix: list[str], lines: list[str]) -> None:
+    for k, v in d.items():
+        if not isinstance(v, dict) and not _is_table_list(v):
+            lines.append(f"{_key(k)} = {_toml_value(v)}")
+    for k, v in d.items():
+        if isinstance(v, dict):
+            name = ".".join(_key(p) for p in [*prefix, k])
+            lines.append("")
+            lines.append(f"[{name}]")
+            _dump_table(v, [*prefix, k], lines)
+        elif _is_table_list(v):
+            name = ".".join(_key(p) for p in [*prefix, k])
+            for item in v:
+                lines.append("")
+                lines.append(f"[[{name}]]")
+                _dump_table(item, [*prefix, k], lines)
+
+
 def parse_override(text: str) -> tuple[list[str], Any]:
     """Parse ``a.b.c=value``; the value is read as TOML, or kept as a bare string."""
     if "=" not in text:
@@ -146,10 +259,14 @@ def parse_override(text: str) -> tuple[list[str], Any]:
     key = key.strip()
     if not key or any(not part for part in key.split(".")):
         raise ConfigError(f"--set {text!r}: the key must be dotted names, e.g. controller.kind")
+    if len(text) > 100_000:
+        raise ConfigError(f"--set {key}: the value is {len(raw):,} characters long; that is not a setting")
     try:
         value = tomllib.loads(f"v = {raw.strip()}")["v"]
     except tomllib.TOMLDecodeError:
         value = raw.strip()
+    except RecursionError:
+        raise ConfigError(f"--set {key}: the value is nested too deeply") from None
     return key.split("."), value
 
 

@@ -9,21 +9,38 @@ the controller and its gains, the references, and what to log. See
 from __future__ import annotations
 
 import math
-import tomllib
+import re
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Literal
 
-from uav_jsbsim.config import ConfigError, apply_override, build, parse_override
+from uav_jsbsim.config import ConfigError, apply_override, build, dumps_toml, parse_override, read_toml
 from uav_jsbsim.errors import UserError
+from uav_jsbsim.guidance.formation import FormationParams
+from uav_jsbsim.guidance.settings import GuidanceSettings
 from uav_jsbsim.signals import Signal
+from uav_jsbsim.validate import require as _require
 
 Vec3 = tuple[float, float, float]
+#: A gain on the three axes at once, or one per axis [roll, pitch, yaw].
+Gain = float | tuple[float, float, float]
 
-
-def _require(cond: bool, msg: str) -> None:
-    if not cond:
-        raise ValueError(msg)
+# Bounds that keep a run sensible (refused beyond them, naming the bound).
+#: Finest and coarsest simulation step (s): below 0.1 ms the run is hours long for nothing,
+#: above 50 ms the fixed-step integrators lose the short-period mode (~10 rad/s).
+DT_RANGE_S = (1e-4, 0.05)
+#: Most simulation steps one run may take (2e6 = 10,000 s flown at 5 ms).
+MAX_STEPS = 2_000_000
+#: Altitudes above MSL the 1976 standard atmosphere and the airframe make sense in (m).
+ALTITUDE_RANGE_M = (-400.0, 10_000.0)
+#: Largest horizontal distance from the mission origin (m) for positions, waypoints, obstacles.
+MAX_RANGE_M = 1_000_000.0
+#: Temperature offsets to the standard atmosphere (K), as JSBSim's atmosphere honours them.
+TEMPERATURE_OFFSET_RANGE_K = (-70.0, 50.0)
+#: Longest MPC horizon (steps): the QP grows with n_h^2; the paper's longest is 200.
+MAX_HORIZON = 400
+#: Member names: they name log rows, plot legends and folders.
+_NAME_RE = re.compile(r"^[A-Za-z0-9_.-]{1,40}$")
 
 
 @dataclass(frozen=True)
@@ -63,67 +80,144 @@ class SimSection:
     twin_integrator: Literal["ab2", "rk4", "euler"] = "ab2"
 
     def __post_init__(self) -> None:
-        _require(self.duration_s > 0, f"sim.duration_s must be > 0 s, got {self.duration_s}")
-        _require(self.dt_s > 0, f"sim.dt_s must be > 0 s, got {self.dt_s}")
-        _require(self.dt_s <= 0.05, f"sim.dt_s = {self.dt_s} s is too coarse; use 0.05 s or less")
-        _require(self.guidance_every >= 1, f"sim.guidance_every must be >= 1 step, got {self.guidance_every}")
+        lo, hi = DT_RANGE_S
+        _require(lo <= self.dt_s <= hi, f"sim.dt_s must be within [{lo:g}, {hi:g}] s, got {self.dt_s}")
+        _require(
+            self.dt_s <= self.duration_s <= MAX_STEPS * self.dt_s,
+            f"sim.duration_s must be within [sim.dt_s, {MAX_STEPS:,} x sim.dt_s] = "
+            f"[{self.dt_s:g}, {MAX_STEPS * self.dt_s:g}] s, got {self.duration_s}",
+        )
+        _require(
+            1 <= self.guidance_every <= 1000,
+            f"sim.guidance_every must be within [1, 1000] steps, got {self.guidance_every}",
+        )
         _require(-90 <= self.lat0_deg <= 90, f"sim.lat0_deg must be within [-90, 90], got {self.lat0_deg}")
-        _require(self.max_solver_failures >= 1, "sim.max_solver_failures must be >= 1")
-        _require(self.linger_s >= 0, f"sim.linger_s must be >= 0 s, got {self.linger_s}")
+        _require(
+            -180 <= self.lon0_deg <= 360, f"sim.lon0_deg must be within [-180, 360], got {self.lon0_deg}"
+        )
+        _require(
+            1 <= self.max_solver_failures <= MAX_STEPS,
+            f"sim.max_solver_failures must be within [1, {MAX_STEPS}], got {self.max_solver_failures}",
+        )
+        _require(
+            0 <= self.linger_s <= self.duration_s,
+            f"sim.linger_s must be within [0, sim.duration_s = {self.duration_s:g}] s, got {self.linger_s}",
+        )
+        a_lo, a_hi = ALTITUDE_RANGE_M
+        for name in ("h_ref_m", "ground_altitude_m"):
+            v = getattr(self, name)
+            _require(
+                a_lo <= v <= a_hi, f"sim.{name} must be within [{a_lo:g}, {a_hi:g}] m above MSL, got {v}"
+            )
+        t_lo, t_hi = TEMPERATURE_OFFSET_RANGE_K
+        _require(
+            t_lo <= self.temperature_offset_K <= t_hi,
+            f"sim.temperature_offset_K must be within [{t_lo:g}, {t_hi:g}] K, got {self.temperature_offset_K}",
+        )
         _require(
             self.h_ref_m > self.ground_altitude_m,
             f"sim.h_ref_m ({self.h_ref_m} m) must be above "
             f"sim.ground_altitude_m ({self.ground_altitude_m} m)",
         )
 
+    @property
+    def n_steps(self) -> int:
+        """Simulation steps of the whole duration."""
+        return round(self.duration_s / self.dt_s)
+
 
 @dataclass(frozen=True)
 class ControllerSection:
-    """``[controller]``: which controller, its gains (keyword arguments, SI units)."""
+    """``[controller]``: which controller (a kind of :data:`uav_jsbsim.control.registry.CONTROLLERS`),
+    its control period and its gains (SI units; one number or three per-axis values).
 
-    kind: Literal["di_mpc", "di", "attitude_di", "attitude_di_mpc", "classical", "classical_rate"] = "di_mpc"
+    MPC settings are not gains: they live in ``[mpc]``.
+    """
+
+    kind: str = "di_mpc"
     #: control period as a multiple of sim.dt_s
     every: int = 1
-    gains: dict[str, float] = field(default_factory=dict)
+    gains: dict[str, Gain] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
-        _require(self.every >= 1, f"controller.every must be >= 1 step, got {self.every}")
+        from uav_jsbsim.control.registry import MPC_SETTINGS, controller_kind
+
+        entry = controller_kind(self.kind)
+        _require(1 <= self.every <= 100, f"controller.every must be within [1, 100] steps, got {self.every}")
+        for name in self.gains:
+            if name in MPC_SETTINGS:
+                raise ValueError(
+                    f"controller.gains.{name}: MPC settings live in [mpc]; write mpc.{name} instead"
+                )
+            if name == "input_delay_s":
+                raise ValueError(
+                    "controller.gains.input_delay_s: the latency is the backend's own (one step); it is not a gain"
+                )
+            if name not in entry.gain_names:
+                raise ValueError(
+                    f"controller.gains.{name} is not a gain of controller '{self.kind}'; "
+                    f"its gains: {', '.join(sorted(entry.gain_names))}"
+                )
+
+
+SolverOption = float | int | bool | str
 
 
 @dataclass(frozen=True)
 class MPCSection:
     """``[mpc]``: the model predictive controller on the DI-linearised rate dynamics.
 
-    Weights and limits left out take the controller's documented defaults
-    (:class:`uav_jsbsim.control.mpc.RateMPC`). Used by the ``*_mpc`` kinds.
+    The one place for MPC settings. Weights and limits left out take the
+    controller's documented defaults (:class:`uav_jsbsim.control.mpc.RateMPC`);
+    each may be one number or three per-axis values [p, q, r]. Used by the
+    kinds whose registry entry has ``uses_mpc``; refused for the others.
     """
 
+    #: prediction step (s); a whole multiple of sim.dt_s
     ts_s: float = 0.005
     horizon: int = 20
     solver: str = "daqp"
-    w_rate: float | None = None
-    w_input: float | None = None
-    w_dinput: float | None = None
-    v_max_rad_s2: float | None = None
-    rate_max_rad_s: float | None = None
+    w_rate: Gain | None = None
+    w_input: Gain | None = None
+    w_dinput: Gain | None = None
+    v_max_rad_s2: Gain | None = None
+    rate_max_rad_s: Gain | None = None
+    #: passed to the QP solver (DAQP/OSQP setting names); unknown names are refused
+    solver_options: dict[str, SolverOption] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
-        _require(self.ts_s > 0, f"mpc.ts_s must be > 0 s, got {self.ts_s}")
-        _require(self.horizon >= 1, f"mpc.horizon must be a positive number of steps, got {self.horizon}")
-        _require(self.horizon <= 2000, f"mpc.horizon = {self.horizon} is too long; use at most 2000 steps")
+        _require(0 < self.ts_s <= 1.0, f"mpc.ts_s must be within (0, 1] s, got {self.ts_s}")
+        _require(
+            1 <= self.horizon <= MAX_HORIZON,
+            f"mpc.horizon must be within [1, {MAX_HORIZON}] steps, got {self.horizon}",
+        )
         for name in ("w_rate", "v_max_rad_s2", "rate_max_rad_s"):
-            v = getattr(self, name)
-            _require(v is None or v > 0, f"mpc.{name} must be > 0, got {v}")
+            for v in _axes(getattr(self, name)):
+                _require(v > 0, f"mpc.{name} must be > 0, got {getattr(self, name)}")
         for name in ("w_input", "w_dinput"):
-            v = getattr(self, name)
-            _require(v is None or v >= 0, f"mpc.{name} must be >= 0, got {v}")
+            for v in _axes(getattr(self, name)):
+                _require(v >= 0, f"mpc.{name} must be >= 0, got {getattr(self, name)}")
+        from uav_jsbsim.control.mpc import check_solver
+
+        try:
+            check_solver(self.solver, self.solver_options)
+        except ValueError as exc:
+            raise ValueError(f"mpc.solver: {exc}") from None
 
     def controller_kwargs(self) -> dict[str, Any]:
-        d = {"ts_s": self.ts_s, "horizon": self.horizon, "solver": self.solver}
+        d: dict[str, Any] = {"ts_s": self.ts_s, "horizon": self.horizon, "solver": self.solver}
         for name in ("w_rate", "w_input", "w_dinput", "v_max_rad_s2", "rate_max_rad_s"):
             if getattr(self, name) is not None:
                 d[name] = getattr(self, name)
+        if self.solver_options:
+            d["solver_options"] = dict(self.solver_options)
         return d
+
+
+def _axes(v: Gain | None) -> tuple[float, ...]:
+    if v is None:
+        return ()
+    return v if isinstance(v, tuple) else (v,)
 
 
 @dataclass(frozen=True)
@@ -163,8 +257,25 @@ class MemberSpec:
 
     def __post_init__(self) -> None:
         _require(
+            self.name == "" or bool(_NAME_RE.match(self.name)),
+            f"name {self.name!r} must be 1-40 letters, digits, '_', '.' or '-' (it names log rows and plots)",
+        )
+        _require(
             10.0 <= self.airspeed_m_s <= 60.0,
             f"airspeed_m_s must be within [10, 60] m/s, got {self.airspeed_m_s}",
+        )
+        if self.initial_heading_rad is not None:
+            _require(
+                -2 * math.pi <= self.initial_heading_rad <= 2 * math.pi,
+                f"initial_heading_rad must be within [-2 pi, 2 pi] rad, got {self.initial_heading_rad}; "
+                "give it in radians",
+            )
+        _require(
+            (self.leader is None) == (self.slot_offset_m is None),
+            "leader and slot_offset_m go together: a follower needs both, a leader neither",
+        )
+        _require(
+            len(self.waypoints_m) <= 1000, f"at most 1000 waypoints_m per member, got {len(self.waypoints_m)}"
         )
 
 
@@ -177,7 +288,10 @@ class ObstacleSpec:
     safety_radius_m: float = 50.0
 
     def __post_init__(self) -> None:
-        _require(self.safety_radius_m >= 0, f"safety_radius_m must be >= 0 m, got {self.safety_radius_m}")
+        _require(
+            0 <= self.safety_radius_m <= 10_000,
+            f"safety_radius_m must be within [0, 10000] m, got {self.safety_radius_m}",
+        )
 
 
 @dataclass(frozen=True)
@@ -190,7 +304,10 @@ class LoggingSection:
     solve_time: bool = True
 
     def __post_init__(self) -> None:
-        _require(self.every_n_steps >= 1, f"logging.every_n_steps must be >= 1, got {self.every_n_steps}")
+        _require(
+            1 <= self.every_n_steps <= MAX_STEPS,
+            f"logging.every_n_steps must be within [1, {MAX_STEPS}], got {self.every_n_steps}",
+        )
 
 
 @dataclass(frozen=True)
@@ -198,6 +315,15 @@ class CompareSection:
     """``[compare]``: other controller kinds flown on the same mission for the summary."""
 
     controllers: tuple[str, ...] = ()
+
+    def __post_init__(self) -> None:
+        from uav_jsbsim.control.registry import controller_kind
+
+        for i, kind in enumerate(self.controllers):
+            controller_kind(kind, where=f"compare.controllers[{i}]")
+        _require(
+            len(set(self.controllers)) == len(self.controllers), "compare.controllers lists a kind twice"
+        )
 
 
 @dataclass(frozen=True)
@@ -213,21 +339,83 @@ class Mission:
     controller: ControllerSection = field(default_factory=ControllerSection)
     mpc: MPCSection = field(default_factory=MPCSection)
     reference: ReferenceSection = field(default_factory=ReferenceSection)
-    guidance: dict[str, Any] = field(default_factory=dict)
-    formation: dict[str, Any] = field(default_factory=dict)
+    guidance: GuidanceSettings = field(default_factory=GuidanceSettings)
+    formation: FormationParams = field(default_factory=FormationParams)
     obstacles: tuple[ObstacleSpec, ...] = ()
     logging: LoggingSection = field(default_factory=LoggingSection)
     compare: CompareSection = field(default_factory=CompareSection)
 
     def __post_init__(self) -> None:
-        _require(len(self.members) >= 1, "a mission needs at least one [[members]] entry")
+        _require(
+            1 <= len(self.members) <= 256, f"a mission needs 1 to 256 [[members]], got {len(self.members)}"
+        )
+        _require(0 <= self.seed < 2**63, f"seed must be within [0, 2^63), got {self.seed}")
+        _require(len(self.obstacles) <= 1000, f"at most 1000 [[obstacles]], got {len(self.obstacles)}")
+        self._check_controller()
+        self._check_members()
+        self._check_geometry()
+
+    def _check_controller(self) -> None:
+        from uav_jsbsim.control.registry import controller_kind
+
+        ref = self.reference.kind
+        entry = controller_kind(self.controller.kind)
+        _require(
+            ref in entry.references,
+            f"controller.kind = {entry.name!r} cannot follow reference.kind = {ref!r} "
+            f"(it follows {', '.join(entry.references)}); pick a kind for {ref!r}",
+        )
+        for i, kind in enumerate(self.compare.controllers):
+            other = controller_kind(kind)
+            _require(
+                ref in other.references,
+                f"compare.controllers[{i}] = {kind!r} cannot follow reference.kind = {ref!r} "
+                f"(it follows {', '.join(other.references)})",
+            )
+        uses_mpc = entry.uses_mpc or any(controller_kind(k).uses_mpc for k in self.compare.controllers)
+        if uses_mpc:
+            ratio = self.mpc.ts_s / self.sim.dt_s
+            _require(
+                abs(ratio - round(ratio)) < 1e-9 * max(1.0, ratio),
+                f"mpc.ts_s ({self.mpc.ts_s:g} s) must be a whole multiple of sim.dt_s ({self.sim.dt_s:g} s)",
+            )
+        if self.reference.kind == "waypoints":
+            _require(
+                self.reference.airspeed is None,
+                "reference.airspeed applies to rates/attitude missions; on a waypoint mission each member "
+                "holds its members[i].airspeed_m_s (the formation laws adjust it): remove reference.airspeed",
+            )
+
+    def _check_members(self) -> None:
         n = len(self.members)
+        names = self.member_names()
+        seen: dict[str, int] = {}
+        for i, name in enumerate(names):
+            _require(
+                name not in seen, f"members[{i}].name = {name!r} is also members[{seen.get(name)}]'s name"
+            )
+            seen[name] = i
         for i, m in enumerate(self.members):
             if m.leader is not None:
                 _require(
                     0 <= m.leader < n and m.leader != i,
                     f"members[{i}].leader = {m.leader} is not another member's index (0..{n - 1})",
                 )
+                norm = math.dist(m.slot_offset_m, (0.0, 0.0, 0.0))
+                _require(
+                    norm >= self.formation.min_separation_m,
+                    f"members[{i}].slot_offset_m is {norm:.2f} m long, closer to its leader than "
+                    f"formation.min_separation_m = {self.formation.min_separation_m:g} m",
+                )
+        for i in range(n):  # follow the leader chain: it must end at a member without a leader
+            chain, j = [i], self.members[i].leader
+            while j is not None:
+                _require(
+                    j not in chain,
+                    f"members[{i}]: the leaders form a cycle {' -> '.join(map(str, [*chain, j]))}",
+                )
+                chain.append(j)
+                j = self.members[j].leader
         if self.reference.kind == "waypoints":
             for i, m in enumerate(self.members):
                 _require(
@@ -235,13 +423,47 @@ class Mission:
                     f"members[{i}] has no waypoints_m; reference.kind = 'waypoints' "
                     "needs them (or a leader to follow)",
                 )
-        for i, m in enumerate(self.members):
-            h = self.sim.h_ref_m - m.initial_position_m[2]
+        for i in range(n):
+            for j in range(i):
+                d = math.dist(self.members[i].initial_position_m, self.members[j].initial_position_m)
+                _require(
+                    d >= self.formation.min_separation_m,
+                    f"members[{i}] starts {d:.2f} m from members[{j}], closer than "
+                    f"formation.min_separation_m = {self.formation.min_separation_m:g} m",
+                )
+
+    def _check_geometry(self) -> None:
+        ground = self.sim.ground_altitude_m
+        top = ALTITUDE_RANGE_M[1]
+
+        def point(where: str, p: Vec3) -> None:
             _require(
-                h > self.sim.ground_altitude_m,
-                f"members[{i}].initial_position_m puts it {h:.1f} m above MSL, at or below the ground "
-                f"({self.sim.ground_altitude_m} m); raise sim.h_ref_m or the start altitude",
+                max(abs(p[0]), abs(p[1])) <= MAX_RANGE_M,
+                f"{where} = {list(p)} is more than {MAX_RANGE_M:g} m from the mission origin",
             )
+            h = self.sim.h_ref_m - p[2]
+            _require(
+                ground < h <= top,
+                f"{where} = {list(p)} puts it {h:.1f} m above MSL; it must be above the ground "
+                f"(sim.ground_altitude_m = {ground:g} m) and at most {top:g} m (z is down, from sim.h_ref_m)",
+            )
+
+        for i, m in enumerate(self.members):
+            point(f"members[{i}].initial_position_m", m.initial_position_m)
+            for k, wp in enumerate(m.waypoints_m):
+                point(f"members[{i}].waypoints_m[{k}]", wp)
+        for j, o in enumerate(self.obstacles):
+            _require(
+                max(abs(o.position_m[0]), abs(o.position_m[1])) <= MAX_RANGE_M,
+                f"obstacles[{j}].position_m is more than {MAX_RANGE_M:g} m from the mission origin",
+            )
+            for i, m in enumerate(self.members):
+                d = math.dist(m.initial_position_m, o.position_m)
+                _require(
+                    d > o.safety_radius_m,
+                    f"members[{i}] starts {d:.1f} m from obstacles[{j}]'s centre, inside its "
+                    f"safety_radius_m = {o.safety_radius_m:g} m",
+                )
 
     @property
     def n_members(self) -> int:
@@ -253,13 +475,7 @@ class Mission:
 
 def mission_from_dict(data: dict) -> Mission:
     """Validate a parsed mission table into a :class:`Mission`."""
-    m = build(Mission, data)
-    # Guidance and formation tables are validated against their laws' parameter classes.
-    from uav_jsbsim.sim.laws import formation_params, guidance_params
-
-    guidance_params(m.guidance)
-    formation_params(m.formation)
-    return m
+    return build(Mission, data)
 
 
 def load_mission(path: str | Path, overrides: list[str] | tuple[str, ...] = ()) -> Mission:
@@ -275,15 +491,14 @@ def load_mission(path: str | Path, overrides: list[str] | tuple[str, ...] = ()) 
         from uav_jsbsim.paths import missions_dir
 
         shipped = missions_dir() / path.name
-        if shipped.is_file() and len(path.parts) <= 2:
-            path = shipped  # "waypoints.toml" or "missions/waypoints.toml" from anywhere
+        known = ", ".join(sorted(p.name for p in missions_dir().glob("*.toml")))
+        if path.parent == Path(".") and shipped.is_file():
+            path = shipped  # a bare name ("waypoints.toml") is a shipped mission
+        elif path.exists():
+            raise UserError(f"mission file {path} is not a file")
         else:
-            known = ", ".join(sorted(p.name for p in missions_dir().glob("*.toml")))
-            raise UserError(f"mission file {path} does not exist (shipped missions: {known})")
-    try:
-        data = tomllib.loads(path.read_text())
-    except tomllib.TOMLDecodeError as exc:
-        raise UserError(f"{path}: not valid TOML ({exc})") from exc
+            raise UserError(f"mission file {path} does not exist (shipped missions, by bare name: {known})")
+    data = read_toml(path)
     for text in overrides:
         keys, value = parse_override(text)
         apply_override(data, keys, value)
@@ -291,6 +506,11 @@ def load_mission(path: str | Path, overrides: list[str] | tuple[str, ...] = ()) 
         return mission_from_dict(data)
     except ConfigError as exc:
         raise UserError(f"{path}: {exc}") from exc
+
+
+def dump_mission(m: Mission) -> str:
+    """The mission as TOML text; ``load_mission`` of it gives back an equal mission (tested)."""
+    return dumps_toml(mission_to_toml_dict(m))
 
 
 def mission_to_toml_dict(m: Mission) -> dict:

@@ -21,6 +21,9 @@ class Backend(ABC):
 
     n_members: int
     dt_s: float
+    #: Steps between writing a command and its first effect on the motion (advertised, so the
+    #: wiring never assumes it): JSBSim integrates before it reads inputs, so 1.
+    input_delay_steps: int = 1
 
     @abstractmethod
     def reset(self, x0: np.ndarray, u0: np.ndarray) -> np.ndarray:

@@ -1,11 +1,10 @@
-"""Airspeed hold on throttle, shared by every controller, and small helpers."""
+"""Airspeed hold on throttle, shared by every controller."""
 
 from __future__ import annotations
 
-import math
-from collections.abc import Sequence
-
 import numpy as np
+
+from uav_jsbsim.validate import non_negative, positive
 
 #: Default proportional gain of the airspeed loop (throttle per m/s). At 25 m/s
 #: and 1000 m one unit of throttle gives about 7.3 m/s^2 of VT_dot on the
@@ -14,55 +13,6 @@ KP_AIRSPEED_S_M = 0.1
 #: Default integral gain (throttle per m of accumulated airspeed error); with the
 #: gain above the speed loop has two real poles near 0.25 and 0.6 1/s.
 KI_AIRSPEED_1_M = 0.03
-
-
-def per_axis(name: str, value: float | Sequence[float], *, allow_zero: bool = True) -> np.ndarray:
-    """Validate a scalar or 3-sequence setting and return it as a (3,) array.
-
-    Raises
-    ------
-    ValueError
-        If the value is not finite, negative, or zero when ``allow_zero`` is False.
-    """
-    try:
-        arr = np.asarray(value, dtype=float)
-    except (TypeError, ValueError):
-        raise ValueError(
-            f"{name} must be a number or 3 numbers (roll, pitch, yaw axes), got {value!r}"
-        ) from None
-    if arr.ndim == 0:
-        arr = np.full(3, float(arr))
-    elif arr.shape != (3,):
-        raise ValueError(f"{name} must be a number or 3 numbers (roll, pitch, yaw axes), got {value!r}")
-    if not np.all(np.isfinite(arr)):
-        raise ValueError(f"{name} must be finite, got {value!r}")
-    if np.any(arr < 0.0) or (not allow_zero and np.any(arr == 0.0)):
-        kind = "positive" if not allow_zero else "non-negative"
-        raise ValueError(f"{name} must be {kind}, got {value!r}")
-    return arr
-
-
-def positive(name: str, value: float) -> float:
-    """Validate a positive finite scalar (a period, a gain)."""
-    v = float(value)
-    if not math.isfinite(v) or v <= 0.0:
-        raise ValueError(f"{name} must be a positive finite number, got {value!r}")
-    return v
-
-
-def member_count(n_members: int) -> int:
-    """Validate a number of members (a whole number >= 1)."""
-    if isinstance(n_members, bool) or int(n_members) != n_members or n_members < 1:
-        raise ValueError(f"n_members must be an integer >= 1, got {n_members!r}")
-    return int(n_members)
-
-
-def non_negative(name: str, value: float) -> float:
-    """Validate a non-negative finite scalar."""
-    v = float(value)
-    if not math.isfinite(v) or v < 0.0:
-        raise ValueError(f"{name} must be a non-negative finite number, got {value!r}")
-    return v
 
 
 class AirspeedPI:

@@ -58,6 +58,8 @@ class Controller(ABC):
 
     #: Control period (s). The runner calls ``step`` every dt_s/period ticks.
     dt_s: float
+    #: Columns of rate-reference preview beyond "now" that ``step`` reads (MPC only).
+    preview_steps: int = 0
 
     @abstractmethod
     def reset(self, x0: np.ndarray, u_trim: np.ndarray) -> None:

@@ -35,20 +35,13 @@ from typing import Any
 
 import numpy as np
 
-from uav_jsbsim.control.airspeed import (
-    KI_AIRSPEED_1_M,
-    KP_AIRSPEED_S_M,
-    AirspeedPI,
-    member_count,
-    non_negative,
-    per_axis,
-    positive,
-)
+from uav_jsbsim.control.airspeed import KI_AIRSPEED_1_M, KP_AIRSPEED_S_M, AirspeedPI
 from uav_jsbsim.control.base import Controller, Reference, StepInfo
 from uav_jsbsim.control.onboard import OnboardModel
 from uav_jsbsim.model.params import AircraftParams
 from uav_jsbsim.model.twin import Environment
 from uav_jsbsim.state import ALPHA, BETA, N_CMD, N_STATE, PHI, RATES, THETA, THR, VT, as_members
+from uav_jsbsim.validate import member_count, non_negative, per_axis, positive
 
 #: Default rate-loop gain K_omega of :class:`RateDI` per axis (1/s): a 0.05 s
 #: first-order response of p, q and r.

@@ -46,7 +46,7 @@ from typing import Any
 import numpy as np
 import scipy.sparse as sp
 
-from uav_jsbsim.control.airspeed import KI_AIRSPEED_1_M, KP_AIRSPEED_S_M, non_negative, per_axis, positive
+from uav_jsbsim.control.airspeed import KI_AIRSPEED_1_M, KP_AIRSPEED_S_M
 from uav_jsbsim.control.base import (
     STATUS_CLOSED_FORM,
     STATUS_FALLBACK,
@@ -58,6 +58,7 @@ from uav_jsbsim.control.di import SurfaceLoop, rate_reference
 from uav_jsbsim.model.params import AircraftParams
 from uav_jsbsim.model.twin import Environment
 from uav_jsbsim.state import RATES, VT
+from uav_jsbsim.validate import non_negative, per_axis, positive
 
 #: Default bound on the virtual input |v| (rad/s^2) per axis. About 60 %, 50 %
 #: and 55 % of the full-deflection angular acceleration of the Aerosonde at
@@ -94,6 +95,56 @@ _QPSOLVERS_DEFAULTS: dict[str, dict[str, Any]] = {
 }
 
 NATIVE_SOLVERS = ("closed_form", "daqp", "osqp")
+
+
+def _native_option_names(solver: str) -> set[str]:
+    if solver == "daqp":
+        import daqp
+
+        return set(daqp.Model().settings)
+    if solver == "osqp":
+        try:
+            from osqp import ext_builtin
+
+            return {a for a in dir(ext_builtin.OSQPSettings()) if not a.startswith("_")}
+        except (ImportError, AttributeError):  # another OSQP build: accept what we set ourselves
+            return set(OSQP_DEFAULTS)
+    return set()
+
+
+def check_solver(solver: str, options: Mapping[str, Any]) -> str:
+    """Validate an MPC solver name and its options; return the name.
+
+    ``closed_form`` takes no options; DAQP and OSQP options must be their own
+    setting names (refused otherwise, listing them); options for a qpsolvers
+    backend are passed on as they are (qpsolvers documents them per solver).
+
+    Raises
+    ------
+    ValueError
+        Naming the solver or option and what is accepted.
+    """
+    if not isinstance(solver, str):
+        raise ValueError(f"solver must be a string, got {solver!r}")
+    if solver in NATIVE_SOLVERS:
+        if solver == "closed_form" and options:
+            raise ValueError("solver 'closed_form' solves no QP and takes no solver_options")
+        known = _native_option_names(solver)
+        unknown = sorted(set(options) - known)
+        if unknown:
+            raise ValueError(
+                f"{solver} has no setting(s) {', '.join(unknown)}; its settings: {', '.join(sorted(known))}"
+            )
+        return solver
+    import qpsolvers
+
+    name = solver.removeprefix("qpsolvers:")
+    if name not in qpsolvers.available_solvers:
+        raise ValueError(
+            f"unknown MPC solver '{solver}'; use one of {list(NATIVE_SOLVERS)} or a qpsolvers solver "
+            f"installed here: {sorted(qpsolvers.available_solvers)}"
+        )
+    return solver
 
 
 def _shift(a: np.ndarray) -> np.ndarray:
@@ -349,7 +400,7 @@ class IntegratorMPC:
             )
         self.v_max = per_axis("v_max_rad_s2", v_max_rad_s2, allow_zero=False)
         self.rate_max = per_axis("rate_max_rad_s", rate_max_rad_s, allow_zero=False)
-        self.solver_name = self._check_solver(solver)
+        self.solver_name = check_solver(solver, solver_options or {})
         options = dict(solver_options or {})
         self.problems = [
             _AxisProblem(
@@ -376,22 +427,6 @@ class IntegratorMPC:
             elif name != "closed_form":
                 self._axes.append(_QpsolversAxis(prob, name.removeprefix("qpsolvers:"), options))
         self.reset()
-
-    @staticmethod
-    def _check_solver(solver: str) -> str:
-        if not isinstance(solver, str):
-            raise ValueError(f"solver must be a string, got {solver!r}")
-        if solver in NATIVE_SOLVERS:
-            return solver
-        import qpsolvers
-
-        name = solver.removeprefix("qpsolvers:")
-        if name not in qpsolvers.available_solvers:
-            raise ValueError(
-                f"unknown MPC solver '{solver}'; use one of {list(NATIVE_SOLVERS)} or a qpsolvers solver "
-                f"installed here: {sorted(qpsolvers.available_solvers)}"
-            )
-        return solver
 
     def reset(self) -> None:
         """Forget the warm starts (plans, active sets, duals)."""
@@ -558,6 +593,8 @@ class RateMPC(SurfaceLoop):
         self.ts_s = ts_s
         self.horizon = self.core.horizon
         self._ref_shift = round(non_negative("input_delay_s", input_delay_s) / ts_s)
+        #: preview columns beyond "now" it reads: the horizon, shifted by the latency
+        self.preview_steps = self.horizon + self._ref_shift
         self._v_prev = np.zeros((self.n_members, 3))
         #: the last step's plans (None before the first step)
         self.last_solution: MPCSolution | None = None

@@ -42,11 +42,12 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from uav_jsbsim.control.airspeed import KI_AIRSPEED_1_M, KP_AIRSPEED_S_M, AirspeedPI, member_count, positive
+from uav_jsbsim.control.airspeed import KI_AIRSPEED_1_M, KP_AIRSPEED_S_M, AirspeedPI
 from uav_jsbsim.control.base import Controller, Reference, StepInfo
 from uav_jsbsim.control.di import rate_reference
 from uav_jsbsim.model.params import AircraftParams
 from uav_jsbsim.state import BETA, N_CMD, N_STATE, PHI, RATES, THETA, THR, VT, P, Q, R, as_members
+from uav_jsbsim.validate import member_count, positive
 
 _G_M_S2 = 9.81  # only used for the coordinated-turn yaw rate of the damper
 

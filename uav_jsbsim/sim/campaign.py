@@ -14,7 +14,7 @@ from concurrent.futures import Executor, ProcessPoolExecutor
 from pathlib import Path
 
 from uav_jsbsim.mission import Mission
-from uav_jsbsim.sim.runner import RunResult, replace_controller, run_mission, write_json_atomic
+from uav_jsbsim.sim.runner import RunResult, run_mission, write_json_atomic
 
 
 def _run_one(mission: Mission, out_dir: str) -> dict:
@@ -42,22 +42,27 @@ def run_many(
             ex.shutdown()
 
 
-def run_with_comparisons(mission: Mission, out_dir: str | Path, *, progress: bool | None = None) -> RunResult:
-    """Run a mission, then the same mission with each ``[compare]`` controller; add the comparison."""
+def run_with_comparisons(
+    mission: Mission, out_dir: str | Path, *, progress: bool | None = None, overwrite: bool = False
+) -> RunResult:
+    """Run a mission, then the same mission with each ``[compare]`` controller; add the comparison.
+
+    The comparison runs go into ``out_dir/compare_<kind>`` (each its own run folder).
+    """
+    from uav_jsbsim.sim.outdir import claim_out_dir
     from uav_jsbsim.sim.summary import comparison_table
 
-    out = Path(out_dir)
-    result = run_mission(mission, out, progress=progress)
-    if mission.compare.controllers:
-        others = {}
-        for kind in mission.compare.controllers:
-            other = replace_controller(mission, kind)
-            sub = out / f"compare_{kind}"
-            others[kind] = run_mission(other, sub, progress=progress).summary
-        table = comparison_table(mission.controller.kind, result.summary, others)
-        result.summary["comparison"] = table
-        result.summary.setdefault("headline", []).extend(table.get("headline", []))
-        write_json_atomic(out / "summary.json", result.summary)
+    with claim_out_dir(out_dir, overwrite=overwrite) as claimed:
+        result = run_mission(mission, claimed, progress=progress)
+        if mission.compare.controllers and result.status.ok:
+            others = {}
+            for kind in mission.compare.controllers:
+                sub = run_mission(mission, claimed.path / f"compare_{kind}", progress=progress, kind=kind)
+                others[kind] = sub.summary
+            table = comparison_table(mission.controller.kind, result.summary, others)
+            result.summary["comparison"] = table
+            result.summary.setdefault("headline", []).extend(table.get("headline", []))
+            write_json_atomic(claimed.path / "summary.json", result.summary)
     return result
 
 

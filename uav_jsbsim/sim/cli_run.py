@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 import sys
 
-EXIT_OK, EXIT_FAILED = 0, 1
+EXIT_OK, EXIT_FAILED, EXIT_INTERRUPTED = 0, 1, 130
 
 
 def cmd_run(args: argparse.Namespace) -> int:
@@ -16,22 +16,33 @@ def cmd_run(args: argparse.Namespace) -> int:
     if args.backend:
         overrides.append(f"sim.backend={args.backend}")
     mission = load_mission(args.mission, overrides)
-    result = run_with_comparisons(mission, args.out, progress=None if not args.quiet else False)
+    result = run_with_comparisons(
+        mission, args.out, progress=None if not args.quiet else False, overwrite=args.overwrite
+    )
     s = result.summary
     print(f"{mission.name}: {s['status']}" + (f" ({s['detail']})" if s.get("detail") else ""))
+    if s.get("post_error"):
+        print(f"  post-processing failed: {s['post_error']}", file=sys.stderr)
     print(f"  flew {s['sim_time_s']:.2f} s of {mission.sim.duration_s:g} s in {s['wall_time_s']:.1f} s wall "
           f"({s['realtime_factor']:.1f}x real time); log: {result.out_dir / 'log.csv'}")  # fmt: skip
     for line in s.get("headline", []):
         print(f"  {line}")
     if s.get("plots"):
         print(f"  plots: {', '.join(s['plots'])}")
+    if s["status"] == "interrupted":
+        return EXIT_INTERRUPTED
+    if s["status"] == "error":
+        print(
+            f"uav-jsbsim run: error: {s['detail']} (log and summary kept in {result.out_dir})",
+            file=sys.stderr,
+        )
     return EXIT_OK if s["status"] == "completed" else EXIT_FAILED
 
 
 def cmd_reproduce(args: argparse.Namespace) -> int:
     from uav_jsbsim.sim.reproduce import reproduce
 
-    report = reproduce(args.out, backend=args.backend, quick=args.quick)
+    report = reproduce(args.out, backend=args.backend, quick=args.quick, overwrite=args.overwrite)
     print(f"report: {report}")
     return EXIT_OK
 
@@ -41,16 +52,20 @@ def add_run_commands(sub) -> None:
     r.add_argument(
         "mission", help="mission TOML (a path, or the name of a shipped mission such as waypoints.toml)"
     )
-    r.add_argument("--out", required=True, help="output folder")
-    r.add_argument("--backend", choices=("jsbsim", "twin"), help="override sim.backend")
+    r.add_argument("--out", required=True, help="output folder (new or empty; see --overwrite)")
+    r.add_argument("--overwrite", action="store_true", help="clear an earlier run's output folder first")
+    r.add_argument(
+        "--backend", choices=("jsbsim", "twin"), help="override sim.backend (default: the mission's)"
+    )
     r.add_argument("--set", action="append", metavar="KEY=VALUE",
                    help="override a mission field, e.g. --set mpc.horizon=200 (repeatable)")  # fmt: skip
     r.add_argument("--quiet", action="store_true", help="no progress bar")
     r.set_defaults(func=cmd_run)
 
     p = sub.add_parser("reproduce", help="run every experiment of the paper and write DIR/report.md")
-    p.add_argument("--out", required=True, help="output folder")
-    p.add_argument("--backend", choices=("jsbsim", "twin"), default="jsbsim")
+    p.add_argument("--out", required=True, help="output folder (new or empty; see --overwrite)")
+    p.add_argument("--overwrite", action="store_true", help="clear an earlier reproduce folder first")
+    p.add_argument("--backend", choices=("jsbsim", "twin"), default="jsbsim", help="model to fly")
     p.add_argument("--quick", action="store_true", help="shorter runs (for smoke tests)")
     p.set_defaults(func=cmd_reproduce)
 

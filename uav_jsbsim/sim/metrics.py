@@ -35,7 +35,6 @@ __all__ = [
     "compute_metrics",
     "formation_metrics",
     "members",
-    "mpc_metrics",
     "obstacle_metrics",
     "per_member_geometry",
     "separation_metrics",
@@ -62,8 +61,8 @@ def _f(value: Any) -> float | None:
 
 
 def members(log: pd.DataFrame) -> list[Any]:
-    """Sorted member ids of the log."""
-    return sorted(log["member"].unique().tolist())
+    """Member ids of the log in the order they first appear (the mission's order)."""
+    return pd.unique(log["member"]).tolist()
 
 
 def _member_track(log: pd.DataFrame, member: Any) -> pd.DataFrame:
@@ -451,36 +450,6 @@ def _stats(values: np.ndarray) -> dict[str, float | None]:
     }
 
 
-def mpc_metrics(log: pd.DataFrame) -> dict[str, Any]:
-    """Solve-time, iteration and status statistics of the MPC columns.
-
-    Time and iteration statistics use the rows where an optimisation ran
-    (``mpc_status != -1``, i.e. not ``STATUS_NONE``); status counts use all rows.
-
-    Returns
-    -------
-    ``{"solve_time_s": {"mean", "max", "p50", "p95", "p99"}, "iterations":
-    {...}, "status_counts": {"solved": n, ...}, "n_steps", "fallback_fraction"}``;
-    empty dict without MPC columns.
-    """
-    if "mpc_status" not in log and "mpc_solve_time_s" not in log:
-        return {}
-    status = log["mpc_status"].to_numpy() if "mpc_status" in log else np.full(len(log), STATUS_SOLVED)
-    status = np.nan_to_num(status.astype(float), nan=STATUS_NONE).astype(int)
-    ran = status != STATUS_NONE
-    out: dict[str, Any] = {"n_steps": len(log)}
-    if "mpc_solve_time_s" in log:
-        out["solve_time_s"] = _stats(log["mpc_solve_time_s"].to_numpy(float)[ran])
-    if "mpc_iterations" in log:
-        out["iterations"] = _stats(log["mpc_iterations"].to_numpy(float)[ran])
-    values, counts = np.unique(status, return_counts=True)
-    out["status_counts"] = {
-        STATUS_NAMES.get(int(v), str(int(v))): int(c) for v, c in zip(values, counts, strict=True)
-    }
-    out["fallback_fraction"] = _f(np.mean(status[ran] == STATUS_FALLBACK)) if ran.any() else None
-    return out
-
-
 def compute_metrics(
     log: pd.DataFrame,
     *,
@@ -498,7 +467,8 @@ def compute_metrics(
 
     Keys: ``duration_s``, ``members``, and when applicable ``waypoints``,
     ``obstacles``, ``separation`` (N > 1), ``formation`` (leader and slots
-    given), ``tracking`` (reference columns present), ``mpc`` (MPC columns).
+    given), ``tracking`` (reference columns present). Controller statistics are
+    counted per tick by the loop, not from the log.
     ``t_start_s`` applies to the formation and tracking errors only.
     """
     t = log["t_s"].to_numpy(float)
@@ -518,7 +488,4 @@ def compute_metrics(
     tracking = tracking_metrics(log, t_start_s=t_start_s)
     if tracking:
         out["tracking"] = tracking
-    mpc = mpc_metrics(log)
-    if mpc:
-        out["mpc"] = mpc
     return out

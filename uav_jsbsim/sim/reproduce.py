@@ -134,17 +134,26 @@ def _rows(key: str, s: dict) -> list[tuple[str, str, str]]:
     return rows
 
 
-def reproduce(out_dir: str | Path, *, backend: str = "jsbsim", quick: bool = False) -> Path:
+def reproduce(
+    out_dir: str | Path, *, backend: str = "jsbsim", quick: bool = False, overwrite: bool = False
+) -> Path:
     """Run every experiment into ``out_dir/<key>`` and write ``out_dir/report.md``."""
-    out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
-    sections = []
-    t0 = time.perf_counter()
-    for ex in EXPERIMENTS:
+    from uav_jsbsim.sim.outdir import claim_out_dir
+
+    missions = []
+    for ex in EXPERIMENTS:  # every mission is validated before anything flies
         overrides = [*ex.overrides, f"sim.backend={backend}"]
         if quick:
             overrides += list(_QUICK.get(ex.mission, ()))
-        mission = load_mission(ex.mission, overrides)
+        missions.append(load_mission(ex.mission, overrides))
+    with claim_out_dir(out_dir, overwrite=overwrite) as claimed:
+        return _reproduce(claimed.path, missions, backend, quick)
+
+
+def _reproduce(out: Path, missions: list, backend: str, quick: bool) -> Path:
+    sections = []
+    t0 = time.perf_counter()
+    for ex, mission in zip(EXPERIMENTS, missions, strict=True):
         print(f"[reproduce] {ex.title} ...", flush=True)
         res = run_with_comparisons(mission, out / ex.key, progress=None)
         sections.append((ex, res.summary))

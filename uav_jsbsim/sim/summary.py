@@ -40,7 +40,7 @@ def rate_tracking_metrics(log: pd.DataFrame, mission: Mission) -> dict:
     rate had made 10 % of the jump (NaN if it had not by t_e).
     """
     out: dict[str, Any] = {}
-    m0 = log[log.member == log.member.min()].sort_values("t_s")
+    m0 = log[log.member == log.member.iloc[0]].sort_values("t_s")
     t = m0.t_s.to_numpy()
     for axis in ("p", "q", "r"):
         sig = getattr(mission.reference, axis)
@@ -73,7 +73,7 @@ def rate_tracking_metrics(log: pd.DataFrame, mission: Mission) -> dict:
 def attitude_metrics(log: pd.DataFrame, mission: Mission) -> dict:
     """Steady error (mean |e| over the last quarter), ISE and settling time per attitude axis."""
     out: dict[str, Any] = {}
-    m0 = log[log.member == log.member.min()].sort_values("t_s")
+    m0 = log[log.member == log.member.iloc[0]].sort_values("t_s")
     t = m0.t_s.to_numpy()
     t_start = max((getattr(mission.reference, a).start_s for a in ("phi", "theta", "beta")), default=0.0)
     tail = t >= t[0] + 0.75 * (t[-1] - t[0])
@@ -95,75 +95,102 @@ def attitude_metrics(log: pd.DataFrame, mission: Mission) -> dict:
 
 
 def _geometry(mission: Mission) -> dict:
-    from uav_jsbsim.sim.laws import formation_params, guidance_params
-
-    _, wp = guidance_params(mission.guidance)
-    fp = formation_params(mission.formation)
+    names = mission.member_names()
     obstacles = mission.obstacles
-    g: dict[str, Any] = {
-        "waypoints_ned_m": [np.asarray(m.waypoints_m, dtype=float).reshape(-1, 3) for m in mission.members],
-        "acceptance_radius_m": wp.acceptance_radius_m,
+    return {
+        "waypoints_ned_m": {
+            n: np.asarray(m.waypoints_m, dtype=float).reshape(-1, 3)
+            for n, m in zip(names, mission.members, strict=True)
+        },
+        "acceptance_radius_m": mission.guidance.acceptance_radius_m,
         "obstacles_ned_m": np.array([o.position_m for o in obstacles], dtype=float).reshape(-1, 3)
         if obstacles
         else None,
         "safety_radius_m": np.array([o.safety_radius_m for o in obstacles]) if obstacles else None,
     }
-    leaders = {m.leader for m in mission.members if m.leader is not None}
-    return g | {"fp": fp, "leader": next(iter(leaders)) if len(leaders) == 1 else None}
 
 
 def write_outputs(
     mission: Mission,
     out: Path,
     *,
-    status: str,
-    detail: str,
-    steps: int,
-    wall_time_s: float,
+    outcome,
     trims: list,
-    laws,
+    references,
     plots: bool,
 ) -> dict:
+    """Write ``summary.json`` (and plots) for a run that ended with ``outcome``; return the summary.
+
+    The summary is written whatever happens here: a failure while computing
+    metrics or drawing plots is recorded (``post_error``), not raised.
+    """
+    from uav_jsbsim.sim.logger import read_log
     from uav_jsbsim.sim.runner import write_json_atomic
 
     log_path = out / "log.csv"
-    log = pd.read_csv(log_path) if log_path.is_file() else pd.DataFrame()
+    torn = 0
+    log = pd.DataFrame()
+    if log_path.is_file():
+        log, torn = read_log(log_path)
     sim_time = float(log.t_s.max()) if len(log) else 0.0
     summary: dict[str, Any] = {
         "mission": mission.name,
-        "status": status,
-        "detail": detail,
+        "status": outcome.status.value,
+        "detail": outcome.reason,
         "backend": mission.sim.backend,
         "earth": mission.sim.earth,
         "controller": mission.controller.kind,
+        "seed": mission.seed,
         "members": mission.member_names(),
-        "steps": steps,
+        "steps": outcome.steps,
+        "rows_logged": outcome.rows_logged,
         "sim_time_s": sim_time,
-        "wall_time_s": wall_time_s,
-        "realtime_factor": sim_time / wall_time_s if wall_time_s > 0 else None,
+        "wall_time_s": outcome.wall_time_s,
+        "realtime_factor": sim_time / outcome.wall_time_s if outcome.wall_time_s > 0 else None,
         "trim": [t.as_dict() for t in trims],
         "headline": [],
     }
-    if len(log) == 0:
-        write_json_atomic(out / "summary.json", summary)
-        return summary
+    if outcome.traceback:
+        summary["traceback"] = outcome.traceback.splitlines()[-12:]
+    if torn:
+        summary["log_torn_lines_dropped"] = torn
+    stats = outcome.stats.as_dict()
+    summary["controller_steps"] = stats
+    try:
+        if len(log):
+            _metrics_and_plots(summary, log, mission, references, stats, out, plots)
+    except Exception as exc:
+        summary["post_error"] = f"{type(exc).__name__}: {exc}"
+    summary["mission_resolved"] = mission_to_toml_dict(mission)
+    write_json_atomic(out / "summary.json", summary)
+    return summary
+
+
+def _metrics_and_plots(summary: dict, log: pd.DataFrame, mission: Mission, references, stats: dict, out: Path,
+                       plots: bool) -> None:  # fmt: skip
     kind = mission.reference.kind
     geo = _geometry(mission)
-    fp = geo["fp"]
+    fp = mission.formation
+    names = mission.member_names()
+    leaders = {m.leader for m in mission.members if m.leader is not None}
+    leader = names[next(iter(leaders))] if len(leaders) == 1 else None
     slots = None
-    if geo["leader"] is not None:
-        slots = [np.asarray(m.slot_offset_m or (0.0, 0.0, 0.0), dtype=float) for m in mission.members]
+    if leader is not None:
+        slots = {n: np.asarray(m.slot_offset_m, dtype=float)
+                 for n, m in zip(names, mission.members, strict=True) if m.slot_offset_m is not None}  # fmt: skip
     metrics = compute_metrics(
         log,
         waypoints_ned_m=geo["waypoints_ned_m"] if kind == "waypoints" else None,
         acceptance_radius_m=geo["acceptance_radius_m"],
         obstacles_ned_m=geo["obstacles_ned_m"],
         safety_radius_m=geo["safety_radius_m"],
-        leader=geo["leader"],
+        leader=leader,
         slots_m=slots,
         slot_frame=fp.slot_frame,
         min_separation_m=fp.min_separation_m,
     )
+    if stats.get("solve_time_s") or "mpc_status" in log:
+        metrics["mpc"] = stats  # counted per member and control tick, not per logged row
     summary["metrics"] = metrics
     if kind == "rates":
         summary["rate_tracking"] = rate_tracking_metrics(log, mission)
@@ -184,8 +211,7 @@ def write_outputs(
                 + (f"{a['settling_time_s']:.2f} s" if a["settling_time_s"] is not None else "never")
             )
     else:
-        if laws is not None:
-            summary["waypoint_manager"] = laws.manager.summary()
+        summary.update(references.summary())
         wps = metrics.get("waypoints")
         if wps:
             summary["headline"].append(_waypoint_headline(wps, geo["acceptance_radius_m"]))
@@ -211,7 +237,6 @@ def write_outputs(
             f"MPC solve time mean {1e6 * st['mean']:.1f} us, p99 {1e6 * st['p99']:.1f} us per member-step; "
             f"status counts: {counts}"
         )
-    summary["mission_resolved"] = mission_to_toml_dict(mission)
     if plots:
         from uav_jsbsim.sim.plots import plot_all
 
@@ -229,8 +254,6 @@ def write_outputs(
             # Nothing to be clear of: the clearance figure would be empty.
             Path(files.pop("clearance")).unlink(missing_ok=True)
         summary["plots"] = sorted(Path(p).name for p in files.values())
-    write_json_atomic(out / "summary.json", summary)
-    return summary
 
 
 def _waypoint_headline(wps: dict, radius: float) -> str:

@@ -1,0 +1,188 @@
+"""The one table of controller kinds.
+
+Each entry says what the kind is, which reference kinds of a mission it can
+follow, whether it reads the ``[mpc]`` settings (and then needs a preview of
+the rate reference), whether it compensates the backend's input latency, and
+how to build it. The mission loader, the composition root, the comparison
+runs and the docs all read this table; nothing else lists controller kinds.
+
+Gains (``[controller.gains]``) are the keyword arguments of the kind's
+classes, minus the ones the composition root sets itself: the onboard model,
+the control period, the member count, the latency (``input_delay_s``, from
+the backend's advertised latency) and the MPC settings (``[mpc]``, in one
+place).
+"""
+
+from __future__ import annotations
+
+import inspect
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass
+from typing import Any
+
+from uav_jsbsim.control.base import Controller
+from uav_jsbsim.control.di import AttitudeDI, RateDI
+from uav_jsbsim.control.mpc import RateMPC
+from uav_jsbsim.control.pid import ClassicalAttitude, ClassicalRate
+from uav_jsbsim.model.params import AircraftParams
+from uav_jsbsim.model.twin import Environment
+
+__all__ = ["CONTROLLERS", "MPC_SETTINGS", "ControllerKind", "build_controller", "controller_kind"]
+
+#: Settings that belong to ``[mpc]``, never to ``[controller.gains]``.
+MPC_SETTINGS = frozenset(
+    {"ts_s", "horizon", "w_rate", "w_input", "w_dinput", "v_max_rad_s2", "rate_max_rad_s", "solver",
+     "solver_options"}
+)  # fmt: skip
+#: Set by the composition root, never by a user.
+_WIRED = frozenset({"self", "params", "env", "n_members", "dt_s", "input_delay_s", "inner", "inner_options"})
+
+
+def _keywords(*classes: type) -> frozenset[str]:
+    names: set[str] = set()
+    for cls in classes:
+        names |= set(inspect.signature(cls.__init__).parameters)
+    return frozenset(names - _WIRED - MPC_SETTINGS)
+
+
+@dataclass(frozen=True)
+class ControllerKind:
+    """One row of the table.
+
+    Attributes
+    ----------
+    name : the ``controller.kind`` value
+    description : one line for docs and error messages
+    references : reference kinds (``reference.kind``) it can follow
+    uses_mpc : reads ``[mpc]`` and takes a preview of the rate reference
+    compensates_latency : predicts the state over the backend's input latency
+    classes : the classes whose keyword arguments are its gains
+    factory : ``factory(params=, env=, n_members=, dt_s=, input_delay_s=, mpc=, gains=)``
+    """
+
+    name: str
+    description: str
+    references: tuple[str, ...]
+    uses_mpc: bool
+    compensates_latency: bool
+    classes: tuple[type, ...]
+    factory: Callable[..., Controller]
+
+    @property
+    def gain_names(self) -> frozenset[str]:
+        """Names accepted in ``[controller.gains]``."""
+        return _keywords(*self.classes)
+
+
+def _rate_mpc(*, params, env, n_members, dt_s, input_delay_s, mpc, gains) -> Controller:
+    return RateMPC(params=params, env=env, n_members=n_members, dt_s=dt_s, input_delay_s=input_delay_s,
+                   **mpc, **gains)  # fmt: skip
+
+
+def _rate_di(*, params, env, n_members, dt_s, input_delay_s, mpc, gains) -> Controller:
+    return RateDI(
+        params=params, env=env, n_members=n_members, dt_s=dt_s, input_delay_s=input_delay_s, **gains
+    )
+
+
+def _attitude(inner: str) -> Callable[..., Controller]:
+    outer_names = _keywords(AttitudeDI)
+
+    def build(*, params, env, n_members, dt_s, input_delay_s, mpc, gains) -> Controller:
+        outer = {k: v for k, v in gains.items() if k in outer_names}
+        inner_opts = {k: v for k, v in gains.items() if k not in outer_names}
+        inner_opts["input_delay_s"] = input_delay_s
+        if inner == "mpc":
+            inner_opts.update(mpc)
+        return AttitudeDI(params=params, env=env, n_members=n_members, dt_s=dt_s, inner=inner,
+                          inner_options=inner_opts, **outer)  # fmt: skip
+
+    return build
+
+
+def _classical(cls: type) -> Callable[..., Controller]:
+    def build(*, params, env, n_members, dt_s, input_delay_s, mpc, gains) -> Controller:
+        return cls(params=params, n_members=n_members, dt_s=dt_s, **gains)
+
+    return build
+
+
+_RATE_REFS = ("rates", "waypoints")
+
+#: The table: ``controller.kind`` -> entry.
+CONTROLLERS: dict[str, ControllerKind] = {
+    k.name: k
+    for k in (
+        ControllerKind("di_mpc", "rate tracking: dynamic inversion + MPC with preview", _RATE_REFS,
+                       True, True, (RateMPC,), _rate_mpc),
+        ControllerKind("di", "rate tracking: dynamic inversion + proportional rate loop", _RATE_REFS,
+                       False, True, (RateDI,), _rate_di),
+        ControllerKind("attitude_di", "outer PI inversion of phi, theta, beta + DI rate loop", ("attitude",),
+                       False, True, (AttitudeDI, RateDI), _attitude("di")),
+        ControllerKind("attitude_di_mpc", "outer PI inversion of phi, theta, beta + DI + MPC", ("attitude",),
+                       True, True, (AttitudeDI, RateMPC), _attitude("mpc")),
+        ControllerKind("classical", "successive-loop PID on roll, pitch, sideslip (Beard & McLain ch. 6)",
+                       ("attitude",), False, False, (ClassicalAttitude,), _classical(ClassicalAttitude)),
+        ControllerKind("classical_rate", "PI rate loops on the surfaces", _RATE_REFS,
+                       False, False, (ClassicalRate,), _classical(ClassicalRate)),
+    )
+}  # fmt: skip
+
+
+def controller_kind(name: str, *, where: str = "controller.kind") -> ControllerKind:
+    """The table entry for ``name``; a ``ValueError`` listing the known kinds otherwise."""
+    try:
+        return CONTROLLERS[name]
+    except (KeyError, TypeError):
+        raise ValueError(
+            f"{where} = {name!r} is not a controller kind; use one of {', '.join(CONTROLLERS)}"
+        ) from None
+
+
+def build_controller(
+    kind: str,
+    *,
+    params: AircraftParams,
+    env: Environment | None,
+    n_members: int,
+    dt_s: float,
+    input_delay_s: float = 0.0,
+    mpc: Mapping[str, Any] | None = None,
+    gains: Mapping[str, Any] | None = None,
+) -> Controller:
+    """Build a controller of ``kind``.
+
+    Parameters
+    ----------
+    params, env : onboard model (may differ from the truth)
+    n_members : number of members
+    dt_s : control period (s)
+    input_delay_s : the backend's input latency (s); used by kinds that compensate it
+    mpc : ``[mpc]`` settings (kinds with ``uses_mpc``)
+    gains : ``[controller.gains]``; names outside :attr:`ControllerKind.gain_names` are refused
+
+    Raises
+    ------
+    ValueError
+        For an unknown kind or gain name, or a value the controller refuses.
+    """
+    entry = controller_kind(kind)
+    gains = dict(gains or {})
+    unknown = sorted(set(gains) - entry.gain_names)
+    if unknown:
+        misplaced = [g for g in unknown if g in MPC_SETTINGS]
+        hint = f"; {', '.join(misplaced)} belong(s) in [mpc]" if misplaced else ""
+        raise ValueError(
+            f"controller '{kind}' has no gain(s) {', '.join(unknown)}{hint}; "
+            f"it accepts {', '.join(sorted(entry.gain_names))}"
+        )
+    return entry.factory(
+        params=params, env=env, n_members=n_members, dt_s=dt_s,
+        input_delay_s=input_delay_s if entry.compensates_latency else 0.0,
+        mpc=dict(mpc or {}) if entry.uses_mpc else {}, gains=gains,
+    )  # fmt: skip
+
+
+def preview_steps(controller: Controller) -> int:
+    """Columns of rate preview beyond "now" that ``controller`` reads (0 without MPC)."""
+    return int(getattr(controller, "preview_steps", 0))

@@ -1,0 +1,194 @@
+"""The composition root: a validated :class:`~uav_jsbsim.mission.Mission` -> a :class:`Simulation`.
+
+Everything a run is made of is built here and nowhere else: the backend (the
+truth model, with ``aircraft.truth_overrides``), the trimmed initial states,
+the controller (from the registry, with the onboard model and
+``aircraft.onboard_overrides``, the latency the backend advertises and the
+``[mpc]`` settings), the references (signals or guidance), the exit checks
+and the log. Tests inject a fake backend, controller or log stream through
+:func:`assemble`'s keywords instead of monkeypatching.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from pathlib import Path
+from typing import TextIO
+
+import numpy as np
+
+from uav_jsbsim.analysis.trim import trim
+from uav_jsbsim.backends.base import Backend
+from uav_jsbsim.config import ConfigError
+from uav_jsbsim.control.base import Controller
+from uav_jsbsim.control.registry import build_controller, controller_kind, preview_steps
+from uav_jsbsim.mission import Mission
+from uav_jsbsim.model.params import load_params
+from uav_jsbsim.model.twin import Environment
+from uav_jsbsim.sim import termination as term
+from uav_jsbsim.sim.logger import CsvLogger, LogSchema
+from uav_jsbsim.sim.loop import Simulation
+from uav_jsbsim.sim.references import GuidanceLaws, GuidanceReferences, SignalReferences
+from uav_jsbsim.state import N_CMD
+
+__all__ = ["assemble", "build_backend", "build_mission_controller", "environment", "initial_conditions"]
+
+
+def environment(mission: Mission) -> Environment:
+    """The onboard model's atmosphere (the mission frame's reference altitude and temperature offset)."""
+    return Environment(h_ref_m=mission.sim.h_ref_m, temperature_offset_K=mission.sim.temperature_offset_K)
+
+
+def build_backend(mission: Mission) -> Backend:
+    """One backend instance for all members: JSBSim (one FGFDMExec each) or the twin."""
+    sim = mission.sim
+    truth = mission.aircraft.truth_overrides
+    try:
+        params = load_params(mission.aircraft.name)
+        if sim.backend == "jsbsim":
+            props = params.jsbsim_overrides(**truth)
+        else:
+            params = params.replace(**truth)
+    except (KeyError, TypeError, ValueError) as exc:
+        raise ConfigError(f"aircraft.truth_overrides: {exc}") from None
+    if sim.backend == "jsbsim":
+        from uav_jsbsim.backends.jsbsim_backend import EarthOptions, JSBSimBackend
+
+        earth = EarthOptions(
+            model=sim.earth, lat0_rad=math.radians(sim.lat0_deg), lon0_rad=math.radians(sim.lon0_deg),
+            h_ref_m=sim.h_ref_m, temperature_offset_K=sim.temperature_offset_K,
+        )  # fmt: skip
+        return JSBSimBackend(
+            mission.n_members, sim.dt_s, aircraft=mission.aircraft.name, earth=earth, overrides=props
+        )
+    from uav_jsbsim.backends.twin_backend import TwinBackend
+
+    return TwinBackend(
+        mission.n_members, sim.dt_s, params=params, env=environment(mission), integrator=sim.twin_integrator
+    )
+
+
+def initial_conditions(mission: Mission, backend: Backend) -> tuple[np.ndarray, np.ndarray, list]:
+    """Trimmed level flight for every member at its position, airspeed and heading."""
+    n = mission.n_members
+    x0 = np.zeros((n, 12))
+    u0 = np.zeros((n, N_CMD))
+    trims = []
+    cache: dict[tuple[float, float], object] = {}
+    for i, m in enumerate(mission.members):
+        key = (m.airspeed_m_s, m.initial_position_m[2])
+        if key not in cache:
+            cache[key] = trim(backend, m.airspeed_m_s, z_down_m=m.initial_position_m[2],
+                              altitude_m=mission.sim.h_ref_m - m.initial_position_m[2])  # fmt: skip
+        tr = cache[key]
+        psi = m.initial_heading_rad
+        if psi is None:
+            if m.waypoints_m:
+                d = np.subtract(m.waypoints_m[0], m.initial_position_m)
+                psi = math.atan2(d[1], d[0])
+            else:
+                psi = 0.0
+        x0[i] = tr.state(m.initial_position_m, psi)
+        u0[i] = tr.command()
+        trims.append(tr)
+    return x0, u0, trims
+
+
+def build_mission_controller(mission: Mission, backend: Backend, kind: str | None = None) -> Controller:
+    """The mission's controller (or another ``kind`` for comparisons), from the registry.
+
+    The onboard (DI) model is the aircraft file's nominal model with
+    ``aircraft.onboard_overrides``: it does not see ``aircraft.truth_overrides``.
+    """
+    ctrl = mission.controller
+    kind = kind or ctrl.kind
+    gains = dict(ctrl.gains) if kind == ctrl.kind else {}
+    try:
+        params = load_params(mission.aircraft.name).replace(**mission.aircraft.onboard_overrides)
+    except (KeyError, TypeError, ValueError) as exc:
+        raise ConfigError(f"aircraft.onboard_overrides: {exc}") from None
+    dt_control = mission.sim.dt_s * ctrl.every
+    try:
+        return build_controller(
+            kind, params=params, env=environment(mission), n_members=mission.n_members, dt_s=dt_control,
+            input_delay_s=backend.input_delay_steps * backend.dt_s, mpc=mission.mpc.controller_kwargs(),
+            gains={k: list(v) if isinstance(v, tuple) else v for k, v in gains.items()},
+        )  # fmt: skip
+    except (ValueError, TypeError) as exc:
+        raise ConfigError(f"controller: {exc} (check [controller.gains] and [mpc])") from None
+
+
+def build_references(mission: Mission, controller: Controller):
+    """Signals (rates/attitude) or guidance (waypoints), with the preview the controller reads."""
+    if mission.reference.kind == "waypoints":
+        return GuidanceReferences(GuidanceLaws(mission), mission.n_members, mission.sim.guidance_every)
+    return SignalReferences(mission, preview_steps(controller), mission.mpc.ts_s)
+
+
+def assemble(
+    mission: Mission,
+    out_dir: str | Path | None,
+    *,
+    backend: Backend | None = None,
+    controller: Controller | None = None,
+    log_stream: TextIO | None = None,
+    progress: Callable[[float], None] | None = None,
+    kind: str | None = None,
+) -> tuple[Simulation, list]:
+    """Build the :class:`Simulation` of ``mission``, logging into ``out_dir/log.csv``.
+
+    Parameters
+    ----------
+    mission : the validated mission
+    out_dir : the run folder (claimed by the caller), or None with ``log_stream``
+    backend, controller : injected instead of the mission's own (tests, custom studies)
+    log_stream : write the log here instead of ``out_dir/log.csv``
+    progress : called about once per simulated second with the time (s)
+    kind : fly another controller kind than ``controller.kind`` (comparison runs)
+
+    Returns
+    -------
+    The simulation and the trim results (one per member).
+
+    Raises
+    ------
+    UserError
+        For anything the mission asks that cannot be honoured (before anything flies).
+    """
+    sim = mission.sim
+    entry = controller_kind(kind or mission.controller.kind)
+    backend = backend if backend is not None else build_backend(mission)
+    x0, u0, trims = initial_conditions(mission, backend)
+    controller = controller if controller is not None else build_mission_controller(mission, backend, kind)
+    references = build_references(mission, controller)
+    names = mission.member_names()
+
+    def logger_factory(schema: LogSchema) -> CsvLogger:
+        path = Path(out_dir) / "log.csv" if out_dir is not None else Path("log.csv")
+        return CsvLogger(path, schema, names, stream=log_stream)
+
+    pre: list[term.Check] = [lambda tick: term.solver_failure(tick, max_consecutive=sim.max_solver_failures)]
+    is_waypoints = mission.reference.kind == "waypoints"
+    if is_waypoints and sim.stop_when_done:
+        pre.append(term.mission_done(lambda: references.done, sim.linger_s))
+    z_floor = sim.h_ref_m - sim.ground_altitude_m
+    post: list[term.Check] = [term.diverged, lambda tick: term.crashed(tick, z_floor_m=z_floor)]
+
+    def end_of_duration() -> term.Ending:
+        if is_waypoints and not references.done:
+            return term.Ending(
+                term.ExitStatus.TIMED_OUT,
+                f"sim.duration_s = {sim.duration_s:g} s ran out before every member passed its last "
+                f"waypoint ({references.progress()})",
+            )
+        return term.Ending(term.ExitStatus.COMPLETED, f"flew the whole {sim.duration_s:g} s")
+
+    simulation = Simulation(
+        backend=backend, controller=controller, references=references, x0=x0, u0=u0, names=names,
+        dt_s=sim.dt_s, n_steps=sim.n_steps, logger_factory=logger_factory,
+        control_every=mission.controller.every, log_every=mission.logging.every_n_steps,
+        pre_checks=pre, post_checks=post, uses_mpc=entry.uses_mpc, log_solve_time=mission.logging.solve_time,
+        end_of_duration=end_of_duration, progress=progress,
+    )  # fmt: skip
+    return simulation, trims

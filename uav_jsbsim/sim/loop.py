@@ -1,0 +1,325 @@
+"""The simulation loop: owns time and steps every member in lockstep.
+
+Each tick k (t = k dt):
+  1. every member's state at tick k is read (one array, ``x``);
+  2. references: signals, or guidance + formation laws (multi-rate, integer
+     counters), computed from the states of tick k only;
+  3. the controller maps (x, reference) to commands for all members
+     (every ``control_every`` ticks; commands are held in between);
+  4. the row of tick k is logged (every ``log_every`` ticks, and the last);
+  5. the pre-step checks (solver failure, mission done) may end the run;
+  6. the backend steps every member once with its command; the post-step
+     checks (diverged, crashed) may end it, with the offending state logged.
+A member's command at tick k never depends on another member's state after
+tick k. Every ending -- including an exception, Ctrl-C and SIGTERM -- gives
+an :class:`~uav_jsbsim.sim.termination.ExitStatus` and a reason, and the log
+keeps every row flown.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import signal
+import threading
+import time
+import traceback
+from collections.abc import Callable, Iterator, Sequence
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from uav_jsbsim.backends.base import Backend
+from uav_jsbsim.control.base import STATUS_FALLBACK, STATUS_NONE, Controller, StepInfo
+from uav_jsbsim.sim.logger import CsvLogger, LogSchema
+from uav_jsbsim.sim.termination import Check, Ending, ExitStatus, Tick
+from uav_jsbsim.state import COMMAND_NAMES, STATE_NAMES
+
+__all__ = ["RunOutcome", "Simulation", "Terminated", "deferred_signals"]
+
+
+class Terminated(KeyboardInterrupt):
+    """SIGTERM, turned into an interrupt so the run ends like on Ctrl-C."""
+
+
+@contextlib.contextmanager
+def _sigterm_interrupts() -> Iterator[None]:
+    if threading.current_thread() is not threading.main_thread():
+        yield  # signal handlers can only be set in the main thread (e.g. Dask worker threads)
+        return
+
+    def handler(signum, frame):
+        raise Terminated(f"signal {signal.Signals(signum).name}")
+
+    previous = signal.signal(signal.SIGTERM, handler)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGTERM, previous)
+
+
+@contextlib.contextmanager
+def deferred_signals() -> Iterator[list[int]]:
+    """Hold SIGINT and SIGTERM while outputs are written, so they are never left half-written.
+
+    Yields the list of signals that arrived meanwhile.
+    """
+    arrived: list[int] = []
+    if threading.current_thread() is not threading.main_thread():
+        yield arrived
+        return
+
+    def hold(signum, frame):
+        arrived.append(signum)
+
+    old = {s: signal.signal(s, hold) for s in (signal.SIGINT, signal.SIGTERM)}
+    try:
+        yield arrived
+    finally:
+        for s, h in old.items():
+            signal.signal(s, h)
+
+
+#: Log-spaced bins of the solve-time histogram (s): percentiles to ~5 % without keeping every sample.
+_SOLVE_BINS_S = np.logspace(-7, 1, 321)
+
+
+@dataclass
+class TickStats:
+    """Controller statistics counted per member and control tick (not per logged row)."""
+
+    control_steps: int = 0
+    status_counts: np.ndarray = field(default_factory=lambda: np.zeros(4, dtype=np.int64))
+    iterations_sum: float = 0.0
+    iterations_max: int = 0
+    solve_time_sum_s: float = 0.0
+    solve_time_max_s: float = 0.0
+    solve_time_hist: np.ndarray = field(default_factory=lambda: np.zeros(len(_SOLVE_BINS_S) + 1, np.int64))
+
+    def add(self, info: StepInfo) -> None:
+        self.control_steps += 1
+        self.status_counts += np.bincount(np.asarray(info.status) - STATUS_NONE, minlength=4)[:4]
+        ran = np.asarray(info.status) != STATUS_NONE
+        if ran.any():
+            it = np.asarray(info.iterations)[ran]
+            self.iterations_sum += float(it.sum())
+            self.iterations_max = max(self.iterations_max, int(it.max()))
+            st = np.asarray(info.solve_time_s, dtype=float)[ran]
+            self.solve_time_sum_s += float(st.sum())
+            self.solve_time_max_s = max(self.solve_time_max_s, float(st.max()))
+            np.add.at(self.solve_time_hist, np.searchsorted(_SOLVE_BINS_S, st), 1)
+
+    def as_dict(self) -> dict:
+        from uav_jsbsim.sim.metrics import STATUS_NAMES
+
+        counts = {STATUS_NAMES.get(i + STATUS_NONE, str(i + STATUS_NONE)): int(c)
+                  for i, c in enumerate(self.status_counts) if c}  # fmt: skip
+        ran = int(self.status_counts[1:].sum())
+        out: dict = {"member_steps": int(self.status_counts.sum()), "status_counts": counts}
+        if ran:
+            cdf = np.cumsum(self.solve_time_hist) / ran
+
+            def pct(q: float) -> float:
+                i = int(np.searchsorted(cdf, q))
+                return float(_SOLVE_BINS_S[min(i, len(_SOLVE_BINS_S) - 1)])
+
+            out["solve_time_s"] = {
+                "mean": self.solve_time_sum_s / ran, "max": self.solve_time_max_s,
+                "p50": pct(0.50), "p95": pct(0.95), "p99": pct(0.99),
+            }  # fmt: skip
+            out["iterations"] = {"mean": self.iterations_sum / ran, "max": self.iterations_max}
+            out["fallback_fraction"] = float(self.status_counts[STATUS_FALLBACK - STATUS_NONE]) / ran
+        return out
+
+
+@dataclass
+class RunOutcome:
+    """What :meth:`Simulation.run` returns."""
+
+    status: ExitStatus
+    reason: str
+    steps: int
+    sim_time_s: float
+    wall_time_s: float
+    stats: TickStats
+    rows_logged: int
+    traceback: str = ""
+
+
+class Simulation:
+    """All members, stepped in lockstep at a fixed rate.
+
+    Parameters
+    ----------
+    backend : the physics (its ``reset`` is called by :meth:`run`)
+    controller : the control law, vectorised over members
+    references : a source with ``update(k, t, x) -> Reference``, ``diagnostics``, ``log_groups()``,
+        ``done`` (see :mod:`uav_jsbsim.sim.references`)
+    x0, u0 : initial states (N, 12) and trim commands (N, 4)
+    names : member names (log rows, reasons)
+    dt_s : step (s); n_steps : steps of the whole duration
+    control_every, log_every : multi-rate counters (ticks)
+    pre_checks : run before each step on the tick just logged (solver failure, mission done)
+    post_checks : run after each step on the new state (diverged, crashed)
+    logger_factory : ``schema -> CsvLogger`` (the run folder's log; tests inject streams)
+    uses_mpc, log_solve_time : which controller columns exist
+    end_of_duration : ``() -> Ending`` when the duration runs out (completed or timed out)
+    progress : a callable ``(t_s) -> None`` called about every second of simulated time, or None
+    """
+
+    def __init__(
+        self,
+        *,
+        backend: Backend,
+        controller: Controller,
+        references,
+        x0: np.ndarray,
+        u0: np.ndarray,
+        names: Sequence[str],
+        dt_s: float,
+        n_steps: int,
+        logger_factory: Callable[[LogSchema], CsvLogger],
+        control_every: int = 1,
+        log_every: int = 1,
+        pre_checks: Sequence[Check] = (),
+        post_checks: Sequence[Check] = (),
+        uses_mpc: bool = False,
+        log_solve_time: bool = True,
+        end_of_duration: Callable[[], Ending] | None = None,
+        progress: Callable[[float], None] | None = None,
+    ) -> None:
+        self.backend = backend
+        self.controller = controller
+        self.references = references
+        self.x0 = np.array(x0, dtype=float)
+        self.u0 = np.array(u0, dtype=float)
+        self.names = list(names)
+        self.dt_s = float(dt_s)
+        self.n_steps = int(n_steps)
+        self.logger_factory = logger_factory
+        self.control_every = int(control_every)
+        self.log_every = int(log_every)
+        self.pre_checks = tuple(pre_checks)
+        self.post_checks = tuple(post_checks)
+        self.uses_mpc = uses_mpc
+        self.log_solve_time = log_solve_time
+        self.end_of_duration = end_of_duration or (
+            lambda: Ending(ExitStatus.COMPLETED, "flew the whole duration")
+        )
+        self.progress = progress
+        self.logger: CsvLogger | None = None
+
+    # -- log schema -----------------------------------------------------------------
+    def _schema(self, ref, info: StepInfo) -> LogSchema:
+        s = LogSchema()
+        s.add("state", STATE_NAMES)
+        s.add("command", COMMAND_NAMES)
+        self._rate_ref_from_info = info.rate_cmd_rad_s is not None
+        if self._rate_ref_from_info or ref.rates_rad_s is not None:
+            s.add("rate_ref", ["p_ref_rad_s", "q_ref_rad_s", "r_ref_rad_s"])
+        s.add("airspeed_ref", ["vt_ref_m_s"])
+        for group, names in self.references.log_groups().items():
+            if names:
+                s.add(group, names)
+        if self.uses_mpc:
+            s.add(
+                "mpc",
+                ["mpc_iterations", "mpc_status"] + (["mpc_solve_time_s"] if self.log_solve_time else []),
+            )
+        return s
+
+    def _log(self, t_s: float, x: np.ndarray, u: np.ndarray, ref, info: StepInfo) -> None:
+        lg = self.logger
+        sc = lg.schema
+        n = x.shape[0]
+        rows = lg.block(n)
+        rows[:, 0] = t_s
+        rows[:, 1] = self._member_index
+        rows[:, sc.slice("state")] = x
+        rows[:, sc.slice("command")] = u
+        if sc.has("rate_ref"):
+            rows[:, sc.slice("rate_ref")] = (
+                info.rate_cmd_rad_s if self._rate_ref_from_info else ref.rates_rad_s[:, 0, :]
+            )
+        rows[:, sc.slice("airspeed_ref")] = ref.airspeed_m_s[:, None]
+        if sc.has("attitude_ref"):
+            rows[:, sc.slice("attitude_ref")] = ref.attitude_rad
+        if sc.has("guidance"):
+            diag = self.references.diagnostics
+            for j, key in enumerate(sc.groups["guidance"]):
+                rows[:, sc.slice("guidance").start + j] = diag.get(key, np.nan)
+        if sc.has("mpc"):
+            c = sc.slice("mpc").start
+            rows[:, c] = info.iterations
+            rows[:, c + 1] = info.status
+            if self.log_solve_time:
+                rows[:, c + 2] = info.solve_time_s
+
+    # -- the loop -------------------------------------------------------------------
+    def run(self) -> RunOutcome:
+        """Fly from ``x0`` for ``n_steps`` (or until a check ends it); the log is closed on every ending."""
+        n = self.x0.shape[0]
+        self._member_index = np.arange(n)
+        stats = TickStats()
+        fallback_run = np.zeros(n, dtype=int)
+        ending: Ending | None = None
+        tb = ""
+        k = 0
+        t = 0.0
+        wall0 = time.perf_counter()
+        next_progress = 1.0
+        try:
+            with _sigterm_interrupts():
+                x = self.backend.reset(self.x0, self.u0)
+                self.controller.reset(x.copy(), self.u0)
+                u = self.u0.copy()
+                info = StepInfo.empty(n)
+                for k in range(self.n_steps + 1):
+                    t = k * self.dt_s
+                    ref = self.references.update(k, t, x)
+                    if k % self.control_every == 0:
+                        u, info = self.controller.step(t, x, ref)
+                        stats.add(info)
+                        fallback_run = np.where(info.status == STATUS_FALLBACK, fallback_run + 1, 0)
+                    if self.logger is None:
+                        self.logger = self.logger_factory(self._schema(ref, info))
+                    if k % self.log_every == 0 or k == self.n_steps:
+                        self._log(t, x, u, ref, info)
+                    tick = Tick(t, x, fallback_run, self.names)
+                    ending = next((e for c in self.pre_checks if (e := c(tick)) is not None), None)
+                    if ending is not None:
+                        break
+                    if k == self.n_steps:
+                        ending = self.end_of_duration()
+                        break
+                    x = self.backend.step(u)
+                    tick = Tick(t + self.dt_s, x, fallback_run, self.names)
+                    ending = next((e for c in self.post_checks if (e := c(tick)) is not None), None)
+                    if ending is not None:
+                        t += self.dt_s
+                        self._log(t, x, u, ref, info)  # the row that shows what went wrong
+                        break
+                    if self.progress is not None and t >= next_progress:
+                        self.progress(t)
+                        next_progress = t + 1.0
+        except KeyboardInterrupt as exc:
+            what = "SIGTERM" if isinstance(exc, Terminated) else "Ctrl-C"
+            ending = Ending(ExitStatus.INTERRUPTED, f"{what} at t = {t:.3f} s")
+        except Exception as exc:
+            ending = Ending(ExitStatus.ERROR, f"{type(exc).__name__} at t = {t:.3f} s: {exc}")
+            tb = traceback.format_exc()
+        finally:
+            with deferred_signals():
+                try:
+                    if self.logger is not None:
+                        self.logger.close()
+                except OSError as exc:
+                    if ending is None or ending.status is not ExitStatus.ERROR:
+                        ending = Ending(ExitStatus.ERROR, f"writing the log failed: {exc}")
+                finally:
+                    self.backend.close()
+        wall = time.perf_counter() - wall0
+        assert ending is not None
+        return RunOutcome(
+            status=ending.status, reason=ending.reason, steps=k, sim_time_s=t, wall_time_s=wall, stats=stats,
+            rows_logged=self.logger.rows_written if self.logger is not None else 0, traceback=tb,
+        )  # fmt: skip

@@ -1,0 +1,165 @@
+"""Where the controller's references come from, tick by tick.
+
+* :class:`SignalReferences`: the mission's signals (``reference.kind`` =
+  ``"rates"`` or ``"attitude"``), with the rate preview the MPC reads sampled
+  at ``mpc.ts_s``.
+* :class:`GuidanceReferences`: LOS guidance and the formation laws
+  (``reference.kind = "waypoints"``), run every ``sim.guidance_every`` ticks
+  on the states of that tick only (lockstep).
+
+Both fill one :class:`~uav_jsbsim.control.base.Reference` in place and name the
+log columns they can fill (:meth:`log_groups`), so no column is written for a
+value that was never computed.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+
+from uav_jsbsim.control.base import Reference
+from uav_jsbsim.guidance.formation import FormationGuidance
+from uav_jsbsim.guidance.los import WaypointManager
+from uav_jsbsim.mission import Mission
+
+__all__ = ["GuidanceLaws", "GuidanceReferences", "SignalReferences"]
+
+
+class SignalReferences:
+    """Rates or attitude from the mission's signals; airspeed from ``reference.airspeed`` or each member's.
+
+    Parameters
+    ----------
+    mission : the mission (``reference.kind`` "rates" or "attitude")
+    preview_steps : rate-preview columns beyond "now" the controller reads
+    ts_s : spacing of the preview columns (s), the MPC's step
+    """
+
+    done = False
+
+    def __init__(self, mission: Mission, preview_steps: int, ts_s: float) -> None:
+        ref = mission.reference
+        self._ref = ref
+        self.kind = ref.kind
+        n = mission.n_members
+        self.offsets_s = np.arange(preview_steps + 1) * ts_s
+        airspeed = np.array([m.airspeed_m_s for m in mission.members], dtype=float)
+        self.reference = Reference(airspeed_m_s=airspeed)
+        if self.kind == "rates":
+            self.reference.rates_rad_s = np.zeros((n, preview_steps + 1, 3))
+        else:
+            self.reference.attitude_rad = np.zeros((n, 3))
+        self.diagnostics: dict[str, np.ndarray] = {}
+
+    def update(self, k: int, t_s: float, x: np.ndarray) -> Reference:
+        ref, out = self._ref, self.reference
+        if ref.airspeed is not None:
+            out.airspeed_m_s[:] = ref.airspeed(t_s)
+        if self.kind == "rates":
+            times = t_s + self.offsets_s
+            out.rates_rad_s[:, :, 0] = ref.p(times)
+            out.rates_rad_s[:, :, 1] = ref.q(times)
+            out.rates_rad_s[:, :, 2] = ref.r(times)
+        else:
+            out.attitude_rad[:, 0] = ref.phi(t_s)
+            out.attitude_rad[:, 1] = ref.theta(t_s)
+            out.attitude_rad[:, 2] = ref.beta(t_s)
+        return out
+
+    def log_groups(self) -> dict[str, list[str]]:
+        if self.kind == "attitude":
+            return {"attitude_ref": ["phi_ref_rad", "theta_ref_rad", "beta_ref_rad"]}
+        return {}
+
+    def summary(self) -> dict:
+        return {}
+
+
+class GuidanceLaws:
+    """LOS guidance + formation/avoidance laws for every member of a mission."""
+
+    def __init__(self, mission: Mission) -> None:
+        g = mission.guidance
+        fp = mission.formation
+        leaders = {m.leader for m in mission.members if m.leader is not None}
+        if fp.leader_index is None and len(leaders) == 1:
+            fp = dataclasses.replace(fp, leader_index=next(iter(leaders)))
+        slots = None
+        if any(m.slot_offset_m is not None for m in mission.members):
+            slots = np.array([m.slot_offset_m or (0.0, 0.0, 0.0) for m in mission.members], dtype=float)
+        self.formation_params = fp
+        self.slots_m = slots
+        self.manager = WaypointManager(
+            [np.asarray(m.waypoints_m, dtype=float).reshape(-1, 3) for m in mission.members],
+            acceptance_radius_m=g.acceptance_radius_m, switching=g.switching, lookahead_m=g.lookahead_m,
+        )  # fmt: skip
+        obs = np.array([o.position_m for o in mission.obstacles], dtype=float).reshape(-1, 3)
+        radii = np.array([o.safety_radius_m for o in mission.obstacles], dtype=float)
+        self.guidance = FormationGuidance(
+            self.manager, g.los_params(), fp, slots_m=slots,
+            obstacles_ned_m=obs if len(obs) else None, obstacle_radius_m=radii if len(radii) else None,
+            airspeed_m_s=np.array([m.airspeed_m_s for m in mission.members]),
+        )  # fmt: skip
+        self.guidance.reset()
+
+    def update(self, t_s: float, x: np.ndarray) -> tuple[np.ndarray, np.ndarray, dict[str, np.ndarray]]:
+        out = self.guidance.step(t_s, x)
+        return out.rates_rad_s, out.airspeed_m_s, out.diagnostics
+
+    @property
+    def done(self) -> bool:
+        """Every member that has waypoints has passed its last one."""
+        has = np.asarray(self.manager.counts) > 0
+        return bool(np.all(np.asarray(self.manager.finished)[has])) if has.any() else False
+
+
+class GuidanceReferences:
+    """Rate and airspeed references from the guidance laws, every ``every`` ticks.
+
+    The MPC's preview holds the present command over the horizon (the MPC
+    holds the last column it is given).
+    """
+
+    kind = "waypoints"
+
+    def __init__(self, laws: GuidanceLaws, n_members: int, every: int) -> None:
+        self.laws = laws
+        g = laws.guidance
+        # Diagnostics of laws that cannot act in this mission are never computed: no columns for them.
+        self._absent: tuple[str, ...] = ()
+        if g.obstacles_ned_m is None:
+            self._absent += ("obstacle_", "law_obstacle", "delta_obstacle")
+        if n_members == 1:
+            self._absent += ("nn_", "separation_", "law_repulsion", "law_attraction", "law_alignment")
+        if laws.slots_m is None:
+            self._absent += ("slot_", "law_slot")
+        self.every = every
+        self.reference = Reference(airspeed_m_s=np.zeros(n_members), rates_rad_s=np.zeros((n_members, 1, 3)))
+        self.diagnostics: dict[str, np.ndarray] = {}
+
+    def update(self, k: int, t_s: float, x: np.ndarray) -> Reference:
+        if k % self.every == 0:
+            rates, airspeed, diag = self.laws.update(t_s, x)
+            self.reference.rates_rad_s[:, 0, :] = rates
+            self.reference.airspeed_m_s[:] = airspeed
+            self.diagnostics = diag
+        return self.reference
+
+    @property
+    def done(self) -> bool:
+        return self.laws.done
+
+    def log_groups(self) -> dict[str, list[str]]:
+        return {"guidance": sorted(k for k in self.diagnostics if not k.startswith(self._absent))}
+
+    def summary(self) -> dict:
+        return {"waypoint_manager": self.laws.manager.summary()}
+
+    def progress(self) -> str:
+        """Where each member is on its waypoint list (for a timed-out run's reason)."""
+        m = self.laws.manager
+        parts = [
+            f"{i}: {int(idx)}/{int(c)}" for i, (idx, c) in enumerate(zip(m.index, m.counts, strict=True)) if c
+        ]
+        return "waypoints passed " + ", ".join(parts)
