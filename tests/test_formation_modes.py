@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from uav_jsbsim.mission import mission_from_dict
-from uav_jsbsim.sim.laws import GuidanceLaws
+from uav_jsbsim.sim.references import GuidanceLaws
 
 
 def laws(avoiders):

@@ -12,7 +12,6 @@ import pytest
 from uav_jsbsim.sim.metrics import (
     compute_metrics,
     formation_metrics,
-    mpc_metrics,
     obstacle_metrics,
     separation_metrics,
     settling_time,
@@ -155,25 +154,23 @@ def test_settling_time() -> None:
     )
 
 
-def test_mpc_statistics() -> None:
-    t = np.arange(6.0)
-    log = tidy(
-        t,
-        {0: np.zeros((6, 3))},
-        mpc_solve_time_s={0: np.array([0.0, 1e-3, 2e-3, 3e-3, 4e-3, 0.0])},
-        mpc_iterations={0: np.array([0, 5, 10, 15, 20, 0])},
-        mpc_status={0: np.array([0, 1, 1, 1, 2, -1])},
-    )
-    out = mpc_metrics(log)
-    assert out["solve_time_s"]["mean"] == pytest.approx(2e-3)  # the STATUS_NONE row is excluded
-    assert out["solve_time_s"]["max"] == pytest.approx(4e-3)
-    assert out["solve_time_s"]["p50"] == pytest.approx(2e-3)
-    assert out["iterations"]["max"] == 20
+def test_controller_statistics_count_ticks_not_log_rows() -> None:
+    from uav_jsbsim.control.base import StepInfo
+    from uav_jsbsim.sim.loop import TickStats
+
+    stats = TickStats()
+    # Two members over three control ticks: statuses and times chosen by hand.
+    for st, t in (([0, 1], [1e-4, 2e-3]), ([1, 2], [3e-3, 1e-3]), ([-1, 1], [0.0, 4e-3])):
+        stats.add(StepInfo(np.array(t), np.array([3, 7]), np.array(st)))
+    out = stats.as_dict()
+    assert out["member_steps"] == 6
     assert out["status_counts"] == {"none": 1, "closed_form": 1, "solved": 3, "fallback": 1}
-    assert out["fallback_fraction"] == pytest.approx(0.2)
-    assert mpc_metrics(log.drop(columns=["mpc_status", "mpc_solve_time_s", "mpc_iterations"])) == {}
-
-
+    assert out["fallback_fraction"] == pytest.approx(1 / 5)  # the STATUS_NONE member-step is excluded
+    assert out["solve_time_s"]["mean"] == pytest.approx((1e-4 + 2e-3 + 3e-3 + 1e-3 + 4e-3) / 5)
+    assert out["solve_time_s"]["max"] == pytest.approx(4e-3)
+    # percentiles from the log-spaced histogram: within one bin (~6 %) of the exact value
+    assert out["solve_time_s"]["p50"] == pytest.approx(2e-3, rel=0.07)
+    assert out["iterations"]["max"] == 7
 def test_compute_metrics_is_strict_json() -> None:
     t = np.arange(0.0, 20.0, 0.5)
     tracks = {0: line(t, (0, 0, -50), (25, 0, 0)), 1: line(t, (0, 50, -50), (25, 0, 0))}

@@ -55,7 +55,7 @@ def test_paper_geometry_is_in_the_files():
         (4050.0, 4100.0, -50.0),
     )
     assert fo.obstacles[0].position_m == (2050.0, 2050.0, -50.0)
-    assert fo.formation["obstacle_trigger_m"] == 250.0 and fo.mpc.horizon == 10
+    assert fo.formation.obstacle_trigger_m == 250.0 and fo.mpc.horizon == 10
     assert load_mission("swarm.toml").n_members >= 6
 
 
@@ -77,8 +77,8 @@ BAD = {
     "unknown key": (MINIMAL + "[mpc]\nhorizn = 20\n", "unknown key mpc.horizn"),
     "unknown top-level key": (MINIMAL.replace('name = "t"', 'name = "t"\ncolour = 3'), "unknown key colour"),
     "negative horizon": (MINIMAL + "[mpc]\nhorizon = -5\n", "mpc.horizon"),
-    "zero Ts": (MINIMAL + "[mpc]\nts_s = 0.0\n", "mpc.ts_s must be > 0"),
-    "negative dt": (MINIMAL + "[sim]\ndt_s = -0.01\n", "sim.dt_s must be > 0"),
+    "zero Ts": (MINIMAL + "[mpc]\nts_s = 0.0\n", "mpc.ts_s must be within (0, 1] s"),
+    "negative dt": (MINIMAL + "[sim]\ndt_s = -0.01\n", "sim.dt_s must be within [0.0001, 0.05] s"),
     "gain not a number": (
         MINIMAL + '[controller.gains]\nk_rate_1_s = "high"\n',
         "controller.gains.k_rate_1_s must be a number",
@@ -91,7 +91,7 @@ BAD = {
         MINIMAL.replace(
             "airspeed_m_s = 25.0", "airspeed_m_s = 25.0\ninitial_position_m = [0.0, 0.0, 2000.0]"
         ),
-        "below the ground",
+        "it must be above the ground",
     ),
     "no members": ('name = "t"\n', "members"),
     "waypoints missing": ('name = "t"\n[[members]]\nairspeed_m_s = 25.0\n', "waypoints_m"),

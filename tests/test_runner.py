@@ -50,46 +50,39 @@ class Recorder:
         return u, info
 
 
-def test_lockstep_every_member_sees_the_same_tick(monkeypatch, tmp_path):
-    rec = {}
-    real = runner_mod.build_backend
+class SpyBackend:
+    """Wraps a backend; remembers every command it stepped with."""
 
-    def spy_backend(mission):
-        b = real(mission)
-        orig = b.step
-        rec["stepped_with"] = []
+    def __init__(self, inner):
+        self.inner = inner
+        self.stepped_with = []
 
-        def step(u):
-            rec["stepped_with"].append(np.array(u, copy=True))
-            return orig(u)
+    def __getattr__(self, name):
+        return getattr(self.inner, name)
 
-        b.step = step
-        return b
+    def step(self, u):
+        self.stepped_with.append(np.array(u, copy=True))
+        return self.inner.step(u)
 
-    from uav_jsbsim.sim import wiring
 
-    real_ctrl = wiring.controller_for_mission
+def test_lockstep_every_member_sees_the_same_tick(tmp_path):
+    from uav_jsbsim.sim.assemble import build_backend, build_mission_controller
 
-    def spy_controller(mission, trims=None):
-        c, h = real_ctrl(mission, trims)
-        rec["ctrl"] = Recorder(c)
-        return rec["ctrl"], h
-
-    monkeypatch.setattr(runner_mod, "build_backend", spy_backend)
-    monkeypatch.setattr(wiring, "controller_for_mission", spy_controller)
     m = two_member_mission(duration_s=1.0)
-    res = run_mission(m, tmp_path)
-    assert res.status is ExitStatus.COMPLETED
+    backend = SpyBackend(build_backend(m))
+    ctrl = Recorder(build_mission_controller(m, backend))
+    res = run_mission(m, tmp_path, backend=backend, controller=ctrl)
+    assert res.status is ExitStatus.TIMED_OUT  # 1 s is too short for the waypoints: said so
     log = pd.read_csv(tmp_path / "log.csv")
-    seen = np.array(rec["ctrl"].seen)  # (ticks, N, 12)
+    seen = np.array(ctrl.seen)  # (ticks, N, 12)
     # The controller at tick k saw exactly the logged states of tick k for *both* members ...
-    for member in (0, 1):
-        lm = log[log.member == member].sort_values("t_s")
+    for member, name in enumerate(m.member_names()):
+        lm = log[log.member == name].sort_values("t_s")
         np.testing.assert_allclose(seen[:, member, 0], lm.x_m.to_numpy(), atol=1e-5)
         np.testing.assert_allclose(seen[:, member, 3], lm.vt_m_s.to_numpy(), atol=1e-8)
     # ... and the command of tick k is what the physics stepped with from tick k.
-    cmds = np.array(rec["ctrl"].commands)[: len(rec["stepped_with"])]
-    np.testing.assert_array_equal(cmds, np.array(rec["stepped_with"]))
+    cmds = np.array(ctrl.commands)[: len(backend.stepped_with)]
+    np.testing.assert_array_equal(cmds, np.array(backend.stepped_with))
 
 
 def test_member_coupling_goes_only_through_same_tick_states():
@@ -98,7 +91,7 @@ def test_member_coupling_goes_only_through_same_tick_states():
     # it changes, and only through member 1's state at this tick.
     import dataclasses
 
-    from uav_jsbsim.sim.laws import GuidanceLaws
+    from uav_jsbsim.sim.references import GuidanceLaws
 
     x = np.zeros((2, 12))
     x[:, 3] = 25.0
@@ -106,7 +99,9 @@ def test_member_coupling_goes_only_through_same_tick_states():
     x_far = x.copy()
     x_far[1, 0] += 500.0
     off = {"enable_attraction": False, "enable_alignment": False, "enable_repulsion": False}
-    m_off = dataclasses.replace(two_member_mission(), formation=off)
+    from uav_jsbsim.guidance.formation import FormationParams
+
+    m_off = dataclasses.replace(two_member_mission(), formation=FormationParams(**off))
     r0, _, _ = GuidanceLaws(m_off).update(0.0, x)
     r1, _, _ = GuidanceLaws(m_off).update(0.0, x_far)
     np.testing.assert_array_equal(r0[0], r1[0])
@@ -124,8 +119,9 @@ def test_log_has_the_issue_columns_and_summary(tmp_path):
     log = pd.read_csv(tmp_path / "log.csv")
     assert set(REQUIRED) <= set(log.columns)
     s = json.loads((tmp_path / "summary.json").read_text())
-    assert s["status"] == "completed" and s["controller"] == "di_mpc"
-    assert res.summary["metrics"]["mpc"]["n_steps"] == len(log)
+    assert s["status"] == "timed_out" and s["controller"] == "di_mpc"
+    # statistics count every member and control tick (401 ticks), not the logged rows (every 4th)
+    assert res.summary["metrics"]["mpc"]["member_steps"] == 401 and len(log) == 101
 
 
 @pytest.mark.parametrize("backend", ["twin", "jsbsim"])
@@ -158,63 +154,99 @@ def test_crash_into_terrain_is_reported(tmp_path):
     assert json.loads((tmp_path / "summary.json").read_text())["status"] == "crashed"
 
 
-def test_divergence_is_reported(monkeypatch, tmp_path):
-    from uav_jsbsim.backends.twin_backend import TwinBackend
+class NaNAfter:
+    """A backend whose member 0 goes NaN after t_nan_s."""
 
-    orig = TwinBackend.step
+    def __init__(self, inner, t_nan_s):
+        self.inner, self.t_nan_s = inner, t_nan_s
+
+    def __getattr__(self, name):
+        return getattr(self.inner, name)
 
     def step(self, u):
-        x = orig(self, u)
-        if self.time_s > 0.5:
+        x = self.inner.step(u)
+        if self.inner.time_s > self.t_nan_s:
             x[0, 4] = np.nan
         return x
 
-    monkeypatch.setattr(TwinBackend, "step", step)
+
+def test_divergence_is_reported(tmp_path):
+    from uav_jsbsim.sim.assemble import build_backend
+
     m = load_mission("waypoints.toml", ["sim.backend=twin", "sim.duration_s=2", "logging.plots=false"])
-    res = run_mission(m, tmp_path)
+    res = run_mission(m, tmp_path, backend=NaNAfter(build_backend(m), 0.5))
     assert res.status is ExitStatus.DIVERGED
     assert pd.read_csv(tmp_path / "log.csv").t_s.max() == pytest.approx(0.505, abs=0.03)
 
 
-def test_solver_failure_ends_the_run_with_fallbacks_logged(monkeypatch, tmp_path):
-    from uav_jsbsim.control.mpc import RateMPC
+class Wrapped:
+    """A controller wrapper that edits what the inner one returns (or raises) from t_from_s on."""
 
-    orig = RateMPC.step
+    def __init__(self, inner, t_from_s, action):
+        self.inner, self.t_from_s, self.action = inner, t_from_s, action
+        self.dt_s = inner.dt_s
+        self.preview_steps = inner.preview_steps
 
-    def failing(self, t, x, ref):
-        u, info = orig(self, t, x, ref)
-        if t > 0.2:
-            info.status[:] = STATUS_FALLBACK
+    def reset(self, x0, u_trim):
+        self.inner.reset(x0, u_trim)
+
+    def step(self, t, x, ref):
+        u, info = self.inner.step(t, x, ref)
+        if t >= self.t_from_s:
+            self.action(info)
         return u, info
 
-    monkeypatch.setattr(RateMPC, "step", failing)
+
+def _with_controller(m, action, t_from_s):
+    from uav_jsbsim.sim.assemble import build_backend, build_mission_controller
+
+    backend = build_backend(m)
+    return backend, Wrapped(build_mission_controller(m, backend), t_from_s, action)
+
+
+def test_solver_failure_ends_the_run_with_fallbacks_logged(tmp_path):
     m = load_mission("waypoints.toml", ["sim.backend=twin", "sim.duration_s=5", "sim.max_solver_failures=50",
                                         "logging.plots=false", "logging.every_n_steps=1"])  # fmt: skip
-    res = run_mission(m, tmp_path)
+
+    def fail(info):
+        info.status[:] = STATUS_FALLBACK
+
+    backend, ctrl = _with_controller(m, fail, 0.2 + 1e-9)
+    res = run_mission(m, tmp_path, backend=backend, controller=ctrl)
     assert res.status is ExitStatus.SOLVER_FAILURE and "50 consecutive" in res.summary["detail"]
     log = pd.read_csv(tmp_path / "log.csv")
     assert (log.mpc_status == STATUS_FALLBACK).sum() == 50
 
 
-def test_interrupted_run_keeps_what_it_flew(monkeypatch, tmp_path):
-    from uav_jsbsim.control.mpc import RateMPC
-
-    orig = RateMPC.step
-
-    def interrupt(self, t, x, ref):
-        if t >= 1.5:
-            raise KeyboardInterrupt
-        return orig(self, t, x, ref)
-
-    monkeypatch.setattr(RateMPC, "step", interrupt)
+def test_interrupted_run_keeps_what_it_flew(tmp_path):
     m = load_mission("waypoints.toml", ["sim.backend=jsbsim", "sim.duration_s=10", "logging.plots=false",
                                         "logging.every_n_steps=1"])  # fmt: skip
-    res = run_mission(m, tmp_path)
+
+    def interrupt(info):
+        raise KeyboardInterrupt
+
+    backend, ctrl = _with_controller(m, interrupt, 1.5 - 1e-9)
+    res = run_mission(m, tmp_path, backend=backend, controller=ctrl)
     assert res.status is ExitStatus.INTERRUPTED
     log = pd.read_csv(tmp_path / "log.csv")
     assert log.t_s.max() == pytest.approx(1.495, abs=1e-9)  # every tick before the interrupt
-    assert np.isfinite(log[REQUIRED].to_numpy(dtype=float)).all()
+    assert np.isfinite(log[[c for c in REQUIRED if c != "member"]].to_numpy(dtype=float)).all()
     assert json.loads((tmp_path / "summary.json").read_text())["status"] == "interrupted"
+
+
+def test_an_exception_in_flight_is_status_error_with_the_log_kept(tmp_path):
+    m = load_mission("waypoints.toml", ["sim.backend=twin", "sim.duration_s=3", "logging.plots=false",
+                                        "logging.every_n_steps=1"])  # fmt: skip
+
+    def boom(info):
+        raise RuntimeError("controller blew up")
+
+    backend, ctrl = _with_controller(m, boom, 1.0 - 1e-9)
+    res = run_mission(m, tmp_path, backend=backend, controller=ctrl)
+    assert res.status is ExitStatus.ERROR and "controller blew up" in res.summary["detail"]
+    s = json.loads((tmp_path / "summary.json").read_text())
+    assert s["status"] == "error" and "RuntimeError" in s["detail"]
+    assert pd.read_csv(tmp_path / "log.csv").t_s.max() == pytest.approx(0.995, abs=1e-9)
 
 
 def test_campaign_runs_missions_in_worker_processes(tmp_path):
@@ -226,7 +258,7 @@ def test_campaign_runs_missions_in_worker_processes(tmp_path):
     ms = [base, dataclasses.replace(base, name="second")]
     out = run_many(ms, tmp_path, max_workers=2)
     assert [s["mission"] for s in out] == ["waypoints", "second"]
-    assert all(s["status"] == "completed" for s in out)
+    assert all(s["status"] == "timed_out" for s in out)  # 1 s: the waypoints are not reached
     assert (tmp_path / "0001_second" / "log.csv").is_file()
 
 
@@ -237,7 +269,7 @@ def test_waypoints_on_the_rotating_wgs84_earth(tmp_path):
     )
     res = run_mission(m, tmp_path)
     assert res.status is ExitStatus.COMPLETED
-    rows = res.summary["metrics"]["waypoints"]["0"]
+    rows = res.summary["metrics"]["waypoints"]["uav1"]
     assert all(r["reached"] for r in rows)
     log = pd.read_csv(tmp_path / "log.csv")
     assert log.x_m.iloc[0] == pytest.approx(100.0, abs=1e-3)  # mission frame held on the ellipsoid

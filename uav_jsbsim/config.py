@@ -139,7 +139,9 @@ def build(cls: type, data: Any, path: str = "") -> Any:
     except ConfigError:
         raise
     except ValueError as exc:
-        raise ConfigError(f"{where}: {exc}") from exc
+        msg = str(exc)
+        # Messages that already name their dotted field need no prefix.
+        raise ConfigError(msg if not path or msg.startswith(f"{path}.") else f"{where}: {msg}") from None
 
 
 def to_dict(obj: Any) -> Any:

@@ -99,10 +99,7 @@ class SimSection:
             1 <= self.max_solver_failures <= MAX_STEPS,
             f"sim.max_solver_failures must be within [1, {MAX_STEPS}], got {self.max_solver_failures}",
         )
-        _require(
-            0 <= self.linger_s <= self.duration_s,
-            f"sim.linger_s must be within [0, sim.duration_s = {self.duration_s:g}] s, got {self.linger_s}",
-        )
+        _require(0 <= self.linger_s <= 3600, f"sim.linger_s must be within [0, 3600] s, got {self.linger_s}")
         a_lo, a_hi = ALTITUDE_RANGE_M
         for name in ("h_ref_m", "ground_altitude_m"):
             v = getattr(self, name)
