@@ -30,14 +30,14 @@ def check_formation_obstacle(s, log, mission):
     for rows in m["obstacles"]["per_member"].values():
         assert rows[0]["min_clearance_m"] > safety
     # The avoidance law acted: the master came inside the 250 m trigger and left the straight line.
-    master = log[log.member == 0]
+    master = log[log.member == "master"]
     assert master.law_obstacle.astype(bool).any()
-    assert m["obstacles"]["per_member"]["0"][0]["min_clearance_m"] < 250.0
+    assert m["obstacles"]["per_member"]["master"][0]["min_clearance_m"] < 250.0
     cross_track = np.abs(master.x_m - master.y_m) / np.sqrt(2.0)
     assert cross_track.max() > 60.0
     # Never closer than the minimum separation; the formation re-forms after the obstacle.
     assert m["separation"]["min_distance_m"] > 10.0
-    assert m["formation"]["1"]["final_m"] < 5.0
+    assert m["formation"]["slave"]["final_m"] < 5.0
     end = log[log.t_s == log.t_s.max()].sort_values("member")
     gap = np.linalg.norm(end[["x_m", "y_m", "z_m"]].to_numpy()[0] - end[["x_m", "y_m", "z_m"]].to_numpy()[1])
     assert gap == pytest.approx(50.0, abs=5.0)
@@ -55,7 +55,7 @@ def test_readme_main_job_formation_obstacle_on_jsbsim(tmp_path):
     s = json.loads((out / "summary.json").read_text())
     log = pd.read_csv(out / "log.csv")
     check_formation_obstacle(s, log, load_mission("formation_obstacle.toml"))
-    assert set(log.member) == {0, 1}
+    assert set(log.member) == {"master", "slave"}
     for png in ("trajectory_3d.png", "top_view.png", "clearance.png", "rates.png", "controls.png"):
         assert (out / png).stat().st_size > 20_000
 
@@ -69,7 +69,7 @@ def test_formation_obstacle_on_twin(tmp_path):
 def test_single_uav_waypoints(backend, tmp_path):
     _, s = fly("waypoints.toml", tmp_path, f"sim.backend={backend}")
     assert s["status"] == "completed"
-    rows = s["metrics"]["waypoints"]["0"]
+    rows = s["metrics"]["waypoints"]["uav1"]
     assert [r["reached"] for r in rows] == [True, True]
     assert all(r["miss_distance_m"] <= 30.0 for r in rows)
 
@@ -86,8 +86,8 @@ def test_rate_tracking_preview_and_horizon_smoothing(backend, tmp_path):
             # Preview: at every edge the rate has already moved toward the new value.
             assert min(e["fraction_at_edge"] for e in edges) > 0.15
         tr = s["metrics"]["tracking"]
-        assert tr["p_rad_s"]["0"]["rms"] < 0.1 and tr["q_rad_s"]["0"]["rms"] < 0.04
-        assert tr["r_rad_s"]["0"]["rms"] < 0.04
+        assert tr["p_rad_s"]["uav1"]["rms"] < 0.1 and tr["q_rad_s"]["uav1"]["rms"] < 0.04
+        assert tr["r_rad_s"]["uav1"]["rms"] < 0.04
     # The long horizon anticipates more and moves the surfaces more gently.
     assert (
         s200["rate_tracking"]["p"]["mean_fraction_at_edge"]
@@ -121,7 +121,7 @@ def test_swarm_of_six(backend, tmp_path):
     _m, s = fly("swarm.toml", tmp_path, f"sim.backend={backend}")
     assert s["status"] == "completed" and len(s["members"]) >= 6
     met = s["metrics"]
-    assert all(r["reached"] for r in met["waypoints"]["0"])
+    assert all(r["reached"] for r in met["waypoints"]["lead"])
     assert met["separation"]["min_distance_m"] > 10.0
     for rows in met["obstacles"]["per_member"].values():
         for r in rows:

@@ -111,6 +111,21 @@ class SimSection:
             t_lo <= self.temperature_offset_K <= t_hi,
             f"sim.temperature_offset_K must be within [{t_lo:g}, {t_hi:g}] K, got {self.temperature_offset_K}",
         )
+        # Settings one backend or earth cannot honour are refused, not ignored.
+        _require(
+            self.earth == "flat" or self.backend == "jsbsim",
+            "sim.earth = 'wgs84' needs sim.backend = 'jsbsim' (the twin flies the flat, non-rotating earth)",
+        )
+        _require(
+            self.earth == "wgs84" or (self.lat0_deg == 0.0 and self.lon0_deg == 0.0),
+            "sim.lat0_deg / sim.lon0_deg place the mission on the WGS84 ellipsoid: set sim.earth = 'wgs84' "
+            "(on the flat earth they would change nothing)",
+        )
+        _require(
+            self.twin_integrator == "ab2" or self.backend == "twin",
+            f"sim.twin_integrator = {self.twin_integrator!r} applies to sim.backend = 'twin' only "
+            "(JSBSim integrates with its own Adams-Bashforth 2)",
+        )
         _require(
             self.h_ref_m > self.ground_altitude_m,
             f"sim.h_ref_m ({self.h_ref_m} m) must be above "
@@ -489,12 +504,12 @@ def load_mission(path: str | Path, overrides: list[str] | tuple[str, ...] = ()) 
 
         shipped = missions_dir() / path.name
         known = ", ".join(sorted(p.name for p in missions_dir().glob("*.toml")))
-        if path.parent == Path(".") and shipped.is_file():
-            path = shipped  # a bare name ("waypoints.toml") is a shipped mission
+        if path.parent in (Path("."), Path("missions")) and shipped.is_file():
+            path = shipped  # "waypoints.toml" or "missions/waypoints.toml": the shipped mission
         elif path.exists():
             raise UserError(f"mission file {path} is not a file")
         else:
-            raise UserError(f"mission file {path} does not exist (shipped missions, by bare name: {known})")
+            raise UserError(f"mission file {path} does not exist (shipped missions, by name or missions/<name>: {known})")
     data = read_toml(path)
     for text in overrides:
         keys, value = parse_override(text)

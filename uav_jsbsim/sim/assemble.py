@@ -13,6 +13,8 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable
+from dataclasses import dataclass
+from functools import partial
 from pathlib import Path
 from typing import TextIO
 
@@ -32,7 +34,27 @@ from uav_jsbsim.sim.loop import Simulation
 from uav_jsbsim.sim.references import GuidanceLaws, GuidanceReferences, SignalReferences
 from uav_jsbsim.state import N_CMD
 
-__all__ = ["assemble", "build_backend", "build_mission_controller", "environment", "initial_conditions"]
+
+@dataclass(frozen=True)
+class LoggerFactory:
+    """Opens the run's log once the first tick has said which columns exist."""
+
+    path: Path | None
+    names: list[str]
+    stream: TextIO | None = None
+
+    def __call__(self, schema: LogSchema) -> CsvLogger:
+        return CsvLogger(self.path or Path("log.csv"), schema, self.names, stream=self.stream)
+
+
+__all__ = [
+    "LoggerFactory",
+    "assemble",
+    "build_backend",
+    "build_mission_controller",
+    "environment",
+    "initial_conditions",
+]
 
 
 def environment(mission: Mission) -> Environment:
@@ -163,26 +185,17 @@ def assemble(
     controller = controller if controller is not None else build_mission_controller(mission, backend, kind)
     references = build_references(mission, controller)
     names = mission.member_names()
-
-    def logger_factory(schema: LogSchema) -> CsvLogger:
-        path = Path(out_dir) / "log.csv" if out_dir is not None else Path("log.csv")
-        return CsvLogger(path, schema, names, stream=log_stream)
-
-    pre: list[term.Check] = [lambda tick: term.solver_failure(tick, max_consecutive=sim.max_solver_failures)]
+    logger_factory = LoggerFactory(
+        Path(out_dir) / "log.csv" if out_dir is not None else None, names, log_stream
+    )
+    # Checks with their parameters bound explicitly (partial keywords), so what a run checks is visible.
+    pre: list[term.Check] = [partial(term.solver_failure, max_consecutive=sim.max_solver_failures)]
     is_waypoints = mission.reference.kind == "waypoints"
     if is_waypoints and sim.stop_when_done:
-        pre.append(term.mission_done(lambda: references.done, sim.linger_s))
-    z_floor = sim.h_ref_m - sim.ground_altitude_m
-    post: list[term.Check] = [term.diverged, lambda tick: term.crashed(tick, z_floor_m=z_floor)]
-
-    def end_of_duration() -> term.Ending:
-        if is_waypoints and not references.done:
-            return term.Ending(
-                term.ExitStatus.TIMED_OUT,
-                f"sim.duration_s = {sim.duration_s:g} s ran out before every member passed its last "
-                f"waypoint ({references.progress()})",
-            )
-        return term.Ending(term.ExitStatus.COMPLETED, f"flew the whole {sim.duration_s:g} s")
+        pre.append(term.mission_done(references, sim.linger_s))
+    z_floor_m = sim.h_ref_m - sim.ground_altitude_m
+    post: list[term.Check] = [term.diverged, partial(term.crashed, z_floor_m=z_floor_m)]
+    end_of_duration = term.DurationEnd(sim.duration_s, references if is_waypoints else None)
 
     simulation = Simulation(
         backend=backend, controller=controller, references=references, x0=x0, u0=u0, names=names,

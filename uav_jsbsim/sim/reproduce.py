@@ -69,7 +69,8 @@ def _rows(key: str, s: dict) -> list[tuple[str, str, str]]:
                      f"{100 * rt[ax]['mean_fraction_at_edge']:.0f} %", "> 0 (response leads the command)")
                 )  # fmt: skip
         for ax in ("p", "q", "r"):
-            tr = m.get("tracking", {}).get(f"{ax}_rad_s", {}).get("0")
+            per_member = m.get("tracking", {}).get(f"{ax}_rad_s", {})
+            tr = next(iter(per_member.values()), None)  # the single member's
             if tr:
                 rows.append((f"{ax} RMS tracking error", f"{tr['rms']:.3g} rad/s", "small (Fig. 3: tracked)"))
         mss = rt.get("max_surface_step_rad", {})

@@ -17,6 +17,7 @@ import numpy as np
 from uav_jsbsim.state import VT, Z
 
 __all__ = [
+    "DurationEnd",
     "Ending",
     "ExitStatus",
     "Tick",
@@ -104,14 +105,14 @@ def solver_failure(tick: Tick, *, max_consecutive: int) -> Ending | None:
 class mission_done:
     """Every member passed its last waypoint, and the run flew on ``linger_s`` after that."""
 
-    def __init__(self, is_done: Callable[[], bool], linger_s: float) -> None:
-        self._is_done = is_done
+    def __init__(self, references, linger_s: float) -> None:
+        self.references = references  # anything with a ``done`` property
         self.linger_s = linger_s
         self.t_done_s: float | None = None
 
     def __call__(self, tick: Tick) -> Ending | None:
         if self.t_done_s is None:
-            if not self._is_done():
+            if not self.references.done:
                 return None
             self.t_done_s = tick.t_s
         if tick.t_s + 1e-9 < self.t_done_s + self.linger_s:
@@ -119,3 +120,22 @@ class mission_done:
         return Ending(
             ExitStatus.COMPLETED, f"every member passed its last waypoint at t = {self.t_done_s:.2f} s"
         )
+
+
+@dataclass(frozen=True)
+class DurationEnd:
+    """The ending when ``sim.duration_s`` runs out: completed, or timed out with waypoints left."""
+
+    duration_s: float
+    #: the guidance references (with ``done`` and ``progress()``), or None for signal references
+    references: object | None = None
+
+    def __call__(self) -> Ending:
+        refs = self.references
+        if refs is not None and not refs.done:
+            return Ending(
+                ExitStatus.TIMED_OUT,
+                f"sim.duration_s = {self.duration_s:g} s ran out before every member passed its last "
+                f"waypoint ({refs.progress()})",
+            )
+        return Ending(ExitStatus.COMPLETED, f"flew the whole {self.duration_s:g} s")
