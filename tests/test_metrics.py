@@ -171,6 +171,8 @@ def test_controller_statistics_count_ticks_not_log_rows() -> None:
     # percentiles from the log-spaced histogram: within one bin (~6 %) of the exact value
     assert out["solve_time_s"]["p50"] == pytest.approx(2e-3, rel=0.07)
     assert out["iterations"]["max"] == 7
+
+
 def test_compute_metrics_is_strict_json() -> None:
     t = np.arange(0.0, 20.0, 0.5)
     tracks = {0: line(t, (0, 0, -50), (25, 0, 0)), 1: line(t, (0, 50, -50), (25, 0, 0))}

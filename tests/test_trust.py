@@ -67,7 +67,9 @@ def test_per_axis_gains_and_solver_options_reach_the_controller(tmp_path):
     )
     sim, _ = assemble(m, tmp_path / "a")
     np.testing.assert_array_equal(sim.controller.k_rate_1_s, [20.0, 15.0, 10.0])
-    m = load_mission("rate_tracking.toml", [*TWIN, "mpc.solver_options.iter_limit=123", "mpc.w_rate=[1.0, 2.0, 3.0]"])
+    m = load_mission(
+        "rate_tracking.toml", [*TWIN, "mpc.solver_options.iter_limit=123", "mpc.w_rate=[1.0, 2.0, 3.0]"]
+    )
     sim, _ = assemble(m, tmp_path / "b")
     core = sim.controller.core
     assert core._axes[0].model.settings["iter_limit"] == 123

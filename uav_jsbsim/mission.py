@@ -509,7 +509,9 @@ def load_mission(path: str | Path, overrides: list[str] | tuple[str, ...] = ()) 
         elif path.exists():
             raise UserError(f"mission file {path} is not a file")
         else:
-            raise UserError(f"mission file {path} does not exist (shipped missions, by name or missions/<name>: {known})")
+            raise UserError(
+                f"mission file {path} does not exist (shipped missions, by name or missions/<name>: {known})"
+            )
     data = read_toml(path)
     for text in overrides:
         keys, value = parse_override(text)
