@@ -8,17 +8,18 @@ import numpy as np
 import pytest
 
 from uav_jsbsim.errors import UserError
-from uav_jsbsim.guidance.formation import (
+from uav_jsbsim.guidance.los import LOSParams, los_command
+from uav_jsbsim.guidance.pipeline import (
     LAW_OBSTACLE,
     LAW_REPULSION,
     FormationGuidance,
     FormationParams,
     follower_targets,
     formation_commands,
-    log_law,
-    slot_positions_ned_m,
 )
-from uav_jsbsim.guidance.los import LOSParams, WaypointManager, los_command
+from uav_jsbsim.guidance.slots import slot_positions_ned_m
+from uav_jsbsim.guidance.swarm import log_law
+from uav_jsbsim.guidance.waypoints import WaypointManager
 from uav_jsbsim.state import velocity_ned_m_s
 
 QUIET = dict(enable_repulsion=False, enable_attraction=False, enable_alignment=False, enable_obstacles=False)
@@ -49,7 +50,7 @@ def kinematic_step(x: np.ndarray, rates: np.ndarray, v_ref: np.ndarray, dt: floa
 
 def commands(x, wp, fp, lp=None, **geometry):
     lp = lp or LOSParams()
-    los = los_command(x, wp, lp)
+    los = los_command(x, wp, lp, airspeed_m_s=25.0)  # the members' mission airspeed
     return los, formation_commands(x, los, fp, lp, **geometry)
 
 
@@ -326,3 +327,84 @@ def test_params_validation() -> None:
     with pytest.raises(UserError, match="leader_index"):
         formation_commands(make_x([0, 0, 0]), los_command(make_x([0, 0, 0]), [[9, 0, 0]]),
                            FormationParams(leader_index=3), slots_m=[[0, 0, 0]])  # fmt: skip
+
+
+# --- leader chains ------------------------------------------------------
+
+
+def test_chain_slot_is_on_the_own_leader() -> None:
+    """Member 2's slot is member 1's position + its offset, wherever member 1 is (not on member 0)."""
+    x = make_x([[0, 0, -50], [-30, 70, -50], [-60, 90, -50]], psi=math.pi / 2)
+    slots = [[0, 0, 0], [0, 50, 0], [-40, 40, 0]]
+    wp = [[0, 1000, -50]] * 3
+    _, out = commands(x, wp, FormationParams(**QUIET), leaders=(None, 0, 1), slots_m=slots)
+    d = out.diagnostics
+    slot = np.stack([d["slot_x_m"], d["slot_y_m"], d["slot_z_m"]], axis=1)
+    np.testing.assert_allclose(slot[1], [0, 50, -50])  # on member 0
+    np.testing.assert_allclose(slot[2], [-30 - 40, 70 + 40, -50])  # on member 1, not on member 0
+    # heading frame: member 2's offset turns with member 1's yaw, member 1's with member 0's
+    x[1, 8] = 0.0
+    _, out = commands(
+        x, wp, FormationParams(**QUIET, slot_frame="heading"), leaders=(None, 0, 1), slots_m=slots
+    )
+    d = out.diagnostics
+    np.testing.assert_allclose(
+        [d["slot_x_m"][1], d["slot_y_m"][1]], [-50, 0], atol=1e-12
+    )  # 50 m right of east
+    np.testing.assert_allclose([d["slot_x_m"][2], d["slot_y_m"][2]], [-30 - 40, 70 + 40], atol=1e-12)
+    assert d["law_slot"].tolist() == [False, True, True]
+    # followers take their own leader's airspeed as base
+    x[1, 3] = 22.0
+    _, out = commands(x, wp, FormationParams(**QUIET), leaders=(None, 0, 1), slots_m=slots)
+    assert out.airspeed_m_s[2] - 22.0 == pytest.approx(
+        FormationParams().k_along_1_s * out.diagnostics["slot_err_along_m"][2]
+    )
+
+
+@pytest.mark.parametrize(
+    "frame, correction, slots",
+    [
+        ("ned", "waypoint", [[0, 0, 0], [0, 50, 0], [0, 50, 0]]),
+        ("heading", "waypoint", [[0, 0, 0], [-40, 40, 0], [-40, 40, 0]]),
+        ("ned", "rate", [[0, 0, 0], [0, 50, 0], [0, 50, 0]]),
+    ],
+)
+def test_leader_chain_holds_its_slots(frame: str, correction: str, slots: list) -> None:
+    """Member 2 follows 1 which follows 0, through a 90 deg turn: every follower holds its slot."""
+    fp = FormationParams(slot_frame=frame, follower_correction=correction)
+    wps = [[(2000, 0, -50), (2000, 4000, -50)]] + [[(2000, 50 * i, -50), (2000, 4000, -50)] for i in (1, 2)]
+    guid = FormationGuidance(
+        WaypointManager(wps), LOSParams(), fp, leaders=(None, 0, 1), slots_m=slots, airspeed_m_s=25.0
+    )
+    assert guid.tree.root.tolist() == [0, 0, 0] and guid.tree.depth.tolist() == [0, 1, 2]
+    x = make_x([[0, 0, -50], [-60, 20, -45], [-120, 160, -55]])
+    dt, errs = 0.2, []
+    for k in range(int(180 / dt)):
+        out = guid.step(k * dt, x)
+        errs.append(out.diagnostics["slot_err_m"].copy())
+        x = kinematic_step(x, out.rates_rad_s, out.airspeed_m_s, dt)
+    errs = np.array(errs)
+    assert guid.waypoints.index[0] == 1  # the leader turned at its first waypoint (t ~ 80 s)
+    assert np.isnan(errs[:, 0]).all()  # the root keeps no slot
+    assert errs[-1, 1:].max() < 1.0  # converged
+    assert errs[-200:, 1:].max() < 5.0  # and held over the last 40 s, after the turn
+
+
+def test_leader_tree_refuses_cycles_and_bad_leaders() -> None:
+    from uav_jsbsim.guidance.pipeline import leader_tree
+    from uav_jsbsim.guidance.slots import LeaderTree
+
+    slots = np.tile([0.0, 50.0, 0.0], (3, 1))
+    with pytest.raises(UserError, match="cycle"):
+        LeaderTree.from_leaders((2, 0, 1), slots)
+    with pytest.raises(UserError, match=r"members\[1\].leader"):
+        LeaderTree.from_leaders((None, 1, 0), slots)
+    with pytest.raises(UserError, match=r"members\[2\].leader"):
+        LeaderTree.from_leaders((None, 0, 3), slots)
+    with pytest.raises(UserError, match="not both"):
+        leader_tree(3, FormationParams(leader_index=0), slots, (None, 0, 0))
+    with pytest.raises(UserError, match="one entry per member"):
+        leader_tree(3, FormationParams(), slots, (None, 0))
+    # two formations: member 3 leads member 2; 0 leads 1
+    tree = LeaderTree.from_leaders((None, 0, 3, None), np.tile([0.0, 50.0, 0.0], (4, 1)))
+    assert tree.root.tolist() == [0, 0, 3, 3] and tree.exempt.tolist() == [True, False, False, True]

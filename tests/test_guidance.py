@@ -8,16 +8,17 @@ import math
 import numpy as np
 import pytest
 
+from uav_jsbsim.angles import wrap_pi
 from uav_jsbsim.errors import UserError
 from uav_jsbsim.guidance.los import (
     AltitudeHold,
     LOSParams,
-    WaypointManager,
     coordinated_body_rates,
     los_command,
     los_geometry,
-    wrap_pi,
 )
+from uav_jsbsim.guidance.waypoints import WaypointManager
+from uav_jsbsim.model.atmosphere import G0_M_S2
 from uav_jsbsim.state import dcm_body_to_ned, velocity_ned_m_s
 
 WIDE = (10.0, 10.0, 10.0)  # rate limits that never bind, to check the raw law
@@ -158,7 +159,7 @@ def test_coordinated_turn_rates_at_steady_bank() -> None:
     p = LOSParams()
     phi = math.radians(20)
     x = make_x([0, 0, -50], phi=phi, vt=25.0)
-    psi_dot = p.g_m_s2 * math.tan(phi) / 25.0  # the turn this bank produces
+    psi_dot = G0_M_S2 * math.tan(phi) / 25.0  # the turn this bank produces
     rates, phi_c = coordinated_body_rates(x, psi_dot, 0.0, p)
     assert phi_c[0] == pytest.approx(phi)
     np.testing.assert_allclose(rates[0], [0.0, psi_dot * math.sin(phi), psi_dot * math.cos(phi)], atol=1e-12)
@@ -226,7 +227,7 @@ def test_unicycle_with_commanded_turn_rate_reaches_waypoint() -> None:
     for _ in range(int(100 / dt)):
         x = make_x(pos, psi=chi, vt=v)
         psi_dot = los_command(x, wp, p).psi_dot_cmd_rad_s[0]
-        assert abs(psi_dot) <= p.g_m_s2 * math.tan(p.max_bank_rad) / v + 1e-12
+        assert abs(psi_dot) <= G0_M_S2 * math.tan(p.max_bank_rad) / v + 1e-12
         chi += psi_dot * dt
         pos = pos + v * dt * np.array([math.cos(chi), math.sin(chi), 0.0])
         d_min = min(d_min, np.linalg.norm(pos - wp[0]))

@@ -18,6 +18,7 @@ import numpy as np
 import pandas as pd
 
 from uav_jsbsim.analysis.trim import Trim, trim
+from uav_jsbsim.angles import wrap_pi
 from uav_jsbsim.backends.jsbsim_backend import EarthOptions, JSBSimBackend
 from uav_jsbsim.backends.twin_backend import TwinBackend
 from uav_jsbsim.errors import UserError
@@ -190,7 +191,7 @@ def run_crosscheck(
         xt[k + 1] = twin.step(u[k : k + 1])[0]
     t2 = time.perf_counter()
     diff = xj - xt
-    diff[:, PSI] = np.mod(diff[:, PSI] + np.pi, 2 * np.pi) - np.pi
+    diff[:, PSI] = wrap_pi(diff[:, PSI])
     t = np.arange(n + 1) * dt_s
     u_log = np.vstack([u, u[-1:]])  # command written at each step (last one repeated)
     frames = []

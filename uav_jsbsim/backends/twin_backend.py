@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from uav_jsbsim.angles import wrap_pi
 from uav_jsbsim.backends.base import Backend
 from uav_jsbsim.errors import UserError
 from uav_jsbsim.model.params import AircraftParams, load_params
@@ -87,7 +88,7 @@ class TwinBackend(Backend):
                 else:
                     x = x + h * derivatives(x, self._u_active, self.params, self.env)
         # Keep psi in (-pi, pi] like JSBSim reports it.
-        x[:, PSI] = np.mod(x[:, PSI] + np.pi, 2.0 * np.pi) - np.pi
+        x[:, PSI] = wrap_pi(x[:, PSI])
         self._x = x
         self._u_active = u
         self._steps += 1

@@ -35,6 +35,7 @@ from typing import Any
 
 import numpy as np
 
+from uav_jsbsim.angles import wrap_pi
 from uav_jsbsim.control.airspeed import (
     KI_AIRSPEED_1_M,
     KP_AIRSPEED_S_M,
@@ -315,7 +316,7 @@ class AttitudeDI(Controller):
             raise ValueError("AttitudeDI needs Reference.attitude_rad (N, 3) = [phi, theta, beta] (rad)")
         att_ref = np.broadcast_to(np.asarray(ref.attitude_rad, dtype=float), (self.n_members, 3))
         err = att_ref - x[:, [PHI, THETA, BETA]]
-        err[:, 0] = np.mod(err[:, 0] + np.pi, 2.0 * np.pi) - np.pi  # bank error the short way round
+        err[:, 0] = wrap_pi(err[:, 0])  # bank error the short way round
         integral = self._integral + err * self.dt_s
         wanted = self.k_att_1_s * err + self.ki_att_1_s2 * integral
         rates, _ = self.rate_command(x, wanted)

@@ -42,13 +42,13 @@ from collections.abc import Sequence
 
 import numpy as np
 
+from uav_jsbsim.angles import wrap_pi
 from uav_jsbsim.control.airspeed import KI_AIRSPEED_1_M, KP_AIRSPEED_S_M, AirspeedPI, member_count, positive
 from uav_jsbsim.control.base import Controller, Reference, StepInfo
 from uav_jsbsim.control.di import rate_reference
+from uav_jsbsim.model.atmosphere import G0_M_S2
 from uav_jsbsim.model.params import AircraftParams
 from uav_jsbsim.state import BETA, N_CMD, N_STATE, PHI, RATES, THETA, THR, VT, P, Q, R, as_members
-
-_G_M_S2 = 9.81  # only used for the coordinated-turn yaw rate of the damper
 
 #: Default attitude/sideslip gains (see the module docstring for the design).
 KP_PHI = 1.5
@@ -188,8 +188,8 @@ class ClassicalAttitude(_Classical):
         att_ref = np.broadcast_to(np.asarray(ref.attitude_rad, dtype=float), (self.n_members, 3))
         throttle = self.airspeed.step(x[:, VT], ref.airspeed_m_s)
         err = att_ref - x[:, [PHI, THETA, BETA]]
-        err[:, 0] = np.mod(err[:, 0] + np.pi, 2.0 * np.pi) - np.pi
-        r_turn = _G_M_S2 * np.sin(x[:, PHI]) * np.cos(x[:, THETA]) / x[:, VT]
+        err[:, 0] = wrap_pi(err[:, 0])  # bank error the short way round
+        r_turn = G0_M_S2 * np.sin(x[:, PHI]) * np.cos(x[:, THETA]) / x[:, VT]
         raw = self._trim + self.kp * err + self.ki * (self._integral + err * self.dt_s)
         raw[:, 0] -= self.kd[0] * x[:, P]
         raw[:, 1] -= self.kd[1] * x[:, Q]

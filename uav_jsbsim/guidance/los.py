@@ -1,4 +1,7 @@
-"""Line-of-sight (LOS) waypoint guidance, the paper's eqs. (4)-(8), and a waypoint manager.
+"""Line-of-sight (LOS) waypoint guidance, the paper's eqs. (4)-(8), and the altitude hold.
+
+The waypoint sequencing that picks each member's target is in
+:mod:`uav_jsbsim.guidance.waypoints`.
 
 Frames and signs (the paper leaves them open; these are the choices made here)
 ------------------------------------------------------------------------------
@@ -65,36 +68,25 @@ wings level and level flight in coordinated mode, zero rates in the pure form.
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Literal
 
 import numpy as np
 from numpy.typing import ArrayLike
 
+from uav_jsbsim.angles import wrap_pi
 from uav_jsbsim.errors import UserError
+from uav_jsbsim.model.atmosphere import G0_M_S2
 from uav_jsbsim.state import PHI, POS, PSI, THETA, VT, as_members, dcm_body_to_ned, velocity_ned_m_s
 
-G0_M_S2 = 9.80665
-
 __all__ = [
-    "G0_M_S2",
     "AltitudeHold",
     "LOSCommand",
     "LOSParams",
-    "WaypointManager",
     "coordinated_body_rates",
     "course_and_flight_path",
     "los_command",
     "los_geometry",
-    "wrap_pi",
 ]
-
-
-def wrap_pi(angle_rad: ArrayLike) -> np.ndarray:
-    """Wrap angles to ``(-pi, pi]`` (rad); exactly ``+-pi`` maps to ``+pi`` (turn right)."""
-    a = np.asarray(angle_rad, dtype=float)
-    return np.pi - np.mod(np.pi - a, 2.0 * np.pi)
 
 
 @dataclass(frozen=True)
@@ -121,10 +113,11 @@ class LOSParams:
     kp_alt_rad_m, ki_alt_rad_m_s : altitude-hold PI gains: 0.005 rad/m (20 m
         error -> 5.7 deg climb; altitude time constant 1/(V kp) ~ 8 s at 25 m/s)
         and 2e-4 rad/(m s) (integral time ~ 25 s, slower than the P loop).
-    airspeed_m_s : airspeed reference handed to the throttle loop (m/s),
-        constant from the mission; 25 m/s is the Aerosonde's cruise speed.
     min_speed_m_s : speed floor used in divisions by V (m/s).
-    g_m_s2 : gravity used in the turn relations (m/s^2).
+
+    The turn relations use standard gravity ``G0_M_S2``. The airspeed reference
+    is not a guidance gain: it comes from each member's mission airspeed (see
+    :func:`los_command`).
     """
 
     k_n_1_s: float = 0.5
@@ -137,12 +130,10 @@ class LOSParams:
     altitude_hold: bool = False
     kp_alt_rad_m: float = 0.005
     ki_alt_rad_m_s: float = 2e-4
-    airspeed_m_s: float = 25.0
     min_speed_m_s: float = 1.0
-    g_m_s2: float = G0_M_S2
 
     def __post_init__(self) -> None:
-        positive = ("k_n_1_s", "k_phi_1_s", "k_gamma_1_s", "airspeed_m_s", "min_speed_m_s", "g_m_s2")
+        positive = ("k_n_1_s", "k_phi_1_s", "k_gamma_1_s", "min_speed_m_s")
         for name in positive:
             value = getattr(self, name)
             if not (np.isfinite(value) and value > 0):
@@ -200,7 +191,7 @@ class LOSCommand:
         """Flat ``(N,)`` arrays for the tidy log, e.g. ``los_eps_rad``, ``los_n_x``.
 
         These are the LOS-only values; the final commands (after the formation
-        laws) are in :class:`~uav_jsbsim.guidance.formation.FormationOutput`.
+        laws) are in :class:`~uav_jsbsim.guidance.pipeline.FormationOutput`.
         """
         return {
             f"{prefix}eps_rad": self.eps_rad,
@@ -306,7 +297,7 @@ def coordinated_body_rates(
     vt = np.maximum(x[:, VT], params.min_speed_m_s)
     phi, theta = x[:, PHI], x[:, THETA]
     _, gamma = course_and_flight_path(velocity_ned_m_s(x))
-    g, k_g, g_max = params.g_m_s2, params.k_gamma_1_s, params.max_climb_rad
+    g, k_g, g_max = G0_M_S2, params.k_gamma_1_s, params.max_climb_rad
     gamma_dot = np.clip(
         np.broadcast_to(np.asarray(gamma_dot_cmd_rad_s, dtype=float), vt.shape),
         k_g * (-g_max - gamma),
@@ -349,8 +340,8 @@ def los_command(
     params : gains and limits (defaults: :class:`LOSParams`)
     gamma_cmd_rad : optional (N,) flight-path-angle command (e.g. from
         :class:`AltitudeHold`) replacing the waypoint elevation
-    airspeed_m_s : optional scalar or (N,) airspeed reference (default
-        ``params.airspeed_m_s``)
+    airspeed_m_s : optional scalar or (N,) airspeed reference handed through to
+        the throttle loop (m/s); default: each member's present airspeed (hold)
 
     Returns
     -------
@@ -389,7 +380,7 @@ def los_command(
     lim = np.asarray(p.rate_limit_rad_s, dtype=float)
 
     if p.coordinated:
-        psi_dot_max = p.g_m_s2 * np.tan(p.max_bank_rad) / vt
+        psi_dot_max = G0_M_S2 * np.tan(p.max_bank_rad) / vt
         psi_dot_c = np.where(valid, np.clip(p.k_n_1_s * chi_err, -psi_dot_max, psi_dot_max), 0.0)
         # gamma_c is already inside the climb limit, so this is within the bounds of
         # coordinated_body_rates' flight-path limiter
@@ -408,7 +399,7 @@ def los_command(
         phi_cmd = np.full(n_members, np.nan)
 
     if airspeed_m_s is None:
-        v_ref = np.full(n_members, p.airspeed_m_s)
+        v_ref = x[:, VT].copy()
     else:
         v_ref = np.broadcast_to(np.asarray(airspeed_m_s, dtype=float), (n_members,)).copy()
     return LOSCommand(
@@ -463,213 +454,3 @@ class AltitudeHold:
         self.integral_m_s = np.where(winding, self.integral_m_s, self.integral_m_s + err * dt_s)
         gamma = p.kp_alt_rad_m * err + p.ki_alt_rad_m_s * self.integral_m_s
         return np.clip(gamma, -p.max_climb_rad, p.max_climb_rad)
-
-
-SwitchRule = Literal["radius", "plane", "radius_or_plane"]
-
-
-class WaypointManager:
-    """Per-member waypoint sequencing with reach times and miss distances.
-
-    Members may have different numbers of waypoints; they are stored as an
-    ``(N, W, 3)`` array padded with NaN plus :attr:`counts`.
-
-    Switching (``switching``):
-
-    * ``"radius"``: the waypoint is reached when the member comes within
-      ``acceptance_radius_m`` of it (checked on the straight segment flown since
-      the previous update, so a fast pass between two ticks counts);
-    * ``"plane"``: reached when the member crosses the plane through the
-      waypoint normal to the leg (leg = previous waypoint, or the position at
-      the first update, to this waypoint);
-    * ``"radius_or_plane"`` (default): either. The plane test makes sure a
-      member that cannot turn tightly enough to hit the sphere (30 m radius vs a
-      ~90 m turn radius at 35 deg bank) does not circle the waypoint forever.
-
-    The default acceptance radius, 30 m, is about 1.2 s of flight at 25 m/s and
-    a third of the minimum turn radius: small enough to mean "flew over it",
-    large enough to be hit by LOS pursuit without overshoot loops.
-
-    After the last waypoint the target is a point ``lookahead_m`` ahead on the
-    extension of the last leg (measured from the member's projection on that
-    line), i.e. the member keeps flying along the last leg, converging onto it.
-    Members without waypoints get NaN targets (``los_command``: "no target").
-
-    Records (for the JSON summary):
-
-    * :attr:`reached_time_s` (N, W): time of the update that accepted the
-      waypoint (NaN if never reached);
-    * :attr:`miss_distance_m` (N, W): closest approach to the waypoint while it
-      was the active one (continuous along the segments between updates; NaN if
-      it never became active) and :attr:`closest_time_s` (N, W) its time.
-
-    The state (index, records, previous position) is explicit and cleared by
-    :meth:`reset`.
-
-    Parameters
-    ----------
-    waypoints_ned_m : list of N arrays of shape (W_i, 3), or an (N, W, 3) array
-        (NaN rows are padding), in m NED
-    acceptance_radius_m : acceptance radius (m)
-    switching : switching rule, see above
-    lookahead_m : distance of the target ahead on the extended last leg (m)
-    """
-
-    def __init__(
-        self,
-        waypoints_ned_m: Sequence[ArrayLike] | np.ndarray,
-        *,
-        acceptance_radius_m: float = 30.0,
-        switching: SwitchRule = "radius_or_plane",
-        lookahead_m: float = 500.0,
-    ) -> None:
-        self.acceptance_radius_m = float(acceptance_radius_m)
-        self.switching = switching
-        self.lookahead_m = float(lookahead_m)
-        if self.switching not in ("radius", "plane", "radius_or_plane"):
-            raise UserError(
-                f"waypoint switching must be 'radius', 'plane' or 'radius_or_plane', got {self.switching!r}"
-            )
-        if not self.acceptance_radius_m > 0:
-            raise UserError(f"acceptance_radius_m must be > 0 m, got {self.acceptance_radius_m!r}")
-        if not self.lookahead_m > 0:
-            raise UserError(f"lookahead_m must be > 0 m, got {self.lookahead_m!r}")
-        lists = self._as_lists(waypoints_ned_m)
-        n_members = len(lists)
-        width = max([len(w) for w in lists] + [1])
-        wps = np.full((n_members, width, 3), np.nan)
-        for i, w in enumerate(lists):
-            wps[i, : len(w)] = w
-        #: (N, W, 3) waypoints (m, NED), NaN padding beyond ``counts``
-        self.waypoints_ned_m = wps
-        #: (N,) number of waypoints of each member
-        self.counts = np.array([len(w) for w in lists], dtype=int)
-        self.reset()
-
-    @staticmethod
-    def _as_lists(waypoints: Sequence[ArrayLike] | np.ndarray) -> list[np.ndarray]:
-        if isinstance(waypoints, np.ndarray) and waypoints.ndim == 3:
-            raw = [w[np.all(np.isfinite(w), axis=1)] for w in waypoints]
-        else:
-            raw = [np.asarray(w, dtype=float).reshape(-1, 3) for w in waypoints]
-        for i, w in enumerate(raw):
-            if not np.all(np.isfinite(w)):
-                raise UserError(f"waypoints of member {i} contain non-finite values")
-        return raw
-
-    @property
-    def n_members(self) -> int:
-        return self.waypoints_ned_m.shape[0]
-
-    @property
-    def finished(self) -> np.ndarray:
-        """(N,) bool: all waypoints of the member reached (True for members without any)."""
-        return self.index >= self.counts
-
-    def reset(self) -> None:
-        """Back to the first waypoint; clear records."""
-        n, w = self.waypoints_ned_m.shape[:2]
-        self.index = np.zeros(n, dtype=int)
-        self.reached_time_s = np.full((n, w), np.nan)
-        self.miss_distance_m = np.full((n, w), np.nan)
-        self.closest_time_s = np.full((n, w), np.nan)
-        self._leg_start = np.full((n, 3), np.nan)
-        self._last_dir = np.full((n, 3), np.nan)
-        self._prev_pos: np.ndarray | None = None
-        self._prev_t: float | None = None
-
-    def current(self) -> np.ndarray:
-        """(N, 3) active waypoint (NaN for finished members)."""
-        idx = np.minimum(self.index, self.waypoints_ned_m.shape[1] - 1)
-        wp = self.waypoints_ned_m[np.arange(self.n_members), idx].copy()
-        wp[self.finished] = np.nan
-        return wp
-
-    def update(self, t_s: float, pos_ned_m: ArrayLike) -> np.ndarray:
-        """Advance the sequencing with the positions at time ``t_s``; return the targets (N, 3).
-
-        Parameters
-        ----------
-        t_s : time (s), non-decreasing across calls
-        pos_ned_m : (N, 3) member positions (m, NED)
-
-        Returns
-        -------
-        (N, 3) target of each member (active waypoint, or the point ahead on
-        the extended last leg once finished; NaN for members without waypoints)
-        """
-        pos = as_members(pos_ned_m, 3)
-        if pos.shape[0] != self.n_members:
-            raise ValueError(f"pos_ned_m has {pos.shape[0]} rows for {self.n_members} members")
-        first = self._prev_pos is None
-        if first:
-            self._leg_start = pos.copy()
-        prev = pos if first else self._prev_pos
-        t_prev = t_s if first else self._prev_t
-        radius_m = self.acceptance_radius_m
-        for i in range(self.n_members):
-            p0, p1 = prev[i], pos[i]
-            # several waypoints may be accepted in one update (coincident waypoints)
-            for _ in range(self.counts[i] + 1):
-                k = self.index[i]
-                if k >= self.counts[i]:
-                    break
-                wp = self.waypoints_ned_m[i, k]
-                d_min, s_min = _segment_closest(p0, p1, wp)
-                t_min = t_prev + s_min * (t_s - t_prev)
-                if not (self.miss_distance_m[i, k] <= d_min):
-                    self.miss_distance_m[i, k] = d_min
-                    self.closest_time_s[i, k] = t_min
-                leg = wp - self._leg_start[i]
-                leg_len = np.linalg.norm(leg)
-                in_radius = d_min <= radius_m
-                passed = leg_len > 1e-9 and float(np.dot(p1 - wp, leg)) >= 0.0
-                if self.switching == "radius":
-                    accepted = in_radius
-                elif self.switching == "plane":
-                    accepted = passed or (leg_len <= 1e-9 and in_radius)
-                else:
-                    accepted = in_radius or passed
-                if not accepted:
-                    break
-                self.reached_time_s[i, k] = t_s
-                if leg_len > 1e-9:
-                    self._last_dir[i] = leg / leg_len
-                self._leg_start[i] = wp
-                self.index[i] = k + 1
-                p0 = p1  # the next waypoint's record starts here
-        self._prev_pos = pos.copy()
-        self._prev_t = float(t_s)
-        return self._targets(pos)
-
-    def _targets(self, pos: np.ndarray) -> np.ndarray:
-        wp = self.current()
-        for i in np.flatnonzero(self.finished & (self.counts > 0)):
-            last = self.waypoints_ned_m[i, self.counts[i] - 1]
-            direction = self._last_dir[i]
-            if not np.all(np.isfinite(direction)):
-                direction = np.array([1.0, 0.0, 0.0])  # leg of zero length: keep north
-            s = max(float(np.dot(pos[i] - last, direction)), 0.0)
-            wp[i] = last + direction * (s + self.lookahead_m)
-        return wp
-
-    def summary(self) -> dict[str, list]:
-        """JSON-serialisable per-member records (None for missing values)."""
-
-        def clean(a: np.ndarray, i: int) -> list[float | None]:
-            return [None if not np.isfinite(v) else float(v) for v in a[i, : self.counts[i]]]
-
-        return {
-            "reached_time_s": [clean(self.reached_time_s, i) for i in range(self.n_members)],
-            "miss_distance_m": [clean(self.miss_distance_m, i) for i in range(self.n_members)],
-            "closest_time_s": [clean(self.closest_time_s, i) for i in range(self.n_members)],
-            "finished": [bool(f) for f in self.finished],
-        }
-
-
-def _segment_closest(p0: np.ndarray, p1: np.ndarray, w: np.ndarray) -> tuple[float, float]:
-    """Closest distance from point ``w`` to segment p0-p1 and its parameter s in [0, 1]."""
-    d = p1 - p0
-    dd = float(np.dot(d, d))
-    s = 0.0 if dd <= 0.0 else min(max(float(np.dot(w - p0, d)) / dd, 0.0), 1.0)
-    return float(np.linalg.norm(p0 + s * d - w)), s

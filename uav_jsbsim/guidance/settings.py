@@ -14,6 +14,7 @@ from dataclasses import dataclass
 from typing import Literal
 
 from uav_jsbsim.errors import UserError
+from uav_jsbsim.guidance._choices import check_choices
 from uav_jsbsim.guidance.los import LOSParams
 
 
@@ -36,6 +37,7 @@ class GuidanceSettings(LOSParams):
 
     def __post_init__(self) -> None:
         super().__post_init__()
+        check_choices(self, "guidance")
         if not 0 < self.acceptance_radius_m <= 1e4:
             raise UserError(
                 f"guidance.acceptance_radius_m must be in (0, 10000] m, got {self.acceptance_radius_m!r}"

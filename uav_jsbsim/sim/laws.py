@@ -2,7 +2,7 @@
 
 ``[guidance]`` holds :class:`~uav_jsbsim.guidance.los.LOSParams` fields plus the
 waypoint-switching settings of :class:`WaypointSettings`; ``[formation]`` holds
-:class:`~uav_jsbsim.guidance.formation.FormationParams` fields. Both are
+:class:`~uav_jsbsim.guidance.pipeline.FormationParams` fields. Both are
 validated with the same typed loader as the rest of the mission, so an unknown
 key or a wrong type is refused with the dotted field name.
 """
@@ -16,8 +16,9 @@ from typing import Any, Literal
 import numpy as np
 
 from uav_jsbsim.config import build
-from uav_jsbsim.guidance.formation import FormationGuidance, FormationParams
-from uav_jsbsim.guidance.los import LOSParams, WaypointManager
+from uav_jsbsim.guidance.los import LOSParams
+from uav_jsbsim.guidance.pipeline import FormationGuidance, FormationParams
+from uav_jsbsim.guidance.waypoints import WaypointManager
 
 
 @dataclass(frozen=True)

@@ -29,7 +29,7 @@ import pandas as pd
 from numpy.typing import ArrayLike
 
 from uav_jsbsim.control.base import STATUS_CLOSED_FORM, STATUS_FALLBACK, STATUS_NONE, STATUS_SOLVED
-from uav_jsbsim.guidance.formation import slot_positions_ned_m
+from uav_jsbsim.guidance.slots import slot_positions_ned_m
 
 __all__ = [
     "compute_metrics",
@@ -316,7 +316,7 @@ def formation_metrics(
     log : tidy log
     leader : member id of the leader
     slots_m : per-member (3,) offsets (the leader's entry is ignored)
-    slot_frame : ``"ned"`` or ``"heading"`` (see :mod:`uav_jsbsim.guidance.formation`)
+    slot_frame : ``"ned"`` or ``"heading"`` (see :mod:`uav_jsbsim.guidance.slots`)
     t_start_s : ignore samples before this time (e.g. the join-up)
 
     Returns

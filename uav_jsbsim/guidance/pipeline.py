@@ -1,28 +1,11 @@
-"""Formation keeping, swarm rules and obstacle avoidance on top of the LOS commands.
+"""The guidance pipeline: waypoints -> LOS -> formation, swarm and avoidance laws, for all members.
 
 All laws are pure functions of the states of *one* tick (lockstep): a
 member's command at tick k depends only on the states of tick k (its own and
 the other members'), the LOS command of that tick and fixed geometry.
-:class:`FormationGuidance` bundles them with the two stateful pieces (waypoint
-sequencing and the optional altitude integrator), whose state is explicit.
-
-The log law (eq. 9)
--------------------
-``delta = K ln(d / d0)`` for ``0 < d < d0`` and 0 for ``d >= d0``. For K > 0
-it is negative inside the threshold and its magnitude grows without bound as
-``d -> 0``; it is clipped to ``+-max_abs`` (which is also the value at
-``d <= 0``). How the (negative) delta is applied decides the direction:
-
-* **throttle** channel (the paper's choice for member-member clearance): the
-  delta is added to the airspeed reference (m/s) of the member that has the
-  neighbour *ahead* (it slows down) and subtracted for the member that has it
-  behind (it speeds up); "ahead" is ``(p_j - p_i) . V_i > 0``; exactly abeam,
-  the member with the lower index counts as the one in front.
-* **yaw_rate** channel (member-member, optional) and **obstacles** (always):
-  the delta is added to the course-rate command with the sign of
-  ``(V_i x (p_j - p_i))_z`` (NED z down: positive when the other body is to the
-  right), so ``K ln(d/d0) < 0`` turns *away* from it. Dead ahead or dead behind
-  (zero cross product) the member turns **right**, as in the rules of the air.
+:func:`formation_commands` composes them; :class:`FormationGuidance` adds the
+two stateful pieces (waypoint sequencing, :mod:`uav_jsbsim.guidance.waypoints`,
+and the optional altitude integrators), whose state is explicit.
 
 Channels of the corrections
 ---------------------------
@@ -34,33 +17,28 @@ conversion, so an avoidance turn is a banked turn (bounded by the bank
 limit). In the paper's pure form they are added to the body yaw rate r and
 pitch rate q directly ("the yaw angular rate is modified").
 
-Rules
------
-* Repulsion (all members): from the nearest member when closer than
-  ``d0_m``, through the log law on the channel ``repulsion_channel``.
-* Attraction (not the leader): when the nearest member is farther than
-  ``d_max_m``, turn toward it: ``k_attract (bearing - chi)``, horizontal only
-  (altitudes come from the waypoints).
-* Alignment (not the leader): ``k_align (mean_course - chi)`` over the other
-  members within ``align_radius_m`` (circular mean of their courses).
-* Obstacles (all members): clearance = distance to the obstacle *centre*, as
-  in the paper; the safety radius is reported separately (diagnostics,
-  metrics). Below ``obstacle_trigger_m`` the log law with
-  ``d0 = obstacle_trigger_m`` turns the member away; contributions of several
-  obstacles add up.
-* Leader/follower (when ``leader_index`` is set and slots are given): each
-  follower's slot is ``leader position + offset``, the offset in NED
-  (``slot_frame="ned"``) or in the leader's heading frame [forward, right,
-  down] rotated by the leader's yaw angle psi (``"heading"``). The slot error
-  ``e = slot - p`` is resolved along the leader's heading (along, cross,
+Rules (in the order they are added)
+-----------------------------------
+* Repulsion (all members, :mod:`~uav_jsbsim.guidance.swarm`): from the
+  nearest member when closer than ``d0_m``, through the log law on the
+  channel ``repulsion_channel``.
+* Attraction (not a formation leader): when the nearest member is farther
+  than ``d_max_m``, turn toward it: ``k_attract (bearing - chi)``, horizontal
+  only (altitudes come from the waypoints).
+* Alignment (not a formation leader): ``k_align (mean_course - chi)`` over the
+  other members within ``align_radius_m`` (circular mean of their courses).
+* Obstacles (:mod:`~uav_jsbsim.guidance.avoidance`): who reacts and how is
+  ``obstacle_avoiders``.
+* Leader/follower (:mod:`~uav_jsbsim.guidance.slots`): each follower's slot
+  is its own leader's position + offset (chains allowed). The slot error
+  ``e = slot - p`` is resolved along that leader's heading (along, cross,
   down). Along-track -> airspeed reference ``V_leader + k_along e_along``
   (clipped ``+-max_along_m_s``); with ``follower_correction="rate"`` the
   follower keeps flying its own waypoints and cross/vertical errors add
   ``k_cross e_cross`` to the course rate and ``-k_vert e_down`` to the
-  flight-path rate (the LOS term provides the damping); with
-  ``"waypoint"`` the follower's LOS target is replaced by a point
-  ``slot_lookahead_m`` ahead of its slot along the leader's heading
-  (:func:`follower_targets`, done by :class:`FormationGuidance`).
+  flight-path rate (the LOS term provides the damping); with ``"waypoint"``
+  the follower's LOS target is replaced by a point ``slot_lookahead_m`` ahead
+  of its slot along its leader's heading (done by :class:`FormationGuidance`).
 
 The airspeed reference is finally clipped to ``[airspeed_min_m_s,
 airspeed_max_m_s]`` and the rates to ``LOSParams.rate_limit_rad_s``.
@@ -77,16 +55,39 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from uav_jsbsim.errors import UserError
+from uav_jsbsim.guidance._choices import check_choices
+from uav_jsbsim.guidance.avoidance import (
+    AVOIDANCE_MODES,
+    AvoidanceInputs,
+    Avoiders,
+    obstacle_geometry,
+)
 from uav_jsbsim.guidance.los import (
     AltitudeHold,
     LOSCommand,
     LOSParams,
-    WaypointManager,
     coordinated_body_rates,
     course_and_flight_path,
     los_command,
-    wrap_pi,
 )
+from uav_jsbsim.guidance.slots import (
+    LeaderTree,
+    SlotFrame,
+    check_slots,
+    formation_offsets_m,
+    lookahead_targets_ned_m,
+    slot_errors_m,
+    slots_on_leaders_ned_m,
+)
+from uav_jsbsim.guidance.swarm import (
+    alignment,
+    attraction,
+    nearest_neighbours,
+    repulsion_airspeed_m_s,
+    repulsion_course_rate_rad_s,
+)
+from uav_jsbsim.guidance.waypoints import WaypointManager
+from uav_jsbsim.model.atmosphere import G0_M_S2
 from uav_jsbsim.state import POS, PSI, VT, Z, as_members, velocity_ned_m_s
 
 __all__ = [
@@ -101,10 +102,7 @@ __all__ = [
     "GuidanceOutput",
     "follower_targets",
     "formation_commands",
-    "log_law",
-    "pairwise_distances_m",
-    "slot_errors_m",
-    "slot_positions_ned_m",
+    "leader_tree",
 ]
 
 #: Bits of the ``active_laws`` diagnostic.
@@ -115,32 +113,9 @@ LAW_OBSTACLE = 8
 LAW_SLOT = 16
 
 
-def log_law(d_m: ArrayLike, d0_m: float, gain: float, max_abs: float = math.inf) -> np.ndarray:
-    """Eq. (9): ``gain * ln(d / d0)`` for ``0 < d < d0``, 0 for ``d >= d0``, clipped.
-
-    Parameters
-    ----------
-    d_m : distances (m), any shape; ``d <= 0`` gives the clipped limit
-    d0_m : threshold clearance d0 (m), > 0
-    gain : K (units of the output)
-    max_abs : clip magnitude of the output (same units as ``gain``)
-
-    Returns
-    -------
-    Array of the shape of ``d_m``: 0 outside the threshold, sign of ``-gain``
-    inside, magnitude growing as d -> 0 up to ``max_abs``. NaN distances give 0.
-    """
-    d = np.asarray(d_m, dtype=float)
-    inside = np.isfinite(d) & (d < d0_m)
-    with np.errstate(divide="ignore"):
-        raw = gain * np.log(np.maximum(d, 0.0) / d0_m)
-    out = np.where(inside, raw, 0.0)
-    return np.clip(out, -max_abs, max_abs)
-
-
 @dataclass(frozen=True)
 class FormationParams:
-    """Gains and distances of the formation, swarm and avoidance laws (SI units).
+    """Gains and distances of the formation, swarm and avoidance laws (SI units): ``[formation]``.
 
     Defaults are for an Aerosonde-class UAV (2.9 m span, 25 m/s, ~90 m turn
     radius at 35 deg bank) flying the paper's 50 m spacing.
@@ -153,8 +128,8 @@ class FormationParams:
         to its nearest neighbour. 150 m = 3x the nominal spacing.
     min_separation_m : safety threshold (m) for reporting (diagnostic flag,
         plots, metrics); not used by any law. 10 m ~ 3 spans.
-    repulsion_channel : ``"throttle"`` (airspeed reference, the paper) or
-        ``"yaw_rate"`` (course rate).
+    repulsion_channel : ``"throttle"`` (the airspeed reference; the paper puts
+        this law on the throttle) or ``"yaw_rate"`` (course rate).
     k_th_m_s : log-law gain K_th on the airspeed reference (m/s): at d = d0/2 the
         reference changes by 3.5 m/s.
     max_repulsion_m_s : clip of the airspeed repulsion (m/s).
@@ -167,31 +142,32 @@ class FormationParams:
     enable_repulsion, enable_attraction, enable_alignment, enable_obstacles :
         switch the rules on/off.
     obstacle_trigger_m : trigger clearance (m), the paper's 250 m; it is also the
-        d0 of the obstacle log law.
+        d0 of the obstacle log law, and in ``"rigid"`` the distance of a slot to
+        an obstacle below which the leader plans for it.
     k_obs_rad_s : obstacle log-law gain (rad/s). 1 rad/s: at 150 m clearance the
         avoidance (0.51 rad/s) beats the largest LOS course-rate command (the
         bank-limited 0.27 rad/s), so the member keeps turning away.
     max_obstacle_rad_s : clip of the obstacle course-rate increment (rad/s).
-    obstacle_avoiders : ``"all"`` (default): every member runs the obstacle law
-        with the trigger above; ``"leader"``: as in the paper, only the master's
-        yaw rate is modified at ``obstacle_trigger_m``, and the followers, which
-        keep their slots on the master, react only as a safety net inside
-        ``follower_obstacle_trigger_m``. With ``"all"`` a follower on the other
-        side of the obstacle turns the other way and the formation splits.
+    obstacle_avoiders : who reacts to obstacles, one of
+        :data:`~uav_jsbsim.guidance.avoidance.AVOIDERS`: ``"all"`` (default),
+        ``"leader"`` (the paper's assignment), ``"formation"`` or ``"rigid"``;
+        see :mod:`uav_jsbsim.guidance.avoidance`.
     follower_obstacle_trigger_m : followers' trigger (and log-law d0) in the
         ``"leader"`` mode (m).
-        ``"formation"``: every member reacts at ``obstacle_trigger_m``, but all
-        turn to the side the leader turns to, so the formation passes the
-        obstacle on one side.
-    leader_index : index of the leader (master); None: no leader/follower law
-        and no exemptions.
+    rigid_margin_m : in ``"rigid"``, every slot is planned to pass each obstacle
+        centre at its safety radius plus this margin (m); 15 m covers the slot
+        and course-tracking errors of the manoeuvre.
+    leader_index : single-leader shorthand of the Python API: every other
+        member with a finite slot row follows this member. None: the leaders
+        come from :class:`FormationGuidance`'s ``leaders`` (per member), or
+        there are none.
     slot_frame : ``"ned"`` (offsets in NED, as the paper's waypoint lists) or
         ``"heading"`` (offsets [forward, right, down] in the leader's heading frame).
-    follower_correction : ``"rate"`` or ``"waypoint"`` (see module docstring).
+    follower_correction : ``"rate"`` or ``"waypoint"`` (see the module docstring).
     k_along_1_s : along-track gain (m/s per m): 10 m behind -> +1 m/s; with the
         leader's airspeed as base this is a 10 s first-order convergence.
     max_along_m_s : clip of the along-track airspeed correction (m/s).
-    follow_leader_speed : base the follower's airspeed on the leader's present
+    follow_leader_speed : base the follower's airspeed on its leader's present
         airspeed (True) instead of its own mission airspeed.
     k_cross_rad_s_m : cross-track gain (rad/s per m); with K_N = 0.5 1/s and
         25 m/s the lateral loop has omega_n ~ 0.22 rad/s, damping ~1.1.
@@ -221,10 +197,11 @@ class FormationParams:
     obstacle_trigger_m: float = 250.0
     k_obs_rad_s: float = 1.0
     max_obstacle_rad_s: float = 1.0
-    obstacle_avoiders: Literal["all", "leader", "formation"] = "all"
+    obstacle_avoiders: Avoiders = "all"
     follower_obstacle_trigger_m: float = 100.0
+    rigid_margin_m: float = 15.0
     leader_index: int | None = None
-    slot_frame: Literal["ned", "heading"] = "ned"
+    slot_frame: SlotFrame = "ned"
     follower_correction: Literal["rate", "waypoint"] = "rate"
     k_along_1_s: float = 0.1
     max_along_m_s: float = 5.0
@@ -237,6 +214,7 @@ class FormationParams:
     airspeed_max_m_s: float = 32.0
 
     def __post_init__(self) -> None:
+        check_choices(self, "formation")
         positive = (
             "d0_m", "d_max_m", "min_separation_m", "obstacle_trigger_m", "align_radius_m",
             "max_repulsion_m_s", "max_repulsion_rad_s", "max_obstacle_rad_s", "max_along_m_s",
@@ -249,7 +227,7 @@ class FormationParams:
                 raise UserError(f"formation.{name} must be a positive number, got {value!r}")
         nonneg = (
             "k_th_m_s", "k_rep_rad_s", "k_attract_1_s", "k_align_1_s", "k_obs_rad_s",
-            "k_along_1_s", "k_cross_rad_s_m", "k_vert_rad_s_m",
+            "k_along_1_s", "k_cross_rad_s_m", "k_vert_rad_s_m", "rigid_margin_m",
         )  # fmt: skip
         for name in nonneg:
             value = getattr(self, name)
@@ -262,139 +240,54 @@ class FormationParams:
             )
         if self.airspeed_max_m_s <= self.airspeed_min_m_s:
             raise UserError("formation.airspeed_max_m_s must exceed formation.airspeed_min_m_s")
-        if self.repulsion_channel not in ("throttle", "yaw_rate"):
-            raise UserError(
-                "formation.repulsion_channel must be 'throttle' or 'yaw_rate', "
-                f"got {self.repulsion_channel!r}"
-            )
-        if self.slot_frame not in ("ned", "heading"):
-            raise UserError(f"formation.slot_frame must be 'ned' or 'heading', got {self.slot_frame!r}")
-        if self.follower_correction not in ("rate", "waypoint"):
-            raise UserError(
-                "formation.follower_correction must be 'rate' or 'waypoint', "
-                f"got {self.follower_correction!r}"
-            )
         if self.leader_index is not None and self.leader_index < 0:
             raise UserError(f"formation.leader_index must be >= 0 or None, got {self.leader_index!r}")
 
 
-def pairwise_distances_m(pos_ned_m: ArrayLike) -> np.ndarray:
-    """(N, N) distances between members (m); the diagonal is +inf."""
-    pos = as_members(pos_ned_m, 3)
-    d = np.linalg.norm(pos[:, None, :] - pos[None, :, :], axis=2)
-    np.fill_diagonal(d, np.inf)
-    return d
+def leader_tree(
+    n_members: int,
+    params: FormationParams,
+    slots_m: ArrayLike | None = None,
+    leaders: Sequence[int | None] | None = None,
+) -> LeaderTree:
+    """Who follows whom: per-member ``leaders``, or the ``params.leader_index`` shorthand, or nobody."""
+    if leaders is not None:
+        if params.leader_index is not None:
+            raise UserError(
+                "give the leaders either per member or as formation.leader_index, not both "
+                f"(leader_index = {params.leader_index})"
+            )
+        if len(leaders) != n_members:
+            raise UserError(f"leaders must have one entry per member ({n_members}), got {len(leaders)}")
+        return LeaderTree.from_leaders(leaders, slots_m)
+    if params.leader_index is not None:
+        return LeaderTree.single(n_members, params.leader_index, slots_m)
+    return LeaderTree.none(n_members)
 
 
-def _heading_axes(psi_rad: ArrayLike) -> tuple[np.ndarray, np.ndarray]:
-    """Forward and right horizontal unit vectors (NED) for yaw angles psi, each (..., 3)."""
-    psi = np.asarray(psi_rad, dtype=float)
-    zero = np.zeros_like(psi)
-    fwd = np.stack([np.cos(psi), np.sin(psi), zero], axis=-1)
-    right = np.stack([-np.sin(psi), np.cos(psi), zero], axis=-1)
-    return fwd, right
-
-
-def slot_positions_ned_m(
-    leader_pos_ned_m: ArrayLike,
-    leader_psi_rad: ArrayLike,
+def follower_targets(
+    x: np.ndarray,
     slots_m: ArrayLike,
-    frame: Literal["ned", "heading"] = "ned",
+    params: FormationParams,
+    *,
+    leaders: Sequence[int | None] | None = None,
 ) -> np.ndarray:
-    """Commanded slot positions from the leader's position and yaw angle.
-
-    Parameters
-    ----------
-    leader_pos_ned_m : (3,) or (T, 3) leader positions (m, NED)
-    leader_psi_rad : scalar or (T,) leader yaw angle psi (rad)
-    slots_m : (N, 3) offsets (m): NED [north, east, down] for ``frame="ned"``,
-        [forward, right, down] in the leader's heading frame for ``"heading"``
-    frame : offset frame
-
-    Returns
-    -------
-    (N, 3) for a single leader position, (T, N, 3) for T positions
-    """
-    lp = np.asarray(leader_pos_ned_m, dtype=float)
-    psi = np.asarray(leader_psi_rad, dtype=float)
-    slots = np.asarray(slots_m, dtype=float).reshape(-1, 3)
-    if frame == "ned":
-        offset = np.broadcast_to(slots, psi.shape + slots.shape)
-    elif frame == "heading":
-        fwd, right = _heading_axes(psi)
-        down = np.array([0.0, 0.0, 1.0])
-        offset = (
-            slots[..., 0:1] * fwd[..., None, :]
-            + slots[..., 1:2] * right[..., None, :]
-            + slots[..., 2:3] * down
-        )
-    else:
-        raise UserError(f"slot frame must be 'ned' or 'heading', got {frame!r}")
-    return lp[..., None, :] + offset
-
-
-def slot_errors_m(
-    pos_ned_m: np.ndarray, slot_ned_m: np.ndarray, leader_psi_rad: ArrayLike
-) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Slot error ``slot - p`` resolved along the leader's heading: (along, cross, down), m.
-
-    Positive along: the slot is ahead (speed up); positive cross: the slot is to
-    the right; positive down: the slot is below.
-    """
-    e = np.asarray(slot_ned_m, dtype=float) - np.asarray(pos_ned_m, dtype=float)
-    fwd, right = _heading_axes(leader_psi_rad)
-    return (
-        np.einsum("...i,...i->...", e, fwd),
-        np.einsum("...i,...i->...", e, right),
-        e[..., 2],
-    )
-
-
-def _followers(n_members: int, params: FormationParams, slots: np.ndarray | None) -> np.ndarray:
-    """(N,) bool: members that keep a slot (not the leader, finite slot row)."""
-    mask = np.zeros(n_members, dtype=bool)
-    if params.leader_index is None or slots is None:
-        return mask
-    if params.leader_index >= n_members:
-        raise UserError(f"formation.leader_index {params.leader_index} is not a member (N = {n_members})")
-    mask = np.all(np.isfinite(slots), axis=1)
-    mask[params.leader_index] = False
-    return mask
-
-
-def _check_slots(slots_m: ArrayLike | None, n_members: int) -> np.ndarray | None:
-    if slots_m is None:
-        return None
-    slots = np.asarray(slots_m, dtype=float)
-    if slots.shape != (n_members, 3):
-        raise UserError(f"formation slots must have shape ({n_members}, 3), got {slots.shape}")
-    return slots
-
-
-def follower_targets(x: np.ndarray, slots_m: ArrayLike, params: FormationParams) -> np.ndarray:
-    """LOS targets of the followers in the ``"waypoint"`` mode: slot + lookahead along the leader.
+    """LOS targets of the followers in the ``"waypoint"`` mode: slot + lookahead along their leader.
 
     Parameters
     ----------
     x : (N, 12) states
     slots_m : (N, 3) slot offsets (frame ``params.slot_frame``)
-    params : formation parameters (``leader_index`` must be set)
+    params : formation parameters
+    leaders : per-member leaders (default: ``params.leader_index``)
 
     Returns
     -------
-    (N, 3) targets (m, NED); NaN rows for the leader and members without a slot
+    (N, 3) targets (m, NED); NaN rows for members that keep no slot
     """
     x = as_members(x, 12)
-    slots = _check_slots(slots_m, x.shape[0])
-    out = np.full((x.shape[0], 3), np.nan)
-    follow = _followers(x.shape[0], params, slots)
-    if not follow.any():
-        return out
-    lead = params.leader_index
-    slot_pos = slot_positions_ned_m(x[lead, POS], x[lead, PSI], slots, params.slot_frame)
-    fwd, _ = _heading_axes(x[lead, PSI])
-    out[follow] = slot_pos[follow] + params.slot_lookahead_m * fwd
-    return out
+    tree = leader_tree(x.shape[0], params, slots_m, leaders)
+    return lookahead_targets_ned_m(x, slots_m, tree, params.slot_frame, params.slot_lookahead_m)
 
 
 @dataclass
@@ -419,6 +312,7 @@ def formation_commands(
     params: FormationParams | None = None,
     los_params: LOSParams | None = None,
     *,
+    leaders: Sequence[int | None] | LeaderTree | None = None,
     slots_m: ArrayLike | None = None,
     obstacles_ned_m: ArrayLike | None = None,
     obstacle_radius_m: ArrayLike | None = None,
@@ -432,9 +326,13 @@ def formation_commands(
     params : formation parameters (default :class:`FormationParams`)
     los_params : the guidance parameters the LOS command was made with
         (coordinated or pure form, limits)
-    slots_m : optional (N, 3) slot offsets (leader row ignored; NaN rows: no slot)
+    leaders : per-member leader indices (None: no leader), chains allowed, or a
+        prebuilt :class:`~uav_jsbsim.guidance.slots.LeaderTree`; default:
+        ``params.leader_index`` (single leader) or nobody
+    slots_m : optional (N, 3) slot offsets (leader rows ignored; NaN rows: no slot)
     obstacles_ned_m : optional (N_obs, 3) obstacle centres (m, NED)
-    obstacle_radius_m : optional scalar or (N_obs,) safety radii (m), reported only
+    obstacle_radius_m : optional scalar or (N_obs,) safety radii (m): reported,
+        and the clearance the ``"rigid"`` mode plans for
 
     Returns
     -------
@@ -463,91 +361,67 @@ def formation_commands(
     pos = x[:, POS]
     v_ned = velocity_ned_m_s(x)
     chi, _ = course_and_flight_path(v_ned)
-    if fp.leader_index is not None and fp.leader_index >= n:
-        raise UserError(f"formation.leader_index {fp.leader_index} is not a member (N = {n})")
-    slots = _check_slots(slots_m, n)
-    follow = _followers(n, fp, slots)
-    exempt = np.zeros(n, dtype=bool)
-    if fp.leader_index is not None:
-        exempt[fp.leader_index] = True
+    slots = check_slots(slots_m, n)
+    tree = leaders if isinstance(leaders, LeaderTree) else leader_tree(n, fp, slots, leaders)
+    follow = tree.follower
 
     d_psi = np.zeros(n)
     d_gamma = np.zeros(n)
     d_v = np.zeros(n)
     base_v = np.asarray(los.airspeed_m_s, dtype=float).copy()
+    off = np.zeros(n, dtype=bool)
 
-    # --- nearest neighbour ------------------------------------------------
-    dist = pairwise_distances_m(pos)
-    if n > 1:
-        nn_idx = np.argmin(dist, axis=1)
-        nn_d = dist[np.arange(n), nn_idx]
-        rel_nn = pos[nn_idx] - pos
-    else:
-        nn_idx = np.full(n, -1)
-        nn_d = np.full(n, np.inf)
-        rel_nn = np.zeros((n, 3))
-
-    # --- repulsion (log law) ----------------------------------------------
-    rep = fp.enable_repulsion & (nn_d < fp.d0_m)
-    if rep.any():
+    # --- swarm rules --------------------------------------------------------
+    nn = nearest_neighbours(pos)
+    rep = off
+    if fp.enable_repulsion:
         if fp.repulsion_channel == "throttle":
-            delta = log_law(nn_d, fp.d0_m, fp.k_th_m_s, fp.max_repulsion_m_s)
-            ahead = np.einsum("ni,ni->n", rel_nn, v_ned)
-            # exactly abeam: the lower index counts as in front (speeds up)
-            sign = np.where(ahead > 0, 1.0, np.where(ahead < 0, -1.0, np.where(np.arange(n) < nn_idx, -1, 1)))
-            d_v += np.where(rep, sign * delta, 0.0)
+            dv_rep, rep = repulsion_airspeed_m_s(nn, v_ned, fp.d0_m, fp.k_th_m_s, fp.max_repulsion_m_s)
+            d_v += dv_rep
         else:
-            delta = log_law(nn_d, fp.d0_m, fp.k_rep_rad_s, fp.max_repulsion_rad_s)
-            d_psi += np.where(rep, _side_toward(v_ned, rel_nn) * delta, 0.0)
-
-    # --- attraction -------------------------------------------------------
-    att = fp.enable_attraction & ~exempt & (nn_d > fp.d_max_m) & np.isfinite(nn_d)
-    if att.any():
-        bearing = np.arctan2(rel_nn[:, 1], rel_nn[:, 0])
-        d_psi += np.where(att, fp.k_attract_1_s * wrap_pi(bearing - chi), 0.0)
-
-    # --- alignment --------------------------------------------------------
-    ali = np.zeros(n, dtype=bool)
-    if fp.enable_alignment and n > 1:
-        near = dist < fp.align_radius_m
-        ali = ~exempt & near.any(axis=1)
-        if ali.any():
-            s = near @ np.sin(chi)
-            c = near @ np.cos(chi)
-            mean_chi = np.arctan2(s, c)
-            d_psi += np.where(ali, fp.k_align_1_s * wrap_pi(mean_chi - chi), 0.0)
+            dpsi_rep, rep = repulsion_course_rate_rad_s(
+                nn, v_ned, fp.d0_m, fp.k_rep_rad_s, fp.max_repulsion_rad_s
+            )
+            d_psi += dpsi_rep
+    att = off
+    if fp.enable_attraction:
+        dpsi_att, att = attraction(nn, chi, ~tree.exempt, fp.d_max_m, fp.k_attract_1_s)
+        d_psi += dpsi_att
+    ali = off
+    if fp.enable_alignment:
+        dpsi_ali, ali = alignment(nn.distances_m, chi, ~tree.exempt, fp.align_radius_m, fp.k_align_1_s)
+        d_psi += dpsi_ali
 
     # --- fixed obstacles ----------------------------------------------------
     obs_clear = np.full(n, np.nan)
     obs_idx = np.full(n, -1)
     obs_margin = np.full(n, np.nan)
-    obs_violation = np.zeros(n, dtype=bool)
-    obs_active = np.zeros(n, dtype=bool)
+    obs_violation = off
+    obs_active = off
     d_obs = np.zeros(n)
     if obstacles_ned_m is not None and np.size(obstacles_ned_m) > 0:
-        obs = np.asarray(obstacles_ned_m, dtype=float).reshape(-1, 3)
-        radius = np.broadcast_to(
-            np.asarray(0.0 if obstacle_radius_m is None else obstacle_radius_m, dtype=float), (obs.shape[0],)
-        )
-        rel = obs[None, :, :] - pos[:, None, :]  # (N, N_obs, 3)
-        d_o = np.linalg.norm(rel, axis=2)
-        obs_idx = np.argmin(d_o, axis=1)
-        obs_clear = d_o[np.arange(n), obs_idx]
-        obs_margin = obs_clear - radius[obs_idx]
-        obs_violation = obs_margin < 0
+        geom = obstacle_geometry(pos, obstacles_ned_m, obstacle_radius_m)
+        obs_idx, obs_clear, obs_margin = geom.index, geom.clearance_m, geom.margin_m
+        obs_violation = geom.violation
         if fp.enable_obstacles:
-            trigger = np.full((n, 1), fp.obstacle_trigger_m)
-            if fp.obstacle_avoiders == "leader" and fp.leader_index is not None:
-                trigger[:] = fp.follower_obstacle_trigger_m
-                trigger[fp.leader_index] = fp.obstacle_trigger_m
-            delta = log_law(d_o, trigger, fp.k_obs_rad_s, fp.max_obstacle_rad_s)
-            side = _side_toward(np.repeat(v_ned[:, None, :], obs.shape[0], axis=1), rel)
-            if fp.obstacle_avoiders == "formation" and fp.leader_index is not None:
-                # Everyone turns to the side the leader turns to, so the formation
-                # passes the obstacle as one instead of splitting around it.
-                side = np.broadcast_to(side[fp.leader_index], side.shape)
-            d_obs = np.clip((side * delta).sum(axis=1), -fp.max_obstacle_rad_s, fp.max_obstacle_rad_s)
-            obs_active = (d_o < trigger).any(axis=1)
+            vt = np.maximum(x[:, VT], lp.min_speed_m_s)
+            inputs = AvoidanceInputs(
+                pos_ned_m=pos,
+                v_ned_m_s=v_ned,
+                chi_rad=chi,
+                chi_los_rad=chi + los.chi_err_rad,
+                los_psi_dot_rad_s=np.asarray(los.psi_dot_cmd_rad_s, dtype=float),
+                psi_dot_max_rad_s=G0_M_S2 * math.tan(lp.max_bank_rad) / vt,
+                k_n_1_s=lp.k_n_1_s,
+                geometry=geom,
+                tree=tree,
+                formation_offsets_m=(
+                    formation_offsets_m(slots, tree, fp.slot_frame, x[tree.root, PSI])
+                    if slots is not None
+                    else np.zeros((n, 3))
+                ),
+            )
+            d_obs, obs_active = AVOIDANCE_MODES[fp.obstacle_avoiders](inputs, fp)
             d_psi += d_obs
 
     # --- leader / follower slot keeping --------------------------------------
@@ -556,9 +430,9 @@ def formation_commands(
     e_cross = np.full(n, np.nan)
     e_down = np.full(n, np.nan)
     if follow.any():
-        lead = fp.leader_index
+        lead = tree.leader[follow]
         psi_l = x[lead, PSI]
-        slot_pos[follow] = slot_positions_ned_m(x[lead, POS], psi_l, slots, fp.slot_frame)[follow]
+        slot_pos, _ = slots_on_leaders_ned_m(x, slots, tree, fp.slot_frame)
         ea, ec, ed = slot_errors_m(pos[follow], slot_pos[follow], psi_l)
         e_along[follow], e_cross[follow], e_down[follow] = ea, ec, ed
         if fp.follow_leader_speed:
@@ -591,8 +465,8 @@ def formation_commands(
         "phi_cmd_rad": phi_cmd,
         "psi_dot_cmd_rad_s": psi_dot_cmd,
         "gamma_dot_cmd_rad_s": gamma_dot_cmd,
-        "nn_distance_m": nn_d,
-        "nn_index": nn_idx.astype(int),
+        "nn_distance_m": nn.distance_m,
+        "nn_index": nn.index.astype(int),
         "obstacle_clearance_m": obs_clear,
         "obstacle_index": np.asarray(obs_idx, dtype=int),
         "obstacle_margin_m": obs_margin,
@@ -602,7 +476,7 @@ def formation_commands(
         "law_obstacle": obs_active,
         "law_slot": slot_law,
         "active_laws": active,
-        "separation_violation": nn_d < fp.min_separation_m,
+        "separation_violation": nn.distance_m < fp.min_separation_m,
         "obstacle_violation": obs_violation,
         "delta_airspeed_m_s": airspeed - np.asarray(los.airspeed_m_s, dtype=float),
         "delta_psi_dot_rad_s": d_psi,
@@ -617,17 +491,6 @@ def formation_commands(
         "slot_err_m": np.sqrt(e_along**2 + e_cross**2 + e_down**2),
     }
     return FormationOutput(rates_rad_s=rates, airspeed_m_s=airspeed, diagnostics=diagnostics)
-
-
-def _side_toward(v_ned: np.ndarray, rel_ned: np.ndarray) -> np.ndarray:
-    """+1 if ``rel`` is to the right of ``v`` (horizontal cross product, NED z down), else -1.
-
-    Zero cross product (dead ahead/behind) gives -1, so that ``K ln(d/d0) < 0``
-    times it turns right.
-    """
-    cz = v_ned[..., 0] * rel_ned[..., 1] - v_ned[..., 1] * rel_ned[..., 0]
-    scale = np.hypot(v_ned[..., 0], v_ned[..., 1]) * np.hypot(rel_ned[..., 0], rel_ned[..., 1])
-    return np.where(cz > 1e-9 * scale, 1.0, -1.0)
 
 
 @dataclass
@@ -655,9 +518,10 @@ class GuidanceOutput:
 class FormationGuidance:
     """Waypoints -> LOS -> formation laws for all members, one call per guidance tick.
 
-    State (explicit): the :class:`~uav_jsbsim.guidance.los.WaypointManager`,
+    State (explicit): the :class:`~uav_jsbsim.guidance.waypoints.WaypointManager`,
     the :class:`~uav_jsbsim.guidance.los.AltitudeHold` integrators (when
-    ``los_params.altitude_hold``) and the time of the previous call. Everything
+    ``los_params.altitude_hold``), the time of the previous call and, without
+    a mission airspeed, the airspeed latched at the first call. Everything
     else is recomputed from the states of the tick.
 
     Parameters
@@ -665,11 +529,13 @@ class FormationGuidance:
     waypoints : the members' waypoint manager
     los_params : LOS guidance parameters
     formation_params : formation parameters
+    leaders : optional per-member leader indices (None: no leader), chains
+        allowed; the default is ``formation_params.leader_index`` (single leader)
     slots_m : optional (N, 3) slot offsets (frame ``formation_params.slot_frame``)
     obstacles_ned_m : optional (N_obs, 3) obstacle centres (m, NED)
     obstacle_radius_m : optional scalar or (N_obs,) safety radii (m)
-    airspeed_m_s : optional scalar or (N,) mission airspeed (default
-        ``los_params.airspeed_m_s``)
+    airspeed_m_s : scalar or (N,) mission airspeed (m/s); default: each
+        member's airspeed at the first call after :meth:`reset` (held)
     """
 
     def __init__(
@@ -678,6 +544,7 @@ class FormationGuidance:
         los_params: LOSParams | None = None,
         formation_params: FormationParams | None = None,
         *,
+        leaders: Sequence[int | None] | None = None,
         slots_m: ArrayLike | None = None,
         obstacles_ned_m: ArrayLike | None = None,
         obstacle_radius_m: ArrayLike | Sequence[float] | None = None,
@@ -687,16 +554,19 @@ class FormationGuidance:
         self.los_params = los_params or LOSParams()
         self.formation_params = formation_params or FormationParams()
         n = waypoints.n_members
-        self.slots_m = _check_slots(slots_m, n)
+        self.slots_m = check_slots(slots_m, n)
+        #: who follows whom (derived once)
+        self.tree = leader_tree(n, self.formation_params, self.slots_m, leaders)
         self.obstacles_ned_m = (
             None if obstacles_ned_m is None else np.asarray(obstacles_ned_m, dtype=float).reshape(-1, 3)
         )
         self.obstacle_radius_m = obstacle_radius_m
-        self.airspeed_m_s = (
-            np.full(n, self.los_params.airspeed_m_s)
+        self._mission_airspeed = (
+            None
             if airspeed_m_s is None
             else np.broadcast_to(np.asarray(airspeed_m_s, dtype=float), (n,)).copy()
         )
+        self.airspeed_m_s = None if self._mission_airspeed is None else self._mission_airspeed.copy()
         self.altitude_hold = AltitudeHold(n, self.los_params)
         self._last_t: float | None = None
 
@@ -709,16 +579,19 @@ class FormationGuidance:
         self.waypoints.reset()
         self.altitude_hold.reset()
         self._last_t = None
+        self.airspeed_m_s = None if self._mission_airspeed is None else self._mission_airspeed.copy()
 
     def step(self, t_s: float, x: np.ndarray) -> GuidanceOutput:
         """Guidance for all members at time ``t_s`` from the states ``x`` (N, 12) of that tick."""
         x = as_members(x, 12)
         if x.shape[0] != self.n_members:
             raise ValueError(f"x has {x.shape[0]} rows for {self.n_members} members")
+        if self.airspeed_m_s is None:
+            self.airspeed_m_s = x[:, VT].copy()
         fp = self.formation_params
         target = self.waypoints.update(t_s, x[:, POS])
-        if fp.follower_correction == "waypoint" and self.slots_m is not None and fp.leader_index is not None:
-            shifted = follower_targets(x, self.slots_m, fp)
+        if fp.follower_correction == "waypoint" and self.slots_m is not None and self.tree.has_followers:
+            shifted = lookahead_targets_ned_m(x, self.slots_m, self.tree, fp.slot_frame, fp.slot_lookahead_m)
             rows = np.all(np.isfinite(shifted), axis=1)
             target[rows] = shifted[rows]
         gamma_cmd = None
@@ -732,6 +605,7 @@ class FormationGuidance:
             los,
             fp,
             self.los_params,
+            leaders=self.tree,
             slots_m=self.slots_m,
             obstacles_ned_m=self.obstacles_ned_m,
             obstacle_radius_m=self.obstacle_radius_m,

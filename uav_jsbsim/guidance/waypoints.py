@@ -1,0 +1,275 @@
+"""Waypoint sequencing: which point each member's LOS law steers to, and when a waypoint counts as reached.
+
+The manager is the stateful half of waypoint guidance (the LOS law in
+:mod:`uav_jsbsim.guidance.los` is pure): the index of the active waypoint,
+the leg it started on and the records of the summary (reach times, miss
+distances). Its state is explicit: :meth:`WaypointManager.reset` clears it
+and :meth:`WaypointManager.snapshot` / :meth:`WaypointManager.restore` save
+and put it back, so that a prediction (the path preview of
+:meth:`uav_jsbsim.guidance.pipeline.FormationGuidance.preview_rates`) can run
+the manager ahead without changing what the flight records.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+from typing import Literal, get_args
+
+import numpy as np
+from numpy.typing import ArrayLike
+
+from uav_jsbsim.errors import UserError
+from uav_jsbsim.state import as_members
+
+__all__ = ["SWITCH_RULES", "SwitchRule", "WaypointManager", "WaypointSnapshot"]
+
+SwitchRule = Literal["radius", "plane", "radius_or_plane"]
+#: the valid values of :data:`SwitchRule`
+SWITCH_RULES: tuple[str, ...] = get_args(SwitchRule)
+
+
+@dataclass(frozen=True)
+class WaypointSnapshot:
+    """A copy of a :class:`WaypointManager`'s state (see :meth:`WaypointManager.snapshot`)."""
+
+    index: np.ndarray
+    reached_time_s: np.ndarray
+    miss_distance_m: np.ndarray
+    closest_time_s: np.ndarray
+    leg_start: np.ndarray
+    last_dir: np.ndarray
+    prev_pos: np.ndarray | None
+    prev_t: float | None
+
+
+class WaypointManager:
+    """Per-member waypoint sequencing with reach times and miss distances.
+
+    Members may have different numbers of waypoints; they are stored as an
+    ``(N, W, 3)`` array padded with NaN plus :attr:`counts`.
+
+    Switching (``switching``):
+
+    * ``"radius"``: the waypoint is reached when the member comes within
+      ``acceptance_radius_m`` of it (checked on the straight segment flown since
+      the previous update, so a fast pass between two ticks counts);
+    * ``"plane"``: reached when the member crosses the plane through the
+      waypoint normal to the leg (leg = previous waypoint, or the position at
+      the first update, to this waypoint);
+    * ``"radius_or_plane"`` (default): either. The plane test makes sure a
+      member that cannot turn tightly enough to hit the sphere (30 m radius vs a
+      ~90 m turn radius at 35 deg bank) does not circle the waypoint forever.
+
+    The default acceptance radius, 30 m, is about 1.2 s of flight at 25 m/s and
+    a third of the minimum turn radius: small enough to mean "flew over it",
+    large enough to be hit by LOS pursuit without overshoot loops.
+
+    After the last waypoint the target is a point ``lookahead_m`` ahead on the
+    extension of the last leg (measured from the member's projection on that
+    line), i.e. the member keeps flying along the last leg, converging onto it.
+    Members without waypoints get NaN targets (``los_command``: "no target").
+
+    Records (for the JSON summary):
+
+    * :attr:`reached_time_s` (N, W): time of the update that accepted the
+      waypoint (NaN if never reached);
+    * :attr:`miss_distance_m` (N, W): closest approach to the waypoint while it
+      was the active one (continuous along the segments between updates; NaN if
+      it never became active) and :attr:`closest_time_s` (N, W) its time.
+
+    The state (index, records, previous position) is explicit and cleared by
+    :meth:`reset`.
+
+    Parameters
+    ----------
+    waypoints_ned_m : list of N arrays of shape (W_i, 3), or an (N, W, 3) array
+        (NaN rows are padding), in m NED
+    acceptance_radius_m : acceptance radius (m)
+    switching : switching rule, see above
+    lookahead_m : distance of the target ahead on the extended last leg (m)
+    """
+
+    def __init__(
+        self,
+        waypoints_ned_m: Sequence[ArrayLike] | np.ndarray,
+        *,
+        acceptance_radius_m: float = 30.0,
+        switching: SwitchRule = "radius_or_plane",
+        lookahead_m: float = 500.0,
+    ) -> None:
+        self.acceptance_radius_m = float(acceptance_radius_m)
+        self.switching = switching
+        self.lookahead_m = float(lookahead_m)
+        if self.switching not in SWITCH_RULES:
+            raise UserError(
+                f"waypoint switching must be one of {', '.join(map(repr, SWITCH_RULES))}, "
+                f"got {self.switching!r}"
+            )
+        if not self.acceptance_radius_m > 0:
+            raise UserError(f"acceptance_radius_m must be > 0 m, got {self.acceptance_radius_m!r}")
+        if not self.lookahead_m > 0:
+            raise UserError(f"lookahead_m must be > 0 m, got {self.lookahead_m!r}")
+        lists = self._as_lists(waypoints_ned_m)
+        n_members = len(lists)
+        width = max([len(w) for w in lists] + [1])
+        wps = np.full((n_members, width, 3), np.nan)
+        for i, w in enumerate(lists):
+            wps[i, : len(w)] = w
+        #: (N, W, 3) waypoints (m, NED), NaN padding beyond ``counts``
+        self.waypoints_ned_m = wps
+        #: (N,) number of waypoints of each member
+        self.counts = np.array([len(w) for w in lists], dtype=int)
+        self.reset()
+
+    @staticmethod
+    def _as_lists(waypoints: Sequence[ArrayLike] | np.ndarray) -> list[np.ndarray]:
+        if isinstance(waypoints, np.ndarray) and waypoints.ndim == 3:
+            raw = [w[np.all(np.isfinite(w), axis=1)] for w in waypoints]
+        else:
+            raw = [np.asarray(w, dtype=float).reshape(-1, 3) for w in waypoints]
+        for i, w in enumerate(raw):
+            if not np.all(np.isfinite(w)):
+                raise UserError(f"waypoints of member {i} contain non-finite values")
+        return raw
+
+    @property
+    def n_members(self) -> int:
+        return self.waypoints_ned_m.shape[0]
+
+    @property
+    def finished(self) -> np.ndarray:
+        """(N,) bool: all waypoints of the member reached (True for members without any)."""
+        return self.index >= self.counts
+
+    def reset(self) -> None:
+        """Back to the first waypoint; clear records."""
+        n, w = self.waypoints_ned_m.shape[:2]
+        self.index = np.zeros(n, dtype=int)
+        self.reached_time_s = np.full((n, w), np.nan)
+        self.miss_distance_m = np.full((n, w), np.nan)
+        self.closest_time_s = np.full((n, w), np.nan)
+        self._leg_start = np.full((n, 3), np.nan)
+        self._last_dir = np.full((n, 3), np.nan)
+        self._prev_pos: np.ndarray | None = None
+        self._prev_t: float | None = None
+
+    def snapshot(self) -> WaypointSnapshot:
+        """A copy of the whole state (index, records, leg and previous position)."""
+        return WaypointSnapshot(
+            index=self.index.copy(),
+            reached_time_s=self.reached_time_s.copy(),
+            miss_distance_m=self.miss_distance_m.copy(),
+            closest_time_s=self.closest_time_s.copy(),
+            leg_start=self._leg_start.copy(),
+            last_dir=self._last_dir.copy(),
+            prev_pos=None if self._prev_pos is None else self._prev_pos.copy(),
+            prev_t=self._prev_t,
+        )
+
+    def restore(self, snap: WaypointSnapshot) -> None:
+        """Put back a state saved by :meth:`snapshot` (copies: the snapshot stays reusable)."""
+        self.index = snap.index.copy()
+        self.reached_time_s = snap.reached_time_s.copy()
+        self.miss_distance_m = snap.miss_distance_m.copy()
+        self.closest_time_s = snap.closest_time_s.copy()
+        self._leg_start = snap.leg_start.copy()
+        self._last_dir = snap.last_dir.copy()
+        self._prev_pos = None if snap.prev_pos is None else snap.prev_pos.copy()
+        self._prev_t = snap.prev_t
+
+    def current(self) -> np.ndarray:
+        """(N, 3) active waypoint (NaN for finished members)."""
+        idx = np.minimum(self.index, self.waypoints_ned_m.shape[1] - 1)
+        wp = self.waypoints_ned_m[np.arange(self.n_members), idx].copy()
+        wp[self.finished] = np.nan
+        return wp
+
+    def update(self, t_s: float, pos_ned_m: ArrayLike) -> np.ndarray:
+        """Advance the sequencing with the positions at time ``t_s``; return the targets (N, 3).
+
+        Parameters
+        ----------
+        t_s : time (s), non-decreasing across calls
+        pos_ned_m : (N, 3) member positions (m, NED)
+
+        Returns
+        -------
+        (N, 3) target of each member (active waypoint, or the point ahead on
+        the extended last leg once finished; NaN for members without waypoints)
+        """
+        pos = as_members(pos_ned_m, 3)
+        if pos.shape[0] != self.n_members:
+            raise ValueError(f"pos_ned_m has {pos.shape[0]} rows for {self.n_members} members")
+        first = self._prev_pos is None
+        if first:
+            self._leg_start = pos.copy()
+        prev = pos if first else self._prev_pos
+        t_prev = t_s if first else self._prev_t
+        radius_m = self.acceptance_radius_m
+        for i in range(self.n_members):
+            p0, p1 = prev[i], pos[i]
+            # several waypoints may be accepted in one update (coincident waypoints)
+            for _ in range(self.counts[i] + 1):
+                k = self.index[i]
+                if k >= self.counts[i]:
+                    break
+                wp = self.waypoints_ned_m[i, k]
+                d_min, s_min = _segment_closest(p0, p1, wp)
+                t_min = t_prev + s_min * (t_s - t_prev)
+                if not (self.miss_distance_m[i, k] <= d_min):
+                    self.miss_distance_m[i, k] = d_min
+                    self.closest_time_s[i, k] = t_min
+                leg = wp - self._leg_start[i]
+                leg_len = np.linalg.norm(leg)
+                in_radius = d_min <= radius_m
+                passed = leg_len > 1e-9 and float(np.dot(p1 - wp, leg)) >= 0.0
+                if self.switching == "radius":
+                    accepted = in_radius
+                elif self.switching == "plane":
+                    accepted = passed or (leg_len <= 1e-9 and in_radius)
+                else:
+                    accepted = in_radius or passed
+                if not accepted:
+                    break
+                self.reached_time_s[i, k] = t_s
+                if leg_len > 1e-9:
+                    self._last_dir[i] = leg / leg_len
+                self._leg_start[i] = wp
+                self.index[i] = k + 1
+                p0 = p1  # the next waypoint's record starts here
+        self._prev_pos = pos.copy()
+        self._prev_t = float(t_s)
+        return self._targets(pos)
+
+    def _targets(self, pos: np.ndarray) -> np.ndarray:
+        wp = self.current()
+        for i in np.flatnonzero(self.finished & (self.counts > 0)):
+            last = self.waypoints_ned_m[i, self.counts[i] - 1]
+            direction = self._last_dir[i]
+            if not np.all(np.isfinite(direction)):
+                direction = np.array([1.0, 0.0, 0.0])  # leg of zero length: keep north
+            s = max(float(np.dot(pos[i] - last, direction)), 0.0)
+            wp[i] = last + direction * (s + self.lookahead_m)
+        return wp
+
+    def summary(self) -> dict[str, list]:
+        """JSON-serialisable per-member records (None for missing values)."""
+
+        def clean(a: np.ndarray, i: int) -> list[float | None]:
+            return [None if not np.isfinite(v) else float(v) for v in a[i, : self.counts[i]]]
+
+        return {
+            "reached_time_s": [clean(self.reached_time_s, i) for i in range(self.n_members)],
+            "miss_distance_m": [clean(self.miss_distance_m, i) for i in range(self.n_members)],
+            "closest_time_s": [clean(self.closest_time_s, i) for i in range(self.n_members)],
+            "finished": [bool(f) for f in self.finished],
+        }
+
+
+def _segment_closest(p0: np.ndarray, p1: np.ndarray, w: np.ndarray) -> tuple[float, float]:
+    """Closest distance from point ``w`` to segment p0-p1 and its parameter s in [0, 1]."""
+    d = p1 - p0
+    dd = float(np.dot(d, d))
+    s = 0.0 if dd <= 0.0 else min(max(float(np.dot(w - p0, d)) / dd, 0.0), 1.0)
+    return float(np.linalg.norm(p0 + s * d - w)), s
