@@ -99,7 +99,7 @@ def test_member_coupling_goes_only_through_same_tick_states():
     x_far = x.copy()
     x_far[1, 0] += 500.0
     off = {"enable_attraction": False, "enable_alignment": False, "enable_repulsion": False}
-    from uav_jsbsim.guidance.formation import FormationParams
+    from uav_jsbsim.guidance.pipeline import FormationParams
 
     m_off = dataclasses.replace(two_member_mission(), formation=FormationParams(**off))
     r0, _, _ = GuidanceLaws(m_off).update(0.0, x)

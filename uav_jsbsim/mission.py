@@ -16,7 +16,7 @@ from typing import Any, Literal
 
 from uav_jsbsim.config import ConfigError, apply_override, build, dumps_toml, parse_override, read_toml
 from uav_jsbsim.errors import UserError
-from uav_jsbsim.guidance.formation import FormationParams
+from uav_jsbsim.guidance.pipeline import FormationParams
 from uav_jsbsim.guidance.settings import GuidanceSettings
 from uav_jsbsim.signals import Signal
 from uav_jsbsim.validate import require as _require
@@ -400,6 +400,11 @@ class Mission:
 
     def _check_members(self) -> None:
         n = len(self.members)
+        _require(
+            self.formation.leader_index is None,
+            "formation.leader_index is the Python API's shorthand; in a mission give each follower "
+            "members[i].leader and members[i].slot_offset_m",
+        )
         names = self.member_names()
         seen: dict[str, int] = {}
         for i, name in enumerate(names):

@@ -14,13 +14,11 @@ value that was never computed.
 
 from __future__ import annotations
 
-import dataclasses
-
 import numpy as np
 
 from uav_jsbsim.control.base import Reference
-from uav_jsbsim.guidance.formation import FormationGuidance
-from uav_jsbsim.guidance.los import WaypointManager
+from uav_jsbsim.guidance.pipeline import FormationGuidance
+from uav_jsbsim.guidance.waypoints import WaypointManager
 from uav_jsbsim.mission import Mission
 
 __all__ = ["GuidanceLaws", "GuidanceReferences", "SignalReferences"]
@@ -82,9 +80,8 @@ class GuidanceLaws:
     def __init__(self, mission: Mission) -> None:
         g = mission.guidance
         fp = mission.formation
-        leaders = {m.leader for m in mission.members if m.leader is not None}
-        if fp.leader_index is None and len(leaders) == 1:
-            fp = dataclasses.replace(fp, leader_index=next(iter(leaders)))
+        # Each follower keeps its slot on its own leader (chains allowed; cycles are refused by the mission).
+        leaders = tuple(m.leader for m in mission.members)
         slots = None
         if any(m.slot_offset_m is not None for m in mission.members):
             slots = np.array([m.slot_offset_m or (0.0, 0.0, 0.0) for m in mission.members], dtype=float)
@@ -97,7 +94,8 @@ class GuidanceLaws:
         obs = np.array([o.position_m for o in mission.obstacles], dtype=float).reshape(-1, 3)
         radii = np.array([o.safety_radius_m for o in mission.obstacles], dtype=float)
         self.guidance = FormationGuidance(
-            self.manager, g.los_params(), fp, slots_m=slots,
+            self.manager, g.los_params(), fp, leaders=leaders if any(x is not None for x in leaders) else None,
+            slots_m=slots,
             obstacles_ned_m=obs if len(obs) else None, obstacle_radius_m=radii if len(radii) else None,
             airspeed_m_s=np.array([m.airspeed_m_s for m in mission.members]),
         )  # fmt: skip

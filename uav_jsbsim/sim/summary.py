@@ -16,7 +16,7 @@ import numpy as np
 import pandas as pd
 
 from uav_jsbsim.mission import Mission, mission_to_toml_dict
-from uav_jsbsim.sim.metrics import compute_metrics, settling_time
+from uav_jsbsim.sim.metrics import compute_metrics, formation_metrics, settling_time
 
 #: Band for "settled" and "steady" attitude errors (rad): the paper's 0.01 rad.
 ATTITUDE_BAND_RAD = 0.01
@@ -172,23 +172,21 @@ def _metrics_and_plots(summary: dict, log: pd.DataFrame, mission: Mission, refer
     geo = _geometry(mission)
     fp = mission.formation
     names = mission.member_names()
-    leaders = {m.leader for m in mission.members if m.leader is not None}
-    leader = names[next(iter(leaders))] if len(leaders) == 1 else None
-    slots = None
-    if leader is not None:
-        slots = {n: np.asarray(m.slot_offset_m, dtype=float)
-                 for n, m in zip(names, mission.members, strict=True) if m.slot_offset_m is not None}  # fmt: skip
     metrics = compute_metrics(
         log,
         waypoints_ned_m=geo["waypoints_ned_m"] if kind == "waypoints" else None,
         acceptance_radius_m=geo["acceptance_radius_m"],
         obstacles_ned_m=geo["obstacles_ned_m"],
         safety_radius_m=geo["safety_radius_m"],
-        leader=leader,
-        slots_m=slots,
-        slot_frame=fp.slot_frame,
         min_separation_m=fp.min_separation_m,
     )
+    # Slot errors: each follower against its own leader (leader chains allowed).
+    for li in sorted({m.leader for m in mission.members if m.leader is not None}):
+        slots = {n: np.asarray(m.slot_offset_m, dtype=float)
+                 for n, m in zip(names, mission.members, strict=True) if m.leader == li}  # fmt: skip
+        metrics.setdefault("formation", {}).update(
+            formation_metrics(log, names[li], slots, slot_frame=fp.slot_frame)
+        )
     if stats.get("solve_time_s") or "mpc_status" in log:
         metrics["mpc"] = stats  # counted per member and control tick, not per logged row
     summary["metrics"] = metrics
