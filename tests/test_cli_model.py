@@ -139,8 +139,10 @@ def test_bad_inputs_file_is_refused_clearly(case, tmp_path, capsys):
 def test_unknown_aircraft_and_untrimmable_airspeed_are_one_line_errors(tmp_path):
     r = run_cli("trim", "--aircraft", "cessna999", cwd=tmp_path)
     assert r.returncode == 2 and "unknown aircraft 'cessna999'" in r.stderr and "Traceback" not in r.stderr
-    r = run_cli("trim", "--backend", "twin", "--airspeed", "6", cwd=tmp_path)
+    r = run_cli("trim", "--backend", "twin", "--airspeed", "12", cwd=tmp_path)  # in range, below stall
     assert r.returncode == 2 and "did not converge" in r.stderr and "residual" in r.stderr
-    assert "Traceback" not in r.stderr
+    assert "12 m/s, 1000 m above MSL" in r.stderr and "Traceback" not in r.stderr
+    r = run_cli("trim", "--backend", "twin", "--airspeed", "6", cwd=tmp_path)  # out of range: refused
+    assert r.returncode == 2 and "--airspeed: must be within [10, 60] m/s" in r.stderr
     r = run_cli("trim", "--airspeed", "-3", cwd=tmp_path)
     assert r.returncode == 2 and "--airspeed" in r.stderr

@@ -1,7 +1,9 @@
 """``uav-jsbsim`` command line: trim, modes, crosscheck, run, reproduce.
 
-Errors a user can cause end in one line on stderr and exit code 2; a failed
-cross-check or a mission that did not complete exits 1.
+Errors a user can cause end in one line on stderr and exit code 2 (argparse's
+own errors too); a failed cross-check or a mission that did not complete exits
+1. Every option is checked before anything flies: numbers against the ranges
+below, the aircraft against the JSBSim root, an inputs file row by row.
 """
 
 from __future__ import annotations
@@ -10,53 +12,110 @@ import argparse
 import json
 import math
 import sys
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 
 from uav_jsbsim.errors import UserError
 
 EXIT_OK, EXIT_FAILED, EXIT_USAGE = 0, 1, 2
+PROG = "uav-jsbsim"
 
 
-def _positive(name: str):
+def _version() -> str:
+    from importlib.metadata import PackageNotFoundError, version
+
+    try:
+        return version("uav-jsbsim")
+    except PackageNotFoundError:  # pragma: no cover - a source tree that was never installed
+        return "unknown (not installed)"
+
+
+class _HelpFormatter(argparse.ArgumentDefaultsHelpFormatter):
+    """Shows each option's default, except where there is none (required or unset options)."""
+
+    def _get_help_string(self, action: argparse.Action) -> str | None:
+        if action.default is None or action.required:
+            return action.help
+        return super()._get_help_string(action)
+
+
+class _Parser(argparse.ArgumentParser):
+    """An ArgumentParser whose errors are one line (and whose help shows defaults)."""
+
+    def __init__(self, *args, **kwargs) -> None:
+        kwargs.setdefault("formatter_class", _HelpFormatter)
+        super().__init__(*args, **kwargs)
+
+    def error(self, message: str):  # type: ignore[override]
+        self.exit(EXIT_USAGE, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
+
+
+# argparse prefixes a type function's message with "argument --name: ".
+def _number(text: str) -> float:
+    try:
+        return float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"must be a number, got '{text}'") from None
+
+
+def _positive(text: str) -> float:
+    v = _number(text)
+    if not math.isfinite(v) or v <= 0:
+        raise argparse.ArgumentTypeError(f"must be a positive finite number, got '{text}'")
+    return v
+
+
+def _within(bounds: tuple[float, float], unit: str, why: str = "") -> Callable[[str], float]:
+    lo, hi = bounds
+
     def conv(text: str) -> float:
-        try:
-            v = float(text)
-        except ValueError:
-            raise argparse.ArgumentTypeError(f"{name} must be a number, got '{text}'") from None
-        if not math.isfinite(v) or v <= 0:
-            raise argparse.ArgumentTypeError(f"{name} must be a positive finite number, got '{text}'")
+        v = _number(text)
+        if not lo <= v <= hi:  # also refuses NaN
+            why_ = f" ({why})" if why else ""
+            raise argparse.ArgumentTypeError(f"must be within [{lo:g}, {hi:g}] {unit}{why_}, got '{text}'")
         return v
 
     return conv
 
 
-def _finite(name: str):
-    def conv(text: str) -> float:
-        try:
-            v = float(text)
-        except ValueError:
-            raise argparse.ArgumentTypeError(f"{name} must be a number, got '{text}'") from None
-        if not math.isfinite(v):
-            raise argparse.ArgumentTypeError(f"{name} must be finite, got '{text}'")
-        return v
+def _add_flight_condition(p: argparse.ArgumentParser, *, backend: bool = True) -> None:
+    from uav_jsbsim.analysis.trim import TRIM_AIRSPEED_RANGE_M_S
+    from uav_jsbsim.model.atmosphere import ALTITUDE_RANGE_M, TEMPERATURE_OFFSET_RANGE_K
 
-    return conv
-
-
-def _add_flight_condition(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--backend", choices=("jsbsim", "twin"), default="jsbsim", help="model to use")
-    p.add_argument("--aircraft", default="aerosonde", help="aircraft under aircraft/ (default aerosonde)")
-    p.add_argument("--airspeed", type=_positive("--airspeed"), default=25.0, help="true airspeed, m/s")
-    p.add_argument("--altitude", type=_finite("--altitude"), default=1000.0, help="altitude above MSL, m")
+    if backend:
+        p.add_argument("--backend", choices=("jsbsim", "twin"), default="jsbsim", help="model to use")
+    p.add_argument("--aircraft", default="aerosonde", help="aircraft under the JSBSim root's aircraft/")
     p.add_argument(
-        "--temperature-offset", type=_finite("--temperature-offset"), default=0.0,
-        help="offset to the standard-atmosphere temperature, K",
+        "--airspeed", type=_within(TRIM_AIRSPEED_RANGE_M_S, "m/s"), default=25.0,
+        help=f"true airspeed, m/s, within [{TRIM_AIRSPEED_RANGE_M_S[0]:g}, {TRIM_AIRSPEED_RANGE_M_S[1]:g}]",
     )  # fmt: skip
-    p.add_argument("--earth", choices=("flat", "wgs84"), default="flat", help="JSBSim earth model")
+    p.add_argument(
+        "--altitude", type=_within(ALTITUDE_RANGE_M, "m", "the 1976 standard atmosphere"),
+        default=1000.0,
+        help=f"altitude above MSL, m, within [{ALTITUDE_RANGE_M[0]:g}, {ALTITUDE_RANGE_M[1]:g}]",
+    )  # fmt: skip
+    p.add_argument(
+        "--temperature-offset",
+        type=_within(TEMPERATURE_OFFSET_RANGE_K, "K", "Earth's recorded extremes"),
+        default=0.0,
+        help="offset to the standard-atmosphere temperature, K, within "
+        f"[{TEMPERATURE_OFFSET_RANGE_K[0]:g}, {TEMPERATURE_OFFSET_RANGE_K[1]:g}]",
+    )
+    p.add_argument(
+        "--earth", choices=("flat", "wgs84"), default=None,
+        help="JSBSim's earth model (the twin's earth is flat; default: flat)",
+    )  # fmt: skip
     p.add_argument("--json", action="store_true", help="print one JSON object")
 
 
+def _earth(args: argparse.Namespace) -> str:
+    """The earth model, refusing it for the twin (which has one earth: the flat one)."""
+    if getattr(args, "backend", "jsbsim") == "twin" and args.earth is not None:
+        raise UserError("--earth applies to the JSBSim backend only; the twin flies the flat earth")
+    return args.earth or "flat"
+
+
 def _backend(args: argparse.Namespace):
+    earth = _earth(args)
     if args.backend == "jsbsim":
         from uav_jsbsim.backends.jsbsim_backend import EarthOptions, JSBSimBackend
 
@@ -64,25 +123,24 @@ def _backend(args: argparse.Namespace):
             1,
             aircraft=args.aircraft,
             earth=EarthOptions(
-                model=args.earth, h_ref_m=args.altitude, temperature_offset_K=args.temperature_offset
+                model=earth, h_ref_m=args.altitude, temperature_offset_K=args.temperature_offset
             ),
         )
     from uav_jsbsim.backends.twin_backend import TwinBackend
-    from uav_jsbsim.model.params import load_params
     from uav_jsbsim.model.twin import Environment
 
     return TwinBackend(
         1,
-        params=load_params(args.aircraft),
+        aircraft=args.aircraft,
         env=Environment(h_ref_m=args.altitude, temperature_offset_K=args.temperature_offset),
     )
 
 
-def _trim(args: argparse.Namespace):
+def _trim(args: argparse.Namespace, backend=None):
     from uav_jsbsim.analysis.trim import trim
 
     return trim(
-        _backend(args), args.airspeed, altitude_m=args.altitude,
+        backend or _backend(args), args.airspeed, altitude_m=args.altitude,
         temperature_offset_K=args.temperature_offset, name=args.backend,
     )  # fmt: skip
 
@@ -94,7 +152,7 @@ def cmd_trim(args: argparse.Namespace) -> int:
         print(json.dumps(d))
     else:
         print(
-            f"Trim on {args.backend}: V_T {tr.airspeed_m_s:g} m/s at {tr.altitude_m:g} m, "
+            f"Trim on {args.backend} ({args.aircraft}): V_T {tr.airspeed_m_s:g} m/s at {tr.altitude_m:g} m, "
             f"dT {tr.temperature_offset_K:g} K"
         )
         for k in (
@@ -115,9 +173,7 @@ def cmd_modes(args: argparse.Namespace) -> int:
     from uav_jsbsim.analysis.modes import linearise, rigid_body_modes
 
     backend = _backend(args)
-    from uav_jsbsim.analysis.trim import trim
-
-    tr = trim(backend, args.airspeed, altitude_m=args.altitude, temperature_offset_K=args.temperature_offset)
+    tr = _trim(args, backend)
     a, _ = linearise(backend, tr)
     modes = rigid_body_modes(a)
     if args.json:
@@ -125,7 +181,10 @@ def cmd_modes(args: argparse.Namespace) -> int:
             json.dumps({"backend": args.backend, "trim": tr.as_dict(), "modes": [m.as_dict() for m in modes]})
         )
     else:
-        print(f"Rigid-body modes on {args.backend} at {args.airspeed:g} m/s, {args.altitude:g} m:")
+        print(
+            f"Rigid-body modes on {args.backend} ({args.aircraft}) at {args.airspeed:g} m/s, "
+            f"{args.altitude:g} m:"
+        )
         print(f"  {'mode':14s} {'eigenvalue (1/s)':>26s} {'wn (rad/s)':>11s} {'zeta':>8s}")
         for m in modes:
             eig = f"{m.real:.4f} ± {m.imag:.4f}j" if m.imag else f"{m.real:.4f}"
@@ -134,21 +193,33 @@ def cmd_modes(args: argparse.Namespace) -> int:
 
 
 def cmd_crosscheck(args: argparse.Namespace) -> int:
-    from uav_jsbsim.analysis.crosscheck import Tolerances, read_inputs, run_crosscheck, write_crosscheck
+    from uav_jsbsim.analysis.crosscheck import (
+        Tolerances,
+        crosscheck_steps,
+        read_inputs,
+        run_crosscheck,
+        write_crosscheck,
+    )
     from uav_jsbsim.model.params import load_params
 
-    inputs = read_inputs(args.inputs, load_params("aerosonde")) if args.inputs else None
+    # Everything the user gave is checked before anything flies.
+    earth = _earth(args)
+    crosscheck_steps(args.duration, args.dt)
+    params = load_params(args.aircraft)
+    inputs = read_inputs(args.inputs, params, duration_s=args.duration) if args.inputs else None
     tol = Tolerances(args.tol_position, args.tol_airspeed, args.tol_angle, args.tol_rate)
     res = run_crosscheck(
-        airspeed_m_s=args.airspeed, altitude_m=args.altitude, temperature_offset_K=args.temperature_offset,
-        duration_s=args.duration, dt_s=args.dt, earth=args.earth, inputs=inputs, tolerances=tol,
+        aircraft=args.aircraft, airspeed_m_s=args.airspeed, altitude_m=args.altitude,
+        temperature_offset_K=args.temperature_offset, duration_s=args.duration, dt_s=args.dt, earth=earth,
+        inputs=inputs, tolerances=tol,
     )  # fmt: skip
+    # TODO(out-dir): check --out (the shared output-folder module) before flying, not here.
     summary = write_crosscheck(res, args.out)
     if args.json:
         print(json.dumps(summary))
     else:
         print(
-            f"Cross-check twin vs JSBSim ({args.earth} earth), {args.duration:g} s "
+            f"Cross-check twin vs JSBSim ({args.aircraft}, {earth} earth), {args.duration:g} s "
             f"at dt {args.dt:g} s -> {args.out}"
         )
         print(f"  {'column':10s} {'max |err|':>11s} {'rms':>11s} {'tolerance':>10s}")
@@ -160,11 +231,14 @@ def cmd_crosscheck(args: argparse.Namespace) -> int:
 
 
 def build_parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(
-        prog="uav-jsbsim",
+    from uav_jsbsim.analysis.crosscheck import DT_RANGE_S, MAX_STEPS
+
+    p = _Parser(
+        prog=PROG,
         description="UAV formation flight with dynamic inversion + MPC on JSBSim, and its Python twin.",
     )
-    sub = p.add_subparsers(dest="command", required=True)
+    p.add_argument("--version", action="version", version=f"%(prog)s {_version()}")
+    sub = p.add_subparsers(dest="command", required=True, metavar="COMMAND")
 
     t = sub.add_parser("trim", help="wings-level straight and level trim")
     _add_flight_condition(t)
@@ -174,18 +248,37 @@ def build_parser() -> argparse.ArgumentParser:
     _add_flight_condition(m)
     m.set_defaults(func=cmd_modes)
 
-    c = sub.add_parser("crosscheck", help="fly the twin and JSBSim with the same inputs and compare")
-    _add_flight_condition(c)
-    c.add_argument("--inputs", help="CSV: t_s,aileron_rad,elevator_rad,rudder_rad,throttle (absolute, ZOH)")
-    c.add_argument("--duration", type=_positive("--duration"), default=20.0, help="s (default 20)")
-    c.add_argument("--dt", type=_positive("--dt"), default=0.005, help="step, s (default 0.005)")
-    c.add_argument("--out", required=True, help="output folder")
-    c.add_argument("--tol-position", type=_positive("--tol-position"), default=0.5, help="m (default 0.5)")
-    c.add_argument(
-        "--tol-airspeed", type=_positive("--tol-airspeed"), default=0.05, help="m/s (default 0.05)"
+    c = sub.add_parser(
+        "crosscheck",
+        help="fly the twin and JSBSim with the same inputs and compare",
+        description="Fly the twin and JSBSim from JSBSim's trim with the same commands and compare "
+        "their states (both models load --aircraft).",
     )
-    c.add_argument("--tol-angle", type=_positive("--tol-angle"), default=2e-3, help="rad (default 2e-3)")
-    c.add_argument("--tol-rate", type=_positive("--tol-rate"), default=1e-2, help="rad/s (default 1e-2)")
+    _add_flight_condition(c, backend=False)
+    c.add_argument(
+        "--inputs",
+        help="CSV with exactly the columns t_s,aileron_rad,elevator_rad,rudder_rad,throttle (absolute "
+        "commands, held from each t_s on; trim before the first); default: built-in doublets and multi-sines",
+    )
+    c.add_argument(
+        "--duration", type=_positive, default=20.0,
+        help=f"s; a whole number of --dt steps, at most {MAX_STEPS:,} steps",
+    )  # fmt: skip
+    c.add_argument(
+        "--dt", type=_within(DT_RANGE_S, "s"), default=0.005,
+        help=f"step, s, within [{DT_RANGE_S[0]:g}, {DT_RANGE_S[1]:g}]",
+    )  # fmt: skip
+    c.add_argument("--out", required=True, help="output folder")
+    c.add_argument(
+        "--tol-position", type=_positive, default=0.5, help="largest |JSBSim - twin| in x, y, z, m"
+    )
+    c.add_argument("--tol-airspeed", type=_positive, default=0.05, help="largest |JSBSim - twin| in V_T, m/s")
+    c.add_argument(
+        "--tol-angle", type=_positive, default=2e-3, help="largest |JSBSim - twin| in an angle, rad"
+    )
+    c.add_argument(
+        "--tol-rate", type=_positive, default=1e-2, help="largest |JSBSim - twin| in p, q, r, rad/s"
+    )
     c.set_defaults(func=cmd_crosscheck)
 
     try:
@@ -206,10 +299,11 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         return int(args.func(args))
     except UserError as exc:
-        print(f"uav-jsbsim {args.command}: error: {exc}", file=sys.stderr)
+        message = " ".join(str(exc).split())  # one line, whatever the message held
+        print(f"{PROG} {args.command}: error: {message}", file=sys.stderr)
         return EXIT_USAGE
     except KeyboardInterrupt:
-        print(f"uav-jsbsim {args.command}: interrupted", file=sys.stderr)
+        print(f"{PROG} {args.command}: interrupted", file=sys.stderr)
         return 130
 
 

@@ -8,6 +8,7 @@ minus twin, heading wrapped to (-pi, pi]).
 
 from __future__ import annotations
 
+import io
 import json
 import math
 import time
@@ -21,11 +22,46 @@ from uav_jsbsim.analysis.trim import Trim, trim
 from uav_jsbsim.backends.jsbsim_backend import EarthOptions, JSBSimBackend
 from uav_jsbsim.backends.twin_backend import TwinBackend
 from uav_jsbsim.errors import UserError
+from uav_jsbsim.model.atmosphere import check_altitude
 from uav_jsbsim.model.params import AircraftParams
 from uav_jsbsim.model.twin import Environment
 from uav_jsbsim.state import COMMAND_NAMES, PSI, STATE_NAMES
 
 INPUT_COLUMNS = ("t_s", "aileron_rad", "elevator_rad", "rudder_rad", "throttle")
+#: Step sizes (s) a cross-check accepts: the mission files' coarsest step (0.05 s) down to
+#: 0.1 ms (finer steps only multiply the step count).
+DT_RANGE_S = (1e-4, 0.05)
+#: Most steps a cross-check flies. It keeps both trajectories and their difference in memory
+#: and writes them to one CSV: measured at 1e5 steps (500 s at 5 ms), 2.0 kB of memory and
+#: 0.7 kB of CSV per step and 14 s of wall time. So this bound is about 1.2 GB, 350 MB of
+#: CSV and a minute or so; 2500 s at the default 5 ms.
+MAX_STEPS = 500_000
+#: Largest inputs file read (bytes); 1e6 rows of five numbers fit in about 60 MB.
+MAX_INPUTS_BYTES = 100_000_000
+
+
+def crosscheck_steps(duration_s: float, dt_s: float) -> int:
+    """Number of steps of a cross-check, or a UserError naming --duration / --dt and the bound."""
+    lo, hi = DT_RANGE_S
+    if not lo <= dt_s <= hi:
+        raise UserError(f"--dt must be within [{lo:g}, {hi:g}] s, got {dt_s!r}")
+    if not math.isfinite(duration_s) or duration_s <= 0:
+        raise UserError(f"--duration must be a positive number of seconds, got {duration_s!r}")
+    ratio = duration_s / dt_s
+    n = round(ratio)
+    if n < 1:
+        raise UserError(f"--duration {duration_s:g} s is shorter than one --dt step ({dt_s:g} s)")
+    if n > MAX_STEPS:
+        raise UserError(
+            f"--duration {duration_s:g} s at --dt {dt_s:g} s is {n:.3g} steps, more than the "
+            f"{MAX_STEPS:,} a cross-check holds; shorten --duration or lengthen --dt"
+        )
+    if abs(ratio - n) > 1e-6 * max(1.0, ratio):
+        raise UserError(
+            f"--duration {duration_s:g} s is not a whole number of --dt {dt_s:g} s steps ({ratio:.6g}); "
+            f"use --duration {n * dt_s:g}"
+        )
+    return n
 
 
 @dataclass(frozen=True)
@@ -87,41 +123,81 @@ def builtin_inputs(tr: Trim, duration_s: float) -> pd.DataFrame:
     return pd.DataFrame({"t_s": t, **{c: u[:, i] for i, c in enumerate(INPUT_COLUMNS[1:])}})
 
 
-def read_inputs(path: str | Path, params: AircraftParams) -> pd.DataFrame:
-    """Read and validate a control-history CSV (t_s, aileron_rad, elevator_rad, rudder_rad, throttle)."""
+def read_inputs(path: str | Path, params: AircraftParams, *, duration_s: float | None = None) -> pd.DataFrame:
+    """Read and validate a control-history CSV (t_s, aileron_rad, elevator_rad, rudder_rad, throttle).
+
+    Exactly those columns (any order); every cell a finite number; ``t_s`` >= 0
+    and strictly increasing; every command within the aircraft's limits; with
+    ``duration_s``, the first row before the end of the run (else no row would
+    act). Each problem is one :class:`UserError` naming the file, the row and
+    the column.
+    """
     path = Path(path)
     if not path.is_file():
-        raise UserError(f"inputs file {path} does not exist")
-    try:
-        df = pd.read_csv(path)
-    except Exception as exc:  # pandas raises several types for malformed text
-        raise UserError(f"inputs file {path} is not a readable CSV ({exc})") from exc
-    missing = [c for c in INPUT_COLUMNS if c not in df.columns]
-    if missing:
+        raise UserError(f"inputs file {path} does not exist (or is not a file)")
+    size = path.stat().st_size
+    if size > MAX_INPUTS_BYTES:
         raise UserError(
-            f"inputs file {path} lacks column(s) {missing}; it needs the header "
+            f"inputs file {path} is {size / 1e6:.0f} MB; the limit is {MAX_INPUTS_BYTES / 1e6:.0f} MB"
+        )
+    try:
+        text = path.read_bytes().decode("utf-8-sig")
+    except UnicodeDecodeError as exc:
+        raise UserError(
+            f"inputs file {path} is not UTF-8 text (byte {exc.object[exc.start]:#04x} at offset "
+            f"{exc.start}); save it as UTF-8 CSV"
+        ) from None
+    except OSError as exc:
+        raise UserError(f"inputs file {path} cannot be read ({exc.strerror or exc})") from None
+    if not text.strip():
+        raise UserError(
+            f"inputs file {path} is empty; it needs the header {','.join(INPUT_COLUMNS)} and rows"
+        )
+    try:
+        df = pd.read_csv(io.StringIO(text), dtype=str, keep_default_na=False, skipinitialspace=True)
+    except Exception as exc:  # pandas raises several types for malformed text
+        reason = " ".join(str(exc).split())
+        raise UserError(f"inputs file {path} is not a readable CSV ({reason})") from None
+    cols = [str(c).strip() for c in df.columns]
+    df.columns = cols
+    missing = [c for c in INPUT_COLUMNS if c not in cols]
+    extra = [c for c in cols if c not in INPUT_COLUMNS]
+    if missing or extra:
+        what = f"lacks column(s) {missing}" if missing else f"has unknown column(s) {extra}"
+        raise UserError(
+            f"inputs file {path} {what}; it needs exactly the header "
             f"{','.join(INPUT_COLUMNS)} (absolute commands, rad and 0..1)"
         )
     if df.empty:
-        raise UserError(f"inputs file {path} has no rows")
+        raise UserError(f"inputs file {path} has a header but no rows")
     for c in INPUT_COLUMNS:
-        vals = pd.to_numeric(df[c], errors="coerce")
-        bad = vals.isna() | ~np.isfinite(vals.to_numpy(dtype=float, na_value=np.nan))
+        vals = pd.to_numeric(df[c].str.strip(), errors="coerce").to_numpy(dtype=float, na_value=np.nan)
+        bad = ~np.isfinite(vals)
         if bad.any():
-            row = int(np.flatnonzero(bad.to_numpy())[0])
+            row = int(np.flatnonzero(bad)[0])
             raise UserError(
-                f"inputs file {path}: column {c} has a missing, NaN or non-numeric value "
+                f"inputs file {path}: column {c} has a missing, NaN, infinite or non-numeric value "
                 f"at data row {row + 1} ({df[c].iloc[row]!r}); every cell must be a finite number"
             )
-        df[c] = vals.astype(float)
-    dt = np.diff(df["t_s"].to_numpy())
+        df[c] = vals
+    t = df["t_s"].to_numpy()
+    if t[0] < 0:
+        raise UserError(
+            f"inputs file {path}: t_s starts at {t[0]:g} s; times count from 0 s, the start of the run"
+        )
+    dt = np.diff(t)
     if np.any(dt <= 0):
         row = int(np.flatnonzero(dt <= 0)[0]) + 1
         raise UserError(
-            f"inputs file {path}: t_s must be strictly increasing, but row {row + 1} "
-            f"(t_s={df['t_s'].iloc[row]}) does not come after row {row} (t_s={df['t_s'].iloc[row - 1]})"
+            f"inputs file {path}: t_s must be strictly increasing, but data row {row + 1} "
+            f"(t_s={t[row]:g}) does not come after data row {row} (t_s={t[row - 1]:g})"
         )
-    for name, col in zip(("aileron", "elevator", "rudder", "throttle"), INPUT_COLUMNS[1:], strict=False):
+    if duration_s is not None and t[0] >= duration_s:
+        raise UserError(
+            f"inputs file {path}: its first row is at t_s={t[0]:g} s, after the run ends "
+            f"(--duration {duration_s:g} s), so no row would act"
+        )
+    for name, col in zip(("aileron", "elevator", "rudder", "throttle"), INPUT_COLUMNS[1:], strict=True):
         lo, hi = params.limits[name]
         v = df[col].to_numpy()
         out = (v < lo - 1e-12) | (v > hi + 1e-12)
@@ -147,6 +223,7 @@ def command_schedule(inputs: pd.DataFrame, u_trim: np.ndarray, dt_s: float, n_st
 
 def run_crosscheck(
     *,
+    aircraft: str = "aerosonde",
     airspeed_m_s: float = 25.0,
     altitude_m: float = 1000.0,
     temperature_offset_K: float = 0.0,
@@ -156,24 +233,25 @@ def run_crosscheck(
     inputs: pd.DataFrame | None = None,
     tolerances: Tolerances | None = None,
 ) -> CrosscheckResult:
-    """Fly both backends from JSBSim's trim with the same commands and compare."""
-    if duration_s <= 0 or not math.isfinite(duration_s):
-        raise UserError(f"--duration must be a positive number of seconds, got {duration_s}")
-    if dt_s <= 0 or not math.isfinite(dt_s):
-        raise UserError(f"--dt must be a positive number of seconds, got {dt_s}")
+    """Fly both backends (both loading ``aircraft``) from JSBSim's trim with the same commands; compare."""
+    n = crosscheck_steps(duration_s, dt_s)
+    check_altitude(altitude_m, "--altitude")
     tol = tolerances or Tolerances()
     jsb = JSBSimBackend(
         1,
         dt_s,
+        aircraft=aircraft,
         earth=EarthOptions(model=earth, h_ref_m=altitude_m, temperature_offset_K=temperature_offset_K),
     )
     twin = TwinBackend(
-        1, dt_s, env=Environment(h_ref_m=altitude_m, temperature_offset_K=temperature_offset_K)
+        1,
+        dt_s,
+        params=jsb.params,
+        env=Environment(h_ref_m=altitude_m, temperature_offset_K=temperature_offset_K),
     )
     tr = trim(
         jsb, airspeed_m_s, altitude_m=altitude_m, temperature_offset_K=temperature_offset_K, name="jsbsim"
     )
-    n = round(duration_s / dt_s)
     if inputs is None:
         inputs = builtin_inputs(tr, duration_s)
     u = command_schedule(inputs, tr.command(), dt_s, n)
@@ -207,6 +285,7 @@ def run_crosscheck(
     tols = {c: tol.for_column(c) for c in STATE_NAMES}
     passed = all(max_err[c] <= tols[c] for c in STATE_NAMES)
     info = {
+        "aircraft": aircraft,
         "airspeed_m_s": airspeed_m_s,
         "altitude_m": altitude_m,
         "temperature_offset_K": temperature_offset_K,
@@ -225,6 +304,7 @@ def write_crosscheck(result: CrosscheckResult, out_dir: str | Path) -> dict:
     from uav_jsbsim.analysis.crosscheck_plot import plot_crosscheck
 
     out = Path(out_dir)
+    # TODO(out-dir): the shared output-folder module owns --out (checked before flying, a lock).
     out.mkdir(parents=True, exist_ok=True)
     result.frame.to_csv(out / "crosscheck.csv", index=False, float_format="%.10g")
     plot_crosscheck(result.frame, out / "crosscheck.png", result.tolerances)

@@ -13,6 +13,7 @@ is JSBSim's trim.
 
 from __future__ import annotations
 
+import math
 from dataclasses import asdict, dataclass
 
 import numpy as np
@@ -25,6 +26,19 @@ from uav_jsbsim.state import ALPHA, BETA, N_STATE, THETA, VT, P, Q, R
 _RESIDUAL_COLS = (VT, BETA, ALPHA, P, Q, R)
 #: A trim counts as converged when the largest acceleration residual is below this.
 TRIM_TOLERANCE = 1e-8
+#: Airspeeds (m/s) a trim is attempted at: the range the mission files accept for a
+#: member's airspeed. Below it a small UAV is stalled, above it beyond any small
+#: airframe's dive speed (and the derivative of V_T divides by V_T).
+TRIM_AIRSPEED_RANGE_M_S = (10.0, 60.0)
+# Where the shipped aerosonde trims, measured with the twin in 1 m/s steps over the
+# airspeed range (tests/test_cli_model.py re-measures the sea-level ends).
+_AEROSONDE_ENVELOPE = (
+    "the aerosonde trims at about 16-37 m/s at sea level, 17-37 m/s at 1000 m, 21-37 m/s at "
+    "5000 m, 28-36 m/s at 10000 m and nowhere above about 13 km"
+)
+# Stands in for a non-finite acceleration (e.g. no air at all) so that the solver backs
+# away from it instead of stopping; never a converged residual.
+_NOT_FINITE = 1e6
 
 
 @dataclass(frozen=True)
@@ -94,21 +108,29 @@ def trim(
         When the accelerations cannot be driven below :data:`TRIM_TOLERANCE`
         within the control limits (the message carries the residual).
     """
-    if not np.isfinite(airspeed_m_s) or airspeed_m_s <= 0:
-        raise UserError(f"airspeed must be a positive number of m/s, got {airspeed_m_s}")
+    lo_v, hi_v = TRIM_AIRSPEED_RANGE_M_S
+    if not lo_v <= airspeed_m_s <= hi_v:  # also refuses NaN
+        raise UserError(f"airspeed must be within [{lo_v:g}, {hi_v:g}] m/s, got {airspeed_m_s!r}")
     lim = backend.params.limits
     lo = np.array([-0.4, -0.5, lim["elevator"][0], lim["aileron"][0], lim["rudder"][0], lim["throttle"][0]])
     hi = np.array([0.4, 0.5, lim["elevator"][1], lim["aileron"][1], lim["rudder"][1], lim["throttle"][1]])
+    saw_not_finite = False
 
     def residual(z: np.ndarray) -> np.ndarray:
+        nonlocal saw_not_finite
         x, u = _assemble(z, airspeed_m_s, z_down_m)
-        xdot = backend.derivatives(x, u)[0]
-        return xdot[list(_RESIDUAL_COLS)]
+        with np.errstate(all="ignore"):
+            r = backend.derivatives(x, u)[0][list(_RESIDUAL_COLS)]
+        if not np.all(np.isfinite(r)):
+            saw_not_finite = True
+            r = np.where(np.isfinite(r), r, _NOT_FINITE)
+        return r
 
     z0 = np.array([0.05, 0.0, 0.0, 0.0, 0.0, 0.5])
     best = None
     # A second start from a higher throttle helps at the edges of the envelope.
     for start in (z0, np.array([0.15, 0.0, -0.1, 0.0, 0.0, 0.9])):
+        start = np.clip(start, lo, hi)
         sol = least_squares(
             residual, start, bounds=(lo, hi), xtol=1e-15, ftol=1e-15, gtol=1e-15, max_nfev=400,
             x_scale=np.array([0.1, 0.1, 0.1, 0.1, 0.1, 0.5]),
@@ -120,15 +142,27 @@ def trim(
             break
     z, res = best
     if not res < TRIM_TOLERANCE:
+        where = f"{airspeed_m_s:g} m/s"
+        if altitude_m is not None:
+            where += f", {altitude_m:g} m above MSL"
+        where += f", temperature offset {temperature_offset_K:g} K"
+        if saw_not_finite and res >= _NOT_FINITE:
+            raise TrimError(
+                f"trim failed at {where}: the model's accelerations are not finite there (no usable "
+                "air?). Trim at a lower altitude, within the aircraft's envelope.",
+                residual=math.inf,
+            )
         names = ("alpha", "beta", "elevator", "aileron", "rudder", "throttle")
         at_limit = [
             n for n, v, a, b in zip(names, z, lo, hi, strict=True) if np.isclose(v, a) or np.isclose(v, b)
         ]
         hint = f" ({', '.join(at_limit)} at its limit)" if at_limit else ""
+        envelope = "try another airspeed or a lower altitude"
+        if backend.params.name == "aerosonde":
+            envelope = f"{_AEROSONDE_ENVELOPE}; {envelope}"
         raise TrimError(
-            f"trim did not converge at {airspeed_m_s:g} m/s: largest acceleration residual {res:.3g}"
-            f"{hint}. The airframe cannot hold level flight there; try an airspeed between about "
-            "15 and 35 m/s.",
+            f"trim did not converge at {where}: largest acceleration residual {res:.3g}{hint}. "
+            f"The airframe cannot hold level flight there; {envelope}",
             residual=res,
         )
     alpha, beta, de, da, dr, dt = (float(v) for v in z)

@@ -4,13 +4,26 @@ All traffic with JSBSim goes through property nodes looked up once at
 construction (no string look-ups in :meth:`JSBSimBackend.step`). Units are
 converted here, once: JSBSim works in ft, lbf, slug, degR; the rest of the
 package in SI.
+
+What JSBSim's C++ code prints while an executive is built (banners, warnings,
+load errors) never reaches the process's stdout or stderr: it is captured at
+the file-descriptor level (:func:`native_output_captured`) and, when loading
+fails, quoted in the error.
 """
 
 from __future__ import annotations
 
+import contextlib
+import ctypes
 import math
 import os
+import re
+import shutil
+import sys
+import tempfile
+from collections.abc import Iterator, Mapping
 from dataclasses import dataclass
+from pathlib import Path
 from typing import Literal
 
 import numpy as np
@@ -18,9 +31,16 @@ import numpy as np
 from uav_jsbsim.backends.base import Backend
 from uav_jsbsim.errors import UserError
 from uav_jsbsim.geodesy import WGS84_A_M, WGS84_B_M, Ellipsoid, MissionFrame
-from uav_jsbsim.model.params import AircraftParams, load_params
+from uav_jsbsim.model.atmosphere import check_temperature_offset
+from uav_jsbsim.model.params import (
+    OVERRIDABLE_FIELDS,
+    AircraftFileError,
+    AircraftParams,
+    load_params,
+    write_aircraft_copy,
+)
 from uav_jsbsim.model.twin import flat_planet
-from uav_jsbsim.paths import aircraft_file, jsbsim_root, planet_file
+from uav_jsbsim.paths import ROOT_ENV, aircraft_file, jsbsim_root, planet_file
 from uav_jsbsim.state import (
     ALPHA,
     BETA,
@@ -72,6 +92,55 @@ def quiet_jsbsim() -> None:
     jsbsim.FGJSBBase().debug_lvl = 0
 
 
+class CapturedOutput:
+    """Text JSBSim wrote during a :func:`native_output_captured` block (filled when it ends)."""
+
+    text: str = ""
+
+    def last_line(self) -> str:
+        """The last non-empty line, without terminal colour codes ('' if none)."""
+        lines = [ln.strip() for ln in re.sub(r"\x1b\[[0-9;]*m", "", self.text).splitlines()]
+        lines = [ln for ln in lines if ln]
+        return lines[-1] if lines else ""
+
+
+def _flush_c_stdio() -> None:
+    try:
+        ctypes.CDLL(None).fflush(None)
+    except (OSError, AttributeError):  # pragma: no cover - no C library to flush
+        pass
+
+
+@contextlib.contextmanager
+def native_output_captured() -> Iterator[CapturedOutput]:
+    """Send what native code writes to file descriptors 1 and 2 into a buffer for the block.
+
+    JSBSim prints from C++ (``std::cout``, ``std::cerr``), below Python's
+    ``sys.stdout``; a ``--json`` consumer must see only the JSON. Not for hot
+    loops (a few system calls per use); output of other threads during the
+    block is captured too.
+    """
+    captured = CapturedOutput()
+    for stream in (sys.stdout, sys.stderr):
+        with contextlib.suppress(Exception):
+            stream.flush()
+    _flush_c_stdio()
+    saved = (os.dup(1), os.dup(2))
+    with tempfile.TemporaryFile() as buf:
+        os.dup2(buf.fileno(), 1)
+        os.dup2(buf.fileno(), 2)
+        try:
+            yield captured
+        finally:
+            _flush_c_stdio()
+            os.dup2(saved[0], 1)
+            os.dup2(saved[1], 2)
+            os.close(saved[0])
+            os.close(saved[1])
+            buf.seek(0)
+            captured.text = buf.read().decode("utf-8", errors="replace")
+
+
 @dataclass(frozen=True)
 class EarthOptions:
     """Which earth JSBSim flies on, and where the mission frame sits on it.
@@ -105,21 +174,45 @@ def create_fdm(
     dt_s: float,
     earth: EarthOptions,
     integrator: str = "ab2",
-    overrides: dict[str, float] | None = None,
+    overrides: Mapping[str, float] | None = None,
+    aircraft_dir: Path | None = None,
 ):
-    """One configured ``FGFDMExec``: planet, aircraft, step, integrators, atmosphere, overrides."""
+    """One configured ``FGFDMExec``: planet, aircraft, step, integrators, atmosphere, overrides.
+
+    ``aircraft_dir``: load ``<aircraft_dir>/<aircraft>/<aircraft>.xml`` instead of
+    the JSBSim root's (a rewritten copy, see :class:`JSBSimBackend`). Nothing
+    JSBSim prints reaches stdout/stderr; a load failure is a :class:`UserError`
+    quoting JSBSim's last message.
+    """
     quiet_jsbsim()
     import jsbsim
 
     if integrator not in INTEGRATORS:
         raise UserError(f"unknown JSBSim integrator '{integrator}'; use one of {sorted(INTEGRATORS)}")
-    root = str(jsbsim_root())
-    fdm = jsbsim.FGFDMExec(root, None)
-    fdm.set_debug_level(0)
-    if earth.model == "flat" and not fdm.load_planet(str(planet_file("flat_earth")), False):
-        raise RuntimeError("JSBSim could not load the flat-earth planet file")  # pragma: no cover
-    if not fdm.load_model(aircraft):
-        raise UserError(f"JSBSim could not load aircraft '{aircraft}' from {root}/aircraft")
+    check_temperature_offset(earth.temperature_offset_K, "temperature_offset_K")
+    root = jsbsim_root()
+    with native_output_captured() as out:
+        try:
+            fdm = jsbsim.FGFDMExec(str(root), None)
+            fdm.set_debug_level(0)
+            if earth.model == "flat" and not fdm.load_planet(str(planet_file("flat_earth")), False):
+                raise RuntimeError("JSBSim could not load the flat-earth planet file")  # pragma: no cover
+            if aircraft_dir is None:
+                loaded = fdm.load_model(aircraft)
+            else:
+                loaded = fdm.load_model_with_paths(
+                    aircraft, str(aircraft_dir), str(root / "engine"), str(root / "systems"), True
+                )
+        except jsbsim.BaseError as exc:  # JSBSim throws for some malformed files
+            loaded, error = False, str(exc)
+        else:
+            error = ""
+    if not loaded:
+        said = error or out.last_line() or "no message"
+        raise AircraftFileError(
+            f"JSBSim could not load aircraft '{aircraft}' from {root / 'aircraft' / aircraft} "
+            f"(JSBSim said: {said}); fix that file or point ${ROOT_ENV} at a working JSBSim root"
+        )
     fdm.set_dt(dt_s)
     if earth.model == "flat":
         fdm["simulation/gravity-model"] = 0  # point mass GM/r^2 (the planet has J2 = 0)
@@ -172,8 +265,16 @@ class JSBSimBackend(Backend):
     aircraft : aircraft name under ``aircraft/``
     earth : earth model and mission-frame origin
     integrator : JSBSim integrator for rates and positions (see :data:`INTEGRATORS`)
-    overrides : aircraft properties to set on every member after loading
-        (e.g. ``{"aero/coef/Cm_alpha": -2.5}``), for robustness studies
+    params_overrides : model perturbations by :class:`AircraftParams` name
+        (``{"mass_kg": 12.1, "Cm_alpha": -2.5}``), validated by
+        :func:`~uav_jsbsim.model.params.validate_overrides`. Coefficients are set
+        as JSBSim properties after loading; mass, inertias and geometry are read
+        by JSBSim only when it loads a file, so they are written into a copy of
+        the aircraft file (in a temporary folder, removed once loaded).
+        :attr:`params` holds the perturbed parameters.
+    overrides : raw JSBSim properties to set on every member after loading
+        (e.g. ``{"aero/coef/Cm_alpha": -2.5}``); prefer ``params_overrides``,
+        which the twin honours as well
     """
 
     def __init__(
@@ -184,30 +285,49 @@ class JSBSimBackend(Backend):
         aircraft: str = "aerosonde",
         earth: EarthOptions | None = None,
         integrator: str = "ab2",
-        overrides: dict[str, float] | None = None,
+        params_overrides: Mapping[str, float] | None = None,
+        overrides: Mapping[str, float] | None = None,
     ) -> None:
         aircraft_file(aircraft)  # clear error for an unknown aircraft before JSBSim prints anything
         self.n_members = int(n_members)
         self.dt_s = float(dt_s)
         self.aircraft = aircraft
         self.earth = earth or EarthOptions()
-        self.params: AircraftParams = load_params(aircraft)
+        nominal = load_params(aircraft)
+        po = dict(params_overrides or {})
+        self.params: AircraftParams = nominal.with_overrides(po, "params_overrides")
+        props = {nominal.coef_property[k]: float(v) for k, v in po.items() if k in nominal.coef}
+        props.update(overrides or {})
         self.frame = mission_frame(self.earth)
         self._fdms = []
         self._cmd_nodes = []
         self._state_nodes = []
         self._ecef_nodes = []
-        for _ in range(self.n_members):
-            fdm = create_fdm(aircraft, self.dt_s, self.earth, integrator, overrides)
-            pm = fdm.get_property_manager()
-            self._cmd_nodes.append(command_nodes(fdm))
-            self._state_nodes.append([(pm.get_node(n), s, c) for n, s, c in _STATE_PROPS])
-            self._ecef_nodes.append([pm.get_node(n) for n in _ECEF_PROPS])
-            self._fdms.append(fdm)
+        with self._aircraft_dir(any(k in OVERRIDABLE_FIELDS for k in po)) as aircraft_dir:
+            for _ in range(self.n_members):
+                fdm = create_fdm(aircraft, self.dt_s, self.earth, integrator, props, aircraft_dir)
+                pm = fdm.get_property_manager()
+                self._cmd_nodes.append(command_nodes(fdm))
+                self._state_nodes.append([(pm.get_node(n), s, c) for n, s, c in _STATE_PROPS])
+                self._ecef_nodes.append([pm.get_node(n) for n in _ECEF_PROPS])
+                self._fdms.append(fdm)
         self._x = np.zeros((self.n_members, N_STATE))
         self._o0, self._o1, self._o2 = (float(v) for v in self.frame.origin_ecef_m)
         self._r_ecef2ned = tuple(float(v) for v in self.frame.R_ecef2ned.ravel())
         self._steps = 0
+
+    @contextlib.contextmanager
+    def _aircraft_dir(self, rewrite: bool) -> Iterator[Path | None]:
+        """None (the root's file), or a temporary aircraft folder with the file rewritten to ``params``."""
+        if not rewrite:
+            yield None
+            return
+        src = Path(self.params.source).parent
+        with tempfile.TemporaryDirectory(prefix="uav_jsbsim_aircraft_") as tmp:
+            dst = Path(tmp) / self.aircraft
+            shutil.copytree(src, dst)  # with any files the aircraft includes
+            write_aircraft_copy(self.params, dst / f"{self.aircraft}.xml")
+            yield Path(tmp)
 
     # --- initial conditions -------------------------------------------------
     def _set_ic(self, fdm, x: np.ndarray, u: np.ndarray) -> None:

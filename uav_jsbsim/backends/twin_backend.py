@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from collections.abc import Mapping
+
 import numpy as np
 
 from uav_jsbsim.backends.base import Backend
@@ -18,7 +20,11 @@ class TwinBackend(Backend):
     ----------
     n_members : number of aircraft
     dt_s : step (s)
-    params : aircraft parameters (default: parsed from ``aircraft/aerosonde``)
+    params : aircraft parameters (default: parsed from ``aircraft/<aircraft>``)
+    aircraft : aircraft name, used when ``params`` is not given
+    params_overrides : model perturbations by :class:`AircraftParams` name, validated
+        like the JSBSim backend's (:meth:`AircraftParams.with_overrides`); applied to
+        ``params``
     env : environment (reference altitude, temperature offset, gravity)
     input_delay_steps : 1 (default) reproduces JSBSim's one-step input latency
         (a command acts from the next step on); 0 applies it at once.
@@ -39,6 +45,8 @@ class TwinBackend(Backend):
         dt_s: float = 0.005,
         *,
         params: AircraftParams | None = None,
+        aircraft: str = "aerosonde",
+        params_overrides: Mapping[str, float] | None = None,
         env: Environment | None = None,
         input_delay_steps: int = 1,
         integrator: str = "ab2",
@@ -51,7 +59,8 @@ class TwinBackend(Backend):
         self.integrator = integrator
         self.n_members = int(n_members)
         self.dt_s = float(dt_s)
-        self.params = params or load_params("aerosonde")
+        base = params if params is not None else load_params(aircraft)
+        self.params = base.with_overrides(dict(params_overrides or {}), "params_overrides")
         self.env = env or Environment()
         self.input_delay_steps = input_delay_steps
         self.substeps = int(substeps)

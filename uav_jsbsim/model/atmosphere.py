@@ -13,8 +13,11 @@ Everything is vectorised over altitude; SI units (m, K, Pa, kg/m^3).
 from __future__ import annotations
 
 import bisect
+import numbers
 
 import numpy as np
+
+from uav_jsbsim.errors import UserError
 
 R_STAR_J_MOL_K = 8.31432
 M_AIR_KG_MOL = 28.9645e-3
@@ -25,6 +28,42 @@ EARTH_RADIUS_1976_M = 6356766.0
 # 101325 Pa; we use JSBSim's number so that densities agree to 1e-12.
 P_SL_PA = 2116.228 * 47.88025898033584
 T_SL_K = 288.15
+
+#: Geometric altitudes (m above MSL) where the model is the 1976 standard: its tables run
+#: from -5 km to 86 km (U.S. Standard Atmosphere, 1976, NOAA-S/T 76-1562, Table I); above
+#: 86 km both this module and JSBSim continue the last layer isothermally, which is not
+#: the standard any more.
+ALTITUDE_RANGE_M = (-5000.0, 86000.0)
+#: Temperature offsets (K) accepted. Earth's recorded surface extremes are about
+#: ISA - 81 K (Vostok, -89.2 C at 3488 m) and ISA + 41 K (Death Valley, 56.7 C); this
+#: range holds both with a margin. JSBSim 1.3 caps a lower offset (it keeps the coldest
+#: layer, 186.946 K, above 1 K: FGStandardAtmosphere::SetTemperatureBias), prints a
+#: warning on stdout and flies the capped air, so an offset below -185.9 K can never be
+#: honoured.
+TEMPERATURE_OFFSET_RANGE_K = (-100.0, 60.0)
+
+
+def check_altitude(h_m: float, where: str = "altitude") -> float:
+    """``h_m`` (m above MSL) as a float, or a UserError naming ``where`` and :data:`ALTITUDE_RANGE_M`."""
+    lo, hi = ALTITUDE_RANGE_M
+    if isinstance(h_m, bool) or not isinstance(h_m, numbers.Real) or not lo <= h_m <= hi:
+        raise UserError(
+            f"{where} = {h_m!r} m is outside [{lo:g}, {hi:g}] m above MSL, the range of the "
+            "1976 standard atmosphere that JSBSim and the twin model"
+        )
+    return float(h_m)
+
+
+def check_temperature_offset(dT_K: float, where: str = "temperature offset") -> float:
+    """``dT_K`` as a float, or a UserError naming ``where`` and :data:`TEMPERATURE_OFFSET_RANGE_K`."""
+    lo, hi = TEMPERATURE_OFFSET_RANGE_K
+    if isinstance(dT_K, bool) or not isinstance(dT_K, numbers.Real) or not lo <= dT_K <= hi:
+        raise UserError(
+            f"{where} = {dT_K!r} K is outside [{lo:g}, {hi:g}] K (Earth's recorded extremes are "
+            "about ISA - 81 K and ISA + 41 K)"
+        )
+    return float(dT_K)
+
 
 # Layer base geopotential altitudes (m) and standard temperatures (K). JSBSim's
 # table is in ft/degR; these are the same breakpoints in SI.
@@ -76,7 +115,7 @@ class StandardAtmosphere:
     """
 
     def __init__(self, temperature_offset_K: float = 0.0) -> None:
-        self.temperature_offset_K = float(temperature_offset_K)
+        self.temperature_offset_K = check_temperature_offset(temperature_offset_K, "temperature_offset_K")
         self._p_base = _base_pressures_pa(self.temperature_offset_K)
         # Per layer, the numbers of the single-layer fast path's formulas, as 0-d
         # arrays (numpy's cheapest operands for arrays) and as np.float64 (for scalars).
