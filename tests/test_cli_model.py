@@ -146,3 +146,260 @@ def test_unknown_aircraft_and_untrimmable_airspeed_are_one_line_errors(tmp_path)
     assert r.returncode == 2 and "--airspeed: must be within [10, 60] m/s" in r.stderr
     r = run_cli("trim", "--airspeed", "-3", cwd=tmp_path)
     assert r.returncode == 2 and "--airspeed" in r.stderr
+
+
+# --- issue 7: every option honoured or refused before anything flies ---------------------
+
+
+def _one_error_line(err: str, *fragments: str) -> None:
+    lines = err.strip().splitlines()
+    assert len(lines) == 1, err
+    assert "Traceback" not in err
+    for f in fragments:
+        assert f in lines[0], (f, lines[0])
+
+
+def test_version_is_the_package_metadata(capsys):
+    from importlib.metadata import version
+
+    with pytest.raises(SystemExit) as info:
+        main(["--version"])
+    assert info.value.code == 0
+    assert capsys.readouterr().out.strip() == f"uav-jsbsim {version('uav-jsbsim')}"
+
+
+@pytest.mark.parametrize(
+    ("command", "expected"),
+    [
+        ("trim", ["--airspeed AIRSPEED", "(default: 25.0)", "(default: aerosonde)", "(default: jsbsim)"]),
+        ("modes", ["(default: 1000.0)", "(default: 0.0)"]),
+        ("crosscheck", ["(default: 20.0)", "(default: 0.005)", "(default: 0.5)", "(default: 0.01)"]),
+        ("reproduce", ["default: jsbsim"]),
+    ],
+)
+def test_help_shows_defaults(command, expected, capsys):
+    with pytest.raises(SystemExit):
+        main([command, "--help"])
+    out = " ".join(capsys.readouterr().out.split())
+    for e in expected:
+        assert e in out
+    assert "(default: None)" not in out
+
+
+def test_crosscheck_has_no_backend_option(tmp_path, capsys):
+    # It flies both models: a --backend could only be ignored, so argparse refuses it.
+    with pytest.raises(SystemExit) as info:
+        main(["crosscheck", "--backend", "twin", "--out", str(tmp_path / "o")])
+    assert info.value.code == 2
+    _one_error_line(capsys.readouterr().err, "unrecognized arguments: --backend twin")
+    assert not (tmp_path / "o").exists()
+
+
+def test_earth_is_refused_for_the_twin(capsys):
+    assert main(["trim", "--backend", "twin", "--earth", "wgs84"]) == 2
+    _one_error_line(capsys.readouterr().err, "--earth applies to the JSBSim backend only")
+
+
+@pytest.mark.parametrize(
+    ("args", "fragment"),
+    [
+        (["--temperature-offset", "-300"], "--temperature-offset: must be within [-100, 60] K"),
+        (["--temperature-offset", "nan"], "--temperature-offset: must be within [-100, 60] K"),
+        (["--altitude", "1e6"], "--altitude: must be within [-5000, 86000] m"),
+        (["--altitude", "1e7"], "--altitude: must be within [-5000, 86000] m"),
+        (["--altitude=-inf"], "--altitude: must be within"),
+        (["--airspeed", "1e-300"], "--airspeed: must be within [10, 60] m/s"),
+        (["--airspeed", "0"], "--airspeed: must be within [10, 60] m/s"),
+        (["--airspeed", "fast"], "--airspeed: must be a number, got 'fast'"),
+    ],
+)
+@pytest.mark.parametrize("command", ["trim", "modes", "crosscheck"])
+def test_flight_condition_out_of_range_is_refused(command, args, fragment, tmp_path, capsys):
+    argv = [command, *args, "--json"] + (["--out", str(tmp_path / "o")] if command == "crosscheck" else [])
+    with pytest.raises(SystemExit) as info:
+        main(argv)
+    assert info.value.code == 2
+    out, err = capsys.readouterr()
+    assert out == ""
+    _one_error_line(err, fragment)
+
+
+def test_jsbsim_would_cap_a_colder_offset_but_honours_the_accepted_range(capfd):
+    # Why the range: JSBSim 1.3 keeps its coldest layer (186.946 K) above 1 K, i.e. caps the
+    # offset at -185.946 K, and says so in its log (FGStandardAtmosphere::SetTemperatureBias),
+    # whose default goes to stdout.
+    from uav_jsbsim.backends.jsbsim_backend import EarthOptions, JSBSimBackend, jsbsim_log
+    from uav_jsbsim.model.atmosphere import TEMPERATURE_OFFSET_RANGE_K
+
+    fdm = JSBSimBackend(1, earth=EarthOptions(temperature_offset_K=TEMPERATURE_OFFSET_RANGE_K[0]))._fdms[0]
+    assert fdm["atmosphere/delta-T"] == pytest.approx(1.8 * TEMPERATURE_OFFSET_RANGE_K[0], abs=1e-9)
+    capfd.readouterr()
+    fdm["atmosphere/delta-T"] = -300 * 1.8
+    assert fdm["atmosphere/delta-T"] / 1.8 == pytest.approx(1.0 - 186.946, abs=1e-3)
+    assert "capped" in jsbsim_log().last()
+    out, err = capfd.readouterr()
+    assert out == "" and err == ""  # JSBSim's warning never reached the process's stdout/stderr
+
+
+def test_temperature_offset_outside_the_range_is_refused_by_the_models_too():
+    from uav_jsbsim.backends.jsbsim_backend import EarthOptions, JSBSimBackend
+    from uav_jsbsim.errors import UserError
+    from uav_jsbsim.model.twin import Environment
+
+    with pytest.raises(UserError, match=r"temperature_offset_K = -300 K is outside \[-100, 60\] K"):
+        Environment(temperature_offset_K=-300)
+    with pytest.raises(UserError, match=r"temperature_offset_K = -300 K is outside"):
+        JSBSimBackend(1, earth=EarthOptions(temperature_offset_K=-300))
+
+
+def test_json_stdout_stays_clean_even_with_jsbsim_debug_output(tmp_path):
+    env = dict(os.environ, JSBSIM_DEBUG="1")  # JSBSim prints its banner and load log at this level
+    r = subprocess.run([sys.executable, "-m", "uav_jsbsim", "trim", "--json"], capture_output=True,
+                       text=True, env=env, cwd=tmp_path, timeout=300)  # fmt: skip
+    assert r.returncode == 0, r.stderr
+    assert len(r.stdout.strip().splitlines()) == 1
+    assert json.loads(r.stdout)["residual"] < 1e-8
+    assert "JSBSim Flight Dynamics Model" in r.stderr  # asked for, so shown: on stderr
+
+
+@pytest.mark.parametrize("backend", ["twin", "jsbsim"])
+def test_trim_in_thin_air_is_one_line_with_the_condition(backend, capsys):
+    assert main(["trim", "--backend", backend, "--altitude", "30000", "--json"]) == 2
+    out, err = capsys.readouterr()
+    assert out == ""
+    _one_error_line(err, "trim did not converge at 25 m/s, 30000 m above MSL, temperature offset 0 K",
+                    "lower altitude")  # fmt: skip
+
+
+def test_trim_envelope_hint_matches_the_model():
+    # The hint quotes 16-37 m/s at sea level (1 m/s steps): check both ends on the twin.
+    from uav_jsbsim.analysis.trim import trim
+    from uav_jsbsim.backends.twin_backend import TwinBackend
+    from uav_jsbsim.errors import TrimError
+    from uav_jsbsim.model.twin import Environment
+
+    b = TwinBackend(1, env=Environment(h_ref_m=0.0))
+    for v in (16.0, 37.0):
+        assert trim(b, v).residual < 1e-8
+    for v in (15.0, 38.0):
+        with pytest.raises(TrimError):
+            trim(b, v)
+
+
+@pytest.mark.parametrize(
+    ("args", "fragment"),
+    [
+        (["--duration", "0.001"], "--duration 0.001 s is shorter than one --dt step (0.005 s)"),
+        (["--duration", "1e9"], "is 2e+11 steps, more than the 500,000 a cross-check holds"),
+        (["--duration", "2501"], "more than the 500,000"),
+        (["--duration", "1", "--dt", "0.003"], "not a whole number of --dt 0.003 s steps"),
+    ],
+)
+def test_crosscheck_step_count_is_bounded_before_flying(args, fragment, tmp_path, capsys):
+    assert main(["crosscheck", *args, "--out", str(tmp_path / "o")]) == 2
+    _one_error_line(capsys.readouterr().err, fragment)
+    assert not (tmp_path / "o").exists()
+
+
+@pytest.mark.parametrize("dt", ["0", "1e-5", "0.1", "inf", "-0.005"])
+def test_crosscheck_dt_is_bounded(dt, tmp_path, capsys):
+    with pytest.raises(SystemExit) as info:
+        main(["crosscheck", "--dt", dt, "--out", str(tmp_path / "o")])
+    assert info.value.code == 2
+    _one_error_line(capsys.readouterr().err, "--dt: must be within [0.0001, 0.05] s")
+
+
+@pytest.fixture(scope="module")
+def heavy_root(tmp_path_factory):
+    """A JSBSim root with 'heavysonde': the aerosonde 30 % heavier, elevator limited to +-0.3 rad."""
+    from uav_jsbsim.model.params import load_params, write_aircraft_copy
+
+    root = tmp_path_factory.mktemp("heavy_root")
+    p = load_params("aerosonde").replace(mass_kg=14.3)
+    path = write_aircraft_copy(p, root / "aircraft" / "heavysonde" / "heavysonde.xml")
+    path.write_text(path.read_text().replace("-0.5236", "-0.3", 2).replace("0.5236", "0.3", 2))
+    return root
+
+
+def test_crosscheck_flies_the_requested_aircraft_on_both_models(heavy_root, tmp_path, monkeypatch, capsys):
+    monkeypatch.setenv("UAV_JSBSIM_ROOT", str(heavy_root))
+    out = tmp_path / "xc"
+    assert (
+        main(["crosscheck", "--aircraft", "heavysonde", "--duration", "3", "--out", str(out), "--json"]) == 0
+    )
+    heavy = json.loads(capsys.readouterr().out)
+    monkeypatch.delenv("UAV_JSBSIM_ROOT")
+    assert main(["crosscheck", "--duration", "3", "--out", str(tmp_path / "nominal"), "--json"]) == 0
+    nominal = json.loads(capsys.readouterr().out)
+    assert heavy["settings"]["aircraft"] == "heavysonde" and heavy["passed"]
+    # 30 % more weight at the same airspeed: more lift, so a larger trim angle of attack and throttle.
+    assert heavy["trim"]["alpha_rad"] > nominal["trim"]["alpha_rad"] + 0.01
+    assert heavy["trim"]["throttle"] > nominal["trim"]["throttle"]
+    # Had the twin flown the aerosonde, the two would part by metres within 3 s.
+    assert heavy["max_error"]["z_m"] < 0.01
+
+
+def test_crosscheck_inputs_are_checked_against_the_requested_aircraft(
+    heavy_root, tmp_path, monkeypatch, capsys
+):
+    f = tmp_path / "in.csv"
+    f.write_text("t_s,aileron_rad,elevator_rad,rudder_rad,throttle\n0,0,-0.4,0,0.7\n")
+    monkeypatch.setenv("UAV_JSBSIM_ROOT", str(heavy_root))
+    assert (
+        main(["crosscheck", "--aircraft", "heavysonde", "--inputs", str(f), "--out", str(tmp_path / "o")])
+        == 2
+    )
+    _one_error_line(
+        capsys.readouterr().err,
+        "elevator_rad=-0.4 at data row 1 is outside the aircraft's limits [-0.3, 0.3]",
+    )
+
+
+HEADER = "t_s,aileron_rad,elevator_rad,rudder_rad,throttle\n"
+MORE_BAD_INPUTS = {
+    "empty": (b"", "is empty"),
+    "header only": (HEADER.encode(), "has a header but no rows"),
+    "not UTF-8": ((HEADER + "0,0,0,0,0.5 \xe9\n").encode("latin-1"), "is not UTF-8 text (byte 0xe9"),
+    "extra column": (
+        b"t_s,aileron_rad,elevator_rad,rudder_rad,throttle,flaps\n0,0,0,0,0.5,1\n",
+        "has unknown column(s) ['flaps']",
+    ),
+    "duplicate column": (
+        b"t_s,aileron_rad,elevator_rad,rudder_rad,throttle,t_s\n0,0,0,0,0.5,0\n",
+        "has unknown column(s) ['t_s.1']",
+    ),
+    "negative time": ((HEADER + "-1,0,0,0,0.5\n").encode(), "t_s starts at -1 s"),
+    "infinite value": (
+        (HEADER + "0,0,inf,0,0.5\n").encode(),
+        "column elevator_rad has a missing, NaN, infinite",
+    ),
+    "huge value": ((HEADER + "0,0,1e300,0,0.5\n").encode(), "elevator_rad=1e+300 at data row 1 is outside"),
+    "empty cell": ((HEADER + "0,0,,0,0.5\n").encode(), "column elevator_rad has a missing"),
+    "starts after the run": (
+        (HEADER + "30,0,0,0,0.5\n").encode(),
+        "first row is at t_s=30 s, after the run ends",
+    ),
+    "garbage": (b"\x00\x01\x02,\x03\n\x04", "lacks column(s)"),
+}
+
+
+@pytest.mark.parametrize("case", sorted(MORE_BAD_INPUTS))
+def test_more_bad_inputs_files_are_refused_clearly(case, tmp_path, capsys):
+    content, needle = MORE_BAD_INPUTS[case]
+    f = tmp_path / "bad.csv"
+    f.write_bytes(content)
+    assert main(["crosscheck", "--inputs", str(f), "--out", str(tmp_path / "o")]) == 2
+    _one_error_line(capsys.readouterr().err, needle, "bad.csv")
+    assert not (tmp_path / "o").exists()
+
+
+def test_inputs_file_with_byte_order_mark_and_spaces_is_read(params, tmp_path):
+    from uav_jsbsim.analysis.crosscheck import read_inputs
+
+    f = tmp_path / "bom.csv"
+    f.write_bytes(
+        ("\ufeff" + "t_s, aileron_rad,elevator_rad,rudder_rad,throttle\n0, 0.01,-0.1,0,0.6\n").encode()
+    )
+    df = read_inputs(f, params, duration_s=1.0)
+    assert list(df.columns) == ["t_s", "aileron_rad", "elevator_rad", "rudder_rad", "throttle"]
+    assert df.iloc[0].tolist() == [0.0, 0.01, -0.1, 0.0, 0.6]

@@ -5,22 +5,27 @@ construction (no string look-ups in :meth:`JSBSimBackend.step`). Units are
 converted here, once: JSBSim works in ft, lbf, slug, degR; the rest of the
 package in SI.
 
-What JSBSim's C++ code prints while an executive is built (banners, warnings,
-load errors) never reaches the process's stdout or stderr: it is captured at
-the file-descriptor level (:func:`native_output_captured`) and, when loading
-fails, quoted in the error.
+What JSBSim says (banners, warnings, load errors) never reaches the process's
+stdout: its log goes to :func:`jsbsim_log` (quoted when loading fails, echoed
+on stderr when ``JSBSIM_DEBUG`` is set), and anything its C++ code writes
+directly while an executive is built is captured at the file-descriptor level
+(:func:`native_output_captured`).
 """
 
 from __future__ import annotations
 
+import collections
 import contextlib
 import ctypes
+import hashlib
 import math
 import os
 import re
 import shutil
+import subprocess
 import sys
 import tempfile
+import threading
 from collections.abc import Iterator, Mapping
 from dataclasses import dataclass
 from pathlib import Path
@@ -84,12 +89,65 @@ _STATE_PROPS = (
 _ECEF_PROPS = ("position/ecef-x-ft", "position/ecef-y-ft", "position/ecef-z-ft")
 
 
+_LOG = threading.local()
+
+
 def quiet_jsbsim() -> None:
-    """Silence JSBSim's banner and debug text for this process."""
+    """Silence JSBSim's banner and debug text, and route its log to :func:`jsbsim_log`, in this thread."""
     os.environ.setdefault("JSBSIM_DEBUG", "0")
     import jsbsim
 
     jsbsim.FGJSBBase().debug_lvl = 0
+    jsbsim_log()
+
+
+def jsbsim_log():
+    """This thread's JSBSim log (a :class:`jsbsim.FGLogger`), installed on first use.
+
+    JSBSim 1.3 sends every message (banner, load log, warnings such as a capped
+    temperature) to a per-thread logger; its default prints on stdout, which a
+    ``--json`` consumer must not see. This one keeps the last records for error
+    messages, and echoes them on stderr when ``JSBSIM_DEBUG`` asks for output.
+    """
+    log = getattr(_LOG, "log", None)
+    if log is None:
+        import jsbsim
+
+        class _Log(jsbsim.FGLogger):
+            def __init__(self) -> None:
+                super().__init__()
+                #: (level, text) of the latest records, oldest first
+                self.records: collections.deque = collections.deque(maxlen=200)
+                self._level = jsbsim.LogLevel.INFO
+                self._parts: list[str] = []
+
+            def set_level(self, level) -> None:
+                self._level, self._parts = level, []
+
+            def file_location(self, filename: str, line: int) -> None:
+                self._parts.append(f"{filename}:{line}: ")
+
+            def message(self, message: str) -> None:
+                self._parts.append(message)
+
+            def format(self, format) -> None:  # colours: not for a log
+                pass
+
+            def flush(self) -> None:
+                text = " ".join("".join(self._parts).split())
+                self._parts = []
+                if text:
+                    self.records.append((int(self._level), text))
+                    if os.environ.get("JSBSIM_DEBUG", "0").strip() not in ("", "0"):
+                        print(f"JSBSim: {text}", file=sys.stderr)
+
+            def last(self, min_level: int = 0) -> str:
+                """The latest record at or above ``min_level`` ('' if none)."""
+                return next((t for lvl, t in reversed(self.records) if lvl >= min_level), "")
+
+        log = _LOG.log = _Log()
+        jsbsim.set_logger(log)
+    return log
 
 
 class CapturedOutput:
@@ -169,6 +227,56 @@ def mission_frame(earth: EarthOptions) -> MissionFrame:
     return MissionFrame(earth.lat0_rad, earth.lon0_rad, earth.h_ref_m, ell)
 
 
+# Loads and flies one step of an aircraft file in a child process: JSBSim crashes (a
+# segmentation fault, std::terminate) on some malformed files, e.g. a <function> whose only
+# operation is unknown, or a property that does not exist.
+_PROBE = """
+import sys, jsbsim
+root, aircraft_dir, name = sys.argv[1:4]
+fdm = jsbsim.FGFDMExec(root, None)
+fdm.set_debug_level(0)
+if not fdm.load_model_with_paths(name, aircraft_dir, root + "/engine", root + "/systems", True):
+    sys.exit(3)
+fdm["ic/h-sl-ft"] = 3300.0
+fdm["ic/vt-fps"] = 80.0
+fdm.run_ic()
+fdm.run()
+"""
+_PROBED: set[tuple[str, str]] = set()
+
+
+def check_aircraft_loads(aircraft: str, source: str | Path) -> None:
+    """Refuse an aircraft file that JSBSim cannot load or fly without crashing the process.
+
+    Tried once per file content and process, in a child process (about 0.2 s), so
+    that a file JSBSim would crash on ends in an :class:`AircraftFileError` quoting
+    JSBSim's message rather than in a dead interpreter.
+    """
+    path = Path(source)
+    key = (str(path.resolve()), hashlib.sha256(path.read_bytes()).hexdigest())
+    if key in _PROBED:
+        return
+    root = jsbsim_root()
+    env = dict(os.environ, JSBSIM_DEBUG="0")
+    try:
+        r = subprocess.run(
+            [sys.executable, "-c", _PROBE, str(root), str(path.parent.parent), aircraft],
+            capture_output=True, text=True, env=env, timeout=120,
+        )  # fmt: skip
+    except subprocess.TimeoutExpired:
+        raise AircraftFileError(f"{path}: JSBSim did not finish loading it within 120 s") from None
+    if r.returncode != 0:
+        out = CapturedOutput()
+        out.text = r.stdout + "\n" + r.stderr
+        said = out.last_line() or "no message"
+        how = f"crashed (signal {-r.returncode})" if r.returncode < 0 else "could not load or fly it"
+        raise AircraftFileError(
+            f"{path}: JSBSim {how} (JSBSim said: {said}); fix the file (every <function> needs a "
+            f"known operation, every property it reads must exist) or point ${ROOT_ENV} at a working root"
+        )
+    _PROBED.add(key)
+
+
 def create_fdm(
     aircraft: str,
     dt_s: float,
@@ -207,8 +315,10 @@ def create_fdm(
             loaded, error = False, str(exc)
         else:
             error = ""
+    if out.text and os.environ.get("JSBSIM_DEBUG", "0").strip() not in ("", "0"):
+        sys.stderr.write(out.text)  # asked for: JSBSim's own text, on stderr (stdout stays clean)
     if not loaded:
-        said = error or out.last_line() or "no message"
+        said = error or jsbsim_log().last(int(jsbsim.LogLevel.ERROR)) or out.last_line() or "no message"
         raise AircraftFileError(
             f"JSBSim could not load aircraft '{aircraft}' from {root / 'aircraft' / aircraft} "
             f"(JSBSim said: {said}); fix that file or point ${ROOT_ENV} at a working JSBSim root"
@@ -294,6 +404,7 @@ class JSBSimBackend(Backend):
         self.aircraft = aircraft
         self.earth = earth or EarthOptions()
         nominal = load_params(aircraft)
+        check_aircraft_loads(aircraft, nominal.source)
         po = dict(params_overrides or {})
         self.params: AircraftParams = nominal.with_overrides(po, "params_overrides")
         props = {nominal.coef_property[k]: float(v) for k, v in po.items() if k in nominal.coef}

@@ -185,8 +185,7 @@ def validate_overrides(params: AircraftParams, overrides: Mapping[str, float], w
     the coefficients that both the aircraft file's equations and the twin read
     (:meth:`AircraftParams.override_names`). Values must be finite numbers; mass,
     principal inertias and sizes within a factor :data:`FIELD_OVERRIDE_FACTOR` of the
-    file's, the inertia tensor that of a rigid body (each principal moment at most
-    the sum of the other two, Jxz^2 < Jx Jz); coefficients within
+    file's, the inertia tensor positive definite (Jxz^2 < Jx Jz); coefficients within
     :data:`COEF_OVERRIDE_FACTOR` times max(1, |file's value|), physical magnitudes
     (propeller diameter, motor constants, ...) positive.
     """
@@ -229,11 +228,15 @@ def validate_overrides(params: AircraftParams, overrides: Mapping[str, float], w
                 f"{name} = {v:g} is outside [{-bound:.6g}, {bound:.6g}] "
                 f"({COEF_OVERRIDE_FACTOR:g} x max(1, |file's {nominal:g}|))"
             )
-    jx, jy, jz, jxz = (merged[k] for k in ("Jx_kg_m2", "Jy_kg_m2", "Jz_kg_m2", "Jxz_kg_m2"))
-    if not (jx <= jy + jz and jy <= jx + jz and jz <= jx + jy and jxz * jxz < jx * jz):
+    jx, jz, jxz = (merged[k] for k in ("Jx_kg_m2", "Jz_kg_m2", "Jxz_kg_m2"))
+    # The equations need a positive-definite tensor (Gamma = Jx Jz - Jxz^2 > 0 divides the
+    # moment equations). The triangle inequalities of a physical body (Jz <= Jx + Jy, ...) are
+    # not required: the aerosonde's own Jz is within 10 % of Jx + Jy, and robustness studies
+    # disperse the moments independently.
+    if not jxz * jxz < jx * jz:
         raise OverrideError(
-            f"{where}: Jx, Jy, Jz, Jxz = {jx:g}, {jy:g}, {jz:g}, {jxz:g} kg m^2 is not the inertia of a "
-            "rigid body; each of Jx, Jy, Jz must be at most the sum of the other two, and Jxz^2 < Jx Jz"
+            f"{where}: Jxz = {jxz:g} kg m^2 with Jx = {jx:g} and Jz = {jz:g} kg m^2 is not a "
+            "positive-definite inertia tensor; it needs Jxz^2 < Jx Jz"
         )
 
 
