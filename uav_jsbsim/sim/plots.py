@@ -1,20 +1,30 @@
-"""Plots of a tidy flight log (PNG files), for N = 1..10 members.
+"""Plots of a tidy flight log, for N = 1..10 members.
 
-Every function takes the log DataFrame (columns ``t_s``, ``member``, ``x_m``,
-... as written by the logger), optional mission geometry and an output path,
-writes one PNG and returns its path. Figures are built on the Agg canvas
-directly (no pyplot, no display, no global state), so plotting is safe in
-worker processes and threads.
+Every ``plot_*`` function takes the log DataFrame (columns ``t_s``, ``member``,
+``x_m``, ... as written by the logger), optional mission geometry and an
+optional output path, and returns the :class:`~matplotlib.figure.Figure` (also
+written as a PNG when a path is given), so that tests and notebooks can
+inspect what was drawn. :func:`plot_all` writes every figure and returns the
+paths. Figures are built on the Agg canvas directly (no pyplot, no display, no
+global state), so plotting is safe in worker processes and threads.
+
+Members are named as in the log's ``member`` column: a mission name (a string,
+e.g. ``"master"``) is shown as is, an integer index as ``member <i>``; they are
+taken in the order they first appear in the log (the mission's order), which is
+also the order of a per-member geometry sequence.
 
 Conventions: the horizontal plots put **east on the horizontal axis and north
-on the vertical axis** (a map); altitude is ``-z`` (m above the mission
-origin); angles and rates are shown in degrees and deg/s; each member has one
-colour in all figures; references are dashed in the member's colour. Columns
-that are not in the log are skipped (the panel says so).
+on the vertical axis** (a map); the 3-D plot is drawn to equal scale on its
+three axes; altitude is ``-z`` (m above the mission origin); angles and rates
+are shown in degrees and deg/s; each member has one colour in all figures;
+references are dashed in the member's colour. Columns that are not in the log
+are skipped (the panel says so). Each track line is labelled with the
+member's name, each reference line ``"<name> reference"``.
 """
 
 from __future__ import annotations
 
+import numbers
 from collections.abc import Iterable, Mapping, Sequence
 from itertools import combinations
 from pathlib import Path
@@ -29,7 +39,7 @@ from matplotlib.patches import Circle
 from mpl_toolkits.mplot3d import Axes3D  # noqa: F401  (registers the 3d projection)
 from numpy.typing import ArrayLike
 
-from uav_jsbsim.sim.metrics import members, per_member_geometry
+from uav_jsbsim.sim.metrics import per_member_geometry
 
 __all__ = [
     "plot_air_data",
@@ -64,21 +74,35 @@ def _new_figure(*, size: tuple[float, float] = (10.0, 7.0)) -> Figure:
     return fig
 
 
-def _save(fig: Figure, path: str | Path) -> Path:
-    out = Path(path)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(out, dpi=DPI)
-    return out
+def _finish(fig: Figure, path: str | Path | None) -> Figure:
+    if path is not None:
+        out = Path(path)
+        out.parent.mkdir(parents=True, exist_ok=True)
+        fig.savefig(out, dpi=DPI)
+    return fig
+
+
+def member_ids(log: pd.DataFrame) -> list[Any]:
+    """Members of the log in order of first appearance (the mission's order)."""
+    return list(pd.unique(log["member"]))
+
+
+def member_label(member: Any) -> str:
+    """A member's name in a legend: its mission name, or ``member <i>`` for an integer index."""
+    if isinstance(member, numbers.Integral) and not isinstance(member, bool):
+        return f"member {int(member)}"
+    return str(member)
 
 
 def _tracks(log: pd.DataFrame) -> list[tuple[int, Any, pd.DataFrame]]:
     return [
-        (i, m, log[log["member"] == m].sort_values("t_s", kind="stable")) for i, m in enumerate(members(log))
+        (i, m, log[log["member"] == m].sort_values("t_s", kind="stable"))
+        for i, m in enumerate(member_ids(log))
     ]
 
 
 def _member_legend(fig: Figure, ids: Sequence[Any], extra: Iterable[Line2D] = ()) -> None:
-    handles = [Line2D([], [], color=_colour(i), label=f"member {m}") for i, m in enumerate(ids)]
+    handles = [Line2D([], [], color=_colour(i), label=member_label(m)) for i, m in enumerate(ids)]
     handles += list(extra)
     fig.legend(handles=handles, loc="outside upper center", ncol=min(len(handles), 6), fontsize="small")
 
@@ -91,23 +115,45 @@ def _obstacles(obstacles_ned_m: ArrayLike | None, radius: ArrayLike | None) -> t
     return obs, np.asarray(r)
 
 
+def _equal_scale_3d(ax, points_enh: np.ndarray, min_fraction: float = 0.05) -> None:
+    """Limits around the points and a box aspect equal to the limit spans: one metre is one metre.
+
+    Each span is at least ``min_fraction`` of the largest (so a level flight is not a sliver);
+    widening a limit keeps the scale equal.
+    """
+    pts = points_enh[np.all(np.isfinite(points_enh), axis=1)]
+    if len(pts) == 0:
+        pts = np.zeros((1, 3))
+    lo, hi = pts.min(axis=0), pts.max(axis=0)
+    span = hi - lo
+    biggest = max(float(span.max()), 1.0)
+    span = np.maximum(span, min_fraction * biggest) * 1.05  # 2.5 % margin each side
+    centre = (lo + hi) / 2
+    ax.set_xlim3d(centre[0] - span[0] / 2, centre[0] + span[0] / 2)
+    ax.set_ylim3d(centre[1] - span[1] / 2, centre[1] + span[1] / 2)
+    ax.set_zlim3d(centre[2] - span[2] / 2, centre[2] + span[2] / 2)
+    ax.set_box_aspect(tuple(span))
+
+
 def plot_trajectory_3d(
     log: pd.DataFrame,
-    path: str | Path,
+    path: str | Path | None = None,
     *,
     waypoints_ned_m: Geometry = None,
     obstacles_ned_m: ArrayLike | None = None,
     safety_radius_m: ArrayLike | None = None,
-) -> Path:
-    """3D trajectories (east, north, altitude) with waypoints and obstacle safety spheres."""
+) -> Figure:
+    """3D trajectories (east, north, altitude), to equal scale, with waypoints and obstacle safety spheres."""
     fig = _new_figure(size=(10.0, 8.0))
     ax = fig.add_subplot(projection="3d")
     tracks = _tracks(log)
     ids = [m for _, m, _ in tracks]
-    for i, _m, tr in tracks:
-        e, n, h = tr["y_m"].to_numpy(), tr["x_m"].to_numpy(), -tr["z_m"].to_numpy()
-        ax.plot(e, n, h, color=_colour(i), lw=1.5)
+    extent = [np.zeros((0, 3))]
+    for i, m, tr in tracks:
+        e, n, h = tr["y_m"].to_numpy(float), tr["x_m"].to_numpy(float), -tr["z_m"].to_numpy(float)
+        ax.plot(e, n, h, color=_colour(i), lw=1.5, label=member_label(m))
         ax.scatter(e[:1], n[:1], h[:1], color=_colour(i), marker="o", s=25)
+        extent.append(np.column_stack([e, n, h]))
     extra = [
         Line2D([], [], color="k", marker="o", ls="", label="start"),
     ]
@@ -116,12 +162,15 @@ def plot_trajectory_3d(
             w = np.asarray(wps, dtype=float).reshape(-1, 3)
             i = ids.index(m)
             ax.scatter(w[:, 1], w[:, 0], -w[:, 2], color=_colour(i), marker="^", s=40, edgecolors="k")
+            extent.append(np.column_stack([w[:, 1], w[:, 0], -w[:, 2]]))
         extra.append(Line2D([], [], color="k", marker="^", ls="", label="waypoint"))
     obs, radius = _obstacles(obstacles_ned_m, safety_radius_m)
     u, v = np.mgrid[0 : 2 * np.pi : 24j, 0 : np.pi : 12j]
     for o, r in zip(obs, radius, strict=True):
         ax.scatter([o[1]], [o[0]], [-o[2]], color="k", marker="X", s=60)
+        extent.append(np.array([[o[1], o[0], -o[2]]]))
         if np.isfinite(r) and r > 0:
+            extent.append(np.array([[o[1] - r, o[0] - r, -o[2] - r], [o[1] + r, o[0] + r, -o[2] + r]]))
             ax.plot_wireframe(
                 o[1] + r * np.cos(u) * np.sin(v),
                 o[0] + r * np.sin(u) * np.sin(v),
@@ -135,29 +184,33 @@ def plot_trajectory_3d(
     ax.set_xlabel("east y (m)")
     ax.set_ylabel("north x (m)")
     ax.set_zlabel("altitude -z (m)")
-    ax.set_title("3D trajectories (mission NED frame; axes not to equal scale)")
+    ax.set_title("3D trajectories (mission NED frame, equal scale)")
+    _equal_scale_3d(ax, np.vstack(extent))
     _member_legend(fig, ids, extra)
-    return _save(fig, path)
+    return _finish(fig, path)
 
 
 def plot_top_view(
     log: pd.DataFrame,
-    path: str | Path,
+    path: str | Path | None = None,
     *,
     waypoints_ned_m: Geometry = None,
     acceptance_radius_m: float | None = 30.0,
     obstacles_ned_m: ArrayLike | None = None,
     safety_radius_m: ArrayLike | None = None,
     obstacle_trigger_m: float | None = 250.0,
-) -> Path:
-    """Top view: east horizontal, north vertical, equal scale; trigger and acceptance circles."""
+) -> Figure:
+    """Top view: east horizontal, north vertical, equal scale; trigger and acceptance circles.
+
+    Circles are patches with ``gid`` ``"safety"``, ``"trigger"`` or ``"acceptance"``.
+    """
     fig = _new_figure(size=(9.0, 9.0))
     ax = fig.add_subplot()
     tracks = _tracks(log)
     ids = [m for _, m, _ in tracks]
-    for i, _m, tr in tracks:
+    for i, m, tr in tracks:
         e, n = tr["y_m"].to_numpy(), tr["x_m"].to_numpy()
-        ax.plot(e, n, color=_colour(i), lw=1.5)
+        ax.plot(e, n, color=_colour(i), lw=1.5, label=member_label(m))
         ax.plot(e[:1], n[:1], "o", color=_colour(i))
         ax.plot(e[-1:], n[-1:], "s", color=_colour(i), ms=4)
     extra = [
@@ -173,17 +226,18 @@ def plot_top_view(
             if acceptance_radius_m:
                 for wp in w:
                     ax.add_patch(
-                        Circle((wp[1], wp[0]), acceptance_radius_m, fill=False, ec=_colour(i), ls=":")
-                    )
+                        Circle((wp[1], wp[0]), acceptance_radius_m, fill=False, ec=_colour(i), ls=":",
+                               gid="acceptance")
+                    )  # fmt: skip
         label = "waypoint" + (f" ({acceptance_radius_m:g} m acceptance)" if acceptance_radius_m else "")
         extra.append(Line2D([], [], color="k", marker="^", ls=":", label=label))
     obs, radius = _obstacles(obstacles_ned_m, safety_radius_m)
     for o, r in zip(obs, radius, strict=True):
         ax.plot(o[1], o[0], "kX", ms=9)
         if np.isfinite(r) and r > 0:
-            ax.add_patch(Circle((o[1], o[0]), r, fc="0.6", ec="k", alpha=0.5))
+            ax.add_patch(Circle((o[1], o[0]), r, fc="0.6", ec="k", alpha=0.5, gid="safety"))
         if obstacle_trigger_m:
-            ax.add_patch(Circle((o[1], o[0]), obstacle_trigger_m, fill=False, ec="r", ls="--"))
+            ax.add_patch(Circle((o[1], o[0]), obstacle_trigger_m, fill=False, ec="r", ls="--", gid="trigger"))
     if len(obs):
         extra.append(Line2D([], [], color="k", marker="X", ls="", label="obstacle (grey: safety radius)"))
         if obstacle_trigger_m:
@@ -195,12 +249,12 @@ def plot_top_view(
     ax.set_ylabel("north x (m)")
     ax.set_title("Top view (north up)")
     _member_legend(fig, ids, extra)
-    return _save(fig, path)
+    return _finish(fig, path)
 
 
 def plot_clearance(
     log: pd.DataFrame,
-    path: str | Path,
+    path: str | Path | None = None,
     *,
     obstacles_ned_m: ArrayLike | None = None,
     safety_radius_m: ArrayLike | None = None,
@@ -208,7 +262,7 @@ def plot_clearance(
     d0_m: float | None = None,
     min_separation_m: float | None = None,
     d_max_m: float | None = None,
-) -> Path:
+) -> Figure:
     """Member-obstacle clearance and member-member distance vs time, with threshold lines.
 
     Member-member: every pair when there are at most 10 pairs (N <= 5), else
@@ -256,14 +310,14 @@ def plot_clearance(
         if len(pairs) <= 10:
             for k, (a, b) in enumerate(pairs):
                 ax_m.plot(t, np.linalg.norm(pos[:, a] - pos[:, b], axis=1), color=f"C{k % 10}",
-                          label=f"{ids[a]}-{ids[b]}")  # fmt: skip
+                          label=f"{member_label(ids[a])} - {member_label(ids[b])}")  # fmt: skip
             ax_m.set_title("member pairs", fontsize="small")
         else:
             d = np.linalg.norm(pos[:, :, None, :] - pos[:, None, :, :], axis=-1)
             idx = np.arange(len(ids))
             d[:, idx, idx] = np.inf
             for i in idx:
-                ax_m.plot(t, d[:, i].min(axis=1), color=_colour(i), label=f"member {ids[i]} nearest")
+                ax_m.plot(t, d[:, i].min(axis=1), color=_colour(i), label=f"{member_label(ids[i])} nearest")
             ax_m.set_title("nearest-neighbour distance per member", fontsize="small")
         for value, style, name in (
             (d0_m, "--", "repulsion d0"),
@@ -279,17 +333,17 @@ def plot_clearance(
     ax_m.set_xlabel("time t (s)")
     ax_m.grid(True, alpha=0.3)
     _member_legend(fig, ids)
-    return _save(fig, path)
+    return _finish(fig, path)
 
 
 def _panels(
     log: pd.DataFrame,
-    path: str | Path,
+    path: str | Path | None,
     panels: Sequence[tuple[Sequence[str], Sequence[str], str, float]],
     title: str,
     *,
     unwrap: Sequence[bool] | None = None,
-) -> Path:
+) -> Figure:
     """Time-series panels: (signal candidates, reference candidates, y label, scale)."""
     fig = _new_figure(size=(10.0, 2.4 * len(panels) + 1.0))
     axes = np.atleast_1d(fig.subplots(len(panels), 1, sharex=True))
@@ -301,9 +355,9 @@ def _panels(
         ref = next((c for c in ref_names if c in log.columns), None)
         if sig is None and ref is None:
             ax.text(0.5, 0.5, f"{sig_names[0]} not logged", ha="center", va="center", transform=ax.transAxes)
-        for i, _m, tr in tracks:
+        for i, m, tr in tracks:
             t = tr["t_s"].to_numpy(float)
-            for col, ls in ((sig, "-"), (ref, "--")):
+            for col, ls, label in ((sig, "-", member_label(m)), (ref, "--", f"{member_label(m)} reference")):
                 if col is None:
                     continue
                 y = tr[col].to_numpy(float)
@@ -311,7 +365,7 @@ def _panels(
                     ok = np.isfinite(y)
                     y = y.copy()
                     y[ok] = np.unwrap(y[ok])
-                ax.plot(t, y * scale, color=_colour(i), ls=ls, lw=1.2 if ls == "-" else 1.0)
+                ax.plot(t, y * scale, color=_colour(i), ls=ls, lw=1.2 if ls == "-" else 1.0, label=label)
         any_ref |= ref is not None
         ax.set_ylabel(ylabel)
         ax.grid(True, alpha=0.3)
@@ -319,13 +373,13 @@ def _panels(
     axes[0].set_title(title)
     extra = [Line2D([], [], color="k", ls="--", label="reference / command")] if any_ref else []
     _member_legend(fig, ids, extra)
-    return _save(fig, path)
+    return _finish(fig, path)
 
 
 DEG = 180.0 / np.pi
 
 
-def plot_rates(log: pd.DataFrame, path: str | Path) -> Path:
+def plot_rates(log: pd.DataFrame, path: str | Path | None = None) -> Figure:
     """Body rates p, q, r (deg/s) and their references/commands (``*_ref_rad_s``)."""
     panels = [
         (["p_rad_s"], ["p_ref_rad_s", "p_cmd_rad_s"], "roll rate p (deg/s)", DEG),
@@ -335,7 +389,7 @@ def plot_rates(log: pd.DataFrame, path: str | Path) -> Path:
     return _panels(log, path, panels, "Body rates and references")
 
 
-def plot_controls(log: pd.DataFrame, path: str | Path) -> Path:
+def plot_controls(log: pd.DataFrame, path: str | Path | None = None) -> Figure:
     """Surface deflections (deg) and throttle (0..1)."""
     panels = [
         (CONTROL_COLUMNS["aileron"], (), "aileron (deg)", DEG),
@@ -346,7 +400,7 @@ def plot_controls(log: pd.DataFrame, path: str | Path) -> Path:
     return _panels(log, path, panels, "Actuator commands")
 
 
-def plot_air_data(log: pd.DataFrame, path: str | Path) -> Path:
+def plot_air_data(log: pd.DataFrame, path: str | Path | None = None) -> Figure:
     """Airspeed (m/s), angle of attack and sideslip (deg), with references when logged."""
     panels = [
         (["vt_m_s"], ["vt_ref_m_s", "airspeed_ref_m_s"], "airspeed V_T (m/s)", 1.0),
@@ -356,7 +410,7 @@ def plot_air_data(log: pd.DataFrame, path: str | Path) -> Path:
     return _panels(log, path, panels, "Airspeed and aerodynamic angles")
 
 
-def plot_attitude(log: pd.DataFrame, path: str | Path) -> Path:
+def plot_attitude(log: pd.DataFrame, path: str | Path | None = None) -> Figure:
     """Euler angles phi, theta, psi (deg, psi unwrapped), with references when logged."""
     panels = [
         (["phi_rad"], ["phi_ref_rad", "phi_cmd_rad"], "bank phi (deg)", DEG),
@@ -390,7 +444,7 @@ def plot_all(
     def p(name: str) -> Path:
         return out / f"{prefix}{name}.png"
 
-    return {
+    figures = {
         "trajectory_3d": plot_trajectory_3d(
             log, p("trajectory_3d"), waypoints_ned_m=waypoints_ned_m,
             obstacles_ned_m=obstacles_ned_m, safety_radius_m=safety_radius_m,
@@ -410,3 +464,4 @@ def plot_all(
         "air_data": plot_air_data(log, p("air_data")),
         "attitude": plot_attitude(log, p("attitude")),
     }  # fmt: skip
+    return {name: p(name) for name in figures}
