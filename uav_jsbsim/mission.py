@@ -18,6 +18,7 @@ from uav_jsbsim.config import ConfigError, apply_override, build, dumps_toml, pa
 from uav_jsbsim.errors import UserError
 from uav_jsbsim.guidance.pipeline import FormationParams
 from uav_jsbsim.guidance.settings import GuidanceSettings
+from uav_jsbsim.model.atmosphere import TEMPERATURE_OFFSET_RANGE_K
 from uav_jsbsim.signals import Signal
 from uav_jsbsim.validate import require as _require
 
@@ -35,8 +36,6 @@ MAX_STEPS = 2_000_000
 ALTITUDE_RANGE_M = (-400.0, 10_000.0)
 #: Largest horizontal distance from the mission origin (m) for positions, waypoints, obstacles.
 MAX_RANGE_M = 1_000_000.0
-#: Temperature offsets to the standard atmosphere (K), as JSBSim's atmosphere honours them.
-TEMPERATURE_OFFSET_RANGE_K = (-70.0, 50.0)
 #: Longest MPC horizon (steps): the QP grows with n_h^2; the paper's longest is 200.
 MAX_HORIZON = 400
 #: Member names: they name log rows, plot legends and folders.
@@ -52,6 +51,13 @@ class AircraftSection:
     truth_overrides: dict[str, float] = field(default_factory=dict)
     #: coefficient -> value for the controller's onboard (DI) model only
     onboard_overrides: dict[str, float] = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        from uav_jsbsim.model.params import check_overrides
+
+        # Both backends must honour every override (mass and inertias too), or it is refused here.
+        check_overrides(self.name, self.truth_overrides, "aircraft.truth_overrides")
+        check_overrides(self.name, self.onboard_overrides, "aircraft.onboard_overrides")
 
 
 @dataclass(frozen=True)

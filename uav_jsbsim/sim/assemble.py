@@ -26,7 +26,7 @@ from uav_jsbsim.config import ConfigError
 from uav_jsbsim.control.base import Controller
 from uav_jsbsim.control.registry import build_controller, controller_kind, preview_steps
 from uav_jsbsim.mission import Mission
-from uav_jsbsim.model.params import load_params
+from uav_jsbsim.model.params import OVERRIDABLE_FIELDS, load_params
 from uav_jsbsim.model.twin import Environment
 from uav_jsbsim.sim import termination as term
 from uav_jsbsim.sim.logger import CsvLogger, LogSchema
@@ -65,11 +65,14 @@ def environment(mission: Mission) -> Environment:
 def build_backend(mission: Mission) -> Backend:
     """One backend instance for all members: JSBSim (one FGFDMExec each) or the twin."""
     sim = mission.sim
-    truth = mission.aircraft.truth_overrides
+    truth = dict(mission.aircraft.truth_overrides)
     try:
         params = load_params(mission.aircraft.name)
         if sim.backend == "jsbsim":
-            props = params.jsbsim_overrides(**truth)
+            # Mass, inertia and geometry go into a rewritten copy of the aircraft file; coefficients
+            # are JSBSim properties set at run time.
+            fields = {k: v for k, v in truth.items() if k in OVERRIDABLE_FIELDS}
+            props = params.jsbsim_overrides(**{k: v for k, v in truth.items() if k not in fields})
         else:
             params = params.replace(**truth)
     except (KeyError, TypeError, ValueError) as exc:
@@ -82,8 +85,9 @@ def build_backend(mission: Mission) -> Backend:
             h_ref_m=sim.h_ref_m, temperature_offset_K=sim.temperature_offset_K,
         )  # fmt: skip
         return JSBSimBackend(
-            mission.n_members, sim.dt_s, aircraft=mission.aircraft.name, earth=earth, overrides=props
-        )
+            mission.n_members, sim.dt_s, aircraft=mission.aircraft.name, earth=earth, overrides=props,
+            params_overrides=fields,
+        )  # fmt: skip
     from uav_jsbsim.backends.twin_backend import TwinBackend
 
     return TwinBackend(
