@@ -16,6 +16,7 @@ from typing import Any, Literal
 
 from uav_jsbsim.config import ConfigError, apply_override, build, parse_override
 from uav_jsbsim.errors import UserError
+from uav_jsbsim.model.environment import WindSection
 from uav_jsbsim.signals import Signal
 
 Vec3 = tuple[float, float, float]
@@ -218,9 +219,12 @@ class Mission:
     obstacles: tuple[ObstacleSpec, ...] = ()
     logging: LoggingSection = field(default_factory=LoggingSection)
     compare: CompareSection = field(default_factory=CompareSection)
+    #: the air: steady wind, shear, gusts, turbulence (seeded from ``seed``); still air by default
+    wind: WindSection = field(default_factory=WindSection)
 
     def __post_init__(self) -> None:
         _require(len(self.members) >= 1, "a mission needs at least one [[members]] entry")
+        _require(self.seed >= 0, f"seed must be a whole number >= 0, got {self.seed}")
         n = len(self.members)
         for i, m in enumerate(self.members):
             if m.leader is not None:

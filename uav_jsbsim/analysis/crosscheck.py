@@ -21,11 +21,14 @@ from uav_jsbsim.analysis.trim import Trim, trim
 from uav_jsbsim.backends.jsbsim_backend import EarthOptions, JSBSimBackend
 from uav_jsbsim.backends.twin_backend import TwinBackend
 from uav_jsbsim.errors import UserError
+from uav_jsbsim.model.environment import RecordedAir, WindSection, air_config
 from uav_jsbsim.model.params import AircraftParams
 from uav_jsbsim.model.twin import Environment
 from uav_jsbsim.state import COMMAND_NAMES, PSI, STATE_NAMES
 
 INPUT_COLUMNS = ("t_s", "aileron_rad", "elevator_rad", "rudder_rad", "throttle")
+#: columns of the applied wind (NED, m/s), written when the cross-check flies in moving air
+WIND_COLUMNS = ("wind_n_m_s", "wind_e_m_s", "wind_d_m_s")
 
 
 @dataclass(frozen=True)
@@ -155,21 +158,31 @@ def run_crosscheck(
     earth: str = "flat",
     inputs: pd.DataFrame | None = None,
     tolerances: Tolerances | None = None,
+    wind: WindSection | None = None,
+    seed: int = 0,
+    ground_altitude_m: float = 0.0,
 ) -> CrosscheckResult:
-    """Fly both backends from JSBSim's trim with the same commands and compare."""
+    """Fly both backends from JSBSim's trim with the same commands and compare.
+
+    ``wind``: a mission's ``[wind]`` table (with its ``seed`` and ground
+    altitude, m MSL): JSBSim flies in it with its own wind, gust and
+    turbulence models, and the twin replays the air JSBSim applied at every
+    step (:class:`~uav_jsbsim.model.environment.RecordedAir`). The trim is
+    flown in still air (a steady wind does not change the air-relative trim).
+    """
     if duration_s <= 0 or not math.isfinite(duration_s):
         raise UserError(f"--duration must be a positive number of seconds, got {duration_s}")
     if dt_s <= 0 or not math.isfinite(dt_s):
         raise UserError(f"--dt must be a positive number of seconds, got {dt_s}")
     tol = tolerances or Tolerances()
+    air = None if wind is None or wind.is_still else air_config(wind, seed, 1, ground_altitude_m)
     jsb = JSBSimBackend(
         1,
         dt_s,
         earth=EarthOptions(model=earth, h_ref_m=altitude_m, temperature_offset_K=temperature_offset_K),
+        air=air,
     )
-    twin = TwinBackend(
-        1, dt_s, env=Environment(h_ref_m=altitude_m, temperature_offset_K=temperature_offset_K)
-    )
+    env = Environment(h_ref_m=altitude_m, temperature_offset_K=temperature_offset_K)
     tr = trim(
         jsb, airspeed_m_s, altitude_m=altitude_m, temperature_offset_K=temperature_offset_K, name="jsbsim"
     )
@@ -180,12 +193,18 @@ def run_crosscheck(
     x0, u0 = tr.state(), tr.command()
     xj = np.empty((n + 1, 12))
     xt = np.empty((n + 1, 12))
+    wind_log = np.zeros((n + 1, 1, 3))
+    pqr_log = np.zeros((n + 1, 1, 3))
     xj[0] = jsb.reset(x0, u0)[0]
-    xt[0] = twin.reset(x0, u0)[0]
+    wind_log[0], pqr_log[0] = jsb.wind_ned_m_s, jsb.turbulence_pqr_rad_s
     t0 = time.perf_counter()
     for k in range(n):
         xj[k + 1] = jsb.step(u[k : k + 1])[0]
+        if air is not None:
+            wind_log[k + 1], pqr_log[k + 1] = jsb.wind_ned_m_s, jsb.turbulence_pqr_rad_s
     t1 = time.perf_counter()
+    twin = TwinBackend(1, dt_s, env=env, air=None if air is None else RecordedAir(wind_log, pqr_log))
+    xt[0] = twin.reset(x0, u0)[0]
     for k in range(n):
         xt[k + 1] = twin.step(u[k : k + 1])[0]
     t2 = time.perf_counter()
@@ -200,6 +219,9 @@ def run_crosscheck(
         f.insert(0, "t_s", t)
         for i, c in enumerate(COMMAND_NAMES):
             f[c] = u_log[:, i]
+        if air is not None:  # the air both flew in (the twin replays JSBSim's)
+            for i, c in enumerate(WIND_COLUMNS):
+                f[c] = wind_log[:, 0, i] if source != "difference" else 0.0
         frames.append(f)
     frame = pd.concat(frames, ignore_index=True)
     max_err = {c: float(np.max(np.abs(diff[:, i]))) for i, c in enumerate(STATE_NAMES)}
@@ -217,6 +239,13 @@ def run_crosscheck(
         "wall_time_jsbsim_s": t1 - t0,
         "wall_time_twin_s": t2 - t1,
     }
+    if air is not None:
+        from uav_jsbsim.config import to_dict
+
+        info["wind"] = to_dict(wind)
+        info["seed"] = seed
+        info["max_wind_m_s"] = float(np.max(np.linalg.norm(wind_log[:, 0], axis=1)))
+        info["max_turbulence_rate_rad_s"] = float(np.max(np.abs(pqr_log)))
     return CrosscheckResult(frame, max_err, rms_err, tols, passed, tr, info)
 
 

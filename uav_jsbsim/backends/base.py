@@ -47,6 +47,24 @@ class Backend(ABC):
     def time_s(self) -> float:
         """Simulation time (s)."""
 
+    @property
+    def wind_ned_m_s(self) -> np.ndarray:
+        """(N, 3) air velocity over ground (NED, m/s) each member felt at the last step.
+
+        Steady wind + shear + gusts + turbulence, as the backend applied it
+        (JSBSim: ``atmosphere/total-wind-*``). Zeros in still air.
+        """
+        return np.zeros((self.n_members, 3))
+
+    @property
+    def turbulence_pqr_rad_s(self) -> np.ndarray:
+        """(N, 3) angular velocity of the air (body axes, rad/s) at the last step; zeros if none.
+
+        The aerodynamic damping sees the body rates minus these (JSBSim:
+        ``atmosphere/[pqr]-turb-rad_sec``).
+        """
+        return np.zeros((self.n_members, 3))
+
     def close(self) -> None:  # noqa: B027 - optional hook
         """Release resources (JSBSim executives)."""
 

@@ -18,6 +18,7 @@ import numpy as np
 from uav_jsbsim.backends.base import Backend
 from uav_jsbsim.errors import UserError
 from uav_jsbsim.geodesy import WGS84_A_M, WGS84_B_M, Ellipsoid, MissionFrame
+from uav_jsbsim.model.environment import AirConfig
 from uav_jsbsim.model.params import AircraftParams, load_params
 from uav_jsbsim.model.twin import flat_planet
 from uav_jsbsim.paths import aircraft_file, jsbsim_root, planet_file
@@ -37,6 +38,7 @@ from uav_jsbsim.state import (
     Y,
     Z,
     as_members,
+    dcm_body_to_ned,
 )  # fmt: skip
 
 FT_M = 0.3048
@@ -62,6 +64,19 @@ _STATE_PROPS = (
     ("velocities/r-rad_sec", 1.0, R),
 )
 _ECEF_PROPS = ("position/ecef-x-ft", "position/ecef-y-ft", "position/ecef-z-ft")
+# The air JSBSim applied (FGWinds): total wind NED (ft/s) and turbulence rates (body, rad/s).
+_AIR_PROPS = (
+    "atmosphere/total-wind-north-fps", "atmosphere/total-wind-east-fps", "atmosphere/total-wind-down-fps",
+    "atmosphere/p-turb-rad_sec", "atmosphere/q-turb-rad_sec", "atmosphere/r-turb-rad_sec",
+)  # fmt: skip
+#: atmosphere/turb-type codes of FGWinds
+TURBULENCE_TYPES = {"none": 0, "milspec": 3, "tustin": 4}
+#: atmosphere/cosine-gust/frame code of the local NED frame
+_GUST_FRAME_LOCAL = 3
+_GUST_KEYS = (
+    "startup-duration-sec", "steady-duration-sec", "end-duration-sec", "magnitude-ft_sec", "frame",
+    "X-velocity-ft_sec", "Y-velocity-ft_sec", "Z-velocity-ft_sec", "start",
+)  # fmt: skip
 
 
 def quiet_jsbsim() -> None:
@@ -138,8 +153,15 @@ def command_nodes(fdm) -> list:
     return [pm.get_node(n) for n in _COMMAND_PROPS]
 
 
-def set_initial_condition(fdm, frame: MissionFrame, x: np.ndarray, u: np.ndarray, cmd_nodes: list) -> None:
-    """Initialise one executive at state ``x`` (12,) with command ``u`` (4,) and run ``run_ic``."""
+def set_initial_condition(
+    fdm, frame: MissionFrame, x: np.ndarray, u: np.ndarray, cmd_nodes: list, wind_ned_m_s=None
+) -> None:
+    """Initialise one executive at state ``x`` (12,) with command ``u`` (4,) and run ``run_ic``.
+
+    ``wind_ned_m_s``: a horizontal wind (3,) to start in (m/s, NED; its down
+    component must be 0), or None to leave the initial-condition wind alone.
+    The state's V_T, alpha, beta are then relative to that air.
+    """
     lat, lon, h = frame.geodetic_from_ned(x[X : Z + 1])
     vt, a, b = x[VT], x[ALPHA], x[BETA]
     fdm["ic/lat-geod-rad"] = lat
@@ -150,9 +172,22 @@ def set_initial_condition(fdm, frame: MissionFrame, x: np.ndarray, u: np.ndarray
     fdm["ic/phi-rad"] = x[PHI]
     fdm["ic/theta-rad"] = x[THETA]
     fdm["ic/psi-true-rad"] = x[PSI]
-    fdm["ic/u-fps"] = vt * math.cos(a) * math.cos(b) / FT_M
-    fdm["ic/v-fps"] = vt * math.sin(b) / FT_M
-    fdm["ic/w-fps"] = vt * math.sin(a) * math.cos(b) / FT_M
+    u_b, v_b, w_b = vt * math.cos(a) * math.cos(b), vt * math.sin(b), vt * math.sin(a) * math.cos(b)
+    if wind_ned_m_s is not None:
+        # JSBSim's initial-condition wind is horizontal only (ic/vw-north-fps etc. are
+        # read-only): set its magnitude and the direction it blows toward. The ic/u,v,w
+        # set next are then velocities over ground: the air-relative ones plus the wind.
+        wn, we, wd = (float(v) for v in wind_ned_m_s)
+        if wd != 0.0:
+            raise ValueError("JSBSim's initial condition takes only a horizontal wind")
+        fdm["ic/vw-mag-fps"] = math.hypot(wn, we) / FT_M
+        fdm["ic/vw-dir-deg"] = math.degrees(math.atan2(we, wn))
+        r = dcm_body_to_ned(np.array([x[PHI]]), np.array([x[THETA]]), np.array([x[PSI]]))[0]
+        wb = r.T @ np.array([wn, we, wd])
+        u_b, v_b, w_b = u_b + wb[0], v_b + wb[1], w_b + wb[2]
+    fdm["ic/u-fps"] = u_b / FT_M
+    fdm["ic/v-fps"] = v_b / FT_M
+    fdm["ic/w-fps"] = w_b / FT_M
     fdm["ic/p-rad_sec"] = x[P]
     fdm["ic/q-rad_sec"] = x[Q]
     fdm["ic/r-rad_sec"] = x[R]
@@ -174,6 +209,21 @@ class JSBSimBackend(Backend):
     integrator : JSBSim integrator for rates and positions (see :data:`INTEGRATORS`)
     overrides : aircraft properties to set on every member after loading
         (e.g. ``{"aero/coef/Cm_alpha": -2.5}``), for robustness studies
+    air : the mission's air (``[wind]`` table, one seed per member, ground
+        altitude), flown with JSBSim's own models (see below); None: still air
+
+    The air, through FGWinds' properties: the steady wind as the initial
+    condition's wind (``ic/vw-mag-fps``, ``ic/vw-dir-deg``) and, with shear,
+    ``atmosphere/wind-north-fps``/``-east-`` from each member's height before
+    every step; each gust as ``atmosphere/cosine-gust/*`` (local frame), started
+    on the step that ends at or after its ``start_s``; turbulence as
+    ``atmosphere/turb-type`` (3 Milspec, 4 Tustin),
+    ``atmosphere/turbulence/milspec/windspeed_at_20ft_AGL-fps`` and ``/severity``,
+    with each member's seed in ``atmosphere/randomseed`` (set at every reset,
+    so a reset restarts the same turbulence), and its axes on the steady wind
+    (``atmosphere/psiw-rad``). Turbulence is switched on after ``run_ic`` and
+    starts from zero (JSBSim's filters start at rest). What each member felt is
+    read back after every step (:attr:`wind_ned_m_s`, :attr:`turbulence_pqr_rad_s`).
     """
 
     def __init__(
@@ -185,29 +235,70 @@ class JSBSimBackend(Backend):
         earth: EarthOptions | None = None,
         integrator: str = "ab2",
         overrides: dict[str, float] | None = None,
+        air: AirConfig | None = None,
     ) -> None:
         aircraft_file(aircraft)  # clear error for an unknown aircraft before JSBSim prints anything
         self.n_members = int(n_members)
         self.dt_s = float(dt_s)
         self.aircraft = aircraft
         self.earth = earth or EarthOptions()
+        self.integrator = integrator
+        self.overrides = dict(overrides or {})
         self.params: AircraftParams = load_params(aircraft)
         self.frame = mission_frame(self.earth)
+        if air is not None and air.n_members != self.n_members:
+            raise ValueError(f"air has seeds for {air.n_members} members, backend has {self.n_members}")
+        #: the air, or None in still air (then nothing of the air is touched in the hot path)
+        self.air: AirConfig | None = None if air is None or air.is_still else air
+        self._gust_steps = self._schedule_gusts()
+        self._eval_fdm = None
+        self._build()
+        self._x = np.zeros((self.n_members, N_STATE))
+        self._wind = np.zeros((self.n_members, 3))
+        self._pqr_turb = np.zeros((self.n_members, 3))
+        self._o0, self._o1, self._o2 = (float(v) for v in self.frame.origin_ecef_m)
+        self._r_ecef2ned = tuple(float(v) for v in self.frame.R_ecef2ned.ravel())
+        self._steps = 0
+        self._air_dirty = False
+
+    def _build(self) -> None:
+        """Create the executives and cache their property nodes."""
         self._fdms = []
         self._cmd_nodes = []
         self._state_nodes = []
         self._ecef_nodes = []
+        self._air_nodes = []
+        self._shear_nodes = []
+        self._gust_nodes = []
         for _ in range(self.n_members):
-            fdm = create_fdm(aircraft, self.dt_s, self.earth, integrator, overrides)
+            fdm = create_fdm(self.aircraft, self.dt_s, self.earth, self.integrator, self.overrides)
             pm = fdm.get_property_manager()
             self._cmd_nodes.append(command_nodes(fdm))
             self._state_nodes.append([(pm.get_node(n), s, c) for n, s, c in _STATE_PROPS])
             self._ecef_nodes.append([pm.get_node(n) for n in _ECEF_PROPS])
+            if self.air is not None:
+                self._air_nodes.append([pm.get_node(n) for n in _AIR_PROPS])
+                self._shear_nodes.append([pm.get_node(f"atmosphere/wind-{c}-fps") for c in ("north", "east")])
+                self._gust_nodes.append({k: pm.get_node(f"atmosphere/cosine-gust/{k}") for k in _GUST_KEYS})
             self._fdms.append(fdm)
-        self._x = np.zeros((self.n_members, N_STATE))
-        self._o0, self._o1, self._o2 = (float(v) for v in self.frame.origin_ecef_m)
-        self._r_ecef2ned = tuple(float(v) for v in self.frame.R_ecef2ned.ravel())
-        self._steps = 0
+
+    def _schedule_gusts(self) -> dict[int, object]:
+        """Step number j (the step ending at t_j = j dt) at whose start each gust is triggered."""
+        if self.air is None:
+            return {}
+        steps: dict[int, object] = {}
+        last_busy = -1
+        for i, g in enumerate(self.air.wind.gusts):
+            j = max(1, math.ceil(g.start_s / self.dt_s - 1e-9))
+            if j <= last_busy:
+                raise UserError(
+                    f"wind.gusts[{i}] starts at step {j}, while wind.gusts[{i - 1}] still runs on JSBSim's "
+                    f"step grid (dt = {self.dt_s:g} s); leave at least one step between gusts"
+                )
+            steps[j] = g
+            # FGWinds evaluates the profile at elapsed 0, dt, ... and stops once elapsed > duration.
+            last_busy = j + math.floor((g.end_s - g.start_s) / self.dt_s + 1e-9)
+        return steps
 
     # --- initial conditions -------------------------------------------------
     def _set_ic(self, fdm, x: np.ndarray, u: np.ndarray) -> None:
@@ -218,11 +309,39 @@ class JSBSimBackend(Backend):
         u0 = as_members(u0, N_CMD)
         if x0.shape[0] != self.n_members:
             raise ValueError(f"x0 has {x0.shape[0]} members, backend has {self.n_members}")
+        if self.air is not None and self._air_dirty:
+            # FGWinds keeps its turbulence filters and a running gust across run_ic, and its
+            # InitModel is reachable only through a reset that also resets the atmosphere:
+            # fresh executives make a second reset reproduce the first.
+            self._build()
         for i, fdm in enumerate(self._fdms):
-            self._set_ic(fdm, x0[i], u0[min(i, len(u0) - 1)])
+            if self.air is None:
+                self._set_ic(fdm, x0[i], u0[min(i, len(u0) - 1)])
+            else:
+                self._reset_in_air(i, x0[i], u0[min(i, len(u0) - 1)])
             self._read(i)
         self._steps = 0
+        self._air_dirty = False
         return self._x
+
+    def _reset_in_air(self, i: int, x: np.ndarray, u: np.ndarray) -> None:
+        air, fdm = self.air, self._fdms[i]
+        wind = air.wind
+        height = self.earth.h_ref_m - x[Z] - air.ground_altitude_m
+        w0 = wind.steady_wind_at(np.array([height]))[0]
+        # No turbulence during run_ic: it runs FGWinds with a zero step (Tustin's filter
+        # coefficients are then undefined), and JSBSim's turbulence starts at rest anyway.
+        fdm["atmosphere/turb-type"] = 0
+        fdm["atmosphere/turbulence/milspec/severity"] = 0
+        set_initial_condition(fdm, self.frame, x, u, self._cmd_nodes[i], wind_ned_m_s=w0)
+        # Turbulence axes along the steady wind (FGWinds keeps psiw while the north wind is 0).
+        fdm["atmosphere/psiw-rad"] = wind.mean_heading_rad % (2.0 * math.pi)
+        tb = wind.turbulence
+        if tb.enabled:
+            fdm["atmosphere/randomseed"] = air.member_seeds[i]
+            fdm["atmosphere/turbulence/milspec/windspeed_at_20ft_AGL-fps"] = tb.w20_m_s / FT_M
+            fdm["atmosphere/turbulence/milspec/severity"] = tb.exceedance_index
+            fdm["atmosphere/turb-type"] = TURBULENCE_TYPES[tb.model]
 
     # --- stepping -------------------------------------------------------------
     def _read(self, i: int) -> None:
@@ -240,6 +359,39 @@ class JSBSimBackend(Backend):
         row[Z] = r[6] * dx + r[7] * dy + r[8] * dz
         if row[PSI] > math.pi:  # JSBSim reports psi in [0, 2 pi)
             row[PSI] -= 2.0 * math.pi
+        if self.air is not None:
+            a = self._air_nodes[i]
+            w, t = self._wind[i], self._pqr_turb[i]
+            w[0] = a[0].get_double_value() * FT_M
+            w[1] = a[1].get_double_value() * FT_M
+            w[2] = a[2].get_double_value() * FT_M
+            t[0] = a[3].get_double_value()
+            t[1] = a[4].get_double_value()
+            t[2] = a[5].get_double_value()
+
+    def _air_before_step(self, i: int) -> None:
+        """Shear at the member's height and a gust due on this step, written before ``run``."""
+        wind = self.air.wind
+        if wind.shear is not None:
+            height = self.earth.h_ref_m - self._x[i, Z] - self.air.ground_altitude_m
+            f = float(wind.shear.factor(height))
+            n, e = self._shear_nodes[i]
+            sn, se, _ = wind.steady_ned_m_s
+            n.set_double_value(sn * f / FT_M)
+            e.set_double_value(se * f / FT_M)
+        g = self._gust_steps.get(self._steps + 1)
+        if g is not None:
+            nodes = self._gust_nodes[i]
+            peak = g.peak_ned_m_s
+            nodes["startup-duration-sec"].set_double_value(g.rise_s)
+            nodes["steady-duration-sec"].set_double_value(g.hold_s)
+            nodes["end-duration-sec"].set_double_value(g.decay_s)
+            nodes["magnitude-ft_sec"].set_double_value(math.sqrt(sum(v * v for v in peak)) / FT_M)
+            nodes["frame"].set_double_value(_GUST_FRAME_LOCAL)
+            nodes["X-velocity-ft_sec"].set_double_value(peak[0])
+            nodes["Y-velocity-ft_sec"].set_double_value(peak[1])
+            nodes["Z-velocity-ft_sec"].set_double_value(peak[2])
+            nodes["start"].set_double_value(1.0)
 
     def step(self, u: np.ndarray) -> np.ndarray:
         for i, fdm in enumerate(self._fdms):
@@ -249,25 +401,46 @@ class JSBSimBackend(Backend):
             nodes[1].set_double_value(ui[1])
             nodes[2].set_double_value(ui[2])
             nodes[3].set_double_value(ui[3])
+            if self.air is not None:
+                self._air_before_step(i)
             fdm.run()
             self._read(i)
         self._steps += 1
+        self._air_dirty = self.air is not None
         return self._x
 
+    @property
+    def wind_ned_m_s(self) -> np.ndarray:
+        """(N, 3) total wind JSBSim applied at the last step (``atmosphere/total-wind-*``), m/s."""
+        return self._wind.copy()
+
+    @property
+    def turbulence_pqr_rad_s(self) -> np.ndarray:
+        """(N, 3) turbulence rates JSBSim applied at the last step (``atmosphere/[pqr]-turb-rad_sec``)."""
+        return self._pqr_turb.copy()
+
     # --- model evaluation -------------------------------------------------------
+    def _evaluator(self):
+        """A separate still-air executive for :meth:`derivatives` (the members keep their air)."""
+        if self._eval_fdm is None:
+            fdm = create_fdm(self.aircraft, self.dt_s, self.earth, self.integrator, self.overrides)
+            self._eval_fdm = (fdm, command_nodes(fdm))
+        return self._eval_fdm
+
     def derivatives(self, x: np.ndarray, u: np.ndarray) -> np.ndarray:
-        """JSBSim's own state derivative, evaluated with ``run_ic`` at each ``(x, u)``.
+        """JSBSim's own state derivative, evaluated with ``run_ic`` at each ``(x, u)``, in still air.
 
         V_T, alpha and beta rates come from JSBSim's body accelerations
         (``accelerations/[uvw]dot``), angular accelerations from
         ``accelerations/[pqr]dot``, Euler rates from ``velocities/*dot``.
+        Evaluated on an executive of its own: the members' states are untouched.
         """
         x = as_members(x, N_STATE)
         u = as_members(u, N_CMD)
         out = np.empty_like(x)
-        fdm = self._fdms[0]
+        fdm, cmd = self._evaluator()
         for k in range(x.shape[0]):
-            self._set_ic(fdm, x[k], u[k])
+            set_initial_condition(fdm, self.frame, x[k], u[k], cmd)
             uu, vv, ww = fdm["velocities/u-fps"], fdm["velocities/v-fps"], fdm["velocities/w-fps"]
             ud, vd, wd = (fdm[f"accelerations/{c}dot-ft_sec2"] for c in "uvw")
             vt = math.sqrt(uu * uu + vv * vv + ww * ww)
@@ -299,3 +472,7 @@ class JSBSimBackend(Backend):
         self._cmd_nodes.clear()
         self._state_nodes.clear()
         self._ecef_nodes.clear()
+        self._air_nodes.clear()
+        self._shear_nodes.clear()
+        self._gust_nodes.clear()
+        self._eval_fdm = None

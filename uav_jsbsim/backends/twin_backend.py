@@ -6,8 +6,9 @@ import numpy as np
 
 from uav_jsbsim.backends.base import Backend
 from uav_jsbsim.errors import UserError
+from uav_jsbsim.model.environment import AirConfig, AirSample, AirSource, RecordedAir, WindField
 from uav_jsbsim.model.params import AircraftParams, load_params
-from uav_jsbsim.model.twin import Environment, clip_command, derivatives, rk4_step
+from uav_jsbsim.model.twin import Environment, clip_command, derivatives, rk4_step, shift_air_velocity
 from uav_jsbsim.state import N_CMD, N_STATE, PSI, as_members
 
 
@@ -31,6 +32,20 @@ class TwinBackend(Backend):
         (0.05 rad/s in roll rate for an 0.08 rad aileron step at dt = 0.005 s),
         which RK4 does not do.
     substeps : integration sub-steps per ``dt_s`` (RK4 and Euler only)
+    air : the moving air: an :class:`~uav_jsbsim.model.environment.AirConfig`
+        (the mission's ``[wind]`` and member seeds: the project's own
+        :class:`~uav_jsbsim.model.environment.WindField`), or any
+        :class:`~uav_jsbsim.model.environment.AirSource`, e.g. a
+        :class:`~uav_jsbsim.model.environment.RecordedAir` replay of the air a
+        JSBSim run applied. None: still air.
+
+    The air is handled as JSBSim handles it: sampled once per step at the new
+    state, held over the next step (position rate = air-relative velocity +
+    wind, damping on the air-relative rates), and its change between two steps
+    applied to the air-relative velocity with the ground velocity kept
+    (:func:`~uav_jsbsim.model.twin.shift_air_velocity`). The continuous-time
+    terms of a changing wind (``AirSample.wind_rate_ned_m_s2``) are for callers
+    of :func:`~uav_jsbsim.model.twin.derivatives` with a known smooth field.
     """
 
     def __init__(
@@ -43,6 +58,7 @@ class TwinBackend(Backend):
         input_delay_steps: int = 1,
         integrator: str = "ab2",
         substeps: int = 1,
+        air: AirConfig | AirSource | None = None,
     ) -> None:
         if input_delay_steps not in (0, 1):
             raise ValueError("input_delay_steps must be 0 or 1")
@@ -59,6 +75,22 @@ class TwinBackend(Backend):
         self._u_active = np.zeros((self.n_members, N_CMD))
         self._f_prev: np.ndarray | None = None
         self._steps = 0
+        self.air_source: AirSource | None = self._air_source(air)
+        self._air: AirSample | None = None
+
+    def _air_source(self, air: AirConfig | AirSource | None) -> AirSource | None:
+        if air is None:
+            return None
+        if isinstance(air, AirConfig):
+            if air.n_members != self.n_members:
+                raise ValueError(f"air has seeds for {air.n_members} members, backend has {self.n_members}")
+            if air.is_still:
+                return None
+            b_m = float(np.max(self.params.b_m))
+            return WindField(air, wingspan_m=b_m, h_ref_m=self.env.h_ref_m, dt_s=self.dt_s)
+        if isinstance(air, RecordedAir) and air.n != self.n_members:
+            raise ValueError(f"recorded air has {air.n} members, backend has {self.n_members}")
+        return air
 
     def reset(self, x0: np.ndarray, u0: np.ndarray) -> np.ndarray:
         self._x = as_members(x0, N_STATE).copy()
@@ -67,6 +99,7 @@ class TwinBackend(Backend):
         self._u_active = clip_command(as_members(u0, N_CMD), self.params).copy()
         self._f_prev = None
         self._steps = 0
+        self._air = None if self.air_source is None else self.air_source.reset(self._x)
         return self._x
 
     def step(self, u: np.ndarray) -> np.ndarray:
@@ -74,8 +107,9 @@ class TwinBackend(Backend):
         if self.input_delay_steps == 0:
             self._u_active = u
         x = self._x
+        air = self._air
         if self.integrator == "ab2":
-            f = derivatives(x, self._u_active, self.params, self.env)
+            f = derivatives(x, self._u_active, self.params, self.env, air=air)
             f_prev = f if self._f_prev is None else self._f_prev
             x = x + self.dt_s * (1.5 * f - 0.5 * f_prev)
             self._f_prev = f
@@ -83,18 +117,38 @@ class TwinBackend(Backend):
             h = self.dt_s / self.substeps
             for _ in range(self.substeps):
                 if self.integrator == "rk4":
-                    x = rk4_step(x, self._u_active, h, self.params, self.env)
+                    x = rk4_step(x, self._u_active, h, self.params, self.env, air)
                 else:
-                    x = x + h * derivatives(x, self._u_active, self.params, self.env)
+                    x = x + h * derivatives(x, self._u_active, self.params, self.env, air=air)
+        self._steps += 1
+        if air is not None:
+            new = self.air_source.sample(self._steps, self._steps * self.dt_s, x)
+            delta = new.wind_ned_m_s - air.wind_ned_m_s
+            if delta.any():  # a steady wind leaves the air-relative state exactly as in still air
+                x = shift_air_velocity(x, delta)
+            self._air = new
         # Keep psi in (-pi, pi] like JSBSim reports it.
         x[:, PSI] = np.mod(x[:, PSI] + np.pi, 2.0 * np.pi) - np.pi
         self._x = x
         self._u_active = u
-        self._steps += 1
         return self._x
 
     def derivatives(self, x: np.ndarray, u: np.ndarray) -> np.ndarray:
         return derivatives(as_members(x, N_STATE), as_members(u, N_CMD), self.params, self.env)
+
+    @property
+    def wind_ned_m_s(self) -> np.ndarray:
+        """(N, 3) wind each member felt at the last step (its own field's, or the replayed), m/s."""
+        if self._air is None:
+            return np.zeros((self.n_members, 3))
+        return self._air.wind_ned_m_s.copy()
+
+    @property
+    def turbulence_pqr_rad_s(self) -> np.ndarray:
+        """(N, 3) turbulence angular rates (body axes) at the last step, rad/s."""
+        if self._air is None:
+            return np.zeros((self.n_members, 3))
+        return self._air.turbulence_pqr_rad_s.copy()
 
     @property
     def time_s(self) -> float:

@@ -38,6 +38,7 @@ import numpy as np
 
 from uav_jsbsim.errors import UserError
 from uav_jsbsim.model.atmosphere import StandardAtmosphere
+from uav_jsbsim.model.environment import AirSample
 from uav_jsbsim.model.params import AircraftParams
 from uav_jsbsim.paths import planet_file
 from uav_jsbsim.state import ALPHA, BETA, PHI, PSI, THETA, VT, P, Q, R, Z, dcm_elements
@@ -62,6 +63,12 @@ class Environment:
     Gravity is point-mass ``GM / (R + h)^2`` with the radius and GM of the flat
     planet file that the JSBSim backend loads in its flat-earth mode, so that the
     two see the same g at every altitude.
+
+    The moving air (wind, gusts, turbulence) is the other half of the
+    environment: an :class:`~uav_jsbsim.model.environment.AirSample` passed to
+    :func:`derivatives` beside this object, produced each step by an
+    :class:`~uav_jsbsim.model.environment.AirSource` (the project's
+    ``WindField`` or a replay of JSBSim's air); see ``TwinBackend(air=...)``.
     """
 
     h_ref_m: float = 1000.0
@@ -237,15 +244,18 @@ def _propeller(k: _Constants, va, throttle, rho):
     return thrust, torque, omega
 
 
-def _moment_parts(k: _Constants, xt, rho, throttle):
+def _moment_parts(k: _Constants, xt, rho, throttle, rates=None):
     """What the moments need besides the deflections (and the forces reuse).
 
     Returns ``(qbar S, qbar S b, qbar S c, b/(2 VT), c/(2 VT), thrust, torque,
     roll0, pitch0, yaw0)``, the last three the deflection-free parts of the
     roll, pitch and yaw coefficient sums. Sums evaluate left to right, so adding
     the deflection terms to these parts is the arithmetic of the whole sums.
+    ``rates``: the aerodynamic body rates (body rates minus the turbulence's),
+    if they differ from the state's p, q, r.
     """
-    vt, a, b, p, q, r = xt[VT], xt[ALPHA], xt[BETA], xt[P], xt[Q], xt[R]
+    vt, a, b = xt[VT], xt[ALPHA], xt[BETA]
+    p, q, r = (xt[P], xt[Q], xt[R]) if rates is None else rates
     qbar_S = k.half * rho * (vt * vt) * k.S_m2
     two_vt = k.two * vt
     bi2v = k.b_m / two_vt
@@ -257,15 +267,17 @@ def _moment_parts(k: _Constants, xt, rho, throttle):
     return qbar_S, qbar_S * k.b_m, qbar_S * k.c_m, bi2v, ci2v, thrust, torque, roll, pitch, yaw
 
 
-def _aero(k: _Constants, xt, ut, rho, sa, ca):
+def _aero(k: _Constants, xt, ut, rho, sa, ca, rates=None):
     """Thrust, body-axis aero force rows fx, fy, fz and moment rows roll, pitch, yaw.
 
-    ``xt``, ``ut``: state and command rows; ``sa``, ``ca``: sine and cosine of alpha.
+    ``xt``, ``ut``: state and command rows; ``sa``, ``ca``: sine and cosine of alpha;
+    ``rates``: aerodynamic body rates (p, q, r minus the air's), if not the state's.
     """
-    a, b, p, q, r = xt[ALPHA], xt[BETA], xt[P], xt[Q], xt[R]
+    a, b = xt[ALPHA], xt[BETA]
+    p, q, r = (xt[P], xt[Q], xt[R]) if rates is None else rates
     da, de, dr, dt = ut[0], ut[1], ut[2], ut[3]
     qbar_S, qbar_S_b, qbar_S_c, bi2v, ci2v, thrust, torque, roll0, pitch0, yaw0 = _moment_parts(
-        k, xt, rho, dt
+        k, xt, rho, dt, rates
     )
     roll = qbar_S_b * (roll0 + k.Cl_da * da + k.Cl_dr * dr) - torque
     pitch = qbar_S_c * (pitch0 + k.Cm_de * de)
@@ -293,8 +305,12 @@ def _rate_dynamics(k: _Constants, p, q, r, ll, mm, nn):
     )
 
 
-def _derivatives(k: _Constants, xt, ut, env: Environment, rho):
-    """State derivative rows (a (12,) or (12, N) array) of state rows ``xt``, clipped command rows ``ut``."""
+def _derivatives(k: _Constants, xt, ut, env: Environment, rho, air=None):
+    """State derivative rows (a (12,) or (12, N) array) of state rows ``xt``, clipped command rows ``ut``.
+
+    ``air``: None (still air) or rows ``(wind_ned, turbulence_pqr, wind_rate_ned or None)``,
+    each three rows (see :func:`derivatives`).
+    """
     h = env.altitude_m(xt[Z])
     if rho is None:
         rho = env.atmosphere.density_kg_m3(h)
@@ -305,7 +321,13 @@ def _derivatives(k: _Constants, xt, ut, env: Environment, rho):
     sa, sb, sf, st, sp = np.sin(xt[ALPHA : PSI + 1])
     ca, cb, cf, ct, cp = np.cos(xt[ALPHA : PSI + 1])
 
-    thrust, fx, fy, fz, ll, mm, nn = _aero(k, xt, ut, rho, sa, ca)
+    if air is None:
+        thrust, fx, fy, fz, ll, mm, nn = _aero(k, xt, ut, rho, sa, ca)
+    else:
+        # The aerodynamic damping sees the rates relative to the air (JSBSim's velocities/p-aero-rad_sec).
+        pqr_t = air[1]
+        rates = (p - pqr_t[0], q - pqr_t[1], r - pqr_t[2])
+        thrust, fx, fy, fz, ll, mm, nn = _aero(k, xt, ut, rho, sa, ca, rates)
     # Aerodynamic force in wind axes: [-D, Y, -L].
     ca_cb, sa_cb, ca_sb, sa_sb = ca * cb, sa * cb, ca * sb, sa * sb
     drag = -(ca_cb * fx + sb * fy + sa_cb * fz)
@@ -317,6 +339,17 @@ def _derivatives(k: _Constants, xt, ut, env: Environment, rho):
     g1 = g * (sb * sf * ct - ca_cb * st + sa_cb * cf * ct)
     g2 = g * (ca_sb * st + cb * sf * ct - sa_sb * cf * ct)
     g3 = g * (sa * st + ca * cf * ct)
+    r00, r01, r02, r10, r11, r12, r20, r21, r22 = dcm_elements(cf, sf, ct, st, cp, sp)
+    if air is not None and air[2] is not None:
+        # In air that accelerates at dW/dt the air-relative velocity obeys the still-air
+        # equations with gravity replaced by g - dW/dt: add -dW/dt in wind axes to g1, g2, g3.
+        an, ae, ad = -air[2][0], -air[2][1], -air[2][2]
+        bx = r00 * an + r10 * ae + r20 * ad  # body components (transpose of body -> NED)
+        by = r01 * an + r11 * ae + r21 * ad
+        bz = r02 * an + r12 * ae + r22 * ad
+        g1 = g1 + (ca_cb * bx + sb * by + sa_cb * bz)
+        g2 = g2 + (cb * by - ca_sb * bx - sa_sb * bz)
+        g3 = g3 + (ca * bz - sa * bx)
     thrust_ca = thrust * ca
     m_vt = m * vt
     qs_rc = q * sf + r * cf
@@ -332,10 +365,15 @@ def _derivatives(k: _Constants, xt, ut, env: Environment, rho):
     # Navigation equation: body velocity [u, v, w] rotated to NED (each sum in the
     # order numpy's einsum adds the terms, so the numbers are einsum's to the bit).
     u_b, v_b, w_b = vt * ca * cb, vt * sb, vt * sa * cb
-    r00, r01, r02, r10, r11, r12, r20, r21, r22 = dcm_elements(cf, sf, ct, st, cp, sp)
     xdot[0] = r00 * u_b + r02 * w_b + r01 * v_b
     xdot[1] = r10 * u_b + r12 * w_b + r11 * v_b
     xdot[2] = r20 * u_b + r22 * w_b + r21 * v_b
+    if air is not None:
+        # Navigation over ground: air-relative velocity plus the wind.
+        wind = air[0]
+        xdot[0] += wind[0]
+        xdot[1] += wind[1]
+        xdot[2] += wind[2]
     return xdot
 
 
@@ -423,8 +461,19 @@ def derivatives(
     env: Environment,
     *,
     rho: np.ndarray | None = None,
+    air: AirSample | None = None,
 ) -> np.ndarray:
-    """Time derivative of the state, the paper's model.
+    """Time derivative of the state, the paper's model, in still or moving air.
+
+    The state's V_T, alpha, beta are relative to the air; x, y, z are over
+    ground. In moving air (``air``): the position rate is the air-relative
+    velocity plus the wind; the aerodynamic damping terms see the body rates
+    minus the turbulence's angular rates (as JSBSim's ``velocities/p-aero-rad_sec``);
+    and a wind that changes along the path at dW/dt (``air.wind_rate_ned_m_s2``)
+    adds -dW/dt, projected on the wind axes, to the V_T, beta and alpha
+    equations, exactly where gravity enters them (the air-relative velocity
+    feels the air's acceleration as an inertial force). Steady wind leaves the
+    air-relative motion unchanged.
 
     Parameters
     ----------
@@ -434,6 +483,7 @@ def derivatives(
     env : atmosphere, reference altitude and gravity
     rho : (N,) air density at the members' altitudes, if the caller has it already
         (it must equal ``env.atmosphere.density_kg_m3(env.altitude_m(x[:, Z]))``)
+    air : the air each member feels (None: still air)
 
     Returns
     -------
@@ -444,7 +494,11 @@ def derivatives(
     n = x.shape[0]
     if scalars is None or n > _MAX_MEMBERS_SCALAR_ROWS:
         ut = np.minimum(np.maximum(u.T, arrays.u_lo_rows), arrays.u_hi_rows)  # clip_command, as rows
-        return _derivatives(arrays, x.T.copy(), ut, env, rho).T.copy()
+        rows = None
+        if air is not None:
+            rate = air.wind_rate_ned_m_s2
+            rows = (air.wind_ned_m_s.T, air.turbulence_pqr_rad_s.T, None if rate is None else rate.T)
+        return _derivatives(arrays, x.T.copy(), ut, env, rho, rows).T.copy()
     # Few members: member by member on numpy scalars (x[i] is a (12,) array of np.float64).
     if u.shape[0] != n:
         u = np.broadcast_to(u, (n, u.shape[1]))  # a (1, 4) command for all members
@@ -452,16 +506,51 @@ def derivatives(
     xdot = np.empty((n, x.shape[1]))
     for i in range(n):
         ui = np.minimum(np.maximum(u[i], scalars.u_lo), scalars.u_hi)
-        xdot[i] = _derivatives(scalars, x[i], ui, env, None if rho is None else rho[i])
+        rows = None
+        if air is not None:
+            rate = air.wind_rate_ned_m_s2
+            rows = (air.wind_ned_m_s[i], air.turbulence_pqr_rad_s[i], None if rate is None else rate[i])
+        xdot[i] = _derivatives(scalars, x[i], ui, env, None if rho is None else rho[i], rows)
     return xdot
 
 
 def rk4_step(
-    x: np.ndarray, u: np.ndarray, dt_s: float, params: AircraftParams, env: Environment
+    x: np.ndarray,
+    u: np.ndarray,
+    dt_s: float,
+    params: AircraftParams,
+    env: Environment,
+    air: AirSample | None = None,
 ) -> np.ndarray:
-    """One classical Runge-Kutta step of length ``dt_s`` with the command held (ZOH)."""
-    k1 = derivatives(x, u, params, env)
-    k2 = derivatives(x + 0.5 * dt_s * k1, u, params, env)
-    k3 = derivatives(x + 0.5 * dt_s * k2, u, params, env)
-    k4 = derivatives(x + dt_s * k3, u, params, env)
+    """One classical Runge-Kutta step of length ``dt_s`` with the command (and the air) held."""
+    k1 = derivatives(x, u, params, env, air=air)
+    k2 = derivatives(x + 0.5 * dt_s * k1, u, params, env, air=air)
+    k3 = derivatives(x + 0.5 * dt_s * k2, u, params, env, air=air)
+    k4 = derivatives(x + dt_s * k3, u, params, env, air=air)
     return x + (dt_s / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+
+
+def shift_air_velocity(x: np.ndarray, delta_wind_ned_m_s: np.ndarray) -> np.ndarray:
+    """The state after the wind changed by ``delta_wind_ned_m_s`` (N, 3) with the motion over ground kept.
+
+    The ground velocity is the air-relative velocity plus the wind, so a wind
+    that changes by dW while the aircraft keeps its ground velocity changes its
+    air-relative velocity by -dW: V_T, alpha and beta are recomputed from the
+    body-axis air velocity ``[u, v, w] - R_ned->body dW`` (alpha = atan2(w, u),
+    beta = atan2(v, sqrt(u^2 + w^2)), as JSBSim's FGAuxiliary). This is what
+    JSBSim does when its wind changes between two steps: its state is the
+    ground velocity, the air-relative one is derived after every step.
+    """
+    out = x.copy()
+    phi, theta, psi = x[:, PHI], x[:, THETA], x[:, PSI]
+    r = dcm_elements(np.cos(phi), np.sin(phi), np.cos(theta), np.sin(theta), np.cos(psi), np.sin(psi))
+    dn, de, dd = delta_wind_ned_m_s[:, 0], delta_wind_ned_m_s[:, 1], delta_wind_ned_m_s[:, 2]
+    vt, a, b = x[:, VT], x[:, ALPHA], x[:, BETA]
+    ca, sa, cb, sb = np.cos(a), np.sin(a), np.cos(b), np.sin(b)
+    u_b = vt * ca * cb - (r[0] * dn + r[3] * de + r[6] * dd)
+    v_b = vt * sb - (r[1] * dn + r[4] * de + r[7] * dd)
+    w_b = vt * sa * cb - (r[2] * dn + r[5] * de + r[8] * dd)
+    out[:, VT] = np.sqrt(u_b * u_b + v_b * v_b + w_b * w_b)
+    out[:, ALPHA] = np.arctan2(w_b, u_b)
+    out[:, BETA] = np.arctan2(v_b, np.sqrt(u_b * u_b + w_b * w_b))
+    return out

@@ -1,0 +1,868 @@
+"""The air the aircraft fly in: the mission's ``[wind]`` table and the wind field made from it.
+
+Three layers:
+
+* **Configuration** -- frozen, validated, picklable dataclasses for the
+  ``[wind]`` table (:class:`WindSection` with :class:`ShearSpec`,
+  :class:`TurbulenceSection` and a tuple of :class:`GustSpec`), and
+  :class:`AirConfig`, what a backend needs to make the air (the table, one
+  seed per member, the ground altitude). :func:`backend_air_kwargs` turns a
+  mission's table and seed into the keyword arguments of either backend.
+* **Instantaneous air** -- :class:`AirSample`: the wind (air velocity over
+  ground, NED) each member feels, the turbulence's angular rates (body axes)
+  and, for the continuous-time model, the wind's rate of change along the
+  path. The twin's ``derivatives`` take it beside the static
+  :class:`~uav_jsbsim.model.twin.Environment` (atmosphere, gravity).
+* **Sources of air** (:class:`AirSource`): :class:`WindField`, the project's
+  own field (steady wind, shear with height, one-minus-cosine gusts and a
+  seeded Dryden turbulence generator, :class:`DrydenTurbulence`), and
+  :class:`RecordedAir`, a replay of the air another backend (JSBSim) applied.
+
+Conventions: SI units, the mission's NED frame, wind = velocity of the air
+over the ground (the air-relative velocity is the ground velocity minus the
+wind). Directions in the table are meteorological: ``from_deg`` is where the
+wind blows FROM, clockwise from north (a wind from 315 deg blows toward the
+south-east).
+
+Sources: MIL-F-8785C, "Flying Qualities of Piloted Airplanes" (1980), section
+3.7 (Dryden spectra, scale lengths and intensities, Fig. 7 probability of
+exceedance, Fig. 11 low-altitude intensities); MIL-HDBK-1797 (log wind-shear
+profile with z0 = 0.15 ft); JSBSim's FGWinds (one-minus-cosine gust profile,
+the altitude bands and the Fig. 7 table as JSBSim applies them).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Literal, Protocol
+
+import numpy as np
+
+from uav_jsbsim.errors import UserError
+
+FT_M = 0.3048
+KT_M_S = 1852.0 / 3600.0
+
+#: Largest steady wind (and largest sheared wind at the reference height) accepted, m/s.
+MAX_STEADY_WIND_M_S = 60.0
+#: Largest gust accepted, m/s.
+MAX_GUST_M_S = 40.0
+#: Largest wind speed at 20 ft accepted for the low-altitude turbulence model, m/s.
+MAX_W20_M_S = 40.0
+#: Seeds go to JSBSim's ``atmosphere/randomseed`` (a C int): keep them in [0, 2^31).
+SEED_LIMIT = 2**31
+
+TurbulenceModel = Literal["none", "milspec", "tustin"]
+Severity = Literal["light", "moderate", "severe"]
+ShearLaw = Literal["power", "log"]
+
+#: Severity -> (probability-of-exceedance curve of MIL-F-8785C Fig. 7, as indexed in
+#: JSBSim's table, and the wind speed at 20 ft of MIL-F-8785C Fig. 11, kt).
+#: light: 1e-2, moderate: 1e-3, severe: 1e-5 probability of exceedance.
+SEVERITY_TABLE: dict[str, tuple[int, float]] = {
+    "light": (3, 15.0),
+    "moderate": (4, 30.0),
+    "severe": (6, 45.0),
+}
+
+# MIL-F-8785C Fig. 7: turbulence intensity sigma (ft/s) against altitude (ft) for the
+# probability-of-exceedance curves 1..7 (2e-1, 1e-1, 1e-2, 1e-3, 1e-4, 1e-5, 1e-6),
+# the breakpoints JSBSim tabulates (FGWinds). Linear between breakpoints, constant beyond.
+_POE_ALTITUDE_FT = np.array(
+    [500.0, 1750.0, 3750.0, 7500.0, 15000.0, 25000.0, 35000.0, 45000.0, 55000.0, 65000.0, 75000.0, 80000.0]
+)
+_POE_SIGMA_FT_S = np.array(
+    [
+        [3.2, 2.2, 1.5, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+        [4.2, 3.6, 3.3, 1.6, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+        [6.6, 6.9, 7.4, 6.7, 4.6, 2.7, 0.4, 0.0, 0.0, 0.0, 0.0, 0.0],
+        [8.6, 9.6, 10.6, 10.1, 8.0, 6.6, 5.0, 4.2, 2.7, 0.0, 0.0, 0.0],
+        [11.8, 13.0, 16.0, 15.1, 11.6, 9.7, 8.1, 8.2, 7.9, 4.9, 3.2, 2.1],
+        [15.6, 17.6, 23.0, 23.6, 22.1, 20.0, 16.0, 15.1, 12.1, 7.9, 6.2, 5.1],
+        [18.7, 21.5, 28.4, 30.2, 30.7, 31.0, 25.2, 23.1, 17.5, 10.7, 8.4, 7.2],
+    ]
+)
+
+
+def _require(cond: bool, msg: str) -> None:
+    if not cond:
+        raise ValueError(msg)
+
+
+def _finite(name: str, value: float | None) -> None:
+    _require(value is None or math.isfinite(value), f"{name} must be a finite number, got {value}")
+
+
+def _from_direction_ned(speed_m_s: float, from_deg: float) -> tuple[float, float, float]:
+    """Air velocity (NED, m/s) of a horizontal wind of ``speed_m_s`` blowing from ``from_deg``."""
+    a = math.radians(from_deg)
+    return (-speed_m_s * math.cos(a), -speed_m_s * math.sin(a), 0.0)
+
+
+# --- Configuration: the [wind] table --------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class ShearSpec:
+    """``[wind.shear]``: the steady wind's growth with height above the ground.
+
+    The steady wind of ``[wind]`` is the wind at ``reference_height_m`` above
+    the ground; at height h its horizontal part is scaled by
+    ``(h / h_ref) ** exponent`` (power law) or ``ln(h / z0) / ln(h_ref / z0)``
+    (log law, ``z0 = roughness_m``), and is zero at and below the ground (and,
+    for the log law, below z0). Defaults: the 1/7 power law, MIL-HDBK-1797's
+    z0 = 0.15 ft, and MIL-F-8785C's reference height of 20 ft.
+    """
+
+    law: ShearLaw = "power"
+    #: height above the ground at which the [wind] speed holds, m
+    reference_height_m: float = 20.0 * FT_M
+    #: power-law exponent (power law only); default 1/7
+    exponent: float | None = None
+    #: surface roughness length z0 (log law only), m; default 0.15 ft
+    roughness_m: float | None = None
+
+    def __post_init__(self) -> None:
+        _require(self.law in ("power", "log"), f"wind.shear.law = {self.law!r}; use 'power' or 'log'")
+        for name in ("reference_height_m", "exponent", "roughness_m"):
+            _finite(f"wind.shear.{name}", getattr(self, name))
+        _require(
+            0.0 < self.reference_height_m <= 1000.0,
+            f"wind.shear.reference_height_m must be within (0, 1000] m, got {self.reference_height_m}",
+        )
+        if self.law == "power":
+            _require(
+                self.roughness_m is None,
+                "wind.shear.roughness_m belongs to the log law; remove it or set wind.shear.law = 'log'",
+            )
+            _require(
+                self.exponent is None or 0.0 < self.exponent <= 1.0,
+                f"wind.shear.exponent must be within (0, 1], got {self.exponent}",
+            )
+        else:
+            _require(
+                self.exponent is None,
+                "wind.shear.exponent belongs to the power law; remove it or set wind.shear.law = 'power'",
+            )
+            z0 = self.roughness_m
+            _require(
+                z0 is None or 0.0 < z0 < self.reference_height_m,
+                f"wind.shear.roughness_m must be within (0, reference_height_m = "
+                f"{self.reference_height_m} m), got {z0}",
+            )
+
+    @property
+    def exponent_value(self) -> float:
+        return 1.0 / 7.0 if self.exponent is None else self.exponent
+
+    @property
+    def roughness_value_m(self) -> float:
+        return 0.15 * FT_M if self.roughness_m is None else self.roughness_m
+
+    def factor(self, height_agl_m: np.ndarray | float) -> np.ndarray:
+        """Scale of the steady horizontal wind at ``height_agl_m`` (m above the ground)."""
+        h = np.asarray(height_agl_m, dtype=float)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            if self.law == "power":
+                ratio = np.maximum(h, 1e-300) / self.reference_height_m
+                out = np.where(h > 0.0, np.power(ratio, self.exponent_value), 0.0)
+            else:
+                z0 = self.roughness_value_m
+                out = np.where(
+                    h > z0, np.log(np.maximum(h, z0) / z0) / math.log(self.reference_height_m / z0), 0.0
+                )
+        return out
+
+    def dfactor_dh(self, height_agl_m: np.ndarray | float) -> np.ndarray:
+        """d(factor)/dh (1/m): for the wind's rate of change along a climbing path."""
+        h = np.asarray(height_agl_m, dtype=float)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            if self.law == "power":
+                n = self.exponent_value
+                out = np.where(h > 0.0, n / np.maximum(h, 1e-300) * self.factor(h), 0.0)
+            else:
+                z0 = self.roughness_value_m
+                out = np.where(
+                    h > z0, 1.0 / (np.maximum(h, z0) * math.log(self.reference_height_m / z0)), 0.0
+                )
+        return out
+
+
+@dataclass(frozen=True)
+class TurbulenceSection:
+    """``[wind.turbulence]``: Dryden turbulence to MIL-F-8785C.
+
+    ``model``: ``"none"``; ``"milspec"`` or ``"tustin"`` -- on JSBSim its
+    ``atmosphere/turb-type`` 3 or 4 (two discretisations of the same Dryden
+    spectra); the project's own generator realises the continuous Dryden
+    spectra exactly for both. ``severity`` picks the probability-of-exceedance
+    curve of MIL-F-8785C Fig. 7 above 2000 ft (light 1e-2, moderate 1e-3,
+    severe 1e-5) and the wind speed at 20 ft of Fig. 11 below 1000 ft (15, 30,
+    45 kt) unless ``windspeed_at_20ft_m_s`` gives it. ``seed``: the root of the
+    members' seeds (default: the mission's ``seed``).
+
+    With ``model = "none"`` every other key is refused (it could not change
+    the run); with a model, ``severity`` is required.
+    """
+
+    model: TurbulenceModel = "none"
+    severity: Severity | None = None
+    seed: int | None = None
+    windspeed_at_20ft_m_s: float | None = None
+
+    def __post_init__(self) -> None:
+        _require(
+            self.model in ("none", "milspec", "tustin"),
+            f"wind.turbulence.model = {self.model!r}; use 'none', 'milspec' or 'tustin'",
+        )
+        if self.model == "none":
+            given = [n for n in ("severity", "seed", "windspeed_at_20ft_m_s") if getattr(self, n) is not None]
+            _require(
+                not given,
+                f"wind.turbulence.{given[0] if given else ''} is set but wind.turbulence.model = 'none'; "
+                "set model to 'milspec' or 'tustin', or remove it",
+            )
+            return
+        _require(
+            self.severity in SEVERITY_TABLE,
+            f"wind.turbulence.severity = {self.severity!r}: with model '{self.model}' it is required; "
+            "use 'light', 'moderate' or 'severe'",
+        )
+        _require(
+            self.seed is None or (not isinstance(self.seed, bool) and 0 <= self.seed < SEED_LIMIT),
+            f"wind.turbulence.seed must be a whole number within [0, {SEED_LIMIT}), got {self.seed}",
+        )
+        w20 = self.windspeed_at_20ft_m_s
+        _finite("wind.turbulence.windspeed_at_20ft_m_s", w20)
+        _require(
+            w20 is None or 0.0 <= w20 <= MAX_W20_M_S,
+            f"wind.turbulence.windspeed_at_20ft_m_s must be within [0, {MAX_W20_M_S}] m/s, got {w20}",
+        )
+
+    @property
+    def enabled(self) -> bool:
+        return self.model != "none"
+
+    @property
+    def exceedance_index(self) -> int:
+        """Row of the MIL-F-8785C Fig. 7 table (JSBSim's ``severity`` property); 0 = off."""
+        return SEVERITY_TABLE[self.severity][0] if self.enabled else 0
+
+    @property
+    def w20_m_s(self) -> float:
+        """Wind speed at 20 ft for the low-altitude intensities, m/s."""
+        if not self.enabled:
+            return 0.0
+        if self.windspeed_at_20ft_m_s is not None:
+            return self.windspeed_at_20ft_m_s
+        return SEVERITY_TABLE[self.severity][1] * KT_M_S
+
+
+@dataclass(frozen=True)
+class GustSpec:
+    """``[[wind.gusts]]``: a one-minus-cosine gust (JSBSim's ``atmosphere/cosine-gust``).
+
+    It starts at ``start_s``, builds up over ``rise_s`` as (1 - cos(pi t/rise))/2,
+    holds for ``hold_s``, and decays over ``decay_s`` with the mirrored shape.
+    Its peak air velocity is either ``speed_m_s`` blowing from ``from_deg``
+    (horizontal) or the NED vector ``ned_m_s`` (e.g. a vertical gust). Rise and
+    decay must be > 0 (JSBSim divides by them).
+    """
+
+    start_s: float
+    rise_s: float = 1.0
+    hold_s: float = 0.0
+    decay_s: float = 1.0
+    speed_m_s: float | None = None
+    from_deg: float | None = None
+    ned_m_s: tuple[float, float, float] | None = None
+
+    def __post_init__(self) -> None:
+        # Messages name the key only: the loader prefixes the entry ("wind.gusts[1]: ...").
+        for name in ("start_s", "rise_s", "hold_s", "decay_s", "speed_m_s", "from_deg"):
+            _finite(name, getattr(self, name))
+        _require(
+            self.start_s > 0.0, f"start_s must be > 0 s (after the start of the run), got {self.start_s}"
+        )
+        _require(self.rise_s > 0.0, f"rise_s must be > 0 s, got {self.rise_s}")
+        _require(self.decay_s > 0.0, f"decay_s must be > 0 s, got {self.decay_s}")
+        _require(self.hold_s >= 0.0, f"hold_s must be >= 0 s, got {self.hold_s}")
+        if self.ned_m_s is not None:
+            _require(
+                self.speed_m_s is None and self.from_deg is None,
+                "give either speed_m_s and from_deg, or ned_m_s, not both",
+            )
+            _require(len(self.ned_m_s) == 3, "ned_m_s must be [north, east, down] in m/s")
+            for i, v in enumerate(self.ned_m_s):
+                _finite(f"ned_m_s[{i}]", v)
+            mag = math.sqrt(sum(v * v for v in self.ned_m_s))
+            _require(0.0 < mag <= MAX_GUST_M_S, f"ned_m_s has magnitude {mag:g} m/s; use (0, {MAX_GUST_M_S}]")
+        else:
+            _require(
+                self.speed_m_s is not None and self.from_deg is not None,
+                "a gust needs speed_m_s and from_deg (or ned_m_s = [north, east, down])",
+            )
+            _require(
+                0.0 < self.speed_m_s <= MAX_GUST_M_S,
+                f"speed_m_s must be within (0, {MAX_GUST_M_S}] m/s, got {self.speed_m_s}",
+            )
+            _require(0.0 <= self.from_deg <= 360.0, f"from_deg must be within [0, 360], got {self.from_deg}")
+
+    @property
+    def end_s(self) -> float:
+        return self.start_s + self.rise_s + self.hold_s + self.decay_s
+
+    @property
+    def peak_ned_m_s(self) -> tuple[float, float, float]:
+        if self.ned_m_s is not None:
+            return tuple(float(v) for v in self.ned_m_s)
+        return _from_direction_ned(self.speed_m_s, self.from_deg)
+
+
+def cosine_gust_profile(rise_s: float, hold_s: float, decay_s: float, elapsed_s: np.ndarray | float):
+    """Gust factor in [0, 1] at ``elapsed_s`` after its start (JSBSim's FGWinds definition).
+
+    (1 - cos(pi t / rise)) / 2 while rising, 1 while holding,
+    (1 - cos(pi (1 - (t - rise - hold) / decay))) / 2 while decaying, 0 outside.
+    """
+    t = np.asarray(elapsed_s, dtype=float)
+    rising = (1.0 - np.cos(np.pi * t / rise_s)) / 2.0
+    decaying = (1.0 - np.cos(np.pi * (1.0 - (t - rise_s - hold_s) / decay_s))) / 2.0
+    return np.select(
+        [(t >= 0) & (t <= rise_s), (t > rise_s) & (t <= rise_s + hold_s), (t > rise_s + hold_s)
+         & (t <= rise_s + hold_s + decay_s)],
+        [rising, 1.0, decaying],
+        0.0,
+    )  # fmt: skip
+
+
+def cosine_gust_rate(rise_s: float, hold_s: float, decay_s: float, elapsed_s: np.ndarray | float):
+    """d(factor)/dt (1/s) of :func:`cosine_gust_profile`."""
+    t = np.asarray(elapsed_s, dtype=float)
+    rising = np.pi / (2.0 * rise_s) * np.sin(np.pi * t / rise_s)
+    decaying = -np.pi / (2.0 * decay_s) * np.sin(np.pi * (1.0 - (t - rise_s - hold_s) / decay_s))
+    return np.select(
+        [(t >= 0) & (t <= rise_s), (t > rise_s + hold_s) & (t <= rise_s + hold_s + decay_s)],
+        [rising, decaying],
+        0.0,
+    )
+
+
+@dataclass(frozen=True)
+class WindSection:
+    """``[wind]``: steady wind, its shear with height, turbulence and gusts.
+
+    The steady wind is ``speed_m_s`` (m/s, within [0, 60]) blowing from
+    ``from_deg`` (clockwise from north, within [0, 360]), or the air velocity
+    ``ned_m_s = [north, east, down]``. The down component must be 0: JSBSim's
+    initial condition takes only a horizontal wind (``ic/vw-mag-fps``,
+    ``ic/vw-dir-deg``), so a steady vertical wind could not be honoured from
+    the first step on; use a gust with ``ned_m_s`` for vertical air motion.
+    Gusts are listed in time order and may not overlap (JSBSim runs one
+    cosine gust at a time). Still air by default.
+    """
+
+    speed_m_s: float | None = None
+    from_deg: float | None = None
+    ned_m_s: tuple[float, float, float] | None = None
+    shear: ShearSpec | None = None
+    turbulence: TurbulenceSection = field(default_factory=TurbulenceSection)
+    gusts: tuple[GustSpec, ...] = ()
+
+    def __post_init__(self) -> None:
+        for name in ("speed_m_s", "from_deg"):
+            _finite(f"wind.{name}", getattr(self, name))
+        if self.ned_m_s is not None:
+            _require(
+                self.speed_m_s is None and self.from_deg is None,
+                "wind: give either speed_m_s and from_deg, or ned_m_s, not both",
+            )
+            _require(len(self.ned_m_s) == 3, "wind.ned_m_s must be [north, east, down] in m/s")
+            for i, v in enumerate(self.ned_m_s):
+                _finite(f"wind.ned_m_s[{i}]", v)
+            _require(
+                self.ned_m_s[2] == 0.0,
+                f"wind.ned_m_s[2] (down) = {self.ned_m_s[2]} must be 0: JSBSim's initial condition takes "
+                "only a horizontal wind; use a [[wind.gusts]] entry with ned_m_s for vertical air motion",
+            )
+            mag = math.hypot(self.ned_m_s[0], self.ned_m_s[1])
+            _require(
+                mag <= MAX_STEADY_WIND_M_S,
+                f"wind.ned_m_s has a horizontal speed of {mag:g} m/s; use at most {MAX_STEADY_WIND_M_S} m/s",
+            )
+        elif self.speed_m_s is not None or self.from_deg is not None:
+            _require(self.speed_m_s is not None, "wind.from_deg is set but wind.speed_m_s is not; give both")
+            _require(self.from_deg is not None, "wind.speed_m_s is set but wind.from_deg is not; give both")
+            _require(
+                0.0 <= self.speed_m_s <= MAX_STEADY_WIND_M_S,
+                f"wind.speed_m_s must be within [0, {MAX_STEADY_WIND_M_S}] m/s, got {self.speed_m_s}",
+            )
+            _require(
+                0.0 <= self.from_deg <= 360.0,
+                f"wind.from_deg must be within [0, 360] deg, got {self.from_deg}",
+            )
+        if self.shear is not None:
+            _require(
+                math.hypot(*self.steady_ned_m_s[:2]) > 0.0,
+                "wind.shear scales the steady wind, but there is none; set wind.speed_m_s and wind.from_deg",
+            )
+        for i in range(1, len(self.gusts)):
+            prev, g = self.gusts[i - 1], self.gusts[i]
+            _require(
+                g.start_s > prev.end_s,
+                f"wind.gusts[{i}].start_s = {g.start_s} s is not after wind.gusts[{i - 1}] ends "
+                f"({prev.end_s:g} s); list gusts in time order without overlap (JSBSim runs one at a time)",
+            )
+
+    @property
+    def steady_ned_m_s(self) -> tuple[float, float, float]:
+        """The steady wind (at the shear's reference height), NED, m/s."""
+        if self.ned_m_s is not None:
+            return tuple(float(v) for v in self.ned_m_s)
+        if self.speed_m_s is None:
+            return (0.0, 0.0, 0.0)
+        return _from_direction_ned(self.speed_m_s, self.from_deg)
+
+    def steady_wind_at(self, height_agl_m: np.ndarray) -> np.ndarray:
+        """(N, 3) steady wind, with its shear, at heights above the ground (N,), m/s NED."""
+        h = np.atleast_1d(np.asarray(height_agl_m, dtype=float))
+        out = np.tile(np.array(self.steady_ned_m_s, dtype=float), (h.shape[0], 1))
+        if self.shear is not None:
+            f = self.shear.factor(h)
+            out[:, 0] *= f
+            out[:, 1] *= f
+        return out
+
+    @property
+    def is_still(self) -> bool:
+        """True when nothing moves the air (the backends then skip all air handling)."""
+        return self.steady_ned_m_s == (0.0, 0.0, 0.0) and not self.gusts and not self.turbulence.enabled
+
+    @property
+    def mean_heading_rad(self) -> float:
+        """Direction the steady wind blows toward (rad from north): the turbulence's x axis."""
+        n, e, _ = self.steady_ned_m_s
+        return math.atan2(e, n) if (n != 0.0 or e != 0.0) else 0.0
+
+
+# --- What a backend needs ------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class AirConfig:
+    """What a backend needs to make the air: the table, a seed per member, the ground altitude (m MSL)."""
+
+    wind: WindSection
+    member_seeds: tuple[int, ...]
+    ground_altitude_m: float = 0.0
+
+    def __post_init__(self) -> None:
+        for s in self.member_seeds:
+            _require(0 <= s < SEED_LIMIT, f"member seeds must be within [0, {SEED_LIMIT}), got {s}")
+
+    @property
+    def n_members(self) -> int:
+        return len(self.member_seeds)
+
+    @property
+    def is_still(self) -> bool:
+        return self.wind.is_still
+
+
+def member_seeds(root_seed: int, n_members: int) -> tuple[int, ...]:
+    """One independent seed per member from a root seed (numpy SeedSequence spawning).
+
+    Member i's seed depends only on the root and i, not on how many members
+    there are, and fits JSBSim's ``atmosphere/randomseed`` (a C int).
+    """
+    if isinstance(root_seed, bool) or not isinstance(root_seed, int | np.integer) or root_seed < 0:
+        raise UserError(f"seed must be a whole number >= 0, got {root_seed!r}")
+    children = np.random.SeedSequence(int(root_seed)).spawn(n_members)
+    return tuple(int(c.generate_state(1, dtype=np.uint32)[0] & 0x7FFFFFFF) for c in children)
+
+
+def air_config(wind: WindSection, seed: int, n_members: int, ground_altitude_m: float = 0.0) -> AirConfig:
+    """The :class:`AirConfig` of a mission: its ``[wind]`` table, ``seed`` and ground altitude.
+
+    The members' seeds derive from ``wind.turbulence.seed`` when given, else
+    from the mission ``seed``.
+    """
+    root = wind.turbulence.seed if wind.turbulence.seed is not None else seed
+    return AirConfig(wind, member_seeds(root, n_members), float(ground_altitude_m))
+
+
+def backend_air_kwargs(
+    wind: WindSection, seed: int, n_members: int, ground_altitude_m: float = 0.0
+) -> dict[str, AirConfig]:
+    """Keyword arguments that give either backend the mission's air.
+
+    ``JSBSimBackend(n, dt, ..., **backend_air_kwargs(m.wind, m.seed, n, m.sim.ground_altitude_m))``,
+    and the same for ``TwinBackend``.
+    """
+    return {"air": air_config(wind, seed, n_members, ground_altitude_m)}
+
+
+# --- Instantaneous air ---------------------------------------------------------------------------
+
+
+@dataclass
+class AirSample:
+    """The air each of N members feels at one instant.
+
+    ``wind_ned_m_s``: (N, 3) air velocity over ground, NED, m/s (steady +
+    shear + gusts + turbulence). ``turbulence_pqr_rad_s``: (N, 3) angular
+    velocity of the air, body axes, rad/s (JSBSim's ``atmosphere/[pqr]-turb``;
+    the aerodynamic damping sees body rates minus these). ``wind_rate_ned_m_s2``:
+    (N, 3) rate of change of the wind along each member's path, m/s^2, for the
+    continuous-time model; ``None`` when the air is held over a step and its
+    changes are applied between steps (the JSBSim way, see the twin backend).
+    """
+
+    wind_ned_m_s: np.ndarray
+    turbulence_pqr_rad_s: np.ndarray
+    wind_rate_ned_m_s2: np.ndarray | None = None
+
+    @classmethod
+    def still(cls, n_members: int) -> AirSample:
+        return cls(np.zeros((n_members, 3)), np.zeros((n_members, 3)))
+
+
+class AirSource(Protocol):
+    """Something that gives the air each step: :class:`WindField` or :class:`RecordedAir`.
+
+    ``reset`` is called with the initial state (N, 12) at t = 0 and returns the
+    air then; ``sample`` is called once per step, in order, with the step
+    number k >= 1, its time t_k and the state at t_k.
+    """
+
+    def reset(self, x0: np.ndarray) -> AirSample: ...
+
+    def sample(self, step: int, t_s: float, x: np.ndarray) -> AirSample: ...
+
+
+# --- MIL-F-8785C Dryden turbulence -----------------------------------------------------------------
+
+
+def poe_sigma_m_s(exceedance_index: int, altitude_m: np.ndarray | float) -> np.ndarray:
+    """Intensity sigma (m/s) of MIL-F-8785C Fig. 7 for a probability-of-exceedance curve (1..7)."""
+    h_ft = np.asarray(altitude_m, dtype=float) / FT_M
+    return np.interp(h_ft, _POE_ALTITUDE_FT, _POE_SIGMA_FT_S[exceedance_index - 1]) * FT_M
+
+
+def dryden_parameters(
+    altitude_m: np.ndarray | float, exceedance_index: int, w20_m_s: float
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Intensities and scale lengths ``(sigma_u, sigma_w, L_u, L_w)`` (m/s, m) at an altitude (m).
+
+    sigma_v = sigma_u and L_v = L_u. MIL-F-8785C 3.7: below 1000 ft the
+    low-altitude model (L_w = h, L_u = h / (0.177 + 0.000823 h)^1.2,
+    sigma_w = 0.1 W20, sigma_u = sigma_w / (0.177 + 0.000823 h)^0.4, h in ft);
+    above 2000 ft L = 1750 ft and sigma from the Fig. 7 curve; linear between,
+    as JSBSim does. Altitudes are clipped at 10 ft as in JSBSim, which
+    (unlike the specification's height above ground) uses the altitude above
+    sea level; the two agree for a ground at sea level.
+    """
+    h = np.maximum(np.asarray(altitude_m, dtype=float) / FT_M, 10.0)
+    w20 = w20_m_s / FT_M
+    base = 0.177 + 0.000823 * np.minimum(h, 1000.0)
+    low_lu = h / base**1.2
+    low_sw = 0.1 * w20 + 0.0 * h
+    low_su = low_sw / base**0.4
+    frac = np.clip((h - 1000.0) / 1000.0, 0.0, 1.0)
+    poe = poe_sigma_m_s(exceedance_index, h * FT_M) / FT_M
+    mid_l = 1000.0 + frac * 750.0
+    mid_s = 0.1 * w20 + frac * (poe - 0.1 * w20)
+    low = h <= 1000.0
+    high = h > 2000.0
+    l_u = np.where(low, low_lu, np.where(high, 1750.0, mid_l))
+    l_w = np.where(low, h, np.where(high, 1750.0, mid_l))
+    s_u = np.where(low, low_su, np.where(high, poe, mid_s))
+    s_w = np.where(low, low_sw, np.where(high, poe, mid_s))
+    return s_u * FT_M, s_w * FT_M, l_u * FT_M, l_w * FT_M
+
+
+def _em_series(x: np.ndarray, order: int) -> np.ndarray:
+    """1 - exp(-x) * sum_{n<order} x^n/n!, accurate for small x (x >= 0)."""
+    # Direct formula where it is accurate; the tail series exp(-x) sum_{n>=order} x^n/n! elsewhere.
+    direct = 1.0 - np.exp(-x) * sum(x**n / math.factorial(n) for n in range(order))
+    series = np.exp(-x) * sum(x**n / math.factorial(n) for n in range(order, order + 12))
+    return np.where(x > 0.5, direct, series)
+
+
+class DrydenTurbulence:
+    """Seeded Dryden turbulence of MIL-F-8785C for N members (vectorised).
+
+    Per member: u_g first order (time constant L_u/V), v_g and w_g the
+    second-order Dryden forms sigma sqrt(tau/pi) (1 + sqrt(3) tau s)/(1 + tau s)^2
+    (tau = L/V), each discretised exactly (the samples have the continuous
+    process's statistics whatever the step); p_g first order with
+    MIL-F-8785C's Phi_p (time constant 4b/(pi V), variance
+    0.1 pi^(7/3) 4^(-1/3) sigma_w^2 b^(-4/3) L_w^(-2/3)); q_g = (s/V)/(1 + 4b s/(pi V)) w_g
+    and r_g = (s/V)/(1 + 3b s/(pi V)) v_g, ramp-invariant discretisations
+    (exact for a w_g, v_g linear over the step). The sign of q_g and r_g
+    (MIL-F-8785C's +-) is JSBSim's. Components are in turbulence axes (x along
+    the mean wind); :class:`WindField` rotates them. V and the altitude may change
+    every step (tau, sigma follow them); they start from the stationary
+    distribution (no build-up transient).
+
+    Each member draws from its own numpy ``Generator(PCG64(seed))``, in blocks
+    of ``block`` steps, so its sequence depends only on its seed.
+    """
+
+    def __init__(
+        self,
+        exceedance_index: int,
+        w20_m_s: float,
+        wingspan_m: float,
+        seeds: tuple[int, ...] | list[int],
+        *,
+        block: int = 256,
+    ) -> None:
+        self.exceedance_index = int(exceedance_index)
+        self.w20_m_s = float(w20_m_s)
+        self.b_m = float(wingspan_m)
+        self.seeds = tuple(int(s) for s in seeds)
+        self.n = len(self.seeds)
+        self.block = int(block)
+        self.reset_generators()
+
+    def reset_generators(self) -> None:
+        self._rngs = [np.random.Generator(np.random.PCG64(s)) for s in self.seeds]
+        self._noise = np.empty((0, self.n, 6))
+        self._i = 0
+        self._state = None
+
+    def _draw(self) -> np.ndarray:
+        """(n, 6) standard normals for this step (u, v1, v2, w1, w2, p)."""
+        if self._i >= self._noise.shape[0]:
+            self._noise = np.stack([g.standard_normal((self.block, 6)) for g in self._rngs], axis=1)
+            self._i = 0
+        out = self._noise[self._i]
+        self._i += 1
+        return out
+
+    def parameters(self, airspeed_m_s: np.ndarray, altitude_m: np.ndarray):
+        """Per member (sigma_u, sigma_w, tau_u, tau_w, sigma_p, tau_p, tau_q, tau_r) at V, h."""
+        v = np.maximum(np.asarray(airspeed_m_s, dtype=float), 1.0)
+        s_u, s_w, l_u, l_w = dryden_parameters(altitude_m, self.exceedance_index, self.w20_m_s)
+        b = self.b_m
+        s_p = (
+            s_w
+            * math.sqrt(0.1 * math.pi ** (7.0 / 3.0) * 4.0 ** (-1.0 / 3.0) * b ** (-4.0 / 3.0))
+            * (l_w ** (-1.0 / 3.0))
+        )
+        return (
+            s_u,
+            s_w,
+            l_u / v,
+            l_w / v,
+            s_p,
+            4.0 * b / (math.pi * v),
+            4.0 * b / (math.pi * v),
+            (3.0 * b / (math.pi * v)),
+        )
+
+    def reset(self, airspeed_m_s: np.ndarray, altitude_m: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Restart the generators; start from the stationary distribution; return the first sample."""
+        self.reset_generators()
+        s_u, s_w, tau_u, tau_w, s_p, _, _, _ = self.parameters(airspeed_m_s, altitude_m)
+        nz = self._draw()
+        # Second-order states z1' = -a z1 + n, z2' = z1 - a z2 with white noise of intensity pi:
+        # stationary covariance [[pi/(2a), pi/(4a^2)], [pi/(4a^2), pi/(4a^3)]].
+        st = {}
+        for name, tau, k1, k2 in (("v", tau_u, 1, 2), ("w", tau_w, 3, 4)):
+            a = 1.0 / tau
+            p11, p12, p22 = math.pi / (2 * a), math.pi / (4 * a * a), math.pi / (4 * a**3)
+            l11 = np.sqrt(p11)
+            l21 = p12 / l11
+            l22 = np.sqrt(np.maximum(p22 - l21 * l21, 0.0))
+            st[name] = (l11 * nz[:, k1], l21 * nz[:, k1] + l22 * nz[:, k2])
+        self._state = {
+            "u": nz[:, 0].copy(),  # unit-variance Gauss-Markov
+            "v": st["v"],
+            "w": st["w"],
+            "p": nz[:, 5].copy(),  # unit variance
+            "q": np.zeros(self.n),
+            "r": np.zeros(self.n),
+        }
+        uvw, pqr = self._output(s_u, s_w, tau_u, tau_w, s_p)
+        self._last = (uvw, pqr)
+        return uvw, pqr
+
+    def _output(self, s_u, s_w, tau_u, tau_w, s_p):
+        st = self._state
+        uvw = np.empty((self.n, 3))
+        uvw[:, 0] = s_u * st["u"]
+        for col, name, sigma, tau in ((1, "v", s_u, tau_u), (2, "w", s_w, tau_w)):
+            z1, z2 = st[name]
+            a = 1.0 / tau
+            gain = sigma * np.sqrt(tau / math.pi) * a * a
+            uvw[:, col] = gain * ((1.0 - math.sqrt(3.0)) * z2 + math.sqrt(3.0) * tau * z1)
+        pqr = np.empty((self.n, 3))
+        pqr[:, 0] = s_p * st["p"]
+        pqr[:, 1] = st["q"]
+        pqr[:, 2] = st["r"]
+        return uvw, pqr
+
+    def step(self, dt_s: float, airspeed_m_s: np.ndarray, altitude_m: np.ndarray):
+        """Advance by ``dt_s`` with the members' airspeeds and altitudes; return (uvw (N,3), pqr (N,3))."""
+        if self._state is None:
+            raise RuntimeError("DrydenTurbulence.step before reset")
+        s_u, s_w, tau_u, tau_w, s_p, tau_p, tau_q, tau_r = self.parameters(airspeed_m_s, altitude_m)
+        v = np.maximum(np.asarray(airspeed_m_s, dtype=float), 1.0)
+        h = float(dt_s)
+        nz = self._draw()
+        st = self._state
+        prev_uvw = self._last[0]
+        for name, tau, col in (("u", tau_u, 0), ("p", tau_p, 5)):
+            phi = np.exp(-h / tau)
+            st[name] = phi * st[name] + np.sqrt(-np.expm1(-2.0 * h / tau)) * nz[:, col]
+        for name, tau, k1, k2 in (("v", tau_u, 1, 2), ("w", tau_w, 3, 4)):
+            a = 1.0 / tau
+            x = 2.0 * a * h
+            q0 = math.pi * _em_series(x, 1) / (2.0 * a)
+            q1 = math.pi * _em_series(x, 2) / (4.0 * a * a)
+            q2 = math.pi * _em_series(x, 3) / (4.0 * a**3)
+            l11 = np.sqrt(q0)
+            l21 = q1 / l11
+            l22 = np.sqrt(np.maximum(q2 - l21 * l21, 0.0))
+            e = np.exp(-a * h)
+            z1, z2 = st[name]
+            st[name] = (e * z1 + l11 * nz[:, k1], e * (z2 + h * z1) + l21 * nz[:, k1] + l22 * nz[:, k2])
+        uvw, _ = self._output(s_u, s_w, tau_u, tau_w, s_p)
+        for name, tau, col in (("q", tau_q, 2), ("r", tau_r, 1)):
+            phi = np.exp(-h / tau)
+            st[name] = phi * st[name] + (1.0 - phi) / (v * h) * (uvw[:, col] - prev_uvw[:, col])
+        uvw, pqr = self._output(s_u, s_w, tau_u, tau_w, s_p)
+        self._last = (uvw, pqr)
+        return uvw, pqr
+
+
+# --- The project's wind field ----------------------------------------------------------------------
+
+
+def _body_from_ned(x: np.ndarray, v_ned: np.ndarray) -> np.ndarray:
+    """(N, 3) body components of NED vectors ``v_ned`` (N, 3) for the attitudes of states ``x``."""
+    from uav_jsbsim.state import dcm_body_to_ned
+
+    r = dcm_body_to_ned(x[:, 6], x[:, 7], x[:, 8])
+    return np.einsum("nji,nj->ni", r, v_ned)
+
+
+class WindField:
+    """The project's own air for N members: steady + shear + gusts + Dryden turbulence.
+
+    An :class:`AirSource` for the twin backend. Gusts start on the step grid,
+    at the first step time at or after ``start_s`` (as the JSBSim backend
+    triggers them), when ``dt_s`` is given; at ``start_s`` exactly otherwise.
+    Turbulence axes: x along the steady wind (north in calm air), z down; its
+    angular rates are turned into body axes with each member's attitude.
+
+    Parameters
+    ----------
+    config : the table, the member seeds, the ground altitude (m MSL)
+    wingspan_m : the aircraft's span b (turbulence angular rates)
+    h_ref_m : altitude above MSL of the mission frame's origin (z = 0), m
+    dt_s : the step on which gusts are triggered (None: no quantisation)
+    """
+
+    def __init__(self, config: AirConfig, *, wingspan_m: float, h_ref_m: float, dt_s: float | None = None):
+        self.config = config
+        self.wind = config.wind
+        self.n = config.n_members
+        self.h_ref_m = float(h_ref_m)
+        self.ground_altitude_m = float(config.ground_altitude_m)
+        self._steady = np.array(self.wind.steady_ned_m_s, dtype=float)
+        psi = self.wind.mean_heading_rad
+        self._c, self._s = math.cos(psi), math.sin(psi)
+        self._gusts = []
+        for g in self.wind.gusts:
+            t0 = g.start_s if dt_s is None else math.ceil(g.start_s / dt_s - 1e-9) * dt_s
+            self._gusts.append((t0, g, np.array(g.peak_ned_m_s, dtype=float)))
+        tb = self.wind.turbulence
+        self.turbulence = (
+            DrydenTurbulence(tb.exceedance_index, tb.w20_m_s, wingspan_m, config.member_seeds)
+            if tb.enabled
+            else None
+        )
+        self._t_prev = 0.0
+
+    def altitude_m(self, x: np.ndarray) -> np.ndarray:
+        return self.h_ref_m - x[:, 2]
+
+    def mean_wind_ned(self, t_s: float, x: np.ndarray) -> np.ndarray:
+        """(N, 3) steady + shear + gust wind (no turbulence) at time ``t_s`` for states ``x``."""
+        out = self.wind.steady_wind_at(self.altitude_m(x) - self.ground_altitude_m)
+        for t0, g, peak in self._gusts:
+            out += float(cosine_gust_profile(g.rise_s, g.hold_s, g.decay_s, t_s - t0)) * peak
+        return out
+
+    def mean_wind_rate_ned(self, t_s: float, x: np.ndarray, v_ground_ned_m_s: np.ndarray) -> np.ndarray:
+        """(N, 3) d/dt of :meth:`mean_wind_ned` along paths with ground velocities (N, 3), m/s^2."""
+        out = np.zeros((x.shape[0], 3))
+        if self.wind.shear is not None:
+            h_dot = -v_ground_ned_m_s[:, 2]
+            df = self.wind.shear.dfactor_dh(self.altitude_m(x) - self.ground_altitude_m) * h_dot
+            out[:, 0] = self._steady[0] * df
+            out[:, 1] = self._steady[1] * df
+        for t0, g, peak in self._gusts:
+            out += float(cosine_gust_rate(g.rise_s, g.hold_s, g.decay_s, t_s - t0)) * peak
+        return out
+
+    def _turbulence_ned(self, uvw: np.ndarray, pqr: np.ndarray, x: np.ndarray):
+        c, s = self._c, self._s
+        wind = np.empty_like(uvw)
+        wind[:, 0] = c * uvw[:, 0] - s * uvw[:, 1]
+        wind[:, 1] = s * uvw[:, 0] + c * uvw[:, 1]
+        wind[:, 2] = uvw[:, 2]
+        rates = np.empty_like(pqr)
+        rates[:, 0] = c * pqr[:, 0] - s * pqr[:, 1]
+        rates[:, 1] = s * pqr[:, 0] + c * pqr[:, 1]
+        rates[:, 2] = pqr[:, 2]
+        return wind, _body_from_ned(x, rates)
+
+    def _sample(self, t_s: float, x: np.ndarray, turb) -> AirSample:
+        wind = self.mean_wind_ned(t_s, x)
+        if turb is None:
+            return AirSample(wind, np.zeros((x.shape[0], 3)))
+        t_wind, t_pqr = self._turbulence_ned(*turb, x)
+        return AirSample(wind + t_wind, t_pqr)
+
+    def reset(self, x0: np.ndarray) -> AirSample:
+        self._t_prev = 0.0
+        turb = None
+        if self.turbulence is not None:
+            turb = self.turbulence.reset(x0[:, 3], self.altitude_m(x0))
+        return self._sample(0.0, x0, turb)
+
+    def sample(self, step: int, t_s: float, x: np.ndarray) -> AirSample:
+        turb = None
+        if self.turbulence is not None:
+            turb = self.turbulence.step(t_s - self._t_prev, x[:, 3], self.altitude_m(x))
+        self._t_prev = t_s
+        return self._sample(t_s, x, turb)
+
+
+class RecordedAir:
+    """Replay of recorded air: step k gives ``wind_ned_m_s[k]`` and ``turbulence_pqr_rad_s[k]``.
+
+    Arrays of shape (K + 1, N, 3): index 0 is the air at t = 0 (after the
+    reset), index k the air after step k. E.g. what a JSBSim backend reports
+    in ``wind_ned_m_s`` / ``turbulence_pqr_rad_s`` after its reset and each step.
+    """
+
+    def __init__(self, wind_ned_m_s: np.ndarray, turbulence_pqr_rad_s: np.ndarray) -> None:
+        self.wind = np.asarray(wind_ned_m_s, dtype=float)
+        self.pqr = np.asarray(turbulence_pqr_rad_s, dtype=float)
+        if self.wind.ndim != 3 or self.wind.shape[2] != 3 or self.wind.shape != self.pqr.shape:
+            raise ValueError("recorded air needs two arrays of shape (steps + 1, members, 3)")
+        self.n = self.wind.shape[1]
+
+    def reset(self, x0: np.ndarray) -> AirSample:
+        return self.sample(0, 0.0, x0)
+
+    def sample(self, step: int, t_s: float, x: np.ndarray) -> AirSample:
+        if step >= self.wind.shape[0]:
+            raise IndexError(f"recorded air has {self.wind.shape[0] - 1} steps; step {step} asked")
+        return AirSample(self.wind[step].copy(), self.pqr[step].copy())
