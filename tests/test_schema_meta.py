@@ -149,6 +149,9 @@ def _perturb(path: str, tp: Any, v: Any) -> str | None:
     return None
 
 
+#: Fields that act only when something random is flown: tested on a turbulent mission below.
+CONDITIONAL = {"seed": 'wind.turbulence={model = "milspec", severity = "moderate"}'}
+
 BASES = {
     "formation": ("formation_obstacle.toml", ["sim.backend=twin", "logging.plots=false"]),
     "rates": ("rate_tracking.toml", ["sim.backend=twin"]),
@@ -201,4 +204,10 @@ def test_every_field_changes_the_simulation_or_is_refused(baselines, tmp_path, b
         return  # refused, before anything flew
     if path in POST_RUN:
         return  # acts on the outputs; see POST_RUN for where
+    if path in CONDITIONAL:
+        extra = [CONDITIONAL[path]]
+        a, _ = assemble(load_mission(file, [*over, *extra]), tmp_path / "a")
+        b, _ = assemble(load_mission(file, [*over, *extra, f"{path}={literal}"]), tmp_path / "b")
+        assert _fingerprint(a) != _fingerprint(b), f"{path} = {literal} changed nothing even with {extra}"
+        return
     assert _fingerprint(sim) != baselines[base], f"{path} = {literal} was accepted but changed nothing"

@@ -19,6 +19,7 @@ from uav_jsbsim.errors import UserError
 from uav_jsbsim.guidance.pipeline import FormationParams
 from uav_jsbsim.guidance.settings import GuidanceSettings
 from uav_jsbsim.model.atmosphere import TEMPERATURE_OFFSET_RANGE_K
+from uav_jsbsim.model.environment import WindSection
 from uav_jsbsim.signals import Signal
 from uav_jsbsim.validate import require as _require
 
@@ -362,6 +363,8 @@ class Mission:
     obstacles: tuple[ObstacleSpec, ...] = ()
     logging: LoggingSection = field(default_factory=LoggingSection)
     compare: CompareSection = field(default_factory=CompareSection)
+    #: the air: steady wind, shear, gusts, turbulence (seeded from ``seed``); still air by default
+    wind: WindSection = field(default_factory=WindSection)
 
     def __post_init__(self) -> None:
         _require(

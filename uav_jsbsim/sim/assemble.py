@@ -26,6 +26,7 @@ from uav_jsbsim.config import ConfigError
 from uav_jsbsim.control.base import Controller
 from uav_jsbsim.control.registry import build_controller, controller_kind, preview_steps
 from uav_jsbsim.mission import Mission
+from uav_jsbsim.model.environment import air_config
 from uav_jsbsim.model.params import OVERRIDABLE_FIELDS, load_params
 from uav_jsbsim.model.twin import Environment
 from uav_jsbsim.sim import termination as term
@@ -65,6 +66,8 @@ def environment(mission: Mission) -> Environment:
 def build_backend(mission: Mission) -> Backend:
     """One backend instance for all members: JSBSim (one FGFDMExec each) or the twin."""
     sim = mission.sim
+    # The air (steady wind, shear, gusts, turbulence), one seed per member from the mission seed.
+    air = air_config(mission.wind, mission.seed, mission.n_members, sim.ground_altitude_m)
     truth = dict(mission.aircraft.truth_overrides)
     try:
         params = load_params(mission.aircraft.name)
@@ -86,12 +89,17 @@ def build_backend(mission: Mission) -> Backend:
         )  # fmt: skip
         return JSBSimBackend(
             mission.n_members, sim.dt_s, aircraft=mission.aircraft.name, earth=earth, overrides=props,
-            params_overrides=fields,
+            params_overrides=fields, air=air,
         )  # fmt: skip
     from uav_jsbsim.backends.twin_backend import TwinBackend
 
     return TwinBackend(
-        mission.n_members, sim.dt_s, params=params, env=environment(mission), integrator=sim.twin_integrator
+        mission.n_members,
+        sim.dt_s,
+        params=params,
+        env=environment(mission),
+        integrator=sim.twin_integrator,
+        air=air,
     )
 
 
