@@ -194,6 +194,7 @@ def build_parser() -> argparse.ArgumentParser:
         pass
     else:
         add_run_commands(sub)
+    __import__("uav_jsbsim.sim.cli_campaign", fromlist=["_"]).add_campaign_command(sub)
     return p
 
 

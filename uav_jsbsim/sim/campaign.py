@@ -1,5 +1,9 @@
 """Many runs of picklable missions over a ``concurrent.futures`` executor.
 
+Sweeps, Monte Carlo dispersions, fault tolerance, aggregates and reports live in
+:mod:`uav_jsbsim.campaign` (the ``uav-jsbsim campaign`` command); this module
+keeps the two building blocks it and the ``run`` command share.
+
 A :class:`~uav_jsbsim.mission.Mission` is the unit of work. Workers build
 their own backends (``FGFDMExec`` cannot be pickled), write their logs to
 their own folders, and send back only the small summary dict. The default
@@ -42,18 +46,23 @@ def run_many(
             ex.shutdown()
 
 
-def run_with_comparisons(mission: Mission, out_dir: str | Path, *, progress: bool | None = None) -> RunResult:
-    """Run a mission, then the same mission with each ``[compare]`` controller; add the comparison."""
+def run_with_comparisons(
+    mission: Mission, out_dir: str | Path, *, progress: bool | None = None, plots: bool | None = None
+) -> RunResult:
+    """Run a mission, then the same mission with each ``[compare]`` controller; add the comparison.
+
+    ``plots`` as for :func:`~uav_jsbsim.sim.runner.run_mission` (default: ``mission.logging.plots``).
+    """
     from uav_jsbsim.sim.summary import comparison_table
 
     out = Path(out_dir)
-    result = run_mission(mission, out, progress=progress)
+    result = run_mission(mission, out, progress=progress, plots=plots)
     if mission.compare.controllers:
         others = {}
         for kind in mission.compare.controllers:
             other = replace_controller(mission, kind)
             sub = out / f"compare_{kind}"
-            others[kind] = run_mission(other, sub, progress=progress).summary
+            others[kind] = run_mission(other, sub, progress=progress, plots=plots).summary
         table = comparison_table(mission.controller.kind, result.summary, others)
         result.summary["comparison"] = table
         result.summary.setdefault("headline", []).extend(table.get("headline", []))

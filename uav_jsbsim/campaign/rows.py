@@ -1,0 +1,267 @@
+"""The metrics of one run (the columns of runs.csv) and the default pass criteria.
+
+Each metric is read from the run's ``summary.json`` dict (see
+:mod:`uav_jsbsim.sim.summary`). Which metrics a campaign records is fixed
+before it starts, from its missions (waypoint metrics for a waypoint mission,
+separation for a formation, ...), so runs.csv has one header from the first
+row to the last. A metric a run cannot provide (a crash before the first
+waypoint) is left empty.
+
+Summary keys read (the contract with the runner)::
+
+    status, detail, sim_time_s, wall_time_s
+    metrics.waypoints[member][k].{miss_distance_m, reached}
+    metrics.obstacles.{min_clearance_m, per_member[member][k].margin_m}
+    metrics.separation.{min_distance_m, violated}
+    metrics.formation[member].{rms_m, max_m, final_m}
+    metrics.tracking[signal][member].ise
+    metrics.mpc.{fallback_fraction, iterations.mean, solve_time_s.mean, solve_time_s.p99}
+    attitude[axis].{ise_rad2_s, settling_time_s, steady_error_rad}   (axis: phi, theta, beta)
+    comparison.total_ise_rad2_s[kind]
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Iterable
+from dataclasses import dataclass
+from typing import Any
+
+from uav_jsbsim.campaign.spec import Criterion
+from uav_jsbsim.mission import Mission
+
+#: Columns every row has, before the inputs and the metrics.
+ID_COLUMNS = ("run", "seed", "point", "draw", "status", "detail")
+#: Columns that differ between two flights of the same run (clocks, hosts): left out of determinism checks.
+TIMING_COLUMNS = ("wall_time_s", "run_time_s", "mpc_solve_time_mean_s", "mpc_solve_time_p99_s", "worker")
+#: Statuses of a run that has a result. ``interrupted`` (Ctrl-C) is never recorded: resume re-flies it.
+FINAL_STATUSES = ("completed", "crashed", "diverged", "solver_failure", "error")
+
+
+@dataclass(frozen=True)
+class Metric:
+    """One numeric column of runs.csv."""
+
+    name: str
+    unit: str
+    description: str
+    extract: Callable[[dict], float | None]
+    timing: bool = False
+
+
+def _num(v: Any) -> float | None:
+    if isinstance(v, bool):
+        return float(v)
+    if v is None or isinstance(v, str):
+        return None
+    try:
+        x = float(v)
+    except (TypeError, ValueError):
+        return None
+    return x if math.isfinite(x) else None
+
+
+def _get(d: Any, *keys: Any) -> Any:
+    for k in keys:
+        if not isinstance(d, dict) or k not in d:
+            return None
+        d = d[k]
+    return d
+
+
+def _values(items: Iterable[Any]) -> list[float | None]:
+    return [_num(v) for v in items]
+
+
+def _max_all(vals: list[float | None]) -> float | None:
+    """Max of all values, or None when any is missing (a missing one could be the worst)."""
+    if not vals or any(v is None for v in vals):
+        return None
+    return max(vals)
+
+
+def _waypoint_rows(s: dict) -> list[dict]:
+    wps = _get(s, "metrics", "waypoints") or {}
+    return [r for rows in wps.values() for r in (rows or [])]
+
+
+def _wp_missed(s: dict) -> float | None:
+    rows = _waypoint_rows(s)
+    if _get(s, "metrics", "waypoints") is None:
+        return None
+    return float(sum(not bool(r.get("reached")) for r in rows))
+
+
+def _obstacle_margin(s: dict) -> float | None:
+    per = _get(s, "metrics", "obstacles", "per_member") or {}
+    vals = _values(r.get("margin_m") for rows in per.values() for r in rows)
+    vals = [v for v in vals if v is not None]
+    return min(vals) if vals else None
+
+
+def _formation(s: dict, key: str) -> float | None:
+    f = _get(s, "metrics", "formation")
+    if not f:
+        return None
+    return _max_all(_values(m.get(key) for m in f.values()))
+
+
+def _tracking_ise(signal: str) -> Callable[[dict], float | None]:
+    def f(s: dict) -> float | None:
+        per = _get(s, "metrics", "tracking", signal)
+        if not per:
+            return None
+        vals = _values(m.get("ise") for m in per.values())
+        return None if any(v is None for v in vals) else float(sum(vals))
+
+    return f
+
+
+_AXES = ("phi", "theta", "beta")
+
+
+def _attitude_sum(s: dict) -> float | None:
+    vals = _values(_get(s, "attitude", a, "ise_rad2_s") for a in _AXES)
+    return None if any(v is None for v in vals) else float(sum(vals))
+
+
+def _attitude_settled(s: dict) -> float | None:
+    if _get(s, "attitude") is None:
+        return None
+    return float(all(_num(_get(s, "attitude", a, "settling_time_s")) is not None for a in _AXES))
+
+
+def _compare_ise(kind: str) -> Callable[[dict], float | None]:
+    return lambda s: _num(_get(s, "comparison", "total_ise_rad2_s", kind))
+
+
+def _ise_ratio(main: str, kind: str) -> Callable[[dict], float | None]:
+    def f(s: dict) -> float | None:
+        a = _num(_get(s, "comparison", "total_ise_rad2_s", kind))
+        b = _num(_get(s, "comparison", "total_ise_rad2_s", main))
+        return a / b if a is not None and b else None
+
+    return f
+
+
+def metrics_for(mission: Mission) -> list[Metric]:
+    """The metrics that apply to ``mission``, in column order."""
+    m: list[Metric] = [
+        Metric("sim_time_s", "s", "simulated time flown", lambda s: _num(s.get("sim_time_s"))),
+    ]
+    kind = mission.reference.kind
+    if kind == "waypoints":
+        m += [
+            Metric("wp_missed", "", "waypoints not reached within the acceptance radius (all members)", _wp_missed),
+            Metric(
+                "wp_miss_max_m", "m", "largest miss distance over all waypoints (empty if one was never approached)",
+                lambda s: _max_all(_values(r.get("miss_distance_m") for r in _waypoint_rows(s))),
+            ),
+        ]  # fmt: skip
+    if mission.obstacles:
+        m += [
+            Metric(
+                "obstacle_clearance_min_m", "m", "closest approach of any member to an obstacle centre",
+                lambda s: _num(_get(s, "metrics", "obstacles", "min_clearance_m")),
+            ),
+            Metric("obstacle_margin_min_m", "m", "closest approach minus the safety radius (worst pair)",
+                   _obstacle_margin),
+        ]  # fmt: skip
+    if mission.n_members > 1:
+        m += [
+            Metric("separation_min_m", "m", "smallest distance between two members",
+                   lambda s: _num(_get(s, "metrics", "separation", "min_distance_m"))),
+            Metric("separation_violated", "", "1 if two members came closer than formation.min_separation_m",
+                   lambda s: _num(_get(s, "metrics", "separation", "violated"))),
+        ]  # fmt: skip
+    if any(mm.leader is not None for mm in mission.members):
+        m += [
+            Metric("slot_error_rms_m", "m", "RMS slot error of the worst follower", lambda s: _formation(s, "rms_m")),
+            Metric("slot_error_max_m", "m", "largest slot error of any follower", lambda s: _formation(s, "max_m")),
+            Metric("slot_error_final_m", "m", "slot error at the end of the run (worst follower)",
+                   lambda s: _formation(s, "final_m")),
+        ]  # fmt: skip
+    signals = ("p_rad_s", "q_rad_s", "r_rad_s") if kind in ("rates", "waypoints") else ()
+    for sig in (*signals, "vt_m_s"):
+        unit = "m^2/s" if sig == "vt_m_s" else "rad^2/s"
+        m.append(Metric(f"ise_{sig}", unit, f"integral of the squared {sig} tracking error, summed over members",
+                        _tracking_ise(sig)))  # fmt: skip
+    if kind == "attitude":
+        m += [
+            Metric("attitude_ise_rad2_s", "rad^2 s", "ISE of phi + theta + beta after the step", _attitude_sum),
+            Metric("attitude_settled", "", "1 if phi, theta and beta all settled in the 0.01 rad band",
+                   _attitude_settled),
+            Metric("attitude_settling_max_s", "s", "slowest settling time of phi, theta, beta",
+                   lambda s: _max_all(_values(_get(s, "attitude", a, "settling_time_s") for a in _AXES))),
+            Metric("attitude_steady_error_max_rad", "rad", "largest steady error of phi, theta, beta",
+                   lambda s: _max_all(_values(_get(s, "attitude", a, "steady_error_rad") for a in _AXES))),
+        ]  # fmt: skip
+        main = mission.controller.kind
+        for other in mission.compare.controllers:
+            m += [
+                Metric(f"compare_{other}_ise_rad2_s", "rad^2 s", f"attitude ISE of '{other}' on the same run",
+                       _compare_ise(other)),
+                Metric(f"ise_ratio_{other}", "", f"ISE of '{other}' / ISE of '{main}' (> 1: '{main}' tracks better)",
+                       _ise_ratio(main, other)),
+            ]  # fmt: skip
+    if "mpc" in mission.controller.kind:
+        m += [
+            Metric("mpc_fallback_fraction", "", "share of MPC solves that fell back",
+                   lambda s: _num(_get(s, "metrics", "mpc", "fallback_fraction"))),
+            Metric("mpc_iterations_mean", "", "mean QP iterations per solve",
+                   lambda s: _num(_get(s, "metrics", "mpc", "iterations", "mean"))),
+        ]  # fmt: skip
+        if mission.logging.solve_time:
+            m += [
+                Metric("mpc_solve_time_mean_s", "s", "mean MPC solve time", timing=True,
+                       extract=lambda s: _num(_get(s, "metrics", "mpc", "solve_time_s", "mean"))),
+                Metric("mpc_solve_time_p99_s", "s", "99th percentile MPC solve time", timing=True,
+                       extract=lambda s: _num(_get(s, "metrics", "mpc", "solve_time_s", "p99"))),
+            ]  # fmt: skip
+    m.append(Metric("wall_time_s", "s", "wall-clock time of the flight loop", lambda s: _num(s.get("wall_time_s")),
+                    timing=True))  # fmt: skip
+    return m
+
+
+def campaign_metrics(missions: Iterable[Mission]) -> list[Metric]:
+    """Union of :func:`metrics_for` over the missions, first-seen order; run_time_s last."""
+    seen: dict[str, Metric] = {}
+    timing: dict[str, Metric] = {}
+    for mission in missions:
+        for met in metrics_for(mission):
+            (timing if met.timing else seen).setdefault(met.name, met)
+    out = list(seen.values()) + list(timing.values())
+    out.append(Metric("run_time_s", "s", "wall-clock time of the whole run in its worker", lambda s: None, True))
+    return out
+
+
+def row_metrics(summary: dict, mission: Mission) -> dict[str, float | None]:
+    """Metric values of one run (the applicable ones)."""
+    return {m.name: m.extract(summary) for m in metrics_for(mission)}
+
+
+def default_criteria(missions: Iterable[Mission]) -> list[Criterion]:
+    """Pass criteria when the campaign names none (each follows from the mission itself).
+
+    * ``waypoints_reached``: every waypoint reached within the acceptance radius (waypoint missions);
+    * ``obstacle_clearance``: no member inside an obstacle's safety radius (missions with obstacles);
+    * ``separation``: no two members closer than ``formation.min_separation_m`` (formations);
+    * ``attitude_settled``: phi, theta, beta settle in the 0.01 rad band (attitude missions).
+
+    Every run must also have completed (the ``completed`` criterion, always first).
+    """
+    names = {m.name for mission in missions for m in metrics_for(mission)}
+    out = []
+    if "wp_missed" in names:
+        out.append(Criterion("waypoints_reached", "wp_missed", max=0.0,
+                             description="every waypoint reached within the acceptance radius"))  # fmt: skip
+    if "obstacle_margin_min_m" in names:
+        out.append(Criterion("obstacle_clearance", "obstacle_margin_min_m", min=0.0,
+                             description="no member inside an obstacle's safety radius"))  # fmt: skip
+    if "separation_violated" in names:
+        out.append(Criterion("separation", "separation_violated", max=0.0,
+                             description="no two members closer than formation.min_separation_m"))  # fmt: skip
+    if "attitude_settled" in names:
+        out.append(Criterion("attitude_settled", "attitude_settled", min=1.0,
+                             description="phi, theta, beta settle in the 0.01 rad band"))  # fmt: skip
+    return out

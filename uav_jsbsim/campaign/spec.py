@@ -1,0 +1,578 @@
+"""Campaign specification files (TOML): which mission, what to sweep, what to draw, what counts as a pass.
+
+A campaign flies one mission many times. Its file says::
+
+    name = "waypoints_mc"                  # default: the file's stem
+    mission = "../missions/waypoints.toml" # relative to this file (or a shipped mission's name)
+    runs = 20                              # random draws per sweep point
+    seed = 7                               # campaign seed (run i's seed depends on it and i only)
+    keep_logs = "failures"                 # none | failures | all
+
+    [set]                                  # fixed overrides, exactly as ``--set``
+    "sim.duration_s" = 60.0
+
+    [[sweep]]                              # a grid axis over any dotted mission field
+    field = "members.0.airspeed_m_s"
+    values = [20.0, 25.0, 30.0]
+
+    [[dispersion]]                         # one random draw per run of one field
+    field = "aircraft.truth_overrides.Cm_alpha"
+    distribution = "normal"                # normal | uniform | truncnormal | choice
+    sigma = 0.1
+    relative = true
+
+    [[criterion]]                          # a pass criterion on a runs.csv column
+    name = "clearance"
+    metric = "obstacle_margin_min_m"
+    min = 0.0
+
+    [report]
+    heatmap = "ise_ratio_classical"        # metric drawn as a heatmap over a 2-D sweep
+
+Everything is checked here, before any run: unknown keys, types, impossible
+numbers, and the bounds that keep a campaign finite. Whether each field exists
+in the mission, and what its nominal value is, is checked by
+:mod:`uav_jsbsim.campaign.draws` against the mission itself.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import tomllib
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Literal
+
+from uav_jsbsim.config import parse_override
+from uav_jsbsim.errors import UserError
+
+#: Most runs one campaign may hold (runs x sweep points). Every run's mission is
+#: built and validated before the first run starts (about 1.5 ms each), and
+#: runs.csv is rewritten once at the end; split larger studies into several campaigns.
+MAX_TOTAL_RUNS = 20_000
+#: Most values one sweep axis may hold.
+MAX_SWEEP_VALUES = 1_000
+#: Campaign seeds are non-negative integers below this (numpy's SeedSequence takes any such int).
+MAX_SEED = 2**63
+
+Distribution = Literal["normal", "uniform", "truncnormal", "choice"]
+DISTRIBUTIONS: tuple[str, ...] = ("normal", "uniform", "truncnormal", "choice")
+KEEP_LOGS: tuple[str, ...] = ("none", "failures", "all")
+#: Fields a campaign owns: the run's seed comes from the campaign seed.
+RESERVED_FIELDS = ("seed",)
+
+
+class CampaignSpecError(UserError):
+    """A campaign file (or an option of the ``campaign`` command) that cannot be flown."""
+
+
+@dataclass(frozen=True)
+class SweepAxis:
+    """One grid axis: ``fields`` take ``values[k]`` together (one field, or several zipped)."""
+
+    fields: tuple[str, ...]
+    #: one tuple per grid value, holding one value per field
+    values: tuple[tuple[Any, ...], ...]
+
+    @property
+    def label(self) -> str:
+        return ", ".join(self.fields)
+
+
+@dataclass(frozen=True)
+class Dispersion:
+    """One random draw per run of a numeric mission field (or a pick among ``values``).
+
+    With ``relative = false`` the draw is the value itself: ``normal`` has mean
+    ``mean`` (default: the nominal value of the field at the run's sweep point)
+    and standard deviation ``sigma``; ``uniform`` is uniform on ``[low, high]``;
+    ``truncnormal`` is the normal truncated to ``[low, high]``; ``choice`` picks
+    one of ``values`` with equal probability. With ``relative = true``,
+    ``sigma``, ``low`` and ``high`` are fractions of the nominal value ``x0``
+    and the draw is ``x0 (1 + d)`` with ``d`` normal(0, sigma), uniform on
+    ``[low, high]`` or their truncation (so ``low = -0.1, high = 0.1`` is
+    +-10 %).
+    """
+
+    field: str
+    distribution: Distribution
+    relative: bool = False
+    sigma: float | None = None
+    low: float | None = None
+    high: float | None = None
+    mean: float | None = None
+    values: tuple[Any, ...] | None = None
+
+
+@dataclass(frozen=True)
+class Criterion:
+    """A run passes when it completed and ``min <= runs.csv[metric] <= max`` (each bound optional)."""
+
+    name: str
+    metric: str
+    min: float | None = None
+    max: float | None = None
+    description: str = ""
+
+    def passes(self, value: float | None) -> bool:
+        if value is None or not math.isfinite(value):
+            return False
+        return (self.min is None or value >= self.min) and (self.max is None or value <= self.max)
+
+    def text(self) -> str:
+        """``0 <= obstacle_margin_min_m``-style condition."""
+        if self.min is not None and self.max is not None:
+            return f"{self.min:g} <= {self.metric} <= {self.max:g}"
+        if self.min is not None:
+            return f"{self.metric} >= {self.min:g}"
+        return f"{self.metric} <= {self.max:g}"
+
+
+@dataclass(frozen=True)
+class ReportSettings:
+    """``[report]``: what the report draws and how wide its intervals are."""
+
+    #: metric drawn over the grid of a two-axis sweep (default: the pass rate of every criterion)
+    heatmap: str | None = None
+    #: confidence level of the Wilson intervals
+    confidence: float = 0.95
+    #: percentiles of each metric in campaign.json and report.md
+    percentiles: tuple[float, ...] = (5.0, 25.0, 50.0, 75.0, 95.0)
+
+
+@dataclass(frozen=True)
+class CampaignSpec:
+    """A parsed, checked campaign file (the mission fields are checked by :func:`~.draws.plan`)."""
+
+    name: str
+    #: the spec file (absolute), for messages and relative paths
+    source: Path
+    mission_path: Path
+    #: the mission file parsed (plain TOML dict), before any override
+    mission_data: dict[str, Any]
+    runs: int = 1
+    seed: int = 0
+    description: str = ""
+    keep_logs: Literal["none", "failures", "all"] = "none"
+    #: dotted field -> value, in file order, then the command line's --set
+    fixed: tuple[tuple[str, Any], ...] = ()
+    sweeps: tuple[SweepAxis, ...] = ()
+    dispersions: tuple[Dispersion, ...] = ()
+    #: explicit criteria; empty = the documented defaults for the mission (see rows.default_criteria)
+    criteria: tuple[Criterion, ...] = ()
+    report: ReportSettings = field(default_factory=ReportSettings)
+
+    @property
+    def n_points(self) -> int:
+        n = 1
+        for ax in self.sweeps:
+            n *= len(ax.values)
+        return n
+
+    @property
+    def n_runs(self) -> int:
+        return self.runs * self.n_points
+
+    def input_fields(self) -> list[str]:
+        """Swept then dispersed fields: the input columns of runs.csv."""
+        out = [f for ax in self.sweeps for f in ax.fields]
+        return out + [d.field for d in self.dispersions]
+
+    def resolved(self) -> dict[str, Any]:
+        """Plain JSON-friendly form: what campaign.json records and ``--resume`` compares."""
+        return {
+            "name": self.name,
+            "description": self.description,
+            "source": str(self.source),
+            "mission": str(self.mission_path),
+            "mission_data": self.mission_data,
+            "runs": self.runs,
+            "seed": self.seed,
+            "keep_logs": self.keep_logs,
+            "set": {k: v for k, v in self.fixed},
+            "sweep": [{"fields": list(a.fields), "values": [list(v) for v in a.values]} for a in self.sweeps],
+            "dispersion": [
+                {k: (list(v) if isinstance(v, tuple) else v) for k, v in d.__dict__.items() if v is not None}
+                for d in self.dispersions
+            ],
+            "criterion": [{k: v for k, v in c.__dict__.items() if v not in (None, "")} for c in self.criteria],
+            "report": {
+                "heatmap": self.report.heatmap,
+                "confidence": self.report.confidence,
+                "percentiles": list(self.report.percentiles),
+            },
+            "total_runs": self.n_runs,
+        }
+
+
+# ----------------------------------------------------------------------------- parsing helpers
+
+
+def _where(src: Path, what: str) -> str:
+    return f"{src.name}: {what}"
+
+
+def _check_keys(table: Any, known: tuple[str, ...], where: str, src: Path) -> dict[str, Any]:
+    if not isinstance(table, dict):
+        raise CampaignSpecError(_where(src, f"{where} must be a table, got {table!r}"))
+    unknown = sorted(set(table) - set(known))
+    if unknown:
+        raise CampaignSpecError(
+            _where(src, f"unknown key {where + '.' if where else ''}{unknown[0]}; known keys: {', '.join(known)}")
+        )
+    return table
+
+
+def _number(value: Any, where: str, src: Path) -> float:
+    if isinstance(value, bool) or not isinstance(value, int | float):
+        raise CampaignSpecError(_where(src, f"{where} must be a number, got {value!r}"))
+    v = float(value)
+    if not math.isfinite(v):
+        raise CampaignSpecError(_where(src, f"{where} must be finite, got {value!r}"))
+    return v
+
+
+def _whole(value: Any, where: str, src: Path, lo: int, hi: int) -> int:
+    if isinstance(value, bool) or not isinstance(value, int):
+        raise CampaignSpecError(_where(src, f"{where} must be a whole number, got {value!r}"))
+    if not lo <= value <= hi:
+        raise CampaignSpecError(_where(src, f"{where} must be within [{lo}, {hi}], got {value}"))
+    return value
+
+
+def _string(value: Any, where: str, src: Path) -> str:
+    if not isinstance(value, str):
+        raise CampaignSpecError(_where(src, f"{where} must be a string, got {value!r}"))
+    return value
+
+
+def _field_path(value: Any, where: str, src: Path) -> str:
+    text = _string(value, where, src).strip()
+    if not text or any(not part or part != part.strip() for part in text.split(".")):
+        raise CampaignSpecError(
+            _where(src, f"{where} = {value!r} must be a dotted mission field, e.g. members.0.airspeed_m_s")
+        )
+    if text.split(".")[0] in RESERVED_FIELDS:
+        raise CampaignSpecError(
+            _where(
+                src,
+                f"{where} = {text!r}: each run's seed is derived from the campaign seed; "
+                "set the campaign's top-level seed instead",
+            )
+        )
+    return text
+
+
+def _flatten_set(table: dict[str, Any], prefix: str = "") -> list[tuple[str, Any]]:
+    """``[set]`` entries as (dotted field, value).
+
+    A key holding a dot (``"sim.duration_s" = 1``) is one field and its value is
+    used whole; a bare key whose value is a table (``sim.duration_s = 1`` in
+    TOML is ``{"sim": {"duration_s": 1}}``) is walked into, so both spellings mean the same.
+    """
+    out = []
+    for k, v in table.items():
+        path = f"{prefix}{k}"
+        if isinstance(v, dict) and "." not in k and v:
+            out.extend(_flatten_set(v, path + "."))
+        else:
+            out.append((path, v))
+    return out
+
+
+def _canon(v: Any) -> str:
+    return json.dumps(v, sort_keys=True)
+
+
+def _overlaps(a: str, b: str) -> bool:
+    pa, pb = a.split("."), b.split(".")
+    n = min(len(pa), len(pb))
+    return pa[:n] == pb[:n]
+
+
+# ----------------------------------------------------------------------------- sections
+
+_TOP_KEYS = (
+    "name", "description", "mission", "runs", "seed", "keep_logs",
+    "set", "sweep", "dispersion", "criterion", "report",
+)  # fmt: skip
+_SWEEP_KEYS = ("field", "fields", "values")
+_DISP_KEYS = ("field", "distribution", "relative", "sigma", "low", "high", "mean", "values")
+_CRIT_KEYS = ("name", "metric", "min", "max", "description")
+_REPORT_KEYS = ("heatmap", "confidence", "percentiles")
+#: Which parameters each distribution takes (absolute form; relative never takes mean or values).
+_DIST_PARAMS = {
+    "normal": {"sigma", "mean"},
+    "uniform": {"low", "high"},
+    "truncnormal": {"sigma", "mean", "low", "high"},
+    "choice": {"values"},
+}
+
+
+def _sweep(i: int, table: Any, src: Path) -> SweepAxis:
+    where = f"sweep[{i}]"
+    t = _check_keys(table, _SWEEP_KEYS, where, src)
+    if ("field" in t) == ("fields" in t):
+        raise CampaignSpecError(_where(src, f"{where} needs either field = \"...\" or fields = [...] (not both)"))
+    if "field" in t:
+        fields = (_field_path(t["field"], f"{where}.field", src),)
+    else:
+        raw = t["fields"]
+        if not isinstance(raw, list) or not raw:
+            raise CampaignSpecError(_where(src, f"{where}.fields must be a non-empty list of dotted fields"))
+        fields = tuple(_field_path(f, f"{where}.fields[{k}]", src) for k, f in enumerate(raw))
+    if "values" not in t:
+        raise CampaignSpecError(_where(src, f"{where}.values is missing; give the list of values to sweep"))
+    values = t["values"]
+    if not isinstance(values, list) or not values:
+        raise CampaignSpecError(_where(src, f"{where}.values must be a non-empty list, got {values!r}"))
+    if len(values) > MAX_SWEEP_VALUES:
+        raise CampaignSpecError(_where(src, f"{where}.values has {len(values)} entries; at most {MAX_SWEEP_VALUES}"))
+    rows: list[tuple[Any, ...]] = []
+    for k, v in enumerate(values):
+        if len(fields) > 1:
+            if not isinstance(v, list) or len(v) != len(fields):
+                raise CampaignSpecError(
+                    _where(src, f"{where}.values[{k}] must be a list of {len(fields)} values (one per field), got {v!r}")
+                )
+            row = tuple(v)
+        else:
+            row = (v,)
+        for x in row:
+            if isinstance(x, float) and not math.isfinite(x):
+                raise CampaignSpecError(_where(src, f"{where}.values[{k}] must be finite, got {v!r}"))
+        rows.append(row)
+    seen: set[str] = set()
+    for k, row in enumerate(rows):
+        c = _canon(list(row))
+        if c in seen:
+            raise CampaignSpecError(_where(src, f"{where}.values[{k}] = {values[k]!r} repeats an earlier value"))
+        seen.add(c)
+    return SweepAxis(fields, tuple(rows))
+
+
+def _dispersion(i: int, table: Any, src: Path) -> Dispersion:
+    where = f"dispersion[{i}]"
+    t = _check_keys(table, _DISP_KEYS, where, src)
+    if "field" not in t:
+        raise CampaignSpecError(_where(src, f"{where}.field is missing"))
+    fld = _field_path(t["field"], f"{where}.field", src)
+    dist = t.get("distribution")
+    if dist not in DISTRIBUTIONS:
+        raise CampaignSpecError(
+            _where(src, f"{where}.distribution = {dist!r}; use one of {', '.join(DISTRIBUTIONS)}")
+        )
+    relative = t.get("relative", False)
+    if not isinstance(relative, bool):
+        raise CampaignSpecError(_where(src, f"{where}.relative must be true or false, got {relative!r}"))
+    allowed = _DIST_PARAMS[dist] - ({"mean"} if relative else set())
+    given = set(t) - {"field", "distribution", "relative"}
+    extra = sorted(given - allowed)
+    if extra:
+        hint = " (a relative dispersion is centred on the nominal value)" if extra[0] == "mean" and relative else ""
+        raise CampaignSpecError(
+            _where(
+                src,
+                f"{where}.{extra[0]} does not apply to a {'relative ' if relative else ''}{dist} distribution{hint}; "
+                f"it takes {', '.join(sorted(allowed))}",
+            )
+        )
+    if dist == "choice":
+        if relative:
+            raise CampaignSpecError(_where(src, f"{where}: a choice picks values; it cannot be relative"))
+        vals = t.get("values")
+        if not isinstance(vals, list) or not vals:
+            raise CampaignSpecError(_where(src, f"{where}.values must be a non-empty list of values to pick from"))
+        return Dispersion(fld, dist, values=tuple(vals))
+    p: dict[str, float | None] = {k: None for k in ("sigma", "low", "high", "mean")}
+    for k in allowed:
+        if k in t:
+            p[k] = _number(t[k], f"{where}.{k}", src)
+    if dist in ("normal", "truncnormal"):
+        if p["sigma"] is None:
+            raise CampaignSpecError(_where(src, f"{where}.sigma is missing; a {dist} distribution needs it"))
+        if p["sigma"] <= 0:
+            raise CampaignSpecError(_where(src, f"{where}.sigma must be > 0, got {p['sigma']:g}"))
+    if dist in ("uniform", "truncnormal"):
+        for k in ("low", "high"):
+            if p[k] is None:
+                raise CampaignSpecError(_where(src, f"{where}.{k} is missing; a {dist} distribution needs low and high"))
+        if not p["low"] < p["high"]:
+            raise CampaignSpecError(
+                _where(src, f"{where}: low ({p['low']:g}) must be below high ({p['high']:g})")
+            )
+        if relative and not (-1.0 < p["low"] <= 0.0 <= p["high"]):
+            raise CampaignSpecError(
+                _where(
+                    src,
+                    f"{where}: relative low/high are fractions of the nominal value added to it "
+                    f"(value = nominal x (1 + d)); they must satisfy -1 < low <= 0 <= high, got "
+                    f"[{p['low']:g}, {p['high']:g}]. For +-10 % write low = -0.1, high = 0.1; "
+                    "for absolute values write relative = false",
+                )
+            )
+    if dist == "truncnormal":
+        from scipy.special import ndtr
+
+        centre = 0.0 if relative else p["mean"]
+        if centre is not None:
+            mass = ndtr((p["high"] - centre) / p["sigma"]) - ndtr((p["low"] - centre) / p["sigma"])
+            if mass < 1e-9:
+                raise CampaignSpecError(
+                    _where(src, f"{where}: [low, high] holds almost none of the normal's probability ({mass:.1e}); "
+                           "widen the bounds or move the mean")
+                )  # fmt: skip
+    return Dispersion(fld, dist, relative=relative, **p)
+
+
+def _criterion(i: int, table: Any, src: Path) -> Criterion:
+    where = f"criterion[{i}]"
+    t = _check_keys(table, _CRIT_KEYS, where, src)
+    for k in ("name", "metric"):
+        if k not in t:
+            raise CampaignSpecError(_where(src, f"{where}.{k} is missing"))
+    name = _string(t["name"], f"{where}.name", src).strip()
+    if not name or not all(c.isalnum() or c in "_-." for c in name):
+        raise CampaignSpecError(_where(src, f"{where}.name = {t['name']!r}: use letters, digits, '_', '-', '.'"))
+    metric = _string(t["metric"], f"{where}.metric", src)
+    lo = _number(t["min"], f"{where}.min", src) if "min" in t else None
+    hi = _number(t["max"], f"{where}.max", src) if "max" in t else None
+    if lo is None and hi is None:
+        raise CampaignSpecError(_where(src, f"{where} needs min, max or both (pass when min <= {metric} <= max)"))
+    if lo is not None and hi is not None and not lo < hi:
+        raise CampaignSpecError(_where(src, f"{where}: min ({lo:g}) must be below max ({hi:g})"))
+    desc = _string(t.get("description", ""), f"{where}.description", src)
+    return Criterion(name, metric, lo, hi, desc)
+
+
+def _report(table: Any, src: Path) -> ReportSettings:
+    t = _check_keys(table, _REPORT_KEYS, "report", src)
+    heat = _string(t["heatmap"], "report.heatmap", src) if "heatmap" in t else None
+    conf = _number(t.get("confidence", 0.95), "report.confidence", src)
+    if not 0.5 <= conf <= 0.9999:
+        raise CampaignSpecError(_where(src, f"report.confidence must be within [0.5, 0.9999], got {conf:g}"))
+    pct = t.get("percentiles", [5.0, 25.0, 50.0, 75.0, 95.0])
+    if not isinstance(pct, list) or not pct:
+        raise CampaignSpecError(_where(src, "report.percentiles must be a non-empty list of numbers in [0, 100]"))
+    pcts = tuple(_number(p, f"report.percentiles[{k}]", src) for k, p in enumerate(pct))
+    if any(not 0 <= p <= 100 for p in pcts) or list(pcts) != sorted(set(pcts)):
+        raise CampaignSpecError(_where(src, f"report.percentiles must rise strictly within [0, 100], got {pct}"))
+    return ReportSettings(heat, conf, pcts)
+
+
+def _resolve_mission_path(text: str, src: Path) -> Path:
+    p = Path(text).expanduser()
+    cand = p if p.is_absolute() else (src.parent / p)
+    if cand.is_file():
+        return cand.resolve()
+    from uav_jsbsim.paths import missions_dir
+
+    shipped = missions_dir() / p.name
+    if shipped.is_file() and len(p.parts) <= 2:
+        return shipped.resolve()
+    known = ", ".join(sorted(q.name for q in missions_dir().glob("*.toml")))
+    raise CampaignSpecError(
+        _where(src, f"mission = {text!r}: no file {cand} (paths are relative to the campaign file; "
+               f"shipped missions: {known})")
+    )  # fmt: skip
+
+
+def campaign_from_dict(data: dict[str, Any], source: str | Path, overrides: tuple[str, ...] = ()) -> CampaignSpec:
+    """Check a parsed campaign table; ``overrides`` (``key=value``) are appended to ``[set]``.
+
+    Raises
+    ------
+    CampaignSpecError
+        Naming the file and the key, with what would be accepted.
+    """
+    src = Path(source).resolve()
+    t = _check_keys(data, _TOP_KEYS, "", src)
+    if "mission" not in t:
+        raise CampaignSpecError(_where(src, "mission is missing; name the mission file, e.g. mission = \"../missions/waypoints.toml\""))
+    mission_path = _resolve_mission_path(_string(t["mission"], "mission", src), src)
+    try:
+        mission_data = tomllib.loads(mission_path.read_text())
+    except tomllib.TOMLDecodeError as exc:
+        raise CampaignSpecError(f"{mission_path}: not valid TOML ({exc})") from exc
+    name = _string(t.get("name", src.stem), "name", src)
+    if not name or not all(c.isalnum() or c in "_-." for c in name):
+        raise CampaignSpecError(_where(src, f"name = {name!r}: use letters, digits, '_', '-', '.'"))
+    runs = _whole(t.get("runs", 1), "runs", src, 1, MAX_TOTAL_RUNS)
+    seed = _whole(t.get("seed", 0), "seed", src, 0, MAX_SEED - 1)
+    keep = t.get("keep_logs", "none")
+    if keep not in KEEP_LOGS:
+        raise CampaignSpecError(_where(src, f"keep_logs = {keep!r}; use one of {', '.join(KEEP_LOGS)}"))
+    fixed_table = t.get("set", {})
+    if not isinstance(fixed_table, dict):
+        raise CampaignSpecError(_where(src, f"set must be a table of field = value, got {fixed_table!r}"))
+    fixed = []
+    for k, v in _flatten_set(fixed_table):
+        fixed.append((_field_path(k, f"set.{k!s}", src), v))
+    for text in overrides:
+        keys, value = parse_override(text)
+        fixed.append((_field_path(".".join(keys), f"--set {text}", src), value))
+    for key in ("sweep", "dispersion", "criterion"):
+        if key in t and not (isinstance(t[key], list) and all(isinstance(x, dict) for x in t[key])):
+            raise CampaignSpecError(_where(src, f"{key} must be written as [[{key}]] tables"))
+    sweeps = tuple(_sweep(i, s, src) for i, s in enumerate(t.get("sweep", [])))
+    disps = tuple(_dispersion(i, d, src) for i, d in enumerate(t.get("dispersion", [])))
+    crits = tuple(_criterion(i, c, src) for i, c in enumerate(t.get("criterion", [])))
+    names = [c.name for c in crits]
+    dup = next((n for n in names if names.count(n) > 1), None)
+    if dup is not None:
+        raise CampaignSpecError(_where(src, f"two criteria are named {dup!r}; names must be unique"))
+    report = _report(t.get("report", {}), src)
+    _check_overlaps(sweeps, disps, fixed, src)
+    spec = CampaignSpec(
+        name=name, source=src, mission_path=mission_path, mission_data=mission_data, runs=runs, seed=seed,
+        description=_string(t.get("description", ""), "description", src), keep_logs=keep,
+        fixed=tuple(fixed), sweeps=sweeps, dispersions=disps, criteria=crits, report=report,
+    )  # fmt: skip
+    if spec.n_runs > MAX_TOTAL_RUNS:
+        raise CampaignSpecError(
+            _where(src, f"runs x sweep points = {runs} x {spec.n_points} = {spec.n_runs} runs; at most "
+                   f"{MAX_TOTAL_RUNS} per campaign (fewer runs or values, or split the study)")
+        )  # fmt: skip
+    if report.heatmap is not None and len(sweeps) != 2:
+        raise CampaignSpecError(
+            _where(src, f"report.heatmap draws a two-axis sweep; this campaign has {len(sweeps)} [[sweep]] axes")
+        )
+    return spec
+
+
+def _check_overlaps(
+    sweeps: tuple[SweepAxis, ...], disps: tuple[Dispersion, ...], fixed: list[tuple[str, Any]], src: Path
+) -> None:
+    owners: list[tuple[str, str]] = []
+    for i, ax in enumerate(sweeps):
+        owners += [(f, f"sweep[{i}]") for f in ax.fields]
+    owners += [(d.field, f"dispersion[{i}]") for i, d in enumerate(disps)]
+    for a in range(len(owners)):
+        for b in range(a + 1, len(owners)):
+            (fa, wa), (fb, wb) = owners[a], owners[b]
+            if _overlaps(fa, fb) and not (wa.startswith("sweep") and wb.startswith("dispersion")):
+                raise CampaignSpecError(
+                    _where(src, f"{wb} field {fb!r} overlaps {wa} field {fa!r}; each field may vary in one place")
+                )
+    swept = {f for ax in sweeps for f in ax.fields}
+    for k, _ in fixed:
+        for f in swept:
+            if _overlaps(k, f):
+                raise CampaignSpecError(
+                    _where(src, f"set.{k} is also swept ({f}); the sweep would override it, so remove it from [set]")
+                )
+
+
+def load_campaign(path: str | Path, overrides: tuple[str, ...] | list[str] = ()) -> CampaignSpec:
+    """Read and check a campaign TOML file (see the module docstring for the format)."""
+    p = Path(path).expanduser()
+    if not p.is_file():
+        raise CampaignSpecError(f"campaign file {p} does not exist")
+    try:
+        data = tomllib.loads(p.read_text())
+    except tomllib.TOMLDecodeError as exc:
+        raise CampaignSpecError(f"{p}: not valid TOML ({exc})") from exc
+    except UnicodeDecodeError as exc:
+        raise CampaignSpecError(f"{p}: not a text file ({exc})") from exc
+    return campaign_from_dict(data, p, tuple(overrides))
