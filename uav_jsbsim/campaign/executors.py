@@ -212,7 +212,9 @@ class DaskExecutor(RunExecutor):
     ``uav_jsbsim`` installed; they build their own FDMs and send back one row.
     """
 
-    def __init__(self, workers: int | None = None, scheduler: str | None = None) -> None:
+    def __init__(
+        self, workers: int | None = None, scheduler: str | None = None, *, connect_timeout_s: float = 10.0
+    ) -> None:
         try:
             import distributed  # noqa: F401
         except ImportError:
@@ -224,6 +226,7 @@ class DaskExecutor(RunExecutor):
                 "--workers sizes a new local Dask cluster; with --scheduler the cluster has its own workers"
             )
         self.scheduler = scheduler
+        self.connect_timeout_s = connect_timeout_s
         self.workers = check_workers(workers if workers is not None else (os.cpu_count() or 1))
         self.client = None
         self.cluster = None
@@ -239,7 +242,7 @@ class DaskExecutor(RunExecutor):
 
         if self.scheduler is not None:
             try:
-                self.client = Client(self.scheduler, timeout="10s")
+                self.client = Client(self.scheduler, timeout=f"{self.connect_timeout_s}s")
             except (OSError, TimeoutError, ValueError) as exc:
                 raise ExecutorError(f"--scheduler {self.scheduler}: cannot reach the Dask scheduler ({exc})") from None
             return

@@ -179,8 +179,10 @@ def sweep_heatmap(points: Sequence[dict], spec: CampaignSpec, key: tuple[str, st
     ax.set_ylabel(spec.sweeps[0].label)
     ax.set_xlabel(spec.sweeps[1].label)
     for (i, j), v in np.ndenumerate(grid):
+        r, g, b, _ = im.cmap(im.norm(v)) if np.isfinite(v) else (1.0, 1.0, 1.0, 1.0)
+        dark = 0.299 * r + 0.587 * g + 0.114 * b < 0.5  # relative luminance of the cell
         ax.text(j, i, fmt(float(v)) if np.isfinite(v) else "–", ha="center", va="center", fontsize=8,
-                color="black" if norm is not None else "white")  # fmt: skip
+                color="white" if dark else "black")  # fmt: skip
     ax.set_title(title, fontsize=10)
     return fig
 

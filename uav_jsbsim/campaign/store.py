@@ -32,6 +32,8 @@ from uav_jsbsim.campaign.spec import CampaignSpecError
 SPEC_FILE = "spec.json"
 RUNS_FILE = "runs.csv"
 LOCK_FILE = ".campaign.lock"
+#: Resolved-spec keys that say where the files were, not what they hold: ignored by --resume.
+_WHERE = ("source", "mission")
 
 
 def format_value(v: Any) -> str:
@@ -101,7 +103,10 @@ class RunStore:
         self._lock()
         if resume:
             old = json.loads(spec_path.read_text())
-            diff = _first_difference(old, self.spec)
+            # Where the files are does not matter, what they say does (mission_data is compared).
+            diff = _first_difference(
+                {k: v for k, v in old.items() if k not in _WHERE}, {k: v for k, v in self.spec.items() if k not in _WHERE}
+            )
             if diff is not None:
                 raise CampaignSpecError(
                     f"--resume: the campaign in {d} was started with another spec (it differs at '{diff}'); "
