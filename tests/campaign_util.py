@@ -17,11 +17,21 @@ ATTITUDE: dict[str, Any] = {
     "set": {"sim.backend": "twin", "sim.duration_s": 1.5, "sim.linger_s": 0.0},
     "sweep": [{"field": "members.0.airspeed_m_s", "values": [22.0, 28.0]}],
     "dispersion": [
-        {"field": "aircraft.truth_overrides.Cm_alpha", "distribution": "uniform", "low": -0.2, "high": 0.2,
-         "relative": True},
-        {"field": "aircraft.truth_overrides.mass_kg", "distribution": "normal", "sigma": 0.05, "relative": True},
+        {
+            "field": "aircraft.truth_overrides.Cm_alpha",
+            "distribution": "uniform",
+            "low": -0.2,
+            "high": 0.2,
+            "relative": True,
+        },
+        {
+            "field": "aircraft.truth_overrides.mass_kg",
+            "distribution": "normal",
+            "sigma": 0.05,
+            "relative": True,
+        },
     ],
-}  # fmt: skip
+}
 
 #: The two-UAV formation with the obstacle on the twin, 4 s: every formation metric exists.
 FORMATION: dict[str, Any] = {
@@ -32,14 +42,19 @@ FORMATION: dict[str, Any] = {
     "set": {"sim.backend": "twin", "sim.duration_s": 4.0, "sim.linger_s": 0.0, "mpc.horizon": 5},
     "dispersion": [
         {"field": "members.1.initial_position_m.1", "distribution": "normal", "sigma": 15.0},
-        {"field": "aircraft.truth_overrides.Cn_beta", "distribution": "uniform", "low": -0.2, "high": 0.2,
-         "relative": True},
+        {
+            "field": "aircraft.truth_overrides.Cn_beta",
+            "distribution": "uniform",
+            "low": -0.2,
+            "high": 0.2,
+            "relative": True,
+        },
     ],
     "criterion": [
-        {"name": "separation_30m", "metric": "separation_min_m", "min": 45.0},
+        {"name": "separation_45m", "metric": "separation_min_m", "min": 45.0},
         {"name": "slot", "metric": "slot_error_max_m", "max": 10.0},
     ],
-}  # fmt: skip
+}
 
 
 def spec_dict(base: dict[str, Any], **changes: Any) -> dict[str, Any]:

@@ -10,10 +10,10 @@ from campaign_util import ATTITUDE, read_rows, without
 
 pytest.importorskip("distributed")
 
-from uav_jsbsim.campaign import campaign_from_dict, run_campaign  # noqa: E402
-from uav_jsbsim.campaign.executors import DaskExecutor, ExecutorError, make_executor  # noqa: E402
-from uav_jsbsim.campaign.rows import TIMING_COLUMNS  # noqa: E402
-from uav_jsbsim.campaign.worker import FAULT_ENV  # noqa: E402
+from uav_jsbsim.campaign import campaign_from_dict, run_campaign
+from uav_jsbsim.campaign.executors import DaskExecutor, ExecutorError, make_executor
+from uav_jsbsim.campaign.rows import TIMING_COLUMNS
+from uav_jsbsim.campaign.worker import FAULT_ENV
 
 TIMING = (*TIMING_COLUMNS, "run_time_s")
 pytestmark = pytest.mark.slow
@@ -48,4 +48,6 @@ def test_dask_options_that_do_not_go_together_are_refused():
     with pytest.raises(ExecutorError, match="with --scheduler the cluster has its own workers"):
         DaskExecutor(workers=2, scheduler="tcp://127.0.0.1:8786")
     with pytest.raises(ExecutorError, match="cannot reach the Dask scheduler"):
-        DaskExecutor(scheduler="tcp://127.0.0.1:9", connect_timeout_s=1.0).start()  # nothing listens on the discard port
+        DaskExecutor(
+            scheduler="tcp://127.0.0.1:9", connect_timeout_s=1.0
+        ).start()  # nothing listens on the discard port

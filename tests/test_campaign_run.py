@@ -41,7 +41,7 @@ def reference(tmp_path_factory):
 
 
 def test_one_worker_and_two_give_the_same_runs_and_match_a_direct_flight(reference, tmp_path):
-    folder, res, rows = reference
+    _, res, rows = reference
     assert res.recorded == res.planned == 4 and res.by_status["completed"] == 4
     assert [int(r["run"]) for r in rows] == [0, 1, 2, 3]
     # The runs really differ (else a mix-up of rows could not show).
@@ -82,8 +82,10 @@ def test_worker_killed_mid_run_is_flown_again_exactly_once(reference, tmp_path, 
 
 def test_run_that_raises_is_recorded_and_the_campaign_goes_on(tmp_path, capsys):
     # 10 m/s is a valid mission value but the airframe cannot trim there: the run raises TrimError.
-    d = spec_dict(ATTITUDE, keep_logs="failures", sweep=[{"field": "members.0.airspeed_m_s", "values": [25.0, 10.0]}],
-                  set={**ATTITUDE["set"], "compare.controllers": []})  # fmt: skip
+    sweep = [{"field": "members.0.airspeed_m_s", "values": [25.0, 10.0]}]
+    d = spec_dict(
+        ATTITUDE, keep_logs="failures", sweep=sweep, set={**ATTITUDE["set"], "compare.controllers": []}
+    )
     spec = write_spec(tmp_path, d)
     rc = main(["campaign", str(spec), "--out", str(tmp_path / "out"), "--workers", "2", "--quiet"])
     assert rc == 1  # some run ended in error

@@ -17,7 +17,6 @@ from uav_jsbsim.campaign.spec import MAX_TOTAL_RUNS, Dispersion
 from uav_jsbsim.cli import main
 from uav_jsbsim.model.params import load_params
 
-
 MASS_KG = load_params("aerosonde").mass_kg
 
 
@@ -40,9 +39,15 @@ SPEC_ERRORS = [
     ({"seed": -1}, "seed must be within"),
     ({"keep_logs": "some"}, "keep_logs = 'some'"),
     ({"sweep": [{"field": "members.0.airspeed_m_s"}]}, "sweep[0].values is missing"),
-    ({"sweep": [{"field": "members.0.airspeed_m_s", "values": []}]}, "sweep[0].values must be a non-empty list"),
+    (
+        {"sweep": [{"field": "members.0.airspeed_m_s", "values": []}]},
+        "sweep[0].values must be a non-empty list",
+    ),
     ({"sweep": [{"field": "sim.h_ref_m", "fields": ["a.b"], "values": [1.0]}]}, "either field"),
-    ({"sweep": [{"fields": ["sim.h_ref_m", "sim.dt_s"], "values": [[1000.0]]}]}, "must be a list of 2 values"),
+    (
+        {"sweep": [{"fields": ["sim.h_ref_m", "sim.dt_s"], "values": [[1000.0]]}]},
+        "must be a list of 2 values",
+    ),
     ({"sweep": [{"field": "sim.h_ref_m", "values": [1000.0, 1000.0]}]}, "repeats an earlier value"),
     ({"sweep": [{"field": "sim.h_ref_m", "valeus": [1.0]}]}, "unknown key sweep[0].valeus"),
     ({"sweep": {"field": "sim.h_ref_m", "values": [1.0]}}, "must be written as [[sweep]]"),
@@ -63,12 +68,23 @@ SPEC_ERRORS = [
     (_disp(distribution="truncnormal", sigma=0.01, mean=0.0, low=5.0, high=6.0), "almost none"),
     (_disp(distribution="normal", sigma=0.1, relative="yes"), "relative must be true or false"),
     ({"dispersion": [{"distribution": "normal", "sigma": 1.0}]}, "dispersion[0].field is missing"),
-    ({"dispersion": [{"field": "seed", "distribution": "normal", "sigma": 1.0}]}, "campaign's top-level seed"),
-    ({"dispersion": [{"field": "sim..dt_s", "distribution": "normal", "sigma": 1.0}]}, "dotted mission field"),
+    (
+        {"dispersion": [{"field": "seed", "distribution": "normal", "sigma": 1.0}]},
+        "campaign's top-level seed",
+    ),
+    (
+        {"dispersion": [{"field": "sim..dt_s", "distribution": "normal", "sigma": 1.0}]},
+        "dotted mission field",
+    ),
     ({"criterion": [{"name": "x", "metric": "sim_time_s"}]}, "criterion[0] needs min, max or both"),
-    ({"criterion": [{"name": "x", "metric": "sim_time_s", "min": 2.0, "max": 1.0}]}, "min (2) must be below max"),
-    ({"criterion": [{"name": "x", "metric": "a", "min": 0.0}, {"name": "x", "metric": "b", "min": 0.0}]},
-     "two criteria are named 'x'"),
+    (
+        {"criterion": [{"name": "x", "metric": "sim_time_s", "min": 2.0, "max": 1.0}]},
+        "min (2) must be below max",
+    ),
+    (
+        {"criterion": [{"name": "x", "metric": "a", "min": 0.0}, {"name": "x", "metric": "b", "min": 0.0}]},
+        "two criteria are named 'x'",
+    ),
     ({"criterion": [{"name": "x y", "metric": "a", "min": 0.0}]}, "criterion[0].name"),
     ({"runs": MAX_TOTAL_RUNS}, f"2 = {2 * MAX_TOTAL_RUNS} runs; at most {MAX_TOTAL_RUNS}"),
     ({"report": {"heatmap": "attitude_ise_rad2_s"}}, "report.heatmap draws a two-axis sweep"),
@@ -76,12 +92,27 @@ SPEC_ERRORS = [
     ({"report": {"percentiles": [50.0, 5.0]}}, "report.percentiles must rise"),
     ({"set": {"members.0.airspeed_m_s": 20.0}}, "set.members.0.airspeed_m_s is also swept"),
     ({"set": {"seed": 3}}, "campaign's top-level seed"),
-    ({"dispersion": [
-        {"field": "aircraft.truth_overrides.Cm_q", "distribution": "normal", "sigma": 0.1, "relative": True},
-        {"field": "aircraft.truth_overrides.Cm_q", "distribution": "normal", "sigma": 0.2, "relative": True}]},
-     "overlaps dispersion[0]"),
+    (
+        {
+            "dispersion": [
+                {
+                    "field": "aircraft.truth_overrides.Cm_q",
+                    "distribution": "normal",
+                    "sigma": 0.1,
+                    "relative": True,
+                },
+                {
+                    "field": "aircraft.truth_overrides.Cm_q",
+                    "distribution": "normal",
+                    "sigma": 0.2,
+                    "relative": True,
+                },
+            ]
+        },
+        "overlaps dispersion[0]",
+    ),
     ({"name": "my campaign"}, "name = 'my campaign'"),
-]  # fmt: skip
+]
 
 
 @pytest.mark.parametrize(("changes", "words"), SPEC_ERRORS, ids=[w for _, w in SPEC_ERRORS])
@@ -95,26 +126,71 @@ def test_bad_spec_is_refused_naming_the_field(tmp_path, changes, words):
 MISSION_ERRORS = [
     ({"set": {"sim.backend": "twin", "sim.duratoin_s": 1.0}}, "unknown key sim.duratoin_s"),
     ({"sweep": [{"field": "members.3.airspeed_m_s", "values": [20.0]}]}, "members.3 is not an index"),
-    ({"sweep": [{"field": "members.0.airspeed_m_s", "values": [25.0, 5.0]}]},
-     "sweep point 1 (members.0.airspeed_m_s = 5.0)"),
-    ({"dispersion": [{"field": "sim.durations_s", "distribution": "normal", "sigma": 1.0}]},
-     "no field sim.durations_s"),
-    ({"dispersion": [{"field": "sim.foo", "distribution": "uniform", "low": 0.0, "high": 1.0}]},
-     "unknown key sim.foo"),
-    ({"dispersion": [{"field": "controller.kind", "distribution": "normal", "sigma": 1.0}]},
-     "'attitude_di' is not a number; only distribution = \"choice\""),
-    ({"dispersion": [{"field": "aircraft.truth_overrides.Cm_alfa", "distribution": "normal", "sigma": 0.1,
-                      "relative": True}]}, "Cm_alfa is not a parameter of aircraft 'aerosonde'"),
-    ({"dispersion": [{"field": "aircraft.onboard_overrides.Cm_alfa", "distribution": "uniform", "low": -1.0,
-                      "high": 1.0}]}, "Cm_alfa is not a parameter"),
-    ({"dispersion": [{"field": "members.0.airspeed_m_s", "distribution": "normal", "sigma": 40.0}]},
-     "which the mission refuses: members[0]: airspeed_m_s must be within [10, 60]"),
-    ({"dispersion": [{"field": "members.0.initial_position_m.0", "distribution": "normal", "sigma": 0.1,
-                      "relative": True}]}, "is 0 in the mission, so a relative dispersion would never move it"),
-    ({"criterion": [{"name": "c", "metric": "clearance_m", "min": 0.0}]},
-     "criterion[0].metric = 'clearance_m' is not a metric of this campaign"),
+    (
+        {"sweep": [{"field": "members.0.airspeed_m_s", "values": [25.0, 5.0]}]},
+        "sweep point 1 (members.0.airspeed_m_s = 5.0)",
+    ),
+    (
+        {"dispersion": [{"field": "sim.durations_s", "distribution": "normal", "sigma": 1.0}]},
+        "no field sim.durations_s",
+    ),
+    (
+        {"dispersion": [{"field": "sim.foo", "distribution": "uniform", "low": 0.0, "high": 1.0}]},
+        "unknown key sim.foo",
+    ),
+    (
+        {"dispersion": [{"field": "controller.kind", "distribution": "normal", "sigma": 1.0}]},
+        "'attitude_di' is not a number; only distribution = \"choice\"",
+    ),
+    (
+        {
+            "dispersion": [
+                {
+                    "field": "aircraft.truth_overrides.Cm_alfa",
+                    "distribution": "normal",
+                    "sigma": 0.1,
+                    "relative": True,
+                }
+            ]
+        },
+        "Cm_alfa is not a parameter of aircraft 'aerosonde'",
+    ),
+    (
+        {
+            "dispersion": [
+                {
+                    "field": "aircraft.onboard_overrides.Cm_alfa",
+                    "distribution": "uniform",
+                    "low": -1.0,
+                    "high": 1.0,
+                }
+            ]
+        },
+        "Cm_alfa is not a parameter",
+    ),
+    (
+        {"dispersion": [{"field": "members.0.airspeed_m_s", "distribution": "normal", "sigma": 40.0}]},
+        "which the mission refuses: members[0]: airspeed_m_s must be within [10, 60]",
+    ),
+    (
+        {
+            "dispersion": [
+                {
+                    "field": "members.0.initial_position_m.0",
+                    "distribution": "normal",
+                    "sigma": 0.1,
+                    "relative": True,
+                }
+            ]
+        },
+        "is 0 in the mission, so a relative dispersion would never move it",
+    ),
+    (
+        {"criterion": [{"name": "c", "metric": "clearance_m", "min": 0.0}]},
+        "criterion[0].metric = 'clearance_m' is not a metric of this campaign",
+    ),
     ({"criterion": [{"name": "all", "metric": "sim_time_s", "min": 0.0}]}, "'completed' and 'all'"),
-]  # fmt: skip
+]
 
 
 @pytest.mark.parametrize(("changes", "words"), MISSION_ERRORS, ids=[w for _, w in MISSION_ERRORS])
@@ -125,23 +201,34 @@ def test_spec_the_mission_cannot_take_is_refused(tmp_path, changes, words):
 
 
 def test_relative_dispersion_of_an_unset_heading_is_refused(tmp_path):
-    d = spec_dict(FORMATION, dispersion=[
-        {"field": "members.0.initial_heading_rad", "distribution": "normal", "sigma": 0.1}])  # fmt: skip
+    d = spec_dict(
+        FORMATION,
+        dispersion=[{"field": "members.0.initial_heading_rad", "distribution": "normal", "sigma": 0.1}],
+    )
     with pytest.raises(CampaignSpecError, match="initial_heading_rad has no value in the mission"):
         prepare(_spec(tmp_path, d), preflight=False)
     # ... a uniform over absolute values needs no nominal, and is honoured
-    d["dispersion"][0] = {"field": "members.0.initial_heading_rad", "distribution": "uniform", "low": 0.5,
-                          "high": 1.0}  # fmt: skip
+    d["dispersion"][0] = {
+        "field": "members.0.initial_heading_rad",
+        "distribution": "uniform",
+        "low": 0.5,
+        "high": 1.0,
+    }
     p = prepare(_spec(tmp_path, d), preflight=False).plan
     headings = [r.mission.members[0].initial_heading_rad for r in p.runs]
     assert all(0.5 <= h <= 1.0 for h in headings) and len(set(headings)) == len(headings)
 
 
 def test_heatmap_metric_must_exist(tmp_path):
-    d = spec_dict(ATTITUDE, sweep=[{"field": "members.0.airspeed_m_s", "values": [22.0, 28.0]},
-                                   {"field": "sim.h_ref_m", "values": [500.0, 1500.0]}],
-                  report={"heatmap": "ise_ratio_clasical"})  # fmt: skip
-    with pytest.raises(CampaignSpecError, match="report.heatmap = 'ise_ratio_clasical' is not a metric"):
+    d = spec_dict(
+        ATTITUDE,
+        sweep=[
+            {"field": "members.0.airspeed_m_s", "values": [22.0, 28.0]},
+            {"field": "sim.h_ref_m", "values": [500.0, 1500.0]},
+        ],
+        report={"heatmap": "ise_ratio_clasical"},
+    )
+    with pytest.raises(CampaignSpecError, match=r"report\.heatmap = 'ise_ratio_clasical' is not a metric"):
         prepare(_spec(tmp_path, d), preflight=False)
 
 
@@ -159,8 +246,17 @@ def test_preflight_refuses_what_the_backend_cannot_honour(tmp_path, monkeypatch)
         return real(mission, out, **kw)
 
     monkeypatch.setattr(sim_campaign, "run_with_comparisons", picky)
-    d = spec_dict(ATTITUDE, dispersion=[{"field": "aircraft.truth_overrides.Cm_q", "distribution": "normal",
-                                         "sigma": 0.1, "relative": True}])  # fmt: skip
+    d = spec_dict(
+        ATTITUDE,
+        dispersion=[
+            {
+                "field": "aircraft.truth_overrides.Cm_q",
+                "distribution": "normal",
+                "sigma": 0.1,
+                "relative": True,
+            }
+        ],
+    )
     with pytest.raises(CampaignSpecError) as err:
         prepare(_spec(tmp_path, d))
     assert "preflight" in str(err.value) and "aircraft.truth_overrides.Cm_q" in str(err.value)
@@ -172,10 +268,19 @@ def test_preflight_refuses_what_the_backend_cannot_honour(tmp_path, monkeypatch)
 def test_jsbsim_mass_override_is_refused_or_honoured(tmp_path):
     """JSBSim and a truth mass dispersion: refused before any run while JSBSim cannot set it; once it can,
     a heavier aircraft must trim differently (it is honoured, not ignored)."""
-    d = spec_dict(ATTITUDE, set={"sim.backend": "jsbsim", "sim.duration_s": 0.5, "sim.linger_s": 0.0,
-                                 "compare.controllers": []},
-                  dispersion=[{"field": "aircraft.truth_overrides.mass_kg", "distribution": "uniform",
-                               "low": 1.3 * MASS_KG, "high": 1.4 * MASS_KG}], sweep=[])  # fmt: skip
+    d = spec_dict(
+        ATTITUDE,
+        set={"sim.backend": "jsbsim", "sim.duration_s": 0.5, "sim.linger_s": 0.0, "compare.controllers": []},
+        dispersion=[
+            {
+                "field": "aircraft.truth_overrides.mass_kg",
+                "distribution": "uniform",
+                "low": 1.3 * MASS_KG,
+                "high": 1.4 * MASS_KG,
+            }
+        ],
+        sweep=[],
+    )
     try:
         prep = prepare(_spec(tmp_path, d))
     except CampaignSpecError as exc:
@@ -234,8 +339,11 @@ def test_draws_follow_their_distributions():
 
 
 def test_integer_fields_get_whole_draws(tmp_path):
-    d = spec_dict(ATTITUDE, set={"sim.backend": "twin", "sim.duration_s": 1.0, "sim.linger_s": 0.0},
-                  dispersion=[{"field": "sim.guidance_every", "distribution": "uniform", "low": 1.0, "high": 9.0}])
+    d = spec_dict(
+        ATTITUDE,
+        set={"sim.backend": "twin", "sim.duration_s": 1.0, "sim.linger_s": 0.0},
+        dispersion=[{"field": "sim.guidance_every", "distribution": "uniform", "low": 1.0, "high": 9.0}],
+    )
     p = prepare(_spec(tmp_path, d), preflight=False).plan
     vals = [r.mission.sim.guidance_every for r in p.runs]
     assert all(isinstance(v, int) for v in vals) and len(set(vals)) > 1
@@ -279,11 +387,15 @@ def test_plan_applies_draws_seed_and_aircraft_nominal(tmp_path):
 def test_list_element_the_mission_file_leaves_out(tmp_path):
     """``members.0.initial_position_m.1`` when the file has no initial_position_m: starts from the default."""
     (tmp_path / "m.toml").write_text(
-        'name = "m"\n[sim]\nbackend = "twin"\nduration_s = 1.0\nlinger_s = 0.0\n[controller]\nkind = "attitude_di"\n'
+        'name = "m"\n[sim]\nbackend = "twin"\nduration_s = 1.0\nlinger_s = 0.0\n'
+        '[controller]\nkind = "attitude_di"\n'
         '[reference]\nkind = "attitude"\n[[members]]\nairspeed_m_s = 25.0\n'
     )
-    d = {"mission": "m.toml", "runs": 3, "dispersion": [
-        {"field": "members.0.initial_position_m.1", "distribution": "normal", "sigma": 5.0}]}  # fmt: skip
+    d = {
+        "mission": "m.toml",
+        "runs": 3,
+        "dispersion": [{"field": "members.0.initial_position_m.1", "distribution": "normal", "sigma": 5.0}],
+    }
     p = prepare(_spec(tmp_path, d), preflight=False).plan
     for r in p.runs:
         pos = r.mission.members[0].initial_position_m
@@ -291,9 +403,19 @@ def test_list_element_the_mission_file_leaves_out(tmp_path):
 
 
 def test_sweep_grid_order_and_zipped_fields(tmp_path):
-    d = spec_dict(FORMATION, runs=1, dispersion=[], criterion=[], sweep=[
-        {"fields": ["members.0.airspeed_m_s", "members.1.airspeed_m_s"], "values": [[22.0, 22.0], [26.0, 26.0]]},
-        {"field": "sim.h_ref_m", "values": [500.0, 900.0, 1300.0]}])  # fmt: skip
+    d = spec_dict(
+        FORMATION,
+        runs=1,
+        dispersion=[],
+        criterion=[],
+        sweep=[
+            {
+                "fields": ["members.0.airspeed_m_s", "members.1.airspeed_m_s"],
+                "values": [[22.0, 22.0], [26.0, 26.0]],
+            },
+            {"field": "sim.h_ref_m", "values": [500.0, 900.0, 1300.0]},
+        ],
+    )
     p = plan(_spec(tmp_path, d))
     got = [(r.mission.members[1].airspeed_m_s, r.mission.sim.h_ref_m) for r in p.runs]
     assert got == [(v, h) for v in (22.0, 26.0) for h in (500.0, 900.0, 1300.0)]

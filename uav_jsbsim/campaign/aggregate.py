@@ -67,7 +67,9 @@ def _rate(flags: Sequence[bool], confidence: float) -> dict[str, Any]:
     return {"passed": k, "n": n, "rate": k / n if n else None, "interval": list(ci) if ci else None}
 
 
-def criteria_rates(rows: list[dict[str, str]], criteria: Sequence[Criterion], confidence: float) -> list[dict]:
+def criteria_rates(
+    rows: list[dict[str, str]], criteria: Sequence[Criterion], confidence: float
+) -> list[dict]:
     """``completed``, each criterion, then ``all``: pass counts, rates, Wilson intervals."""
     out = [
         {"name": "completed", "condition": "status == completed", "description": "the run ended normally",
@@ -78,10 +80,15 @@ def criteria_rates(rows: list[dict[str, str]], criteria: Sequence[Criterion], co
             {"name": c.name, "condition": c.text(), "description": c.description,
              **_rate([passes(r, c) for r in rows], confidence)}
         )  # fmt: skip
+    every = [r.get("status") == "completed" and all(passes(r, c) for c in criteria) for r in rows]
     out.append(
-        {"name": "all", "condition": "completed and every criterion", "description": "",
-         **_rate([r.get("status") == "completed" and all(passes(r, c) for c in criteria) for r in rows], confidence)}
-    )  # fmt: skip
+        {
+            "name": "all",
+            "condition": "completed and every criterion",
+            "description": "",
+            **_rate(every, confidence),
+        }
+    )
     return out
 
 
@@ -106,7 +113,12 @@ def metric_stats(rows: list[dict[str, str]], metrics: Sequence[Metric], percenti
     out = {}
     for m in metrics:
         vals = [v for v in (cell_float(r.get(m.name)) for r in completed) if v is not None]
-        out[m.name] = {"unit": m.unit, "description": m.description, "timing": m.timing, **_stats(vals, percentiles)}
+        out[m.name] = {
+            "unit": m.unit,
+            "description": m.description,
+            "timing": m.timing,
+            **_stats(vals, percentiles),
+        }
     return out
 
 

@@ -76,7 +76,7 @@ class ResolvedDispersion:
         return self._cast(mean)
 
     def _cast(self, v: float) -> Any:
-        return int(round(v)) if self.integer else float(v)
+        return round(v) if self.integer else float(v)
 
     def draw(self, rng: np.random.Generator) -> Any:
         """One value. Always consumes exactly one uniform (or one integer for choice) from ``rng``."""
@@ -172,14 +172,14 @@ def _resolve_dispersion(d: Dispersion, resolved: dict, mission: Mission, where: 
     if nominal is None:
         if d.relative or (d.distribution != "uniform" and d.mean is None):
             raise CampaignSpecError(
-                f"{where}: {d.field} has no value in the mission (None: the mission works it out), so there is "
-                "no nominal to centre on; give mean (normal/truncnormal) or use a uniform low/high, "
-                "with relative = false"
+                f"{where}: {d.field} has no value in the mission (None: the mission works it out), "
+                "so there is no nominal to centre on; give mean (normal/truncnormal) or use a uniform "
+                "low/high, with relative = false"
             )
         return ResolvedDispersion(d, None, False)
     if isinstance(nominal, bool) or not isinstance(nominal, int | float):
         raise CampaignSpecError(
-            f"{where}: {d.field} = {nominal!r} is not a number; only distribution = \"choice\" applies to it"
+            f'{where}: {d.field} = {nominal!r} is not a number; only distribution = "choice" applies to it'
         )
     if d.relative and nominal == 0:
         raise CampaignSpecError(
@@ -326,7 +326,8 @@ def plan(spec: CampaignSpec) -> Plan:
             except (ConfigError, UserError, ValueError, TypeError) as exc:
                 drawn = ", ".join(f"{rd.spec.field} = {inputs[rd.spec.field]!r}" for rd in rds)
                 raise CampaignSpecError(
-                    f"{src}: run {i} (sweep point {p}, draw {j}) drew {drawn}, which the mission refuses: {exc}. "
+                    f"{src}: run {i} (sweep point {p}, draw {j}) drew {drawn}, "
+                    f"which the mission refuses: {exc}. "
                     "Bound the distribution (uniform or truncnormal) to values the mission accepts"
                 ) from exc
             runs.append(RunPlan(i, seed, p, j, inputs, mission))

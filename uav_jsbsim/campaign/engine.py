@@ -92,7 +92,9 @@ def prepare(spec: CampaignSpec, *, preflight: bool = True) -> Prepared:
             f"its metrics: {', '.join(names)}"
         )
     if any(c.name in ("completed", "all") for c in criteria):
-        raise CampaignSpecError(f"{spec.source.name}: the criterion names 'completed' and 'all' are the report's own")
+        raise CampaignSpecError(
+            f"{spec.source.name}: the criterion names 'completed' and 'all' are the report's own"
+        )
     columns = (*ID_COLUMNS, *p.input_columns, *names, "worker")
     prepared = Prepared(spec, p, tuple(metrics), tuple(criteria), columns)
     if preflight:
@@ -115,7 +117,14 @@ def _preflight(prep: Prepared) -> None:
 
     seen: dict[tuple, int] = {}
     for p, m in enumerate(prep.plan.central_missions):
-        key = (m.sim.backend, m.sim.earth, m.aircraft.name, m.controller.kind, m.reference.kind, m.compare.controllers)
+        key = (
+            m.sim.backend,
+            m.sim.earth,
+            m.aircraft.name,
+            m.controller.kind,
+            m.reference.kind,
+            m.compare.controllers,
+        )
         seen.setdefault(key, p)
     dispersed = [d.field for d in prep.spec.dispersions]
     for key, p in seen.items():
@@ -271,7 +280,9 @@ def finalise(prep: Prepared, out: Path, execution: dict[str, Any]) -> CampaignRe
     tmp = path.with_suffix(".json.tmp")
     tmp.write_text(json.dumps(campaign, indent=2, default=str))
     tmp.replace(path)
-    report = write_report(out, campaign, rows, spec=spec, criteria=prep.criteria, inputs=prep.plan.input_columns)
+    report = write_report(
+        out, campaign, rows, spec=spec, criteria=prep.criteria, inputs=prep.plan.input_columns
+    )
     return CampaignResult(
         out_dir=out, planned=spec.n_runs, recorded=len(rows), by_status=agg["runs"]["by_status"],
         criteria=agg["criteria"], report=report, executor=execution.get("executor", ""), campaign=campaign,

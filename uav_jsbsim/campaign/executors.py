@@ -86,7 +86,9 @@ def check_workers(workers: int) -> int:
     """A worker count within [1, 4 x cores] (more only queue up for the same cores)."""
     cores = os.cpu_count() or 1
     if isinstance(workers, bool) or not isinstance(workers, int) or not 1 <= workers <= 4 * cores:
-        raise ExecutorError(f"--workers must be a whole number within [1, {4 * cores}] (4 x {cores} cores), got {workers}")
+        raise ExecutorError(
+            f"--workers must be a whole number within [1, {4 * cores}] (4 x {cores} cores), got {workers}"
+        )
     return workers
 
 
@@ -175,10 +177,11 @@ class LocalPool(RunExecutor):
                     if alone:
                         deaths[job.run] += 1
                         if deaths[job.run] >= self.max_worker_deaths:
-                            on_outcome(_error_outcome(job, (
-                                f"the worker process died {deaths[job.run]} times while flying this run alone "
-                                "(killed, out of memory, or a crash in native code)"
-                            )))  # fmt: skip
+                            msg = (
+                                f"the worker process died {deaths[job.run]} times while flying this run "
+                                "alone (killed, out of memory, or a crash in native code)"
+                            )
+                            on_outcome(_error_outcome(job, msg))
                             continue
                         suspects.appendleft(job)
                     else:
@@ -244,7 +247,9 @@ class DaskExecutor(RunExecutor):
             try:
                 self.client = Client(self.scheduler, timeout=f"{self.connect_timeout_s}s")
             except (OSError, TimeoutError, ValueError) as exc:
-                raise ExecutorError(f"--scheduler {self.scheduler}: cannot reach the Dask scheduler ({exc})") from None
+                raise ExecutorError(
+                    f"--scheduler {self.scheduler}: cannot reach the Dask scheduler ({exc})"
+                ) from None
             return
         try:
             import bokeh  # noqa: F401  (the dashboard needs it)
@@ -282,8 +287,10 @@ class DaskExecutor(RunExecutor):
                 if fut.status == "error":
                     exc = fut.exception()
                     if type(exc).__name__ == "KilledWorker":
-                        msg = (f"Dask lost a worker each time it flew this run ({exc}); killed, out of memory, "
-                               "or a crash in native code")  # fmt: skip
+                        msg = (
+                            f"Dask lost a worker each time it flew this run ({exc}); "
+                            "killed, out of memory, or a crash in native code"
+                        )
                     else:
                         msg = f"{type(exc).__name__}: {exc}"
                     on_outcome(_error_outcome(job, msg))

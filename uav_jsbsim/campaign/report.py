@@ -109,7 +109,10 @@ def _numeric_column(rows: list[dict[str, str]], col: str) -> bool:
 
 
 def input_scatter(
-    rows: list[dict[str, str]], inputs: Sequence[str], criteria: Sequence[Criterion], extra: Sequence[str] = ()
+    rows: list[dict[str, str]],
+    inputs: Sequence[str],
+    criteria: Sequence[Criterion],
+    extra: Sequence[str] = (),
 ) -> Figure | None:
     """Each criterion metric (and ``extra`` metrics) against each numeric input; pass vs fail coloured."""
     xs = [c for c in inputs if _numeric_column(rows, c)][:6]
@@ -193,7 +196,7 @@ def sweep_lines(points: Sequence[dict], spec: CampaignSpec, criteria: Sequence[C
     xs = [v[0] for v in ax0.values]
     numeric = all(isinstance(x, int | float) and not isinstance(x, bool) for x in xs)
     xpos = xs if numeric else list(range(len(xs)))
-    fig, axes = _grid(1 + len(criteria[:_MAX_PANELS - 1]))
+    fig, axes = _grid(1 + len(criteria[: _MAX_PANELS - 1]))
     names = ["all", *[c.name for c in criteria]]
     rate = [[pt["criteria"][n]["rate"] for pt in points] for n in names]
     for n, r in zip(names, rate, strict=True):
@@ -280,7 +283,9 @@ def write_report(
     fig_dir = out_dir / "figures"
     fig_dir.mkdir(exist_ok=True)
     metric_names = [k for k, v in agg["metrics"].items() if not v["timing"]]
-    figs = figures(rows, spec=spec, criteria=criteria, metrics=metric_names, inputs=inputs, points=agg["points"])
+    figs = figures(
+        rows, spec=spec, criteria=criteria, metrics=metric_names, inputs=inputs, points=agg["points"]
+    )
     L: list[str] = [f"# Campaign {spec.name}", ""]
     if spec.description:
         L += [spec.description, ""]
@@ -317,7 +322,8 @@ def write_report(
             show.append(spec.report.heatmap)
         show = list(dict.fromkeys(show))
         L += _table(
-            ["point", *[f"`{c}`" for c in cols], "runs", "completed", "all criteria", *[f"median `{m}`" for m in show]],
+            ["point", *[f"`{c}`" for c in cols], "runs", "completed", "all criteria",
+             *[f"median `{m}`" for m in show]],
             [[str(pt["point"]), *[fmt(pt["values"][c]) for c in cols], str(pt["runs"]),
               str(pt["by_status"].get("completed", 0)), pct(pt["criteria"]["all"]["rate"]),
               *[fmt(pt["median"].get(m)) for m in show]] for pt in agg["points"]],

@@ -152,74 +152,162 @@ def metrics_for(mission: Mission) -> list[Metric]:
     kind = mission.reference.kind
     if kind == "waypoints":
         m += [
-            Metric("wp_missed", "", "waypoints not reached within the acceptance radius (all members)", _wp_missed),
             Metric(
-                "wp_miss_max_m", "m", "largest miss distance over all waypoints (empty if one was never approached)",
+                "wp_missed",
+                "",
+                "waypoints not reached within the acceptance radius (all members)",
+                _wp_missed,
+            ),
+            Metric(
+                "wp_miss_max_m",
+                "m",
+                "largest miss distance over all waypoints (empty if one was never approached)",
                 lambda s: _max_all(_values(r.get("miss_distance_m") for r in _waypoint_rows(s))),
             ),
-        ]  # fmt: skip
+        ]
     if mission.obstacles:
         m += [
             Metric(
-                "obstacle_clearance_min_m", "m", "closest approach of any member to an obstacle centre",
+                "obstacle_clearance_min_m",
+                "m",
+                "closest approach of any member to an obstacle centre",
                 lambda s: _num(_get(s, "metrics", "obstacles", "min_clearance_m")),
             ),
-            Metric("obstacle_margin_min_m", "m", "closest approach minus the safety radius (worst pair)",
-                   _obstacle_margin),
-        ]  # fmt: skip
+            Metric(
+                "obstacle_margin_min_m",
+                "m",
+                "closest approach minus the safety radius (worst pair)",
+                _obstacle_margin,
+            ),
+        ]
     if mission.n_members > 1:
         m += [
-            Metric("separation_min_m", "m", "smallest distance between two members",
-                   lambda s: _num(_get(s, "metrics", "separation", "min_distance_m"))),
-            Metric("separation_violated", "", "1 if two members came closer than formation.min_separation_m",
-                   lambda s: _num(_get(s, "metrics", "separation", "violated"))),
-        ]  # fmt: skip
+            Metric(
+                "separation_min_m",
+                "m",
+                "smallest distance between two members",
+                lambda s: _num(_get(s, "metrics", "separation", "min_distance_m")),
+            ),
+            Metric(
+                "separation_violated",
+                "",
+                "1 if two members came closer than formation.min_separation_m",
+                lambda s: _num(_get(s, "metrics", "separation", "violated")),
+            ),
+        ]
     if any(mm.leader is not None for mm in mission.members):
         m += [
-            Metric("slot_error_rms_m", "m", "RMS slot error of the worst follower", lambda s: _formation(s, "rms_m")),
-            Metric("slot_error_max_m", "m", "largest slot error of any follower", lambda s: _formation(s, "max_m")),
-            Metric("slot_error_final_m", "m", "slot error at the end of the run (worst follower)",
-                   lambda s: _formation(s, "final_m")),
-        ]  # fmt: skip
+            Metric(
+                "slot_error_rms_m",
+                "m",
+                "RMS slot error of the worst follower",
+                lambda s: _formation(s, "rms_m"),
+            ),
+            Metric(
+                "slot_error_max_m",
+                "m",
+                "largest slot error of any follower",
+                lambda s: _formation(s, "max_m"),
+            ),
+            Metric(
+                "slot_error_final_m",
+                "m",
+                "slot error at the end of the run (worst follower)",
+                lambda s: _formation(s, "final_m"),
+            ),
+        ]
     signals = ("p_rad_s", "q_rad_s", "r_rad_s") if kind in ("rates", "waypoints") else ()
     for sig in (*signals, "vt_m_s"):
         unit = "m^2/s" if sig == "vt_m_s" else "rad^2/s"
-        m.append(Metric(f"ise_{sig}", unit, f"integral of the squared {sig} tracking error, summed over members",
-                        _tracking_ise(sig)))  # fmt: skip
+        m.append(
+            Metric(
+                f"ise_{sig}",
+                unit,
+                f"integral of the squared {sig} tracking error, summed over members",
+                _tracking_ise(sig),
+            )
+        )
     if kind == "attitude":
         m += [
-            Metric("attitude_ise_rad2_s", "rad^2 s", "ISE of phi + theta + beta after the step", _attitude_sum),
-            Metric("attitude_settled", "", "1 if phi, theta and beta all settled in the 0.01 rad band",
-                   _attitude_settled),
-            Metric("attitude_settling_max_s", "s", "slowest settling time of phi, theta, beta",
-                   lambda s: _max_all(_values(_get(s, "attitude", a, "settling_time_s") for a in _AXES))),
-            Metric("attitude_steady_error_max_rad", "rad", "largest steady error of phi, theta, beta",
-                   lambda s: _max_all(_values(_get(s, "attitude", a, "steady_error_rad") for a in _AXES))),
-        ]  # fmt: skip
+            Metric(
+                "attitude_ise_rad2_s", "rad^2 s", "ISE of phi + theta + beta after the step", _attitude_sum
+            ),
+            Metric(
+                "attitude_settled",
+                "",
+                "1 if phi, theta and beta all settled in the 0.01 rad band",
+                _attitude_settled,
+            ),
+            Metric(
+                "attitude_settling_max_s",
+                "s",
+                "slowest settling time of phi, theta, beta",
+                lambda s: _max_all(_values(_get(s, "attitude", a, "settling_time_s") for a in _AXES)),
+            ),
+            Metric(
+                "attitude_steady_error_max_rad",
+                "rad",
+                "largest steady error of phi, theta, beta",
+                lambda s: _max_all(_values(_get(s, "attitude", a, "steady_error_rad") for a in _AXES)),
+            ),
+        ]
         main = mission.controller.kind
         for other in mission.compare.controllers:
             m += [
-                Metric(f"compare_{other}_ise_rad2_s", "rad^2 s", f"attitude ISE of '{other}' on the same run",
-                       _compare_ise(other)),
-                Metric(f"ise_ratio_{other}", "", f"ISE of '{other}' / ISE of '{main}' (> 1: '{main}' tracks better)",
-                       _ise_ratio(main, other)),
-            ]  # fmt: skip
+                Metric(
+                    f"compare_{other}_ise_rad2_s",
+                    "rad^2 s",
+                    f"attitude ISE of '{other}' on the same run",
+                    _compare_ise(other),
+                ),
+                Metric(
+                    f"ise_ratio_{other}",
+                    "",
+                    f"ISE of '{other}' / ISE of '{main}' (> 1: '{main}' tracks better)",
+                    _ise_ratio(main, other),
+                ),
+            ]
     if "mpc" in mission.controller.kind:
         m += [
-            Metric("mpc_fallback_fraction", "", "share of MPC solves that fell back",
-                   lambda s: _num(_get(s, "metrics", "mpc", "fallback_fraction"))),
-            Metric("mpc_iterations_mean", "", "mean QP iterations per solve",
-                   lambda s: _num(_get(s, "metrics", "mpc", "iterations", "mean"))),
-        ]  # fmt: skip
+            Metric(
+                "mpc_fallback_fraction",
+                "",
+                "share of MPC solves that fell back",
+                lambda s: _num(_get(s, "metrics", "mpc", "fallback_fraction")),
+            ),
+            Metric(
+                "mpc_iterations_mean",
+                "",
+                "mean QP iterations per solve",
+                lambda s: _num(_get(s, "metrics", "mpc", "iterations", "mean")),
+            ),
+        ]
         if mission.logging.solve_time:
             m += [
-                Metric("mpc_solve_time_mean_s", "s", "mean MPC solve time", timing=True,
-                       extract=lambda s: _num(_get(s, "metrics", "mpc", "solve_time_s", "mean"))),
-                Metric("mpc_solve_time_p99_s", "s", "99th percentile MPC solve time", timing=True,
-                       extract=lambda s: _num(_get(s, "metrics", "mpc", "solve_time_s", "p99"))),
-            ]  # fmt: skip
-    m.append(Metric("wall_time_s", "s", "wall-clock time of the flight loop", lambda s: _num(s.get("wall_time_s")),
-                    timing=True))  # fmt: skip
+                Metric(
+                    "mpc_solve_time_mean_s",
+                    "s",
+                    "mean MPC solve time",
+                    timing=True,
+                    extract=lambda s: _num(_get(s, "metrics", "mpc", "solve_time_s", "mean")),
+                ),
+                Metric(
+                    "mpc_solve_time_p99_s",
+                    "s",
+                    "99th percentile MPC solve time",
+                    timing=True,
+                    extract=lambda s: _num(_get(s, "metrics", "mpc", "solve_time_s", "p99")),
+                ),
+            ]
+    m.append(
+        Metric(
+            "wall_time_s",
+            "s",
+            "wall-clock time of the flight loop",
+            lambda s: _num(s.get("wall_time_s")),
+            timing=True,
+        )
+    )
     return m
 
 
@@ -231,7 +319,9 @@ def campaign_metrics(missions: Iterable[Mission]) -> list[Metric]:
         for met in metrics_for(mission):
             (timing if met.timing else seen).setdefault(met.name, met)
     out = list(seen.values()) + list(timing.values())
-    out.append(Metric("run_time_s", "s", "wall-clock time of the whole run in its worker", lambda s: None, True))
+    out.append(
+        Metric("run_time_s", "s", "wall-clock time of the whole run in its worker", lambda s: None, True)
+    )
     return out
 
 
@@ -253,15 +343,39 @@ def default_criteria(missions: Iterable[Mission]) -> list[Criterion]:
     names = {m.name for mission in missions for m in metrics_for(mission)}
     out = []
     if "wp_missed" in names:
-        out.append(Criterion("waypoints_reached", "wp_missed", max=0.0,
-                             description="every waypoint reached within the acceptance radius"))  # fmt: skip
+        out.append(
+            Criterion(
+                "waypoints_reached",
+                "wp_missed",
+                max=0.0,
+                description="every waypoint reached within the acceptance radius",
+            )
+        )
     if "obstacle_margin_min_m" in names:
-        out.append(Criterion("obstacle_clearance", "obstacle_margin_min_m", min=0.0,
-                             description="no member inside an obstacle's safety radius"))  # fmt: skip
+        out.append(
+            Criterion(
+                "obstacle_clearance",
+                "obstacle_margin_min_m",
+                min=0.0,
+                description="no member inside an obstacle's safety radius",
+            )
+        )
     if "separation_violated" in names:
-        out.append(Criterion("separation", "separation_violated", max=0.0,
-                             description="no two members closer than formation.min_separation_m"))  # fmt: skip
+        out.append(
+            Criterion(
+                "separation",
+                "separation_violated",
+                max=0.0,
+                description="no two members closer than formation.min_separation_m",
+            )
+        )
     if "attitude_settled" in names:
-        out.append(Criterion("attitude_settled", "attitude_settled", min=1.0,
-                             description="phi, theta, beta settle in the 0.01 rad band"))  # fmt: skip
+        out.append(
+            Criterion(
+                "attitude_settled",
+                "attitude_settled",
+                min=1.0,
+                description="phi, theta, beta settle in the 0.01 rad band",
+            )
+        )
     return out

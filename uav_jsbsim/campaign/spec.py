@@ -196,7 +196,9 @@ class CampaignSpec:
                 {k: (list(v) if isinstance(v, tuple) else v) for k, v in d.__dict__.items() if v is not None}
                 for d in self.dispersions
             ],
-            "criterion": [{k: v for k, v in c.__dict__.items() if v not in (None, "")} for c in self.criteria],
+            "criterion": [
+                {k: v for k, v in c.__dict__.items() if v not in (None, "")} for c in self.criteria
+            ],
             "report": {
                 "heatmap": self.report.heatmap,
                 "confidence": self.report.confidence,
@@ -219,7 +221,9 @@ def _check_keys(table: Any, known: tuple[str, ...], where: str, src: Path) -> di
     unknown = sorted(set(table) - set(known))
     if unknown:
         raise CampaignSpecError(
-            _where(src, f"unknown key {where + '.' if where else ''}{unknown[0]}; known keys: {', '.join(known)}")
+            _where(
+                src, f"unknown key {where + '.' if where else ''}{unknown[0]}; known keys: {', '.join(known)}"
+            )
         )
     return table
 
@@ -314,7 +318,9 @@ def _sweep(i: int, table: Any, src: Path) -> SweepAxis:
     where = f"sweep[{i}]"
     t = _check_keys(table, _SWEEP_KEYS, where, src)
     if ("field" in t) == ("fields" in t):
-        raise CampaignSpecError(_where(src, f"{where} needs either field = \"...\" or fields = [...] (not both)"))
+        raise CampaignSpecError(
+            _where(src, f'{where} needs either field = "..." or fields = [...] (not both)')
+        )
     if "field" in t:
         fields = (_field_path(t["field"], f"{where}.field", src),)
     else:
@@ -328,13 +334,19 @@ def _sweep(i: int, table: Any, src: Path) -> SweepAxis:
     if not isinstance(values, list) or not values:
         raise CampaignSpecError(_where(src, f"{where}.values must be a non-empty list, got {values!r}"))
     if len(values) > MAX_SWEEP_VALUES:
-        raise CampaignSpecError(_where(src, f"{where}.values has {len(values)} entries; at most {MAX_SWEEP_VALUES}"))
+        raise CampaignSpecError(
+            _where(src, f"{where}.values has {len(values)} entries; at most {MAX_SWEEP_VALUES}")
+        )
     rows: list[tuple[Any, ...]] = []
     for k, v in enumerate(values):
         if len(fields) > 1:
             if not isinstance(v, list) or len(v) != len(fields):
                 raise CampaignSpecError(
-                    _where(src, f"{where}.values[{k}] must be a list of {len(fields)} values (one per field), got {v!r}")
+                    _where(
+                        src,
+                        f"{where}.values[{k}] must be a list of {len(fields)} values (one per field), "
+                        f"got {v!r}",
+                    )
                 )
             row = tuple(v)
         else:
@@ -347,7 +359,9 @@ def _sweep(i: int, table: Any, src: Path) -> SweepAxis:
     for k, row in enumerate(rows):
         c = _canon(list(row))
         if c in seen:
-            raise CampaignSpecError(_where(src, f"{where}.values[{k}] = {values[k]!r} repeats an earlier value"))
+            raise CampaignSpecError(
+                _where(src, f"{where}.values[{k}] = {values[k]!r} repeats an earlier value")
+            )
         seen.add(c)
     return SweepAxis(fields, tuple(rows))
 
@@ -370,12 +384,16 @@ def _dispersion(i: int, table: Any, src: Path) -> Dispersion:
     given = set(t) - {"field", "distribution", "relative"}
     extra = sorted(given - allowed)
     if extra:
-        hint = " (a relative dispersion is centred on the nominal value)" if extra[0] == "mean" and relative else ""
+        hint = (
+            " (a relative dispersion is centred on the nominal value)"
+            if extra[0] == "mean" and relative
+            else ""
+        )
         raise CampaignSpecError(
             _where(
                 src,
-                f"{where}.{extra[0]} does not apply to a {'relative ' if relative else ''}{dist} distribution{hint}; "
-                f"it takes {', '.join(sorted(allowed))}",
+                f"{where}.{extra[0]} does not apply to a {'relative ' if relative else ''}{dist} "
+                f"distribution{hint}; it takes {', '.join(sorted(allowed))}",
             )
         )
     if dist == "choice":
@@ -383,7 +401,9 @@ def _dispersion(i: int, table: Any, src: Path) -> Dispersion:
             raise CampaignSpecError(_where(src, f"{where}: a choice picks values; it cannot be relative"))
         vals = t.get("values")
         if not isinstance(vals, list) or not vals:
-            raise CampaignSpecError(_where(src, f"{where}.values must be a non-empty list of values to pick from"))
+            raise CampaignSpecError(
+                _where(src, f"{where}.values must be a non-empty list of values to pick from")
+            )
         return Dispersion(fld, dist, values=tuple(vals))
     p: dict[str, float | None] = {k: None for k in ("sigma", "low", "high", "mean")}
     for k in allowed:
@@ -397,7 +417,9 @@ def _dispersion(i: int, table: Any, src: Path) -> Dispersion:
     if dist in ("uniform", "truncnormal"):
         for k in ("low", "high"):
             if p[k] is None:
-                raise CampaignSpecError(_where(src, f"{where}.{k} is missing; a {dist} distribution needs low and high"))
+                raise CampaignSpecError(
+                    _where(src, f"{where}.{k} is missing; a {dist} distribution needs low and high")
+                )
         if not p["low"] < p["high"]:
             raise CampaignSpecError(
                 _where(src, f"{where}: low ({p['low']:g}) must be below high ({p['high']:g})")
@@ -420,8 +442,8 @@ def _dispersion(i: int, table: Any, src: Path) -> Dispersion:
             mass = ndtr((p["high"] - centre) / p["sigma"]) - ndtr((p["low"] - centre) / p["sigma"])
             if mass < 1e-9:
                 raise CampaignSpecError(
-                    _where(src, f"{where}: [low, high] holds almost none of the normal's probability ({mass:.1e}); "
-                           "widen the bounds or move the mean")
+                    _where(src, f"{where}: [low, high] holds almost none of the normal's probability "
+                           f"({mass:.1e}); widen the bounds or move the mean")
                 )  # fmt: skip
     return Dispersion(fld, dist, relative=relative, **p)
 
@@ -434,12 +456,16 @@ def _criterion(i: int, table: Any, src: Path) -> Criterion:
             raise CampaignSpecError(_where(src, f"{where}.{k} is missing"))
     name = _string(t["name"], f"{where}.name", src).strip()
     if not name or not all(c.isalnum() or c in "_-." for c in name):
-        raise CampaignSpecError(_where(src, f"{where}.name = {t['name']!r}: use letters, digits, '_', '-', '.'"))
+        raise CampaignSpecError(
+            _where(src, f"{where}.name = {t['name']!r}: use letters, digits, '_', '-', '.'")
+        )
     metric = _string(t["metric"], f"{where}.metric", src)
     lo = _number(t["min"], f"{where}.min", src) if "min" in t else None
     hi = _number(t["max"], f"{where}.max", src) if "max" in t else None
     if lo is None and hi is None:
-        raise CampaignSpecError(_where(src, f"{where} needs min, max or both (pass when min <= {metric} <= max)"))
+        raise CampaignSpecError(
+            _where(src, f"{where} needs min, max or both (pass when min <= {metric} <= max)")
+        )
     if lo is not None and hi is not None and not lo < hi:
         raise CampaignSpecError(_where(src, f"{where}: min ({lo:g}) must be below max ({hi:g})"))
     desc = _string(t.get("description", ""), f"{where}.description", src)
@@ -454,10 +480,14 @@ def _report(table: Any, src: Path) -> ReportSettings:
         raise CampaignSpecError(_where(src, f"report.confidence must be within [0.5, 0.9999], got {conf:g}"))
     pct = t.get("percentiles", [5.0, 25.0, 50.0, 75.0, 95.0])
     if not isinstance(pct, list) or not pct:
-        raise CampaignSpecError(_where(src, "report.percentiles must be a non-empty list of numbers in [0, 100]"))
+        raise CampaignSpecError(
+            _where(src, "report.percentiles must be a non-empty list of numbers in [0, 100]")
+        )
     pcts = tuple(_number(p, f"report.percentiles[{k}]", src) for k, p in enumerate(pct))
     if any(not 0 <= p <= 100 for p in pcts) or list(pcts) != sorted(set(pcts)):
-        raise CampaignSpecError(_where(src, f"report.percentiles must rise strictly within [0, 100], got {pct}"))
+        raise CampaignSpecError(
+            _where(src, f"report.percentiles must rise strictly within [0, 100], got {pct}")
+        )
     return ReportSettings(heat, conf, pcts)
 
 
@@ -478,7 +508,9 @@ def _resolve_mission_path(text: str, src: Path) -> Path:
     )  # fmt: skip
 
 
-def campaign_from_dict(data: dict[str, Any], source: str | Path, overrides: tuple[str, ...] = ()) -> CampaignSpec:
+def campaign_from_dict(
+    data: dict[str, Any], source: str | Path, overrides: tuple[str, ...] = ()
+) -> CampaignSpec:
     """Check a parsed campaign table; ``overrides`` (``key=value``) are appended to ``[set]``.
 
     Raises
@@ -489,7 +521,11 @@ def campaign_from_dict(data: dict[str, Any], source: str | Path, overrides: tupl
     src = Path(source).resolve()
     t = _check_keys(data, _TOP_KEYS, "", src)
     if "mission" not in t:
-        raise CampaignSpecError(_where(src, "mission is missing; name the mission file, e.g. mission = \"../missions/waypoints.toml\""))
+        raise CampaignSpecError(
+            _where(
+                src, 'mission is missing; name the mission file, e.g. mission = "../missions/waypoints.toml"'
+            )
+        )
     mission_path = _resolve_mission_path(_string(t["mission"], "mission", src), src)
     try:
         mission_data = tomllib.loads(mission_path.read_text())
@@ -536,7 +572,9 @@ def campaign_from_dict(data: dict[str, Any], source: str | Path, overrides: tupl
         )  # fmt: skip
     if report.heatmap is not None and len(sweeps) != 2:
         raise CampaignSpecError(
-            _where(src, f"report.heatmap draws a two-axis sweep; this campaign has {len(sweeps)} [[sweep]] axes")
+            _where(
+                src, f"report.heatmap draws a two-axis sweep; this campaign has {len(sweeps)} [[sweep]] axes"
+            )
         )
     return spec
 
@@ -553,14 +591,19 @@ def _check_overlaps(
             (fa, wa), (fb, wb) = owners[a], owners[b]
             if _overlaps(fa, fb) and not (wa.startswith("sweep") and wb.startswith("dispersion")):
                 raise CampaignSpecError(
-                    _where(src, f"{wb} field {fb!r} overlaps {wa} field {fa!r}; each field may vary in one place")
+                    _where(
+                        src, f"{wb} field {fb!r} overlaps {wa} field {fa!r}; each field may vary in one place"
+                    )
                 )
     swept = {f for ax in sweeps for f in ax.fields}
     for k, _ in fixed:
         for f in swept:
             if _overlaps(k, f):
                 raise CampaignSpecError(
-                    _where(src, f"set.{k} is also swept ({f}); the sweep would override it, so remove it from [set]")
+                    _where(
+                        src,
+                        f"set.{k} is also swept ({f}); the sweep would override it, so remove it from [set]",
+                    )
                 )
 
 

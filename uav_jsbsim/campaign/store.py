@@ -92,20 +92,26 @@ class RunStore:
         spec_path = d / SPEC_FILE
         if resume:
             if not spec_path.is_file():
-                raise CampaignSpecError(f"--resume: {d} holds no campaign ({SPEC_FILE} is missing); drop --resume")
+                raise CampaignSpecError(
+                    f"--resume: {d} holds no campaign ({SPEC_FILE} is missing); drop --resume"
+                )
         elif d.is_dir() and any(p.name != LOCK_FILE for p in d.iterdir()):
             if spec_path.is_file():
                 raise CampaignSpecError(
-                    f"--out {d} already holds a campaign; add --resume to carry on with it, or choose another --out"
+                    f"--out {d} already holds a campaign; add --resume to carry on with it, "
+                    "or choose another --out"
                 )
-            raise CampaignSpecError(f"--out {d} is not empty and holds no campaign; choose an empty or new folder")
+            raise CampaignSpecError(
+                f"--out {d} is not empty and holds no campaign; choose an empty or new folder"
+            )
         d.mkdir(parents=True, exist_ok=True)
         self._lock()
         if resume:
             old = json.loads(spec_path.read_text())
             # Where the files are does not matter, what they say does (mission_data is compared).
             diff = _first_difference(
-                {k: v for k, v in old.items() if k not in _WHERE}, {k: v for k, v in self.spec.items() if k not in _WHERE}
+                {k: v for k, v in old.items() if k not in _WHERE},
+                {k: v for k, v in self.spec.items() if k not in _WHERE},
             )
             if diff is not None:
                 raise CampaignSpecError(
@@ -118,7 +124,7 @@ class RunStore:
             tmp.write_text(json.dumps(self.spec, indent=2, sort_keys=True))
             tmp.replace(spec_path)
         new = not (d / RUNS_FILE).is_file()
-        self._file = open(d / RUNS_FILE, "a", newline="", encoding="utf-8")  # noqa: SIM115 - held open
+        self._file = open(d / RUNS_FILE, "a", newline="", encoding="utf-8")
         self._writer = csv.writer(self._file, lineterminator="\n")
         if new:
             self._writer.writerow(self.columns)

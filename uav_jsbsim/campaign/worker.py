@@ -42,7 +42,7 @@ FAULT_ENV = "UAV_JSBSIM_CAMPAIGN_FAULT"
 
 @dataclass(frozen=True)
 class FaultPlan:
-    """Test-only: ``kill`` the worker flying ``run`` (or make the run ``raise``) once, guarded by ``marker``."""
+    """Test-only: ``kill`` the worker flying ``run`` (or make the run ``raise``), once (``marker``)."""
 
     kind: Literal["kill", "raise"]
     run: int
@@ -60,7 +60,9 @@ def fault_from_env(environ: dict[str, str] | None = None) -> FaultPlan | None:
         kind, run, marker = parts[0], int(parts[1]), parts[2]
         delay = float(parts[3]) if len(parts) > 3 else 0.2
     except (IndexError, ValueError):
-        raise UserError(f"${FAULT_ENV}={text!r}: write kill:<run>:<marker file>[:<delay s>] or raise:<run>:<marker>") from None
+        raise UserError(
+            f"${FAULT_ENV}={text!r}: write kill:<run>:<marker file>[:<delay s>] or raise:<run>:<marker>"
+        ) from None
     if kind not in ("kill", "raise") or not marker:
         raise UserError(f"${FAULT_ENV}={text!r}: the kind must be kill or raise, and a marker file is needed")
     return FaultPlan(kind, run, marker, delay)  # type: ignore[arg-type]

@@ -72,11 +72,17 @@ def add_campaign_command(sub) -> None:
     c.add_argument("--workers", type=int, help="worker processes (default: one per core)")
     c.add_argument("--executor", choices=("local", "dask"), default="local",
                    help="local process pool (default) or Dask")  # fmt: skip
-    c.add_argument("--scheduler", metavar="ADDRESS", help="a running Dask scheduler, e.g. tcp://10.0.0.5:8786")
-    c.add_argument("--resume", action="store_true", help="carry on with the campaign in --out, skipping finished runs")
+    c.add_argument(
+        "--scheduler", metavar="ADDRESS", help="a running Dask scheduler, e.g. tcp://10.0.0.5:8786"
+    )
+    c.add_argument(
+        "--resume", action="store_true", help="carry on with the campaign in --out, skipping finished runs"
+    )
     c.add_argument("--set", action="append", metavar="KEY=VALUE",
-                   help="extra fixed mission override, like [set] (repeatable; part of the spec)")  # fmt: skip
-    c.add_argument("--dry-run", action="store_true", help="check the spec, plan every run and preflight; fly nothing")
+                   help="an extra fixed override, like [set] (repeatable; part of the spec)")  # fmt: skip
+    c.add_argument(
+        "--dry-run", action="store_true", help="check the spec, plan every run and preflight; fly nothing"
+    )
     c.add_argument("--quiet", action="store_true", help="no progress bar")
     c.set_defaults(func=cmd_campaign)
 
