@@ -1,5 +1,9 @@
 """Many runs of picklable missions over a ``concurrent.futures`` executor.
 
+Sweeps, Monte Carlo dispersions, fault tolerance, aggregates and reports live in
+:mod:`uav_jsbsim.campaign` (the ``uav-jsbsim campaign`` command); this module
+keeps the two building blocks it and the ``run`` command share.
+
 A :class:`~uav_jsbsim.mission.Mission` is the unit of work. Workers build
 their own backends (``FGFDMExec`` cannot be pickled), write their logs to
 their own folders, and send back only the small summary dict. The default
@@ -43,21 +47,29 @@ def run_many(
 
 
 def run_with_comparisons(
-    mission: Mission, out_dir: str | Path, *, progress: bool | None = None, overwrite: bool = False
+    mission: Mission,
+    out_dir: str | Path,
+    *,
+    progress: bool | None = None,
+    plots: bool | None = None,
+    overwrite: bool = False,
 ) -> RunResult:
     """Run a mission, then the same mission with each ``[compare]`` controller; add the comparison.
 
-    The comparison runs go into ``out_dir/compare_<kind>`` (each its own run folder).
+    The comparison runs go into ``out_dir/compare_<kind>`` (each its own run folder);
+    ``plots`` as for :func:`~uav_jsbsim.sim.runner.run_mission` (default: ``mission.logging.plots``).
     """
     from uav_jsbsim.sim.outdir import claim_out_dir
     from uav_jsbsim.sim.summary import comparison_table
 
     with claim_out_dir(out_dir, overwrite=overwrite) as claimed:
-        result = run_mission(mission, claimed, progress=progress)
+        result = run_mission(mission, claimed, progress=progress, plots=plots)
         if mission.compare.controllers and result.status.ok:
             others = {}
             for kind in mission.compare.controllers:
-                sub = run_mission(mission, claimed.path / f"compare_{kind}", progress=progress, kind=kind)
+                sub = run_mission(
+                    mission, claimed.path / f"compare_{kind}", progress=progress, plots=plots, kind=kind
+                )
                 others[kind] = sub.summary
             table = comparison_table(mission.controller.kind, result.summary, others)
             result.summary["comparison"] = table
