@@ -91,9 +91,17 @@ def assert_one_clean_line(code, err, needle=None):
 
 @pytest.mark.parametrize(("field", "value"), CASES, ids=[f"{f}={v}" for f, v in CASES])
 def test_bad_set_is_refused_naming_the_field(capsys, tmp_path, field, value):
-    code, _, err, _ = run_cli(capsys, ["run", "formation_obstacle.toml", "--out", str(tmp_path / "o"), "--quiet",
-                                       "--set", f"{field}={value}"])  # fmt: skip
-    head = field.split(".")[0] if field.split(".")[0] not in ("members", "obstacles") else field.split(".")[0]
+    argv = [
+        "run",
+        "formation_obstacle.toml",
+        "--out",
+        str(tmp_path / "o"),
+        "--quiet",
+        "--set",
+        f"{field}={value}",
+    ]
+    code, _, err, _ = run_cli(capsys, argv)
+    head = field.split(".")[0]
     assert_one_clean_line(code, err)
     assert head in err, err
     assert not (tmp_path / "o" / "log.csv").exists()  # nothing flew

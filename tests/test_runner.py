@@ -8,7 +8,6 @@ import pytest
 
 from uav_jsbsim.control.base import STATUS_FALLBACK
 from uav_jsbsim.mission import load_mission, mission_from_dict
-from uav_jsbsim.sim import runner as runner_mod
 from uav_jsbsim.sim.runner import ExitStatus, run_mission
 
 REQUIRED = [

@@ -270,7 +270,8 @@ def test_log_is_flushed_at_least_once_per_second(tmp_path, monkeypatch):
 def _start(tmp_path: Path, *extra: str) -> subprocess.Popen:
     out = tmp_path / "out"
     cmd = [sys.executable, "-m", "uav_jsbsim", "run", "formation_obstacle.toml", "--out", str(out), "--quiet",
-           "--backend", "twin", "--set", "logging.every_n_steps=1", "--set", "logging.plots=false", *extra]  # fmt: skip
+           "--backend", "twin", "--set", "logging.every_n_steps=1", "--set", "logging.plots=false",
+           *extra]  # fmt: skip
     env = {**os.environ, "JSBSIM_DEBUG": "0"}
     return subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, env=env)
 

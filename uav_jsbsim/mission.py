@@ -116,7 +116,8 @@ class SimSection:
         t_lo, t_hi = TEMPERATURE_OFFSET_RANGE_K
         _require(
             t_lo <= self.temperature_offset_K <= t_hi,
-            f"sim.temperature_offset_K must be within [{t_lo:g}, {t_hi:g}] K, got {self.temperature_offset_K}",
+            f"sim.temperature_offset_K must be within [{t_lo:g}, {t_hi:g}] K, "
+            f"got {self.temperature_offset_K}",
         )
         # Settings one backend or earth cannot honour are refused, not ignored.
         _require(
@@ -170,7 +171,8 @@ class ControllerSection:
                 )
             if name == "input_delay_s":
                 raise ValueError(
-                    "controller.gains.input_delay_s: the latency is the backend's own (one step); it is not a gain"
+                    "controller.gains.input_delay_s: the latency is the backend's own (one step); "
+                    "it is not a gain"
                 )
             if name not in entry.gain_names:
                 raise ValueError(

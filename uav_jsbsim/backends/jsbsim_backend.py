@@ -37,6 +37,7 @@ from uav_jsbsim.backends.base import Backend
 from uav_jsbsim.errors import UserError
 from uav_jsbsim.geodesy import WGS84_A_M, WGS84_B_M, Ellipsoid, MissionFrame
 from uav_jsbsim.model.atmosphere import check_temperature_offset
+from uav_jsbsim.model.environment import AirConfig
 from uav_jsbsim.model.params import (
     OVERRIDABLE_FIELDS,
     AircraftFileError,
@@ -44,7 +45,6 @@ from uav_jsbsim.model.params import (
     load_params,
     write_aircraft_copy,
 )
-from uav_jsbsim.model.environment import AirConfig
 from uav_jsbsim.model.twin import flat_planet
 from uav_jsbsim.paths import ROOT_ENV, aircraft_file, jsbsim_root, planet_file
 from uav_jsbsim.state import (

@@ -109,7 +109,8 @@ def claim_out_dir(
         if others:
             if not overwrite:
                 raise OutDirError(
-                    f"{option} {path} is not empty ({len(others)} entries); pick a new folder or add --overwrite"
+                    f"{option} {path} is not empty ({len(others)} entries); "
+                    "pick a new folder or add --overwrite"
                 )
             if not (path / MARKER_NAME).is_file():
                 raise OutDirError(

@@ -94,7 +94,8 @@ class GuidanceLaws:
         obs = np.array([o.position_m for o in mission.obstacles], dtype=float).reshape(-1, 3)
         radii = np.array([o.safety_radius_m for o in mission.obstacles], dtype=float)
         self.guidance = FormationGuidance(
-            self.manager, g.los_params(), fp, leaders=leaders if any(x is not None for x in leaders) else None,
+            self.manager, g.los_params(), fp,
+            leaders=leaders if any(x is not None for x in leaders) else None,
             slots_m=slots,
             obstacles_ned_m=obs if len(obs) else None, obstacle_radius_m=radii if len(radii) else None,
             airspeed_m_s=np.array([m.airspeed_m_s for m in mission.members]),

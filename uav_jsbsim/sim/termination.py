@@ -77,7 +77,8 @@ def diverged(tick: Tick) -> Ending | None:
     i = int(np.flatnonzero(bad)[0])
     return Ending(
         ExitStatus.DIVERGED,
-        f"member {tick.names[i]}: state not finite or airspeed outside ({lo:g}, {hi:g}] m/s at t = {tick.t_s:.3f} s",
+        f"member {tick.names[i]}: state not finite or airspeed outside ({lo:g}, {hi:g}] m/s "
+        f"at t = {tick.t_s:.3f} s",
     )
 
 
