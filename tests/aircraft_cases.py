@@ -86,6 +86,10 @@ BAD_AIRCRAFT = {
 }
 
 
+#: Cases the parser accepts and JSBSim dies on (the twin does not run the file's functions).
+JSBSIM_ONLY = frozenset(("unknown function operation", "unknown property"))
+
+
 def make_root(tmp: Path, content: bytes, name: str = "broken") -> Path:
     """A JSBSim root holding aircraft/<name>/<name>.xml with ``content``; returns the root."""
     d = tmp / "aircraft" / name

@@ -1,12 +1,12 @@
 """Broken aircraft files: one clear error naming the file, the element and the fix; never a traceback."""
 
 import pytest
-from aircraft_cases import BAD_AIRCRAFT, GOOD, make_root
+from aircraft_cases import BAD_AIRCRAFT, GOOD, JSBSIM_ONLY, make_root
 
 from uav_jsbsim.cli import main
 from uav_jsbsim.model.params import AircraftFileError, load_params
 
-JSBSIM_ONLY = {"unknown function operation", "unknown property"}  # the parser accepts these; JSBSim dies
+# The one-line CLI refusal of every case, on both backends: tests/test_fuzz_cli_model.py.
 
 
 @pytest.mark.parametrize("case", sorted(set(BAD_AIRCRAFT) - JSBSIM_ONLY))
@@ -18,20 +18,6 @@ def test_parser_refuses_a_broken_file_naming_it(case, tmp_path):
         load_params(path)
     msg = str(info.value)
     assert fragment in msg and str(path) in msg
-
-
-@pytest.mark.parametrize("backend", ["jsbsim", "twin"])
-@pytest.mark.parametrize("case", sorted(BAD_AIRCRAFT))
-def test_cli_with_a_broken_aircraft_in_a_user_root_is_one_line(case, backend, tmp_path, monkeypatch, capsys):
-    if backend == "twin" and case in JSBSIM_ONLY:
-        pytest.skip("the twin does not run JSBSim's functions")
-    content, fragment = BAD_AIRCRAFT[case]
-    monkeypatch.setenv("UAV_JSBSIM_ROOT", str(make_root(tmp_path, content)))
-    code = main(["trim", "--backend", backend, "--aircraft", "broken", "--json"])
-    out, err = capsys.readouterr()
-    assert code == 2 and out == ""
-    assert len(err.strip().splitlines()) == 1, err
-    assert fragment in err and "broken.xml" in err
 
 
 def test_a_copy_of_the_good_file_in_a_user_root_flies(tmp_path, monkeypatch, capsys):

@@ -29,6 +29,12 @@ def _version() -> str:
         return "unknown (not installed)"
 
 
+def _one_line(text: str) -> str:
+    """``text`` on one line: runs of whitespace become one space, other unprintables escapes."""
+    text = " ".join(text.split())
+    return "".join(ch if ch.isprintable() else repr(ch)[1:-1] for ch in text)
+
+
 class _HelpFormatter(argparse.ArgumentDefaultsHelpFormatter):
     """Shows each option's default, except where there is none (required or unset options)."""
 
@@ -51,8 +57,16 @@ class _Parser(argparse.ArgumentParser):
             kwargs["help"] = "default: %(default)s"
         return super().add_argument(*args, **kwargs)
 
+    def parse_known_args(self, args=None, namespace=None):
+        ns, extras = super().parse_known_args(args, namespace)
+        # Python 3.11's argparse turns "--airspeed=--" into an empty list instead of an error.
+        for a in self._actions:
+            if a.nargs is None and a.type is not None and isinstance(getattr(ns, a.dest, None), list):
+                self.error(f"argument {'/'.join(a.option_strings)}: expected one argument")
+        return ns, extras
+
     def error(self, message: str):  # type: ignore[override]
-        self.exit(EXIT_USAGE, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
+        self.exit(EXIT_USAGE, f"{self.prog}: error: {_one_line(message)} (see {self.prog} --help)\n")
 
 
 # argparse prefixes a type function's message with "argument --name: ".
@@ -60,13 +74,13 @@ def _number(text: str) -> float:
     try:
         return float(text)
     except ValueError:
-        raise argparse.ArgumentTypeError(f"must be a number, got '{text}'") from None
+        raise argparse.ArgumentTypeError(f"must be a number, got {text!r}") from None
 
 
 def _positive(text: str) -> float:
     v = _number(text)
     if not math.isfinite(v) or v <= 0:
-        raise argparse.ArgumentTypeError(f"must be a positive finite number, got '{text}'")
+        raise argparse.ArgumentTypeError(f"must be a positive finite number, got {text!r}")
     return v
 
 
@@ -77,7 +91,7 @@ def _within(bounds: tuple[float, float], unit: str, why: str = "") -> Callable[[
         v = _number(text)
         if not lo <= v <= hi:  # also refuses NaN
             why_ = f" ({why})" if why else ""
-            raise argparse.ArgumentTypeError(f"must be within [{lo:g}, {hi:g}] {unit}{why_}, got '{text}'")
+            raise argparse.ArgumentTypeError(f"must be within [{lo:g}, {hi:g}] {unit}{why_}, got {text!r}")
         return v
 
     return conv
@@ -113,6 +127,16 @@ def _add_flight_condition(p: argparse.ArgumentParser, *, backend: bool = True) -
     p.add_argument("--json", action="store_true", help="print one JSON object")
 
 
+def _load_aircraft(args: argparse.Namespace):
+    """The aircraft's parameters, or a UserError naming --aircraft (unknown name, broken file)."""
+    from uav_jsbsim.model.params import load_params
+
+    try:
+        return load_params(args.aircraft)
+    except UserError as exc:
+        raise UserError(f"--aircraft {args.aircraft}: {exc}") from None
+
+
 def _earth(args: argparse.Namespace) -> str:
     """The earth model, refusing it for the twin (which has one earth: the flat one)."""
     if getattr(args, "backend", "jsbsim") == "twin" and args.earth is not None:
@@ -122,6 +146,7 @@ def _earth(args: argparse.Namespace) -> str:
 
 def _backend(args: argparse.Namespace):
     earth = _earth(args)
+    params = _load_aircraft(args)
     if args.backend == "jsbsim":
         from uav_jsbsim.backends.jsbsim_backend import EarthOptions, JSBSimBackend
 
@@ -137,7 +162,7 @@ def _backend(args: argparse.Namespace):
 
     return TwinBackend(
         1,
-        aircraft=args.aircraft,
+        params=params,
         env=Environment(h_ref_m=args.altitude, temperature_offset_K=args.temperature_offset),
     )
 
@@ -206,12 +231,11 @@ def cmd_crosscheck(args: argparse.Namespace) -> int:
         run_crosscheck,
         write_crosscheck,
     )
-    from uav_jsbsim.model.params import load_params
 
     # Everything the user gave is checked before anything flies.
     earth = _earth(args)
     crosscheck_steps(args.duration, args.dt)
-    params = load_params(args.aircraft)
+    params = _load_aircraft(args)
     inputs = read_inputs(args.inputs, params, duration_s=args.duration) if args.inputs else None
     tol = Tolerances(args.tol_position, args.tol_airspeed, args.tol_angle, args.tol_rate)
     res = run_crosscheck(
@@ -305,7 +329,11 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         return int(args.func(args))
     except UserError as exc:
-        message = " ".join(str(exc).split())  # one line, whatever the message held
+        from uav_jsbsim.model.params import AircraftFileError
+
+        message = _one_line(str(exc))  # one line, whatever the message (or a name in it) held
+        if isinstance(exc, AircraftFileError) and getattr(args, "aircraft", None):
+            message = f"--aircraft {args.aircraft}: {message}"  # JSBSim found it broken
         print(f"{PROG} {args.command}: error: {message}", file=sys.stderr)
         return EXIT_USAGE
     except KeyboardInterrupt:
