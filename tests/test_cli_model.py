@@ -324,18 +324,17 @@ def heavy_root(tmp_path_factory):
 def test_crosscheck_flies_the_requested_aircraft_on_both_models(heavy_root, tmp_path, monkeypatch, capsys):
     monkeypatch.setenv("UAV_JSBSIM_ROOT", str(heavy_root))
     out = tmp_path / "xc"
-    assert (
-        main(["crosscheck", "--aircraft", "heavysonde", "--duration", "3", "--out", str(out), "--json"]) == 0
-    )
+    assert main(["crosscheck", "--aircraft", "heavysonde", "--duration", "1", "--out", str(out), "--json"]) == 0
     heavy = json.loads(capsys.readouterr().out)
     monkeypatch.delenv("UAV_JSBSIM_ROOT")
-    assert main(["crosscheck", "--duration", "3", "--out", str(tmp_path / "nominal"), "--json"]) == 0
+    assert main(["trim", "--json"]) == 0
     nominal = json.loads(capsys.readouterr().out)
     assert heavy["settings"]["aircraft"] == "heavysonde" and heavy["passed"]
     # 30 % more weight at the same airspeed: more lift, so a larger trim angle of attack and throttle.
-    assert heavy["trim"]["alpha_rad"] > nominal["trim"]["alpha_rad"] + 0.01
-    assert heavy["trim"]["throttle"] > nominal["trim"]["throttle"]
-    # Had the twin flown the aerosonde, the two would part by metres within 3 s.
+    assert heavy["trim"]["alpha_rad"] > nominal["alpha_rad"] + 0.01
+    assert heavy["trim"]["throttle"] > nominal["throttle"]
+    # Had the twin flown the 11 kg aerosonde from this trim, 0.3 g of excess lift would have
+    # lifted it about 1.5 m above JSBSim's within the 1 s.
     assert heavy["max_error"]["z_m"] < 0.01
 
 

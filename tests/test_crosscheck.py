@@ -45,3 +45,23 @@ def test_rotating_wgs84_earth_differs_measurably():
     assert r.max_error["y_m"] > 0.1
     assert r.max_error["alpha_rad"] < 5e-3
     assert set(r.max_error) == set(STATE_NAMES)
+
+
+def test_crosscheck_figure_shows_both_models_and_their_difference(flat):
+    from uav_jsbsim.analysis.crosscheck_plot import plot_crosscheck
+
+    fig = plot_crosscheck(flat.frame, None, flat.tolerances)
+    axes = fig.axes
+    assert len(axes) == 24
+    j = flat.frame[flat.frame.source == "jsbsim"]
+    t = flat.frame[flat.frame.source == "twin"]
+    d = flat.frame[flat.frame.source == "difference"]
+    for i, col in enumerate(STATE_NAMES):
+        top, bottom = axes[(i // 3) * 3 + i % 3], axes[(4 + i // 3) * 3 + i % 3]
+        jl, tl = top.get_lines()
+        np.testing.assert_array_equal(jl.get_ydata(), j[col])
+        np.testing.assert_array_equal(tl.get_ydata(), t[col])
+        assert tl.get_linestyle() == "--"
+        (dl,) = bottom.get_lines()
+        np.testing.assert_array_equal(dl.get_ydata(), d[col])
+        assert f"tolerance {flat.tolerances[col]:.2g}" in bottom.get_title()

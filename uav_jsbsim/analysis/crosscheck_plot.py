@@ -4,11 +4,9 @@ from __future__ import annotations
 
 from pathlib import Path
 
-import matplotlib
-
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt
 import pandas as pd
+from matplotlib.backends.backend_agg import FigureCanvasAgg
+from matplotlib.figure import Figure
 
 from uav_jsbsim.state import STATE_NAMES
 
@@ -20,11 +18,17 @@ _LABELS = {
 }  # fmt: skip
 
 
-def plot_crosscheck(frame: pd.DataFrame, path: Path, tolerances: dict[str, float]) -> None:
+def plot_crosscheck(frame: pd.DataFrame, path: str | Path | None, tolerances: dict[str, float]) -> Figure:
+    """States of both models (top four rows) and their difference (bottom four); returns the figure.
+
+    Written as a PNG when ``path`` is given. Built on the Agg canvas (no pyplot state).
+    """
     j = frame[frame.source == "jsbsim"]
     t = frame[frame.source == "twin"]
     d = frame[frame.source == "difference"]
-    fig, axes = plt.subplots(8, 3, figsize=(15, 22), sharex=True)
+    fig = Figure(figsize=(15, 22))
+    FigureCanvasAgg(fig)
+    axes = fig.subplots(8, 3, sharex=True)
     for i, col in enumerate(STATE_NAMES):
         ax = axes[(i // 3), i % 3]
         ax.plot(j.t_s, j[col], label="JSBSim", lw=1.6)
@@ -45,6 +49,8 @@ def plot_crosscheck(frame: pd.DataFrame, path: Path, tolerances: dict[str, float
     for ax in axes[-1]:
         ax.set_xlabel("t (s)")
     fig.suptitle("Twin vs JSBSim: states (top four rows) and JSBSim − twin (bottom four rows)")
-    fig.tight_layout(rect=(0, 0, 1, 0.98))
-    fig.savefig(path, dpi=80)
-    plt.close(fig)
+    # Fixed margins: tight_layout costs 2 s on 24 panels and gains nothing on this fixed grid.
+    fig.subplots_adjust(left=0.07, right=0.98, bottom=0.035, top=0.96, hspace=0.35, wspace=0.3)
+    if path is not None:
+        fig.savefig(path, dpi=80)
+    return fig
