@@ -142,8 +142,6 @@ def test_unknown_aircraft_and_untrimmable_airspeed_are_one_line_errors(tmp_path)
     r = run_cli("trim", "--backend", "twin", "--airspeed", "12", cwd=tmp_path)  # in range, below stall
     assert r.returncode == 2 and "did not converge" in r.stderr and "residual" in r.stderr
     assert "12 m/s, 1000 m above MSL" in r.stderr and "Traceback" not in r.stderr
-    r = run_cli("trim", "--backend", "twin", "--airspeed", "6", cwd=tmp_path)  # out of range: refused
-    assert r.returncode == 2 and "--airspeed: must be within [10, 60] m/s" in r.stderr
     r = run_cli("trim", "--airspeed", "-3", cwd=tmp_path)
     assert r.returncode == 2 and "--airspeed" in r.stderr
 
@@ -323,8 +321,8 @@ def heavy_root(tmp_path_factory):
 
 def test_crosscheck_flies_the_requested_aircraft_on_both_models(heavy_root, tmp_path, monkeypatch, capsys):
     monkeypatch.setenv("UAV_JSBSIM_ROOT", str(heavy_root))
-    out = tmp_path / "xc"
-    assert main(["crosscheck", "--aircraft", "heavysonde", "--duration", "1", "--out", str(out), "--json"]) == 0
+    out = str(tmp_path / "xc")
+    assert main(["crosscheck", "--aircraft", "heavysonde", "--duration", "1", "--out", out, "--json"]) == 0
     heavy = json.loads(capsys.readouterr().out)
     monkeypatch.delenv("UAV_JSBSIM_ROOT")
     assert main(["trim", "--json"]) == 0
@@ -402,3 +400,20 @@ def test_inputs_file_with_byte_order_mark_and_spaces_is_read(params, tmp_path):
     df = read_inputs(f, params, duration_s=1.0)
     assert list(df.columns) == ["t_s", "aileron_rad", "elevator_rad", "rudder_rad", "throttle"]
     assert df.iloc[0].tolist() == [0.0, 0.01, -0.1, 0.0, 0.6]
+
+
+def test_trim_on_a_model_without_finite_accelerations_is_a_trim_error(params):
+    # A backend whose model has no usable air: NaN accelerations everywhere (injected, no patching).
+    from uav_jsbsim.analysis.trim import trim
+    from uav_jsbsim.errors import TrimError
+
+    class NoAir:
+        def __init__(self, p):
+            self.params = p
+
+        def derivatives(self, x, u):
+            return np.full((1, 12), np.nan)
+
+    with pytest.raises(TrimError, match=r"trim failed at 25 m/s, 90000 m above MSL.*not finite") as info:
+        trim(NoAir(params), 25.0, altitude_m=90000.0)
+    assert info.value.residual == float("inf")

@@ -176,3 +176,13 @@ def test_jsbsim_property_overrides_refuse_fields_instead_of_keyerror(nominal):
 def test_geometry_and_mass_fields_are_all_overridable():
     assert set(OVERRIDABLE_FIELDS) == {"mass_kg", "Jx_kg_m2", "Jy_kg_m2", "Jz_kg_m2", "Jxz_kg_m2", "S_m2",
                                        "b_m", "c_m"}  # fmt: skip
+
+
+def test_rewritten_aircraft_copy_reads_back_as_the_overridden_params(nominal, tmp_path):
+    from uav_jsbsim.model.params import write_aircraft_copy
+
+    changed = nominal.replace(mass_kg=12.345, Jx_kg_m2=0.9, Jxz_kg_m2=-0.05, S_m2=0.6, b_m=3.0, c_m=0.2)
+    back = load_params(write_aircraft_copy(changed, tmp_path / "a" / "a.xml"))
+    for f in OVERRIDABLE_FIELDS:
+        assert getattr(back, f) == pytest.approx(getattr(changed, f), rel=1e-15), f
+    assert back.coef == nominal.coef and back.limits == nominal.limits
