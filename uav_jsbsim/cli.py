@@ -139,9 +139,15 @@ def cmd_crosscheck(args: argparse.Namespace) -> int:
 
     inputs = read_inputs(args.inputs, load_params("aerosonde")) if args.inputs else None
     tol = Tolerances(args.tol_position, args.tol_airspeed, args.tol_angle, args.tol_rate)
+    air = {}
+    if args.mission:  # the air of a mission file: its [wind] table, seed and ground altitude
+        from uav_jsbsim.mission import load_mission
+
+        m = load_mission(args.mission)
+        air = {"wind": m.wind, "seed": m.seed, "ground_altitude_m": m.sim.ground_altitude_m}
     res = run_crosscheck(
         airspeed_m_s=args.airspeed, altitude_m=args.altitude, temperature_offset_K=args.temperature_offset,
-        duration_s=args.duration, dt_s=args.dt, earth=args.earth, inputs=inputs, tolerances=tol,
+        duration_s=args.duration, dt_s=args.dt, earth=args.earth, inputs=inputs, tolerances=tol, **air,
     )  # fmt: skip
     summary = write_crosscheck(res, args.out)
     if args.json:
@@ -151,6 +157,11 @@ def cmd_crosscheck(args: argparse.Namespace) -> int:
             f"Cross-check twin vs JSBSim ({args.earth} earth), {args.duration:g} s "
             f"at dt {args.dt:g} s -> {args.out}"
         )
+        if "wind" in res.info:
+            print(
+                f"  in the air of {args.mission} (the twin replays JSBSim's), "
+                f"wind up to {res.info['max_wind_m_s']:.1f} m/s"
+            )
         print(f"  {'column':10s} {'max |err|':>11s} {'rms':>11s} {'tolerance':>10s}")
         for c, v in res.max_error.items():
             flag = "" if v <= res.tolerances[c] else "  FAIL"
@@ -177,6 +188,7 @@ def build_parser() -> argparse.ArgumentParser:
     c = sub.add_parser("crosscheck", help="fly the twin and JSBSim with the same inputs and compare")
     _add_flight_condition(c)
     c.add_argument("--inputs", help="CSV: t_s,aileron_rad,elevator_rad,rudder_rad,throttle (absolute, ZOH)")
+    c.add_argument("--mission", help="fly in the air of this mission file's [wind] table (and its seed)")
     c.add_argument("--duration", type=_positive("--duration"), default=20.0, help="s (default 20)")
     c.add_argument("--dt", type=_positive("--dt"), default=0.005, help="step, s (default 0.005)")
     c.add_argument("--out", required=True, help="output folder")

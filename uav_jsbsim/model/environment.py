@@ -582,12 +582,21 @@ def dryden_parameters(
     return s_u * FT_M, s_w * FT_M, l_u * FT_M, l_w * FT_M
 
 
-def _em_series(x: np.ndarray, order: int) -> np.ndarray:
-    """1 - exp(-x) * sum_{n<order} x^n/n!, accurate for small x (x >= 0)."""
-    # Direct formula where it is accurate; the tail series exp(-x) sum_{n>=order} x^n/n! elsewhere.
-    direct = 1.0 - np.exp(-x) * sum(x**n / math.factorial(n) for n in range(order))
-    series = np.exp(-x) * sum(x**n / math.factorial(n) for n in range(order, order + 12))
-    return np.where(x > 0.5, direct, series)
+def _decay_integrals(x: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """e^-x sum_{k>=n} x^k/k! = 1 - e^-x (1 + ... + x^(n-1)/(n-1)!) for n = 1, 2, 3 (x >= 0).
+
+    n = 1 from expm1; n = 2, 3 by their Taylor series below x = 0.05 (relative
+    error < 1e-12) and by the closed form above (where it is as accurate).
+    """
+    f0 = -np.expm1(-x)
+    e = np.exp(-x)
+    f1_direct = f0 - x * e
+    f2_direct = f1_direct - 0.5 * x * x * e
+    xs = np.minimum(x, 0.05)
+    f1_series = e * (0.5 * xs * xs) * (1 + xs / 3 * (1 + xs / 4 * (1 + xs / 5 * (1 + xs / 6 * (1 + xs / 7)))))
+    f2_series = e * (xs**3 / 6) * (1 + xs / 4 * (1 + xs / 5 * (1 + xs / 6 * (1 + xs / 7 * (1 + xs / 8)))))
+    small = x < 0.05
+    return f0, np.where(small, f1_series, f1_direct), np.where(small, f2_series, f2_direct)
 
 
 class DrydenTurbulence:
@@ -602,9 +611,15 @@ class DrydenTurbulence:
     and r_g = (s/V)/(1 + 3b s/(pi V)) v_g, ramp-invariant discretisations
     (exact for a w_g, v_g linear over the step). The sign of q_g and r_g
     (MIL-F-8785C's +-) is JSBSim's. Components are in turbulence axes (x along
-    the mean wind); :class:`WindField` rotates them. V and the altitude may change
-    every step (tau, sigma follow them); they start from the stationary
-    distribution (no build-up transient).
+    the mean wind); :class:`WindField` rotates them. The processes start from
+    their stationary distribution (no build-up transient; q_g, r_g from 0,
+    they settle within 4b/(pi V), a fraction of a second).
+
+    The coefficients follow each member's airspeed V and altitude h: they are
+    recomputed when V has moved by more than ``rtol_airspeed`` (relative) or h
+    by more than ``atol_altitude_m`` since they were last computed, which keeps
+    the per-step cost to a few vector operations (the intensities and scale
+    lengths change by less than that in between).
 
     Each member draws from its own numpy ``Generator(PCG64(seed))``, in blocks
     of ``block`` steps, so its sequence depends only on its seed.
@@ -618,6 +633,8 @@ class DrydenTurbulence:
         seeds: tuple[int, ...] | list[int],
         *,
         block: int = 256,
+        rtol_airspeed: float = 1e-3,
+        atol_altitude_m: float = 0.5,
     ) -> None:
         self.exceedance_index = int(exceedance_index)
         self.w20_m_s = float(w20_m_s)
@@ -625,118 +642,127 @@ class DrydenTurbulence:
         self.seeds = tuple(int(s) for s in seeds)
         self.n = len(self.seeds)
         self.block = int(block)
+        self.rtol_airspeed = float(rtol_airspeed)
+        self.atol_altitude_m = float(atol_altitude_m)
+        self._started = False
         self.reset_generators()
 
     def reset_generators(self) -> None:
         self._rngs = [np.random.Generator(np.random.PCG64(s)) for s in self.seeds]
-        self._noise = np.empty((0, self.n, 6))
+        self._noise = np.empty((0, 6, self.n))
         self._i = 0
-        self._state = None
 
     def _draw(self) -> np.ndarray:
-        """(n, 6) standard normals for this step (u, v1, v2, w1, w2, p)."""
+        """(6, n) standard normals for this step: u, p, v1, w1, v2, w2."""
         if self._i >= self._noise.shape[0]:
-            self._noise = np.stack([g.standard_normal((self.block, 6)) for g in self._rngs], axis=1)
+            self._noise = np.stack([g.standard_normal((self.block, 6)) for g in self._rngs], axis=2)
             self._i = 0
         out = self._noise[self._i]
         self._i += 1
         return out
 
-    def parameters(self, airspeed_m_s: np.ndarray, altitude_m: np.ndarray):
-        """Per member (sigma_u, sigma_w, tau_u, tau_w, sigma_p, tau_p, tau_q, tau_r) at V, h."""
+    def parameters(self, airspeed_m_s: np.ndarray, altitude_m: np.ndarray) -> dict[str, np.ndarray]:
+        """Per member: sigma_u, sigma_w, sigma_p (m/s, rad/s) and tau_u, tau_w, tau_p, tau_q, tau_r (s)."""
         v = np.maximum(np.asarray(airspeed_m_s, dtype=float), 1.0)
         s_u, s_w, l_u, l_w = dryden_parameters(altitude_m, self.exceedance_index, self.w20_m_s)
         b = self.b_m
-        s_p = (
-            s_w
-            * math.sqrt(0.1 * math.pi ** (7.0 / 3.0) * 4.0 ** (-1.0 / 3.0) * b ** (-4.0 / 3.0))
-            * (l_w ** (-1.0 / 3.0))
-        )
-        return (
-            s_u,
-            s_w,
-            l_u / v,
-            l_w / v,
-            s_p,
-            4.0 * b / (math.pi * v),
-            4.0 * b / (math.pi * v),
-            (3.0 * b / (math.pi * v)),
+        k_p = math.sqrt(0.1 * math.pi ** (7.0 / 3.0) * 4.0 ** (-1.0 / 3.0) * b ** (-4.0 / 3.0))
+        return {
+            "sigma_u": s_u, "sigma_w": s_w, "sigma_p": k_p * s_w * l_w ** (-1.0 / 3.0),
+            "tau_u": l_u / v, "tau_w": l_w / v, "tau_p": 4.0 * b / (math.pi * v),
+            "tau_q": 4.0 * b / (math.pi * v), "tau_r": 3.0 * b / (math.pi * v), "v": v,
+        }  # fmt: skip
+
+    def _coefficients(self, dt_s: float, airspeed_m_s: np.ndarray, altitude_m: np.ndarray) -> None:
+        """The discrete filters' coefficients at (dt, V, h), stacked as (2, n) arrays."""
+        p = self.parameters(airspeed_m_s, altitude_m)
+        h = float(dt_s)
+        tau1 = np.stack([p["tau_u"], p["tau_p"]])  # first order: u, p (unit variance)
+        self._phi1 = np.exp(-h / tau1)
+        self._c1 = np.sqrt(-np.expm1(-2.0 * h / tau1))
+        tau2 = np.stack([p["tau_u"], p["tau_w"]])  # second order: v (L_v = L_u), w
+        a = 1.0 / tau2
+        f0, f1, f2 = _decay_integrals(2.0 * a * h)
+        # Noise covariance of (z1, z2) over the step (white noise of intensity pi), its Cholesky factor.
+        q0, q1, q2 = math.pi * f0 / (2.0 * a), math.pi * f1 / (4.0 * a * a), math.pi * f2 / (4.0 * a**3)
+        self._l11 = np.sqrt(q0)
+        self._l21 = q1 / self._l11
+        self._l22 = np.sqrt(np.maximum(q2 - self._l21 * self._l21, 0.0))
+        self._e = np.exp(-a * h)
+        self._h = h
+        sigma2 = np.stack([p["sigma_u"], p["sigma_w"]])
+        self._gain2 = sigma2 * np.sqrt(tau2 / math.pi) * a * a
+        self._sqrt3_tau = math.sqrt(3.0) * tau2
+        self._gain1 = np.stack([p["sigma_u"], p["sigma_p"]])
+        tau_qr = np.stack([p["tau_q"], p["tau_r"]])  # q from w, r from v
+        phi_qr = np.exp(-h / tau_qr)
+        self._phi_qr = phi_qr
+        self._k_qr = (1.0 - phi_qr) / (p["v"] * h)
+        self._at = (h, np.array(airspeed_m_s, dtype=float), np.array(altitude_m, dtype=float))
+        self._tau2 = tau2
+
+    def _stale(self, dt_s: float, airspeed_m_s: np.ndarray, altitude_m: np.ndarray) -> bool:
+        h, v, alt = self._at
+        return bool(
+            dt_s != h
+            or np.any(np.abs(airspeed_m_s - v) > self.rtol_airspeed * v)
+            or np.any(np.abs(altitude_m - alt) > self.atol_altitude_m)
         )
 
-    def reset(self, airspeed_m_s: np.ndarray, altitude_m: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    def _output(self) -> tuple[np.ndarray, np.ndarray]:
+        uvw = np.empty((self.n, 3))
+        pqr = np.empty((self.n, 3))
+        first = self._gain1 * self._g1
+        vw = self._gain2 * ((1.0 - math.sqrt(3.0)) * self._z2 + self._sqrt3_tau * self._z1)
+        uvw[:, 0] = first[0]
+        uvw[:, 1] = vw[0]
+        uvw[:, 2] = vw[1]
+        pqr[:, 0] = first[1]
+        pqr[:, 1] = self._qr[0]
+        pqr[:, 2] = self._qr[1]
+        self._vw = vw
+        return uvw, pqr
+
+    def reset(
+        self, airspeed_m_s: np.ndarray, altitude_m: np.ndarray, dt_s: float = 0.005
+    ) -> tuple[np.ndarray, np.ndarray]:
         """Restart the generators; start from the stationary distribution; return the first sample."""
         self.reset_generators()
-        s_u, s_w, tau_u, tau_w, s_p, _, _, _ = self.parameters(airspeed_m_s, altitude_m)
+        airspeed_m_s = np.broadcast_to(np.asarray(airspeed_m_s, dtype=float), (self.n,))
+        altitude_m = np.broadcast_to(np.asarray(altitude_m, dtype=float), (self.n,))
+        self._coefficients(dt_s, airspeed_m_s, altitude_m)
         nz = self._draw()
-        # Second-order states z1' = -a z1 + n, z2' = z1 - a z2 with white noise of intensity pi:
+        self._g1 = nz[0:2].copy()  # unit-variance Gauss-Markov states of u and p
+        # Second-order states z1' = -a z1 + n, z2' = z1 - a z2 (noise intensity pi):
         # stationary covariance [[pi/(2a), pi/(4a^2)], [pi/(4a^2), pi/(4a^3)]].
-        st = {}
-        for name, tau, k1, k2 in (("v", tau_u, 1, 2), ("w", tau_w, 3, 4)):
-            a = 1.0 / tau
-            p11, p12, p22 = math.pi / (2 * a), math.pi / (4 * a * a), math.pi / (4 * a**3)
-            l11 = np.sqrt(p11)
-            l21 = p12 / l11
-            l22 = np.sqrt(np.maximum(p22 - l21 * l21, 0.0))
-            st[name] = (l11 * nz[:, k1], l21 * nz[:, k1] + l22 * nz[:, k2])
-        self._state = {
-            "u": nz[:, 0].copy(),  # unit-variance Gauss-Markov
-            "v": st["v"],
-            "w": st["w"],
-            "p": nz[:, 5].copy(),  # unit variance
-            "q": np.zeros(self.n),
-            "r": np.zeros(self.n),
-        }
-        uvw, pqr = self._output(s_u, s_w, tau_u, tau_w, s_p)
-        self._last = (uvw, pqr)
-        return uvw, pqr
+        a = 1.0 / self._tau2
+        p11, p12, p22 = math.pi / (2 * a), math.pi / (4 * a * a), math.pi / (4 * a**3)
+        l11 = np.sqrt(p11)
+        l21 = p12 / l11
+        l22 = np.sqrt(np.maximum(p22 - l21 * l21, 0.0))
+        self._z1 = l11 * nz[2:4]
+        self._z2 = l21 * nz[2:4] + l22 * nz[4:6]
+        self._qr = np.zeros((2, self.n))
+        self._started = True
+        return self._output()
 
-    def _output(self, s_u, s_w, tau_u, tau_w, s_p):
-        st = self._state
-        uvw = np.empty((self.n, 3))
-        uvw[:, 0] = s_u * st["u"]
-        for col, name, sigma, tau in ((1, "v", s_u, tau_u), (2, "w", s_w, tau_w)):
-            z1, z2 = st[name]
-            a = 1.0 / tau
-            gain = sigma * np.sqrt(tau / math.pi) * a * a
-            uvw[:, col] = gain * ((1.0 - math.sqrt(3.0)) * z2 + math.sqrt(3.0) * tau * z1)
-        pqr = np.empty((self.n, 3))
-        pqr[:, 0] = s_p * st["p"]
-        pqr[:, 1] = st["q"]
-        pqr[:, 2] = st["r"]
-        return uvw, pqr
-
-    def step(self, dt_s: float, airspeed_m_s: np.ndarray, altitude_m: np.ndarray):
+    def step(
+        self, dt_s: float, airspeed_m_s: np.ndarray, altitude_m: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray]:
         """Advance by ``dt_s`` with the members' airspeeds and altitudes; return (uvw (N,3), pqr (N,3))."""
-        if self._state is None:
+        if not self._started:
             raise RuntimeError("DrydenTurbulence.step before reset")
-        s_u, s_w, tau_u, tau_w, s_p, tau_p, tau_q, tau_r = self.parameters(airspeed_m_s, altitude_m)
-        v = np.maximum(np.asarray(airspeed_m_s, dtype=float), 1.0)
-        h = float(dt_s)
+        if self._stale(dt_s, airspeed_m_s, altitude_m):
+            self._coefficients(dt_s, airspeed_m_s, altitude_m)
         nz = self._draw()
-        st = self._state
-        prev_uvw = self._last[0]
-        for name, tau, col in (("u", tau_u, 0), ("p", tau_p, 5)):
-            phi = np.exp(-h / tau)
-            st[name] = phi * st[name] + np.sqrt(-np.expm1(-2.0 * h / tau)) * nz[:, col]
-        for name, tau, k1, k2 in (("v", tau_u, 1, 2), ("w", tau_w, 3, 4)):
-            a = 1.0 / tau
-            x = 2.0 * a * h
-            q0 = math.pi * _em_series(x, 1) / (2.0 * a)
-            q1 = math.pi * _em_series(x, 2) / (4.0 * a * a)
-            q2 = math.pi * _em_series(x, 3) / (4.0 * a**3)
-            l11 = np.sqrt(q0)
-            l21 = q1 / l11
-            l22 = np.sqrt(np.maximum(q2 - l21 * l21, 0.0))
-            e = np.exp(-a * h)
-            z1, z2 = st[name]
-            st[name] = (e * z1 + l11 * nz[:, k1], e * (z2 + h * z1) + l21 * nz[:, k1] + l22 * nz[:, k2])
-        uvw, _ = self._output(s_u, s_w, tau_u, tau_w, s_p)
-        for name, tau, col in (("q", tau_q, 2), ("r", tau_r, 1)):
-            phi = np.exp(-h / tau)
-            st[name] = phi * st[name] + (1.0 - phi) / (v * h) * (uvw[:, col] - prev_uvw[:, col])
-        uvw, pqr = self._output(s_u, s_w, tau_u, tau_w, s_p)
-        self._last = (uvw, pqr)
-        return uvw, pqr
+        vw_prev = self._vw
+        self._g1 = self._phi1 * self._g1 + self._c1 * nz[0:2]
+        z1 = self._z1
+        self._z1 = self._e * z1 + self._l11 * nz[2:4]
+        self._z2 = self._e * (self._z2 + self._h * z1) + self._l21 * nz[2:4] + self._l22 * nz[4:6]
+        vw = self._gain2 * ((1.0 - math.sqrt(3.0)) * self._z2 + self._sqrt3_tau * self._z1)
+        self._qr = self._phi_qr * self._qr + self._k_qr * (vw - vw_prev)[::-1]  # q from w, r from v
+        return self._output()
 
 
 # --- The project's wind field ----------------------------------------------------------------------
@@ -756,6 +782,8 @@ class WindField:
     An :class:`AirSource` for the twin backend. Gusts start on the step grid,
     at the first step time at or after ``start_s`` (as the JSBSim backend
     triggers them), when ``dt_s`` is given; at ``start_s`` exactly otherwise.
+    (JSBSim's FGWinds also drops the last sample of a gust's decay, within
+    (pi dt / (2 decay))^2 of the peak from zero; this field ends smoothly.)
     Turbulence axes: x along the steady wind (north in calm air), z down; its
     angular rates are turned into body axes with each member's attitude.
 
@@ -786,6 +814,7 @@ class WindField:
             if tb.enabled
             else None
         )
+        self._dt_s = dt_s
         self._t_prev = 0.0
 
     def altitude_m(self, x: np.ndarray) -> np.ndarray:
@@ -833,7 +862,7 @@ class WindField:
         self._t_prev = 0.0
         turb = None
         if self.turbulence is not None:
-            turb = self.turbulence.reset(x0[:, 3], self.altitude_m(x0))
+            turb = self.turbulence.reset(x0[:, 3], self.altitude_m(x0), self._dt_s or 0.005)
         return self._sample(0.0, x0, turb)
 
     def sample(self, step: int, t_s: float, x: np.ndarray) -> AirSample:
