@@ -401,3 +401,25 @@ def test_dryden_is_deterministic_per_seed():
     assert not np.allclose(a[:, 0], a[:, 1])  # two members, two different airs
     assert not np.allclose(a, run(member_seeds(2, 2)))
     np.testing.assert_array_equal(a[:, :1], run(member_seeds(1, 1))[:, :1])  # member 0 alone: same air
+
+
+def test_resolved_mission_copy_round_trips_the_wind(mission_file):
+    from uav_jsbsim.mission import mission_from_dict, mission_to_toml_dict
+
+    m = load_mission(mission_file, ["wind.shear.law=log"])
+    assert mission_from_dict(mission_to_toml_dict(m)) == m
+
+
+def test_aircraft_damping_uses_the_air_relative_rates():
+    """JSBSim's turbulence acts through velocities/[pqr]-aero-rad_sec (body rates minus the air's):
+    every rate-derivative term of the aircraft file must read those, never the inertial rates."""
+    import xml.etree.ElementTree as ET
+
+    from uav_jsbsim.paths import aircraft_file
+
+    aero = ET.parse(aircraft_file("aerosonde")).getroot().find("aerodynamics")
+    rate_props = [p.text.strip() for p in aero.iter("property") if p.text and "velocities/" in p.text]
+    rate_props = [p for p in rate_props if p.rsplit("/", 1)[-1][0] in "pqr"]
+    assert len(rate_props) == 9  # CL_q, CD_q, CY_p, CY_r, Cl_p, Cl_r, Cm_q, Cn_p, Cn_r
+    assert all(p in ("velocities/p-aero-rad_sec", "velocities/q-aero-rad_sec", "velocities/r-aero-rad_sec")
+               for p in rate_props)  # fmt: skip

@@ -615,11 +615,11 @@ class DrydenTurbulence:
     their stationary distribution (no build-up transient; q_g, r_g from 0,
     they settle within 4b/(pi V), a fraction of a second).
 
-    The coefficients follow each member's airspeed V and altitude h: they are
-    recomputed when V has moved by more than ``rtol_airspeed`` (relative) or h
-    by more than ``atol_altitude_m`` since they were last computed, which keeps
-    the per-step cost to a few vector operations (the intensities and scale
-    lengths change by less than that in between).
+    The coefficients follow each member's airspeed V (as JSBSim's, the
+    turbulent one) and altitude h: they are recomputed when V has moved by more
+    than ``rtol_airspeed`` (relative; the time constants L/V are then within
+    that of their exact value) or h by more than ``atol_altitude_m`` since they
+    were last computed, which keeps the per-step cost to a few vector operations.
 
     Each member draws from its own numpy ``Generator(PCG64(seed))``, in blocks
     of ``block`` steps, so its sequence depends only on its seed.
@@ -633,7 +633,7 @@ class DrydenTurbulence:
         seeds: tuple[int, ...] | list[int],
         *,
         block: int = 256,
-        rtol_airspeed: float = 1e-3,
+        rtol_airspeed: float = 1e-2,
         atol_altitude_m: float = 0.5,
     ) -> None:
         self.exceedance_index = int(exceedance_index)
@@ -704,7 +704,7 @@ class DrydenTurbulence:
     def _stale(self, dt_s: float, airspeed_m_s: np.ndarray, altitude_m: np.ndarray) -> bool:
         h, v, alt = self._at
         return bool(
-            dt_s != h
+            abs(dt_s - h) > 1e-9 * h
             or np.any(np.abs(airspeed_m_s - v) > self.rtol_airspeed * v)
             or np.any(np.abs(altitude_m - alt) > self.atol_altitude_m)
         )
