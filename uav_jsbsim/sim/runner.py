@@ -71,14 +71,23 @@ def build_backend(mission: Mission) -> Backend:
             h_ref_m=sim.h_ref_m, temperature_offset_K=sim.temperature_offset_K,
         )  # fmt: skip
         return JSBSimBackend(
-            mission.n_members, sim.dt_s, aircraft=mission.aircraft.name, earth=earth, overrides=props
-        )
+            mission.n_members, sim.dt_s, aircraft=mission.aircraft.name, earth=earth, overrides=props,
+            **_air_kwargs(mission),
+        )  # fmt: skip
     from uav_jsbsim.backends.twin_backend import TwinBackend
 
     params = load_params(mission.aircraft.name).replace(**truth)
     return TwinBackend(
-        mission.n_members, sim.dt_s, params=params, env=environment(mission), integrator=sim.twin_integrator
-    )
+        mission.n_members, sim.dt_s, params=params, env=environment(mission), integrator=sim.twin_integrator,
+        **_air_kwargs(mission),
+    )  # fmt: skip
+
+
+def _air_kwargs(mission: Mission) -> dict:
+    """The mission's [wind], seeded from its seed, for either backend."""
+    from uav_jsbsim.model.environment import backend_air_kwargs
+
+    return backend_air_kwargs(mission.wind, mission.seed, mission.n_members, mission.sim.ground_altitude_m)
 
 
 def initial_conditions(mission: Mission, backend: Backend) -> tuple[np.ndarray, np.ndarray, list]:
