@@ -824,7 +824,8 @@ class WindField:
         """(N, 3) steady + shear + gust wind (no turbulence) at time ``t_s`` for states ``x``."""
         out = self.wind.steady_wind_at(self.altitude_m(x) - self.ground_altitude_m)
         for t0, g, peak in self._gusts:
-            out += float(cosine_gust_profile(g.rise_s, g.hold_s, g.decay_s, t_s - t0)) * peak
+            if t0 <= t_s <= t0 + g.end_s - g.start_s:  # (the profile is 0 outside)
+                out += float(cosine_gust_profile(g.rise_s, g.hold_s, g.decay_s, t_s - t0)) * peak
         return out
 
     def mean_wind_rate_ned(self, t_s: float, x: np.ndarray, v_ground_ned_m_s: np.ndarray) -> np.ndarray:
@@ -836,7 +837,8 @@ class WindField:
             out[:, 0] = self._steady[0] * df
             out[:, 1] = self._steady[1] * df
         for t0, g, peak in self._gusts:
-            out += float(cosine_gust_rate(g.rise_s, g.hold_s, g.decay_s, t_s - t0)) * peak
+            if t0 <= t_s <= t0 + g.end_s - g.start_s:
+                out += float(cosine_gust_rate(g.rise_s, g.hold_s, g.decay_s, t_s - t0)) * peak
         return out
 
     def _turbulence_ned(self, uvw: np.ndarray, pqr: np.ndarray, x: np.ndarray):
