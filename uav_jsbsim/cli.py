@@ -239,13 +239,21 @@ def cmd_crosscheck(args: argparse.Namespace) -> int:
     params = _load_aircraft(args)
     inputs = read_inputs(args.inputs, params, duration_s=args.duration) if args.inputs else None
     tol = Tolerances(args.tol_position, args.tol_airspeed, args.tol_angle, args.tol_rate)
-    res = run_crosscheck(
-        aircraft=args.aircraft, airspeed_m_s=args.airspeed, altitude_m=args.altitude,
-        temperature_offset_K=args.temperature_offset, duration_s=args.duration, dt_s=args.dt, earth=earth,
-        inputs=inputs, tolerances=tol,
-    )  # fmt: skip
-    # TODO(out-dir): check --out (the shared output-folder module) before flying, not here.
-    summary = write_crosscheck(res, args.out)
+    air = {}
+    if args.mission:  # the air of a mission file: its [wind] table, seed and ground altitude
+        from uav_jsbsim.mission import load_mission
+
+        m = load_mission(args.mission)
+        air = {"wind": m.wind, "seed": m.seed, "ground_altitude_m": m.sim.ground_altitude_m}
+    from uav_jsbsim.sim.outdir import claim_out_dir
+
+    with claim_out_dir(args.out, overwrite=args.overwrite, command="crosscheck") as claimed:
+        res = run_crosscheck(
+            aircraft=args.aircraft, airspeed_m_s=args.airspeed, altitude_m=args.altitude,
+            temperature_offset_K=args.temperature_offset, duration_s=args.duration, dt_s=args.dt, earth=earth,
+            inputs=inputs, tolerances=tol, **air,
+        )  # fmt: skip
+        summary = write_crosscheck(res, claimed.path)
     if args.json:
         print(json.dumps(summary))
     else:
@@ -253,6 +261,11 @@ def cmd_crosscheck(args: argparse.Namespace) -> int:
             f"Cross-check twin vs JSBSim ({args.aircraft}, {earth} earth), {args.duration:g} s "
             f"at dt {args.dt:g} s -> {args.out}"
         )
+        if "wind" in res.info:
+            print(
+                f"  in the air of {args.mission} (the twin replays JSBSim's), "
+                f"wind up to {res.info['max_wind_m_s']:.1f} m/s"
+            )
         print(f"  {'column':10s} {'max |err|':>11s} {'rms':>11s} {'tolerance':>10s}")
         for c, v in res.max_error.items():
             flag = "" if v <= res.tolerances[c] else "  FAIL"
@@ -291,6 +304,7 @@ def build_parser() -> argparse.ArgumentParser:
         help="CSV with exactly the columns t_s,aileron_rad,elevator_rad,rudder_rad,throttle (absolute "
         "commands, held from each t_s on; trim before the first); default: built-in doublets and multi-sines",
     )
+    c.add_argument("--mission", help="fly in the air of this mission file's [wind] table (and its seed)")
     c.add_argument(
         "--duration", type=_positive, default=20.0,
         help=f"s; a whole number of --dt steps, at most {MAX_STEPS:,} steps",
@@ -299,7 +313,8 @@ def build_parser() -> argparse.ArgumentParser:
         "--dt", type=_within(DT_RANGE_S, "s"), default=0.005,
         help=f"step, s, within [{DT_RANGE_S[0]:g}, {DT_RANGE_S[1]:g}]",
     )  # fmt: skip
-    c.add_argument("--out", required=True, help="output folder")
+    c.add_argument("--out", required=True, help="output folder (new or empty; see --overwrite)")
+    c.add_argument("--overwrite", action="store_true", help="clear an earlier cross-check's folder first")
     c.add_argument(
         "--tol-position", type=_positive, default=0.5, help="largest |JSBSim - twin| in x, y, z, m"
     )

@@ -335,8 +335,7 @@ def write_crosscheck(result: CrosscheckResult, out_dir: str | Path) -> dict:
     from uav_jsbsim.analysis.crosscheck_plot import plot_crosscheck
 
     out = Path(out_dir)
-    # TODO(out-dir): the shared output-folder module owns --out (checked before flying, a lock).
-    out.mkdir(parents=True, exist_ok=True)
+    out.mkdir(parents=True, exist_ok=True)  # normally claimed (checked, locked) by the caller already
     result.frame.to_csv(out / "crosscheck.csv", index=False, float_format="%.10g")
     plot_crosscheck(result.frame, out / "crosscheck.png", result.tolerances)
     failed = [c for c in result.max_error if result.max_error[c] > result.tolerances[c]]
