@@ -319,12 +319,14 @@ def test_random_bytes_as_inputs_csv(blob, tmp_path_factory):
 # --- aircraft files ----------------------------------------------------------------------------
 
 
-@pytest.mark.parametrize("backend", ["jsbsim", "twin"])
-@pytest.mark.parametrize("case", sorted(BAD_AIRCRAFT))
+# JSBSim-only failures (the twin does not run the file's functions) are not flown on the twin.
+_AIRCRAFT_CASES = [(c, b) for c in sorted(BAD_AIRCRAFT) for b in ("jsbsim", "twin")
+                   if not (b == "twin" and c in JSBSIM_ONLY)]  # fmt: skip
+
+
+@pytest.mark.parametrize(("case", "backend"), _AIRCRAFT_CASES)
 def test_broken_aircraft_files(case, backend, tmp_path):
     content, fragment = BAD_AIRCRAFT[case]
-    if backend == "twin" and case in JSBSIM_ONLY:
-        pytest.skip("JSBSim's own failure; the twin does not run the file's functions")
     root = make_root(tmp_path, content)
     refused(["trim", "--backend", backend, "--aircraft", "broken"], "--aircraft broken", fragment,
             env={"UAV_JSBSIM_ROOT": str(root)})  # fmt: skip

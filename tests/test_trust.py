@@ -208,13 +208,10 @@ def test_out_folder_rules(tmp_path):
     assert (foreign / "thesis.tex").read_text() == "precious"
 
 
-@pytest.mark.skipif(os.geteuid() == 0, reason="root can write anywhere; covered by the full-device test")
-def test_unwritable_out_folder(tmp_path):  # pragma: no cover - CI runs as root
-    ro = tmp_path / "ro"
-    ro.mkdir()
-    ro.chmod(0o500)
-    with pytest.raises(OutDirError, match="not writable"):
-        claim_out_dir(ro / "x")
+def test_unwritable_out_folder():
+    # CI runs as root, who may write almost anywhere; /proc refuses even root.
+    with pytest.raises(OutDirError, match="cannot create the folder"):
+        claim_out_dir("/proc/uav-jsbsim-test/run")
 
 
 class FullDevice:
@@ -320,3 +317,31 @@ def test_sigkill_loses_at_most_the_last_second_and_no_row_is_malformed(tmp_path)
 
     df, torn = read_log(log)
     assert len(df) == len(complete) - 1 and torn == (tail != "")
+
+
+def test_guidance_airspeed_is_not_a_setting_the_laws_ignore():
+    # The member's airspeed_m_s is the reference; a [guidance] airspeed was accepted and ignored.
+    refused("waypoints.toml", ["guidance.airspeed_m_s=30"], "unknown key guidance.airspeed_m_s")
+    refused("waypoints.toml", ["guidance.g_m_s2=9.7"], "unknown key guidance.g_m_s2")
+
+
+def test_signals_are_held_while_outputs_are_written():
+    from uav_jsbsim.sim.loop import deferred_signals
+
+    with deferred_signals() as arrived:
+        os.kill(os.getpid(), signal.SIGINT)  # a second Ctrl-C while summary and plots are written
+        os.kill(os.getpid(), signal.SIGTERM)
+        time.sleep(0.05)
+    assert arrived == [signal.SIGINT, signal.SIGTERM]  # recorded, not raised mid-write
+    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler  # and handlers restored
+
+
+def test_two_runs_into_one_folder_the_second_is_refused(tmp_path, capsys):
+    proc = _start(tmp_path)
+    try:
+        _wait_for_rows(tmp_path / "out" / "log.csv", proc, 10)
+        code = main(["run", "waypoints.toml", "--out", str(tmp_path / "out"), "--overwrite", "--quiet"])
+        assert code == 2 and "in use by another run" in capsys.readouterr().err
+    finally:
+        proc.kill()
+        proc.communicate(timeout=60)
