@@ -294,7 +294,8 @@ def test_sigterm_writes_summary_interrupted_and_keeps_every_row(tmp_path):
     assert s["status"] == "interrupted" and "SIGTERM" in s["detail"]
     df = pd.read_csv(log)
     # every tick flown is logged (every_n_steps = 1): two rows per tick up to the interrupt
-    assert len(df) == s["rows_logged"] == 2 * (s["steps"] + 1) or len(df) == 2 * s["steps"]
+    # (the tick being flown when the signal came is logged if its row was already written)
+    assert len(df) == s["rows_logged"] and len(df) in (2 * s["steps"], 2 * (s["steps"] + 1))
     assert df.t_s.max() == pytest.approx(s["sim_time_s"])
 
 
