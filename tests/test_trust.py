@@ -346,3 +346,17 @@ def test_two_runs_into_one_folder_the_second_is_refused(tmp_path, capsys):
     finally:
         proc.kill()
         proc.communicate(timeout=60)
+
+
+@pytest.mark.parametrize("backend", ["twin", "jsbsim"])
+def test_truth_mass_override_is_flown_by_both_backends(backend):
+    from uav_jsbsim.sim.assemble import build_backend
+
+    m = load_mission("waypoints.toml", [f"sim.backend={backend}", "aircraft.truth_overrides.mass_kg=15.0"])
+    b = build_backend(m)
+    try:
+        assert b.params.mass_kg == 15.0  # JSBSim loads a rewritten copy of the file (tests/test_overrides.py)
+    finally:
+        b.close()
+    refused("waypoints.toml", ["aircraft.truth_overrides.mass_kg=-1"], "aircraft.truth_overrides.mass_kg")
+    refused("waypoints.toml", ["aircraft.onboard_overrides.nope=1"], "aircraft.onboard_overrides.nope")
