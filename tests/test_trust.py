@@ -360,3 +360,9 @@ def test_truth_mass_override_is_flown_by_both_backends(backend):
         b.close()
     refused("waypoints.toml", ["aircraft.truth_overrides.mass_kg=-1"], "aircraft.truth_overrides.mass_kg")
     refused("waypoints.toml", ["aircraft.onboard_overrides.nope=1"], "aircraft.onboard_overrides.nope")
+
+
+def test_mpc_settings_that_would_make_the_qp_singular_are_refused():
+    refused("waypoints.toml", ["mpc.ts_s=1e-300"], "whole multiple of sim.dt_s")
+    refused("waypoints.toml", ["mpc.w_rate=1e-300"], "mpc.w_rate must be within (1e-06, 1e+06]")
+    refused("waypoints.toml", ["mpc.w_input=1e300"], "mpc.w_input must be within [0, 1e+06]")

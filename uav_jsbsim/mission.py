@@ -212,12 +212,15 @@ class MPCSection:
             1 <= self.horizon <= MAX_HORIZON,
             f"mpc.horizon must be within [1, {MAX_HORIZON}] steps, got {self.horizon}",
         )
-        for name in ("w_rate", "v_max_rad_s2", "rate_max_rad_s"):
+        # Ranges that keep the condensed QP finite and well posed (weights are relative: only their
+        # ratios matter, so 1e-6..1e6 spans every sensible tuning).
+        for name, lo, hi, closed in (("w_rate", 1e-6, 1e6, False), ("w_input", 0.0, 1e6, True),
+                                     ("w_dinput", 0.0, 1e6, True), ("v_max_rad_s2", 0.0, 1e4, False),
+                                     ("rate_max_rad_s", 0.0, 100.0, False)):  # fmt: skip
             for v in _axes(getattr(self, name)):
-                _require(v > 0, f"mpc.{name} must be > 0, got {getattr(self, name)}")
-        for name in ("w_input", "w_dinput"):
-            for v in _axes(getattr(self, name)):
-                _require(v >= 0, f"mpc.{name} must be >= 0, got {getattr(self, name)}")
+                ok = (lo <= v if closed else lo < v) and v <= hi
+                bracket = "[" if closed else "("
+                _require(ok, f"mpc.{name} must be within {bracket}{lo:g}, {hi:g}], got {getattr(self, name)}")
         from uav_jsbsim.control.mpc import check_solver
 
         try:
@@ -399,7 +402,7 @@ class Mission:
         if uses_mpc:
             ratio = self.mpc.ts_s / self.sim.dt_s
             _require(
-                abs(ratio - round(ratio)) < 1e-9 * max(1.0, ratio),
+                round(ratio) >= 1 and abs(ratio - round(ratio)) < 1e-9 * max(1.0, ratio),
                 f"mpc.ts_s ({self.mpc.ts_s:g} s) must be a whole multiple of sim.dt_s ({self.sim.dt_s:g} s)",
             )
         if self.reference.kind == "waypoints":

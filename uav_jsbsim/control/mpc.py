@@ -414,6 +414,11 @@ class IntegratorMPC:
             )
             for a in range(3)
         ]
+        if not all(np.all(np.isfinite(p.hessian)) and np.all(np.isfinite(p.gain)) for p in self.problems):
+            raise ValueError(
+                "the MPC weights make the problem numerically singular (w_input / w_rate and "
+                "w_dinput / w_rate must stay within about 1e-12..1e12 of ts_s^2)"
+            )
         self._gain = np.stack([p.gain for p in self.problems])  # (3, n, n)
         self._gain_prev = np.stack([p.gain_prev for p in self.problems])  # (3, n)
         self._use_prev = bool(np.any(self.w_dinput > 0.0))
