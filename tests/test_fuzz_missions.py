@@ -152,6 +152,7 @@ _value = st.one_of(
 )
 
 
+@pytest.mark.filterwarnings("error::RuntimeWarning")  # an overflow while building = an unhonourable value
 @settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
 @given(key=_key, value=_value)
 def test_random_set_values_never_crash(capsys, tmp_path, key, value):
