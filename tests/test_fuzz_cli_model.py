@@ -40,7 +40,7 @@ FUZZ = settings(
 COMMANDS = ("trim", "modes", "crosscheck")
 
 
-class Flew(AssertionError):
+class Flew(BaseException):  # not an Exception: the CLI's internal-error guard must not swallow it
     """Something was trimmed or stepped: a bad input got past validation."""
 
 

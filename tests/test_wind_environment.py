@@ -126,7 +126,7 @@ def test_still_air_is_the_default(tmp_path):
         (["wind.shear.roughness_m=0.1"], "wind.shear.roughness_m belongs to the log law"),
         (["wind.shear.law=log", "wind.shear.roughness_m=10"], "wind.shear.roughness_m must be within (0"),
         (["wind.shear.reference_height_m=0"], "wind.shear.reference_height_m must be within (0, 1000]"),
-        (["seed=-2"], "seed must be a whole number >= 0"),
+        (["seed=-2"], "seed must be within [0, 2^63)"),
     ],
 )
 def test_bad_wind_values_are_refused_naming_the_field(mission_file, overrides, message):
