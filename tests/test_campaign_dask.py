@@ -14,6 +14,9 @@ from uav_jsbsim.campaign.executors import DaskExecutor, ExecutorError, make_exec
 from uav_jsbsim.campaign.rows import TIMING_COLUMNS
 from uav_jsbsim.campaign.worker import FAULT_ENV
 
+#: Campaigns of real (short) flights in worker processes: end-to-end, so slow (still in CI).
+pytestmark = pytest.mark.slow
+
 TIMING = (*TIMING_COLUMNS, "run_time_s")
 pytestmark = pytest.mark.slow
 

@@ -15,6 +15,9 @@ from uav_jsbsim.campaign import campaign_from_dict, run_campaign
 from uav_jsbsim.campaign.aggregate import read_runs, wilson_interval
 from uav_jsbsim.campaign.report import heatmap_grid, margins_ecdf, sweep_heatmap
 
+#: Campaigns of real (short) flights in worker processes: end-to-end, so slow (still in CI).
+pytestmark = pytest.mark.slow
+
 
 @pytest.fixture(scope="module")
 def formation(tmp_path_factory):

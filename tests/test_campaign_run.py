@@ -23,6 +23,9 @@ from uav_jsbsim.cli import main
 from uav_jsbsim.mission import load_mission
 from uav_jsbsim.sim.campaign import run_with_comparisons
 
+#: Campaigns of real (short) flights in worker processes: end-to-end, so slow (still in CI).
+pytestmark = pytest.mark.slow
+
 TIMING = (*TIMING_COLUMNS, "run_time_s")
 
 

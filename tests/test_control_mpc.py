@@ -33,7 +33,8 @@ pytestmark = pytest.mark.filterwarnings("ignore:The default value of raise_error
 TS = 0.005
 ENV = Environment(h_ref_m=1000.0)
 QP_SOLVERS = ["daqp", "osqp"] + [f"qpsolvers:{s}" for s in sorted(qpsolvers.available_solvers)]
-HORIZONS = [10, 20, 200]
+# n_h = 200 (the paper's long horizon) against the reference QP takes tens of seconds: slow, still in CI.
+HORIZONS = [10, 20, pytest.param(200, marks=pytest.mark.slow)]
 
 
 def dense_qp(n, ts, w_y, w_v, w_dv, v_max, w_max, omega0, ref, v_prev):

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import pandas as pd
+import pytest
 from matplotlib.figure import Figure
 from matplotlib.patches import Circle
 
@@ -151,6 +152,7 @@ def test_trajectory_3d_is_drawn_to_equal_scale():
     assert "equal scale" in ax.get_title()
 
 
+@pytest.mark.slow  # draws and saves every figure for ten members (~10 s)
 def test_plot_all_writes_every_png_for_ten_named_members(tmp_path) -> None:
     members = [f"uav{k}" for k in range(10)]
     log = synthetic_log(members)
