@@ -460,3 +460,46 @@ def test_cli_dry_run_flies_nothing(tmp_path, capsys):
     out = capsys.readouterr().out
     assert "2 sweep point(s) x 2 run(s) = 4 runs" in out and "preflight passed" in out
     assert not (tmp_path / "out").exists()
+
+
+# ----------------------------------------------------------------------------- the shipped campaigns
+
+
+def test_shipped_envelope_campaign_plans_and_preflights():
+    from uav_jsbsim.campaign import load_campaign
+
+    spec = load_campaign("envelope_attitude.toml")  # found among the shipped campaigns
+    prep = prepare(spec)
+    assert spec.n_runs == 32 and len(spec.sweeps) == 2
+    speeds = sorted({r.mission.members[0].airspeed_m_s for r in prep.plan.runs})
+    alts = sorted({r.mission.sim.h_ref_m for r in prep.plan.runs})
+    assert speeds[0] == 18.0 and speeds[-1] == 35.0 and alts == [0.0, 1000.0, 2000.0, 3000.0]
+    for r in prep.plan.runs:
+        m = r.mission
+        assert m.sim.backend == "jsbsim" and m.controller.kind == "attitude_di"
+        assert m.compare.controllers == ("classical",) and m.controller.gains == {}  # design-point defaults
+    assert "ise_ratio_classical" in [m.name for m in prep.metrics]
+
+
+def test_shipped_formation_campaign_plans_its_200_runs():
+    from uav_jsbsim.campaign import load_campaign
+
+    spec = load_campaign("formation_monte_carlo.toml", ["sim.backend=twin"])
+    prep = prepare(spec)
+    assert spec.n_runs >= 200
+    p = load_params("aerosonde")
+    mass = np.array([r.mission.aircraft.truth_overrides["mass_kg"] for r in prep.plan.runs]) / p.mass_kg - 1
+    assert -0.1 <= mass.min() < -0.08 and 0.08 < mass.max() <= 0.1
+    for coef in ("CL_alpha", "Cm_alpha", "Cm_q", "Cm_de", "Cl_p", "Cl_da", "Cn_beta", "Cn_r"):
+        dev = np.array([r.mission.aircraft.truth_overrides[coef] for r in prep.plan.runs]) / p.coef[coef] - 1
+        assert -0.2 <= dev.min() < -0.17 and 0.17 < dev.max() <= 0.2, coef
+    for r in prep.plan.runs:
+        assert r.mission.aircraft.onboard_overrides == {}  # the controller keeps the nominal model
+    x0 = np.array([r.mission.members[0].initial_position_m[0] for r in prep.plan.runs])
+    assert abs(x0.mean() - 50.0) < 3.0 and 7.0 < x0.std() < 13.0
+    assert [c.name for c in prep.criteria] == [
+        "obstacle_clearance",
+        "separation",
+        "waypoints_reached",
+        "formation_reformed",
+    ]

@@ -262,6 +262,9 @@ class DaskExecutor(RunExecutor):
             dashboard_address=":0" if self._dashboard else None, silence_logs=logging.ERROR,
         )  # fmt: skip
         self.client = Client(self.cluster)
+        from uav_jsbsim.campaign.dask_plugin import IgnoreSigint
+
+        self.client.register_plugin(IgnoreSigint())
 
     def describe(self) -> str:
         self.start()

@@ -607,11 +607,28 @@ def _check_overlaps(
                 )
 
 
+def shipped_campaigns_dir() -> Path | None:
+    """Folder of the shipped campaign files (installed package, or the source checkout's campaigns/)."""
+    pkg = Path(__file__).resolve().parents[1]
+    for d in (pkg / "campaigns", pkg.parent / "campaigns"):
+        if d.is_dir():
+            return d
+    return None  # pragma: no cover - a broken install
+
+
 def load_campaign(path: str | Path, overrides: tuple[str, ...] | list[str] = ()) -> CampaignSpec:
-    """Read and check a campaign TOML file (see the module docstring for the format)."""
+    """Read and check a campaign TOML file (see the module docstring for the format).
+
+    A bare name such as ``envelope_attitude.toml`` that is not a file here is
+    looked up among the shipped campaigns.
+    """
     p = Path(path).expanduser()
+    shipped = shipped_campaigns_dir()
+    if not p.is_file() and shipped is not None and len(p.parts) <= 2 and (shipped / p.name).is_file():
+        p = shipped / p.name
     if not p.is_file():
-        raise CampaignSpecError(f"campaign file {p} does not exist")
+        known = ", ".join(sorted(q.name for q in shipped.glob("*.toml"))) if shipped else "none"
+        raise CampaignSpecError(f"campaign file {p} does not exist (shipped campaigns: {known})")
     try:
         data = tomllib.loads(p.read_text())
     except tomllib.TOMLDecodeError as exc:
