@@ -51,3 +51,15 @@ def test_dask_options_that_do_not_go_together_are_refused():
         DaskExecutor(
             scheduler="tcp://127.0.0.1:9", connect_timeout_s=1.0
         ).start()  # nothing listens on the discard port
+
+
+def test_campaign_on_an_existing_scheduler_by_address(tmp_path):
+    from distributed import LocalCluster
+
+    _, local = fly(tmp_path / "local", ATTITUDE, workers=2)
+    with LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None) as cluster:
+        res, rows = fly(tmp_path / "remote", ATTITUDE, executor="dask", scheduler=cluster.scheduler_address)
+        assert res.executor.startswith(f"Dask scheduler {cluster.scheduler_address}, 2 workers")
+        assert cluster.scheduler_address.startswith("tcp://")
+        assert len(cluster.scheduler.workers) == 2  # the campaign left the cluster running
+    assert without(rows, TIMING) == without(local, TIMING)
