@@ -112,7 +112,14 @@ def test_kept_logs_are_the_runs_that_made_the_rows(formation):
         s = json.loads((run_dir / "summary.json").read_text())
         assert (run_dir / "log.csv").is_file()
         assert s["mission_resolved"]["seed"] == int(r["seed"])  # the run's seed reached the mission
-        assert s["metrics"]["separation"]["min_distance_m"] == float(r["separation_min_m"])
+        met = s["metrics"]
+        assert met["separation"]["min_distance_m"] == float(r["separation_min_m"])
+        assert float(r["separation_violated"]) == float(met["separation"]["violated"])
+        assert float(r["slot_error_max_m"]) == max(f["max_m"] for f in met["formation"].values())
+        margins = [o["margin_m"] for rows_ in met["obstacles"]["per_member"].values() for o in rows_]
+        assert float(r["obstacle_margin_min_m"]) == min(margins)
+        misses = [w["miss_distance_m"] for rows_ in met["waypoints"].values() for w in rows_]
+        assert float(r["wp_missed"]) == sum(d is None or d > 30.0 for d in misses)  # default radius 30 m
         start = s["mission_resolved"]["members"][1]["initial_position_m"][1]
         assert start == float(r["members.1.initial_position_m.1"])
 

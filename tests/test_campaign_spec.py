@@ -503,3 +503,26 @@ def test_shipped_formation_campaign_plans_its_200_runs():
         "waypoints_reached",
         "formation_reformed",
     ]
+
+
+def test_waypoint_misses_count_against_the_acceptance_radius(tmp_path):
+    """A waypoint passed by crossing its plane far from it is missed; the radius is the mission's."""
+    from uav_jsbsim.campaign.rows import row_metrics
+    from uav_jsbsim.mission import load_mission
+
+    summary = {
+        "metrics": {
+            "waypoints": {
+                "0": [
+                    {"miss_distance_m": 10.0, "reached": True},
+                    {"miss_distance_m": 40.0, "reached": True},
+                    {"miss_distance_m": None, "reached": False},
+                ]
+            }
+        }
+    }
+    m30 = load_mission("waypoints.toml")
+    m50 = load_mission("waypoints.toml", ["guidance.acceptance_radius_m=50.0"])
+    assert row_metrics(summary, m30)["wp_missed"] == 2.0
+    assert row_metrics(summary, m50)["wp_missed"] == 1.0
+    assert row_metrics(summary, m30)["wp_miss_max_m"] is None  # one was never approached

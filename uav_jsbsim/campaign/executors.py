@@ -106,9 +106,12 @@ class LocalPool(RunExecutor):
         return f"local process pool, {self.workers} worker{'s' if self.workers > 1 else ''}"
 
     def _new_pool(self) -> ProcessPoolExecutor:
-        ctx = mp.get_context("forkserver")
-        # The fork server imports these once; each worker forks from it warm.
-        ctx.set_forkserver_preload(["uav_jsbsim.campaign.worker", "uav_jsbsim.sim.campaign"])
+        if "forkserver" in mp.get_all_start_methods():
+            ctx = mp.get_context("forkserver")
+            # The fork server imports these once; each worker forks from it warm.
+            ctx.set_forkserver_preload(["uav_jsbsim.campaign.worker", "uav_jsbsim.sim.campaign"])
+        else:  # pragma: no cover - platforms without fork (Windows)
+            ctx = mp.get_context("spawn")
         return ProcessPoolExecutor(max_workers=self.workers, mp_context=ctx, initializer=ignore_sigint)
 
     def start(self) -> None:

@@ -10,7 +10,7 @@ waypoint) is left empty.
 Summary keys read (the contract with the runner)::
 
     status, detail, sim_time_s, wall_time_s
-    metrics.waypoints[member][k].{miss_distance_m, reached}
+    metrics.waypoints[member][k].miss_distance_m     (against guidance.acceptance_radius_m)
     metrics.obstacles.{min_clearance_m, per_member[member][k].margin_m}
     metrics.separation.{min_distance_m, violated}
     metrics.formation[member].{rms_m, max_m, final_m}
@@ -85,11 +85,30 @@ def _waypoint_rows(s: dict) -> list[dict]:
     return [r for rows in wps.values() for r in (rows or [])]
 
 
-def _wp_missed(s: dict) -> float | None:
-    rows = _waypoint_rows(s)
-    if _get(s, "metrics", "waypoints") is None:
-        return None
-    return float(sum(not bool(r.get("reached")) for r in rows))
+def acceptance_radius_m(mission: Mission) -> float:
+    """``guidance.acceptance_radius_m`` (a typed section, or the plain table with its documented default)."""
+    g = mission.guidance
+    if isinstance(g, dict):
+        from uav_jsbsim.guidance.settings import GuidanceSettings
+
+        return float(g.get("acceptance_radius_m", GuidanceSettings.acceptance_radius_m))
+    return float(g.acceptance_radius_m)
+
+
+def _wp_missed(radius_m: float) -> Callable[[dict], float | None]:
+    """Waypoints whose closest approach stayed outside the acceptance radius (or that were never approached).
+
+    Not the waypoint manager's switch: with ``switching = "plane"`` a waypoint is
+    passed by crossing its plane however far from it the member is.
+    """
+
+    def f(s: dict) -> float | None:
+        if _get(s, "metrics", "waypoints") is None:
+            return None
+        misses = _values(r.get("miss_distance_m") for r in _waypoint_rows(s))
+        return float(sum(d is None or d > radius_m for d in misses))
+
+    return f
 
 
 def _obstacle_margin(s: dict) -> float | None:
@@ -155,8 +174,8 @@ def metrics_for(mission: Mission) -> list[Metric]:
             Metric(
                 "wp_missed",
                 "",
-                "waypoints not reached within the acceptance radius (all members)",
-                _wp_missed,
+                "waypoints whose closest approach is outside guidance.acceptance_radius_m (all members)",
+                _wp_missed(acceptance_radius_m(mission)),
             ),
             Metric(
                 "wp_miss_max_m",
