@@ -55,6 +55,7 @@ def test_wilson_interval_matches_scipy():
     assert wilson_interval(0, 0) is None
 
 
+@pytest.mark.slow
 def test_campaign_json_and_report_match_runs_csv(formation):
     spec, _, folder = formation
     df = pd.read_csv(folder / "runs.csv")
@@ -104,6 +105,7 @@ def test_campaign_json_and_report_match_runs_csv(formation):
         assert float(m.group(4)) == pytest.approx(vals.median(), rel=5e-4)
 
 
+@pytest.mark.slow
 def test_kept_logs_are_the_runs_that_made_the_rows(formation):
     _, _, folder = formation
     rows = read_runs(folder / "runs.csv")
@@ -124,6 +126,7 @@ def test_kept_logs_are_the_runs_that_made_the_rows(formation):
         assert start == float(r["members.1.initial_position_m.1"])
 
 
+@pytest.mark.slow
 def test_margin_ecdf_is_the_sorted_metric(formation):
     spec, _, folder = formation
     rows = read_runs(folder / "runs.csv")
@@ -139,6 +142,7 @@ def test_margin_ecdf_is_the_sorted_metric(formation):
     assert (folder / "figures" / "margins_ecdf.png").stat().st_size > 1000
 
 
+@pytest.mark.slow
 def test_two_axis_sweep_heatmap_holds_the_per_point_medians(grid):
     spec, res, folder = grid
     df = pd.read_csv(folder / "runs.csv")

@@ -133,6 +133,7 @@ def test_ctrl_c_keeps_the_finished_runs_and_resume_completes(tmp_path):
     assert without(rows_all, TIMING) == without(straight, TIMING)
 
 
+@pytest.mark.slow
 def test_resume_flies_only_missing_runs_and_drops_a_cut_row(reference, tmp_path):
     src, _, ref_rows = reference
     out = tmp_path / "resumed"
