@@ -30,6 +30,7 @@ from uav_jsbsim.campaign.rows import (
     Metric,
     campaign_metrics,
     default_criteria,
+    is_result,
 )
 from uav_jsbsim.campaign.spec import CampaignSpec, CampaignSpecError, Criterion
 from uav_jsbsim.campaign.store import RunStore
@@ -214,7 +215,7 @@ def run_campaign(
 
         def on_outcome(o: Outcome) -> None:
             nonlocal flown
-            if o.status not in FINAL_STATUSES:
+            if not is_result(o.status):
                 return  # "interrupted": not a result; a resume flies it again
             if not store.append(_row(prep, o)):
                 return
@@ -234,7 +235,8 @@ def run_campaign(
             else:
                 description = "nothing left to fly"
         except KeyboardInterrupt:
-            interrupted = True
+            # (A Ctrl-C that lands while the workers shut down after the last run loses nothing.)
+            interrupted = len(store.done) < spec.n_runs
         finally:
             bar.close()
         wall = time.perf_counter() - t0

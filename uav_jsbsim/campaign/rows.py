@@ -34,8 +34,16 @@ from uav_jsbsim.mission import Mission
 ID_COLUMNS = ("run", "seed", "point", "draw", "status", "detail")
 #: Columns that differ between two flights of the same run (clocks, hosts): left out of determinism checks.
 TIMING_COLUMNS = ("wall_time_s", "run_time_s", "mpc_solve_time_mean_s", "mpc_solve_time_p99_s", "worker")
-#: Statuses of a run that has a result. ``interrupted`` (Ctrl-C) is never recorded: resume re-flies it.
+#: The statuses a run ends with (listed in this order in the counts; a status the runner adds later
+#: is recorded too). ``interrupted`` (Ctrl-C inside a run) is no result: it is never recorded, and
+#: ``--resume`` flies that run again.
 FINAL_STATUSES = ("completed", "crashed", "diverged", "solver_failure", "error")
+NOT_A_RESULT = ("interrupted",)
+
+
+def is_result(status: str) -> bool:
+    """Whether a run that ended with ``status`` is recorded (everything but ``interrupted``)."""
+    return bool(status) and status not in NOT_A_RESULT
 
 
 @dataclass(frozen=True)

@@ -26,7 +26,7 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
-from uav_jsbsim.campaign.rows import FINAL_STATUSES
+from uav_jsbsim.campaign.rows import is_result
 from uav_jsbsim.campaign.spec import CampaignSpecError
 
 SPEC_FILE = "spec.json"
@@ -161,7 +161,7 @@ class RunStore:
             if len(r) != len(self.columns):
                 continue
             run, status = int(r[0]), r[status_col]
-            if status in FINAL_STATUSES and run not in self.done:
+            if is_result(status) and run not in self.done:
                 self.done[run] = status
                 kept.append(r)
         if len(kept) != len(rows):
