@@ -39,7 +39,16 @@ FORMATION: dict[str, Any] = {
     "mission": "formation_obstacle.toml",
     "runs": 6,
     "seed": 3,
-    "set": {"sim.backend": "twin", "sim.duration_s": 4.0, "sim.linger_s": 0.0, "mpc.horizon": 5},
+    # A short leg each, so that the runs complete (pass their waypoints) within seconds.
+    "set": {
+        "sim.backend": "twin",
+        "sim.duration_s": 8.0,
+        "sim.linger_s": 0.0,
+        "mpc.horizon": 5,
+        "members.0.waypoints_m": [[200.0, 200.0, -50.0]],
+        "members.1.waypoints_m": [[200.0, 250.0, -50.0]],
+        "obstacles.0.position_m": [400.0, 300.0, -50.0],
+    },
     "dispersion": [
         {"field": "members.1.initial_position_m.1", "distribution": "normal", "sigma": 15.0},
         {

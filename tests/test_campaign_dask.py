@@ -5,10 +5,9 @@ from __future__ import annotations
 
 import os
 
+import distributed  # noqa: F401 - a dev dependency: fail, never skip, without it
 import pytest
 from campaign_util import ATTITUDE, read_rows, without
-
-pytest.importorskip("distributed")
 
 from uav_jsbsim.campaign import campaign_from_dict, run_campaign
 from uav_jsbsim.campaign.executors import DaskExecutor, ExecutorError, make_executor

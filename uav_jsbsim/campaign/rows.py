@@ -34,16 +34,8 @@ from uav_jsbsim.mission import Mission
 ID_COLUMNS = ("run", "seed", "point", "draw", "status", "detail")
 #: Columns that differ between two flights of the same run (clocks, hosts): left out of determinism checks.
 TIMING_COLUMNS = ("wall_time_s", "run_time_s", "mpc_solve_time_mean_s", "mpc_solve_time_p99_s", "worker")
-#: The statuses a run ends with (listed in this order in the counts; a status the runner adds later
-#: is recorded too). ``interrupted`` (Ctrl-C inside a run) is no result: it is never recorded, and
-#: ``--resume`` flies that run again.
+#: Statuses of a run that has a result. ``interrupted`` (Ctrl-C) is never recorded: resume re-flies it.
 FINAL_STATUSES = ("completed", "crashed", "diverged", "solver_failure", "error")
-NOT_A_RESULT = ("interrupted",)
-
-
-def is_result(status: str) -> bool:
-    """Whether a run that ended with ``status`` is recorded (everything but ``interrupted``)."""
-    return bool(status) and status not in NOT_A_RESULT
 
 
 @dataclass(frozen=True)
@@ -355,6 +347,16 @@ def campaign_metrics(missions: Iterable[Mission]) -> list[Metric]:
 def row_metrics(summary: dict, mission: Mission) -> dict[str, float | None]:
     """Metric values of one run (the applicable ones)."""
     return {m.name: m.extract(summary) for m in metrics_for(mission)}
+
+
+#: Statuses that are no result: a run ending so (Ctrl-C inside it) is never recorded; --resume re-flies it.
+NOT_A_RESULT = ("interrupted",)
+
+
+def is_result(status: str) -> bool:
+    """Whether a run that ended with ``status`` is recorded: any status but ``interrupted``, including
+    one the runner may add later (FINAL_STATUSES only orders the counts)."""
+    return bool(status) and status not in NOT_A_RESULT
 
 
 def default_criteria(missions: Iterable[Mission]) -> list[Criterion]:
