@@ -11,11 +11,15 @@ over all the runs, so the numbers are steady-state throughput, not start-up
 (:func:`uav_jsbsim.campaign.prepare`), so each worker flies exactly what
 ``uav-jsbsim campaign`` would.
 
-Columns: ``runs/s`` (runs divided by the timed wall time), ``x 1 worker``
-(that rate over the one-worker rate: the speed-up; 2.0 is perfect on 2
-cores), ``start s`` (executor start + warm-up). Absolute times depend on the
-(shared, noisy) machine; read the ratios, and rerun when the machine is busy.
-The issue's target: 2 local workers >= 1.7x one on a 2-core machine.
+Columns: ``runs/s`` (runs divided by the timed wall time; median over
+``--reps`` repetitions, the executors interleaved), ``x 1 worker`` (that rate
+over the one-worker rate: the speed-up; 2.0 is perfect on 2 cores), ``start
+s`` (executor start + warm-up). Absolute times depend on the (shared, noisy)
+machine; read the ratios. The last line is the machine itself: the speed-up of
+2 over 1 processes of pure-Python arithmetic in the same pool, measured just
+before, with the load average -- on a machine other jobs keep busy, no
+executor can beat it. The issue's target: 2 local workers >= 1.7x one on an
+otherwise idle 2-core machine.
 
 Usage::
 
@@ -28,6 +32,7 @@ from __future__ import annotations
 
 import argparse
 import os
+import statistics
 import tempfile
 import time
 from pathlib import Path
@@ -82,6 +87,27 @@ def measure(ex: RunExecutor, jobs: list[Job], warmup: list[Job]) -> tuple[float,
     return t1 - t0, len(jobs) / (t2 - t1)
 
 
+def _burn(n: int) -> int:
+    s = 0
+    for i in range(n):
+        s += i * i
+    return s
+
+
+def machine_speedup(n: int = 4_000_000) -> float:
+    """Tasks/s of 2 over 1 processes of pure-Python arithmetic (what the machine gives right now)."""
+    from concurrent.futures import ProcessPoolExecutor
+
+    rates = []
+    for w in (1, 2):
+        with ProcessPoolExecutor(w) as ex:
+            list(ex.map(_burn, [1000] * w))
+            t = time.perf_counter()
+            list(ex.map(_burn, [n] * 4))
+            rates.append(4 / (time.perf_counter() - t))
+    return rates[1] / rates[0]
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--runs", type=int, default=12, help="runs timed per executor (default 12)")
@@ -89,6 +115,7 @@ def main() -> None:
     ap.add_argument("--backend", choices=("jsbsim", "twin"), default="jsbsim")
     ap.add_argument("--quick", action="store_true", help="6 runs of 4 s")
     ap.add_argument("--no-dask", action="store_true", help="skip the Dask LocalCluster")
+    ap.add_argument("--reps", type=int, default=1, help="repetitions, executors interleaved (default 1)")
     args = ap.parse_args()
     if args.quick:
         args.runs, args.duration = 6, 4.0
@@ -96,21 +123,35 @@ def main() -> None:
     warm = [Job(j.run, j.mission) for j in jobs[:2]]
     print(f"{args.runs} runs of attitude_hold, {args.duration:g} s simulated each on {args.backend}; "
           f"{os.cpu_count()} cores")  # fmt: skip
-    executors: list[tuple[str, RunExecutor]] = [
-        ("local, 1 worker", LocalPool(1)),
-        ("local, 2 workers", LocalPool(2)),
-    ]
-    if not args.no_dask:
-        try:
-            executors.append(("Dask LocalCluster, 2 workers", DaskExecutor(workers=2)))
-        except Exception as exc:  # distributed not installed
-            print(f"  (no Dask: {exc})")
+
+    def executors() -> list[tuple[str, RunExecutor]]:
+        out: list[tuple[str, RunExecutor]] = [
+            ("local, 1 worker", LocalPool(1)),
+            ("local, 2 workers", LocalPool(2)),
+        ]
+        if not args.no_dask:
+            try:
+                out.append(("Dask LocalCluster, 2 workers", DaskExecutor(workers=2)))
+            except Exception as exc:  # distributed not installed
+                print(f"  (no Dask: {exc})")
+        return out
+
+    machine = machine_speedup()
+    results: dict[str, list[tuple[float, float]]] = {}
+    for _ in range(max(1, args.reps)):
+        for name, ex in executors():
+            results.setdefault(name, []).append(
+                measure(ex, jobs, warm[: 1 if name.endswith("1 worker") else 2])
+            )
     print(f"  {'executor':30s} {'runs/s':>8s} {'x 1 worker':>11s} {'start s':>8s}")
     base = None
-    for name, ex in executors:
-        start_s, rate = measure(ex, jobs, warm[: 1 if name.endswith("1 worker") else 2])
+    for name, reps in results.items():
+        rate = statistics.median(r for _, r in reps)
+        start_s = statistics.median(s for s, _ in reps)
         base = base or rate
         print(f"  {name:30s} {rate:8.3f} {rate / base:11.2f} {start_s:8.2f}")
+    load = os.getloadavg()[0] if hasattr(os, "getloadavg") else float("nan")
+    print(f"  machine: 2 vs 1 processes of pure-Python arithmetic {machine:.2f}x (load average {load:.1f})")
 
 
 if __name__ == "__main__":

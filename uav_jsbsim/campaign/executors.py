@@ -43,6 +43,10 @@ EXECUTORS = ("local", "dask")
 MAX_WORKER_DEATHS = 3
 
 
+#: Thread-count variables of the BLAS/OpenMP libraries, set to 1 for local worker processes.
+_ONE_THREAD = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS")
+
+
 class ExecutorError(UserError):
     """An executor that cannot start (Dask missing, scheduler unreachable, bad worker count)."""
 
@@ -106,6 +110,11 @@ class LocalPool(RunExecutor):
         return f"local process pool, {self.workers} worker{'s' if self.workers > 1 else ''}"
 
     def _new_pool(self) -> ProcessPoolExecutor:
+        # One BLAS thread per worker process, as Dask's nanny does for its workers: the processes are
+        # the parallelism, and BLAS threads on top only compete for the same cores. Set (unless the user
+        # set them) before the fork server starts, since numpy reads them when it is first imported.
+        for var in _ONE_THREAD:
+            os.environ.setdefault(var, "1")
         if "forkserver" in mp.get_all_start_methods():
             ctx = mp.get_context("forkserver")
             # The fork server imports these once; each worker forks from it warm.
