@@ -287,7 +287,9 @@ def metrics_for(mission: Mission) -> list[Metric]:
                     _ise_ratio(main, other),
                 ),
             ]
-    if "mpc" in mission.controller.kind:
+    from uav_jsbsim.control.registry import controller_kind
+
+    if controller_kind(mission.controller.kind).uses_mpc:
         m += [
             Metric(
                 "mpc_fallback_fraction",
