@@ -261,6 +261,7 @@ def test_campaign_runs_missions_in_worker_processes(tmp_path):
     assert (tmp_path / "0001_second" / "log.csv").is_file()
 
 
+@pytest.mark.slow  # the whole waypoint mission on the rotating earth
 def test_waypoints_on_the_rotating_wgs84_earth(tmp_path):
     m = load_mission(
         "waypoints.toml",

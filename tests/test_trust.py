@@ -283,6 +283,7 @@ def _wait_for_rows(path: Path, proc: subprocess.Popen, n_lines: int, timeout_s: 
     raise AssertionError("the run did not start logging")
 
 
+@pytest.mark.slow  # a real run in a child process
 def test_sigterm_writes_summary_interrupted_and_keeps_every_row(tmp_path):
     proc = _start(tmp_path)
     log = tmp_path / "out" / "log.csv"
@@ -299,6 +300,7 @@ def test_sigterm_writes_summary_interrupted_and_keeps_every_row(tmp_path):
     assert df.t_s.max() == pytest.approx(s["sim_time_s"])
 
 
+@pytest.mark.slow  # a real run in a child process
 def test_sigkill_loses_at_most_the_last_second_and_no_row_is_malformed(tmp_path):
     proc = _start(tmp_path)
     log = tmp_path / "out" / "log.csv"
@@ -337,6 +339,7 @@ def test_signals_are_held_while_outputs_are_written():
     assert signal.getsignal(signal.SIGINT) is signal.default_int_handler  # and handlers restored
 
 
+@pytest.mark.slow  # a real run in a child process
 def test_two_runs_into_one_folder_the_second_is_refused(tmp_path, capsys):
     proc = _start(tmp_path)
     try:
