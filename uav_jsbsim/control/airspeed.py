@@ -48,21 +48,47 @@ class AirspeedPI:
             raise ValueError(f"throttle limits must satisfy min < max, got {throttle_min}, {throttle_max}")
         self.throttle_min, self.throttle_max = float(throttle_min), float(throttle_max)
         self.n_members = int(n_members)
-        self._trim = np.zeros(self.n_members)
-        self._integral_m = np.zeros(self.n_members)
+        self.reset(np.zeros(self.n_members))
 
     def reset(self, throttle_trim: np.ndarray) -> None:
         """Clear the integrator; ``throttle_trim`` (N,) is the feed-forward."""
         self._trim = np.broadcast_to(np.asarray(throttle_trim, dtype=float), (self.n_members,)).copy()
-        self._integral_m = np.zeros(self.n_members)
+        self._trim_l = self._trim.tolist()
+        # The integrator as an array or as a list of floats, whichever step kind ran last
+        # (the other is None until asked for).
+        self._integral_a: np.ndarray | None = np.zeros(self.n_members)
+        self._integral_l: list[float] | None = None
+
+    @property
+    def integral_m(self) -> np.ndarray:
+        """(N,) integral of the airspeed error (m)."""
+        if self._integral_a is None:
+            self._integral_a = np.array(self._integral_l)
+        return self._integral_a
 
     def step(self, vt_m_s: np.ndarray, vt_ref_m_s: np.ndarray) -> np.ndarray:
         """Throttle command (N,) for airspeeds ``vt_m_s`` (N,) and references (N,)."""
         err = np.broadcast_to(np.asarray(vt_ref_m_s, dtype=float), vt_m_s.shape) - vt_m_s
-        integral = self._integral_m + err * self.dt_s
+        previous = self.integral_m
+        integral = previous + err * self.dt_s
         raw = self._trim + self.kp_s_m * err + self.ki_1_m * integral
         out = np.clip(raw, self.throttle_min, self.throttle_max)
         # Integrate only when it does not push further into the saturation.
         wind_up = ((raw > self.throttle_max) & (err > 0.0)) | ((raw < self.throttle_min) & (err < 0.0))
-        self._integral_m = np.where(wind_up, self._integral_m, integral)
+        self._integral_a, self._integral_l = np.where(wind_up, previous, integral), None
+        return out
+
+    def step_floats(self, vt_m_s: list[float], vt_ref_m_s: list[float]) -> list[float]:
+        """:meth:`step` on lists of floats (the same bits; for a few members)."""
+        previous = self._integral_l if self._integral_l is not None else self._integral_a.tolist()
+        dt, kp, ki, lo, hi = self.dt_s, self.kp_s_m, self.ki_1_m, self.throttle_min, self.throttle_max
+        out, kept = [], []
+        for vt, ref, i0, trim in zip(vt_m_s, vt_ref_m_s, previous, self._trim_l, strict=True):
+            err = ref - vt
+            integral = i0 + err * dt
+            raw = trim + kp * err + ki * integral
+            out.append(lo if raw < lo else hi if raw > hi else raw)  # np.clip (NaN stays NaN)
+            wind_up = (raw > hi and err > 0.0) or (raw < lo and err < 0.0)
+            kept.append(i0 if wind_up else integral)
+        self._integral_l, self._integral_a = kept, None
         return out

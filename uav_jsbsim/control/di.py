@@ -38,7 +38,7 @@ import numpy as np
 from uav_jsbsim.angles import wrap_pi
 from uav_jsbsim.control.airspeed import KI_AIRSPEED_1_M, KP_AIRSPEED_S_M, AirspeedPI
 from uav_jsbsim.control.base import Controller, Reference, StepInfo
-from uav_jsbsim.control.onboard import OnboardModel
+from uav_jsbsim.control.onboard import MAX_MEMBERS_FLOATS, OnboardModel
 from uav_jsbsim.model.params import AircraftParams
 from uav_jsbsim.model.twin import Environment
 from uav_jsbsim.state import ALPHA, BETA, N_CMD, N_STATE, PHI, RATES, THETA, THR, VT, as_members
@@ -55,6 +55,11 @@ K_ATT_1_S = (4.0, 4.0, 4.0)
 KI_ATT_1_S2 = (4.0, 4.0, 4.0)
 #: Default bound on the body-rate command of the attitude DI (rad/s).
 RATE_CMD_MAX_RAD_S = (1.5, 1.0, 1.0)
+#: How a controller evaluates its tick: ``"auto"`` (floats up to
+#: :data:`~uav_jsbsim.control.onboard.MAX_MEMBERS_FLOATS` members, arrays beyond),
+#: ``"floats"`` (member by member on Python floats) or ``"arrays"`` (vectorised over
+#: members). All three give the same bits; only the speed differs.
+PATHS = ("auto", "floats", "arrays")
 
 
 def dynamic_inversion(
@@ -93,6 +98,7 @@ class SurfaceLoop(Controller):
     dt_s : control period (s)
     input_delay_s : prediction time for the latency compensation (s), 0 disables
     kp_airspeed_s_m, ki_airspeed_1_m : airspeed loop gains
+    path : ``"auto"``, ``"floats"`` or ``"arrays"`` (see :data:`PATHS`)
     """
 
     def __init__(
@@ -105,6 +111,7 @@ class SurfaceLoop(Controller):
         input_delay_s: float,
         kp_airspeed_s_m: float,
         ki_airspeed_1_m: float,
+        path: str = "auto",
     ) -> None:
         self.n_members = member_count(n_members)
         self.dt_s = positive("dt_s", dt_s)
@@ -117,8 +124,19 @@ class SurfaceLoop(Controller):
             dt_s=self.dt_s, n_members=self.n_members, kp_s_m=kp_airspeed_s_m, ki_1_m=ki_airspeed_1_m,
             throttle_min=lo, throttle_max=hi,
         )  # fmt: skip
+        if path not in PATHS:
+            raise ValueError(f"path must be one of {PATHS}, got {path!r}")
+        if path == "floats" and not self.model.supports_floats():
+            raise ValueError(
+                "path 'floats' needs scalar parameters (these have per-member arrays); use 'arrays'"
+            )
+        #: True: the tick runs on Python floats member by member; False: on (N,) arrays
+        self.floats = path == "floats" or (
+            path == "auto" and self.n_members <= MAX_MEMBERS_FLOATS and self.model.supports_floats()
+        )
         self._u_trim = np.zeros((self.n_members, N_CMD))
         self._u_prev = np.zeros((self.n_members, N_CMD))
+        self._u_prev_l = self._u_prev.tolist()
 
     @property
     def last_command(self) -> np.ndarray:
@@ -129,6 +147,7 @@ class SurfaceLoop(Controller):
         u = np.broadcast_to(as_members(u_trim, N_CMD), (self.n_members, N_CMD))
         self._u_trim = u.copy()
         self._u_prev = u.copy()
+        self._u_prev_l = self._u_prev.tolist()
         self.airspeed.reset(u[:, THR])
 
     def _members(self, x: np.ndarray) -> np.ndarray:
@@ -145,7 +164,24 @@ class SurfaceLoop(Controller):
         u[:, :3] = delta
         u[:, THR] = throttle
         self._u_prev = u
+        self._u_prev_l = u.tolist()
         return u.copy()
+
+    # --- the float path (a few members) -----------------------------------------------
+
+    def _front_floats(self, x: np.ndarray, ref: Reference) -> tuple[list, list, list]:
+        """State rows, throttle and latency-predicted rows on floats: ``(xl, throttle, xpl)``."""
+        xl = x.tolist()
+        vt_ref = np.broadcast_to(np.asarray(ref.airspeed_m_s, dtype=float), (self.n_members,)).tolist()
+        throttle = self.airspeed.step_floats([xi[VT] for xi in xl], vt_ref)
+        xpl = self.model.predict_floats(xl, self._u_prev_l, self.input_delay_s)
+        return xl, throttle, xpl
+
+    def _command_floats(self, delta: list, throttle: list) -> np.ndarray:
+        ul = [[d[0], d[1], d[2], t] for d, t in zip(delta, throttle, strict=True)]
+        self._u_prev_l = ul
+        self._u_prev = np.array(ul)
+        return np.array(ul)
 
 
 class RateDI(SurfaceLoop):
@@ -161,6 +197,7 @@ class RateDI(SurfaceLoop):
     k_rate_1_s : K_omega per axis (1/s), default :data:`K_RATE_1_S`
     input_delay_s : latency compensation (s), see the module docstring
     kp_airspeed_s_m, ki_airspeed_1_m : airspeed loop gains
+    path : ``"auto"``, ``"floats"`` or ``"arrays"`` (see :data:`PATHS`; the same results)
 
     Reference fields used: ``rates_rad_s`` (column 0), ``airspeed_m_s``.
     """
@@ -176,15 +213,19 @@ class RateDI(SurfaceLoop):
         input_delay_s: float = 0.0,
         kp_airspeed_s_m: float = KP_AIRSPEED_S_M,
         ki_airspeed_1_m: float = KI_AIRSPEED_1_M,
+        path: str = "auto",
     ) -> None:
         super().__init__(
             params=params, env=env, n_members=n_members, dt_s=dt_s, input_delay_s=input_delay_s,
-            kp_airspeed_s_m=kp_airspeed_s_m, ki_airspeed_1_m=ki_airspeed_1_m,
+            kp_airspeed_s_m=kp_airspeed_s_m, ki_airspeed_1_m=ki_airspeed_1_m, path=path,
         )  # fmt: skip
         self.k_rate_1_s = per_axis("k_rate_1_s", k_rate_1_s, allow_zero=False)
+        self._k_rate_l = self.k_rate_1_s.tolist()
 
     def step(self, t_s: float, x: np.ndarray, ref: Reference) -> tuple[np.ndarray, StepInfo]:
         x = self._members(x)
+        if self.floats:
+            return self._step_floats(x, ref)
         omega_ref = rate_reference(ref, self.n_members)[:, 0, :]
         throttle = self.airspeed.step(x[:, VT], ref.airspeed_m_s)
         xp = self._predicted(x)
@@ -194,6 +235,20 @@ class RateDI(SurfaceLoop):
         info.rate_cmd_rad_s = omega_ref.copy()
         info.extra = {"v_rad_s2": v, "di_saturated": saturated}
         return self._command(delta, throttle), info
+
+    def _step_floats(self, x: np.ndarray, ref: Reference) -> tuple[np.ndarray, StepInfo]:
+        omega_ref = rate_reference(ref, self.n_members)[:, 0, :]
+        _, throttle, xpl = self._front_floats(x, ref)
+        k = self._k_rate_l
+        v = [
+            [k[0] * (w[0] - xp[9]), k[1] * (w[1] - xp[10]), k[2] * (w[2] - xp[11])]
+            for w, xp in zip(omega_ref.tolist(), xpl, strict=True)
+        ]  # K_omega (omega_ref - omega) at the predicted rates (state columns 9..11)
+        delta, saturated = self.model.invert_floats(xpl, v, throttle)
+        info = StepInfo.empty(self.n_members)
+        info.rate_cmd_rad_s = omega_ref.copy()
+        info.extra = {"v_rad_s2": np.array(v), "di_saturated": saturated}
+        return self._command_floats(delta, throttle), info
 
 
 class AttitudeDI(Controller):

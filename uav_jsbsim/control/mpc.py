@@ -180,12 +180,8 @@ class MPCSolution:
 
     def member_status(self) -> np.ndarray:
         """(N,) worst status over the axes: fallback > solved > closed form."""
-        s = self.status
-        return np.where(
-            (s == STATUS_FALLBACK).any(axis=1),
-            STATUS_FALLBACK,
-            np.where((s == STATUS_SOLVED).any(axis=1), STATUS_SOLVED, STATUS_CLOSED_FORM),
-        )
+        # The codes are ordered closed form < solved < fallback: the worst is the largest.
+        return self.status.max(axis=1)
 
 
 class _AxisProblem:
@@ -414,6 +410,8 @@ class IntegratorMPC:
             )
             for a in range(3)
         ]
+        # The bounds laid out like the plans (1, 3, 1), once.
+        self._v_max_b, self._rate_max_b = self.v_max[None, :, None], self.rate_max[None, :, None]
         self._gain = np.stack([p.gain for p in self.problems])  # (3, n, n)
         self._gain_prev = np.stack([p.gain_prev for p in self.problems])  # (3, n)
         self._use_prev = bool(np.any(self.w_dinput > 0.0))
@@ -434,6 +432,7 @@ class IntegratorMPC:
         self._z_plan = np.zeros((n, 3, h))  # previous plan in z = Ts v
         self._sense = np.zeros((n, 3, 2 * h), dtype=np.int32)  # DAQP active sets
         self._y_osqp = np.zeros((n, 3, 3 * h))  # OSQP duals
+        self._warm_dirty = False  # False: every active set and dual above is zero
 
     def unconstrained(
         self, omega0: np.ndarray, ref: np.ndarray, v_prev: np.ndarray | None = None
@@ -474,13 +473,16 @@ class IntegratorMPC:
         t0 = time.perf_counter()
         v = self.unconstrained(omega0, ref, v_prev)
         rates = omega0[:, :, None] + ts * np.cumsum(v, axis=2)
-        vmax, wmax = self.v_max[None, :, None], self.rate_max[None, :, None]
-        violated = (np.abs(v) > vmax).any(axis=2) | (np.abs(rates) > wmax).any(axis=2)
+        vmax, wmax = self._v_max_b, self._rate_max_b
+        bad = np.abs(v) > vmax
+        bad |= np.abs(rates) > wmax
+        violated = bad.any(axis=2)
         times = np.full(nm, (time.perf_counter() - t0) / nm)
         status = np.where(violated, STATUS_SOLVED, STATUS_CLOSED_FORM)
         iterations = np.zeros((nm, 3), dtype=int)
+        any_violated = bool(violated.any())
 
-        if violated.any():
+        if any_violated:
             clipped = np.clip(v, -vmax, vmax)
             # Beyond omega_max by more than one step of v_max: no feasible plan exists.
             infeasible = np.abs(omega0) > self.rate_max + ts * self.v_max
@@ -502,8 +504,10 @@ class IntegratorMPC:
                 times[i] += time.perf_counter() - t1
             rates = omega0[:, :, None] + ts * np.cumsum(v, axis=2)
         # Closed-form pairs have no active constraints: their next warm start is "none active".
-        self._sense[~violated] = 0
-        self._y_osqp[~violated] = 0.0
+        if self._warm_dirty:
+            self._sense[~violated] = 0
+            self._y_osqp[~violated] = 0.0
+        self._warm_dirty = any_violated
         self._z_plan = ts * v
         return MPCSolution(v, rates, status, iterations, times)
 
@@ -556,6 +560,8 @@ class RateMPC(SurfaceLoop):
         shifts the reference by round(input_delay_s / ts_s) samples.
     kp_airspeed_s_m, ki_airspeed_1_m : airspeed loop gains (see
         :class:`~uav_jsbsim.control.airspeed.AirspeedPI`)
+    path : ``"auto"``, ``"floats"`` or ``"arrays"`` (see :data:`~uav_jsbsim.control.di.PATHS`;
+        the same results, only the speed differs)
 
     Reference fields used: ``rates_rad_s`` (N, H + 1, 3) (preview), ``airspeed_m_s``.
     """
@@ -579,11 +585,13 @@ class RateMPC(SurfaceLoop):
         input_delay_s: float = 0.0,
         kp_airspeed_s_m: float = KP_AIRSPEED_S_M,
         ki_airspeed_1_m: float = KI_AIRSPEED_1_M,
+        path: str = "auto",
     ) -> None:
         ts_s = positive("ts_s", ts_s)
         super().__init__(
             params=params, env=env, n_members=n_members, dt_s=ts_s if dt_s is None else dt_s,
             input_delay_s=input_delay_s, kp_airspeed_s_m=kp_airspeed_s_m, ki_airspeed_1_m=ki_airspeed_1_m,
+            path=path,
         )  # fmt: skip
         self.core = IntegratorMPC(
             n_members=self.n_members, horizon=horizon, ts_s=ts_s, w_rate=w_rate, w_input=w_input,
@@ -593,6 +601,7 @@ class RateMPC(SurfaceLoop):
         self.ts_s = ts_s
         self.horizon = self.core.horizon
         self._ref_shift = round(non_negative("input_delay_s", input_delay_s) / ts_s)
+        self._horizon_index: dict[int, np.ndarray] = {}
         #: preview columns beyond "now" it reads: the horizon, shifted by the latency
         self.preview_steps = self.horizon + self._ref_shift
         self._v_prev = np.zeros((self.n_members, 3))
@@ -607,26 +616,41 @@ class RateMPC(SurfaceLoop):
 
     def horizon_reference(self, ref: Reference) -> np.ndarray:
         """References r_{k+1+s} .. r_{k+n+s} as (N, 3, n) (s: latency shift)."""
-        rates = rate_reference(ref, self.n_members, preview=True)
+        return self._horizon(rate_reference(ref, self.n_members, preview=True))
+
+    def _horizon(self, rates: np.ndarray) -> np.ndarray:
         last = rates.shape[1] - 1
-        idx = np.minimum(np.arange(1, self.horizon + 1) + self._ref_shift, last)
+        idx = self._horizon_index.get(last)
+        if idx is None:  # the preview length is fixed per mission: computed once
+            idx = self._horizon_index[last] = np.minimum(
+                np.arange(1, self.horizon + 1) + self._ref_shift, last
+            )
         return rates[:, idx, :].transpose(0, 2, 1)
 
     def step(self, t_s: float, x: np.ndarray, ref: Reference) -> tuple[np.ndarray, StepInfo]:
         x = self._members(x)
-        throttle = self.airspeed.step(x[:, VT], ref.airspeed_m_s)
-        xp = self._predicted(x)
-        sol = self.core.solve(xp[:, RATES], self.horizon_reference(ref), self._v_prev)
-        v0 = sol.v_rad_s2[:, :, 0]
-        delta, saturated = self.model.invert(xp, v0, throttle)
+        rates = rate_reference(ref, self.n_members, preview=True)
+        if self.floats:
+            _, throttle, xpl = self._front_floats(x, ref)
+            omega0 = np.array([xp[9:12] for xp in xpl])  # the predicted rates (state columns 9..11)
+            sol = self.core.solve(omega0, self._horizon(rates), self._v_prev)
+            v0 = sol.v_rad_s2[:, :, 0]
+            delta, saturated = self.model.invert_floats(xpl, v0.tolist(), throttle)
+            u = self._command_floats(delta, throttle)
+        else:
+            throttle = self.airspeed.step(x[:, VT], ref.airspeed_m_s)
+            xp = self._predicted(x)
+            sol = self.core.solve(xp[:, RATES], self._horizon(rates), self._v_prev)
+            v0 = sol.v_rad_s2[:, :, 0]
+            delta, saturated = self.model.invert(xp, v0, throttle)
+            u = self._command(delta, throttle)
         self._v_prev = v0
         self.last_solution = sol
-        u = self._command(delta, throttle)
         info = StepInfo(
             solve_time_s=sol.solve_time_s,
             iterations=sol.iterations.sum(axis=1),
             status=sol.member_status(),
-            rate_cmd_rad_s=rate_reference(ref, self.n_members, preview=True)[:, 0, :].copy(),
+            rate_cmd_rad_s=rates[:, 0, :].copy(),
             extra={"v_rad_s2": v0, "di_saturated": saturated, "mpc_axis_status": sol.status},
         )
         return u, info

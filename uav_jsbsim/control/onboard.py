@@ -25,8 +25,45 @@ from __future__ import annotations
 import numpy as np
 
 from uav_jsbsim.model.params import AircraftParams
-from uav_jsbsim.model.twin import Environment, angular_acceleration_basis, clip_command, derivatives
+from uav_jsbsim.model.twin import (
+    Environment,
+    angular_acceleration_basis,
+    basis_floats,
+    clip_command,
+    derivatives,
+    derivatives_floats,
+    float_constants,
+)
 from uav_jsbsim.state import ALPHA, BETA, P, R, Z
+
+#: Up to this many members the controllers evaluate the onboard model member by member on
+#: Python floats (:meth:`OnboardModel.derivatives_floats` and friends), beyond it on (N,)
+#: arrays; both give the same bits, so this decides only the speed (measured crossover on
+#: the DI + MPC tick: floats cost ~35 us per member, arrays ~300 us whatever N, for small N).
+MAX_MEMBERS_FLOATS = 8
+
+
+try:  # numpy's batched LAPACK solve without np.linalg.solve's checks (~3 us of Python per call)
+    from numpy.linalg import _umath_linalg
+
+    _SOLVE = _umath_linalg.solve
+except (ImportError, AttributeError):  # pragma: no cover - another numpy layout
+    _SOLVE = None
+
+
+def solve_batched(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """``np.linalg.solve(a, b)`` of float (N, 3, 3), (N, 3, k) arrays: the same LAPACK call and bits.
+
+    A singular matrix raises :class:`numpy.linalg.LinAlgError` as np.linalg.solve does.
+    """
+    if _SOLVE is None:
+        return np.linalg.solve(a, b)
+    with np.errstate(invalid="call", call=_singular, over="ignore", divide="ignore", under="ignore"):
+        return _SOLVE(a, b, signature="dd->d")
+
+
+def _singular(err: str, flag: int) -> None:
+    raise np.linalg.LinAlgError("Singular matrix")
 
 
 class OnboardModel:
@@ -49,6 +86,15 @@ class OnboardModel:
         # loop evaluates the model twice at the same state and command
         # (beta_dot_force_term, then the latency prediction); the second is a copy.
         self._last_derivatives: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
+        #: the float flavour of the parameters (None with per-member parameter arrays)
+        self.floats = float_constants(params)
+        self._u_min_l = self.u_min[:3].tolist()
+        self._u_max_l = self.u_max[:3].tolist()
+        self._last_floats: tuple[list, list, list] | None = None
+
+    def supports_floats(self) -> bool:
+        """Whether the float-row methods can be used (every parameter is a scalar)."""
+        return self.floats is not None
 
     def density_kg_m3(self, x: np.ndarray) -> np.ndarray:
         """Air density (kg/m^3), shape (N,), at the members' altitudes."""
@@ -94,7 +140,7 @@ class OnboardModel:
         saturated : (N, 3) bool, which deflections hit a limit
         """
         f, g = self.rate_affine(x, throttle)
-        delta = np.linalg.solve(g, (v - f)[:, :, None])[:, :, 0]
+        delta = solve_batched(g, (v - f)[:, :, None])[:, :, 0]
         if not clip:
             return delta, np.zeros(delta.shape, dtype=bool)
         clipped = np.clip(delta, self.u_min[:3], self.u_max[:3])
@@ -138,3 +184,63 @@ class OnboardModel:
         xdot = self.derivatives(x, u)
         a = x[:, ALPHA]
         return xdot[:, BETA] - (x[:, P] * np.sin(a) - x[:, R] * np.cos(a))
+
+    # --- The same on float rows (a list of 12 floats per member), for a few members ---------
+
+    def derivatives_floats(self, xl: list[list[float]], ul: list[list[float]]) -> list[list[float]]:
+        """:meth:`derivatives` of members held as lists of floats (the same bits)."""
+        last = self._last_floats
+        if last is not None and last[0] == xl and last[1] == ul:
+            return last[2]  # lists are never written in place here: sharing is safe
+        env = self.env
+        rhos = env.atmosphere.density_floats([env.altitude_m(xi[Z]) for xi in xl])
+        xdot = derivatives_floats(self.floats, xl, ul, env, rhos)
+        self._last_floats = (xl, ul, xdot)
+        return xdot
+
+    def predict_floats(self, xl: list[list[float]], ul: list[list[float]], dt_s: float) -> list[list[float]]:
+        """:meth:`predict` on float rows."""
+        if dt_s <= 0.0:
+            return xl
+        xdot = self.derivatives_floats(xl, ul)
+        return [[a + dt_s * b for a, b in zip(xi, di, strict=True)] for xi, di in zip(xl, xdot, strict=True)]
+
+    def rate_affine_floats(self, xl: list[list[float]], throttle: list[float]) -> tuple[list, list]:
+        """:meth:`rate_affine` on float rows: F as N lists of 3, G as N 3x3 nested lists."""
+        env, k = self.env, self.floats
+        rhos = env.atmosphere.density_floats([env.altitude_m(xi[Z]) for xi in xl])
+        fs, gs = [], []
+        for xi, t, rho in zip(xl, throttle, rhos, strict=True):
+            f, wa, we, wr = basis_floats(k, xi, t, rho)
+            fs.append(f)
+            gs.append([[wa[i] - f[i], we[i] - f[i], wr[i] - f[i]] for i in range(3)])
+        return fs, gs
+
+    def invert_floats(
+        self, xl: list[list[float]], v: list[list[float]], throttle: list[float]
+    ) -> tuple[list[list[float]], np.ndarray]:
+        """:meth:`invert` (clipped) on float rows: the deflections as N lists of 3, and ``saturated``.
+
+        The 3x3 solves go to numpy's batched LAPACK solve as in :meth:`invert`, so
+        they give its bits.
+        """
+        fs, gs = self.rate_affine_floats(xl, throttle)
+        rhs = [[[vi[0] - f[0]], [vi[1] - f[1]], [vi[2] - f[2]]] for vi, f in zip(v, fs, strict=True)]
+        delta = solve_batched(np.array(gs), np.array(rhs))[:, :, 0].tolist()
+        (a0, e0, r0), (a1, e1, r1) = self._u_min_l, self._u_max_l
+        clipped, saturated = [], []
+        for a, e, r in delta:
+            # np.clip(delta, lo, hi) (NaN kept), then "clipped != delta"
+            ca = a1 if a > a1 else a0 if a < a0 else a
+            ce = e1 if e > e1 else e0 if e < e0 else e
+            cr = r1 if r > r1 else r0 if r < r0 else r
+            clipped.append([ca, ce, cr])
+            saturated.append((ca != a, ce != e, cr != r))
+        return clipped, np.array(saturated)
+
+    def beta_dot_force_term_floats(self, xl: list[list[float]], ul: list[list[float]]) -> list[float]:
+        """:meth:`beta_dot_force_term` on float rows, one float per member."""
+        xdot = self.derivatives_floats(xl, ul)
+        a = [xi[ALPHA] for xi in xl]
+        sa, ca = np.sin(a).tolist(), np.cos(a).tolist()
+        return [di[BETA] - (xi[P] * s - xi[R] * c) for xi, di, s, c in zip(xl, xdot, sa, ca, strict=True)]

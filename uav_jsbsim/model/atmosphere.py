@@ -131,6 +131,7 @@ class StandardAtmosphere:
             )
         self._layers_0d = [tuple(np.asarray(v, dtype=float) for v in layer) for layer in layers]
         self._layers_scalar = [tuple(np.float64(v) for v in layer) for layer in layers]
+        self._layers_float = [tuple(float(v) for v in layer) for layer in layers]
 
     def __getstate__(self) -> dict:
         return {"temperature_offset_K": self.temperature_offset_K}
@@ -165,6 +166,35 @@ class StandardAtmosphere:
         if lo == lo and i == max(bisect.bisect_right(_H_BASE_LIST, hi) - 1, 0):
             return self._one_layer(hg, i)
         return self._any_layers(hg)
+
+    def density_floats(self, h_m: list[float]) -> list[float]:
+        """:meth:`density_kg_m3` of a list of altitudes (m above MSL), as a list: the same bits.
+
+        For a few members, where numpy's cost per call dominates: the arithmetic of
+        the single-layer path on Python floats, with one numpy ``power`` (or ``exp``)
+        call on all of them, as the array path makes.
+        """
+        r = EARTH_RADIUS_1976_M
+        hg = [h * r / (r + h) for h in h_m]
+        lo = hi = hg[0]
+        for h in hg:
+            if h < lo:
+                lo = h
+            elif h > hi:
+                hi = h
+            elif h != h:  # NaN: the general path says what it makes of it
+                lo = h
+                break
+        i = max(bisect.bisect_right(_H_BASE_LIST, lo) - 1, 0)
+        if lo != lo or i != max(bisect.bisect_right(_H_BASE_LIST, hi) - 1, 0):
+            return self.temperature_pressure_density(np.array(h_m, dtype=float))[2].tolist()
+        h_b, t_std, lapse, t_b, p_b, exponent, r_t_b, d_t, minus_g0, r_air = self._layers_float[i]
+        dh = [h - h_b for h in hg]
+        if _LAPSE_LIST[i] != 0.0:
+            ratio = np.power([t_b / (t_b + lapse * d) for d in dh], exponent).tolist()
+        else:
+            ratio = np.exp([minus_g0 * d / r_t_b for d in dh]).tolist()
+        return [p_b * f / (r_air * (t_std + lapse * d + d_t)) for f, d in zip(ratio, dh, strict=True)]
 
     def _one_layer(self, hg: np.ndarray, i: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         layers = self._layers_0d if isinstance(hg, np.ndarray) else self._layers_scalar

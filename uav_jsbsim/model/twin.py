@@ -143,41 +143,87 @@ def _numbers(params: AircraftParams) -> dict:
     return {**{name: getattr(params, name) for name in _PARAM_FIELDS}, **params.coef, **derived}
 
 
-# Attributes _Constants sets besides the numbers.
-_CONSTANTS_OWN = {"c", "u_lo", "u_hi", "u_lo_rows", "u_hi_rows", "roll_cases", "pitch_cases", "yaw_cases"}
+# Attributes _Constants sets besides the numbers (the functions are the row type's).
+_CONSTANTS_OWN = {
+    "c", "u_lo", "u_hi", "u_lo_rows", "u_hi_rows", "roll_cases", "pitch_cases", "yaw_cases",
+    "exp", "sqrt", "sign", "sin", "cos", "tan", "empty",
+}  # fmt: skip
+
+
+# The functions of float rows. Transcendentals are numpy's own (on some CPUs numpy's exp and
+# tan are SIMD code whose last bit differs from the C library's ``math`` functions), so a
+# float row gets the bits an array row gets; +, -, *, / and sqrt are correctly rounded in both.
+def _exp_float(v: float) -> float:
+    return float(np.exp(v))
+
+
+def _tan_float(v: float) -> float:
+    return float(np.tan(v))
+
+
+def _sin_floats(v: list) -> list:
+    return np.sin(v).tolist()
+
+
+def _cos_floats(v: list) -> list:
+    return np.cos(v).tolist()
+
+
+def _sign_float(a: float) -> float:
+    # np.sign: 0.0 for both zeros, NaN for NaN
+    return 1.0 if a > 0.0 else -1.0 if a < 0.0 else 0.0 if a == 0.0 else a
+
+
+def _empty_rows(xt: np.ndarray) -> np.ndarray:
+    return np.empty(xt.shape)
+
+
+def _empty_floats(xt: list) -> list:
+    return [0.0] * len(xt)
 
 
 class _Constants(SimpleNamespace):
-    """One AircraftParams' numbers in one of two flavours, for the two kinds of rows.
+    """One AircraftParams' numbers and functions in one of two flavours, for the two kinds of rows.
 
-    ``scalar=False``: 0-d arrays (or (N,) per-member arrays), for (N,) rows: an
-    operation between an (N,) array and a 0-d array costs about half one with
-    a Python float. ``scalar=True`` (only when every parameter is a scalar):
-    np.float64, for the numpy-scalar rows of one member (np.float64 with
-    np.float64 is numpy's fast scalar arithmetic; with a 0-d array it is not).
+    ``floats=False``: 0-d arrays (or (N,) per-member arrays) and numpy's
+    functions, for (N,) array rows: an operation between an (N,) array and a
+    0-d array costs about half one with a Python float. ``floats=True`` (only
+    when every parameter is a scalar): Python floats, for the rows of one
+    member held as a list of floats: a float operation costs ~20 ns, a numpy
+    scalar's ~80 ns, an operation on a small array ~500 ns.
 
-    Built once per params object (see :func:`_constants`). AircraftParams is a
+    Built once per params object (see :func:`_flavours`). AircraftParams is a
     frozen dataclass, so the cache cannot go stale (unless someone writes into
     a per-member parameter array in place: don't).
     """
 
-    def __init__(self, params: AircraftParams, numbers: dict, *, scalar: bool) -> None:
-        to = np.float64 if scalar else (lambda v: np.asarray(v, dtype=float))
+    def __init__(self, params: AircraftParams, numbers: dict, *, floats: bool) -> None:
+        to = float if floats else (lambda v: np.asarray(v, dtype=float))
         super().__init__(**{name: to(v) for name, v in numbers.items()})
         self.c = tuple(getattr(self, f"c{i}") for i in range(1, 10))
         lo, hi = params.limit_arrays()
-        #: (4,) command limits, for (N, 4) commands
-        self.u_lo, self.u_hi = np.array(lo, dtype=float), np.array(hi, dtype=float)
-        #: the limits laid out like the command rows: (4,) for a single member, (4, 1) for (4, N)
-        self.u_lo_rows = self.u_lo if scalar else self.u_lo[:, None]
-        self.u_hi_rows = self.u_hi if scalar else self.u_hi[:, None]
+        if floats:
+            #: (4,) command limits, as floats
+            self.u_lo, self.u_hi = tuple(float(v) for v in lo), tuple(float(v) for v in hi)
+            self.u_lo_rows, self.u_hi_rows = self.u_lo, self.u_hi
+            self.exp, self.tan, self.sin, self.cos = _exp_float, _tan_float, _sin_floats, _cos_floats
+            self.sqrt, self.sign, self.empty = math.sqrt, _sign_float, _empty_floats
+        else:
+            #: (4,) command limits, for (N, 4) commands
+            self.u_lo, self.u_hi = np.array(lo, dtype=float), np.array(hi, dtype=float)
+            #: the limits laid out like the command rows: (4, 1) for (4, N)
+            self.u_lo_rows, self.u_hi_rows = self.u_lo[:, None], self.u_hi[:, None]
+            self.exp, self.tan, self.sin, self.cos = np.exp, np.tan, np.sin, np.cos
+            self.sqrt, self.sign, self.empty = np.sqrt, np.sign, _empty_rows
 
         # Deflection terms of the roll, pitch and yaw sums for the commands [none, unit
         # aileron, unit elevator, unit rudder], on a leading axis of 4 (see
         # angular_acceleration_basis).
-        def cases(*values) -> np.ndarray:
+        def cases(*values):
+            if floats:
+                return tuple(values)
             block = np.stack(np.broadcast_arrays(*(np.asarray(v, dtype=float) for v in values)))
-            return block if scalar else block.reshape(4, -1)  # (4,), or (4, 1) / (4, N) for (N,) rows
+            return block.reshape(4, -1)  # (4, 1) or (4, N) for (N,) rows
 
         self.roll_cases = cases(0.0, self.Cl_da, 0.0, self.Cl_dr)
         self.pitch_cases = cases(0.0, 0.0, self.Cm_de, 0.0)
@@ -186,21 +232,22 @@ class _Constants(SimpleNamespace):
 
 _CONSTANTS: dict[int, tuple[_Constants, _Constants | None]] = {}
 
-#: Up to this many members, derivatives() evaluates member by member on numpy
-#: scalars (~20 us each) rather than on (N,) arrays (~90 us whatever N is, for small N).
-_MAX_MEMBERS_SCALAR_ROWS = 4
+#: Up to this many members, derivatives() evaluates member by member on Python floats
+#: (~8 us each) rather than on (N,) arrays (~90 us whatever N is, for small N); the two give
+#: the same bits, so this only decides the speed.
+MAX_MEMBERS_FLOAT_ROWS = 8
 
 
 def _flavours(params: AircraftParams) -> tuple[_Constants, _Constants | None]:
-    """Cached (array, scalar) :class:`_Constants` of ``params``; scalar is None with per-member arrays."""
+    """Cached (array, float) :class:`_Constants` of ``params``; float is None with per-member arrays."""
     key = id(params)  # params are unhashable (dict fields)
     entry = _CONSTANTS.get(key)
     if entry is None:
         numbers = _numbers(params)
         scalar = all(np.ndim(v) == 0 for v in numbers.values())
         entry = (
-            _Constants(params, numbers, scalar=False),
-            _Constants(params, numbers, scalar=True) if scalar else None,
+            _Constants(params, numbers, floats=False),
+            _Constants(params, numbers, floats=True) if scalar else None,
         )
         _CONSTANTS[key] = entry
         weakref.finalize(params, _CONSTANTS.pop, key, None)  # dropped with the params object
@@ -223,8 +270,8 @@ def _columns(*rows: np.ndarray) -> np.ndarray:
 
 
 def _stall_sigma(k: _Constants, alpha):
-    e1 = np.exp(k.neg_m_stall * (alpha - k.alpha0_stall_rad))
-    e2 = np.exp(k.M_stall * (alpha + k.alpha0_stall_rad))
+    e1 = k.exp(k.neg_m_stall * (alpha - k.alpha0_stall_rad))
+    e2 = k.exp(k.M_stall * (alpha + k.alpha0_stall_rad))
     one_e1 = k.one + e1
     return (one_e1 + e2) / (one_e1 * (k.one + e2))
 
@@ -234,7 +281,7 @@ def _propeller(k: _Constants, va, throttle, rho):
     a = rho * k.d5 * k.C_Q0 / k.two_pi_sq
     b = rho * k.d4 * k.C_Q1 * va / k.two_pi + k.kq_kv_r
     c = rho * k.d3 * k.C_Q2 * (va * va) - k.KQ_N_m_A * v_in / k.R_ohm + k.kq_i0
-    omega = (np.sqrt(b * b - k.four * a * c) - b) / (k.two * a)
+    omega = (k.sqrt(b * b - k.four * a * c) - b) / (k.two * a)
     j = k.two_pi * va / (omega * k.D_m)
     n = omega / k.two_pi
     rho_n2 = rho * (n * n)
@@ -284,7 +331,7 @@ def _aero(k: _Constants, xt, ut, rho, sa, ca, rates=None):
     yaw = qbar_S_b * (yaw0 + k.Cn_da * da + k.Cn_dr * dr)
     sigma = _stall_sigma(k, a)
     cl_lin = k.CL0 + k.CL_alpha * a
-    cl_a = (k.one - sigma) * cl_lin + sigma * k.two * np.sign(a) * (sa * sa) * ca
+    cl_a = (k.one - sigma) * cl_lin + sigma * k.two * k.sign(a) * (sa * sa) * ca
     cd_a = k.CD_p + cl_lin * cl_lin / k.induced_drag
     cl = cl_a + k.CL_q * ci2v * q + k.CL_de * de
     cd = cd_a + k.CD_q * ci2v * q + k.CD_de * de
@@ -318,8 +365,8 @@ def _derivatives(k: _Constants, xt, ut, env: Environment, rho, air=None):
     m = k.mass_kg
     vt, p, q, r = xt[VT], xt[P], xt[Q], xt[R]
     # One sin and one cos call for alpha, beta, phi, theta, psi (rows 4..8).
-    sa, sb, sf, st, sp = np.sin(xt[ALPHA : PSI + 1])
-    ca, cb, cf, ct, cp = np.cos(xt[ALPHA : PSI + 1])
+    sa, sb, sf, st, sp = k.sin(xt[ALPHA : PSI + 1])
+    ca, cb, cf, ct, cp = k.cos(xt[ALPHA : PSI + 1])
 
     if air is None:
         thrust, fx, fy, fz, ll, mm, nn = _aero(k, xt, ut, rho, sa, ca)
@@ -354,11 +401,11 @@ def _derivatives(k: _Constants, xt, ut, env: Environment, rho, air=None):
     m_vt = m * vt
     qs_rc = q * sf + r * cf
 
-    xdot = np.empty(xt.shape)
+    xdot = k.empty(xt)
     xdot[VT] = (thrust_ca * cb - drag) / m + g1
     xdot[BETA] = (side - thrust_ca * sb) / m_vt + g2 / vt - r_w
     xdot[ALPHA] = ((-thrust * sa - lift) / m_vt + g3 / vt + q_w) / cb
-    xdot[PHI] = p + np.tan(xt[THETA]) * qs_rc
+    xdot[PHI] = p + k.tan(xt[THETA]) * qs_rc
     xdot[THETA] = q * cf - r * sf
     xdot[PSI] = qs_rc / ct
     xdot[P], xdot[Q], xdot[R] = _rate_dynamics(k, p, q, r, ll, mm, nn)
@@ -439,11 +486,13 @@ def angular_acceleration_basis(
     rows instead of four.
     """
     n = x.shape[0]
-    arrays, scalars = _flavours(params)
-    if scalars is not None and n == 1:
-        k, xt, throttle, rho = scalars, x[0], np.ravel(throttle)[0], np.ravel(rho)[0]
-    else:
-        k, xt, throttle = arrays, x.T.copy(), np.broadcast_to(throttle, (n,))
+    arrays, floats = _flavours(params)
+    if floats is not None and n <= MAX_MEMBERS_FLOAT_ROWS:
+        thr = np.broadcast_to(throttle, (n,)).tolist()
+        rh = np.broadcast_to(rho, (n,)).tolist()
+        w4 = [basis_floats(floats, xi, t, r) for xi, t, r in zip(x.tolist(), thr, rh, strict=True)]
+        return np.array(w4).transpose(1, 0, 2)
+    k, xt, throttle = arrays, x.T.copy(), np.broadcast_to(throttle, (n,))
     _, qbar_S_b, qbar_S_c, _, _, _, torque, roll0, pitch0, yaw0 = _moment_parts(k, xt, rho, throttle)
     # Leading axis: the four commands (k.*_cases hold their deflection terms).
     roll = qbar_S_b * (roll0 + k.roll_cases) - torque
@@ -452,6 +501,64 @@ def angular_acceleration_basis(
     w = np.empty((3, 4, n))
     w[0], w[1], w[2] = (a.reshape(4, n) for a in _rate_dynamics(k, xt[P], xt[Q], xt[R], roll, pitch, yaw))
     return w.transpose(1, 2, 0)
+
+
+def basis_floats(k: _Constants, xt: list, throttle: float, rho: float) -> list[tuple[float, float, float]]:
+    """:func:`angular_acceleration_basis` of one member on float rows: 4 x (p_dot, q_dot, r_dot).
+
+    ``k``: the float flavour of the parameters (:func:`float_constants`); ``xt``: the
+    member's state as a list of 12 floats. The same operations, in the same order.
+    """
+    _, qbar_S_b, qbar_S_c, _, _, _, torque, roll0, pitch0, yaw0 = _moment_parts(k, xt, rho, throttle)
+    p, q, r = xt[P], xt[Q], xt[R]
+    return [
+        _rate_dynamics(k, p, q, r, qbar_S_b * (roll0 + rc) - torque, qbar_S_c * (pitch0 + pc),
+                       qbar_S_b * (yaw0 + yc))
+        for rc, pc, yc in zip(k.roll_cases, k.pitch_cases, k.yaw_cases, strict=True)
+    ]  # fmt: skip
+
+
+def float_constants(params: AircraftParams) -> _Constants | None:
+    """The float flavour of ``params`` for :func:`derivatives_floats` / :func:`basis_floats`.
+
+    None when a parameter is a per-member array (those need the vectorised path).
+    """
+    return _flavours(params)[1]
+
+
+def clip_floats(k: _Constants, u: list) -> list:
+    """:func:`clip_command` of one member's command (a list of 4 floats)."""
+    a, e, r, t = u
+    (a0, e0, r0, t0), (a1, e1, r1, t1) = k.u_lo, k.u_hi
+    # np.minimum(np.maximum(u, lo), hi), NaN kept: conditionals are cheaper than min/max calls
+    return [
+        a1 if a > a1 else a0 if a < a0 else a,
+        e1 if e > e1 else e0 if e < e0 else e,
+        r1 if r > r1 else r0 if r < r0 else r,
+        t1 if t > t1 else t0 if t < t0 else t,
+    ]
+
+
+def derivatives_floats(
+    k: _Constants, xl: list, ul: list, env: Environment, rhos: list | None = None, air=None
+) -> list[list]:
+    """:func:`derivatives` of members held as lists of floats: one list of 12 per member.
+
+    ``k``: :func:`float_constants`; ``xl``, ``ul``: per member, the state (12 floats)
+    and the command (4 floats, clipped here); ``rhos``: densities per member (computed
+    here if None); ``air``: None or per member ``(wind_ned, turbulence_pqr, wind_rate_ned
+    or None)``, each three floats. The same bits as the array path.
+    """
+    if rhos is None:
+        rhos = env.atmosphere.density_floats([env.altitude_m(xi[Z]) for xi in xl])
+    if air is None:
+        return [
+            _derivatives(k, xi, clip_floats(k, ui), env, r) for xi, ui, r in zip(xl, ul, rhos, strict=True)
+        ]
+    return [
+        _derivatives(k, xi, clip_floats(k, ui), env, r, a)
+        for xi, ui, r, a in zip(xl, ul, rhos, air, strict=True)
+    ]
 
 
 def derivatives(
@@ -490,28 +597,27 @@ def derivatives(
     (N, 12) array: [x_dot, y_dot, z_dot, VT_dot, alpha_dot, beta_dot,
     phi_dot, theta_dot, psi_dot, p_dot, q_dot, r_dot] in SI units.
     """
-    arrays, scalars = _flavours(params)
+    arrays, floats = _flavours(params)
     n = x.shape[0]
-    if scalars is None or n > _MAX_MEMBERS_SCALAR_ROWS:
+    if floats is None or n > MAX_MEMBERS_FLOAT_ROWS:
         ut = np.minimum(np.maximum(u.T, arrays.u_lo_rows), arrays.u_hi_rows)  # clip_command, as rows
         rows = None
         if air is not None:
             rate = air.wind_rate_ned_m_s2
             rows = (air.wind_ned_m_s.T, air.turbulence_pqr_rad_s.T, None if rate is None else rate.T)
         return _derivatives(arrays, x.T.copy(), ut, env, rho, rows).T.copy()
-    # Few members: member by member on numpy scalars (x[i] is a (12,) array of np.float64).
+    # Few members: member by member on Python floats.
+    if x.dtype != np.float64 or u.dtype != np.float64:
+        x, u = x.astype(float), u.astype(float)
     if u.shape[0] != n:
         u = np.broadcast_to(u, (n, u.shape[1]))  # a (1, 4) command for all members
-    rho = None if rho is None else np.broadcast_to(rho, (n,))
-    xdot = np.empty((n, x.shape[1]))
-    for i in range(n):
-        ui = np.minimum(np.maximum(u[i], scalars.u_lo), scalars.u_hi)
-        rows = None
-        if air is not None:
-            rate = air.wind_rate_ned_m_s2
-            rows = (air.wind_ned_m_s[i], air.turbulence_pqr_rad_s[i], None if rate is None else rate[i])
-        xdot[i] = _derivatives(scalars, x[i], ui, env, None if rho is None else rho[i], rows)
-    return xdot
+    rhos = None if rho is None else np.broadcast_to(rho, (n,)).tolist()
+    members = None
+    if air is not None:
+        rate = air.wind_rate_ned_m_s2
+        rates = [None] * n if rate is None else rate.tolist()
+        members = list(zip(air.wind_ned_m_s.tolist(), air.turbulence_pqr_rad_s.tolist(), rates, strict=True))
+    return np.array(derivatives_floats(floats, x.tolist(), u.tolist(), env, rhos, members))
 
 
 def rk4_step(
