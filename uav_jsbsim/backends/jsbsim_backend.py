@@ -506,6 +506,11 @@ class JSBSimBackend(Backend):
                         {k: pm.get_node(f"atmosphere/cosine-gust/{k}") for k in _GUST_KEYS}
                     )
                 self._fdms.append(fdm)
+        # Bound methods of the hot path, looked up once.
+        self._runs = [fdm.run for fdm in self._fdms]
+        self._cmd_setters = [tuple(n.set_double_value for n in nodes) for nodes in self._cmd_nodes]
+        self._state_getters = [tuple(n.get_double_value for n, _, _ in nodes) for nodes in self._state_nodes]
+        self._ecef_getters = [tuple(n.get_double_value for n in nodes) for nodes in self._ecef_nodes]
 
     def _schedule_gusts(self) -> dict[int, object]:
         """Step number j (the step ending at t_j = j dt) at whose start each gust is triggered."""
@@ -582,21 +587,32 @@ class JSBSimBackend(Backend):
             fdm["atmosphere/turb-type"] = TURBULENCE_TYPES[tb.model]
 
     # --- stepping -------------------------------------------------------------
-    def _read(self, i: int) -> None:
-        # Hot path: cached nodes and scalar arithmetic only (no array temporaries).
-        row = self._x[i]
-        for node, scale, col in self._state_nodes[i]:
-            row[col] = node.get_double_value() * scale
-        e = self._ecef_nodes[i]
-        dx = e[0].get_double_value() * FT_M - self._o0
-        dy = e[1].get_double_value() * FT_M - self._o1
-        dz = e[2].get_double_value() * FT_M - self._o2
+    def _row(self, i: int) -> list[float]:
+        """Member i's state as a list of 12 floats, read from its cached nodes.
+
+        Hot path: bound getter methods (no attribute look-ups), Python floats (no
+        numpy scalars); the caller writes the rows into the state array in one go.
+        """
+        vt, alpha, beta, phi, theta, psi, p, q, r_rate = [get() for get in self._state_getters[i]]
+        ex, ey, ez = self._ecef_getters[i]
+        dx = ex() * FT_M - self._o0
+        dy = ey() * FT_M - self._o1
+        dz = ez() * FT_M - self._o2
         r = self._r_ecef2ned
-        row[X] = r[0] * dx + r[1] * dy + r[2] * dz
-        row[Y] = r[3] * dx + r[4] * dy + r[5] * dz
-        row[Z] = r[6] * dx + r[7] * dy + r[8] * dz
-        if row[PSI] > math.pi:  # JSBSim reports psi in [0, 2 pi)
-            row[PSI] -= 2.0 * math.pi
+        if psi > math.pi:  # JSBSim reports psi in [0, 2 pi)
+            psi -= 2.0 * math.pi
+        return [
+            r[0] * dx + r[1] * dy + r[2] * dz,
+            r[3] * dx + r[4] * dy + r[5] * dz,
+            r[6] * dx + r[7] * dy + r[8] * dz,
+            vt * FT_M, alpha, beta, phi, theta, psi, p, q, r_rate,
+        ]  # fmt: skip
+
+    def _read(self, i: int) -> None:
+        self._x[i] = self._row(i)
+        self._read_air(i)
+
+    def _read_air(self, i: int) -> None:
         if self.air is not None:
             a = self._air_nodes[i]
             w, t = self._wind[i], self._pqr_turb[i]
@@ -632,17 +648,21 @@ class JSBSimBackend(Backend):
             nodes["start"].set_double_value(1.0)
 
     def step(self, u: np.ndarray) -> np.ndarray:
-        for i, fdm in enumerate(self._fdms):
-            ui = u[i]
-            nodes = self._cmd_nodes[i]
-            nodes[0].set_double_value(ui[0])
-            nodes[1].set_double_value(ui[1])
-            nodes[2].set_double_value(ui[2])
-            nodes[3].set_double_value(ui[3])
-            if self.air is not None:
+        rows = []
+        air = self.air is not None
+        members = zip(self._runs, self._cmd_setters, np.asarray(u, dtype=float).tolist(), strict=True)
+        for i, (run, (s0, s1, s2, s3), ui) in enumerate(members):
+            s0(ui[0])
+            s1(ui[1])
+            s2(ui[2])
+            s3(ui[3])
+            if air:
                 self._air_before_step(i)
-            fdm.run()
-            self._read(i)
+            run()
+            rows.append(self._row(i))
+            if air:
+                self._read_air(i)
+        self._x[:] = rows
         self._steps += 1
         self._air_dirty = self.air is not None
         return self._x
@@ -710,6 +730,10 @@ class JSBSimBackend(Backend):
 
     def close(self) -> None:
         self._fdms.clear()
+        self._runs.clear()
+        self._cmd_setters.clear()
+        self._state_getters.clear()
+        self._ecef_getters.clear()
         self._cmd_nodes.clear()
         self._state_nodes.clear()
         self._ecef_nodes.clear()

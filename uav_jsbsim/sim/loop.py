@@ -18,6 +18,7 @@ keeps every row flown.
 
 from __future__ import annotations
 
+import bisect
 import contextlib
 import signal
 import threading
@@ -81,6 +82,9 @@ def deferred_signals() -> Iterator[list[int]]:
 
 #: Log-spaced bins of the solve-time histogram (s): percentiles to ~5 % without keeping every sample.
 _SOLVE_BINS_S = np.logspace(-7, 1, 321)
+_SOLVE_BINS_LIST = _SOLVE_BINS_S.tolist()
+#: Up to this many members the per-tick bookkeeping runs on Python numbers, beyond on arrays.
+_FEW_MEMBERS = 8
 
 
 @dataclass
@@ -95,10 +99,14 @@ class TickStats:
     solve_time_max_s: float = 0.0
     solve_time_hist: np.ndarray = field(default_factory=lambda: np.zeros(len(_SOLVE_BINS_S) + 1, np.int64))
 
-    def add(self, info: StepInfo) -> None:
+    def add(self, info: StepInfo) -> int:
+        """Count one control step; returns how many members fell back (``STATUS_FALLBACK``)."""
         self.control_steps += 1
-        self.status_counts += np.bincount(np.asarray(info.status) - STATUS_NONE, minlength=4)[:4]
-        ran = np.asarray(info.status) != STATUS_NONE
+        status = np.asarray(info.status)
+        if status.shape[0] <= _FEW_MEMBERS:
+            return self._add_few(status.tolist(), info)
+        self.status_counts += np.bincount(status - STATUS_NONE, minlength=4)[:4]
+        ran = status != STATUS_NONE
         if ran.any():
             it = np.asarray(info.iterations)[ran]
             self.iterations_sum += float(it.sum())
@@ -107,6 +115,31 @@ class TickStats:
             self.solve_time_sum_s += float(st.sum())
             self.solve_time_max_s = max(self.solve_time_max_s, float(st.max()))
             np.add.at(self.solve_time_hist, np.searchsorted(_SOLVE_BINS_S, st), 1)
+        return int((status == STATUS_FALLBACK).sum())
+
+    def _add_few(self, status: list[int], info: StepInfo) -> int:
+        # The same counts on Python numbers (a few members: numpy's cost per call dominates).
+        counts = self.status_counts
+        fallbacks = 0
+        if status.count(STATUS_NONE) == len(status):
+            counts[0] += len(status)
+            return 0
+        iterations = np.asarray(info.iterations).tolist()
+        times = np.asarray(info.solve_time_s, dtype=float).tolist()
+        hist = self.solve_time_hist
+        for s, it, st in zip(status, iterations, times, strict=True):
+            counts[s - STATUS_NONE] += 1
+            if s == STATUS_NONE:
+                continue
+            fallbacks += s == STATUS_FALLBACK
+            self.iterations_sum += it
+            if it > self.iterations_max:
+                self.iterations_max = int(it)
+            self.solve_time_sum_s += st
+            if st > self.solve_time_max_s:
+                self.solve_time_max_s = st
+            hist[bisect.bisect_left(_SOLVE_BINS_LIST, st)] += 1  # np.searchsorted (side "left")
+        return fallbacks
 
     def as_dict(self) -> dict:
         from uav_jsbsim.sim.metrics import STATUS_NAMES
@@ -261,6 +294,7 @@ class Simulation:
         self._member_index = np.arange(n)
         stats = TickStats()
         fallback_run = np.zeros(n, dtype=int)
+        fallback_counting = False  # True while some member's fallback_run is not zero
         ending: Ending | None = None
         tb = ""
         k = 0
@@ -278,8 +312,10 @@ class Simulation:
                     ref = self.references.update(k, t, x)
                     if k % self.control_every == 0:
                         u, info = self.controller.step(t, x, ref)
-                        stats.add(info)
-                        fallback_run = np.where(info.status == STATUS_FALLBACK, fallback_run + 1, 0)
+                        fallbacks = stats.add(info)
+                        if fallbacks or fallback_counting:  # else it stays all zeros
+                            fallback_run = np.where(info.status == STATUS_FALLBACK, fallback_run + 1, 0)
+                            fallback_counting = fallbacks > 0
                     if self.logger is None:
                         self.logger = self.logger_factory(self._schema(ref, info))
                     if k % self.log_every == 0 or k == self.n_steps:

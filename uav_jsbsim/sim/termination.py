@@ -71,7 +71,10 @@ def diverged(tick: Tick) -> Ending | None:
     """A state that is not finite, or an airspeed outside :data:`AIRSPEED_SANE_M_S`."""
     x = tick.x
     lo, hi = AIRSPEED_SANE_M_S
-    bad = ~np.all(np.isfinite(x), axis=1) | (x[:, VT] <= lo) | (x[:, VT] > hi)
+    vt = x[:, VT]
+    if np.isfinite(x).all() and vt.min() > lo and vt.max() <= hi:  # the usual tick, in 4 numpy calls
+        return None
+    bad = ~np.all(np.isfinite(x), axis=1) | (vt <= lo) | (vt > hi)
     if not bad.any():
         return None
     i = int(np.flatnonzero(bad)[0])
@@ -84,15 +87,18 @@ def diverged(tick: Tick) -> Ending | None:
 
 def crashed(tick: Tick, *, z_floor_m: float) -> Ending | None:
     """A member at or below the terrain (``z >= z_floor_m``, NED down)."""
-    hit = tick.x[:, Z] >= z_floor_m
-    if not hit.any():
+    z = tick.x[:, Z]
+    if z.max() < z_floor_m:  # no member down there (with a NaN, the full check below)
         return None
+    hit = z >= z_floor_m
     i = int(np.flatnonzero(hit)[0])
     return Ending(ExitStatus.CRASHED, f"member {tick.names[i]} reached the ground at t = {tick.t_s:.3f} s")
 
 
 def solver_failure(tick: Tick, *, max_consecutive: int) -> Ending | None:
     """``max_consecutive`` fallback MPC solves in a row for one member."""
+    if max_consecutive > 0 and not tick.fallback_run.any():
+        return None
     worst = int(np.argmax(tick.fallback_run))
     if tick.fallback_run[worst] < max_consecutive:
         return None
