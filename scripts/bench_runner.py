@@ -1,22 +1,33 @@
 """Closed-loop cost of a swarm mission, as a multiple of raw JSBSim stepping.
 
-What is measured: :func:`uav_jsbsim.sim.runner.run_mission` (``progress=False,
-plots=False``) on a ``missions/swarm.toml``-like mission built in code: a
+What is measured: the run loop (:meth:`uav_jsbsim.sim.loop.Simulation.run` of
+the simulation :func:`uav_jsbsim.sim.assemble.assemble` builds, the log written
+to memory) of two kinds of mission:
+
+1. ``missions/formation_obstacle.toml`` itself (the paper's two-UAV formation
+   with the obstacle, DI + MPC, guidance every 4 steps, log every 20), its
+   first ``--formation-duration`` seconds on JSBSim: the real-time factor and
+   the loop cost as a multiple of raw JSBSim stepping of the same two aircraft;
+2. a ``missions/swarm.toml``-like mission built in code: a
 leader on the swarm mission's waypoints and F followers in a grid of slots
 behind it (50 m apart, in the leader's heading frame), DI + MPC (horizon 10),
 LOS guidance and the formation/avoidance laws every 4 steps, the swarm's two
 obstacles, logging every 20 steps, ``--duration`` simulated seconds (default
 10 s) at dt = 0.005 s, flown once on the JSBSim backend and once on the twin
-backend (AB2). With F followers there are N = F + 1 members.
+backend (AB2). With F followers there are N = F + 1 members (N = 1: the leader
+alone).
+
+Times are this process's CPU time (``time.process_time``): on a shared machine
+the wall clock also counts the time spent waiting for a core.
 
 Columns (medians over ``--reps`` repetitions; every repetition flies every F
 on both backends, each F preceded by its baseline, so the runs are
 interleaved):
 
-``wall/sim``
-    wall seconds of the run loop (``RunResult.wall_time_s``: from the first
-    tick to the last, logging included) per simulated second; below 1 is faster
-    than real time.
+``cpu/sim``
+    CPU seconds of the run loop (from the first tick to the last, logging
+    included) per simulated second; below 1 is faster than real time (``RTF``
+    is its inverse, the real-time factor).
 ``us/mstep``
     the same loop time per member-step, microseconds.
 ``raw us``
@@ -30,8 +41,8 @@ interleaved):
     of the loop spent in JSBSim proper. For the twin it compares the whole
     Python loop with what JSBSim alone would have cost.
 ``setup s``
-    ``run_mission`` call time minus the loop (backend construction, trims,
-    controller set-up, summary writing), per run; not in the ratios.
+    ``assemble`` time (backend construction, trims, controller set-up), per
+    run; not in the ratios.
 
 Below the table the loop time per tick is fitted as ``a + b N``: ``a`` is the
 fixed cost of a tick whatever the member count (Python and numpy call
@@ -41,14 +52,14 @@ closed-loop overhead factor). ``spread`` is the larger (max - min) / median of
 the run's and the baseline's repetitions: a hint of how noisy the machine was.
 
 Absolute times depend on the (shared, noisy) machine; read the ratios.
-``--profile`` adds a cProfile breakdown of one run with F = 20 followers on
-each backend (top 10 functions by own time); profiling inflates Python-heavy
+``--profile`` adds a cProfile breakdown of one run of the formation mission
+and one with F = 20 followers on each backend (top 10 functions by own time); profiling inflates Python-heavy
 code, so use it for where the time goes, not for how much.
 
 Usage::
 
-    python scripts/bench_runner.py             # F = 2 6 20 50, 10 s missions, < 2 min on 2 cores
-    python scripts/bench_runner.py --quick     # F = 2 6 20, 2 s missions, < 30 s
+    python scripts/bench_runner.py             # N = 1 2 8 32 64, 5 s missions, a few minutes on 2 cores
+    python scripts/bench_runner.py --quick     # N = 1 2 8 64, 2 s missions
     python scripts/bench_runner.py --profile   # also where the time goes at F = 20
 """
 
@@ -61,22 +72,24 @@ import os
 import pstats
 import statistics
 import sys
-import tempfile
-import time
 from pathlib import Path
 
 os.environ["JSBSIM_DEBUG"] = "0"  # before jsbsim is imported anywhere
 sys.path.insert(0, str(Path(__file__).resolve().parent))  # bench_stepping, next to this file
 
+import io
+
 import numpy as np
-from bench_stepping import DT_S, RawJSBSim, initial_conditions, level_trims, timed
+from bench_stepping import CLOCK, DT_S, RawJSBSim, initial_conditions, level_trims, timed
 
 from uav_jsbsim.backends.jsbsim_backend import quiet_jsbsim
-from uav_jsbsim.mission import Mission, mission_from_dict
-from uav_jsbsim.sim.runner import run_mission
+from uav_jsbsim.mission import Mission, load_mission, mission_from_dict
+from uav_jsbsim.paths import missions_dir
+from uav_jsbsim.sim.assemble import assemble
 
-FULL_FOLLOWERS = (2, 6, 20, 50)
-QUICK_FOLLOWERS = (2, 6, 20)
+FULL_FOLLOWERS = (0, 1, 7, 31, 63)  # N = 1, 2, 8, 32, 64
+QUICK_FOLLOWERS = (0, 1, 7, 63)
+FORMATION = "missions/formation_obstacle.toml"
 PROFILE_FOLLOWERS = 20
 SLOT_SPACING_M = 50.0
 BACKENDS = ("jsbsim", "twin")
@@ -124,12 +137,15 @@ def swarm_mission(n_followers: int, backend: str, duration_s: float) -> Mission:
 
 
 def fly(mission: Mission) -> tuple[float, float, int, str]:
-    """Run a mission in a temporary folder: (loop wall s, call wall s, steps, status)."""
-    with tempfile.TemporaryDirectory(prefix="bench_runner_") as out:
-        t0 = time.perf_counter()
-        res = run_mission(mission, out, progress=False, plots=False)
-        call = time.perf_counter() - t0
-    return res.wall_time_s, call, res.steps, res.status.value
+    """Assemble and fly a mission, the log into memory: (loop CPU s, setup CPU s, steps, status)."""
+    t0 = CLOCK()
+    sim, _ = assemble(mission, None, log_stream=io.StringIO())
+    t1 = CLOCK()
+    out = sim.run()
+    loop = CLOCK() - t1
+    if out.traceback:
+        raise RuntimeError(out.traceback)
+    return loop, t1 - t0, out.steps, out.status.value
 
 
 def raw_per_member_step(raw: RawJSBSim, x0, u0, steps: int) -> float:
@@ -160,9 +176,9 @@ def measure(followers, duration_s: float, reps: int) -> list[dict]:
         for nf, (raw, x0, u0, missions) in setups.items():
             raw_s[nf].append(raw_per_member_step(raw, x0, u0, RAW_STEPS))
             for b in BACKENDS:
-                wall, call, k, st = fly(missions[b])
-                loop[nf, b].append(wall / (k * (nf + 1)))
-                setup[nf, b].append(call - wall)
+                cpu, set_up, k, st = fly(missions[b])
+                loop[nf, b].append(cpu / (k * (nf + 1)))
+                setup[nf, b].append(set_up)
                 steps[nf, b] = k
                 status[nf, b].add(st)
     rows = []
@@ -179,7 +195,7 @@ def measure(followers, duration_s: float, reps: int) -> list[dict]:
                     "steps": steps[nf, b],
                     "status": ",".join(sorted(status[nf, b])),
                     "per_member_step_s": per,
-                    "wall_per_sim_s": per * n / DT_S,
+                    "cpu_per_sim_s": per * n / DT_S,
                     "raw_s": raw_med,
                     "ratio": per / raw_med,
                     "setup_s": statistics.median(setup[nf, b]),
@@ -190,14 +206,48 @@ def measure(followers, duration_s: float, reps: int) -> list[dict]:
     return rows
 
 
+def formation_mission(duration_s: float) -> Mission:
+    return load_mission(missions_dir() / "formation_obstacle.toml", [f"sim.duration_s={duration_s}"])
+
+
+def measure_formation(duration_s: float, reps: int) -> dict:
+    """The formation mission's loop CPU per tick and RTF, beside raw JSBSim stepping of its 2 aircraft."""
+    mission = formation_mission(duration_s)
+    n = mission.n_members
+    raw = RawJSBSim(n, DT_S)
+    x0, u0 = initial_conditions(n, level_trims()[0])
+    raw_per_member_step(raw, x0, u0, 20)  # warm-up
+    loops, raws, status = [], [], set()
+    for _ in range(reps):
+        raws.append(raw_per_member_step(raw, x0, u0, RAW_STEPS) * n)
+        cpu, _, k, st = fly(mission)
+        loops.append(cpu / k)
+        status.add(st)
+    tick, raw_tick = statistics.median(loops), statistics.median(raws)
+    return {"n": n, "tick_s": tick, "raw_tick_s": raw_tick, "ratio": tick / raw_tick, "rtf": DT_S / tick,
+            "status": ",".join(sorted(status)), "spread": (max(loops) - min(loops)) / tick}  # fmt: skip
+
+
+def print_formation(r: dict, duration_s: float, reps: int) -> None:
+    print(
+        f"{FORMATION} on JSBSim, first {duration_s:g} s (N = {r['n']}, DI + MPC, guidance every 4 steps, "
+        f"log every 20), median of {reps} reps, CPU time:"
+    )
+    print(
+        f"  closed loop {r['tick_s'] * 1e6:.1f} us per tick = {r['rtf']:.1f}x real time; raw JSBSim stepping "
+        f"of the same {r['n']} aircraft {r['raw_tick_s'] * 1e6:.1f} us per tick; closed loop / raw = "
+        f"{r['ratio']:.1f}x (spread {100 * r['spread']:.0f}%, status {r['status']})\n"
+    )
+
+
 def print_table(rows: list[dict], duration_s: float, reps: int) -> None:
     print(
-        f"Closed loop (run_mission, DI + MPC horizon 10, guidance every 4 steps, log every 20), "
+        f"Swarm closed loop (DI + MPC horizon 10, guidance every 4 steps, log every 20), "
         f"{duration_s:g} s missions at dt = {DT_S} s, median of {reps} reps"
     )
     print("x raw = closed-loop us per member-step / raw JSBSim stepping of the same N (same run)\n")
     head = (
-        f"{'F':>3} {'N':>3} {'backend':>7} {'wall/sim':>8} {'us/mstep':>9} {'raw us':>7} {'x raw':>6} "
+        f"{'F':>3} {'N':>3} {'backend':>7} {'cpu/sim':>8} {'us/mstep':>9} {'raw us':>7} {'x raw':>6} "
         f"{'raw share':>9} {'setup s':>7} {'spread':>6} {'status':>9}"
     )
     print(head)
@@ -206,7 +256,7 @@ def print_table(rows: list[dict], duration_s: float, reps: int) -> None:
         share = f"{100 / r['ratio']:>8.1f}%" if r["backend"] == "jsbsim" else f"{'-':>9}"
         spread = max(r["spread"], r["raw_spread"])
         print(
-            f"{r['followers']:>3} {r['n']:>3} {r['backend']:>7} {r['wall_per_sim_s']:>8.3f} "
+            f"{r['followers']:>3} {r['n']:>3} {r['backend']:>7} {r['cpu_per_sim_s']:>8.3f} "
             f"{r['per_member_step_s'] * 1e6:>9.1f} {r['raw_s'] * 1e6:>7.2f} {r['ratio']:>6.1f} "
             f"{share} {r['setup_s']:>7.2f} {100 * spread:>5.0f}% {r['status']:>9}"
         )
@@ -243,13 +293,14 @@ def _where(filename: str, lineno: int, func: str) -> str:
 _PARTS = (
     ("backend.step (physics + state I/O)", "backends/{backend}_backend.py", "step"),
     ("controller.step (DI + MPC)", "uav_jsbsim/control/", "step"),
-    ("references (guidance + formation laws)", "uav_jsbsim/sim/runner.py", "update"),
-    ("logging (_log rows + CSV flush)", "uav_jsbsim/sim/runner.py", "_log"),
+    ("references (guidance + formation laws)", "uav_jsbsim/sim/references.py", "update"),
+    ("logging (_log rows + CSV flush)", "uav_jsbsim/sim/loop.py", "_log"),
     ("", "uav_jsbsim/sim/logger.py", "flush"),
-    ("setup (backend, trims, controller)", "uav_jsbsim/sim/runner.py", "build_backend"),
-    ("", "uav_jsbsim/sim/runner.py", "initial_conditions"),
-    ("", "uav_jsbsim/sim/wiring.py", "controller_for_mission"),
-    ("summary (write_outputs)", "uav_jsbsim/sim/summary.py", "write_outputs"),
+    ("tick bookkeeping (TickStats.add)", "uav_jsbsim/sim/loop.py", "add"),
+    ("exit checks", "uav_jsbsim/sim/termination.py", "diverged"),
+    ("", "uav_jsbsim/sim/termination.py", "crashed"),
+    ("", "uav_jsbsim/sim/termination.py", "solver_failure"),
+    ("", "uav_jsbsim/sim/termination.py", "__call__"),
 )
 
 
@@ -266,47 +317,53 @@ def _breakdown(st: pstats.Stats, backend: str, total: float) -> list[tuple[str, 
             out.append([label, ct])
         else:
             out[-1][1] += ct
-    out.append(["rest of run_mission (loop checks, arrays)", total - sum(ct for _, ct in out)])
+    out.append(["rest of the loop (Simulation.run itself)", total - sum(ct for _, ct in out)])
     return [(label, ct) for label, ct in out]
 
 
-def profile(duration_s: float, top: int = 10) -> None:
+def _profile_one(label: str, mission: Mission, backend: str, top: int) -> None:
+    """cProfile the run loop of ``mission`` (assembled outside the profile): top functions and the parts."""
+    fly(mission)  # warm-up (imports, caches)
+    sim, _ = assemble(mission, None, log_stream=io.StringIO())
+    prof = cProfile.Profile()
+    prof.enable()
+    out = sim.run()
+    prof.disable()
+    st = pstats.Stats(prof)
+    total = st.total_tt
+    print(f"\ncProfile, {label}, {out.steps} steps: {total:.2f} s profiled (run loop); top {top} by own time")
+    head = f"{'tottime s':>9} {'share':>6} {'ncalls':>9} {'us/call':>8} {'cumtime s':>9}  function"
+    print(head)
+    print("-" * 100)
+    entries = sorted(st.stats.items(), key=lambda kv: kv[1][2], reverse=True)[:top]
+    for (filename, lineno, func), (_cc, nc, tt, ct, _callers) in entries:
+        print(
+            f"{tt:>9.3f} {100 * tt / total:>5.1f}% {nc:>9} {1e6 * tt / nc:>8.2f} {ct:>9.3f}  "
+            f"{_where(filename, lineno, func)}"
+        )
+    print(f"\nwhere the time goes (cumulative, share of the {total:.2f} s loop):")
+    for part, ct in _breakdown(st, backend, total):
+        print(f"  {ct:>7.3f} s {100 * ct / total:>5.1f}%  {part}")
+
+
+def profile(duration_s: float, formation_duration_s: float, top: int = 10) -> None:
+    _profile_one(f"{FORMATION} on JSBSim (N = 2)", formation_mission(formation_duration_s), "jsbsim", top)
     n = PROFILE_FOLLOWERS + 1
     for b in BACKENDS:
         mission = swarm_mission(PROFILE_FOLLOWERS, b, duration_s)
-        fly(mission)  # warm-up (imports, caches)
-        prof = cProfile.Profile()
-        with tempfile.TemporaryDirectory(prefix="bench_runner_prof_") as out:
-            prof.enable()
-            res = run_mission(mission, out, progress=False, plots=False)
-            prof.disable()
-        st = pstats.Stats(prof)
-        total = st.total_tt
-        print(
-            f"\ncProfile, {b} backend, F = {PROFILE_FOLLOWERS} followers (N = {n}), {res.steps} steps: "
-            f"{total:.2f} s profiled (whole run_mission call, setup and summary included); "
-            f"top {top} by own time"
-        )
-        head = f"{'tottime s':>9} {'share':>6} {'ncalls':>9} {'us/call':>8} {'cumtime s':>9}  function"
-        print(head)
-        print("-" * 100)
-        entries = sorted(st.stats.items(), key=lambda kv: kv[1][2], reverse=True)[:top]
-        for (filename, lineno, func), (_cc, nc, tt, ct, _callers) in entries:
-            print(
-                f"{tt:>9.3f} {100 * tt / total:>5.1f}% {nc:>9} {1e6 * tt / nc:>8.2f} {ct:>9.3f}  "
-                f"{_where(filename, lineno, func)}"
-            )
-        call = max(v[3] for (f, _l, fn), v in st.stats.items() if fn == "run_mission")
-        print(f"\nwhere the time goes (cumulative, share of the {call:.2f} s run_mission call):")
-        for label, ct in _breakdown(st, b, call):
-            print(f"  {ct:>7.3f} s {100 * ct / call:>5.1f}%  {label}")
+        _profile_one(f"swarm, {b} backend, F = {PROFILE_FOLLOWERS} followers (N = {n})", mission, b, top)
 
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--quick", action="store_true", help=f"F in {QUICK_FOLLOWERS}, 2 s missions, 3 reps")
+    ap.add_argument(
+        "--formation-duration",
+        type=float,
+        help="simulated seconds of the formation mission (default 20, quick 5)",
+    )
     ap.add_argument("--followers", type=int, nargs="+", help=f"follower counts (default {FULL_FOLLOWERS})")
-    ap.add_argument("--duration", type=float, help="simulated seconds per run (default 10, quick 2)")
+    ap.add_argument("--duration", type=float, help="simulated seconds per swarm run (default 5, quick 2)")
     ap.add_argument("--reps", type=int, default=3, help="repetitions, median reported (default 3)")
     ap.add_argument(
         "--profile", action="store_true", help=f"cProfile one run per backend at F = {PROFILE_FOLLOWERS}"
@@ -314,11 +371,13 @@ def main() -> None:
     args = ap.parse_args()
     quiet_jsbsim()
     followers = tuple(args.followers or (QUICK_FOLLOWERS if args.quick else FULL_FOLLOWERS))
-    duration = args.duration or (2.0 if args.quick else 10.0)
+    duration = args.duration or (2.0 if args.quick else 5.0)
+    fdur = args.formation_duration or (5.0 if args.quick else 20.0)
+    print_formation(measure_formation(fdur, args.reps), fdur, args.reps)
     rows = measure(followers, duration, args.reps)
     print_table(rows, duration, args.reps)
     if args.profile:
-        profile(duration)
+        profile(duration, fdur)
 
 
 if __name__ == "__main__":

@@ -22,7 +22,8 @@ level for the whole measurement):
 Every path is timed for ``--steps`` steps, ``--reps`` times, all paths and
 all N interleaved within each repetition (a slow spell of the machine hits
 them alike); the table shows the median of the repetitions. Times are
-microseconds per member-step (wall time of a step divided by N). Read the
+microseconds of CPU time per member-step (the process's CPU time of a step
+divided by N: on a shared machine the wall clock also counts waiting for a core). Read the
 ratios, not the absolute numbers (the machine is shared): ``backend/raw`` is
 the harness overhead of the JSBSim backend (1.0 = free), ``ab2/raw`` and
 ``rk4/raw`` what the Python twin costs relative to JSBSim (below 1 = the twin
@@ -38,8 +39,8 @@ level.
 
 Usage::
 
-    python scripts/bench_stepping.py            # N = 1 2 6 20 50 100, < 2 min on 2 cores
-    python scripts/bench_stepping.py --quick    # N = 1 6 50, fewer steps, < 30 s
+    python scripts/bench_stepping.py            # N = 1 2 8 32 64, < 2 min on 2 cores
+    python scripts/bench_stepping.py --quick    # N = 1 8 64, fewer steps, < 30 s
 """
 
 from __future__ import annotations
@@ -73,8 +74,8 @@ DT_S = 0.005
 AIRSPEED_M_S = 25.0
 Z_DOWN_M = -50.0
 SPACING_M = 100.0  # members side by side, 100 m apart in east
-FULL_NS = (1, 2, 6, 20, 50, 100)
-QUICK_NS = (1, 6, 50)
+FULL_NS = (1, 2, 8, 32, 64)
+QUICK_NS = (1, 8, 64)
 PATHS = ("raw", "backend", "twin-ab2", "twin-rk4")
 
 
@@ -130,14 +131,19 @@ def initial_conditions(n: int, tr: Trim) -> tuple[np.ndarray, np.ndarray]:
     return x0, u0
 
 
+#: The clock of every measurement: this process's CPU time. On a shared machine the wall
+#: clock also counts the time spent waiting for a core, which hits every path differently.
+CLOCK = time.process_time
+
+
 def timed(fn: Callable[[], None]) -> float:
-    """Wall time (s) of ``fn()`` with the garbage collector off (as timeit does)."""
+    """CPU time (s) of ``fn()`` (:data:`CLOCK`) with the garbage collector off (as timeit does)."""
     gc_was_on = gc.isenabled()
     gc.disable()
     try:
-        t0 = time.perf_counter()
+        t0 = CLOCK()
         fn()
-        return time.perf_counter() - t0
+        return CLOCK() - t0
     finally:
         if gc_was_on:
             gc.enable()
@@ -216,9 +222,7 @@ def measure(ns, steps: int, reps: int, warmup: int = 20) -> tuple[dict, dict, di
 
 def print_tables(ns, med: dict, spread: dict, checks: dict, steps: int, reps: int) -> None:
     us = 1e6
-    print(
-        f"Per-member-step wall time, dt = {DT_S} s, {steps} steps x {reps} reps (median), level trim flight"
-    )
+    print(f"Per-member-step CPU time, dt = {DT_S} s, {steps} steps x {reps} reps (median), level trim flight")
     print("ratios against raw JSBSim stepping of the same N, measured in this run\n")
     head = (
         f"{'N':>4} {'raw us':>8} {'backend us':>10} {'ab2 us':>8} {'rk4 us':>8} "

@@ -13,17 +13,20 @@ All functions accept ``(N, 12)`` states and ``(N, 4)`` commands and broadcast
 parameters of shape ``()`` or ``(N,)``.
 
 Speed: the controllers call these functions several times per tick for a
-handful of members, where numpy's fixed cost per operation (~0.25 us), not the
+handful of members, where numpy's fixed cost per operation (~0.5 us), not the
 arithmetic, is the bill. So the equations are written once, in private
 functions on "rows": (N,) arrays with one value per member or, for a few
-members, the numpy scalars of one member at a time (an operation on np.float64
-costs ~40 ns). They take the sines and cosines of all angles in one call,
-assemble outputs by assignment (no ``np.stack``, ``einsum`` or ``np.clip``) and
-read every number from a per-``AircraftParams`` cache, in the operand type
-numpy handles fastest for the row type (see :class:`_Constants`). Every
-expression keeps the operand order of the formula it codes (squares are
-written ``x * x``, which is what numpy computes for ``x ** 2`` on arrays), so
-the speed-up changed no bit of the results.
+members, the Python floats of one member at a time (a float operation costs
+~20 ns). They take the sines and cosines of all angles in one call, assemble
+outputs by assignment (no ``np.stack``, ``einsum`` or ``np.clip``) and read
+every number and function from a per-``AircraftParams`` cache in the row
+type's flavour (see :class:`_Constants`): float rows still call numpy's own
+transcendentals (``exp``, ``tan``, ``sin``, ``cos``; on some CPUs numpy's are
+SIMD code whose last bit differs from the C library's), +, -, *, / and sqrt
+are correctly rounded in both. Every expression keeps the operand order of the
+formula it codes (squares are written ``x * x``, which is what numpy computes
+for ``x ** 2`` on arrays), so the row types give the same bits
+(``tests/test_fast_paths.py``, ``tests/test_twin_speedup.py``).
 """
 
 from __future__ import annotations
