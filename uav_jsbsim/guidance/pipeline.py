@@ -86,9 +86,9 @@ from uav_jsbsim.guidance.swarm import (
     repulsion_airspeed_m_s,
     repulsion_course_rate_rad_s,
 )
-from uav_jsbsim.guidance.waypoints import WaypointManager
+from uav_jsbsim.guidance.waypoints import WaypointManager, WaypointSnapshot
 from uav_jsbsim.model.atmosphere import G0_M_S2
-from uav_jsbsim.state import POS, PSI, VT, Z, as_members, velocity_ned_m_s
+from uav_jsbsim.state import PHI, POS, PSI, RATES, THETA, VT, Z, as_members, velocity_ned_m_s
 
 __all__ = [
     "LAW_ALIGNMENT",
@@ -102,8 +102,13 @@ __all__ = [
     "GuidanceOutput",
     "follower_targets",
     "formation_commands",
+    "hold_rates",
+    "kinematic_step",
     "leader_tree",
 ]
+
+#: Default spacing (s) of the law evaluations of :meth:`FormationGuidance.preview_rates`.
+PREVIEW_STEP_S = 0.25
 
 #: Bits of the ``active_laws`` diagnostic.
 LAW_REPULSION = 1
@@ -569,6 +574,8 @@ class FormationGuidance:
         self.airspeed_m_s = None if self._mission_airspeed is None else self._mission_airspeed.copy()
         self.altitude_hold = AltitudeHold(n, self.los_params)
         self._last_t: float | None = None
+        # (t, x, rates) of the last step: column 0 of a preview right after it
+        self._last_step: tuple[float, np.ndarray, np.ndarray] | None = None
 
     @property
     def n_members(self) -> int:
@@ -579,6 +586,7 @@ class FormationGuidance:
         self.waypoints.reset()
         self.altitude_hold.reset()
         self._last_t = None
+        self._last_step = None
         self.airspeed_m_s = None if self._mission_airspeed is None else self._mission_airspeed.copy()
 
     def step(self, t_s: float, x: np.ndarray) -> GuidanceOutput:
@@ -586,6 +594,28 @@ class FormationGuidance:
         x = as_members(x, 12)
         if x.shape[0] != self.n_members:
             raise ValueError(f"x has {x.shape[0]} rows for {self.n_members} members")
+        target, los, form = self._evaluate(t_s, x)
+        self._last_step = (float(t_s), x.copy(), form.rates_rad_s.copy())
+        diagnostics: dict[str, np.ndarray] = {
+            "wp_index": self.waypoints.index.copy(),
+            "wp_finished": self.waypoints.finished.copy(),
+            "target_x_m": target[:, 0],
+            "target_y_m": target[:, 1],
+            "target_z_m": target[:, 2],
+            **los.log_columns(),
+            **form.diagnostics,
+        }
+        return GuidanceOutput(
+            rates_rad_s=form.rates_rad_s,
+            airspeed_m_s=form.airspeed_m_s,
+            target_ned_m=target,
+            los=los,
+            formation=form,
+            diagnostics=diagnostics,
+        )
+
+    def _evaluate(self, t_s: float, x: np.ndarray) -> tuple[np.ndarray, LOSCommand, FormationOutput]:
+        """One tick of the laws: advances the waypoint manager and the integrators to ``t_s``."""
         if self.airspeed_m_s is None:
             self.airspeed_m_s = x[:, VT].copy()
         fp = self.formation_params
@@ -610,20 +640,185 @@ class FormationGuidance:
             obstacles_ned_m=self.obstacles_ned_m,
             obstacle_radius_m=self.obstacle_radius_m,
         )
-        diagnostics: dict[str, np.ndarray] = {
-            "wp_index": self.waypoints.index.copy(),
-            "wp_finished": self.waypoints.finished.copy(),
-            "target_x_m": target[:, 0],
-            "target_y_m": target[:, 1],
-            "target_z_m": target[:, 2],
-            **los.log_columns(),
-            **form.diagnostics,
-        }
-        return GuidanceOutput(
-            rates_rad_s=form.rates_rad_s,
-            airspeed_m_s=form.airspeed_m_s,
-            target_ned_m=target,
-            los=los,
-            formation=form,
-            diagnostics=diagnostics,
+        return target, los, form
+
+    def preview_rates(
+        self, t_s: float, x: np.ndarray, n_steps: int, ts_s: float, *, step_s: float = PREVIEW_STEP_S
+    ) -> np.ndarray:
+        """Body-rate commands the guidance will give over the next ``n_steps`` samples of ``ts_s``.
+
+        The path preview of the MPC: the whole pipeline (waypoint switching,
+        LOS, formation and avoidance laws, for all members at once) is rolled
+        forward from the states ``x`` at ``t_s`` on a kinematic model of the
+        aircraft, so that a coming waypoint switch or avoidance turn is in the
+        reference before the aircraft gets there.
+
+        Prediction model (:func:`kinematic_step`): every member tracks the
+        commanded body rates exactly (rigid-body Euler kinematics), flies at its
+        present airspeed, angle of attack and sideslip (held), in still air.
+        The laws are evaluated on a grid of absolute times (multiples of
+        ``step_s``, so that consecutive previews agree) and at every predicted
+        waypoint switch, located by bisection on the predicted path to within
+        ``ts_s``; between evaluations the commands are interpolated linearly,
+        and a switch is a step at its predicted time (as the guidance's own
+        command steps when the target changes).
+
+        Limits: the real rate loop lags its command (about 1/20 s with the
+        default MPC/DI gains) and the airspeed follows its reference slowly, so
+        the predicted path runs slightly ahead of the flown one; wind, gusts
+        and the airspeed changes of slot keeping are not predicted; changes of
+        the laws other than waypoint switches (an obstacle trigger, a follower's
+        slot corrections) are resolved to ``step_s``. The prediction is only as
+        good as the horizon is short compared with the guidance's own time
+        constants (1/K_N = 2 s, the roll loop 1/k_phi = 0.5 s): for a 1 s
+        horizon (n_h = 200 at 5 ms) it is close, for horizons of many seconds
+        it is a rough guess.
+
+        The method is pure as seen from outside: the waypoint manager, the
+        altitude integrators and every other piece of state are saved and put
+        back, so the flight records are untouched and :meth:`step` continues
+        as if it had not been called. Column 0 is the command for ``x`` at
+        ``t_s`` (what :meth:`step` at ``t_s`` returns; when :meth:`step` was
+        just called with the same ``t_s`` and ``x`` its result is reused).
+
+        Parameters
+        ----------
+        t_s : time of ``x`` (s)
+        x : (N, 12) states
+        n_steps : number of future samples H (>= 0)
+        ts_s : spacing of the samples (s), > 0 (the MPC's prediction step)
+        step_s : spacing of the law evaluations of the roll-out (s), > 0. The
+            cost is about one pipeline evaluation per ``step_s`` of horizon (at
+            least one) plus one per predicted waypoint switch; the default
+            0.25 s is half the roll loop's time constant.
+
+        Returns
+        -------
+        (N, n_steps + 1, 3) body-rate commands [p, q, r] (rad/s) at
+        ``t_s + j ts_s``, j = 0 .. n_steps
+        """
+        x = as_members(x, 12)
+        if x.shape[0] != self.n_members:
+            raise ValueError(f"x has {x.shape[0]} rows for {self.n_members} members")
+        if isinstance(n_steps, bool) or int(n_steps) != n_steps or n_steps < 0:
+            raise ValueError(f"n_steps must be an integer >= 0, got {n_steps!r}")
+        if not (np.isfinite(ts_s) and ts_s > 0 and np.isfinite(step_s) and step_s > 0):
+            raise ValueError(f"ts_s and step_s must be positive (s), got {ts_s!r} and {step_s!r}")
+        n_steps = int(n_steps)
+        t_end = t_s + n_steps * ts_s
+        last = self._last_step
+        # right after step(t_s, x) the command of column 0 is known and the state is at t_s
+        fresh = last is not None and last[0] == t_s and np.array_equal(last[1], x)
+        saved = self._save_state()
+        try:
+            rates = last[2].copy() if fresh else self._evaluate(t_s, x)[2].rates_rad_s
+            times, samples = [float(t_s)], [rates]
+            t_c, x_c = float(t_s), x.copy()
+            # grid of absolute times; the first point at least a quarter step ahead
+            t_next = (math.floor(t_c / step_s + 0.25) + 1) * step_s
+            while t_c < t_end - 1e-12:
+                snap = self.waypoints.snapshot()
+                index0 = self.waypoints.index.copy()
+                x_n = kinematic_step(x_c, rates, t_next - t_c)
+                self.waypoints.update(t_next, x_n[:, POS])
+                t_n = t_next
+                if np.any(self.waypoints.index != index0):
+                    t_n = self._switch_time(snap, index0, t_c, x_c, rates, t_next, ts_s)
+                    x_n = kinematic_step(x_c, rates, t_n - t_c)
+                    times.append(t_n)  # the command holds up to the switch, then steps
+                    samples.append(rates)
+                self.waypoints.restore(snap)
+                rates = self._evaluate(t_n, x_n)[2].rates_rad_s
+                times.append(t_n)
+                samples.append(rates)
+                if t_n >= t_next - 1e-12:
+                    t_next += step_s
+                t_c, x_c = t_n, x_n
+        finally:
+            self._restore_state(saved)
+        times_a = np.asarray(times)
+        samples_a = np.asarray(samples)  # (S, N, 3)
+        tau = t_s + np.arange(n_steps + 1) * ts_s
+        if times_a.size == 1:
+            return np.repeat(samples_a[0][:, None, :], n_steps + 1, axis=1)
+        # linear interpolation; at a switch (two samples at one time) the later one from it on
+        hi = np.clip(np.searchsorted(times_a, tau, side="right"), 1, times_a.size - 1)
+        lo = hi - 1
+        span = times_a[hi] - times_a[lo]
+        w = np.where(span > 0, np.clip((tau - times_a[lo]) / np.where(span > 0, span, 1.0), 0.0, 1.0), 1.0)
+        out = samples_a[lo] * (1.0 - w[:, None, None]) + samples_a[hi] * w[:, None, None]
+        return out.transpose(1, 0, 2)
+
+    def _switch_time(
+        self,
+        snap: WaypointSnapshot,
+        index0: np.ndarray,
+        t_c: float,
+        x_c: np.ndarray,
+        rates: np.ndarray,
+        t_n: float,
+        tol_s: float,
+    ) -> float:
+        """Earliest time in (t_c, t_n] at which a member's waypoint switches (bisection, to tol_s)."""
+        lo, hi = t_c, t_n
+        while hi - lo > tol_s:
+            mid = 0.5 * (lo + hi)
+            self.waypoints.restore(snap)
+            self.waypoints.update(mid, kinematic_step(x_c, rates, mid - t_c)[:, POS])
+            if np.any(self.waypoints.index != index0):
+                hi = mid
+            else:
+                lo = mid
+        return hi
+
+    def _save_state(self) -> tuple:
+        return (
+            self.waypoints.snapshot(),
+            self.altitude_hold.integral_m_s.copy(),
+            self._last_t,
+            None if self.airspeed_m_s is None else self.airspeed_m_s.copy(),
         )
+
+    def _restore_state(self, saved: tuple) -> None:
+        wp, integral, last_t, airspeed = saved
+        self.waypoints.restore(wp)
+        self.altitude_hold.integral_m_s = integral
+        self._last_t = last_t
+        self.airspeed_m_s = airspeed
+
+
+def kinematic_step(x: np.ndarray, rates_rad_s: np.ndarray, dt_s: float) -> np.ndarray:
+    """The preview's prediction model: perfect rate tracking, airspeed, alpha and beta held, still air.
+
+    Advances the (N, 12) states by ``dt_s`` with the body rates held at
+    ``rates_rad_s`` (N, 3): the Euler angles by the rigid-body kinematics
+    (``phi_dot = p + (q sin phi + r cos phi) tan theta``, ``theta_dot = q cos
+    phi - r sin phi``, ``psi_dot = (q sin phi + r cos phi) / cos theta``), Heun's
+    method, and the position by the trapezoidal rule on the NED velocity. The
+    body-rate columns of the result are the held rates. Returns a new array.
+    """
+    x0 = np.asarray(x, dtype=float)
+    rates = np.asarray(rates_rad_s, dtype=float)
+
+    def euler_dot(xx: np.ndarray) -> np.ndarray:
+        p, q, r = rates[:, 0], rates[:, 1], rates[:, 2]
+        sf, cf = np.sin(xx[:, PHI]), np.cos(xx[:, PHI])
+        ct = np.cos(xx[:, THETA])
+        ct = np.where(np.abs(ct) < 1e-6, np.copysign(1e-6, ct), ct)
+        qr = q * sf + r * cf
+        return np.stack([p + qr * np.sin(xx[:, THETA]) / ct, q * cf - r * sf, qr / ct], axis=1)
+
+    x1 = x0.copy()
+    x1[:, RATES] = rates
+    k1 = euler_dot(x0)
+    x1[:, PHI : PSI + 1] = x0[:, PHI : PSI + 1] + dt_s * k1
+    k2 = euler_dot(x1)
+    x1[:, PHI : PSI + 1] = x0[:, PHI : PSI + 1] + 0.5 * dt_s * (k1 + k2)
+    x1[:, POS] = x0[:, POS] + 0.5 * dt_s * (velocity_ned_m_s(x0) + velocity_ned_m_s(x1))
+    return x1
+
+
+def hold_rates(rates_rad_s: np.ndarray, n_steps: int) -> np.ndarray:
+    """The ``"hold"`` preview: the present (N, 3) command repeated, (N, n_steps + 1, 3)."""
+    rates = np.asarray(rates_rad_s, dtype=float)
+    return np.repeat(rates[:, None, :], int(n_steps) + 1, axis=1)
