@@ -195,3 +195,23 @@ def test_compute_metrics_is_strict_json() -> None:
     assert out["separation"]["min_distance_m"] == pytest.approx(50.0)
     assert out["tracking"]["p_rad_s"]["1"]["rms"] is None
     assert "NaN" not in text
+
+
+def test_switch_response_lead_and_surface_steps() -> None:
+    """A roll rate that starts moving 0.2 s before the waypoint switch has a lead of 0.2 s."""
+    from uav_jsbsim.sim.metrics import switch_response_metrics
+
+    t = np.round(np.arange(0.0, 10.0, 0.01), 10)
+    p = np.where(t >= 4.8, 0.3 * (1.0 - np.exp(-(t - 4.8) / 0.3)), 0.0)  # onset 4.8 s
+    wp = np.where(t >= 5.0, 1, 0)  # switch at 5.0 s
+    ail = np.where(t >= 7.0, 0.01, 0.0)  # one step of 0.01 rad, inside the window
+    log = tidy(t, {0: line(t, (0, 0, 0), (25, 0, 0))}, p_rad_s={0: p}, wp_index={0: wp},
+               aileron_rad={0: ail}, elevator_rad={0: 0 * t}, rudder_rad={0: 0 * t})  # fmt: skip
+    r = switch_response_metrics(log)
+    assert r["t_switch_s"] == pytest.approx(5.0)
+    # 5 % of the peak deviation (0.3 (1 - e^-26.7) ~ 0.3) is reached 0.3 ln(1/0.95) = 0.0154 s after onset
+    assert r["lead_s"] == pytest.approx(0.2 - 0.02, abs=0.011)
+    assert r["max_surface_step_rad"]["aileron_rad"] == pytest.approx(0.01)
+    assert r["max_surface_step_rad"]["elevator_rad"] == 0.0
+    no_switch = tidy(t, {0: line(t, (0, 0, 0), (25, 0, 0))}, p_rad_s={0: p}, wp_index={0: 0 * wp})
+    assert switch_response_metrics(no_switch)["lead_s"] is None

@@ -26,18 +26,26 @@ def check_formation_obstacle(s, log, mission):
     m = s["metrics"]
     for member, rows in m["waypoints"].items():
         assert len(rows) == 3 and all(r["reached"] for r in rows), (member, rows)
+    for member, rows in m["waypoints"].items():
+        assert max(r["miss_distance_m"] for r in rows) <= 25.0, (member, rows)
     safety = mission.obstacles[0].safety_radius_m
     for rows in m["obstacles"]["per_member"].values():
-        assert rows[0]["min_clearance_m"] > safety
+        assert rows[0]["min_clearance_m"] >= safety  # every member clears the safety radius (60 m)
     # The avoidance law acted: the master came inside the 250 m trigger and left the straight line.
     master = log[log.member == 0]
     assert master.law_obstacle.astype(bool).any()
     assert m["obstacles"]["per_member"]["0"][0]["min_clearance_m"] < 250.0
     cross_track = np.abs(master.x_m - master.y_m) / np.sqrt(2.0)
     assert cross_track.max() > 60.0
-    # Never closer than the minimum separation; the formation re-forms after the obstacle.
-    assert m["separation"]["min_distance_m"] > 10.0
-    assert m["formation"]["1"]["final_m"] < 5.0
+    # The formation avoids as one body: members never closer than 35 m (slot distance 50 m), the slave
+    # within 25 m of its slot while anyone is inside the trigger distance, and back on it at the end.
+    assert m["separation"]["min_distance_m"] >= 35.0
+    obstacle = np.asarray(mission.obstacles[0].position_m)
+    d = np.linalg.norm(log[["x_m", "y_m", "z_m"]].to_numpy() - obstacle, axis=1)
+    near = pd.Series(d, index=log.t_s).groupby(level=0).min()
+    avoiding = log[(log.member == 1) & log.t_s.isin(near.index[near < 250.0])]
+    assert len(avoiding) > 50 and avoiding.slot_err_m.max() <= 25.0
+    assert m["formation"]["1"]["final_m"] <= 1.0
     end = log[log.t_s == log.t_s.max()].sort_values("member")
     gap = np.linalg.norm(end[["x_m", "y_m", "z_m"]].to_numpy()[0] - end[["x_m", "y_m", "z_m"]].to_numpy()[1])
     assert gap == pytest.approx(50.0, abs=5.0)

@@ -40,6 +40,7 @@ __all__ = [
     "per_member_geometry",
     "separation_metrics",
     "settling_time",
+    "switch_response_metrics",
     "tracking_metrics",
     "waypoint_metrics",
 ]
@@ -479,6 +480,74 @@ def mpc_metrics(log: pd.DataFrame) -> dict[str, Any]:
     }
     out["fallback_fraction"] = _f(np.mean(status[ran] == STATUS_FALLBACK)) if ran.any() else None
     return out
+
+
+SURFACE_COLUMNS = ("aileron_rad", "elevator_rad", "rudder_rad")
+
+
+def switch_response_metrics(
+    log: pd.DataFrame,
+    member: Any = 0,
+    *,
+    switch: int = 0,
+    signal: str = "p_rad_s",
+    fraction: float = 0.05,
+    before_s: float = 3.0,
+    after_s: float = 5.0,
+) -> dict[str, Any]:
+    """How early the response to a waypoint switch starts, and how large the surface steps are.
+
+    The switch time is the first logged time at which ``wp_index`` exceeds
+    ``switch``. The response is the deviation of ``signal`` from its value
+    ``before_s`` before the switch; its onset is the earliest time from which
+    the deviation stays at or above ``fraction`` of its peak (over the window
+    ``[t_switch - before_s, t_switch + after_s]``) up to the peak. ``lead_s =
+    t_switch - t_onset`` is positive when the response starts before the
+    switch (the MPC previewed it). The resolution is the logging interval.
+
+    Returns
+    -------
+    ``{"t_switch_s", "t_onset_s", "lead_s", "peak_deviation", "max_surface_step_rad",
+    "max_surface_step_after_1s_rad"}``; the steps are the largest change of each
+    surface command between two logged rows in the switch window, and over the
+    whole run after its first second (the very first command, from trim, cannot
+    be previewed). None values when the member never switches.
+    """
+    track = _member_track(log, member)
+    t = track["t_s"].to_numpy(float)
+    empty = {"t_switch_s": None, "t_onset_s": None, "lead_s": None, "peak_deviation": None,
+             "max_surface_step_rad": None, "max_surface_step_after_1s_rad": None}  # fmt: skip
+    if "wp_index" not in track or len(t) < 3:
+        return empty
+    switched = np.flatnonzero(track["wp_index"].to_numpy() > switch)
+    if not len(switched):
+        return empty
+    t_sw = float(t[switched[0]])
+    y = track[signal].to_numpy(float)
+    k0 = int(np.searchsorted(t, t_sw - before_s))
+    win = np.flatnonzero((t >= t[k0]) & (t <= t_sw + after_s))
+    dev = np.abs(y - y[k0])
+    k_peak = int(win[np.argmax(dev[win])])
+    peak = float(dev[k_peak])
+    k_on = k_peak
+    while k_on - 1 >= win[0] and dev[k_on - 1] >= fraction * peak:
+        k_on -= 1
+    steps = {}
+    steps_late = {}
+    for c in SURFACE_COLUMNS:
+        if c in track:
+            d = np.abs(np.diff(track[c].to_numpy(float)))
+            steps[c] = _f(d[win[:-1]].max()) if len(win) > 1 else None
+            late = t[1:] > t[0] + 1.0
+            steps_late[c] = _f(d[late].max()) if late.any() else None
+    return {
+        "t_switch_s": t_sw,
+        "t_onset_s": float(t[k_on]),
+        "lead_s": t_sw - float(t[k_on]),
+        "peak_deviation": peak,
+        "max_surface_step_rad": steps,
+        "max_surface_step_after_1s_rad": steps_late,
+    }
 
 
 def compute_metrics(

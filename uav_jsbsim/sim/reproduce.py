@@ -80,7 +80,7 @@ def _rows(key: str, s: dict) -> list[tuple[str, str, str]]:
     if "attitude" in s:
         for ax in ("phi", "theta", "beta"):
             a = s["attitude"][ax]
-            rows.append((f"{ax} steady error", f"{a['steady_error_rad']:.1e} rad", "< 0.01 rad (held)"))
+            rows.append((f"{ax} steady error", f"{a['steady_error_rad']:.1e} rad", "held (Figs. 10-11)"))
         comp = s.get("comparison", {})
         if "total_ise_rad2_s" in comp:
             tot = comp["total_ise_rad2_s"]

@@ -18,7 +18,8 @@ import pandas as pd
 from uav_jsbsim.mission import Mission, mission_to_toml_dict
 from uav_jsbsim.sim.metrics import compute_metrics, settling_time
 
-#: Band for "settled" and "steady" attitude errors (rad): the paper's 0.01 rad.
+#: Band for "settled" and "steady" attitude errors (rad). Our choice (0.57 deg): the paper
+#: gives no band, it shows the responses (Figs. 10-11).
 ATTITUDE_BAND_RAD = 0.01
 
 

@@ -1,0 +1,278 @@
+"""Model-error study: DI(-MPC) and the classical baseline when the model is wrong.
+
+The paper's future work names the uncertainty of the aerodynamic coefficients.
+Dynamic inversion cancels the aircraft's dynamics with its onboard model, so
+it is the controller that can suffer from a wrong model; the classical PID
+baseline has no model, only gains tuned on the nominal aircraft. Two ways to
+be wrong are flown:
+
+``onboard``  ``aircraft.onboard_overrides``: the controller's model is off,
+             the aircraft is nominal. The classical baseline is untouched by
+             construction (it reads no model); it is flown once, nominal.
+``truth``    ``aircraft.truth_overrides``: the aircraft is off, every
+             controller keeps its nominal design (the DI model, the PID gains).
+             This is the fair comparison. (JSBSim takes coefficient overrides
+             only; a truth mass change is flown on the twin, or refused.)
+
+Perturbations: each of Cm_alpha, Cm_q, Cm_de, Cl_p, Cl_da, Cn_beta, Cn_dr
+scaled by 0.8 and 1.2, the mass by 0.9 and 1.1, and all of them at once
+(both signs). For each: the attitude mission's tracking ISE (phi, theta,
+beta summed, rad^2 s) for DI-MPC (``attitude_di_mpc``), DI-P
+(``attitude_di``, the paper's inner P loop) and the classical baseline, and
+the formation mission's margins with its own controller (DI + MPC): closest
+approach to the obstacle centre, smallest member distance, largest slot error
+while any member is within the trigger distance, final slot error, largest
+waypoint miss. A case "breaks" when a run does not complete, when the
+attitude ISE is more than twice the nominal one or the steady error leaves
+the 0.01 rad band, or when a formation margin misses its target (clearance
+>= 60 m, separation >= 35 m, slot error <= 25 m during avoidance and <= 1 m
+at the end, waypoint passes within 25 m).
+
+    python scripts/model_error_study.py --out runs/model_error            # everything (~1 h on 2 cores)
+    python scripts/model_error_study.py --out runs/me --quick             # Cm_alpha, Cl_p, mass only
+    python scripts/model_error_study.py --out runs/me --no-formation      # attitude only (minutes)
+    python scripts/model_error_study.py --out runs/me --no-attitude --where onboard   # formation only
+
+Writes ``<out>/model_error.md`` (the tables) and ``<out>/model_error.json``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import sys
+from concurrent.futures import ProcessPoolExecutor
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from uav_jsbsim.mission import load_mission
+from uav_jsbsim.model.params import load_params
+from uav_jsbsim.sim.runner import run_mission
+
+ROOT = Path(__file__).resolve().parents[1]
+ATTITUDE = ROOT / "missions" / "attitude_hold.toml"
+FORMATION = ROOT / "missions" / "formation_obstacle.toml"
+COEFFICIENTS = ("Cm_alpha", "Cm_q", "Cm_de", "Cl_p", "Cl_da", "Cn_beta", "Cn_dr")
+ATTITUDE_KINDS = ("attitude_di_mpc", "attitude_di", "classical")
+#: targets of the formation margins (issue: paper's formation claims)
+CLEARANCE_MIN_M, SEPARATION_MIN_M, SLOT_AVOID_MAX_M, SLOT_FINAL_MAX_M, WP_MISS_MAX_M = (
+    60.0,
+    35.0,
+    25.0,
+    1.0,
+    25.0,
+)
+ISE_BREAK_RATIO, BAND_RAD = 2.0, 0.01
+
+
+@dataclass(frozen=True)
+class Case:
+    """One perturbation: a label and the scale factor of each changed parameter."""
+
+    label: str
+    scales: tuple[tuple[str, float], ...]
+
+    def overrides(self) -> dict[str, float]:
+        params = load_params("aerosonde")
+        out = {}
+        for name, scale in self.scales:
+            nominal = params.mass_kg if name == "mass_kg" else params.coef[name]
+            out[name] = nominal * scale
+        return out
+
+
+def cases(quick: bool) -> list[Case]:
+    names = ("Cm_alpha", "Cl_p") if quick else COEFFICIENTS
+    out = [Case("nominal", ())]
+    for name in names:
+        for scale in (0.8, 1.2):
+            out.append(Case(f"{name} {scale - 1:+.0%}", ((name, scale),)))
+    for scale in (0.9, 1.1):
+        out.append(Case(f"mass {scale - 1:+.0%}", (("mass_kg", scale),)))
+    if not quick:
+        for sign in (-1, 1):
+            scales = (*((n, 1 + 0.2 * sign) for n in COEFFICIENTS), ("mass_kg", 1 + 0.1 * sign))
+            pm = "+" if sign > 0 else "-"
+            out.append(Case(f"all {pm}20 % / mass {pm}10 %", scales))
+    return out
+
+
+def _sets(where: str, case: Case, backend: str) -> list[str]:
+    table = "onboard_overrides" if where == "onboard" else "truth_overrides"
+    sets = [f"sim.backend={backend}", "logging.plots=false"]
+    sets += [f"aircraft.{table}.{k}={v!r}" for k, v in case.overrides().items()]
+    return sets
+
+
+def fly_attitude(args: tuple[str, str, Case, str, str]) -> dict:
+    where, kind, case, backend, out = args
+    if where == "truth" and backend == "jsbsim" and any(n == "mass_kg" for n, _ in case.scales):
+        backend = "twin"  # JSBSim takes coefficient overrides only
+    mission = load_mission(
+        ATTITUDE, [*_sets(where, case, backend), f"controller.kind={kind}", "compare.controllers=[]"]
+    )
+    s = run_mission(mission, out, progress=False, plots=False).summary
+    att = s.get("attitude", {})
+    ise = sum(att[a]["ise_rad2_s"] for a in ("phi", "theta", "beta")) if att else float("nan")
+    steady = max(att[a]["steady_error_rad"] for a in ("phi", "theta", "beta")) if att else float("nan")
+    return {"where": where, "kind": kind, "case": case.label, "backend": backend, "status": s["status"],
+            "ise_rad2_s": ise, "steady_error_rad": steady}  # fmt: skip
+
+
+def formation_margins(out: str, obstacle: np.ndarray, trigger_m: float) -> dict:
+    s = json.loads((Path(out) / "summary.json").read_text())
+    m = s["metrics"]
+    log = pd.read_csv(Path(out) / "log.csv")
+    d = np.linalg.norm(log[["x_m", "y_m", "z_m"]].to_numpy() - obstacle, axis=1)
+    near = pd.Series(d, index=log.t_s).groupby(level=0).min()
+    window = near.index[near < trigger_m]
+    fol = log[log.member != log.member.min()]
+    in_win = fol[fol.t_s.isin(window)]
+    return {
+        "status": s["status"],
+        "clearance_m": min(r[0]["min_clearance_m"] for r in m["obstacles"]["per_member"].values()),
+        "separation_m": m["separation"]["min_distance_m"],
+        "slot_avoid_m": float(in_win.slot_err_m.max()) if len(in_win) else float("nan"),
+        "slot_final_m": max(v["final_m"] for v in m["formation"].values()),
+        "wp_miss_m": max(w["miss_distance_m"] for ws in m["waypoints"].values() for w in ws),
+    }
+
+
+def fly_formation(args: tuple[str, Case, str, str]) -> dict:
+    where, case, backend, out = args
+    if where == "truth" and backend == "jsbsim" and any(n == "mass_kg" for n, _ in case.scales):
+        backend = "twin"
+    mission = load_mission(FORMATION, _sets(where, case, backend))
+    run_mission(mission, out, progress=False, plots=False)
+    obstacle = np.asarray(mission.obstacles[0].position_m, dtype=float)
+    fp = mission.formation  # the [formation] table (a dict today, FormationParams once typed)
+    trigger = float(fp.get("obstacle_trigger_m", 250.0) if isinstance(fp, dict) else fp.obstacle_trigger_m)
+    return {
+        "where": where,
+        "case": case.label,
+        "backend": backend,
+        **formation_margins(out, obstacle, trigger),
+    }
+
+
+def attitude_breaks(row: dict, nominal_ise: float) -> list[str]:
+    why = []
+    if row["status"] != "completed":
+        why.append(row["status"])
+    if np.isfinite(nominal_ise) and row["ise_rad2_s"] > ISE_BREAK_RATIO * nominal_ise:
+        why.append(f"ISE x{row['ise_rad2_s'] / nominal_ise:.1f}")
+    if not row["steady_error_rad"] <= BAND_RAD:
+        why.append("steady error > 0.01 rad")
+    return why
+
+
+def formation_breaks(row: dict) -> list[str]:
+    why = [] if row["status"] == "completed" else [row["status"]]
+    checks = (
+        (row["clearance_m"] >= CLEARANCE_MIN_M, "clearance"),
+        (row["separation_m"] >= SEPARATION_MIN_M, "separation"),
+        (row["slot_avoid_m"] <= SLOT_AVOID_MAX_M, "slot error in avoidance"),
+        (row["slot_final_m"] <= SLOT_FINAL_MAX_M, "final slot error"),
+        (row["wp_miss_m"] <= WP_MISS_MAX_M, "waypoint miss"),
+    )
+    return why + [name for ok, name in checks if not ok]
+
+
+def markdown(att: list[dict], form: list[dict], backend: str) -> str:
+    lines = [
+        "# Model-error study",
+        "",
+        f"Backend {backend} (truth mass changes on the twin). Generated by `scripts/model_error_study.py`.",
+        "ISE: phi + theta + beta after the steps (rad^2 s). Breaks: run not completed, ISE > 2x nominal,",
+        "steady error > 0.01 rad; formation: clearance < 60 m, separation < 35 m, slot error > 25 m in the",
+        "avoidance or > 1 m at the end, a waypoint passed farther than 25 m.",
+    ]
+    for where in ("onboard", "truth"):
+        rows = [r for r in att if r["where"] == where]
+        if not rows:
+            continue
+        kinds = [k for k in ATTITUDE_KINDS if any(r["kind"] == k for r in rows)]
+        nominal = {
+            k: next((r["ise_rad2_s"] for r in rows if r["kind"] == k and r["case"] == "nominal"), np.nan)
+            for k in kinds
+        }
+        lines += ["", f"## Attitude mission, {where} model off", "",
+                  "| case | " + " | ".join(f"{k} ISE" for k in kinds) + " | breaks |",
+                  "|---|" + "---|" * (len(kinds) + 1)]  # fmt: skip
+        for label in dict.fromkeys(r["case"] for r in rows):
+            cells, broken = [], []
+            on = {r["backend"] for r in rows if r["case"] == label} - {backend}
+            for k in kinds:
+                r = next((r for r in rows if r["kind"] == k and r["case"] == label), None)
+                if r is None:
+                    cells.append("(no model: as nominal)")
+                    continue
+                cells.append(f"{r['ise_rad2_s']:.3e}")
+                broken += [f"{k}: {w}" for w in attitude_breaks(r, nominal[k])]
+            shown = f"{label} ({', '.join(sorted(on))})" if on else label
+            lines.append(f"| {shown} | " + " | ".join(cells) + f" | {'; '.join(broken) or '-'} |")
+    for where in ("onboard", "truth"):
+        rows = [r for r in form if r["where"] == where]
+        if not rows:
+            continue
+        lines += ["", f"## Formation mission (DI + MPC), {where} model off", "",
+                  "| case | clearance (m) | separation (m) | slot error in avoidance (m) "
+                  "| final slot error (m) | worst waypoint pass (m) | breaks |",
+                  "|---|---|---|---|---|---|---|"]  # fmt: skip
+        for r in rows:
+            breaks = ", ".join(formation_breaks(r)) or "-"
+            shown = r["case"] if r["backend"] == backend else f"{r['case']} ({r['backend']})"
+            lines.append(
+                f"| {shown} | {r['clearance_m']:.1f} | {r['separation_m']:.1f} | {r['slot_avoid_m']:.1f} "
+                f"| {r['slot_final_m']:.2f} | {r['wp_miss_m']:.2f} | {breaks} |"
+            )
+    return "\n".join(lines) + "\n"
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(
+        description=__doc__.split("\n\n")[0], formatter_class=argparse.RawTextHelpFormatter
+    )
+    ap.add_argument("--out", required=True, help="output folder")
+    ap.add_argument(
+        "--backend", choices=("jsbsim", "twin"), default="jsbsim", help="backend (default: jsbsim)"
+    )
+    ap.add_argument("--where", choices=("onboard", "truth", "both"), default="both",
+                    help="which model is off (default: both)")  # fmt: skip
+    ap.add_argument("--quick", action="store_true", help="Cm_alpha, Cl_p and mass only")
+    ap.add_argument("--no-formation", action="store_true", help="skip the formation mission (the long part)")
+    ap.add_argument("--no-attitude", action="store_true", help="skip the attitude mission")
+    ap.add_argument("--workers", type=int, default=1, help="parallel runs (default: 1)")
+    args = ap.parse_args(argv)
+    if args.workers < 1:
+        ap.error("--workers must be >= 1")
+    os.environ.setdefault("JSBSIM_DEBUG", "0")
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    wheres = ("onboard", "truth") if args.where == "both" else (args.where,)
+    todo_att, todo_form = [], []
+    for where in wheres:
+        for case in cases(args.quick):
+            slug = f"{where}_{case.label}".replace(" ", "_").replace("%", "pc").replace("/", "_")
+            for kind in () if args.no_attitude else ATTITUDE_KINDS:
+                if kind == "classical" and where == "onboard" and case.label != "nominal":
+                    continue  # the classical controller reads no model
+                todo_att.append((where, kind, case, args.backend, str(out / "attitude" / f"{slug}_{kind}")))
+            if not args.no_formation:
+                todo_form.append((where, case, args.backend, str(out / "formation" / slug)))
+    with ProcessPoolExecutor(max_workers=args.workers) as ex:
+        att = list(ex.map(fly_attitude, todo_att))
+        form = list(ex.map(fly_formation, todo_form))
+    (out / "model_error.json").write_text(json.dumps({"attitude": att, "formation": form}, indent=2))
+    text = markdown(att, form, args.backend)
+    (out / "model_error.md").write_text(text)
+    print(text)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
