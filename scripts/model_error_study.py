@@ -33,7 +33,8 @@ at the end, waypoint passes within 25 m).
     python scripts/model_error_study.py --out runs/me --no-formation      # attitude only (minutes)
     python scripts/model_error_study.py --out runs/me --no-attitude --where onboard   # formation only
 
-Writes ``<out>/model_error.md`` (the tables) and ``<out>/model_error.json``.
+Writes ``<out>/model_error.md`` (the tables) and ``<out>/model_error.json``. Runs already in
+``<out>`` (a ``summary.json`` from an earlier, stopped study) are read, not flown again.
 """
 
 from __future__ import annotations
@@ -108,14 +109,20 @@ def _sets(where: str, case: Case, backend: str) -> list[str]:
     return sets
 
 
+def _done(out: str) -> bool:
+    """A run folder that already holds a finished run (the study resumes where it stopped)."""
+    path = Path(out) / "summary.json"
+    return path.exists() and json.loads(path.read_text()).get("status") != "interrupted"
+
+
 def fly_attitude(args: tuple[str, str, Case, str, str]) -> dict:
     where, kind, case, backend, out = args
     if where == "truth" and backend == "jsbsim" and any(n == "mass_kg" for n, _ in case.scales):
         backend = "twin"  # JSBSim takes coefficient overrides only
-    mission = load_mission(
-        ATTITUDE, [*_sets(where, case, backend), f"controller.kind={kind}", "compare.controllers=[]"]
-    )
-    s = run_mission(mission, out, progress=False, plots=False).summary
+    sets = [*_sets(where, case, backend), f"controller.kind={kind}", "compare.controllers=[]"]
+    if not _done(out):
+        run_mission(load_mission(ATTITUDE, sets), out, progress=False, plots=False)
+    s = json.loads((Path(out) / "summary.json").read_text())
     att = s.get("attitude", {})
     ise = sum(att[a]["ise_rad2_s"] for a in ("phi", "theta", "beta")) if att else float("nan")
     steady = max(att[a]["steady_error_rad"] for a in ("phi", "theta", "beta")) if att else float("nan")
@@ -147,7 +154,8 @@ def fly_formation(args: tuple[str, Case, str, str]) -> dict:
     if where == "truth" and backend == "jsbsim" and any(n == "mass_kg" for n, _ in case.scales):
         backend = "twin"
     mission = load_mission(FORMATION, _sets(where, case, backend))
-    run_mission(mission, out, progress=False, plots=False)
+    if not _done(out):
+        run_mission(mission, out, progress=False, plots=False)
     obstacle = np.asarray(mission.obstacles[0].position_m, dtype=float)
     fp = mission.formation  # the [formation] table (a dict today, FormationParams once typed)
     trigger = float(fp.get("obstacle_trigger_m", 250.0) if isinstance(fp, dict) else fp.obstacle_trigger_m)

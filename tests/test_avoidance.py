@@ -148,3 +148,26 @@ def test_rigid_followers_react_only_inside_the_safety_radius() -> None:
     los = los_command(x, wp, LOSParams(), airspeed_m_s=25.0)
     out = formation_commands(x, los, RIGID, LOSParams(), **kw)
     assert out.diagnostics["delta_obstacle_rad_s"][1] != 0.0 and out.diagnostics["law_obstacle"][1]
+
+
+def test_rigid_plan_includes_the_whole_chain() -> None:
+    """Member 2 follows 1 follows 0, 50 m apart to the east: only member 2's slot is on a collision line."""
+    x = np.zeros((3, 12))
+    x[:, 1] = [0.0, 50.0, 100.0]
+    x[:, 2] = -50.0
+    x[:, 3] = 25.0
+    obstacle = np.array([[200.0, 130.0, -50.0]])  # 30 m right of member 2's line, 80 m of member 1's
+    wp = [[3000.0, 0.0, -50.0], [3000.0, 50.0, -50.0], [3000.0, 100.0, -50.0]]
+    los = los_command(x, wp, LOSParams(), airspeed_m_s=25.0)
+    out = formation_commands(
+        x, los, RIGID, LOSParams(), leaders=(None, 0, 1), slots_m=[[0, 0, 0], [0, 50, 0], [0, 50, 0]],
+        obstacles_ned_m=obstacle, obstacle_radius_m=60.0,
+    )  # fmt: skip
+    # member 2's cone: bearing atan2(30, 200), half-angle asin(75 / |(200, 30)|); the union of the three
+    # cones reaches from its left edge to the leader's right edge: the left edge is nearer
+    left = math.atan2(30.0, 200.0) - math.asin(75.0 / math.hypot(200.0, 30.0))
+    right = math.atan2(130.0, 200.0) + math.asin(75.0 / math.hypot(200.0, 130.0))
+    assert -left < right
+    psi_dot = out.diagnostics["psi_dot_cmd_rad_s"][0]
+    assert psi_dot == pytest.approx(LOSParams().k_n_1_s * left, rel=1e-9)
+    assert closest_approach_m(x[:, :3], left, obstacle).min() == pytest.approx(75.0)
