@@ -32,6 +32,8 @@ at the end, waypoint passes within 25 m).
     python scripts/model_error_study.py --out runs/me --quick             # Cm_alpha, Cl_p, mass only
     python scripts/model_error_study.py --out runs/me --no-formation      # attitude only (minutes)
     python scripts/model_error_study.py --out runs/me --no-attitude --where onboard   # formation only
+    python scripts/model_error_study.py --out runs/me_ah --no-attitude --only "nominal,Cm_alpha -20%" \
+        --formation-set guidance.altitude_hold=true       # with the altitude PI in the guidance
 
 Writes ``<out>/model_error.md`` (the tables) and ``<out>/model_error.json``. Runs already in
 ``<out>`` (a ``summary.json`` from an earlier, stopped study) are read, not flown again.
@@ -149,11 +151,11 @@ def formation_margins(out: str, obstacle: np.ndarray, trigger_m: float) -> dict:
     }
 
 
-def fly_formation(args: tuple[str, Case, str, str]) -> dict:
-    where, case, backend, out = args
+def fly_formation(args: tuple[str, Case, str, str, tuple[str, ...]]) -> dict:
+    where, case, backend, out, extra = args
     if where == "truth" and backend == "jsbsim" and any(n == "mass_kg" for n, _ in case.scales):
         backend = "twin"
-    mission = load_mission(FORMATION, _sets(where, case, backend))
+    mission = load_mission(FORMATION, [*_sets(where, case, backend), *extra])
     if not _done(out):
         run_mission(mission, out, progress=False, plots=False)
     obstacle = np.asarray(mission.obstacles[0].position_m, dtype=float)
@@ -254,6 +256,9 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--quick", action="store_true", help="Cm_alpha, Cl_p and mass only")
     ap.add_argument("--no-formation", action="store_true", help="skip the formation mission (the long part)")
     ap.add_argument("--no-attitude", action="store_true", help="skip the attitude mission")
+    ap.add_argument("--only", default="", help="comma-separated case labels to fly (default: all)")
+    ap.add_argument("--formation-set", action="append", default=[], metavar="KEY=VALUE",
+                    help="an override for the formation runs, e.g. guidance.altitude_hold=true")  # fmt: skip
     ap.add_argument("--workers", type=int, default=1, help="parallel runs (default: 1)")
     args = ap.parse_args(argv)
     if args.workers < 1:
@@ -264,19 +269,25 @@ def main(argv: list[str] | None = None) -> int:
     wheres = ("onboard", "truth") if args.where == "both" else (args.where,)
     todo_att, todo_form = [], []
     for where in wheres:
+        only = {c.strip() for c in args.only.split(",") if c.strip()}
         for case in cases(args.quick):
+            if only and case.label not in only:
+                continue
             slug = f"{where}_{case.label}".replace(" ", "_").replace("%", "pc").replace("/", "_")
             for kind in () if args.no_attitude else ATTITUDE_KINDS:
                 if kind == "classical" and where == "onboard" and case.label != "nominal":
                     continue  # the classical controller reads no model
                 todo_att.append((where, kind, case, args.backend, str(out / "attitude" / f"{slug}_{kind}")))
             if not args.no_formation:
-                todo_form.append((where, case, args.backend, str(out / "formation" / slug)))
+                extra = tuple(args.formation_set)
+                todo_form.append((where, case, args.backend, str(out / "formation" / slug), extra))
     with ProcessPoolExecutor(max_workers=args.workers) as ex:
         att = list(ex.map(fly_attitude, todo_att))
         form = list(ex.map(fly_formation, todo_form))
     (out / "model_error.json").write_text(json.dumps({"attitude": att, "formation": form}, indent=2))
     text = markdown(att, form, args.backend)
+    if args.formation_set:
+        text += f"\nFormation runs with {', '.join(args.formation_set)}.\n"
     (out / "model_error.md").write_text(text)
     print(text)
     return 0
