@@ -151,3 +151,22 @@ def test_reproduce_quick_writes_the_report(tmp_path):
 
     images = re.findall(r"\]\(([^)]+\.png)\)", report)
     assert len(images) > 20 and all((tmp_path / p).is_file() for p in images)
+
+
+def test_path_preview_leads_the_waypoint_switch_on_jsbsim(tmp_path):
+    """Issue 8 / paper Figs. 4a-4b: the response starts before the switch, earlier with n_h = 200."""
+    base = ["sim.backend=jsbsim", "logging.every_n_steps=1", "logging.plots=false"]
+    runs = {}
+    for key, extra in (("hold", ['mpc.preview="hold"', "mpc.horizon=20"]), ("nh20", ["mpc.horizon=20"]),
+                       ("nh200", ["mpc.horizon=200"])):  # fmt: skip
+        _, s = fly("waypoints.toml", tmp_path / key, *base, *extra)
+        assert s["status"] == "completed"
+        assert max(r["miss_distance_m"] for r in s["metrics"]["waypoints"]["uav1"]) <= 15.0
+        runs[key] = s["preview"]["first_switch"]
+    assert runs["hold"]["lead_s"] < runs["nh20"]["lead_s"] < runs["nh200"]["lead_s"]
+    assert runs["nh20"]["lead_s"] > 0.0  # the roll rate moves before the switch
+    late20, late200 = (
+        runs["nh20"]["max_surface_step_after_1s_rad"],
+        runs["nh200"]["max_surface_step_after_1s_rad"],
+    )
+    assert late200["aileron_rad"] < late20["aileron_rad"] and late200["elevator_rad"] < late20["elevator_rad"]

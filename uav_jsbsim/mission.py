@@ -205,6 +205,10 @@ class MPCSection:
     rate_max_rad_s: Gain | None = None
     #: passed to the QP solver (DAQP/OSQP setting names); unknown names are refused
     solver_options: dict[str, SolverOption] = field(default_factory=dict)
+    #: the future reference over the horizon: "path" = the signals' future values (rates missions) or the
+    #: guidance rolled forward along the path (waypoint missions, see FormationGuidance.preview_rates);
+    #: "hold" = the present command held over the whole horizon (no anticipation)
+    preview: Literal["path", "hold"] = "path"
 
     def __post_init__(self) -> None:
         _require(0 < self.ts_s <= 1.0, f"mpc.ts_s must be within (0, 1] s, got {self.ts_s}")
@@ -405,6 +409,11 @@ class Mission:
                 round(ratio) >= 1 and abs(ratio - round(ratio)) < 1e-9 * max(1.0, ratio),
                 f"mpc.ts_s ({self.mpc.ts_s:g} s) must be a whole multiple of sim.dt_s ({self.sim.dt_s:g} s)",
             )
+        _require(
+            self.mpc.preview == "path" or self.reference.kind in ("rates", "waypoints"),
+            "mpc.preview applies to rate references (reference.kind = 'rates' or 'waypoints'); an attitude "
+            "mission's MPC tracks the outer loop's present rate command",
+        )
         if self.reference.kind == "waypoints":
             _require(
                 self.reference.airspeed is None,

@@ -156,8 +156,12 @@ def build_mission_controller(mission: Mission, backend: Backend, kind: str | Non
 def build_references(mission: Mission, controller: Controller):
     """Signals (rates/attitude) or guidance (waypoints), with the preview the controller reads."""
     if mission.reference.kind == "waypoints":
-        return GuidanceReferences(GuidanceLaws(mission), mission.n_members, mission.sim.guidance_every)
-    return SignalReferences(mission, preview_steps(controller), mission.mpc.ts_s)
+        return GuidanceReferences(
+            GuidanceLaws(mission), mission.n_members, mission.sim.guidance_every,
+            preview_steps=preview_steps(controller), ts_s=mission.mpc.ts_s, dt_s=mission.sim.dt_s,
+            preview=mission.mpc.preview,
+        )  # fmt: skip
+    return SignalReferences(mission, preview_steps(controller), mission.mpc.ts_s, preview=mission.mpc.preview)
 
 
 def assemble(

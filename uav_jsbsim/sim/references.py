@@ -14,6 +14,8 @@ value that was never computed.
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from uav_jsbsim.control.base import Reference
@@ -32,20 +34,22 @@ class SignalReferences:
     mission : the mission (``reference.kind`` "rates" or "attitude")
     preview_steps : rate-preview columns beyond "now" the controller reads
     ts_s : spacing of the preview columns (s), the MPC's step
+    preview : "path" (the signals' future values) or "hold" (the present value only)
     """
 
     done = False
 
-    def __init__(self, mission: Mission, preview_steps: int, ts_s: float) -> None:
+    def __init__(self, mission: Mission, preview_steps: int, ts_s: float, *, preview: str = "path") -> None:
         ref = mission.reference
         self._ref = ref
         self.kind = ref.kind
         n = mission.n_members
-        self.offsets_s = np.arange(preview_steps + 1) * ts_s
+        # "hold": the present value over the whole horizon (the MPC holds the last column)
+        self.offsets_s = np.arange((preview_steps if preview == "path" else 0) + 1) * ts_s
         airspeed = np.array([m.airspeed_m_s for m in mission.members], dtype=float)
         self.reference = Reference(airspeed_m_s=airspeed)
         if self.kind == "rates":
-            self.reference.rates_rad_s = np.zeros((n, preview_steps + 1, 3))
+            self.reference.rates_rad_s = np.zeros((n, len(self.offsets_s), 3))
         else:
             self.reference.attitude_rad = np.zeros((n, 3))
         self.diagnostics: dict[str, np.ndarray] = {}
@@ -116,14 +120,43 @@ class GuidanceLaws:
 class GuidanceReferences:
     """Rate and airspeed references from the guidance laws, every ``every`` ticks.
 
-    The MPC's preview holds the present command over the horizon (the MPC
-    holds the last column it is given).
+    The rate preview the MPC reads (``mpc.preview``):
+
+    * ``"path"``: at every guidance tick the guidance is rolled forward along
+      the path (:meth:`~uav_jsbsim.guidance.pipeline.FormationGuidance.preview_rates`)
+      far enough to cover the horizon from every tick until the next guidance
+      tick; each tick reads its window of that prediction.
+    * ``"hold"``: the present command (one column; the MPC holds the last
+      column it is given over its horizon).
     """
 
     kind = "waypoints"
 
-    def __init__(self, laws: GuidanceLaws, n_members: int, every: int) -> None:
+    def __init__(
+        self,
+        laws: GuidanceLaws,
+        n_members: int,
+        every: int,
+        *,
+        preview_steps: int = 0,
+        ts_s: float = 0.005,
+        dt_s: float = 0.005,
+        preview: str = "hold",
+    ) -> None:
         self.laws = laws
+        self.every = every
+        self.preview_steps = preview_steps if preview == "path" else 0
+        self.ts_s = ts_s
+        #: simulation ticks per preview sample (mpc.ts_s is a whole multiple of sim.dt_s)
+        self._ticks_per_sample = ts_s / dt_s
+        # Columns needed so that the tick just before the next guidance tick still sees a full horizon.
+        self._n_predicted = self.preview_steps + math.ceil((every - 1) / self._ticks_per_sample)
+        self._predicted = np.zeros((n_members, self._n_predicted + 1, 3))
+        self._k_guidance = 0
+        self.reference = Reference(
+            airspeed_m_s=np.zeros(n_members), rates_rad_s=np.zeros((n_members, self.preview_steps + 1, 3))
+        )
+        self.diagnostics: dict[str, np.ndarray] = {}
         g = laws.guidance
         # Diagnostics of laws that cannot act in this mission are never computed: no columns for them.
         self._absent: tuple[str, ...] = ()
@@ -133,16 +166,20 @@ class GuidanceReferences:
             self._absent += ("nn_", "separation_", "law_repulsion", "law_attraction", "law_alignment")
         if laws.slots_m is None:
             self._absent += ("slot_", "law_slot")
-        self.every = every
-        self.reference = Reference(airspeed_m_s=np.zeros(n_members), rates_rad_s=np.zeros((n_members, 1, 3)))
-        self.diagnostics: dict[str, np.ndarray] = {}
 
     def update(self, k: int, t_s: float, x: np.ndarray) -> Reference:
         if k % self.every == 0:
             rates, airspeed, diag = self.laws.update(t_s, x)
-            self.reference.rates_rad_s[:, 0, :] = rates
             self.reference.airspeed_m_s[:] = airspeed
             self.diagnostics = diag
+            if self.preview_steps:
+                self._predicted = self.laws.guidance.preview_rates(t_s, x, self._n_predicted, self.ts_s)
+                self._k_guidance = k
+            else:
+                self.reference.rates_rad_s[:, 0, :] = rates
+        if self.preview_steps:
+            s = round((k - self._k_guidance) / self._ticks_per_sample)
+            self.reference.rates_rad_s[:] = self._predicted[:, s : s + self.preview_steps + 1, :]
         return self.reference
 
     @property

@@ -34,9 +34,12 @@ EXPERIMENTS = (
                "Fig. 4b: the long horizon smooths the surface command"),
     Experiment("rate_constrained", "rate_tracking.toml", ("mpc.horizon=20", "mpc.v_max_rad_s2=2.0", "mpc.rate_max_rad_s=0.31"), "Rate tracking with active MPC constraints (|v| <= 2 rad/s^2, |omega| <= 0.31 rad/s)",
                "(not in the paper) the QP path in flight: constraints bind at the edges"),
-    Experiment("waypoints_nh20", "waypoints.toml", ("mpc.horizon=20",), "Single UAV, LOS waypoints, n_h = 20",
+    Experiment("waypoints_hold", "waypoints.toml", ("mpc.horizon=20", 'mpc.preview="hold"', "logging.every_n_steps=1"),
+               "Single UAV, LOS waypoints, n_h = 20, preview held (no path preview)",
+               "(comparison) the MPC sees only the present LOS command: nothing to anticipate"),
+    Experiment("waypoints_nh20", "waypoints.toml", ("mpc.horizon=20", "logging.every_n_steps=1"), "Single UAV, LOS waypoints, n_h = 20",
                "Figs. 4a, 5: the UAV follows the path [100,0,0] -> [500,50,-50] -> [750,60,-80]"),
-    Experiment("waypoints_nh200", "waypoints.toml", ("mpc.horizon=200",), "Single UAV, LOS waypoints, n_h = 200",
+    Experiment("waypoints_nh200", "waypoints.toml", ("mpc.horizon=200", "logging.every_n_steps=1"), "Single UAV, LOS waypoints, n_h = 200",
                "Fig. 4b: same path, smoother command"),
     Experiment("formation", "formation_obstacle.toml", (), "Two UAVs, formation and obstacle, n_h = 10",
                "Figs. 6-9: avoidance starts below 250 m clearance; both follow the path and keep the formation"),
@@ -95,6 +98,14 @@ def _rows(key: str, s: dict) -> list[tuple[str, str, str]]:
                 ts = [c[ax]["settling_time_s"] for ax in ("phi", "theta")]
                 txt = ", ".join("never" if v is None else f"{v:.2f} s" for v in ts)
                 rows.append((f"{kind}: phi, theta settling (0.01 rad band)", txt, "-"))
+    pv = s.get("preview", {}).get("first_switch", {})
+    if pv.get("lead_s") is not None:
+        rows.append((f"roll-rate response lead before the first waypoint switch ({s['preview']['mode']})",
+                     f"{pv['lead_s']:+.3f} s", "> 0: the response changes before the command (Fig. 4a)"))  # fmt: skip
+        late = pv.get("max_surface_step_after_1s_rad") or {}
+        if late:
+            rows.append(("largest surface step per tick after the first second (a, e, r)",
+                         ", ".join(f"{v:.2e}" for v in late.values()) + " rad", "smaller with n_h = 200 (Fig. 4b)"))  # fmt: skip
     wps = m.get("waypoints")
     if wps:
         for member, rs in wps.items():

@@ -16,7 +16,7 @@ import numpy as np
 import pandas as pd
 
 from uav_jsbsim.mission import Mission, mission_to_toml_dict
-from uav_jsbsim.sim.metrics import compute_metrics, formation_metrics, settling_time
+from uav_jsbsim.sim.metrics import compute_metrics, formation_metrics, settling_time, switch_response_metrics
 
 #: Band for "settled" and "steady" attitude errors (rad). Our choice (0.57 deg): the paper
 #: gives no band, it shows the responses (Figs. 10-11).
@@ -211,6 +211,16 @@ def _metrics_and_plots(summary: dict, log: pd.DataFrame, mission: Mission, refer
             )
     else:
         summary.update(references.summary())
+        if mission.controller.kind in ("di_mpc",):
+            # How early the response to the first waypoint switch starts (the MPC's preview).
+            sw = switch_response_metrics(log, names[0])
+            summary["preview"] = {"mode": mission.mpc.preview, "horizon": mission.mpc.horizon,
+                                  "first_switch": sw}  # fmt: skip
+            if sw.get("lead_s") is not None:
+                summary["headline"].append(
+                    f"preview ({mission.mpc.preview}, n_h = {mission.mpc.horizon}): the roll-rate response "
+                    f"to the first waypoint switch starts {sw['lead_s']:+.3f} s before it"
+                )
         wps = metrics.get("waypoints")
         if wps:
             summary["headline"].append(_waypoint_headline(wps, geo["acceptance_radius_m"]))
