@@ -7,7 +7,16 @@ Frames and signs (the paper leaves them open; these are the choices made here)
 ------------------------------------------------------------------------------
 * Everything geometric is computed in the local NED mission frame (x north,
   y east, z down; ``z = -50`` is 50 m above the origin). ``V_T`` is the NED
-  velocity vector of the member (:func:`uav_jsbsim.state.velocity_ned_m_s`).
+  velocity vector of the member over the *ground*: the air-relative velocity
+  of the state (:func:`uav_jsbsim.state.velocity_ned_m_s`) plus the wind it
+  feels, handed in as ``v_ground_ned_m_s`` (in still air the two are the same
+  and the state's velocity is used). The course ``chi`` and flight-path angle
+  ``gamma`` of the geometry are those of the ground track, so a crosswind does
+  not pull the member off its line (Beard & McLain 2012, sec. 2.3 and ch. 10:
+  path following steers the course, not the heading). ``LOSParams.track =
+  "heading"`` keeps the air-relative velocity instead (the aircraft points at
+  the waypoint and drifts downwind of it; for comparisons). The coordinated
+  turn itself (bank, turn rate ``g tan(phi) / V``) stays relative to the air.
 * Eq. (4): ``LOS = x_c - x_w`` points *from the waypoint to the UAV*. Then
   ``LOS x V = V x (x_w - x_c)`` is the rotation axis that turns the velocity
   toward the waypoint (right-hand rule), so eq. (8) ``K_N eps n`` reads as the
@@ -69,12 +78,14 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import Literal
 
 import numpy as np
 from numpy.typing import ArrayLike
 
 from uav_jsbsim.angles import wrap_pi
 from uav_jsbsim.errors import UserError
+from uav_jsbsim.guidance._choices import check_choices
 from uav_jsbsim.model.atmosphere import G0_M_S2
 from uav_jsbsim.state import PHI, POS, PSI, THETA, VT, as_members, dcm_body_to_ned, velocity_ned_m_s
 
@@ -114,6 +125,10 @@ class LOSParams:
         error -> 5.7 deg climb; altitude time constant 1/(V kp) ~ 8 s at 25 m/s)
         and 2e-4 rad/(m s) (integral time ~ 25 s, slower than the P loop).
     min_speed_m_s : speed floor used in divisions by V (m/s).
+    track : ``"course"`` (default): steer the ground track, from the ground
+        velocity (air-relative velocity + wind); ``"heading"``: steer the
+        air-relative velocity (the guidance before wind was modelled; the
+        member drifts downwind). The same in still air.
 
     The turn relations use standard gravity ``G0_M_S2``. The airspeed reference
     is not a guidance gain: it comes from each member's mission airspeed (see
@@ -131,8 +146,10 @@ class LOSParams:
     kp_alt_rad_m: float = 0.005
     ki_alt_rad_m_s: float = 2e-4
     min_speed_m_s: float = 1.0
+    track: Literal["course", "heading"] = "course"
 
     def __post_init__(self) -> None:
+        check_choices(self, "guidance")
         positive = ("k_n_1_s", "k_phi_1_s", "k_gamma_1_s", "min_speed_m_s")
         for name in positive:
             value = getattr(self, name)
@@ -329,6 +346,7 @@ def los_command(
     *,
     gamma_cmd_rad: ArrayLike | None = None,
     airspeed_m_s: ArrayLike | None = None,
+    v_ground_ned_m_s: ArrayLike | None = None,
 ) -> LOSCommand:
     """Rate commands that turn each member toward its target (eqs. 4-8), pure function.
 
@@ -342,6 +360,9 @@ def los_command(
         :class:`AltitudeHold`) replacing the waypoint elevation
     airspeed_m_s : optional scalar or (N,) airspeed reference handed through to
         the throttle loop (m/s); default: each member's present airspeed (hold)
+    v_ground_ned_m_s : optional (N, 3) velocity over the ground (m/s, NED):
+        air-relative velocity + wind; default: the state's air-relative
+        velocity (still air)
 
     Returns
     -------
@@ -356,7 +377,7 @@ def los_command(
     valid = np.all(np.isfinite(wp), axis=1)
     pos = x[:, POS]
     wp_safe = np.where(valid[:, None], wp, pos)
-    v_ned = velocity_ned_m_s(x)
+    v_ned = velocity_ned_m_s(x) if v_ground_ned_m_s is None else as_members(v_ground_ned_m_s, 3)
     los, eps, n = los_geometry(pos, wp_safe, v_ned)
     omega_ned = p.k_n_1_s * eps[:, None] * n
     vt = np.maximum(x[:, VT], p.min_speed_m_s)

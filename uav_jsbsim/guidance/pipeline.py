@@ -31,9 +31,9 @@ Rules (in the order they are added)
   ``obstacle_avoiders``.
 * Leader/follower (:mod:`~uav_jsbsim.guidance.slots`): each follower's slot
   is its own leader's position + offset (chains allowed). The slot error
-  ``e = slot - p`` is resolved along that leader's heading (along, cross,
-  down). Along-track -> airspeed reference ``V_leader + k_along e_along``
-  (clipped ``+-max_along_m_s``); with ``follower_correction="rate"`` the
+  ``e = slot - p`` is resolved along that leader's heading, or its ground
+  course in wind (along, cross, down). Along-track -> airspeed reference
+  ``V_leader + k_along e_along`` (clipped ``+-max_along_m_s``); with ``follower_correction="rate"`` the
   follower keeps flying its own waypoints and cross/vertical errors add
   ``k_cross e_cross`` to the course rate and ``-k_vert e_down`` to the
   flight-path rate (the LOS term provides the damping); with ``"waypoint"``
@@ -316,6 +316,7 @@ def formation_commands(
     slots_m: ArrayLike | None = None,
     obstacles_ned_m: ArrayLike | None = None,
     obstacle_radius_m: ArrayLike | None = None,
+    v_ground_ned_m_s: ArrayLike | None = None,
 ) -> FormationOutput:
     """Apply the formation, swarm and obstacle laws to the LOS commands of one tick (pure).
 
@@ -333,6 +334,10 @@ def formation_commands(
     obstacles_ned_m : optional (N_obs, 3) obstacle centres (m, NED)
     obstacle_radius_m : optional scalar or (N_obs,) safety radii (m): reported,
         and the clearance the ``"rigid"`` mode plans for
+    v_ground_ned_m_s : optional (N, 3) velocities over the ground (m/s, NED):
+        air-relative + wind. Given, the laws use the ground courses (and the
+        leaders' ground courses as the slots' forward axes); default: the
+        states' air-relative velocities and yaw angles (still air)
 
     Returns
     -------
@@ -359,8 +364,10 @@ def formation_commands(
     x = as_members(x, 12)
     n = x.shape[0]
     pos = x[:, POS]
-    v_ned = velocity_ned_m_s(x)
+    v_ned = velocity_ned_m_s(x) if v_ground_ned_m_s is None else as_members(v_ground_ned_m_s, 3)
     chi, _ = course_and_flight_path(v_ned)
+    # forward axis of the slots: the yaw angle in still air, the ground course in wind
+    axis_rad = x[:, PSI] if v_ground_ned_m_s is None else chi
     slots = check_slots(slots_m, n)
     tree = leaders if isinstance(leaders, LeaderTree) else leader_tree(n, fp, slots, leaders)
     follow = tree.follower
@@ -416,7 +423,7 @@ def formation_commands(
                 geometry=geom,
                 tree=tree,
                 formation_offsets_m=(
-                    formation_offsets_m(slots, tree, fp.slot_frame, x[tree.root, PSI])
+                    formation_offsets_m(slots, tree, fp.slot_frame, axis_rad[tree.root])
                     if slots is not None
                     else np.zeros((n, 3))
                 ),
@@ -431,8 +438,8 @@ def formation_commands(
     e_down = np.full(n, np.nan)
     if follow.any():
         lead = tree.leader[follow]
-        psi_l = x[lead, PSI]
-        slot_pos, _ = slots_on_leaders_ned_m(x, slots, tree, fp.slot_frame)
+        psi_l = axis_rad[lead]
+        slot_pos, _ = slots_on_leaders_ned_m(x, slots, tree, fp.slot_frame, axis_rad)
         ea, ec, ed = slot_errors_m(pos[follow], slot_pos[follow], psi_l)
         e_along[follow], e_cross[follow], e_down[follow] = ea, ec, ed
         if fp.follow_leader_speed:
@@ -581,17 +588,28 @@ class FormationGuidance:
         self._last_t = None
         self.airspeed_m_s = None if self._mission_airspeed is None else self._mission_airspeed.copy()
 
-    def step(self, t_s: float, x: np.ndarray) -> GuidanceOutput:
-        """Guidance for all members at time ``t_s`` from the states ``x`` (N, 12) of that tick."""
+    def step(self, t_s: float, x: np.ndarray, wind_ned_m_s: np.ndarray | None = None) -> GuidanceOutput:
+        """Guidance for all members at time ``t_s`` from the states ``x`` (N, 12) of that tick.
+
+        ``wind_ned_m_s``: optional (N, 3) wind each member feels (m/s, NED). With
+        ``los_params.track = "course"`` the laws then steer the ground velocity
+        (air-relative + wind); None (still air) or ``"heading"``: the air-relative one.
+        """
         x = as_members(x, 12)
         if x.shape[0] != self.n_members:
             raise ValueError(f"x has {x.shape[0]} rows for {self.n_members} members")
+        v_ground = axis = None
+        if wind_ned_m_s is not None and self.los_params.track == "course":
+            v_ground = velocity_ned_m_s(x) + as_members(wind_ned_m_s, 3)
+            axis, _ = course_and_flight_path(v_ground)
         if self.airspeed_m_s is None:
             self.airspeed_m_s = x[:, VT].copy()
         fp = self.formation_params
         target = self.waypoints.update(t_s, x[:, POS])
         if fp.follower_correction == "waypoint" and self.slots_m is not None and self.tree.has_followers:
-            shifted = lookahead_targets_ned_m(x, self.slots_m, self.tree, fp.slot_frame, fp.slot_lookahead_m)
+            shifted = lookahead_targets_ned_m(
+                x, self.slots_m, self.tree, fp.slot_frame, fp.slot_lookahead_m, axis_rad=axis
+            )
             rows = np.all(np.isfinite(shifted), axis=1)
             target[rows] = shifted[rows]
         gamma_cmd = None
@@ -599,7 +617,10 @@ class FormationGuidance:
             dt_s = 0.0 if self._last_t is None else max(t_s - self._last_t, 0.0)
             gamma_cmd = self.altitude_hold.step(dt_s, x[:, Z], target[:, 2])
         self._last_t = float(t_s)
-        los = los_command(x, target, self.los_params, gamma_cmd_rad=gamma_cmd, airspeed_m_s=self.airspeed_m_s)
+        los = los_command(
+            x, target, self.los_params, gamma_cmd_rad=gamma_cmd, airspeed_m_s=self.airspeed_m_s,
+            v_ground_ned_m_s=v_ground,
+        )  # fmt: skip
         form = formation_commands(
             x,
             los,
@@ -609,6 +630,7 @@ class FormationGuidance:
             slots_m=self.slots_m,
             obstacles_ned_m=self.obstacles_ned_m,
             obstacle_radius_m=self.obstacle_radius_m,
+            v_ground_ned_m_s=v_ground,
         )
         diagnostics: dict[str, np.ndarray] = {
             "wp_index": self.waypoints.index.copy(),

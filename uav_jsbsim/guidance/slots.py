@@ -8,6 +8,10 @@ follow member 1 which follows member 0 (a chain); each follower keeps its
 slot on its *own* leader, and the top of a chain (a member without a leader)
 is the formation leader, the *root*, of everyone below it.
 
+In wind the guidance hands in each leader's ground course as its forward
+axis (``axis_rad``) instead of psi, so slots, slot errors and lookahead
+points stay on the ground track rather than along the crabbed nose.
+
 Everything here is pure and vectorised over members.
 """
 
@@ -212,7 +216,12 @@ class LeaderTree:
 
 
 def lookahead_targets_ned_m(
-    x: np.ndarray, slots_m: ArrayLike, tree: LeaderTree, frame: SlotFrame, lookahead_m: float
+    x: np.ndarray,
+    slots_m: ArrayLike,
+    tree: LeaderTree,
+    frame: SlotFrame,
+    lookahead_m: float,
+    axis_rad: ArrayLike | None = None,
 ) -> np.ndarray:
     """LOS targets of the followers in the ``"waypoint"`` mode: slot + lookahead along their leader.
 
@@ -223,6 +232,8 @@ def lookahead_targets_ned_m(
     tree : who follows whom
     frame : slot frame
     lookahead_m : distance of the target ahead of the slot along the leader's heading (m)
+    axis_rad : optional (N,) forward axis of each member (rad from north; the
+        ground course in wind); default its yaw angle psi
 
     Returns
     -------
@@ -232,19 +243,20 @@ def lookahead_targets_ned_m(
     out = np.full((x.shape[0], 3), np.nan)
     if not tree.has_followers:
         return out
-    slot_pos, fwd = slots_on_leaders_ned_m(x, check_slots(slots_m, x.shape[0]), tree, frame)
+    slot_pos, fwd = slots_on_leaders_ned_m(x, check_slots(slots_m, x.shape[0]), tree, frame, axis_rad)
     f = tree.follower
     out[f] = slot_pos[f] + lookahead_m * fwd[f]
     return out
 
 
 def slots_on_leaders_ned_m(
-    x: np.ndarray, slots_m: ArrayLike, tree: LeaderTree, frame: SlotFrame
+    x: np.ndarray, slots_m: ArrayLike, tree: LeaderTree, frame: SlotFrame, axis_rad: ArrayLike | None = None
 ) -> tuple[np.ndarray, np.ndarray]:
     """(N, 3) slot positions on each member's own leader (m, NED) and (N, 3) that leader's forward axis.
 
-    ``x`` (N, 12) states, ``slots_m`` (N, 3) offsets in ``frame``. Rows of
-    members that keep no slot are NaN.
+    ``x`` (N, 12) states, ``slots_m`` (N, 3) offsets in ``frame``, ``axis_rad``
+    optional (N,) forward axes (rad from north; default the yaw angles psi).
+    Rows of members that keep no slot are NaN.
     """
     slots = check_slots(slots_m, x.shape[0])
     n = x.shape[0]
@@ -252,7 +264,7 @@ def slots_on_leaders_ned_m(
     fwd = np.full((n, 3), np.nan)
     f = tree.follower
     lead = tree.leader[f]
-    psi_l = x[lead, PSI]
+    psi_l = x[lead, PSI] if axis_rad is None else np.asarray(axis_rad, dtype=float)[lead]
     f_axis, r_axis = heading_axes(psi_l)
     off = slots[f]
     if frame == "ned":

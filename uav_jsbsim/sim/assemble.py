@@ -214,6 +214,6 @@ def assemble(
         dt_s=sim.dt_s, n_steps=sim.n_steps, logger_factory=logger_factory,
         control_every=mission.controller.every, log_every=mission.logging.every_n_steps,
         pre_checks=pre, post_checks=post, uses_mpc=entry.uses_mpc, log_solve_time=mission.logging.solve_time,
-        end_of_duration=end_of_duration, progress=progress,
+        end_of_duration=end_of_duration, progress=progress, windy=not mission.wind.is_still,
     )  # fmt: skip
     return simulation, trims

@@ -1,9 +1,10 @@
 """The simulation loop: owns time and steps every member in lockstep.
 
 Each tick k (t = k dt):
-  1. every member's state at tick k is read (one array, ``x``);
+  1. every member's state at tick k is read (one array, ``x``), and in a
+     windy mission the wind each member felt (``backend.wind_ned_m_s``);
   2. references: signals, or guidance + formation laws (multi-rate, integer
-     counters), computed from the states of tick k only;
+     counters), computed from the states (and winds) of tick k only;
   3. the controller maps (x, reference) to commands for all members
      (every ``control_every`` ticks; commands are held in between);
   4. the row of tick k is logged (every ``log_every`` ticks, and the last);
@@ -31,10 +32,15 @@ import numpy as np
 from uav_jsbsim.backends.base import Backend
 from uav_jsbsim.control.base import STATUS_FALLBACK, STATUS_NONE, Controller, StepInfo
 from uav_jsbsim.sim.logger import CsvLogger, LogSchema
+from uav_jsbsim.sim.references import ReferenceSource
 from uav_jsbsim.sim.termination import Check, Ending, ExitStatus, Tick
-from uav_jsbsim.state import COMMAND_NAMES, STATE_NAMES
+from uav_jsbsim.state import COMMAND_NAMES, STATE_NAMES, velocity_ned_m_s
 
-__all__ = ["RunOutcome", "Simulation", "Terminated", "deferred_signals"]
+__all__ = ["AIR_COLUMNS", "RunOutcome", "Simulation", "Terminated", "deferred_signals"]
+
+#: The ``air`` log group of a windy mission: the wind each member felt (NED, m/s), and its speed
+#: over the ground (magnitude of air-relative velocity + wind, m/s) and ground course (rad from north).
+AIR_COLUMNS: tuple[str, ...] = ("wind_n_m_s", "wind_e_m_s", "wind_d_m_s", "groundspeed_m_s", "course_rad")
 
 
 class Terminated(KeyboardInterrupt):
@@ -152,8 +158,7 @@ class Simulation:
     ----------
     backend : the physics (its ``reset`` is called by :meth:`run`)
     controller : the control law, vectorised over members
-    references : a source with ``update(k, t, x) -> Reference``, ``diagnostics``, ``log_groups()``,
-        ``done`` (see :mod:`uav_jsbsim.sim.references`)
+    references : the source of references (:class:`~uav_jsbsim.sim.references.ReferenceSource`)
     x0, u0 : initial states (N, 12) and trim commands (N, 4)
     names : member names (log rows, reasons)
     dt_s : step (s); n_steps : steps of the whole duration
@@ -164,6 +169,9 @@ class Simulation:
     uses_mpc, log_solve_time : which controller columns exist
     end_of_duration : ``() -> Ending`` when the duration runs out (completed or timed out)
     progress : a callable ``(t_s) -> None`` called about every second of simulated time, or None
+    windy : the backend moves the air: every tick the wind each member felt is read from the
+        backend, handed to the references and logged (group ``air``, :data:`AIR_COLUMNS`);
+        False (still air): nothing is read and the references get None
     """
 
     def __init__(
@@ -171,7 +179,7 @@ class Simulation:
         *,
         backend: Backend,
         controller: Controller,
-        references,
+        references: ReferenceSource,
         x0: np.ndarray,
         u0: np.ndarray,
         names: Sequence[str],
@@ -186,6 +194,7 @@ class Simulation:
         log_solve_time: bool = True,
         end_of_duration: Callable[[], Ending] | None = None,
         progress: Callable[[float], None] | None = None,
+        windy: bool = False,
     ) -> None:
         self.backend = backend
         self.controller = controller
@@ -206,6 +215,7 @@ class Simulation:
             lambda: Ending(ExitStatus.COMPLETED, "flew the whole duration")
         )
         self.progress = progress
+        self.windy = bool(windy)
         self.logger: CsvLogger | None = None
 
     # -- log schema -----------------------------------------------------------------
@@ -217,6 +227,8 @@ class Simulation:
         if self._rate_ref_from_info or ref.rates_rad_s is not None:
             s.add("rate_ref", ["p_ref_rad_s", "q_ref_rad_s", "r_ref_rad_s"])
         s.add("airspeed_ref", ["vt_ref_m_s"])
+        if self.windy:
+            s.add("air", AIR_COLUMNS)
         for group, names in self.references.log_groups().items():
             if names:
                 s.add(group, names)
@@ -227,7 +239,9 @@ class Simulation:
             )
         return s
 
-    def _log(self, t_s: float, x: np.ndarray, u: np.ndarray, ref, info: StepInfo) -> None:
+    def _log(
+        self, t_s: float, x: np.ndarray, u: np.ndarray, ref, info: StepInfo, wind: np.ndarray | None
+    ) -> None:
         lg = self.logger
         sc = lg.schema
         n = x.shape[0]
@@ -243,6 +257,12 @@ class Simulation:
         rows[:, sc.slice("airspeed_ref")] = ref.airspeed_m_s[:, None]
         if sc.has("attitude_ref"):
             rows[:, sc.slice("attitude_ref")] = ref.attitude_rad
+        if sc.has("air"):
+            c = sc.slice("air").start
+            v_ground = velocity_ned_m_s(x) + wind
+            rows[:, c : c + 3] = wind
+            rows[:, c + 3] = np.linalg.norm(v_ground, axis=1)
+            rows[:, c + 4] = np.arctan2(v_ground[:, 1], v_ground[:, 0])
         if sc.has("guidance"):
             diag = self.references.diagnostics
             for j, key in enumerate(sc.groups["guidance"]):
@@ -275,7 +295,8 @@ class Simulation:
                 info = StepInfo.empty(n)
                 for k in range(self.n_steps + 1):
                     t = k * self.dt_s
-                    ref = self.references.update(k, t, x)
+                    wind = self.backend.wind_ned_m_s if self.windy else None
+                    ref = self.references.update(k, t, x, wind)
                     if k % self.control_every == 0:
                         u, info = self.controller.step(t, x, ref)
                         stats.add(info)
@@ -283,7 +304,7 @@ class Simulation:
                     if self.logger is None:
                         self.logger = self.logger_factory(self._schema(ref, info))
                     if k % self.log_every == 0 or k == self.n_steps:
-                        self._log(t, x, u, ref, info)
+                        self._log(t, x, u, ref, info, wind)
                     tick = Tick(t, x, fallback_run, self.names)
                     ending = next((e for c in self.pre_checks if (e := c(tick)) is not None), None)
                     if ending is not None:
@@ -296,7 +317,8 @@ class Simulation:
                     ending = next((e for c in self.post_checks if (e := c(tick)) is not None), None)
                     if ending is not None:
                         t += self.dt_s
-                        self._log(t, x, u, ref, info)  # the row that shows what went wrong
+                        wind = self.backend.wind_ned_m_s if self.windy else None
+                        self._log(t, x, u, ref, info, wind)  # the row that shows what went wrong
                         break
                     if self.progress is not None and t >= next_progress:
                         self.progress(t)

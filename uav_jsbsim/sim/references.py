@@ -9,10 +9,15 @@
 
 Both fill one :class:`~uav_jsbsim.control.base.Reference` in place and name the
 log columns they can fill (:meth:`log_groups`), so no column is written for a
-value that was never computed.
+value that was never computed. Both follow :class:`ReferenceSource`, the
+interface :class:`~uav_jsbsim.sim.loop.Simulation` drives: each tick it hands
+in the states and, in a windy mission, the wind each member felt (guidance
+steers the ground track from it; signals ignore it).
 """
 
 from __future__ import annotations
+
+from typing import Protocol
 
 import numpy as np
 
@@ -21,7 +26,38 @@ from uav_jsbsim.guidance.pipeline import FormationGuidance
 from uav_jsbsim.guidance.waypoints import WaypointManager
 from uav_jsbsim.mission import Mission
 
-__all__ = ["GuidanceLaws", "GuidanceReferences", "SignalReferences"]
+__all__ = ["GuidanceLaws", "GuidanceReferences", "ReferenceSource", "SignalReferences"]
+
+
+class ReferenceSource(Protocol):
+    """What the simulation loop needs from a source of references."""
+
+    #: name of the reference kind ("rates", "attitude", "waypoints")
+    kind: str
+    #: (N,) arrays of the last update, logged by name (see :meth:`log_groups`)
+    diagnostics: dict[str, np.ndarray]
+
+    @property
+    def done(self) -> bool:
+        """The mission's references are exhausted (every waypoint passed)."""
+        ...
+
+    def update(
+        self, k: int, t_s: float, x: np.ndarray, wind_ned_m_s: np.ndarray | None = None
+    ) -> Reference:
+        """References of tick ``k`` at ``t_s`` (s) from the states ``x`` (N, 12).
+
+        ``wind_ned_m_s``: (N, 3) wind each member felt (m/s, NED), or None in still air.
+        """
+        ...
+
+    def log_groups(self) -> dict[str, list[str]]:
+        """Log column groups this source fills (group -> column names)."""
+        ...
+
+    def summary(self) -> dict:
+        """What goes into summary.json after the run."""
+        ...
 
 
 class SignalReferences:
@@ -50,7 +86,8 @@ class SignalReferences:
             self.reference.attitude_rad = np.zeros((n, 3))
         self.diagnostics: dict[str, np.ndarray] = {}
 
-    def update(self, k: int, t_s: float, x: np.ndarray) -> Reference:
+    def update(self, k: int, t_s: float, x: np.ndarray, wind_ned_m_s: np.ndarray | None = None) -> Reference:
+        """Signals at ``t_s`` (and the preview); the states and the wind do not enter."""
         ref, out = self._ref, self.reference
         if ref.airspeed is not None:
             out.airspeed_m_s[:] = ref.airspeed(t_s)
@@ -102,8 +139,11 @@ class GuidanceLaws:
         )  # fmt: skip
         self.guidance.reset()
 
-    def update(self, t_s: float, x: np.ndarray) -> tuple[np.ndarray, np.ndarray, dict[str, np.ndarray]]:
-        out = self.guidance.step(t_s, x)
+    def update(
+        self, t_s: float, x: np.ndarray, wind_ned_m_s: np.ndarray | None = None
+    ) -> tuple[np.ndarray, np.ndarray, dict[str, np.ndarray]]:
+        """Rates (N, 3), airspeeds (N,) and diagnostics; ``wind_ned_m_s`` (N, 3) or None (still air)."""
+        out = self.guidance.step(t_s, x, wind_ned_m_s)
         return out.rates_rad_s, out.airspeed_m_s, out.diagnostics
 
     @property
@@ -137,9 +177,10 @@ class GuidanceReferences:
         self.reference = Reference(airspeed_m_s=np.zeros(n_members), rates_rad_s=np.zeros((n_members, 1, 3)))
         self.diagnostics: dict[str, np.ndarray] = {}
 
-    def update(self, k: int, t_s: float, x: np.ndarray) -> Reference:
+    def update(self, k: int, t_s: float, x: np.ndarray, wind_ned_m_s: np.ndarray | None = None) -> Reference:
+        """Guidance on the ticks ``k`` that are multiples of ``every`` (held in between)."""
         if k % self.every == 0:
-            rates, airspeed, diag = self.laws.update(t_s, x)
+            rates, airspeed, diag = self.laws.update(t_s, x, wind_ned_m_s)
             self.reference.rates_rad_s[:, 0, :] = rates
             self.reference.airspeed_m_s[:] = airspeed
             self.diagnostics = diag
