@@ -42,9 +42,7 @@ class ReferenceSource(Protocol):
         """The mission's references are exhausted (every waypoint passed)."""
         ...
 
-    def update(
-        self, k: int, t_s: float, x: np.ndarray, wind_ned_m_s: np.ndarray | None = None
-    ) -> Reference:
+    def update(self, k: int, t_s: float, x: np.ndarray, wind_ned_m_s: np.ndarray | None = None) -> Reference:
         """References of tick ``k`` at ``t_s`` (s) from the states ``x`` (N, 12).
 
         ``wind_ned_m_s``: (N, 3) wind each member felt (m/s, NED), or None in still air.
