@@ -5,7 +5,9 @@ and at least the columns ``t_s``, ``member``, ``x_m``, ``y_m``, ``z_m`` (SI,
 NED mission frame). Optional columns enable more metrics: ``psi_rad`` (slots
 in the leader's heading frame), ``wp_index`` (waypoint windows), ``*_ref*``
 (tracking errors, e.g. ``p_ref_rad_s`` against ``p_rad_s``), ``mpc_solve_time_s``,
-``mpc_iterations``, ``mpc_status``.
+``mpc_iterations``, ``mpc_status``, and in a windy mission's log ``wind_n_m_s``,
+``wind_e_m_s``, ``wind_d_m_s``, ``groundspeed_m_s``, ``course_rad`` (the air
+each member felt and the airspeed hold in it, :func:`air_metrics`).
 
 Between two logged samples the trajectory is taken as a straight segment, so
 closest approaches (to waypoints, obstacles, other members) and their times
@@ -32,6 +34,8 @@ from uav_jsbsim.control.base import STATUS_CLOSED_FORM, STATUS_FALLBACK, STATUS_
 from uav_jsbsim.guidance.slots import slot_positions_ned_m
 
 __all__ = [
+    "AIRSPEED_BAND_M_S",
+    "air_metrics",
     "compute_metrics",
     "formation_metrics",
     "members",
@@ -44,6 +48,9 @@ __all__ = [
 ]
 
 POS_COLUMNS = ("x_m", "y_m", "z_m")
+WIND_COLUMNS = ("wind_n_m_s", "wind_e_m_s", "wind_d_m_s")
+#: Half-width of the airspeed band of :func:`air_metrics` (m/s): issue 9's "within +-3 m/s of the reference".
+AIRSPEED_BAND_M_S = 3.0
 STATUS_NAMES = {
     STATUS_NONE: "none",
     STATUS_CLOSED_FORM: "closed_form",
@@ -304,11 +311,14 @@ def formation_metrics(
     *,
     slot_frame: Literal["ned", "heading"] = "ned",
     t_start_s: float | None = None,
+    axis_column: str = "psi_rad",
 ) -> dict[str, dict[str, float | None]]:
     """Formation-keeping error of each follower: distance to its commanded slot.
 
-    The slot is recomputed from the leader's logged position (and ``psi_rad``
-    for ``slot_frame="heading"``) at the same time stamp, as the guidance does.
+    The slot is recomputed from the leader's logged position (and its forward
+    axis ``axis_column`` for ``slot_frame="heading"``: ``psi_rad``, or
+    ``course_rad`` where the guidance steered the ground track in wind) at the
+    same time stamp, as the guidance does.
 
     Parameters
     ----------
@@ -327,7 +337,7 @@ def formation_metrics(
     lead = ids.index(leader)
     if slot_frame == "heading":
         lead_rows = log[log["member"] == leader]
-        psi = lead_rows.groupby("t_s")["psi_rad"].first().reindex(t).to_numpy(float)
+        psi = lead_rows.groupby("t_s")[axis_column].first().reindex(t).to_numpy(float)
     else:
         psi = np.zeros(len(t))
     keep = np.ones(len(t), dtype=bool) if t_start_s is None else t >= t_start_s
@@ -438,6 +448,46 @@ def settling_time(
     return float(t[last + 1] - t0)
 
 
+def air_metrics(log: pd.DataFrame, *, band_m_s: float = AIRSPEED_BAND_M_S) -> dict[str, Any]:
+    """The air each member felt and how well its airspeed was held in it (a windy mission's log).
+
+    Airspeed error = ``vt_m_s - vt_ref_m_s``; its statistics are over the
+    logged samples (equally spaced in time).
+
+    Returns
+    -------
+    ``{"airspeed_band_m_s": band, "per_member": {member: {...}}}`` with, per member,
+    ``airspeed_within_band_fraction`` (share of samples with ``|error| <= band``),
+    ``airspeed_error_rms_m_s``, ``airspeed_error_p95_m_s`` (95th percentile of
+    ``|error|``), ``airspeed_error_max_m_s``, ``wind_mean_ned_m_s`` and
+    ``wind_std_ned_m_s`` ([north, east, down], m/s), ``wind_max_m_s`` (largest
+    wind speed felt), ``groundspeed_mean_m_s``.
+    """
+    per: dict[str, Any] = {}
+    for m in members(log):
+        tr = _member_track(log, m)
+        row: dict[str, Any] = {}
+        if "vt_ref_m_s" in tr:
+            e = (tr["vt_m_s"] - tr["vt_ref_m_s"]).to_numpy(float)
+            e = np.abs(e[np.isfinite(e)])
+            row.update(
+                airspeed_within_band_fraction=_f(np.mean(e <= band_m_s)) if len(e) else None,
+                airspeed_error_rms_m_s=_f(np.sqrt(np.mean(e**2))) if len(e) else None,
+                airspeed_error_p95_m_s=_f(np.percentile(e, 95)) if len(e) else None,
+                airspeed_error_max_m_s=_f(e.max()) if len(e) else None,
+            )
+        w = tr[list(WIND_COLUMNS)].to_numpy(float)
+        row.update(
+            wind_mean_ned_m_s=[_f(v) for v in w.mean(axis=0)],
+            wind_std_ned_m_s=[_f(v) for v in w.std(axis=0)],
+            wind_max_m_s=_f(np.linalg.norm(w, axis=1).max()),
+        )
+        if "groundspeed_m_s" in tr:
+            row["groundspeed_mean_m_s"] = _f(tr["groundspeed_m_s"].mean())
+        per[str(m)] = row
+    return {"airspeed_band_m_s": float(band_m_s), "per_member": per}
+
+
 def _stats(values: np.ndarray) -> dict[str, float | None]:
     if len(values) == 0:
         return {"mean": None, "max": None, "p50": None, "p95": None, "p99": None}
@@ -467,7 +517,8 @@ def compute_metrics(
 
     Keys: ``duration_s``, ``members``, and when applicable ``waypoints``,
     ``obstacles``, ``separation`` (N > 1), ``formation`` (leader and slots
-    given), ``tracking`` (reference columns present). Controller statistics are
+    given), ``tracking`` (reference columns present), ``air`` (wind columns
+    present: :func:`air_metrics`). Controller statistics are
     counted per tick by the loop, not from the log.
     ``t_start_s`` applies to the formation and tracking errors only.
     """
@@ -488,4 +539,6 @@ def compute_metrics(
     tracking = tracking_metrics(log, t_start_s=t_start_s)
     if tracking:
         out["tracking"] = tracking
+    if all(c in log.columns for c in WIND_COLUMNS):
+        out["air"] = air_metrics(log)
     return out

@@ -50,6 +50,7 @@ __all__ = [
     "plot_rates",
     "plot_top_view",
     "plot_trajectory_3d",
+    "plot_wind",
 ]
 
 Geometry = Mapping[Any, ArrayLike] | Sequence[ArrayLike] | None
@@ -420,6 +421,52 @@ def plot_attitude(log: pd.DataFrame, path: str | Path | None = None) -> Figure:
     return _panels(log, path, panels, "Euler angles", unwrap=[False, False, True])
 
 
+#: Panels of :func:`plot_wind`: (solid column, dotted column, dotted label, y label, scale, unwrap).
+WIND_PANELS: tuple[tuple[str, str | None, str, str, float, bool], ...] = (
+    ("wind_n_m_s", None, "", "wind north (m/s)", 1.0, False),
+    ("wind_e_m_s", None, "", "wind east (m/s)", 1.0, False),
+    ("wind_d_m_s", None, "", "wind down (m/s)", 1.0, False),
+    ("groundspeed_m_s", "vt_m_s", "airspeed", "ground speed, airspeed (m/s)", 1.0, False),
+    ("course_rad", "psi_rad", "heading", "course, heading (deg, unwrapped)", DEG, True),
+)
+
+
+def plot_wind(log: pd.DataFrame, path: str | Path | None = None) -> Figure:
+    """The air each member felt and what it did to the flight, against time.
+
+    Panels: the wind's north, east and down components (m/s, the air's
+    velocity over the ground, as the backend applied it: steady wind, gusts
+    and turbulence); ground speed (solid) with airspeed (dotted); ground
+    course (solid) with heading psi (dotted), in degrees, unwrapped -- their
+    difference is the crab angle the crosswind asks for. Dotted lines are
+    labelled ``"<name> airspeed"`` / ``"<name> heading"``.
+    """
+    fig = _new_figure(size=(10.0, 2.2 * len(WIND_PANELS) + 1.0))
+    axes = np.atleast_1d(fig.subplots(len(WIND_PANELS), 1, sharex=True))
+    tracks = _tracks(log)
+    for ax, (col, other, other_label, ylabel, scale, unwrap) in zip(axes, WIND_PANELS, strict=True):
+        if col not in log.columns:
+            ax.text(0.5, 0.5, f"{col} not logged", ha="center", va="center", transform=ax.transAxes)
+        for i, m, tr in tracks:
+            t = tr["t_s"].to_numpy(float)
+            name = member_label(m)
+            for c, ls, label in ((col, "-", name), (other, ":", f"{name} {other_label}")):
+                if c is None or c not in tr.columns:
+                    continue
+                y = tr[c].to_numpy(float).copy()
+                if unwrap:
+                    ok = np.isfinite(y)
+                    y[ok] = np.unwrap(y[ok])
+                ax.plot(t, y * scale, color=_colour(i), ls=ls, lw=1.2 if ls == "-" else 1.0, label=label)
+        ax.set_ylabel(ylabel)
+        ax.grid(True, alpha=0.3)
+    axes[-1].set_xlabel("time t (s)")
+    axes[0].set_title("Wind felt by each member; ground speed and course")
+    extra = [Line2D([], [], color="k", ls=":", label="airspeed / heading")]
+    _member_legend(fig, [m for _, m, _ in tracks], extra)
+    return _finish(fig, path)
+
+
 def plot_all(
     log: pd.DataFrame,
     out_dir: str | Path,
@@ -433,11 +480,13 @@ def plot_all(
     min_separation_m: float | None = None,
     d_max_m: float | None = None,
     prefix: str = "",
+    wind: bool = False,
 ) -> dict[str, Path]:
     """Write every plot into ``out_dir``; returns ``{name: path}``.
 
     Names: ``trajectory_3d``, ``top_view``, ``clearance``, ``rates``,
-    ``controls``, ``air_data``, ``attitude`` (files ``<prefix><name>.png``).
+    ``controls``, ``air_data``, ``attitude`` and, with ``wind`` (a windy
+    mission's log), ``wind`` (files ``<prefix><name>.png``).
     """
     out = Path(out_dir)
 
@@ -464,4 +513,6 @@ def plot_all(
         "air_data": plot_air_data(log, p("air_data")),
         "attitude": plot_attitude(log, p("attitude")),
     }  # fmt: skip
+    if wind:
+        figures["wind"] = plot_wind(log, p("wind"))
     return {name: p(name) for name in figures}

@@ -172,6 +172,9 @@ def _metrics_and_plots(summary: dict, log: pd.DataFrame, mission: Mission, refer
     geo = _geometry(mission)
     fp = mission.formation
     names = mission.member_names()
+    windy = not mission.wind.is_still
+    # in wind the guidance puts heading-frame slots on the leader's ground course (guidance.track)
+    axis_column = "course_rad" if windy and mission.guidance.track == "course" else "psi_rad"
     metrics = compute_metrics(
         log,
         waypoints_ned_m=geo["waypoints_ned_m"] if kind == "waypoints" else None,
@@ -185,7 +188,7 @@ def _metrics_and_plots(summary: dict, log: pd.DataFrame, mission: Mission, refer
         slots = {n: np.asarray(m.slot_offset_m, dtype=float)
                  for n, m in zip(names, mission.members, strict=True) if m.leader == li}  # fmt: skip
         metrics.setdefault("formation", {}).update(
-            formation_metrics(log, names[li], slots, slot_frame=fp.slot_frame)
+            formation_metrics(log, names[li], slots, slot_frame=fp.slot_frame, axis_column=axis_column)
         )
     if stats.get("solve_time_s") or "mpc_status" in log:
         metrics["mpc"] = stats  # counted per member and control tick, not per logged row
@@ -227,6 +230,8 @@ def _metrics_and_plots(summary: dict, log: pd.DataFrame, mission: Mission, refer
                     f"slot error of member {member}: RMS {f['rms_m']:.1f} m, max {f['max_m']:.1f} m "
                     f"(t = {f['t_max_s']:.1f} s), final {f['final_m']:.2f} m"
                 )
+    if metrics.get("air"):
+        summary["headline"].append(_air_headline(metrics["air"]))
     mpc = metrics.get("mpc")
     if mpc and mpc.get("solve_time_s", {}).get("mean") is not None:
         st = mpc["solve_time_s"]
@@ -246,7 +251,7 @@ def _metrics_and_plots(summary: dict, log: pd.DataFrame, mission: Mission, refer
             obstacle_trigger_m=fp.obstacle_trigger_m if mission.obstacles else None,
             d0_m=fp.d0_m if mission.n_members > 1 else None,
             min_separation_m=fp.min_separation_m if mission.n_members > 1 else None,
-            d_max_m=fp.d_max_m if mission.n_members > 1 else None,
+            d_max_m=fp.d_max_m if mission.n_members > 1 else None, wind=windy,
         )  # fmt: skip
         if mission.n_members == 1 and not mission.obstacles:
             # Nothing to be clear of: the clearance figure would be empty.
@@ -262,6 +267,16 @@ def _waypoint_headline(wps: dict, radius: float) -> str:
             worst = max(r["miss_distance_m"] for r in rows if r["miss_distance_m"] is not None)
             parts.append(f"member {member}: {ok}/{len(rows)} reached (worst miss {worst:.1f} m)")
     return f"waypoints (acceptance radius {radius:g} m): " + "; ".join(parts)
+
+
+def _air_headline(air: dict) -> str:
+    band = air["airspeed_band_m_s"]
+    parts = []
+    for member, r in air["per_member"].items():
+        frac = r.get("airspeed_within_band_fraction")
+        held = f"airspeed within +-{band:g} m/s {100 * frac:.1f}% of the time" if frac is not None else ""
+        parts.append(f"{member}: {held}, wind up to {r['wind_max_m_s']:.1f} m/s".lstrip(", "))
+    return "in wind: " + "; ".join(parts)
 
 
 def _obstacle_headline(obs: dict) -> str:
