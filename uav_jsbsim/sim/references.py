@@ -194,6 +194,7 @@ class GuidanceReferences:
             airspeed_m_s=np.zeros(n_members), rates_rad_s=np.zeros((n_members, self.preview_steps + 1, 3))
         )
         self.diagnostics: dict[str, np.ndarray] = {}
+        self._done = False
         g = laws.guidance
         # Diagnostics of laws that cannot act in this mission are never computed: no columns for them.
         self._absent: tuple[str, ...] = ()
@@ -210,6 +211,7 @@ class GuidanceReferences:
             rates, airspeed, diag = self.laws.update(t_s, x, wind_ned_m_s)
             self.reference.airspeed_m_s[:] = airspeed
             self.diagnostics = diag
+            self._done = self.laws.done  # waypoints only switch here: checked once, not every tick
             if self.preview_steps:
                 self._predicted = self.laws.guidance.preview_rates(t_s, x, self._n_predicted, self.ts_s)
                 self._k_guidance = k
@@ -222,7 +224,7 @@ class GuidanceReferences:
 
     @property
     def done(self) -> bool:
-        return self.laws.done
+        return self._done
 
     def log_groups(self) -> dict[str, list[str]]:
         return {"guidance": sorted(k for k in self.diagnostics if not k.startswith(self._absent))}
