@@ -229,7 +229,8 @@ def markdown(att: list[dict], form: list[dict], backend: str) -> str:
         rows = [r for r in form if r["where"] == where]
         if not rows:
             continue
-        lines += ["", f"## Formation mission (DI + MPC), {where} model off", "",
+        title = f"## Formation mission, {where} model off (DI + MPC unless --formation-set says otherwise)"
+        lines += ["", title, "",
                   "| case | clearance (m) | separation (m) | slot error in avoidance (m) "
                   "| final slot error (m) | worst waypoint pass (m) | breaks |",
                   "|---|---|---|---|---|---|---|"]  # fmt: skip
