@@ -104,7 +104,8 @@ def test_run_that_raises_is_recorded_and_the_campaign_goes_on(tmp_path, capsys):
 
 
 @pytest.mark.slow
-def test_ctrl_c_keeps_the_finished_runs_and_resume_completes(tmp_path):
+@pytest.mark.parametrize("signum", [signal.SIGINT, signal.SIGTERM], ids=["ctrl-c", "sigterm"])
+def test_ctrl_c_keeps_the_finished_runs_and_resume_completes(tmp_path, signum):
     d = spec_dict(ATTITUDE, runs=4)
     spec = write_spec(tmp_path, d)
     out = tmp_path / "out"
@@ -118,7 +119,7 @@ def test_ctrl_c_keeps_the_finished_runs_and_resume_completes(tmp_path):
         if runs_csv.is_file() and len(runs_csv.read_text().splitlines()) >= 3:  # header + 2 runs
             break
         time.sleep(0.05)
-    proc.send_signal(signal.SIGINT)
+    proc.send_signal(signum)  # to the campaign's own process, as Ctrl-C or `kill` would
     _, err = proc.communicate(timeout=60)
     assert proc.returncode == 130, err
     assert "interrupted" in err and "--resume" in err and "Traceback" not in err

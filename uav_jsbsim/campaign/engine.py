@@ -36,6 +36,7 @@ from uav_jsbsim.campaign.spec import CampaignSpec, CampaignSpecError, Criterion
 from uav_jsbsim.campaign.store import RunStore
 from uav_jsbsim.campaign.worker import Job, Outcome, fault_from_env, unpack
 from uav_jsbsim.mission import Mission
+from uav_jsbsim.sim.loop import deferred_signals, sigterm_interrupts
 
 
 @dataclass
@@ -187,8 +188,9 @@ def run_campaign(
     progress : progress bar over runs (default: when stderr is a terminal)
     echo : where to print status lines (default: nowhere)
 
-    A ``KeyboardInterrupt`` stops the workers, keeps the finished runs, writes
-    the (partial) aggregates and report, then propagates.
+    A ``KeyboardInterrupt`` (Ctrl-C) or SIGTERM stops the workers, keeps the
+    finished runs, writes the (partial) aggregates and report, then raises
+    :class:`CampaignInterrupted`.
     """
     say = echo or (lambda _s: None)
     prep = prepared or prepare(spec)
@@ -231,7 +233,8 @@ def run_campaign(
                 with ex:
                     description = ex.describe()
                     say(f"{spec.name}: {len(jobs)} runs on {description} -> {out}")
-                    ex.run(jobs, on_outcome)
+                    with sigterm_interrupts():  # SIGTERM (a scheduler, `kill`) stops like Ctrl-C
+                        ex.run(jobs, on_outcome)
             else:
                 description = "nothing left to fly"
         except KeyboardInterrupt:
@@ -240,17 +243,18 @@ def run_campaign(
         finally:
             bar.close()
         wall = time.perf_counter() - t0
-        store.finish()
-        execution = {
-            "executor": description,
-            "wall_time_s": wall,
-            "runs_flown": flown,
-            "runs_per_s": flown / wall if wall > 0 and flown else None,
-            "worker_deaths": ex.worker_deaths,
-            "resubmitted": ex.resubmitted,
-            "interrupted": interrupted,
-        }
-        result = finalise(prep, out, execution)
+        with deferred_signals():  # a second signal must not cut campaign.json or the report
+            store.finish()
+            execution = {
+                "executor": description,
+                "wall_time_s": wall,
+                "runs_flown": flown,
+                "runs_per_s": flown / wall if wall > 0 and flown else None,
+                "worker_deaths": ex.worker_deaths,
+                "resubmitted": ex.resubmitted,
+                "interrupted": interrupted,
+            }
+            result = finalise(prep, out, execution)
     finally:
         store.close()
     result.interrupted = interrupted

@@ -37,7 +37,7 @@ from uav_jsbsim.sim.references import ReferenceSource
 from uav_jsbsim.sim.termination import Check, Ending, ExitStatus, Tick
 from uav_jsbsim.state import COMMAND_NAMES, STATE_NAMES, velocity_ned_m_s
 
-__all__ = ["AIR_COLUMNS", "RunOutcome", "Simulation", "Terminated", "deferred_signals"]
+__all__ = ["AIR_COLUMNS", "RunOutcome", "Simulation", "Terminated", "deferred_signals", "sigterm_interrupts"]
 
 #: The ``air`` log group of a windy mission: the wind each member felt (NED, m/s), and its speed
 #: over the ground (magnitude of air-relative velocity + wind, m/s) and ground course (rad from north).
@@ -49,7 +49,8 @@ class Terminated(KeyboardInterrupt):
 
 
 @contextlib.contextmanager
-def _sigterm_interrupts() -> Iterator[None]:
+def sigterm_interrupts() -> Iterator[None]:
+    """Turn SIGTERM into :class:`Terminated` (a ``KeyboardInterrupt``) inside the block (main thread only)."""
     if threading.current_thread() is not threading.main_thread():
         yield  # signal handlers can only be set in the main thread (e.g. Dask worker threads)
         return
@@ -322,7 +323,7 @@ class Simulation:
         wall0 = time.perf_counter()
         next_progress = 1.0
         try:
-            with _sigterm_interrupts():
+            with sigterm_interrupts():
                 x = self.backend.reset(self.x0, self.u0)
                 self.controller.reset(x.copy(), self.u0)
                 u = self.u0.copy()
