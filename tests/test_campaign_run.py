@@ -83,24 +83,52 @@ def test_worker_killed_mid_run_is_flown_again_exactly_once(reference, tmp_path, 
     assert int(rows[1]["worker"].rsplit(":", 1)[1]) != killed_pid  # run 1 was finished by another worker
 
 
-def test_run_that_raises_is_recorded_and_the_campaign_goes_on(tmp_path, capsys):
-    # 10 m/s is a valid mission value but the airframe cannot trim there: the run raises TrimError.
+def test_untrimmable_point_is_recorded_and_left_out_of_the_rates(tmp_path, capsys):
+    # 10 m/s is a valid mission value but the airframe cannot trim there: outside its envelope, not a fault.
     sweep = [{"field": "members.0.airspeed_m_s", "values": [25.0, 10.0]}]
     d = spec_dict(
         ATTITUDE, keep_logs="failures", sweep=sweep, set={**ATTITUDE["set"], "compare.controllers": []}
     )
     spec = write_spec(tmp_path, d)
     rc = main(["campaign", str(spec), "--out", str(tmp_path / "out"), "--workers", "2", "--quiet"])
-    assert rc == 1  # some run ended in error
+    assert rc == 0  # nothing went wrong: two runs asked for a flight condition that does not exist
     rows = read_rows(tmp_path / "out" / "runs.csv")
-    assert [r["status"] for r in rows] == ["completed", "completed", "error", "error"]
+    assert [r["status"] for r in rows] == ["completed", "completed", "untrimmable", "untrimmable"]
     assert all(r["detail"].startswith("TrimError: trim did not converge at 10 m/s") for r in rows[2:])
     assert rows[2]["attitude_ise_rad2_s"] == ""
-    kept = sorted(p.name for p in (tmp_path / "out" / "runs").iterdir())
-    assert kept == ["run_00002", "run_00003"]  # failures only
-    assert "TrimError" in (tmp_path / "out" / "runs" / "run_00002" / "error.txt").read_text()
+    agg = json.loads((tmp_path / "out" / "campaign.json").read_text())["aggregates"]
+    assert agg["runs"]["by_status"]["untrimmable"] == 2
+    rates = {c["name"]: c for c in agg["criteria"]}
+    assert rates["completed"]["n"] == 2 and rates["completed"]["rate"] == 1.0  # the flown runs only
+    assert (
+        agg["points"][1]["criteria"]["all"]["n"] == 0 and agg["points"][1]["criteria"]["all"]["rate"] is None
+    )
+    assert "untrimmable" in (tmp_path / "out" / "report.md").read_text()
     out = capsys.readouterr().out
-    assert "2 of 4 runs" not in out and "4 of 4 runs recorded (completed 2, error 2)" in out
+    assert "4 of 4 runs recorded (completed 2, untrimmable 2)" in out and "could not be trimmed" in out
+
+
+def test_run_that_raises_is_recorded_and_the_campaign_goes_on(tmp_path, capsys, monkeypatch):
+    marker = tmp_path / "raised"
+    monkeypatch.setenv(FAULT_ENV, f"raise:2:{marker}")
+    d = spec_dict(ATTITUDE, keep_logs="failures", set={**ATTITUDE["set"], "compare.controllers": []})
+    spec = write_spec(tmp_path, d)
+    rc = main(["campaign", str(spec), "--out", str(tmp_path / "out"), "--workers", "2", "--quiet"])
+    assert rc == 1  # a run ended in error
+    rows = read_rows(tmp_path / "out" / "runs.csv")
+    assert [r["status"] for r in rows] == ["completed", "completed", "error", "completed"]
+    assert rows[2]["detail"].startswith("RuntimeError: fault injected into run 2")
+    assert rows[2]["attitude_ise_rad2_s"] == ""
+    kept = sorted(p.name for p in (tmp_path / "out" / "runs").iterdir())
+    assert kept == ["run_00002"]  # failures only
+    assert "RuntimeError" in (tmp_path / "out" / "runs" / "run_00002" / "error.txt").read_text()
+    rates = {
+        c["name"]: c
+        for c in json.loads((tmp_path / "out" / "campaign.json").read_text())["aggregates"]["criteria"]
+    }
+    assert rates["completed"]["n"] == 4 and rates["completed"]["passed"] == 3  # an error is a failed trial
+    out = capsys.readouterr().out
+    assert "4 of 4 runs recorded (completed 3, error 1)" in out
 
 
 @pytest.mark.slow

@@ -22,7 +22,7 @@ from typing import Any
 
 import numpy as np
 
-from uav_jsbsim.campaign.rows import FINAL_STATUSES, Metric
+from uav_jsbsim.campaign.rows import FINAL_STATUSES, NOT_FLOWN, Metric
 from uav_jsbsim.campaign.spec import Criterion
 
 
@@ -70,7 +70,11 @@ def _rate(flags: Sequence[bool], confidence: float) -> dict[str, Any]:
 def criteria_rates(
     rows: list[dict[str, str]], criteria: Sequence[Criterion], confidence: float
 ) -> list[dict]:
-    """``completed``, each criterion, then ``all``: pass counts, rates, Wilson intervals."""
+    """``completed``, each criterion, then ``all``: pass counts, rates, Wilson intervals.
+
+    The denominators are the runs that flew: ``untrimmable`` runs (:data:`NOT_FLOWN`) are not trials.
+    """
+    rows = [r for r in rows if r.get("status") not in NOT_FLOWN]
     out = [
         {"name": "completed", "condition": "status == completed", "description": "the run ended normally",
          **_rate([r.get("status") == "completed" for r in rows], confidence)},

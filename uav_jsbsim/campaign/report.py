@@ -301,6 +301,10 @@ def write_report(
         "",
     ]  # fmt: skip
     L += _table(["status", "runs"], [[k, str(v)] for k, v in runs["by_status"].items()])
+    if runs["by_status"].get("untrimmable", 0):
+        L += ["", "`untrimmable`: the airframe has no trim at that flight condition (outside its envelope; "
+              "the reason is in runs.csv's `detail`). Such runs are not trials: they are left out of the "
+              "pass rates below, and their heatmap cells are empty."]  # fmt: skip
     L += ["", f"## Pass criteria ({100 * conf:g} % Wilson intervals)", ""]
     L += _table(
         ["criterion", "condition", "passed / runs", "rate", "interval"],

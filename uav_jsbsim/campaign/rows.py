@@ -35,8 +35,14 @@ from uav_jsbsim.sim.termination import ExitStatus
 ID_COLUMNS = ("run", "seed", "point", "draw", "status", "detail")
 #: Columns that differ between two flights of the same run (clocks, hosts): left out of determinism checks.
 TIMING_COLUMNS = ("wall_time_s", "run_time_s", "mpc_solve_time_mean_s", "mpc_solve_time_p99_s", "worker")
+#: A run whose flight condition the airframe cannot trim (a corner of a swept envelope, e.g. below the
+#: stall speed at altitude): recorded, but not a trial of the controller, so it is left out of the
+#: pass rates and does not make the campaign fail the way an ``error`` (a fault) does.
+UNTRIMMABLE = "untrimmable"
 #: Statuses of a run that has a result. ``interrupted`` (Ctrl-C) is never recorded: resume re-flies it.
-FINAL_STATUSES = tuple(s.value for s in ExitStatus if s is not ExitStatus.INTERRUPTED)
+FINAL_STATUSES = (*(s.value for s in ExitStatus if s is not ExitStatus.INTERRUPTED), UNTRIMMABLE)
+#: Recorded statuses of runs that never flew a trial: not in the denominators of the pass rates.
+NOT_FLOWN = (UNTRIMMABLE,)
 
 
 @dataclass(frozen=True)

@@ -129,7 +129,8 @@ def unpack(files: dict[str, bytes], folder: Path) -> None:
 
 def run_job(job: Job) -> Outcome:
     """Fly one run (with the mission's ``[compare]`` controllers) and return its outcome."""
-    from uav_jsbsim.campaign.rows import row_metrics
+    from uav_jsbsim.campaign.rows import UNTRIMMABLE, row_metrics
+    from uav_jsbsim.errors import TrimError
     from uav_jsbsim.sim.campaign import run_with_comparisons
 
     t0 = time.perf_counter()
@@ -149,6 +150,8 @@ def run_job(job: Job) -> Outcome:
             summary = result.summary
             status, detail = str(summary.get("status", "error")), str(summary.get("detail", ""))
             metrics = row_metrics(summary, job.mission)
+        except TrimError as exc:  # outside the airframe's envelope: recorded, not a fault
+            status, detail, metrics = UNTRIMMABLE, f"{type(exc).__name__}: {exc}", {}
         except Exception as exc:  # a run that raises is a result; the campaign goes on
             status, detail, metrics = "error", f"{type(exc).__name__}: {exc}", {}
             (tmp / "flight").mkdir(parents=True, exist_ok=True)

@@ -177,6 +177,7 @@ class LOSCommand:
     Attributes
     ----------
     rates_rad_s : (N, 3) body-rate commands [p_c, q_c, r_c] (rad/s), clipped
+        (None from ``los_command(..., full=False)`` in the coordinated form)
     airspeed_m_s : (N,) airspeed reference (m/s)
     eps_rad : (N,) LOS angle between V and the direction to the target, [0, pi]
     n_ned : (N, 3) unit rotation axis of eq. (7) in NED (zeros if eps = 0)
@@ -187,11 +188,11 @@ class LOSCommand:
         course-rate component of eq. (8)
     gamma_cmd_rad : (N,) flight-path-angle command (rad)
     gamma_dot_cmd_rad_s : (N,) flight-path-rate command (rad/s)
-    phi_cmd_rad : (N,) bank command (rad); NaN in the pure form
+    phi_cmd_rad : (N,) bank command (rad); NaN in the pure form (None with ``full=False``)
     valid : (N,) bool, False where the target was not finite
     """
 
-    rates_rad_s: np.ndarray
+    rates_rad_s: np.ndarray | None
     airspeed_m_s: np.ndarray
     eps_rad: np.ndarray
     n_ned: np.ndarray
@@ -201,7 +202,7 @@ class LOSCommand:
     psi_dot_cmd_rad_s: np.ndarray
     gamma_cmd_rad: np.ndarray
     gamma_dot_cmd_rad_s: np.ndarray
-    phi_cmd_rad: np.ndarray
+    phi_cmd_rad: np.ndarray | None
     valid: np.ndarray
 
     def log_columns(self, prefix: str = "los_") -> dict[str, np.ndarray]:
@@ -262,7 +263,11 @@ def los_geometry(
     wp = as_members(wp_ned_m, 3)
     v = as_members(v_ned_m_s, 3)
     los = pos - wp
-    c = np.cross(los, v)
+    # los x v written out (what np.cross computes, product by product: the same bits, less overhead)
+    c = np.empty_like(los)
+    c[:, 0] = los[:, 1] * v[:, 2] - los[:, 2] * v[:, 1]
+    c[:, 1] = los[:, 2] * v[:, 0] - los[:, 0] * v[:, 2]
+    c[:, 2] = los[:, 0] * v[:, 1] - los[:, 1] * v[:, 0]
     c_norm = np.linalg.norm(c, axis=1)
     along = -np.einsum("ni,ni->n", los, v)  # (x_w - x_c) . V
     eps = np.arctan2(c_norm, along)
@@ -290,6 +295,8 @@ def coordinated_body_rates(
     psi_dot_cmd_rad_s: ArrayLike,
     gamma_dot_cmd_rad_s: ArrayLike,
     params: LOSParams,
+    *,
+    v_air_ned_m_s: np.ndarray | None = None,
 ) -> tuple[np.ndarray, np.ndarray]:
     """Body-rate commands of a coordinated turn for course-rate and flight-path-rate commands.
 
@@ -304,6 +311,8 @@ def coordinated_body_rates(
     psi_dot_cmd_rad_s : (N,) course-rate command (rad/s, positive = turn right)
     gamma_dot_cmd_rad_s : (N,) flight-path-rate command (rad/s, positive = pitch up)
     params : guidance parameters
+    v_air_ned_m_s : optional (N, 3) air-relative NED velocity of ``x`` (m/s),
+        when the caller has it already (:func:`~uav_jsbsim.state.velocity_ned_m_s`)
 
     Returns
     -------
@@ -313,30 +322,43 @@ def coordinated_body_rates(
     x = as_members(x, 12)
     vt = np.maximum(x[:, VT], params.min_speed_m_s)
     phi, theta = x[:, PHI], x[:, THETA]
-    _, gamma = course_and_flight_path(velocity_ned_m_s(x))
+    v_air = velocity_ned_m_s(x) if v_air_ned_m_s is None else v_air_ned_m_s
+    gamma = np.arctan2(-v_air[:, 2], np.hypot(v_air[:, 0], v_air[:, 1]))  # course_and_flight_path's gamma
     g, k_g, g_max = G0_M_S2, params.k_gamma_1_s, params.max_climb_rad
-    gamma_dot = np.clip(
-        np.broadcast_to(np.asarray(gamma_dot_cmd_rad_s, dtype=float), vt.shape),
-        k_g * (-g_max - gamma),
-        k_g * (g_max - gamma),
-    )
-    psi_dot_c = np.broadcast_to(np.asarray(psi_dot_cmd_rad_s, dtype=float), vt.shape)
+    gamma_dot_c = _members_vector(gamma_dot_cmd_rad_s, vt.shape)
+    gamma_dot = np.clip(gamma_dot_c, k_g * (-g_max - gamma), k_g * (g_max - gamma))
+    psi_dot_c = _members_vector(psi_dot_cmd_rad_s, vt.shape)
     phi_cmd = np.clip(np.arctan(vt * psi_dot_c / g), -params.max_bank_rad, params.max_bank_rad)
     # turn rate the present bank produces (coordinated, level lift); clipped so an upset
     # attitude does not ask for huge rates
     psi_dot = g * np.tan(np.clip(phi, -params.max_bank_rad, params.max_bank_rad)) / vt
     sf, cf = np.sin(phi), np.cos(phi)
     st, ct = np.sin(theta), np.cos(theta)
-    rates = np.stack(
-        [
-            params.k_phi_1_s * (phi_cmd - phi) - psi_dot * st,
-            psi_dot * sf * ct + gamma_dot * cf,
-            psi_dot * cf * ct - gamma_dot * sf,
-        ],
-        axis=1,
-    )
-    lim = np.asarray(params.rate_limit_rad_s, dtype=float)
-    return np.clip(rates, -lim, lim), phi_cmd
+    rates = np.empty((vt.shape[0], 3))  # column assignment: cheaper than np.stack for few members
+    rates[:, 0] = params.k_phi_1_s * (phi_cmd - phi) - psi_dot * st
+    rates[:, 1] = psi_dot * sf * ct + gamma_dot * cf
+    rates[:, 2] = psi_dot * cf * ct - gamma_dot * sf
+    lim = _rate_limits(params)
+    return np.clip(rates, -lim, lim, out=rates), phi_cmd
+
+
+def _members_vector(value: ArrayLike, shape: tuple[int, ...]) -> np.ndarray:
+    """``value`` as a float array of ``shape`` (a scalar broadcast); arrays of that shape pass as they are."""
+    if isinstance(value, np.ndarray) and value.shape == shape and value.dtype == float:
+        return value
+    return np.broadcast_to(np.asarray(value, dtype=float), shape)
+
+
+def _rate_limits(params: LOSParams) -> np.ndarray:
+    """``params.rate_limit_rad_s`` as an array, built once per parameter set (they are frozen)."""
+    lim = _RATE_LIMITS.get(params.rate_limit_rad_s)
+    if lim is None:
+        lim = _RATE_LIMITS[params.rate_limit_rad_s] = np.asarray(params.rate_limit_rad_s, dtype=float)
+        lim.setflags(write=False)
+    return lim
+
+
+_RATE_LIMITS: dict[tuple[float, float, float], np.ndarray] = {}
 
 
 def los_command(
@@ -347,6 +369,8 @@ def los_command(
     gamma_cmd_rad: ArrayLike | None = None,
     airspeed_m_s: ArrayLike | None = None,
     v_ground_ned_m_s: ArrayLike | None = None,
+    v_air_ned_m_s: np.ndarray | None = None,
+    full: bool = True,
 ) -> LOSCommand:
     """Rate commands that turn each member toward its target (eqs. 4-8), pure function.
 
@@ -363,6 +387,11 @@ def los_command(
     v_ground_ned_m_s : optional (N, 3) velocity over the ground (m/s, NED):
         air-relative velocity + wind; default: the state's air-relative
         velocity (still air)
+    v_air_ned_m_s : optional (N, 3) air-relative NED velocity of ``x`` (m/s),
+        when the caller has it already
+    full : False skips what only the log reads (the coordinated form's
+        LOS-only body rates and bank command become None; the path preview
+        needs neither); every other field is the same
 
     Returns
     -------
@@ -377,7 +406,8 @@ def los_command(
     valid = np.all(np.isfinite(wp), axis=1)
     pos = x[:, POS]
     wp_safe = np.where(valid[:, None], wp, pos)
-    v_ned = velocity_ned_m_s(x) if v_ground_ned_m_s is None else as_members(v_ground_ned_m_s, 3)
+    v_air = velocity_ned_m_s(x) if v_air_ned_m_s is None else v_air_ned_m_s
+    v_ned = v_air if v_ground_ned_m_s is None else as_members(v_ground_ned_m_s, 3)
     los, eps, n = los_geometry(pos, wp_safe, v_ned)
     omega_ned = p.k_n_1_s * eps[:, None] * n
     vt = np.maximum(x[:, VT], p.min_speed_m_s)
@@ -394,20 +424,21 @@ def los_command(
         gamma_c = np.broadcast_to(np.asarray(gamma_cmd_rad, dtype=float), (n_members,))
     gamma_c = np.clip(gamma_c, -p.max_climb_rad, p.max_climb_rad)
 
-    # frame of the velocity: right (horizontal) and "down" (V x right) axes
-    e_right = np.stack([-np.sin(chi), np.cos(chi), np.zeros(n_members)], axis=1)
-    v_hat = v_ned / np.maximum(np.linalg.norm(v_ned, axis=1, keepdims=True), 1e-12)
-    e_down = np.cross(v_hat, e_right)
-    lim = np.asarray(p.rate_limit_rad_s, dtype=float)
-
     if p.coordinated:
         psi_dot_max = G0_M_S2 * np.tan(p.max_bank_rad) / vt
         psi_dot_c = np.where(valid, np.clip(p.k_n_1_s * chi_err, -psi_dot_max, psi_dot_max), 0.0)
         # gamma_c is already inside the climb limit, so this is within the bounds of
         # coordinated_body_rates' flight-path limiter
         gamma_dot_c = p.k_gamma_1_s * (gamma_c - gamma)
-        rates, phi_cmd = coordinated_body_rates(x, psi_dot_c, gamma_dot_c, p)
+        rates = phi_cmd = None
+        if full:
+            rates, phi_cmd = coordinated_body_rates(x, psi_dot_c, gamma_dot_c, p, v_air_ned_m_s=v_air)
     else:
+        # frame of the velocity: right (horizontal) and "down" (V x right) axes
+        e_right = np.stack([-np.sin(chi), np.cos(chi), np.zeros(n_members)], axis=1)
+        v_hat = v_ned / np.maximum(np.linalg.norm(v_ned, axis=1, keepdims=True), 1e-12)
+        e_down = np.cross(v_hat, e_right)
+        lim = np.asarray(p.rate_limit_rad_s, dtype=float)
         omega = omega_ned.copy()
         if gamma_cmd_rad is not None:
             gd = p.k_gamma_1_s * (gamma_c - gamma)

@@ -67,7 +67,6 @@ from uav_jsbsim.guidance.los import (
     LOSCommand,
     LOSParams,
     coordinated_body_rates,
-    course_and_flight_path,
     los_command,
 )
 from uav_jsbsim.guidance.slots import (
@@ -322,6 +321,8 @@ def formation_commands(
     obstacles_ned_m: ArrayLike | None = None,
     obstacle_radius_m: ArrayLike | None = None,
     v_ground_ned_m_s: ArrayLike | None = None,
+    v_air_ned_m_s: np.ndarray | None = None,
+    diagnostics: bool = True,
 ) -> FormationOutput:
     """Apply the formation, swarm and obstacle laws to the LOS commands of one tick (pure).
 
@@ -343,6 +344,10 @@ def formation_commands(
         air-relative + wind. Given, the laws use the ground courses (and the
         leaders' ground courses as the slots' forward axes); default: the
         states' air-relative velocities and yaw angles (still air)
+    v_air_ned_m_s : optional (N, 3) air-relative NED velocity of ``x`` (m/s),
+        when the caller has it already
+    diagnostics : False leaves ``diagnostics`` empty (the path preview needs
+        only the commands); the commands are the same
 
     Returns
     -------
@@ -369,8 +374,9 @@ def formation_commands(
     x = as_members(x, 12)
     n = x.shape[0]
     pos = x[:, POS]
-    v_ned = velocity_ned_m_s(x) if v_ground_ned_m_s is None else as_members(v_ground_ned_m_s, 3)
-    chi, _ = course_and_flight_path(v_ned)
+    v_air = velocity_ned_m_s(x) if v_air_ned_m_s is None else v_air_ned_m_s
+    v_ned = v_air if v_ground_ned_m_s is None else as_members(v_ground_ned_m_s, 3)
+    chi = np.arctan2(v_ned[:, 1], v_ned[:, 0])  # the course of course_and_flight_path
     # forward axis of the slots: the yaw angle in still air, the ground course in wind
     axis_rad = x[:, PSI] if v_ground_ned_m_s is None else chi
     slots = check_slots(slots_m, n)
@@ -459,11 +465,13 @@ def formation_commands(
     psi_dot_cmd = los.psi_dot_cmd_rad_s + d_psi
     gamma_dot_cmd = los.gamma_dot_cmd_rad_s + d_gamma
     if lp.coordinated:
-        rates, phi_cmd = coordinated_body_rates(x, psi_dot_cmd, gamma_dot_cmd, lp)
+        rates, phi_cmd = coordinated_body_rates(x, psi_dot_cmd, gamma_dot_cmd, lp, v_air_ned_m_s=v_air)
     else:
         lim = np.asarray(lp.rate_limit_rad_s, dtype=float)
         rates = np.clip(los.rates_rad_s + np.stack([np.zeros(n), d_gamma, d_psi], axis=1), -lim, lim)
         phi_cmd = np.full(n, np.nan)
+    if not diagnostics:
+        return FormationOutput(rates_rad_s=rates, airspeed_m_s=airspeed)
 
     slot_law = follow.copy()
     active = (
@@ -473,7 +481,7 @@ def formation_commands(
         + obs_active * LAW_OBSTACLE
         + slot_law * LAW_SLOT
     ).astype(int)
-    diagnostics = {
+    diag = {
         "phi_cmd_rad": phi_cmd,
         "psi_dot_cmd_rad_s": psi_dot_cmd,
         "gamma_dot_cmd_rad_s": gamma_dot_cmd,
@@ -502,7 +510,7 @@ def formation_commands(
         "slot_err_down_m": e_down,
         "slot_err_m": np.sqrt(e_along**2 + e_cross**2 + e_down**2),
     }
-    return FormationOutput(rates_rad_s=rates, airspeed_m_s=airspeed, diagnostics=diagnostics)
+    return FormationOutput(rates_rad_s=rates, airspeed_m_s=airspeed, diagnostics=diag)
 
 
 @dataclass
@@ -627,16 +635,18 @@ class FormationGuidance:
         )
 
     def _evaluate(
-        self, t_s: float, x: np.ndarray, wind_ned_m_s: np.ndarray | None = None
+        self, t_s: float, x: np.ndarray, wind_ned_m_s: np.ndarray | None = None, *, diagnostics: bool = True
     ) -> tuple[np.ndarray, LOSCommand, FormationOutput]:
         """One tick of the laws: advances the waypoint manager and the integrators to ``t_s``.
 
-        The preview rolls the laws forward in still air (``wind_ned_m_s`` None): the wind is not predicted.
+        The preview rolls the laws forward in still air (``wind_ned_m_s`` None): the wind is not
+        predicted; it asks for the commands only (``diagnostics=False``: the same commands, no log values).
         """
+        v_air = velocity_ned_m_s(x)  # once per evaluation: every law below reads it
         v_ground = axis = None
         if wind_ned_m_s is not None and self.los_params.track == "course":
-            v_ground = velocity_ned_m_s(x) + as_members(wind_ned_m_s, 3)
-            axis, _ = course_and_flight_path(v_ground)
+            v_ground = v_air + as_members(wind_ned_m_s, 3)
+            axis = np.arctan2(v_ground[:, 1], v_ground[:, 0])  # ground course (course_and_flight_path)
         if self.airspeed_m_s is None:
             self.airspeed_m_s = x[:, VT].copy()
         fp = self.formation_params
@@ -654,7 +664,7 @@ class FormationGuidance:
         self._last_t = float(t_s)
         los = los_command(
             x, target, self.los_params, gamma_cmd_rad=gamma_cmd, airspeed_m_s=self.airspeed_m_s,
-            v_ground_ned_m_s=v_ground,
+            v_ground_ned_m_s=v_ground, v_air_ned_m_s=v_air, full=diagnostics,
         )  # fmt: skip
         form = formation_commands(
             x,
@@ -666,6 +676,8 @@ class FormationGuidance:
             obstacles_ned_m=self.obstacles_ned_m,
             obstacle_radius_m=self.obstacle_radius_m,
             v_ground_ned_m_s=v_ground,
+            v_air_ned_m_s=v_air,
+            diagnostics=diagnostics,
         )
         return target, los, form
 
@@ -738,7 +750,7 @@ class FormationGuidance:
         fresh = last is not None and last[0] == t_s and np.array_equal(last[1], x)
         saved = self._save_state()
         try:
-            rates = last[2].copy() if fresh else self._evaluate(t_s, x)[2].rates_rad_s
+            rates = last[2].copy() if fresh else self._evaluate(t_s, x, diagnostics=False)[2].rates_rad_s
             times, samples = [float(t_s)], [rates]
             t_c, x_c = float(t_s), x.copy()
             # grid of absolute times; the first point at least a quarter step ahead
@@ -755,7 +767,7 @@ class FormationGuidance:
                     times.append(t_n)  # the command holds up to the switch, then steps
                     samples.append(rates)
                 self.waypoints.restore(snap)
-                rates = self._evaluate(t_n, x_n)[2].rates_rad_s
+                rates = self._evaluate(t_n, x_n, diagnostics=False)[2].rates_rad_s
                 times.append(t_n)
                 samples.append(rates)
                 if t_n >= t_next - 1e-12:

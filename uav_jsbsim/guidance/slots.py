@@ -48,9 +48,11 @@ SLOT_FRAMES: tuple[str, ...] = get_args(SlotFrame)
 def heading_axes(psi_rad: ArrayLike) -> tuple[np.ndarray, np.ndarray]:
     """Forward and right horizontal unit vectors (NED) for yaw angles psi, each (..., 3)."""
     psi = np.asarray(psi_rad, dtype=float)
-    zero = np.zeros_like(psi)
-    fwd = np.stack([np.cos(psi), np.sin(psi), zero], axis=-1)
-    right = np.stack([-np.sin(psi), np.cos(psi), zero], axis=-1)
+    c, s = np.cos(psi), np.sin(psi)
+    fwd = np.zeros((*psi.shape, 3))  # column assignment: cheaper than np.stack for few members
+    right = np.zeros((*psi.shape, 3))
+    fwd[..., 0], fwd[..., 1] = c, s
+    right[..., 0], right[..., 1] = -s, c
     return fwd, right
 
 

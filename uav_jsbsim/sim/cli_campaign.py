@@ -57,6 +57,10 @@ def cmd_campaign(args: argparse.Namespace) -> int:
         return EXIT_INTERRUPTED
     counts = ", ".join(f"{k} {v}" for k, v in res.by_status.items() if v)
     print(f"{res.recorded} of {res.planned} runs recorded ({counts}); {res.flown_now} flown now")
+    if res.by_status.get("untrimmable", 0):
+        n_untrimmable = res.by_status["untrimmable"]
+        print(f"  {n_untrimmable} run(s) could not be trimmed (outside the airframe's envelope): "
+              "recorded as untrimmable, not counted in the rates")  # fmt: skip
     _print_rates(res.criteria)
     print(f"  runs: {res.out_dir / 'runs.csv'}; report: {res.report}")
     return EXIT_FAILED if res.by_status.get("error", 0) else EXIT_OK
