@@ -317,3 +317,34 @@ def test_tick_stats_few_members_equal_many():
     assert a["solve_time_s"] == b["solve_time_s"] and a["iterations"] == b["iterations"]
     assert {k: 4 * v for k, v in a["status_counts"].items()} == b["status_counts"]
     np.testing.assert_array_equal(4 * few.solve_time_hist, many.solve_time_hist)
+
+
+# --- uav_jsbsim._fastnp: the cheaper spellings of np.clip and np.linalg.norm(axis=) ---------------
+
+
+@pytest.mark.parametrize("shape", [(1,), (2,), (2, 3), (8, 3), (64, 3), (5, 4, 3), (10000, 3)])
+def test_fastnp_clip_and_norm_rows_give_numpys_bits(shape):
+    from uav_jsbsim._fastnp import clip, norm_rows
+
+    rng = np.random.default_rng(sum(shape))
+    a = rng.normal(size=shape) * 100.0
+    flat = a.reshape(-1)
+    flat[:: max(1, flat.size // 5)] = np.nan  # NaN propagates through both
+    flat[1 :: max(2, flat.size // 3)] = -0.0  # the sign of zero is kept (a later atan2 would see it)
+    lo, hi = -50.0, 50.0
+    for got, want in (
+        (clip(a, lo, hi), np.clip(a, lo, hi)),
+        (clip(a, 0.0, 1.0), np.clip(a, 0.0, 1.0)),
+        (clip(a, hi, lo), np.clip(a, hi, lo)),  # crossed bounds: numpy gives the upper one
+        (clip(a, -np.abs(a), np.abs(a) * 0.5), np.clip(a, -np.abs(a), np.abs(a) * 0.5)),  # array bounds
+    ):
+        assert got.dtype == want.dtype
+        np.testing.assert_array_equal(got, want)
+        assert np.array_equal(np.signbit(got), np.signbit(want))
+    ints = np.arange(12).reshape(-1)
+    np.testing.assert_array_equal(clip(ints, 2, 7), np.clip(ints, 2, 7))
+    assert clip(ints, 2, 7).dtype == np.clip(ints, 2, 7).dtype
+    if a.ndim >= 2:
+        for axis in range(a.ndim):
+            got, want = norm_rows(a, axis=axis), np.linalg.norm(a, axis=axis)
+            assert np.array_equal(got, want, equal_nan=True)

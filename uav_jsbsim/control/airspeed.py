@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from uav_jsbsim._fastnp import clip
 from uav_jsbsim.validate import non_negative, positive
 
 #: Default proportional gain of the airspeed loop (throttle per m/s). At 25 m/s
@@ -72,7 +73,7 @@ class AirspeedPI:
         previous = self.integral_m
         integral = previous + err * self.dt_s
         raw = self._trim + self.kp_s_m * err + self.ki_1_m * integral
-        out = np.clip(raw, self.throttle_min, self.throttle_max)
+        out = clip(raw, self.throttle_min, self.throttle_max)
         # Integrate only when it does not push further into the saturation.
         wind_up = ((raw > self.throttle_max) & (err > 0.0)) | ((raw < self.throttle_min) & (err < 0.0))
         self._integral_a, self._integral_l = np.where(wind_up, previous, integral), None

@@ -35,6 +35,7 @@ from typing import Any
 
 import numpy as np
 
+from uav_jsbsim._fastnp import clip
 from uav_jsbsim.angles import wrap_pi
 from uav_jsbsim.control.airspeed import KI_AIRSPEED_1_M, KP_AIRSPEED_S_M, AirspeedPI
 from uav_jsbsim.control.base import Controller, Reference, StepInfo
@@ -368,7 +369,7 @@ class AttitudeDI(Controller):
         integral = self._integral + err * self.dt_s
         wanted = self.k_att_1_s * err + self.ki_att_1_s2 * integral
         rates, _ = self.rate_command(x, wanted)
-        clipped = np.clip(rates, -self.rate_cmd_max_rad_s, self.rate_cmd_max_rad_s)
+        clipped = clip(rates, -self.rate_cmd_max_rad_s, self.rate_cmd_max_rad_s)
         frozen = (clipped != rates).any(axis=1)
         self._integral = np.where(frozen[:, None], self._integral, integral)
         self._rate_cmd = clipped

@@ -46,6 +46,7 @@ from typing import Any
 import numpy as np
 import scipy.sparse as sp
 
+from uav_jsbsim._fastnp import clip
 from uav_jsbsim.control.airspeed import KI_AIRSPEED_1_M, KP_AIRSPEED_S_M
 from uav_jsbsim.control.base import (
     STATUS_CLOSED_FORM,
@@ -488,7 +489,7 @@ class IntegratorMPC:
         any_violated = bool(violated.any())
 
         if any_violated:
-            clipped = np.clip(v, -vmax, vmax)
+            clipped = clip(v, -vmax, vmax)
             # Beyond omega_max by more than one step of v_max: no feasible plan exists.
             infeasible = np.abs(omega0) > self.rate_max + ts * self.v_max
             warm_z = _shift(self._z_plan)

@@ -24,6 +24,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from uav_jsbsim._fastnp import clip as fast_clip
 from uav_jsbsim.model.params import AircraftParams
 from uav_jsbsim.model.twin import (
     Environment,
@@ -143,7 +144,7 @@ class OnboardModel:
         delta = solve_batched(g, (v - f)[:, :, None])[:, :, 0]
         if not clip:
             return delta, np.zeros(delta.shape, dtype=bool)
-        clipped = np.clip(delta, self.u_min[:3], self.u_max[:3])
+        clipped = fast_clip(delta, self.u_min[:3], self.u_max[:3])
         return clipped, clipped != delta
 
     def derivatives(self, x: np.ndarray, u: np.ndarray) -> np.ndarray:

@@ -42,6 +42,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
+from uav_jsbsim._fastnp import clip
 from uav_jsbsim.angles import wrap_pi
 from uav_jsbsim.control.airspeed import KI_AIRSPEED_1_M, KP_AIRSPEED_S_M, AirspeedPI
 from uav_jsbsim.control.base import Controller, Reference, StepInfo
@@ -118,7 +119,7 @@ class _Classical(Controller):
 
     def _surfaces(self, raw: np.ndarray, err: np.ndarray, ki: np.ndarray) -> np.ndarray:
         """Clip to the limits; integrate only where that does not deepen a saturation."""
-        out = np.clip(raw, self._lo, self._hi)
+        out = clip(raw, self._lo, self._hi)
         push = ki * err  # direction the integrator would move the surface
         wind_up = ((raw > self._hi) & (push > 0.0)) | ((raw < self._lo) & (push < 0.0))
         self._integral = np.where(wind_up, self._integral, self._integral + err * self.dt_s)

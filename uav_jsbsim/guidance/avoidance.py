@@ -48,6 +48,7 @@ from typing import TYPE_CHECKING, Literal, get_args
 import numpy as np
 from numpy.typing import ArrayLike
 
+from uav_jsbsim._fastnp import clip, norm_rows
 from uav_jsbsim.angles import wrap_pi
 from uav_jsbsim.guidance.slots import LeaderTree
 from uav_jsbsim.guidance.swarm import log_law, side_toward
@@ -105,7 +106,7 @@ def obstacle_geometry(
     obs = np.asarray(obstacles_ned_m, dtype=float).reshape(-1, 3)
     radius = np.broadcast_to(np.asarray(0.0 if radius_m is None else radius_m, dtype=float), (obs.shape[0],))
     rel = obs[None, :, :] - pos_ned_m[:, None, :]
-    dist = np.linalg.norm(rel, axis=2)
+    dist = norm_rows(rel, axis=2)
     idx = np.argmin(dist, axis=1)
     clear = dist[np.arange(dist.shape[0]), idx]
     margin = clear - radius[idx]
@@ -157,7 +158,7 @@ def _log_law_turns(
     side = side_toward(inp.v_ned_m_s[:, None, :], g.rel_ned_m)
     if side_of is not None:
         side = side[side_of]
-    d_psi = np.clip((side * delta).sum(axis=1), -fp.max_obstacle_rad_s, fp.max_obstacle_rad_s)
+    d_psi = clip((side * delta).sum(axis=1), -fp.max_obstacle_rad_s, fp.max_obstacle_rad_s)
     return d_psi, (g.distance_m < trigger_m).any(axis=1)
 
 
@@ -191,7 +192,7 @@ def _rigid(inp: AvoidanceInputs, fp: FormationParams) -> tuple[np.ndarray, np.nd
     for r in np.flatnonzero(is_root):
         members = np.flatnonzero(tree.root == r)
         slots = inp.pos_ned_m[r] + inp.formation_offsets_m[members]
-        dist = np.linalg.norm(centres[None, :, :] - slots[:, None, :], axis=2)
+        dist = norm_rows(centres[None, :, :] - slots[:, None, :], axis=2)
         if not (dist < fp.obstacle_trigger_m).any():
             continue
         bearing, half = blocked_courses(slots, centres, clearance)
@@ -199,7 +200,7 @@ def _rigid(inp: AvoidanceInputs, fp: FormationParams) -> tuple[np.ndarray, np.nd
         if not blocked:
             continue
         lim = inp.psi_dot_max_rad_s[r]
-        want = np.clip(inp.k_n_1_s * wrap_pi(chi_cmd - inp.chi_rad[r]), -lim, lim)
+        want = clip(inp.k_n_1_s * wrap_pi(chi_cmd - inp.chi_rad[r]), -lim, lim)
         d_psi[r] = want - inp.los_psi_dot_rad_s[r]
         active[r] = True
     return d_psi, active
@@ -323,4 +324,4 @@ def closest_approach_m(
     u = np.stack([np.cos(chi), np.sin(chi), np.zeros_like(chi)], axis=-1)
     rel = o[None, :, :] - s[:, None, :]
     along = np.maximum(np.einsum("kmi,ki->km", rel, u), 0.0)
-    return np.linalg.norm(rel - along[..., None] * u[:, None, :], axis=2)
+    return norm_rows(rel - along[..., None] * u[:, None, :], axis=2)

@@ -83,6 +83,7 @@ from typing import Literal
 import numpy as np
 from numpy.typing import ArrayLike
 
+from uav_jsbsim._fastnp import clip, norm_rows
 from uav_jsbsim.angles import wrap_pi
 from uav_jsbsim.errors import UserError
 from uav_jsbsim.guidance._choices import check_choices
@@ -268,10 +269,10 @@ def los_geometry(
     c[:, 0] = los[:, 1] * v[:, 2] - los[:, 2] * v[:, 1]
     c[:, 1] = los[:, 2] * v[:, 0] - los[:, 0] * v[:, 2]
     c[:, 2] = los[:, 0] * v[:, 1] - los[:, 1] * v[:, 0]
-    c_norm = np.linalg.norm(c, axis=1)
+    c_norm = norm_rows(c, axis=1)
     along = -np.einsum("ni,ni->n", los, v)  # (x_w - x_c) . V
     eps = np.arctan2(c_norm, along)
-    scale = np.linalg.norm(los, axis=1) * np.linalg.norm(v, axis=1)
+    scale = norm_rows(los, axis=1) * norm_rows(v, axis=1)
     ok = c_norm > 1e-9 * scale
     n = np.zeros_like(c)
     n[ok] = c[ok] / c_norm[ok, None]
@@ -326,12 +327,12 @@ def coordinated_body_rates(
     gamma = np.arctan2(-v_air[:, 2], np.hypot(v_air[:, 0], v_air[:, 1]))  # course_and_flight_path's gamma
     g, k_g, g_max = G0_M_S2, params.k_gamma_1_s, params.max_climb_rad
     gamma_dot_c = _members_vector(gamma_dot_cmd_rad_s, vt.shape)
-    gamma_dot = np.clip(gamma_dot_c, k_g * (-g_max - gamma), k_g * (g_max - gamma))
+    gamma_dot = clip(gamma_dot_c, k_g * (-g_max - gamma), k_g * (g_max - gamma))
     psi_dot_c = _members_vector(psi_dot_cmd_rad_s, vt.shape)
-    phi_cmd = np.clip(np.arctan(vt * psi_dot_c / g), -params.max_bank_rad, params.max_bank_rad)
+    phi_cmd = clip(np.arctan(vt * psi_dot_c / g), -params.max_bank_rad, params.max_bank_rad)
     # turn rate the present bank produces (coordinated, level lift); clipped so an upset
     # attitude does not ask for huge rates
-    psi_dot = g * np.tan(np.clip(phi, -params.max_bank_rad, params.max_bank_rad)) / vt
+    psi_dot = g * np.tan(clip(phi, -params.max_bank_rad, params.max_bank_rad)) / vt
     sf, cf = np.sin(phi), np.cos(phi)
     st, ct = np.sin(theta), np.cos(theta)
     rates = np.empty((vt.shape[0], 3))  # column assignment: cheaper than np.stack for few members
@@ -339,7 +340,7 @@ def coordinated_body_rates(
     rates[:, 1] = psi_dot * sf * ct + gamma_dot * cf
     rates[:, 2] = psi_dot * cf * ct - gamma_dot * sf
     lim = _rate_limits(params)
-    return np.clip(rates, -lim, lim, out=rates), phi_cmd
+    return clip(rates, -lim, lim, out=rates), phi_cmd
 
 
 def _members_vector(value: ArrayLike, shape: tuple[int, ...]) -> np.ndarray:
@@ -422,11 +423,11 @@ def los_command(
         gamma_c = np.where(valid, gamma_wp, 0.0)
     else:
         gamma_c = np.broadcast_to(np.asarray(gamma_cmd_rad, dtype=float), (n_members,))
-    gamma_c = np.clip(gamma_c, -p.max_climb_rad, p.max_climb_rad)
+    gamma_c = clip(gamma_c, -p.max_climb_rad, p.max_climb_rad)
 
     if p.coordinated:
         psi_dot_max = G0_M_S2 * np.tan(p.max_bank_rad) / vt
-        psi_dot_c = np.where(valid, np.clip(p.k_n_1_s * chi_err, -psi_dot_max, psi_dot_max), 0.0)
+        psi_dot_c = np.where(valid, clip(p.k_n_1_s * chi_err, -psi_dot_max, psi_dot_max), 0.0)
         # gamma_c is already inside the climb limit, so this is within the bounds of
         # coordinated_body_rates' flight-path limiter
         gamma_dot_c = p.k_gamma_1_s * (gamma_c - gamma)
@@ -445,7 +446,7 @@ def los_command(
             omega += (gd - np.einsum("ni,ni->n", omega, e_right))[:, None] * e_right
         omega[~valid] = 0.0
         r_b2n = dcm_body_to_ned(x[:, PHI], x[:, THETA], x[:, PSI])
-        rates = np.clip(np.einsum("nji,nj->ni", r_b2n, omega), -lim, lim)
+        rates = clip(np.einsum("nji,nj->ni", r_b2n, omega), -lim, lim)
         psi_dot_c = np.einsum("ni,ni->n", omega, e_down) / np.maximum(np.cos(gamma), 1e-3)
         gamma_dot_c = np.einsum("ni,ni->n", omega, e_right)
         phi_cmd = np.full(n_members, np.nan)
@@ -460,7 +461,7 @@ def los_command(
         eps_rad=np.where(valid, eps, 0.0),
         n_ned=np.where(valid[:, None], n, 0.0),
         omega_ned_rad_s=np.where(valid[:, None], omega_ned, 0.0),
-        distance_m=np.where(valid, np.linalg.norm(los, axis=1), np.nan),
+        distance_m=np.where(valid, norm_rows(los, axis=1), np.nan),
         chi_err_rad=np.where(valid, chi_err, 0.0),
         psi_dot_cmd_rad_s=psi_dot_c,
         gamma_cmd_rad=gamma_c,
@@ -505,4 +506,4 @@ class AltitudeHold:
         winding = (np.abs(unsat) > p.max_climb_rad) & (np.sign(unsat) == np.sign(err))
         self.integral_m_s = np.where(winding, self.integral_m_s, self.integral_m_s + err * dt_s)
         gamma = p.kp_alt_rad_m * err + p.ki_alt_rad_m_s * self.integral_m_s
-        return np.clip(gamma, -p.max_climb_rad, p.max_climb_rad)
+        return clip(gamma, -p.max_climb_rad, p.max_climb_rad)

@@ -54,6 +54,7 @@ from typing import Literal
 import numpy as np
 from numpy.typing import ArrayLike
 
+from uav_jsbsim._fastnp import clip
 from uav_jsbsim.errors import UserError
 from uav_jsbsim.guidance._choices import check_choices
 from uav_jsbsim.guidance.avoidance import (
@@ -455,20 +456,20 @@ def formation_commands(
         e_along[follow], e_cross[follow], e_down[follow] = ea, ec, ed
         if fp.follow_leader_speed:
             base_v[follow] = x[lead, VT]
-        d_v[follow] += np.clip(fp.k_along_1_s * ea, -fp.max_along_m_s, fp.max_along_m_s)
+        d_v[follow] += clip(fp.k_along_1_s * ea, -fp.max_along_m_s, fp.max_along_m_s)
         if fp.follower_correction == "rate":
-            d_psi[follow] += np.clip(fp.k_cross_rad_s_m * ec, -fp.max_cross_rad_s, fp.max_cross_rad_s)
-            d_gamma[follow] += np.clip(-fp.k_vert_rad_s_m * ed, -fp.max_cross_rad_s, fp.max_cross_rad_s)
+            d_psi[follow] += clip(fp.k_cross_rad_s_m * ec, -fp.max_cross_rad_s, fp.max_cross_rad_s)
+            d_gamma[follow] += clip(-fp.k_vert_rad_s_m * ed, -fp.max_cross_rad_s, fp.max_cross_rad_s)
 
     # --- combine ----------------------------------------------------------
-    airspeed = np.clip(base_v + d_v, fp.airspeed_min_m_s, fp.airspeed_max_m_s)
+    airspeed = clip(base_v + d_v, fp.airspeed_min_m_s, fp.airspeed_max_m_s)
     psi_dot_cmd = los.psi_dot_cmd_rad_s + d_psi
     gamma_dot_cmd = los.gamma_dot_cmd_rad_s + d_gamma
     if lp.coordinated:
         rates, phi_cmd = coordinated_body_rates(x, psi_dot_cmd, gamma_dot_cmd, lp, v_air_ned_m_s=v_air)
     else:
         lim = np.asarray(lp.rate_limit_rad_s, dtype=float)
-        rates = np.clip(los.rates_rad_s + np.stack([np.zeros(n), d_gamma, d_psi], axis=1), -lim, lim)
+        rates = clip(los.rates_rad_s + np.stack([np.zeros(n), d_gamma, d_psi], axis=1), -lim, lim)
         phi_cmd = np.full(n, np.nan)
     if not diagnostics:
         return FormationOutput(rates_rad_s=rates, airspeed_m_s=airspeed)
@@ -781,10 +782,10 @@ class FormationGuidance:
         if times_a.size == 1:
             return np.repeat(samples_a[0][:, None, :], n_steps + 1, axis=1)
         # linear interpolation; at a switch (two samples at one time) the later one from it on
-        hi = np.clip(np.searchsorted(times_a, tau, side="right"), 1, times_a.size - 1)
+        hi = clip(np.searchsorted(times_a, tau, side="right"), 1, times_a.size - 1)
         lo = hi - 1
         span = times_a[hi] - times_a[lo]
-        w = np.where(span > 0, np.clip((tau - times_a[lo]) / np.where(span > 0, span, 1.0), 0.0, 1.0), 1.0)
+        w = np.where(span > 0, clip((tau - times_a[lo]) / np.where(span > 0, span, 1.0), 0.0, 1.0), 1.0)
         out = samples_a[lo] * (1.0 - w[:, None, None]) + samples_a[hi] * w[:, None, None]
         return out.transpose(1, 0, 2)
 

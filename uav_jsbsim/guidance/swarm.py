@@ -35,6 +35,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike
 
+from uav_jsbsim._fastnp import clip, norm_rows
 from uav_jsbsim.angles import wrap_pi
 from uav_jsbsim.state import as_members
 
@@ -72,13 +73,13 @@ def log_law(d_m: ArrayLike, d0_m: ArrayLike, gain: float, max_abs: float = math.
     with np.errstate(divide="ignore"):
         raw = gain * np.log(np.maximum(d, 0.0) / d0_m)
     out = np.where(inside, raw, 0.0)
-    return np.clip(out, -max_abs, max_abs)
+    return clip(out, -max_abs, max_abs)
 
 
 def pairwise_distances_m(pos_ned_m: ArrayLike) -> np.ndarray:
     """(N, N) distances between members (m); the diagonal is +inf."""
     pos = as_members(pos_ned_m, 3)
-    d = np.linalg.norm(pos[:, None, :] - pos[None, :, :], axis=2)
+    d = norm_rows(pos[:, None, :] - pos[None, :, :], axis=2)
     np.fill_diagonal(d, np.inf)
     return d
 
