@@ -172,3 +172,31 @@ def test_two_axis_sweep_heatmap_holds_the_per_point_medians(grid):
             k = int(_oracle_pass(sel, c).sum())
             assert pt["criteria"][c["name"]]["passed"] == k
     assert not np.isnan(g).any()
+
+
+def _check_campaign():
+    import importlib.util
+    from pathlib import Path
+
+    path = Path(__file__).resolve().parents[1] / "scripts" / "check_campaign.py"
+    spec = importlib.util.spec_from_file_location("check_campaign", path)
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod.main
+
+
+@pytest.mark.parametrize("which", ["formation", "grid"])
+def test_check_campaign_script_agrees_and_catches_a_tampered_number(request, tmp_path, capsys, which):
+    import shutil
+
+    _, _, folder = request.getfixturevalue(which)
+    check = _check_campaign()
+    assert check([str(folder)]) == 0
+    assert "campaign.json matches runs.csv" in capsys.readouterr().out
+    bad = tmp_path / "bad"
+    shutil.copytree(folder, bad)
+    camp = json.loads((bad / "campaign.json").read_text())
+    camp["aggregates"]["criteria"][-1]["passed"] += 1  # one more run "passing every criterion"
+    (bad / "campaign.json").write_text(json.dumps(camp))
+    assert check([str(bad)]) == 1
+    assert "MISMATCH" in capsys.readouterr().out

@@ -41,6 +41,7 @@ All functions are pure and vectorised over members and obstacles.
 
 from __future__ import annotations
 
+import functools
 from collections.abc import Callable
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Literal, get_args
@@ -129,8 +130,10 @@ class AvoidanceInputs:
     k_n_1_s : the LOS gain K_N (1/s) the leader's course loop uses in ``"rigid"``
     geometry : members and obstacles
     tree : who follows whom
-    formation_offsets_m : (N, 3) nominal slot of every member relative to its
-        root (:func:`uav_jsbsim.guidance.slots.formation_offsets_m`)
+    offsets : zero-argument function returning the (N, 3) nominal slot of every
+        member relative to its root (:func:`uav_jsbsim.guidance.slots.formation_offsets_m`);
+        called only by a mode that needs it (``"rigid"`` near an obstacle), and
+        then once (:attr:`formation_offsets_m`)
     """
 
     pos_ned_m: np.ndarray
@@ -142,7 +145,12 @@ class AvoidanceInputs:
     k_n_1_s: float
     geometry: ObstacleGeometry
     tree: LeaderTree
-    formation_offsets_m: np.ndarray
+    offsets: Callable[[], np.ndarray]
+
+    @functools.cached_property
+    def formation_offsets_m(self) -> np.ndarray:
+        """(N, 3) nominal slots relative to the roots (m, NED), computed on first use."""
+        return self.offsets()
 
 
 def _log_law_turns(

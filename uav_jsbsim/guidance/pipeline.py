@@ -46,6 +46,7 @@ airspeed_max_m_s]`` and the rates to ``LOSParams.rate_limit_rad_s``.
 
 from __future__ import annotations
 
+import functools
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field
@@ -295,6 +296,13 @@ def follower_targets(
     return lookahead_targets_ned_m(x, slots_m, tree, params.slot_frame, params.slot_lookahead_m)
 
 
+def _offsets_of(slots: np.ndarray | None, tree: LeaderTree, frame: str, axis_rad: np.ndarray) -> np.ndarray:
+    """The formation's nominal shape for the avoidance laws (zeros without slots)."""
+    if slots is None:
+        return np.zeros((tree.n_members, 3))
+    return formation_offsets_m(slots, tree, frame, axis_rad[tree.root])
+
+
 @dataclass
 class FormationOutput:
     """Result of :func:`formation_commands` for one tick.
@@ -434,11 +442,7 @@ def formation_commands(
                 k_n_1_s=lp.k_n_1_s,
                 geometry=geom,
                 tree=tree,
-                formation_offsets_m=(
-                    formation_offsets_m(slots, tree, fp.slot_frame, axis_rad[tree.root])
-                    if slots is not None
-                    else np.zeros((n, 3))
-                ),
+                offsets=functools.partial(_offsets_of, slots, tree, fp.slot_frame, axis_rad),
             )
             d_obs, obs_active = AVOIDANCE_MODES[fp.obstacle_avoiders](inputs, fp)
             d_psi += d_obs
