@@ -108,17 +108,73 @@ def _numeric_column(rows: list[dict[str, str]], col: str) -> bool:
     return any(v != "" for v in vals) and all(v == "" or cell_float(v) is not None for v in vals)
 
 
+#: At most this many inputs in the scatter figure: the most influential (:func:`input_sensitivity`).
+_MAX_SCATTER_INPUTS = 6
+
+
+def _input_codes(rows: list[dict[str, str]], col: str) -> list[float | None]:
+    """An input column as numbers; a categorical one (e.g. a turbulence severity) as the index of its
+    value among the sorted distinct values (its label in :func:`input_sensitivity`'s ``levels``)."""
+    if _numeric_column(rows, col):
+        return [cell_float(r.get(col, "")) for r in rows]
+    levels = sorted({r.get(col, "") for r in rows} - {""})
+    return [float(levels.index(r[col])) if r.get(col, "") in levels else None for r in rows]
+
+
+def input_sensitivity(
+    rows: list[dict[str, str]], inputs: Sequence[str], metrics: Sequence[str]
+) -> list[dict[str, Any]]:
+    """Spearman rank correlation of every input with every metric over the completed runs.
+
+    Returns one entry per input that varies, most influential first (largest
+    |rho| over the metrics): ``{"input", "levels" (categorical inputs: the
+    values in code order, else None), "rho": {metric: rho or None}, "max_abs"}``.
+    A rank correlation sees monotone effects of any shape; with n runs, |rho|
+    below about 2 / sqrt(n) is within sampling noise.
+    """
+    from scipy.stats import spearmanr
+
+    done = _completed(rows)
+    out = []
+    for col in inputs:
+        x = _input_codes(done, col)
+        if len({v for v in x if v is not None}) < 2:
+            continue
+        levels = None if _numeric_column(done, col) else sorted({r.get(col, "") for r in done} - {""})
+        rho: dict[str, float | None] = {}
+        for m in metrics:
+            pairs = [(a, b) for a, b in zip(x, (cell_float(r.get(m)) for r in done), strict=True)
+                     if a is not None and b is not None]  # fmt: skip
+            if len(pairs) < 3 or len({b for _, b in pairs}) < 2:
+                rho[m] = None
+                continue
+            r = float(spearmanr(*zip(*pairs, strict=True)).statistic)
+            rho[m] = r if math.isfinite(r) else None
+        finite = [abs(v) for v in rho.values() if v is not None]
+        out.append({"input": col, "levels": levels, "rho": rho, "max_abs": max(finite) if finite else 0.0})
+    # stable: ties keep the spec's order
+    return sorted(out, key=lambda e: -e["max_abs"])
+
+
 def input_scatter(
     rows: list[dict[str, str]],
     inputs: Sequence[str],
     criteria: Sequence[Criterion],
     extra: Sequence[str] = (),
 ) -> Figure | None:
-    """Each criterion metric (and ``extra`` metrics) against each numeric input; pass vs fail coloured."""
-    xs = [c for c in inputs if _numeric_column(rows, c)][:6]
+    """Each criterion metric (and ``extra`` metrics) against the inputs; pass vs fail coloured.
+
+    With more inputs than fit (:data:`_MAX_SCATTER_INPUTS`), the most influential ones
+    (largest |Spearman rho| with a criterion metric, :func:`input_sensitivity`); categorical
+    inputs are plotted at the index of their value.
+    """
     targets: list[tuple[str, Criterion | None]] = [(c.metric, c) for c in criteria]
     targets += [(m, None) for m in extra if m not in {t for t, _ in targets}]
     targets = [(m, c) for m, c in targets if _numeric_column(_completed(rows), m)][:4]
+    ranked = input_sensitivity(rows, inputs, [m for m, _ in targets])
+    xs = [e["input"] for e in ranked][:_MAX_SCATTER_INPUTS]
+    xs = [c for c in inputs if c in xs]  # in the spec's order
+    levels = {e["input"]: e["levels"] for e in ranked}
     if not xs or not targets:
         return None
     fig = Figure(figsize=(3.2 * len(xs), 2.8 * len(targets)), layout="constrained")
@@ -126,8 +182,9 @@ def input_scatter(
     for i, (metric, crit) in enumerate(targets):
         for j, col in enumerate(xs):
             ax = fig.add_subplot(len(targets), len(xs), i * len(xs) + j + 1)
-            pts = [(cell_float(r[col]), cell_float(r.get(metric)), crit is None or passes(r, crit))
-                   for r in _completed(rows)]  # fmt: skip
+            done = _completed(rows)
+            pts = [(xv, cell_float(r.get(metric)), crit is None or passes(r, crit))
+                   for xv, r in zip(_input_codes(done, col), done, strict=True)]  # fmt: skip
             pts = [p for p in pts if p[0] is not None and p[1] is not None]
             for ok, colour, label in ((True, "C2", "pass"), (False, "C3", "fail")):
                 sel = [(x, y) for x, y, o in pts if o == ok]
@@ -137,6 +194,8 @@ def input_scatter(
                 for bound in (crit.min, crit.max):
                     if bound is not None:
                         ax.axhline(bound, color="C3", ls="--", lw=0.8)
+            if levels.get(col):
+                ax.set_xticks(range(len(levels[col])), levels[col])
             if i == len(targets) - 1:
                 ax.set_xlabel(col, fontsize=7)
             if j == 0:
@@ -240,8 +299,9 @@ def figures(
     extra = [spec.report.heatmap] if spec.report.heatmap else []
     f = input_scatter(rows, inputs, criteria, extra)
     if f is not None:
-        out["inputs_scatter"] = (f, "Criterion metrics against the swept and dispersed inputs "
-                                    "(green: passes that criterion, red: fails)")  # fmt: skip
+        out["inputs_scatter"] = (f, "Criterion metrics against the swept and dispersed inputs (the most "
+                                    "influential ones, by |Spearman rho|; green: passes that criterion, "
+                                    "red: fails)")  # fmt: skip
     if len(spec.sweeps) == 2 and points:
         if spec.report.heatmap:
             m = spec.report.heatmap
@@ -333,12 +393,16 @@ def write_report(
               *[fmt(pt["median"].get(m)) for m in show]] for pt in agg["points"]],
         )  # fmt: skip
         L += ["", "### Where each criterion holds", ""]
+        unflown = [pt for pt in agg["points"] if pt["runs"] and pt["criteria"]["all"]["n"] == 0]
+        if unflown:
+            where = "; ".join(", ".join(f"{k} = {fmt(v)}" for k, v in pt["values"].items()) for pt in unflown)
+            L.append(f"- not flown (no trim, `untrimmable`): {where}.")
         for c in agg["criteria"]:
             if c["name"] == "all":
                 continue
-            bad = [pt for pt in agg["points"] if pt["criteria"][c["name"]]["rate"] != 1.0]
+            bad = [pt for pt in agg["points"] if pt["criteria"][c["name"]]["rate"] not in (1.0, None)]
             if not bad:
-                L.append(f"- `{c['name']}` holds at every sweep point.")
+                L.append(f"- `{c['name']}` holds at every {'flown ' if unflown else ''}sweep point.")
             else:
                 where = "; ".join(
                     ", ".join(f"{k} = {fmt(v)}" for k, v in pt["values"].items())
@@ -346,6 +410,20 @@ def write_report(
                     for pt in bad
                 )
                 L.append(f"- `{c['name']}` fails at {len(bad)} of {len(agg['points'])} points: {where}.")
+    crit_metrics = list(dict.fromkeys(c.metric for c in criteria))
+    n_done = len(_completed(rows))
+    ranked = input_sensitivity(rows, inputs, crit_metrics) if crit_metrics and n_done >= 3 else []
+    if ranked:
+        noise = 2.0 / math.sqrt(n_done)
+        L += ["", "## Which inputs matter", "",
+              f"Spearman rank correlation of each input with each criterion's metric over the {n_done} "
+              f"completed runs, most influential first; |rho| below about {noise:.2f} (2 / sqrt(n)) is "
+              "within sampling noise. Categorical inputs: the order of their values.", ""]  # fmt: skip
+        L += _table(
+            ["input", *[f"`{m}`" for m in crit_metrics]],
+            [[f"`{e['input']}`" + (f" ({' < '.join(e['levels'])})" if e["levels"] else ""),
+              *[fmt(e["rho"][m]) for m in crit_metrics]] for e in ranked],
+        )  # fmt: skip
     if figs:
         L += ["", "## Figures", ""]
         for stem, (fig, caption) in figs.items():
