@@ -274,3 +274,51 @@ def test_short_preview_holds_the_last_reference_column(params):
     shifted = RateMPC(params=params, env=ENV, horizon=10, ts_s=TS, input_delay_s=TS)
     r = shifted.horizon_reference(Reference(airspeed_m_s=np.array([25.0]), rates_rad_s=rates))
     assert np.array_equal(r[0], rates[0, [2, 3, 3, 3, 3, 3, 3, 3, 3, 3], :].T)
+
+
+def _hold_level(params, truth, ki, steps=600):
+    """DI + MPC (nominal onboard model) holding zero rates on a twin flying ``truth``; the pitch rates."""
+    backend = TwinBackend(1, TS, env=ENV, params=truth)
+    tr = trim(backend, 25.0)
+    ctrl = RateMPC(params=params, env=ENV, horizon=10, ts_s=TS, input_delay_s=TS, ki_rate_1_s2=ki)
+    x = backend.reset(tr.state(), tr.command()).copy()
+    ctrl.reset(tr.state(), tr.command())
+    ref = Reference(airspeed_m_s=np.array([25.0]), rates_rad_s=np.zeros((1, 11, 3)))
+    q = []
+    for k in range(steps):
+        u, _ = ctrl.step(k * TS, x, ref)
+        x = backend.step(u).copy()
+        q.append(x[0, 10])
+    return np.array(q), ctrl
+
+
+def test_integral_action_removes_the_steady_rate_error_of_a_pitch_moment_model_error(params):
+    # The aircraft's elevator is 20 % weaker and its pitch stiffness 20 % larger than the onboard model
+    # says: the P-like DI + MPC rate loop settles at a steady pitch-rate error (the aircraft keeps
+    # pitching), which the integral action removes; with the true model both hold q = 0.
+    truth = params.replace(Cm_de=0.8 * params.Cm_de, Cm_alpha=1.2 * params.Cm_alpha)
+    q_p, _ = _hold_level(params, truth, ki=0.0)
+    q_i, ctrl = _hold_level(params, truth, ki=50.0)
+    q_nominal, _ = _hold_level(params, params, ki=50.0)
+    steady_p, steady_i = np.abs(q_p[-100:]).mean(), np.abs(q_i[-100:]).mean()
+    assert steady_p > 5e-3  # rad/s: about 0.3 deg/s of unwanted pitching, for good
+    assert steady_i < 0.05 * steady_p
+    assert np.abs(q_nominal[-100:]).max() < 1e-3
+    assert np.all(np.isfinite(ctrl.rate_integral_rad)) and ctrl.rate_integral_rad[0, 1] != 0.0
+    ctrl.reset(np.zeros(12), np.zeros(4))
+    assert np.all(ctrl.rate_integral_rad == 0.0)
+
+
+def test_integral_gain_zero_is_the_papers_controller_bit_for_bit(params):
+    truth = params.replace(Cm_de=0.8 * params.Cm_de)
+    q_default, _ = _hold_level(params, truth, ki=0.0, steps=200)
+    ctrl = RateMPC(params=params, env=ENV, horizon=10, ts_s=TS)
+    assert not ctrl._integral_on and np.all(ctrl.ki_rate_1_s2 == 0.0)
+    q_explicit, _ = _hold_level(params, truth, ki=[0.0, 0.0, 0.0], steps=200)
+    np.testing.assert_array_equal(q_default, q_explicit)
+
+
+@pytest.mark.parametrize("bad", [-1.0, float("nan"), float("inf"), 2500.0, [1.0, 2.0], "fifty"])
+def test_integral_gain_out_of_range_is_refused(params, bad):
+    with pytest.raises(ValueError, match="ki_rate_1_s2"):
+        RateMPC(params=params, env=ENV, horizon=10, ts_s=TS, ki_rate_1_s2=bad)

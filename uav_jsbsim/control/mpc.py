@@ -543,6 +543,10 @@ class IntegratorMPC:
         return axis.solve(f, omega0, z_warm)
 
 
+#: Largest accepted ``RateMPC(ki_rate_1_s2=)`` (1/s^2): past it the discrete rate loop at 200 Hz rings.
+KI_RATE_MAX_1_S2 = 2000.0
+
+
 class RateMPC(SurfaceLoop):
     """Body-rate tracking by MPC on the dynamic-inversion-linearised dynamics.
 
@@ -568,6 +572,18 @@ class RateMPC(SurfaceLoop):
         :class:`~uav_jsbsim.control.airspeed.AirspeedPI`)
     path : ``"auto"``, ``"floats"`` or ``"arrays"`` (see :data:`~uav_jsbsim.control.di.PATHS`;
         the same results, only the speed differs)
+    ki_rate_1_s2 : integral action on the rate error, per axis (1/s^2, within
+        [0, :data:`KI_RATE_MAX_1_S2`]); 0 (the default, the paper's DI + MPC)
+        turns it off. Not in the paper: with the onboard model's moments off
+        (a pitch-stiffness or elevator-power error), the P-like MPC rate loop
+        leaves a steady rate error that the guidance turns into a steady climb
+        or descent; the integral ``I += dt (r_k - omega_k)`` added to
+        the planned first move, ``v = v_MPC + ki I``, removes it (``I``
+        integrates the measured error ``r_k - omega_k``: the latency-predicted
+        rates carry the model error themselves). The integrator holds on an
+        axis whose deflection saturated (anti-windup).
+        About a fifth of the MPC's own bandwidth squared (``w_rate / w_input``,
+        400 1/s^2 by default), e.g. 50-100 1/s^2, keeps the loop well damped.
 
     Reference fields used: ``rates_rad_s`` (N, H + 1, 3) (preview), ``airspeed_m_s``.
     """
@@ -592,8 +608,15 @@ class RateMPC(SurfaceLoop):
         kp_airspeed_s_m: float = KP_AIRSPEED_S_M,
         ki_airspeed_1_m: float = KI_AIRSPEED_1_M,
         path: str = "auto",
+        ki_rate_1_s2: float | Sequence[float] = 0.0,
     ) -> None:
         ts_s = positive("ts_s", ts_s)
+        self.ki_rate_1_s2 = per_axis("ki_rate_1_s2", ki_rate_1_s2)
+        if np.any(self.ki_rate_1_s2 > KI_RATE_MAX_1_S2):
+            raise ValueError(
+                f"ki_rate_1_s2 must be within [0, {KI_RATE_MAX_1_S2:g}] 1/s^2 per axis (beyond it the rate "
+                f"loop is unstable at these rates), got {ki_rate_1_s2!r}"
+            )
         super().__init__(
             params=params, env=env, n_members=n_members, dt_s=ts_s if dt_s is None else dt_s,
             input_delay_s=input_delay_s, kp_airspeed_s_m=kp_airspeed_s_m, ki_airspeed_1_m=ki_airspeed_1_m,
@@ -611,6 +634,10 @@ class RateMPC(SurfaceLoop):
         #: preview columns beyond "now" it reads: the horizon, shifted by the latency
         self.preview_steps = self.horizon + self._ref_shift
         self._v_prev = np.zeros((self.n_members, 3))
+        #: integral action on: only then is anything added (so ki = 0 gives the paper's bits)
+        self._integral_on = bool(np.any(self.ki_rate_1_s2 > 0.0))
+        #: (N, 3) integral of the rate error (rad/s * s = rad), see ``ki_rate_1_s2``
+        self.rate_integral_rad = np.zeros((self.n_members, 3))
         #: the last step's plans (None before the first step)
         self.last_solution: MPCSolution | None = None
 
@@ -618,6 +645,7 @@ class RateMPC(SurfaceLoop):
         super().reset(x0, u_trim)
         self.core.reset()
         self._v_prev = np.zeros((self.n_members, 3))
+        self.rate_integral_rad = np.zeros((self.n_members, 3))
         self.last_solution = None
 
     def horizon_reference(self, ref: Reference) -> np.ndarray:
@@ -636,20 +664,30 @@ class RateMPC(SurfaceLoop):
     def step(self, t_s: float, x: np.ndarray, ref: Reference) -> tuple[np.ndarray, StepInfo]:
         x = self._members(x)
         rates = rate_reference(ref, self.n_members, preview=True)
+        horizon_ref = self._horizon(rates)
         if self.floats:
             _, throttle, xpl = self._front_floats(x, ref)
             omega0 = np.array([xp[9:12] for xp in xpl])  # the predicted rates (state columns 9..11)
-            sol = self.core.solve(omega0, self._horizon(rates), self._v_prev)
+            sol = self.core.solve(omega0, horizon_ref, self._v_prev)
             v0 = sol.v_rad_s2[:, :, 0]
-            delta, saturated = self.model.invert_floats(xpl, v0.tolist(), throttle)
+            v_cmd = self._with_integral(v0)
+            delta, saturated = self.model.invert_floats(xpl, v_cmd.tolist(), throttle)
             u = self._command_floats(delta, throttle)
         else:
             throttle = self.airspeed.step(x[:, VT], ref.airspeed_m_s)
             xp = self._predicted(x)
-            sol = self.core.solve(xp[:, RATES], self._horizon(rates), self._v_prev)
+            omega0 = xp[:, RATES]
+            sol = self.core.solve(omega0, horizon_ref, self._v_prev)
             v0 = sol.v_rad_s2[:, :, 0]
-            delta, saturated = self.model.invert(xp, v0, throttle)
+            v_cmd = self._with_integral(v0)
+            delta, saturated = self.model.invert(xp, v_cmd, throttle)
             u = self._command(delta, throttle)
+        if self._integral_on:
+            # The measured error r_k - omega_k: the latency-predicted rates carry the onboard model's own
+            # moment error (q_pred = q - dt * bias), so integrating them would leave q = dt * bias.
+            # Held where the surface saturated (anti-windup).
+            err = rates[:, 0, :] - x[:, RATES]
+            self.rate_integral_rad = self.rate_integral_rad + np.where(saturated, 0.0, self.dt_s * err)
         self._v_prev = v0
         self.last_solution = sol
         info = StepInfo(
@@ -657,6 +695,12 @@ class RateMPC(SurfaceLoop):
             iterations=sol.iterations.sum(axis=1),
             status=sol.member_status(),
             rate_cmd_rad_s=rates[:, 0, :].copy(),
-            extra={"v_rad_s2": v0, "di_saturated": saturated, "mpc_axis_status": sol.status},
+            extra={"v_rad_s2": v_cmd, "di_saturated": saturated, "mpc_axis_status": sol.status},
         )
         return u, info
+
+    def _with_integral(self, v0: np.ndarray) -> np.ndarray:
+        """The planned first move plus the integral action (``v0`` itself when it is off)."""
+        if not self._integral_on:
+            return v0
+        return v0 + self.ki_rate_1_s2 * self.rate_integral_rad
