@@ -32,7 +32,14 @@ import os
 from collections.abc import Callable
 from typing import TypeVar
 
-__all__ = ["ENABLED", "JIT_ENV", "MODE", "RTOL", "kernel"]
+from .errors import UserError
+
+__all__ = ["ENABLED", "JIT_ENV", "MODE", "RTOL", "JitSettingError", "kernel"]
+
+
+class JitSettingError(UserError, ImportError):
+    """``UAV_JSBSIM_JIT`` holds a value that cannot be honoured (raised when the package is imported)."""
+
 
 #: the environment variable that selects the kernels
 JIT_ENV = "UAV_JSBSIM_JIT"
@@ -42,7 +49,7 @@ RTOL = 1e-12
 
 MODE = os.environ.get(JIT_ENV, "auto").strip().lower() or "auto"
 if MODE not in _MODES:
-    raise ImportError(
+    raise JitSettingError(
         f"{JIT_ENV}={os.environ.get(JIT_ENV)!r} is not one of {', '.join(_MODES)}: "
         f"unset it (auto: compiled kernels when numba is installed) or set {JIT_ENV}=off"
     )
@@ -53,7 +60,7 @@ if MODE != "off":
         import numba as _numba
     except ImportError as exc:  # pragma: no cover - depends on the environment
         if MODE == "on":
-            raise ImportError(
+            raise JitSettingError(
                 f"{JIT_ENV}=on but numba cannot be imported ({exc}): pip install numba, "
                 f"or unset {JIT_ENV} to run the (slower) numpy code"
             ) from exc

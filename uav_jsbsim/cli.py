@@ -338,6 +338,11 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
+    try:  # the environment's UAV_JSBSIM_JIT is read here, before anything else imports the kernels
+        from uav_jsbsim import _jit  # noqa: F401
+    except UserError as exc:
+        print(f"{PROG}: error: {exc}", file=sys.stderr)
+        return EXIT_USAGE
     from uav_jsbsim.backends.jsbsim_backend import quiet_jsbsim
 
     quiet_jsbsim()

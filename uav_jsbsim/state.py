@@ -25,6 +25,9 @@ from __future__ import annotations
 
 import numpy as np
 
+from . import _jit
+from ._jit_state import velocity_ned_kernel
+
 STATE_NAMES: tuple[str, ...] = (
     "x_m", "y_m", "z_m", "vt_m_s", "alpha_rad", "beta_rad",
     "phi_rad", "theta_rad", "psi_rad", "p_rad_s", "q_rad_s", "r_rad_s",
@@ -85,6 +88,10 @@ def dcm_body_to_ned(phi: np.ndarray, theta: np.ndarray, psi: np.ndarray) -> np.n
 
 def velocity_ned_m_s(x: np.ndarray) -> np.ndarray:
     """Ground velocity in NED (m/s), shape (N, 3) (no wind: equals the air velocity)."""
+    if _jit.ENABLED and x.dtype == np.float64 and x.ndim == 2:  # the same bits, compiled
+        out = np.empty((x.shape[0], 3))
+        velocity_ned_kernel(x, out)
+        return out
     phi, theta, psi = x[:, PHI], x[:, THETA], x[:, PSI]
     r = dcm_elements(np.cos(phi), np.sin(phi), np.cos(theta), np.sin(theta), np.cos(psi), np.sin(psi))
     uvw = body_velocity_m_s(x)

@@ -55,9 +55,11 @@ from typing import Literal
 import numpy as np
 from numpy.typing import ArrayLike
 
+from uav_jsbsim import _jit
 from uav_jsbsim._fastnp import clip
 from uav_jsbsim.errors import UserError
 from uav_jsbsim.guidance._choices import check_choices
+from uav_jsbsim.guidance._jit_preview import kinematic_step_kernel, preview_interpolate_kernel
 from uav_jsbsim.guidance.avoidance import (
     AVOIDANCE_MODES,
     AvoidanceInputs,
@@ -785,6 +787,10 @@ class FormationGuidance:
         tau = t_s + np.arange(n_steps + 1) * ts_s
         if times_a.size == 1:
             return np.repeat(samples_a[0][:, None, :], n_steps + 1, axis=1)
+        if _jit.ENABLED:  # the same bits, compiled
+            out_j = np.empty((samples_a.shape[1], tau.size, 3))
+            preview_interpolate_kernel(times_a, samples_a, tau, out_j)
+            return out_j
         # linear interpolation; at a switch (two samples at one time) the later one from it on
         hi = clip(np.searchsorted(times_a, tau, side="right"), 1, times_a.size - 1)
         lo = hi - 1
@@ -843,6 +849,10 @@ def kinematic_step(x: np.ndarray, rates_rad_s: np.ndarray, dt_s: float) -> np.nd
     """
     x0 = np.asarray(x, dtype=float)
     rates = np.asarray(rates_rad_s, dtype=float)
+    if _jit.ENABLED and x0.ndim == 2 and rates.ndim == 2:  # the same bits, compiled
+        x1 = np.empty_like(x0)
+        kinematic_step_kernel(x0, rates, float(dt_s), x1)
+        return x1
 
     def euler_dot(xx: np.ndarray) -> np.ndarray:
         p, q, r = rates[:, 0], rates[:, 1], rates[:, 2]

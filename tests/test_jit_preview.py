@@ -1,0 +1,147 @@
+"""The compiled kernels switch (``UAV_JSBSIM_JIT``) and the preview/state kernels against their numpy code.
+
+Every kernel of the package performs the floating-point operations of its numpy
+version in the same order; the two are compared here to :data:`uav_jsbsim._jit.RTOL`
+(bit-identical on CPUs where numpy's transcendentals are the C library's). The
+numpy code is selected by switching ``_jit.ENABLED`` off for one call.
+"""
+
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from uav_jsbsim import _jit
+from uav_jsbsim.guidance.pipeline import FormationGuidance, kinematic_step
+from uav_jsbsim.guidance.waypoints import WaypointManager
+from uav_jsbsim.state import velocity_ned_m_s
+
+NS = [1, 2, 8, 64]
+
+
+def numpy_path(monkeypatch, fn, *args, **kwargs):
+    """``fn(*args)`` with the kernels switched off (the numpy reference)."""
+    with monkeypatch.context() as m:
+        m.setattr(_jit, "ENABLED", False)
+        return fn(*args, **kwargs)
+
+
+def close(fast, ref):
+    np.testing.assert_allclose(fast, ref, rtol=_jit.RTOL, atol=1e-15)
+
+
+def _states(n, rng):
+    x = np.zeros((n, 12))
+    x[:, :2] = rng.uniform(-2000, 2000, (n, 2))
+    x[:, 2] = rng.uniform(-400, 0, n)
+    x[:, 3] = rng.uniform(15, 38, n)
+    x[:, 4] = rng.uniform(-0.2, 0.5, n)
+    x[:, 5] = rng.uniform(-0.2, 0.2, n)
+    x[:, 6] = rng.uniform(-1.2, 1.2, n)
+    x[:, 7] = rng.uniform(-1.5, 1.5, n)
+    x[:, 8] = rng.uniform(-3.1, 3.1, n)
+    x[:, 9:] = rng.uniform(-1, 1, (n, 3))
+    return x
+
+
+def test_the_kernels_are_in_use():
+    # numba is a dependency: CI must test the compiled path, not fall back to numpy silently
+    if os.environ.get(_jit.JIT_ENV, "auto") == "off":
+        pytest.fail("UAV_JSBSIM_JIT=off: the compiled kernels are not tested in this run")
+    assert _jit.ENABLED, "numba did not import: the compiled kernels are not in use"
+
+
+@pytest.mark.parametrize("n", NS)
+def test_velocity_kernel_matches_numpy(monkeypatch, n):
+    rng = np.random.default_rng(n)
+    for _ in range(20):
+        x = _states(n, rng)
+        close(velocity_ned_m_s(x), numpy_path(monkeypatch, velocity_ned_m_s, x))
+
+
+@pytest.mark.parametrize("n", NS)
+def test_kinematic_step_kernel_matches_numpy(monkeypatch, n):
+    rng = np.random.default_rng(100 + n)
+    for dt in (0.0, 0.005, 0.25, 1.7):
+        x = _states(n, rng)
+        rates = rng.uniform(-1.5, 1.5, (n, 3))
+        x[0, 7] = np.pi / 2 * (1 - 1e-9)  # at the Euler singularity guard
+        close(kinematic_step(x, rates, dt), numpy_path(monkeypatch, kinematic_step, x, rates, dt))
+
+
+def _guidance(n, rng):
+    wps = [np.cumsum(rng.uniform(-150, 150, (5, 3)) * [1, 1, 0.1], axis=0) for _ in range(n)]
+    return FormationGuidance(WaypointManager(wps, acceptance_radius_m=30.0), airspeed_m_s=25.0)
+
+
+@pytest.mark.parametrize("n", [1, 2, 8])
+def test_preview_interpolation_matches_numpy(monkeypatch, n):
+    # the whole preview (waypoint switches located by bisection, samples interpolated), both paths
+    rng = np.random.default_rng(7 + n)
+    for _ in range(10):
+        x = _states(n, rng)
+        x[:, 6:12] *= 0.2
+        g_fast, g_ref = _guidance(n, np.random.default_rng(1)), _guidance(n, np.random.default_rng(1))
+        t0 = float(rng.uniform(0, 5))
+        fast = g_fast.preview_rates(t0, x, 40, 0.02, step_s=0.1)
+        ref = numpy_path(monkeypatch, g_ref.preview_rates, t0, x, 40, 0.02, step_s=0.1)
+        assert fast.shape == ref.shape == (n, 41, 3)
+        close(fast, ref)
+
+
+def _run(code: str, **env) -> subprocess.CompletedProcess:
+    e = {k: v for k, v in os.environ.items() if k != _jit.JIT_ENV}
+    e.update(env, JSBSIM_DEBUG="0")
+    return subprocess.run([sys.executable, "-c", code], env=e, capture_output=True, text=True, timeout=300)
+
+
+BLOCK_NUMBA = "import sys; sys.modules['numba'] = None\n"
+FLY = (
+    "from uav_jsbsim import _jit\n"
+    "from uav_jsbsim.mission import load_mission\n"
+    "from uav_jsbsim.sim.runner import run_mission\n"
+    "import tempfile, pathlib\n"
+    "m = load_mission('formation_obstacle.toml', ['sim.duration_s=3', 'sim.backend=twin'])\n"
+    "r = run_mission(m, pathlib.Path(tempfile.mkdtemp()) / 'run', progress=False)\n"
+    "print(_jit.ENABLED, r.status.value, r.out_dir / 'log.csv')\n"
+)
+
+
+def test_the_package_flies_without_numba():
+    # numba missing: the numpy code flies the same mission (the package runs, slower, without it)
+    without = _run(BLOCK_NUMBA + FLY)
+    assert without.returncode == 0, without.stderr
+    with_jit = _run(FLY)
+    assert with_jit.returncode == 0, with_jit.stderr
+    enabled_off, status_off, log_off = without.stdout.split()
+    enabled_on, status_on, log_on = with_jit.stdout.split()
+    assert (enabled_off, enabled_on) == ("False", "True")
+    assert status_off == status_on
+    a, b = pd.read_csv(log_off), pd.read_csv(log_on)
+    assert list(a.columns) == list(b.columns) and len(a) == len(b) > 10
+    cols = [c for c in a.select_dtypes("number").columns if "solve_time" not in c]
+    others = [c for c in a.columns if c not in cols and "solve_time" not in c]
+    assert len(cols) > 50 and a[others].equals(b[others])
+    np.testing.assert_allclose(b[cols].to_numpy(float), a[cols].to_numpy(float), rtol=1e-9, atol=1e-9)
+
+
+def test_the_switch_is_checked():
+    off = _run("from uav_jsbsim import _jit; print(_jit.ENABLED, _jit.MODE)", UAV_JSBSIM_JIT="off")
+    assert off.stdout.split() == ["False", "off"]
+    missing = _run(BLOCK_NUMBA + "import uav_jsbsim.state", UAV_JSBSIM_JIT="on")
+    assert missing.returncode != 0 and "UAV_JSBSIM_JIT=on but numba cannot be imported" in missing.stderr
+    cli = subprocess.run(
+        [sys.executable, "-m", "uav_jsbsim", "run", "waypoints.toml", "--out", "unused"],
+        env={**os.environ, "UAV_JSBSIM_JIT": "fast", "JSBSIM_DEBUG": "0"},
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
+    assert cli.returncode == 2
+    assert "UAV_JSBSIM_JIT='fast' is not one of auto, on, off" in cli.stderr
+    assert "Traceback" not in cli.stderr

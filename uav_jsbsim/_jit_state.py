@@ -1,0 +1,42 @@
+"""Compiled kernel of :func:`uav_jsbsim.state.velocity_ned_m_s` (see :mod:`uav_jsbsim._jit`).
+
+The same floating-point operations, in the same order, as the numpy version
+(``tests/test_jit_preview.py`` compares them).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from ._jit import kernel
+
+__all__ = ["velocity_ned_kernel"]
+
+
+@kernel
+def _velocity_row(vt: float, a: float, b: float, phi: float, theta: float, psi: float) -> tuple:
+    """NED velocity (m/s) of one member from V_T, alpha, beta and the 3-2-1 Euler angles."""
+    cf, sf = math.cos(phi), math.sin(phi)
+    ct, st = math.cos(theta), math.sin(theta)
+    cp, sp = math.cos(psi), math.sin(psi)
+    cb = math.cos(b)
+    u = vt * math.cos(a) * cb
+    v = vt * math.sin(b)
+    w = vt * math.sin(a) * cb
+    # dcm_elements, row-major, summed as velocity_ned_m_s sums them: r0 u + r2 w + r1 v
+    n = ct * cp * u + (cf * st * cp + sf * sp) * w + (sf * st * cp - cf * sp) * v
+    e = ct * sp * u + (cf * st * sp - sf * cp) * w + (sf * st * sp + cf * cp) * v
+    d = -st * u + cf * ct * w + sf * ct * v
+    return n, e, d
+
+
+@kernel
+def velocity_ned_kernel(x: np.ndarray, out: np.ndarray) -> None:
+    """``out[i] =`` NED velocity of member i of the (N, 12) states ``x`` (m/s)."""
+    for i in range(x.shape[0]):
+        n, e, d = _velocity_row(x[i, 3], x[i, 4], x[i, 5], x[i, 6], x[i, 7], x[i, 8])
+        out[i, 0] = n
+        out[i, 1] = e
+        out[i, 2] = d
