@@ -511,6 +511,13 @@ class JSBSimBackend(Backend):
         self._cmd_setters = [tuple(n.set_double_value for n in nodes) for nodes in self._cmd_nodes]
         self._state_getters = [tuple(n.get_double_value for n, _, _ in nodes) for nodes in self._state_nodes]
         self._ecef_getters = [tuple(n.get_double_value for n in nodes) for nodes in self._ecef_nodes]
+        #: still air: one flat tuple per member (run, 4 command setters, 9 state and 3 ECEF getters)
+        self._plan = [
+            (run, *setters, *getters, *ecef)
+            for run, setters, getters, ecef in zip(
+                self._runs, self._cmd_setters, self._state_getters, self._ecef_getters, strict=True
+            )
+        ]
 
     def _schedule_gusts(self) -> dict[int, object]:
         """Step number j (the step ending at t_j = j dt) at whose start each gust is triggered."""
@@ -648,6 +655,8 @@ class JSBSimBackend(Backend):
             nodes["start"].set_double_value(1.0)
 
     def step(self, u: np.ndarray) -> np.ndarray:
+        if self.air is None:
+            return self._step_still_air(np.asarray(u, dtype=float).tolist())
         rows = []
         air = self.air is not None
         members = zip(self._runs, self._cmd_setters, np.asarray(u, dtype=float).tolist(), strict=True)
@@ -665,6 +674,40 @@ class JSBSimBackend(Backend):
         self._x[:] = rows
         self._steps += 1
         self._air_dirty = self.air is not None
+        return self._x
+
+    def _step_still_air(self, ul: list[list[float]]) -> np.ndarray:
+        """:meth:`step` without wind: :meth:`_row` inlined, one flat tuple of bound methods per member.
+
+        The hot loop of a large swarm: its Python cost per member is what the closed loop adds to
+        JSBSim's own ``run()`` (the same numbers as :meth:`_row`, fewer calls and look-ups).
+        """
+        o0, o1, o2 = self._o0, self._o1, self._o2
+        r0, r1, r2, r3, r4, r5, r6, r7, r8 = self._r_ecef2ned
+        pi, two_pi = math.pi, 2.0 * math.pi
+        rows = []
+        append = rows.append
+        for plan, (c0, c1, c2, c3) in zip(self._plan, ul, strict=True):
+            run, s0, s1, s2, s3, vt, alpha, beta, phi, theta, psi, p, q, r, ex, ey, ez = plan
+            s0(c0)
+            s1(c1)
+            s2(c2)
+            s3(c3)
+            run()
+            dx = ex() * FT_M - o0
+            dy = ey() * FT_M - o1
+            dz = ez() * FT_M - o2
+            psi_rad = psi()
+            if psi_rad > pi:  # JSBSim reports psi in [0, 2 pi)
+                psi_rad -= two_pi
+            append([
+                r0 * dx + r1 * dy + r2 * dz,
+                r3 * dx + r4 * dy + r5 * dz,
+                r6 * dx + r7 * dy + r8 * dz,
+                vt() * FT_M, alpha(), beta(), phi(), theta(), psi_rad, p(), q(), r(),
+            ])  # fmt: skip
+        self._x[:] = rows
+        self._steps += 1
         return self._x
 
     @property
