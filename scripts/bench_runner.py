@@ -77,11 +77,13 @@ from pathlib import Path
 os.environ["JSBSIM_DEBUG"] = "0"  # before jsbsim is imported anywhere
 sys.path.insert(0, str(Path(__file__).resolve().parent))  # bench_stepping, next to this file
 
+import contextlib
 import io
 
 import numpy as np
 from bench_stepping import CLOCK, DT_S, RawJSBSim, initial_conditions, level_trims, timed
 
+from uav_jsbsim import _jit
 from uav_jsbsim.backends.jsbsim_backend import quiet_jsbsim
 from uav_jsbsim.mission import Mission, load_mission, mission_from_dict
 from uav_jsbsim.paths import missions_dir
@@ -210,39 +212,74 @@ def formation_mission(duration_s: float) -> Mission:
     return load_mission(missions_dir() / "formation_obstacle.toml", [f"sim.duration_s={duration_s}"])
 
 
+@contextlib.contextmanager
+def kernels(on: bool):
+    """The compiled kernels (:mod:`uav_jsbsim._jit`) on, or the numpy code, for what runs inside."""
+    saved = _jit.ENABLED
+    _jit.ENABLED = on and saved
+    try:
+        yield
+    finally:
+        _jit.ENABLED = saved
+
+
 def measure_formation(duration_s: float, reps: int) -> dict:
-    """The formation mission's loop CPU per tick and RTF, beside raw JSBSim stepping of its 2 aircraft."""
+    """The formation mission's loop CPU per tick and RTF, beside raw JSBSim stepping of its 2 aircraft.
+
+    Flown with the compiled kernels and with the numpy code (interleaved), when numba is there.
+    """
     mission = formation_mission(duration_s)
     n = mission.n_members
     raw = RawJSBSim(n, DT_S)
     x0, u0 = initial_conditions(n, level_trims()[0])
     raw_per_member_step(raw, x0, u0, 20)  # warm-up
-    loops, raws, status = [], [], set()
+    paths = (True, False) if _jit.ENABLED else (False,)
+    t0 = CLOCK()
+    fly(formation_mission(0.1))  # loads (or compiles) the kernels: a one-time cost per process
+    load_s = CLOCK() - t0
+    loops: dict[bool, list[float]] = {p: [] for p in paths}
+    raws, status = [], set()
     for _ in range(reps):
         raws.append(raw_per_member_step(raw, x0, u0, RAW_STEPS) * n)
-        cpu, _, k, st = fly(mission)
-        loops.append(cpu / k)
-        status.add(st)
-    tick, raw_tick = statistics.median(loops), statistics.median(raws)
-    return {"n": n, "tick_s": tick, "raw_tick_s": raw_tick, "ratio": tick / raw_tick, "rtf": DT_S / tick,
-            "status": ",".join(sorted(status)), "spread": (max(loops) - min(loops)) / tick}  # fmt: skip
+        for p in paths:
+            with kernels(p):
+                cpu, _, k, st = fly(mission)
+            loops[p].append(cpu / k)
+            status.add(st)
+    raw_tick = statistics.median(raws)
+    out = {"n": n, "raw_tick_s": raw_tick, "status": ",".join(sorted(status)), "load_s": load_s, "paths": {}}
+    for p, ls in loops.items():
+        tick = statistics.median(ls)
+        out["paths"][p] = {"tick_s": tick, "ratio": tick / raw_tick, "rtf": DT_S / tick,
+                           "spread": (max(ls) - min(ls)) / tick}  # fmt: skip
+    return out
 
 
 def print_formation(r: dict, duration_s: float, reps: int) -> None:
     print(
         f"{FORMATION} on JSBSim, first {duration_s:g} s (N = {r['n']}, DI + MPC, guidance every 4 steps, "
-        f"log every 20), median of {reps} reps, CPU time:"
+        f"log every 20), median of {reps} reps, CPU time; raw JSBSim stepping of the same {r['n']} aircraft "
+        f"{r['raw_tick_s'] * 1e6:.1f} us per tick:"
     )
-    print(
-        f"  closed loop {r['tick_s'] * 1e6:.1f} us per tick = {r['rtf']:.1f}x real time; raw JSBSim stepping "
-        f"of the same {r['n']} aircraft {r['raw_tick_s'] * 1e6:.1f} us per tick; closed loop / raw = "
-        f"{r['ratio']:.1f}x (spread {100 * r['spread']:.0f}%, status {r['status']})\n"
-    )
+    for p, q in r["paths"].items():
+        label = "compiled kernels" if p else "numpy code      "
+        print(
+            f"  {label}: closed loop {q['tick_s'] * 1e6:7.1f} us per tick = {q['rtf']:6.1f}x real time, "
+            f"{q['ratio']:5.1f}x raw (spread {100 * q['spread']:.0f}%)"
+        )
+    if len(r["paths"]) == 2:
+        speedup = r["paths"][False]["tick_s"] / r["paths"][True]["tick_s"]
+        print(f"  kernels vs numpy: {speedup:.2f}x faster; first run in this process (kernel load) "
+              f"{r['load_s']:.2f} s CPU")  # fmt: skip
+    else:
+        print(f"  (the compiled kernels are off: {_jit.JIT_ENV}={_jit.MODE}, or numba is not installed)")
+    print(f"  status {r['status']}\n")
 
 
 def print_table(rows: list[dict], duration_s: float, reps: int) -> None:
     print(
-        f"Swarm closed loop (DI + MPC horizon 10, guidance every 4 steps, log every 20), "
+        f"Swarm closed loop (DI + MPC horizon 10, guidance every 4 steps, log every 20; "
+        f"kernels {'compiled' if _jit.ENABLED else 'off (numpy)'}), "
         f"{duration_s:g} s missions at dt = {DT_S} s, median of {reps} reps"
     )
     print("x raw = closed-loop us per member-step / raw JSBSim stepping of the same N (same run)\n")
