@@ -145,3 +145,34 @@ def test_the_switch_is_checked():
     assert cli.returncode == 2
     assert "UAV_JSBSIM_JIT='fast' is not one of auto, on, off" in cli.stderr
     assert "Traceback" not in cli.stderr
+
+
+@pytest.mark.parametrize("n", NS)
+def test_exit_checks_decide_as_numpy(monkeypatch, n):
+    from uav_jsbsim.sim.termination import AIRSPEED_SANE_M_S, Tick, crashed, diverged
+
+    rng = np.random.default_rng(n)
+    lo, hi = AIRSPEED_SANE_M_S
+    specials = [np.nan, np.inf, -np.inf, lo, np.nextafter(lo, 2.0), hi, np.nextafter(hi, 1e3), 0.0]
+    for trial in range(60):
+        x = _states(n, rng)
+        x[:, 2] = rng.uniform(-50, 5, n)  # some members at or below a floor at z = 0
+        if trial % 2:
+            x[rng.integers(n), rng.integers(12)] = specials[trial % len(specials)]
+        if trial % 3 == 0:
+            x[rng.integers(n), 3] = specials[(trial // 3) % len(specials)]
+        tick = Tick(1.0, x, np.zeros(n, dtype=int), [f"m{i}" for i in range(n)])
+        for check in (diverged, lambda t: crashed(t, z_floor_m=0.0)):
+            outcomes = []
+            for run in (check, lambda t, c=check: numpy_path(monkeypatch, c, t)):
+                try:
+                    outcomes.append(run(tick))
+                except IndexError:  # the crash check on a NaN z and nobody down: diverged ends it first
+                    outcomes.append("IndexError")
+            fast, ref = outcomes
+            if "IndexError" in outcomes:
+                assert fast == ref
+                continue
+            assert (fast is None) == (ref is None)
+            if fast is not None:
+                assert (fast.status, fast.reason) == (ref.status, ref.reason)

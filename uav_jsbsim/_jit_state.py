@@ -12,7 +12,7 @@ import numpy as np
 
 from ._jit import kernel
 
-__all__ = ["velocity_ned_kernel"]
+__all__ = ["column_below", "finite_with_airspeed_in", "velocity_ned_kernel"]
 
 
 @kernel
@@ -40,3 +40,25 @@ def velocity_ned_kernel(x: np.ndarray, out: np.ndarray) -> None:
         out[i, 0] = n
         out[i, 1] = e
         out[i, 2] = d
+
+
+@kernel
+def finite_with_airspeed_in(x: np.ndarray, lo: float, hi: float) -> bool:
+    """Every entry of the (N, 12) states finite and every airspeed (column 3) in (lo, hi]."""
+    for i in range(x.shape[0]):
+        for j in range(x.shape[1]):
+            if not math.isfinite(x[i, j]):
+                return False
+        vt = x[i, 3]
+        if not (vt > lo and vt <= hi):
+            return False
+    return True
+
+
+@kernel
+def column_below(x: np.ndarray, col: int, limit: float) -> bool:
+    """``x[:, col].max() < limit``: every entry of the column below ``limit`` (False with a NaN)."""
+    for i in range(x.shape[0]):
+        if not (x[i, col] < limit):
+            return False
+    return True

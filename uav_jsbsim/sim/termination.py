@@ -14,6 +14,8 @@ from enum import StrEnum
 
 import numpy as np
 
+from uav_jsbsim import _jit
+from uav_jsbsim._jit_state import column_below, finite_with_airspeed_in
 from uav_jsbsim.state import VT, Z
 
 __all__ = [
@@ -71,9 +73,12 @@ def diverged(tick: Tick) -> Ending | None:
     """A state that is not finite, or an airspeed outside :data:`AIRSPEED_SANE_M_S`."""
     x = tick.x
     lo, hi = AIRSPEED_SANE_M_S
-    vt = x[:, VT]
-    if np.isfinite(x).all() and vt.min() > lo and vt.max() <= hi:  # the usual tick, in 4 numpy calls
+    if _jit.ENABLED:
+        if finite_with_airspeed_in(x, lo, hi):  # the usual tick, one compiled call
+            return None
+    elif np.isfinite(x).all() and x[:, VT].min() > lo and x[:, VT].max() <= hi:  # in 4 numpy calls
         return None
+    vt = x[:, VT]
     bad = ~np.all(np.isfinite(x), axis=1) | (vt <= lo) | (vt > hi)
     if not bad.any():
         return None
@@ -87,9 +92,9 @@ def diverged(tick: Tick) -> Ending | None:
 
 def crashed(tick: Tick, *, z_floor_m: float) -> Ending | None:
     """A member at or below the terrain (``z >= z_floor_m``, NED down)."""
+    if column_below(tick.x, Z, z_floor_m) if _jit.ENABLED else tick.x[:, Z].max() < z_floor_m:
+        return None  # no member down there (with a NaN, the full check below)
     z = tick.x[:, Z]
-    if z.max() < z_floor_m:  # no member down there (with a NaN, the full check below)
-        return None
     hit = z >= z_floor_m
     i = int(np.flatnonzero(hit)[0])
     return Ending(ExitStatus.CRASHED, f"member {tick.names[i]} reached the ground at t = {tick.t_s:.3f} s")
