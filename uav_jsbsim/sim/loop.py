@@ -30,8 +30,10 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from uav_jsbsim import _jit
 from uav_jsbsim.backends.base import Backend
 from uav_jsbsim.control.base import STATUS_FALLBACK, STATUS_NONE, Controller, StepInfo
+from uav_jsbsim.sim._jit_loop import tick_stats_kernel
 from uav_jsbsim.sim.logger import CsvLogger, LogSchema
 from uav_jsbsim.sim.references import ReferenceSource
 from uav_jsbsim.sim.termination import Check, Ending, ExitStatus, Tick
@@ -110,6 +112,8 @@ class TickStats:
         """Count one control step; returns how many members fell back (``STATUS_FALLBACK``)."""
         self.control_steps += 1
         status = np.asarray(info.status)
+        if _jit.ENABLED:
+            return self._add_compiled(status, info)
         if status.shape[0] <= _FEW_MEMBERS:
             return self._add_few(status.tolist(), info)
         self.status_counts += np.bincount(status - STATUS_NONE, minlength=4)[:4]
@@ -123,6 +127,25 @@ class TickStats:
             self.solve_time_max_s = max(self.solve_time_max_s, float(st.max()))
             np.add.at(self.solve_time_hist, np.searchsorted(_SOLVE_BINS_S, st), 1)
         return int((status == STATUS_FALLBACK).sum())
+
+    def _add_compiled(self, status: np.ndarray, info: StepInfo) -> int:
+        acc = np.array(
+            [self.iterations_sum, self.iterations_max, self.solve_time_sum_s, self.solve_time_max_s]
+        )
+        fallbacks = tick_stats_kernel(
+            status.astype(np.int64, copy=False),
+            np.asarray(info.iterations).astype(np.int64, copy=False),
+            np.asarray(info.solve_time_s, dtype=float),
+            self.status_counts,
+            self.solve_time_hist,
+            _SOLVE_BINS_S,
+            acc,
+            STATUS_NONE,
+            STATUS_FALLBACK,
+        )
+        it_sum, it_max, self.solve_time_sum_s, self.solve_time_max_s = acc.tolist()
+        self.iterations_sum, self.iterations_max = it_sum, int(it_max)
+        return fallbacks
 
     def _add_few(self, status: list[int], info: StepInfo) -> int:
         # The same counts on Python numbers (a few members: numpy's cost per call dominates).

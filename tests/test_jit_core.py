@@ -176,3 +176,36 @@ def test_exit_checks_decide_as_numpy(monkeypatch, n):
             assert (fast is None) == (ref is None)
             if fast is not None:
                 assert (fast.status, fast.reason) == (ref.status, ref.reason)
+
+
+@pytest.mark.parametrize("n", [3, 12, 64])
+def test_tick_stats_compiled_equal_numpy(monkeypatch, n):
+    from uav_jsbsim.control.base import (
+        STATUS_CLOSED_FORM,
+        STATUS_FALLBACK,
+        STATUS_NONE,
+        STATUS_SOLVED,
+        StepInfo,
+    )
+    from uav_jsbsim.sim.loop import TickStats
+
+    rng = np.random.default_rng(n)
+    fast, ref = TickStats(), TickStats()
+    for _ in range(200):
+        status = rng.choice([STATUS_NONE, STATUS_CLOSED_FORM, STATUS_SOLVED, STATUS_FALLBACK], size=n)
+        if rng.random() < 0.2:
+            status[:] = STATUS_NONE
+        # solve times on a binary grid (sums exact in any order), some on the histogram's bin edges
+        times = rng.integers(1, 2**12, n) * 2.0**-24
+        times[:2] = rng.choice(np.logspace(-7, 1, 321)[:200], size=2)
+        info = StepInfo(times, rng.integers(0, 50, n), status)
+        assert (
+            fast.add(info) == numpy_path(monkeypatch, ref.add, info) == int((status == STATUS_FALLBACK).sum())
+        )
+    a, b = fast.as_dict(), ref.as_dict()
+    # the solve-time sum is accumulated member by member (numpy sums pairwise beyond 8): last bits only
+    assert a["solve_time_s"].pop("mean") == pytest.approx(b["solve_time_s"].pop("mean"), rel=1e-12)
+    assert a == b
+    np.testing.assert_array_equal(fast.solve_time_hist, ref.solve_time_hist)
+    np.testing.assert_array_equal(fast.status_counts, ref.status_counts)
+    assert type(fast.iterations_max) is int and fast.iterations_max == ref.iterations_max

@@ -1,0 +1,59 @@
+"""Compiled kernel of the run loop's per-tick bookkeeping (see :mod:`uav_jsbsim._jit`).
+
+:meth:`uav_jsbsim.sim.loop.TickStats.add` for any number of members in one call:
+the same counts, maxima and histogram as its Python and numpy versions (the
+solve-time sum is accumulated member by member; it is a wall-clock figure, not
+part of any result).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .._jit import kernel
+
+__all__ = ["tick_stats_kernel"]
+
+
+@kernel
+def tick_stats_kernel(
+    status: np.ndarray,
+    iterations: np.ndarray,
+    times_s: np.ndarray,
+    counts: np.ndarray,
+    hist: np.ndarray,
+    bins_s: np.ndarray,
+    acc: np.ndarray,
+    status_none: int,
+    status_fallback: int,
+) -> int:
+    """Count one control step into ``counts`` (4,), ``hist`` and ``acc`` = [iterations sum, iterations
+    max, solve-time sum (s), solve-time max (s)]; returns how many members fell back."""
+    fallbacks = 0
+    n_bins = bins_s.shape[0]
+    for i in range(status.shape[0]):
+        s = status[i]
+        c = s - status_none
+        if 0 <= c < counts.shape[0]:  # np.bincount(...)[:4]
+            counts[c] += 1
+        if s == status_none:
+            continue
+        if s == status_fallback:
+            fallbacks += 1
+        it = float(iterations[i])
+        acc[0] += it
+        if it > acc[1]:
+            acc[1] = it
+        st = times_s[i]
+        acc[2] += st
+        if st > acc[3]:
+            acc[3] = st
+        lo, hi = 0, n_bins  # np.searchsorted(bins_s, st), side "left"
+        while lo < hi:
+            mid = (lo + hi) // 2
+            if bins_s[mid] < st:
+                lo = mid + 1
+            else:
+                hi = mid
+        hist[lo] += 1
+    return fallbacks
