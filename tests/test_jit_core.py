@@ -209,3 +209,25 @@ def test_tick_stats_compiled_equal_numpy(monkeypatch, n):
     np.testing.assert_array_equal(fast.solve_time_hist, ref.solve_time_hist)
     np.testing.assert_array_equal(fast.status_counts, ref.status_counts)
     assert type(fast.iterations_max) is int and fast.iterations_max == ref.iterations_max
+
+
+@pytest.mark.parametrize("n", NS)
+@pytest.mark.parametrize("frame", ["ned", "heading"])
+def test_lookahead_targets_kernel_matches_numpy(monkeypatch, n, frame):
+    from uav_jsbsim.guidance.slots import LeaderTree, lookahead_targets_ned_m
+
+    rng = np.random.default_rng(n)
+    for trial in range(10):
+        x = _states(n, rng)
+        slots = rng.uniform(-60, 60, (n, 3))
+        if n > 2:
+            slots[rng.integers(1, n)] = np.nan  # a member that keeps no slot
+        # chains: member i follows one of the members before it (or nobody)
+        leaders = [None] + [int(rng.integers(-1, i)) if trial % 2 else 0 for i in range(1, n)]
+        tree = LeaderTree.from_leaders([None if lead == -1 else lead for lead in leaders], slots)
+        axis = rng.uniform(-np.pi, np.pi, n) if trial % 3 else None
+        args = (x, slots, tree, frame, 25.0, axis)
+        fast = lookahead_targets_ned_m(*args)
+        ref = numpy_path(monkeypatch, lookahead_targets_ned_m, *args)
+        np.testing.assert_array_equal(np.isnan(fast), np.isnan(ref))
+        close(fast, ref)

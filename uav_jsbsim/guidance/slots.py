@@ -24,7 +24,9 @@ from typing import Literal, get_args
 import numpy as np
 from numpy.typing import ArrayLike
 
+from uav_jsbsim import _jit
 from uav_jsbsim.errors import UserError
+from uav_jsbsim.guidance._jit_slots import FRAME_CODES, lookahead_targets_kernel
 from uav_jsbsim.state import POS, PSI, as_members
 
 __all__ = [
@@ -39,6 +41,9 @@ __all__ = [
     "slot_positions_ned_m",
     "slots_on_leaders_ned_m",
 ]
+
+#: placeholder forward axes for the kernel when none are given (it reads psi then)
+_NO_AXIS = np.zeros(0)
 
 SlotFrame = Literal["ned", "heading"]
 #: the valid values of :data:`SlotFrame`
@@ -242,6 +247,15 @@ def lookahead_targets_ned_m(
     (N, 3) targets (m, NED); NaN rows for members that keep no slot
     """
     x = as_members(x, 12)
+    if _jit.ENABLED and frame in FRAME_CODES:  # the same bits, compiled
+        slots = check_slots(slots_m, x.shape[0])
+        out = np.empty((x.shape[0], 3))
+        use_axis = axis_rad is not None
+        axis = np.asarray(axis_rad, dtype=float) if use_axis else _NO_AXIS
+        lookahead_targets_kernel(
+            x, slots, tree.leader, tree.follower, axis, use_axis, FRAME_CODES[frame], float(lookahead_m), out
+        )
+        return out
     out = np.full((x.shape[0], 3), np.nan)
     if not tree.has_followers:
         return out
