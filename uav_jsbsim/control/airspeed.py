@@ -67,6 +67,18 @@ class AirspeedPI:
             self._integral_a = np.array(self._integral_l)
         return self._integral_a
 
+    def kernel_state(self) -> tuple[np.ndarray, np.ndarray]:
+        """``(trim, integral)`` as (N,) float64 arrays, for a compiled step (they are not written)."""
+        return self._trim, self.integral_m
+
+    def kernel_config(self) -> list[float]:
+        """``[dt_s, kp_s_m, ki_1_m, throttle_min, throttle_max]``, for a compiled step."""
+        return [self.dt_s, self.kp_s_m, self.ki_1_m, self.throttle_min, self.throttle_max]
+
+    def kernel_commit(self, integral_m: np.ndarray) -> None:
+        """Take the integral (N,) a compiled step computed (the same update as :meth:`step`)."""
+        self._integral_a, self._integral_l = integral_m, None
+
     def step(self, vt_m_s: np.ndarray, vt_ref_m_s: np.ndarray) -> np.ndarray:
         """Throttle command (N,) for airspeeds ``vt_m_s`` (N,) and references (N,)."""
         err = np.broadcast_to(np.asarray(vt_ref_m_s, dtype=float), vt_m_s.shape) - vt_m_s
