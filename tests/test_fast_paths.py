@@ -13,6 +13,7 @@ twin (which the change did not touch) and plain numpy.
 import numpy as np
 import pytest
 
+from uav_jsbsim import _jit
 from uav_jsbsim.control.airspeed import AirspeedPI
 from uav_jsbsim.control.base import (
     STATUS_CLOSED_FORM,
@@ -222,7 +223,8 @@ def test_mpc_tick_floats_equal_arrays_and_reference(params, n):
     kw = dict(params=params, env=env, n_members=n, dt_s=DT_S, horizon=10, input_delay_s=DT_S)
     fast, arrays = RateMPC(**kw, path="floats"), RateMPC(**kw, path="arrays")
     assert fast.floats and not arrays.floats
-    assert RateMPC(**kw).floats == (n <= 8)  # "auto"
+    # "auto": the compiled tick when numba is there (tests/test_jit_control.py), else floats up to 8 members
+    assert RateMPC(**kw).path == ("jit" if _jit.ENABLED else "floats" if n <= 8 else "arrays")
     x0, u0 = _states(n, rng), np.tile([0.0, -0.05, 0.0, 0.5], (n, 1))
     for c in (fast, arrays):
         c.reset(x0, u0)

@@ -35,11 +35,14 @@ from typing import Any
 
 import numpy as np
 
+from uav_jsbsim import _jit
 from uav_jsbsim._fastnp import clip
 from uav_jsbsim.angles import wrap_pi
+from uav_jsbsim.control import _jit_control
 from uav_jsbsim.control.airspeed import KI_AIRSPEED_1_M, KP_AIRSPEED_S_M, AirspeedPI
 from uav_jsbsim.control.base import Controller, Reference, StepInfo
 from uav_jsbsim.control.onboard import MAX_MEMBERS_FLOATS, OnboardModel
+from uav_jsbsim.model import _jit_twin
 from uav_jsbsim.model.params import AircraftParams
 from uav_jsbsim.model.twin import Environment
 from uav_jsbsim.state import ALPHA, BETA, N_CMD, N_STATE, PHI, RATES, THETA, THR, VT, as_members
@@ -56,11 +59,21 @@ K_ATT_1_S = (4.0, 4.0, 4.0)
 KI_ATT_1_S2 = (4.0, 4.0, 4.0)
 #: Default bound on the body-rate command of the attitude DI (rad/s).
 RATE_CMD_MAX_RAD_S = (1.5, 1.0, 1.0)
-#: How a controller evaluates its tick: ``"auto"`` (floats up to
-#: :data:`~uav_jsbsim.control.onboard.MAX_MEMBERS_FLOATS` members, arrays beyond),
-#: ``"floats"`` (member by member on Python floats) or ``"arrays"`` (vectorised over
-#: members). All three give the same bits; only the speed differs.
-PATHS = ("auto", "floats", "arrays")
+#: How a controller evaluates its tick: ``"auto"`` (``"jit"`` where it can run, else floats up
+#: to :data:`~uav_jsbsim.control.onboard.MAX_MEMBERS_FLOATS` members and arrays beyond),
+#: ``"floats"`` (member by member on Python floats), ``"arrays"`` (vectorised over members)
+#: or ``"jit"`` (one compiled kernel per tick, :mod:`uav_jsbsim.control._jit_control`: needs
+#: numba, the stock :class:`~uav_jsbsim.model.twin.Environment` and, for the MPC, a size
+#: where the kernel reproduces numpy's BLAS product). All give the same bits; only the speed
+#: differs.
+PATHS = ("auto", "floats", "arrays", "jit")
+
+
+def _f64(a: np.ndarray) -> np.ndarray:
+    """``a`` as a writeable C-contiguous float64 array (copied only if it is not): one kernel signature."""
+    if type(a) is np.ndarray and a.dtype == np.float64 and a.flags.c_contiguous and a.flags.writeable:
+        return a
+    return np.array(a, dtype=np.float64, order="C")
 
 
 def dynamic_inversion(
@@ -99,7 +112,8 @@ class SurfaceLoop(Controller):
     dt_s : control period (s)
     input_delay_s : prediction time for the latency compensation (s), 0 disables
     kp_airspeed_s_m, ki_airspeed_1_m : airspeed loop gains
-    path : ``"auto"``, ``"floats"`` or ``"arrays"`` (see :data:`PATHS`)
+    path : ``"auto"``, ``"floats"``, ``"arrays"`` or ``"jit"`` (see :data:`PATHS`)
+    jit_fits : whether the subclass's own arithmetic fits the compiled tick (e.g. the MPC's size)
     """
 
     def __init__(
@@ -113,6 +127,7 @@ class SurfaceLoop(Controller):
         kp_airspeed_s_m: float,
         ki_airspeed_1_m: float,
         path: str = "auto",
+        jit_fits: bool = True,
     ) -> None:
         self.n_members = member_count(n_members)
         self.dt_s = positive("dt_s", dt_s)
@@ -131,10 +146,30 @@ class SurfaceLoop(Controller):
             raise ValueError(
                 "path 'floats' needs scalar parameters (these have per-member arrays); use 'arrays'"
             )
-        #: True: the tick runs on Python floats member by member; False: on (N,) arrays
-        self.floats = path == "floats" or (
-            path == "auto" and self.n_members <= MAX_MEMBERS_FLOATS and self.model.supports_floats()
-        )
+        jit_consts = _jit_twin.constants_rows(params, self.n_members) if _jit.ENABLED else None
+        jit_ok = jit_fits and jit_consts is not None and _jit_twin.supports(self.env)
+        if path == "jit" and not jit_ok:
+            raise ValueError(
+                "path 'jit' needs numba (and UAV_JSBSIM_JIT not 'off'), the stock Environment, "
+                "parameters that are scalars or (N,) arrays and, for the MPC, a horizon <= 256 with "
+                "n_members * horizon^2 <= 262144 (or one member); use 'auto'"
+            )
+        if path == "auto":
+            if jit_ok:
+                path = "jit"
+            elif self.n_members <= MAX_MEMBERS_FLOATS and self.model.supports_floats():
+                path = "floats"
+            else:
+                path = "arrays"
+        #: the path the tick runs: "floats", "arrays" or "jit" ("auto" resolved)
+        self.path = path
+        #: True: the tick runs on Python floats member by member
+        self.floats = path == "floats"
+        if path == "jit":
+            # The compiled tick's inputs that never change (see uav_jsbsim.control._jit_control).
+            self._jit_consts = jit_consts
+            self._jit_env = _jit_twin.environment_row(self.env)
+            self._jit_layers = _jit_twin.layer_table(self.env.atmosphere)
         self._u_trim = np.zeros((self.n_members, N_CMD))
         self._u_prev = np.zeros((self.n_members, N_CMD))
         self._u_prev_l = self._u_prev.tolist()
@@ -184,6 +219,34 @@ class SurfaceLoop(Controller):
         self._u_prev = np.array(ul)
         return np.array(ul)
 
+    # --- the compiled path ------------------------------------------------------------------
+
+    def _airspeed_ref(self, ref: Reference) -> np.ndarray:
+        """``ref.airspeed_m_s`` as a fresh (N,) float64 array."""
+        vt_ref = np.empty(self.n_members)
+        vt_ref[:] = ref.airspeed_m_s
+        return vt_ref
+
+    def _jit_config(self, *values: float) -> np.ndarray:
+        """The configuration row of the compiled tick: airspeed loop, latency, then ``values``."""
+        return np.array([*self.airspeed.kernel_config(), self.input_delay_s, *values], dtype=float)
+
+    def _command_jit(self, u: np.ndarray, xp: np.ndarray, v: np.ndarray, throttle: np.ndarray, done: bool):
+        """Finish a compiled tick: the command ``u`` (N, 4) and the saturation, from numpy if not ``done``.
+
+        A solve the kernel left to numpy (non-finite, singular or subnormal pivot) is
+        numpy's :meth:`OnboardModel.invert` at the predicted state (it raises for a
+        singular matrix, as the other paths do). Returns ``(u copy, saturated or None)``.
+        """
+        saturated = None
+        if not done:
+            delta, saturated = self.model.invert(xp, v, throttle)
+            u[:, :3] = delta
+            u[:, THR] = throttle
+        self._u_prev = u
+        self._u_prev_l = None  # the float path's copy is not kept on this path
+        return u.copy(), saturated
+
 
 class RateDI(SurfaceLoop):
     """Dynamic inversion with a proportional body-rate loop.
@@ -198,7 +261,7 @@ class RateDI(SurfaceLoop):
     k_rate_1_s : K_omega per axis (1/s), default :data:`K_RATE_1_S`
     input_delay_s : latency compensation (s), see the module docstring
     kp_airspeed_s_m, ki_airspeed_1_m : airspeed loop gains
-    path : ``"auto"``, ``"floats"`` or ``"arrays"`` (see :data:`PATHS`; the same results)
+    path : ``"auto"``, ``"floats"``, ``"arrays"`` or ``"jit"`` (see :data:`PATHS`; the same results)
 
     Reference fields used: ``rates_rad_s`` (column 0), ``airspeed_m_s``.
     """
@@ -222,11 +285,15 @@ class RateDI(SurfaceLoop):
         )  # fmt: skip
         self.k_rate_1_s = per_axis("k_rate_1_s", k_rate_1_s, allow_zero=False)
         self._k_rate_l = self.k_rate_1_s.tolist()
+        if self.path == "jit":
+            self._jit_cfg = self._jit_config(*self._k_rate_l)
 
     def step(self, t_s: float, x: np.ndarray, ref: Reference) -> tuple[np.ndarray, StepInfo]:
         x = self._members(x)
         if self.floats:
             return self._step_floats(x, ref)
+        if self.path == "jit":
+            return self._step_jit(x, ref)
         omega_ref = rate_reference(ref, self.n_members)[:, 0, :]
         throttle = self.airspeed.step(x[:, VT], ref.airspeed_m_s)
         xp = self._predicted(x)
@@ -250,6 +317,24 @@ class RateDI(SurfaceLoop):
         info.rate_cmd_rad_s = omega_ref.copy()
         info.extra = {"v_rad_s2": np.array(v), "di_saturated": saturated}
         return self._command_floats(delta, throttle), info
+
+    def _step_jit(self, x: np.ndarray, ref: Reference) -> tuple[np.ndarray, StepInfo]:
+        n = self.n_members
+        omega_ref = rate_reference(ref, n)[:, 0, :]
+        trim, integral = self.airspeed.kernel_state()
+        throttle, integral_new = np.empty(n), np.empty(n)
+        xp, v, u = np.empty((n, N_STATE)), np.empty((n, 3)), np.empty((n, N_CMD))
+        saturated = np.empty((n, 3), dtype=bool)
+        code = _jit_control.rate_di_tick(
+            _f64(x), _f64(omega_ref), self._airspeed_ref(ref), self._u_prev, trim, integral, self._jit_consts,
+            self._jit_env, self._jit_layers, self._jit_cfg, throttle, integral_new, xp, v, saturated, u,
+        )  # fmt: skip
+        self.airspeed.kernel_commit(integral_new)
+        u, numpy_sat = self._command_jit(u, xp, v, throttle, code == _jit_control.DONE)
+        info = StepInfo.empty(n)
+        info.rate_cmd_rad_s = omega_ref.copy()
+        info.extra = {"v_rad_s2": v, "di_saturated": saturated if numpy_sat is None else numpy_sat}
+        return u, info
 
 
 class AttitudeDI(Controller):

@@ -47,6 +47,7 @@ import numpy as np
 import scipy.sparse as sp
 
 from uav_jsbsim._fastnp import clip
+from uav_jsbsim.control import _jit_control
 from uav_jsbsim.control.airspeed import KI_AIRSPEED_1_M, KP_AIRSPEED_S_M
 from uav_jsbsim.control.base import (
     STATUS_CLOSED_FORM,
@@ -55,11 +56,11 @@ from uav_jsbsim.control.base import (
     Reference,
     StepInfo,
 )
-from uav_jsbsim.control.di import SurfaceLoop, rate_reference
+from uav_jsbsim.control.di import SurfaceLoop, _f64, rate_reference
 from uav_jsbsim.model.params import AircraftParams
 from uav_jsbsim.model.twin import Environment
 from uav_jsbsim.state import RATES, VT
-from uav_jsbsim.validate import non_negative, per_axis, positive
+from uav_jsbsim.validate import member_count, non_negative, per_axis, positive
 
 #: Default bound on the virtual input |v| (rad/s^2) per axis. About 60 %, 50 %
 #: and 55 % of the full-deflection angular acceleration of the Aerosonde at
@@ -484,6 +485,26 @@ class IntegratorMPC:
         bad |= np.abs(rates) > wmax
         violated = bad.any(axis=2)
         times = np.full(nm, (time.perf_counter() - t0) / nm)
+        return self.complete(omega0, ref, v_prev, v, rates, violated, times)
+
+    def complete(
+        self,
+        omega0: np.ndarray,
+        ref: np.ndarray,
+        v_prev: np.ndarray,
+        v: np.ndarray,
+        rates: np.ndarray,
+        violated: np.ndarray,
+        times: np.ndarray,
+    ) -> MPCSolution:
+        """The rest of :meth:`solve` after the closed form: QPs where ``violated``, warm starts.
+
+        ``v``, ``rates`` (N, 3, n): the unconstrained plans and their rates (``v`` is
+        completed in place); ``violated`` (N, 3) bool: the pairs whose plan violates a
+        constraint; ``times`` (N,): the closed form's share per member (s).
+        """
+        nm, h, ts = self.n_members, self.horizon, self.ts_s
+        vmax = self._v_max_b
         status = np.where(violated, STATUS_SOLVED, STATUS_CLOSED_FORM)
         iterations = np.zeros((nm, 3), dtype=int)
         any_violated = bool(violated.any())
@@ -517,6 +538,25 @@ class IntegratorMPC:
         self._z_plan = ts * v
         return MPCSolution(v, rates, status, iterations, times)
 
+    def closed_form_solution(
+        self, v: np.ndarray, rates: np.ndarray, z_plan: np.ndarray, elapsed_s: float
+    ) -> MPCSolution:
+        """:meth:`complete` of a step where no plan violated a constraint (computed elsewhere, compiled).
+
+        ``v``, ``rates`` (N, 3, n): the plans and their rates; ``z_plan``: ``ts_s * v``, the
+        next warm start; ``elapsed_s``: the time they took (s).
+        """
+        nm = self.n_members
+        if self._warm_dirty:  # every pair is closed form: no active set, no duals
+            self._sense[...] = 0
+            self._y_osqp[...] = 0.0
+        self._warm_dirty = False
+        self._z_plan = z_plan
+        times = np.empty(nm)
+        times[:] = elapsed_s / nm
+        # np.full(..., STATUS_CLOSED_FORM) as np.zeros (cheaper): the code is 0
+        return MPCSolution(v, rates, np.zeros((nm, 3), dtype=int), np.zeros((nm, 3), dtype=int), times)
+
     def _solve_qp(
         self,
         i: int,
@@ -542,6 +582,16 @@ class IntegratorMPC:
             return z, iters
         return axis.solve(f, omega0, z_warm)
 
+
+def _jit_fits(n_members: int, horizon: int) -> bool:
+    """Whether the compiled tick reproduces this MPC's product (a valid horizon within its sizes)."""
+    try:
+        return _jit_control.mpc_supported(member_count(n_members), int(horizon))
+    except (TypeError, ValueError):
+        return False  # the constructor reports it
+
+
+assert STATUS_CLOSED_FORM == 0  # closed_form_solution and RateMPC._step_jit build the codes as zeros
 
 #: Largest accepted ``RateMPC(ki_rate_1_s2=)`` (1/s^2): past it the discrete rate loop at 200 Hz rings.
 KI_RATE_MAX_1_S2 = 2000.0
@@ -570,7 +620,7 @@ class RateMPC(SurfaceLoop):
         shifts the reference by round(input_delay_s / ts_s) samples.
     kp_airspeed_s_m, ki_airspeed_1_m : airspeed loop gains (see
         :class:`~uav_jsbsim.control.airspeed.AirspeedPI`)
-    path : ``"auto"``, ``"floats"`` or ``"arrays"`` (see :data:`~uav_jsbsim.control.di.PATHS`;
+    path : ``"auto"``, ``"floats"``, ``"arrays"`` or ``"jit"`` (see :data:`~uav_jsbsim.control.di.PATHS`;
         the same results, only the speed differs)
     ki_rate_1_s2 : integral action on the rate error, per axis (1/s^2, within
         [0, :data:`KI_RATE_MAX_1_S2`]); 0 (the default, the paper's DI + MPC)
@@ -620,7 +670,7 @@ class RateMPC(SurfaceLoop):
         super().__init__(
             params=params, env=env, n_members=n_members, dt_s=ts_s if dt_s is None else dt_s,
             input_delay_s=input_delay_s, kp_airspeed_s_m=kp_airspeed_s_m, ki_airspeed_1_m=ki_airspeed_1_m,
-            path=path,
+            path=path, jit_fits=_jit_fits(n_members, horizon),
         )  # fmt: skip
         self.core = IntegratorMPC(
             n_members=self.n_members, horizon=horizon, ts_s=ts_s, w_rate=w_rate, w_input=w_input,
@@ -640,6 +690,12 @@ class RateMPC(SurfaceLoop):
         self.rate_integral_rad = np.zeros((self.n_members, 3))
         #: the last step's plans (None before the first step)
         self.last_solution: MPCSolution | None = None
+        if self.path == "jit":
+            core = self.core
+            self._jit_cfg = self._jit_config(
+                ts_s, float(core._use_prev), float(self._integral_on), self.dt_s, *core.v_max, *core.rate_max,
+                *self.ki_rate_1_s2,
+            )  # fmt: skip
 
     def reset(self, x0: np.ndarray, u_trim: np.ndarray) -> None:
         super().reset(x0, u_trim)
@@ -653,17 +709,22 @@ class RateMPC(SurfaceLoop):
         return self._horizon(rate_reference(ref, self.n_members, preview=True))
 
     def _horizon(self, rates: np.ndarray) -> np.ndarray:
-        last = rates.shape[1] - 1
+        return rates[:, self._horizon_columns(rates.shape[1] - 1), :].transpose(0, 2, 1)
+
+    def _horizon_columns(self, last: int) -> np.ndarray:
+        """The preview columns (n,) int64 of r_{k+1+s} .. r_{k+n+s} for a preview ending at ``last``."""
         idx = self._horizon_index.get(last)
         if idx is None:  # the preview length is fixed per mission: computed once
             idx = self._horizon_index[last] = np.minimum(
                 np.arange(1, self.horizon + 1) + self._ref_shift, last
             )
-        return rates[:, idx, :].transpose(0, 2, 1)
+        return idx
 
     def step(self, t_s: float, x: np.ndarray, ref: Reference) -> tuple[np.ndarray, StepInfo]:
         x = self._members(x)
         rates = rate_reference(ref, self.n_members, preview=True)
+        if self.path == "jit":
+            return self._step_jit(x, ref, rates)
         horizon_ref = self._horizon(rates)
         if self.floats:
             _, throttle, xpl = self._front_floats(x, ref)
@@ -694,6 +755,67 @@ class RateMPC(SurfaceLoop):
             solve_time_s=sol.solve_time_s,
             iterations=sol.iterations.sum(axis=1),
             status=sol.member_status(),
+            rate_cmd_rad_s=rates[:, 0, :].copy(),
+            extra={"v_rad_s2": v_cmd, "di_saturated": saturated, "mpc_axis_status": sol.status},
+        )
+        return u, info
+
+    def _step_jit(self, x: np.ndarray, ref: Reference, rates: np.ndarray) -> tuple[np.ndarray, StepInfo]:
+        """:meth:`step` by the compiled tick; the QP (Python) where a plan violates a constraint."""
+        n, h = self.n_members, self.horizon
+        jc = _jit_control
+        rates = _f64(rates)
+        trim, integral = self.airspeed.kernel_state()
+        throttle, integral_new = np.empty(n), np.empty(n)
+        xp, plan_v, plan_rates = np.empty((n, 12)), np.empty((n, 3, h)), np.empty((n, 3, h))
+        violated, saturated = np.empty((n, 3), dtype=bool), np.empty((n, 3), dtype=bool)
+        z_plan, v0, v_cmd = np.empty((n, 3, h)), np.empty((n, 3)), np.empty((n, 3))
+        u, integral_rate = np.empty((n, 4)), np.empty((n, 3))
+        t0 = time.perf_counter()
+        code = jc.rate_mpc_tick(
+            _f64(x), rates, self._horizon_columns(rates.shape[1] - 1), self._airspeed_ref(ref), self._u_prev,
+            self._v_prev, self.rate_integral_rad, trim, integral, self._jit_consts, self._jit_env,
+            self._jit_layers, self._jit_cfg, self.core._gain, self.core._gain_prev, throttle, integral_new,
+            xp, plan_v, plan_rates, z_plan, violated, v0, v_cmd, saturated, u, integral_rate,
+        )  # fmt: skip
+        elapsed = time.perf_counter() - t0
+        self.airspeed.kernel_commit(integral_new)
+        closed_form = code != jc.PLAN_VIOLATED
+        if not closed_form:
+            # The QPs of IntegratorMPC.solve for the violating pairs, then the inversion alone.
+            times = np.empty(n)
+            times[:] = elapsed / n
+            sol = self.core.complete(
+                xp[:, RATES], self._horizon(rates), self._v_prev, plan_v, plan_rates, violated, times
+            )
+            v0 = np.ascontiguousarray(sol.v_rad_s2[:, :, 0])
+            v_cmd = _f64(self._with_integral(v0))
+            code = jc.invert_tick(
+                xp, v_cmd, throttle, self._jit_consts, self._jit_env, self._jit_layers, saturated, u
+            )
+            finished = False
+        else:
+            sol = self.core.closed_form_solution(plan_v, plan_rates, z_plan, elapsed)
+            finished = code == jc.DONE
+        u, numpy_sat = self._command_jit(u, xp, v_cmd, throttle, code == jc.DONE)
+        if numpy_sat is not None:
+            saturated = numpy_sat
+        if self._integral_on:
+            if finished:
+                self.rate_integral_rad = integral_rate
+            else:  # as step(): the measured error, held where the surface saturated
+                err = rates[:, 0, :] - x[:, RATES]
+                self.rate_integral_rad = self.rate_integral_rad + np.where(saturated, 0.0, self.dt_s * err)
+        self._v_prev = v0
+        self.last_solution = sol
+        if closed_form:  # sol.iterations.sum(axis=1), sol.member_status() without the reductions
+            iterations, status = np.zeros(n, dtype=int), np.zeros(n, dtype=int)
+        else:
+            iterations, status = sol.iterations.sum(axis=1), sol.member_status()
+        info = StepInfo(
+            solve_time_s=sol.solve_time_s,
+            iterations=iterations,
+            status=status,
             rate_cmd_rad_s=rates[:, 0, :].copy(),
             extra={"v_rad_s2": v_cmd, "di_saturated": saturated, "mpc_axis_status": sol.status},
         )
