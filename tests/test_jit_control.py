@@ -11,6 +11,8 @@ differently in the last bit), codes and flags exactly.
 """
 
 import dataclasses
+import hashlib
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -53,6 +55,12 @@ def _states(n, rng, rate_scale=1.0, stall=False):
 
 def _commands(n, rng):
     return np.column_stack([rng.uniform(-0.6, 0.6, (n, 3)), rng.uniform(-0.2, 1.2, n)])  # some beyond limits
+
+
+def test_the_tick_kernels_know_the_twin_rows_they_compile_in():
+    # numba's cache would keep kernels compiled with an older _jit_twin.py (see TWIN_SOURCE_SHA256)
+    digest = hashlib.sha256(Path(jt.__file__).read_bytes().replace(b"\r\n", b"\n")).hexdigest()[:16]
+    assert digest == jc.TWIN_SOURCE_SHA256, f"update _jit_control.TWIN_SOURCE_SHA256 to {digest!r}"
 
 
 # --- the onboard model's pieces -------------------------------------------------------------

@@ -58,6 +58,12 @@ __all__ = [
     "solve_rows",
 ]
 
+#: The first 16 hex digits of the SHA-256 of ``uav_jsbsim/model/_jit_twin.py``, whose functions the
+#: kernels here compile in. numba's on-disk cache checks only the file a kernel is defined in, so an
+#: edit of ``_jit_twin.py`` alone would leave stale kernels cached: change this line with it (which
+#: invalidates them; ``tests/test_jit_control.py`` fails until it matches).
+TWIN_SOURCE_SHA256 = "391bf7fb6a970d41"
+
 #: Tick kernel return codes: everything computed
 DONE = 0
 #: some (member, axis) plan violates a constraint: the QP must finish the plan, then :func:`invert_tick`

@@ -37,10 +37,11 @@ from uav_jsbsim.model.twin import (
 )
 from uav_jsbsim.state import ALPHA, BETA, P, R, Z
 
-#: Up to this many members the controllers evaluate the onboard model member by member on
-#: Python floats (:meth:`OnboardModel.derivatives_floats` and friends), beyond it on (N,)
-#: arrays; both give the same bits, so this decides only the speed (measured crossover on
-#: the DI + MPC tick: floats cost ~35 us per member, arrays ~300 us whatever N, for small N).
+#: Without the compiled tick (``path="jit"``, :mod:`uav_jsbsim.control._jit_control`), up to this
+#: many members the controllers evaluate the onboard model member by member on Python floats
+#: (:meth:`OnboardModel.derivatives_floats` and friends), beyond it on (N,) arrays; both give the
+#: same bits, so this decides only the speed (measured crossover on the DI + MPC tick: floats cost
+#: ~35 us per member, arrays ~300 us whatever N, for small N).
 MAX_MEMBERS_FLOATS = 8
 
 
@@ -55,7 +56,9 @@ except (ImportError, AttributeError):  # pragma: no cover - another numpy layout
 def solve_batched(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """``np.linalg.solve(a, b)`` of float (N, 3, 3), (N, 3, k) arrays: the same LAPACK call and bits.
 
-    A singular matrix raises :class:`numpy.linalg.LinAlgError` as np.linalg.solve does.
+    A singular matrix raises :class:`numpy.linalg.LinAlgError` as np.linalg.solve does. The
+    compiled tick's :func:`uav_jsbsim.control._jit_control.solve3` rounds as this call does with
+    numpy's OpenBLAS.
     """
     if _SOLVE is None:
         return np.linalg.solve(a, b)
