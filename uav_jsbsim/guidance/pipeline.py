@@ -55,8 +55,10 @@ from typing import Literal
 import numpy as np
 from numpy.typing import ArrayLike
 
+from uav_jsbsim import _jit
 from uav_jsbsim._fastnp import clip
 from uav_jsbsim.errors import UserError
+from uav_jsbsim.guidance import _jit_formation
 from uav_jsbsim.guidance._choices import check_choices
 from uav_jsbsim.guidance.avoidance import (
     AVOIDANCE_MODES,
@@ -378,6 +380,14 @@ def formation_commands(
         non-followers), ``slot_err_along_m``, ``slot_err_cross_m``,
         ``slot_err_down_m``, ``slot_err_m``.
     """
+    if _jit.ENABLED:  # compiled kernel, same arithmetic (uav_jsbsim.guidance._jit_formation)
+        fast = _jit_formation.formation_commands_jit(
+            x, los, params, los_params, leaders=leaders, slots_m=slots_m, obstacles_ned_m=obstacles_ned_m,
+            obstacle_radius_m=obstacle_radius_m, v_ground_ned_m_s=v_ground_ned_m_s,
+            v_air_ned_m_s=v_air_ned_m_s, diagnostics=diagnostics,
+        )  # fmt: skip
+        if fast is not None:
+            return fast
     fp = params or FormationParams()
     lp = los_params or LOSParams()
     x = as_members(x, 12)
