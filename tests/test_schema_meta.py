@@ -57,6 +57,11 @@ def _fingerprint(obj: Any) -> str:
         if str(getattr(type(o), "__module__", "")).startswith("jsbsim"):
             h.update(type(o).__name__.encode())
             return
+        if isinstance(o, types.ModuleType):
+            # a module held as an attribute (the OSQP interface): its name; walking its globals would
+            # reach sys.modules, i.e. whatever else is imported (numba's and llvmlite's internals)
+            h.update(o.__name__.encode())
+            return
         if isinstance(o, dict):
             for k in sorted(o, key=repr):
                 h.update(repr(k).encode())
