@@ -78,9 +78,6 @@ def _fingerprint(obj: Any) -> str:
         if isinstance(o, types.FunctionType | types.MethodType | types.BuiltinFunctionType | type):
             h.update(getattr(o, "__qualname__", repr(o)).encode())
             return
-        if isinstance(o, types.ModuleType):  # a solver's module held for its API: code, not settings
-            h.update(o.__name__.encode())  # (walking it would walk sys.modules, compiled kernels and all)
-            return
         h.update(type(o).__name__.encode())
         state = getattr(o, "__dict__", None)
         if state is None and hasattr(o, "__slots__"):
