@@ -83,9 +83,11 @@ from typing import Literal
 import numpy as np
 from numpy.typing import ArrayLike
 
+from uav_jsbsim import _jit
 from uav_jsbsim._fastnp import clip, norm_rows
 from uav_jsbsim.angles import wrap_pi
 from uav_jsbsim.errors import UserError
+from uav_jsbsim.guidance import _jit_los
 from uav_jsbsim.guidance._choices import check_choices
 from uav_jsbsim.model.atmosphere import G0_M_S2
 from uav_jsbsim.state import PHI, POS, PSI, THETA, VT, as_members, dcm_body_to_ned, velocity_ned_m_s
@@ -321,6 +323,12 @@ def coordinated_body_rates(
     phi_cmd_rad : (N,) bank command (rad)
     """
     x = as_members(x, 12)
+    if _jit.ENABLED:  # compiled kernel, same arithmetic (uav_jsbsim.guidance._jit_los)
+        fast = _jit_los.coordinated_body_rates_fast(
+            x, psi_dot_cmd_rad_s, gamma_dot_cmd_rad_s, params, v_air_ned_m_s
+        )
+        if fast is not None:
+            return fast
     vt = np.maximum(x[:, VT], params.min_speed_m_s)
     phi, theta = x[:, PHI], x[:, THETA]
     v_air = velocity_ned_m_s(x) if v_air_ned_m_s is None else v_air_ned_m_s
@@ -404,6 +412,12 @@ def los_command(
     wp = as_members(wp_ned_m, 3)
     if wp.shape[0] != n_members:
         raise ValueError(f"wp_ned_m has {wp.shape[0]} rows for {n_members} members")
+    if _jit.ENABLED:  # compiled kernel, same arithmetic (uav_jsbsim.guidance._jit_los)
+        fast = _jit_los.los_command_arrays(
+            x, wp, p, gamma_cmd_rad, airspeed_m_s, v_ground_ned_m_s, v_air_ned_m_s, full
+        )
+        if fast is not None:
+            return LOSCommand(*fast)
     valid = np.all(np.isfinite(wp), axis=1)
     pos = x[:, POS]
     wp_safe = np.where(valid[:, None], wp, pos)
@@ -499,6 +513,11 @@ class AltitudeHold:
         Non-finite references give zero error (hold) for that member.
         """
         p = self.params
+        if _jit.ENABLED:  # compiled kernel, same arithmetic (uav_jsbsim.guidance._jit_los)
+            fast = _jit_los.altitude_hold_step(p, self.integral_m_s, dt_s, z_m, z_ref_m)
+            if fast is not None:
+                self.integral_m_s, gamma_c = fast
+                return gamma_c
         z = np.asarray(z_m, dtype=float)
         z_ref = np.broadcast_to(np.asarray(z_ref_m, dtype=float), z.shape)
         err = np.where(np.isfinite(z_ref), z - z_ref, 0.0)
