@@ -19,7 +19,9 @@ from typing import Literal, get_args
 import numpy as np
 from numpy.typing import ArrayLike
 
+from uav_jsbsim import _jit
 from uav_jsbsim.errors import UserError
+from uav_jsbsim.guidance import _jit_waypoints
 from uav_jsbsim.state import as_members
 
 __all__ = ["SWITCH_RULES", "SwitchRule", "WaypointManager", "WaypointSnapshot"]
@@ -201,6 +203,10 @@ class WaypointManager:
         pos = as_members(pos_ned_m, 3)
         if pos.shape[0] != self.n_members:
             raise ValueError(f"pos_ned_m has {pos.shape[0]} rows for {self.n_members} members")
+        if _jit.ENABLED:  # compiled kernel, same arithmetic (uav_jsbsim.guidance._jit_waypoints)
+            targets = _jit_waypoints.update(self, t_s, pos)
+            if targets is not None:
+                return targets
         first = self._prev_pos is None
         if first:
             self._leg_start = pos.copy()
