@@ -281,7 +281,8 @@ def test_altitude_hold_matches_numpy(n: int) -> None:
 def test_scalar_kernels_follow_numpy() -> None:
     angles = [math.pi, -math.pi, 3 * math.pi, -3 * math.pi, 1e6, -1e-300, 7.0, -7.0, np.nan, np.inf, 0.0]
     ref = wrap_pi(np.array(angles))
-    fast = np.array([_jit_los._wrap_pi(a) for a in angles])
+    with np.errstate(invalid="ignore"):  # without numba the kernel is Python: fmod(inf) warns
+        fast = np.array([_jit_los._wrap_pi(a) for a in angles])
     np.testing.assert_array_equal(fast, ref)
     for a, lo, hi in itertools.product([np.nan, -2.0, 0.5, 3.0], [np.nan, -1.0], [np.nan, 1.0]):
         for clip in (_jit_los._clip_s, _jit_los._clip_a):
