@@ -73,11 +73,17 @@ def _fingerprint(obj: Any) -> str:
         if isinstance(o, types.FunctionType | types.MethodType | types.BuiltinFunctionType | type):
             h.update(getattr(o, "__qualname__", repr(o)).encode())
             return
+        if isinstance(o, types.ModuleType):
+            # a module (a solver's, through its objects) is code, not settings: walking it would walk
+            # sys.modules, i.e. whatever happens to be imported (numba's llvmlite bindings, whose
+            # attribute lookup answers anything, once the compiled kernels are defined)
+            h.update(o.__name__.encode())
+            return
         h.update(type(o).__name__.encode())
         state = getattr(o, "__dict__", None)
         if state is None and hasattr(o, "__slots__"):
             state = {s: getattr(o, s, None) for s in o.__slots__}
-        if state is not None:
+        if isinstance(state, dict):
             walk({k: v for k, v in state.items() if k not in ("logger",)}, depth + 1)
             return
         # An extension object (a solver workspace): its type and its settings, never its address.
