@@ -45,7 +45,6 @@ _EMPTY_3 = np.empty((0, 3))
 
 # layout of the parameter vector handed to the kernels (built once per LOSParams)
 _K_N, _MAX_BANK, _K_PHI, _K_GAMMA, _MAX_CLIMB, _LIM_P, _LIM_Q, _LIM_R, _MIN_SPEED, _COORDINATED = range(10)
-_N_PARAMS = 10
 # rows of the kernel's output buffers
 _RATES, _N_NED, _OMEGA = range(3)
 _AIRSPEED, _EPS, _DISTANCE, _CHI_ERR, _PSI_DOT, _GAMMA, _GAMMA_DOT, _PHI_CMD = range(8)
@@ -465,7 +464,9 @@ def los_command_arrays(
     """The fields of ``LOSCommand`` (in order) from the kernel, or None if the call is not supported.
 
     ``x`` (N, 12) and ``wp`` (N, 3) are already checked by the caller; units and
-    meanings as in :func:`uav_jsbsim.guidance.los.los_command`.
+    meanings as in :func:`uav_jsbsim.guidance.los.los_command`. The arrays are
+    disjoint C-contiguous views of three fresh buffers (one kernel call returns
+    three arrays instead of twelve).
     """
     n = x.shape[0]
     v_air = v_ground = _EMPTY_3
