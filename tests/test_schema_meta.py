@@ -78,12 +78,6 @@ def _fingerprint(obj: Any) -> str:
         if isinstance(o, types.FunctionType | types.MethodType | types.BuiltinFunctionType | type):
             h.update(getattr(o, "__qualname__", repr(o)).encode())
             return
-        if isinstance(o, types.ModuleType):
-            # a module (a solver's, through its objects) is code, not settings: walking it would walk
-            # sys.modules, i.e. whatever happens to be imported (numba's llvmlite bindings, whose
-            # attribute lookup answers anything, once the compiled kernels are defined)
-            h.update(o.__name__.encode())
-            return
         h.update(type(o).__name__.encode())
         state = getattr(o, "__dict__", None)
         if state is None and hasattr(o, "__slots__"):
