@@ -231,3 +231,30 @@ def test_lookahead_targets_kernel_matches_numpy(monkeypatch, n, frame):
         ref = numpy_path(monkeypatch, lookahead_targets_ned_m, *args)
         np.testing.assert_array_equal(np.isnan(fast), np.isnan(ref))
         close(fast, ref)
+
+
+@pytest.mark.parametrize("frame", ["ned", "heading"])
+def test_lookahead_applied_in_place_as_the_guidance_does(monkeypatch, frame):
+    # FormationGuidance._evaluate: waypoint targets replaced by the finite lookahead targets
+    from uav_jsbsim.guidance._jit_slots import FRAME_CODES, apply_lookahead_kernel
+    from uav_jsbsim.guidance.slots import LeaderTree, lookahead_targets_ned_m
+
+    rng = np.random.default_rng(3)
+    for n in (1, 2, 8, 64):
+        x = _states(n, rng)
+        if n > 2:
+            x[rng.integers(n), 0] = np.inf  # a leader (or follower) far away: its rows are not finite
+        slots = rng.uniform(-60, 60, (n, 3))
+        tree = LeaderTree.from_leaders([None] + [int(rng.integers(0, i)) for i in range(1, n)], slots)
+        for axis in (None, rng.uniform(-np.pi, np.pi, n)):
+            target = rng.normal(size=(n, 3)) * 500
+            ref = target.copy()
+            shifted = numpy_path(monkeypatch, lookahead_targets_ned_m, x, slots, tree, frame, 30.0, axis)
+            rows = np.all(np.isfinite(shifted), axis=1)
+            ref[rows] = shifted[rows]
+            use = axis is not None
+            ax = axis if use else np.zeros(0)
+            apply_lookahead_kernel(
+                x, slots, tree.leader, tree.follower, ax, use, FRAME_CODES[frame], 30.0, target
+            )
+            close(target, ref)

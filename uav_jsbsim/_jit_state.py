@@ -12,7 +12,7 @@ import numpy as np
 
 from ._jit import kernel
 
-__all__ = ["column_below", "finite_with_airspeed_in", "velocity_ned_kernel"]
+__all__ = ["any_nonzero", "column_below", "finite_with_airspeed_in", "velocity_ned_kernel"]
 
 
 @kernel
@@ -62,3 +62,12 @@ def column_below(x: np.ndarray, col: int, limit: float) -> bool:
         if not (x[i, col] < limit):
             return False
     return True
+
+
+@kernel
+def any_nonzero(a: np.ndarray) -> bool:
+    """``a.any()`` of a 1-D array, in one compiled call."""
+    for i in range(a.shape[0]):
+        if a[i] != 0:
+            return True
+    return False

@@ -436,7 +436,10 @@ def _rows3(a: Any, n: int, *, summed: bool) -> np.ndarray | None:
     ``summed`` (numpy's ``einsum`` sums its rows), rows that are not contiguous:
     einsum adds their components in another order.
     """
-    arr = a if type(a) is np.ndarray and a.dtype is _F8 else np.asarray(a, dtype=np.float64)  # `is`: cheap
+    # `is` first (cheap); arrays numba allocated carry an equal dtype object that is not the singleton
+    arr = (
+        a if type(a) is np.ndarray and (a.dtype is _F8 or a.dtype == _F8) else np.asarray(a, dtype=np.float64)
+    )
     if arr.ndim == 1:
         arr = arr[None, :]
     if arr.shape != (n, 3) or (summed and arr.strides[1] != 8):
@@ -446,7 +449,7 @@ def _rows3(a: Any, n: int, *, summed: bool) -> np.ndarray | None:
 
 def _vector(value: Any, n: int) -> np.ndarray:
     """``np.broadcast_to(value, (n,))`` as a float64 C-contiguous array (raises like numpy)."""
-    if type(value) is np.ndarray and value.dtype is _F8 and value.shape == (n,):  # else: converted
+    if type(value) is np.ndarray and (value.dtype is _F8 or value.dtype == _F8) and value.shape == (n,):
         return _contiguous(value)
     return np.ascontiguousarray(np.broadcast_to(np.asarray(value, dtype=np.float64), (n,)))
 

@@ -61,6 +61,7 @@ from uav_jsbsim.errors import UserError
 from uav_jsbsim.guidance import _jit_formation
 from uav_jsbsim.guidance._choices import check_choices
 from uav_jsbsim.guidance._jit_preview import kinematic_step_kernel, preview_interpolate_kernel
+from uav_jsbsim.guidance._jit_slots import FRAME_CODES, apply_lookahead_kernel
 from uav_jsbsim.guidance.avoidance import (
     AVOIDANCE_MODES,
     AvoidanceInputs,
@@ -668,11 +669,18 @@ class FormationGuidance:
         fp = self.formation_params
         target = self.waypoints.update(t_s, x[:, POS])
         if fp.follower_correction == "waypoint" and self.slots_m is not None and self.tree.has_followers:
-            shifted = lookahead_targets_ned_m(
-                x, self.slots_m, self.tree, fp.slot_frame, fp.slot_lookahead_m, axis_rad=axis
-            )
-            rows = np.all(np.isfinite(shifted), axis=1)
-            target[rows] = shifted[rows]
+            if _jit.ENABLED and fp.slot_frame in FRAME_CODES:  # the same bits, compiled, in place
+                use_axis = axis is not None
+                apply_lookahead_kernel(
+                    x, self.slots_m, self.tree.leader, self.tree.follower, axis if use_axis else _NO_AXIS,
+                    use_axis, FRAME_CODES[fp.slot_frame], float(fp.slot_lookahead_m), target,
+                )  # fmt: skip
+            else:
+                shifted = lookahead_targets_ned_m(
+                    x, self.slots_m, self.tree, fp.slot_frame, fp.slot_lookahead_m, axis_rad=axis
+                )
+                rows = np.all(np.isfinite(shifted), axis=1)
+                target[rows] = shifted[rows]
         gamma_cmd = None
         if self.los_params.altitude_hold:
             dt_s = 0.0 if self._last_t is None else max(t_s - self._last_t, 0.0)
@@ -844,6 +852,10 @@ class FormationGuidance:
         self.altitude_hold.integral_m_s = integral
         self._last_t = last_t
         self.airspeed_m_s = airspeed
+
+
+#: placeholder forward axes for the lookahead kernel when none are given (it reads psi then)
+_NO_AXIS = np.zeros(0)
 
 
 def kinematic_step(x: np.ndarray, rates_rad_s: np.ndarray, dt_s: float) -> np.ndarray:

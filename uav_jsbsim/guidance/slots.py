@@ -17,6 +17,7 @@ Everything here is pure and vectorised over members.
 
 from __future__ import annotations
 
+import functools
 from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Literal, get_args
@@ -150,8 +151,9 @@ class LeaderTree:
     def n_members(self) -> int:
         return self.leader.shape[0]
 
-    @property
+    @functools.cached_property
     def has_followers(self) -> bool:
+        """Someone keeps a slot (computed once: the tree is fixed for a mission)."""
         return bool(self.follower.any())
 
     @classmethod

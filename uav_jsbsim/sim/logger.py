@@ -37,6 +37,8 @@ class LogSchema:
     """
 
     groups: dict[str, list[str]] = field(default_factory=dict)
+    #: group -> its columns' slice, filled on first use (the loop asks for them at every logged row)
+    _slices: dict[str, slice] = field(default_factory=dict, repr=False, compare=False)
 
     def add(self, group: str, names: Sequence[str]) -> None:
         if group in self.groups:
@@ -47,6 +49,7 @@ class LogSchema:
         if dup:
             raise ValueError(f"log columns declared twice: {dup}")
         self.groups[group] = names
+        self._slices.clear()
 
     @property
     def columns(self) -> list[str]:
@@ -56,6 +59,13 @@ class LogSchema:
         return group in self.groups
 
     def slice(self, group: str) -> slice:
+        cached = self._slices.get(group)
+        if cached is not None:
+            return cached
+        self._slices[group] = found = self._find(group)
+        return found
+
+    def _find(self, group: str) -> slice:
         start = 2
         for g, names in self.groups.items():
             if g == group:

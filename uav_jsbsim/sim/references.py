@@ -139,6 +139,7 @@ class GuidanceLaws:
             airspeed_m_s=np.array([m.airspeed_m_s for m in mission.members]),
         )  # fmt: skip
         self.guidance.reset()
+        self._with_waypoints: list[int] | None = None
 
     def update(
         self, t_s: float, x: np.ndarray, wind_ned_m_s: np.ndarray | None = None
@@ -150,8 +151,12 @@ class GuidanceLaws:
     @property
     def done(self) -> bool:
         """Every member that has waypoints has passed its last one."""
-        has = np.asarray(self.manager.counts) > 0
-        return bool(np.all(np.asarray(self.manager.finished)[has])) if has.any() else False
+        if self._with_waypoints is None:  # the members that have waypoints: fixed for the mission
+            self._with_waypoints = np.flatnonzero(np.asarray(self.manager.counts) > 0).tolist()
+        if not self._with_waypoints:
+            return False
+        finished = self.manager.finished.tolist()
+        return all(finished[i] for i in self._with_waypoints)
 
 
 class GuidanceReferences:

@@ -15,7 +15,7 @@ from enum import StrEnum
 import numpy as np
 
 from uav_jsbsim import _jit
-from uav_jsbsim._jit_state import column_below, finite_with_airspeed_in
+from uav_jsbsim._jit_state import any_nonzero, column_below, finite_with_airspeed_in
 from uav_jsbsim.state import VT, Z
 
 __all__ = [
@@ -102,7 +102,8 @@ def crashed(tick: Tick, *, z_floor_m: float) -> Ending | None:
 
 def solver_failure(tick: Tick, *, max_consecutive: int) -> Ending | None:
     """``max_consecutive`` fallback MPC solves in a row for one member."""
-    if max_consecutive > 0 and not tick.fallback_run.any():
+    run = tick.fallback_run
+    if max_consecutive > 0 and not (any_nonzero(run) if _jit.ENABLED and run.ndim == 1 else run.any()):
         return None
     worst = int(np.argmax(tick.fallback_run))
     if tick.fallback_run[worst] < max_consecutive:
