@@ -974,18 +974,24 @@ def formation_commands_jit(
         x_c, v_ned, use_ground, psi_dot, gamma_dot, chi_err, airspeed, los_rates, slots_c, has_slots,
         centres, radius, leader, follower, root, exempt, depth_order, fpar, ipar,
     )  # fmt: skip
-    psi_dot_cmd, gamma_dot_cmd = fout[_PSI_DOT], fout[_GAMMA_DOT]
     if lp.coordinated:
-        rates, phi_cmd = coordinated_body_rates(x, psi_dot_cmd, gamma_dot_cmd, lp, v_air_ned_m_s=v_air)
+        rates, phi_cmd = coordinated_body_rates(x, fout[_PSI_DOT], fout[_GAMMA_DOT], lp, v_air_ned_m_s=v_air)
     else:
         phi_cmd = np.full(n, np.nan)
+    return formation_output(fout, iout, bout, rates, phi_cmd, diagnostics)
+
+
+def formation_output(
+    f: np.ndarray, i: np.ndarray, b: np.ndarray, rates: np.ndarray, phi_cmd: np.ndarray, diagnostics: bool
+) -> FormationOutput:
+    """The :class:`~uav_jsbsim.guidance.pipeline.FormationOutput` of the kernel's buffers and final rates."""
+    pipeline = _pipeline
     if not diagnostics:
-        return pipeline.FormationOutput(rates_rad_s=rates, airspeed_m_s=fout[_AIRSPEED])
-    f, i, b = fout, iout, bout
+        return pipeline.FormationOutput(rates_rad_s=rates, airspeed_m_s=f[_AIRSPEED])
     diag = {
         "phi_cmd_rad": phi_cmd,
-        "psi_dot_cmd_rad_s": psi_dot_cmd,
-        "gamma_dot_cmd_rad_s": gamma_dot_cmd,
+        "psi_dot_cmd_rad_s": f[_PSI_DOT],
+        "gamma_dot_cmd_rad_s": f[_GAMMA_DOT],
         "nn_distance_m": f[_NN_DIST],
         "nn_index": i[_NN_INDEX],
         "obstacle_clearance_m": f[_OBS_CLEAR],

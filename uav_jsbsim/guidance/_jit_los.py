@@ -494,7 +494,11 @@ def los_command_arrays(
         _param_vector(params),
         bool(full),
     )
-    no_rates = params.coordinated and not full
+    return los_fields(vectors, scalars, valid, params.coordinated and not full)
+
+
+def los_fields(vectors: np.ndarray, scalars: np.ndarray, valid: np.ndarray, no_rates: bool) -> tuple:
+    """The fields of ``LOSCommand`` (in order) from the buffers of :func:`_los_kernel`."""
     return (
         None if no_rates else vectors[_RATES],
         scalars[_AIRSPEED],

@@ -168,27 +168,10 @@ def update(mgr: Any, t_s: float, pos: np.ndarray) -> np.ndarray | None:
     ``mgr`` is a :class:`~uav_jsbsim.guidance.waypoints.WaypointManager`, ``pos``
     its (N, 3) positions already checked by the caller (m, NED), ``t_s`` the time (s).
     """
-    if not isinstance(t_s, (float, int)):
+    if not isinstance(t_s, (float, int)) or not supported(mgr):
         return None
     wps, counts = mgr.waypoints_ned_m, mgr.counts
     first = mgr._prev_pos is None
-    if not (
-        type(wps) is np.ndarray
-        and (wps.dtype is _F8 or wps.dtype == _F8)
-        and wps.ndim == 3
-        and wps.flags.c_contiguous
-        and type(counts) is np.ndarray
-        and (counts.dtype is _I8 or counts.dtype == _I8)
-        and counts.ndim == 1
-        and counts.flags.c_contiguous
-        and _is(mgr.index, _I8, 1)
-        and _is(mgr.reached_time_s, _F8, 2)
-        and _is(mgr.miss_distance_m, _F8, 2)
-        and _is(mgr.closest_time_s, _F8, 2)
-        and _is(mgr._last_dir, _F8, 2)
-        and (first or (_is(mgr._leg_start, _F8, 2) and _is(mgr._prev_pos, _F8, 2)))
-    ):
-        return None
     pos_c = np.array(pos, dtype=np.float64, order="C")  # a copy: kept as the previous position
     if first:
         mgr._leg_start = pos_c.copy()
@@ -217,3 +200,25 @@ def update(mgr: Any, t_s: float, pos: np.ndarray) -> np.ndarray | None:
     mgr._prev_pos = pos_c
     mgr._prev_t = float(t_s)
     return targets
+
+
+def supported(mgr: Any) -> bool:
+    """The manager's state arrays are what :meth:`reset` builds (the kernel updates them in place)."""
+    wps, counts = mgr.waypoints_ned_m, mgr.counts
+    first = mgr._prev_pos is None
+    return bool(
+        type(wps) is np.ndarray
+        and (wps.dtype is _F8 or wps.dtype == _F8)
+        and wps.ndim == 3
+        and wps.flags.c_contiguous
+        and type(counts) is np.ndarray
+        and (counts.dtype is _I8 or counts.dtype == _I8)
+        and counts.ndim == 1
+        and counts.flags.c_contiguous
+        and _is(mgr.index, _I8, 1)
+        and _is(mgr.reached_time_s, _F8, 2)
+        and _is(mgr.miss_distance_m, _F8, 2)
+        and _is(mgr.closest_time_s, _F8, 2)
+        and _is(mgr._last_dir, _F8, 2)
+        and (first or (_is(mgr._leg_start, _F8, 2) and _is(mgr._prev_pos, _F8, 2)))
+    )

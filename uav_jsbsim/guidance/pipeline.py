@@ -60,6 +60,7 @@ from uav_jsbsim._fastnp import clip
 from uav_jsbsim.errors import UserError
 from uav_jsbsim.guidance import _jit_formation
 from uav_jsbsim.guidance._choices import check_choices
+from uav_jsbsim.guidance._jit_evaluate import CompiledEvaluation
 from uav_jsbsim.guidance._jit_preview import kinematic_step_kernel, preview_interpolate_kernel
 from uav_jsbsim.guidance._jit_slots import FRAME_CODES, apply_lookahead_kernel
 from uav_jsbsim.guidance.avoidance import (
@@ -608,6 +609,8 @@ class FormationGuidance:
         self._last_t: float | None = None
         # (t, x, rates) of the last step: column 0 of a preview right after it
         self._last_step: tuple[float, np.ndarray, np.ndarray] | None = None
+        #: (constants' identities, the compiled evaluation or None), built on first use
+        self._compiled: tuple[tuple, CompiledEvaluation | None] | None = None
 
     @property
     def n_members(self) -> int:
@@ -659,6 +662,12 @@ class FormationGuidance:
         The preview rolls the laws forward in still air (``wind_ned_m_s`` None): the wind is not
         predicted; it asks for the commands only (``diagnostics=False``: the same commands, no log values).
         """
+        if _jit.ENABLED:  # the whole chain in one compiled call, the same bits (guidance/_jit_evaluate.py)
+            compiled = self._compiled_evaluation()
+            if compiled is not None:
+                out = compiled.evaluate(t_s, x, wind_ned_m_s, diagnostics)
+                if out is not None:
+                    return out
         v_air = velocity_ned_m_s(x)  # once per evaluation: every law below reads it
         v_ground = axis = None
         if wind_ned_m_s is not None and self.los_params.track == "course":
@@ -704,6 +713,16 @@ class FormationGuidance:
             diagnostics=diagnostics,
         )
         return target, los, form
+
+    def _compiled_evaluation(self) -> CompiledEvaluation | None:
+        """The compiled chain of this guidance's laws (rebuilt if a constant of the laws was replaced)."""
+        key = (
+            id(self.tree), id(self.slots_m), id(self.obstacles_ned_m), id(self.obstacle_radius_m),
+            id(self.formation_params), id(self.los_params), id(self.waypoints),
+        )  # fmt: skip
+        if self._compiled is None or self._compiled[0] != key:
+            self._compiled = (key, CompiledEvaluation.build(self))
+        return self._compiled[1]
 
     def preview_rates(
         self, t_s: float, x: np.ndarray, n_steps: int, ts_s: float, *, step_s: float = PREVIEW_STEP_S
