@@ -21,19 +21,24 @@ from typing import Any
 
 import numpy as np
 
+from .. import _jit_state
 from .._jit import kernel
 from .._jit_state import _velocity_row
 from . import _jit_formation as jf
 from . import _jit_los as jl
+from . import _jit_slots
 from . import _jit_waypoints as jw
 from ._jit_slots import FRAME_CODES, apply_lookahead_kernel
 from .los import LOSCommand
 
-__all__ = ["DEPENDENCY_SHA256", "CompiledEvaluation"]
+__all__ = ["DEPENDENCIES", "DEPENDENCY_SHA256", "CompiledEvaluation"]
+
+#: the modules whose kernels :func:`_evaluate_kernel` compiles in
+DEPENDENCIES = (_jit_state, jf, jl, _jit_slots, jw)
 
 #: digest of the kernels' modules this one compiles in (numba's cache only watches this file: a change
 #: there must change this constant, which tests/test_jit_core.py checks, so that the cache is rebuilt)
-DEPENDENCY_SHA256 = "0000000000000000"
+DEPENDENCY_SHA256 = "2a670c18b24843e2"
 
 _EMPTY_1 = np.empty(0)  # "absent" arguments (numba freezes global arrays: used outside kernels only)
 _EMPTY_3 = np.empty((0, 3))

@@ -12,10 +12,16 @@ import math
 
 import numpy as np
 
+from .. import _jit_state
 from .._jit import kernel
 from .._jit_state import _velocity_row
 
-__all__ = ["kinematic_step_kernel", "preview_interpolate_kernel"]
+__all__ = ["DEPENDENCIES", "DEPENDENCY_SHA256", "kinematic_step_kernel", "preview_interpolate_kernel"]
+
+#: the modules whose kernels these compile in, and their digest (numba's cache watches only this file:
+#: a change there must change the digest, which tests/test_jit_evaluate.py checks)
+DEPENDENCIES = (_jit_state,)
+DEPENDENCY_SHA256 = "ddfb6aebf52f603b"
 
 
 @kernel

@@ -58,9 +58,8 @@ from numpy.typing import ArrayLike
 from uav_jsbsim import _jit
 from uav_jsbsim._fastnp import clip
 from uav_jsbsim.errors import UserError
-from uav_jsbsim.guidance import _jit_formation
+from uav_jsbsim.guidance import _jit_evaluate, _jit_formation
 from uav_jsbsim.guidance._choices import check_choices
-from uav_jsbsim.guidance._jit_evaluate import CompiledEvaluation
 from uav_jsbsim.guidance._jit_preview import kinematic_step_kernel, preview_interpolate_kernel
 from uav_jsbsim.guidance._jit_slots import FRAME_CODES, apply_lookahead_kernel
 from uav_jsbsim.guidance.avoidance import (
@@ -610,7 +609,7 @@ class FormationGuidance:
         # (t, x, rates) of the last step: column 0 of a preview right after it
         self._last_step: tuple[float, np.ndarray, np.ndarray] | None = None
         #: (constants' identities, the compiled evaluation or None), built on first use
-        self._compiled: tuple[tuple, CompiledEvaluation | None] | None = None
+        self._compiled: tuple[tuple, _jit_evaluate.CompiledEvaluation | None] | None = None
 
     @property
     def n_members(self) -> int:
@@ -714,14 +713,14 @@ class FormationGuidance:
         )
         return target, los, form
 
-    def _compiled_evaluation(self) -> CompiledEvaluation | None:
+    def _compiled_evaluation(self) -> _jit_evaluate.CompiledEvaluation | None:
         """The compiled chain of this guidance's laws (rebuilt if a constant of the laws was replaced)."""
         key = (
             id(self.tree), id(self.slots_m), id(self.obstacles_ned_m), id(self.obstacle_radius_m),
             id(self.formation_params), id(self.los_params), id(self.waypoints),
         )  # fmt: skip
         if self._compiled is None or self._compiled[0] != key:
-            self._compiled = (key, CompiledEvaluation.build(self))
+            self._compiled = (key, _jit_evaluate.CompiledEvaluation.build(self))
         return self._compiled[1]
 
     def preview_rates(
