@@ -26,19 +26,20 @@ from .._jit import kernel
 from .._jit_state import _velocity_row
 from . import _jit_formation as jf
 from . import _jit_los as jl
-from . import _jit_slots
+from . import _jit_preview, _jit_slots
 from . import _jit_waypoints as jw
+from ._jit_preview import kinematic_step_kernel, preview_interpolate_kernel
 from ._jit_slots import FRAME_CODES, apply_lookahead_kernel
 from .los import LOSCommand
 
-__all__ = ["DEPENDENCIES", "DEPENDENCY_SHA256", "CompiledEvaluation"]
+__all__ = ["DEPENDENCIES", "DEPENDENCY_SHA256", "CompiledEvaluation", "preview_rates"]
 
 #: the modules whose kernels :func:`_evaluate_kernel` compiles in
-DEPENDENCIES = (_jit_state, jf, jl, _jit_slots, jw)
+DEPENDENCIES = (_jit_state, jf, jl, _jit_preview, _jit_slots, jw)
 
 #: digest of the kernels' modules this one compiles in (numba's cache only watches this file: a change
 #: there must change this constant, which tests/test_jit_core.py checks, so that the cache is rebuilt)
-DEPENDENCY_SHA256 = "2a670c18b24843e2"
+DEPENDENCY_SHA256 = "0b141bc5c5f98f01"
 
 _EMPTY_1 = np.empty(0)  # "absent" arguments (numba freezes global arrays: used outside kernels only)
 _EMPTY_3 = np.empty((0, 3))
@@ -245,3 +246,221 @@ class CompiledEvaluation:
         los = LOSCommand(*jl.los_fields(vectors, scalars, valid, no_rates))
         form = jf.formation_output(fout, iout, bout, rates, phi_cmd, diagnostics)
         return targets, los, form
+
+
+# --- the path preview ------------------------------------------------------------------------------
+
+
+@kernel
+def _put_back(
+    index, reached, miss, closest, leg_start, last_dir, s_index, s_reached, s_miss, s_closest, s_leg, s_dir
+):
+    """WaypointManager.restore on the working copies."""
+    index[:] = s_index
+    reached[:] = s_reached
+    miss[:] = s_miss
+    closest[:] = s_closest
+    leg_start[:] = s_leg
+    last_dir[:] = s_dir
+
+
+@kernel
+def _preview_kernel(
+    t_s: float,
+    x: np.ndarray,
+    rates0: np.ndarray,
+    n_steps: int,
+    ts_s: float,
+    step_s: float,
+    index_in: np.ndarray,
+    reached_in: np.ndarray,
+    miss_in: np.ndarray,
+    closest_in: np.ndarray,
+    leg_start_in: np.ndarray,
+    last_dir_in: np.ndarray,
+    prev_in: np.ndarray,
+    t_prev_in: float,
+    integral_in: np.ndarray,
+    has_last_t: bool,
+    last_t_in: float,
+    wps: np.ndarray,
+    counts: np.ndarray,
+    wp_radius_m: float,
+    wp_rule: int,
+    wp_lookahead_m: float,
+    lookahead_on: bool,
+    slots: np.ndarray,
+    has_slots: int,
+    leader: np.ndarray,
+    follower: np.ndarray,
+    root: np.ndarray,
+    exempt: np.ndarray,
+    depth_order: np.ndarray,
+    frame: int,
+    slot_lookahead_m: float,
+    altitude_on: bool,
+    kp_alt: float,
+    ki_alt: float,
+    max_climb: float,
+    airspeed: np.ndarray,
+    los_prm: np.ndarray,
+    centres: np.ndarray,
+    radius: np.ndarray,
+    fpar: np.ndarray,
+    ipar: np.ndarray,
+) -> np.ndarray:
+    """``FormationGuidance.preview_rates`` after its first column ``rates0``, on copies of the state.
+
+    The roll-out, the waypoint-switch bisection and the interpolation of the numpy method, step for
+    step; the guidance's own state (the ``*_in`` arrays) is read, never written, as the method
+    restores it when it returns.
+    """
+    n = x.shape[0]
+    # working copies of the state (the method's _save_state / _restore_state around the roll-out)
+    index, reached, miss, closest = index_in.copy(), reached_in.copy(), miss_in.copy(), closest_in.copy()
+    leg_start, last_dir, prev = leg_start_in.copy(), last_dir_in.copy(), prev_in.copy()
+    t_prev = t_prev_in
+    integral = integral_in.copy()
+    last_t = last_t_in
+    has_t = has_last_t
+    still = np.empty((0, 3))
+    t_end = t_s + n_steps * ts_s
+    times = [t_s]
+    samples = [rates0.copy()]
+    rates = rates0.copy()
+    t_c = t_s
+    x_c = x.copy()
+    x_n = np.empty_like(x)
+    t_next = (math.floor(t_c / step_s + 0.25) + 1) * step_s
+    while t_c < t_end - 1e-12:
+        # snapshot
+        s_index, s_reached, s_miss, s_closest = index.copy(), reached.copy(), miss.copy(), closest.copy()
+        s_leg, s_dir, s_prev, s_t_prev = leg_start.copy(), last_dir.copy(), prev.copy(), t_prev
+        kinematic_step_kernel(x_c, rates, t_next - t_c, x_n)
+        pos = x_n[:, 0:3].copy()  # kept as the previous position: a copy
+        jw._update_kernel(
+            t_next, pos, prev, t_prev, wps, counts, index, reached, miss, closest, leg_start, last_dir,
+            wp_radius_m, wp_rule, wp_lookahead_m,
+        )  # fmt: skip
+        prev, t_prev = pos, t_next
+        t_n = t_next
+        switched = False
+        for i in range(n):
+            if index[i] != s_index[i]:
+                switched = True
+        if switched:  # the earliest switch in (t_c, t_next], by bisection to ts_s (_switch_time)
+            lo, hi = t_c, t_next
+            x_mid = np.empty_like(x)
+            while hi - lo > ts_s:
+                mid = 0.5 * (lo + hi)
+                _put_back(
+                    index, reached, miss, closest, leg_start, last_dir, s_index, s_reached, s_miss, s_closest,
+                    s_leg, s_dir,
+                )  # fmt: skip
+                kinematic_step_kernel(x_c, rates, mid - t_c, x_mid)
+                pos_mid = x_mid[:, 0:3].copy()
+                jw._update_kernel(
+                    mid, pos_mid, s_prev, s_t_prev, wps, counts, index, reached, miss, closest, leg_start,
+                    last_dir, wp_radius_m, wp_rule, wp_lookahead_m,
+                )  # fmt: skip
+                moved = False
+                for i in range(n):
+                    if index[i] != s_index[i]:
+                        moved = True
+                if moved:
+                    hi = mid
+                else:
+                    lo = mid
+            t_n = hi
+            kinematic_step_kernel(x_c, rates, t_n - t_c, x_n)
+            times.append(t_n)  # the command holds up to the switch, then steps
+            samples.append(rates.copy())
+        # restore the snapshot, then the laws at (t_n, x_n) advance the state
+        _put_back(
+            index,
+            reached,
+            miss,
+            closest,
+            leg_start,
+            last_dir,
+            s_index,
+            s_reached,
+            s_miss,
+            s_closest,
+            s_leg,
+            s_dir,
+        )
+        prev, t_prev = s_prev, s_t_prev
+        dt_alt = 0.0 if not has_t else max(t_n - last_t, 0.0)
+        pos_n = x_n[:, 0:3].copy()
+        out = _evaluate_kernel(
+            t_n, x_n, pos_n, prev, t_prev, wps, counts, index, reached, miss, closest, leg_start, last_dir,
+            wp_radius_m, wp_rule, wp_lookahead_m, lookahead_on, slots, has_slots, leader, follower, root,
+            exempt, depth_order, frame, slot_lookahead_m, altitude_on, dt_alt, integral, kp_alt, ki_alt,
+            max_climb, still, airspeed, los_prm, False, centres, radius, fpar, ipar,
+        )  # fmt: skip
+        prev, t_prev = pos_n, t_n
+        integral = out[1]
+        last_t, has_t = t_n, True
+        rates = out[9].copy()
+        times.append(t_n)
+        samples.append(rates.copy())
+        if t_n >= t_next - 1e-12:
+            t_next += step_s
+        t_c = t_n
+        x_c = x_n.copy()
+    n_samples = len(times)
+    times_a = np.empty(n_samples)
+    samples_a = np.empty((n_samples, n, 3))
+    for j in range(n_samples):
+        times_a[j] = times[j]
+        samples_a[j] = samples[j]
+    tau = np.empty(n_steps + 1)
+    for j in range(n_steps + 1):
+        tau[j] = t_s + j * ts_s
+    out_rates = np.empty((n, n_steps + 1, 3))
+    if n_samples == 1:
+        for j in range(n_steps + 1):
+            out_rates[:, j, :] = samples_a[0]
+        return out_rates
+    preview_interpolate_kernel(times_a, samples_a, tau, out_rates)
+    return out_rates
+
+
+def preview_rates(
+    compiled: CompiledEvaluation,
+    t_s: float,
+    x: np.ndarray,
+    rates0: np.ndarray,
+    n_steps: int,
+    ts_s: float,
+    step_s: float,
+) -> np.ndarray | None:
+    """The roll-out of ``FormationGuidance.preview_rates`` after its first column, or None if not served.
+
+    ``rates0`` (N, 3) is the command at ``(t_s, x)`` and the guidance's state is the one the roll-out
+    starts from (the method's, after its first evaluation); it is left as it is.
+    """
+    self = compiled
+    g = self.guidance
+    mgr = g.waypoints
+    hold = g.altitude_hold
+    if mgr._prev_pos is None or g.airspeed_m_s is None or not jw.supported(mgr):
+        return None
+    integral = hold.integral_m_s
+    if not (type(integral) is np.ndarray and integral.dtype == np.float64 and integral.shape == (self.n,)):
+        return None
+    if x.dtype != np.float64 or not x.flags.c_contiguous:
+        x = np.ascontiguousarray(x, dtype=np.float64)
+    return _preview_kernel(
+        float(t_s), x, np.ascontiguousarray(rates0, dtype=np.float64), int(n_steps), float(ts_s),
+        float(step_s),
+        mgr.index, mgr.reached_time_s, mgr.miss_distance_m, mgr.closest_time_s, mgr._leg_start, mgr._last_dir,
+        mgr._prev_pos, float(mgr._prev_t), integral, g._last_t is not None,
+        0.0 if g._last_t is None else float(g._last_t), mgr.waypoints_ned_m, mgr.counts,
+        float(mgr.acceptance_radius_m), jw.SWITCHING_CODES[mgr.switching], float(mgr.lookahead_m),
+        self.lookahead_on, self.slots, self.has_slots, self.leader, self.follower, self.root, self.exempt,
+        self.depth_order, self.frame, self.slot_lookahead_m, self.altitude_on, self.kp_alt, self.ki_alt,
+        self.max_climb, jl._vector(g.airspeed_m_s, self.n), self.los_prm, self.centres, self.radius,
+        self.fpar, self.ipar,
+    )  # fmt: skip

@@ -790,6 +790,11 @@ class FormationGuidance:
         last = self._last_step
         # right after step(t_s, x) the command of column 0 is known and the state is at t_s
         fresh = last is not None and last[0] == t_s and np.array_equal(last[1], x)
+        compiled = self._compiled_evaluation() if _jit.ENABLED else None
+        if compiled is not None and fresh:  # the roll-out in one compiled call, the same bits
+            out = _jit_evaluate.preview_rates(compiled, t_s, x, last[2], n_steps, ts_s, step_s)
+            if out is not None:
+                return out
         saved = self._save_state()
         try:
             rates = last[2].copy() if fresh else self._evaluate(t_s, x, diagnostics=False)[2].rates_rad_s
