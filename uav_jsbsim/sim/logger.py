@@ -102,6 +102,8 @@ class CsvLogger:
         self.columns = schema.columns
         self._names = [str(n) for n in member_names]
         self._buf = np.empty((max(flush_rows, len(self._names)), len(self.columns)))
+        #: one log line: t_s, the member's name, then every numeric column
+        self._line_format = ",".join(["%.10g", "%s", *["%.10g"] * (len(self.columns) - 2)]) + "\n"
         self._n = 0
         self.rows_written = 0
         self._interval = flush_interval_s
@@ -124,15 +126,14 @@ class CsvLogger:
         if self._n == 0 or self._fh.closed:
             return
         rows = self._buf[: self._n]
-        s = io.StringIO()
-        # %.10g keeps integers (status, indices) integral and positions to 1e-6 m.
-        np.savetxt(s, np.delete(rows, 1, axis=1), fmt="%.10g", delimiter=",")
-        lines = s.getvalue().splitlines()
+        # %.10g keeps integers (status, indices) integral and positions to 1e-6 m. One % per row (what
+        # np.savetxt does, without its per-row overhead): the same text; the member index becomes its name.
+        fmt = self._line_format
         names = self._names
         out = []
-        for line, idx in zip(lines, rows[:, 1].astype(int), strict=True):
-            t, sep, rest = line.partition(",")
-            out.append(f"{t},{names[idx]}{sep}{rest}\n")
+        for row in rows.tolist():
+            row[1] = names[int(row[1])]
+            out.append(fmt % tuple(row))
         self._n = 0  # rows are gone from the buffer even if the write fails: never written twice
         self._fh.write("".join(out))
         self._fh.flush()
