@@ -163,6 +163,7 @@ class CompiledEvaluation:
         self.kp_alt, self.ki_alt = float(lp.kp_alt_rad_m), float(lp.ki_alt_rad_m_s)
         self.max_climb = float(lp.max_climb_rad)
         self.course = lp.track == "course"
+        self._manager_key: tuple | None = None
         self.los_prm = jl._param_vector(lp)
         self.fpar, self.ipar = jf._encode_params(fp, lp)
         if g.obstacles_ned_m is not None and g.obstacles_ned_m.size > 0:
@@ -170,6 +171,20 @@ class CompiledEvaluation:
             self.radius = jf._radii(g.obstacle_radius_m, self.centres.shape[0])
         else:
             self.centres, self.radius = jf._EMPTY_CENTRES, jf._EMPTY_RADIUS
+
+    def _manager_ok(self, mgr: Any) -> bool:
+        """:func:`~uav_jsbsim.guidance._jit_waypoints.supported`, checked again only when the manager's
+        arrays were replaced (the kernels update them in place; ``reset``/``restore`` replace them)."""
+        key = (
+            id(mgr.index), id(mgr.reached_time_s), id(mgr.miss_distance_m), id(mgr.closest_time_s),
+            id(mgr._leg_start), id(mgr._last_dir), id(mgr.waypoints_ned_m), id(mgr.counts),
+        )  # fmt: skip
+        prev = mgr._prev_pos
+        if key == self._manager_key and (prev is None or (type(prev) is np.ndarray and prev.flags.carray)):
+            return True
+        ok = jw.supported(mgr)
+        self._manager_key = key if ok else None
+        return ok
 
     @classmethod
     def build(cls, guidance: Any) -> CompiledEvaluation | None:
@@ -199,7 +214,7 @@ class CompiledEvaluation:
         """
         g = self.guidance
         mgr = g.waypoints
-        if not (isinstance(t_s, float | int) and jw.supported(mgr)):
+        if not (isinstance(t_s, float | int) and self._manager_ok(mgr)):
             return None
         if x.dtype != np.float64 or not x.flags.c_contiguous:
             x = np.ascontiguousarray(x, dtype=np.float64)
@@ -445,7 +460,7 @@ def preview_rates(
     g = self.guidance
     mgr = g.waypoints
     hold = g.altitude_hold
-    if mgr._prev_pos is None or g.airspeed_m_s is None or not jw.supported(mgr):
+    if mgr._prev_pos is None or g.airspeed_m_s is None or not self._manager_ok(mgr):
         return None
     integral = hold.integral_m_s
     if not (type(integral) is np.ndarray and integral.dtype == np.float64 and integral.shape == (self.n,)):

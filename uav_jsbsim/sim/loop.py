@@ -96,6 +96,15 @@ _SOLVE_BINS_LIST = _SOLVE_BINS_S.tolist()
 _FEW_MEMBERS = 8
 
 
+def _first_ending(checks: Sequence[Check], tick: Tick) -> Ending | None:
+    """The first check that ends the run at ``tick`` (a plain loop: the generator's cost is per tick)."""
+    for check in checks:
+        ending = check(tick)
+        if ending is not None:
+            return ending
+    return None
+
+
 @dataclass
 class TickStats:
     """Controller statistics counted per member and control tick (not per logged row)."""
@@ -366,7 +375,7 @@ class Simulation:
                     if k % self.log_every == 0 or k == self.n_steps:
                         self._log(t, x, u, ref, info, wind)
                     tick = Tick(t, x, fallback_run, self.names)
-                    ending = next((e for c in self.pre_checks if (e := c(tick)) is not None), None)
+                    ending = _first_ending(self.pre_checks, tick)
                     if ending is not None:
                         break
                     if k == self.n_steps:
@@ -374,7 +383,7 @@ class Simulation:
                         break
                     x = self.backend.step(u)
                     tick = Tick(t + self.dt_s, x, fallback_run, self.names)
-                    ending = next((e for c in self.post_checks if (e := c(tick)) is not None), None)
+                    ending = _first_ending(self.post_checks, tick)
                     if ending is not None:
                         t += self.dt_s
                         wind = self.backend.wind_ned_m_s if self.windy else None
