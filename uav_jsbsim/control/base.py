@@ -68,3 +68,10 @@ class Controller(ABC):
     @abstractmethod
     def step(self, t_s: float, x: np.ndarray, ref: Reference) -> tuple[np.ndarray, StepInfo]:
         """Return the command (N, 4) for state ``x`` (N, 12) and reference ``ref``."""
+
+    def warm_up(self, x: np.ndarray, ref: Reference) -> None:  # noqa: B027 - an optional hook, not abstract
+        """Compile (or load from disk) the compiled kernels :meth:`step` calls, changing no state.
+
+        Called once before the run loop, so that the first tick does not carry a compilation
+        (:mod:`uav_jsbsim._jit`); controllers without kernels need not override it.
+        """

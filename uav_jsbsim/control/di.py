@@ -321,20 +321,34 @@ class RateDI(SurfaceLoop):
     def _step_jit(self, x: np.ndarray, ref: Reference) -> tuple[np.ndarray, StepInfo]:
         n = self.n_members
         omega_ref = rate_reference(ref, n)[:, 0, :]
-        trim, integral = self.airspeed.kernel_state()
-        throttle, integral_new = np.empty(n), np.empty(n)
-        xp, v, u = np.empty((n, N_STATE)), np.empty((n, 3)), np.empty((n, N_CMD))
-        saturated = np.empty((n, 3), dtype=bool)
-        code = _jit_control.rate_di_tick(
-            _f64(x), _f64(omega_ref), self._airspeed_ref(ref), self._u_prev, trim, integral, self._jit_consts,
-            self._jit_env, self._jit_layers, self._jit_cfg, throttle, integral_new, xp, v, saturated, u,
-        )  # fmt: skip
+        code, (throttle, integral_new, xp, v, saturated, u) = self._tick_kernel(
+            x, ref, omega_ref, self._u_prev
+        )
         self.airspeed.kernel_commit(integral_new)
         u, numpy_sat = self._command_jit(u, xp, v, throttle, code == _jit_control.DONE)
         info = StepInfo.empty(n)
         info.rate_cmd_rad_s = omega_ref.copy()
         info.extra = {"v_rad_s2": v, "di_saturated": saturated if numpy_sat is None else numpy_sat}
         return u, info
+
+    def _tick_kernel(self, x: np.ndarray, ref: Reference, omega_ref: np.ndarray, u_prev: np.ndarray) -> tuple:
+        """The compiled tick on fresh outputs: ``(code, outputs)``; nothing of the controller is written."""
+        n = self.n_members
+        trim, integral = self.airspeed.kernel_state()
+        throttle, integral_new = np.empty(n), np.empty(n)
+        xp, v, u = np.empty((n, N_STATE)), np.empty((n, 3)), np.empty((n, N_CMD))
+        saturated = np.empty((n, 3), dtype=bool)
+        code = _jit_control.rate_di_tick(
+            _f64(x), _f64(omega_ref), self._airspeed_ref(ref), u_prev, trim, integral, self._jit_consts,
+            self._jit_env, self._jit_layers, self._jit_cfg, throttle, integral_new, xp, v, saturated, u,
+        )  # fmt: skip
+        return code, (throttle, integral_new, xp, v, saturated, u)
+
+    def warm_up(self, x: np.ndarray, ref: Reference) -> None:
+        """Compile (or load) the compiled tick before the run, on copies: the controller is untouched."""
+        if self.path == "jit":
+            x = self._members(x)
+            self._tick_kernel(x, ref, rate_reference(ref, self.n_members)[:, 0, :], self._u_prev.copy())
 
 
 class AttitudeDI(Controller):

@@ -762,23 +762,26 @@ class RateMPC(SurfaceLoop):
 
     def _step_jit(self, x: np.ndarray, ref: Reference, rates: np.ndarray) -> tuple[np.ndarray, StepInfo]:
         """:meth:`step` by the compiled tick; the QP (Python) where a plan violates a constraint."""
-        n, h = self.n_members, self.horizon
+        n = self.n_members
         jc = _jit_control
         rates = _f64(rates)
-        trim, integral = self.airspeed.kernel_state()
-        throttle, integral_new = np.empty(n), np.empty(n)
-        xp, plan_v, plan_rates = np.empty((n, 12)), np.empty((n, 3, h)), np.empty((n, 3, h))
-        violated, saturated = np.empty((n, 3), dtype=bool), np.empty((n, 3), dtype=bool)
-        z_plan, v0, v_cmd = np.empty((n, 3, h)), np.empty((n, 3)), np.empty((n, 3))
-        u, integral_rate = np.empty((n, 4)), np.empty((n, 3))
         t0 = time.perf_counter()
-        code = jc.rate_mpc_tick(
-            _f64(x), rates, self._horizon_columns(rates.shape[1] - 1), self._airspeed_ref(ref), self._u_prev,
-            self._v_prev, self.rate_integral_rad, trim, integral, self._jit_consts, self._jit_env,
-            self._jit_layers, self._jit_cfg, self.core._gain, self.core._gain_prev, throttle, integral_new,
-            xp, plan_v, plan_rates, z_plan, violated, v0, v_cmd, saturated, u, integral_rate,
-        )  # fmt: skip
+        code, outputs = self._tick_kernel(x, ref, rates, self._u_prev, self._v_prev, self.rate_integral_rad)
         elapsed = time.perf_counter() - t0
+        (
+            throttle,
+            integral_new,
+            xp,
+            plan_v,
+            plan_rates,
+            z_plan,
+            violated,
+            v0,
+            v_cmd,
+            saturated,
+            u,
+            integral_rate,
+        ) = outputs
         self.airspeed.kernel_commit(integral_new)
         closed_form = code != jc.PLAN_VIOLATED
         if not closed_form:
@@ -820,6 +823,41 @@ class RateMPC(SurfaceLoop):
             extra={"v_rad_s2": v_cmd, "di_saturated": saturated, "mpc_axis_status": sol.status},
         )
         return u, info
+
+    def _tick_kernel(
+        self,
+        x: np.ndarray,
+        ref: Reference,
+        rates: np.ndarray,
+        u_prev: np.ndarray,
+        v_prev: np.ndarray,
+        integral_rate_in: np.ndarray,
+    ) -> tuple[int, tuple]:
+        """The compiled tick on fresh outputs: ``(code, outputs)``; nothing of the controller is written."""
+        n, h = self.n_members, self.horizon
+        trim, integral = self.airspeed.kernel_state()
+        throttle, integral_new = np.empty(n), np.empty(n)
+        xp, plan_v, plan_rates = np.empty((n, 12)), np.empty((n, 3, h)), np.empty((n, 3, h))
+        violated, saturated = np.empty((n, 3), dtype=bool), np.empty((n, 3), dtype=bool)
+        z_plan, v0, v_cmd = np.empty((n, 3, h)), np.empty((n, 3)), np.empty((n, 3))
+        u, integral_rate = np.empty((n, 4)), np.empty((n, 3))
+        code = _jit_control.rate_mpc_tick(
+            _f64(x), rates, self._horizon_columns(rates.shape[1] - 1), self._airspeed_ref(ref), u_prev,
+            v_prev, integral_rate_in, trim, integral, self._jit_consts, self._jit_env,
+            self._jit_layers, self._jit_cfg, self.core._gain, self.core._gain_prev, throttle, integral_new,
+            xp, plan_v, plan_rates, z_plan, violated, v0, v_cmd, saturated, u, integral_rate,
+        )  # fmt: skip
+        outputs = (throttle, integral_new, xp, plan_v, plan_rates, z_plan, violated, v0, v_cmd, saturated, u)
+        return code, (*outputs, integral_rate)
+
+    def warm_up(self, x: np.ndarray, ref: Reference) -> None:
+        """Compile (or load) the compiled tick before the run, on copies: the controller is untouched."""
+        if self.path == "jit":
+            x = self._members(x)
+            rates = _f64(rate_reference(ref, self.n_members, preview=True))
+            self._tick_kernel(
+                x, ref, rates, self._u_prev.copy(), self._v_prev.copy(), self.rate_integral_rad.copy()
+            )
 
     def _with_integral(self, v0: np.ndarray) -> np.ndarray:
         """The planned first move plus the integral action (``v0`` itself when it is off)."""

@@ -713,6 +713,34 @@ class FormationGuidance:
         )
         return target, los, form
 
+    def warm_up(
+        self,
+        t_s: float,
+        x: np.ndarray,
+        wind_ned_m_s: np.ndarray | None = None,
+        preview_steps: int = 0,
+        ts_s: float = 0.005,
+    ) -> None:
+        """Compile (or load from disk) the kernels :meth:`step` and :meth:`preview_rates` call.
+
+        Runs them once at ``(t_s, x)`` and puts every piece of state back: the next
+        :meth:`step` is as if this had not been called.
+        """
+        compiled = self._compiled_evaluation() if _jit.ENABLED else None
+        if compiled is None:
+            return
+        x = as_members(x, 12)
+        saved, last_step = self._save_state(), self._last_step
+        try:
+            out = compiled.evaluate(t_s, x, wind_ned_m_s, True)
+            if out is not None and preview_steps > 0:
+                _jit_evaluate.preview_rates(
+                    compiled, t_s, x, out[2].rates_rad_s, preview_steps, ts_s, PREVIEW_STEP_S
+                )
+        finally:
+            self._restore_state(saved)
+            self._last_step = last_step
+
     def _compiled_evaluation(self) -> _jit_evaluate.CompiledEvaluation | None:
         """The compiled chain of this guidance's laws (rebuilt if a constant of the laws was replaced)."""
         key = (

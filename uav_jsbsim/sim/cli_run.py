@@ -25,6 +25,9 @@ def cmd_run(args: argparse.Namespace) -> int:
         print(f"  post-processing failed: {s['post_error']}", file=sys.stderr)
     print(f"  flew {s['sim_time_s']:.2f} s of {mission.sim.duration_s:g} s in {s['wall_time_s']:.1f} s wall "
           f"({s['realtime_factor']:.1f}x real time); log: {result.out_dir / 'log.csv'}")  # fmt: skip
+    if s.get("kernel_warmup_s", 0.0) > 1.0:
+        print(f"  (before that, {s['kernel_warmup_s']:.0f} s compiling the per-tick kernels: once per "
+              "machine, cached on disk)")  # fmt: skip
     for line in s.get("headline", []):
         print(f"  {line}")
     if s.get("plots"):

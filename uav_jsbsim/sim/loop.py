@@ -215,6 +215,9 @@ class RunOutcome:
     stats: TickStats
     rows_logged: int
     traceback: str = ""
+    #: wall time spent compiling or loading the kernels before the first tick (s),
+    #: not in ``wall_time_s`` (:mod:`uav_jsbsim._jit`; once per machine, then read from disk)
+    kernel_warmup_s: float = 0.0
 
 
 class Simulation:
@@ -340,6 +343,20 @@ class Simulation:
             if self.log_solve_time:
                 rows[:, c + 2] = info.solve_time_s
 
+    def _warm_up(self, x: np.ndarray) -> float:
+        """Compile or load the kernels the first tick calls (no state changes); returns its wall time (s)."""
+        if not _jit.ENABLED:
+            return 0.0
+        t0 = time.perf_counter()
+        wind = self.backend.wind_ned_m_s if self.windy else None
+        warm = getattr(self.references, "warm_up", None)
+        if warm is not None:
+            warm(x, wind)
+        ref = getattr(self.references, "reference", None)
+        if ref is not None:
+            self.controller.warm_up(x, ref)
+        return time.perf_counter() - t0
+
     # -- the loop -------------------------------------------------------------------
     def run(self) -> RunOutcome:
         """Fly from ``x0`` for ``n_steps`` (or until a check ends it); the log is closed on every ending."""
@@ -353,11 +370,13 @@ class Simulation:
         k = 0
         t = 0.0
         wall0 = time.perf_counter()
+        warmup_s = 0.0
         next_progress = 1.0
         try:
             with sigterm_interrupts():
                 x = self.backend.reset(self.x0, self.u0)
                 self.controller.reset(x.copy(), self.u0)
+                warmup_s = self._warm_up(x)
                 u = self.u0.copy()
                 info = StepInfo.empty(n)
                 for k in range(self.n_steps + 1):
@@ -408,9 +427,10 @@ class Simulation:
                         ending = Ending(ExitStatus.ERROR, f"writing the log failed: {exc}")
                 finally:
                     self.backend.close()
-        wall = time.perf_counter() - wall0
+        wall = time.perf_counter() - wall0 - warmup_s
         assert ending is not None
         return RunOutcome(
             status=ending.status, reason=ending.reason, steps=k, sim_time_s=t, wall_time_s=wall, stats=stats,
             rows_logged=self.logger.rows_written if self.logger is not None else 0, traceback=tb,
+            kernel_warmup_s=warmup_s,
         )  # fmt: skip

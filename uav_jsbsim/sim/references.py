@@ -231,6 +231,12 @@ class GuidanceReferences:
     def done(self) -> bool:
         return self._done
 
+    def warm_up(self, x: np.ndarray, wind_ned_m_s: np.ndarray | None = None) -> None:
+        """Compile (or load) the guidance's kernels before the run; its state is left as it was."""
+        self.laws.guidance.warm_up(
+            0.0, x, wind_ned_m_s, self._n_predicted if self.preview_steps else 0, self.ts_s
+        )
+
     def log_groups(self) -> dict[str, list[str]]:
         return {"guidance": sorted(k for k in self.diagnostics if not k.startswith(self._absent))}
 

@@ -147,6 +147,7 @@ def write_outputs(
         "rows_logged": outcome.rows_logged,
         "sim_time_s": sim_time,
         "wall_time_s": outcome.wall_time_s,
+        "kernel_warmup_s": outcome.kernel_warmup_s,
         "realtime_factor": sim_time / outcome.wall_time_s if outcome.wall_time_s > 0 else None,
         "trim": [t.as_dict() for t in trims],
         "headline": [],
