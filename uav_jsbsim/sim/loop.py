@@ -353,8 +353,9 @@ class Simulation:
         if warm is not None:
             warm(x, wind)
         ref = getattr(self.references, "reference", None)
-        if ref is not None:
-            self.controller.warm_up(x, ref)
+        controller_warm = getattr(self.controller, "warm_up", None)  # duck-typed controllers may lack it
+        if ref is not None and controller_warm is not None:
+            controller_warm(x, ref)
         return time.perf_counter() - t0
 
     # -- the loop -------------------------------------------------------------------
