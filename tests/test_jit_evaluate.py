@@ -115,3 +115,31 @@ def test_dependency_digest_is_current(module):
         digest.update(Path(dep.__file__).read_bytes().replace(b"\r\n", b"\n"))
     want = digest.hexdigest()[:16]
     assert want == module.DEPENDENCY_SHA256, f"set {module.__name__}.DEPENDENCY_SHA256 = {want!r}"
+
+
+def test_warm_up_changes_no_state():
+    # Simulation.run warms the kernels up before the first tick: the flight must be the one without it
+    from uav_jsbsim.sim.assemble import build_mission_controller
+
+    mission = load_mission("formation_obstacle.toml", ["sim.backend=twin"])
+    sim, _ = assemble(mission, None, log_stream=io.StringIO())
+    x = sim.x0.copy()
+    warm, cold = GuidanceLaws(mission).guidance, GuidanceLaws(mission).guidance
+    warm.warm_up(0.0, x, None, 14, 0.02)
+    backend = sim.backend
+    c_warm, c_cold = build_mission_controller(mission, backend), build_mission_controller(mission, backend)
+    for c in (c_warm, c_cold):
+        c.reset(x.copy(), sim.u0)
+    for k in range(60):
+        t = 0.25 * k
+        a, b = warm.step(t, x), cold.step(t, x)
+        _same(a.rates_rad_s, b.rates_rad_s, f"rates after warm-up, tick {k}")
+        _same(warm.preview_rates(t, x, 14, 0.02), cold.preview_rates(t, x, 14, 0.02), f"preview, tick {k}")
+        ref = sim.references.reference
+        ref.rates_rad_s[:] = warm.preview_rates(t, x, ref.rates_rad_s.shape[1] - 1, 0.02)
+        ref.airspeed_m_s[:] = a.airspeed_m_s
+        if k == 0:
+            c_warm.warm_up(x, ref)
+        (u_w, _), (u_c, _) = c_warm.step(t, x, ref), c_cold.step(t, x, ref)
+        _same(u_w, u_c, f"command after warm-up, tick {k}")
+        x = kinematic_step(x, a.rates_rad_s, 0.25)
