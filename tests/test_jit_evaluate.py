@@ -18,7 +18,7 @@ import numpy as np
 import pytest
 
 from uav_jsbsim import _jit
-from uav_jsbsim.guidance import _jit_evaluate, _jit_preview
+from uav_jsbsim.guidance import _jit_evaluate, _jit_los, _jit_preview
 from uav_jsbsim.guidance.pipeline import FormationGuidance, kinematic_step
 from uav_jsbsim.mission import load_mission
 from uav_jsbsim.sim.assemble import assemble
@@ -106,7 +106,7 @@ def test_the_compiled_evaluation_is_used_for_the_shipped_missions():
         assert g._compiled_evaluation() is not None, name
 
 
-@pytest.mark.parametrize("module", [_jit_evaluate, _jit_preview], ids=lambda m: m.__name__)
+@pytest.mark.parametrize("module", [_jit_evaluate, _jit_preview, _jit_los], ids=lambda m: m.__name__)
 def test_dependency_digest_is_current(module):
     # numba's cache watches only the file a kernel is defined in: these modules compile in the kernels
     # of others, so a change there must change DEPENDENCY_SHA256 (and with it the module's file)

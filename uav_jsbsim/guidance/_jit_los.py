@@ -33,13 +33,20 @@ from typing import Any
 
 import numpy as np
 
+from uav_jsbsim import _jit_state
 from uav_jsbsim._jit import kernel
+from uav_jsbsim._jit_state import _velocity_row
 from uav_jsbsim.model.atmosphere import G0_M_S2
 
 __all__ = ["altitude_hold_step", "coordinated_body_rates_fast", "los_command_arrays"]
 
 _PI = math.pi
 _TWO_PI = 2.0 * math.pi
+#: the modules whose kernels these compile in, and their digest (numba's cache watches only this file:
+#: a change there must change the digest, which tests/test_jit_evaluate.py checks)
+DEPENDENCIES = (_jit_state,)
+DEPENDENCY_SHA256 = "ddfb6aebf52f603b"
+
 _EMPTY_1 = np.empty(0)
 _EMPTY_3 = np.empty((0, 3))
 
@@ -121,19 +128,7 @@ def _wrap_pi(a: float) -> float:
 @kernel
 def _velocity_ned(x: np.ndarray, i: int, out: np.ndarray) -> None:
     """:func:`uav_jsbsim.state.velocity_ned_m_s` of member ``i`` into ``out[i]`` (m/s)."""
-    vt, a, b = x[i, 3], x[i, 4], x[i, 5]
-    phi, theta, psi = x[i, 6], x[i, 7], x[i, 8]
-    cf, sf = math.cos(phi), math.sin(phi)
-    ct, st = math.cos(theta), math.sin(theta)
-    cp, sp = math.cos(psi), math.sin(psi)
-    cb = math.cos(b)
-    u = vt * math.cos(a) * cb
-    v = vt * math.sin(b)
-    w = vt * math.sin(a) * cb
-    # dcm_elements, rows summed in einsum's order (0, 2, 1) as velocity_ned_m_s does
-    out[i, 0] = (ct * cp * u + (cf * st * cp + sf * sp) * w) + (sf * st * cp - cf * sp) * v
-    out[i, 1] = (ct * sp * u + (cf * st * sp - sf * cp) * w) + (sf * st * sp + cf * cp) * v
-    out[i, 2] = (-st * u + cf * ct * w) + sf * ct * v
+    out[i, 0], out[i, 1], out[i, 2] = _velocity_row(x[i, 3], x[i, 4], x[i, 5], x[i, 6], x[i, 7], x[i, 8])
 
 
 # --- coordinated turn ----------------------------------------------------------------------------
