@@ -11,6 +11,7 @@ from __future__ import annotations
 import os
 import subprocess
 import sys
+from pathlib import Path
 
 import numpy as np
 import pandas as pd
@@ -258,3 +259,25 @@ def test_lookahead_applied_in_place_as_the_guidance_does(monkeypatch, frame):
                 x, slots, tree.leader, tree.follower, ax, use, FRAME_CODES[frame], 30.0, target
             )
             close(target, ref)
+
+
+def test_compare_jit_script_catches_a_difference():
+    # scripts/compare_jit.py backs the README's "identical logs": its comparison must be able to fail
+    import importlib.util
+
+    spec = importlib.util.spec_from_file_location(
+        "compare_jit", Path(__file__).parents[1] / "scripts/compare_jit.py"
+    )
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    a = pd.DataFrame(
+        {"t_s": [0.0, 0.1], "member": ["a", "b"], "x_m": [1.0, np.nan], "mpc_solve_time_s": [1, 2]}
+    )
+    b = a.copy()
+    b["mpc_solve_time_s"] = [3, 4]  # wall clock: not compared
+    assert mod.differences(a, b) == []
+    b.loc[0, "x_m"] = np.nextafter(1.0, 2.0)  # one ulp
+    assert mod.differences(a, b) == ["x_m (max 2.22e-16)"]
+    b = a.copy()
+    b.loc[1, "member"] = "c"
+    assert mod.differences(a, b) == ["member"]
