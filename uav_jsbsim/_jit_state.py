@@ -1,7 +1,7 @@
 """Compiled kernel of :func:`uav_jsbsim.state.velocity_ned_m_s` (see :mod:`uav_jsbsim._jit`).
 
 The same floating-point operations, in the same order, as the numpy version
-(``tests/test_jit_preview.py`` compares them).
+(``tests/test_jit_core.py`` compares them).
 """
 
 from __future__ import annotations

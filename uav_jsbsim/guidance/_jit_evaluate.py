@@ -8,7 +8,7 @@ conversions cost more than the kernels. Here the chain is one kernel,
 :func:`_evaluate_kernel`, which calls the same kernels in the same order on
 arguments prepared once per mission (:class:`CompiledEvaluation`), so the
 results are those of the chain of wrappers, bit for bit
-(``tests/test_jit_core.py`` compares both over whole missions).
+(``tests/test_jit_evaluate.py`` compares both over whole missions).
 
 The guidance uses it when every law of the mission is served by its kernel
 (:meth:`CompiledEvaluation.build` returns None otherwise, and the laws run one by one).
@@ -38,8 +38,8 @@ __all__ = ["DEPENDENCIES", "DEPENDENCY_SHA256", "CompiledEvaluation", "preview_r
 DEPENDENCIES = (_jit_state, jf, jl, _jit_preview, _jit_slots, jw)
 
 #: digest of the kernels' modules this one compiles in (numba's cache only watches this file: a change
-#: there must change this constant, which tests/test_jit_core.py checks, so that the cache is rebuilt)
-DEPENDENCY_SHA256 = "9e8475d49997c272"
+#: there must change this constant, which tests/test_jit_evaluate.py checks, so that the cache is rebuilt)
+DEPENDENCY_SHA256 = "eb653707af6eb1f6"
 
 _EMPTY_1 = np.empty(0)  # "absent" arguments (numba freezes global arrays: used outside kernels only)
 _EMPTY_3 = np.empty((0, 3))

@@ -3,7 +3,7 @@
 The same floating-point operations, in the same order, as
 :func:`uav_jsbsim.guidance.pipeline.kinematic_step` and the end of
 :meth:`~uav_jsbsim.guidance.pipeline.FormationGuidance.preview_rates` (their numpy versions stay the
-reference; ``tests/test_jit_preview.py`` compares the two).
+reference; ``tests/test_jit_core.py`` compares the two).
 """
 
 from __future__ import annotations
@@ -21,7 +21,7 @@ __all__ = ["DEPENDENCIES", "DEPENDENCY_SHA256", "kinematic_step_kernel", "previe
 #: the modules whose kernels these compile in, and their digest (numba's cache watches only this file:
 #: a change there must change the digest, which tests/test_jit_evaluate.py checks)
 DEPENDENCIES = (_jit_state,)
-DEPENDENCY_SHA256 = "ddfb6aebf52f603b"
+DEPENDENCY_SHA256 = "1d6260fc026012b9"
 
 
 @kernel
