@@ -281,3 +281,36 @@ def test_compare_jit_script_catches_a_difference():
     b = a.copy()
     b.loc[1, "member"] = "c"
     assert mod.differences(a, b) == ["member"]
+
+
+@pytest.mark.parametrize("n", [1, 3])
+def test_jsbsim_still_air_step_compiled_equals_python(n):
+    """The still-air JSBSim step: raw values converted by the kernel == the per-member Python rows."""
+    from uav_jsbsim.backends.jsbsim_backend import EarthOptions, JSBSimBackend
+
+    rng = np.random.default_rng(n)
+    # an origin away from 0/0 so that every ECEF -> NED term counts; psi near pi to cross the wrap
+    earth = EarthOptions(model="wgs84", lat0_rad=0.7, lon0_rad=-1.9, h_ref_m=800.0)
+    x0 = np.zeros((n, 12))
+    x0[:, 0] = rng.uniform(-300, 300, n)
+    x0[:, 1] = rng.uniform(-300, 300, n)
+    x0[:, 2] = -100.0
+    x0[:, 3] = 25.0
+    x0[:, 4] = 0.05
+    x0[:, 6] = rng.uniform(-0.3, 0.3, n)
+    x0[:, 8] = np.pi - 1e-3 * rng.uniform(-1, 1, n)
+    x0[:, 11] = 0.2
+    u = np.tile([0.0, -0.05, 0.01, 0.6], (n, 1))
+    fast, ref = JSBSimBackend(n, 0.01, earth=earth), JSBSimBackend(n, 0.01, earth=earth)
+    fast.reset(x0, u)
+    ref.reset(x0, u)
+    wrapped = 0
+    for k in range(60):
+        uk = u + 0.02 * np.sin(0.1 * k + np.arange(n))[:, None]
+        xf = fast.step(uk).copy()
+        xr = ref._step_still_air_python(uk.tolist()).copy()
+        np.testing.assert_array_equal(xf, xr)  # the same IEEE operations in the same order
+        wrapped += int(np.sum(xf[:, 8] < 0))
+    assert wrapped > 0, "no member crossed psi = pi: the wrap was not exercised"
+    for row_fast, i in zip(fast._x, range(n), strict=True):  # and both match _row, the reference reader
+        np.testing.assert_array_equal(row_fast, fast._row(i))

@@ -12,7 +12,19 @@ import numpy as np
 
 from ._jit import kernel
 
-__all__ = ["any_nonzero", "column_below", "finite_with_airspeed_in", "velocity_ned_kernel"]
+__all__ = [
+    "JSBSIM_VALUES_PER_MEMBER",
+    "any_nonzero",
+    "column_below",
+    "finite_with_airspeed_in",
+    "jsbsim_states_kernel",
+    "velocity_ned_kernel",
+]
+
+#: ft -> m (JSBSim's length unit), as :data:`uav_jsbsim.backends.jsbsim_backend.FT_M`
+_FT_M = 0.3048
+#: raw values read from JSBSim per member: vt (ft/s), alpha, beta, phi, theta, psi, p, q, r, ECEF x, y, z (ft)
+JSBSIM_VALUES_PER_MEMBER = 12
 
 
 @kernel
@@ -71,3 +83,32 @@ def any_nonzero(a: np.ndarray) -> bool:
         if a[i] != 0:
             return True
     return False
+
+
+@kernel
+def jsbsim_states_kernel(
+    values: np.ndarray, origin_ecef_m: np.ndarray, r_ecef2ned: np.ndarray, x: np.ndarray
+) -> None:
+    """The (N, 12) states ``x`` from the raw JSBSim values of N members, written in place.
+
+    ``values`` (12 N,): per member, in :data:`JSBSIM_VALUES_PER_MEMBER` order, what the backend's
+    property nodes read (ft/s, rad, rad/s, ft); ``origin_ecef_m`` (3,) and ``r_ecef2ned`` (9,),
+    row-major: the mission frame. The arithmetic of ``JSBSimBackend._row``, operation for
+    operation (``tests/test_jit_core.py`` compares the two).
+    """
+    pi = math.pi
+    two_pi = 2.0 * math.pi
+    o0, o1, o2 = origin_ecef_m[0], origin_ecef_m[1], origin_ecef_m[2]
+    for i in range(x.shape[0]):
+        b = 12 * i
+        dx = values[b + 9] * _FT_M - o0
+        dy = values[b + 10] * _FT_M - o1
+        dz = values[b + 11] * _FT_M - o2
+        x[i, 0] = r_ecef2ned[0] * dx + r_ecef2ned[1] * dy + r_ecef2ned[2] * dz
+        x[i, 1] = r_ecef2ned[3] * dx + r_ecef2ned[4] * dy + r_ecef2ned[5] * dz
+        x[i, 2] = r_ecef2ned[6] * dx + r_ecef2ned[7] * dy + r_ecef2ned[8] * dz
+        x[i, 3] = values[b] * _FT_M
+        for j in range(1, 9):
+            x[i, 3 + j] = values[b + j]
+        if x[i, 8] > pi:  # JSBSim reports psi in [0, 2 pi)
+            x[i, 8] -= two_pi

@@ -33,6 +33,8 @@ from typing import Literal
 
 import numpy as np
 
+from uav_jsbsim import _jit
+from uav_jsbsim._jit_state import JSBSIM_VALUES_PER_MEMBER, jsbsim_states_kernel
 from uav_jsbsim.backends.base import Backend
 from uav_jsbsim.errors import UserError
 from uav_jsbsim.geodesy import WGS84_A_M, WGS84_B_M, Ellipsoid, MissionFrame
@@ -476,6 +478,9 @@ class JSBSimBackend(Backend):
         self._pqr_turb = np.zeros((self.n_members, 3))
         self._o0, self._o1, self._o2 = (float(v) for v in self.frame.origin_ecef_m)
         self._r_ecef2ned = tuple(float(v) for v in self.frame.R_ecef2ned.ravel())
+        # The same frame as arrays, for the compiled conversion of the still-air step.
+        self._origin_ecef_arr = np.array([self._o0, self._o1, self._o2])
+        self._r_ecef2ned_arr = np.array(self._r_ecef2ned)
         self._steps = 0
         self._air_dirty = False
 
@@ -677,11 +682,33 @@ class JSBSimBackend(Backend):
         return self._x
 
     def _step_still_air(self, ul: list[list[float]]) -> np.ndarray:
-        """:meth:`step` without wind: :meth:`_row` inlined, one flat tuple of bound methods per member.
+        """:meth:`step` without wind: the hot loop of a large swarm.
 
-        The hot loop of a large swarm: its Python cost per member is what the closed loop adds to
-        JSBSim's own ``run()`` (the same numbers as :meth:`_row`, fewer calls and look-ups).
+        Its Python cost per member is what the closed loop adds to JSBSim's own ``run()``: four
+        command writes, ``run()``, twelve reads through bound methods of cached nodes. With the
+        kernels the raw values go into one flat list and one compiled call converts them (the
+        arithmetic of :meth:`_row`); without, :meth:`_step_still_air_python` does it per member.
         """
+        if not _jit.ENABLED:
+            return self._step_still_air_python(ul)
+        values: list[float] = []
+        add = values.extend
+        for plan, (c0, c1, c2, c3) in zip(self._plan, ul, strict=True):
+            run, s0, s1, s2, s3, vt, alpha, beta, phi, theta, psi, p, q, r, ex, ey, ez = plan
+            s0(c0)
+            s1(c1)
+            s2(c2)
+            s3(c3)
+            run()
+            add((vt(), alpha(), beta(), phi(), theta(), psi(), p(), q(), r(), ex(), ey(), ez()))
+        raw = np.fromiter(values, float, JSBSIM_VALUES_PER_MEMBER * self.n_members)
+        jsbsim_states_kernel(raw, self._origin_ecef_arr, self._r_ecef2ned_arr, self._x)
+        self._steps += 1
+        return self._x
+
+    def _step_still_air_python(self, ul: list[list[float]]) -> np.ndarray:
+        """:meth:`_step_still_air` without numba: :meth:`_row` inlined, one flat tuple of bound methods
+        per member (the same numbers as :meth:`_row`, fewer calls and look-ups)."""
         o0, o1, o2 = self._o0, self._o1, self._o2
         r0, r1, r2, r3, r4, r5, r6, r7, r8 = self._r_ecef2ned
         pi, two_pi = math.pi, 2.0 * math.pi
