@@ -150,7 +150,7 @@ def test_the_switch_is_checked():
 
 @pytest.mark.parametrize("n", NS)
 def test_exit_checks_decide_as_numpy(monkeypatch, n):
-    from uav_jsbsim.sim.termination import AIRSPEED_SANE_M_S, Tick, crashed, diverged
+    from uav_jsbsim.sim.termination import AIRSPEED_SANE_M_S, StateChecks, Tick, crashed, diverged
 
     rng = np.random.default_rng(n)
     lo, hi = AIRSPEED_SANE_M_S
@@ -163,7 +163,8 @@ def test_exit_checks_decide_as_numpy(monkeypatch, n):
         if trial % 3 == 0:
             x[rng.integers(n), 3] = specials[(trial // 3) % len(specials)]
         tick = Tick(1.0, x, np.zeros(n, dtype=int), [f"m{i}" for i in range(n)])
-        for check in (diverged, lambda t: crashed(t, z_floor_m=0.0)):
+        # StateChecks: one kernel on the usual tick; its numpy path is diverged, then crashed
+        for check in (diverged, lambda t: crashed(t, z_floor_m=0.0), StateChecks(0)):
             outcomes = []
             for run in (check, lambda t, c=check: numpy_path(monkeypatch, c, t)):
                 try:
@@ -192,7 +193,11 @@ def test_tick_stats_compiled_equal_numpy(monkeypatch, n):
 
     rng = np.random.default_rng(n)
     fast, ref = TickStats(), TickStats()
-    for _ in range(200):
+    # past two buffer chunks of the compiled path (256 ticks), reading the figures in between too
+    for k in range(600):
+        if k in (1, 255, 300):
+            assert fast.iterations_sum == ref.iterations_sum
+            np.testing.assert_array_equal(fast.status_counts, ref.status_counts)
         status = rng.choice([STATUS_NONE, STATUS_CLOSED_FORM, STATUS_SOLVED, STATUS_FALLBACK], size=n)
         if rng.random() < 0.2:
             status[:] = STATUS_NONE

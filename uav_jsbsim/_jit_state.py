@@ -18,6 +18,7 @@ __all__ = [
     "column_below",
     "finite_with_airspeed_in",
     "jsbsim_states_kernel",
+    "states_sane",
     "velocity_ned_kernel",
 ]
 
@@ -63,6 +64,19 @@ def finite_with_airspeed_in(x: np.ndarray, lo: float, hi: float) -> bool:
                 return False
         vt = x[i, 3]
         if not (vt > lo and vt <= hi):
+            return False
+    return True
+
+
+@kernel
+def states_sane(x: np.ndarray, lo: float, hi: float, col: int, limit: float) -> bool:
+    """:func:`finite_with_airspeed_in` and :func:`column_below` in one pass (both True)."""
+    for i in range(x.shape[0]):
+        for j in range(x.shape[1]):
+            if not math.isfinite(x[i, j]):
+                return False
+        vt = x[i, 3]
+        if not (vt > lo and vt <= hi and x[i, col] < limit):
             return False
     return True
 

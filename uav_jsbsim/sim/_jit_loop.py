@@ -12,7 +12,7 @@ import numpy as np
 
 from .._jit import kernel
 
-__all__ = ["tick_stats_kernel"]
+__all__ = ["count_equal", "tick_stats_kernel", "tick_stats_rows_kernel"]
 
 
 @kernel
@@ -57,3 +57,35 @@ def tick_stats_kernel(
                 hi = mid
         hist[lo] += 1
     return fallbacks
+
+
+@kernel
+def tick_stats_rows_kernel(
+    status: np.ndarray,
+    iterations: np.ndarray,
+    times_s: np.ndarray,
+    counts: np.ndarray,
+    hist: np.ndarray,
+    bins_s: np.ndarray,
+    acc: np.ndarray,
+    status_none: int,
+    status_fallback: int,
+) -> int:
+    """:func:`tick_stats_kernel` of each row (one control tick) of the (ticks, N) arrays, in order;
+    returns the fallbacks of all of them."""
+    fallbacks = 0
+    for k in range(status.shape[0]):
+        fallbacks += tick_stats_kernel(
+            status[k], iterations[k], times_s[k], counts, hist, bins_s, acc, status_none, status_fallback
+        )
+    return fallbacks
+
+
+@kernel
+def count_equal(a: np.ndarray, value: int) -> int:
+    """``int((a == value).sum())`` of a 1-D int64 array."""
+    c = 0
+    for i in range(a.shape[0]):
+        if a[i] == value:
+            c += 1
+    return c

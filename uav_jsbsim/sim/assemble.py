@@ -210,7 +210,7 @@ def assemble(
     if is_waypoints and sim.stop_when_done:
         pre.append(term.mission_done(references, sim.linger_s))
     z_floor_m = sim.h_ref_m - sim.ground_altitude_m
-    post: list[term.Check] = [term.diverged, partial(term.crashed, z_floor_m=z_floor_m)]
+    post: list[term.Check] = [term.StateChecks(z_floor_m)]  # diverged, then crashed
     end_of_duration = term.DurationEnd(sim.duration_s, references if is_waypoints else None)
 
     simulation = Simulation(

@@ -26,14 +26,14 @@ import threading
 import time
 import traceback
 from collections.abc import Callable, Iterator, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 
 from uav_jsbsim import _jit
 from uav_jsbsim.backends.base import Backend
 from uav_jsbsim.control.base import STATUS_FALLBACK, STATUS_NONE, Controller, StepInfo
-from uav_jsbsim.sim._jit_loop import tick_stats_kernel
+from uav_jsbsim.sim._jit_loop import count_equal, tick_stats_rows_kernel
 from uav_jsbsim.sim.logger import CsvLogger, LogSchema
 from uav_jsbsim.sim.references import ReferenceSource
 from uav_jsbsim.sim.termination import Check, Ending, ExitStatus, Tick
@@ -105,17 +105,63 @@ def _first_ending(checks: Sequence[Check], tick: Tick) -> Ending | None:
     return None
 
 
-@dataclass
-class TickStats:
-    """Controller statistics counted per member and control tick (not per logged row)."""
+#: Control ticks buffered by the compiled :class:`TickStats` before they are counted in one call.
+_STATS_CHUNK_TICKS = 256
 
-    control_steps: int = 0
-    status_counts: np.ndarray = field(default_factory=lambda: np.zeros(4, dtype=np.int64))
-    iterations_sum: float = 0.0
-    iterations_max: int = 0
-    solve_time_sum_s: float = 0.0
-    solve_time_max_s: float = 0.0
-    solve_time_hist: np.ndarray = field(default_factory=lambda: np.zeros(len(_SOLVE_BINS_S) + 1, np.int64))
+
+class TickStats:
+    """Controller statistics counted per member and control tick (not per logged row).
+
+    With the kernels (:mod:`uav_jsbsim._jit`), :meth:`add` only copies the tick's three rows
+    into a buffer and counts its fallbacks; every :data:`_STATS_CHUNK_TICKS` ticks (and before
+    any figure is read) one compiled call counts the buffered ticks in order, so the figures
+    are those of counting tick by tick. Without them, each tick is counted as it comes.
+    """
+
+    def __init__(self) -> None:
+        self.control_steps = 0
+        self._status_counts = np.zeros(4, dtype=np.int64)
+        self._solve_time_hist = np.zeros(len(_SOLVE_BINS_S) + 1, np.int64)
+        self._iterations_sum = 0.0
+        self._iterations_max = 0
+        self._solve_time_sum_s = 0.0
+        self._solve_time_max_s = 0.0
+        #: compiled path: buffered ticks (status, iterations, solve time per member) and their count
+        self._buffered = 0
+        self._buf: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
+
+    # The figures, current whatever is still buffered.
+    @property
+    def status_counts(self) -> np.ndarray:
+        """(4,) member-steps per status ``STATUS_NONE`` .. ``STATUS_FALLBACK``."""
+        self._drain()
+        return self._status_counts
+
+    @property
+    def solve_time_hist(self) -> np.ndarray:
+        """Member-steps per solve-time bin (``np.searchsorted`` of the log-spaced bins, s)."""
+        self._drain()
+        return self._solve_time_hist
+
+    @property
+    def iterations_sum(self) -> float:
+        self._drain()
+        return self._iterations_sum
+
+    @property
+    def iterations_max(self) -> int:
+        self._drain()
+        return self._iterations_max
+
+    @property
+    def solve_time_sum_s(self) -> float:
+        self._drain()
+        return self._solve_time_sum_s
+
+    @property
+    def solve_time_max_s(self) -> float:
+        self._drain()
+        return self._solve_time_max_s
 
     def add(self, info: StepInfo) -> int:
         """Count one control step; returns how many members fell back (``STATUS_FALLBACK``)."""
@@ -125,58 +171,71 @@ class TickStats:
             return self._add_compiled(status, info)
         if status.shape[0] <= _FEW_MEMBERS:
             return self._add_few(status.tolist(), info)
-        self.status_counts += np.bincount(status - STATUS_NONE, minlength=4)[:4]
+        self._status_counts += np.bincount(status - STATUS_NONE, minlength=4)[:4]
         ran = status != STATUS_NONE
         if ran.any():
             it = np.asarray(info.iterations)[ran]
-            self.iterations_sum += float(it.sum())
-            self.iterations_max = max(self.iterations_max, int(it.max()))
+            self._iterations_sum += float(it.sum())
+            self._iterations_max = max(self._iterations_max, int(it.max()))
             st = np.asarray(info.solve_time_s, dtype=float)[ran]
-            self.solve_time_sum_s += float(st.sum())
-            self.solve_time_max_s = max(self.solve_time_max_s, float(st.max()))
-            np.add.at(self.solve_time_hist, np.searchsorted(_SOLVE_BINS_S, st), 1)
+            self._solve_time_sum_s += float(st.sum())
+            self._solve_time_max_s = max(self._solve_time_max_s, float(st.max()))
+            np.add.at(self._solve_time_hist, np.searchsorted(_SOLVE_BINS_S, st), 1)
         return int((status == STATUS_FALLBACK).sum())
 
     def _add_compiled(self, status: np.ndarray, info: StepInfo) -> int:
+        buf = self._buf
+        n = status.shape[0]
+        if buf is None or buf[0].shape[1] != n or self._buffered == _STATS_CHUNK_TICKS:
+            self._drain()
+            if buf is None or buf[0].shape[1] != n:
+                shape = (_STATS_CHUNK_TICKS, n)
+                buf = self._buf = (np.empty(shape, np.int64), np.empty(shape, np.int64), np.empty(shape))
+        j = self._buffered
+        buf[0][j] = status  # numpy casts and checks the shapes as the counting kernel would
+        buf[1][j] = info.iterations
+        buf[2][j] = info.solve_time_s
+        self._buffered = j + 1
+        return count_equal(buf[0][j], STATUS_FALLBACK)
+
+    def _drain(self) -> None:
+        """Count the buffered ticks, in the order they came (one compiled call)."""
+        k = self._buffered
+        if k == 0:
+            return
+        self._buffered = 0
+        status, iterations, times = self._buf
         acc = np.array(
-            [self.iterations_sum, self.iterations_max, self.solve_time_sum_s, self.solve_time_max_s]
+            [self._iterations_sum, self._iterations_max, self._solve_time_sum_s, self._solve_time_max_s]
         )
-        fallbacks = tick_stats_kernel(
-            status.astype(np.int64, copy=False),
-            np.asarray(info.iterations).astype(np.int64, copy=False),
-            np.asarray(info.solve_time_s, dtype=float),
-            self.status_counts,
-            self.solve_time_hist,
-            _SOLVE_BINS_S,
-            acc,
-            STATUS_NONE,
-            STATUS_FALLBACK,
-        )
-        it_sum, it_max, self.solve_time_sum_s, self.solve_time_max_s = acc.tolist()
-        self.iterations_sum, self.iterations_max = it_sum, int(it_max)
-        return fallbacks
+        tick_stats_rows_kernel(
+            status[:k], iterations[:k], times[:k], self._status_counts, self._solve_time_hist, _SOLVE_BINS_S,
+            acc, STATUS_NONE, STATUS_FALLBACK,
+        )  # fmt: skip
+        it_sum, it_max, self._solve_time_sum_s, self._solve_time_max_s = acc.tolist()
+        self._iterations_sum, self._iterations_max = it_sum, int(it_max)
 
     def _add_few(self, status: list[int], info: StepInfo) -> int:
         # The same counts on Python numbers (a few members: numpy's cost per call dominates).
-        counts = self.status_counts
+        counts = self._status_counts
         fallbacks = 0
         if status.count(STATUS_NONE) == len(status):
             counts[0] += len(status)
             return 0
         iterations = np.asarray(info.iterations).tolist()
         times = np.asarray(info.solve_time_s, dtype=float).tolist()
-        hist = self.solve_time_hist
+        hist = self._solve_time_hist
         for s, it, st in zip(status, iterations, times, strict=True):
             counts[s - STATUS_NONE] += 1
             if s == STATUS_NONE:
                 continue
             fallbacks += s == STATUS_FALLBACK
-            self.iterations_sum += it
-            if it > self.iterations_max:
-                self.iterations_max = int(it)
-            self.solve_time_sum_s += st
-            if st > self.solve_time_max_s:
-                self.solve_time_max_s = st
+            self._iterations_sum += it
+            if it > self._iterations_max:
+                self._iterations_max = int(it)
+            self._solve_time_sum_s += st
+            if st > self._solve_time_max_s:
+                self._solve_time_max_s = st
             hist[bisect.bisect_left(_SOLVE_BINS_LIST, st)] += 1  # np.searchsorted (side "left")
         return fallbacks
 
@@ -380,37 +439,45 @@ class Simulation:
                 warmup_s = self._warm_up(x)
                 u = self.u0.copy()
                 info = StepInfo.empty(n)
-                for k in range(self.n_steps + 1):
-                    t = k * self.dt_s
-                    wind = self.backend.wind_ned_m_s if self.windy else None
-                    ref = self.references.update(k, t, x, wind)
-                    if k % self.control_every == 0:
-                        u, info = self.controller.step(t, x, ref)
-                        fallbacks = stats.add(info)
+                # The hot loop: bound methods and settings looked up once (a tick costs tens of
+                # microseconds; each attribute look-up inside it is a measurable share).
+                backend_step = self.backend.step
+                update_references = self.references.update
+                controller_step = self.controller.step
+                count_tick = stats.add
+                pre_checks, post_checks = self.pre_checks, self.post_checks
+                names, dt_s, n_steps = self.names, self.dt_s, self.n_steps
+                control_every, log_every = self.control_every, self.log_every
+                windy, progress = self.windy, self.progress
+                for k in range(n_steps + 1):
+                    t = k * dt_s
+                    wind = self.backend.wind_ned_m_s if windy else None
+                    ref = update_references(k, t, x, wind)
+                    if k % control_every == 0:
+                        u, info = controller_step(t, x, ref)
+                        fallbacks = count_tick(info)
                         if fallbacks or fallback_counting:  # else it stays all zeros
                             fallback_run = np.where(info.status == STATUS_FALLBACK, fallback_run + 1, 0)
                             fallback_counting = fallbacks > 0
                     if self.logger is None:
                         self.logger = self.logger_factory(self._schema(ref, info))
-                    if k % self.log_every == 0 or k == self.n_steps:
+                    if k % log_every == 0 or k == n_steps:
                         self._log(t, x, u, ref, info, wind)
-                    tick = Tick(t, x, fallback_run, self.names)
-                    ending = _first_ending(self.pre_checks, tick)
+                    ending = _first_ending(pre_checks, Tick(t, x, fallback_run, names))
                     if ending is not None:
                         break
-                    if k == self.n_steps:
+                    if k == n_steps:
                         ending = self.end_of_duration()
                         break
-                    x = self.backend.step(u)
-                    tick = Tick(t + self.dt_s, x, fallback_run, self.names)
-                    ending = _first_ending(self.post_checks, tick)
+                    x = backend_step(u)
+                    ending = _first_ending(post_checks, Tick(t + dt_s, x, fallback_run, names))
                     if ending is not None:
-                        t += self.dt_s
-                        wind = self.backend.wind_ned_m_s if self.windy else None
+                        t += dt_s
+                        wind = self.backend.wind_ned_m_s if windy else None
                         self._log(t, x, u, ref, info, wind)  # the row that shows what went wrong
                         break
-                    if self.progress is not None and t >= next_progress:
-                        self.progress(t)
+                    if progress is not None and t >= next_progress:
+                        progress(t)
                         next_progress = t + 1.0
         except KeyboardInterrupt as exc:
             what = "SIGTERM" if isinstance(exc, Terminated) else "Ctrl-C"

@@ -15,13 +15,14 @@ from enum import StrEnum
 import numpy as np
 
 from uav_jsbsim import _jit
-from uav_jsbsim._jit_state import any_nonzero, column_below, finite_with_airspeed_in
+from uav_jsbsim._jit_state import any_nonzero, column_below, finite_with_airspeed_in, states_sane
 from uav_jsbsim.state import VT, Z
 
 __all__ = [
     "DurationEnd",
     "Ending",
     "ExitStatus",
+    "StateChecks",
     "Tick",
     "crashed",
     "diverged",
@@ -98,6 +99,25 @@ def crashed(tick: Tick, *, z_floor_m: float) -> Ending | None:
     hit = z >= z_floor_m
     i = int(np.flatnonzero(hit)[0])
     return Ending(ExitStatus.CRASHED, f"member {tick.names[i]} reached the ground at t = {tick.t_s:.3f} s")
+
+
+@dataclass(frozen=True)
+class StateChecks:
+    """:func:`diverged`, then :func:`crashed` at ``z_floor_m``: the checks after every step.
+
+    The same endings and reasons as the two in a row; with the kernels the usual tick (every
+    member finite, sane and above the floor) costs one compiled call.
+    """
+
+    z_floor_m: float
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "z_floor_m", float(self.z_floor_m))  # one kernel signature
+
+    def __call__(self, tick: Tick) -> Ending | None:
+        if _jit.ENABLED and states_sane(tick.x, *AIRSPEED_SANE_M_S, Z, self.z_floor_m):
+            return None
+        return diverged(tick) or crashed(tick, z_floor_m=self.z_floor_m)
 
 
 def solver_failure(tick: Tick, *, max_consecutive: int) -> Ending | None:
