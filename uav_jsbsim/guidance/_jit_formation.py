@@ -988,33 +988,38 @@ def formation_output(
     pipeline = _pipeline
     if not diagnostics:
         return pipeline.FormationOutput(rates_rad_s=rates, airspeed_m_s=f[_AIRSPEED])
-    diag = {
-        "phi_cmd_rad": phi_cmd,
-        "psi_dot_cmd_rad_s": f[_PSI_DOT],
-        "gamma_dot_cmd_rad_s": f[_GAMMA_DOT],
-        "nn_distance_m": f[_NN_DIST],
-        "nn_index": i[_NN_INDEX],
-        "obstacle_clearance_m": f[_OBS_CLEAR],
-        "obstacle_index": i[_OBS_INDEX],
-        "obstacle_margin_m": f[_OBS_MARGIN],
-        "law_repulsion": b[_LAW_REP],
-        "law_attraction": b[_LAW_ATT],
-        "law_alignment": b[_LAW_ALI],
-        "law_obstacle": b[_LAW_OBS],
-        "law_slot": b[_LAW_SLOT],
-        "active_laws": i[_ACTIVE],
-        "separation_violation": b[_SEP_VIOL],
-        "obstacle_violation": b[_OBS_VIOL],
-        "delta_airspeed_m_s": f[_D_AIRSPEED],
-        "delta_psi_dot_rad_s": f[_D_PSI],
-        "delta_gamma_dot_rad_s": f[_D_GAMMA],
-        "delta_obstacle_rad_s": f[_D_OBS],
-        "slot_x_m": f[_SLOT_X],
-        "slot_y_m": f[_SLOT_Y],
-        "slot_z_m": f[_SLOT_Z],
-        "slot_err_along_m": f[_E_ALONG],
-        "slot_err_cross_m": f[_E_CROSS],
-        "slot_err_down_m": f[_E_DOWN],
-        "slot_err_m": f[_SLOT_ERR],
-    }
+
+    def build() -> dict:
+        return {
+            "phi_cmd_rad": phi_cmd,
+            "psi_dot_cmd_rad_s": f[_PSI_DOT],
+            "gamma_dot_cmd_rad_s": f[_GAMMA_DOT],
+            "nn_distance_m": f[_NN_DIST],
+            "nn_index": i[_NN_INDEX],
+            "obstacle_clearance_m": f[_OBS_CLEAR],
+            "obstacle_index": i[_OBS_INDEX],
+            "obstacle_margin_m": f[_OBS_MARGIN],
+            "law_repulsion": b[_LAW_REP],
+            "law_attraction": b[_LAW_ATT],
+            "law_alignment": b[_LAW_ALI],
+            "law_obstacle": b[_LAW_OBS],
+            "law_slot": b[_LAW_SLOT],
+            "active_laws": i[_ACTIVE],
+            "separation_violation": b[_SEP_VIOL],
+            "obstacle_violation": b[_OBS_VIOL],
+            "delta_airspeed_m_s": f[_D_AIRSPEED],
+            "delta_psi_dot_rad_s": f[_D_PSI],
+            "delta_gamma_dot_rad_s": f[_D_GAMMA],
+            "delta_obstacle_rad_s": f[_D_OBS],
+            "slot_x_m": f[_SLOT_X],
+            "slot_y_m": f[_SLOT_Y],
+            "slot_z_m": f[_SLOT_Z],
+            "slot_err_along_m": f[_E_ALONG],
+            "slot_err_cross_m": f[_E_CROSS],
+            "slot_err_down_m": f[_E_DOWN],
+            "slot_err_m": f[_SLOT_ERR],
+        }
+
+    # views of this evaluation's fresh buffers, built when the log reads them
+    diag = pipeline.LazyDiagnostics(build)
     return pipeline.FormationOutput(rates_rad_s=rates, airspeed_m_s=f[_AIRSPEED], diagnostics=diag)

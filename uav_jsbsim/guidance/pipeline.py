@@ -48,7 +48,7 @@ from __future__ import annotations
 
 import functools
 import math
-from collections.abc import Sequence
+from collections.abc import Callable, Iterator, Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Literal
 
@@ -307,6 +307,44 @@ def _offsets_of(slots: np.ndarray | None, tree: LeaderTree, frame: str, axis_rad
     return formation_offsets_m(slots, tree, frame, axis_rad[tree.root])
 
 
+class LazyDiagnostics(Mapping[str, np.ndarray]):
+    """A read-only dict of log values, built on first use.
+
+    The guidance runs every few ticks, the log reads its values every few of those: building
+    some forty column views that nobody reads cost more than the laws of a two-UAV formation.
+    ``build`` must return what an eager dict would have held at construction (it captures the
+    arrays of that evaluation, which nothing changes afterwards).
+    """
+
+    __slots__ = ("_build", "_data")
+
+    def __init__(self, build: Callable[[], dict[str, np.ndarray]]) -> None:
+        self._build: Callable[[], dict[str, np.ndarray]] | None = build
+        self._data: dict[str, np.ndarray] | None = None
+
+    def _dict(self) -> dict[str, np.ndarray]:
+        data = self._data
+        if data is None:
+            data = self._data = self._build()
+            self._build = None
+        return data
+
+    def __getitem__(self, key: str) -> np.ndarray:
+        return self._dict()[key]
+
+    def get(self, key: str, default=None):
+        return self._dict().get(key, default)
+
+    def __iter__(self) -> Iterator[str]:
+        return iter(self._dict())
+
+    def __len__(self) -> int:
+        return len(self._dict())
+
+    def __repr__(self) -> str:
+        return f"LazyDiagnostics({self._dict()!r})"
+
+
 @dataclass
 class FormationOutput:
     """Result of :func:`formation_commands` for one tick.
@@ -315,12 +353,13 @@ class FormationOutput:
     ----------
     rates_rad_s : (N, 3) body-rate commands [p, q, r] (rad/s)
     airspeed_m_s : (N,) airspeed references (m/s)
-    diagnostics : dict of (N,) arrays, see :func:`formation_commands`
+    diagnostics : (N,) arrays by name, see :func:`formation_commands` (a dict, or a
+        :class:`LazyDiagnostics`)
     """
 
     rates_rad_s: np.ndarray
     airspeed_m_s: np.ndarray
-    diagnostics: dict[str, np.ndarray] = field(default_factory=dict)
+    diagnostics: Mapping[str, np.ndarray] = field(default_factory=dict)
 
 
 def formation_commands(
@@ -541,7 +580,8 @@ class GuidanceOutput:
     target_ned_m : (N, 3) LOS target used this tick (m, NED)
     los : the LOS command before the formation laws
     formation : the formation output
-    diagnostics : flat dict of (N,) arrays, ready to be logged as columns
+    diagnostics : flat mapping of (N,) arrays, ready to be logged as columns (a
+        :class:`LazyDiagnostics`: built when first read)
     """
 
     rates_rad_s: np.ndarray
@@ -549,7 +589,7 @@ class GuidanceOutput:
     target_ned_m: np.ndarray
     los: LOSCommand
     formation: FormationOutput
-    diagnostics: dict[str, np.ndarray]
+    diagnostics: Mapping[str, np.ndarray]
 
 
 class FormationGuidance:
@@ -635,15 +675,18 @@ class FormationGuidance:
             raise ValueError(f"x has {x.shape[0]} rows for {self.n_members} members")
         target, los, form = self._evaluate(t_s, x, wind_ned_m_s)
         self._last_step = (float(t_s), x.copy(), form.rates_rad_s.copy())
-        diagnostics: dict[str, np.ndarray] = {
-            "wp_index": self.waypoints.index.copy(),
-            "wp_finished": self.waypoints.finished.copy(),
-            "target_x_m": target[:, 0],
-            "target_y_m": target[:, 1],
-            "target_z_m": target[:, 2],
-            **los.log_columns(),
-            **form.diagnostics,
-        }
+        wp_index, wp_finished = self.waypoints.index.copy(), self.waypoints.finished  # now, not when read
+        diagnostics = LazyDiagnostics(
+            lambda: {
+                "wp_index": wp_index,
+                "wp_finished": wp_finished,
+                "target_x_m": target[:, 0],
+                "target_y_m": target[:, 1],
+                "target_z_m": target[:, 2],
+                **los.log_columns(),
+                **form.diagnostics,
+            }
+        )
         return GuidanceOutput(
             rates_rad_s=form.rates_rad_s,
             airspeed_m_s=form.airspeed_m_s,
