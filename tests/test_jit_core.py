@@ -319,3 +319,24 @@ def test_jsbsim_still_air_step_compiled_equals_python(n):
     assert wrapped > 0, "no member crossed psi = pi: the wrap was not exercised"
     for row_fast, i in zip(fast._x, range(n), strict=True):  # and both match _row, the reference reader
         np.testing.assert_array_equal(row_fast, fast._row(i))
+
+
+def test_arrays_equal_is_numpys_array_equal():
+    from uav_jsbsim._jit_state import arrays_equal
+
+    rng = np.random.default_rng(3)
+    a = rng.normal(size=(3, 12))
+    cases = [a.copy(), a[:2].copy(), np.zeros((3, 11))]
+    b = a.copy()
+    b[1, 4] = np.nextafter(b[1, 4], 9.0)  # one ulp
+    cases.append(b)
+    z = a.copy()
+    z[0, 0], a[0, 0] = -0.0, 0.0  # -0.0 == 0.0
+    cases.append(z)
+    nan = a.copy()
+    nan[2, 2] = np.nan
+    cases.append(nan)
+    for other in cases:
+        assert arrays_equal(a, other) == np.array_equal(a, other)
+    assert not arrays_equal(nan, nan.copy()) and not np.array_equal(nan, nan.copy())  # NaN != NaN
+    assert arrays_equal(a, a.copy())

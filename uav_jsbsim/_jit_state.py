@@ -15,6 +15,7 @@ from ._jit import kernel
 __all__ = [
     "JSBSIM_VALUES_PER_MEMBER",
     "any_nonzero",
+    "arrays_equal",
     "column_below",
     "finite_with_airspeed_in",
     "jsbsim_states_kernel",
@@ -126,3 +127,15 @@ def jsbsim_states_kernel(
             x[i, 3 + j] = values[b + j]
         if x[i, 8] > pi:  # JSBSim reports psi in [0, 2 pi)
             x[i, 8] -= two_pi
+
+
+@kernel
+def arrays_equal(a: np.ndarray, b: np.ndarray) -> bool:
+    """``np.array_equal(a, b)`` of two 2-D float64 arrays (a NaN is unequal to everything)."""
+    if a.shape[0] != b.shape[0] or a.shape[1] != b.shape[1]:
+        return False
+    for i in range(a.shape[0]):
+        for j in range(a.shape[1]):
+            if not (a[i, j] == b[i, j]):
+                return False
+    return True

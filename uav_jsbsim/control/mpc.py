@@ -761,28 +761,86 @@ class RateMPC(SurfaceLoop):
         return u, info
 
     def _step_jit(self, x: np.ndarray, ref: Reference, rates: np.ndarray) -> tuple[np.ndarray, StepInfo]:
-        """:meth:`step` by the compiled tick; the QP (Python) where a plan violates a constraint."""
+        """:meth:`step` by the compiled tick; the QP (Python) where a plan violates a constraint.
+
+        The usual tick (no plan violates a constraint, every solve in the kernel) is written out
+        here without helper calls: at a few members its Python share is most of the tick, and
+        whatever it touches between two JSBSim steps also slows JSBSim down (cache).
+        """
         n = self.n_members
         jc = _jit_control
         rates = _f64(rates)
+        core = self.core
+        air = self.airspeed
+        h = self.horizon
+        integral = air.integral_m
+        throttle, integral_new = np.empty(n), np.empty(n)
+        xp, plan_v, plan_rates = np.empty((n, 12)), np.empty((n, 3, h)), np.empty((n, 3, h))
+        violated, saturated = np.empty((n, 3), dtype=bool), np.empty((n, 3), dtype=bool)
+        z_plan, v0, v_cmd = np.empty((n, 3, h)), np.empty((n, 3)), np.empty((n, 3))
+        u, integral_rate = np.empty((n, 4)), np.empty((n, 3))
+        vt_ref = np.empty(n)
+        vt_ref[:] = ref.airspeed_m_s
         t0 = time.perf_counter()
-        code, outputs = self._tick_kernel(x, ref, rates, self._u_prev, self._v_prev, self.rate_integral_rad)
+        code = jc.rate_mpc_tick(
+            _f64(x), rates, self._horizon_columns(rates.shape[1] - 1), vt_ref, self._u_prev, self._v_prev,
+            self.rate_integral_rad, air._trim, integral, self._jit_consts, self._jit_env, self._jit_layers,
+            self._jit_cfg, core._gain, core._gain_prev, throttle, integral_new, xp, plan_v, plan_rates,
+            z_plan, violated, v0, v_cmd, saturated, u, integral_rate,
+        )  # fmt: skip
         elapsed = time.perf_counter() - t0
-        (
-            throttle,
-            integral_new,
-            xp,
-            plan_v,
-            plan_rates,
-            z_plan,
-            violated,
-            v0,
-            v_cmd,
-            saturated,
-            u,
-            integral_rate,
-        ) = outputs
-        self.airspeed.kernel_commit(integral_new)
+        air.kernel_commit(integral_new)
+        if code != jc.DONE:
+            return self._finish_jit(
+                code, x, rates, elapsed, throttle, xp, plan_v, plan_rates, z_plan, violated, v0, v_cmd,
+                saturated, u, integral_rate,
+            )  # fmt: skip
+        # IntegratorMPC.closed_form_solution and SurfaceLoop._command_jit, inline
+        if core._warm_dirty:  # every pair is closed form: no active set, no duals
+            core._sense[...] = 0
+            core._y_osqp[...] = 0.0
+        core._warm_dirty = False
+        core._z_plan = z_plan
+        times = np.empty(n)
+        times[:] = elapsed / n
+        sol = MPCSolution(plan_v, plan_rates, np.zeros((n, 3), dtype=int), np.zeros((n, 3), dtype=int), times)
+        self._u_prev = u
+        self._u_prev_l = None  # the float path's copy is not kept on this path
+        if self._integral_on:
+            self.rate_integral_rad = integral_rate
+        self._v_prev = v0
+        self.last_solution = sol
+        # sol.iterations.sum(axis=1), sol.member_status() of the closed form: zeros
+        info = StepInfo(
+            solve_time_s=times,
+            iterations=np.zeros(n, dtype=int),
+            status=np.zeros(n, dtype=int),
+            rate_cmd_rad_s=rates[:, 0, :].copy(),
+            extra={"v_rad_s2": v_cmd, "di_saturated": saturated, "mpc_axis_status": sol.status},
+        )
+        return u.copy(), info
+
+    def _finish_jit(
+        self,
+        code: int,
+        x: np.ndarray,
+        rates: np.ndarray,
+        elapsed: float,
+        throttle: np.ndarray,
+        xp: np.ndarray,
+        plan_v: np.ndarray,
+        plan_rates: np.ndarray,
+        z_plan: np.ndarray,
+        violated: np.ndarray,
+        v0: np.ndarray,
+        v_cmd: np.ndarray,
+        saturated: np.ndarray,
+        u: np.ndarray,
+        integral_rate: np.ndarray,
+    ) -> tuple[np.ndarray, StepInfo]:
+        """The rest of :meth:`_step_jit` when the kernel did not finish: QPs, or numpy's solve."""
+        n = self.n_members
+        jc = _jit_control
         closed_form = code != jc.PLAN_VIOLATED
         if not closed_form:
             # The QPs of IntegratorMPC.solve for the violating pairs, then the inversion alone.

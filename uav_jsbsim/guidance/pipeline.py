@@ -57,6 +57,7 @@ from numpy.typing import ArrayLike
 
 from uav_jsbsim import _jit
 from uav_jsbsim._fastnp import clip
+from uav_jsbsim._jit_state import arrays_equal
 from uav_jsbsim.errors import UserError
 from uav_jsbsim.guidance import _jit_evaluate, _jit_formation
 from uav_jsbsim.guidance._choices import check_choices
@@ -592,6 +593,13 @@ class GuidanceOutput:
     diagnostics: Mapping[str, np.ndarray]
 
 
+def _same_states(a: np.ndarray, b: np.ndarray) -> bool:
+    """``np.array_equal`` of two state arrays (one compiled call for the usual float64 ones)."""
+    if _jit.ENABLED and a.dtype == b.dtype == np.float64 and a.ndim == b.ndim == 2:
+        return arrays_equal(a, b)
+    return bool(np.array_equal(a, b))
+
+
 class FormationGuidance:
     """Waypoints -> LOS -> formation laws for all members, one call per guidance tick.
 
@@ -854,13 +862,13 @@ class FormationGuidance:
             raise ValueError(f"x has {x.shape[0]} rows for {self.n_members} members")
         if isinstance(n_steps, bool) or int(n_steps) != n_steps or n_steps < 0:
             raise ValueError(f"n_steps must be an integer >= 0, got {n_steps!r}")
-        if not (np.isfinite(ts_s) and ts_s > 0 and np.isfinite(step_s) and step_s > 0):
+        if not (math.isfinite(ts_s) and ts_s > 0 and math.isfinite(step_s) and step_s > 0):
             raise ValueError(f"ts_s and step_s must be positive (s), got {ts_s!r} and {step_s!r}")
         n_steps = int(n_steps)
         t_end = t_s + n_steps * ts_s
         last = self._last_step
         # right after step(t_s, x) the command of column 0 is known and the state is at t_s
-        fresh = last is not None and last[0] == t_s and np.array_equal(last[1], x)
+        fresh = last is not None and last[0] == t_s and _same_states(last[1], x)
         compiled = self._compiled_evaluation() if _jit.ENABLED else None
         if compiled is not None and fresh:  # the roll-out in one compiled call, the same bits
             out = _jit_evaluate.preview_rates(compiled, t_s, x, last[2], n_steps, ts_s, step_s)
