@@ -279,3 +279,9 @@ def format_rows(
         start = p
     parts.append(out[start:n_bytes].tobytes())
     return b"".join(parts).decode()
+
+
+def warm_up() -> None:
+    """Compile (or load from the disk cache) the formatter on a one-row block, before the first tick."""
+    names, name_len = encode_names(["warm-up"])
+    format_rows(np.array([[0.0, 0.0, 1.5]]), names, name_len, [])

@@ -25,6 +25,9 @@ from typing import TextIO
 import numpy as np
 import pandas as pd
 
+from uav_jsbsim import _jit
+from uav_jsbsim.sim import _jit_csv
+
 __all__ = ["CsvLogger", "LogSchema", "read_log"]
 
 
@@ -101,6 +104,9 @@ class CsvLogger:
         self.schema = schema
         self.columns = schema.columns
         self._names = [str(n) for n in member_names]
+        #: the names as UTF-8 bytes for the compiled formatter, and its reusable output buffers
+        self._names_u8, self._names_len = _jit_csv.encode_names(self._names)
+        self._scratch: list[np.ndarray] = []
         self._buf = np.empty((max(flush_rows, len(self._names)), len(self.columns)))
         #: one log line: t_s, the member's name, then every numeric column
         self._line_format = ",".join(["%.10g", "%s", *["%.10g"] * (len(self.columns) - 2)]) + "\n"
@@ -126,18 +132,16 @@ class CsvLogger:
         if self._n == 0 or self._fh.closed:
             return
         rows = self._buf[: self._n]
-        # %.10g keeps integers (status, indices) integral and positions to 1e-6 m. One % per row (what
-        # np.savetxt does, without its per-row overhead): the same text; the member index becomes its name.
-        fmt = self._line_format
-        names = self._names
-        out = []
-        for row in rows.tolist():
-            row[1] = names[int(row[1])]
-            out.append(fmt % tuple(row))
+        text = None
+        if _jit.ENABLED:
+            text = _jit_csv.format_rows(rows, self._names_u8, self._names_len, self._scratch)
+        if text is None:  # numba off, or a member index the kernel leaves to Python
+            text = _format_rows_python(rows, self._names, self._line_format)
+        n = rows.shape[0]
         self._n = 0  # rows are gone from the buffer even if the write fails: never written twice
-        self._fh.write("".join(out))
+        self._fh.write(text)
         self._fh.flush()
-        self.rows_written += len(out)
+        self.rows_written += n
 
     def close(self) -> None:
         if not self._fh.closed:
@@ -151,6 +155,19 @@ class CsvLogger:
 
     def __exit__(self, *exc: object) -> None:
         self.close()
+
+
+def _format_rows_python(rows: np.ndarray, names: Sequence[str], fmt: str) -> str:
+    """The CSV lines of ``rows`` with ``fmt`` (the reference of :func:`uav_jsbsim.sim._jit_csv.format_rows`).
+
+    %.10g keeps integers (status, indices) integral and positions to 1e-6 m. One % per row (what
+    np.savetxt does, without its per-row overhead): the same text; the member index becomes its name.
+    """
+    out = []
+    for row in rows.tolist():
+        row[1] = names[int(row[1])]
+        out.append(fmt % tuple(row))
+    return "".join(out)
 
 
 def read_log(path: str | Path) -> tuple[pd.DataFrame, int]:

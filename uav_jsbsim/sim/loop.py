@@ -33,6 +33,7 @@ import numpy as np
 from uav_jsbsim import _jit
 from uav_jsbsim.backends.base import Backend
 from uav_jsbsim.control.base import STATUS_FALLBACK, STATUS_NONE, Controller, StepInfo
+from uav_jsbsim.sim import _jit_csv
 from uav_jsbsim.sim._jit_loop import tick_stats_kernel
 from uav_jsbsim.sim.logger import CsvLogger, LogSchema
 from uav_jsbsim.sim.references import ReferenceSource
@@ -356,6 +357,7 @@ class Simulation:
         controller_warm = getattr(self.controller, "warm_up", None)  # duck-typed controllers may lack it
         if ref is not None and controller_warm is not None:
             controller_warm(x, ref)
+        _jit_csv.warm_up()  # the log's row formatter
         return time.perf_counter() - t0
 
     # -- the loop -------------------------------------------------------------------
