@@ -39,6 +39,10 @@ _POW10 = np.array([float(10**k) for k in range(23)])
 #: a two-scaling result whose remainder is within this fraction of the value of a rounding tie is hard
 #: (the scaling error is below 2**-102 of the value: a margin of 64)
 _TIE_MARGIN = 2.0**-96
+#: the doubles nearest 10**k from k = _P10_NEAR_MIN: first guess of the decimal exponent (checked after)
+_P10_NEAR_MIN = -37
+_P10_NEAR = np.array([float(f"1e{k}") for k in range(_P10_NEAR_MIN, 35)])
+_LOG10_2 = 0.30102999566398120
 _D_MIN = 1_000_000_000  # 10 significant digits: 1e9 <= D < 1e10
 _D_MAX = 10_000_000_000
 
@@ -87,9 +91,14 @@ def _scale(a: float, x10: int) -> tuple[float, float, int]:
 def _digits(a: float) -> tuple[int, int]:
     """The 10 significant digits D (1e9 <= D < 1e10) and decimal exponent X of a > 0 correctly rounded
     (ties to even), so that a ~ D * 10**(X - 9); D = 0 when the cell is hard."""
-    x10 = math.floor(math.log10(a))
+    _, e2 = math.frexp(a)  # 2**(e2 - 1) <= a < 2**e2
+    if e2 < -120 or e2 > 107:  # a < 2**-121 < 1e-35 or a >= 2**107 > 1e32: Python's
+        return 0, 0
+    x10 = math.floor((e2 - 1) * _LOG10_2)  # x10 or x10 - 1 (cheaper than log10)
+    if a >= _P10_NEAR[x10 + 1 - _P10_NEAR_MIN]:
+        x10 += 1
     hi, lo, ok = _scale(a, x10)
-    if ok != 0 and hi >= 1e10:  # log10 rounded up across a power of ten
+    if ok != 0 and hi >= 1e10:  # the guess was one off (a within an ulp of a power of ten)
         x10 += 1
         hi, lo, ok = _scale(a, x10)
     elif ok != 0 and hi < 1e9:
@@ -117,77 +126,6 @@ def _digits(a: float) -> tuple[int, int]:
 
 
 @kernel
-def _put_g10(v: float, out: np.ndarray, pos: int, tmp: np.ndarray) -> int:
-    """Write ``'%.10g' % v`` at out[pos:]; returns the new position, or -1 if the cell is hard."""
-    if v != v:
-        out[pos] = 110  # "nan" (Python drops the sign of a NaN)
-        out[pos + 1] = 97
-        out[pos + 2] = 110
-        return pos + 3
-    if v < 0.0 or (v == 0.0 and math.copysign(1.0, v) < 0.0):
-        out[pos] = 45  # "-"
-        pos += 1
-    a = abs(v)
-    if a == 0.0:
-        out[pos] = 48
-        return pos + 1
-    if a == math.inf:
-        out[pos] = 105  # "inf"
-        out[pos + 1] = 110
-        out[pos + 2] = 102
-        return pos + 3
-    d, x10 = _digits(a)
-    if d == 0:
-        return -1
-    for k in range(9, -1, -1):
-        tmp[k] = 48 + d % 10
-        d //= 10
-    nd = 10  # significant digits left once trailing zeros are dropped
-    while nd > 1 and tmp[nd - 1] == 48:
-        nd -= 1
-    if x10 < -4 or x10 >= 10:
-        out[pos] = tmp[0]
-        pos += 1
-        if nd > 1:
-            out[pos] = 46  # "."
-            pos += 1
-            for k in range(1, nd):
-                out[pos] = tmp[k]
-                pos += 1
-        out[pos] = 101  # "e"
-        out[pos + 1] = 45 if x10 < 0 else 43
-        pos += 2
-        ex = abs(x10)
-        if ex >= 100:
-            out[pos] = 48 + ex // 100
-            pos += 1
-        out[pos] = 48 + (ex // 10) % 10
-        out[pos + 1] = 48 + ex % 10
-        return pos + 2
-    if x10 >= 0:
-        for k in range(x10 + 1):
-            out[pos] = tmp[k]
-            pos += 1
-        if nd > x10 + 1:
-            out[pos] = 46
-            pos += 1
-            for k in range(x10 + 1, nd):
-                out[pos] = tmp[k]
-                pos += 1
-        return pos
-    out[pos] = 48  # "0.000ddd"
-    out[pos + 1] = 46
-    pos += 2
-    for _ in range(-x10 - 1):
-        out[pos] = 48
-        pos += 1
-    for k in range(nd):
-        out[pos] = tmp[k]
-        pos += 1
-    return pos
-
-
-@kernel
 def format_rows_kernel(
     rows: np.ndarray,
     names: np.ndarray,
@@ -198,11 +136,13 @@ def format_rows_kernel(
 ) -> tuple[int, int]:
     """Format ``rows`` (n, m >= 2) as CSV lines into ``out`` (uint8, at least :func:`buffer_size` bytes).
 
-    Column 1 is the member index: the bytes ``names[i, :name_len[i]]`` are written in its place. Returns
-    (bytes written, hard cells); hard cell k belongs at byte ``hard_pos[k]`` of the output and is cell
-    ``hard_cell[k]`` of ``rows.ravel()`` (``hard_pos`` and ``hard_cell`` hold n * m entries at least).
-    Returns (-1, 0) when a member index is not in [0, len(names)): the caller formats the block in Python
-    (which raises, or indexes from the end, as ``names[int(v)]`` does).
+    Column 1 is the member index: the bytes ``names[i, :name_len[i]]`` are written in its place; every
+    other cell is ``'%.10g' % v``. Returns (bytes written, hard cells); hard cell k belongs at byte
+    ``hard_pos[k]`` of the output and is cell ``hard_cell[k]`` of ``rows.ravel()`` (``hard_pos`` and
+    ``hard_cell`` hold n * m entries at least). Returns (-1, 0) when a member index is not in
+    [0, len(names)): the caller formats the block in Python (which raises, or indexes from the end, as
+    ``names[int(v)]`` does). One function on purpose: passing arrays to a helper per cell costs more
+    (reference counting) than formatting the cell.
     """
     n, m = rows.shape
     n_names = name_len.shape[0]
@@ -223,13 +163,80 @@ def format_rows_kernel(
                     out[pos] = names[k, b]
                     pos += 1
                 continue
-            new = _put_g10(v, out, pos, tmp)
-            if new < 0:
+            if v != v:
+                out[pos] = 110  # "nan" (Python drops the sign of a NaN)
+                out[pos + 1] = 97
+                out[pos + 2] = 110
+                pos += 3
+                continue
+            start = pos
+            if v < 0.0 or (v == 0.0 and math.copysign(1.0, v) < 0.0):
+                out[pos] = 45  # "-"
+                pos += 1
+            a = abs(v)
+            if a == 0.0:
+                out[pos] = 48
+                pos += 1
+                continue
+            if a == math.inf:
+                out[pos] = 105  # "inf"
+                out[pos + 1] = 110
+                out[pos + 2] = 102
+                pos += 3
+                continue
+            d, x10 = _digits(a)
+            if d == 0:  # hard: Python fills it in at this place
+                pos = start
                 hard_pos[n_hard] = pos
                 hard_cell[n_hard] = i * m + j
                 n_hard += 1
-            else:
-                pos = new
+                continue
+            u = np.uint64(d)  # unsigned: no floor-division sign fix-ups (twice as fast)
+            for k in range(9, -1, -1):
+                tmp[k] = np.uint8(48 + u % np.uint64(10))
+                u //= np.uint64(10)
+            nd = 10  # significant digits left once trailing zeros are dropped
+            while nd > 1 and tmp[nd - 1] == 48:
+                nd -= 1
+            if x10 < -4 or x10 >= 10:  # d.ddde+XX
+                out[pos] = tmp[0]
+                pos += 1
+                if nd > 1:
+                    out[pos] = 46  # "."
+                    pos += 1
+                    for k in range(1, nd):
+                        out[pos] = tmp[k]
+                        pos += 1
+                out[pos] = 101  # "e"
+                out[pos + 1] = 45 if x10 < 0 else 43
+                pos += 2
+                ex = abs(x10)
+                if ex >= 100:
+                    out[pos] = 48 + ex // 100
+                    pos += 1
+                out[pos] = 48 + (ex // 10) % 10
+                out[pos + 1] = 48 + ex % 10
+                pos += 2
+            elif x10 >= 0:  # ddd.ddd
+                for k in range(x10 + 1):
+                    out[pos] = tmp[k]
+                    pos += 1
+                if nd > x10 + 1:
+                    out[pos] = 46
+                    pos += 1
+                    for k in range(x10 + 1, nd):
+                        out[pos] = tmp[k]
+                        pos += 1
+            else:  # 0.000ddd
+                out[pos] = 48
+                out[pos + 1] = 46
+                pos += 2
+                for _ in range(-x10 - 1):
+                    out[pos] = 48
+                    pos += 1
+                for k in range(nd):
+                    out[pos] = tmp[k]
+                    pos += 1
         out[pos] = 10  # "\n"
         pos += 1
     return pos, n_hard
