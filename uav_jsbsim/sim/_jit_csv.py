@@ -28,7 +28,7 @@ import numpy as np
 
 from .._jit import kernel
 
-__all__ = ["CELL_BYTES", "buffer_size", "encode_names", "format_rows", "format_rows_kernel"]
+__all__ = ["CELL_BYTES", "buffer_size", "encode_names", "format_rows", "format_rows_kernel", "warm_up"]
 
 #: the longest text of one handled cell plus its separator: "-1.234567891e-35,"
 CELL_BYTES = 17
@@ -282,7 +282,7 @@ def format_rows(
     for k in range(n_hard):
         p = int(hard_pos[k])
         parts.append(out[start:p].tobytes())
-        parts.append(b"%.10g" % flat[hard_cell[k]])
+        parts.append(b"%.10g" % float(flat[hard_cell[k]]))
         start = p
     parts.append(out[start:n_bytes].tobytes())
     return b"".join(parts).decode()

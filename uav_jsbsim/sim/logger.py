@@ -127,7 +127,11 @@ class CsvLogger:
         return view
 
     def flush(self) -> None:
-        """Append the buffered rows (whole lines, one write) and flush the file."""
+        """Append the buffered rows (whole lines, one write) and flush the file.
+
+        With numba the block is formatted by one compiled call (:mod:`uav_jsbsim.sim._jit_csv`, the very
+        bytes of :func:`_format_rows_python`, tested in tests/test_jit_csv.py), else by Python's ``%``.
+        """
         self._last_write = time.monotonic()
         if self._n == 0 or self._fh.closed:
             return
