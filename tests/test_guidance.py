@@ -326,3 +326,44 @@ class TestWaypointManager:
         assert wpm.finished[0]
         wpm.reset()
         assert not wpm.finished[0] and np.isnan(wpm.reached_time_s[0, 0])
+
+
+def test_lazy_diagnostics_is_a_read_only_dict_built_once():
+    from uav_jsbsim.guidance.pipeline import LazyDiagnostics
+
+    calls = []
+
+    def build():
+        calls.append(1)
+        return {"a": np.array([1.0, 2.0]), "b": np.array([3, 4])}
+
+    d = LazyDiagnostics(build)
+    assert not calls  # nothing built until read
+    assert d.get("missing", np.nan) is np.nan and d.get("missing") is None
+    assert sorted(d) == ["a", "b"] and len(d) == 2 and "a" in d
+    np.testing.assert_array_equal(d["b"], [3, 4])
+    assert {**d}.keys() == {"a", "b"}
+    with pytest.raises(KeyError):
+        d["c"]
+    assert len(calls) == 1  # built once
+    assert d == {"a": d["a"], "b": d["b"]}
+
+
+def test_guidance_step_diagnostics_hold_the_values_of_their_tick():
+    """Read after later steps, the lazily built log values are still those of the tick that made them."""
+    from uav_jsbsim.mission import load_mission
+    from uav_jsbsim.sim.references import GuidanceLaws
+
+    laws = GuidanceLaws(load_mission("formation_obstacle.toml"))
+    x = np.zeros((2, 12))
+    x[:, 3] = 25.0
+    x[:, 0:3] = [[50.0, 50.0, -50.0], [50.0, 100.0, -50.0]]
+    g = laws.guidance
+    first = g.step(0.0, x)
+    wp_before = np.array(g.waypoints.index)
+    x2 = x.copy()
+    x2[:, 0:3] = [[1050.0, 1050.0, -50.0], [1050.0, 1100.0, -50.0]]  # on the first waypoints: switch
+    second = g.step(1.0, x2)
+    assert not np.array_equal(np.array(g.waypoints.index), wp_before)
+    np.testing.assert_array_equal(first.diagnostics["wp_index"], wp_before)  # read only now
+    assert not np.array_equal(first.diagnostics["target_x_m"], second.diagnostics["target_x_m"])
