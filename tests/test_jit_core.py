@@ -340,3 +340,74 @@ def test_arrays_equal_is_numpys_array_equal():
         assert arrays_equal(a, other) == np.array_equal(a, other)
     assert not arrays_equal(nan, nan.copy()) and not np.array_equal(nan, nan.copy())  # NaN != NaN
     assert arrays_equal(a, a.copy())
+
+
+def test_twin_kernel_knows_the_twin_rows_it_compiles_in():
+    import hashlib
+
+    from uav_jsbsim.backends import _jit_twin_backend as jtb
+    from uav_jsbsim.model import _jit_twin as jt
+
+    # numba's cache would keep a step compiled with an older _jit_twin.py
+    digest = hashlib.sha256(Path(jt.__file__).read_bytes().replace(b"\r\n", b"\n")).hexdigest()[:16]
+    assert digest == jtb.TWIN_SOURCE_SHA256, f"update _jit_twin_backend.TWIN_SOURCE_SHA256 to {digest!r}"
+
+
+def test_twin_wrap_pi_kernel_is_wrap_pi():
+    from uav_jsbsim.angles import wrap_pi
+    from uav_jsbsim.backends._jit_twin_backend import _wrap_pi
+
+    rng = np.random.default_rng(11)
+    special = [np.pi, -np.pi, np.nextafter(np.pi, 9), np.nextafter(-np.pi, -9), 3 * np.pi, -3 * np.pi, 1e300]
+    special += [-1e300, np.inf, -np.inf, np.nan, 0.0, -0.0, 2 * np.pi, -2 * np.pi, 7.0, -7.0]
+    vals = np.concatenate([rng.uniform(-50, 50, 3000), rng.normal(0, 1e6, 300), special])
+    ref = wrap_pi(vals)
+    got = np.array([_wrap_pi(v) for v in vals])
+    np.testing.assert_array_equal(got, ref)  # NaN where NaN (the sign of a NaN is not kept)
+    finite = np.isfinite(ref)
+    np.testing.assert_array_equal(np.signbit(got[finite]), np.signbit(ref[finite]))
+
+
+@pytest.mark.parametrize("n", NS)
+@pytest.mark.parametrize("delay", [0, 1])
+def test_twin_ab2_step_compiled_equals_numpy(n, delay):
+    from uav_jsbsim.backends.twin_backend import TwinBackend
+    from uav_jsbsim.model.params import load_params
+
+    rng = np.random.default_rng(20 + n + 100 * delay)
+    params = load_params("aerosonde")
+    if n == 8:  # per-member parameters
+        params = params.replace(mass_kg=rng.uniform(10, 14, n), Cm_alpha=rng.uniform(-3, -2, n))
+    fast = TwinBackend(n, params=params, input_delay_steps=delay)
+    ref = TwinBackend(n, params=params, input_delay_steps=delay)
+    assert fast._jit is not None, "the compiled step is not in use"
+    x0 = _states(n, rng)
+    x0[:, 8] = np.pi - 1e-3 * rng.uniform(0, 1, n)  # psi crosses pi: the wrap
+    x0[:, 11] = 0.5
+    x0[:, 4] = rng.uniform(-0.05, 0.1, n)
+    u0 = np.tile([0.0, -0.05, 0.0, 0.5], (1, 1))  # one command for every member
+    fast.reset(x0, u0)
+    ref.reset(x0, u0)
+    wrapped = 0
+    for k in range(80):
+        u = np.tile([0.0, -0.05, 0.0, 0.5], (n, 1)) + 0.1 * rng.normal(size=(n, 4))
+        u[:, 3] = rng.uniform(-0.3, 1.3, n)  # throttle beyond both limits: the clip
+        if k == 40:
+            u[0, 1] = np.nan  # a NaN command stays NaN, as numpy's clip keeps it
+        xf = fast.step(u)
+        xr = numpy_twin_step(ref, u)
+        np.testing.assert_array_equal(xf, xr)
+        np.testing.assert_array_equal(fast._u_active, ref._u_active)
+        wrapped += int(np.sum(xf[:, 8] < 0))
+        if k == 40:
+            break  # the NaN state propagates: stop comparing NaNs after one step
+    assert wrapped > 0
+
+
+def numpy_twin_step(backend, u):
+    """``backend.step(u)`` on the numpy code (the compiled step switched off for the call)."""
+    saved, backend._jit = backend._jit, None
+    try:
+        return backend.step(u)
+    finally:
+        backend._jit = saved

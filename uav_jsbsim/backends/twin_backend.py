@@ -6,9 +6,12 @@ from collections.abc import Mapping
 
 import numpy as np
 
+from uav_jsbsim import _jit
 from uav_jsbsim.angles import wrap_pi
+from uav_jsbsim.backends._jit_twin_backend import twin_ab2_step
 from uav_jsbsim.backends.base import Backend
 from uav_jsbsim.errors import UserError
+from uav_jsbsim.model import _jit_twin
 from uav_jsbsim.model.environment import AirConfig, AirSample, AirSource, RecordedAir, WindField
 from uav_jsbsim.model.params import AircraftParams, load_params
 from uav_jsbsim.model.twin import Environment, clip_command, derivatives, rk4_step, shift_air_velocity
@@ -87,6 +90,23 @@ class TwinBackend(Backend):
         self._steps = 0
         self.air_source: AirSource | None = self._air_source(air)
         self._air: AirSample | None = None
+        #: the compiled still-air AB2 step's constants (consts, env, layers), or None (numpy's step)
+        self._jit = self._jit_inputs()
+
+    def _jit_inputs(self) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
+        """What the compiled step needs, when it computes exactly what :meth:`step` does.
+
+        Still air, Adams-Bashforth 2, the stock environment and parameters that fit N (see
+        :mod:`uav_jsbsim.model._jit_twin`); anything else steps with numpy.
+        """
+        if not (_jit.ENABLED and self.integrator == "ab2" and self.air_source is None):
+            return None
+        if not _jit_twin.supports(self.env):
+            return None
+        consts = _jit_twin.constants_rows(self.params, self.n_members)
+        if consts is None:
+            return None
+        return consts, _jit_twin.environment_row(self.env), _jit_twin.layer_table(self.env.atmosphere)
 
     def _air_source(self, air: AirConfig | AirSource | None) -> AirSource | None:
         if air is None:
@@ -113,6 +133,8 @@ class TwinBackend(Backend):
         return self._x
 
     def step(self, u: np.ndarray) -> np.ndarray:
+        if self._jit is not None:
+            return self._step_jit(u)
         u = clip_command(as_members(u, N_CMD), self.params)
         if self.input_delay_steps == 0:
             self._u_active = u
@@ -142,6 +164,27 @@ class TwinBackend(Backend):
         self._x = x
         self._u_active = u
         return self._x
+
+    def _step_jit(self, u: np.ndarray) -> np.ndarray:
+        """:meth:`step` in still air with AB2, in one compiled call (the same bits)."""
+        u = as_members(u, N_CMD)
+        n = self.n_members
+        if u.shape[0] != n or u.dtype != np.float64 or not u.flags.c_contiguous:
+            u = np.ascontiguousarray(np.broadcast_to(u, (n, N_CMD)), dtype=np.float64)
+        consts, env, layers = self._jit
+        if self._u_active.shape != (n, N_CMD):  # a (1, 4) start command for every member
+            self._u_active = np.ascontiguousarray(np.broadcast_to(self._u_active, (n, N_CMD)))
+        first = self._f_prev is None
+        x_new, f, u_clipped = np.empty((n, N_STATE)), np.empty((n, N_STATE)), np.empty((n, N_CMD))
+        twin_ab2_step(
+            self._x, self._u_active, u, self.input_delay_steps == 0, f if first else self._f_prev, first,
+            consts, env, layers, self.dt_s, x_new, f, u_clipped,
+        )  # fmt: skip
+        self._f_prev = f
+        self._steps += 1
+        self._x = x_new
+        self._u_active = u_clipped
+        return x_new
 
     def derivatives(self, x: np.ndarray, u: np.ndarray) -> np.ndarray:
         return derivatives(as_members(x, N_STATE), as_members(u, N_CMD), self.params, self.env)
