@@ -411,3 +411,24 @@ def numpy_twin_step(backend, u):
         return backend.step(u)
     finally:
         backend._jit = saved
+
+
+def test_backend_warm_up_changes_no_state():
+    from uav_jsbsim.backends.jsbsim_backend import JSBSimBackend
+    from uav_jsbsim.backends.twin_backend import TwinBackend
+
+    rng = np.random.default_rng(4)
+    x0 = _states(2, rng)
+    x0[:, 2] = -100.0
+    x0[:, 3] = 25.0
+    x0[:, 4:6] = 0.02
+    u = np.tile([0.0, -0.05, 0.0, 0.5], (2, 1))
+    for make in (lambda: TwinBackend(2), lambda: JSBSimBackend(2, 0.01)):
+        warm, cold = make(), make()
+        for b in (warm, cold):
+            b.reset(x0, u)
+        warm.step(u)
+        cold.step(u)
+        warm.warm_up()  # between steps: nothing of the flight may move
+        np.testing.assert_array_equal(warm.step(u), cold.step(u))
+        assert warm.time_s == cold.time_s

@@ -737,6 +737,13 @@ class JSBSimBackend(Backend):
         self._steps += 1
         return self._x
 
+    def warm_up(self) -> None:
+        """Compile (or load) the still-air step's conversion kernel, on a scratch array."""
+        if _jit.ENABLED:
+            n = self.n_members
+            values, scratch = np.zeros(JSBSIM_VALUES_PER_MEMBER * n), np.empty((n, N_STATE))
+            jsbsim_states_kernel(values, self._origin_ecef_arr, self._r_ecef2ned_arr, scratch)
+
     @property
     def wind_ned_m_s(self) -> np.ndarray:
         """(N, 3) total wind JSBSim applied at the last step (``atmosphere/total-wind-*``), m/s."""

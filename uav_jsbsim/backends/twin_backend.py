@@ -165,6 +165,18 @@ class TwinBackend(Backend):
         self._u_active = u
         return self._x
 
+    def warm_up(self) -> None:
+        """Compile (or load) the compiled step on copies: the backend's state is untouched."""
+        if self._jit is None:
+            return
+        n = self.n_members
+        x = np.zeros((n, N_STATE))
+        x[:, 3] = 20.0  # any finite state
+        u = np.zeros((n, N_CMD))
+        consts, env, layers = self._jit
+        out = np.empty((n, N_STATE)), np.empty((n, N_STATE)), np.empty((n, N_CMD))
+        twin_ab2_step(x, u, u, False, x, True, consts, env, layers, self.dt_s, *out)
+
     def _step_jit(self, u: np.ndarray) -> np.ndarray:
         """:meth:`step` in still air with AB2, in one compiled call (the same bits)."""
         u = as_members(u, N_CMD)

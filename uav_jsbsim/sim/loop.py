@@ -416,6 +416,9 @@ class Simulation:
         controller_warm = getattr(self.controller, "warm_up", None)  # duck-typed controllers may lack it
         if ref is not None and controller_warm is not None:
             controller_warm(x, ref)
+        backend_warm = getattr(self.backend, "warm_up", None)
+        if backend_warm is not None:
+            backend_warm()
         _jit_csv.warm_up()  # the log's row formatter
         return time.perf_counter() - t0
 
