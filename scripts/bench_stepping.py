@@ -17,7 +17,9 @@ level for the whole measurement):
     12-state read back into the (N, 12) array (unit conversion, ECEF -> NED).
 ``twin-ab2`` / ``twin-rk4``
     ``TwinBackend.step(u)`` with the Adams-Bashforth 2 (one derivative call per
-    step) and RK4 (four) integrators, vectorised over the members with numpy.
+    step) and RK4 (four) integrators: AB2 in still air is one compiled call for
+    all members when numba is in use (``UAV_JSBSIM_JIT``), RK4 is vectorised over
+    the members with numpy.
 
 Every path is timed for ``--steps`` steps, ``--reps`` times, all paths and
 all N interleaved within each repetition (a slow spell of the machine hits
