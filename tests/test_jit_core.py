@@ -432,3 +432,46 @@ def test_backend_warm_up_changes_no_state():
         warm.warm_up()  # between steps: nothing of the flight may move
         np.testing.assert_array_equal(warm.step(u), cold.step(u))
         assert warm.time_s == cold.time_s
+
+
+NO_KERNEL_IN_THE_LOOP = """
+import gc, io, sys
+from numba.core.registry import CPUDispatcher
+import uav_jsbsim.sim.loop as L
+from uav_jsbsim.mission import load_mission
+from uav_jsbsim.sim.assemble import assemble
+
+def overloads():
+    return {id(d): (d.py_func.__qualname__, len(d.overloads)) for d in gc.get_objects()
+            if isinstance(d, CPUDispatcher)}
+
+seen = {}
+warm = L.Simulation._warm_up
+def warm_up(self, x):
+    out = warm(self, x)
+    seen["after warm-up"] = overloads()
+    return out
+L.Simulation._warm_up = warm_up
+for mission, backend in (("formation_obstacle.toml", "jsbsim"), ("formation_obstacle.toml", "twin"),
+                         ("attitude_hold.toml", "twin"), ("formation_wind.toml", "twin"),
+                         ("rate_tracking.toml", "twin")):
+    m = load_mission(mission, ["sim.duration_s=1.5", f"sim.backend={backend}"])
+    sim, _ = assemble(m, None, log_stream=io.StringIO())
+    out = sim.run()
+    assert not out.traceback, out.traceback
+    before, after = seen["after warm-up"], overloads()
+    new = sorted(name for k, (name, count) in after.items() if count > before.get(k, ("", 0))[1])
+    print(mission, backend, "NEW:" + ",".join(new))
+"""
+
+
+def test_no_kernel_compiles_or_loads_inside_the_loop():
+    """Every kernel a tick calls is compiled (or loaded) by the warm-up: none in the run's wall time."""
+    if not _jit.ENABLED:
+        pytest.skip("numba kernels not in use (UAV_JSBSIM_JIT=off)")
+    r = _run(NO_KERNEL_IN_THE_LOOP)
+    assert r.returncode == 0, r.stderr[-3000:]
+    lines = [ln for ln in r.stdout.splitlines() if "NEW:" in ln]
+    assert len(lines) == 5, r.stdout
+    for line in lines:
+        assert line.endswith("NEW:"), f"compiled or loaded inside the loop: {line}"

@@ -21,6 +21,7 @@ __all__ = [
     "jsbsim_states_kernel",
     "states_sane",
     "velocity_ned_kernel",
+    "warm_up",
 ]
 
 #: ft -> m (JSBSim's length unit), as :data:`uav_jsbsim.backends.jsbsim_backend.FT_M`
@@ -139,3 +140,11 @@ def arrays_equal(a: np.ndarray, b: np.ndarray) -> bool:
             if not (a[i, j] == b[i, j]):
                 return False
     return True
+
+
+def warm_up(x: np.ndarray) -> None:
+    """Compile (or load) the per-tick check kernels on ``x`` (N, 12) float64 states, read only."""
+    n = x.shape[0]
+    states_sane(x, 1.0, 200.0, 2, 0.0)
+    any_nonzero(np.zeros(n, dtype=np.int64))
+    arrays_equal(x, x)

@@ -458,6 +458,12 @@ class AttitudeDI(Controller):
         rates[singular] = self._rate_cmd[singular]
         return rates, singular
 
+    def warm_up(self, x: np.ndarray, ref: Reference) -> None:
+        """Compile (or load) the inner loop's tick, on copies (a rate reference of the present rates)."""
+        x = self.inner._members(x)
+        rates = np.ascontiguousarray(x[:, RATES])[:, None, :]
+        self.inner.warm_up(x, Reference(airspeed_m_s=ref.airspeed_m_s, rates_rad_s=rates))
+
     def step(self, t_s: float, x: np.ndarray, ref: Reference) -> tuple[np.ndarray, StepInfo]:
         x = self.inner._members(x)
         if ref.attitude_rad is None:

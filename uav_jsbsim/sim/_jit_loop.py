@@ -12,7 +12,7 @@ import numpy as np
 
 from .._jit import kernel
 
-__all__ = ["count_equal", "tick_stats_kernel", "tick_stats_rows_kernel"]
+__all__ = ["count_equal", "tick_stats_kernel", "tick_stats_rows_kernel", "warm_up"]
 
 
 @kernel
@@ -89,3 +89,12 @@ def count_equal(a: np.ndarray, value: int) -> int:
         if a[i] == value:
             c += 1
     return c
+
+
+def warm_up(n_members: int, n_bins: int) -> None:
+    """Compile (or load) the bookkeeping kernels on scratch arrays of N members (nothing is counted)."""
+    status = np.zeros((1, n_members), dtype=np.int64)
+    counts, hist = np.zeros(4, dtype=np.int64), np.zeros(n_bins + 1, dtype=np.int64)
+    bins = np.linspace(0.0, 1.0, n_bins)
+    tick_stats_rows_kernel(status, status, np.zeros((1, n_members)), counts, hist, bins, np.zeros(4), -1, 2)
+    count_equal(status[0], 2)

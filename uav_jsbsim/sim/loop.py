@@ -30,10 +30,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from uav_jsbsim import _jit
+from uav_jsbsim import _jit, _jit_state
 from uav_jsbsim.backends.base import Backend
 from uav_jsbsim.control.base import STATUS_FALLBACK, STATUS_NONE, Controller, StepInfo
-from uav_jsbsim.sim import _jit_csv
+from uav_jsbsim.sim import _jit_csv, _jit_loop
 from uav_jsbsim.sim._jit_loop import count_equal, tick_stats_rows_kernel
 from uav_jsbsim.sim.logger import CsvLogger, LogSchema
 from uav_jsbsim.sim.references import ReferenceSource
@@ -420,6 +420,10 @@ class Simulation:
         if backend_warm is not None:
             backend_warm()
         _jit_csv.warm_up()  # the log's row formatter
+        _jit_state.warm_up(x)  # the exit checks
+        if self.windy:
+            velocity_ned_m_s(x)  # the log's ground speed and course
+        _jit_loop.warm_up(x.shape[0], len(_SOLVE_BINS_S))  # TickStats
         return time.perf_counter() - t0
 
     # -- the loop -------------------------------------------------------------------
