@@ -394,8 +394,14 @@ class Simulation:
             rows[:, c + 4] = np.arctan2(v_ground[:, 1], v_ground[:, 0])
         if sc.has("guidance"):
             diag = self.references.diagnostics
-            for j, key in enumerate(sc.groups["guidance"]):
-                rows[:, sc.slice("guidance").start + j] = diag.get(key, np.nan)
+            keys = sc.groups["guidance"]
+            cols = sc.slice("guidance")
+            missing = np.full(n, np.nan)
+            try:  # one assignment of the (columns, N) stack: some forty column writes cost more
+                rows[:, cols] = np.array([diag.get(key, missing) for key in keys], dtype=float).T
+            except ValueError:  # a value that is not an (N,) array: column by column, broadcast
+                for j, key in enumerate(keys):
+                    rows[:, cols.start + j] = diag.get(key, np.nan)
         if sc.has("mpc"):
             c = sc.slice("mpc").start
             rows[:, c] = info.iterations
