@@ -368,6 +368,7 @@ def test_twin_wrap_pi_kernel_is_wrap_pi():
     np.testing.assert_array_equal(np.signbit(got[finite]), np.signbit(ref[finite]))
 
 
+@pytest.mark.skipif(not _jit.ENABLED, reason="numba kernels not in use (UAV_JSBSIM_JIT=off)")
 @pytest.mark.parametrize("n", NS)
 @pytest.mark.parametrize("delay", [0, 1])
 def test_twin_ab2_step_compiled_equals_numpy(n, delay):
