@@ -347,6 +347,12 @@ def test_lazy_diagnostics_is_a_read_only_dict_built_once():
         d["c"]
     assert len(calls) == 1  # built once
     assert d == {"a": d["a"], "b": d["b"]}
+    import copy
+    import pickle
+
+    for twin in (pickle.loads(pickle.dumps(d)), copy.deepcopy(d)):
+        assert type(twin) is dict and twin.keys() == d.keys()
+        np.testing.assert_array_equal(twin["a"], d["a"])
 
 
 def test_guidance_step_diagnostics_hold_the_values_of_their_tick():

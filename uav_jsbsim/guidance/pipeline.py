@@ -345,6 +345,9 @@ class LazyDiagnostics(Mapping[str, np.ndarray]):
     def __repr__(self) -> str:
         return f"LazyDiagnostics({self._dict()!r})"
 
+    def __reduce__(self):  # pickled (and deep-copied) as the plain dict it stands for
+        return (dict, (self._dict(),))
+
 
 @dataclass
 class FormationOutput:
