@@ -455,6 +455,7 @@ def warm_up(self, x):
 L.Simulation._warm_up = warm_up
 for mission, backend in (("formation_obstacle.toml", "jsbsim"), ("formation_obstacle.toml", "twin"),
                          ("attitude_hold.toml", "twin"), ("formation_wind.toml", "twin"),
+                         ("formation_wind.toml", "jsbsim"),
                          ("rate_tracking.toml", "twin")):
     m = load_mission(mission, ["sim.duration_s=1.5", f"sim.backend={backend}"])
     sim, _ = assemble(m, None, log_stream=io.StringIO())
@@ -473,6 +474,6 @@ def test_no_kernel_compiles_or_loads_inside_the_loop():
     r = _run(NO_KERNEL_IN_THE_LOOP)
     assert r.returncode == 0, r.stderr[-3000:]
     lines = [ln for ln in r.stdout.splitlines() if "NEW:" in ln]
-    assert len(lines) == 5, r.stdout
+    assert len(lines) == 6, r.stdout
     for line in lines:
         assert line.endswith("NEW:"), f"compiled or loaded inside the loop: {line}"

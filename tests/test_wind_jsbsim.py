@@ -200,3 +200,38 @@ def test_crosscheck_mission_errors_are_one_line(tmp_path, capsys):
     assert main(["crosscheck", "--mission", str(bad), "--out", str(tmp_path / "o")]) == 2
     err = capsys.readouterr().err
     assert "wind.turbulence.severity = 'awful' is not allowed" in err and len(err.strip().splitlines()) == 1
+
+
+def test_compiled_step_in_air_equals_the_python_step(trimmed, monkeypatch):
+    """Shear, a gust and turbulence: the kernels' windy step gives the Python step's bits."""
+    from uav_jsbsim import _jit
+
+    if not _jit.ENABLED:
+        pytest.skip("numba kernels not in use (UAV_JSBSIM_JIT=off)")
+    x0, u0 = trimmed
+    wind = WindSection(
+        speed_m_s=6.0, from_deg=30.0, shear=ShearSpec(reference_height_m=10.0, exponent=0.2),
+        gusts=(GustSpec(start_s=0.1, rise_s=0.2, hold_s=0.1, decay_s=0.2, speed_m_s=4.0, from_deg=90.0),),
+        turbulence=TurbulenceSection(model="tustin", severity="moderate"),
+    )  # fmt: skip
+    xs0 = np.tile(x0, (2, 1))
+    xs0[1, 1] += 60.0
+    xs0[1, 2] -= 30.0
+    cfg = air_config(wind, 7, 2, ground_altitude_m=950.0)
+    fast, ref = JSBSimBackend(2, DT, earth=EARTH, air=cfg), JSBSimBackend(2, DT, earth=EARTH, air=cfg)
+    u = np.tile(u0, (2, 1))
+    fast.reset(xs0, u)
+    ref.reset(xs0, u)
+    w0, gust_seen = fast.wind_ned_m_s, 0.0
+    for k in range(160):  # past the gust's end (0.6 s)
+        uk = u + 0.01 * np.sin(0.05 * k)
+        xf = fast.step(uk).copy()
+        with monkeypatch.context() as m:
+            m.setattr(_jit, "ENABLED", False)
+            xr = ref.step(uk).copy()
+        np.testing.assert_array_equal(xf, xr)
+        np.testing.assert_array_equal(fast.wind_ned_m_s, ref.wind_ned_m_s)
+        np.testing.assert_array_equal(fast.turbulence_pqr_rad_s, ref.turbulence_pqr_rad_s)
+        gust_seen = max(gust_seen, float(np.abs(fast.wind_ned_m_s - w0).max()))
+    assert gust_seen > 2.0  # the 4 m/s gust blew
+    assert np.abs(fast.turbulence_pqr_rad_s).max() > 0  # the turbulence moved

@@ -18,6 +18,7 @@ __all__ = [
     "arrays_equal",
     "column_below",
     "finite_with_airspeed_in",
+    "jsbsim_states_air_kernel",
     "jsbsim_states_kernel",
     "states_sane",
     "velocity_ned_kernel",
@@ -68,6 +69,39 @@ def finite_with_airspeed_in(x: np.ndarray, lo: float, hi: float) -> bool:
         if not (vt > lo and vt <= hi):
             return False
     return True
+
+
+@kernel
+def jsbsim_states_air_kernel(
+    values: np.ndarray,
+    origin_ecef_m: np.ndarray,
+    r_ecef2ned: np.ndarray,
+    x: np.ndarray,
+    wind_ned_m_s: np.ndarray,
+    pqr_turb_rad_s: np.ndarray,
+) -> None:
+    """:func:`jsbsim_states_kernel` in moving air: per member 12 state values, then the total wind
+    NED (ft/s) and the turbulence rates (rad/s) JSBSim applied, into ``x``, ``wind_ned_m_s`` (m/s)
+    and ``pqr_turb_rad_s`` (``JSBSimBackend._row`` and ``_read_air``, operation for operation)."""
+    pi = math.pi
+    two_pi = 2.0 * math.pi
+    o0, o1, o2 = origin_ecef_m[0], origin_ecef_m[1], origin_ecef_m[2]
+    for i in range(x.shape[0]):
+        b = 18 * i
+        dx = values[b + 9] * _FT_M - o0
+        dy = values[b + 10] * _FT_M - o1
+        dz = values[b + 11] * _FT_M - o2
+        x[i, 0] = r_ecef2ned[0] * dx + r_ecef2ned[1] * dy + r_ecef2ned[2] * dz
+        x[i, 1] = r_ecef2ned[3] * dx + r_ecef2ned[4] * dy + r_ecef2ned[5] * dz
+        x[i, 2] = r_ecef2ned[6] * dx + r_ecef2ned[7] * dy + r_ecef2ned[8] * dz
+        x[i, 3] = values[b] * _FT_M
+        for j in range(1, 9):
+            x[i, 3 + j] = values[b + j]
+        if x[i, 8] > pi:  # JSBSim reports psi in [0, 2 pi)
+            x[i, 8] -= two_pi
+        for c in range(3):
+            wind_ned_m_s[i, c] = values[b + 12 + c] * _FT_M
+            pqr_turb_rad_s[i, c] = values[b + 15 + c]
 
 
 @kernel

@@ -34,7 +34,7 @@ from typing import Literal
 import numpy as np
 
 from uav_jsbsim import _jit
-from uav_jsbsim._jit_state import JSBSIM_VALUES_PER_MEMBER, jsbsim_states_kernel
+from uav_jsbsim._jit_state import JSBSIM_VALUES_PER_MEMBER, jsbsim_states_air_kernel, jsbsim_states_kernel
 from uav_jsbsim.backends.base import Backend
 from uav_jsbsim.errors import UserError
 from uav_jsbsim.geodesy import WGS84_A_M, WGS84_B_M, Ellipsoid, MissionFrame
@@ -523,6 +523,8 @@ class JSBSimBackend(Backend):
                 self._runs, self._cmd_setters, self._state_getters, self._ecef_getters, strict=True
             )
         ]
+        #: in moving air: the 6 getters of the air each member felt, after its 12 state getters
+        self._air_getters = [tuple(n.get_double_value for n in nodes) for nodes in self._air_nodes]
 
     def _schedule_gusts(self) -> dict[int, object]:
         """Step number j (the step ending at t_j = j dt) at whose start each gust is triggered."""
@@ -662,6 +664,8 @@ class JSBSimBackend(Backend):
     def step(self, u: np.ndarray) -> np.ndarray:
         if self.air is None:
             return self._step_still_air(np.asarray(u, dtype=float).tolist())
+        if _jit.ENABLED:
+            return self._step_in_air(np.asarray(u, dtype=float).tolist())
         rows = []
         air = self.air is not None
         members = zip(self._runs, self._cmd_setters, np.asarray(u, dtype=float).tolist(), strict=True)
@@ -679,6 +683,37 @@ class JSBSimBackend(Backend):
         self._x[:] = rows
         self._steps += 1
         self._air_dirty = self.air is not None
+        return self._x
+
+    def _step_in_air(self, ul: list[list[float]]) -> np.ndarray:
+        """:meth:`step` in moving air with the kernels: as the still-air step, with the air read too.
+
+        The shear and a gust due on this step are written before each member's ``run()`` as
+        :meth:`_air_before_step` does (skipped when there is neither); the 12 state values and the
+        6 of the air each member felt go into one flat list that one compiled call converts.
+        """
+        busy = self.air.wind.shear is not None or (self._steps + 1) in self._gust_steps
+        values: list[float] = []
+        add = values.extend
+        members = zip(self._plan, self._air_getters, ul, strict=True)
+        for i, (plan, air, (c0, c1, c2, c3)) in enumerate(members):
+            run, s0, s1, s2, s3, vt, alpha, beta, phi, theta, psi, p, q, r, ex, ey, ez = plan
+            s0(c0)
+            s1(c1)
+            s2(c2)
+            s3(c3)
+            if busy:
+                self._air_before_step(i)  # reads this member's height before the step
+            run()
+            wn, we, wd, pt, qt, rt = air
+            add((vt(), alpha(), beta(), phi(), theta(), psi(), p(), q(), r(), ex(), ey(), ez()))
+            add((wn(), we(), wd(), pt(), qt(), rt()))
+        raw = np.fromiter(values, float, (JSBSIM_VALUES_PER_MEMBER + 6) * self.n_members)
+        jsbsim_states_air_kernel(
+            raw, self._origin_ecef_arr, self._r_ecef2ned_arr, self._x, self._wind, self._pqr_turb
+        )
+        self._steps += 1
+        self._air_dirty = True
         return self._x
 
     def _step_still_air(self, ul: list[list[float]]) -> np.ndarray:
@@ -738,11 +773,14 @@ class JSBSimBackend(Backend):
         return self._x
 
     def warm_up(self) -> None:
-        """Compile (or load) the still-air step's conversion kernel, on a scratch array."""
+        """Compile (or load) the step's conversion kernel (still or moving air), on scratch arrays."""
         if _jit.ENABLED:
             n = self.n_members
-            values, scratch = np.zeros(JSBSIM_VALUES_PER_MEMBER * n), np.empty((n, N_STATE))
+            values, scratch = np.zeros((JSBSIM_VALUES_PER_MEMBER + 6) * n), np.empty((n, N_STATE))
             jsbsim_states_kernel(values, self._origin_ecef_arr, self._r_ecef2ned_arr, scratch)
+            if self.air is not None:
+                w, t = np.empty((n, 3)), np.empty((n, 3))
+                jsbsim_states_air_kernel(values, self._origin_ecef_arr, self._r_ecef2ned_arr, scratch, w, t)
 
     @property
     def wind_ned_m_s(self) -> np.ndarray:

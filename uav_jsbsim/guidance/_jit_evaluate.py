@@ -39,7 +39,7 @@ DEPENDENCIES = (_jit_state, jf, jl, _jit_preview, _jit_slots, jw)
 
 #: digest of the kernels' modules this one compiles in (numba's cache only watches this file: a change
 #: there must change this constant, which tests/test_jit_evaluate.py checks, so that the cache is rebuilt)
-DEPENDENCY_SHA256 = "696187a2f9682ad9"
+DEPENDENCY_SHA256 = "591b8c6f8407d2a9"
 
 _EMPTY_1 = np.empty(0)  # "absent" arguments (numba freezes global arrays: used outside kernels only)
 _EMPTY_3 = np.empty((0, 3))

@@ -45,7 +45,7 @@ _TWO_PI = 2.0 * math.pi
 #: the modules whose kernels these compile in, and their digest (numba's cache watches only this file:
 #: a change there must change the digest, which tests/test_jit_evaluate.py checks)
 DEPENDENCIES = (_jit_state,)
-DEPENDENCY_SHA256 = "72179d57acf360c7"
+DEPENDENCY_SHA256 = "2f395196b35a0777"
 
 _EMPTY_1 = np.empty(0)
 _EMPTY_3 = np.empty((0, 3))

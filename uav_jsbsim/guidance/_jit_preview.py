@@ -21,7 +21,7 @@ __all__ = ["DEPENDENCIES", "DEPENDENCY_SHA256", "kinematic_step_kernel", "previe
 #: the modules whose kernels these compile in, and their digest (numba's cache watches only this file:
 #: a change there must change the digest, which tests/test_jit_evaluate.py checks)
 DEPENDENCIES = (_jit_state,)
-DEPENDENCY_SHA256 = "72179d57acf360c7"
+DEPENDENCY_SHA256 = "2f395196b35a0777"
 
 
 @kernel
