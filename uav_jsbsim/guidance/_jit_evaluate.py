@@ -270,13 +270,25 @@ class CompiledEvaluation:
 def _put_back(
     index, reached, miss, closest, leg_start, last_dir, s_index, s_reached, s_miss, s_closest, s_leg, s_dir
 ):
-    """WaypointManager.restore on the working copies."""
-    index[:] = s_index
-    reached[:] = s_reached
-    miss[:] = s_miss
-    closest[:] = s_closest
-    leg_start[:] = s_leg
-    last_dir[:] = s_dir
+    """WaypointManager.restore on the working copies.
+
+    Element loops, not ``a[:] = b``: numba compiles a broadcasting assignment with its shape-error
+    message (string formatting), seconds of the first run's compile for six copies.
+    """
+    for i in range(index.shape[0]):
+        index[i] = s_index[i]
+        _copy_row(reached, s_reached, i)
+        _copy_row(miss, s_miss, i)
+        _copy_row(closest, s_closest, i)
+        _copy_row(leg_start, s_leg, i)
+        _copy_row(last_dir, s_dir, i)
+
+
+@kernel
+def _copy_row(dst: np.ndarray, src: np.ndarray, i: int) -> None:
+    """``dst[i] = src[i]`` of two arrays of the same shape, as an element loop."""
+    for c in range(dst.shape[1]):
+        dst[i, c] = src[i, c]
 
 
 @kernel
@@ -339,6 +351,8 @@ def _preview_kernel(
     last_t = last_t_in
     has_t = has_last_t
     still = np.empty((0, 3))
+    # A run-time False: a literal False would compile _evaluate_kernel a second time, for Literal[bool].
+    no_diagnostics = n < 0
     t_end = t_s + n_steps * ts_s
     times = [t_s]
     samples = [rates0.copy()]
@@ -412,7 +426,7 @@ def _preview_kernel(
             t_n, x_n, pos_n, prev, t_prev, wps, counts, index, reached, miss, closest, leg_start, last_dir,
             wp_radius_m, wp_rule, wp_lookahead_m, lookahead_on, slots, has_slots, leader, follower, root,
             exempt, depth_order, frame, slot_lookahead_m, altitude_on, dt_alt, integral, kp_alt, ki_alt,
-            max_climb, still, airspeed, los_prm, False, centres, radius, fpar, ipar,
+            max_climb, still, airspeed, los_prm, no_diagnostics, centres, radius, fpar, ipar,
         )  # fmt: skip
         prev, t_prev = pos_n, t_n
         integral = out[1]
@@ -429,14 +443,19 @@ def _preview_kernel(
     samples_a = np.empty((n_samples, n, 3))
     for j in range(n_samples):
         times_a[j] = times[j]
-        samples_a[j] = samples[j]
+        sample = samples[j]
+        for i in range(n):
+            for c in range(3):
+                samples_a[j, i, c] = sample[i, c]
     tau = np.empty(n_steps + 1)
     for j in range(n_steps + 1):
         tau[j] = t_s + j * ts_s
     out_rates = np.empty((n, n_steps + 1, 3))
     if n_samples == 1:
         for j in range(n_steps + 1):
-            out_rates[:, j, :] = samples_a[0]
+            for i in range(n):
+                for c in range(3):
+                    out_rates[i, j, c] = samples_a[0, i, c]
         return out_rates
     preview_interpolate_kernel(times_a, samples_a, tau, out_rates)
     return out_rates
