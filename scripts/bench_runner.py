@@ -21,7 +21,7 @@ Times are this process's CPU time (``time.process_time``): on a shared machine
 the wall clock also counts the time spent waiting for a core.
 
 Columns (medians over ``--reps`` repetitions; every repetition flies every F
-on both backends, each F preceded by its baseline, so the runs are
+on both backends, each run between two measurements of its baseline, so the runs are
 interleaved):
 
 ``cpu/sim``
@@ -35,7 +35,11 @@ interleaved):
     (N bare ``FGFDMExec``, configured as the backend does, four command writes
     and ``run()`` per member, no read-back; see ``bench_stepping.py``).
 ``x raw``
-    us/mstep divided by raw us: the closed-loop overhead factor. For the JSBSim
+    the closed-loop overhead factor: each repetition's us/mstep divided by the
+    raw stepping measured just before and just after that run (their mean; the
+    median over the repetitions is shown, ``x raw range`` the lowest and the
+    highest). Pairing each run with its own baseline cancels most of a slow spell
+    of the shared machine, which a ratio of two medians would not. For the JSBSim
     backend it is the cost of guidance + DI-MPC + logging + state I/O on top of
     the physics (1.0 would be free); ``raw share`` is its inverse, the fraction
     of the loop spent in JSBSim proper. For the twin it compares the whole
@@ -174,12 +178,20 @@ def measure(followers, duration_s: float, reps: int) -> list[dict]:
     setup = {(nf, b): [] for nf in followers for b in BACKENDS}
     steps: dict[tuple[int, str], int] = {}
     status = {(nf, b): set() for nf in followers for b in BACKENDS}
+    # x raw of one repetition: its closed loop over the mean of the raw stepping measured just before
+    # and just after it (the machine's slow spells last seconds: a paired ratio cancels most of them)
+    paired: dict[tuple[int, str], list[float]] = {(nf, b): [] for nf in followers for b in BACKENDS}
     for _ in range(reps):
         for nf, (raw, x0, u0, missions) in setups.items():
-            raw_s[nf].append(raw_per_member_step(raw, x0, u0, RAW_STEPS))
+            before = raw_per_member_step(raw, x0, u0, RAW_STEPS)
             for b in BACKENDS:
                 cpu, set_up, k, st = fly(missions[b])
-                loop[nf, b].append(cpu / (k * (nf + 1)))
+                after = raw_per_member_step(raw, x0, u0, RAW_STEPS)
+                per_step = cpu / (k * (nf + 1))
+                loop[nf, b].append(per_step)
+                paired[nf, b].append(per_step / (0.5 * (before + after)))
+                raw_s[nf].extend((before, after))
+                before = after
                 setup[nf, b].append(set_up)
                 steps[nf, b] = k
                 status[nf, b].add(st)
@@ -189,6 +201,7 @@ def measure(followers, duration_s: float, reps: int) -> list[dict]:
         raw_med = statistics.median(raw_s[nf])
         for b in BACKENDS:
             per = statistics.median(loop[nf, b])
+            ratios = paired[nf, b]
             rows.append(
                 {
                     "followers": nf,
@@ -199,7 +212,8 @@ def measure(followers, duration_s: float, reps: int) -> list[dict]:
                     "per_member_step_s": per,
                     "cpu_per_sim_s": per * n / DT_S,
                     "raw_s": raw_med,
-                    "ratio": per / raw_med,
+                    "ratio": statistics.median(ratios),
+                    "ratio_range": (min(ratios), max(ratios)),
                     "setup_s": statistics.median(setup[nf, b]),
                     "spread": (max(loop[nf, b]) - min(loop[nf, b])) / per,
                     "raw_spread": (max(raw_s[nf]) - min(raw_s[nf])) / raw_med,
@@ -238,19 +252,25 @@ def measure_formation(duration_s: float, reps: int) -> dict:
     fly(formation_mission(0.1))  # loads (or compiles) the kernels: a one-time cost per process
     load_s = CLOCK() - t0
     loops: dict[bool, list[float]] = {p: [] for p in paths}
+    paired: dict[bool, list[float]] = {p: [] for p in paths}  # each run over its own baseline (measure())
     raws, status = [], set()
     for _ in range(reps):
-        raws.append(raw_per_member_step(raw, x0, u0, RAW_STEPS) * n)
+        before = raw_per_member_step(raw, x0, u0, RAW_STEPS) * n
         for p in paths:
             with kernels(p):
                 cpu, _, k, st = fly(mission)
+            after = raw_per_member_step(raw, x0, u0, RAW_STEPS) * n
             loops[p].append(cpu / k)
+            paired[p].append(cpu / k / (0.5 * (before + after)))
+            raws.extend((before, after))
+            before = after
             status.add(st)
     raw_tick = statistics.median(raws)
     out = {"n": n, "raw_tick_s": raw_tick, "status": ",".join(sorted(status)), "load_s": load_s, "paths": {}}
     for p, ls in loops.items():
         tick = statistics.median(ls)
-        out["paths"][p] = {"tick_s": tick, "ratio": tick / raw_tick, "rtf": DT_S / tick,
+        out["paths"][p] = {"tick_s": tick, "ratio": statistics.median(paired[p]), "rtf": DT_S / tick,
+                           "ratio_range": (min(paired[p]), max(paired[p])),
                            "spread": (max(ls) - min(ls)) / tick}  # fmt: skip
     return out
 
@@ -265,7 +285,8 @@ def print_formation(r: dict, duration_s: float, reps: int) -> None:
         label = "compiled kernels" if p else "numpy code      "
         print(
             f"  {label}: closed loop {q['tick_s'] * 1e6:7.1f} us per tick = {q['rtf']:6.1f}x real time, "
-            f"{q['ratio']:5.1f}x raw (spread {100 * q['spread']:.0f}%)"
+            f"{q['ratio']:5.2f}x raw ({q['ratio_range'][0]:.2f}-{q['ratio_range'][1]:.2f}, each run over the "
+            f"raw stepping around it; spread {100 * q['spread']:.0f}%)"
         )
     if len(r["paths"]) == 2:
         speedup = r["paths"][False]["tick_s"] / r["paths"][True]["tick_s"]
@@ -285,17 +306,18 @@ def print_table(rows: list[dict], duration_s: float, reps: int) -> None:
     print("x raw = closed-loop us per member-step / raw JSBSim stepping of the same N (same run)\n")
     head = (
         f"{'F':>3} {'N':>3} {'backend':>7} {'cpu/sim':>8} {'us/mstep':>9} {'raw us':>7} {'x raw':>6} "
-        f"{'raw share':>9} {'setup s':>7} {'spread':>6} {'status':>9}"
+        f"{'x raw range':>11} {'raw share':>9} {'setup s':>7} {'spread':>6} {'status':>9}"
     )
     print(head)
     print("-" * len(head))
     for r in rows:
         share = f"{100 / r['ratio']:>8.1f}%" if r["backend"] == "jsbsim" else f"{'-':>9}"
         spread = max(r["spread"], r["raw_spread"])
+        lo, hi = r["ratio_range"]
         print(
             f"{r['followers']:>3} {r['n']:>3} {r['backend']:>7} {r['cpu_per_sim_s']:>8.3f} "
-            f"{r['per_member_step_s'] * 1e6:>9.1f} {r['raw_s'] * 1e6:>7.2f} {r['ratio']:>6.1f} "
-            f"{share} {r['setup_s']:>7.2f} {100 * spread:>5.0f}% {r['status']:>9}"
+            f"{r['per_member_step_s'] * 1e6:>9.1f} {r['raw_s'] * 1e6:>7.2f} {r['ratio']:>6.2f} "
+            f"{lo:>5.2f}-{hi:<5.2f} {share} {r['setup_s']:>7.2f} {100 * spread:>5.0f}% {r['status']:>9}"
         )
     ns = sorted({r["n"] for r in rows})
     if len(ns) >= 2:
