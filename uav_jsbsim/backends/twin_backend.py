@@ -8,7 +8,7 @@ import numpy as np
 
 from uav_jsbsim import _jit
 from uav_jsbsim.angles import wrap_pi
-from uav_jsbsim.backends._jit_twin_backend import twin_ab2_step
+from uav_jsbsim.backends._jit_twin_backend import twin_ab2_air_step, twin_ab2_step, twin_air_shift_wrap
 from uav_jsbsim.backends.base import Backend
 from uav_jsbsim.errors import UserError
 from uav_jsbsim.model import _jit_twin
@@ -91,15 +91,18 @@ class TwinBackend(Backend):
         self.air_source: AirSource | None = self._air_source(air)
         self._air: AirSample | None = None
         #: the compiled still-air AB2 step's constants (consts, env, layers), or None (numpy's step)
-        self._jit = self._jit_inputs()
+        self._jit = self._jit_inputs(moving=False)
+        #: the same for the compiled AB2 step in moving air (the air source is sampled in numpy)
+        self._jit_air = self._jit_inputs(moving=True)
 
-    def _jit_inputs(self) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
+    def _jit_inputs(self, moving: bool) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
         """What the compiled step needs, when it computes exactly what :meth:`step` does.
 
-        Still air, Adams-Bashforth 2, the stock environment and parameters that fit N (see
-        :mod:`uav_jsbsim.model._jit_twin`); anything else steps with numpy.
+        Adams-Bashforth 2 in still air (``moving=False``) or with an air source (``moving=True``),
+        the stock environment and parameters that fit N (see :mod:`uav_jsbsim.model._jit_twin`);
+        anything else steps with numpy.
         """
-        if not (_jit.ENABLED and self.integrator == "ab2" and self.air_source is None):
+        if not (_jit.ENABLED and self.integrator == "ab2" and (self.air_source is not None) == moving):
             return None
         if not _jit_twin.supports(self.env):
             return None
@@ -135,6 +138,12 @@ class TwinBackend(Backend):
     def step(self, u: np.ndarray) -> np.ndarray:
         if self._jit is not None:
             return self._step_jit(u)
+        if self._jit_air is not None and self._air is not None:
+            return self._step_jit_air(u)
+        return self._step_numpy(u)
+
+    def _step_numpy(self, u: np.ndarray) -> np.ndarray:
+        """:meth:`step` with numpy: every integrator, still or moving air (the reference)."""
         u = clip_command(as_members(u, N_CMD), self.params)
         if self.input_delay_steps == 0:
             self._u_active = u
@@ -167,25 +176,37 @@ class TwinBackend(Backend):
 
     def warm_up(self) -> None:
         """Compile (or load) the compiled step on copies: the backend's state is untouched."""
-        if self._jit is None:
+        jit = self._jit if self._jit is not None else self._jit_air
+        if jit is None:
             return
         n = self.n_members
         x = np.zeros((n, N_STATE))
         x[:, 3] = 20.0  # any finite state
         u = np.zeros((n, N_CMD))
-        consts, env, layers = self._jit
+        consts, env, layers = jit
         out = np.empty((n, N_STATE)), np.empty((n, N_STATE)), np.empty((n, N_CMD))
-        twin_ab2_step(x, u, u, False, x, True, consts, env, layers, self.dt_s, *out)
+        if self._jit is not None:
+            twin_ab2_step(x, u, u, False, x, True, consts, env, layers, self.dt_s, *out)
+            return
+        air = np.zeros((n, 3))
+        twin_ab2_air_step(x, u, u, False, x, True, consts, env, layers, self.dt_s, air, air, False, air, *out)
+        twin_air_shift_wrap(out[0], air + 1.0, air)
 
-    def _step_jit(self, u: np.ndarray) -> np.ndarray:
-        """:meth:`step` in still air with AB2, in one compiled call (the same bits)."""
+    def _jit_command(self, u: np.ndarray) -> np.ndarray:
+        """The command as the compiled steps take it: (N, 4) float64, C order (and ``_u_active`` so)."""
         u = as_members(u, N_CMD)
         n = self.n_members
         if u.shape[0] != n or u.dtype != np.float64 or not u.flags.c_contiguous:
             u = np.ascontiguousarray(np.broadcast_to(u, (n, N_CMD)), dtype=np.float64)
-        consts, env, layers = self._jit
         if self._u_active.shape != (n, N_CMD):  # a (1, 4) start command for every member
             self._u_active = np.ascontiguousarray(np.broadcast_to(self._u_active, (n, N_CMD)))
+        return u
+
+    def _step_jit(self, u: np.ndarray) -> np.ndarray:
+        """:meth:`step` in still air with AB2, in one compiled call (the same bits)."""
+        u = self._jit_command(u)
+        n = self.n_members
+        consts, env, layers = self._jit
         first = self._f_prev is None
         x_new, f, u_clipped = np.empty((n, N_STATE)), np.empty((n, N_STATE)), np.empty((n, N_CMD))
         twin_ab2_step(
@@ -194,6 +215,44 @@ class TwinBackend(Backend):
         )  # fmt: skip
         self._f_prev = f
         self._steps += 1
+        self._x = x_new
+        self._u_active = u_clipped
+        return x_new
+
+    def _step_jit_air(self, u: np.ndarray) -> np.ndarray:
+        """:meth:`step` in moving air with AB2: two compiled calls around the air source's sample.
+
+        The derivatives with the held air and the AB2 update in one call, then the air sampled
+        at the new state (in numpy: the source draws its random numbers), then the wind's
+        change applied and psi wrapped in the second; the same bits as :meth:`_step_numpy`.
+        """
+        n = self.n_members
+        air = self._air
+        wind, pqr = _air_rows(air.wind_ned_m_s, n), _air_rows(air.turbulence_pqr_rad_s, n)
+        rate = None if air.wind_rate_ned_m_s2 is None else _air_rows(air.wind_rate_ned_m_s2, n)
+        if wind is None or pqr is None or (rate is None and air.wind_rate_ned_m_s2 is not None):
+            return self._step_numpy(u)  # air arrays of another shape: numpy broadcasts them
+        u = self._jit_command(u)
+        consts, env, layers = self._jit_air
+        first = self._f_prev is None
+        x_new, f, u_clipped = np.empty((n, N_STATE)), np.empty((n, N_STATE)), np.empty((n, N_CMD))
+        twin_ab2_air_step(
+            self._x, self._u_active, u, self.input_delay_steps == 0, f if first else self._f_prev, first,
+            consts, env, layers, self.dt_s, wind, pqr, rate is not None, wind if rate is None else rate,
+            x_new, f, u_clipped,
+        )  # fmt: skip
+        self._f_prev = f
+        self._steps += 1
+        new = self.air_source.sample(self._steps, self._steps * self.dt_s, x_new)
+        wind_new = _air_rows(new.wind_ned_m_s, n)
+        if wind_new is not None:
+            twin_air_shift_wrap(x_new, wind_new, wind)
+        else:  # the numpy code's broadcasting
+            delta = new.wind_ned_m_s - air.wind_ned_m_s
+            if delta.any():
+                x_new = shift_air_velocity(x_new, delta)
+            x_new[:, PSI] = wrap_pi(x_new[:, PSI])
+        self._air = new
         self._x = x_new
         self._u_active = u_clipped
         return x_new
@@ -218,3 +277,13 @@ class TwinBackend(Backend):
     @property
     def time_s(self) -> float:
         return self._steps * self.dt_s
+
+
+def _air_rows(a: np.ndarray, n: int) -> np.ndarray | None:
+    """``a`` as the compiled step takes air values: (n, 3) float64 in C order; None if not (n, 3)."""
+    if type(a) is np.ndarray and a.dtype == np.float64 and a.flags.c_contiguous and a.shape == (n, 3):
+        return a
+    a = np.asarray(a)
+    if a.shape != (n, 3) or not (np.issubdtype(a.dtype, np.floating) or np.issubdtype(a.dtype, np.integer)):
+        return None
+    return np.ascontiguousarray(a, dtype=np.float64)

@@ -62,7 +62,7 @@ __all__ = [
 #: kernels here compile in. numba's on-disk cache checks only the file a kernel is defined in, so an
 #: edit of ``_jit_twin.py`` alone would leave stale kernels cached: change this line with it (which
 #: invalidates them; ``tests/test_jit_control.py`` fails until it matches).
-TWIN_SOURCE_SHA256 = "391bf7fb6a970d41"
+TWIN_SOURCE_SHA256 = "bbaa831850068a8b"
 
 #: Tick kernel return codes: everything computed
 DONE = 0

@@ -35,10 +35,12 @@ __all__ = [
     "basis_rows",
     "constants_rows",
     "density",
+    "derivatives_air_row",
     "derivatives_row",
     "derivatives_rows",
     "environment_row",
     "layer_table",
+    "shift_air_row",
     "supports",
 ]
 
@@ -205,6 +207,47 @@ def derivatives_row(
     k: np.ndarray, x: np.ndarray, u: np.ndarray, env: np.ndarray, layers: np.ndarray, out: np.ndarray
 ) -> None:
     """``twin.derivatives`` of one member in still air into ``out`` (12,); ``u`` is clipped here."""
+    # (x stands in for the air arrays, which still air never reads)
+    _derivatives_core(k, x, u, env, layers, False, x, x, False, x, out)
+
+
+@kernel
+def derivatives_air_row(
+    k: np.ndarray,
+    x: np.ndarray,
+    u: np.ndarray,
+    env: np.ndarray,
+    layers: np.ndarray,
+    wind: np.ndarray,
+    pqr: np.ndarray,
+    has_rate: bool,
+    wind_rate: np.ndarray,
+    out: np.ndarray,
+) -> None:
+    """``twin.derivatives`` of one member in moving air into ``out`` (12,); ``u`` is clipped here.
+
+    ``wind`` (3,): the air's velocity over ground, NED, m/s; ``pqr`` (3,): its angular rates,
+    body axes, rad/s (the damping sees the body rates minus these); ``wind_rate`` (3,): dW/dt,
+    NED, m/s^2, read only with ``has_rate`` (``AirSample.wind_rate_ned_m_s2`` not None).
+    """
+    _derivatives_core(k, x, u, env, layers, True, wind, pqr, has_rate, wind_rate, out)
+
+
+@kernel
+def _derivatives_core(
+    k: np.ndarray,
+    x: np.ndarray,
+    u: np.ndarray,
+    env: np.ndarray,
+    layers: np.ndarray,
+    moving: bool,
+    wind: np.ndarray,
+    pqr: np.ndarray,
+    has_rate: bool,
+    wind_rate: np.ndarray,
+    out: np.ndarray,
+) -> None:
+    """twin._derivatives of one member; ``moving``: with the air (else still air, the air unread)."""
     # clip_floats (NaN kept)
     da = k[U_HI0] if u[0] > k[U_HI0] else k[U_LO0] if u[0] < k[U_LO0] else u[0]
     de = k[U_HI1] if u[1] > k[U_HI1] else k[U_LO1] if u[1] < k[U_LO1] else u[1]
@@ -220,15 +263,19 @@ def derivatives_row(
     sa, sb, sf, st, sp = math.sin(a), math.sin(b), math.sin(x[6]), math.sin(x[7]), math.sin(x[8])
     ca, cb, cf, ct, cp = math.cos(a), math.cos(b), math.cos(x[6]), math.cos(x[7]), math.cos(x[8])
 
-    # twin._aero (with twin._moment_parts)
+    # twin._aero (with twin._moment_parts): the damping sees the rates relative to the air
+    if moving:
+        pa, qa, ra = p - pqr[0], q - pqr[1], r - pqr[2]
+    else:
+        pa, qa, ra = p, q, r
     qbar_s = 0.5 * rho * (vt * vt) * k[S_M2]
     two_vt = 2.0 * vt
     bi2v = k[B_M] / two_vt
     ci2v = k[C_M] / two_vt
     thrust, torque = _propeller(k, vt, dt, rho)
-    roll0 = k[CL0_ROLL] + k[CL_BETA] * b + k[CL_P] * bi2v * p + k[CL_R] * bi2v * r
-    pitch0 = k[CM0] + k[CM_ALPHA] * a + k[CM_Q] * ci2v * q
-    yaw0 = k[CN0] + k[CN_BETA] * b + k[CN_P] * bi2v * p + k[CN_R] * bi2v * r
+    roll0 = k[CL0_ROLL] + k[CL_BETA] * b + k[CL_P] * bi2v * pa + k[CL_R] * bi2v * ra
+    pitch0 = k[CM0] + k[CM_ALPHA] * a + k[CM_Q] * ci2v * qa
+    yaw0 = k[CN0] + k[CN_BETA] * b + k[CN_P] * bi2v * pa + k[CN_R] * bi2v * ra
     ll = qbar_s * k[B_M] * (roll0 + k[CL_DA] * da + k[CL_DR] * dr) - torque
     mm = qbar_s * k[C_M] * (pitch0 + k[CM_DE] * de)
     nn = qbar_s * k[B_M] * (yaw0 + k[CN_DA] * da + k[CN_DR] * dr)
@@ -240,12 +287,12 @@ def derivatives_row(
     cl_lin = k[CL0] + k[CL_ALPHA] * a
     cl_a = (1.0 - sigma) * cl_lin + sigma * 2.0 * _sign(a) * (sa * sa) * ca
     cd_a = k[CD_P] + cl_lin * cl_lin / k[INDUCED_DRAG]
-    cl = cl_a + k[CL_Q] * ci2v * q + k[CL_DE] * de
-    cd = cd_a + k[CD_Q] * ci2v * q + k[CD_DE] * de
+    cl = cl_a + k[CL_Q] * ci2v * qa + k[CL_DE] * de
+    cd = cd_a + k[CD_Q] * ci2v * qa + k[CD_DE] * de
     fx = qbar_s * (sa * cl - ca * cd)
     fz = qbar_s * (-sa * cd - ca * cl)
     fy = qbar_s * (
-        k[CY0] + k[CY_BETA] * b + k[CY_P] * bi2v * p + k[CY_R] * bi2v * r + k[CY_DA] * da + k[CY_DR] * dr
+        k[CY0] + k[CY_BETA] * b + k[CY_P] * bi2v * pa + k[CY_R] * bi2v * ra + k[CY_DA] * da + k[CY_DR] * dr
     )
 
     # twin._derivatives
@@ -262,6 +309,15 @@ def derivatives_row(
     r00, r01, r02 = ct * cp, sf * st * cp - cf * sp, cf * st * cp + sf * sp
     r10, r11, r12 = ct * sp, sf * st * sp + cf * cp, cf * st * sp - sf * cp
     r20, r21, r22 = -st, sf * ct, cf * ct
+    if moving and has_rate:
+        # air accelerating at dW/dt: -dW/dt in wind axes joins gravity's g1, g2, g3
+        an, ae, ad = -wind_rate[0], -wind_rate[1], -wind_rate[2]
+        bx = r00 * an + r10 * ae + r20 * ad
+        by = r01 * an + r11 * ae + r21 * ad
+        bz = r02 * an + r12 * ae + r22 * ad
+        g1 = g1 + (ca_cb * bx + sb * by + sa_cb * bz)
+        g2 = g2 + (cb * by - ca_sb * bx - sa_sb * bz)
+        g3 = g3 + (ca * bz - sa * bx)
     thrust_ca = thrust * ca
     m_vt = m * vt
     qs_rc = q * sf + r * cf
@@ -276,6 +332,37 @@ def derivatives_row(
     out[0] = r00 * u_b + r02 * w_b + r01 * v_b
     out[1] = r10 * u_b + r12 * w_b + r11 * v_b
     out[2] = r20 * u_b + r22 * w_b + r21 * v_b
+    if moving:  # navigation over ground: air-relative velocity plus the wind
+        out[0] += wind[0]
+        out[1] += wind[1]
+        out[2] += wind[2]
+
+
+@kernel
+def shift_air_row(x: np.ndarray, dn: float, de: float, dd: float, out: np.ndarray) -> None:
+    """``twin.shift_air_velocity`` of one member: ``out`` (12,) = ``x`` with V_T, alpha, beta re-derived.
+
+    The wind changed by ``(dn, de, dd)`` (NED, m/s) with the ground velocity kept: the body
+    air velocity loses the change turned into body axes. ``out`` may be ``x`` (the row is
+    read before it is written).
+    """
+    cf, sf, ct, st, cp, sp = (
+        math.cos(x[6]), math.sin(x[6]), math.cos(x[7]), math.sin(x[7]), math.cos(x[8]), math.sin(x[8])
+    )  # fmt: skip
+    # state.dcm_elements(cf, sf, ct, st, cp, sp), row-major
+    r0, r1, r2 = ct * cp, sf * st * cp - cf * sp, cf * st * cp + sf * sp
+    r3, r4, r5 = ct * sp, sf * st * sp + cf * cp, cf * st * sp - sf * cp
+    r6, r7, r8 = -st, sf * ct, cf * ct
+    vt, a, b = x[3], x[4], x[5]
+    ca, sa, cb, sb = math.cos(a), math.sin(a), math.cos(b), math.sin(b)
+    u_b = vt * ca * cb - (r0 * dn + r3 * de + r6 * dd)
+    v_b = vt * sb - (r1 * dn + r4 * de + r7 * dd)
+    w_b = vt * sa * cb - (r2 * dn + r5 * de + r8 * dd)
+    for j in range(12):
+        out[j] = x[j]
+    out[3] = math.sqrt(u_b * u_b + v_b * v_b + w_b * w_b)
+    out[4] = math.atan2(w_b, u_b)
+    out[5] = math.atan2(v_b, math.sqrt(u_b * u_b + w_b * w_b))
 
 
 # --- the same over N members (for tests and for callers with whole arrays) --------------------
