@@ -176,6 +176,9 @@ class TwinBackend(Backend):
 
     def warm_up(self) -> None:
         """Compile (or load) the compiled step on copies: the backend's state is untouched."""
+        air_warm = getattr(self.air_source, "warm_up", None)  # the wind field's sampling kernel
+        if air_warm is not None:
+            air_warm()
         jit = self._jit if self._jit is not None else self._jit_air
         if jit is None:
             return

@@ -39,7 +39,9 @@ from typing import Literal, Protocol
 
 import numpy as np
 
+from uav_jsbsim import _jit
 from uav_jsbsim.errors import UserError
+from uav_jsbsim.model import _jit_air
 
 FT_M = 0.3048
 KT_M_S = 1852.0 / 3600.0
@@ -645,6 +647,12 @@ class DrydenTurbulence:
         self.rtol_airspeed = float(rtol_airspeed)
         self.atol_altitude_m = float(atol_altitude_m)
         self._started = False
+        # for the compiled step: the Fig. 7 row, the p_g gain constant as parameters() computes it
+        b = self.b_m
+        self._k_p = math.sqrt(0.1 * math.pi ** (7.0 / 3.0) * 4.0 ** (-1.0 / 3.0) * b ** (-4.0 / 3.0))
+        self._poe_row = np.ascontiguousarray(_POE_SIGMA_FT_S[self.exceedance_index - 1])
+        #: True while the numpy attributes are views of the compiled step's packed arrays
+        self._packed = False
         self.reset_generators()
 
     def reset_generators(self) -> None:
@@ -652,11 +660,15 @@ class DrydenTurbulence:
         self._noise = np.empty((0, 6, self.n))
         self._i = 0
 
-    def _draw(self) -> np.ndarray:
-        """(6, n) standard normals for this step: u, p, v1, w1, v2, w2."""
+    def _refill(self) -> None:
+        """The next block of noise when this one is used up (both steps draw through here)."""
         if self._i >= self._noise.shape[0]:
             self._noise = np.stack([g.standard_normal((self.block, 6)) for g in self._rngs], axis=2)
             self._i = 0
+
+    def _draw(self) -> np.ndarray:
+        """(6, n) standard normals for this step: u, p, v1, w1, v2, w2."""
+        self._refill()
         out = self._noise[self._i]
         self._i += 1
         return out
@@ -675,6 +687,7 @@ class DrydenTurbulence:
 
     def _coefficients(self, dt_s: float, airspeed_m_s: np.ndarray, altitude_m: np.ndarray) -> None:
         """The discrete filters' coefficients at (dt, V, h), stacked as (2, n) arrays."""
+        self._packed = False
         p = self.parameters(airspeed_m_s, altitude_m)
         h = float(dt_s)
         tau1 = np.stack([p["tau_u"], p["tau_p"]])  # first order: u, p (unit variance)
@@ -727,6 +740,7 @@ class DrydenTurbulence:
         self, airspeed_m_s: np.ndarray, altitude_m: np.ndarray, dt_s: float = 0.005
     ) -> tuple[np.ndarray, np.ndarray]:
         """Restart the generators; start from the stationary distribution; return the first sample."""
+        self._packed = False
         self.reset_generators()
         airspeed_m_s = np.broadcast_to(np.asarray(airspeed_m_s, dtype=float), (self.n,))
         altitude_m = np.broadcast_to(np.asarray(altitude_m, dtype=float), (self.n,))
@@ -752,6 +766,13 @@ class DrydenTurbulence:
         """Advance by ``dt_s`` with the members' airspeeds and altitudes; return (uvw (N,3), pqr (N,3))."""
         if not self._started:
             raise RuntimeError("DrydenTurbulence.step before reset")
+        if _jit.ENABLED:
+            v, alt = _member_values(airspeed_m_s, self.n), _member_values(altitude_m, self.n)
+            if v is not None and alt is not None:
+                uvw, pqr = np.empty((self.n, 3)), np.empty((self.n, 3))
+                self._step_kernel(float(dt_s), v, alt, uvw, pqr)
+                return uvw, pqr
+        self._packed = False  # the numpy update below rebinds the states
         if self._stale(dt_s, airspeed_m_s, altitude_m):
             self._coefficients(dt_s, airspeed_m_s, altitude_m)
         nz = self._draw()
@@ -764,6 +785,83 @@ class DrydenTurbulence:
         self._qr = self._phi_qr * self._qr + self._k_qr * (vw - vw_prev)[::-1]  # q from w, r from v
         return self._output()
 
+    # --- the compiled step (uav_jsbsim.model._jit_air): the same bits, the numpy attributes as views
+
+    def _pack(self) -> None:
+        """Stack the coefficients and states into the kernels' arrays; rebind the attributes as views."""
+        names = (
+            "_phi1",
+            "_c1",
+            "_e",
+            "_l11",
+            "_l21",
+            "_l22",
+            "_gain2",
+            "_sqrt3_tau",
+            "_gain1",
+            "_phi_qr",
+            "_k_qr",
+        )
+        shape = (2, self.n)
+        self._kcoef = np.ascontiguousarray(
+            np.stack([np.broadcast_to(getattr(self, k), shape) for k in names])
+        )
+        for k, row in zip(names, self._kcoef, strict=True):
+            setattr(self, k, row)
+        states = ("_g1", "_z1", "_z2", "_qr", "_vw")
+        self._kstate = np.ascontiguousarray(
+            np.stack([np.broadcast_to(getattr(self, k), shape) for k in states])
+        )
+        for k, row in zip(states, self._kstate, strict=True):
+            setattr(self, k, row)
+        self._ktau2 = np.array(np.broadcast_to(self._tau2, shape), dtype=np.float64)  # a writable copy
+        self._tau2 = self._ktau2
+        h, v, alt = self._at
+        self._kat = np.stack([np.broadcast_to(v, (self.n,)), np.broadcast_to(alt, (self.n,))]).astype(
+            np.float64
+        )
+        self._khbuf = np.array([self._h], dtype=np.float64)
+        self._at = (h, self._kat[0], self._kat[1])
+        self._packed = True
+
+    def _after_kernel(self, stale: bool) -> None:
+        """The kernel recomputed the coefficients (in place): refresh the step the numpy code keeps."""
+        if stale:
+            self._h = float(self._khbuf[0])
+            self._at = (self._h, self._kat[0], self._kat[1])
+
+    def _kernel_args(self) -> tuple:
+        """The packed arrays and constants, as the kernels take them, with this step's noise row."""
+        if not self._packed:
+            self._pack()
+        self._refill()
+        row = self._i
+        self._i += 1
+        return (
+            _POE_ALTITUDE_FT, self._poe_row, self.w20_m_s, self.b_m, self._k_p, self._kcoef, self._ktau2,
+            self._kat, self._khbuf, self._kstate, self._noise, row,
+        )  # fmt: skip
+
+    def _step_kernel(
+        self, dt_s: float, airspeed_m_s: np.ndarray, altitude_m: np.ndarray, uvw: np.ndarray, pqr: np.ndarray
+    ) -> None:
+        """:meth:`step` in one compiled call, into ``uvw`` and ``pqr`` (N, 3)."""
+        args = self._kernel_args()
+        stale = _jit_air.dryden_step_kernel(
+            dt_s, airspeed_m_s, altitude_m, self.rtol_airspeed, self.atol_altitude_m, *args, uvw, pqr
+        )
+        self._after_kernel(stale)
+
+
+def _member_values(values: np.ndarray, n: int) -> np.ndarray | None:
+    """(n,) float64 contiguous values for a kernel, or None for another shape (numpy broadcasts it)."""
+    a = np.asarray(values)
+    if a.shape != (n,):
+        return None
+    if a.dtype != np.float64 or not a.flags.c_contiguous:
+        a = np.ascontiguousarray(a, dtype=np.float64)
+    return a
+
 
 # --- The project's wind field ----------------------------------------------------------------------
 
@@ -774,6 +872,18 @@ def _body_from_ned(x: np.ndarray, v_ned: np.ndarray) -> np.ndarray:
 
     r = dcm_body_to_ned(x[:, 6], x[:, 7], x[:, 8])
     return np.einsum("nji,nj->ni", r, v_ned)
+
+
+def _no_turbulence(n: int) -> tuple:
+    """Stand-in turbulence arrays for the sampling kernel (one signature with and without turbulence)."""
+    return (
+        _POE_ALTITUDE_FT, np.ascontiguousarray(_POE_SIGMA_FT_S[3]), 15.0, 2.0, 1.0,
+        np.zeros((_jit_air.N_COEF, 2, n)), np.ones((2, n)), np.zeros((2, n)), np.zeros(1),
+        np.zeros((_jit_air.N_STATE, 2, n)), np.zeros((1, 6, n)), 0,
+    )  # fmt: skip
+
+
+_NO_TURBULENCE = _no_turbulence(1)
 
 
 class WindField:
@@ -816,6 +926,73 @@ class WindField:
         )
         self._dt_s = dt_s
         self._t_prev = 0.0
+        self._kernel_constants = self._constants_for_kernel()
+
+    def _constants_for_kernel(self) -> tuple:
+        """The field's constants as :func:`~uav_jsbsim.model._jit_air.windfield_sample_kernel` takes them."""
+        shear = self.wind.shear
+        if shear is None:
+            law, ref, param, log_ref = _jit_air.SHEAR_NONE, 1.0, 0.0, 1.0
+        elif shear.law == "power":
+            law, ref, param, log_ref = (
+                _jit_air.SHEAR_POWER,
+                shear.reference_height_m,
+                shear.exponent_value,
+                1.0,
+            )
+        else:
+            z0 = shear.roughness_value_m
+            ref = shear.reference_height_m
+            law, param, log_ref = _jit_air.SHEAR_LOG, z0, math.log(ref / z0)
+        # per gust: t0, the window's end as mean_wind_ned computes it, rise, hold, decay, peak (NED)
+        gusts = np.array(
+            [
+                [t0, t0 + g.end_s - g.start_s, g.rise_s, g.hold_s, g.decay_s, *peak]
+                for t0, g, peak in self._gusts
+            ],
+            dtype=np.float64,
+        ).reshape(len(self._gusts), 8)
+        steady = np.ascontiguousarray(self._steady, dtype=np.float64)
+        n = self.n
+        scratch = np.empty(n), np.empty((n, 3)), np.empty((n, 3))
+        return (
+            float(self.h_ref_m), float(self.ground_altitude_m), steady, int(law), float(ref), float(param),
+            float(log_ref), gusts, self.turbulence is not None, self._c, self._s,
+        ), scratch  # fmt: skip
+
+    def _sample_kernel(self, t_s: float, x: np.ndarray) -> AirSample:
+        """:meth:`sample` in one compiled call (the same bits; the noise drawn by numpy in blocks)."""
+        consts, scratch = self._kernel_constants
+        turb = self.turbulence
+        dt_s = t_s - self._t_prev
+        if turb is not None:
+            args = turb._kernel_args()
+            rtol, atol = turb.rtol_airspeed, turb.atol_altitude_m
+        else:
+            args, rtol, atol = _NO_TURBULENCE, 0.0, 0.0
+        n = x.shape[0]
+        wind, pqr = np.empty((n, 3)), np.empty((n, 3))
+        stale = _jit_air.windfield_sample_kernel(
+            float(t_s), x, *consts, float(dt_s), rtol, atol, *args, *scratch, wind, pqr
+        )
+        if turb is not None:
+            turb._after_kernel(stale)
+        self._t_prev = t_s
+        return AirSample(wind, pqr)
+
+    def warm_up(self) -> None:
+        """Compile (or load) the sampling kernel on scratch arrays: the field's state is untouched."""
+        if not _jit.ENABLED:
+            return
+        consts, scratch = self._kernel_constants
+        n = self.n
+        x = np.zeros((n, 12))
+        x[:, 3] = 20.0
+        dummy = _no_turbulence(n)
+        out = np.empty((n, 3)), np.empty((n, 3))
+        _jit_air.windfield_sample_kernel(
+            0.005, x, *consts[:8], True, *consts[9:], 0.005, 0.01, 0.5, *dummy, *scratch, *out
+        )
 
     def altitude_m(self, x: np.ndarray) -> np.ndarray:
         return self.h_ref_m - x[:, 2]
@@ -868,6 +1045,17 @@ class WindField:
         return self._sample(0.0, x0, turb)
 
     def sample(self, step: int, t_s: float, x: np.ndarray) -> AirSample:
+        if (
+            _jit.ENABLED
+            and isinstance(x, np.ndarray)
+            and x.ndim == 2
+            and x.shape[0] == self.n
+            and x.shape[1] >= 9
+            and x.dtype == np.float64
+            and x.flags.c_contiguous
+            and (self.turbulence is None or self.turbulence._started)
+        ):
+            return self._sample_kernel(t_s, x)
         turb = None
         if self.turbulence is not None:
             turb = self.turbulence.step(t_s - self._t_prev, x[:, 3], self.altitude_m(x))
