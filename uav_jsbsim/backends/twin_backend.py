@@ -226,7 +226,8 @@ class TwinBackend(Backend):
         """:meth:`step` in moving air with AB2: two compiled calls around the air source's sample.
 
         The derivatives with the held air and the AB2 update in one call, then the air sampled
-        at the new state (in numpy: the source draws its random numbers), then the wind's
+        at the new state (a :class:`WindField` in one compiled call of its own, numpy drawing the
+        turbulence's random numbers; other sources in Python), then the wind's
         change applied and psi wrapped in the second; the same bits as :meth:`_step_numpy`.
         """
         n = self.n_members
