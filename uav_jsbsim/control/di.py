@@ -38,7 +38,7 @@ import numpy as np
 from uav_jsbsim import _jit
 from uav_jsbsim._fastnp import clip
 from uav_jsbsim.angles import wrap_pi
-from uav_jsbsim.control import _jit_control
+from uav_jsbsim.control import _jit_attitude, _jit_control
 from uav_jsbsim.control.airspeed import KI_AIRSPEED_1_M, KP_AIRSPEED_S_M, AirspeedPI
 from uav_jsbsim.control.base import Controller, Reference, StepInfo
 from uav_jsbsim.control.onboard import MAX_MEMBERS_FLOATS, OnboardModel
@@ -424,6 +424,15 @@ class AttitudeDI(Controller):
         self.model = self.inner.model
         self._integral = np.zeros((self.n_members, 3))
         self._rate_cmd = np.zeros((self.n_members, 3))
+        #: True: the outer loop runs compiled (:mod:`uav_jsbsim.control._jit_attitude`), in one call
+        #: with the inner tick when that is a RateDI; needs the inner loop's compiled path
+        self.jit = self.inner.path == "jit"
+        if self.jit:
+            self._jit_cfg = np.array(
+                [*self.k_att_1_s.tolist(), *self.ki_att_1_s2.tolist(), *self.rate_cmd_max_rad_s.tolist(),
+                 self.dt_s], dtype=float,
+            )  # fmt: skip
+            self._inner_di = isinstance(self.inner, RateDI)
 
     def reset(self, x0: np.ndarray, u_trim: np.ndarray) -> None:
         self.inner.reset(x0, u_trim)
@@ -459,16 +468,29 @@ class AttitudeDI(Controller):
         return rates, singular
 
     def warm_up(self, x: np.ndarray, ref: Reference) -> None:
-        """Compile (or load) the inner loop's tick, on copies (a rate reference of the present rates)."""
+        """Compile (or load) the ticks, on copies (a rate reference of the present rates): nothing written."""
         x = self.inner._members(x)
         rates = np.ascontiguousarray(x[:, RATES])[:, None, :]
         self.inner.warm_up(x, Reference(airspeed_m_s=ref.airspeed_m_s, rates_rad_s=rates))
+        if self.jit:
+            att = ref.attitude_rad if ref.attitude_rad is not None else x[:, [PHI, THETA, BETA]]
+            self._outer_kernel(x, np.broadcast_to(np.asarray(att, dtype=float), (self.n_members, 3)), ref)
 
     def step(self, t_s: float, x: np.ndarray, ref: Reference) -> tuple[np.ndarray, StepInfo]:
         x = self.inner._members(x)
         if ref.attitude_rad is None:
             raise ValueError("AttitudeDI needs Reference.attitude_rad (N, 3) = [phi, theta, beta] (rad)")
         att_ref = np.broadcast_to(np.asarray(ref.attitude_rad, dtype=float), (self.n_members, 3))
+        if self.jit:
+            out = self._step_jit(t_s, x, att_ref, ref)
+            if out is not None:
+                return out
+        return self._step_numpy(t_s, x, att_ref, ref)
+
+    def _step_numpy(
+        self, t_s: float, x: np.ndarray, att_ref: np.ndarray, ref: Reference
+    ) -> tuple[np.ndarray, StepInfo]:
+        """The reference tick (numpy): PI on the attitude errors, :meth:`rate_command`, clip, inner loop."""
         err = att_ref - x[:, [PHI, THETA, BETA]]
         err[:, 0] = wrap_pi(err[:, 0])  # bank error the short way round
         integral = self._integral + err * self.dt_s
@@ -480,6 +502,62 @@ class AttitudeDI(Controller):
         self._rate_cmd = clipped
         inner_ref = Reference(airspeed_m_s=ref.airspeed_m_s, rates_rad_s=clipped[:, None, :])
         u, info = self.inner.step(t_s, x, inner_ref)
+        info.rate_cmd_rad_s = clipped.copy()
+        info.extra["attitude_rate_wanted"] = wanted
+        return u, info
+
+    # --- the compiled path ------------------------------------------------------------------
+
+    def _outer_kernel(self, x: np.ndarray, att_ref: np.ndarray, ref: Reference) -> tuple:
+        """The compiled outer loop (and RateDI tick) on fresh outputs: ``(code, outputs)``; nothing written.
+
+        ``outputs`` = ``(wanted, clipped, integral_new)`` and, with a RateDI inner loop, its
+        ``(throttle, airspeed integral, xp, v, saturated, u)``.
+        """
+        n, inner = self.n_members, self.inner
+        x, att_ref = _f64(x), _f64(att_ref)
+        integral, rate_cmd = _f64(self._integral), _f64(self._rate_cmd)
+        wanted, clipped, integral_new = np.empty((n, 3)), np.empty((n, 3)), np.empty((n, 3))
+        if not self._inner_di:
+            done = _jit_attitude.attitude_outer(
+                x, att_ref, integral, rate_cmd, inner._u_prev, inner._jit_consts, inner._jit_env,
+                inner._jit_layers, self._jit_cfg, wanted, clipped, integral_new,
+            )  # fmt: skip
+            return (_jit_control.DONE if done else _jit_attitude.OUTER_NUMPY), (wanted, clipped, integral_new)
+        trim, air_integral = inner.airspeed.kernel_state()
+        vt_ref = np.empty(n)
+        vt_ref[:] = ref.airspeed_m_s
+        throttle, air_integral_new = np.empty(n), np.empty(n)
+        xp, v, u = np.empty((n, N_STATE)), np.empty((n, 3)), np.empty((n, N_CMD))
+        saturated = np.empty((n, 3), dtype=bool)
+        code = _jit_attitude.attitude_di_tick(
+            x, att_ref, integral, rate_cmd, vt_ref, inner._u_prev, trim, air_integral,
+            inner._jit_consts, inner._jit_env, inner._jit_layers, self._jit_cfg, inner._jit_cfg,
+            wanted, clipped, integral_new, throttle, air_integral_new, xp, v, saturated, u,
+        )  # fmt: skip
+        return code, (wanted, clipped, integral_new, throttle, air_integral_new, xp, v, saturated, u)
+
+    def _step_jit(
+        self, t_s: float, x: np.ndarray, att_ref: np.ndarray, ref: Reference
+    ) -> tuple[np.ndarray, StepInfo] | None:
+        """:meth:`_step_numpy` compiled (the same bits); None: the outer solve is left to numpy."""
+        code, out = self._outer_kernel(x, att_ref, ref)
+        if code == _jit_attitude.OUTER_NUMPY:
+            return None
+        wanted, clipped, integral_new = out[:3]
+        self._integral = integral_new
+        self._rate_cmd = clipped
+        inner = self.inner
+        if not self._inner_di:
+            u, info = inner.step(
+                t_s, x, Reference(airspeed_m_s=ref.airspeed_m_s, rates_rad_s=clipped[:, None, :])
+            )
+        else:  # RateDI._step_jit after its kernel
+            throttle, air_integral_new, xp, v, saturated, u = out[3:]
+            inner.airspeed.kernel_commit(air_integral_new)
+            u, numpy_sat = inner._command_jit(u, xp, v, throttle, code == _jit_control.DONE)
+            info = StepInfo.empty(self.n_members)
+            info.extra = {"v_rad_s2": v, "di_saturated": saturated if numpy_sat is None else numpy_sat}
         info.rate_cmd_rad_s = clipped.copy()
         info.extra["attitude_rate_wanted"] = wanted
         return u, info
