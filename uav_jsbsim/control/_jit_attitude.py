@@ -50,7 +50,7 @@ __all__ = [
 #: the modules whose kernels these compile in, and their digest (numba's cache watches only this file:
 #: a change there must change the digest, which tests/test_jit_attitude.py checks)
 DEPENDENCIES = (_jit_twin, _jit_control, _jit_twin_backend)
-DEPENDENCY_SHA256 = "0000000000000000"
+DEPENDENCY_SHA256 = "85a74ec8d0e2e404"
 
 #: return code: the outer loop's solve is left to numpy (the inner codes are _jit_control's DONE, SOLVE_NUMPY)
 OUTER_NUMPY = 3
