@@ -16,7 +16,7 @@ import pytest
 from uav_jsbsim import _jit
 from uav_jsbsim.analysis.trim import trim
 from uav_jsbsim.backends.twin_backend import TwinBackend
-from uav_jsbsim.control import AttitudeDI, Reference, _jit_attitude
+from uav_jsbsim.control import AttitudeDI, ClassicalAttitude, Reference, _jit_attitude
 from uav_jsbsim.model.twin import Environment
 from uav_jsbsim.state import ALPHA, BETA, PHI, RATES, THETA, VT
 
@@ -206,3 +206,81 @@ def test_warm_up_changes_no_state(params, trim25):
     fast.warm_up(x0, r)
     for _ in range(3):
         _step_both(fast, ref, 0.0, x0, r)
+
+
+# --- the classical autopilot ----------------------------------------------------------------------
+
+
+def _classical_pair(params, n):
+    fast = ClassicalAttitude(params=params, n_members=n)
+    ref = ClassicalAttitude(params=params, n_members=n)
+    assert fast.jit, "the compiled classical tick is not in use"
+    ref.jit = False
+    return fast, ref
+
+
+def _classical_both(fast, ref, t, x, r):
+    uf, inf = fast.step(t, x, r)
+    ur, inr = ref.step(t, x, r)
+    _same(uf, ur, "command")
+    for name in ("solve_time_s", "iterations", "status"):
+        _same(getattr(inf, name), getattr(inr, name), name)
+    assert inf.rate_cmd_rad_s is None and inr.rate_cmd_rad_s is None
+    assert list(inf.extra) == list(inr.extra)
+    for key in inf.extra:
+        _same(inf.extra[key], inr.extra[key], key)
+    _same(fast._integral, ref._integral, "integral")
+    _same(fast.airspeed.integral_m, ref.airspeed.integral_m, "airspeed integral")
+    return uf
+
+
+@pytest.mark.parametrize("n", [1, 2, 8, 64])
+def test_classical_random_ticks_compiled_equal_numpy(params, trim25, n):
+    """Random states, references and integrators (saturated surfaces and throttle, wraps, NaN rows)."""
+    rng = np.random.default_rng(300 + n)
+    fast, ref = _classical_pair(params, n)
+    u0 = np.tile(trim25.command(), (n, 1))
+    for k in range(6):
+        x = _random_states(trim25, n, rng)
+        if k == 5 and n > 1:
+            x[1, VT] = np.nan  # a NaN row stays NaN in both (numpy allows it)
+        for c in (fast, ref):
+            c.reset(x, u0)
+        integral = rng.uniform(-0.5, 0.5, (n, 3)) * (k + 1)
+        air = rng.uniform(-5.0, 5.0, n)
+        for c in (fast, ref):
+            c._integral = integral.copy()
+            c.airspeed.kernel_commit(air.copy())
+        r = Reference(airspeed_m_s=rng.uniform(10.0, 40.0, n), attitude_rad=_attitudes(rng, n))
+        u = _classical_both(fast, ref, 0.005 * k, x, r)
+    assert (np.abs(u[:, :3]) == np.abs(fast._hi)).any() or n < 8  # saturated surfaces were met
+
+
+@pytest.mark.parametrize("n", [1, 8])
+def test_classical_closed_loop_compiled_equal_numpy(params, trim25, n):
+    rng = np.random.default_rng(400 + n)
+    fast, ref = _classical_pair(params, n)
+    backend = TwinBackend(n, env=ENV, params=params)
+    x0, u0 = np.tile(trim25.state(), (n, 1)), np.tile(trim25.command(), (n, 1))
+    att = _attitudes(rng, n)
+    att[0] = [math.pi - 0.05, 0.2, 0.0]  # the bank error wraps as the aircraft rolls
+    x0[0, PHI] = -math.pi + 0.05
+    x = backend.reset(x0, u0).copy()
+    fast.reset(x0, u0)
+    ref.reset(x0, u0)
+    fast.warm_up(x, Reference(airspeed_m_s=25.0, attitude_rad=att))
+    for k in range(150):
+        u = _classical_both(fast, ref, 0.005 * k, x, Reference(airspeed_m_s=25.0, attitude_rad=att))
+        x = backend.step(u).copy()
+
+
+def test_classical_comparison_can_fail(params, trim25):
+    fast, ref = _classical_pair(params, 1)
+    x0, u0 = trim25.state()[None, :], trim25.command()[None, :]
+    fast.reset(x0, u0)
+    ref.reset(x0, u0)
+    fast._jit_cfg[_jit_attitude.CCFG_KYD] *= 1.0 + 1e-9
+    x0 = x0.copy()
+    x0[0, RATES] = 0.3
+    with pytest.raises(AssertionError):
+        _classical_both(fast, ref, 0.0, x0, Reference(airspeed_m_s=25.0, attitude_rad=[[0.2, 0.1, 0.0]]))

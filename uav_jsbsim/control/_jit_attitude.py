@@ -11,7 +11,10 @@ derivatives at the current state and last command), the 3x3 inversion of the kin
 :func:`uav_jsbsim.control._jit_control.solve3` rounds it), the hold of singular
 members, the clip to the rate bound and the anti-windup of the integrators.
 :func:`attitude_di_tick` follows it with the inner RateDI tick
-(:func:`uav_jsbsim.control._jit_control.rate_di_tick`) in the same call. Every
+(:func:`uav_jsbsim.control._jit_control.rate_di_tick`) in the same call.
+:func:`classical_attitude_tick` is the tick of the classical autopilot
+(:class:`~uav_jsbsim.control.pid.ClassicalAttitude`: airspeed PI, PID on the attitude
+errors, yaw damper, clip with anti-windup). Every
 operation is the numpy code's, in its order, so the results are its bits.
 
 A solve that :func:`~uav_jsbsim.control._jit_control.solve3` cannot reproduce (a
@@ -45,6 +48,7 @@ __all__ = [
     "OUTER_NUMPY",
     "attitude_di_tick",
     "attitude_outer",
+    "classical_attitude_tick",
 ]
 
 #: the modules whose kernels these compile in, and their digest (numba's cache watches only this file:
@@ -61,6 +65,16 @@ N_CFG = 10
 
 #: singular-inversion threshold of AttitudeDI.rate_command (on |det M| and on |cos theta|)
 _SINGULAR = 1e-3
+
+
+@kernel
+def _clip_arrays(a: float, lo: float, hi: float) -> float:
+    """numpy's clip of ``a`` with array bounds (its scalar loop): ``min(max(a, lo), hi)``, NaN kept.
+
+    The order matters only for a zero of the other sign at a zero bound (numpy gives the bound).
+    """
+    m = a if (a != a or a > lo) else lo
+    return m if (m != m or m < hi) else hi
 
 
 @kernel
@@ -123,8 +137,7 @@ def attitude_outer(
         frozen = False
         for a in range(3):
             r, hi = rates[a], cfg[CFG_RATE_MAX + a]
-            lo = -hi
-            c = hi if r > hi else lo if r < lo else r
+            c = _clip_arrays(r, -hi, hi)
             clipped[i, a] = c
             frozen |= c != r
         for a in range(3):
@@ -172,3 +185,71 @@ def attitude_di_tick(
         x, clipped, vt_ref, u_prev, trim, air_integral, consts, env, layers, cfg_inner, thr,
         air_integral_new, xp, v, sat, u,
     )  # fmt: skip
+
+
+# --- the classical autopilot (ClassicalAttitude.step) ---------------------------------------------
+
+# Layout of ClassicalAttitude's configuration row: the airspeed loop (AirspeedPI.kernel_config),
+# kp (3), ki (3), kd (2), the yaw damper gain, dt, the surface limits lo (3), hi (3), g0.
+CCFG_AIR_DT, CCFG_AIR_KP, CCFG_AIR_KI, CCFG_THR_LO, CCFG_THR_HI = range(5)
+CCFG_KP, CCFG_KI, CCFG_KD, CCFG_KYD, CCFG_DT, CCFG_LO, CCFG_HI, CCFG_G0 = 5, 8, 11, 13, 14, 15, 18, 21
+N_CCFG = 22
+
+
+@kernel
+def classical_attitude_tick(
+    x: np.ndarray,
+    att_ref: np.ndarray,
+    vt_ref: np.ndarray,
+    air_trim: np.ndarray,
+    air_integral: np.ndarray,
+    trim: np.ndarray,
+    integral: np.ndarray,
+    cfg: np.ndarray,
+    err_out: np.ndarray,
+    air_integral_new: np.ndarray,
+    integral_new: np.ndarray,
+    u: np.ndarray,
+) -> None:
+    """One ClassicalAttitude tick of N members (the numpy code's operations, in its order).
+
+    ``x`` (N, 12), ``att_ref`` (N, 3) [phi, theta, beta] (rad), ``vt_ref`` (N,) (m/s),
+    ``air_trim``, ``air_integral`` (N,) the airspeed loop's, ``trim`` (N, 3) the surface trim
+    (rad), ``integral`` (N, 3) the PID integrators (rad s). Outputs: the attitude errors
+    ``err_out`` (N, 3), the new integrators and the command ``u`` (N, 4).
+    """
+    dt_air, kp_air, ki_air = cfg[CCFG_AIR_DT], cfg[CCFG_AIR_KP], cfg[CCFG_AIR_KI]
+    thr_lo, thr_hi = cfg[CCFG_THR_LO], cfg[CCFG_THR_HI]
+    dt = cfg[CCFG_DT]
+    raw = np.empty(3)
+    for i in range(x.shape[0]):
+        xi = x[i]
+        # AirspeedPI.step
+        e = vt_ref[i] - xi[3]
+        i0 = air_integral[i]
+        acc = i0 + e * dt_air
+        t = air_trim[i] + kp_air * e + ki_air * acc
+        u[i, 3] = thr_hi if t > thr_hi else thr_lo if t < thr_lo else t  # clip, scalar bounds (NaN kept)
+        wind_up = (t > thr_hi and e > 0.0) or (t < thr_lo and e < 0.0)
+        air_integral_new[i] = i0 if wind_up else acc
+        # attitude errors (bank the short way round), the coordinated-turn yaw rate
+        err_out[i, 0] = _wrap_pi(att_ref[i, 0] - xi[6])
+        err_out[i, 1] = att_ref[i, 1] - xi[7]
+        err_out[i, 2] = att_ref[i, 2] - xi[5]
+        r_turn = cfg[CCFG_G0] * math.sin(xi[6]) * math.cos(xi[7]) / xi[3]
+        for a in range(3):
+            raw[a] = (
+                trim[i, a]
+                + cfg[CCFG_KP + a] * err_out[i, a]
+                + cfg[CCFG_KI + a] * (integral[i, a] + err_out[i, a] * dt)
+            )
+        raw[0] = raw[0] - cfg[CCFG_KD] * xi[9]
+        raw[1] = raw[1] - cfg[CCFG_KD + 1] * xi[10]
+        raw[2] = raw[2] + cfg[CCFG_KYD] * (xi[11] - r_turn)
+        # _Classical._surfaces: clip; integrate only where that does not deepen a saturation
+        for a in range(3):
+            r, lo, hi = raw[a], cfg[CCFG_LO + a], cfg[CCFG_HI + a]
+            u[i, a] = _clip_arrays(r, lo, hi)
+            push = cfg[CCFG_KI + a] * err_out[i, a]
+            wind = (r > hi and push > 0.0) or (r < lo and push < 0.0)
+            integral_new[i, a] = integral[i, a] if wind else integral[i, a] + err_out[i, a] * dt

@@ -42,11 +42,13 @@ from collections.abc import Sequence
 
 import numpy as np
 
+from uav_jsbsim import _jit
 from uav_jsbsim._fastnp import clip
 from uav_jsbsim.angles import wrap_pi
+from uav_jsbsim.control import _jit_attitude
 from uav_jsbsim.control.airspeed import KI_AIRSPEED_1_M, KP_AIRSPEED_S_M, AirspeedPI
 from uav_jsbsim.control.base import Controller, Reference, StepInfo
-from uav_jsbsim.control.di import rate_reference
+from uav_jsbsim.control.di import _f64, rate_reference
 from uav_jsbsim.model.atmosphere import G0_M_S2
 from uav_jsbsim.model.params import AircraftParams
 from uav_jsbsim.state import BETA, N_CMD, N_STATE, PHI, RATES, THETA, THR, VT, P, Q, R, as_members
@@ -180,6 +182,13 @@ class ClassicalAttitude(_Classical):
         )
         self.kd = np.array([_finite("kd_phi", kd_phi), _finite("kd_theta", kd_theta)])
         self.k_yaw_damper = float(_finite("k_yaw_damper", k_yaw_damper))
+        #: True: the tick runs compiled (:func:`uav_jsbsim.control._jit_attitude.classical_attitude_tick`)
+        self.jit = _jit.ENABLED and self._lo.shape == (3,) and self._hi.shape == (3,)
+        if self.jit:
+            self._jit_cfg = np.array(
+                [*self.airspeed.kernel_config(), *self.kp.tolist(), *self.ki.tolist(), *self.kd.tolist(),
+                 self.k_yaw_damper, self.dt_s, *self._lo.tolist(), *self._hi.tolist(), G0_M_S2], dtype=float,
+            )  # fmt: skip
 
     def step(self, t_s: float, x: np.ndarray, ref: Reference) -> tuple[np.ndarray, StepInfo]:
         x = self._members(x)
@@ -188,6 +197,8 @@ class ClassicalAttitude(_Classical):
                 "ClassicalAttitude needs Reference.attitude_rad (N, 3) = [phi, theta, beta] (rad)"
             )
         att_ref = np.broadcast_to(np.asarray(ref.attitude_rad, dtype=float), (self.n_members, 3))
+        if self.jit:
+            return self._step_jit(x, att_ref, ref)
         throttle = self.airspeed.step(x[:, VT], ref.airspeed_m_s)
         err = att_ref - x[:, [PHI, THETA, BETA]]
         err[:, 0] = wrap_pi(err[:, 0])  # bank error the short way round
@@ -200,6 +211,39 @@ class ClassicalAttitude(_Classical):
         info = StepInfo.empty(self.n_members)
         info.extra = {"attitude_error_rad": err}
         return self._command(delta, throttle), info
+
+    def _step_jit(self, x: np.ndarray, att_ref: np.ndarray, ref: Reference) -> tuple[np.ndarray, StepInfo]:
+        """:meth:`step` in one compiled call (the same bits)."""
+        n = self.n_members
+        vt_ref = np.empty(n)
+        vt_ref[:] = ref.airspeed_m_s
+        air_trim, air_integral = self.airspeed.kernel_state()
+        err, air_integral_new, integral_new, u = (
+            np.empty((n, 3)),
+            np.empty(n),
+            np.empty((n, 3)),
+            np.empty((n, 4)),
+        )
+        _jit_attitude.classical_attitude_tick(
+            _f64(x), _f64(att_ref), vt_ref, air_trim, air_integral, _f64(self._trim), _f64(self._integral),
+            self._jit_cfg, err, air_integral_new, integral_new, u,
+        )  # fmt: skip
+        self.airspeed.kernel_commit(air_integral_new)
+        self._integral = integral_new
+        info = StepInfo.empty(n)
+        info.extra = {"attitude_error_rad": err}
+        return u, info
+
+    def warm_up(self, x: np.ndarray, ref: Reference) -> None:
+        """Compile (or load) the compiled tick before the run, on copies: the controller is untouched."""
+        if self.jit:
+            x = self._members(x)
+            att = ref.attitude_rad if ref.attitude_rad is not None else x[:, [PHI, THETA, BETA]]
+            att_ref = np.broadcast_to(np.asarray(att, dtype=float), (self.n_members, 3))
+            saved = self.airspeed.integral_m, self._integral
+            self._step_jit(x, att_ref, ref)
+            self.airspeed.kernel_commit(saved[0])
+            self._integral = saved[1]
 
 
 class ClassicalRate(_Classical):
