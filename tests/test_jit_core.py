@@ -453,17 +453,18 @@ def warm_up(self, x):
     seen["after warm-up"] = overloads()
     return out
 L.Simulation._warm_up = warm_up
-for mission, backend in (("formation_obstacle.toml", "jsbsim"), ("formation_obstacle.toml", "twin"),
+for mission, backend, *more in (("formation_obstacle.toml", "jsbsim"), ("formation_obstacle.toml", "twin"),
                          ("attitude_hold.toml", "twin"), ("formation_wind.toml", "twin"),
                          ("formation_wind.toml", "jsbsim"),
-                         ("rate_tracking.toml", "twin")):
-    m = load_mission(mission, ["sim.duration_s=1.5", f"sim.backend={backend}"])
+                         ("rate_tracking.toml", "twin"),
+                         ("attitude_hold.toml", "twin", "controller.kind=classical")):
+    m = load_mission(mission, ["sim.duration_s=1.5", f"sim.backend={backend}", *more])
     sim, _ = assemble(m, None, log_stream=io.StringIO())
     out = sim.run()
     assert not out.traceback, out.traceback
     before, after = seen["after warm-up"], overloads()
     new = sorted(name for k, (name, count) in after.items() if count > before.get(k, ("", 0))[1])
-    print(mission, backend, "NEW:" + ",".join(new))
+    print(mission, backend, *more, "NEW:" + ",".join(new))
 """
 
 
@@ -474,6 +475,6 @@ def test_no_kernel_compiles_or_loads_inside_the_loop():
     r = _run(NO_KERNEL_IN_THE_LOOP)
     assert r.returncode == 0, r.stderr[-3000:]
     lines = [ln for ln in r.stdout.splitlines() if "NEW:" in ln]
-    assert len(lines) == 6, r.stdout
+    assert len(lines) == 7, r.stdout
     for line in lines:
         assert line.endswith("NEW:"), f"compiled or loaded inside the loop: {line}"
