@@ -377,6 +377,11 @@ class AttitudeDI(Controller):
     value. The command is clipped to ``rate_cmd_max_rad_s``; the integrators
     of a clipped member stop (anti-windup).
 
+    When the inner loop runs compiled (``path="jit"``), so does this outer loop
+    (:mod:`uav_jsbsim.control._jit_attitude`, in one call with a RateDI tick; the same
+    bits); a tick whose 3x3 solve the kernel cannot reproduce (a non-finite entry, a zero
+    or subnormal pivot) runs this numpy code instead.
+
     Parameters
     ----------
     params, env : onboard model

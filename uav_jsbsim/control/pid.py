@@ -149,6 +149,9 @@ class ClassicalAttitude(_Classical):
     kp_airspeed_s_m, ki_airspeed_1_m : airspeed loop gains
 
     Reference fields used: ``attitude_rad`` (N, 3) [phi, theta, beta], ``airspeed_m_s``.
+
+    With numba the tick runs compiled
+    (:func:`uav_jsbsim.control._jit_attitude.classical_attitude_tick`, the same bits).
     """
 
     def __init__(
