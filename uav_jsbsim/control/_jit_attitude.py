@@ -31,9 +31,9 @@ import numpy as np
 
 from uav_jsbsim._jit import kernel
 from uav_jsbsim.backends import _jit_twin_backend
-from uav_jsbsim.backends._jit_twin_backend import _wrap_pi
 from uav_jsbsim.control import _jit_control
 from uav_jsbsim.control._jit_control import rate_di_tick, solve3
+from uav_jsbsim.kernels.scalar import wrap_pi as _wrap_pi
 from uav_jsbsim.model import _jit_twin
 from uav_jsbsim.model._jit_twin import derivatives_row
 
