@@ -1,0 +1,185 @@
+"""The README and docs/: short, linked, and the mission-file reference in step with the code."""
+
+from __future__ import annotations
+
+import dataclasses
+import re
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import pytest
+
+from uav_jsbsim import mission_reference
+from uav_jsbsim.mission_reference import reference_text, sections, unit_of
+
+ROOT = Path(__file__).resolve().parents[1]
+README = ROOT / "README.md"
+DOCS = ROOT / "docs"
+PAGES = [README, *sorted(DOCS.glob("*.md"))]
+REGENERATE = "python -m uav_jsbsim.mission_reference > docs/missions.md"
+
+# [text](target): the target up to the closing parenthesis (no spaces in our targets)
+_LINK = re.compile(r"\[[^\]]*\]\(([^)\s]+)\)")
+_FENCE = re.compile(r"^```.*?^```", re.S | re.M)
+
+
+def _links(page: Path) -> list[str]:
+    text = _FENCE.sub("", page.read_text(encoding="utf-8"))  # code blocks hold no links
+    return _LINK.findall(text)
+
+
+def _anchors(page: Path) -> set[str]:
+    """GitHub's heading anchors: lower case, punctuation but '-' and '_' dropped, spaces to '-'."""
+    text = _FENCE.sub("", page.read_text(encoding="utf-8"))
+    heads = re.findall(r"^#{1,6} (.+)$", text, re.M)
+    return {re.sub(r"[^\w\- ]", "", h.strip().lower()).replace(" ", "-") for h in heads}
+
+
+def test_readme_fits_on_a_screen():
+    lines = README.read_text(encoding="utf-8").splitlines()
+    assert len(lines) <= 300, f"README.md has {len(lines)} lines; move detail to docs/"
+
+
+def test_readme_starts_with_the_two_commands():
+    blocks = re.findall(r"^```bash\n(.*?)\n```", README.read_text(encoding="utf-8"), re.S | re.M)
+    assert blocks[:2] == [
+        "python3.11 -m venv .venv && .venv/bin/pip install . && "
+        ".venv/bin/uav-jsbsim run missions/formation_obstacle.toml --out runs/formation_obstacle",
+        "python3.11 -m venv .venv && .venv/bin/pip install '.[dev]' && .venv/bin/pytest",
+    ]
+
+
+@pytest.mark.parametrize("page", PAGES, ids=lambda p: p.relative_to(ROOT).as_posix())
+def test_every_relative_link_resolves(page):
+    broken = []
+    for target in _links(page):
+        if re.match(r"^[a-z]+:", target):  # https:, mailto:
+            continue
+        path, _, anchor = target.partition("#")
+        dest = (page.parent / path).resolve() if path else page
+        if not dest.exists():
+            broken.append(target)
+        elif anchor and dest.suffix == ".md" and anchor not in _anchors(dest):
+            broken.append(target)
+    assert not broken, f"{page.name}: links to nothing: {broken}"
+
+
+def test_the_link_check_sees_a_broken_link(tmp_path):
+    page = tmp_path / "p.md"
+    page.write_text(
+        "# Title\n[a](missing.md) [b](#title) [c](#nope) [d](https://x.org)\n```\n[e](f.md)\n```\n"
+    )
+    assert _links(page) == ["missing.md", "#title", "#nope", "https://x.org"]
+    assert _anchors(page) == {"title"}
+
+
+def test_readme_links_every_docs_page():
+    linked = {Path(t.partition("#")[0]).name for t in _links(README)}
+    missing = [p.name for p in DOCS.glob("*.md") if p.name not in linked]
+    assert not missing, f"README.md links no page {missing}"
+
+
+def test_mkdocs_nav_lists_every_page():
+    nav = re.findall(r":\s*(\S+\.md)\s*$", (ROOT / "mkdocs.yml").read_text(encoding="utf-8"), re.M)
+    assert sorted(nav) == sorted(p.name for p in DOCS.glob("*.md"))
+
+
+def test_performance_page_has_one_generated_table():
+    text = (DOCS / "performance.md").read_text(encoding="utf-8")
+    assert text.count("<!-- bench_runner:begin -->") == 1
+    assert text.count("<!-- bench_runner:end -->") == 1
+    inside = text.split("<!-- bench_runner:begin -->")[1].split("<!-- bench_runner:end -->")[0]
+    assert inside.count("\n|") >= 3, "the markers hold the benchmark table"
+
+
+# --- the mission-file reference ------------------------------------------------------------------
+
+
+@pytest.fixture(scope="module")
+def generated() -> str:
+    return reference_text()
+
+
+def test_committed_mission_reference_is_the_generated_one(generated):
+    committed = (DOCS / "missions.md").read_text(encoding="utf-8")
+    assert committed == generated, f"docs/missions.md is stale: run `{REGENERATE}`"
+
+
+def test_reference_lists_every_key_of_every_section(generated):
+    for section in sections():
+        for f in dataclasses.fields(section.cls):
+            assert f"| `{f.name}` |" in generated, f"{section.path}.{f.name} is missing"
+        assert f"## {section.header}" in generated
+
+
+def test_reference_quotes_the_validators_and_the_comments(generated):
+    sim = generated.split("## `[sim]`")[1].split("\n## ")[0]
+    dt_row = next(line for line in sim.splitlines() if line.startswith("| `dt_s` |"))
+    assert "| number | `0.005` | s |" in dt_row
+    assert "must be within [0.0001, 0.05] s" in dt_row  # the validator's own words
+    assert "consecutive fallback (failed) MPC solves" in sim  # a #: comment
+    formation = generated.split("## `[formation]`")[1].split("\n## ")[0]
+    assert "repulsion threshold clearance d0 of eq. (9)" in formation  # an Attributes entry
+    assert "/work/" not in generated and str(ROOT) not in generated  # nothing of this machine
+
+
+def test_units_come_from_the_name():
+    assert unit_of("airspeed_m_s") == "m/s"
+    assert unit_of("k_n_1_s") == "1/s"
+    assert unit_of("ki_alt_rad_m_s") == "rad/(m s)"
+    assert unit_of("temperature_offset_K") == "K"
+    assert unit_of("horizon") == ""
+    assert unit_of("_s") == ""  # a suffix alone is no unit
+
+
+@dataclass(frozen=True)
+class _Leg:
+    """``[[route.legs]]``: one leg."""
+
+    #: where it ends, m
+    end_m: tuple[float, float, float]
+    speed_m_s: float = 20.0
+
+    def __post_init__(self) -> None:
+        if not 5.0 <= self.speed_m_s <= 40.0:
+            raise ValueError(f"speed_m_s must be within [5, 40] m/s, got {self.speed_m_s}")
+
+
+@dataclass(frozen=True)
+class _Route:
+    """``[route]``: a toy section.
+
+    Attributes
+    ----------
+    turn_rad_s : largest turn rate
+        (rad/s), two lines.
+    """
+
+    turn_rad_s: float = 0.3
+    legs: tuple[_Leg, ...] = ()
+    mode: str = "fly"
+
+
+@dataclass(frozen=True)
+class _Toy:
+    """A toy mission."""
+
+    route: _Route = field(default_factory=_Route)
+    again: _Route | None = None
+
+
+def test_generator_works_from_any_dataclass_tree():
+    text = reference_text(_Toy, examples={_Leg: _Leg(end_m=(1.0, 2.0, 3.0))})
+    assert [s.path for s in sections(_Toy)] == ["", "route", "route.legs"]
+    assert "The same table: `[again]`." in text
+    assert "## `[[route.legs]]`" in text
+    assert "| `end_m` | [number, number, number] | required | m | where it ends, m |" in text
+    assert "| `turn_rad_s` | number | `0.3` | rad/s | largest turn rate (rad/s), two lines. |" in text
+    assert "*Checked:* speed_m_s must be within [5, 40] m/s |" in text
+    assert "[`[[route.legs]]`](#routelegs)" in text
+
+
+def test_main_prints_the_reference(capsys, generated):
+    assert mission_reference.main([]) == 0
+    assert capsys.readouterr().out == generated
+    assert mission_reference.main(["--bogus"]) == 2
