@@ -289,7 +289,9 @@ def _normalise(message: str, probe: Any) -> str:
     if isinstance(probe, float) and probe == 0.0:
         message = re.sub(r"(?<![\d.])0\.0(?!\d)", "…", message)
     elif not (isinstance(probe, int) and probe == 0):
-        for text in {repr(probe), str(probe), probe if isinstance(probe, str) else format(probe, "g")}:
+        spellings = {repr(probe), str(probe), probe if isinstance(probe, str) else format(probe, "g")}
+        # longest first ("'x'" before "x"), so the text is the same whatever the set's order
+        for text in sorted(spellings, key=lambda t: (-len(t), t)):
             message = message.replace(text, "…")
     return message.strip()
 
