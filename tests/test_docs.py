@@ -163,11 +163,21 @@ def test_reference_quotes_the_validators_and_the_comments(generated):
     assert "/work/" not in generated and str(ROOT) not in generated  # nothing of this machine
 
 
+def test_reference_lists_every_controller_kind_and_gain(generated):
+    from uav_jsbsim.control.registry import CONTROLLERS
+
+    kinds = generated.split("## Controller kinds and their gains")[1]
+    for entry in CONTROLLERS.values():
+        block = kinds.split(f"### `{entry.name}`")[1].split("\n### ")[0]
+        assert sorted(re.findall(r"^\| `(\w+)` \|", block, re.M)) == sorted(entry.gain_names)
+
+
 def test_units_come_from_the_name():
     assert unit_of("airspeed_m_s") == "m/s"
     assert unit_of("k_n_1_s") == "1/s"
     assert unit_of("ki_alt_rad_m_s") == "rad/(m s)"
     assert unit_of("temperature_offset_K") == "K"
+    assert unit_of("ki_airspeed_1_m") == "1/m"
     assert unit_of("horizon") == ""
     assert unit_of("_s") == ""  # a suffix alone is no unit
 

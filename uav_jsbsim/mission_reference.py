@@ -41,6 +41,7 @@ UNITS = {
     "_K": "K",
     "_kg": "kg",
     "_1_s": "1/s",
+    "_1_m": "1/m",
     "_1_s2": "1/s²",
     "_rad_m": "rad/m",
     "_rad_m_s": "rad/(m s)",
@@ -156,12 +157,12 @@ def _comment_docs(cls: type) -> dict[str, str]:
     return docs
 
 
-_ATTR_HEADER = re.compile(r"^Attributes\b.*$")
+_ATTR_HEADER = re.compile(r"^(?:Attributes|Parameters)\b.*$")
 _ATTR_ENTRY = re.compile(r"^(\w+(?:\s*,\s*\w+)*)\s+:\s*(.*)$")
 
 
 def _split_docstring(cls: type) -> tuple[str, dict[str, str]]:
-    """The class docstring without its ``Attributes`` block, and that block's entries by field name."""
+    """The class docstring without its ``Attributes``/``Parameters`` blocks, and their entries by name."""
     doc = inspect.cleandoc(cls.__dict__.get("__doc__") or "")
     lines = doc.splitlines()
     entries: dict[str, str] = {}
@@ -400,6 +401,34 @@ def section_text(section: Section, tables: dict[type, str], examples: dict[type,
     return "\n".join([*out, *rows, ""])
 
 
+def controller_kinds_text() -> str:
+    """The controller kinds of the registry, each with its ``[controller.gains]`` and their defaults."""
+    from uav_jsbsim.control.registry import CONTROLLERS
+
+    out = [
+        "## Controller kinds and their gains",
+        "",
+        "`controller.kind` picks one row of `uav_jsbsim.control.registry.CONTROLLERS`; its gains go in",
+        "`[controller.gains]` (one number, or three per-axis values where the default has three).",
+        "",
+        "| `controller.kind` | follows `reference.kind` | uses `[mpc]` | what it is |",
+        "|---|---|---|---|",
+    ]
+    for entry in CONTROLLERS.values():
+        refs = ", ".join(f'`"{r}"`' for r in entry.references)
+        row = (f"`{entry.name}`", refs, "yes" if entry.uses_mpc else "no", entry.description)
+        out.append("| " + " | ".join(_cell(c) for c in row) + " |")
+    for entry in CONTROLLERS.values():
+        out += ["", f"### `{entry.name}`", "", "| gain | default | unit | description |", "|---|---|---|---|"]
+        for name in sorted(entry.gain_names):
+            cls = next(c for c in entry.classes if name in inspect.signature(c.__init__).parameters)
+            default = inspect.signature(cls.__init__).parameters[name].default
+            shown = "required" if default is inspect.Parameter.empty else f"`{_toml(default)}`"
+            desc = _rst_to_md(_split_docstring(cls)[1].get(name, ""))
+            out.append("| " + " | ".join(_cell(c) for c in (f"`{name}`", shown, unit_of(name), desc)) + " |")
+    return "\n".join([*out, ""])
+
+
 def _anchor(header: str) -> str:
     """GitHub's anchor of a Markdown heading."""
     text = re.sub(r"[^\w\- ]", "", header.lower())
@@ -414,6 +443,9 @@ def reference_text(root: type | None = None, examples: dict[type, Any] | None = 
     tables = {s.cls: f"[{s.header}]({_anchor(s.header)})" for s in found}
     body = [section_text(s, tables, examples) for s in found]
     contents = "\n".join(f"- [{s.header}]({_anchor(s.header)})" for s in found)
+    if root is None:  # the mission: its controller kinds too
+        body.append(controller_kinds_text())
+        contents += "\n- [Controller kinds and their gains](#controller-kinds-and-their-gains)"
     return "\n".join([_PREAMBLE, contents, "", *body]).rstrip() + "\n"
 
 
