@@ -189,10 +189,13 @@ class _Leg:
     #: where it ends, m
     end_m: tuple[float, float, float]
     speed_m_s: float = 20.0
+    alt_m: float = 100.0
 
     def __post_init__(self) -> None:
         if not 5.0 <= self.speed_m_s <= 40.0:
             raise ValueError(f"speed_m_s must be within [5, 40] m/s, got {self.speed_m_s}")
+        if not 0.0 <= self.alt_m <= 1000.0:
+            raise ValueError(f"alt_m = {self.alt_m:.1f} m is outside [0, 1000] m")
 
 
 @dataclass(frozen=True)
@@ -226,6 +229,7 @@ def test_generator_works_from_any_dataclass_tree():
     assert "| `end_m` | [number, number, number] | required | m | where it ends, m |" in text
     assert "| `turn_rad_s` | number | `0.3` | rad/s | largest turn rate (rad/s), two lines. |" in text
     assert "*Checked:* speed_m_s must be within [5, 40] m/s |" in text
+    assert "*Checked:* alt_m = … m is outside [0, 1000] m |" in text  # the probe's value taken out
     assert "[`[[route.legs]]`](#routelegs)" in text
 
 

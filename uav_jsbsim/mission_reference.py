@@ -287,6 +287,7 @@ def _normalise(message: str, probe: Any) -> str:
     for pattern, replacement in _LOCAL:
         message = re.sub(pattern, replacement, message)
     message = re.sub(r",? got [^;]*", "", message)  # "got <the probe>" says nothing about the rule
+    message = re.sub(r"-?\d{30,}(?:\.\d*)?", "…", message)  # the probe printed with a fixed format
     if isinstance(probe, float) and probe == 0.0:
         message = re.sub(r"(?<![\d.])0\.0(?!\d)", "…", message)
     elif not (isinstance(probe, int) and probe == 0):
@@ -302,13 +303,13 @@ def field_rules(cls: type, name: str, base: Any) -> list[str]:
     if base is None:
         return []
     rules: list[str] = []
-    word = re.compile(rf"(?<![\w.]){re.escape(name)}\b|\.{re.escape(name)}\b")
+    word = re.compile(rf"(?<![\w.]){re.escape(name)}\b|\.{re.escape(name)}\b")  # "name" or "sim.name"
     for probe in _probes(get_type_hints(cls)[name]):
         try:
             dataclasses.replace(base, **{name: probe})
         except Exception as exc:  # every refusal the validator makes, whatever its class
             text = _normalise(str(exc), probe)
-            if word.search(text) and text not in rules and "/" not in text.split(" ")[0]:
+            if word.search(text) and text not in rules:  # a rule about this field, said once
                 rules.append(text)
     return rules
 
