@@ -160,7 +160,7 @@ def test_reference_quotes_the_validators_and_the_comments(generated):
     assert "consecutive fallback (failed) MPC solves" in sim  # a #: comment
     formation = generated.split("## `[formation]`")[1].split("\n## ")[0]
     assert "repulsion threshold clearance d0 of eq. (9)" in formation  # an Attributes entry
-    assert "/work/" not in generated and str(ROOT) not in generated  # nothing of this machine
+    assert str(ROOT) not in generated and str(Path.home()) not in generated  # nothing of this machine
 
 
 def test_reference_lists_every_controller_kind_and_gain(generated):
