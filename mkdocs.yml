@@ -2,6 +2,7 @@
 site_name: uav_jsbsim
 docs_dir: docs
 nav:
+  - Home: index.md
   - Aircraft and cross-check: aircraft.md
   - Controllers: controllers.md
   - Guidance and formation: guidance.md
@@ -10,6 +11,8 @@ nav:
   - Performance: performance.md
   - Mission-file reference: missions.md
   - Command line: cli.md
+validation:
+  anchors: warn
 markdown_extensions:
   - tables
   - toc:

@@ -75,9 +75,9 @@ def test_the_link_check_sees_a_broken_link(tmp_path):
     assert _anchors(page) == {"title"}
 
 
-def test_readme_links_every_docs_page():
+def test_readme_links_every_docs_page():  # but the docs site's front page, which repeats its table
     linked = {Path(t.partition("#")[0]).name for t in _links(README)}
-    missing = [p.name for p in DOCS.glob("*.md") if p.name not in linked]
+    missing = [p.name for p in DOCS.glob("*.md") if p.name not in linked and p.name != "index.md"]
     assert not missing, f"README.md links no page {missing}"
 
 
