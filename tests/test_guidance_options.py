@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from uav_jsbsim.errors import UserError
-from uav_jsbsim.guidance.avoidance import AVOIDANCE_MODES, AVOIDERS
+from uav_jsbsim.guidance.avoidance import AVOIDER_CODES, AVOIDERS
 from uav_jsbsim.guidance.los import LOSParams, los_command
 from uav_jsbsim.guidance.pipeline import FormationParams, formation_commands
 from uav_jsbsim.guidance.settings import GuidanceSettings
@@ -52,7 +52,8 @@ def test_leeder_is_refused_everywhere() -> None:
 
 def test_dispatch_covers_exactly_the_options_and_each_changes_the_commands() -> None:
     hint = get_args(get_type_hints(FormationParams)["obstacle_avoiders"])
-    assert set(AVOIDANCE_MODES) == set(AVOIDERS) == set(hint)
+    assert set(AVOIDER_CODES) == set(AVOIDERS) == set(hint)
+    assert sorted(AVOIDER_CODES.values()) == list(range(len(AVOIDERS)))  # one code each
     # A pair flying north, an obstacle 200 m ahead between them: every mode reacts differently.
     x = np.zeros((2, 12))
     x[:, 2] = -50.0

@@ -3,8 +3,8 @@
 Clearance is the distance to the obstacle *centre*, as in the paper; each
 obstacle's safety radius is reported separately (diagnostics, metrics) and
 used by the ``"rigid"`` mode. Who reacts, and how, is the mode
-``FormationParams.obstacle_avoiders`` (:data:`AVOIDERS`); every mode is one
-function of :data:`AVOIDANCE_MODES`, and the dispatch has no default:
+``FormationParams.obstacle_avoiders`` (:data:`AVOIDERS`, the kernels' codes
+:data:`AVOIDER_CODES`):
 
 ``"all"``
     every member runs the log law (eq. 9) on its course rate below
@@ -36,207 +36,232 @@ function of :data:`AVOIDANCE_MODES`, and the dispatch has no default:
     This mode is not in the paper; the paper modifies the leader's yaw rate
     by the log law and leaves the followers' clearance open.
 
-All functions are pure and vectorised over members and obstacles.
+The laws are kernels of one member (:func:`obstacle_turn`, :func:`collision_cone`,
+:func:`clear_course_kernel`, :func:`rigid_plan`) that the formation kernel runs for
+every member; :func:`blocked_courses` and :func:`clear_course` are the same laws
+over arrays.
 """
 
 from __future__ import annotations
 
-import functools
-from collections.abc import Callable
-from dataclasses import dataclass
-from typing import TYPE_CHECKING, Literal, get_args
+import math
 
 import numpy as np
 from numpy.typing import ArrayLike
 
-from uav_jsbsim._fastnp import clip, norm_rows
-from uav_jsbsim.angles import wrap_pi
-from uav_jsbsim.guidance.slots import LeaderTree
-from uav_jsbsim.guidance.swarm import log_law, side_toward
-
-if TYPE_CHECKING:
-    from uav_jsbsim.guidance.pipeline import FormationParams
+from uav_jsbsim.guidance.formation_types import (
+    AV_FORMATION,
+    AV_LEADER,
+    AV_RIGID,
+    AVOIDER_CODES,
+    AVOIDERS,
+    B_OBSTACLE,
+    F_D_OBS,
+    Avoiders,
+    FormationGains,
+    FormationInputs,
+    FormationScene,
+)
+from uav_jsbsim.guidance.los import CHI_ERR, PSI_DOT, LOSGains
+from uav_jsbsim.guidance.swarm import log_law_scalar, side_of
+from uav_jsbsim.kernels import kernel
+from uav_jsbsim.kernels.scalar import clip, norm3, wrap_pi
+from uav_jsbsim.model.atmosphere import G0_M_S2
 
 __all__ = [
-    "AVOIDANCE_MODES",
     "AVOIDERS",
-    "AvoidanceInputs",
+    "AVOIDER_CODES",
     "Avoiders",
-    "ObstacleGeometry",
     "blocked_courses",
     "clear_course",
+    "clear_course_kernel",
     "closest_approach_m",
-    "obstacle_geometry",
+    "collision_cone",
+    "obstacle_turn",
+    "rigid_plan",
 ]
 
-Avoiders = Literal["all", "leader", "formation", "rigid"]
-#: the valid values of ``FormationParams.obstacle_avoiders``
-AVOIDERS: tuple[str, ...] = get_args(Avoiders)
 
+@kernel
+def obstacle_turn(
+    dist: np.ndarray, i: int, side_row: int, trigger_m: float, inp: FormationInputs, scene: FormationScene,
+    fg: FormationGains,
+) -> tuple[float, bool]:
+    """Eq. (9) on member i's course rate, summed over the obstacles: (increment (rad/s), active).
 
-@dataclass(frozen=True)
-class ObstacleGeometry:
-    """Members and obstacles at one tick.
-
-    Attributes
-    ----------
-    centres_ned_m : (M, 3) obstacle centres (m, NED)
-    rel_ned_m : (N, M, 3) obstacle centre minus member position (m, NED)
-    distance_m : (N, M) distances to the centres (m)
-    radius_m : (M,) safety radii (m)
-    index : (N,) nearest obstacle of each member
-    clearance_m : (N,) distance to it (m)
-    margin_m : (N,) clearance minus that obstacle's safety radius (m)
-    violation : (N,) bool, margin < 0
+    Each obstacle j inside the trigger adds ``side * k_obs ln(d_ij / trigger)``, the
+    side (:func:`~uav_jsbsim.guidance.swarm.side_of`) taken from member ``side_row``;
+    ``trigger_m`` NaN: each obstacle's safety radius (the ``"rigid"`` safety net).
     """
-
-    centres_ned_m: np.ndarray
-    rel_ned_m: np.ndarray
-    distance_m: np.ndarray
-    radius_m: np.ndarray
-    index: np.ndarray
-    clearance_m: np.ndarray
-    margin_m: np.ndarray
-    violation: np.ndarray
-
-
-def obstacle_geometry(
-    pos_ned_m: np.ndarray, obstacles_ned_m: np.ndarray, radius_m: ArrayLike | None = None
-) -> ObstacleGeometry:
-    """Distances of the (N, 3) members to the (M, 3) obstacle centres (M >= 1); radii default 0."""
-    obs = np.asarray(obstacles_ned_m, dtype=float).reshape(-1, 3)
-    radius = np.broadcast_to(np.asarray(0.0 if radius_m is None else radius_m, dtype=float), (obs.shape[0],))
-    rel = obs[None, :, :] - pos_ned_m[:, None, :]
-    dist = norm_rows(rel, axis=2)
-    idx = np.argmin(dist, axis=1)
-    clear = dist[np.arange(dist.shape[0]), idx]
-    margin = clear - radius[idx]
-    return ObstacleGeometry(obs, rel, dist, radius, idx, clear, margin, margin < 0)
+    v, x, c = inp.v_track_ned_m_s, inp.x, scene.centres_ned_m
+    total = 0.0
+    active = False
+    for j in range(c.shape[0]):
+        trig = scene.radius_m[j] if math.isnan(trigger_m) else trigger_m
+        delta = log_law_scalar(dist[i, j], trig, fg.k_obs_rad_s, fg.max_obstacle_rad_s)
+        side = side_of(v[side_row, 0], v[side_row, 1], c[j, 0] - x[side_row, 0], c[j, 1] - x[side_row, 1])
+        total += side * delta
+        active = active or dist[i, j] < trig
+    return clip(total, -fg.max_obstacle_rad_s, fg.max_obstacle_rad_s), active
 
 
-@dataclass(frozen=True)
-class AvoidanceInputs:
-    """What an avoidance mode sees at one tick (all (N, ...) arrays over members).
+@kernel
+def obstacle_turns(
+    dist: np.ndarray, inp: FormationInputs, scene: FormationScene, fg: FormationGains, fout: np.ndarray,
+    bout: np.ndarray,
+) -> None:
+    """The log-law modes: every member's turn into ``fout[F_D_OBS]`` and its flag into ``bout[B_OBSTACLE]``.
 
-    Attributes
-    ----------
-    pos_ned_m : (N, 3) positions (m)
-    v_ned_m_s : (N, 3) velocities (m/s)
-    chi_rad : (N,) courses (rad)
-    chi_los_rad : (N,) course the LOS law steers to (bearing of the target; the
-        present course where there is no target) (rad)
-    los_psi_dot_rad_s : (N,) the LOS law's course-rate command (rad/s)
-    psi_dot_max_rad_s : (N,) largest course rate the bank limit allows (rad/s)
-    k_n_1_s : the LOS gain K_N (1/s) the leader's course loop uses in ``"rigid"``
-    geometry : members and obstacles
-    tree : who follows whom
-    offsets : zero-argument function returning the (N, 3) nominal slot of every
-        member relative to its root (:func:`uav_jsbsim.guidance.slots.formation_offsets_m`);
-        called only by a mode that needs it (``"rigid"`` near an obstacle), and
-        then once (:attr:`formation_offsets_m`)
+    ``"all"``: own trigger and side; ``"leader"``: the followers' own (smaller) trigger;
+    ``"formation"``: the side of the member's root; ``"rigid"``: followers only inside
+    the safety radius, the roots' plan is :func:`rigid_plan`.
     """
-
-    pos_ned_m: np.ndarray
-    v_ned_m_s: np.ndarray
-    chi_rad: np.ndarray
-    chi_los_rad: np.ndarray
-    los_psi_dot_rad_s: np.ndarray
-    psi_dot_max_rad_s: np.ndarray
-    k_n_1_s: float
-    geometry: ObstacleGeometry
-    tree: LeaderTree
-    offsets: Callable[[], np.ndarray]
-
-    @functools.cached_property
-    def formation_offsets_m(self) -> np.ndarray:
-        """(N, 3) nominal slots relative to the roots (m, NED), computed on first use."""
-        return self.offsets()
+    root = scene.tree.root
+    for i in range(inp.x.shape[0]):
+        is_root = root[i] == i
+        trig = fg.obstacle_trigger_m
+        if fg.avoiders == AV_LEADER and not is_root:
+            trig = fg.follower_obstacle_trigger_m
+        elif fg.avoiders == AV_RIGID:
+            trig = math.nan
+        side_row = root[i] if fg.avoiders == AV_FORMATION else i
+        val, active = obstacle_turn(dist, i, side_row, trig, inp, scene, fg)
+        if fg.avoiders == AV_RIGID and is_root:
+            val, active = 0.0, False
+        fout[F_D_OBS, i] = val
+        bout[B_OBSTACLE, i] = active
 
 
-def _log_law_turns(
-    inp: AvoidanceInputs, trigger_m: np.ndarray, fp: FormationParams, side_of: np.ndarray | None = None
-) -> tuple[np.ndarray, np.ndarray]:
-    """Eq. (9) on the course rate with per-member (or per member and obstacle) triggers.
+@kernel
+def collision_cone(r0: float, r1: float, r2: float, clearance_m: float) -> tuple[float, float]:
+    """Bearing (rad) and half-angle (rad; -1: empty) of the courses that pass the obstacle too close.
 
-    ``side_of``: take the turn side of these members (rows) instead of each member's own.
-    Returns ``(delta_course_rate_rad_s (N,), active (N,))``.
+    ``(r0, r1, r2)`` is the obstacle centre relative to the point (m, NED). Straight level
+    flight at course chi passes it below ``R_h = sqrt(R^2 - dz^2)`` iff chi is within
+    ``asin(R_h / d_h)`` of the bearing; a point inside ``R_h`` has half the circle blocked.
     """
-    g = inp.geometry
-    delta = log_law(g.distance_m, trigger_m, fp.k_obs_rad_s, fp.max_obstacle_rad_s)
-    side = side_toward(inp.v_ned_m_s[:, None, :], g.rel_ned_m)
-    if side_of is not None:
-        side = side[side_of]
-    d_psi = clip((side * delta).sum(axis=1), -fp.max_obstacle_rad_s, fp.max_obstacle_rad_s)
-    return d_psi, (g.distance_m < trigger_m).any(axis=1)
+    bearing = math.atan2(r1, r0)
+    r_h2 = clearance_m * clearance_m - r2 * r2
+    if not r_h2 > 0.0:
+        return bearing, -1.0
+    r_h = math.sqrt(r_h2)
+    d_h = math.hypot(r0, r1)
+    return bearing, (math.asin(min(r_h / d_h, 1.0)) if d_h > r_h else 0.5 * math.pi)
 
 
-def _all(inp: AvoidanceInputs, fp: FormationParams) -> tuple[np.ndarray, np.ndarray]:
-    n = inp.pos_ned_m.shape[0]
-    return _log_law_turns(inp, np.full((n, 1), fp.obstacle_trigger_m), fp)
+@kernel
+def _grow_union(lo_k: np.ndarray, hi_k: np.ndarray, nk: int, lo: float, hi: float) -> tuple[float, float]:
+    """The connected union [lo, hi] of the cones [lo_k, hi_k] around 0, also across the back (+-2 pi)."""
+    for _ in range(nk):
+        grown = False
+        for shift in (0.0, 2.0 * math.pi, -2.0 * math.pi):
+            for q in range(nk):
+                a, b = lo_k[q] + shift, hi_k[q] + shift
+                if a <= hi and b > hi:
+                    hi, grown = b, True
+                if b >= lo and a < lo:
+                    lo, grown = a, True
+        if not grown:
+            break
+    return lo, hi
 
 
-def _leader(inp: AvoidanceInputs, fp: FormationParams) -> tuple[np.ndarray, np.ndarray]:
-    is_root = inp.tree.root == np.arange(inp.tree.n_members)
-    trigger = np.where(is_root, fp.obstacle_trigger_m, fp.follower_obstacle_trigger_m)[:, None]
-    return _log_law_turns(inp, trigger, fp)
-
-
-def _formation(inp: AvoidanceInputs, fp: FormationParams) -> tuple[np.ndarray, np.ndarray]:
-    n = inp.pos_ned_m.shape[0]
-    return _log_law_turns(inp, np.full((n, 1), fp.obstacle_trigger_m), fp, side_of=inp.tree.root)
-
-
-def _rigid(inp: AvoidanceInputs, fp: FormationParams) -> tuple[np.ndarray, np.ndarray]:
-    tree, g = inp.tree, inp.geometry
-    n = tree.n_members
-    is_root = tree.root == np.arange(n)
-    # followers: only a safety net inside the safety radius (the leader's plan should keep them out)
-    net_trigger = np.broadcast_to(g.radius_m[None, :], g.distance_m.shape)
-    d_psi, active = _log_law_turns(inp, net_trigger, fp)
-    d_psi = np.where(is_root, 0.0, d_psi)
-    active = active & ~is_root
-    clearance = g.radius_m + fp.rigid_margin_m
-    centres = g.centres_ned_m
-    for r in np.flatnonzero(is_root):
-        members = np.flatnonzero(tree.root == r)
-        slots = inp.pos_ned_m[r] + inp.formation_offsets_m[members]
-        dist = norm_rows(centres[None, :, :] - slots[:, None, :], axis=2)
-        if not (dist < fp.obstacle_trigger_m).any():
+@kernel
+def clear_course_kernel(chi_desired_rad: float, bearing: np.ndarray, half: np.ndarray) -> tuple[float, bool]:
+    """:func:`clear_course` of the cones ``(bearing, half)`` (C,): (course (rad), was it blocked)."""
+    n = bearing.shape[0]
+    lo_k = np.empty(n)
+    hi_k = np.empty(n)
+    nk = 0
+    lo, hi = 0.0, 0.0
+    inside = False
+    for q in range(n):
+        if half[q] < 0.0:
             continue
-        bearing, half = blocked_courses(slots, centres, clearance)
-        chi_cmd, blocked = clear_course(inp.chi_los_rad[r], bearing.ravel(), half.ravel())
+        centre = wrap_pi(bearing[q] - chi_desired_rad)
+        lo_k[nk], hi_k[nk] = centre - half[q], centre + half[q]
+        if lo_k[nk] < 0.0 < hi_k[nk]:
+            lo = lo_k[nk] if not inside else min(lo, lo_k[nk])
+            hi = hi_k[nk] if not inside else max(hi, hi_k[nk])
+            inside = True
+        nk += 1
+    if not inside:
+        return chi_desired_rad, False
+    lo, hi = _grow_union(lo_k, hi_k, nk, lo, hi)
+    if hi - lo >= 2.0 * math.pi:  # the cones close the circle: away from the widest cone's obstacle
+        widest = 0
+        for q in range(n):
+            if half[q] > half[widest]:
+                widest = q
+        return wrap_pi(bearing[widest] + math.pi), True
+    edge = hi if hi <= -lo else lo  # the nearer edge; a tie turns right
+    return wrap_pi(chi_desired_rad + edge), True
+
+
+@kernel
+def _formation_blocked(
+    x: np.ndarray, r: int, offsets: np.ndarray, scene: FormationScene, fg: FormationGains
+) -> tuple[np.ndarray, np.ndarray, bool]:
+    """Collision cones of every slot of root r's formation (slot-major), and whether any slot is near."""
+    root, c, rad = scene.tree.root, scene.centres_ned_m, scene.radius_m
+    m = c.shape[0]
+    members = np.flatnonzero(root == r)
+    bearing = np.empty(members.shape[0] * m)
+    half = np.empty(members.shape[0] * m)
+    near = False
+    for k in range(members.shape[0]):
+        for j in range(m):
+            r0 = c[j, 0] - (x[r, 0] + offsets[members[k], 0])
+            r1 = c[j, 1] - (x[r, 1] + offsets[members[k], 1])
+            r2 = c[j, 2] - (x[r, 2] + offsets[members[k], 2])
+            near = near or norm3(r0, r1, r2) < fg.obstacle_trigger_m
+            bearing[k * m + j], half[k * m + j] = collision_cone(r0, r1, r2, rad[j] + fg.rigid_margin_m)
+    return bearing, half, near
+
+
+@kernel
+def rigid_plan(
+    inp: FormationInputs, scene: FormationScene, chi: np.ndarray, offsets: np.ndarray, fg: FormationGains,
+    lg: LOSGains, fout: np.ndarray, bout: np.ndarray,
+) -> None:
+    """The ``"rigid"`` leaders' plan: steer so that every slot clears every obstacle (collision cones).
+
+    A root near an obstacle whose LOS course lies inside the union of its slots'
+    cones is commanded the nearer edge, through the LOS law's own course loop
+    ``K_N (chi_cmd - chi)`` clipped at the bank-limited turn rate.
+    """
+    x = inp.x
+    for r in range(x.shape[0]):
+        if scene.tree.root[r] != r:
+            continue
+        bearing, half, near = _formation_blocked(x, r, offsets, scene, fg)
+        if not near:
+            continue
+        chi_cmd, blocked = clear_course_kernel(chi[r] + inp.los_scalars[CHI_ERR, r], bearing, half)
         if not blocked:
             continue
-        lim = inp.psi_dot_max_rad_s[r]
-        want = clip(inp.k_n_1_s * wrap_pi(chi_cmd - inp.chi_rad[r]), -lim, lim)
-        d_psi[r] = want - inp.los_psi_dot_rad_s[r]
-        active[r] = True
-    return d_psi, active
+        lim = G0_M_S2 * math.tan(lg.max_bank_rad) / max(x[r, 3], lg.min_speed_m_s)
+        want = clip(lg.k_n_1_s * wrap_pi(chi_cmd - chi[r]), -lim, lim)
+        fout[F_D_OBS, r] = want - inp.los_scalars[PSI_DOT, r]
+        bout[B_OBSTACLE, r] = True
 
 
-#: one function per value of :data:`AVOIDERS`: (inputs, params) -> (course-rate increments, active)
-AVOIDANCE_MODES: dict[str, Callable[[AvoidanceInputs, FormationParams], tuple[np.ndarray, np.ndarray]]] = {
-    "all": _all,
-    "leader": _leader,
-    "formation": _formation,
-    "rigid": _rigid,
-}
-if set(AVOIDANCE_MODES) != set(AVOIDERS):  # pragma: no cover - a programming error, caught at import
-    raise RuntimeError("AVOIDANCE_MODES must have one entry per value of Avoiders")
+@kernel
+def _blocked_kernel(s: np.ndarray, o: np.ndarray, clearance: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    bearing = np.empty((s.shape[0], o.shape[0]))
+    half = np.empty((s.shape[0], o.shape[0]))
+    for k in range(s.shape[0]):
+        for j in range(o.shape[0]):
+            bearing[k, j], half[k, j] = collision_cone(
+                o[j, 0] - s[k, 0], o[j, 1] - s[k, 1], o[j, 2] - s[k, 2], clearance[j]
+            )
+    return bearing, half
 
 
 def blocked_courses(
     start_ned_m: ArrayLike, obstacles_ned_m: ArrayLike, clearance_m: ArrayLike
 ) -> tuple[np.ndarray, np.ndarray]:
-    """Collision cones: the courses along which a point would pass an obstacle too close.
-
-    A point at ``s`` flying straight and level at course chi passes the centre
-    ``o`` at a horizontal distance below ``R_h = sqrt(R^2 - dz^2)`` (``R`` the
-    clearance, ``dz`` the height difference) iff chi is within
-    ``asin(R_h / d_h)`` of the bearing from ``s`` to ``o`` (``d_h`` the
-    horizontal distance). A point already inside ``R_h`` has every course with
-    a component toward the obstacle blocked (half-angle pi/2). An obstacle more
-    than ``R`` above or below blocks nothing (half-angle -1, an empty cone).
+    """Collision cones (:func:`collision_cone`): the courses along which a point would pass an obstacle too close.
 
     Parameters
     ----------
@@ -247,19 +272,13 @@ def blocked_courses(
     Returns
     -------
     bearing_rad : (K, M) bearing of each obstacle from each point (rad, from north)
-    half_angle_rad : (K, M) half-angle of the cone (rad); < 0: nothing blocked
+    half_angle_rad : (K, M) half-angle of the cone (rad); < 0: nothing blocked (more
+        than the clearance above or below)
     """
-    s = np.asarray(start_ned_m, dtype=float).reshape(-1, 3)
-    o = np.asarray(obstacles_ned_m, dtype=float).reshape(-1, 3)
-    r = np.broadcast_to(np.asarray(clearance_m, dtype=float), (o.shape[0],))
-    rel = o[None, :, :] - s[:, None, :]
-    d_h = np.hypot(rel[..., 0], rel[..., 1])
-    r_h2 = r[None, :] ** 2 - rel[..., 2] ** 2
-    r_h = np.sqrt(np.maximum(r_h2, 0.0))
-    with np.errstate(divide="ignore", invalid="ignore"):
-        half = np.where(d_h > r_h, np.arcsin(np.minimum(r_h / d_h, 1.0)), np.pi / 2)
-    half = np.where(r_h2 > 0, half, -1.0)
-    return np.arctan2(rel[..., 1], rel[..., 0]), half
+    s = np.ascontiguousarray(np.asarray(start_ned_m, dtype=np.float64).reshape(-1, 3))
+    o = np.ascontiguousarray(np.asarray(obstacles_ned_m, dtype=np.float64).reshape(-1, 3))
+    r = np.ascontiguousarray(np.broadcast_to(np.asarray(clearance_m, dtype=np.float64), (o.shape[0],)))
+    return _blocked_kernel(s, o, r)
 
 
 def clear_course(
@@ -280,32 +299,10 @@ def clear_course(
         from the widest cone's obstacle
     blocked : whether the desired course was inside a cone
     """
-    half = np.asarray(half_angle_rad, dtype=float).ravel()
-    centre = wrap_pi(np.asarray(bearing_rad, dtype=float).ravel() - chi_desired_rad)
-    keep = half >= 0
-    lo_k, hi_k = centre[keep] - half[keep], centre[keep] + half[keep]
-    inside = (lo_k < 0) & (hi_k > 0)
-    if not inside.any():
-        return float(chi_desired_rad), False
-    lo, hi = float(lo_k[inside].min()), float(hi_k[inside].max())
-    # grow the union through overlapping cones (also those that wrap around the back)
-    for _ in range(lo_k.size):
-        grown = False
-        for shift in (0.0, 2 * np.pi, -2 * np.pi):
-            a, b = lo_k + shift, hi_k + shift
-            over_hi = (a <= hi) & (b > hi)
-            over_lo = (b >= lo) & (a < lo)
-            if over_hi.any():
-                hi, grown = float(b[over_hi].max()), True
-            if over_lo.any():
-                lo, grown = float(a[over_lo].min()), True
-        if not grown:
-            break
-    if hi - lo >= 2 * np.pi:
-        widest = int(np.argmax(np.where(keep, half, -np.inf)))
-        return float(wrap_pi(np.asarray(bearing_rad, dtype=float).ravel()[widest] + np.pi)), True
-    edge = hi if hi <= -lo else lo
-    return float(wrap_pi(chi_desired_rad + edge)), True
+    bearing = np.ascontiguousarray(np.asarray(bearing_rad, dtype=np.float64).ravel())
+    half = np.ascontiguousarray(np.asarray(half_angle_rad, dtype=np.float64).ravel())
+    chi, blocked = clear_course_kernel(float(chi_desired_rad), bearing, half)
+    return float(chi), bool(blocked)
 
 
 def closest_approach_m(
@@ -332,4 +329,4 @@ def closest_approach_m(
     u = np.stack([np.cos(chi), np.sin(chi), np.zeros_like(chi)], axis=-1)
     rel = o[None, :, :] - s[:, None, :]
     along = np.maximum(np.einsum("kmi,ki->km", rel, u), 0.0)
-    return norm_rows(rel - along[..., None] * u[:, None, :], axis=2)
+    return np.linalg.norm(rel - along[..., None] * u[:, None, :], axis=2)

@@ -76,31 +76,69 @@ wings level and level flight in coordinated mode, zero rates in the pure form.
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
-from typing import Literal
+from typing import Literal, NamedTuple
 
 import numpy as np
 from numpy.typing import ArrayLike
 
-from uav_jsbsim import _jit
-from uav_jsbsim._fastnp import clip, norm_rows
-from uav_jsbsim.angles import wrap_pi
 from uav_jsbsim.errors import UserError
-from uav_jsbsim.guidance import _jit_los
 from uav_jsbsim.guidance._choices import check_choices
+from uav_jsbsim.kernels import kernel
+from uav_jsbsim.kernels.frames import velocity_ned_row
+from uav_jsbsim.kernels.scalar import clip, norm3, sign, wrap_pi
 from uav_jsbsim.model.atmosphere import G0_M_S2
-from uav_jsbsim.state import PHI, POS, PSI, THETA, VT, as_members, dcm_body_to_ned, velocity_ned_m_s
+from uav_jsbsim.state import as_members
 
 __all__ = [
     "AltitudeHold",
     "LOSCommand",
+    "LOSGains",
+    "LOSInputs",
     "LOSParams",
     "coordinated_body_rates",
     "course_and_flight_path",
     "los_command",
     "los_geometry",
 ]
+
+class LOSGains(NamedTuple):
+    """The LOS law's gains and limits as the kernels read them (SI units, rad; :attr:`LOSParams.gains`)."""
+
+    k_n_1_s: float
+    max_bank_rad: float
+    k_phi_1_s: float
+    k_gamma_1_s: float
+    max_climb_rad: float
+    limit_p_rad_s: float
+    limit_q_rad_s: float
+    limit_r_rad_s: float
+    min_speed_m_s: float
+    coordinated: bool
+    kp_alt_rad_m: float
+    ki_alt_rad_m_s: float
+
+
+class LOSInputs(NamedTuple):
+    """What the LOS kernel reads for one tick (C-contiguous float64 arrays, one row per member).
+
+    ``gamma_cmd_rad`` and ``airspeed_m_s`` with 0 rows mean "absent": the
+    waypoint elevation, and each member's present airspeed (held).
+    """
+
+    x: np.ndarray  # (N, 12) states
+    targets_ned_m: np.ndarray  # (N, 3) LOS targets (m); a non-finite row: no target
+    v_air_ned_m_s: np.ndarray  # (N, 3) air-relative velocity (m/s)
+    v_track_ned_m_s: np.ndarray  # (N, 3) velocity whose course is steered: ground (wind) or air (m/s)
+    gamma_cmd_rad: np.ndarray  # (N,) or (0,) flight-path-angle command (rad)
+    airspeed_m_s: np.ndarray  # (N,) or (0,) airspeed reference (m/s)
+
+
+# rows of the LOS kernel's output buffers: vectors (3, N, 3) and scalars (8, N)
+RATES, N_NED, OMEGA = range(3)
+AIRSPEED, EPS, DISTANCE, CHI_ERR, PSI_DOT, GAMMA_CMD, GAMMA_DOT, PHI_CMD = range(8)
 
 
 @dataclass(frozen=True)
@@ -171,6 +209,16 @@ class LOSParams:
             )
         if self.kp_alt_rad_m < 0 or self.ki_alt_rad_m_s < 0:
             raise UserError("guidance.kp_alt_rad_m and guidance.ki_alt_rad_m_s must be >= 0")
+
+    @functools.cached_property
+    def gains(self) -> LOSGains:
+        """These settings as the kernels read them (built once: the parameters are frozen)."""
+        p, q, r = (float(v) for v in self.rate_limit_rad_s)
+        return LOSGains(
+            float(self.k_n_1_s), float(self.max_bank_rad), float(self.k_phi_1_s), float(self.k_gamma_1_s),
+            float(self.max_climb_rad), p, q, r, float(self.min_speed_m_s), bool(self.coordinated),
+            float(self.kp_alt_rad_m), float(self.ki_alt_rad_m_s),
+        )  # fmt: skip
 
 
 @dataclass
@@ -244,6 +292,279 @@ def course_and_flight_path(v_ned_m_s: np.ndarray) -> tuple[np.ndarray, np.ndarra
     return np.arctan2(v[:, 1], v[:, 0]), np.arctan2(-v[:, 2], v_h)
 
 
+# --- the laws, one member at a time ----------------------------------------------------------------
+
+
+@kernel
+def los_angle_axis(
+    l0: float, l1: float, l2: float, v0: float, v1: float, v2: float
+) -> tuple[float, float, float, float]:
+    """Eqs. (6)-(7): LOS angle eps in [0, pi] and unit rotation axis n of ``LOS = x_c - x_w`` and V.
+
+    ``eps = atan2(|LOS x V|, -LOS . V)`` (the true angle between V and the
+    direction to the waypoint); ``n = LOS x V / |LOS x V|``. Waypoint dead
+    ahead (or on it, or V = 0): eps = 0, n = 0; dead behind: eps = pi and n
+    the down axis made orthogonal to V (east for a vertical V): a right turn.
+    """
+    c0 = l1 * v2 - l2 * v1
+    c1 = l2 * v0 - l0 * v2
+    c2 = l0 * v1 - l1 * v0
+    c_norm = norm3(c0, c1, c2)
+    along = -(l0 * v0 + l1 * v1 + l2 * v2)  # (x_w - x_c) . V
+    v_norm = norm3(v0, v1, v2)
+    scale = norm3(l0, l1, l2) * v_norm
+    if c_norm > 1e-9 * scale:
+        return math.atan2(c_norm, along), c0 / c_norm, c1 / c_norm, c2 / c_norm
+    if not (along < 0.0 and scale > 0.0):
+        return 0.0, 0.0, 0.0, 0.0
+    h0, h1, h2 = v0 / v_norm, v1 / v_norm, v2 / v_norm
+    a0, a1, a2 = (0.0, 1.0, 0.0) if abs(h2) > 0.999 else (0.0, 0.0, 1.0)
+    dot = a0 * h0 + a1 * h1 + a2 * h2
+    a0, a1, a2 = a0 - dot * h0, a1 - dot * h1, a2 - dot * h2
+    a_norm = norm3(a0, a1, a2)
+    return math.pi, a0 / a_norm, a1 / a_norm, a2 / a_norm
+
+
+@kernel
+def course_error_rad(to_north_m: float, to_east_m: float, chi_rad: float) -> float:
+    """Horizontal angle from the course ``chi_rad`` to the bearing of the target, in (-pi, pi].
+
+    Positive: the target is to the right (turn right). A target straight above
+    or below has no bearing: 0.
+    """
+    if math.hypot(to_north_m, to_east_m) <= 1e-6:
+        return 0.0
+    return wrap_pi(math.atan2(to_east_m, to_north_m) - chi_rad)
+
+
+@kernel
+def coordinated_rates(
+    vt_m_s: float, phi_rad: float, theta_rad: float, gamma_rad: float, psi_dot_c: float, gamma_dot_c: float, g: LOSGains
+) -> tuple[float, float, float, float]:
+    """Body rates [p, q, r] (rad/s) and bank command (rad) of a coordinated turn (Beard & McLain 2012, ch. 9).
+
+    ``phi_c = atan(V psi_dot_c / g)``, ``p = k_phi (phi_c - phi) - psi_dot sin(theta)``,
+    ``q = psi_dot sin(phi) cos(theta) + gamma_dot cos(phi)``,
+    ``r = psi_dot cos(phi) cos(theta) - gamma_dot sin(phi)`` with the turn rate
+    of the present bank ``psi_dot = g tan(phi) / V`` (phi clipped for upsets) and
+    ``gamma_dot`` limited so that gamma does not pass ``+-gamma_max``.
+    """
+    vt = max(vt_m_s, g.min_speed_m_s)
+    k_g, g_max, bank = g.k_gamma_1_s, g.max_climb_rad, g.max_bank_rad
+    gamma_dot = clip(gamma_dot_c, k_g * (-g_max - gamma_rad), k_g * (g_max - gamma_rad))
+    phi_c = clip(math.atan(vt * psi_dot_c / G0_M_S2), -bank, bank)
+    psi_dot = G0_M_S2 * math.tan(clip(phi_rad, -bank, bank)) / vt
+    sf, cf = math.sin(phi_rad), math.cos(phi_rad)
+    st, ct = math.sin(theta_rad), math.cos(theta_rad)
+    p = clip(g.k_phi_1_s * (phi_c - phi_rad) - psi_dot * st, -g.limit_p_rad_s, g.limit_p_rad_s)
+    q = clip(psi_dot * sf * ct + gamma_dot * cf, -g.limit_q_rad_s, g.limit_q_rad_s)
+    r = clip(psi_dot * cf * ct - gamma_dot * sf, -g.limit_r_rad_s, g.limit_r_rad_s)
+    return p, q, r, phi_c
+
+
+@kernel
+def flight_path_rad(v0: float, v1: float, v2: float) -> float:
+    """Flight-path angle gamma (rad, up positive) of a NED velocity."""
+    return math.atan2(-v2, math.hypot(v0, v1))
+
+
+@kernel
+def ned_to_body(
+    phi: float, theta: float, psi: float, w0: float, w1: float, w2: float
+) -> tuple[float, float, float]:
+    """A NED vector in body axes: ``R_b2n^T w`` (3-2-1 Euler angles, Beard & McLain 2012, eq. 2.4)."""
+    cf, sf = math.cos(phi), math.sin(phi)
+    ct, st = math.cos(theta), math.sin(theta)
+    cp, sp = math.cos(psi), math.sin(psi)
+    b0 = ct * cp * w0 + ct * sp * w1 - st * w2
+    b1 = (sf * st * cp - cf * sp) * w0 + (sf * st * sp + cf * cp) * w1 + sf * ct * w2
+    b2 = (cf * st * cp + sf * sp) * w0 + (cf * st * sp - sf * cp) * w1 + cf * ct * w2
+    return b0, b1, b2
+
+
+@kernel
+def _pure_form(
+    x: np.ndarray, i: int, omega: tuple, v: tuple, gamma_dot_c: float, valid: bool, g: LOSGains, rates: np.ndarray
+) -> tuple[float, float]:
+    """The paper's literal eq. (8): ``rates[i] = R_b2n^T omega``; returns its course and flight-path rates.
+
+    ``gamma_dot_c`` NaN: keep eq. (8)'s flight-path component; else it replaces it (altitude hold).
+    """
+    v0, v1, v2 = v
+    chi = math.atan2(v1, v0)
+    r0, r1 = -math.sin(chi), math.cos(chi)  # the velocity's right axis (horizontal)
+    v_div = max(norm3(v0, v1, v2), 1e-12)
+    h0, h1, h2 = v0 / v_div, v1 / v_div, v2 / v_div
+    d0, d1, d2 = -h2 * r1, h2 * r0, h0 * r1 - h1 * r0  # its "down" axis V x right
+    w0, w1, w2 = omega
+    if not math.isnan(gamma_dot_c):
+        corr = gamma_dot_c - (w0 * r0 + w1 * r1)
+        w0, w1 = w0 + corr * r0, w1 + corr * r1
+    if not valid:
+        w0 = w1 = w2 = 0.0
+    b0, b1, b2 = ned_to_body(x[i, 6], x[i, 7], x[i, 8], w0, w1, w2)
+    rates[i, 0] = clip(b0, -g.limit_p_rad_s, g.limit_p_rad_s)
+    rates[i, 1] = clip(b1, -g.limit_q_rad_s, g.limit_q_rad_s)
+    rates[i, 2] = clip(b2, -g.limit_r_rad_s, g.limit_r_rad_s)
+    gamma = flight_path_rad(v0, v1, v2)
+    return (w0 * d0 + w1 * d1 + w2 * d2) / max(math.cos(gamma), 1e-3), w0 * r0 + w1 * r1
+
+
+@kernel
+def _los_member(inp: LOSInputs, i: int, g: LOSGains, full: bool, vectors: np.ndarray, scalars: np.ndarray) -> bool:
+    """Eqs. (4)-(8) and the coordinated split for member ``i``; fills column i of the buffers; valid?"""
+    x, wp = inp.x, inp.targets_ned_m
+    valid = math.isfinite(wp[i, 0]) and math.isfinite(wp[i, 1]) and math.isfinite(wp[i, 2])
+    px, py, pz = x[i, 0], x[i, 1], x[i, 2]
+    wx, wy, wz = (wp[i, 0], wp[i, 1], wp[i, 2]) if valid else (px, py, pz)
+    v0, v1, v2 = inp.v_track_ned_m_s[i, 0], inp.v_track_ned_m_s[i, 1], inp.v_track_ned_m_s[i, 2]
+    eps, n0, n1, n2 = los_angle_axis(px - wx, py - wy, pz - wz, v0, v1, v2)  # eq. (4): LOS = x_c - x_w
+    k_eps = g.k_n_1_s * eps  # eq. (8): omega = K_N eps n, in NED
+    chi = math.atan2(v1, v0)
+    gamma = flight_path_rad(v0, v1, v2)
+    chi_err = course_error_rad(wx - px, wy - py, chi)
+    has_gamma_cmd = inp.gamma_cmd_rad.shape[0] > 0
+    if has_gamma_cmd:
+        gamma_c = inp.gamma_cmd_rad[i]
+    else:
+        gamma_c = math.atan2(-(wz - pz), math.hypot(wx - px, wy - py)) if valid else 0.0
+    gamma_c = clip(gamma_c, -g.max_climb_rad, g.max_climb_rad)
+    if g.coordinated:
+        psi_dot_max = G0_M_S2 * math.tan(g.max_bank_rad) / max(x[i, 3], g.min_speed_m_s)
+        psi_dot_c = clip(g.k_n_1_s * chi_err, -psi_dot_max, psi_dot_max) if valid else 0.0
+        gamma_dot_c = g.k_gamma_1_s * (gamma_c - gamma)
+        if full:
+            va = inp.v_air_ned_m_s
+            gamma_air = flight_path_rad(va[i, 0], va[i, 1], va[i, 2])
+            p, q, r, phi_c = coordinated_rates(x[i, 3], x[i, 6], x[i, 7], gamma_air, psi_dot_c, gamma_dot_c, g)
+            vectors[RATES, i, 0], vectors[RATES, i, 1], vectors[RATES, i, 2] = p, q, r
+            scalars[PHI_CMD, i] = phi_c
+    else:
+        gd = g.k_gamma_1_s * (gamma_c - gamma) if has_gamma_cmd else math.nan
+        omega = (k_eps * n0, k_eps * n1, k_eps * n2)
+        psi_dot_c, gamma_dot_c = _pure_form(x, i, omega, (v0, v1, v2), gd, valid, g, vectors[RATES])
+        scalars[PHI_CMD, i] = math.nan
+    k_eps = k_eps if valid else 0.0
+    nv = (n0, n1, n2) if valid else (0.0, 0.0, 0.0)
+    for c in range(3):
+        vectors[N_NED, i, c] = nv[c]
+        vectors[OMEGA, i, c] = k_eps * nv[c]
+    scalars[AIRSPEED, i] = inp.airspeed_m_s[i] if inp.airspeed_m_s.shape[0] > 0 else x[i, 3]
+    scalars[EPS, i] = eps if valid else 0.0
+    scalars[DISTANCE, i] = norm3(px - wx, py - wy, pz - wz) if valid else math.nan
+    scalars[CHI_ERR, i] = chi_err if valid else 0.0
+    scalars[PSI_DOT, i] = psi_dot_c
+    scalars[GAMMA_CMD, i] = gamma_c
+    scalars[GAMMA_DOT, i] = gamma_dot_c
+    return valid
+
+
+@kernel
+def los_kernel(inp: LOSInputs, g: LOSGains, full: bool) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """:func:`los_command` for all members: buffers ``vectors`` (3, N, 3), ``scalars`` (8, N), ``valid`` (N,).
+
+    Rows named by ``RATES ...`` and ``AIRSPEED ...``; the coordinated form's
+    rates and bank command are zeros without ``full``.
+    """
+    n = inp.x.shape[0]
+    vectors = np.zeros((3, n, 3))  # three buffers, not twelve arrays: each return costs ~0.5 us
+    scalars = np.zeros((8, n))
+    valid = np.empty(n, dtype=np.bool_)
+    for i in range(n):
+        valid[i] = _los_member(inp, i, g, full, vectors, scalars)
+    return vectors, scalars, valid
+
+
+@kernel
+def velocities_ned(x: np.ndarray) -> np.ndarray:
+    """(N, 3) air-relative NED velocities of the (N, 12) states (m/s)."""
+    v = np.empty((x.shape[0], 3))
+    for i in range(x.shape[0]):
+        v[i, 0], v[i, 1], v[i, 2] = velocity_ned_row(x[i, 3], x[i, 4], x[i, 5], x[i, 6], x[i, 7], x[i, 8])
+    return v
+
+
+@kernel
+def _coordinated_kernel(
+    x: np.ndarray, v_air: np.ndarray, psi_dot_c: np.ndarray, gamma_dot_c: np.ndarray, g: LOSGains
+) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`coordinated_body_rates` for all members: rates (N, 3) rad/s, bank commands (N,) rad."""
+    n = x.shape[0]
+    rates = np.empty((n, 3))
+    phi_cmd = np.empty(n)
+    for i in range(n):
+        gamma = flight_path_rad(v_air[i, 0], v_air[i, 1], v_air[i, 2])
+        p, q, r, phi_c = coordinated_rates(x[i, 3], x[i, 6], x[i, 7], gamma, psi_dot_c[i], gamma_dot_c[i], g)
+        rates[i, 0], rates[i, 1], rates[i, 2] = p, q, r
+        phi_cmd[i] = phi_c
+    return rates, phi_cmd
+
+
+@kernel
+def altitude_hold_law(err_m: float, integral_m_s: float, dt_s: float, g: LOSGains) -> tuple[float, float]:
+    """PI altitude hold with anti-windup: (new integral (m s), gamma_c (rad)).
+
+    ``gamma_c = clip(kp e + ki int(e dt), +-gamma_max)``; the integrator is
+    frozen while the output is saturated in the direction of the error.
+    """
+    kp, ki, g_max = g.kp_alt_rad_m, g.ki_alt_rad_m_s, g.max_climb_rad
+    unsat = kp * err_m + ki * (integral_m_s + err_m * dt_s)
+    winding = abs(unsat) > g_max and sign(unsat) == sign(err_m)
+    integral = integral_m_s if winding else integral_m_s + err_m * dt_s
+    return integral, clip(kp * err_m + ki * integral, -g_max, g_max)
+
+
+@kernel
+def altitude_hold_kernel(
+    dt_s: float, z_m: np.ndarray, z_ref_m: np.ndarray, integral_m_s: np.ndarray, g: LOSGains
+) -> tuple[np.ndarray, np.ndarray]:
+    """:meth:`AltitudeHold.step` for all members: the new integrators (m s) and gamma_c (rad)."""
+    n = z_m.shape[0]
+    new_integral = np.empty(n)
+    gamma = np.empty(n)
+    for i in range(n):
+        err = z_m[i] - z_ref_m[i] if math.isfinite(z_ref_m[i]) else 0.0  # NED z: positive when too low
+        new_integral[i], gamma[i] = altitude_hold_law(err, integral_m_s[i], dt_s, g)
+    return new_integral, gamma
+
+
+@kernel
+def _geometry_kernel(pos: np.ndarray, wp: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    n = pos.shape[0]
+    los = np.empty((n, 3))
+    eps = np.empty(n)
+    axis = np.empty((n, 3))
+    for i in range(n):
+        for c in range(3):
+            los[i, c] = pos[i, c] - wp[i, c]
+        eps[i], axis[i, 0], axis[i, 1], axis[i, 2] = los_angle_axis(
+            los[i, 0], los[i, 1], los[i, 2], v[i, 0], v[i, 1], v[i, 2]
+        )
+    return los, eps, axis
+
+
+# --- the public functions ------------------------------------------------------------------------
+
+_NONE = np.empty(0)
+
+
+def _rows3(a: ArrayLike, n: int, name: str) -> np.ndarray:
+    """``a`` as a C-contiguous float64 (n, 3) array (a (3,) vector for one member)."""
+    arr = np.ascontiguousarray(as_members(a, 3), dtype=np.float64)
+    if arr.shape[0] != n:
+        raise ValueError(f"{name} has {arr.shape[0]} rows for {n} members")
+    return arr
+
+
+def _vector(value: ArrayLike | None, n: int) -> np.ndarray:
+    """``value`` broadcast to a C-contiguous float64 (n,) array; None: an empty one ("absent")."""
+    if value is None:
+        return _NONE
+    if type(value) is np.ndarray and value.shape == (n,) and value.dtype == np.float64:
+        return np.ascontiguousarray(value)
+    return np.ascontiguousarray(np.broadcast_to(np.asarray(value, dtype=np.float64), (n,)))
+
+
 def los_geometry(
     pos_ned_m: ArrayLike, wp_ned_m: ArrayLike, v_ned_m_s: ArrayLike
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -262,35 +583,9 @@ def los_geometry(
     n_ned : (N, 3) unit vector along ``LOS x V`` (zeros when eps = 0; the down
         axis made orthogonal to V when the waypoint is dead behind)
     """
-    pos = as_members(pos_ned_m, 3)
-    wp = as_members(wp_ned_m, 3)
-    v = as_members(v_ned_m_s, 3)
-    los = pos - wp
-    # los x v written out (what np.cross computes, product by product: the same bits, less overhead)
-    c = np.empty_like(los)
-    c[:, 0] = los[:, 1] * v[:, 2] - los[:, 2] * v[:, 1]
-    c[:, 1] = los[:, 2] * v[:, 0] - los[:, 0] * v[:, 2]
-    c[:, 2] = los[:, 0] * v[:, 1] - los[:, 1] * v[:, 0]
-    c_norm = norm_rows(c, axis=1)
-    along = -np.einsum("ni,ni->n", los, v)  # (x_w - x_c) . V
-    eps = np.arctan2(c_norm, along)
-    scale = norm_rows(los, axis=1) * norm_rows(v, axis=1)
-    ok = c_norm > 1e-9 * scale
-    n = np.zeros_like(c)
-    n[ok] = c[ok] / c_norm[ok, None]
-    behind = ~ok & (along < 0) & (scale > 0)
-    if np.any(behind):
-        v_hat = v[behind] / np.linalg.norm(v[behind], axis=1, keepdims=True)
-        axis = np.zeros_like(v_hat)
-        axis[:, 2] = 1.0
-        # a vertical V has no "right": fall back to east
-        vertical = np.abs(v_hat[:, 2]) > 0.999
-        axis[vertical] = (0.0, 1.0, 0.0)
-        axis -= np.einsum("ni,ni->n", axis, v_hat)[:, None] * v_hat
-        n[behind] = axis / np.linalg.norm(axis, axis=1, keepdims=True)
-        eps[behind] = np.pi
-    eps[~ok & ~behind] = 0.0
-    return los, eps, n
+    pos = np.ascontiguousarray(as_members(pos_ned_m, 3))
+    n = pos.shape[0]
+    return _geometry_kernel(pos, _rows3(wp_ned_m, n, "wp_ned_m"), _rows3(v_ned_m_s, n, "v_ned_m_s"))
 
 
 def coordinated_body_rates(
@@ -322,52 +617,30 @@ def coordinated_body_rates(
     rates_rad_s : (N, 3) [p_c, q_c, r_c] (rad/s)
     phi_cmd_rad : (N,) bank command (rad)
     """
-    x = as_members(x, 12)
-    if _jit.ENABLED:  # compiled kernel, same arithmetic (uav_jsbsim.guidance._jit_los)
-        fast = _jit_los.coordinated_body_rates_fast(
-            x, psi_dot_cmd_rad_s, gamma_dot_cmd_rad_s, params, v_air_ned_m_s
-        )
-        if fast is not None:
-            return fast
-    vt = np.maximum(x[:, VT], params.min_speed_m_s)
-    phi, theta = x[:, PHI], x[:, THETA]
-    v_air = velocity_ned_m_s(x) if v_air_ned_m_s is None else v_air_ned_m_s
-    gamma = np.arctan2(-v_air[:, 2], np.hypot(v_air[:, 0], v_air[:, 1]))  # course_and_flight_path's gamma
-    g, k_g, g_max = G0_M_S2, params.k_gamma_1_s, params.max_climb_rad
-    gamma_dot_c = _members_vector(gamma_dot_cmd_rad_s, vt.shape)
-    gamma_dot = clip(gamma_dot_c, k_g * (-g_max - gamma), k_g * (g_max - gamma))
-    psi_dot_c = _members_vector(psi_dot_cmd_rad_s, vt.shape)
-    phi_cmd = clip(np.arctan(vt * psi_dot_c / g), -params.max_bank_rad, params.max_bank_rad)
-    # turn rate the present bank produces (coordinated, level lift); clipped so an upset
-    # attitude does not ask for huge rates
-    psi_dot = g * np.tan(clip(phi, -params.max_bank_rad, params.max_bank_rad)) / vt
-    sf, cf = np.sin(phi), np.cos(phi)
-    st, ct = np.sin(theta), np.cos(theta)
-    rates = np.empty((vt.shape[0], 3))  # column assignment: cheaper than np.stack for few members
-    rates[:, 0] = params.k_phi_1_s * (phi_cmd - phi) - psi_dot * st
-    rates[:, 1] = psi_dot * sf * ct + gamma_dot * cf
-    rates[:, 2] = psi_dot * cf * ct - gamma_dot * sf
-    lim = _rate_limits(params)
-    return clip(rates, -lim, lim, out=rates), phi_cmd
+    x = np.ascontiguousarray(as_members(x, 12))
+    n = x.shape[0]
+    v_air = velocities_ned(x) if v_air_ned_m_s is None else _rows3(v_air_ned_m_s, n, "v_air_ned_m_s")
+    return _coordinated_kernel(
+        x, v_air, _vector(psi_dot_cmd_rad_s, n), _vector(gamma_dot_cmd_rad_s, n), params.gains
+    )
 
 
-def _members_vector(value: ArrayLike, shape: tuple[int, ...]) -> np.ndarray:
-    """``value`` as a float array of ``shape`` (a scalar broadcast); arrays of that shape pass as they are."""
-    if isinstance(value, np.ndarray) and value.shape == shape and value.dtype == float:
-        return value
-    return np.broadcast_to(np.asarray(value, dtype=float), shape)
-
-
-def _rate_limits(params: LOSParams) -> np.ndarray:
-    """``params.rate_limit_rad_s`` as an array, built once per parameter set (they are frozen)."""
-    lim = _RATE_LIMITS.get(params.rate_limit_rad_s)
-    if lim is None:
-        lim = _RATE_LIMITS[params.rate_limit_rad_s] = np.asarray(params.rate_limit_rad_s, dtype=float)
-        lim.setflags(write=False)
-    return lim
-
-
-_RATE_LIMITS: dict[tuple[float, float, float], np.ndarray] = {}
+def los_fields(vectors: np.ndarray, scalars: np.ndarray, valid: np.ndarray, no_rates: bool) -> LOSCommand:
+    """The :class:`LOSCommand` of the LOS kernel's buffers (``no_rates``: the log-only fields are None)."""
+    return LOSCommand(
+        None if no_rates else vectors[RATES],
+        scalars[AIRSPEED],
+        scalars[EPS],
+        vectors[N_NED],
+        vectors[OMEGA],
+        scalars[DISTANCE],
+        scalars[CHI_ERR],
+        scalars[PSI_DOT],
+        scalars[GAMMA_CMD],
+        scalars[GAMMA_DOT],
+        None if no_rates else scalars[PHI_CMD],
+        valid,
+    )
 
 
 def los_command(
@@ -406,83 +679,15 @@ def los_command(
     -------
     LOSCommand
     """
-    p = params or LOSParams()
-    x = as_members(x, 12)
-    n_members = x.shape[0]
-    wp = as_members(wp_ned_m, 3)
-    if wp.shape[0] != n_members:
-        raise ValueError(f"wp_ned_m has {wp.shape[0]} rows for {n_members} members")
-    if _jit.ENABLED:  # compiled kernel, same arithmetic (uav_jsbsim.guidance._jit_los)
-        fast = _jit_los.los_command_arrays(
-            x, wp, p, gamma_cmd_rad, airspeed_m_s, v_ground_ned_m_s, v_air_ned_m_s, full
-        )
-        if fast is not None:
-            return LOSCommand(*fast)
-    valid = np.all(np.isfinite(wp), axis=1)
-    pos = x[:, POS]
-    wp_safe = np.where(valid[:, None], wp, pos)
-    v_air = velocity_ned_m_s(x) if v_air_ned_m_s is None else v_air_ned_m_s
-    v_ned = v_air if v_ground_ned_m_s is None else as_members(v_ground_ned_m_s, 3)
-    los, eps, n = los_geometry(pos, wp_safe, v_ned)
-    omega_ned = p.k_n_1_s * eps[:, None] * n
-    vt = np.maximum(x[:, VT], p.min_speed_m_s)
-    chi, gamma = course_and_flight_path(v_ned)
-
-    to_wp = wp_safe - pos
-    horiz_m = np.hypot(to_wp[:, 0], to_wp[:, 1])
-    # waypoint straight above/below: no defined bearing, no heading command
-    chi_err = np.where(horiz_m > 1e-6, wrap_pi(np.arctan2(to_wp[:, 1], to_wp[:, 0]) - chi), 0.0)
-    gamma_wp = np.arctan2(-to_wp[:, 2], horiz_m)
-    if gamma_cmd_rad is None:
-        gamma_c = np.where(valid, gamma_wp, 0.0)
-    else:
-        gamma_c = np.broadcast_to(np.asarray(gamma_cmd_rad, dtype=float), (n_members,))
-    gamma_c = clip(gamma_c, -p.max_climb_rad, p.max_climb_rad)
-
-    if p.coordinated:
-        psi_dot_max = G0_M_S2 * np.tan(p.max_bank_rad) / vt
-        psi_dot_c = np.where(valid, clip(p.k_n_1_s * chi_err, -psi_dot_max, psi_dot_max), 0.0)
-        # gamma_c is already inside the climb limit, so this is within the bounds of
-        # coordinated_body_rates' flight-path limiter
-        gamma_dot_c = p.k_gamma_1_s * (gamma_c - gamma)
-        rates = phi_cmd = None
-        if full:
-            rates, phi_cmd = coordinated_body_rates(x, psi_dot_c, gamma_dot_c, p, v_air_ned_m_s=v_air)
-    else:
-        # frame of the velocity: right (horizontal) and "down" (V x right) axes
-        e_right = np.stack([-np.sin(chi), np.cos(chi), np.zeros(n_members)], axis=1)
-        v_hat = v_ned / np.maximum(np.linalg.norm(v_ned, axis=1, keepdims=True), 1e-12)
-        e_down = np.cross(v_hat, e_right)
-        lim = np.asarray(p.rate_limit_rad_s, dtype=float)
-        omega = omega_ned.copy()
-        if gamma_cmd_rad is not None:
-            gd = p.k_gamma_1_s * (gamma_c - gamma)
-            omega += (gd - np.einsum("ni,ni->n", omega, e_right))[:, None] * e_right
-        omega[~valid] = 0.0
-        r_b2n = dcm_body_to_ned(x[:, PHI], x[:, THETA], x[:, PSI])
-        rates = clip(np.einsum("nji,nj->ni", r_b2n, omega), -lim, lim)
-        psi_dot_c = np.einsum("ni,ni->n", omega, e_down) / np.maximum(np.cos(gamma), 1e-3)
-        gamma_dot_c = np.einsum("ni,ni->n", omega, e_right)
-        phi_cmd = np.full(n_members, np.nan)
-
-    if airspeed_m_s is None:
-        v_ref = x[:, VT].copy()
-    else:
-        v_ref = np.broadcast_to(np.asarray(airspeed_m_s, dtype=float), (n_members,)).copy()
-    return LOSCommand(
-        rates_rad_s=rates,
-        airspeed_m_s=v_ref,
-        eps_rad=np.where(valid, eps, 0.0),
-        n_ned=np.where(valid[:, None], n, 0.0),
-        omega_ned_rad_s=np.where(valid[:, None], omega_ned, 0.0),
-        distance_m=np.where(valid, norm_rows(los, axis=1), np.nan),
-        chi_err_rad=np.where(valid, chi_err, 0.0),
-        psi_dot_cmd_rad_s=psi_dot_c,
-        gamma_cmd_rad=gamma_c,
-        gamma_dot_cmd_rad_s=gamma_dot_c,
-        phi_cmd_rad=phi_cmd,
-        valid=valid,
-    )
+    p = params or _DEFAULT_PARAMS
+    x = np.ascontiguousarray(as_members(x, 12))
+    n = x.shape[0]
+    wp = _rows3(wp_ned_m, n, "wp_ned_m")
+    v_air = velocities_ned(x) if v_air_ned_m_s is None else _rows3(v_air_ned_m_s, n, "v_air_ned_m_s")
+    v_track = v_air if v_ground_ned_m_s is None else _rows3(v_ground_ned_m_s, n, "v_ground_ned_m_s")
+    inputs = LOSInputs(x, wp, v_air, v_track, _vector(gamma_cmd_rad, n), _vector(airspeed_m_s, n))
+    vectors, scalars, valid = los_kernel(inputs, p.gains, bool(full))
+    return los_fields(vectors, scalars, valid, p.coordinated and not full)
 
 
 class AltitudeHold:
@@ -513,16 +718,11 @@ class AltitudeHold:
         Non-finite references give zero error (hold) for that member.
         """
         p = self.params
-        if _jit.ENABLED:  # compiled kernel, same arithmetic (uav_jsbsim.guidance._jit_los)
-            fast = _jit_los.altitude_hold_step(p, self.integral_m_s, dt_s, z_m, z_ref_m)
-            if fast is not None:
-                self.integral_m_s, gamma_c = fast
-                return gamma_c
-        z = np.asarray(z_m, dtype=float)
-        z_ref = np.broadcast_to(np.asarray(z_ref_m, dtype=float), z.shape)
-        err = np.where(np.isfinite(z_ref), z - z_ref, 0.0)
-        unsat = p.kp_alt_rad_m * err + p.ki_alt_rad_m_s * (self.integral_m_s + err * dt_s)
-        winding = (np.abs(unsat) > p.max_climb_rad) & (np.sign(unsat) == np.sign(err))
-        self.integral_m_s = np.where(winding, self.integral_m_s, self.integral_m_s + err * dt_s)
-        gamma = p.kp_alt_rad_m * err + p.ki_alt_rad_m_s * self.integral_m_s
-        return clip(gamma, -p.max_climb_rad, p.max_climb_rad)
+        z = np.ascontiguousarray(np.asarray(z_m, dtype=np.float64).reshape(-1))
+        n = z.shape[0]
+        integral = np.ascontiguousarray(np.broadcast_to(np.asarray(self.integral_m_s, dtype=np.float64), (n,)))
+        self.integral_m_s, gamma = altitude_hold_kernel(float(dt_s), z, _vector(z_ref_m, n), integral, p.gains)
+        return gamma
+
+
+_DEFAULT_PARAMS = LOSParams()

@@ -12,43 +12,120 @@ In wind the guidance hands in each leader's ground course as its forward
 axis (``axis_rad``) instead of psi, so slots, slot errors and lookahead
 points stay on the ground track rather than along the crabbed nose.
 
-Everything here is pure and vectorised over members.
+The per-member laws (:func:`slot_offset_ned`, :func:`slot_error`) are
+kernels, shared by the formation laws and the followers' lookahead targets.
 """
 
 from __future__ import annotations
 
 import functools
+import math
 from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Literal, get_args
+from typing import Literal, NamedTuple, get_args
 
 import numpy as np
 from numpy.typing import ArrayLike
 
-from uav_jsbsim import _jit
 from uav_jsbsim.errors import UserError
-from uav_jsbsim.guidance._jit_slots import FRAME_CODES, lookahead_targets_kernel
-from uav_jsbsim.state import POS, PSI, as_members
+from uav_jsbsim.kernels import kernel
+from uav_jsbsim.state import as_members
 
 __all__ = [
+    "FRAME_CODES",
     "SLOT_FRAMES",
     "LeaderTree",
     "SlotFrame",
+    "TreeArrays",
     "check_slots",
-    "formation_offsets_m",
     "heading_axes",
+    "formation_offsets",
     "lookahead_targets_ned_m",
-    "slot_errors_m",
+    "slot_error",
+    "slot_offset_ned",
     "slot_positions_ned_m",
-    "slots_on_leaders_ned_m",
 ]
-
-#: placeholder forward axes for the kernel when none are given (it reads psi then)
-_NO_AXIS = np.zeros(0)
 
 SlotFrame = Literal["ned", "heading"]
 #: the valid values of :data:`SlotFrame`
 SLOT_FRAMES: tuple[str, ...] = get_args(SlotFrame)
+#: the slot frames as the kernels' codes
+FRAME_CODES: dict[str, int] = {"ned": 0, "heading": 1}
+
+
+class TreeArrays(NamedTuple):
+    """A :class:`LeaderTree` as the kernels read it (C-contiguous arrays)."""
+
+    leader: np.ndarray  # (N,) int64, -1 for none
+    follower: np.ndarray  # (N,) bool
+    root: np.ndarray  # (N,) int64
+    exempt: np.ndarray  # (N,) bool
+    depth_order: np.ndarray  # (N,) int64, members by depth (roots first)
+
+
+@kernel
+def slot_offset_ned(o0: float, o1: float, o2: float, axis_rad: float, heading: bool) -> tuple[float, float, float]:
+    """A slot offset in NED (m): as given (NED frame), or [forward, right, down] rotated by the axis."""
+    if not heading:
+        return o0, o1, o2
+    c, s = math.cos(axis_rad), math.sin(axis_rad)
+    return o0 * c - o1 * s, o0 * s + o1 * c, o2
+
+
+@kernel
+def slot_error(e0: float, e1: float, axis_rad: float) -> tuple[float, float]:
+    """Horizontal slot error ``slot - p`` (NED, m) along and across the leader's axis (m).
+
+    Positive along: the slot is ahead (speed up); positive cross: the slot is to the right.
+    """
+    c, s = math.cos(axis_rad), math.sin(axis_rad)
+    return e0 * c + e1 * s, -e0 * s + e1 * c
+
+
+@kernel
+def lookahead_target(
+    x: np.ndarray, slots: np.ndarray, i: int, axis_rad: float, heading: bool, lookahead_m: float, leader: int
+) -> tuple[float, float, float]:
+    """Follower i's slot on its ``leader`` plus ``lookahead_m`` along the leader's axis (m, NED)."""
+    d0, d1, d2 = slot_offset_ned(slots[i, 0], slots[i, 1], slots[i, 2], axis_rad, heading)
+    return (
+        x[leader, 0] + d0 + lookahead_m * math.cos(axis_rad),
+        x[leader, 1] + d1 + lookahead_m * math.sin(axis_rad),
+        x[leader, 2] + d2,
+    )
+
+
+@kernel
+def formation_offsets(slots: np.ndarray, tree: TreeArrays, axis_rad: np.ndarray, heading: bool) -> np.ndarray:
+    """(N, 3) nominal slot of every member relative to its root (m, NED); zeros for roots.
+
+    The links add up along a chain; in the heading frame each is rotated by the
+    root's forward axis (the formation's shape with every member on the root's heading).
+    """
+    n = slots.shape[0]
+    out = np.zeros((n, 3))
+    for q in range(n):  # roots first: a member's offset is its link plus its leader's offset
+        i = tree.depth_order[q]
+        if tree.follower[i]:
+            d = slot_offset_ned(slots[i, 0], slots[i, 1], slots[i, 2], axis_rad[tree.root[i]], heading)
+            for c in range(3):
+                out[i, c] = d[c] + out[tree.leader[i], c]
+    return out
+
+
+@kernel
+def lookahead_targets_kernel(
+    x: np.ndarray, slots: np.ndarray, tree: TreeArrays, axis_rad: np.ndarray, heading: bool, lookahead_m: float
+) -> np.ndarray:
+    """(N, 3) followers' lookahead targets; NaN rows for the others. ``axis_rad`` (0,): the yaw angles."""
+    n = x.shape[0]
+    out = np.full((n, 3), np.nan)
+    for i in range(n):
+        if tree.follower[i]:
+            j = tree.leader[i]
+            axis = axis_rad[j] if axis_rad.shape[0] == n else x[j, 8]
+            out[i, 0], out[i, 1], out[i, 2] = lookahead_target(x, slots, i, axis, heading, lookahead_m, j)
+    return out
 
 
 def heading_axes(psi_rad: ArrayLike) -> tuple[np.ndarray, np.ndarray]:
@@ -100,23 +177,6 @@ def slot_positions_ned_m(
     return lp[..., None, :] + offset
 
 
-def slot_errors_m(
-    pos_ned_m: np.ndarray, slot_ned_m: np.ndarray, leader_psi_rad: ArrayLike
-) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Slot error ``slot - p`` resolved along the leader's heading: (along, cross, down), m.
-
-    Positive along: the slot is ahead (speed up); positive cross: the slot is to
-    the right; positive down: the slot is below.
-    """
-    e = np.asarray(slot_ned_m, dtype=float) - np.asarray(pos_ned_m, dtype=float)
-    fwd, right = heading_axes(leader_psi_rad)
-    return (
-        np.einsum("...i,...i->...", e, fwd),
-        np.einsum("...i,...i->...", e, right),
-        e[..., 2],
-    )
-
-
 def check_slots(slots_m: ArrayLike | None, n_members: int) -> np.ndarray | None:
     """Slot offsets as an (N, 3) float array (None stays None); the wrong shape is refused."""
     if slots_m is None:
@@ -155,6 +215,17 @@ class LeaderTree:
     def has_followers(self) -> bool:
         """Someone keeps a slot (computed once: the tree is fixed for a mission)."""
         return bool(self.follower.any())
+
+    @functools.cached_property
+    def arrays(self) -> TreeArrays:
+        """The tree as the kernels read it (built once: the tree is fixed for a mission)."""
+        return TreeArrays(
+            np.ascontiguousarray(self.leader, dtype=np.int64),
+            np.ascontiguousarray(self.follower, dtype=np.bool_),
+            np.ascontiguousarray(self.root, dtype=np.int64),
+            np.ascontiguousarray(self.exempt, dtype=np.bool_),
+            np.argsort(self.depth, kind="stable").astype(np.int64),
+        )
 
     @classmethod
     def none(cls, n_members: int) -> LeaderTree:
@@ -248,85 +319,16 @@ def lookahead_targets_ned_m(
     -------
     (N, 3) targets (m, NED); NaN rows for members that keep no slot
     """
-    x = as_members(x, 12)
-    if _jit.ENABLED and frame in FRAME_CODES:  # the same bits, compiled
-        slots = check_slots(slots_m, x.shape[0])
-        out = np.empty((x.shape[0], 3))
-        use_axis = axis_rad is not None
-        axis = np.asarray(axis_rad, dtype=float) if use_axis else _NO_AXIS
-        lookahead_targets_kernel(
-            x, slots, tree.leader, tree.follower, axis, use_axis, FRAME_CODES[frame], float(lookahead_m), out
-        )
-        return out
-    out = np.full((x.shape[0], 3), np.nan)
-    if not tree.has_followers:
-        return out
-    slot_pos, fwd = slots_on_leaders_ned_m(x, check_slots(slots_m, x.shape[0]), tree, frame, axis_rad)
-    f = tree.follower
-    out[f] = slot_pos[f] + lookahead_m * fwd[f]
-    return out
-
-
-def slots_on_leaders_ned_m(
-    x: np.ndarray, slots_m: ArrayLike, tree: LeaderTree, frame: SlotFrame, axis_rad: ArrayLike | None = None
-) -> tuple[np.ndarray, np.ndarray]:
-    """(N, 3) slot positions on each member's own leader (m, NED) and (N, 3) that leader's forward axis.
-
-    ``x`` (N, 12) states, ``slots_m`` (N, 3) offsets in ``frame``, ``axis_rad``
-    optional (N,) forward axes (rad from north; default the yaw angles psi).
-    Rows of members that keep no slot are NaN.
-    """
+    x = np.ascontiguousarray(as_members(x, 12))
     slots = check_slots(slots_m, x.shape[0])
-    n = x.shape[0]
-    slot_pos = np.full((n, 3), np.nan)
-    fwd = np.full((n, 3), np.nan)
-    f = tree.follower
-    lead = tree.leader[f]
-    psi_l = x[lead, PSI] if axis_rad is None else np.asarray(axis_rad, dtype=float)[lead]
-    f_axis, r_axis = heading_axes(psi_l)
-    off = slots[f]
-    if frame == "ned":
-        offset = off
-    elif frame == "heading":
-        offset = off[:, 0:1] * f_axis + off[:, 1:2] * r_axis + off[:, 2:3] * np.array([0.0, 0.0, 1.0])
-    else:
-        raise UserError(f"slot frame must be one of {', '.join(map(repr, SLOT_FRAMES))}, got {frame!r}")
-    slot_pos[f] = x[lead][:, POS] + offset
-    fwd[f] = f_axis
-    return slot_pos, fwd
-
-
-def formation_offsets_m(
-    slots_m: ArrayLike, tree: LeaderTree, frame: SlotFrame, root_psi_rad: ArrayLike
-) -> np.ndarray:
-    """Nominal position of every member's slot relative to its root (m, NED), (N, 3).
-
-    The offsets of a chain add up along the chain; in the heading frame every
-    link is rotated by the root's yaw angle (the formation's nominal shape with
-    every member on the root's heading). Roots (and members that keep no slot
-    and have no followers) get zeros.
-
-    Parameters
-    ----------
-    slots_m : (N, 3) slot offsets
-    tree : who follows whom
-    frame : slot frame
-    root_psi_rad : (N,) yaw angle of each member's root (rad); only used for ``"heading"``
-    """
-    slots = check_slots(slots_m, tree.n_members)
-    n = tree.n_members
-    out = np.zeros((n, 3))
     if slots is None or not tree.has_followers:
-        return out
-    psi = np.broadcast_to(np.asarray(root_psi_rad, dtype=float), (n,))
-    if frame == "heading":
-        f_axis, r_axis = heading_axes(psi)
-        link = slots[:, 0:1] * f_axis + slots[:, 1:2] * r_axis + slots[:, 2:3] * np.array([0.0, 0.0, 1.0])
-    else:
-        link = slots.copy()
-    link[~tree.follower] = 0.0
-    # walk up the chains: a member's offset is its link plus its leader's offset
-    for i in np.argsort(tree.depth, kind="stable"):
-        if tree.follower[i]:
-            out[i] = link[i] + out[tree.leader[i]]
-    return out
+        return np.full((x.shape[0], 3), np.nan)
+    if frame not in FRAME_CODES:
+        raise UserError(f"slot frame must be one of {', '.join(map(repr, SLOT_FRAMES))}, got {frame!r}")
+    axis = _NO_AXIS if axis_rad is None else np.ascontiguousarray(axis_rad, dtype=np.float64)
+    return lookahead_targets_kernel(
+        x, np.ascontiguousarray(slots), tree.arrays, axis, frame == "heading", float(lookahead_m)
+    )
+
+
+_NO_AXIS = np.zeros(0)

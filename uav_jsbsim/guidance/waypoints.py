@@ -12,23 +12,142 @@ the manager ahead without changing what the flight records.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Literal, get_args
+from typing import Literal, NamedTuple, get_args
 
 import numpy as np
 from numpy.typing import ArrayLike
 
-from uav_jsbsim import _jit
 from uav_jsbsim.errors import UserError
-from uav_jsbsim.guidance import _jit_waypoints
+from uav_jsbsim.kernels import kernel
 from uav_jsbsim.state import as_members
 
-__all__ = ["SWITCH_RULES", "SwitchRule", "WaypointManager", "WaypointSnapshot"]
+__all__ = [
+    "SWITCH_RULES",
+    "SwitchRule",
+    "WaypointManager",
+    "WaypointSnapshot",
+    "WaypointState",
+    "WaypointTable",
+    "advance_waypoints",
+]
 
 SwitchRule = Literal["radius", "plane", "radius_or_plane"]
 #: the valid values of :data:`SwitchRule`
 SWITCH_RULES: tuple[str, ...] = get_args(SwitchRule)
+#: the kernel's code of each switching rule
+SWITCHING_CODES: dict[str, int] = {"radius": 0, "plane": 1, "radius_or_plane": 2}
+_RADIUS, _PLANE = 0, 1
+
+
+class WaypointTable(NamedTuple):
+    """A manager's fixed data as the kernel reads it."""
+
+    waypoints_ned_m: np.ndarray  # (N, W, 3) m, NED; NaN padding beyond counts
+    counts: np.ndarray  # (N,) int64
+    acceptance_radius_m: float
+    rule: int  # SWITCHING_CODES
+    lookahead_m: float
+
+
+class WaypointState(NamedTuple):
+    """A manager's state arrays (the kernel updates them in place)."""
+
+    index: np.ndarray  # (N,) int64 active waypoint
+    reached_time_s: np.ndarray  # (N, W)
+    miss_distance_m: np.ndarray  # (N, W)
+    closest_time_s: np.ndarray  # (N, W)
+    leg_start: np.ndarray  # (N, 3) start of the active leg (m)
+    last_dir: np.ndarray  # (N, 3) unit direction of the last leg flown
+
+
+@kernel
+def segment_closest(p0: tuple, p1: tuple, w: tuple) -> tuple[float, float]:
+    """Closest distance (m) from the point ``w`` to the segment p0-p1, and its parameter s in [0, 1]."""
+    d0, d1, d2 = p1[0] - p0[0], p1[1] - p0[1], p1[2] - p0[2]
+    dd = d0 * d0 + d1 * d1 + d2 * d2
+    s = 0.0
+    if dd > 0.0:
+        s = min(max(((w[0] - p0[0]) * d0 + (w[1] - p0[1]) * d1 + (w[2] - p0[2]) * d2) / dd, 0.0), 1.0)
+    e0, e1, e2 = p0[0] + s * d0 - w[0], p0[1] + s * d1 - w[1], p0[2] + s * d2 - w[2]
+    return math.sqrt(e0 * e0 + e1 * e1 + e2 * e2), s
+
+
+@kernel
+def _accept_one(i: int, t_s: float, p0: tuple, p1: tuple, t_prev: float, tab: WaypointTable, st: WaypointState) -> bool:
+    """Records of member i's active waypoint over the segment p0-p1 flown; accept it? (then advance)."""
+    k = st.index[i]
+    if k >= tab.counts[i]:
+        return False
+    w = (tab.waypoints_ned_m[i, k, 0], tab.waypoints_ned_m[i, k, 1], tab.waypoints_ned_m[i, k, 2])
+    d_min, s_min = segment_closest(p0, p1, w)
+    if not (st.miss_distance_m[i, k] <= d_min):
+        st.miss_distance_m[i, k] = d_min
+        st.closest_time_s[i, k] = t_prev + s_min * (t_s - t_prev)
+    l0, l1, l2 = w[0] - st.leg_start[i, 0], w[1] - st.leg_start[i, 1], w[2] - st.leg_start[i, 2]
+    leg_len = math.sqrt(l0 * l0 + l1 * l1 + l2 * l2)
+    in_radius = d_min <= tab.acceptance_radius_m
+    # past the plane through the waypoint normal to the leg
+    passed = leg_len > 1e-9 and (p1[0] - w[0]) * l0 + (p1[1] - w[1]) * l1 + (p1[2] - w[2]) * l2 >= 0.0
+    if tab.rule == _RADIUS:
+        accepted = in_radius
+    elif tab.rule == _PLANE:
+        accepted = passed or (leg_len <= 1e-9 and in_radius)
+    else:
+        accepted = in_radius or passed
+    if not accepted:
+        return False
+    st.reached_time_s[i, k] = t_s
+    if leg_len > 1e-9:
+        st.last_dir[i, 0], st.last_dir[i, 1], st.last_dir[i, 2] = l0 / leg_len, l1 / leg_len, l2 / leg_len
+    st.leg_start[i, 0], st.leg_start[i, 1], st.leg_start[i, 2] = w
+    st.index[i] = k + 1
+    return True
+
+
+@kernel
+def _target_row(i: int, pos: np.ndarray, tab: WaypointTable, st: WaypointState, out: np.ndarray) -> None:
+    """``out[i]``: the active waypoint, or the point ``lookahead_m`` ahead on the extended last leg."""
+    wps = tab.waypoints_ned_m
+    if st.index[i] < tab.counts[i]:
+        k = st.index[i]
+        out[i, 0], out[i, 1], out[i, 2] = wps[i, k, 0], wps[i, k, 1], wps[i, k, 2]
+        return
+    if tab.counts[i] == 0:
+        out[i, 0] = out[i, 1] = out[i, 2] = math.nan
+        return
+    j = tab.counts[i] - 1
+    u0, u1, u2 = st.last_dir[i, 0], st.last_dir[i, 1], st.last_dir[i, 2]
+    if not (math.isfinite(u0) and math.isfinite(u1) and math.isfinite(u2)):
+        u0, u1, u2 = 1.0, 0.0, 0.0  # leg of zero length: keep north
+    s = (pos[i, 0] - wps[i, j, 0]) * u0 + (pos[i, 1] - wps[i, j, 1]) * u1 + (pos[i, 2] - wps[i, j, 2]) * u2
+    ahead = max(s, 0.0) + tab.lookahead_m
+    out[i, 0], out[i, 1], out[i, 2] = wps[i, j, 0] + u0 * ahead, wps[i, j, 1] + u1 * ahead, wps[i, j, 2] + u2 * ahead
+
+
+@kernel
+def advance_waypoints(
+    t_s: float, pos: np.ndarray, prev: np.ndarray, t_prev: float, tab: WaypointTable, st: WaypointState
+) -> np.ndarray:
+    """:meth:`WaypointManager.update` on its arrays (in place): the (N, 3) targets (m, NED).
+
+    ``pos`` and ``prev`` (N, 3) are the positions at ``t_s`` and at the previous update ``t_prev``.
+    """
+    n = pos.shape[0]
+    for i in range(n):
+        p0 = (prev[i, 0], prev[i, 1], prev[i, 2])
+        p1 = (pos[i, 0], pos[i, 1], pos[i, 2])
+        # several waypoints may be accepted in one update (coincident waypoints)
+        for _ in range(tab.counts[i] + 1):
+            if not _accept_one(i, t_s, p0, p1, t_prev, tab, st):
+                break
+            p0 = p1  # the next waypoint's record starts here
+    targets = np.empty((n, 3))
+    for i in range(n):
+        _target_row(i, pos, tab, st, targets)
+    return targets
 
 
 @dataclass(frozen=True)
@@ -121,7 +240,11 @@ class WaypointManager:
         #: (N, W, 3) waypoints (m, NED), NaN padding beyond ``counts``
         self.waypoints_ned_m = wps
         #: (N,) number of waypoints of each member
-        self.counts = np.array([len(w) for w in lists], dtype=int)
+        self.counts = np.array([len(w) for w in lists], dtype=np.int64)
+        #: the fixed data as the kernel reads it
+        self.table = WaypointTable(
+            wps, self.counts, self.acceptance_radius_m, SWITCHING_CODES[self.switching], self.lookahead_m
+        )
         self.reset()
 
     @staticmethod
@@ -147,7 +270,7 @@ class WaypointManager:
     def reset(self) -> None:
         """Back to the first waypoint; clear records."""
         n, w = self.waypoints_ned_m.shape[:2]
-        self.index = np.zeros(n, dtype=int)
+        self.index = np.zeros(n, dtype=np.int64)
         self.reached_time_s = np.full((n, w), np.nan)
         self.miss_distance_m = np.full((n, w), np.nan)
         self.closest_time_s = np.full((n, w), np.nan)
@@ -200,64 +323,26 @@ class WaypointManager:
         (N, 3) target of each member (active waypoint, or the point ahead on
         the extended last leg once finished; NaN for members without waypoints)
         """
-        pos = as_members(pos_ned_m, 3)
+        pos = np.array(as_members(pos_ned_m, 3), dtype=np.float64, order="C")  # a copy: kept as prev
         if pos.shape[0] != self.n_members:
             raise ValueError(f"pos_ned_m has {pos.shape[0]} rows for {self.n_members} members")
-        if _jit.ENABLED:  # compiled kernel, same arithmetic (uav_jsbsim.guidance._jit_waypoints)
-            targets = _jit_waypoints.update(self, t_s, pos)
-            if targets is not None:
-                return targets
-        first = self._prev_pos is None
-        if first:
+        t = float(t_s)
+        if self._prev_pos is None:
             self._leg_start = pos.copy()
-        prev = pos if first else self._prev_pos
-        t_prev = t_s if first else self._prev_t
-        radius_m = self.acceptance_radius_m
-        for i in range(self.n_members):
-            p0, p1 = prev[i], pos[i]
-            # several waypoints may be accepted in one update (coincident waypoints)
-            for _ in range(self.counts[i] + 1):
-                k = self.index[i]
-                if k >= self.counts[i]:
-                    break
-                wp = self.waypoints_ned_m[i, k]
-                d_min, s_min = _segment_closest(p0, p1, wp)
-                t_min = t_prev + s_min * (t_s - t_prev)
-                if not (self.miss_distance_m[i, k] <= d_min):
-                    self.miss_distance_m[i, k] = d_min
-                    self.closest_time_s[i, k] = t_min
-                leg = wp - self._leg_start[i]
-                leg_len = np.linalg.norm(leg)
-                in_radius = d_min <= radius_m
-                passed = leg_len > 1e-9 and float(np.dot(p1 - wp, leg)) >= 0.0
-                if self.switching == "radius":
-                    accepted = in_radius
-                elif self.switching == "plane":
-                    accepted = passed or (leg_len <= 1e-9 and in_radius)
-                else:
-                    accepted = in_radius or passed
-                if not accepted:
-                    break
-                self.reached_time_s[i, k] = t_s
-                if leg_len > 1e-9:
-                    self._last_dir[i] = leg / leg_len
-                self._leg_start[i] = wp
-                self.index[i] = k + 1
-                p0 = p1  # the next waypoint's record starts here
-        self._prev_pos = pos.copy()
-        self._prev_t = float(t_s)
-        return self._targets(pos)
+            prev, t_prev = pos, t
+        else:
+            prev, t_prev = self._prev_pos, float(self._prev_t)
+        targets = advance_waypoints(t, pos, prev, t_prev, self.table, self.state())
+        self._prev_pos = pos
+        self._prev_t = t
+        return targets
 
-    def _targets(self, pos: np.ndarray) -> np.ndarray:
-        wp = self.current()
-        for i in np.flatnonzero(self.finished & (self.counts > 0)):
-            last = self.waypoints_ned_m[i, self.counts[i] - 1]
-            direction = self._last_dir[i]
-            if not np.all(np.isfinite(direction)):
-                direction = np.array([1.0, 0.0, 0.0])  # leg of zero length: keep north
-            s = max(float(np.dot(pos[i] - last, direction)), 0.0)
-            wp[i] = last + direction * (s + self.lookahead_m)
-        return wp
+    def state(self) -> WaypointState:
+        """The state arrays themselves (not copies), as the kernels update them."""
+        return WaypointState(
+            self.index, self.reached_time_s, self.miss_distance_m, self.closest_time_s,
+            self._leg_start, self._last_dir,
+        )  # fmt: skip
 
     def summary(self) -> dict[str, list]:
         """JSON-serialisable per-member records (None for missing values)."""
@@ -271,11 +356,3 @@ class WaypointManager:
             "closest_time_s": [clean(self.closest_time_s, i) for i in range(self.n_members)],
             "finished": [bool(f) for f in self.finished],
         }
-
-
-def _segment_closest(p0: np.ndarray, p1: np.ndarray, w: np.ndarray) -> tuple[float, float]:
-    """Closest distance from point ``w`` to segment p0-p1 and its parameter s in [0, 1]."""
-    d = p1 - p0
-    dd = float(np.dot(d, d))
-    s = 0.0 if dd <= 0.0 else min(max(float(np.dot(w - p0, d)) / dd, 0.0), 1.0)
-    return float(np.linalg.norm(p0 + s * d - w)), s

@@ -1,0 +1,101 @@
+"""One compiled call per guidance evaluation: waypoints -> lookahead -> altitude hold -> LOS -> formation.
+
+:meth:`uav_jsbsim.guidance.pipeline.FormationGuidance.step` chains the laws of
+the guidance modules; called one by one, their argument conversions cost more
+than the laws. :func:`evaluate_kernel` runs the chain in one kernel on the
+mission's constants (:class:`GuidanceConstants`, built once) and the
+guidance's state (:class:`GuidanceState`, read each evaluation; the waypoint
+arrays are advanced in place, the rest is returned).
+"""
+
+from __future__ import annotations
+
+import math
+from typing import NamedTuple
+
+import numpy as np
+
+from uav_jsbsim.guidance.formation import formation_kernel
+from uav_jsbsim.guidance.formation_types import FormationGains, FormationInputs, FormationScene
+from uav_jsbsim.guidance.los import LOSGains, LOSInputs, altitude_hold_kernel, los_kernel, velocities_ned
+from uav_jsbsim.guidance.slots import lookahead_target
+from uav_jsbsim.guidance.waypoints import WaypointState, WaypointTable, advance_waypoints
+from uav_jsbsim.kernels import kernel
+
+__all__ = ["GuidanceConstants", "GuidanceState", "evaluate_kernel"]
+
+
+class GuidanceConstants(NamedTuple):
+    """A mission's fixed guidance data, as the kernels read it."""
+
+    waypoints: WaypointTable
+    scene: FormationScene
+    formation: FormationGains
+    los: LOSGains
+    lookahead_on: bool  # "waypoint" followers: LOS target = slot + slot_lookahead_m ahead
+    slot_lookahead_m: float
+    altitude_hold: bool
+
+
+class GuidanceState(NamedTuple):
+    """The guidance's state at an evaluation (the waypoint arrays are updated in place)."""
+
+    waypoints: WaypointState
+    prev_pos_ned_m: np.ndarray  # (N, 3) positions at the previous waypoint update
+    t_prev_s: float  # its time
+    integral_m_s: np.ndarray  # (N,) altitude-hold integrators
+    airspeed_m_s: np.ndarray  # (N,) airspeed references (the mission's, or latched)
+
+
+@kernel
+def _apply_lookahead(x: np.ndarray, axis: np.ndarray, k: GuidanceConstants, targets: np.ndarray) -> None:
+    """Followers' LOS targets replaced by their slot + lookahead along their leader's axis (where finite)."""
+    tree, slots = k.scene.tree, k.scene.slots_m
+    for i in range(x.shape[0]):
+        if not tree.follower[i]:
+            continue
+        j = tree.leader[i]
+        psi = axis[j] if axis.shape[0] > 0 else x[j, 8]
+        a, b, c = lookahead_target(x, slots, i, psi, k.formation.heading_frame, k.slot_lookahead_m, j)
+        if math.isfinite(a) and math.isfinite(b) and math.isfinite(c):
+            targets[i, 0], targets[i, 1], targets[i, 2] = a, b, c
+
+
+@kernel
+def _ground(v_air: np.ndarray, wind: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Ground velocities (air + wind) and their courses (rad) of the members, (0,)-sized in still air."""
+    n = wind.shape[0]
+    v_ground = np.empty((n, 3))
+    chi = np.empty(n)
+    for i in range(n):
+        for c in range(3):
+            v_ground[i, c] = v_air[i, c] + wind[i, c]
+        chi[i] = math.atan2(v_ground[i, 1], v_ground[i, 0])
+    return v_ground, chi
+
+
+@kernel
+def evaluate_kernel(t_s: float, x: np.ndarray, wind: np.ndarray, dt_alt_s: float, st: GuidanceState, k: GuidanceConstants, full: bool):
+    """The laws of one evaluation; ``wind`` (N, 3) m/s, or (0, 3): still air (or heading tracking).
+
+    Returns ``(pos, targets, integral, los buffers (vectors, scalars, valid), formation buffers
+    (fout, iout, bout, rates))``; ``pos`` is the copy of the positions the waypoint update kept.
+    """
+    v_air = velocities_ned(x)
+    pos = np.empty((x.shape[0], 3))
+    for i in range(x.shape[0]):
+        for c in range(3):
+            pos[i, c] = x[i, c]
+    targets = advance_waypoints(t_s, pos, st.prev_pos_ned_m, st.t_prev_s, k.waypoints, st.waypoints)
+    ground = wind.shape[0] > 0
+    v_ground, axis = _ground(v_air, wind)
+    if k.lookahead_on:
+        _apply_lookahead(x, axis, k, targets)
+    integral, gamma_cmd = st.integral_m_s, np.empty(0)
+    if k.altitude_hold:
+        integral, gamma_cmd = altitude_hold_kernel(dt_alt_s, x[:, 2].copy(), targets[:, 2].copy(), integral, k.los)
+    v_track = v_ground if ground else v_air
+    los = los_kernel(LOSInputs(x, targets, v_air, v_track, gamma_cmd, st.airspeed_m_s), k.los, full)
+    inputs = FormationInputs(x, v_air, v_track, ground, los[0], los[1])
+    form = formation_kernel(inputs, k.scene, k.formation, k.los)
+    return pos, targets, integral, los, form
