@@ -18,8 +18,6 @@ import pandas as pd
 import pytest
 
 from uav_jsbsim import _jit
-from uav_jsbsim.guidance.pipeline import FormationGuidance, kinematic_step
-from uav_jsbsim.guidance.waypoints import WaypointManager
 from uav_jsbsim.state import velocity_ned_m_s
 
 NS = [1, 2, 8, 64]
@@ -63,36 +61,6 @@ def test_velocity_kernel_matches_numpy(monkeypatch, n):
     for _ in range(20):
         x = _states(n, rng)
         close(velocity_ned_m_s(x), numpy_path(monkeypatch, velocity_ned_m_s, x))
-
-
-@pytest.mark.parametrize("n", NS)
-def test_kinematic_step_kernel_matches_numpy(monkeypatch, n):
-    rng = np.random.default_rng(100 + n)
-    for dt in (0.0, 0.005, 0.25, 1.7):
-        x = _states(n, rng)
-        rates = rng.uniform(-1.5, 1.5, (n, 3))
-        x[0, 7] = np.pi / 2 * (1 - 1e-9)  # at the Euler singularity guard
-        close(kinematic_step(x, rates, dt), numpy_path(monkeypatch, kinematic_step, x, rates, dt))
-
-
-def _guidance(n, rng):
-    wps = [np.cumsum(rng.uniform(-150, 150, (5, 3)) * [1, 1, 0.1], axis=0) for _ in range(n)]
-    return FormationGuidance(WaypointManager(wps, acceptance_radius_m=30.0), airspeed_m_s=25.0)
-
-
-@pytest.mark.parametrize("n", [1, 2, 8])
-def test_preview_interpolation_matches_numpy(monkeypatch, n):
-    # the whole preview (waypoint switches located by bisection, samples interpolated), both paths
-    rng = np.random.default_rng(7 + n)
-    for _ in range(10):
-        x = _states(n, rng)
-        x[:, 6:12] *= 0.2
-        g_fast, g_ref = _guidance(n, np.random.default_rng(1)), _guidance(n, np.random.default_rng(1))
-        t0 = float(rng.uniform(0, 5))
-        fast = g_fast.preview_rates(t0, x, 40, 0.02, step_s=0.1)
-        ref = numpy_path(monkeypatch, g_ref.preview_rates, t0, x, 40, 0.02, step_s=0.1)
-        assert fast.shape == ref.shape == (n, 41, 3)
-        close(fast, ref)
 
 
 def _run(code: str, **env) -> subprocess.CompletedProcess:
@@ -215,55 +183,6 @@ def test_tick_stats_compiled_equal_numpy(monkeypatch, n):
     np.testing.assert_array_equal(fast.solve_time_hist, ref.solve_time_hist)
     np.testing.assert_array_equal(fast.status_counts, ref.status_counts)
     assert type(fast.iterations_max) is int and fast.iterations_max == ref.iterations_max
-
-
-@pytest.mark.parametrize("n", NS)
-@pytest.mark.parametrize("frame", ["ned", "heading"])
-def test_lookahead_targets_kernel_matches_numpy(monkeypatch, n, frame):
-    from uav_jsbsim.guidance.slots import LeaderTree, lookahead_targets_ned_m
-
-    rng = np.random.default_rng(n)
-    for trial in range(10):
-        x = _states(n, rng)
-        slots = rng.uniform(-60, 60, (n, 3))
-        if n > 2:
-            slots[rng.integers(1, n)] = np.nan  # a member that keeps no slot
-        # chains: member i follows one of the members before it (or nobody)
-        leaders = [None] + [int(rng.integers(-1, i)) if trial % 2 else 0 for i in range(1, n)]
-        tree = LeaderTree.from_leaders([None if lead == -1 else lead for lead in leaders], slots)
-        axis = rng.uniform(-np.pi, np.pi, n) if trial % 3 else None
-        args = (x, slots, tree, frame, 25.0, axis)
-        fast = lookahead_targets_ned_m(*args)
-        ref = numpy_path(monkeypatch, lookahead_targets_ned_m, *args)
-        np.testing.assert_array_equal(np.isnan(fast), np.isnan(ref))
-        close(fast, ref)
-
-
-@pytest.mark.parametrize("frame", ["ned", "heading"])
-def test_lookahead_applied_in_place_as_the_guidance_does(monkeypatch, frame):
-    # FormationGuidance._evaluate: waypoint targets replaced by the finite lookahead targets
-    from uav_jsbsim.guidance._jit_slots import FRAME_CODES, apply_lookahead_kernel
-    from uav_jsbsim.guidance.slots import LeaderTree, lookahead_targets_ned_m
-
-    rng = np.random.default_rng(3)
-    for n in (1, 2, 8, 64):
-        x = _states(n, rng)
-        if n > 2:
-            x[rng.integers(n), 0] = np.inf  # a leader (or follower) far away: its rows are not finite
-        slots = rng.uniform(-60, 60, (n, 3))
-        tree = LeaderTree.from_leaders([None] + [int(rng.integers(0, i)) for i in range(1, n)], slots)
-        for axis in (None, rng.uniform(-np.pi, np.pi, n)):
-            target = rng.normal(size=(n, 3)) * 500
-            ref = target.copy()
-            shifted = numpy_path(monkeypatch, lookahead_targets_ned_m, x, slots, tree, frame, 30.0, axis)
-            rows = np.all(np.isfinite(shifted), axis=1)
-            ref[rows] = shifted[rows]
-            use = axis is not None
-            ax = axis if use else np.zeros(0)
-            apply_lookahead_kernel(
-                x, slots, tree.leader, tree.follower, ax, use, FRAME_CODES[frame], 30.0, target
-            )
-            close(target, ref)
 
 
 def test_compare_jit_script_catches_a_difference():

@@ -84,7 +84,12 @@ __all__ = [
 
 @kernel
 def obstacle_turn(
-    dist: np.ndarray, i: int, side_row: int, trigger_m: float, inp: FormationInputs, scene: FormationScene,
+    dist: np.ndarray,
+    i: int,
+    side_row: int,
+    trigger_m: float,
+    inp: FormationInputs,
+    scene: FormationScene,
     fg: FormationGains,
 ) -> tuple[float, bool]:
     """Eq. (9) on member i's course rate, summed over the obstacles: (increment (rad/s), active).
@@ -107,7 +112,11 @@ def obstacle_turn(
 
 @kernel
 def obstacle_turns(
-    dist: np.ndarray, inp: FormationInputs, scene: FormationScene, fg: FormationGains, fout: np.ndarray,
+    dist: np.ndarray,
+    inp: FormationInputs,
+    scene: FormationScene,
+    fg: FormationGains,
+    fout: np.ndarray,
     bout: np.ndarray,
 ) -> None:
     """The log-law modes: every member's turn into ``fout[F_D_OBS]`` and its flag into ``bout[B_OBSTACLE]``.
@@ -221,8 +230,14 @@ def _formation_blocked(
 
 @kernel
 def rigid_plan(
-    inp: FormationInputs, scene: FormationScene, chi: np.ndarray, offsets: np.ndarray, fg: FormationGains,
-    lg: LOSGains, fout: np.ndarray, bout: np.ndarray,
+    inp: FormationInputs,
+    scene: FormationScene,
+    chi: np.ndarray,
+    offsets: np.ndarray,
+    fg: FormationGains,
+    lg: LOSGains,
+    fout: np.ndarray,
+    bout: np.ndarray,
 ) -> None:
     """The ``"rigid"`` leaders' plan: steer so that every slot clears every obstacle (collision cones).
 
@@ -261,7 +276,7 @@ def _blocked_kernel(s: np.ndarray, o: np.ndarray, clearance: np.ndarray) -> tupl
 def blocked_courses(
     start_ned_m: ArrayLike, obstacles_ned_m: ArrayLike, clearance_m: ArrayLike
 ) -> tuple[np.ndarray, np.ndarray]:
-    """Collision cones (:func:`collision_cone`): the courses along which a point would pass an obstacle too close.
+    """Collision cones (:func:`collision_cone`): the courses that pass an obstacle too close.
 
     Parameters
     ----------

@@ -75,7 +75,15 @@ def _ground(v_air: np.ndarray, wind: np.ndarray) -> tuple[np.ndarray, np.ndarray
 
 
 @kernel
-def evaluate_kernel(t_s: float, x: np.ndarray, wind: np.ndarray, dt_alt_s: float, st: GuidanceState, k: GuidanceConstants, full: bool):
+def evaluate_kernel(
+    t_s: float,
+    x: np.ndarray,
+    wind: np.ndarray,
+    dt_alt_s: float,
+    st: GuidanceState,
+    k: GuidanceConstants,
+    full: bool,
+):
     """The laws of one evaluation; ``wind`` (N, 3) m/s, or (0, 3): still air (or heading tracking).
 
     Returns ``(pos, targets, integral, los buffers (vectors, scalars, valid), formation buffers
@@ -93,7 +101,9 @@ def evaluate_kernel(t_s: float, x: np.ndarray, wind: np.ndarray, dt_alt_s: float
         _apply_lookahead(x, axis, k, targets)
     integral, gamma_cmd = st.integral_m_s, np.empty(0)
     if k.altitude_hold:
-        integral, gamma_cmd = altitude_hold_kernel(dt_alt_s, x[:, 2].copy(), targets[:, 2].copy(), integral, k.los)
+        integral, gamma_cmd = altitude_hold_kernel(
+            dt_alt_s, x[:, 2].copy(), targets[:, 2].copy(), integral, k.los
+        )
     v_track = v_ground if ground else v_air
     los = los_kernel(LOSInputs(x, targets, v_air, v_track, gamma_cmd, st.airspeed_m_s), k.los, full)
     inputs = FormationInputs(x, v_air, v_track, ground, los[0], los[1])

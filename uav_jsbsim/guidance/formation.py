@@ -56,9 +56,23 @@ from uav_jsbsim.guidance.formation_types import (
     FormationInputs,
     FormationScene,
 )
-from uav_jsbsim.guidance.los import AIRSPEED, GAMMA_DOT, PSI_DOT, RATES, LOSGains, coordinated_rates, flight_path_rad
+from uav_jsbsim.guidance.los import (
+    AIRSPEED,
+    GAMMA_DOT,
+    PSI_DOT,
+    RATES,
+    LOSGains,
+    coordinated_rates,
+    flight_path_rad,
+)
 from uav_jsbsim.guidance.slots import formation_offsets, slot_error, slot_offset_ned
-from uav_jsbsim.guidance.swarm import alignment_rate, attraction_rate, log_law_scalar, repulsion_airspeed, side_of
+from uav_jsbsim.guidance.swarm import (
+    alignment_rate,
+    attraction_rate,
+    log_law_scalar,
+    repulsion_airspeed,
+    side_of,
+)
 from uav_jsbsim.kernels import kernel
 from uav_jsbsim.kernels.scalar import clip, norm3
 
@@ -94,7 +108,9 @@ def _neighbours(x: np.ndarray, fout: np.ndarray, iout: np.ndarray) -> tuple[np.n
 
 
 @kernel
-def _repulsion(inp: FormationInputs, rel: np.ndarray, iout: np.ndarray, fg: FormationGains, out: tuple) -> None:
+def _repulsion(
+    inp: FormationInputs, rel: np.ndarray, iout: np.ndarray, fg: FormationGains, out: tuple
+) -> None:
     """Eq. (9) from the nearest member inside d0, on the airspeed reference or the course rate."""
     fout, bout, d_v = out
     v = inp.v_track_ned_m_s
@@ -116,7 +132,7 @@ def _repulsion(inp: FormationInputs, rel: np.ndarray, iout: np.ndarray, fg: Form
 def _attraction_alignment(
     dist: np.ndarray, rel: np.ndarray, chi: np.ndarray, exempt: np.ndarray, fg: FormationGains, out: tuple
 ) -> None:
-    """Attraction to the nearest member beyond d_max and alignment with the neighbours (not formation leaders)."""
+    """Attraction to the nearest member beyond d_max, alignment with the neighbours (not for leaders)."""
     fout, bout, _ = out
     n = chi.shape[0]
     for i in range(n):
@@ -141,8 +157,14 @@ def _attraction_alignment(
 
 @kernel
 def _obstacle_laws(
-    inp: FormationInputs, scene: FormationScene, chi: np.ndarray, axis: np.ndarray, fg: FormationGains,
-    lg: LOSGains, out: tuple, iout: np.ndarray,
+    inp: FormationInputs,
+    scene: FormationScene,
+    chi: np.ndarray,
+    axis: np.ndarray,
+    fg: FormationGains,
+    lg: LOSGains,
+    out: tuple,
+    iout: np.ndarray,
 ) -> None:
     """Nearest obstacle, clearance and margin of every member, then the avoidance mode's turns."""
     fout, bout, _ = out
@@ -171,8 +193,13 @@ def _obstacle_laws(
 
 @kernel
 def _slot_laws(
-    inp: FormationInputs, scene: FormationScene, axis: np.ndarray, fg: FormationGains, fout: np.ndarray,
-    base_v: np.ndarray, d_v: np.ndarray,
+    inp: FormationInputs,
+    scene: FormationScene,
+    axis: np.ndarray,
+    fg: FormationGains,
+    fout: np.ndarray,
+    base_v: np.ndarray,
+    d_v: np.ndarray,
 ) -> None:
     """Slot keeping: the slot on the own leader, its error along/across the leader's axis, the corrections.
 
@@ -187,7 +214,11 @@ def _slot_laws(
         d = slot_offset_ned(slots[i, 0], slots[i, 1], slots[i, 2], axis[ld], fg.heading_frame)
         for c in range(3):
             fout[F_SLOT_X + c, i] = x[ld, c] + d[c]
-        e0, e1, e2 = fout[F_SLOT_X, i] - x[i, 0], fout[F_SLOT_X + 1, i] - x[i, 1], fout[F_SLOT_X + 2, i] - x[i, 2]
+        e0, e1, e2 = (
+            fout[F_SLOT_X, i] - x[i, 0],
+            fout[F_SLOT_X + 1, i] - x[i, 1],
+            fout[F_SLOT_X + 2, i] - x[i, 2],
+        )
         e_along, e_cross = slot_error(e0, e1, axis[ld])
         fout[F_E_ALONG, i], fout[F_E_CROSS, i], fout[F_E_DOWN, i] = e_along, e_cross, e2
         fout[F_SLOT_ERR, i] = norm3(e_along, e_cross, e2)
@@ -201,10 +232,15 @@ def _slot_laws(
 
 @kernel
 def _combine(
-    inp: FormationInputs, tree_follower: np.ndarray, fg: FormationGains, lg: LOSGains, out: tuple, iout: np.ndarray,
+    inp: FormationInputs,
+    tree_follower: np.ndarray,
+    fg: FormationGains,
+    lg: LOSGains,
+    out: tuple,
+    iout: np.ndarray,
     base_v: np.ndarray,
 ) -> np.ndarray:
-    """The clipped airspeed reference, the course/flight-path rates with the increments, the body rates, the flags."""
+    """Airspeed reference (clipped), course/flight-path rates with the increments, body rates, flags."""
     fout, bout, d_v = out
     x, los_s = inp.x, inp.los_scalars
     n = x.shape[0]

@@ -56,9 +56,25 @@ LAW_SLOT = 16
 
 # rows of the formation kernel's outputs: floats (18, N), ints (3, N), flags (7, N)
 (
-    F_AIRSPEED, F_PSI_DOT, F_GAMMA_DOT, F_NN_DIST, F_OBS_CLEAR, F_OBS_MARGIN, F_D_PSI, F_D_GAMMA, F_D_OBS,
-    F_SLOT_X, F_SLOT_Y, F_SLOT_Z, F_E_ALONG, F_E_CROSS, F_E_DOWN, F_SLOT_ERR, F_D_AIRSPEED, F_PHI_CMD,
-) = range(18)  # fmt: skip
+    F_AIRSPEED,
+    F_PSI_DOT,
+    F_GAMMA_DOT,
+    F_NN_DIST,
+    F_OBS_CLEAR,
+    F_OBS_MARGIN,
+    F_D_PSI,
+    F_D_GAMMA,
+    F_D_OBS,
+    F_SLOT_X,
+    F_SLOT_Y,
+    F_SLOT_Z,
+    F_E_ALONG,
+    F_E_CROSS,
+    F_E_DOWN,
+    F_SLOT_ERR,
+    F_D_AIRSPEED,
+    F_PHI_CMD,
+) = range(18)
 N_FLOAT_ROWS = 18
 I_NN_INDEX, I_OBS_INDEX, I_ACTIVE = range(3)
 B_REPULSION, B_ATTRACTION, B_ALIGNMENT, B_OBSTACLE, B_SLOT, B_SEP_VIOLATION, B_OBS_VIOLATION = range(7)
@@ -223,19 +239,35 @@ class FormationParams:
     def __post_init__(self) -> None:
         check_choices(self, "formation")
         positive = (
-            "d0_m", "d_max_m", "min_separation_m", "obstacle_trigger_m", "align_radius_m",
-            "max_repulsion_m_s", "max_repulsion_rad_s", "max_obstacle_rad_s", "max_along_m_s",
+            "d0_m",
+            "d_max_m",
+            "min_separation_m",
+            "obstacle_trigger_m",
+            "align_radius_m",
+            "max_repulsion_m_s",
+            "max_repulsion_rad_s",
+            "max_obstacle_rad_s",
+            "max_along_m_s",
             "follower_obstacle_trigger_m",
-            "max_cross_rad_s", "slot_lookahead_m", "airspeed_min_m_s",
-        )  # fmt: skip
+            "max_cross_rad_s",
+            "slot_lookahead_m",
+            "airspeed_min_m_s",
+        )
         for name in positive:
             value = getattr(self, name)
             if not (np.isfinite(value) and value > 0):
                 raise UserError(f"formation.{name} must be a positive number, got {value!r}")
         nonneg = (
-            "k_th_m_s", "k_rep_rad_s", "k_attract_1_s", "k_align_1_s", "k_obs_rad_s",
-            "k_along_1_s", "k_cross_rad_s_m", "k_vert_rad_s_m", "rigid_margin_m",
-        )  # fmt: skip
+            "k_th_m_s",
+            "k_rep_rad_s",
+            "k_attract_1_s",
+            "k_align_1_s",
+            "k_obs_rad_s",
+            "k_along_1_s",
+            "k_cross_rad_s_m",
+            "k_vert_rad_s_m",
+            "rigid_margin_m",
+        )
         for name in nonneg:
             value = getattr(self, name)
             if not (np.isfinite(value) and value >= 0):
@@ -254,13 +286,29 @@ class FormationParams:
     def gains(self) -> FormationGains:
         """These settings as the kernels read them (built once: the parameters are frozen)."""
         floats = (
-            self.d0_m, self.d_max_m, self.min_separation_m, self.k_th_m_s, self.max_repulsion_m_s,
-            self.k_rep_rad_s, self.max_repulsion_rad_s, self.k_attract_1_s, self.k_align_1_s,
-            self.align_radius_m, self.obstacle_trigger_m, self.k_obs_rad_s, self.max_obstacle_rad_s,
-            self.follower_obstacle_trigger_m, self.rigid_margin_m, self.k_along_1_s, self.max_along_m_s,
-            self.k_cross_rad_s_m, self.k_vert_rad_s_m, self.max_cross_rad_s, self.airspeed_min_m_s,
+            self.d0_m,
+            self.d_max_m,
+            self.min_separation_m,
+            self.k_th_m_s,
+            self.max_repulsion_m_s,
+            self.k_rep_rad_s,
+            self.max_repulsion_rad_s,
+            self.k_attract_1_s,
+            self.k_align_1_s,
+            self.align_radius_m,
+            self.obstacle_trigger_m,
+            self.k_obs_rad_s,
+            self.max_obstacle_rad_s,
+            self.follower_obstacle_trigger_m,
+            self.rigid_margin_m,
+            self.k_along_1_s,
+            self.max_along_m_s,
+            self.k_cross_rad_s_m,
+            self.k_vert_rad_s_m,
+            self.max_cross_rad_s,
+            self.airspeed_min_m_s,
             self.airspeed_max_m_s,
-        )  # fmt: skip
+        )
         return FormationGains(
             *(float(v) for v in floats),
             self.repulsion_channel == "yaw_rate",
@@ -352,8 +400,6 @@ class FormationOutput:
     rates_rad_s: np.ndarray
     airspeed_m_s: np.ndarray
     diagnostics: Mapping[str, np.ndarray] = field(default_factory=dict)
-
-
 
 
 #: the diagnostics of :func:`~uav_jsbsim.guidance.pipeline.formation_commands`: (name, buffer, row)

@@ -104,6 +104,7 @@ __all__ = [
     "los_geometry",
 ]
 
+
 class LOSGains(NamedTuple):
     """The LOS law's gains and limits as the kernels read them (SI units, rad; :attr:`LOSParams.gains`)."""
 
@@ -215,10 +216,19 @@ class LOSParams:
         """These settings as the kernels read them (built once: the parameters are frozen)."""
         p, q, r = (float(v) for v in self.rate_limit_rad_s)
         return LOSGains(
-            float(self.k_n_1_s), float(self.max_bank_rad), float(self.k_phi_1_s), float(self.k_gamma_1_s),
-            float(self.max_climb_rad), p, q, r, float(self.min_speed_m_s), bool(self.coordinated),
-            float(self.kp_alt_rad_m), float(self.ki_alt_rad_m_s),
-        )  # fmt: skip
+            float(self.k_n_1_s),
+            float(self.max_bank_rad),
+            float(self.k_phi_1_s),
+            float(self.k_gamma_1_s),
+            float(self.max_climb_rad),
+            p,
+            q,
+            r,
+            float(self.min_speed_m_s),
+            bool(self.coordinated),
+            float(self.kp_alt_rad_m),
+            float(self.ki_alt_rad_m_s),
+        )
 
 
 @dataclass
@@ -339,7 +349,13 @@ def course_error_rad(to_north_m: float, to_east_m: float, chi_rad: float) -> flo
 
 @kernel
 def coordinated_rates(
-    vt_m_s: float, phi_rad: float, theta_rad: float, gamma_rad: float, psi_dot_c: float, gamma_dot_c: float, g: LOSGains
+    vt_m_s: float,
+    phi_rad: float,
+    theta_rad: float,
+    gamma_rad: float,
+    psi_dot_c: float,
+    gamma_dot_c: float,
+    g: LOSGains,
 ) -> tuple[float, float, float, float]:
     """Body rates [p, q, r] (rad/s) and bank command (rad) of a coordinated turn (Beard & McLain 2012, ch. 9).
 
@@ -384,7 +400,14 @@ def ned_to_body(
 
 @kernel
 def _pure_form(
-    x: np.ndarray, i: int, omega: tuple, v: tuple, gamma_dot_c: float, valid: bool, g: LOSGains, rates: np.ndarray
+    x: np.ndarray,
+    i: int,
+    omega: tuple,
+    v: tuple,
+    gamma_dot_c: float,
+    valid: bool,
+    g: LOSGains,
+    rates: np.ndarray,
 ) -> tuple[float, float]:
     """The paper's literal eq. (8): ``rates[i] = R_b2n^T omega``; returns its course and flight-path rates.
 
@@ -411,7 +434,9 @@ def _pure_form(
 
 
 @kernel
-def _los_member(inp: LOSInputs, i: int, g: LOSGains, full: bool, vectors: np.ndarray, scalars: np.ndarray) -> bool:
+def _los_member(
+    inp: LOSInputs, i: int, g: LOSGains, full: bool, vectors: np.ndarray, scalars: np.ndarray
+) -> bool:
     """Eqs. (4)-(8) and the coordinated split for member ``i``; fills column i of the buffers; valid?"""
     x, wp = inp.x, inp.targets_ned_m
     valid = math.isfinite(wp[i, 0]) and math.isfinite(wp[i, 1]) and math.isfinite(wp[i, 2])
@@ -436,7 +461,9 @@ def _los_member(inp: LOSInputs, i: int, g: LOSGains, full: bool, vectors: np.nda
         if full:
             va = inp.v_air_ned_m_s
             gamma_air = flight_path_rad(va[i, 0], va[i, 1], va[i, 2])
-            p, q, r, phi_c = coordinated_rates(x[i, 3], x[i, 6], x[i, 7], gamma_air, psi_dot_c, gamma_dot_c, g)
+            p, q, r, phi_c = coordinated_rates(
+                x[i, 3], x[i, 6], x[i, 7], gamma_air, psi_dot_c, gamma_dot_c, g
+            )
             vectors[RATES, i, 0], vectors[RATES, i, 1], vectors[RATES, i, 2] = p, q, r
             scalars[PHI_CMD, i] = phi_c
     else:
@@ -529,7 +556,9 @@ def altitude_hold_kernel(
 
 
 @kernel
-def _geometry_kernel(pos: np.ndarray, wp: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def _geometry_kernel(
+    pos: np.ndarray, wp: np.ndarray, v: np.ndarray
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     n = pos.shape[0]
     los = np.empty((n, 3))
     eps = np.empty(n)
@@ -720,8 +749,12 @@ class AltitudeHold:
         p = self.params
         z = np.ascontiguousarray(np.asarray(z_m, dtype=np.float64).reshape(-1))
         n = z.shape[0]
-        integral = np.ascontiguousarray(np.broadcast_to(np.asarray(self.integral_m_s, dtype=np.float64), (n,)))
-        self.integral_m_s, gamma = altitude_hold_kernel(float(dt_s), z, _vector(z_ref_m, n), integral, p.gains)
+        integral = np.ascontiguousarray(
+            np.broadcast_to(np.asarray(self.integral_m_s, dtype=np.float64), (n,))
+        )
+        self.integral_m_s, gamma = altitude_hold_kernel(
+            float(dt_s), z, _vector(z_ref_m, n), integral, p.gains
+        )
         return gamma
 
 

@@ -47,7 +47,7 @@ airspeed_max_m_s]`` and the rates to ``LOSParams.rate_limit_rad_s``.
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -143,7 +143,7 @@ def formation_scene(
     obstacles_ned_m: ArrayLike | None,
     obstacle_radius_m: ArrayLike | None,
 ) -> FormationScene:
-    """The mission's constants as the formation kernel reads them (zeros without slots, (0, 3) without obstacles)."""
+    """The mission's constants for the formation kernel (zero slots, (0, 3) obstacles when absent)."""
     slots_c = np.zeros((n_members, 3)) if slots is None else np.ascontiguousarray(slots, dtype=np.float64)
     centres = np.zeros((0, 3))
     if obstacles_ned_m is not None and np.size(obstacles_ned_m) > 0:
@@ -223,8 +223,12 @@ def formation_commands(
         raise ValueError("followers need slot offsets (slots_m)")
     scene = formation_scene(n, slots, tree, obstacles_ned_m, obstacle_radius_m)
     los_vectors, los_scalars = np.zeros((3, n, 3)), np.zeros((8, n))
-    for row, value in ((AIRSPEED, los.airspeed_m_s), (PSI_DOT, los.psi_dot_cmd_rad_s),
-                       (GAMMA_DOT, los.gamma_dot_cmd_rad_s), (CHI_ERR, los.chi_err_rad)):  # fmt: skip
+    for row, value in (
+        (AIRSPEED, los.airspeed_m_s),
+        (PSI_DOT, los.psi_dot_cmd_rad_s),
+        (GAMMA_DOT, los.gamma_dot_cmd_rad_s),
+        (CHI_ERR, los.chi_err_rad),
+    ):
         los_scalars[row] = value
     if not lp.coordinated:
         if los.rates_rad_s is None:
@@ -371,7 +375,7 @@ class FormationGuidance:
     def _evaluate(
         self, t_s: float, x: np.ndarray, wind_ned_m_s: np.ndarray | None = None, *, diagnostics: bool = True
     ) -> tuple[np.ndarray, LOSCommand, FormationOutput]:
-        """One tick of the laws (one compiled call): advances the waypoint manager and the integrators to ``t_s``.
+        """One tick of the laws in one compiled call; advances the waypoints and integrators to ``t_s``.
 
         The preview rolls the laws forward in still air (``wind_ned_m_s`` None): the wind is not
         predicted; it asks for the commands only (``diagnostics=False``: the same commands, no log values).
@@ -392,7 +396,9 @@ class FormationGuidance:
             prev, t_prev = mgr._prev_pos, float(mgr._prev_t)
         dt_alt = 0.0 if self._last_t is None else max(t - self._last_t, 0.0)
         state = GuidanceState(mgr.state(), prev, t_prev, self.altitude_hold.integral_m_s, self.airspeed_m_s)
-        pos, target, integral, los_b, form_b = evaluate_kernel(t, x, wind, dt_alt, state, k, bool(diagnostics))
+        pos, target, integral, los_b, form_b = evaluate_kernel(
+            t, x, wind, dt_alt, state, k, bool(diagnostics)
+        )
         mgr._prev_pos, mgr._prev_t = pos, t
         self.altitude_hold.integral_m_s = integral
         self._last_t = t
@@ -402,19 +408,31 @@ class FormationGuidance:
     def _constants(self) -> GuidanceConstants:
         """The kernels' constants of this guidance (rebuilt if a constant of the laws was replaced)."""
         key = (
-            id(self.tree), id(self.slots_m), id(self.obstacles_ned_m), id(self.obstacle_radius_m),
-            id(self.formation_params), id(self.los_params), id(self.waypoints),
-        )  # fmt: skip
+            id(self.tree),
+            id(self.slots_m),
+            id(self.obstacles_ned_m),
+            id(self.obstacle_radius_m),
+            id(self.formation_params),
+            id(self.los_params),
+            id(self.waypoints),
+        )
         if self._constants_cache is None or self._constants_cache[0] != key:
             fp, lp = self.formation_params, self.los_params
             scene = formation_scene(
                 self.n_members, self.slots_m, self.tree, self.obstacles_ned_m, self.obstacle_radius_m
             )
-            lookahead = fp.follower_correction == "waypoint" and self.slots_m is not None and self.tree.has_followers
+            lookahead = (
+                fp.follower_correction == "waypoint" and self.slots_m is not None and self.tree.has_followers
+            )
             constants = GuidanceConstants(
-                self.waypoints.table, scene, fp.gains, lp.gains, bool(lookahead), float(fp.slot_lookahead_m),
+                self.waypoints.table,
+                scene,
+                fp.gains,
+                lp.gains,
+                bool(lookahead),
+                float(fp.slot_lookahead_m),
                 bool(lp.altitude_hold),
-            )  # fmt: skip
+            )
             self._constants_cache = (key, constants)
         return self._constants_cache[1]
 
@@ -444,7 +462,15 @@ class FormationGuidance:
             rates = self._evaluate(t_s, x, wind_ned_m_s)[2].rates_rad_s
             if preview_steps > 0:
                 grid = PreviewGrid(int(preview_steps), float(ts_s), PREVIEW_STEP_S)
-                preview_kernel(float(t_s), np.ascontiguousarray(x), rates, grid, self._state(), self._constants(), float(t_s))
+                preview_kernel(
+                    float(t_s),
+                    np.ascontiguousarray(x),
+                    rates,
+                    grid,
+                    self._state(),
+                    self._constants(),
+                    float(t_s),
+                )
         finally:
             self._restore_state(saved)
             self._last_step = last_step
@@ -520,7 +546,13 @@ class FormationGuidance:
             grid = PreviewGrid(int(n_steps), float(ts_s), float(step_s))
             last_t = math.nan if self._last_t is None else float(self._last_t)
             return preview_kernel(
-                float(t_s), x, np.ascontiguousarray(rates, dtype=np.float64), grid, self._state(), self._constants(), last_t
+                float(t_s),
+                x,
+                np.ascontiguousarray(rates, dtype=np.float64),
+                grid,
+                self._state(),
+                self._constants(),
+                last_t,
             )
         finally:
             if saved is not None:

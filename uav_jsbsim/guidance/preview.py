@@ -67,7 +67,9 @@ def kinematic_step_kernel(x0: np.ndarray, rates: np.ndarray, dt_s: float, x1: np
 
 
 @kernel
-def preview_interpolate_kernel(times: np.ndarray, samples: np.ndarray, tau: np.ndarray, out: np.ndarray) -> None:
+def preview_interpolate_kernel(
+    times: np.ndarray, samples: np.ndarray, tau: np.ndarray, out: np.ndarray
+) -> None:
     """Linear interpolation of ``samples`` (S, N, 3) at ``times`` (S,) onto ``tau`` (H,): ``out`` (N, H, 3).
 
     At a switch (two samples at one time) the later one holds from that time on;
@@ -90,8 +92,12 @@ def preview_interpolate_kernel(times: np.ndarray, samples: np.ndarray, tau: np.n
 @kernel
 def _copy_state(src: WaypointState) -> WaypointState:
     return WaypointState(
-        src.index.copy(), src.reached_time_s.copy(), src.miss_distance_m.copy(), src.closest_time_s.copy(),
-        src.leg_start.copy(), src.last_dir.copy(),
+        src.index.copy(),
+        src.reached_time_s.copy(),
+        src.miss_distance_m.copy(),
+        src.closest_time_s.copy(),
+        src.leg_start.copy(),
+        src.last_dir.copy(),
     )
 
 
@@ -110,8 +116,16 @@ def _put_back(dst: WaypointState, src: WaypointState) -> None:
 
 
 @kernel
-def _switched(t_s: float, x_c: np.ndarray, rates: np.ndarray, dt_s: float, st: GuidanceState, snap: WaypointState, k: GuidanceConstants) -> bool:
-    """Does a member's waypoint switch by ``t_s``, flying ``dt_s`` from ``x_c``? (``st``'s waypoints put back first)."""
+def _switched(
+    t_s: float,
+    x_c: np.ndarray,
+    rates: np.ndarray,
+    dt_s: float,
+    st: GuidanceState,
+    snap: WaypointState,
+    k: GuidanceConstants,
+) -> bool:
+    """Does a member's waypoint switch by ``t_s``, flying ``dt_s`` from ``x_c``? (from ``snap``)."""
     _put_back(st.waypoints, snap)
     x_n = np.empty_like(x_c)
     kinematic_step_kernel(x_c, rates, dt_s, x_n)
@@ -123,8 +137,16 @@ def _switched(t_s: float, x_c: np.ndarray, rates: np.ndarray, dt_s: float, st: G
 
 
 @kernel
-def _next_time(t_c: float, t_next: float, x_c: np.ndarray, rates: np.ndarray, st: GuidanceState, k: GuidanceConstants, tol_s: float) -> tuple[float, bool]:
-    """The next evaluation time: ``t_next``, or the earliest waypoint switch before it (bisection to ``tol_s``)."""
+def _next_time(
+    t_c: float,
+    t_next: float,
+    x_c: np.ndarray,
+    rates: np.ndarray,
+    st: GuidanceState,
+    k: GuidanceConstants,
+    tol_s: float,
+) -> tuple[float, bool]:
+    """The next evaluation time: ``t_next``, or the earliest waypoint switch before it (to ``tol_s``)."""
     snap = _copy_state(st.waypoints)
     switched = _switched(t_next, x_c, rates, t_next - t_c, st, snap, k)
     lo, hi = t_c, t_next
@@ -151,14 +173,28 @@ def _samples_array(times: list, samples: list, n: int) -> tuple[np.ndarray, np.n
 
 
 @kernel
-def preview_kernel(t_s: float, x: np.ndarray, rates0: np.ndarray, grid: PreviewGrid, st_in: GuidanceState, k: GuidanceConstants, last_t_s: float) -> np.ndarray:
+def preview_kernel(
+    t_s: float,
+    x: np.ndarray,
+    rates0: np.ndarray,
+    grid: PreviewGrid,
+    st_in: GuidanceState,
+    k: GuidanceConstants,
+    last_t_s: float,
+) -> np.ndarray:
     """The preview after its first column ``rates0`` (N, 3): (N, H + 1, 3) body-rate commands (rad/s).
 
     ``st_in`` is the state after the evaluation at ``(t_s, x)``; it is copied, not written.
     ``last_t_s`` is the time of the last altitude-hold update (NaN: none).
     """
     n = x.shape[0]
-    st = GuidanceState(_copy_state(st_in.waypoints), st_in.prev_pos_ned_m.copy(), st_in.t_prev_s, st_in.integral_m_s.copy(), st_in.airspeed_m_s)
+    st = GuidanceState(
+        _copy_state(st_in.waypoints),
+        st_in.prev_pos_ned_m.copy(),
+        st_in.t_prev_s,
+        st_in.integral_m_s.copy(),
+        st_in.airspeed_m_s,
+    )
     still = np.empty((0, 3))
     no_diagnostics = n < 0  # a run-time False: a literal would compile evaluate_kernel twice
     times, samples = [t_s], [rates0.copy()]

@@ -38,8 +38,8 @@ __all__ = [
     "SlotFrame",
     "TreeArrays",
     "check_slots",
-    "heading_axes",
     "formation_offsets",
+    "heading_axes",
     "lookahead_targets_ned_m",
     "slot_error",
     "slot_offset_ned",
@@ -64,7 +64,9 @@ class TreeArrays(NamedTuple):
 
 
 @kernel
-def slot_offset_ned(o0: float, o1: float, o2: float, axis_rad: float, heading: bool) -> tuple[float, float, float]:
+def slot_offset_ned(
+    o0: float, o1: float, o2: float, axis_rad: float, heading: bool
+) -> tuple[float, float, float]:
     """A slot offset in NED (m): as given (NED frame), or [forward, right, down] rotated by the axis."""
     if not heading:
         return o0, o1, o2
@@ -115,7 +117,12 @@ def formation_offsets(slots: np.ndarray, tree: TreeArrays, axis_rad: np.ndarray,
 
 @kernel
 def lookahead_targets_kernel(
-    x: np.ndarray, slots: np.ndarray, tree: TreeArrays, axis_rad: np.ndarray, heading: bool, lookahead_m: float
+    x: np.ndarray,
+    slots: np.ndarray,
+    tree: TreeArrays,
+    axis_rad: np.ndarray,
+    heading: bool,
+    lookahead_m: float,
 ) -> np.ndarray:
     """(N, 3) followers' lookahead targets; NaN rows for the others. ``axis_rad`` (0,): the yaw angles."""
     n = x.shape[0]

@@ -131,7 +131,9 @@ def log_law(d_m: ArrayLike, d0_m: ArrayLike, gain: float, max_abs: float = math.
     inside, magnitude growing as d -> 0 up to ``max_abs``. NaN distances give 0.
     """
     d, d0 = np.broadcast_arrays(np.asarray(d_m, dtype=np.float64), np.asarray(d0_m, dtype=np.float64))
-    flat = _log_law_kernel(np.ascontiguousarray(d).ravel(), np.ascontiguousarray(d0).ravel(), float(gain), float(max_abs))
+    flat = _log_law_kernel(
+        np.ascontiguousarray(d).ravel(), np.ascontiguousarray(d0).ravel(), float(gain), float(max_abs)
+    )
     return flat.reshape(d.shape)
 
 

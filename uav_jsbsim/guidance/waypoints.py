@@ -76,7 +76,9 @@ def segment_closest(p0: tuple, p1: tuple, w: tuple) -> tuple[float, float]:
 
 
 @kernel
-def _accept_one(i: int, t_s: float, p0: tuple, p1: tuple, t_prev: float, tab: WaypointTable, st: WaypointState) -> bool:
+def _accept_one(
+    i: int, t_s: float, p0: tuple, p1: tuple, t_prev: float, tab: WaypointTable, st: WaypointState
+) -> bool:
     """Records of member i's active waypoint over the segment p0-p1 flown; accept it? (then advance)."""
     k = st.index[i]
     if k >= tab.counts[i]:
@@ -124,7 +126,11 @@ def _target_row(i: int, pos: np.ndarray, tab: WaypointTable, st: WaypointState, 
         u0, u1, u2 = 1.0, 0.0, 0.0  # leg of zero length: keep north
     s = (pos[i, 0] - wps[i, j, 0]) * u0 + (pos[i, 1] - wps[i, j, 1]) * u1 + (pos[i, 2] - wps[i, j, 2]) * u2
     ahead = max(s, 0.0) + tab.lookahead_m
-    out[i, 0], out[i, 1], out[i, 2] = wps[i, j, 0] + u0 * ahead, wps[i, j, 1] + u1 * ahead, wps[i, j, 2] + u2 * ahead
+    out[i, 0], out[i, 1], out[i, 2] = (
+        wps[i, j, 0] + u0 * ahead,
+        wps[i, j, 1] + u1 * ahead,
+        wps[i, j, 2] + u2 * ahead,
+    )
 
 
 @kernel
@@ -340,9 +346,13 @@ class WaypointManager:
     def state(self) -> WaypointState:
         """The state arrays themselves (not copies), as the kernels update them."""
         return WaypointState(
-            self.index, self.reached_time_s, self.miss_distance_m, self.closest_time_s,
-            self._leg_start, self._last_dir,
-        )  # fmt: skip
+            self.index,
+            self.reached_time_s,
+            self.miss_distance_m,
+            self.closest_time_s,
+            self._leg_start,
+            self._last_dir,
+        )
 
     def summary(self) -> dict[str, list]:
         """JSON-serialisable per-member records (None for missing values)."""
