@@ -18,11 +18,19 @@ import numpy as np
 from uav_jsbsim.guidance.formation import formation_kernel
 from uav_jsbsim.guidance.formation_types import FormationGains, FormationInputs, FormationScene
 from uav_jsbsim.guidance.los import LOSGains, LOSInputs, altitude_hold_kernel, los_kernel, velocities_ned
-from uav_jsbsim.guidance.slots import lookahead_target
+from uav_jsbsim.guidance.slots import TreeArrays, lookahead_target
 from uav_jsbsim.guidance.waypoints import WaypointState, WaypointTable, advance_waypoints
 from uav_jsbsim.kernels import kernel
 
-__all__ = ["GuidanceConstants", "GuidanceState", "evaluate_kernel"]
+__all__ = [
+    "GuidanceConstants",
+    "GuidanceState",
+    "as_plain",
+    "constants_of",
+    "evaluate_entry",
+    "evaluate_kernel",
+    "state_of",
+]
 
 
 class GuidanceConstants(NamedTuple):
@@ -109,3 +117,38 @@ def evaluate_kernel(
     inputs = FormationInputs(x, v_air, v_track, ground, los[0], los[1])
     form = formation_kernel(inputs, k.scene, k.formation, k.los)
     return pos, targets, integral, los, form
+
+
+# --- the entry from Python ---------------------------------------------------------------------------
+# numba types a NamedTuple argument in Python (about 0.5 us per field: 50 us for the constants), a plain
+# tuple in C; so the records cross into compiled code as plain tuples (:func:`as_plain`) and are named
+# again inside (:func:`constants_of`, :func:`state_of`).
+
+
+def as_plain(record: tuple) -> tuple:
+    """``record`` with every nested NamedTuple turned into a plain tuple (arrays and scalars kept)."""
+    return tuple(as_plain(v) if isinstance(v, tuple) else v for v in record)
+
+
+@kernel
+def constants_of(k: tuple) -> GuidanceConstants:
+    """The :class:`GuidanceConstants` of its plain tuple (:func:`as_plain`)."""
+    w, s = k[0], k[1]
+    scene = FormationScene(s[0], TreeArrays(*s[1]), s[2], s[3])
+    return GuidanceConstants(
+        WaypointTable(*w), scene, FormationGains(*k[2]), LOSGains(*k[3]), k[4], k[5], k[6]
+    )
+
+
+@kernel
+def state_of(st: tuple) -> GuidanceState:
+    """The :class:`GuidanceState` of its plain tuple (:func:`as_plain`)."""
+    return GuidanceState(WaypointState(*st[0]), st[1], st[2], st[3], st[4])
+
+
+@kernel
+def evaluate_entry(
+    t_s: float, x: np.ndarray, wind: np.ndarray, dt_alt_s: float, st: tuple, k: tuple, full: bool
+):
+    """:func:`evaluate_kernel` with the records as plain tuples (the call from Python)."""
+    return evaluate_kernel(t_s, x, wind, dt_alt_s, state_of(st), constants_of(k), full)

@@ -54,7 +54,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from uav_jsbsim._jit_state import arrays_equal
-from uav_jsbsim.guidance.evaluate import GuidanceConstants, GuidanceState, evaluate_kernel
+from uav_jsbsim.guidance.evaluate import GuidanceConstants, as_plain, evaluate_entry
 from uav_jsbsim.guidance.formation import formation_kernel
 from uav_jsbsim.guidance.formation_types import (
     LAW_ALIGNMENT,
@@ -82,7 +82,7 @@ from uav_jsbsim.guidance.los import (
     los_fields,
     velocities_ned,
 )
-from uav_jsbsim.guidance.preview import PreviewGrid, kinematic_step_kernel, preview_kernel
+from uav_jsbsim.guidance.preview import kinematic_step_kernel, preview_entry
 from uav_jsbsim.guidance.slots import LeaderTree, check_slots, lookahead_targets_ned_m
 from uav_jsbsim.guidance.waypoints import WaypointManager
 from uav_jsbsim.state import VT, as_members
@@ -325,7 +325,7 @@ class FormationGuidance:
         # (t, x, rates) of the last step: column 0 of a preview right after it
         self._last_step: tuple[float, np.ndarray, np.ndarray] | None = None
         #: (constants' identities, the kernels' constants), built on first use
-        self._constants_cache: tuple[tuple, GuidanceConstants] | None = None
+        self._constants_cache: tuple[tuple, tuple] | None = None
 
     @property
     def n_members(self) -> int:
@@ -395,18 +395,19 @@ class FormationGuidance:
         else:
             prev, t_prev = mgr._prev_pos, float(mgr._prev_t)
         dt_alt = 0.0 if self._last_t is None else max(t - self._last_t, 0.0)
-        state = GuidanceState(mgr.state(), prev, t_prev, self.altitude_hold.integral_m_s, self.airspeed_m_s)
-        pos, target, integral, los_b, form_b = evaluate_kernel(
-            t, x, wind, dt_alt, state, k, bool(diagnostics)
-        )
+        state = (tuple(mgr.state()), prev, t_prev, self.altitude_hold.integral_m_s, self.airspeed_m_s)
+        pos, target, integral, los_b, form_b = evaluate_entry(t, x, wind, dt_alt, state, k, bool(diagnostics))
         mgr._prev_pos, mgr._prev_t = pos, t
         self.altitude_hold.integral_m_s = integral
         self._last_t = t
         los = los_fields(*los_b, self.los_params.coordinated and not diagnostics)
         return target, los, formation_output(form_b, diagnostics)
 
-    def _constants(self) -> GuidanceConstants:
-        """The kernels' constants of this guidance (rebuilt if a constant of the laws was replaced)."""
+    def _constants(self) -> tuple:
+        """This guidance's :class:`~uav_jsbsim.guidance.evaluate.GuidanceConstants` as a plain tuple.
+
+        (:func:`~uav_jsbsim.guidance.evaluate.as_plain`; rebuilt if a constant of the laws was replaced.)
+        """
         key = (
             id(self.tree),
             id(self.slots_m),
@@ -433,15 +434,14 @@ class FormationGuidance:
                 float(fp.slot_lookahead_m),
                 bool(lp.altitude_hold),
             )
-            self._constants_cache = (key, constants)
+            self._constants_cache = (key, as_plain(constants))
         return self._constants_cache[1]
 
-    def _state(self) -> GuidanceState:
-        """The guidance's state after an evaluation, as the preview kernel reads it."""
+    def _state(self) -> tuple:
+        """The guidance's :class:`~uav_jsbsim.guidance.evaluate.GuidanceState` after an evaluation (plain)."""
         mgr = self.waypoints
-        return GuidanceState(
-            mgr.state(), mgr._prev_pos, float(mgr._prev_t), self.altitude_hold.integral_m_s, self.airspeed_m_s
-        )
+        integral, airspeed = self.altitude_hold.integral_m_s, self.airspeed_m_s
+        return (tuple(mgr.state()), mgr._prev_pos, float(mgr._prev_t), integral, airspeed)
 
     def warm_up(
         self,
@@ -461,8 +461,8 @@ class FormationGuidance:
         try:
             rates = self._evaluate(t_s, x, wind_ned_m_s)[2].rates_rad_s
             if preview_steps > 0:
-                grid = PreviewGrid(int(preview_steps), float(ts_s), PREVIEW_STEP_S)
-                preview_kernel(
+                grid = (int(preview_steps), float(ts_s), PREVIEW_STEP_S)
+                preview_entry(
                     float(t_s),
                     np.ascontiguousarray(x),
                     rates,
@@ -543,9 +543,9 @@ class FormationGuidance:
         saved = None if fresh else self._save_state()
         try:
             rates = last[2] if fresh else self._evaluate(t_s, x, diagnostics=False)[2].rates_rad_s
-            grid = PreviewGrid(int(n_steps), float(ts_s), float(step_s))
+            grid = (int(n_steps), float(ts_s), float(step_s))
             last_t = math.nan if self._last_t is None else float(self._last_t)
-            return preview_kernel(
+            return preview_entry(
                 float(t_s),
                 x,
                 np.ascontiguousarray(rates, dtype=np.float64),

@@ -14,12 +14,24 @@ from typing import NamedTuple
 
 import numpy as np
 
-from uav_jsbsim.guidance.evaluate import GuidanceConstants, GuidanceState, evaluate_kernel
+from uav_jsbsim.guidance.evaluate import (
+    GuidanceConstants,
+    GuidanceState,
+    constants_of,
+    evaluate_kernel,
+    state_of,
+)
 from uav_jsbsim.guidance.waypoints import WaypointState, advance_waypoints
 from uav_jsbsim.kernels import kernel
 from uav_jsbsim.kernels.frames import velocity_ned_row
 
-__all__ = ["PreviewGrid", "kinematic_step_kernel", "preview_interpolate_kernel", "preview_kernel"]
+__all__ = [
+    "PreviewGrid",
+    "kinematic_step_kernel",
+    "preview_entry",
+    "preview_interpolate_kernel",
+    "preview_kernel",
+]
 
 
 class PreviewGrid(NamedTuple):
@@ -226,3 +238,12 @@ def preview_kernel(
     out = np.empty((n, grid.n_steps + 1, 3))
     preview_interpolate_kernel(times_a, samples_a, tau, out)
     return out
+
+
+@kernel
+def preview_entry(
+    t_s: float, x: np.ndarray, rates0: np.ndarray, grid: tuple, st: tuple, k: tuple, last_t_s: float
+) -> np.ndarray:
+    """:func:`preview_kernel` with the records as plain tuples (the call from Python; see
+    :func:`~uav_jsbsim.guidance.evaluate.as_plain`)."""
+    return preview_kernel(t_s, x, rates0, PreviewGrid(*grid), state_of(st), constants_of(k), last_t_s)
