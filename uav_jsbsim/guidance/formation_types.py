@@ -4,6 +4,10 @@
 :class:`FormationScene` and :class:`FormationInputs` are what the formation
 kernel (:mod:`uav_jsbsim.guidance.formation`) reads: the settings, the
 mission's constants (slots, leader tree, obstacles) and one tick's inputs.
+
+The records' layouts and the output rows (``F_*``, ``I_*``, ``B_*``) are compiled
+into the ``@kernel`` laws that read them: this docstring names the marker, so
+the compile cache key (:func:`uav_jsbsim.kernels.cache_key`) covers this file too.
 """
 
 from __future__ import annotations
@@ -114,6 +118,9 @@ class FormationGains(NamedTuple):
     heading_frame: bool
     rate_correction: bool
     follow_leader_speed: bool
+
+
+_N_FLOAT_GAINS = 22
 
 
 class FormationScene(NamedTuple):
@@ -239,35 +246,18 @@ class FormationParams:
     def __post_init__(self) -> None:
         check_choices(self, "formation")
         positive = (
-            "d0_m",
-            "d_max_m",
-            "min_separation_m",
-            "obstacle_trigger_m",
-            "align_radius_m",
-            "max_repulsion_m_s",
-            "max_repulsion_rad_s",
-            "max_obstacle_rad_s",
-            "max_along_m_s",
-            "follower_obstacle_trigger_m",
-            "max_cross_rad_s",
-            "slot_lookahead_m",
-            "airspeed_min_m_s",
-        )
+            "d0_m d_max_m min_separation_m obstacle_trigger_m align_radius_m max_repulsion_m_s "
+            "max_repulsion_rad_s max_obstacle_rad_s max_along_m_s follower_obstacle_trigger_m "
+            "max_cross_rad_s slot_lookahead_m airspeed_min_m_s"
+        ).split()
         for name in positive:
             value = getattr(self, name)
             if not (np.isfinite(value) and value > 0):
                 raise UserError(f"formation.{name} must be a positive number, got {value!r}")
         nonneg = (
-            "k_th_m_s",
-            "k_rep_rad_s",
-            "k_attract_1_s",
-            "k_align_1_s",
-            "k_obs_rad_s",
-            "k_along_1_s",
-            "k_cross_rad_s_m",
-            "k_vert_rad_s_m",
-            "rigid_margin_m",
-        )
+            "k_th_m_s k_rep_rad_s k_attract_1_s k_align_1_s k_obs_rad_s k_along_1_s k_cross_rad_s_m "
+            "k_vert_rad_s_m rigid_margin_m"
+        ).split()
         for name in nonneg:
             value = getattr(self, name)
             if not (np.isfinite(value) and value >= 0):
@@ -285,32 +275,10 @@ class FormationParams:
     @functools.cached_property
     def gains(self) -> FormationGains:
         """These settings as the kernels read them (built once: the parameters are frozen)."""
-        floats = (
-            self.d0_m,
-            self.d_max_m,
-            self.min_separation_m,
-            self.k_th_m_s,
-            self.max_repulsion_m_s,
-            self.k_rep_rad_s,
-            self.max_repulsion_rad_s,
-            self.k_attract_1_s,
-            self.k_align_1_s,
-            self.align_radius_m,
-            self.obstacle_trigger_m,
-            self.k_obs_rad_s,
-            self.max_obstacle_rad_s,
-            self.follower_obstacle_trigger_m,
-            self.rigid_margin_m,
-            self.k_along_1_s,
-            self.max_along_m_s,
-            self.k_cross_rad_s_m,
-            self.k_vert_rad_s_m,
-            self.max_cross_rad_s,
-            self.airspeed_min_m_s,
-            self.airspeed_max_m_s,
-        )
+        # the float fields carry the parameters' own names, in order
+        floats = (float(getattr(self, name)) for name in FormationGains._fields[:_N_FLOAT_GAINS])
         return FormationGains(
-            *(float(v) for v in floats),
+            *floats,
             self.repulsion_channel == "yaw_rate",
             bool(self.enable_repulsion),
             bool(self.enable_attraction),
