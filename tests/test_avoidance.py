@@ -98,9 +98,15 @@ def test_rigid_plan_clears_every_slot_on_the_cheaper_side() -> None:
     wp = [[3050.0, 3050.0, -50.0], [3050.0, 3100.0, -50.0]]
     los = los_command(x, wp, LOSParams(), airspeed_m_s=25.0)
     out = formation_commands(
-        x, los, RIGID, LOSParams(), leaders=(None, 0), slots_m=[[0, 0, 0], [0, 50, 0]],
-        obstacles_ned_m=obstacle, obstacle_radius_m=60.0,
-    )  # fmt: skip
+        x,
+        los,
+        RIGID,
+        LOSParams(),
+        leaders=(None, 0),
+        slots_m=[[0, 0, 0], [0, 50, 0]],
+        obstacles_ned_m=obstacle,
+        obstacle_radius_m=60.0,
+    )
     d = out.diagnostics
     assert d["psi_dot_cmd_rad_s"][0] == pytest.approx(LOSParams().k_n_1_s * a_master, rel=1e-9)
     assert d["law_obstacle"].tolist() == [True, False] and d["delta_obstacle_rad_s"][1] == 0.0
@@ -108,9 +114,15 @@ def test_rigid_plan_clears_every_slot_on_the_cheaper_side() -> None:
     x[:, 0:2] -= 30.0
     los = los_command(x, wp, LOSParams(), airspeed_m_s=25.0)
     out = formation_commands(
-        x, los, RIGID, LOSParams(), leaders=(None, 0), slots_m=[[0, 0, 0], [0, 50, 0]],
-        obstacles_ned_m=obstacle, obstacle_radius_m=60.0,
-    )  # fmt: skip
+        x,
+        los,
+        RIGID,
+        LOSParams(),
+        leaders=(None, 0),
+        slots_m=[[0, 0, 0], [0, 50, 0]],
+        obstacles_ned_m=obstacle,
+        obstacle_radius_m=60.0,
+    )
     assert not out.diagnostics["law_obstacle"].any()
 
 
@@ -124,9 +136,15 @@ def test_rigid_plan_goes_left_when_the_slave_is_on_the_left() -> None:
     wp = [[3050.0, 3050.0, -50.0], [3100.0, 3050.0, -50.0]]
     los = los_command(x, wp, LOSParams(), airspeed_m_s=25.0)
     out = formation_commands(
-        x, los, RIGID, LOSParams(), leaders=(None, 0), slots_m=[[0, 0, 0], [50, 0, 0]],
-        obstacles_ned_m=obstacle, obstacle_radius_m=60.0,
-    )  # fmt: skip
+        x,
+        los,
+        RIGID,
+        LOSParams(),
+        leaders=(None, 0),
+        slots_m=[[0, 0, 0], [50, 0, 0]],
+        obstacles_ned_m=obstacle,
+        obstacle_radius_m=60.0,
+    )
     assert out.diagnostics["psi_dot_cmd_rad_s"][0] < 0  # turns left, the slave is outside the turn
     slots = x[:, :3]
     chi = x[0, 8] + out.diagnostics["psi_dot_cmd_rad_s"][0] / LOSParams().k_n_1_s
@@ -160,9 +178,15 @@ def test_rigid_plan_includes_the_whole_chain() -> None:
     wp = [[3000.0, 0.0, -50.0], [3000.0, 50.0, -50.0], [3000.0, 100.0, -50.0]]
     los = los_command(x, wp, LOSParams(), airspeed_m_s=25.0)
     out = formation_commands(
-        x, los, RIGID, LOSParams(), leaders=(None, 0, 1), slots_m=[[0, 0, 0], [0, 50, 0], [0, 50, 0]],
-        obstacles_ned_m=obstacle, obstacle_radius_m=60.0,
-    )  # fmt: skip
+        x,
+        los,
+        RIGID,
+        LOSParams(),
+        leaders=(None, 0, 1),
+        slots_m=[[0, 0, 0], [0, 50, 0], [0, 50, 0]],
+        obstacles_ned_m=obstacle,
+        obstacle_radius_m=60.0,
+    )
     # member 2's cone: bearing atan2(30, 200), half-angle asin(75 / |(200, 30)|); the union of the three
     # cones reaches from its left edge to the leader's right edge: the left edge is nearer
     left = math.atan2(30.0, 200.0) - math.asin(75.0 / math.hypot(200.0, 30.0))

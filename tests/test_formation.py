@@ -322,11 +322,16 @@ def test_params_validation() -> None:
     with pytest.raises(UserError, match="repulsion_channel"):
         FormationParams(repulsion_channel="pitch")  # type: ignore[arg-type]
     with pytest.raises(UserError, match="leader_index"):
-        formation_commands(make_x([0, 0, 0]), los_command(make_x([0, 0, 0]), [[9, 0, 0]]),
-                           FormationParams(leader_index=1))  # fmt: skip
+        formation_commands(
+            make_x([0, 0, 0]), los_command(make_x([0, 0, 0]), [[9, 0, 0]]), FormationParams(leader_index=1)
+        )
     with pytest.raises(UserError, match="leader_index"):
-        formation_commands(make_x([0, 0, 0]), los_command(make_x([0, 0, 0]), [[9, 0, 0]]),
-                           FormationParams(leader_index=3), slots_m=[[0, 0, 0]])  # fmt: skip
+        formation_commands(
+            make_x([0, 0, 0]),
+            los_command(make_x([0, 0, 0]), [[9, 0, 0]]),
+            FormationParams(leader_index=3),
+            slots_m=[[0, 0, 0]],
+        )
 
 
 # --- leader chains ------------------------------------------------------

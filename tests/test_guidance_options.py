@@ -64,9 +64,15 @@ def test_dispatch_covers_exactly_the_options_and_each_changes_the_commands() -> 
     results = {}
     for mode in AVOIDERS:
         out = formation_commands(
-            x, los, FormationParams(obstacle_avoiders=mode), LOSParams(), leaders=(None, 0),
-            slots_m=[[0, 0, 0], [0, 60, 0]], obstacles_ned_m=[[200.0, 30.0, -50.0]], obstacle_radius_m=20.0,
-        )  # fmt: skip
+            x,
+            los,
+            FormationParams(obstacle_avoiders=mode),
+            LOSParams(),
+            leaders=(None, 0),
+            slots_m=[[0, 0, 0], [0, 60, 0]],
+            obstacles_ned_m=[[200.0, 30.0, -50.0]],
+            obstacle_radius_m=20.0,
+        )
         results[mode] = tuple(np.round(out.diagnostics["delta_obstacle_rad_s"], 12))
     assert len(set(results.values())) == len(AVOIDERS), results
 

@@ -26,9 +26,11 @@ def north(pos, psi=0.0) -> np.ndarray:
 def turn_east(east_m: float = 1000.0, **kw) -> FormationGuidance:
     """Flying north to (200, 0), then east: the switch comes 30 m before the waypoint."""
     return FormationGuidance(
-        WaypointManager([[(200.0, 0.0, -50.0), (200.0, east_m, -50.0)]]), LOSParams(**kw), FormationParams(),
+        WaypointManager([[(200.0, 0.0, -50.0), (200.0, east_m, -50.0)]]),
+        LOSParams(**kw),
+        FormationParams(),
         airspeed_m_s=25.0,
-    )  # fmt: skip
+    )
 
 
 def test_known_turn_enters_the_horizon_before_the_switch() -> None:
@@ -134,10 +136,15 @@ def test_obstacle_turn_enters_the_horizon_before_the_trigger() -> None:
     """A formation law event (the 250 m obstacle trigger, rigid avoidance) is previewed too."""
     fp = FormationParams(**QUIET, obstacle_avoiders="rigid", follower_correction="waypoint")
     guid = FormationGuidance(
-        WaypointManager([[(3000.0, 0.0, -50.0)], [(3000.0, 50.0, -50.0)]]), LOSParams(), fp,
-        leaders=(None, 0), slots_m=[[0, 0, 0], [0, 50, 0]],
-        obstacles_ned_m=[[530.0, 0.0, -50.0]], obstacle_radius_m=60.0, airspeed_m_s=25.0,
-    )  # fmt: skip
+        WaypointManager([[(3000.0, 0.0, -50.0)], [(3000.0, 50.0, -50.0)]]),
+        LOSParams(),
+        fp,
+        leaders=(None, 0),
+        slots_m=[[0, 0, 0], [0, 50, 0]],
+        obstacles_ned_m=[[530.0, 0.0, -50.0]],
+        obstacle_radius_m=60.0,
+        airspeed_m_s=25.0,
+    )
     x = north([(0.0, 0.0, -50.0), (0.0, 50.0, -50.0)])
     now = guid.step(0.0, x)
     preview = guid.preview_rates(0.0, x, 200, 0.01)

@@ -134,9 +134,12 @@ def test_slots_sit_on_the_leaders_ground_track_in_wind():
     # Heading-frame slot 50 m to the right: in wind it is 50 m right of the leader's ground course.
     fp = FormationParams(leader_index=0, slot_frame="heading", follower_correction="waypoint")
     g = FormationGuidance(
-        WaypointManager([[(5000, 0, -50)], [(5000, 50, -50)]]), LOSParams(), fp,
-        slots_m=[(0, 0, 0), (0, 50, 0)], airspeed_m_s=25.0,
-    )  # fmt: skip
+        WaypointManager([[(5000, 0, -50)], [(5000, 50, -50)]]),
+        LOSParams(),
+        fp,
+        slots_m=[(0, 0, 0), (0, 50, 0)],
+        airspeed_m_s=25.0,
+    )
     crab = -math.asin(8.0 / 25.0)
     x = make_x([(0, 0, -50), (0, 50, -50)], psi=crab)
     wind = np.tile(wind_from(8.0, 270.0), (2, 1))
@@ -237,9 +240,15 @@ class KeptStream(io.StringIO):
 def short_run(*overrides: str) -> tuple[pd.DataFrame, object]:
     m = load_mission(
         "waypoints.toml",
-        ["sim.backend=twin", "sim.duration_s=2", "logging.plots=false", "logging.solve_time=false",
-         "logging.every_n_steps=10", *overrides],
-    )  # fmt: skip
+        [
+            "sim.backend=twin",
+            "sim.duration_s=2",
+            "logging.plots=false",
+            "logging.solve_time=false",
+            "logging.every_n_steps=10",
+            *overrides,
+        ],
+    )
     buf = KeptStream()
     sim, _ = assemble(m, None, log_stream=buf)
     outcome = sim.run()
@@ -252,10 +261,25 @@ def test_windy_log_has_the_wind_ground_speed_and_course_still_air_has_none():
     assert not set(AIR_COLUMNS) & set(still.columns)
     log, _ = short_run("wind.speed_m_s=8", "wind.from_deg=270")
     w = wind_from(8.0, 270.0)
-    np.testing.assert_allclose(log[["wind_n_m_s", "wind_e_m_s", "wind_d_m_s"]], np.tile(w, (len(log), 1)),
-                               atol=1e-12)  # fmt: skip
-    x = log[["x_m", "y_m", "z_m", "vt_m_s", "alpha_rad", "beta_rad", "phi_rad", "theta_rad", "psi_rad",
-             "p_rad_s", "q_rad_s", "r_rad_s"]].to_numpy()  # fmt: skip
+    np.testing.assert_allclose(
+        log[["wind_n_m_s", "wind_e_m_s", "wind_d_m_s"]], np.tile(w, (len(log), 1)), atol=1e-12
+    )
+    x = log[
+        [
+            "x_m",
+            "y_m",
+            "z_m",
+            "vt_m_s",
+            "alpha_rad",
+            "beta_rad",
+            "phi_rad",
+            "theta_rad",
+            "psi_rad",
+            "p_rad_s",
+            "q_rad_s",
+            "r_rad_s",
+        ]
+    ].to_numpy()
     v_ground = velocity_ned_m_s(x) + w
     np.testing.assert_allclose(log.groundspeed_m_s, np.linalg.norm(v_ground, axis=1), rtol=1e-9)
     np.testing.assert_allclose(log.course_rad, np.arctan2(v_ground[:, 1], v_ground[:, 0]), atol=1e-9)
@@ -279,8 +303,9 @@ def test_the_loop_hands_the_backends_wind_to_the_guidance():
             return self.inner.update(k, t_s, x, wind_ned_m_s)
 
     for overrides, expect in (((), None), (("wind.speed_m_s=6", "wind.from_deg=180"), wind_from(6, 180))):
-        m = load_mission("waypoints.toml", ["sim.backend=twin", "sim.duration_s=0.05", "logging.plots=false",
-                                            *overrides])  # fmt: skip
+        m = load_mission(
+            "waypoints.toml", ["sim.backend=twin", "sim.duration_s=0.05", "logging.plots=false", *overrides]
+        )
         sim, _ = assemble(m, None, log_stream=io.StringIO())
         sim.references = spy = Spy(sim.references)
         sim.run()
@@ -309,12 +334,25 @@ def synthetic_wind_log() -> pd.DataFrame:
     frames = []
     for k, name in enumerate(("master", "slave")):
         e = np.where(np.arange(len(t)) % 10 == 0, 3.5 + k, 0.5)  # 10 % of samples outside +-3 m/s
-        frames.append(pd.DataFrame({
-            "t_s": t, "member": name, "x_m": 20 * t, "y_m": 50.0 * k + 8 * t, "z_m": -50.0,
-            "vt_m_s": 25.0 + e, "vt_ref_m_s": 25.0, "psi_rad": -0.3 + 0.01 * t,
-            "wind_n_m_s": -5.0 + np.sin(t), "wind_e_m_s": 5.0 + k, "wind_d_m_s": 0.2 * np.cos(t),
-            "groundspeed_m_s": 24.0 + 0.1 * t, "course_rad": np.mod(0.4 * t, 2 * np.pi) - np.pi,
-        }))  # fmt: skip
+        frames.append(
+            pd.DataFrame(
+                {
+                    "t_s": t,
+                    "member": name,
+                    "x_m": 20 * t,
+                    "y_m": 50.0 * k + 8 * t,
+                    "z_m": -50.0,
+                    "vt_m_s": 25.0 + e,
+                    "vt_ref_m_s": 25.0,
+                    "psi_rad": -0.3 + 0.01 * t,
+                    "wind_n_m_s": -5.0 + np.sin(t),
+                    "wind_e_m_s": 5.0 + k,
+                    "wind_d_m_s": 0.2 * np.cos(t),
+                    "groundspeed_m_s": 24.0 + 0.1 * t,
+                    "course_rad": np.mod(0.4 * t, 2 * np.pi) - np.pi,
+                }
+            )
+        )
     return pd.concat(frames).sort_values("t_s", kind="stable").reset_index(drop=True)
 
 
@@ -356,6 +394,14 @@ def test_plot_all_adds_the_wind_plot_when_asked(tmp_path):
     # (without ``wind``, test_plots checks that plot_all writes exactly the seven still-air figures)
     log = synthetic_wind_log()
     paths = plot_all(log, tmp_path, wind=True)
-    assert set(paths) == {"trajectory_3d", "top_view", "clearance", "rates", "controls", "air_data",
-                          "attitude", "wind"}  # fmt: skip
+    assert set(paths) == {
+        "trajectory_3d",
+        "top_view",
+        "clearance",
+        "rates",
+        "controls",
+        "air_data",
+        "attitude",
+        "wind",
+    }
     assert paths["wind"].read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
