@@ -1,148 +1,109 @@
-"""Compiled kernel of :meth:`~uav_jsbsim.backends.twin_backend.TwinBackend.step`: still air, AB2.
+"""Kernels of :meth:`~uav_jsbsim.backends.twin_backend.TwinBackend.step`: every integrator, any air.
 
-One call steps every member: the command clipped to the aircraft's limits, the twin's
-derivatives (:func:`uav_jsbsim.model._jit_twin.derivatives_row`, the same formulas operation for
-operation), the AB2 update ``x + dt (1.5 f - 0.5 f_prev)`` and psi wrapped to (-pi, pi] as
-:func:`uav_jsbsim.angles.wrap_pi` does. ``tests/test_jit_core.py``
-compares it with the numpy step, and ``scripts/compare_jit.py`` whole missions.
+One call of :func:`twin_step` steps every member: the new command clipped to the aircraft's
+limits, the twin's derivatives (:mod:`uav_jsbsim.model._jit_twin`) with the air held over the
+step, the integrator (two-step Adams-Bashforth with JSBSim's start-up, classical Runge-Kutta or
+rectangular Euler, with sub-steps) and psi wrapped to (-pi, pi] as JSBSim reports it. In moving
+air :func:`twin_air_change` then applies the air's change, sampled at the new state.
+
+``plan`` (5,) float64: the step ``dt_s``, the scheme (:data:`AB2`, :data:`RK4`, :data:`EULER`), the
+sub-steps, 1.0 when a new command acts at once (no input latency), and 1.0 before the first
+step (AB2 then uses the present derivatives for the missing history; the kernel clears it).
 """
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 
-from uav_jsbsim._jit import kernel
-from uav_jsbsim.model._jit_twin import U_HI0, U_LO0, derivatives_air_row, derivatives_row, shift_air_row
+from uav_jsbsim.kernels import kernel
+from uav_jsbsim.kernels.scalar import clip, wrap_pi
+from uav_jsbsim.model._jit_twin import U_HI0, U_LO0, derivatives_air_row, rk4_row, shift_air_row
 
-__all__ = ["TWIN_SOURCE_SHA256", "twin_ab2_air_step", "twin_ab2_step", "twin_air_shift_wrap"]
+__all__ = ["AB2", "EULER", "PLAN_FIRST", "RK4", "SCHEMES", "make_plan", "twin_air_change", "twin_step"]
 
-#: digest of ``uav_jsbsim/model/_jit_twin.py``, whose kernels compile in here: numba's cache watches
-#: only this file, so an edit there must change this line (``tests/test_jit_core.py`` checks it)
-TWIN_SOURCE_SHA256 = "bbaa831850068a8b"
-
-_PI = math.pi
-_TWO_PI = 2.0 * math.pi
+AB2, RK4, EULER = 0, 1, 2
+#: scheme names as TwinBackend(integrator=...) takes them
+SCHEMES = {"ab2": AB2, "rk4": RK4, "euler": EULER}
+PLAN_DT, PLAN_SCHEME, PLAN_SUBSTEPS, PLAN_APPLY_NOW, PLAN_FIRST = range(5)
 
 
-@kernel
-def _wrap_pi(a: float) -> float:
-    """:func:`uav_jsbsim.angles.wrap_pi` of one angle (rad)."""
-    if a > -_PI and a <= _PI:
-        return a
-    if not math.isfinite(a):
-        return math.nan
-    # numba's float % is CPython's: fmod with the sign fixed to the divisor's, which is numpy's np.mod
-    wrapped = _PI - (_PI - a) % _TWO_PI
-    return _PI if wrapped <= -_PI else wrapped
+def make_plan(dt_s: float, integrator: str, substeps: int, apply_now: bool) -> np.ndarray:
+    """The ``plan`` array of :func:`twin_step` (before the first step)."""
+    return np.array([dt_s, SCHEMES[integrator], substeps, 1.0 if apply_now else 0.0, 1.0])
 
 
 @kernel
-def twin_ab2_step(
-    x: np.ndarray,
-    u_active: np.ndarray,
-    u_new: np.ndarray,
-    apply_now: bool,
-    f_prev: np.ndarray,
-    first: bool,
-    consts: np.ndarray,
-    env: np.ndarray,
-    layers: np.ndarray,
-    dt_s: float,
-    x_out: np.ndarray,
-    f_out: np.ndarray,
-    u_clipped: np.ndarray,
-) -> None:
-    """One still-air AB2 step of N members of the twin.
-
-    ``x`` (N, 12) and ``u_active`` (N, 4): the state and the command acting over the step;
-    ``u_new`` (N, 4): the command just given, clipped into ``u_clipped`` (with ``apply_now``,
-    no input latency, it acts over this step already); ``f_prev`` (N, 12): the last step's
-    derivatives (``first``: none yet, JSBSim's start-up uses the present ones). Writes the new
-    state ``x_out`` and this step's derivatives ``f_out``. ``consts``, ``env``, ``layers``: see
-    :mod:`uav_jsbsim.model._jit_twin`.
-    """
-    for i in range(x.shape[0]):
-        k = consts[i]
-        for j in range(4):  # clip_command: np.minimum(np.maximum(u, lo), hi), NaN kept
-            v = u_new[i, j]
-            lo, hi = k[U_LO0 + j], k[U_HI0 + j]
-            v = lo if v < lo else v
-            u_clipped[i, j] = hi if v > hi else v
-        u = u_clipped[i] if apply_now else u_active[i]
-        f = f_out[i]
-        derivatives_row(k, x[i], u, env, layers, f)
-        fp = f if first else f_prev[i]
+def _integrate_member(k, env, layers, plan, x, u, air, f_hist, scratch, out) -> None:
+    """One member over one step of ``plan``: AB2 (its history ``f_hist`` updated), RK4 or Euler."""
+    dt_s = plan[PLAN_DT]
+    scheme = int(plan[PLAN_SCHEME])
+    f = scratch[5]
+    if scheme == AB2:
+        derivatives_air_row(k, x, u, env, layers, air, f)
+        first = plan[PLAN_FIRST] != 0.0
         for j in range(12):
-            x_out[i, j] = x[i, j] + dt_s * (1.5 * f[j] - 0.5 * fp[j])
-        x_out[i, 8] = _wrap_pi(x_out[i, 8])
+            f_prev = f[j] if first else f_hist[j]
+            out[j] = x[j] + dt_s * (1.5 * f[j] - 0.5 * f_prev)
+            f_hist[j] = f[j]
+        return
+    substeps = int(plan[PLAN_SUBSTEPS])
+    h_s = dt_s / substeps
+    for j in range(12):
+        out[j] = x[j]
+    for _ in range(substeps):
+        if scheme == RK4:
+            rk4_row(k, out, u, env, layers, air, h_s, scratch, out)
+        else:
+            derivatives_air_row(k, out, u, env, layers, air, f)
+            for j in range(12):
+                out[j] = out[j] + h_s * f[j]
 
 
 @kernel
-def twin_ab2_air_step(
-    x: np.ndarray,
-    u_active: np.ndarray,
-    u_new: np.ndarray,
-    apply_now: bool,
-    f_prev: np.ndarray,
-    first: bool,
-    consts: np.ndarray,
-    env: np.ndarray,
-    layers: np.ndarray,
-    dt_s: float,
-    wind: np.ndarray,
-    pqr: np.ndarray,
-    has_rate: bool,
-    wind_rate: np.ndarray,
-    x_out: np.ndarray,
-    f_out: np.ndarray,
-    u_clipped: np.ndarray,
-) -> None:
-    """The first half of one AB2 step in moving air: :func:`twin_ab2_step` with the air held, no wrap.
+def twin_step(k, env, layers, plan, x, commands, air, f_hist, x_out) -> None:
+    """One step of N members of the twin into ``x_out`` (N, 12).
 
-    ``wind`` (N, 3) NED m/s, ``pqr`` (N, 3) body rad/s and (with ``has_rate``) ``wind_rate``
-    (N, 3) NED m/s^2: the air each member felt at the last step (``AirSample``). Writes the
-    new state before the air's change and psi's wrap (:func:`twin_air_shift_wrap`, after the
-    air source has been sampled at it), ``f_out`` and ``u_clipped`` as :func:`twin_ab2_step`.
+    ``k`` (N, K) constants rows, ``env``, ``layers``: see :mod:`uav_jsbsim.model._jit_twin`;
+    ``x`` (N, 12) the state; ``commands`` (2, N, 4): ``[0]`` the command acting over the step,
+    ``[1]`` the one just given, clipped here in place (and acting at once with the plan's flag);
+    on return ``[0]`` holds the clipped new command. ``air`` (N, 9): the air rows held over the
+    step; ``f_hist`` (N, 12): the last step's derivatives (AB2's history, updated).
     """
+    scratch = np.empty((6, 12))
+    apply_now = plan[PLAN_APPLY_NOW] != 0.0
     for i in range(x.shape[0]):
-        k = consts[i]
-        for j in range(4):  # clip_command: np.minimum(np.maximum(u, lo), hi), NaN kept
-            v = u_new[i, j]
-            lo, hi = k[U_LO0 + j], k[U_HI0 + j]
-            v = lo if v < lo else v
-            u_clipped[i, j] = hi if v > hi else v
-        u = u_clipped[i] if apply_now else u_active[i]
-        f = f_out[i]
-        derivatives_air_row(k, x[i], u, env, layers, wind[i], pqr[i], has_rate, wind_rate[i], f)
-        fp = f if first else f_prev[i]
-        for j in range(12):
-            x_out[i, j] = x[i, j] + dt_s * (1.5 * f[j] - 0.5 * fp[j])
+        ki = k[i]
+        for j in range(4):  # the FCS limits (NaN kept)
+            commands[1, i, j] = clip(commands[1, i, j], ki[U_LO0 + j], ki[U_HI0 + j])
+        u = commands[1, i] if apply_now else commands[0, i]
+        _integrate_member(ki, env, layers, plan, x[i], u, air[i], f_hist[i], scratch, x_out[i])
+        x_out[i, 8] = wrap_pi(x_out[i, 8])
+        for j in range(4):
+            commands[0, i, j] = commands[1, i, j]
+    plan[PLAN_FIRST] = 0.0
 
 
 @kernel
-def twin_air_shift_wrap(x: np.ndarray, wind_new: np.ndarray, wind_old: np.ndarray) -> bool:
-    """The end of a step in moving air, in place on ``x`` (N, 12): the wind's change, then psi's wrap.
+def twin_air_change(x: np.ndarray, air: np.ndarray, wind_new: np.ndarray, pqr_new: np.ndarray) -> bool:
+    """The air sampled at the new state ``x`` (N, 12) replaces the air rows ``air`` (N, 9), in place.
 
-    As :meth:`TwinBackend.step`: if any member's wind (N, 3, NED m/s) changed (``delta.any()``:
-    a NaN counts), every member's air-relative velocity takes its change
-    (:func:`uav_jsbsim.model._jit_twin.shift_air_row`); then psi is wrapped to (-pi, pi].
-    Returns whether the state was shifted.
+    If any member's wind (N, 3, NED m/s) changed (a NaN counts), every member's air-relative
+    velocity takes its change with the ground velocity kept
+    (:func:`uav_jsbsim.model._jit_twin.shift_air_row`). Returns whether the state was shifted.
     """
     n = x.shape[0]
     changed = False
     for i in range(n):
         for j in range(3):
-            if wind_new[i, j] - wind_old[i, j] != 0.0:
+            if wind_new[i, j] - air[i, j] != 0.0:
                 changed = True
-    if changed:
-        for i in range(n):
+    for i in range(n):
+        if changed:
             xi = x[i]
             shift_air_row(
-                xi, wind_new[i, 0] - wind_old[i, 0], wind_new[i, 1] - wind_old[i, 1],
-                wind_new[i, 2] - wind_old[i, 2], xi,
-            )  # fmt: skip
-    for i in range(n):
-        x[i, 8] = _wrap_pi(x[i, 8])
+                xi, wind_new[i, 0] - air[i, 0], wind_new[i, 1] - air[i, 1], wind_new[i, 2] - air[i, 2], xi
+            )
+        for j in range(3):
+            air[i, j] = wind_new[i, j]
+            air[i, 3 + j] = pqr_new[i, j]
     return changed

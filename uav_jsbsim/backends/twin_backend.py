@@ -1,4 +1,4 @@
-"""Backend that integrates the Python twin (vectorised over members)."""
+"""Backend that integrates the Python twin: all members in one compiled call per step."""
 
 from __future__ import annotations
 
@@ -6,16 +6,14 @@ from collections.abc import Mapping
 
 import numpy as np
 
-from uav_jsbsim import _jit
-from uav_jsbsim.angles import wrap_pi
-from uav_jsbsim.backends._jit_twin_backend import twin_ab2_air_step, twin_ab2_step, twin_air_shift_wrap
+from uav_jsbsim.backends._jit_twin_backend import PLAN_FIRST, SCHEMES, make_plan, twin_air_change, twin_step
 from uav_jsbsim.backends.base import Backend
 from uav_jsbsim.errors import UserError
-from uav_jsbsim.model import _jit_twin
+from uav_jsbsim.model import twin
 from uav_jsbsim.model.environment import AirConfig, AirSample, AirSource, RecordedAir, WindField
 from uav_jsbsim.model.params import AircraftParams, load_params
-from uav_jsbsim.model.twin import Environment, clip_command, derivatives, rk4_step, shift_air_velocity
-from uav_jsbsim.state import N_CMD, N_STATE, PSI, as_members
+from uav_jsbsim.model.twin import Environment, clip_command, derivatives
+from uav_jsbsim.state import N_CMD, N_STATE, as_members
 
 
 class TwinBackend(Backend):
@@ -74,42 +72,30 @@ class TwinBackend(Backend):
     ) -> None:
         if input_delay_steps not in (0, 1):
             raise ValueError("input_delay_steps must be 0 or 1")
-        if integrator not in ("ab2", "rk4", "euler"):
+        if integrator not in SCHEMES:
             raise UserError(f"unknown twin integrator '{integrator}'; use 'ab2', 'rk4' or 'euler'")
+        if int(substeps) < 1:
+            raise ValueError("substeps must be at least 1")
         self.integrator = integrator
-        self.n_members = int(n_members)
+        self.n_members = n = int(n_members)
         self.dt_s = float(dt_s)
         base = params if params is not None else load_params(aircraft)
         self.params = base.with_overrides(dict(params_overrides or {}), "params_overrides")
         self.env = env or Environment()
         self.input_delay_steps = input_delay_steps
         self.substeps = int(substeps)
-        self._x = np.zeros((self.n_members, N_STATE))
-        self._u_active = np.zeros((self.n_members, N_CMD))
-        self._f_prev: np.ndarray | None = None
+        #: the kernels' inputs: constants rows, the plan of a step (see _jit_twin_backend)
+        self._k = twin.constants(self.params, n)
+        self._plan = make_plan(self.dt_s, integrator, self.substeps, input_delay_steps == 0)
+        self._x = np.zeros((n, N_STATE))
+        #: [0] the command acting over the next step, [1] room for the one given to step()
+        self._commands = np.zeros((2, n, N_CMD))
+        self._f_hist = np.zeros((n, N_STATE))
         self._steps = 0
         self.air_source: AirSource | None = self._air_source(air)
         self._air: AirSample | None = None
-        #: the compiled still-air AB2 step's constants (consts, env, layers), or None (numpy's step)
-        self._jit = self._jit_inputs(moving=False)
-        #: the same for the compiled AB2 step in moving air (the air source is sampled in numpy)
-        self._jit_air = self._jit_inputs(moving=True)
-
-    def _jit_inputs(self, moving: bool) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
-        """What the compiled step needs, when it computes exactly what :meth:`step` does.
-
-        Adams-Bashforth 2 in still air (``moving=False``) or with an air source (``moving=True``),
-        the stock environment and parameters that fit N (see :mod:`uav_jsbsim.model._jit_twin`);
-        anything else steps with numpy.
-        """
-        if not (_jit.ENABLED and self.integrator == "ab2" and (self.air_source is not None) == moving):
-            return None
-        if not _jit_twin.supports(self.env):
-            return None
-        consts = _jit_twin.constants_rows(self.params, self.n_members)
-        if consts is None:
-            return None
-        return consts, _jit_twin.environment_row(self.env), _jit_twin.layer_table(self.env.atmosphere)
+        #: (N, 9) air rows held over the next step (zeros: still air)
+        self._air_rows = np.zeros((n, 9))
 
     def _air_source(self, air: AirConfig | AirSource | None) -> AirSource | None:
         if air is None:
@@ -126,140 +112,69 @@ class TwinBackend(Backend):
         return air
 
     def reset(self, x0: np.ndarray, u0: np.ndarray) -> np.ndarray:
-        self._x = as_members(x0, N_STATE).copy()
-        if self._x.shape[0] != self.n_members:
-            raise ValueError(f"x0 has {self._x.shape[0]} members, backend has {self.n_members}")
-        self._u_active = clip_command(as_members(u0, N_CMD), self.params).copy()
-        self._f_prev = None
+        x = as_members(x0, N_STATE)
+        if x.shape[0] != self.n_members:
+            raise ValueError(f"x0 has {x.shape[0]} members, backend has {self.n_members}")
+        self._x = np.array(x, dtype=np.float64, order="C")
+        self._commands[0] = clip_command(
+            np.broadcast_to(as_members(u0, N_CMD), (self.n_members, N_CMD)), self.params
+        )
+        self._plan[PLAN_FIRST] = 1.0
         self._steps = 0
         self._air = None if self.air_source is None else self.air_source.reset(self._x)
+        self._air_rows = twin.air_rows(self._air, self.n_members)
         return self._x
 
     def step(self, u: np.ndarray) -> np.ndarray:
-        if self._jit is not None:
-            return self._step_jit(u)
-        if self._jit_air is not None and self._air is not None:
-            return self._step_jit_air(u)
-        return self._step_numpy(u)
-
-    def _step_numpy(self, u: np.ndarray) -> np.ndarray:
-        """:meth:`step` with numpy: every integrator, still or moving air (the reference)."""
-        u = clip_command(as_members(u, N_CMD), self.params)
-        if self.input_delay_steps == 0:
-            self._u_active = u
-        x = self._x
-        air = self._air
-        if self.integrator == "ab2":
-            f = derivatives(x, self._u_active, self.params, self.env, air=air)
-            f_prev = f if self._f_prev is None else self._f_prev
-            x = x + self.dt_s * (1.5 * f - 0.5 * f_prev)
-            self._f_prev = f
-        else:
-            h = self.dt_s / self.substeps
-            for _ in range(self.substeps):
-                if self.integrator == "rk4":
-                    x = rk4_step(x, self._u_active, h, self.params, self.env, air)
-                else:
-                    x = x + h * derivatives(x, self._u_active, self.params, self.env, air=air)
+        self._commands[1] = as_members(u, N_CMD)  # broadcasts a (1, 4) command to every member
+        x_new = np.empty((self.n_members, N_STATE))
+        env = self.env
+        twin_step(
+            self._k,
+            env.row,
+            env.layers,
+            self._plan,
+            self._x,
+            self._commands,
+            self._air_rows,
+            self._f_hist,
+            x_new,
+        )
         self._steps += 1
-        if air is not None:
-            new = self.air_source.sample(self._steps, self._steps * self.dt_s, x)
-            delta = new.wind_ned_m_s - air.wind_ned_m_s
-            if delta.any():  # a steady wind leaves the air-relative state exactly as in still air
-                x = shift_air_velocity(x, delta)
+        if self.air_source is not None:
+            new = self.air_source.sample(self._steps, self._steps * self.dt_s, x_new)
+            n = self.n_members
+            twin_air_change(
+                x_new, self._air_rows, _rows3(new.wind_ned_m_s, n), _rows3(new.turbulence_pqr_rad_s, n)
+            )
+            if new.wind_rate_ned_m_s2 is not None:
+                self._air_rows[:, 6:9] = new.wind_rate_ned_m_s2
             self._air = new
-        # Keep psi in (-pi, pi] like JSBSim reports it.
-        x[:, PSI] = wrap_pi(x[:, PSI])
-        self._x = x
-        self._u_active = u
-        return self._x
+        self._x = x_new
+        return x_new
 
     def warm_up(self) -> None:
-        """Compile (or load) the compiled step on copies: the backend's state is untouched."""
+        """Compile (or load) the step's kernels on copies: the backend's state is untouched."""
         air_warm = getattr(self.air_source, "warm_up", None)  # the wind field's sampling kernel
         if air_warm is not None:
             air_warm()
-        jit = self._jit if self._jit is not None else self._jit_air
-        if jit is None:
-            return
         n = self.n_members
         x = np.zeros((n, N_STATE))
         x[:, 3] = 20.0  # any finite state
-        u = np.zeros((n, N_CMD))
-        consts, env, layers = jit
-        out = np.empty((n, N_STATE)), np.empty((n, N_STATE)), np.empty((n, N_CMD))
-        if self._jit is not None:
-            twin_ab2_step(x, u, u, False, x, True, consts, env, layers, self.dt_s, *out)
-            return
-        air = np.zeros((n, 3))
-        twin_ab2_air_step(x, u, u, False, x, True, consts, env, layers, self.dt_s, air, air, False, air, *out)
-        twin_air_shift_wrap(out[0], air + 1.0, air)
-
-    def _jit_command(self, u: np.ndarray) -> np.ndarray:
-        """The command as the compiled steps take it: (N, 4) float64, C order (and ``_u_active`` so)."""
-        u = as_members(u, N_CMD)
-        n = self.n_members
-        if u.shape[0] != n or u.dtype != np.float64 or not u.flags.c_contiguous:
-            u = np.ascontiguousarray(np.broadcast_to(u, (n, N_CMD)), dtype=np.float64)
-        if self._u_active.shape != (n, N_CMD):  # a (1, 4) start command for every member
-            self._u_active = np.ascontiguousarray(np.broadcast_to(self._u_active, (n, N_CMD)))
-        return u
-
-    def _step_jit(self, u: np.ndarray) -> np.ndarray:
-        """:meth:`step` in still air with AB2, in one compiled call (the same bits)."""
-        u = self._jit_command(u)
-        n = self.n_members
-        consts, env, layers = self._jit
-        first = self._f_prev is None
-        x_new, f, u_clipped = np.empty((n, N_STATE)), np.empty((n, N_STATE)), np.empty((n, N_CMD))
-        twin_ab2_step(
-            self._x, self._u_active, u, self.input_delay_steps == 0, f if first else self._f_prev, first,
-            consts, env, layers, self.dt_s, x_new, f, u_clipped,
-        )  # fmt: skip
-        self._f_prev = f
-        self._steps += 1
-        self._x = x_new
-        self._u_active = u_clipped
-        return x_new
-
-    def _step_jit_air(self, u: np.ndarray) -> np.ndarray:
-        """:meth:`step` in moving air with AB2: two compiled calls around the air source's sample.
-
-        The derivatives with the held air and the AB2 update in one call, then the air sampled
-        at the new state (a :class:`WindField` in one compiled call of its own, numpy drawing the
-        turbulence's random numbers; other sources in Python), then the wind's
-        change applied and psi wrapped in the second; the same bits as :meth:`_step_numpy`.
-        """
-        n = self.n_members
-        air = self._air
-        wind, pqr = _air_rows(air.wind_ned_m_s, n), _air_rows(air.turbulence_pqr_rad_s, n)
-        rate = None if air.wind_rate_ned_m_s2 is None else _air_rows(air.wind_rate_ned_m_s2, n)
-        if wind is None or pqr is None or (rate is None and air.wind_rate_ned_m_s2 is not None):
-            return self._step_numpy(u)  # air arrays of another shape: numpy broadcasts them
-        u = self._jit_command(u)
-        consts, env, layers = self._jit_air
-        first = self._f_prev is None
-        x_new, f, u_clipped = np.empty((n, N_STATE)), np.empty((n, N_STATE)), np.empty((n, N_CMD))
-        twin_ab2_air_step(
-            self._x, self._u_active, u, self.input_delay_steps == 0, f if first else self._f_prev, first,
-            consts, env, layers, self.dt_s, wind, pqr, rate is not None, wind if rate is None else rate,
-            x_new, f, u_clipped,
-        )  # fmt: skip
-        self._f_prev = f
-        self._steps += 1
-        new = self.air_source.sample(self._steps, self._steps * self.dt_s, x_new)
-        wind_new = _air_rows(new.wind_ned_m_s, n)
-        if wind_new is not None:
-            twin_air_shift_wrap(x_new, wind_new, wind)
-        else:  # the numpy code's broadcasting
-            delta = new.wind_ned_m_s - air.wind_ned_m_s
-            if delta.any():
-                x_new = shift_air_velocity(x_new, delta)
-            x_new[:, PSI] = wrap_pi(x_new[:, PSI])
-        self._air = new
-        self._x = x_new
-        self._u_active = u_clipped
-        return x_new
+        air = np.zeros((n, 9))
+        env = self.env
+        twin_step(
+            self._k,
+            env.row,
+            env.layers,
+            self._plan.copy(),
+            x,
+            np.zeros((2, n, N_CMD)),
+            air,
+            x.copy(),
+            x.copy(),
+        )
+        twin_air_change(x, air, air[:, :3] + 1.0, air[:, 3:6])
 
     def derivatives(self, x: np.ndarray, u: np.ndarray) -> np.ndarray:
         return derivatives(as_members(x, N_STATE), as_members(u, N_CMD), self.params, self.env)
@@ -283,11 +198,8 @@ class TwinBackend(Backend):
         return self._steps * self.dt_s
 
 
-def _air_rows(a: np.ndarray, n: int) -> np.ndarray | None:
-    """``a`` as the compiled step takes air values: (n, 3) float64 in C order; None if not (n, 3)."""
+def _rows3(a: np.ndarray, n: int) -> np.ndarray:
+    """Air values (N, 3) as the kernels take them: float64, C order (broadcast from (1, 3) or (3,))."""
     if type(a) is np.ndarray and a.dtype == np.float64 and a.flags.c_contiguous and a.shape == (n, 3):
         return a
-    a = np.asarray(a)
-    if a.shape != (n, 3) or not (np.issubdtype(a.dtype, np.floating) or np.issubdtype(a.dtype, np.integer)):
-        return None
-    return np.ascontiguousarray(a, dtype=np.float64)
+    return np.ascontiguousarray(np.broadcast_to(np.asarray(a, dtype=np.float64), (n, 3)))

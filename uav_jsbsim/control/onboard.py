@@ -26,15 +26,7 @@ import numpy as np
 
 from uav_jsbsim._fastnp import clip as fast_clip
 from uav_jsbsim.model.params import AircraftParams
-from uav_jsbsim.model.twin import (
-    Environment,
-    angular_acceleration_basis,
-    basis_floats,
-    clip_command,
-    derivatives,
-    derivatives_floats,
-    float_constants,
-)
+from uav_jsbsim.model.twin import Environment, angular_acceleration_basis, clip_command, derivatives
 from uav_jsbsim.state import ALPHA, BETA, P, R, Z
 
 #: Without the compiled tick (``path="jit"``, :mod:`uav_jsbsim.control._jit_control`), up to this
@@ -91,7 +83,7 @@ class OnboardModel:
         # (beta_dot_force_term, then the latency prediction); the second is a copy.
         self._last_derivatives: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
         #: the float flavour of the parameters (None with per-member parameter arrays)
-        self.floats = float_constants(params)
+        self.floats = None  # the twin's float path is gone (the kernels are the one body)
         self._u_min_l = self.u_min[:3].tolist()
         self._u_max_l = self.u_max[:3].tolist()
         self._last_floats: tuple[list, list, list] | None = None
@@ -192,15 +184,8 @@ class OnboardModel:
     # --- The same on float rows (a list of 12 floats per member), for a few members ---------
 
     def derivatives_floats(self, xl: list[list[float]], ul: list[list[float]]) -> list[list[float]]:
-        """:meth:`derivatives` of members held as lists of floats (the same bits)."""
-        last = self._last_floats
-        if last is not None and last[0] == xl and last[1] == ul:
-            return last[2]  # lists are never written in place here: sharing is safe
-        env = self.env
-        rhos = env.atmosphere.density_floats([env.altitude_m(xi[Z]) for xi in xl])
-        xdot = derivatives_floats(self.floats, xl, ul, env, rhos)
-        self._last_floats = (xl, ul, xdot)
-        return xdot
+        """Gone with the twin's float path (the kernels are the one body)."""
+        raise NotImplementedError("the twin's float path is gone")
 
     def predict_floats(self, xl: list[list[float]], ul: list[list[float]], dt_s: float) -> list[list[float]]:
         """:meth:`predict` on float rows."""
@@ -210,15 +195,8 @@ class OnboardModel:
         return [[a + dt_s * b for a, b in zip(xi, di, strict=True)] for xi, di in zip(xl, xdot, strict=True)]
 
     def rate_affine_floats(self, xl: list[list[float]], throttle: list[float]) -> tuple[list, list]:
-        """:meth:`rate_affine` on float rows: F as N lists of 3, G as N 3x3 nested lists."""
-        env, k = self.env, self.floats
-        rhos = env.atmosphere.density_floats([env.altitude_m(xi[Z]) for xi in xl])
-        fs, gs = [], []
-        for xi, t, rho in zip(xl, throttle, rhos, strict=True):
-            f, wa, we, wr = basis_floats(k, xi, t, rho)
-            fs.append(f)
-            gs.append([[wa[i] - f[i], we[i] - f[i], wr[i] - f[i]] for i in range(3)])
-        return fs, gs
+        """Gone with the twin's float path (the kernels are the one body)."""
+        raise NotImplementedError("the twin's float path is gone")
 
     def invert_floats(
         self, xl: list[list[float]], v: list[list[float]], throttle: list[float]

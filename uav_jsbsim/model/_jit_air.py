@@ -1,24 +1,21 @@
-"""Compiled kernels (numba) of the twin's air source: :meth:`~uav_jsbsim.model.environment.WindField.sample`
-and :meth:`~uav_jsbsim.model.environment.DrydenTurbulence.step` (see :mod:`uav_jsbsim._jit`).
+"""The air of the twin written once as kernels: shear, gusts, Dryden turbulence and the wind field.
 
-The numpy code in :mod:`uav_jsbsim.model.environment` is the reference (MIL-F-8785C 3.7 Dryden
-spectra, MIL-HDBK-1797 shear, JSBSim's FGWinds cosine gust); the kernels redo it member by member
-with the same floating-point operations in the same order, so that on this machine they give its
-very bits. The random numbers stay numpy's: the caller draws them in blocks exactly as the numpy
-code does and passes the block and the row to use. Orders that are not the obvious one:
+Sources: MIL-F-8785C (1980) section 3.7 (Dryden spectra, scale lengths, intensities, Fig. 7);
+MIL-HDBK-1797 (log shear law, z0 = 0.15 ft); JSBSim's FGWinds (the one-minus-cosine gust).
+:mod:`uav_jsbsim.model.environment` holds the configuration and packs these arrays; the random
+numbers stay numpy's (drawn in blocks per member there, one (6, N) row handed in per step).
 
-* ``np.einsum("nji,nj->ni", R, w)`` adds ``(R0i w0 + R1i w1) + R2i w2`` onto a zero (never -0);
-* ``np.maximum``/``np.minimum`` propagate NaN and take the second argument on a tie; ``np.clip``
-  with scalar bounds keeps ``x`` on a tie;
-* ``x ** 3`` on an array is ``pow(x, 3.0)`` (numpy's fast scalar powers are 0.5, 1, 2, -1 only),
-  so the kernels write ``x ** 3.0`` (numba would multiply for an integer exponent);
-* ``np.interp``: ``slope * (x - xp[j]) + fp[j]`` with ``slope = (fp[j+1] - fp[j]) / (xp[j+1] - xp[j])``
-  for ``xp[j] <= x < xp[j+1]``, the end values outside and at the last breakpoint.
+Packed arrays (float64):
 
-Packed layouts (the wrappers in :mod:`~uav_jsbsim.model.environment` keep the numpy attributes as
-views of these): coefficients ``coef`` (11, 2, N) in the order of the ``C_*`` constants, filter
-states ``state`` (5, 2, N) in the order of the ``S_*`` constants, ``at`` (2, N) the airspeeds and
-altitudes the coefficients were computed at (their step is ``hbuf[0]``).
+* ``table`` (3, 12): MIL-F-8785C Fig. 7 breakpoints (ft) in row 0, the severity's sigma (ft/s)
+  in row 1, and in row 2 ``[w20_m_s, b_m, k_p, rtol_airspeed, atol_altitude_m]`` (``k_p`` the p_g
+  gain sqrt(0.1 pi^(7/3) 4^(-1/3) b^(-4/3)));
+* ``coef`` (12, 2, N): the discrete filters' coefficients in the order of the ``C_*`` rows;
+* ``at`` (3, N): the airspeeds, altitudes and step the coefficients were computed for;
+* ``state`` (5, 2, N): the filters' states in the order of the ``S_*`` rows;
+* ``field`` (14,): the ``F_*`` entries (frame, steady wind, shear, turbulence axes, last time);
+  ``gusts`` (G, 8): per gust its trigger time, the end of its window, rise, hold, decay (s) and
+  the peak air velocity (NED, m/s).
 """
 
 from __future__ import annotations
@@ -27,25 +24,38 @@ import math
 
 import numpy as np
 
-from uav_jsbsim._jit import kernel
+from uav_jsbsim.kernels import kernel
+from uav_jsbsim.model._ieee import sqrt
 
 __all__ = [
     "N_COEF",
+    "N_FIELD",
     "N_STATE",
     "SHEAR_LOG",
     "SHEAR_NONE",
     "SHEAR_POWER",
-    "dryden_coefficients_kernel",
-    "dryden_step_kernel",
-    "windfield_sample_kernel",
+    "dryden_coefficients",
+    "dryden_scales",
+    "dryden_step",
+    "gust_factor",
+    "mean_wind_rows",
+    "shear_factor",
+    "turbulence_to_ned",
+    "windfield_sample",
 ]
 
 # rows of the packed coefficients
-C_PHI1, C_C1, C_E, C_L11, C_L21, C_L22, C_GAIN2, C_SQ3TAU, C_GAIN1, C_PHIQR, C_KQR = range(11)
-N_COEF = 11
+C_PHI1, C_C1, C_E, C_L11, C_L21, C_L22, C_GAIN2, C_SQ3TAU, C_GAIN1, C_PHIQR, C_KQR, C_TAU2 = range(12)
+N_COEF = 12
 # rows of the packed filter states: g1 (u, p), z1 (v, w), z2 (v, w), qr (q, r), vw (v, w)
 S_G1, S_Z1, S_Z2, S_QR, S_VW = range(5)
 N_STATE = 5
+# the settings row of ``table``
+T_W20, T_B, T_KP, T_RTOL, T_ATOL = range(5)
+# the wind field's row
+(F_H_REF, F_GROUND, F_STEADY_N, F_STEADY_E, F_STEADY_D, F_LAW, F_REF, F_PARAM, F_LOG_REF,
+ F_TURBULENT, F_COS, F_SIN, F_T_PREV, F_SPARE) = range(14)  # fmt: skip
+N_FIELD = 14
 # shear laws
 SHEAR_NONE, SHEAR_POWER, SHEAR_LOG = 0, 1, 2
 
@@ -54,364 +64,252 @@ _PI = math.pi
 _SQRT3 = math.sqrt(3.0)
 
 
-@kernel
-def _maximum(a: float, b: float) -> float:
-    """``np.maximum(a, b)``: NaN propagates, a tie gives ``b``."""
-    if a != a:
-        return a
-    return a if a > b else b
-
-
-@kernel
-def _minimum(a: float, b: float) -> float:
-    """``np.minimum(a, b)``: NaN propagates, a tie gives ``b``."""
-    if a != a:
-        return a
-    return a if a < b else b
-
-
-@kernel
-def _clip01(x: float) -> float:
-    """``np.clip(x, 0.0, 1.0)`` (scalar bounds: a tie keeps ``x``; NaN propagates)."""
-    if x != x:
-        return x
-    y = x if x >= 0.0 else 0.0
-    return y if y <= 1.0 else 1.0
+# --- MIL-F-8785C Dryden turbulence -------------------------------------------------------------
 
 
 @kernel
 def _interp(x: float, xp: np.ndarray, fp: np.ndarray) -> float:
-    """``np.interp(x, xp, fp)`` for increasing ``xp`` (numpy's formula and its NaN fallbacks)."""
+    """Linear interpolation in increasing ``xp``, the end values beyond (NaN kept)."""
     m = xp.shape[0]
     if x != x:
         return x
-    if x < xp[0]:
+    if x <= xp[0]:
         return fp[0]
-    if x > xp[m - 1]:
-        return fp[m - 1]
-    if x == xp[m - 1]:
+    if x >= xp[m - 1]:
         return fp[m - 1]
     j = 0
-    while j < m - 2 and xp[j + 1] <= x:
+    while xp[j + 1] < x:
         j += 1
-    slope = (fp[j + 1] - fp[j]) / (xp[j + 1] - xp[j])
-    r = slope * (x - xp[j]) + fp[j]
-    if r != r:
-        r = slope * (x - xp[j + 1]) + fp[j + 1]
-        if r != r and fp[j] == fp[j + 1]:
-            r = fp[j]
-    return r
+    return fp[j] + (fp[j + 1] - fp[j]) * (x - xp[j]) / (xp[j + 1] - xp[j])
 
 
 @kernel
-def _decay_integrals(x: float) -> tuple:
-    """:func:`~uav_jsbsim.model.environment._decay_integrals` for one value."""
+def dryden_scales(altitude_m: float, table: np.ndarray) -> tuple[float, float, float, float]:
+    """MIL-F-8785C 3.7.2 intensities and scale lengths ``(sigma_u, sigma_w, L_u, L_w)`` (m/s, m).
+
+    Below 1000 ft: L_w = h, L_u = h / (0.177 + 0.000823 h)^1.2, sigma_w = 0.1 W20,
+    sigma_u = sigma_w / (0.177 + 0.000823 h)^0.4 (h in ft, at least 10 ft as in JSBSim); above
+    2000 ft: L = 1750 ft and sigma from the Fig. 7 curve; linear between, as JSBSim does.
+    """
+    h = max(altitude_m / _FT_M, 10.0) if altitude_m == altitude_m else altitude_m
+    sw_low = 0.1 * table[2, T_W20] / _FT_M
+    if h <= 1000.0:
+        base = 0.177 + 0.000823 * h
+        l_u, l_w, s_u, s_w = h / base**1.2, h, sw_low / base**0.4, sw_low
+    else:
+        poe = _interp(h, table[0], table[1])
+        frac = min((h - 1000.0) / 1000.0, 1.0)
+        length = 1000.0 + frac * 750.0
+        sigma = sw_low + frac * (poe - sw_low)
+        l_u, l_w, s_u, s_w = length, length, sigma, sigma
+    return s_u * _FT_M, s_w * _FT_M, l_u * _FT_M, l_w * _FT_M
+
+
+@kernel
+def _decay_integrals(x: float) -> tuple[float, float, float]:
+    """e^-x sum_{k>=n} x^k/k! for n = 1, 2, 3 (x >= 0): expm1, then Taylor series below 0.05
+    (relative error < 1e-12) and the closed form above."""
     f0 = -math.expm1(-x)
     e = math.exp(-x)
-    f1_direct = f0 - x * e
-    f2_direct = f1_direct - 0.5 * x * x * e
     if x < 0.05:
-        xs = _minimum(x, 0.05)
-        f1 = e * (0.5 * xs * xs) * (1 + xs / 3 * (1 + xs / 4 * (1 + xs / 5 * (1 + xs / 6 * (1 + xs / 7)))))
-        f2 = e * (xs**3.0 / 6) * (1 + xs / 4 * (1 + xs / 5 * (1 + xs / 6 * (1 + xs / 7 * (1 + xs / 8)))))
+        f1 = e * (0.5 * x * x) * (1 + x / 3 * (1 + x / 4 * (1 + x / 5 * (1 + x / 6 * (1 + x / 7)))))
+        f2 = e * (x * x * x / 6) * (1 + x / 4 * (1 + x / 5 * (1 + x / 6 * (1 + x / 7 * (1 + x / 8)))))
         return f0, f1, f2
-    return f0, f1_direct, f2_direct
+    f1 = f0 - x * e
+    return f0, f1, f1 - 0.5 * x * x * e
 
 
 @kernel
-def dryden_coefficients_kernel(
-    dt_s: float,
-    airspeed_m_s: np.ndarray,
-    altitude_m: np.ndarray,
-    poe_alt_ft: np.ndarray,
-    poe_sigma_ft_s: np.ndarray,
-    w20_m_s: float,
-    b_m: float,
-    k_p: float,
-    coef: np.ndarray,
-    tau2: np.ndarray,
-    at: np.ndarray,
-    hbuf: np.ndarray,
-) -> None:
-    """``DrydenTurbulence._coefficients`` (with ``parameters`` and ``dryden_parameters``) into ``coef``.
+def _second_order(coef: np.ndarray, k: int, i: int, tau_s: float, sigma: float, h_s: float) -> None:
+    """The exact discretisation over ``h_s`` of the Dryden form sigma sqrt(tau/pi) (1 + sqrt(3) tau s)
+    / (1 + tau s)^2: states z1' = -a z1 + n, z2' = z1 - a z2 (white noise of intensity pi), the
+    step's noise covariance and its Cholesky factor."""
+    a = 1.0 / tau_s
+    f0, f1, f2 = _decay_integrals(2.0 * a * h_s)
+    l11 = math.sqrt(_PI * f0 / (2.0 * a))
+    l21 = _PI * f1 / (4.0 * a * a) / l11
+    coef[C_L11, k, i] = l11
+    coef[C_L21, k, i] = l21
+    coef[C_L22, k, i] = sqrt(max(_PI * f2 / (4.0 * a * a * a) - l21 * l21, 0.0))
+    coef[C_E, k, i] = math.exp(-a * h_s)
+    coef[C_GAIN2, k, i] = sigma * math.sqrt(tau_s / _PI) * a * a
+    coef[C_SQ3TAU, k, i] = _SQRT3 * tau_s
+    coef[C_TAU2, k, i] = tau_s
 
-    ``poe_sigma_ft_s`` is the MIL-F-8785C Fig. 7 row of the severity; ``k_p`` the p_g gain constant
-    sqrt(0.1 pi^(7/3) 4^(-1/3) b^(-4/3)) as the numpy code computes it.
-    """
-    h = dt_s
-    w20 = w20_m_s / _FT_M
+
+@kernel
+def dryden_coefficients(h_s: float, airspeed_m_s, altitude_m, table, coef, at) -> None:
+    """The discrete filters' coefficients for the step ``h_s`` (s) at each member's airspeed and
+    altitude into ``coef``; ``at`` records them. u_g and p_g first order (time constants L_u/V and
+    4b/(pi V)); v_g, w_g second order (L_v = L_u, L_w); q_g = (s/V)/(1 + 4b s/(pi V)) w_g,
+    r_g = (s/V)/(1 + 3b s/(pi V)) v_g, ramp-invariant."""
+    b_m = table[2, T_B]
     for i in range(airspeed_m_s.shape[0]):
-        v = _maximum(airspeed_m_s[i], 1.0)
-        # dryden_parameters (ft, ft/s)
-        hf = _maximum(altitude_m[i] / _FT_M, 10.0)
-        base = 0.177 + 0.000823 * _minimum(hf, 1000.0)
-        low_lu = hf / base**1.2
-        low_sw = 0.1 * w20 + 0.0 * hf
-        low_su = low_sw / base**0.4
-        frac = _clip01((hf - 1000.0) / 1000.0)
-        poe = _interp((hf * _FT_M) / _FT_M, poe_alt_ft, poe_sigma_ft_s) * _FT_M / _FT_M
-        mid_l = 1000.0 + frac * 750.0
-        mid_s = 0.1 * w20 + frac * (poe - 0.1 * w20)
-        if hf <= 1000.0:
-            l_u, l_w, s_u, s_w = low_lu, hf, low_su, low_sw
-        elif hf > 2000.0:
-            l_u, l_w, s_u, s_w = 1750.0, 1750.0, poe, poe
-        else:
-            l_u, l_w, s_u, s_w = mid_l, mid_l, mid_s, mid_s
-        s_u, s_w, l_u, l_w = s_u * _FT_M, s_w * _FT_M, l_u * _FT_M, l_w * _FT_M
-        # parameters
-        sigma_p = k_p * s_w * l_w ** (-1.0 / 3.0)
-        tau_u = l_u / v
-        tau_w = l_w / v
-        tau_p = 4.0 * b_m / (_PI * v)
-        tau_q = 4.0 * b_m / (_PI * v)
-        tau_r = 3.0 * b_m / (_PI * v)
+        v = max(airspeed_m_s[i], 1.0)
+        s_u, s_w, l_u, l_w = dryden_scales(altitude_m[i], table)
+        sigma_p = table[2, T_KP] * s_w * l_w ** (-1.0 / 3.0)  # MIL-F-8785C's Phi_p
         for k in range(2):
-            tau1 = tau_u if k == 0 else tau_p
-            coef[C_PHI1, k, i] = math.exp(-h / tau1)
-            coef[C_C1, k, i] = math.sqrt(-math.expm1(-2.0 * h / tau1))
-            t2 = tau_u if k == 0 else tau_w
-            a = 1.0 / t2
-            f0, f1, f2 = _decay_integrals(2.0 * a * h)
-            q0 = _PI * f0 / (2.0 * a)
-            q1 = _PI * f1 / (4.0 * a * a)
-            q2 = _PI * f2 / (4.0 * a**3.0)
-            l11 = math.sqrt(q0)
-            l21 = q1 / l11
-            coef[C_L11, k, i] = l11
-            coef[C_L21, k, i] = l21
-            coef[C_L22, k, i] = math.sqrt(_maximum(q2 - l21 * l21, 0.0))
-            coef[C_E, k, i] = math.exp(-a * h)
-            sigma2 = s_u if k == 0 else s_w
-            coef[C_GAIN2, k, i] = sigma2 * math.sqrt(t2 / _PI) * a * a
-            coef[C_SQ3TAU, k, i] = _SQRT3 * t2
+            tau1 = l_u / v if k == 0 else 4.0 * b_m / (_PI * v)  # u, p
+            coef[C_PHI1, k, i] = math.exp(-h_s / tau1)
+            coef[C_C1, k, i] = math.sqrt(-math.expm1(-2.0 * h_s / tau1))
             coef[C_GAIN1, k, i] = s_u if k == 0 else sigma_p
-            tqr = tau_q if k == 0 else tau_r
-            phi_qr = math.exp(-h / tqr)
+            _second_order(coef, k, i, l_u / v if k == 0 else l_w / v, s_u if k == 0 else s_w, h_s)  # v, w
+            tau_qr = 4.0 * b_m / (_PI * v) if k == 0 else 3.0 * b_m / (_PI * v)  # q from w, r from v
+            phi_qr = math.exp(-h_s / tau_qr)
             coef[C_PHIQR, k, i] = phi_qr
-            coef[C_KQR, k, i] = (1.0 - phi_qr) / (v * h)
-            tau2[k, i] = t2
+            coef[C_KQR, k, i] = (1.0 - phi_qr) / (v * h_s)
         at[0, i] = airspeed_m_s[i]
         at[1, i] = altitude_m[i]
-    hbuf[0] = h
+        at[2, i] = h_s
 
 
 @kernel
-def _stale(
-    dt_s: float,
-    airspeed_m_s: np.ndarray,
-    altitude_m: np.ndarray,
-    at: np.ndarray,
-    h: float,
-    rtol: float,
-    atol: float,
-) -> bool:
-    """``DrydenTurbulence._stale``: the step, an airspeed or an altitude moved beyond the tolerances."""
-    if abs(dt_s - h) > 1e-9 * h:
-        return True
+def _stale(dt_s: float, airspeed_m_s: np.ndarray, altitude_m: np.ndarray, table, at: np.ndarray) -> bool:
+    """The step, an airspeed (relative) or an altitude moved beyond the tolerances since ``at``."""
     for i in range(airspeed_m_s.shape[0]):
-        v = at[0, i]
-        if abs(airspeed_m_s[i] - v) > rtol * v:
+        h = at[2, i]
+        if abs(dt_s - h) > 1e-9 * h or abs(airspeed_m_s[i] - at[0, i]) > table[2, T_RTOL] * at[0, i]:
             return True
-    for i in range(altitude_m.shape[0]):
-        if abs(altitude_m[i] - at[1, i]) > atol:
+        if abs(altitude_m[i] - at[1, i]) > table[2, T_ATOL]:
             return True
     return False
 
 
 @kernel
-def _advance(
-    coef: np.ndarray, h: float, state: np.ndarray, nz: np.ndarray, uvw: np.ndarray, pqr: np.ndarray
-) -> None:
-    """``DrydenTurbulence.step`` after the coefficients: the filters' update and ``_output``."""
+def _advance(coef: np.ndarray, at: np.ndarray, state: np.ndarray, nz: np.ndarray, out: np.ndarray) -> None:
+    """The filters' update over the step ``at[2]`` with the noise ``nz`` (6, N) and the output:
+    ``out[i]`` = u, v, w (m/s) and p, q, r (rad/s) in turbulence axes."""
     for i in range(state.shape[2]):
+        h = at[2, i]
         for k in range(2):
             state[S_G1, k, i] = coef[C_PHI1, k, i] * state[S_G1, k, i] + coef[C_C1, k, i] * nz[k, i]
             z1 = state[S_Z1, k, i]
             e = coef[C_E, k, i]
             n1 = nz[2 + k, i]
             state[S_Z1, k, i] = e * z1 + coef[C_L11, k, i] * n1
+            n2 = nz[4 + k, i]
             state[S_Z2, k, i] = (
-                e * (state[S_Z2, k, i] + h * z1) + coef[C_L21, k, i] * n1 + coef[C_L22, k, i] * nz[4 + k, i]
+                e * (state[S_Z2, k, i] + h * z1) + coef[C_L21, k, i] * n1 + coef[C_L22, k, i] * n2
             )
-        dv = 0.0
-        dw = 0.0
+        dvw0, dvw1 = 0.0, 0.0
         for k in range(2):
             vw = coef[C_GAIN2, k, i] * (
                 (1.0 - _SQRT3) * state[S_Z2, k, i] + coef[C_SQ3TAU, k, i] * state[S_Z1, k, i]
             )
             if k == 0:
-                dv = vw - state[S_VW, 0, i]
+                dvw0 = vw - state[S_VW, 0, i]
             else:
-                dw = vw - state[S_VW, 1, i]
+                dvw1 = vw - state[S_VW, 1, i]
             state[S_VW, k, i] = vw
-        # q from w, r from v
-        state[S_QR, 0, i] = coef[C_PHIQR, 0, i] * state[S_QR, 0, i] + coef[C_KQR, 0, i] * dw
-        state[S_QR, 1, i] = coef[C_PHIQR, 1, i] * state[S_QR, 1, i] + coef[C_KQR, 1, i] * dv
-        uvw[i, 0] = coef[C_GAIN1, 0, i] * state[S_G1, 0, i]
-        uvw[i, 1] = state[S_VW, 0, i]
-        uvw[i, 2] = state[S_VW, 1, i]
-        pqr[i, 0] = coef[C_GAIN1, 1, i] * state[S_G1, 1, i]
-        pqr[i, 1] = state[S_QR, 0, i]
-        pqr[i, 2] = state[S_QR, 1, i]
+        state[S_QR, 0, i] = coef[C_PHIQR, 0, i] * state[S_QR, 0, i] + coef[C_KQR, 0, i] * dvw1  # q from w
+        state[S_QR, 1, i] = coef[C_PHIQR, 1, i] * state[S_QR, 1, i] + coef[C_KQR, 1, i] * dvw0  # r from v
+        out[i, 0] = coef[C_GAIN1, 0, i] * state[S_G1, 0, i]
+        out[i, 1] = state[S_VW, 0, i]
+        out[i, 2] = state[S_VW, 1, i]
+        out[i, 3] = coef[C_GAIN1, 1, i] * state[S_G1, 1, i]
+        out[i, 4] = state[S_QR, 0, i]
+        out[i, 5] = state[S_QR, 1, i]
 
 
 @kernel
-def dryden_step_kernel(
-    dt_s: float,
-    airspeed_m_s: np.ndarray,
-    altitude_m: np.ndarray,
-    rtol: float,
-    atol: float,
-    poe_alt_ft: np.ndarray,
-    poe_sigma_ft_s: np.ndarray,
-    w20_m_s: float,
-    b_m: float,
-    k_p: float,
-    coef: np.ndarray,
-    tau2: np.ndarray,
-    at: np.ndarray,
-    hbuf: np.ndarray,
-    state: np.ndarray,
-    noise: np.ndarray,
-    row: int,
-    uvw: np.ndarray,
-    pqr: np.ndarray,
-) -> bool:
-    """``DrydenTurbulence.step`` with the noise row ``noise[row]`` (6, N); True when it recomputed the
-    coefficients (the caller then refreshes its ``_h``/``_at``)."""
-    stale = _stale(dt_s, airspeed_m_s, altitude_m, at, hbuf[0], rtol, atol)
+def dryden_step(dt_s: float, airspeed_m_s, altitude_m, table, coef, at, state, nz, out) -> bool:
+    """One step of ``dt_s`` (s): the coefficients again if stale, then the filters with the noise row
+    ``nz`` (6, N); ``out`` (N, 6) as :func:`_advance`. Returns whether the coefficients were redone."""
+    stale = _stale(dt_s, airspeed_m_s, altitude_m, table, at)
     if stale:
-        dryden_coefficients_kernel(
-            dt_s,
-            airspeed_m_s,
-            altitude_m,
-            poe_alt_ft,
-            poe_sigma_ft_s,
-            w20_m_s,
-            b_m,
-            k_p,
-            coef,
-            tau2,
-            at,
-            hbuf,
-        )
-    _advance(coef, hbuf[0], state, noise[row], uvw, pqr)
+        dryden_coefficients(dt_s, airspeed_m_s, altitude_m, table, coef, at)
+    _advance(coef, at, state, nz, out)
     return stale
 
 
+# --- shear, gusts and the wind field -----------------------------------------------------------
+
+
 @kernel
-def _gust_factor(rise: float, hold: float, decay: float, t: float) -> float:
-    """:func:`~uav_jsbsim.model.environment.cosine_gust_profile` at one elapsed time ``t`` (s)."""
-    if t >= 0 and t <= rise:
-        return (1.0 - math.cos(_PI * t / rise)) / 2.0
-    if t > rise and t <= rise + hold:
+def shear_factor(height_agl_m: float, field: np.ndarray) -> float:
+    """Scale of the steady horizontal wind at a height above the ground (m): the power law
+    (h / h_ref)^n (0 at and below the ground) or the log law ln(h / z0) / ln(h_ref / z0)
+    (MIL-HDBK-1797; 0 below z0); 1 without shear."""
+    law = int(field[F_LAW])
+    h = height_agl_m
+    if law == SHEAR_POWER:
+        return (h / field[F_REF]) ** field[F_PARAM] if h > 0.0 else 0.0
+    if law == SHEAR_LOG:
+        return math.log(h / field[F_PARAM]) / field[F_LOG_REF] if h > field[F_PARAM] else 0.0
+    return 1.0
+
+
+@kernel
+def gust_factor(rise_s: float, hold_s: float, decay_s: float, t_s: float) -> float:
+    """JSBSim's one-minus-cosine gust factor in [0, 1] at ``t_s`` after its start: (1 - cos(pi t /
+    rise)) / 2 rising, 1 holding, the mirrored shape decaying, 0 outside."""
+    if t_s >= 0.0 and t_s <= rise_s:
+        return (1.0 - math.cos(_PI * t_s / rise_s)) / 2.0
+    if t_s > rise_s and t_s <= rise_s + hold_s:
         return 1.0
-    if t > rise + hold and t <= rise + hold + decay:
-        return (1.0 - math.cos(_PI * (1.0 - (t - rise - hold) / decay))) / 2.0
+    if t_s > rise_s + hold_s and t_s <= rise_s + hold_s + decay_s:
+        return (1.0 - math.cos(_PI * (1.0 - (t_s - rise_s - hold_s) / decay_s))) / 2.0
     return 0.0
 
 
 @kernel
-def windfield_sample_kernel(
-    t_s: float,
-    x: np.ndarray,
-    h_ref_m: float,
-    ground_altitude_m: float,
-    steady: np.ndarray,
-    shear_law: int,
-    shear_ref_m: float,
-    shear_param: float,
-    shear_log_ref: float,
-    gusts: np.ndarray,
-    turbulent: bool,
-    cos_psi: float,
-    sin_psi: float,
-    dt_s: float,
-    rtol: float,
-    atol: float,
-    poe_alt_ft: np.ndarray,
-    poe_sigma_ft_s: np.ndarray,
-    w20_m_s: float,
-    b_m: float,
-    k_p: float,
-    coef: np.ndarray,
-    tau2: np.ndarray,
-    at: np.ndarray,
-    hbuf: np.ndarray,
-    state: np.ndarray,
-    noise: np.ndarray,
-    row: int,
-    alt: np.ndarray,
-    uvw: np.ndarray,
-    pqr_turb: np.ndarray,
-    wind: np.ndarray,
-    pqr: np.ndarray,
-) -> bool:
-    """``WindField.sample`` at ``t_s`` for the states ``x`` (N, 12): ``wind`` (N, 3) NED m/s, ``pqr``
-    (N, 3) body rad/s; True when the turbulence recomputed its coefficients.
-
-    ``gusts`` (G, 8): per gust its trigger time t0, the end of its window (``t0 + end - start``),
-    rise, hold, decay (s) and peak NED air velocity (m/s). ``shear_param`` is the power-law exponent
-    or the log law's z0 (m); ``shear_log_ref`` = ln(h_ref / z0). ``alt``, ``uvw``, ``pqr_turb``: scratch.
-    """
-    n = x.shape[0]
-    for i in range(n):
-        alt[i] = h_ref_m - x[i, 2]
-    stale = False
-    if turbulent:
-        stale = _stale(dt_s, x[:, 3], alt, at, hbuf[0], rtol, atol)
-        if stale:
-            dryden_coefficients_kernel(
-                dt_s, x[:, 3], alt, poe_alt_ft, poe_sigma_ft_s, w20_m_s, b_m, k_p, coef, tau2, at, hbuf
-            )
-        _advance(coef, hbuf[0], state, noise[row], uvw, pqr_turb)
-    # steady wind with its shear (WindSection.steady_wind_at, ShearSpec.factor)
-    for i in range(n):
-        hg = alt[i] - ground_altitude_m
-        if shear_law == SHEAR_NONE:
-            wind[i, 0] = steady[0]
-            wind[i, 1] = steady[1]
-        else:
-            f = 0.0
-            if shear_law == SHEAR_POWER:
-                if hg > 0.0:
-                    f = (_maximum(hg, 1e-300) / shear_ref_m) ** shear_param
-            elif hg > shear_param:
-                f = math.log(_maximum(hg, shear_param) / shear_param) / shear_log_ref
-            wind[i, 0] = steady[0] * f
-            wind[i, 1] = steady[1] * f
-        wind[i, 2] = steady[2]
-    # gusts (mean_wind_ned)
+def mean_wind_rows(t_s: float, x: np.ndarray, field: np.ndarray, gusts: np.ndarray, wind: np.ndarray) -> None:
+    """Steady wind with its shear at each member's height plus the gusts at ``t_s``: ``wind`` (N, 3) NED."""
+    for i in range(x.shape[0]):
+        f = shear_factor(field[F_H_REF] - x[i, 2] - field[F_GROUND], field)
+        wind[i, 0] = field[F_STEADY_N] * f
+        wind[i, 1] = field[F_STEADY_E] * f
+        wind[i, 2] = field[F_STEADY_D]
     for g in range(gusts.shape[0]):
         t0 = gusts[g, 0]
         if t0 <= t_s and t_s <= gusts[g, 1]:
-            f = _gust_factor(gusts[g, 2], gusts[g, 3], gusts[g, 4], t_s - t0)
-            for i in range(n):
+            f = gust_factor(gusts[g, 2], gusts[g, 3], gusts[g, 4], t_s - t0)
+            for i in range(x.shape[0]):
                 for j in range(3):
                     wind[i, j] += f * gusts[g, 5 + j]
-    if not turbulent:
+
+
+@kernel
+def turbulence_to_ned(x: np.ndarray, field: np.ndarray, turb: np.ndarray, out: np.ndarray) -> None:
+    """Turbulence ``turb`` (N, 6) from its axes (x along the mean wind, heading psi_w, z down) added
+    to ``out[0]`` (N, 3, NED m/s); its angular rates turned to NED and then into each member's body
+    axes in ``out[1]`` (N, 3, rad/s)."""
+    c, s = field[F_COS], field[F_SIN]
+    for i in range(x.shape[0]):
+        u, v, w = turb[i, 0], turb[i, 1], turb[i, 2]
+        out[0, i, 0] += c * u - s * v  # R_z(psi_w): turbulence axes -> NED
+        out[0, i, 1] += s * u + c * v
+        out[0, i, 2] += w
+        p, q = turb[i, 3], turb[i, 4]
+        wn, we, wd = c * p - s * q, s * p + c * q, turb[i, 5]
+        cf, sf = math.cos(x[i, 6]), math.sin(x[i, 6])
+        ct, st = math.cos(x[i, 7]), math.sin(x[i, 7])
+        cp, sp = math.cos(x[i, 8]), math.sin(x[i, 8])
+        # the transpose of the body -> NED rotation (3-2-1 Euler angles)
+        out[1, i, 0] = ct * cp * wn + ct * sp * we - st * wd
+        out[1, i, 1] = (sf * st * cp - cf * sp) * wn + (sf * st * sp + cf * cp) * we + sf * ct * wd
+        out[1, i, 2] = (cf * st * cp + sf * sp) * wn + (cf * st * sp - sf * cp) * we + cf * ct * wd
+
+
+@kernel
+def windfield_sample(t_s: float, x, field, gusts, table, coef, at, state, nz, out) -> bool:
+    """The wind field at ``t_s`` for the states ``x`` (N, 12): ``out[0]`` the wind (N, 3, NED m/s),
+    ``out[1]`` the turbulence's angular rates (N, 3, body rad/s). The turbulence (if the field has
+    it) advances by ``t_s`` minus the last sample's time with the noise row ``nz`` (6, N). Returns
+    whether its coefficients were redone."""
+    n = x.shape[0]
+    mean_wind_rows(t_s, x, field, gusts, out[0])
+    stale = False
+    if field[F_TURBULENT] != 0.0:
+        airspeed, altitude, turb = np.empty(n), np.empty(n), np.empty((n, 6))
+        for i in range(n):
+            airspeed[i] = x[i, 3]
+            altitude[i] = field[F_H_REF] - x[i, 2]
+        stale = dryden_step(t_s - field[F_T_PREV], airspeed, altitude, table, coef, at, state, nz, turb)
+        turbulence_to_ned(x, field, turb, out)
+    else:
         for i in range(n):
             for j in range(3):
-                pqr[i, j] = 0.0
-        return stale
-    c, s = cos_psi, sin_psi
-    for i in range(n):
-        # _turbulence_ned: turbulence axes -> NED, then the rates into body axes (_body_from_ned)
-        u, v, w = uvw[i, 0], uvw[i, 1], uvw[i, 2]
-        wind[i, 0] = wind[i, 0] + (c * u - s * v)
-        wind[i, 1] = wind[i, 1] + (s * u + c * v)
-        wind[i, 2] = wind[i, 2] + w
-        p, q, r = pqr_turb[i, 0], pqr_turb[i, 1], pqr_turb[i, 2]
-        w0 = c * p - s * q
-        w1 = s * p + c * q
-        w2 = r
-        phi, theta, psi = x[i, 6], x[i, 7], x[i, 8]
-        cf, sf = math.cos(phi), math.sin(phi)
-        ct, st = math.cos(theta), math.sin(theta)
-        cp, sp = math.cos(psi), math.sin(psi)
-        # dcm_elements, einsum "nji,nj->ni": (R0i w0 + R1i w1) + R2i w2, onto a zero
-        pqr[i, 0] = ((ct * cp * w0 + ct * sp * w1) + -st * w2) + 0.0
-        pqr[i, 1] = (((sf * st * cp - cf * sp) * w0 + (sf * st * sp + cf * cp) * w1) + sf * ct * w2) + 0.0
-        pqr[i, 2] = (((cf * st * cp + sf * sp) * w0 + (cf * st * sp - sf * cp) * w1) + cf * ct * w2) + 0.0
+                out[1, i, j] = 0.0
+    field[F_T_PREV] = t_s
     return stale

@@ -1,21 +1,26 @@
-"""Compiled kernels of the twin's equations for the onboard model: one member's rows on floats.
+"""The twin's equations, written once as kernels: one member's rows of floats at a time.
 
-The controllers' latency prediction (one Euler step of :func:`~uav_jsbsim.model.twin.derivatives`
-in still air) and their inversion (the angular-acceleration basis of
-:func:`~uav_jsbsim.model.twin.angular_acceleration_basis`) evaluate the twin's private
-row functions (``_derivatives``, ``_moment_parts``, ``_aero``, ``_propeller``,
-``_stall_sigma``, ``_rate_dynamics``) and the atmosphere's single-layer formulas
-(:meth:`~uav_jsbsim.model.atmosphere.StandardAtmosphere.density_floats`). The functions
-here are those formulas again, member by member, with every sum and product associated
-as the Python code writes it (left to right; ``x * x`` for squares), so that a kernel
-gives the bits of the float and array rows (``tests/test_jit_control.py``). The
-equations are the paper's wind-frame force and Stevens & Lewis moment equations, with
-Beard & McLain's aerodynamics and propeller model (see :mod:`uav_jsbsim.model.twin`).
+The paper's 6-DOF model: the force equations in the wind frame (paper eqs. 1-3, Stevens &
+Lewis 2003 eq. 2.5-10 form, thrust along body x), the moment equations with Stevens & Lewis's
+inertia constants c1..c9 (Table 2.5-1), 3-2-1 Euler kinematics and the navigation equation;
+aerodynamics and the stall blend of Beard & McLain 2012 (eqs. 4.9-4.19) and McLain's
+motor/propeller model (Beard & McLain supplement, ch. 4). Every kernel is plain Python that
+numba compiles (:func:`uav_jsbsim.kernels.kernel`); :mod:`uav_jsbsim.model.twin` packs arrays
+and calls them, the controllers and the twin backend call them directly.
 
-Every number comes in a float64 "constants row" per member (:func:`constants_rows`, the
-twin's array-flavour numbers, so per-member parameter arrays work too), the environment
-as ``[h_ref_m, planet_radius_m, gm_m3_s2]`` (:func:`environment_row`) and the
-atmosphere as its layer table (:func:`layer_table`).
+Inputs, all float64 arrays:
+
+* ``k``: one member's constants row (:func:`constants_rows`, the layout of :data:`CONSTANT_NAMES`);
+* ``x`` (12,) state and ``u`` (4,) command (clipped here, as JSBSim's FCS clips);
+* ``env`` ``[h_ref_m, planet_radius_m, gm_m3_s2]`` (:func:`environment_row`) and ``layers``, the
+  1976 atmosphere's layer table (:func:`layer_table`);
+* ``air`` (9,): the wind over ground (NED, m/s), the turbulence's angular rates (body, rad/s) and
+  the wind's rate along the path (NED, m/s^2; zeros when the air is held over a step), the
+  layout of :data:`AIR_WIND`, :data:`AIR_PQR`, :data:`AIR_RATE`.
+
+Plain Python raises where numba returns inf or NaN (a division by zero, ``exp`` overflow, the
+square root of a negative number): the helpers of :mod:`uav_jsbsim.model._ieee` return what
+numba returns, so both runs agree.
 """
 
 from __future__ import annotations
@@ -24,32 +29,44 @@ import math
 
 import numpy as np
 
-from uav_jsbsim._jit import kernel
-from uav_jsbsim.model import twin
-from uav_jsbsim.model.atmosphere import EARTH_RADIUS_1976_M, StandardAtmosphere
+from uav_jsbsim.kernels import kernel
+from uav_jsbsim.kernels.scalar import sign, wrap_pi
+from uav_jsbsim.model._ieee import div, exp, sqrt
+from uav_jsbsim.model.atmosphere import StandardAtmosphere, density, layer_table
 from uav_jsbsim.model.params import AircraftParams
 
 __all__ = [
+    "AIR_PQR",
+    "AIR_RATE",
+    "AIR_WIND",
     "CONSTANT_NAMES",
+    "N_AIR",
+    "U_HI0",
+    "U_LO0",
     "basis_row",
     "basis_rows",
+    "clip_rows",
     "constants_rows",
     "density",
     "derivatives_air_row",
     "derivatives_row",
     "derivatives_rows",
     "environment_row",
+    "forces_moments_rows",
+    "inertia_constants",
     "layer_table",
+    "rk4_rows",
     "shift_air_row",
+    "shift_air_rows",
     "supports",
 ]
 
-#: The order of a constants row (names of the twin's ``_Constants``, then the command limits).
+#: The order of a constants row: parameters, derived constants, then the command limits.
 CONSTANT_NAMES = (
     "mass_kg", "S_m2", "b_m", "c_m", "D_m",
     "V_max_V", "KQ_N_m_A", "R_ohm", "C_Q0", "C_Q1", "C_Q2", "C_T0", "C_T1", "C_T2",
     "d3", "d4", "d5", "kq_kv_r", "kq_i0",
-    "M_stall", "neg_m_stall", "alpha0_stall_rad", "induced_drag",
+    "M_stall", "alpha0_stall_rad", "induced_drag",
     "CL0", "CL_alpha", "CL_q", "CL_de", "CD_p", "CD_q", "CD_de",
     "CY0", "CY_beta", "CY_p", "CY_r", "CY_da", "CY_dr",
     "Cl0", "Cl_beta", "Cl_p", "Cl_r", "Cl_da", "Cl_dr",
@@ -63,7 +80,7 @@ CONSTANT_NAMES = (
     MASS, S_M2, B_M, C_M, D_M,
     V_MAX, KQ, R_OHM, C_Q0, C_Q1, C_Q2, C_T0, C_T1, C_T2,
     D3, D4, D5, KQ_KV_R, KQ_I0,
-    M_STALL, NEG_M_STALL, ALPHA0_STALL, INDUCED_DRAG,
+    M_STALL, ALPHA0_STALL, INDUCED_DRAG,
     CL0, CL_ALPHA, CL_Q, CL_DE, CD_P, CD_Q, CD_DE,
     CY0, CY_BETA, CY_P, CY_R, CY_DA, CY_DR,
     CL0_ROLL, CL_BETA, CL_P, CL_R, CL_DA, CL_DR,
@@ -74,81 +91,120 @@ CONSTANT_NAMES = (
 ) = range(len(CONSTANT_NAMES))  # fmt: skip
 N_CONSTANTS = len(CONSTANT_NAMES)
 
-# The twin's literals (its _Constants.two_pi, two_pi_sq).
-_TWO_PI = twin.TWO_PI
-_TWO_PI_SQ = twin.TWO_PI**2
-_R_1976 = EARTH_RADIUS_1976_M
+#: Offsets in an air row: wind over ground (NED), turbulence rates (body), wind rate (NED).
+AIR_WIND, AIR_PQR, AIR_RATE = 0, 3, 6
+N_AIR = 9
+_STILL_AIR = np.zeros(N_AIR)  # a global array: numba compiles it in as a constant
+
+_TWO_PI = 2.0 * math.pi
+_TWO_PI_SQ = _TWO_PI * _TWO_PI
+
+
+# --- constants (set-up, numpy) ---------------------------------------------------------------
+
+
+def inertia_constants(params: AircraftParams) -> tuple:
+    """Stevens & Lewis c1..c9 (Table 2.5-1) from Jx, Jy, Jz, Jxz (floats or (N,) arrays)."""
+    jx, jy, jz, jxz = params.Jx_kg_m2, params.Jy_kg_m2, params.Jz_kg_m2, params.Jxz_kg_m2
+    gam = jx * jz - jxz**2
+    return (
+        ((jy - jz) * jz - jxz**2) / gam,
+        (jx - jy + jz) * jxz / gam,
+        jz / gam,
+        jxz / gam,
+        (jz - jx) / jy,
+        jxz / jy,
+        1.0 / jy,
+        (jx * (jx - jy) + jxz**2) / gam,
+        jx / gam,
+    )
+
+
+def _constant_values(params: AircraftParams) -> dict:
+    """Every number of a constants row by name (parameters, coefficients, derived constants)."""
+    d = params.D_m
+    values = {n: getattr(params, n) for n in ("mass_kg", "S_m2", "b_m", "c_m")}
+    values.update(params.coef)
+    values.update(
+        d3=d**3,
+        d4=d**4,
+        d5=d**5,
+        kq_kv_r=params.KQ_N_m_A * params.KV_V_s_rad / params.R_ohm,
+        kq_i0=params.KQ_N_m_A * params.i0_A,
+        induced_drag=math.pi * params.e_oswald * params.AR,  # pi e AR
+    )
+    values.update(zip([f"c{i}" for i in range(1, 10)], inertia_constants(params), strict=True))
+    lo, hi = params.limit_arrays()
+    values.update({f"u_lo{j}": lo[j] for j in range(4)})
+    values.update({f"u_hi{j}": hi[j] for j in range(4)})
+    return values
 
 
 def constants_rows(params: AircraftParams, n_members: int) -> np.ndarray | None:
     """(N, :data:`N_CONSTANTS`) float64 constants of ``params`` per member; None if they do not fit N.
 
-    The numbers are the twin's array flavour (``twin._flavours(params)[0]``): scalars
-    are repeated on every row, per-member ``(N,)`` parameter arrays fill their column.
+    Scalars are repeated on every row; per-member ``(N,)`` parameter arrays fill their column.
     """
-    k = twin._flavours(params)[0]
+    values = _constant_values(params)
     rows = np.empty((n_members, N_CONSTANTS))
-    for j, name in enumerate(CONSTANT_NAMES[:-8]):
-        value = np.asarray(getattr(k, name), dtype=float)
+    for j, name in enumerate(CONSTANT_NAMES):
+        value = np.asarray(values[name], dtype=float)
         if value.ndim > 1 or (value.ndim == 1 and value.shape[0] != n_members):
             return None
         rows[:, j] = value
-    rows[:, U_LO0 : U_LO3 + 1] = k.u_lo
-    rows[:, U_HI0 : U_HI3 + 1] = k.u_hi
     return rows
 
 
 def supports(env: object) -> bool:
-    """Whether the kernels compute exactly what ``env`` does (the stock environment and atmosphere)."""
-    return type(env) is twin.Environment and type(getattr(env, "atmosphere", None)) is StandardAtmosphere
+    """Whether the kernels model ``env``: the stock environment with the 1976 standard atmosphere."""
+    return type(getattr(env, "atmosphere", None)) is StandardAtmosphere and hasattr(env, "gm_m3_s2")
 
 
-def environment_row(env: twin.Environment) -> np.ndarray:
+def environment_row(env) -> np.ndarray:
     """``[h_ref_m, planet_radius_m, gm_m3_s2]`` of ``env`` (altitude and gravity of the twin)."""
     return np.array([env.h_ref_m, env.planet_radius_m, env.gm_m3_s2], dtype=float)
 
 
-def layer_table(atmosphere: StandardAtmosphere) -> np.ndarray:
-    """(8, 10) per-layer numbers of the single-layer formulas, as ``density_floats`` reads them.
-
-    Columns: h_base, T_std, lapse, T_base, p_base, exponent, R T_base, dT, -g0, R.
-    """
-    return np.array(atmosphere._layers_float, dtype=float)
-
-
-# --- the kernels: one member at a time ----------------------------------------------------------
+# --- gravity ----------------------------------------------------------------------------------
 
 
 @kernel
-def density(h_m: float, layers: np.ndarray) -> float:
-    """Air density (kg/m^3) at geometric altitude ``h_m`` (StandardAtmosphere.density_floats, one member)."""
-    hg = h_m * _R_1976 / (_R_1976 + h_m)
-    # bisect_right(h_base, hg) - 1, at least 0 (below MSL: the first layer); NaN ends up NaN anyway
-    i = 0
-    while i < 7 and hg >= layers[i + 1, 0]:
-        i += 1
-    h_b = layers[i, 0]
-    t_std = layers[i, 1]
-    lapse = layers[i, 2]
-    t_b = layers[i, 3]
-    p_b = layers[i, 4]
-    d = hg - h_b
-    if lapse != 0.0:
-        ratio = (t_b / (t_b + lapse * d)) ** layers[i, 5]
-    else:
-        ratio = math.exp(layers[i, 8] * d / layers[i, 6])
-    return p_b * ratio / (layers[i, 9] * (t_std + lapse * d + layers[i, 7]))
+def _gravity(env: np.ndarray, h_m: float) -> float:
+    """Point-mass gravity ``GM / (R + h)^2`` (m/s^2) of the flat planet file."""
+    r_h = env[1] + h_m
+    return div(env[2], r_h * r_h)
+
+
+# --- aerodynamics and propulsion -------------------------------------------------------------
+
+
+@kernel
+def _clip(v: float, lo: float, hi: float) -> float:
+    """``v`` within ``[lo, hi]``, NaN kept (the FCS limits)."""
+    v = lo if v < lo else v
+    return hi if v > hi else v
+
+
+@kernel
+def _stall_sigma(k: np.ndarray, alpha: float) -> float:
+    """Beard & McLain eq. 4.10: the stall blend sigma(alpha) in [0, 1]."""
+    e1 = exp(-k[M_STALL] * (alpha - k[ALPHA0_STALL]))
+    e2 = exp(k[M_STALL] * (alpha + k[ALPHA0_STALL]))
+    if e1 == math.inf or e2 == math.inf:
+        return 1.0  # the limit of the blend far beyond the stall
+    one_e1 = 1.0 + e1
+    return (one_e1 + e2) / (one_e1 * (1.0 + e2))
 
 
 @kernel
 def _propeller(k: np.ndarray, va: float, throttle: float, rho: float) -> tuple[float, float]:
-    """Thrust (N) and torque (N m) of McLain's motor/propeller model (twin._propeller)."""
+    """Thrust (N) and torque (N m): McLain's motor/propeller model, the shaft speed from its quadratic."""
     v_in = k[V_MAX] * throttle
     a = rho * k[D5] * k[C_Q0] / _TWO_PI_SQ
     b = rho * k[D4] * k[C_Q1] * va / _TWO_PI + k[KQ_KV_R]
     c = rho * k[D3] * k[C_Q2] * (va * va) - k[KQ] * v_in / k[R_OHM] + k[KQ_I0]
-    omega = (math.sqrt(b * b - 4.0 * a * c) - b) / (2.0 * a)
-    j = _TWO_PI * va / (omega * k[D_M])
+    omega = div(sqrt(b * b - 4.0 * a * c) - b, 2.0 * a)
+    j = div(_TWO_PI * va, omega * k[D_M])  # advance ratio
     n = omega / _TWO_PI
     rho_n2 = rho * (n * n)
     j2 = j * j
@@ -158,8 +214,35 @@ def _propeller(k: np.ndarray, va: float, throttle: float, rho: float) -> tuple[f
 
 
 @kernel
+def _moment_parts(k: np.ndarray, x: np.ndarray, rho: float, throttle: float, pa: float, qa: float, ra: float):
+    """What the moments need besides the deflections: ``(qbar S, b/2V, c/2V, thrust, torque,
+    roll0, pitch0, yaw0)``, the last three the deflection-free roll, pitch, yaw coefficient sums
+    (Beard & McLain eqs. 4.14-4.16). ``pa, qa, ra``: the body rates relative to the air."""
+    vt, a, b = x[3], x[4], x[5]
+    qbar_s = 0.5 * rho * (vt * vt) * k[S_M2]
+    two_vt = 2.0 * vt
+    bi2v = div(k[B_M], two_vt)
+    ci2v = div(k[C_M], two_vt)
+    thrust, torque = _propeller(k, vt, throttle, rho)
+    roll0 = k[CL0_ROLL] + k[CL_BETA] * b + k[CL_P] * bi2v * pa + k[CL_R] * bi2v * ra
+    pitch0 = k[CM0] + k[CM_ALPHA] * a + k[CM_Q] * ci2v * qa
+    yaw0 = k[CN0] + k[CN_BETA] * b + k[CN_P] * bi2v * pa + k[CN_R] * bi2v * ra
+    return qbar_s, bi2v, ci2v, thrust, torque, roll0, pitch0, yaw0
+
+
+@kernel
+def _lift_drag(k: np.ndarray, a: float, sa: float, ca: float, ci2v: float, qa: float, de: float):
+    """Lift and drag coefficients with the stall blend (Beard & McLain eqs. 4.9, 4.11, 4.12)."""
+    sigma = _stall_sigma(k, a)
+    cl_lin = k[CL0] + k[CL_ALPHA] * a
+    cl_a = (1.0 - sigma) * cl_lin + sigma * 2.0 * sign(a) * (sa * sa) * ca  # flat plate beyond stall
+    cd_a = k[CD_P] + cl_lin * cl_lin / k[INDUCED_DRAG]  # parabolic drag polar
+    return cl_a + k[CL_Q] * ci2v * qa + k[CL_DE] * de, cd_a + k[CD_Q] * ci2v * qa + k[CD_DE] * de
+
+
+@kernel
 def _rate_dynamics(k: np.ndarray, p: float, q: float, r: float, ll: float, mm: float, nn: float):
-    """Stevens & Lewis body angular accelerations (twin._rate_dynamics)."""
+    """Stevens & Lewis eq. 2.5-20: body angular accelerations (rad/s^2) from the moments (N m)."""
     return (
         (k[C1] * r + k[C2] * p) * q + k[C3] * ll + k[C4] * nn,
         k[C5] * p * r - k[C6] * (p * p - r * r) + k[C7] * mm,
@@ -168,22 +251,148 @@ def _rate_dynamics(k: np.ndarray, p: float, q: float, r: float, ll: float, mm: f
 
 
 @kernel
-def basis_row(k: np.ndarray, x: np.ndarray, throttle: float, rho: float, out: np.ndarray) -> None:
-    """``twin.basis_floats`` of one member into ``out`` (4, 3): omega_dot for no / unit da, de, dr."""
+def _body_forces_moments(k, x, da: float, de: float, dr: float, dt: float, rho: float, air, sa, ca):
+    """Thrust, body-axis aerodynamic forces and the moments of one member: ``(T, fx, fy, fz, L, M, N)``.
+
+    ``da, de, dr, dt``: the clipped command; the damping sees the body rates minus the air's (JSBSim's
+    ``velocities/p-aero-rad_sec``).
+    """
+    a, b = x[4], x[5]
+    pa, qa, ra = x[9] - air[AIR_PQR], x[10] - air[AIR_PQR + 1], x[11] - air[AIR_PQR + 2]
+    qbar_s, bi2v, ci2v, thrust, torque, roll0, pitch0, yaw0 = _moment_parts(k, x, rho, dt, pa, qa, ra)
+    ll = qbar_s * k[B_M] * (roll0 + k[CL_DA] * da + k[CL_DR] * dr) - torque
+    mm = qbar_s * k[C_M] * (pitch0 + k[CM_DE] * de)
+    nn = qbar_s * k[B_M] * (yaw0 + k[CN_DA] * da + k[CN_DR] * dr)
+    cl, cd = _lift_drag(k, a, sa, ca, ci2v, qa, de)
+    fx = qbar_s * (sa * cl - ca * cd)  # Beard & McLain eq. 4.19: stability to body axes
+    fz = qbar_s * (-sa * cd - ca * cl)
+    cy = k[CY0] + k[CY_BETA] * b + k[CY_P] * bi2v * pa + k[CY_R] * bi2v * ra
+    fy = qbar_s * (cy + k[CY_DA] * da + k[CY_DR] * dr)
+    return thrust, fx, fy, fz, ll, mm, nn
+
+
+# --- the state derivative --------------------------------------------------------------------
+
+
+@kernel
+def _dcm(x: np.ndarray) -> tuple:
+    """The nine elements (row-major) of the body -> NED rotation for 3-2-1 Euler angles."""
+    cf, sf = math.cos(x[6]), math.sin(x[6])
+    ct, st = math.cos(x[7]), math.sin(x[7])
+    cp, sp = math.cos(x[8]), math.sin(x[8])
+    return (
+        ct * cp, sf * st * cp - cf * sp, cf * st * cp + sf * sp,
+        ct * sp, sf * st * sp + cf * cp, cf * st * sp - sf * cp,
+        -st, sf * ct, cf * ct,
+    )  # fmt: skip
+
+
+@kernel
+def _derivatives_core(
+    k: np.ndarray, x: np.ndarray, u: np.ndarray, env: np.ndarray, layers: np.ndarray, air: np.ndarray, out
+) -> None:
+    """State derivative of one member into ``out`` (12,): the paper's eqs. 1-3, Stevens & Lewis's
+    moment equations, 3-2-1 kinematics and the navigation equation over ground (air-relative
+    velocity plus the wind)."""
+    da, de = _clip(u[0], k[U_LO0], k[U_HI0]), _clip(u[1], k[U_LO1], k[U_HI1])
+    dr, dt = _clip(u[2], k[U_LO2], k[U_HI2]), _clip(u[3], k[U_LO3], k[U_HI3])
+    h = env[0] - x[2]
+    rho = density(h, layers)
+    m = k[MASS]
     vt, a, b = x[3], x[4], x[5]
     p, q, r = x[9], x[10], x[11]
-    # twin._moment_parts
-    qbar_s = 0.5 * rho * (vt * vt) * k[S_M2]
-    two_vt = 2.0 * vt
-    bi2v = k[B_M] / two_vt
-    ci2v = k[C_M] / two_vt
-    _, torque = _propeller(k, vt, throttle, rho)
-    roll0 = k[CL0_ROLL] + k[CL_BETA] * b + k[CL_P] * bi2v * p + k[CL_R] * bi2v * r
-    pitch0 = k[CM0] + k[CM_ALPHA] * a + k[CM_Q] * ci2v * q
-    yaw0 = k[CN0] + k[CN_BETA] * b + k[CN_P] * bi2v * p + k[CN_R] * bi2v * r
+    sa, ca, sb, cb = math.sin(a), math.cos(a), math.sin(b), math.cos(b)
+    sf, cf, ct = math.sin(x[6]), math.cos(x[6]), math.cos(x[7])
+    thrust, fx, fy, fz, ll, mm, nn = _body_forces_moments(k, x, da, de, dr, dt, rho, air, sa, ca)
+    # aerodynamic force in wind axes: [-D, Y, -L]
+    drag = -(ca * cb * fx + sb * fy + sa * cb * fz)
+    side = cb * fy - ca * sb * fx - sa * sb * fz
+    lift = sa * fx - ca * fz
+    # paper eq. 3: gravity in wind axes; in air accelerating at dW/dt the air-relative velocity
+    # obeys the still-air equations with g - dW/dt for g
+    r00, r01, r02, r10, r11, r12, r20, r21, r22 = _dcm(x)
+    an, ae, ad = -air[AIR_RATE], -air[AIR_RATE + 1], _gravity(env, h) - air[AIR_RATE + 2]
+    bx = r00 * an + r10 * ae + r20 * ad  # body components (the transpose of body -> NED)
+    by = r01 * an + r11 * ae + r21 * ad
+    bz = r02 * an + r12 * ae + r22 * ad
+    g1 = ca * cb * bx + sb * by + sa * cb * bz
+    g2 = cb * by - ca * sb * bx - sa * sb * bz
+    g3 = ca * bz - sa * bx
+    thrust_ca = thrust * ca
+    m_vt = m * vt
+    qs_rc = q * sf + r * cf
+    out[3] = (thrust_ca * cb - drag) / m + g1
+    out[5] = div(side - thrust_ca * sb, m_vt) + div(g2, vt) - (r * ca - p * sa)
+    q_w = q * cb - p * ca * sb - r * sa * sb  # paper eq. 2: the wind-axis pitch rate
+    out[4] = div(div(-thrust * sa - lift, m_vt) + div(g3, vt) + q_w, cb)
+    out[6] = p + math.tan(x[7]) * qs_rc
+    out[7] = q * cf - r * sf
+    out[8] = div(qs_rc, ct)
+    out[9], out[10], out[11] = _rate_dynamics(k, p, q, r, ll, mm, nn)
+    u_b, v_b, w_b = vt * ca * cb, vt * sb, vt * sa * cb  # navigation: body air velocity to NED
+    out[0] = r00 * u_b + r01 * v_b + r02 * w_b + air[AIR_WIND]
+    out[1] = r10 * u_b + r11 * v_b + r12 * w_b + air[AIR_WIND + 1]
+    out[2] = r20 * u_b + r21 * v_b + r22 * w_b + air[AIR_WIND + 2]
+
+
+@kernel
+def derivatives_row(
+    k: np.ndarray, x: np.ndarray, u: np.ndarray, env: np.ndarray, layers: np.ndarray, out: np.ndarray
+) -> None:
+    """State derivative of one member in still air into ``out`` (12,); ``u`` is clipped here."""
+    _derivatives_core(k, x, u, env, layers, _STILL_AIR, out)
+
+
+@kernel
+def derivatives_air_row(
+    k: np.ndarray, x: np.ndarray, u: np.ndarray, env: np.ndarray, layers: np.ndarray, air: np.ndarray, out
+) -> None:
+    """State derivative of one member in the air row ``air`` (9,) into ``out`` (12,)."""
+    _derivatives_core(k, x, u, env, layers, air, out)
+
+
+@kernel
+def derivatives_rows(
+    k: np.ndarray, x: np.ndarray, u: np.ndarray, env: np.ndarray, layers: np.ndarray, air: np.ndarray, out
+) -> None:
+    """:func:`derivatives_air_row` of each member: ``k`` (N, K), ``x`` (N, 12), ``u`` (N, 4), air (N, 9)."""
+    for i in range(x.shape[0]):
+        _derivatives_core(k[i], x[i], u[i], env, layers, air[i], out[i])
+
+
+@kernel
+def clip_rows(k: np.ndarray, u: np.ndarray, out: np.ndarray) -> None:
+    """The commands ``u`` (N, 4) within each member's limits into ``out`` (NaN kept)."""
+    for i in range(u.shape[0]):
+        for j in range(4):
+            out[i, j] = _clip(u[i, j], k[i, U_LO0 + j], k[i, U_HI0 + j])
+
+
+@kernel
+def forces_moments_rows(
+    k: np.ndarray, x: np.ndarray, u: np.ndarray, rho: np.ndarray, out: np.ndarray
+) -> None:
+    """Still air, ``u`` as given: per member ``out[i]`` = thrust, body aero force (3), moment (3)."""
+    for i in range(x.shape[0]):
+        a = x[i, 4]
+        ui = u[i]
+        out[i, 0], out[i, 1], out[i, 2], out[i, 3], out[i, 4], out[i, 5], out[i, 6] = _body_forces_moments(
+            k[i], x[i], ui[0], ui[1], ui[2], ui[3], rho[i], _STILL_AIR, math.sin(a), math.cos(a)
+        )
+
+
+# --- the angular-acceleration basis of the inversion ------------------------------------------
+
+
+@kernel
+def basis_row(k: np.ndarray, x: np.ndarray, throttle: float, rho: float, out: np.ndarray) -> None:
+    """Body angular accelerations of one member into ``out`` (4, 3): for no deflection and a unit
+    (1 rad) aileron, elevator and rudder, the command's throttle held (the moments are affine in
+    the deflections)."""
+    p, q, r = x[9], x[10], x[11]
+    qbar_s, _, _, _, torque, roll0, pitch0, yaw0 = _moment_parts(k, x, rho, throttle, p, q, r)
     qs_b = qbar_s * k[B_M]
     qs_c = qbar_s * k[C_M]
-    # the deflection terms of the four commands (twin._Constants.roll_cases etc.)
     for case in range(4):
         rc = k[CL_DA] if case == 1 else k[CL_DR] if case == 3 else 0.0
         pc = k[CM_DE] if case == 2 else 0.0
@@ -197,162 +406,53 @@ def basis_row(k: np.ndarray, x: np.ndarray, throttle: float, rho: float, out: np
 
 
 @kernel
-def _sign(a: float) -> float:
-    # np.sign: 0.0 for both zeros, NaN for NaN
-    return 1.0 if a > 0.0 else -1.0 if a < 0.0 else 0.0 if a == 0.0 else a
+def basis_rows(k: np.ndarray, x: np.ndarray, throttle: np.ndarray, rho: np.ndarray, out: np.ndarray) -> None:
+    """:func:`basis_row` of every member: ``out`` (N, 4, 3)."""
+    for i in range(x.shape[0]):
+        basis_row(k[i], x[i], throttle[i], rho[i], out[i])
+
+
+# --- integration and the air's change ---------------------------------------------------------
 
 
 @kernel
-def derivatives_row(
-    k: np.ndarray, x: np.ndarray, u: np.ndarray, env: np.ndarray, layers: np.ndarray, out: np.ndarray
-) -> None:
-    """``twin.derivatives`` of one member in still air into ``out`` (12,); ``u`` is clipped here."""
-    # (x stands in for the air arrays, which still air never reads)
-    _derivatives_core(k, x, u, env, layers, False, x, x, False, x, out)
+def rk4_row(k, x, u, env: np.ndarray, layers: np.ndarray, air, h_s: float, scratch, out) -> None:
+    """One classical Runge-Kutta step of ``h_s`` for one member, command and air held, into ``out``.
 
-
-@kernel
-def derivatives_air_row(
-    k: np.ndarray,
-    x: np.ndarray,
-    u: np.ndarray,
-    env: np.ndarray,
-    layers: np.ndarray,
-    wind: np.ndarray,
-    pqr: np.ndarray,
-    has_rate: bool,
-    wind_rate: np.ndarray,
-    out: np.ndarray,
-) -> None:
-    """``twin.derivatives`` of one member in moving air into ``out`` (12,); ``u`` is clipped here.
-
-    ``wind`` (3,): the air's velocity over ground, NED, m/s; ``pqr`` (3,): its angular rates,
-    body axes, rad/s (the damping sees the body rates minus these); ``wind_rate`` (3,): dW/dt,
-    NED, m/s^2, read only with ``has_rate`` (``AirSample.wind_rate_ned_m_s2`` not None).
+    ``scratch`` (5, 12): room for k1..k4 and the intermediate state; ``out`` may be ``x``.
     """
-    _derivatives_core(k, x, u, env, layers, True, wind, pqr, has_rate, wind_rate, out)
+    k1, k2, k3, k4, xs = scratch[0], scratch[1], scratch[2], scratch[3], scratch[4]
+    _derivatives_core(k, x, u, env, layers, air, k1)
+    for j in range(12):
+        xs[j] = x[j] + 0.5 * h_s * k1[j]
+    _derivatives_core(k, xs, u, env, layers, air, k2)
+    for j in range(12):
+        xs[j] = x[j] + 0.5 * h_s * k2[j]
+    _derivatives_core(k, xs, u, env, layers, air, k3)
+    for j in range(12):
+        xs[j] = x[j] + h_s * k3[j]
+    _derivatives_core(k, xs, u, env, layers, air, k4)
+    for j in range(12):
+        out[j] = x[j] + (h_s / 6.0) * (k1[j] + 2.0 * k2[j] + 2.0 * k3[j] + k4[j])
 
 
 @kernel
-def _derivatives_core(
-    k: np.ndarray,
-    x: np.ndarray,
-    u: np.ndarray,
-    env: np.ndarray,
-    layers: np.ndarray,
-    moving: bool,
-    wind: np.ndarray,
-    pqr: np.ndarray,
-    has_rate: bool,
-    wind_rate: np.ndarray,
-    out: np.ndarray,
-) -> None:
-    """twin._derivatives of one member; ``moving``: with the air (else still air, the air unread)."""
-    # clip_floats (NaN kept)
-    da = k[U_HI0] if u[0] > k[U_HI0] else k[U_LO0] if u[0] < k[U_LO0] else u[0]
-    de = k[U_HI1] if u[1] > k[U_HI1] else k[U_LO1] if u[1] < k[U_LO1] else u[1]
-    dr = k[U_HI2] if u[2] > k[U_HI2] else k[U_LO2] if u[2] < k[U_LO2] else u[2]
-    dt = k[U_HI3] if u[3] > k[U_HI3] else k[U_LO3] if u[3] < k[U_LO3] else u[3]
-    h = env[0] - x[2]  # Environment.altitude_m
-    rho = density(h, layers)
-    r_h = env[1] + h
-    g = env[2] / (r_h * r_h)  # Environment.gravity_m_s2
-    m = k[MASS]
-    vt, a, b = x[3], x[4], x[5]
-    p, q, r = x[9], x[10], x[11]
-    sa, sb, sf, st, sp = math.sin(a), math.sin(b), math.sin(x[6]), math.sin(x[7]), math.sin(x[8])
-    ca, cb, cf, ct, cp = math.cos(a), math.cos(b), math.cos(x[6]), math.cos(x[7]), math.cos(x[8])
-
-    # twin._aero (with twin._moment_parts): the damping sees the rates relative to the air
-    if moving:
-        pa, qa, ra = p - pqr[0], q - pqr[1], r - pqr[2]
-    else:
-        pa, qa, ra = p, q, r
-    qbar_s = 0.5 * rho * (vt * vt) * k[S_M2]
-    two_vt = 2.0 * vt
-    bi2v = k[B_M] / two_vt
-    ci2v = k[C_M] / two_vt
-    thrust, torque = _propeller(k, vt, dt, rho)
-    roll0 = k[CL0_ROLL] + k[CL_BETA] * b + k[CL_P] * bi2v * pa + k[CL_R] * bi2v * ra
-    pitch0 = k[CM0] + k[CM_ALPHA] * a + k[CM_Q] * ci2v * qa
-    yaw0 = k[CN0] + k[CN_BETA] * b + k[CN_P] * bi2v * pa + k[CN_R] * bi2v * ra
-    ll = qbar_s * k[B_M] * (roll0 + k[CL_DA] * da + k[CL_DR] * dr) - torque
-    mm = qbar_s * k[C_M] * (pitch0 + k[CM_DE] * de)
-    nn = qbar_s * k[B_M] * (yaw0 + k[CN_DA] * da + k[CN_DR] * dr)
-    # twin._stall_sigma
-    e1 = math.exp(k[NEG_M_STALL] * (a - k[ALPHA0_STALL]))
-    e2 = math.exp(k[M_STALL] * (a + k[ALPHA0_STALL]))
-    one_e1 = 1.0 + e1
-    sigma = (one_e1 + e2) / (one_e1 * (1.0 + e2))
-    cl_lin = k[CL0] + k[CL_ALPHA] * a
-    cl_a = (1.0 - sigma) * cl_lin + sigma * 2.0 * _sign(a) * (sa * sa) * ca
-    cd_a = k[CD_P] + cl_lin * cl_lin / k[INDUCED_DRAG]
-    cl = cl_a + k[CL_Q] * ci2v * qa + k[CL_DE] * de
-    cd = cd_a + k[CD_Q] * ci2v * qa + k[CD_DE] * de
-    fx = qbar_s * (sa * cl - ca * cd)
-    fz = qbar_s * (-sa * cd - ca * cl)
-    fy = qbar_s * (
-        k[CY0] + k[CY_BETA] * b + k[CY_P] * bi2v * pa + k[CY_R] * bi2v * ra + k[CY_DA] * da + k[CY_DR] * dr
-    )
-
-    # twin._derivatives
-    ca_cb, sa_cb, ca_sb, sa_sb = ca * cb, sa * cb, ca * sb, sa * sb
-    drag = -(ca_cb * fx + sb * fy + sa_cb * fz)
-    side = cb * fy - ca_sb * fx - sa_sb * fz
-    lift = sa * fx - ca * fz
-    q_w = q * cb - p * ca * sb - r * sa * sb
-    r_w = r * ca - p * sa
-    g1 = g * (sb * sf * ct - ca_cb * st + sa_cb * cf * ct)
-    g2 = g * (ca_sb * st + cb * sf * ct - sa_sb * cf * ct)
-    g3 = g * (sa * st + ca * cf * ct)
-    # state.dcm_elements(cf, sf, ct, st, cp, sp)
-    r00, r01, r02 = ct * cp, sf * st * cp - cf * sp, cf * st * cp + sf * sp
-    r10, r11, r12 = ct * sp, sf * st * sp + cf * cp, cf * st * sp - sf * cp
-    r20, r21, r22 = -st, sf * ct, cf * ct
-    if moving and has_rate:
-        # air accelerating at dW/dt: -dW/dt in wind axes joins gravity's g1, g2, g3
-        an, ae, ad = -wind_rate[0], -wind_rate[1], -wind_rate[2]
-        bx = r00 * an + r10 * ae + r20 * ad
-        by = r01 * an + r11 * ae + r21 * ad
-        bz = r02 * an + r12 * ae + r22 * ad
-        g1 = g1 + (ca_cb * bx + sb * by + sa_cb * bz)
-        g2 = g2 + (cb * by - ca_sb * bx - sa_sb * bz)
-        g3 = g3 + (ca * bz - sa * bx)
-    thrust_ca = thrust * ca
-    m_vt = m * vt
-    qs_rc = q * sf + r * cf
-    out[3] = (thrust_ca * cb - drag) / m + g1
-    out[5] = (side - thrust_ca * sb) / m_vt + g2 / vt - r_w
-    out[4] = ((-thrust * sa - lift) / m_vt + g3 / vt + q_w) / cb
-    out[6] = p + math.tan(x[7]) * qs_rc
-    out[7] = q * cf - r * sf
-    out[8] = qs_rc / ct
-    out[9], out[10], out[11] = _rate_dynamics(k, p, q, r, ll, mm, nn)
-    u_b, v_b, w_b = vt * ca * cb, vt * sb, vt * sa * cb
-    out[0] = r00 * u_b + r02 * w_b + r01 * v_b
-    out[1] = r10 * u_b + r12 * w_b + r11 * v_b
-    out[2] = r20 * u_b + r22 * w_b + r21 * v_b
-    if moving:  # navigation over ground: air-relative velocity plus the wind
-        out[0] += wind[0]
-        out[1] += wind[1]
-        out[2] += wind[2]
+def rk4_rows(k, x, u, env: np.ndarray, layers: np.ndarray, air, h_s: float, out) -> None:
+    """:func:`rk4_row` of every member: ``x`` (N, 12), ``u`` (N, 4), ``air`` (N, 9) into ``out``."""
+    scratch = np.empty((5, 12))
+    for i in range(x.shape[0]):
+        rk4_row(k[i], x[i], u[i], env, layers, air[i], h_s, scratch, out[i])
 
 
 @kernel
 def shift_air_row(x: np.ndarray, dn: float, de: float, dd: float, out: np.ndarray) -> None:
-    """``twin.shift_air_velocity`` of one member: ``out`` (12,) = ``x`` with V_T, alpha, beta re-derived.
+    """One member's state after the wind changed by ``(dn, de, dd)`` (NED, m/s), ground velocity kept.
 
-    The wind changed by ``(dn, de, dd)`` (NED, m/s) with the ground velocity kept: the body
-    air velocity loses the change turned into body axes. ``out`` may be ``x`` (the row is
-    read before it is written).
+    The body air velocity loses the change turned into body axes; V_T, alpha, beta are derived
+    again as JSBSim's FGAuxiliary does (alpha = atan2(w, u), beta = atan2(v, sqrt(u^2 + w^2))).
+    ``out`` may be ``x``.
     """
-    cf, sf, ct, st, cp, sp = (
-        math.cos(x[6]), math.sin(x[6]), math.cos(x[7]), math.sin(x[7]), math.cos(x[8]), math.sin(x[8])
-    )  # fmt: skip
-    # state.dcm_elements(cf, sf, ct, st, cp, sp), row-major
-    r0, r1, r2 = ct * cp, sf * st * cp - cf * sp, cf * st * cp + sf * sp
-    r3, r4, r5 = ct * sp, sf * st * sp + cf * cp, cf * st * sp - sf * cp
-    r6, r7, r8 = -st, sf * ct, cf * ct
+    r0, r1, r2, r3, r4, r5, r6, r7, r8 = _dcm(x)
     vt, a, b = x[3], x[4], x[5]
     ca, sa, cb, sb = math.cos(a), math.sin(a), math.cos(b), math.sin(b)
     u_b = vt * ca * cb - (r0 * dn + r3 * de + r6 * dd)
@@ -365,20 +465,15 @@ def shift_air_row(x: np.ndarray, dn: float, de: float, dd: float, out: np.ndarra
     out[5] = math.atan2(v_b, math.sqrt(u_b * u_b + w_b * w_b))
 
 
-# --- the same over N members (for tests and for callers with whole arrays) --------------------
+@kernel
+def shift_air_rows(x: np.ndarray, delta_ned_m_s: np.ndarray, out: np.ndarray) -> None:
+    """:func:`shift_air_row` of every member: ``x`` (N, 12), ``delta_ned_m_s`` (N, 3) into ``out``."""
+    for i in range(x.shape[0]):
+        shift_air_row(x[i], delta_ned_m_s[i, 0], delta_ned_m_s[i, 1], delta_ned_m_s[i, 2], out[i])
 
 
 @kernel
-def derivatives_rows(
-    k: np.ndarray, x: np.ndarray, u: np.ndarray, env: np.ndarray, layers: np.ndarray, out: np.ndarray
-) -> None:
-    """:func:`derivatives_row` of every member: ``k`` (N, K), ``x`` (N, 12), ``u`` (N, 4) into ``out``."""
+def wrap_psi_rows(x: np.ndarray) -> None:
+    """psi of every member wrapped to (-pi, pi] in place, as JSBSim reports it."""
     for i in range(x.shape[0]):
-        derivatives_row(k[i], x[i], u[i], env, layers, out[i])
-
-
-@kernel
-def basis_rows(k: np.ndarray, x: np.ndarray, throttle: np.ndarray, rho: np.ndarray, out: np.ndarray) -> None:
-    """:func:`basis_row` of every member: ``out`` (N, 4, 3) (``angular_acceleration_basis`` transposed)."""
-    for i in range(x.shape[0]):
-        basis_row(k[i], x[i], throttle[i], rho[i], out[i])
+        x[i, 8] = wrap_pi(x[i, 8])

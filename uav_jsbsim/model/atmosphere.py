@@ -7,17 +7,20 @@ temperature offset: the offset is added to every layer temperature and the
 pressure at each layer base is recomputed hydrostatically, so a warmer day has
 a higher pressure aloft. Sea-level pressure is JSBSim's 2116.228 psf. Dry air.
 
-Everything is vectorised over altitude; SI units (m, K, Pa, kg/m^3).
+The formulas are one kernel (:func:`temperature_pressure_density_at`);
+the methods here take arrays of altitudes. SI units (m, K, Pa, kg/m^3).
 """
 
 from __future__ import annotations
 
-import bisect
+import math
 import numbers
 
 import numpy as np
 
 from uav_jsbsim.errors import UserError
+from uav_jsbsim.kernels import kernel
+from uav_jsbsim.model._ieee import div, exp
 
 R_STAR_J_MOL_K = 8.31432
 M_AIR_KG_MOL = 28.9645e-3
@@ -71,16 +74,12 @@ _H_BASE_M = np.array([0.0, 11000.0, 20000.0, 32000.0, 47000.0, 51000.0, 71000.0,
 _T_BASE_STD_K = np.array([288.15, 216.65, 216.65, 228.65, 270.65, 270.65, 214.65, 186.946])
 _LAPSE_K_M = np.diff(_T_BASE_STD_K) / np.diff(_H_BASE_M)
 _LAPSE_K_M = np.append(_LAPSE_K_M, 0.0)
-_RADIUS_1976 = np.asarray(EARTH_RADIUS_1976_M)  # 0-d: numpy's cheapest operand for arrays
 
 
 def geopotential_altitude_m(h_m: np.ndarray | float) -> np.ndarray:
     """Geopotential altitude (m) of a geometric altitude above mean sea level (m)."""
     h = np.asarray(h_m, dtype=float)
-    if h.ndim == 0:
-        h = h[()]  # a numpy scalar: Python floats are its cheapest operands
-        return h * EARTH_RADIUS_1976_M / (EARTH_RADIUS_1976_M + h)
-    return h * _RADIUS_1976 / (_RADIUS_1976 + h)
+    return h * EARTH_RADIUS_1976_M / (EARTH_RADIUS_1976_M + h)
 
 
 def _base_pressures_pa(dT_K: float) -> np.ndarray:
@@ -98,10 +97,50 @@ def _base_pressures_pa(dT_K: float) -> np.ndarray:
     return p
 
 
-# The tables as Python lists, for bisect and the per-layer branches.
-_H_BASE_LIST = _H_BASE_M.tolist()
-_T_BASE_STD_LIST = _T_BASE_STD_K.tolist()
-_LAPSE_LIST = _LAPSE_K_M.tolist()
+@kernel
+def temperature_pressure_density_at(h_m: float, layers: np.ndarray) -> tuple[float, float, float]:
+    """Temperature (K), pressure (Pa), density (kg/m^3) at geometric altitude ``h_m`` (m MSL).
+
+    Geopotential altitude ``hg = h R / (R + h)``; in the layer with base ``hb``, base temperature
+    ``Tb`` and lapse ``L``: ``T = Tb + L (hg - hb)``, ``p = pb (Tb / T)^(g0 / (R L))`` (``L != 0``) or
+    ``pb exp(-g0 (hg - hb) / (R Tb))``; ``rho = p / (R T)`` (U.S. Standard Atmosphere 1976, eqs. 18,
+    23, 33a, 33b, 42). ``layers``: :func:`layer_table`. Below MSL the first layer continues.
+    """
+    hg = div(h_m * EARTH_RADIUS_1976_M, EARTH_RADIUS_1976_M + h_m)
+    i = 0
+    while i < layers.shape[0] - 1 and hg >= layers[i + 1, 0]:
+        i += 1
+    d = hg - layers[i, 0]
+    t_b, lapse, p_b = layers[i, 1], layers[i, 2], layers[i, 3]
+    temperature = t_b + lapse * d
+    if lapse != 0.0:
+        ratio = div(t_b, temperature)
+        pressure = p_b * ratio ** layers[i, 4] if ratio >= 0.0 else math.nan
+    else:
+        pressure = p_b * exp(div(-G0_M_S2 * d, R_AIR_J_KG_K * t_b))
+    return temperature, pressure, div(pressure, R_AIR_J_KG_K * temperature)
+
+
+@kernel
+def density(h_m: float, layers: np.ndarray) -> float:
+    """Air density (kg/m^3) at altitude ``h_m`` (m MSL): :func:`temperature_pressure_density_at`."""
+    return temperature_pressure_density_at(h_m, layers)[2]
+
+
+@kernel
+def atmosphere_rows(h_m: np.ndarray, layers: np.ndarray, out: np.ndarray) -> None:
+    """:func:`temperature_pressure_density_at` of every altitude ``h_m`` (n,) into ``out`` (3, n)."""
+    for i in range(h_m.shape[0]):
+        out[0, i], out[1, i], out[2, i] = temperature_pressure_density_at(h_m[i], layers)
+
+
+def layer_table(atmosphere: StandardAtmosphere) -> np.ndarray:
+    """(8, 5) per-layer numbers of ``atmosphere`` for the density kernel.
+
+    Columns: base geopotential altitude (m), base temperature with the offset (K), lapse rate
+    (K/m), base pressure (Pa), the exponent g0 / (R lapse) (0 in isothermal layers).
+    """
+    return atmosphere.layers
 
 
 class StandardAtmosphere:
@@ -117,21 +156,14 @@ class StandardAtmosphere:
     def __init__(self, temperature_offset_K: float = 0.0) -> None:
         self.temperature_offset_K = check_temperature_offset(temperature_offset_K, "temperature_offset_K")
         self._p_base = _base_pressures_pa(self.temperature_offset_K)
-        # Per layer, the numbers of the single-layer fast path's formulas, as 0-d
-        # arrays (numpy's cheapest operands for arrays) and as np.float64 (for scalars).
-        dT = self.temperature_offset_K
-        layers = []
-        for h_b, t_std, lapse, p_b in zip(
-            _H_BASE_LIST, _T_BASE_STD_LIST, _LAPSE_LIST, self._p_base, strict=True
-        ):
-            exponent = G0_M_S2 / (R_AIR_J_KG_K * lapse) if lapse != 0.0 else 0.0
-            t_b = t_std + dT
-            layers.append(
-                (h_b, t_std, lapse, t_b, p_b, exponent, R_AIR_J_KG_K * t_b, dT, -G0_M_S2, R_AIR_J_KG_K)
+        with np.errstate(divide="ignore"):
+            exponent = np.where(_LAPSE_K_M != 0.0, G0_M_S2 / (R_AIR_J_KG_K * _LAPSE_K_M), 0.0)
+        #: the layer table of :func:`layer_table`
+        self.layers = np.ascontiguousarray(
+            np.stack(
+                [_H_BASE_M, _T_BASE_STD_K + self.temperature_offset_K, _LAPSE_K_M, self._p_base, exponent], 1
             )
-        self._layers_0d = [tuple(np.asarray(v, dtype=float) for v in layer) for layer in layers]
-        self._layers_scalar = [tuple(np.float64(v) for v in layer) for layer in layers]
-        self._layers_float = [tuple(float(v) for v in layer) for layer in layers]
+        )
 
     def __getstate__(self) -> dict:
         return {"temperature_offset_K": self.temperature_offset_K}
@@ -154,70 +186,13 @@ class StandardAtmosphere:
     def temperature_pressure_density(
         self, h_m: np.ndarray | float
     ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """Temperature (K), pressure (Pa) and density (kg/m^3) at ``h_m`` (m above MSL), in one pass."""
-        hg = geopotential_altitude_m(h_m)
-        if hg.size == 0:
-            return self._any_layers(hg)
-        # Usually all members are in one layer: then its constants are scalars and only
-        # its branch (gradient or isothermal) is evaluated. With a NaN, lo is NaN and
-        # the general path handles it.
-        lo, hi = (hg.item(), hg.item()) if hg.size == 1 else (hg.min().item(), hg.max().item())
-        i = max(bisect.bisect_right(_H_BASE_LIST, lo) - 1, 0)  # below MSL: the first layer
-        if lo == lo and i == max(bisect.bisect_right(_H_BASE_LIST, hi) - 1, 0):
-            return self._one_layer(hg, i)
-        return self._any_layers(hg)
+        """Temperature (K), pressure (Pa) and density (kg/m^3) at ``h_m`` (m above MSL), in one pass.
 
-    def density_floats(self, h_m: list[float]) -> list[float]:
-        """:meth:`density_kg_m3` of a list of altitudes (m above MSL), as a list: the same bits.
-
-        For a few members, where numpy's cost per call dominates: the arithmetic of
-        the single-layer path on Python floats, with one numpy ``power`` (or ``exp``)
-        call on all of them, as the array path makes.
+        Arrays of the shape of ``h_m`` (0-d for a scalar), from the kernel
+        :func:`temperature_pressure_density_at`.
         """
-        r = EARTH_RADIUS_1976_M
-        hg = [h * r / (r + h) for h in h_m]
-        lo = hi = hg[0]
-        for h in hg:
-            if h < lo:
-                lo = h
-            elif h > hi:
-                hi = h
-            elif h != h:  # NaN: the general path says what it makes of it
-                lo = h
-                break
-        i = max(bisect.bisect_right(_H_BASE_LIST, lo) - 1, 0)
-        if lo != lo or i != max(bisect.bisect_right(_H_BASE_LIST, hi) - 1, 0):
-            return self.temperature_pressure_density(np.array(h_m, dtype=float))[2].tolist()
-        h_b, t_std, lapse, t_b, p_b, exponent, r_t_b, d_t, minus_g0, r_air = self._layers_float[i]
-        dh = [h - h_b for h in hg]
-        if _LAPSE_LIST[i] != 0.0:
-            ratio = np.power([t_b / (t_b + lapse * d) for d in dh], exponent).tolist()
-        else:
-            ratio = np.exp([minus_g0 * d / r_t_b for d in dh]).tolist()
-        return [p_b * f / (r_air * (t_std + lapse * d + d_t)) for f, d in zip(ratio, dh, strict=True)]
-
-    def _one_layer(self, hg: np.ndarray, i: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        layers = self._layers_0d if isinstance(hg, np.ndarray) else self._layers_scalar
-        h_b, t_std, lapse, t_b, p_b, exponent, r_t_b, d_t, minus_g0, r_air = layers[i]
-        dh = hg - h_b
-        temperature = t_std + lapse * dh + d_t
-        if _LAPSE_LIST[i] != 0.0:
-            # np.power, not **: on a numpy scalar ** is the C library's pow, which can
-            # differ in the last bit from numpy's (used for arrays, and here).
-            pressure = p_b * np.power(t_b / (t_b + lapse * dh), exponent)
-        else:
-            pressure = p_b * np.exp(minus_g0 * dh / r_t_b)
-        return temperature, pressure, pressure / (r_air * temperature)
-
-    def _any_layers(self, hg: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        i = np.clip(np.searchsorted(_H_BASE_M, hg, side="right") - 1, 0, len(_H_BASE_M) - 1)
-        lapse = _LAPSE_K_M[i]
-        dh = hg - _H_BASE_M[i]
-        temperature = _T_BASE_STD_K[i] + lapse * dh + self.temperature_offset_K
-        t_b = _T_BASE_STD_K[i] + self.temperature_offset_K
-        with np.errstate(divide="ignore", invalid="ignore"):
-            safe = np.where(lapse != 0.0, lapse, 1.0)
-            p_grad = self._p_base[i] * (t_b / (t_b + lapse * dh)) ** (G0_M_S2 / (R_AIR_J_KG_K * safe))
-        p_iso = self._p_base[i] * np.exp(-G0_M_S2 * dh / (R_AIR_J_KG_K * t_b))
-        pressure = np.where(lapse != 0.0, p_grad, p_iso)
-        return temperature, pressure, pressure / (R_AIR_J_KG_K * temperature)
+        h = np.asarray(h_m, dtype=float)
+        flat = np.ascontiguousarray(h.reshape(-1))
+        out = np.empty((3, flat.shape[0]))
+        atmosphere_rows(flat, self.layers, out)
+        return out[0].reshape(h.shape), out[1].reshape(h.shape), out[2].reshape(h.shape)

@@ -39,9 +39,9 @@ from typing import Literal, Protocol
 
 import numpy as np
 
-from uav_jsbsim import _jit
 from uav_jsbsim.errors import UserError
 from uav_jsbsim.model import _jit_air
+from uav_jsbsim.model._jit_air import C_GAIN1, C_GAIN2, C_SQ3TAU, C_TAU2, N_COEF, N_FIELD, N_STATE
 
 FT_M = 0.3048
 KT_M_S = 1852.0 / 3600.0
@@ -162,19 +162,24 @@ class ShearSpec:
     def roughness_value_m(self) -> float:
         return 0.15 * FT_M if self.roughness_m is None else self.roughness_m
 
+    @property
+    def row(self) -> np.ndarray:
+        """The shear entries of the wind field's kernel row (:mod:`uav_jsbsim.model._jit_air`)."""
+        field = np.zeros(N_FIELD)
+        if self.law == "power":
+            field[_jit_air.F_LAW], field[_jit_air.F_PARAM] = _jit_air.SHEAR_POWER, self.exponent_value
+        else:
+            z0 = self.roughness_value_m
+            field[_jit_air.F_LAW], field[_jit_air.F_PARAM] = _jit_air.SHEAR_LOG, z0
+            field[_jit_air.F_LOG_REF] = math.log(self.reference_height_m / z0)
+        field[_jit_air.F_REF] = self.reference_height_m
+        return field
+
     def factor(self, height_agl_m: np.ndarray | float) -> np.ndarray:
         """Scale of the steady horizontal wind at ``height_agl_m`` (m above the ground)."""
+        row = self.row
         h = np.asarray(height_agl_m, dtype=float)
-        with np.errstate(divide="ignore", invalid="ignore"):
-            if self.law == "power":
-                ratio = np.maximum(h, 1e-300) / self.reference_height_m
-                out = np.where(h > 0.0, np.power(ratio, self.exponent_value), 0.0)
-            else:
-                z0 = self.roughness_value_m
-                out = np.where(
-                    h > z0, np.log(np.maximum(h, z0) / z0) / math.log(self.reference_height_m / z0), 0.0
-                )
-        return out
+        return np.array([_jit_air.shear_factor(float(v), row) for v in h.reshape(-1)]).reshape(h.shape)
 
     def dfactor_dh(self, height_agl_m: np.ndarray | float) -> np.ndarray:
         """d(factor)/dh (1/m): for the wind's rate of change along a climbing path."""
@@ -329,14 +334,8 @@ def cosine_gust_profile(rise_s: float, hold_s: float, decay_s: float, elapsed_s:
     (1 - cos(pi (1 - (t - rise - hold) / decay))) / 2 while decaying, 0 outside.
     """
     t = np.asarray(elapsed_s, dtype=float)
-    rising = (1.0 - np.cos(np.pi * t / rise_s)) / 2.0
-    decaying = (1.0 - np.cos(np.pi * (1.0 - (t - rise_s - hold_s) / decay_s))) / 2.0
-    return np.select(
-        [(t >= 0) & (t <= rise_s), (t > rise_s) & (t <= rise_s + hold_s), (t > rise_s + hold_s)
-         & (t <= rise_s + hold_s + decay_s)],
-        [rising, 1.0, decaying],
-        0.0,
-    )  # fmt: skip
+    f = [_jit_air.gust_factor(float(rise_s), float(hold_s), float(decay_s), float(v)) for v in t.reshape(-1)]
+    return np.array(f).reshape(t.shape)
 
 
 def cosine_gust_rate(rise_s: float, hold_s: float, decay_s: float, elapsed_s: np.ndarray | float):
@@ -546,10 +545,21 @@ class AirSource(Protocol):
 # --- MIL-F-8785C Dryden turbulence -----------------------------------------------------------------
 
 
-def poe_sigma_m_s(exceedance_index: int, altitude_m: np.ndarray | float) -> np.ndarray:
-    """Intensity sigma (m/s) of MIL-F-8785C Fig. 7 for a probability-of-exceedance curve (1..7)."""
-    h_ft = np.asarray(altitude_m, dtype=float) / FT_M
-    return np.interp(h_ft, _POE_ALTITUDE_FT, _POE_SIGMA_FT_S[exceedance_index - 1]) * FT_M
+def dryden_table(
+    exceedance_index: int,
+    w20_m_s: float,
+    wingspan_m: float,
+    rtol_airspeed: float = 1e-2,
+    atol_altitude_m: float = 0.5,
+) -> np.ndarray:
+    """The (3, 12) ``table`` of the Dryden kernels (:mod:`uav_jsbsim.model._jit_air`)."""
+    table = np.zeros((3, _POE_ALTITUDE_FT.shape[0]))
+    table[0] = _POE_ALTITUDE_FT
+    table[1] = _POE_SIGMA_FT_S[exceedance_index - 1]
+    b = float(wingspan_m)
+    k_p = math.sqrt(0.1 * math.pi ** (7.0 / 3.0) * 4.0 ** (-1.0 / 3.0) * b ** (-4.0 / 3.0))
+    table[2, :5] = (w20_m_s, b, k_p, rtol_airspeed, atol_altitude_m)
+    return table
 
 
 def dryden_parameters(
@@ -557,52 +567,19 @@ def dryden_parameters(
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """Intensities and scale lengths ``(sigma_u, sigma_w, L_u, L_w)`` (m/s, m) at an altitude (m).
 
-    sigma_v = sigma_u and L_v = L_u. MIL-F-8785C 3.7: below 1000 ft the
-    low-altitude model (L_w = h, L_u = h / (0.177 + 0.000823 h)^1.2,
-    sigma_w = 0.1 W20, sigma_u = sigma_w / (0.177 + 0.000823 h)^0.4, h in ft);
-    above 2000 ft L = 1750 ft and sigma from the Fig. 7 curve; linear between,
-    as JSBSim does. Altitudes are clipped at 10 ft as in JSBSim, which
-    (unlike the specification's height above ground) uses the altitude above
-    sea level; the two agree for a ground at sea level.
+    sigma_v = sigma_u and L_v = L_u (MIL-F-8785C 3.7; the kernel
+    :func:`uav_jsbsim.model._jit_air.dryden_scales`). JSBSim, unlike the
+    specification's height above ground, uses the altitude above sea level; the
+    two agree for a ground at sea level.
     """
-    h = np.maximum(np.asarray(altitude_m, dtype=float) / FT_M, 10.0)
-    w20 = w20_m_s / FT_M
-    base = 0.177 + 0.000823 * np.minimum(h, 1000.0)
-    low_lu = h / base**1.2
-    low_sw = 0.1 * w20 + 0.0 * h
-    low_su = low_sw / base**0.4
-    frac = np.clip((h - 1000.0) / 1000.0, 0.0, 1.0)
-    poe = poe_sigma_m_s(exceedance_index, h * FT_M) / FT_M
-    mid_l = 1000.0 + frac * 750.0
-    mid_s = 0.1 * w20 + frac * (poe - 0.1 * w20)
-    low = h <= 1000.0
-    high = h > 2000.0
-    l_u = np.where(low, low_lu, np.where(high, 1750.0, mid_l))
-    l_w = np.where(low, h, np.where(high, 1750.0, mid_l))
-    s_u = np.where(low, low_su, np.where(high, poe, mid_s))
-    s_w = np.where(low, low_sw, np.where(high, poe, mid_s))
-    return s_u * FT_M, s_w * FT_M, l_u * FT_M, l_w * FT_M
-
-
-def _decay_integrals(x: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """e^-x sum_{k>=n} x^k/k! = 1 - e^-x (1 + ... + x^(n-1)/(n-1)!) for n = 1, 2, 3 (x >= 0).
-
-    n = 1 from expm1; n = 2, 3 by their Taylor series below x = 0.05 (relative
-    error < 1e-12) and by the closed form above (where it is as accurate).
-    """
-    f0 = -np.expm1(-x)
-    e = np.exp(-x)
-    f1_direct = f0 - x * e
-    f2_direct = f1_direct - 0.5 * x * x * e
-    xs = np.minimum(x, 0.05)
-    f1_series = e * (0.5 * xs * xs) * (1 + xs / 3 * (1 + xs / 4 * (1 + xs / 5 * (1 + xs / 6 * (1 + xs / 7)))))
-    f2_series = e * (xs**3 / 6) * (1 + xs / 4 * (1 + xs / 5 * (1 + xs / 6 * (1 + xs / 7 * (1 + xs / 8)))))
-    small = x < 0.05
-    return f0, np.where(small, f1_series, f1_direct), np.where(small, f2_series, f2_direct)
+    table = dryden_table(exceedance_index, w20_m_s, 1.0)
+    h = np.asarray(altitude_m, dtype=float)
+    values = np.array([_jit_air.dryden_scales(float(v), table) for v in h.reshape(-1)]).reshape(-1, 4)
+    return tuple(values[:, j].reshape(h.shape) for j in range(4))
 
 
 class DrydenTurbulence:
-    """Seeded Dryden turbulence of MIL-F-8785C for N members (vectorised).
+    """Seeded Dryden turbulence of MIL-F-8785C for N members.
 
     Per member: u_g first order (time constant L_u/V), v_g and w_g the
     second-order Dryden forms sigma sqrt(tau/pi) (1 + sqrt(3) tau s)/(1 + tau s)^2
@@ -617,11 +594,10 @@ class DrydenTurbulence:
     their stationary distribution (no build-up transient; q_g, r_g from 0,
     they settle within 4b/(pi V), a fraction of a second).
 
-    The coefficients follow each member's airspeed V (as JSBSim's, the
-    turbulent one) and altitude h: they are recomputed when V has moved by more
-    than ``rtol_airspeed`` (relative; the time constants L/V are then within
-    that of their exact value) or h by more than ``atol_altitude_m`` since they
-    were last computed, which keeps the per-step cost to a few vector operations.
+    The coefficients follow each member's airspeed V and altitude h: they are
+    recomputed when V has moved by more than ``rtol_airspeed`` (relative) or h by
+    more than ``atol_altitude_m`` since they were last computed. The laws are the
+    kernels of :mod:`uav_jsbsim.model._jit_air`.
 
     Each member draws from its own numpy ``Generator(PCG64(seed))``, in blocks
     of ``block`` steps, so its sequence depends only on its seed.
@@ -646,13 +622,14 @@ class DrydenTurbulence:
         self.block = int(block)
         self.rtol_airspeed = float(rtol_airspeed)
         self.atol_altitude_m = float(atol_altitude_m)
+        self.table = dryden_table(
+            self.exceedance_index, self.w20_m_s, self.b_m, rtol_airspeed, atol_altitude_m
+        )
+        #: the kernels' coefficients, the (V, h, dt) they hold for, the filters' states
+        self.coef = np.zeros((N_COEF, 2, self.n))
+        self.at = np.zeros((3, self.n))
+        self.state = np.zeros((N_STATE, 2, self.n))
         self._started = False
-        # for the compiled step: the Fig. 7 row, the p_g gain constant as parameters() computes it
-        b = self.b_m
-        self._k_p = math.sqrt(0.1 * math.pi ** (7.0 / 3.0) * 4.0 ** (-1.0 / 3.0) * b ** (-4.0 / 3.0))
-        self._poe_row = np.ascontiguousarray(_POE_SIGMA_FT_S[self.exceedance_index - 1])
-        #: True while the numpy attributes are views of the compiled step's packed arrays
-        self._packed = False
         self.reset_generators()
 
     def reset_generators(self) -> None:
@@ -660,105 +637,47 @@ class DrydenTurbulence:
         self._noise = np.empty((0, 6, self.n))
         self._i = 0
 
-    def _refill(self) -> None:
-        """The next block of noise when this one is used up (both steps draw through here)."""
+    def next_noise(self) -> np.ndarray:
+        """(6, n) standard normals for this step (u, p, v1, w1, v2, w2), drawn in blocks per member."""
         if self._i >= self._noise.shape[0]:
             self._noise = np.stack([g.standard_normal((self.block, 6)) for g in self._rngs], axis=2)
             self._i = 0
-
-    def _draw(self) -> np.ndarray:
-        """(6, n) standard normals for this step: u, p, v1, w1, v2, w2."""
-        self._refill()
         out = self._noise[self._i]
         self._i += 1
         return out
 
-    def parameters(self, airspeed_m_s: np.ndarray, altitude_m: np.ndarray) -> dict[str, np.ndarray]:
-        """Per member: sigma_u, sigma_w, sigma_p (m/s, rad/s) and tau_u, tau_w, tau_p, tau_q, tau_r (s)."""
-        v = np.maximum(np.asarray(airspeed_m_s, dtype=float), 1.0)
-        s_u, s_w, l_u, l_w = dryden_parameters(altitude_m, self.exceedance_index, self.w20_m_s)
-        b = self.b_m
-        k_p = math.sqrt(0.1 * math.pi ** (7.0 / 3.0) * 4.0 ** (-1.0 / 3.0) * b ** (-4.0 / 3.0))
-        return {
-            "sigma_u": s_u, "sigma_w": s_w, "sigma_p": k_p * s_w * l_w ** (-1.0 / 3.0),
-            "tau_u": l_u / v, "tau_w": l_w / v, "tau_p": 4.0 * b / (math.pi * v),
-            "tau_q": 4.0 * b / (math.pi * v), "tau_r": 3.0 * b / (math.pi * v), "v": v,
-        }  # fmt: skip
-
-    def _coefficients(self, dt_s: float, airspeed_m_s: np.ndarray, altitude_m: np.ndarray) -> None:
-        """The discrete filters' coefficients at (dt, V, h), stacked as (2, n) arrays."""
-        self._packed = False
-        p = self.parameters(airspeed_m_s, altitude_m)
-        h = float(dt_s)
-        tau1 = np.stack([p["tau_u"], p["tau_p"]])  # first order: u, p (unit variance)
-        self._phi1 = np.exp(-h / tau1)
-        self._c1 = np.sqrt(-np.expm1(-2.0 * h / tau1))
-        tau2 = np.stack([p["tau_u"], p["tau_w"]])  # second order: v (L_v = L_u), w
-        a = 1.0 / tau2
-        f0, f1, f2 = _decay_integrals(2.0 * a * h)
-        # Noise covariance of (z1, z2) over the step (white noise of intensity pi), its Cholesky factor.
-        q0, q1, q2 = math.pi * f0 / (2.0 * a), math.pi * f1 / (4.0 * a * a), math.pi * f2 / (4.0 * a**3)
-        self._l11 = np.sqrt(q0)
-        self._l21 = q1 / self._l11
-        self._l22 = np.sqrt(np.maximum(q2 - self._l21 * self._l21, 0.0))
-        self._e = np.exp(-a * h)
-        self._h = h
-        sigma2 = np.stack([p["sigma_u"], p["sigma_w"]])
-        self._gain2 = sigma2 * np.sqrt(tau2 / math.pi) * a * a
-        self._sqrt3_tau = math.sqrt(3.0) * tau2
-        self._gain1 = np.stack([p["sigma_u"], p["sigma_p"]])
-        tau_qr = np.stack([p["tau_q"], p["tau_r"]])  # q from w, r from v
-        phi_qr = np.exp(-h / tau_qr)
-        self._phi_qr = phi_qr
-        self._k_qr = (1.0 - phi_qr) / (p["v"] * h)
-        self._at = (h, np.array(airspeed_m_s, dtype=float), np.array(altitude_m, dtype=float))
-        self._tau2 = tau2
-
-    def _stale(self, dt_s: float, airspeed_m_s: np.ndarray, altitude_m: np.ndarray) -> bool:
-        h, v, alt = self._at
-        return bool(
-            abs(dt_s - h) > 1e-9 * h
-            or np.any(np.abs(airspeed_m_s - v) > self.rtol_airspeed * v)
-            or np.any(np.abs(altitude_m - alt) > self.atol_altitude_m)
-        )
-
-    def _output(self) -> tuple[np.ndarray, np.ndarray]:
-        uvw = np.empty((self.n, 3))
-        pqr = np.empty((self.n, 3))
-        first = self._gain1 * self._g1
-        vw = self._gain2 * ((1.0 - math.sqrt(3.0)) * self._z2 + self._sqrt3_tau * self._z1)
-        uvw[:, 0] = first[0]
-        uvw[:, 1] = vw[0]
-        uvw[:, 2] = vw[1]
-        pqr[:, 0] = first[1]
-        pqr[:, 1] = self._qr[0]
-        pqr[:, 2] = self._qr[1]
-        self._vw = vw
-        return uvw, pqr
-
     def reset(
         self, airspeed_m_s: np.ndarray, altitude_m: np.ndarray, dt_s: float = 0.005
     ) -> tuple[np.ndarray, np.ndarray]:
-        """Restart the generators; start from the stationary distribution; return the first sample."""
-        self._packed = False
+        """Restart the generators; start from the stationary distribution; return the first sample.
+
+        Second-order states z1' = -a z1 + n, z2' = z1 - a z2 (noise intensity pi) have the
+        stationary covariance [[pi/(2a), pi/(4a^2)], [pi/(4a^2), pi/(4a^3)]]; u_g and p_g unit
+        variance; q_g, r_g start at 0. Returns (uvw (N, 3), pqr (N, 3)) in turbulence axes.
+        """
         self.reset_generators()
-        airspeed_m_s = np.broadcast_to(np.asarray(airspeed_m_s, dtype=float), (self.n,))
-        altitude_m = np.broadcast_to(np.asarray(altitude_m, dtype=float), (self.n,))
-        self._coefficients(dt_s, airspeed_m_s, altitude_m)
-        nz = self._draw()
-        self._g1 = nz[0:2].copy()  # unit-variance Gauss-Markov states of u and p
-        # Second-order states z1' = -a z1 + n, z2' = z1 - a z2 (noise intensity pi):
-        # stationary covariance [[pi/(2a), pi/(4a^2)], [pi/(4a^2), pi/(4a^3)]].
-        a = 1.0 / self._tau2
-        p11, p12, p22 = math.pi / (2 * a), math.pi / (4 * a * a), math.pi / (4 * a**3)
-        l11 = np.sqrt(p11)
-        l21 = p12 / l11
-        l22 = np.sqrt(np.maximum(p22 - l21 * l21, 0.0))
-        self._z1 = l11 * nz[2:4]
-        self._z2 = l21 * nz[2:4] + l22 * nz[4:6]
-        self._qr = np.zeros((2, self.n))
+        v = np.ascontiguousarray(np.broadcast_to(np.asarray(airspeed_m_s, dtype=float), (self.n,)))
+        alt = np.ascontiguousarray(np.broadcast_to(np.asarray(altitude_m, dtype=float), (self.n,)))
+        _jit_air.dryden_coefficients(float(dt_s), v, alt, self.table, self.coef, self.at)
+        nz = self.next_noise()
+        a = 1.0 / self.coef[C_TAU2]
+        l11 = np.sqrt(math.pi / (2 * a))
+        l21 = math.pi / (4 * a * a) / l11
+        l22 = np.sqrt(np.maximum(math.pi / (4 * a**3) - l21 * l21, 0.0))
+        state = self.state
+        state[:] = 0.0
+        state[_jit_air.S_G1] = nz[0:2]
+        state[_jit_air.S_Z1] = l11 * nz[2:4]
+        state[_jit_air.S_Z2] = l21 * nz[2:4] + l22 * nz[4:6]
+        vw = self.coef[C_GAIN2] * (
+            (1.0 - math.sqrt(3.0)) * state[_jit_air.S_Z2] + self.coef[C_SQ3TAU] * state[_jit_air.S_Z1]
+        )
+        state[_jit_air.S_VW] = vw
+        first = self.coef[C_GAIN1] * state[_jit_air.S_G1]
         self._started = True
-        return self._output()
+        uvw = np.stack([first[0], vw[0], vw[1]], axis=1)
+        pqr = np.stack([first[1], np.zeros(self.n), np.zeros(self.n)], axis=1)
+        return uvw, pqr
 
     def step(
         self, dt_s: float, airspeed_m_s: np.ndarray, altitude_m: np.ndarray
@@ -766,124 +685,16 @@ class DrydenTurbulence:
         """Advance by ``dt_s`` with the members' airspeeds and altitudes; return (uvw (N,3), pqr (N,3))."""
         if not self._started:
             raise RuntimeError("DrydenTurbulence.step before reset")
-        if _jit.ENABLED:
-            v, alt = _member_values(airspeed_m_s, self.n), _member_values(altitude_m, self.n)
-            if v is not None and alt is not None:
-                uvw, pqr = np.empty((self.n, 3)), np.empty((self.n, 3))
-                self._step_kernel(float(dt_s), v, alt, uvw, pqr)
-                return uvw, pqr
-        self._packed = False  # the numpy update below rebinds the states
-        if self._stale(dt_s, airspeed_m_s, altitude_m):
-            self._coefficients(dt_s, airspeed_m_s, altitude_m)
-        nz = self._draw()
-        vw_prev = self._vw
-        self._g1 = self._phi1 * self._g1 + self._c1 * nz[0:2]
-        z1 = self._z1
-        self._z1 = self._e * z1 + self._l11 * nz[2:4]
-        self._z2 = self._e * (self._z2 + self._h * z1) + self._l21 * nz[2:4] + self._l22 * nz[4:6]
-        vw = self._gain2 * ((1.0 - math.sqrt(3.0)) * self._z2 + self._sqrt3_tau * self._z1)
-        self._qr = self._phi_qr * self._qr + self._k_qr * (vw - vw_prev)[::-1]  # q from w, r from v
-        return self._output()
-
-    # --- the compiled step (uav_jsbsim.model._jit_air): the same bits, the numpy attributes as views
-
-    def _pack(self) -> None:
-        """Stack the coefficients and states into the kernels' arrays; rebind the attributes as views."""
-        names = (
-            "_phi1",
-            "_c1",
-            "_e",
-            "_l11",
-            "_l21",
-            "_l22",
-            "_gain2",
-            "_sqrt3_tau",
-            "_gain1",
-            "_phi_qr",
-            "_k_qr",
+        v = np.ascontiguousarray(np.broadcast_to(np.asarray(airspeed_m_s, dtype=float), (self.n,)))
+        alt = np.ascontiguousarray(np.broadcast_to(np.asarray(altitude_m, dtype=float), (self.n,)))
+        out = np.empty((self.n, 6))
+        _jit_air.dryden_step(
+            float(dt_s), v, alt, self.table, self.coef, self.at, self.state, self.next_noise(), out
         )
-        shape = (2, self.n)
-        self._kcoef = np.ascontiguousarray(
-            np.stack([np.broadcast_to(getattr(self, k), shape) for k in names])
-        )
-        for k, row in zip(names, self._kcoef, strict=True):
-            setattr(self, k, row)
-        states = ("_g1", "_z1", "_z2", "_qr", "_vw")
-        self._kstate = np.ascontiguousarray(
-            np.stack([np.broadcast_to(getattr(self, k), shape) for k in states])
-        )
-        for k, row in zip(states, self._kstate, strict=True):
-            setattr(self, k, row)
-        self._ktau2 = np.array(np.broadcast_to(self._tau2, shape), dtype=np.float64)  # a writable copy
-        self._tau2 = self._ktau2
-        h, v, alt = self._at
-        self._kat = np.stack([np.broadcast_to(v, (self.n,)), np.broadcast_to(alt, (self.n,))]).astype(
-            np.float64
-        )
-        self._khbuf = np.array([self._h], dtype=np.float64)
-        self._at = (h, self._kat[0], self._kat[1])
-        self._packed = True
-
-    def _after_kernel(self, stale: bool) -> None:
-        """The kernel recomputed the coefficients (in place): refresh the step the numpy code keeps."""
-        if stale:
-            self._h = float(self._khbuf[0])
-            self._at = (self._h, self._kat[0], self._kat[1])
-
-    def _kernel_args(self) -> tuple:
-        """The packed arrays and constants, as the kernels take them, with this step's noise row."""
-        if not self._packed:
-            self._pack()
-        self._refill()
-        row = self._i
-        self._i += 1
-        return (
-            _POE_ALTITUDE_FT, self._poe_row, self.w20_m_s, self.b_m, self._k_p, self._kcoef, self._ktau2,
-            self._kat, self._khbuf, self._kstate, self._noise, row,
-        )  # fmt: skip
-
-    def _step_kernel(
-        self, dt_s: float, airspeed_m_s: np.ndarray, altitude_m: np.ndarray, uvw: np.ndarray, pqr: np.ndarray
-    ) -> None:
-        """:meth:`step` in one compiled call, into ``uvw`` and ``pqr`` (N, 3)."""
-        args = self._kernel_args()
-        stale = _jit_air.dryden_step_kernel(
-            dt_s, airspeed_m_s, altitude_m, self.rtol_airspeed, self.atol_altitude_m, *args, uvw, pqr
-        )
-        self._after_kernel(stale)
-
-
-def _member_values(values: np.ndarray, n: int) -> np.ndarray | None:
-    """(n,) float64 contiguous values for a kernel, or None for another shape (numpy broadcasts it)."""
-    a = np.asarray(values)
-    if a.shape != (n,):
-        return None
-    if a.dtype != np.float64 or not a.flags.c_contiguous:
-        a = np.ascontiguousarray(a, dtype=np.float64)
-    return a
+        return out[:, :3].copy(), out[:, 3:].copy()
 
 
 # --- The project's wind field ----------------------------------------------------------------------
-
-
-def _body_from_ned(x: np.ndarray, v_ned: np.ndarray) -> np.ndarray:
-    """(N, 3) body components of NED vectors ``v_ned`` (N, 3) for the attitudes of states ``x``."""
-    from uav_jsbsim.state import dcm_body_to_ned
-
-    r = dcm_body_to_ned(x[:, 6], x[:, 7], x[:, 8])
-    return np.einsum("nji,nj->ni", r, v_ned)
-
-
-def _no_turbulence(n: int) -> tuple:
-    """Stand-in turbulence arrays for the sampling kernel (one signature with and without turbulence)."""
-    return (
-        _POE_ALTITUDE_FT, np.ascontiguousarray(_POE_SIGMA_FT_S[3]), 15.0, 2.0, 1.0,
-        np.zeros((_jit_air.N_COEF, 2, n)), np.ones((2, n)), np.zeros((2, n)), np.zeros(1),
-        np.zeros((_jit_air.N_STATE, 2, n)), np.zeros((1, 6, n)), 0,
-    )  # fmt: skip
-
-
-_NO_TURBULENCE = _no_turbulence(1)
 
 
 class WindField:
@@ -895,7 +706,8 @@ class WindField:
     (JSBSim's FGWinds also drops the last sample of a gust's decay, within
     (pi dt / (2 decay))^2 of the peak from zero; this field ends smoothly.)
     Turbulence axes: x along the steady wind (north in calm air), z down; its
-    angular rates are turned into body axes with each member's attitude.
+    angular rates are turned into body axes with each member's attitude. One
+    compiled call per sample (:func:`uav_jsbsim.model._jit_air.windfield_sample`).
 
     Parameters
     ----------
@@ -912,8 +724,6 @@ class WindField:
         self.h_ref_m = float(h_ref_m)
         self.ground_altitude_m = float(config.ground_altitude_m)
         self._steady = np.array(self.wind.steady_ned_m_s, dtype=float)
-        psi = self.wind.mean_heading_rad
-        self._c, self._s = math.cos(psi), math.sin(psi)
         self._gusts = []
         for g in self.wind.gusts:
             t0 = g.start_s if dt_s is None else math.ceil(g.start_s / dt_s - 1e-9) * dt_s
@@ -925,73 +735,57 @@ class WindField:
             else None
         )
         self._dt_s = dt_s
-        self._t_prev = 0.0
-        self._kernel_constants = self._constants_for_kernel()
-
-    def _constants_for_kernel(self) -> tuple:
-        """The field's constants as :func:`~uav_jsbsim.model._jit_air.windfield_sample_kernel` takes them."""
-        shear = self.wind.shear
-        if shear is None:
-            law, ref, param, log_ref = _jit_air.SHEAR_NONE, 1.0, 0.0, 1.0
-        elif shear.law == "power":
-            law, ref, param, log_ref = (
-                _jit_air.SHEAR_POWER,
-                shear.reference_height_m,
-                shear.exponent_value,
-                1.0,
-            )
-        else:
-            z0 = shear.roughness_value_m
-            ref = shear.reference_height_m
-            law, param, log_ref = _jit_air.SHEAR_LOG, z0, math.log(ref / z0)
-        # per gust: t0, the window's end as mean_wind_ned computes it, rise, hold, decay, peak (NED)
-        gusts = np.array(
+        self.field = self._field_row()
+        #: per gust: t0, the end of its window, rise, hold, decay (s), peak air velocity (NED, m/s)
+        self.gust_rows = np.array(
             [
                 [t0, t0 + g.end_s - g.start_s, g.rise_s, g.hold_s, g.decay_s, *peak]
                 for t0, g, peak in self._gusts
             ],
             dtype=np.float64,
         ).reshape(len(self._gusts), 8)
-        steady = np.ascontiguousarray(self._steady, dtype=np.float64)
         n = self.n
-        scratch = np.empty(n), np.empty((n, 3)), np.empty((n, 3))
-        return (
-            float(self.h_ref_m), float(self.ground_altitude_m), steady, int(law), float(ref), float(param),
-            float(log_ref), gusts, self.turbulence is not None, self._c, self._s,
-        ), scratch  # fmt: skip
+        self._still = np.zeros((3, 12)), np.zeros((N_COEF, 2, n)), np.zeros((3, n)), np.zeros((N_STATE, 2, n))
+        self._still_noise = np.zeros((6, n))
 
-    def _sample_kernel(self, t_s: float, x: np.ndarray) -> AirSample:
-        """:meth:`sample` in one compiled call (the same bits; the noise drawn by numpy in blocks)."""
-        consts, scratch = self._kernel_constants
+    def _field_row(self) -> np.ndarray:
+        """The field's kernel row (:data:`uav_jsbsim.model._jit_air.N_FIELD` entries)."""
+        shear = self.wind.shear
+        field = shear.row if shear is not None else np.zeros(N_FIELD)
+        psi = self.wind.mean_heading_rad  # the turbulence's x axis
+        field[_jit_air.F_H_REF], field[_jit_air.F_GROUND] = self.h_ref_m, self.ground_altitude_m
+        field[_jit_air.F_STEADY_N : _jit_air.F_STEADY_D + 1] = self._steady
+        field[_jit_air.F_TURBULENT] = 1.0 if self.turbulence is not None else 0.0
+        field[_jit_air.F_COS], field[_jit_air.F_SIN] = math.cos(psi), math.sin(psi)
+        return field
+
+    def _turbulence_args(self) -> tuple:
         turb = self.turbulence
-        dt_s = t_s - self._t_prev
-        if turb is not None:
-            args = turb._kernel_args()
-            rtol, atol = turb.rtol_airspeed, turb.atol_altitude_m
-        else:
-            args, rtol, atol = _NO_TURBULENCE, 0.0, 0.0
-        n = x.shape[0]
-        wind, pqr = np.empty((n, 3)), np.empty((n, 3))
-        stale = _jit_air.windfield_sample_kernel(
-            float(t_s), x, *consts, float(dt_s), rtol, atol, *args, *scratch, wind, pqr
-        )
-        if turb is not None:
-            turb._after_kernel(stale)
-        self._t_prev = t_s
-        return AirSample(wind, pqr)
+        if turb is None:
+            return (*self._still, self._still_noise)
+        if not turb._started:
+            raise RuntimeError("WindField.sample before reset")
+        return turb.table, turb.coef, turb.at, turb.state, turb.next_noise()
 
     def warm_up(self) -> None:
-        """Compile (or load) the sampling kernel on scratch arrays: the field's state is untouched."""
-        if not _jit.ENABLED:
-            return
-        consts, scratch = self._kernel_constants
-        n = self.n
-        x = np.zeros((n, 12))
+        """Compile (or load) the sampling kernel on copies: the field's state is untouched."""
+        x = np.zeros((self.n, 12))
         x[:, 3] = 20.0
-        dummy = _no_turbulence(n)
-        out = np.empty((n, 3)), np.empty((n, 3))
-        _jit_air.windfield_sample_kernel(
-            0.005, x, *consts[:8], True, *consts[9:], 0.005, 0.01, 0.5, *dummy, *scratch, *out
+        field = self.field.copy()
+        field[_jit_air.F_TURBULENT] = 1.0
+        table, coef, at, state = (a.copy() for a in self._still)
+        table[2, 1] = 1.0
+        _jit_air.windfield_sample(
+            0.005,
+            x,
+            field,
+            self.gust_rows,
+            table,
+            coef,
+            at,
+            state,
+            self._still_noise,
+            np.empty((2, self.n, 3)),
         )
 
     def altitude_m(self, x: np.ndarray) -> np.ndarray:
@@ -999,10 +793,10 @@ class WindField:
 
     def mean_wind_ned(self, t_s: float, x: np.ndarray) -> np.ndarray:
         """(N, 3) steady + shear + gust wind (no turbulence) at time ``t_s`` for states ``x``."""
-        out = self.wind.steady_wind_at(self.altitude_m(x) - self.ground_altitude_m)
-        for t0, g, peak in self._gusts:
-            if t0 <= t_s <= t0 + g.end_s - g.start_s:  # (the profile is 0 outside)
-                out += float(cosine_gust_profile(g.rise_s, g.hold_s, g.decay_s, t_s - t0)) * peak
+        out = np.empty((x.shape[0], 3))
+        _jit_air.mean_wind_rows(
+            float(t_s), np.ascontiguousarray(x, dtype=np.float64), self.field, self.gust_rows, out
+        )
         return out
 
     def mean_wind_rate_ned(self, t_s: float, x: np.ndarray, v_ground_ned_m_s: np.ndarray) -> np.ndarray:
@@ -1018,49 +812,22 @@ class WindField:
                 out += float(cosine_gust_rate(g.rise_s, g.hold_s, g.decay_s, t_s - t0)) * peak
         return out
 
-    def _turbulence_ned(self, uvw: np.ndarray, pqr: np.ndarray, x: np.ndarray):
-        c, s = self._c, self._s
-        wind = np.empty_like(uvw)
-        wind[:, 0] = c * uvw[:, 0] - s * uvw[:, 1]
-        wind[:, 1] = s * uvw[:, 0] + c * uvw[:, 1]
-        wind[:, 2] = uvw[:, 2]
-        rates = np.empty_like(pqr)
-        rates[:, 0] = c * pqr[:, 0] - s * pqr[:, 1]
-        rates[:, 1] = s * pqr[:, 0] + c * pqr[:, 1]
-        rates[:, 2] = pqr[:, 2]
-        return wind, _body_from_ned(x, rates)
-
-    def _sample(self, t_s: float, x: np.ndarray, turb) -> AirSample:
-        wind = self.mean_wind_ned(t_s, x)
-        if turb is None:
-            return AirSample(wind, np.zeros((x.shape[0], 3)))
-        t_wind, t_pqr = self._turbulence_ned(*turb, x)
-        return AirSample(wind + t_wind, t_pqr)
-
     def reset(self, x0: np.ndarray) -> AirSample:
-        self._t_prev = 0.0
-        turb = None
+        x0 = np.ascontiguousarray(x0, dtype=np.float64)
+        self.field[_jit_air.F_T_PREV] = 0.0
+        out = np.zeros((2, self.n, 3))
+        _jit_air.mean_wind_rows(0.0, x0, self.field, self.gust_rows, out[0])
         if self.turbulence is not None:
-            turb = self.turbulence.reset(x0[:, 3], self.altitude_m(x0), self._dt_s or 0.005)
-        return self._sample(0.0, x0, turb)
+            uvw, pqr = self.turbulence.reset(x0[:, 3], self.altitude_m(x0), self._dt_s or 0.005)
+            _jit_air.turbulence_to_ned(x0, self.field, np.ascontiguousarray(np.hstack([uvw, pqr])), out)
+        return AirSample(out[0], out[1])
 
     def sample(self, step: int, t_s: float, x: np.ndarray) -> AirSample:
-        if (
-            _jit.ENABLED
-            and isinstance(x, np.ndarray)
-            and x.ndim == 2
-            and x.shape[0] == self.n
-            and x.shape[1] >= 9
-            and x.dtype == np.float64
-            and x.flags.c_contiguous
-            and (self.turbulence is None or self.turbulence._started)
-        ):
-            return self._sample_kernel(t_s, x)
-        turb = None
-        if self.turbulence is not None:
-            turb = self.turbulence.step(t_s - self._t_prev, x[:, 3], self.altitude_m(x))
-        self._t_prev = t_s
-        return self._sample(t_s, x, turb)
+        if type(x) is not np.ndarray or x.dtype != np.float64 or not x.flags.c_contiguous:
+            x = np.ascontiguousarray(x, dtype=np.float64)
+        out = np.empty((2, x.shape[0], 3))
+        _jit_air.windfield_sample(float(t_s), x, self.field, self.gust_rows, *self._turbulence_args(), out)
+        return AirSample(out[0], out[1])
 
 
 class RecordedAir:
