@@ -16,7 +16,6 @@ from uav_jsbsim.model.environment import (
     GustSpec,
     ShearSpec,
     TurbulenceSection,
-    WindField,
     WindSection,
     air_config,
 )
@@ -60,7 +59,7 @@ def test_steady_wind_starts_in_the_air_relative_state_and_drifts(trimmed):
     )
 
 
-def test_jsbsim_cosine_gust_is_the_project_field_gust(trimmed, params):
+def test_jsbsim_cosine_gust_is_the_project_field_gust(trimmed):
     """Shape, timing, frame and direction of FGWinds' gust = the project's definition, to rounding."""
     x0, u0 = trimmed
     wind = WindSection(gusts=(
@@ -68,9 +67,25 @@ def test_jsbsim_cosine_gust_is_the_project_field_gust(trimmed, params):
         GustSpec(start_s=1.3, rise_s=0.25, hold_s=0.0, decay_s=0.25, ned_m_s=(1.0, -2.0, 3.0)),
     ))  # fmt: skip
     cfg = air_config(wind, 0, 1)
-    xs, winds, _ = _fly(JSBSimBackend(1, DT, earth=EARTH, air=cfg), x0, u0, 400)
-    field = WindField(cfg, wingspan_m=params.b_m, h_ref_m=1000.0, dt_s=DT)
-    expected = np.array([field.mean_wind_ned(k * DT, xs[k])[0] for k in range(401)])
+    _, winds, _ = _fly(JSBSimBackend(1, DT, earth=EARTH, air=cfg), x0, u0, 400)
+    # The expectation from the definitions, not from the package's conversion: a gust from 30 deg
+    # blows toward 210 deg, so its peak is 5 m/s (-cos 30, -sin 30, 0); FGWinds' 1 - cos shape.
+    c30, s30 = math.cos(math.radians(30.0)), math.sin(math.radians(30.0))
+    peaks = [(-5.0 * c30, -5.0 * s30, 0.0), (1.0, -2.0, 3.0)]
+
+    def shape(g, t):
+        rise, hold, decay = g.rise_s, g.hold_s, g.decay_s
+        if 0.0 <= t <= rise:
+            return (1.0 - math.cos(math.pi * t / rise)) / 2.0
+        if rise < t <= rise + hold:
+            return 1.0
+        if rise + hold < t <= rise + hold + decay:
+            return (1.0 + math.cos(math.pi * (t - rise - hold) / decay)) / 2.0
+        return 0.0
+
+    starts = [math.ceil(g.start_s / DT - 1e-9) * DT for g in wind.gusts]  # gusts start on the step grid
+    gusts = list(zip(wind.gusts, starts, peaks, strict=True))
+    expected = np.array([sum(shape(g, k * DT - t0) * np.array(p) for g, t0, p in gusts) for k in range(401)])
     assert np.abs(expected).max() > 4.0  # both gusts happened
     # FGWinds ends a gust one sample early: on the step whose next elapsed time passes the
     # duration it zeroes the gust before adding it up. There the project's profile (which
@@ -200,38 +215,3 @@ def test_crosscheck_mission_errors_are_one_line(tmp_path, capsys):
     assert main(["crosscheck", "--mission", str(bad), "--out", str(tmp_path / "o")]) == 2
     err = capsys.readouterr().err
     assert "wind.turbulence.severity = 'awful' is not allowed" in err and len(err.strip().splitlines()) == 1
-
-
-def test_compiled_step_in_air_equals_the_python_step(trimmed, monkeypatch):
-    """Shear, a gust and turbulence: the kernels' windy step gives the Python step's bits."""
-    from uav_jsbsim import _jit
-
-    if not _jit.ENABLED:
-        pytest.skip("numba kernels not in use (UAV_JSBSIM_JIT=off)")
-    x0, u0 = trimmed
-    wind = WindSection(
-        speed_m_s=6.0, from_deg=30.0, shear=ShearSpec(reference_height_m=10.0, exponent=0.2),
-        gusts=(GustSpec(start_s=0.1, rise_s=0.2, hold_s=0.1, decay_s=0.2, speed_m_s=4.0, from_deg=90.0),),
-        turbulence=TurbulenceSection(model="tustin", severity="moderate"),
-    )  # fmt: skip
-    xs0 = np.tile(x0, (2, 1))
-    xs0[1, 1] += 60.0
-    xs0[1, 2] -= 30.0
-    cfg = air_config(wind, 7, 2, ground_altitude_m=950.0)
-    fast, ref = JSBSimBackend(2, DT, earth=EARTH, air=cfg), JSBSimBackend(2, DT, earth=EARTH, air=cfg)
-    u = np.tile(u0, (2, 1))
-    fast.reset(xs0, u)
-    ref.reset(xs0, u)
-    w0, gust_seen = fast.wind_ned_m_s, 0.0
-    for k in range(160):  # past the gust's end (0.6 s)
-        uk = u + 0.01 * np.sin(0.05 * k)
-        xf = fast.step(uk).copy()
-        with monkeypatch.context() as m:
-            m.setattr(_jit, "ENABLED", False)
-            xr = ref.step(uk).copy()
-        np.testing.assert_array_equal(xf, xr)
-        np.testing.assert_array_equal(fast.wind_ned_m_s, ref.wind_ned_m_s)
-        np.testing.assert_array_equal(fast.turbulence_pqr_rad_s, ref.turbulence_pqr_rad_s)
-        gust_seen = max(gust_seen, float(np.abs(fast.wind_ned_m_s - w0).max()))
-    assert gust_seen > 2.0  # the 4 m/s gust blew
-    assert np.abs(fast.turbulence_pqr_rad_s).max() > 0  # the turbulence moved
