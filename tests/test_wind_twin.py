@@ -14,7 +14,7 @@ from uav_jsbsim.model.environment import (
     WindSection,
     air_config,
 )
-from uav_jsbsim.model.twin import Environment, aero_forces_moments, derivatives, rate_dynamics
+from uav_jsbsim.model.twin import Environment, aero_forces_moments, derivatives
 from uav_jsbsim.state import VT, P, R, velocity_ned_m_s
 
 ENV = Environment(h_ref_m=1000.0)
@@ -110,7 +110,13 @@ def test_turbulence_rates_act_on_the_aerodynamic_damping_only(params, trimmed):
     x_aero[:, P:] -= pqr_t
     rho = ENV.atmosphere.density_kg_m3(ENV.altitude_m(x[:, 2]))
     _, _, moments = aero_forces_moments(x_aero, u, params, rho)
-    np.testing.assert_allclose(xd[:, P : R + 1], rate_dynamics(x, moments, params), rtol=1e-12, atol=1e-12)
+    # Euler's equations J w' = M - w x J w, solved here with the inertia matrix itself
+    jx, jy, jz, jxz = params.Jx_kg_m2, params.Jy_kg_m2, params.Jz_kg_m2, params.Jxz_kg_m2
+    inertia = np.array([[jx, 0.0, -jxz], [0.0, jy, 0.0], [-jxz, 0.0, jz]])
+    for i in range(2):
+        w = x[i, P : R + 1]
+        w_dot = np.linalg.solve(inertia, moments[i] - np.cross(w, inertia @ w))
+        np.testing.assert_allclose(xd[i, P : R + 1], w_dot, rtol=1e-10, atol=1e-12)
     # The force equations see CL_q q_aero: V_T and alpha rates differ from still air, Euler rates do not.
     xd_still = derivatives(x, u, params, ENV)
     assert np.all(np.abs(xd[:, 4] - xd_still[:, 4]) > 1e-5)
