@@ -275,16 +275,20 @@ def _body_forces_moments(k, x, da: float, de: float, dr: float, dt: float, rho: 
 
 
 @kernel
-def _dcm(x: np.ndarray) -> tuple:
+def _dcm(cf: float, sf: float, ct: float, st: float, cp: float, sp: float) -> tuple:
     """The nine elements (row-major) of the body -> NED rotation for 3-2-1 Euler angles."""
-    cf, sf = math.cos(x[6]), math.sin(x[6])
-    ct, st = math.cos(x[7]), math.sin(x[7])
-    cp, sp = math.cos(x[8]), math.sin(x[8])
     return (
         ct * cp, sf * st * cp - cf * sp, cf * st * cp + sf * sp,
         ct * sp, sf * st * sp + cf * cp, cf * st * sp - sf * cp,
         -st, sf * ct, cf * ct,
     )  # fmt: skip
+
+
+@kernel
+def _dcm_of(x: np.ndarray) -> tuple:
+    """:func:`_dcm` of the state's Euler angles."""
+    cf, sf, ct, st = math.cos(x[6]), math.sin(x[6]), math.cos(x[7]), math.sin(x[7])
+    return _dcm(cf, sf, ct, st, math.cos(x[8]), math.sin(x[8]))
 
 
 @kernel
@@ -302,7 +306,7 @@ def _derivatives_core(
     vt, a, b = x[3], x[4], x[5]
     p, q, r = x[9], x[10], x[11]
     sa, ca, sb, cb = math.sin(a), math.cos(a), math.sin(b), math.cos(b)
-    sf, cf, ct = math.sin(x[6]), math.cos(x[6]), math.cos(x[7])
+    sf, cf, st, ct = math.sin(x[6]), math.cos(x[6]), math.sin(x[7]), math.cos(x[7])
     thrust, fx, fy, fz, ll, mm, nn = _body_forces_moments(k, x, da, de, dr, dt, rho, air, sa, ca)
     # aerodynamic force in wind axes: [-D, Y, -L]
     drag = -(ca * cb * fx + sb * fy + sa * cb * fz)
@@ -310,7 +314,7 @@ def _derivatives_core(
     lift = sa * fx - ca * fz
     # paper eq. 3: gravity in wind axes; in air accelerating at dW/dt the air-relative velocity
     # obeys the still-air equations with g - dW/dt for g
-    r00, r01, r02, r10, r11, r12, r20, r21, r22 = _dcm(x)
+    r00, r01, r02, r10, r11, r12, r20, r21, r22 = _dcm(cf, sf, ct, st, math.cos(x[8]), math.sin(x[8]))
     an, ae, ad = -air[AIR_RATE], -air[AIR_RATE + 1], _gravity(env, h) - air[AIR_RATE + 2]
     bx = r00 * an + r10 * ae + r20 * ad  # body components (the transpose of body -> NED)
     by = r01 * an + r11 * ae + r21 * ad
@@ -452,7 +456,7 @@ def shift_air_row(x: np.ndarray, dn: float, de: float, dd: float, out: np.ndarra
     again as JSBSim's FGAuxiliary does (alpha = atan2(w, u), beta = atan2(v, sqrt(u^2 + w^2))).
     ``out`` may be ``x``.
     """
-    r0, r1, r2, r3, r4, r5, r6, r7, r8 = _dcm(x)
+    r0, r1, r2, r3, r4, r5, r6, r7, r8 = _dcm_of(x)
     vt, a, b = x[3], x[4], x[5]
     ca, sa, cb, sb = math.cos(a), math.sin(a), math.cos(b), math.sin(b)
     u_b = vt * ca * cb - (r0 * dn + r3 * de + r6 * dd)
