@@ -33,30 +33,60 @@ def make_plan(dt_s: float, integrator: str, substeps: int, apply_now: bool) -> n
 
 
 @kernel
-def _integrate_member(k, env, layers, plan, x, u, air, f_hist, scratch, out) -> None:
-    """One member over one step of ``plan``: AB2 (its history ``f_hist`` updated), RK4 or Euler."""
+def _clip_new_command(k: np.ndarray, commands: np.ndarray, i: int) -> None:
+    """Member ``i``'s new command ``commands[1, i]`` within its limits, in place (NaN kept)."""
+    for j in range(4):
+        commands[1, i, j] = clip(commands[1, i, j], k[U_LO0 + j], k[U_HI0 + j])
+
+
+@kernel
+def _end_member(commands: np.ndarray, i: int, x_out: np.ndarray) -> None:
+    """psi wrapped to (-pi, pi] (as JSBSim reports it); the new command acts from now on."""
+    x_out[i, 8] = wrap_pi(x_out[i, 8])
+    for j in range(4):
+        commands[0, i, j] = commands[1, i, j]
+
+
+@kernel
+def _ab2_rows(k, env, layers, plan, x, commands, air, f_hist, x_out) -> None:
+    """Two-step Adams-Bashforth ``x + dt (1.5 f - 0.5 f_prev)`` for every member (JSBSim's scheme)."""
     dt_s = plan[PLAN_DT]
-    scheme = int(plan[PLAN_SCHEME])
-    f = scratch[5]
-    if scheme == AB2:
-        derivatives_air_row(k, x, u, env, layers, air, f)
-        first = plan[PLAN_FIRST] != 0.0
+    first = plan[PLAN_FIRST] != 0.0
+    u_row = 1 if plan[PLAN_APPLY_NOW] != 0.0 else 0
+    f = np.empty(12)
+    for i in range(x.shape[0]):
+        _clip_new_command(k[i], commands, i)
+        derivatives_air_row(k[i], x[i], commands[u_row, i], env, layers, air[i], f)
+        fh = f_hist[i]
         for j in range(12):
-            f_prev = f[j] if first else f_hist[j]
-            out[j] = x[j] + dt_s * (1.5 * f[j] - 0.5 * f_prev)
-            f_hist[j] = f[j]
-        return
+            f_prev = f[j] if first else fh[j]
+            x_out[i, j] = x[i, j] + dt_s * (1.5 * f[j] - 0.5 * f_prev)
+            fh[j] = f[j]
+        _end_member(commands, i, x_out)
+
+
+@kernel
+def _substep_rows(k, env, layers, plan, x, commands, air, x_out) -> None:
+    """Classical Runge-Kutta or rectangular Euler over the plan's sub-steps for every member."""
+    rk4 = int(plan[PLAN_SCHEME]) == RK4
     substeps = int(plan[PLAN_SUBSTEPS])
-    h_s = dt_s / substeps
-    for j in range(12):
-        out[j] = x[j]
-    for _ in range(substeps):
-        if scheme == RK4:
-            rk4_row(k, out, u, env, layers, air, h_s, scratch, out)
-        else:
-            derivatives_air_row(k, out, u, env, layers, air, f)
-            for j in range(12):
-                out[j] = out[j] + h_s * f[j]
+    h_s = plan[PLAN_DT] / substeps
+    u_row = 1 if plan[PLAN_APPLY_NOW] != 0.0 else 0
+    scratch = np.empty((5, 12))
+    f = np.empty(12)
+    for i in range(x.shape[0]):
+        _clip_new_command(k[i], commands, i)
+        xi, u, out = x[i], commands[u_row, i], x_out[i]
+        for j in range(12):
+            out[j] = xi[j]
+        for _ in range(substeps):
+            if rk4:
+                rk4_row(k[i], out, u, env, layers, air[i], h_s, scratch, out)
+            else:
+                derivatives_air_row(k[i], out, u, env, layers, air[i], f)
+                for j in range(12):
+                    out[j] = out[j] + h_s * f[j]
+        _end_member(commands, i, x_out)
 
 
 @kernel
@@ -69,17 +99,10 @@ def twin_step(k, env, layers, plan, x, commands, air, f_hist, x_out) -> None:
     on return ``[0]`` holds the clipped new command. ``air`` (N, 9): the air rows held over the
     step; ``f_hist`` (N, 12): the last step's derivatives (AB2's history, updated).
     """
-    scratch = np.empty((6, 12))
-    apply_now = plan[PLAN_APPLY_NOW] != 0.0
-    for i in range(x.shape[0]):
-        ki = k[i]
-        for j in range(4):  # the FCS limits (NaN kept)
-            commands[1, i, j] = clip(commands[1, i, j], ki[U_LO0 + j], ki[U_HI0 + j])
-        u = commands[1, i] if apply_now else commands[0, i]
-        _integrate_member(ki, env, layers, plan, x[i], u, air[i], f_hist[i], scratch, x_out[i])
-        x_out[i, 8] = wrap_pi(x_out[i, 8])
-        for j in range(4):
-            commands[0, i, j] = commands[1, i, j]
+    if int(plan[PLAN_SCHEME]) == AB2:
+        _ab2_rows(k, env, layers, plan, x, commands, air, f_hist, x_out)
+    else:
+        _substep_rows(k, env, layers, plan, x, commands, air, x_out)
     plan[PLAN_FIRST] = 0.0
 
 

@@ -312,16 +312,22 @@ def _derivatives_core(
     drag = -(ca * cb * fx + sb * fy + sa * cb * fz)
     side = cb * fy - ca * sb * fx - sa * sb * fz
     lift = sa * fx - ca * fz
-    # paper eq. 3: gravity in wind axes; in air accelerating at dW/dt the air-relative velocity
-    # obeys the still-air equations with g - dW/dt for g
+    # paper eq. 3: gravity in wind axes
+    g = _gravity(env, h)
+    g1 = g * (sb * sf * ct - ca * cb * st + sa * cb * cf * ct)
+    g2 = g * (ca * sb * st + cb * sf * ct - sa * sb * cf * ct)
+    g3 = g * (sa * st + ca * cf * ct)
     r00, r01, r02, r10, r11, r12, r20, r21, r22 = _dcm(cf, sf, ct, st, math.cos(x[8]), math.sin(x[8]))
-    an, ae, ad = -air[AIR_RATE], -air[AIR_RATE + 1], _gravity(env, h) - air[AIR_RATE + 2]
-    bx = r00 * an + r10 * ae + r20 * ad  # body components (the transpose of body -> NED)
-    by = r01 * an + r11 * ae + r21 * ad
-    bz = r02 * an + r12 * ae + r22 * ad
-    g1 = ca * cb * bx + sb * by + sa * cb * bz
-    g2 = cb * by - ca * sb * bx - sa * sb * bz
-    g3 = ca * bz - sa * bx
+    an, ae, ad = -air[AIR_RATE], -air[AIR_RATE + 1], -air[AIR_RATE + 2]
+    if an != 0.0 or ae != 0.0 or ad != 0.0:
+        # in air accelerating at dW/dt the air-relative velocity obeys the still-air equations
+        # with g - dW/dt for g: -dW/dt in wind axes joins g1, g2, g3
+        bx = r00 * an + r10 * ae + r20 * ad  # body components (the transpose of body -> NED)
+        by = r01 * an + r11 * ae + r21 * ad
+        bz = r02 * an + r12 * ae + r22 * ad
+        g1 += ca * cb * bx + sb * by + sa * cb * bz
+        g2 += cb * by - ca * sb * bx - sa * sb * bz
+        g3 += ca * bz - sa * bx
     thrust_ca = thrust * ca
     m_vt = m * vt
     qs_rc = q * sf + r * cf
