@@ -174,7 +174,7 @@ class TwinBackend(Backend):
             x.copy(),
             x.copy(),
         )
-        twin_air_change(x, air, air[:, :3] + 1.0, air[:, 3:6])
+        twin_air_change(x, air, np.ones((n, 3)), np.zeros((n, 3)))  # C order, as step() passes them
 
     def derivatives(self, x: np.ndarray, u: np.ndarray) -> np.ndarray:
         return derivatives(as_members(x, N_STATE), as_members(u, N_CMD), self.params, self.env)
