@@ -270,3 +270,39 @@ def test_plain_python_derivatives_match_compiled_to_1e12(params):
     k = _jit_twin.constants_rows(params, 8)
     core(k, x, u, env.row, env.layers, np.zeros((8, 9)), plain)
     np.testing.assert_allclose(plain, compiled, rtol=1e-12, atol=1e-13)
+
+
+_FLY_IN_AIR = """
+import numpy as np, sys
+from uav_jsbsim.backends.twin_backend import TwinBackend
+from uav_jsbsim.model.environment import GustSpec, ShearSpec, TurbulenceSection, WindSection, air_config
+wind = WindSection(speed_m_s=7.0, from_deg=200.0, shear=ShearSpec(),
+                   turbulence=TurbulenceSection(model="milspec", severity="moderate"),
+                   gusts=(GustSpec(start_s=0.2, rise_s=0.2, decay_s=0.2, speed_m_s=4.0, from_deg=90.0),))
+out = []
+for integrator in ("ab2", "rk4"):
+    b = TwinBackend(2, integrator=integrator, air=air_config(wind, 11, 2, ground_altitude_m=950.0))
+    x0 = np.zeros((2, 12)); x0[:, 2] = -60.0; x0[:, 3] = 22.0; x0[:, 4] = 0.06; x0[1, 8] = 3.1
+    b.reset(x0, np.array([0.0, -0.02, 0.0, 0.6]))
+    for k in range(160):
+        x = b.step(np.array([[0.02 * np.sin(0.1 * k), -0.02, 0.01, 0.6]]))
+    out.append(np.hstack([x, b.wind_ned_m_s, b.turbulence_pqr_rad_s]))
+np.save(sys.argv[1], np.array(out))
+"""
+
+
+def test_uncompiled_flight_in_moving_air_matches_the_compiled_one(tmp_path):
+    """The same kernels as plain Python (UAV_JSBSIM_JIT=off): AB2 and RK4 through shear, a gust and
+    turbulence agree with the compiled run to 1e-12 relative."""
+    import os
+    import subprocess
+    import sys
+
+    runs = {}
+    for mode in ("auto", "off"):
+        path = tmp_path / f"{mode}.npy"
+        env = {**os.environ, "UAV_JSBSIM_JIT": mode}
+        subprocess.run([sys.executable, "-c", _FLY_IN_AIR, str(path)], check=True, env=env, timeout=600)
+        runs[mode] = np.load(path)
+    assert np.abs(runs["auto"][:, :, 3]).min() > 15.0  # still flying
+    np.testing.assert_allclose(runs["off"], runs["auto"], rtol=1e-12, atol=1e-12)
