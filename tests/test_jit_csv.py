@@ -1,9 +1,9 @@
-"""The compiled CSV formatter (:mod:`uav_jsbsim.sim._jit_csv`) against Python's ``'%.10g' % v``, bytewise.
+"""The CSV formatter kernel (:mod:`uav_jsbsim.sim._jit_csv`) against Python's ``'%.10g' % v``, bytewise.
 
-Single doubles (any bit pattern, and values near the rounding and notation
-boundaries: 10-digit ties, powers of ten, 1e-4 and 1e10, subnormals, the
-largest double), whole blocks with member names against the logger's Python
-formatter, and a short run logged with the kernels off and on.
+Python's ``%`` (C ``printf``) is the independent oracle. Single doubles (any bit
+pattern, and values near the rounding and notation boundaries: 10-digit ties,
+powers of ten, 1e-4 and 1e10, subnormals, the largest double), whole blocks with
+member names, the logger's output and every block of a short run.
 """
 
 from __future__ import annotations
@@ -18,9 +18,9 @@ import pytest
 from hypothesis import example, given, settings
 from hypothesis import strategies as st
 
-from uav_jsbsim import _jit
+from uav_jsbsim import kernels
 from uav_jsbsim.mission import load_mission
-from uav_jsbsim.sim import _jit_csv, logger
+from uav_jsbsim.sim import _jit_csv
 from uav_jsbsim.sim.logger import CsvLogger, LogSchema
 from uav_jsbsim.sim.runner import run_mission
 
@@ -29,11 +29,16 @@ _U8, _LEN = _jit_csv.encode_names(NAMES)
 
 
 def python_text(rows: np.ndarray, names=NAMES) -> str:
+    """The oracle: Python's ``%`` on each row, the member index (column 1) replaced by its name."""
     fmt = ",".join(["%.10g", "%s", *["%.10g"] * (rows.shape[1] - 2)]) + "\n"
-    return logger._format_rows_python(rows, names, fmt)
+    out = []
+    for row in rows.tolist():
+        row[1] = names[int(row[1])]
+        out.append(fmt % tuple(row))
+    return "".join(out)
 
 
-def fast_text(rows: np.ndarray) -> str | None:
+def fast_text(rows: np.ndarray) -> str:
     return _jit_csv.format_rows(rows, _U8, _LEN, [])
 
 
@@ -156,9 +161,10 @@ def test_a_block_with_only_time_and_member():
 
 
 @pytest.mark.parametrize("index", [-1.0, 5.0, math.nan, math.inf])
-def test_member_index_out_of_range_is_left_to_python(index):
+def test_a_member_index_that_names_no_member_is_refused(index):
     rows = np.array([[0.0, index, 1.0]])
-    assert fast_text(rows) is None
+    with pytest.raises(ValueError, match="member index"):
+        fast_text(rows)
 
 
 def _logger(stream: io.StringIO, flush_rows: int = 100) -> CsvLogger:
@@ -167,38 +173,33 @@ def _logger(stream: io.StringIO, flush_rows: int = 100) -> CsvLogger:
     return CsvLogger("unused.csv", s, NAMES, flush_rows=flush_rows, stream=stream)
 
 
-def _fill(lg: CsvLogger, rng: np.random.Generator, n_ticks: int, n: int) -> None:
+def _fill(lg: CsvLogger, rng: np.random.Generator, n_ticks: int, n: int) -> list[np.ndarray]:
+    blocks = []
     for k in range(n_ticks):
         b = lg.block(n)
         b[:] = rng.normal(0, 100, b.shape)
         b[:, 0] = k * 0.005
         b[:, 1] = np.arange(n) % len(NAMES)
+        blocks.append(b.copy())
+    return blocks
 
 
-def test_the_logger_writes_the_same_text_with_the_kernel_and_python(monkeypatch):
-    texts = []
-    for enabled in (True, False):
-        monkeypatch.setattr(_jit, "ENABLED", enabled)
-        stream = io.StringIO()
-        stream.close = lambda: None  # keep the text readable after close()
-        lg = _logger(stream, flush_rows=64)
-        _fill(lg, np.random.default_rng(7), 40, 5)
-        lg.close()
-        assert lg.rows_written == 200
-        texts.append(stream.getvalue())
-    assert texts[0] == texts[1] and texts[0].count("\n") == 201
+def test_the_logger_writes_pythons_text_across_flushes():
+    stream = io.StringIO()
+    stream.close = lambda: None  # keep the text readable after close()
+    lg = _logger(stream, flush_rows=64)  # 200 rows: three full blocks and a rest
+    blocks = _fill(lg, np.random.default_rng(7), 40, 5)
+    lg.close()
+    assert lg.rows_written == 200
+    header = ",".join(lg.columns) + "\n"
+    assert stream.getvalue() == header + python_text(np.vstack(blocks))
 
 
-def test_the_kernel_is_in_use(monkeypatch):
-    # numba is a dependency: a silent fallback to Python % must fail here
-    if os.environ.get(_jit.JIT_ENV, "auto") == "off":
-        pytest.fail("UAV_JSBSIM_JIT=off: the compiled formatter is not tested in this run")
-    assert _jit.ENABLED and hasattr(_jit_csv.format_rows_kernel, "signatures")
-
-    def refuse(*args):
-        raise AssertionError("the Python formatter was called")
-
-    monkeypatch.setattr(logger, "_format_rows_python", refuse)
+def test_the_kernel_is_compiled():
+    # numba is a dependency: CI must test the compiled formatter
+    if os.environ.get(kernels.JIT_ENV, "auto") == "off":
+        pytest.skip("UAV_JSBSIM_JIT=off: the formatter runs as plain Python in this run")
+    assert kernels.COMPILED and hasattr(_jit_csv.format_rows_kernel, "signatures")
     stream = io.StringIO()
     lg = _logger(stream)
     _fill(lg, np.random.default_rng(0), 3, 4)
@@ -207,24 +208,21 @@ def test_the_kernel_is_in_use(monkeypatch):
     assert len(_jit_csv.format_rows_kernel.signatures) == 1  # one compiled signature for every call
 
 
-class _Keep(io.StringIO):
-    """A log stream whose text survives the logger closing it."""
-
-    def close(self) -> None:
-        self.text = self.getvalue()
-        super().close()
-
-
-def test_a_short_run_logs_the_same_bytes_with_the_kernel_and_python(tmp_path, monkeypatch):
-    # the formatter alone is switched (every other kernel runs as usual): the same state, the same text
+def test_every_block_of_a_short_run_is_pythons_text(tmp_path, monkeypatch):
+    # every block the logger formats in a real run (six members, every column family) is checked
     over = ["sim.backend=twin", "logging.plots=false", "sim.duration_s=1.5", "logging.solve_time=false",
             "logging.every_n_steps=2"]  # fmt: skip
-    texts = []
-    for python in (False, True):
-        with monkeypatch.context() as m:
-            if python:
-                m.setattr(_jit_csv, "format_rows", lambda *a: None)
-            stream = _Keep()
-            run_mission(load_mission("swarm.toml", over), tmp_path / str(python), log_stream=stream)
-            texts.append(stream.text)
-    assert texts[0] == texts[1] and texts[0].count("\n") == 1 + 6 * 151  # six members
+    real = _jit_csv.format_rows
+    checked = []
+
+    def checking(rows, names, name_len, scratch):
+        text = real(rows, names, name_len, scratch)
+        decoded = [bytes(names[k, : name_len[k]]).decode() for k in range(len(name_len))]
+        assert text == python_text(rows, decoded)
+        checked.append(rows.shape[0])
+        return text
+
+    monkeypatch.setattr(_jit_csv, "format_rows", checking)
+    res = run_mission(load_mission("swarm.toml", over), tmp_path / "run")
+    # every logged row went through the check (and the warm-up's one-row block, when compiled)
+    assert sum(checked) >= 6 * 151 and (res.out_dir / "log.csv").read_text().count("\n") == 1 + 6 * 151

@@ -12,7 +12,17 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import ArrayLike
 
+from uav_jsbsim.kernels import kernel
+from uav_jsbsim.kernels.scalar import wrap_pi as wrap_pi_scalar
+
 __all__ = ["wrap_pi"]
+
+
+@kernel
+def _wrap_pi_in_place(a_rad: np.ndarray) -> None:
+    """:func:`uav_jsbsim.kernels.scalar.wrap_pi` of every entry of the 1-D array ``a_rad``, in place."""
+    for i in range(a_rad.shape[0]):
+        a_rad[i] = wrap_pi_scalar(a_rad[i])
 
 
 def wrap_pi(angle_rad: ArrayLike) -> np.ndarray:
@@ -22,14 +32,9 @@ def wrap_pi(angle_rad: ArrayLike) -> np.ndarray:
     rounding of that many turns); ``-pi`` (and every odd multiple of pi) maps to
     ``+pi``. Angles already in the interval are returned unchanged (bit for
     bit), so wrapping is idempotent and small angles keep their precision.
-    Non-finite inputs give NaN.
+    Non-finite inputs give NaN. The law is the scalar
+    :func:`uav_jsbsim.kernels.scalar.wrap_pi`, applied to each entry.
     """
-    a = np.array(angle_rad, dtype=float)  # a copy: the result never aliases the input
-    inside = (a > -np.pi) & (a <= np.pi)
-    if inside.all():  # the common case (errors of one tick), cheap
-        return a
-    with np.errstate(invalid="ignore"):
-        wrapped = np.pi - np.mod(np.pi - a, 2.0 * np.pi)
-    # np.mod may round up to the full turn for a hair beyond +pi: that is +pi
-    wrapped = np.where(wrapped <= -np.pi, np.pi, wrapped)
-    return np.where(inside, a, wrapped)
+    a = np.array(angle_rad, dtype=np.float64)  # a copy: the result never aliases the input
+    _wrap_pi_in_place(a.reshape(-1))  # a view of the fresh contiguous copy
+    return a

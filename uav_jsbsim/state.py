@@ -25,8 +25,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from . import _jit
-from ._jit_state import velocity_ned_kernel
+from uav_jsbsim._jit_state import velocity_ned_kernel
 
 STATE_NAMES: tuple[str, ...] = (
     "x_m", "y_m", "z_m", "vt_m_s", "alpha_rad", "beta_rad",
@@ -87,18 +86,9 @@ def dcm_body_to_ned(phi: np.ndarray, theta: np.ndarray, psi: np.ndarray) -> np.n
 
 
 def velocity_ned_m_s(x: np.ndarray) -> np.ndarray:
-    """Ground velocity in NED (m/s), shape (N, 3) (no wind: equals the air velocity)."""
-    if _jit.ENABLED and x.dtype == np.float64 and x.ndim == 2:  # the same bits, compiled
-        out = np.empty((x.shape[0], 3))
-        velocity_ned_kernel(x, out)
-        return out
-    phi, theta, psi = x[:, PHI], x[:, THETA], x[:, PSI]
-    r = dcm_elements(np.cos(phi), np.sin(phi), np.cos(theta), np.sin(theta), np.cos(psi), np.sin(psi))
-    uvw = body_velocity_m_s(x)
-    u, v, w = uvw[:, 0], uvw[:, 1], uvw[:, 2]
-    # The matrix-vector product written out (cheaper than building 3x3 matrices for
-    # einsum), summed in the order einsum adds the terms: the same numbers to the bit.
-    out = np.empty_like(uvw)
-    for i in range(3):
-        out[:, i] = r[3 * i] * u + r[3 * i + 2] * w + r[3 * i + 1] * v
+    """Velocity in NED (m/s), shape (N, 3), of the (N, 12) states: the air-relative velocity
+    (equal to the ground velocity in still air), :func:`uav_jsbsim.kernels.frames.velocity_ned_row`."""
+    x = np.asarray(x, dtype=np.float64)
+    out = np.empty((x.shape[0], 3))
+    velocity_ned_kernel(x, out)
     return out

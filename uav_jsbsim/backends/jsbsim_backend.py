@@ -33,8 +33,7 @@ from typing import Literal
 
 import numpy as np
 
-from uav_jsbsim import _jit
-from uav_jsbsim._jit_state import JSBSIM_VALUES_PER_MEMBER, jsbsim_states_air_kernel, jsbsim_states_kernel
+from uav_jsbsim._jit_state import JSBSIM_AIR_VALUES_PER_MEMBER, JSBSIM_VALUES_PER_MEMBER, jsbsim_states_kernel
 from uav_jsbsim.backends.base import Backend
 from uav_jsbsim.errors import UserError
 from uav_jsbsim.geodesy import WGS84_A_M, WGS84_B_M, Ellipsoid, MissionFrame
@@ -78,18 +77,12 @@ EarthModel = Literal["flat", "wgs84"]
 INTEGRATORS = {"euler": 1, "trapezoidal": 2, "ab2": 3, "ab3": 4, "ab4": 5}
 
 _COMMAND_PROPS = ("fcs/aileron-cmd-rad", "fcs/elevator-cmd-rad", "fcs/rudder-cmd-rad", "fcs/throttle-cmd")
-# (property, scale to SI, state column); position comes from ECEF separately.
+# Read after every step, in the order of the conversion kernel (:data:`JSBSIM_VALUES_PER_MEMBER`):
+# V_T (ft/s), alpha, beta, phi, theta, psi (rad), p, q, r (rad/s), then the ECEF position (ft).
 _STATE_PROPS = (
-    ("velocities/vt-fps", FT_M, VT),
-    ("aero/alpha-rad", 1.0, ALPHA),
-    ("aero/beta-rad", 1.0, BETA),
-    ("attitude/phi-rad", 1.0, PHI),
-    ("attitude/theta-rad", 1.0, THETA),
-    ("attitude/psi-rad", 1.0, PSI),
-    ("velocities/p-rad_sec", 1.0, P),
-    ("velocities/q-rad_sec", 1.0, Q),
-    ("velocities/r-rad_sec", 1.0, R),
-)
+    "velocities/vt-fps", "aero/alpha-rad", "aero/beta-rad", "attitude/phi-rad", "attitude/theta-rad",
+    "attitude/psi-rad", "velocities/p-rad_sec", "velocities/q-rad_sec", "velocities/r-rad_sec",
+)  # fmt: skip
 _ECEF_PROPS = ("position/ecef-x-ft", "position/ecef-y-ft", "position/ecef-z-ft")
 # The air JSBSim applied (FGWinds): total wind NED (ft/s) and turbulence rates (body, rad/s).
 _AIR_PROPS = (
@@ -476,11 +469,9 @@ class JSBSimBackend(Backend):
         self._x = np.zeros((self.n_members, N_STATE))
         self._wind = np.zeros((self.n_members, 3))
         self._pqr_turb = np.zeros((self.n_members, 3))
-        self._o0, self._o1, self._o2 = (float(v) for v in self.frame.origin_ecef_m)
-        self._r_ecef2ned = tuple(float(v) for v in self.frame.R_ecef2ned.ravel())
-        # The same frame as arrays, for the compiled conversion of the still-air step.
-        self._origin_ecef_arr = np.array([self._o0, self._o1, self._o2])
-        self._r_ecef2ned_arr = np.array(self._r_ecef2ned)
+        # The mission frame for the conversion kernel: NED = R (ECEF - origin), R row-major.
+        self._origin_ecef_arr = np.array(self.frame.origin_ecef_m, dtype=np.float64).reshape(3)
+        self._r_ecef2ned_arr = np.array(self.frame.R_ecef2ned, dtype=np.float64).reshape(9)
         self._steps = 0
         self._air_dirty = False
 
@@ -500,7 +491,7 @@ class JSBSimBackend(Backend):
                 )
                 pm = fdm.get_property_manager()
                 self._cmd_nodes.append(command_nodes(fdm))
-                self._state_nodes.append([(pm.get_node(n), s, c) for n, s, c in _STATE_PROPS])
+                self._state_nodes.append([pm.get_node(n) for n in _STATE_PROPS])
                 self._ecef_nodes.append([pm.get_node(n) for n in _ECEF_PROPS])
                 if self.air is not None:
                     self._air_nodes.append([pm.get_node(n) for n in _AIR_PROPS])
@@ -514,7 +505,7 @@ class JSBSimBackend(Backend):
         # Bound methods of the hot path, looked up once.
         self._runs = [fdm.run for fdm in self._fdms]
         self._cmd_setters = [tuple(n.set_double_value for n in nodes) for nodes in self._cmd_nodes]
-        self._state_getters = [tuple(n.get_double_value for n, _, _ in nodes) for nodes in self._state_nodes]
+        self._state_getters = [tuple(n.get_double_value for n in nodes) for nodes in self._state_nodes]
         self._ecef_getters = [tuple(n.get_double_value for n in nodes) for nodes in self._ecef_nodes]
         #: still air: one flat tuple per member (run, 4 command setters, 9 state and 3 ECEF getters)
         self._plan = [
@@ -576,7 +567,7 @@ class JSBSimBackend(Backend):
                 self._set_ic(fdm, x0[i], u0[min(i, len(u0) - 1)])
             else:
                 self._reset_in_air(i, x0[i], u0[min(i, len(u0) - 1)])
-            self._read(i)
+        self._convert(self._read_values())
         self._steps = 0
         self._air_dirty = False
         return self._x
@@ -601,41 +592,20 @@ class JSBSimBackend(Backend):
             fdm["atmosphere/turb-type"] = TURBULENCE_TYPES[tb.model]
 
     # --- stepping -------------------------------------------------------------
-    def _row(self, i: int) -> list[float]:
-        """Member i's state as a list of 12 floats, read from its cached nodes.
+    def _read_values(self) -> np.ndarray:
+        """The raw property values of every member (12 each, 18 in moving air), as the step reads them."""
+        values: list[float] = []
+        for i, plan in enumerate(self._plan):
+            values.extend(get() for get in plan[5:])
+            if self.air is not None:
+                values.extend(get() for get in self._air_getters[i])
+        return np.array(values)
 
-        Hot path: bound getter methods (no attribute look-ups), Python floats (no
-        numpy scalars); the caller writes the rows into the state array in one go.
-        """
-        vt, alpha, beta, phi, theta, psi, p, q, r_rate = [get() for get in self._state_getters[i]]
-        ex, ey, ez = self._ecef_getters[i]
-        dx = ex() * FT_M - self._o0
-        dy = ey() * FT_M - self._o1
-        dz = ez() * FT_M - self._o2
-        r = self._r_ecef2ned
-        if psi > math.pi:  # JSBSim reports psi in [0, 2 pi)
-            psi -= 2.0 * math.pi
-        return [
-            r[0] * dx + r[1] * dy + r[2] * dz,
-            r[3] * dx + r[4] * dy + r[5] * dz,
-            r[6] * dx + r[7] * dy + r[8] * dz,
-            vt * FT_M, alpha, beta, phi, theta, psi, p, q, r_rate,
-        ]  # fmt: skip
-
-    def _read(self, i: int) -> None:
-        self._x[i] = self._row(i)
-        self._read_air(i)
-
-    def _read_air(self, i: int) -> None:
-        if self.air is not None:
-            a = self._air_nodes[i]
-            w, t = self._wind[i], self._pqr_turb[i]
-            w[0] = a[0].get_double_value() * FT_M
-            w[1] = a[1].get_double_value() * FT_M
-            w[2] = a[2].get_double_value() * FT_M
-            t[0] = a[3].get_double_value()
-            t[1] = a[4].get_double_value()
-            t[2] = a[5].get_double_value()
+    def _convert(self, values: np.ndarray) -> None:
+        """Raw values -> the state, and in moving air the wind and turbulence felt (one kernel call)."""
+        jsbsim_states_kernel(
+            values, self._origin_ecef_arr, self._r_ecef2ned_arr, self._x, self._wind, self._pqr_turb
+        )
 
     def _air_before_step(self, i: int) -> None:
         """Shear at the member's height and a gust due on this step, written before ``run``."""
@@ -662,35 +632,17 @@ class JSBSimBackend(Backend):
             nodes["start"].set_double_value(1.0)
 
     def step(self, u: np.ndarray) -> np.ndarray:
+        ul = np.asarray(u, dtype=float).tolist()
         if self.air is None:
-            return self._step_still_air(np.asarray(u, dtype=float).tolist())
-        if _jit.ENABLED:
-            return self._step_in_air(np.asarray(u, dtype=float).tolist())
-        rows = []
-        air = self.air is not None
-        members = zip(self._runs, self._cmd_setters, np.asarray(u, dtype=float).tolist(), strict=True)
-        for i, (run, (s0, s1, s2, s3), ui) in enumerate(members):
-            s0(ui[0])
-            s1(ui[1])
-            s2(ui[2])
-            s3(ui[3])
-            if air:
-                self._air_before_step(i)
-            run()
-            rows.append(self._row(i))
-            if air:
-                self._read_air(i)
-        self._x[:] = rows
-        self._steps += 1
-        self._air_dirty = self.air is not None
-        return self._x
+            return self._step_still_air(ul)
+        return self._step_in_air(ul)
 
     def _step_in_air(self, ul: list[list[float]]) -> np.ndarray:
-        """:meth:`step` in moving air with the kernels: as the still-air step, with the air read too.
+        """:meth:`step` in moving air: as the still-air step, with the air read too.
 
         The shear and a gust due on this step are written before each member's ``run()`` as
         :meth:`_air_before_step` does (skipped when there is neither); the 12 state values and the
-        6 of the air each member felt go into one flat list that one compiled call converts.
+        6 of the air each member felt go into one flat list that one kernel call converts.
         """
         busy = self.air.wind.shear is not None or (self._steps + 1) in self._gust_steps
         values: list[float] = []
@@ -708,10 +660,7 @@ class JSBSimBackend(Backend):
             wn, we, wd, pt, qt, rt = air
             add((vt(), alpha(), beta(), phi(), theta(), psi(), p(), q(), r(), ex(), ey(), ez()))
             add((wn(), we(), wd(), pt(), qt(), rt()))
-        raw = np.fromiter(values, float, (JSBSIM_VALUES_PER_MEMBER + 6) * self.n_members)
-        jsbsim_states_air_kernel(
-            raw, self._origin_ecef_arr, self._r_ecef2ned_arr, self._x, self._wind, self._pqr_turb
-        )
+        self._convert(np.fromiter(values, float, JSBSIM_AIR_VALUES_PER_MEMBER * self.n_members))
         self._steps += 1
         self._air_dirty = True
         return self._x
@@ -720,12 +669,9 @@ class JSBSimBackend(Backend):
         """:meth:`step` without wind: the hot loop of a large swarm.
 
         Its Python cost per member is what the closed loop adds to JSBSim's own ``run()``: four
-        command writes, ``run()``, twelve reads through bound methods of cached nodes. With the
-        kernels the raw values go into one flat list and one compiled call converts them (the
-        arithmetic of :meth:`_row`); without, :meth:`_step_still_air_python` does it per member.
+        command writes, ``run()``, twelve reads through bound methods of cached nodes into one flat
+        list, which one kernel call converts (:func:`uav_jsbsim._jit_state.jsbsim_states_kernel`).
         """
-        if not _jit.ENABLED:
-            return self._step_still_air_python(ul)
         values: list[float] = []
         add = values.extend
         for plan, (c0, c1, c2, c3) in zip(self._plan, ul, strict=True):
@@ -736,51 +682,18 @@ class JSBSimBackend(Backend):
             s3(c3)
             run()
             add((vt(), alpha(), beta(), phi(), theta(), psi(), p(), q(), r(), ex(), ey(), ez()))
-        raw = np.fromiter(values, float, JSBSIM_VALUES_PER_MEMBER * self.n_members)
-        jsbsim_states_kernel(raw, self._origin_ecef_arr, self._r_ecef2ned_arr, self._x)
-        self._steps += 1
-        return self._x
-
-    def _step_still_air_python(self, ul: list[list[float]]) -> np.ndarray:
-        """:meth:`_step_still_air` without numba: :meth:`_row` inlined, one flat tuple of bound methods
-        per member (the same numbers as :meth:`_row`, fewer calls and look-ups)."""
-        o0, o1, o2 = self._o0, self._o1, self._o2
-        r0, r1, r2, r3, r4, r5, r6, r7, r8 = self._r_ecef2ned
-        pi, two_pi = math.pi, 2.0 * math.pi
-        rows = []
-        append = rows.append
-        for plan, (c0, c1, c2, c3) in zip(self._plan, ul, strict=True):
-            run, s0, s1, s2, s3, vt, alpha, beta, phi, theta, psi, p, q, r, ex, ey, ez = plan
-            s0(c0)
-            s1(c1)
-            s2(c2)
-            s3(c3)
-            run()
-            dx = ex() * FT_M - o0
-            dy = ey() * FT_M - o1
-            dz = ez() * FT_M - o2
-            psi_rad = psi()
-            if psi_rad > pi:  # JSBSim reports psi in [0, 2 pi)
-                psi_rad -= two_pi
-            append([
-                r0 * dx + r1 * dy + r2 * dz,
-                r3 * dx + r4 * dy + r5 * dz,
-                r6 * dx + r7 * dy + r8 * dz,
-                vt() * FT_M, alpha(), beta(), phi(), theta(), psi_rad, p(), q(), r(),
-            ])  # fmt: skip
-        self._x[:] = rows
+        self._convert(np.fromiter(values, float, JSBSIM_VALUES_PER_MEMBER * self.n_members))
         self._steps += 1
         return self._x
 
     def warm_up(self) -> None:
         """Compile (or load) the step's conversion kernel (still or moving air), on scratch arrays."""
-        if _jit.ENABLED:
-            n = self.n_members
-            values, scratch = np.zeros((JSBSIM_VALUES_PER_MEMBER + 6) * n), np.empty((n, N_STATE))
-            jsbsim_states_kernel(values, self._origin_ecef_arr, self._r_ecef2ned_arr, scratch)
-            if self.air is not None:
-                w, t = np.empty((n, 3)), np.empty((n, 3))
-                jsbsim_states_air_kernel(values, self._origin_ecef_arr, self._r_ecef2ned_arr, scratch, w, t)
+        n = self.n_members
+        per_member = JSBSIM_VALUES_PER_MEMBER if self.air is None else JSBSIM_AIR_VALUES_PER_MEMBER
+        values, scratch = np.zeros(per_member * n), np.empty((n, N_STATE))
+        jsbsim_states_kernel(
+            values, self._origin_ecef_arr, self._r_ecef2ned_arr, scratch, np.empty((n, 3)), np.empty((n, 3))
+        )
 
     @property
     def wind_ned_m_s(self) -> np.ndarray:

@@ -1,4 +1,4 @@
-"""Compiled CSV row formatter of the flight log (see :mod:`uav_jsbsim._jit`).
+"""The flight log's CSV row formatter, one kernel (:func:`uav_jsbsim.kernels.kernel`).
 
 :meth:`uav_jsbsim.sim.logger.CsvLogger.flush` writes every logged row as
 ``"%.10g,%s,%.10g,...,%.10g\\n" % row`` with the member index (column 1)
@@ -26,7 +26,7 @@ import math
 
 import numpy as np
 
-from .._jit import kernel
+from uav_jsbsim.kernels import kernel
 
 __all__ = ["CELL_BYTES", "buffer_size", "encode_names", "format_rows", "format_rows_kernel", "warm_up"]
 
@@ -43,6 +43,8 @@ _TIE_MARGIN = 2.0**-96
 _P10_NEAR_MIN = -37
 _P10_NEAR = np.array([float(f"1e{k}") for k in range(_P10_NEAR_MIN, 35)])
 _LOG10_2 = 0.30102999566398120
+#: 10**0 .. 10**10 as integers: the digits of D
+_POW10_INT = np.array([10**k for k in range(11)], np.int64)
 _D_MIN = 1_000_000_000  # 10 significant digits: 1e9 <= D < 1e10
 _D_MAX = 10_000_000_000
 
@@ -126,6 +128,82 @@ def _digits(a: float) -> tuple[int, int]:
 
 
 @kernel
+def _put_digits(out: np.ndarray, pos: int, d: int, first: int, last: int) -> int:
+    """Digits ``first`` .. ``last - 1`` (0 is the most significant) of the 10-digit ``d`` at ``out[pos:]``;
+    returns the next position."""
+    u = np.uint64(d) // np.uint64(_POW10_INT[10 - last])  # unsigned: no floor-division sign fix-ups
+    for k in range(last - first - 1, -1, -1):
+        out[pos + k] = np.uint8(48 + u % np.uint64(10))
+        u //= np.uint64(10)
+    return pos + last - first
+
+
+@kernel
+def _put_number(out: np.ndarray, pos: int, a: float) -> int:
+    """``'%.10g' % a`` of a finite ``a > 0`` at ``out[pos:]``; returns the next position, or -1 when the
+    cell is hard (nothing is written then)."""
+    d, x10 = _digits(a)
+    if d == 0:
+        return -1
+    nd = 10  # significant digits left once trailing zeros are dropped
+    t = d
+    while nd > 1 and t % 10 == 0:
+        t //= 10
+        nd -= 1
+    if x10 < -4 or x10 >= 10:  # d.ddde+XX, at least two exponent digits
+        pos = _put_digits(out, pos, d, 0, 1)
+        if nd > 1:
+            out[pos] = 46  # "."
+            pos = _put_digits(out, pos + 1, d, 1, nd)
+        out[pos] = 101  # "e"
+        out[pos + 1] = 45 if x10 < 0 else 43
+        pos += 2
+        ex = abs(x10)
+        if ex >= 100:
+            out[pos] = 48 + ex // 100
+            pos += 1
+        out[pos] = 48 + (ex // 10) % 10
+        out[pos + 1] = 48 + ex % 10
+        return pos + 2
+    if x10 >= 0:  # ddd.ddd
+        pos = _put_digits(out, pos, d, 0, x10 + 1)
+        if nd > x10 + 1:
+            out[pos] = 46
+            pos = _put_digits(out, pos + 1, d, x10 + 1, nd)
+        return pos
+    out[pos] = 48  # 0.000ddd
+    out[pos + 1] = 46
+    pos += 2
+    for _ in range(-x10 - 1):
+        out[pos] = 48
+        pos += 1
+    return _put_digits(out, pos, d, 0, nd)
+
+
+@kernel
+def _put_cell(out: np.ndarray, pos: int, v: float) -> int:
+    """``'%.10g' % v`` at ``out[pos:]``; returns the next position, or -1 when the cell is hard."""
+    if v != v:
+        out[pos] = 110  # "nan" (Python drops the sign of a NaN)
+        out[pos + 1] = 97
+        out[pos + 2] = 110
+        return pos + 3
+    if v < 0.0 or (v == 0.0 and math.copysign(1.0, v) < 0.0):
+        out[pos] = 45  # "-"
+        pos += 1
+    a = abs(v)
+    if a == 0.0:
+        out[pos] = 48
+        return pos + 1
+    if a == math.inf:
+        out[pos] = 105  # "inf"
+        out[pos + 1] = 110
+        out[pos + 2] = 102
+        return pos + 3
+    return _put_number(out, pos, a)
+
+
+@kernel
 def format_rows_kernel(
     rows: np.ndarray,
     names: np.ndarray,
@@ -140,13 +218,10 @@ def format_rows_kernel(
     other cell is ``'%.10g' % v``. Returns (bytes written, hard cells); hard cell k belongs at byte
     ``hard_pos[k]`` of the output and is cell ``hard_cell[k]`` of ``rows.ravel()`` (``hard_pos`` and
     ``hard_cell`` hold n * m entries at least). Returns (-1, 0) when a member index is not in
-    [0, len(names)): the caller formats the block in Python (which raises, or indexes from the end, as
-    ``names[int(v)]`` does). One function on purpose: passing arrays to a helper per cell costs more
-    (reference counting) than formatting the cell.
+    [0, len(names)).
     """
     n, m = rows.shape
     n_names = name_len.shape[0]
-    tmp = np.empty(10, np.uint8)
     pos = 0
     n_hard = 0
     for i in range(n):
@@ -160,83 +235,16 @@ def format_rows_kernel(
                     return -1, 0
                 k = int(v)
                 for b in range(name_len[k]):
-                    out[pos] = names[k, b]
-                    pos += 1
+                    out[pos + b] = names[k, b]
+                pos += name_len[k]
                 continue
-            if v != v:
-                out[pos] = 110  # "nan" (Python drops the sign of a NaN)
-                out[pos + 1] = 97
-                out[pos + 2] = 110
-                pos += 3
-                continue
-            start = pos
-            if v < 0.0 or (v == 0.0 and math.copysign(1.0, v) < 0.0):
-                out[pos] = 45  # "-"
-                pos += 1
-            a = abs(v)
-            if a == 0.0:
-                out[pos] = 48
-                pos += 1
-                continue
-            if a == math.inf:
-                out[pos] = 105  # "inf"
-                out[pos + 1] = 110
-                out[pos + 2] = 102
-                pos += 3
-                continue
-            d, x10 = _digits(a)
-            if d == 0:  # hard: Python fills it in at this place
-                pos = start
+            end = _put_cell(out, pos, v)
+            if end < 0:  # hard: Python fills it in at this place
                 hard_pos[n_hard] = pos
                 hard_cell[n_hard] = i * m + j
                 n_hard += 1
-                continue
-            u = np.uint64(d)  # unsigned: no floor-division sign fix-ups (twice as fast)
-            for k in range(9, -1, -1):
-                tmp[k] = np.uint8(48 + u % np.uint64(10))
-                u //= np.uint64(10)
-            nd = 10  # significant digits left once trailing zeros are dropped
-            while nd > 1 and tmp[nd - 1] == 48:
-                nd -= 1
-            if x10 < -4 or x10 >= 10:  # d.ddde+XX
-                out[pos] = tmp[0]
-                pos += 1
-                if nd > 1:
-                    out[pos] = 46  # "."
-                    pos += 1
-                    for k in range(1, nd):
-                        out[pos] = tmp[k]
-                        pos += 1
-                out[pos] = 101  # "e"
-                out[pos + 1] = 45 if x10 < 0 else 43
-                pos += 2
-                ex = abs(x10)
-                if ex >= 100:
-                    out[pos] = 48 + ex // 100
-                    pos += 1
-                out[pos] = 48 + (ex // 10) % 10
-                out[pos + 1] = 48 + ex % 10
-                pos += 2
-            elif x10 >= 0:  # ddd.ddd
-                for k in range(x10 + 1):
-                    out[pos] = tmp[k]
-                    pos += 1
-                if nd > x10 + 1:
-                    out[pos] = 46
-                    pos += 1
-                    for k in range(x10 + 1, nd):
-                        out[pos] = tmp[k]
-                        pos += 1
-            else:  # 0.000ddd
-                out[pos] = 48
-                out[pos + 1] = 46
-                pos += 2
-                for _ in range(-x10 - 1):
-                    out[pos] = 48
-                    pos += 1
-                for k in range(nd):
-                    out[pos] = tmp[k]
-                    pos += 1
+            else:
+                pos = end
         out[pos] = 10  # "\n"
         pos += 1
     return pos, n_hard
@@ -256,13 +264,11 @@ def buffer_size(n_rows: int, n_cols: int, longest_name: int) -> int:
     return n_rows * ((n_cols - 1) * CELL_BYTES + longest_name + 2)
 
 
-def format_rows(
-    rows: np.ndarray, names: np.ndarray, name_len: np.ndarray, scratch: list[np.ndarray]
-) -> str | None:
+def format_rows(rows: np.ndarray, names: np.ndarray, name_len: np.ndarray, scratch: list[np.ndarray]) -> str:
     """The CSV text of ``rows`` (float64 (n, m)), as ``CsvLogger``'s ``%`` format writes it.
 
-    ``scratch`` holds the reusable output buffers (grown here; an empty list to start). Returns None
-    when the kernel cannot format the block (a member index out of range): the caller uses Python.
+    ``scratch`` holds the reusable output buffers (grown here; an empty list to start). A member index
+    (column 1) that names no member is a ``ValueError``.
     """
     rows = np.ascontiguousarray(rows, dtype=np.float64)
     n, m = rows.shape
@@ -272,7 +278,7 @@ def format_rows(
     out, hard_pos, hard_cell = scratch
     n_bytes, n_hard = format_rows_kernel(rows, names, name_len, out, hard_pos, hard_cell)
     if n_bytes < 0:
-        return None
+        raise ValueError(f"a member index in column 1 is not one of 0 .. {name_len.shape[0] - 1}")
     if n_hard == 0:
         return out[:n_bytes].tobytes().decode()
     # the few cells outside the kernel's exact range: Python's own %.10g, spliced in at their place

@@ -1,16 +1,15 @@
-"""Compiled kernel of the run loop's per-tick bookkeeping (see :mod:`uav_jsbsim._jit`).
+"""The run loop's per-tick bookkeeping (:class:`uav_jsbsim.sim.loop.TickStats`), as kernels.
 
-:meth:`uav_jsbsim.sim.loop.TickStats.add` for any number of members in one call:
-the same counts, maxima and histogram as its Python and numpy versions (the
-solve-time sum is accumulated member by member; it is a wall-clock figure, not
-part of any result).
+Status counts, iteration and solve-time sums and maxima, and the solve-time
+histogram, counted member by member and tick by tick (compiled by
+:func:`uav_jsbsim.kernels.kernel`, or plain Python with ``UAV_JSBSIM_JIT=off``).
 """
 
 from __future__ import annotations
 
 import numpy as np
 
-from .._jit import kernel
+from uav_jsbsim.kernels import kernel
 
 __all__ = ["count_equal", "tick_stats_kernel", "tick_stats_rows_kernel", "warm_up"]
 
@@ -34,7 +33,7 @@ def tick_stats_kernel(
     for i in range(status.shape[0]):
         s = status[i]
         c = s - status_none
-        if 0 <= c < counts.shape[0]:  # np.bincount(...)[:4]
+        if 0 <= c < counts.shape[0]:
             counts[c] += 1
         if s == status_none:
             continue
@@ -48,7 +47,7 @@ def tick_stats_kernel(
         acc[2] += st
         if st > acc[3]:
             acc[3] = st
-        lo, hi = 0, n_bins  # np.searchsorted(bins_s, st), side "left"
+        lo, hi = 0, n_bins  # bisection: the first bin edge >= st (np.searchsorted, side "left")
         while lo < hi:
             mid = (lo + hi) // 2
             if bins_s[mid] < st:

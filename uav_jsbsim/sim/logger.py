@@ -25,7 +25,6 @@ from typing import TextIO
 import numpy as np
 import pandas as pd
 
-from uav_jsbsim import _jit
 from uav_jsbsim.sim import _jit_csv
 
 __all__ = ["CsvLogger", "LogSchema", "read_log"]
@@ -108,8 +107,6 @@ class CsvLogger:
         self._names_u8, self._names_len = _jit_csv.encode_names(self._names)
         self._scratch: list[np.ndarray] = []
         self._buf = np.empty((max(flush_rows, len(self._names)), len(self.columns)))
-        #: one log line: t_s, the member's name, then every numeric column
-        self._line_format = ",".join(["%.10g", "%s", *["%.10g"] * (len(self.columns) - 2)]) + "\n"
         self._n = 0
         self.rows_written = 0
         self._interval = flush_interval_s
@@ -129,20 +126,17 @@ class CsvLogger:
     def flush(self) -> None:
         """Append the buffered rows (whole lines, one write) and flush the file.
 
-        With numba the block is formatted by one compiled call (:mod:`uav_jsbsim.sim._jit_csv`, the very
-        bytes of :func:`_format_rows_python`, tested in tests/test_jit_csv.py), else by Python's ``%``.
+        Every cell is written as Python's ``'%.10g' % v`` (integers such as status and indices stay
+        integral, positions keep 1e-6 m) and the member index as the member's name, by one kernel
+        call (:func:`uav_jsbsim.sim._jit_csv.format_rows`).
         """
         self._last_write = time.monotonic()
         if self._n == 0 or self._fh.closed:
             return
         rows = self._buf[: self._n]
-        text = None
-        if _jit.ENABLED:
-            text = _jit_csv.format_rows(rows, self._names_u8, self._names_len, self._scratch)
-        if text is None:  # numba off, or a member index the kernel leaves to Python
-            text = _format_rows_python(rows, self._names, self._line_format)
         n = rows.shape[0]
         self._n = 0  # rows are gone from the buffer even if the write fails: never written twice
+        text = _jit_csv.format_rows(rows, self._names_u8, self._names_len, self._scratch)
         self._fh.write(text)
         self._fh.flush()
         self.rows_written += n
@@ -159,19 +153,6 @@ class CsvLogger:
 
     def __exit__(self, *exc: object) -> None:
         self.close()
-
-
-def _format_rows_python(rows: np.ndarray, names: Sequence[str], fmt: str) -> str:
-    """The CSV lines of ``rows`` with ``fmt`` (the reference of :func:`uav_jsbsim.sim._jit_csv.format_rows`).
-
-    %.10g keeps integers (status, indices) integral and positions to 1e-6 m. One % per row (what
-    np.savetxt does, without its per-row overhead): the same text; the member index becomes its name.
-    """
-    out = []
-    for row in rows.tolist():
-        row[1] = names[int(row[1])]
-        out.append(fmt % tuple(row))
-    return "".join(out)
 
 
 def read_log(path: str | Path) -> tuple[pd.DataFrame, int]:

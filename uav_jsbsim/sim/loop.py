@@ -19,7 +19,6 @@ keeps every row flown.
 
 from __future__ import annotations
 
-import bisect
 import contextlib
 import signal
 import threading
@@ -30,9 +29,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from uav_jsbsim import _jit, _jit_state
+from uav_jsbsim import _jit_state
 from uav_jsbsim.backends.base import Backend
 from uav_jsbsim.control.base import STATUS_FALLBACK, STATUS_NONE, Controller, StepInfo
+from uav_jsbsim.kernels import COMPILED
 from uav_jsbsim.sim import _jit_csv, _jit_loop
 from uav_jsbsim.sim._jit_loop import count_equal, tick_stats_rows_kernel
 from uav_jsbsim.sim.logger import CsvLogger, LogSchema
@@ -68,33 +68,50 @@ def sigterm_interrupts() -> Iterator[None]:
         signal.signal(signal.SIGTERM, previous)
 
 
+#: the signals held by the outermost open :func:`deferred_signals` block (None: none is open)
+_held: list[int] | None = None
+
+
 @contextlib.contextmanager
 def deferred_signals() -> Iterator[list[int]]:
-    """Hold SIGINT and SIGTERM while outputs are written, so they are never left half-written.
+    """Hold SIGINT and SIGTERM inside the block: their handler only notes them (main thread only).
 
-    Yields the list of signals that arrived meanwhile.
+    Yields the list of signals that arrived meanwhile (in order). Nothing is ever raised
+    asynchronously: the simulation loop reads the list between ticks and ends the run as
+    ``interrupted`` (a handler that raised could do so inside a compiled kernel's call, which
+    turns the interrupt into a ``SystemError``), and outputs are never left half-written.
+    A nested block shares the outer block's list (a signal held during setup still ends the run).
     """
-    arrived: list[int] = []
+    global _held
     if threading.current_thread() is not threading.main_thread():
-        yield arrived
+        yield []  # signal handlers can only be set in the main thread (e.g. Dask worker threads)
         return
+    if _held is not None:
+        yield _held
+        return
+    arrived: list[int] = []
 
     def hold(signum, frame):
         arrived.append(signum)
 
     old = {s: signal.signal(s, hold) for s in (signal.SIGINT, signal.SIGTERM)}
+    _held = arrived
     try:
         yield arrived
     finally:
+        _held = None
         for s, h in old.items():
             signal.signal(s, h)
 
 
+def _interrupted(arrived: list[int], t_s: float) -> Ending:
+    """The ending of a run stopped by the first signal that arrived (SIGTERM or Ctrl-C)."""
+    what = "SIGTERM" if arrived and arrived[0] == signal.SIGTERM else "Ctrl-C"
+    return Ending(ExitStatus.INTERRUPTED, f"{what} at t = {t_s:.3f} s")
+
+
 #: Log-spaced bins of the solve-time histogram (s): percentiles to ~5 % without keeping every sample.
 _SOLVE_BINS_S = np.logspace(-7, 1, 321)
-_SOLVE_BINS_LIST = _SOLVE_BINS_S.tolist()
-#: Up to this many members the per-tick bookkeeping runs on Python numbers, beyond on arrays.
-_FEW_MEMBERS = 8
 
 
 def _first_ending(checks: Sequence[Check], tick: Tick) -> Ending | None:
@@ -113,10 +130,10 @@ _STATS_CHUNK_TICKS = 256
 class TickStats:
     """Controller statistics counted per member and control tick (not per logged row).
 
-    With the kernels (:mod:`uav_jsbsim._jit`), :meth:`add` only copies the tick's three rows
-    into a buffer and counts its fallbacks; every :data:`_STATS_CHUNK_TICKS` ticks (and before
-    any figure is read) one compiled call counts the buffered ticks in order, so the figures
-    are those of counting tick by tick. Without them, each tick is counted as it comes.
+    :meth:`add` only copies the tick's three rows into a buffer and counts its fallbacks; every
+    :data:`_STATS_CHUNK_TICKS` ticks (and before any figure is read) one kernel call
+    (:mod:`uav_jsbsim.sim._jit_loop`) counts the buffered ticks in order, so the figures are
+    those of counting tick by tick.
     """
 
     def __init__(self) -> None:
@@ -127,7 +144,7 @@ class TickStats:
         self._iterations_max = 0
         self._solve_time_sum_s = 0.0
         self._solve_time_max_s = 0.0
-        #: compiled path: buffered ticks (status, iterations, solve time per member) and their count
+        #: buffered ticks (status, iterations, solve time per member) and their count
         self._buffered = 0
         self._buf: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
 
@@ -165,26 +182,13 @@ class TickStats:
         return self._solve_time_max_s
 
     def add(self, info: StepInfo) -> int:
-        """Count one control step; returns how many members fell back (``STATUS_FALLBACK``)."""
+        """Count one control step; returns how many members fell back (``STATUS_FALLBACK``).
+
+        The tick's three rows are copied into a buffer; every :data:`_STATS_CHUNK_TICKS` ticks (and
+        before any figure is read) one kernel call counts the buffered ticks in order.
+        """
         self.control_steps += 1
         status = np.asarray(info.status)
-        if _jit.ENABLED:
-            return self._add_compiled(status, info)
-        if status.shape[0] <= _FEW_MEMBERS:
-            return self._add_few(status.tolist(), info)
-        self._status_counts += np.bincount(status - STATUS_NONE, minlength=4)[:4]
-        ran = status != STATUS_NONE
-        if ran.any():
-            it = np.asarray(info.iterations)[ran]
-            self._iterations_sum += float(it.sum())
-            self._iterations_max = max(self._iterations_max, int(it.max()))
-            st = np.asarray(info.solve_time_s, dtype=float)[ran]
-            self._solve_time_sum_s += float(st.sum())
-            self._solve_time_max_s = max(self._solve_time_max_s, float(st.max()))
-            np.add.at(self._solve_time_hist, np.searchsorted(_SOLVE_BINS_S, st), 1)
-        return int((status == STATUS_FALLBACK).sum())
-
-    def _add_compiled(self, status: np.ndarray, info: StepInfo) -> int:
         buf = self._buf
         n = status.shape[0]
         if buf is None or buf[0].shape[1] != n or self._buffered == _STATS_CHUNK_TICKS:
@@ -200,7 +204,7 @@ class TickStats:
         return count_equal(buf[0][j], STATUS_FALLBACK)
 
     def _drain(self) -> None:
-        """Count the buffered ticks, in the order they came (one compiled call)."""
+        """Count the buffered ticks, in the order they came (one kernel call)."""
         k = self._buffered
         if k == 0:
             return
@@ -210,35 +214,18 @@ class TickStats:
             [self._iterations_sum, self._iterations_max, self._solve_time_sum_s, self._solve_time_max_s]
         )
         tick_stats_rows_kernel(
-            status[:k], iterations[:k], times[:k], self._status_counts, self._solve_time_hist, _SOLVE_BINS_S,
-            acc, STATUS_NONE, STATUS_FALLBACK,
-        )  # fmt: skip
+            status[:k],
+            iterations[:k],
+            times[:k],
+            self._status_counts,
+            self._solve_time_hist,
+            _SOLVE_BINS_S,
+            acc,
+            STATUS_NONE,
+            STATUS_FALLBACK,
+        )
         it_sum, it_max, self._solve_time_sum_s, self._solve_time_max_s = acc.tolist()
         self._iterations_sum, self._iterations_max = it_sum, int(it_max)
-
-    def _add_few(self, status: list[int], info: StepInfo) -> int:
-        # The same counts on Python numbers (a few members: numpy's cost per call dominates).
-        counts = self._status_counts
-        fallbacks = 0
-        if status.count(STATUS_NONE) == len(status):
-            counts[0] += len(status)
-            return 0
-        iterations = np.asarray(info.iterations).tolist()
-        times = np.asarray(info.solve_time_s, dtype=float).tolist()
-        hist = self._solve_time_hist
-        for s, it, st in zip(status, iterations, times, strict=True):
-            counts[s - STATUS_NONE] += 1
-            if s == STATUS_NONE:
-                continue
-            fallbacks += s == STATUS_FALLBACK
-            self._iterations_sum += it
-            if it > self._iterations_max:
-                self._iterations_max = int(it)
-            self._solve_time_sum_s += st
-            if st > self._solve_time_max_s:
-                self._solve_time_max_s = st
-            hist[bisect.bisect_left(_SOLVE_BINS_LIST, st)] += 1  # np.searchsorted (side "left")
-        return fallbacks
 
     def as_dict(self) -> dict:
         from uav_jsbsim.sim.metrics import STATUS_NAMES
@@ -411,7 +398,7 @@ class Simulation:
 
     def _warm_up(self, x: np.ndarray) -> float:
         """Compile or load the kernels the first tick calls (no state changes); returns its wall time (s)."""
-        if not _jit.ENABLED:
+        if not COMPILED:
             return 0.0
         t0 = time.perf_counter()
         wind = self.backend.wind_ned_m_s if self.windy else None
@@ -434,86 +421,110 @@ class Simulation:
 
     # -- the loop -------------------------------------------------------------------
     def run(self) -> RunOutcome:
-        """Fly from ``x0`` for ``n_steps`` (or until a check ends it); the log is closed on every ending."""
-        n = self.x0.shape[0]
-        self._member_index = np.arange(n)
+        """Fly from ``x0`` for ``n_steps`` (or until a check ends it); the log is closed on every ending.
+
+        SIGINT and SIGTERM are held for the whole run (:func:`deferred_signals`): one that arrives
+        ends the run as ``interrupted`` at the next tick, after that tick's row is logged.
+        """
         stats = TickStats()
-        fallback_run = np.zeros(n, dtype=int)
-        fallback_counting = False  # True while some member's fallback_run is not zero
-        ending: Ending | None = None
-        tb = ""
-        k = 0
-        t = 0.0
         wall0 = time.perf_counter()
         warmup_s = 0.0
-        next_progress = 1.0
-        try:
-            with sigterm_interrupts():
+        ending: Ending | None = None
+        k, t, tb = 0, 0.0, ""
+        with deferred_signals() as arrived:
+            try:
                 x = self.backend.reset(self.x0, self.u0)
                 self.controller.reset(x.copy(), self.u0)
                 warmup_s = self._warm_up(x)
-                u = self.u0.copy()
-                info = StepInfo.empty(n)
-                # The hot loop: bound methods and settings looked up once (a tick costs tens of
-                # microseconds; each attribute look-up inside it is a measurable share).
-                backend_step = self.backend.step
-                update_references = self.references.update
-                controller_step = self.controller.step
-                count_tick = stats.add
-                pre_checks, post_checks = self.pre_checks, self.post_checks
-                names, dt_s, n_steps = self.names, self.dt_s, self.n_steps
-                control_every, log_every = self.control_every, self.log_every
-                windy, progress = self.windy, self.progress
-                for k in range(n_steps + 1):
-                    t = k * dt_s
-                    wind = self.backend.wind_ned_m_s if windy else None
-                    ref = update_references(k, t, x, wind)
-                    if k % control_every == 0:
-                        u, info = controller_step(t, x, ref)
-                        fallbacks = count_tick(info)
-                        if fallbacks or fallback_counting:  # else it stays all zeros
-                            fallback_run = np.where(info.status == STATUS_FALLBACK, fallback_run + 1, 0)
-                            fallback_counting = fallbacks > 0
-                    if self.logger is None:
-                        self.logger = self.logger_factory(self._schema(ref, info))
-                    if k % log_every == 0 or k == n_steps:
-                        self._log(t, x, u, ref, info, wind)
-                    ending = _first_ending(pre_checks, Tick(t, x, fallback_run, names))
-                    if ending is not None:
-                        break
-                    if k == n_steps:
-                        ending = self.end_of_duration()
-                        break
-                    x = backend_step(u)
-                    ending = _first_ending(post_checks, Tick(t + dt_s, x, fallback_run, names))
-                    if ending is not None:
-                        t += dt_s
-                        wind = self.backend.wind_ned_m_s if windy else None
-                        self._log(t, x, u, ref, info, wind)  # the row that shows what went wrong
-                        break
-                    if progress is not None and t >= next_progress:
-                        progress(t)
-                        next_progress = t + 1.0
-        except KeyboardInterrupt as exc:
-            what = "SIGTERM" if isinstance(exc, Terminated) else "Ctrl-C"
-            ending = Ending(ExitStatus.INTERRUPTED, f"{what} at t = {t:.3f} s")
-        except Exception as exc:
-            ending = Ending(ExitStatus.ERROR, f"{type(exc).__name__} at t = {t:.3f} s: {exc}")
-            tb = traceback.format_exc()
-        finally:
-            with deferred_signals():
-                try:
-                    if self.logger is not None:
-                        self.logger.close()
-                except OSError as exc:
-                    if ending is None or ending.status is not ExitStatus.ERROR:
-                        ending = Ending(ExitStatus.ERROR, f"writing the log failed: {exc}")
-                finally:
-                    self.backend.close()
+                ending, k, t, tb = self._fly(x, stats, arrived)
+            except KeyboardInterrupt:  # raised by a component itself (the signals only set a flag)
+                ending = Ending(ExitStatus.INTERRUPTED, f"Ctrl-C at t = {t:.3f} s")
+            except Exception as exc:
+                ending = Ending(ExitStatus.ERROR, f"{type(exc).__name__} at t = {t:.3f} s: {exc}")
+                tb = traceback.format_exc()
+            finally:
+                ending = self._close(ending)
         wall = time.perf_counter() - wall0 - warmup_s
-        assert ending is not None
         return RunOutcome(
-            status=ending.status, reason=ending.reason, steps=k, sim_time_s=t, wall_time_s=wall, stats=stats,
-            rows_logged=self.logger.rows_written if self.logger is not None else 0, traceback=tb,
+            status=ending.status,
+            reason=ending.reason,
+            steps=k,
+            sim_time_s=t,
+            wall_time_s=wall,
+            stats=stats,
+            rows_logged=self.logger.rows_written if self.logger is not None else 0,
+            traceback=tb,
             kernel_warmup_s=warmup_s,
-        )  # fmt: skip
+        )
+
+    def _close(self, ending: Ending | None) -> Ending | None:
+        """Close the log and the backend; a failed log write is the ending unless an error already is."""
+        try:
+            if self.logger is not None:
+                self.logger.close()
+        except OSError as exc:
+            if ending is None or ending.status is not ExitStatus.ERROR:
+                ending = Ending(ExitStatus.ERROR, f"writing the log failed: {exc}")
+        finally:
+            self.backend.close()
+        return ending
+
+    def _fly(self, x: np.ndarray, stats: TickStats, arrived: list[int]) -> tuple[Ending, int, float, str]:
+        """The ticks from ``x``: returns the ending, the last tick k, its time (s) and a traceback ('')."""
+        n = x.shape[0]
+        self._member_index = np.arange(n)
+        fallback_run = np.zeros(n, dtype=np.int64)
+        fallback_counting = False  # True while some member's fallback_run is not zero
+        k, t = 0, 0.0
+        u = self.u0.copy()
+        info = StepInfo.empty(n)
+        # The hot loop: bound methods and settings looked up once (a tick costs tens of
+        # microseconds; each attribute look-up inside it is a measurable share).
+        backend, backend_step = self.backend, self.backend.step
+        update_references, controller_step = self.references.update, self.controller.step
+        count_tick = stats.add
+        pre_checks, post_checks = self.pre_checks, self.post_checks
+        names, dt_s, n_steps = self.names, self.dt_s, self.n_steps
+        control_every, log_every = self.control_every, self.log_every
+        windy, progress = self.windy, self.progress
+        next_progress = 1.0
+        try:
+            for k in range(n_steps + 1):
+                t = k * dt_s
+                wind = backend.wind_ned_m_s if windy else None
+                ref = update_references(k, t, x, wind)
+                if k % control_every == 0:
+                    u, info = controller_step(t, x, ref)
+                    fallbacks = count_tick(info)
+                    if fallbacks or fallback_counting:  # else it stays all zeros
+                        fallback_run = np.where(info.status == STATUS_FALLBACK, fallback_run + 1, 0)
+                        fallback_counting = fallbacks > 0
+                if self.logger is None:
+                    self.logger = self.logger_factory(self._schema(ref, info))
+                logged = k % log_every == 0 or k == n_steps
+                if logged:
+                    self._log(t, x, u, ref, info, wind)
+                ending = _first_ending(pre_checks, Tick(t, x, fallback_run, names))
+                if ending is not None:
+                    return ending, k, t, ""
+                if arrived:  # a signal: end here, with this tick's row in the log
+                    if not logged:
+                        self._log(t, x, u, ref, info, wind)
+                    return _interrupted(arrived, t), k, t, ""
+                if k == n_steps:
+                    return self.end_of_duration(), k, t, ""
+                x = backend_step(u)
+                ending = _first_ending(post_checks, Tick(t + dt_s, x, fallback_run, names))
+                if ending is not None:
+                    t += dt_s
+                    self._log(t, x, u, ref, info, backend.wind_ned_m_s if windy else None)  # what went wrong
+                    return ending, k, t, ""
+                if progress is not None and t >= next_progress:
+                    progress(t)
+                    next_progress = t + 1.0
+        except KeyboardInterrupt:  # raised by a component itself (the signals only set a flag)
+            return Ending(ExitStatus.INTERRUPTED, f"Ctrl-C at t = {t:.3f} s"), k, t, ""
+        except Exception as exc:
+            reason = f"{type(exc).__name__} at t = {t:.3f} s: {exc}"
+            return Ending(ExitStatus.ERROR, reason), k, t, traceback.format_exc()
+        raise AssertionError("unreachable: the last tick returns")  # pragma: no cover

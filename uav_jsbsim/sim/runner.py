@@ -92,19 +92,21 @@ def run_mission(
         out_dir, overwrite=overwrite, command=" ".join(sys.argv[:1] + sys.argv[1:])[:2000]
     )  # fmt: skip
     try:
-        out = claimed.path
-        simulation, trims = assemble(mission, out, backend=backend, controller=controller,
-                                     log_stream=log_stream, kind=kind)  # fmt: skip
-        flown = mission if kind is None else replace_controller(mission, kind)
-        (out / "mission.toml").write_text(dump_mission(flown))
-        bar, update = _progress_bar(mission, progress)
-        simulation.progress = update
-        try:
-            outcome: RunOutcome = simulation.run()
-        finally:
-            if bar is not None:
-                bar.close()
+        # SIGINT/SIGTERM only noted from here to the written summary: one that arrives while the run
+        # is set up or flies ends it as "interrupted" at the next tick (Simulation.run reads them)
         with deferred_signals():
+            out = claimed.path
+            simulation, trims = assemble(mission, out, backend=backend, controller=controller,
+                                         log_stream=log_stream, kind=kind)  # fmt: skip
+            flown = mission if kind is None else replace_controller(mission, kind)
+            (out / "mission.toml").write_text(dump_mission(flown))
+            bar, update = _progress_bar(mission, progress)
+            simulation.progress = update
+            try:
+                outcome: RunOutcome = simulation.run()
+            finally:
+                if bar is not None:
+                    bar.close()
             summary = write_outputs(
                 flown, out, outcome=outcome, trims=trims, references=simulation.references,
                 plots=mission.logging.plots if plots is None else plots,

@@ -14,9 +14,8 @@ from enum import StrEnum
 
 import numpy as np
 
-from uav_jsbsim import _jit
-from uav_jsbsim._jit_state import any_nonzero, column_below, finite_with_airspeed_in, states_sane
-from uav_jsbsim.state import VT, Z
+from uav_jsbsim._jit_state import any_nonzero, first_crashed, first_diverged, states_sane
+from uav_jsbsim.state import Z
 
 __all__ = [
     "DurationEnd",
@@ -72,18 +71,10 @@ Check = Callable[[Tick], Ending | None]
 
 def diverged(tick: Tick) -> Ending | None:
     """A state that is not finite, or an airspeed outside :data:`AIRSPEED_SANE_M_S`."""
-    x = tick.x
     lo, hi = AIRSPEED_SANE_M_S
-    if _jit.ENABLED:
-        if finite_with_airspeed_in(x, lo, hi):  # the usual tick, one compiled call
-            return None
-    elif np.isfinite(x).all() and x[:, VT].min() > lo and x[:, VT].max() <= hi:  # in 4 numpy calls
+    i = first_diverged(tick.x, lo, hi)
+    if i < 0:
         return None
-    vt = x[:, VT]
-    bad = ~np.all(np.isfinite(x), axis=1) | (vt <= lo) | (vt > hi)
-    if not bad.any():
-        return None
-    i = int(np.flatnonzero(bad)[0])
     return Ending(
         ExitStatus.DIVERGED,
         f"member {tick.names[i]}: state not finite or airspeed outside ({lo:g}, {hi:g}] m/s "
@@ -93,11 +84,9 @@ def diverged(tick: Tick) -> Ending | None:
 
 def crashed(tick: Tick, *, z_floor_m: float) -> Ending | None:
     """A member at or below the terrain (``z >= z_floor_m``, NED down)."""
-    if column_below(tick.x, Z, z_floor_m) if _jit.ENABLED else tick.x[:, Z].max() < z_floor_m:
-        return None  # no member down there (with a NaN, the full check below)
-    z = tick.x[:, Z]
-    hit = z >= z_floor_m
-    i = int(np.flatnonzero(hit)[0])
+    i = first_crashed(tick.x, Z, float(z_floor_m))
+    if i < 0:
+        return None
     return Ending(ExitStatus.CRASHED, f"member {tick.names[i]} reached the ground at t = {tick.t_s:.3f} s")
 
 
@@ -105,8 +94,8 @@ def crashed(tick: Tick, *, z_floor_m: float) -> Ending | None:
 class StateChecks:
     """:func:`diverged`, then :func:`crashed` at ``z_floor_m``: the checks after every step.
 
-    The same endings and reasons as the two in a row; with the kernels the usual tick (every
-    member finite, sane and above the floor) costs one compiled call.
+    The same endings and reasons as the two in a row; the usual tick (every member finite,
+    sane and above the floor) costs one kernel call.
     """
 
     z_floor_m: float
@@ -115,15 +104,14 @@ class StateChecks:
         object.__setattr__(self, "z_floor_m", float(self.z_floor_m))  # one kernel signature
 
     def __call__(self, tick: Tick) -> Ending | None:
-        if _jit.ENABLED and states_sane(tick.x, *AIRSPEED_SANE_M_S, Z, self.z_floor_m):
+        if states_sane(tick.x, *AIRSPEED_SANE_M_S, Z, self.z_floor_m):
             return None
         return diverged(tick) or crashed(tick, z_floor_m=self.z_floor_m)
 
 
 def solver_failure(tick: Tick, *, max_consecutive: int) -> Ending | None:
     """``max_consecutive`` fallback MPC solves in a row for one member."""
-    run = tick.fallback_run
-    if max_consecutive > 0 and not (any_nonzero(run) if _jit.ENABLED and run.ndim == 1 else run.any()):
+    if max_consecutive > 0 and not any_nonzero(tick.fallback_run):
         return None
     worst = int(np.argmax(tick.fallback_run))
     if tick.fallback_run[worst] < max_consecutive:
