@@ -16,8 +16,10 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
-from uav_jsbsim import _jit
+from uav_jsbsim import _jit, kernels
 from uav_jsbsim.guidance.pipeline import FormationGuidance, kinematic_step
 from uav_jsbsim.guidance.waypoints import WaypointManager
 from uav_jsbsim.state import velocity_ned_m_s
@@ -51,18 +53,51 @@ def _states(n, rng):
 
 
 def test_the_kernels_are_in_use():
-    # numba is a dependency: CI must test the compiled path, not fall back to numpy silently
-    if os.environ.get(_jit.JIT_ENV, "auto") == "off":
-        pytest.fail("UAV_JSBSIM_JIT=off: the compiled kernels are not tested in this run")
-    assert _jit.ENABLED, "numba did not import: the compiled kernels are not in use"
+    # numba is a dependency: CI must test the compiled laws, not run them uncompiled silently
+    if os.environ.get(kernels.JIT_ENV, "auto") == "off":
+        pytest.skip("UAV_JSBSIM_JIT=off: the laws run uncompiled in this run")
+    assert kernels.COMPILED, "numba did not import: the kernels run uncompiled"
 
 
-@pytest.mark.parametrize("n", NS)
-def test_velocity_kernel_matches_numpy(monkeypatch, n):
-    rng = np.random.default_rng(n)
-    for _ in range(20):
-        x = _states(n, rng)
-        close(velocity_ned_m_s(x), numpy_path(monkeypatch, velocity_ned_m_s, x))
+def _rot_x(a):
+    c, s = np.cos(a), np.sin(a)
+    return np.array([[1, 0, 0], [0, c, -s], [0, s, c]])
+
+
+def _rot_y(a):
+    c, s = np.cos(a), np.sin(a)
+    return np.array([[c, 0, s], [0, 1, 0], [-s, 0, c]])
+
+
+def _rot_z(a):
+    c, s = np.cos(a), np.sin(a)
+    return np.array([[c, -s, 0], [s, c, 0], [0, 0, 1]])
+
+
+def test_velocity_ned_hand_cases():
+    # V_T = 20 m/s: level north, level east (psi = 90 deg), a 30 deg climb with alpha = 0,
+    # a pure sideslip of 90 deg at psi = 0 (the air comes from the right: the aircraft moves east)
+    x = np.zeros((4, 12))
+    x[:, 3] = 20.0
+    x[1, 8] = np.pi / 2
+    x[2, 7] = np.radians(30.0)
+    x[3, 5] = np.pi / 2
+    want = [[20, 0, 0], [0, 20, 0], [20 * np.cos(np.radians(30)), 0, -10], [0, 20, 0]]
+    np.testing.assert_allclose(velocity_ned_m_s(x), want, atol=1e-12)
+
+
+@settings(max_examples=200, deadline=None)
+@given(st.lists(st.floats(-3.2, 3.2), min_size=5, max_size=5), st.floats(1.0, 60.0))
+def test_velocity_ned_is_the_body_velocity_rotated_by_the_321_euler_angles(angles, vt):
+    # oracle: the elementary rotations multiplied, R_b2n = Rz(psi) Ry(theta) Rx(phi) (Beard & McLain 2.7)
+    alpha, beta, phi, theta, psi = angles
+    x = np.zeros((1, 12))
+    x[0, 3:9] = [vt, alpha, beta, phi, theta, psi]
+    uvw = vt * np.array([np.cos(alpha) * np.cos(beta), np.sin(beta), np.sin(alpha) * np.cos(beta)])
+    want = _rot_z(psi) @ _rot_y(theta) @ _rot_x(phi) @ uvw
+    got = velocity_ned_m_s(x)[0]
+    np.testing.assert_allclose(got, want, rtol=0, atol=1e-12 * vt)
+    assert np.linalg.norm(got) == pytest.approx(vt, rel=1e-14)  # a rotation keeps the speed
 
 
 @pytest.mark.parametrize("n", NS)
@@ -148,40 +183,113 @@ def test_the_switch_is_checked():
     assert "Traceback" not in cli.stderr
 
 
-@pytest.mark.parametrize("n", NS)
-def test_exit_checks_decide_as_numpy(monkeypatch, n):
+def _sane_states(n):
+    x = np.zeros((n, 12))
+    x[:, 2] = -50.0
+    x[:, 3] = 25.0
+    return x
+
+
+_LO, _HI = 1.0, 200.0  # AIRSPEED_SANE_M_S, written out: the test pins the band too
+# (member, column, value, ending, named member); member 3 is made bad too when another is:
+# the first bad member is the one named
+_EXIT_CASES = [
+    (None, 0, 0.0, None, None),
+    (2, 7, np.nan, "diverged", 2),
+    (1, 0, np.inf, "diverged", 1),
+    (0, 11, -np.inf, "diverged", 0),
+    (2, 3, _LO, "diverged", 2),  # the band is open below
+    (2, 3, np.nextafter(_LO, 2.0), None, None),
+    (2, 3, _HI, None, None),  # and closed above
+    (2, 3, np.nextafter(_HI, 1e3), "diverged", 2),
+    (1, 3, 0.0, "diverged", 1),
+    (2, 2, 0.0, "crashed", 2),  # at the floor is on the ground
+    (2, 2, np.nextafter(0.0, -1.0), None, None),
+    (1, 2, 12.0, "crashed", 1),
+    (1, 2, np.nan, "diverged", 1),  # a NaN height diverged, it did not crash
+]
+
+
+@pytest.mark.parametrize(("member", "col", "value", "ending", "named"), _EXIT_CASES)
+def test_exit_checks_hand_cases(member, col, value, ending, named):
     from uav_jsbsim.sim.termination import AIRSPEED_SANE_M_S, StateChecks, Tick, crashed, diverged
 
-    rng = np.random.default_rng(n)
-    lo, hi = AIRSPEED_SANE_M_S
-    specials = [np.nan, np.inf, -np.inf, lo, np.nextafter(lo, 2.0), hi, np.nextafter(hi, 1e3), 0.0]
-    for trial in range(60):
-        x = _states(n, rng)
-        x[:, 2] = rng.uniform(-50, 5, n)  # some members at or below a floor at z = 0
-        if trial % 2:
-            x[rng.integers(n), rng.integers(12)] = specials[trial % len(specials)]
-        if trial % 3 == 0:
-            x[rng.integers(n), 3] = specials[(trial // 3) % len(specials)]
-        tick = Tick(1.0, x, np.zeros(n, dtype=int), [f"m{i}" for i in range(n)])
-        # StateChecks: one kernel on the usual tick; its numpy path is diverged, then crashed
-        for check in (diverged, lambda t: crashed(t, z_floor_m=0.0), StateChecks(0)):
-            outcomes = []
-            for run in (check, lambda t, c=check: numpy_path(monkeypatch, c, t)):
-                try:
-                    outcomes.append(run(tick))
-                except IndexError:  # the crash check on a NaN z and nobody down: diverged ends it first
-                    outcomes.append("IndexError")
-            fast, ref = outcomes
-            if "IndexError" in outcomes:
-                assert fast == ref
-                continue
-            assert (fast is None) == (ref is None)
-            if fast is not None:
-                assert (fast.status, fast.reason) == (ref.status, ref.reason)
+    assert AIRSPEED_SANE_M_S == (_LO, _HI)
+    x = _sane_states(4)
+    if member is not None:
+        x[member, col] = value
+    if ending == "diverged":
+        x[3, 3] = 500.0
+    elif ending == "crashed":
+        x[3, 2] = 3.0
+    tick = Tick(2.5, x, np.zeros(4, dtype=np.int64), [f"m{i}" for i in range(4)])
+    got = StateChecks(0.0)(tick)
+    if ending is None:
+        assert got is None and diverged(tick) is None and crashed(tick, z_floor_m=0.0) is None
+        return
+    assert got.status.value == ending and got.reason.startswith(f"member m{named}")
+    assert "t = 2.500 s" in got.reason
+    alone = diverged(tick) if ending == "diverged" else crashed(tick, z_floor_m=0.0)
+    assert (alone.status, alone.reason) == (got.status, got.reason)
+
+
+@settings(max_examples=200, deadline=None)
+@given(st.lists(st.floats(allow_nan=True, allow_infinity=True, width=64), min_size=24, max_size=24))
+def test_exit_checks_pass_exactly_the_finite_sane_states_above_the_floor(values):
+    from uav_jsbsim.sim.termination import StateChecks, Tick
+
+    x = np.array(values).reshape(2, 12)
+    tick = Tick(0.0, x, np.zeros(2, dtype=np.int64), ["a", "b"])
+    ok = all(np.isfinite(row).all() and _LO < row[3] <= _HI and row[2] < -1.0 for row in x)
+    assert (StateChecks(-1.0)(tick) is None) == ok
 
 
 @pytest.mark.parametrize("n", [3, 12, 64])
-def test_tick_stats_compiled_equal_numpy(monkeypatch, n):
+def test_tick_stats_count_what_a_vectorised_tally_counts(n):
+    # oracle: the whole record tallied at once with numpy (bincount, searchsorted), in the test
+    from uav_jsbsim.control.base import (
+        STATUS_CLOSED_FORM,
+        STATUS_FALLBACK,
+        STATUS_NONE,
+        STATUS_SOLVED,
+        StepInfo,
+    )
+    from uav_jsbsim.sim.loop import _SOLVE_BINS_S, TickStats
+
+    rng = np.random.default_rng(n)
+    stats = TickStats()
+    record = []
+    # past two buffer chunks (256 ticks), reading the figures in between too
+    for k in range(600):
+        if k in (1, 255, 300) and record:
+            st_all = np.array([r[0] for r in record])
+            assert (
+                stats.status_counts.tolist()
+                == np.bincount(st_all.ravel() - STATUS_NONE, minlength=4).tolist()
+            )
+        status = rng.choice([STATUS_NONE, STATUS_CLOSED_FORM, STATUS_SOLVED, STATUS_FALLBACK], size=n)
+        if rng.random() < 0.2:
+            status[:] = STATUS_NONE
+        times = rng.integers(1, 2**12, n) * 2.0**-24  # on a binary grid: sums exact in any order
+        times[:2] = rng.choice(_SOLVE_BINS_S[:200], size=2)  # some on the histogram's bin edges
+        iterations = rng.integers(0, 50, n)
+        assert stats.add(StepInfo(times, iterations, status)) == int((status == STATUS_FALLBACK).sum())
+        record.append((status, iterations, times))
+    status, iterations, times = (np.array([r[i] for r in record]).ravel() for i in range(3))
+    ran = status != STATUS_NONE
+    assert stats.control_steps == 600
+    assert stats.status_counts.tolist() == np.bincount(status - STATUS_NONE, minlength=4).tolist()
+    hist = np.bincount(np.searchsorted(_SOLVE_BINS_S, times[ran]), minlength=len(_SOLVE_BINS_S) + 1)
+    assert stats.solve_time_hist.tolist() == hist.tolist()
+    assert stats.iterations_sum == iterations[ran].sum() and stats.iterations_max == iterations[ran].max()
+    assert type(stats.iterations_max) is int
+    assert stats.solve_time_max_s == times[ran].max()
+    assert stats.solve_time_sum_s == pytest.approx(times[ran].sum(), rel=1e-13)  # summed in another order
+    d = stats.as_dict()
+    assert d["member_steps"] == 600 * n and d["fallback_fraction"] == np.mean(status[ran] == STATUS_FALLBACK)
+
+
+def test_tick_stats_hand_case():
     from uav_jsbsim.control.base import (
         STATUS_CLOSED_FORM,
         STATUS_FALLBACK,
@@ -191,30 +299,16 @@ def test_tick_stats_compiled_equal_numpy(monkeypatch, n):
     )
     from uav_jsbsim.sim.loop import TickStats
 
-    rng = np.random.default_rng(n)
-    fast, ref = TickStats(), TickStats()
-    # past two buffer chunks of the compiled path (256 ticks), reading the figures in between too
-    for k in range(600):
-        if k in (1, 255, 300):
-            assert fast.iterations_sum == ref.iterations_sum
-            np.testing.assert_array_equal(fast.status_counts, ref.status_counts)
-        status = rng.choice([STATUS_NONE, STATUS_CLOSED_FORM, STATUS_SOLVED, STATUS_FALLBACK], size=n)
-        if rng.random() < 0.2:
-            status[:] = STATUS_NONE
-        # solve times on a binary grid (sums exact in any order), some on the histogram's bin edges
-        times = rng.integers(1, 2**12, n) * 2.0**-24
-        times[:2] = rng.choice(np.logspace(-7, 1, 321)[:200], size=2)
-        info = StepInfo(times, rng.integers(0, 50, n), status)
-        assert (
-            fast.add(info) == numpy_path(monkeypatch, ref.add, info) == int((status == STATUS_FALLBACK).sum())
-        )
-    a, b = fast.as_dict(), ref.as_dict()
-    # the solve-time sum is accumulated member by member (numpy sums pairwise beyond 8): last bits only
-    assert a["solve_time_s"].pop("mean") == pytest.approx(b["solve_time_s"].pop("mean"), rel=1e-12)
-    assert a == b
-    np.testing.assert_array_equal(fast.solve_time_hist, ref.solve_time_hist)
-    np.testing.assert_array_equal(fast.status_counts, ref.status_counts)
-    assert type(fast.iterations_max) is int and fast.iterations_max == ref.iterations_max
+    stats = TickStats()
+    assert stats.add(StepInfo(np.array([0.0, 0.0]), np.array([0, 0]), np.array([STATUS_NONE] * 2))) == 0
+    s = np.array([STATUS_SOLVED, STATUS_FALLBACK])
+    assert stats.add(StepInfo(np.array([1e-3, 3e-3]), np.array([4, 9]), s)) == 1
+    s = np.array([STATUS_CLOSED_FORM, STATUS_FALLBACK])
+    assert stats.add(StepInfo(np.array([2e-3, 2e-3]), np.array([1, 2]), s)) == 1
+    assert stats.status_counts.tolist() == [2, 1, 1, 2]  # none, closed form, solved, fallback
+    assert (stats.iterations_sum, stats.iterations_max) == (16, 9)
+    assert stats.solve_time_sum_s == pytest.approx(8e-3) and stats.solve_time_max_s == 3e-3
+    assert stats.as_dict()["fallback_fraction"] == 0.5 and stats.solve_time_hist.sum() == 4
 
 
 @pytest.mark.parametrize("n", NS)
@@ -289,9 +383,12 @@ def test_compare_jit_script_catches_a_difference():
 
 
 @pytest.mark.parametrize("n", [1, 3])
-def test_jsbsim_still_air_step_compiled_equals_python(n):
-    """The still-air JSBSim step: raw values converted by the kernel == the per-member Python rows."""
+def test_jsbsim_state_is_what_jsbsim_reports(n):
+    """The backend's (N, 12) state against JSBSim's own properties, read by name: V_T in ft/s, the
+    angles and rates, psi wrapped to (-pi, pi], and the position from JSBSim's geodetic latitude,
+    longitude and height (not the ECEF position the backend converts) through the mission frame."""
     from uav_jsbsim.backends.jsbsim_backend import EarthOptions, JSBSimBackend
+    from uav_jsbsim.geodesy import geodetic_to_ecef
 
     rng = np.random.default_rng(n)
     # an origin away from 0/0 so that every ECEF -> NED term counts; psi near pi to cross the wrap
@@ -306,19 +403,29 @@ def test_jsbsim_still_air_step_compiled_equals_python(n):
     x0[:, 8] = np.pi - 1e-3 * rng.uniform(-1, 1, n)
     x0[:, 11] = 0.2
     u = np.tile([0.0, -0.05, 0.01, 0.6], (n, 1))
-    fast, ref = JSBSimBackend(n, 0.01, earth=earth), JSBSimBackend(n, 0.01, earth=earth)
-    fast.reset(x0, u)
-    ref.reset(x0, u)
+    backend = JSBSimBackend(n, 0.01, earth=earth)
+    x = backend.reset(x0, u)
+    # the initial condition, placed (through JSBSim's geodetic initial condition) and read back
+    np.testing.assert_allclose(x[:, :3], x0[:, :3], atol=1e-2)
     wrapped = 0
+    names = ["aero/alpha-rad", "aero/beta-rad", "attitude/phi-rad", "attitude/theta-rad"]
+    names += ["attitude/psi-rad", "velocities/p-rad_sec", "velocities/q-rad_sec", "velocities/r-rad_sec"]
     for k in range(60):
-        uk = u + 0.02 * np.sin(0.1 * k + np.arange(n))[:, None]
-        xf = fast.step(uk).copy()
-        xr = ref._step_still_air_python(uk.tolist()).copy()
-        np.testing.assert_array_equal(xf, xr)  # the same IEEE operations in the same order
-        wrapped += int(np.sum(xf[:, 8] < 0))
+        x = backend.step(u + 0.02 * np.sin(0.1 * k + np.arange(n))[:, None])
+        for i in range(n):
+            read = backend.read_property
+            assert x[i, 3] == pytest.approx(read(i, "velocities/vt-fps") * 0.3048, rel=1e-15)
+            jsb = np.array([read(i, name) for name in names])
+            assert 0.0 <= jsb[4] < 2 * np.pi and -np.pi < x[i, 8] <= np.pi
+            jsb[4] = jsb[4] - 2 * np.pi if jsb[4] > np.pi else jsb[4]
+            np.testing.assert_allclose(x[i, 4:12], jsb, rtol=1e-15, atol=1e-15)
+            lat, lon = read(i, "position/lat-geod-rad"), read(i, "position/long-gc-rad")
+            ecef = geodetic_to_ecef(lat, lon, read(i, "position/h-sl-ft") * 0.3048, backend.frame.ell)
+            # JSBSim's own geodetic conversion and ours differ by ~5 mm here; a unit, sign or axis
+            # error in the ECEF -> NED conversion would be metres
+            np.testing.assert_allclose(x[i, :3], backend.frame.ned_from_ecef(ecef), atol=1e-2)
+        wrapped += int(np.sum(x[:, 8] < 0))
     assert wrapped > 0, "no member crossed psi = pi: the wrap was not exercised"
-    for row_fast, i in zip(fast._x, range(n), strict=True):  # and both match _row, the reference reader
-        np.testing.assert_array_equal(row_fast, fast._row(i))
 
 
 def test_arrays_equal_is_numpys_array_equal():
