@@ -1,6 +1,9 @@
 """The runner: lockstep order, exit statuses, incremental log, determinism."""
 
 import json
+import os
+import subprocess
+import sys
 
 import numpy as np
 import pandas as pd
@@ -294,3 +297,78 @@ def test_constrained_mpc_flies_the_qp_path_and_solvers_agree(tmp_path):
     for col in ("p_rad_s", "q_rad_s", "aileron_rad", "elevator_rad"):
         assert np.max(np.abs(logs["daqp"][col] - logs["osqp"][col])) < 1e-6
     assert logs["daqp"].p_rad_s.abs().max() <= 0.31 + 1e-3  # the rate bound holds in flight
+
+
+# -- SIGTERM at 50 moments of a run (real processes) -----------------------------------------------
+
+#: Forks one CLI run per moment from a process whose kernels are loaded (a child starts in
+#: milliseconds), waits until the child's log exists (its first tick), then a delay, and sends
+#: SIGTERM; prints one JSON line per run.
+_SIGTERM_HARNESS = r"""
+import json, os, signal, sys, time
+from pathlib import Path
+from uav_jsbsim.cli import main
+
+root, delays = Path(sys.argv[1]), json.loads(sys.argv[2])
+
+def argv(out, every):
+    return ["run", "formation_obstacle.toml", "--out", str(out), "--quiet", "--backend", "twin",
+            "--set", f"logging.every_n_steps={every}", "--set", "logging.plots=false"]
+
+main([*argv(root / "warm", 1), "--set", "sim.duration_s=0.1"])  # loads every kernel in this process
+for k, delay in enumerate(delays):
+    out = root / f"run{k:02d}"
+    sys.stdout.flush()
+    sys.stderr.flush()
+    pid = os.fork()
+    if pid == 0:
+        code = 99
+        try:
+            code = main(argv(out, 1 if k % 2 == 0 else 3))
+        finally:
+            os._exit(code)
+    t0 = time.monotonic()
+    while not (out / "log.csv").exists() and time.monotonic() - t0 < 60:
+        time.sleep(0.0005)
+    time.sleep(delay)
+    os.kill(pid, signal.SIGTERM)
+    _, status = os.waitpid(pid, 0)
+    print(json.dumps({"run": k, "every": 1 if k % 2 == 0 else 3, "code": os.waitstatus_to_exitcode(status)}))
+"""
+
+
+def _check_interrupted_run(out, every: int, dt_s: float) -> float:
+    """One SIGTERM-ed run: interrupted, every logged row kept; returns the time it ended at (s)."""
+    from uav_jsbsim.sim.logger import read_log
+
+    s = json.loads((out / "summary.json").read_text())
+    assert s["status"] == "interrupted" and "SIGTERM" in s["detail"], s["detail"]
+    df, torn = read_log(out / "log.csv")
+    assert torn == 0 and len(df) == s["rows_logged"] == 2 * df.t_s.nunique()
+    ticks = np.unique(np.round(df.t_s.to_numpy() / dt_s).astype(int))
+    # every n-th tick from 0, then the tick the signal ended (logged even if off the grid)
+    assert (ticks[:-1] == every * np.arange(len(ticks) - 1)).all()
+    if len(ticks) > 1:
+        assert 0 < ticks[-1] - ticks[-2] <= every
+    assert df.t_s.iloc[-1] == pytest.approx(s["sim_time_s"], abs=1e-9) and ticks[-1] == s["steps"]
+    assert (df.groupby("t_s").member.apply(sorted).apply(tuple) == ("master", "slave")).all()
+    return s["sim_time_s"]
+
+
+@pytest.mark.slow  # 50 short runs in child processes (about a minute on 2 cores)
+def test_sigterm_at_50_moments_always_ends_interrupted_with_every_row_kept(tmp_path):
+    delays = np.linspace(0.0, 0.5, 50).tolist()  # from the first tick to ~5 s of flight
+    env = {k: v for k, v in os.environ.items() if k != "UAV_JSBSIM_JIT"}
+    cmd = [sys.executable, "-c", _SIGTERM_HARNESS, str(tmp_path), json.dumps(delays)]
+    r = subprocess.run(cmd, capture_output=True, text=True, timeout=900, env={**env, "JSBSIM_DEBUG": "0"})
+    assert r.returncode == 0, r.stderr[-3000:]
+    runs = [json.loads(line) for line in r.stdout.splitlines() if line.startswith("{")]
+    assert len(runs) == 50
+    dt_s = load_mission("formation_obstacle.toml").sim.dt_s
+    ended = []
+    for run in runs:
+        out = tmp_path / f"run{run['run']:02d}"
+        assert run["code"] == 130, (run, (out / "summary.json").read_text() if out.exists() else "no folder")
+        ended.append(_check_interrupted_run(out, run["every"], dt_s))
+        (out / "log.csv").unlink()  # 50 logs: keep the disk use small
+    assert min(ended) < 0.5 and max(ended) > 2.0, ended  # the moments spread over the flight

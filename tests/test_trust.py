@@ -302,20 +302,32 @@ def test_sigterm_writes_summary_interrupted_and_keeps_every_row(tmp_path):
 
 @pytest.mark.slow  # a real run in a child process
 def test_sigkill_loses_at_most_the_last_second_and_no_row_is_malformed(tmp_path):
-    proc = _start(tmp_path)
+    # logging every 20th tick, a block of rows fills in seconds: only the once-a-second flush puts
+    # rows on disk in between, so the file must grow at least about once a second until the kill
+    proc = _start(tmp_path, "--set", "logging.every_n_steps=20")
     log = tmp_path / "out" / "log.csv"
-    _wait_for_rows(log, proc, 200)
-    time.sleep(1.5)
-    before = log.read_text().count("\n")
+    _wait_for_rows(log, proc, 5)
+    grew_at = [time.monotonic()]
+    lines_seen = log.read_text().count("\n")
+    while time.monotonic() - grew_at[0] < 3.5:
+        n_lines = log.read_text().count("\n")
+        if n_lines > lines_seen:
+            grew_at.append(time.monotonic())
+            lines_seen = n_lines
+        time.sleep(0.02)
+    assert proc.poll() is None, "the run ended before the kill"
     proc.kill()
+    killed_at = time.monotonic()
     proc.communicate(timeout=60)
+    # at most the last second of rows was only in memory (a margin of 0.6 s for a loaded machine)
+    waits = np.diff([*grew_at, killed_at])
+    assert len(grew_at) >= 3 and waits.max() < 1.6, waits
     text = log.read_text()
     lines = text.split("\n")
     complete, tail = lines[:-1], lines[-1]
     header = complete[0].split(",")
     assert all(len(line.split(",")) == len(header) for line in complete[1:])  # no malformed row
     assert tail == "" or len(tail.split(",")) <= len(header)  # at most one torn line, which read_log drops
-    assert len(complete) >= before  # rows were on disk while it flew, not held until the end
     from uav_jsbsim.sim.logger import read_log
 
     df, torn = read_log(log)
