@@ -1,4 +1,8 @@
-"""Regenerate the stored regression log ``tests/data/regression_formation/`` (twin, 6 s).
+"""Regenerate the stored regression log ``tests/data/regression_formation/`` (twin, 120 s).
+
+The formation flies through the obstacle encounter (the avoidance law is active from about
+100 s, the closest approach follows), so the stored log pins the avoidance and repulsion laws too;
+one row every 150 steps (0.75 s) keeps the file below 300 kB.
 
 Run this only when a change of the results is intended (and say why in the commit):
 ``python scripts/make_regression_log.py``. The test (tests/test_regression_log.py) flies the
@@ -16,9 +20,12 @@ from uav_jsbsim.sim.runner import run_mission
 
 DATA = Path(__file__).resolve().parents[1] / "tests" / "data" / "regression_formation"
 OVERRIDES = [
-    "sim.backend=twin", "sim.duration_s=6", "logging.every_n_steps=10", "logging.solve_time=false",
+    "sim.backend=twin",
+    "sim.duration_s=120",
+    "logging.every_n_steps=150",
+    "logging.solve_time=false",
     "logging.plots=false",
-]  # fmt: skip
+]
 
 
 def main() -> None:

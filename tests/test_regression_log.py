@@ -1,7 +1,8 @@
 """A flown log against a stored one, column by column (as JSBSim's own regression tests do).
 
-The stored run is ``tests/data/regression_formation/`` (the twin formation mission, 6 s, its
-``mission.toml`` pinned beside the log, so editing the shipped mission file does not move it).
+The stored run is ``tests/data/regression_formation/`` (the twin formation mission, 120 s through
+the obstacle encounter, a row every 0.75 s; its ``mission.toml`` pinned beside the log, so editing
+the shipped mission file does not move it).
 A difference beyond the tolerance prints a per-column table of the largest differences.
 Regenerate with ``scripts/make_regression_log.py`` only for an intended change of results.
 """
@@ -67,3 +68,17 @@ def test_the_comparison_catches_a_change(tmp_path):
     changed.loc[len(changed) // 2, "phi_rad"] += 1e-6
     failing, table = difference_table(stored, changed)
     assert failing == ["phi_rad"] and "FAIL" in table
+
+
+def test_the_stored_log_covers_the_obstacle_encounter():
+    # a log that never comes within the obstacle's trigger would miss any change to avoidance
+    stored = pd.read_csv(DATA / "log.csv")
+    mission = load_mission(DATA / "mission.toml")
+    (obstacle,) = mission.obstacles
+    trigger_m = mission.formation.obstacle_trigger_m
+    centre = np.asarray(obstacle.position_m)
+    d = np.hypot(stored.x_m - centre[0], stored.y_m - centre[1])
+    assert d.min() < trigger_m / 2 and d.iloc[-2:].min() > d.min()  # closest approach, and past it
+    active = stored.law_obstacle.fillna(0.0) != 0.0
+    assert active.sum() >= 10 and (stored.delta_obstacle_rad_s[active] != 0.0).all()
+    assert (DATA / "log.csv").stat().st_size < 300_000
