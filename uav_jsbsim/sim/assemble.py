@@ -31,7 +31,7 @@ from uav_jsbsim.model.params import OVERRIDABLE_FIELDS, load_params
 from uav_jsbsim.model.twin import Environment
 from uav_jsbsim.sim import termination as term
 from uav_jsbsim.sim.logger import CsvLogger, LogSchema
-from uav_jsbsim.sim.loop import Simulation
+from uav_jsbsim.sim.loop import RunOptions, Simulation, Timing
 from uav_jsbsim.sim.references import GuidanceLaws, GuidanceReferences, SignalReferences
 from uav_jsbsim.state import N_CMD
 
@@ -213,11 +213,13 @@ def assemble(
     post: list[term.Check] = [term.StateChecks(z_floor_m)]  # diverged, then crashed
     end_of_duration = term.DurationEnd(sim.duration_s, references if is_waypoints else None)
 
+    timing = Timing(sim.dt_s, sim.n_steps, mission.controller.every, mission.logging.every_n_steps)
+    options = RunOptions(
+        pre_checks=pre, post_checks=post, end_of_duration=end_of_duration, uses_mpc=entry.uses_mpc,
+        log_solve_time=mission.logging.solve_time, windy=not mission.wind.is_still,
+    )  # fmt: skip
     simulation = Simulation(
         backend=backend, controller=controller, references=references, x0=x0, u0=u0, names=names,
-        dt_s=sim.dt_s, n_steps=sim.n_steps, logger_factory=logger_factory,
-        control_every=mission.controller.every, log_every=mission.logging.every_n_steps,
-        pre_checks=pre, post_checks=post, uses_mpc=entry.uses_mpc, log_solve_time=mission.logging.solve_time,
-        end_of_duration=end_of_duration, progress=progress, windy=not mission.wind.is_still,
+        timing=timing, logger_factory=logger_factory, options=options, progress=progress,
     )  # fmt: skip
     return simulation, trims

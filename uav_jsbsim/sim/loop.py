@@ -40,7 +40,16 @@ from uav_jsbsim.sim.references import ReferenceSource
 from uav_jsbsim.sim.termination import Check, Ending, ExitStatus, Tick
 from uav_jsbsim.state import COMMAND_NAMES, STATE_NAMES, velocity_ned_m_s
 
-__all__ = ["AIR_COLUMNS", "RunOutcome", "Simulation", "Terminated", "deferred_signals", "sigterm_interrupts"]
+__all__ = [
+    "AIR_COLUMNS",
+    "RunOptions",
+    "RunOutcome",
+    "Simulation",
+    "Terminated",
+    "Timing",
+    "deferred_signals",
+    "sigterm_interrupts",
+]
 
 #: The ``air`` log group of a windy mission: the wind each member felt (NED, m/s), and its speed
 #: over the ground (magnitude of air-relative velocity + wind, m/s) and ground course (rad from north).
@@ -267,6 +276,39 @@ class RunOutcome:
     kernel_warmup_s: float = 0.0
 
 
+@dataclass(frozen=True)
+class Timing:
+    """The run's clock: the step (s), the steps of the whole duration, and the multi-rate counters."""
+
+    dt_s: float
+    n_steps: int
+    #: the controller runs every ``control_every`` ticks (commands held in between)
+    control_every: int = 1
+    #: a row is logged every ``log_every`` ticks (and the last)
+    log_every: int = 1
+
+
+@dataclass(frozen=True)
+class RunOptions:
+    """How a run ends and what it logs besides the state.
+
+    ``pre_checks`` run before each step on the tick just logged (solver failure, mission done);
+    ``post_checks`` after each step on the new state (diverged, crashed); ``end_of_duration`` gives
+    the ending when the duration runs out (completed or timed out). ``uses_mpc``,
+    ``log_solve_time``: which controller columns exist. ``windy``: the backend moves the air, so
+    every tick the wind each member felt is read from the backend, handed to the references and
+    logged (group ``air``, :data:`AIR_COLUMNS`); False (still air): nothing is read and the
+    references get None.
+    """
+
+    pre_checks: Sequence[Check] = ()
+    post_checks: Sequence[Check] = ()
+    end_of_duration: Callable[[], Ending] | None = None
+    uses_mpc: bool = False
+    log_solve_time: bool = True
+    windy: bool = False
+
+
 class Simulation:
     """All members, stepped in lockstep at a fixed rate.
 
@@ -277,17 +319,10 @@ class Simulation:
     references : the source of references (:class:`~uav_jsbsim.sim.references.ReferenceSource`)
     x0, u0 : initial states (N, 12) and trim commands (N, 4)
     names : member names (log rows, reasons)
-    dt_s : step (s); n_steps : steps of the whole duration
-    control_every, log_every : multi-rate counters (ticks)
-    pre_checks : run before each step on the tick just logged (solver failure, mission done)
-    post_checks : run after each step on the new state (diverged, crashed)
+    timing : the step, the duration in steps and the multi-rate counters
     logger_factory : ``schema -> CsvLogger`` (the run folder's log; tests inject streams)
-    uses_mpc, log_solve_time : which controller columns exist
-    end_of_duration : ``() -> Ending`` when the duration runs out (completed or timed out)
+    options : the checks, the ending at the end of the duration, the optional log groups
     progress : a callable ``(t_s) -> None`` called about every second of simulated time, or None
-    windy : the backend moves the air: every tick the wind each member felt is read from the
-        backend, handed to the references and logged (group ``air``, :data:`AIR_COLUMNS`);
-        False (still air): nothing is read and the references get None
     """
 
     def __init__(
@@ -299,18 +334,10 @@ class Simulation:
         x0: np.ndarray,
         u0: np.ndarray,
         names: Sequence[str],
-        dt_s: float,
-        n_steps: int,
+        timing: Timing,
         logger_factory: Callable[[LogSchema], CsvLogger],
-        control_every: int = 1,
-        log_every: int = 1,
-        pre_checks: Sequence[Check] = (),
-        post_checks: Sequence[Check] = (),
-        uses_mpc: bool = False,
-        log_solve_time: bool = True,
-        end_of_duration: Callable[[], Ending] | None = None,
+        options: RunOptions = RunOptions(),
         progress: Callable[[float], None] | None = None,
-        windy: bool = False,
     ) -> None:
         self.backend = backend
         self.controller = controller
@@ -318,20 +345,20 @@ class Simulation:
         self.x0 = np.array(x0, dtype=float)
         self.u0 = np.array(u0, dtype=float)
         self.names = list(names)
-        self.dt_s = float(dt_s)
-        self.n_steps = int(n_steps)
+        self.dt_s = float(timing.dt_s)
+        self.n_steps = int(timing.n_steps)
         self.logger_factory = logger_factory
-        self.control_every = int(control_every)
-        self.log_every = int(log_every)
-        self.pre_checks = tuple(pre_checks)
-        self.post_checks = tuple(post_checks)
-        self.uses_mpc = uses_mpc
-        self.log_solve_time = log_solve_time
-        self.end_of_duration = end_of_duration or (
+        self.control_every = int(timing.control_every)
+        self.log_every = int(timing.log_every)
+        self.pre_checks = tuple(options.pre_checks)
+        self.post_checks = tuple(options.post_checks)
+        self.uses_mpc = options.uses_mpc
+        self.log_solve_time = options.log_solve_time
+        self.end_of_duration = options.end_of_duration or (
             lambda: Ending(ExitStatus.COMPLETED, "flew the whole duration")
         )
         self.progress = progress
-        self.windy = bool(windy)
+        self.windy = bool(options.windy)
         self.logger: CsvLogger | None = None
 
     # -- log schema -----------------------------------------------------------------
