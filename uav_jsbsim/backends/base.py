@@ -69,7 +69,7 @@ class Backend(ABC):
         return np.zeros((self.n_members, 3))
 
     def warm_up(self) -> None:  # noqa: B027 - optional hook
-        """Compile (or load) the kernels :meth:`step` calls, changing no state (:mod:`uav_jsbsim._jit`)."""
+        """Compile (or load) the kernels :meth:`step` calls, changing no state (:mod:`uav_jsbsim.kernels`)."""
 
     def close(self) -> None:  # noqa: B027 - optional hook
         """Release resources (JSBSim executives)."""

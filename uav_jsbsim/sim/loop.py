@@ -272,7 +272,7 @@ class RunOutcome:
     rows_logged: int
     traceback: str = ""
     #: wall time spent compiling or loading the kernels before the first tick (s),
-    #: not in ``wall_time_s`` (:mod:`uav_jsbsim._jit`; once per machine, then read from disk)
+    #: not in ``wall_time_s`` (:mod:`uav_jsbsim.kernels`; once per machine, then read from disk)
     kernel_warmup_s: float = 0.0
 
 
