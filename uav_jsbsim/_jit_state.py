@@ -98,38 +98,32 @@ def any_nonzero(a: np.ndarray) -> bool:
 
 
 @kernel
-def jsbsim_states_kernel(
-    values: np.ndarray,
-    origin_ecef_m: np.ndarray,
-    r_ecef2ned: np.ndarray,
-    x: np.ndarray,
-    wind_ned_m_s: np.ndarray,
-    pqr_turb_rad_s: np.ndarray,
-) -> None:
+def jsbsim_states_kernel(values: np.ndarray, frame: np.ndarray, x: np.ndarray, air_felt: np.ndarray) -> None:
     """The (N, 12) states ``x`` (SI, mission-frame NED) from the raw JSBSim values of N members.
 
     ``values``: per member :data:`JSBSIM_VALUES_PER_MEMBER` values (ft/s, rad, rad/s, ft), or
-    :data:`JSBSIM_AIR_VALUES_PER_MEMBER` in moving air, whose last six go to ``wind_ned_m_s``
-    (ft/s -> m/s) and ``pqr_turb_rad_s`` (N, 3); in still air those two are left alone.
-    ``origin_ecef_m`` (3,) and ``r_ecef2ned`` (9, row-major) place the mission frame:
-    NED = R (ECEF - origin). JSBSim's psi in [0, 2 pi) is wrapped to (-pi, pi].
+    :data:`JSBSIM_AIR_VALUES_PER_MEMBER` in moving air, whose last six go to ``air_felt`` (N, 6):
+    the total wind NED (ft/s -> m/s) and the turbulence rates (rad/s); in still air it is left
+    alone. ``frame`` (12,): the mission frame's ECEF origin (m) and its row-major ECEF -> NED
+    rotation R, so that NED = R (ECEF - origin). JSBSim's psi in [0, 2 pi) is wrapped to (-pi, pi].
     """
     stride = values.shape[0] // x.shape[0]
     for i in range(x.shape[0]):
         b = stride * i
-        dx = values[b + 9] * _FT_M - origin_ecef_m[0]
-        dy = values[b + 10] * _FT_M - origin_ecef_m[1]
-        dz = values[b + 11] * _FT_M - origin_ecef_m[2]
-        for c in range(3):
-            x[i, c] = r_ecef2ned[3 * c] * dx + r_ecef2ned[3 * c + 1] * dy + r_ecef2ned[3 * c + 2] * dz
+        dx = values[b + 9] * _FT_M - frame[0]
+        dy = values[b + 10] * _FT_M - frame[1]
+        dz = values[b + 11] * _FT_M - frame[2]
+        x[i, 0] = frame[3] * dx + frame[4] * dy + frame[5] * dz
+        x[i, 1] = frame[6] * dx + frame[7] * dy + frame[8] * dz
+        x[i, 2] = frame[9] * dx + frame[10] * dy + frame[11] * dz
         x[i, 3] = values[b] * _FT_M
         for j in range(1, 9):
             x[i, 3 + j] = values[b + j]
         x[i, 8] = wrap_pi(values[b + 5])
         if stride == JSBSIM_AIR_VALUES_PER_MEMBER:
             for c in range(3):
-                wind_ned_m_s[i, c] = values[b + 12 + c] * _FT_M
-                pqr_turb_rad_s[i, c] = values[b + 15 + c]
+                air_felt[i, c] = values[b + 12 + c] * _FT_M
+                air_felt[i, 3 + c] = values[b + 15 + c]
 
 
 @kernel

@@ -467,11 +467,12 @@ class JSBSimBackend(Backend):
         self._eval_fdm = None
         self._build()
         self._x = np.zeros((self.n_members, N_STATE))
-        self._wind = np.zeros((self.n_members, 3))
-        self._pqr_turb = np.zeros((self.n_members, 3))
-        # The mission frame for the conversion kernel: NED = R (ECEF - origin), R row-major.
-        self._origin_ecef_arr = np.array(self.frame.origin_ecef_m, dtype=np.float64).reshape(3)
-        self._r_ecef2ned_arr = np.array(self.frame.R_ecef2ned, dtype=np.float64).reshape(9)
+        #: the air each member felt at the last step: total wind NED (m/s), turbulence rates (rad/s)
+        self._air_felt = np.zeros((self.n_members, 6))
+        self._wind, self._pqr_turb = self._air_felt[:, :3], self._air_felt[:, 3:]
+        # The mission frame for the conversion kernel: the ECEF origin, then R (row-major),
+        # NED = R (ECEF - origin).
+        self._frame = np.concatenate([np.ravel(self.frame.origin_ecef_m), np.ravel(self.frame.R_ecef2ned)])
         self._steps = 0
         self._air_dirty = False
 
@@ -567,7 +568,7 @@ class JSBSimBackend(Backend):
                 self._set_ic(fdm, x0[i], u0[min(i, len(u0) - 1)])
             else:
                 self._reset_in_air(i, x0[i], u0[min(i, len(u0) - 1)])
-        self._convert(self._read_values())
+        jsbsim_states_kernel(self._read_values(), self._frame, self._x, self._air_felt)
         self._steps = 0
         self._air_dirty = False
         return self._x
@@ -600,12 +601,6 @@ class JSBSimBackend(Backend):
             if self.air is not None:
                 values.extend(get() for get in self._air_getters[i])
         return np.array(values)
-
-    def _convert(self, values: np.ndarray) -> None:
-        """Raw values -> the state, and in moving air the wind and turbulence felt (one kernel call)."""
-        jsbsim_states_kernel(
-            values, self._origin_ecef_arr, self._r_ecef2ned_arr, self._x, self._wind, self._pqr_turb
-        )
 
     def _air_before_step(self, i: int) -> None:
         """Shear at the member's height and a gust due on this step, written before ``run``."""
@@ -660,7 +655,8 @@ class JSBSimBackend(Backend):
             wn, we, wd, pt, qt, rt = air
             add((vt(), alpha(), beta(), phi(), theta(), psi(), p(), q(), r(), ex(), ey(), ez()))
             add((wn(), we(), wd(), pt(), qt(), rt()))
-        self._convert(np.fromiter(values, float, JSBSIM_AIR_VALUES_PER_MEMBER * self.n_members))
+        raw = np.fromiter(values, float, JSBSIM_AIR_VALUES_PER_MEMBER * self.n_members)
+        jsbsim_states_kernel(raw, self._frame, self._x, self._air_felt)
         self._steps += 1
         self._air_dirty = True
         return self._x
@@ -682,7 +678,8 @@ class JSBSimBackend(Backend):
             s3(c3)
             run()
             add((vt(), alpha(), beta(), phi(), theta(), psi(), p(), q(), r(), ex(), ey(), ez()))
-        self._convert(np.fromiter(values, float, JSBSIM_VALUES_PER_MEMBER * self.n_members))
+        raw = np.fromiter(values, float, JSBSIM_VALUES_PER_MEMBER * self.n_members)
+        jsbsim_states_kernel(raw, self._frame, self._x, self._air_felt)
         self._steps += 1
         return self._x
 
@@ -691,9 +688,7 @@ class JSBSimBackend(Backend):
         n = self.n_members
         per_member = JSBSIM_VALUES_PER_MEMBER if self.air is None else JSBSIM_AIR_VALUES_PER_MEMBER
         values, scratch = np.zeros(per_member * n), np.empty((n, N_STATE))
-        jsbsim_states_kernel(
-            values, self._origin_ecef_arr, self._r_ecef2ned_arr, scratch, np.empty((n, 3)), np.empty((n, 3))
-        )
+        jsbsim_states_kernel(values, self._frame, scratch, np.empty((n, 6)))
 
     @property
     def wind_ned_m_s(self) -> np.ndarray:
