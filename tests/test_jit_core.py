@@ -20,8 +20,6 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from uav_jsbsim import _jit, kernels
-from uav_jsbsim.guidance.pipeline import FormationGuidance, kinematic_step
-from uav_jsbsim.guidance.waypoints import WaypointManager
 from uav_jsbsim.state import velocity_ned_m_s
 
 NS = [1, 2, 8, 64]
