@@ -175,14 +175,9 @@ def test_two_axis_sweep_heatmap_holds_the_per_point_medians(grid):
 
 
 def _check_campaign():
-    import importlib.util
-    from pathlib import Path
+    from scripts.check_campaign import main
 
-    path = Path(__file__).resolve().parents[1] / "scripts" / "check_campaign.py"
-    spec = importlib.util.spec_from_file_location("check_campaign", path)
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
-    return mod.main
+    return main
 
 
 @pytest.mark.parametrize("which", ["formation", "grid"])

@@ -15,13 +15,13 @@ import pytest
 from campaign_util import ATTITUDE, read_rows, spec_dict, without, write_spec
 
 from uav_jsbsim.campaign import CampaignSpecError, campaign_from_dict, run_campaign
+from uav_jsbsim.campaign.batch import run_with_comparisons
 from uav_jsbsim.campaign.draws import run_seed
 from uav_jsbsim.campaign.rows import TIMING_COLUMNS
 from uav_jsbsim.campaign.store import RunStore
 from uav_jsbsim.campaign.worker import FAULT_ENV
 from uav_jsbsim.cli import main
 from uav_jsbsim.mission import load_mission
-from uav_jsbsim.sim.campaign import run_with_comparisons
 
 #: Campaigns of real (short) flights in worker processes: end-to-end, so slow (still in CI).
 pytestmark = pytest.mark.slow

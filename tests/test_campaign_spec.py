@@ -234,7 +234,7 @@ def test_heatmap_metric_must_exist(tmp_path):
 
 def test_preflight_refuses_what_the_backend_cannot_honour(tmp_path, monkeypatch):
     """A backend that raises on an override stops the campaign before any run (mechanism, any backend)."""
-    import uav_jsbsim.sim.campaign as sim_campaign
+    import uav_jsbsim.campaign.batch as sim_campaign
 
     real = sim_campaign.run_with_comparisons
     calls = []

@@ -8,8 +8,8 @@ import numpy as np
 import pandas as pd
 import pytest
 
+from uav_jsbsim.campaign.batch import run_with_comparisons
 from uav_jsbsim.mission import load_mission
-from uav_jsbsim.sim.campaign import run_with_comparisons
 
 pytestmark = pytest.mark.slow
 

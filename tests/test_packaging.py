@@ -24,6 +24,7 @@ def test_wheel_ships_aircraft_and_runs_from_site_packages(tmp_path):
     assert "uav_jsbsim/aircraft/aerosonde/aerosonde.xml" in names
     assert "uav_jsbsim/data/flat_earth.xml" in names
     assert "uav_jsbsim/missions/formation_obstacle.toml" in names
+    assert {"uav_jsbsim/cli/__init__.py", "uav_jsbsim/cli/run.py", "uav_jsbsim/kernels/__init__.py"} <= names
     site = tmp_path / "site"
     subprocess.run(
         [sys.executable, "-m", "pip", "install", "--no-deps", "-q", "--target", str(site), str(wheel)],
@@ -44,3 +45,15 @@ def test_wheel_ships_aircraft_and_runs_from_site_packages(tmp_path):
     )  # fmt: skip
     assert r.returncode == 0, r.stderr
     assert json.loads(r.stdout)["residual"] < 1e-8
+
+
+def test_every_package_folder_is_in_the_explicit_package_list():
+    """pyproject.toml lists the packages by hand: a folder left out would be missing from a wheel."""
+    import tomllib
+
+    listed = set(tomllib.loads((REPO / "pyproject.toml").read_text())["tool"]["setuptools"]["packages"])
+    found = {
+        ".".join(p.parent.relative_to(REPO).parts) for p in (REPO / "uav_jsbsim").rglob("__init__.py")
+    }
+    assert found - listed == set()
+    assert {"uav_jsbsim.cli", "uav_jsbsim.kernels"} <= listed

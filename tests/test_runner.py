@@ -249,7 +249,7 @@ def test_an_exception_in_flight_is_status_error_with_the_log_kept(tmp_path):
 
 
 def test_campaign_runs_missions_in_worker_processes(tmp_path):
-    from uav_jsbsim.sim.campaign import run_many
+    from uav_jsbsim.campaign.batch import run_many
 
     base = load_mission("waypoints.toml", ["sim.duration_s=1", "logging.plots=false", "sim.backend=twin"])
     import dataclasses

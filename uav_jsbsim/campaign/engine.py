@@ -115,7 +115,7 @@ def _one_step(m: Mission) -> Mission:
 
 
 def _preflight(prep: Prepared) -> None:
-    from uav_jsbsim.sim.campaign import run_with_comparisons
+    from uav_jsbsim.campaign.batch import run_with_comparisons
 
     seen: dict[tuple, int] = {}
     for p, m in enumerate(prep.plan.central_missions):

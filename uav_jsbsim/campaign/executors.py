@@ -118,7 +118,7 @@ class LocalPool(RunExecutor):
         if "forkserver" in mp.get_all_start_methods():
             ctx = mp.get_context("forkserver")
             # The fork server imports these once; each worker forks from it warm.
-            ctx.set_forkserver_preload(["uav_jsbsim.campaign.worker", "uav_jsbsim.sim.campaign"])
+            ctx.set_forkserver_preload(["uav_jsbsim.campaign.worker", "uav_jsbsim.campaign.batch"])
         else:  # pragma: no cover - platforms without fork (Windows)
             ctx = mp.get_context("spawn")
         return ProcessPoolExecutor(max_workers=self.workers, mp_context=ctx, initializer=ignore_sigint)

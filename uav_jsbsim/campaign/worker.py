@@ -129,9 +129,9 @@ def unpack(files: dict[str, bytes], folder: Path) -> None:
 
 def run_job(job: Job) -> Outcome:
     """Fly one run (with the mission's ``[compare]`` controllers) and return its outcome."""
+    from uav_jsbsim.campaign.batch import run_with_comparisons
     from uav_jsbsim.campaign.rows import UNTRIMMABLE, row_metrics
     from uav_jsbsim.errors import TrimError
-    from uav_jsbsim.sim.campaign import run_with_comparisons
 
     t0 = time.perf_counter()
     worker = f"{socket.gethostname()}:{os.getpid()}"

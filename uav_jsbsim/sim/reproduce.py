@@ -14,8 +14,8 @@ import time
 from dataclasses import dataclass
 from pathlib import Path
 
+from uav_jsbsim.campaign.batch import run_with_comparisons
 from uav_jsbsim.mission import load_mission
-from uav_jsbsim.sim.campaign import run_with_comparisons
 
 
 @dataclass(frozen=True)

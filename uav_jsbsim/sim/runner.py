@@ -10,15 +10,10 @@ whatever the ending, with signals held off while they are written.
 from __future__ import annotations
 
 import dataclasses
-import json
-import os
 import sys
 from dataclasses import dataclass, field
-from enum import Enum
 from pathlib import Path
 from typing import TextIO
-
-import numpy as np
 
 from uav_jsbsim.backends.base import Backend
 from uav_jsbsim.control.base import Controller
@@ -27,7 +22,7 @@ from uav_jsbsim.sim.loop import RunOutcome, deferred_signals
 from uav_jsbsim.sim.outdir import OutDir, claim_out_dir
 from uav_jsbsim.sim.termination import ExitStatus
 
-__all__ = ["ExitStatus", "RunResult", "replace_controller", "run_mission", "write_json_atomic"]
+__all__ = ["ExitStatus", "RunResult", "replace_controller", "run_mission"]
 
 
 @dataclass
@@ -121,33 +116,3 @@ def replace_controller(mission: Mission, kind: str) -> Mission:
     return dataclasses.replace(
         mission, controller=ctrl, compare=dataclasses.replace(mission.compare, controllers=())
     )
-
-
-def write_json_atomic(path: Path, obj: dict) -> None:
-    """Write JSON through a temporary file and a rename: readers never see half a file."""
-    tmp = path.with_suffix(path.suffix + f".tmp{os.getpid()}")
-    tmp.write_text(json.dumps(_finite(obj), indent=2, default=_json_default, allow_nan=False))
-    tmp.replace(path)
-
-
-def _finite(o):
-    """NaN and inf become null: summary.json is strict JSON."""
-    if isinstance(o, dict):
-        return {k: _finite(v) for k, v in o.items()}
-    if isinstance(o, list | tuple):
-        return [_finite(v) for v in o]
-    if isinstance(o, float | np.floating) and not np.isfinite(o):
-        return None
-    if isinstance(o, np.ndarray):
-        return _finite(o.tolist())
-    return o
-
-
-def _json_default(o):
-    if isinstance(o, np.generic):
-        return o.item()
-    if isinstance(o, np.ndarray):
-        return o.tolist()
-    if isinstance(o, Enum):
-        return o.value
-    raise TypeError(f"not JSON serialisable: {type(o)}")

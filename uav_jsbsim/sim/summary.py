@@ -16,6 +16,7 @@ import numpy as np
 import pandas as pd
 
 from uav_jsbsim.mission import Mission, mission_to_toml_dict
+from uav_jsbsim.sim.jsonio import write_json_atomic
 from uav_jsbsim.sim.metrics import compute_metrics, formation_metrics, settling_time, switch_response_metrics
 
 #: Band for "settled" and "steady" attitude errors (rad). Our choice (0.57 deg): the paper
@@ -126,7 +127,6 @@ def write_outputs(
     metrics or drawing plots is recorded (``post_error``), not raised.
     """
     from uav_jsbsim.sim.logger import read_log
-    from uav_jsbsim.sim.runner import write_json_atomic
 
     log_path = out / "log.csv"
     torn = 0

@@ -5,12 +5,12 @@ from __future__ import annotations
 import argparse
 import sys
 
-EXIT_OK, EXIT_FAILED, EXIT_INTERRUPTED = 0, 1, 130
+from uav_jsbsim.cli.common import EXIT_FAILED, EXIT_INTERRUPTED, EXIT_OK
 
 
 def cmd_run(args: argparse.Namespace) -> int:
+    from uav_jsbsim.campaign.batch import run_with_comparisons
     from uav_jsbsim.mission import load_mission
-    from uav_jsbsim.sim.campaign import run_with_comparisons
 
     overrides = list(args.set or [])
     if args.backend:
@@ -71,7 +71,3 @@ def add_run_commands(sub) -> None:
     p.add_argument("--backend", choices=("jsbsim", "twin"), default="jsbsim", help="model to fly")
     p.add_argument("--quick", action="store_true", help="shorter runs (for smoke tests)")
     p.set_defaults(func=cmd_reproduce)
-
-
-if __name__ == "__main__":  # pragma: no cover
-    sys.exit(1)

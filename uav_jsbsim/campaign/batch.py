@@ -1,8 +1,8 @@
 """Many runs of picklable missions over a ``concurrent.futures`` executor.
 
 Sweeps, Monte Carlo dispersions, fault tolerance, aggregates and reports live in
-:mod:`uav_jsbsim.campaign` (the ``uav-jsbsim campaign`` command); this module
-keeps the two building blocks it and the ``run`` command share.
+the rest of :mod:`uav_jsbsim.campaign` (the ``uav-jsbsim campaign`` command);
+this module keeps the two building blocks it, ``run`` and ``reproduce`` share.
 
 A :class:`~uav_jsbsim.mission.Mission` is the unit of work. Workers build
 their own backends (``FGFDMExec`` cannot be pickled), write their logs to
@@ -18,7 +18,8 @@ from concurrent.futures import Executor, ProcessPoolExecutor
 from pathlib import Path
 
 from uav_jsbsim.mission import Mission
-from uav_jsbsim.sim.runner import RunResult, run_mission, write_json_atomic
+from uav_jsbsim.sim.jsonio import write_json_atomic
+from uav_jsbsim.sim.runner import RunResult, run_mission
 
 
 def _run_one(mission: Mission, out_dir: str) -> dict:

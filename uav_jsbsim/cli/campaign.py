@@ -11,7 +11,7 @@ from __future__ import annotations
 import argparse
 import sys
 
-EXIT_OK, EXIT_FAILED, EXIT_INTERRUPTED = 0, 1, 130
+from uav_jsbsim.cli.common import EXIT_FAILED, EXIT_INTERRUPTED, EXIT_OK
 
 
 def _print_rates(criteria: list[dict]) -> None:
@@ -89,7 +89,3 @@ def add_campaign_command(sub) -> None:
     )
     c.add_argument("--quiet", action="store_true", help="no progress bar")
     c.set_defaults(func=cmd_campaign)
-
-
-if __name__ == "__main__":  # pragma: no cover
-    sys.exit(1)

@@ -23,9 +23,9 @@ otherwise idle 2-core machine.
 
 Usage::
 
-    python scripts/bench_campaign.py                 # 12 runs x 10 s on JSBSim, ~2 min on 2 cores
-    python scripts/bench_campaign.py --quick         # 6 runs x 4 s
-    python scripts/bench_campaign.py --no-dask       # local pool only
+    python -m benchmarks.bench_campaign                 # 12 runs x 10 s on JSBSim, ~2 min on 2 cores
+    python -m benchmarks.bench_campaign --quick         # 6 runs x 4 s
+    python -m benchmarks.bench_campaign --no-dask       # local pool only
 """
 
 from __future__ import annotations

@@ -41,8 +41,8 @@ level.
 
 Usage::
 
-    python scripts/bench_stepping.py            # N = 1 2 8 32 64, < 2 min on 2 cores
-    python scripts/bench_stepping.py --quick    # N = 1 8 64, fewer steps, < 30 s
+    python -m benchmarks.bench_stepping            # N = 1 2 8 32 64, < 2 min on 2 cores
+    python -m benchmarks.bench_stepping --quick    # N = 1 8 64, fewer steps, < 30 s
 """
 
 from __future__ import annotations

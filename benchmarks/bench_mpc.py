@@ -10,7 +10,7 @@ multiple of that baseline.
 
 Usage::
 
-    python scripts/bench_mpc.py [--members 1] [--steps 200] [--horizons 10 20 200]
+    python -m benchmarks.bench_mpc [--members 1] [--steps 200] [--horizons 10 20 200]
 """
 
 from __future__ import annotations

@@ -62,32 +62,33 @@ code, so use it for where the time goes, not for how much.
 
 Usage::
 
-    python scripts/bench_runner.py             # N = 1 2 8 32 64, 5 s missions, a few minutes on 2 cores
-    python scripts/bench_runner.py --quick     # N = 1 2 8 64, 2 s missions
-    python scripts/bench_runner.py --profile   # also where the time goes at F = 20
+    python -m benchmarks.bench_runner             # N = 1 2 8 32 64, 5 s missions, a few minutes on 2 cores
+    python -m benchmarks.bench_runner --quick     # N = 1 2 8 64, 2 s missions
+    python -m benchmarks.bench_runner --profile   # also where the time goes at F = 20
 """
 
 from __future__ import annotations
 
 import argparse
+import contextlib
 import cProfile
+import datetime
+import io
 import math
 import os
+import platform
 import pstats
+import re
 import statistics
-import sys
+import subprocess
 from pathlib import Path
 
 os.environ["JSBSIM_DEBUG"] = "0"  # before jsbsim is imported anywhere
-sys.path.insert(0, str(Path(__file__).resolve().parent))  # bench_stepping, next to this file
-
-import contextlib
-import io
 
 import numpy as np
-from bench_stepping import CLOCK, DT_S, RawJSBSim, initial_conditions, level_trims, timed
 
-from uav_jsbsim import _jit
+from benchmarks.bench_stepping import CLOCK, DT_S, RawJSBSim, initial_conditions, level_trims, timed
+from uav_jsbsim import kernels
 from uav_jsbsim.backends.jsbsim_backend import quiet_jsbsim
 from uav_jsbsim.mission import Mission, load_mission, mission_from_dict
 from uav_jsbsim.paths import missions_dir
@@ -226,53 +227,38 @@ def formation_mission(duration_s: float) -> Mission:
     return load_mission(missions_dir() / "formation_obstacle.toml", [f"sim.duration_s={duration_s}"])
 
 
-@contextlib.contextmanager
-def kernels(on: bool):
-    """The compiled kernels (:mod:`uav_jsbsim._jit`) on, or the numpy code, for what runs inside."""
-    saved = _jit.ENABLED
-    _jit.ENABLED = on and saved
-    try:
-        yield
-    finally:
-        _jit.ENABLED = saved
-
-
 def measure_formation(duration_s: float, reps: int) -> dict:
-    """The formation mission's loop CPU per tick and RTF, beside raw JSBSim stepping of its 2 aircraft.
-
-    Flown with the compiled kernels and with the numpy code (interleaved), when numba is there.
-    """
+    """The formation mission's loop CPU per tick and RTF, beside raw JSBSim stepping of its 2 aircraft."""
     mission = formation_mission(duration_s)
     n = mission.n_members
     raw = RawJSBSim(n, DT_S)
     x0, u0 = initial_conditions(n, level_trims()[0])
     raw_per_member_step(raw, x0, u0, 20)  # warm-up
-    paths = (True, False) if _jit.ENABLED else (False,)
     t0 = CLOCK()
     fly(formation_mission(0.1))  # loads (or compiles) the kernels: a one-time cost per process
     load_s = CLOCK() - t0
-    loops: dict[bool, list[float]] = {p: [] for p in paths}
-    paired: dict[bool, list[float]] = {p: [] for p in paths}  # each run over its own baseline (measure())
-    raws, status = [], set()
+    ticks, paired, raws, status = [], [], [], set()  # each run over its own baseline (see measure())
+    before = raw_per_member_step(raw, x0, u0, RAW_STEPS) * n
     for _ in range(reps):
-        before = raw_per_member_step(raw, x0, u0, RAW_STEPS) * n
-        for p in paths:
-            with kernels(p):
-                cpu, _, k, st = fly(mission)
-            after = raw_per_member_step(raw, x0, u0, RAW_STEPS) * n
-            loops[p].append(cpu / k)
-            paired[p].append(cpu / k / (0.5 * (before + after)))
-            raws.extend((before, after))
-            before = after
-            status.add(st)
-    raw_tick = statistics.median(raws)
-    out = {"n": n, "raw_tick_s": raw_tick, "status": ",".join(sorted(status)), "load_s": load_s, "paths": {}}
-    for p, ls in loops.items():
-        tick = statistics.median(ls)
-        out["paths"][p] = {"tick_s": tick, "ratio": statistics.median(paired[p]), "rtf": DT_S / tick,
-                           "ratio_range": (min(paired[p]), max(paired[p])),
-                           "spread": (max(ls) - min(ls)) / tick}  # fmt: skip
-    return out
+        cpu, _, k, st = fly(mission)
+        after = raw_per_member_step(raw, x0, u0, RAW_STEPS) * n
+        ticks.append(cpu / k)
+        paired.append(cpu / k / (0.5 * (before + after)))
+        raws.extend((before, after))
+        before = after
+        status.add(st)
+    tick = statistics.median(ticks)
+    return {
+        "n": n,
+        "raw_tick_s": statistics.median(raws),
+        "status": ",".join(sorted(status)),
+        "load_s": load_s,
+        "tick_s": tick,
+        "ratio": statistics.median(paired),
+        "ratio_range": (min(paired), max(paired)),
+        "rtf": DT_S / tick,
+        "spread": (max(ticks) - min(ticks)) / tick,
+    }
 
 
 def print_formation(r: dict, duration_s: float, reps: int) -> None:
@@ -281,26 +267,25 @@ def print_formation(r: dict, duration_s: float, reps: int) -> None:
         f"log every 20), median of {reps} reps, CPU time; raw JSBSim stepping of the same {r['n']} aircraft "
         f"{r['raw_tick_s'] * 1e6:.1f} us per tick:"
     )
-    for p, q in r["paths"].items():
-        label = "compiled kernels" if p else "numpy code      "
-        print(
-            f"  {label}: closed loop {q['tick_s'] * 1e6:7.1f} us per tick = {q['rtf']:6.1f}x real time, "
-            f"{q['ratio']:5.2f}x raw ({q['ratio_range'][0]:.2f}-{q['ratio_range'][1]:.2f}, each run over the "
-            f"raw stepping around it; spread {100 * q['spread']:.0f}%)"
-        )
-    if len(r["paths"]) == 2:
-        speedup = r["paths"][False]["tick_s"] / r["paths"][True]["tick_s"]
-        print(f"  kernels vs numpy: {speedup:.2f}x faster; first run in this process (kernel load) "
-              f"{r['load_s']:.2f} s CPU")  # fmt: skip
-    else:
-        print(f"  (the compiled kernels are off: {_jit.JIT_ENV}={_jit.MODE}, or numba is not installed)")
+    lo, hi = r["ratio_range"]
+    print(
+        f"  {_kernels_label()}: closed loop {r['tick_s'] * 1e6:7.1f} us per tick = "
+        f"{r['rtf']:6.1f}x real time, "
+        f"{r['ratio']:5.2f}x raw ({lo:.2f}-{hi:.2f}, each run over the raw stepping around it; "
+        f"spread {100 * r['spread']:.0f}%)"
+    )
+    print(f"  first run in this process (kernel load or compile) {r['load_s']:.2f} s CPU")
     print(f"  status {r['status']}\n")
+
+
+def _kernels_label() -> str:
+    return "compiled kernels" if kernels.COMPILED else f"plain kernels ({kernels.JIT_ENV}={kernels.MODE})"
 
 
 def print_table(rows: list[dict], duration_s: float, reps: int) -> None:
     print(
         f"Swarm closed loop (DI + MPC horizon 10, guidance every 4 steps, log every 20; "
-        f"kernels {'compiled' if _jit.ENABLED else 'off (numpy)'}), "
+        f"{_kernels_label()}), "
         f"{duration_s:g} s missions at dt = {DT_S} s, median of {reps} reps"
     )
     print("x raw = closed-loop us per member-step / raw JSBSim stepping of the same N (same run)\n")
@@ -413,7 +398,72 @@ def profile(duration_s: float, formation_duration_s: float, top: int = 10) -> No
         _profile_one(f"swarm, {b} backend, F = {PROFILE_FOLLOWERS} followers (N = {n})", mission, b, top)
 
 
-def main() -> None:
+#: the markers around the table that ``--write-table FILE`` replaces in FILE
+TABLE_BEGIN, TABLE_END = "<!-- bench_runner:begin -->", "<!-- bench_runner:end -->"
+_TABLE_RE = re.compile(re.escape(TABLE_BEGIN) + r".*?" + re.escape(TABLE_END), re.DOTALL)
+
+
+def _stamp() -> str:
+    """Date (UTC), commit and CPU model of this measurement."""
+    date = datetime.datetime.now(datetime.UTC).strftime("%Y-%m-%d")
+    try:
+        commit = subprocess.run(
+            ["git", "rev-parse", "--short", "HEAD"],
+            capture_output=True,
+            text=True,
+            check=True,
+            cwd=Path(__file__).resolve().parent,
+        ).stdout.strip()
+    except (OSError, subprocess.CalledProcessError):
+        commit = "unknown"
+    cpu = platform.processor() or platform.machine()
+    with contextlib.suppress(OSError):
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.startswith("model name"):
+                cpu = line.split(":", 1)[1].strip()
+                break
+    return f"{date}, commit {commit}, {cpu}, {os.cpu_count()} logical cores"
+
+
+def _ratio(r: dict) -> str:
+    lo, hi = r["ratio_range"]
+    return f"{r['ratio']:.2f} ({lo:.2f}-{hi:.2f})"
+
+
+def markdown_table(formation: dict, rows: list[dict], *, reps: int, durations_s: tuple[float, float]) -> str:
+    """The measured ratios as markdown (what ``--write-table`` puts between the markers)."""
+    fdur, sdur = durations_s
+    lines = [
+        f"Measured {_stamp()}; {_kernels_label()}; CPU time, medians of {reps} repetition(s); each ratio "
+        "is a run over the raw JSBSim stepping measured around it (paired range in brackets). "
+        "Regenerate with `python -m benchmarks.bench_runner --write-table FILE`.",
+        "",
+        "| formation_obstacle on JSBSim (N = 2, first "
+        f"{fdur:g} s) | us per tick | x raw JSBSim | x real time |",
+        "|---|---:|---:|---:|",
+        f"| DI + MPC, guidance every 4 steps | {formation['tick_s'] * 1e6:.1f} | {_ratio(formation)} | "
+        f"{formation['rtf']:.1f} |",
+        "",
+    ]
+    ns = sorted({r["n"] for r in rows})
+    lines.append(f"| swarm ({sdur:g} s), N = | " + " | ".join(str(n) for n in ns) + " |")
+    lines.append("|---|" + "---:|" * len(ns))
+    for b in BACKENDS:
+        by_n = {r["n"]: r for r in rows if r["backend"] == b}
+        per = [f"{by_n[n]['per_member_step_s'] * 1e6:.1f}" for n in ns]
+        lines.append(f"| {b}: us per member-step | " + " | ".join(per) + " |")
+        lines.append(f"| {b}: x raw JSBSim | " + " | ".join(_ratio(by_n[n]) for n in ns) + " |")
+    return "\n".join(lines)
+
+
+def replace_table(text: str, table: str) -> str:
+    """``text`` with what lies between :data:`TABLE_BEGIN` and :data:`TABLE_END` replaced by ``table``."""
+    if len(_TABLE_RE.findall(text)) != 1:
+        raise ValueError(f"expected exactly one {TABLE_BEGIN} ... {TABLE_END} block")
+    return _TABLE_RE.sub(lambda _: f"{TABLE_BEGIN}\n{table}\n{TABLE_END}", text)
+
+
+def _parse(argv: list[str] | None) -> argparse.Namespace:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--quick", action="store_true", help=f"F in {QUICK_FOLLOWERS}, 2 s missions, 3 reps")
     ap.add_argument(
@@ -427,17 +477,40 @@ def main() -> None:
     ap.add_argument(
         "--profile", action="store_true", help=f"cProfile one run per backend at F = {PROFILE_FOLLOWERS}"
     )
-    args = ap.parse_args()
+    ap.add_argument(
+        "--write-table",
+        metavar="FILE",
+        type=Path,
+        help=f"replace the text between {TABLE_BEGIN} and {TABLE_END} in FILE with a table of the ratios",
+    )
+    args = ap.parse_args(argv)
+    if args.write_table is not None:  # refused before anything is measured
+        try:
+            replace_table(args.write_table.read_text(), "")
+        except (OSError, ValueError) as exc:
+            ap.error(f"--write-table {args.write_table}: {exc}")
+    return args
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = _parse(argv)
     quiet_jsbsim()
     followers = tuple(args.followers or (QUICK_FOLLOWERS if args.quick else FULL_FOLLOWERS))
     duration = args.duration or (2.0 if args.quick else 5.0)
     fdur = args.formation_duration or (5.0 if args.quick else 20.0)
-    print_formation(measure_formation(fdur, args.reps), fdur, args.reps)
+    formation = measure_formation(fdur, args.reps)
+    print_formation(formation, fdur, args.reps)
     rows = measure(followers, duration, args.reps)
     print_table(rows, duration, args.reps)
+    if args.write_table is not None:
+        table = markdown_table(formation, rows, reps=args.reps, durations_s=(fdur, duration))
+        path: Path = args.write_table
+        path.write_text(replace_table(path.read_text(), table))
+        print(f"\ntable written to {path}")
     if args.profile:
         profile(duration, fdur)
+    return 0
 
 
 if __name__ == "__main__":
-    main()
+    raise SystemExit(main())

@@ -1,0 +1,1 @@
+"""Maintenance scripts (``python -m scripts.<name>`` from the repository root)."""
