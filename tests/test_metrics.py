@@ -64,8 +64,48 @@ def test_waypoint_windows_from_wp_index() -> None:
     wp_index = (t >= 8).astype(int) + (t >= 28).astype(int)  # switched on the 30 m radius
     log = tidy(t, {0: pos}, wp_index={0: wp_index})
     rows = waypoint_metrics(log, [[(100, 0, 0), (300, 0, 0)]])["0"]
-    assert rows[0]["t_accept_s"] == 8.0 and rows[1]["t_accept_s"] == 28.0
+    assert rows[0]["t_switch_s"] == 8.0 and rows[1]["t_switch_s"] == 28.0
+    # the 30 m sphere is entered at x = 100 - sqrt(30^2 - 3^2) (the log is linear between samples)
+    assert rows[0]["t_accept_s"] == pytest.approx((100 - math.sqrt(891)) / 10)
     assert rows[0]["miss_distance_m"] == pytest.approx(3.0)  # closest approach just after the switch
+    assert [r["outcome"] for r in rows] == ["reached", "reached"]
+
+
+def _passed_far_log() -> pd.DataFrame:
+    """North at 20 m/s, 57.8 m east of the waypoint (2000, 0); the manager switches on its plane."""
+    t = np.arange(0.0, 150.0, 0.5)
+    pos = line(t, (0, 57.8, -50), (20, 0, 0))
+    return tidy(t, {0: pos}, wp_index={0: (t >= 100.0).astype(int)})
+
+
+def test_a_waypoint_passed_outside_the_radius_is_not_reached():
+    """The switch happened (plane crossed) but the closest approach was 57.8 m > 30 m: passed, a miss."""
+    rows = waypoint_metrics(_passed_far_log(), [[(2000, 0, -50)]], acceptance_radius_m=30.0)["0"]
+    (r,) = rows
+    assert r["miss_distance_m"] == pytest.approx(57.8)
+    assert r["t_switch_s"] == 100.0 and r["t_accept_s"] is None
+    assert r["outcome"] == "passed" and r["reached"] is False
+
+
+def test_summary_text_metrics_and_wp_missed_count_the_same_misses():
+    """The formation_wind seed-2 contradiction: 'reached' under a 30 m radius with a 57.8 m miss."""
+    from uav_jsbsim.campaign.rows import row_metrics
+    from uav_jsbsim.mission import load_mission
+    from uav_jsbsim.sim.summary import _waypoint_headline
+
+    wps = {"slave": waypoint_metrics(_passed_far_log(), [[(2000, 0, -50)]], acceptance_radius_m=30.0)["0"]}
+    # two more waypoints of the same member: reached at 12 m, and still ahead when the run ends
+    t = np.arange(0.0, 150.0, 0.5)
+    near = waypoint_metrics(tidy(t, {0: line(t, (0, 12, -50), (20, 0, 0))}), [[(2000, 0, -50)]])["0"]
+    never = waypoint_metrics(tidy(t, {0: line(t, (0, 0, -50), (20, 0, 0))}), [[(5000, 0, -50)]])["0"]
+    wps["slave"] += near + never
+    assert [r["outcome"] for r in wps["slave"]] == ["passed", "reached", "not_reached"]
+    text = _waypoint_headline(wps, 30.0)
+    assert "member slave: 1/3 reached, 1 passed outside the radius, 1 not reached" in text
+    assert "acceptance radius 30 m" in text and "3/3" not in text
+    summary = {"metrics": {"waypoints": wps}}
+    assert sum(not r["reached"] for r in wps["slave"]) == 2
+    assert row_metrics(summary, load_mission("waypoints.toml"))["wp_missed"] == 2.0
 
 
 def test_crossing_members_known_minimum_distance() -> None:

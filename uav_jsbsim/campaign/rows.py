@@ -29,6 +29,7 @@ from typing import Any
 
 from uav_jsbsim.campaign.spec import Criterion
 from uav_jsbsim.mission import Mission
+from uav_jsbsim.sim.metrics import reached_within
 from uav_jsbsim.sim.termination import ExitStatus
 
 #: Columns every row has, before the inputs and the metrics.
@@ -113,7 +114,7 @@ def _wp_missed(radius_m: float) -> Callable[[dict], float | None]:
         if _get(s, "metrics", "waypoints") is None:
             return None
         misses = _values(r.get("miss_distance_m") for r in _waypoint_rows(s))
-        return float(sum(d is None or d > radius_m for d in misses))
+        return float(sum(not reached_within(d, radius_m) for d in misses))
 
     return f
 

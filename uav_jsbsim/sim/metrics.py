@@ -22,6 +22,7 @@ mapping ``member -> array`` or a sequence in the order of
 
 from __future__ import annotations
 
+import math
 from collections.abc import Mapping, Sequence
 from itertools import combinations
 from typing import Any, Literal
@@ -146,9 +147,12 @@ def waypoint_metrics(
     Returns
     -------
     ``{member: [{"index", "waypoint_ned_m", "miss_distance_m", "t_closest_s",
-    "t_accept_s", "reached"}, ...]}``; ``t_accept_s`` is the first entry into
-    the acceptance radius within the window, or the switching time from
-    ``wp_index`` when available; ``reached`` is whether it was accepted.
+    "t_accept_s", "t_switch_s", "outcome", "reached"}, ...]}``: ``t_accept_s`` is
+    the first entry into the acceptance radius within the window (None if never),
+    ``t_switch_s`` the waypoint manager's switch to the next waypoint from
+    ``wp_index`` (None without it, or if it never switched), ``outcome`` one of
+    :data:`WAYPOINT_OUTCOMES` (:func:`waypoint_outcome`), and ``reached`` is
+    ``outcome == "reached"``: within the acceptance radius, whatever the switch.
     """
     ids = members(log)
     geometry = per_member_geometry(waypoints_ned_m, ids)
@@ -172,15 +176,16 @@ def waypoint_metrics(
                 # keep the segment that leads into the window (the switch happened on it)
                 sel[max(int(np.flatnonzero(sel)[0]) - 1, 0)] = True
                 tw, pw = t[sel], pos[sel]
-                t_acc = t_switch
             else:
+                t_switch = np.nan
                 tw, pw = _window(t, pos, t_prev)
                 if len(tw) == 0:
                     rows.append(_wp_row(k, wp, np.nan, np.nan, np.nan))
                     continue
-                t_acc = _first_entry(tw, pw - wp, acceptance_radius_m)
+            t_acc = _first_entry(tw, pw - wp, acceptance_radius_m)
             d, tc = _segments_closest(tw, pw - wp)
-            rows.append(_wp_row(k, wp, d, tc, t_acc))
+            radius = acceptance_radius_m
+            rows.append(_wp_row(k, wp, d, tc, t_switch, t_accept_s=t_acc, radius_m=radius, t_end_s=tw[-1]))
             if np.isfinite(tc):
                 t_prev = tc
         out[str(m)] = rows
@@ -196,14 +201,50 @@ def _window(t: np.ndarray, pos: np.ndarray, t_from: float) -> tuple[np.ndarray, 
     return np.concatenate([[t_from], t[after]]), np.vstack([p_from, pos[after]])
 
 
-def _wp_row(k: int, wp: np.ndarray, d: float, tc: float, t_acc: float) -> dict[str, Any]:
+#: what became of a waypoint: within the acceptance radius; left behind outside it (the waypoint
+#: manager switched on, e.g. on crossing the waypoint's plane, or the member flew past it and on
+#: to the next); never approached (the run ended first)
+WAYPOINT_OUTCOMES = ("reached", "passed", "not_reached")
+
+
+def reached_within(miss_distance_m: float | None, radius_m: float) -> bool:
+    """A waypoint is reached only if its closest approach lies within the acceptance radius.
+
+    The one rule the summary text, summary.json and the campaign's ``wp_missed`` count by.
+    """
+    return miss_distance_m is not None and math.isfinite(miss_distance_m) and miss_distance_m <= radius_m
+
+
+def waypoint_outcome(miss_distance_m: float | None, left_behind: bool, radius_m: float) -> str:
+    """``reached`` within the radius, else ``passed`` if the member left it behind, else ``not_reached``."""
+    if reached_within(miss_distance_m, radius_m):
+        return "reached"
+    return "passed" if left_behind else "not_reached"
+
+
+def _wp_row(
+    k: int,
+    wp: np.ndarray,
+    d: float,
+    tc: float,
+    t_switch: float,
+    *,
+    t_accept_s: float = np.nan,
+    radius_m: float = math.inf,
+    t_end_s: float = np.nan,
+) -> dict[str, Any]:
+    # left behind: the manager switched on, or the distance grew again before the window ended
+    left_behind = bool(np.isfinite(t_switch) or (np.isfinite(tc) and tc < t_end_s))
+    outcome = waypoint_outcome(_f(d), left_behind, radius_m)
     return {
         "index": k,
         "waypoint_ned_m": [float(v) for v in wp],
         "miss_distance_m": _f(d),
         "t_closest_s": _f(tc),
-        "t_accept_s": _f(t_acc),
-        "reached": bool(np.isfinite(t_acc)),
+        "t_accept_s": _f(t_accept_s),
+        "t_switch_s": _f(t_switch),
+        "outcome": outcome,
+        "reached": outcome == "reached",
     }
 
 

@@ -17,7 +17,13 @@ import pandas as pd
 
 from uav_jsbsim.mission import Mission, mission_to_toml_dict
 from uav_jsbsim.sim.jsonio import write_json_atomic
-from uav_jsbsim.sim.metrics import compute_metrics, formation_metrics, settling_time, switch_response_metrics
+from uav_jsbsim.sim.metrics import (
+    WAYPOINT_OUTCOMES,
+    compute_metrics,
+    formation_metrics,
+    settling_time,
+    switch_response_metrics,
+)
 
 #: Band for "settled" and "steady" attitude errors (rad). Our choice (0.57 deg): the paper
 #: gives no band, it shows the responses (Figs. 10-11).
@@ -275,9 +281,14 @@ def _waypoint_headline(wps: dict, radius: float) -> str:
     parts = []
     for member, rows in wps.items():
         if rows:
-            ok = sum(bool(r["reached"]) for r in rows)
-            worst = max(r["miss_distance_m"] for r in rows if r["miss_distance_m"] is not None)
-            parts.append(f"member {member}: {ok}/{len(rows)} reached (worst miss {worst:.1f} m)")
+            n = {o: sum(r["outcome"] == o for r in rows) for o in WAYPOINT_OUTCOMES}
+            text = f"member {member}: {n['reached']}/{len(rows)} reached"
+            if n["passed"]:
+                text += f", {n['passed']} passed outside the radius"
+            if n["not_reached"]:
+                text += f", {n['not_reached']} not reached"
+            misses = [r["miss_distance_m"] for r in rows if r["miss_distance_m"] is not None]
+            parts.append(text + (f" (worst miss {max(misses):.1f} m)" if misses else ""))
     return f"waypoints (acceptance radius {radius:g} m): " + "; ".join(parts)
 
 
