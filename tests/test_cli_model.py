@@ -92,7 +92,13 @@ def test_crosscheck_exits_one_when_a_tolerance_is_missed(tmp_path):
     code = main(["crosscheck", "--duration", "2", "--out", str(tmp_path), "--tol-position", "1e-12"])
     assert code == 1
     s = json.loads((tmp_path / "summary.json").read_text())
-    assert (not s["passed"] and "x_m" in s["failed_columns"]) or "y_m" in s["failed_columns"]
+    assert s["passed"] is False
+    failed = set(s["failed_columns"])
+    # only the position tolerance was tightened: the columns that fail are position columns, each
+    # beyond it, and every other column is within its tolerance
+    assert failed and failed <= {"x_m", "y_m", "z_m"}
+    for column, err in s["max_error"].items():
+        assert (column in failed) == (err > s["tolerance"][column]), column
 
 
 def test_crosscheck_with_user_inputs_file(tmp_path):

@@ -49,7 +49,11 @@ FIELDS = {
     "mpc.w_rate": ["0", "-1", "[1, 2]", "nan"],
     "controller.kind": ['"nope"', '"classical"', "3"],
     "controller.every": ["0", "1000"],
-    "controller.gains.k_rate_1_s": ['"x"'],
+    "controller.gains.k_rate_1_s": ['"x"', "1e6", "-1", "[20, 20, 1e9]", "true"],
+    "controller.gains.kp_airspeed_s_m": ["1e12", "-1", "nan", "inf", '"x"', "true"],
+    "controller.gains.ki_airspeed_1_m": ["1e3", "-0.1"],
+    "formation.airspeed_min_m_s": ["5", "0", "-1", "nan", "1e12", '"x"', "100"],
+    "formation.airspeed_max_m_s": ["5", "100", "nan"],
     "controller.gains.horizon": ["20"],
     "controller.gains.input_delay_s": ["1e9"],
     "guidance.k_n_1_s": ["0", "-1", "nan", '"a"'],
@@ -101,10 +105,55 @@ def test_bad_set_is_refused_naming_the_field(capsys, tmp_path, field, value):
         f"{field}={value}",
     ]
     code, _, err, _ = run_cli(capsys, argv)
-    head = field.split(".")[0]
     assert_one_clean_line(code, err)
-    assert head in err, err
+    assert _names(err, field), err
     assert not (tmp_path / "o" / "log.csv").exists()  # nothing flew
+
+
+#: fields that do not exist: the message names the first part that is unknown
+_UNKNOWN = {"nosuchsection.x": "unknown key nosuchsection;", "sim.no_such_key": "unknown key sim.no_such_key"}
+
+
+def _names(err: str, field: str) -> bool:
+    """The message names the whole dotted field (list items as ``members.0`` or ``members[0]``)."""
+    if field in _UNKNOWN:
+        return _UNKNOWN[field] in err
+    bracketed = field.replace(".0.", "[0].").replace(".1.", "[1].")
+    return field in err or bracketed in err
+
+
+REFERENCE_CASES = [
+    ("rate_tracking.toml", "reference.p.amplitude", "1e6"),
+    ("rate_tracking.toml", "reference.p.amplitude", "-1e6"),
+    ("rate_tracking.toml", "reference.p.amplitude", "nan"),
+    ("rate_tracking.toml", "reference.p.amplitude", '"x"'),
+    ("rate_tracking.toml", "reference.q.offset", "7"),
+    ("rate_tracking.toml", "reference.phi.amplitude", "0.1"),  # not followed by a rates mission
+    ("attitude_hold.toml", "reference.phi.amplitude", "2"),
+    ("attitude_hold.toml", "reference.beta.offset", "-1"),
+    ("attitude_hold.toml", "reference.p.amplitude", "0.1"),  # not followed by an attitude mission
+    ("formation_obstacle.toml", "reference.r.amplitude", "0.1"),  # nor by a waypoint mission
+]
+
+
+@pytest.mark.parametrize(("mission", "field", "value"), REFERENCE_CASES)
+def test_bad_reference_is_refused_naming_the_signal(capsys, tmp_path, mission, field, value):
+    argv = ["run", mission, "--out", str(tmp_path / "o"), "--quiet", "--set", f"{field}={value}"]
+    code, _, err, _ = run_cli(capsys, argv)
+    assert_one_clean_line(code, err)
+    assert field.rsplit(".", 1)[0] in err, err  # the signal (reference.p), and the field where it is at fault
+    assert field in err or "is not followed" in err, err
+    assert not (tmp_path / "o" / "log.csv").exists()
+
+
+def test_a_non_utf8_set_is_refused_naming_the_field(capsys, tmp_path):
+    """The shell hands a byte that is not UTF-8 over as a lone surrogate: refused, not an internal error."""
+    for text in ("name=\udcff", "name=caf\udce9", "na\udcfeme=1"):
+        argv = ["run", "formation_obstacle.toml", "--out", str(tmp_path / "o"), "--quiet", "--set", text]
+        code, _, err, _ = run_cli(capsys, argv)
+        assert_one_clean_line(code, err, "not UTF-8")
+        assert ("--set name:" in err) or ("--set na\\xfeme:" in err), err
+        assert not (tmp_path / "o").exists()
 
 
 BROKEN_FILES = {

@@ -355,12 +355,29 @@ def test_two_runs_into_one_folder_the_second_is_refused(tmp_path, capsys):
 def test_truth_mass_override_is_flown_by_both_backends(backend):
     from uav_jsbsim.sim.assemble import build_backend
 
-    m = load_mission("waypoints.toml", [f"sim.backend={backend}", "aircraft.truth_overrides.mass_kg=15.0"])
-    b = build_backend(m)
+    from uav_jsbsim.state import N_STATE, VT
+
+    nominal = build_backend(load_mission("waypoints.toml", [f"sim.backend={backend}"]))
+    heavy = build_backend(
+        load_mission("waypoints.toml", [f"sim.backend={backend}", "aircraft.truth_overrides.mass_kg=15.0"])
+    )
     try:
-        assert b.params.mass_kg == 15.0  # JSBSim loads a rewritten copy of the file (tests/test_overrides.py)
+        m0 = nominal.params.mass_kg
+        assert m0 != 15.0
+        if backend == "jsbsim":  # the mass JSBSim itself flies (it loads a rewritten copy of the file)
+            assert heavy.read_property(0, "inertia/mass-slugs") * 14.593902937206364 == pytest.approx(15.0)
+            assert nominal.read_property(0, "inertia/mass-slugs") * 14.593902937206364 == pytest.approx(m0)
+        # Level, wings level, alpha = beta = theta = 0 and full throttle: gravity has no component along
+        # the wind axis, so V_T_dot = (thrust - drag) / m (eq. 3) and the mass flown is m0 * f0 / f.
+        x = np.zeros((1, N_STATE))
+        x[0, VT], x[0, 2] = 25.0, -50.0
+        u = np.array([[0.0, -0.05, 0.0, 1.0]])
+        f0, f = nominal.derivatives(x, u)[0, VT], heavy.derivatives(x, u)[0, VT]
+        assert abs(f0) > 0.1
+        assert m0 * f0 / f == pytest.approx(15.0, rel=1e-6)
     finally:
-        b.close()
+        nominal.close()
+        heavy.close()
     refused("waypoints.toml", ["aircraft.truth_overrides.mass_kg=-1"], "aircraft.truth_overrides.mass_kg")
     refused("waypoints.toml", ["aircraft.onboard_overrides.nope=1"], "aircraft.onboard_overrides.nope")
 

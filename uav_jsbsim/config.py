@@ -41,11 +41,19 @@ def _describe(tp: Any) -> str:
     if origin is tuple:
         args = get_args(tp)
         if len(args) == 2 and args[1] is Ellipsis:
-            return f"a list of {_describe(args[0])}s"
-        return f"a list of {len(args)} {_describe(args[0])}s"
+            return f"a list of {_plural(args[0])}"
+        return f"a list of {len(args)} {_plural(args[0])}"
     return {float: "a number", int: "a whole number", bool: "true or false", str: "a string"}.get(
         tp, _type_name(tp)
     )
+
+
+_PLURALS = {"a number": "numbers", "a whole number": "whole numbers", "a string": "strings"}
+
+
+def _plural(tp: Any) -> str:
+    one = _describe(tp)
+    return _PLURALS.get(one, f"{one}s")
 
 
 def _convert(value: Any, tp: Any, path: str) -> Any:
@@ -140,8 +148,12 @@ def build(cls: type, data: Any, path: str = "") -> Any:
         raise
     except ValueError as exc:
         msg = str(exc)
-        # Messages that already name their dotted field need no prefix.
-        raise ConfigError(msg if not path or msg.startswith(f"{path}.") else f"{where}: {msg}") from None
+        # Messages that already name their dotted field need no prefix; one that starts with a
+        # field's own name gets its dotted path (members[0].airspeed_m_s must be ...).
+        if not path or msg.startswith(f"{path}."):
+            raise ConfigError(msg) from None
+        head = msg.split(" ", 1)[0]
+        raise ConfigError(f"{path}.{msg}" if head in fields else f"{where}: {msg}") from None
 
 
 def to_dict(obj: Any) -> Any:
@@ -259,6 +271,7 @@ def parse_override(text: str) -> tuple[list[str], Any]:
         raise ConfigError(f"--set {text!r}: write it as key=value, e.g. --set mpc.horizon=200")
     key, raw = text.split("=", 1)
     key = key.strip()
+    _check_utf8(key, raw)
     if not key or any(not part for part in key.split(".")):
         raise ConfigError(f"--set {text!r}: the key must be dotted names, e.g. controller.kind")
     if len(text) > 100_000:
@@ -270,6 +283,20 @@ def parse_override(text: str) -> tuple[list[str], Any]:
     except RecursionError:
         raise ConfigError(f"--set {key}: the value is nested too deeply") from None
     return key.split("."), value
+
+
+def _check_utf8(key: str, raw: str) -> None:
+    """Refuse bytes that are not UTF-8 (the shell hands them over as lone surrogates): TOML is UTF-8."""
+    for part, what in ((key, "key"), (raw, "value")):
+        try:
+            part.encode("utf-8")
+        except UnicodeEncodeError as exc:
+            bad = part[exc.start].encode("utf-8", "surrogateescape")
+            shown = key.encode("utf-8", "surrogateescape").decode("ascii", "backslashreplace")
+            raise ConfigError(
+                f"--set {shown}: the {what} holds the byte 0x{bad.hex()} at character {exc.start}, "
+                "which is not UTF-8; a mission field must be UTF-8 text"
+            ) from None
 
 
 def apply_override(data: dict, keys: list[str], value: Any) -> None:

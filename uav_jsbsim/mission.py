@@ -146,6 +146,45 @@ class SimSection:
         return round(self.duration_s / self.dt_s)
 
 
+#: Largest magnitude of each controller gain, its unit and why: beyond it a gain asks for more than
+#: the airframe or the 5 ms loop can give (full surface or throttle travel on a tiny error, a loop
+#: bandwidth past the sample rate's stability limit k dt < 2 at 5 ms). Gains marked signed take
+#: either sign (the classical loops' sign conventions); the others are at least 0.
+GAIN_LIMITS: dict[str, tuple[float, bool, str, str]] = {
+    "k_rate_1_s": (200.0, False, "1/s", "the rate loop's bandwidth, 10x the default 20 1/s"),
+    "ki_rate_1_s2": (1000.0, False, "1/s^2", "the rate loop's integral gain"),
+    "k_att_1_s": (50.0, False, "1/s", "the attitude loop's bandwidth, below the rate loop's"),
+    "ki_att_1_s2": (100.0, False, "1/s^2", "the attitude loop's integral gain"),
+    "rate_cmd_max_rad_s": (10.0, False, "rad/s", "the attitude loop's rate command limit, 570 deg/s"),
+    "kp_airspeed_s_m": (10.0, False, "s/m", "throttle per m/s: at 10 a 0.1 m/s error asks for full throttle"),
+    "ki_airspeed_1_m": (10.0, False, "1/m", "throttle per m of integrated airspeed error"),
+    "kp_phi": (20.0, True, "rad/rad", "aileron per rad of roll error: full travel on 1 deg"),
+    "ki_phi": (100.0, True, "rad/(rad s)", "aileron per rad s of integrated roll error"),
+    "kd_phi": (10.0, True, "rad/(rad/s)", "aileron per rad/s of roll rate"),
+    "kp_theta": (20.0, True, "rad/rad", "elevator per rad of pitch error: full travel on 1 deg"),
+    "ki_theta": (100.0, True, "rad/(rad s)", "elevator per rad s of integrated pitch error"),
+    "kd_theta": (10.0, True, "rad/(rad/s)", "elevator per rad/s of pitch rate"),
+    "kp_beta": (20.0, True, "rad/rad", "rudder per rad of sideslip: full travel on 1 deg"),
+    "ki_beta": (100.0, True, "rad/(rad s)", "rudder per rad s of integrated sideslip"),
+    "k_yaw_damper": (10.0, True, "rad/(rad/s)", "rudder per rad/s of yaw rate"),
+    "kp_rate": (10.0, True, "rad/(rad/s)", "surface per rad/s of rate error"),
+    "ki_rate": (100.0, True, "rad/rad", "surface per rad of integrated rate error"),
+}
+
+
+def _check_gain(name: str, value: Gain | str) -> None:
+    """A gain within :data:`GAIN_LIMITS` (``path`` and other words are the controller's to check)."""
+    if name not in GAIN_LIMITS or isinstance(value, str):
+        return
+    hi, signed, unit, why = GAIN_LIMITS[name]
+    lo = -hi if signed else 0.0
+    for v in _axes(value):
+        _require(
+            lo <= v <= hi,  # also refuses NaN
+            f"controller.gains.{name} must be within [{lo:g}, {hi:g}] {unit} ({why}), got {value}",
+        )
+
+
 @dataclass(frozen=True)
 class ControllerSection:
     """``[controller]``: which controller (a kind of :data:`uav_jsbsim.control.registry.CONTROLLERS`),
@@ -179,6 +218,7 @@ class ControllerSection:
                     f"controller.gains.{name} is not a gain of controller '{self.kind}'; "
                     f"its gains: {', '.join(sorted(entry.gain_names))}"
                 )
+            _check_gain(name, self.gains[name])
 
 
 SolverOption = float | int | bool | str
@@ -266,6 +306,51 @@ class ReferenceSection:
     beta: Signal = field(default_factory=Signal)
     #: airspeed reference; if absent each member holds its own airspeed_m_s
     airspeed: Signal | None = None
+
+    def __post_init__(self) -> None:
+        for axis, (hi, unit, why) in REFERENCE_LIMITS.items():
+            sig = getattr(self, axis)
+            lo_v, hi_v = signal_extremes(sig)
+            _require(
+                -hi <= lo_v and hi_v <= hi,  # also refuses NaN
+                f"{_signal_fields(axis, sig)} takes reference.{axis} to [{lo_v:g}, {hi_v:g}] {unit}; "
+                f"it must stay within [{-hi:g}, {hi:g}] {unit} ({why})",
+            )
+
+
+def _signal_fields(axis: str, sig: Signal) -> str:
+    return f"reference.{axis}.amplitude = {sig.amplitude:g} with reference.{axis}.offset = {sig.offset:g}"
+
+
+#: The reference signals each reference.kind follows (the others must be left out).
+REFERENCE_AXES: dict[str, tuple[str, ...]] = {
+    "rates": ("p", "q", "r"),
+    "attitude": ("phi", "theta", "beta"),
+    "waypoints": (),
+}
+
+#: Largest magnitude a reference signal may reach, its unit and why (physical limits of a small UAV).
+REFERENCE_LIMITS: dict[str, tuple[float, str, str]] = {
+    "p": (2 * math.pi, "rad/s", "one full roll per second"),
+    "q": (2 * math.pi, "rad/s", "one full loop per second"),
+    "r": (2 * math.pi, "rad/s", "one full turn per second"),
+    "phi": (1.2, "rad", "69 deg of bank: a level turn there needs 2.9 g"),
+    "theta": (1.0, "rad", "57 deg of pitch, clear of the Euler angles' singularity at 90 deg"),
+    "beta": (0.35, "rad", "20 deg of sideslip: the fin stalls beyond it"),
+}
+
+
+def signal_extremes(sig: Signal) -> tuple[float, float]:
+    """Lowest and highest value ``sig`` takes (the offset alone before ``start_s``, if that is > 0)."""
+    amp = abs(sig.amplitude)
+    values = (
+        [sig.offset + sig.amplitude]
+        if sig.shape in ("constant", "step")
+        else [sig.offset - amp, sig.offset + amp]
+    )
+    if sig.start_s > 0:
+        values.append(sig.offset)
+    return min(values), max(values)
 
 
 @dataclass(frozen=True)
@@ -384,6 +469,7 @@ class Mission:
         self._check_controller()
         self._check_members()
         self._check_geometry()
+        self._check_airspeed_envelope()
 
     def _check_controller(self) -> None:
         from uav_jsbsim.control.registry import controller_kind
@@ -414,6 +500,13 @@ class Mission:
             "mpc.preview applies to rate references (reference.kind = 'rates' or 'waypoints'); an attitude "
             "mission's MPC tracks the outer loop's present rate command",
         )
+        used = REFERENCE_AXES[self.reference.kind]
+        for axis in REFERENCE_LIMITS:
+            _require(
+                axis in used or getattr(self.reference, axis) == Signal(),
+                f"reference.{axis} is not followed on a reference.kind = {self.reference.kind!r} mission "
+                f"(it follows {', '.join(used) or 'its guidance'}): remove reference.{axis}",
+            )
         if self.reference.kind == "waypoints":
             _require(
                 self.reference.airspeed is None,
@@ -504,6 +597,45 @@ class Mission:
                     f"members[{i}] starts {d:.1f} m from obstacles[{j}]'s centre, inside its "
                     f"safety_radius_m = {o.safety_radius_m:g} m",
                 )
+
+    def _check_airspeed_envelope(self) -> None:
+        """The formation's airspeed envelope lies within the speeds the aircraft trims at.
+
+        Checked at the mission's highest point (thinnest air, narrowest range), for the nominal
+        aircraft, only where the formation laws run (waypoint missions).
+        """
+        speeds = {}  # field -> the airspeeds (m/s) it asks for
+        if self.reference.kind == "waypoints":
+            fp = self.formation
+            speeds = {
+                "formation.airspeed_min_m_s": fp.airspeed_min_m_s,
+                "formation.airspeed_max_m_s": fp.airspeed_max_m_s,
+            }
+        elif self.reference.airspeed is not None:
+            sig = self.reference.airspeed
+            what = _signal_fields("airspeed", sig)
+            speeds = dict(
+                zip((f"{what}: its lowest", f"{what}: its highest"), signal_extremes(sig), strict=True)
+            )
+        if not speeds:
+            return
+        from uav_jsbsim.analysis.envelope import trimmable_airspeed_range
+
+        points = [m.initial_position_m for m in self.members] + [
+            w for m in self.members for w in m.waypoints_m
+        ]
+        h_m = self.sim.h_ref_m - min(p[2] for p in points)
+        found = trimmable_airspeed_range(self.aircraft.name, h_m, self.sim.temperature_offset_K)
+        where = f"at {h_m:.0f} m above MSL (the mission's highest point)"
+        _require(found is not None, f"aircraft {self.aircraft.name!r} trims at no airspeed {where}")
+        lo, hi = found
+        for name, v in speeds.items():
+            _require(
+                lo <= v <= hi,
+                f"{name}, {v:g} m/s, is outside the airspeeds aircraft {self.aircraft.name!r} "
+                f"trims at, [{lo:g}, {hi:g}] m/s {where}: below them it stalls, above them it cannot "
+                "hold level flight",
+            )
 
     @property
     def n_members(self) -> int:

@@ -1,0 +1,127 @@
+"""The airspeeds an aircraft can trim at: wings-level, straight and level flight.
+
+Found with :func:`uav_jsbsim.analysis.trim.trim` on the twin (which reads the
+aircraft file JSBSim flies), by bisection on each edge from a speed that trims,
+to :data:`RESOLUTION_M_S`. The answer is cached per aircraft file (a digest of
+its bytes), in memory and in a small JSON file in the user's cache folder, so
+each condition costs its few trims once per machine.
+
+Conditions are gridded conservatively: the altitude is rounded up to
+:data:`ALTITUDE_GRID_M` and the temperature offset up to
+:data:`TEMPERATURE_GRID_K` (thinner air: a narrower range), so a range found
+for a cell holds for every condition in it.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import hashlib
+import json
+import math
+import os
+from functools import cache
+from pathlib import Path
+
+from uav_jsbsim.analysis.trim import TRIM_AIRSPEED_RANGE_M_S
+from uav_jsbsim.errors import TrimError
+
+__all__ = ["ALTITUDE_GRID_M", "RESOLUTION_M_S", "TEMPERATURE_GRID_K", "trimmable_airspeed_range"]
+
+#: altitude cell (m): a condition is looked up at the top of its cell
+ALTITUDE_GRID_M = 500.0
+#: temperature-offset cell (K): looked up at the warm end of its cell
+TEMPERATURE_GRID_K = 10.0
+#: how finely each edge of the range is found (m/s); the range is rounded inward to it
+RESOLUTION_M_S = 0.25
+#: speeds tried, in order, for one that trims (the edges are bisected from it)
+_SEEDS_M_S = (25.0, 20.0, 30.0, 35.0, 15.0, 40.0, 45.0, 50.0, 55.0)
+_CACHE_VERSION = 1
+
+
+def _cache_file() -> Path:
+    base = os.environ.get("XDG_CACHE_HOME") or str(Path.home() / ".cache")
+    return Path(base) / "uav_jsbsim" / "trimmable_airspeeds.json"
+
+
+def _file_digest(path: str) -> str:
+    return hashlib.sha256(Path(path).read_bytes()).hexdigest()[:16]
+
+
+def _cell(altitude_m: float, temperature_offset_K: float) -> tuple[float, float]:
+    h = math.ceil(altitude_m / ALTITUDE_GRID_M) * ALTITUDE_GRID_M
+    dt = math.ceil(temperature_offset_K / TEMPERATURE_GRID_K) * TEMPERATURE_GRID_K
+    return float(h), float(dt)
+
+
+def trimmable_airspeed_range(
+    aircraft: str = "aerosonde", altitude_m: float = 1000.0, temperature_offset_K: float = 0.0
+) -> tuple[float, float] | None:
+    """``(lowest, highest)`` true airspeed (m/s) the aircraft trims at, or None if it trims nowhere.
+
+    Parameters
+    ----------
+    aircraft : an aircraft name or XML path, as :func:`uav_jsbsim.model.params.load_params` takes
+    altitude_m : altitude above MSL (m); looked up at the top of its :data:`ALTITUDE_GRID_M` cell
+    temperature_offset_K : offset to the standard atmosphere (K), at the warm end of its cell
+    """
+    from uav_jsbsim.model.params import load_params
+
+    source = load_params(aircraft).source
+    h, dt = _cell(altitude_m, temperature_offset_K)
+    return _cached_range(source, _file_digest(source), h, dt)
+
+
+@cache
+def _cached_range(source: str, digest: str, altitude_m: float, temperature_offset_K: float):
+    key = f"v{_CACHE_VERSION}:{digest}:{altitude_m:g}:{temperature_offset_K:g}"
+    path = _cache_file()
+    stored: dict = {}
+    with contextlib.suppress(OSError, ValueError):
+        stored = json.loads(path.read_text())
+    if key in stored:
+        v = stored[key]
+        return None if v is None else (float(v[0]), float(v[1]))
+    found = _find_range(source, altitude_m, temperature_offset_K)
+    stored[key] = None if found is None else list(found)
+    with contextlib.suppress(OSError):  # a read-only home: recomputed next time, still correct
+        path.parent.mkdir(parents=True, exist_ok=True)
+        tmp = path.with_suffix(f".tmp{os.getpid()}")
+        tmp.write_text(json.dumps(stored, indent=0, sort_keys=True))
+        tmp.replace(path)
+    return found
+
+
+def _find_range(source: str, altitude_m: float, temperature_offset_K: float) -> tuple[float, float] | None:
+    from uav_jsbsim.analysis.trim import trim
+    from uav_jsbsim.backends.twin_backend import TwinBackend
+    from uav_jsbsim.model.params import load_params
+    from uav_jsbsim.model.twin import Environment
+
+    env = Environment(h_ref_m=altitude_m, temperature_offset_K=temperature_offset_K)
+    backend = TwinBackend(1, params=load_params(source), env=env)
+
+    def trims(v: float) -> bool:
+        try:
+            trim(backend, v)
+        except TrimError:
+            return False
+        return True
+
+    good = next((v for v in _SEEDS_M_S if trims(v)), None)
+    if good is None:
+        return None
+    lo_v, hi_v = TRIM_AIRSPEED_RANGE_M_S
+    return _edge(trims, good, lo_v), _edge(trims, good, hi_v)
+
+
+def _edge(trims, good: float, limit: float) -> float:
+    """The speed between ``good`` (trims) and ``limit`` where trimming stops, rounded toward ``good``."""
+    if trims(limit):
+        return limit
+    bad = limit
+    while abs(bad - good) > RESOLUTION_M_S:
+        mid = 0.5 * (good + bad)
+        good, bad = (mid, bad) if trims(mid) else (good, mid)
+    step = RESOLUTION_M_S
+    # rounded inward onto the resolution grid, so the range printed is one that trims
+    return math.floor(good / step) * step if good < bad else math.ceil(good / step) * step
