@@ -170,7 +170,7 @@ MISSION_ERRORS = [
     ),
     (
         {"dispersion": [{"field": "members.0.airspeed_m_s", "distribution": "normal", "sigma": 40.0}]},
-        "which the mission refuses: members[0]: airspeed_m_s must be within [10, 60]",
+        "which the mission refuses: members[0].airspeed_m_s must be within [10, 60]",
     ),
     (
         {

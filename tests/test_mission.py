@@ -127,3 +127,147 @@ def test_missing_mission_file_lists_shipped_ones(tmp_path, capsys):
     assert main(["run", str(tmp_path / "nope.toml"), "--out", str(tmp_path)]) == 2
     err = capsys.readouterr().err
     assert "does not exist" in err and "formation_obstacle.toml" in err
+
+
+# --- bounds from physics, refused before flying (issue 18) -------------------------------------------
+
+
+def _refused(mission: str, *overrides: str) -> str:
+    from uav_jsbsim.errors import UserError
+    from uav_jsbsim.mission import load_mission
+
+    with pytest.raises(UserError) as exc:
+        load_mission(mission, list(overrides))
+    return str(exc.value)
+
+
+def test_trimmable_airspeed_range_brackets_a_trim_and_ends_where_trim_fails():
+    """The edges are where the aerosonde stops trimming (checked with the trim itself, on the twin)."""
+    from uav_jsbsim.analysis.envelope import RESOLUTION_M_S, trimmable_airspeed_range
+    from uav_jsbsim.analysis.trim import trim
+    from uav_jsbsim.backends.twin_backend import TwinBackend
+    from uav_jsbsim.errors import TrimError
+    from uav_jsbsim.model.params import load_params
+    from uav_jsbsim.model.twin import Environment
+
+    lo, hi = trimmable_airspeed_range("aerosonde", 1000.0)
+    assert 15.0 < lo < 20.0 and 35.0 < hi < 40.0  # the documented 17-37 m/s at 1000 m
+    twin = TwinBackend(1, params=load_params("aerosonde"), env=Environment(h_ref_m=1000.0))
+    for v in (lo, hi):
+        trim(twin, v)  # the edges trim ...
+    for v in (lo - 2 * RESOLUTION_M_S, hi + 2 * RESOLUTION_M_S):
+        with pytest.raises(TrimError):  # ... and just beyond them the airframe cannot hold level flight
+            trim(twin, v)
+    lo_hi, hi_hi = trimmable_airspeed_range("aerosonde", 5000.0)
+    assert lo_hi > lo and hi_hi <= hi  # thinner air: a narrower range
+    assert trimmable_airspeed_range("aerosonde", 901.0) == (lo, hi)  # the same 500 m cell
+
+
+@pytest.mark.parametrize(
+    "override",
+    [
+        "formation.airspeed_min_m_s=5",
+        "formation.airspeed_min_m_s=17",
+        "formation.airspeed_min_m_s=0.5",
+        "formation.airspeed_max_m_s=38",
+        "formation.airspeed_max_m_s=1e12",
+    ],
+)
+def test_formation_airspeeds_outside_the_trimmable_range_are_refused(override):
+    msg = _refused("formation_obstacle.toml", override)
+    field, value = override.split("=")
+    assert msg.startswith(f"{_path('formation_obstacle.toml')}: {field}, {float(value):g} m/s, is outside")
+    assert "trims at, [17.5, 37.25] m/s at 1050 m above MSL" in msg
+
+
+def _path(name: str) -> str:
+    from uav_jsbsim.paths import missions_dir
+
+    return str(missions_dir() / name)
+
+
+@pytest.mark.parametrize("value", ["nan", "-1", "0", '"fast"', "true", "[18, 19]"])
+def test_formation_airspeed_min_of_the_wrong_kind_is_refused(value):
+    assert "formation.airspeed_min_m_s" in _refused(
+        "formation_obstacle.toml", f"formation.airspeed_min_m_s={value}"
+    )
+
+
+def test_an_airspeed_reference_below_the_stall_is_refused():
+    msg = _refused(
+        "rate_tracking.toml", 'reference.airspeed={shape = "sine", offset = 25.0, amplitude = 9.0}'
+    )
+    assert "reference.airspeed.amplitude = 9 with reference.airspeed.offset = 25" in msg and "16 m/s" in msg
+
+
+@pytest.mark.parametrize(
+    ("gain", "value"),
+    [
+        ("kp_airspeed_s_m", "1e12"),
+        ("kp_airspeed_s_m", "-1"),
+        ("kp_airspeed_s_m", "10.5"),
+        ("ki_airspeed_1_m", "11"),
+        ("k_rate_1_s", "1e6"),
+        ("k_rate_1_s", "[20, 20, 201]"),
+        ("k_rate_1_s", "-20"),
+    ],
+)
+def test_controller_gains_beyond_their_physical_bound_are_refused(gain, value):
+    from uav_jsbsim.mission import GAIN_LIMITS
+
+    msg = _refused("formation_obstacle.toml", "controller.kind=di", f"controller.gains.{gain}={value}")
+    hi, _, unit, _ = GAIN_LIMITS[gain]
+    assert f"controller.gains.{gain} must be within [0, {hi:g}] {unit}" in msg
+
+
+@pytest.mark.parametrize("value", ["nan", "inf", '"x"', "true"])
+def test_controller_gains_of_the_wrong_kind_are_refused(value):
+    assert "controller.gains.kp_airspeed_s_m" in _refused(
+        "formation_obstacle.toml", f"controller.gains.kp_airspeed_s_m={value}"
+    )
+
+
+def test_every_numeric_gain_of_every_controller_has_a_bound():
+    import inspect
+
+    from uav_jsbsim.control.registry import CONTROLLERS
+    from uav_jsbsim.mission import GAIN_LIMITS
+
+    for entry in CONTROLLERS.values():
+        for cls in entry.classes:
+            for name, p in inspect.signature(cls.__init__).parameters.items():
+                if name in entry.gain_names and not isinstance(p.default, str):
+                    assert name in GAIN_LIMITS, f"{entry.name}: {name} has no upper bound"
+
+
+def test_a_gain_at_its_bound_is_accepted_and_a_signed_classical_gain_takes_either_sign():
+    from uav_jsbsim.mission import load_mission
+
+    classical = ["controller.kind=classical", "controller.gains.kp_theta=-20"]
+    assert load_mission("attitude_hold.toml", classical).controller.gains["kp_theta"] == -20
+    msg = _refused("attitude_hold.toml", "controller.kind=classical", "controller.gains.kp_theta=-21")
+    assert "controller.gains.kp_theta must be within [-20, 20] rad/rad" in msg
+
+
+@pytest.mark.parametrize(
+    ("override", "needle"),
+    [
+        ("reference.p.amplitude=1e6", "reference.p.amplitude = 1e+06"),
+        ("reference.p.amplitude=-7", "within [-6.28319, 6.28319] rad/s"),
+        ("reference.q.offset=6.2", "reference.q.offset = 6.2"),
+        ('reference.r={shape = "sine", amplitude = 3.5, offset = 3.0}', "takes reference.r to [-0.5, 6.5]"),
+        ("reference.phi.amplitude=0.2", "reference.phi is not followed"),
+    ],
+)
+def test_reference_signals_beyond_physical_limits_are_refused(override, needle):
+    assert needle in _refused("rate_tracking.toml", override)
+
+
+def test_signal_extremes_by_hand():
+    from uav_jsbsim.mission import signal_extremes
+    from uav_jsbsim.signals import Signal
+
+    assert signal_extremes(Signal("step", amplitude=0.3, offset=0.1, start_s=1.0)) == (0.1, 0.4)
+    assert signal_extremes(Signal("step", amplitude=-0.3, start_s=0.0)) == (-0.3, -0.3)
+    assert signal_extremes(Signal("square", amplitude=-0.2, offset=0.5)) == (0.3, 0.7)
+    assert signal_extremes(Signal("sine", amplitude=1.0, offset=-1.0, start_s=2.0)) == (-2.0, 0.0)

@@ -52,8 +52,6 @@ def test_every_package_folder_is_in_the_explicit_package_list():
     import tomllib
 
     listed = set(tomllib.loads((REPO / "pyproject.toml").read_text())["tool"]["setuptools"]["packages"])
-    found = {
-        ".".join(p.parent.relative_to(REPO).parts) for p in (REPO / "uav_jsbsim").rglob("__init__.py")
-    }
+    found = {".".join(p.parent.relative_to(REPO).parts) for p in (REPO / "uav_jsbsim").rglob("__init__.py")}
     assert found - listed == set()
     assert {"uav_jsbsim.cli", "uav_jsbsim.kernels"} <= listed

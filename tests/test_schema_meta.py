@@ -1,9 +1,13 @@
-"""Meta-test: every leaf field of :class:`Mission`, changed through ``--set``, changes the assembled
-simulation or is refused (after python-control's keyword meta-tests).
+"""Meta-test: every leaf field of :class:`Mission`, changed through ``--set``, changes the flight or
+is refused (after python-control's keyword meta-tests).
 
-The assembled :class:`~uav_jsbsim.sim.loop.Simulation` is fingerprinted by walking its object graph
-(backend, controller, references, checks, logger factory; numbers, arrays, strings), so a setting that
-is accepted and then ignored leaves the fingerprint unchanged and fails here.
+Two nets. The assembled :class:`~uav_jsbsim.sim.loop.Simulation` is fingerprinted by walking its
+object graph (backend, controller, references, checks, logger factory), so a setting accepted and
+then dropped fails at once. But a field can be stored and never read by any law: so each accepted
+change is also flown, a few seconds on the twin in a busy scenario (members off course and off their
+slots, a waypoint and the obstacle close), and the flown trajectory (every state and command, all
+64 bits) must differ. A field whose law cannot act in those seconds is listed in ACTS_ONLY_WHEN with
+the condition it needs; nothing else may pass without changing the flight.
 """
 
 from __future__ import annotations
@@ -11,6 +15,7 @@ from __future__ import annotations
 import dataclasses
 import functools
 import hashlib
+import io
 import types
 import typing
 from typing import Any, Literal, get_args, get_origin, get_type_hints
@@ -154,6 +159,70 @@ def _perturb(path: str, tp: Any, v: Any) -> str | None:
     return None
 
 
+#: Fields whose law does not act in the short busy flight below, each with the condition it needs
+#: (reviewed by hand: a new field must change the flight or be added here with its reason).
+ACTS_ONLY_WHEN = {
+    "sim.duration_s": "the flight is cut to the busy scenario's own duration",
+    "sim.ground_altitude_m": "a member at or below the ground (the crash check)",
+    "sim.stop_when_done": "every member past its last waypoint",
+    "sim.linger_s": "every member past its last waypoint",
+    "sim.max_solver_failures": "that many consecutive failed MPC solves",
+    "mpc.solver": "DAQP and OSQP agree to their tolerances on these well-posed QPs; the solver changes "
+    "the controller's workspace (the fingerprint)",
+    "mpc.solver_options": "a QP that needs the limit (the fingerprint shows the setting reaches OSQP/DAQP)",
+    "mpc.rate_max_rad_s": "a predicted rate beyond the limit",
+    "guidance.max_climb_rad": "an altitude error large enough to saturate the climb command",
+    "guidance.kp_alt_rad_m": "an altitude error (the members fly level at their waypoints' height)",
+    "guidance.ki_alt_rad_m_s": "a lasting altitude error",
+    "guidance.min_speed_m_s": "a ground speed below it (strong head wind)",
+    "guidance.track": "wind: heading and course differ only in wind",
+    "guidance.lookahead_m": "switching = 'lookahead' (the waypoint manager's lookahead rule)",
+    "formation.d0_m": "two members closer than d0 (repulsion)",
+    "formation.d_max_m": "two members farther apart than d_max (attraction)",
+    "formation.repulsion_channel": "repulsion acting (members closer than d0)",
+    "formation.k_th_m_s": "repulsion acting (members closer than d0)",
+    "formation.max_repulsion_m_s": "repulsion acting (members closer than d0)",
+    "formation.k_rep_rad_s": "repulsion acting (members closer than d0)",
+    "formation.max_repulsion_rad_s": "repulsion acting (members closer than d0)",
+    "formation.enable_repulsion": "repulsion acting (members closer than d0)",
+    "formation.k_attract_1_s": "attraction acting (members farther apart than d_max)",
+    "formation.enable_attraction": "attraction acting (members farther apart than d_max)",
+    "formation.align_radius_m": "a neighbour entering or leaving the radius",
+    "formation.obstacle_trigger_m": "a member crossing the trigger distance",
+    "formation.k_obs_rad_s": "a member within the obstacle trigger",
+    "formation.max_obstacle_rad_s": "a member within the obstacle trigger",
+    "formation.follower_obstacle_trigger_m": "a follower within it of the obstacle",
+    "formation.max_along_m_s": "an along-track slot error that saturates the correction",
+    "formation.k_cross_rad_s_m": "follower_correction = 'rate' (the base flies 'waypoint')",
+    "formation.k_vert_rad_s_m": "follower_correction = 'rate' (the base flies 'waypoint')",
+    "formation.max_cross_rad_s": "follower_correction = 'rate' (the base flies 'waypoint')",
+    "formation.airspeed_min_m_s": "an airspeed command below it",
+    "formation.airspeed_max_m_s": "an airspeed command above it",
+    "reference.phi.shape": "never: 'constant' and 'step' are one signal (offset + amplitude from start_s)",
+    "reference.theta.shape": "never: 'constant' and 'step' are one signal (offset + amplitude from start_s)",
+    "reference.beta.shape": "a non-zero amplitude (the base holds beta = 0 whatever the shape)",
+    "reference.beta.start_s": "a non-zero amplitude (the base holds beta = 0 from any start)",
+    "members.0.name": "the log's member column and the plots' legends, not the flight",
+    "members.1.name": "the log's member column and the plots' legends, not the flight",
+    "logging.every_n_steps": "the log's rows (test_runner), not the flight",
+    "logging.solve_time": "the log's columns (test_runner), not the flight",
+}
+
+#: The short, busy flight each accepted change is flown in (on the twin).
+BUSY = {
+    "formation": [
+        "sim.duration_s=8.0",
+        "obstacles.0.position_m=[330.0, 330.0, -50.0]",
+        "members.0.initial_heading_rad=0.3",
+        "members.1.initial_position_m=[20.0, 140.0, -40.0]",
+        "members.1.initial_heading_rad=1.4",
+        "members.0.waypoints_m=[[150.0, 150.0, -60.0], [3050.0, 3050.0, -50.0]]",
+        "members.1.waypoints_m=[[150.0, 200.0, -50.0], [3050.0, 3100.0, -50.0]]",
+    ],
+    "rates": ["sim.duration_s=6.0"],
+    "attitude": ["sim.duration_s=4.0"],
+}
+
 #: Fields that act only when something random is flown: tested on a turbulent mission below.
 CONDITIONAL = {"seed": 'wind.turbulence={model = "milspec", severity = "moderate"}'}
 
@@ -200,7 +269,7 @@ def test_the_walk_covers_every_section():
 
 
 @pytest.mark.parametrize(("base", "path", "literal"), CASES, ids=[f"{b}:{p}" for b, p, _ in CASES])
-def test_every_field_changes_the_simulation_or_is_refused(baselines, tmp_path, base, path, literal):
+def test_every_field_changes_the_flight_or_is_refused(baselines, flights, tmp_path, base, path, literal):
     file, over = BASES[base]
     try:
         m = load_mission(file, [*over, f"{path}={literal}"])
@@ -216,3 +285,47 @@ def test_every_field_changes_the_simulation_or_is_refused(baselines, tmp_path, b
         assert _fingerprint(a) != _fingerprint(b), f"{path} = {literal} changed nothing even with {extra}"
         return
     assert _fingerprint(sim) != baselines[base], f"{path} = {literal} was accepted but changed nothing"
+    if path in ACTS_ONLY_WHEN:
+        return
+    if path in ("members.0.waypoints_m", "members.1.waypoints_m", "obstacles.0.position_m") or any(
+        p.startswith(f"{path}=") for p in BUSY[base]
+    ):
+        return  # the busy scenario sets these itself; the fingerprint above showed they are used
+    flown = _flight(base, [f"{path}={literal}"])
+    assert flown != flights[base], f"{path} = {literal} was accepted and stored but changed nothing flown"
+
+
+def _flight(base: str, extra: list[str]) -> str:
+    """Digest of every state and command of a short busy flight on the twin (all 64 bits)."""
+    file, over = BASES[base]
+    m = load_mission(file, [*over, *BUSY[base], "logging.solve_time=false", *extra])
+    sim, _ = assemble(m, None, log_stream=io.StringIO())
+    h = hashlib.sha256()
+    step = sim.backend.step
+
+    def recorded(u):
+        x = step(u)
+        h.update(np.ascontiguousarray(x).tobytes() + np.ascontiguousarray(u).tobytes())
+        return x
+
+    sim.backend.step = recorded
+    out = sim.run()
+    assert not out.traceback, out.traceback
+    return f"{h.hexdigest()} {out.steps} {out.status.value}"
+
+
+@pytest.fixture(scope="module")
+def flights():
+    return {base: _flight(base, []) for base in BASES}
+
+
+def test_acts_only_when_lists_real_fields_only():
+    paths = {p for _, p, _ in CASES}
+    assert set(ACTS_ONLY_WHEN) <= paths
+
+
+def test_the_busy_flight_sees_a_gain_change():
+    """The net itself can catch: a law gain that acts in the busy seconds changes the digest."""
+    a = _flight("formation", [])
+    assert _flight("formation", ["guidance.k_n_1_s=0.55"]) != a
+    assert _flight("formation", []) == a  # and the digest is deterministic

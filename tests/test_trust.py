@@ -354,7 +354,6 @@ def test_two_runs_into_one_folder_the_second_is_refused(tmp_path, capsys):
 @pytest.mark.parametrize("backend", ["twin", "jsbsim"])
 def test_truth_mass_override_is_flown_by_both_backends(backend):
     from uav_jsbsim.sim.assemble import build_backend
-
     from uav_jsbsim.state import N_STATE, VT
 
     nominal = build_backend(load_mission("waypoints.toml", [f"sim.backend={backend}"]))

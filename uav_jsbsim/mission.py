@@ -308,6 +308,17 @@ class ReferenceSection:
     airspeed: Signal | None = None
 
     def __post_init__(self) -> None:
+        for axis in (*REFERENCE_LIMITS, "airspeed"):
+            sig = getattr(self, axis)
+            if sig is None:
+                continue
+            default = Signal()
+            for name, shapes in (("period_s", ("square", "sawtooth", "sine")), ("duty", ("square",))):
+                _require(
+                    sig.shape in shapes or getattr(sig, name) == getattr(default, name),
+                    f"reference.{axis}.{name} applies to shape {' / '.join(shapes)} only; "
+                    f"a {sig.shape!r} signal does not read it: remove it",
+                )
         for axis, (hi, unit, why) in REFERENCE_LIMITS.items():
             sig = getattr(self, axis)
             lo_v, hi_v = signal_extremes(sig)
