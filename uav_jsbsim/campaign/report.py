@@ -328,6 +328,45 @@ def _interval(c: dict) -> str:
     return "–" if c["interval"] is None else f"[{pct(c['interval'][0])}, {pct(c['interval'][1])}]"
 
 
+def _sweep_section(agg: dict[str, Any], spec: CampaignSpec, criteria: Sequence[Criterion]) -> list[str]:
+    """The report's sweep points: a table per point, and where each criterion holds."""
+    if not agg["points"]:
+        return []
+    L: list[str] = []
+    L += ["", "## Sweep points", ""]
+    cols = list(agg["points"][0]["values"])
+    show = [c.metric for c in criteria]
+    if spec.report.heatmap and spec.report.heatmap not in show:
+        show.append(spec.report.heatmap)
+    show = list(dict.fromkeys(show))
+    L += _table(
+        ["point", *[f"`{c}`" for c in cols], "runs", "completed", "all criteria",
+         *[f"median `{m}`" for m in show]],
+        [[str(pt["point"]), *[fmt(pt["values"][c]) for c in cols], str(pt["runs"]),
+          str(pt["by_status"].get("completed", 0)), pct(pt["criteria"]["all"]["rate"]),
+          *[fmt(pt["median"].get(m)) for m in show]] for pt in agg["points"]],
+    )  # fmt: skip
+    L += ["", "### Where each criterion holds", ""]
+    unflown = [pt for pt in agg["points"] if pt["runs"] and pt["criteria"]["all"]["n"] == 0]
+    if unflown:
+        where = "; ".join(", ".join(f"{k} = {fmt(v)}" for k, v in pt["values"].items()) for pt in unflown)
+        L.append(f"- not flown (no trim, `untrimmable`): {where}.")
+    for c in agg["criteria"]:
+        if c["name"] == "all":
+            continue
+        bad = [pt for pt in agg["points"] if pt["criteria"][c["name"]]["rate"] not in (1.0, None)]
+        if not bad:
+            L.append(f"- `{c['name']}` holds at every {'flown ' if unflown else ''}sweep point.")
+        else:
+            where = "; ".join(
+                ", ".join(f"{k} = {fmt(v)}" for k, v in pt["values"].items())
+                + f" ({pct(pt['criteria'][c['name']]['rate'])})"
+                for pt in bad
+            )
+            L.append(f"- `{c['name']}` fails at {len(bad)} of {len(agg['points'])} points: {where}.")
+    return L
+
+
 def write_report(
     out_dir: Path,
     campaign: dict[str, Any],
@@ -378,38 +417,7 @@ def write_report(
         [[f"`{k}`", v["unit"], str(v["n"]), fmt(v["mean"]), *[fmt(v["percentiles"][p]) for p in pnames],
           fmt(v["min"]), fmt(v["max"])] for k, v in agg["metrics"].items()],
     )  # fmt: skip
-    if agg["points"]:
-        L += ["", "## Sweep points", ""]
-        cols = list(agg["points"][0]["values"])
-        show = [c.metric for c in criteria]
-        if spec.report.heatmap and spec.report.heatmap not in show:
-            show.append(spec.report.heatmap)
-        show = list(dict.fromkeys(show))
-        L += _table(
-            ["point", *[f"`{c}`" for c in cols], "runs", "completed", "all criteria",
-             *[f"median `{m}`" for m in show]],
-            [[str(pt["point"]), *[fmt(pt["values"][c]) for c in cols], str(pt["runs"]),
-              str(pt["by_status"].get("completed", 0)), pct(pt["criteria"]["all"]["rate"]),
-              *[fmt(pt["median"].get(m)) for m in show]] for pt in agg["points"]],
-        )  # fmt: skip
-        L += ["", "### Where each criterion holds", ""]
-        unflown = [pt for pt in agg["points"] if pt["runs"] and pt["criteria"]["all"]["n"] == 0]
-        if unflown:
-            where = "; ".join(", ".join(f"{k} = {fmt(v)}" for k, v in pt["values"].items()) for pt in unflown)
-            L.append(f"- not flown (no trim, `untrimmable`): {where}.")
-        for c in agg["criteria"]:
-            if c["name"] == "all":
-                continue
-            bad = [pt for pt in agg["points"] if pt["criteria"][c["name"]]["rate"] not in (1.0, None)]
-            if not bad:
-                L.append(f"- `{c['name']}` holds at every {'flown ' if unflown else ''}sweep point.")
-            else:
-                where = "; ".join(
-                    ", ".join(f"{k} = {fmt(v)}" for k, v in pt["values"].items())
-                    + f" ({pct(pt['criteria'][c['name']]['rate'])})"
-                    for pt in bad
-                )
-                L.append(f"- `{c['name']}` fails at {len(bad)} of {len(agg['points'])} points: {where}.")
+    L += _sweep_section(agg, spec, criteria)
     crit_metrics = list(dict.fromkeys(c.metric for c in criteria))
     n_done = len(_completed(rows))
     ranked = input_sensitivity(rows, inputs, crit_metrics) if crit_metrics and n_done >= 3 else []

@@ -176,6 +176,24 @@ def metrics_for(mission: Mission) -> list[Metric]:
     m: list[Metric] = [
         Metric("sim_time_s", "s", "simulated time flown", lambda s: _num(s.get("sim_time_s"))),
     ]
+    m += _geometry_metrics(mission)
+    m += _tracking_metrics(mission)
+    m += _mpc_metrics(mission)
+    m.append(
+        Metric(
+            "wall_time_s",
+            "s",
+            "wall-clock time of the flight loop",
+            lambda s: _num(s.get("wall_time_s")),
+            timing=True,
+        )
+    )
+    return m
+
+
+def _geometry_metrics(mission: Mission) -> list[Metric]:
+    """Waypoints, obstacles, separation and slots: what the mission's geometry gives."""
+    m: list[Metric] = []
     kind = mission.reference.kind
     if kind == "waypoints":
         m += [
@@ -243,6 +261,13 @@ def metrics_for(mission: Mission) -> list[Metric]:
                 lambda s: _formation(s, "final_m"),
             ),
         ]
+    return m
+
+
+def _tracking_metrics(mission: Mission) -> list[Metric]:
+    """Tracking errors (ISE) and, for an attitude mission, settling and the comparison runs."""
+    m: list[Metric] = []
+    kind = mission.reference.kind
     signals = ("p_rad_s", "q_rad_s", "r_rad_s") if kind in ("rates", "waypoints") else ()
     for sig in (*signals, "vt_m_s"):
         unit = "m^2/s" if sig == "vt_m_s" else "rad^2/s"
@@ -294,6 +319,12 @@ def metrics_for(mission: Mission) -> list[Metric]:
                     _ise_ratio(main, other),
                 ),
             ]
+    return m
+
+
+def _mpc_metrics(mission: Mission) -> list[Metric]:
+    """The MPC's solves, when the controller has one."""
+    m: list[Metric] = []
     from uav_jsbsim.control.registry import controller_kind
 
     if controller_kind(mission.controller.kind).uses_mpc:
@@ -328,15 +359,6 @@ def metrics_for(mission: Mission) -> list[Metric]:
                     extract=lambda s: _num(_get(s, "metrics", "mpc", "solve_time_s", "p99")),
                 ),
             ]
-    m.append(
-        Metric(
-            "wall_time_s",
-            "s",
-            "wall-clock time of the flight loop",
-            lambda s: _num(s.get("wall_time_s")),
-            timing=True,
-        )
-    )
     return m
 
 

@@ -220,34 +220,7 @@ def _metrics_and_plots(summary: dict, log: pd.DataFrame, mission: Mission, refer
                 + (f"{a['settling_time_s']:.2f} s" if a["settling_time_s"] is not None else "never")
             )
     else:
-        summary.update(references.summary())
-        if mission.controller.kind in ("di_mpc",):
-            # How early the response to the first waypoint switch starts (the MPC's preview).
-            sw = switch_response_metrics(log, names[0])
-            summary["preview"] = {"mode": mission.mpc.preview, "horizon": mission.mpc.horizon,
-                                  "first_switch": sw}  # fmt: skip
-            if sw.get("lead_s") is not None:
-                summary["headline"].append(
-                    f"preview ({mission.mpc.preview}, n_h = {mission.mpc.horizon}): the roll-rate response "
-                    f"to the first waypoint switch starts {sw['lead_s']:+.3f} s before it"
-                )
-        wps = metrics.get("waypoints")
-        if wps:
-            summary["headline"].append(_waypoint_headline(wps, geo["acceptance_radius_m"]))
-        if metrics.get("obstacles"):
-            summary["headline"].append(_obstacle_headline(metrics["obstacles"]))
-        if metrics.get("separation"):
-            s = metrics["separation"]
-            summary["headline"].append(
-                f"minimum separation {s['min_distance_m']:.1f} m between members {'-'.join(s['pair'])} "
-                f"at t = {s['t_s']:.1f} s"
-            )
-        if metrics.get("formation"):
-            for member, f in metrics["formation"].items():
-                summary["headline"].append(
-                    f"slot error of member {member}: RMS {f['rms_m']:.1f} m, max {f['max_m']:.1f} m "
-                    f"(t = {f['t_max_s']:.1f} s), final {f['final_m']:.2f} m"
-                )
+        _guidance_headlines(summary, log, metrics, mission, references, geo)
     if metrics.get("air"):
         summary["headline"].append(_air_headline(metrics["air"]))
     mpc = metrics.get("mpc")
@@ -259,22 +232,64 @@ def _metrics_and_plots(summary: dict, log: pd.DataFrame, mission: Mission, refer
             f"status counts: {counts}"
         )
     if plots:
-        from uav_jsbsim.sim.plots import plot_all
+        summary["plots"] = _write_plots(log, mission, geo, out)
 
-        files = plot_all(
-            log, out,
-            waypoints_ned_m=geo["waypoints_ned_m"] if kind == "waypoints" else None,
-            acceptance_radius_m=geo["acceptance_radius_m"],
-            obstacles_ned_m=geo["obstacles_ned_m"], safety_radius_m=geo["safety_radius_m"],
-            obstacle_trigger_m=fp.obstacle_trigger_m if mission.obstacles else None,
-            d0_m=fp.d0_m if mission.n_members > 1 else None,
-            min_separation_m=fp.min_separation_m if mission.n_members > 1 else None,
-            d_max_m=fp.d_max_m if mission.n_members > 1 else None, wind=windy,
-        )  # fmt: skip
-        if mission.n_members == 1 and not mission.obstacles:
-            # Nothing to be clear of: the clearance figure would be empty.
-            Path(files.pop("clearance")).unlink(missing_ok=True)
-        summary["plots"] = sorted(Path(p).name for p in files.values())
+
+def _guidance_headlines(
+    summary: dict, log: pd.DataFrame, metrics: dict, mission: Mission, references, geo: dict
+) -> None:
+    """A waypoint mission's summary lines: preview, waypoints, obstacles, separation, slots."""
+    names = mission.member_names()
+    summary.update(references.summary())
+    if mission.controller.kind in ("di_mpc",):
+        # How early the response to the first waypoint switch starts (the MPC's preview).
+        sw = switch_response_metrics(log, names[0])
+        summary["preview"] = {"mode": mission.mpc.preview, "horizon": mission.mpc.horizon, "first_switch": sw}
+        if sw.get("lead_s") is not None:
+            summary["headline"].append(
+                f"preview ({mission.mpc.preview}, n_h = {mission.mpc.horizon}): the roll-rate response "
+                f"to the first waypoint switch starts {sw['lead_s']:+.3f} s before it"
+            )
+    wps = metrics.get("waypoints")
+    if wps:
+        summary["headline"].append(_waypoint_headline(wps, geo["acceptance_radius_m"]))
+    if metrics.get("obstacles"):
+        summary["headline"].append(_obstacle_headline(metrics["obstacles"]))
+    if metrics.get("separation"):
+        s = metrics["separation"]
+        summary["headline"].append(
+            f"minimum separation {s['min_distance_m']:.1f} m between members {'-'.join(s['pair'])} "
+            f"at t = {s['t_s']:.1f} s"
+        )
+    if metrics.get("formation"):
+        for member, f in metrics["formation"].items():
+            summary["headline"].append(
+                f"slot error of member {member}: RMS {f['rms_m']:.1f} m, max {f['max_m']:.1f} m "
+                f"(t = {f['t_max_s']:.1f} s), final {f['final_m']:.2f} m"
+            )
+
+
+def _write_plots(log: pd.DataFrame, mission: Mission, geo: dict, out: Path) -> list[str]:
+    """The PNG plots of the run; their file names."""
+    from uav_jsbsim.sim.plots import plot_all
+
+    files = plot_all(
+        log,
+        out,
+        waypoints_ned_m=geo["waypoints_ned_m"] if mission.reference.kind == "waypoints" else None,
+        acceptance_radius_m=geo["acceptance_radius_m"],
+        obstacles_ned_m=geo["obstacles_ned_m"],
+        safety_radius_m=geo["safety_radius_m"],
+        obstacle_trigger_m=mission.formation.obstacle_trigger_m if mission.obstacles else None,
+        d0_m=mission.formation.d0_m if mission.n_members > 1 else None,
+        min_separation_m=mission.formation.min_separation_m if mission.n_members > 1 else None,
+        d_max_m=mission.formation.d_max_m if mission.n_members > 1 else None,
+        wind=not mission.wind.is_still,
+    )
+    if mission.n_members == 1 and not mission.obstacles:
+        # Nothing to be clear of: the clearance figure would be empty.
+        Path(files.pop("clearance")).unlink(missing_ok=True)
+    return sorted(Path(p).name for p in files.values())
 
 
 def _waypoint_headline(wps: dict, radius: float) -> str:
