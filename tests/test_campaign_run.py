@@ -15,13 +15,13 @@ import pytest
 from campaign_util import ATTITUDE, read_rows, spec_dict, without, write_spec
 
 from uav_jsbsim.campaign import CampaignSpecError, campaign_from_dict, run_campaign
+from uav_jsbsim.campaign.batch import run_with_comparisons
 from uav_jsbsim.campaign.draws import run_seed
 from uav_jsbsim.campaign.rows import TIMING_COLUMNS
 from uav_jsbsim.campaign.store import RunStore
 from uav_jsbsim.campaign.worker import FAULT_ENV
 from uav_jsbsim.cli import main
 from uav_jsbsim.mission import load_mission
-from uav_jsbsim.sim.campaign import run_with_comparisons
 
 #: Campaigns of real (short) flights in worker processes: end-to-end, so slow (still in CI).
 pytestmark = pytest.mark.slow
@@ -143,9 +143,11 @@ def test_ctrl_c_keeps_the_finished_runs_and_resume_completes(tmp_path, signum):
                             env=dict(os.environ, JSBSIM_DEBUG="0"))  # fmt: skip
     runs_csv = out / "runs.csv"
     t0 = time.monotonic()
-    while time.monotonic() - t0 < 120:
-        if runs_csv.is_file() and len(runs_csv.read_text().splitlines()) >= 3:  # header + 2 runs
-            break
+    while not (runs_csv.is_file() and len(runs_csv.read_text().splitlines()) >= 3):  # header + 2 runs
+        if proc.poll() is not None or time.monotonic() - t0 > 120:
+            proc.kill()
+            _, err = proc.communicate(timeout=60)
+            pytest.fail(f"two runs were not recorded within 120 s (exit code {proc.returncode}): {err}")
         time.sleep(0.05)
     proc.send_signal(signum)  # to the campaign's own process, as Ctrl-C or `kill` would
     _, err = proc.communicate(timeout=60)
