@@ -25,13 +25,14 @@ behave the same.
 
 The compiled code is cached on disk. Numba's cache watches only the file that
 defines a function, not the files of the kernels it calls, so the cache folder
-is keyed by a digest of every kernel source file of the package
-(:func:`cache_key`): a change to any of them selects a fresh folder and
-everything is compiled again, once.
+is keyed by a digest of every kernel source file of the package and of the
+package modules they import (:func:`cache_key`): a change to any of them
+selects a fresh folder and everything is compiled again, once.
 """
 
 from __future__ import annotations
 
+import ast
 import hashlib
 import os
 import tempfile
@@ -63,15 +64,48 @@ if MODE not in _MODES:
     )
 
 
+def _package_imports(path: Path, package_dir: Path) -> set[Path]:
+    """The package's own modules that the module at ``path`` imports (absolute or relative imports)."""
+    found: set[Path] = set()
+    parts = path.relative_to(package_dir.parent).with_suffix("").parts
+    for node in ast.walk(ast.parse(path.read_bytes())):
+        if isinstance(node, ast.ImportFrom):
+            base = parts[: len(parts) - node.level] if node.level else ()
+            module = (*base, *(node.module.split(".") if node.module else ()))
+            names = [(*module, alias.name) for alias in node.names]
+        elif isinstance(node, ast.Import):
+            module, names = (), [tuple(alias.name.split(".")) for alias in node.names]
+        else:
+            continue
+        for dotted in (module, *names):
+            if not dotted or dotted[0] != package_dir.name:
+                continue
+            target = package_dir.parent.joinpath(*dotted)
+            for candidate in (target.with_suffix(".py"), target / "__init__.py"):
+                if candidate.is_file():
+                    found.add(candidate)
+    return found
+
+
 def cache_key(package_dir: Path = _PACKAGE_DIR) -> str:
-    """Digest (16 hex digits) over the path and bytes of every kernel source file under ``package_dir``."""
+    """Digest (16 hex digits) of every kernel source file and of the package modules they import.
+
+    A compiled kernel freezes in the code of the kernels it calls and the
+    constants it reads from other modules (state indices, gravity, record
+    layouts), so the digest covers the import closure of the files that hold a
+    ``@kernel``, not those files alone.
+    """
+    closure = {p for p in package_dir.rglob("*.py") if _KERNEL_MARK in p.read_bytes()}
+    todo = list(closure)
+    while todo:
+        for dependency in _package_imports(todo.pop(), package_dir) - closure:
+            closure.add(dependency)
+            todo.append(dependency)
     digest = hashlib.sha256()
-    for path in sorted(package_dir.rglob("*.py")):
-        data = path.read_bytes()
-        if _KERNEL_MARK in data:
-            digest.update(path.relative_to(package_dir).as_posix().encode())
-            digest.update(b"\0")
-            digest.update(data)
+    for path in sorted(closure):
+        digest.update(path.relative_to(package_dir).as_posix().encode())
+        digest.update(b"\0")
+        digest.update(path.read_bytes())
     return digest.hexdigest()[:16]
 
 
