@@ -1,17 +1,12 @@
-"""The compiled kernels switch (``UAV_JSBSIM_JIT``) and the preview/state kernels against their numpy code.
-
-Every kernel of the package performs the floating-point operations of its numpy
-version in the same order; the two are compared here to :data:`uav_jsbsim._jit.RTOL`
-(bit-identical on CPUs where numpy's transcendentals are the C library's). The
-numpy code is selected by switching ``_jit.ENABLED`` off for one call.
-"""
+"""The laws in the loop: the switch flies the same functions, the state and JSBSim kernels against
+independent numbers (elementary rotations, hand cases, JSBSim's own properties), and no kernel
+compiles inside a run's loop."""
 
 from __future__ import annotations
 
 import os
 import subprocess
 import sys
-from pathlib import Path
 
 import numpy as np
 import pandas as pd
@@ -19,21 +14,10 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from uav_jsbsim import _jit, kernels
+from uav_jsbsim import kernels
 from uav_jsbsim.state import velocity_ned_m_s
 
 NS = [1, 2, 8, 64]
-
-
-def numpy_path(monkeypatch, fn, *args, **kwargs):
-    """``fn(*args)`` with the kernels switched off (the numpy reference)."""
-    with monkeypatch.context() as m:
-        m.setattr(_jit, "ENABLED", False)
-        return fn(*args, **kwargs)
-
-
-def close(fast, ref):
-    np.testing.assert_allclose(fast, ref, rtol=_jit.RTOL, atol=1e-15)
 
 
 def _states(n, rng):
@@ -99,25 +83,25 @@ def test_velocity_ned_is_the_body_velocity_rotated_by_the_321_euler_angles(angle
 
 
 def _run(code: str, **env) -> subprocess.CompletedProcess:
-    e = {k: v for k, v in os.environ.items() if k != _jit.JIT_ENV}
+    e = {k: v for k, v in os.environ.items() if k != kernels.JIT_ENV}
     e.update(env, JSBSIM_DEBUG="0")
     return subprocess.run([sys.executable, "-c", code], env=e, capture_output=True, text=True, timeout=300)
 
 
 BLOCK_NUMBA = "import sys; sys.modules['numba'] = None\n"
 FLY = (
-    "from uav_jsbsim import _jit\n"
+    "from uav_jsbsim import kernels\n"
     "from uav_jsbsim.mission import load_mission\n"
     "from uav_jsbsim.sim.runner import run_mission\n"
     "import tempfile, pathlib\n"
     "m = load_mission('formation_obstacle.toml', ['sim.duration_s=3', 'sim.backend=twin'])\n"
     "r = run_mission(m, pathlib.Path(tempfile.mkdtemp()) / 'run', progress=False)\n"
-    "print(_jit.ENABLED, r.status.value, r.out_dir / 'log.csv')\n"
+    "print(kernels.COMPILED, r.status.value, r.out_dir / 'log.csv')\n"
 )
 
 
 def test_the_package_flies_without_numba():
-    # numba missing: the numpy code flies the same mission (the package runs, slower, without it)
+    # numba missing: the same laws fly uncompiled (the package runs, slower, without it)
     without = _run(BLOCK_NUMBA + FLY)
     assert without.returncode == 0, without.stderr
     with_jit = _run(FLY)
@@ -135,7 +119,7 @@ def test_the_package_flies_without_numba():
 
 
 def test_the_switch_is_checked():
-    off = _run("from uav_jsbsim import _jit; print(_jit.ENABLED, _jit.MODE)", UAV_JSBSIM_JIT="off")
+    off = _run("from uav_jsbsim import kernels; print(kernels.COMPILED, kernels.MODE)", UAV_JSBSIM_JIT="off")
     assert off.stdout.split() == ["False", "off"]
     missing = _run(BLOCK_NUMBA + "import uav_jsbsim.state", UAV_JSBSIM_JIT="on")
     assert missing.returncode != 0 and "UAV_JSBSIM_JIT=on but numba cannot be imported" in missing.stderr
@@ -279,28 +263,6 @@ def test_tick_stats_hand_case():
     assert stats.as_dict()["fallback_fraction"] == 0.5 and stats.solve_time_hist.sum() == 4
 
 
-def test_compare_jit_script_catches_a_difference():
-    # scripts/compare_jit.py backs the README's "identical logs": its comparison must be able to fail
-    import importlib.util
-
-    spec = importlib.util.spec_from_file_location(
-        "compare_jit", Path(__file__).parents[1] / "scripts/compare_jit.py"
-    )
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
-    a = pd.DataFrame(
-        {"t_s": [0.0, 0.1], "member": ["a", "b"], "x_m": [1.0, np.nan], "mpc_solve_time_s": [1, 2]}
-    )
-    b = a.copy()
-    b["mpc_solve_time_s"] = [3, 4]  # wall clock: not compared
-    assert mod.differences(a, b) == []
-    b.loc[0, "x_m"] = np.nextafter(1.0, 2.0)  # one ulp
-    assert mod.differences(a, b) == ["x_m (max 2.22e-16)"]
-    b = a.copy()
-    b.loc[1, "member"] = "c"
-    assert mod.differences(a, b) == ["member"]
-
-
 @pytest.mark.parametrize("n", [1, 3])
 def test_jsbsim_state_is_what_jsbsim_reports(n):
     """The backend's (N, 12) state against JSBSim's own properties, read by name: V_T in ft/s, the
@@ -424,7 +386,7 @@ for mission, backend, *more in (("formation_obstacle.toml", "jsbsim"), ("formati
 
 def test_no_kernel_compiles_or_loads_inside_the_loop():
     """Every kernel a tick calls is compiled (or loaded) by the warm-up: none in the run's wall time."""
-    if not _jit.ENABLED:
+    if not kernels.COMPILED:
         pytest.skip("numba kernels not in use (UAV_JSBSIM_JIT=off)")
     r = _run(NO_KERNEL_IN_THE_LOOP)
     assert r.returncode == 0, r.stderr[-3000:]

@@ -113,3 +113,13 @@ def test_clip_sign_and_norms():
     assert (sign(-3.0), sign(0.0), sign(2.0), sign(math.nan)) == (-1.0, 0.0, 1.0, 0.0)
     assert norm2(3.0, 4.0) == 5.0
     assert norm3(2.0, 3.0, 6.0) == 7.0
+
+
+def test_ieee_division_exp_and_sqrt_never_raise():
+    from uav_jsbsim.kernels.scalar import div, exp, sqrt
+
+    assert div(1.0, 4.0) == 0.25
+    assert div(1.0, 0.0) == math.inf and div(-1.0, 0.0) == -math.inf and div(1.0, -0.0) == -math.inf
+    assert math.isnan(div(0.0, 0.0)) and math.isnan(div(math.nan, 0.0))
+    assert exp(0.0) == 1.0 and exp(1000.0) == math.inf and exp(-1000.0) == 0.0
+    assert sqrt(9.0) == 3.0 and math.isnan(sqrt(-1.0)) and math.isnan(sqrt(math.nan))

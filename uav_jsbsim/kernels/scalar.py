@@ -1,9 +1,13 @@
-"""Scalar helpers shared by the compiled laws: one wrap_pi, one clip, one sign, the norms.
+"""Scalar helpers shared by the compiled laws: one wrap_pi, one clip, one sign, the norms, and
+IEEE division, exp and sqrt.
 
 Each is a :func:`uav_jsbsim.kernels.kernel`: compiled with numba, or plain
 Python with the switch off. They take and return Python floats (numba
 ``float64``) and never raise: non-finite input gives NaN where the plain
-``math`` call would raise.
+``math`` call would raise. Numba evaluates with numpy's error model (``1.0 / 0.0`` is
+``inf``, ``sqrt(-1)`` is NaN) while plain Python raises: :func:`div`, :func:`exp` and
+:func:`sqrt` return the IEEE result either way, so a law behaves the same compiled and
+uncompiled (``UAV_JSBSIM_JIT=off``).
 """
 
 from __future__ import annotations
@@ -12,10 +16,11 @@ import math
 
 from uav_jsbsim.kernels import kernel
 
-__all__ = ["clip", "norm2", "norm3", "sign", "wrap_pi"]
+__all__ = ["clip", "div", "exp", "norm2", "norm3", "sign", "sqrt", "wrap_pi"]
 
 _PI = math.pi
 _TWO_PI = 2.0 * math.pi
+_EXP_MAX = 709.782712893384  # math.exp overflows beyond
 
 
 @kernel
@@ -64,3 +69,25 @@ def norm2(a0: float, a1: float) -> float:
 def norm3(a0: float, a1: float, a2: float) -> float:
     """Euclidean norm of a 3-vector."""
     return math.sqrt(a0 * a0 + a1 * a1 + a2 * a2)
+
+
+@kernel
+def div(a: float, b: float) -> float:
+    """``a / b``; for ``b == 0``: +-inf by the signs, NaN for ``0 / 0`` and NaN."""
+    if b != 0.0:
+        return a / b
+    if a != a or a == 0.0:
+        return math.nan
+    return math.copysign(math.inf, a) * math.copysign(1.0, b)
+
+
+@kernel
+def exp(a: float) -> float:
+    """``math.exp``; inf on overflow, NaN kept."""
+    return math.inf if a > _EXP_MAX else math.exp(a)
+
+
+@kernel
+def sqrt(a: float) -> float:
+    """``math.sqrt``; NaN for a negative argument (and NaN)."""
+    return math.sqrt(a) if a >= 0.0 else math.nan

@@ -25,7 +25,7 @@ import math
 import numpy as np
 
 from uav_jsbsim.kernels import kernel
-from uav_jsbsim.model._ieee import sqrt
+from uav_jsbsim.kernels.scalar import sqrt
 
 __all__ = [
     "N_COEF",

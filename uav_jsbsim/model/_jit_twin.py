@@ -19,7 +19,7 @@ Inputs, all float64 arrays:
   layout of :data:`AIR_WIND`, :data:`AIR_PQR`, :data:`AIR_RATE`.
 
 Plain Python raises where numba returns inf or NaN (a division by zero, ``exp`` overflow, the
-square root of a negative number): the helpers of :mod:`uav_jsbsim.model._ieee` return what
+square root of a negative number): the helpers of :mod:`uav_jsbsim.kernels.scalar` return what
 numba returns, so both runs agree.
 """
 
@@ -30,8 +30,7 @@ import math
 import numpy as np
 
 from uav_jsbsim.kernels import kernel
-from uav_jsbsim.kernels.scalar import sign, wrap_pi
-from uav_jsbsim.model._ieee import div, exp, sqrt
+from uav_jsbsim.kernels.scalar import div, exp, sign, sqrt, wrap_pi
 from uav_jsbsim.model.atmosphere import StandardAtmosphere, density, layer_table
 from uav_jsbsim.model.params import AircraftParams
 

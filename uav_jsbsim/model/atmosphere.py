@@ -20,7 +20,7 @@ import numpy as np
 
 from uav_jsbsim.errors import UserError
 from uav_jsbsim.kernels import kernel
-from uav_jsbsim.model._ieee import div, exp
+from uav_jsbsim.kernels.scalar import div, exp
 
 R_STAR_J_MOL_K = 8.31432
 M_AIR_KG_MOL = 28.9645e-3
