@@ -177,7 +177,7 @@ def _reproduce(out: Path, missions: list, backend: str, quick: bool) -> Path:
         "`summary.json`; the paper gives figures, not tables, so its column says what the figure shows.",
         "",
         "The paper's aircraft data is not available: the airframe is Beard & McLain's Aerosonde "
-        "(see README). Positions are NED in metres, z = -50 is 50 m above the mission origin (1000 m MSL).",
+        "(docs/aircraft.md in the package's repository). Positions are NED in metres, z = -50 is 50 m above the mission origin (1000 m MSL).",
         "",
     ]
     for ex, s in sections:
