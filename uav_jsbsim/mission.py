@@ -3,7 +3,8 @@
 A mission says which aircraft, which backend and earth, the members (one or
 many) with their initial states, waypoints and formation slots, obstacles,
 the controller and its gains, the references, and what to log. See
-``missions/*.toml`` for commented examples and ``docs/missions.md`` (the reference, generated from these sections).
+``missions/*.toml`` for commented examples and ``docs/missions.md`` (the
+reference, generated from these sections).
 """
 
 from __future__ import annotations
