@@ -309,13 +309,34 @@ def test_integral_action_removes_the_steady_rate_error_of_a_pitch_moment_model_e
     assert np.all(ctrl.rate_integral_rad == 0.0)
 
 
-def test_integral_gain_zero_is_the_papers_controller_bit_for_bit(params):
+@pytest.mark.parametrize("ki", [0.0, 50.0])
+def test_applied_move_is_the_lq_first_move_plus_the_integral(params, ki):
+    """Closed loop on a twin with a weaker elevator (a steady rate error builds up): each tick applies
+    v = (first move of the least-squares LQ optimum at the measured rates) + ki I, with
+    I += dt (r_k - omega_k) held where a surface saturated. ki = 0 is the paper's controller: I stays 0."""
+    n_h, w_input = 10, 2.5e-3
     truth = params.replace(Cm_de=0.8 * params.Cm_de)
-    q_default, _ = _hold_level(params, truth, ki=0.0, steps=200)
-    ctrl = RateMPC(params=params, env=ENV, horizon=10, ts_s=TS)
-    assert not ctrl._integral_on and np.all(ctrl.ki_rate_1_s2 == 0.0)
-    q_explicit, _ = _hold_level(params, truth, ki=[0.0, 0.0, 0.0], steps=200)
-    np.testing.assert_array_equal(q_default, q_explicit)
+    backend = TwinBackend(1, TS, env=ENV, params=truth, input_delay_steps=0)
+    tr = trim(backend, 25.0)
+    ctrl = RateMPC(params=params, env=ENV, horizon=n_h, ts_s=TS, w_input=w_input, ki_rate_1_s2=ki)
+    x = backend.reset(tr.state(), tr.command()).copy()
+    ctrl.reset(tr.state(), tr.command())
+    rates = np.zeros((1, n_h + 1, 3))
+    rates[0, 3:, 1] = 0.05  # a pitch-rate step in the preview
+    ref = Reference(airspeed_m_s=np.array([25.0]), rates_rad_s=rates)
+    integral = np.zeros(3)
+    for k in range(60):
+        u, info = ctrl.step(k * TS, x, ref)
+        for a in range(3):
+            v_lq = lstsq_plan(n_h, TS, 1.0, w_input, 0.0, x[0, 9 + a], rates[0, 1:, a], 0.0)[0]
+            assert info.extra["v_rad_s2"][0, a] == pytest.approx(v_lq + ki * integral[a], rel=1e-9, abs=1e-9)
+        if ki:
+            integral = integral + np.where(
+                info.extra["di_saturated"][0], 0.0, TS * (rates[0, 0] - x[0, 9:12])
+            )
+        np.testing.assert_allclose(ctrl.rate_integral_rad[0], integral, rtol=1e-12, atol=1e-15)
+        x = backend.step(u).copy()
+    assert (np.abs(integral).max() > 1e-5) == (ki > 0.0)
 
 
 @pytest.mark.parametrize("bad", [-1.0, float("nan"), float("inf"), 2500.0, [1.0, 2.0], "fifty"])

@@ -86,6 +86,12 @@ def make_controller(
     if entry.uses_mpc:
         mpc.setdefault("ts_s", dt_s)
     return build_controller(
-        kind, params=params, env=env, n_members=n_members, dt_s=dt_s, input_delay_s=delay, mpc=mpc,
+        kind,
+        params=params,
+        env=env,
+        n_members=n_members,
+        dt_s=dt_s,
+        input_delay_s=delay,
+        mpc=mpc,
         gains=settings,
-    )  # fmt: skip
+    )

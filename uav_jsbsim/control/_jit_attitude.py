@@ -1,255 +1,205 @@
-"""Compiled kernels of the attitude DI's outer loop (``AttitudeDI.step`` when its inner loop runs compiled).
+"""The per-tick laws of the attitude loops, written once (compiled by :func:`~uav_jsbsim.kernels.kernel`).
 
-:func:`attitude_outer` does, member by member, what the numpy code of
-:meth:`~uav_jsbsim.control.di.AttitudeDI.step` and
-:meth:`~uav_jsbsim.control.di.AttitudeDI.rate_command` does: the errors of phi, theta,
-beta with the bank error wrapped (:func:`uav_jsbsim.angles.wrap_pi`), the PI law, the
-force term h of the sideslip equation
-(:meth:`~uav_jsbsim.control.onboard.OnboardModel.beta_dot_force_term`, from the twin's
-derivatives at the current state and last command), the 3x3 inversion of the kinematics
-``M(x) rates = wanted - [0, 0, h]`` (numpy's LAPACK ``dgesv`` as
-:func:`uav_jsbsim.control._jit_control.solve3` rounds it), the hold of singular
-members, the clip to the rate bound and the anti-windup of the integrators.
-:func:`attitude_di_tick` follows it with the inner RateDI tick
-(:func:`uav_jsbsim.control._jit_control.rate_di_tick`) in the same call.
-:func:`classical_attitude_tick` is the tick of the classical autopilot
-(:class:`~uav_jsbsim.control.pid.ClassicalAttitude`: airspeed PI, PID on the attitude
-errors, yaw damper, clip with anti-windup). Every
-operation is the numpy code's, in its order, so the results are its bits.
-
-A solve that :func:`~uav_jsbsim.control._jit_control.solve3` cannot reproduce (a
-non-finite entry, e.g. a NaN state, or a zero or subnormal pivot) is left to numpy: the
-kernels return :data:`OUTER_NUMPY` and the caller runs the numpy tick (nothing of the
-controller has been written).
+* :func:`attitude_outer`: the attitude DI's outer loop
+  (:class:`~uav_jsbsim.control.di.AttitudeDI`): PI on the errors of phi, theta, beta
+  (the bank error the short way round), the inversion of the kinematics
+  ``M(x) [p, q, r] = [phi_dot, theta_dot, beta_dot - h]`` (:func:`attitude_rates`), the
+  rate bound with anti-windup; :func:`attitude_di_tick` follows it with the RateDI tick.
+* :func:`classical_attitude_tick`: the classical autopilot
+  (:class:`~uav_jsbsim.control.pid.ClassicalAttitude`; Beard & McLain 2012, ch. 6).
 """
 
 from __future__ import annotations
 
 import math
+from typing import NamedTuple
 
 import numpy as np
 
-from uav_jsbsim._jit import kernel
-from uav_jsbsim.backends import _jit_twin_backend
-from uav_jsbsim.control import _jit_control
-from uav_jsbsim.control._jit_control import rate_di_tick, solve3
-from uav_jsbsim.kernels.scalar import wrap_pi as _wrap_pi
-from uav_jsbsim.model import _jit_twin
+from uav_jsbsim.control._jit_control import AirspeedLoop, Onboard, airspeed_pi, rate_di_tick, solve3
+from uav_jsbsim.kernels import kernel
+from uav_jsbsim.kernels.scalar import clip, wrap_pi
 from uav_jsbsim.model._jit_twin import derivatives_row
 
 __all__ = [
-    "CFG_DT",
-    "CFG_K",
-    "CFG_KI",
-    "CFG_RATE_MAX",
-    "DEPENDENCIES",
-    "DEPENDENCY_SHA256",
-    "N_CFG",
-    "OUTER_NUMPY",
+    "SINGULAR",
+    "AttitudeGains",
+    "ClassicalGains",
     "attitude_di_tick",
     "attitude_outer",
+    "attitude_rates",
+    "attitude_rates_rows",
     "classical_attitude_tick",
 ]
 
-#: the modules whose kernels these compile in, and their digest (numba's cache watches only this file:
-#: a change there must change the digest, which tests/test_jit_attitude.py checks)
-DEPENDENCIES = (_jit_twin, _jit_control, _jit_twin_backend)
-DEPENDENCY_SHA256 = "85a74ec8d0e2e404"
+#: M(x) counts as singular where |det M| or |cos theta| is below this: the rate command is held
+SINGULAR = 1e-3
 
-#: return code: the outer loop's solve is left to numpy (the inner codes are _jit_control's DONE, SOLVE_NUMPY)
-OUTER_NUMPY = 3
 
-# Layout of the outer loop's configuration row: K (3), K_i (3), rate bound (3), dt.
-CFG_K, CFG_KI, CFG_RATE_MAX, CFG_DT = 0, 3, 6, 9
-N_CFG = 10
+class AttitudeGains(NamedTuple):
+    """Settings of the attitude DI's outer loop."""
 
-#: singular-inversion threshold of AttitudeDI.rate_command (on |det M| and on |cos theta|)
-_SINGULAR = 1e-3
+    #: (3,) proportional gains on [phi, theta, beta] errors (1/s)
+    k: np.ndarray
+    #: (3,) integral gains (1/s^2)
+    ki: np.ndarray
+    #: (3,) bound on |p_c|, |q_c|, |r_c| (rad/s)
+    rate_max: np.ndarray
+    #: control period (s)
+    dt_s: float
+    #: (3,) K_omega of the RateDI inner loop (1/s), read by :func:`attitude_di_tick` only
+    k_rate: np.ndarray
+
+
+class ClassicalGains(NamedTuple):
+    """Settings of the classical attitude autopilot, per channel [aileron, elevator, rudder]."""
+
+    kp: np.ndarray
+    ki: np.ndarray
+    #: (2,) rate damping of roll and pitch
+    kd: np.ndarray
+    #: rudder per rad/s of yaw rate beyond the coordinated-turn rate
+    k_yaw_damper: float
+    dt_s: float
+    #: (3,) surface limits (rad)
+    lo: np.ndarray
+    hi: np.ndarray
+    #: (N, 3) surface trim (rad), set on reset
+    trim: np.ndarray
+    #: gravity (m/s^2) of the coordinated-turn rate
+    g0_m_s2: float
 
 
 @kernel
-def _clip_arrays(a: float, lo: float, hi: float) -> float:
-    """numpy's clip of ``a`` with array bounds (its scalar loop): ``min(max(a, lo), hi)``, NaN kept.
-
-    The order matters only for a zero of the other sign at a zero bound (numpy gives the bound).
-    """
-    m = a if (a != a or a > lo) else lo
-    return m if (m != m or m < hi) else hi
-
-
-@kernel
-def attitude_outer(
-    x: np.ndarray,
-    att_ref: np.ndarray,
-    integral: np.ndarray,
-    rate_cmd: np.ndarray,
-    u_last: np.ndarray,
-    consts: np.ndarray,
-    env: np.ndarray,
-    layers: np.ndarray,
-    cfg: np.ndarray,
-    wanted: np.ndarray,
-    clipped: np.ndarray,
-    integral_new: np.ndarray,
+def attitude_rates(
+    onboard: Onboard, i: int, x: np.ndarray, u_last: np.ndarray, wanted: np.ndarray, out
 ) -> bool:
-    """The outer PI + kinematic inversion of N members: ``wanted``, ``clipped`` (N, 3) and the integral.
+    """Body rates of member ``i`` into ``out`` (3,) giving ``wanted`` = [phi_dot, theta_dot, beta_dot].
 
-    ``x`` (N, 12) state, ``att_ref`` (N, 3) [phi, theta, beta] references (rad),
-    ``integral`` (N, 3) the PI integrators (rad s), ``rate_cmd`` (N, 3) the last rate
-    command (rad/s, held where M is singular), ``u_last`` (N, 4) the inner loop's last
-    command (for h). False: a solve is left to numpy (the outputs are incomplete).
+    Euler kinematics and the twin's wind-frame sideslip equation::
+
+        phi_dot   = p + tan(theta) (q sin(phi) + r cos(phi))
+        theta_dot = q cos(phi) - r sin(phi)
+        beta_dot  = p sin(alpha) - r cos(alpha) + h(x, u)
+
+    with h from the twin's derivative at ``x`` and the last command ``u_last``;
+    ``det M = -(cos(phi) cos(alpha) + tan(theta) sin(alpha))``. False: M is singular
+    (bank near 90 deg, theta near +-90 deg) and ``out`` is left as it was.
     """
-    dt = cfg[CFG_DT]
+    phi, theta, alpha = x[6], x[7], x[4]
+    sf, cf, ct = math.sin(phi), math.cos(phi), math.cos(theta)
+    sa, ca = math.sin(alpha), math.cos(alpha)
+    if not abs(ct) >= SINGULAR:
+        return False
+    tt = math.tan(theta)
+    if not abs(cf * ca + tt * sa) >= SINGULAR:
+        return False
     xdot = np.empty(12)
-    m = np.empty((3, 3))
-    rhs = np.empty(3)
-    rates = np.empty(3)
-    err = np.empty(3)
-    acc = np.empty(3)
-    for i in range(x.shape[0]):
-        xi = x[i]
-        # errors (bank the short way round), integral, PI law
-        err[0] = _wrap_pi(att_ref[i, 0] - xi[6])
-        err[1] = att_ref[i, 1] - xi[7]
-        err[2] = att_ref[i, 2] - xi[5]
+    derivatives_row(onboard.consts[i], x, u_last, onboard.env, onboard.layers, xdot)
+    h = xdot[5] - (x[9] * sa - x[11] * ca)  # beta_dot minus its rate kinematics
+    m = np.array([[1.0, tt * sf, tt * cf], [0.0, cf, -sf], [sa, 0.0, -ca]])
+    rhs = np.array([wanted[0], wanted[1], wanted[2] - h])
+    return solve3(m, rhs, out)
+
+
+@kernel
+def attitude_rates_rows(onboard: Onboard, x: np.ndarray, u_last: np.ndarray, wanted: np.ndarray, hold):
+    """:func:`attitude_rates` of every member: ``(rates (N, 3), singular (N,))``; singular: ``hold``."""
+    n = x.shape[0]
+    rates, singular = np.empty((n, 3)), np.empty(n, dtype=np.bool_)
+    for i in range(n):
+        rates[i] = hold[i]
+        singular[i] = not attitude_rates(onboard, i, x[i], u_last[i], wanted[i], rates[i])
+    return rates, singular
+
+
+@kernel
+def attitude_outer(onboard, gains: AttitudeGains, x, att_ref, integral, rate_cmd, u_last):
+    """The outer PI + kinematic inversion of every member: ``(wanted, clipped rate command, integral)``.
+
+    ``wanted = K e + K_i int(e)`` on ``e = ref - [phi, theta, beta]`` (bank wrapped to
+    (-pi, pi]); the rates from :func:`attitude_rates` (the last command ``rate_cmd`` held
+    where singular), clipped to ``rate_max``; a member whose command was clipped keeps its
+    integrators (anti-windup).
+    """
+    n = x.shape[0]
+    wanted, clipped, integral_new = np.empty((n, 3)), np.empty((n, 3)), np.empty((n, 3))
+    err, acc, rates = np.empty(3), np.empty(3), np.empty(3)
+    for i in range(n):
+        err[0] = wrap_pi(att_ref[i, 0] - x[i, 6])
+        err[1] = att_ref[i, 1] - x[i, 7]
+        err[2] = att_ref[i, 2] - x[i, 5]
         for a in range(3):
-            acc[a] = integral[i, a] + err[a] * dt
-            wanted[i, a] = cfg[CFG_K + a] * err[a] + cfg[CFG_KI + a] * acc[a]
-        # rate_command: M(x) rates = wanted - [0, 0, h]
-        phi, theta, alpha = xi[6], xi[7], xi[4]
-        sf, cf, tt = math.sin(phi), math.cos(phi), math.tan(theta)
-        sa, ca = math.sin(alpha), math.cos(alpha)
-        det = -(cf * ca + tt * sa)
-        if abs(det) < _SINGULAR or abs(math.cos(theta)) < _SINGULAR:
-            for a in range(3):
-                rates[a] = rate_cmd[i, a]  # hold the last command
-        else:
-            # OnboardModel.beta_dot_force_term: beta_dot minus the rate kinematics
-            derivatives_row(consts[i], xi, u_last[i], env, layers, xdot)
-            h = xdot[5] - (xi[9] * math.sin(alpha) - xi[11] * math.cos(alpha))
-            m[0, 0], m[0, 1], m[0, 2] = 1.0, tt * sf, tt * cf
-            m[1, 0], m[1, 1], m[1, 2] = 0.0, cf, -sf
-            m[2, 0], m[2, 1], m[2, 2] = sa, 0.0, -ca
-            rhs[0], rhs[1], rhs[2] = wanted[i, 0], wanted[i, 1], wanted[i, 2] - h
-            if not solve3(m, rhs, rates):
-                return False
-        # clip (np.clip: NaN kept), anti-windup: a clipped member keeps its integrators
+            acc[a] = integral[i, a] + err[a] * gains.dt_s
+            wanted[i, a] = gains.k[a] * err[a] + gains.ki[a] * acc[a]
+        rates[:] = rate_cmd[i]
+        attitude_rates(onboard, i, x[i], u_last[i], wanted[i], rates)
         frozen = False
         for a in range(3):
-            r, hi = rates[a], cfg[CFG_RATE_MAX + a]
-            c = _clip_arrays(r, -hi, hi)
-            clipped[i, a] = c
-            frozen |= c != r
-        for a in range(3):
-            integral_new[i, a] = integral[i, a] if frozen else acc[a]
-    return True
+            clipped[i, a] = clip(rates[a], -gains.rate_max[a], gains.rate_max[a])
+            frozen |= clipped[i, a] != rates[a]
+        integral_new[i] = integral[i] if frozen else acc
+    return wanted, clipped, integral_new
 
 
 @kernel
 def attitude_di_tick(
+    onboard: Onboard,
+    air: AirspeedLoop,
+    gains: AttitudeGains,
     x: np.ndarray,
     att_ref: np.ndarray,
     integral: np.ndarray,
     rate_cmd: np.ndarray,
     vt_ref: np.ndarray,
     u_prev: np.ndarray,
-    trim: np.ndarray,
     air_integral: np.ndarray,
-    consts: np.ndarray,
-    env: np.ndarray,
-    layers: np.ndarray,
-    cfg: np.ndarray,
-    cfg_inner: np.ndarray,
-    wanted: np.ndarray,
-    clipped: np.ndarray,
-    integral_new: np.ndarray,
-    thr: np.ndarray,
-    air_integral_new: np.ndarray,
-    xp: np.ndarray,
-    v: np.ndarray,
-    sat: np.ndarray,
-    u: np.ndarray,
-) -> int:
+):
     """:func:`attitude_outer`, then the RateDI tick on the clipped rate command, in one call.
 
-    Returns :data:`OUTER_NUMPY` (stopped after the outer loop: run the numpy tick), or the
-    inner tick's code (:data:`~uav_jsbsim.control._jit_control.DONE` or
-    :data:`~uav_jsbsim.control._jit_control.SOLVE_NUMPY`, see
-    :func:`~uav_jsbsim.control._jit_control.rate_di_tick`).
+    Returns ``(wanted, clipped, integral)`` followed by the outputs of
+    :func:`~uav_jsbsim.control._jit_control.rate_di_tick`: ``(throttle, airspeed integral, x_pred, v,
+    saturated, u)``.
     """
-    if not attitude_outer(
-        x, att_ref, integral, rate_cmd, u_prev, consts, env, layers, cfg, wanted, clipped, integral_new
-    ):
-        return OUTER_NUMPY
-    return rate_di_tick(
-        x, clipped, vt_ref, u_prev, trim, air_integral, consts, env, layers, cfg_inner, thr,
-        air_integral_new, xp, v, sat, u,
-    )  # fmt: skip
-
-
-# --- the classical autopilot (ClassicalAttitude.step) ---------------------------------------------
-
-# Layout of ClassicalAttitude's configuration row: the airspeed loop (AirspeedPI.kernel_config),
-# kp (3), ki (3), kd (2), the yaw damper gain, dt, the surface limits lo (3), hi (3), g0.
-CCFG_AIR_DT, CCFG_AIR_KP, CCFG_AIR_KI, CCFG_THR_LO, CCFG_THR_HI = range(5)
-CCFG_KP, CCFG_KI, CCFG_KD, CCFG_KYD, CCFG_DT, CCFG_LO, CCFG_HI, CCFG_G0 = 5, 8, 11, 13, 14, 15, 18, 21
-N_CCFG = 22
+    wanted, clipped, integral_new = attitude_outer(onboard, gains, x, att_ref, integral, rate_cmd, u_prev)
+    inner = rate_di_tick(onboard, air, gains.k_rate, x, clipped, vt_ref, u_prev, air_integral)
+    return wanted, clipped, integral_new, inner[0], inner[1], inner[2], inner[3], inner[4], inner[5]
 
 
 @kernel
 def classical_attitude_tick(
-    x: np.ndarray,
-    att_ref: np.ndarray,
-    vt_ref: np.ndarray,
-    air_trim: np.ndarray,
-    air_integral: np.ndarray,
-    trim: np.ndarray,
-    integral: np.ndarray,
-    cfg: np.ndarray,
-    err_out: np.ndarray,
-    air_integral_new: np.ndarray,
-    integral_new: np.ndarray,
-    u: np.ndarray,
-) -> None:
-    """One ClassicalAttitude tick of N members (the numpy code's operations, in its order).
+    air: AirspeedLoop, gains: ClassicalGains, x, att_ref, vt_ref, air_integral, integral
+):
+    """One tick of the classical autopilot: ``(errors (N, 3), airspeed integral, integral (N, 3), u (N, 4))``.
 
-    ``x`` (N, 12), ``att_ref`` (N, 3) [phi, theta, beta] (rad), ``vt_ref`` (N,) (m/s),
-    ``air_trim``, ``air_integral`` (N,) the airspeed loop's, ``trim`` (N, 3) the surface trim
-    (rad), ``integral`` (N, 3) the PID integrators (rad s). Outputs: the attitude errors
-    ``err_out`` (N, 3), the new integrators and the command ``u`` (N, 4).
+    ``da = trim + kp e_phi + ki int(e_phi) - kd p``, ``de`` likewise on theta and q,
+    ``dr = trim + kp e_beta + ki int(e_beta) + k_r (r - g sin(phi) cos(theta) / VT)``;
+    clipped to the limits, each integrator held where integrating would deepen a saturation.
     """
-    dt_air, kp_air, ki_air = cfg[CCFG_AIR_DT], cfg[CCFG_AIR_KP], cfg[CCFG_AIR_KI]
-    thr_lo, thr_hi = cfg[CCFG_THR_LO], cfg[CCFG_THR_HI]
-    dt = cfg[CCFG_DT]
+    n = x.shape[0]
+    err, integral_new = np.empty((n, 3)), np.empty((n, 3))
+    air_integral_new, u = np.empty(n), np.empty((n, 4))
     raw = np.empty(3)
-    for i in range(x.shape[0]):
+    for i in range(n):
         xi = x[i]
-        # AirspeedPI.step
-        e = vt_ref[i] - xi[3]
-        i0 = air_integral[i]
-        acc = i0 + e * dt_air
-        t = air_trim[i] + kp_air * e + ki_air * acc
-        u[i, 3] = thr_hi if t > thr_hi else thr_lo if t < thr_lo else t  # clip, scalar bounds (NaN kept)
-        wind_up = (t > thr_hi and e > 0.0) or (t < thr_lo and e < 0.0)
-        air_integral_new[i] = i0 if wind_up else acc
-        # attitude errors (bank the short way round), the coordinated-turn yaw rate
-        err_out[i, 0] = _wrap_pi(att_ref[i, 0] - xi[6])
-        err_out[i, 1] = att_ref[i, 1] - xi[7]
-        err_out[i, 2] = att_ref[i, 2] - xi[5]
-        r_turn = cfg[CCFG_G0] * math.sin(xi[6]) * math.cos(xi[7]) / xi[3]
+        u[i, 3], air_integral_new[i] = airspeed_pi(air, i, xi[3], vt_ref[i], air_integral[i])
+        err[i, 0] = wrap_pi(att_ref[i, 0] - xi[6])
+        err[i, 1] = att_ref[i, 1] - xi[7]
+        err[i, 2] = att_ref[i, 2] - xi[5]
+        vt = xi[3] if xi[3] != 0.0 else math.nan  # no coordinated-turn rate at rest (a NaN, as 0/0 compiled)
+        r_turn = gains.g0_m_s2 * math.sin(xi[6]) * math.cos(xi[7]) / vt
         for a in range(3):
             raw[a] = (
-                trim[i, a]
-                + cfg[CCFG_KP + a] * err_out[i, a]
-                + cfg[CCFG_KI + a] * (integral[i, a] + err_out[i, a] * dt)
+                gains.trim[i, a]
+                + gains.kp[a] * err[i, a]
+                + gains.ki[a] * (integral[i, a] + err[i, a] * gains.dt_s)
             )
-        raw[0] = raw[0] - cfg[CCFG_KD] * xi[9]
-        raw[1] = raw[1] - cfg[CCFG_KD + 1] * xi[10]
-        raw[2] = raw[2] + cfg[CCFG_KYD] * (xi[11] - r_turn)
-        # _Classical._surfaces: clip; integrate only where that does not deepen a saturation
+        raw[0] -= gains.kd[0] * xi[9]
+        raw[1] -= gains.kd[1] * xi[10]
+        raw[2] += gains.k_yaw_damper * (xi[11] - r_turn)
         for a in range(3):
-            r, lo, hi = raw[a], cfg[CCFG_LO + a], cfg[CCFG_HI + a]
-            u[i, a] = _clip_arrays(r, lo, hi)
-            push = cfg[CCFG_KI + a] * err_out[i, a]
-            wind = (r > hi and push > 0.0) or (r < lo and push < 0.0)
-            integral_new[i, a] = integral[i, a] if wind else integral[i, a] + err_out[i, a] * dt
+            u[i, a] = clip(raw[a], gains.lo[a], gains.hi[a])
+            push = gains.ki[a] * err[i, a]  # the way the integrator would move the surface
+            wind_up = (raw[a] > gains.hi[a] and push > 0.0) or (raw[a] < gains.lo[a] and push < 0.0)
+            integral_new[i, a] = integral[i, a] if wind_up else integral[i, a] + err[i, a] * gains.dt_s
+    return err, air_integral_new, integral_new, u

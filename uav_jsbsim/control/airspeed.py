@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from uav_jsbsim._fastnp import clip
+from uav_jsbsim.control._jit_control import AirspeedLoop, airspeed_rows
 from uav_jsbsim.validate import non_negative, positive
 
 #: Default proportional gain of the airspeed loop (throttle per m/s). At 25 m/s
@@ -22,6 +22,8 @@ class AirspeedPI:
     ``throttle = throttle_trim + kp (VT_ref - VT) + ki * integral(VT_ref - VT)``,
     clipped to [throttle_min, throttle_max]. The integrator stops while the
     output is saturated in the direction of the error (conditional integration).
+    The law is :func:`uav_jsbsim.control._jit_control.airspeed_pi`; the controllers'
+    compiled ticks run it themselves and hand the new integral back (:meth:`commit`).
 
     Parameters
     ----------
@@ -53,55 +55,27 @@ class AirspeedPI:
 
     def reset(self, throttle_trim: np.ndarray) -> None:
         """Clear the integrator; ``throttle_trim`` (N,) is the feed-forward."""
-        self._trim = np.broadcast_to(np.asarray(throttle_trim, dtype=float), (self.n_members,)).copy()
-        self._trim_l = self._trim.tolist()
-        # The integrator as an array or as a list of floats, whichever step kind ran last
-        # (the other is None until asked for).
-        self._integral_a: np.ndarray | None = np.zeros(self.n_members)
-        self._integral_l: list[float] | None = None
+        trim = np.broadcast_to(np.asarray(throttle_trim, dtype=float), (self.n_members,)).copy()
+        #: the loop's settings as the kernels read them (the trim included)
+        self.loop = AirspeedLoop(
+            float(self.dt_s),
+            float(self.kp_s_m),
+            float(self.ki_1_m),
+            self.throttle_min,
+            self.throttle_max,
+            trim,
+        )
+        #: (N,) integral of the airspeed error (m)
+        self.integral_m = np.zeros(self.n_members)
 
-    @property
-    def integral_m(self) -> np.ndarray:
-        """(N,) integral of the airspeed error (m)."""
-        if self._integral_a is None:
-            self._integral_a = np.array(self._integral_l)
-        return self._integral_a
-
-    def kernel_state(self) -> tuple[np.ndarray, np.ndarray]:
-        """``(trim, integral)`` as (N,) float64 arrays, for a compiled step (they are not written)."""
-        return self._trim, self.integral_m
-
-    def kernel_config(self) -> list[float]:
-        """``[dt_s, kp_s_m, ki_1_m, throttle_min, throttle_max]``, for a compiled step."""
-        return [self.dt_s, self.kp_s_m, self.ki_1_m, self.throttle_min, self.throttle_max]
-
-    def kernel_commit(self, integral_m: np.ndarray) -> None:
-        """Take the integral (N,) a compiled step computed (the same update as :meth:`step`)."""
-        self._integral_a, self._integral_l = integral_m, None
+    def commit(self, integral_m: np.ndarray) -> None:
+        """Take the integral (N,) a controller's tick computed with :attr:`loop`."""
+        self.integral_m = integral_m
 
     def step(self, vt_m_s: np.ndarray, vt_ref_m_s: np.ndarray) -> np.ndarray:
-        """Throttle command (N,) for airspeeds ``vt_m_s`` (N,) and references (N,)."""
-        err = np.broadcast_to(np.asarray(vt_ref_m_s, dtype=float), vt_m_s.shape) - vt_m_s
-        previous = self.integral_m
-        integral = previous + err * self.dt_s
-        raw = self._trim + self.kp_s_m * err + self.ki_1_m * integral
-        out = clip(raw, self.throttle_min, self.throttle_max)
-        # Integrate only when it does not push further into the saturation.
-        wind_up = ((raw > self.throttle_max) & (err > 0.0)) | ((raw < self.throttle_min) & (err < 0.0))
-        self._integral_a, self._integral_l = np.where(wind_up, previous, integral), None
-        return out
-
-    def step_floats(self, vt_m_s: list[float], vt_ref_m_s: list[float]) -> list[float]:
-        """:meth:`step` on lists of floats (the same bits; for a few members)."""
-        previous = self._integral_l if self._integral_l is not None else self._integral_a.tolist()
-        dt, kp, ki, lo, hi = self.dt_s, self.kp_s_m, self.ki_1_m, self.throttle_min, self.throttle_max
-        out, kept = [], []
-        for vt, ref, i0, trim in zip(vt_m_s, vt_ref_m_s, previous, self._trim_l, strict=True):
-            err = ref - vt
-            integral = i0 + err * dt
-            raw = trim + kp * err + ki * integral
-            out.append(lo if raw < lo else hi if raw > hi else raw)  # np.clip (NaN stays NaN)
-            wind_up = (raw > hi and err > 0.0) or (raw < lo and err < 0.0)
-            kept.append(i0 if wind_up else integral)
-        self._integral_l, self._integral_a = kept, None
-        return out
+        """Throttle command (N,) for airspeeds ``vt_m_s`` (N,) (m/s) and references (N,) (m/s)."""
+        vt = np.ascontiguousarray(vt_m_s, dtype=float)
+        vt_ref = np.empty(self.n_members)
+        vt_ref[:] = vt_ref_m_s
+        throttle, self.integral_m = airspeed_rows(self.loop, vt, vt_ref, self.integral_m)
+        return throttle

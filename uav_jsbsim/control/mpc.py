@@ -46,8 +46,7 @@ from typing import Any
 import numpy as np
 import scipy.sparse as sp
 
-from uav_jsbsim._fastnp import clip
-from uav_jsbsim.control import _jit_control
+from uav_jsbsim.control._jit_control import MPCGains, mpc_command, plan_rows, rate_mpc_tick
 from uav_jsbsim.control.airspeed import KI_AIRSPEED_1_M, KP_AIRSPEED_S_M
 from uav_jsbsim.control.base import (
     STATUS_CLOSED_FORM,
@@ -56,11 +55,11 @@ from uav_jsbsim.control.base import (
     Reference,
     StepInfo,
 )
-from uav_jsbsim.control.di import SurfaceLoop, _f64, rate_reference
+from uav_jsbsim.control.surface_loop import SurfaceLoop, as_f64, rate_reference
 from uav_jsbsim.model.params import AircraftParams
 from uav_jsbsim.model.twin import Environment
-from uav_jsbsim.state import RATES, VT
-from uav_jsbsim.validate import member_count, non_negative, per_axis, positive
+from uav_jsbsim.state import RATES
+from uav_jsbsim.validate import non_negative, per_axis, positive
 
 #: Default bound on the virtual input |v| (rad/s^2) per axis. About 60 %, 50 %
 #: and 55 % of the full-deflection angular acceleration of the Aerosonde at
@@ -422,6 +421,19 @@ class IntegratorMPC:
         self._gain = np.stack([p.gain for p in self.problems])  # (3, n, n)
         self._gain_prev = np.stack([p.gain_prev for p in self.problems])  # (3, n)
         self._use_prev = bool(np.any(self.w_dinput > 0.0))
+        #: the closed form's settings as the kernels read them
+        self.gains = MPCGains(
+            ts_s=self.ts_s,
+            dt_s=self.ts_s,
+            use_prev=self._use_prev,
+            integral_on=False,
+            ref_shift=0,
+            v_max=self.v_max,
+            w_max=self.rate_max,
+            ki_rate=np.zeros(3),
+            gain=np.ascontiguousarray(self._gain),
+            gain_prev=np.ascontiguousarray(self._gain_prev),
+        )
         self._axes: list[Any] = []
         name = self.solver_name
         for prob in self.problems:
@@ -436,7 +448,7 @@ class IntegratorMPC:
     def reset(self) -> None:
         """Forget the warm starts (plans, active sets, duals)."""
         n, h = self.n_members, self.horizon
-        self._z_plan = np.zeros((n, 3, h))  # previous plan in z = Ts v
+        self._v_plan = np.zeros((n, 3, h))  # previous plan (rad/s^2)
         self._sense = np.zeros((n, 3, 2 * h), dtype=np.int32)  # DAQP active sets
         self._y_osqp = np.zeros((n, 3, 3 * h))  # OSQP duals
         self._warm_dirty = False  # False: every active set and dual above is zero
@@ -444,7 +456,7 @@ class IntegratorMPC:
     def unconstrained(
         self, omega0: np.ndarray, ref: np.ndarray, v_prev: np.ndarray | None = None
     ) -> np.ndarray:
-        """Closed-form unconstrained plans (N, 3, n) of all members and axes at once.
+        """Closed-form unconstrained plans (N, 3, n) (rad/s^2) of all members and axes at once.
 
         Parameters
         ----------
@@ -452,12 +464,17 @@ class IntegratorMPC:
         ref : (N, 3, n) future references r_{k+1} .. r_{k+n} (rad/s)
         v_prev : (N, 3) last applied virtual input (rad/s^2), for the w_dinput term
         """
-        err = ref - omega0[:, :, None]
-        # (3, n, n) @ (3, n, N): one batched product for every member and axis.
-        v = np.matmul(self._gain, err.transpose(1, 2, 0)).transpose(2, 0, 1)
-        if self._use_prev and v_prev is not None:
-            v = v + self._gain_prev[None, :, :] * v_prev[:, :, None]
-        return v
+        return self._plans(omega0, ref, v_prev)[0]
+
+    def _plans(self, omega0: np.ndarray, ref: np.ndarray, v_prev: np.ndarray | None) -> tuple:
+        nm, h = self.n_members, self.horizon
+        omega0, ref = as_f64(np.asarray(omega0, dtype=float)), as_f64(np.asarray(ref, dtype=float))
+        if omega0.shape != (nm, 3) or ref.shape != (nm, 3, h):
+            raise ValueError(
+                f"expected omega0 (N, 3) and ref (N, 3, {h}) with N = {nm}, got {omega0.shape}, {ref.shape}"
+            )
+        v_prev = np.zeros((nm, 3)) if v_prev is None else as_f64(np.asarray(v_prev, dtype=float))
+        return (*plan_rows(self.gains, omega0, ref, v_prev), omega0, ref, v_prev)
 
     def solve(self, omega0: np.ndarray, ref: np.ndarray, v_prev: np.ndarray | None = None) -> MPCSolution:
         """Optimal plans for all members (see the module docstring for the path).
@@ -468,23 +485,11 @@ class IntegratorMPC:
         ref : (N, 3, n) references r_{k+1} .. r_{k+n} (rad/s)
         v_prev : (N, 3) last applied virtual input (rad/s^2); zeros if None
         """
-        nm, h, ts = self.n_members, self.horizon, self.ts_s
-        omega0 = np.asarray(omega0, dtype=float)
-        ref = np.asarray(ref, dtype=float)
-        if omega0.shape != (nm, 3) or ref.shape != (nm, 3, h):
-            raise ValueError(
-                f"expected omega0 (N, 3) and ref (N, 3, {h}) with N = {nm}, got {omega0.shape}, {ref.shape}"
-            )
-        v_prev = np.zeros((nm, 3)) if v_prev is None else np.asarray(v_prev, dtype=float)
-
         t0 = time.perf_counter()
-        v = self.unconstrained(omega0, ref, v_prev)
-        rates = omega0[:, :, None] + ts * np.cumsum(v, axis=2)
-        vmax, wmax = self._v_max_b, self._rate_max_b
-        bad = np.abs(v) > vmax
-        bad |= np.abs(rates) > wmax
-        violated = bad.any(axis=2)
-        times = np.full(nm, (time.perf_counter() - t0) / nm)
+        v, rates, violated, omega0, ref, v_prev = self._plans(omega0, ref, v_prev)
+        times = np.full(self.n_members, (time.perf_counter() - t0) / self.n_members)
+        if not violated.any():
+            return self.closed_form_solution(v, rates, times)
         return self.complete(omega0, ref, v_prev, v, rates, violated, times)
 
     def complete(
@@ -510,10 +515,10 @@ class IntegratorMPC:
         any_violated = bool(violated.any())
 
         if any_violated:
-            clipped = clip(v, -vmax, vmax)
+            clipped = np.clip(v, -vmax, vmax)
             # Beyond omega_max by more than one step of v_max: no feasible plan exists.
             infeasible = np.abs(omega0) > self.rate_max + ts * self.v_max
-            warm_z = _shift(self._z_plan)
+            warm_z = _shift(ts * self._v_plan)
             warm_sense = _shift_blocks(self._sense, h)
             for i, a in zip(*np.nonzero(violated), strict=True):
                 t1 = time.perf_counter()
@@ -535,27 +540,22 @@ class IntegratorMPC:
             self._sense[~violated] = 0
             self._y_osqp[~violated] = 0.0
         self._warm_dirty = any_violated
-        self._z_plan = ts * v
+        self._v_plan = v
         return MPCSolution(v, rates, status, iterations, times)
 
-    def closed_form_solution(
-        self, v: np.ndarray, rates: np.ndarray, z_plan: np.ndarray, elapsed_s: float
-    ) -> MPCSolution:
-        """:meth:`complete` of a step where no plan violated a constraint (computed elsewhere, compiled).
+    def closed_form_solution(self, v: np.ndarray, rates: np.ndarray, times: np.ndarray) -> MPCSolution:
+        """:meth:`complete` of a step where no plan violated a constraint.
 
-        ``v``, ``rates`` (N, 3, n): the plans and their rates; ``z_plan``: ``ts_s * v``, the
-        next warm start; ``elapsed_s``: the time they took (s).
+        ``v``, ``rates`` (N, 3, n): the plans and their rates; ``times`` (N,): the time they took (s).
         """
         nm = self.n_members
         if self._warm_dirty:  # every pair is closed form: no active set, no duals
             self._sense[...] = 0
             self._y_osqp[...] = 0.0
         self._warm_dirty = False
-        self._z_plan = z_plan
-        times = np.empty(nm)
-        times[:] = elapsed_s / nm
-        # np.full(..., STATUS_CLOSED_FORM) as np.zeros (cheaper): the code is 0
-        return MPCSolution(v, rates, np.zeros((nm, 3), dtype=int), np.zeros((nm, 3), dtype=int), times)
+        self._v_plan = v
+        zeros = np.zeros((nm, 3), dtype=int)  # STATUS_CLOSED_FORM and no iterations
+        return MPCSolution(v, rates, zeros, zeros.copy(), times)
 
     def _solve_qp(
         self,
@@ -583,15 +583,7 @@ class IntegratorMPC:
         return axis.solve(f, omega0, z_warm)
 
 
-def _jit_fits(n_members: int, horizon: int) -> bool:
-    """Whether the compiled tick reproduces this MPC's product (a valid horizon within its sizes)."""
-    try:
-        return _jit_control.mpc_supported(member_count(n_members), int(horizon))
-    except (TypeError, ValueError):
-        return False  # the constructor reports it
-
-
-assert STATUS_CLOSED_FORM == 0  # closed_form_solution and RateMPC._step_jit build the codes as zeros
+assert STATUS_CLOSED_FORM == 0  # closed_form_solution builds the codes as zeros
 
 #: Largest accepted ``RateMPC(ki_rate_1_s2=)`` (1/s^2): past it the discrete rate loop at 200 Hz rings.
 KI_RATE_MAX_1_S2 = 2000.0
@@ -620,8 +612,6 @@ class RateMPC(SurfaceLoop):
         shifts the reference by round(input_delay_s / ts_s) samples.
     kp_airspeed_s_m, ki_airspeed_1_m : airspeed loop gains (see
         :class:`~uav_jsbsim.control.airspeed.AirspeedPI`)
-    path : ``"auto"``, ``"floats"``, ``"arrays"`` or ``"jit"`` (see :data:`~uav_jsbsim.control.di.PATHS`;
-        the same results, only the speed differs)
     ki_rate_1_s2 : integral action on the rate error, per axis (1/s^2, within
         [0, :data:`KI_RATE_MAX_1_S2`]); 0 (the default, the paper's DI + MPC)
         turns it off. Not in the paper: with the onboard model's moments off
@@ -657,7 +647,6 @@ class RateMPC(SurfaceLoop):
         input_delay_s: float = 0.0,
         kp_airspeed_s_m: float = KP_AIRSPEED_S_M,
         ki_airspeed_1_m: float = KI_AIRSPEED_1_M,
-        path: str = "auto",
         ki_rate_1_s2: float | Sequence[float] = 0.0,
     ) -> None:
         ts_s = positive("ts_s", ts_s)
@@ -668,34 +657,45 @@ class RateMPC(SurfaceLoop):
                 f"loop is unstable at these rates), got {ki_rate_1_s2!r}"
             )
         super().__init__(
-            params=params, env=env, n_members=n_members, dt_s=ts_s if dt_s is None else dt_s,
-            input_delay_s=input_delay_s, kp_airspeed_s_m=kp_airspeed_s_m, ki_airspeed_1_m=ki_airspeed_1_m,
-            path=path, jit_fits=_jit_fits(n_members, horizon),
-        )  # fmt: skip
+            params=params,
+            env=env,
+            n_members=n_members,
+            dt_s=ts_s if dt_s is None else dt_s,
+            input_delay_s=input_delay_s,
+            kp_airspeed_s_m=kp_airspeed_s_m,
+            ki_airspeed_1_m=ki_airspeed_1_m,
+        )
         self.core = IntegratorMPC(
-            n_members=self.n_members, horizon=horizon, ts_s=ts_s, w_rate=w_rate, w_input=w_input,
-            w_dinput=w_dinput, v_max_rad_s2=v_max_rad_s2, rate_max_rad_s=rate_max_rad_s,
-            solver=solver, solver_options=solver_options,
-        )  # fmt: skip
+            n_members=self.n_members,
+            horizon=horizon,
+            ts_s=ts_s,
+            w_rate=w_rate,
+            w_input=w_input,
+            w_dinput=w_dinput,
+            v_max_rad_s2=v_max_rad_s2,
+            rate_max_rad_s=rate_max_rad_s,
+            solver=solver,
+            solver_options=solver_options,
+        )
         self.ts_s = ts_s
         self.horizon = self.core.horizon
         self._ref_shift = round(non_negative("input_delay_s", input_delay_s) / ts_s)
-        self._horizon_index: dict[int, np.ndarray] = {}
         #: preview columns beyond "now" it reads: the horizon, shifted by the latency
         self.preview_steps = self.horizon + self._ref_shift
         self._v_prev = np.zeros((self.n_members, 3))
-        #: integral action on: only then is anything added (so ki = 0 gives the paper's bits)
+        #: integral action on: only then is anything added (so ki = 0 gives the paper's controller)
         self._integral_on = bool(np.any(self.ki_rate_1_s2 > 0.0))
         #: (N, 3) integral of the rate error (rad/s * s = rad), see ``ki_rate_1_s2``
         self.rate_integral_rad = np.zeros((self.n_members, 3))
         #: the last step's plans (None before the first step)
         self.last_solution: MPCSolution | None = None
-        if self.path == "jit":
-            core = self.core
-            self._jit_cfg = self._jit_config(
-                ts_s, float(core._use_prev), float(self._integral_on), self.dt_s, *core.v_max, *core.rate_max,
-                *self.ki_rate_1_s2,
-            )  # fmt: skip
+        #: the tick's MPC settings as the kernels read them
+        self.gains = self.core.gains._replace(
+            dt_s=float(self.dt_s),
+            integral_on=self._integral_on,
+            ref_shift=int(self._ref_shift),
+            ki_rate=self.ki_rate_1_s2,
+        )
 
     def reset(self, x0: np.ndarray, u_trim: np.ndarray) -> None:
         super().reset(x0, u_trim)
@@ -705,174 +705,53 @@ class RateMPC(SurfaceLoop):
         self.last_solution = None
 
     def horizon_reference(self, ref: Reference) -> np.ndarray:
-        """References r_{k+1+s} .. r_{k+n+s} as (N, 3, n) (s: latency shift)."""
+        """References r_{k+1+s} .. r_{k+n+s} as (N, 3, n) (s: latency shift; the last column held)."""
         return self._horizon(rate_reference(ref, self.n_members, preview=True))
 
     def _horizon(self, rates: np.ndarray) -> np.ndarray:
-        return rates[:, self._horizon_columns(rates.shape[1] - 1), :].transpose(0, 2, 1)
+        cols = np.minimum(np.arange(1, self.horizon + 1) + self._ref_shift, rates.shape[1] - 1)
+        return rates[:, cols, :].transpose(0, 2, 1)
 
-    def _horizon_columns(self, last: int) -> np.ndarray:
-        """The preview columns (n,) int64 of r_{k+1+s} .. r_{k+n+s} for a preview ending at ``last``."""
-        idx = self._horizon_index.get(last)
-        if idx is None:  # the preview length is fixed per mission: computed once
-            idx = self._horizon_index[last] = np.minimum(
-                np.arange(1, self.horizon + 1) + self._ref_shift, last
-            )
-        return idx
+    def _tick(self, x: np.ndarray, rates: np.ndarray, ref: Reference) -> tuple:
+        """The compiled tick (:func:`~uav_jsbsim.control._jit_control.rate_mpc_tick`): nothing is written."""
+        return rate_mpc_tick(
+            self.onboard,
+            self.airspeed.loop,
+            self.gains,
+            x,
+            rates,
+            self._airspeed_ref(ref),
+            self._u_prev,
+            self._v_prev,
+            self.rate_integral_rad,
+            self.airspeed.integral_m,
+        )
 
     def step(self, t_s: float, x: np.ndarray, ref: Reference) -> tuple[np.ndarray, StepInfo]:
         x = self._members(x)
-        rates = rate_reference(ref, self.n_members, preview=True)
-        if self.path == "jit":
-            return self._step_jit(x, ref, rates)
-        horizon_ref = self._horizon(rates)
-        if self.floats:
-            _, throttle, xpl = self._front_floats(x, ref)
-            omega0 = np.array([xp[9:12] for xp in xpl])  # the predicted rates (state columns 9..11)
-            sol = self.core.solve(omega0, horizon_ref, self._v_prev)
-            v0 = sol.v_rad_s2[:, :, 0]
-            v_cmd = self._with_integral(v0)
-            delta, saturated = self.model.invert_floats(xpl, v_cmd.tolist(), throttle)
-            u = self._command_floats(delta, throttle)
-        else:
-            throttle = self.airspeed.step(x[:, VT], ref.airspeed_m_s)
-            xp = self._predicted(x)
-            omega0 = xp[:, RATES]
-            sol = self.core.solve(omega0, horizon_ref, self._v_prev)
-            v0 = sol.v_rad_s2[:, :, 0]
-            v_cmd = self._with_integral(v0)
-            delta, saturated = self.model.invert(xp, v_cmd, throttle)
-            u = self._command(delta, throttle)
-        if self._integral_on:
-            # The measured error r_k - omega_k: the latency-predicted rates carry the onboard model's own
-            # moment error (q_pred = q - dt * bias), so integrating them would leave q = dt * bias.
-            # Held where the surface saturated (anti-windup).
-            err = rates[:, 0, :] - x[:, RATES]
-            self.rate_integral_rad = self.rate_integral_rad + np.where(saturated, 0.0, self.dt_s * err)
-        self._v_prev = v0
-        self.last_solution = sol
-        info = StepInfo(
-            solve_time_s=sol.solve_time_s,
-            iterations=sol.iterations.sum(axis=1),
-            status=sol.member_status(),
-            rate_cmd_rad_s=rates[:, 0, :].copy(),
-            extra={"v_rad_s2": v_cmd, "di_saturated": saturated, "mpc_axis_status": sol.status},
-        )
-        return u, info
-
-    def _step_jit(self, x: np.ndarray, ref: Reference, rates: np.ndarray) -> tuple[np.ndarray, StepInfo]:
-        """:meth:`step` by the compiled tick; the QP (Python) where a plan violates a constraint.
-
-        The usual tick (no plan violates a constraint, every solve in the kernel) is written out
-        here without helper calls: at a few members its Python share is most of the tick, and
-        whatever it touches between two JSBSim steps also slows JSBSim down (cache).
-        """
-        n = self.n_members
-        jc = _jit_control
-        rates = _f64(rates)
-        core = self.core
-        air = self.airspeed
-        h = self.horizon
-        integral = air.integral_m
-        throttle, integral_new = np.empty(n), np.empty(n)
-        xp, plan_v, plan_rates = np.empty((n, 12)), np.empty((n, 3, h)), np.empty((n, 3, h))
-        violated, saturated = np.empty((n, 3), dtype=bool), np.empty((n, 3), dtype=bool)
-        z_plan, v0, v_cmd = np.empty((n, 3, h)), np.empty((n, 3)), np.empty((n, 3))
-        u, integral_rate = np.empty((n, 4)), np.empty((n, 3))
-        vt_ref = np.empty(n)
-        vt_ref[:] = ref.airspeed_m_s
+        rates = as_f64(rate_reference(ref, self.n_members, preview=True))
         t0 = time.perf_counter()
-        code = jc.rate_mpc_tick(
-            _f64(x), rates, self._horizon_columns(rates.shape[1] - 1), vt_ref, self._u_prev, self._v_prev,
-            self.rate_integral_rad, air._trim, integral, self._jit_consts, self._jit_env, self._jit_layers,
-            self._jit_cfg, core._gain, core._gain_prev, throttle, integral_new, xp, plan_v, plan_rates,
-            z_plan, violated, v0, v_cmd, saturated, u, integral_rate,
-        )  # fmt: skip
-        elapsed = time.perf_counter() - t0
-        air.kernel_commit(integral_new)
-        if code != jc.DONE:
-            return self._finish_jit(
-                code, x, rates, elapsed, throttle, xp, plan_v, plan_rates, z_plan, violated, v0, v_cmd,
-                saturated, u, integral_rate,
-            )  # fmt: skip
-        # IntegratorMPC.closed_form_solution and SurfaceLoop._command_jit, inline
-        if core._warm_dirty:  # every pair is closed form: no active set, no duals
-            core._sense[...] = 0
-            core._y_osqp[...] = 0.0
-        core._warm_dirty = False
-        core._z_plan = z_plan
-        times = np.empty(n)
-        times[:] = elapsed / n
-        sol = MPCSolution(plan_v, plan_rates, np.zeros((n, 3), dtype=int), np.zeros((n, 3), dtype=int), times)
-        self._u_prev = u
-        self._u_prev_l = None  # the float path's copy is not kept on this path
-        if self._integral_on:
-            self.rate_integral_rad = integral_rate
-        self._v_prev = v0
-        self.last_solution = sol
-        # sol.iterations.sum(axis=1), sol.member_status() of the closed form: zeros
-        info = StepInfo(
-            solve_time_s=times,
-            iterations=np.zeros(n, dtype=int),
-            status=np.zeros(n, dtype=int),
-            rate_cmd_rad_s=rates[:, 0, :].copy(),
-            extra={"v_rad_s2": v_cmd, "di_saturated": saturated, "mpc_axis_status": sol.status},
+        done, throttle, air_integral, xp, plan_v, plan_rates, violated, v_cmd, u, saturated, integral = (
+            self._tick(x, rates, ref)
         )
-        return u.copy(), info
-
-    def _finish_jit(
-        self,
-        code: int,
-        x: np.ndarray,
-        rates: np.ndarray,
-        elapsed: float,
-        throttle: np.ndarray,
-        xp: np.ndarray,
-        plan_v: np.ndarray,
-        plan_rates: np.ndarray,
-        z_plan: np.ndarray,
-        violated: np.ndarray,
-        v0: np.ndarray,
-        v_cmd: np.ndarray,
-        saturated: np.ndarray,
-        u: np.ndarray,
-        integral_rate: np.ndarray,
-    ) -> tuple[np.ndarray, StepInfo]:
-        """The rest of :meth:`_step_jit` when the kernel did not finish: QPs, or numpy's solve."""
-        n = self.n_members
-        jc = _jit_control
-        closed_form = code != jc.PLAN_VIOLATED
-        if not closed_form:
-            # The QPs of IntegratorMPC.solve for the violating pairs, then the inversion alone.
-            times = np.empty(n)
-            times[:] = elapsed / n
+        times = np.full(self.n_members, (time.perf_counter() - t0) / self.n_members)
+        self.airspeed.commit(air_integral)
+        if done:
+            sol = self.core.closed_form_solution(plan_v, plan_rates, times)
+            iterations, status = np.zeros(self.n_members, dtype=int), np.zeros(self.n_members, dtype=int)
+        else:  # the QPs for the pairs whose plan violates a bound, then the command
             sol = self.core.complete(
                 xp[:, RATES], self._horizon(rates), self._v_prev, plan_v, plan_rates, violated, times
             )
-            v0 = np.ascontiguousarray(sol.v_rad_s2[:, :, 0])
-            v_cmd = _f64(self._with_integral(v0))
-            code = jc.invert_tick(
-                xp, v_cmd, throttle, self._jit_consts, self._jit_env, self._jit_layers, saturated, u
+            v0 = as_f64(sol.v_rad_s2[:, :, 0])
+            v_cmd, u, saturated, integral = mpc_command(
+                self.onboard, self.gains, x, rates, xp, throttle, v0, self.rate_integral_rad, self._u_prev
             )
-            finished = False
-        else:
-            sol = self.core.closed_form_solution(plan_v, plan_rates, z_plan, elapsed)
-            finished = code == jc.DONE
-        u, numpy_sat = self._command_jit(u, xp, v_cmd, throttle, code == jc.DONE)
-        if numpy_sat is not None:
-            saturated = numpy_sat
-        if self._integral_on:
-            if finished:
-                self.rate_integral_rad = integral_rate
-            else:  # as step(): the measured error, held where the surface saturated
-                err = rates[:, 0, :] - x[:, RATES]
-                self.rate_integral_rad = self.rate_integral_rad + np.where(saturated, 0.0, self.dt_s * err)
-        self._v_prev = v0
-        self.last_solution = sol
-        if closed_form:  # sol.iterations.sum(axis=1), sol.member_status() without the reductions
-            iterations, status = np.zeros(n, dtype=int), np.zeros(n, dtype=int)
-        else:
             iterations, status = sol.iterations.sum(axis=1), sol.member_status()
+        self._u_prev = u
+        self._v_prev = sol.v_rad_s2[:, :, 0].copy()
+        self.rate_integral_rad = integral
+        self.last_solution = sol
         info = StepInfo(
             solve_time_s=sol.solve_time_s,
             iterations=iterations,
@@ -880,45 +759,9 @@ class RateMPC(SurfaceLoop):
             rate_cmd_rad_s=rates[:, 0, :].copy(),
             extra={"v_rad_s2": v_cmd, "di_saturated": saturated, "mpc_axis_status": sol.status},
         )
-        return u, info
-
-    def _tick_kernel(
-        self,
-        x: np.ndarray,
-        ref: Reference,
-        rates: np.ndarray,
-        u_prev: np.ndarray,
-        v_prev: np.ndarray,
-        integral_rate_in: np.ndarray,
-    ) -> tuple[int, tuple]:
-        """The compiled tick on fresh outputs: ``(code, outputs)``; nothing of the controller is written."""
-        n, h = self.n_members, self.horizon
-        trim, integral = self.airspeed.kernel_state()
-        throttle, integral_new = np.empty(n), np.empty(n)
-        xp, plan_v, plan_rates = np.empty((n, 12)), np.empty((n, 3, h)), np.empty((n, 3, h))
-        violated, saturated = np.empty((n, 3), dtype=bool), np.empty((n, 3), dtype=bool)
-        z_plan, v0, v_cmd = np.empty((n, 3, h)), np.empty((n, 3)), np.empty((n, 3))
-        u, integral_rate = np.empty((n, 4)), np.empty((n, 3))
-        code = _jit_control.rate_mpc_tick(
-            _f64(x), rates, self._horizon_columns(rates.shape[1] - 1), self._airspeed_ref(ref), u_prev,
-            v_prev, integral_rate_in, trim, integral, self._jit_consts, self._jit_env,
-            self._jit_layers, self._jit_cfg, self.core._gain, self.core._gain_prev, throttle, integral_new,
-            xp, plan_v, plan_rates, z_plan, violated, v0, v_cmd, saturated, u, integral_rate,
-        )  # fmt: skip
-        outputs = (throttle, integral_new, xp, plan_v, plan_rates, z_plan, violated, v0, v_cmd, saturated, u)
-        return code, (*outputs, integral_rate)
+        return u.copy(), info
 
     def warm_up(self, x: np.ndarray, ref: Reference) -> None:
-        """Compile (or load) the compiled tick before the run, on copies: the controller is untouched."""
-        if self.path == "jit":
-            x = self._members(x)
-            rates = _f64(rate_reference(ref, self.n_members, preview=True))
-            self._tick_kernel(
-                x, ref, rates, self._u_prev.copy(), self._v_prev.copy(), self.rate_integral_rad.copy()
-            )
-
-    def _with_integral(self, v0: np.ndarray) -> np.ndarray:
-        """The planned first move plus the integral action (``v0`` itself when it is off)."""
-        if not self._integral_on:
-            return v0
-        return v0 + self.ki_rate_1_s2 * self.rate_integral_rad
+        """Compile (or load) the compiled tick before the run: the controller is untouched."""
+        x = self._members(x)
+        self._tick(x, as_f64(rate_reference(ref, self.n_members, preview=True)), ref)

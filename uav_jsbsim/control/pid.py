@@ -42,16 +42,13 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from uav_jsbsim import _jit
-from uav_jsbsim._fastnp import clip
-from uav_jsbsim.angles import wrap_pi
-from uav_jsbsim.control import _jit_attitude
+from uav_jsbsim.control._jit_attitude import ClassicalGains, classical_attitude_tick
 from uav_jsbsim.control.airspeed import KI_AIRSPEED_1_M, KP_AIRSPEED_S_M, AirspeedPI
 from uav_jsbsim.control.base import Controller, Reference, StepInfo
-from uav_jsbsim.control.di import _f64, rate_reference
+from uav_jsbsim.control.surface_loop import as_f64, rate_reference
 from uav_jsbsim.model.atmosphere import G0_M_S2
 from uav_jsbsim.model.params import AircraftParams
-from uav_jsbsim.state import BETA, N_CMD, N_STATE, PHI, RATES, THETA, THR, VT, P, Q, R, as_members
+from uav_jsbsim.state import BETA, N_CMD, N_STATE, PHI, RATES, THETA, THR, VT, as_members
 from uav_jsbsim.validate import member_count, positive
 
 #: Default attitude/sideslip gains (see the module docstring for the design).
@@ -101,9 +98,13 @@ class _Classical(Controller):
         lo, hi = params.limit_arrays()
         self._lo, self._hi = np.asarray(lo[:3], dtype=float), np.asarray(hi[:3], dtype=float)
         self.airspeed = AirspeedPI(
-            dt_s=self.dt_s, n_members=self.n_members, kp_s_m=kp_airspeed_s_m, ki_1_m=ki_airspeed_1_m,
-            throttle_min=lo[THR], throttle_max=hi[THR],
-        )  # fmt: skip
+            dt_s=self.dt_s,
+            n_members=self.n_members,
+            kp_s_m=kp_airspeed_s_m,
+            ki_1_m=ki_airspeed_1_m,
+            throttle_min=lo[THR],
+            throttle_max=hi[THR],
+        )
         self._trim = np.zeros((self.n_members, 3))
         self._integral = np.zeros((self.n_members, 3))
 
@@ -121,7 +122,7 @@ class _Classical(Controller):
 
     def _surfaces(self, raw: np.ndarray, err: np.ndarray, ki: np.ndarray) -> np.ndarray:
         """Clip to the limits; integrate only where that does not deepen a saturation."""
-        out = clip(raw, self._lo, self._hi)
+        out = np.clip(raw, self._lo, self._hi)
         push = ki * err  # direction the integrator would move the surface
         wind_up = ((raw > self._hi) & (push > 0.0)) | ((raw < self._lo) & (push < 0.0))
         self._integral = np.where(wind_up, self._integral, self._integral + err * self.dt_s)
@@ -150,8 +151,7 @@ class ClassicalAttitude(_Classical):
 
     Reference fields used: ``attitude_rad`` (N, 3) [phi, theta, beta], ``airspeed_m_s``.
 
-    With numba the tick runs compiled
-    (:func:`uav_jsbsim.control._jit_attitude.classical_attitude_tick`, the same bits).
+    The law is :func:`uav_jsbsim.control._jit_attitude.classical_attitude_tick` (one call per tick).
     """
 
     def __init__(
@@ -173,9 +173,12 @@ class ClassicalAttitude(_Classical):
         ki_airspeed_1_m: float = KI_AIRSPEED_1_M,
     ) -> None:
         super().__init__(
-            params=params, n_members=n_members, dt_s=dt_s,
-            kp_airspeed_s_m=kp_airspeed_s_m, ki_airspeed_1_m=ki_airspeed_1_m,
-        )  # fmt: skip
+            params=params,
+            n_members=n_members,
+            dt_s=dt_s,
+            kp_airspeed_s_m=kp_airspeed_s_m,
+            ki_airspeed_1_m=ki_airspeed_1_m,
+        )
         # Per channel [aileron, elevator, rudder].
         self.kp = np.array(
             [_finite("kp_phi", kp_phi), _finite("kp_theta", kp_theta), _finite("kp_beta", kp_beta)]
@@ -185,68 +188,56 @@ class ClassicalAttitude(_Classical):
         )
         self.kd = np.array([_finite("kd_phi", kd_phi), _finite("kd_theta", kd_theta)])
         self.k_yaw_damper = float(_finite("k_yaw_damper", k_yaw_damper))
-        #: True: the tick runs compiled (:func:`uav_jsbsim.control._jit_attitude.classical_attitude_tick`)
-        self.jit = _jit.ENABLED and self._lo.shape == (3,) and self._hi.shape == (3,)
-        if self.jit:
-            self._jit_cfg = np.array(
-                [*self.airspeed.kernel_config(), *self.kp.tolist(), *self.ki.tolist(), *self.kd.tolist(),
-                 self.k_yaw_damper, self.dt_s, *self._lo.tolist(), *self._hi.tolist(), G0_M_S2], dtype=float,
-            )  # fmt: skip
+        self._gains_at_reset()
+
+    def _gains_at_reset(self) -> None:
+        #: the settings as the kernel reads them (the surface trim included)
+        self.gains = ClassicalGains(
+            self.kp,
+            self.ki,
+            self.kd,
+            self.k_yaw_damper,
+            float(self.dt_s),
+            self._lo,
+            self._hi,
+            as_f64(self._trim),
+            G0_M_S2,
+        )
+
+    def reset(self, x0: np.ndarray, u_trim: np.ndarray) -> None:
+        super().reset(x0, u_trim)
+        self._gains_at_reset()
+
+    def _attitude_ref(self, x: np.ndarray, ref: Reference, *, required: bool = True) -> np.ndarray:
+        att = ref.attitude_rad
+        if att is None:
+            if required:
+                raise ValueError(
+                    "ClassicalAttitude needs Reference.attitude_rad (N, 3) = [phi, theta, beta] (rad)"
+                )
+            att = x[:, [PHI, THETA, BETA]]
+        return as_f64(np.broadcast_to(np.asarray(att, dtype=float), (self.n_members, 3)))
+
+    def _tick(self, x: np.ndarray, att_ref: np.ndarray, ref: Reference) -> tuple:
+        """The compiled tick: ``(errors, airspeed integral, integral, u)``; nothing is written."""
+        vt_ref = np.empty(self.n_members)
+        vt_ref[:] = ref.airspeed_m_s
+        return classical_attitude_tick(
+            self.airspeed.loop, self.gains, x, att_ref, vt_ref, self.airspeed.integral_m, self._integral
+        )
 
     def step(self, t_s: float, x: np.ndarray, ref: Reference) -> tuple[np.ndarray, StepInfo]:
-        x = self._members(x)
-        if ref.attitude_rad is None:
-            raise ValueError(
-                "ClassicalAttitude needs Reference.attitude_rad (N, 3) = [phi, theta, beta] (rad)"
-            )
-        att_ref = np.broadcast_to(np.asarray(ref.attitude_rad, dtype=float), (self.n_members, 3))
-        if self.jit:
-            return self._step_jit(x, att_ref, ref)
-        throttle = self.airspeed.step(x[:, VT], ref.airspeed_m_s)
-        err = att_ref - x[:, [PHI, THETA, BETA]]
-        err[:, 0] = wrap_pi(err[:, 0])  # bank error the short way round
-        r_turn = G0_M_S2 * np.sin(x[:, PHI]) * np.cos(x[:, THETA]) / x[:, VT]
-        raw = self._trim + self.kp * err + self.ki * (self._integral + err * self.dt_s)
-        raw[:, 0] -= self.kd[0] * x[:, P]
-        raw[:, 1] -= self.kd[1] * x[:, Q]
-        raw[:, 2] += self.k_yaw_damper * (x[:, R] - r_turn)
-        delta = self._surfaces(raw, err, self.ki)
+        x = as_f64(self._members(x))
+        err, air_integral, self._integral, u = self._tick(x, self._attitude_ref(x, ref), ref)
+        self.airspeed.commit(air_integral)
         info = StepInfo.empty(self.n_members)
-        info.extra = {"attitude_error_rad": err}
-        return self._command(delta, throttle), info
-
-    def _step_jit(self, x: np.ndarray, att_ref: np.ndarray, ref: Reference) -> tuple[np.ndarray, StepInfo]:
-        """:meth:`step` in one compiled call (the same bits)."""
-        n = self.n_members
-        vt_ref = np.empty(n)
-        vt_ref[:] = ref.airspeed_m_s
-        air_trim, air_integral = self.airspeed.kernel_state()
-        err, air_integral_new, integral_new, u = (
-            np.empty((n, 3)),
-            np.empty(n),
-            np.empty((n, 3)),
-            np.empty((n, 4)),
-        )
-        _jit_attitude.classical_attitude_tick(
-            _f64(x), _f64(att_ref), vt_ref, air_trim, air_integral, _f64(self._trim), _f64(self._integral),
-            self._jit_cfg, err, air_integral_new, integral_new, u,
-        )  # fmt: skip
-        self.airspeed.kernel_commit(air_integral_new)
-        self._integral = integral_new
-        info = StepInfo.empty(n)
         info.extra = {"attitude_error_rad": err}
         return u, info
 
     def warm_up(self, x: np.ndarray, ref: Reference) -> None:
-        """Compile (or load) the compiled tick before the run, on copies: the controller is untouched."""
-        if self.jit:
-            x = self._members(x)
-            att = ref.attitude_rad if ref.attitude_rad is not None else x[:, [PHI, THETA, BETA]]
-            att_ref = np.broadcast_to(np.asarray(att, dtype=float), (self.n_members, 3))
-            saved = self.airspeed.integral_m, self._integral
-            self._step_jit(x, att_ref, ref)
-            self.airspeed.kernel_commit(saved[0])
-            self._integral = saved[1]
+        """Compile (or load) the compiled tick before the run: the controller is untouched."""
+        x = as_f64(self._members(x))
+        self._tick(x, self._attitude_ref(x, ref, required=False), ref)
 
 
 class ClassicalRate(_Classical):
@@ -276,9 +267,12 @@ class ClassicalRate(_Classical):
         ki_airspeed_1_m: float = KI_AIRSPEED_1_M,
     ) -> None:
         super().__init__(
-            params=params, n_members=n_members, dt_s=dt_s,
-            kp_airspeed_s_m=kp_airspeed_s_m, ki_airspeed_1_m=ki_airspeed_1_m,
-        )  # fmt: skip
+            params=params,
+            n_members=n_members,
+            dt_s=dt_s,
+            kp_airspeed_s_m=kp_airspeed_s_m,
+            ki_airspeed_1_m=ki_airspeed_1_m,
+        )
         self.kp = _finite("kp_rate", kp_rate, (3,))
         self.ki = _finite("ki_rate", ki_rate, (3,))
 

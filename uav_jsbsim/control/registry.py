@@ -31,9 +31,18 @@ __all__ = ["CONTROLLERS", "MPC_SETTINGS", "ControllerKind", "build_controller", 
 
 #: Settings that belong to ``[mpc]``, never to ``[controller.gains]``.
 MPC_SETTINGS = frozenset(
-    {"ts_s", "horizon", "w_rate", "w_input", "w_dinput", "v_max_rad_s2", "rate_max_rad_s", "solver",
-     "solver_options"}
-)  # fmt: skip
+    {
+        "ts_s",
+        "horizon",
+        "w_rate",
+        "w_input",
+        "w_dinput",
+        "v_max_rad_s2",
+        "rate_max_rad_s",
+        "solver",
+        "solver_options",
+    }
+)
 #: Set by the composition root, never by a user.
 _WIRED = frozenset({"self", "params", "env", "n_members", "dt_s", "input_delay_s", "inner", "inner_options"})
 
@@ -75,8 +84,9 @@ class ControllerKind:
 
 
 def _rate_mpc(*, params, env, n_members, dt_s, input_delay_s, mpc, gains) -> Controller:
-    return RateMPC(params=params, env=env, n_members=n_members, dt_s=dt_s, input_delay_s=input_delay_s,
-                   **mpc, **gains)  # fmt: skip
+    return RateMPC(
+        params=params, env=env, n_members=n_members, dt_s=dt_s, input_delay_s=input_delay_s, **mpc, **gains
+    )
 
 
 def _rate_di(*, params, env, n_members, dt_s, input_delay_s, mpc, gains) -> Controller:
@@ -94,8 +104,15 @@ def _attitude(inner: str) -> Callable[..., Controller]:
         inner_opts["input_delay_s"] = input_delay_s
         if inner == "mpc":
             inner_opts.update(mpc)
-        return AttitudeDI(params=params, env=env, n_members=n_members, dt_s=dt_s, inner=inner,
-                          inner_options=inner_opts, **outer)  # fmt: skip
+        return AttitudeDI(
+            params=params,
+            env=env,
+            n_members=n_members,
+            dt_s=dt_s,
+            inner=inner,
+            inner_options=inner_opts,
+            **outer,
+        )
 
     return build
 
@@ -113,20 +130,62 @@ _RATE_REFS = ("rates", "waypoints")
 CONTROLLERS: dict[str, ControllerKind] = {
     k.name: k
     for k in (
-        ControllerKind("di_mpc", "rate tracking: dynamic inversion + MPC with preview", _RATE_REFS,
-                       True, True, (RateMPC,), _rate_mpc),
-        ControllerKind("di", "rate tracking: dynamic inversion + proportional rate loop", _RATE_REFS,
-                       False, True, (RateDI,), _rate_di),
-        ControllerKind("attitude_di", "outer PI inversion of phi, theta, beta + DI rate loop", ("attitude",),
-                       False, True, (AttitudeDI, RateDI), _attitude("di")),
-        ControllerKind("attitude_di_mpc", "outer PI inversion of phi, theta, beta + DI + MPC", ("attitude",),
-                       True, True, (AttitudeDI, RateMPC), _attitude("mpc")),
-        ControllerKind("classical", "successive-loop PID on roll, pitch, sideslip (Beard & McLain ch. 6)",
-                       ("attitude",), False, False, (ClassicalAttitude,), _classical(ClassicalAttitude)),
-        ControllerKind("classical_rate", "PI rate loops on the surfaces", _RATE_REFS,
-                       False, False, (ClassicalRate,), _classical(ClassicalRate)),
+        ControllerKind(
+            "di_mpc",
+            "rate tracking: dynamic inversion + MPC with preview",
+            _RATE_REFS,
+            True,
+            True,
+            (RateMPC,),
+            _rate_mpc,
+        ),
+        ControllerKind(
+            "di",
+            "rate tracking: dynamic inversion + proportional rate loop",
+            _RATE_REFS,
+            False,
+            True,
+            (RateDI,),
+            _rate_di,
+        ),
+        ControllerKind(
+            "attitude_di",
+            "outer PI inversion of phi, theta, beta + DI rate loop",
+            ("attitude",),
+            False,
+            True,
+            (AttitudeDI, RateDI),
+            _attitude("di"),
+        ),
+        ControllerKind(
+            "attitude_di_mpc",
+            "outer PI inversion of phi, theta, beta + DI + MPC",
+            ("attitude",),
+            True,
+            True,
+            (AttitudeDI, RateMPC),
+            _attitude("mpc"),
+        ),
+        ControllerKind(
+            "classical",
+            "successive-loop PID on roll, pitch, sideslip (Beard & McLain ch. 6)",
+            ("attitude",),
+            False,
+            False,
+            (ClassicalAttitude,),
+            _classical(ClassicalAttitude),
+        ),
+        ControllerKind(
+            "classical_rate",
+            "PI rate loops on the surfaces",
+            _RATE_REFS,
+            False,
+            False,
+            (ClassicalRate,),
+            _classical(ClassicalRate),
+        ),
     )
-}  # fmt: skip
+}
 
 
 def controller_kind(name: str, *, where: str = "controller.kind") -> ControllerKind:
@@ -177,10 +236,14 @@ def build_controller(
             f"it accepts {', '.join(sorted(entry.gain_names))}"
         )
     return entry.factory(
-        params=params, env=env, n_members=n_members, dt_s=dt_s,
+        params=params,
+        env=env,
+        n_members=n_members,
+        dt_s=dt_s,
         input_delay_s=input_delay_s if entry.compensates_latency else 0.0,
-        mpc=dict(mpc or {}) if entry.uses_mpc else {}, gains=gains,
-    )  # fmt: skip
+        mpc=dict(mpc or {}) if entry.uses_mpc else {},
+        gains=gains,
+    )
 
 
 def preview_steps(controller: Controller) -> int:
