@@ -25,6 +25,8 @@ __all__ = [
     "SINGULAR",
     "AttitudeGains",
     "ClassicalGains",
+    "ClassicalOut",
+    "OuterOut",
     "attitude_di_tick",
     "attitude_outer",
     "attitude_rates",
@@ -71,9 +73,7 @@ class ClassicalGains(NamedTuple):
 
 
 @kernel
-def attitude_rates(
-    onboard: Onboard, i: int, x: np.ndarray, u_last: np.ndarray, wanted: np.ndarray, out
-) -> bool:
+def attitude_rates(ob: Onboard, i: int, x: np.ndarray, u_last, wanted: np.ndarray, out, work) -> bool:
     """Body rates of member ``i`` into ``out`` (3,) giving ``wanted`` = [phi_dot, theta_dot, beta_dot].
 
     Euler kinematics and the twin's wind-frame sideslip equation::
@@ -84,7 +84,7 @@ def attitude_rates(
 
     with h from the twin's derivative at ``x`` and the last command ``u_last``;
     ``det M = -(cos(phi) cos(alpha) + tan(theta) sin(alpha))``. False: M is singular
-    (bank near 90 deg, theta near +-90 deg) and ``out`` is left as it was.
+    (bank near 90 deg, theta near +-90 deg) and ``out`` is left as it was. ``work`` (5, 12): scratch.
     """
     phi, theta, alpha = x[6], x[7], x[4]
     sf, cf, ct = math.sin(phi), math.cos(phi), math.cos(theta)
@@ -94,95 +94,115 @@ def attitude_rates(
     tt = math.tan(theta)
     if not abs(cf * ca + tt * sa) >= SINGULAR:
         return False
-    xdot = np.empty(12)
-    derivatives_row(onboard.consts[i], x, u_last, onboard.env, onboard.layers, xdot)
+    xdot, m, rhs = work[0], work[1:4, :3], work[4, :3]
+    derivatives_row(ob.consts[i], x, u_last, ob.env, ob.layers, xdot)
     h = xdot[5] - (x[9] * sa - x[11] * ca)  # beta_dot minus its rate kinematics
-    m = np.array([[1.0, tt * sf, tt * cf], [0.0, cf, -sf], [sa, 0.0, -ca]])
-    rhs = np.array([wanted[0], wanted[1], wanted[2] - h])
+    m[0, 0], m[0, 1], m[0, 2] = 1.0, tt * sf, tt * cf
+    m[1, 0], m[1, 1], m[1, 2] = 0.0, cf, -sf
+    m[2, 0], m[2, 1], m[2, 2] = sa, 0.0, -ca
+    rhs[0], rhs[1], rhs[2] = wanted[0], wanted[1], wanted[2] - h
     return solve3(m, rhs, out)
 
 
 @kernel
 def attitude_rates_rows(onboard: Onboard, x: np.ndarray, u_last: np.ndarray, wanted: np.ndarray, hold):
     """:func:`attitude_rates` of every member: ``(rates (N, 3), singular (N,))``; singular: ``hold``."""
+    ob = Onboard(*onboard)
     n = x.shape[0]
-    rates, singular = np.empty((n, 3)), np.empty(n, dtype=np.bool_)
+    rates, singular, work = np.empty((n, 3)), np.empty(n, dtype=np.bool_), np.empty((5, 12))
     for i in range(n):
         rates[i] = hold[i]
-        singular[i] = not attitude_rates(onboard, i, x[i], u_last[i], wanted[i], rates[i])
+        singular[i] = not attitude_rates(ob, i, x[i], u_last[i], wanted[i], rates[i], work)
     return rates, singular
 
 
-@kernel
-def attitude_outer(onboard, gains: AttitudeGains, x, att_ref, integral, rate_cmd, u_last):
-    """The outer PI + kinematic inversion of every member: ``(wanted, clipped rate command, integral)``.
+class OuterOut(NamedTuple):
+    """What the outer loop writes (allocated by the caller), each (N, 3)."""
 
-    ``wanted = K e + K_i int(e)`` on ``e = ref - [phi, theta, beta]`` (bank wrapped to
-    (-pi, pi]); the rates from :func:`attitude_rates` (the last command ``rate_cmd`` held
-    where singular), clipped to ``rate_max``; a member whose command was clipped keeps its
-    integrators (anti-windup).
-    """
-    n = x.shape[0]
-    wanted, clipped, integral_new = np.empty((n, 3)), np.empty((n, 3)), np.empty((n, 3))
-    err, acc, rates = np.empty(3), np.empty(3), np.empty(3)
-    for i in range(n):
+    #: [phi_dot, theta_dot, beta_dot] wanted (rad/s), the clipped rate command (rad/s), the integrals (rad s)
+    wanted: np.ndarray
+    clipped: np.ndarray
+    integral: np.ndarray
+
+    @classmethod
+    def empty(cls, n: int) -> OuterOut:
+        return cls(np.empty((n, 3)), np.empty((n, 3)), np.empty((n, 3)))
+
+
+@kernel
+def _outer(ob: Onboard, gains: AttitudeGains, x, att_ref, integral, rate_cmd, u_last, o: OuterOut) -> None:
+    """:func:`attitude_outer` on the records."""
+    err, acc, rates, work = np.empty(3), np.empty(3), np.empty(3), np.empty((5, 12))
+    for i in range(x.shape[0]):
         err[0] = wrap_pi(att_ref[i, 0] - x[i, 6])
         err[1] = att_ref[i, 1] - x[i, 7]
         err[2] = att_ref[i, 2] - x[i, 5]
         for a in range(3):
             acc[a] = integral[i, a] + err[a] * gains.dt_s
-            wanted[i, a] = gains.k[a] * err[a] + gains.ki[a] * acc[a]
+            o.wanted[i, a] = gains.k[a] * err[a] + gains.ki[a] * acc[a]
         rates[:] = rate_cmd[i]
-        attitude_rates(onboard, i, x[i], u_last[i], wanted[i], rates)
+        attitude_rates(ob, i, x[i], u_last[i], o.wanted[i], rates, work)
         frozen = False
         for a in range(3):
-            clipped[i, a] = clip(rates[a], -gains.rate_max[a], gains.rate_max[a])
-            frozen |= clipped[i, a] != rates[a]
-        integral_new[i] = integral[i] if frozen else acc
-    return wanted, clipped, integral_new
+            o.clipped[i, a] = clip(rates[a], -gains.rate_max[a], gains.rate_max[a])
+            frozen |= o.clipped[i, a] != rates[a]
+        o.integral[i] = integral[i] if frozen else acc
 
 
 @kernel
-def attitude_di_tick(
-    onboard: Onboard,
-    air: AirspeedLoop,
-    gains: AttitudeGains,
-    x: np.ndarray,
-    att_ref: np.ndarray,
-    integral: np.ndarray,
-    rate_cmd: np.ndarray,
-    vt_ref: np.ndarray,
-    u_prev: np.ndarray,
-    air_integral: np.ndarray,
-):
-    """:func:`attitude_outer`, then the RateDI tick on the clipped rate command, in one call.
+def attitude_outer(onboard, gains: AttitudeGains, x, att_ref, integral, rate_cmd, u_last, out) -> None:
+    """The outer PI + kinematic inversion of every member into ``out`` (:class:`OuterOut`).
 
-    Returns ``(wanted, clipped, integral)`` followed by the outputs of
-    :func:`~uav_jsbsim.control._jit_control.rate_di_tick`: ``(throttle, airspeed integral, x_pred, v,
-    saturated, u)``.
+    ``wanted = K e + K_i int(e)`` on ``e = ref - [phi, theta, beta]`` (bank wrapped to
+    (-pi, pi]); the rates from :func:`attitude_rates` (the last command ``rate_cmd`` held
+    where singular), clipped to ``rate_max``; a member whose command was clipped keeps its
+    integrators (anti-windup). ``u_last`` (N, 4): the inner loop's last command (for h).
     """
-    wanted, clipped, integral_new = attitude_outer(onboard, gains, x, att_ref, integral, rate_cmd, u_prev)
-    inner = rate_di_tick(onboard, air, gains.k_rate, x, clipped, vt_ref, u_prev, air_integral)
-    return wanted, clipped, integral_new, inner[0], inner[1], inner[2], inner[3], inner[4], inner[5]
+    _outer(Onboard(*onboard), AttitudeGains(*gains), x, att_ref, integral, rate_cmd, u_last, OuterOut(*out))
 
 
 @kernel
-def classical_attitude_tick(
-    air: AirspeedLoop, gains: ClassicalGains, x, att_ref, vt_ref, air_integral, integral
-):
-    """One tick of the classical autopilot: ``(errors (N, 3), airspeed integral, integral (N, 3), u (N, 4))``.
+def attitude_di_tick(onboard, air, gains, x, att_ref, vt_ref, memory, out, inner_out) -> None:
+    """:func:`attitude_outer` into ``out``, then the RateDI tick on its clipped command into ``inner_out``.
+
+    ``memory`` = ``(integral, rate_cmd, u_prev, air_integral)``: the outer integrals (N, 3),
+    the last rate command (N, 3), the last command (N, 4), the airspeed loop's integral (N,);
+    ``inner_out``: a :class:`~uav_jsbsim.control._jit_control.DIOut`.
+    """
+    integral, rate_cmd, u_prev, air_integral = memory
+    g, o = AttitudeGains(*gains), OuterOut(*out)
+    _outer(Onboard(*onboard), g, x, att_ref, integral, rate_cmd, u_prev, o)
+    rate_di_tick(onboard, air, g.k_rate, x, o.clipped, vt_ref, u_prev, air_integral, inner_out)
+
+
+class ClassicalOut(NamedTuple):
+    """What a classical tick writes (allocated by the caller)."""
+
+    #: (N, 3) attitude errors (rad), (N,) the airspeed loop's integral, (N, 3) the PID integrals, (N, 4) u
+    err: np.ndarray
+    air_integral: np.ndarray
+    integral: np.ndarray
+    u: np.ndarray
+
+    @classmethod
+    def empty(cls, n: int) -> ClassicalOut:
+        return cls(np.empty((n, 3)), np.empty(n), np.empty((n, 3)), np.empty((n, 4)))
+
+
+@kernel
+def classical_attitude_tick(air, gains, x, att_ref, vt_ref, air_integral, integral, out) -> None:
+    """One tick of the classical autopilot into ``out`` (:class:`ClassicalOut`).
 
     ``da = trim + kp e_phi + ki int(e_phi) - kd p``, ``de`` likewise on theta and q,
     ``dr = trim + kp e_beta + ki int(e_beta) + k_r (r - g sin(phi) cos(theta) / VT)``;
     clipped to the limits, each integrator held where integrating would deepen a saturation.
     """
-    n = x.shape[0]
-    err, integral_new = np.empty((n, 3)), np.empty((n, 3))
-    air_integral_new, u = np.empty(n), np.empty((n, 4))
+    air, gains, o = AirspeedLoop(*air), ClassicalGains(*gains), ClassicalOut(*out)
+    err, u, integral_new = o.err, o.u, o.integral
     raw = np.empty(3)
-    for i in range(n):
+    for i in range(x.shape[0]):
         xi = x[i]
-        u[i, 3], air_integral_new[i] = airspeed_pi(air, i, xi[3], vt_ref[i], air_integral[i])
+        u[i, 3], o.air_integral[i] = airspeed_pi(air, i, xi[3], vt_ref[i], air_integral[i])
         err[i, 0] = wrap_pi(att_ref[i, 0] - xi[6])
         err[i, 1] = att_ref[i, 1] - xi[7]
         err[i, 2] = att_ref[i, 2] - xi[5]
@@ -202,4 +222,3 @@ def classical_attitude_tick(
             push = gains.ki[a] * err[i, a]  # the way the integrator would move the surface
             wind_up = (raw[a] > gains.hi[a] and push > 0.0) or (raw[a] < gains.lo[a] and push < 0.0)
             integral_new[i, a] = integral[i, a] if wind_up else integral[i, a] + err[i, a] * gains.dt_s
-    return err, air_integral_new, integral_new, u

@@ -14,6 +14,12 @@ built once per controller, rebuilt on ``reset`` where they hold the trim).
   a singular ``G`` holds the last deflections (:func:`invert_row`);
 * the MPC's unconstrained optimum ``V = K (R - omega_k) + k_p v_{k-1}`` and its
   constraint check (:func:`plan_axis`, see :mod:`uav_jsbsim.control.mpc`).
+
+The functions the controllers call (``*_rows``, ``*_tick``, :func:`mpc_command`) take each
+record as the record or as its plain ``tuple(record)`` and rebuild the record first: numba
+types a plain tuple of arrays in its fast path, a NamedTuple field by field in Python, which
+would cost more than the tick's arithmetic at a few members. They hand the plain argument on
+to each other, so each compiles once.
 """
 
 from __future__ import annotations
@@ -30,7 +36,10 @@ from uav_jsbsim.model._jit_twin import U_HI0, U_LO0, basis_row, density, derivat
 __all__ = [
     "SINGULAR_RTOL",
     "AirspeedLoop",
+    "DIOut",
     "MPCGains",
+    "MPCMemory",
+    "MPCOut",
     "Onboard",
     "airspeed_pi",
     "airspeed_rows",
@@ -118,6 +127,7 @@ def airspeed_pi(air: AirspeedLoop, i: int, vt_m_s: float, vt_ref_m_s: float, int
 @kernel
 def airspeed_rows(air: AirspeedLoop, vt_m_s: np.ndarray, vt_ref_m_s: np.ndarray, integral_m: np.ndarray):
     """:func:`airspeed_pi` of every member: ``(throttle (N,), integral (N,))``."""
+    air = AirspeedLoop(*air)
     n = vt_m_s.shape[0]
     thr, integral_new = np.empty(n), np.empty(n)
     for i in range(n):
@@ -126,64 +136,81 @@ def airspeed_rows(air: AirspeedLoop, vt_m_s: np.ndarray, vt_ref_m_s: np.ndarray,
 
 
 @kernel
-def predict_row(onboard: Onboard, i: int, x: np.ndarray, u_prev: np.ndarray, out: np.ndarray) -> None:
-    """``out = x + delay f(x, u_prev)``: member ``i`` one Euler step ahead under the last command."""
-    if onboard.delay_s <= 0.0:
+def predict_row(ob: Onboard, i: int, x: np.ndarray, u_prev: np.ndarray, out: np.ndarray, xdot: np.ndarray):
+    """``out = x + delay f(x, u_prev)``: member ``i`` one Euler step ahead under the last command.
+
+    ``xdot`` (12,): scratch.
+    """
+    if ob.delay_s <= 0.0:
         out[:] = x
         return
-    xdot = np.empty(12)
-    derivatives_row(onboard.consts[i], x, u_prev, onboard.env, onboard.layers, xdot)
+    derivatives_row(ob.consts[i], x, u_prev, ob.env, ob.layers, xdot)
     for j in range(12):
-        out[j] = x[j] + onboard.delay_s * xdot[j]
+        out[j] = x[j] + ob.delay_s * xdot[j]
 
 
 @kernel
 def solve3(g: np.ndarray, rhs: np.ndarray, out: np.ndarray) -> bool:
     """``out = g^-1 rhs`` for a 3x3 ``g`` by Cramer's rule; False (``out`` unset) where ``g`` is singular.
 
-    ``g^-1 = adj(g) / det(g)``, ``adj(g)[j, i]`` the cofactor of ``g[i, j]``.
+    ``x_j = sum_r C_rj b_r / det(g)``, ``C_rj`` the cofactor of ``g[r, j]`` (``g^-1 = C^T / det``).
     """
-    cof = np.empty((3, 3))
-    for r in range(3):
-        r1, r2 = (r + 1) % 3, (r + 2) % 3  # cyclic order carries the cofactor's sign
-        for c in range(3):
-            c1, c2 = (c + 1) % 3, (c + 2) % 3
-            cof[r, c] = g[r1, c1] * g[r2, c2] - g[r1, c2] * g[r2, c1]
-    det = g[0, 0] * cof[0, 0] + g[0, 1] * cof[0, 1] + g[0, 2] * cof[0, 2]
+    c00 = g[1, 1] * g[2, 2] - g[1, 2] * g[2, 1]
+    c01 = g[1, 2] * g[2, 0] - g[1, 0] * g[2, 2]
+    c02 = g[1, 0] * g[2, 1] - g[1, 1] * g[2, 0]
+    c10 = g[2, 1] * g[0, 2] - g[2, 2] * g[0, 1]
+    c11 = g[2, 2] * g[0, 0] - g[2, 0] * g[0, 2]
+    c12 = g[2, 0] * g[0, 1] - g[2, 1] * g[0, 0]
+    c20 = g[0, 1] * g[1, 2] - g[0, 2] * g[1, 1]
+    c21 = g[0, 2] * g[1, 0] - g[0, 0] * g[1, 2]
+    c22 = g[0, 0] * g[1, 1] - g[0, 1] * g[1, 0]
+    det = g[0, 0] * c00 + g[0, 1] * c01 + g[0, 2] * c02
     scale = 0.0
     for r in range(3):
         for c in range(3):
             scale = max(scale, abs(g[r, c]))
     if not abs(det) > SINGULAR_RTOL * scale * scale * scale:  # also NaN and inf entries
         return False
-    for j in range(3):
-        out[j] = (cof[0, j] * rhs[0] + cof[1, j] * rhs[1] + cof[2, j] * rhs[2]) / det
-    return math.isfinite(out[0] + out[1] + out[2])
+    x0 = (c00 * rhs[0] + c10 * rhs[1] + c20 * rhs[2]) / det
+    x1 = (c01 * rhs[0] + c11 * rhs[1] + c21 * rhs[2]) / det
+    x2 = (c02 * rhs[0] + c12 * rhs[1] + c22 * rhs[2]) / det
+    if not math.isfinite(x0 + x1 + x2):
+        return False
+    out[0], out[1], out[2] = x0, x1, x2
+    return True
 
 
 @kernel
-def invert_row(onboard: Onboard, i: int, xp: np.ndarray, v: np.ndarray, throttle: float, u: np.ndarray):
-    """Dynamic inversion of member ``i`` into ``u`` (4,): ``delta = G^-1 (v - F)``, clipped; returns sat.
+def invert_row(ob: Onboard, i: int, xp: np.ndarray, v: np.ndarray, throttle: float, u, sat, work) -> None:
+    """Dynamic inversion of member ``i`` into ``u`` (4,), saturation into ``sat`` (3,): ``G^-1 (v - F)``.
 
     ``omega_dot = F(x, throttle) + G(x) delta`` exactly (the moments are linear in the
     deflections), with ``F`` the accelerations at zero deflection and column j of ``G`` the
-    effect of a unit deflection j. ``u[:3]`` holds the last deflections on entry: a singular
-    ``G`` (no control power, a NaN state) keeps them, flagged saturated. ``u[3] = throttle``.
+    effect of a unit deflection j; ``delta`` is clipped to the surface limits. ``u[:3]`` holds
+    the last deflections on entry: a singular ``G`` (no control power, a NaN state) keeps
+    them, flagged saturated. ``u[3] = throttle``. ``work`` (9, 3): scratch.
     """
-    w4 = np.empty((4, 3))
-    basis_row(onboard.consts[i], xp, throttle, density(onboard.env[0] - xp[2], onboard.layers), w4)
-    g, rhs, delta = np.empty((3, 3)), np.empty(3), np.empty(3)
+    w4, g, rhs, delta = work[0:4], work[4:7], work[7], work[8]
+    basis_row(ob.consts[i], xp, throttle, density(ob.env[0] - xp[2], ob.layers), w4)
     for r in range(3):
         for j in range(3):
             g[r, j] = w4[1 + j, r] - w4[0, r]
         rhs[r] = v[r] - w4[0, r]
-    sat = np.ones(3, dtype=np.bool_)
     u[3] = throttle
+    sat[:] = True
     if solve3(g, rhs, delta):
         for j in range(3):
-            u[j] = clip(delta[j], onboard.consts[i, U_LO0 + j], onboard.consts[i, U_HI0 + j])
+            u[j] = clip(delta[j], ob.consts[i, U_LO0 + j], ob.consts[i, U_HI0 + j])
             sat[j] = u[j] != delta[j]
-    return sat
+
+
+@kernel
+def _invert_into(ob: Onboard, xp: np.ndarray, v: np.ndarray, thr: np.ndarray, u_hold, u, sat) -> None:
+    """:func:`invert_row` of every member into ``u`` (N, 4) and ``sat`` (N, 3); ``u_hold`` (N, >= 3) held."""
+    work = np.empty((9, 3))
+    for i in range(xp.shape[0]):
+        u[i, :3] = u_hold[i, :3]
+        invert_row(ob, i, xp[i], v[i], thr[i], u[i], sat[i], work)
 
 
 @kernel
@@ -191,45 +218,59 @@ def invert_rows(onboard: Onboard, xp: np.ndarray, v: np.ndarray, throttle: np.nd
     """:func:`invert_row` of every member: ``(u (N, 4), saturated (N, 3))``; ``u_hold`` (N, >= 3) held."""
     n = xp.shape[0]
     u, sat = np.empty((n, 4)), np.empty((n, 3), dtype=np.bool_)
-    for i in range(n):
-        u[i, :3] = u_hold[i, :3]
-        sat[i] = invert_row(onboard, i, xp[i], v[i], throttle[i], u[i])
+    _invert_into(Onboard(*onboard), xp, v, throttle, u_hold, u, sat)
     return u, sat
 
 
+class DIOut(NamedTuple):
+    """What a RateDI tick writes (allocated by the caller: numba boxes returned arrays slowly)."""
+
+    #: (N,) throttle and (N,) the airspeed loop's new integral (m)
+    throttle: np.ndarray
+    air_integral: np.ndarray
+    #: (N, 12) the latency-predicted state
+    x_pred: np.ndarray
+    #: (N, 3) the virtual input v (rad/s^2), (N, 3) bool saturation, (N, 4) the command
+    v: np.ndarray
+    saturated: np.ndarray
+    u: np.ndarray
+
+    @classmethod
+    def empty(cls, n: int) -> DIOut:
+        z3 = np.empty((n, 3))
+        return cls(
+            np.empty(n), np.empty(n), np.empty((n, 12)), z3, np.empty((n, 3), np.bool_), np.empty((n, 4))
+        )
+
+
 @kernel
-def _front(onboard: Onboard, air: AirspeedLoop, x: np.ndarray, vt_ref: np.ndarray, u_prev, air_integral):
-    """Airspeed PI and latency prediction of every member: ``(throttle, integral, x_pred)``."""
-    n = x.shape[0]
-    thr, integral_new, xp = np.empty(n), np.empty(n), np.empty((n, 12))
-    for i in range(n):
+def _front(
+    ob: Onboard, air: AirspeedLoop, x: np.ndarray, vt_ref, u_prev, air_integral, thr, integral_new, xp
+):
+    """Airspeed PI and latency prediction of every member into ``thr``, ``integral_new``, ``xp``."""
+    xdot = np.empty(12)
+    for i in range(x.shape[0]):
         thr[i], integral_new[i] = airspeed_pi(air, i, x[i, 3], vt_ref[i], air_integral[i])
-        predict_row(onboard, i, x[i], u_prev[i], xp[i])
-    return thr, integral_new, xp
+        predict_row(ob, i, x[i], u_prev[i], xp[i], xdot)
 
 
 @kernel
 def rate_di_tick(
-    onboard: Onboard,
-    air: AirspeedLoop,
-    k_rate: np.ndarray,
-    x: np.ndarray,
-    omega_ref: np.ndarray,
-    vt_ref: np.ndarray,
-    u_prev: np.ndarray,
-    air_integral: np.ndarray,
+    onboard: Onboard, air: AirspeedLoop, k_rate, x, omega_ref, vt_ref, u_prev, air_integral, out
 ):
-    """One RateDI tick: throttle, prediction, ``v = K_omega (omega_ref - omega_pred)``, inversion.
+    """One RateDI tick into ``out`` (:class:`DIOut`): throttle, prediction, ``v``, inversion.
 
-    Returns ``(throttle (N,), airspeed integral (N,), x_pred (N, 12), v (N, 3), saturated (N, 3), u (N, 4))``.
+    ``v = K_omega (omega_ref - omega_pred)``.
+
+    ``k_rate`` (3,) K_omega (1/s), ``x`` (N, 12), ``omega_ref`` (N, 3) (rad/s), ``vt_ref`` (N,) (m/s),
+    ``u_prev`` (N, 4) the last command, ``air_integral`` (N,) the airspeed loop's integral.
     """
-    thr, integral_new, xp = _front(onboard, air, x, vt_ref, u_prev, air_integral)
-    v = np.empty((x.shape[0], 3))
+    ob, o = Onboard(*onboard), DIOut(*out)
+    _front(ob, AirspeedLoop(*air), x, vt_ref, u_prev, air_integral, o.throttle, o.air_integral, o.x_pred)
     for i in range(x.shape[0]):
         for a in range(3):
-            v[i, a] = k_rate[a] * (omega_ref[i, a] - xp[i, 9 + a])
-    u, sat = invert_rows(onboard, xp, v, thr, u_prev)
-    return thr, integral_new, xp, v, sat, u
+            o.v[i, a] = k_rate[a] * (omega_ref[i, a] - o.x_pred[i, 9 + a])
+    _invert_into(ob, o.x_pred, o.v, o.throttle, u_prev, o.u, o.saturated)
 
 
 # --- the MPC --------------------------------------------------------------------------------------
@@ -264,6 +305,7 @@ def plan_axis(
 @kernel
 def plan_rows(mpc: MPCGains, omega0: np.ndarray, ref: np.ndarray, v_prev: np.ndarray):
     """:func:`plan_axis` of every member and axis: ``ref`` (N, 3, n) -> ``(plan_v, plan_rates, violated)``."""
+    mpc = MPCGains(*mpc)
     nm, n = ref.shape[0], ref.shape[2]
     plan_v, plan_rates = np.empty((nm, 3, n)), np.empty((nm, 3, n))
     violated = np.empty((nm, 3), dtype=np.bool_)
@@ -278,67 +320,108 @@ def plan_rows(mpc: MPCGains, omega0: np.ndarray, ref: np.ndarray, v_prev: np.nda
     return plan_v, plan_rates, violated
 
 
+class MPCMemory(NamedTuple):
+    """What a RateMPC tick reads of the controller's memory."""
+
+    #: (N, 4) the last command, (N, 3) the last applied move (rad/s^2)
+    u_prev: np.ndarray
+    v_prev: np.ndarray
+    #: (N, 3) the rate-error integral (rad), (N,) the airspeed loop's integral (m)
+    rate_integral: np.ndarray
+    air_integral: np.ndarray
+
+
+class MPCOut(NamedTuple):
+    """What a RateMPC tick writes (allocated by the caller)."""
+
+    throttle: np.ndarray
+    air_integral: np.ndarray
+    x_pred: np.ndarray
+    #: (N, 3, n) the unconstrained plans and their rates, (N, 3) bool: the plan violates a bound
+    plan_v: np.ndarray
+    plan_rates: np.ndarray
+    violated: np.ndarray
+    #: (N, 3) the applied move v_0 + ki I (rad/s^2), (N, 4) the command, (N, 3) saturation
+    v_cmd: np.ndarray
+    u: np.ndarray
+    saturated: np.ndarray
+    #: (N, 3) the new rate-error integral (rad)
+    rate_integral: np.ndarray
+
+    @classmethod
+    def empty(cls, n: int, horizon: int) -> MPCOut:
+        e, b = np.empty, np.bool_
+        plan = (n, 3, horizon)
+        return cls(
+            e(n),
+            e(n),
+            e((n, 12)),
+            e(plan),
+            e(plan),
+            e((n, 3), b),
+            e((n, 3)),
+            e((n, 4)),
+            e((n, 3), b),
+            e((n, 3)),
+        )
+
+
 @kernel
-def mpc_command(onboard: Onboard, mpc: MPCGains, x, rates, xp, thr, v0, rate_integral, u_prev):
+def _mpc_command(ob: Onboard, gains: MPCGains, x, rates, v0, memory: MPCMemory, o: MPCOut) -> None:
     """The move applied after a plan: ``v = v_0 + ki I``, the inversion, the integral update.
 
     ``I += dt (r_k - omega_k)`` on the measured rates, held on an axis whose surface
-    saturated (anti-windup). Returns ``(v_cmd (N, 3), u (N, 4), saturated (N, 3), I (N, 3))``.
+    saturated (anti-windup).
     """
-    n = x.shape[0]
-    v_cmd, integral_new = np.empty((n, 3)), np.empty((n, 3))
-    for i in range(n):
+    on = gains.integral_on
+    for i in range(x.shape[0]):
         for a in range(3):
-            v_cmd[i, a] = v0[i, a] + mpc.ki_rate[a] * rate_integral[i, a] if mpc.integral_on else v0[i, a]
-    u, sat = invert_rows(onboard, xp, v_cmd, thr, u_prev)
-    for i in range(n):
+            o.v_cmd[i, a] = v0[i, a] + gains.ki_rate[a] * memory.rate_integral[i, a] if on else v0[i, a]
+    _invert_into(ob, o.x_pred, o.v_cmd, o.throttle, memory.u_prev, o.u, o.saturated)
+    for i in range(x.shape[0]):
         for a in range(3):
-            step = 0.0 if (sat[i, a] or not mpc.integral_on) else mpc.dt_s * (rates[i, 0, a] - x[i, 9 + a])
-            integral_new[i, a] = rate_integral[i, a] + step
-    return v_cmd, u, sat, integral_new
+            step = 0.0 if (o.saturated[i, a] or not on) else gains.dt_s * (rates[i, 0, a] - x[i, 9 + a])
+            o.rate_integral[i, a] = memory.rate_integral[i, a] + step
 
 
 @kernel
-def _plan_preview(mpc: MPCGains, rates: np.ndarray, xp: np.ndarray, v_prev: np.ndarray):
-    """The plans against the preview ``rates`` (N, H + 1, 3): columns r_{k+1+s} .. r_{k+n+s}, last held."""
-    nm, n, last = xp.shape[0], mpc.gain.shape[1], rates.shape[1] - 1
-    plan_v, plan_rates = np.empty((nm, 3, n)), np.empty((nm, 3, n))
-    violated = np.empty((nm, 3), dtype=np.bool_)
-    err = np.empty(n)
-    for i in range(nm):
+def mpc_command(onboard: Onboard, mpc: MPCGains, x, rates, v0, memory: MPCMemory, out: MPCOut) -> None:
+    """:func:`_mpc_command` after a QP finished the plans (``v0`` (N, 3) their first moves) into ``out``."""
+    _mpc_command(Onboard(*onboard), MPCGains(*mpc), x, rates, v0, MPCMemory(*memory), MPCOut(*out))
+
+
+@kernel
+def _plan_preview(mpc: MPCGains, rates: np.ndarray, xp: np.ndarray, v_prev: np.ndarray, o: MPCOut) -> bool:
+    """The plans against the preview ``rates`` (N, H + 1, 3): columns r_{k+1+s} .. r_{k+n+s}, last held.
+
+    True: some plan violates a bound.
+    """
+    n, last = mpc.gain.shape[1], rates.shape[1] - 1
+    err, cols = np.empty(n), np.empty(n, dtype=np.int64)
+    for c in range(n):
+        cols[c] = min(c + 1 + mpc.ref_shift, last)
+    for i in range(xp.shape[0]):
         for a in range(3):
             w0 = xp[i, 9 + a]
             for c in range(n):
-                err[c] = rates[i, min(c + 1 + mpc.ref_shift, last), a] - w0
-            violated[i, a] = plan_axis(mpc, a, w0, err, v_prev[i, a], plan_v[i, a], plan_rates[i, a])
-    return plan_v, plan_rates, violated
+                err[c] = rates[i, cols[c], a] - w0
+            o.violated[i, a] = plan_axis(mpc, a, w0, err, v_prev[i, a], o.plan_v[i, a], o.plan_rates[i, a])
+    return o.violated.any()
 
 
 @kernel
-def rate_mpc_tick(
-    onboard: Onboard,
-    air: AirspeedLoop,
-    mpc: MPCGains,
-    x: np.ndarray,
-    rates: np.ndarray,
-    vt_ref: np.ndarray,
-    u_prev: np.ndarray,
-    v_prev: np.ndarray,
-    rate_integral: np.ndarray,
-    air_integral: np.ndarray,
-):
-    """One RateMPC tick in the closed form: throttle, prediction, plans and, if no plan violates, the command.
+def rate_mpc_tick(onboard: Onboard, air: AirspeedLoop, mpc: MPCGains, x, rates, vt_ref, memory, out) -> bool:
+    """One RateMPC tick in the closed form into ``out`` (:class:`MPCOut`); False: a plan violates a bound.
 
-    Returns ``(done, throttle, airspeed integral, x_pred, plan_v, plan_rates, violated, v_cmd, u,
-    saturated, rate integral)``; with ``done`` False (a plan violates a bound: the QP finishes it,
-    then :func:`mpc_command`) the last four are empty.
+    Throttle, prediction and plans are always written; the command only when no plan violates
+    a bound (else the QP finishes the plans, then :func:`mpc_command`). ``rates`` (N, H + 1, 3) the
+    rate reference with its preview (rad/s), ``vt_ref`` (N,) (m/s), ``memory`` (:class:`MPCMemory`).
     """
-    thr, integral_new, xp = _front(onboard, air, x, vt_ref, u_prev, air_integral)
-    plan_v, plan_rates, violated = _plan_preview(mpc, rates, xp, v_prev)
-    if violated.any():
-        e3 = np.empty((0, 3))
-        return False, thr, integral_new, xp, plan_v, plan_rates, violated, e3, np.empty((0, 4)), violated, e3
-    v_cmd, u, sat, integral_rate = mpc_command(
-        onboard, mpc, x, rates, xp, thr, plan_v[:, :, 0], rate_integral, u_prev
+    ob, gains, mem, o = Onboard(*onboard), MPCGains(*mpc), MPCMemory(*memory), MPCOut(*out)
+    _front(
+        ob, AirspeedLoop(*air), x, vt_ref, mem.u_prev, mem.air_integral, o.throttle, o.air_integral, o.x_pred
     )
-    return True, thr, integral_new, xp, plan_v, plan_rates, violated, v_cmd, u, sat, integral_rate
+    if _plan_preview(gains, rates, o.x_pred, mem.v_prev, o):
+        return False
+    _mpc_command(ob, gains, x, rates, o.plan_v[:, :, 0], mem, o)
+    return True

@@ -65,6 +65,8 @@ class AirspeedPI:
             self.throttle_max,
             trim,
         )
+        #: :attr:`loop` as a plain tuple, as the controllers pass it (numba types it faster)
+        self.loop_args = tuple(self.loop)
         #: (N,) integral of the airspeed error (m)
         self.integral_m = np.zeros(self.n_members)
 
@@ -77,5 +79,5 @@ class AirspeedPI:
         vt = np.ascontiguousarray(vt_m_s, dtype=float)
         vt_ref = np.empty(self.n_members)
         vt_ref[:] = vt_ref_m_s
-        throttle, self.integral_m = airspeed_rows(self.loop, vt, vt_ref, self.integral_m)
+        throttle, self.integral_m = airspeed_rows(self.loop_args, vt, vt_ref, self.integral_m)
         return throttle

@@ -37,11 +37,12 @@ import numpy as np
 
 from uav_jsbsim.control._jit_attitude import (
     AttitudeGains,
+    OuterOut,
     attitude_di_tick,
     attitude_outer,
     attitude_rates_rows,
 )
-from uav_jsbsim.control._jit_control import rate_di_tick
+from uav_jsbsim.control._jit_control import DIOut, rate_di_tick
 from uav_jsbsim.control.airspeed import KI_AIRSPEED_1_M, KP_AIRSPEED_S_M
 from uav_jsbsim.control.base import Controller, Reference, StepInfo
 from uav_jsbsim.control.mpc import RateMPC
@@ -129,29 +130,32 @@ class RateDI(SurfaceLoop):
         )
         self.k_rate_1_s = per_axis("k_rate_1_s", k_rate_1_s, allow_zero=False)
 
-    def _tick(self, x: np.ndarray, omega_ref: np.ndarray, ref: Reference) -> tuple:
-        """The compiled tick: ``(throttle, airspeed integral, x_pred, v, saturated, u)``; nothing written."""
-        return rate_di_tick(
-            self.onboard,
-            self.airspeed.loop,
+    def _tick(self, x: np.ndarray, omega_ref: np.ndarray, ref: Reference) -> DIOut:
+        """The compiled tick on fresh outputs; nothing of the controller is written."""
+        out = DIOut.empty(self.n_members)
+        rate_di_tick(
+            self.onboard_args,
+            self.airspeed.loop_args,
             self.k_rate_1_s,
             x,
             omega_ref,
             self._airspeed_ref(ref),
             self._u_prev,
             self.airspeed.integral_m,
+            tuple(out),
         )
+        return out
 
     def step(self, t_s: float, x: np.ndarray, ref: Reference) -> tuple[np.ndarray, StepInfo]:
         x = self._members(x)
         omega_ref = as_f64(rate_reference(ref, self.n_members)[:, 0, :])
-        _, integral, _, v, saturated, u = self._tick(x, omega_ref, ref)
-        self.airspeed.commit(integral)
-        self._u_prev = u
+        out = self._tick(x, omega_ref, ref)
+        self.airspeed.commit(out.air_integral)
+        self._u_prev = out.u
         info = StepInfo.empty(self.n_members)
         info.rate_cmd_rad_s = omega_ref.copy()
-        info.extra = {"v_rad_s2": v, "di_saturated": saturated}
-        return u.copy(), info
+        info.extra = {"v_rad_s2": out.v, "di_saturated": out.saturated}
+        return out.u.copy(), info
 
     def warm_up(self, x: np.ndarray, ref: Reference) -> None:
         """Compile (or load) the compiled tick before the run: the controller is untouched."""
@@ -236,6 +240,7 @@ class AttitudeDI(Controller):
         self.gains = AttitudeGains(
             self.k_att_1_s, self.ki_att_1_s2, self.rate_cmd_max_rad_s, float(self.dt_s), k_rate
         )
+        self._gains_args = tuple(self.gains)
         self._integral = np.zeros((self.n_members, 3))
         self._rate_cmd = np.zeros((self.n_members, 3))
 
@@ -252,7 +257,7 @@ class AttitudeDI(Controller):
         was singular (those keep their last command).
         """
         return attitude_rates_rows(
-            self.inner.onboard,
+            self.inner.onboard_args,
             self.inner._members(x),
             self.inner.last_command,
             as_f64(wanted),
@@ -265,27 +270,41 @@ class AttitudeDI(Controller):
             if required:
                 raise ValueError("AttitudeDI needs Reference.attitude_rad (N, 3) = [phi, theta, beta] (rad)")
             att = x[:, [PHI, THETA, BETA]]
-        return as_f64(np.broadcast_to(np.asarray(att, dtype=float), (self.n_members, 3)))
+        att = np.asarray(att, dtype=float)
+        if att.shape != (self.n_members, 3):  # one row for all members
+            att = np.broadcast_to(att, (self.n_members, 3))
+        return as_f64(att)
 
-    def _tick(self, x: np.ndarray, att_ref: np.ndarray, ref: Reference) -> tuple:
-        """The compiled outer loop (and, with a RateDI, its tick): nothing of the controller is written."""
-        inner = self.inner
-        if self._inner_di:
-            return attitude_di_tick(
-                inner.onboard,
-                inner.airspeed.loop,
-                self.gains,
+    def _tick(self, x: np.ndarray, att_ref: np.ndarray, ref: Reference) -> tuple[OuterOut, DIOut | None]:
+        """The compiled outer loop (and, with a RateDI, its tick) on fresh outputs: nothing is written."""
+        inner, n = self.inner, self.n_members
+        out = OuterOut.empty(n)
+        if not self._inner_di:
+            attitude_outer(
+                inner.onboard_args,
+                self._gains_args,
                 x,
                 att_ref,
                 self._integral,
                 self._rate_cmd,
-                inner._airspeed_ref(ref),
-                inner._u_prev,
-                inner.airspeed.integral_m,
+                inner.last_command,
+                tuple(out),
             )
-        return attitude_outer(
-            inner.onboard, self.gains, x, att_ref, self._integral, self._rate_cmd, inner.last_command
+            return out, None
+        inner_out = DIOut.empty(n)
+        memory = (self._integral, self._rate_cmd, inner.last_command, inner.airspeed.integral_m)
+        attitude_di_tick(
+            inner.onboard_args,
+            inner.airspeed.loop_args,
+            self._gains_args,
+            x,
+            att_ref,
+            inner._airspeed_ref(ref),
+            memory,
+            tuple(out),
+            tuple(inner_out),
         )
+        return out, inner_out
 
     def warm_up(self, x: np.ndarray, ref: Reference) -> None:
         """Compile (or load) the ticks (a rate reference of the present rates): nothing is written."""
@@ -295,20 +314,18 @@ class AttitudeDI(Controller):
 
     def step(self, t_s: float, x: np.ndarray, ref: Reference) -> tuple[np.ndarray, StepInfo]:
         x = self.inner._members(x)
-        out = self._tick(x, self._attitude_ref(x, ref), ref)
-        wanted, clipped, self._integral = out[:3]
-        self._rate_cmd = clipped
+        out, inner_out = self._tick(x, self._attitude_ref(x, ref), ref)
+        self._integral, self._rate_cmd = out.integral, out.clipped
         inner = self.inner
-        if self._inner_di:
-            _, air_integral, _, v, saturated, u = out[3:]
-            inner.airspeed.commit(air_integral)
-            inner._u_prev = u
-            u = u.copy()
+        if inner_out is not None:
+            inner.airspeed.commit(inner_out.air_integral)
+            inner._u_prev = inner_out.u
+            u = inner_out.u.copy()
             info = StepInfo.empty(self.n_members)
-            info.extra = {"v_rad_s2": v, "di_saturated": saturated}
+            info.extra = {"v_rad_s2": inner_out.v, "di_saturated": inner_out.saturated}
         else:
-            inner_ref = Reference(airspeed_m_s=ref.airspeed_m_s, rates_rad_s=clipped[:, None, :])
+            inner_ref = Reference(airspeed_m_s=ref.airspeed_m_s, rates_rad_s=out.clipped[:, None, :])
             u, info = inner.step(t_s, x, inner_ref)
-        info.rate_cmd_rad_s = clipped.copy()
-        info.extra["attitude_rate_wanted"] = wanted
+        info.rate_cmd_rad_s = out.clipped.copy()
+        info.extra["attitude_rate_wanted"] = out.wanted
         return u, info

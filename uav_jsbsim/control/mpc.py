@@ -46,7 +46,13 @@ from typing import Any
 import numpy as np
 import scipy.sparse as sp
 
-from uav_jsbsim.control._jit_control import MPCGains, mpc_command, plan_rows, rate_mpc_tick
+from uav_jsbsim.control._jit_control import (
+    MPCGains,
+    MPCOut,
+    mpc_command,
+    plan_rows,
+    rate_mpc_tick,
+)
 from uav_jsbsim.control.airspeed import KI_AIRSPEED_1_M, KP_AIRSPEED_S_M
 from uav_jsbsim.control.base import (
     STATUS_CLOSED_FORM,
@@ -696,6 +702,7 @@ class RateMPC(SurfaceLoop):
             ref_shift=int(self._ref_shift),
             ki_rate=self.ki_rate_1_s2,
         )
+        self._gains_args = tuple(self.gains)
 
     def reset(self, x0: np.ndarray, u_trim: np.ndarray) -> None:
         super().reset(x0, u_trim)
@@ -712,54 +719,64 @@ class RateMPC(SurfaceLoop):
         cols = np.minimum(np.arange(1, self.horizon + 1) + self._ref_shift, rates.shape[1] - 1)
         return rates[:, cols, :].transpose(0, 2, 1)
 
-    def _tick(self, x: np.ndarray, rates: np.ndarray, ref: Reference) -> tuple:
-        """The compiled tick (:func:`~uav_jsbsim.control._jit_control.rate_mpc_tick`): nothing is written."""
-        return rate_mpc_tick(
-            self.onboard,
-            self.airspeed.loop,
-            self.gains,
+    def _memory(self) -> tuple:
+        """The tick's :class:`~uav_jsbsim.control._jit_control.MPCMemory`, as a plain tuple."""
+        return (self._u_prev, self._v_prev, self.rate_integral_rad, self.airspeed.integral_m)
+
+    def _tick(self, x: np.ndarray, rates: np.ndarray, ref: Reference) -> tuple[bool, MPCOut]:
+        """The compiled tick on fresh outputs (:func:`~uav_jsbsim.control._jit_control.rate_mpc_tick`).
+
+        Returns ``(done, out)``; nothing of the controller is written.
+        """
+        out = MPCOut.empty(self.n_members, self.horizon)
+        done = rate_mpc_tick(
+            self.onboard_args,
+            self.airspeed.loop_args,
+            self._gains_args,
             x,
             rates,
             self._airspeed_ref(ref),
-            self._u_prev,
-            self._v_prev,
-            self.rate_integral_rad,
-            self.airspeed.integral_m,
+            self._memory(),
+            tuple(out),
         )
+        return done, out
 
     def step(self, t_s: float, x: np.ndarray, ref: Reference) -> tuple[np.ndarray, StepInfo]:
         x = self._members(x)
         rates = as_f64(rate_reference(ref, self.n_members, preview=True))
         t0 = time.perf_counter()
-        done, throttle, air_integral, xp, plan_v, plan_rates, violated, v_cmd, u, saturated, integral = (
-            self._tick(x, rates, ref)
-        )
-        times = np.full(self.n_members, (time.perf_counter() - t0) / self.n_members)
-        self.airspeed.commit(air_integral)
+        done, out = self._tick(x, rates, ref)
+        times = np.empty(self.n_members)
+        times[:] = (time.perf_counter() - t0) / self.n_members
+        self.airspeed.commit(out.air_integral)
         if done:
-            sol = self.core.closed_form_solution(plan_v, plan_rates, times)
+            sol = self.core.closed_form_solution(out.plan_v, out.plan_rates, times)
             iterations, status = np.zeros(self.n_members, dtype=int), np.zeros(self.n_members, dtype=int)
         else:  # the QPs for the pairs whose plan violates a bound, then the command
             sol = self.core.complete(
-                xp[:, RATES], self._horizon(rates), self._v_prev, plan_v, plan_rates, violated, times
+                out.x_pred[:, RATES],
+                self._horizon(rates),
+                self._v_prev,
+                out.plan_v,
+                out.plan_rates,
+                out.violated,
+                times,
             )
             v0 = as_f64(sol.v_rad_s2[:, :, 0])
-            v_cmd, u, saturated, integral = mpc_command(
-                self.onboard, self.gains, x, rates, xp, throttle, v0, self.rate_integral_rad, self._u_prev
-            )
+            mpc_command(self.onboard_args, self._gains_args, x, rates, v0, self._memory(), tuple(out))
             iterations, status = sol.iterations.sum(axis=1), sol.member_status()
-        self._u_prev = u
+        self._u_prev = out.u
         self._v_prev = sol.v_rad_s2[:, :, 0].copy()
-        self.rate_integral_rad = integral
+        self.rate_integral_rad = out.rate_integral
         self.last_solution = sol
         info = StepInfo(
             solve_time_s=sol.solve_time_s,
             iterations=iterations,
             status=status,
             rate_cmd_rad_s=rates[:, 0, :].copy(),
-            extra={"v_rad_s2": v_cmd, "di_saturated": saturated, "mpc_axis_status": sol.status},
+            extra={"v_rad_s2": out.v_cmd, "di_saturated": out.saturated, "mpc_axis_status": sol.status},
         )
-        return u.copy(), info
+        return out.u.copy(), info
 
     def warm_up(self, x: np.ndarray, ref: Reference) -> None:
         """Compile (or load) the compiled tick before the run: the controller is untouched."""

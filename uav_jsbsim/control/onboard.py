@@ -119,7 +119,7 @@ class OnboardModel:
         hold = np.zeros((n, 3)) if u_hold is None else np.ascontiguousarray(u_hold, dtype=float)
         v = np.ascontiguousarray(np.broadcast_to(v, (n, 3)), dtype=float)
         thr = np.ascontiguousarray(np.broadcast_to(throttle, (n,)), dtype=float)
-        u, saturated = invert_rows(self.record(n), x, v, thr, hold)
+        u, saturated = invert_rows(tuple(self.record(n)), x, v, thr, hold)
         return u[:, :3], saturated
 
     def derivatives(self, x: np.ndarray, u: np.ndarray) -> np.ndarray:

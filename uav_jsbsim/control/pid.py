@@ -42,7 +42,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from uav_jsbsim.control._jit_attitude import ClassicalGains, classical_attitude_tick
+from uav_jsbsim.control._jit_attitude import ClassicalGains, ClassicalOut, classical_attitude_tick
 from uav_jsbsim.control.airspeed import KI_AIRSPEED_1_M, KP_AIRSPEED_S_M, AirspeedPI
 from uav_jsbsim.control.base import Controller, Reference, StepInfo
 from uav_jsbsim.control.surface_loop import as_f64, rate_reference
@@ -203,6 +203,7 @@ class ClassicalAttitude(_Classical):
             as_f64(self._trim),
             G0_M_S2,
         )
+        self._gains_args = tuple(self.gains)
 
     def reset(self, x0: np.ndarray, u_trim: np.ndarray) -> None:
         super().reset(x0, u_trim)
@@ -216,23 +217,36 @@ class ClassicalAttitude(_Classical):
                     "ClassicalAttitude needs Reference.attitude_rad (N, 3) = [phi, theta, beta] (rad)"
                 )
             att = x[:, [PHI, THETA, BETA]]
-        return as_f64(np.broadcast_to(np.asarray(att, dtype=float), (self.n_members, 3)))
+        att = np.asarray(att, dtype=float)
+        if att.shape != (self.n_members, 3):  # one row for all members
+            att = np.broadcast_to(att, (self.n_members, 3))
+        return as_f64(att)
 
-    def _tick(self, x: np.ndarray, att_ref: np.ndarray, ref: Reference) -> tuple:
-        """The compiled tick: ``(errors, airspeed integral, integral, u)``; nothing is written."""
+    def _tick(self, x: np.ndarray, att_ref: np.ndarray, ref: Reference) -> ClassicalOut:
+        """The compiled tick on fresh outputs; nothing of the controller is written."""
         vt_ref = np.empty(self.n_members)
         vt_ref[:] = ref.airspeed_m_s
-        return classical_attitude_tick(
-            self.airspeed.loop, self.gains, x, att_ref, vt_ref, self.airspeed.integral_m, self._integral
+        out = ClassicalOut.empty(self.n_members)
+        classical_attitude_tick(
+            self.airspeed.loop_args,
+            self._gains_args,
+            x,
+            att_ref,
+            vt_ref,
+            self.airspeed.integral_m,
+            self._integral,
+            tuple(out),
         )
+        return out
 
     def step(self, t_s: float, x: np.ndarray, ref: Reference) -> tuple[np.ndarray, StepInfo]:
         x = as_f64(self._members(x))
-        err, air_integral, self._integral, u = self._tick(x, self._attitude_ref(x, ref), ref)
-        self.airspeed.commit(air_integral)
+        out = self._tick(x, self._attitude_ref(x, ref), ref)
+        self.airspeed.commit(out.air_integral)
+        self._integral = out.integral
         info = StepInfo.empty(self.n_members)
-        info.extra = {"attitude_error_rad": err}
-        return u, info
+        info.extra = {"attitude_error_rad": out.err}
+        return out.u, info
 
     def warm_up(self, x: np.ndarray, ref: Reference) -> None:
         """Compile (or load) the compiled tick before the run: the controller is untouched."""

@@ -74,6 +74,8 @@ class SurfaceLoop(Controller):
         self.model = OnboardModel(params, self.env)
         #: the onboard model as the compiled tick reads it (with the latency's prediction time)
         self.onboard = self.model.record(self.n_members, self.input_delay_s)
+        #: :attr:`onboard` as a plain tuple, as the ticks take it (numba types a plain tuple faster)
+        self.onboard_args = tuple(self.onboard)
         lo, hi = params.limits["throttle"]
         self.airspeed = AirspeedPI(
             dt_s=self.dt_s,
