@@ -17,7 +17,8 @@ Solution path (per member and axis; see :class:`IntegratorMPC`):
 1. Closed form. The unconstrained optimum is linear in the tracking error and
    the last move, ``V = K (R - omega_k) + k_p v_{k-1}``; ``K`` and ``k_p``
    depend only on n, Ts and the weights and are computed once. It is evaluated
-   for all members and axes in one matrix product. Where it satisfies every
+   member by member and axis by axis in the compiled tick
+   (:func:`uav_jsbsim.control._jit_control.plan_axis`). Where it satisfies every
    constraint it *is* the constrained optimum (``STATUS_CLOSED_FORM``, no QP).
 2. Only the (member, axis) pairs whose unconstrained plan violates a
    constraint go to a QP solver, set up once per axis at construction and
@@ -723,31 +724,24 @@ class RateMPC(SurfaceLoop):
         """The tick's :class:`~uav_jsbsim.control._jit_control.MPCMemory`, as a plain tuple."""
         return (self._u_prev, self._v_prev, self.rate_integral_rad, self.airspeed.integral_m)
 
-    def _tick(self, x: np.ndarray, rates: np.ndarray, ref: Reference) -> tuple[bool, MPCOut]:
+    def _tick(self, x: np.ndarray, rates: np.ndarray, ref: Reference) -> tuple[bool, MPCOut, float]:
         """The compiled tick on fresh outputs (:func:`~uav_jsbsim.control._jit_control.rate_mpc_tick`).
 
-        Returns ``(done, out)``; nothing of the controller is written.
+        Returns ``(done, out, seconds the compiled call took)``; nothing of the controller is written.
         """
         out = MPCOut.empty(self.n_members, self.horizon)
-        done = rate_mpc_tick(
-            self.onboard_args,
-            self.airspeed.loop_args,
-            self._gains_args,
-            x,
-            rates,
-            self._airspeed_ref(ref),
-            self._memory(),
-            tuple(out),
-        )
-        return done, out
+        args = (self.onboard_args, self.airspeed.loop_args, self._gains_args, x, rates)
+        vt_ref, memory, out_args = self._airspeed_ref(ref), self._memory(), tuple(out)
+        t0 = time.perf_counter()
+        done = rate_mpc_tick(*args, vt_ref, memory, out_args)
+        return done, out, time.perf_counter() - t0
 
     def step(self, t_s: float, x: np.ndarray, ref: Reference) -> tuple[np.ndarray, StepInfo]:
         x = self._members(x)
         rates = as_f64(rate_reference(ref, self.n_members, preview=True))
-        t0 = time.perf_counter()
-        done, out = self._tick(x, rates, ref)
+        done, out, elapsed_s = self._tick(x, rates, ref)
         times = np.empty(self.n_members)
-        times[:] = (time.perf_counter() - t0) / self.n_members
+        times[:] = elapsed_s / self.n_members  # each member's share of the compiled call (s)
         self.airspeed.commit(out.air_integral)
         if done:
             sol = self.core.closed_form_solution(out.plan_v, out.plan_rates, times)

@@ -7,7 +7,10 @@ model (robustness studies give the controller a perturbed copy through
 functions (:func:`~uav_jsbsim.model.twin.angular_acceleration_basis`, i.e.
 :func:`~uav_jsbsim.model.twin.rate_dynamics` of the moments of
 :func:`~uav_jsbsim.model.twin.aero_forces_moments`, and
-:func:`~uav_jsbsim.model.twin.derivatives`); nothing is copied here.
+:func:`~uav_jsbsim.model.twin.derivatives`, and their compiled rows
+:func:`~uav_jsbsim.model._jit_twin.basis_row` and
+:func:`~uav_jsbsim.model._jit_twin.derivatives_row`, which the controllers' ticks call
+through :meth:`OnboardModel.record`); nothing is copied here.
 
 In this model the moments are linear in the surface deflections and the rate
 dynamics are affine in the moments, so
