@@ -215,3 +215,30 @@ def test_plain_python_flies_the_compiled_commands():
     plain, compiled = json.loads(done.stdout.splitlines()[-1]), fly_all()
     for kind in compiled:
         np.testing.assert_allclose(plain[kind], compiled[kind], rtol=1e-12, atol=1e-14, err_msg=kind)
+
+
+@pytest.mark.parametrize("kind", ["di", "di_mpc", "attitude_di", "attitude_di_mpc", "classical"])
+def test_warm_up_changes_nothing(params, trim25, kind):
+    """A warmed-up controller steps exactly as a fresh one (warm_up only compiles or loads the kernels)."""
+    from uav_jsbsim.control import make_controller
+
+    n = 2
+    kw = {"horizon": 6} if kind.endswith("mpc") else {}
+    delay = 0.0 if kind == "classical" else DT
+    warm, fresh = (
+        make_controller(kind, params=params, env=ENV, dt_s=DT, n_members=n, input_delay_s=delay, **kw)
+        for _ in range(2)
+    )
+    x0, u0 = np.tile(trim25.state(), (n, 1)), np.tile(trim25.command(), (n, 1))
+    ref = Reference(
+        airspeed_m_s=np.full(n, 26.0),
+        rates_rad_s=np.full((n, 8, 3), 0.1),
+        attitude_rad=np.tile([0.2, 0.1, 0.0], (n, 1)),
+    )
+    for c in (warm, fresh):
+        c.reset(x0, u0)
+    warm.warm_up(x0, ref)
+    for k in range(3):
+        (u_w, _), (u_f, _) = warm.step(k * DT, x0, ref), fresh.step(k * DT, x0, ref)
+        np.testing.assert_array_equal(u_w, u_f)
+    assert np.any(u_w != u0)  # the steps did act
