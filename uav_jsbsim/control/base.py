@@ -73,5 +73,5 @@ class Controller(ABC):
         """Compile (or load from disk) the compiled kernels :meth:`step` calls, changing no state.
 
         Called once before the run loop, so that the first tick does not carry a compilation
-        (:mod:`uav_jsbsim._jit`); controllers without kernels need not override it.
+        (:mod:`uav_jsbsim.kernels`); controllers without kernels need not override it.
         """
