@@ -25,6 +25,7 @@ from uav_jsbsim.control import (
     RateMPC,
     Reference,
 )
+from uav_jsbsim.control.mpc import MPCSettings, RateMPCGains
 from uav_jsbsim.model.twin import Environment
 
 # qpsolvers calls OSQP's solve() without raise_error, which OSQP 1.x warns about.
@@ -243,7 +244,7 @@ def test_preview_lead_on_the_twin(params):
             infos.append(info)
         return np.array(ps), infos
 
-    p_mpc, infos = fly(RateMPC(params=params, env=ENV, horizon=n, ts_s=TS))
+    p_mpc, infos = fly(RateMPC(params=params, env=ENV, mpc=MPCSettings(horizon=n, ts_s=TS)))
     p_di, _ = fly(RateDI(params=params, env=ENV, dt_s=TS))
     assert p_mpc[edge_k] > 0.3 * amp and p_mpc[edge_k - 10] > 0.1 * amp
     assert abs(p_di[edge_k]) < 1e-3 * amp
@@ -253,7 +254,7 @@ def test_preview_lead_on_the_twin(params):
 
 
 def test_rate_mpc_fallback_in_closed_loop_gives_a_finite_command(params):
-    ctrl = RateMPC(params=params, env=ENV, horizon=20, v_max_rad_s2=1.0, rate_max_rad_s=0.5)
+    ctrl = RateMPC(params=params, env=ENV, mpc=MPCSettings(horizon=20, v_max_rad_s2=1.0, rate_max_rad_s=0.5))
     tr = trim(TwinBackend(1, TS, env=ENV, params=params), 25.0)
     x = tr.state()
     x[9] = 1.0  # rolling at twice the rate bound
@@ -266,12 +267,12 @@ def test_rate_mpc_fallback_in_closed_loop_gives_a_finite_command(params):
 
 
 def test_short_preview_holds_the_last_reference_column(params):
-    ctrl = RateMPC(params=params, env=ENV, horizon=10, ts_s=TS)
+    ctrl = RateMPC(params=params, env=ENV, mpc=MPCSettings(horizon=10, ts_s=TS))
     rates = np.arange(4 * 3, dtype=float).reshape(1, 4, 3)  # H = 3 < n_h = 10
     r = ctrl.horizon_reference(Reference(airspeed_m_s=np.array([25.0]), rates_rad_s=rates))
     expected_cols = [1, 2, 3, 3, 3, 3, 3, 3, 3, 3]
     assert np.array_equal(r[0], rates[0, expected_cols, :].T)
-    shifted = RateMPC(params=params, env=ENV, horizon=10, ts_s=TS, input_delay_s=TS)
+    shifted = RateMPC(params=params, env=ENV, input_delay_s=TS, mpc=MPCSettings(horizon=10, ts_s=TS))
     r = shifted.horizon_reference(Reference(airspeed_m_s=np.array([25.0]), rates_rad_s=rates))
     assert np.array_equal(r[0], rates[0, [2, 3, 3, 3, 3, 3, 3, 3, 3, 3], :].T)
 
@@ -280,7 +281,13 @@ def _hold_level(params, truth, ki, steps=600):
     """DI + MPC (nominal onboard model) holding zero rates on a twin flying ``truth``; the pitch rates."""
     backend = TwinBackend(1, TS, env=ENV, params=truth)
     tr = trim(backend, 25.0)
-    ctrl = RateMPC(params=params, env=ENV, horizon=10, ts_s=TS, input_delay_s=TS, ki_rate_1_s2=ki)
+    ctrl = RateMPC(
+        params=params,
+        env=ENV,
+        input_delay_s=TS,
+        mpc=MPCSettings(horizon=10, ts_s=TS),
+        gains=RateMPCGains(ki_rate_1_s2=ki),
+    )
     x = backend.reset(tr.state(), tr.command()).copy()
     ctrl.reset(tr.state(), tr.command())
     ref = Reference(airspeed_m_s=np.array([25.0]), rates_rad_s=np.zeros((1, 11, 3)))
@@ -318,7 +325,12 @@ def test_applied_move_is_the_lq_first_move_plus_the_integral(params, ki):
     truth = params.replace(Cm_de=0.8 * params.Cm_de)
     backend = TwinBackend(1, TS, env=ENV, params=truth, input_delay_steps=0)
     tr = trim(backend, 25.0)
-    ctrl = RateMPC(params=params, env=ENV, horizon=n_h, ts_s=TS, w_input=w_input, ki_rate_1_s2=ki)
+    ctrl = RateMPC(
+        params=params,
+        env=ENV,
+        mpc=MPCSettings(horizon=n_h, ts_s=TS, w_input=w_input),
+        gains=RateMPCGains(ki_rate_1_s2=ki),
+    )
     x = backend.reset(tr.state(), tr.command()).copy()
     ctrl.reset(tr.state(), tr.command())
     rates = np.zeros((1, n_h + 1, 3))
@@ -342,4 +354,4 @@ def test_applied_move_is_the_lq_first_move_plus_the_integral(params, ki):
 @pytest.mark.parametrize("bad", [-1.0, float("nan"), float("inf"), 2500.0, [1.0, 2.0], "fifty"])
 def test_integral_gain_out_of_range_is_refused(params, bad):
     with pytest.raises(ValueError, match="ki_rate_1_s2"):
-        RateMPC(params=params, env=ENV, horizon=10, ts_s=TS, ki_rate_1_s2=bad)
+        RateMPCGains(ki_rate_1_s2=bad)

@@ -228,15 +228,13 @@ def test_controller_gains_of_the_wrong_kind_are_refused(value):
 
 
 def test_every_numeric_gain_of_every_controller_has_a_bound():
-    import inspect
-
-    from uav_jsbsim.control.registry import CONTROLLERS
+    from uav_jsbsim.control.registry import CONTROLLERS, gain_defaults
     from uav_jsbsim.mission import GAIN_LIMITS
 
     for entry in CONTROLLERS.values():
         for cls in entry.classes:
-            for name, p in inspect.signature(cls.__init__).parameters.items():
-                if name in entry.gain_names and not isinstance(p.default, str):
+            for name, default in gain_defaults(cls).items():
+                if name in entry.gain_names and not isinstance(default, str):
                     assert name in GAIN_LIMITS, f"{entry.name}: {name} has no upper bound"
 
 

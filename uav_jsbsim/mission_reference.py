@@ -404,7 +404,7 @@ def section_text(section: Section, tables: dict[type, str], examples: dict[type,
 
 def controller_kinds_text() -> str:
     """The controller kinds of the registry, each with its ``[controller.gains]`` and their defaults."""
-    from uav_jsbsim.control.registry import CONTROLLERS
+    from uav_jsbsim.control.registry import CONTROLLERS, gain_defaults, gain_docs_owner
 
     out = [
         "## Controller kinds and their gains",
@@ -422,10 +422,10 @@ def controller_kinds_text() -> str:
     for entry in CONTROLLERS.values():
         out += ["", f"### `{entry.name}`", "", "| gain | default | unit | description |", "|---|---|---|---|"]
         for name in sorted(entry.gain_names):
-            cls = next(c for c in entry.classes if name in inspect.signature(c.__init__).parameters)
-            default = inspect.signature(cls.__init__).parameters[name].default
+            cls = next(c for c in entry.classes if name in gain_defaults(c))
+            default = gain_defaults(cls)[name]
             shown = "required" if default is inspect.Parameter.empty else f"`{_toml(default)}`"
-            desc = _rst_to_md(_split_docstring(cls)[1].get(name, ""))
+            desc = _rst_to_md(_split_docstring(gain_docs_owner(cls))[1].get(name, ""))
             out.append("| " + " | ".join(_cell(c) for c in (f"`{name}`", shown, unit_of(name), desc)) + " |")
     return "\n".join([*out, ""])
 

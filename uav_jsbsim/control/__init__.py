@@ -24,9 +24,9 @@ from uav_jsbsim.control.base import (
     StepInfo,
 )
 from uav_jsbsim.control.di import AttitudeDI, RateDI, dynamic_inversion
-from uav_jsbsim.control.mpc import IntegratorMPC, MPCSolution, RateMPC
+from uav_jsbsim.control.mpc import IntegratorMPC, MPCSettings, MPCSolution, RateMPC, RateMPCGains
 from uav_jsbsim.control.onboard import OnboardModel
-from uav_jsbsim.control.pid import ClassicalAttitude, ClassicalRate
+from uav_jsbsim.control.pid import ClassicalAttitude, ClassicalAttitudeGains, ClassicalRate
 from uav_jsbsim.control.registry import CONTROLLERS, MPC_SETTINGS, build_controller, controller_kind
 from uav_jsbsim.model.params import AircraftParams
 from uav_jsbsim.model.twin import Environment
@@ -40,13 +40,16 @@ __all__ = [
     "AirspeedPI",
     "AttitudeDI",
     "ClassicalAttitude",
+    "ClassicalAttitudeGains",
     "ClassicalRate",
     "Controller",
     "IntegratorMPC",
+    "MPCSettings",
     "MPCSolution",
     "OnboardModel",
     "RateDI",
     "RateMPC",
+    "RateMPCGains",
     "Reference",
     "StepInfo",
     "build_controller",

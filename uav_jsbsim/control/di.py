@@ -45,7 +45,7 @@ from uav_jsbsim.control._jit_attitude import (
 from uav_jsbsim.control._jit_control import DIOut, rate_di_tick
 from uav_jsbsim.control.airspeed import KI_AIRSPEED_1_M, KP_AIRSPEED_S_M
 from uav_jsbsim.control.base import Controller, Reference, StepInfo
-from uav_jsbsim.control.mpc import RateMPC
+from uav_jsbsim.control.mpc import rate_mpc_from_options
 from uav_jsbsim.control.onboard import OnboardModel
 from uav_jsbsim.control.surface_loop import SurfaceLoop, as_f64, rate_reference
 from uav_jsbsim.model.params import AircraftParams
@@ -228,7 +228,7 @@ class AttitudeDI(Controller):
             self.inner: SurfaceLoop = RateDI(**common, **options)
         elif inner == "mpc":
             options.setdefault("ts_s", dt_s)
-            self.inner = RateMPC(**common, **options)
+            self.inner = rate_mpc_from_options(options, **common)
         else:
             raise ValueError(f"inner loop must be 'di' or 'mpc', got {inner!r}")
         self.dt_s = self.inner.dt_s

@@ -41,7 +41,7 @@ from __future__ import annotations
 
 import time
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, fields
 from typing import Any
 
 import numpy as np
@@ -424,7 +424,7 @@ class IntegratorMPC:
                 "w_dinput / w_rate must stay within about 1e-12..1e12 of ts_s^2)"
             )
         # The bounds laid out like the plans (1, 3, 1), once.
-        self._v_max_b, self._rate_max_b = self.v_max[None, :, None], self.rate_max[None, :, None]
+        self._v_max_b = self.v_max[None, :, None]
         self._gain = np.stack([p.gain for p in self.problems])  # (3, n, n)
         self._gain_prev = np.stack([p.gain_prev for p in self.problems])  # (3, n)
         self._use_prev = bool(np.any(self.w_dinput > 0.0))
@@ -592,8 +592,68 @@ class IntegratorMPC:
 
 assert STATUS_CLOSED_FORM == 0  # closed_form_solution builds the codes as zeros
 
-#: Largest accepted ``RateMPC(ki_rate_1_s2=)`` (1/s^2): past it the discrete rate loop at 200 Hz rings.
+#: Largest accepted ``RateMPCGains.ki_rate_1_s2`` (1/s^2): past it the discrete rate loop at 200 Hz rings.
 KI_RATE_MAX_1_S2 = 2000.0
+
+
+@dataclass(frozen=True)
+class MPCSettings:
+    """The MPC settings of :class:`RateMPC` (the mission file's ``[mpc]``), checked by :class:`IntegratorMPC`.
+
+    Parameters
+    ----------
+    ts_s : MPC prediction step (s), the spacing of ``Reference.rates_rad_s``
+    horizon, w_rate, w_input, w_dinput, v_max_rad_s2, rate_max_rad_s, solver,
+    solver_options : see :class:`IntegratorMPC`
+    """
+
+    ts_s: float = 0.005
+    horizon: int = 20
+    w_rate: float | Sequence[float] = W_RATE
+    w_input: float | Sequence[float] = W_INPUT
+    w_dinput: float | Sequence[float] = W_DINPUT
+    v_max_rad_s2: float | Sequence[float] = V_MAX_RAD_S2
+    rate_max_rad_s: float | Sequence[float] = RATE_MAX_RAD_S
+    solver: str = "daqp"
+    solver_options: Mapping[str, Any] | None = None
+
+    def core_options(self) -> dict[str, Any]:
+        """The settings as keyword arguments of :class:`IntegratorMPC`."""
+        return {f.name: getattr(self, f.name) for f in fields(self)}
+
+
+@dataclass(frozen=True)
+class RateMPCGains:
+    """The gains of :class:`RateMPC` (its ``[controller.gains]``).
+
+    Parameters
+    ----------
+    kp_airspeed_s_m, ki_airspeed_1_m : airspeed loop gains (see
+        :class:`~uav_jsbsim.control.airspeed.AirspeedPI`)
+    ki_rate_1_s2 : integral action on the rate error, per axis (1/s^2, within
+        [0, :data:`KI_RATE_MAX_1_S2`]); 0 (the default, the paper's DI + MPC)
+        turns it off. Not in the paper: with the onboard model's moments off
+        (a pitch-stiffness or elevator-power error), the P-like MPC rate loop
+        leaves a steady rate error that the guidance turns into a steady climb
+        or descent; the integral ``I += dt (r_k - omega_k)`` added to
+        the planned first move, ``v = v_MPC + ki I``, removes it (``I``
+        integrates the measured error ``r_k - omega_k``: the latency-predicted
+        rates carry the model error themselves). The integrator holds on an
+        axis whose deflection saturated (anti-windup).
+        About a fifth of the MPC's own bandwidth squared (``w_rate / w_input``,
+        400 1/s^2 by default), e.g. 50-100 1/s^2, keeps the loop well damped.
+    """
+
+    kp_airspeed_s_m: float = KP_AIRSPEED_S_M
+    ki_airspeed_1_m: float = KI_AIRSPEED_1_M
+    ki_rate_1_s2: float | Sequence[float] = 0.0
+
+    def __post_init__(self) -> None:
+        if np.any(per_axis("ki_rate_1_s2", self.ki_rate_1_s2) > KI_RATE_MAX_1_S2):
+            raise ValueError(
+                f"ki_rate_1_s2 must be within [0, {KI_RATE_MAX_1_S2:g}] 1/s^2 per axis (beyond it the rate "
+                f"loop is unstable at these rates), got {self.ki_rate_1_s2!r}"
+            )
 
 
 class RateMPC(SurfaceLoop):
@@ -609,31 +669,19 @@ class RateMPC(SurfaceLoop):
     ----------
     params, env : onboard model (may differ from the truth, for robustness)
     n_members : number of members
-    dt_s : control period (s); default ``ts_s``
-    ts_s : MPC prediction step (s), the spacing of ``Reference.rates_rad_s``
-    horizon, w_rate, w_input, w_dinput, v_max_rad_s2, rate_max_rad_s, solver,
-    solver_options : see :class:`IntegratorMPC`
+    dt_s : control period (s); default ``mpc.ts_s``
     input_delay_s : latency between computing a command and its acting on the
         motion (both backends: one backend step). > 0 predicts the state that
         far ahead with the onboard model before planning and inverting, and
         shifts the reference by round(input_delay_s / ts_s) samples.
-    kp_airspeed_s_m, ki_airspeed_1_m : airspeed loop gains (see
-        :class:`~uav_jsbsim.control.airspeed.AirspeedPI`)
-    ki_rate_1_s2 : integral action on the rate error, per axis (1/s^2, within
-        [0, :data:`KI_RATE_MAX_1_S2`]); 0 (the default, the paper's DI + MPC)
-        turns it off. Not in the paper: with the onboard model's moments off
-        (a pitch-stiffness or elevator-power error), the P-like MPC rate loop
-        leaves a steady rate error that the guidance turns into a steady climb
-        or descent; the integral ``I += dt (r_k - omega_k)`` added to
-        the planned first move, ``v = v_MPC + ki I``, removes it (``I``
-        integrates the measured error ``r_k - omega_k``: the latency-predicted
-        rates carry the model error themselves). The integrator holds on an
-        axis whose deflection saturated (anti-windup).
-        About a fifth of the MPC's own bandwidth squared (``w_rate / w_input``,
-        400 1/s^2 by default), e.g. 50-100 1/s^2, keeps the loop well damped.
+    mpc : :class:`MPCSettings` (the ``[mpc]`` table)
+    gains : :class:`RateMPCGains` (airspeed loop, integral rate action)
 
     Reference fields used: ``rates_rad_s`` (N, H + 1, 3) (preview), ``airspeed_m_s``.
     """
+
+    #: the record of its ``[controller.gains]`` (names, defaults, docs)
+    GAINS = RateMPCGains
 
     def __init__(
         self,
@@ -642,48 +690,22 @@ class RateMPC(SurfaceLoop):
         env: Environment | None = None,
         n_members: int = 1,
         dt_s: float | None = None,
-        ts_s: float = 0.005,
-        horizon: int = 20,
-        w_rate: float | Sequence[float] = W_RATE,
-        w_input: float | Sequence[float] = W_INPUT,
-        w_dinput: float | Sequence[float] = W_DINPUT,
-        v_max_rad_s2: float | Sequence[float] = V_MAX_RAD_S2,
-        rate_max_rad_s: float | Sequence[float] = RATE_MAX_RAD_S,
-        solver: str = "daqp",
-        solver_options: Mapping[str, Any] | None = None,
         input_delay_s: float = 0.0,
-        kp_airspeed_s_m: float = KP_AIRSPEED_S_M,
-        ki_airspeed_1_m: float = KI_AIRSPEED_1_M,
-        ki_rate_1_s2: float | Sequence[float] = 0.0,
+        mpc: MPCSettings = MPCSettings(),
+        gains: RateMPCGains = RateMPCGains(),
     ) -> None:
-        ts_s = positive("ts_s", ts_s)
-        self.ki_rate_1_s2 = per_axis("ki_rate_1_s2", ki_rate_1_s2)
-        if np.any(self.ki_rate_1_s2 > KI_RATE_MAX_1_S2):
-            raise ValueError(
-                f"ki_rate_1_s2 must be within [0, {KI_RATE_MAX_1_S2:g}] 1/s^2 per axis (beyond it the rate "
-                f"loop is unstable at these rates), got {ki_rate_1_s2!r}"
-            )
+        ts_s = positive("ts_s", mpc.ts_s)
+        self.ki_rate_1_s2 = per_axis("ki_rate_1_s2", gains.ki_rate_1_s2)
         super().__init__(
             params=params,
             env=env,
             n_members=n_members,
             dt_s=ts_s if dt_s is None else dt_s,
             input_delay_s=input_delay_s,
-            kp_airspeed_s_m=kp_airspeed_s_m,
-            ki_airspeed_1_m=ki_airspeed_1_m,
+            kp_airspeed_s_m=gains.kp_airspeed_s_m,
+            ki_airspeed_1_m=gains.ki_airspeed_1_m,
         )
-        self.core = IntegratorMPC(
-            n_members=self.n_members,
-            horizon=horizon,
-            ts_s=ts_s,
-            w_rate=w_rate,
-            w_input=w_input,
-            w_dinput=w_dinput,
-            v_max_rad_s2=v_max_rad_s2,
-            rate_max_rad_s=rate_max_rad_s,
-            solver=solver,
-            solver_options=solver_options,
-        )
+        self.core = IntegratorMPC(n_members=self.n_members, **mpc.core_options())
         self.ts_s = ts_s
         self.horizon = self.core.horizon
         self._ref_shift = round(non_negative("input_delay_s", input_delay_s) / ts_s)
@@ -776,3 +798,15 @@ class RateMPC(SurfaceLoop):
         """Compile (or load) the compiled tick before the run: the controller is untouched."""
         x = self._members(x)
         self._tick(x, as_f64(rate_reference(ref, self.n_members, preview=True)), ref)
+
+
+def rate_mpc_from_options(options: Mapping[str, Any], **common: Any) -> RateMPC:
+    """A :class:`RateMPC` from one flat mapping of ``[mpc]`` settings, gains and ``input_delay_s``.
+
+    ``common`` are the other keyword arguments (``params``, ``env``, ``n_members``,
+    ``dt_s``); a name that is none of these raises ``TypeError``.
+    """
+    rest = dict(options)
+    mpc = {f.name: rest.pop(f.name) for f in fields(MPCSettings) if f.name in rest}
+    gains = {f.name: rest.pop(f.name) for f in fields(RateMPCGains) if f.name in rest}
+    return RateMPC(**common, **rest, mpc=MPCSettings(**mpc), gains=RateMPCGains(**gains))

@@ -39,6 +39,7 @@ trim feed-forward: ``delta = delta_trim + kp e_omega + ki int(e_omega)``.
 from __future__ import annotations
 
 from collections.abc import Sequence
+from dataclasses import dataclass, fields
 
 import numpy as np
 
@@ -135,6 +136,38 @@ class _Classical(Controller):
         return u
 
 
+@dataclass(frozen=True)
+class ClassicalAttitudeGains:
+    """The gains of :class:`ClassicalAttitude` (the ``[controller.gains]`` of ``kind = "classical"``).
+
+    Every value must be finite; the signs are free (the elevator gains are negative).
+
+    Parameters
+    ----------
+    kp_phi, ki_phi, kd_phi : aileron per rad, per rad s, per rad/s
+    kp_theta, ki_theta, kd_theta : elevator gains (negative: positive elevator is nose down)
+    kp_beta, ki_beta : rudder per rad of sideslip, per rad s
+    k_yaw_damper : rudder per rad/s of yaw rate beyond the coordinated-turn rate
+    kp_airspeed_s_m, ki_airspeed_1_m : airspeed loop gains
+    """
+
+    kp_phi: float = KP_PHI
+    ki_phi: float = KI_PHI
+    kd_phi: float = KD_PHI
+    kp_theta: float = KP_THETA
+    ki_theta: float = KI_THETA
+    kd_theta: float = KD_THETA
+    kp_beta: float = KP_BETA
+    ki_beta: float = KI_BETA
+    k_yaw_damper: float = K_YAW_DAMPER
+    kp_airspeed_s_m: float = KP_AIRSPEED_S_M
+    ki_airspeed_1_m: float = KI_AIRSPEED_1_M
+
+    def __post_init__(self) -> None:
+        for f in fields(self)[:9]:  # the airspeed gains are checked by AirspeedPI
+            _finite(f.name, getattr(self, f.name))
+
+
 class ClassicalAttitude(_Classical):
     """PID roll and pitch hold, PI sideslip hold with yaw damper, trim feed-forward.
 
@@ -143,16 +176,15 @@ class ClassicalAttitude(_Classical):
     params : aircraft parameters (for the surface and throttle limits only)
     n_members : number of members
     dt_s : control period (s)
-    kp_phi, ki_phi, kd_phi : aileron per rad, per rad s, per rad/s
-    kp_theta, ki_theta, kd_theta : elevator gains (negative: positive elevator is nose down)
-    kp_beta, ki_beta : rudder per rad of sideslip, per rad s
-    k_yaw_damper : rudder per rad/s of yaw rate beyond the coordinated-turn rate
-    kp_airspeed_s_m, ki_airspeed_1_m : airspeed loop gains
+    gains : :class:`ClassicalAttitudeGains`
 
     Reference fields used: ``attitude_rad`` (N, 3) [phi, theta, beta], ``airspeed_m_s``.
 
     The law is :func:`uav_jsbsim.control._jit_attitude.classical_attitude_tick` (one call per tick).
     """
+
+    #: the record of its ``[controller.gains]`` (names, defaults, docs)
+    GAINS = ClassicalAttitudeGains
 
     def __init__(
         self,
@@ -160,34 +192,20 @@ class ClassicalAttitude(_Classical):
         params: AircraftParams,
         n_members: int = 1,
         dt_s: float = 0.005,
-        kp_phi: float = KP_PHI,
-        ki_phi: float = KI_PHI,
-        kd_phi: float = KD_PHI,
-        kp_theta: float = KP_THETA,
-        ki_theta: float = KI_THETA,
-        kd_theta: float = KD_THETA,
-        kp_beta: float = KP_BETA,
-        ki_beta: float = KI_BETA,
-        k_yaw_damper: float = K_YAW_DAMPER,
-        kp_airspeed_s_m: float = KP_AIRSPEED_S_M,
-        ki_airspeed_1_m: float = KI_AIRSPEED_1_M,
+        gains: ClassicalAttitudeGains = ClassicalAttitudeGains(),
     ) -> None:
         super().__init__(
             params=params,
             n_members=n_members,
             dt_s=dt_s,
-            kp_airspeed_s_m=kp_airspeed_s_m,
-            ki_airspeed_1_m=ki_airspeed_1_m,
+            kp_airspeed_s_m=gains.kp_airspeed_s_m,
+            ki_airspeed_1_m=gains.ki_airspeed_1_m,
         )
         # Per channel [aileron, elevator, rudder].
-        self.kp = np.array(
-            [_finite("kp_phi", kp_phi), _finite("kp_theta", kp_theta), _finite("kp_beta", kp_beta)]
-        )
-        self.ki = np.array(
-            [_finite("ki_phi", ki_phi), _finite("ki_theta", ki_theta), _finite("ki_beta", ki_beta)]
-        )
-        self.kd = np.array([_finite("kd_phi", kd_phi), _finite("kd_theta", kd_theta)])
-        self.k_yaw_damper = float(_finite("k_yaw_damper", k_yaw_damper))
+        self.kp = np.array([gains.kp_phi, gains.kp_theta, gains.kp_beta], dtype=float)
+        self.ki = np.array([gains.ki_phi, gains.ki_theta, gains.ki_beta], dtype=float)
+        self.kd = np.array([gains.kd_phi, gains.kd_theta], dtype=float)
+        self.k_yaw_damper = float(gains.k_yaw_damper)
         self._gains_at_reset()
 
     def _gains_at_reset(self) -> None:

@@ -6,52 +6,69 @@ the rate reference), whether it compensates the backend's input latency, and
 how to build it. The mission loader, the composition root, the comparison
 runs and the docs all read this table; nothing else lists controller kinds.
 
-Gains (``[controller.gains]``) are the keyword arguments of the kind's
-classes, minus the ones the composition root sets itself: the onboard model,
-the control period, the member count, the latency (``input_delay_s``, from
-the backend's advertised latency) and the MPC settings (``[mpc]``, in one
-place).
+Gains (``[controller.gains]``) are the fields of a class's gains record
+(its ``GAINS`` dataclass, e.g. :class:`~uav_jsbsim.control.mpc.RateMPCGains`)
+or, for a class without one, its keyword arguments minus the ones the
+composition root sets itself: the onboard model, the control period, the
+member count, the latency (``input_delay_s``, from the backend's advertised
+latency) and the MPC settings (``[mpc]``, :class:`~uav_jsbsim.control.mpc.MPCSettings`).
 """
 
 from __future__ import annotations
 
 import inspect
 from collections.abc import Callable, Mapping
-from dataclasses import dataclass
+from dataclasses import dataclass, fields
 from typing import Any
 
 from uav_jsbsim.control.base import Controller
 from uav_jsbsim.control.di import AttitudeDI, RateDI
-from uav_jsbsim.control.mpc import RateMPC
+from uav_jsbsim.control.mpc import MPCSettings, RateMPC, rate_mpc_from_options
 from uav_jsbsim.control.pid import ClassicalAttitude, ClassicalRate
 from uav_jsbsim.model.params import AircraftParams
 from uav_jsbsim.model.twin import Environment
 
-__all__ = ["CONTROLLERS", "MPC_SETTINGS", "ControllerKind", "build_controller", "controller_kind"]
+__all__ = [
+    "CONTROLLERS",
+    "MPC_SETTINGS",
+    "ControllerKind",
+    "build_controller",
+    "controller_kind",
+    "gain_defaults",
+    "gain_docs_owner",
+]
 
 #: Settings that belong to ``[mpc]``, never to ``[controller.gains]``.
-MPC_SETTINGS = frozenset(
-    {
-        "ts_s",
-        "horizon",
-        "w_rate",
-        "w_input",
-        "w_dinput",
-        "v_max_rad_s2",
-        "rate_max_rad_s",
-        "solver",
-        "solver_options",
-    }
-)
+MPC_SETTINGS = frozenset(f.name for f in fields(MPCSettings))
 #: Set by the composition root, never by a user.
-_WIRED = frozenset({"self", "params", "env", "n_members", "dt_s", "input_delay_s", "inner", "inner_options"})
+_WIRED = frozenset(
+    {"self", "params", "env", "n_members", "dt_s", "input_delay_s", "inner", "inner_options", "mpc", "gains"}
+)
+
+
+def gain_defaults(cls: type) -> dict[str, Any]:
+    """``[controller.gains]`` names of ``cls`` and their defaults (``inspect.Parameter.empty``: required).
+
+    Read from the fields of ``cls.GAINS`` (its gains record) where it has one,
+    from the keyword arguments of ``cls.__init__`` otherwise.
+    """
+    record = getattr(cls, "GAINS", None)
+    if record is not None:
+        return {f.name: f.default for f in fields(record)}
+    params = inspect.signature(cls.__init__).parameters
+    return {n: p.default for n, p in params.items() if n not in _WIRED | MPC_SETTINGS}
+
+
+def gain_docs_owner(cls: type) -> type:
+    """The class whose docstring ``Parameters`` describe the gains of ``cls``."""
+    return getattr(cls, "GAINS", None) or cls
 
 
 def _keywords(*classes: type) -> frozenset[str]:
     names: set[str] = set()
     for cls in classes:
-        names |= set(inspect.signature(cls.__init__).parameters)
-    return frozenset(names - _WIRED - MPC_SETTINGS)
+        names |= set(gain_defaults(cls))
+    return frozenset(names)
 
 
 @dataclass(frozen=True)
@@ -65,7 +82,7 @@ class ControllerKind:
     references : reference kinds (``reference.kind``) it can follow
     uses_mpc : reads ``[mpc]`` and takes a preview of the rate reference
     compensates_latency : predicts the state over the backend's input latency
-    classes : the classes whose keyword arguments are its gains
+    classes : the classes whose gains (see :func:`gain_defaults`) are its gains
     factory : ``factory(params=, env=, n_members=, dt_s=, input_delay_s=, mpc=, gains=)``
     """
 
@@ -84,9 +101,8 @@ class ControllerKind:
 
 
 def _rate_mpc(*, params, env, n_members, dt_s, input_delay_s, mpc, gains) -> Controller:
-    return RateMPC(
-        params=params, env=env, n_members=n_members, dt_s=dt_s, input_delay_s=input_delay_s, **mpc, **gains
-    )
+    options = {**mpc, **gains, "input_delay_s": input_delay_s}
+    return rate_mpc_from_options(options, params=params, env=env, n_members=n_members, dt_s=dt_s)
 
 
 def _rate_di(*, params, env, n_members, dt_s, input_delay_s, mpc, gains) -> Controller:
@@ -119,6 +135,9 @@ def _attitude(inner: str) -> Callable[..., Controller]:
 
 def _classical(cls: type) -> Callable[..., Controller]:
     def build(*, params, env, n_members, dt_s, input_delay_s, mpc, gains) -> Controller:
+        record = getattr(cls, "GAINS", None)
+        if record is not None:
+            return cls(params=params, n_members=n_members, dt_s=dt_s, gains=record(**gains))
         return cls(params=params, n_members=n_members, dt_s=dt_s, **gains)
 
     return build
