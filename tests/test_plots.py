@@ -10,6 +10,7 @@ from matplotlib.patches import Circle
 
 from uav_jsbsim.sim.plots import (
     DEG,
+    PlotScene,
     member_label,
     plot_air_data,
     plot_all,
@@ -157,9 +158,15 @@ def test_plot_all_writes_every_png_for_ten_named_members(tmp_path) -> None:
     members = [f"uav{k}" for k in range(10)]
     log = synthetic_log(members)
     waypoints = [[(300, 40.0 * k, -60), (700, 40.0 * k, -65)] for k in range(len(members))]
-    paths = plot_all(log, tmp_path / "plots", waypoints_ned_m=waypoints,
-                     obstacles_ned_m=[(400, 100, -55), (600, -50, -60)], safety_radius_m=[30.0, 20.0],
-                     d0_m=30.0, min_separation_m=10.0, d_max_m=150.0, prefix="run_")  # fmt: skip
+    scene = PlotScene(
+        waypoints_ned_m=waypoints,
+        obstacles_ned_m=[(400, 100, -55), (600, -50, -60)],
+        safety_radius_m=[30.0, 20.0],
+        d0_m=30.0,
+        min_separation_m=10.0,
+        d_max_m=150.0,
+    )
+    paths = plot_all(log, tmp_path / "plots", scene, prefix="run_")
     assert set(paths) == {
         "trajectory_3d",
         "top_view",

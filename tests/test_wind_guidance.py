@@ -22,7 +22,7 @@ from uav_jsbsim.mission import load_mission
 from uav_jsbsim.sim.assemble import assemble
 from uav_jsbsim.sim.loop import AIR_COLUMNS
 from uav_jsbsim.sim.metrics import air_metrics
-from uav_jsbsim.sim.plots import plot_all, plot_wind
+from uav_jsbsim.sim.plots import PlotScene, plot_all, plot_wind
 from uav_jsbsim.state import velocity_ned_m_s
 
 
@@ -393,7 +393,7 @@ def test_wind_plot_draws_the_logged_wind_ground_speed_and_course():
 def test_plot_all_adds_the_wind_plot_when_asked(tmp_path):
     # (without ``wind``, test_plots checks that plot_all writes exactly the seven still-air figures)
     log = synthetic_wind_log()
-    paths = plot_all(log, tmp_path, wind=True)
+    paths = plot_all(log, tmp_path, PlotScene(wind=True))
     assert set(paths) == {
         "trajectory_3d",
         "top_view",

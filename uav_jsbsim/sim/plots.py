@@ -26,6 +26,7 @@ from __future__ import annotations
 
 import numbers
 from collections.abc import Iterable, Mapping, Sequence
+from dataclasses import dataclass
 from itertools import combinations
 from pathlib import Path
 from typing import Any
@@ -42,6 +43,7 @@ from numpy.typing import ArrayLike
 from uav_jsbsim.sim.metrics import per_member_geometry
 
 __all__ = [
+    "PlotScene",
     "plot_air_data",
     "plot_all",
     "plot_attitude",
@@ -467,27 +469,43 @@ def plot_wind(log: pd.DataFrame, path: str | Path | None = None) -> Figure:
     return _finish(fig, path)
 
 
+@dataclass(frozen=True)
+class PlotScene:
+    """What :func:`plot_all` draws besides the log: the mission's geometry and limits.
+
+    Attributes
+    ----------
+    waypoints_ned_m : waypoints (NED, m), one array for all members or one per member
+    acceptance_radius_m : waypoint acceptance radius (m), None: not drawn
+    obstacles_ned_m : obstacle centres (K, 3) (NED, m)
+    safety_radius_m : obstacle safety radii (K,) (m)
+    obstacle_trigger_m : distance at which the avoidance starts (m), None: not drawn
+    d0_m, min_separation_m, d_max_m : formation distances (m) drawn on the clearance plot
+    wind : also draw the ``wind`` figure (a windy mission's log)
+    """
+
+    waypoints_ned_m: Geometry = None
+    acceptance_radius_m: float | None = 30.0
+    obstacles_ned_m: ArrayLike | None = None
+    safety_radius_m: ArrayLike | None = None
+    obstacle_trigger_m: float | None = 250.0
+    d0_m: float | None = None
+    min_separation_m: float | None = None
+    d_max_m: float | None = None
+    wind: bool = False
+
+
 def plot_all(
-    log: pd.DataFrame,
-    out_dir: str | Path,
-    *,
-    waypoints_ned_m: Geometry = None,
-    acceptance_radius_m: float | None = 30.0,
-    obstacles_ned_m: ArrayLike | None = None,
-    safety_radius_m: ArrayLike | None = None,
-    obstacle_trigger_m: float | None = 250.0,
-    d0_m: float | None = None,
-    min_separation_m: float | None = None,
-    d_max_m: float | None = None,
-    prefix: str = "",
-    wind: bool = False,
+    log: pd.DataFrame, out_dir: str | Path, scene: PlotScene | None = None, *, prefix: str = ""
 ) -> dict[str, Path]:
     """Write every plot into ``out_dir``; returns ``{name: path}``.
 
     Names: ``trajectory_3d``, ``top_view``, ``clearance``, ``rates``,
-    ``controls``, ``air_data``, ``attitude`` and, with ``wind`` (a windy
-    mission's log), ``wind`` (files ``<prefix><name>.png``).
+    ``controls``, ``air_data``, ``attitude`` and, with ``scene.wind`` (a windy
+    mission's log), ``wind`` (files ``<prefix><name>.png``). ``scene``
+    (default: :class:`PlotScene` ()) is the geometry drawn over the log.
     """
+    sc = PlotScene() if scene is None else scene
     out = Path(out_dir)
 
     def p(name: str) -> Path:
@@ -495,24 +513,36 @@ def plot_all(
 
     figures = {
         "trajectory_3d": plot_trajectory_3d(
-            log, p("trajectory_3d"), waypoints_ned_m=waypoints_ned_m,
-            obstacles_ned_m=obstacles_ned_m, safety_radius_m=safety_radius_m,
+            log,
+            p("trajectory_3d"),
+            waypoints_ned_m=sc.waypoints_ned_m,
+            obstacles_ned_m=sc.obstacles_ned_m,
+            safety_radius_m=sc.safety_radius_m,
         ),
         "top_view": plot_top_view(
-            log, p("top_view"), waypoints_ned_m=waypoints_ned_m, acceptance_radius_m=acceptance_radius_m,
-            obstacles_ned_m=obstacles_ned_m, safety_radius_m=safety_radius_m,
-            obstacle_trigger_m=obstacle_trigger_m,
+            log,
+            p("top_view"),
+            waypoints_ned_m=sc.waypoints_ned_m,
+            acceptance_radius_m=sc.acceptance_radius_m,
+            obstacles_ned_m=sc.obstacles_ned_m,
+            safety_radius_m=sc.safety_radius_m,
+            obstacle_trigger_m=sc.obstacle_trigger_m,
         ),
         "clearance": plot_clearance(
-            log, p("clearance"), obstacles_ned_m=obstacles_ned_m, safety_radius_m=safety_radius_m,
-            obstacle_trigger_m=obstacle_trigger_m, d0_m=d0_m, min_separation_m=min_separation_m,
-            d_max_m=d_max_m,
+            log,
+            p("clearance"),
+            obstacles_ned_m=sc.obstacles_ned_m,
+            safety_radius_m=sc.safety_radius_m,
+            obstacle_trigger_m=sc.obstacle_trigger_m,
+            d0_m=sc.d0_m,
+            min_separation_m=sc.min_separation_m,
+            d_max_m=sc.d_max_m,
         ),
         "rates": plot_rates(log, p("rates")),
         "controls": plot_controls(log, p("controls")),
         "air_data": plot_air_data(log, p("air_data")),
         "attitude": plot_attitude(log, p("attitude")),
-    }  # fmt: skip
-    if wind:
+    }
+    if sc.wind:
         figures["wind"] = plot_wind(log, p("wind"))
     return {name: p(name) for name in figures}

@@ -271,11 +271,9 @@ def _guidance_headlines(
 
 def _write_plots(log: pd.DataFrame, mission: Mission, geo: dict, out: Path) -> list[str]:
     """The PNG plots of the run; their file names."""
-    from uav_jsbsim.sim.plots import plot_all
+    from uav_jsbsim.sim.plots import PlotScene, plot_all
 
-    files = plot_all(
-        log,
-        out,
+    scene = PlotScene(
         waypoints_ned_m=geo["waypoints_ned_m"] if mission.reference.kind == "waypoints" else None,
         acceptance_radius_m=geo["acceptance_radius_m"],
         obstacles_ned_m=geo["obstacles_ned_m"],
@@ -286,6 +284,7 @@ def _write_plots(log: pd.DataFrame, mission: Mission, geo: dict, out: Path) -> l
         d_max_m=mission.formation.d_max_m if mission.n_members > 1 else None,
         wind=not mission.wind.is_still,
     )
+    files = plot_all(log, out, scene)
     if mission.n_members == 1 and not mission.obstacles:
         # Nothing to be clear of: the clearance figure would be empty.
         Path(files.pop("clearance")).unlink(missing_ok=True)
