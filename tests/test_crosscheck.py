@@ -4,13 +4,13 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from uav_jsbsim.analysis.crosscheck import run_crosscheck
+from uav_jsbsim.analysis.crosscheck import CrosscheckSettings, run_crosscheck
 from uav_jsbsim.state import STATE_NAMES
 
 
 @pytest.fixture(scope="module")
 def flat():
-    return run_crosscheck(duration_s=20.0)
+    return run_crosscheck(CrosscheckSettings(duration_s=20.0))
 
 
 def test_flat_earth_doublets_and_multisines_within_tolerance(flat):
@@ -33,14 +33,14 @@ def test_inputs_excite_every_axis(flat):
 
 
 def test_crosscheck_is_bit_identical_when_repeated():
-    a = run_crosscheck(duration_s=3.0).frame
-    b = run_crosscheck(duration_s=3.0).frame
+    a = run_crosscheck(CrosscheckSettings(duration_s=3.0)).frame
+    b = run_crosscheck(CrosscheckSettings(duration_s=3.0)).frame
     pd.testing.assert_frame_equal(a, b, check_exact=True)
 
 
 @pytest.mark.slow
 def test_rotating_wgs84_earth_differs_measurably():
-    r = run_crosscheck(duration_s=20.0, earth="wgs84")
+    r = run_crosscheck(CrosscheckSettings(duration_s=20.0, earth="wgs84"))
     # Earth rate (7.3e-5 rad/s) and J2 gravity: metres, not the flat case's 1e-4 m.
     assert r.max_error["y_m"] > 0.1
     assert r.max_error["alpha_rad"] < 5e-3

@@ -6,7 +6,7 @@ import math
 import numpy as np
 import pytest
 
-from uav_jsbsim.analysis.crosscheck import run_crosscheck
+from uav_jsbsim.analysis.crosscheck import CrosscheckSettings, run_crosscheck
 from uav_jsbsim.analysis.trim import trim
 from uav_jsbsim.backends.jsbsim_backend import EarthOptions, JSBSimBackend
 from uav_jsbsim.cli import main
@@ -183,7 +183,10 @@ def test_crosscheck_in_moving_air_within_tolerances(tmp_path):
     mission = tmp_path / "wind.toml"
     mission.write_text(CROSSCHECK_MISSION)
     m = load_mission(mission)
-    r = run_crosscheck(duration_s=20.0, wind=m.wind, seed=m.seed, ground_altitude_m=m.sim.ground_altitude_m)
+    settings = CrosscheckSettings(
+        duration_s=20.0, wind=m.wind, seed=m.seed, ground_altitude_m=m.sim.ground_altitude_m
+    )
+    r = run_crosscheck(settings)
     e = r.max_error
     assert max(e["x_m"], e["y_m"], e["z_m"]) < 0.5 and e["vt_m_s"] < 0.05
     assert max(e[c] for c in ("alpha_rad", "beta_rad", "phi_rad", "theta_rad", "psi_rad")) < 2e-3

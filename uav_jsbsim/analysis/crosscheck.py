@@ -227,107 +227,161 @@ def command_schedule(inputs: pd.DataFrame, u_trim: np.ndarray, dt_s: float, n_st
     return u
 
 
-def run_crosscheck(
-    *,
-    aircraft: str = "aerosonde",
-    airspeed_m_s: float = 25.0,
-    altitude_m: float = 1000.0,
-    temperature_offset_K: float = 0.0,
-    duration_s: float = 20.0,
-    dt_s: float = 0.005,
-    earth: str = "flat",
-    inputs: pd.DataFrame | None = None,
-    tolerances: Tolerances | None = None,
-    wind: WindSection | None = None,
-    seed: int = 0,
-    ground_altitude_m: float = 0.0,
-) -> CrosscheckResult:
-    """Fly both backends from JSBSim's trim with the same commands and compare.
+@dataclass(frozen=True)
+class CrosscheckSettings:
+    """The flight :func:`run_crosscheck` flies on both backends.
 
-    ``wind``: a mission's ``[wind]`` table (with its ``seed`` and ground
-    altitude, m MSL): JSBSim flies in it with its own wind, gust and
-    turbulence models, and the twin replays the air JSBSim applied at every
-    step (:class:`~uav_jsbsim.model.environment.RecordedAir`). The trim is
-    flown in still air (a steady wind does not change the air-relative trim).
+    Attributes
+    ----------
+    aircraft : JSBSim aircraft name
+    airspeed_m_s : trim airspeed (m/s)
+    altitude_m : trim altitude (m MSL)
+    temperature_offset_K : ISA temperature offset (K)
+    duration_s : flight time (s)
+    dt_s : step (s)
+    earth : ``"flat"`` or ``"wgs84"`` (JSBSim's earth; the twin's is flat)
+    wind : a mission's ``[wind]`` table, None (or still air): no wind
+    seed : the wind's random seed
+    ground_altitude_m : ground altitude (m MSL) of the wind's boundary layer
     """
-    n = crosscheck_steps(duration_s, dt_s)
-    check_altitude(altitude_m, "--altitude")
-    tol = tolerances or Tolerances()
-    air = None if wind is None or wind.is_still else air_config(wind, seed, 1, ground_altitude_m)
-    jsb = JSBSimBackend(
-        1,
-        dt_s,
-        aircraft=aircraft,
-        earth=EarthOptions(model=earth, h_ref_m=altitude_m, temperature_offset_K=temperature_offset_K),
-        air=air,
-    )
-    env = Environment(h_ref_m=altitude_m, temperature_offset_K=temperature_offset_K)
-    tr = trim(
-        jsb, airspeed_m_s, altitude_m=altitude_m, temperature_offset_K=temperature_offset_K, name="jsbsim"
-    )
-    if inputs is None:
-        inputs = builtin_inputs(tr, duration_s)
-    u = command_schedule(inputs, tr.command(), dt_s, n)
-    x0, u0 = tr.state(), tr.command()
-    xj = np.empty((n + 1, 12))
-    xt = np.empty((n + 1, 12))
-    wind_log = np.zeros((n + 1, 1, 3))
-    pqr_log = np.zeros((n + 1, 1, 3))
-    xj[0] = jsb.reset(x0, u0)[0]
+
+    aircraft: str = "aerosonde"
+    airspeed_m_s: float = 25.0
+    altitude_m: float = 1000.0
+    temperature_offset_K: float = 0.0
+    duration_s: float = 20.0
+    dt_s: float = 0.005
+    earth: str = "flat"
+    wind: WindSection | None = None
+    seed: int = 0
+    ground_altitude_m: float = 0.0
+
+
+@dataclass
+class _Flight:
+    """One backend's flight: states (n + 1, 12), the air JSBSim applied (n + 1, 1, 3) each, wall time (s)."""
+
+    x: np.ndarray
+    wind_ned_m_s: np.ndarray
+    turbulence_pqr_rad_s: np.ndarray
+    wall_time_s: float
+
+
+def _fly_jsbsim(jsb: JSBSimBackend, tr: Trim, u: np.ndarray, record_air: bool) -> _Flight:
+    """Fly JSBSim from the trim through the commands ``u`` (n, 4), recording its air if asked."""
+    n = len(u)
+    x = np.empty((n + 1, 12))
+    wind_log, pqr_log = np.zeros((n + 1, 1, 3)), np.zeros((n + 1, 1, 3))
+    x[0] = jsb.reset(tr.state(), tr.command())[0]
     wind_log[0], pqr_log[0] = jsb.wind_ned_m_s, jsb.turbulence_pqr_rad_s
     t0 = time.perf_counter()
     for k in range(n):
-        xj[k + 1] = jsb.step(u[k : k + 1])[0]
-        if air is not None:
+        x[k + 1] = jsb.step(u[k : k + 1])[0]
+        if record_air:
             wind_log[k + 1], pqr_log[k + 1] = jsb.wind_ned_m_s, jsb.turbulence_pqr_rad_s
-    t1 = time.perf_counter()
-    twin = TwinBackend(
-        1, dt_s, params=jsb.params, env=env, air=None if air is None else RecordedAir(wind_log, pqr_log)
-    )
-    xt[0] = twin.reset(x0, u0)[0]
+    return _Flight(x, wind_log, pqr_log, time.perf_counter() - t0)
+
+
+def _fly_twin(twin: TwinBackend, tr: Trim, u: np.ndarray) -> _Flight:
+    """Fly the twin from the same trim through the same commands."""
+    n = len(u)
+    x = np.empty((n + 1, 12))
+    x[0] = twin.reset(tr.state(), tr.command())[0]
+    t0 = time.perf_counter()
     for k in range(n):
-        xt[k + 1] = twin.step(u[k : k + 1])[0]
-    t2 = time.perf_counter()
-    diff = xj - xt
+        x[k + 1] = twin.step(u[k : k + 1])[0]
+    return _Flight(x, np.zeros((0, 1, 3)), np.zeros((0, 1, 3)), time.perf_counter() - t0)
+
+
+def _frame(s: CrosscheckSettings, jsb: _Flight, twin: _Flight, u: np.ndarray, with_air: bool) -> pd.DataFrame:
+    """The long table: both flights and their difference, with the commands (and the air) of each step."""
+    diff = jsb.x - twin.x
     diff[:, PSI] = wrap_pi(diff[:, PSI])
-    t = np.arange(n + 1) * dt_s
+    t = np.arange(len(u) + 1) * s.dt_s
     u_log = np.vstack([u, u[-1:]])  # command written at each step (last one repeated)
     frames = []
-    for source, arr in (("jsbsim", xj), ("twin", xt), ("difference", diff)):
+    for source, arr in (("jsbsim", jsb.x), ("twin", twin.x), ("difference", diff)):
         f = pd.DataFrame(arr, columns=list(STATE_NAMES))
         f.insert(0, "source", source)
         f.insert(0, "t_s", t)
         for i, c in enumerate(COMMAND_NAMES):
             f[c] = u_log[:, i]
-        if air is not None:  # the air both flew in (the twin replays JSBSim's)
+        if with_air:  # the air both flew in (the twin replays JSBSim's)
             for i, c in enumerate(WIND_COLUMNS):
-                f[c] = wind_log[:, 0, i] if source != "difference" else 0.0
+                f[c] = jsb.wind_ned_m_s[:, 0, i] if source != "difference" else 0.0
         frames.append(f)
-    frame = pd.concat(frames, ignore_index=True)
+    return pd.concat(frames, ignore_index=True)
+
+
+def _info(s: CrosscheckSettings, jsb: _Flight, twin: _Flight, with_air: bool) -> dict:
+    """The run's settings and wall times for ``summary.json``."""
+    info = {
+        "aircraft": s.aircraft,
+        "airspeed_m_s": s.airspeed_m_s,
+        "altitude_m": s.altitude_m,
+        "temperature_offset_K": s.temperature_offset_K,
+        "duration_s": s.duration_s,
+        "dt_s": s.dt_s,
+        "earth": s.earth,
+        "steps": len(jsb.x) - 1,
+        "wall_time_jsbsim_s": jsb.wall_time_s,
+        "wall_time_twin_s": twin.wall_time_s,
+    }
+    if with_air:
+        from uav_jsbsim.config import to_dict
+
+        info["wind"] = to_dict(s.wind)
+        info["seed"] = s.seed
+        info["max_wind_m_s"] = float(np.max(np.linalg.norm(jsb.wind_ned_m_s[:, 0], axis=1)))
+        info["max_turbulence_rate_rad_s"] = float(np.max(np.abs(jsb.turbulence_pqr_rad_s)))
+    return info
+
+
+def run_crosscheck(
+    settings: CrosscheckSettings | None = None,
+    *,
+    inputs: pd.DataFrame | None = None,
+    tolerances: Tolerances | None = None,
+) -> CrosscheckResult:
+    """Fly both backends from JSBSim's trim with the same commands and compare.
+
+    ``settings`` (default :class:`CrosscheckSettings` ()): the flight. With a
+    ``wind`` (a mission's ``[wind]`` table, its ``seed`` and ground altitude,
+    m MSL) JSBSim flies in it with its own wind, gust and turbulence models,
+    and the twin replays the air JSBSim applied at every step
+    (:class:`~uav_jsbsim.model.environment.RecordedAir`). The trim is flown in
+    still air (a steady wind does not change the air-relative trim).
+    ``inputs``: the command table (default :func:`builtin_inputs`).
+    """
+    s = CrosscheckSettings() if settings is None else settings
+    n = crosscheck_steps(s.duration_s, s.dt_s)
+    check_altitude(s.altitude_m, "--altitude")
+    tol = tolerances or Tolerances()
+    air = None if s.wind is None or s.wind.is_still else air_config(s.wind, s.seed, 1, s.ground_altitude_m)
+    earth = EarthOptions(model=s.earth, h_ref_m=s.altitude_m, temperature_offset_K=s.temperature_offset_K)
+    jsb = JSBSimBackend(1, s.dt_s, aircraft=s.aircraft, earth=earth, air=air)
+    tr = trim(
+        jsb,
+        s.airspeed_m_s,
+        altitude_m=s.altitude_m,
+        temperature_offset_K=s.temperature_offset_K,
+        name="jsbsim",
+    )
+    u = command_schedule(
+        builtin_inputs(tr, s.duration_s) if inputs is None else inputs, tr.command(), s.dt_s, n
+    )
+    flown = _fly_jsbsim(jsb, tr, u, air is not None)
+    replay = None if air is None else RecordedAir(flown.wind_ned_m_s, flown.turbulence_pqr_rad_s)
+    env = Environment(h_ref_m=s.altitude_m, temperature_offset_K=s.temperature_offset_K)
+    twin = _fly_twin(TwinBackend(1, s.dt_s, params=jsb.params, env=env, air=replay), tr, u)
+    diff = flown.x - twin.x
+    diff[:, PSI] = wrap_pi(diff[:, PSI])
     max_err = {c: float(np.max(np.abs(diff[:, i]))) for i, c in enumerate(STATE_NAMES)}
     rms_err = {c: float(np.sqrt(np.mean(diff[:, i] ** 2))) for i, c in enumerate(STATE_NAMES)}
     tols = {c: tol.for_column(c) for c in STATE_NAMES}
     passed = all(max_err[c] <= tols[c] for c in STATE_NAMES)
-    info = {
-        "aircraft": aircraft,
-        "airspeed_m_s": airspeed_m_s,
-        "altitude_m": altitude_m,
-        "temperature_offset_K": temperature_offset_K,
-        "duration_s": duration_s,
-        "dt_s": dt_s,
-        "earth": earth,
-        "steps": n,
-        "wall_time_jsbsim_s": t1 - t0,
-        "wall_time_twin_s": t2 - t1,
-    }
-    if air is not None:
-        from uav_jsbsim.config import to_dict
-
-        info["wind"] = to_dict(wind)
-        info["seed"] = seed
-        info["max_wind_m_s"] = float(np.max(np.linalg.norm(wind_log[:, 0], axis=1)))
-        info["max_turbulence_rate_rad_s"] = float(np.max(np.abs(pqr_log)))
-    return CrosscheckResult(frame, max_err, rms_err, tols, passed, tr, info)
+    frame = _frame(s, flown, twin, u, air is not None)
+    return CrosscheckResult(frame, max_err, rms_err, tols, passed, tr, _info(s, flown, twin, air is not None))
 
 
 def write_crosscheck(result: CrosscheckResult, out_dir: str | Path) -> dict:

@@ -18,6 +18,7 @@ from uav_jsbsim.cli.common import (
 
 def cmd_crosscheck(args: argparse.Namespace) -> int:
     from uav_jsbsim.analysis.crosscheck import (
+        CrosscheckSettings,
         Tolerances,
         crosscheck_steps,
         read_inputs,
@@ -40,11 +41,17 @@ def cmd_crosscheck(args: argparse.Namespace) -> int:
     from uav_jsbsim.sim.outdir import claim_out_dir
 
     with claim_out_dir(args.out, overwrite=args.overwrite, command="crosscheck") as claimed:
-        res = run_crosscheck(
-            aircraft=args.aircraft, airspeed_m_s=args.airspeed, altitude_m=args.altitude,
-            temperature_offset_K=args.temperature_offset, duration_s=args.duration, dt_s=args.dt, earth=earth,
-            inputs=inputs, tolerances=tol, **air,
-        )  # fmt: skip
+        settings = CrosscheckSettings(
+            aircraft=args.aircraft,
+            airspeed_m_s=args.airspeed,
+            altitude_m=args.altitude,
+            temperature_offset_K=args.temperature_offset,
+            duration_s=args.duration,
+            dt_s=args.dt,
+            earth=earth,
+            **air,
+        )
+        res = run_crosscheck(settings, inputs=inputs, tolerances=tol)
         summary = write_crosscheck(res, claimed.path)
     if args.json:
         print(json.dumps(summary))
