@@ -144,8 +144,3 @@ def warm_up(x: np.ndarray) -> None:
     states_sane(x, 1.0, 200.0, 2, 0.0)
     any_nonzero(np.zeros(n, dtype=np.int64))
     arrays_equal(x, x)
-
-
-#: transitional name of :func:`uav_jsbsim.kernels.frames.velocity_ned_row` for the guidance kernels that
-#: still import it from here (an alias, not a copy)
-_velocity_row = velocity_ned_row

@@ -52,17 +52,6 @@ def as_members(x: np.ndarray, width: int) -> np.ndarray:
     return arr
 
 
-def body_velocity_m_s(x: np.ndarray) -> np.ndarray:
-    """Body-axis velocity [u, v, w] (m/s), shape (N, 3), from V_T, alpha, beta."""
-    vt, a, b = x[:, VT], x[:, ALPHA], x[:, BETA]
-    cb = np.cos(b)
-    out = np.empty((vt.shape[0], 3))  # assignment: cheaper than np.stack for few members
-    out[:, 0] = vt * np.cos(a) * cb
-    out[:, 1] = vt * np.sin(b)
-    out[:, 2] = vt * np.sin(a) * cb
-    return out
-
-
 def dcm_elements(cf, sf, ct, st, cp, sp) -> tuple[np.ndarray, ...]:
     """The nine elements (row-major) of the body -> NED rotation for 3-2-1 Euler angles.
 

@@ -19,7 +19,6 @@ from __future__ import annotations
 
 import copy
 import json
-import math
 from collections.abc import Iterable
 from dataclasses import dataclass
 from typing import Any
@@ -336,11 +335,3 @@ def plan(spec: CampaignSpec) -> Plan:
 
 def _describe(point: dict[str, Any]) -> str:
     return ", ".join(f"{k} = {json.dumps(v)}" for k, v in point.items())
-
-
-def finite_or_none(v: Any) -> float | None:
-    try:
-        x = float(v)
-    except (TypeError, ValueError):
-        return None
-    return x if math.isfinite(x) else None

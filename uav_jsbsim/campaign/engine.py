@@ -16,7 +16,7 @@ import json
 import sys
 import tempfile
 import time
-from collections.abc import Callable, Sequence
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -293,10 +293,3 @@ def finalise(prep: Prepared, out: Path, execution: dict[str, Any]) -> CampaignRe
         out_dir=out, planned=spec.n_runs, recorded=len(rows), by_status=agg["runs"]["by_status"],
         criteria=agg["criteria"], report=report, executor=execution.get("executor", ""), campaign=campaign,
     )  # fmt: skip
-
-
-def determinism_columns(columns: Sequence[str]) -> list[str]:
-    """The columns two flights of the same campaign must agree on (all but the timing ones)."""
-    from uav_jsbsim.campaign.rows import TIMING_COLUMNS
-
-    return [c for c in columns if c not in TIMING_COLUMNS and c != "run_time_s"]

@@ -174,11 +174,6 @@ class CampaignSpec:
     def n_runs(self) -> int:
         return self.runs * self.n_points
 
-    def input_fields(self) -> list[str]:
-        """Swept then dispersed fields: the input columns of runs.csv."""
-        out = [f for ax in self.sweeps for f in ax.fields]
-        return out + [d.field for d in self.dispersions]
-
     def resolved(self) -> dict[str, Any]:
         """Plain JSON-friendly form: what campaign.json records and ``--resume`` compares."""
         return {

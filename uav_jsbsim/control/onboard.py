@@ -128,14 +128,3 @@ class OnboardModel:
     def derivatives(self, x: np.ndarray, u: np.ndarray) -> np.ndarray:
         """Full state derivative (N, 12) of the onboard model (twin's equations)."""
         return derivatives(x, clip_command(u, self.params), self.params, self.env)
-
-    def predict(self, x: np.ndarray, u: np.ndarray, dt_s: float) -> np.ndarray:
-        """State ``dt_s`` ahead by one Euler step with command ``u`` held.
-
-        Used to compensate the backends' one-step input latency: the command
-        computed now acts from the next step on, when the aircraft has already
-        moved under the previous command.
-        """
-        if dt_s <= 0.0:
-            return x
-        return x + dt_s * self.derivatives(x, u)

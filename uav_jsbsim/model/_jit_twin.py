@@ -30,7 +30,7 @@ import math
 import numpy as np
 
 from uav_jsbsim.kernels import kernel
-from uav_jsbsim.kernels.scalar import div, exp, sign, sqrt, wrap_pi
+from uav_jsbsim.kernels.scalar import div, exp, sign, sqrt
 from uav_jsbsim.model.atmosphere import StandardAtmosphere, density, layer_table
 from uav_jsbsim.model.params import AircraftParams
 
@@ -479,10 +479,3 @@ def shift_air_rows(x: np.ndarray, delta_ned_m_s: np.ndarray, out: np.ndarray) ->
     """:func:`shift_air_row` of every member: ``x`` (N, 12), ``delta_ned_m_s`` (N, 3) into ``out``."""
     for i in range(x.shape[0]):
         shift_air_row(x[i], delta_ned_m_s[i, 0], delta_ned_m_s[i, 1], delta_ned_m_s[i, 2], out[i])
-
-
-@kernel
-def wrap_psi_rows(x: np.ndarray) -> None:
-    """psi of every member wrapped to (-pi, pi] in place, as JSBSim reports it."""
-    for i in range(x.shape[0]):
-        x[i, 8] = wrap_pi(x[i, 8])

@@ -76,12 +76,6 @@ _LAPSE_K_M = np.diff(_T_BASE_STD_K) / np.diff(_H_BASE_M)
 _LAPSE_K_M = np.append(_LAPSE_K_M, 0.0)
 
 
-def geopotential_altitude_m(h_m: np.ndarray | float) -> np.ndarray:
-    """Geopotential altitude (m) of a geometric altitude above mean sea level (m)."""
-    h = np.asarray(h_m, dtype=float)
-    return h * EARTH_RADIUS_1976_M / (EARTH_RADIUS_1976_M + h)
-
-
 def _base_pressures_pa(dT_K: float) -> np.ndarray:
     """Pressure at each layer base for a temperature offset (JSBSim recomputes these)."""
     p = np.empty_like(_H_BASE_M)

@@ -6,8 +6,8 @@ Three layers:
   ``[wind]`` table (:class:`WindSection` with :class:`ShearSpec`,
   :class:`TurbulenceSection` and a tuple of :class:`GustSpec`), and
   :class:`AirConfig`, what a backend needs to make the air (the table, one
-  seed per member, the ground altitude). :func:`backend_air_kwargs` turns a
-  mission's table and seed into the keyword arguments of either backend.
+  seed per member, the ground altitude); :func:`air_config` makes it from a
+  mission's table and seed (``air=`` of either backend).
 * **Instantaneous air** -- :class:`AirSample`: the wind (air velocity over
   ground, NED) each member feels, the turbulence's angular rates (body axes)
   and, for the continuous-time model, the wind's rate of change along the
@@ -491,17 +491,6 @@ def air_config(wind: WindSection, seed: int, n_members: int, ground_altitude_m: 
     """
     root = wind.turbulence.seed if wind.turbulence.seed is not None else seed
     return AirConfig(wind, member_seeds(root, n_members), float(ground_altitude_m))
-
-
-def backend_air_kwargs(
-    wind: WindSection, seed: int, n_members: int, ground_altitude_m: float = 0.0
-) -> dict[str, AirConfig]:
-    """Keyword arguments that give either backend the mission's air.
-
-    ``JSBSimBackend(n, dt, ..., **backend_air_kwargs(m.wind, m.seed, n, m.sim.ground_altitude_m))``,
-    and the same for ``TwinBackend``.
-    """
-    return {"air": air_config(wind, seed, n_members, ground_altitude_m)}
 
 
 # --- Instantaneous air ---------------------------------------------------------------------------
