@@ -362,13 +362,30 @@ def overloads():
     return {id(d): (d.py_func.__qualname__, len(d.overloads)) for d in gc.get_objects()
             if isinstance(d, CPUDispatcher)}
 
-seen = {}
-warm = L.Simulation._warm_up
-def warm_up(self, x):
-    out = warm(self, x)
-    seen["after warm-up"] = overloads()
+# the kernels compiled or loaded in run() outside its two warm-ups (the backend's before its reset,
+# then the rest): run() -> [backend warm-up] -> reset -> [warm-up] -> the ticks -> close
+outside = []
+def growth(before, after):
+    return [name for k, (name, count) in after.items() if count > before.get(k, ("", 0))[1]]
+
+def watched(method):
+    def wrapper(self, *args):
+        outside.extend(growth(mark[0], overloads()))
+        out = method(self, *args)
+        mark[0] = overloads()
+        return out
+    return wrapper
+
+mark = [{}]
+run = L.Simulation.run
+def run_watched(self):
+    mark[0] = overloads()
+    out = run(self)
+    outside.extend(growth(mark[0], overloads()))
     return out
-L.Simulation._warm_up = warm_up
+L.Simulation.run = run_watched
+L.Simulation._warm_up_backend = watched(L.Simulation._warm_up_backend)
+L.Simulation._warm_up = watched(L.Simulation._warm_up)
 for mission, backend, *more in (("formation_obstacle.toml", "jsbsim"), ("formation_obstacle.toml", "twin"),
                          ("attitude_hold.toml", "twin"), ("formation_wind.toml", "twin"),
                          ("formation_wind.toml", "jsbsim"),
@@ -376,16 +393,16 @@ for mission, backend, *more in (("formation_obstacle.toml", "jsbsim"), ("formati
                          ("attitude_hold.toml", "twin", "controller.kind=classical")):
     m = load_mission(mission, ["sim.duration_s=1.5", f"sim.backend={backend}", *more])
     sim, _ = assemble(m, None, log_stream=io.StringIO())
+    outside.clear()
     out = sim.run()
     assert not out.traceback, out.traceback
-    before, after = seen["after warm-up"], overloads()
-    new = sorted(name for k, (name, count) in after.items() if count > before.get(k, ("", 0))[1])
-    print(mission, backend, *more, "NEW:" + ",".join(new))
+    print(mission, backend, *more, "NEW:" + ",".join(sorted(outside)))
 """
 
 
 def test_no_kernel_compiles_or_loads_inside_the_loop():
-    """Every kernel a tick calls is compiled (or loaded) by the warm-up: none in the run's wall time."""
+    """Every kernel a run calls is compiled (or loaded) by the warm-ups: none in the run's wall time (reset
+    and the ticks)."""
     if not kernels.COMPILED:
         pytest.skip("numba kernels not in use (UAV_JSBSIM_JIT=off)")
     r = _run(NO_KERNEL_IN_THE_LOOP)

@@ -159,6 +159,7 @@ class TwinBackend(Backend):
         if air_warm is not None:
             air_warm()
         n = self.n_members
+        clip_command(np.zeros((n, N_CMD)), self.params)  # the reset's command limits
         x = np.zeros((n, N_STATE))
         x[:, 3] = 20.0  # any finite state
         air = np.zeros((n, 9))

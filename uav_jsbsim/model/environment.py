@@ -656,8 +656,9 @@ class DrydenTurbulence:
         variance; q_g, r_g start at 0. Returns (uvw (N, 3), pqr (N, 3)) in turbulence axes.
         """
         self.reset_generators()
-        v = np.ascontiguousarray(np.broadcast_to(np.asarray(airspeed_m_s, dtype=float), (self.n,)))
-        alt = np.ascontiguousarray(np.broadcast_to(np.asarray(altitude_m, dtype=float), (self.n,)))
+        # C-contiguous and writable (a broadcast view is read-only): the signature the warm-up compiled
+        v = np.require(np.broadcast_to(np.asarray(airspeed_m_s, dtype=float), (self.n,)), None, ["C", "W"])
+        alt = np.require(np.broadcast_to(np.asarray(altitude_m, dtype=float), (self.n,)), None, ["C", "W"])
         _jit_air.dryden_coefficients(float(dt_s), v, alt, self.table, self.coef, self.at)
         nz = self.next_noise()
         a = 1.0 / self.coef[C_TAU2]
@@ -685,8 +686,9 @@ class DrydenTurbulence:
         """Advance by ``dt_s`` with the members' airspeeds and altitudes; return (uvw (N,3), pqr (N,3))."""
         if not self._started:
             raise RuntimeError("DrydenTurbulence.step before reset")
-        v = np.ascontiguousarray(np.broadcast_to(np.asarray(airspeed_m_s, dtype=float), (self.n,)))
-        alt = np.ascontiguousarray(np.broadcast_to(np.asarray(altitude_m, dtype=float), (self.n,)))
+        # C-contiguous and writable (a broadcast view is read-only): the signature the warm-up compiled
+        v = np.require(np.broadcast_to(np.asarray(airspeed_m_s, dtype=float), (self.n,)), None, ["C", "W"])
+        alt = np.require(np.broadcast_to(np.asarray(altitude_m, dtype=float), (self.n,)), None, ["C", "W"])
         out = np.empty((self.n, 6))
         _jit_air.dryden_step(
             float(dt_s), v, alt, self.table, self.coef, self.at, self.state, self.next_noise(), out
@@ -787,6 +789,12 @@ class WindField:
             self._still_noise,
             np.empty((2, self.n, 3)),
         )
+        # the reset's kernels, with the argument types the reset passes
+        out = np.zeros((2, self.n, 3))
+        _jit_air.mean_wind_rows(0.0, x, field, self.gust_rows, out[0])
+        v = np.full(self.n, 20.0)
+        _jit_air.dryden_coefficients(0.005, v, v.copy(), table, coef, at)
+        _jit_air.turbulence_to_ned(x, field, np.zeros((self.n, 6)), out)
 
     def altitude_m(self, x: np.ndarray) -> np.ndarray:
         return self.h_ref_m - x[:, 2]

@@ -135,7 +135,8 @@ def air_rows(air: AirSample | None, n: int) -> np.ndarray:
 def clip_command(u: np.ndarray, params: AircraftParams) -> np.ndarray:
     """The command (N, 4) within the aircraft file's deflection and throttle limits (as JSBSim's FCS)."""
     u = np.asarray(u, dtype=np.float64)
-    rows = np.ascontiguousarray(u.reshape(-1, N_CMD))
+    # C-contiguous and writable: one compiled signature whatever is passed (a broadcast view is read-only)
+    rows = np.require(u.reshape(-1, N_CMD), np.float64, ["C", "W"])
     out = np.empty(rows.shape)
     _jit_twin.clip_rows(constants(params, rows.shape[0]), rows, out)
     return out.reshape(u.shape)

@@ -423,6 +423,20 @@ class Simulation:
             if self.log_solve_time:
                 rows[:, c + 2] = info.solve_time_s
 
+    def _warm_up_backend(self) -> float:
+        """Compile or load the backend's kernels before its reset (which calls them); returns its wall time.
+
+        Without it the first kernel call (and numba's own start-up) lands in ``backend.reset``,
+        inside the run's wall time.
+        """
+        if not COMPILED:
+            return 0.0
+        t0 = time.perf_counter()
+        backend_warm = getattr(self.backend, "warm_up", None)
+        if backend_warm is not None:
+            backend_warm()
+        return time.perf_counter() - t0
+
     def _warm_up(self, x: np.ndarray) -> float:
         """Compile or load the kernels the first tick calls (no state changes); returns its wall time (s)."""
         if not COMPILED:
@@ -436,9 +450,6 @@ class Simulation:
         controller_warm = getattr(self.controller, "warm_up", None)  # duck-typed controllers may lack it
         if ref is not None and controller_warm is not None:
             controller_warm(x, ref)
-        backend_warm = getattr(self.backend, "warm_up", None)
-        if backend_warm is not None:
-            backend_warm()
         _jit_csv.warm_up()  # the log's row formatter
         _jit_state.warm_up(x)  # the exit checks
         if self.windy:
@@ -460,9 +471,10 @@ class Simulation:
         k, t, tb = 0, 0.0, ""
         with deferred_signals() as arrived:
             try:
+                warmup_s = self._warm_up_backend()
                 x = self.backend.reset(self.x0, self.u0)
                 self.controller.reset(x.copy(), self.u0)
-                warmup_s = self._warm_up(x)
+                warmup_s += self._warm_up(x)
                 ending, k, t, tb = self._fly(x, stats, arrived)
             except KeyboardInterrupt:  # raised by a component itself (the signals only set a flag)
                 ending = Ending(ExitStatus.INTERRUPTED, f"Ctrl-C at t = {t:.3f} s")
