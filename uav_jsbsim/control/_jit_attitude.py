@@ -140,7 +140,8 @@ def _outer(ob: Onboard, gains: AttitudeGains, x, att_ref, integral, rate_cmd, u_
         for a in range(3):
             acc[a] = integral[i, a] + err[a] * gains.dt_s
             o.wanted[i, a] = gains.k[a] * err[a] + gains.ki[a] * acc[a]
-        rates[:] = rate_cmd[i]
+        for a in range(3):  # element by element: a slice copy compiles numba's shape-error message
+            rates[a] = rate_cmd[i, a]
         attitude_rates(ob, i, x[i], u_last[i], o.wanted[i], rates, work)
         frozen = False
         for a in range(3):

@@ -142,7 +142,8 @@ def predict_row(ob: Onboard, i: int, x: np.ndarray, u_prev: np.ndarray, out: np.
     ``xdot`` (12,): scratch.
     """
     if ob.delay_s <= 0.0:
-        out[:] = x
+        for j in range(12):  # element by element: a slice copy compiles numba's shape-error message
+            out[j] = x[j]
         return
     derivatives_row(ob.consts[i], x, u_prev, ob.env, ob.layers, xdot)
     for j in range(12):
@@ -209,7 +210,8 @@ def _invert_into(ob: Onboard, xp: np.ndarray, v: np.ndarray, thr: np.ndarray, u_
     """:func:`invert_row` of every member into ``u`` (N, 4) and ``sat`` (N, 3); ``u_hold`` (N, >= 3) held."""
     work = np.empty((9, 3))
     for i in range(xp.shape[0]):
-        u[i, :3] = u_hold[i, :3]
+        for a in range(3):  # element by element: a slice copy compiles numba's shape-error message
+            u[i, a] = u_hold[i, a]
         invert_row(ob, i, xp[i], v[i], thr[i], u[i], sat[i], work)
 
 

@@ -82,7 +82,7 @@ def _ground(v_air: np.ndarray, wind: np.ndarray) -> tuple[np.ndarray, np.ndarray
     return v_ground, chi
 
 
-@kernel
+@kernel(inline=True)  # glue between the entry and the laws: see kernels.kernel
 def evaluate_kernel(
     t_s: float,
     x: np.ndarray,

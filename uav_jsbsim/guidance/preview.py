@@ -184,7 +184,7 @@ def _samples_array(times: list, samples: list, n: int) -> tuple[np.ndarray, np.n
     return times_a, samples_a
 
 
-@kernel
+@kernel(inline=True)  # glue between the entry and the laws: see kernels.kernel
 def preview_kernel(
     t_s: float,
     x: np.ndarray,

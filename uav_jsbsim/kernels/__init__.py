@@ -150,12 +150,21 @@ COMPILED: bool = _numba is not None
 F = TypeVar("F", bound=Callable)
 
 
-def kernel(fn: F) -> F:
+def kernel(fn: F | None = None, *, inline: bool = False):
     """Compile ``fn`` with numba (nopython, cached, numpy's error model), or hand it back unchanged.
 
     With ``UAV_JSBSIM_JIT=off`` (or without numba) ``fn`` itself is returned:
     the same body runs as plain Python.
+
+    ``@kernel(inline=True)`` marks a thin glue kernel whose body numba inlines into the kernels
+    that call it instead of compiling it on its own: every compiled kernel re-optimises and emits
+    the machine code of all the kernels below it, so a glue level between an entry and the large
+    laws it calls costs as much compile time as the laws themselves. Called from Python it is
+    compiled as any kernel.
     """
+    if fn is None:
+        return lambda f: kernel(f, inline=inline)
     if _numba is None:
         return fn
-    return _numba.njit(cache=True, nogil=True, error_model="numpy")(fn)
+    inlining = "always" if inline else "never"
+    return _numba.njit(cache=True, nogil=True, error_model="numpy", inline=inlining)(fn)
