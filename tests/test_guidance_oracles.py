@@ -309,3 +309,11 @@ def test_clear_course_edges_by_hand() -> None:
     assert clear_course(0.0, [0.0], [0.3]) == (pytest.approx(0.3), True)
     assert clear_course(-0.1, [0.0], [0.3]) == (pytest.approx(-0.3), True)
     assert clear_course(0.5, [0.0], [0.3]) == (0.5, False)
+
+
+def test_log_law_of_a_ratio_that_underflows_is_the_limit_not_an_error():
+    # 5e-324 / 100 underflows to 0: ln(0) must be the guarded limit (-max_abs), compiled or not
+    from uav_jsbsim.guidance.swarm import log_law_scalar
+
+    assert log_law_scalar(5e-324, 100.0, 2.0, 7.0) == -7.0
+    assert log_law_scalar(5e-324, 100.0, -2.0, 7.0) == 7.0

@@ -58,9 +58,10 @@ def log_law_scalar(d_m: float, d0_m: float, gain: float, max_abs: float) -> floa
         return 0.0
     if gain == 0.0:
         return 0.0
-    if d_m <= 0.0:  # ln(0) = -inf: guarded (plain Python raises on it)
+    ratio = d_m / d0_m
+    if ratio <= 0.0:  # d <= 0, or a ratio that underflows: ln(0) = -inf, guarded (plain Python raises on it)
         return clip(-math.copysign(math.inf, gain), -max_abs, max_abs)
-    return clip(gain * math.log(d_m / d0_m), -max_abs, max_abs)
+    return clip(gain * math.log(ratio), -max_abs, max_abs)
 
 
 @kernel
