@@ -26,6 +26,7 @@ import time
 import traceback
 from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass
+from functools import partial
 
 import numpy as np
 
@@ -33,10 +34,11 @@ from uav_jsbsim import _jit_state
 from uav_jsbsim.backends.base import Backend
 from uav_jsbsim.control.base import STATUS_FALLBACK, STATUS_NONE, Controller, StepInfo
 from uav_jsbsim.kernels import COMPILED
+from uav_jsbsim.kernels.aside import CompileAside, start_aside
 from uav_jsbsim.sim import _jit_csv, _jit_loop
 from uav_jsbsim.sim._jit_loop import count_equal, tick_stats_rows_kernel
 from uav_jsbsim.sim.logger import CsvLogger, LogSchema
-from uav_jsbsim.sim.references import ReferenceSource
+from uav_jsbsim.sim.references import GuidanceReferences, ReferenceSource
 from uav_jsbsim.sim.termination import Check, Ending, ExitStatus, Tick
 from uav_jsbsim.state import COMMAND_NAMES, STATE_NAMES, velocity_ned_m_s
 
@@ -309,6 +311,11 @@ class RunOptions:
     windy: bool = False
 
 
+def _compile_guidance(references: GuidanceReferences, x: np.ndarray, wind: np.ndarray | None) -> None:
+    """The part of the warm-up compiled in a second process: the guidance laws without the preview."""
+    references.warm_up(x, wind, preview=False)
+
+
 class Simulation:
     """All members, stepped in lockstep at a fixed rate.
 
@@ -437,15 +444,26 @@ class Simulation:
             backend_warm()
         return time.perf_counter() - t0
 
-    def _warm_up(self, x: np.ndarray) -> float:
-        """Compile or load the kernels the first tick calls (no state changes); returns its wall time (s)."""
+    def _start_aside(self) -> CompileAside | None:
+        """On a cold cache, compile the guidance laws in a second process while this one compiles the rest."""
+        refs = self.references
+        if not COMPILED or not isinstance(refs, GuidanceReferences):
+            return None
+        n = self.x0.shape[0]
+        wind = np.zeros((n, 3)) if self.windy else None  # the type backend.wind_ned_m_s has
+        shape = "-".join(("wind" if self.windy else "still", *refs.absent_laws))
+        return start_aside(partial(_compile_guidance, refs, self.x0, wind), f"guidance-{shape}")
+
+    def _warm_up(self, x: np.ndarray, aside: CompileAside | None, arrived: list[int]) -> float:
+        """Compile or load the kernels the first tick calls (no state changes); returns its wall time (s).
+
+        With ``aside`` the guidance's laws are being compiled in a second process: they are loaded from
+        the cache after everything else here is compiled (or compiled here if that process failed).
+        """
         if not COMPILED:
             return 0.0
         t0 = time.perf_counter()
         wind = self.backend.wind_ned_m_s if self.windy else None
-        warm = getattr(self.references, "warm_up", None)
-        if warm is not None:
-            warm(x, wind)
         ref = getattr(self.references, "reference", None)
         controller_warm = getattr(self.controller, "warm_up", None)  # duck-typed controllers may lack it
         if ref is not None and controller_warm is not None:
@@ -455,6 +473,11 @@ class Simulation:
         if self.windy:
             velocity_ned_m_s(x)  # the log's ground speed and course
         _jit_loop.warm_up(x.shape[0], len(_SOLVE_BINS_S))  # TickStats
+        if aside is not None:
+            aside.finish(stop=lambda: bool(arrived))
+        warm = getattr(self.references, "warm_up", None)
+        if warm is not None and not arrived:
+            warm(x, wind)
         return time.perf_counter() - t0
 
     # -- the loop -------------------------------------------------------------------
@@ -471,10 +494,12 @@ class Simulation:
         k, t, tb = 0, 0.0, ""
         with deferred_signals() as arrived:
             try:
-                warmup_s = self._warm_up_backend()
+                t_aside = time.perf_counter()
+                aside = self._start_aside()
+                warmup_s = self._warm_up_backend() + time.perf_counter() - t_aside
                 x = self.backend.reset(self.x0, self.u0)
                 self.controller.reset(x.copy(), self.u0)
-                warmup_s += self._warm_up(x)
+                warmup_s += self._warm_up(x, aside, arrived)
                 ending, k, t, tb = self._fly(x, stats, arrived)
             except KeyboardInterrupt:  # raised by a component itself (the signals only set a flag)
                 ending = Ending(ExitStatus.INTERRUPTED, f"Ctrl-C at t = {t:.3f} s")
