@@ -372,3 +372,25 @@ def test_sigterm_at_50_moments_always_ends_interrupted_with_every_row_kept(tmp_p
         ended.append(_check_interrupted_run(out, run["every"], dt_s))
         (out / "log.csv").unlink()  # 50 logs: keep the disk use small
     assert min(ended) < 0.5 and max(ended) > 2.0, ended  # the moments spread over the flight
+
+
+def test_compile_time_and_flight_time_are_each_counted_once(tmp_path):
+    """kernel_warmup_s (start-up, compiling) and wall_time_s (the ticks) split the run: neither is negative
+    and together they are no more than the wall time around the whole call (a 2 s run once reported -0.5 s
+    of flight and crashed the CLI's line)."""
+    import time
+
+    m = load_mission("formation_obstacle.toml", ["sim.duration_s=0.5", "logging.plots=false"])
+    t0 = time.perf_counter()
+    res = run_mission(m, tmp_path)
+    around_s = time.perf_counter() - t0
+    s = res.summary
+    assert s["wall_time_s"] > 0 and s["kernel_warmup_s"] >= 0 and s["realtime_factor"] > 0
+    assert s["wall_time_s"] + s["kernel_warmup_s"] <= around_s
+    out = subprocess.run(
+        [sys.executable, "-m", "uav_jsbsim", "run", "formation_obstacle.toml", "--out", str(tmp_path / "cli"),
+         "--quiet", "--set", "sim.duration_s=0.05", "--set", "logging.plots=false"],
+        capture_output=True, text=True, env={**os.environ, "JSBSIM_DEBUG": "0"},
+    )  # fmt: skip
+    assert "internal error" not in out.stderr, out.stderr
+    assert "x real time)" in out.stdout or "(too short to time)" in out.stdout, out.stdout

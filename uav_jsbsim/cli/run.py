@@ -23,8 +23,10 @@ def cmd_run(args: argparse.Namespace) -> int:
     print(f"{mission.name}: {s['status']}" + (f" ({s['detail']})" if s.get("detail") else ""))
     if s.get("post_error"):
         print(f"  post-processing failed: {s['post_error']}", file=sys.stderr)
+    rtf = s.get("realtime_factor")
+    pace = f"{rtf:.1f}x real time" if rtf is not None else "too short to time"
     print(f"  flew {s['sim_time_s']:.2f} s of {mission.sim.duration_s:g} s in {s['wall_time_s']:.1f} s wall "
-          f"({s['realtime_factor']:.1f}x real time); log: {result.out_dir / 'log.csv'}")  # fmt: skip
+          f"({pace}); log: {result.out_dir / 'log.csv'}")  # fmt: skip
     if s.get("kernel_warmup_s", 0.0) > 1.0:
         print(f"  (before that, {s['kernel_warmup_s']:.0f} s compiling the per-tick kernels: once per "
               "machine, cached on disk)")  # fmt: skip

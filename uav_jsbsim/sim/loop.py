@@ -496,7 +496,7 @@ class Simulation:
             try:
                 t_aside = time.perf_counter()
                 aside = self._start_aside()
-                warmup_s = self._warm_up_backend() + time.perf_counter() - t_aside
+                warmup_s = time.perf_counter() - t_aside + self._warm_up_backend()
                 x = self.backend.reset(self.x0, self.u0)
                 self.controller.reset(x.copy(), self.u0)
                 warmup_s += self._warm_up(x, aside, arrived)
