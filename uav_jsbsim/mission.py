@@ -72,7 +72,10 @@ class SimSection:
     dt_s: float = 0.005
     #: guidance/formation laws run every this many steps (multi-rate)
     guidance_every: int = 4
+    #: geodetic latitude of the mission-frame origin, deg: where JSBSim's WGS84 earth flies the
+    #: mission; on the flat earth it only places the replay files (logging.export) on the globe
     lat0_deg: float = 0.0
+    #: geodetic longitude of the mission-frame origin, deg (east positive; as lat0_deg)
     lon0_deg: float = 0.0
     #: altitude above MSL of the mission-frame origin (z = 0), m
     h_ref_m: float = 1000.0
@@ -124,11 +127,6 @@ class SimSection:
         _require(
             self.earth == "flat" or self.backend == "jsbsim",
             "sim.earth = 'wgs84' needs sim.backend = 'jsbsim' (the twin flies the flat, non-rotating earth)",
-        )
-        _require(
-            self.earth == "wgs84" or (self.lat0_deg == 0.0 and self.lon0_deg == 0.0),
-            "sim.lat0_deg / sim.lon0_deg place the mission on the WGS84 ellipsoid: set sim.earth = 'wgs84' "
-            "(on the flat earth they would change nothing)",
         )
         _require(
             self.twin_integrator == "ab2" or self.backend == "twin",
@@ -427,12 +425,56 @@ class LoggingSection:
     plots: bool = True
     #: log the MPC's wall-clock solve time (the one column that differs between identical runs)
     solve_time: bool = True
+    #: replay files written at the end of the run, whatever its ending (:data:`EXPORT_FORMATS`:
+    #: "acmi" Tacview text, "acmi-zip" the same zipped, "kml" Google Earth), placed on the globe
+    #: through sim.lat0_deg / sim.lon0_deg / sim.h_ref_m
+    export: tuple[str, ...] = ()
+    #: stream every member live to FlightGear: "[HOST:]PORT", member i on UDP port PORT + i
+    #: (JSBSim's FLIGHTGEAR output, native-fdm protocol); "" streams nothing
+    flightgear: str = ""
+    #: packets per second and member of the FlightGear stream, Hz
+    flightgear_rate_hz: float = 30.0
 
     def __post_init__(self) -> None:
         _require(
             1 <= self.every_n_steps <= MAX_STEPS,
             f"logging.every_n_steps must be within [1, {MAX_STEPS}], got {self.every_n_steps}",
         )
+        for i, fmt in enumerate(self.export):
+            _require(
+                fmt in EXPORT_FORMATS,
+                f"logging.export[{i}] = {fmt!r} is not a replay format; use some of {list(EXPORT_FORMATS)}",
+            )
+        _require(len(set(self.export)) == len(self.export), "logging.export lists a format twice")
+        if self.flightgear:
+            parse_flightgear_address(self.flightgear, "logging.flightgear")
+        _require(
+            0 < self.flightgear_rate_hz <= 1000,  # also refuses NaN
+            f"logging.flightgear_rate_hz must be within (0, 1000] Hz, got {self.flightgear_rate_hz}",
+        )
+
+
+#: Replay formats of ``logging.export`` (and ``uav-jsbsim export --format``).
+EXPORT_FORMATS = ("acmi", "acmi-zip", "kml")
+
+
+def parse_flightgear_address(text: str, where: str = "--flightgear") -> tuple[str, int]:
+    """``"[HOST:]PORT"`` -> ``(host, port)`` (host ``127.0.0.1`` when omitted); refused with ``where`` named."""
+    host, _, port_text = text.rpartition(":")
+    host = host or "127.0.0.1"
+    try:
+        port = int(port_text)
+    except ValueError:
+        raise ValueError(f"{where} = {text!r}: the port must be a whole number, as in 5500 or host:5500") from None
+    _require(
+        1024 <= port <= 65535,
+        f"{where} = {text!r}: the port must be within [1024, 65535] (one port per member from it up)",
+    )
+    _require(
+        re.fullmatch(r"[A-Za-z0-9.-]{1,253}", host) is not None,
+        f"{where} = {text!r}: the host must be a name or an IPv4 address, as in 127.0.0.1:5500",
+    )
+    return host, port
 
 
 @dataclass(frozen=True)
@@ -482,6 +524,27 @@ class Mission:
         self._check_members()
         self._check_geometry()
         self._check_airspeed_envelope()
+        self._check_flightgear()
+
+    def _check_flightgear(self) -> None:
+        """The live stream is JSBSim's own output, placed by JSBSim's latitude and longitude."""
+        if not self.logging.flightgear:
+            return
+        _require(
+            self.sim.backend == "jsbsim",
+            "logging.flightgear streams through JSBSim's FLIGHTGEAR output: it needs sim.backend = 'jsbsim'",
+        )
+        _require(
+            self.sim.earth == "wgs84",
+            "logging.flightgear: FlightGear places the aircraft by JSBSim's latitude and longitude, which "
+            "on the flat-earth planet (radius 1e9 m) shrink every distance ~157x; fly the mission on "
+            "sim.earth = 'wgs84' (--set sim.earth=wgs84, and sim.lat0_deg / sim.lon0_deg for where)",
+        )
+        _require(
+            parse_flightgear_address(self.logging.flightgear)[1] + len(self.members) - 1 <= 65535,
+            f"logging.flightgear = {self.logging.flightgear!r}: {len(self.members)} members need ports "
+            "up to 65535; pick a lower port",
+        )
 
     def _check_controller(self) -> None:
         from uav_jsbsim.control.registry import controller_kind

@@ -395,6 +395,36 @@ def set_initial_condition(
         raise RuntimeError("JSBSim run_ic failed")  # pragma: no cover
 
 
+@dataclass(frozen=True)
+class FlightGearStream:
+    """Live view in FlightGear: JSBSim's own ``<output type="FLIGHTGEAR">`` on every member.
+
+    Member i sends FlightGear's native-fdm packets (FGNetFDM, version 24, 408 bytes) by UDP to
+    ``host:port + i`` at ``rate_hz`` (JSBSim's output directives, "Output" in JSBSim's reference
+    manual). Packets to a port nobody listens on are dropped: the flight is the same.
+    """
+
+    host: str = "127.0.0.1"
+    port: int = 5500
+    rate_hz: float = 30.0
+
+
+def add_flightgear_output(fdm, stream: FlightGearStream, member: int) -> None:
+    """Load a FLIGHTGEAR output directive into ``fdm`` (after its aircraft), member ``member``'s port."""
+    xml = (
+        '<?xml version="1.0"?>\n'
+        f'<output name="{stream.host}" type="FLIGHTGEAR" protocol="UDP" port="{stream.port + member}" '
+        f'rate="{stream.rate_hz:g}"/>\n'
+    )
+    with tempfile.TemporaryDirectory(prefix="uav_jsbsim_fg_") as tmp:
+        path = Path(tmp) / "flightgear.xml"
+        path.write_text(xml)
+        with native_output_captured():
+            loaded = fdm.set_output_directive(str(path))
+    if not loaded:
+        raise UserError(f"JSBSim refused the FlightGear output to {stream.host}:{stream.port + member}")
+
+
 class JSBSimBackend(Backend):
     """One JSBSim executive per member, stepped in lockstep.
 
@@ -417,6 +447,7 @@ class JSBSimBackend(Backend):
         which the twin honours as well
     air : the mission's air (``[wind]`` table, one seed per member, ground
         altitude), flown with JSBSim's own models (see below); None: still air
+    flightgear : stream every member live to FlightGear (:class:`FlightGearStream`); None: no stream
 
     The air, through FGWinds' properties: the steady wind as the initial
     condition's wind (``ic/vw-mag-fps``, ``ic/vw-dir-deg``) and, with shear,
@@ -443,7 +474,10 @@ class JSBSimBackend(Backend):
         params_overrides: Mapping[str, float] | None = None,
         overrides: Mapping[str, float] | None = None,
         air: AirConfig | None = None,
+        flightgear: FlightGearStream | None = None,
     ) -> None:
+        #: the live FlightGear stream, or None (nothing sent)
+        self.flightgear = flightgear
         aircraft_file(aircraft)  # clear error for an unknown aircraft before JSBSim prints anything
         self.n_members = int(n_members)
         self.dt_s = float(dt_s)
@@ -490,6 +524,8 @@ class JSBSimBackend(Backend):
                 fdm = create_fdm(
                     self.aircraft, self.dt_s, self.earth, self.integrator, self.overrides, aircraft_dir
                 )
+                if self.flightgear is not None:
+                    add_flightgear_output(fdm, self.flightgear, len(self._fdms))
                 pm = fdm.get_property_manager()
                 self._cmd_nodes.append(command_nodes(fdm))
                 self._state_nodes.append([pm.get_node(n) for n in _STATE_PROPS])

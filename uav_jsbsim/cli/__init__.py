@@ -2,7 +2,7 @@
 
 ``trim`` and ``modes`` (:mod:`~uav_jsbsim.cli.model`), ``crosscheck``
 (:mod:`~uav_jsbsim.cli.crosscheck`), ``run`` and ``reproduce``
-(:mod:`~uav_jsbsim.cli.run`), ``campaign`` (:mod:`~uav_jsbsim.cli.campaign`);
+(:mod:`~uav_jsbsim.cli.run`), ``campaign`` (:mod:`~uav_jsbsim.cli.campaign`), ``export`` (:mod:`~uav_jsbsim.cli.export`);
 what they share is in :mod:`~uav_jsbsim.cli.common`.
 
 Errors a user can cause end in one line on stderr and exit code 2 (argparse's
@@ -27,6 +27,7 @@ __all__ = ["build_parser", "main"]
 def build_parser() -> argparse.ArgumentParser:
     from uav_jsbsim.cli.campaign import add_campaign_command
     from uav_jsbsim.cli.crosscheck import add_crosscheck_command
+    from uav_jsbsim.cli.export import add_export_command
     from uav_jsbsim.cli.model import add_model_commands
     from uav_jsbsim.cli.run import add_run_commands
 
@@ -40,6 +41,7 @@ def build_parser() -> argparse.ArgumentParser:
     add_crosscheck_command(sub)
     add_run_commands(sub)
     add_campaign_command(sub)
+    add_export_command(sub)
     return p
 
 

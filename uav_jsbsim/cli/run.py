@@ -15,6 +15,17 @@ def cmd_run(args: argparse.Namespace) -> int:
     overrides = list(args.set or [])
     if args.backend:
         overrides.append(f"sim.backend={args.backend}")
+    if args.flightgear is not None:
+        from uav_jsbsim.errors import UserError
+        from uav_jsbsim.mission import parse_flightgear_address
+
+        try:
+            host, port = parse_flightgear_address(args.flightgear)
+        except ValueError as exc:
+            raise UserError(str(exc)) from None
+        overrides.append(f'logging.flightgear="{host}:{port}"')
+    if args.flightgear_rate is not None:
+        overrides.append(f"logging.flightgear_rate_hz={args.flightgear_rate!r}")
     mission = load_mission(args.mission, overrides)
     result = run_with_comparisons(
         mission, args.out, progress=None if not args.quiet else False, overwrite=args.overwrite
@@ -63,6 +74,11 @@ def add_run_commands(sub) -> None:
     r.add_argument("--set", action="append", metavar="KEY=VALUE",
                    help="override a mission field, e.g. --set mpc.horizon=200 (repeatable)")  # fmt: skip
     r.add_argument("--quiet", action="store_true", help="no progress bar")
+    r.add_argument("--flightgear", metavar="[HOST:]PORT",
+                   help="stream every member live to FlightGear (native-fdm over UDP), member i on PORT + i "
+                   "(sets logging.flightgear; needs sim.earth = 'wgs84')")  # fmt: skip
+    r.add_argument("--flightgear-rate", type=float, metavar="HZ",
+                   help="packets per second and member (sets logging.flightgear_rate_hz, default 30)")  # fmt: skip
     r.set_defaults(func=cmd_run)
 
     p = sub.add_parser("reproduce", help="run every experiment of the paper and write DIR/report.md")

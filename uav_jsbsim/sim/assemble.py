@@ -83,13 +83,17 @@ def build_backend(mission: Mission) -> Backend:
     if sim.backend == "jsbsim":
         from uav_jsbsim.backends.jsbsim_backend import EarthOptions, JSBSimBackend
 
+        # On the flat earth the origin only places replay files (logging.export): JSBSim flies the flat
+        # planet at (0, 0) whatever it is, so the log does not depend on it.
+        wgs84 = sim.earth == "wgs84"
         earth = EarthOptions(
-            model=sim.earth, lat0_rad=math.radians(sim.lat0_deg), lon0_rad=math.radians(sim.lon0_deg),
+            model=sim.earth, lat0_rad=math.radians(sim.lat0_deg) if wgs84 else 0.0,
+            lon0_rad=math.radians(sim.lon0_deg) if wgs84 else 0.0,
             h_ref_m=sim.h_ref_m, temperature_offset_K=sim.temperature_offset_K,
         )  # fmt: skip
         return JSBSimBackend(
             mission.n_members, sim.dt_s, aircraft=mission.aircraft.name, earth=earth, overrides=props,
-            params_overrides=fields, air=air,
+            params_overrides=fields, air=air, flightgear=flightgear_stream(mission),
         )  # fmt: skip
     from uav_jsbsim.backends.twin_backend import TwinBackend
 
@@ -101,6 +105,18 @@ def build_backend(mission: Mission) -> Backend:
         integrator=sim.twin_integrator,
         air=air,
     )
+
+
+def flightgear_stream(mission: Mission):
+    """The live FlightGear stream ``logging.flightgear`` asks for, or None."""
+    lg = mission.logging
+    if not lg.flightgear:
+        return None
+    from uav_jsbsim.backends.jsbsim_backend import FlightGearStream
+    from uav_jsbsim.mission import parse_flightgear_address
+
+    host, port = parse_flightgear_address(lg.flightgear, "logging.flightgear")
+    return FlightGearStream(host, port, lg.flightgear_rate_hz)
 
 
 def initial_conditions(mission: Mission, backend: Backend) -> tuple[np.ndarray, np.ndarray, list]:

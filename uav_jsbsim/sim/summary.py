@@ -169,6 +169,13 @@ def write_outputs(
             _metrics_and_plots(summary, log, mission, references, stats, out, plots)
     except Exception as exc:
         summary["post_error"] = f"{type(exc).__name__}: {exc}"
+    if mission.logging.export and len(log):
+        try:  # replay files (logging.export), also of a run that did not complete
+            from uav_jsbsim.post.export import write_exports
+
+            summary["exports"] = write_exports(out, mission)
+        except Exception as exc:
+            summary["export_error"] = f"{type(exc).__name__}: {exc}"
     summary["mission_resolved"] = mission_to_toml_dict(mission)
     write_json_atomic(out / "summary.json", summary)
     return summary
