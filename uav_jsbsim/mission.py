@@ -459,13 +459,14 @@ EXPORT_FORMATS = ("acmi", "acmi-zip", "kml")
 
 
 def parse_flightgear_address(text: str, where: str = "--flightgear") -> tuple[str, int]:
-    """``"[HOST:]PORT"`` -> ``(host, port)`` (host ``127.0.0.1`` when omitted); refused with ``where`` named."""
+    """``"[HOST:]PORT"`` -> ``(host, port)`` (host 127.0.0.1 when omitted); refusals name ``where``."""
     host, _, port_text = text.rpartition(":")
     host = host or "127.0.0.1"
     try:
         port = int(port_text)
     except ValueError:
-        raise ValueError(f"{where} = {text!r}: the port must be a whole number, as in 5500 or host:5500") from None
+        msg = f"{where} = {text!r}: the port must be a whole number, as in 5500 or localhost:5500"
+        raise ValueError(msg) from None
     _require(
         1024 <= port <= 65535,
         f"{where} = {text!r}: the port must be within [1024, 65535] (one port per member from it up)",

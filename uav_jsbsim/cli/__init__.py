@@ -2,7 +2,8 @@
 
 ``trim`` and ``modes`` (:mod:`~uav_jsbsim.cli.model`), ``crosscheck``
 (:mod:`~uav_jsbsim.cli.crosscheck`), ``run`` and ``reproduce``
-(:mod:`~uav_jsbsim.cli.run`), ``campaign`` (:mod:`~uav_jsbsim.cli.campaign`), ``export`` (:mod:`~uav_jsbsim.cli.export`);
+(:mod:`~uav_jsbsim.cli.run`), ``campaign`` (:mod:`~uav_jsbsim.cli.campaign`),
+``export`` (:mod:`~uav_jsbsim.cli.export`);
 what they share is in :mod:`~uav_jsbsim.cli.common`.
 
 Errors a user can cause end in one line on stderr and exit code 2 (argparse's

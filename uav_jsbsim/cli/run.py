@@ -78,7 +78,7 @@ def add_run_commands(sub) -> None:
                    help="stream every member live to FlightGear (native-fdm over UDP), member i on PORT + i "
                    "(sets logging.flightgear; needs sim.earth = 'wgs84')")  # fmt: skip
     r.add_argument("--flightgear-rate", type=float, metavar="HZ",
-                   help="packets per second and member (sets logging.flightgear_rate_hz, default 30)")  # fmt: skip
+                   help="packets per second and member (sets logging.flightgear_rate_hz)")  # fmt: skip
     r.set_defaults(func=cmd_run)
 
     p = sub.add_parser("reproduce", help="run every experiment of the paper and write DIR/report.md")
