@@ -133,24 +133,55 @@ def test_references_are_dashed_and_drawn_from_the_reference_columns():
     assert not [ln for ln in fig.axes[1].get_lines() if ln.get_linestyle() == "--"]
 
 
-def test_trajectory_3d_is_drawn_to_equal_scale():
-    log = synthetic_log(NAMES)
+def _spans(ax) -> np.ndarray:
+    return np.array([np.ptp(ax.get_xlim3d()), np.ptp(ax.get_ylim3d()), np.ptp(ax.get_zlim3d())])
+
+
+def test_trajectory_3d_stretches_the_altitude_by_the_factor_stated_on_the_axis():
+    log = synthetic_log(NAMES)  # 725 m north, ~100 m east, 15 m of climb
     fig = plot_trajectory_3d(log, obstacles_ned_m=[(400.0, 100.0, -55.0)], safety_radius_m=30.0)
     ax = fig.axes[0]
-    spans = np.array([np.ptp(ax.get_xlim3d()), np.ptp(ax.get_ylim3d()), np.ptp(ax.get_zlim3d())])
-    box = np.asarray(ax.get_box_aspect())
-    # Metres per unit of box length, the same on every axis.
-    np.testing.assert_allclose(spans / spans.max(), box / box.max(), rtol=1e-9)
+    spans, box = _spans(ax), np.asarray(ax.get_box_aspect())
+    # East and north: metres per unit of box length the same; the altitude k times more.
+    assert box[0] / spans[0] == pytest.approx(box[1] / spans[1], rel=1e-9)
+    k = (box[2] / spans[2]) / (box[0] / spans[0])
+    assert k == pytest.approx(round(k)) and round(k) in (1, 2, 5, 10, 20, 50, 100)
+    assert k > 1  # the climb is a sliver at equal scale
+    assert box[2] / box[:2].max() >= 0.3 - 1e-9  # and is now at least 30 % of the widest side
+    assert f"vertical scale x{round(k)}" in ax.get_zlabel() and f"x{round(k)}" in ax.get_title()
     (line,) = [ln for ln in ax.get_lines() if ln.get_label() == "master"]
     e, n, h = line.get_data_3d()
     tr = log[log.member == "master"]
     np.testing.assert_array_equal(e, tr.y_m)
     np.testing.assert_array_equal(n, tr.x_m)
-    np.testing.assert_array_equal(h, -tr.z_m)
-    # Every point drawn lies inside the limits (nothing cut off by the equal scaling).
-    x_all = np.concatenate([ln.get_data_3d()[0] for ln in ax.get_lines()])
-    assert ax.get_xlim3d()[0] <= x_all.min() and x_all.max() <= ax.get_xlim3d()[1]
+    np.testing.assert_array_equal(h, -tr.z_m)  # the data are metres; only the box is stretched
+    # Every point drawn lies inside the limits.
+    for j, lim in enumerate((ax.get_xlim3d(), ax.get_ylim3d(), ax.get_zlim3d())):
+        v = np.concatenate([ln.get_data_3d()[j] for ln in ax.get_lines()])
+        assert lim[0] <= v.min() and v.max() <= lim[1]
+
+
+def test_trajectory_3d_ticks_are_few_and_do_not_overlap():
+    fig = plot_trajectory_3d(synthetic_log(NAMES))
+    fig.canvas.draw()
+    ax = fig.axes[0]
+    renderer = fig.canvas.get_renderer()
+    for axis in (ax.xaxis, ax.yaxis, ax.zaxis):
+        labels = [t for t in axis.get_ticklabels() if t.get_visible() and t.get_text()]
+        assert 2 <= len(labels) <= 7
+        boxes = [t.get_window_extent(renderer) for t in labels]
+        for a, b in zip(boxes, boxes[1:], strict=False):
+            assert not a.overlaps(b), [t.get_text() for t in labels]
+
+
+def test_trajectory_3d_at_equal_scale_on_request_and_refuses_a_bad_scale():
+    ax = plot_trajectory_3d(synthetic_log(NAMES), vertical_scale=1).axes[0]
+    spans, box = _spans(ax), np.asarray(ax.get_box_aspect())
+    np.testing.assert_allclose(spans / spans.max(), box / box.max(), rtol=1e-9)
     assert "equal scale" in ax.get_title()
+    for bad in (0.5, float("nan"), 1e6):
+        with pytest.raises(ValueError, match="vertical_scale must be within"):
+            plot_trajectory_3d(synthetic_log(NAMES), vertical_scale=bad)
 
 
 @pytest.mark.slow  # draws and saves every figure for ten members (~10 s)

@@ -14,8 +14,8 @@ taken in the order they first appear in the log (the mission's order), which is
 also the order of a per-member geometry sequence.
 
 Conventions: the horizontal plots put **east on the horizontal axis and north
-on the vertical axis** (a map); the 3-D plot is drawn to equal scale on its
-three axes; altitude is ``-z`` (m above the mission origin); angles and rates
+on the vertical axis** (a map); the 3-D plot draws east and north to one
+scale and stretches the altitude by a round factor stated on its axis; altitude is ``-z`` (m above the mission origin); angles and rates
 are shown in degrees and deg/s; each member has one colour in all figures;
 references are dashed in the member's colour. Columns that are not in the log
 are skipped (the panel says so). Each track line is labelled with the
@@ -118,24 +118,56 @@ def _obstacles(obstacles_ned_m: ArrayLike | None, radius: ArrayLike | None) -> t
     return obs, np.asarray(r)
 
 
-def _equal_scale_3d(ax, points_enh: np.ndarray, min_fraction: float = 0.05) -> None:
-    """Limits around the points and a box aspect equal to the limit spans: one metre is one metre.
+#: Vertical exaggerations the 3-D plot picks from (a round number a reader can multiply by).
+NICE_EXAGGERATIONS = (1, 2, 5, 10, 20, 50, 100)
+#: The automatic exaggeration makes the altitude box at least this fraction of the widest side.
+MIN_VERTICAL_FRACTION = 0.3
 
-    Each span is at least ``min_fraction`` of the largest (so a level flight is not a sliver);
-    widening a limit keeps the scale equal.
+
+def vertical_exaggeration(span_enh_m: np.ndarray) -> int:
+    """The smallest of :data:`NICE_EXAGGERATIONS` that makes the altitude span of a box with spans
+    ``span_enh_m`` (east, north, altitude; m) at least :data:`MIN_VERTICAL_FRACTION` of its widest
+    horizontal side (100 for a level flight)."""
+    horizontal = max(float(span_enh_m[0]), float(span_enh_m[1]), 1.0)
+    vertical = max(float(span_enh_m[2]), 1e-9)
+    for k in NICE_EXAGGERATIONS:
+        if k * vertical >= MIN_VERTICAL_FRACTION * horizontal:
+            return k
+    return NICE_EXAGGERATIONS[-1]
+
+
+def _scaled_3d(ax, points_enh: np.ndarray, vertical_scale: float | None, min_fraction: float = 0.02) -> float:
+    """Limits around the points; a box aspect of the limit spans, the altitude's times the vertical
+    scale (None: :func:`vertical_exaggeration`); returns the scale used.
+
+    Each horizontal span is at least ``min_fraction`` of the largest; the altitude span at least 10 m.
     """
     pts = points_enh[np.all(np.isfinite(points_enh), axis=1)]
     if len(pts) == 0:
         pts = np.zeros((1, 3))
     lo, hi = pts.min(axis=0), pts.max(axis=0)
     span = hi - lo
-    biggest = max(float(span.max()), 1.0)
-    span = np.maximum(span, min_fraction * biggest) * 1.05  # 2.5 % margin each side
+    biggest = max(float(span[:2].max()), 1.0)
+    span[:2] = np.maximum(span[:2], min_fraction * biggest)
+    span[2] = max(span[2], 10.0)
+    span = span * 1.05  # 2.5 % margin each side
+    k = float(vertical_exaggeration(span)) if vertical_scale is None else float(vertical_scale)
     centre = (lo + hi) / 2
     ax.set_xlim3d(centre[0] - span[0] / 2, centre[0] + span[0] / 2)
     ax.set_ylim3d(centre[1] - span[1] / 2, centre[1] + span[1] / 2)
     ax.set_zlim3d(centre[2] - span[2] / 2, centre[2] + span[2] / 2)
-    ax.set_box_aspect(tuple(span))
+    ax.set_box_aspect((span[0], span[1], k * span[2]))
+    return k
+
+
+def _legible_ticks_3d(ax) -> None:
+    """A few round ticks per axis, small labels set off the axis (none overlap at 120 dpi)."""
+    from matplotlib.ticker import MaxNLocator
+
+    for axis, n in ((ax.xaxis, 5), (ax.yaxis, 5), (ax.zaxis, 4)):
+        axis.set_major_locator(MaxNLocator(nbins=n, steps=[1, 2, 2.5, 5, 10]))
+    ax.tick_params(labelsize="small", pad=2)
+    ax.zaxis.labelpad = 10
 
 
 def plot_trajectory_3d(
@@ -145,8 +177,17 @@ def plot_trajectory_3d(
     waypoints_ned_m: Geometry = None,
     obstacles_ned_m: ArrayLike | None = None,
     safety_radius_m: ArrayLike | None = None,
+    vertical_scale: float | None = None,
 ) -> Figure:
-    """3D trajectories (east, north, altitude), to equal scale, with waypoints and obstacle safety spheres."""
+    """3D trajectories (east, north, altitude) with waypoints and obstacle safety spheres.
+
+    East and north are drawn to one scale; the altitude is stretched ``vertical_scale`` times
+    (None: a round factor from 1 to 100 that makes the altitude box at least 30 % of the widest
+    side, :func:`vertical_exaggeration`; 1: equal scale), stated on the axis and in the title.
+    The safety spheres are drawn with the same stretch (ellipsoids on the page).
+    """
+    if vertical_scale is not None and not (1.0 <= float(vertical_scale) <= 1000.0):
+        raise ValueError(f"vertical_scale must be within [1, 1000] (1: equal scale), got {vertical_scale}")
     fig = _new_figure(size=(10.0, 8.0))
     ax = fig.add_subplot(projection="3d")
     tracks = _tracks(log)
@@ -184,11 +225,13 @@ def plot_trajectory_3d(
             )
     if len(obs):
         extra.append(Line2D([], [], color="k", marker="X", ls="", label="obstacle (sphere: safety radius)"))
+    k = _scaled_3d(ax, np.vstack(extent), vertical_scale)
     ax.set_xlabel("east y (m)")
     ax.set_ylabel("north x (m)")
-    ax.set_zlabel("altitude -z (m)")
-    ax.set_title("3D trajectories (mission NED frame, equal scale)")
-    _equal_scale_3d(ax, np.vstack(extent))
+    stretch = "equal scale" if k == 1 else f"vertical scale x{k:g}"
+    ax.set_zlabel(f"altitude -z (m)\n{stretch}")
+    ax.set_title(f"3D trajectories (mission NED frame, {stretch})")
+    _legible_ticks_3d(ax)
     _member_legend(fig, ids, extra)
     return _finish(fig, path)
 
