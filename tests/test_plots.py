@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import itertools
 import numpy as np
 import pandas as pd
 import pytest
@@ -170,7 +171,7 @@ def test_trajectory_3d_ticks_are_few_and_do_not_overlap():
         labels = [t for t in axis.get_ticklabels() if t.get_visible() and t.get_text()]
         assert 2 <= len(labels) <= 7
         boxes = [t.get_window_extent(renderer) for t in labels]
-        for a, b in zip(boxes, boxes[1:], strict=False):
+        for a, b in itertools.pairwise(boxes):
             assert not a.overlaps(b), [t.get_text() for t in labels]
 
 

@@ -15,7 +15,8 @@ also the order of a per-member geometry sequence.
 
 Conventions: the horizontal plots put **east on the horizontal axis and north
 on the vertical axis** (a map); the 3-D plot draws east and north to one
-scale and stretches the altitude by a round factor stated on its axis; altitude is ``-z`` (m above the mission origin); angles and rates
+scale and stretches the altitude by a round factor stated on its axis;
+altitude is ``-z`` (m above the mission origin); angles and rates
 are shown in degrees and deg/s; each member has one colour in all figures;
 references are dashed in the member's colour. Columns that are not in the log
 are skipped (the panel says so). Each track line is labelled with the
