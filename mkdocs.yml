@@ -8,6 +8,8 @@ nav:
   - Guidance and formation: guidance.md
   - Wind: wind.md
   - Campaigns: campaigns.md
+  - Replay (Tacview, Google Earth, FlightGear): replay.md
+  - Learning environments: envs.md
   - Performance: performance.md
   - Mission-file reference: missions.md
   - Command line: cli.md

@@ -34,6 +34,10 @@ POST_RUN = {
     "logging.plots": "which PNG files are written (test_plots)",
     "compare.controllers": "the comparison runs of run_with_comparisons (test_missions_e2e attitude)",
     "formation.min_separation_m": "separation violations in metrics and plots, and start-point validation",
+    "sim.lat0_deg": "on the flat earth: where the replay files place the mission (test_export)",
+    "sim.lon0_deg": "on the flat earth: where the replay files place the mission (test_export)",
+    "logging.export": "the replay files written after the run (test_export_run)",
+    "logging.flightgear_rate_hz": "the FlightGear stream's packet rate, with logging.flightgear (test_flightgear)",
 }
 
 
