@@ -334,3 +334,28 @@ def test_the_live_stream_is_refused_on_the_twin():
     d["sim"]["backend"] = "twin"
     with pytest.raises(UserError, match=r"needs sim\.backend = 'jsbsim'"):
         mission_from_dict(d)
+
+
+def test_an_independent_acmi_parser_reads_every_frame_as_the_log(tmp_path):
+    """pyacmi (a third-party ACMI 2.x parser) reads the zipped file; every frame matches the log."""
+    import pyacmi
+
+    lat0, lon0, h0 = -12.5, 131.0, 200.0
+    rows = flight_rows()
+    run_folder(tmp_path, rows, earth="wgs84", lat0=lat0, lon0=lon0, h_ref=h0)
+    acmi = pyacmi.Acmi()
+    acmi.load_acmi(str(export_run(tmp_path, "acmi-zip")))
+    assert (acmi.file_type, acmi.file_version) == ("text/acmi/tacview", 2.2)
+    log = pd.DataFrame(rows)
+    planes = [o for o in acmi.objects.values() if o.tags == "Air+FixedWing"]
+    assert sorted(o.name for o in planes) == ["lead", "wing"]
+    for obj in planes:
+        mine = log[log.member == obj.name]
+        series = {k: np.array(list(obj.data[k].values())) for k in ("Longitude", "Latitude", "Altitude",
+                                                                   "Roll", "Pitch", "Yaw")}  # fmt: skip
+        assert np.allclose(list(obj.data["Longitude"].keys()), mine.t_s)
+        ned = to_ned(series["Latitude"], series["Longitude"], series["Altitude"], lat0, lon0, h0)
+        assert np.abs(ned - mine[["x_m", "y_m", "z_m"]].to_numpy()).max() < 0.5
+        for key, col in (("Roll", "phi_rad"), ("Pitch", "theta_rad"), ("Yaw", "psi_rad")):
+            err = np.angle(np.exp(1j * (np.radians(series[key]) - mine[col].to_numpy())))
+            assert np.abs(err).max() < 0.01, key

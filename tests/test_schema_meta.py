@@ -37,7 +37,7 @@ POST_RUN = {
     "sim.lat0_deg": "on the flat earth: where the replay files place the mission (test_export)",
     "sim.lon0_deg": "on the flat earth: where the replay files place the mission (test_export)",
     "logging.export": "the replay files written after the run (test_export_run)",
-    "logging.flightgear_rate_hz": "the FlightGear stream's packet rate, with logging.flightgear (test_flightgear)",
+    "logging.flightgear_rate_hz": "the packet rate of logging.flightgear's stream (test_flightgear)",
 }
 
 
