@@ -426,8 +426,8 @@ class LoggingSection:
     #: log the MPC's wall-clock solve time (the one column that differs between identical runs)
     solve_time: bool = True
     #: replay files written at the end of the run, whatever its ending (:data:`EXPORT_FORMATS`:
-    #: "acmi" Tacview text, "acmi-zip" the same zipped, "kml" Google Earth), placed on the globe
-    #: through sim.lat0_deg / sim.lon0_deg / sim.h_ref_m
+    #: "acmi" Tacview text, "acmi-zip" the same zipped, "kml" Google Earth, placed on the globe
+    #: through sim.lat0_deg / sim.lon0_deg / sim.h_ref_m; "html" an interactive 3-D plot, plotly)
     export: tuple[str, ...] = ()
     #: stream every member live to FlightGear: "[HOST:]PORT", member i on UDP port PORT + i
     #: (JSBSim's FLIGHTGEAR output, native-fdm protocol); "" streams nothing
@@ -455,7 +455,7 @@ class LoggingSection:
 
 
 #: Replay formats of ``logging.export`` (and ``uav-jsbsim export --format``).
-EXPORT_FORMATS = ("acmi", "acmi-zip", "kml")
+EXPORT_FORMATS = ("acmi", "acmi-zip", "kml", "html")
 
 
 def parse_flightgear_address(text: str, where: str = "--flightgear") -> tuple[str, int]:

@@ -26,10 +26,12 @@ def add_export_command(sub) -> None:
     )
     e.add_argument(
         "--format", required=True, choices=EXPORT_FORMATS,
-        help="acmi: Tacview text; acmi-zip: the same, zipped (.zip.acmi); kml: Google Earth",
+        help="acmi: Tacview text; acmi-zip: the same, zipped (.zip.acmi); kml: Google Earth; "
+        "html: an interactive 3-D plot (needs plotly: the [html] extra)",
     )  # fmt: skip
     e.add_argument(
-        "--out", help="file to write (default: RUN_DIR/replay.acmi, replay.zip.acmi or replay.kml)"
+        "--out",
+        help="file to write (default: RUN_DIR/replay.acmi, replay.zip.acmi, replay.kml, trajectory_3d.html)",
     )
     e.add_argument("--start", help="UTC time of t = 0 in the file, e.g. 2024-05-01T09:30:00Z "
                    "(default 2000-01-01T12:00:00Z: a mission has no date)")  # fmt: skip

@@ -12,7 +12,9 @@ from uav_jsbsim.post.replay import Replay, load_replay
 __all__ = ["EXPORT_FORMATS", "default_name", "export_run", "write_exports"]
 
 #: format -> the file name written into the run folder by default
-_FILE_NAMES = {"acmi": "replay.acmi", "acmi-zip": "replay.zip.acmi", "kml": "replay.kml"}
+_FILE_NAMES = {
+    "acmi": "replay.acmi", "acmi-zip": "replay.zip.acmi", "kml": "replay.kml", "html": "trajectory_3d.html",
+}  # fmt: skip
 
 
 def default_name(fmt: str) -> str:
@@ -40,12 +42,15 @@ def _check_out(path: Path) -> Path:
 
 def _write(replay: Replay, fmt: str, path: Path, reference_time: str | None) -> Path:
     from uav_jsbsim.post.acmi import write_acmi
+    from uav_jsbsim.post.html import write_html
     from uav_jsbsim.post.kml import write_kml
 
     kwargs = {} if reference_time is None else {"reference_time": reference_time}
     try:
         if fmt == "kml":
             return write_kml(replay, path, **kwargs)
+        if fmt == "html":
+            return write_html(replay, path)
         return write_acmi(replay, path, zipped=fmt == "acmi-zip", **kwargs)
     except OSError as exc:
         raise UserError(f"--out {path}: writing failed ({exc.strerror or exc})") from None

@@ -50,6 +50,8 @@ class Track:
     pitch_deg: np.ndarray
     #: heading, clockwise from true north, within [0, 360) deg
     yaw_deg: np.ndarray
+    #: the logged mission-frame positions (K, 3), NED, m
+    ned_m: np.ndarray
 
 
 @dataclass(frozen=True)
@@ -137,6 +139,7 @@ def load_replay(run_dir: str | Path, mission: Mission | None = None) -> Replay:
                 roll_deg=np.degrees(rows["phi_rad"].to_numpy(float)),
                 pitch_deg=np.degrees(rows["theta_rad"].to_numpy(float)),
                 yaw_deg=np.degrees(rows["psi_rad"].to_numpy(float)) % 360.0,
+                ned_m=ned,
             )
         )
     names = mission.member_names()
