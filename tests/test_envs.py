@@ -118,3 +118,23 @@ def test_bad_options_are_refused(follower):
         WaypointsEnv(backend="twin", render_mode="human")
     with pytest.raises(ValueError, match="agent_every"):
         WaypointsEnv(backend="twin", agent_every=0)
+
+
+def test_passing_every_waypoint_ends_the_episode_as_a_success():
+    """Flying straight and level (action 0) onto a waypoint 150 m ahead: ``completed``, no penalty."""
+    env = WaypointsEnv(backend="twin", overrides=(
+        "members.0.waypoints_m=[[250.0, 0.0, 0.0]]", "sim.linger_s=0.5", "sim.duration_s=30",
+    ))  # fmt: skip
+    env.reset(seed=0)
+    rewards = []
+    for _ in range(500):  # level, straight ahead at 25 m/s: 150 m in 6 s
+        _, r, term, trunc, info = env.step(np.zeros(4, np.float32))
+        rewards.append(r)
+        if term or trunc:
+            break
+    assert term and not trunc and info["ending"].startswith("completed: every member passed")
+    radius_m = env.unwrapped.core.mission.guidance.acceptance_radius_m
+    # 150 m less the acceptance radius at 25 m/s, then 0.5 s lingering, to a tick of the agent
+    assert info["t_s"] == pytest.approx((150.0 - radius_m) / 25.0 + 0.5, abs=0.05)
+    assert rewards[-1] != -10.0 and 1.0 in rewards  # the waypoint's bonus, no failure penalty
+    env.close()

@@ -27,8 +27,9 @@ distance (slot tracking: ``-min(d / 50 m, 4)``; a waypoint member: its progress
 towards the target in units of 25 m/s x the step, +1 when it passes a waypoint),
 minus ``1 - margin / 50 m`` when an obstacle's safety sphere is nearer than 50 m,
 minus 1 below ``formation.min_separation_m`` from another member, minus 0.01 |a|^2;
--10 on the step that ends the episode by a crash, divergence, collision
-(separation below ``formation.min_separation_m``) or obstacle violation.
+-10 on the step that ends the episode by a crash, divergence, consecutive solver failures, a
+collision (separation below ``formation.min_separation_m``) or an obstacle violation. Passing
+every waypoint (and lingering ``sim.linger_s``) ends it too, as a success without penalty.
 """
 
 from __future__ import annotations
@@ -38,14 +39,16 @@ import io
 import math
 import warnings
 from dataclasses import dataclass, field
+from functools import partial
 from pathlib import Path
 
 import numpy as np
 
-from uav_jsbsim.control.base import Reference
+from uav_jsbsim.control.base import STATUS_FALLBACK, Reference
 from uav_jsbsim.errors import UserError
 from uav_jsbsim.mission import Mission, load_mission
-from uav_jsbsim.sim.termination import Tick
+from uav_jsbsim.sim import termination as term
+from uav_jsbsim.sim.termination import Ending, ExitStatus, Tick
 from uav_jsbsim.state import ALPHA, BETA, PHI, PSI, THETA, VT, P, R, Z, velocity_ned_m_s
 
 __all__ = ["ACTION_SCALE", "OBSERVATION_NAMES", "EpisodeOptions", "FlightCore", "StepResult"]
@@ -169,6 +172,11 @@ class FlightCore:
         if options.heading_sigma_rad > 0:
             x0[:, PSI] += rng.normal(0.0, options.heading_sigma_rad, size=self.n)
         s.references = self._build_references()  # fresh waypoint managers and laws
+        sim = self.mission.sim
+        self._pre_checks = [partial(term.solver_failure, max_consecutive=sim.max_solver_failures)]
+        if sim.stop_when_done:
+            self._pre_checks.append(term.mission_done(s.references, sim.linger_s))
+        self._fallback = np.zeros(self.n, dtype=np.int64)
         self.x = s.backend.reset(x0, s.u0)
         s.controller.reset(self.x.copy(), s.u0)
         self.u = s.u0.copy()
@@ -179,32 +187,51 @@ class FlightCore:
         return self.observations()
 
     def step(self, actions: np.ndarray, agents: np.ndarray) -> StepResult:
-        """Hold ``actions`` (len(agents), 4) in [-1, 1] for the members ``agents``; run agent_every ticks."""
+        """Hold ``actions`` (len(agents), 4) in [-1, 1] for the members ``agents``; run agent_every ticks.
+
+        Each tick as :meth:`uav_jsbsim.sim.loop.Simulation.run` flies it: the controller (every
+        ``controller.every`` ticks) on the references of this tick, the backend step, the checks
+        after the step (diverged, crashed), the references of the next tick, the checks on them
+        (consecutive solver failures; every waypoint passed and ``sim.linger_s`` flown).
+        """
         s = self.simulation
         a = np.clip(np.asarray(actions, dtype=float).reshape(len(agents), 4), -1.0, 1.0)
-        ending = None
+        ending: Ending | None = None
+        ref = self.ref
         for _ in range(self.agent_every):
-            t = self.k * s.dt_s
-            wind = s.backend.wind_ned_m_s if self.windy else None
-            ref = self._with_actions(s.references.update(self.k, t, self.x, wind), a, agents)
             if self.k % s.control_every == 0:
-                self.u, _ = s.controller.step(t, self.x, ref)
+                self.u, step_info = s.controller.step(
+                    self.k * s.dt_s, self.x, self._with_actions(ref, a, agents)
+                )
+                self._fallback = np.where(step_info.status == STATUS_FALLBACK, self._fallback + 1, 0)
             self.x = s.backend.step(self.u)
             self.k += 1
-            ending = self._ending()
+            ending = self._first_ending(s.post_checks)
+            ref = s.references.update(
+                self.k, self.k * s.dt_s, self.x, s.backend.wind_ned_m_s if self.windy else None
+            )
+            ending = ending or self._first_ending(self._pre_checks)
             if ending is not None or self.k >= self.max_steps:
                 break
-        self.ref = s.references.update(
-            self.k, self.k * s.dt_s, self.x, s.backend.wind_ned_m_s if self.windy else None
-        )
+        self.ref = ref
         rewards, info = self.member_rewards(a, agents)
-        terminated = ending is not None or bool(info["collision"].any() or info["obstacle_violation"].any())
-        if terminated:
+        lost = bool(info["collision"].any() or info["obstacle_violation"].any())
+        terminated = ending is not None or lost
+        if lost or (ending is not None and ending.status is not ExitStatus.COMPLETED):
             rewards[:] = FAILURE_REWARD
         truncated = not terminated and self.k >= self.max_steps
-        info["ending"] = ending or ("collision or obstacle violation" if terminated else "")
+        info["ending"] = (f"{ending.status.value}: {ending.reason}" if ending is not None
+                          else "collision or obstacle violation" if lost else "")  # fmt: skip
         info["t_s"] = self.k * s.dt_s
         return StepResult(self.observations(), rewards, terminated, truncated, info)
+
+    def _first_ending(self, checks) -> Ending | None:
+        tick = Tick(self.k * self.simulation.dt_s, self.x, self._fallback, self.names)
+        for check in checks:
+            e = check(tick)
+            if e is not None:
+                return e
+        return None
 
     def _with_actions(self, ref: Reference, a: np.ndarray, agents: np.ndarray) -> Reference:
         """The guidance's references with the agents' rates and airspeeds in their rows (a copy)."""
@@ -213,14 +240,6 @@ class FlightCore:
         airspeed = ref.airspeed_m_s.copy()
         airspeed[agents] = AIRSPEED_MID_M_S + a[:, 3] * ACTION_SCALE[3]
         return Reference(airspeed_m_s=airspeed, rates_rad_s=rates, attitude_rad=ref.attitude_rad)
-
-    def _ending(self) -> str | None:
-        tick = Tick(self.k * self.simulation.dt_s, self.x, np.zeros(self.n, np.int64), self.names)
-        for check in self.simulation.post_checks:
-            e = check(tick)
-            if e is not None:
-                return f"{e.status.value}: {e.reason}"
-        return None
 
     # -- what members see -----------------------------------------------------------------------------
     def _diag(self, key: str, default: float) -> np.ndarray:
