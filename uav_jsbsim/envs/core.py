@@ -41,6 +41,7 @@ import warnings
 from dataclasses import dataclass, field
 from functools import partial
 from pathlib import Path
+from typing import NamedTuple
 
 import numpy as np
 
@@ -100,6 +101,21 @@ class EpisodeOptions:
         return out
 
 
+class Scene(NamedTuple):
+    """Each member's relative geometry (N rows; NED, m and m/s), computed once per agent step."""
+
+    target_m: np.ndarray
+    target_m_s: np.ndarray
+    target_distance_m: np.ndarray
+    #: nearest obstacle centre minus own position (inf without obstacles)
+    obstacle_m: np.ndarray
+    #: distance to the nearest obstacle's safety sphere (inf without obstacles)
+    margin_m: np.ndarray
+    #: nearest other member minus own position (inf alone)
+    neighbour_m: np.ndarray
+    neighbour_distance_m: np.ndarray
+
+
 @dataclass
 class StepResult:
     """One agent step of every member: observations (N, N_OBS), rewards (N,), the ending."""
@@ -152,6 +168,7 @@ class FlightCore:
         self.names = mission.member_names()
         self.n = mission.n_members
         self.leaders = [m.leader for m in mission.members]
+        self._has_slot = np.array([ld is not None for ld in self.leaders])
         self.obstacles = (
             np.array([o.position_m for o in mission.obstacles], dtype=float).reshape(-1, 3),
             np.array([o.safety_radius_m for o in mission.obstacles], dtype=float),
@@ -182,9 +199,10 @@ class FlightCore:
         self.u = s.u0.copy()
         self.k = 0
         self.ref = s.references.update(0, 0.0, self.x, s.backend.wind_ned_m_s if self.windy else None)
-        self._wp_index = self._diag("wp_index", 0.0).copy()
-        self._target_distance = np.linalg.norm(self._target_rel()[0], axis=1)
-        return self.observations()
+        self._wp_index = np.array(s.references.diagnostics.get("wp_index", np.zeros(self.n)), dtype=float)
+        scene = self._scene()
+        self._target_distance = scene.target_distance_m
+        return self.observations(scene)
 
     def step(self, actions: np.ndarray, agents: np.ndarray) -> StepResult:
         """Hold ``actions`` (len(agents), 4) in [-1, 1] for the members ``agents``; run agent_every ticks.
@@ -214,7 +232,8 @@ class FlightCore:
             if ending is not None or self.k >= self.max_steps:
                 break
         self.ref = ref
-        rewards, info = self.member_rewards(a, agents)
+        scene = self._scene()
+        rewards, info = self.member_rewards(a, agents, scene)
         lost = bool(info["collision"].any() or info["obstacle_violation"].any())
         terminated = ending is not None or lost
         if lost or (ending is not None and ending.status is not ExitStatus.COMPLETED):
@@ -223,7 +242,7 @@ class FlightCore:
         info["ending"] = (f"{ending.status.value}: {ending.reason}" if ending is not None
                           else "collision or obstacle violation" if lost else "")  # fmt: skip
         info["t_s"] = self.k * s.dt_s
-        return StepResult(self.observations(), rewards, terminated, truncated, info)
+        return StepResult(self.observations(scene), rewards, terminated, truncated, info)
 
     def _first_ending(self, checks) -> Ending | None:
         tick = Tick(self.k * self.simulation.dt_s, self.x, self._fallback, self.names)
@@ -242,26 +261,43 @@ class FlightCore:
         return Reference(airspeed_m_s=airspeed, rates_rad_s=rates, attitude_rad=ref.attitude_rad)
 
     # -- what members see -----------------------------------------------------------------------------
-    def _diag(self, key: str, default: float) -> np.ndarray:
-        v = self.simulation.references.diagnostics.get(key)
-        return np.full(self.n, default) if v is None else np.asarray(v, dtype=float)
-
-    def _target_rel(self) -> tuple[np.ndarray, np.ndarray]:
-        """Target minus own position (N, 3), m, and velocity (N, 3), m/s (see the module doc)."""
-        pos = self.x[:, 0:3]
-        vel = velocity_ned_m_s(self.x)
-        slot = np.stack([self._diag(f"slot_{c}_m", np.nan) for c in "xyz"], axis=1)
-        los = np.stack([self._diag(f"target_{c}_m", np.nan) for c in "xyz"], axis=1)
-        target = np.where(np.isfinite(slot), slot, los)
-        target = np.where(np.isfinite(target), target, pos)
+    def _scene(self) -> Scene:
+        """What the members see and are rewarded on, once per agent step (see the module doc)."""
+        x, n = self.x, self.n
+        pos = x[:, 0:3]
+        vel = velocity_ned_m_s(x)
+        diag = self.simulation.references.diagnostics
+        target = pos.copy()
+        for key in ("target", "slot"):  # a follower's slot, else the line-of-sight target
+            if f"{key}_x_m" in diag:
+                cand = np.column_stack([diag[f"{key}_{c}_m"] for c in "xyz"])
+                target = np.where(np.isfinite(cand), cand, target)
         v_target = np.zeros_like(vel)
         for i, leader in enumerate(self.leaders):
             if leader is not None:
                 v_target[i] = vel[leader]
-        return target - pos, v_target - vel
+        d_pos = target - pos
+        centres, radii = self.obstacles
+        obstacle = np.full((n, 3), np.inf)
+        margin = np.full(n, np.inf)
+        if len(centres):
+            rel = centres[None, :, :] - pos[:, None, :]
+            dist = np.sqrt(np.einsum("ijk,ijk->ij", rel, rel))
+            j = np.argmin(dist, axis=1)
+            obstacle = rel[np.arange(n), j]
+            margin = (dist - radii[None, :]).min(axis=1)
+        neighbour = np.full((n, 3), np.inf)
+        if n > 1:
+            rel = pos[None, :, :] - pos[:, None, :]
+            dist = np.sqrt(np.einsum("ijk,ijk->ij", rel, rel)) + np.diag(np.full(n, np.inf))
+            neighbour = rel[np.arange(n), np.argmin(dist, axis=1)]
+        nn = np.sqrt(np.einsum("ij,ij->i", neighbour, neighbour)) if n > 1 else np.full(n, np.inf)
+        return Scene(d_pos, v_target - vel, np.sqrt(np.einsum("ij,ij->i", d_pos, d_pos)), obstacle, margin,
+                     neighbour, nn)  # fmt: skip
 
-    def observations(self) -> np.ndarray:
+    def observations(self, scene: Scene | None = None) -> np.ndarray:
         """(N, N_OBS) float32 observations of every member (see :data:`OBSERVATION_NAMES`)."""
+        sc = self._scene() if scene is None else scene
         x = self.x
         obs = np.empty((self.n, N_OBS))
         obs[:, 0] = (x[:, VT] - AIRSPEED_MID_M_S) / 10.0
@@ -270,62 +306,31 @@ class FlightCore:
         obs[:, 4] = x[:, THETA] / (math.pi / 2)
         obs[:, 5], obs[:, 6] = np.sin(x[:, PSI]), np.cos(x[:, PSI])
         obs[:, 7:10] = x[:, P : R + 1] / 2.0
-        d_pos, d_vel = self._target_rel()
-        obs[:, 10:13], obs[:, 13:16] = d_pos / 100.0, d_vel / 10.0
-        obs[:, 16:20] = self._nearest_obstacle()
-        obs[:, 20:23] = self._nearest_neighbour()
+        obs[:, 10:13], obs[:, 13:16] = sc.target_m / 100.0, sc.target_m_s / 10.0
+        obs[:, 16:19] = sc.obstacle_m / 100.0  # inf (none) is clipped to the limit
+        obs[:, 19] = float(len(self.obstacles[0]) > 0)
+        obs[:, 20:23] = sc.neighbour_m / 100.0
         return np.clip(np.nan_to_num(obs, nan=0.0), -OBS_LIMIT, OBS_LIMIT).astype(np.float32)
 
-    def _nearest_obstacle(self) -> np.ndarray:
-        centres, _ = self.obstacles
-        out = np.full((self.n, 4), OBS_LIMIT)
-        out[:, 3] = 0.0
-        if len(centres):
-            rel = centres[None, :, :] - self.x[:, None, 0:3]
-            j = np.argmin(np.linalg.norm(rel, axis=2), axis=1)
-            out[:, 0:3] = rel[np.arange(self.n), j] / 100.0
-            out[:, 3] = 1.0
-        return out
-
-    def _nearest_neighbour(self) -> np.ndarray:
-        out = np.full((self.n, 3), OBS_LIMIT)
-        if self.n > 1:
-            rel = self.x[None, :, 0:3] - self.x[:, None, 0:3]
-            d = np.linalg.norm(rel, axis=2) + np.diag(np.full(self.n, np.inf))
-            j = np.argmin(d, axis=1)
-            out[:] = rel[np.arange(self.n), j] / 100.0
-        return out
-
     # -- rewards --------------------------------------------------------------------------------------
-    def member_rewards(self, a: np.ndarray, agents: np.ndarray) -> tuple[np.ndarray, dict]:
+    def member_rewards(self, a: np.ndarray, agents: np.ndarray, sc: Scene) -> tuple[np.ndarray, dict]:
         """Each member's reward for the step just flown (see the module doc) and what it was made of."""
-        d_pos, _ = self._target_rel()
-        dist = np.linalg.norm(d_pos, axis=1)
-        has_slot = np.array([ld is not None for ld in self.leaders])
+        dist = sc.target_distance_m
         step_m = AIRSPEED_MID_M_S * self.agent_every * self.simulation.dt_s
-        wp = self._diag("wp_index", 0.0)
-        passed = wp != self._wp_index
+        wp = self.simulation.references.diagnostics.get("wp_index", self._wp_index)
+        passed = np.asarray(wp) != self._wp_index
         progress = np.where(passed, 1.0, (self._target_distance - dist) / step_m)
-        self._wp_index, self._target_distance = wp.copy(), dist
-        tracking = np.where(has_slot, -np.minimum(dist / 50.0, 4.0), progress)
-        centres, radii = self.obstacles
-        margin = np.full(self.n, np.inf)
-        if len(centres):
-            gaps = np.linalg.norm(centres[None, :, :] - self.x[:, None, 0:3], axis=2) - radii[None, :]
-            margin = gaps.min(axis=1)
-        clearance = -np.clip(1.0 - margin / 50.0, 0.0, 1.0)
-        nn = (
-            np.linalg.norm(self._nearest_neighbour() * 100.0, axis=1)
-            if self.n > 1
-            else np.full(self.n, np.inf)
-        )
-        collision = nn < self.min_separation_m
+        self._wp_index, self._target_distance = np.array(wp, dtype=float), dist
+        tracking = np.where(self._has_slot, -np.minimum(dist / 50.0, 4.0), progress)
+        clearance = -np.clip(1.0 - sc.margin_m / 50.0, 0.0, 1.0)
+        collision = sc.neighbour_distance_m < self.min_separation_m
         effort = np.zeros(self.n)
         effort[agents] = -0.01 * np.sum(a**2, axis=1)
         rewards = tracking + clearance - collision.astype(float) + effort
         info = {
-            "target_distance_m": dist, "obstacle_margin_m": margin, "neighbour_distance_m": nn,
-            "collision": collision, "obstacle_violation": margin < 0.0, "z_m": self.x[:, Z].copy(),
+            "target_distance_m": dist, "obstacle_margin_m": sc.margin_m,
+            "neighbour_distance_m": sc.neighbour_distance_m, "collision": collision,
+            "obstacle_violation": sc.margin_m < 0.0, "z_m": self.x[:, Z].copy(),
         }  # fmt: skip
         return rewards, info
 
