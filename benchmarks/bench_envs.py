@@ -74,14 +74,15 @@ def measure_pyflyt(seconds: float) -> dict:
 
 
 def table(rows: list[dict]) -> str:
-    lines = ["| environment | agent rate (Hz) | steps | steps/s (wall) | steps/s (CPU) | x real time |",
+    lines = ["| environment | agent rate (Hz) | steps | steps/s (wall) | steps/s (CPU) | x real time (CPU) |",
              "|---|---:|---:|---:|---:|---:|"]  # fmt: skip
     for r in rows:
         if r.get("note"):
             lines.append(f"| {r['env']} | | | {r['note']} | | |")
             continue
+        cpu = r["cpu_steps_per_s"]
         lines.append(f"| {r['env']} | {r['agent_hz']:.0f} | {r['steps']} | {r['steps_per_s']:.0f} | "
-                     f"{r['cpu_steps_per_s']:.0f} | {r['steps_per_s'] / r['agent_hz']:.1f} |")  # fmt: skip
+                     f"{cpu:.0f} | {cpu / r['agent_hz']:.1f} |")  # fmt: skip
     return "\n".join(lines)
 
 
