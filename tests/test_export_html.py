@@ -42,3 +42,19 @@ def test_export_html_writes_one_self_contained_file_the_same_twice(tmp_path, cap
     assert b"uav_jsbsim_trajectory_3d" in a and b"plotly" in a and len(a) > 1_000_000  # plotly.js inside
     assert main(["export", str(tmp_path), "--format", "html"]) == 0
     assert (tmp_path / "trajectory_3d.html").read_bytes() == a
+
+
+def test_the_html_export_is_refused_before_flying_without_plotly(monkeypatch):
+    import importlib.util
+
+    from tests.test_export import mission_dict
+    from uav_jsbsim.errors import UserError
+    from uav_jsbsim.mission import mission_from_dict
+
+    real = importlib.util.find_spec
+    monkeypatch.setattr(
+        importlib.util, "find_spec", lambda name, *a: None if name == "plotly" else real(name, *a)
+    )
+    with pytest.raises(UserError, match=r"needs plotly: pip install 'uav-jsbsim\[html\]'"):
+        mission_from_dict(mission_dict(export=["acmi", "html"]))
+    mission_from_dict(mission_dict(export=["acmi"]))  # the others need nothing

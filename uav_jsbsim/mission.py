@@ -446,6 +446,13 @@ class LoggingSection:
                 f"logging.export[{i}] = {fmt!r} is not a replay format; use some of {list(EXPORT_FORMATS)}",
             )
         _require(len(set(self.export)) == len(self.export), "logging.export lists a format twice")
+        if "html" in self.export:
+            import importlib.util
+
+            _require(
+                importlib.util.find_spec("plotly") is not None,
+                "logging.export = 'html' needs plotly: pip install 'uav-jsbsim[html]', or drop 'html'",
+            )
         if self.flightgear:
             parse_flightgear_address(self.flightgear, "logging.flightgear")
         _require(
