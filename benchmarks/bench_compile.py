@@ -43,7 +43,7 @@ def cold_compile_s(cpus: str, duration_s: float) -> float:
         env = {**os.environ, "NUMBA_CACHE_DIR": str(work / "cache"), "JSBSIM_DEBUG": "0", "MPLBACKEND": "Agg"}
         cmd = ["taskset", "-c", cpus, sys.executable, "-m", "uav_jsbsim", "run", str(MISSION)]
         cmd += ["--out", str(work / "run"), "--quiet", "--set", f"sim.duration_s={duration_s}"]
-        subprocess.run(cmd, env=env, check=True, capture_output=True)
+        subprocess.run(cmd, env=env, check=False, capture_output=True)  # a 2 s run times out: exit 1
         return float(json.loads((work / "run" / "summary.json").read_text())["kernel_warmup_s"])
     finally:
         shutil.rmtree(work, ignore_errors=True)
