@@ -38,7 +38,7 @@ from uav_jsbsim.backends.base import Backend
 from uav_jsbsim.errors import UserError
 from uav_jsbsim.geodesy import WGS84_A_M, WGS84_B_M, Ellipsoid, MissionFrame
 from uav_jsbsim.model.atmosphere import check_temperature_offset
-from uav_jsbsim.model.environment import AirConfig
+from uav_jsbsim.model.environment import AirConfig, field_advection_ned_m_s, shared_turbulence_field
 from uav_jsbsim.model.params import (
     OVERRIDABLE_FIELDS,
     AircraftFileError,
@@ -93,6 +93,7 @@ _AIR_PROPS = (
 TURBULENCE_TYPES = {"none": 0, "milspec": 3, "tustin": 4}
 #: atmosphere/cosine-gust/frame code of the local NED frame
 _GUST_FRAME_LOCAL = 3
+_NED_NAMES = ("north", "east", "down")
 _GUST_KEYS = (
     "startup-duration-sec", "steady-duration-sec", "end-duration-sec", "magnitude-ft_sec", "frame",
     "X-velocity-ft_sec", "Y-velocity-ft_sec", "Z-velocity-ft_sec", "start",
@@ -464,6 +465,15 @@ class JSBSimBackend(Backend):
         #: the air, or None in still air (then nothing of the air is touched in the hot path)
         self.air: AirConfig | None = None if air is None or air.is_still else air
         self._gust_steps = self._schedule_gusts()
+        #: the shared turbulence field, fed through atmosphere/gust-*-fps (JSBSim's generator off)
+        self._field = (
+            None
+            if self.air is None
+            else shared_turbulence_field(
+                self.air, wingspan_m=float(np.max(self.params.b_m)), h_ref_m=self.earth.h_ref_m
+            )
+        )
+        self._field_gust = np.zeros((self.n_members, 3))
         self._eval_fdm = None
         self._build()
         self._x = np.zeros((self.n_members, N_STATE))
@@ -485,6 +495,7 @@ class JSBSimBackend(Backend):
         self._air_nodes = []
         self._shear_nodes = []
         self._gust_nodes = []
+        self._field_nodes = []
         with self._aircraft_dir(self._rewrite_file) as aircraft_dir:
             for _ in range(self.n_members):
                 fdm = create_fdm(
@@ -501,6 +512,9 @@ class JSBSimBackend(Backend):
                     )
                     self._gust_nodes.append(
                         {k: pm.get_node(f"atmosphere/cosine-gust/{k}") for k in _GUST_KEYS}
+                    )
+                    self._field_nodes.append(
+                        tuple(pm.get_node(f"atmosphere/gust-{c}-fps").set_double_value for c in _NED_NAMES)
                     )
                 self._fdms.append(fdm)
         # Bound methods of the hot path, looked up once.
@@ -568,6 +582,8 @@ class JSBSimBackend(Backend):
                 self._set_ic(fdm, x0[i], u0[min(i, len(u0) - 1)])
             else:
                 self._reset_in_air(i, x0[i], u0[min(i, len(u0) - 1)])
+        if self._field is not None:  # fades in from 0 at t = 0: nothing to write yet
+            self._field.reset(x0, field_advection_ned_m_s(self.air, x0, self.earth.h_ref_m))
         jsbsim_states_kernel(self._read_values(), self._frame, self._x, self._air_felt)
         self._steps = 0
         self._air_dirty = False
@@ -586,7 +602,7 @@ class JSBSimBackend(Backend):
         # Turbulence axes along the steady wind (FGWinds keeps psiw while the north wind is 0).
         fdm["atmosphere/psiw-rad"] = wind.mean_heading_rad % (2.0 * math.pi)
         tb = wind.turbulence
-        if tb.enabled:
+        if tb.enabled and not air.shared_field:  # the shared field replaces JSBSim's generator
             fdm["atmosphere/randomseed"] = air.member_seeds[i]
             fdm["atmosphere/turbulence/milspec/windspeed_at_20ft_AGL-fps"] = tb.w20_m_s / FT_M
             fdm["atmosphere/turbulence/milspec/severity"] = tb.exceedance_index
@@ -626,6 +642,15 @@ class JSBSimBackend(Backend):
             nodes["Z-velocity-ft_sec"].set_double_value(peak[2])
             nodes["start"].set_double_value(1.0)
 
+    def _feed_field(self) -> None:
+        """The shared field's gust at each member's position now (t_k, x_k), written to
+        ``atmosphere/gust-{north,east,down}-fps`` and held over the step (as the twin holds its air)."""
+        gust = self._field.gusts_ned(self._steps * self.dt_s, self._x, self._field_gust) / FT_M
+        for (n, e, d), (gn, ge, gd) in zip(self._field_nodes, gust.tolist(), strict=True):
+            n(gn)
+            e(ge)
+            d(gd)
+
     def step(self, u: np.ndarray) -> np.ndarray:
         ul = np.asarray(u, dtype=float).tolist()
         if self.air is None:
@@ -640,6 +665,8 @@ class JSBSimBackend(Backend):
         6 of the air each member felt go into one flat list that one kernel call converts.
         """
         busy = self.air.wind.shear is not None or (self._steps + 1) in self._gust_steps
+        if self._field is not None:
+            self._feed_field()
         values: list[float] = []
         add = values.extend
         members = zip(self._plan, self._air_getters, ul, strict=True)
@@ -689,6 +716,8 @@ class JSBSimBackend(Backend):
         per_member = JSBSIM_VALUES_PER_MEMBER if self.air is None else JSBSIM_AIR_VALUES_PER_MEMBER
         values, scratch = np.zeros(per_member * n), np.empty((n, N_STATE))
         jsbsim_states_kernel(values, self._frame, scratch, np.empty((n, 6)))
+        if self._field is not None:  # the shared field's kernels
+            self._field.warm_up(scratch)
 
     @property
     def wind_ned_m_s(self) -> np.ndarray:

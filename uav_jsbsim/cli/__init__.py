@@ -2,7 +2,8 @@
 
 ``trim`` and ``modes`` (:mod:`~uav_jsbsim.cli.model`), ``crosscheck``
 (:mod:`~uav_jsbsim.cli.crosscheck`), ``run`` and ``reproduce``
-(:mod:`~uav_jsbsim.cli.run`), ``campaign`` (:mod:`~uav_jsbsim.cli.campaign`);
+(:mod:`~uav_jsbsim.cli.run`), ``campaign`` (:mod:`~uav_jsbsim.cli.campaign`), ``air``
+(:mod:`~uav_jsbsim.cli.air`);
 what they share is in :mod:`~uav_jsbsim.cli.common`.
 
 Errors a user can cause end in one line on stderr and exit code 2 (argparse's
@@ -25,6 +26,7 @@ __all__ = ["build_parser", "main"]
 
 
 def build_parser() -> argparse.ArgumentParser:
+    from uav_jsbsim.cli.air import add_air_command
     from uav_jsbsim.cli.campaign import add_campaign_command
     from uav_jsbsim.cli.crosscheck import add_crosscheck_command
     from uav_jsbsim.cli.model import add_model_commands
@@ -40,6 +42,7 @@ def build_parser() -> argparse.ArgumentParser:
     add_crosscheck_command(sub)
     add_run_commands(sub)
     add_campaign_command(sub)
+    add_air_command(sub)
     return p
 
 

@@ -313,3 +313,132 @@ def windfield_sample(t_s: float, x, field, gusts, table, coef, at, state, nz, ou
                 out[1, i, j] = 0.0
     field[F_T_PREV] = t_s
     return stale
+
+
+# --- the shared frozen field (random Fourier modes) ---------------------------------------------
+# ``modes`` (M, 7): per mode its wavevector in units of 1/L (kx, ky, kz, NED), its phase (rad) and
+# its amplitude vector for a unit intensity (qx, qy, qz, normal to the wavevector);
+# ``frozen`` (N_FROZEN,): the advection velocity (NED, m/s), 1/L of the horizontal (u, v) and the
+# vertical (w) components (1/m), the span b (m), the last sample's time (s) and the fade-in time (s);
+# ``qr`` (4, N): per member the q_g, r_g filters' outputs and the last v_g, w_g (body axes) fed in.
+FZ_WN, FZ_WE, FZ_WD, FZ_INV_LH, FZ_INV_LV, FZ_SPAN, FZ_T_PREV, FZ_FADE = range(8)
+N_FROZEN = 8
+QR_Q, QR_R, QR_V, QR_W = range(4)
+
+
+@kernel
+def field_point(pn: float, pe: float, pd: float, modes: np.ndarray, frozen: np.ndarray):
+    """The unit-intensity field at the point (pn, pe, pd) of the frozen air (m): u, v, w (NED).
+
+    u(p) = sum_n q_n cos(k_n . p / L + phi_n) (Kraichnan 1970; the modes' directions, phases and
+    wavenumbers drawn as :mod:`uav_jsbsim.model.turbulence_field` says). The horizontal components
+    use L_u, the vertical one L_w (one pass when they are equal, as above 2000 ft)."""
+    ih, iv = frozen[FZ_INV_LH], frozen[FZ_INV_LV]
+    u, v, w = 0.0, 0.0, 0.0
+    for n in range(modes.shape[0]):
+        kp = modes[n, 0] * pn + modes[n, 1] * pe + modes[n, 2] * pd
+        c = math.cos(kp * ih + modes[n, 3])
+        u += modes[n, 4] * c
+        v += modes[n, 5] * c
+        if iv != ih:
+            c = math.cos(kp * iv + modes[n, 3])
+        w += modes[n, 6] * c
+    return u, v, w
+
+
+@kernel
+def field_fade(t_s: float, frozen: np.ndarray) -> float:
+    """The field's fade-in factor at ``t_s``: (1 - cos(pi t / T)) / 2 over the first T s, then 1
+    (the aircraft start in the mean wind, as JSBSim's own filters start at rest)."""
+    fade = frozen[FZ_FADE]
+    if t_s >= fade:
+        return 1.0
+    if t_s <= 0.0:
+        return 0.0
+    return 0.5 * (1.0 - math.cos(_PI * t_s / fade))
+
+
+@kernel
+def field_gusts(t_s: float, x: np.ndarray, h_ref_m: float, table, modes, frozen, out: np.ndarray) -> None:
+    """The shared field's gust (NED, m/s) at each member's position at ``t_s`` into ``out`` (N, 3).
+
+    Taylor's frozen field: the member at position r feels the field at r - W t (W the advection
+    velocity); intensities sigma_u (= sigma_v) and sigma_w at the member's altitude (MIL-F-8785C
+    3.7.2, :func:`dryden_scales`)."""
+    wn, we, wd = frozen[FZ_WN] * t_s, frozen[FZ_WE] * t_s, frozen[FZ_WD] * t_s
+    fade = field_fade(t_s, frozen)
+    for i in range(x.shape[0]):
+        s_u, s_w, _l_u, _l_w = dryden_scales(h_ref_m - x[i, 2], table)
+        u, v, w = field_point(x[i, 0] - wn, x[i, 1] - we, x[i, 2] - wd, modes, frozen)
+        out[i, 0] = fade * s_u * u
+        out[i, 1] = fade * s_u * v
+        out[i, 2] = fade * s_w * w
+
+
+@kernel
+def _body_axes(x: np.ndarray, i: int) -> tuple[float, float, float, float, float, float]:
+    """The body y and z axes of member ``i`` in NED (columns of the 3-2-1 body -> NED rotation)."""
+    cf, sf = math.cos(x[i, 6]), math.sin(x[i, 6])
+    ct, st = math.cos(x[i, 7]), math.sin(x[i, 7])
+    cp, sp = math.cos(x[i, 8]), math.sin(x[i, 8])
+    return (
+        sf * st * cp - cf * sp,
+        sf * st * sp + cf * cp,
+        sf * ct,
+        cf * st * cp + sf * sp,
+        cf * st * sp - sf * cp,
+        cf * ct,
+    )
+
+
+@kernel
+def _member_air(i: int, t_s: float, x, field, table, modes, frozen, qr, out) -> None:
+    """Member ``i``'s turbulence at ``t_s``: its gust added to ``out[0, i]`` (NED, m/s), its rates
+    into ``out[1, i]`` (body axes, rad/s).
+
+    p_g = (w_R - w_L) / b, the difference of the body-z gust between the wing tips (+-b/2 along
+    the body y axis): the field's gradient over the span. q_g = (s/V)/(1 + 4b s/(pi V)) w_g and
+    r_g = (s/V)/(1 + 3b s/(pi V)) v_g (MIL-F-8785C's span filters, JSBSim's signs) fed with the
+    field's body-axis w_g, v_g at the member, discretised ramp-invariant over the step since the
+    last sample (none at the first)."""
+    s_u, s_w, _l_u, _l_w = dryden_scales(field[F_H_REF] - x[i, 2], table)
+    fade = field_fade(t_s, frozen)
+    s_u, s_w = fade * s_u, fade * s_w
+    pn = x[i, 0] - frozen[FZ_WN] * t_s  # Taylor: the air at r now was at r - W t at t = 0
+    pe = x[i, 1] - frozen[FZ_WE] * t_s
+    pd = x[i, 2] - frozen[FZ_WD] * t_s
+    u, v, w = field_point(pn, pe, pd, modes, frozen)
+    gn, ge, gd = s_u * u, s_u * v, s_w * w
+    out[0, i, 0] += gn
+    out[0, i, 1] += ge
+    out[0, i, 2] += gd
+    yn, ye, yd, zn, ze, zd = _body_axes(x, i)
+    half = 0.5 * frozen[FZ_SPAN]
+    ur, vr, wr = field_point(pn + half * yn, pe + half * ye, pd + half * yd, modes, frozen)
+    ul, vl, wl = field_point(pn - half * yn, pe - half * ye, pd - half * yd, modes, frozen)
+    w_tips = zn * s_u * (ur - ul) + ze * s_u * (vr - vl) + zd * s_w * (wr - wl)
+    v_b = yn * gn + ye * ge + yd * gd
+    w_b = zn * gn + ze * ge + zd * gd
+    dt = t_s - frozen[FZ_T_PREV]
+    if dt > 0.0:
+        speed = max(x[i, 3], 1.0)
+        phi_q = math.exp(-dt * _PI * speed / (4.0 * frozen[FZ_SPAN]))
+        phi_r = math.exp(-dt * _PI * speed / (3.0 * frozen[FZ_SPAN]))
+        qr[QR_Q, i] = phi_q * qr[QR_Q, i] + (1.0 - phi_q) / (speed * dt) * (w_b - qr[QR_W, i])
+        qr[QR_R, i] = phi_r * qr[QR_R, i] + (1.0 - phi_r) / (speed * dt) * (v_b - qr[QR_V, i])
+    qr[QR_V, i] = v_b
+    qr[QR_W, i] = w_b
+    out[1, i, 0] = w_tips / frozen[FZ_SPAN]
+    out[1, i, 1] = qr[QR_Q, i]
+    out[1, i, 2] = qr[QR_R, i]
+
+
+@kernel
+def shared_field_sample(t_s: float, x, field, gusts, table, modes, frozen, qr, out) -> None:
+    """The air at ``t_s`` for the states ``x`` (N, 12) in the shared frozen field: ``out[0]`` the
+    wind (steady + shear + gusts + turbulence, N x 3, NED m/s), ``out[1]`` the turbulence rates
+    (N x 3, body rad/s). The q_g, r_g filters advance by ``t_s`` minus the last sample's time."""
+    mean_wind_rows(t_s, x, field, gusts, out[0])
+    for i in range(x.shape[0]):
+        _member_air(i, t_s, x, field, table, modes, frozen, qr, out)
+    frozen[FZ_T_PREV] = t_s

@@ -42,6 +42,7 @@ import numpy as np
 from uav_jsbsim.errors import UserError
 from uav_jsbsim.model import _jit_air
 from uav_jsbsim.model._jit_air import C_GAIN1, C_GAIN2, C_SQ3TAU, C_TAU2, N_COEF, N_FIELD, N_STATE
+from uav_jsbsim.model.turbulence_field import TurbulenceField, field_seed
 
 FT_M = 0.3048
 KT_M_S = 1852.0 / 3600.0
@@ -56,6 +57,7 @@ MAX_W20_M_S = 40.0
 SEED_LIMIT = 2**31
 
 TurbulenceModel = Literal["none", "milspec", "tustin"]
+TurbulenceFieldKind = Literal["shared", "independent"]
 Severity = Literal["light", "moderate", "severe"]
 ShearLaw = Literal["power", "log"]
 
@@ -209,6 +211,14 @@ class TurbulenceSection:
     45 kt) unless ``windspeed_at_20ft_m_s`` gives it. ``seed``: the root of the
     members' seeds (default: the mission's ``seed``).
 
+    ``field``: ``"shared"``, one frozen field for the whole formation
+    (:mod:`uav_jsbsim.model.turbulence_field`: the members feel the spatially
+    correlated gusts of one air mass; JSBSim's own generator is then off and the
+    field reaches it through ``atmosphere/gust-*-fps``), or ``"independent"``,
+    one Dryden series per member (JSBSim's generator per FDM; the behaviour before
+    the shared field). Default: shared with more than one member, independent
+    for a single member.
+
     With ``model = "none"`` every other key is refused (it could not change
     the run); with a model, ``severity`` is required.
     """
@@ -217,14 +227,24 @@ class TurbulenceSection:
     severity: Severity | None = None
     seed: int | None = None
     windspeed_at_20ft_m_s: float | None = None
+    field: TurbulenceFieldKind | None = None
 
     def __post_init__(self) -> None:
         _require(
             self.model in ("none", "milspec", "tustin"),
             f"wind.turbulence.model = {self.model!r}; use 'none', 'milspec' or 'tustin'",
         )
+        _require(
+            self.field is None or self.field in ("shared", "independent"),
+            f"wind.turbulence.field = {self.field!r}; use 'shared' (one frozen field for the formation) "
+            "or 'independent' (one Dryden series per member)",
+        )
         if self.model == "none":
-            given = [n for n in ("severity", "seed", "windspeed_at_20ft_m_s") if getattr(self, n) is not None]
+            given = [
+                n
+                for n in ("severity", "seed", "windspeed_at_20ft_m_s", "field")
+                if getattr(self, n) is not None
+            ]
             _require(
                 not given,
                 f"wind.turbulence.{given[0] if given else ''} is set but wind.turbulence.model = 'none'; "
@@ -457,10 +477,21 @@ class AirConfig:
     wind: WindSection
     member_seeds: tuple[int, ...]
     ground_altitude_m: float = 0.0
+    #: the shared turbulence field's seed; None: each member's own Dryden series (or no turbulence)
+    field_seed: int | None = None
 
     def __post_init__(self) -> None:
         for s in self.member_seeds:
             _require(0 <= s < SEED_LIMIT, f"member seeds must be within [0, {SEED_LIMIT}), got {s}")
+        _require(
+            self.field_seed is None or (self.wind.turbulence.enabled and 0 <= self.field_seed < SEED_LIMIT),
+            f"a shared field needs turbulence and a seed within [0, {SEED_LIMIT}), got {self.field_seed}",
+        )
+
+    @property
+    def shared_field(self) -> bool:
+        """True when the members fly through one shared turbulence field."""
+        return self.field_seed is not None
 
     @property
     def n_members(self) -> int:
@@ -486,11 +517,23 @@ def member_seeds(root_seed: int, n_members: int) -> tuple[int, ...]:
 def air_config(wind: WindSection, seed: int, n_members: int, ground_altitude_m: float = 0.0) -> AirConfig:
     """The :class:`AirConfig` of a mission: its ``[wind]`` table, ``seed`` and ground altitude.
 
-    The members' seeds derive from ``wind.turbulence.seed`` when given, else
-    from the mission ``seed``.
+    The members' seeds (and the shared field's, :func:`turbulence_field_kind`)
+    derive from ``wind.turbulence.seed`` when given, else from the mission ``seed``.
     """
     root = wind.turbulence.seed if wind.turbulence.seed is not None else seed
-    return AirConfig(wind, member_seeds(root, n_members), float(ground_altitude_m))
+    seeds = member_seeds(root, n_members)
+    shared = turbulence_field_kind(wind.turbulence, n_members) == "shared"
+    return AirConfig(wind, seeds, float(ground_altitude_m), field_seed(root) if shared else None)
+
+
+def turbulence_field_kind(turbulence: TurbulenceSection, n_members: int) -> str | None:
+    """``"shared"`` or ``"independent"`` as flown (None without turbulence): the setting, or by
+    default shared with more than one member and independent for one."""
+    if not turbulence.enabled:
+        return None
+    if turbulence.field is not None:
+        return turbulence.field
+    return "shared" if n_members > 1 else "independent"
 
 
 # --- Instantaneous air ---------------------------------------------------------------------------
@@ -685,6 +728,28 @@ class DrydenTurbulence:
         return out[:, :3].copy(), out[:, 3:].copy()
 
 
+# --- The shared frozen field ------------------------------------------------------------------------
+
+
+def shared_turbulence_field(
+    config: AirConfig, *, wingspan_m: float, h_ref_m: float
+) -> TurbulenceField | None:
+    """The mission's shared turbulence field (:mod:`uav_jsbsim.model.turbulence_field`), or None
+    when the members fly independent series or no turbulence."""
+    if not config.shared_field:
+        return None
+    tb = config.wind.turbulence
+    table = dryden_table(tb.exceedance_index, tb.w20_m_s, wingspan_m)
+    return TurbulenceField(table, config.field_seed, h_ref_m=h_ref_m)
+
+
+def field_advection_ned_m_s(config: AirConfig, x0: np.ndarray, h_ref_m: float) -> np.ndarray:
+    """The mean wind the shared field moves with (NED, m/s): the steady wind, with its shear, at
+    the members' mean height at the start (Taylor's hypothesis takes one advection velocity)."""
+    height = h_ref_m - float(np.mean(x0[:, 2])) - config.ground_altitude_m
+    return config.wind.steady_wind_at(np.array([height]))[0]
+
+
 # --- The project's wind field ----------------------------------------------------------------------
 
 
@@ -720,9 +785,11 @@ class WindField:
             t0 = g.start_s if dt_s is None else math.ceil(g.start_s / dt_s - 1e-9) * dt_s
             self._gusts.append((t0, g, np.array(g.peak_ned_m_s, dtype=float)))
         tb = self.wind.turbulence
+        #: the shared frozen field (``wind.turbulence.field = "shared"``), or None
+        self.shared = shared_turbulence_field(config, wingspan_m=wingspan_m, h_ref_m=h_ref_m)
         self.turbulence = (
             DrydenTurbulence(tb.exceedance_index, tb.w20_m_s, wingspan_m, config.member_seeds)
-            if tb.enabled
+            if tb.enabled and self.shared is None
             else None
         )
         self._dt_s = dt_s
@@ -762,6 +829,10 @@ class WindField:
         """Compile (or load) the sampling kernel on copies: the field's state is untouched."""
         x = np.zeros((self.n, 12))
         x[:, 3] = 20.0
+        if self.shared is not None:  # only the shared field's kernels are called
+            self.shared.warm_up(x, self.field, self.gust_rows)
+            _jit_air.mean_wind_rows(0.0, x, self.field.copy(), self.gust_rows, np.zeros((self.n, 3)))
+            return
         field = self.field.copy()
         field[_jit_air.F_TURBULENT] = 1.0
         table, coef, at, state = (a.copy() for a in self._still)
@@ -813,6 +884,10 @@ class WindField:
         x0 = np.ascontiguousarray(x0, dtype=np.float64)
         self.field[_jit_air.F_T_PREV] = 0.0
         out = np.zeros((2, self.n, 3))
+        if self.shared is not None:
+            self.shared.reset(x0, field_advection_ned_m_s(self.config, x0, self.h_ref_m))
+            self.shared.sample(0.0, x0, self.field, self.gust_rows, out)
+            return AirSample(out[0], out[1])
         _jit_air.mean_wind_rows(0.0, x0, self.field, self.gust_rows, out[0])
         if self.turbulence is not None:
             uvw, pqr = self.turbulence.reset(x0[:, 3], self.altitude_m(x0), self._dt_s or 0.005)
@@ -823,7 +898,12 @@ class WindField:
         if type(x) is not np.ndarray or x.dtype != np.float64 or not x.flags.c_contiguous:
             x = np.ascontiguousarray(x, dtype=np.float64)
         out = np.empty((2, x.shape[0], 3))
-        _jit_air.windfield_sample(float(t_s), x, self.field, self.gust_rows, *self._turbulence_args(), out)
+        if self.shared is not None:
+            self.shared.sample(t_s, x, self.field, self.gust_rows, out)
+        else:
+            _jit_air.windfield_sample(
+                float(t_s), x, self.field, self.gust_rows, *self._turbulence_args(), out
+            )
         return AirSample(out[0], out[1])
 
 
