@@ -347,6 +347,38 @@ def field_point(pn: float, pe: float, pd: float, modes: np.ndarray, frozen: np.n
 
 
 @kernel
+def field_point_span(pn: float, pe: float, pd: float, hn: float, he: float, hd: float, modes, frozen):
+    """The unit-intensity field at (pn, pe, pd) (m) and its difference between the points
+    +-(hn, he, hd) (the half span, NED, m) either side: u, v, w, du, dv, dw.
+
+    cos(a + d) - cos(a - d) = -2 sin(a) sin(d) for each mode (a its phase at the centre, d the
+    phase of the half span), sin(d) by its Taylor series where |d| < 0.1 (relative error < 1e-8)."""
+    ih, iv = frozen[FZ_INV_LH], frozen[FZ_INV_LV]
+    u, v, w, du, dv, dw = 0.0, 0.0, 0.0, 0.0, 0.0, 0.0
+    for n in range(modes.shape[0]):
+        kp = modes[n, 0] * pn + modes[n, 1] * pe + modes[n, 2] * pd
+        ks = modes[n, 0] * hn + modes[n, 1] * he + modes[n, 2] * hd
+        a = kp * ih + modes[n, 3]
+        d = ks * ih
+        c = math.cos(a)
+        sd = d * (1.0 - d * d / 6.0 * (1.0 - d * d / 20.0)) if abs(d) < 0.1 else math.sin(d)
+        m2 = -2.0 * math.sin(a) * sd
+        u += modes[n, 4] * c
+        v += modes[n, 5] * c
+        du += modes[n, 4] * m2
+        dv += modes[n, 5] * m2
+        if iv != ih:  # the vertical component's own scale
+            a = kp * iv + modes[n, 3]
+            d = ks * iv
+            c = math.cos(a)
+            sd = d * (1.0 - d * d / 6.0 * (1.0 - d * d / 20.0)) if abs(d) < 0.1 else math.sin(d)
+            m2 = -2.0 * math.sin(a) * sd
+        w += modes[n, 6] * c
+        dw += modes[n, 6] * m2
+    return u, v, w, du, dv, dw
+
+
+@kernel
 def field_fade(t_s: float, frozen: np.ndarray) -> float:
     """The field's fade-in factor at ``t_s``: (1 - cos(pi t / T)) / 2 over the first T s, then 1
     (the aircraft start in the mean wind, as JSBSim's own filters start at rest)."""
@@ -407,16 +439,14 @@ def _member_air(i: int, t_s: float, x, field, table, modes, frozen, qr, out) -> 
     pn = x[i, 0] - frozen[FZ_WN] * t_s  # Taylor: the air at r now was at r - W t at t = 0
     pe = x[i, 1] - frozen[FZ_WE] * t_s
     pd = x[i, 2] - frozen[FZ_WD] * t_s
-    u, v, w = field_point(pn, pe, pd, modes, frozen)
+    yn, ye, yd, zn, ze, zd = _body_axes(x, i)
+    half = 0.5 * frozen[FZ_SPAN]
+    u, v, w, du, dv, dw = field_point_span(pn, pe, pd, half * yn, half * ye, half * yd, modes, frozen)
     gn, ge, gd = s_u * u, s_u * v, s_w * w
     out[0, i, 0] += gn
     out[0, i, 1] += ge
     out[0, i, 2] += gd
-    yn, ye, yd, zn, ze, zd = _body_axes(x, i)
-    half = 0.5 * frozen[FZ_SPAN]
-    ur, vr, wr = field_point(pn + half * yn, pe + half * ye, pd + half * yd, modes, frozen)
-    ul, vl, wl = field_point(pn - half * yn, pe - half * ye, pd - half * yd, modes, frozen)
-    w_tips = zn * s_u * (ur - ul) + ze * s_u * (vr - vl) + zd * s_w * (wr - wl)
+    w_tips = zn * s_u * du + ze * s_u * dv + zd * s_w * dw  # body-z gust, right tip minus left
     v_b = yn * gn + ye * ge + yd * gd
     w_b = zn * gn + ze * ge + zd * gd
     dt = t_s - frozen[FZ_T_PREV]

@@ -13,8 +13,9 @@ field", Phys. Fluids 13)::
 with, per mode, a wavevector k_n of random direction (uniform on the sphere), a unit amplitude
 vector q_n normal to it (uniform on that circle: the field is divergence-free), a phase phi_n
 uniform in [0, 2 pi). The wavenumbers are stratified: the normalised wavenumber axis kL is cut
-into M bins (the first [0, 0.02], then log-spaced up to a wavelength of ``LAMBDA_MIN_M``), one
-mode per bin drawn from the Dryden energy spectrum restricted to its bin,
+into M bins (the first [0, 0.02], then half by energy and half by decade up to a wavelength of
+``LAMBDA_MIN_M``, :func:`bin_edges`), one mode per bin drawn from the Dryden energy spectrum
+restricted to its bin,
 
     E(k) = (8 sigma^2 L / pi) (kL)^4 / (1 + (kL)^2)^3,
 
@@ -22,7 +23,7 @@ with A_n^2 = 6 times the bin's share of the spectrum's energy. For any M the ens
 then has exactly the covariance of isotropic turbulence with that spectrum, whose longitudinal
 and transverse correlations are Dryden's f(r) = e^(-r/L) and g(r) = (1 - r/2L) e^(-r/L)
 (Batchelor 1953; MIL-F-8785C 3.7.2's Dryden form is the one-dimensional spectrum of this field
-seen along a straight path). The cut at ``LAMBDA_MIN_M`` drops < 0.1 % of the variance at
+seen along a straight path). The cut at ``LAMBDA_MIN_M`` drops 0.03 % of the variance at
 L = 533 m; the amplitudes are rescaled so that sigma is exact.
 
 Why modes and not a grid: a grid (an FFT box advected with the wind) must resolve the span
@@ -67,6 +68,7 @@ __all__ = [
     "FADE_IN_S",
     "LAMBDA_MIN_M",
     "TurbulenceField",
+    "bin_edges",
     "dryden_energy_cdf",
     "field_modes",
     "field_seed",
@@ -77,7 +79,7 @@ DEFAULT_MODES = 64
 #: the field fades in over the first seconds of a run (s): the aircraft start in the mean wind
 FADE_IN_S = 5.0
 #: the shortest wavelength of the field, m (the spectrum beyond is cut)
-LAMBDA_MIN_M = 1.0
+LAMBDA_MIN_M = 0.5
 #: the end of the first wavenumber bin, in kL
 _FIRST_BIN_KL = 0.02
 #: the spawn key that derives the field's seed from the mission's (members use 0, 1, 2, ...)
@@ -112,6 +114,19 @@ def _inverse_cdf(u: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
     return 0.5 * (a + b)
 
 
+def bin_edges(kl_max: float, n_modes: int) -> np.ndarray:
+    """The M + 1 edges (in kL) of the modes' wavenumber bins: [0, 0.02], then equally spaced in
+    s(kL) = (F(kL) + log(kL / 0.02) / log(kL_max / 0.02)) / 2 up to ``kl_max``: half the modes
+    where the energy is (the correlations at the formation's separations), half spread over the
+    decades of the spectrum's tail (the gusts over a span, the high frequencies)."""
+    grid = np.geomspace(_FIRST_BIN_KL, kl_max, 4000)
+    f = dryden_energy_cdf(grid)
+    s = 0.5 * ((f - f[0]) / (f[-1] - f[0]) + np.log(grid / _FIRST_BIN_KL) / math.log(kl_max / _FIRST_BIN_KL))
+    inner = np.interp(np.linspace(0.0, 1.0, n_modes), s, grid)
+    inner[0], inner[-1] = _FIRST_BIN_KL, kl_max
+    return np.concatenate([[0.0], inner])
+
+
 def field_modes(seed: int, length_m: float, n_modes: int = DEFAULT_MODES) -> np.ndarray:
     """The (M, 7) modes of a unit-intensity field: k L (NED), phase, amplitude vector (NED).
 
@@ -122,7 +137,7 @@ def field_modes(seed: int, length_m: float, n_modes: int = DEFAULT_MODES) -> np.
         raise ValueError(f"the field needs at least 2 modes, got {n_modes}")
     rng = np.random.Generator(np.random.PCG64(int(seed)))
     kl_max = max(2.0 * math.pi * float(length_m) / LAMBDA_MIN_M, 10.0 * _FIRST_BIN_KL)
-    edges = np.concatenate([[0.0], np.geomspace(_FIRST_BIN_KL, kl_max, n_modes)])
+    edges = bin_edges(kl_max, n_modes)
     f_edges = dryden_energy_cdf(edges)
     share = np.diff(f_edges) / f_edges[-1]  # the cut spectrum rescaled to the full variance
     u = f_edges[:-1] + rng.random(n_modes) * np.diff(f_edges)
