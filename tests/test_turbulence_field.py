@@ -170,7 +170,7 @@ def test_low_altitude_scale_lengths_and_intensities(tmp_path):
     r = 50.0
     for s, m in enumerate(_seeded(p, range(REALISATIONS))):
         base_pts = np.column_stack([rng.uniform(-2e4, 2e4, (60, 2)), np.full(60, -50.0)])
-        along = base_pts + [r, 0.0, 0.0]  # u along the separation: f(r; L_u); w across it: g(r; L_w)
+        along = base_pts + np.array([r, 0.0, 0.0])  # u: f(r; L_u); w: g(r; L_w)
         xyz = np.vstack([base_pts, along])
         rows = np.column_stack([np.full(120, 30.0), np.zeros(120), xyz])
         gust = sample_air(m, rows) - np.array(m.wind.steady_ned_m_s)
@@ -198,7 +198,7 @@ def test_frozen_field_a_member_in_trail_meets_the_same_gusts_separation_over_air
     )
     wind = sample_air(m, rows)
     a, b = wind[: len(t)], wind[len(t) :]
-    lag = int(round(d / v_air / 0.1))
+    lag = round(d / v_air / 0.1)
     np.testing.assert_allclose(b[lag:], a[:-lag], atol=1e-9)
     assert np.abs(b - a).max() > 0.5  # not the same gust at the same time
 
@@ -240,7 +240,7 @@ def _rates(seed: int, n: int, seconds: float, dt: float) -> np.ndarray:
     x[:, 2] = -50.0
     x[:, 3] = 25.0
     field.reset(x)
-    steps = int(round(seconds / dt))
+    steps = round(seconds / dt)
     out = np.zeros((steps, n, 3))
     for k in range(steps):
         t = 5.0 + k * dt  # after the fade-in
@@ -251,7 +251,7 @@ def _rates(seed: int, n: int, seconds: float, dt: float) -> np.ndarray:
 
 def test_rotational_gusts_from_the_span_gradient_and_the_span_filters():
     """p_g, q_g, r_g variances against the Dryden field's theory at b = 2.9 m, V = 25 m/s."""
-    b, v = 2.9, 25.0
+    b = 2.9  # m; V = 25 m/s
     sigma = (9.6 + (1050.0 / FT - 1750.0) / 2000.0) * FT
     length = L_HIGH_M
     var_p = 2.0 * sigma**2 * (1.0 - g_trans(b, length)) / b**2

@@ -208,7 +208,9 @@ def test_turbulence_axes_follow_the_wind_heading(params):
     along psi_w with wings level has its body axes on the turbulence axes (body rates = p, q, r)."""
     n = 2
     wind = WindSection(
-        speed_m_s=6.0, from_deg=240.0, turbulence=TurbulenceSection(model="milspec", severity="moderate")
+        speed_m_s=6.0,
+        from_deg=240.0,
+        turbulence=TurbulenceSection(model="milspec", severity="moderate", field="independent"),
     )
     cfg = air_config(wind, 5, n)
     field = WindField(cfg, wingspan_m=params.b_m, h_ref_m=1000.0, dt_s=0.005)
@@ -276,11 +278,11 @@ _FLY_IN_AIR = """
 import numpy as np, sys
 from uav_jsbsim.backends.twin_backend import TwinBackend
 from uav_jsbsim.model.environment import GustSpec, ShearSpec, TurbulenceSection, WindSection, air_config
-wind = WindSection(speed_m_s=7.0, from_deg=200.0, shear=ShearSpec(),
-                   turbulence=TurbulenceSection(model="milspec", severity="moderate"),
-                   gusts=(GustSpec(start_s=0.2, rise_s=0.2, decay_s=0.2, speed_m_s=4.0, from_deg=90.0),))
 out = []
-for integrator in ("ab2", "rk4"):
+for integrator, field in (("ab2", "shared"), ("rk4", "shared"), ("ab2", "independent")):
+    wind = WindSection(speed_m_s=7.0, from_deg=200.0, shear=ShearSpec(),
+                       turbulence=TurbulenceSection(model="milspec", severity="moderate", field=field),
+                       gusts=(GustSpec(start_s=0.2, rise_s=0.2, decay_s=0.2, speed_m_s=4.0, from_deg=90.0),))
     b = TwinBackend(2, integrator=integrator, air=air_config(wind, 11, 2, ground_altitude_m=950.0))
     x0 = np.zeros((2, 12)); x0[:, 2] = -60.0; x0[:, 3] = 22.0; x0[:, 4] = 0.06; x0[1, 8] = 3.1
     b.reset(x0, np.array([0.0, -0.02, 0.0, 0.6]))

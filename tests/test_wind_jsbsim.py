@@ -124,7 +124,9 @@ def test_shear_follows_each_members_height(trimmed, params):
 def test_turbulence_is_seeded_per_member_and_reproducible(trimmed):
     x0, u0 = trimmed
     wind = WindSection(
-        speed_m_s=5.0, from_deg=200.0, turbulence=TurbulenceSection(model="tustin", severity="moderate")
+        speed_m_s=5.0,
+        from_deg=200.0,
+        turbulence=TurbulenceSection(model="tustin", severity="moderate", field="independent"),
     )
     xs0 = np.tile(x0, (2, 1))
     xs0[1, 1] = 60.0

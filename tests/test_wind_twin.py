@@ -177,7 +177,9 @@ def test_sampled_air_converges_to_the_continuous_wind_rate_model(params, trimmed
 def test_twin_field_is_seeded_per_member_and_replay_reproduces_it(params, trimmed):
     x0, u0 = trimmed
     wind = WindSection(
-        speed_m_s=6.0, from_deg=90.0, turbulence=TurbulenceSection(model="milspec", severity="light")
+        speed_m_s=6.0,
+        from_deg=90.0,
+        turbulence=TurbulenceSection(model="milspec", severity="light", field="independent"),
     )
     xs = np.tile(x0, (2, 1))
     xs[1, 1] = 50.0
