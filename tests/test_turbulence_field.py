@@ -271,3 +271,65 @@ def test_rotational_gusts_from_the_span_gradient_and_the_span_filters():
     # filters are discretised at 200 Hz; plus 4 standard errors of the 100 realisations
     np.testing.assert_array_less(np.abs(mean - expected), 0.10 * expected + 4.0 * se)
     assert np.all(4.0 * se < 0.25 * expected)
+
+
+def test_air_command_samples_the_mission_without_flying(high_mission, tmp_path):
+    import pandas as pd
+
+    from uav_jsbsim.cli import main
+
+    pts = tmp_path / "points.csv"
+    pd.DataFrame(
+        {"t_s": [0.0, 20.0, 20.0], "member": [0, 0, 1], "x_m": [0.0, 500.0, 500.0],
+         "y_m": [0.0, 0.0, 50.0], "z_m": [-50.0, -50.0, -50.0]}
+    ).to_csv(pts, index=False)  # fmt: skip
+    out = tmp_path / "air.csv"
+    assert main(["air", str(high_mission), "--points", str(pts), "--out", str(out), "--set", "seed=2"]) == 0
+    air = pd.read_csv(out)
+    assert list(air.columns) == [
+        "t_s",
+        "member",
+        "x_m",
+        "y_m",
+        "z_m",
+        "wind_n_m_s",
+        "wind_e_m_s",
+        "wind_d_m_s",
+    ]
+    m = load_mission(high_mission, ["seed=2"])
+    wind = air[["wind_n_m_s", "wind_e_m_s", "wind_d_m_s"]].to_numpy()
+    np.testing.assert_allclose(wind[0], m.wind.steady_ned_m_s, atol=1e-12)  # faded in from 0 at t = 0
+    np.testing.assert_allclose(wind, sample_air(m, air.iloc[:, :5].to_numpy()), atol=1e-8)
+    assert np.abs(wind[1] - wind[2]).max() > 1e-3  # 50 m apart: correlated, not equal
+
+
+@pytest.mark.parametrize(
+    ("rows", "overrides", "message"),
+    [
+        ([[0.0, 0, 0.0, 0.0]], [], "points need the columns"),
+        ([[0.0, 0, 0.0, 0.0, float("nan")]], [], "not a finite number"),
+        ([[-1.0, 0, 0.0, 0.0, 0.0]], [], "t_s must be >= 0"),
+        ([[0.0, 2, 0.0, 0.0, 0.0]], [], "member must be a whole number within [0, 1]"),
+        ([[0.0, 0.5, 0.0, 0.0, 0.0]], [], "member must be a whole number"),
+        (
+            [[1.0, 0, 0.0, 0.0, 0.0], [0.5, 0, 0.0, 0.0, 0.0]],
+            ['wind.turbulence.field="independent"'],
+            "member 0's points must have increasing t_s",
+        ),
+    ],
+)
+def test_air_sampling_refuses_bad_points(high_mission, rows, overrides, message):
+    from uav_jsbsim.errors import UserError
+
+    m = load_mission(high_mission, overrides)
+    with pytest.raises(UserError, match=message.replace("[", r"\[").replace("]", r"\]")):
+        sample_air(m, np.array(rows, dtype=float))
+
+
+def test_air_command_refuses_a_points_file_without_its_columns(high_mission, tmp_path, capsys):
+    from uav_jsbsim.cli import main
+
+    pts = tmp_path / "points.csv"
+    pts.write_text("t_s,x_m\n0,0\n")
+    assert main(["air", str(high_mission), "--points", str(pts), "--out", str(tmp_path / "a.csv")]) == 2
+    assert "lacks the column(s) member, y_m, z_m" in capsys.readouterr().err
