@@ -646,7 +646,7 @@ class JSBSimBackend(Backend):
         """The shared field's gust at each member's position now (t_k, x_k), written to
         ``atmosphere/gust-{north,east,down}-fps`` and held over the step (as the twin holds its air)."""
         gust = self._field.gusts_ned(self._steps * self.dt_s, self._x, self._field_gust)
-        gust *= 1.0 / FT_M  # in place: ft/s
+        gust /= FT_M  # in place: ft/s
         for (n, e, d), (gn, ge, gd) in zip(self._field_nodes, gust.tolist(), strict=True):
             n(gn)
             e(ge)
