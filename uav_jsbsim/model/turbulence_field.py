@@ -238,6 +238,7 @@ class TurbulenceField:
         frozen[FZ_INV_LH] = frozen[FZ_INV_LV] = 1.0 / 500.0
         modes = np.zeros((2, 7))
         out = np.zeros((2, x.shape[0], 3))
+        _jit_air.dryden_scales(1000.0, self.table)  # the reset's scale lengths
         _jit_air.field_gusts(0.005, x, self.h_ref_m, self.table, modes, frozen, out[0])
         if field is not None:
             qr = np.zeros((4, x.shape[0]))
