@@ -229,3 +229,11 @@ def test_crosscheck_passes_in_the_shared_field():
     j = r.frame[r.frame.source == "jsbsim"]
     assert np.ptp(j.wind_d_m_s) > 0.3  # in moving air
     assert math.isfinite(r.max_error["x_m"])
+
+
+def test_the_fields_campaign_sweeps_both_fields_of_formation_wind():
+    from uav_jsbsim.campaign import load_campaign
+
+    spec = load_campaign("formation_turbulence_fields.toml")
+    assert [s.values for s in spec.sweeps] == [(("shared",), ("independent",))]
+    assert spec.mission_path.name == "formation_wind.toml"
