@@ -429,7 +429,12 @@ class JSBSimBackend(Backend):
     with each member's seed in ``atmosphere/randomseed`` (set at every reset,
     so a reset restarts the same turbulence), and its axes on the steady wind
     (``atmosphere/psiw-rad``). Turbulence is switched on after ``run_ic`` and
-    starts from zero (JSBSim's filters start at rest). What each member felt is
+    starts from zero (JSBSim's filters start at rest). In the shared field
+    (``AirConfig.field_seed``, :mod:`uav_jsbsim.model.turbulence_field`) JSBSim's
+    generator stays off (``atmosphere/turb-type`` 0) and the field's gust at each
+    member's position is written to ``atmosphere/gust-{north,east,down}-fps``
+    before every step; its rotational terms cannot reach JSBSim (its
+    ``atmosphere/[pqr]-turb-rad_sec`` are read-only). What each member felt is
     read back after every step (:attr:`wind_ned_m_s`, :attr:`turbulence_pqr_rad_s`).
     """
 

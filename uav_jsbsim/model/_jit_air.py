@@ -1,4 +1,5 @@
-"""The air of the twin written once as kernels: shear, gusts, Dryden turbulence and the wind field.
+"""The air of the twin written once as kernels: shear, gusts, Dryden turbulence, the wind field and
+the shared frozen turbulence field (:mod:`uav_jsbsim.model.turbulence_field`).
 
 Sources: MIL-F-8785C (1980) section 3.7 (Dryden spectra, scale lengths, intensities, Fig. 7);
 MIL-HDBK-1797 (log shear law, z0 = 0.15 ft); JSBSim's FGWinds (the one-minus-cosine gust).
@@ -37,8 +38,13 @@ __all__ = [
     "dryden_coefficients",
     "dryden_scales",
     "dryden_step",
+    "field_fade",
+    "field_gusts",
+    "field_point",
+    "field_point_span",
     "gust_factor",
     "mean_wind_rows",
+    "shared_field_sample",
     "shear_factor",
     "turbulence_to_ned",
     "windfield_sample",
