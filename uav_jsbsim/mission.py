@@ -21,6 +21,7 @@ from uav_jsbsim.guidance.pipeline import FormationParams
 from uav_jsbsim.guidance.settings import GuidanceSettings
 from uav_jsbsim.model.atmosphere import TEMPERATURE_OFFSET_RANGE_K
 from uav_jsbsim.model.environment import WindSection
+from uav_jsbsim.sensing.settings import EstimationSection, SensorsSection
 from uav_jsbsim.signals import Signal
 from uav_jsbsim.validate import require as _require
 
@@ -471,6 +472,10 @@ class Mission:
     compare: CompareSection = field(default_factory=CompareSection)
     #: the air: steady wind, shear, gusts, turbulence (seeded from ``seed``); still air by default
     wind: WindSection = field(default_factory=WindSection)
+    #: what each member measures (Beard & McLain ch. 7); the truth by default
+    sensors: SensorsSection = field(default_factory=SensorsSection)
+    #: how each member estimates its state from them (error-state EKF); the truth by default
+    estimation: EstimationSection = field(default_factory=EstimationSection)
 
     def __post_init__(self) -> None:
         _require(
@@ -482,6 +487,9 @@ class Mission:
         self._check_members()
         self._check_geometry()
         self._check_airspeed_envelope()
+        from uav_jsbsim.sensing import check_sensing
+
+        check_sensing(self.sensors, self.estimation, self.sim.dt_s, self.sim.duration_s)
 
     def _check_controller(self) -> None:
         from uav_jsbsim.control.registry import controller_kind

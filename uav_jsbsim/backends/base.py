@@ -68,6 +68,12 @@ class Backend(ABC):
         """
         return np.zeros((self.n_members, 3))
 
+    @property
+    def specific_force_body_m_s2(self) -> np.ndarray:
+        """(N, 3) specific force (body axes, m/s^2) at the last step: the non-gravitational force per
+        unit mass, what accelerometers at the CG measure (level flight: about (0, 0, -g))."""
+        raise NotImplementedError(f"{type(self).__name__} gives no specific force (the sensors need it)")
+
     def warm_up(self) -> None:  # noqa: B027 - optional hook
         """Compile (or load) the kernels :meth:`step` calls, changing no state (:mod:`uav_jsbsim.kernels`)."""
 

@@ -696,6 +696,29 @@ class JSBSimBackend(Backend):
         return self._wind.copy()
 
     @property
+    def specific_force_body_m_s2(self) -> np.ndarray:
+        """(N, 3) specific force at the CG (body axes, m/s^2) of the last step: JSBSim's total
+        non-gravitational force (``forces/fb[xyz]-total-lbs``: aero, propulsion, ground) over the mass
+        (``inertia/mass-slugs``). Read on demand (nodes looked up at the first call), off the step's path."""
+        getters = getattr(self, "_force_getters", None)
+        if getters is None or len(getters) != len(self._fdms):
+            props = (
+                "forces/fbx-total-lbs",
+                "forces/fby-total-lbs",
+                "forces/fbz-total-lbs",
+                "inertia/mass-slugs",
+            )
+            getters = self._force_getters = [
+                tuple(fdm.get_property_manager().get_node(n).get_double_value for n in props)
+                for fdm in self._fdms
+            ]
+        out = np.empty((self.n_members, 3))
+        for i, (fx, fy, fz, mass) in enumerate(getters):
+            m = mass()
+            out[i] = fx() / m * FT_M, fy() / m * FT_M, fz() / m * FT_M  # lbf / slug = ft/s^2
+        return out
+
+    @property
     def turbulence_pqr_rad_s(self) -> np.ndarray:
         """(N, 3) turbulence rates JSBSim applied at the last step (``atmosphere/[pqr]-turb-rad_sec``)."""
         return self._pqr_turb.copy()

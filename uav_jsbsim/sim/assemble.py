@@ -29,6 +29,7 @@ from uav_jsbsim.mission import Mission
 from uav_jsbsim.model.environment import air_config
 from uav_jsbsim.model.params import OVERRIDABLE_FIELDS, load_params
 from uav_jsbsim.model.twin import Environment
+from uav_jsbsim.sensing import build_sensing
 from uav_jsbsim.sim import termination as term
 from uav_jsbsim.sim.logger import CsvLogger, LogSchema
 from uav_jsbsim.sim.loop import RunOptions, Simulation, Timing
@@ -217,6 +218,7 @@ def assemble(
     options = RunOptions(
         pre_checks=pre, post_checks=post, end_of_duration=end_of_duration, uses_mpc=entry.uses_mpc,
         log_solve_time=mission.logging.solve_time, windy=not mission.wind.is_still,
+        sensing=build_sensing(mission, backend),
     )  # fmt: skip
     simulation = Simulation(
         backend=backend, controller=controller, references=references, x0=x0, u0=u0, names=names,

@@ -33,6 +33,7 @@ from uav_jsbsim import _jit_state
 from uav_jsbsim.backends.base import Backend
 from uav_jsbsim.control.base import STATUS_FALLBACK, STATUS_NONE, Controller, StepInfo
 from uav_jsbsim.kernels import COMPILED
+from uav_jsbsim.sensing.estimator import Sensing, TruthSensing
 from uav_jsbsim.sim import _jit_csv, _jit_loop
 from uav_jsbsim.sim._jit_loop import count_equal, tick_stats_rows_kernel
 from uav_jsbsim.sim.logger import CsvLogger, LogSchema
@@ -298,7 +299,9 @@ class RunOptions:
     ``log_solve_time``: which controller columns exist. ``windy``: the backend moves the air, so
     every tick the wind each member felt is read from the backend, handed to the references and
     logged (group ``air``, :data:`AIR_COLUMNS`); False (still air): nothing is read and the
-    references get None.
+    references get None. ``sensing``: the references and the controller read the states (and
+    winds) it returns each tick (sensors + estimator; the exit checks and the state columns keep
+    the truth); None is the truth (:class:`~uav_jsbsim.sensing.estimator.TruthSensing`).
     """
 
     pre_checks: Sequence[Check] = ()
@@ -307,6 +310,8 @@ class RunOptions:
     uses_mpc: bool = False
     log_solve_time: bool = True
     windy: bool = False
+    #: between the true state and the laws (:mod:`uav_jsbsim.sensing`); None: the truth
+    sensing: Sensing | None = None
 
 
 class Simulation:
@@ -359,6 +364,7 @@ class Simulation:
         )
         self.progress = progress
         self.windy = bool(options.windy)
+        self.sensing: Sensing = options.sensing if options.sensing is not None else TruthSensing()
         self.logger: CsvLogger | None = None
 
     # -- log schema -----------------------------------------------------------------
@@ -375,6 +381,8 @@ class Simulation:
         for group, names in self.references.log_groups().items():
             if names:
                 s.add(group, names)
+        for group, names in self.sensing.log_groups().items():
+            s.add(group, names)
         if self.uses_mpc:
             s.add(
                 "mpc",
@@ -416,6 +424,8 @@ class Simulation:
             except ValueError:  # a value that is not an (N,) array: column by column, broadcast
                 for j, key in enumerate(keys):
                     rows[:, cols.start + j] = diag.get(key, np.nan)
+        for group, values in self.sensing.log_values().items():
+            rows[:, sc.slice(group)] = values
         if sc.has("mpc"):
             c = sc.slice("mpc").start
             rows[:, c] = info.iterations
@@ -455,6 +465,7 @@ class Simulation:
         if self.windy:
             velocity_ned_m_s(x)  # the log's ground speed and course
         _jit_loop.warm_up(x.shape[0], len(_SOLVE_BINS_S))  # TickStats
+        self.sensing.warm_up(x)  # nothing unless sensors are on
         return time.perf_counter() - t0
 
     # -- the loop -------------------------------------------------------------------
@@ -473,6 +484,7 @@ class Simulation:
             try:
                 warmup_s = self._warm_up_backend()
                 x = self.backend.reset(self.x0, self.u0)
+                self.sensing.reset(x)
                 self.controller.reset(x.copy(), self.u0)
                 warmup_s += self._warm_up(x)
                 ending, k, t, tb = self._fly(x, stats, arrived)
@@ -521,6 +533,7 @@ class Simulation:
         # microseconds; each attribute look-up inside it is a measurable share).
         backend, backend_step = self.backend, self.backend.step
         update_references, controller_step = self.references.update, self.controller.step
+        sense = self.sensing.update
         count_tick = stats.add
         pre_checks, post_checks = self.pre_checks, self.post_checks
         names, dt_s, n_steps = self.names, self.dt_s, self.n_steps
@@ -531,9 +544,10 @@ class Simulation:
             for k in range(n_steps + 1):
                 t = k * dt_s
                 wind = backend.wind_ned_m_s if windy else None
-                ref = update_references(k, t, x, wind)
+                x_seen, wind_seen = sense(k, x, wind)  # the truth unless sensors and a filter are on
+                ref = update_references(k, t, x_seen, wind_seen)
                 if k % control_every == 0:
-                    u, info = controller_step(t, x, ref)
+                    u, info = controller_step(t, x_seen, ref)
                     fallbacks = count_tick(info)
                     if fallbacks or fallback_counting:  # else it stays all zeros
                         fallback_run = np.where(info.status == STATUS_FALLBACK, fallback_run + 1, 0)

@@ -1,0 +1,59 @@
+"""Sensors and state estimation: the controllers and the guidance fly on what an autopilot measures.
+
+``[sensors]`` (:class:`~uav_jsbsim.sensing.settings.SensorsSection`) and ``[estimation]``
+(:class:`~uav_jsbsim.sensing.settings.EstimationSection`) of a mission choose between the truth
+(default: the null object :class:`~uav_jsbsim.sensing.estimator.TruthSensing`) and Beard &
+McLain's sensor models with an error-state INS/GPS EKF per member. See ``docs/sensing.md``.
+"""
+
+from __future__ import annotations
+
+from uav_jsbsim.sensing.settings import EstimationSection, SensorsSection
+
+__all__ = ["EstimationSection", "SensorsSection", "build_sensing", "check_sensing"]
+
+
+def check_sensing(
+    sensors: SensorsSection, estimation: EstimationSection, dt_s: float, duration_s: float
+) -> None:
+    """Mission-level checks (ValueError naming the field): what the two sections ask together and of the clock."""
+    from uav_jsbsim.sensing.sensors import ticks_per_sample
+    from uav_jsbsim.validate import require
+
+    require(
+        not estimation.on or sensors.on,
+        "estimation.kind = 'ekf' needs measurements: set sensors.model = 'beard_mclain'",
+    )
+    if not sensors.on:
+        return
+    ticks_per_sample(sensors.imu.rate_hz, dt_s, "sensors.imu.rate_hz")
+    ticks_per_sample(sensors.gps.rate_hz, dt_s, "sensors.gps.rate_hz")
+    ticks_per_sample(sensors.air_data.rate_hz, dt_s, "sensors.air_data.rate_hz")
+    ticks_per_sample(sensors.mag.rate_hz, dt_s, "sensors.mag.rate_hz")
+    lat = sensors.gps.latency_s / dt_s
+    require(
+        abs(lat - round(lat)) < 1e-6 * max(1.0, lat),
+        f"sensors.gps.latency_s = {sensors.gps.latency_s:g} s must be a whole number of sim.dt_s = {dt_s:g} s",
+    )
+    for i, (t0, _) in enumerate(sensors.gps.outages_s):
+        require(
+            t0 < duration_s,
+            f"sensors.gps.outages_s[{i}] starts at {t0:g} s, after the flight ends (sim.duration_s = {duration_s:g} s)",
+        )
+
+
+def build_sensing(mission, backend):
+    """The mission's sensing between ``backend`` and the laws: the truth, or sensors (+ EKF)."""
+    from uav_jsbsim.sensing.estimator import EstimatedSensing, TruthSensing
+
+    if not mission.sensors.on:
+        return TruthSensing()
+    from uav_jsbsim.model.atmosphere import StandardAtmosphere
+    from uav_jsbsim.model.twin import Environment
+    from uav_jsbsim.sensing.sensors import SensorTiming
+
+    sim = mission.sim
+    rho0 = float(StandardAtmosphere(sim.temperature_offset_K).temperature_pressure_density(sim.h_ref_m)[2])
+    g = float(Environment(h_ref_m=sim.h_ref_m).gravity_m_s2(sim.h_ref_m))
+    timing = SensorTiming(sim.dt_s, rho0, sim.duration_s)
+    return EstimatedSensing(backend, mission.sensors, mission.estimation, timing, mission.seed, g)

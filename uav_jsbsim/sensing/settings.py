@@ -1,0 +1,261 @@
+"""``[sensors]`` and ``[estimation]``: what each member measures and how it estimates its state.
+
+Defaults are the sensor models of Beard & McLain, *Small Unmanned Aircraft* (2012), ch. 7
+(Table 7.1 and eqs. 7.1-7.26), with the magnetometer and the GPS ground-velocity noise of the
+book's companion code ``mavsim_python`` (``parameters/sensor_parameters.py``). ``sensors.model =
+"truth"`` (the default of every shipped paper mission) measures nothing and keeps today's runs;
+``"beard_mclain"`` switches these models on, every parameter overridable.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field, fields
+from typing import Literal
+
+from uav_jsbsim.validate import require
+
+__all__ = [
+    "G0_M_S2",
+    "AirDataSpec",
+    "EstimationSection",
+    "GpsSpec",
+    "ImuSpec",
+    "MagSpec",
+    "SensorsSection",
+]
+
+#: Standard gravity (m/s^2): Beard & McLain quote the accelerometer noise in g.
+G0_M_S2 = 9.80665
+_DEG = math.pi / 180.0
+#: Fastest sensor rate accepted (Hz): a sensor sampled faster than the simulation is refused anyway.
+MAX_RATE_HZ = 10_000.0
+
+
+def _nonneg(where: str, value: float, top: float, unit: str) -> None:
+    require(0.0 <= value <= top, f"{where} must be within [0, {top:g}] {unit}, got {value!r}")
+
+
+def _pos(where: str, value: float, top: float, unit: str) -> None:
+    require(0.0 < value <= top, f"{where} must be within (0, {top:g}] {unit}, got {value!r}")
+
+
+def _rate(where: str, value: float | None, low: float = 1e-3, top: float = MAX_RATE_HZ) -> None:
+    if value is not None:
+        require(low <= value <= top, f"{where} must be within [{low:g}, {top:g}] Hz, got {value!r}")
+
+
+@dataclass(frozen=True)
+class ImuSpec:
+    """``[sensors.imu]``: three-axis rate gyros and accelerometers (Beard & McLain eqs. 7.1, 7.3, 7.5).
+
+    Each output is the true value plus a bias plus white noise, clipped at the saturation.
+    The bias is a first-order Gauss-Markov process of steady-state standard deviation
+    ``*_bias_sigma`` and time constant ``*_bias_tau_s``, drawn from its steady state at t = 0
+    (with a time constant much longer than the flight it is the book's constant bias).
+    """
+
+    #: samples per second; None: every simulation step (Beard & McLain sample at the autopilot rate)
+    rate_hz: float | None = None
+    #: gyro white noise (rad/s): 0.13 deg/s (Beard & McLain Table 7.1)
+    gyro_sigma_rad_s: float = 0.13 * _DEG
+    gyro_bias_sigma_rad_s: float = 0.0
+    gyro_bias_tau_s: float = 1000.0
+    #: a typical MEMS gyro's range, 300 deg/s (not from the book)
+    gyro_saturation_rad_s: float = 300.0 * _DEG
+    #: accelerometer white noise (m/s^2): 0.0025 g (Beard & McLain Table 7.1)
+    accel_sigma_m_s2: float = 0.0025 * G0_M_S2
+    accel_bias_sigma_m_s2: float = 0.0
+    accel_bias_tau_s: float = 1000.0
+    #: a typical MEMS accelerometer's range, 16 g (not from the book)
+    accel_saturation_m_s2: float = 16.0 * G0_M_S2
+
+    def __post_init__(self) -> None:
+        w = "sensors.imu"
+        _rate(f"{w}.rate_hz", self.rate_hz)
+        _nonneg(f"{w}.gyro_sigma_rad_s", self.gyro_sigma_rad_s, 1.0, "rad/s")
+        _nonneg(f"{w}.gyro_bias_sigma_rad_s", self.gyro_bias_sigma_rad_s, 1.0, "rad/s")
+        _pos(f"{w}.gyro_bias_tau_s", self.gyro_bias_tau_s, 1e7, "s")
+        _pos(f"{w}.gyro_saturation_rad_s", self.gyro_saturation_rad_s, 100.0, "rad/s")
+        _nonneg(f"{w}.accel_sigma_m_s2", self.accel_sigma_m_s2, 10.0, "m/s^2")
+        _nonneg(f"{w}.accel_bias_sigma_m_s2", self.accel_bias_sigma_m_s2, 10.0, "m/s^2")
+        _pos(f"{w}.accel_bias_tau_s", self.accel_bias_tau_s, 1e7, "s")
+        _pos(f"{w}.accel_saturation_m_s2", self.accel_saturation_m_s2, 1000.0, "m/s^2")
+        require(
+            self.accel_saturation_m_s2 > 1.5 * G0_M_S2,
+            f"sensors.imu.accel_saturation_m_s2 = {self.accel_saturation_m_s2:g} m/s^2 would clip level "
+            "flight's 1 g: give at least 1.5 g (14.7 m/s^2)",
+        )
+
+
+@dataclass(frozen=True)
+class GpsSpec:
+    """``[sensors.gps]``: north/east/down position and ground velocity (Beard & McLain sec. 7.5).
+
+    The position error is the book's Gauss-Markov process (eq. 7.17),
+    ``nu[k+1] = exp(-k_GPS T) nu[k] + eta[k]``, started at zero as in ``mavsim_python``; at the
+    book's T = 1 s, ``eta`` has the standard deviation ``gm_sigma_*`` (at other rates the same
+    continuous process: ``eta``'s deviation is scaled to keep its steady state). The ground
+    velocity has white noise. A fix reaches the autopilot ``latency_s`` after it was taken;
+    it is lost with probability ``dropout_probability`` and during every ``outages_s`` window.
+    """
+
+    rate_hz: float = 1.0
+    gm_sigma_ne_m: float = 0.21
+    gm_sigma_d_m: float = 0.40
+    gm_k_per_s: float = 1.0 / 1100.0
+    #: ground-speed noise 0.05 m/s (``mavsim_python``'s gps_Vg_sigma), here on each NED axis
+    velocity_sigma_m_s: float = 0.05
+    latency_s: float = 0.0
+    dropout_probability: float = 0.0
+    #: windows [start, end] (s) without any fix
+    outages_s: tuple[tuple[float, float], ...] = ()
+
+    def __post_init__(self) -> None:
+        w = "sensors.gps"
+        _rate(f"{w}.rate_hz", self.rate_hz, 0.1, 50.0)
+        _nonneg(f"{w}.gm_sigma_ne_m", self.gm_sigma_ne_m, 100.0, "m")
+        _nonneg(f"{w}.gm_sigma_d_m", self.gm_sigma_d_m, 100.0, "m")
+        _pos(f"{w}.gm_k_per_s", self.gm_k_per_s, 10.0, "1/s")
+        _nonneg(f"{w}.velocity_sigma_m_s", self.velocity_sigma_m_s, 10.0, "m/s")
+        require(
+            0.0 <= self.latency_s < 1.0 / self.rate_hz,
+            f"{w}.latency_s must be within [0, 1 / {w}.rate_hz) = [0, {1.0 / self.rate_hz:g}) s "
+            f"(one fix in flight at a time), got {self.latency_s!r}",
+        )
+        require(
+            0.0 <= self.dropout_probability < 1.0,
+            f"{w}.dropout_probability must be within [0, 1), got {self.dropout_probability!r}",
+        )
+        for i, (t0, t1) in enumerate(self.outages_s):
+            require(
+                0.0 <= t0 < t1,
+                f"{w}.outages_s[{i}] = [{t0:g}, {t1:g}] must be a window [start, end] with 0 <= start < end (s)",
+            )
+
+
+@dataclass(frozen=True)
+class AirDataSpec:
+    """``[sensors.air_data]``: static (barometric altitude) and differential (pitot) pressure.
+
+    Beard & McLain eqs. 7.9-7.10: ``p_static = rho g h + eta`` and ``p_diff = rho Va^2 / 2 + eta``,
+    with the air density at the mission frame's reference altitude; Table 7.1: 0.01 kPa and 0.002 kPa.
+    """
+
+    #: samples per second; None: every simulation step
+    rate_hz: float | None = None
+    static_pressure_sigma_pa: float = 10.0
+    diff_pressure_sigma_pa: float = 2.0
+
+    def __post_init__(self) -> None:
+        _rate("sensors.air_data.rate_hz", self.rate_hz)
+        _nonneg("sensors.air_data.static_pressure_sigma_pa", self.static_pressure_sigma_pa, 1e4, "Pa")
+        _nonneg("sensors.air_data.diff_pressure_sigma_pa", self.diff_pressure_sigma_pa, 1e3, "Pa")
+
+
+@dataclass(frozen=True)
+class MagSpec:
+    """``[sensors.mag]``: magnetic heading = true heading + constant bias + white noise.
+
+    ``mavsim_python``'s magnetometer (``mag_sigma`` = 0.03 deg; its 1 deg ``mag_beta`` bias is
+    available as ``bias_rad``, 0 by default: the filter has no state for it).
+    """
+
+    #: samples per second; None: every simulation step
+    rate_hz: float | None = None
+    sigma_rad: float = 0.03 * _DEG
+    bias_rad: float = 0.0
+
+    def __post_init__(self) -> None:
+        _rate("sensors.mag.rate_hz", self.rate_hz)
+        _nonneg("sensors.mag.sigma_rad", self.sigma_rad, 1.0, "rad")
+        require(
+            abs(self.bias_rad) <= 0.5,
+            f"sensors.mag.bias_rad must be within [-0.5, 0.5] rad, got {self.bias_rad!r}",
+        )
+
+
+@dataclass(frozen=True)
+class SensorsSection:
+    """``[sensors]``: ``model = "truth"`` (nothing measured: controllers read the true state) or
+    ``"beard_mclain"`` (the sub-tables' models, Beard & McLain ch. 7). Seeded from the mission seed,
+    one independent stream per member."""
+
+    model: Literal["truth", "beard_mclain"] = "truth"
+    imu: ImuSpec = field(default_factory=ImuSpec)
+    gps: GpsSpec = field(default_factory=GpsSpec)
+    air_data: AirDataSpec = field(default_factory=AirDataSpec)
+    mag: MagSpec = field(default_factory=MagSpec)
+
+    def __post_init__(self) -> None:
+        if self.model == "truth":
+            for f in fields(self):
+                if f.name != "model":
+                    require(
+                        getattr(self, f.name) == f.default_factory(),
+                        f"sensors.{f.name} is set but sensors.model = 'truth' measures nothing: "
+                        "set sensors.model = 'beard_mclain' or remove the table",
+                    )
+
+    @property
+    def on(self) -> bool:
+        return self.model != "truth"
+
+
+@dataclass(frozen=True)
+class EstimationSection:
+    """``[estimation]``: ``kind = "truth"`` (controllers and guidance read the true state) or
+    ``"ekf"`` (an error-state INS/GPS extended Kalman filter per member, :mod:`uav_jsbsim.sensing`).
+
+    Noise settings left at None take the deviation of the sensor they describe.
+    """
+
+    kind: Literal["truth", "ekf"] = "truth"
+    gyro_sigma_rad_s: float | None = None
+    accel_sigma_m_s2: float | None = None
+    #: random walk of the gyro / accelerometer bias states (per sqrt(s))
+    gyro_bias_walk_rad_s_sqrt_s: float = 1e-5
+    accel_bias_walk_m_s2_sqrt_s: float = 1e-4
+    #: random walk of the horizontal wind states (m/s per sqrt(s))
+    wind_walk_m_s_sqrt_s: float = 0.05
+    #: white GPS position noise the filter allows besides the Gauss-Markov error it models (m)
+    gps_position_sigma_m: float = 0.05
+    gps_velocity_sigma_m_s: float | None = None
+    baro_sigma_m: float | None = None
+    airspeed_sigma_m_s: float | None = None
+    heading_sigma_rad: float | None = None
+    #: the zero-sideslip pseudo-measurement's deviation (rad): the filter's belief that beta is about 0
+    sideslip_sigma_rad: float = 0.05
+    initial_position_sigma_m: float = 1.0
+    initial_velocity_sigma_m_s: float = 0.5
+    initial_attitude_sigma_rad: float = 2.0 * _DEG
+    initial_gyro_bias_sigma_rad_s: float = 0.1 * _DEG
+    initial_accel_bias_sigma_m_s2: float = 0.05
+    initial_wind_sigma_m_s: float = 3.0
+
+    def __post_init__(self) -> None:
+        tops = {"rad_s": 1.0, "m_s2": 10.0, "sqrt_s": 10.0, "_m": 1e3, "m_s": 100.0, "_rad": 1.0}
+        for f in fields(self):
+            if f.name == "kind":
+                continue
+            v = getattr(self, f.name)
+            if v is None:
+                continue
+            top = next(t for s, t in tops.items() if f.name.endswith(s))
+            require(
+                0.0 < v <= top,
+                f"estimation.{f.name} must be within (0, {top:g}] (a deviation; 0 would make the "
+                f"filter certain of it), got {v!r}",
+            )
+        if self.kind == "truth":
+            for f in fields(self):
+                if f.name != "kind":
+                    require(
+                        getattr(self, f.name) == f.default,
+                        f"estimation.{f.name} is set but estimation.kind = 'truth' estimates nothing: "
+                        "set estimation.kind = 'ekf' or remove it",
+                    )
+
+    @property
+    def on(self) -> bool:
+        return self.kind != "truth"
