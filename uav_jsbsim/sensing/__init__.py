@@ -16,7 +16,7 @@ __all__ = ["EstimationSection", "SensorsSection", "build_sensing", "check_sensin
 def check_sensing(
     sensors: SensorsSection, estimation: EstimationSection, dt_s: float, duration_s: float
 ) -> None:
-    """Mission-level checks (ValueError naming the field): what the two sections ask together and of the clock."""
+    """Mission-level checks (ValueError naming the field): the two sections together, and the clock."""
     from uav_jsbsim.sensing.sensors import ticks_per_sample
     from uav_jsbsim.validate import require
 
@@ -33,12 +33,14 @@ def check_sensing(
     lat = sensors.gps.latency_s / dt_s
     require(
         abs(lat - round(lat)) < 1e-6 * max(1.0, lat),
-        f"sensors.gps.latency_s = {sensors.gps.latency_s:g} s must be a whole number of sim.dt_s = {dt_s:g} s",
+        f"sensors.gps.latency_s = {sensors.gps.latency_s:g} s must be a whole number of "
+        f"sim.dt_s = {dt_s:g} s",
     )
     for i, (t0, _) in enumerate(sensors.gps.outages_s):
         require(
             t0 < duration_s,
-            f"sensors.gps.outages_s[{i}] starts at {t0:g} s, after the flight ends (sim.duration_s = {duration_s:g} s)",
+            f"sensors.gps.outages_s[{i}] starts at {t0:g} s, after the flight ends "
+            f"(sim.duration_s = {duration_s:g} s)",
         )
 
 

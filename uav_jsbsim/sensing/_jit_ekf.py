@@ -172,7 +172,7 @@ def _predict(
 def _scalar_update(
     p: np.ndarray, h: np.ndarray, resid: float, var: float, dx: np.ndarray, ph: np.ndarray
 ) -> None:
-    """One scalar measurement ``resid = z - h(x_nominal)`` of variance ``var``: the error ``dx`` and P updated."""
+    """A scalar measurement, ``resid = z - h(x_nominal)`` of variance ``var``: ``dx`` and P updated."""
     for i in range(N_ERR):
         s = 0.0
         for j in range(N_ERR):

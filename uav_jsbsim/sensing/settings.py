@@ -130,7 +130,8 @@ class GpsSpec:
         for i, (t0, t1) in enumerate(self.outages_s):
             require(
                 0.0 <= t0 < t1,
-                f"{w}.outages_s[{i}] = [{t0:g}, {t1:g}] must be a window [start, end] with 0 <= start < end (s)",
+                f"{w}.outages_s[{i}] = [{t0:g}, {t1:g}] must be a window [start, end] (s) "
+                "with 0 <= start < end",
             )
 
 
