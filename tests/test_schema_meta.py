@@ -34,6 +34,8 @@ POST_RUN = {
     "logging.plots": "which PNG files are written (test_plots)",
     "compare.controllers": "the comparison runs of run_with_comparisons (test_missions_e2e attitude)",
     "formation.min_separation_m": "separation violations in metrics and plots, and start-point validation",
+    "sensors.model": "the log's meas_ columns (with estimation.kind = 'truth' the laws read the truth; "
+    "test_sensing_fields flies every [sensors] and [estimation] field with the EKF on)",
 }
 
 

@@ -30,7 +30,9 @@ def test_defaults_are_the_truth_and_the_shipped_missions_keep_them():
 
 
 def test_sensing_mission_round_trips_and_pickles():
-    m = load_mission("waypoints.toml", [*EKF, "sensors.gps.outages_s=[[10.0, 20.0]]", "sensors.gps.rate_hz=5.0"])
+    m = load_mission(
+        "waypoints.toml", [*EKF, "sensors.gps.outages_s=[[10.0, 20.0]]", "sensors.gps.rate_hz=5.0"]
+    )
     assert pickle.loads(pickle.dumps(m)) == m
     import tomllib
 
@@ -46,8 +48,14 @@ CASES = [
     ((*ON, "sensors.imu.gyro_sigma_rad_s=-0.1"), "sensors.imu.gyro_sigma_rad_s must be within [0, 1]"),
     ((*ON, "sensors.imu.gyro_sigma_rad_s=1e6"), "sensors.imu.gyro_sigma_rad_s must be within [0, 1]"),
     ((*ON, "sensors.imu.accel_sigma_m_s2=inf"), "sensors.imu.accel_sigma_m_s2 must be finite"),
-    ((*ON, "sensors.imu.gyro_bias_sigma_rad_s=-1e-3"), "sensors.imu.gyro_bias_sigma_rad_s must be within [0, 1]"),
-    ((*ON, "sensors.imu.accel_bias_sigma_m_s2=100.0"), "sensors.imu.accel_bias_sigma_m_s2 must be within [0, 10]"),
+    (
+        (*ON, "sensors.imu.gyro_bias_sigma_rad_s=-1e-3"),
+        "sensors.imu.gyro_bias_sigma_rad_s must be within [0, 1]",
+    ),
+    (
+        (*ON, "sensors.imu.accel_bias_sigma_m_s2=100.0"),
+        "sensors.imu.accel_bias_sigma_m_s2 must be within [0, 10]",
+    ),
     ((*ON, "sensors.imu.gyro_bias_tau_s=0.0"), "sensors.imu.gyro_bias_tau_s must be within (0"),
     ((*ON, "sensors.imu.accel_bias_tau_s=-5.0"), "sensors.imu.accel_bias_tau_s must be within (0"),
     ((*ON, "sensors.imu.gyro_saturation_rad_s=0.0"), "sensors.imu.gyro_saturation_rad_s"),
@@ -115,5 +123,7 @@ def test_every_sensing_field_is_tried_wrong():
     tried = " ".join(" ".join(o) for o, _ in CASES)
     sections = {"sensors.imu": ImuSpec, "sensors.gps": GpsSpec, "sensors.air_data": AirDataSpec,
                 "sensors.mag": MagSpec, "estimation": EstimationSection}  # fmt: skip
-    missing = [f"{p}.{f.name}" for p, cls in sections.items() for f in fields(cls) if f"{p}.{f.name}=" not in tried]
+    missing = [
+        f"{p}.{f.name}" for p, cls in sections.items() for f in fields(cls) if f"{p}.{f.name}=" not in tried
+    ]
     assert missing == [], missing

@@ -107,8 +107,15 @@ def nominal_from_truth(x: np.ndarray, v_ned: np.ndarray, xs: np.ndarray) -> None
 
 
 @kernel
+def _put(rows: np.ndarray, cols: np.ndarray, vals: np.ndarray, n: int, i: int, j: int, v: float) -> int:
+    """Append the entry (i, j, v) to a sparse matrix held as three arrays of which ``n`` are used."""
+    rows[n], cols[n], vals[n] = i, j, v
+    return n + 1
+
+
+@kernel
 def _predict(
-    xs: np.ndarray, p: np.ndarray, m: np.ndarray, prm: np.ndarray, r: np.ndarray, f: np.ndarray
+    xs: np.ndarray, p: np.ndarray, m: np.ndarray, prm: np.ndarray, r: np.ndarray, g: np.ndarray
 ) -> None:
     """Strapdown step over one IMU period and P <- F P F' + Q, F = I + A dt (Sola 2017, eq. 269)."""
     dt = prm[EKF_IMU_DT]
@@ -120,40 +127,37 @@ def _predict(
         xs[X_P + i] += xs[X_V + i] * dt + 0.5 * acc * dt * dt
         xs[X_V + i] += acc * dt
     _rotate_quat(xs[X_Q : X_Q + 4], w0 * dt, w1 * dt, w2 * dt)
-    k_gps = prm[EKF_GPS_K]
-    for i in range(N_ERR):
-        for j in range(N_ERR):
-            f[i, j] = 1.0 if i == j else 0.0
+    # F = I + A dt, A sparse (Sola 2017, eq. 269): its 33 non-zeros (row, column, value dt)
+    nz_r, nz_c, nz_v = np.empty(40, np.int64), np.empty(40, np.int64), np.empty(40)
+    n = 0
     for i in range(3):
-        f[E_P + i, E_V + i] = dt
-        f[E_TH + i, E_BG + i] = -dt
-        f[E_GPS + i, E_GPS + i] = 1.0 - k_gps * dt
+        n = _put(nz_r, nz_c, nz_v, n, E_P + i, E_V + i, dt)
+        n = _put(nz_r, nz_c, nz_v, n, E_TH + i, E_BG + i, -dt)
+        n = _put(nz_r, nz_c, nz_v, n, E_GPS + i, E_GPS + i, -prm[EKF_GPS_K] * dt)
         for j in range(3):
-            f[E_V + i, E_BA + j] = -r[i, j] * dt
-    # -R [a]x and -[w]x: [v]x = [[0, -v2, v1], [v2, 0, -v0], [-v1, v0, 0]]
-    for i in range(3):
-        f[E_V + i, E_TH] = -(r[i, 1] * a2 - r[i, 2] * a1) * dt
-        f[E_V + i, E_TH + 1] = -(r[i, 2] * a0 - r[i, 0] * a2) * dt
-        f[E_V + i, E_TH + 2] = -(r[i, 0] * a1 - r[i, 1] * a0) * dt
-    f[E_TH, E_TH + 1], f[E_TH, E_TH + 2] = w2 * dt, -w1 * dt
-    f[E_TH + 1, E_TH], f[E_TH + 1, E_TH + 2] = -w2 * dt, w0 * dt
-    f[E_TH + 2, E_TH], f[E_TH + 2, E_TH + 1] = w1 * dt, -w0 * dt
-    fp = np.empty((N_ERR, N_ERR))
-    for i in range(N_ERR):
+            n = _put(nz_r, nz_c, nz_v, n, E_V + i, E_BA + j, -r[i, j] * dt)
+        # -R [a]x, with [v]x = [[0, -v2, v1], [v2, 0, -v0], [-v1, v0, 0]]
+        n = _put(nz_r, nz_c, nz_v, n, E_V + i, E_TH, -(r[i, 1] * a2 - r[i, 2] * a1) * dt)
+        n = _put(nz_r, nz_c, nz_v, n, E_V + i, E_TH + 1, -(r[i, 2] * a0 - r[i, 0] * a2) * dt)
+        n = _put(nz_r, nz_c, nz_v, n, E_V + i, E_TH + 2, -(r[i, 0] * a1 - r[i, 1] * a0) * dt)
+    # -[w]x
+    n = _put(nz_r, nz_c, nz_v, n, E_TH, E_TH + 1, w2 * dt)
+    n = _put(nz_r, nz_c, nz_v, n, E_TH, E_TH + 2, -w1 * dt)
+    n = _put(nz_r, nz_c, nz_v, n, E_TH + 1, E_TH, -w2 * dt)
+    n = _put(nz_r, nz_c, nz_v, n, E_TH + 1, E_TH + 2, w0 * dt)
+    n = _put(nz_r, nz_c, nz_v, n, E_TH + 2, E_TH, w1 * dt)
+    n = _put(nz_r, nz_c, nz_v, n, E_TH + 2, E_TH + 1, -w0 * dt)
+    # F P F' = G + G (A dt)' with G = P + (A dt) P: two sparse passes instead of two dense products
+    g[:, :] = p
+    for e in range(n):
+        i, k, a = nz_r[e], nz_c[e], nz_v[e]
         for j in range(N_ERR):
-            s = 0.0
-            for k in range(N_ERR):
-                if f[i, k] != 0.0:
-                    s += f[i, k] * p[k, j]
-            fp[i, j] = s
-    for i in range(N_ERR):
-        for j in range(i, N_ERR):
-            s = 0.0
-            for k in range(N_ERR):
-                if f[j, k] != 0.0:
-                    s += fp[i, k] * f[j, k]
-            p[i, j] = s
-            p[j, i] = s
+            g[i, j] += a * p[k, j]
+    p[:, :] = g
+    for e in range(n):
+        j, k, a = nz_r[e], nz_c[e], nz_v[e]
+        for i in range(N_ERR):
+            p[i, j] += a * g[i, k]
     q_diag = (
         (E_V, prm[EKF_ACC_VAR] * dt * dt), (E_TH, prm[EKF_GYRO_VAR] * dt * dt),
         (E_BG, prm[EKF_GB_WALK_VAR] * dt), (E_BA, prm[EKF_AB_WALK_VAR] * dt),

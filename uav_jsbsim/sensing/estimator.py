@@ -108,8 +108,9 @@ def ekf_parameter_row(
 
     p = np.zeros(K.EKF_N)
     p[K.EKF_G] = g_m_s2
-    p[K.EKF_GYRO_VAR] = pick(est.gyro_sigma_rad_s, max(imu.gyro_sigma_rad_s, 1e-6))
-    p[K.EKF_ACC_VAR] = pick(est.accel_sigma_m_s2, max(imu.accel_sigma_m_s2, 1e-5))
+    factor = est.imu_noise_factor
+    p[K.EKF_GYRO_VAR] = pick(est.gyro_sigma_rad_s, factor * max(imu.gyro_sigma_rad_s, 1e-6))
+    p[K.EKF_ACC_VAR] = pick(est.accel_sigma_m_s2, factor * max(imu.accel_sigma_m_s2, 1e-5))
     p[K.EKF_GB_WALK_VAR] = est.gyro_bias_walk_rad_s_sqrt_s**2
     p[K.EKF_AB_WALK_VAR] = est.accel_bias_walk_m_s2_sqrt_s**2
     p[K.EKF_WIND_WALK_VAR] = est.wind_walk_m_s_sqrt_s**2
@@ -191,7 +192,7 @@ class EstimatedSensing:
         f_b = self.backend.specific_force_body_m_s2
         self.suite.measure(k, x_true, f_b, wind)
         self._truth[:, :3] = f_b
-        self._truth[:, 3:] = velocity_ned_m_s(x_true) + wind
+        self._x_true, self._wind = x_true, wind  # the ground velocity is logged only on logged ticks
         if not self.estimating:
             return x_true, wind_ned_m_s
         ekf_rows(self.xs, self.p, self.suite.meas, self.suite.flags, self.prm, x_true, self.work, self.x_seen,
@@ -208,6 +209,7 @@ class EstimatedSensing:
         return groups
 
     def log_values(self) -> dict[str, np.ndarray]:
+        self._truth[:, 3:] = velocity_ned_m_s(self._x_true) + self._wind
         out = {"sensed_truth": self._truth, "meas": self.suite.meas}
         if self.estimating:
             out["est"] = np.concatenate([self.x_seen, self.diag], axis=1)

@@ -208,10 +208,15 @@ class EstimationSection:
     """``[estimation]``: ``kind = "truth"`` (controllers and guidance read the true state) or
     ``"ekf"`` (an error-state INS/GPS extended Kalman filter per member, :mod:`uav_jsbsim.sensing`).
 
-    Noise settings left at None take the deviation of the sensor they describe.
+    Noise settings left at None take the deviation of the sensor they describe (the IMU's times
+    ``imu_noise_factor``).
     """
 
     kind: Literal["truth", "ekf"] = "truth"
+    #: the filter's gyro and accelerometer noise over the sensors': 2 covers what the strapdown model
+    #: leaves out (JSBSim reports the forces of the state before its step, its integration scheme);
+    #: with 1 the attitude's NEES is twice its chi-square mean on missions/waypoints.toml
+    imu_noise_factor: float = 2.0
     gyro_sigma_rad_s: float | None = None
     accel_sigma_m_s2: float | None = None
     #: random walk of the gyro / accelerometer bias states (per sqrt(s))
@@ -235,7 +240,15 @@ class EstimationSection:
     initial_wind_sigma_m_s: float = 3.0
 
     def __post_init__(self) -> None:
-        tops = {"rad_s": 1.0, "m_s2": 10.0, "sqrt_s": 10.0, "_m": 1e3, "m_s": 100.0, "_rad": 1.0}
+        tops = {
+            "factor": 100.0,
+            "rad_s": 1.0,
+            "m_s2": 10.0,
+            "sqrt_s": 10.0,
+            "_m": 1e3,
+            "m_s": 100.0,
+            "_rad": 1.0,
+        }
         for f in fields(self):
             if f.name == "kind":
                 continue

@@ -231,8 +231,15 @@ def _metrics_and_plots(summary: dict, log: pd.DataFrame, mission: Mission, refer
             f"MPC solve time mean {1e6 * st['mean']:.1f} us, p99 {1e6 * st['p99']:.1f} us per member-step; "
             f"status counts: {counts}"
         )
+    if mission.estimation.on:
+        from uav_jsbsim.sensing.metrics import estimation_headline, estimation_metrics, plot_estimation
+
+        metrics["estimation"] = estimation_metrics(log)
+        summary["headline"].append(estimation_headline(metrics["estimation"]))
     if plots:
         summary["plots"] = _write_plots(log, mission, geo, out)
+        if mission.estimation.on:
+            summary["plots"] += plot_estimation(log, out)
 
 
 def _guidance_headlines(

@@ -1,0 +1,103 @@
+"""Sensors and the EKF flown on JSBSim: sensor statistics from the log, the filter's accuracy and
+consistency through the waypoint turns, a 10 s GPS loss, and the formation on estimates (slow)."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pandas as pd
+import pytest
+from scipy.stats import chi2
+
+from uav_jsbsim.mission import load_mission
+from uav_jsbsim.sensing.metrics import estimation_metrics
+from uav_jsbsim.sensing.settings import G0_M_S2
+from uav_jsbsim.sim.runner import run_mission
+
+pytestmark = pytest.mark.slow
+
+OUTAGE_S = (40.0, 50.0)
+
+
+@pytest.fixture(scope="module")
+def waypoints_ekf(tmp_path_factory):
+    """missions/waypoints.toml on Beard & McLain's sensors and the EKF, flown on for 100 s, every
+    tick logged, GPS lost over 40-50 s."""
+    m = load_mission(
+        "waypoints.toml",
+        [
+            "sensors.model='beard_mclain'", "estimation.kind='ekf'", "sim.duration_s=100.0",
+            "sim.stop_when_done=false", "logging.every_n_steps=1", "logging.plots=false",
+            f"sensors.gps.outages_s=[[{OUTAGE_S[0]}, {OUTAGE_S[1]}]]",
+        ],
+    )  # fmt: skip
+    out = tmp_path_factory.mktemp("waypoints_ekf")
+    result = run_mission(m, out, progress=False)
+    return m, result, pd.read_csv(out / "log.csv")
+
+
+def test_sensor_statistics_from_the_log(waypoints_ekf):
+    """100 s of meas_ minus truth: deviations within 10 % of the settings, the rates as configured."""
+    _, _, log = waypoints_ekf
+    rho0 = 1.1117  # the 1976 standard atmosphere at the mission's 1000 m (kg/m^3)
+    e = {c: (log[f"meas_{c}"] - log[c]).to_numpy() for c in ("p_rad_s", "q_rad_s", "r_rad_s", "vt_m_s")}
+    for c in ("p_rad_s", "q_rad_s", "r_rad_s"):
+        assert np.std(e[c]) == pytest.approx(math.radians(0.13), rel=0.10), c
+    for c in ("fx_m_s2", "fy_m_s2", "fz_m_s2"):
+        assert np.std(log[f"meas_{c}"] - log[c]) == pytest.approx(0.0025 * G0_M_S2, rel=0.10), c
+    assert np.std(log.meas_baro_z_m - log.z_m) == pytest.approx(10.0 / (rho0 * G0_M_S2), rel=0.10)
+    assert np.std(e["vt_m_s"]) == pytest.approx(2.0 / (rho0 * 25.0), rel=0.10)
+    assert np.std(log.meas_psi_rad - log.psi_rad) == pytest.approx(math.radians(0.03), rel=0.10)
+    # GPS: one fix a second (held between fixes, NaN when lost), B&M's Gauss-Markov innovations
+    fixes = log[log.meas_x_m.diff().fillna(1.0) != 0.0].dropna(subset=["meas_x_m"])
+    assert len(fixes) == pytest.approx(100 - 10, abs=1)
+    assert np.all(np.isnan(log.meas_x_m[(log.t_s >= OUTAGE_S[0] + 1) & (log.t_s < OUTAGE_S[1])]))
+    dv = (fixes[["meas_vn_m_s", "meas_ve_m_s", "meas_vd_m_s"]].to_numpy()
+          - fixes[["vn_m_s", "ve_m_s", "vd_m_s"]].to_numpy())  # fmt: skip
+    assert np.std(dv) == pytest.approx(0.05, rel=0.10)
+    nu = fixes[["meas_x_m", "meas_y_m"]].to_numpy() - fixes[["x_m", "y_m"]].to_numpy()
+    t = fixes.t_s.to_numpy()
+    step = np.diff(t) == 1.0
+    innov = nu[1:][step] - math.exp(-1.0 / 1100.0) * nu[:-1][step]
+    assert np.std(innov) == pytest.approx(0.21, rel=0.10)
+    assert log.meas_p_rad_s.diff().ne(0.0).mean() > 0.99  # the IMU samples every 5 ms tick
+
+
+def test_ekf_accuracy_through_the_turns(waypoints_ekf):
+    """Before the GPS loss: roll and pitch RMS at most 1 deg, heading 3 deg, horizontal position 1.5 m."""
+    _, result, log = waypoints_ekf
+    assert result.summary["status"] == "completed"
+    m = estimation_metrics(log[log.t_s < OUTAGE_S[0]])["uav1"]
+    assert m["phi_deg"]["rms"] <= 1.0 and m["theta_deg"]["rms"] <= 1.0
+    assert m["psi_deg"]["rms"] <= 3.0
+    assert m["horizontal_m"]["rms"] <= 1.5
+    assert "estimation" in result.summary["metrics"]
+
+
+def test_ekf_is_consistent(waypoints_ekf):
+    """NEES of attitude and position before the GPS loss, averaged over 1 s blocks (the errors are
+    correlated over about a GPS period): the mean lies within the two-sided 99 % chi-square bounds of
+    40 independent 3-dof samples."""
+    _, _, log = waypoints_ekf
+    before = log[log.t_s < OUTAGE_S[0]]
+    n = 40
+    lo, hi = chi2.ppf(0.005, 3 * n) / n, chi2.ppf(0.995, 3 * n) / n
+    for key in ("att", "pos"):
+        blocks = before.groupby(before.t_s.astype(int))[f"est_nees_{key}"].mean()
+        assert lo <= blocks.mean() <= hi, (key, blocks.mean(), lo, hi)
+
+
+def test_gps_loss_stays_bounded_and_recovers(waypoints_ekf):
+    """10 s without GPS: dead reckoning on the IMU, baro and pitot keeps the horizontal error below
+    5 m; within 10 s of the first fix back it is again within 1.5 m, and the filter knew (3 sigma)."""
+    _, _, log = waypoints_ekf
+    err = np.hypot(log.est_x_m - log.x_m, log.est_y_m - log.y_m)
+    during = (log.t_s >= OUTAGE_S[0]) & (log.t_s < OUTAGE_S[1] + 1.0)
+    assert err[during].max() < 5.0
+    sd = np.hypot(log.est_sd_x_m, log.est_sd_y_m)
+    assert (err[during] <= 3.0 * sd[during] + 0.5).all()
+    recovered = (log.t_s >= OUTAGE_S[1] + 10.0) & (log.t_s < OUTAGE_S[1] + 20.0)
+    assert err[recovered].max() < 1.5
+    att = np.degrees(np.abs(np.angle(np.exp(1j * (log.est_phi_rad - log.phi_rad)))))
+    assert att[during].max() < 2.0
