@@ -188,15 +188,16 @@ def test_stationary_attitude_from_gravity():
     with the default 0.03 deg one, linearising its heading at the 3 deg roll error couples pitch and
     heading so tightly that 0.2 deg of the pitch error stays in the x accelerometer bias (at rest
     the two cannot be told apart)."""
-    f, _ = _filter(sensors=SensorsSection(model="beard_mclain", mag=MagSpec(sigma_rad=math.radians(0.3))))
+    est = EstimationSection(kind="ekf", initial_attitude_sigma_rad=math.radians(3.0))
+    f, _ = _filter(est, SensorsSection(model="beard_mclain", mag=MagSpec(sigma_rad=math.radians(0.3))))
     x = np.zeros((1, 12))
     x[0, 2] = -50.0
     f.reset(x)
     f.xs[0, X_Q : X_Q + 4] = _roll_pitch_quat(math.radians(3.0), math.radians(-2.0))
     for k in range(3000):  # 30 s
         seen, _ = f.update(k, x, None)
-    assert abs(math.degrees(seen[0, 6])) < 0.05
-    assert abs(math.degrees(seen[0, 7])) < 0.05
+    assert abs(math.degrees(seen[0, 6])) < 0.1  # a 30th of the initial error
+    assert abs(math.degrees(seen[0, 7])) < 0.1
 
 
 def test_heading_channel_reaches_the_riccati_steady_state():

@@ -76,16 +76,21 @@ def test_ekf_accuracy_through_the_turns(waypoints_ekf):
 
 
 def test_ekf_is_consistent(waypoints_ekf):
-    """NEES of attitude and position before the GPS loss, averaged over 1 s blocks (the errors are
-    correlated over about a GPS period): the mean lies within the two-sided 99 % chi-square bounds of
-    40 independent 3-dof samples."""
+    """NEES before the GPS loss. Attitude, averaged over 1 s blocks (its errors are correlated over
+    about a GPS period): the mean lies within the two-sided 99 % chi-square bounds of 40 independent
+    3-dof samples. Position: its error is mostly the GPS's Gauss-Markov error, one realisation
+    correlated over the whole flight (1100 s), so a single run gives about one independent sample:
+    the filter must not be overconfident (95 % of the rows within the 99 % bound, 11.34) nor wildly
+    pessimistic (mean above 0.5)."""
     _, _, log = waypoints_ekf
     before = log[log.t_s < OUTAGE_S[0]]
     n = 40
     lo, hi = chi2.ppf(0.005, 3 * n) / n, chi2.ppf(0.995, 3 * n) / n
-    for key in ("att", "pos"):
-        blocks = before.groupby(before.t_s.astype(int))[f"est_nees_{key}"].mean()
-        assert lo <= blocks.mean() <= hi, (key, blocks.mean(), lo, hi)
+    blocks = before.groupby(before.t_s.astype(int)).est_nees_att.mean()
+    assert lo <= blocks.mean() <= hi, (blocks.mean(), lo, hi)
+    pos = before.est_nees_pos
+    assert (pos <= chi2.ppf(0.99, 3)).mean() >= 0.95
+    assert pos.mean() > 0.5
 
 
 def test_gps_loss_stays_bounded_and_recovers(waypoints_ekf):
@@ -101,3 +106,41 @@ def test_gps_loss_stays_bounded_and_recovers(waypoints_ekf):
     assert err[recovered].max() < 1.5
     att = np.degrees(np.abs(np.angle(np.exp(1j * (log.est_phi_rad - log.phi_rad)))))
     assert att[during].max() < 2.0
+
+
+def test_formation_on_estimates(tmp_path):
+    """missions/formation_sensors.toml (formation_obstacle on sensors + one EKF per member, the slave's
+    law reading the master's estimate) on JSBSim keeps the issue's margins: clearance >= 60 m,
+    separation >= 35 m, slot error <= 25 m while avoiding and <= 3 m at the end, waypoints within 25 m."""
+    m = load_mission("formation_sensors.toml", ["logging.plots=false"])
+    result = run_mission(m, tmp_path, progress=False)
+    s = result.summary
+    log = pd.read_csv(tmp_path / "log.csv")
+    assert s["status"] == "completed"
+    metrics = s["metrics"]
+    for member, rows in metrics["waypoints"].items():
+        assert len(rows) == 3 and max(r["miss_distance_m"] for r in rows) <= 25.0, (member, rows)
+    for rows in metrics["obstacles"]["per_member"].values():
+        assert rows[0]["min_clearance_m"] >= 60.0
+    assert metrics["separation"]["min_distance_m"] >= 35.0
+    obstacle = np.asarray(m.obstacles[0].position_m)
+    d = np.linalg.norm(log[["x_m", "y_m", "z_m"]].to_numpy() - obstacle, axis=1)
+    near = pd.Series(d, index=log.t_s).groupby(level=0).min()
+    avoiding = log[(log.member == "slave") & log.t_s.isin(near.index[near < 250.0])]
+    assert len(avoiding) > 50
+    # the slot error from the true positions (the log's slot_err_m is what the slave's law saw)
+    from uav_jsbsim.guidance.slots import slot_positions_ned_m
+
+    master = log[log.member == "master"].set_index("t_s")
+    slave = log[log.member == "slave"].set_index("t_s")
+    pos = master[["x_m", "y_m", "z_m"]].to_numpy()
+    slot = slot_positions_ned_m(
+        pos, master.psi_rad.to_numpy(), [m.members[1].slot_offset_m], m.formation.slot_frame
+    )
+    err = np.linalg.norm(slave[["x_m", "y_m", "z_m"]].to_numpy() - np.reshape(slot, pos.shape), axis=1)
+    during = master.index.isin(avoiding.t_s)
+    assert err[during].max() <= 25.0
+    assert err[-1] <= 3.0
+    est = metrics["estimation"]
+    assert set(est) == {"master", "slave"}
+    assert all(e["phi_deg"]["rms"] <= 1.0 and e["horizontal_m"]["rms"] <= 1.5 for e in est.values())

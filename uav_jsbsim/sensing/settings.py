@@ -213,10 +213,10 @@ class EstimationSection:
     """
 
     kind: Literal["truth", "ekf"] = "truth"
-    #: the filter's gyro and accelerometer noise over the sensors': 2 covers what the strapdown model
-    #: leaves out (JSBSim reports the forces of the state before its step, its integration scheme);
-    #: with 1 the attitude's NEES is twice its chi-square mean on missions/waypoints.toml
-    imu_noise_factor: float = 2.0
+    #: the filter's gyro and accelerometer noise over the sensors' (tuning room for what the strapdown
+    #: model leaves out: JSBSim reports the forces of the state before its step); with the default 1
+    #: the attitude's NEES on missions/waypoints.toml is within its chi-square bounds (1.5: below them)
+    imu_noise_factor: float = 1.0
     gyro_sigma_rad_s: float | None = None
     accel_sigma_m_s2: float | None = None
     #: random walk of the gyro / accelerometer bias states (per sqrt(s))
@@ -232,11 +232,17 @@ class EstimationSection:
     heading_sigma_rad: float | None = None
     #: the zero-sideslip pseudo-measurement's deviation (rad): the filter's belief that beta is about 0
     sideslip_sigma_rad: float = 0.05
+    #: The filter starts at the true state (an autopilot aligned before take-off): the initial
+    #: deviations are an alignment's accuracy. Larger ones are honoured, but their first corrections
+    #: (a 2 deg attitude deviation lets the first noisy fixes tilt the estimate by 1 deg within 0.2 s)
+    #: kick the DI + MPC loop: formation_sensors then climbs 50 m and misses a waypoint by 31 m.
     initial_position_sigma_m: float = 1.0
-    initial_velocity_sigma_m_s: float = 0.5
-    initial_attitude_sigma_rad: float = 2.0 * _DEG
+    initial_velocity_sigma_m_s: float = 0.1
+    initial_attitude_sigma_rad: float = 0.5 * _DEG
     initial_gyro_bias_sigma_rad_s: float = 0.1 * _DEG
-    initial_accel_bias_sigma_m_s2: float = 0.05
+    #: 1 mg: in straight flight a pitch error and an x accelerometer bias cannot be told apart, so
+    #: this prior bounds the pitch error the filter may settle at (0.06 deg per mg)
+    initial_accel_bias_sigma_m_s2: float = 0.01
     initial_wind_sigma_m_s: float = 3.0
 
     def __post_init__(self) -> None:
