@@ -127,3 +127,19 @@ def test_every_sensing_field_is_tried_wrong():
         f"{p}.{f.name}" for p, cls in sections.items() for f in fields(cls) if f"{p}.{f.name}=" not in tried
     ]
     assert missing == [], missing
+
+
+def test_docs_page_example_is_a_valid_sensing_setup():
+    import re
+    import tomllib
+    from pathlib import Path
+
+    from uav_jsbsim.mission import mission_to_toml_dict
+
+    page = Path(__file__).resolve().parent.parent / "docs" / "sensing.md"
+    (block,) = re.findall(r"^```toml\n(.*?)^```", page.read_text(encoding="utf-8"), re.S | re.M)
+    data = mission_to_toml_dict(load_mission("waypoints.toml", ["sim.duration_s=60.0"]))
+    data.update(tomllib.loads(block))
+    m = mission_from_dict(data)
+    assert m.sensors.gps.rate_hz == 5.0 and m.sensors.gps.outages_s == ((40.0, 50.0),)
+    assert m.estimation.kind == "ekf"

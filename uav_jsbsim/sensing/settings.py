@@ -59,13 +59,17 @@ class ImuSpec:
     rate_hz: float | None = None
     #: gyro white noise (rad/s): 0.13 deg/s (Beard & McLain Table 7.1)
     gyro_sigma_rad_s: float = 0.13 * _DEG
+    #: steady-state deviation of the gyro bias (rad/s); 0: none (the book's Table 7.1 gives none)
     gyro_bias_sigma_rad_s: float = 0.0
+    #: time constant of the gyro bias's Gauss-Markov process (s)
     gyro_bias_tau_s: float = 1000.0
     #: a typical MEMS gyro's range, 300 deg/s (not from the book)
     gyro_saturation_rad_s: float = 300.0 * _DEG
     #: accelerometer white noise (m/s^2): 0.0025 g (Beard & McLain Table 7.1)
     accel_sigma_m_s2: float = 0.0025 * G0_M_S2
+    #: steady-state deviation of the accelerometer bias (m/s^2); 0: none
     accel_bias_sigma_m_s2: float = 0.0
+    #: time constant of the accelerometer bias's Gauss-Markov process (s)
     accel_bias_tau_s: float = 1000.0
     #: a typical MEMS accelerometer's range, 16 g (not from the book)
     accel_saturation_m_s2: float = 16.0 * G0_M_S2
@@ -100,13 +104,19 @@ class GpsSpec:
     it is lost with probability ``dropout_probability`` and during every ``outages_s`` window.
     """
 
+    #: fixes per second (Beard & McLain: 1 Hz)
     rate_hz: float = 1.0
+    #: deviation of the Gauss-Markov driving noise per 1 s fix, north and east (B&M Table 7.1: 0.21 m)
     gm_sigma_ne_m: float = 0.21
+    #: the same, down (B&M Table 7.1: 0.40 m)
     gm_sigma_d_m: float = 0.40
+    #: inverse time constant k_GPS of the error (B&M: 1/1100 1/s)
     gm_k_per_s: float = 1.0 / 1100.0
     #: ground-speed noise 0.05 m/s (``mavsim_python``'s gps_Vg_sigma), here on each NED axis
     velocity_sigma_m_s: float = 0.05
+    #: age of a fix when it reaches the autopilot (s; whole steps, below the fix period)
     latency_s: float = 0.0
+    #: chance that a fix is lost, each fix drawn independently (seeded)
     dropout_probability: float = 0.0
     #: windows [start, end] (s) without any fix
     outages_s: tuple[tuple[float, float], ...] = ()
@@ -145,7 +155,9 @@ class AirDataSpec:
 
     #: samples per second; None: every simulation step
     rate_hz: float | None = None
+    #: static-pressure noise (Pa): 0.01 kPa (B&M Table 7.1)
     static_pressure_sigma_pa: float = 10.0
+    #: differential-pressure noise (Pa): 0.002 kPa (B&M Table 7.1)
     diff_pressure_sigma_pa: float = 2.0
 
     def __post_init__(self) -> None:
@@ -164,7 +176,9 @@ class MagSpec:
 
     #: samples per second; None: every simulation step
     rate_hz: float | None = None
+    #: heading noise (rad): 0.03 deg (mavsim_python's mag_sigma)
     sigma_rad: float = 0.03 * _DEG
+    #: constant heading bias (rad); the filter does not estimate it
     bias_rad: float = 0.0
 
     def __post_init__(self) -> None:
@@ -212,12 +226,15 @@ class EstimationSection:
     ``imu_noise_factor``).
     """
 
+    #: "truth": the laws read the true state; "ekf": each member's error-state INS/GPS filter
     kind: Literal["truth", "ekf"] = "truth"
     #: the filter's gyro and accelerometer noise over the sensors' (tuning room for what the strapdown
     #: model leaves out: JSBSim reports the forces of the state before its step); with the default 1
     #: the attitude's NEES on missions/waypoints.toml is within its chi-square bounds (1.5: below them)
     imu_noise_factor: float = 1.0
+    #: gyro noise the filter assumes (rad/s); unset: the sensor's times imu_noise_factor
     gyro_sigma_rad_s: float | None = None
+    #: accelerometer noise the filter assumes (m/s^2); unset: the sensor's times imu_noise_factor
     accel_sigma_m_s2: float | None = None
     #: random walk of the gyro / accelerometer bias states (per sqrt(s))
     gyro_bias_walk_rad_s_sqrt_s: float = 1e-5
@@ -226,9 +243,13 @@ class EstimationSection:
     wind_walk_m_s_sqrt_s: float = 0.05
     #: white GPS position noise the filter allows besides the Gauss-Markov error it models (m)
     gps_position_sigma_m: float = 0.05
+    #: GPS velocity noise the filter assumes (m/s); unset: the sensor's
     gps_velocity_sigma_m_s: float | None = None
+    #: barometric altitude noise (m); unset: the static-pressure noise over rho0 g
     baro_sigma_m: float | None = None
+    #: pitot airspeed noise (m/s); unset: the differential-pressure noise over rho0 x 25 m/s
     airspeed_sigma_m_s: float | None = None
+    #: magnetic heading noise (rad); unset: the sensor's
     heading_sigma_rad: float | None = None
     #: the zero-sideslip pseudo-measurement's deviation (rad): the filter's belief that beta is about 0
     sideslip_sigma_rad: float = 0.05
