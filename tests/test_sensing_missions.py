@@ -144,3 +144,22 @@ def test_formation_on_estimates(tmp_path):
     est = metrics["estimation"]
     assert set(est) == {"master", "slave"}
     assert all(e["phi_deg"]["rms"] <= 1.0 and e["horizontal_m"]["rms"] <= 1.5 for e in est.values())
+
+
+def test_specific_force_of_both_backends_in_trimmed_flight():
+    """Trimmed level flight: the accelerometers' input is -gravity in body axes, (g sin theta, 0,
+    -g cos theta), on JSBSim (its forces over its mass) and on the twin (from its derivative)."""
+    from uav_jsbsim.sim.assemble import build_backend, initial_conditions
+
+    for backend_name in ("jsbsim", "twin"):
+        m = load_mission("waypoints.toml", [f"sim.backend='{backend_name}'"])
+        backend = build_backend(m)
+        x0, u0, _ = initial_conditions(m, backend)
+        x = backend.reset(x0, u0)
+        for _ in range(20):
+            x = backend.step(u0)
+        f = backend.specific_force_body_m_s2[0]
+        g = 9.8035  # flat earth's gravity 1000 m above MSL (GM / (R + h)^2)
+        theta = x[0, 7]
+        assert f == pytest.approx([g * math.sin(theta), 0.0, -g * math.cos(theta)], abs=0.02), backend_name
+        backend.close()

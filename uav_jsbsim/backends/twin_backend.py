@@ -189,14 +189,16 @@ class TwinBackend(Backend):
 
     @property
     def specific_force_body_m_s2(self) -> np.ndarray:
-        """(N, 3) specific force (body axes, m/s^2) at the present state under the command acting,
-        from the model's derivative: body acceleration (d/dt of (u, v, w) from V_T, alpha, beta, plus
-        omega x (u, v, w)) minus gravity in body axes (flat, non-rotating earth; air-relative velocity,
-        so exact in still or steady air)."""
+        """(N, 3) specific force (body axes, m/s^2) at the present state under the command acting:
+        the model's aerodynamic and propeller forces over the mass (the air-relative state, so right
+        in moving air too; the damping sees the body rates, not the turbulence's)."""
         x = self._x
-        xd = self.derivatives(x, self._commands[0])
-        g = self.env.gravity_m_s2(self.env.altitude_m(x[:, 2]))
-        return specific_force_from_derivative(x, xd, g)
+        u = clip_command(self._commands[0], self.params)
+        rho = self.env.atmosphere.temperature_pressure_density(self.env.altitude_m(x[:, 2]))[2]
+        thrust_n, f_aero_n, _ = twin.aero_forces_moments(x, u, self.params, rho)
+        f = f_aero_n
+        f[:, 0] += thrust_n
+        return f / np.asarray(self.params.mass_kg, dtype=float).reshape(-1, 1)
 
     @property
     def turbulence_pqr_rad_s(self) -> np.ndarray:
@@ -216,30 +218,3 @@ def _rows3(a: np.ndarray, n: int) -> np.ndarray:
         return a
     return np.ascontiguousarray(np.broadcast_to(np.asarray(a, dtype=np.float64), (n, 3)))
 
-
-def specific_force_from_derivative(x: np.ndarray, xdot: np.ndarray, g_m_s2: np.ndarray) -> np.ndarray:
-    """(N, 3) specific force (body axes, m/s^2) of states ``x`` with derivatives ``xdot`` (N, 12).
-
-    (u, v, w) = V_T (cos a cos b, sin b, sin a cos b) (Beard & McLain eq. 2.7), differentiated;
-    the inertial acceleration in body axes adds omega x (u, v, w) (eq. 3.15); the specific force
-    is that minus gravity, g (-sin theta, sin phi cos theta, cos phi cos theta) (eq. 4.3).
-    """
-    vt, a, b = x[:, 3], x[:, 4], x[:, 5]
-    vtd, ad, bd = xdot[:, 3], xdot[:, 4], xdot[:, 5]
-    ca, sa, cb, sb = np.cos(a), np.sin(a), np.cos(b), np.sin(b)
-    uvw = np.stack([vt * ca * cb, vt * sb, vt * sa * cb], axis=1)
-    duvw = np.stack(
-        [
-            vtd * ca * cb - vt * sa * cb * ad - vt * ca * sb * bd,
-            vtd * sb + vt * cb * bd,
-            vtd * sa * cb + vt * ca * cb * ad - vt * sa * sb * bd,
-        ],
-        axis=1,
-    )
-    acc = duvw + np.cross(x[:, 9:12], uvw)
-    phi, theta = x[:, 6], x[:, 7]
-    g = np.asarray(g_m_s2, dtype=float)
-    g_body = np.stack(
-        [-g * np.sin(theta), g * np.sin(phi) * np.cos(theta), g * np.cos(phi) * np.cos(theta)], 1
-    )
-    return acc - g_body
