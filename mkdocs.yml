@@ -9,6 +9,8 @@ nav:
   - Wind: wind.md
   - Sensors and estimation: sensing.md
   - Campaigns: campaigns.md
+  - Replay (Tacview, Google Earth, FlightGear): replay.md
+  - Learning environments: envs.md
   - Performance: performance.md
   - Mission-file reference: missions.md
   - Command line: cli.md

@@ -217,4 +217,3 @@ def _rows3(a: np.ndarray, n: int) -> np.ndarray:
     if type(a) is np.ndarray and a.dtype == np.float64 and a.flags.c_contiguous and a.shape == (n, 3):
         return a
     return np.ascontiguousarray(np.broadcast_to(np.asarray(a, dtype=np.float64), (n, 3)))
-
