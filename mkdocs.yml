@@ -7,6 +7,7 @@ nav:
   - Controllers: controllers.md
   - Guidance and formation: guidance.md
   - Wind: wind.md
+  - Sensors and estimation: sensing.md
   - Campaigns: campaigns.md
   - Replay (Tacview, Google Earth, FlightGear): replay.md
   - Learning environments: envs.md

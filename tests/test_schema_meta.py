@@ -38,6 +38,8 @@ POST_RUN = {
     "sim.lon0_deg": "on the flat earth: where the replay files place the mission (test_export)",
     "logging.export": "the replay files written after the run (test_export_run)",
     "logging.flightgear_rate_hz": "the packet rate of logging.flightgear's stream (test_flightgear)",
+    "sensors.model": "the log's meas_ columns (with estimation.kind = 'truth' the laws read the truth; "
+    "test_sensing_fields flies every [sensors] and [estimation] field with the EKF on)",
 }
 
 

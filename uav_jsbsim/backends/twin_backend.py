@@ -188,6 +188,19 @@ class TwinBackend(Backend):
         return self._air.wind_ned_m_s.copy()
 
     @property
+    def specific_force_body_m_s2(self) -> np.ndarray:
+        """(N, 3) specific force (body axes, m/s^2) at the present state under the command acting:
+        the model's aerodynamic and propeller forces over the mass (the air-relative state, so right
+        in moving air too; the damping sees the body rates, not the turbulence's)."""
+        x = self._x
+        u = clip_command(self._commands[0], self.params)
+        rho = self.env.atmosphere.temperature_pressure_density(self.env.altitude_m(x[:, 2]))[2]
+        thrust_n, f_aero_n, _ = twin.aero_forces_moments(x, u, self.params, rho)
+        f = f_aero_n
+        f[:, 0] += thrust_n
+        return f / np.asarray(self.params.mass_kg, dtype=float).reshape(-1, 1)
+
+    @property
     def turbulence_pqr_rad_s(self) -> np.ndarray:
         """(N, 3) turbulence angular rates (body axes) at the last step, rad/s."""
         if self._air is None:
