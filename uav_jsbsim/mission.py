@@ -17,6 +17,7 @@ from typing import Any, Literal
 
 from uav_jsbsim.config import ConfigError, apply_override, build, dumps_toml, parse_override, read_toml
 from uav_jsbsim.errors import UserError
+from uav_jsbsim.guidance.link import CommsSection
 from uav_jsbsim.guidance.pipeline import FormationParams
 from uav_jsbsim.guidance.settings import GuidanceSettings
 from uav_jsbsim.model.atmosphere import TEMPERATURE_OFFSET_RANGE_K
@@ -471,6 +472,8 @@ class Mission:
     compare: CompareSection = field(default_factory=CompareSection)
     #: the air: steady wind, shear, gusts, turbulence (seeded from ``seed``); still air by default
     wind: WindSection = field(default_factory=WindSection)
+    #: the link between members (rate, latency, loss, range, outages); "ideal" by default
+    comms: CommsSection = field(default_factory=CommsSection)
 
     def __post_init__(self) -> None:
         _require(
@@ -482,6 +485,7 @@ class Mission:
         self._check_members()
         self._check_geometry()
         self._check_airspeed_envelope()
+        self.comms.check_mission(self)
 
     def _check_controller(self) -> None:
         from uav_jsbsim.control.registry import controller_kind

@@ -109,6 +109,10 @@ __all__ = [
 PREVIEW_STEP_S = 0.25
 
 _NO_WIND = np.empty((0, 3))
+#: The members' axis in each buffer of one evaluation, as :meth:`FormationGuidance.step_views` lists them:
+#: positions, targets, integrators, airspeeds; LOS vectors (3, N, 3), scalars (8, N), valid (N,);
+#: formation floats, ints, flags (rows, N), rates (N, 3); the six waypoint arrays (N, ...).
+_MEMBER_AXES = (0, 0, 0, 0, 1, 1, 0, 1, 1, 1, 0, 0, 0, 0, 0, 0, 0)
 
 
 def follower_targets(
@@ -351,6 +355,10 @@ class FormationGuidance:
             raise ValueError(f"x has {x.shape[0]} rows for {self.n_members} members")
         target, los, form = self._evaluate(t_s, x, wind_ned_m_s)
         self._last_step = (float(t_s), x.copy(), form.rates_rad_s.copy())
+        return self._output(target, los, form)
+
+    def _output(self, target: np.ndarray, los: LOSCommand, form: FormationOutput) -> GuidanceOutput:
+        """The :class:`GuidanceOutput` of one evaluation (the waypoints' progress read now)."""
         wp_index, wp_finished = self.waypoints.index.copy(), self.waypoints.finished  # now, not when read
         diagnostics = LazyDiagnostics(
             lambda: {
@@ -372,15 +380,99 @@ class FormationGuidance:
             diagnostics=diagnostics,
         )
 
+    def step_views(
+        self,
+        t_s: float,
+        views: np.ndarray,
+        wind_ned_m_s: np.ndarray | None = None,
+        constants: Sequence[tuple] | None = None,
+    ) -> GuidanceOutput:
+        """Guidance when each member knows the others only through a link (:mod:`~uav_jsbsim.guidance.link`).
+
+        ``views`` (N, N, 12): row i is what member i knows at ``t_s``, its own state in ``views[i, i]``
+        and its neighbours' predicted ones. The laws are evaluated once per member on its view, and
+        member i's commands, diagnostics and waypoint/integrator state are those of its own
+        evaluation. ``constants``: per member, its version of the laws' constants
+        (:meth:`member_constants`); None: the mission's.
+        """
+        n = self.n_members
+        saved, mgr = self._save_state(), self.waypoints
+        rows: list[np.ndarray] = []
+        for i in range(n):
+            self._restore_state(saved)
+            k = None if constants is None else constants[i]
+            x_i = np.ascontiguousarray(views[i], dtype=np.float64)
+            pos, target, integral, los_b, form_b = self._evaluate_raw(t_s, x_i, wind_ned_m_s, True, k)
+            run = (pos, target, integral, self.airspeed_m_s, *los_b, *form_b, *mgr.state())
+            if i == 0:
+                rows = [np.array(a, copy=True) for a in run]
+                continue
+            for out, a, axis in zip(rows, run, _MEMBER_AXES, strict=True):
+                np.moveaxis(out, axis, 0)[i] = np.moveaxis(a, axis, 0)[i]
+        n_los = 3
+        pos, target, integral, airspeed = rows[:4]
+        los_b, form_b, wp = rows[4 : 4 + n_los], rows[4 + n_los : 8 + n_los], rows[8 + n_los :]
+        mgr.index, mgr.reached_time_s, mgr.miss_distance_m, mgr.closest_time_s = wp[:4]
+        mgr._leg_start, mgr._last_dir = wp[4], wp[5]
+        mgr._prev_pos, mgr._prev_t = pos, float(t_s)
+        self.altitude_hold.integral_m_s = integral
+        self.airspeed_m_s = airspeed
+        self._last_step = None
+        los = los_fields(*los_b, False)
+        return self._output(target, los, formation_output(tuple(form_b), True))
+
+    def member_constants(
+        self, d0_m: np.ndarray, slot_scale: np.ndarray, keep_slot: np.ndarray
+    ) -> list[tuple]:
+        """Each member's constants: its repulsion distance ``d0_m`` (N,) (m), its slot offset scaled by
+        ``slot_scale`` (N,), and its slot kept or dropped (``keep_slot`` (N,) bool). Only member i's own
+        row of its constants differs from the mission's."""
+        base = self._constants()
+        waypoints, scene, gains = base[0], base[1], base[2]
+        out = []
+        for i in range(self.n_members):
+            slots, tree = scene[0], scene[1]
+            if slot_scale[i] != 1.0:
+                slots = slots.copy()
+                slots[i] *= slot_scale[i]
+            if not keep_slot[i]:
+                follower = tree[1].copy()
+                follower[i] = False
+                tree = (tree[0], follower, *tree[2:])
+            g = (float(d0_m[i]), *gains[1:])
+            out.append((waypoints, (slots, tree, *scene[2:]), g, *base[3:]))
+        return out
+
     def _evaluate(
-        self, t_s: float, x: np.ndarray, wind_ned_m_s: np.ndarray | None = None, *, diagnostics: bool = True
+        self,
+        t_s: float,
+        x: np.ndarray,
+        wind_ned_m_s: np.ndarray | None = None,
+        *,
+        diagnostics: bool = True,
+        constants: tuple | None = None,
     ) -> tuple[np.ndarray, LOSCommand, FormationOutput]:
         """One tick of the laws in one compiled call; advances the waypoints and integrators to ``t_s``.
 
         The preview rolls the laws forward in still air (``wind_ned_m_s`` None): the wind is not
         predicted; it asks for the commands only (``diagnostics=False``: the same commands, no log values).
+        ``constants``: a member's own version of :meth:`_constants` (the link's margins and fallback).
         """
-        k = self._constants()
+        raw = self._evaluate_raw(t_s, x, wind_ned_m_s, diagnostics, constants)
+        target, los_b, form_b = raw[1], raw[3], raw[4]
+        los = los_fields(*los_b, self.los_params.coordinated and not diagnostics)
+        return target, los, formation_output(form_b, diagnostics)
+
+    def _evaluate_raw(
+        self,
+        t_s: float,
+        x: np.ndarray,
+        wind_ned_m_s: np.ndarray | None,
+        diagnostics: bool,
+        constants: tuple | None,
+    ) -> tuple:
+        """:meth:`_evaluate`'s kernel buffers ``(pos, target, integral, los buffers, formation buffers)``."""
+        k = self._constants() if constants is None else constants
         x = np.ascontiguousarray(x, dtype=np.float64)
         wind = _NO_WIND
         if wind_ned_m_s is not None and self.los_params.track == "course":
@@ -400,8 +492,7 @@ class FormationGuidance:
         mgr._prev_pos, mgr._prev_t = pos, t
         self.altitude_hold.integral_m_s = integral
         self._last_t = t
-        los = los_fields(*los_b, self.los_params.coordinated and not diagnostics)
-        return target, los, formation_output(form_b, diagnostics)
+        return pos, target, integral, los_b, form_b
 
     def _constants(self) -> tuple:
         """This guidance's :class:`~uav_jsbsim.guidance.evaluate.GuidanceConstants` as a plain tuple.
@@ -476,7 +567,14 @@ class FormationGuidance:
             self._last_step = last_step
 
     def preview_rates(
-        self, t_s: float, x: np.ndarray, n_steps: int, ts_s: float, *, step_s: float = PREVIEW_STEP_S
+        self,
+        t_s: float,
+        x: np.ndarray,
+        n_steps: int,
+        ts_s: float,
+        *,
+        step_s: float = PREVIEW_STEP_S,
+        constants: tuple | None = None,
     ) -> np.ndarray:
         """Body-rate commands the guidance will give over the next ``n_steps`` samples of ``ts_s``.
 
@@ -524,6 +622,7 @@ class FormationGuidance:
             cost is about one pipeline evaluation per ``step_s`` of horizon (at
             least one) plus one per predicted waypoint switch; the default
             0.25 s is half the roll loop's time constant.
+        constants : a member's own constants (:meth:`member_constants`); None: the mission's
 
         Returns
         -------
@@ -539,10 +638,14 @@ class FormationGuidance:
             raise ValueError(f"ts_s and step_s must be positive (s), got {ts_s!r} and {step_s!r}")
         last = self._last_step
         # right after step(t_s, x) the command of column 0 is known and the state is at t_s
-        fresh = last is not None and last[0] == t_s and _same_states(last[1], x)
+        fresh = constants is None and last is not None and last[0] == t_s and _same_states(last[1], x)
         saved = None if fresh else self._save_state()
         try:
-            rates = last[2] if fresh else self._evaluate(t_s, x, diagnostics=False)[2].rates_rad_s
+            rates = (
+                last[2]
+                if fresh
+                else self._evaluate(t_s, x, diagnostics=False, constants=constants)[2].rates_rad_s
+            )
             grid = (int(n_steps), float(ts_s), float(step_s))
             last_t = math.nan if self._last_t is None else float(self._last_t)
             return preview_entry(
@@ -551,7 +654,7 @@ class FormationGuidance:
                 np.ascontiguousarray(rates, dtype=np.float64),
                 grid,
                 self._state(),
-                self._constants(),
+                self._constants() if constants is None else constants,
                 last_t,
             )
         finally:

@@ -32,7 +32,7 @@ from uav_jsbsim.model.twin import Environment
 from uav_jsbsim.sim import termination as term
 from uav_jsbsim.sim.logger import CsvLogger, LogSchema
 from uav_jsbsim.sim.loop import RunOptions, Simulation, Timing
-from uav_jsbsim.sim.references import GuidanceLaws, GuidanceReferences, SignalReferences
+from uav_jsbsim.sim.references import GuidanceLaws, SignalReferences, guidance_references
 from uav_jsbsim.state import N_CMD
 
 
@@ -156,7 +156,7 @@ def build_mission_controller(mission: Mission, backend: Backend, kind: str | Non
 def build_references(mission: Mission, controller: Controller):
     """Signals (rates/attitude) or guidance (waypoints), with the preview the controller reads."""
     if mission.reference.kind == "waypoints":
-        return GuidanceReferences(
+        return guidance_references(
             GuidanceLaws(mission), mission.n_members, mission.sim.guidance_every,
             preview_steps=preview_steps(controller), ts_s=mission.mpc.ts_s, dt_s=mission.sim.dt_s,
             preview=mission.mpc.preview,

@@ -23,11 +23,16 @@ from typing import Protocol
 import numpy as np
 
 from uav_jsbsim.control.base import Reference
+from uav_jsbsim.guidance.formation_types import LazyDiagnostics
+from uav_jsbsim.guidance.link import CommsSection, RadioLink, make_link
 from uav_jsbsim.guidance.pipeline import FormationGuidance
 from uav_jsbsim.guidance.waypoints import WaypointManager
 from uav_jsbsim.mission import Mission
 
-__all__ = ["GuidanceLaws", "GuidanceReferences", "ReferenceSource", "SignalReferences"]
+__all__ = [
+    "GuidanceLaws", "GuidanceReferences", "LinkedGuidanceReferences", "ReferenceSource", "SignalReferences",
+    "guidance_references",
+]  # fmt: skip
 
 
 class ReferenceSource(Protocol):
@@ -140,6 +145,10 @@ class GuidanceLaws:
         )  # fmt: skip
         self.guidance.reset()
         self._with_waypoints: list[int] | None = None
+        #: the link between members (``[comms]``): the null object when "ideal"
+        self.comms: CommsSection = mission.comms
+        self.link = make_link(mission)
+        self.leaders = leaders
 
     def update(
         self, t_s: float, x: np.ndarray, wind_ned_m_s: np.ndarray | None = None
@@ -257,3 +266,91 @@ class GuidanceReferences:
             f"{i}: {int(idx)}/{int(c)}" for i, (idx, c) in enumerate(zip(m.index, m.counts, strict=True)) if c
         ]
         return "waypoints passed " + ", ".join(parts)
+
+
+class LinkedGuidanceReferences(GuidanceReferences):
+    """:class:`GuidanceReferences` when the members know each other through a radio link.
+
+    Every tick the states the references are given (the truth, or estimates) are offered to the
+    link (:class:`~uav_jsbsim.guidance.link.RadioLink`, which broadcasts at its rate); at each
+    guidance tick the messages that have arrived are read, and each member's laws run on its own
+    view: its own state and its neighbours' newest messages, dead-reckoned to the present. The
+    laws learn the age of that information: member i's repulsion distance is
+    ``d0_m + comms.age_margin_m_s * (oldest neighbour age)``; a follower whose leader's newest
+    message is older than ``comms.timeout_s`` falls back (``comms.fallback``) and re-joins when
+    a message arrives. Log columns ``leader_link_age_s`` (NaN without a leader) and
+    ``link_fallback``; the fallback episodes and the per-link statistics go to summary.json.
+    """
+
+    def __init__(self, laws: GuidanceLaws, n_members: int, every: int, **kwargs) -> None:
+        super().__init__(laws, n_members, every, **kwargs)
+        link = laws.link
+        assert isinstance(link, RadioLink), "LinkedGuidanceReferences needs comms.model = 'radio'"
+        self.link = link
+        c = laws.comms
+        self._leader = np.array([-1 if j is None else j for j in laws.leaders], dtype=np.int64)
+        self._d0_m = float(laws.formation_params.d0_m)
+        self._fallback = np.zeros(n_members, dtype=bool)
+        self._scale_on = c.fallback_slot_scale if c.fallback == "widen" else 1.0
+        #: (time s, member, "fallback" | "rejoin")
+        self.events: list[tuple[float, int, str]] = []
+        self._t_s = 0.0
+
+    def _member_constants(self, t_s: float, ages: np.ndarray) -> tuple[list[tuple], np.ndarray]:
+        """Each member's constants from the ages (N, N) of its information; the leaders' ages (N,)."""
+        c, n = self.laws.comms, self._leader.size
+        has = self._leader >= 0
+        leader_age = np.full(n, np.nan)
+        leader_age[has] = ages[np.flatnonzero(has), self._leader[has]]
+        fallback = has & (leader_age > c.timeout_s)
+        for i in np.flatnonzero(fallback != self._fallback):
+            self.events.append((float(t_s), int(i), "fallback" if fallback[i] else "rejoin"))
+        self._fallback = fallback
+        d0 = self._d0_m + c.age_margin_m_s * ages.max(axis=1)
+        scale = np.where(fallback, self._scale_on, 1.0)
+        keep = ~(fallback & (c.fallback == "waypoints"))
+        return self.laws.guidance.member_constants(d0, scale, keep), leader_age
+
+    def update(self, k: int, t_s: float, x: np.ndarray, wind_ned_m_s: np.ndarray | None = None) -> Reference:
+        """Offer the states to the link every tick; the laws on each member's view every ``every`` ticks."""
+        link = self.link
+        link.send(t_s, x)
+        if k % self.every == 0:
+            self._t_s = t_s
+            link.receive(t_s)
+            views, ages = link.views(t_s, x)
+            constants, leader_age = self._member_constants(t_s, ages)
+            g = self.laws.guidance
+            out = g.step_views(t_s, views, wind_ned_m_s, constants)
+            self.reference.airspeed_m_s[:] = out.airspeed_m_s
+            base, fallback = out.diagnostics, self._fallback.copy()
+            self.diagnostics = LazyDiagnostics(
+                lambda: {**base, "leader_link_age_s": leader_age, "link_fallback": fallback}
+            )
+            self._done = self.laws.done
+            if self.preview_steps:
+                for i in range(views.shape[0]):  # each member previews on its own view
+                    self._predicted[i] = g.preview_rates(
+                        t_s, views[i], self._n_predicted, self.ts_s, constants=constants[i]
+                    )[i]
+                self._k_guidance = k
+            else:
+                self.reference.rates_rad_s[:, 0, :] = out.rates_rad_s
+        if self.preview_steps:
+            s = round((k - self._k_guidance) / self._ticks_per_sample)
+            self.reference.rates_rad_s[:] = self._predicted[:, s : s + self.preview_steps + 1, :]
+        return self.reference
+
+    def summary(self) -> dict:
+        return {
+            **super().summary(),
+            "link": self.link.summary(),
+            "link_fallback_events": [{"t_s": t, "member": i, "event": e} for t, i, e in self.events],
+        }
+
+
+def guidance_references(laws: GuidanceLaws, n_members: int, every: int, **kwargs) -> GuidanceReferences:
+    """:class:`GuidanceReferences`, or :class:`LinkedGuidanceReferences` on a radio link."""
+    if laws.link.ideal:
+        return GuidanceReferences(laws, n_members, every, **kwargs)
+    return LinkedGuidanceReferences(laws, n_members, every, **kwargs)

@@ -1,0 +1,523 @@
+"""The link between members: what each member knows of the others (``[comms]``).
+
+With ``comms.model = "ideal"`` (the default) every member reads every other
+member's state of the same tick, exactly: :class:`IdealLink`, the null object,
+and the guidance's path is today's. With ``"radio"`` (:class:`RadioLink`)
+each member broadcasts its state at ``rate_hz``; every directed link
+(sender -> receiver) delivers each message after ``latency_s + jitter_s u``
+(u uniform on [0, 1)), unless it is lost:
+
+* by the loss process of ``[comms.loss]``: independent losses (``"bernoulli"``,
+  probability p) or the two-state Gilbert-Elliott chain (``"gilbert_elliott"``,
+  Gilbert 1960 / Elliott 1963): in the bad state every message is lost, in the
+  good one none; from the long-run loss fraction p and the mean burst length b
+  the chain's transition probabilities are P(bad -> good) = 1/b and
+  P(good -> bad) = p / ((1 - p) b), so that the stationary bad fraction is p;
+* beyond ``range_m`` (the distance between the two states at sending);
+* in a scheduled outage ``[[comms.outages]]``: a message whose flight
+  [sent, arrival] overlaps the outage window [start_s, start_s + duration_s)
+  of a link it touches is lost (nothing is received during the window).
+
+The receiver keeps the newest message (by time stamp) from each sender and
+extrapolates it to the present (:func:`dead_reckon_kernel`: constant speed,
+climb and turn rate); the age of the information goes to the laws (the
+separation margin, the fallback on a silent leader). Each link's randomness
+is its own stream seeded from the mission seed and the link's two indices.
+
+The link takes whatever (N, 12) states the references are given as what each
+member broadcasts (the truth, or an estimate when a mission flies on one).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field, fields
+from typing import TYPE_CHECKING, Literal
+
+import numpy as np
+
+from uav_jsbsim.guidance.los import velocity_ned_row
+from uav_jsbsim.kernels import kernel
+from uav_jsbsim.kernels.scalar import div, wrap_pi
+from uav_jsbsim.validate import require as _require
+
+if TYPE_CHECKING:
+    from uav_jsbsim.mission import Mission
+
+__all__ = [
+    "CommsSection",
+    "IdealLink",
+    "LinkStats",
+    "LossSection",
+    "OutageSpec",
+    "RadioLink",
+    "dead_reckon",
+    "dead_reckon_kernel",
+    "make_link",
+]
+
+#: Stream tag of the links' seeds (distinct from the air's member seeds).
+_LINK_STREAM = 0x4C494E4B  # "LINK"
+#: Bounds of the settings (refused beyond them).
+MAX_RATE_HZ = 1000.0
+MAX_LATENCY_S = 10.0
+MAX_LOSS = 0.95
+MAX_BURST = 10_000.0
+MAX_RANGE_M = 1_000_000.0
+MAX_TIMEOUT_S = 600.0
+
+
+def _finite(name: str, value: float) -> None:
+    _require(isinstance(value, int | float) and not isinstance(value, bool), f"{name} must be a number")
+    _require(math.isfinite(value), f"{name} must be finite, got {value!r}")
+
+
+@dataclass(frozen=True)
+class LossSection:
+    """``[comms.loss]``: which messages are lost.
+
+    ``model``: ``"none"``, ``"bernoulli"`` (each message lost with ``probability``)
+    or ``"gilbert_elliott"`` (losses in bursts of mean length ``mean_burst``
+    messages, long-run loss fraction ``probability``).
+    """
+
+    model: Literal["none", "bernoulli", "gilbert_elliott"] = "none"
+    #: long-run fraction of messages lost, [0, 0.95]
+    probability: float = 0.0
+    #: mean number of consecutive losses (gilbert_elliott only), >= 1
+    mean_burst: float | None = None
+
+    def __post_init__(self) -> None:
+        _finite("comms.loss.probability", self.probability)
+        _require(
+            0.0 <= self.probability <= MAX_LOSS,
+            f"comms.loss.probability must be within [0, {MAX_LOSS}], got {self.probability!r} "
+            "(a link that loses everything is an outage: use [[comms.outages]])",
+        )
+        if self.model == "none":
+            _require(
+                self.probability == 0.0 and self.mean_burst is None,
+                "comms.loss.probability and mean_burst apply to comms.loss.model = 'bernoulli' or "
+                "'gilbert_elliott'; with 'none' nothing is lost: remove them or pick a loss model",
+            )
+            return
+        _require(
+            self.probability > 0.0,
+            f"comms.loss.probability must be > 0 with comms.loss.model = {self.model!r} "
+            "(or use model = 'none')",
+        )
+        if self.model == "bernoulli":
+            _require(
+                self.mean_burst is None,
+                "comms.loss.mean_burst applies to model = 'gilbert_elliott' (Bernoulli losses come in "
+                "bursts of mean length 1 / (1 - probability)): remove it or use 'gilbert_elliott'",
+            )
+            return
+        _require(
+            self.mean_burst is not None, "comms.loss.model = 'gilbert_elliott' needs comms.loss.mean_burst"
+        )
+        _finite("comms.loss.mean_burst", self.mean_burst)
+        lowest = max(1.0, self.probability / (1.0 - self.probability))
+        _require(
+            lowest <= self.mean_burst <= MAX_BURST,
+            f"comms.loss.mean_burst must be within [{lowest:g}, {MAX_BURST:g}] messages for "
+            f"probability {self.probability:g} (a burst is at least one message, and P(good -> bad) "
+            f"= p / ((1 - p) b) must stay <= 1), got {self.mean_burst!r}",
+        )
+
+    @property
+    def p_good_to_bad(self) -> float:
+        """Gilbert-Elliott P(good -> bad) per message (0 without bursts)."""
+        if self.model != "gilbert_elliott":
+            return 0.0
+        return self.probability / ((1.0 - self.probability) * self.mean_burst)
+
+    @property
+    def p_bad_to_good(self) -> float:
+        """Gilbert-Elliott P(bad -> good) per message = 1 / mean_burst."""
+        return 1.0 / self.mean_burst if self.model == "gilbert_elliott" else 1.0
+
+
+@dataclass(frozen=True)
+class OutageSpec:
+    """``[[comms.outages]]``: a scheduled total outage of some links.
+
+    ``members``: the links to or from these members' indices are cut; empty (the default): every link.
+    """
+
+    start_s: float
+    duration_s: float
+    members: tuple[int, ...] = ()
+
+    def __post_init__(self) -> None:
+        # the loader prefixes the entry ("comms.outages[1].start_s ...")
+        _finite("start_s", self.start_s)
+        _finite("duration_s", self.duration_s)
+        _require(self.start_s >= 0.0, f"start_s must be >= 0 s, got {self.start_s!r}")
+        _require(
+            0.0 < self.duration_s <= 1e6, f"duration_s must be within (0, 1e6] s, got {self.duration_s!r}"
+        )
+        _require(
+            all(m >= 0 for m in self.members), f"members must be member indices >= 0, got {self.members}"
+        )
+        _require(len(set(self.members)) == len(self.members), f"members lists a member twice: {self.members}")
+
+    @property
+    def end_s(self) -> float:
+        return self.start_s + self.duration_s
+
+    def cuts(self, sender: int, receiver: int) -> bool:
+        """This outage cuts the link sender -> receiver."""
+        return not self.members or sender in self.members or receiver in self.members
+
+
+@dataclass(frozen=True)
+class CommsSection:
+    """``[comms]``: the link between members (the default ``"ideal"``: every state, exact and instant).
+
+    The other keys apply to ``model = "radio"`` only (refused with ``"ideal"``).
+    """
+
+    model: Literal["ideal", "radio"] = "ideal"
+    #: broadcasts per second of each member (Hz), (0, 1000] and at most one per simulation tick
+    rate_hz: float = 10.0
+    #: fixed part of the delivery delay (s), [0, 10]
+    latency_s: float = 0.1
+    #: random part of the delay: + jitter_s * u, u uniform on [0, 1) (s), [0, 10]
+    jitter_s: float = 0.0
+    loss: LossSection = field(default_factory=LossSection)
+    #: largest distance (m) between sender and receiver at which a message gets through; None: no limit
+    range_m: float | None = None
+    outages: tuple[OutageSpec, ...] = ()
+    #: age (s) of the leader's newest message beyond which a follower falls back
+    timeout_s: float = 1.0
+    #: the fallback: "widen" keeps the slot on the dead-reckoned leader, offset scaled by
+    #: fallback_slot_scale; "waypoints" drops the slot and flies the member's own waypoints
+    fallback: Literal["widen", "waypoints"] = "widen"
+    #: factor on the slot offset in the "widen" fallback, [1, 5]
+    fallback_slot_scale: float = 1.5
+    #: growth of the repulsion distance d0 with the age of the neighbours' information (m per s), [0, 100]
+    age_margin_m_s: float = 5.0
+
+    def __post_init__(self) -> None:
+        if self.model == "ideal":
+            default = CommsSection(model="radio")
+            for f in fields(self):
+                if f.name != "model" and getattr(self, f.name) != getattr(default, f.name):
+                    raise ValueError(
+                        f"comms.{f.name} applies to comms.model = 'radio'; the 'ideal' link delivers every "
+                        f"state exactly and instantly: set comms.model = 'radio' or remove comms.{f.name}"
+                    )
+            return
+        for name in (
+            "rate_hz",
+            "latency_s",
+            "jitter_s",
+            "timeout_s",
+            "fallback_slot_scale",
+            "age_margin_m_s",
+        ):
+            _finite(f"comms.{name}", getattr(self, name))
+        _require(
+            0.0 < self.rate_hz <= MAX_RATE_HZ,
+            f"comms.rate_hz must be within (0, {MAX_RATE_HZ:g}] Hz, got {self.rate_hz!r}",
+        )
+        for name in ("latency_s", "jitter_s"):
+            v = getattr(self, name)
+            _require(
+                0.0 <= v <= MAX_LATENCY_S, f"comms.{name} must be within [0, {MAX_LATENCY_S:g}] s, got {v!r}"
+            )
+        if self.range_m is not None:
+            _finite("comms.range_m", self.range_m)
+            _require(
+                0.0 < self.range_m <= MAX_RANGE_M,
+                f"comms.range_m must be within (0, {MAX_RANGE_M:g}] m (or absent: no limit), "
+                f"got {self.range_m!r}",
+            )
+        _require(
+            0.0 < self.timeout_s <= MAX_TIMEOUT_S,
+            f"comms.timeout_s must be within (0, {MAX_TIMEOUT_S:g}] s, got {self.timeout_s!r}",
+        )
+        # An intact link's newest message is up to latency + jitter + one broadcast period old.
+        worst = self.latency_s + self.jitter_s + 1.0 / self.rate_hz
+        _require(
+            self.timeout_s > worst,
+            f"comms.timeout_s = {self.timeout_s:g} s cannot tell a silent leader from an intact link: "
+            f"an intact link's newest message is up to latency_s + jitter_s + 1/rate_hz = {worst:g} s old; "
+            "raise comms.timeout_s above that",
+        )
+        _require(
+            1.0 <= self.fallback_slot_scale <= 5.0,
+            f"comms.fallback_slot_scale must be within [1, 5], got {self.fallback_slot_scale!r}",
+        )
+        _require(
+            0.0 <= self.age_margin_m_s <= 100.0,
+            f"comms.age_margin_m_s must be within [0, 100] m/s, got {self.age_margin_m_s!r}",
+        )
+
+    @property
+    def ideal(self) -> bool:
+        return self.model == "ideal"
+
+    def check_mission(self, mission: Mission) -> None:
+        """The parts that need the rest of the mission (members, time step, duration)."""
+        if self.ideal:
+            return
+        n = mission.n_members
+        _require(
+            mission.reference.kind == "waypoints" and n >= 2,
+            "comms.model = 'radio' links the members' formation laws: it needs reference.kind = "
+            f"'waypoints' and at least two members (got {mission.reference.kind!r}, {n} member(s))",
+        )
+        _require(
+            self.rate_hz * mission.sim.dt_s <= 1.0 + 1e-9,
+            f"comms.rate_hz = {self.rate_hz:g} Hz is faster than one broadcast per simulation tick "
+            f"(sim.dt_s = {mission.sim.dt_s:g} s): at most {1.0 / mission.sim.dt_s:g} Hz",
+        )
+        for k, o in enumerate(self.outages):
+            _require(
+                all(m < n for m in o.members),
+                f"comms.outages[{k}].members = {list(o.members)} names a member beyond 0..{n - 1}",
+            )
+            _require(
+                o.start_s < mission.sim.duration_s,
+                f"comms.outages[{k}].start_s = {o.start_s:g} s is after the end of the run "
+                f"(sim.duration_s = {mission.sim.duration_s:g} s)",
+            )
+
+
+# --- dead reckoning ----------------------------------------------------------------------------------
+
+
+@kernel
+def dead_reckon_kernel(msg: np.ndarray, age_s: np.ndarray, out: np.ndarray) -> None:
+    """Each (12,) state row of ``msg`` extrapolated by ``age_s`` (s) into ``out``: a constant turn.
+
+    Speed, climb rate and the heading rate of the Euler kinematics,
+    ``psi_dot = (q sin phi + r cos phi) / cos theta`` (Beard & McLain 2012, eq. 3.3),
+    held: the horizontal path is the circle of radius V_h / psi_dot through the
+    message's position tangent to its course (a straight line when
+    |psi_dot age| < 1e-9), the heading advances by ``psi_dot age``; attitude
+    (but the heading), rates, airspeed and incidence angles are held.
+    """
+    for m in range(msg.shape[0]):
+        for c in range(12):
+            out[m, c] = msg[m, c]
+        a = age_s[m]
+        if not a > 0.0:  # also NaN: no extrapolation
+            continue
+        vn, ve, vd = velocity_ned_row(msg[m, 3], msg[m, 4], msg[m, 5], msg[m, 6], msg[m, 7], msg[m, 8])
+        phi, theta = msg[m, 6], msg[m, 7]
+        w = div(msg[m, 10] * math.sin(phi) + msg[m, 11] * math.cos(phi), math.cos(theta))
+        turn = w * a
+        if abs(turn) < 1e-9:
+            out[m, 0] = msg[m, 0] + vn * a
+            out[m, 1] = msg[m, 1] + ve * a
+        else:
+            vh = math.sqrt(vn * vn + ve * ve)
+            chi0 = math.atan2(ve, vn)
+            radius = vh / w
+            out[m, 0] = msg[m, 0] + radius * (math.sin(chi0 + turn) - math.sin(chi0))
+            out[m, 1] = msg[m, 1] + radius * (math.cos(chi0) - math.cos(chi0 + turn))
+        out[m, 2] = msg[m, 2] + vd * a
+        out[m, 8] = wrap_pi(msg[m, 8] + turn)
+
+
+def dead_reckon(msg: np.ndarray, age_s: np.ndarray | float) -> np.ndarray:
+    """(M, 12) message states extrapolated by ``age_s`` (s, scalar or (M,)): :func:`dead_reckon_kernel`."""
+    msg = np.ascontiguousarray(np.atleast_2d(msg), dtype=np.float64)
+    age = np.ascontiguousarray(np.broadcast_to(np.asarray(age_s, dtype=np.float64), (msg.shape[0],)))
+    out = np.empty_like(msg)
+    dead_reckon_kernel(msg, age, out)
+    return out
+
+
+# --- the links -------------------------------------------------------------------------------------------
+
+
+@dataclass
+class LinkStats:
+    """One directed link's record (sender -> receiver)."""
+
+    sent: int = 0
+    delivered: int = 0
+    lost: int = 0  # by the loss process
+    out_of_range: int = 0
+    in_outage: int = 0
+    latencies_s: list[float] = field(default_factory=list)
+    arrivals_s: list[float] = field(default_factory=list)
+    #: per message sent, lost by the loss process (for the burst lengths)
+    loss_sequence: list[bool] = field(default_factory=list)
+
+    @property
+    def dropped(self) -> int:
+        return self.lost + self.out_of_range + self.in_outage
+
+    def loss_bursts(self) -> list[int]:
+        """Lengths of the runs of consecutive messages lost by the loss process."""
+        runs, n = [], 0
+        for lost in self.loss_sequence:
+            if lost:
+                n += 1
+            elif n:
+                runs.append(n)
+                n = 0
+        if n:
+            runs.append(n)
+        return runs
+
+    def summary(self, t_end_s: float) -> dict:
+        lat = np.asarray(self.latencies_s)
+        gaps = np.diff([0.0, *sorted(self.arrivals_s), t_end_s])
+        bursts = self.loss_bursts()
+        return {
+            "sent": self.sent,
+            "delivered": self.delivered,
+            "dropped": self.dropped,
+            "dropped_loss": self.lost,
+            "dropped_range": self.out_of_range,
+            "dropped_outage": self.in_outage,
+            "loss_fraction": self.lost / self.sent if self.sent else None,
+            "mean_loss_burst": float(np.mean(bursts)) if bursts else None,
+            "mean_latency_s": float(lat.mean()) if lat.size else None,
+            "p95_latency_s": float(np.percentile(lat, 95)) if lat.size else None,
+            "longest_gap_s": float(gaps.max()) if gaps.size else None,
+        }
+
+
+class IdealLink:
+    """The null link: every member knows every state of the same tick, exactly (age 0)."""
+
+    ideal = True
+
+    def __init__(self, n_members: int) -> None:
+        self.n_members = n_members
+
+    def send(self, t_s: float, x: np.ndarray) -> None:
+        """Nothing to do: the states are read directly."""
+
+    def receive(self, t_s: float) -> None:
+        """Nothing to do."""
+
+    def views(self, t_s: float, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(N, N, 12) what each member knows (every row the truth) and (N, N) ages (zeros)."""
+        n = self.n_members
+        return np.broadcast_to(x, (n, *x.shape)).copy(), np.zeros((n, n))
+
+    def summary(self, t_end_s: float) -> dict:
+        return {}
+
+
+class RadioLink:
+    """Broadcasts at a rate, over directed links with delay, loss, range and outages (see the module).
+
+    Parameters
+    ----------
+    comms : the ``[comms]`` section (``model = "radio"``)
+    n_members : number of members N
+    seed : the mission seed (each link's stream: the seed, a tag, the sender and the receiver)
+    """
+
+    ideal = False
+
+    def __init__(self, comms: CommsSection, n_members: int, seed: int) -> None:
+        self.comms = comms
+        self.n_members = n = n_members
+        self.period_s = 1.0 / comms.rate_hz
+        self.links = [(s, r) for s in range(n) for r in range(n) if s != r]
+        self._rng = {
+            link: np.random.default_rng(np.random.SeedSequence([seed, _LINK_STREAM, link[0], link[1]]))
+            for link in self.links
+        }
+        self._bad = dict.fromkeys(self.links, False)  # Gilbert-Elliott chain state
+        self._outages = {link: [o for o in comms.outages if o.cuts(*link)] for link in self.links}
+        self.stats = {link: LinkStats() for link in self.links}
+        self._in_flight: list[tuple[float, float, int, int, np.ndarray]] = []  # arrival, stamp, s, r, state
+        #: newest message received by member r from member s: state rows and time stamps
+        self.latest = np.zeros((n, n, 12))
+        self.stamp_s = np.full((n, n), np.nan)
+        self._n_sent = 0
+        self._t_last_s = 0.0
+
+    def send(self, t_s: float, x: np.ndarray) -> None:
+        """Broadcast every member's state when a broadcast is due (call every simulation tick)."""
+        if self._n_sent == 0 and not np.isfinite(self.stamp_s).any():
+            # before the first message arrives each member knows the others' start (the pre-flight plan)
+            self.latest[:] = x[None, :, :]
+            self.stamp_s[:] = t_s
+        if t_s < self._n_sent * self.period_s - 1e-9:
+            return
+        self._n_sent += 1
+        c = self.comms
+        for s, r in self.links:
+            rng, st = self._rng[(s, r)], self.stats[(s, r)]
+            u_loss, u_delay = rng.random(2)  # both drawn for every message: the streams stay aligned
+            lost = self._step_loss((s, r), u_loss)
+            st.sent += 1
+            st.loss_sequence.append(lost)
+            arrival = t_s + c.latency_s + c.jitter_s * u_delay
+            if lost:
+                st.lost += 1
+            elif c.range_m is not None and math.dist(x[s, 0:3], x[r, 0:3]) > c.range_m:
+                st.out_of_range += 1
+            elif any(t_s < o.end_s and arrival >= o.start_s for o in self._outages[(s, r)]):
+                st.in_outage += 1
+            else:
+                self._in_flight.append((arrival, t_s, s, r, np.array(x[s], dtype=np.float64)))
+
+    def _step_loss(self, link: tuple[int, int], u: float) -> bool:
+        loss = self.comms.loss
+        if loss.model == "none":
+            return False
+        if loss.model == "bernoulli":
+            return bool(u < loss.probability)
+        # Gilbert-Elliott: the chain moves, then the state decides (bad: lost)
+        bad = self._bad[link]
+        bad = bool(u >= loss.p_bad_to_good) if bad else bool(u < loss.p_good_to_bad)
+        self._bad[link] = bad
+        return bad
+
+    def receive(self, t_s: float) -> None:
+        """Deliver every message that has arrived by ``t_s``; each receiver keeps the newest per sender."""
+        self._t_last_s = t_s
+        keep = []
+        for item in self._in_flight:
+            arrival, stamp, s, r, state = item
+            if arrival > t_s + 1e-12:
+                keep.append(item)
+                continue
+            st = self.stats[(s, r)]
+            st.delivered += 1
+            st.latencies_s.append(arrival - stamp)
+            st.arrivals_s.append(arrival)
+            if not stamp <= self.stamp_s[r, s]:  # newer than what the receiver holds
+                self.latest[r, s] = state
+                self.stamp_s[r, s] = stamp
+        self._in_flight = keep
+
+    def ages(self, t_s: float) -> np.ndarray:
+        """(N, N) age (s) of what member i holds of member j (0 on the diagonal)."""
+        age = t_s - self.stamp_s
+        np.fill_diagonal(age, 0.0)
+        return age
+
+    def views(self, t_s: float, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(N, N, 12): row i is what member i knows (its own state, the others dead-reckoned); (N, N) ages."""
+        n = self.n_members
+        age = self.ages(t_s)
+        views = dead_reckon(self.latest.reshape(n * n, 12), age.reshape(n * n)).reshape(n, n, 12)
+        for i in range(n):
+            views[i, i] = x[i]
+        return views, age
+
+    def summary(self, t_end_s: float | None = None) -> dict:
+        """Per link ``"s->r"``: sent, delivered, dropped (and why), latency mean and p95, longest gap."""
+        t_end = self._t_last_s if t_end_s is None else t_end_s
+        return {f"{s}->{r}": self.stats[(s, r)].summary(t_end) for s, r in self.links}
+
+
+def make_link(mission: Mission) -> IdealLink | RadioLink:
+    """The mission's link: the null object for ``comms.model = "ideal"``."""
+    if mission.comms.ideal:
+        return IdealLink(mission.n_members)
+    return RadioLink(mission.comms, mission.n_members, mission.seed)
