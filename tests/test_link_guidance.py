@@ -66,8 +66,9 @@ def fly(refs, w_leader, duration_s: float = 2.0):
     return np.array(rates), np.array(airspeed), diags
 
 
-LOSSY = ['comms.model="radio"', "comms.latency_s=0.3", "comms.jitter_s=0.1", 'comms.loss.model="gilbert_elliott"',
-         "comms.loss.probability=0.3", "comms.loss.mean_burst=3", "comms.timeout_s=3"]  # fmt: skip
+LOSSY = ['comms.model="radio"', "comms.latency_s=0.3", "comms.jitter_s=0.1",
+         'comms.loss.model="gilbert_elliott"', "comms.loss.probability=0.3", "comms.loss.mean_burst=3",
+         "comms.timeout_s=3"]  # fmt: skip
 
 
 @pytest.mark.parametrize("w_leader", [(0.0, 0.0, 9.0), (0.05, 0.05, 9.0)], ids=["straight", "turning"])
