@@ -7,6 +7,7 @@ nav:
   - Controllers: controllers.md
   - Guidance and formation: guidance.md
   - Wind: wind.md
+  - The link between members: comms.md
   - Campaigns: campaigns.md
   - Performance: performance.md
   - Mission-file reference: missions.md

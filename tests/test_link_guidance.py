@@ -173,3 +173,19 @@ def test_same_seed_same_log_on_the_twin_and_the_columns(tmp_path):
         load_mission("formation_link.toml", [*over, "seed=1"]), tmp_path / "c", progress=False
     )
     assert other.summary["link"] != link
+
+
+@pytest.mark.parametrize("avoidance", ["own", "leader"])
+def test_fallback_avoidance_gives_the_follower_its_own_obstacle_law(avoidance):
+    from uav_jsbsim.guidance.formation_types import AVOIDER_CODES, FormationGains
+
+    _, refs = references(
+        'comms.model="radio"', "comms.outages=[{start_s=2.0, duration_s=3.0}]",
+        f'comms.fallback_avoidance="{avoidance}"',
+    )  # fmt: skip
+    fly(refs, (0.0, 0.0, 9.0), duration_s=3.5)  # in the fallback since 2.82 s
+    ages = refs.link.ages(3.5)
+    constants, _ = refs._member_constants(3.5, ages)
+    at = FormationGains._fields.index("avoiders")
+    assert constants[0][2][at] == AVOIDER_CODES["rigid"]  # the master keeps the mission's mode
+    assert constants[1][2][at] == AVOIDER_CODES["all" if avoidance == "own" else "rigid"]

@@ -19,8 +19,8 @@ each member broadcasts its state at ``rate_hz``; every directed link
   of a link it touches is lost (nothing is received during the window).
 
 The receiver keeps the newest message (by time stamp) from each sender and
-extrapolates it to the present (:func:`dead_reckon_kernel`: constant speed,
-climb and turn rate); the age of the information goes to the laws (the
+extrapolates it to the present (:mod:`~uav_jsbsim.guidance.dead_reckoning`: constant
+speed, climb and turn rate); the age of the information goes to the laws (the
 separation margin, the fallback on a silent leader). Each link's randomness
 is its own stream seeded from the mission seed and the link's two indices.
 
@@ -36,9 +36,7 @@ from typing import TYPE_CHECKING, Literal
 
 import numpy as np
 
-from uav_jsbsim.guidance.los import velocity_ned_row
-from uav_jsbsim.kernels import kernel
-from uav_jsbsim.kernels.scalar import div, wrap_pi
+from uav_jsbsim.guidance.dead_reckoning import dead_reckon, dead_reckon_kernel
 from uav_jsbsim.validate import require as _require
 
 if TYPE_CHECKING:
@@ -101,11 +99,7 @@ class LossSection:
                 "'gilbert_elliott'; with 'none' nothing is lost: remove them or pick a loss model",
             )
             return
-        _require(
-            self.probability > 0.0,
-            f"comms.loss.probability must be > 0 with comms.loss.model = {self.model!r} "
-            "(or use model = 'none')",
-        )
+        # probability 0 is allowed (nothing lost): a sweep may start from the intact link
         if self.model == "bernoulli":
             _require(
                 self.mean_burst is None,
@@ -194,6 +188,9 @@ class CommsSection:
     #: the fallback: "widen" keeps the slot on the dead-reckoned leader, offset scaled by
     #: fallback_slot_scale; "waypoints" drops the slot and flies the member's own waypoints
     fallback: Literal["widen", "waypoints"] = "widen"
+    #: obstacles during the fallback: "own" (the follower avoids them itself, obstacle_avoiders = "all"
+    #: for it) or "leader" (it keeps the mission's assignment, e.g. the leader's "rigid" plan for its slot)
+    fallback_avoidance: Literal["own", "leader"] = "own"
     #: factor on the slot offset in the "widen" fallback, [1, 5]
     fallback_slot_scale: float = 1.5
     #: growth of the repulsion distance d0 with the age of the neighbours' information (m per s), [0, 100]
@@ -284,52 +281,6 @@ class CommsSection:
                 f"comms.outages[{k}].start_s = {o.start_s:g} s is after the end of the run "
                 f"(sim.duration_s = {mission.sim.duration_s:g} s)",
             )
-
-
-# --- dead reckoning ----------------------------------------------------------------------------------
-
-
-@kernel
-def dead_reckon_kernel(msg: np.ndarray, age_s: np.ndarray, out: np.ndarray) -> None:
-    """Each (12,) state row of ``msg`` extrapolated by ``age_s`` (s) into ``out``: a constant turn.
-
-    Speed, climb rate and the heading rate of the Euler kinematics,
-    ``psi_dot = (q sin phi + r cos phi) / cos theta`` (Beard & McLain 2012, eq. 3.3),
-    held: the horizontal path is the circle of radius V_h / psi_dot through the
-    message's position tangent to its course (a straight line when
-    |psi_dot age| < 1e-9), the heading advances by ``psi_dot age``; attitude
-    (but the heading), rates, airspeed and incidence angles are held.
-    """
-    for m in range(msg.shape[0]):
-        for c in range(12):
-            out[m, c] = msg[m, c]
-        a = age_s[m]
-        if not a > 0.0:  # also NaN: no extrapolation
-            continue
-        vn, ve, vd = velocity_ned_row(msg[m, 3], msg[m, 4], msg[m, 5], msg[m, 6], msg[m, 7], msg[m, 8])
-        phi, theta = msg[m, 6], msg[m, 7]
-        w = div(msg[m, 10] * math.sin(phi) + msg[m, 11] * math.cos(phi), math.cos(theta))
-        turn = w * a
-        if abs(turn) < 1e-9:
-            out[m, 0] = msg[m, 0] + vn * a
-            out[m, 1] = msg[m, 1] + ve * a
-        else:
-            vh = math.sqrt(vn * vn + ve * ve)
-            chi0 = math.atan2(ve, vn)
-            radius = vh / w
-            out[m, 0] = msg[m, 0] + radius * (math.sin(chi0 + turn) - math.sin(chi0))
-            out[m, 1] = msg[m, 1] + radius * (math.cos(chi0) - math.cos(chi0 + turn))
-        out[m, 2] = msg[m, 2] + vd * a
-        out[m, 8] = wrap_pi(msg[m, 8] + turn)
-
-
-def dead_reckon(msg: np.ndarray, age_s: np.ndarray | float) -> np.ndarray:
-    """(M, 12) message states extrapolated by ``age_s`` (s, scalar or (M,)): :func:`dead_reckon_kernel`."""
-    msg = np.ascontiguousarray(np.atleast_2d(msg), dtype=np.float64)
-    age = np.ascontiguousarray(np.broadcast_to(np.asarray(age_s, dtype=np.float64), (msg.shape[0],)))
-    out = np.empty_like(msg)
-    dead_reckon_kernel(msg, age, out)
-    return out
 
 
 # --- the links -------------------------------------------------------------------------------------------

@@ -57,11 +57,13 @@ from uav_jsbsim._jit_state import arrays_equal
 from uav_jsbsim.guidance.evaluate import GuidanceConstants, as_plain, evaluate_entry
 from uav_jsbsim.guidance.formation import formation_kernel
 from uav_jsbsim.guidance.formation_types import (
+    AVOIDER_CODES,
     LAW_ALIGNMENT,
     LAW_ATTRACTION,
     LAW_OBSTACLE,
     LAW_REPULSION,
     LAW_SLOT,
+    FormationGains,
     FormationInputs,
     FormationOutput,
     FormationParams,
@@ -112,6 +114,8 @@ _NO_WIND = np.empty((0, 3))
 #: The members' axis in each buffer of one evaluation, as :meth:`FormationGuidance.step_views` lists them:
 #: positions, targets, integrators, airspeeds; LOS vectors (3, N, 3), scalars (8, N), valid (N,);
 #: formation floats, ints, flags (rows, N), rates (N, 3); the six waypoint arrays (N, ...).
+#: Position of ``avoiders`` in :class:`~uav_jsbsim.guidance.formation_types.FormationGains`.
+_AVOIDERS = FormationGains._fields.index("avoiders")
 _MEMBER_AXES = (0, 0, 0, 0, 1, 1, 0, 1, 1, 1, 0, 0, 0, 0, 0, 0, 0)
 
 
@@ -422,11 +426,15 @@ class FormationGuidance:
         return self._output(target, los, formation_output(tuple(form_b), True))
 
     def member_constants(
-        self, d0_m: np.ndarray, slot_scale: np.ndarray, keep_slot: np.ndarray
+        self, d0_m: np.ndarray, slot_scale: np.ndarray, keep_slot: np.ndarray, own_avoidance: np.ndarray
     ) -> list[tuple]:
-        """Each member's constants: its repulsion distance ``d0_m`` (N,) (m), its slot offset scaled by
-        ``slot_scale`` (N,), and its slot kept or dropped (``keep_slot`` (N,) bool). Only member i's own
-        row of its constants differs from the mission's."""
+        """Each member's constants for :meth:`step_views`: only what concerns member i itself differs.
+
+        ``d0_m`` (N,): its repulsion distance (m); ``slot_scale`` (N,): the factor on its slot
+        offset; ``keep_slot`` (N,) bool: False drops its slot; ``own_avoidance`` (N,) bool: it
+        avoids obstacles on its own (``obstacle_avoiders = "all"`` for itself: its own trigger
+        distance and side), as when its leader's plan is unknown.
+        """
         base = self._constants()
         waypoints, scene, gains = base[0], base[1], base[2]
         out = []
@@ -440,6 +448,8 @@ class FormationGuidance:
                 follower[i] = False
                 tree = (tree[0], follower, *tree[2:])
             g = (float(d0_m[i]), *gains[1:])
+            if own_avoidance[i]:
+                g = (*g[:_AVOIDERS], AVOIDER_CODES["all"], *g[_AVOIDERS + 1 :])
             out.append((waypoints, (slots, tree, *scene[2:]), g, *base[3:]))
         return out
 

@@ -277,9 +277,11 @@ class LinkedGuidanceReferences(GuidanceReferences):
     view: its own state and its neighbours' newest messages, dead-reckoned to the present. The
     laws learn the age of that information: member i's repulsion distance is
     ``d0_m + comms.age_margin_m_s * (oldest neighbour age)``; a follower whose leader's newest
-    message is older than ``comms.timeout_s`` falls back (``comms.fallback``) and re-joins when
-    a message arrives. Log columns ``leader_link_age_s`` (NaN without a leader) and
-    ``link_fallback``; the fallback episodes and the per-link statistics go to summary.json.
+    message is older than ``comms.timeout_s`` falls back (``comms.fallback``; with
+    ``comms.fallback_avoidance = "own"`` it avoids obstacles on its own, its leader's plan being
+    unknown) and re-joins when a message arrives. Log columns ``leader_link_age_s`` (NaN without
+    a leader) and ``link_fallback``; the fallback episodes and the per-link statistics go to
+    summary.json.
     """
 
     def __init__(self, laws: GuidanceLaws, n_members: int, every: int, **kwargs) -> None:
@@ -309,7 +311,8 @@ class LinkedGuidanceReferences(GuidanceReferences):
         d0 = self._d0_m + c.age_margin_m_s * ages.max(axis=1)
         scale = np.where(fallback, self._scale_on, 1.0)
         keep = ~(fallback & (c.fallback == "waypoints"))
-        return self.laws.guidance.member_constants(d0, scale, keep), leader_age
+        own = fallback & (c.fallback_avoidance == "own")
+        return self.laws.guidance.member_constants(d0, scale, keep, own), leader_age
 
     def update(self, k: int, t_s: float, x: np.ndarray, wind_ned_m_s: np.ndarray | None = None) -> Reference:
         """Offer the states to the link every tick; the laws on each member's view every ``every`` ticks."""
