@@ -175,7 +175,7 @@ def test_same_seed_same_log_on_the_twin_and_the_columns(tmp_path):
     assert other.summary["link"] != link
 
 
-@pytest.mark.parametrize("avoidance", ["own", "leader"])
+@pytest.mark.parametrize("avoidance", ["own", "formation", "leader"])
 def test_fallback_avoidance_gives_the_follower_its_own_obstacle_law(avoidance):
     from uav_jsbsim.guidance.formation_types import AVOIDER_CODES, FormationGains
 
@@ -188,4 +188,5 @@ def test_fallback_avoidance_gives_the_follower_its_own_obstacle_law(avoidance):
     constants, _ = refs._member_constants(3.5, ages)
     at = FormationGains._fields.index("avoiders")
     assert constants[0][2][at] == AVOIDER_CODES["rigid"]  # the master keeps the mission's mode
-    assert constants[1][2][at] == AVOIDER_CODES["all" if avoidance == "own" else "rigid"]
+    expected = {"own": "all", "formation": "formation", "leader": "rigid"}[avoidance]
+    assert constants[1][2][at] == AVOIDER_CODES[expected]

@@ -189,8 +189,9 @@ class CommsSection:
     #: fallback_slot_scale; "waypoints" drops the slot and flies the member's own waypoints
     fallback: Literal["widen", "waypoints"] = "widen"
     #: obstacles during the fallback: "own" (the follower avoids them itself, obstacle_avoiders = "all"
-    #: for it) or "leader" (it keeps the mission's assignment, e.g. the leader's "rigid" plan for its slot)
-    fallback_avoidance: Literal["own", "leader"] = "own"
+    #: for it), "formation" (itself, but to its root leader's side, as obstacle_avoiders = "formation")
+    #: or "leader" (it keeps the mission's assignment, e.g. the leader's "rigid" plan for its slot)
+    fallback_avoidance: Literal["own", "formation", "leader"] = "own"
     #: factor on the slot offset in the "widen" fallback, [1, 5]
     fallback_slot_scale: float = 1.5
     #: growth of the repulsion distance d0 with the age of the neighbours' information (m per s), [0, 100]

@@ -57,7 +57,6 @@ from uav_jsbsim._jit_state import arrays_equal
 from uav_jsbsim.guidance.evaluate import GuidanceConstants, as_plain, evaluate_entry
 from uav_jsbsim.guidance.formation import formation_kernel
 from uav_jsbsim.guidance.formation_types import (
-    AVOIDER_CODES,
     LAW_ALIGNMENT,
     LAW_ATTRACTION,
     LAW_OBSTACLE,
@@ -426,14 +425,14 @@ class FormationGuidance:
         return self._output(target, los, formation_output(tuple(form_b), True))
 
     def member_constants(
-        self, d0_m: np.ndarray, slot_scale: np.ndarray, keep_slot: np.ndarray, own_avoidance: np.ndarray
+        self, d0_m: np.ndarray, slot_scale: np.ndarray, keep_slot: np.ndarray, avoiders: np.ndarray
     ) -> list[tuple]:
         """Each member's constants for :meth:`step_views`: only what concerns member i itself differs.
 
         ``d0_m`` (N,): its repulsion distance (m); ``slot_scale`` (N,): the factor on its slot
-        offset; ``keep_slot`` (N,) bool: False drops its slot; ``own_avoidance`` (N,) bool: it
-        avoids obstacles on its own (``obstacle_avoiders = "all"`` for itself: its own trigger
-        distance and side), as when its leader's plan is unknown.
+        offset; ``keep_slot`` (N,) bool: False drops its slot; ``avoiders`` (N,) int: its own
+        :data:`~uav_jsbsim.guidance.formation_types.AVOIDER_CODES` (e.g. ``"all"``: it avoids
+        obstacles on its own, as when its leader's plan is unknown), -1: the mission's.
         """
         base = self._constants()
         waypoints, scene, gains = base[0], base[1], base[2]
@@ -448,8 +447,8 @@ class FormationGuidance:
                 follower[i] = False
                 tree = (tree[0], follower, *tree[2:])
             g = (float(d0_m[i]), *gains[1:])
-            if own_avoidance[i]:
-                g = (*g[:_AVOIDERS], AVOIDER_CODES["all"], *g[_AVOIDERS + 1 :])
+            if avoiders[i] >= 0:
+                g = (*g[:_AVOIDERS], int(avoiders[i]), *g[_AVOIDERS + 1 :])
             out.append((waypoints, (slots, tree, *scene[2:]), g, *base[3:]))
         return out
 

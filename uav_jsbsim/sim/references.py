@@ -23,7 +23,7 @@ from typing import Protocol
 import numpy as np
 
 from uav_jsbsim.control.base import Reference
-from uav_jsbsim.guidance.formation_types import LazyDiagnostics
+from uav_jsbsim.guidance.formation_types import AVOIDER_CODES, LazyDiagnostics
 from uav_jsbsim.guidance.link import CommsSection, RadioLink, make_link
 from uav_jsbsim.guidance.pipeline import FormationGuidance
 from uav_jsbsim.guidance.waypoints import WaypointManager
@@ -268,6 +268,10 @@ class GuidanceReferences:
         return "waypoints passed " + ", ".join(parts)
 
 
+#: ``comms.fallback_avoidance`` -> the follower's own obstacle mode in its fallback (-1: the mission's)
+_FALLBACK_AVOIDERS = {"own": AVOIDER_CODES["all"], "formation": AVOIDER_CODES["formation"], "leader": -1}
+
+
 class LinkedGuidanceReferences(GuidanceReferences):
     """:class:`GuidanceReferences` when the members know each other through a radio link.
 
@@ -311,8 +315,9 @@ class LinkedGuidanceReferences(GuidanceReferences):
         d0 = self._d0_m + c.age_margin_m_s * ages.max(axis=1)
         scale = np.where(fallback, self._scale_on, 1.0)
         keep = ~(fallback & (c.fallback == "waypoints"))
-        own = fallback & (c.fallback_avoidance == "own")
-        return self.laws.guidance.member_constants(d0, scale, keep, own), leader_age
+        code = _FALLBACK_AVOIDERS[c.fallback_avoidance]
+        avoiders = np.where(fallback & (code >= 0), code, -1)
+        return self.laws.guidance.member_constants(d0, scale, keep, avoiders), leader_age
 
     def update(self, k: int, t_s: float, x: np.ndarray, wind_ned_m_s: np.ndarray | None = None) -> Reference:
         """Offer the states to the link every tick; the laws on each member's view every ``every`` ticks."""
