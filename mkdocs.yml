@@ -8,6 +8,7 @@ nav:
   - Guidance and formation: guidance.md
   - Wind: wind.md
   - Sensors and estimation: sensing.md
+  - The link between members: comms.md
   - Campaigns: campaigns.md
   - Replay (Tacview, Google Earth, FlightGear): replay.md
   - Learning environments: envs.md

@@ -17,6 +17,7 @@ from typing import Any, Literal
 
 from uav_jsbsim.config import ConfigError, apply_override, build, dumps_toml, parse_override, read_toml
 from uav_jsbsim.errors import UserError
+from uav_jsbsim.guidance.link import CommsSection
 from uav_jsbsim.guidance.pipeline import FormationParams
 from uav_jsbsim.guidance.settings import GuidanceSettings
 from uav_jsbsim.model.atmosphere import TEMPERATURE_OFFSET_RANGE_K
@@ -526,6 +527,8 @@ class Mission:
     sensors: SensorsSection = field(default_factory=SensorsSection)
     #: how each member estimates its state from them (error-state EKF); the truth by default
     estimation: EstimationSection = field(default_factory=EstimationSection)
+    #: the link between members (rate, latency, loss, range, outages); "ideal" by default
+    comms: CommsSection = field(default_factory=CommsSection)
 
     def __post_init__(self) -> None:
         _require(
@@ -541,6 +544,7 @@ class Mission:
 
         check_sensing(self.sensors, self.estimation, self.sim.dt_s, self.sim.duration_s)
         self._check_flightgear()
+        self.comms.check_mission(self)
 
     def _check_flightgear(self) -> None:
         """The live stream is JSBSim's own output, placed by JSBSim's latitude and longitude."""
