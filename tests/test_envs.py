@@ -114,6 +114,8 @@ def test_bad_options_are_refused(follower):
         WaypointsEnv("attitude_hold.toml", backend="twin")
     with pytest.raises(UserError, match="backend must be"):
         WaypointsEnv(backend="xplane")
+    with pytest.raises(UserError, match="environments fly on the true state"):  # would fly the truth silently
+        WaypointsEnv("formation_sensors.toml", backend="twin")
     with pytest.raises(ValueError, match="do not render"):
         WaypointsEnv(backend="twin", render_mode="human")
     with pytest.raises(ValueError, match="agent_every"):

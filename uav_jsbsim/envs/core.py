@@ -148,6 +148,13 @@ def resolve_mission(
             f"the environments fly guidance missions: reference.kind must be 'waypoints', got "
             f"{m.reference.kind!r} (e.g. waypoints.toml or formation_obstacle.toml)"
         )
+    if m.sensors.model != "truth" or m.estimation.kind != "truth":
+        # the environments step the references and the controller themselves, on the true state
+        raise UserError(
+            f"the environments fly on the true state: sensors.model = {m.sensors.model!r} and "
+            f"estimation.kind = {m.estimation.kind!r} cannot be honoured there; set both to 'truth' "
+            "(--set sensors.model=truth --set estimation.kind=truth) or fly the mission with uav-jsbsim run"
+        )
     return m
 
 
