@@ -169,6 +169,7 @@ GAIN_LIMITS: dict[str, tuple[float, bool, str, str]] = {
     "ki_beta": (100.0, True, "rad/(rad s)", "rudder per rad s of integrated sideslip"),
     "k_yaw_damper": (10.0, True, "rad/(rad/s)", "rudder per rad/s of yaw rate"),
     "kp_rate": (10.0, True, "rad/(rad/s)", "surface per rad/s of rate error"),
+    "filter_cutoff_hz": (200.0, False, "Hz", "INDI's rate-derivative filter; 0.4 / dt caps it further"),
     "ki_rate": (100.0, True, "rad/rad", "surface per rad of integrated rate error"),
 }
 
@@ -197,13 +198,19 @@ class ControllerSection:
     kind: str = "di_mpc"
     #: control period as a multiple of sim.dt_s
     every: int = 1
-    gains: dict[str, Gain] = field(default_factory=dict)
+    #: numbers, or a word for the settings that are words (:data:`~uav_jsbsim.control.registry.WORD_GAINS`)
+    gains: dict[str, Gain | str] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
-        from uav_jsbsim.control.registry import MPC_SETTINGS, controller_kind
+        from uav_jsbsim.control.registry import MPC_SETTINGS, WORD_GAINS, controller_kind
 
         entry = controller_kind(self.kind)
         _require(1 <= self.every <= 100, f"controller.every must be within [1, 100] steps, got {self.every}")
+        for name, value in self.gains.items():
+            if isinstance(value, str) and name not in WORD_GAINS:
+                raise ValueError(
+                    f"controller.gains.{name} must be a number or a list of 3 numbers, got {value!r}"
+                )
         for name in self.gains:
             if name in MPC_SETTINGS:
                 raise ValueError(

@@ -19,7 +19,17 @@ from uav_jsbsim.kernels import kernel
 from uav_jsbsim.kernels.scalar import clip, wrap_pi
 from uav_jsbsim.model._jit_twin import U_HI0, U_LO0, derivatives_air_row, rk4_row, shift_air_row
 
-__all__ = ["AB2", "EULER", "PLAN_FIRST", "RK4", "SCHEMES", "make_plan", "twin_air_change", "twin_step"]
+__all__ = [
+    "AB2",
+    "EULER",
+    "PLAN_FIRST",
+    "RK4",
+    "SCHEMES",
+    "make_plan",
+    "twin_air_change",
+    "twin_rate_derivatives",
+    "twin_step",
+]
 
 AB2, RK4, EULER = 0, 1, 2
 #: scheme names as TwinBackend(integrator=...) takes them
@@ -130,3 +140,17 @@ def twin_air_change(x: np.ndarray, air: np.ndarray, wind_new: np.ndarray, pqr_ne
             air[i, j] = wind_new[i, j]
             air[i, 3 + j] = pqr_new[i, j]
     return changed
+
+
+@kernel
+def twin_rate_derivatives(k, env, layers, x, u_now, air, out) -> None:
+    """The twin's [p_dot, q_dot, r_dot] (N, 3) into ``out``: its derivative at ``x`` under ``u_now``.
+
+    ``u_now`` (N, 4): the command acting over the next step (the backend's ``commands[0]``),
+    ``air`` (N, 9): the air rows held over it. Read on demand (INDI), never by :func:`twin_step`.
+    """
+    f = np.empty(12)
+    for i in range(x.shape[0]):
+        derivatives_air_row(k[i], x[i], u_now[i], env, layers, air[i], f)
+        for j in range(3):
+            out[i, j] = f[9 + j]

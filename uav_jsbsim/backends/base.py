@@ -68,6 +68,28 @@ class Backend(ABC):
         """
         return np.zeros((self.n_members, 3))
 
+    @property
+    def angular_acceleration_rad_s2(self) -> np.ndarray:
+        """(N, 3) body angular accelerations [p_dot, q_dot, r_dot] (rad/s^2) at the last state.
+
+        The derivative the backend integrates next (JSBSim: ``accelerations/[pqr]dot-rad_sec2``;
+        the twin: its own derivative under the command acting now). Read on demand, never in the
+        default hot path. NaN where a backend cannot say.
+        """
+        return np.full((self.n_members, 3), np.nan)
+
+    @property
+    def surface_positions_rad(self) -> np.ndarray:
+        """(N, 3) surface positions [aileron, elevator, rudder] (rad) acting now (JSBSim: ``fcs/*-pos-rad``).
+
+        NaN where a backend cannot say.
+        """
+        return np.full((self.n_members, 3), np.nan)
+
+    def outputs(self) -> PlantOutputs:
+        """A read-only view of the measured outputs, the one thing of a backend a controller may hold."""
+        return PlantOutputs(self)
+
     def warm_up(self) -> None:  # noqa: B027 - optional hook
         """Compile (or load) the kernels :meth:`step` calls, changing no state (:mod:`uav_jsbsim.kernels`)."""
 
@@ -79,3 +101,33 @@ class Backend(ABC):
 
     def __exit__(self, *exc: object) -> None:
         self.close()
+
+
+class PlantOutputs:
+    """Read-only view of a backend's measured outputs, handed to a controller at build time.
+
+    A controller holding it reads measurements, never an FDM handle: it cannot step, reset or
+    write anything. :meth:`derivatives` evaluates the flown model (still air), for the
+    identification of the control effectiveness (:mod:`uav_jsbsim.analysis.effectiveness`).
+    """
+
+    __slots__ = ("_backend",)
+
+    def __init__(self, backend: Backend) -> None:
+        self._backend = backend
+
+    @property
+    def n_members(self) -> int:
+        return self._backend.n_members
+
+    def angular_acceleration_rad_s2(self) -> np.ndarray:
+        """(N, 3) measured angular accelerations (rad/s^2): :attr:`Backend.angular_acceleration_rad_s2`."""
+        return self._backend.angular_acceleration_rad_s2
+
+    def surface_positions_rad(self) -> np.ndarray:
+        """(N, 3) measured surface positions [da, de, dr] (rad), see :attr:`Backend.surface_positions_rad`."""
+        return self._backend.surface_positions_rad
+
+    def derivatives(self, x: np.ndarray, u: np.ndarray) -> np.ndarray:
+        """The flown model's state derivative (N, 12) at ``(x, u)`` (see :meth:`Backend.derivatives`)."""
+        return self._backend.derivatives(x, u)

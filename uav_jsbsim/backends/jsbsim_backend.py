@@ -77,6 +77,15 @@ EarthModel = Literal["flat", "wgs84"]
 INTEGRATORS = {"euler": 1, "trapezoidal": 2, "ab2": 3, "ab3": 4, "ab4": 5}
 
 _COMMAND_PROPS = ("fcs/aileron-cmd-rad", "fcs/elevator-cmd-rad", "fcs/rudder-cmd-rad", "fcs/throttle-cmd")
+#: read on demand by the INDI controllers (through :class:`~uav_jsbsim.backends.base.PlantOutputs`)
+_MEASURED_PROPS = (
+    "accelerations/pdot-rad_sec2",
+    "accelerations/qdot-rad_sec2",
+    "accelerations/rdot-rad_sec2",
+    "fcs/aileron-pos-rad",
+    "fcs/elevator-pos-rad",
+    "fcs/rudder-pos-rad",
+)
 # Read after every step, in the order of the conversion kernel (:data:`JSBSIM_VALUES_PER_MEMBER`):
 # V_T (ft/s), alpha, beta, phi, theta, psi (rad), p, q, r (rad/s), then the ECEF position (ft).
 _STATE_PROPS = (
@@ -517,6 +526,11 @@ class JSBSimBackend(Backend):
         ]
         #: in moving air: the 6 getters of the air each member felt, after its 12 state getters
         self._air_getters = [tuple(n.get_double_value for n in nodes) for nodes in self._air_nodes]
+        #: read on demand only (INDI): angular accelerations and surface positions of each member
+        self._measured_getters = [
+            tuple(fdm.get_property_manager().get_node(n).get_double_value for n in _MEASURED_PROPS)
+            for fdm in self._fdms
+        ]
 
     def _schedule_gusts(self) -> dict[int, object]:
         """Step number j (the step ending at t_j = j dt) at whose start each gust is triggered."""
@@ -690,6 +704,22 @@ class JSBSimBackend(Backend):
         values, scratch = np.zeros(per_member * n), np.empty((n, N_STATE))
         jsbsim_states_kernel(values, self._frame, scratch, np.empty((n, 6)))
 
+    def _measured(self) -> np.ndarray:
+        """(N, 6): ``accelerations/[pqr]dot-rad_sec2`` then ``fcs/{aileron,elevator,rudder}-pos-rad``."""
+        return np.array([[get() for get in getters] for getters in self._measured_getters]).reshape(
+            self.n_members, 6
+        )
+
+    @property
+    def angular_acceleration_rad_s2(self) -> np.ndarray:
+        """(N, 3) JSBSim's ``accelerations/[pqr]dot-rad_sec2`` after the last step (rad/s^2)."""
+        return self._measured()[:, :3]
+
+    @property
+    def surface_positions_rad(self) -> np.ndarray:
+        """(N, 3) JSBSim's ``fcs/{aileron,elevator,rudder}-pos-rad`` after the last step (rad)."""
+        return self._measured()[:, 3:]
+
     @property
     def wind_ned_m_s(self) -> np.ndarray:
         """(N, 3) total wind JSBSim applied at the last step (``atmosphere/total-wind-*``), m/s."""
@@ -763,4 +793,5 @@ class JSBSimBackend(Backend):
         self._air_nodes.clear()
         self._shear_nodes.clear()
         self._gust_nodes.clear()
+        self._measured_getters.clear()
         self._eval_fdm = None

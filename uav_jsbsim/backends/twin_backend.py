@@ -6,7 +6,14 @@ from collections.abc import Mapping
 
 import numpy as np
 
-from uav_jsbsim.backends._jit_twin_backend import PLAN_FIRST, SCHEMES, make_plan, twin_air_change, twin_step
+from uav_jsbsim.backends._jit_twin_backend import (
+    PLAN_FIRST,
+    SCHEMES,
+    make_plan,
+    twin_air_change,
+    twin_rate_derivatives,
+    twin_step,
+)
 from uav_jsbsim.backends.base import Backend
 from uav_jsbsim.errors import UserError
 from uav_jsbsim.model import twin
@@ -179,6 +186,26 @@ class TwinBackend(Backend):
 
     def derivatives(self, x: np.ndarray, u: np.ndarray) -> np.ndarray:
         return derivatives(as_members(x, N_STATE), as_members(u, N_CMD), self.params, self.env)
+
+    @property
+    def angular_acceleration_rad_s2(self) -> np.ndarray:
+        """(N, 3) the twin's [p_dot, q_dot, r_dot] (rad/s^2) at the present state under the acting command.
+
+        What the next step integrates, as JSBSim's ``accelerations/[pqr]dot-rad_sec2`` after its step
+        (the air of the last step included).
+        """
+        out = np.empty((self.n_members, 3))
+        x = np.ascontiguousarray(self._x, dtype=np.float64)
+        # commands[0]: the last command, within the limits (the one acting over the next step)
+        twin_rate_derivatives(
+            self._k, self.env.row, self.env.layers, x, self._commands[0], self._air_rows, out
+        )
+        return out
+
+    @property
+    def surface_positions_rad(self) -> np.ndarray:
+        """(N, 3) [da, de, dr] (rad) acting now: the last command within the limits (ideal actuators)."""
+        return self._commands[0, :, :3].copy()
 
     @property
     def wind_ned_m_s(self) -> np.ndarray:

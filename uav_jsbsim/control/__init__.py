@@ -72,7 +72,8 @@ def make_controller(
 
     ``settings`` are gains (``k_rate_1_s``, ``kp_phi``, ...), MPC settings
     (``horizon``, ``ts_s``, ``w_rate``, ``solver``, ... for the kinds that use
-    the MPC) and ``input_delay_s`` (the latency the DI kinds compensate).
+    the MPC), ``input_delay_s`` (the latency the DI kinds compensate) and ``outputs``
+    (a :class:`~uav_jsbsim.backends.base.PlantOutputs`, for the INDI kinds).
 
     Raises
     ------
@@ -81,6 +82,9 @@ def make_controller(
     """
     entry = controller_kind(kind, where="kind")
     delay = settings.pop("input_delay_s", 0.0)
+    outputs = settings.pop("outputs", None)
+    if outputs is not None and not entry.needs_outputs:
+        raise ValueError(f"controller '{kind}' reads no backend outputs (outputs)")
     mpc = {k: settings.pop(k) for k in list(settings) if k in MPC_SETTINGS}
     if mpc and not entry.uses_mpc:
         raise ValueError(f"controller '{kind}' has no MPC; settings {sorted(mpc)} do not apply")
@@ -97,4 +101,5 @@ def make_controller(
         input_delay_s=delay,
         mpc=mpc,
         gains=settings,
+        outputs=outputs,
     )

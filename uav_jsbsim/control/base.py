@@ -47,6 +47,8 @@ class StepInfo:
     #: body-rate command the inner loop tracked this step (N, 3), for the log
     rate_cmd_rad_s: np.ndarray | None = None
     extra: dict[str, np.ndarray] = field(default_factory=dict)
+    #: (N, K) the values of the controller's :attr:`Controller.log_columns`, or None
+    log_values: np.ndarray | None = None
 
     @classmethod
     def empty(cls, n: int) -> StepInfo:
@@ -60,6 +62,8 @@ class Controller(ABC):
     dt_s: float
     #: Columns of rate-reference preview beyond "now" that ``step`` reads (MPC only).
     preview_steps: int = 0
+    #: Log columns of the controller's own (``StepInfo.log_values``); none for most kinds.
+    log_columns: tuple[str, ...] = ()
 
     @abstractmethod
     def reset(self, x0: np.ndarray, u_trim: np.ndarray) -> None:

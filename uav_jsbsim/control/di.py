@@ -199,7 +199,9 @@ class AttitudeDI(Controller):
     k_att_1_s : proportional gains on [phi, theta, beta] errors (1/s)
     ki_att_1_s2 : integral gains (1/s^2)
     rate_cmd_max_rad_s : bound on |p_c|, |q_c|, |r_c| (rad/s)
-    inner : ``"di"`` (:class:`RateDI`) or ``"mpc"`` (:class:`~uav_jsbsim.control.mpc.RateMPC`)
+    inner : ``"di"`` (:class:`RateDI`), ``"mpc"`` (:class:`~uav_jsbsim.control.mpc.RateMPC`), or a
+        rate loop built by the caller (a :class:`~uav_jsbsim.control.surface_loop.SurfaceLoop`, e.g.
+        :class:`~uav_jsbsim.control.indi.RateINDI`; ``inner_options`` then unused)
     inner_options : keyword arguments of the inner controller (its gains,
         ``input_delay_s``, airspeed gains, MPC weights and solver)
 
@@ -216,7 +218,7 @@ class AttitudeDI(Controller):
         k_att_1_s: float | Sequence[float] = K_ATT_1_S,
         ki_att_1_s2: float | Sequence[float] = KI_ATT_1_S2,
         rate_cmd_max_rad_s: float | Sequence[float] = RATE_CMD_MAX_RAD_S,
-        inner: str = "di",
+        inner: str | SurfaceLoop = "di",
         inner_options: Mapping[str, Any] | None = None,
     ) -> None:
         self.k_att_1_s = per_axis("k_att_1_s", k_att_1_s)
@@ -229,11 +231,15 @@ class AttitudeDI(Controller):
         elif inner == "mpc":
             options.setdefault("ts_s", dt_s)
             self.inner = rate_mpc_from_options(options, **common)
+        elif isinstance(inner, SurfaceLoop):  # a rate loop built by the caller (the INDI kinds)
+            self.inner = inner
         else:
             raise ValueError(f"inner loop must be 'di' or 'mpc', got {inner!r}")
         self.dt_s = self.inner.dt_s
         self.n_members = self.inner.n_members
         self.model = self.inner.model
+        #: the inner loop's own log columns (INDI's), logged through the outer loop
+        self.log_columns = tuple(getattr(self.inner, "log_columns", ()))
         self._inner_di = isinstance(self.inner, RateDI)
         k_rate = self.inner.k_rate_1_s if self._inner_di else np.zeros(3)
         #: the outer loop's settings as the kernels read them

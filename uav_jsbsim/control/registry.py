@@ -21,8 +21,10 @@ from collections.abc import Callable, Mapping
 from dataclasses import dataclass, fields
 from typing import Any
 
+from uav_jsbsim.backends.base import PlantOutputs
 from uav_jsbsim.control.base import Controller
 from uav_jsbsim.control.di import AttitudeDI, RateDI
+from uav_jsbsim.control.indi import RateINDI, RateINDIMPC
 from uav_jsbsim.control.mpc import MPCSettings, RateMPC, rate_mpc_from_options
 from uav_jsbsim.control.pid import ClassicalAttitude, ClassicalRate
 from uav_jsbsim.model.params import AircraftParams
@@ -31,6 +33,7 @@ from uav_jsbsim.model.twin import Environment
 __all__ = [
     "CONTROLLERS",
     "MPC_SETTINGS",
+    "WORD_GAINS",
     "ControllerKind",
     "build_controller",
     "controller_kind",
@@ -42,7 +45,19 @@ __all__ = [
 MPC_SETTINGS = frozenset(f.name for f in fields(MPCSettings))
 #: Set by the composition root, never by a user.
 _WIRED = frozenset(
-    {"self", "params", "env", "n_members", "dt_s", "input_delay_s", "inner", "inner_options", "mpc", "gains"}
+    {
+        "self",
+        "params",
+        "env",
+        "n_members",
+        "dt_s",
+        "input_delay_s",
+        "inner",
+        "inner_options",
+        "mpc",
+        "gains",
+        "outputs",
+    }
 )
 
 
@@ -84,6 +99,9 @@ class ControllerKind:
     compensates_latency : predicts the state over the backend's input latency
     classes : the classes whose gains (see :func:`gain_defaults`) are its gains
     factory : ``factory(params=, env=, n_members=, dt_s=, input_delay_s=, mpc=, gains=)``
+        (and ``outputs=`` with ``needs_outputs``)
+    needs_outputs : reads the backend's measured outputs
+        (:class:`~uav_jsbsim.backends.base.PlantOutputs`, handed over at build time)
     """
 
     name: str
@@ -93,6 +111,7 @@ class ControllerKind:
     compensates_latency: bool
     classes: tuple[type, ...]
     factory: Callable[..., Controller]
+    needs_outputs: bool = False
 
     @property
     def gain_names(self) -> frozenset[str]:
@@ -143,6 +162,33 @@ def _classical(cls: type) -> Callable[..., Controller]:
     return build
 
 
+def _indi_inner(cls: type, params, env, n_members, dt_s, input_delay_s, mpc, gains, outputs) -> Controller:
+    common = {"params": params, "env": env, "n_members": n_members, "dt_s": dt_s, "outputs": outputs}
+    record = cls.GAINS(**gains)
+    if cls is RateINDIMPC:
+        return RateINDIMPC(**common, input_delay_s=input_delay_s, mpc=MPCSettings(**mpc), gains=record)
+    return cls(**common, input_delay_s=input_delay_s, gains=record)
+
+
+def _indi(cls: type) -> Callable[..., Controller]:
+    def build(*, params, env, n_members, dt_s, input_delay_s, mpc, gains, outputs=None) -> Controller:
+        return _indi_inner(cls, params, env, n_members, dt_s, input_delay_s, mpc, gains, outputs)
+
+    return build
+
+
+def _attitude_indi(cls: type) -> Callable[..., Controller]:
+    outer_names = _keywords(AttitudeDI)
+
+    def build(*, params, env, n_members, dt_s, input_delay_s, mpc, gains, outputs=None) -> Controller:
+        outer = {k: v for k, v in gains.items() if k in outer_names}
+        inner_gains = {k: v for k, v in gains.items() if k not in outer_names}
+        inner = _indi_inner(cls, params, env, n_members, dt_s, input_delay_s, mpc, inner_gains, outputs)
+        return AttitudeDI(params=params, env=env, n_members=n_members, dt_s=dt_s, inner=inner, **outer)
+
+    return build
+
+
 _RATE_REFS = ("rates", "waypoints")
 
 #: The table: ``controller.kind`` -> entry.
@@ -186,6 +232,46 @@ CONTROLLERS: dict[str, ControllerKind] = {
             _attitude("mpc"),
         ),
         ControllerKind(
+            "indi_mpc",
+            "rate tracking: incremental NDI (measured angular acceleration, G only) + MPC with preview",
+            _RATE_REFS,
+            True,
+            True,
+            (RateINDIMPC,),
+            _indi(RateINDIMPC),
+            needs_outputs=True,
+        ),
+        ControllerKind(
+            "indi",
+            "rate tracking: incremental NDI + proportional rate loop",
+            _RATE_REFS,
+            False,
+            True,
+            (RateINDI,),
+            _indi(RateINDI),
+            needs_outputs=True,
+        ),
+        ControllerKind(
+            "attitude_indi",
+            "outer PI inversion of phi, theta, beta + INDI rate loop",
+            ("attitude",),
+            False,
+            True,
+            (AttitudeDI, RateINDI),
+            _attitude_indi(RateINDI),
+            needs_outputs=True,
+        ),
+        ControllerKind(
+            "attitude_indi_mpc",
+            "outer PI inversion of phi, theta, beta + INDI + MPC",
+            ("attitude",),
+            True,
+            True,
+            (AttitudeDI, RateINDIMPC),
+            _attitude_indi(RateINDIMPC),
+            needs_outputs=True,
+        ),
+        ControllerKind(
             "classical",
             "successive-loop PID on roll, pitch, sideslip (Beard & McLain ch. 6)",
             ("attitude",),
@@ -205,6 +291,16 @@ CONTROLLERS: dict[str, ControllerKind] = {
         ),
     )
 }
+
+
+#: ``[controller.gains]`` settings that are words, not numbers (their defaults are strings)
+WORD_GAINS = frozenset(
+    n
+    for k in CONTROLLERS.values()
+    for c in k.classes
+    for n, d in gain_defaults(c).items()
+    if isinstance(d, str)
+)
 
 
 def controller_kind(name: str, *, where: str = "controller.kind") -> ControllerKind:
@@ -227,6 +323,7 @@ def build_controller(
     input_delay_s: float = 0.0,
     mpc: Mapping[str, Any] | None = None,
     gains: Mapping[str, Any] | None = None,
+    outputs: PlantOutputs | None = None,
 ) -> Controller:
     """Build a controller of ``kind``.
 
@@ -238,6 +335,7 @@ def build_controller(
     input_delay_s : the backend's input latency (s); used by kinds that compensate it
     mpc : ``[mpc]`` settings (kinds with ``uses_mpc``)
     gains : ``[controller.gains]``; names outside :attr:`ControllerKind.gain_names` are refused
+    outputs : the backend's read-only measured outputs, for the kinds with ``needs_outputs``
 
     Raises
     ------
@@ -254,6 +352,7 @@ def build_controller(
             f"controller '{kind}' has no gain(s) {', '.join(unknown)}{hint}; "
             f"it accepts {', '.join(sorted(entry.gain_names))}"
         )
+    wired = {"outputs": outputs} if entry.needs_outputs else {}
     return entry.factory(
         params=params,
         env=env,
@@ -262,6 +361,7 @@ def build_controller(
         input_delay_s=input_delay_s if entry.compensates_latency else 0.0,
         mpc=dict(mpc or {}) if entry.uses_mpc else {},
         gains=gains,
+        **wired,
     )
 
 

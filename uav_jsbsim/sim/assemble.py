@@ -148,6 +148,7 @@ def build_mission_controller(mission: Mission, backend: Backend, kind: str | Non
             kind, params=params, env=environment(mission), n_members=mission.n_members, dt_s=dt_control,
             input_delay_s=backend.input_delay_steps * backend.dt_s, mpc=mission.mpc.controller_kwargs(),
             gains={k: list(v) if isinstance(v, tuple) else v for k, v in gains.items()},
+            outputs=backend.outputs(),
         )  # fmt: skip
     except (ValueError, TypeError) as exc:
         raise ConfigError(f"controller: {exc} (check [controller.gains] and [mpc])") from None

@@ -375,6 +375,9 @@ class Simulation:
         for group, names in self.references.log_groups().items():
             if names:
                 s.add(group, names)
+        controller_columns = tuple(getattr(self.controller, "log_columns", ()))
+        if controller_columns:  # a kind's own columns (INDI: the acceleration estimate, the increment)
+            s.add("controller", controller_columns)
         if self.uses_mpc:
             s.add(
                 "mpc",
@@ -416,6 +419,8 @@ class Simulation:
             except ValueError:  # a value that is not an (N,) array: column by column, broadcast
                 for j, key in enumerate(keys):
                     rows[:, cols.start + j] = diag.get(key, np.nan)
+        if sc.has("controller"):
+            rows[:, sc.slice("controller")] = info.log_values
         if sc.has("mpc"):
             c = sc.slice("mpc").start
             rows[:, c] = info.iterations
