@@ -311,8 +311,9 @@ def plan(spec: CampaignSpec) -> Plan:
         resolved_all.append(rds)
         for j in range(spec.runs):
             i = p * spec.runs + j
-            seed = run_seed(spec.seed, i)
-            rng = run_rng(spec.seed, i)
+            k = j if spec.paired else i  # paired: draw j's numbers at every sweep point
+            seed = run_seed(spec.seed, k)
+            rng = run_rng(spec.seed, k)
             data = copy.deepcopy(data_p)
             inputs = dict(points[-1])
             for rd in rds:

@@ -205,6 +205,8 @@ def run_campaign(
     description = ""
     try:
         todo = [r for r in prep.plan.runs if r.run not in store.done]
+        if spec.paired:  # draw by draw: a stopped campaign holds whole pairs
+            todo.sort(key=lambda r: (r.draw, r.point))
         jobs = [Job(r.run, r.mission, spec.keep_logs, fault) for r in todo]
         if progress is None:
             progress = sys.stderr.isatty()

@@ -162,6 +162,9 @@ class CampaignSpec:
     #: explicit criteria; empty = the documented defaults for the mission (see rows.default_criteria)
     criteria: tuple[Criterion, ...] = ()
     report: ReportSettings = field(default_factory=ReportSettings)
+    #: True: draw j is the same at every sweep point (the same dispersion and mission seed, a
+    #: paired comparison), and the runs are flown draw by draw so a stopped campaign holds pairs
+    paired: bool = False
 
     @property
     def n_points(self) -> int:
@@ -185,6 +188,7 @@ class CampaignSpec:
             "runs": self.runs,
             "seed": self.seed,
             "keep_logs": self.keep_logs,
+            **({"paired": True} if self.paired else {}),
             "set": {k: v for k, v in self.fixed},
             "sweep": [{"fields": list(a.fields), "values": [list(v) for v in a.values]} for a in self.sweeps],
             "dispersion": [
@@ -293,7 +297,7 @@ def _overlaps(a: str, b: str) -> bool:
 # ----------------------------------------------------------------------------- sections
 
 _TOP_KEYS = (
-    "name", "description", "mission", "runs", "seed", "keep_logs",
+    "name", "description", "mission", "runs", "seed", "keep_logs", "paired",
     "set", "sweep", "dispersion", "criterion", "report",
 )  # fmt: skip
 _SWEEP_KEYS = ("field", "fields", "values")
@@ -554,11 +558,14 @@ def campaign_from_dict(
     if dup is not None:
         raise CampaignSpecError(_where(src, f"two criteria are named {dup!r}; names must be unique"))
     report = _report(t.get("report", {}), src)
+    paired = t.get("paired", False)
+    if not isinstance(paired, bool):
+        raise CampaignSpecError(_where(src, f"paired = {paired!r}; use true or false"))
     _check_overlaps(sweeps, disps, fixed, src)
     spec = CampaignSpec(
         name=name, source=src, mission_path=mission_path, mission_data=mission_data, runs=runs, seed=seed,
         description=_string(t.get("description", ""), "description", src), keep_logs=keep,
-        fixed=tuple(fixed), sweeps=sweeps, dispersions=disps, criteria=crits, report=report,
+        fixed=tuple(fixed), sweeps=sweeps, dispersions=disps, criteria=crits, report=report, paired=paired,
     )  # fmt: skip
     if spec.n_runs > MAX_TOTAL_RUNS:
         raise CampaignSpecError(
