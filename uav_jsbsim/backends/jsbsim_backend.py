@@ -526,11 +526,15 @@ class JSBSimBackend(Backend):
         ]
         #: in moving air: the 6 getters of the air each member felt, after its 12 state getters
         self._air_getters = [tuple(n.get_double_value for n in nodes) for nodes in self._air_nodes]
-        #: read on demand only (INDI): angular accelerations and surface positions of each member
-        self._measured_getters = [
-            tuple(fdm.get_property_manager().get_node(n).get_double_value for n in _MEASURED_PROPS)
+        #: read on demand only (INDI): the getters of every member's angular accelerations and
+        #: surface positions, flat (member-major), as the two reads take them
+        getters = [
+            fdm.get_property_manager().get_node(n).get_double_value
             for fdm in self._fdms
+            for n in _MEASURED_PROPS
         ]
+        self._accel_getters = [g for k, g in enumerate(getters) if k % 6 < 3]
+        self._surface_getters = [g for k, g in enumerate(getters) if k % 6 >= 3]
 
     def _schedule_gusts(self) -> dict[int, object]:
         """Step number j (the step ending at t_j = j dt) at whose start each gust is triggered."""
@@ -704,21 +708,15 @@ class JSBSimBackend(Backend):
         values, scratch = np.zeros(per_member * n), np.empty((n, N_STATE))
         jsbsim_states_kernel(values, self._frame, scratch, np.empty((n, 6)))
 
-    def _measured(self) -> np.ndarray:
-        """(N, 6): ``accelerations/[pqr]dot-rad_sec2`` then ``fcs/{aileron,elevator,rudder}-pos-rad``."""
-        return np.array([[get() for get in getters] for getters in self._measured_getters]).reshape(
-            self.n_members, 6
-        )
-
     @property
     def angular_acceleration_rad_s2(self) -> np.ndarray:
         """(N, 3) JSBSim's ``accelerations/[pqr]dot-rad_sec2`` after the last step (rad/s^2)."""
-        return self._measured()[:, :3]
+        return np.array([get() for get in self._accel_getters]).reshape(self.n_members, 3)
 
     @property
     def surface_positions_rad(self) -> np.ndarray:
         """(N, 3) JSBSim's ``fcs/{aileron,elevator,rudder}-pos-rad`` after the last step (rad)."""
-        return self._measured()[:, 3:]
+        return np.array([get() for get in self._surface_getters]).reshape(self.n_members, 3)
 
     @property
     def wind_ned_m_s(self) -> np.ndarray:
@@ -793,5 +791,6 @@ class JSBSimBackend(Backend):
         self._air_nodes.clear()
         self._shear_nodes.clear()
         self._gust_nodes.clear()
-        self._measured_getters.clear()
+        self._accel_getters.clear()
+        self._surface_getters.clear()
         self._eval_fdm = None

@@ -111,15 +111,16 @@ class IndiOut(NamedTuple):
     air_integral: np.ndarray
     #: (N, 2, 4, 3) the filters' new memory
     filters: np.ndarray
-    #: (N, 3) omega_dot0 (rad/s^2), the surfaces delta0 the increment adds to (rad), the predicted rates
-    omega_dot0: np.ndarray
+    #: (N, 6) what the log shows: omega_dot0 (rad/s^2) in columns 0-2, the increment
+    #: ``delta - delta0`` after the limits (rad) in columns 3-5
+    log: np.ndarray
+    #: (N, 3) the surfaces delta0 the increment adds to (rad), the predicted rates (rad/s)
     delta0: np.ndarray
     omega_pred: np.ndarray
     #: (N, 3, 3) the effectiveness G used (rad/s^2 per rad)
     g: np.ndarray
-    #: (N, 3) nu (rad/s^2), the increment G^-1 (nu - omega_dot0) (rad), saturation; (N, 4) the command
+    #: (N, 3) nu (rad/s^2), saturation; (N, 4) the command
     nu: np.ndarray
-    increment: np.ndarray
     saturated: np.ndarray
     u: np.ndarray
     #: (N, 3, n) the MPC's unconstrained plans and their rates, (N, 3) bool: a plan violates a bound
@@ -133,8 +134,8 @@ class IndiOut(NamedTuple):
         plan = (n, 3, horizon)
         z3 = (n, 3)
         return cls(
-            e(n), e(n), e((n, 2, 4, 3)), e(z3), e(z3), e(z3), e((n, 3, 3)),
-            e(z3), e(z3), e(z3, b), e((n, 4)), e(plan), e(plan), e(z3, b),
+            e(n), e(n), e((n, 2, 4, 3)), e((n, 6)), e(z3), e(z3), e((n, 3, 3)),
+            e(z3), e(z3, b), e((n, 4)), e(plan), e(plan), e(z3, b),
         )  # fmt: skip
 
 
@@ -187,12 +188,12 @@ def _front(ob: Onboard, air: AirspeedLoop, lp: IndiLoop, x, vt_ref, m: IndiMeasu
             y = _biquad(lp.b, lp.a, x[i, 9 + a], mem[0], new[0], a)
             ds = _biquad(lp.b, lp.a, m.surfaces_prev[i, a], mem[1], new[1], a)
             if lp.source == SOURCE_FILTERED:
-                o.omega_dot0[i, a] = (y - y_prev) / lp.dt_s
+                o.log[i, a] = (y - y_prev) / lp.dt_s
                 o.delta0[i, a] = ds
             else:
-                o.omega_dot0[i, a] = m.omega_dot[i, a]
+                o.log[i, a] = m.omega_dot[i, a]
                 o.delta0[i, a] = m.surfaces[i, a]
-            o.omega_pred[i, a] = x[i, 9 + a] + lp.delay_s * o.omega_dot0[i, a]
+            o.omega_pred[i, a] = x[i, 9 + a] + lp.delay_s * o.log[i, a]
         _effectiveness_row(ob, lp, i, x[i], o.throttle[i], o.g[i], w4)
 
 
@@ -202,14 +203,14 @@ def _increment(ob: Onboard, x: np.ndarray, o: IndiOut) -> None:
     rhs, inc = np.empty(3), np.empty(3)
     for i in range(x.shape[0]):
         for a in range(3):
-            rhs[a] = o.nu[i, a] - o.omega_dot0[i, a]
+            rhs[a] = o.nu[i, a] - o.log[i, a]
         ok = solve3(o.g[i], rhs, inc)
         o.u[i, 3] = o.throttle[i]
         for a in range(3):
             d = o.delta0[i, a] + inc[a] if ok else o.delta0[i, a]
             o.u[i, a] = clip(d, ob.consts[i, U_LO0 + a], ob.consts[i, U_HI0 + a])
             o.saturated[i, a] = (o.u[i, a] != d) or not ok
-            o.increment[i, a] = o.u[i, a] - o.delta0[i, a]
+            o.log[i, 3 + a] = o.u[i, a] - o.delta0[i, a]
 
 
 @kernel

@@ -46,7 +46,7 @@ from uav_jsbsim.control._jit_indi import (
     indi_p_tick,
 )
 from uav_jsbsim.control.airspeed import KI_AIRSPEED_1_M, KP_AIRSPEED_S_M
-from uav_jsbsim.control.base import Reference, StepInfo
+from uav_jsbsim.control.base import STATUS_NONE, Reference, StepInfo
 from uav_jsbsim.control.di import K_RATE_1_S
 from uav_jsbsim.control.mpc import IntegratorMPC, MPCSettings
 from uav_jsbsim.control.surface_loop import SurfaceLoop, as_f64, rate_reference
@@ -203,12 +203,18 @@ class RateINDI(SurfaceLoop):
         self._filters = np.zeros((n, 2, 4, 3))
         self._surfaces_prev = np.zeros((n, 3))
         self._nu_prev = np.zeros((n, 3))
+        #: StepInfo's solve time, iterations and status of a step without MPC (read-only, shared)
+        self._info_constants = (np.zeros(n), np.zeros(n, dtype=int), np.full(n, STATUS_NONE, dtype=int))
+        for a in self._info_constants:
+            a.flags.writeable = False
 
     def reset(self, x0: np.ndarray, u_trim: np.ndarray) -> None:
         super().reset(x0, u_trim)
         n = self.n_members
         x0 = np.ascontiguousarray(np.broadcast_to(as_members(x0, N_STATE), (n, N_STATE)), dtype=float)
         surfaces = self._surfaces()
+        if not np.all(np.isfinite(surfaces)):
+            raise ValueError("the backend does not report its surface positions, which INDI needs")
         # The filters at rest on the present rates and surfaces: no transient from a cold start.
         self._filters = np.empty((n, 2, 4, 3))
         self._filters[:, 0] = x0[:, None, RATES]
@@ -234,10 +240,7 @@ class RateINDI(SurfaceLoop):
         """(N, 3) the surfaces acting now: the backend's, or the last command (ideal actuators)."""
         if self.outputs is None:
             return np.array(self._u_prev[:, :3], dtype=float)
-        s = np.asarray(self.outputs.surface_positions_rad(), dtype=float)
-        if not np.all(np.isfinite(s)):
-            raise ValueError("the backend does not report its surface positions, which INDI needs")
-        return s
+        return as_f64(self.outputs.surface_positions_rad())
 
     def _measured(self, surfaces: np.ndarray) -> tuple:
         if self.loop.source == SOURCE_BACKEND:
@@ -253,14 +256,13 @@ class RateINDI(SurfaceLoop):
         self._surfaces_prev = surfaces
         self._u_prev = out.u
         self._nu_prev = out.nu.copy()
-        info = StepInfo.empty(self.n_members)
-        info.extra = {"v_rad_s2": out.nu, "di_saturated": out.saturated}
-        info.log_values = np.concatenate([out.omega_dot0, out.increment], axis=1)
-        return info
+        zero_f, zero_i, none = self._info_constants
+        extra = {"v_rad_s2": out.nu, "di_saturated": out.saturated}
+        return StepInfo(zero_f, zero_i, none, extra=extra, log_values=out.log)
 
     def _tick(self, x: np.ndarray, omega_ref: np.ndarray, ref: Reference) -> tuple[IndiOut, np.ndarray]:
         out = IndiOut.empty(self.n_members)
-        surfaces = as_f64(self._surfaces())
+        surfaces = self._surfaces()
         indi_p_tick(self.onboard_args, self.airspeed.loop_args, self._loop_args, x, omega_ref,
                     self._airspeed_ref(ref), self._measured(surfaces), tuple(out))  # fmt: skip
         return out, surfaces
@@ -341,7 +343,7 @@ class RateINDIMPC(RateINDI):
         self, x: np.ndarray, rates: np.ndarray, ref: Reference
     ) -> tuple[bool, IndiOut, np.ndarray, float]:
         out = IndiOut.empty(self.n_members, self.horizon)
-        surfaces = as_f64(self._surfaces())
+        surfaces = self._surfaces()
         args = (self.onboard_args, self.airspeed.loop_args, self._loop_args, self._mpc_args, x, rates)
         measured, out_args, vt_ref = self._measured(surfaces), tuple(out), self._airspeed_ref(ref)
         t0 = time.perf_counter()
