@@ -354,6 +354,12 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument(
         "--docs", action="store_true", help="with --controllers: write the table into docs/controllers.md"
     )
+    ap.add_argument(
+        "--kinds",
+        default="",
+        help="with --controllers: comma-separated controller labels "
+        "(default: all of " + ", ".join(lab for lab, _ in FORMATION_CONTROLLERS) + ")",
+    )
     args = ap.parse_args(argv)
     if args.workers < 1:
         ap.error("--workers must be >= 1")
@@ -389,19 +395,37 @@ def main(argv: list[str] | None = None) -> int:
     return 0
 
 
+def _earlier_rows(out: Path, flown: set[tuple[str, str]]) -> list[dict]:
+    """Rows of an earlier ``--controllers`` call into ``out`` not flown now (another ``--kinds``)."""
+    path = out / "model_error_controllers.json"
+    if not path.exists():
+        return []
+    return [r for r in json.loads(path.read_text()) if (r["controller"], r["case"]) not in flown]
+
+
 def controllers_study(args: argparse.Namespace, out: Path) -> int:
     """``--controllers``: fly the cases with each controller, write the table (and the docs' copy)."""
     only = {c.strip() for c in args.only.split(",") if c.strip()}
+    kinds = {c.strip() for c in args.kinds.split(",") if c.strip()}
+    unknown = kinds - {lab for lab, _ in FORMATION_CONTROLLERS}
+    if unknown:
+        raise SystemExit(f"--kinds: unknown controller label(s) {', '.join(sorted(unknown))}")
     todo = []
     for case in controller_cases():
         if only and case.label not in only:
             continue
         slug = case.label.replace(" ", "_").replace("%", "pc")
         for label, _ in FORMATION_CONTROLLERS:
+            if kinds and label not in kinds:
+                continue
             name = label.replace(" ", "").replace("+", "_").lower()
             todo.append((label, case, args.backend, str(out / "controllers" / f"{slug}_{name}")))
     with ProcessPoolExecutor(max_workers=args.workers) as ex:
         rows = list(ex.map(fly_controller, todo))
+    rows += _earlier_rows(out, {(r["controller"], r["case"]) for r in rows})
+    order = {lab: k for k, (lab, _) in enumerate(FORMATION_CONTROLLERS)}
+    cases_order = {c.label: k for k, c in enumerate(controller_cases())}
+    rows.sort(key=lambda r: (cases_order.get(r["case"], 99), order.get(r["controller"], 99)))
     (out / "model_error_controllers.json").write_text(json.dumps(rows, indent=2))
     text = controllers_markdown(rows, args.backend)
     (out / "model_error_controllers.md").write_text(text)
