@@ -71,9 +71,8 @@ def main(argv: list[str] | None = None) -> int:
     print(f"formation_obstacle, {args.duration:g} s on JSBSim, {args.reps} paired repetitions (CPU time)")
     print(f"  DI-MPC   loop {1e6 * statistics.median(di):8.1f} us/tick (median)")
     print(f"  INDI-MPC loop {1e6 * statistics.median(indi):8.1f} us/tick (median)")
-    print(
-        f"  INDI / DI paired ratio {statistics.median(ratios):.3f} (range {min(ratios):.3f}-{max(ratios):.3f})"
-    )
+    lo, hi = min(ratios), max(ratios)
+    print(f"  INDI / DI paired ratio {statistics.median(ratios):.3f} (range {lo:.3f}-{hi:.3f})")
     return 0
 
 
