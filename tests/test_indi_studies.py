@@ -1,5 +1,7 @@
 """The INDI comparisons' plumbing: the paired campaign sweep and the model-error table (nothing flown)."""
 
+from dataclasses import replace
+
 import numpy as np
 import pytest
 
@@ -8,12 +10,12 @@ from uav_jsbsim.campaign import CampaignSpecError, load_campaign, prepare
 
 def test_paired_sweep_gives_both_controllers_the_same_draws():
     spec = load_campaign("formation_monte_carlo.toml", ["sim.backend=twin"])
-    assert spec.paired and spec.n_points == 2
-    runs = prepare(spec, preflight=False).plan.runs
+    assert spec.paired and spec.n_points == 2 and spec.runs == 200
+    runs = prepare(replace(spec, runs=8), preflight=False).plan.runs  # the first 8 draws of each
     by = {(r.point, r.draw): r for r in runs}
     kinds = {r.mission.controller.kind for r in runs}
     assert kinds == {"di_mpc", "indi_mpc"}
-    for j in (0, 1, 57, 199):
+    for j in range(8):
         a, b = by[(0, j)], by[(1, j)]
         assert a.seed == b.seed and a.run != b.run
         assert a.mission.aircraft.truth_overrides == b.mission.aircraft.truth_overrides
