@@ -405,6 +405,13 @@ def _earlier_rows(out: Path, flown: set[tuple[str, str]]) -> list[dict]:
 
 def controllers_study(args: argparse.Namespace, out: Path) -> int:
     """``--controllers``: fly the cases with each controller, write the table (and the docs' copy)."""
+    if args.table_only:
+        rows = _earlier_rows(out, set())
+        if not rows:
+            raise SystemExit(
+                f"--table-only: no {out / 'model_error_controllers.json'} to build the table from"
+            )
+        return _write_controllers(rows, out, args)
     only = {c.strip() for c in args.only.split(",") if c.strip()}
     kinds = {c.strip() for c in args.kinds.split(",") if c.strip()}
     unknown = kinds - {lab for lab, _ in FORMATION_CONTROLLERS}
@@ -426,6 +433,11 @@ def controllers_study(args: argparse.Namespace, out: Path) -> int:
     order = {lab: k for k, (lab, _) in enumerate(FORMATION_CONTROLLERS)}
     cases_order = {c.label: k for k, c in enumerate(controller_cases())}
     rows.sort(key=lambda r: (cases_order.get(r["case"], 99), order.get(r["controller"], 99)))
+    return _write_controllers(rows, out, args)
+
+
+def _write_controllers(rows: list[dict], out: Path, args: argparse.Namespace) -> int:
+    """Write the rows (json), their table (md; and the docs' copy with ``--docs``), print the table."""
     (out / "model_error_controllers.json").write_text(json.dumps(rows, indent=2))
     text = controllers_markdown(rows, args.backend)
     (out / "model_error_controllers.md").write_text(text)
