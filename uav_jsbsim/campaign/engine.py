@@ -163,6 +163,14 @@ def _progress_bar(total: int, initial: int, name: str, enabled: bool):
                 smoothing=0.05)  # fmt: skip
 
 
+def _todo(prep: Prepared, done) -> list:
+    """The runs not yet done, in run order; draw by draw when paired (a stopped campaign holds pairs)."""
+    todo = [r for r in prep.plan.runs if r.run not in done]
+    if prep.spec.paired:
+        todo.sort(key=lambda r: (r.draw, r.point))
+    return todo
+
+
 def run_campaign(
     spec: CampaignSpec,
     out_dir: str | Path,
@@ -204,9 +212,7 @@ def run_campaign(
     interrupted = False
     description = ""
     try:
-        todo = [r for r in prep.plan.runs if r.run not in store.done]
-        if spec.paired:  # draw by draw: a stopped campaign holds whole pairs
-            todo.sort(key=lambda r: (r.draw, r.point))
+        todo = _todo(prep, store.done)
         jobs = [Job(r.run, r.mission, spec.keep_logs, fault) for r in todo]
         if progress is None:
             progress = sys.stderr.isatty()
