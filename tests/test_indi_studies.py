@@ -42,6 +42,10 @@ def test_unpaired_sweep_draws_afresh_at_each_point(tmp_path):
     runs = prepare(load_campaign(src), preflight=False).plan.runs
     values = np.array([r.mission.aircraft.truth_overrides["Cm_alpha"] for r in runs]).reshape(2, 3)
     np.testing.assert_array_equal(values[0], values[1])
+    from uav_jsbsim.campaign.engine import _todo
+
+    order = [(r.draw, r.point) for r in _todo(prepare(load_campaign(src), preflight=False), {0})]
+    assert order == [(0, 1), (1, 0), (1, 1), (2, 0), (2, 1)]  # draw by draw; run 0 done
     src.write_text(body.replace("{paired}", 'paired = "yes"'))
     with pytest.raises(CampaignSpecError, match="paired = 'yes'; use true or false"):
         load_campaign(src)
