@@ -355,6 +355,11 @@ def main(argv: list[str] | None = None) -> int:
         "--docs", action="store_true", help="with --controllers: write the table into docs/controllers.md"
     )
     ap.add_argument(
+        "--table-only",
+        action="store_true",
+        help="with --controllers: rebuild the table from <out>/model_error_controllers.json, fly nothing",
+    )
+    ap.add_argument(
         "--kinds",
         default="",
         help="with --controllers: comma-separated controller labels "
