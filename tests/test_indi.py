@@ -277,3 +277,19 @@ def test_log_columns_only_with_the_indi_kinds(tmp_path, params, kind):
         np.testing.assert_allclose(
             log[list(INDI_LOG_COLUMNS[:3])].to_numpy()[1:], expected, rtol=1e-6, atol=1e-6
         )
+
+
+def test_jsbsim_reports_its_own_angular_acceleration_and_surfaces(jsb, trim25):
+    """After a step the backend's outputs are JSBSim's accelerations at the new state under the command."""
+    x0, u0 = trim25.state(), trim25.command()
+    jsb.reset(x0, u0)
+    u = u0.copy()
+    u[:3] += [0.02, -0.03, 0.01]
+    x = jsb.step(u[None, :]).copy()  # the first step under the new command: trim's ~0 before it
+    np.testing.assert_allclose(jsb.surface_positions_rad[0], u[:3], atol=1e-12)
+    expected = jsb.derivatives(x, u[None, :])[0, RATES]  # run_ic at that state: an evaluation of its own
+    np.testing.assert_allclose(jsb.angular_acceleration_rad_s2[0], expected, rtol=2e-3, atol=2e-3)
+    assert np.linalg.norm(expected) > 0.1  # the step made a visible acceleration
+    outputs = jsb.outputs()
+    np.testing.assert_array_equal(outputs.surface_positions_rad(), jsb.surface_positions_rad)
+    assert not hasattr(outputs, "step") and outputs.n_members == 1
