@@ -223,7 +223,7 @@ def controllers_markdown(rows: list[dict], backend: str) -> str:
         "| aircraft off by | " + " | ".join(labels) + " |",
         "|---|" + "---|" * len(labels),
     ]
-    held = dict.fromkeys(labels, 0)
+    held, flown = dict.fromkeys(labels, 0), dict.fromkeys(labels, 0)
     cases_seen = list(dict.fromkeys(r["case"] for r in rows))
     for case in cases_seen:
         cells = []
@@ -234,12 +234,15 @@ def controllers_markdown(rows: list[dict], backend: str) -> str:
                 continue
             broken = formation_breaks(r)
             held[lab] += not broken
-            text = (f"{r['clearance_m']:.0f} m, {r['separation_m']:.1f} m, {r['slot_avoid_m']:.1f} / "
+            flown[lab] += 1
+            # no slot error in the avoidance: no member ever came within the trigger distance
+            avoid = f"{r['slot_avoid_m']:.1f}" if np.isfinite(r["slot_avoid_m"]) else "(never near)"
+            text = (f"{r['clearance_m']:.0f} m, {r['separation_m']:.1f} m, {avoid} / "
                     f"{r['slot_final_m']:.2f} m, {r['wp_miss_m']:.1f} m")  # fmt: skip
             cells.append(f"**{text}: {', '.join(broken)}**" if broken else text)
         lines.append(f"| {case} | " + " | ".join(cells) + " |")
     lines.append(
-        "| every margin held | " + " | ".join(f"{held[lab]} of {len(cases_seen)}" for lab in labels) + " |"
+        "| every margin held | " + " | ".join(f"{held[lab]} of {flown[lab]}" for lab in labels) + " |"
     )
     return "\n".join(lines) + "\n"
 
