@@ -77,6 +77,15 @@ EarthModel = Literal["flat", "wgs84"]
 INTEGRATORS = {"euler": 1, "trapezoidal": 2, "ab2": 3, "ab3": 4, "ab4": 5}
 
 _COMMAND_PROPS = ("fcs/aileron-cmd-rad", "fcs/elevator-cmd-rad", "fcs/rudder-cmd-rad", "fcs/throttle-cmd")
+#: read on demand by the INDI controllers (through :class:`~uav_jsbsim.backends.base.PlantOutputs`)
+_MEASURED_PROPS = (
+    "accelerations/pdot-rad_sec2",
+    "accelerations/qdot-rad_sec2",
+    "accelerations/rdot-rad_sec2",
+    "fcs/aileron-pos-rad",
+    "fcs/elevator-pos-rad",
+    "fcs/rudder-pos-rad",
+)
 # Read after every step, in the order of the conversion kernel (:data:`JSBSIM_VALUES_PER_MEMBER`):
 # V_T (ft/s), alpha, beta, phi, theta, psi (rad), p, q, r (rad/s), then the ECEF position (ft).
 _STATE_PROPS = (
@@ -572,6 +581,15 @@ class JSBSimBackend(Backend):
         ]
         #: in moving air: the 6 getters of the air each member felt, after its 12 state getters
         self._air_getters = [tuple(n.get_double_value for n in nodes) for nodes in self._air_nodes]
+        #: read on demand only (INDI): the getters of every member's angular accelerations and
+        #: surface positions, flat (member-major), as the two reads take them
+        getters = [
+            fdm.get_property_manager().get_node(n).get_double_value
+            for fdm in self._fdms
+            for n in _MEASURED_PROPS
+        ]
+        self._accel_getters = [g for k, g in enumerate(getters) if k % 6 < 3]
+        self._surface_getters = [g for k, g in enumerate(getters) if k % 6 >= 3]
 
     def _schedule_gusts(self) -> dict[int, object]:
         """Step number j (the step ending at t_j = j dt) at whose start each gust is triggered."""
@@ -762,6 +780,16 @@ class JSBSimBackend(Backend):
             self._field.warm_up(scratch)
 
     @property
+    def angular_acceleration_rad_s2(self) -> np.ndarray:
+        """(N, 3) JSBSim's ``accelerations/[pqr]dot-rad_sec2`` after the last step (rad/s^2)."""
+        return np.array([get() for get in self._accel_getters]).reshape(self.n_members, 3)
+
+    @property
+    def surface_positions_rad(self) -> np.ndarray:
+        """(N, 3) JSBSim's ``fcs/{aileron,elevator,rudder}-pos-rad`` after the last step (rad)."""
+        return np.array([get() for get in self._surface_getters]).reshape(self.n_members, 3)
+
+    @property
     def wind_ned_m_s(self) -> np.ndarray:
         """(N, 3) total wind JSBSim applied at the last step (``atmosphere/total-wind-*``), m/s."""
         return self._wind.copy()
@@ -857,4 +885,6 @@ class JSBSimBackend(Backend):
         self._air_nodes.clear()
         self._shear_nodes.clear()
         self._gust_nodes.clear()
+        self._accel_getters.clear()
+        self._surface_getters.clear()
         self._eval_fdm = None

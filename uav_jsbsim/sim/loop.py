@@ -390,6 +390,9 @@ class Simulation:
                 s.add(group, names)
         for group, names in self.sensing.log_groups().items():
             s.add(group, names)
+        controller_columns = tuple(getattr(self.controller, "log_columns", ()))
+        if controller_columns:  # a kind's own columns (INDI: the acceleration estimate, the increment)
+            s.add("controller", controller_columns)
         if self.uses_mpc:
             s.add(
                 "mpc",
@@ -433,6 +436,8 @@ class Simulation:
                     rows[:, cols.start + j] = diag.get(key, np.nan)
         for group, values in self.sensing.log_values().items():
             rows[:, sc.slice(group)] = values
+        if sc.has("controller"):
+            rows[:, sc.slice("controller")] = info.log_values
         if sc.has("mpc"):
             c = sc.slice("mpc").start
             rows[:, c] = info.iterations
