@@ -4,6 +4,7 @@ import json
 import os
 import subprocess
 import sys
+from pathlib import Path
 
 import numpy as np
 import pandas as pd
@@ -394,3 +395,16 @@ def test_compile_time_and_flight_time_are_each_counted_once(tmp_path):
     )  # fmt: skip
     assert "internal error" not in out.stderr, out.stderr
     assert "x real time)" in out.stdout or "(too short to time)" in out.stdout, out.stdout
+
+
+SHIPPED = sorted(p.name for p in (Path(__file__).resolve().parent.parent / "missions").glob("*.toml"))
+
+
+@pytest.mark.parametrize("name", SHIPPED)
+def test_every_shipped_mission_post_processes_without_error(name, tmp_path):
+    """A short flight of each shipped mission on the twin: its summary has metrics and headlines and no
+    post_error (rate_tracking's headline once looked its member up by index in name-keyed metrics)."""
+    m = load_mission(name, ["sim.backend=twin", "sim.duration_s=1.5", "logging.plots=false"])
+    s = run_mission(m, tmp_path).summary
+    assert "post_error" not in s, s.get("post_error")
+    assert s["metrics"] and s["headline"]

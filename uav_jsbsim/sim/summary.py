@@ -212,10 +212,11 @@ def _metrics_and_plots(summary: dict, log: pd.DataFrame, mission: Mission, refer
         summary["rate_tracking"] = rate_tracking_metrics(log, mission)
         for ax, v in summary["rate_tracking"].items():
             if isinstance(v, dict) and "mean_fraction_at_edge" in v:
+                # the log names its members: the tracking errors are keyed by name (the first member's)
+                rms = metrics["tracking"][f"{ax}_rad_s"][names[0]]["rms"]
                 summary["headline"].append(
                     f"{ax}: at the square-wave edges the rate has already made "
-                    f"{100 * v['mean_fraction_at_edge']:.0f}% of the jump (preview); "
-                    f"RMS error {metrics['tracking'][f'{ax}_rad_s']['0']['rms']:.3g} rad/s"
+                    f"{100 * v['mean_fraction_at_edge']:.0f}% of the jump (preview); RMS error {rms:.3g} rad/s"
                 )
     elif kind == "attitude":
         summary["attitude"] = attitude_metrics(log, mission)
