@@ -140,3 +140,24 @@ def test_passing_every_waypoint_ends_the_episode_as_a_success():
     assert info["t_s"] == pytest.approx((150.0 - radius_m) / 25.0 + 0.5, abs=0.05)
     assert rewards[-1] != -10.0 and 1.0 in rewards  # the waypoint's bonus, no failure penalty
     env.close()
+
+
+def test_the_inner_loop_is_the_mission_s_own_indi_too():
+    """``controller.kind = "indi_mpc"``: the agent's rate references go to the incremental inversion,
+    which tracks a held roll-rate action as the DI does (phi = p t)."""
+    from uav_jsbsim.control.indi import RateINDIMPC
+
+    env = WaypointsEnv(backend="twin", overrides=("controller.kind=indi_mpc",))
+    try:
+        assert isinstance(env.core.simulation.controller, RateINDIMPC)
+        env.reset(seed=0)
+        a = np.array([0.4, 0.0, 0.0, 0.0], dtype=np.float32)
+        p_cmd = 0.4 * ACTION_SCALE[0]
+        for _ in range(25):  # 0.5 s at the agent rate
+            _, _, term, _, _ = env.step(a)
+            assert not term
+        x = env.core.x[env.member]
+        assert x[P] == pytest.approx(p_cmd, abs=0.03)
+        assert x[PHI] == pytest.approx(p_cmd * 0.5, abs=0.05)
+    finally:
+        env.close()
