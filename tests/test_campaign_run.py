@@ -131,6 +131,10 @@ def test_run_that_raises_is_recorded_and_the_campaign_goes_on(tmp_path, capsys, 
     assert "4 of 4 runs recorded (completed 3, error 1)" in out
 
 
+def _sigint_default() -> None:
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+
+
 @pytest.mark.slow
 @pytest.mark.parametrize("signum", [signal.SIGINT, signal.SIGTERM], ids=["ctrl-c", "sigterm"])
 def test_ctrl_c_keeps_the_finished_runs_and_resume_completes(tmp_path, signum):
@@ -139,8 +143,10 @@ def test_ctrl_c_keeps_the_finished_runs_and_resume_completes(tmp_path, signum):
     out = tmp_path / "out"
     cmd = [sys.executable, "-m", "uav_jsbsim", "campaign", str(spec), "--out", str(out), "--workers", "1",
            "--quiet"]  # fmt: skip
+    # As from a terminal: Ctrl-C acts on the campaign. (A process started with SIGINT ignored, like a
+    # background job of a non-interactive shell, keeps ignoring it, as POSIX programs do.)
     proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-                            env=dict(os.environ, JSBSIM_DEBUG="0"))  # fmt: skip
+                            env=dict(os.environ, JSBSIM_DEBUG="0"), preexec_fn=_sigint_default)  # fmt: skip
     runs_csv = out / "runs.csv"
     t0 = time.monotonic()
     while not (runs_csv.is_file() and len(runs_csv.read_text().splitlines()) >= 3):  # header + 2 runs

@@ -345,12 +345,15 @@ def test_guidance_airspeed_is_not_a_setting_the_laws_ignore():
 def test_signals_are_held_while_outputs_are_written():
     from uav_jsbsim.sim.loop import deferred_signals
 
+    before = signal.getsignal(signal.SIGINT), signal.getsignal(signal.SIGTERM)
     with deferred_signals() as arrived:
+        assert signal.getsignal(signal.SIGINT) not in before  # held by the block's own handler
         os.kill(os.getpid(), signal.SIGINT)  # a second Ctrl-C while summary and plots are written
         os.kill(os.getpid(), signal.SIGTERM)
         time.sleep(0.05)
     assert arrived == [signal.SIGINT, signal.SIGTERM]  # recorded, not raised mid-write
-    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler  # and handlers restored
+    # and the handlers restored to what they were (whatever the test process had)
+    assert (signal.getsignal(signal.SIGINT), signal.getsignal(signal.SIGTERM)) == before
 
 
 @pytest.mark.slow  # a real run in a child process
