@@ -216,7 +216,8 @@ def _metrics_and_plots(summary: dict, log: pd.DataFrame, mission: Mission, refer
                 rms = metrics["tracking"][f"{ax}_rad_s"][names[0]]["rms"]
                 summary["headline"].append(
                     f"{ax}: at the square-wave edges the rate has already made "
-                    f"{100 * v['mean_fraction_at_edge']:.0f}% of the jump (preview); RMS error {rms:.3g} rad/s"
+                    f"{100 * v['mean_fraction_at_edge']:.0f}% of the jump (preview); "
+                    f"RMS error {rms:.3g} rad/s"
                 )
     elif kind == "attitude":
         summary["attitude"] = attitude_metrics(log, mission)
