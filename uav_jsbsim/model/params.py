@@ -28,7 +28,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from uav_jsbsim.errors import UserError
-from uav_jsbsim.paths import aircraft_file
+from uav_jsbsim.model.aircraft_source import is_parametric, resolve_aircraft
 
 
 class AircraftFileError(UserError):
@@ -104,6 +104,9 @@ class AircraftParams:
     source: str = ""
     #: coefficients the file declares but no equation reads (neither JSBSim's nor the twin's)
     unused_coef: frozenset[str] = field(default_factory=frozenset, repr=False)
+    #: True for a table-driven aircraft (JSBSim's fleet): mass and geometry only, no model
+    #: coefficients (``coef`` holds neutral placeholders no law may read; see :func:`load_params`)
+    table_driven: bool = False
 
     def __post_init__(self) -> None:
         # Coefficients also read as plain attributes (params.CL_alpha): set once
@@ -246,7 +249,13 @@ def check_overrides(aircraft_name: str, overrides: Mapping[str, float], where: s
     Raises :class:`OverrideError` (a :class:`UserError`) naming ``<where>.<key>`` and the
     valid names or range; see :func:`validate_overrides`.
     """
-    validate_overrides(load_params(aircraft_name), overrides, where)
+    params = load_params(aircraft_name)
+    if params.table_driven and overrides:
+        raise OverrideError(
+            f"{where}: aircraft {aircraft_name!r} is table-driven (JSBSim's own tables): it has no named "
+            "coefficients or mass fields to override; remove the table, or fly a parametric aircraft"
+        )
+    validate_overrides(params, overrides, where)
 
 
 # --- the aircraft file -----------------------------------------------------------------------
@@ -279,7 +288,8 @@ def _number(
 
 def _aircraft_path(aircraft: str | Path) -> Path:
     if not str(aircraft).endswith(".xml"):
-        return aircraft_file(str(aircraft))
+        # the project's aircraft, $UAV_JSBSIM_ROOT's, then JSBSim's shipped fleet
+        return resolve_aircraft(str(aircraft)).path
     path = Path(aircraft)
     if not path.is_file():
         raise AircraftFileError(f"aircraft file {path} does not exist; check the path")
@@ -361,6 +371,8 @@ def load_params(aircraft: str | Path = "aerosonde") -> AircraftParams:
             f"{path}: lacks <{'>, <'.join(missing)}>; "
             "it needs <metrics>, <mass_balance> and <aerodynamics> blocks"
         )
+    if not is_parametric(root):  # JSBSim's own tables (its fleet): no model coefficients
+        return _table_params(root, path)
     # negated_crossproduct_inertia="false" means ixz has the textbook sign; JSBSim's
     # default (true) stores -Jxz. We convert to the textbook (Beard & McLain) Jxz.
     negated = mb.get("negated_crossproduct_inertia", "true").lower() == "true"
@@ -426,6 +438,41 @@ def load_params(aircraft: str | Path = "aerosonde") -> AircraftParams:
         source=str(path),
         unused_coef=unused,
     )
+
+
+#: neutral stand-ins of the model coefficients of a table-driven aircraft (no law reads them: the
+#: kinds that need a parametric model refuse such an aircraft); positive where the model needs it
+_NEUTRAL_COEF = {n: (1.0 if n in _POSITIVE_COEFFICIENTS else 0.0) for n in MODEL_COEFFICIENTS}
+
+
+def _table_params(root: ET.Element, path: Path) -> AircraftParams:
+    """Mass, inertia and geometry of a table-driven aircraft (JSBSim's fleet), from its file.
+
+    The mass is the empty weight plus the point masses (crew, payload; fuel excluded); the
+    control limits are placeholders until the JSBSim adapter has read the FCS
+    (:mod:`uav_jsbsim.backends.fleet`).
+    """
+    metrics, mb = root.find("metrics"), root.find("mass_balance")
+    mass = _number(mb.find("emptywt"), "emptywt", _MASS_TO_KG, path)
+    for pm in mb.findall("pointmass"):
+        mass += _number(pm.find("weight"), "pointmass/weight", _MASS_TO_KG, path, positive=False)
+    negated = mb.get("negated_crossproduct_inertia", "true").lower() == "true"
+    ixz_el = mb.find("ixz")
+    ixz = _number(ixz_el, "ixz", _INERTIA_TO_KG_M2, path, positive=False) if ixz_el is not None else 0.0
+    limits = {c: (-math.inf, math.inf) for c in CONTROL_NAMES[:3]}
+    limits["throttle"] = (0.0, 1.0)
+    return AircraftParams(
+        name=path.stem, mass_kg=mass,
+        Jx_kg_m2=_number(mb.find("ixx"), "ixx", _INERTIA_TO_KG_M2, path),
+        Jy_kg_m2=_number(mb.find("iyy"), "iyy", _INERTIA_TO_KG_M2, path),
+        Jz_kg_m2=_number(mb.find("izz"), "izz", _INERTIA_TO_KG_M2, path),
+        Jxz_kg_m2=-ixz if negated else ixz,
+        S_m2=_number(metrics.find("wingarea"), "wingarea", _AREA_TO_M2, path),
+        b_m=_number(metrics.find("wingspan"), "wingspan", _LENGTH_TO_M, path),
+        c_m=_number(metrics.find("chord"), "chord", _LENGTH_TO_M, path),
+        coef=dict(_NEUTRAL_COEF), limits=limits, source=str(path),
+        unused_coef=frozenset(MODEL_COEFFICIENTS), table_driven=True,
+    )  # fmt: skip
 
 
 # JSBSim's own units: a value written in them is not converted (JSBSim's M -> FT and

@@ -1,0 +1,158 @@
+"""Where an aircraft comes from, and which kind it is: the project's parametric form or JSBSim's tables.
+
+``aircraft.name`` is resolved in this order (the first that holds it wins):
+
+1. a path to an XML file, laid out as JSBSim expects (``<folder>/<name>/<name>.xml``);
+2. the project's aircraft (``aircraft/<name>/<name>.xml`` under the root that
+   :func:`uav_jsbsim.paths.jsbsim_root` finds, ``$UAV_JSBSIM_ROOT`` first);
+3. JSBSim's shipped fleet (``aircraft/<name>/<name>.xml`` under ``jsbsim.get_default_root_dir()``).
+
+The kind is read from the file: an aircraft whose ``<aerodynamics>`` declares the coefficients of
+the project's model (``<property value="...">aero/coef/CL0</property>`` ...) is *parametric* (the
+twin, the DI's onboard model and the cross-check read it); any other is *table-driven*: JSBSim's
+own functions and tables, flown through its flight control system (the adapter
+:mod:`uav_jsbsim.backends.fleet`). Plain XML work here, no JSBSim executive.
+"""
+
+from __future__ import annotations
+
+import difflib
+import xml.etree.ElementTree as ET
+from dataclasses import dataclass
+from functools import cache
+from pathlib import Path
+from typing import Literal
+
+from uav_jsbsim.errors import UserError
+from uav_jsbsim.paths import jsbsim_root
+
+__all__ = [
+    "AircraftSource",
+    "AircraftRefused",
+    "fleet_names",
+    "is_parametric",
+    "fleet_root",
+    "resolve_aircraft",
+]
+
+AircraftKind = Literal["parametric", "table"]
+#: the prefix of the coefficients the project's parametric files declare in <aerodynamics>
+_COEF_PREFIX = "aero/coef/"
+
+
+class AircraftRefused(UserError):
+    """An aircraft the harness cannot fly, with the one-line reason."""
+
+
+@dataclass(frozen=True)
+class AircraftSource:
+    """An aircraft file and the folders JSBSim loads it with.
+
+    Attributes
+    ----------
+    name : the model name (the file's stem)
+    path : the XML file
+    root : the JSBSim root the executive is created on
+    aircraft_dir, engine_dir, systems_dir : the folders ``load_model_with_paths`` takes
+    origin : ``"project"``, ``"jsbsim"`` (the shipped fleet) or ``"file"`` (a path)
+    kind : ``"parametric"`` or ``"table"``
+    """
+
+    name: str
+    path: Path
+    root: Path
+    aircraft_dir: Path
+    engine_dir: Path
+    systems_dir: Path
+    origin: str
+    kind: AircraftKind
+
+    @property
+    def parametric(self) -> bool:
+        return self.kind == "parametric"
+
+
+def fleet_root() -> Path:
+    """JSBSim's own root (the pip package's data: ``aircraft/``, ``engine/``, ``systems/``)."""
+    import jsbsim
+
+    return Path(jsbsim.get_default_root_dir()).resolve()
+
+
+def _names_under(root: Path) -> list[str]:
+    base = root / "aircraft"
+    if not base.is_dir():
+        return []
+    return sorted(p.name for p in base.iterdir() if (p / f"{p.name}.xml").is_file())
+
+
+def fleet_names() -> list[str]:
+    """Names of the aircraft in JSBSim's shipped fleet."""
+    return _names_under(fleet_root())
+
+
+def _kind(path: Path) -> AircraftKind:
+    try:
+        root = ET.parse(path).getroot()
+    except (ET.ParseError, ValueError, OSError) as exc:
+        raise AircraftRefused(f"{path}: not a readable XML file ({exc}); an aircraft is a JSBSim <fdm_config>") from None
+    if root.tag != "fdm_config":
+        raise AircraftRefused(f"{path}: not an aircraft (the root element is <{root.tag}>, not <fdm_config>)")
+    return "parametric" if is_parametric(root) else "table"
+
+
+def is_parametric(root: ET.Element) -> bool:
+    """Whether an ``<fdm_config>`` declares the project's model coefficients (``aero/coef/*`` values)."""
+    aero = root.find("aerodynamics")
+    if aero is None:
+        return False
+    return any(
+        p.get("value") is not None and (p.text or "").strip().startswith(_COEF_PREFIX)
+        for p in aero.findall("property")
+    )
+
+
+def _source(path: Path, root: Path, origin: str) -> AircraftSource:
+    path = path.resolve()
+    engine = root / "engine"
+    if not engine.is_dir():  # a user's own root without engines: JSBSim's shipped engines
+        engine = fleet_root() / "engine"
+    systems = root / "systems"
+    return AircraftSource(
+        name=path.stem, path=path, root=root, aircraft_dir=path.parent.parent, engine_dir=engine,
+        systems_dir=systems if systems.is_dir() else path.parent / "Systems", origin=origin, kind=_kind(path),
+    )  # fmt: skip
+
+
+@cache
+def _resolve_cached(name: str, project_root: Path) -> AircraftSource:
+    if name.endswith(".xml") or "/" in name:
+        path = Path(name).expanduser()
+        if not path.is_file():
+            raise AircraftRefused(f"aircraft file {path} does not exist; check the path")
+        return _source(path, path.parent.parent.parent, "file")
+    own = project_root / "aircraft" / name / f"{name}.xml"
+    if own.is_file():
+        return _source(own, project_root, "project")
+    fleet = fleet_root()
+    shipped = fleet / "aircraft" / name / f"{name}.xml"
+    if shipped.is_file():
+        return _source(shipped, fleet, "jsbsim")
+    own_names = _names_under(project_root)
+    known = sorted(set(own_names) | set(fleet_names()))
+    lower = {k.lower(): k for k in known}
+    close = [lower[name.lower()]] if name.lower() in lower else difflib.get_close_matches(name, known, 4, 0.6)
+    hint = f" Did you mean {', '.join(close)}?" if close else ""
+    raise AircraftRefused(
+        f"unknown aircraft '{name}': no file {own}. Known aircraft: {', '.join(own_names) or 'none'}; "
+        f"JSBSim's fleet has {len(known) - len(own_names)} more (`uav-jsbsim aircraft list`).{hint} "
+        "Check the aircraft name, or give a path to <folder>/<name>/<name>.xml."
+    )
+
+
+def resolve_aircraft(name: str | Path) -> AircraftSource:
+    """The aircraft ``name`` stands for (see the module's order); :class:`AircraftRefused` if none."""
+    name = str(name).strip()
+    if not name:
+        raise AircraftRefused("aircraft.name is empty; name an aircraft (e.g. 'aerosonde', 'c172p')")
+    return _resolve_cached(name, jsbsim_root())
