@@ -111,6 +111,8 @@ def trim(
     lo_v, hi_v = TRIM_AIRSPEED_RANGE_M_S
     if not lo_v <= airspeed_m_s <= hi_v:  # also refuses NaN
         raise UserError(f"airspeed must be within [{lo_v:g}, {hi_v:g}] m/s, got {airspeed_m_s!r}")
+    if getattr(backend, "fleet", None) is not None:  # a table-driven aircraft: JSBSim's own FGTrim
+        return backend.fleet_trim(airspeed_m_s, z_down_m, altitude_m, temperature_offset_K, name)
     lim = backend.params.limits
     lo = np.array([-0.4, -0.5, lim["elevator"][0], lim["aileron"][0], lim["rudder"][0], lim["throttle"][0]])
     hi = np.array([0.4, 0.5, lim["elevator"][1], lim["aileron"][1], lim["rudder"][1], lim["throttle"][1]])

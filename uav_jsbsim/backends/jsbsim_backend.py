@@ -17,6 +17,7 @@ from __future__ import annotations
 import collections
 import contextlib
 import ctypes
+import dataclasses
 import hashlib
 import math
 import os
@@ -35,8 +36,10 @@ import numpy as np
 
 from uav_jsbsim._jit_state import JSBSIM_AIR_VALUES_PER_MEMBER, JSBSIM_VALUES_PER_MEMBER, jsbsim_states_kernel
 from uav_jsbsim.backends.base import Backend
+from uav_jsbsim.backends.fleet import FleetAircraft, probe_fleet_aircraft, trim_in_place
 from uav_jsbsim.errors import UserError
 from uav_jsbsim.geodesy import WGS84_A_M, WGS84_B_M, Ellipsoid, MissionFrame
+from uav_jsbsim.model.aircraft_source import AircraftSource, resolve_aircraft
 from uav_jsbsim.model.atmosphere import check_temperature_offset
 from uav_jsbsim.model.environment import AirConfig, field_advection_ned_m_s, shared_turbulence_field
 from uav_jsbsim.model.params import (
@@ -47,7 +50,7 @@ from uav_jsbsim.model.params import (
     write_aircraft_copy,
 )
 from uav_jsbsim.model.twin import flat_planet
-from uav_jsbsim.paths import ROOT_ENV, aircraft_file, jsbsim_root, planet_file
+from uav_jsbsim.paths import ROOT_ENV, jsbsim_root, planet_file
 from uav_jsbsim.state import (
     ALPHA,
     BETA,
@@ -319,6 +322,10 @@ def create_fdm(
         raise UserError(f"unknown JSBSim integrator '{integrator}'; use one of {sorted(INTEGRATORS)}")
     check_temperature_offset(earth.temperature_offset_K, "temperature_offset_K")
     root = jsbsim_root()
+    source = resolve_aircraft(aircraft)
+    if source.origin != "project":  # JSBSim's fleet or a file: loaded with its own folders
+        root, aircraft = source.root, source.name
+        aircraft_dir = aircraft_dir or source.aircraft_dir
     with native_output_captured() as out:
         try:
             fdm = jsbsim.FGFDMExec(str(root), None)
@@ -328,9 +335,11 @@ def create_fdm(
             if aircraft_dir is None:
                 loaded = fdm.load_model(aircraft)
             else:
-                loaded = fdm.load_model_with_paths(
-                    aircraft, str(aircraft_dir), str(root / "engine"), str(root / "systems"), True
-                )
+                engine, systems = (
+                    (source.engine_dir, source.systems_dir) if source.origin != "project"
+                    else (root / "engine", root / "systems")
+                )  # fmt: skip
+                loaded = fdm.load_model_with_paths(aircraft, str(aircraft_dir), str(engine), str(systems), True)
         except jsbsim.BaseError as exc:  # JSBSim throws for some malformed files
             loaded, error = False, str(exc)
         else:
@@ -353,6 +362,22 @@ def create_fdm(
     for name, value in (overrides or {}).items():
         fdm[name] = float(value)
     return fdm
+
+
+def fleet_adapter(source: AircraftSource, earth: EarthOptions | None = None) -> FleetAircraft:
+    """The adapter of a table-driven aircraft, read once per file on a scratch executive (cached)."""
+    key = (str(source.path), hashlib.sha256(source.path.read_bytes()).hexdigest())
+    if key not in _FLEET:
+        from uav_jsbsim.backends.fleet import _check_static
+
+        _check_static(source)  # refusals the file alone gives, before JSBSim loads it
+        fdm = create_fdm(str(source.path), 0.005, earth or EarthOptions())
+        with native_output_captured():
+            _FLEET[key] = probe_fleet_aircraft(fdm, source)
+    return _FLEET[key]
+
+
+_FLEET: dict[tuple[str, str], FleetAircraft] = {}
 
 
 def command_nodes(fdm) -> list:
@@ -493,14 +518,21 @@ class JSBSimBackend(Backend):
     ) -> None:
         #: the live FlightGear stream, or None (nothing sent)
         self.flightgear = flightgear
-        aircraft_file(aircraft)  # clear error for an unknown aircraft before JSBSim prints anything
+        #: where the aircraft file is, and its kind (clear error for an unknown one before JSBSim prints)
+        self.source: AircraftSource = resolve_aircraft(aircraft)
         self.n_members = int(n_members)
         self.dt_s = float(dt_s)
         self.aircraft = aircraft
         self.earth = earth or EarthOptions()
         self.integrator = integrator
         nominal = load_params(aircraft)
-        check_aircraft_loads(aircraft, nominal.source)
+        if self.source.parametric:
+            check_aircraft_loads(aircraft, nominal.source)
+        #: the adapter of a table-driven aircraft (flown through its FCS), None for a parametric one
+        self.fleet: FleetAircraft | None = None
+        if not self.source.parametric:
+            self.fleet = fleet_adapter(self.source, self.earth)
+            nominal = dataclasses.replace(nominal, limits=self.fleet.limits)
         po = dict(params_overrides or {})
         self.params: AircraftParams = nominal.with_overrides(po, "params_overrides")
         props = {nominal.coef_property[k]: float(v) for k, v in po.items() if k in nominal.coef}
@@ -512,6 +544,12 @@ class JSBSimBackend(Backend):
             raise ValueError(f"air has seeds for {air.n_members} members, backend has {self.n_members}")
         #: the air, or None in still air (then nothing of the air is touched in the hot path)
         self.air: AirConfig | None = None if air is None or air.is_still else air
+        if self.fleet is not None and self.air is not None:
+            raise UserError(
+                f"aircraft {aircraft!r} is table-driven: wind, gusts and turbulence are not flown on JSBSim's "
+                "fleet yet (its trim is JSBSim's FGTrim in still air); remove [wind] or fly a parametric aircraft"
+            )
+        self._fleet_trims: dict[tuple[float, float], object] = {}
         self._gust_steps = self._schedule_gusts()
         #: the shared turbulence field, fed through atmosphere/gust-*-fps (JSBSim's generator off)
         self._field = (
@@ -552,7 +590,7 @@ class JSBSimBackend(Backend):
                 if self.flightgear is not None:
                     add_flightgear_output(fdm, self.flightgear, len(self._fdms))
                 pm = fdm.get_property_manager()
-                self._cmd_nodes.append(command_nodes(fdm))
+                self._cmd_nodes.append(self._command_nodes(fdm))
                 self._state_nodes.append([pm.get_node(n) for n in _STATE_PROPS])
                 self._ecef_nodes.append([pm.get_node(n) for n in _ECEF_PROPS])
                 if self.air is not None:
@@ -583,11 +621,8 @@ class JSBSimBackend(Backend):
         self._air_getters = [tuple(n.get_double_value for n in nodes) for nodes in self._air_nodes]
         #: read on demand only (INDI): the getters of every member's angular accelerations and
         #: surface positions, flat (member-major), as the two reads take them
-        getters = [
-            fdm.get_property_manager().get_node(n).get_double_value
-            for fdm in self._fdms
-            for n in _MEASURED_PROPS
-        ]
+        measured = _MEASURED_PROPS if self.fleet is None else (*_MEASURED_PROPS[:3], *self.fleet.measured_properties)
+        getters = [fdm.get_property_manager().get_node(n).get_double_value for fdm in self._fdms for n in measured]
         self._accel_getters = [g for k, g in enumerate(getters) if k % 6 < 3]
         self._surface_getters = [g for k, g in enumerate(getters) if k % 6 >= 3]
 
@@ -623,8 +658,41 @@ class JSBSimBackend(Backend):
             yield Path(tmp)
 
     # --- initial conditions -------------------------------------------------
+    def _command_nodes(self, fdm) -> list:
+        """The four command nodes: JSBSim's properties, or a table-driven aircraft's FCS inputs."""
+        return command_nodes(fdm) if self.fleet is None else self.fleet.command_nodes(fdm)
+
     def _set_ic(self, fdm, x: np.ndarray, u: np.ndarray) -> None:
         set_initial_condition(fdm, self.frame, x, u, self._cmd_nodes[self._fdms.index(fdm)])
+        if self.fleet is not None:
+            # A table-driven member starts from JSBSim's own trim at x's airspeed, altitude and heading,
+            # engines running at their steady state (a run_ic leaves the propeller's speed where it was).
+            self.fleet.start(fdm)
+            trim_in_place(fdm, self.fleet)
+
+    def fleet_trim(self, airspeed_m_s: float, z_down_m: float, altitude_m: float | None = None,
+                   temperature_offset_K: float = 0.0, name: str = ""):  # fmt: skip
+        """FGTrim of a table-driven aircraft, wings level at ``airspeed_m_s`` and ``z_down_m`` (cached).
+
+        Returns a :class:`uav_jsbsim.analysis.trim.Trim`; :class:`TrimError` where FGTrim finds none.
+        """
+        from uav_jsbsim.analysis.trim import Trim
+
+        key = (float(airspeed_m_s), float(z_down_m))
+        if key not in self._fleet_trims:
+            fdm, cmd = self._evaluator()
+            x = np.zeros(N_STATE)
+            x[Z], x[VT], x[ALPHA], x[THETA] = z_down_m, airspeed_m_s, 0.05, 0.05
+            set_initial_condition(fdm, self.frame, x, np.array([0.0, 0.0, 0.0, 0.6]), cmd)
+            self.fleet.start(fdm)
+            ft = trim_in_place(fdm, self.fleet)
+            self._fleet_trims[key] = Trim(
+                airspeed_m_s=float(airspeed_m_s), altitude_m=float("nan") if altitude_m is None else float(altitude_m),
+                temperature_offset_K=float(temperature_offset_K), alpha_rad=ft.alpha_rad, beta_rad=ft.beta_rad,
+                theta_rad=ft.theta_rad, elevator_rad=ft.elevator_rad, aileron_rad=ft.aileron_rad,
+                rudder_rad=ft.rudder_rad, throttle=ft.throttle, residual=0.0, backend=name,
+            )  # fmt: skip
+        return self._fleet_trims[key]
 
     def reset(self, x0: np.ndarray, u0: np.ndarray) -> np.ndarray:
         x0 = as_members(x0, N_STATE)
@@ -830,7 +898,7 @@ class JSBSimBackend(Backend):
                 fdm = create_fdm(
                     self.aircraft, self.dt_s, self.earth, self.integrator, self.overrides, aircraft_dir
                 )
-            self._eval_fdm = (fdm, command_nodes(fdm))
+            self._eval_fdm = (fdm, self._command_nodes(fdm))
         return self._eval_fdm
 
     def derivatives(self, x: np.ndarray, u: np.ndarray) -> np.ndarray:
