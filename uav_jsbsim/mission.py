@@ -546,6 +546,9 @@ class Mission:
         self._check_controller()
         self._check_members()
         self._check_geometry()
+        from uav_jsbsim.model.fleet_mission import check_table_driven_mission
+
+        check_table_driven_mission(self)  # JSBSim's fleet: no twin, model-free controllers only
         self._check_airspeed_envelope()
         from uav_jsbsim.sensing import check_sensing
 

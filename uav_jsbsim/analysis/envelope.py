@@ -97,8 +97,11 @@ def _find_range(source: str, altitude_m: float, temperature_offset_K: float) -> 
     from uav_jsbsim.model.params import load_params
     from uav_jsbsim.model.twin import Environment
 
+    params = load_params(source)
+    if params.table_driven:  # JSBSim's fleet: FGTrim on JSBSim itself
+        return _find_fleet_range(source, altitude_m, temperature_offset_K)
     env = Environment(h_ref_m=altitude_m, temperature_offset_K=temperature_offset_K)
-    backend = TwinBackend(1, params=load_params(source), env=env)
+    backend = TwinBackend(1, params=params, env=env)
 
     def trims(v: float) -> bool:
         try:
@@ -114,14 +117,41 @@ def _find_range(source: str, altitude_m: float, temperature_offset_K: float) -> 
     return _edge(trims, good, lo_v), _edge(trims, good, hi_v)
 
 
-def _edge(trims, good: float, limit: float) -> float:
+#: edge resolution of a table-driven aircraft's range (m/s): each FGTrim costs 0.05-1 s
+FLEET_RESOLUTION_M_S = 1.0
+#: speeds tried for a table-driven aircraft, light aircraft cruise first (m/s)
+_FLEET_SEEDS_M_S = (45.0, 35.0, 55.0, 25.0, 60.0, 15.0)
+
+
+def _find_fleet_range(source: str, altitude_m: float, temperature_offset_K: float) -> tuple[float, float] | None:
+    """The range of a table-driven aircraft, each speed trimmed by FGTrim on one JSBSim executive."""
+    from uav_jsbsim.backends.jsbsim_backend import EarthOptions, JSBSimBackend
+
+    earth = EarthOptions(h_ref_m=altitude_m, temperature_offset_K=temperature_offset_K)
+    backend = JSBSimBackend(1, aircraft=source, earth=earth)
+
+    def trims(v: float) -> bool:
+        try:
+            backend.fleet_trim(v, 0.0)
+        except TrimError:
+            return False
+        return True
+
+    good = next((v for v in _FLEET_SEEDS_M_S if trims(v)), None)
+    if good is None:
+        return None
+    lo_v, hi_v = TRIM_AIRSPEED_RANGE_M_S
+    return (_edge(trims, good, lo_v, FLEET_RESOLUTION_M_S), _edge(trims, good, hi_v, FLEET_RESOLUTION_M_S))
+
+
+def _edge(trims, good: float, limit: float, resolution_m_s: float = RESOLUTION_M_S) -> float:
     """The speed between ``good`` (trims) and ``limit`` where trimming stops, rounded toward ``good``."""
     if trims(limit):
         return limit
     bad = limit
-    while abs(bad - good) > RESOLUTION_M_S:
+    while abs(bad - good) > resolution_m_s:
         mid = 0.5 * (good + bad)
         good, bad = (mid, bad) if trims(mid) else (good, mid)
-    step = RESOLUTION_M_S
+    step = resolution_m_s
     # rounded inward onto the resolution grid, so the range printed is one that trims
     return math.floor(good / step) * step if good < bad else math.ceil(good / step) * step

@@ -144,9 +144,7 @@ class FleetAircraft:
     def start(self, fdm, flaps_norm: float = 0.0) -> None:
         """Mixture rich, engines running at their steady state, gear up (where it retracts), flaps."""
         for i in range(len(self.engines)):
-            fdm[_indexed("fcs/mixture-cmd-norm", i)] = 1.0
-            if _has(fdm, _indexed("fcs/advance-cmd-norm", i)):
-                fdm[_indexed("fcs/advance-cmd-norm", i)] = 1.0  # constant-speed propellers: fine pitch
+            fdm[_indexed("fcs/mixture-cmd-norm", i)] = 1.0  # propeller pitch (advance) left as the file has it
         fdm["propulsion/set-running"] = -1
         if self.gear_retracts:
             fdm["gear/gear-cmd-norm"] = 0.0

@@ -102,6 +102,8 @@ class ControllerKind:
         (and ``outputs=`` with ``needs_outputs``)
     needs_outputs : reads the backend's measured outputs
         (:class:`~uav_jsbsim.backends.base.PlantOutputs`, handed over at build time)
+    model_free : flies a table-driven aircraft (JSBSim's fleet): needs no parametric
+        aerodynamic model (INDI with the control effectiveness identified on the flown FDM)
     """
 
     name: str
@@ -112,6 +114,7 @@ class ControllerKind:
     classes: tuple[type, ...]
     factory: Callable[..., Controller]
     needs_outputs: bool = False
+    model_free: bool = False
 
     @property
     def gain_names(self) -> frozenset[str]:
@@ -240,6 +243,7 @@ CONTROLLERS: dict[str, ControllerKind] = {
             (RateINDIMPC,),
             _indi(RateINDIMPC),
             needs_outputs=True,
+            model_free=True,
         ),
         ControllerKind(
             "indi",
@@ -250,6 +254,7 @@ CONTROLLERS: dict[str, ControllerKind] = {
             (RateINDI,),
             _indi(RateINDI),
             needs_outputs=True,
+            model_free=True,
         ),
         ControllerKind(
             "attitude_indi",

@@ -159,6 +159,9 @@ def build_mission_controller(mission: Mission, backend: Backend, kind: str | Non
         params = load_params(mission.aircraft.name).replace(**mission.aircraft.onboard_overrides)
     except (KeyError, TypeError, ValueError) as exc:
         raise ConfigError(f"aircraft.onboard_overrides: {exc}") from None
+    if params.table_driven:  # JSBSim's fleet: the FCS's limits, G identified on the flown FDM
+        params = params.replace(limits=dict(backend.params.limits))
+        gains.setdefault("effectiveness", "identified")
     dt_control = mission.sim.dt_s * ctrl.every
     try:
         return build_controller(
