@@ -123,7 +123,9 @@ FLEET_RESOLUTION_M_S = 1.0
 _FLEET_SEEDS_M_S = (45.0, 35.0, 55.0, 25.0, 60.0, 15.0)
 
 
-def _find_fleet_range(source: str, altitude_m: float, temperature_offset_K: float) -> tuple[float, float] | None:
+def _find_fleet_range(
+    source: str, altitude_m: float, temperature_offset_K: float
+) -> tuple[float, float] | None:
     """The range of a table-driven aircraft, each speed trimmed by FGTrim on one JSBSim executive."""
     from uav_jsbsim.backends.jsbsim_backend import EarthOptions, JSBSimBackend
 

@@ -138,13 +138,19 @@ class FleetAircraft:
         """Four command objects (aileron, elevator, rudder in rad; throttle 0..1) on ``fdm``'s inputs."""
         pm = fdm.get_property_manager()
         out: list = [_SurfaceCommand(pm.get_node(s.cmd_property), s) for s in self.surfaces]
-        out.append(_ThrottleCommand([pm.get_node(_indexed("fcs/throttle-cmd-norm", i)) for i in range(len(self.engines))]))
+        out.append(
+            _ThrottleCommand(
+                [pm.get_node(_indexed("fcs/throttle-cmd-norm", i)) for i in range(len(self.engines))]
+            )
+        )
         return out
 
     def start(self, fdm, flaps_norm: float = 0.0) -> None:
         """Mixture rich, engines running at their steady state, gear up (where it retracts), flaps."""
         for i in range(len(self.engines)):
-            fdm[_indexed("fcs/mixture-cmd-norm", i)] = 1.0  # propeller pitch (advance) left as the file has it
+            fdm[_indexed("fcs/mixture-cmd-norm", i)] = (
+                1.0  # propeller pitch (advance) left as the file has it
+            )
         fdm["propulsion/set-running"] = -1
         if self.gear_retracts:
             fdm["gear/gear-cmd-norm"] = 0.0
@@ -192,7 +198,9 @@ def _check_static(source: AircraftSource) -> tuple[str, ...]:
     if not engines:
         raise _refuse(source, "it has no engine (a glider, balloon or ballistic body), so no throttle")
     if not any(e in _THROTTLEABLE for e in engines):
-        raise _refuse(source, f"its engines ({', '.join(sorted(set(engines)))}) give no throttle to hold an airspeed")
+        raise _refuse(
+            source, f"its engines ({', '.join(sorted(set(engines)))}) give no throttle to hold an airspeed"
+        )
     return engines
 
 
@@ -230,9 +238,9 @@ def probe_fleet_aircraft(fdm, source: AircraftSource) -> FleetAircraft:
     fdm.run_ic()
     surfaces = tuple(_surface(fdm, source, a) for a in AXES)
     root = ET.parse(source.path).getroot()
-    retracts = any(
-        (c.findtext("retractable") or "0").strip() == "1" for c in root.iter("contact")
-    ) and _has(fdm, "gear/gear-cmd-norm")
+    retracts = any((c.findtext("retractable") or "0").strip() == "1" for c in root.iter("contact")) and _has(
+        fdm, "gear/gear-cmd-norm"
+    )
     return FleetAircraft(source, surfaces, engines, retracts)  # type: ignore[arg-type]
 
 

@@ -339,7 +339,9 @@ def create_fdm(
                     (source.engine_dir, source.systems_dir) if source.origin != "project"
                     else (root / "engine", root / "systems")
                 )  # fmt: skip
-                loaded = fdm.load_model_with_paths(aircraft, str(aircraft_dir), str(engine), str(systems), True)
+                loaded = fdm.load_model_with_paths(
+                    aircraft, str(aircraft_dir), str(engine), str(systems), True
+                )
         except jsbsim.BaseError as exc:  # JSBSim throws for some malformed files
             loaded, error = False, str(exc)
         else:
@@ -546,8 +548,9 @@ class JSBSimBackend(Backend):
         self.air: AirConfig | None = None if air is None or air.is_still else air
         if self.fleet is not None and self.air is not None:
             raise UserError(
-                f"aircraft {aircraft!r} is table-driven: wind, gusts and turbulence are not flown on JSBSim's "
-                "fleet yet (its trim is JSBSim's FGTrim in still air); remove [wind] or fly a parametric aircraft"
+                f"aircraft {aircraft!r} is table-driven: wind, gusts and turbulence are not flown on "
+                "JSBSim's fleet yet (its trim is JSBSim's FGTrim in still air); remove [wind] or fly a "
+                "parametric aircraft"
             )
         self._fleet_trims: dict[tuple[float, float], object] = {}
         self._gust_steps = self._schedule_gusts()
@@ -621,8 +624,12 @@ class JSBSimBackend(Backend):
         self._air_getters = [tuple(n.get_double_value for n in nodes) for nodes in self._air_nodes]
         #: read on demand only (INDI): the getters of every member's angular accelerations and
         #: surface positions, flat (member-major), as the two reads take them
-        measured = _MEASURED_PROPS if self.fleet is None else (*_MEASURED_PROPS[:3], *self.fleet.measured_properties)
-        getters = [fdm.get_property_manager().get_node(n).get_double_value for fdm in self._fdms for n in measured]
+        measured = (
+            _MEASURED_PROPS if self.fleet is None else (*_MEASURED_PROPS[:3], *self.fleet.measured_properties)
+        )
+        getters = [
+            fdm.get_property_manager().get_node(n).get_double_value for fdm in self._fdms for n in measured
+        ]
         self._accel_getters = [g for k, g in enumerate(getters) if k % 6 < 3]
         self._surface_getters = [g for k, g in enumerate(getters) if k % 6 >= 3]
 
@@ -686,9 +693,11 @@ class JSBSimBackend(Backend):
             set_initial_condition(fdm, self.frame, x, np.array([0.0, 0.0, 0.0, 0.6]), cmd)
             self.fleet.start(fdm)
             ft = trim_in_place(fdm, self.fleet)
+            h_m = float("nan") if altitude_m is None else float(altitude_m)
             self._fleet_trims[key] = Trim(
-                airspeed_m_s=float(airspeed_m_s), altitude_m=float("nan") if altitude_m is None else float(altitude_m),
-                temperature_offset_K=float(temperature_offset_K), alpha_rad=ft.alpha_rad, beta_rad=ft.beta_rad,
+                airspeed_m_s=float(airspeed_m_s), altitude_m=h_m,
+                temperature_offset_K=float(temperature_offset_K), alpha_rad=ft.alpha_rad,
+                beta_rad=ft.beta_rad,
                 theta_rad=ft.theta_rad, elevator_rad=ft.elevator_rad, aileron_rad=ft.aileron_rad,
                 rudder_rad=ft.rudder_rad, throttle=ft.throttle, residual=0.0, backend=name,
             )  # fmt: skip

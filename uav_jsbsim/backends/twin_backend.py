@@ -87,6 +87,11 @@ class TwinBackend(Backend):
         self.n_members = n = int(n_members)
         self.dt_s = float(dt_s)
         base = params if params is not None else load_params(aircraft)
+        if base.table_driven:
+            raise UserError(
+                f"aircraft {base.name!r} is table-driven (JSBSim's own tables): there is no twin of it; "
+                "fly it on the JSBSim backend"
+            )
         self.params = base.with_overrides(dict(params_overrides or {}), "params_overrides")
         self.env = env or Environment()
         self.input_delay_steps = input_delay_steps

@@ -3,7 +3,8 @@
 ``trim`` and ``modes`` (:mod:`~uav_jsbsim.cli.model`), ``crosscheck``
 (:mod:`~uav_jsbsim.cli.crosscheck`), ``run`` and ``reproduce``
 (:mod:`~uav_jsbsim.cli.run`), ``campaign`` (:mod:`~uav_jsbsim.cli.campaign`),
-``export`` (:mod:`~uav_jsbsim.cli.export`), ``air`` (:mod:`~uav_jsbsim.cli.air`);
+``export`` (:mod:`~uav_jsbsim.cli.export`), ``air`` (:mod:`~uav_jsbsim.cli.air`),
+``aircraft list`` (:mod:`~uav_jsbsim.cli.aircraft`);
 what they share is in :mod:`~uav_jsbsim.cli.common`.
 
 Errors a user can cause end in one line on stderr and exit code 2 (argparse's
@@ -27,6 +28,7 @@ __all__ = ["build_parser", "main"]
 
 def build_parser() -> argparse.ArgumentParser:
     from uav_jsbsim.cli.air import add_air_command
+    from uav_jsbsim.cli.aircraft import add_aircraft_command
     from uav_jsbsim.cli.campaign import add_campaign_command
     from uav_jsbsim.cli.crosscheck import add_crosscheck_command
     from uav_jsbsim.cli.export import add_export_command
@@ -45,6 +47,7 @@ def build_parser() -> argparse.ArgumentParser:
     add_campaign_command(sub)
     add_export_command(sub)
     add_air_command(sub)
+    add_aircraft_command(sub)
     return p
 
 

@@ -14,6 +14,7 @@ from uav_jsbsim.cli.common import (
     positive,
     within,
 )
+from uav_jsbsim.errors import UserError
 
 
 def cmd_crosscheck(args: argparse.Namespace) -> int:
@@ -30,6 +31,11 @@ def cmd_crosscheck(args: argparse.Namespace) -> int:
     earth = earth_model(args)
     crosscheck_steps(args.duration, args.dt)
     params = load_aircraft(args)
+    if params.table_driven:
+        raise UserError(
+            f"--aircraft {args.aircraft} is table-driven (JSBSim's own tables): there is no twin of it to "
+            "cross-check; crosscheck compares JSBSim with the twin of a parametric aircraft (e.g. aerosonde)"
+        )
     inputs = read_inputs(args.inputs, params, duration_s=args.duration) if args.inputs else None
     tol = Tolerances(args.tol_position, args.tol_airspeed, args.tol_angle, args.tol_rate)
     air = {}

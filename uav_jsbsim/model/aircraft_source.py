@@ -27,11 +27,11 @@ from uav_jsbsim.errors import UserError
 from uav_jsbsim.paths import jsbsim_root
 
 __all__ = [
-    "AircraftSource",
     "AircraftRefused",
+    "AircraftSource",
     "fleet_names",
-    "is_parametric",
     "fleet_root",
+    "is_parametric",
     "resolve_aircraft",
 ]
 
@@ -95,7 +95,9 @@ def _kind(path: Path) -> AircraftKind:
     try:
         root = ET.parse(path).getroot()
     except (ET.ParseError, ValueError, OSError) as exc:
-        raise AircraftRefused(f"{path}: not a readable XML file ({exc}); an aircraft is a JSBSim <fdm_config>") from None
+        raise AircraftRefused(
+            f"{path}: not a readable XML file ({exc}); an aircraft is a JSBSim <fdm_config>"
+        ) from None
     if root.tag != "fdm_config":
         raise AircraftRefused(f"{path}: not an aircraft (the root element is <{root.tag}>, not <fdm_config>)")
     return "parametric" if is_parametric(root) else "table"

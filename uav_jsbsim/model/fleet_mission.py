@@ -34,14 +34,16 @@ def check_table_driven_mission(mission: Mission) -> None:
     name = f"aircraft.name = {mission.aircraft.name!r}"
     if mission.sim.backend != "jsbsim":
         raise UserError(
-            f"{name} is table-driven (JSBSim's own tables): there is no twin of it; set sim.backend = 'jsbsim'"
+            f"{name} is table-driven (JSBSim's own tables): there is no twin of it; "
+            "set sim.backend = 'jsbsim'"
         )
     kinds = model_free_kinds()
     kind = mission.controller.kind
     if kind not in kinds:
         raise UserError(
-            f"controller.kind = {kind!r} needs a parametric onboard model, and {name} is table-driven (JSBSim's "
-            f"own tables); use one of {', '.join(kinds)} (INDI, its control effectiveness identified on the FDM)"
+            f"controller.kind = {kind!r} needs a parametric onboard model, and {name} is table-driven "
+            f"(JSBSim's own tables); use one of {', '.join(kinds)} (INDI, its control effectiveness "
+            "identified on the FDM)"
         )
     if mission.controller.gains.get("effectiveness", "identified") != "identified":
         raise UserError(
