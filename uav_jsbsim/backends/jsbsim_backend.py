@@ -39,7 +39,7 @@ from uav_jsbsim.backends.base import Backend
 from uav_jsbsim.backends.fleet import FleetAircraft, probe_fleet_aircraft, trim_in_place
 from uav_jsbsim.errors import UserError
 from uav_jsbsim.geodesy import WGS84_A_M, WGS84_B_M, Ellipsoid, MissionFrame
-from uav_jsbsim.model.aircraft_source import AircraftSource, resolve_aircraft
+from uav_jsbsim.model.aircraft_source import AircraftRefused, AircraftSource, resolve_aircraft
 from uav_jsbsim.model.atmosphere import check_temperature_offset
 from uav_jsbsim.model.environment import AirConfig, field_advection_ned_m_s, shared_turbulence_field
 from uav_jsbsim.model.params import (
@@ -373,9 +373,17 @@ def fleet_adapter(source: AircraftSource, earth: EarthOptions | None = None) -> 
         from uav_jsbsim.backends.fleet import _check_static
 
         _check_static(source)  # refusals the file alone gives, before JSBSim loads it
+        import jsbsim
+
         fdm = create_fdm(str(source.path), 0.005, earth or EarthOptions())
-        with native_output_captured():
-            _FLEET[key] = probe_fleet_aircraft(fdm, source)
+        try:
+            with native_output_captured():
+                _FLEET[key] = probe_fleet_aircraft(fdm, source)
+        except jsbsim.BaseError as exc:  # e.g. a FlightGear property that standalone JSBSim lacks
+            said = " ".join(str(exc).split())
+            raise AircraftRefused(
+                f"aircraft {source.name!r} cannot be flown: JSBSim cannot initialise it ({said})"
+            ) from None
     return _FLEET[key]
 
 

@@ -36,6 +36,7 @@ def cmd_aircraft_list(args: argparse.Namespace) -> int:
 
 def add_aircraft_command(sub) -> None:
     """Register ``aircraft list`` on the ``uav-jsbsim`` sub-command parser."""
+    from uav_jsbsim.analysis.fleet_survey import TIME_LIMIT_S
     from uav_jsbsim.analysis.trim import TRIM_AIRSPEED_RANGE_M_S
     from uav_jsbsim.model.atmosphere import ALTITUDE_RANGE_M
 
@@ -63,7 +64,7 @@ def add_aircraft_command(sub) -> None:
         "--workers", type=int, choices=range(1, 9), default=2, metavar="N", help="processes (1-8)"
     )
     ls.add_argument(
-        "--time-limit", type=within((1.0, 600.0), "s"), default=20.0,
+        "--time-limit", type=within((1.0, 600.0), "s"), default=TIME_LIMIT_S,
         help="seconds an aircraft may take before it is reported as too slow",
     )  # fmt: skip
     ls.add_argument("--json", action="store_true", help="print one JSON list")

@@ -1,0 +1,84 @@
+"""Fly ``missions/formation_c172p.toml`` with other aircraft of JSBSim's fleet and check the margins.
+
+Each aircraft flies the same mission (``--set aircraft.name=X``; the formation's airspeed envelope
+narrowed to the speeds it trims at where the c172p's 35-55 m/s is wider), one run after the
+other, and the table says for each: the trim at the mission's 45 m/s, the obstacle clearance
+against the safety radius + 10 m, the minimum separation against 60 % of the 150 m slot
+distance, the final slot error against 2 m, and the waypoints reached.
+
+    python -m benchmarks.fleet_formations [--out runs/fleet] [AIRCRAFT[:VMIN:VMAX] ...]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+MISSION = Path(__file__).resolve().parent.parent / "missions" / "formation_c172p.toml"
+#: aircraft flown by default, with the formation's airspeed envelope (m/s) inside their trim range
+DEFAULT = ("c172p:35:55", "c182:35:55", "c172r:35:55", "pa28:42:51", "DHC6:45:58", "T37:46:58")
+SAFETY_RADIUS_M, SLOT_M = 180.0, 150.0
+_CLI = "import sys; from uav_jsbsim.cli import main; sys.exit(main(sys.argv[1:]))"
+
+
+def fly(spec: str, out: Path) -> dict:
+    name, vmin, vmax = [*spec.split(":"), "35", "55"][:3]
+    run_dir = out / name
+    sets = {"aircraft.name": name, "formation.airspeed_min_m_s": vmin, "formation.airspeed_max_m_s": vmax}
+    cmd = [sys.executable, "-c", _CLI, "run", str(MISSION), "--out", str(run_dir), "--overwrite", "--quiet"]
+    for k, v in sets.items():
+        cmd += ["--set", f"{k}={v}"]
+    r = subprocess.run(cmd, capture_output=True, text=True)
+    summary_path = run_dir / "summary.json"
+    if not summary_path.is_file():
+        return {"aircraft": name, "error": (r.stderr or r.stdout).strip().splitlines()[-1:]}
+    s = json.loads(summary_path.read_text())
+    m = s["metrics"]
+    reached = all(w["reached"] for ws in m["waypoints"].values() for w in ws)
+    tr = s["trim"][0]
+    row = {
+        "aircraft": name, "status": s["status"], "trim_airspeed_m_s": tr["airspeed_m_s"],
+        "trim_alpha_deg": tr["alpha_rad"] * 57.29577951308232, "trim_throttle": tr["throttle"],
+        "clearance_m": m["obstacles"]["min_clearance_m"],
+        "min_separation_m": m["separation"]["min_distance_m"],
+        "final_slot_error_m": max(f["final_m"] for f in m["formation"].values()),
+        "waypoints_reached": reached,
+        "wall_time_s": s["wall_time_s"], "sim_time_s": s["sim_time_s"],
+    }  # fmt: skip
+    row["meets_margins"] = bool(
+        row["clearance_m"] >= SAFETY_RADIUS_M + 10.0 and row["min_separation_m"] >= 0.6 * SLOT_M
+        and row["final_slot_error_m"] <= 2.0 and reached and s["status"] == "completed"
+    )  # fmt: skip
+    return row
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("aircraft", nargs="*", default=list(DEFAULT))
+    ap.add_argument("--out", type=Path, default=Path("runs/fleet"))
+    args = ap.parse_args()
+    print(
+        "| aircraft | trim speed (m/s) | alpha (deg) | throttle | clearance (m, >= 190) | min separation "
+        "(m, >= 90) | final slot error (m, <= 2) | waypoints | margins | wall (s) |"
+    )
+    print("|---|---|---|---|---|---|---|---|---|---|")
+    for spec in args.aircraft:
+        r = fly(spec, args.out)
+        if "error" in r:
+            print(f"| {r['aircraft']} | refused or failed: {' '.join(r['error'])} |", flush=True)
+            continue
+        cells = [
+            r["aircraft"], f"{r['trim_airspeed_m_s']:g}", f"{r['trim_alpha_deg']:.2f}",
+            f"{r['trim_throttle']:.2f}",
+            f"{r['clearance_m']:.1f}", f"{r['min_separation_m']:.1f}", f"{r['final_slot_error_m']:.2f}",
+            "all" if r["waypoints_reached"] else "not all", "met" if r["meets_margins"] else "NOT met",
+            f"{r['wall_time_s']:.0f}",
+        ]  # fmt: skip
+        print("| " + " | ".join(cells) + " |", flush=True)
+
+
+if __name__ == "__main__":
+    main()
