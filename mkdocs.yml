@@ -4,6 +4,7 @@ docs_dir: docs
 nav:
   - Home: index.md
   - Aircraft and cross-check: aircraft.md
+  - JSBSim's fleet: fleet.md
   - Controllers: controllers.md
   - Guidance and formation: guidance.md
   - Wind: wind.md

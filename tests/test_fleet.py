@@ -228,6 +228,7 @@ def test_a_short_c172p_formation_flies_on_jsbsim(kind, tmp_path):
     m = load_mission(MISSION, ["sim.duration_s=4", f"controller.kind={kind}"])
     res = run_mission(m, tmp_path / kind, progress=False, plots=False)
     assert res.status.value == "timed_out", res.summary["detail"]
+    assert "post_error" not in res.summary and res.summary["headline"]
     metrics = res.summary["metrics"]
     assert metrics["formation"]["slave"]["max_m"] < 2.0
     log = np.genfromtxt(tmp_path / kind / "log.csv", delimiter=",", names=True, dtype=None, encoding=None)

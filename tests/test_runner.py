@@ -397,7 +397,20 @@ def test_compile_time_and_flight_time_are_each_counted_once(tmp_path):
     assert "x real time)" in out.stdout or "(too short to time)" in out.stdout, out.stdout
 
 
-SHIPPED = sorted(p.name for p in (Path(__file__).resolve().parent.parent / "missions").glob("*.toml"))
+def _parametric(path: Path) -> bool:
+    """Whether a mission flies a parametric aircraft (the twin exists; tests/test_fleet.py flies the rest)."""
+    import tomllib
+
+    from uav_jsbsim.model.aircraft_source import resolve_aircraft
+
+    return resolve_aircraft(
+        tomllib.loads(path.read_text()).get("aircraft", {}).get("name", "aerosonde")
+    ).parametric
+
+
+SHIPPED = sorted(
+    p.name for p in (Path(__file__).resolve().parent.parent / "missions").glob("*.toml") if _parametric(p)
+)
 
 
 @pytest.mark.parametrize("name", SHIPPED)
