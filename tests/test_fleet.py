@@ -52,9 +52,11 @@ def test_an_unknown_name_lists_close_matches():
 
 
 def test_a_file_that_is_not_an_aircraft_is_refused():
+    from uav_jsbsim.model.params import AircraftFileError
+
     engine = fleet_root() / "engine" / "eng_io320.xml"  # a JSBSim file, but an engine
-    with pytest.raises(AircraftRefused, match="not an aircraft"):
-        resolve_aircraft(str(engine))
+    with pytest.raises(AircraftFileError, match="a JSBSim aircraft is <fdm_config>"):
+        load_params(str(engine))
 
 
 def test_table_driven_mass_and_geometry_are_the_files():

@@ -92,14 +92,15 @@ def fleet_names() -> list[str]:
 
 
 def _kind(path: Path) -> AircraftKind:
+    """The file's kind; a file that is not a readable ``<fdm_config>`` counts as parametric, so that
+    :func:`uav_jsbsim.model.params.load_params` refuses it with its own message (the markup, the
+    root element)."""
     try:
         root = ET.parse(path).getroot()
-    except (ET.ParseError, ValueError, OSError) as exc:
-        raise AircraftRefused(
-            f"{path}: not a readable XML file ({exc}); an aircraft is a JSBSim <fdm_config>"
-        ) from None
+    except (ET.ParseError, ValueError, OSError):
+        return "parametric"
     if root.tag != "fdm_config":
-        raise AircraftRefused(f"{path}: not an aircraft (the root element is <{root.tag}>, not <fdm_config>)")
+        return "parametric"
     return "parametric" if is_parametric(root) else "table"
 
 
