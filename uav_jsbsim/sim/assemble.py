@@ -174,6 +174,15 @@ def build_mission_controller(mission: Mission, backend: Backend, kind: str | Non
         raise ConfigError(f"controller: {exc} (check [controller.gains] and [mpc])") from None
 
 
+def _steers_courses(mission: Mission) -> bool:
+    """A table-driven aircraft flies with the steady sideslip FGTrim trims it to (propeller torque and
+    slipstream): its formation laws read the wind (zero in still air) so that they steer the members'
+    courses and lay the slots along the leaders' courses, not their yaw angles."""
+    from uav_jsbsim.model.aircraft_source import resolve_aircraft
+
+    return mission.reference.kind == "waypoints" and not resolve_aircraft(mission.aircraft.name).parametric
+
+
 def build_references(mission: Mission, controller: Controller):
     """Signals (rates/attitude) or guidance (waypoints), with the preview the controller reads."""
     if mission.reference.kind == "waypoints":
@@ -237,7 +246,8 @@ def assemble(
     timing = Timing(sim.dt_s, sim.n_steps, mission.controller.every, mission.logging.every_n_steps)
     options = RunOptions(
         pre_checks=pre, post_checks=post, end_of_duration=end_of_duration, uses_mpc=entry.uses_mpc,
-        log_solve_time=mission.logging.solve_time, windy=not mission.wind.is_still,
+        log_solve_time=mission.logging.solve_time,
+        windy=not mission.wind.is_still or _steers_courses(mission),
         sensing=build_sensing(mission, backend),
     )  # fmt: skip
     simulation = Simulation(
