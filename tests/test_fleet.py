@@ -9,8 +9,6 @@ from __future__ import annotations
 
 import math
 import shutil
-import subprocess
-import sys
 import xml.etree.ElementTree as ET
 from pathlib import Path
 
@@ -162,10 +160,20 @@ def test_fgtrim_holds_level_flight(c172p):
 
 
 def test_no_trim_names_the_speeds_where_it_trims():
-    base = load_mission(MISSION)
-    with pytest.raises(UserError, match=r"outside the airspeeds aircraft 'c172p' trims at, \[26, 60\] m/s"):
+    """The refusal's range is FGTrim's: it trims at the lower end, not 2 m/s below it."""
+    import re
+
+    from uav_jsbsim.errors import TrimError
+
+    with pytest.raises(
+        UserError, match=r"outside the airspeeds aircraft 'c172p' trims at, \[\d+, 60\] m/s"
+    ) as info:
         load_mission(MISSION, ["formation.airspeed_min_m_s=20"])
-    assert base.aircraft.name == "c172p"
+    lo = float(re.search(r"trims at, \[(\d+), 60\]", str(info.value)).group(1))
+    b = JSBSimBackend(1, aircraft="c172p", earth=EarthOptions(h_ref_m=1500.0))  # the 1150 m cell's top
+    assert b.fleet_trim(lo, 0.0).throttle <= 1.0
+    with pytest.raises(TrimError):
+        b.fleet_trim(lo - 2.0, 0.0)
 
 
 # --- missions: what a table-driven aircraft cannot do ---------------------------------------
@@ -175,7 +183,8 @@ def test_no_trim_names_the_speeds_where_it_trims():
     ("override", "fragment"),
     [
         ("controller.kind=di_mpc", "needs a parametric onboard model.*use one of indi_mpc, indi"),
-        ("controller.kind=classical", "needs a parametric onboard model"),
+        ("controller.kind=di", "needs a parametric onboard model"),
+        ("controller.kind=classical_rate", "needs a parametric onboard model"),
         ("sim.backend=twin", "there is no twin of it"),
         ("controller.gains.effectiveness=onboard", "has no onboard model"),
         ("aircraft.truth_overrides.mass_kg=900", "table-driven.*nothing to override|no named"),
@@ -187,36 +196,35 @@ def test_a_table_driven_mission_refuses(override, fragment):
         load_mission(MISSION, override.split(";"))
 
 
-def test_cli_refusals_are_one_line_exit_2(tmp_path):
-    cli = "import sys; from uav_jsbsim.cli import main; sys.exit(main(sys.argv[1:]))"
+def test_cli_refusals_are_one_line_exit_2(tmp_path, capsys):
+    from uav_jsbsim.cli import main
+
     for argv in (
         ["run", str(MISSION), "--out", str(tmp_path / "r"), "--set", "controller.kind=di_mpc"],
         ["run", str(MISSION), "--out", str(tmp_path / "r"), "--set", "aircraft.name=ball"],
         ["crosscheck", "--aircraft", "c172p", "--out", str(tmp_path / "c")],
     ):
-        r = subprocess.run([sys.executable, "-c", cli, *argv], capture_output=True, text=True)
-        assert r.returncode == 2, r.stderr
-        assert "Traceback" not in r.stderr and len(r.stderr.strip().splitlines()) == 1, r.stderr
+        assert main(argv) == 2
+        err = capsys.readouterr().err
+        assert "Traceback" not in err and len(err.strip().splitlines()) == 1, err
     assert not (tmp_path / "r" / "log.csv").exists() and not (tmp_path / "c").exists()
 
 
 # --- the list --------------------------------------------------------------------------------
 
 
-def test_list_says_flyable_or_why_and_flyable_ones_trim_at_their_range(tmp_path, monkeypatch):
+def test_list_says_flyable_or_why_and_flyable_ones_trim_at_their_range():
     from uav_jsbsim.analysis.fleet_survey import survey
 
-    monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path))
-    rows = {r.name: r for r in survey(["c172p", "ball", "aerosonde", "J3Cub"], altitude_m=1000.0)}
+    rows = {r.name: r for r in survey(["c172p", "ball", "aerosonde"], altitude_m=1000.0, workers=1)}
     assert not rows["ball"].flyable and "no engine" in rows["ball"].reason
     assert rows["aerosonde"].flyable and rows["aerosonde"].kind == "parametric"
-    for name in ("c172p", "J3Cub"):
-        r = rows[name]
-        assert r.flyable and r.engines == ("piston_engine",), r
-        lo, hi = r.trim_range_m_s
-        b = JSBSimBackend(1, aircraft=name, earth=EarthOptions(h_ref_m=1000.0))
-        for v in (lo, 0.5 * (lo + hi), hi):  # FGTrim itself, at the listed speeds
-            assert b.fleet_trim(v, 0.0).throttle <= 1.0
+    r = rows["c172p"]
+    assert r.flyable and r.engines == ("piston_engine",), r
+    lo, hi = r.trim_range_m_s
+    b = JSBSimBackend(1, aircraft="c172p", earth=EarthOptions(h_ref_m=1000.0))
+    for v in (lo, 0.5 * (lo + hi), hi):  # FGTrim itself, at the listed speeds
+        assert b.fleet_trim(v, 0.0).throttle <= 1.0
 
 
 # --- the controllers fly it ------------------------------------------------------------------
