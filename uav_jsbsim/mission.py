@@ -50,6 +50,8 @@ _NAME_RE = re.compile(r"^[A-Za-z0-9_.-]{1,40}$")
 class AircraftSection:
     """``[aircraft]``: which airframe, and model perturbations for robustness studies."""
 
+    #: the project's aircraft (``$UAV_JSBSIM_ROOT``'s first), JSBSim's shipped fleet (``c172p``, ``pa28``,
+    #: ...; table-driven: INDI kinds, JSBSim backend, still air) or a path to ``<folder>/<name>/<name>.xml``
     name: str = "aerosonde"
     #: coefficient -> value for the truth model (JSBSim property aero/coef/<name>, or the twin)
     truth_overrides: dict[str, float] = field(default_factory=dict)

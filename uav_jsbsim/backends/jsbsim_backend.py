@@ -279,7 +279,7 @@ def check_aircraft_loads(aircraft: str, source: str | Path) -> None:
     key = (str(path.resolve()), hashlib.sha256(path.read_bytes()).hexdigest())
     if key in _PROBED:
         return
-    root = jsbsim_root()
+    root = resolve_aircraft(str(path)).root  # the root the file sits under (its engines)
     env = dict(os.environ, JSBSIM_DEBUG="0")
     try:
         r = subprocess.run(
@@ -536,8 +536,8 @@ class JSBSimBackend(Backend):
         self.earth = earth or EarthOptions()
         self.integrator = integrator
         nominal = load_params(aircraft)
-        if self.source.parametric:
-            check_aircraft_loads(aircraft, nominal.source)
+        if self.source.origin != "jsbsim":  # JSBSim's shipped files are not probed in a child
+            check_aircraft_loads(self.source.name, nominal.source)
         #: the adapter of a table-driven aircraft (flown through its FCS), None for a parametric one
         self.fleet: FleetAircraft | None = None
         if not self.source.parametric:
