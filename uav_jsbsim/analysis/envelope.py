@@ -134,7 +134,7 @@ def _find_fleet_range(
 
     def trims(v: float) -> bool:
         try:
-            backend.fleet_trim(v, 0.0)
+            backend.fleet_trim(v, 0.0, explain=False)
         except TrimError:
             return False
         return True

@@ -255,6 +255,8 @@ class FleetTrim:
     elevator_rad: float
     rudder_rad: float
     throttle: float
+    #: the largest acceleration FGTrim left: body u, v, w dots (m/s^2) and p, q, r dots (rad/s^2)
+    residual: float
 
 
 def trim_in_place(fdm, fleet: FleetAircraft) -> FleetTrim:
@@ -271,6 +273,8 @@ def trim_in_place(fdm, fleet: FleetAircraft) -> FleetTrim:
     except jsbsim.BaseError as exc:  # TrimFailureError
         raise TrimError(f"JSBSim's trim (FGTrim) failed: {exc}", residual=math.inf) from None
     pos = [float(fdm[s.pos_property]) for s in fleet.surfaces]
+    lin = [abs(float(fdm[f"accelerations/{c}dot-ft_sec2"])) * FT_M for c in "uvw"]
+    residual = max(*lin, *(abs(float(fdm[f"accelerations/{c}dot-rad_sec2"])) for c in "pqr"))
     if _has(fdm, "fcs/pitch-trim-cmd-norm"):
         fdm["fcs/pitch-trim-cmd-norm"] = 0.0
     for s, rad in zip(fleet.surfaces, pos, strict=True):
@@ -278,5 +282,5 @@ def trim_in_place(fdm, fleet: FleetAircraft) -> FleetTrim:
     return FleetTrim(
         alpha_rad=float(fdm["aero/alpha-rad"]), beta_rad=float(fdm["aero/beta-rad"]),
         theta_rad=float(fdm["attitude/theta-rad"]), aileron_rad=pos[0], elevator_rad=pos[1],
-        rudder_rad=pos[2], throttle=float(fdm["fcs/throttle-cmd-norm"]),
+        rudder_rad=pos[2], throttle=float(fdm["fcs/throttle-cmd-norm"]), residual=residual,
     )  # fmt: skip

@@ -37,7 +37,7 @@ import numpy as np
 from uav_jsbsim._jit_state import JSBSIM_AIR_VALUES_PER_MEMBER, JSBSIM_VALUES_PER_MEMBER, jsbsim_states_kernel
 from uav_jsbsim.backends.base import Backend
 from uav_jsbsim.backends.fleet import FleetAircraft, probe_fleet_aircraft, trim_in_place
-from uav_jsbsim.errors import UserError
+from uav_jsbsim.errors import TrimError, UserError
 from uav_jsbsim.geodesy import WGS84_A_M, WGS84_B_M, Ellipsoid, MissionFrame
 from uav_jsbsim.model.aircraft_source import AircraftRefused, AircraftSource, resolve_aircraft
 from uav_jsbsim.model.atmosphere import check_temperature_offset
@@ -686,10 +686,11 @@ class JSBSimBackend(Backend):
             trim_in_place(fdm, self.fleet)
 
     def fleet_trim(self, airspeed_m_s: float, z_down_m: float, altitude_m: float | None = None,
-                   temperature_offset_K: float = 0.0, name: str = ""):  # fmt: skip
+                   temperature_offset_K: float = 0.0, name: str = "", *, explain: bool = True):  # fmt: skip
         """FGTrim of a table-driven aircraft, wings level at ``airspeed_m_s`` and ``z_down_m`` (cached).
 
-        Returns a :class:`uav_jsbsim.analysis.trim.Trim`; :class:`TrimError` where FGTrim finds none.
+        Returns a :class:`uav_jsbsim.analysis.trim.Trim`; :class:`TrimError` where FGTrim finds none,
+        naming (with ``explain``) the airspeeds at which the aircraft trims there.
         """
         from uav_jsbsim.analysis.trim import Trim
 
@@ -700,16 +701,36 @@ class JSBSimBackend(Backend):
             x[Z], x[VT], x[ALPHA], x[THETA] = z_down_m, airspeed_m_s, 0.05, 0.05
             set_initial_condition(fdm, self.frame, x, np.array([0.0, 0.0, 0.0, 0.6]), cmd)
             self.fleet.start(fdm)
-            ft = trim_in_place(fdm, self.fleet)
+            try:
+                ft = trim_in_place(fdm, self.fleet)
+            except TrimError as exc:
+                raise (
+                    self._no_trim(exc, airspeed_m_s, z_down_m, temperature_offset_K) if explain else exc
+                ) from None
             h_m = float("nan") if altitude_m is None else float(altitude_m)
             self._fleet_trims[key] = Trim(
                 airspeed_m_s=float(airspeed_m_s), altitude_m=h_m,
                 temperature_offset_K=float(temperature_offset_K), alpha_rad=ft.alpha_rad,
                 beta_rad=ft.beta_rad,
                 theta_rad=ft.theta_rad, elevator_rad=ft.elevator_rad, aileron_rad=ft.aileron_rad,
-                rudder_rad=ft.rudder_rad, throttle=ft.throttle, residual=0.0, backend=name,
+                rudder_rad=ft.rudder_rad, throttle=ft.throttle, residual=ft.residual, backend=name,
             )  # fmt: skip
         return self._fleet_trims[key]
+
+    def _no_trim(self, exc: TrimError, airspeed_m_s: float, z_down_m: float, dT_K: float) -> TrimError:
+        """``exc`` with the airspeeds where the aircraft does trim at that altitude (FGTrim, cached)."""
+        from uav_jsbsim.analysis.envelope import trimmable_airspeed_range
+
+        h_m = self.earth.h_ref_m - z_down_m
+        found = trimmable_airspeed_range(str(self.source.path), h_m, dT_K)
+        where = "it trims at no airspeed within 10-60 m/s there" if found is None else (
+            f"it trims at {found[0]:g}-{found[1]:g} m/s there"
+        )  # fmt: skip
+        return TrimError(
+            f"trim of aircraft {self.aircraft!r} at {airspeed_m_s:g} m/s, {h_m:g} m above MSL failed "
+            f"({exc}); {where} (`uav-jsbsim aircraft list --altitude {h_m:g}`)",
+            residual=math.inf,
+        )
 
     def reset(self, x0: np.ndarray, u0: np.ndarray) -> np.ndarray:
         x0 = as_members(x0, N_STATE)
