@@ -172,7 +172,9 @@ def test_no_trim_names_the_speeds_where_it_trims():
     lo = float(re.search(r"trims at, \[(\d+), 60\]", str(info.value)).group(1))
     b = JSBSimBackend(1, aircraft="c172p", earth=EarthOptions(h_ref_m=1500.0))  # the 1150 m cell's top
     assert b.fleet_trim(lo, 0.0).throttle <= 1.0
-    with pytest.raises(TrimError):
+    with pytest.raises(
+        TrimError, match=rf"at {lo - 2.0:g} m/s, 1500 m above MSL failed .*trims at {lo:g}-60 m/s"
+    ):
         b.fleet_trim(lo - 2.0, 0.0)
 
 

@@ -35,7 +35,7 @@ TEMPERATURE_GRID_K = 10.0
 RESOLUTION_M_S = 0.25
 #: speeds tried, in order, for one that trims (the edges are bisected from it)
 _SEEDS_M_S = (25.0, 20.0, 30.0, 35.0, 15.0, 40.0, 45.0, 50.0, 55.0)
-_CACHE_VERSION = 1
+_CACHE_VERSION = 2  # 2: table-driven aircraft (FGTrim), seeds widened
 
 
 def _cache_file() -> Path:
@@ -120,7 +120,7 @@ def _find_range(source: str, altitude_m: float, temperature_offset_K: float) -> 
 #: edge resolution of a table-driven aircraft's range (m/s): each FGTrim costs 0.05-1 s
 FLEET_RESOLUTION_M_S = 1.0
 #: speeds tried for a table-driven aircraft, light aircraft cruise first (m/s)
-_FLEET_SEEDS_M_S = (45.0, 30.0, 60.0)
+_FLEET_SEEDS_M_S = (45.0, 30.0, 60.0, 50.0, 40.0, 55.0, 35.0)
 
 
 def _find_fleet_range(
