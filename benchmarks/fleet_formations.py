@@ -1,12 +1,14 @@
 """Fly ``missions/formation_c172p.toml`` with other aircraft of JSBSim's fleet and check the margins.
 
 Each aircraft flies the same mission (``--set aircraft.name=X``; the formation's airspeed envelope
-narrowed to the speeds it trims at where the c172p's 35-55 m/s is wider), one run after the
-other, and the table says for each: the trim at the mission's 45 m/s, the obstacle clearance
-against the safety radius + 10 m, the minimum separation against 60 % of the 150 m slot
+narrowed to the speeds it trims at where the c172p's 35-55 m/s is wider, and with a fourth number
+``X:VMIN:VMAX:V`` both members at V m/s instead of 45, the duration stretched to the path, and a
+fifth ``:H`` the mission frame's reference altitude instead of 1000 m), one run after the other,
+and the table says for each: the trim at the members' speed, the obstacle clearance against the
+safety radius + 10 m, the minimum separation against 60 % of the 150 m slot
 distance, the final slot error against 2 m, and the waypoints reached.
 
-    python -m benchmarks.fleet_formations [--out runs/fleet] [AIRCRAFT[:VMIN:VMAX] ...]
+    python -m benchmarks.fleet_formations [--out runs/fleet] [AIRCRAFT[:VMIN:VMAX[:V[:H]]] ...]
 """
 
 from __future__ import annotations
@@ -25,9 +27,15 @@ _CLI = "import sys; from uav_jsbsim.cli import main; sys.exit(main(sys.argv[1:])
 
 
 def fly(spec: str, out: Path) -> dict:
-    name, vmin, vmax = [*spec.split(":"), "35", "55"][:3]
+    parts = spec.split(":")
+    name, vmin, vmax, cruise, h_ref = parts + ["", "35", "55", "45", "1000"][len(parts) :]
     run_dir = out / name
     sets = {"aircraft.name": name, "formation.airspeed_min_m_s": vmin, "formation.airspeed_max_m_s": vmax}
+    if float(h_ref) != 1000.0:  # the mission frame's reference altitude (m above MSL)
+        sets["sim.h_ref_m"] = h_ref
+    if float(cruise) != 45.0:  # both members at the aircraft's own speed, the time to fly the path
+        sets.update({f"members.{i}.airspeed_m_s": cruise for i in (0, 1)})
+        sets["sim.duration_s"] = f"{17200.0 / float(cruise) + 40.0:.0f}"
     cmd = [sys.executable, "-c", _CLI, "run", str(MISSION), "--out", str(run_dir), "--overwrite", "--quiet"]
     for k, v in sets.items():
         cmd += ["--set", f"{k}={v}"]
