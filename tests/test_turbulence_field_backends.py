@@ -137,11 +137,12 @@ def test_the_papers_missions_without_turbulence_fly_no_field():
 
 
 def _fly(backend, x0, u0, n=STEPS):
-    xs, winds = [backend.reset(x0, u0).copy()], [backend.wind_ned_m_s]
+    xs, winds, pqrs = [backend.reset(x0, u0).copy()], [backend.wind_ned_m_s], [backend.turbulence_pqr_rad_s]
     for _ in range(n):
         xs.append(backend.step(u0).copy())
         winds.append(backend.wind_ned_m_s)
-    return np.array(xs), np.array(winds)
+        pqrs.append(backend.turbulence_pqr_rad_s)
+    return np.array(xs), np.array(winds), np.array(pqrs)
 
 
 def _field(cfg, x0, b_m):
@@ -155,15 +156,15 @@ def _field(cfg, x0, b_m):
 def jsbsim_flight(trimmed):
     x0, u0 = trimmed
     backend = JSBSimBackend(2, DT, earth=EARTH, air=air_config(WIND, 3, 2))
-    xs, winds = _fly(backend, x0, u0)
-    return backend, xs, winds
+    xs, winds, pqrs = _fly(backend, x0, u0)
+    return backend, xs, winds, pqrs
 
 
 def test_jsbsim_flies_the_field_through_its_gust_properties_with_its_generator_off(trimmed, jsbsim_flight):
     """After step k + 1 JSBSim reports the total wind it applied: the steady wind plus the field at
     each member's position x_k and time t_k (written before the step)."""
     x0, _ = trimmed
-    backend, xs, winds = jsbsim_flight
+    backend, xs, winds, pqrs = jsbsim_flight
     field = _field(air_config(WIND, 3, 2), x0, float(np.max(backend.params.b_m)))
     steady = np.array(WIND.steady_ned_m_s)
     for k in range(0, STEPS, 7):
@@ -173,13 +174,15 @@ def test_jsbsim_flies_the_field_through_its_gust_properties_with_its_generator_o
     assert np.abs(gust).max() > 0.3  # the field blew (moderate, sigma ~ 3.2 m/s)
     for fdm in backend._fdms:
         assert fdm["atmosphere/turb-type"] == 0  # JSBSim's own generator is off
-        assert fdm["atmosphere/p-turb-rad_sec"] == 0.0
-    np.testing.assert_array_equal(backend.turbulence_pqr_rad_s, 0.0)  # read-only on JSBSim
+        assert fdm["atmosphere/p-turb-rad_sec"] == 0.0  # read-only: the file's own properties carry p, q, r
+    # The rotational gusts reach the Aerosonde's damping terms through atmosphere/field-[pqr]-rad_sec.
+    assert backend.feeds_field_rates
+    assert np.abs(pqrs[-200:]).max() > 1e-4
 
 
 def test_jsbsim_same_seed_same_flight_other_seed_other_field(trimmed, jsbsim_flight):
     x0, u0 = trimmed
-    _, xs, winds = jsbsim_flight
+    _, xs, winds, _pqrs = jsbsim_flight
     again = _fly(JSBSimBackend(2, DT, earth=EARTH, air=air_config(WIND, 3, 2)), x0, u0, 400)
     np.testing.assert_array_equal(again[0], xs[:401])
     np.testing.assert_array_equal(again[1], winds[:401])
@@ -195,7 +198,7 @@ def twin_flight(trimmed, jsbsim_flight):
     x0, u0 = trimmed
     jsb = jsbsim_flight[0]
     twin = TwinBackend(2, DT, params=jsb.params, env=Environment(h_ref_m=H_REF), air=air_config(WIND, 3, 2))
-    xs, winds = _fly(twin, x0, u0)
+    xs, winds, _pqrs = _fly(twin, x0, u0)
     return twin, xs, winds
 
 
@@ -213,12 +216,14 @@ def test_jsbsim_and_the_twin_see_the_same_gust_at_the_same_member_and_time(trimm
     """The twin's own air (its WindField), sampled at JSBSim's states x_k and times t_k, is the wind
     JSBSim applied over step k + 1, member by member."""
     x0, u0 = trimmed
-    _, xj, wj = jsbsim_flight
+    _, xj, wj, pj = jsbsim_flight
     twin = TwinBackend(2, DT, env=Environment(h_ref_m=H_REF), air=air_config(WIND, 3, 2))
     twin.reset(x0, u0)
     air = twin.air_source
     for k in range(1, STEPS):
-        np.testing.assert_allclose(air.sample(k, k * DT, xj[k]).wind_ned_m_s, wj[k + 1], atol=1e-9)
+        sample = air.sample(k, k * DT, xj[k])
+        np.testing.assert_allclose(sample.wind_ned_m_s, wj[k + 1], atol=1e-9)
+        np.testing.assert_allclose(sample.turbulence_pqr_rad_s, pj[k + 1], atol=1e-12)  # and its p, q, r
     assert np.abs(wj[-200:] - np.array(WIND.steady_ned_m_s)).max() > 0.3  # not a comparison of calm air
 
 

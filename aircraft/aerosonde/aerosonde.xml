@@ -68,6 +68,13 @@
     <property value="0.0">fcs/elevator-cmd-rad</property>
     <property value="0.0">fcs/rudder-cmd-rad</property>
     <property value="0.0">fcs/throttle-cmd</property>
+    <!-- The rotational gusts of the formation's shared turbulence field (body axes, rad/s),
+         written by the harness before every step; 0 otherwise. JSBSim's own
+         atmosphere/[pqr]-turb-rad_sec are read-only, so the damping terms below read
+         the body rates relative to the air as velocities/[pqr]-aero-rad_sec minus these. -->
+    <property value="0.0">atmosphere/field-p-rad_sec</property>
+    <property value="0.0">atmosphere/field-q-rad_sec</property>
+    <property value="0.0">atmosphere/field-r-rad_sec</property>
     <channel name="surfaces">
       <pure_gain name="fcs/aileron-pos-rad">
         <input>fcs/aileron-cmd-rad</input>
@@ -93,6 +100,18 @@
   </flight_control>
 
   <aerodynamics>
+    <!-- ===== Body rates relative to the air (rad/s) ===== -->
+    <!-- JSBSim's velocities/[pqr]-aero-rad_sec already take out its own turbulence
+         rates; these also take out the shared field's (the twin's p - p_g, q - q_g, r - r_g). -->
+    <function name="aero/p-air-rad_sec">
+      <difference> <property>velocities/p-aero-rad_sec</property> <property>atmosphere/field-p-rad_sec</property> </difference>
+    </function>
+    <function name="aero/q-air-rad_sec">
+      <difference> <property>velocities/q-aero-rad_sec</property> <property>atmosphere/field-q-rad_sec</property> </difference>
+    </function>
+    <function name="aero/r-air-rad_sec">
+      <difference> <property>velocities/r-aero-rad_sec</property> <property>atmosphere/field-r-rad_sec</property> </difference>
+    </function>
     <!-- ===== Coefficients (dimensionless unless noted) ===== -->
     <property value="0.23">aero/coef/CL0</property>
     <property value="5.61">aero/coef/CL_alpha</property>
@@ -221,14 +240,14 @@
     <function name="aero/uav/CL-total">
       <sum>
         <property>aero/uav/CL-alpha</property>
-        <product> <property>aero/coef/CL_q</property> <property>aero/ci2vel</property> <property>velocities/q-aero-rad_sec</property> </product>
+        <product> <property>aero/coef/CL_q</property> <property>aero/ci2vel</property> <property>aero/q-air-rad_sec</property> </product>
         <product> <property>aero/coef/CL_de</property> <property>fcs/elevator-pos-rad</property> </product>
       </sum>
     </function>
     <function name="aero/uav/CD-total">
       <sum>
         <property>aero/uav/CD-alpha</property>
-        <product> <property>aero/coef/CD_q</property> <property>aero/ci2vel</property> <property>velocities/q-aero-rad_sec</property> </product>
+        <product> <property>aero/coef/CD_q</property> <property>aero/ci2vel</property> <property>aero/q-air-rad_sec</property> </product>
         <product> <property>aero/coef/CD_de</property> <property>fcs/elevator-pos-rad</property> </product>
       </sum>
     </function>
@@ -339,8 +358,8 @@
           <sum>
             <property>aero/coef/CY0</property>
             <product> <property>aero/coef/CY_beta</property> <property>aero/beta-rad</property> </product>
-            <product> <property>aero/coef/CY_p</property> <property>aero/bi2vel</property> <property>velocities/p-aero-rad_sec</property> </product>
-            <product> <property>aero/coef/CY_r</property> <property>aero/bi2vel</property> <property>velocities/r-aero-rad_sec</property> </product>
+            <product> <property>aero/coef/CY_p</property> <property>aero/bi2vel</property> <property>aero/p-air-rad_sec</property> </product>
+            <product> <property>aero/coef/CY_r</property> <property>aero/bi2vel</property> <property>aero/r-air-rad_sec</property> </product>
             <product> <property>aero/coef/CY_da</property> <property>fcs/aileron-pos-rad</property> </product>
             <product> <property>aero/coef/CY_dr</property> <property>fcs/rudder-pos-rad</property> </product>
           </sum>
@@ -368,8 +387,8 @@
           <sum>
             <property>aero/coef/Cl0</property>
             <product> <property>aero/coef/Cl_beta</property> <property>aero/beta-rad</property> </product>
-            <product> <property>aero/coef/Cl_p</property> <property>aero/bi2vel</property> <property>velocities/p-aero-rad_sec</property> </product>
-            <product> <property>aero/coef/Cl_r</property> <property>aero/bi2vel</property> <property>velocities/r-aero-rad_sec</property> </product>
+            <product> <property>aero/coef/Cl_p</property> <property>aero/bi2vel</property> <property>aero/p-air-rad_sec</property> </product>
+            <product> <property>aero/coef/Cl_r</property> <property>aero/bi2vel</property> <property>aero/r-air-rad_sec</property> </product>
             <product> <property>aero/coef/Cl_da</property> <property>fcs/aileron-pos-rad</property> </product>
             <product> <property>aero/coef/Cl_dr</property> <property>fcs/rudder-pos-rad</property> </product>
           </sum>
@@ -388,7 +407,7 @@
           <sum>
             <property>aero/coef/Cm0</property>
             <product> <property>aero/coef/Cm_alpha</property> <property>aero/alpha-rad</property> </product>
-            <product> <property>aero/coef/Cm_q</property> <property>aero/ci2vel</property> <property>velocities/q-aero-rad_sec</property> </product>
+            <product> <property>aero/coef/Cm_q</property> <property>aero/ci2vel</property> <property>aero/q-air-rad_sec</property> </product>
             <product> <property>aero/coef/Cm_de</property> <property>fcs/elevator-pos-rad</property> </product>
           </sum>
         </product>
@@ -402,8 +421,8 @@
           <sum>
             <property>aero/coef/Cn0</property>
             <product> <property>aero/coef/Cn_beta</property> <property>aero/beta-rad</property> </product>
-            <product> <property>aero/coef/Cn_p</property> <property>aero/bi2vel</property> <property>velocities/p-aero-rad_sec</property> </product>
-            <product> <property>aero/coef/Cn_r</property> <property>aero/bi2vel</property> <property>velocities/r-aero-rad_sec</property> </product>
+            <product> <property>aero/coef/Cn_p</property> <property>aero/bi2vel</property> <property>aero/p-air-rad_sec</property> </product>
+            <product> <property>aero/coef/Cn_r</property> <property>aero/bi2vel</property> <property>aero/r-air-rad_sec</property> </product>
             <product> <property>aero/coef/Cn_da</property> <property>fcs/aileron-pos-rad</property> </product>
             <product> <property>aero/coef/Cn_dr</property> <property>fcs/rudder-pos-rad</property> </product>
           </sum>

@@ -37,6 +37,7 @@ from uav_jsbsim._jit_state import JSBSIM_AIR_VALUES_PER_MEMBER, JSBSIM_VALUES_PE
 from uav_jsbsim.backends.base import Backend
 from uav_jsbsim.errors import UserError
 from uav_jsbsim.geodesy import WGS84_A_M, WGS84_B_M, Ellipsoid, MissionFrame
+from uav_jsbsim.model._jit_air import F_H_REF, N_FIELD
 from uav_jsbsim.model.atmosphere import check_temperature_offset
 from uav_jsbsim.model.environment import AirConfig, field_advection_ned_m_s, shared_turbulence_field
 from uav_jsbsim.model.params import (
@@ -98,11 +99,17 @@ _AIR_PROPS = (
     "atmosphere/total-wind-north-fps", "atmosphere/total-wind-east-fps", "atmosphere/total-wind-down-fps",
     "atmosphere/p-turb-rad_sec", "atmosphere/q-turb-rad_sec", "atmosphere/r-turb-rad_sec",
 )  # fmt: skip
+#: the shared field's rotational gusts (body axes, rad/s), written where the aircraft file declares
+#: them: the project's Aerosonde subtracts them from velocities/[pqr]-aero-rad_sec in its damping
+#: terms, since JSBSim's own atmosphere/[pqr]-turb-rad_sec are read-only
+FIELD_RATE_PROPS = ("atmosphere/field-p-rad_sec", "atmosphere/field-q-rad_sec", "atmosphere/field-r-rad_sec")
 #: atmosphere/turb-type codes of FGWinds
 TURBULENCE_TYPES = {"none": 0, "milspec": 3, "tustin": 4}
 #: atmosphere/cosine-gust/frame code of the local NED frame
 _GUST_FRAME_LOCAL = 3
 _NED_NAMES = ("north", "east", "down")
+#: no discrete gusts in the shared field's sample (JSBSim flies its own cosine gusts)
+_NO_GUSTS = np.zeros((0, 8))
 _GUST_KEYS = (
     "startup-duration-sec", "steady-duration-sec", "end-duration-sec", "magnitude-ft_sec", "frame",
     "X-velocity-ft_sec", "Y-velocity-ft_sec", "Z-velocity-ft_sec", "start",
@@ -581,6 +588,7 @@ class JSBSimBackend(Backend):
         ]
         #: in moving air: the 6 getters of the air each member felt, after its 12 state getters
         self._air_getters = [tuple(n.get_double_value for n in nodes) for nodes in self._air_nodes]
+        self._bind_field_rates()
         #: read on demand only (INDI): the getters of every member's angular accelerations and
         #: surface positions, flat (member-major), as the two reads take them
         getters = [
@@ -701,10 +709,47 @@ class JSBSimBackend(Backend):
             nodes["Z-velocity-ft_sec"].set_double_value(peak[2])
             nodes["start"].set_double_value(1.0)
 
+    def _bind_field_rates(self) -> None:
+        """Where the aircraft file declares :data:`FIELD_RATE_PROPS`, the shared field's rotational
+        gusts are written there, and what each member felt is read back from them (instead of
+        JSBSim's own turbulence rates, which stay 0 with its generator off)."""
+        #: per member, the setters of the field's p, q, r; empty: the file cannot take them
+        self._field_rate_setters: list[tuple] = []
+        if self._field is None:
+            return
+        pms = [fdm.get_property_manager() for fdm in self._fdms]
+        if not all(pm.hasNode(name) for pm in pms for name in FIELD_RATE_PROPS):
+            return
+        for i, pm in enumerate(pms):
+            nodes = [pm.get_node(name) for name in FIELD_RATE_PROPS]
+            self._field_rate_setters.append(tuple(n.set_double_value for n in nodes))
+            self._air_getters[i] = (*self._air_getters[i][:3], *(n.get_double_value for n in nodes))
+        #: the field's sample: no mean wind (JSBSim flies it itself), no gusts
+        self._field_row = np.zeros(N_FIELD)
+        self._field_row[F_H_REF] = self.earth.h_ref_m
+        self._field_air = np.zeros((2, self.n_members, 3))
+
+    @property
+    def feeds_field_rates(self) -> bool:
+        """True when the shared field's rotational gusts reach JSBSim's aerodynamics (see
+        :data:`FIELD_RATE_PROPS`); False without a shared field or for a file that cannot take them."""
+        return bool(self._field_rate_setters)
+
     def _feed_field(self) -> None:
         """The shared field's gust at each member's position now (t_k, x_k), written to
-        ``atmosphere/gust-{north,east,down}-fps`` and held over the step (as the twin holds its air)."""
-        gust = self._field.gusts_ned(self._steps * self.dt_s, self._x, self._field_gust)
+        ``atmosphere/gust-{north,east,down}-fps`` and held over the step (as the twin holds its air),
+        with its rotational gusts where the file takes them (:meth:`_bind_field_rates`)."""
+        t_s = self._steps * self.dt_s
+        if self._field_rate_setters:
+            air = self._field_air  # the twin's own sample: the gust and the span's p, q, r filters
+            self._field.sample(t_s, self._x, self._field_row, _NO_GUSTS, air)
+            gust, rates = air[0], air[1]
+            for (sp, sq, sr), (p, q, r) in zip(self._field_rate_setters, rates.tolist(), strict=True):
+                sp(p)
+                sq(q)
+                sr(r)
+        else:
+            gust = self._field.gusts_ned(t_s, self._x, self._field_gust)
         gust /= FT_M  # in place: ft/s
         for (n, e, d), (gn, ge, gd) in zip(self._field_nodes, gust.tolist(), strict=True):
             n(gn)
@@ -777,7 +822,7 @@ class JSBSimBackend(Backend):
         values, scratch = np.zeros(per_member * n), np.empty((n, N_STATE))
         jsbsim_states_kernel(values, self._frame, scratch, np.empty((n, 6)))
         if self._field is not None:  # the shared field's kernels
-            self._field.warm_up(scratch)
+            self._field.warm_up(scratch, *((self._field_row, _NO_GUSTS) if self._field_rate_setters else ()))
 
     @property
     def angular_acceleration_rad_s2(self) -> np.ndarray:
