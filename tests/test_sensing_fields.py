@@ -55,6 +55,9 @@ CHANGES: dict[str, tuple[tuple[str, ...], str]] = {
     "sensors.mag.sigma_rad": ((), "0.01"),
     "sensors.mag.bias_rad": ((), "0.05"),
     "estimation.kind": ((), "'truth'"),
+    "estimation.gps_latency_compensation": (("sensors.gps.latency_s=0.1",), "'none'"),
+    # a member's own sensors (waypoints.toml's one member)
+    "members.0.sensors.imu.gyro_sigma_rad_s": ((), "0.01"),
 }
 #: fields whose law cannot act in one second of level flight, with the condition it needs
 ACTS_ONLY_WHEN = {
@@ -64,7 +67,7 @@ ACTS_ONLY_WHEN = {
 
 def _estimation_changes() -> None:
     for f in dataclasses.fields(EstimationSection):
-        if f.name != "kind":
+        if f.name not in ("kind", "gps_latency_compensation"):
             CHANGES[f"estimation.{f.name}"] = ((), "0.3" if f.name.startswith("initial_attitude") else "0.5")
 
 
@@ -102,7 +105,7 @@ def test_every_field_is_listed():
         for f in dataclasses.fields(cls)
         if f.name not in tables
     }
-    assert leaves == set(CHANGES) | set(ACTS_ONLY_WHEN)
+    assert leaves == {c for c in CHANGES if not c.startswith("members.")} | set(ACTS_ONLY_WHEN)
 
 
 @pytest.mark.parametrize("path", sorted(CHANGES))

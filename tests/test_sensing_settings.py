@@ -101,12 +101,15 @@ CASES = [
     ((*EKF, "estimation.wind_walk_m_s_sqrt_s='x'"), "estimation.wind_walk_m_s_sqrt_s must be a number"),
     ((*EKF, "estimation.sideslip_sigma_rad=0.0"), "estimation.sideslip_sigma_rad"),
     ((*EKF, "estimation.gps_sigma_m=0.1"), "unknown key estimation.gps_sigma_m"),
+    ((*EKF, "estimation.gps_latency_compensation='lagged'"), "estimation.gps_latency_compensation = 'lagged'"),
+    ((*EKF, "estimation.gps_latency_compensation=true"), "estimation.gps_latency_compensation = True"),
+    (("estimation.gps_latency_compensation='none'",), "estimation.gps_latency_compensation is set but"),
 ]
 # every deviation of the filter, zero (a filter certain of it) and negative
 CASES += [
     ((*EKF, f"estimation.{f.name}={v}"), f"estimation.{f.name} must be within (0, ")
     for f in fields(EstimationSection)
-    if f.name != "kind"
+    if f.name not in ("kind", "gps_latency_compensation")
     for v in ("0.0", "-1.0")
 ]
 

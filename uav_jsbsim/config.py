@@ -153,6 +153,11 @@ def build(cls: type, data: Any, path: str = "") -> Any:
         if not path or msg.startswith(f"{path}."):
             raise ConfigError(msg) from None
         head = msg.split(" ", 1)[0]
+        table = head.rpartition(".")[0]
+        if table and path.endswith(f".{table}"):
+            # a section nested elsewhere names its field by the section's usual path
+            # (sensors.gps.rate_hz): the full one is members[1].sensors.gps.rate_hz
+            raise ConfigError(f"{path[: -len(table)]}{msg}") from None
         raise ConfigError(f"{path}.{msg}" if head in fields else f"{where}: {msg}") from None
 
 

@@ -22,7 +22,7 @@ from uav_jsbsim.guidance.pipeline import FormationParams
 from uav_jsbsim.guidance.settings import GuidanceSettings
 from uav_jsbsim.model.atmosphere import TEMPERATURE_OFFSET_RANGE_K
 from uav_jsbsim.model.environment import WindSection
-from uav_jsbsim.sensing.settings import EstimationSection, SensorsSection
+from uav_jsbsim.sensing.settings import EstimationSection, SensorsSection, merge_member_sensors
 from uav_jsbsim.signals import Signal
 from uav_jsbsim.validate import require as _require
 
@@ -386,6 +386,9 @@ class MemberSpec:
     #: formation slot: offset from member ``leader`` (index) in NED, m; None for a leader
     leader: int | None = None
     slot_offset_m: Vec3 | None = None
+    #: this member's own [sensors]: the mission's with the keys given here replaced
+    #: (``sensors = { gps = { rate_hz = 5.0 } }``); None: the mission's [sensors]
+    sensors: SensorsSection | None = None
 
     def __post_init__(self) -> None:
         _require(
@@ -549,7 +552,7 @@ class Mission:
         self._check_airspeed_envelope()
         from uav_jsbsim.sensing import check_sensing
 
-        check_sensing(self.sensors, self.estimation, self.sim.dt_s, self.sim.duration_s)
+        check_sensing(self)
         self._check_flightgear()
         self.comms.check_mission(self)
 
@@ -749,7 +752,7 @@ class Mission:
 
 def mission_from_dict(data: dict) -> Mission:
     """Validate a parsed mission table into a :class:`Mission`."""
-    return build(Mission, data)
+    return build(Mission, merge_member_sensors(data))
 
 
 def load_mission(path: str | Path, overrides: list[str] | tuple[str, ...] = ()) -> Mission:

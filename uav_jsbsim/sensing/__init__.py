@@ -10,38 +10,60 @@ from __future__ import annotations
 
 from uav_jsbsim.sensing.settings import EstimationSection, SensorsSection
 
-__all__ = ["EstimationSection", "SensorsSection", "build_sensing", "check_sensing"]
+__all__ = ["EstimationSection", "SensorsSection", "build_sensing", "check_sensing", "member_sensors"]
 
 
-def check_sensing(
-    sensors: SensorsSection, estimation: EstimationSection, dt_s: float, duration_s: float
-) -> None:
-    """Mission-level checks (ValueError naming the field): the two sections together, and the clock."""
+def member_sensors(mission) -> tuple[SensorsSection, ...]:
+    """Each member's ``[sensors]``: its own ``members[i].sensors`` if it has one, else the mission's."""
+    return tuple(m.sensors if m.sensors is not None else mission.sensors for m in mission.members)
+
+
+def _check_one(sensors: SensorsSection, where: str, dt_s: float, duration_s: float) -> None:
     from uav_jsbsim.sensing.sensors import ticks_per_sample
     from uav_jsbsim.validate import require
 
-    require(
-        not estimation.on or sensors.on,
-        "estimation.kind = 'ekf' needs measurements: set sensors.model = 'beard_mclain'",
-    )
-    if not sensors.on:
-        return
-    ticks_per_sample(sensors.imu.rate_hz, dt_s, "sensors.imu.rate_hz")
-    ticks_per_sample(sensors.gps.rate_hz, dt_s, "sensors.gps.rate_hz")
-    ticks_per_sample(sensors.air_data.rate_hz, dt_s, "sensors.air_data.rate_hz")
-    ticks_per_sample(sensors.mag.rate_hz, dt_s, "sensors.mag.rate_hz")
+    ticks_per_sample(sensors.imu.rate_hz, dt_s, f"{where}.imu.rate_hz")
+    ticks_per_sample(sensors.gps.rate_hz, dt_s, f"{where}.gps.rate_hz")
+    ticks_per_sample(sensors.air_data.rate_hz, dt_s, f"{where}.air_data.rate_hz")
+    ticks_per_sample(sensors.mag.rate_hz, dt_s, f"{where}.mag.rate_hz")
     lat = sensors.gps.latency_s / dt_s
     require(
         abs(lat - round(lat)) < 1e-6 * max(1.0, lat),
-        f"sensors.gps.latency_s = {sensors.gps.latency_s:g} s must be a whole number of "
+        f"{where}.gps.latency_s = {sensors.gps.latency_s:g} s must be a whole number of "
         f"sim.dt_s = {dt_s:g} s",
     )
     for i, (t0, _) in enumerate(sensors.gps.outages_s):
         require(
             t0 < duration_s,
-            f"sensors.gps.outages_s[{i}] starts at {t0:g} s, after the flight ends "
+            f"{where}.gps.outages_s[{i}] starts at {t0:g} s, after the flight ends "
             f"(sim.duration_s = {duration_s:g} s)",
         )
+
+
+def check_sensing(mission) -> None:
+    """Mission-level checks (ValueError naming the field): the two sections together, the clock,
+    and every member's own ``sensors`` table."""
+    from uav_jsbsim.validate import require
+
+    sensors, estimation, sim = mission.sensors, mission.estimation, mission.sim
+    require(
+        not estimation.on or sensors.on,
+        "estimation.kind = 'ekf' needs measurements: set sensors.model = 'beard_mclain'",
+    )
+    names = mission.member_names()
+    for i, own in enumerate(m.sensors for m in mission.members):
+        require(
+            own is None or own.model == sensors.model,
+            f"members[{i}].sensors.model = {own.model if own else ''!r} ({names[i]}) differs from the "
+            f"mission's sensors.model = {sensors.model!r}: every member measures or none does; a "
+            "member's sensors table changes its sensors' parameters",
+        )
+    if not sensors.on:
+        return
+    _check_one(sensors, "sensors", sim.dt_s, sim.duration_s)
+    for i, m in enumerate(mission.members):
+        if m.sensors is not None:
+            _check_one(m.sensors, f"members[{i}].sensors", sim.dt_s, sim.duration_s)
 
 
 def build_sensing(mission, backend):
@@ -58,4 +80,4 @@ def build_sensing(mission, backend):
     rho0 = float(StandardAtmosphere(sim.temperature_offset_K).temperature_pressure_density(sim.h_ref_m)[2])
     g = float(Environment(h_ref_m=sim.h_ref_m).gravity_m_s2(sim.h_ref_m))
     timing = SensorTiming(sim.dt_s, rho0, sim.duration_s)
-    return EstimatedSensing(backend, mission.sensors, mission.estimation, timing, mission.seed, g)
+    return EstimatedSensing(backend, member_sensors(mission), mission.estimation, timing, mission.seed, g)

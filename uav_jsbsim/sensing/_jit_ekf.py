@@ -9,19 +9,27 @@ Kalman filter", secs. 5.3-6.3, local angular error). GPS position and velocity, 
 altitude, pitot airspeed and magnetic heading are fused one scalar at a time (diagonal
 measurement noise), then the error is injected into the nominal state.
 
+A GPS fix that reaches the filter ``L`` ticks after it was taken is fused at the time it was
+taken: each tick's starting state, covariance and measurements are kept in a ring of ``L + 1``
+ticks; a late fix rolls the filter back to its tick, fuses it there and runs the stored ticks
+again up to now (the "recalculation" method of Larsen, Andersen, Ravn and Poulsen 1998,
+"Incorporation of time delayed measurements in a discrete-time Kalman filter", Proc. 37th IEEE
+CDC: the optimal estimate, at the cost of L re-run ticks per fix).
+
 The true state enters only the diagnostics (normalised estimation error squared), never the filter.
 """
 
 from __future__ import annotations
 
 import math
+from typing import NamedTuple
 
 import numpy as np
 
 from uav_jsbsim.kernels import kernel
 from uav_jsbsim.kernels.scalar import wrap_pi
 
-__all__ = ["DIAG_NAMES", "N_ERR", "N_NOM", "ekf_rows", "nominal_from_truth"]
+__all__ = ["DIAG_NAMES", "LAG_ROW", "N_ERR", "N_NOM", "EkfArrays", "ekf_rows", "nominal_from_truth"]
 
 #: error-state size and the nominal state's size (quaternion: 4 numbers for 3 angles)
 N_ERR, N_NOM = 20, 21
@@ -57,7 +65,26 @@ EKF_GPS_Q_NE = 12
 EKF_GPS_Q_D = 13
 EKF_IMU_DT = 14
 EKF_SIDESLIP_VAR = 15
-EKF_N = 16
+#: age of a GPS fix when it arrives (ticks) that the filter undoes; 0: fused as current
+EKF_GPS_LAG = 16
+EKF_N = 17
+
+#: one tick of the lag ring: nominal state, covariance, then that tick's measurements and flags
+LAG_XS, LAG_P, LAG_M, LAG_F = 0, N_NOM, N_NOM + N_ERR * N_ERR, N_NOM + N_ERR * N_ERR + 15
+LAG_ROW = LAG_F + 4
+
+
+class EkfArrays(NamedTuple):
+    """Every member's filter state, as :func:`ekf_rows` reads and writes it."""
+
+    #: nominal states (N, N_NOM)
+    xs: np.ndarray
+    #: error covariances (N, N_ERR, N_ERR)
+    p: np.ndarray
+    #: lag rings (N, B, LAG_ROW), B at least the largest EKF_GPS_LAG + 1
+    lag: np.ndarray
+    #: scratch (3, N_ERR, N_ERR)
+    work: np.ndarray
 
 
 @kernel
@@ -218,12 +245,12 @@ def _inject(xs: np.ndarray, p: np.ndarray, dx: np.ndarray) -> None:
 
 
 @kernel
-def _aid(xs, p, m: np.ndarray, flags: np.ndarray, prm: np.ndarray, r: np.ndarray, work: np.ndarray) -> None:
+def _aid(xs, p, m: np.ndarray, gps: bool, air: bool, mag: bool, prm: np.ndarray, r: np.ndarray, work) -> None:
     """Fuse the aiding measurements that arrived on this tick (GPS, baro + pitot, heading)."""
     h, dx, ph = work[0], work[1], work[2]
     for j in range(N_ERR):
         dx[j] = 0.0
-    if flags[1] == 1:
+    if gps:
         for a in range(3):
             h[:] = 0.0
             h[E_P + a], h[E_GPS + a] = 1.0, 1.0
@@ -231,7 +258,7 @@ def _aid(xs, p, m: np.ndarray, flags: np.ndarray, prm: np.ndarray, r: np.ndarray
             h[:] = 0.0
             h[E_V + a] = 1.0
             _scalar_update(p, h, m[9 + a] - xs[X_V + a], prm[EKF_GPS_VEL_VAR], dx, ph)
-    if flags[2] == 1:
+    if air:
         h[:] = 0.0
         h[E_P + 2] = 1.0
         _scalar_update(p, h, m[12] - xs[X_P + 2], prm[EKF_BARO_VAR], dx, ph)
@@ -253,7 +280,7 @@ def _aid(xs, p, m: np.ndarray, flags: np.ndarray, prm: np.ndarray, r: np.ndarray
             h[E_W], h[E_W + 1] = -r[0, 1], -r[1, 1]
             h[E_TH], h[E_TH + 2] = vb2, -vb0  # d(R' v)/d(angle error) = [v_b]x, its row 1
             _scalar_update(p, h, -vb1, prm[EKF_SIDESLIP_VAR] * va * va, dx, ph)
-    if flags[3] == 1:
+    if mag:
         _dcm(xs[X_Q : X_Q + 4], r)
         den = r[0, 0] * r[0, 0] + r[1, 0] * r[1, 0]
         if den > 1e-6:  # heading psi = atan2(R10, R00); its slope in the body-axis angle error
@@ -326,15 +353,61 @@ def _output(
 
 
 @kernel
-def ekf_rows(xs, p, meas: np.ndarray, flags: np.ndarray, prm: np.ndarray, x_true, work, x_seen, diag) -> None:
-    """One tick of every member's filter: predict on an IMU sample, fuse the aiding samples,
-    write the estimate ``x_seen`` (N, 12) and the diagnostics ``diag`` (N, len(DIAG_NAMES)).
+def _lag_store(ring: np.ndarray, xs: np.ndarray, p: np.ndarray, m: np.ndarray, flags: np.ndarray) -> None:
+    """One tick of the lag ring: the state the tick starts from and what it measured (GPS left out)."""
+    for j in range(N_NOM):
+        ring[LAG_XS + j] = xs[j]
+    for i in range(N_ERR):
+        for j in range(N_ERR):
+            ring[LAG_P + i * N_ERR + j] = p[i, j]
+    for j in range(15):
+        ring[LAG_M + j] = m[j]
+    for j in range(4):
+        ring[LAG_F + j] = flags[j]
+    ring[LAG_F + 1] = 0.0
 
-    ``xs`` (N, 21) nominal states, ``p`` (N, 20, 20) covariances, ``work`` (3, 20, 20) scratch.
-    """
-    r, f = work[0, :3, :3], work[1]
-    for i in range(xs.shape[0]):
-        if flags[i, 0] == 1:
-            _predict(xs[i], p[i], meas[i], prm, work[0, :3, :3], f)
-        _aid(xs[i], p[i], meas[i], flags[i], prm, r, work[2, :3])
-        _output(xs[i], p[i], meas[i], x_true[i], r, work[0, 3:6, :3], x_seen[i], diag[i])
+
+@kernel
+def _replay(k: int, lag: int, xs, p, m: np.ndarray, ring: np.ndarray, prm: np.ndarray, work) -> None:
+    """The GPS fix in ``m`` arrived on tick ``k``, taken on tick ``k - lag``: back to that tick's
+    state, fuse the fix there, run the stored ticks again up to ``k`` (Larsen et al. 1998)."""
+    r, f, row = work[0, :3, :3], work[1], work[2, 3]
+    then = ring[(k - lag) % (lag + 1)]
+    for j in range(N_NOM):
+        xs[j] = then[LAG_XS + j]
+    for i in range(N_ERR):
+        for j in range(N_ERR):
+            p[i, j] = then[LAG_P + i * N_ERR + j]
+    for t in range(k - lag, k):
+        tick = ring[t % (lag + 1)]
+        for j in range(15):
+            row[j] = tick[LAG_M + j]
+        if t == k - lag:
+            for j in range(6):
+                row[6 + j] = m[6 + j]
+        if tick[LAG_F] == 1.0:
+            _predict(xs, p, row, prm, r, f)
+        _aid(xs, p, row, t == k - lag, tick[LAG_F + 2] == 1.0, tick[LAG_F + 3] == 1.0, prm, r, work[2, :3])
+
+
+@kernel
+def ekf_rows(k: int, st: EkfArrays, meas: np.ndarray, flags: np.ndarray, prm: np.ndarray, x_true, x_seen,
+             diag) -> None:  # fmt: skip
+    """Tick ``k`` of every member's filter: predict on an IMU sample, fuse the aiding samples (a
+    late GPS fix at the tick it was taken), write the estimate ``x_seen`` (N, 12) and the
+    diagnostics ``diag`` (N, len(DIAG_NAMES)). ``prm`` (N, EKF_N): each member's settings."""
+    work = st.work
+    r = work[0, :3, :3]
+    for i in range(st.xs.shape[0]):
+        xs, p, m, fl = st.xs[i], st.p[i], meas[i], flags[i]
+        lag = int(prm[i, EKF_GPS_LAG])
+        gps = fl[1] == 1
+        if lag > 0:
+            if gps and k >= lag:
+                _replay(k, lag, xs, p, m, st.lag[i], prm[i], work)
+            _lag_store(st.lag[i, k % (lag + 1)], xs, p, m, fl)
+            gps = gps and k < lag  # a fix older than the flight: fused as it comes
+        if fl[0] == 1:
+            _predict(xs, p, m, prm[i], work[0, :3, :3], work[1])
+        _aid(xs, p, m, gps, fl[2] == 1, fl[3] == 1, prm[i], r, work[2, :3])
+        _output(xs, p, m, x_true[i], r, work[0, 3:6, :3], x_seen[i], diag[i])

@@ -77,10 +77,10 @@ def _imu(
     x: np.ndarray, f_b: np.ndarray, w: np.ndarray, prm: np.ndarray, st: np.ndarray, m: np.ndarray
 ) -> None:
     """Gyros and accelerometers: truth + Gauss-Markov bias + white noise, clipped (B&M eqs. 7.1-7.5)."""
+    sat_g, sat_a = prm[PRM_GYRO_SAT], prm[PRM_ACC_SAT]
     for a in range(3):
         st[a] = prm[PRM_GYRO_A] * st[a] + prm[PRM_GYRO_DRIVE] * w[3 + a]
         st[3 + a] = prm[PRM_ACC_A] * st[3 + a] + prm[PRM_ACC_DRIVE] * w[9 + a]
-        sat_g, sat_a = prm[PRM_GYRO_SAT], prm[PRM_ACC_SAT]
         m[a] = clip(x[9 + a] + st[a] + prm[PRM_GYRO_SIGMA] * w[a], -sat_g, sat_g)
         m[3 + a] = clip(f_b[a] + st[3 + a] + prm[PRM_ACC_SIGMA] * w[6 + a], -sat_a, sat_a)
 
@@ -99,6 +99,55 @@ def _gps_fix(k: int, x: np.ndarray, wind: np.ndarray, w: np.ndarray, prm: np.nda
 
 
 @kernel
+def _sense_member(
+    k: int,
+    x: np.ndarray,
+    f_b: np.ndarray,
+    wind: np.ndarray,
+    w: np.ndarray,
+    prm: np.ndarray,
+    outages: np.ndarray,
+    s: np.ndarray,
+    m: np.ndarray,
+    flags: np.ndarray,
+) -> None:
+    """Tick ``k`` of one member's sensors: its rows of :func:`sense_rows`' arrays, its own parameters."""
+    for j in range(4):
+        flags[j] = 0
+    if k % int(prm[PRM_IMU_EVERY]) == 0:
+        _imu(x, f_b, w, prm, s, m)
+        flags[FLAG_IMU] = 1
+    if k % int(prm[PRM_GPS_EVERY]) == 0:
+        if w[21] < prm[PRM_GPS_DROP] or _in_outage(k, outages):
+            # the error process runs on; no fix reaches the autopilot (logged as NaN)
+            s[6] = prm[PRM_GPS_A] * s[6] + prm[PRM_GPS_DRIVE_NE] * w[12]
+            s[7] = prm[PRM_GPS_A] * s[7] + prm[PRM_GPS_DRIVE_NE] * w[13]
+            s[8] = prm[PRM_GPS_A] * s[8] + prm[PRM_GPS_DRIVE_D] * w[14]
+            s[15] = -1.0
+            for a in range(6):
+                m[6 + a] = math.nan
+        else:
+            _gps_fix(k, x, wind, w, prm, s)
+    if s[15] >= 0.0 and k >= s[15]:
+        for a in range(6):
+            m[6 + a] = s[9 + a]
+        s[15] = -1.0
+        flags[FLAG_GPS] = 1
+    if k % int(prm[PRM_AIR_EVERY]) == 0:
+        rho_g = prm[PRM_RHO0] * prm[PRM_G0]
+        # B&M eq. 7.9: p_static = rho g h (+ noise), h the height above the mission origin
+        p_static = rho_g * (-x[2]) + prm[PRM_STATIC_SIGMA] * w[18]
+        m[12] = -p_static / rho_g
+        # B&M eq. 7.10: p_diff = rho Va^2 / 2 (+ noise); a negative reading is read as 0
+        p_diff = 0.5 * prm[PRM_RHO0] * x[3] * x[3] + prm[PRM_DIFF_SIGMA] * w[19]
+        m[13] = sqrt(2.0 * max(p_diff, 0.0) / prm[PRM_RHO0])
+        flags[FLAG_AIR] = 1
+    if k % int(prm[PRM_MAG_EVERY]) == 0:
+        m[14] = wrap_pi(x[8] + prm[PRM_MAG_BIAS] + prm[PRM_MAG_SIGMA] * w[20])
+        flags[FLAG_MAG] = 1
+
+
+@kernel
 def sense_rows(
     k: int,
     x: np.ndarray,
@@ -112,39 +161,7 @@ def sense_rows(
     flags: np.ndarray,
 ) -> None:
     """Tick ``k`` of every member's sensors: ``meas`` (N, 15) updated where a sensor sampled,
-    ``flags`` (N, 4) set to 1 for the sensors that delivered a sample (0 else)."""
-    rho_g = prm[PRM_RHO0] * prm[PRM_G0]
+    ``flags`` (N, 4) set to 1 for the sensors that delivered a sample (0 else). ``prm`` (N, PRM_N)
+    holds each member's parameters, ``outages`` (N, M, 2) its GPS outage windows in ticks."""
     for i in range(x.shape[0]):
-        w, s, m = noise[i], st[i], meas[i]
-        for j in range(4):
-            flags[i, j] = 0
-        if k % int(prm[PRM_IMU_EVERY]) == 0:
-            _imu(x[i], f_b[i], w, prm, s, m)
-            flags[i, FLAG_IMU] = 1
-        if k % int(prm[PRM_GPS_EVERY]) == 0:
-            if w[21] < prm[PRM_GPS_DROP] or _in_outage(k, outages):
-                # the error process runs on; no fix reaches the autopilot (logged as NaN)
-                s[6] = prm[PRM_GPS_A] * s[6] + prm[PRM_GPS_DRIVE_NE] * w[12]
-                s[7] = prm[PRM_GPS_A] * s[7] + prm[PRM_GPS_DRIVE_NE] * w[13]
-                s[8] = prm[PRM_GPS_A] * s[8] + prm[PRM_GPS_DRIVE_D] * w[14]
-                s[15] = -1.0
-                for a in range(6):
-                    m[6 + a] = math.nan
-            else:
-                _gps_fix(k, x[i], wind[i], w, prm, s)
-        if s[15] >= 0.0 and k >= s[15]:
-            for a in range(6):
-                m[6 + a] = s[9 + a]
-            s[15] = -1.0
-            flags[i, FLAG_GPS] = 1
-        if k % int(prm[PRM_AIR_EVERY]) == 0:
-            # B&M eq. 7.9: p_static = rho g h (+ noise), h the height above the mission origin
-            p_static = rho_g * (-x[i, 2]) + prm[PRM_STATIC_SIGMA] * w[18]
-            m[12] = -p_static / rho_g
-            # B&M eq. 7.10: p_diff = rho Va^2 / 2 (+ noise); a negative reading is read as 0
-            p_diff = 0.5 * prm[PRM_RHO0] * x[i, 3] * x[i, 3] + prm[PRM_DIFF_SIGMA] * w[19]
-            m[13] = sqrt(2.0 * max(p_diff, 0.0) / prm[PRM_RHO0])
-            flags[i, FLAG_AIR] = 1
-        if k % int(prm[PRM_MAG_EVERY]) == 0:
-            m[14] = wrap_pi(x[i, 8] + prm[PRM_MAG_BIAS] + prm[PRM_MAG_SIGMA] * w[20])
-            flags[i, FLAG_MAG] = 1
+        _sense_member(k, x[i], f_b[i], wind[i], noise[i], prm[i], outages[i], st[i], meas[i], flags[i])

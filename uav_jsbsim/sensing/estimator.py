@@ -18,6 +18,7 @@ anyway. The filter here is one compiled kernel call per tick for all members.
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from typing import Protocol
 
 import numpy as np
@@ -32,13 +33,15 @@ from uav_jsbsim.sensing._jit_ekf import (
     E_TH,
     E_V,
     E_W,
+    LAG_ROW,
     N_ERR,
     N_NOM,
+    EkfArrays,
     ekf_rows,
     nominal_from_truth,
 )
 from uav_jsbsim.sensing.sensors import SensorSuite, SensorTiming, ticks_per_sample
-from uav_jsbsim.sensing.settings import EstimationSection, SensorsSection
+from uav_jsbsim.sensing.settings import G0_M_S2, EstimationSection, SensorsSection
 from uav_jsbsim.state import STATE_NAMES, velocity_ned_m_s
 
 __all__ = [
@@ -93,15 +96,15 @@ class TruthSensing:
 
 
 def ekf_parameter_row(
-    est: EstimationSection, sensors: SensorsSection, dt_s: float, g_m_s2: float
+    est: EstimationSection, sensors: SensorsSection, timing: SensorTiming, g_m_s2: float
 ) -> np.ndarray:
-    """The filter's noise settings as its kernel reads them (:class:`~uav_jsbsim.sensing._jit_ekf.EKF`).
+    """One member's filter settings as its kernel reads them (:class:`~uav_jsbsim.sensing._jit_ekf.EKF`).
 
-    A setting left at None takes the deviation of the sensor it describes (the static-pressure
-    noise converted to metres with rho0 g, the differential one to m/s at 25 m/s, set by
-    :class:`EstimatedSensing` as it knows rho0).
+    A setting left at None takes the deviation of the member's sensor it describes (the
+    static-pressure noise converted to metres with rho0 g, the differential one to m/s at 25 m/s).
     """
-    imu, gps = sensors.imu, sensors.gps
+    imu, gps, air = sensors.imu, sensors.gps, sensors.air_data
+    dt_s, rho0 = timing.dt_s, timing.rho0_kg_m3
 
     def pick(value: float | None, default: float) -> float:
         return (value if value is not None else default) ** 2
@@ -117,6 +120,9 @@ def ekf_parameter_row(
     p[K.EKF_GPS_POS_VAR] = est.gps_position_sigma_m**2
     p[K.EKF_GPS_VEL_VAR] = pick(est.gps_velocity_sigma_m_s, max(gps.velocity_sigma_m_s, 1e-3))
     p[K.EKF_HEADING_VAR] = pick(est.heading_sigma_rad, max(sensors.mag.sigma_rad, 1e-5))
+    p[K.EKF_BARO_VAR] = pick(est.baro_sigma_m, max(air.static_pressure_sigma_pa, 1e-3) / (rho0 * G0_M_S2))
+    # pitot: d Va = d p_diff / (rho Va), taken at 25 m/s (the airframe's cruise)
+    p[K.EKF_AIRSPEED_VAR] = pick(est.airspeed_sigma_m_s, max(air.diff_pressure_sigma_pa, 1e-3) / (rho0 * 25.0))
     # The GPS error as the filter models it: d nu = -k nu dt + dW, with the intensity that gives the
     # sensor's steady state sigma^2 / (1 - exp(-2 k)) (B&M eq. 7.17 at T = 1 s): 2 k steady.
     k = gps.gm_k_per_s
@@ -126,6 +132,8 @@ def ekf_parameter_row(
     p[K.EKF_GPS_Q_D] = 2.0 * k * steady * gps.gm_sigma_d_m**2
     p[K.EKF_SIDESLIP_VAR] = est.sideslip_sigma_rad**2
     p[K.EKF_IMU_DT] = ticks_per_sample(imu.rate_hz, dt_s, "sensors.imu.rate_hz") * dt_s
+    if est.gps_latency_compensation == "replay":
+        p[K.EKF_GPS_LAG] = round(gps.latency_s / dt_s)
     return p
 
 
@@ -135,32 +143,28 @@ class EstimatedSensing:
     Parameters
     ----------
     backend : the physics; gives the true specific force (``specific_force_body_m_s2``)
-    sensors, estimation : the mission's ``[sensors]`` and ``[estimation]``
+    sensors : the ``[sensors]`` of all members, or one per member
+    estimation : the mission's ``[estimation]``
     timing : the step and the reference density; seed : the mission seed
     g_m_s2 : gravity the filter's strapdown integration uses
     """
 
-    def __init__(self, backend, sensors: SensorsSection, estimation: EstimationSection, timing: SensorTiming,
-                 seed: int, g_m_s2: float) -> None:  # fmt: skip
+    def __init__(self, backend, sensors: SensorsSection | Sequence[SensorsSection], estimation: EstimationSection,
+                 timing: SensorTiming, seed: int, g_m_s2: float) -> None:  # fmt: skip
         self.backend = backend
         n = backend.n_members
         self.suite = SensorSuite(sensors, timing, seed, n)
         self.estimating = estimation.on
-        self.prm = ekf_parameter_row(estimation, sensors, timing.dt_s, g_m_s2)
-        rho_g = timing.rho0_kg_m3 * 9.80665
-        var = self.prm
-        var[K.EKF_BARO_VAR] = (
-            estimation.baro_sigma_m or max(sensors.air_data.static_pressure_sigma_pa, 1e-3) / rho_g
-        ) ** 2
-        # pitot: d Va = d p_diff / (rho Va), taken at 25 m/s (the airframe's cruise)
-        var[K.EKF_AIRSPEED_VAR] = (
-            estimation.airspeed_sigma_m_s
-            or max(sensors.air_data.diff_pressure_sigma_pa, 1e-3) / (timing.rho0_kg_m3 * 25.0)
-        ) ** 2
+        self.prm = np.ascontiguousarray(
+            np.stack([ekf_parameter_row(estimation, s, timing, g_m_s2) for s in self.suite.settings])
+        )
         self.estimation = estimation
-        self.xs = np.zeros((n, N_NOM))
-        self.p = np.zeros((n, N_ERR, N_ERR))
-        self.work = np.zeros((3, N_ERR, N_ERR))
+        ring = int(self.prm[:, K.EKF_GPS_LAG].max()) + 1
+        self.st = EkfArrays(
+            np.zeros((n, N_NOM)), np.zeros((n, N_ERR, N_ERR)), np.zeros((n, ring, LAG_ROW)),
+            np.zeros((3, N_ERR, N_ERR)),
+        )  # fmt: skip
+        self.xs, self.p = self.st.xs, self.st.p
         self.x_seen = np.zeros((n, 12))
         self.diag = np.full((n, len(DIAG_NAMES)), np.nan)
         self._truth = np.zeros((n, len(SENSED_TRUTH_NAMES)))
@@ -195,8 +199,7 @@ class EstimatedSensing:
         self._x_true, self._wind = x_true, wind  # the ground velocity is logged only on logged ticks
         if not self.estimating:
             return x_true, wind_ned_m_s
-        ekf_rows(self.xs, self.p, self.suite.meas, self.suite.flags, self.prm, x_true, self.work, self.x_seen,
-                 self.diag)  # fmt: skip
+        ekf_rows(k, self.st, self.suite.meas, self.suite.flags, self.prm, x_true, self.x_seen, self.diag)
         if wind_ned_m_s is None:
             return self.x_seen, None
         self._wind_seen[:, :2] = self.xs[:, 19:21]
@@ -224,5 +227,6 @@ class EstimatedSensing:
         sense_rows(0, x, np.zeros((n, 3)), np.zeros((n, 3)), s._chunk[0].copy(), s.prm, s.outages,
                    s.state.copy(), s.meas.copy(), s.flags.copy())  # fmt: skip
         if self.estimating:
-            ekf_rows(self.xs.copy(), self.p.copy(), s.meas.copy() * 0.0, s.flags.copy(), self.prm, x,
-                     self.work.copy(), self.x_seen.copy(), self.diag.copy())  # fmt: skip
+            scratch = EkfArrays(*(a.copy() for a in self.st))
+            ekf_rows(0, scratch, s.meas.copy() * 0.0, s.flags.copy(), self.prm, x, self.x_seen.copy(),
+                     self.diag.copy())  # fmt: skip

@@ -8,6 +8,7 @@ allocation; member i's stream depends only on the mission seed and i.
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -16,7 +17,10 @@ from uav_jsbsim.sensing import _jit_sensors as K
 from uav_jsbsim.sensing._jit_sensors import MEAS_NAMES, N_NOISE, N_SENSOR_STATE, sense_rows
 from uav_jsbsim.sensing.settings import G0_M_S2, SensorsSection
 
-__all__ = ["CHUNK_TICKS", "SensorSuite", "SensorTiming", "parameter_row", "sensor_seeds", "ticks_per_sample"]
+__all__ = [
+    "CHUNK_TICKS", "SensorSuite", "SensorTiming", "parameter_row", "parameter_rows", "per_member", "sensor_seeds",
+    "ticks_per_sample",
+]  # fmt: skip
 
 #: ticks of noise drawn at once
 CHUNK_TICKS = 512
@@ -100,22 +104,44 @@ def parameter_row(s: SensorsSection, timing: SensorTiming) -> tuple[np.ndarray, 
     return p, np.ascontiguousarray(np.ceil(outages - 1e-9))
 
 
+def per_member(settings: SensorsSection | Sequence[SensorsSection], n_members: int) -> tuple[SensorsSection, ...]:
+    """Each member's settings: one section for all, or one per member."""
+    if isinstance(settings, SensorsSection):
+        return (settings,) * n_members
+    settings = tuple(settings)
+    if len(settings) != n_members:
+        raise ValueError(f"{len(settings)} sensor sections for {n_members} members")
+    return settings
+
+
+def parameter_rows(settings: tuple[SensorsSection, ...], timing: SensorTiming) -> tuple[np.ndarray, np.ndarray]:
+    """Every member's parameter row, (N, PRM_N), and outage windows, (N, M, 2) ticks [start, end)
+    (members with fewer windows padded with the empty window [0, 0))."""
+    rows = [parameter_row(s, timing) for s in settings]
+    prm = np.ascontiguousarray(np.stack([p for p, _ in rows]))
+    outages = np.zeros((len(rows), max(len(o) for _, o in rows), 2))
+    for i, (_, o) in enumerate(rows):
+        outages[i, : len(o)] = o
+    return prm, outages
+
+
 class SensorSuite:
     """Every member's sensors, stepped once a tick (:meth:`measure`).
 
     Parameters
     ----------
-    settings : the ``[sensors]`` table (``model = "beard_mclain"``)
+    settings : the ``[sensors]`` table (``model = "beard_mclain"``), one for all members or one each
     timing : the step and the density the pressure sensors convert with
     seed : the mission seed; n_members : how many members
     """
 
     names: tuple[str, ...] = MEAS_NAMES
 
-    def __init__(self, settings: SensorsSection, timing: SensorTiming, seed: int, n_members: int) -> None:
-        self.settings = settings
+    def __init__(self, settings: SensorsSection | Sequence[SensorsSection], timing: SensorTiming, seed: int,
+                 n_members: int) -> None:  # fmt: skip
+        self.settings = per_member(settings, n_members)
         self.n_members = n_members
-        self.prm, self.outages = parameter_row(settings, timing)
+        self.prm, self.outages = parameter_rows(self.settings, timing)
         self._seeds = sensor_seeds(seed, n_members)
         self.reset()
 
@@ -127,8 +153,8 @@ class SensorSuite:
         self._row = CHUNK_TICKS  # drawn at the first tick
         self.state = np.zeros((n, N_SENSOR_STATE))
         self.state[:, 15] = -1.0
-        imu = self.settings.imu
         for i, rng in enumerate(self._rngs):
+            imu = self.settings[i].imu
             self.state[i, 0:3] = imu.gyro_bias_sigma_rad_s * rng.standard_normal(3)
             self.state[i, 3:6] = imu.accel_bias_sigma_m_s2 * rng.standard_normal(3)
         self.meas = np.full((n, len(MEAS_NAMES)), np.nan)

@@ -23,6 +23,7 @@ __all__ = [
     "ImuSpec",
     "MagSpec",
     "SensorsSection",
+    "merge_member_sensors",
 ]
 
 #: Standard gravity (m/s^2): Beard & McLain quote the accelerometer noise in g.
@@ -265,6 +266,9 @@ class EstimationSection:
     #: this prior bounds the pitch error the filter may settle at (0.06 deg per mg)
     initial_accel_bias_sigma_m_s2: float = 0.01
     initial_wind_sigma_m_s: float = 3.0
+    #: a late GPS fix (sensors.gps.latency_s > 0): "replay" fuses it at the tick it was taken and
+    #: runs the filter again up to now (Larsen et al. 1998); "none" fuses it as if it were current
+    gps_latency_compensation: Literal["replay", "none"] = "replay"
 
     def __post_init__(self) -> None:
         tops = {
@@ -277,7 +281,7 @@ class EstimationSection:
             "_rad": 1.0,
         }
         for f in fields(self):
-            if f.name == "kind":
+            if f.name in ("kind", "gps_latency_compensation"):
                 continue
             v = getattr(self, f.name)
             if v is None:
@@ -300,3 +304,35 @@ class EstimationSection:
     @property
     def on(self) -> bool:
         return self.kind != "truth"
+
+
+def _merged(base: dict, over: dict) -> dict:
+    """``base`` with ``over``'s keys replaced, sub-tables merged key by key (copies, inputs untouched)."""
+    out = dict(base)
+    for k, v in over.items():
+        out[k] = _merged(base[k], v) if isinstance(v, dict) and isinstance(base.get(k), dict) else v
+    return out
+
+
+def merge_member_sensors(data: dict) -> dict:
+    """The parsed mission table with each ``[[members]] sensors`` table completed from ``[sensors]``.
+
+    A member's ``sensors = { gps = { rate_hz = 5.0 } }`` overrides those keys of the mission's
+    ``[sensors]`` for that member alone; every other key is the mission's. The result's member
+    tables are whole ``[sensors]`` tables (so a resolved mission reads back the same). Tables of
+    the wrong type are left as they are for the schema to refuse, naming the field.
+    """
+    members = data.get("members")
+    if not isinstance(members, list) or not any(isinstance(m, dict) and "sensors" in m for m in members):
+        return data
+    base = data.get("sensors", {})
+    if not isinstance(base, dict):
+        return data
+    out = dict(data)
+    out["members"] = [
+        {**m, "sensors": _merged(base, m["sensors"])}
+        if isinstance(m, dict) and isinstance(m.get("sensors"), dict)
+        else m
+        for m in members
+    ]
+    return out
