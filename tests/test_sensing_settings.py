@@ -101,7 +101,7 @@ CASES = [
     ((*EKF, "estimation.wind_walk_m_s_sqrt_s='x'"), "estimation.wind_walk_m_s_sqrt_s must be a number"),
     ((*EKF, "estimation.sideslip_sigma_rad=0.0"), "estimation.sideslip_sigma_rad"),
     ((*EKF, "estimation.gps_sigma_m=0.1"), "unknown key estimation.gps_sigma_m"),
-    ((*EKF, "estimation.gps_latency_compensation='lagged'"), "estimation.gps_latency_compensation = 'lagged'"),
+    ((*EKF, "estimation.gps_latency_compensation='late'"), "estimation.gps_latency_compensation = 'late'"),
     ((*EKF, "estimation.gps_latency_compensation=true"), "estimation.gps_latency_compensation = True"),
     (("estimation.gps_latency_compensation='none'",), "estimation.gps_latency_compensation is set but"),
 ]

@@ -122,7 +122,8 @@ def ekf_parameter_row(
     p[K.EKF_HEADING_VAR] = pick(est.heading_sigma_rad, max(sensors.mag.sigma_rad, 1e-5))
     p[K.EKF_BARO_VAR] = pick(est.baro_sigma_m, max(air.static_pressure_sigma_pa, 1e-3) / (rho0 * G0_M_S2))
     # pitot: d Va = d p_diff / (rho Va), taken at 25 m/s (the airframe's cruise)
-    p[K.EKF_AIRSPEED_VAR] = pick(est.airspeed_sigma_m_s, max(air.diff_pressure_sigma_pa, 1e-3) / (rho0 * 25.0))
+    va_sigma = max(air.diff_pressure_sigma_pa, 1e-3) / (rho0 * 25.0)
+    p[K.EKF_AIRSPEED_VAR] = pick(est.airspeed_sigma_m_s, va_sigma)
     # The GPS error as the filter models it: d nu = -k nu dt + dW, with the intensity that gives the
     # sensor's steady state sigma^2 / (1 - exp(-2 k)) (B&M eq. 7.17 at T = 1 s): 2 k steady.
     k = gps.gm_k_per_s
@@ -149,8 +150,15 @@ class EstimatedSensing:
     g_m_s2 : gravity the filter's strapdown integration uses
     """
 
-    def __init__(self, backend, sensors: SensorsSection | Sequence[SensorsSection], estimation: EstimationSection,
-                 timing: SensorTiming, seed: int, g_m_s2: float) -> None:  # fmt: skip
+    def __init__(
+        self,
+        backend,
+        sensors: SensorsSection | Sequence[SensorsSection],
+        estimation: EstimationSection,
+        timing: SensorTiming,
+        seed: int,
+        g_m_s2: float,
+    ) -> None:
         self.backend = backend
         n = backend.n_members
         self.suite = SensorSuite(sensors, timing, seed, n)

@@ -18,9 +18,15 @@ from uav_jsbsim.sensing._jit_sensors import MEAS_NAMES, N_NOISE, N_SENSOR_STATE,
 from uav_jsbsim.sensing.settings import G0_M_S2, SensorsSection
 
 __all__ = [
-    "CHUNK_TICKS", "SensorSuite", "SensorTiming", "parameter_row", "parameter_rows", "per_member", "sensor_seeds",
+    "CHUNK_TICKS",
+    "SensorSuite",
+    "SensorTiming",
+    "parameter_row",
+    "parameter_rows",
+    "per_member",
+    "sensor_seeds",
     "ticks_per_sample",
-]  # fmt: skip
+]
 
 #: ticks of noise drawn at once
 CHUNK_TICKS = 512
@@ -104,7 +110,9 @@ def parameter_row(s: SensorsSection, timing: SensorTiming) -> tuple[np.ndarray, 
     return p, np.ascontiguousarray(np.ceil(outages - 1e-9))
 
 
-def per_member(settings: SensorsSection | Sequence[SensorsSection], n_members: int) -> tuple[SensorsSection, ...]:
+def per_member(
+    settings: SensorsSection | Sequence[SensorsSection], n_members: int
+) -> tuple[SensorsSection, ...]:
     """Each member's settings: one section for all, or one per member."""
     if isinstance(settings, SensorsSection):
         return (settings,) * n_members
@@ -114,7 +122,9 @@ def per_member(settings: SensorsSection | Sequence[SensorsSection], n_members: i
     return settings
 
 
-def parameter_rows(settings: tuple[SensorsSection, ...], timing: SensorTiming) -> tuple[np.ndarray, np.ndarray]:
+def parameter_rows(
+    settings: tuple[SensorsSection, ...], timing: SensorTiming
+) -> tuple[np.ndarray, np.ndarray]:
     """Every member's parameter row, (N, PRM_N), and outage windows, (N, M, 2) ticks [start, end)
     (members with fewer windows padded with the empty window [0, 0))."""
     rows = [parameter_row(s, timing) for s in settings]
