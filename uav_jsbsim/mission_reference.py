@@ -112,6 +112,17 @@ def sections(root: type | None = None) -> list[Section]:
     def visit(cls: type, path: str, array: bool) -> None:
         if cls in index:
             i = index[cls]
+            old = found[i].path
+            if path.count(".") < old.count(".") and not array:
+                # a table met first nested (members.sensors) is named, and placed, by its own path
+                moved = [s for s in found if s.path == old or s.path.startswith(f"{old}.")]
+                found[:] = [s for s in found if s not in moved]
+                for s in moved:
+                    new = path + s.path[len(old) :]
+                    found.append(dataclasses.replace(s, path=new, aliases=(*s.aliases, s.path)))
+                index.clear()
+                index.update({s.cls: j for j, s in enumerate(found)})
+                return
             found[i] = dataclasses.replace(found[i], aliases=(*found[i].aliases, path))
             return
         index[cls] = len(found)
