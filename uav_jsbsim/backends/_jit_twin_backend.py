@@ -13,11 +13,23 @@ step (AB2 then uses the present derivatives for the missing history; the kernel 
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from uav_jsbsim.kernels import kernel
 from uav_jsbsim.kernels.scalar import clip, wrap_pi
-from uav_jsbsim.model._jit_twin import U_HI0, U_LO0, derivatives_air_row, rk4_row, shift_air_row
+from uav_jsbsim.model._jit_twin import (
+    _STILL_AIR,
+    MASS,
+    U_HI0,
+    U_LO0,
+    _body_forces_moments,
+    density,
+    derivatives_air_row,
+    rk4_row,
+    shift_air_row,
+)
 
 __all__ = [
     "AB2",
@@ -28,6 +40,7 @@ __all__ = [
     "make_plan",
     "twin_air_change",
     "twin_rate_derivatives",
+    "twin_specific_force",
     "twin_step",
 ]
 
@@ -154,3 +167,18 @@ def twin_rate_derivatives(k, env, layers, x, u_now, air, out) -> None:
         derivatives_air_row(k[i], x[i], u_now[i], env, layers, air[i], f)
         for j in range(3):
             out[i, j] = f[9 + j]
+
+
+@kernel
+def twin_specific_force(k, env, layers, x, u_now, out) -> None:
+    """The specific force (N, 3, body axes, m/s^2) at ``x`` under ``u_now`` (the command acting):
+    thrust and aerodynamic force over the mass, the damping on the body rates (still air).
+    Read on demand (the accelerometers), never by :func:`twin_step`."""
+    for i in range(x.shape[0]):
+        u, a = u_now[i], x[i, 4]
+        rho = density(env[0] - x[i, 2], layers)
+        thrust, fx, fy, fz, _, _, _ = _body_forces_moments(
+            k[i], x[i], u[0], u[1], u[2], u[3], rho, _STILL_AIR, math.sin(a), math.cos(a)
+        )
+        m = k[i, MASS]
+        out[i, 0], out[i, 1], out[i, 2] = (fx + thrust) / m, fy / m, fz / m

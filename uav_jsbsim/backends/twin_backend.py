@@ -12,6 +12,7 @@ from uav_jsbsim.backends._jit_twin_backend import (
     make_plan,
     twin_air_change,
     twin_rate_derivatives,
+    twin_specific_force,
     twin_step,
 )
 from uav_jsbsim.backends.base import Backend
@@ -219,13 +220,11 @@ class TwinBackend(Backend):
         """(N, 3) specific force (body axes, m/s^2) at the present state under the command acting:
         the model's aerodynamic and propeller forces over the mass (the air-relative state, so right
         in moving air too; the damping sees the body rates, not the turbulence's)."""
-        x = self._x
-        u = clip_command(self._commands[0], self.params)
-        rho = self.env.atmosphere.temperature_pressure_density(self.env.altitude_m(x[:, 2]))[2]
-        thrust_n, f_aero_n, _ = twin.aero_forces_moments(x, u, self.params, rho)
-        f = f_aero_n
-        f[:, 0] += thrust_n
-        return f / np.asarray(self.params.mass_kg, dtype=float).reshape(-1, 1)
+        out = np.empty((self.n_members, 3))
+        x = np.ascontiguousarray(self._x, dtype=np.float64)
+        # commands[0]: the last command, within the limits (the one acting over the next step)
+        twin_specific_force(self._k, self.env.row, self.env.layers, x, self._commands[0], out)
+        return out
 
     @property
     def turbulence_pqr_rad_s(self) -> np.ndarray:
