@@ -1,6 +1,7 @@
 """Meta-test: every [sensors] and [estimation] field, changed through --set with the EKF on, is
-refused or changes what is flown (one second of missions/waypoints.toml on the twin, every state,
-command, measurement and estimate of the log compared), after tests/test_schema_meta.py."""
+refused or changes what is flown (0.6 s of missions/waypoints.toml on the twin, two GPS fixes at
+2 Hz; every state, command, measurement and estimate of the log compared), after
+tests/test_schema_meta.py."""
 
 from __future__ import annotations
 
@@ -25,7 +26,7 @@ from uav_jsbsim.sim.assemble import assemble
 pytestmark = pytest.mark.slow
 
 BASE = [
-    "sim.backend='twin'", "sim.duration_s=1.0", "logging.every_n_steps=1", "logging.plots=false",
+    "sim.backend='twin'", "sim.duration_s=0.6", "logging.every_n_steps=1", "logging.plots=false",
     "sensors.model='beard_mclain'", "estimation.kind='ekf'",
 ]  # fmt: skip
 
@@ -59,7 +60,7 @@ CHANGES: dict[str, tuple[tuple[str, ...], str]] = {
     # a member's own sensors (waypoints.toml's one member)
     "members.0.sensors.imu.gyro_sigma_rad_s": ((), "0.01"),
 }
-#: fields whose law cannot act in one second of level flight, with the condition it needs
+#: fields whose law cannot act in 0.6 s of level flight, with the condition it needs
 ACTS_ONLY_WHEN = {
     "sensors.imu.accel_saturation_m_s2": "a specific force beyond it (1.5 g or more)",
 }

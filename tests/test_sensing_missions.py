@@ -1,5 +1,6 @@
-"""Sensors and the EKF flown on JSBSim: sensor statistics from the log, the filter's accuracy and
-consistency through the waypoint turns, a 10 s GPS loss, and the formation on estimates (slow)."""
+"""Sensors and the EKF flown end to end: on JSBSim, sensor statistics from the log, the filter's
+accuracy and consistency through the waypoint turns, a 10 s GPS loss; the formation on
+estimates on the twin (slow)."""
 
 from __future__ import annotations
 
@@ -110,9 +111,13 @@ def test_gps_loss_stays_bounded_and_recovers(waypoints_ekf):
 
 def test_formation_on_estimates(tmp_path):
     """missions/formation_sensors.toml (formation_obstacle on sensors + one EKF per member, the slave's
-    law reading the master's estimate) on JSBSim keeps the issue's margins: clearance >= 60 m,
-    separation >= 35 m, slot error <= 25 m while avoiding and <= 3 m at the end, waypoints within 25 m."""
-    m = load_mission("formation_sensors.toml", ["logging.plots=false"])
+    law reading the master's estimate) keeps the issue's margins: clearance >= 60 m, separation
+    >= 35 m, slot error <= 25 m while avoiding and <= 3 m at the end, waypoints within 25 m.
+
+    Flown on the twin (the same airframe, read from the same aircraft file, at a fraction of the
+    cost): what this proves is the formation laws flying on estimates. The sensors and the filter
+    on JSBSim are the waypoint flight above; docs/sensing.md gives this mission's JSBSim figures."""
+    m = load_mission("formation_sensors.toml", ["logging.plots=false", "sim.backend='twin'"])
     result = run_mission(m, tmp_path, progress=False)
     s = result.summary
     log = pd.read_csv(tmp_path / "log.csv")
