@@ -188,3 +188,31 @@ def test_campaign_disperses_one_member_sensor(tmp_path):
     words = r"members\[1\]\.sensors\.imu\.gyro_sigma_rad_s must be within"
     with pytest.raises(CampaignSpecError, match=words):
         plan(campaign_from_dict(bad, tmp_path / "c.toml"))
+
+
+def test_override_flies_end_to_end(tmp_path):
+    """5 s of formation_sensors on the twin, the slave with 10x the gyro noise and a 5 Hz GPS: its
+    logged gyro error has 10x the deviation of the master's, and it logs 5 fixes a second."""
+    import pandas as pd
+
+    from uav_jsbsim.sim.runner import run_mission
+
+    loud = f"members.1.sensors.imu.gyro_sigma_rad_s={10 * GYRO_SIGMA!r}"
+    m = load_mission(
+        "formation_sensors.toml",
+        [
+            "sim.backend='twin'", "sim.duration_s=5.0", "logging.every_n_steps=1", "logging.plots=false",
+            loud, "members.1.sensors.gps.rate_hz=5.0",
+        ],
+    )  # fmt: skip
+    run_mission(m, tmp_path, progress=False)
+    log = pd.read_csv(tmp_path / "log.csv")
+    sd, fixes = {}, {}
+    for name, rows in log.groupby("member"):
+        measured = rows[["meas_p_rad_s", "meas_q_rad_s", "meas_r_rad_s"]].to_numpy()
+        sd[name] = np.std(measured - rows[["p_rad_s", "q_rad_s", "r_rad_s"]].to_numpy())
+        new_fix = rows.meas_x_m.diff().fillna(1.0) != 0.0
+        fixes[name] = int((new_fix & (rows.t_s < 5.0)).sum())  # over [0, 5) s
+    assert sd["master"] == pytest.approx(GYRO_SIGMA, rel=0.10)
+    assert sd["slave"] == pytest.approx(10 * GYRO_SIGMA, rel=0.10)
+    assert fixes == {"master": 5, "slave": 25}
