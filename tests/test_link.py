@@ -253,6 +253,9 @@ def test_shipped_default_is_ideal_and_formation_link_is_radio():
         ([RADIO, 'comms.fallback="panic"'], "comms.fallback"),
         ([RADIO, 'comms.fallback_avoidance="none"'], "comms.fallback_avoidance"),
         ([RADIO, "comms.fallback_avoidance=1"], "comms.fallback_avoidance"),
+        ([RADIO, 'comms.fallback_prediction="oracle"'], "comms.fallback_prediction"),
+        ([RADIO, 'comms.fallback_avoidance="own"'], "cannot go with comms.fallback_prediction = 'laws'"),
+        ([RADIO, 'comms.fallback_avoidance="formation"'], "cannot go with comms.fallback_prediction"),
         ([RADIO, "comms.fallback_slot_scale=0.5"], "comms.fallback_slot_scale must be within"),
         ([RADIO, "comms.fallback_slot_scale=nan"], "comms.fallback_slot_scale must be finite"),
         ([RADIO, "comms.age_margin_m_s=-1"], "comms.age_margin_m_s must be within"),
@@ -324,11 +327,11 @@ def test_comms_settings_reach_the_mission_by_override():
     m = load(RADIO, "comms.rate_hz=5", "comms.latency_s=0.3", "comms.jitter_s=0.05", "comms.range_m=2000",
              'comms.loss.model="gilbert_elliott"', "comms.loss.probability=0.2", "comms.loss.mean_burst=3",
              "comms.outages=[{start_s=100.0, duration_s=10.0, members=[1]}]", "comms.timeout_s=2",
-             'comms.fallback="waypoints"', "comms.fallback_slot_scale=2", 'comms.fallback_avoidance="leader"',
-             "comms.age_margin_m_s=3")  # fmt: skip
+             'comms.fallback="waypoints"', "comms.fallback_slot_scale=2", 'comms.fallback_avoidance="own"',
+             'comms.fallback_prediction="dead_reckoning"', "comms.age_margin_m_s=3")  # fmt: skip
     c = m.comms
     assert (c.rate_hz, c.latency_s, c.jitter_s, c.range_m, c.timeout_s) == (5.0, 0.3, 0.05, 2000.0, 2.0)
     assert c.loss == LossSection("gilbert_elliott", 0.2, 3.0)
     assert c.outages == (OutageSpec(100.0, 10.0, (1,)),)
     assert (c.fallback, c.fallback_slot_scale, c.age_margin_m_s) == ("waypoints", 2.0, 3.0)
-    assert c.fallback_avoidance == "leader"
+    assert (c.fallback_avoidance, c.fallback_prediction) == ("own", "dead_reckoning")

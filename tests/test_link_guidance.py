@@ -104,7 +104,10 @@ def test_outage_fallback_and_rejoin_times_and_the_widened_slot():
     # passes the 1.01 s timeout after 2.81 s: the first guidance tick after that is 2.82 s. The first
     # message after it is sent at 5.0 s, in at 5.1 s, a guidance tick: re-join at 5.10 s.
     _, refs = references(
-        'comms.model="radio"', "comms.timeout_s=1.01", "comms.outages=[{start_s=2.0, duration_s=3.0}]"
+        'comms.model="radio"',
+        "comms.timeout_s=1.01",
+        "comms.outages=[{start_s=2.0, duration_s=3.0}]",
+        'comms.fallback_prediction="dead_reckoning"',
     )
     _, _, diags = fly(refs, (0.0, 0.0, 9.0), duration_s=6.0)
     events = refs.summary()["link_fallback_events"]
@@ -125,7 +128,10 @@ def test_outage_fallback_and_rejoin_times_and_the_widened_slot():
 
 def test_waypoints_fallback_drops_the_slot():
     _, refs = references(
-        'comms.model="radio"', "comms.outages=[{start_s=2.0, duration_s=3.0}]", 'comms.fallback="waypoints"'
+        'comms.model="radio"',
+        "comms.outages=[{start_s=2.0, duration_s=3.0}]",
+        'comms.fallback="waypoints"',
+        'comms.fallback_prediction="dead_reckoning"',
     )
     _, _, diags = fly(refs, (0.0, 0.0, 9.0), duration_s=4.0)
     on = [d for _, d in diags if d["link_fallback"][1]]
@@ -181,7 +187,7 @@ def test_fallback_avoidance_gives_the_follower_its_own_obstacle_law(avoidance):
 
     _, refs = references(
         'comms.model="radio"', "comms.outages=[{start_s=2.0, duration_s=3.0}]",
-        f'comms.fallback_avoidance="{avoidance}"',
+        f'comms.fallback_avoidance="{avoidance}"', 'comms.fallback_prediction="dead_reckoning"',
     )  # fmt: skip
     fly(refs, (0.0, 0.0, 9.0), duration_s=3.5)  # in the fallback since 2.82 s
     ages = refs.link.ages(3.5)

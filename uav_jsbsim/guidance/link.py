@@ -188,10 +188,15 @@ class CommsSection:
     #: the fallback: "widen" keeps the slot on the dead-reckoned leader, offset scaled by
     #: fallback_slot_scale; "waypoints" drops the slot and flies the member's own waypoints
     fallback: Literal["widen", "waypoints"] = "widen"
-    #: obstacles during the fallback: "own" (the follower avoids them itself, obstacle_avoiders = "all"
-    #: for it), "formation" (itself, but to its root leader's side, as obstacle_avoiders = "formation")
-    #: or "leader" (it keeps the mission's assignment, e.g. the leader's "rigid" plan for its slot)
-    fallback_avoidance: Literal["own", "formation", "leader"] = "own"
+    #: obstacles during the fallback: "leader" (it keeps the mission's assignment, e.g. the leader's
+    #: "rigid" plan for its slot), "own" (the follower avoids them itself, obstacle_avoiders = "all"
+    #: for it) or "formation" (itself, but to its root leader's side, as obstacle_avoiders = "formation")
+    fallback_avoidance: Literal["own", "formation", "leader"] = "leader"
+    #: how a follower predicts its silent leader in the fallback: "laws" (the leader flown from its
+    #: last message by the mission's own guidance laws, its plan for the obstacles included, on the
+    #: kinematic model of the path preview) or "dead_reckoning" (the last message at constant speed
+    #: and turn rate)
+    fallback_prediction: Literal["laws", "dead_reckoning"] = "laws"
     #: factor on the slot offset in the "widen" fallback, [1, 5]
     fallback_slot_scale: float = 1.5
     #: growth of the repulsion distance d0 with the age of the neighbours' information (m per s), [0, 100]
@@ -243,6 +248,14 @@ class CommsSection:
             f"comms.timeout_s = {self.timeout_s:g} s cannot tell a silent leader from an intact link: "
             f"an intact link's newest message is up to latency_s + jitter_s + 1/rate_hz = {worst:g} s old; "
             "raise comms.timeout_s above that",
+        )
+        _require(
+            self.fallback_prediction == "dead_reckoning" or self.fallback_avoidance == "leader",
+            f"comms.fallback_avoidance = {self.fallback_avoidance!r} cannot go with "
+            "comms.fallback_prediction = 'laws': the follower predicts its leader by the mission's laws, "
+            "obstacle assignment included, so it keeps that assignment; "
+            "set comms.fallback_avoidance = 'leader', or comms.fallback_prediction = 'dead_reckoning' "
+            "to avoid on its own",
         )
         _require(
             1.0 <= self.fallback_slot_scale <= 5.0,

@@ -333,6 +333,8 @@ class FormationGuidance:
         self._last_step: tuple[float, np.ndarray, np.ndarray] | None = None
         #: (constants' identities, the kernels' constants), built on first use
         self._constants_cache: tuple[tuple, tuple] | None = None
+        #: after :meth:`step_views`: (N, N, 3) rate commands of every member in each member's evaluation
+        self.view_rates_rad_s: np.ndarray | None = None
 
     @property
     def n_members(self) -> int:
@@ -401,12 +403,14 @@ class FormationGuidance:
         n = self.n_members
         saved, mgr = self._save_state(), self.waypoints
         rows: list[np.ndarray] = []
+        self.view_rates_rad_s = np.empty((n, n, 3))
         for i in range(n):
             self._restore_state(saved)
             k = None if constants is None else constants[i]
             x_i = np.ascontiguousarray(views[i], dtype=np.float64)
             pos, target, integral, los_b, form_b = self._evaluate_raw(t_s, x_i, wind_ned_m_s, True, k)
             run = (pos, target, integral, self.airspeed_m_s, *los_b, *form_b, *mgr.state())
+            self.view_rates_rad_s[i] = form_b[-1]
             if i == 0:
                 rows = [np.array(a, copy=True) for a in run]
                 continue

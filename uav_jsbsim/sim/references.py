@@ -25,7 +25,7 @@ import numpy as np
 from uav_jsbsim.control.base import Reference
 from uav_jsbsim.guidance.formation_types import AVOIDER_CODES, LazyDiagnostics
 from uav_jsbsim.guidance.link import CommsSection, RadioLink, make_link
-from uav_jsbsim.guidance.pipeline import FormationGuidance
+from uav_jsbsim.guidance.pipeline import FormationGuidance, kinematic_step
 from uav_jsbsim.guidance.waypoints import WaypointManager
 from uav_jsbsim.mission import Mission
 
@@ -301,6 +301,12 @@ class LinkedGuidanceReferences(GuidanceReferences):
         #: (time s, member, "fallback" | "rejoin")
         self.events: list[tuple[float, int, str]] = []
         self._t_s = 0.0
+        #: fallback_prediction = "laws": each follower's prediction of its silent leader (N, 12), and the
+        #: leader's rate commands (N, 3) in the follower's own evaluation, which fly it to the next tick
+        self._by_laws = c.fallback_prediction == "laws"
+        self._pred = np.zeros((n_members, 12))
+        self._pred_rates = np.zeros((n_members, 3))
+        self._pred_on = np.zeros(n_members, dtype=bool)
 
     def _member_constants(self, t_s: float, ages: np.ndarray) -> tuple[list[tuple], np.ndarray]:
         """Each member's constants from the ages (N, N) of its information; the leaders' ages (N,)."""
@@ -319,17 +325,42 @@ class LinkedGuidanceReferences(GuidanceReferences):
         avoiders = np.where(fallback & (code >= 0), code, -1)
         return self.laws.guidance.member_constants(d0, scale, keep, avoiders), leader_age
 
+    def _predict_leaders(self, t_s: float, views: np.ndarray) -> None:
+        """``fallback_prediction = "laws"``: each falling-back follower's leader, flown by the laws.
+
+        At the first tick of a fallback the prediction starts from the dead-reckoned message; then it
+        is advanced over each guidance interval by the preview's kinematic model
+        (:func:`~uav_jsbsim.guidance.pipeline.kinematic_step`) under the rate commands the mission's
+        laws gave the leader in the follower's own evaluation (its plan for the obstacles included).
+        ``views`` is updated in place.
+        """
+        fb = self._fallback
+        for i in np.flatnonzero(fb):
+            j = self._leader[i]
+            if self._pred_on[i]:
+                step = kinematic_step(self._pred[i : i + 1], self._pred_rates[i : i + 1], t_s - self._t_s)
+                self._pred[i] = step[0]
+            else:
+                self._pred[i] = views[i, j]
+            views[i, j] = self._pred[i]
+        self._pred_on[:] = fb
+
     def update(self, k: int, t_s: float, x: np.ndarray, wind_ned_m_s: np.ndarray | None = None) -> Reference:
         """Offer the states to the link every tick; the laws on each member's view every ``every`` ticks."""
         link = self.link
         link.send(t_s, x)
         if k % self.every == 0:
-            self._t_s = t_s
             link.receive(t_s)
             views, ages = link.views(t_s, x)
             constants, leader_age = self._member_constants(t_s, ages)
+            if self._by_laws:
+                self._predict_leaders(t_s, views)
             g = self.laws.guidance
             out = g.step_views(t_s, views, wind_ned_m_s, constants)
+            if self._by_laws:
+                on = np.flatnonzero(self._pred_on)
+                self._pred_rates[on] = g.view_rates_rad_s[on, self._leader[on]]
+            self._t_s = t_s
             self.reference.airspeed_m_s[:] = out.airspeed_m_s
             base, fallback = out.diagnostics, self._fallback.copy()
             self.diagnostics = LazyDiagnostics(
