@@ -18,6 +18,7 @@ from uav_jsbsim.errors import UserError
 from uav_jsbsim.guidance.link import (
     CommsSection,
     IdealLink,
+    LinkOverride,
     LossSection,
     OutageSpec,
     RadioLink,
@@ -101,6 +102,30 @@ def test_gilbert_elliott_link_has_the_configured_loss_fraction_and_mean_burst():
         assert abs(np.mean(bursts) - b) < 4 * math.sqrt((1 - r) / r**2 / len(bursts))
         # and much longer than Bernoulli's bursts at the same loss fraction (1 / (1 - p) = 1.43)
         assert np.mean(bursts) > 3.0
+
+
+def test_an_overridden_link_flies_its_own_settings_and_the_others_the_missions():
+    # three members; uav1 -> uav2 has its own rate, latency, jitter and loss, uav3 -> uav1 its own latency
+    own = LinkOverride(
+        "uav1", "uav2", rate_hz=4.0, latency_s=0.3, jitter_s=0.1, loss=LossSection("bernoulli", 0.5)
+    )
+    comms = radio(rate_hz=10.0, latency_s=0.1, links=(own, LinkOverride("uav3", "uav1", latency_s=0.02)))
+    link = fly_link(comms, 200.0, n=3)
+    for key, st in link.stats.items():
+        rate, lat, jit, p = {(0, 1): (4.0, 0.3, 0.1, 0.5), (2, 0): (10.0, 0.02, 0.0, 0.0)}.get(
+            key, (10.0, 0.1, 0.0, 0.0)
+        )
+        assert st.sent == round(200 * rate) + 1  # t = 0, 1/rate, ..., 200 s
+        lat_s = np.asarray(st.latencies_s)
+        if jit:  # U(lat, lat + jit): mean lat + jit / 2, sd jit / sqrt(12)
+            assert abs(lat_s.mean() - (lat + jit / 2)) < 4 * jit / math.sqrt(12 * lat_s.size)
+        else:
+            np.testing.assert_allclose(lat_s, lat, atol=1e-12)
+        n = st.sent  # delivered rate (1 - p) rate, binomial error
+        assert abs(st.delivered / 200.0 - rate * (1 - p)) < 4 * rate * math.sqrt(p * (1 - p) / n) + 0.01
+        assert (st.lost == 0) == (p == 0)
+    # the overridden link's settings, the others' the mission's
+    assert link.settings[(0, 1)].latency_s == 0.3 and link.settings[(1, 0)].latency_s == 0.1
 
 
 def test_links_are_seeded_apart_and_reproducible():
@@ -213,6 +238,7 @@ def load(*overrides):
 
 
 RADIO = 'comms.model="radio"'
+LINK = '{sender="master", receiver="slave"'  # an entry of comms.links, its closing brace to come
 
 
 def test_shipped_default_is_ideal_and_formation_link_is_radio():
@@ -261,6 +287,41 @@ def test_shipped_default_is_ideal_and_formation_link_is_radio():
         ([RADIO, "comms.age_margin_m_s=-1"], "comms.age_margin_m_s must be within"),
         ([RADIO, "comms.age_margin_m_s=1e5"], "comms.age_margin_m_s must be within"),
         ([RADIO, "comms.latency=0.1"], "unknown key comms.latency"),
+        ([RADIO, 'comms.links=[{sender="master", receiver="master"}]'], "does not send to itself"),
+        (
+            [RADIO, 'comms.links=[{sender="master", receiver="slav"}]'],
+            "comms.links[0].receiver = 'slav' is not",
+        ),
+        (
+            [RADIO, 'comms.links=[{sender="leader", receiver="slave"}]'],
+            "comms.links[0].sender = 'leader' is not",
+        ),
+        (
+            [RADIO, f"comms.links=[{LINK}}}, {LINK}}}]"],
+            "comms.links[1] is the link 'master' -> 'slave' again",
+        ),
+        ([RADIO, f"comms.links=[{LINK}, latncy_s=0.3}}]"], "unknown key comms.links[0].latncy_s"),
+        ([RADIO, 'comms.links=[{sender="master"}]'], "missing required key comms.links[0].receiver"),
+        ([RADIO, f"comms.links=[{LINK}, latency_s=nan}}]"], "comms.links[0].latency_s must be finite"),
+        ([RADIO, f"comms.links=[{LINK}, latency_s=-0.1}}]"], "comms.links[0].latency_s must be within"),
+        ([RADIO, f"comms.links=[{LINK}, jitter_s=1e9}}]"], "comms.links[0].jitter_s must be within"),
+        ([RADIO, f"comms.links=[{LINK}, rate_hz=0.0}}]"], "comms.links[0].rate_hz must be within"),
+        ([RADIO, f"comms.links=[{LINK}, rate_hz=500.0}}]"], "faster than one broadcast per simulation"),
+        ([RADIO, f"comms.links=[{LINK}, range_m=-5.0}}]"], "comms.links[0].range_m must be within"),
+        ([RADIO, f'comms.links=[{LINK}, latency_s="slow"}}]'], "comms.links[0].latency_s must be a number"),
+        (
+            [RADIO, f"comms.links=[{LINK}, latency_s=0.95}}]"],
+            "comms.links[0] ('master' -> 'slave'): its newest",
+        ),
+        (
+            [RADIO, f'comms.links=[{LINK}, loss={{model="bernoulli", probability=nan}}}}]'],
+            "comms.links[0].loss.probability must be finite",
+        ),
+        (
+            [RADIO, f'comms.links=[{LINK}, loss={{model="bernoulli", probability=1.5}}}}]'],
+            "comms.links[0].loss: comms.loss.probability must be within",
+        ),
+        ([f"comms.links=[{LINK}}}]"], "comms.links applies to comms.model = 'radio'"),
         ([RADIO, 'comms.loss.model="bernouli"'], "comms.loss.model"),
         ([RADIO, "comms.loss.probabilty=0.1"], "unknown key comms.loss.probabilty"),
         ([RADIO, "comms.loss.probability=0.2"], "with 'none' nothing is lost"),
@@ -335,3 +396,14 @@ def test_comms_settings_reach_the_mission_by_override():
     assert c.outages == (OutageSpec(100.0, 10.0, (1,)),)
     assert (c.fallback, c.fallback_slot_scale, c.age_margin_m_s) == ("waypoints", 2.0, 3.0)
     assert (c.fallback_avoidance, c.fallback_prediction) == ("own", "dead_reckoning")
+
+
+def test_a_link_override_reaches_the_mission_by_override_and_by_its_index():
+    # --set of the whole list, then of one entry's field by its index (how sweeps and dispersions set it)
+    m = load(RADIO, f'comms.links=[{LINK}, loss={{model="bernoulli", probability=0.3}}}}]',
+             "comms.links.0.latency_s=0.25", "comms.links.0.range_m=800")  # fmt: skip
+    (o,) = m.comms.links
+    assert (o.sender, o.receiver, o.latency_s, o.range_m, o.rate_hz) == ("master", "slave", 0.25, 800.0, None)
+    assert o.loss == LossSection("bernoulli", 0.3)
+    s = m.comms.settings(o)
+    assert (s.latency_s, s.rate_hz, s.range_m, s.loss.probability) == (0.25, 10.0, 800.0, 0.3)

@@ -31,6 +31,7 @@ member broadcasts (the truth, or an estimate when a mission flies on one).
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass, field, fields
 from typing import TYPE_CHECKING, Literal
 
@@ -45,6 +46,8 @@ if TYPE_CHECKING:
 __all__ = [
     "CommsSection",
     "IdealLink",
+    "LinkOverride",
+    "LinkSettings",
     "LinkStats",
     "LossSection",
     "OutageSpec",
@@ -56,6 +59,8 @@ __all__ = [
 
 #: Stream tag of the links' seeds (distinct from the air's member seeds).
 _LINK_STREAM = 0x4C494E4B  # "LINK"
+#: The keys of ``[comms]`` a ``[[comms.links]]`` entry can override.
+_LINK_FIELDS = ("rate_hz", "latency_s", "jitter_s", "loss", "range_m")
 #: Bounds of the settings (refused beyond them).
 MAX_RATE_HZ = 1000.0
 MAX_LATENCY_S = 10.0
@@ -166,6 +171,74 @@ class OutageSpec:
 
 
 @dataclass(frozen=True)
+class LinkOverride:
+    """``[[comms.links]]``: one directed link's own settings; each absent key keeps the mission's ``[comms]``.
+
+    ``sender`` and ``receiver`` are member names (``members[i].name``, or ``uav<i+1>`` without one).
+    """
+
+    sender: str
+    receiver: str
+    #: this link's broadcasts per second (Hz), (0, 1000]
+    rate_hz: float | None = None
+    #: fixed part of this link's delivery delay (s), [0, 10]
+    latency_s: float | None = None
+    #: random part of this link's delay (s), [0, 10]
+    jitter_s: float | None = None
+    #: this link's loss process (a whole ``[comms.loss]`` table)
+    loss: LossSection | None = None
+    #: this link's range limit (m), (0, 1e6]
+    range_m: float | None = None
+
+    def __post_init__(self) -> None:
+        # the loader prefixes the entry ("comms.links[1].latency_s ...")
+        _require(
+            self.sender != self.receiver,
+            f"sender and receiver are both {self.sender!r}: a member does not send to itself; "
+            "name two different members",
+        )
+        for name, lo, hi, open_lo in (
+            ("rate_hz", 0.0, MAX_RATE_HZ, True),
+            ("latency_s", 0.0, MAX_LATENCY_S, False),
+            ("jitter_s", 0.0, MAX_LATENCY_S, False),
+            ("range_m", 0.0, MAX_RANGE_M, True),
+        ):
+            v = getattr(self, name)
+            if v is None:
+                continue
+            _finite(name, v)
+            _require(
+                (lo < v if open_lo else lo <= v) and v <= hi,
+                f"{name} must be within {'(' if open_lo else '['}{lo:g}, {hi:g}], got {v!r} "
+                "(or absent: the mission's [comms] value)",
+            )
+
+    @property
+    def key(self) -> tuple[str, str]:
+        return self.sender, self.receiver
+
+
+@dataclass(frozen=True)
+class LinkSettings:
+    """The settings one directed link flies with: the mission's ``[comms]`` with its own overrides."""
+
+    rate_hz: float
+    latency_s: float
+    jitter_s: float
+    loss: LossSection
+    range_m: float | None
+
+    @property
+    def period_s(self) -> float:
+        return 1.0 / self.rate_hz
+
+    @property
+    def worst_age_s(self) -> float:
+        """Age an intact link's newest message can reach: latency + jitter + one broadcast period."""
+        return self.latency_s + self.jitter_s + self.period_s
+
+
+@dataclass(frozen=True)
 class CommsSection:
     """``[comms]``: the link between members (the default ``"ideal"``: every state, exact and instant).
 
@@ -183,6 +256,8 @@ class CommsSection:
     #: largest distance (m) between sender and receiver at which a message gets through; None: no limit
     range_m: float | None = None
     outages: tuple[OutageSpec, ...] = ()
+    #: per directed link, its own rate, latency, jitter, loss or range (``[[comms.links]]``)
+    links: tuple[LinkOverride, ...] = ()
     #: age (s) of the leader's newest message beyond which a follower falls back
     timeout_s: float = 1.0
     #: the fallback: "widen" keeps the slot on the dead-reckoned leader, offset scaled by
@@ -242,13 +317,14 @@ class CommsSection:
             f"comms.timeout_s must be within (0, {MAX_TIMEOUT_S:g}] s, got {self.timeout_s!r}",
         )
         # An intact link's newest message is up to latency + jitter + one broadcast period old.
-        worst = self.latency_s + self.jitter_s + 1.0 / self.rate_hz
+        worst = self.settings(None).worst_age_s
         _require(
             self.timeout_s > worst,
             f"comms.timeout_s = {self.timeout_s:g} s cannot tell a silent leader from an intact link: "
             f"an intact link's newest message is up to latency_s + jitter_s + 1/rate_hz = {worst:g} s old; "
             "raise comms.timeout_s above that",
         )
+        self._check_links()
         _require(
             self.fallback_prediction == "dead_reckoning" or self.fallback_avoidance == "leader",
             f"comms.fallback_avoidance = {self.fallback_avoidance!r} cannot go with "
@@ -265,6 +341,29 @@ class CommsSection:
             0.0 <= self.age_margin_m_s <= 100.0,
             f"comms.age_margin_m_s must be within [0, 100] m/s, got {self.age_margin_m_s!r}",
         )
+
+    def _check_links(self) -> None:
+        seen: dict[tuple[str, str], int] = {}
+        for k, o in enumerate(self.links):
+            _require(
+                o.key not in seen,
+                f"comms.links[{k}] is the link {o.sender!r} -> {o.receiver!r} again (also comms.links"
+                f"[{seen.get(o.key)}]): give each directed link one entry",
+            )
+            seen[o.key] = k
+            worst = self.settings(o).worst_age_s
+            _require(
+                self.timeout_s > worst,
+                f"comms.links[{k}] ({o.sender!r} -> {o.receiver!r}): its newest message can be "
+                f"latency_s + jitter_s + 1/rate_hz = {worst:g} s old on an intact link, beyond "
+                f"comms.timeout_s = {self.timeout_s:g} s: raise comms.timeout_s or lower the link's delay",
+            )
+
+    def settings(self, override: LinkOverride | None) -> LinkSettings:
+        """One link's settings: the mission's, with ``override``'s present keys (None: the mission's)."""
+        own = {} if override is None else override.__dict__
+        pick = {f: own.get(f) if own.get(f) is not None else getattr(self, f) for f in _LINK_FIELDS}
+        return LinkSettings(**pick)
 
     @property
     def ideal(self) -> bool:
@@ -285,6 +384,19 @@ class CommsSection:
             f"comms.rate_hz = {self.rate_hz:g} Hz is faster than one broadcast per simulation tick "
             f"(sim.dt_s = {mission.sim.dt_s:g} s): at most {1.0 / mission.sim.dt_s:g} Hz",
         )
+        names = mission.member_names()
+        for k, o in enumerate(self.links):
+            for end in ("sender", "receiver"):
+                _require(
+                    getattr(o, end) in names,
+                    f"comms.links[{k}].{end} = {getattr(o, end)!r} is not a member; the members are "
+                    f"{', '.join(repr(x) for x in names)}",
+                )
+            _require(
+                o.rate_hz is None or o.rate_hz * mission.sim.dt_s <= 1.0 + 1e-9,
+                f"comms.links[{k}].rate_hz = {o.rate_hz} Hz is faster than one broadcast per simulation "
+                f"tick (sim.dt_s = {mission.sim.dt_s:g} s): at most {1.0 / mission.sim.dt_s:g} Hz",
+            )
         for k, o in enumerate(self.outages):
             _require(
                 all(m < n for m in o.members),
@@ -381,15 +493,23 @@ class RadioLink:
     comms : the ``[comms]`` section (``model = "radio"``)
     n_members : number of members N
     seed : the mission seed (each link's stream: the seed, a tag, the sender and the receiver)
+    names : the members' names, which ``comms.links`` refer to (default ``uav1`` ... ``uavN``)
     """
 
     ideal = False
 
-    def __init__(self, comms: CommsSection, n_members: int, seed: int) -> None:
+    def __init__(
+        self, comms: CommsSection, n_members: int, seed: int, names: Sequence[str] | None = None
+    ) -> None:
         self.comms = comms
         self.n_members = n = n_members
-        self.period_s = 1.0 / comms.rate_hz
         self.links = [(s, r) for s in range(n) for r in range(n) if s != r]
+        index = {name: i for i, name in enumerate(names or [f"uav{i + 1}" for i in range(n)])}
+        own = {(index[o.sender], index[o.receiver]): o for o in comms.links}
+        #: each directed link's settings: the mission's, or its [[comms.links]] entry's
+        self.settings = {link: comms.settings(own.get(link)) for link in self.links}
+        self._n_link_sent = dict.fromkeys(self.links, 0)
+        self._next_due_s = 0.0  # the earliest next broadcast of any link
         self._rng = {
             link: np.random.default_rng(np.random.SeedSequence([seed, _LINK_STREAM, link[0], link[1]]))
             for link in self.links
@@ -401,37 +521,48 @@ class RadioLink:
         #: newest message received by member r from member s: state rows and time stamps
         self.latest = np.zeros((n, n, 12))
         self.stamp_s = np.full((n, n), np.nan)
-        self._n_sent = 0
+        self._started = False
         self._t_last_s = 0.0
 
     def send(self, t_s: float, x: np.ndarray) -> None:
-        """Broadcast every member's state when a broadcast is due (call every simulation tick)."""
-        if self._n_sent == 0 and not np.isfinite(self.stamp_s).any():
+        """Broadcast on every link whose broadcast is due (call every simulation tick)."""
+        if not self._started:
             # before the first message arrives each member knows the others' start (the pre-flight plan)
             self.latest[:] = x[None, :, :]
             self.stamp_s[:] = t_s
-        if t_s < self._n_sent * self.period_s - 1e-9:
+            self._started = True
+        if t_s < self._next_due_s - 1e-9:
             return
-        self._n_sent += 1
-        c = self.comms
+        due = math.inf
         for s, r in self.links:
-            rng, st = self._rng[(s, r)], self.stats[(s, r)]
-            u_loss, u_delay = rng.random(2)  # both drawn for every message: the streams stay aligned
-            lost = self._step_loss((s, r), u_loss)
-            st.sent += 1
-            st.loss_sequence.append(lost)
-            arrival = t_s + c.latency_s + c.jitter_s * u_delay
-            if lost:
-                st.lost += 1
-            elif c.range_m is not None and math.dist(x[s, 0:3], x[r, 0:3]) > c.range_m:
-                st.out_of_range += 1
-            elif any(t_s < o.end_s and arrival >= o.start_s for o in self._outages[(s, r)]):
-                st.in_outage += 1
-            else:
-                self._in_flight.append((arrival, t_s, s, r, np.array(x[s], dtype=np.float64)))
+            c, k = self.settings[(s, r)], self._n_link_sent[(s, r)]
+            if t_s < k * c.period_s - 1e-9:
+                due = min(due, k * c.period_s)
+                continue
+            self._n_link_sent[(s, r)] = k + 1
+            due = min(due, (k + 1) * c.period_s)
+            self._send_one(t_s, x, (s, r), c)
+        self._next_due_s = due
 
-    def _step_loss(self, link: tuple[int, int], u: float) -> bool:
-        loss = self.comms.loss
+    def _send_one(self, t_s: float, x: np.ndarray, link: tuple[int, int], c: LinkSettings) -> None:
+        """One message on one link: its loss draw, delay, range and outages."""
+        s, r = link
+        rng, st = self._rng[link], self.stats[link]
+        u_loss, u_delay = rng.random(2)  # both drawn for every message: the streams stay aligned
+        lost = self._step_loss(link, u_loss, c.loss)
+        st.sent += 1
+        st.loss_sequence.append(lost)
+        arrival = t_s + c.latency_s + c.jitter_s * u_delay
+        if lost:
+            st.lost += 1
+        elif c.range_m is not None and math.dist(x[s, 0:3], x[r, 0:3]) > c.range_m:
+            st.out_of_range += 1
+        elif any(t_s < o.end_s and arrival >= o.start_s for o in self._outages[link]):
+            st.in_outage += 1
+        else:
+            self._in_flight.append((arrival, t_s, s, r, np.array(x[s], dtype=np.float64)))
+
+    def _step_loss(self, link: tuple[int, int], u: float, loss: LossSection) -> bool:
         if loss.model == "none":
             return False
         if loss.model == "bernoulli":
@@ -485,4 +616,4 @@ def make_link(mission: Mission) -> IdealLink | RadioLink:
     """The mission's link: the null object for ``comms.model = "ideal"``."""
     if mission.comms.ideal:
         return IdealLink(mission.n_members)
-    return RadioLink(mission.comms, mission.n_members, mission.seed)
+    return RadioLink(mission.comms, mission.n_members, mission.seed, mission.member_names())
