@@ -196,3 +196,31 @@ def test_fallback_avoidance_gives_the_follower_its_own_obstacle_law(avoidance):
     assert constants[0][2][at] == AVOIDER_CODES["rigid"]  # the master keeps the mission's mode
     expected = {"own": "all", "formation": "formation", "leader": "rigid"}[avoidance]
     assert constants[1][2][at] == AVOIDER_CODES[expected]
+
+
+@pytest.mark.slow
+def test_a_leader_predicted_by_its_laws_keeps_the_slave_clear_through_an_outage_and_it_rejoins(tmp_path):
+    # formation_link on the twin, the obstacle moved to (450, 450) so that the formation reaches it as a
+    # 10 s total outage starts (10 s, the slave falls back at 10.8 s): the master's "rigid" plan turns it
+    # away, which a dead-reckoned master (straight on) does not show; flown that way the slave passes
+    # 47.5 m from the centre, inside the 60 m safety radius. Predicted by the laws (the defaults) the
+    # slave keeps the plan for its slot: outside the radius, and back within 5 m of its slot (from the
+    # true states: the master's position + 50 m east) within 30 s of the link's return at 20 s.
+    over = ["sim.backend=twin", "sim.duration_s=45", "logging.plots=false", "logging.solve_time=false",
+            "obstacles.0.position_m=[450.0, 450.0, -50.0]",
+            "comms.outages=[{start_s=10.0, duration_s=10.0}]"]  # fmt: skip
+    m = load_mission("formation_link.toml", over)
+    assert (m.comms.fallback_prediction, m.comms.fallback_avoidance) == ("laws", "leader")
+    out = run_mission(m, tmp_path, progress=False)
+    events = out.summary["link_fallback_events"]
+    assert [(e["member"], e["event"]) for e in events] == [(1, "fallback"), (1, "rejoin")]
+    log = pd.read_csv(tmp_path / "log.csv")
+    a, b = (log[log.member == n].reset_index(drop=True) for n in ("master", "slave"))
+    t = a.t_s.to_numpy()
+    centre = np.array([450.0, 450.0])
+    for member in (a, b):
+        assert np.hypot(member.x_m - centre[0], member.y_m - centre[1]).min() > 60.0
+    assert np.hypot(a.x_m - b.x_m, a.y_m - b.y_m).min() > m.formation.min_separation_m
+    slot_err = np.hypot(a.x_m - b.x_m, a.y_m + 50.0 - b.y_m).to_numpy()
+    late = np.flatnonzero((t > 20.0) & (slot_err > 5.0))
+    assert late.size and t[late[-1]] - 20.0 < 30.0  # it was away, and it is back within 30 s
