@@ -59,6 +59,8 @@ __all__ = [
 
 #: Stream tag of the links' seeds (distinct from the air's member seeds).
 _LINK_STREAM = 0x4C494E4B  # "LINK"
+#: Messages per block of a link's random draws (its stream gives the same numbers in blocks or one by one).
+_DRAW_BLOCK = 256
 #: The keys of ``[comms]`` a ``[[comms.links]]`` entry can override.
 _LINK_FIELDS = ("rate_hz", "latency_s", "jitter_s", "loss", "range_m")
 #: Bounds of the settings (refused beyond them).
@@ -514,6 +516,8 @@ class RadioLink:
             link: np.random.default_rng(np.random.SeedSequence([seed, _LINK_STREAM, link[0], link[1]]))
             for link in self.links
         }
+        #: each link's block of draws not yet used, and the next row
+        self._block = dict.fromkeys(self.links, (np.empty((0, 2)), 0))
         self._bad = dict.fromkeys(self.links, False)  # Gilbert-Elliott chain state
         self._outages = {link: [o for o in comms.outages if o.cuts(*link)] for link in self.links}
         self.stats = {link: LinkStats() for link in self.links}
@@ -534,6 +538,7 @@ class RadioLink:
         if t_s < self._next_due_s - 1e-9:
             return
         due = math.inf
+        x = np.array(x, dtype=np.float64)  # one copy of this tick's states: its rows are the messages
         for s, r in self.links:
             c, k = self.settings[(s, r)], self._n_link_sent[(s, r)]
             if t_s < k * c.period_s - 1e-9:
@@ -547,8 +552,8 @@ class RadioLink:
     def _send_one(self, t_s: float, x: np.ndarray, link: tuple[int, int], c: LinkSettings) -> None:
         """One message on one link: its loss draw, delay, range and outages."""
         s, r = link
-        rng, st = self._rng[link], self.stats[link]
-        u_loss, u_delay = rng.random(2)  # both drawn for every message: the streams stay aligned
+        st = self.stats[link]
+        u_loss, u_delay = self._draw(link)  # both drawn for every message: the streams stay aligned
         lost = self._step_loss(link, u_loss, c.loss)
         st.sent += 1
         st.loss_sequence.append(lost)
@@ -560,7 +565,15 @@ class RadioLink:
         elif any(t_s < o.end_s and arrival >= o.start_s for o in self._outages[link]):
             st.in_outage += 1
         else:
-            self._in_flight.append((arrival, t_s, s, r, np.array(x[s], dtype=np.float64)))
+            self._in_flight.append((arrival, t_s, s, r, x[s]))
+
+    def _draw(self, link: tuple[int, int]) -> tuple[float, float]:
+        """The link's next two uniform draws (its stream read in blocks: the same numbers, fewer calls)."""
+        block, k = self._block[link]
+        if k >= block.shape[0]:
+            block, k = self._rng[link].random((_DRAW_BLOCK, 2)), 0
+        self._block[link] = (block, k + 1)
+        return block[k, 0], block[k, 1]
 
     def _step_loss(self, link: tuple[int, int], u: float, loss: LossSection) -> bool:
         if loss.model == "none":

@@ -415,7 +415,10 @@ class FormationGuidance:
                 rows = [np.array(a, copy=True) for a in run]
                 continue
             for out, a, axis in zip(rows, run, _MEMBER_AXES, strict=True):
-                np.moveaxis(out, axis, 0)[i] = np.moveaxis(a, axis, 0)[i]
+                if axis == 0:  # (indexing, not np.moveaxis: this runs N x 17 times a guidance tick)
+                    out[i] = a[i]
+                else:
+                    out[:, i] = a[:, i]
         n_los = 3
         pos, target, integral, airspeed = rows[:4]
         los_b, form_b, wp = rows[4 : 4 + n_los], rows[4 + n_los : 8 + n_los], rows[8 + n_los :]
