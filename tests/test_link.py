@@ -25,6 +25,7 @@ from uav_jsbsim.guidance.link import (
     dead_reckon,
 )
 from uav_jsbsim.mission import load_mission
+from uav_jsbsim.paths import missions_dir
 
 DT_S = 0.005  # simulation tick of the shipped missions
 
@@ -407,3 +408,34 @@ def test_a_link_override_reaches_the_mission_by_override_and_by_its_index():
     assert o.loss == LossSection("bernoulli", 0.3)
     s = m.comms.settings(o)
     assert (s.latency_s, s.rate_hz, s.range_m, s.loss.probability) == (0.25, 10.0, 800.0, 0.3)
+
+
+def test_a_link_override_is_swept_and_dispersed_by_a_campaign(tmp_path):
+    from uav_jsbsim.campaign.draws import plan
+    from uav_jsbsim.campaign.spec import campaign_from_dict
+
+    # the mission file has the link's entry; the campaign varies its fields by their dotted names
+    text = (missions_dir() / "formation_link.toml").read_text()
+    mission = tmp_path / "links.toml"
+    mission.write_text(f'{text}\n[[comms.links]]\nsender = "slave"\nreceiver = "master"\nlatency_s = 0.1\n')
+    spec = campaign_from_dict(
+        {
+            "mission": str(mission),
+            "runs": 3,
+            "seed": 5,
+            "sweep": [{"field": "comms.links.0.latency_s", "values": [0.0, 0.4]}],
+            "dispersion": [
+                {"field": "comms.links.0.jitter_s", "distribution": "uniform", "low": 0.0, "high": 0.2}
+            ],
+        },
+        tmp_path / "campaign.toml",
+    )
+    runs = plan(spec).runs
+    assert len(runs) == 6
+    for r in runs:
+        (o,) = r.mission.comms.links
+        assert (o.sender, o.receiver) == ("slave", "master")
+        assert o.latency_s == r.inputs["comms.links.0.latency_s"] and 0.0 <= o.jitter_s <= 0.2
+        assert r.mission.comms.latency_s == 0.1  # the mission's, for the other link
+    assert {r.mission.comms.links[0].latency_s for r in runs} == {0.0, 0.4}
+    assert len({r.mission.comms.links[0].jitter_s for r in runs}) == 6  # one draw per run
