@@ -591,6 +591,7 @@ class FormationGuidance:
         *,
         step_s: float = PREVIEW_STEP_S,
         constants: tuple | None = None,
+        rates_rad_s: np.ndarray | None = None,
     ) -> np.ndarray:
         """Body-rate commands the guidance will give over the next ``n_steps`` samples of ``ts_s``.
 
@@ -639,6 +640,8 @@ class FormationGuidance:
             least one) plus one per predicted waypoint switch; the default
             0.25 s is half the roll loop's time constant.
         constants : a member's own constants (:meth:`member_constants`); None: the mission's
+        rates_rad_s : (N, 3) column 0, when the laws were just evaluated at ``(t_s, x)`` with these
+            ``constants`` (one member's evaluation in :meth:`step_views`): that evaluation is not repeated
 
         Returns
         -------
@@ -655,6 +658,8 @@ class FormationGuidance:
         last = self._last_step
         # right after step(t_s, x) the command of column 0 is known and the state is at t_s
         fresh = constants is None and last is not None and last[0] == t_s and _same_states(last[1], x)
+        if rates_rad_s is not None:
+            fresh, last = True, (t_s, x, rates_rad_s)
         saved = None if fresh else self._save_state()
         try:
             rates = (

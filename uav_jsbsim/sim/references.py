@@ -370,8 +370,9 @@ class LinkedGuidanceReferences(GuidanceReferences):
             if self.preview_steps:
                 for i in range(views.shape[0]):  # each member previews on its own view
                     self._predicted[i] = g.preview_rates(
-                        t_s, views[i], self._n_predicted, self.ts_s, constants=constants[i]
-                    )[i]
+                        t_s, views[i], self._n_predicted, self.ts_s, constants=constants[i],
+                        rates_rad_s=g.view_rates_rad_s[i],
+                    )[i]  # fmt: skip
                 self._k_guidance = k
             else:
                 self.reference.rates_rad_s[:, 0, :] = out.rates_rad_s
