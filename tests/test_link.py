@@ -9,6 +9,8 @@ range limit checked message by message.
 from __future__ import annotations
 
 import math
+import pickle
+import tomllib
 
 import numpy as np
 import pytest
@@ -24,7 +26,7 @@ from uav_jsbsim.guidance.link import (
     RadioLink,
     dead_reckon,
 )
-from uav_jsbsim.mission import load_mission
+from uav_jsbsim.mission import dump_mission, load_mission, mission_from_dict
 from uav_jsbsim.paths import missions_dir
 
 DT_S = 0.005  # simulation tick of the shipped missions
@@ -408,6 +410,9 @@ def test_a_link_override_reaches_the_mission_by_override_and_by_its_index():
     assert o.loss == LossSection("bernoulli", 0.3)
     s = m.comms.settings(o)
     assert (s.latency_s, s.rate_hz, s.range_m, s.loss.probability) == (0.25, 10.0, 800.0, 0.3)
+    # the run folder's copy of the mission gives it back; the mission stays picklable
+    assert mission_from_dict(tomllib.loads(dump_mission(m))).comms == m.comms
+    assert pickle.loads(pickle.dumps(m)).comms == m.comms
 
 
 def test_a_link_override_is_swept_and_dispersed_by_a_campaign(tmp_path):
