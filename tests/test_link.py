@@ -11,6 +11,7 @@ from __future__ import annotations
 import math
 import pickle
 import tomllib
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -444,3 +445,16 @@ def test_a_link_override_is_swept_and_dispersed_by_a_campaign(tmp_path):
         assert r.mission.comms.latency_s == 0.1  # the mission's, for the other link
     assert {r.mission.comms.links[0].latency_s for r in runs} == {0.0, 0.4}
     assert len({r.mission.comms.links[0].jitter_s for r in runs}) == 6  # one draw per run
+
+
+def test_the_comms_page_example_is_a_valid_comms_table():
+    import re
+
+    from uav_jsbsim.config import read_toml
+
+    page = (Path(__file__).resolve().parents[1] / "docs" / "comms.md").read_text(encoding="utf-8")
+    example = tomllib.loads(re.search(r"```toml\n(.*?)```", page, re.S).group(1))
+    data = read_toml(missions_dir() / "formation_link.toml")
+    data["comms"] = example["comms"]
+    c = mission_from_dict(data).comms
+    assert c.links[0].key == ("master", "slave") and c.outages[0].start_s == 102.0
