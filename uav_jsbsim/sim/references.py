@@ -281,11 +281,13 @@ class LinkedGuidanceReferences(GuidanceReferences):
     view: its own state and its neighbours' newest messages, dead-reckoned to the present. The
     laws learn the age of that information: member i's repulsion distance is
     ``d0_m + comms.age_margin_m_s * (oldest neighbour age)``; a follower whose leader's newest
-    message is older than ``comms.timeout_s`` falls back (``comms.fallback``; with
-    ``comms.fallback_avoidance = "own"`` it avoids obstacles on its own, its leader's plan being
-    unknown) and re-joins when a message arrives. Log columns ``leader_link_age_s`` (NaN without
-    a leader) and ``link_fallback``; the fallback episodes and the per-link statistics go to
-    summary.json.
+    message is older than ``comms.timeout_s`` falls back (``comms.fallback``) and re-joins when a
+    message arrives. In the fallback it predicts its leader by the mission's laws
+    (``comms.fallback_prediction = "laws"``, :meth:`_predict_leaders`: the leader's obstacle plan
+    included) or by dead reckoning; with the latter, ``comms.fallback_avoidance = "own"`` makes it
+    avoid obstacles on its own, its leader's plan being unknown. Log columns
+    ``leader_link_age_s`` (NaN without a leader) and ``link_fallback``; the fallback episodes and
+    the per-link statistics go to summary.json.
     """
 
     def __init__(self, laws: GuidanceLaws, n_members: int, every: int, **kwargs) -> None:
