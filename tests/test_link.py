@@ -9,6 +9,9 @@ range limit checked message by message.
 from __future__ import annotations
 
 import math
+import pickle
+import tomllib
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -18,12 +21,14 @@ from uav_jsbsim.errors import UserError
 from uav_jsbsim.guidance.link import (
     CommsSection,
     IdealLink,
+    LinkOverride,
     LossSection,
     OutageSpec,
     RadioLink,
     dead_reckon,
 )
-from uav_jsbsim.mission import load_mission
+from uav_jsbsim.mission import dump_mission, load_mission, mission_from_dict
+from uav_jsbsim.paths import missions_dir
 
 DT_S = 0.005  # simulation tick of the shipped missions
 
@@ -101,6 +106,30 @@ def test_gilbert_elliott_link_has_the_configured_loss_fraction_and_mean_burst():
         assert abs(np.mean(bursts) - b) < 4 * math.sqrt((1 - r) / r**2 / len(bursts))
         # and much longer than Bernoulli's bursts at the same loss fraction (1 / (1 - p) = 1.43)
         assert np.mean(bursts) > 3.0
+
+
+def test_an_overridden_link_flies_its_own_settings_and_the_others_the_missions():
+    # three members; uav1 -> uav2 has its own rate, latency, jitter and loss, uav3 -> uav1 its own latency
+    own = LinkOverride(
+        "uav1", "uav2", rate_hz=4.0, latency_s=0.3, jitter_s=0.1, loss=LossSection("bernoulli", 0.5)
+    )
+    comms = radio(rate_hz=10.0, latency_s=0.1, links=(own, LinkOverride("uav3", "uav1", latency_s=0.02)))
+    link = fly_link(comms, 200.0, n=3)
+    for key, st in link.stats.items():
+        rate, lat, jit, p = {(0, 1): (4.0, 0.3, 0.1, 0.5), (2, 0): (10.0, 0.02, 0.0, 0.0)}.get(
+            key, (10.0, 0.1, 0.0, 0.0)
+        )
+        assert st.sent == round(200 * rate) + 1  # t = 0, 1/rate, ..., 200 s
+        lat_s = np.asarray(st.latencies_s)
+        if jit:  # U(lat, lat + jit): mean lat + jit / 2, sd jit / sqrt(12)
+            assert abs(lat_s.mean() - (lat + jit / 2)) < 4 * jit / math.sqrt(12 * lat_s.size)
+        else:
+            np.testing.assert_allclose(lat_s, lat, atol=1e-12)
+        n = st.sent  # delivered rate (1 - p) rate, binomial error
+        assert abs(st.delivered / 200.0 - rate * (1 - p)) < 4 * rate * math.sqrt(p * (1 - p) / n) + 0.01
+        assert (st.lost == 0) == (p == 0)
+    # the overridden link's settings, the others' the mission's
+    assert link.settings[(0, 1)].latency_s == 0.3 and link.settings[(1, 0)].latency_s == 0.1
 
 
 def test_links_are_seeded_apart_and_reproducible():
@@ -213,6 +242,7 @@ def load(*overrides):
 
 
 RADIO = 'comms.model="radio"'
+LINK = '{sender="master", receiver="slave"'  # an entry of comms.links, its closing brace to come
 
 
 def test_shipped_default_is_ideal_and_formation_link_is_radio():
@@ -253,11 +283,49 @@ def test_shipped_default_is_ideal_and_formation_link_is_radio():
         ([RADIO, 'comms.fallback="panic"'], "comms.fallback"),
         ([RADIO, 'comms.fallback_avoidance="none"'], "comms.fallback_avoidance"),
         ([RADIO, "comms.fallback_avoidance=1"], "comms.fallback_avoidance"),
+        ([RADIO, 'comms.fallback_prediction="oracle"'], "comms.fallback_prediction"),
+        ([RADIO, 'comms.fallback_avoidance="own"'], "cannot go with comms.fallback_prediction = 'laws'"),
+        ([RADIO, 'comms.fallback_avoidance="formation"'], "cannot go with comms.fallback_prediction"),
         ([RADIO, "comms.fallback_slot_scale=0.5"], "comms.fallback_slot_scale must be within"),
         ([RADIO, "comms.fallback_slot_scale=nan"], "comms.fallback_slot_scale must be finite"),
         ([RADIO, "comms.age_margin_m_s=-1"], "comms.age_margin_m_s must be within"),
         ([RADIO, "comms.age_margin_m_s=1e5"], "comms.age_margin_m_s must be within"),
         ([RADIO, "comms.latency=0.1"], "unknown key comms.latency"),
+        ([RADIO, 'comms.links=[{sender="master", receiver="master"}]'], "does not send to itself"),
+        (
+            [RADIO, 'comms.links=[{sender="master", receiver="slav"}]'],
+            "comms.links[0].receiver = 'slav' is not",
+        ),
+        (
+            [RADIO, 'comms.links=[{sender="leader", receiver="slave"}]'],
+            "comms.links[0].sender = 'leader' is not",
+        ),
+        (
+            [RADIO, f"comms.links=[{LINK}}}, {LINK}}}]"],
+            "comms.links[1] is the link 'master' -> 'slave' again",
+        ),
+        ([RADIO, f"comms.links=[{LINK}, latncy_s=0.3}}]"], "unknown key comms.links[0].latncy_s"),
+        ([RADIO, 'comms.links=[{sender="master"}]'], "missing required key comms.links[0].receiver"),
+        ([RADIO, f"comms.links=[{LINK}, latency_s=nan}}]"], "comms.links[0].latency_s must be finite"),
+        ([RADIO, f"comms.links=[{LINK}, latency_s=-0.1}}]"], "comms.links[0].latency_s must be within"),
+        ([RADIO, f"comms.links=[{LINK}, jitter_s=1e9}}]"], "comms.links[0].jitter_s must be within"),
+        ([RADIO, f"comms.links=[{LINK}, rate_hz=0.0}}]"], "comms.links[0].rate_hz must be within"),
+        ([RADIO, f"comms.links=[{LINK}, rate_hz=500.0}}]"], "faster than one broadcast per simulation"),
+        ([RADIO, f"comms.links=[{LINK}, range_m=-5.0}}]"], "comms.links[0].range_m must be within"),
+        ([RADIO, f'comms.links=[{LINK}, latency_s="slow"}}]'], "comms.links[0].latency_s must be a number"),
+        (
+            [RADIO, f"comms.links=[{LINK}, latency_s=0.95}}]"],
+            "comms.links[0] ('master' -> 'slave'): its newest",
+        ),
+        (
+            [RADIO, f'comms.links=[{LINK}, loss={{model="bernoulli", probability=nan}}}}]'],
+            "comms.links[0].loss.probability must be finite",
+        ),
+        (
+            [RADIO, f'comms.links=[{LINK}, loss={{model="bernoulli", probability=1.5}}}}]'],
+            "comms.links[0].loss: comms.loss.probability must be within",
+        ),
+        ([f"comms.links=[{LINK}}}]"], "comms.links applies to comms.model = 'radio'"),
         ([RADIO, 'comms.loss.model="bernouli"'], "comms.loss.model"),
         ([RADIO, "comms.loss.probabilty=0.1"], "unknown key comms.loss.probabilty"),
         ([RADIO, "comms.loss.probability=0.2"], "with 'none' nothing is lost"),
@@ -324,11 +392,69 @@ def test_comms_settings_reach_the_mission_by_override():
     m = load(RADIO, "comms.rate_hz=5", "comms.latency_s=0.3", "comms.jitter_s=0.05", "comms.range_m=2000",
              'comms.loss.model="gilbert_elliott"', "comms.loss.probability=0.2", "comms.loss.mean_burst=3",
              "comms.outages=[{start_s=100.0, duration_s=10.0, members=[1]}]", "comms.timeout_s=2",
-             'comms.fallback="waypoints"', "comms.fallback_slot_scale=2", 'comms.fallback_avoidance="leader"',
-             "comms.age_margin_m_s=3")  # fmt: skip
+             'comms.fallback="waypoints"', "comms.fallback_slot_scale=2", 'comms.fallback_avoidance="own"',
+             'comms.fallback_prediction="dead_reckoning"', "comms.age_margin_m_s=3")  # fmt: skip
     c = m.comms
     assert (c.rate_hz, c.latency_s, c.jitter_s, c.range_m, c.timeout_s) == (5.0, 0.3, 0.05, 2000.0, 2.0)
     assert c.loss == LossSection("gilbert_elliott", 0.2, 3.0)
     assert c.outages == (OutageSpec(100.0, 10.0, (1,)),)
     assert (c.fallback, c.fallback_slot_scale, c.age_margin_m_s) == ("waypoints", 2.0, 3.0)
-    assert c.fallback_avoidance == "leader"
+    assert (c.fallback_avoidance, c.fallback_prediction) == ("own", "dead_reckoning")
+
+
+def test_a_link_override_reaches_the_mission_by_override_and_by_its_index():
+    # --set of the whole list, then of one entry's field by its index (how sweeps and dispersions set it)
+    m = load(RADIO, f'comms.links=[{LINK}, loss={{model="bernoulli", probability=0.3}}}}]',
+             "comms.links.0.latency_s=0.25", "comms.links.0.range_m=800")  # fmt: skip
+    (o,) = m.comms.links
+    assert (o.sender, o.receiver, o.latency_s, o.range_m, o.rate_hz) == ("master", "slave", 0.25, 800.0, None)
+    assert o.loss == LossSection("bernoulli", 0.3)
+    s = m.comms.settings(o)
+    assert (s.latency_s, s.rate_hz, s.range_m, s.loss.probability) == (0.25, 10.0, 800.0, 0.3)
+    # the run folder's copy of the mission gives it back; the mission stays picklable
+    assert mission_from_dict(tomllib.loads(dump_mission(m))).comms == m.comms
+    assert pickle.loads(pickle.dumps(m)).comms == m.comms
+
+
+def test_a_link_override_is_swept_and_dispersed_by_a_campaign(tmp_path):
+    from uav_jsbsim.campaign.draws import plan
+    from uav_jsbsim.campaign.spec import campaign_from_dict
+
+    # the mission file has the link's entry; the campaign varies its fields by their dotted names
+    text = (missions_dir() / "formation_link.toml").read_text()
+    mission = tmp_path / "links.toml"
+    mission.write_text(f'{text}\n[[comms.links]]\nsender = "slave"\nreceiver = "master"\nlatency_s = 0.1\n')
+    spec = campaign_from_dict(
+        {
+            "mission": str(mission),
+            "runs": 3,
+            "seed": 5,
+            "sweep": [{"field": "comms.links.0.latency_s", "values": [0.0, 0.4]}],
+            "dispersion": [
+                {"field": "comms.links.0.jitter_s", "distribution": "uniform", "low": 0.0, "high": 0.2}
+            ],
+        },
+        tmp_path / "campaign.toml",
+    )
+    runs = plan(spec).runs
+    assert len(runs) == 6
+    for r in runs:
+        (o,) = r.mission.comms.links
+        assert (o.sender, o.receiver) == ("slave", "master")
+        assert o.latency_s == r.inputs["comms.links.0.latency_s"] and 0.0 <= o.jitter_s <= 0.2
+        assert r.mission.comms.latency_s == 0.1  # the mission's, for the other link
+    assert {r.mission.comms.links[0].latency_s for r in runs} == {0.0, 0.4}
+    assert len({r.mission.comms.links[0].jitter_s for r in runs}) == 6  # one draw per run
+
+
+def test_the_comms_page_example_is_a_valid_comms_table():
+    import re
+
+    from uav_jsbsim.config import read_toml
+
+    page = (Path(__file__).resolve().parents[1] / "docs" / "comms.md").read_text(encoding="utf-8")
+    example = tomllib.loads(re.search(r"```toml\n(.*?)```", page, re.S).group(1))
+    data = read_toml(missions_dir() / "formation_link.toml")
+    data["comms"] = example["comms"]
+    c = mission_from_dict(data).comms
+    assert c.links[0].key == ("master", "slave") and c.outages[0].start_s == 102.0

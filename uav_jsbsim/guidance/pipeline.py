@@ -333,6 +333,8 @@ class FormationGuidance:
         self._last_step: tuple[float, np.ndarray, np.ndarray] | None = None
         #: (constants' identities, the kernels' constants), built on first use
         self._constants_cache: tuple[tuple, tuple] | None = None
+        #: after :meth:`step_views`: (N, N, 3) rate commands of every member in each member's evaluation
+        self.view_rates_rad_s: np.ndarray | None = None
 
     @property
     def n_members(self) -> int:
@@ -401,17 +403,22 @@ class FormationGuidance:
         n = self.n_members
         saved, mgr = self._save_state(), self.waypoints
         rows: list[np.ndarray] = []
+        self.view_rates_rad_s = np.empty((n, n, 3))
         for i in range(n):
             self._restore_state(saved)
             k = None if constants is None else constants[i]
             x_i = np.ascontiguousarray(views[i], dtype=np.float64)
             pos, target, integral, los_b, form_b = self._evaluate_raw(t_s, x_i, wind_ned_m_s, True, k)
             run = (pos, target, integral, self.airspeed_m_s, *los_b, *form_b, *mgr.state())
+            self.view_rates_rad_s[i] = form_b[-1]
             if i == 0:
                 rows = [np.array(a, copy=True) for a in run]
                 continue
             for out, a, axis in zip(rows, run, _MEMBER_AXES, strict=True):
-                np.moveaxis(out, axis, 0)[i] = np.moveaxis(a, axis, 0)[i]
+                if axis == 0:  # (indexing, not np.moveaxis: this runs N x 17 times a guidance tick)
+                    out[i] = a[i]
+                else:
+                    out[:, i] = a[:, i]
         n_los = 3
         pos, target, integral, airspeed = rows[:4]
         los_b, form_b, wp = rows[4 : 4 + n_los], rows[4 + n_los : 8 + n_los], rows[8 + n_los :]
@@ -584,6 +591,7 @@ class FormationGuidance:
         *,
         step_s: float = PREVIEW_STEP_S,
         constants: tuple | None = None,
+        rates_rad_s: np.ndarray | None = None,
     ) -> np.ndarray:
         """Body-rate commands the guidance will give over the next ``n_steps`` samples of ``ts_s``.
 
@@ -632,6 +640,8 @@ class FormationGuidance:
             least one) plus one per predicted waypoint switch; the default
             0.25 s is half the roll loop's time constant.
         constants : a member's own constants (:meth:`member_constants`); None: the mission's
+        rates_rad_s : (N, 3) column 0, when the laws were just evaluated at ``(t_s, x)`` with these
+            ``constants`` (one member's evaluation in :meth:`step_views`): that evaluation is not repeated
 
         Returns
         -------
@@ -648,6 +658,8 @@ class FormationGuidance:
         last = self._last_step
         # right after step(t_s, x) the command of column 0 is known and the state is at t_s
         fresh = constants is None and last is not None and last[0] == t_s and _same_states(last[1], x)
+        if rates_rad_s is not None:
+            fresh, last = True, (t_s, x, rates_rad_s)
         saved = None if fresh else self._save_state()
         try:
             rates = (
