@@ -163,6 +163,7 @@ def test_no_trim_names_the_speeds_where_it_trims():
     """The refusal's range is FGTrim's: it trims at the lower end, not 2 m/s below it."""
     import re
 
+    from uav_jsbsim.analysis.envelope import explain_trim_failure
     from uav_jsbsim.errors import TrimError
 
     with pytest.raises(
@@ -172,10 +173,10 @@ def test_no_trim_names_the_speeds_where_it_trims():
     lo = float(re.search(r"trims at, \[(\d+), 60\]", str(info.value)).group(1))
     b = JSBSimBackend(1, aircraft="c172p", earth=EarthOptions(h_ref_m=1500.0))  # the 1150 m cell's top
     assert b.fleet_trim(lo, 0.0).throttle <= 1.0
-    with pytest.raises(
-        TrimError, match=rf"at {lo - 2.0:g} m/s, 1500 m above MSL failed .*trims at {lo:g}-60 m/s"
-    ):
+    with pytest.raises(TrimError, match=rf"at {lo - 2.0:g} m/s, 1500 m above MSL failed") as failed:
         b.fleet_trim(lo - 2.0, 0.0)
+    explained = explain_trim_failure(b, failed.value, 1500.0, 0.0)
+    assert f"it trims at {lo:g}-60 m/s there" in str(explained)
 
 
 # --- missions: what a table-driven aircraft cannot do ---------------------------------------

@@ -104,7 +104,10 @@ def test_outage_fallback_and_rejoin_times_and_the_widened_slot():
     # passes the 1.01 s timeout after 2.81 s: the first guidance tick after that is 2.82 s. The first
     # message after it is sent at 5.0 s, in at 5.1 s, a guidance tick: re-join at 5.10 s.
     _, refs = references(
-        'comms.model="radio"', "comms.timeout_s=1.01", "comms.outages=[{start_s=2.0, duration_s=3.0}]"
+        'comms.model="radio"',
+        "comms.timeout_s=1.01",
+        "comms.outages=[{start_s=2.0, duration_s=3.0}]",
+        'comms.fallback_prediction="dead_reckoning"',
     )
     _, _, diags = fly(refs, (0.0, 0.0, 9.0), duration_s=6.0)
     events = refs.summary()["link_fallback_events"]
@@ -125,7 +128,10 @@ def test_outage_fallback_and_rejoin_times_and_the_widened_slot():
 
 def test_waypoints_fallback_drops_the_slot():
     _, refs = references(
-        'comms.model="radio"', "comms.outages=[{start_s=2.0, duration_s=3.0}]", 'comms.fallback="waypoints"'
+        'comms.model="radio"',
+        "comms.outages=[{start_s=2.0, duration_s=3.0}]",
+        'comms.fallback="waypoints"',
+        'comms.fallback_prediction="dead_reckoning"',
     )
     _, _, diags = fly(refs, (0.0, 0.0, 9.0), duration_s=4.0)
     on = [d for _, d in diags if d["link_fallback"][1]]
@@ -181,7 +187,7 @@ def test_fallback_avoidance_gives_the_follower_its_own_obstacle_law(avoidance):
 
     _, refs = references(
         'comms.model="radio"', "comms.outages=[{start_s=2.0, duration_s=3.0}]",
-        f'comms.fallback_avoidance="{avoidance}"',
+        f'comms.fallback_avoidance="{avoidance}"', 'comms.fallback_prediction="dead_reckoning"',
     )  # fmt: skip
     fly(refs, (0.0, 0.0, 9.0), duration_s=3.5)  # in the fallback since 2.82 s
     ages = refs.link.ages(3.5)
@@ -190,3 +196,31 @@ def test_fallback_avoidance_gives_the_follower_its_own_obstacle_law(avoidance):
     assert constants[0][2][at] == AVOIDER_CODES["rigid"]  # the master keeps the mission's mode
     expected = {"own": "all", "formation": "formation", "leader": "rigid"}[avoidance]
     assert constants[1][2][at] == AVOIDER_CODES[expected]
+
+
+@pytest.mark.slow
+def test_a_leader_predicted_by_its_laws_keeps_the_slave_clear_through_an_outage_and_it_rejoins(tmp_path):
+    # formation_link on the twin, the obstacle moved to (450, 450) so that the formation reaches it as a
+    # 10 s total outage starts (10 s, the slave falls back at 10.8 s): the master's "rigid" plan turns it
+    # away, which a dead-reckoned master (straight on) does not show; flown that way the slave passes
+    # 47.5 m from the centre, inside the 60 m safety radius. Predicted by the laws (the defaults) the
+    # slave keeps the plan for its slot: outside the radius, and back within 5 m of its slot (from the
+    # true states: the master's position + 50 m east) within 30 s of the link's return at 20 s.
+    over = ["sim.backend=twin", "sim.duration_s=45", "logging.plots=false", "logging.solve_time=false",
+            "obstacles.0.position_m=[450.0, 450.0, -50.0]",
+            "comms.outages=[{start_s=10.0, duration_s=10.0}]"]  # fmt: skip
+    m = load_mission("formation_link.toml", over)
+    assert (m.comms.fallback_prediction, m.comms.fallback_avoidance) == ("laws", "leader")
+    out = run_mission(m, tmp_path, progress=False)
+    events = out.summary["link_fallback_events"]
+    assert [(e["member"], e["event"]) for e in events] == [(1, "fallback"), (1, "rejoin")]
+    log = pd.read_csv(tmp_path / "log.csv")
+    a, b = (log[log.member == n].reset_index(drop=True) for n in ("master", "slave"))
+    t = a.t_s.to_numpy()
+    centre = np.array([450.0, 450.0])
+    for member in (a, b):
+        assert np.hypot(member.x_m - centre[0], member.y_m - centre[1]).min() > 60.0
+    assert np.hypot(a.x_m - b.x_m, a.y_m - b.y_m).min() > m.formation.min_separation_m
+    slot_err = np.hypot(a.x_m - b.x_m, a.y_m + 50.0 - b.y_m).to_numpy()
+    late = np.flatnonzero((t > 20.0) & (slot_err > 5.0))
+    assert late.size and t[late[-1]] - 20.0 < 30.0  # it was away, and it is back within 30 s

@@ -1,6 +1,7 @@
 """Meta-test: every [sensors] and [estimation] field, changed through --set with the EKF on, is
-refused or changes what is flown (one second of missions/waypoints.toml on the twin, every state,
-command, measurement and estimate of the log compared), after tests/test_schema_meta.py."""
+refused or changes what is flown (0.6 s of missions/waypoints.toml on the twin, two GPS fixes at
+2 Hz; every state, command, measurement and estimate of the log compared), after
+tests/test_schema_meta.py."""
 
 from __future__ import annotations
 
@@ -25,7 +26,7 @@ from uav_jsbsim.sim.assemble import assemble
 pytestmark = pytest.mark.slow
 
 BASE = [
-    "sim.backend='twin'", "sim.duration_s=1.0", "logging.every_n_steps=1", "logging.plots=false",
+    "sim.backend='twin'", "sim.duration_s=0.6", "logging.every_n_steps=1", "logging.plots=false",
     "sensors.model='beard_mclain'", "estimation.kind='ekf'",
 ]  # fmt: skip
 
@@ -55,8 +56,11 @@ CHANGES: dict[str, tuple[tuple[str, ...], str]] = {
     "sensors.mag.sigma_rad": ((), "0.01"),
     "sensors.mag.bias_rad": ((), "0.05"),
     "estimation.kind": ((), "'truth'"),
+    "estimation.gps_latency_compensation": (("sensors.gps.latency_s=0.1",), "'none'"),
+    # a member's own sensors (waypoints.toml's one member)
+    "members.0.sensors.imu.gyro_sigma_rad_s": ((), "0.01"),
 }
-#: fields whose law cannot act in one second of level flight, with the condition it needs
+#: fields whose law cannot act in 0.6 s of level flight, with the condition it needs
 ACTS_ONLY_WHEN = {
     "sensors.imu.accel_saturation_m_s2": "a specific force beyond it (1.5 g or more)",
 }
@@ -64,7 +68,7 @@ ACTS_ONLY_WHEN = {
 
 def _estimation_changes() -> None:
     for f in dataclasses.fields(EstimationSection):
-        if f.name != "kind":
+        if f.name not in ("kind", "gps_latency_compensation"):
             CHANGES[f"estimation.{f.name}"] = ((), "0.3" if f.name.startswith("initial_attitude") else "0.5")
 
 
@@ -102,7 +106,7 @@ def test_every_field_is_listed():
         for f in dataclasses.fields(cls)
         if f.name not in tables
     }
-    assert leaves == set(CHANGES) | set(ACTS_ONLY_WHEN)
+    assert leaves == {c for c in CHANGES if not c.startswith("members.")} | set(ACTS_ONLY_WHEN)
 
 
 @pytest.mark.parametrize("path", sorted(CHANGES))

@@ -25,7 +25,10 @@ from pathlib import Path
 from uav_jsbsim.analysis.trim import TRIM_AIRSPEED_RANGE_M_S
 from uav_jsbsim.errors import TrimError
 
-__all__ = ["ALTITUDE_GRID_M", "RESOLUTION_M_S", "TEMPERATURE_GRID_K", "trimmable_airspeed_range"]
+__all__ = [
+    "ALTITUDE_GRID_M", "RESOLUTION_M_S", "TEMPERATURE_GRID_K", "explain_trim_failure",
+    "trimmable_airspeed_range",
+]  # fmt: skip
 
 #: altitude cell (m): a condition is looked up at the top of its cell
 ALTITUDE_GRID_M = 500.0
@@ -134,7 +137,7 @@ def _find_fleet_range(
 
     def trims(v: float) -> bool:
         try:
-            backend.fleet_trim(v, 0.0, explain=False)
+            backend.fleet_trim(v, 0.0)
         except TrimError:
             return False
         return True
@@ -157,3 +160,19 @@ def _edge(trims, good: float, limit: float, resolution_m_s: float = RESOLUTION_M
     step = resolution_m_s
     # rounded inward onto the resolution grid, so the range printed is one that trims
     return math.floor(good / step) * step if good < bad else math.ceil(good / step) * step
+
+
+def explain_trim_failure(
+    backend, exc: TrimError, altitude_m: float, temperature_offset_K: float
+) -> TrimError:
+    """``exc`` of a table-driven aircraft's FGTrim with the airspeeds where it does trim there (cached);
+    any other trim error unchanged (the project's trim already names its envelope)."""
+    if getattr(backend, "fleet", None) is None:
+        return exc
+    found = trimmable_airspeed_range(str(backend.source.path), altitude_m, temperature_offset_K)
+    where = "it trims at no airspeed within 10-60 m/s there" if found is None else (
+        f"it trims at {found[0]:g}-{found[1]:g} m/s there"
+    )  # fmt: skip
+    return TrimError(
+        f"{exc}; {where} (`uav-jsbsim aircraft list --altitude {altitude_m:g}`)", residual=exc.residual
+    )

@@ -39,6 +39,7 @@ from uav_jsbsim.backends.base import Backend
 from uav_jsbsim.backends.fleet import FleetAircraft, probe_fleet_aircraft, trim_in_place
 from uav_jsbsim.errors import TrimError, UserError
 from uav_jsbsim.geodesy import WGS84_A_M, WGS84_B_M, Ellipsoid, MissionFrame
+from uav_jsbsim.model._jit_air import F_H_REF, N_FIELD
 from uav_jsbsim.model.aircraft_source import AircraftRefused, AircraftSource, resolve_aircraft
 from uav_jsbsim.model.atmosphere import check_temperature_offset
 from uav_jsbsim.model.environment import AirConfig, field_advection_ned_m_s, shared_turbulence_field
@@ -101,11 +102,17 @@ _AIR_PROPS = (
     "atmosphere/total-wind-north-fps", "atmosphere/total-wind-east-fps", "atmosphere/total-wind-down-fps",
     "atmosphere/p-turb-rad_sec", "atmosphere/q-turb-rad_sec", "atmosphere/r-turb-rad_sec",
 )  # fmt: skip
+#: the shared field's rotational gusts (body axes, rad/s), written where the aircraft file declares
+#: them: the project's Aerosonde subtracts them from velocities/[pqr]-aero-rad_sec in its damping
+#: terms, since JSBSim's own atmosphere/[pqr]-turb-rad_sec are read-only
+FIELD_RATE_PROPS = ("atmosphere/field-p-rad_sec", "atmosphere/field-q-rad_sec", "atmosphere/field-r-rad_sec")
 #: atmosphere/turb-type codes of FGWinds
 TURBULENCE_TYPES = {"none": 0, "milspec": 3, "tustin": 4}
 #: atmosphere/cosine-gust/frame code of the local NED frame
 _GUST_FRAME_LOCAL = 3
 _NED_NAMES = ("north", "east", "down")
+#: no discrete gusts in the shared field's sample (JSBSim flies its own cosine gusts)
+_NO_GUSTS = np.zeros((0, 8))
 _GUST_KEYS = (
     "startup-duration-sec", "steady-duration-sec", "end-duration-sec", "magnitude-ft_sec", "frame",
     "X-velocity-ft_sec", "Y-velocity-ft_sec", "Z-velocity-ft_sec", "start",
@@ -630,6 +637,7 @@ class JSBSimBackend(Backend):
         ]
         #: in moving air: the 6 getters of the air each member felt, after its 12 state getters
         self._air_getters = [tuple(n.get_double_value for n in nodes) for nodes in self._air_nodes]
+        self._bind_field_rates()
         #: read on demand only (INDI): the getters of every member's angular accelerations and
         #: surface positions, flat (member-major), as the two reads take them
         measured = (
@@ -686,11 +694,11 @@ class JSBSimBackend(Backend):
             trim_in_place(fdm, self.fleet)
 
     def fleet_trim(self, airspeed_m_s: float, z_down_m: float, altitude_m: float | None = None,
-                   temperature_offset_K: float = 0.0, name: str = "", *, explain: bool = True):  # fmt: skip
+                   temperature_offset_K: float = 0.0, name: str = ""):  # fmt: skip
         """FGTrim of a table-driven aircraft, wings level at ``airspeed_m_s`` and ``z_down_m`` (cached).
 
-        Returns a :class:`uav_jsbsim.analysis.trim.Trim`; :class:`TrimError` where FGTrim finds none,
-        naming (with ``explain``) the airspeeds at which the aircraft trims there.
+        Returns a :class:`uav_jsbsim.analysis.trim.Trim`; :class:`TrimError` where FGTrim finds none
+        (:func:`uav_jsbsim.analysis.envelope.explain_trim_failure` adds where it does trim).
         """
         from uav_jsbsim.analysis.trim import Trim
 
@@ -704,9 +712,11 @@ class JSBSimBackend(Backend):
             try:
                 ft = trim_in_place(fdm, self.fleet)
             except TrimError as exc:
-                raise (
-                    self._no_trim(exc, airspeed_m_s, z_down_m, temperature_offset_K) if explain else exc
-                ) from None
+                h_m = self.earth.h_ref_m - z_down_m
+                raise TrimError(
+                    f"trim of aircraft {self.aircraft!r} at {airspeed_m_s:g} m/s, {h_m:g} m above MSL failed "
+                    f"({exc})", residual=math.inf,
+                ) from None  # fmt: skip
             h_m = float("nan") if altitude_m is None else float(altitude_m)
             self._fleet_trims[key] = Trim(
                 airspeed_m_s=float(airspeed_m_s), altitude_m=h_m,
@@ -716,21 +726,6 @@ class JSBSimBackend(Backend):
                 rudder_rad=ft.rudder_rad, throttle=ft.throttle, residual=ft.residual, backend=name,
             )  # fmt: skip
         return self._fleet_trims[key]
-
-    def _no_trim(self, exc: TrimError, airspeed_m_s: float, z_down_m: float, dT_K: float) -> TrimError:
-        """``exc`` with the airspeeds where the aircraft does trim at that altitude (FGTrim, cached)."""
-        from uav_jsbsim.analysis.envelope import trimmable_airspeed_range
-
-        h_m = self.earth.h_ref_m - z_down_m
-        found = trimmable_airspeed_range(str(self.source.path), h_m, dT_K)
-        where = "it trims at no airspeed within 10-60 m/s there" if found is None else (
-            f"it trims at {found[0]:g}-{found[1]:g} m/s there"
-        )  # fmt: skip
-        return TrimError(
-            f"trim of aircraft {self.aircraft!r} at {airspeed_m_s:g} m/s, {h_m:g} m above MSL failed "
-            f"({exc}); {where} (`uav-jsbsim aircraft list --altitude {h_m:g}`)",
-            residual=math.inf,
-        )
 
     def reset(self, x0: np.ndarray, u0: np.ndarray) -> np.ndarray:
         x0 = as_members(x0, N_STATE)
@@ -807,10 +802,47 @@ class JSBSimBackend(Backend):
             nodes["Z-velocity-ft_sec"].set_double_value(peak[2])
             nodes["start"].set_double_value(1.0)
 
+    def _bind_field_rates(self) -> None:
+        """Where the aircraft file declares :data:`FIELD_RATE_PROPS`, the shared field's rotational
+        gusts are written there, and what each member felt is read back from them (instead of
+        JSBSim's own turbulence rates, which stay 0 with its generator off)."""
+        #: per member, the setters of the field's p, q, r; empty: the file cannot take them
+        self._field_rate_setters: list[tuple] = []
+        if self._field is None:
+            return
+        pms = [fdm.get_property_manager() for fdm in self._fdms]
+        if not all(pm.hasNode(name) for pm in pms for name in FIELD_RATE_PROPS):
+            return
+        for i, pm in enumerate(pms):
+            nodes = [pm.get_node(name) for name in FIELD_RATE_PROPS]
+            self._field_rate_setters.append(tuple(n.set_double_value for n in nodes))
+            self._air_getters[i] = (*self._air_getters[i][:3], *(n.get_double_value for n in nodes))
+        #: the field's sample: no mean wind (JSBSim flies it itself), no gusts
+        self._field_row = np.zeros(N_FIELD)
+        self._field_row[F_H_REF] = self.earth.h_ref_m
+        self._field_air = np.zeros((2, self.n_members, 3))
+
+    @property
+    def feeds_field_rates(self) -> bool:
+        """True when the shared field's rotational gusts reach JSBSim's aerodynamics (see
+        :data:`FIELD_RATE_PROPS`); False without a shared field or for a file that cannot take them."""
+        return bool(self._field_rate_setters)
+
     def _feed_field(self) -> None:
         """The shared field's gust at each member's position now (t_k, x_k), written to
-        ``atmosphere/gust-{north,east,down}-fps`` and held over the step (as the twin holds its air)."""
-        gust = self._field.gusts_ned(self._steps * self.dt_s, self._x, self._field_gust)
+        ``atmosphere/gust-{north,east,down}-fps`` and held over the step (as the twin holds its air),
+        with its rotational gusts where the file takes them (:meth:`_bind_field_rates`)."""
+        t_s = self._steps * self.dt_s
+        if self._field_rate_setters:
+            air = self._field_air  # the twin's own sample: the gust and the span's p, q, r filters
+            self._field.sample(t_s, self._x, self._field_row, _NO_GUSTS, air)
+            gust, rates = air[0], air[1]
+            for (sp, sq, sr), (p, q, r) in zip(self._field_rate_setters, rates.tolist(), strict=True):
+                sp(p)
+                sq(q)
+                sr(r)
+        else:
+            gust = self._field.gusts_ned(t_s, self._x, self._field_gust)
         gust /= FT_M  # in place: ft/s
         for (n, e, d), (gn, ge, gd) in zip(self._field_nodes, gust.tolist(), strict=True):
             n(gn)
@@ -883,7 +915,7 @@ class JSBSimBackend(Backend):
         values, scratch = np.zeros(per_member * n), np.empty((n, N_STATE))
         jsbsim_states_kernel(values, self._frame, scratch, np.empty((n, 6)))
         if self._field is not None:  # the shared field's kernels
-            self._field.warm_up(scratch)
+            self._field.warm_up(scratch, *((self._field_row, _NO_GUSTS) if self._field_rate_setters else ()))
 
     @property
     def angular_acceleration_rad_s2(self) -> np.ndarray:

@@ -160,9 +160,15 @@ def make_backend(args: argparse.Namespace):
 
 
 def trim_at(args: argparse.Namespace, backend=None):
+    from uav_jsbsim.analysis.envelope import explain_trim_failure
     from uav_jsbsim.analysis.trim import trim
+    from uav_jsbsim.errors import TrimError
 
-    return trim(
-        backend or make_backend(args), args.airspeed, altitude_m=args.altitude,
-        temperature_offset_K=args.temperature_offset, name=args.backend,
-    )  # fmt: skip
+    backend = backend or make_backend(args)
+    try:
+        return trim(
+            backend, args.airspeed, altitude_m=args.altitude, temperature_offset_K=args.temperature_offset,
+            name=args.backend,
+        )  # fmt: skip
+    except TrimError as exc:  # a table-driven aircraft: where it does trim
+        raise explain_trim_failure(backend, exc, args.altitude, args.temperature_offset) from None

@@ -20,11 +20,13 @@ from typing import TextIO
 
 import numpy as np
 
+from uav_jsbsim.analysis.envelope import explain_trim_failure
 from uav_jsbsim.analysis.trim import trim
 from uav_jsbsim.backends.base import Backend
 from uav_jsbsim.config import ConfigError
 from uav_jsbsim.control.base import Controller
 from uav_jsbsim.control.registry import build_controller, controller_kind, preview_steps
+from uav_jsbsim.errors import TrimError
 from uav_jsbsim.mission import Mission
 from uav_jsbsim.model.environment import air_config
 from uav_jsbsim.model.params import OVERRIDABLE_FIELDS, load_params
@@ -130,8 +132,11 @@ def initial_conditions(mission: Mission, backend: Backend) -> tuple[np.ndarray, 
     for i, m in enumerate(mission.members):
         key = (m.airspeed_m_s, m.initial_position_m[2])
         if key not in cache:
-            cache[key] = trim(backend, m.airspeed_m_s, z_down_m=m.initial_position_m[2],
-                              altitude_m=mission.sim.h_ref_m - m.initial_position_m[2])  # fmt: skip
+            h_m = mission.sim.h_ref_m - m.initial_position_m[2]
+            try:
+                cache[key] = trim(backend, m.airspeed_m_s, z_down_m=m.initial_position_m[2], altitude_m=h_m)
+            except TrimError as exc:  # a table-driven aircraft: where it does trim
+                raise explain_trim_failure(backend, exc, h_m, mission.sim.temperature_offset_K) from None
         tr = cache[key]
         psi = m.initial_heading_rad
         if psi is None:
