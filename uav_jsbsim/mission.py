@@ -50,6 +50,8 @@ _NAME_RE = re.compile(r"^[A-Za-z0-9_.-]{1,40}$")
 class AircraftSection:
     """``[aircraft]``: which airframe, and model perturbations for robustness studies."""
 
+    #: the project's aircraft (``$UAV_JSBSIM_ROOT``'s first), JSBSim's shipped fleet (``c172p``, ``pa28``,
+    #: ...; table-driven: INDI kinds, JSBSim backend, still air) or a path to ``<folder>/<name>/<name>.xml``
     name: str = "aerosonde"
     #: coefficient -> value for the truth model (JSBSim property aero/coef/<name>, or the twin)
     truth_overrides: dict[str, float] = field(default_factory=dict)
@@ -549,6 +551,9 @@ class Mission:
         self._check_controller()
         self._check_members()
         self._check_geometry()
+        from uav_jsbsim.model.fleet_mission import check_table_driven_mission
+
+        check_table_driven_mission(self)  # JSBSim's fleet: no twin, model-free controllers only
         self._check_airspeed_envelope()
         from uav_jsbsim.sensing import check_sensing
 

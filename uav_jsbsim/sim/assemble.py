@@ -20,11 +20,13 @@ from typing import TextIO
 
 import numpy as np
 
+from uav_jsbsim.analysis.envelope import explain_trim_failure
 from uav_jsbsim.analysis.trim import trim
 from uav_jsbsim.backends.base import Backend
 from uav_jsbsim.config import ConfigError
 from uav_jsbsim.control.base import Controller
 from uav_jsbsim.control.registry import build_controller, controller_kind, preview_steps
+from uav_jsbsim.errors import TrimError
 from uav_jsbsim.mission import Mission
 from uav_jsbsim.model.environment import air_config
 from uav_jsbsim.model.params import OVERRIDABLE_FIELDS, load_params
@@ -130,8 +132,11 @@ def initial_conditions(mission: Mission, backend: Backend) -> tuple[np.ndarray, 
     for i, m in enumerate(mission.members):
         key = (m.airspeed_m_s, m.initial_position_m[2])
         if key not in cache:
-            cache[key] = trim(backend, m.airspeed_m_s, z_down_m=m.initial_position_m[2],
-                              altitude_m=mission.sim.h_ref_m - m.initial_position_m[2])  # fmt: skip
+            h_m = mission.sim.h_ref_m - m.initial_position_m[2]
+            try:
+                cache[key] = trim(backend, m.airspeed_m_s, z_down_m=m.initial_position_m[2], altitude_m=h_m)
+            except TrimError as exc:  # a table-driven aircraft: where it does trim
+                raise explain_trim_failure(backend, exc, h_m, mission.sim.temperature_offset_K) from None
         tr = cache[key]
         psi = m.initial_heading_rad
         if psi is None:
@@ -159,6 +164,9 @@ def build_mission_controller(mission: Mission, backend: Backend, kind: str | Non
         params = load_params(mission.aircraft.name).replace(**mission.aircraft.onboard_overrides)
     except (KeyError, TypeError, ValueError) as exc:
         raise ConfigError(f"aircraft.onboard_overrides: {exc}") from None
+    if params.table_driven:  # JSBSim's fleet: the FCS's limits, G identified on the flown FDM
+        params = params.replace(limits=dict(backend.params.limits))
+        gains.setdefault("effectiveness", "identified")
     dt_control = mission.sim.dt_s * ctrl.every
     try:
         return build_controller(
@@ -169,6 +177,15 @@ def build_mission_controller(mission: Mission, backend: Backend, kind: str | Non
         )  # fmt: skip
     except (ValueError, TypeError) as exc:
         raise ConfigError(f"controller: {exc} (check [controller.gains] and [mpc])") from None
+
+
+def _steers_courses(mission: Mission) -> bool:
+    """A table-driven aircraft flies with the steady sideslip FGTrim trims it to (propeller torque and
+    slipstream): its formation laws read the wind (zero in still air) so that they steer the members'
+    courses and lay the slots along the leaders' courses, not their yaw angles."""
+    from uav_jsbsim.model.aircraft_source import resolve_aircraft
+
+    return mission.reference.kind == "waypoints" and not resolve_aircraft(mission.aircraft.name).parametric
 
 
 def build_references(mission: Mission, controller: Controller):
@@ -234,7 +251,8 @@ def assemble(
     timing = Timing(sim.dt_s, sim.n_steps, mission.controller.every, mission.logging.every_n_steps)
     options = RunOptions(
         pre_checks=pre, post_checks=post, end_of_duration=end_of_duration, uses_mpc=entry.uses_mpc,
-        log_solve_time=mission.logging.solve_time, windy=not mission.wind.is_still,
+        log_solve_time=mission.logging.solve_time,
+        windy=not mission.wind.is_still or _steers_courses(mission),
         sensing=build_sensing(mission, backend),
     )  # fmt: skip
     simulation = Simulation(
