@@ -20,6 +20,7 @@ from uav_jsbsim.errors import UserError
 from uav_jsbsim.guidance.link import CommsSection
 from uav_jsbsim.guidance.pipeline import FormationParams
 from uav_jsbsim.guidance.settings import GuidanceSettings
+from uav_jsbsim.model.actuators import ActuatorSection
 from uav_jsbsim.model.atmosphere import TEMPERATURE_OFFSET_RANGE_K
 from uav_jsbsim.model.environment import WindSection
 from uav_jsbsim.sensing.settings import EstimationSection, SensorsSection
@@ -55,6 +56,8 @@ class AircraftSection:
     truth_overrides: dict[str, float] = field(default_factory=dict)
     #: coefficient -> value for the controller's onboard (DI) model only
     onboard_overrides: dict[str, float] = field(default_factory=dict)
+    #: the surface actuators (lag and rate limit, on both backends); "ideal" by default
+    actuators: ActuatorSection = field(default_factory=ActuatorSection)
 
     def __post_init__(self) -> None:
         from uav_jsbsim.model.params import check_overrides
@@ -544,6 +547,7 @@ class Mission:
         _require(0 <= self.seed < 2**63, f"seed must be within [0, 2^63), got {self.seed}")
         _require(len(self.obstacles) <= 1000, f"at most 1000 [[obstacles]], got {len(self.obstacles)}")
         self._check_controller()
+        self.aircraft.actuators.check_step(self.sim.dt_s)
         self._check_members()
         self._check_geometry()
         self._check_airspeed_envelope()

@@ -37,6 +37,7 @@ from uav_jsbsim._jit_state import JSBSIM_AIR_VALUES_PER_MEMBER, JSBSIM_VALUES_PE
 from uav_jsbsim.backends.base import Backend
 from uav_jsbsim.errors import UserError
 from uav_jsbsim.geodesy import WGS84_A_M, WGS84_B_M, Ellipsoid, MissionFrame
+from uav_jsbsim.model.actuators import ActuatorSection, rewrite_actuators
 from uav_jsbsim.model.atmosphere import check_temperature_offset
 from uav_jsbsim.model.environment import AirConfig, field_advection_ned_m_s, shared_turbulence_field
 from uav_jsbsim.model.params import (
@@ -304,11 +305,14 @@ def create_fdm(
     integrator: str = "ab2",
     overrides: Mapping[str, float] | None = None,
     aircraft_dir: Path | None = None,
+    dt_before_load: bool = False,
 ):
     """One configured ``FGFDMExec``: planet, aircraft, step, integrators, atmosphere, overrides.
 
     ``aircraft_dir``: load ``<aircraft_dir>/<aircraft>/<aircraft>.xml`` instead of
-    the JSBSim root's (a rewritten copy, see :class:`JSBSimBackend`). Nothing
+    the JSBSim root's (a rewritten copy, see :class:`JSBSimBackend`). ``dt_before_load``: set the
+    step before loading too, for flight-control components that keep the step they were built
+    with (an ``<actuator>``'s lag and rate limit; JSBSim's default step is 1/120 s). Nothing
     JSBSim prints reaches stdout/stderr; a load failure is a :class:`UserError`
     quoting JSBSim's last message.
     """
@@ -323,6 +327,8 @@ def create_fdm(
         try:
             fdm = jsbsim.FGFDMExec(str(root), None)
             fdm.set_debug_level(0)
+            if dt_before_load:
+                fdm.set_dt(dt_s)
             if earth.model == "flat" and not fdm.load_planet(str(planet_file("flat_earth")), False):
                 raise RuntimeError("JSBSim could not load the flat-earth planet file")  # pragma: no cover
             if aircraft_dir is None:
@@ -458,6 +464,11 @@ class JSBSimBackend(Backend):
     air : the mission's air (``[wind]`` table, one seed per member, ground
         altitude), flown with JSBSim's own models (see below); None: still air
     flightgear : stream every member live to FlightGear (:class:`FlightGearStream`); None: no stream
+    actuators : the surface actuators (:class:`~uav_jsbsim.model.actuators.ActuatorSection`);
+        ``first_order`` flies each surface as an FCS ``<actuator>`` with ``<lag>`` and
+        ``<rate_limit>`` in a copy of the aircraft file (the derivatives' evaluator keeps ideal
+        surfaces: trim and identification see the surfaces where they are put); None or
+        ``ideal``: the shipped file's pass-through surfaces
 
     The air, through FGWinds' properties: the steady wind as the initial
     condition's wind (``ic/vw-mag-fps``, ``ic/vw-dir-deg``) and, with shear,
@@ -490,9 +501,12 @@ class JSBSimBackend(Backend):
         overrides: Mapping[str, float] | None = None,
         air: AirConfig | None = None,
         flightgear: FlightGearStream | None = None,
+        actuators: ActuatorSection | None = None,
     ) -> None:
         #: the live FlightGear stream, or None (nothing sent)
         self.flightgear = flightgear
+        #: the surface actuators flown in the FCS (a rewritten file), or None: ideal (the shipped file)
+        self.actuators = None if actuators is None or actuators.ideal else actuators
         aircraft_file(aircraft)  # clear error for an unknown aircraft before JSBSim prints anything
         self.n_members = int(n_members)
         self.dt_s = float(dt_s)
@@ -533,6 +547,7 @@ class JSBSimBackend(Backend):
         self._frame = np.concatenate([np.ravel(self.frame.origin_ecef_m), np.ravel(self.frame.R_ecef2ned)])
         self._steps = 0
         self._air_dirty = False
+        self._fcs_dirty = False
 
     def _build(self) -> None:
         """Create the executives and cache their property nodes."""
@@ -544,11 +559,12 @@ class JSBSimBackend(Backend):
         self._shear_nodes = []
         self._gust_nodes = []
         self._field_nodes = []
-        with self._aircraft_dir(self._rewrite_file) as aircraft_dir:
+        with self._aircraft_dir(self._rewrite_file, self.actuators) as aircraft_dir:
             for _ in range(self.n_members):
                 fdm = create_fdm(
-                    self.aircraft, self.dt_s, self.earth, self.integrator, self.overrides, aircraft_dir
-                )
+                    self.aircraft, self.dt_s, self.earth, self.integrator, self.overrides, aircraft_dir,
+                    dt_before_load=self.actuators is not None,
+                )  # fmt: skip
                 if self.flightgear is not None:
                     add_flightgear_output(fdm, self.flightgear, len(self._fdms))
                 pm = fdm.get_property_manager()
@@ -610,16 +626,20 @@ class JSBSimBackend(Backend):
         return steps
 
     @contextlib.contextmanager
-    def _aircraft_dir(self, rewrite: bool) -> Iterator[Path | None]:
-        """None (the root's file), or a temporary aircraft folder with the file rewritten to ``params``."""
-        if not rewrite:
+    def _aircraft_dir(self, rewrite: bool, actuators: ActuatorSection | None = None) -> Iterator[Path | None]:
+        """None (the root's file), or a temporary aircraft folder with the file rewritten to ``params``
+        (``rewrite``) and its surfaces to ``actuators``' (not None)."""
+        if not rewrite and actuators is None:
             yield None
             return
         src = Path(self.params.source).parent
         with tempfile.TemporaryDirectory(prefix="uav_jsbsim_aircraft_") as tmp:
             dst = Path(tmp) / self.aircraft
             shutil.copytree(src, dst)  # with any files the aircraft includes
-            write_aircraft_copy(self.params, dst / f"{self.aircraft}.xml")
+            if rewrite:
+                write_aircraft_copy(self.params, dst / f"{self.aircraft}.xml")
+            if actuators is not None:
+                rewrite_actuators(dst / f"{self.aircraft}.xml", actuators)
             yield Path(tmp)
 
     # --- initial conditions -------------------------------------------------
@@ -631,10 +651,11 @@ class JSBSimBackend(Backend):
         u0 = as_members(u0, N_CMD)
         if x0.shape[0] != self.n_members:
             raise ValueError(f"x0 has {x0.shape[0]} members, backend has {self.n_members}")
-        if self.air is not None and self._air_dirty:
+        if (self.air is not None and self._air_dirty) or (self.actuators is not None and self._fcs_dirty):
             # FGWinds keeps its turbulence filters and a running gust across run_ic, and its
-            # InitModel is reachable only through a reset that also resets the atmosphere:
-            # fresh executives make a second reset reproduce the first.
+            # InitModel is reachable only through a reset that also resets the atmosphere
+            # (an <actuator> keeps its lag's memory too): fresh executives make a second reset
+            # reproduce the first.
             self._build()
         for i, fdm in enumerate(self._fdms):
             if self.air is None:
@@ -646,6 +667,7 @@ class JSBSimBackend(Backend):
         jsbsim_states_kernel(self._read_values(), self._frame, self._x, self._air_felt)
         self._steps = 0
         self._air_dirty = False
+        self._fcs_dirty = True  # the actuators' memories hold this reset's commands
         return self._x
 
     def _reset_in_air(self, i: int, x: np.ndarray, u: np.ndarray) -> None:

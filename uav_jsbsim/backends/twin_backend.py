@@ -17,6 +17,8 @@ from uav_jsbsim.backends._jit_twin_backend import (
 from uav_jsbsim.backends.base import Backend
 from uav_jsbsim.errors import UserError
 from uav_jsbsim.model import twin
+from uav_jsbsim.model._jit_actuators import actuators_reset, actuators_step
+from uav_jsbsim.model.actuators import ActuatorSection
 from uav_jsbsim.model.environment import AirConfig, AirSample, AirSource, RecordedAir, WindField
 from uav_jsbsim.model.params import AircraftParams, load_params
 from uav_jsbsim.model.twin import Environment, clip_command, derivatives
@@ -53,6 +55,11 @@ class TwinBackend(Backend):
         :class:`~uav_jsbsim.model.environment.AirSource`, e.g. a
         :class:`~uav_jsbsim.model.environment.RecordedAir` replay of the air a
         JSBSim run applied. None: still air.
+    actuators : the surface actuators
+        (:class:`~uav_jsbsim.model.actuators.ActuatorSection`); ``first_order`` runs JSBSim's
+        ``<actuator>`` law (lag, then rate limit, then the clip) on every new command before the
+        step (:func:`~uav_jsbsim.model._jit_actuators.actuators_step`); None or ``ideal``: the
+        command acts as given, within the limits
 
     The air is handled as JSBSim handles it: sampled once per step at the new
     state, held over the next step (position rate = air-relative velocity +
@@ -76,6 +83,7 @@ class TwinBackend(Backend):
         integrator: str = "ab2",
         substeps: int = 1,
         air: AirConfig | AirSource | None = None,
+        actuators: ActuatorSection | None = None,
     ) -> None:
         if input_delay_steps not in (0, 1):
             raise ValueError("input_delay_steps must be 0 or 1")
@@ -103,6 +111,10 @@ class TwinBackend(Backend):
         self._air: AirSample | None = None
         #: (N, 9) air rows held over the next step (zeros: still air)
         self._air_rows = np.zeros((n, 9))
+        #: the actuators' coefficients (3, 3) and memories (N, 3, 3), or None (ideal)
+        self.actuators = None if actuators is None or actuators.ideal else actuators
+        self._act_coef = None if self.actuators is None else self.actuators.coefficients(self.dt_s)
+        self._act_memory = np.zeros((n, 3, 3))
 
     def _air_source(self, air: AirConfig | AirSource | None) -> AirSource | None:
         if air is None:
@@ -123,9 +135,12 @@ class TwinBackend(Backend):
         if x.shape[0] != self.n_members:
             raise ValueError(f"x0 has {x.shape[0]} members, backend has {self.n_members}")
         self._x = np.array(x, dtype=np.float64, order="C")
-        self._commands[0] = clip_command(
-            np.broadcast_to(as_members(u0, N_CMD), (self.n_members, N_CMD)), self.params
+        u0 = np.ascontiguousarray(
+            np.broadcast_to(as_members(u0, N_CMD), (self.n_members, N_CMD)), dtype=float
         )
+        self._commands[0] = clip_command(u0, self.params)
+        if self.actuators is not None:  # JSBSim's first frame: the memories take the command as given
+            actuators_reset(self._act_memory, u0)
         self._plan[PLAN_FIRST] = 1.0
         self._steps = 0
         self._air = None if self.air_source is None else self.air_source.reset(self._x)
@@ -134,6 +149,8 @@ class TwinBackend(Backend):
 
     def step(self, u: np.ndarray) -> np.ndarray:
         self._commands[1] = as_members(u, N_CMD)  # broadcasts a (1, 4) command to every member
+        if self.actuators is not None:  # the surfaces' servos, before the step clips their output
+            actuators_step(self._act_coef, self._act_memory, self._commands[1])
         x_new = np.empty((self.n_members, N_STATE))
         env = self.env
         twin_step(
@@ -167,6 +184,10 @@ class TwinBackend(Backend):
             air_warm()
         n = self.n_members
         clip_command(np.zeros((n, N_CMD)), self.params)  # the reset's command limits
+        if self.actuators is not None:
+            memory, commands = np.zeros((n, 3, 3)), np.zeros((2, n, N_CMD))
+            actuators_reset(memory, commands[1])
+            actuators_step(self._act_coef, memory, commands[1])
         x = np.zeros((n, N_STATE))
         x[:, 3] = 20.0  # any finite state
         air = np.zeros((n, 9))
@@ -204,7 +225,8 @@ class TwinBackend(Backend):
 
     @property
     def surface_positions_rad(self) -> np.ndarray:
-        """(N, 3) [da, de, dr] (rad) acting now: the last command within the limits (ideal actuators)."""
+        """(N, 3) [da, de, dr] (rad) acting now: the last command within the limits (ideal actuators), or
+        the actuators' output within them."""
         return self._commands[0, :, :3].copy()
 
     @property

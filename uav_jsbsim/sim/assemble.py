@@ -95,6 +95,7 @@ def build_backend(mission: Mission) -> Backend:
         return JSBSimBackend(
             mission.n_members, sim.dt_s, aircraft=mission.aircraft.name, earth=earth, overrides=props,
             params_overrides=fields, air=air, flightgear=flightgear_stream(mission),
+            actuators=mission.aircraft.actuators,
         )  # fmt: skip
     from uav_jsbsim.backends.twin_backend import TwinBackend
 
@@ -105,6 +106,7 @@ def build_backend(mission: Mission) -> Backend:
         env=environment(mission),
         integrator=sim.twin_integrator,
         air=air,
+        actuators=mission.aircraft.actuators,
     )
 
 
