@@ -56,8 +56,8 @@ def test_lag_reaches_63_percent_at_tau(params, trimmed):
     """A step through the lag alone (rate limit out of reach): 1 - exp(-t / tau) to 0.2 % of the step."""
     x0, u0 = trimmed
     tau = 0.04
-    twin = TwinBackend(1, DT, params=params, env=ENV, actuators=first_order(time_constant_s=tau,
-                                                                             rate_limit_deg_s=5000.0))  # fmt: skip
+    act = first_order(time_constant_s=tau, rate_limit_deg_s=5000.0)
+    twin = TwinBackend(1, DT, params=params, env=ENV, actuators=act)
     pos, _ = fly(twin, x0, u0, elevator_step(u0, 0.05, 40))
     frac = (pos[:, 1] - u0[1]) / 0.05
     # The command is sampled once a frame: Tustin's rule sees it rise over the first frame, i.e. the
@@ -72,8 +72,8 @@ def test_lag_reaches_63_percent_at_tau(params, trimmed):
 def test_rate_limit_slope_and_ideal_surfaces(params, trimmed):
     x0, u0 = trimmed
     rate = 60.0
-    twin = TwinBackend(1, DT, params=params, env=ENV, actuators=first_order(time_constant_s=DT,
-                                                                             rate_limit_deg_s=rate))  # fmt: skip
+    act = first_order(time_constant_s=DT, rate_limit_deg_s=rate)
+    twin = TwinBackend(1, DT, params=params, env=ENV, actuators=act)
     pos, _ = fly(twin, x0, u0, elevator_step(u0, 0.3, 100))
     slope_deg_s = np.degrees(np.diff(pos[:, 1])) / DT
     assert np.allclose(slope_deg_s[:50], rate, rtol=1e-9)  # 0.3 rad at 60 deg/s: 0.29 s on the limit

@@ -52,6 +52,10 @@ class IntegratorPlant:
     def surface_positions_rad(self):
         return self.u[:, :3].copy()
 
+    def surface_positions_into(self, out):
+        out[:] = self.u[:, :3]
+        return out
+
     def derivatives(self, x, u):
         out = np.zeros((len(x), 12))
         out[:, RATES] = self.d + u[:, :3] @ self.g.T
@@ -292,4 +296,5 @@ def test_jsbsim_reports_its_own_angular_acceleration_and_surfaces(jsb, trim25):
     assert np.linalg.norm(expected) > 0.1  # the step made a visible acceleration
     outputs = jsb.outputs()
     np.testing.assert_array_equal(outputs.surface_positions_rad(), jsb.surface_positions_rad)
+    np.testing.assert_array_equal(outputs.surface_positions_into(np.zeros((1, 3))), jsb.surface_positions_rad)
     assert not hasattr(outputs, "step") and outputs.n_members == 1

@@ -92,6 +92,12 @@ class Backend(ABC):
         """
         return np.full((self.n_members, 3), np.nan)
 
+    def surface_positions_into(self, out: np.ndarray) -> np.ndarray:
+        """:attr:`surface_positions_rad` written into ``out`` (N, 3) float64, returned (no allocation
+        where a backend can say; the INDI kinds read it every tick)."""
+        out[:] = self.surface_positions_rad
+        return out
+
     def outputs(self) -> PlantOutputs:
         """A read-only view of the measured outputs, the one thing of a backend a controller may hold."""
         return PlantOutputs(self)
@@ -133,6 +139,10 @@ class PlantOutputs:
     def surface_positions_rad(self) -> np.ndarray:
         """(N, 3) measured surface positions [da, de, dr] (rad), see :attr:`Backend.surface_positions_rad`."""
         return self._backend.surface_positions_rad
+
+    def surface_positions_into(self, out: np.ndarray) -> np.ndarray:
+        """The measured surface positions written into ``out`` (N, 3) float64 (C order), returned."""
+        return self._backend.surface_positions_into(out)
 
     def derivatives(self, x: np.ndarray, u: np.ndarray) -> np.ndarray:
         """The flown model's state derivative (N, 12) at ``(x, u)`` (see :meth:`Backend.derivatives`)."""

@@ -811,6 +811,12 @@ class JSBSimBackend(Backend):
         """(N, 3) JSBSim's ``fcs/{aileron,elevator,rudder}-pos-rad`` after the last step (rad)."""
         return np.array([get() for get in self._surface_getters]).reshape(self.n_members, 3)
 
+    def surface_positions_into(self, out: np.ndarray) -> np.ndarray:
+        """:attr:`surface_positions_rad` into ``out`` (N, 3) float64 C order: one list of the getters'
+        values assigned in place (the INDI kinds' read of every tick)."""
+        out.reshape(-1)[:] = [get() for get in self._surface_getters]
+        return out
+
     @property
     def wind_ned_m_s(self) -> np.ndarray:
         """(N, 3) total wind JSBSim applied at the last step (``atmosphere/total-wind-*``), m/s."""

@@ -229,6 +229,11 @@ class TwinBackend(Backend):
         the actuators' output within them."""
         return self._commands[0, :, :3].copy()
 
+    def surface_positions_into(self, out: np.ndarray) -> np.ndarray:
+        """:attr:`surface_positions_rad` into ``out`` (N, 3), without allocating."""
+        out[:] = self._commands[0, :, :3]
+        return out
+
     @property
     def wind_ned_m_s(self) -> np.ndarray:
         """(N, 3) wind each member felt at the last step (its own field's, or the replayed), m/s."""

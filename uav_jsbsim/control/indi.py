@@ -207,12 +207,32 @@ class RateINDI(SurfaceLoop):
         self._info_constants = (np.zeros(n), np.zeros(n, dtype=int), np.full(n, STATUS_NONE, dtype=int))
         for a in self._info_constants:
             a.flags.writeable = False
+        self._allocate(1)
+
+    def _allocate(self, horizon: int) -> None:
+        """Two sets of the tick's outputs and surface reads, used in turn: a tick reads the memories
+        (filters, last move) the previous tick wrote into the other set, and allocates nothing."""
+        n = self.n_members
+        self._outs = (IndiOut.empty(n, horizon), IndiOut.empty(n, horizon))
+        self._out_args = tuple(tuple(o) for o in self._outs)
+        self._surface_reads = (np.zeros((n, 3)), np.zeros((n, 3)))
+        self._turn = 0
+
+    def _next(self, fresh: bool) -> tuple[IndiOut, tuple, np.ndarray]:
+        """The output set, its tuple and the surfaces' array of this tick (``fresh``: new ones, for
+        a warm-up that must not touch the controller)."""
+        if fresh:
+            out = IndiOut.empty(self.n_members, self._outs[0].plan_v.shape[2])
+            return out, tuple(out), self._surfaces(np.zeros((self.n_members, 3)))
+        self._turn ^= 1
+        k = self._turn
+        return self._outs[k], self._out_args[k], self._surfaces(self._surface_reads[k])
 
     def reset(self, x0: np.ndarray, u_trim: np.ndarray) -> None:
         super().reset(x0, u_trim)
         n = self.n_members
         x0 = np.ascontiguousarray(np.broadcast_to(as_members(x0, N_STATE), (n, N_STATE)), dtype=float)
-        surfaces = self._surfaces()
+        surfaces = self._surfaces(np.zeros((n, 3)))
         if not np.all(np.isfinite(surfaces)):
             raise ValueError("the backend does not report its surface positions, which INDI needs")
         # The filters at rest on the present rates and surfaces: no transient from a cold start.
@@ -236,11 +256,12 @@ class RateINDI(SurfaceLoop):
         self.loop = self.loop._replace(qbar_pa=qbar, g_per_qbar=g)
         self._loop_args = tuple(self.loop)
 
-    def _surfaces(self) -> np.ndarray:
-        """(N, 3) the surfaces acting now: the backend's, or the last command (ideal actuators)."""
+    def _surfaces(self, out: np.ndarray) -> np.ndarray:
+        """``out`` (N, 3): the surfaces acting now, the backend's, or the last command (ideal actuators)."""
         if self.outputs is None:
-            return np.array(self._u_prev[:, :3], dtype=float)
-        return as_f64(self.outputs.surface_positions_rad())
+            out[:] = self._u_prev[:, :3]
+            return out
+        return self.outputs.surface_positions_into(out)
 
     def _measured(self, surfaces: np.ndarray) -> tuple:
         if self.loop.source == SOURCE_BACKEND:
@@ -255,16 +276,17 @@ class RateINDI(SurfaceLoop):
         self._filters = out.filters
         self._surfaces_prev = surfaces
         self._u_prev = out.u
-        self._nu_prev = out.nu.copy()
+        self._nu_prev = out.nu  # this set is written again two ticks on, after the next tick read it
         zero_f, zero_i, none = self._info_constants
         extra = {"v_rad_s2": out.nu, "di_saturated": out.saturated}
         return StepInfo(zero_f, zero_i, none, extra=extra, log_values=out.log)
 
-    def _tick(self, x: np.ndarray, omega_ref: np.ndarray, ref: Reference) -> tuple[IndiOut, np.ndarray]:
-        out = IndiOut.empty(self.n_members)
-        surfaces = self._surfaces()
+    def _tick(
+        self, x: np.ndarray, omega_ref: np.ndarray, ref: Reference, fresh: bool = False
+    ) -> tuple[IndiOut, np.ndarray]:
+        out, out_args, surfaces = self._next(fresh)
         indi_p_tick(self.onboard_args, self.airspeed.loop_args, self._loop_args, x, omega_ref,
-                    self._airspeed_ref(ref), self._measured(surfaces), tuple(out))  # fmt: skip
+                    self._airspeed_ref(ref), self._measured(surfaces), out_args)  # fmt: skip
         return out, surfaces
 
     def step(self, t_s: float, x: np.ndarray, ref: Reference) -> tuple[np.ndarray, StepInfo]:
@@ -278,7 +300,7 @@ class RateINDI(SurfaceLoop):
     def warm_up(self, x: np.ndarray, ref: Reference) -> None:
         """Compile (or load) the tick before the run: the controller is untouched."""
         x = self._members(x)
-        self._tick(x, as_f64(rate_reference(ref, self.n_members)[:, 0, :]), ref)
+        self._tick(x, as_f64(rate_reference(ref, self.n_members)[:, 0, :]), ref, fresh=True)
 
 
 #: the ``[mpc]`` defaults
@@ -330,6 +352,7 @@ class RateINDIMPC(RateINDI):
             dt_s=float(self.dt_s), integral_on=False, ref_shift=int(self._ref_shift), ki_rate=np.zeros(3)
         )
         self._mpc_args = tuple(self.mpc_gains)
+        self._allocate(self.horizon)
 
     def reset(self, x0: np.ndarray, u_trim: np.ndarray) -> None:
         super().reset(x0, u_trim)
@@ -340,12 +363,11 @@ class RateINDIMPC(RateINDI):
         return rates[:, cols, :].transpose(0, 2, 1)
 
     def _mpc_tick(
-        self, x: np.ndarray, rates: np.ndarray, ref: Reference
+        self, x: np.ndarray, rates: np.ndarray, ref: Reference, fresh: bool = False
     ) -> tuple[bool, IndiOut, np.ndarray, float]:
-        out = IndiOut.empty(self.n_members, self.horizon)
-        surfaces = self._surfaces()
+        out, out_args, surfaces = self._next(fresh)
         args = (self.onboard_args, self.airspeed.loop_args, self._loop_args, self._mpc_args, x, rates)
-        measured, out_args, vt_ref = self._measured(surfaces), tuple(out), self._airspeed_ref(ref)
+        measured, vt_ref = self._measured(surfaces), self._airspeed_ref(ref)
         t0 = time.perf_counter()
         done = indi_mpc_tick(*args, vt_ref, measured, out_args)
         return done, out, surfaces, time.perf_counter() - t0
@@ -373,4 +395,4 @@ class RateINDIMPC(RateINDI):
     def warm_up(self, x: np.ndarray, ref: Reference) -> None:
         """Compile (or load) the tick before the run: the controller is untouched."""
         x = self._members(x)
-        self._mpc_tick(x, as_f64(rate_reference(ref, self.n_members, preview=True)), ref)
+        self._mpc_tick(x, as_f64(rate_reference(ref, self.n_members, preview=True)), ref, fresh=True)
