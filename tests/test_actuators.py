@@ -150,3 +150,34 @@ def test_settings_refused(tmp_path, setting, match):
     path.write_text(text)
     with pytest.raises(UserError, match=match.replace("[", r"\[")):
         load_mission(path)
+
+
+@pytest.mark.parametrize("model", ["ideal", "first_order"])
+def test_indi_takes_its_increment_about_the_reported_surfaces(params, trimmed, model):
+    """INDI through servos (the twin's actuators): the base delta0 of each increment is the surface
+    position the backend reports, which lags the last command; the rate loop still converges."""
+    from uav_jsbsim.control import Reference
+    from uav_jsbsim.control.indi import IndiGains, RateINDI
+
+    x0, u0 = trimmed
+    act = ActuatorSection(model=model, time_constant_s=0.05, rate_limit_deg_s=60.0)
+    twin = TwinBackend(1, DT, params=params, env=ENV, actuators=act)
+    ctrl = RateINDI(params=params, env=ENV, dt_s=DT, input_delay_s=DT, outputs=twin.outputs(),
+                    gains=IndiGains(angular_acceleration="backend", k_rate_1_s=10.0))  # fmt: skip
+    x = twin.reset(x0, u0)
+    ctrl.reset(x0, u0)
+    ref = Reference(airspeed_m_s=np.array([23.0]), rates_rad_s=np.array([[[0.3, 0.1, 0.0]]]))
+    gaps, u_last = [], u0.copy()
+    for _ in range(300):
+        surfaces = twin.surface_positions_rad[0].copy()
+        u, info = ctrl.step(0.0, x, ref)
+        delta0 = u[0, :3] - info.log_values[0, 3:]  # the command minus the increment
+        np.testing.assert_allclose(delta0, surfaces, atol=1e-15)
+        gaps.append(np.max(np.abs(surfaces - np.clip(u_last[:3], -0.5236, 0.5236))))
+        u_last = u[0]
+        x = twin.step(u)
+    assert (max(gaps) > 1e-3) == (model == "first_order")  # the servo lags; the ideal surface does not
+    # Stable, near the reference. The moment drifts as the bank grows (D' rad/s^3): the P loop's error
+    # D' T / k takes the servo's tau in place of the step for T, 10x larger here (docs/indi.md).
+    tol = 0.01 if model == "ideal" else 0.08
+    np.testing.assert_allclose(x[0, 9:11], [0.3, 0.1], atol=tol)
