@@ -1,13 +1,14 @@
 """Actuator study: the formation's margins with servos on the surfaces, DI-MPC beside INDI-MPC.
 
-Flies ``missions/formation_actuators.toml`` (the paper's formation and obstacle, JSBSim) with each
+Flies ``missions/rate_tracking.toml`` (16 s, the rate loop alone) and
+``missions/formation_actuators.toml`` (the paper's formation and obstacle, JSBSim) with each
 actuator of :data:`ACTUATORS` (ideal, then first-order lags with rate limits from a fast servo to a
 slow one) and each controller of :data:`CONTROLLERS`, and tabulates the margins of
 ``scripts/model_error_study.py`` (clearance >= 60 m, separation >= 35 m, slot error <= 25 m during
 the avoidance and <= 1 m at the end, every waypoint within 25 m; bold: missed).
 
-    python scripts/actuator_study.py --out runs/actuators            # 8 runs, one at a time
-    python scripts/actuator_study.py --out runs/actuators --docs     # and the table into docs/indi.md
+    python scripts/actuator_study.py --out runs/actuators            # 16 runs, one at a time
+    python scripts/actuator_study.py --out runs/actuators --docs     # and the table into docs/controllers.md
 
 Writes ``<out>/actuators.md`` and ``<out>/actuators.json``; runs already in ``<out>`` are read.
 """
@@ -34,6 +35,8 @@ from uav_jsbsim.sim.runner import run_mission
 
 ROOT = Path(__file__).resolve().parents[1]
 MISSION = ROOT / "missions" / "formation_actuators.toml"
+#: the rate loop alone (square waves on p and q): where the servos show first
+RATES_MISSION = ROOT / "missions" / "rate_tracking.toml"
 #: (label, tau (s), rate limit (deg/s)): the surfaces from ideal (None) to a slow servo
 ACTUATORS = (
     ("ideal", None, None),
@@ -42,18 +45,39 @@ ACTUATORS = (
     ("tau 0.1 s, 30 deg/s", 0.1, 30.0),
 )
 CONTROLLERS = (("DI-MPC", "di_mpc"), ("INDI-MPC", "indi_mpc"))
-DOCS_PAGE = ROOT / "docs" / "indi.md"
+DOCS_PAGE = ROOT / "docs" / "controllers.md"
 DOCS_BEGIN, DOCS_END = "<!-- actuator-study: begin -->", "<!-- actuator-study: end -->"
 
 
-def fly(actuator: str, controller: str, out: Path) -> dict:
+def _sets(actuator: str, controller: str) -> list[str]:
     _, tau, rate = next(a for a in ACTUATORS if a[0] == actuator)
     sets = [f"controller.kind={dict(CONTROLLERS)[controller]}"]
     if tau is None:
-        sets.append("aircraft.actuators.model=ideal")
-    else:
-        sets += [f"aircraft.actuators.time_constant_s={tau}", f"aircraft.actuators.rate_limit_deg_s={rate}"]
-    mission = load_mission(MISSION, sets)
+        return [*sets, "aircraft.actuators.model=ideal"]
+    return [*sets, "aircraft.actuators.model=first_order", f"aircraft.actuators.time_constant_s={tau}",
+            f"aircraft.actuators.rate_limit_deg_s={rate}"]  # fmt: skip
+
+
+def fly_rates(actuator: str, controller: str, out: Path) -> dict:
+    """``rate_tracking`` (JSBSim, 16 s): the RMS rate errors (rad/s)."""
+    mission = load_mission(RATES_MISSION, _sets(actuator, controller))
+    if not (out / "summary.json").is_file():
+        run_mission(mission, str(out), progress=False, plots=False)
+    s = json.loads((out / "summary.json").read_text())
+    tracking = s["metrics"]["tracking"]
+    rms = {a: max(v["rms"] for v in tracking[f"{a}_rad_s"].values()) for a in "pqr"}
+    return {"actuator": actuator, "controller": controller, "status": s["status"], **rms}
+
+
+def rates_markdown(rows: list[dict]) -> str:
+    lines = ["| actuator | controller | RMS error p / q / r (rad/s) |", "|---|---|---|"]
+    for r in rows:
+        lines.append(f"| {r['actuator']} | {r['controller']} | {r['p']:.3f} / {r['q']:.3f} / {r['r']:.3f} |")
+    return "\n".join(lines) + "\n"
+
+
+def fly(actuator: str, controller: str, out: Path) -> dict:
+    mission = load_mission(MISSION, _sets(actuator, controller))
     if not (out / "summary.json").is_file():
         run_mission(mission, str(out), progress=False, plots=False)
     obstacle = np.asarray(mission.obstacles[0].position_m, dtype=float)
@@ -99,18 +123,23 @@ def write_docs(text: str, page: Path = DOCS_PAGE) -> None:
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--out", required=True, type=Path)
-    ap.add_argument("--docs", action="store_true", help="write the table into docs/indi.md")
+    ap.add_argument("--docs", action="store_true", help="write the table into docs/controllers.md")
+    ap.add_argument("--no-formation", action="store_true", help="the rate-tracking runs only (minutes)")
     args = ap.parse_args(argv)
     args.out.mkdir(parents=True, exist_ok=True)
-    rows = []
+    rows, rate_rows = [], []
     for k, (actuator, _, _) in enumerate(ACTUATORS):
         for c, (controller, _) in enumerate(CONTROLLERS):
-            row = fly(actuator, controller, args.out / f"a{k}_c{c}")
-            rows.append(row)
-            print(json.dumps(row), flush=True)
-    text = markdown(rows)
+            rate_rows.append(fly_rates(actuator, controller, args.out / f"rates_a{k}_c{c}"))
+            print(json.dumps(rate_rows[-1]), flush=True)
+            if not args.no_formation:
+                rows.append(fly(actuator, controller, args.out / f"a{k}_c{c}"))
+                print(json.dumps(rows[-1]), flush=True)
+    text = "`rate_tracking` (JSBSim, 16 s):\n\n" + rates_markdown(rate_rows)
+    if rows:
+        text += "\n`formation_actuators` (JSBSim, 260 s; bold: a margin missed):\n\n" + markdown(rows)
     (args.out / "actuators.md").write_text(text)
-    (args.out / "actuators.json").write_text(json.dumps(rows, indent=1))
+    (args.out / "actuators.json").write_text(json.dumps({"rates": rate_rows, "formation": rows}, indent=1))
     if args.docs:
         write_docs(text)
     print(text)

@@ -178,6 +178,6 @@ def test_indi_takes_its_increment_about_the_reported_surfaces(params, trimmed, m
         x = twin.step(u)
     assert (max(gaps) > 1e-3) == (model == "first_order")  # the servo lags; the ideal surface does not
     # Stable, near the reference. The moment drifts as the bank grows (D' rad/s^3): the P loop's error
-    # D' T / k takes the servo's tau in place of the step for T, 10x larger here (docs/indi.md).
+    # D' T / k takes the servo's tau in place of the step for T, 10x larger here (docs/controllers.md).
     tol = 0.01 if model == "ideal" else 0.08
     np.testing.assert_allclose(x[0, 9:11], [0.3, 0.1], atol=tol)
