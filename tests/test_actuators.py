@@ -57,7 +57,7 @@ def test_lag_reaches_63_percent_at_tau(params, trimmed):
     x0, u0 = trimmed
     tau = 0.04
     act = first_order(time_constant_s=tau, rate_limit_deg_s=5000.0)
-    twin = TwinBackend(1, DT, params=params, env=ENV, actuators=act)
+    twin = TwinBackend(1, DT, params=params, env=ENV).fit_actuators(act)
     pos, _ = fly(twin, x0, u0, elevator_step(u0, 0.05, 40))
     frac = (pos[:, 1] - u0[1]) / 0.05
     # The command is sampled once a frame: Tustin's rule sees it rise over the first frame, i.e. the
@@ -73,12 +73,12 @@ def test_rate_limit_slope_and_ideal_surfaces(params, trimmed):
     x0, u0 = trimmed
     rate = 60.0
     act = first_order(time_constant_s=DT, rate_limit_deg_s=rate)
-    twin = TwinBackend(1, DT, params=params, env=ENV, actuators=act)
+    twin = TwinBackend(1, DT, params=params, env=ENV).fit_actuators(act)
     pos, _ = fly(twin, x0, u0, elevator_step(u0, 0.3, 100))
     slope_deg_s = np.degrees(np.diff(pos[:, 1])) / DT
     assert np.allclose(slope_deg_s[:50], rate, rtol=1e-9)  # 0.3 rad at 60 deg/s: 0.29 s on the limit
     assert pos[-1, 1] == pytest.approx(u0[1] + 0.3, abs=1e-9)
-    ideal = TwinBackend(1, DT, params=params, env=ENV, actuators=ActuatorSection())
+    ideal = TwinBackend(1, DT, params=params, env=ENV).fit_actuators(ActuatorSection())
     pos, _ = fly(ideal, x0, u0, elevator_step(u0, 0.3, 3))
     assert np.all(pos[:, 1] == u0[1] + 0.3)  # ideal: the command from the next step on
     big = elevator_step(u0, 2.0, 3)
@@ -97,7 +97,7 @@ def test_jsbsim_actuator_against_the_twin(params, trimmed):
     u[30:, 2] += 0.6  # beyond the travel: clipped after the actuator, on both
     jsb = JSBSimBackend(1, DT, earth=EarthOptions(h_ref_m=1000.0), actuators=act)
     pos_j, rates_j = fly(jsb, x0, u0, u)
-    pos_t, rates_t = fly(TwinBackend(1, DT, params=params, env=ENV, actuators=act), x0, u0, u)
+    pos_t, rates_t = fly(TwinBackend(1, DT, params=params, env=ENV).fit_actuators(act), x0, u0, u)
     assert np.max(np.abs(pos_j - pos_t)) < 1e-15
     # rates up to 3.6 rad/s over 1 s: within 1e-4 of them (the twin against JSBSim, as in the cross-check)
     assert np.max(np.abs(rates_j - rates_t)) < 1e-4 * np.max(np.abs(rates_j))
@@ -161,7 +161,7 @@ def test_indi_takes_its_increment_about_the_reported_surfaces(params, trimmed, m
 
     x0, u0 = trimmed
     act = ActuatorSection(model=model, time_constant_s=0.05, rate_limit_deg_s=60.0)
-    twin = TwinBackend(1, DT, params=params, env=ENV, actuators=act)
+    twin = TwinBackend(1, DT, params=params, env=ENV).fit_actuators(act)
     ctrl = RateINDI(params=params, env=ENV, dt_s=DT, input_delay_s=DT, outputs=twin.outputs(),
                     gains=IndiGains(angular_acceleration="backend", k_rate_1_s=10.0))  # fmt: skip
     x = twin.reset(x0, u0)

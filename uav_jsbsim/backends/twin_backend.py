@@ -55,11 +55,6 @@ class TwinBackend(Backend):
         :class:`~uav_jsbsim.model.environment.AirSource`, e.g. a
         :class:`~uav_jsbsim.model.environment.RecordedAir` replay of the air a
         JSBSim run applied. None: still air.
-    actuators : the surface actuators
-        (:class:`~uav_jsbsim.model.actuators.ActuatorSection`); ``first_order`` runs JSBSim's
-        ``<actuator>`` law (lag, then rate limit, then the clip) on every new command before the
-        step (:func:`~uav_jsbsim.model._jit_actuators.actuators_step`); None or ``ideal``: the
-        command acts as given, within the limits
 
     The air is handled as JSBSim handles it: sampled once per step at the new
     state, held over the next step (position rate = air-relative velocity +
@@ -83,7 +78,6 @@ class TwinBackend(Backend):
         integrator: str = "ab2",
         substeps: int = 1,
         air: AirConfig | AirSource | None = None,
-        actuators: ActuatorSection | None = None,
     ) -> None:
         if input_delay_steps not in (0, 1):
             raise ValueError("input_delay_steps must be 0 or 1")
@@ -111,10 +105,22 @@ class TwinBackend(Backend):
         self._air: AirSample | None = None
         #: (N, 9) air rows held over the next step (zeros: still air)
         self._air_rows = np.zeros((n, 9))
-        #: the actuators' coefficients (3, 3) and memories (N, 3, 3), or None (ideal)
+        #: the surface actuators (:meth:`fit_actuators`), their coefficients (3, 3) and memories
+        #: (N, 3, 3); None: ideal surfaces
+        self.actuators: ActuatorSection | None = None
+        self._act_coef = None
+        self._act_memory = np.zeros((n, 3, 3))
+
+    def fit_actuators(self, actuators: ActuatorSection | None) -> TwinBackend:
+        """Fly the surfaces through ``actuators`` from the next :meth:`reset` on; returns the backend.
+
+        ``first_order`` runs JSBSim's ``<actuator>`` law (lag, then rate limit, then the clip) on
+        every new command before the step (:func:`~uav_jsbsim.model._jit_actuators.actuators_step`);
+        None or ``ideal``: the command acts as given, within the limits.
+        """
         self.actuators = None if actuators is None or actuators.ideal else actuators
         self._act_coef = None if self.actuators is None else self.actuators.coefficients(self.dt_s)
-        self._act_memory = np.zeros((n, 3, 3))
+        return self
 
     def _air_source(self, air: AirConfig | AirSource | None) -> AirSource | None:
         if air is None:

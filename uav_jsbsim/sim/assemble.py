@@ -106,8 +106,7 @@ def build_backend(mission: Mission) -> Backend:
         env=environment(mission),
         integrator=sim.twin_integrator,
         air=air,
-        actuators=mission.aircraft.actuators,
-    )
+    ).fit_actuators(mission.aircraft.actuators)
 
 
 def flightgear_stream(mission: Mission):
