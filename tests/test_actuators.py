@@ -181,3 +181,15 @@ def test_indi_takes_its_increment_about_the_reported_surfaces(params, trimmed, m
     # D' T / k takes the servo's tau in place of the step for T, 10x larger here (docs/controllers.md).
     tol = 0.01 if model == "ideal" else 0.08
     np.testing.assert_allclose(x[0, 9:11], [0.3, 0.1], atol=tol)
+
+
+def test_jsbsim_servos_with_a_rewritten_mass(trimmed):
+    """Servos and a mass override share the rewritten copy of the aircraft file."""
+    x0, u0 = trimmed
+    act = first_order(time_constant_s=0.05, rate_limit_deg_s=5000.0)
+    jsb = JSBSimBackend(1, DT, earth=EarthOptions(h_ref_m=1000.0), params_overrides={"mass_kg": 12.5},
+                        actuators=act)  # fmt: skip
+    assert jsb.read_property(0, "inertia/mass-slugs") == pytest.approx(12.5 / 14.593903, rel=1e-6)
+    pos, _ = fly(jsb, x0, u0, elevator_step(u0, 0.05, 10))
+    frac = (pos[:, 1] - u0[1]) / 0.05
+    assert frac[0] == pytest.approx(DT / (2 * 0.05 + DT), rel=1e-12)  # Tustin's first frame: ca
