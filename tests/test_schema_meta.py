@@ -230,7 +230,12 @@ BUSY = {
 }
 
 #: Fields that act only when something random is flown: tested on a turbulent mission below.
-CONDITIONAL = {"seed": 'wind.turbulence={model = "milspec", severity = "moderate"}'}
+CONDITIONAL = {
+    "seed": 'wind.turbulence={model = "milspec", severity = "moderate"}',
+    # the servo's constants act with the servo only (the paper's surfaces are ideal)
+    "aircraft.actuators.time_constant_s": "aircraft.actuators.model=first_order",
+    "aircraft.actuators.rate_limit_deg_s": "aircraft.actuators.model=first_order",
+}
 
 BASES = {
     "formation": ("formation_obstacle.toml", ["sim.backend=twin", "logging.plots=false"]),

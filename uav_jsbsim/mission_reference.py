@@ -38,6 +38,7 @@ UNITS = {
     "_rad_s": "rad/s",
     "_rad_s2": "rad/s²",
     "_deg": "deg",
+    "_deg_s": "deg/s",
     "_K": "K",
     "_kg": "kg",
     "_1_s": "1/s",
