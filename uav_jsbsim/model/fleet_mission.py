@@ -55,3 +55,9 @@ def check_table_driven_mission(mission: Mission) -> None:
             f"[wind] on {name}: the air is not flown on table-driven aircraft yet (JSBSim's trim there is "
             "FGTrim in still air); remove [wind], or fly a parametric aircraft"
         )
+    if not mission.aircraft.actuators.ideal:
+        raise UserError(
+            f"aircraft.actuators.model = {mission.aircraft.actuators.model!r} on {name}: servos are written "
+            "into the project's own FCS; a table-driven aircraft flies the actuators its file has. Remove "
+            "[aircraft.actuators], or fly a parametric aircraft"
+        )
