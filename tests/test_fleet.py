@@ -192,6 +192,7 @@ def test_no_trim_names_the_speeds_where_it_trims():
         ("controller.gains.effectiveness=onboard", "has no onboard model"),
         ("aircraft.truth_overrides.mass_kg=900", "table-driven.*nothing to override|no named"),
         ("wind.speed_m_s=3;wind.from_deg=90", r"\[wind\] on aircraft.name"),
+        ("aircraft.actuators.model=first_order", "servos are written into the project's own FCS"),
     ],
 )
 def test_a_table_driven_mission_refuses(override, fragment):
