@@ -267,16 +267,21 @@ class LOSCommand:
     valid: np.ndarray
 
     def log_columns(self, prefix: str = "los_") -> dict[str, np.ndarray]:
-        """Flat ``(N,)`` arrays for the tidy log, e.g. ``los_eps_rad``, ``los_n_x``.
+        """Flat ``(N,)`` arrays for the tidy log, e.g. ``los_eps_rad``, ``los_rot_x_rad``.
 
         These are the LOS-only values; the final commands (after the formation
         laws) are in :class:`~uav_jsbsim.guidance.pipeline.FormationOutput`.
+        ``los_rot_{x,y,z}_rad`` is the rotation vector ``eps n`` of eqs. (6)-(7)
+        in NED (rad), what eq. (8) scales by ``K_N``: the unit axis ``n`` alone
+        is ill-conditioned as eps -> 0 (a last-bit change of the state turns it
+        by ~1e-16 / eps), ``eps n`` is not.
         """
+        rot = self.eps_rad[:, None] * self.n_ned
         return {
             f"{prefix}eps_rad": self.eps_rad,
-            f"{prefix}n_x": self.n_ned[:, 0],
-            f"{prefix}n_y": self.n_ned[:, 1],
-            f"{prefix}n_z": self.n_ned[:, 2],
+            f"{prefix}rot_x_rad": rot[:, 0],
+            f"{prefix}rot_y_rad": rot[:, 1],
+            f"{prefix}rot_z_rad": rot[:, 2],
             f"{prefix}distance_m": self.distance_m,
             f"{prefix}chi_err_rad": self.chi_err_rad,
             f"{prefix}psi_dot_cmd_rad_s": self.psi_dot_cmd_rad_s,
