@@ -35,3 +35,42 @@ def twin():
     from uav_jsbsim.model.twin import Environment
 
     return TwinBackend(1, env=Environment(h_ref_m=1000.0))
+
+
+# -- the suite on several workers (pytest -n 2) ------------------------------------------------------
+
+#: what a worker compiles first: the README's first command on each backend, a few ticks long
+_WARM_MISSION = "missions/formation_obstacle.toml"
+_WARM_SET = ("sim.duration_s=0.05", "logging.plots=false")
+
+
+def pytest_configure(config):
+    """With ``-n N``, fill the compiled kernels' cache once, here, before the workers start.
+
+    On a cold cache (a fresh clone) every worker would otherwise compile the same kernels at the
+    same time, each on a share of the cores, and the tests that wait on a subprocess would wait on
+    that too. The warm step flies the README's first mission a few ticks long on each backend in a
+    child process (which compiles as a user's first run does, the guidance in a second process);
+    the workers then load the kernels from the cache. On a warm cache it takes seconds. It only
+    fills a cache: whatever it meets (a compile error included) the tests meet again and report.
+    """
+    import subprocess
+    import sys
+    import tempfile
+    import time
+    from pathlib import Path
+
+    if hasattr(config, "workerinput") or not getattr(config.option, "numprocesses", None):
+        return  # a worker, or a run without workers
+    if os.environ.get("UAV_JSBSIM_JIT", "auto").strip().lower() == "off":
+        return  # nothing compiles
+    root = Path(__file__).resolve().parents[1]
+    t0 = time.perf_counter()
+    with tempfile.TemporaryDirectory(prefix="uav_jsbsim-warm-") as tmp:
+        for backend in ("jsbsim", "twin"):
+            cmd = [sys.executable, "-m", "uav_jsbsim", "run", _WARM_MISSION, "--quiet", "--out",
+                   str(Path(tmp) / backend), "--set", f"sim.backend={backend}"]  # fmt: skip
+            for item in _WARM_SET:
+                cmd += ["--set", item]
+            subprocess.run(cmd, cwd=root, capture_output=True, check=False, timeout=1800)
+    print(f"compiled kernels' cache warmed in {time.perf_counter() - t0:.0f} s")

@@ -47,8 +47,14 @@ def test_readme_starts_with_the_two_commands():
     assert blocks[:2] == [
         "python3.11 -m venv .venv && .venv/bin/pip install . && "
         ".venv/bin/uav-jsbsim run missions/formation_obstacle.toml --out runs/formation_obstacle",
-        "python3.11 -m venv .venv && .venv/bin/pip install '.[dev]' && .venv/bin/pytest",
+        "python3.11 -m venv .venv && .venv/bin/pip install '.[dev]' && .venv/bin/pytest -n 2 --dist loadgroup",
     ]
+
+
+def test_ci_runs_exactly_the_readmes_test_command():
+    blocks = re.findall(r"^```bash\n(.*?)\n```", README.read_text(encoding="utf-8"), re.S | re.M)
+    ci = (ROOT / ".ci" / "run").read_text(encoding="utf-8").strip().splitlines()
+    assert ci[-1] == blocks[1], ".ci/run and the README's second command differ: change both"
 
 
 @pytest.mark.parametrize("page", PAGES, ids=lambda p: p.relative_to(ROOT).as_posix())

@@ -19,6 +19,10 @@ from uav_jsbsim.cli import main
 from uav_jsbsim.mission import load_mission
 from uav_jsbsim.sim.runner import run_mission
 
+# One worker flies these tests one after the other (pytest -n 2 --dist loadgroup): one of them streams
+# to ports it has just freed, which a listener of another test, bound at the same time, could be given.
+pytestmark = pytest.mark.xdist_group("flightgear-udp")
+
 FGNETFDM_SIZE, FGNETFDM_VERSION = 408, 24
 LAT0, LON0 = 46.5, 7.5
 
