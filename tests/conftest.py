@@ -39,20 +39,25 @@ def twin():
 
 # -- the suite on several workers (pytest -n 2) ------------------------------------------------------
 
-#: what a worker compiles first: the README's first command on each backend, a few ticks long
-_WARM_MISSION = "missions/formation_obstacle.toml"
-_WARM_SET = ("sim.duration_s=0.05", "logging.plots=false")
+#: what the workers fly first: the README's first mission on each backend and the attitude hold (the
+#: campaign tests' mission), a few ticks each
+_WARM_RUNS = (
+    ("missions/formation_obstacle.toml", "sim.backend=jsbsim"),
+    ("missions/formation_obstacle.toml", "sim.backend=twin"),
+    ("missions/attitude_hold.toml", "sim.backend=twin"),
+)
 
 
-def pytest_configure(config):
+@pytest.hookimpl(tryfirst=True)
+def pytest_sessionstart(session):
     """With ``-n N``, fill the compiled kernels' cache once, here, before the workers start.
 
     On a cold cache (a fresh clone) every worker would otherwise compile the same kernels at the
     same time, each on a share of the cores, and the tests that wait on a subprocess would wait on
-    that too. The warm step flies the README's first mission a few ticks long on each backend in a
-    child process (which compiles as a user's first run does, the guidance in a second process);
-    the workers then load the kernels from the cache. On a warm cache it takes seconds. It only
-    fills a cache: whatever it meets (a compile error included) the tests meet again and report.
+    that too. The warm step flies a few ticks of the missions above in child processes (which
+    compile as a user's first run does, the guidance in a second process); the workers then load
+    the kernels from the cache. On a warm cache it takes seconds. It only fills a cache: whatever
+    it meets (a compile error included) the tests meet again and report.
     """
     import subprocess
     import sys
@@ -60,6 +65,7 @@ def pytest_configure(config):
     import time
     from pathlib import Path
 
+    config = session.config
     if hasattr(config, "workerinput") or not getattr(config.option, "numprocesses", None):
         return  # a worker, or a run without workers
     if os.environ.get("UAV_JSBSIM_JIT", "auto").strip().lower() == "off":
@@ -67,10 +73,11 @@ def pytest_configure(config):
     root = Path(__file__).resolve().parents[1]
     t0 = time.perf_counter()
     with tempfile.TemporaryDirectory(prefix="uav_jsbsim-warm-") as tmp:
-        for backend in ("jsbsim", "twin"):
-            cmd = [sys.executable, "-m", "uav_jsbsim", "run", _WARM_MISSION, "--quiet", "--out",
-                   str(Path(tmp) / backend), "--set", f"sim.backend={backend}"]  # fmt: skip
-            for item in _WARM_SET:
-                cmd += ["--set", item]
+        for k, (mission, backend) in enumerate(_WARM_RUNS):
+            cmd = [sys.executable, "-m", "uav_jsbsim", "run", mission, "--quiet", "--out", f"{tmp}/{k}"]
+            cmd += ["--set", backend, "--set", "sim.duration_s=0.05", "--set", "logging.plots=false"]
             subprocess.run(cmd, cwd=root, capture_output=True, check=False, timeout=1800)
-    print(f"compiled kernels' cache warmed in {time.perf_counter() - t0:.0f} s")
+    reporter = config.pluginmanager.get_plugin("terminalreporter")
+    if reporter is not None:
+        took_s = time.perf_counter() - t0
+        reporter.write_line(f"the compiled kernels' cache filled before the workers start: {took_s:.0f} s")

@@ -150,10 +150,11 @@ def test_ctrl_c_keeps_the_finished_runs_and_resume_completes(tmp_path, signum):
     runs_csv = out / "runs.csv"
     t0 = time.monotonic()
     while not (runs_csv.is_file() and len(runs_csv.read_text().splitlines()) >= 3):  # header + 2 runs
-        if proc.poll() is not None or time.monotonic() - t0 > 120:
+        # a guard against a hang, not a time limit: a cold kernel cache on a loaded machine takes minutes
+        if proc.poll() is not None or time.monotonic() - t0 > 900:
             proc.kill()
             _, err = proc.communicate(timeout=60)
-            pytest.fail(f"two runs were not recorded within 120 s (exit code {proc.returncode}): {err}")
+            pytest.fail(f"two runs were not recorded (exit code {proc.returncode}): {err}")
         time.sleep(0.05)
     proc.send_signal(signum)  # to the campaign's own process, as Ctrl-C or `kill` would
     _, err = proc.communicate(timeout=60)
