@@ -9,6 +9,7 @@ names the dotted field (``mpc.horizon``) and says what would be accepted.
 from __future__ import annotations
 
 import dataclasses
+import functools
 import math
 import tomllib
 import types
@@ -120,12 +121,17 @@ def _convert(value: Any, tp: Any, path: str) -> Any:
     raise TypeError(f"unsupported config type {tp} at {path}")  # pragma: no cover - schema bug
 
 
+#: a section's field types, resolved once per class (resolving them is most of the time a mission takes
+#: to build; a campaign builds hundreds)
+_type_hints = functools.cache(get_type_hints)
+
+
 def build(cls: type, data: Any, path: str = "") -> Any:
     """Build dataclass ``cls`` from a dict, validating keys, types and values."""
     where = path or "mission"
     if not isinstance(data, dict):
         raise ConfigError(f"{where} must be a table, got {data!r}")
-    hints = get_type_hints(cls)
+    hints = _type_hints(cls)
     fields = {f.name: f for f in dataclasses.fields(cls) if f.init}
     unknown = sorted(set(data) - set(fields))
     if unknown:

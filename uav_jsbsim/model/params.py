@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import dataclasses
 import difflib
+import functools
 import math
 import numbers
 import xml.etree.ElementTree as ET
@@ -286,9 +287,9 @@ def _aircraft_path(aircraft: str | Path) -> Path:
     return path
 
 
-def _read_xml(path: Path) -> ET.Element:
+def _read_xml(path: Path, data: bytes | None = None) -> ET.Element:
     try:
-        root = ET.parse(path).getroot()
+        root = ET.fromstring(data) if data is not None else ET.parse(path).getroot()
     except (ET.ParseError, ValueError) as exc:
         raise AircraftFileError(
             f"{path}: not well-formed XML ({exc}); fix the markup there (UTF-8 text, closed tags)"
@@ -349,7 +350,22 @@ def load_params(aircraft: str | Path = "aerosonde") -> AircraftParams:
         model needs, or holds a value that is not a finite number.
     """
     path = _aircraft_path(aircraft)
-    root = _read_xml(path)
+    try:
+        data = path.read_bytes()
+    except OSError:
+        return _parse_params(path, None)  # says why it cannot be read
+    # fresh dicts: one caller's change to them must not reach the next (the values are immutable)
+    p = _parse_params(path, data)
+    return dataclasses.replace(
+        p, coef=dict(p.coef), limits=dict(p.limits), coef_property=dict(p.coef_property)
+    )
+
+
+@functools.lru_cache(maxsize=32)
+def _parse_params(path: Path, data: bytes | None) -> AircraftParams:
+    """:func:`load_params` of the file ``path`` holding ``data``, parsed once per content (a campaign
+    builds hundreds of missions, each reading its aircraft file a few times)."""
+    root = _read_xml(path, data)
     metrics = root.find("metrics")
     mb = root.find("mass_balance")
     aero = root.find("aerodynamics")
