@@ -213,14 +213,16 @@ def test_autocorrelation_in_time_is_f_of_airspeed_times_lag(high_mission):
     rng = np.random.default_rng(3)
     for s, m in enumerate(_seeded(high_mission, range(REALISATIONS))):
         w = np.array(m.wind.steady_ned_m_s)
-        t0 = np.full(200, rng.uniform(10.0, 100.0))  # one time per lag: one field evaluation
+        t0 = np.full(200, rng.uniform(10.0, 100.0))  # one time per lag
         start = np.column_stack([rng.uniform(-5e4, 5e4, (200, 2)), np.full(200, -50.0)])
-        for k, tau in enumerate((0.0, *lags_s)):
+        rows = []
+        for tau in (0.0, *lags_s):  # the lags in time order: one sampling of the field for all of them
             t = t0 + tau
             xyz = start + (v_air * heading + w) * t[:, None]
             xyz[:, 2] = -50.0
-            g = sample_air(m, np.column_stack([t, np.zeros(200), xyz])) - w
-            series[k, 0, s], series[k, 1, s] = g @ heading, g[:, 2]
+            rows.append(np.column_stack([t, np.zeros(200), xyz]))
+        g = (sample_air(m, np.vstack(rows)) - w).reshape(1 + len(lags_s), 200, 3)
+        series[:, 0, s], series[:, 1, s] = g @ heading, g[:, :, 2]
     for k, tau in enumerate(lags_s):
         for c, corr in ((0, f_long), (1, g_trans)):
             rho, se = _correlation(series[0, c], series[k + 1, c])
