@@ -56,8 +56,9 @@ def pytest_sessionstart(session):
     same time, each on a share of the cores, and the tests that wait on a subprocess would wait on
     that too. The warm step flies a few ticks of the missions above in child processes (which
     compile as a user's first run does, the guidance in a second process); the workers then load
-    the kernels from the cache. On a warm cache it takes seconds. It only fills a cache: whatever
-    it meets (a compile error included) the tests meet again and report.
+    the kernels from the cache. Done once per version of the kernels' sources (a stamp in their
+    cache folder). It only fills a cache: whatever it meets (a compile error, a hang) the tests
+    meet again and report.
     """
     import subprocess
     import sys
@@ -68,15 +69,26 @@ def pytest_sessionstart(session):
     config = session.config
     if hasattr(config, "workerinput") or not getattr(config.option, "numprocesses", None):
         return  # a worker, or a run without workers
-    if os.environ.get("UAV_JSBSIM_JIT", "auto").strip().lower() == "off":
-        return  # nothing compiles
+    try:
+        from uav_jsbsim.kernels import CACHE_DIR
+    except ImportError:  # a bad UAV_JSBSIM_JIT: the tests say so
+        return
+    if CACHE_DIR is None:
+        return  # nothing compiles (UAV_JSBSIM_JIT=off)
+    done = CACHE_DIR / "suite-warm.done"  # the folder is keyed by the kernels' sources: a change warms again
+    if done.exists():
+        return
     root = Path(__file__).resolve().parents[1]
     t0 = time.perf_counter()
     with tempfile.TemporaryDirectory(prefix="uav_jsbsim-warm-") as tmp:
         for k, (mission, backend) in enumerate(_WARM_RUNS):
             cmd = [sys.executable, "-m", "uav_jsbsim", "run", mission, "--quiet", "--out", f"{tmp}/{k}"]
             cmd += ["--set", backend, "--set", "sim.duration_s=0.05", "--set", "logging.plots=false"]
-            subprocess.run(cmd, cwd=root, capture_output=True, check=False, timeout=1800)
+            try:
+                subprocess.run(cmd, cwd=root, capture_output=True, check=False, timeout=1800)
+            except subprocess.TimeoutExpired:
+                break
+    done.touch()
     reporter = config.pluginmanager.get_plugin("terminalreporter")
     if reporter is not None:
         took_s = time.perf_counter() - t0
