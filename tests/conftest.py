@@ -35,3 +35,61 @@ def twin():
     from uav_jsbsim.model.twin import Environment
 
     return TwinBackend(1, env=Environment(h_ref_m=1000.0))
+
+
+# -- the suite on several workers (pytest -n 2) ------------------------------------------------------
+
+#: what the workers fly first: the README's first mission on each backend and the attitude hold (the
+#: campaign tests' mission), a few ticks each
+_WARM_RUNS = (
+    ("missions/formation_obstacle.toml", "sim.backend=jsbsim"),
+    ("missions/formation_obstacle.toml", "sim.backend=twin"),
+    ("missions/attitude_hold.toml", "sim.backend=twin"),
+)
+
+
+@pytest.hookimpl(tryfirst=True)
+def pytest_sessionstart(session):
+    """With ``-n N``, fill the compiled kernels' cache once, here, before the workers start.
+
+    On a cold cache (a fresh clone) every worker would otherwise compile the same kernels at the
+    same time, each on a share of the cores, and the tests that wait on a subprocess would wait on
+    that too. The warm step flies a few ticks of the missions above in child processes (which
+    compile as a user's first run does, the guidance in a second process); the workers then load
+    the kernels from the cache. Done once per version of the kernels' sources (a stamp in their
+    cache folder). It only fills a cache: whatever it meets (a compile error, a hang) the tests
+    meet again and report.
+    """
+    import subprocess
+    import sys
+    import tempfile
+    import time
+    from pathlib import Path
+
+    config = session.config
+    if hasattr(config, "workerinput") or not getattr(config.option, "numprocesses", None):
+        return  # a worker, or a run without workers
+    try:
+        from uav_jsbsim.kernels import CACHE_DIR
+    except ImportError:  # a bad UAV_JSBSIM_JIT: the tests say so
+        return
+    if CACHE_DIR is None:
+        return  # nothing compiles (UAV_JSBSIM_JIT=off)
+    done = CACHE_DIR / "suite-warm.done"  # the folder is keyed by the kernels' sources: a change warms again
+    if done.exists():
+        return
+    root = Path(__file__).resolve().parents[1]
+    t0 = time.perf_counter()
+    with tempfile.TemporaryDirectory(prefix="uav_jsbsim-warm-") as tmp:
+        for k, (mission, backend) in enumerate(_WARM_RUNS):
+            cmd = [sys.executable, "-m", "uav_jsbsim", "run", mission, "--quiet", "--out", f"{tmp}/{k}"]
+            cmd += ["--set", backend, "--set", "sim.duration_s=0.05", "--set", "logging.plots=false"]
+            try:
+                subprocess.run(cmd, cwd=root, capture_output=True, check=False, timeout=1800)
+            except subprocess.TimeoutExpired:
+                break
+    done.touch()
+    reporter = config.pluginmanager.get_plugin("terminalreporter")
+    if reporter is not None:
+        took_s = time.perf_counter() - t0
+        reporter.write_line(f"the compiled kernels' cache filled before the workers start: {took_s:.0f} s")
