@@ -411,15 +411,27 @@ def test_resolved_mission_copy_round_trips_the_wind(mission_file):
 
 
 def test_aircraft_damping_uses_the_air_relative_rates():
-    """JSBSim's turbulence acts through velocities/[pqr]-aero-rad_sec (body rates minus the air's):
-    every rate-derivative term of the aircraft file must read those, never the inertial rates."""
+    """JSBSim's turbulence acts through velocities/[pqr]-aero-rad_sec (body rates minus the air's), the
+    shared field's through atmosphere/field-[pqr]-rad_sec: every rate-derivative term of the aircraft
+    file reads aero/[pqr]-air-rad_sec, the first minus the second, never the inertial rates."""
     import xml.etree.ElementTree as ET
 
     from uav_jsbsim.paths import aircraft_file
 
     aero = ET.parse(aircraft_file("aerosonde")).getroot().find("aerodynamics")
-    rate_props = [p.text.strip() for p in aero.iter("property") if p.text and "velocities/" in p.text]
-    rate_props = [p for p in rate_props if p.rsplit("/", 1)[-1][0] in "pqr"]
-    assert len(rate_props) == 9  # CL_q, CD_q, CY_p, CY_r, Cl_p, Cl_r, Cm_q, Cn_p, Cn_r
-    assert all(p in ("velocities/p-aero-rad_sec", "velocities/q-aero-rad_sec", "velocities/r-aero-rad_sec")
-               for p in rate_props)  # fmt: skip
+    terms = [
+        [p.text.strip() for p in prod.findall("property")]
+        for prod in aero.iter("product")
+        if any(p.text and p.text.strip().endswith("-air-rad_sec") for p in prod.findall("property"))
+    ]
+    assert len(terms) == 9  # CL_q, CD_q, CY_p, CY_r, Cl_p, Cl_r, Cm_q, Cn_p, Cn_r
+    for c in "pqr":
+        (fn,) = [f for f in aero.findall("function") if f.get("name") == f"aero/{c}-air-rad_sec"]
+        diff = fn.find("difference")
+        assert [p.text.strip() for p in diff.findall("property")] == [
+            f"velocities/{c}-aero-rad_sec",
+            f"atmosphere/field-{c}-rad_sec",
+        ]
+    inertial = [p.text for p in aero.iter("property") if p.text and p.text.strip().endswith("-rad_sec")
+                and p.text.strip().startswith("velocities/") and "-aero-" not in p.text]  # fmt: skip
+    assert inertial == []
