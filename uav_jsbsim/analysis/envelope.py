@@ -106,18 +106,7 @@ def _find_range(source: str, altitude_m: float, temperature_offset_K: float) -> 
     env = Environment(h_ref_m=altitude_m, temperature_offset_K=temperature_offset_K)
     backend = TwinBackend(1, params=params, env=env)
 
-    def trims(v: float) -> bool:
-        try:
-            trim(backend, v)
-        except TrimError:
-            return False
-        return True
-
-    good = next((v for v in _SEEDS_M_S if trims(v)), None)
-    if good is None:
-        return None
-    lo_v, hi_v = TRIM_AIRSPEED_RANGE_M_S
-    return _edge(trims, good, lo_v), _edge(trims, good, hi_v)
+    return _range(lambda v: trim(backend, v), _SEEDS_M_S, RESOLUTION_M_S)
 
 
 #: edge resolution of a table-driven aircraft's range (m/s): each FGTrim costs 0.05-1 s
@@ -135,18 +124,25 @@ def _find_fleet_range(
     earth = EarthOptions(h_ref_m=altitude_m, temperature_offset_K=temperature_offset_K)
     backend = JSBSimBackend(1, aircraft=source, earth=earth)
 
+    return _range(lambda v: backend.fleet_trim(v, 0.0), _FLEET_SEEDS_M_S, FLEET_RESOLUTION_M_S)
+
+
+def _range(trim_at, seeds: tuple[float, ...], resolution_m_s: float) -> tuple[float, float] | None:
+    """The airspeeds (m/s) where ``trim_at(v)`` does not raise :class:`TrimError`: from the first seed
+    that trims, each edge bisected within the harness' range to ``resolution_m_s``; None: no seed trims."""
+
     def trims(v: float) -> bool:
         try:
-            backend.fleet_trim(v, 0.0)
+            trim_at(v)
         except TrimError:
             return False
         return True
 
-    good = next((v for v in _FLEET_SEEDS_M_S if trims(v)), None)
+    good = next((v for v in seeds if trims(v)), None)
     if good is None:
         return None
     lo_v, hi_v = TRIM_AIRSPEED_RANGE_M_S
-    return (_edge(trims, good, lo_v, FLEET_RESOLUTION_M_S), _edge(trims, good, hi_v, FLEET_RESOLUTION_M_S))
+    return _edge(trims, good, lo_v, resolution_m_s), _edge(trims, good, hi_v, resolution_m_s)
 
 
 def _edge(trims, good: float, limit: float, resolution_m_s: float = RESOLUTION_M_S) -> float:
