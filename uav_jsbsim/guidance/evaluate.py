@@ -16,7 +16,7 @@ from typing import NamedTuple
 import numpy as np
 
 from uav_jsbsim.guidance.formation import formation_kernel
-from uav_jsbsim.guidance.formation_types import FormationGains, FormationInputs, FormationScene
+from uav_jsbsim.guidance.formation_types import F_AIRSPEED, FormationGains, FormationInputs, FormationScene
 from uav_jsbsim.guidance.los import LOSGains, LOSInputs, altitude_hold_kernel, los_kernel, velocities_ned
 from uav_jsbsim.guidance.slots import TreeArrays, lookahead_target
 from uav_jsbsim.guidance.waypoints import WaypointState, WaypointTable, advance_waypoints
@@ -43,6 +43,7 @@ class GuidanceConstants(NamedTuple):
     lookahead_on: bool  # "waypoint" followers: LOS target = slot + slot_lookahead_m ahead
     slot_lookahead_m: float
     altitude_hold: bool
+    slot_altitude_plan: bool  # "waypoint" followers: target altitude = the leader's target's, not its own
 
 
 class GuidanceState(NamedTuple):
@@ -57,14 +58,21 @@ class GuidanceState(NamedTuple):
 
 @kernel
 def _apply_lookahead(x: np.ndarray, axis: np.ndarray, k: GuidanceConstants, targets: np.ndarray) -> None:
-    """Followers' LOS targets replaced by their slot + lookahead along their leader's axis (where finite)."""
+    """Followers' LOS targets replaced by their slot + lookahead along their leader's axis (where finite).
+
+    With ``slot_altitude_plan`` the target's altitude is the leader's own target altitude + the slot's
+    down offset (leaders first, so that a chain inherits the root's plan).
+    """
     tree, slots = k.scene.tree, k.scene.slots_m
-    for i in range(x.shape[0]):
+    for q in range(x.shape[0]):
+        i = tree.depth_order[q]
         if not tree.follower[i]:
             continue
         j = tree.leader[i]
         psi = axis[j] if axis.shape[0] > 0 else x[j, 8]
         a, b, c = lookahead_target(x, slots, i, psi, k.formation.heading_frame, k.slot_lookahead_m, j)
+        if k.slot_altitude_plan and math.isfinite(targets[j, 2]):
+            c = c - x[j, 2] + targets[j, 2]  # the leader's planned altitude replaces its present one
         if math.isfinite(a) and math.isfinite(b) and math.isfinite(c):
             targets[i, 0], targets[i, 1], targets[i, 2] = a, b, c
 
@@ -110,12 +118,24 @@ def evaluate_kernel(
     integral, gamma_cmd = st.integral_m_s, np.empty(0)
     if k.altitude_hold:
         integral, gamma_cmd = altitude_hold_kernel(
-            dt_alt_s, x[:, 2].copy(), targets[:, 2].copy(), integral, k.los
+            dt_alt_s, x[:, 2].copy(), targets[:, 2].copy(), st.integral_m_s, k.los, np.empty(0)
         )
     v_track = v_ground if ground else v_air
     los = los_kernel(LOSInputs(x, targets, v_air, v_track, gamma_cmd, st.airspeed_m_s), k.los, full)
     inputs = FormationInputs(x, v_air, v_track, ground, los[0], los[1])
     form = formation_kernel(inputs, k.scene, k.formation, k.los)
+    if k.altitude_hold and k.los.k_speed_gamma_rad_s_m > 0.0:
+        # the hold's airspeed term reads V - V_ref against the final reference (slot corrections
+        # included), which does not depend on the flight path: a second pass with it
+        speed_err = np.empty(x.shape[0])
+        for i in range(x.shape[0]):
+            speed_err[i] = x[i, 3] - form[0][F_AIRSPEED, i]
+        integral, gamma_cmd = altitude_hold_kernel(
+            dt_alt_s, x[:, 2].copy(), targets[:, 2].copy(), st.integral_m_s, k.los, speed_err
+        )
+        los = los_kernel(LOSInputs(x, targets, v_air, v_track, gamma_cmd, st.airspeed_m_s), k.los, full)
+        inputs = FormationInputs(x, v_air, v_track, ground, los[0], los[1])
+        form = formation_kernel(inputs, k.scene, k.formation, k.los)
     return pos, targets, integral, los, form
 
 
@@ -136,7 +156,7 @@ def constants_of(k: tuple) -> GuidanceConstants:
     w, s = k[0], k[1]
     scene = FormationScene(s[0], TreeArrays(*s[1]), s[2], s[3])
     return GuidanceConstants(
-        WaypointTable(*w), scene, FormationGains(*k[2]), LOSGains(*k[3]), k[4], k[5], k[6]
+        WaypointTable(*w), scene, FormationGains(*k[2]), LOSGains(*k[3]), k[4], k[5], k[6], k[7]
     )
 
 

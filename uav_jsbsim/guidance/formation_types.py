@@ -205,6 +205,14 @@ class FormationParams:
     max_cross_rad_s : clip of each of those two increments (rad/s).
     slot_lookahead_m : lookahead ahead of the slot in the ``"waypoint"`` mode
         (m); 200 m gives omega_n ~ 0.25 rad/s, damping ~1 with K_N = 0.5.
+    slot_altitude : where the ``"waypoint"`` follower's target altitude comes
+        from: ``"leader"`` (default, the paper's leader/follower law: the
+        leader's present altitude + the slot's down offset) or ``"plan"`` (the
+        altitude of the leader's current target, i.e. its waypoint, + the down
+        offset). With ``"plan"`` a follower does not copy its leader's vertical
+        excursions in turbulence: both hold the planned altitude, the
+        horizontal slot still follows the leader's actual position. Only with
+        ``follower_correction = "waypoint"``.
     airspeed_min_m_s, airspeed_max_m_s : envelope of the airspeed reference
         (m/s); 18 m/s keeps a margin above the stall, 32 m/s is near full throttle.
     """
@@ -240,6 +248,7 @@ class FormationParams:
     k_vert_rad_s_m: float = 2e-3
     max_cross_rad_s: float = 0.2
     slot_lookahead_m: float = 200.0
+    slot_altitude: Literal["leader", "plan"] = "leader"
     airspeed_min_m_s: float = 18.0
     airspeed_max_m_s: float = 32.0
 
@@ -269,6 +278,11 @@ class FormationParams:
             )
         if self.airspeed_max_m_s <= self.airspeed_min_m_s:
             raise UserError("formation.airspeed_max_m_s must exceed formation.airspeed_min_m_s")
+        if self.slot_altitude == "plan" and self.follower_correction != "waypoint":
+            raise UserError(
+                'formation.slot_altitude = "plan" needs formation.follower_correction = "waypoint" '
+                f'(got {self.follower_correction!r}); the "rate" correction holds the leader\'s altitude'
+            )
         if self.leader_index is not None and self.leader_index < 0:
             raise UserError(f"formation.leader_index must be >= 0 or None, got {self.leader_index!r}")
 

@@ -120,6 +120,8 @@ class LOSGains(NamedTuple):
     coordinated: bool
     kp_alt_rad_m: float
     ki_alt_rad_m_s: float
+    k_speed_gamma_rad_s_m: float
+    speed_deadband_m_s: float
 
 
 class LOSInputs(NamedTuple):
@@ -166,6 +168,15 @@ class LOSParams:
     kp_alt_rad_m, ki_alt_rad_m_s : altitude-hold PI gains: 0.005 rad/m (20 m
         error -> 5.7 deg climb; altitude time constant 1/(V kp) ~ 8 s at 25 m/s)
         and 2e-4 rad/(m s) (integral time ~ 25 s, slower than the P loop).
+    k_speed_gamma_rad_s_m, speed_deadband_m_s : the altitude hold's airspeed
+        term (rad per m/s, and m/s): ``gamma_c += k dz(V - V_ref)`` with the
+        dead zone ``dz`` of half-width ``speed_deadband_m_s``; V_ref is the
+        member's mission airspeed. Where the throttle cannot hold the airspeed
+        (idle in a long updraft, full in a long downdraft) the flight path
+        gives up altitude for airspeed, as the airspeed-on-pitch zones of the
+        altitude state machine of Beard & McLain 2012 (sec. 6.5) and the
+        energy balance of a TECS (Lambregts 1983) do; the altitude integrator
+        is frozen meanwhile. Default 0: off (the hold as before).
     min_speed_m_s : speed floor used in divisions by V (m/s).
     track : ``"course"`` (default): steer the ground track, from the ground
         velocity (air-relative velocity + wind); ``"heading"``: steer the
@@ -187,6 +198,8 @@ class LOSParams:
     altitude_hold: bool = False
     kp_alt_rad_m: float = 0.005
     ki_alt_rad_m_s: float = 2e-4
+    k_speed_gamma_rad_s_m: float = 0.0
+    speed_deadband_m_s: float = 1.5
     min_speed_m_s: float = 1.0
     track: Literal["course", "heading"] = "course"
 
@@ -210,6 +223,18 @@ class LOSParams:
             )
         if self.kp_alt_rad_m < 0 or self.ki_alt_rad_m_s < 0:
             raise UserError("guidance.kp_alt_rad_m and guidance.ki_alt_rad_m_s must be >= 0")
+        for name, upper in (("k_speed_gamma_rad_s_m", 0.5), ("speed_deadband_m_s", 10.0)):
+            value = getattr(self, name)
+            if not (np.isfinite(value) and 0 <= value <= upper):
+                raise UserError(
+                    f"guidance.{name} must be a number in [0, {upper}], got {value!r} "
+                    "(0.5 rad per m/s: 1 m/s already asks for 29 deg of flight path)"
+                )
+        if self.k_speed_gamma_rad_s_m > 0 and not self.altitude_hold:
+            raise UserError(
+                "guidance.k_speed_gamma_rad_s_m is a term of the altitude hold: "
+                "set guidance.altitude_hold = true"
+            )
 
     @functools.cached_property
     def gains(self) -> LOSGains:
@@ -228,6 +253,8 @@ class LOSParams:
             bool(self.coordinated),
             float(self.kp_alt_rad_m),
             float(self.ki_alt_rad_m_s),
+            float(self.k_speed_gamma_rad_s_m),
+            float(self.speed_deadband_m_s),
         )
 
 
@@ -533,30 +560,45 @@ def _coordinated_kernel(
 
 
 @kernel
-def altitude_hold_law(err_m: float, integral_m_s: float, dt_s: float, g: LOSGains) -> tuple[float, float]:
-    """PI altitude hold with anti-windup: (new integral (m s), gamma_c (rad)).
+def altitude_hold_law(
+    err_m: float, integral_m_s: float, dt_s: float, speed_err_m_s: float, g: LOSGains
+) -> tuple[float, float]:
+    """PI altitude hold with anti-windup and the airspeed term: (new integral (m s), gamma_c (rad)).
 
-    ``gamma_c = clip(kp e + ki int(e dt), +-gamma_max)``; the integrator is
-    frozen while the output is saturated in the direction of the error.
+    ``gamma_c = clip(kp e + ki int(e dt) + k_v dz(V - V_ref), +-gamma_max)``; the integrator is
+    frozen while the output is saturated in the direction of the error, and while the airspeed
+    error is outside the dead zone (the flight path then trades altitude for airspeed).
     """
     kp, ki, g_max = g.kp_alt_rad_m, g.ki_alt_rad_m_s, g.max_climb_rad
-    unsat = kp * err_m + ki * (integral_m_s + err_m * dt_s)
+    excess = abs(speed_err_m_s) - g.speed_deadband_m_s
+    speed_term = g.k_speed_gamma_rad_s_m * sign(speed_err_m_s) * excess if excess > 0.0 else 0.0
+    unsat = kp * err_m + ki * (integral_m_s + err_m * dt_s) + speed_term
     winding = abs(unsat) > g_max and sign(unsat) == sign(err_m)
-    integral = integral_m_s if winding else integral_m_s + err_m * dt_s
-    return integral, clip(kp * err_m + ki * integral, -g_max, g_max)
+    frozen = winding or speed_term != 0.0
+    integral = integral_m_s if frozen else integral_m_s + err_m * dt_s
+    return integral, clip(kp * err_m + ki * integral + speed_term, -g_max, g_max)
 
 
 @kernel
 def altitude_hold_kernel(
-    dt_s: float, z_m: np.ndarray, z_ref_m: np.ndarray, integral_m_s: np.ndarray, g: LOSGains
+    dt_s: float,
+    z_m: np.ndarray,
+    z_ref_m: np.ndarray,
+    integral_m_s: np.ndarray,
+    g: LOSGains,
+    speed_err_m_s: np.ndarray,
 ) -> tuple[np.ndarray, np.ndarray]:
-    """:meth:`AltitudeHold.step` for all members: the new integrators (m s) and gamma_c (rad)."""
+    """:meth:`AltitudeHold.step` for all members: the new integrators (m s) and gamma_c (rad).
+
+    ``speed_err_m_s`` (N,) ``V - V_ref`` (m/s), or (0,): no airspeed term.
+    """
     n = z_m.shape[0]
     new_integral = np.empty(n)
     gamma = np.empty(n)
     for i in range(n):
         err = z_m[i] - z_ref_m[i] if math.isfinite(z_ref_m[i]) else 0.0  # NED z: positive when too low
-        new_integral[i], gamma[i] = altitude_hold_law(err, integral_m_s[i], dt_s, g)
+        dv = speed_err_m_s[i] if speed_err_m_s.shape[0] == n else 0.0
+        new_integral[i], gamma[i] = altitude_hold_law(err, integral_m_s[i], dt_s, dv, g)
     return new_integral, gamma
 
 
@@ -746,10 +788,13 @@ class AltitudeHold:
     def reset(self) -> None:
         self.integral_m_s[:] = 0.0
 
-    def step(self, dt_s: float, z_m: ArrayLike, z_ref_m: ArrayLike) -> np.ndarray:
+    def step(
+        self, dt_s: float, z_m: ArrayLike, z_ref_m: ArrayLike, speed_err_m_s: ArrayLike | None = None
+    ) -> np.ndarray:
         """Advance the integrators by ``dt_s`` and return gamma_c (N,) (rad).
 
-        Non-finite references give zero error (hold) for that member.
+        Non-finite references give zero error (hold) for that member. ``speed_err_m_s`` (N,):
+        ``V - V_ref`` (m/s) for the airspeed term (``params.k_speed_gamma_rad_s_m``); None: 0.
         """
         p = self.params
         z = np.ascontiguousarray(np.asarray(z_m, dtype=np.float64).reshape(-1))
@@ -758,7 +803,7 @@ class AltitudeHold:
             np.broadcast_to(np.asarray(self.integral_m_s, dtype=np.float64), (n,))
         )
         self.integral_m_s, gamma = altitude_hold_kernel(
-            float(dt_s), z, _vector(z_ref_m, n), integral, p.gains
+            float(dt_s), z, _vector(z_ref_m, n), integral, p.gains, _vector(speed_err_m_s, n)
         )
         return gamma
 

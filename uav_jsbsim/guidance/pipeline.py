@@ -540,6 +540,7 @@ class FormationGuidance:
                 bool(lookahead),
                 float(fp.slot_lookahead_m),
                 bool(lp.altitude_hold),
+                fp.slot_altitude == "plan",
             )
             self._constants_cache = (key, as_plain(constants))
         return self._constants_cache[1]
