@@ -84,6 +84,21 @@ def test_airspeed_term_refuses_bad_values(kw, match) -> None:
         LOSParams(altitude_hold=True, **kw)
 
 
+def test_descent_limit_apart_from_the_climb_limit() -> None:
+    """Climb to 0.35 rad, descend to 0.2618: 40 m too low asks 0.6 rad (-> 0.35), 40 m too high
+    -0.6 (-> -0.2618); the integrator holds in both (saturated toward the error). Default: the
+    climb limit both ways."""
+    lp = LOSParams(**{**HOLD, "max_climb_rad": 0.35}, max_descent_rad=0.2618)
+    hold = AltitudeHold(2, lp)
+    gamma = hold.step(0.1, [-10.0, -90.0], [-50.0, -50.0])
+    np.testing.assert_allclose(gamma, [0.35, -0.2618], rtol=0, atol=1e-15)
+    np.testing.assert_array_equal(hold.integral_m_s, [0.0, 0.0])
+    assert LOSParams(max_climb_rad=0.3).gains.max_descent_rad == 0.3
+    for bad in (0.0, -0.1, 1.0, math.nan, "0.2"):
+        with pytest.raises(UserError, match="max_descent_rad"):
+            LOSParams(max_descent_rad=bad)
+
+
 def test_airspeed_term_needs_the_altitude_hold() -> None:
     with pytest.raises(UserError, match="altitude_hold"):
         LOSParams(k_speed_gamma_rad_s_m=0.1)

@@ -55,6 +55,7 @@ def formation_wind(tmp_path_factory):
 def test_formation_wind_on_jsbsim_meets_the_issue_criteria(formation_wind):
     mission, s, _log = formation_wind
     assert mission.sim.backend == "jsbsim"
+    assert mission.controller.kind == "indi_mpc"  # seeds 0-9 hold every criterion (docs/wind.md)
     assert s["status"] == "completed", s["detail"]
     m = s["metrics"]
     for member, rows in m["waypoints"].items():

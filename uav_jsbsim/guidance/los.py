@@ -122,6 +122,7 @@ class LOSGains(NamedTuple):
     ki_alt_rad_m_s: float
     k_speed_gamma_rad_s_m: float
     speed_deadband_m_s: float
+    max_descent_rad: float
 
 
 class LOSInputs(NamedTuple):
@@ -162,6 +163,11 @@ class LOSParams:
         both channels match eq. (8) to first order.
     max_climb_rad : flight-path-angle limit gamma_max (climb and descent), 10 deg:
         a small UAV's climb margin at cruise throttle.
+    max_descent_rad : the descent limit where it differs from the climb limit
+        (rad, > 0); None (default): ``max_climb_rad``. An airframe climbs at
+        most at its full-throttle climb angle but descends without gaining
+        airspeed only down to about its idle glide angle (Beard & McLain 2012,
+        sec. 6.5: the climb and descend zones of the altitude hold).
     rate_limit_rad_s : symmetric limits on the output [p, q, r] commands (rad/s).
     altitude_hold : if True, the flight-path command comes from a PI on the
         altitude error (:class:`AltitudeHold`) instead of the waypoint elevation.
@@ -194,6 +200,7 @@ class LOSParams:
     k_phi_1_s: float = 2.0
     k_gamma_1_s: float = 0.5
     max_climb_rad: float = math.radians(10.0)
+    max_descent_rad: float | None = None
     rate_limit_rad_s: tuple[float, float, float] = (1.0, 0.6, 0.6)
     altitude_hold: bool = False
     kp_alt_rad_m: float = 0.005
@@ -216,6 +223,13 @@ class LOSParams:
                 raise UserError(
                     f"guidance.{name} must be in (0, {upper:.3f}] rad, got {value!r}; give it in radians"
                 )
+        if self.max_descent_rad is not None and not (
+            isinstance(self.max_descent_rad, int | float) and 0 < self.max_descent_rad <= math.radians(45.0)
+        ):
+            raise UserError(
+                f"guidance.max_descent_rad must be in (0, 0.785] rad (or absent: the climb limit), "
+                f"got {self.max_descent_rad!r}; give it in radians"
+            )
         if len(self.rate_limit_rad_s) != 3 or not all(v > 0 for v in self.rate_limit_rad_s):
             raise UserError(
                 f"guidance.rate_limit_rad_s must be three positive numbers [p, q, r], "
@@ -255,6 +269,7 @@ class LOSParams:
             float(self.ki_alt_rad_m_s),
             float(self.k_speed_gamma_rad_s_m),
             float(self.speed_deadband_m_s),
+            float(self.max_climb_rad if self.max_descent_rad is None else self.max_descent_rad),
         )
 
 
@@ -399,7 +414,7 @@ def coordinated_rates(
     """
     vt = max(vt_m_s, g.min_speed_m_s)
     k_g, g_max, bank = g.k_gamma_1_s, g.max_climb_rad, g.max_bank_rad
-    gamma_dot = clip(gamma_dot_c, k_g * (-g_max - gamma_rad), k_g * (g_max - gamma_rad))
+    gamma_dot = clip(gamma_dot_c, k_g * (-g.max_descent_rad - gamma_rad), k_g * (g_max - gamma_rad))
     phi_c = clip(math.atan(vt * psi_dot_c / G0_M_S2), -bank, bank)
     psi_dot = G0_M_S2 * math.tan(clip(phi_rad, -bank, bank)) / vt
     sf, cf = math.sin(phi_rad), math.cos(phi_rad)
@@ -485,7 +500,7 @@ def _los_member(
         gamma_c = inp.gamma_cmd_rad[i]
     else:
         gamma_c = math.atan2(-(wz - pz), math.hypot(wx - px, wy - py)) if valid else 0.0
-    gamma_c = clip(gamma_c, -g.max_climb_rad, g.max_climb_rad)
+    gamma_c = clip(gamma_c, -g.max_descent_rad, g.max_climb_rad)
     if g.coordinated:
         psi_dot_max = G0_M_S2 * math.tan(g.max_bank_rad) / max(x[i, 3], g.min_speed_m_s)
         psi_dot_c = clip(g.k_n_1_s * chi_err, -psi_dot_max, psi_dot_max) if valid else 0.0
@@ -565,18 +580,18 @@ def altitude_hold_law(
 ) -> tuple[float, float]:
     """PI altitude hold with anti-windup and the airspeed term: (new integral (m s), gamma_c (rad)).
 
-    ``gamma_c = clip(kp e + ki int(e dt) + k_v dz(V - V_ref), +-gamma_max)``; the integrator is
+    ``gamma_c = clip(kp e + ki int(e dt) + k_v dz(V - V_ref), -gamma_descent, gamma_max)``; the integrator is
     frozen while the output is saturated in the direction of the error, and while the airspeed
     error is outside the dead zone (the flight path then trades altitude for airspeed).
     """
-    kp, ki, g_max = g.kp_alt_rad_m, g.ki_alt_rad_m_s, g.max_climb_rad
+    kp, ki, hi, lo = g.kp_alt_rad_m, g.ki_alt_rad_m_s, g.max_climb_rad, -g.max_descent_rad
     excess = abs(speed_err_m_s) - g.speed_deadband_m_s
     speed_term = g.k_speed_gamma_rad_s_m * sign(speed_err_m_s) * excess if excess > 0.0 else 0.0
     unsat = kp * err_m + ki * (integral_m_s + err_m * dt_s) + speed_term
-    winding = abs(unsat) > g_max and sign(unsat) == sign(err_m)
+    winding = (unsat > hi and err_m > 0.0) or (unsat < lo and err_m < 0.0)
     frozen = winding or speed_term != 0.0
     integral = integral_m_s if frozen else integral_m_s + err_m * dt_s
-    return integral, clip(kp * err_m + ki * integral + speed_term, -g_max, g_max)
+    return integral, clip(kp * err_m + ki * integral + speed_term, lo, hi)
 
 
 @kernel
