@@ -32,7 +32,7 @@ def make_x(pos, *, vt=25.0) -> np.ndarray:
 
 def test_airspeed_term_hand_worked() -> None:
     """kp 0.01 rad/m, k_v 0.1 rad per m/s, dead zone 1 m/s; dt 0.1 s."""
-    hold = AltitudeHold(3, LOSParams(**HOLD, k_speed_gamma_rad_s_m=0.1, speed_deadband_m_s=1.0))
+    hold = AltitudeHold(3, LOSParams(**HOLD, k_speed_gamma_s_m=0.1, speed_deadband_m_s=1.0))
     # member 0: 10 m too low, on speed: 0.1 rad + ki (10 m * 0.1 s) = 0.1002 rad, integrator advances
     # member 1: on altitude, 3 m/s fast: the term 0.1 * (3 - 1) = 0.2 rad (climb), integrator frozen
     # member 2: 10 m too high and 2.5 m/s slow: -0.1 - 0.15 = -0.25 rad (the limit), frozen
@@ -41,7 +41,7 @@ def test_airspeed_term_hand_worked() -> None:
     np.testing.assert_allclose(hold.integral_m_s, [1.0, 0.0, 0.0], rtol=0, atol=1e-12)
     # within the dead zone the hold is the plain PI, to the last bit
     plain = AltitudeHold(1, LOSParams(**HOLD))
-    term = AltitudeHold(1, LOSParams(**HOLD, k_speed_gamma_rad_s_m=0.1, speed_deadband_m_s=1.0))
+    term = AltitudeHold(1, LOSParams(**HOLD, k_speed_gamma_s_m=0.1, speed_deadband_m_s=1.0))
     for k in range(50):
         z = [-50.0 + 5.0 * math.sin(0.3 * k)]
         assert plain.step(0.1, z, [-50.0])[0] == term.step(0.1, z, [-50.0], [0.99 * math.cos(k)])[0]
@@ -52,7 +52,7 @@ def test_airspeed_term_reads_the_final_reference_slot_corrections_included() -> 
     """A follower 10 m behind its slot is told to fly 25 + 0.2 * 10 = 27 m/s: at 27 m/s it is on
     speed (no term), at 25 m/s it is 2 m/s slow (the term descends it 0.1 * (2 - 1) = 0.1 rad)."""
     fp = FormationParams(**QUIET, leader_index=0, follower_correction="waypoint", k_along_1_s=0.2)
-    lp = LOSParams(**HOLD, k_speed_gamma_rad_s_m=0.1, speed_deadband_m_s=1.0)
+    lp = LOSParams(**HOLD, k_speed_gamma_s_m=0.1, speed_deadband_m_s=1.0)
     gammas = []
     for vt_follower in (27.0, 25.0):
         guid = FormationGuidance(
@@ -71,9 +71,9 @@ def test_airspeed_term_reads_the_final_reference_slot_corrections_included() -> 
 @pytest.mark.parametrize(
     ("kw", "match"),
     [
-        (dict(k_speed_gamma_rad_s_m=-0.1), "k_speed_gamma_rad_s_m"),
-        (dict(k_speed_gamma_rad_s_m=math.nan), "k_speed_gamma_rad_s_m"),
-        (dict(k_speed_gamma_rad_s_m=5.0), "k_speed_gamma_rad_s_m"),
+        (dict(k_speed_gamma_s_m=-0.1), "k_speed_gamma_s_m"),
+        (dict(k_speed_gamma_s_m=math.nan), "k_speed_gamma_s_m"),
+        (dict(k_speed_gamma_s_m=5.0), "k_speed_gamma_s_m"),
         (dict(speed_deadband_m_s=-1.0), "speed_deadband_m_s"),
         (dict(speed_deadband_m_s=math.inf), "speed_deadband_m_s"),
         (dict(speed_deadband_m_s=50.0), "speed_deadband_m_s"),
@@ -101,7 +101,7 @@ def test_descent_limit_apart_from_the_climb_limit() -> None:
 
 def test_airspeed_term_needs_the_altitude_hold() -> None:
     with pytest.raises(UserError, match="altitude_hold"):
-        LOSParams(k_speed_gamma_rad_s_m=0.1)
+        LOSParams(k_speed_gamma_s_m=0.1)
 
 
 # --- the follower's planned slot altitude --------------------------------------------------------

@@ -124,7 +124,7 @@ def evaluate_kernel(
     los = los_kernel(LOSInputs(x, targets, v_air, v_track, gamma_cmd, st.airspeed_m_s), k.los, full)
     inputs = FormationInputs(x, v_air, v_track, ground, los[0], los[1])
     form = formation_kernel(inputs, k.scene, k.formation, k.los)
-    if k.altitude_hold and k.los.k_speed_gamma_rad_s_m > 0.0:
+    if k.altitude_hold and k.los.k_speed_gamma_s_m > 0.0:
         # the hold's airspeed term reads V - V_ref against the final reference (slot corrections
         # included), which does not depend on the flight path: a second pass with it
         speed_err = np.empty(x.shape[0])

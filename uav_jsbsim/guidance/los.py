@@ -120,7 +120,7 @@ class LOSGains(NamedTuple):
     coordinated: bool
     kp_alt_rad_m: float
     ki_alt_rad_m_s: float
-    k_speed_gamma_rad_s_m: float
+    k_speed_gamma_s_m: float
     speed_deadband_m_s: float
     max_descent_rad: float
 
@@ -164,21 +164,22 @@ class LOSParams:
     max_climb_rad : flight-path-angle limit gamma_max (climb and descent), 10 deg:
         a small UAV's climb margin at cruise throttle.
     max_descent_rad : the descent limit where it differs from the climb limit
-        (rad, > 0); None (default): ``max_climb_rad``. An airframe climbs at
-        most at its full-throttle climb angle but descends without gaining
-        airspeed only down to about its idle glide angle (Beard & McLain 2012,
-        sec. 6.5: the climb and descend zones of the altitude hold).
+        (rad, > 0); None (default): ``max_climb_rad``. An airframe climbs
+        steadily at most at its full-throttle climb angle and descends without
+        gaining airspeed only down to its idle glide angle (Beard & McLain
+        2012, sec. 6.5: the climb and descend zones of the altitude hold).
     rate_limit_rad_s : symmetric limits on the output [p, q, r] commands (rad/s).
     altitude_hold : if True, the flight-path command comes from a PI on the
         altitude error (:class:`AltitudeHold`) instead of the waypoint elevation.
     kp_alt_rad_m, ki_alt_rad_m_s : altitude-hold PI gains: 0.005 rad/m (20 m
         error -> 5.7 deg climb; altitude time constant 1/(V kp) ~ 8 s at 25 m/s)
         and 2e-4 rad/(m s) (integral time ~ 25 s, slower than the P loop).
-    k_speed_gamma_rad_s_m, speed_deadband_m_s : the altitude hold's airspeed
-        term (rad per m/s, and m/s): ``gamma_c += k dz(V - V_ref)`` with the
-        dead zone ``dz`` of half-width ``speed_deadband_m_s``; V_ref is the
-        member's mission airspeed. Where the throttle cannot hold the airspeed
-        (idle in a long updraft, full in a long downdraft) the flight path
+    k_speed_gamma_s_m, speed_deadband_m_s : the altitude hold's airspeed
+        term (rad of flight path per m/s, and m/s): ``gamma_c += k dz(V - V_ref)``
+        with the dead zone ``dz`` of half-width ``speed_deadband_m_s``; V_ref is
+        the member's final airspeed reference (slot corrections included).
+        Where the throttle cannot hold the airspeed (idle in a long updraft,
+        full in a long downdraft) the flight path
         gives up altitude for airspeed, as the airspeed-on-pitch zones of the
         altitude state machine of Beard & McLain 2012 (sec. 6.5) and the
         energy balance of a TECS (Lambregts 1983) do; the altitude integrator
@@ -205,7 +206,7 @@ class LOSParams:
     altitude_hold: bool = False
     kp_alt_rad_m: float = 0.005
     ki_alt_rad_m_s: float = 2e-4
-    k_speed_gamma_rad_s_m: float = 0.0
+    k_speed_gamma_s_m: float = 0.0
     speed_deadband_m_s: float = 1.5
     min_speed_m_s: float = 1.0
     track: Literal["course", "heading"] = "course"
@@ -237,17 +238,16 @@ class LOSParams:
             )
         if self.kp_alt_rad_m < 0 or self.ki_alt_rad_m_s < 0:
             raise UserError("guidance.kp_alt_rad_m and guidance.ki_alt_rad_m_s must be >= 0")
-        for name, upper in (("k_speed_gamma_rad_s_m", 0.5), ("speed_deadband_m_s", 10.0)):
+        for name, upper in (("k_speed_gamma_s_m", 0.5), ("speed_deadband_m_s", 10.0)):
             value = getattr(self, name)
             if not (np.isfinite(value) and 0 <= value <= upper):
                 raise UserError(
                     f"guidance.{name} must be a number in [0, {upper}], got {value!r} "
                     "(0.5 rad per m/s: 1 m/s already asks for 29 deg of flight path)"
                 )
-        if self.k_speed_gamma_rad_s_m > 0 and not self.altitude_hold:
+        if self.k_speed_gamma_s_m > 0 and not self.altitude_hold:
             raise UserError(
-                "guidance.k_speed_gamma_rad_s_m is a term of the altitude hold: "
-                "set guidance.altitude_hold = true"
+                "guidance.k_speed_gamma_s_m is a term of the altitude hold: set guidance.altitude_hold = true"
             )
 
     @functools.cached_property
@@ -267,7 +267,7 @@ class LOSParams:
             bool(self.coordinated),
             float(self.kp_alt_rad_m),
             float(self.ki_alt_rad_m_s),
-            float(self.k_speed_gamma_rad_s_m),
+            float(self.k_speed_gamma_s_m),
             float(self.speed_deadband_m_s),
             float(self.max_climb_rad if self.max_descent_rad is None else self.max_descent_rad),
         )
@@ -586,7 +586,7 @@ def altitude_hold_law(
     """
     kp, ki, hi, lo = g.kp_alt_rad_m, g.ki_alt_rad_m_s, g.max_climb_rad, -g.max_descent_rad
     excess = abs(speed_err_m_s) - g.speed_deadband_m_s
-    speed_term = g.k_speed_gamma_rad_s_m * sign(speed_err_m_s) * excess if excess > 0.0 else 0.0
+    speed_term = g.k_speed_gamma_s_m * sign(speed_err_m_s) * excess if excess > 0.0 else 0.0
     unsat = kp * err_m + ki * (integral_m_s + err_m * dt_s) + speed_term
     winding = (unsat > hi and err_m > 0.0) or (unsat < lo and err_m < 0.0)
     frozen = winding or speed_term != 0.0
@@ -809,7 +809,7 @@ class AltitudeHold:
         """Advance the integrators by ``dt_s`` and return gamma_c (N,) (rad).
 
         Non-finite references give zero error (hold) for that member. ``speed_err_m_s`` (N,):
-        ``V - V_ref`` (m/s) for the airspeed term (``params.k_speed_gamma_rad_s_m``); None: 0.
+        ``V - V_ref`` (m/s) for the airspeed term (``params.k_speed_gamma_s_m``); None: 0.
         """
         p = self.params
         z = np.ascontiguousarray(np.asarray(z_m, dtype=np.float64).reshape(-1))
