@@ -4,10 +4,12 @@ planned slot altitude, and the airspeed loop's integral action (hand-worked case
 from __future__ import annotations
 
 import math
+from dataclasses import replace
 
 import numpy as np
 import pytest
 
+from uav_jsbsim.campaign import load_campaign, prepare
 from uav_jsbsim.control import AirspeedPI
 from uav_jsbsim.errors import UserError
 from uav_jsbsim.guidance.los import AltitudeHold, LOSParams
@@ -181,3 +183,15 @@ def test_airspeed_integral_does_not_wind_up_at_the_throttle_limit() -> None:
     assert 0.0 <= pi.integral_m[0] <= 10.0 * dt  # bounded: at most one step past the limit
     thr = pi.step(np.array([25.5]), np.array([25.0]))[0]
     assert thr < 0.5  # no stored windup: 0.5 - 0.025 + ki * I < 0.5
+
+
+def test_the_monte_carlo_gives_both_controllers_the_same_vertical_guidance() -> None:
+    spec = load_campaign("formation_monte_carlo.toml", ["sim.backend=twin"])
+    runs = prepare(replace(spec, runs=2), preflight=False).plan.runs
+    by = {(r.point, r.draw): r.mission for r in runs}
+    for j in range(2):
+        a, b = by[(0, j)], by[(1, j)]
+        assert {a.controller.kind, b.controller.kind} == {"di_mpc", "indi_mpc"}
+        assert a.guidance == b.guidance and a.formation == b.formation and a.sim == b.sim
+        assert a.guidance.altitude_hold and a.formation.slot_altitude == "plan"
+        assert a.sim.duration_s == 320.0
