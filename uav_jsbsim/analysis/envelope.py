@@ -22,7 +22,6 @@ import os
 from functools import cache
 from pathlib import Path
 
-from uav_jsbsim.analysis.trim import TRIM_AIRSPEED_RANGE_M_S
 from uav_jsbsim.errors import TrimError
 
 __all__ = [
@@ -77,21 +76,36 @@ def trimmable_airspeed_range(
 @cache
 def _cached_range(source: str, digest: str, altitude_m: float, temperature_offset_K: float):
     key = f"v{_CACHE_VERSION}:{digest}:{altitude_m:g}:{temperature_offset_K:g}"
-    path = _cache_file()
-    stored: dict = {}
-    with contextlib.suppress(OSError, ValueError):
-        stored = json.loads(path.read_text())
+    stored = _read_cache()
     if key in stored:
         v = stored[key]
         return None if v is None else (float(v[0]), float(v[1]))
     found = _find_range(source, altitude_m, temperature_offset_K)
-    stored[key] = None if found is None else list(found)
+    _store(key, None if found is None else list(found))
+    return found
+
+
+def _read_cache() -> dict:
+    with contextlib.suppress(OSError, ValueError):
+        return json.loads(_cache_file().read_text())
+    return {}
+
+
+def _store(key: str, value) -> None:
+    """Add one entry to the cache file, read again under a lock: the list's children write it at once."""
+    path = _cache_file()
     with contextlib.suppress(OSError):  # a read-only home: recomputed next time, still correct
         path.parent.mkdir(parents=True, exist_ok=True)
-        tmp = path.with_suffix(f".tmp{os.getpid()}")
-        tmp.write_text(json.dumps(stored, indent=0, sort_keys=True))
-        tmp.replace(path)
-    return found
+        with open(path.with_suffix(".lock"), "w") as lock:
+            with contextlib.suppress(ImportError):  # no fcntl (Windows): last writer wins
+                import fcntl
+
+                fcntl.flock(lock, fcntl.LOCK_EX)
+            stored = _read_cache()
+            stored[key] = value
+            tmp = path.with_suffix(f".tmp{os.getpid()}")
+            tmp.write_text(json.dumps(stored, indent=0, sort_keys=True))
+            tmp.replace(path)
 
 
 def _find_range(source: str, altitude_m: float, temperature_offset_K: float) -> tuple[float, float] | None:
@@ -124,7 +138,19 @@ def _find_fleet_range(
     earth = EarthOptions(h_ref_m=altitude_m, temperature_offset_K=temperature_offset_K)
     backend = JSBSimBackend(1, aircraft=source, earth=earth)
 
-    return _range(lambda v: backend.fleet_trim(v, 0.0), _FLEET_SEEDS_M_S, FLEET_RESOLUTION_M_S)
+    def trim_at(v: float):
+        try:
+            return backend.fleet_trim(v, 0.0)
+        finally:
+            for listener in FGTRIM_LISTENERS:
+                listener(v)
+
+    return _range(trim_at, _FLEET_SEEDS_M_S, FLEET_RESOLUTION_M_S)
+
+
+#: called with the airspeed (m/s) after each FGTrim of the range search (the list's children
+#: report each one, so that a model on which one FGTrim runs away can be ended early)
+FGTRIM_LISTENERS: list = []
 
 
 def _range(trim_at, seeds: tuple[float, ...], resolution_m_s: float) -> tuple[float, float] | None:
@@ -137,6 +163,8 @@ def _range(trim_at, seeds: tuple[float, ...], resolution_m_s: float) -> tuple[fl
         except TrimError:
             return False
         return True
+
+    from uav_jsbsim.analysis.trim import TRIM_AIRSPEED_RANGE_M_S
 
     good = next((v for v in seeds if trims(v)), None)
     if good is None:

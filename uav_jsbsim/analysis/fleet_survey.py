@@ -4,11 +4,21 @@ For each aircraft (the project's, ``$UAV_JSBSIM_ROOT``'s and JSBSim's shipped fl
 can be flown (a fixed-wing airplane with aileron, elevator, rudder and throttle; else the one-line
 reason), its engines, and the airspeeds it trims at, at an altitude
 (:func:`uav_jsbsim.analysis.envelope.trimmable_airspeed_range`: the twin for a parametric
-aircraft, JSBSim's FGTrim for a table-driven one; cached on disk). Each aircraft is surveyed in a
-worker process of its own pool (JSBSim can take minutes to fail a trim on some models, or crash
-on a broken file): a worker that takes longer than the time limit is ended and the aircraft
-reported as such. Rows are cached on disk per file digest and altitude cell (a second list
-is read back), as the trim ranges are.
+aircraft, JSBSim's FGTrim for a table-driven one; cached on disk).
+
+How the time is spent, cheapest first:
+
+1. **From the files alone** (:func:`uav_jsbsim.model.aircraft_source.static_refusal`, no JSBSim):
+   no flight control system, no engine, a rotor, only rockets. These rows never load JSBSim.
+2. **In child processes**, ``workers`` at a time, each forked from one server that imported JSBSim
+   and the trim once (``multiprocessing``'s ``forkserver``): loading the FDM, probing its surfaces,
+   and FGTrim's search of the range. A child that crashes ends only itself; one that spends more
+   than the time limit of CPU time (FGTrim needs minutes to give up on a few models such as the
+   pc7) is ended and listed as "trim search timed out". CPU time, not wall time: the answer does
+   not depend on how loaded the machine is (wall time where the system does not report it).
+
+Rows are cached on disk per file digest and altitude cell, as the trim ranges are; a timed-out row
+is surveyed again when a longer limit is asked for.
 """
 
 from __future__ import annotations
@@ -18,26 +28,34 @@ import hashlib
 import json
 import math
 import os
-import selectors
-import subprocess
 import sys
 import time
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import asdict, dataclass
 from pathlib import Path
+from typing import NamedTuple
 
 from uav_jsbsim.errors import UserError
 
-__all__ = ["SurveyRow", "survey", "survey_one"]
+__all__ = ["TIME_LIMIT_S", "SurveyResult", "SurveyRow", "run_survey", "survey", "survey_one"]
 
-#: seconds an aircraft may take (load, probe, trim range) before it is reported as too slow
-TIME_LIMIT_S = 12.0
-_CACHE_VERSION = 1
+#: CPU seconds an aircraft may take (load, probe, trim range) before it is listed as timed out
+TIME_LIMIT_S = 6.0
+#: CPU seconds one FGTrim call may take (the load and probe count as the first call): on most
+#: models one takes 0.01-0.3 s, on a few (pc7, B17, C130, L410, Short_S23) seconds to minutes
+CALL_LIMIT_S = 1.0
+_CACHE_VERSION = 2  # 2: XML-only refusals, timed-out rows keep their limit
+#: the modules the child server imports once (JSBSim, the adapter, the trim and its kernels)
+_PRELOAD = ["uav_jsbsim.analysis.envelope", "uav_jsbsim.backends.jsbsim_backend", "uav_jsbsim.analysis.trim"]
+TIMED_OUT = "trim search timed out"
 
 
 @dataclass(frozen=True)
 class SurveyRow:
-    """One aircraft of the list. Speeds in m/s; ``trim_range_m_s`` is None where it does not trim."""
+    """One aircraft of the list. Speeds in m/s; ``trim_range_m_s`` is None where it does not trim.
+
+    ``time_limit_s``: the CPU limit a timed-out row ran out of (0 for every other row).
+    """
 
     name: str
     origin: str
@@ -46,10 +64,21 @@ class SurveyRow:
     reason: str
     engines: tuple[str, ...] = ()
     trim_range_m_s: tuple[float, float] | None = None
+    time_limit_s: float = 0.0
+
+
+class SurveyResult(NamedTuple):
+    """The rows, in the order asked, and where the wall time went (s)."""
+
+    rows: list[SurveyRow]
+    #: stage -> wall seconds: "cache" (read back), "files" (XML-only), "jsbsim" (the children), "total"
+    stages: dict[str, float]
+    #: name -> CPU seconds of its child (aircraft surveyed in a child only)
+    cpu_s: dict[str, float]
 
 
 def survey_one(name: str, altitude_m: float) -> SurveyRow:
-    """Survey one aircraft in this process."""
+    """Survey one aircraft in this process (its refusal from the files first, then JSBSim's)."""
     from uav_jsbsim.analysis.envelope import trimmable_airspeed_range
     from uav_jsbsim.model.aircraft_source import resolve_aircraft
 
@@ -57,6 +86,9 @@ def survey_one(name: str, altitude_m: float) -> SurveyRow:
         source = resolve_aircraft(name)
     except UserError as exc:
         return SurveyRow(name, "?", "?", False, str(exc))
+    static = _from_files(name, source)
+    if static is not None:
+        return static
     base = {"name": name, "origin": source.origin, "kind": source.kind}
     try:
         engines: tuple[str, ...] = ()
@@ -76,6 +108,19 @@ def survey_one(name: str, altitude_m: float) -> SurveyRow:
     )
 
 
+def _from_files(name: str, source) -> SurveyRow | None:
+    """The row of a table-driven aircraft its files alone refuse (no JSBSim), else None."""
+    from uav_jsbsim.model.aircraft_source import engine_types, static_refusal
+
+    if source.parametric:
+        return None
+    why = static_refusal(source)
+    if why is None:
+        return None
+    engines = tuple(e for e in engine_types(source)[0] if e != "unknown")
+    return SurveyRow(name, source.origin, source.kind, False, why, engines)
+
+
 def _all_names() -> list[str]:
     from uav_jsbsim.model.aircraft_source import fleet_names
     from uav_jsbsim.paths import available_aircraft
@@ -84,13 +129,8 @@ def _all_names() -> list[str]:
     return own + [n for n in fleet_names() if n not in own]
 
 
-def _start_worker(altitude_m: float) -> subprocess.Popen:
-    env = dict(os.environ, JSBSIM_DEBUG="0")
-    return subprocess.Popen(
-        [sys.executable, "-m", "uav_jsbsim.analysis.fleet_survey", repr(float(altitude_m))],
-        stdin=subprocess.PIPE, stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True, env=env,
-        bufsize=1,
-    )  # fmt: skip
+#: called with each row as it is found, how many are done and how many there are
+OnRow = Callable[[SurveyRow, int, int], None]
 
 
 def survey(
@@ -98,65 +138,179 @@ def survey(
     altitude_m: float = 1000.0,
     workers: int = 2,
     time_limit_s: float = TIME_LIMIT_S,
+    on_row: OnRow | None = None,
 ) -> list[SurveyRow]:
-    """Survey ``names`` (default: every aircraft found) with ``workers`` processes, in name order."""
+    """Survey ``names`` (default: every aircraft found) with ``workers`` processes, in the order given."""
+    return run_survey(names, altitude_m, workers, time_limit_s, on_row).rows
+
+
+def run_survey(
+    names: Sequence[str] | None = None,
+    altitude_m: float = 1000.0,
+    workers: int = 2,
+    time_limit_s: float = TIME_LIMIT_S,
+    on_row: OnRow | None = None,
+) -> SurveyResult:
+    """:func:`survey`, with the wall time of each stage and each child's CPU time."""
     from uav_jsbsim.model.aircraft_source import resolve_aircraft
 
-    todo = list(names) if names is not None else _all_names()
+    t0 = time.perf_counter()
+    todo = list(dict.fromkeys(names if names is not None else _all_names()))
+    rows: dict[str, SurveyRow] = {}
+
+    def found(row: SurveyRow) -> None:
+        rows[row.name] = row
+        if on_row is not None:
+            on_row(row, len(rows), len(todo))
+
     stored, keys = _load_cache(), {n: _row_key(n, altitude_m) for n in todo}
-    rows: dict[str, SurveyRow] = {n: _row(stored[k]) for n, k in keys.items() if k and k in stored}
-    for name in todo:  # the project's parametric aircraft: the twin in this process (no JSBSim)
+    for n in todo:
+        row = _row(stored[keys[n]]) if keys[n] and keys[n] in stored else None
+        if row is not None and not (row.time_limit_s and row.time_limit_s < time_limit_s):
+            found(row)
+    t_cache = time.perf_counter()
+    if len(rows) < len(todo):
+        _start_server()  # its imports run while the files are read
+    pending = []
+    for n in todo:
+        if n in rows:
+            continue
         try:
-            parametric = resolve_aircraft(name).parametric
-        except UserError:
-            parametric = True  # survey_one reports why
-        if parametric and name not in rows:
-            rows[name] = survey_one(name, altitude_m)
-    pending = [n for n in reversed(todo) if n not in rows]
-    sel = selectors.DefaultSelector()
-    #: worker -> (the aircraft it surveys, since when); a worker not in it is still starting
-    busy: dict[subprocess.Popen, tuple[str, float]] = {}
-    live: set[subprocess.Popen] = set()
-
-    def start() -> None:
-        w = _start_worker(altitude_m)
-        sel.register(w.stdout, selectors.EVENT_READ, w)
-        live.add(w)
-
-    def feed(w: subprocess.Popen) -> None:
-        if not pending:
-            retire(w)
-            return
-        name = pending.pop()
-        busy[w] = (name, time.monotonic())  # the clock starts once the worker is ready
-        w.stdin.write(name + "\n")
-        w.stdin.flush()
-
-    def retire(w: subprocess.Popen, kill: bool = False) -> None:
-        sel.unregister(w.stdout)
-        live.discard(w)
-        if kill:
-            w.kill()
+            static = _from_files(n, resolve_aircraft(n))
+        except UserError as exc:
+            static = SurveyRow(n, "?", "?", False, str(exc))
+        if static is None:
+            pending.append(n)
         else:
-            w.stdin.close()
-        w.wait()
-
-    for _ in range(min(max(1, workers), len(pending))):
-        start()
-    while live:
-        for key, _ in sel.select(timeout=0.5):
-            _answer(key.data, busy, rows, feed, retire, start)
-        for w, (name, t0) in list(busy.items()):
-            if time.monotonic() - t0 > time_limit_s:
-                busy.pop(w)
-                rows[name] = SurveyRow(
-                    name, "?", "?", False, f"JSBSim took over {time_limit_s:g} s to load or trim it"
-                )
-                retire(w, kill=True)
-                if pending:
-                    start()
+            found(static)
+    t_files = time.perf_counter()
+    cpu = _survey_in_children(pending, altitude_m, workers, time_limit_s, found) if pending else {}
+    t_end = time.perf_counter()
     _store_cache(stored, {keys[n]: asdict(r) for n, r in rows.items() if keys[n]})
-    return [rows[n] for n in todo]
+    stages = {"cache": t_cache - t0, "files": t_files - t_cache, "jsbsim": t_end - t_files}
+    stages["total"] = time.perf_counter() - t0
+    return SurveyResult([rows[n] for n in todo], stages, cpu)
+
+
+def _context():
+    """Children forked from a server that imported JSBSim and the trim once (spawned where no fork)."""
+    import multiprocessing as mp
+
+    if "forkserver" in mp.get_all_start_methods():
+        ctx = mp.get_context("forkserver")
+        ctx.set_forkserver_preload(_PRELOAD)
+        return ctx
+    return mp.get_context("spawn")  # pragma: no cover - Windows
+
+
+def _start_server() -> None:
+    import multiprocessing as mp
+
+    if "forkserver" in mp.get_all_start_methods():
+        from multiprocessing import forkserver
+
+        _context()
+        forkserver.ensure_running()
+
+
+def _cpu_seconds(pid: int) -> float | None:
+    """CPU time (user + system, s) of process ``pid`` (Linux ``/proc``), None where not reported."""
+    try:
+        fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
+    except (OSError, IndexError):
+        return None
+    return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
+
+
+@dataclass
+class _Child:
+    """A child surveying one aircraft: since when (wall, s), and its CPU time at its last FGTrim (s)."""
+
+    proc: object
+    name: str
+    t0: float
+    beat_cpu_s: float = 0.0
+
+
+def _survey_in_children(
+    pending: list[str], altitude_m: float, workers: int, time_limit_s: float, found
+) -> dict[str, float]:
+    call_limit_s = min(CALL_LIMIT_S, time_limit_s) * time_limit_s / TIME_LIMIT_S
+    """Each name in a child of its own, ``workers`` at a time; rows handed to ``found``."""
+    from multiprocessing.connection import wait
+
+    from uav_jsbsim.model.aircraft_source import resolve_aircraft
+
+    ctx = _context()
+    parametric = {n for n in pending if resolve_aircraft(n).parametric}
+    queue = list(reversed(pending))
+    running: dict = {}  # connection -> _Child
+    cpu: dict[str, float] = {}
+
+    def end(conn, row: SurveyRow) -> None:
+        child = running.pop(conn)
+        cpu.setdefault(child.name, _cpu_seconds(child.proc.pid) or 0.0)
+        if row.reason.startswith(TIMED_OUT):
+            child.proc.kill()
+        child.proc.join()
+        conn.close()
+        found(row)
+
+    while queue or running:
+        while queue and len(running) < max(1, workers):
+            name = queue.pop()
+            here, there = ctx.Pipe(duplex=False)
+            proc = ctx.Process(target=_child, args=(there, name, altitude_m), daemon=True)
+            proc.start()
+            there.close()
+            running[here] = _Child(proc, name, time.monotonic())
+        for conn in wait(list(running), timeout=0.05):
+            child = running[conn]
+            try:
+                what, data = conn.recv()
+            except (EOFError, OSError):
+                src = resolve_aircraft(child.name)
+                crashed = "JSBSim crashed loading or trimming it"
+                end(conn, SurveyRow(child.name, src.origin, src.kind, False, crashed))
+                continue
+            if what == "beat":
+                child.beat_cpu_s = data
+            else:
+                cpu[child.name] = data[1]
+                end(conn, _row(data[0]))
+        for conn, child in list(running.items()):
+            if child.name in parametric:  # the twin's trim always ends (and may compile its kernels first)
+                continue
+            used = _cpu_seconds(child.proc.pid)
+            if used is None:  # no /proc: wall time
+                used = time.monotonic() - child.t0
+            why = ""
+            if used > time_limit_s:
+                why = f"FGTrim took over {time_limit_s:g} s of CPU in all"
+            elif used - child.beat_cpu_s > call_limit_s:
+                why = f"one FGTrim took over {call_limit_s:g} s of CPU"
+            if why:
+                src = resolve_aircraft(child.name)
+                why = f"{TIMED_OUT}: {why} (`--time-limit` gives it more)"
+                end(conn, SurveyRow(child.name, src.origin, src.kind, False, why, time_limit_s=time_limit_s))
+    return cpu
+
+
+def _child(conn, name: str, altitude_m: float) -> None:  # pragma: no cover - runs in the children
+    from uav_jsbsim.analysis import envelope
+    from uav_jsbsim.backends.jsbsim_backend import quiet_jsbsim
+
+    quiet_jsbsim()
+    devnull = os.open(os.devnull, os.O_WRONLY)
+    os.dup2(devnull, 1)  # JSBSim's C++ output goes nowhere
+    os.dup2(devnull, 2)
+    envelope.FGTRIM_LISTENERS.append(lambda v: conn.send(("beat", time.process_time())))
+    try:
+        row = survey_one(name, altitude_m)
+    except Exception as exc:  # a bug or a JSBSim error on this file: reported, the survey goes on
+        row = SurveyRow(name, "?", "?", False, f"internal error: {type(exc).__name__}: {exc}")
+    conn.send(("row", (asdict(row), time.process_time())))
+    conn.close()
 
 
 def _row(data: dict) -> SurveyRow:
@@ -200,45 +354,5 @@ def _store_cache(stored: dict, new: dict) -> None:
         tmp.replace(path)
 
 
-def _answer(w: subprocess.Popen, busy: dict, rows: dict, feed, retire, start) -> None:
-    """Read one line of worker ``w``: its ready signal, an answer, or its end (it died)."""
-    line = w.stdout.readline()
-    if w not in busy:  # the ready signal (or a worker that died while starting)
-        if line:
-            feed(w)
-        else:
-            retire(w)
-        return
-    name, _ = busy.pop(w)
-    if line:
-        data = json.loads(line)
-        rng = data["trim_range_m_s"]
-        data.update(engines=tuple(data["engines"]), trim_range_m_s=tuple(rng) if rng else None)
-        rows[name] = SurveyRow(**data)
-        feed(w)
-        return
-    rows[name] = SurveyRow(name, "?", "?", False, "JSBSim crashed loading or trimming it")
-    retire(w)
-    start()
-
-
-def _serve(altitude_m: float) -> None:  # pragma: no cover - runs in the worker processes
-    from uav_jsbsim.analysis import envelope  # noqa: F401 - imported before the ready signal
-    from uav_jsbsim.backends.jsbsim_backend import quiet_jsbsim
-
-    quiet_jsbsim()
-    out = os.fdopen(os.dup(1), "w", buffering=1)
-    devnull = os.open(os.devnull, os.O_WRONLY)
-    os.dup2(devnull, 1)  # JSBSim's C++ output must not mix with the answers
-    out.write("ready\n")
-    for line in sys.stdin:
-        name = line.strip()
-        try:
-            row = survey_one(name, altitude_m)
-        except Exception as exc:  # a bug or a JSBSim error on this file: reported, the survey goes on
-            row = SurveyRow(name, "?", "?", False, f"internal error: {type(exc).__name__}: {exc}")
-        out.write(json.dumps(asdict(row)) + "\n")
-
-
 if __name__ == "__main__":  # pragma: no cover
-    _serve(float(sys.argv[1]))
+    print(json.dumps([asdict(r) for r in survey(sys.argv[1:] or None)]))

@@ -22,10 +22,9 @@ from __future__ import annotations
 import math
 import xml.etree.ElementTree as ET
 from dataclasses import dataclass
-from pathlib import Path
 
 from uav_jsbsim.errors import TrimError
-from uav_jsbsim.model.aircraft_source import AircraftRefused, AircraftSource
+from uav_jsbsim.model.aircraft_source import AircraftRefused, AircraftSource, engine_types, static_refusal
 
 __all__ = [
     "AXES",
@@ -48,8 +47,6 @@ _POSITIONS = {
 }
 #: a surface counts as moved by its input when it travels at least this far (rad) each way
 _MIN_TRAVEL_RAD = math.radians(1.0)
-#: engine types the harness can hold an airspeed with (throttle to thrust); rockets cannot
-_THROTTLEABLE = ("piston_engine", "turbine_engine", "turboprop_engine", "electric_engine")
 
 
 @dataclass(frozen=True)
@@ -165,43 +162,17 @@ def _has(fdm, prop: str) -> bool:
     return bool(fdm.get_property_manager().hasNode(prop))
 
 
-def _file_in(folders: list[Path], stem: str) -> Path | None:
-    return next((d / f"{stem}.xml" for d in folders if (d / f"{stem}.xml").is_file()), None)
-
-
-def engine_types(source: AircraftSource) -> tuple[tuple[str, ...], tuple[str, ...]]:
-    """(engine types, thruster types) of the file's ``<propulsion>``, read from their files."""
-    root = ET.parse(source.path).getroot()
-    folders = [source.engine_dir, source.path.parent / "Engines", source.path.parent / "engine"]
-    engines, thrusters = [], []
-    for eng in root.iter("engine"):
-        f = _file_in(folders, eng.get("file", ""))
-        engines.append(ET.parse(f).getroot().tag if f else "unknown")
-        th = eng.find("thruster")
-        tf = _file_in(folders, th.get("file", "")) if th is not None else None
-        thrusters.append(ET.parse(tf).getroot().tag if tf else "unknown")
-    return tuple(engines), tuple(thrusters)
-
-
 def _refuse(source: AircraftSource, why: str) -> AircraftRefused:
     return AircraftRefused(f"aircraft {source.name!r} cannot be flown: {why}")
 
 
 def _check_static(source: AircraftSource) -> tuple[str, ...]:
-    """The file's own refusals (no FCS, no engine, rotor, rocket); the engine types otherwise."""
-    root = ET.parse(source.path).getroot()
-    if root.find("flight_control") is None and root.find("system") is None:
-        raise _refuse(source, "it has no flight control system (<flight_control>), so no control inputs")
-    engines, thrusters = engine_types(source)
-    if "rotor" in thrusters:
-        raise _refuse(source, "it is a rotorcraft (its thruster is a rotor), not a fixed-wing airplane")
-    if not engines:
-        raise _refuse(source, "it has no engine (a glider, balloon or ballistic body), so no throttle")
-    if not any(e in _THROTTLEABLE for e in engines):
-        raise _refuse(
-            source, f"its engines ({', '.join(sorted(set(engines)))}) give no throttle to hold an airspeed"
-        )
-    return engines
+    """The file's own refusals (:func:`~uav_jsbsim.model.aircraft_source.static_refusal`: no FCS, no
+    engine, rotor, rocket); the engine types otherwise."""
+    why = static_refusal(source)
+    if why is not None:
+        raise _refuse(source, why)
+    return engine_types(source)[0]
 
 
 def _surface(fdm, source: AircraftSource, axis: str) -> SurfaceMap:

@@ -4,29 +4,56 @@ from __future__ import annotations
 
 import argparse
 import json
+import sys
 from dataclasses import asdict
 
 from uav_jsbsim.cli.common import EXIT_OK, within
+
+
+def _note(r, airspeed_m_s: float | None) -> tuple[bool, str]:
+    """(flyable, the last column) of row ``r``, at ``airspeed_m_s`` if one is asked for."""
+    if not r.flyable:
+        return False, r.reason
+    lo, hi = r.trim_range_m_s
+    note = f"{lo:g}-{hi:g}"
+    if airspeed_m_s is not None and not lo <= airspeed_m_s <= hi:
+        return False, f"{note} (not at {airspeed_m_s:g} m/s)"
+    return True, note
+
+
+def _progress(airspeed_m_s: float | None):
+    """Each row on stderr as it arrives (``[n/N] name: yes 26-60``): a counter over one line on a
+    terminal, one line per aircraft otherwise."""
+    tty = sys.stderr.isatty()
+
+    def on_row(r, done: int, total: int) -> None:
+        flyable, note = _note(r, airspeed_m_s)
+        text = f"[{done}/{total}] {r.name}: {'yes ' + note if flyable else 'no'}"
+        if tty:
+            end = "\n" if done == total else ""
+            sys.stderr.write(f"\r\033[K{text[:100]}{end}")
+        else:
+            sys.stderr.write(text + "\n")
+        sys.stderr.flush()
+
+    return on_row
 
 
 def cmd_aircraft_list(args: argparse.Namespace) -> int:
     from uav_jsbsim.analysis.fleet_survey import survey
 
     names = args.names or None
-    rows = survey(names, altitude_m=args.altitude, workers=args.workers, time_limit_s=args.time_limit)
+    on_row = None if args.quiet else _progress(args.airspeed)
+    rows = survey(
+        names, altitude_m=args.altitude, workers=args.workers, time_limit_s=args.time_limit, on_row=on_row
+    )
     if args.json:
         print(json.dumps([asdict(r) for r in rows]))
         return EXIT_OK
     where = f"at {args.altitude:g} m above MSL" + (f", {args.airspeed:g} m/s" if args.airspeed else "")
     print(f"{'aircraft':<16} {'kind':<10} {'flyable':<8} {'engines':<28} trims at (m/s) {where} / why not")
     for r in rows:
-        flyable = r.flyable
-        note = r.reason
-        if flyable:
-            lo, hi = r.trim_range_m_s
-            note = f"{lo:g}-{hi:g}"
-            if args.airspeed is not None and not lo <= args.airspeed <= hi:
-                flyable, note = False, f"{note} (not at {args.airspeed:g} m/s)"
+        flyable, note = _note(r, args.airspeed)
         engines = ", ".join(sorted({e.replace("_engine", "") for e in r.engines})) or "-"
         if len(r.engines) > 1:
             engines = f"{len(r.engines)} x {engines}"
@@ -65,7 +92,8 @@ def add_aircraft_command(sub) -> None:
     )
     ls.add_argument(
         "--time-limit", type=within((1.0, 600.0), "s"), default=TIME_LIMIT_S,
-        help="seconds an aircraft may take before it is reported as too slow",
+        help="CPU seconds FGTrim may spend on one aircraft before it is listed as timed out",
     )  # fmt: skip
+    ls.add_argument("--quiet", action="store_true", help="no progress on stderr")
     ls.add_argument("--json", action="store_true", help="print one JSON list")
     ls.set_defaults(func=cmd_aircraft_list)

@@ -29,15 +29,19 @@ from uav_jsbsim.paths import jsbsim_root
 __all__ = [
     "AircraftRefused",
     "AircraftSource",
+    "engine_types",
     "fleet_names",
     "fleet_root",
     "is_parametric",
     "resolve_aircraft",
+    "static_refusal",
 ]
 
 AircraftKind = Literal["parametric", "table"]
 #: the prefix of the coefficients the project's parametric files declare in <aerodynamics>
 _COEF_PREFIX = "aero/coef/"
+#: engine types the harness can hold an airspeed with (throttle to thrust); rockets cannot
+THROTTLEABLE_ENGINES = ("piston_engine", "turbine_engine", "turboprop_engine", "electric_engine")
 
 
 class AircraftRefused(UserError):
@@ -159,3 +163,54 @@ def resolve_aircraft(name: str | Path) -> AircraftSource:
     if not name:
         raise AircraftRefused("aircraft.name is empty; name an aircraft (e.g. 'aerosonde', 'c172p')")
     return _resolve_cached(name, jsbsim_root())
+
+
+def _file_in(folders: list[Path], stem: str) -> Path | None:
+    return next((d / f"{stem}.xml" for d in folders if (d / f"{stem}.xml").is_file()), None)
+
+
+def _parse(path: Path) -> ET.Element | None:
+    try:
+        return ET.parse(path).getroot()
+    except (ET.ParseError, ValueError, OSError):
+        return None
+
+
+def engine_types(source: AircraftSource) -> tuple[tuple[str, ...], tuple[str, ...]]:
+    """(engine types, thruster types) of the file's ``<propulsion>``, read from their files ("unknown"
+    where a file is missing or unreadable)."""
+    root = _parse(source.path)
+    folders = [source.engine_dir, source.path.parent / "Engines", source.path.parent / "engine"]
+    engines, thrusters = [], []
+    for eng in root.iter("engine") if root is not None else ():
+        f = _file_in(folders, eng.get("file", ""))
+        e = _parse(f) if f else None
+        engines.append(e.tag if e is not None else "unknown")
+        th = eng.find("thruster")
+        tf = _file_in(folders, th.get("file", "")) if th is not None else None
+        t = _parse(tf) if tf else None
+        thrusters.append(t.tag if t is not None else "unknown")
+    return tuple(engines), tuple(thrusters)
+
+
+def static_refusal(source: AircraftSource) -> str | None:
+    """Why the harness cannot fly a table-driven aircraft, from its files alone (no JSBSim), or None.
+
+    Refused: no flight control system, a rotor thruster, no engine, only engines without a throttle
+    (rockets). The rest needs the loaded model: an input that moves no surface, a FlightGear
+    property the FCS reads (which of the files' absolute ``/...`` paths standalone JSBSim lacks is
+    known only once it has tied its own), a trim.
+    """
+    root = _parse(source.path)
+    if root is None:
+        return None  # the loader's own message says what is wrong with the markup
+    if root.find("flight_control") is None and root.find("system") is None:
+        return "it has no flight control system (<flight_control>), so no control inputs"
+    engines, thrusters = engine_types(source)
+    if "rotor" in thrusters:
+        return "it is a rotorcraft (its thruster is a rotor), not a fixed-wing airplane"
+    if not engines:
+        return "it has no engine (a glider, balloon or ballistic body), so no throttle"
+    if not any(e in THROTTLEABLE_ENGINES for e in engines):
+        return f"its engines ({', '.join(sorted(set(engines)))}) give no throttle to hold an airspeed"
+    return None

@@ -11,7 +11,7 @@ from __future__ import annotations
 from typing import TYPE_CHECKING
 
 from uav_jsbsim.errors import UserError
-from uav_jsbsim.model.aircraft_source import resolve_aircraft
+from uav_jsbsim.model.aircraft_source import AircraftRefused, resolve_aircraft, static_refusal
 
 if TYPE_CHECKING:
     from uav_jsbsim.mission import Mission
@@ -32,6 +32,9 @@ def check_table_driven_mission(mission: Mission) -> None:
     if source.parametric:
         return
     name = f"aircraft.name = {mission.aircraft.name!r}"
+    why = static_refusal(source)  # what the file alone refuses comes first, whatever the controller
+    if why is not None:
+        raise AircraftRefused(f"{name} cannot be flown: {why}")
     if mission.sim.backend != "jsbsim":
         raise UserError(
             f"{name} is table-driven (JSBSim's own tables): there is no twin of it; "
