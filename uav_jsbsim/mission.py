@@ -60,10 +60,15 @@ class AircraftSection:
     onboard_overrides: dict[str, float] = field(default_factory=dict)
     #: the surface actuators (lag and rate limit, on both backends); "ideal" by default
     actuators: ActuatorSection = field(default_factory=ActuatorSection)
+    #: flaps of a table-driven aircraft, 0 (retracted) .. 1 (fully out), through ``fcs/flap-cmd-norm``:
+    #: held for the trim and the whole flight (a lower trimmable airspeed range)
+    flaps_norm: float = 0.0
 
     def __post_init__(self) -> None:
+        from uav_jsbsim.model.aircraft_source import check_flaps
         from uav_jsbsim.model.params import check_overrides
 
+        check_flaps(self.name, self.flaps_norm, "aircraft.flaps_norm")
         # Both backends must honour every override (mass and inertias too), or it is refused here.
         check_overrides(self.name, self.truth_overrides, "aircraft.truth_overrides")
         check_overrides(self.name, self.onboard_overrides, "aircraft.onboard_overrides")
@@ -739,7 +744,9 @@ class Mission:
             w for m in self.members for w in m.waypoints_m
         ]
         h_m = self.sim.h_ref_m - min(p[2] for p in points)
-        found = trimmable_airspeed_range(self.aircraft.name, h_m, self.sim.temperature_offset_K)
+        found = trimmable_airspeed_range(
+            self.aircraft.name, h_m, self.sim.temperature_offset_K, self.aircraft.flaps_norm
+        )
         where = f"at {h_m:.0f} m above MSL (the mission's highest point)"
         _require(found is not None, f"aircraft {self.aircraft.name!r} trims at no airspeed {where}")
         lo, hi = found

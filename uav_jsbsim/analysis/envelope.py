@@ -56,7 +56,10 @@ def _cell(altitude_m: float, temperature_offset_K: float) -> tuple[float, float]
 
 
 def trimmable_airspeed_range(
-    aircraft: str = "aerosonde", altitude_m: float = 1000.0, temperature_offset_K: float = 0.0
+    aircraft: str = "aerosonde",
+    altitude_m: float = 1000.0,
+    temperature_offset_K: float = 0.0,
+    flaps_norm: float = 0.0,
 ) -> tuple[float, float] | None:
     """``(lowest, highest)`` true airspeed (m/s) the aircraft trims at, or None if it trims nowhere.
 
@@ -65,22 +68,25 @@ def trimmable_airspeed_range(
     aircraft : an aircraft name or XML path, as :func:`uav_jsbsim.model.params.load_params` takes
     altitude_m : altitude above MSL (m); looked up at the top of its :data:`ALTITUDE_GRID_M` cell
     temperature_offset_K : offset to the standard atmosphere (K), at the warm end of its cell
+    flaps_norm : a table-driven aircraft's flaps (0 retracted .. 1 out, ``fcs/flap-cmd-norm``)
     """
     from uav_jsbsim.model.params import load_params
 
     source = load_params(aircraft).source
     h, dt = _cell(altitude_m, temperature_offset_K)
-    return _cached_range(source, _file_digest(source), h, dt)
+    return _cached_range(source, _file_digest(source), h, dt, float(flaps_norm))
 
 
 @cache
-def _cached_range(source: str, digest: str, altitude_m: float, temperature_offset_K: float):
-    key = f"v{_CACHE_VERSION}:{digest}:{altitude_m:g}:{temperature_offset_K:g}"
+def _cached_range(source: str, digest: str, altitude_m: float, temperature_offset_K: float, flaps: float):
+    key = f"v{_CACHE_VERSION}:{digest}:{altitude_m:g}:{temperature_offset_K:g}" + (
+        f":flaps{flaps:g}" if flaps else ""
+    )  # fmt: skip
     stored = _read_cache()
     if key in stored:
         v = stored[key]
         return None if v is None else (float(v[0]), float(v[1]))
-    found = _find_range(source, altitude_m, temperature_offset_K)
+    found = _find_range(source, altitude_m, temperature_offset_K, flaps)
     _store(key, None if found is None else list(found))
     return found
 
@@ -108,7 +114,9 @@ def _store(key: str, value) -> None:
             tmp.replace(path)
 
 
-def _find_range(source: str, altitude_m: float, temperature_offset_K: float) -> tuple[float, float] | None:
+def _find_range(
+    source: str, altitude_m: float, temperature_offset_K: float, flaps_norm: float = 0.0
+) -> tuple[float, float] | None:
     from uav_jsbsim.analysis.trim import trim
     from uav_jsbsim.backends.twin_backend import TwinBackend
     from uav_jsbsim.model.params import load_params
@@ -116,7 +124,7 @@ def _find_range(source: str, altitude_m: float, temperature_offset_K: float) -> 
 
     params = load_params(source)
     if params.table_driven:  # JSBSim's fleet: FGTrim on JSBSim itself
-        return _find_fleet_range(source, altitude_m, temperature_offset_K)
+        return _find_fleet_range(source, altitude_m, temperature_offset_K, flaps_norm)
     env = Environment(h_ref_m=altitude_m, temperature_offset_K=temperature_offset_K)
     backend = TwinBackend(1, params=params, env=env)
 
@@ -130,13 +138,13 @@ _FLEET_SEEDS_M_S = (45.0, 30.0, 60.0, 50.0, 40.0, 55.0, 35.0)
 
 
 def _find_fleet_range(
-    source: str, altitude_m: float, temperature_offset_K: float
+    source: str, altitude_m: float, temperature_offset_K: float, flaps_norm: float = 0.0
 ) -> tuple[float, float] | None:
     """The range of a table-driven aircraft, each speed trimmed by FGTrim on one JSBSim executive."""
     from uav_jsbsim.backends.jsbsim_backend import EarthOptions, JSBSimBackend
 
     earth = EarthOptions(h_ref_m=altitude_m, temperature_offset_K=temperature_offset_K)
-    backend = JSBSimBackend(1, aircraft=source, earth=earth)
+    backend = JSBSimBackend(1, aircraft=source, earth=earth, flaps_norm=flaps_norm)
 
     def trim_at(v: float):
         try:
@@ -193,7 +201,9 @@ def explain_trim_failure(
     any other trim error unchanged (the project's trim already names its envelope)."""
     if getattr(backend, "fleet", None) is None:
         return exc
-    found = trimmable_airspeed_range(str(backend.source.path), altitude_m, temperature_offset_K)
+    found = trimmable_airspeed_range(
+        str(backend.source.path), altitude_m, temperature_offset_K, backend.fleet.flaps_norm
+    )
     where = "it trims at no airspeed within 10-60 m/s there" if found is None else (
         f"it trims at {found[0]:g}-{found[1]:g} m/s there"
     )  # fmt: skip

@@ -112,12 +112,15 @@ class FleetAircraft:
     surfaces : the aileron, elevator and rudder channels
     engines : each engine's type (``piston_engine``, ``turboprop_engine``, ...)
     gear_retracts : whether its landing gear retracts (raised in flight)
+    flaps_norm : the flap setting it trims and flies with
     """
 
     source: AircraftSource
     surfaces: tuple[SurfaceMap, SurfaceMap, SurfaceMap]
     engines: tuple[str, ...]
     gear_retracts: bool
+    #: the flaps held for the trim and the flight (``aircraft.flaps_norm``), 0 retracted .. 1 fully out
+    flaps_norm: float = 0.0
 
     @property
     def limits(self) -> dict[str, tuple[float, float]]:
@@ -142,8 +145,10 @@ class FleetAircraft:
         )
         return out
 
-    def start(self, fdm, flaps_norm: float = 0.0) -> None:
-        """Mixture rich, engines running at their steady state, gear up (where it retracts), flaps."""
+    def start(self, fdm, flaps_norm: float | None = None) -> None:
+        """Mixture rich, engines running at their steady state, gear up (where it retracts), flaps
+        (``flaps_norm``, else :attr:`flaps_norm`)."""
+        flaps_norm = self.flaps_norm if flaps_norm is None else flaps_norm
         for i in range(len(self.engines)):
             fdm[_indexed("fcs/mixture-cmd-norm", i)] = (
                 1.0  # propeller pitch (advance) left as the file has it

@@ -544,6 +544,7 @@ class JSBSimBackend(Backend):
         air: AirConfig | None = None,
         flightgear: FlightGearStream | None = None,
         actuators: ActuatorSection | None = None,
+        flaps_norm: float = 0.0,
     ) -> None:
         #: the live FlightGear stream, or None (nothing sent)
         self.flightgear = flightgear
@@ -564,6 +565,11 @@ class JSBSimBackend(Backend):
         if not self.source.parametric:
             self.fleet = fleet_adapter(self.source, self.earth)
             nominal = dataclasses.replace(nominal, limits=self.fleet.limits)
+        if flaps_norm:  # aircraft.flaps_norm: the trim and the flight with the flaps out
+            from uav_jsbsim.model.aircraft_source import check_flaps
+
+            check_flaps(aircraft, flaps_norm, "flaps_norm")
+            self.fleet = dataclasses.replace(self.fleet, flaps_norm=float(flaps_norm))
         po = dict(params_overrides or {})
         self.params: AircraftParams = nominal.with_overrides(po, "params_overrides")
         props = {nominal.coef_property[k]: float(v) for k, v in po.items() if k in nominal.coef}

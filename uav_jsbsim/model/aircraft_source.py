@@ -29,6 +29,7 @@ from uav_jsbsim.paths import jsbsim_root
 __all__ = [
     "AircraftRefused",
     "AircraftSource",
+    "check_flaps",
     "engine_types",
     "fleet_names",
     "fleet_root",
@@ -214,3 +215,41 @@ def static_refusal(source: AircraftSource) -> str | None:
     if not any(e in THROTTLEABLE_ENGINES for e in engines):
         return f"its engines ({', '.join(sorted(set(engines)))}) give no throttle to hold an airspeed"
     return None
+
+
+#: the pilot input of the flaps (JSBSim reference manual, "Flight Control System")
+FLAP_INPUT = "fcs/flap-cmd-norm"
+
+
+def has_flaps(source: AircraftSource) -> bool:
+    """Whether a component of the file's flight control system reads :data:`FLAP_INPUT`."""
+    root = _parse(source.path)
+    if root is None or is_parametric(root):
+        return False  # the project's parametric aircraft have no flaps
+    blocks = [*root.findall("flight_control"), *root.findall("system")]
+    folders = [source.path.parent / "Systems", source.path.parent, source.systems_dir]
+    for sysel in root.findall("system"):  # a <system file="..."/> JSBSim reads from its folders
+        stem = (sysel.get("file") or "").strip().removesuffix(".xml")
+        f = _file_in(folders, stem) if stem else None
+        sub = _parse(f) if f else None
+        if sub is not None:
+            blocks.append(sub)
+    return any((el.text or "").strip() == FLAP_INPUT for block in blocks for el in block.iter("input"))
+
+
+def check_flaps(name: str, flaps_norm: float, field: str) -> None:
+    """Refuse a flap setting that cannot be honoured: outside [0, 1] (or NaN), or flaps on an aircraft
+    whose FCS has no flap input (one line naming ``field``; ValueError, as the mission's checks)."""
+    if not 0.0 <= flaps_norm <= 1.0:
+        raise ValueError(
+            f"{field} must be within [0, 1] (0 retracted, 1 fully out), got {flaps_norm}; "
+            "set it to a fraction of the flaps' travel"
+        )
+    if flaps_norm == 0.0:
+        return
+    source = resolve_aircraft(name)
+    if not has_flaps(source):
+        raise ValueError(
+            f"{field} = {flaps_norm:g}: aircraft {source.name!r} has no flaps (no component of its flight "
+            f"control system reads {FLAP_INPUT}); remove {field} or fly an aircraft with flaps (e.g. c172p)"
+        )
