@@ -54,11 +54,20 @@ def main(argv: list[str] | None = None) -> None:
     print(f"  children: {len(res.cpu_s)} aircraft, {sum(res.cpu_s.values()):.1f} s of CPU in all")
     top = sorted(res.cpu_s.items(), key=lambda kv: -kv[1])[: None if args.all else 8]
     print("  most CPU: " + ", ".join(f"{n} {s:.1f} s" for n, s in top))
+    done = {n: s for n, s in res.longest_call_s.items() if n in res.cpu_s and not _timed_out(res, n)}
+    top = sorted(done.items(), key=lambda kv: -kv[1])[:8]
+    print("  longest single FGTrim (aircraft that finished): " + ", ".join(f"{n} {s:.2f} s" for n, s in top))
     print(f"  load average (1 min) {load0:.1f} before, {load1:.1f} after; {os.cpu_count()} cores")
     print(f"  {len(flyable)} flyable: " + ", ".join(
         f"{r.name} {r.trim_range_m_s[0]:g}-{r.trim_range_m_s[1]:g}" for r in flyable
     ))  # fmt: skip
     print("  rows by answer: " + ", ".join(f"{k} {v}" for k, v in sorted(by_reason.items())))
+
+
+def _timed_out(res, name: str) -> bool:
+    from uav_jsbsim.analysis.fleet_survey import TIMED_OUT
+
+    return next(r for r in res.rows if r.name == name).reason.startswith(TIMED_OUT)
 
 
 if __name__ == "__main__":

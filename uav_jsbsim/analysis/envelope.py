@@ -144,7 +144,7 @@ def _find_fleet_range(
     from uav_jsbsim.backends.jsbsim_backend import EarthOptions, JSBSimBackend
 
     earth = EarthOptions(h_ref_m=altitude_m, temperature_offset_K=temperature_offset_K)
-    backend = JSBSimBackend(1, aircraft=source, earth=earth, flaps_norm=flaps_norm)
+    backend = JSBSimBackend(1, aircraft=source, earth=earth).with_flaps(flaps_norm)
 
     def trim_at(v: float):
         try:

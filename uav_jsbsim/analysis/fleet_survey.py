@@ -75,6 +75,8 @@ class SurveyResult(NamedTuple):
     stages: dict[str, float]
     #: name -> CPU seconds of its child (aircraft surveyed in a child only)
     cpu_s: dict[str, float]
+    #: name -> CPU seconds of its longest FGTrim call (the load and probe count with the first)
+    longest_call_s: dict[str, float]
 
 
 def survey_one(name: str, altitude_m: float) -> SurveyRow:
@@ -184,12 +186,14 @@ def run_survey(
         else:
             found(static)
     t_files = time.perf_counter()
-    cpu = _survey_in_children(pending, altitude_m, workers, time_limit_s, found) if pending else {}
+    cpu, longest = (
+        _survey_in_children(pending, altitude_m, workers, time_limit_s, found) if pending else ({}, {})
+    )
     t_end = time.perf_counter()
     _store_cache(stored, {keys[n]: asdict(r) for n, r in rows.items() if keys[n]})
     stages = {"cache": t_cache - t0, "files": t_files - t_cache, "jsbsim": t_end - t_files}
     stages["total"] = time.perf_counter() - t0
-    return SurveyResult([rows[n] for n in todo], stages, cpu)
+    return SurveyResult([rows[n] for n in todo], stages, cpu, longest)
 
 
 def _context():
@@ -230,11 +234,12 @@ class _Child:
     name: str
     t0: float
     beat_cpu_s: float = 0.0
+    longest_s: float = 0.0
 
 
 def _survey_in_children(
     pending: list[str], altitude_m: float, workers: int, time_limit_s: float, found
-) -> dict[str, float]:
+) -> tuple[dict[str, float], dict[str, float]]:
     call_limit_s = min(CALL_LIMIT_S, time_limit_s) * time_limit_s / TIME_LIMIT_S
     """Each name in a child of its own, ``workers`` at a time; rows handed to ``found``."""
     from multiprocessing.connection import wait
@@ -242,10 +247,12 @@ def _survey_in_children(
     from uav_jsbsim.model.aircraft_source import resolve_aircraft
 
     ctx = _context()
+    cache_home = os.environ.get("XDG_CACHE_HOME")  # the server's may be older: the caches the parent reads
     parametric = {n for n in pending if resolve_aircraft(n).parametric}
     queue = list(reversed(pending))
     running: dict = {}  # connection -> _Child
     cpu: dict[str, float] = {}
+    longest: dict[str, float] = {}
 
     def end(conn, row: SurveyRow) -> None:
         child = running.pop(conn)
@@ -260,7 +267,7 @@ def _survey_in_children(
         while queue and len(running) < max(1, workers):
             name = queue.pop()
             here, there = ctx.Pipe(duplex=False)
-            proc = ctx.Process(target=_child, args=(there, name, altitude_m), daemon=True)
+            proc = ctx.Process(target=_child, args=(there, name, altitude_m, cache_home), daemon=True)
             proc.start()
             there.close()
             running[here] = _Child(proc, name, time.monotonic())
@@ -274,9 +281,11 @@ def _survey_in_children(
                 end(conn, SurveyRow(child.name, src.origin, src.kind, False, crashed))
                 continue
             if what == "beat":
+                child.longest_s = max(child.longest_s, data - child.beat_cpu_s)
                 child.beat_cpu_s = data
             else:
                 cpu[child.name] = data[1]
+                longest[child.name] = max(child.longest_s, data[1] - child.beat_cpu_s)
                 end(conn, _row(data[0]))
         for conn, child in list(running.items()):
             if child.name in parametric:  # the twin's trim always ends (and may compile its kernels first)
@@ -293,13 +302,17 @@ def _survey_in_children(
                 src = resolve_aircraft(child.name)
                 why = f"{TIMED_OUT}: {why} (`--time-limit` gives it more)"
                 end(conn, SurveyRow(child.name, src.origin, src.kind, False, why, time_limit_s=time_limit_s))
-    return cpu
+    return cpu, longest
 
 
-def _child(conn, name: str, altitude_m: float) -> None:  # pragma: no cover - runs in the children
+def _child(conn, name: str, altitude_m: float, cache_home: str | None) -> None:  # pragma: no cover
     from uav_jsbsim.analysis import envelope
     from uav_jsbsim.backends.jsbsim_backend import quiet_jsbsim
 
+    if cache_home is None:
+        os.environ.pop("XDG_CACHE_HOME", None)
+    else:
+        os.environ["XDG_CACHE_HOME"] = cache_home
     quiet_jsbsim()
     devnull = os.open(os.devnull, os.O_WRONLY)
     os.dup2(devnull, 1)  # JSBSim's C++ output goes nowhere

@@ -544,7 +544,6 @@ class JSBSimBackend(Backend):
         air: AirConfig | None = None,
         flightgear: FlightGearStream | None = None,
         actuators: ActuatorSection | None = None,
-        flaps_norm: float = 0.0,
     ) -> None:
         #: the live FlightGear stream, or None (nothing sent)
         self.flightgear = flightgear
@@ -565,11 +564,6 @@ class JSBSimBackend(Backend):
         if not self.source.parametric:
             self.fleet = fleet_adapter(self.source, self.earth)
             nominal = dataclasses.replace(nominal, limits=self.fleet.limits)
-        if flaps_norm:  # aircraft.flaps_norm: the trim and the flight with the flaps out
-            from uav_jsbsim.model.aircraft_source import check_flaps
-
-            check_flaps(aircraft, flaps_norm, "flaps_norm")
-            self.fleet = dataclasses.replace(self.fleet, flaps_norm=float(flaps_norm))
         po = dict(params_overrides or {})
         self.params: AircraftParams = nominal.with_overrides(po, "params_overrides")
         props = {nominal.coef_property[k]: float(v) for k, v in po.items() if k in nominal.coef}
@@ -718,6 +712,17 @@ class JSBSimBackend(Backend):
             # engines running at their steady state (a run_ic leaves the propeller's speed where it was).
             self.fleet.start(fdm)
             trim_in_place(fdm, self.fleet)
+
+    def with_flaps(self, flaps_norm: float) -> JSBSimBackend:
+        """This backend with a table-driven aircraft's flaps at ``flaps_norm`` (0 retracted .. 1 out,
+        ``aircraft.flaps_norm``) for every trim and reset from now on; 0 changes nothing."""
+        if flaps_norm:
+            from uav_jsbsim.model.aircraft_source import check_flaps
+
+            check_flaps(self.aircraft, flaps_norm, "flaps_norm")
+            self.fleet = dataclasses.replace(self.fleet, flaps_norm=float(flaps_norm))
+            self._fleet_trims.clear()
+        return self
 
     def fleet_trim(self, airspeed_m_s: float, z_down_m: float, altitude_m: float | None = None,
                    temperature_offset_K: float = 0.0, name: str = ""):  # fmt: skip

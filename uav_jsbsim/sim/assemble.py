@@ -97,8 +97,8 @@ def build_backend(mission: Mission) -> Backend:
         return JSBSimBackend(
             mission.n_members, sim.dt_s, aircraft=mission.aircraft.name, earth=earth, overrides=props,
             params_overrides=fields, air=air, flightgear=flightgear_stream(mission),
-            actuators=mission.aircraft.actuators, flaps_norm=mission.aircraft.flaps_norm,
-        )  # fmt: skip
+            actuators=mission.aircraft.actuators,
+        ).with_flaps(mission.aircraft.flaps_norm)  # fmt: skip
     from uav_jsbsim.backends.twin_backend import TwinBackend
 
     return TwinBackend(
