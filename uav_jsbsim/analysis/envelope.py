@@ -146,18 +146,24 @@ def _find_fleet_range(
     earth = EarthOptions(h_ref_m=altitude_m, temperature_offset_K=temperature_offset_K)
     backend = JSBSimBackend(1, aircraft=source, earth=earth).with_flaps(flaps_norm)
 
+    def beat(v: float) -> None:
+        for listener in FGTRIM_LISTENERS:
+            listener(v)
+
     def trim_at(v: float):
         try:
             return backend.fleet_trim(v, 0.0)
         finally:
-            for listener in FGTRIM_LISTENERS:
-                listener(v)
+            beat(v)
+
+    beat(math.nan)  # the model is loaded: from here on each call is FGTrim's own
 
     return _range(trim_at, _FLEET_SEEDS_M_S, FLEET_RESOLUTION_M_S)
 
 
-#: called with the airspeed (m/s) after each FGTrim of the range search (the list's children
-#: report each one, so that a model on which one FGTrim runs away can be ended early)
+#: called with the airspeed (m/s) after each FGTrim of the range search, and with NaN once the
+#: model is loaded (the list's children report each, so that a model on which one FGTrim runs
+#: away can be ended early)
 FGTRIM_LISTENERS: list = []
 
 
