@@ -174,3 +174,22 @@ def test_flaps_on_the_aerosonde_are_refused():
     assert not has_flaps(resolve_aircraft("aerosonde")) and has_flaps(resolve_aircraft("DHC6"))
     with pytest.raises(UserError, match=r"aircraft\.flaps_norm = 0\.5: aircraft 'aerosonde' has no flaps"):
         load_mission(missions_dir() / "formation_obstacle.toml", ["aircraft.flaps_norm=0.5"])
+
+
+def test_with_a_second_thread_the_children_come_from_a_fork_server(cold_cache):
+    """A thread of this process might hold a lock a fork would copy: then a server forks them."""
+    import threading
+
+    from uav_jsbsim.analysis.fleet_survey import _context
+
+    stop = threading.Event()
+    other = threading.Thread(target=stop.wait, daemon=True)
+    other.start()
+    try:
+        assert _context().get_start_method() == "forkserver"
+        (row,) = run_survey(["c172p"], workers=1).rows
+    finally:
+        stop.set()
+        other.join()
+    assert row.flyable and row.trim_range_m_s == (26.0, 60.0), row  # docs/fleet.md's table
+    assert _context().get_start_method() == "fork"

@@ -197,10 +197,19 @@ def run_survey(
 
 
 def _context():
-    """Children forked from a server that imported JSBSim and the trim once (spawned where no fork)."""
+    """How the children start: forked from this process on Linux when it runs one thread (the CLI:
+    JSBSim and the trim imported here once), else forked from a server that imported them once
+    (``forkserver``: a thread of this process might hold a lock a fork would copy), else spawned."""
+    import importlib
     import multiprocessing as mp
+    import threading
 
-    if "forkserver" in mp.get_all_start_methods():
+    methods = mp.get_all_start_methods()
+    if sys.platform == "linux" and threading.active_count() == 1 and "fork" in methods:
+        for module in _PRELOAD:
+            importlib.import_module(module)
+        return mp.get_context("fork")
+    if "forkserver" in methods:
         ctx = mp.get_context("forkserver")
         ctx.set_forkserver_preload(_PRELOAD)
         return ctx
@@ -208,12 +217,10 @@ def _context():
 
 
 def _start_server() -> None:
-    import multiprocessing as mp
-
-    if "forkserver" in mp.get_all_start_methods():
+    """Start the fork server now, if the children come from one, so its imports overlap the files'."""
+    if _context().get_start_method() == "forkserver":
         from multiprocessing import forkserver
 
-        _context()
         forkserver.ensure_running()
 
 
