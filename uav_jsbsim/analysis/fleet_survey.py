@@ -10,12 +10,14 @@ How the time is spent, cheapest first:
 
 1. **From the files alone** (:func:`uav_jsbsim.model.aircraft_source.static_refusal`, no JSBSim):
    no flight control system, no engine, a rotor, only rockets. These rows never load JSBSim.
-2. **In child processes**, ``workers`` at a time, each forked from one server that imported JSBSim
-   and the trim once (``multiprocessing``'s ``forkserver``): loading the FDM, probing its surfaces,
-   and FGTrim's search of the range. A child that crashes ends only itself; one that spends more
-   than the time limit of CPU time (FGTrim needs minutes to give up on a few models such as the
-   pc7) is ended and listed as "trim search timed out". CPU time, not wall time: the answer does
-   not depend on how loaded the machine is (wall time where the system does not report it).
+2. **In child processes**, ``workers`` at a time, one per aircraft, each forked from a process
+   that imported JSBSim and the trim once (this one when it runs a single thread, else
+   ``multiprocessing``'s ``forkserver``): loading the FDM, probing its surfaces, and FGTrim's
+   search of the range. A child that crashes ends only itself; one whose single FGTrim call
+   spends more than :data:`CALL_LIMIT_S` of CPU time, or whose aircraft more than the time limit
+   (FGTrim needs minutes to give up on a few models such as the pc7), is ended and listed as
+   "trim search timed out". CPU time, not wall time: the answer does not depend on how loaded
+   the machine is (wall time where the system does not report it).
 
 Rows are cached on disk per file digest and altitude cell, as the trim ranges are; a timed-out row
 is surveyed again when a longer limit is asked for.
@@ -41,11 +43,12 @@ __all__ = ["TIME_LIMIT_S", "SurveyResult", "SurveyRow", "run_survey", "survey", 
 
 #: CPU seconds an aircraft may take (load, probe, trim range) before it is listed as timed out
 TIME_LIMIT_S = 6.0
-#: CPU seconds one FGTrim call may take (the load and probe count as the first call): on most
-#: models one takes 0.01-0.3 s, on a few (pc7, B17, C130, L410, Short_S23) seconds to minutes
+#: CPU seconds one FGTrim call may take (at the default time limit; scaled with it): on the
+#: shipped models that finish one takes 0.01-0.7 s (the J3Cub's longest), on a few (pc7, B17,
+#: C130, L410, Short_S23, pogo-jsbsim) seconds to minutes
 CALL_LIMIT_S = 1.0
 _CACHE_VERSION = 2  # 2: XML-only refusals, timed-out rows keep their limit
-#: the modules the child server imports once (JSBSim, the adapter, the trim and its kernels)
+#: the modules imported once before the children fork (JSBSim, the adapter, the trim, its kernels)
 _PRELOAD = ["uav_jsbsim.analysis.envelope", "uav_jsbsim.backends.jsbsim_backend", "uav_jsbsim.analysis.trim"]
 TIMED_OUT = "trim search timed out"
 
@@ -75,7 +78,7 @@ class SurveyResult(NamedTuple):
     stages: dict[str, float]
     #: name -> CPU seconds of its child (aircraft surveyed in a child only)
     cpu_s: dict[str, float]
-    #: name -> CPU seconds of its longest FGTrim call (the load and probe count with the first)
+    #: name -> CPU seconds of its longest FGTrim call
     longest_call_s: dict[str, float]
 
 
@@ -171,8 +174,6 @@ def run_survey(
         if row is not None and not (row.time_limit_s and row.time_limit_s < time_limit_s):
             found(row)
     t_cache = time.perf_counter()
-    if len(rows) < len(todo):
-        _start_server()  # its imports run while the files are read
     pending = []
     for n in todo:
         if n in rows:
@@ -214,14 +215,6 @@ def _context():
         ctx.set_forkserver_preload(_PRELOAD)
         return ctx
     return mp.get_context("spawn")  # pragma: no cover - Windows
-
-
-def _start_server() -> None:
-    """Start the fork server now, if the children come from one, so its imports overlap the files'."""
-    if _context().get_start_method() == "forkserver":
-        from multiprocessing import forkserver
-
-        forkserver.ensure_running()
 
 
 def _cpu_seconds(pid: int) -> float | None:
