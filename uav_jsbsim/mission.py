@@ -394,8 +394,18 @@ class MemberSpec:
     #: this member's own [sensors]: the mission's with the keys given here replaced
     #: (``sensors = { gps = { rate_hz = 5.0 } }``); None: the mission's [sensors]
     sensors: SensorsSection | None = None
+    #: this member's aircraft, resolved as ``aircraft.name`` is (a name or a path); None: the
+    #: mission's ``aircraft.name``. Different table-driven aircraft fly one formation on JSBSim,
+    #: each with its own FDM, trim, limits and identified control effectiveness
+    aircraft: str | None = None
 
     def __post_init__(self) -> None:
+        if self.aircraft is not None:
+            _require(
+                self.aircraft.strip() != "",
+                "aircraft is empty; name an aircraft (e.g. 'c182'), or remove the key to fly the "
+                "mission's aircraft.name",
+            )
         _require(
             self.name == "" or bool(_NAME_RE.match(self.name)),
             f"name {self.name!r} must be 1-40 letters, digits, '_', '.' or '-' (it names log rows and plots)",
@@ -555,8 +565,9 @@ class Mission:
         self.aircraft.actuators.check_step(self.sim.dt_s)
         self._check_members()
         self._check_geometry()
-        from uav_jsbsim.model.fleet_mission import check_table_driven_mission
+        from uav_jsbsim.model.fleet_mission import check_member_aircraft, check_table_driven_mission
 
+        check_member_aircraft(self)  # members[i].aircraft: known, flyable together
         check_table_driven_mission(self)  # JSBSim's fleet: no twin, model-free controllers only
         self._check_airspeed_envelope()
         from uav_jsbsim.sensing import check_sensing
@@ -733,23 +744,15 @@ class Mission:
             )
         if not speeds:
             return
-        from uav_jsbsim.analysis.envelope import trimmable_airspeed_range
-
-        points = [m.initial_position_m for m in self.members] + [
-            w for m in self.members for w in m.waypoints_m
-        ]
-        h_m = self.sim.h_ref_m - min(p[2] for p in points)
-        found = trimmable_airspeed_range(self.aircraft.name, h_m, self.sim.temperature_offset_K)
-        where = f"at {h_m:.0f} m above MSL (the mission's highest point)"
-        _require(found is not None, f"aircraft {self.aircraft.name!r} trims at no airspeed {where}")
-        lo, hi = found
-        for name, v in speeds.items():
-            _require(
-                lo <= v <= hi,
-                f"{name}, {v:g} m/s, is outside the airspeeds aircraft {self.aircraft.name!r} "
-                f"trims at, [{lo:g}, {hi:g}] m/s {where}: below them it stalls, above them it cannot "
-                "hold level flight",
+        names = self.member_aircraft()
+        for aircraft in dict.fromkeys(names):  # each aircraft flown, at the highest point of its members
+            flying = [m for m, a in zip(self.members, names, strict=True) if a == aircraft]
+            points = [m.initial_position_m for m in flying] + [w for m in flying for w in m.waypoints_m]
+            h_m = self.sim.h_ref_m - min(p[2] for p in points)
+            field_name = next(
+                (f"members[{i}].aircraft: " for i, m in enumerate(self.members) if m.aircraft == aircraft), ""
             )
+            _check_trims_within(aircraft, h_m, self.sim.temperature_offset_K, speeds, field_name)
 
     @property
     def n_members(self) -> int:
@@ -757,6 +760,42 @@ class Mission:
 
     def member_names(self) -> list[str]:
         return [m.name or f"uav{i + 1}" for i, m in enumerate(self.members)]
+
+    def member_aircraft(self) -> tuple[str, ...]:
+        """Each member's aircraft name: its ``members[i].aircraft``, else ``aircraft.name``."""
+        return tuple(self.aircraft.name if m.aircraft is None else m.aircraft for m in self.members)
+
+    @property
+    def mixed_aircraft(self) -> bool:
+        """True when the members fly more than one aircraft file (per-member ``aircraft``)."""
+        from uav_jsbsim.model.fleet_mission import member_sources
+
+        return len({s.path for s in member_sources(self)}) > 1
+
+    @property
+    def flown_aircraft(self) -> str:
+        """The aircraft of member 0 (``aircraft.name`` unless the members name their own): the one
+        the backend, the trim and the onboard model read when every member flies the same file."""
+        return self.member_aircraft()[0]
+
+
+def _check_trims_within(
+    aircraft: str, h_m: float, temperature_offset_K: float, speeds: dict[str, float], field_name: str
+) -> None:
+    """Each of ``speeds`` (field -> m/s) within the airspeeds ``aircraft`` trims at ``h_m`` above MSL."""
+    from uav_jsbsim.analysis.envelope import trimmable_airspeed_range
+
+    found = trimmable_airspeed_range(aircraft, h_m, temperature_offset_K)
+    where = f"at {h_m:.0f} m above MSL (the mission's highest point)"
+    _require(found is not None, f"{field_name}aircraft {aircraft!r} trims at no airspeed {where}")
+    lo, hi = found
+    for name, v in speeds.items():
+        _require(
+            lo <= v <= hi,
+            f"{field_name}{name}, {v:g} m/s, is outside the airspeeds aircraft {aircraft!r} "
+            f"trims at, [{lo:g}, {hi:g}] m/s {where}: below them it stalls, above them it cannot "
+            "hold level flight",
+        )
 
 
 def mission_from_dict(data: dict) -> Mission:

@@ -159,13 +159,15 @@ def _edge(trims, good: float, limit: float, resolution_m_s: float = RESOLUTION_M
 
 
 def explain_trim_failure(
-    backend, exc: TrimError, altitude_m: float, temperature_offset_K: float
+    backend, exc: TrimError, altitude_m: float, temperature_offset_K: float, member: int = 0
 ) -> TrimError:
     """``exc`` of a table-driven aircraft's FGTrim with the airspeeds where it does trim there (cached);
-    any other trim error unchanged (the project's trim already names its envelope)."""
+    any other trim error unchanged (the project's trim already names its envelope). ``member``: whose
+    aircraft, where members fly different files."""
     if getattr(backend, "fleet", None) is None:
         return exc
-    found = trimmable_airspeed_range(str(backend.source.path), altitude_m, temperature_offset_K)
+    sources = getattr(backend, "member_sources", None) or [backend.source]
+    found = trimmable_airspeed_range(str(sources[member].path), altitude_m, temperature_offset_K)
     where = "it trims at no airspeed within 10-60 m/s there" if found is None else (
         f"it trims at {found[0]:g}-{found[1]:g} m/s there"
     )  # fmt: skip

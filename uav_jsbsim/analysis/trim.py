@@ -90,6 +90,7 @@ def trim(
     altitude_m: float | None = None,
     temperature_offset_K: float = 0.0,
     name: str = "",
+    member: int = 0,
 ) -> Trim:
     """Trim ``backend`` for wings-level straight and level flight.
 
@@ -101,6 +102,7 @@ def trim(
         backend's reference altitude minus this
     altitude_m, temperature_offset_K : reported in the result (the backend's
         environment defines them)
+    member : whose aircraft (a JSBSim backend whose members fly different table-driven files)
 
     Raises
     ------
@@ -112,6 +114,8 @@ def trim(
     if not lo_v <= airspeed_m_s <= hi_v:  # also refuses NaN
         raise UserError(f"airspeed must be within [{lo_v:g}, {hi_v:g}] m/s, got {airspeed_m_s!r}")
     if getattr(backend, "fleet", None) is not None:  # a table-driven aircraft: JSBSim's own FGTrim
+        if member:  # another member's own aircraft file
+            return backend.fleet_trim(airspeed_m_s, z_down_m, altitude_m, temperature_offset_K, name, member)
         return backend.fleet_trim(airspeed_m_s, z_down_m, altitude_m, temperature_offset_K, name)
     lim = backend.params.limits
     lo = np.array([-0.4, -0.5, lim["elevator"][0], lim["aileron"][0], lim["rudder"][0], lim["throttle"][0]])

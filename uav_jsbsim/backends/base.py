@@ -45,6 +45,11 @@ class Backend(ABC):
         :meth:`reset` is needed (JSBSim re-initialises to evaluate).
         """
 
+    def member_derivatives(self, member: int, x: np.ndarray, u: np.ndarray) -> np.ndarray:
+        """:meth:`derivatives` on member ``member``'s own aircraft (every row of ``x`` is flown by
+        it): where members fly different aircraft files; otherwise :meth:`derivatives`."""
+        return self.derivatives(x, u)
+
     @property
     @abstractmethod
     def time_s(self) -> float:
@@ -147,3 +152,8 @@ class PlantOutputs:
     def derivatives(self, x: np.ndarray, u: np.ndarray) -> np.ndarray:
         """The flown model's state derivative (N, 12) at ``(x, u)`` (see :meth:`Backend.derivatives`)."""
         return self._backend.derivatives(x, u)
+
+    def member_derivatives(self, member: int, x: np.ndarray, u: np.ndarray) -> np.ndarray:
+        """Member ``member``'s flown model's state derivative at ``(x, u)`` (its own aircraft file,
+        see :meth:`Backend.member_derivatives`)."""
+        return self._backend.member_derivatives(member, x, u)

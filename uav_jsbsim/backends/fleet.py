@@ -19,13 +19,18 @@ Everything here takes an already loaded executive (:func:`uav_jsbsim.backends.js
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import xml.etree.ElementTree as ET
+from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
+import numpy as np
+
 from uav_jsbsim.errors import TrimError
 from uav_jsbsim.model.aircraft_source import AircraftRefused, AircraftSource
+from uav_jsbsim.model.params import AircraftParams
 
 __all__ = [
     "AXES",
@@ -33,6 +38,7 @@ __all__ = [
     "FleetTrim",
     "SurfaceMap",
     "engine_types",
+    "member_rows_params",
     "probe_fleet_aircraft",
     "trim_in_place",
 ]
@@ -284,3 +290,28 @@ def trim_in_place(fdm, fleet: FleetAircraft) -> FleetTrim:
         theta_rad=float(fdm["attitude/theta-rad"]), aileron_rad=pos[0], elevator_rad=pos[1],
         rudder_rad=pos[2], throttle=float(fdm["fcs/throttle-cmd-norm"]), residual=residual,
     )  # fmt: skip
+
+
+#: the fields of :class:`AircraftParams` that differ between the members' aircraft
+_MEMBER_FIELDS = ("mass_kg", "Jx_kg_m2", "Jy_kg_m2", "Jz_kg_m2", "Jxz_kg_m2", "S_m2", "b_m", "c_m")
+
+
+def member_rows_params(rows: Sequence[AircraftParams]) -> AircraftParams:
+    """One :class:`AircraftParams` of N members flying different table-driven aircraft.
+
+    Mass, inertias and geometry become (N,) arrays, one value per member (the form the onboard
+    model's constants rows take, :func:`uav_jsbsim.model._jit_twin.constants_rows`), and so do
+    the surfaces' limits (each member's FCS ranges); the throttle is 0..1 on every aircraft. The
+    coefficients stay the table-driven placeholders no law reads.
+    """
+    if not all(r.table_driven for r in rows):
+        raise ValueError("member_rows_params takes table-driven aircraft only")
+    first = rows[0]
+    arrays = {f: np.array([getattr(r, f) for r in rows], dtype=float) for f in _MEMBER_FIELDS}
+    limits = {
+        axis: (np.array([r.limits[axis][0] for r in rows]), np.array([r.limits[axis][1] for r in rows]))
+        for axis in AXES
+    }
+    limits["throttle"] = (0.0, 1.0)
+    names = "+".join(dict.fromkeys(r.name for r in rows))
+    return dataclasses.replace(first, name=names, limits=limits, **arrays)

@@ -27,7 +27,7 @@ import subprocess
 import sys
 import tempfile
 import threading
-from collections.abc import Iterator, Mapping
+from collections.abc import Iterator, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Literal
@@ -36,7 +36,7 @@ import numpy as np
 
 from uav_jsbsim._jit_state import JSBSIM_AIR_VALUES_PER_MEMBER, JSBSIM_VALUES_PER_MEMBER, jsbsim_states_kernel
 from uav_jsbsim.backends.base import Backend
-from uav_jsbsim.backends.fleet import FleetAircraft, probe_fleet_aircraft, trim_in_place
+from uav_jsbsim.backends.fleet import FleetAircraft, member_rows_params, probe_fleet_aircraft, trim_in_place
 from uav_jsbsim.errors import TrimError, UserError
 from uav_jsbsim.geodesy import WGS84_A_M, WGS84_B_M, Ellipsoid, MissionFrame
 from uav_jsbsim.model._jit_air import F_H_REF, N_FIELD
@@ -544,6 +544,7 @@ class JSBSimBackend(Backend):
         air: AirConfig | None = None,
         flightgear: FlightGearStream | None = None,
         actuators: ActuatorSection | None = None,
+        member_aircraft: Sequence[str] | None = None,
     ) -> None:
         #: the live FlightGear stream, or None (nothing sent)
         self.flightgear = flightgear
@@ -559,13 +560,15 @@ class JSBSimBackend(Backend):
         nominal = load_params(aircraft)
         if self.source.origin != "jsbsim":  # JSBSim's shipped files are not probed in a child
             check_aircraft_loads(self.source.name, nominal.source)
-        #: the adapter of a table-driven aircraft (flown through its FCS), None for a parametric one
+        #: the adapter of a table-driven aircraft (flown through its FCS), None for a parametric one;
+        #: member 0's with per-member aircraft (:attr:`member_fleets` has every member's)
         self.fleet: FleetAircraft | None = None
         if not self.source.parametric:
             self.fleet = fleet_adapter(self.source, self.earth)
             nominal = dataclasses.replace(nominal, limits=self.fleet.limits)
         po = dict(params_overrides or {})
         self.params: AircraftParams = nominal.with_overrides(po, "params_overrides")
+        self._member_aircraft(member_aircraft, bool(po or overrides), actuators)
         props = {nominal.coef_property[k]: float(v) for k, v in po.items() if k in nominal.coef}
         props.update(overrides or {})
         self.overrides = props
@@ -575,13 +578,13 @@ class JSBSimBackend(Backend):
             raise ValueError(f"air has seeds for {air.n_members} members, backend has {self.n_members}")
         #: the air, or None in still air (then nothing of the air is touched in the hot path)
         self.air: AirConfig | None = None if air is None or air.is_still else air
-        if self.fleet is not None and self.air is not None:
+        if any(f is not None for f in self.member_fleets) and self.air is not None:
             raise UserError(
                 f"aircraft {aircraft!r} is table-driven: wind, gusts and turbulence are not flown on "
                 "JSBSim's fleet yet (its trim is JSBSim's FGTrim in still air); remove [wind] or fly a "
                 "parametric aircraft"
             )
-        self._fleet_trims: dict[tuple[float, float], object] = {}
+        self._fleet_trims: dict[tuple[str, float, float], object] = {}
         self._gust_steps = self._schedule_gusts()
         #: the shared turbulence field, fed through atmosphere/gust-*-fps (JSBSim's generator off)
         self._field = (
@@ -592,7 +595,8 @@ class JSBSimBackend(Backend):
             )
         )
         self._field_gust = np.zeros((self.n_members, 3))
-        self._eval_fdm = None
+        #: the still-air executives of :meth:`derivatives`, one per aircraft file (path -> (fdm, nodes))
+        self._eval_fdms: dict[str, tuple] = {}
         self._build()
         self._x = np.zeros((self.n_members, N_STATE))
         #: the air each member felt at the last step: total wind NED (m/s), turbulence rates (rad/s)
@@ -616,15 +620,15 @@ class JSBSimBackend(Backend):
         self._gust_nodes = []
         self._field_nodes = []
         with self._aircraft_dir(self._rewrite_file, self.actuators) as aircraft_dir:
-            for _ in range(self.n_members):
+            for i in range(self.n_members):
                 fdm = create_fdm(
-                    self.aircraft, self.dt_s, self.earth, self.integrator, self.overrides, aircraft_dir,
+                    self.member_names[i], self.dt_s, self.earth, self.integrator, self.overrides, aircraft_dir,
                     dt_before_load=self.actuators is not None,
                 )  # fmt: skip
                 if self.flightgear is not None:
                     add_flightgear_output(fdm, self.flightgear, len(self._fdms))
                 pm = fdm.get_property_manager()
-                self._cmd_nodes.append(self._command_nodes(fdm))
+                self._cmd_nodes.append(self._command_nodes(fdm, self.member_fleets[i]))
                 self._state_nodes.append([pm.get_node(n) for n in _STATE_PROPS])
                 self._ecef_nodes.append([pm.get_node(n) for n in _ECEF_PROPS])
                 if self.air is not None:
@@ -656,11 +660,14 @@ class JSBSimBackend(Backend):
         self._bind_field_rates()
         #: read on demand only (INDI): the getters of every member's angular accelerations and
         #: surface positions, flat (member-major), as the two reads take them
-        measured = (
-            _MEASURED_PROPS if self.fleet is None else (*_MEASURED_PROPS[:3], *self.fleet.measured_properties)
-        )
+        measured = [
+            _MEASURED_PROPS if fleet is None else (*_MEASURED_PROPS[:3], *fleet.measured_properties)
+            for fleet in self.member_fleets
+        ]
         getters = [
-            fdm.get_property_manager().get_node(n).get_double_value for fdm in self._fdms for n in measured
+            fdm.get_property_manager().get_node(n).get_double_value
+            for fdm, props in zip(self._fdms, measured, strict=True)
+            for n in props
         ]
         self._accel_getters = [g for k, g in enumerate(getters) if k % 6 < 3]
         self._surface_getters = [g for k, g in enumerate(getters) if k % 6 >= 3]
@@ -701,41 +708,77 @@ class JSBSimBackend(Backend):
             yield Path(tmp)
 
     # --- initial conditions -------------------------------------------------
-    def _command_nodes(self, fdm) -> list:
+    def _member_aircraft(
+        self, names: Sequence[str] | None, overridden: bool, actuators: ActuatorSection | None
+    ) -> None:
+        """Each member's aircraft (``member_aircraft``, else ``aircraft`` for all): names, adapters.
+
+        Different files fly together only when each is table-driven (its own FCS adapter, trim and
+        limits; :attr:`params` then holds one row per member) without overrides or actuators.
+        """
+        n = self.n_members
+        names = [self.aircraft] * n if names is None else [str(a) for a in names]
+        if len(names) != n:
+            raise ValueError(f"member_aircraft names {len(names)} aircraft, backend has {n} members")
+        sources = [resolve_aircraft(a) for a in names]
+        #: True when the members fly more than one aircraft file
+        self.mixed = len({s.path for s in sources}) > 1
+        if not self.mixed:
+            names = [self.aircraft] * n
+        elif any(s.parametric for s in sources) or overridden or (actuators is not None and not actuators.ideal):
+            raise UserError(
+                "member_aircraft: different aircraft fly together only when every one is table-driven "
+                "(JSBSim's fleet), without overrides or actuators"
+            )
+        #: each member's aircraft name, source and adapter (None: parametric)
+        self.member_names: list[str] = names
+        self.member_sources: list[AircraftSource] = sources if self.mixed else [self.source] * n
+        self.member_fleets: list[FleetAircraft | None] = (
+            [fleet_adapter(s, self.earth) for s in sources] if self.mixed else [self.fleet] * n
+        )
+        if self.mixed:
+            rows = [dataclasses.replace(load_params(a), limits=f.limits) for a, f in zip(names, self.member_fleets, strict=True)]
+            self.params = member_rows_params(rows)
+
+    def _command_nodes(self, fdm, fleet: FleetAircraft | None) -> list:
         """The four command nodes: JSBSim's properties, or a table-driven aircraft's FCS inputs."""
-        return command_nodes(fdm) if self.fleet is None else self.fleet.command_nodes(fdm)
+        return command_nodes(fdm) if fleet is None else fleet.command_nodes(fdm)
 
     def _set_ic(self, fdm, x: np.ndarray, u: np.ndarray) -> None:
-        set_initial_condition(fdm, self.frame, x, u, self._cmd_nodes[self._fdms.index(fdm)])
-        if self.fleet is not None:
+        i = self._fdms.index(fdm)
+        set_initial_condition(fdm, self.frame, x, u, self._cmd_nodes[i])
+        fleet = self.member_fleets[i]
+        if fleet is not None:
             # A table-driven member starts from JSBSim's own trim at x's airspeed, altitude and heading,
             # engines running at their steady state (a run_ic leaves the propeller's speed where it was).
-            self.fleet.start(fdm)
-            trim_in_place(fdm, self.fleet)
+            fleet.start(fdm)
+            trim_in_place(fdm, fleet)
 
     def fleet_trim(self, airspeed_m_s: float, z_down_m: float, altitude_m: float | None = None,
-                   temperature_offset_K: float = 0.0, name: str = ""):  # fmt: skip
-        """FGTrim of a table-driven aircraft, wings level at ``airspeed_m_s`` and ``z_down_m`` (cached).
+                   temperature_offset_K: float = 0.0, name: str = "", member: int = 0):  # fmt: skip
+        """FGTrim of member ``member``'s table-driven aircraft, wings level at ``airspeed_m_s`` and
+        ``z_down_m`` (cached per aircraft file).
 
         Returns a :class:`uav_jsbsim.analysis.trim.Trim`; :class:`TrimError` where FGTrim finds none
         (:func:`uav_jsbsim.analysis.envelope.explain_trim_failure` adds where it does trim).
         """
         from uav_jsbsim.analysis.trim import Trim
 
-        key = (float(airspeed_m_s), float(z_down_m))
+        fleet = self.member_fleets[member]
+        key = (str(self.member_sources[member].path), float(airspeed_m_s), float(z_down_m))
         if key not in self._fleet_trims:
-            fdm, cmd = self._evaluator()
+            fdm, cmd = self._evaluator(member)
             x = np.zeros(N_STATE)
             x[Z], x[VT], x[ALPHA], x[THETA] = z_down_m, airspeed_m_s, 0.05, 0.05
             set_initial_condition(fdm, self.frame, x, np.array([0.0, 0.0, 0.0, 0.6]), cmd)
-            self.fleet.start(fdm)
+            fleet.start(fdm)
             try:
-                ft = trim_in_place(fdm, self.fleet)
+                ft = trim_in_place(fdm, fleet)
             except TrimError as exc:
                 h_m = self.earth.h_ref_m - z_down_m
                 raise TrimError(
-                    f"trim of aircraft {self.aircraft!r} at {airspeed_m_s:g} m/s, {h_m:g} m above MSL failed "
-                    f"({exc})", residual=math.inf,
+                    f"trim of aircraft {self.member_names[member]!r} at {airspeed_m_s:g} m/s, {h_m:g} m "
+                    f"above MSL failed ({exc})", residual=math.inf,
                 ) from None  # fmt: skip
             h_m = float("nan") if altitude_m is None else float(altitude_m)
             self._fleet_trims[key] = Trim(
@@ -989,15 +1032,22 @@ class JSBSimBackend(Backend):
         return self._pqr_turb.copy()
 
     # --- model evaluation -------------------------------------------------------
-    def _evaluator(self):
-        """A separate still-air executive for :meth:`derivatives` (the members keep their air)."""
-        if self._eval_fdm is None:
+    def _evaluator(self, member: int = 0):
+        """A separate still-air executive of member ``member``'s aircraft for :meth:`derivatives` (the
+        members keep their air), one per aircraft file."""
+        key = str(self.member_sources[member].path)
+        if key not in self._eval_fdms:
             with self._aircraft_dir(self._rewrite_file) as aircraft_dir:  # the same (perturbed) aircraft
                 fdm = create_fdm(
-                    self.aircraft, self.dt_s, self.earth, self.integrator, self.overrides, aircraft_dir
-                )
-            self._eval_fdm = (fdm, self._command_nodes(fdm))
-        return self._eval_fdm
+                    self.member_names[member], self.dt_s, self.earth, self.integrator, self.overrides,
+                    aircraft_dir,
+                )  # fmt: skip
+            self._eval_fdms[key] = (fdm, self._command_nodes(fdm, self.member_fleets[member]))
+        return self._eval_fdms[key]
+
+    def member_derivatives(self, member: int, x: np.ndarray, u: np.ndarray) -> np.ndarray:
+        """:meth:`derivatives` on member ``member``'s own aircraft (every row is that aircraft)."""
+        return self._derivatives_on(self._evaluator(member), x, u)
 
     def derivatives(self, x: np.ndarray, u: np.ndarray) -> np.ndarray:
         """JSBSim's own state derivative, evaluated with ``run_ic`` at each ``(x, u)``, in still air.
@@ -1007,10 +1057,13 @@ class JSBSimBackend(Backend):
         ``accelerations/[pqr]dot``, Euler rates from ``velocities/*dot``.
         Evaluated on an executive of its own: the members' states are untouched.
         """
+        return self._derivatives_on(self._evaluator(0), x, u)
+
+    def _derivatives_on(self, evaluator: tuple, x: np.ndarray, u: np.ndarray) -> np.ndarray:
         x = as_members(x, N_STATE)
         u = as_members(u, N_CMD)
         out = np.empty_like(x)
-        fdm, cmd = self._evaluator()
+        fdm, cmd = evaluator
         for k in range(x.shape[0]):
             set_initial_condition(fdm, self.frame, x[k], u[k], cmd)
             uu, vv, ww = fdm["velocities/u-fps"], fdm["velocities/v-fps"], fdm["velocities/w-fps"]
@@ -1053,4 +1106,4 @@ class JSBSimBackend(Backend):
         self._gust_nodes.clear()
         self._accel_getters.clear()
         self._surface_getters.clear()
-        self._eval_fdm = None
+        self._eval_fdms.clear()

@@ -30,6 +30,7 @@ from __future__ import annotations
 import time
 from collections.abc import Sequence
 from dataclasses import dataclass
+from functools import partial
 
 import numpy as np
 
@@ -248,10 +249,19 @@ class RateINDI(SurfaceLoop):
         """G / qbar of the flown model about the reset's state and trim (cached per state)."""
         key = x0.tobytes() + self._u_prev.tobytes()
         if key not in self._identified:
-            table = identify_effectiveness(
-                self.outputs.derivatives, x0, self._u_prev, self.model.density_kg_m3(x0)
+            rho = self.model.density_kg_m3(x0)
+            # Each member on its own flown model (members may fly different aircraft files).
+            tables = [
+                identify_effectiveness(
+                    partial(self.outputs.member_derivatives, i), x0[i : i + 1], self._u_prev[i : i + 1],
+                    rho[i : i + 1],
+                )
+                for i in range(self.n_members)
+            ]  # fmt: skip
+            self._identified[key] = (
+                np.concatenate([t.qbar_pa for t in tables]),
+                np.concatenate([t.g_per_qbar for t in tables]),
             )
-            self._identified[key] = (table.qbar_pa, table.g_per_qbar)
         qbar, g = self._identified[key]
         self.loop = self.loop._replace(qbar_pa=qbar, g_per_qbar=g)
         self._loop_args = tuple(self.loop)

@@ -11,12 +11,12 @@ from __future__ import annotations
 from typing import TYPE_CHECKING
 
 from uav_jsbsim.errors import UserError
-from uav_jsbsim.model.aircraft_source import resolve_aircraft
+from uav_jsbsim.model.aircraft_source import AircraftSource, resolve_aircraft
 
 if TYPE_CHECKING:
     from uav_jsbsim.mission import Mission
 
-__all__ = ["check_table_driven_mission", "model_free_kinds"]
+__all__ = ["check_member_aircraft", "check_table_driven_mission", "member_sources", "model_free_kinds"]
 
 
 def model_free_kinds() -> tuple[str, ...]:
@@ -26,12 +26,79 @@ def model_free_kinds() -> tuple[str, ...]:
     return tuple(k for k, e in CONTROLLERS.items() if e.model_free)
 
 
-def check_table_driven_mission(mission: Mission) -> None:
-    """Refuse what a table-driven ``aircraft.name`` cannot honour (one line naming the field and the fix)."""
-    source = resolve_aircraft(mission.aircraft.name)
+def member_sources(mission: Mission) -> list[AircraftSource]:
+    """Each member's aircraft file (``members[i].aircraft``, else ``aircraft.name``), resolved."""
+    return [resolve_aircraft(a) for a in mission.member_aircraft()]
+
+
+def _member_source(mission: Mission, i: int) -> AircraftSource:
+    """Member ``i``'s own aircraft resolved, a refusal naming ``members[i].aircraft`` otherwise."""
+    from uav_jsbsim.model.aircraft_source import AircraftRefused
+
+    name = mission.members[i].aircraft
+    try:
+        return resolve_aircraft(name)
+    except AircraftRefused as exc:
+        raise UserError(f"members[{i}].aircraft = {name!r}: {exc}") from None
+
+
+def check_member_aircraft(mission: Mission) -> None:
+    """Refuse per-member aircraft (``members[i].aircraft``) that cannot fly together, one line each.
+
+    Several aircraft files fly one formation on JSBSim only (the twin flies one parametric model),
+    and only table-driven ones (each with its own FCS limits and identified control
+    effectiveness; the DI's onboard model and the project's trim take one parametric aircraft).
+    Every aircraft flown passes :func:`check_table_driven_mission`'s checks, named by its field.
+    """
+    own = [i for i, m in enumerate(mission.members) if m.aircraft is not None]
+    sources = {i: _member_source(mission, i) for i in own}
+    base = resolve_aircraft(mission.aircraft.name) if len(own) < mission.n_members else None
+    paths = {s.path for s in sources.values()} | ({base.path} if base is not None else set())
+    if len(paths) > 1:
+        first = base.path if base is not None else sources[own[0]].path
+        i = next(i for i in own if sources[i].path != first)  # the first member that differs
+        field = f"members[{i}].aircraft = {mission.members[i].aircraft!r}"
+        if mission.sim.backend != "jsbsim":
+            raise UserError(
+                f"{field}: per-member aircraft fly on JSBSim only (the twin flies one parametric model "
+                "for every member); set sim.backend = 'jsbsim', or remove members[i].aircraft"
+            )
+        flown = [(f"members[{j}].aircraft = {mission.members[j].aircraft!r}", s) for j, s in sources.items()]
+        if base is not None:
+            flown.append((f"aircraft.name = {mission.aircraft.name!r}", base))
+        parametric = next((f for f, s in flown if s.parametric), None)
+        if parametric is not None:
+            raise UserError(
+                f"{field} mixes aircraft, and {parametric} is the project's parametric aircraft: "
+                "different aircraft fly one formation only when every one is table-driven (JSBSim's "
+                "fleet; the DI's onboard model and the project's trim take one parametric aircraft for "
+                "all members); fly one aircraft for every member, or table-driven aircraft only"
+            )
+    from uav_jsbsim.model.params import check_overrides
+
+    for i, source in sources.items():
+        if base is None or source.path != base.path:
+            field = f"members[{i}].aircraft = {mission.members[i].aircraft!r}"
+            check_table_driven_mission(mission, source, field)
+            for table in ("truth_overrides", "onboard_overrides"):
+                try:
+                    check_overrides(str(source.path), getattr(mission.aircraft, table), f"aircraft.{table}")
+                except UserError as exc:
+                    raise UserError(f"{field}: {exc}") from None
+
+
+def check_table_driven_mission(
+    mission: Mission, source: AircraftSource | None = None, name: str | None = None
+) -> None:
+    """Refuse what a table-driven aircraft cannot honour (one line naming the field and the fix).
+
+    ``source``, ``name``: the aircraft and the field that names it; default ``aircraft.name``.
+    """
+    if source is None:
+        source = resolve_aircraft(mission.aircraft.name)
+        name = f"aircraft.name = {mission.aircraft.name!r}"
     if source.parametric:
         return
-    name = f"aircraft.name = {mission.aircraft.name!r}"
     if mission.sim.backend != "jsbsim":
         raise UserError(
             f"{name} is table-driven (JSBSim's own tables): there is no twin of it; "

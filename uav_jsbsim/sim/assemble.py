@@ -73,7 +73,7 @@ def build_backend(mission: Mission) -> Backend:
     air = air_config(mission.wind, mission.seed, mission.n_members, sim.ground_altitude_m)
     truth = dict(mission.aircraft.truth_overrides)
     try:
-        params = load_params(mission.aircraft.name)
+        params = load_params(mission.flown_aircraft)
         if sim.backend == "jsbsim":
             # Mass, inertia and geometry go into a rewritten copy of the aircraft file; coefficients
             # are JSBSim properties set at run time.
@@ -95,9 +95,10 @@ def build_backend(mission: Mission) -> Backend:
             h_ref_m=sim.h_ref_m, temperature_offset_K=sim.temperature_offset_K,
         )  # fmt: skip
         return JSBSimBackend(
-            mission.n_members, sim.dt_s, aircraft=mission.aircraft.name, earth=earth, overrides=props,
+            mission.n_members, sim.dt_s, aircraft=mission.flown_aircraft, earth=earth, overrides=props,
             params_overrides=fields, air=air, flightgear=flightgear_stream(mission),
             actuators=mission.aircraft.actuators,
+            member_aircraft=mission.member_aircraft() if mission.mixed_aircraft else None,
         )  # fmt: skip
     from uav_jsbsim.backends.twin_backend import TwinBackend
 
@@ -129,15 +130,23 @@ def initial_conditions(mission: Mission, backend: Backend) -> tuple[np.ndarray, 
     x0 = np.zeros((n, 12))
     u0 = np.zeros((n, N_CMD))
     trims = []
-    cache: dict[tuple[float, float], object] = {}
-    for i, m in enumerate(mission.members):
-        key = (m.airspeed_m_s, m.initial_position_m[2])
+    cache: dict[tuple[str, float, float], object] = {}
+    # Each member at its own airspeed and altitude, on its own aircraft where members fly different
+    # files (then member i's trim is that aircraft's, found on its own executive).
+    mixed = getattr(backend, "mixed", False)
+    for i, (m, aircraft) in enumerate(zip(mission.members, mission.member_aircraft(), strict=True)):
+        key = (aircraft if mixed else "", m.airspeed_m_s, m.initial_position_m[2])
         if key not in cache:
             h_m = mission.sim.h_ref_m - m.initial_position_m[2]
+            member = {"member": i} if mixed else {}
             try:
-                cache[key] = trim(backend, m.airspeed_m_s, z_down_m=m.initial_position_m[2], altitude_m=h_m)
+                cache[key] = trim(
+                    backend, m.airspeed_m_s, z_down_m=m.initial_position_m[2], altitude_m=h_m, **member
+                )
             except TrimError as exc:  # a table-driven aircraft: where it does trim
-                raise explain_trim_failure(backend, exc, h_m, mission.sim.temperature_offset_K) from None
+                raise explain_trim_failure(
+                    backend, exc, h_m, mission.sim.temperature_offset_K, **member
+                ) from None
         tr = cache[key]
         psi = m.initial_heading_rad
         if psi is None:
@@ -162,9 +171,11 @@ def build_mission_controller(mission: Mission, backend: Backend, kind: str | Non
     kind = kind or ctrl.kind
     gains = dict(ctrl.gains) if kind == ctrl.kind else {}
     try:
-        params = load_params(mission.aircraft.name).replace(**mission.aircraft.onboard_overrides)
+        params = load_params(mission.flown_aircraft).replace(**mission.aircraft.onboard_overrides)
     except (KeyError, TypeError, ValueError) as exc:
         raise ConfigError(f"aircraft.onboard_overrides: {exc}") from None
+    if getattr(backend, "mixed", False):  # members of different aircraft: each its own row
+        params = backend.params  # (mass, inertia, geometry and FCS limits per member)
     if params.table_driven:  # JSBSim's fleet: the FCS's limits, G identified on the flown FDM
         params = params.replace(limits=dict(backend.params.limits))
         gains.setdefault("effectiveness", "identified")
@@ -186,7 +197,9 @@ def _steers_courses(mission: Mission) -> bool:
     courses and lay the slots along the leaders' courses, not their yaw angles."""
     from uav_jsbsim.model.aircraft_source import resolve_aircraft
 
-    return mission.reference.kind == "waypoints" and not resolve_aircraft(mission.aircraft.name).parametric
+    return mission.reference.kind == "waypoints" and not all(
+        resolve_aircraft(a).parametric for a in mission.member_aircraft()
+    )
 
 
 def build_references(mission: Mission, controller: Controller):

@@ -149,6 +149,8 @@ def write_outputs(
         "controller": mission.controller.kind,
         "seed": mission.seed,
         "members": mission.member_names(),
+        # each member's aircraft, where they fly different files (members[i].aircraft)
+        **({"member_aircraft": list(mission.member_aircraft())} if mission.mixed_aircraft else {}),
         "steps": outcome.steps,
         "rows_logged": outcome.rows_logged,
         "sim_time_s": sim_time,
