@@ -785,7 +785,12 @@ def _check_trims_within(
     """Each of ``speeds`` (field -> m/s) within the airspeeds ``aircraft`` trims at ``h_m`` above MSL."""
     from uav_jsbsim.analysis.envelope import trimmable_airspeed_range
 
-    found = trimmable_airspeed_range(aircraft, h_m, temperature_offset_K)
+    try:
+        found = trimmable_airspeed_range(aircraft, h_m, temperature_offset_K)
+    except UserError as exc:  # not flyable: say which member's field names it
+        if not field_name:
+            raise
+        raise UserError(f"{field_name}{exc}") from None
     where = f"at {h_m:.0f} m above MSL (the mission's highest point)"
     _require(found is not None, f"{field_name}aircraft {aircraft!r} trims at no airspeed {where}")
     lo, hi = found

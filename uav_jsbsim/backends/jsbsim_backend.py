@@ -622,8 +622,8 @@ class JSBSimBackend(Backend):
         with self._aircraft_dir(self._rewrite_file, self.actuators) as aircraft_dir:
             for i in range(self.n_members):
                 fdm = create_fdm(
-                    self.member_names[i], self.dt_s, self.earth, self.integrator, self.overrides, aircraft_dir,
-                    dt_before_load=self.actuators is not None,
+                    self.member_names[i], self.dt_s, self.earth, self.integrator, self.overrides,
+                    aircraft_dir, dt_before_load=self.actuators is not None,
                 )  # fmt: skip
                 if self.flightgear is not None:
                     add_flightgear_output(fdm, self.flightgear, len(self._fdms))
@@ -725,7 +725,11 @@ class JSBSimBackend(Backend):
         self.mixed = len({s.path for s in sources}) > 1
         if not self.mixed:
             names = [self.aircraft] * n
-        elif any(s.parametric for s in sources) or overridden or (actuators is not None and not actuators.ideal):
+        elif (
+            any(s.parametric for s in sources)
+            or overridden
+            or (actuators is not None and not actuators.ideal)
+        ):
             raise UserError(
                 "member_aircraft: different aircraft fly together only when every one is table-driven "
                 "(JSBSim's fleet), without overrides or actuators"
@@ -737,7 +741,10 @@ class JSBSimBackend(Backend):
             [fleet_adapter(s, self.earth) for s in sources] if self.mixed else [self.fleet] * n
         )
         if self.mixed:
-            rows = [dataclasses.replace(load_params(a), limits=f.limits) for a, f in zip(names, self.member_fleets, strict=True)]
+            rows = [
+                dataclasses.replace(load_params(a), limits=f.limits)
+                for a, f in zip(names, self.member_fleets, strict=True)
+            ]
             self.params = member_rows_params(rows)
 
     def _command_nodes(self, fdm, fleet: FleetAircraft | None) -> list:

@@ -123,6 +123,7 @@ def _preflight(prep: Prepared) -> None:
             m.sim.backend,
             m.sim.earth,
             m.aircraft.name,
+            m.member_aircraft(),
             m.controller.kind,
             m.reference.kind,
             m.compare.controllers,

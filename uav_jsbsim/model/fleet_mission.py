@@ -68,9 +68,14 @@ def check_member_aircraft(mission: Mission) -> None:
             flown.append((f"aircraft.name = {mission.aircraft.name!r}", base))
         parametric = next((f for f, s in flown if s.parametric), None)
         if parametric is not None:
+            what = (
+                f"{field} is the project's parametric aircraft, and another member flies another aircraft"
+                if parametric == field
+                else f"{field} differs from another member's aircraft, and {parametric} is the project's "
+                "parametric aircraft"
+            )
             raise UserError(
-                f"{field} mixes aircraft, and {parametric} is the project's parametric aircraft: "
-                "different aircraft fly one formation only when every one is table-driven (JSBSim's "
+                f"{what}: different aircraft fly one formation only when every one is table-driven (JSBSim's "
                 "fleet; the DI's onboard model and the project's trim take one parametric aircraft for "
                 "all members); fly one aircraft for every member, or table-driven aircraft only"
             )
@@ -82,7 +87,9 @@ def check_member_aircraft(mission: Mission) -> None:
             check_table_driven_mission(mission, source, field)
             for table in ("truth_overrides", "onboard_overrides"):
                 try:
-                    check_overrides(str(source.path), getattr(mission.aircraft, table), f"aircraft.{table}")
+                    check_overrides(
+                        mission.members[i].aircraft, getattr(mission.aircraft, table), f"aircraft.{table}"
+                    )
                 except UserError as exc:
                     raise UserError(f"{field}: {exc}") from None
 
