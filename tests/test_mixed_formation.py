@@ -110,9 +110,7 @@ def test_each_member_has_its_own_fcs_limits():
     from uav_jsbsim.model import _jit_twin
     from uav_jsbsim.model.twin import Environment
 
-    b = JSBSimBackend(
-        2, aircraft="c172p", earth=EarthOptions(h_ref_m=1000.0), member_aircraft=["c172p", "J3Cub"]
-    )
+    b = JSBSimBackend(2, aircraft=["c172p", "J3Cub"], earth=EarthOptions(h_ref_m=1000.0))
     consts = OnboardModel(b.params, Environment()).record(2).consts
     for i, name in enumerate(("c172p", "J3Cub")):
         own = fleet_adapter(resolve_aircraft(name)).limits

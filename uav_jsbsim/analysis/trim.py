@@ -98,11 +98,9 @@ def trim(
     ----------
     backend : the model to trim (its derivative function is used)
     airspeed_m_s : true airspeed (m/s)
-    z_down_m : mission-frame down position at which to trim (m); altitude is the
-        backend's reference altitude minus this
-    altitude_m, temperature_offset_K : reported in the result (the backend's
-        environment defines them)
-    member : whose aircraft (a JSBSim backend whose members fly different table-driven files)
+    z_down_m : mission-frame down position at which to trim (m); altitude: the reference minus this
+    altitude_m, temperature_offset_K : reported in the result (the backend's environment defines them)
+    member : whose aircraft, where members fly different table-driven files
 
     Raises
     ------
@@ -114,9 +112,7 @@ def trim(
     if not lo_v <= airspeed_m_s <= hi_v:  # also refuses NaN
         raise UserError(f"airspeed must be within [{lo_v:g}, {hi_v:g}] m/s, got {airspeed_m_s!r}")
     if getattr(backend, "fleet", None) is not None:  # a table-driven aircraft: JSBSim's own FGTrim
-        if member:  # another member's own aircraft file
-            return backend.fleet_trim(airspeed_m_s, z_down_m, altitude_m, temperature_offset_K, name, member)
-        return backend.fleet_trim(airspeed_m_s, z_down_m, altitude_m, temperature_offset_K, name)
+        return backend.fleet_trim(airspeed_m_s, z_down_m, altitude_m, temperature_offset_K, name, member)
     lim = backend.params.limits
     lo = np.array([-0.4, -0.5, lim["elevator"][0], lim["aileron"][0], lim["rudder"][0], lim["throttle"][0]])
     hi = np.array([0.4, 0.5, lim["elevator"][1], lim["aileron"][1], lim["rudder"][1], lim["throttle"][1]])

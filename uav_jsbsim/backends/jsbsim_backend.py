@@ -490,7 +490,10 @@ class JSBSimBackend(Backend):
     ----------
     n_members : number of aircraft
     dt_s : JSBSim step (s)
-    aircraft : aircraft name under ``aircraft/``
+    aircraft : the aircraft (a name or path, :func:`~uav_jsbsim.model.aircraft_source.resolve_aircraft`),
+        or one per member: then members may fly different table-driven files, each with its own
+        FCS adapter, FGTrim, limits and derivatives (:meth:`member_derivatives`); :attr:`params`
+        holds one row per member (mass, inertia, geometry, surface limits) where they differ
     earth : earth model and mission-frame origin
     integrator : JSBSim integrator for rates and positions (see :data:`INTEGRATORS`)
     params_overrides : model perturbations by :class:`AircraftParams` name
@@ -536,7 +539,7 @@ class JSBSimBackend(Backend):
         n_members: int = 1,
         dt_s: float = 0.005,
         *,
-        aircraft: str = "aerosonde",
+        aircraft: str | Sequence[str] = "aerosonde",
         earth: EarthOptions | None = None,
         integrator: str = "ab2",
         params_overrides: Mapping[str, float] | None = None,
@@ -544,13 +547,15 @@ class JSBSimBackend(Backend):
         air: AirConfig | None = None,
         flightgear: FlightGearStream | None = None,
         actuators: ActuatorSection | None = None,
-        member_aircraft: Sequence[str] | None = None,
     ) -> None:
         #: the live FlightGear stream, or None (nothing sent)
         self.flightgear = flightgear
         #: the surface actuators flown in the FCS (a rewritten file), or None: ideal (the shipped file)
         self.actuators = None if actuators is None or actuators.ideal else actuators
-        #: where the aircraft file is, and its kind (clear error for an unknown one before JSBSim prints)
+        member_aircraft = None if isinstance(aircraft, str | Path) else [str(a) for a in aircraft]
+        aircraft = str(aircraft) if member_aircraft is None else member_aircraft[0]
+        #: where (member 0's) aircraft file is, and its kind (clear error for an unknown one before
+        #: JSBSim prints)
         self.source: AircraftSource = resolve_aircraft(aircraft)
         self.n_members = int(n_members)
         self.dt_s = float(dt_s)

@@ -250,14 +250,16 @@ class RateINDI(SurfaceLoop):
         key = x0.tobytes() + self._u_prev.tobytes()
         if key not in self._identified:
             rho = self.model.density_kg_m3(x0)
-            # Each member on its own flown model (members may fly different aircraft files).
-            tables = [
-                identify_effectiveness(
-                    partial(self.outputs.member_derivatives, i), x0[i : i + 1], self._u_prev[i : i + 1],
-                    rho[i : i + 1],
-                )
-                for i in range(self.n_members)
-            ]  # fmt: skip
+            per_member = getattr(self.outputs, "member_derivatives", None)
+            if per_member is None:  # one model for every member (a plain ``derivatives``)
+                tables = [identify_effectiveness(self.outputs.derivatives, x0, self._u_prev, rho)]
+            else:  # each member on its own flown model (members may fly different aircraft files)
+                tables = [
+                    identify_effectiveness(
+                        partial(per_member, i), x0[i : i + 1], self._u_prev[i : i + 1], rho[i : i + 1]
+                    )
+                    for i in range(self.n_members)
+                ]
             self._identified[key] = (
                 np.concatenate([t.qbar_pa for t in tables]),
                 np.concatenate([t.g_per_qbar for t in tables]),

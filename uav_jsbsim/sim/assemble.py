@@ -94,11 +94,12 @@ def build_backend(mission: Mission) -> Backend:
             lon0_rad=math.radians(sim.lon0_deg) if wgs84 else 0.0,
             h_ref_m=sim.h_ref_m, temperature_offset_K=sim.temperature_offset_K,
         )  # fmt: skip
+        # One aircraft for all members, or each member's own where they fly different files.
+        aircraft = mission.member_aircraft() if mission.mixed_aircraft else mission.flown_aircraft
         return JSBSimBackend(
-            mission.n_members, sim.dt_s, aircraft=mission.flown_aircraft, earth=earth, overrides=props,
+            mission.n_members, sim.dt_s, aircraft=aircraft, earth=earth, overrides=props,
             params_overrides=fields, air=air, flightgear=flightgear_stream(mission),
             actuators=mission.aircraft.actuators,
-            member_aircraft=mission.member_aircraft() if mission.mixed_aircraft else None,
         )  # fmt: skip
     from uav_jsbsim.backends.twin_backend import TwinBackend
 
