@@ -6,7 +6,9 @@ narrowed to the speeds it trims at where the c172p's 35-55 m/s is wider, and wit
 fifth ``:H`` the mission frame's reference altitude instead of 1000 m), one run after the other,
 and the table says for each: the trim at the members' speed, the obstacle clearance against the
 safety radius + 10 m, the minimum separation against 60 % of the 150 m slot
-distance, the final slot error against 2 m, and the waypoints reached.
+distance, the final slot error against 2 m, and the waypoints reached. ``MASTER+SLAVE`` flies two
+different aircraft (``members.0.aircraft``, ``members.1.aircraft``), as missions/mixed_formation.toml
+does with ``c172p+c182``.
 
     python -m benchmarks.fleet_formations [--out runs/fleet] [AIRCRAFT[:VMIN:VMAX[:V[:H]]] ...]
 """
@@ -21,7 +23,9 @@ from pathlib import Path
 
 MISSION = Path(__file__).resolve().parent.parent / "missions" / "formation_c172p.toml"
 #: aircraft flown by default, with the formation's airspeed envelope (m/s) inside their trim range
-DEFAULT = ("c172p:35:55", "c182:35:55", "c172r:35:55", "pa28:42:51", "DHC6:45:58", "T37:46:58")
+DEFAULT = (
+    "c172p:35:55", "c182:35:55", "c172r:35:55", "pa28:42:51", "DHC6:45:58", "T37:46:58", "c172p+c182:35:55",
+)  # fmt: skip
 SAFETY_RADIUS_M, SLOT_M = 180.0, 150.0
 _CLI = "import sys; from uav_jsbsim.cli import main; sys.exit(main(sys.argv[1:]))"
 
@@ -30,7 +34,11 @@ def fly(spec: str, out: Path) -> dict:
     parts = spec.split(":")
     name, vmin, vmax, cruise, h_ref = parts + ["", "35", "55", "45", "1000"][len(parts) :]
     run_dir = out / name
-    sets = {"aircraft.name": name, "formation.airspeed_min_m_s": vmin, "formation.airspeed_max_m_s": vmax}
+    sets = {"formation.airspeed_min_m_s": vmin, "formation.airspeed_max_m_s": vmax}
+    if "+" in name:  # one aircraft per member
+        sets.update({f"members.{i}.aircraft": a for i, a in enumerate(name.split("+"))})
+    else:
+        sets["aircraft.name"] = name
     if float(h_ref) != 1000.0:  # the mission frame's reference altitude (m above MSL)
         sets["sim.h_ref_m"] = h_ref
     if float(cruise) != 45.0:  # both members at the aircraft's own speed, the time to fly the path
@@ -46,10 +54,11 @@ def fly(spec: str, out: Path) -> dict:
     s = json.loads(summary_path.read_text())
     m = s["metrics"]
     reached = all(w["reached"] for ws in m["waypoints"].values() for w in ws)
-    tr = s["trim"][0]
+    trims = s["trim"][: len(name.split("+"))]  # each aircraft's (member 0's when all fly one)
     row = {
-        "aircraft": name, "status": s["status"], "trim_airspeed_m_s": tr["airspeed_m_s"],
-        "trim_alpha_deg": tr["alpha_rad"] * 57.29577951308232, "trim_throttle": tr["throttle"],
+        "aircraft": name, "status": s["status"], "trim_airspeed_m_s": trims[0]["airspeed_m_s"],
+        "trim_alpha_deg": [t["alpha_rad"] * 57.29577951308232 for t in trims],
+        "trim_throttle": [t["throttle"] for t in trims],
         "clearance_m": m["obstacles"]["min_clearance_m"],
         "min_separation_m": m["separation"]["min_distance_m"],
         "final_slot_error_m": max(f["final_m"] for f in m["formation"].values()),
@@ -79,8 +88,8 @@ def main() -> None:
             print(f"| {r['aircraft']} | refused or failed: {' '.join(r['error'])} |", flush=True)
             continue
         cells = [
-            r["aircraft"], f"{r['trim_airspeed_m_s']:g}", f"{r['trim_alpha_deg']:.2f}",
-            f"{r['trim_throttle']:.2f}",
+            r["aircraft"], f"{r['trim_airspeed_m_s']:g}", ", ".join(f"{a:.2f}" for a in r["trim_alpha_deg"]),
+            ", ".join(f"{t:.2f}" for t in r["trim_throttle"]),
             f"{r['clearance_m']:.1f}", f"{r['min_separation_m']:.1f}", f"{r['final_slot_error_m']:.2f}",
             "all" if r["waypoints_reached"] else "not all", "met" if r["meets_margins"] else "NOT met",
             f"{r['wall_time_s']:.0f}",

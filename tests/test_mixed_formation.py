@@ -212,6 +212,11 @@ def test_a_sweep_over_a_members_aircraft_gives_each_run_its_aircraft():
         MIXED,
     )  # fmt: skip
     assert [r.mission.member_aircraft() for r in plan(spec).runs] == [("c172p", "c182"), ("c172p", "c172r")]
+    choice = {"field": "members.1.aircraft", "distribution": "choice", "values": ["c182", "c172r"]}
+    data = {"name": "mixed_choice", "mission": str(MIXED), "runs": 6, "seed": 3, "dispersion": [choice]}
+    drawn = [r.mission.member_aircraft()[1] for r in plan(campaign_from_dict(data, MIXED)).runs]
+    assert set(drawn) == {"c182", "c172r"}  # both drawn, and the same again from the same seed
+    assert drawn == [r.mission.member_aircraft()[1] for r in plan(campaign_from_dict(data, MIXED)).runs]
 
 
 # --- defaults unchanged ------------------------------------------------------------------------
