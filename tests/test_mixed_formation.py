@@ -13,6 +13,8 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from uav_jsbsim.backends.jsbsim_backend import EarthOptions, JSBSimBackend, create_fdm, fleet_adapter
 from uav_jsbsim.errors import UserError
@@ -188,6 +190,17 @@ def test_per_member_aircraft_refusals(overrides, fragment):
     import re
 
     assert re.search(fragment, text), text
+
+
+@settings(max_examples=12, deadline=None)
+@given(name=st.text(alphabet=st.characters(codec="utf-8", exclude_categories=("Cs",)), max_size=12))
+def test_any_text_as_a_members_aircraft_is_flown_or_refused_in_one_line(name):
+    try:
+        m = load_mission(MIXED, [f"members.1.aircraft={name}"])
+    except UserError as exc:  # names the field (members[1].aircraft, or the --set that gives it)
+        assert "\n" not in str(exc) and "members" in str(exc) and "aircraft" in str(exc), str(exc)
+        return
+    assert m.member_aircraft()[1] == name  # a name of the fleet (or the project's) that flies here
 
 
 def test_cli_refuses_in_one_line_exit_2(tmp_path, capsys):

@@ -1067,7 +1067,9 @@ class JSBSimBackend(Backend):
         V_T, alpha and beta rates come from JSBSim's body accelerations
         (``accelerations/[uvw]dot``), angular accelerations from
         ``accelerations/[pqr]dot``, Euler rates from ``velocities/*dot``.
-        Evaluated on an executive of its own: the members' states are untouched.
+        Evaluated on an executive of its own: the members' states are untouched. Every row is
+        member 0's aircraft; where members fly different files, :meth:`member_derivatives` evaluates
+        another member's.
         """
         return self._derivatives_on(self._evaluator(0), x, u)
 
