@@ -235,14 +235,20 @@ def test_a_sweep_over_a_members_aircraft_gives_each_run_its_aircraft():
 # --- defaults unchanged ------------------------------------------------------------------------
 
 
-def test_members_naming_the_missions_aircraft_fly_byte_identically(tmp_path):
-    """``members[i].aircraft = aircraft.name`` on every member: the same log as without the field."""
+@pytest.mark.parametrize(
+    ("mission", "aircraft", "backend"),
+    [(C172P, "c172p", "jsbsim"), (MISSIONS / "formation_obstacle.toml", "aerosonde", "twin")],
+)
+def test_members_naming_the_missions_aircraft_fly_byte_identically(tmp_path, mission, aircraft, backend):
+    """``members[i].aircraft = aircraft.name`` on every member: the same log as without the field
+    (the c172p formation on JSBSim, the paper's formation with the obstacle on the twin)."""
     from uav_jsbsim.sim.runner import run_mission
 
-    base = ["sim.duration_s=1.5", "logging.solve_time=false"]
+    base = ["sim.duration_s=1.5", "logging.solve_time=false", f"sim.backend={backend}"]
+    named = [f"members.{i}.aircraft={aircraft}" for i in (0, 1)]
     logs = []
-    for label, extra in (("plain", []), ("named", ["members.0.aircraft=c172p", "members.1.aircraft=c172p"])):
-        m = load_mission(C172P, base + extra)
+    for label, extra in (("plain", []), ("named", named)):
+        m = load_mission(mission, base + extra)
         assert not m.mixed_aircraft
         res = run_mission(m, tmp_path / label, progress=False, plots=False)
         assert res.status.value == "timed_out", res.summary["detail"]
