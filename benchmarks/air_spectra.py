@@ -42,18 +42,20 @@ SIGMA_M_S = (9.6 + (ALTITUDE_M / FT_M - 1750.0) / 2000.0) * FT_M
 HEADING_RAD = math.radians(135.0)
 COMPONENTS = ("u (along the path)", "v (across it)", "w (vertical)")
 
-MISSION = """
-name = "air_spectra"
+#: Two members in formation_wind's air, flying nothing: the tests sample the same air
+#: (``{h_ref}`` the reference height, m; ``{z}`` the members' NED down position, m).
+MISSION_TEMPLATE = """
+name = "air"
 seed = 0
 [sim]
 backend = "twin"
-h_ref_m = 1000.0
+h_ref_m = {h_ref}
 [reference]
 kind = "rates"
 [[members]]
-initial_position_m = [0.0, 0.0, -50.0]
+initial_position_m = [0.0, 0.0, {z}]
 [[members]]
-initial_position_m = [0.0, 50.0, -50.0]
+initial_position_m = [0.0, 50.0, {z}]
 [wind]
 speed_m_s = 8.0
 from_deg = 315.0
@@ -61,6 +63,8 @@ from_deg = 315.0
 model = "milspec"
 severity = "moderate"
 """
+
+MISSION = MISSION_TEMPLATE.format(h_ref=1000.0, z=-50.0)  # 1050 m: ALTITUDE_M
 
 
 def dryden_u(omega_rad_m: np.ndarray) -> np.ndarray:

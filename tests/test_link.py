@@ -323,9 +323,11 @@ def test_shipped_default_is_ideal_and_formation_link_is_radio():
         ),
         (
             [RADIO, f'comms.links=[{LINK}, loss={{model="bernoulli", probability=1.5}}}}]'],
-            "comms.links[0].loss: comms.loss.probability must be within",
+            "comms.links[0].loss.probability must be within",
         ),
         ([f"comms.links=[{LINK}}}]"], "comms.links applies to comms.model = 'radio'"),
+        # an entry the mission does not define: named as missing, not as "must be a list"
+        ([RADIO, "comms.links.0.latency_s=-1"], "comms.links has no entry 0"),
         ([RADIO, 'comms.loss.model="bernouli"'], "comms.loss.model"),
         ([RADIO, "comms.loss.probabilty=0.1"], "unknown key comms.loss.probabilty"),
         ([RADIO, "comms.loss.probability=0.2"], "with 'none' nothing is lost"),
@@ -338,7 +340,7 @@ def test_shipped_default_is_ideal_and_formation_link_is_radio():
         ),
         (
             [RADIO, 'comms.loss.model="gilbert_elliott"', "comms.loss.probability=0.2"],
-            "needs comms.loss.mean_burst",
+            "comms.loss.model = 'gilbert_elliott' needs loss.mean_burst",
         ),
         (
             [

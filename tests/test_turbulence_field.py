@@ -29,6 +29,7 @@ import numpy as np
 import pytest
 from scipy.integrate import quad
 
+from benchmarks import air_spectra as spectra
 from uav_jsbsim.analysis.air import sample_air
 from uav_jsbsim.mission import load_mission
 from uav_jsbsim.model.environment import AirConfig, WindField, WindSection, air_config
@@ -39,25 +40,7 @@ L_HIGH_M = 1750.0 * FT
 REALISATIONS = 100
 SEPARATIONS_M = (0.0, 10.0, 50.0, 100.0, 300.0, 1000.0)
 
-MISSION = """
-name = "air"
-seed = 0
-[sim]
-backend = "twin"
-h_ref_m = {h_ref}
-[reference]
-kind = "rates"
-[[members]]
-initial_position_m = [0.0, 0.0, {z}]
-[[members]]
-initial_position_m = [0.0, 50.0, {z}]
-[wind]
-speed_m_s = 8.0
-from_deg = 315.0
-[wind.turbulence]
-model = "milspec"
-severity = "moderate"
-"""
+MISSION = spectra.MISSION_TEMPLATE  # the benchmark's mission: one definition of the sampled air
 
 
 @pytest.fixture(scope="module")

@@ -102,6 +102,12 @@ def _convert(value: Any, tp: Any, path: str) -> Any:
             raise ConfigError(f"{path} must be a string, got {value!r}")
         return value
     if origin is tuple:
+        if isinstance(value, dict) and value and all(str(k).isdigit() for k in value):
+            # `--set comms.links.0.latency_s=...` on a mission without that entry builds {"0": ...}
+            raise ConfigError(
+                f"{path} has no entry {min(value, key=int)}: --set changes entries the mission file "
+                f"defines; add the entry to the mission file first"
+            )
         if not isinstance(value, list | tuple):
             raise ConfigError(f"{path} must be a list, got {value!r}")
         if len(args) == 2 and args[1] is Ellipsis:

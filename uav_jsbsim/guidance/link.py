@@ -93,16 +93,16 @@ class LossSection:
     mean_burst: float | None = None
 
     def __post_init__(self) -> None:
-        _finite("comms.loss.probability", self.probability)
+        _finite("loss.probability", self.probability)
         _require(
             0.0 <= self.probability <= MAX_LOSS,
-            f"comms.loss.probability must be within [0, {MAX_LOSS}], got {self.probability!r} "
+            f"loss.probability must be within [0, {MAX_LOSS}], got {self.probability!r} "
             "(a link that loses everything is an outage: use [[comms.outages]])",
         )
         if self.model == "none":
             _require(
                 self.probability == 0.0 and self.mean_burst is None,
-                "comms.loss.probability and mean_burst apply to comms.loss.model = 'bernoulli' or "
+                "loss.probability and mean_burst apply to loss.model = 'bernoulli' or "
                 "'gilbert_elliott'; with 'none' nothing is lost: remove them or pick a loss model",
             )
             return
@@ -110,18 +110,16 @@ class LossSection:
         if self.model == "bernoulli":
             _require(
                 self.mean_burst is None,
-                "comms.loss.mean_burst applies to model = 'gilbert_elliott' (Bernoulli losses come in "
+                "loss.mean_burst applies to model = 'gilbert_elliott' (Bernoulli losses come in "
                 "bursts of mean length 1 / (1 - probability)): remove it or use 'gilbert_elliott'",
             )
             return
-        _require(
-            self.mean_burst is not None, "comms.loss.model = 'gilbert_elliott' needs comms.loss.mean_burst"
-        )
-        _finite("comms.loss.mean_burst", self.mean_burst)
+        _require(self.mean_burst is not None, "loss.model = 'gilbert_elliott' needs loss.mean_burst")
+        _finite("loss.mean_burst", self.mean_burst)
         lowest = max(1.0, self.probability / (1.0 - self.probability))
         _require(
             lowest <= self.mean_burst <= MAX_BURST,
-            f"comms.loss.mean_burst must be within [{lowest:g}, {MAX_BURST:g}] messages for "
+            f"loss.mean_burst must be within [{lowest:g}, {MAX_BURST:g}] messages for "
             f"probability {self.probability:g} (a burst is at least one message, and P(good -> bad) "
             f"= p / ((1 - p) b) must stay <= 1), got {self.mean_burst!r}",
         )
