@@ -130,7 +130,10 @@ def test_wind_page_example_is_a_valid_wind_table():
 def test_campaign_page_example_is_a_valid_campaign(tmp_path):
     from uav_jsbsim.campaign.spec import load_campaign
 
-    (block,) = _toml_blocks(DOCS / "campaigns.md")
+    block, variant = _toml_blocks(DOCS / "campaigns.md")
+    (tmp_path / "variant.toml").write_text(variant, encoding="utf-8")
+    v = load_campaign(tmp_path / "variant.toml")  # extends the shipped formation_monte_carlo.toml
+    assert v.runs == 40 and [a.fields for a in v.sweeps] == [("wind.turbulence.field",)]
     (tmp_path / "campaigns").mkdir()
     (tmp_path / "missions").mkdir()
     shutil.copy(ROOT / "missions" / "waypoints.toml", tmp_path / "missions")

@@ -29,6 +29,16 @@ A campaign flies one mission many times. Its file says::
     [report]
     heatmap = "ise_ratio_classical"        # metric drawn as a heatmap over a 2-D sweep
 
+A variant of another campaign names it and says only what differs::
+
+    extends = "formation_monte_carlo.toml" # relative to this file (or a shipped campaign's name)
+    runs = 40                              # every top-level key given replaces the base's ...
+    [set]                                  # ... except [set], merged field by field over the base's
+    "controller.kind" = "indi_mpc"
+
+The base's ``name`` is not inherited (the variant is named by its own file), and its
+``mission`` stays relative to the base's file.
+
 Everything is checked here, before any run: unknown keys, types, impossible
 numbers, and the bounds that keep a campaign finite. Whether each field exists
 in the mission, and what its nominal value is, is checked by
@@ -637,4 +647,52 @@ def load_campaign(path: str | Path, overrides: tuple[str, ...] | list[str] = ())
         raise CampaignSpecError(f"{p}: not valid TOML ({exc})") from exc
     except UnicodeDecodeError as exc:
         raise CampaignSpecError(f"{p}: not a text file ({exc})") from exc
-    return campaign_from_dict(data, p, tuple(overrides))
+    return campaign_from_dict(_with_base(data, p, ()), p, tuple(overrides))
+
+
+#: Deepest chain of ``extends`` followed (a variant of a variant of ...).
+MAX_EXTENDS_DEPTH = 8
+
+
+def _with_base(data: dict[str, Any], src: Path, chain: tuple[Path, ...]) -> dict[str, Any]:
+    """``data`` laid over the campaign its ``extends`` names (see the module docstring)."""
+    if "extends" not in data:
+        return data
+    ref = data["extends"]
+    if not isinstance(ref, str) or not ref:
+        raise CampaignSpecError(
+            _where(src, f'extends = {ref!r}; name a campaign file, e.g. extends = "x.toml"')
+        )
+    here = src.resolve()
+    if here in chain or len(chain) >= MAX_EXTENDS_DEPTH:
+        names = " -> ".join(q.name for q in (*chain, here))
+        raise CampaignSpecError(
+            _where(src, f"extends makes a loop or a chain deeper than {MAX_EXTENDS_DEPTH}: {names}")
+        )
+    base_path = Path(ref).expanduser()
+    if not base_path.is_absolute():
+        base_path = src.parent / base_path
+    shipped = shipped_campaigns_dir()
+    if not base_path.is_file() and shipped is not None and (shipped / Path(ref).name).is_file():
+        base_path = shipped / Path(ref).name
+    if not base_path.is_file():
+        raise CampaignSpecError(
+            _where(src, f"extends = {ref!r}: no such campaign file next to this one or shipped")
+        )
+    try:
+        base = tomllib.loads(base_path.read_text())
+    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
+        raise CampaignSpecError(f"{base_path}: not a valid campaign TOML ({exc})") from exc
+    base = _with_base(base, base_path, (*chain, here))
+    merged = {k: v for k, v in base.items() if k != "name"}
+    if isinstance(base.get("mission"), str):
+        # the base's mission is relative to the base's file, not to this one
+        merged["mission"] = str(_resolve_mission_path(base["mission"], base_path.resolve()))
+    for key, value in data.items():
+        if key == "extends":
+            continue
+        if key == "set" and isinstance(value, dict) and isinstance(merged.get("set"), dict):
+            merged["set"] = dict(_flatten_set(merged["set"])) | dict(_flatten_set(value))
+        else:
+            merged[key] = value
+    return merged
