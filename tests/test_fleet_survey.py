@@ -193,3 +193,11 @@ def test_with_a_second_thread_the_children_come_from_a_fork_server(cold_cache):
         other.join()
     assert row.flyable and row.trim_range_m_s == (26.0, 60.0), row  # docs/fleet.md's table
     assert _context().get_start_method() == "fork"
+
+
+def test_flaps_are_every_members_and_a_member_without_flaps_is_refused():
+    mixed = missions_dir() / "mixed_formation.toml"
+    with pytest.raises(UserError, match=r"members\[1\]\.aircraft = 'J3Cub'.*'J3Cub' has no flaps"):
+        load_mission(mixed, ["members.1.aircraft=J3Cub", "aircraft.flaps_norm=0.5"])
+    b = JSBSimBackend(2, aircraft=["c172p", "c182"], earth=EarthOptions(h_ref_m=1000.0)).with_flaps(1.0)
+    assert [f.flaps_norm for f in b.member_fleets] == [1.0, 1.0]

@@ -119,7 +119,8 @@ def check_table_driven_mission(
         return
     why = static_refusal(source)  # what the file alone refuses comes first, whatever the controller
     if why is not None:
-        raise AircraftRefused(f"{name} cannot be flown: {why}")
+        field = name.split(" = ")[0]  # as the loaded model's refusals read: "<field>: aircraft 'x' ..."
+        raise AircraftRefused(f"{field}: aircraft {source.name!r} cannot be flown: {why}")
     if mission.sim.backend != "jsbsim":
         raise UserError(
             f"{name} is table-driven (JSBSim's own tables): there is no twin of it; "
