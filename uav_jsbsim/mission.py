@@ -18,8 +18,7 @@ from typing import Any, Literal
 from uav_jsbsim.config import ConfigError, apply_override, build, dumps_toml, parse_override, read_toml
 from uav_jsbsim.errors import UserError
 from uav_jsbsim.guidance.link import CommsSection
-from uav_jsbsim.guidance.pipeline import FormationParams
-from uav_jsbsim.guidance.settings import GuidanceSettings
+from uav_jsbsim.guidance.settings import FormationSettings, GuidanceSettings, resolve_limits
 from uav_jsbsim.model.actuators import ActuatorSection
 from uav_jsbsim.model.atmosphere import TEMPERATURE_OFFSET_RANGE_K
 from uav_jsbsim.model.environment import WindSection
@@ -532,7 +531,8 @@ class Mission:
     mpc: MPCSection = field(default_factory=MPCSection)
     reference: ReferenceSection = field(default_factory=ReferenceSection)
     guidance: GuidanceSettings = field(default_factory=GuidanceSettings)
-    formation: FormationParams = field(default_factory=FormationParams)
+    #: the formation laws; their speeds left out come from the aircraft (guidance.settings.resolve_limits)
+    formation: FormationSettings = field(default_factory=FormationSettings)
     obstacles: tuple[ObstacleSpec, ...] = ()
     logging: LoggingSection = field(default_factory=LoggingSection)
     compare: CompareSection = field(default_factory=CompareSection)
@@ -558,6 +558,10 @@ class Mission:
         from uav_jsbsim.model.fleet_mission import check_table_driven_mission
 
         check_table_driven_mission(self)  # JSBSim's fleet: no twin, model-free controllers only
+        # guidance limits and formation speeds left out: the Aerosonde's, or from the aircraft's performance
+        guidance, formation = resolve_limits(self)
+        object.__setattr__(self, "guidance", guidance)
+        object.__setattr__(self, "formation", formation)
         self._check_airspeed_envelope()
         from uav_jsbsim.sensing import check_sensing
 

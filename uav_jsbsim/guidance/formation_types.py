@@ -252,6 +252,8 @@ class FormationParams:
         ).split()
         for name in positive:
             value = getattr(self, name)
+            if value is None:  # the mission's "derive from the aircraft" (guidance.settings)
+                continue
             if not (np.isfinite(value) and value > 0):
                 raise UserError(f"formation.{name} must be a positive number, got {value!r}")
         nonneg = (
@@ -260,6 +262,8 @@ class FormationParams:
         ).split()
         for name in nonneg:
             value = getattr(self, name)
+            if value is None:
+                continue
             if not (np.isfinite(value) and value >= 0):
                 raise UserError(f"formation.{name} must be a number >= 0, got {value!r}")
         if self.d_max_m <= self.d0_m:
@@ -267,7 +271,8 @@ class FormationParams:
                 f"formation.d_max_m ({self.d_max_m}) must exceed formation.d0_m ({self.d0_m}): "
                 "attraction and repulsion would fight"
             )
-        if self.airspeed_max_m_s <= self.airspeed_min_m_s:
+        band = (self.airspeed_min_m_s, self.airspeed_max_m_s)
+        if None not in band and self.airspeed_max_m_s <= self.airspeed_min_m_s:
             raise UserError("formation.airspeed_max_m_s must exceed formation.airspeed_min_m_s")
         if self.leader_index is not None and self.leader_index < 0:
             raise UserError(f"formation.leader_index must be >= 0 or None, got {self.leader_index!r}")

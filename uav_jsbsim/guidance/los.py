@@ -199,11 +199,15 @@ class LOSParams:
                 raise UserError(f"guidance.{name} must be a positive number, got {value!r}")
         for name, upper in (("max_bank_rad", math.radians(80.0)), ("max_climb_rad", math.radians(45.0))):
             value = getattr(self, name)
+            if value is None:  # the mission's "derive from the aircraft" (guidance.settings)
+                continue
             if not (0 < value <= upper):
                 raise UserError(
                     f"guidance.{name} must be in (0, {upper:.3f}] rad, got {value!r}; give it in radians"
                 )
-        if len(self.rate_limit_rad_s) != 3 or not all(v > 0 for v in self.rate_limit_rad_s):
+        if self.rate_limit_rad_s is not None and (
+            len(self.rate_limit_rad_s) != 3 or not all(v > 0 for v in self.rate_limit_rad_s)
+        ):
             raise UserError(
                 f"guidance.rate_limit_rad_s must be three positive numbers [p, q, r], "
                 f"got {self.rate_limit_rad_s!r}"

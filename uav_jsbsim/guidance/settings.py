@@ -1,10 +1,17 @@
-"""The mission's ``[guidance]`` table as one frozen dataclass.
+"""The mission's ``[guidance]`` and ``[formation]`` tables, and their limits derived from the aircraft.
 
 ``[guidance]`` is flat in the mission file: the LOS law's gains and limits
 (:class:`~uav_jsbsim.guidance.los.LOSParams`) plus the waypoint-switching
 settings. :class:`GuidanceSettings` is both, so the typed loader refuses an
 unknown or misspelt key with the list of the known ones, and the parts are
 handed on to the laws by :meth:`GuidanceSettings.los_params`.
+
+The guidance's limits (bank, flight path, body-rate commands) and the formation laws'
+speeds default to None in a mission: "from the aircraft". :func:`resolve_limits` fills them
+in once, when the mission is read: for the project's parametric aircraft (the Aerosonde) with
+the laws' own defaults (the paper's numbers, unchanged), for a table-driven aircraft with
+:func:`uav_jsbsim.analysis.performance.derived_limits` of its measured performance at the
+members' airspeed and the mission's highest point. A value the mission sets is kept.
 """
 
 from __future__ import annotations
@@ -13,9 +20,18 @@ import dataclasses
 from dataclasses import dataclass
 from typing import Literal
 
+from typing import TYPE_CHECKING
+
 from uav_jsbsim.errors import UserError
 from uav_jsbsim.guidance._choices import check_choices
+from uav_jsbsim.guidance.formation_types import FormationParams
 from uav_jsbsim.guidance.los import LOSParams
+
+if TYPE_CHECKING:
+    from uav_jsbsim.analysis.performance import DerivedLimits, Performance
+    from uav_jsbsim.mission import Mission
+
+__all__ = ["DERIVED_FIELDS", "FormationSettings", "GuidanceSettings", "derived_for", "resolve_limits"]
 
 
 @dataclass(frozen=True)
@@ -29,8 +45,15 @@ class GuidanceSettings(LOSParams):
         to the leg is crossed) or ``"radius_or_plane"``.
     lookahead_m : after the last waypoint, the LOS target is this far along the
         last leg's direction (m), so the member flies on straight.
+
+    ``max_bank_rad``, ``max_climb_rad`` and ``rate_limit_rad_s`` left out (None) come from the
+    aircraft (:func:`resolve_limits`): the Aerosonde's 35 deg, 10 deg and [1.0, 0.6, 0.6] rad/s
+    for the project's parametric aircraft, its performance for a table-driven one.
     """
 
+    max_bank_rad: float | None = None
+    max_climb_rad: float | None = None
+    rate_limit_rad_s: tuple[float, float, float] | None = None
     acceptance_radius_m: float = 30.0
     switching: Literal["radius", "plane", "radius_or_plane"] = "radius_or_plane"
     lookahead_m: float = 500.0
@@ -49,3 +72,69 @@ class GuidanceSettings(LOSParams):
         """The LOS-law part alone."""
         names = {f.name for f in dataclasses.fields(LOSParams)}
         return LOSParams(**{n: getattr(self, n) for n in names})
+
+
+@dataclass(frozen=True)
+class FormationSettings(FormationParams):
+    """``[formation]`` (see :class:`FormationParams`) with its speeds from the aircraft where unset.
+
+    ``k_th_m_s``, ``max_repulsion_m_s``, ``max_along_m_s``, ``airspeed_min_m_s`` and
+    ``airspeed_max_m_s`` left out (None) come from the aircraft (:func:`resolve_limits`): the
+    paper's 5, 8, 5, 18 and 32 m/s for the project's parametric aircraft, in proportion to the
+    members' airspeed and inside the trimmable range for a table-driven one.
+    """
+
+    k_th_m_s: float | None = None
+    max_repulsion_m_s: float | None = None
+    max_along_m_s: float | None = None
+    airspeed_min_m_s: float | None = None
+    airspeed_max_m_s: float | None = None
+
+
+#: section -> the fields that come from the aircraft when a mission leaves them out
+DERIVED_FIELDS = {
+    "guidance": ("max_bank_rad", "max_climb_rad", "rate_limit_rad_s"),
+    "formation": ("k_th_m_s", "max_repulsion_m_s", "max_along_m_s", "airspeed_min_m_s", "airspeed_max_m_s"),
+}
+_LAW_DEFAULTS = {"guidance": LOSParams(), "formation": FormationParams()}
+
+
+def mission_condition(mission: Mission) -> tuple[float, float]:
+    """The members' lowest airspeed (m/s) and the mission's highest point above MSL (m): the
+    condition the limits are derived at (the tightest bank margin, the thinnest air)."""
+    points = [m.initial_position_m for m in mission.members] + [
+        w for m in mission.members for w in m.waypoints_m
+    ]
+    h_m = mission.sim.h_ref_m - min(p[2] for p in points)
+    return min(m.airspeed_m_s for m in mission.members), h_m
+
+
+def derived_for(mission: Mission) -> tuple[Performance, DerivedLimits] | None:
+    """The performance and derived limits of the mission's aircraft (None: the parametric one)."""
+    from uav_jsbsim.analysis.performance import aircraft_performance, derived_limits
+    from uav_jsbsim.model.aircraft_source import resolve_aircraft
+
+    if resolve_aircraft(mission.aircraft.name).parametric:
+        return None
+    v, h_m = mission_condition(mission)
+    perf = aircraft_performance(mission.aircraft.name, v, h_m, mission.sim.temperature_offset_K)
+    return perf, derived_limits(perf)
+
+
+def resolve_limits(mission: Mission) -> tuple[GuidanceSettings, FormationParams]:
+    """``mission.guidance`` and ``mission.formation`` with every None of :data:`DERIVED_FIELDS` filled.
+
+    Nothing to fill: the sections themselves (no aircraft is trimmed). The parametric aircraft:
+    the laws' defaults (the paper's numbers). A table-driven one: :func:`derived_for`.
+    """
+    sections = {"guidance": mission.guidance, "formation": mission.formation}
+    unset = {k: [n for n in names if getattr(sections[k], n, 0) is None] for k, names in DERIVED_FIELDS.items()}
+    if not any(unset.values()):
+        return mission.guidance, mission.formation
+    found = derived_for(mission)
+    out = {}
+    for key, section in sections.items():
+        source = _LAW_DEFAULTS[key] if found is None else found[1]
+        values = {n: getattr(source, n) for n in unset[key]}
+        out[key] = dataclasses.replace(section, **values) if values else section
+    return out["guidance"], out["formation"]
