@@ -17,6 +17,7 @@ members' airspeed and the mission's highest point. A value the mission sets is k
 from __future__ import annotations
 
 import dataclasses
+import math
 from dataclasses import dataclass
 from typing import Literal
 
@@ -26,12 +27,16 @@ from uav_jsbsim.errors import UserError
 from uav_jsbsim.guidance._choices import check_choices
 from uav_jsbsim.guidance.formation_types import FormationParams
 from uav_jsbsim.guidance.los import LOSParams
+from uav_jsbsim.model.atmosphere import G0_M_S2
 
 if TYPE_CHECKING:
     from uav_jsbsim.analysis.performance import DerivedLimits, Performance
     from uav_jsbsim.mission import Mission
 
-__all__ = ["DERIVED_FIELDS", "FormationSettings", "GuidanceSettings", "derived_for", "resolve_limits"]
+__all__ = [
+    "DERIVED_FIELDS", "FormationSettings", "GuidanceSettings", "derived_for", "limits_headline", "limits_report",
+    "resolve_limits",
+]  # fmt: skip
 
 
 @dataclass(frozen=True)
@@ -138,3 +143,49 @@ def resolve_limits(mission: Mission) -> tuple[GuidanceSettings, FormationParams]
         values = {n: getattr(source, n) for n in unset[key]}
         out[key] = dataclasses.replace(section, **values) if values else section
     return out["guidance"], out["formation"]
+
+
+def limits_report(mission: Mission) -> dict | None:
+    """For a table-driven aircraft: its performance, the limits flown and which came from it.
+
+    None for the parametric aircraft (its runs' summaries stay as they were). A field counts as
+    derived where the mission's value is the one :func:`derived_for` gives (a value the mission
+    set to exactly that reads as derived too: the same number either way).
+    """
+    found = derived_for(mission)
+    if found is None:
+        return None
+    perf, limits = found
+    sections = {"guidance": mission.guidance, "formation": mission.formation}
+    flown, derived = {}, []
+    for key, names in DERIVED_FIELDS.items():
+        for n in names:
+            value = getattr(sections[key], n)
+            flown[f"{key}.{n}"] = list(value) if isinstance(value, tuple) else value
+            if value == getattr(limits, n):
+                derived.append(f"{key}.{n}")
+    return {
+        "aircraft": perf.aircraft, "airspeed_m_s": perf.airspeed_m_s, "altitude_m": perf.altitude_m,
+        "trim_range_m_s": list(perf.trim_range_m_s), "climb_full_throttle_rad": perf.climb_full_throttle_rad,
+        "turn_rate_rad_s": G0_M_S2 * math.tan(flown["guidance.max_bank_rad"]) / perf.airspeed_m_s, "flown": flown, "derived": derived,
+    }  # fmt: skip
+
+
+def limits_headline(report: dict) -> str:
+    """One summary line of :func:`limits_report`'s answer."""
+    f = report["flown"]
+    p, q, r = f["guidance.rate_limit_rad_s"]
+    told = "from the aircraft" if report["derived"] else "set by the mission"
+    if report["derived"] and len(report["derived"]) < len(f):
+        told = f"{len(report['derived'])} of {len(f)} from the aircraft"
+    return (
+        f"limits ({told}; {report['aircraft']} trims at {report['trim_range_m_s'][0]:g}-"
+        f"{report['trim_range_m_s'][1]:g} m/s and climbs "
+        f"{math.degrees(report['climb_full_throttle_rad']):.1f} deg at full throttle at "
+        f"{report['airspeed_m_s']:g} m/s, {report['altitude_m']:g} m): bank "
+        f"{math.degrees(f['guidance.max_bank_rad']):.1f} deg, flight path "
+        f"{math.degrees(f['guidance.max_climb_rad']):.1f} deg, turn rate {report['turn_rate_rad_s']:.3f} rad/s, "
+        f"rates [{p:.2f}, {q:.2f}, {r:.2f}] rad/s; airspeed {f['formation.airspeed_min_m_s']:.1f}-"
+        f"{f['formation.airspeed_max_m_s']:.1f} m/s, along {f['formation.max_along_m_s']:.1f}, "
+        f"K_th {f['formation.k_th_m_s']:.1f}, repulsion {f['formation.max_repulsion_m_s']:.1f} m/s"
+    )

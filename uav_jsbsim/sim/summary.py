@@ -176,6 +176,7 @@ def write_outputs(
             summary["exports"] = write_exports(out, mission)
         except Exception as exc:
             summary["export_error"] = f"{type(exc).__name__}: {exc}"
+    _limits(summary, mission)
     summary["mission_resolved"] = mission_to_toml_dict(mission)
     write_json_atomic(out / "summary.json", summary)
     return summary
@@ -249,6 +250,20 @@ def _metrics_and_plots(summary: dict, log: pd.DataFrame, mission: Mission, refer
         summary["plots"] = _write_plots(log, mission, geo, out)
         if mission.estimation.on:
             summary["plots"] += plot_estimation(log, out)
+
+
+def _limits(summary: dict, mission: Mission) -> None:
+    """A table-driven aircraft's guidance limits and formation speeds, and where they came from."""
+    from uav_jsbsim.guidance.settings import limits_headline, limits_report
+
+    try:
+        report = limits_report(mission)
+    except Exception as exc:  # a summary is written whatever happens
+        summary["limits_error"] = f"{type(exc).__name__}: {exc}"
+        return
+    if report is not None:
+        summary["limits"] = report
+        summary["headline"].append(limits_headline(report))
 
 
 def _guidance_headlines(
