@@ -1,36 +1,38 @@
 """Fly ``missions/formation_c172p.toml`` with other aircraft of JSBSim's fleet and check the margins.
 
-Each aircraft flies the same mission (``--set aircraft.name=X``; the formation's airspeed envelope
-narrowed to the speeds it trims at where the c172p's 35-55 m/s is wider, and with a fourth number
-``X:VMIN:VMAX:V`` both members at V m/s instead of 45, the duration stretched to the path, and a
-fifth ``:H`` the mission frame's reference altitude instead of 1000 m), one run after the other,
-and the table says for each: the trim at the members' speed, the obstacle clearance against the
-safety radius + 10 m, the minimum separation against 60 % of the 150 m slot
-distance, the final slot error against 2 m, and the waypoints reached.
+Each aircraft flies the same mission (``--set aircraft.name=X``): its guidance limits and the
+formation laws' speeds come from the aircraft's performance at the members' airspeed (the file
+leaves them out); with a second number ``X:V`` both members fly at V m/s instead of 45, the
+duration stretched to the path, and a third ``:H`` sets the mission frame's reference altitude
+instead of 1000 m. One run after the other; the table says for each: the trim at the members'
+speed, the limits derived (bank, airspeed band), the obstacle clearance against the safety
+radius + 10 m, the minimum separation against 60 % of the 150 m slot distance, the final slot
+error against 2 m, and the waypoints reached.
 
-    python -m benchmarks.fleet_formations [--out runs/fleet] [AIRCRAFT[:VMIN:VMAX[:V[:H]]] ...]
+    python -m benchmarks.fleet_formations [--out runs/fleet] [AIRCRAFT[:V[:H]] ...]
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import math
 import subprocess
 import sys
 from pathlib import Path
 
 MISSION = Path(__file__).resolve().parent.parent / "missions" / "formation_c172p.toml"
-#: aircraft flown by default, with the formation's airspeed envelope (m/s) inside their trim range
-DEFAULT = ("c172p:35:55", "c182:35:55", "c172r:35:55", "pa28:42:51", "DHC6:45:58", "T37:46:58")
+#: aircraft flown by default, at the members' airspeed (m/s) where 45 is not theirs
+DEFAULT = ("c172p", "c172r", "c182", "J3Cub:35", "Boeing314:55", "DHC6:55", "T37:55")
 SAFETY_RADIUS_M, SLOT_M = 180.0, 150.0
 _CLI = "import sys; from uav_jsbsim.cli import main; sys.exit(main(sys.argv[1:]))"
 
 
 def fly(spec: str, out: Path) -> dict:
     parts = spec.split(":")
-    name, vmin, vmax, cruise, h_ref = parts + ["", "35", "55", "45", "1000"][len(parts) :]
-    run_dir = out / name
-    sets = {"aircraft.name": name, "formation.airspeed_min_m_s": vmin, "formation.airspeed_max_m_s": vmax}
+    name, cruise, h_ref = parts + ["", "45", "1000"][len(parts) :]
+    run_dir = out / spec.replace(":", "_")
+    sets = {"aircraft.name": name}
     if float(h_ref) != 1000.0:  # the mission frame's reference altitude (m above MSL)
         sets["sim.h_ref_m"] = h_ref
     if float(cruise) != 45.0:  # both members at the aircraft's own speed, the time to fly the path
@@ -42,14 +44,17 @@ def fly(spec: str, out: Path) -> dict:
     r = subprocess.run(cmd, capture_output=True, text=True)
     summary_path = run_dir / "summary.json"
     if not summary_path.is_file():
-        return {"aircraft": name, "error": (r.stderr or r.stdout).strip().splitlines()[-1:]}
+        return {"aircraft": spec, "error": (r.stderr or r.stdout).strip().splitlines()[-1:]}
     s = json.loads(summary_path.read_text())
     m = s["metrics"]
     reached = all(w["reached"] for ws in m["waypoints"].values() for w in ws)
     tr = s["trim"][0]
+    flown = s["limits"]["flown"]
     row = {
-        "aircraft": name, "status": s["status"], "trim_airspeed_m_s": tr["airspeed_m_s"],
-        "trim_alpha_deg": tr["alpha_rad"] * 57.29577951308232, "trim_throttle": tr["throttle"],
+        "aircraft": spec, "status": s["status"], "trim_airspeed_m_s": tr["airspeed_m_s"],
+        "trim_alpha_deg": math.degrees(tr["alpha_rad"]), "trim_throttle": tr["throttle"],
+        "bank_deg": math.degrees(flown["guidance.max_bank_rad"]),
+        "band_m_s": (flown["formation.airspeed_min_m_s"], flown["formation.airspeed_max_m_s"]),
         "clearance_m": m["obstacles"]["min_clearance_m"],
         "min_separation_m": m["separation"]["min_distance_m"],
         "final_slot_error_m": max(f["final_m"] for f in m["formation"].values()),
@@ -69,10 +74,11 @@ def main() -> None:
     ap.add_argument("--out", type=Path, default=Path("runs/fleet"))
     args = ap.parse_args()
     print(
-        "| aircraft | trim speed (m/s) | alpha (deg) | throttle | clearance (m, >= 190) | min separation "
-        "(m, >= 90) | final slot error (m, <= 2) | waypoints | margins | wall (s) |"
+        "| aircraft | trim speed (m/s) | alpha (deg) | throttle | bank (deg) | airspeed band (m/s) | "
+        "clearance (m, >= 190) | min separation (m, >= 90) | final slot error (m, <= 2) | waypoints | margins "
+        "| wall (s) |"
     )
-    print("|---|---|---|---|---|---|---|---|---|---|")
+    print("|---|---|---|---|---|---|---|---|---|---|---|---|")
     for spec in args.aircraft:
         r = fly(spec, args.out)
         if "error" in r:
@@ -80,7 +86,8 @@ def main() -> None:
             continue
         cells = [
             r["aircraft"], f"{r['trim_airspeed_m_s']:g}", f"{r['trim_alpha_deg']:.2f}",
-            f"{r['trim_throttle']:.2f}",
+            f"{r['trim_throttle']:.2f}", f"{r['bank_deg']:.1f}",
+            f"{r['band_m_s'][0]:.1f}-{r['band_m_s'][1]:.1f}",
             f"{r['clearance_m']:.1f}", f"{r['min_separation_m']:.1f}", f"{r['final_slot_error_m']:.2f}",
             "all" if r["waypoints_reached"] else "not all", "met" if r["meets_margins"] else "NOT met",
             f"{r['wall_time_s']:.0f}",

@@ -40,6 +40,7 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass, fields
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -51,6 +52,10 @@ from uav_jsbsim.model.atmosphere import G0_M_S2
 from uav_jsbsim.model.params import AircraftParams
 from uav_jsbsim.state import BETA, N_CMD, N_STATE, PHI, RATES, THETA, THR, VT, as_members
 from uav_jsbsim.validate import member_count, positive
+
+if TYPE_CHECKING:
+    from uav_jsbsim.analysis.identified import IdentifiedModes
+    from uav_jsbsim.mission import Mission
 
 #: Default attitude/sideslip gains (see the module docstring for the design).
 KP_PHI = 1.5
@@ -65,6 +70,90 @@ K_YAW_DAMPER = 0.5
 #: Default PI rate-loop gains [p, q, r]: rad of surface per rad/s (kp) and per rad (ki).
 KP_RATE = (0.25, -0.6, -0.8)
 KI_RATE = (10.0, -6.0, -8.0)
+
+
+#: The derived gains of a table-driven aircraft (:func:`derived_gains`) follow Beard & McLain's
+#: (2012, ch. 6) rules with the design targets the Aerosonde's own gains above put on its
+#: coefficients (the table of the module docstring), so that the rules give back those gains on it:
+#: the error (rad/s) of p, q, r at which the rate loop's P part reaches the surface's travel
+#: (0.5236 rad / KP_RATE) ...
+_RATE_ERROR_AT_TRAVEL = (0.5236 / 0.25, 0.5236 / 0.6, 0.5236 / 0.8)
+#: ... and the damping of each PI loop's two poles on ``omega_dot = -a1 omega + a2 delta``,
+#: ``zeta = (a1 + a2 kp) / (2 sqrt(a2 ki))``: (19.8 + 115 * 0.25) / (2 sqrt(115 * 10)) etc.
+_RATE_ZETA = (0.716, 0.857, 0.701)
+#: the attitude errors (rad) at which the P parts reach the travel: 20 deg of roll, 30 deg of pitch,
+#: 15 deg of sideslip, and the yaw-rate error (rad/s) of the damper
+_ATTITUDE_ERROR_AT_TRAVEL = (0.5236 / KP_PHI, 0.5236 / -KP_THETA, 0.5236 / KP_BETA, 0.5236 / K_YAW_DAMPER)
+#: the roll and pitch loops' damping (zeta = (a1 + a2 kd) / (2 omega_n), omega_n^2 = a_phi2 kp_phi,
+#: a_theta2 + a_theta3 kp_theta) and their integrators' corners as fractions of omega_n
+_ATTITUDE_ZETA = (0.910, 0.691)
+_INTEGRATOR_PER_OMEGA = (KI_PHI / KP_PHI / 13.107, KI_THETA / KP_THETA / 10.922)
+
+
+def derived_gains(kind: str, modes: IdentifiedModes) -> dict[str, float | list[float]]:
+    """``[controller.gains]`` of ``kind`` (``"classical"`` or ``"classical_rate"``) for the aircraft of ``modes``.
+
+    Beard & McLain (2012) ch. 6, successive loop closure, on the identified coefficients
+    (:class:`~uav_jsbsim.analysis.identified.LoopCoefficients`) and the surfaces' travel:
+
+    * rate loops (``classical_rate``), per axis with ``omega_dot = -a1 omega + a2 delta``
+      (p: a_phi1, a_phi2; q: a_theta1, a_theta3; r: a_r1, a_r2): the P gain reaches the travel at
+      the error :data:`_RATE_ERROR_AT_TRAVEL`, ``kp = sign(a2) travel / e``; the PI's poles at
+      damping zeta, ``omega_n = (a1 + |a2 kp|) / (2 zeta)``, ``ki = sign(a2) omega_n^2 / |a2|``;
+    * attitude loops (``classical``): ``kp_phi = sign(a_phi2) travel / e_phi``,
+      ``omega_n^2 = |a_phi2 kp_phi|``, ``kd_phi = sign(a_phi2) max(2 zeta omega_n - a_phi1, 0) / |a_phi2|``;
+      pitch the same with ``omega_n^2 = a_theta2 + a_theta3 kp_theta``; the integrators' corners
+      in proportion to omega_n; sideslip and yaw damper at their saturating errors.
+
+    On the Aerosonde's coefficients these rules give back :data:`KP_RATE`, :data:`KI_RATE` and
+    the attitude defaults (the design targets are theirs).
+    """
+    c = modes.coefficients
+    if kind == "classical_rate":
+        planes = ((c.a_phi1, c.a_phi2), (c.a_theta1, c.a_theta3), (c.a_r1, c.a_r2))
+        kp, ki = [], []
+        for axis, (a1, a2) in enumerate(planes):
+            sign = 1.0 if a2 >= 0.0 else -1.0
+            k = modes.travel_rad(axis) / _RATE_ERROR_AT_TRAVEL[axis]
+            wn = max(a1 + abs(a2) * k, 1e-3) / (2.0 * _RATE_ZETA[axis])
+            kp.append(sign * k)
+            ki.append(sign * wn**2 / max(abs(a2), 1e-9))
+        return {"kp_rate": kp, "ki_rate": ki}
+    if kind != "classical":
+        raise ValueError(f"no derived gains for controller kind {kind!r}; classical and classical_rate have them")
+    e_phi, e_theta, e_beta, e_r = _ATTITUDE_ERROR_AT_TRAVEL
+    s_phi = 1.0 if c.a_phi2 >= 0.0 else -1.0
+    s_theta = 1.0 if c.a_theta3 >= 0.0 else -1.0
+    s_beta = 1.0 if c.a_beta2 >= 0.0 else -1.0
+    kp_phi = s_phi * modes.travel_rad(0) / e_phi
+    wn_phi = float(np.sqrt(abs(c.a_phi2 * kp_phi)))
+    kd_phi = s_phi * max(2.0 * _ATTITUDE_ZETA[0] * wn_phi - c.a_phi1, 0.0) / max(abs(c.a_phi2), 1e-9)
+    kp_theta = s_theta * modes.travel_rad(1) / e_theta
+    wn_theta = float(np.sqrt(max(c.a_theta2 + c.a_theta3 * kp_theta, 1e-6)))
+    kd_theta = s_theta * max(2.0 * _ATTITUDE_ZETA[1] * wn_theta - c.a_theta1, 0.0) / max(abs(c.a_theta3), 1e-9)
+    kp_beta = s_beta * modes.travel_rad(2) / e_beta
+    return {
+        "kp_phi": kp_phi, "ki_phi": kp_phi * _INTEGRATOR_PER_OMEGA[0] * wn_phi, "kd_phi": kd_phi,
+        "kp_theta": kp_theta, "ki_theta": kp_theta * _INTEGRATOR_PER_OMEGA[1] * wn_theta, "kd_theta": kd_theta,
+        "kp_beta": kp_beta, "ki_beta": kp_beta * KI_BETA / KP_BETA,
+        "k_yaw_damper": modes.travel_rad(2) / e_r,
+    }  # fmt: skip
+
+
+def resolve_classical_gains(mission: Mission) -> dict | None:
+    """``mission.controller.gains`` with the derived ones (:func:`derived_gains`) filled in where unset,
+    for a classical kind on a table-driven aircraft; None where nothing is derived (the parametric
+    aircraft keeps today's defaults)."""
+    from uav_jsbsim.analysis.identified import identify_modes
+    from uav_jsbsim.guidance.settings import mission_condition
+    from uav_jsbsim.model.aircraft_source import resolve_aircraft
+
+    kind = mission.controller.kind
+    if kind not in ("classical", "classical_rate") or resolve_aircraft(mission.aircraft.name).parametric:
+        return None
+    v, h_m = mission_condition(mission)
+    modes = identify_modes(mission.aircraft.name, v, h_m, mission.sim.temperature_offset_K)
+    return {**derived_gains(kind, modes), **mission.controller.gains}
 
 
 def _finite(name: str, value: float | Sequence[float], shape: tuple[int, ...] = ()) -> np.ndarray:
