@@ -75,7 +75,8 @@ def main() -> None:
     args = ap.parse_args()
     print(
         "| aircraft | trim speed (m/s) | alpha (deg) | throttle | bank (deg) | airspeed band (m/s) | "
-        "clearance (m, >= 190) | min separation (m, >= 90) | final slot error (m, <= 2) | waypoints | margins "
+        "clearance (m, >= 190) | min separation (m, >= 90) | final slot error (m, <= 2) | waypoints "
+        "| margins "
         "| wall (s) |"
     )
     print("|---|---|---|---|---|---|---|---|---|---|---|---|")

@@ -9,6 +9,7 @@ reference, generated from these sections).
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import re
 from dataclasses import dataclass, field
@@ -562,6 +563,11 @@ class Mission:
         guidance, formation = resolve_limits(self)
         object.__setattr__(self, "guidance", guidance)
         object.__setattr__(self, "formation", formation)
+        from uav_jsbsim.control.pid import resolve_classical_gains
+
+        gains = resolve_classical_gains(self)  # the classical kinds on a table-driven aircraft
+        if gains is not None:
+            object.__setattr__(self, "controller", dataclasses.replace(self.controller, gains=gains))
         self._check_airspeed_envelope()
         from uav_jsbsim.sensing import check_sensing
 

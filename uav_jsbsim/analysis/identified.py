@@ -123,7 +123,8 @@ def _identify(aircraft: str, airspeed_m_s: float, altitude_m: float, temperature
     limits = backend.params.limits
     return IdentifiedModes(
         aircraft=aircraft, airspeed_m_s=airspeed_m_s, altitude_m=altitude_m, qbar_pa=float(qbar),
-        modes=tuple(rigid_body_modes(a)), coefficients=LoopCoefficients(*(float(v) for v in vars(c).values())),
+        modes=tuple(rigid_body_modes(a)),
+        coefficients=LoopCoefficients(*(float(v) for v in vars(c).values())),
         surface_power_per_qbar=tuple(tuple(float(v) for v in row) for row in power),
         surface_limits_rad=tuple(
             (float(limits[k][0]), float(limits[k][1])) for k in ("aileron", "elevator", "rudder")

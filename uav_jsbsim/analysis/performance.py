@@ -279,7 +279,9 @@ def _fleet_climb_trims(source: str, airspeed_m_s: float, altitude_m: float, temp
     return trims
 
 
-def _parametric_climb_rad(params, airspeed_m_s: float, altitude_m: float, temperature_offset_K: float) -> float:
+def _parametric_climb_rad(
+    params, airspeed_m_s: float, altitude_m: float, temperature_offset_K: float
+) -> float:
     """Excess power at full throttle at the level trim, ``asin((T(1) - T(trim)) / W)`` (twin's forces)."""
     import numpy as np
 

@@ -90,8 +90,8 @@ _ATTITUDE_ZETA = (0.910, 0.691)
 _INTEGRATOR_PER_OMEGA = (KI_PHI / KP_PHI / 13.107, KI_THETA / KP_THETA / 10.922)
 
 
-def derived_gains(kind: str, modes: IdentifiedModes) -> dict[str, float | list[float]]:
-    """``[controller.gains]`` of ``kind`` (``"classical"`` or ``"classical_rate"``) for the aircraft of ``modes``.
+def derived_gains(kind: str, modes: IdentifiedModes) -> dict[str, float | tuple[float, ...]]:
+    """``[controller.gains]`` of ``kind`` (``classical``, ``classical_rate``) for the aircraft of ``modes``.
 
     Beard & McLain (2012) ch. 6, successive loop closure, on the identified coefficients
     (:class:`~uav_jsbsim.analysis.identified.LoopCoefficients`) and the surfaces' travel:
@@ -118,9 +118,11 @@ def derived_gains(kind: str, modes: IdentifiedModes) -> dict[str, float | list[f
             wn = max(a1 + abs(a2) * k, 1e-3) / (2.0 * _RATE_ZETA[axis])
             kp.append(sign * k)
             ki.append(sign * wn**2 / max(abs(a2), 1e-9))
-        return {"kp_rate": kp, "ki_rate": ki}
+        return {"kp_rate": tuple(kp), "ki_rate": tuple(ki)}
     if kind != "classical":
-        raise ValueError(f"no derived gains for controller kind {kind!r}; classical and classical_rate have them")
+        raise ValueError(
+            f"no derived gains for controller kind {kind!r}; classical and classical_rate have them"
+        )
     e_phi, e_theta, e_beta, e_r = _ATTITUDE_ERROR_AT_TRAVEL
     s_phi = 1.0 if c.a_phi2 >= 0.0 else -1.0
     s_theta = 1.0 if c.a_theta3 >= 0.0 else -1.0
@@ -130,11 +132,14 @@ def derived_gains(kind: str, modes: IdentifiedModes) -> dict[str, float | list[f
     kd_phi = s_phi * max(2.0 * _ATTITUDE_ZETA[0] * wn_phi - c.a_phi1, 0.0) / max(abs(c.a_phi2), 1e-9)
     kp_theta = s_theta * modes.travel_rad(1) / e_theta
     wn_theta = float(np.sqrt(max(c.a_theta2 + c.a_theta3 * kp_theta, 1e-6)))
-    kd_theta = s_theta * max(2.0 * _ATTITUDE_ZETA[1] * wn_theta - c.a_theta1, 0.0) / max(abs(c.a_theta3), 1e-9)
+    kd_theta = (
+        s_theta * max(2.0 * _ATTITUDE_ZETA[1] * wn_theta - c.a_theta1, 0.0) / max(abs(c.a_theta3), 1e-9)
+    )
     kp_beta = s_beta * modes.travel_rad(2) / e_beta
     return {
         "kp_phi": kp_phi, "ki_phi": kp_phi * _INTEGRATOR_PER_OMEGA[0] * wn_phi, "kd_phi": kd_phi,
-        "kp_theta": kp_theta, "ki_theta": kp_theta * _INTEGRATOR_PER_OMEGA[1] * wn_theta, "kd_theta": kd_theta,
+        "kp_theta": kp_theta, "ki_theta": kp_theta * _INTEGRATOR_PER_OMEGA[1] * wn_theta,
+        "kd_theta": kd_theta,
         "kp_beta": kp_beta, "ki_beta": kp_beta * KI_BETA / KP_BETA,
         "k_yaw_damper": modes.travel_rad(2) / e_r,
     }  # fmt: skip

@@ -103,7 +103,9 @@ class ControllerKind:
     needs_outputs : reads the backend's measured outputs
         (:class:`~uav_jsbsim.backends.base.PlantOutputs`, handed over at build time)
     model_free : flies a table-driven aircraft (JSBSim's fleet): needs no parametric
-        aerodynamic model (INDI with the control effectiveness identified on the flown FDM)
+        aerodynamic model (INDI with the control effectiveness identified on the flown FDM;
+        the classical kinds with gains from the identified modes,
+        :func:`~uav_jsbsim.control.pid.derived_gains`)
     """
 
     name: str
@@ -284,6 +286,7 @@ CONTROLLERS: dict[str, ControllerKind] = {
             False,
             (ClassicalAttitude,),
             _classical(ClassicalAttitude),
+            model_free=True,
         ),
         ControllerKind(
             "classical_rate",
@@ -293,6 +296,7 @@ CONTROLLERS: dict[str, ControllerKind] = {
             False,
             (ClassicalRate,),
             _classical(ClassicalRate),
+            model_free=True,
         ),
     )
 }

@@ -19,9 +19,7 @@ from __future__ import annotations
 import dataclasses
 import math
 from dataclasses import dataclass
-from typing import Literal
-
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Literal
 
 from uav_jsbsim.errors import UserError
 from uav_jsbsim.guidance._choices import check_choices
@@ -34,7 +32,8 @@ if TYPE_CHECKING:
     from uav_jsbsim.mission import Mission
 
 __all__ = [
-    "DERIVED_FIELDS", "FormationSettings", "GuidanceSettings", "derived_for", "limits_headline", "limits_report",
+    "DERIVED_FIELDS", "FormationSettings", "GuidanceSettings", "derived_for", "limits_headline",
+    "limits_report",
     "resolve_limits",
 ]  # fmt: skip
 
@@ -133,7 +132,9 @@ def resolve_limits(mission: Mission) -> tuple[GuidanceSettings, FormationParams]
     the laws' defaults (the paper's numbers). A table-driven one: :func:`derived_for`.
     """
     sections = {"guidance": mission.guidance, "formation": mission.formation}
-    unset = {k: [n for n in names if getattr(sections[k], n, 0) is None] for k, names in DERIVED_FIELDS.items()}
+    unset = {
+        k: [n for n in names if getattr(sections[k], n, 0) is None] for k, names in DERIVED_FIELDS.items()
+    }
     if not any(unset.values()):
         return mission.guidance, mission.formation
     found = derived_for(mission)
@@ -167,7 +168,8 @@ def limits_report(mission: Mission) -> dict | None:
     return {
         "aircraft": perf.aircraft, "airspeed_m_s": perf.airspeed_m_s, "altitude_m": perf.altitude_m,
         "trim_range_m_s": list(perf.trim_range_m_s), "climb_full_throttle_rad": perf.climb_full_throttle_rad,
-        "turn_rate_rad_s": G0_M_S2 * math.tan(flown["guidance.max_bank_rad"]) / perf.airspeed_m_s, "flown": flown, "derived": derived,
+        "turn_rate_rad_s": G0_M_S2 * math.tan(flown["guidance.max_bank_rad"]) / perf.airspeed_m_s,
+        "flown": flown, "derived": derived,
     }  # fmt: skip
 
 
@@ -184,7 +186,8 @@ def limits_headline(report: dict) -> str:
         f"{math.degrees(report['climb_full_throttle_rad']):.1f} deg at full throttle at "
         f"{report['airspeed_m_s']:g} m/s, {report['altitude_m']:g} m): bank "
         f"{math.degrees(f['guidance.max_bank_rad']):.1f} deg, flight path "
-        f"{math.degrees(f['guidance.max_climb_rad']):.1f} deg, turn rate {report['turn_rate_rad_s']:.3f} rad/s, "
+        f"{math.degrees(f['guidance.max_climb_rad']):.1f} deg, turn rate "
+        f"{report['turn_rate_rad_s']:.3f} rad/s, "
         f"rates [{p:.2f}, {q:.2f}, {r:.2f}] rad/s; airspeed {f['formation.airspeed_min_m_s']:.1f}-"
         f"{f['formation.airspeed_max_m_s']:.1f} m/s, along {f['formation.max_along_m_s']:.1f}, "
         f"K_th {f['formation.k_th_m_s']:.1f}, repulsion {f['formation.max_repulsion_m_s']:.1f} m/s"

@@ -43,7 +43,7 @@ def check_table_driven_mission(mission: Mission) -> None:
         raise UserError(
             f"controller.kind = {kind!r} needs a parametric onboard model, and {name} is table-driven "
             f"(JSBSim's own tables); use one of {', '.join(kinds)} (INDI, its control effectiveness "
-            "identified on the FDM)"
+            "identified on the FDM; the classical baseline, its gains from the identified modes)"
         )
     if mission.controller.gains.get("effectiveness", "identified") != "identified":
         raise UserError(

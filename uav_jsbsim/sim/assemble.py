@@ -167,7 +167,8 @@ def build_mission_controller(mission: Mission, backend: Backend, kind: str | Non
         raise ConfigError(f"aircraft.onboard_overrides: {exc}") from None
     if params.table_driven:  # JSBSim's fleet: the FCS's limits, G identified on the flown FDM
         params = params.replace(limits=dict(backend.params.limits))
-        gains.setdefault("effectiveness", "identified")
+        if "effectiveness" in controller_kind(kind).gain_names:  # INDI's; the classical kinds have none
+            gains.setdefault("effectiveness", "identified")
     dt_control = mission.sim.dt_s * ctrl.every
     try:
         return build_controller(
