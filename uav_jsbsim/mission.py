@@ -532,7 +532,7 @@ class Mission:
     mpc: MPCSection = field(default_factory=MPCSection)
     reference: ReferenceSection = field(default_factory=ReferenceSection)
     guidance: GuidanceSettings = field(default_factory=GuidanceSettings)
-    #: the formation laws; their speeds left out come from the aircraft (guidance.settings.resolve_limits)
+    #: the formation laws; their speeds left out come from the aircraft (the paper's for the Aerosonde)
     formation: FormationSettings = field(default_factory=FormationSettings)
     obstacles: tuple[ObstacleSpec, ...] = ()
     logging: LoggingSection = field(default_factory=LoggingSection)

@@ -80,7 +80,10 @@ class GuidanceSettings(LOSParams):
 
 @dataclass(frozen=True)
 class FormationSettings(FormationParams):
-    """``[formation]`` (see :class:`FormationParams`) with its speeds from the aircraft where unset.
+    """Gains and distances of the formation, swarm and avoidance laws (SI units): ``[formation]``.
+
+    Defaults are for an Aerosonde-class UAV (2.9 m span, 25 m/s, ~90 m turn radius at 35 deg
+    bank) flying the paper's 50 m spacing (see :class:`FormationParams`), but for its speeds:
 
     ``k_th_m_s``, ``max_repulsion_m_s``, ``max_along_m_s``, ``airspeed_min_m_s`` and
     ``airspeed_max_m_s`` left out (None) come from the aircraft (:func:`resolve_limits`): the
