@@ -252,3 +252,43 @@ def test_the_summary_line_names_the_limits_and_their_source():
     line = limits_headline(r)
     assert "from the aircraft" in line and "bank 30.0 deg" in line and "airspeed 32.4-57.6 m/s" in line
     assert r["turn_rate_rad_s"] == pytest.approx(G0_M_S2 * math.tan(math.radians(30.0)) / 45.0)
+
+
+# --- end to end on JSBSim --------------------------------------------------------------------
+
+
+def _log(path: Path) -> np.ndarray:
+    return np.genfromtxt(path / "log.csv", delimiter=",", names=True, dtype=None, encoding=None)
+
+
+@pytest.mark.slow
+def test_classical_attitude_holds_the_steps_on_a_c172p(tmp_path):
+    """The paper's attitude steps (phi 0.2, theta 0.1 rad at 1 s) on a c172p at 45 m/s, derived gains:
+    within 0.01 rad (5 % and 10 % of the steps) over the last 4 s, sideslip within 0.01 rad."""
+    from uav_jsbsim.sim.runner import run_mission
+
+    sets = ["aircraft.name=c172p", "controller.kind=classical", "members.0.airspeed_m_s=45"]
+    m = load_mission(
+        ROOT / "missions" / "attitude_hold.toml", [*sets, "sim.duration_s=10", "compare.controllers=[]"]
+    )
+    res = run_mission(m, tmp_path, progress=False, plots=False)
+    assert res.status.value == "completed", res.summary["detail"]
+    log = _log(tmp_path)
+    late = log["t_s"] > 6.0
+    assert np.all(np.abs(log["phi_rad"][late] - 0.2) < 0.01)
+    assert np.all(np.abs(log["theta_rad"][late] - 0.1) < 0.01)
+    assert np.all(np.abs(log["beta_rad"][late]) < 0.01)
+
+
+@pytest.mark.slow
+def test_classical_rate_holds_a_short_c172p_formation(tmp_path):
+    """4 s of formation_c172p on the derived PI rate loops: the trim, the altitude and the slot held."""
+    from uav_jsbsim.sim.runner import run_mission
+
+    m = load_mission(C172P, ["sim.duration_s=4", "controller.kind=classical_rate"])
+    res = run_mission(m, tmp_path, progress=False, plots=False)
+    assert res.status.value == "timed_out", res.summary["detail"]
+    assert res.summary["metrics"]["formation"]["slave"]["max_m"] < 2.0
+    assert "bank 30.0 deg" in " ".join(res.summary["headline"])
+    log = _log(tmp_path)
+    assert np.all(np.abs(log["z_m"] + 150.0) < 2.0) and np.all(np.abs(log["vt_m_s"] - 45.0) < 1.0)
