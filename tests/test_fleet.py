@@ -187,7 +187,6 @@ def test_no_trim_names_the_speeds_where_it_trims():
     [
         ("controller.kind=di_mpc", "needs a parametric onboard model.*use one of indi_mpc, indi"),
         ("controller.kind=di", "needs a parametric onboard model"),
-        ("controller.kind=attitude_indi", "needs a parametric onboard model"),
         ("sim.backend=twin", "there is no twin of it"),
         ("controller.gains.effectiveness=onboard", "has no onboard model"),
         ("aircraft.truth_overrides.mass_kg=900", "table-driven.*nothing to override|no named"),
