@@ -292,3 +292,13 @@ def test_classical_rate_holds_a_short_c172p_formation(tmp_path):
     assert "bank 30.0 deg" in " ".join(res.summary["headline"])
     log = _log(tmp_path)
     assert np.all(np.abs(log["z_m"] + 150.0) < 2.0) and np.all(np.abs(log["vt_m_s"] - 45.0) < 1.0)
+
+
+def test_a_compared_classical_kind_gets_derived_gains_on_a_table_driven_aircraft():
+    from uav_jsbsim.control.pid import resolve_classical_gains
+
+    m = load_mission(C172P)
+    derived = derived_gains("classical_rate", identify_modes("c172p", 45.0, 1150.0))
+    assert resolve_classical_gains(m, "classical_rate") == derived
+    assert resolve_classical_gains(m, "indi") is None
+    assert resolve_classical_gains(load_mission(PAPER), "classical_rate") is None

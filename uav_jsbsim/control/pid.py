@@ -145,20 +145,22 @@ def derived_gains(kind: str, modes: IdentifiedModes) -> dict[str, float | tuple[
     }  # fmt: skip
 
 
-def resolve_classical_gains(mission: Mission) -> dict | None:
+def resolve_classical_gains(mission: Mission, kind: str | None = None) -> dict | None:
     """``mission.controller.gains`` with the derived ones (:func:`derived_gains`) filled in where unset,
     for a classical kind on a table-driven aircraft; None where nothing is derived (the parametric
-    aircraft keeps today's defaults)."""
+    aircraft keeps today's defaults). ``kind``: another kind than ``controller.kind`` (a compared
+    one), which gets the derived gains alone."""
     from uav_jsbsim.analysis.identified import identify_modes
     from uav_jsbsim.guidance.settings import mission_condition
     from uav_jsbsim.model.aircraft_source import resolve_aircraft
 
-    kind = mission.controller.kind
+    own = kind is None or kind == mission.controller.kind
+    kind = mission.controller.kind if kind is None else kind
     if kind not in ("classical", "classical_rate") or resolve_aircraft(mission.aircraft.name).parametric:
         return None
     v, h_m = mission_condition(mission)
     modes = identify_modes(mission.aircraft.name, v, h_m, mission.sim.temperature_offset_K)
-    return {**derived_gains(kind, modes), **mission.controller.gains}
+    return {**derived_gains(kind, modes), **(mission.controller.gains if own else {})}
 
 
 def _finite(name: str, value: float | Sequence[float], shape: tuple[int, ...] = ()) -> np.ndarray:

@@ -161,6 +161,10 @@ def build_mission_controller(mission: Mission, backend: Backend, kind: str | Non
     ctrl = mission.controller
     kind = kind or ctrl.kind
     gains = dict(ctrl.gains) if kind == ctrl.kind else {}
+    if kind != ctrl.kind:  # a compared classical kind on a table-driven aircraft: its derived gains
+        from uav_jsbsim.control.pid import resolve_classical_gains
+
+        gains = resolve_classical_gains(mission, kind) or gains
     try:
         params = load_params(mission.aircraft.name).replace(**mission.aircraft.onboard_overrides)
     except (KeyError, TypeError, ValueError) as exc:
