@@ -13,6 +13,8 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from uav_jsbsim.analysis.identified import identify_modes
 from uav_jsbsim.analysis.performance import (
@@ -302,3 +304,27 @@ def test_a_compared_classical_kind_gets_derived_gains_on_a_table_driven_aircraft
     assert resolve_classical_gains(m, "classical_rate") == derived
     assert resolve_classical_gains(m, "indi") is None
     assert resolve_classical_gains(load_mission(PAPER), "classical_rate") is None
+
+
+@given(
+    v_lo=st.floats(10.0, 50.0),
+    span=st.floats(1.0, 40.0),
+    at=st.floats(0.0, 1.0),
+    climb_deg=st.floats(0.0, 30.0),
+)
+@settings(max_examples=200, deadline=None)
+def test_derived_limits_keep_their_invariants(v_lo, span, at, climb_deg):
+    """Whatever the performance: refused, or a bank within [10, 30] deg whose loaded stall speed keeps
+    the 10 % margin, a climb within half the full-throttle one, and a band holding V inside the range."""
+    v_hi = v_lo + span
+    v = v_lo + at * span
+    perf = Performance("x", v, 1000.0, (v_lo, v_hi), math.radians(climb_deg))
+    try:
+        d = derived_limits(perf)
+    except UserError:
+        return
+    assert math.radians(10.0) - 1e-12 <= d.max_bank_rad <= math.radians(30.0) + 1e-12
+    assert 1.1 * v_lo * math.sqrt(1.0 / math.cos(d.max_bank_rad)) <= v * (1 + 1e-9)
+    assert d.max_climb_rad <= 0.5 * math.radians(climb_deg) + 1e-12 and d.max_climb_rad <= math.radians(10.0)
+    assert 1.1 * v_lo - 1e-9 <= d.airspeed_min_m_s < v <= d.airspeed_max_m_s <= v_hi
+    assert d.turn_rate_rad_s == pytest.approx(G0_M_S2 * math.tan(d.max_bank_rad) / v)
