@@ -34,6 +34,11 @@ and the gains below follow their design rules (surface limit 0.52 rad):
 
 :class:`ClassicalRate` closes PI loops on p, q, r directly, with the same
 trim feed-forward: ``delta = delta_trim + kp e_omega + ki int(e_omega)``.
+
+A table-driven aircraft (JSBSim's fleet) gets its gains from the same rules on its own
+identified coefficients and surface travel (:func:`derived_gains`, filled into the mission's
+``controller.gains`` where unset by :func:`resolve_classical_gains`); the Aerosonde keeps the
+constants below.
 """
 
 from __future__ import annotations
