@@ -9,7 +9,7 @@ speed, the limits derived (bank, airspeed band), the obstacle clearance against 
 radius + 10 m, the minimum separation against 60 % of the 150 m slot distance, the final slot
 error against 2 m, and the waypoints reached.
 
-    python -m benchmarks.fleet_formations [--out runs/fleet] [AIRCRAFT[:V[:H]] ...]
+    python -m benchmarks.fleet_formations [--out runs/fleet] [--set KEY=VALUE] [AIRCRAFT[:V[:H]] ...]
 """
 
 from __future__ import annotations
@@ -28,7 +28,7 @@ SAFETY_RADIUS_M, SLOT_M = 180.0, 150.0
 _CLI = "import sys; from uav_jsbsim.cli import main; sys.exit(main(sys.argv[1:]))"
 
 
-def fly(spec: str, out: Path) -> dict:
+def fly(spec: str, out: Path, extra: tuple[str, ...] = ()) -> dict:
     parts = spec.split(":")
     name, cruise, h_ref = parts + ["", "45", "1000"][len(parts) :]
     run_dir = out / spec.replace(":", "_")
@@ -41,6 +41,8 @@ def fly(spec: str, out: Path) -> dict:
     cmd = [sys.executable, "-c", _CLI, "run", str(MISSION), "--out", str(run_dir), "--overwrite", "--quiet"]
     for k, v in sets.items():
         cmd += ["--set", f"{k}={v}"]
+    for text in extra:  # the user's own overrides, e.g. controller.kind=classical_rate
+        cmd += ["--set", text]
     r = subprocess.run(cmd, capture_output=True, text=True)
     summary_path = run_dir / "summary.json"
     if not summary_path.is_file():
@@ -72,6 +74,7 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("aircraft", nargs="*", default=list(DEFAULT))
     ap.add_argument("--out", type=Path, default=Path("runs/fleet"))
+    ap.add_argument("--set", action="append", default=[], help="KEY=VALUE override for every run")
     args = ap.parse_args()
     print(
         "| aircraft | trim speed (m/s) | alpha (deg) | throttle | bank (deg) | airspeed band (m/s) | "
@@ -81,7 +84,7 @@ def main() -> None:
     )
     print("|---|---|---|---|---|---|---|---|---|---|---|---|")
     for spec in args.aircraft:
-        r = fly(spec, args.out)
+        r = fly(spec, args.out, tuple(args.set))
         if "error" in r:
             print(f"| {r['aircraft']} | refused or failed: {' '.join(r['error'])} |", flush=True)
             continue
