@@ -126,7 +126,11 @@ def test_formation_c172p_derives_what_it_leaves_out_and_keeps_what_it_sets():
         ("formation.max_along_m_s=-1", "max_along_m_s must be a positive number"),
         ("formation.k_th_m_s=nan", "k_th_m_s must be finite"),
         ("formation.airspeed_min_m_s=0", "airspeed_min_m_s must be a positive number"),
-        ("formation.airspeed_min_m_s=58", "airspeed_max_m_s must exceed formation.airspeed_min_m_s"),
+        (
+            "formation.airspeed_min_m_s=58",
+            r"band \[58, 57.6\] m/s \(formation.airspeed_min_m_s from the mission",
+        ),
+        ("formation.airspeed_min_m_s=56;formation.airspeed_max_m_s=50", "airspeed_max_m_s must exceed"),
         ("formation.airspeed_max_m_s=1e6", "outside the airspeeds aircraft 'c172p' trims at"),
         ("members.0.airspeed_m_s=28", "at 28 m/s.*fly its members at 30 m/s or more"),
         ("aircraft.name=T37", "trims at 46-60 m/s, not at the members' 45 m/s"),
@@ -134,7 +138,7 @@ def test_formation_c172p_derives_what_it_leaves_out_and_keeps_what_it_sets():
 )
 def test_derived_settings_tried_wrong_are_refused(override, fragment):
     with pytest.raises(UserError, match=fragment):
-        load_mission(C172P, [override])
+        load_mission(C172P, override.split(";"))
 
 
 # --- performance measured on JSBSim ----------------------------------------------------------
@@ -328,3 +332,23 @@ def test_derived_limits_keep_their_invariants(v_lo, span, at, climb_deg):
     assert d.max_climb_rad <= 0.5 * math.radians(climb_deg) + 1e-12 and d.max_climb_rad <= math.radians(10.0)
     assert 1.1 * v_lo - 1e-9 <= d.airspeed_min_m_s < v <= d.airspeed_max_m_s <= v_hi
     assert d.turn_rate_rad_s == pytest.approx(G0_M_S2 * math.tan(d.max_bank_rad) / v)
+
+
+def test_a_limit_the_mission_sets_is_taken_and_what_depends_on_it_follows():
+    """The DHC6 at 45 m/s is refused a derived bank; with the bank set the rest derives from it."""
+    with pytest.raises(UserError, match="fly its members at 50 m/s or more"):
+        load_mission(C172P, ["aircraft.name=DHC6"])
+    with pytest.raises(UserError, match=r"no airspeed band.*within 1\.1x its lowest trim speed"):
+        load_mission(C172P, ["aircraft.name=DHC6", "guidance.max_bank_rad=0.3"])
+    band = ["formation.airspeed_min_m_s=45", "formation.airspeed_max_m_s=58"]
+    m = load_mission(C172P, ["aircraft.name=DHC6", "guidance.max_bank_rad=0.3", *band])
+    turn = G0_M_S2 * math.tan(0.3) / 45.0
+    assert m.guidance.max_bank_rad == 0.3
+    assert m.guidance.rate_limit_rad_s == pytest.approx((4 * turn, 2.4 * turn, 2.4 * turn))
+    d = derived_limits(_perf(v=45.0, lo=40.0), {"max_bank_rad": 0.3, "airspeed_max_m_s": 50.0})
+    assert d.turn_rate_rad_s == pytest.approx(turn) and d.airspeed_max_m_s == 50.0
+    from uav_jsbsim.guidance.settings import limits_headline, limits_report
+
+    r = limits_report(m)
+    assert "guidance.max_bank_rad" not in r["derived"] and len(r["derived"]) == 5
+    assert "5 of 8 from the aircraft" in limits_headline(r) and "airspeed 45.0-58.0 m/s" in limits_headline(r)

@@ -32,12 +32,15 @@ c172p (within 10 %) and the paper's on the Aerosonde at 25 m/s (see the constant
 from __future__ import annotations
 
 import contextlib
+import dataclasses
 import json
 import math
 import os
+from collections.abc import Mapping
 from dataclasses import asdict, dataclass
 from functools import cache
 from pathlib import Path
+from typing import Any
 
 from uav_jsbsim.errors import TrimError, UserError
 from uav_jsbsim.model.atmosphere import G0_M_S2
@@ -123,18 +126,9 @@ def _where(perf: Performance) -> str:
     return f"aircraft {perf.aircraft!r} at {perf.airspeed_m_s:g} m/s, {perf.altitude_m:g} m above MSL"
 
 
-def derived_limits(perf: Performance) -> DerivedLimits:
-    """The guidance's limits and the formation laws' speeds for ``perf`` (see the module docstring).
-
-    Raises
-    ------
-    UserError
-        Where the airspeed is too close to the lowest trim speed to bank :data:`BANK_FLOOR_RAD`,
-        or the aircraft cannot climb :data:`CLIMB_FLOOR_RAD` at full throttle; the message names
-        the airspeed that would do and the fields to set instead.
-    """
-    v = float(perf.airspeed_m_s)
-    v_lo, v_hi = perf.trim_range_m_s
+def _bank_rad(perf: Performance) -> float:
+    """The stall-margin bank (rad), capped; refused below :data:`BANK_FLOOR_RAD`."""
+    v, v_lo = float(perf.airspeed_m_s), perf.trim_range_m_s[0]
     cos_bank = (STALL_SPEED_MARGIN * v_lo / v) ** 2
     bank = math.acos(cos_bank) if cos_bank < 1.0 else 0.0
     if bank < BANK_FLOOR_RAD:
@@ -144,7 +138,11 @@ def derived_limits(perf: Performance) -> DerivedLimits:
             f"{math.degrees(BANK_FLOOR_RAD):g} deg with a {STALL_SPEED_MARGIN:g}x speed margin: fly its "
             f"members at {math.ceil(need):g} m/s or more, or set guidance.max_bank_rad"
         )
-    bank = min(bank, BANK_CAP_RAD)
+    return min(bank, BANK_CAP_RAD)
+
+
+def _climb_rad(perf: Performance) -> float:
+    """The flight-path limit (rad), capped; refused below :data:`CLIMB_FLOOR_RAD`."""
     climb = CLIMB_FRACTION * perf.climb_full_throttle_rad
     if climb < CLIMB_FLOOR_RAD:
         raise UserError(
@@ -152,23 +150,56 @@ def derived_limits(perf: Performance) -> DerivedLimits:
             "throttle: too little to hold the altitude by; fly it slower or lower, or set "
             "guidance.max_climb_rad"
         )
-    climb = min(climb, CLIMB_CAP_RAD)
+    return min(climb, CLIMB_CAP_RAD)
+
+
+def derived_limits(perf: Performance, given: Mapping[str, Any] | None = None) -> DerivedLimits:
+    """The guidance's limits and the formation laws' speeds for ``perf`` (see the module docstring).
+
+    ``given``: values the mission sets (field name -> value); they are taken as they are, and what
+    depends on them follows them (the turn rate and the body-rate limits follow a given bank).
+
+    Raises
+    ------
+    UserError
+        Where the airspeed is too close to the lowest trim speed to bank :data:`BANK_FLOOR_RAD`,
+        the aircraft cannot climb :data:`CLIMB_FLOOR_RAD` at full throttle, or no airspeed band
+        holds the airspeed, for a limit not given; the message names the airspeed that would do
+        and the fields to set instead.
+    """
+    given = dict(given or {})
+    v = float(perf.airspeed_m_s)
+    v_lo, v_hi = perf.trim_range_m_s
+    bank = float(given["max_bank_rad"]) if "max_bank_rad" in given else _bank_rad(perf)
+    climb = float(given["max_climb_rad"]) if "max_climb_rad" in given else _climb_rad(perf)
     turn = G0_M_S2 * math.tan(bank) / v  # Beard & McLain eq. 9.14
     rates = tuple(float(k * turn) for k in RATE_LIMITS_PER_TURN_RATE)
-    lo = max(BAND_LOW_PER_AIRSPEED * v, BAND_FLOOR_MARGIN * v_lo)
-    hi = min(BAND_HIGH_PER_AIRSPEED * v, v_hi)
-    if not lo < v <= hi:
+    lo = float(given.get("airspeed_min_m_s", max(BAND_LOW_PER_AIRSPEED * v, BAND_FLOOR_MARGIN * v_lo)))
+    hi = float(given.get("airspeed_max_m_s", min(BAND_HIGH_PER_AIRSPEED * v, v_hi)))
+    both = "airspeed_min_m_s" in given and "airspeed_max_m_s" in given
+    one = [f"formation.{n}" for n in ("airspeed_min_m_s", "airspeed_max_m_s") if n in given]
+    if one and not both and not lo < v <= hi:
+        raise UserError(
+            f"{_where(perf)}: the formation's airspeed band [{lo:g}, {hi:g}] m/s ({one[0]} from the mission, "
+            "the other end from the aircraft) does not hold the members' airspeed; set both "
+            "formation.airspeed_min_m_s and formation.airspeed_max_m_s"
+        )
+    if not both and not lo < v <= hi:
         raise UserError(
             f"{_where(perf)}: no airspeed band for the formation laws within {BAND_FLOOR_MARGIN:g}x its "
             f"lowest trim speed and its highest, [{BAND_FLOOR_MARGIN * v_lo:g}, {v_hi:g}] m/s, holds "
             "the members' airspeed; fly them faster, or set formation.airspeed_min_m_s and "
             "formation.airspeed_max_m_s"
         )
-    return DerivedLimits(
+    out = DerivedLimits(
         max_bank_rad=bank, max_climb_rad=climb, turn_rate_rad_s=turn, rate_limit_rad_s=rates,  # type: ignore[arg-type]
         k_th_m_s=K_TH_PER_AIRSPEED * v, max_repulsion_m_s=MAX_REPULSION_PER_AIRSPEED * v,
         max_along_m_s=MAX_ALONG_PER_AIRSPEED * v, airspeed_min_m_s=lo, airspeed_max_m_s=hi,
     )  # fmt: skip
+    return dataclasses.replace(out, **{k: v for k, v in given.items() if k in _FIELDS})
+
+
+_FIELDS = DerivedLimits.GUIDANCE + DerivedLimits.FORMATION
 
 
 def aircraft_performance(

@@ -32,9 +32,8 @@ if TYPE_CHECKING:
     from uav_jsbsim.mission import Mission
 
 __all__ = [
-    "DERIVED_FIELDS", "FormationSettings", "GuidanceSettings", "derived_for", "limits_headline",
-    "limits_report",
-    "resolve_limits",
+    "DERIVED_ATTRIBUTE", "DERIVED_FIELDS", "FormationSettings", "GuidanceSettings", "derived_for",
+    "limits_headline", "limits_report", "resolve_limits",
 ]  # fmt: skip
 
 
@@ -116,16 +115,27 @@ def mission_condition(mission: Mission) -> tuple[float, float]:
     return min(m.airspeed_m_s for m in mission.members), h_m
 
 
-def derived_for(mission: Mission) -> tuple[Performance, DerivedLimits] | None:
-    """The performance and derived limits of the mission's aircraft (None: the parametric one)."""
-    from uav_jsbsim.analysis.performance import aircraft_performance, derived_limits
+def derived_for(mission: Mission, given: dict | None = None) -> tuple[Performance, DerivedLimits] | None:
+    """The performance and derived limits of the mission's aircraft (None: the parametric one);
+    ``given``: the values the mission sets (field -> value), taken as they are."""
+    from uav_jsbsim.analysis.performance import derived_limits
+
+    perf = _performance(mission)
+    return None if perf is None else (perf, derived_limits(perf, given))
+
+
+def _performance(mission: Mission) -> Performance | None:
+    from uav_jsbsim.analysis.performance import aircraft_performance
     from uav_jsbsim.model.aircraft_source import resolve_aircraft
 
     if resolve_aircraft(mission.aircraft.name).parametric:
         return None
     v, h_m = mission_condition(mission)
-    perf = aircraft_performance(mission.aircraft.name, v, h_m, mission.sim.temperature_offset_K)
-    return perf, derived_limits(perf)
+    return aircraft_performance(mission.aircraft.name, v, h_m, mission.sim.temperature_offset_K)
+
+
+#: the attribute of a read mission naming the ``section.field`` :func:`resolve_limits` derived
+DERIVED_ATTRIBUTE = "_derived_limits"
 
 
 def resolve_limits(mission: Mission) -> tuple[GuidanceSettings, FormationParams]:
@@ -140,34 +150,36 @@ def resolve_limits(mission: Mission) -> tuple[GuidanceSettings, FormationParams]
     }
     if not any(unset.values()):
         return mission.guidance, mission.formation
-    found = derived_for(mission)
+    given = {n: getattr(sections[k], n) for k, names in DERIVED_FIELDS.items() for n in names}
+    found = derived_for(mission, {n: v for n, v in given.items() if v is not None})
     out = {}
     for key, section in sections.items():
         source = _LAW_DEFAULTS[key] if found is None else found[1]
         values = {n: getattr(source, n) for n in unset[key]}
         out[key] = dataclasses.replace(section, **values) if values else section
+    if found is not None:  # the summary says which (a plain attribute: not a field, not compared)
+        names = tuple(f"{k}.{n}" for k in DERIVED_FIELDS for n in unset[k])
+        object.__setattr__(mission, DERIVED_ATTRIBUTE, names)
     return out["guidance"], out["formation"]
 
 
 def limits_report(mission: Mission) -> dict | None:
     """For a table-driven aircraft: its performance, the limits flown and which came from it.
 
-    None for the parametric aircraft (its runs' summaries stay as they were). A field counts as
-    derived where the mission's value is the one :func:`derived_for` gives (a value the mission
-    set to exactly that reads as derived too: the same number either way).
+    None for the parametric aircraft (its runs' summaries stay as they were). The fields derived
+    are those :func:`resolve_limits` filled in when the mission was read (a mission read back from
+    a run folder's resolved copy sets them all).
     """
-    found = derived_for(mission)
-    if found is None:
+    perf = _performance(mission)
+    if perf is None:
         return None
-    perf, limits = found
     sections = {"guidance": mission.guidance, "formation": mission.formation}
-    flown, derived = {}, []
+    flown = {}
     for key, names in DERIVED_FIELDS.items():
         for n in names:
             value = getattr(sections[key], n)
             flown[f"{key}.{n}"] = list(value) if isinstance(value, tuple) else value
-            if value == getattr(limits, n):
-                derived.append(f"{key}.{n}")
+    derived = list(getattr(mission, DERIVED_ATTRIBUTE, ()))
     return {
         "aircraft": perf.aircraft, "airspeed_m_s": perf.airspeed_m_s, "altitude_m": perf.altitude_m,
         "trim_range_m_s": list(perf.trim_range_m_s), "climb_full_throttle_rad": perf.climb_full_throttle_rad,
