@@ -352,3 +352,17 @@ def test_a_limit_the_mission_sets_is_taken_and_what_depends_on_it_follows():
     r = limits_report(m)
     assert "guidance.max_bank_rad" not in r["derived"] and len(r["derived"]) == 5
     assert "5 of 8 from the aircraft" in limits_headline(r) and "airspeed 45.0-58.0 m/s" in limits_headline(r)
+
+
+def test_a_formation_of_different_aircraft_flies_the_most_restrictive_limits():
+    """mixed_formation (c172p master, c182 slave): each aircraft's limits, the smaller taken."""
+    mixed = ROOT / "missions" / "mixed_formation.toml"
+    m = load_mission(mixed, ["guidance.max_climb_rad=0.1"])  # set: kept
+    assert m.guidance.max_climb_rad == 0.1
+    c172p = derived_limits(aircraft_performance("c172p", 45.0, 1150.0))
+    c182 = derived_limits(aircraft_performance("c182", 45.0, 1150.0))
+    both = load_mission(mixed)
+    assert both.guidance.max_climb_rad == pytest.approx(min(c172p.max_climb_rad, c182.max_climb_rad))
+    assert c182.max_climb_rad < c172p.max_climb_rad  # the c182 climbs less at full throttle
+    with pytest.raises(UserError, match="flies one set of gains, and the members fly c172p, c182"):
+        load_mission(mixed, ["controller.kind=classical_rate"])

@@ -47,7 +47,7 @@ from uav_jsbsim.model.atmosphere import G0_M_S2
 
 __all__ = [
     "BANK_CAP_RAD", "CLIMB_CAP_RAD", "DerivedLimits", "Performance", "aircraft_performance",
-    "derived_limits", "full_throttle_climb_rad",
+    "combine_limits", "derived_limits", "full_throttle_climb_rad",
 ]  # fmt: skip
 
 #: bank cap (rad): a light aircraft's autopilot limit (formation_c172p's hand-set 30 deg)
@@ -200,6 +200,25 @@ def derived_limits(perf: Performance, given: Mapping[str, Any] | None = None) ->
 
 
 _FIELDS = DerivedLimits.GUIDANCE + DerivedLimits.FORMATION
+
+
+def combine_limits(limits: list[DerivedLimits]) -> DerivedLimits:
+    """The most restrictive of several aircraft's limits, for a formation of them: the smallest
+    bank, flight path, rates and speeds, the airspeed band common to all (refused where empty)."""
+    if len(limits) == 1:
+        return limits[0]
+    lo = max(d.airspeed_min_m_s for d in limits)
+    hi = min(d.airspeed_max_m_s for d in limits)
+    if not lo < hi:
+        raise UserError(
+            f"the members' aircraft share no airspeed band for the formation laws (from the aircraft: "
+            f"{', '.join(f'{d.airspeed_min_m_s:g}-{d.airspeed_max_m_s:g}' for d in limits)} m/s); set "
+            "formation.airspeed_min_m_s and formation.airspeed_max_m_s"
+        )
+    smallest = "max_bank_rad max_climb_rad turn_rate_rad_s k_th_m_s max_repulsion_m_s max_along_m_s".split()
+    low = {n: min(getattr(d, n) for d in limits) for n in smallest}
+    rates = tuple(min(d.rate_limit_rad_s[k] for d in limits) for k in range(3))
+    return DerivedLimits(**low, rate_limit_rad_s=rates, airspeed_min_m_s=lo, airspeed_max_m_s=hi)  # type: ignore[arg-type]
 
 
 def aircraft_performance(

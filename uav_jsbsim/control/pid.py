@@ -156,15 +156,23 @@ def resolve_classical_gains(mission: Mission, kind: str | None = None) -> dict |
     aircraft keeps today's defaults). ``kind``: another kind than ``controller.kind`` (a compared
     one), which gets the derived gains alone."""
     from uav_jsbsim.analysis.identified import identify_modes
+    from uav_jsbsim.errors import UserError
     from uav_jsbsim.guidance.settings import mission_condition
     from uav_jsbsim.model.aircraft_source import resolve_aircraft
 
     own = kind is None or kind == mission.controller.kind
     kind = mission.controller.kind if kind is None else kind
-    if kind not in ("classical", "classical_rate") or resolve_aircraft(mission.aircraft.name).parametric:
+    names = tuple(dict.fromkeys(mission.member_aircraft()))
+    if kind not in ("classical", "classical_rate") or all(resolve_aircraft(n).parametric for n in names):
         return None
+    if len(names) > 1:  # one set of gains for every member
+        raise UserError(
+            f"controller.kind = {kind!r} flies one set of gains, and the members fly {', '.join(names)}: "
+            "its gains are derived per aircraft; fly one aircraft, set every controller.gains, or fly an "
+            "INDI kind (identified per member)"
+        )
     v, h_m = mission_condition(mission)
-    modes = identify_modes(mission.aircraft.name, v, h_m, mission.sim.temperature_offset_K)
+    modes = identify_modes(names[0], v, h_m, mission.sim.temperature_offset_K)
     return {**derived_gains(kind, modes), **(mission.controller.gains if own else {})}
 
 

@@ -105,33 +105,50 @@ DERIVED_FIELDS = {
 _LAW_DEFAULTS = {"guidance": LOSParams(), "formation": FormationParams()}
 
 
-def mission_condition(mission: Mission) -> tuple[float, float]:
-    """The members' lowest airspeed (m/s) and the mission's highest point above MSL (m): the
-    condition the limits are derived at (the tightest bank margin, the thinnest air)."""
-    points = [m.initial_position_m for m in mission.members] + [
-        w for m in mission.members for w in m.waypoints_m
-    ]
+def mission_condition(mission: Mission, aircraft: str | None = None) -> tuple[float, float]:
+    """The lowest airspeed (m/s) of the members flying ``aircraft`` (all members: None) and the
+    highest point above MSL (m) they fly: the condition the limits are derived at (the tightest
+    bank margin, the thinnest air)."""
+    names = mission.member_aircraft()
+    flying = [m for m, a in zip(mission.members, names, strict=True) if aircraft is None or a == aircraft]
+    points = [m.initial_position_m for m in flying] + [w for m in flying for w in m.waypoints_m]
     h_m = mission.sim.h_ref_m - min(p[2] for p in points)
-    return min(m.airspeed_m_s for m in mission.members), h_m
+    return min(m.airspeed_m_s for m in flying), h_m
 
 
 def derived_for(mission: Mission, given: dict | None = None) -> tuple[Performance, DerivedLimits] | None:
     """The performance and derived limits of the mission's aircraft (None: the parametric one);
-    ``given``: the values the mission sets (field -> value), taken as they are."""
-    from uav_jsbsim.analysis.performance import derived_limits
+    ``given``: the values the mission sets (field -> value), taken as they are. Members of
+    different aircraft: each aircraft's, and the most restrictive of them (the smallest limits,
+    the common airspeed band); the performance returned is the first aircraft's."""
+    from uav_jsbsim.analysis.performance import combine_limits, derived_limits
 
-    perf = _performance(mission)
-    return None if perf is None else (perf, derived_limits(perf, given))
+    perfs = _performances(mission)
+    if not perfs:
+        return None
+    return perfs[0], combine_limits([derived_limits(p, given) for p in perfs])
 
 
-def _performance(mission: Mission) -> Performance | None:
+def _performances(mission: Mission) -> list[Performance]:
+    """The performance of each aircraft the members fly ([] when all fly the parametric one)."""
     from uav_jsbsim.analysis.performance import aircraft_performance
     from uav_jsbsim.model.aircraft_source import resolve_aircraft
 
-    if resolve_aircraft(mission.aircraft.name).parametric:
-        return None
-    v, h_m = mission_condition(mission)
-    return aircraft_performance(mission.aircraft.name, v, h_m, mission.sim.temperature_offset_K)
+    names = tuple(dict.fromkeys(mission.member_aircraft()))
+    if all(resolve_aircraft(n).parametric for n in names):
+        return []
+    out = []
+    for name in names:
+        v, h_m = mission_condition(mission, name)
+        # a member's own aircraft is named by its field, as the envelope check names it
+        where = next(
+            (f"members[{i}].aircraft: " for i, m in enumerate(mission.members) if m.aircraft == name), ""
+        )
+        try:
+            out.append(aircraft_performance(name, v, h_m, mission.sim.temperature_offset_K))
+        except UserError as exc:
+            raise UserError(f"{where}{exc}") from None
+    return out
 
 
 #: the attribute of a read mission naming the ``section.field`` :func:`resolve_limits` derived
@@ -170,9 +187,10 @@ def limits_report(mission: Mission) -> dict | None:
     are those :func:`resolve_limits` filled in when the mission was read (a mission read back from
     a run folder's resolved copy sets them all).
     """
-    perf = _performance(mission)
-    if perf is None:
+    perfs = _performances(mission)
+    if not perfs:
         return None
+    perf = perfs[0]
     sections = {"guidance": mission.guidance, "formation": mission.formation}
     flown = {}
     for key, names in DERIVED_FIELDS.items():
@@ -181,8 +199,11 @@ def limits_report(mission: Mission) -> dict | None:
             flown[f"{key}.{n}"] = list(value) if isinstance(value, tuple) else value
     derived = list(getattr(mission, DERIVED_ATTRIBUTE, ()))
     return {
-        "aircraft": perf.aircraft, "airspeed_m_s": perf.airspeed_m_s, "altitude_m": perf.altitude_m,
-        "trim_range_m_s": list(perf.trim_range_m_s), "climb_full_throttle_rad": perf.climb_full_throttle_rad,
+        "aircraft": "+".join(p.aircraft for p in perfs), "airspeed_m_s": perf.airspeed_m_s,
+        "altitude_m": perf.altitude_m,
+        # several aircraft: the range they all trim in, the least climb
+        "trim_range_m_s": [max(p.trim_range_m_s[0] for p in perfs), min(p.trim_range_m_s[1] for p in perfs)],
+        "climb_full_throttle_rad": min(p.climb_full_throttle_rad for p in perfs),
         "turn_rate_rad_s": G0_M_S2 * math.tan(flown["guidance.max_bank_rad"]) / perf.airspeed_m_s,
         "flown": flown, "derived": derived,
     }  # fmt: skip
