@@ -159,7 +159,7 @@ def test_each_member_has_its_own_fcs_limits():
         ),
         (
             ["aircraft.name=aerosonde", "controller.kind=classical_rate"],
-            r"members\[0\]\.aircraft = 'c172p' is table",
+            r"classical_rate' flies one set of gains, and the members fly c172p, c182",
         ),
         (["aircraft.name=aerosonde", "wind.speed_m_s=3", "wind.from_deg=90"], r"\[wind\] on members\[0\]"),
         (["aircraft.name=aerosonde", "aircraft.actuators.model=first_order"], r"on members\[0\]\.aircraft"),

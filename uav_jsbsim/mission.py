@@ -9,6 +9,7 @@ reference, generated from these sections).
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import re
 from dataclasses import dataclass, field
@@ -18,8 +19,7 @@ from typing import Any, Literal
 from uav_jsbsim.config import ConfigError, apply_override, build, dumps_toml, parse_override, read_toml
 from uav_jsbsim.errors import UserError
 from uav_jsbsim.guidance.link import CommsSection
-from uav_jsbsim.guidance.pipeline import FormationParams
-from uav_jsbsim.guidance.settings import GuidanceSettings
+from uav_jsbsim.guidance.settings import FormationSettings, GuidanceSettings, resolve_limits
 from uav_jsbsim.model.actuators import ActuatorSection
 from uav_jsbsim.model.atmosphere import TEMPERATURE_OFFSET_RANGE_K
 from uav_jsbsim.model.environment import WindSection
@@ -547,7 +547,8 @@ class Mission:
     mpc: MPCSection = field(default_factory=MPCSection)
     reference: ReferenceSection = field(default_factory=ReferenceSection)
     guidance: GuidanceSettings = field(default_factory=GuidanceSettings)
-    formation: FormationParams = field(default_factory=FormationParams)
+    #: the formation laws; their speeds left out come from the aircraft (the paper's for the Aerosonde)
+    formation: FormationSettings = field(default_factory=FormationSettings)
     obstacles: tuple[ObstacleSpec, ...] = ()
     logging: LoggingSection = field(default_factory=LoggingSection)
     compare: CompareSection = field(default_factory=CompareSection)
@@ -574,7 +575,16 @@ class Mission:
 
         check_member_aircraft(self)  # members[i].aircraft: known, flyable together
         check_table_driven_mission(self)  # JSBSim's fleet: no twin, model-free controllers only
-        self._check_airspeed_envelope()
+        self._check_airspeed_envelope()  # the speeds the mission sets
+        # guidance limits and formation speeds left out: the Aerosonde's, or from the aircraft's performance
+        guidance, formation = resolve_limits(self)
+        object.__setattr__(self, "guidance", guidance)
+        object.__setattr__(self, "formation", formation)
+        from uav_jsbsim.control.pid import resolve_classical_gains
+
+        gains = resolve_classical_gains(self)  # the classical kinds on a table-driven aircraft
+        if gains is not None:
+            object.__setattr__(self, "controller", dataclasses.replace(self.controller, gains=gains))
         from uav_jsbsim.sensing import check_sensing
 
         check_sensing(self)
@@ -741,6 +751,8 @@ class Mission:
                 "formation.airspeed_min_m_s": fp.airspeed_min_m_s,
                 "formation.airspeed_max_m_s": fp.airspeed_max_m_s,
             }
+            # the ends left out come from the aircraft, inside its range by construction
+            speeds = {k: v for k, v in speeds.items() if v is not None}
         elif self.reference.airspeed is not None:
             sig = self.reference.airspeed
             what = _signal_fields("airspeed", sig)

@@ -171,6 +171,10 @@ def build_mission_controller(mission: Mission, backend: Backend, kind: str | Non
     ctrl = mission.controller
     kind = kind or ctrl.kind
     gains = dict(ctrl.gains) if kind == ctrl.kind else {}
+    if kind != ctrl.kind:  # a compared classical kind on a table-driven aircraft: its derived gains
+        from uav_jsbsim.control.pid import resolve_classical_gains
+
+        gains = resolve_classical_gains(mission, kind) or gains
     try:
         params = load_params(mission.flown_aircraft).replace(**mission.aircraft.onboard_overrides)
     except (KeyError, TypeError, ValueError) as exc:
@@ -179,7 +183,8 @@ def build_mission_controller(mission: Mission, backend: Backend, kind: str | Non
         params = backend.params  # (mass, inertia, geometry and FCS limits per member)
     if params.table_driven:  # JSBSim's fleet: the FCS's limits, G identified on the flown FDM
         params = params.replace(limits=dict(backend.params.limits))
-        gains.setdefault("effectiveness", "identified")
+        if "effectiveness" in controller_kind(kind).gain_names:  # INDI's; the classical kinds have none
+            gains.setdefault("effectiveness", "identified")
     dt_control = mission.sim.dt_s * ctrl.every
     try:
         return build_controller(
