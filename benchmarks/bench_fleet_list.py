@@ -8,6 +8,10 @@ children loading JSBSim and trimming), the CPU time the children spent in all an
 that spent the most, and the load average of the machine (the list shares its cores).
 
     python -m benchmarks.bench_fleet_list [--workers 2] [--altitude 1000] [--names c172p pa28 ...]
+                                          [--verify]
+
+``--verify`` then trims every table-driven aircraft the list calls flyable with FGTrim on a fresh
+executive (not the list's search) at the low end, the middle and the high end of its listed range.
 """
 
 from __future__ import annotations
@@ -25,6 +29,7 @@ def main(argv: list[str] | None = None) -> None:
     ap.add_argument("--names", nargs="*", default=None, help="aircraft (default: all found)")
     ap.add_argument("--time-limit", type=float, default=None, help="CPU s per aircraft (the list's default)")
     ap.add_argument("--all", action="store_true", help="print every child's CPU time")
+    ap.add_argument("--verify", action="store_true", help="FGTrim each flyable aircraft at its listed speeds")
     args = ap.parse_args(argv)
     home = os.environ.get("XDG_CACHE_HOME") or str(Path.home() / ".cache")
     os.environ.setdefault("NUMBA_CACHE_DIR", str(Path(home) / "uav_jsbsim"))  # the compiled kernels stay
@@ -62,6 +67,29 @@ def main(argv: list[str] | None = None) -> None:
         f"{r.name} {r.trim_range_m_s[0]:g}-{r.trim_range_m_s[1]:g}" for r in flyable
     ))  # fmt: skip
     print("  rows by answer: " + ", ".join(f"{k} {v}" for k, v in sorted(by_reason.items())))
+    if args.verify:
+        verify(flyable, args.altitude)
+
+
+def verify(flyable: list, altitude_m: float) -> None:
+    """FGTrim each table-driven flyable row at the low end, middle and high end of its range."""
+    from uav_jsbsim.backends.jsbsim_backend import EarthOptions, JSBSimBackend
+    from uav_jsbsim.errors import TrimError
+
+    print("| aircraft | listed range (m/s) | FGTrim at low / middle / high |")
+    print("|---|---|---|")
+    for r in flyable:
+        if r.kind != "table":
+            continue  # the parametric Aerosonde is trimmed by the project's own trim (its tests)
+        lo, hi = r.trim_range_m_s
+        b = JSBSimBackend(1, aircraft=r.name, earth=EarthOptions(h_ref_m=altitude_m))
+        marks = []
+        for v in (lo, 0.5 * (lo + hi), hi):
+            try:
+                marks.append("yes" if b.fleet_trim(v, 0.0).throttle <= 1.0 else "no (throttle)")
+            except TrimError as exc:
+                marks.append(f"no ({str(exc)[:40]})")
+        print(f"| {r.name} | {lo:g}-{hi:g} | {' / '.join(marks)} |")
 
 
 def _timed_out(res, name: str) -> bool:
