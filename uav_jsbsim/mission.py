@@ -9,6 +9,7 @@ reference, generated from these sections).
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import re
 from dataclasses import dataclass, field
@@ -18,8 +19,7 @@ from typing import Any, Literal
 from uav_jsbsim.config import ConfigError, apply_override, build, dumps_toml, parse_override, read_toml
 from uav_jsbsim.errors import UserError
 from uav_jsbsim.guidance.link import CommsSection
-from uav_jsbsim.guidance.pipeline import FormationParams
-from uav_jsbsim.guidance.settings import GuidanceSettings
+from uav_jsbsim.guidance.settings import FormationSettings, GuidanceSettings, resolve_limits
 from uav_jsbsim.model.actuators import ActuatorSection
 from uav_jsbsim.model.atmosphere import TEMPERATURE_OFFSET_RANGE_K
 from uav_jsbsim.model.environment import WindSection
@@ -60,10 +60,15 @@ class AircraftSection:
     onboard_overrides: dict[str, float] = field(default_factory=dict)
     #: the surface actuators (lag and rate limit, on both backends); "ideal" by default
     actuators: ActuatorSection = field(default_factory=ActuatorSection)
+    #: flaps of a table-driven aircraft, 0 (retracted) .. 1 (fully out), through ``fcs/flap-cmd-norm``:
+    #: held for the trim and the whole flight (a lower trimmable airspeed range)
+    flaps_norm: float = 0.0
 
     def __post_init__(self) -> None:
+        from uav_jsbsim.model.aircraft_source import check_flaps
         from uav_jsbsim.model.params import check_overrides
 
+        check_flaps(self.name, self.flaps_norm, "aircraft.flaps_norm")
         # Both backends must honour every override (mass and inertias too), or it is refused here.
         check_overrides(self.name, self.truth_overrides, "aircraft.truth_overrides")
         check_overrides(self.name, self.onboard_overrides, "aircraft.onboard_overrides")
@@ -394,8 +399,18 @@ class MemberSpec:
     #: this member's own [sensors]: the mission's with the keys given here replaced
     #: (``sensors = { gps = { rate_hz = 5.0 } }``); None: the mission's [sensors]
     sensors: SensorsSection | None = None
+    #: this member's aircraft, resolved as ``aircraft.name`` is (a name or a path); None: the
+    #: mission's ``aircraft.name``. Different table-driven aircraft fly one formation on JSBSim,
+    #: each with its own FDM, trim, limits and identified control effectiveness
+    aircraft: str | None = None
 
     def __post_init__(self) -> None:
+        if self.aircraft is not None:
+            _require(
+                self.aircraft.strip() != "",
+                "aircraft is empty; name an aircraft (e.g. 'c182'), or remove the key to fly the "
+                "mission's aircraft.name",
+            )
         _require(
             self.name == "" or bool(_NAME_RE.match(self.name)),
             f"name {self.name!r} must be 1-40 letters, digits, '_', '.' or '-' (it names log rows and plots)",
@@ -532,7 +547,8 @@ class Mission:
     mpc: MPCSection = field(default_factory=MPCSection)
     reference: ReferenceSection = field(default_factory=ReferenceSection)
     guidance: GuidanceSettings = field(default_factory=GuidanceSettings)
-    formation: FormationParams = field(default_factory=FormationParams)
+    #: the formation laws; their speeds left out come from the aircraft (the paper's for the Aerosonde)
+    formation: FormationSettings = field(default_factory=FormationSettings)
     obstacles: tuple[ObstacleSpec, ...] = ()
     logging: LoggingSection = field(default_factory=LoggingSection)
     compare: CompareSection = field(default_factory=CompareSection)
@@ -555,10 +571,20 @@ class Mission:
         self.aircraft.actuators.check_step(self.sim.dt_s)
         self._check_members()
         self._check_geometry()
-        from uav_jsbsim.model.fleet_mission import check_table_driven_mission
+        from uav_jsbsim.model.fleet_mission import check_member_aircraft, check_table_driven_mission
 
+        check_member_aircraft(self)  # members[i].aircraft: known, flyable together
         check_table_driven_mission(self)  # JSBSim's fleet: no twin, model-free controllers only
-        self._check_airspeed_envelope()
+        self._check_airspeed_envelope()  # the speeds the mission sets
+        # guidance limits and formation speeds left out: the Aerosonde's, or from the aircraft's performance
+        guidance, formation = resolve_limits(self)
+        object.__setattr__(self, "guidance", guidance)
+        object.__setattr__(self, "formation", formation)
+        from uav_jsbsim.control.pid import resolve_classical_gains
+
+        gains = resolve_classical_gains(self)  # the classical kinds on a table-driven aircraft
+        if gains is not None:
+            object.__setattr__(self, "controller", dataclasses.replace(self.controller, gains=gains))
         from uav_jsbsim.sensing import check_sensing
 
         check_sensing(self)
@@ -725,6 +751,8 @@ class Mission:
                 "formation.airspeed_min_m_s": fp.airspeed_min_m_s,
                 "formation.airspeed_max_m_s": fp.airspeed_max_m_s,
             }
+            # the ends left out come from the aircraft, inside its range by construction
+            speeds = {k: v for k, v in speeds.items() if v is not None}
         elif self.reference.airspeed is not None:
             sig = self.reference.airspeed
             what = _signal_fields("airspeed", sig)
@@ -733,22 +761,16 @@ class Mission:
             )
         if not speeds:
             return
-        from uav_jsbsim.analysis.envelope import trimmable_airspeed_range
-
-        points = [m.initial_position_m for m in self.members] + [
-            w for m in self.members for w in m.waypoints_m
-        ]
-        h_m = self.sim.h_ref_m - min(p[2] for p in points)
-        found = trimmable_airspeed_range(self.aircraft.name, h_m, self.sim.temperature_offset_K)
-        where = f"at {h_m:.0f} m above MSL (the mission's highest point)"
-        _require(found is not None, f"aircraft {self.aircraft.name!r} trims at no airspeed {where}")
-        lo, hi = found
-        for name, v in speeds.items():
-            _require(
-                lo <= v <= hi,
-                f"{name}, {v:g} m/s, is outside the airspeeds aircraft {self.aircraft.name!r} "
-                f"trims at, [{lo:g}, {hi:g}] m/s {where}: below them it stalls, above them it cannot "
-                "hold level flight",
+        names = self.member_aircraft()
+        for aircraft in dict.fromkeys(names):  # each aircraft flown, at the highest point of its members
+            flying = [m for m, a in zip(self.members, names, strict=True) if a == aircraft]
+            points = [m.initial_position_m for m in flying] + [w for m in flying for w in m.waypoints_m]
+            h_m = self.sim.h_ref_m - min(p[2] for p in points)
+            field_name = next(
+                (f"members[{i}].aircraft: " for i, m in enumerate(self.members) if m.aircraft == aircraft), ""
+            )
+            _check_trims_within(
+                aircraft, h_m, (self.sim.temperature_offset_K, self.aircraft.flaps_norm), speeds, field_name
             )
 
     @property
@@ -757,6 +779,48 @@ class Mission:
 
     def member_names(self) -> list[str]:
         return [m.name or f"uav{i + 1}" for i, m in enumerate(self.members)]
+
+    def member_aircraft(self) -> tuple[str, ...]:
+        """Each member's aircraft name: its ``members[i].aircraft``, else ``aircraft.name``."""
+        return tuple(self.aircraft.name if m.aircraft is None else m.aircraft for m in self.members)
+
+    @property
+    def mixed_aircraft(self) -> bool:
+        """True when the members fly more than one aircraft file (per-member ``aircraft``)."""
+        from uav_jsbsim.model.fleet_mission import member_sources
+
+        return len({s.path for s in member_sources(self)}) > 1
+
+    @property
+    def flown_aircraft(self) -> str:
+        """The aircraft of member 0 (``aircraft.name`` unless the members name their own): the one
+        the backend, the trim and the onboard model read when every member flies the same file."""
+        return self.member_aircraft()[0]
+
+
+def _check_trims_within(
+    aircraft: str, h_m: float, air_flaps: tuple[float, float], speeds: dict[str, float], field_name: str
+) -> None:
+    """Each of ``speeds`` (field -> m/s) within the airspeeds ``aircraft`` trims at ``h_m`` above MSL,
+    with ``air_flaps`` = (temperature offset K, ``aircraft.flaps_norm``)."""
+    from uav_jsbsim.analysis.envelope import trimmable_airspeed_range
+
+    try:
+        found = trimmable_airspeed_range(aircraft, h_m, *air_flaps)
+    except UserError as exc:  # not flyable: say which member's field names it
+        if not field_name:
+            raise
+        raise UserError(f"{field_name}{exc}") from None
+    where = f"at {h_m:.0f} m above MSL (the mission's highest point)"
+    _require(found is not None, f"{field_name}aircraft {aircraft!r} trims at no airspeed {where}")
+    lo, hi = found
+    for name, v in speeds.items():
+        _require(
+            lo <= v <= hi,
+            f"{field_name}{name}, {v:g} m/s, is outside the airspeeds aircraft {aircraft!r} "
+            f"trims at, [{lo:g}, {hi:g}] m/s {where}: below them it stalls, above them it cannot "
+            "hold level flight",
+        )
 
 
 def mission_from_dict(data: dict) -> Mission:

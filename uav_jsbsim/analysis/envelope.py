@@ -22,7 +22,6 @@ import os
 from functools import cache
 from pathlib import Path
 
-from uav_jsbsim.analysis.trim import TRIM_AIRSPEED_RANGE_M_S
 from uav_jsbsim.errors import TrimError
 
 __all__ = [
@@ -57,7 +56,10 @@ def _cell(altitude_m: float, temperature_offset_K: float) -> tuple[float, float]
 
 
 def trimmable_airspeed_range(
-    aircraft: str = "aerosonde", altitude_m: float = 1000.0, temperature_offset_K: float = 0.0
+    aircraft: str = "aerosonde",
+    altitude_m: float = 1000.0,
+    temperature_offset_K: float = 0.0,
+    flaps_norm: float = 0.0,
 ) -> tuple[float, float] | None:
     """``(lowest, highest)`` true airspeed (m/s) the aircraft trims at, or None if it trims nowhere.
 
@@ -66,35 +68,55 @@ def trimmable_airspeed_range(
     aircraft : an aircraft name or XML path, as :func:`uav_jsbsim.model.params.load_params` takes
     altitude_m : altitude above MSL (m); looked up at the top of its :data:`ALTITUDE_GRID_M` cell
     temperature_offset_K : offset to the standard atmosphere (K), at the warm end of its cell
+    flaps_norm : a table-driven aircraft's flaps (0 retracted .. 1 out, ``fcs/flap-cmd-norm``)
     """
     from uav_jsbsim.model.params import load_params
 
     source = load_params(aircraft).source
     h, dt = _cell(altitude_m, temperature_offset_K)
-    return _cached_range(source, _file_digest(source), h, dt)
+    return _cached_range(source, _file_digest(source), h, dt, float(flaps_norm))
 
 
 @cache
-def _cached_range(source: str, digest: str, altitude_m: float, temperature_offset_K: float):
-    key = f"v{_CACHE_VERSION}:{digest}:{altitude_m:g}:{temperature_offset_K:g}"
-    path = _cache_file()
-    stored: dict = {}
-    with contextlib.suppress(OSError, ValueError):
-        stored = json.loads(path.read_text())
+def _cached_range(source: str, digest: str, altitude_m: float, temperature_offset_K: float, flaps: float):
+    key = f"v{_CACHE_VERSION}:{digest}:{altitude_m:g}:{temperature_offset_K:g}" + (
+        f":flaps{flaps:g}" if flaps else ""
+    )  # fmt: skip
+    stored = _read_cache()
     if key in stored:
         v = stored[key]
         return None if v is None else (float(v[0]), float(v[1]))
-    found = _find_range(source, altitude_m, temperature_offset_K)
-    stored[key] = None if found is None else list(found)
-    with contextlib.suppress(OSError):  # a read-only home: recomputed next time, still correct
-        path.parent.mkdir(parents=True, exist_ok=True)
-        tmp = path.with_suffix(f".tmp{os.getpid()}")
-        tmp.write_text(json.dumps(stored, indent=0, sort_keys=True))
-        tmp.replace(path)
+    found = _find_range(source, altitude_m, temperature_offset_K, flaps)
+    _store(key, None if found is None else list(found))
     return found
 
 
-def _find_range(source: str, altitude_m: float, temperature_offset_K: float) -> tuple[float, float] | None:
+def _read_cache() -> dict:
+    with contextlib.suppress(OSError, ValueError):
+        return json.loads(_cache_file().read_text())
+    return {}
+
+
+def _store(key: str, value) -> None:
+    """Add one entry to the cache file, read again under a lock: the list's children write it at once."""
+    path = _cache_file()
+    with contextlib.suppress(OSError):  # a read-only home: recomputed next time, still correct
+        path.parent.mkdir(parents=True, exist_ok=True)
+        with open(path.with_suffix(".lock"), "w") as lock:
+            with contextlib.suppress(ImportError):  # no fcntl (Windows): last writer wins
+                import fcntl
+
+                fcntl.flock(lock, fcntl.LOCK_EX)
+            stored = _read_cache()
+            stored[key] = value
+            tmp = path.with_suffix(f".tmp{os.getpid()}")
+            tmp.write_text(json.dumps(stored, indent=0, sort_keys=True))
+            tmp.replace(path)
+
+
+def _find_range(
+    source: str, altitude_m: float, temperature_offset_K: float, flaps_norm: float = 0.0
+) -> tuple[float, float] | None:
     from uav_jsbsim.analysis.trim import trim
     from uav_jsbsim.backends.twin_backend import TwinBackend
     from uav_jsbsim.model.params import load_params
@@ -102,7 +124,7 @@ def _find_range(source: str, altitude_m: float, temperature_offset_K: float) -> 
 
     params = load_params(source)
     if params.table_driven:  # JSBSim's fleet: FGTrim on JSBSim itself
-        return _find_fleet_range(source, altitude_m, temperature_offset_K)
+        return _find_fleet_range(source, altitude_m, temperature_offset_K, flaps_norm)
     env = Environment(h_ref_m=altitude_m, temperature_offset_K=temperature_offset_K)
     backend = TwinBackend(1, params=params, env=env)
 
@@ -116,15 +138,33 @@ _FLEET_SEEDS_M_S = (45.0, 30.0, 60.0, 50.0, 40.0, 55.0, 35.0)
 
 
 def _find_fleet_range(
-    source: str, altitude_m: float, temperature_offset_K: float
+    source: str, altitude_m: float, temperature_offset_K: float, flaps_norm: float = 0.0
 ) -> tuple[float, float] | None:
     """The range of a table-driven aircraft, each speed trimmed by FGTrim on one JSBSim executive."""
     from uav_jsbsim.backends.jsbsim_backend import EarthOptions, JSBSimBackend
 
     earth = EarthOptions(h_ref_m=altitude_m, temperature_offset_K=temperature_offset_K)
-    backend = JSBSimBackend(1, aircraft=source, earth=earth)
+    backend = JSBSimBackend(1, aircraft=source, earth=earth).with_flaps(flaps_norm)
 
-    return _range(lambda v: backend.fleet_trim(v, 0.0), _FLEET_SEEDS_M_S, FLEET_RESOLUTION_M_S)
+    def beat(v: float) -> None:
+        for listener in FGTRIM_LISTENERS:
+            listener(v)
+
+    def trim_at(v: float):
+        try:
+            return backend.fleet_trim(v, 0.0)
+        finally:
+            beat(v)
+
+    beat(math.nan)  # the model is loaded: from here on each call is FGTrim's own
+
+    return _range(trim_at, _FLEET_SEEDS_M_S, FLEET_RESOLUTION_M_S)
+
+
+#: called with the airspeed (m/s) after each FGTrim of the range search, and with NaN once the
+#: model is loaded (the list's children report each, so that a model on which one FGTrim runs
+#: away can be ended early)
+FGTRIM_LISTENERS: list = []
 
 
 def _range(trim_at, seeds: tuple[float, ...], resolution_m_s: float) -> tuple[float, float] | None:
@@ -137,6 +177,8 @@ def _range(trim_at, seeds: tuple[float, ...], resolution_m_s: float) -> tuple[fl
         except TrimError:
             return False
         return True
+
+    from uav_jsbsim.analysis.trim import TRIM_AIRSPEED_RANGE_M_S
 
     good = next((v for v in seeds if trims(v)), None)
     if good is None:
@@ -159,13 +201,17 @@ def _edge(trims, good: float, limit: float, resolution_m_s: float = RESOLUTION_M
 
 
 def explain_trim_failure(
-    backend, exc: TrimError, altitude_m: float, temperature_offset_K: float
+    backend, exc: TrimError, altitude_m: float, temperature_offset_K: float, member: int = 0
 ) -> TrimError:
     """``exc`` of a table-driven aircraft's FGTrim with the airspeeds where it does trim there (cached);
-    any other trim error unchanged (the project's trim already names its envelope)."""
+    any other trim error unchanged (the project's trim already names its envelope). ``member``: whose
+    aircraft, where members fly different files."""
     if getattr(backend, "fleet", None) is None:
         return exc
-    found = trimmable_airspeed_range(str(backend.source.path), altitude_m, temperature_offset_K)
+    sources = getattr(backend, "member_sources", None) or [backend.source]
+    found = trimmable_airspeed_range(
+        str(sources[member].path), altitude_m, temperature_offset_K, backend.fleet.flaps_norm
+    )
     where = "it trims at no airspeed within 10-60 m/s there" if found is None else (
         f"it trims at {found[0]:g}-{found[1]:g} m/s there"
     )  # fmt: skip

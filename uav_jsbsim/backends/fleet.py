@@ -19,13 +19,17 @@ Everything here takes an already loaded executive (:func:`uav_jsbsim.backends.js
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import xml.etree.ElementTree as ET
+from collections.abc import Sequence
 from dataclasses import dataclass
-from pathlib import Path
+
+import numpy as np
 
 from uav_jsbsim.errors import TrimError
-from uav_jsbsim.model.aircraft_source import AircraftRefused, AircraftSource
+from uav_jsbsim.model.aircraft_source import AircraftRefused, AircraftSource, engine_types, static_refusal
+from uav_jsbsim.model.params import AircraftParams
 
 __all__ = [
     "AXES",
@@ -33,6 +37,7 @@ __all__ = [
     "FleetTrim",
     "SurfaceMap",
     "engine_types",
+    "member_rows_params",
     "probe_fleet_aircraft",
     "trim_in_place",
 ]
@@ -48,8 +53,6 @@ _POSITIONS = {
 }
 #: a surface counts as moved by its input when it travels at least this far (rad) each way
 _MIN_TRAVEL_RAD = math.radians(1.0)
-#: engine types the harness can hold an airspeed with (throttle to thrust); rockets cannot
-_THROTTLEABLE = ("piston_engine", "turbine_engine", "turboprop_engine", "electric_engine")
 
 
 @dataclass(frozen=True)
@@ -115,12 +118,15 @@ class FleetAircraft:
     surfaces : the aileron, elevator and rudder channels
     engines : each engine's type (``piston_engine``, ``turboprop_engine``, ...)
     gear_retracts : whether its landing gear retracts (raised in flight)
+    flaps_norm : the flap setting it trims and flies with
     """
 
     source: AircraftSource
     surfaces: tuple[SurfaceMap, SurfaceMap, SurfaceMap]
     engines: tuple[str, ...]
     gear_retracts: bool
+    #: the flaps held for the trim and the flight (``aircraft.flaps_norm``), 0 retracted .. 1 fully out
+    flaps_norm: float = 0.0
 
     @property
     def limits(self) -> dict[str, tuple[float, float]]:
@@ -145,8 +151,10 @@ class FleetAircraft:
         )
         return out
 
-    def start(self, fdm, flaps_norm: float = 0.0) -> None:
-        """Mixture rich, engines running at their steady state, gear up (where it retracts), flaps."""
+    def start(self, fdm, flaps_norm: float | None = None) -> None:
+        """Mixture rich, engines running at their steady state, gear up (where it retracts), flaps
+        (``flaps_norm``, else :attr:`flaps_norm`)."""
+        flaps_norm = self.flaps_norm if flaps_norm is None else flaps_norm
         for i in range(len(self.engines)):
             fdm[_indexed("fcs/mixture-cmd-norm", i)] = (
                 1.0  # propeller pitch (advance) left as the file has it
@@ -165,43 +173,17 @@ def _has(fdm, prop: str) -> bool:
     return bool(fdm.get_property_manager().hasNode(prop))
 
 
-def _file_in(folders: list[Path], stem: str) -> Path | None:
-    return next((d / f"{stem}.xml" for d in folders if (d / f"{stem}.xml").is_file()), None)
-
-
-def engine_types(source: AircraftSource) -> tuple[tuple[str, ...], tuple[str, ...]]:
-    """(engine types, thruster types) of the file's ``<propulsion>``, read from their files."""
-    root = ET.parse(source.path).getroot()
-    folders = [source.engine_dir, source.path.parent / "Engines", source.path.parent / "engine"]
-    engines, thrusters = [], []
-    for eng in root.iter("engine"):
-        f = _file_in(folders, eng.get("file", ""))
-        engines.append(ET.parse(f).getroot().tag if f else "unknown")
-        th = eng.find("thruster")
-        tf = _file_in(folders, th.get("file", "")) if th is not None else None
-        thrusters.append(ET.parse(tf).getroot().tag if tf else "unknown")
-    return tuple(engines), tuple(thrusters)
-
-
 def _refuse(source: AircraftSource, why: str) -> AircraftRefused:
     return AircraftRefused(f"aircraft {source.name!r} cannot be flown: {why}")
 
 
 def _check_static(source: AircraftSource) -> tuple[str, ...]:
-    """The file's own refusals (no FCS, no engine, rotor, rocket); the engine types otherwise."""
-    root = ET.parse(source.path).getroot()
-    if root.find("flight_control") is None and root.find("system") is None:
-        raise _refuse(source, "it has no flight control system (<flight_control>), so no control inputs")
-    engines, thrusters = engine_types(source)
-    if "rotor" in thrusters:
-        raise _refuse(source, "it is a rotorcraft (its thruster is a rotor), not a fixed-wing airplane")
-    if not engines:
-        raise _refuse(source, "it has no engine (a glider, balloon or ballistic body), so no throttle")
-    if not any(e in _THROTTLEABLE for e in engines):
-        raise _refuse(
-            source, f"its engines ({', '.join(sorted(set(engines)))}) give no throttle to hold an airspeed"
-        )
-    return engines
+    """The file's own refusals (:func:`~uav_jsbsim.model.aircraft_source.static_refusal`: no FCS, no
+    engine, rotor, rocket); the engine types otherwise."""
+    why = static_refusal(source)
+    if why is not None:
+        raise _refuse(source, why)
+    return engine_types(source)[0]
 
 
 def _surface(fdm, source: AircraftSource, axis: str) -> SurfaceMap:
@@ -284,3 +266,28 @@ def trim_in_place(fdm, fleet: FleetAircraft) -> FleetTrim:
         theta_rad=float(fdm["attitude/theta-rad"]), aileron_rad=pos[0], elevator_rad=pos[1],
         rudder_rad=pos[2], throttle=float(fdm["fcs/throttle-cmd-norm"]), residual=residual,
     )  # fmt: skip
+
+
+#: the fields of :class:`AircraftParams` that differ between the members' aircraft
+_MEMBER_FIELDS = ("mass_kg", "Jx_kg_m2", "Jy_kg_m2", "Jz_kg_m2", "Jxz_kg_m2", "S_m2", "b_m", "c_m")
+
+
+def member_rows_params(rows: Sequence[AircraftParams]) -> AircraftParams:
+    """One :class:`AircraftParams` of N members flying different table-driven aircraft.
+
+    Mass, inertias and geometry become (N,) arrays, one value per member (the form the onboard
+    model's constants rows take, :func:`uav_jsbsim.model._jit_twin.constants_rows`), and so do
+    the surfaces' limits (each member's FCS ranges); the throttle is 0..1 on every aircraft. The
+    coefficients stay the table-driven placeholders no law reads.
+    """
+    if not all(r.table_driven for r in rows):
+        raise ValueError("member_rows_params takes table-driven aircraft only")
+    first = rows[0]
+    arrays = {f: np.array([getattr(r, f) for r in rows], dtype=float) for f in _MEMBER_FIELDS}
+    limits = {
+        axis: (np.array([r.limits[axis][0] for r in rows]), np.array([r.limits[axis][1] for r in rows]))
+        for axis in AXES
+    }
+    limits["throttle"] = (0.0, 1.0)
+    names = "+".join(dict.fromkeys(r.name for r in rows))
+    return dataclasses.replace(first, name=names, limits=limits, **arrays)

@@ -73,7 +73,7 @@ def build_backend(mission: Mission) -> Backend:
     air = air_config(mission.wind, mission.seed, mission.n_members, sim.ground_altitude_m)
     truth = dict(mission.aircraft.truth_overrides)
     try:
-        params = load_params(mission.aircraft.name)
+        params = load_params(mission.flown_aircraft)
         if sim.backend == "jsbsim":
             # Mass, inertia and geometry go into a rewritten copy of the aircraft file; coefficients
             # are JSBSim properties set at run time.
@@ -94,11 +94,13 @@ def build_backend(mission: Mission) -> Backend:
             lon0_rad=math.radians(sim.lon0_deg) if wgs84 else 0.0,
             h_ref_m=sim.h_ref_m, temperature_offset_K=sim.temperature_offset_K,
         )  # fmt: skip
+        # One aircraft for all members, or each member's own where they fly different files.
+        aircraft = mission.member_aircraft() if mission.mixed_aircraft else mission.flown_aircraft
         return JSBSimBackend(
-            mission.n_members, sim.dt_s, aircraft=mission.aircraft.name, earth=earth, overrides=props,
+            mission.n_members, sim.dt_s, aircraft=aircraft, earth=earth, overrides=props,
             params_overrides=fields, air=air, flightgear=flightgear_stream(mission),
             actuators=mission.aircraft.actuators,
-        )  # fmt: skip
+        ).with_flaps(mission.aircraft.flaps_norm)  # fmt: skip
     from uav_jsbsim.backends.twin_backend import TwinBackend
 
     return TwinBackend(
@@ -129,15 +131,23 @@ def initial_conditions(mission: Mission, backend: Backend) -> tuple[np.ndarray, 
     x0 = np.zeros((n, 12))
     u0 = np.zeros((n, N_CMD))
     trims = []
-    cache: dict[tuple[float, float], object] = {}
-    for i, m in enumerate(mission.members):
-        key = (m.airspeed_m_s, m.initial_position_m[2])
+    cache: dict[tuple[str, float, float], object] = {}
+    # Each member at its own airspeed and altitude, on its own aircraft where members fly different
+    # files (then member i's trim is that aircraft's, found on its own executive).
+    mixed = getattr(backend, "mixed", False)
+    for i, (m, aircraft) in enumerate(zip(mission.members, mission.member_aircraft(), strict=True)):
+        key = (aircraft if mixed else "", m.airspeed_m_s, m.initial_position_m[2])
         if key not in cache:
             h_m = mission.sim.h_ref_m - m.initial_position_m[2]
+            member = {"member": i} if mixed else {}
             try:
-                cache[key] = trim(backend, m.airspeed_m_s, z_down_m=m.initial_position_m[2], altitude_m=h_m)
+                cache[key] = trim(
+                    backend, m.airspeed_m_s, z_down_m=m.initial_position_m[2], altitude_m=h_m, **member
+                )
             except TrimError as exc:  # a table-driven aircraft: where it does trim
-                raise explain_trim_failure(backend, exc, h_m, mission.sim.temperature_offset_K) from None
+                raise explain_trim_failure(
+                    backend, exc, h_m, mission.sim.temperature_offset_K, **member
+                ) from None
         tr = cache[key]
         psi = m.initial_heading_rad
         if psi is None:
@@ -161,13 +171,20 @@ def build_mission_controller(mission: Mission, backend: Backend, kind: str | Non
     ctrl = mission.controller
     kind = kind or ctrl.kind
     gains = dict(ctrl.gains) if kind == ctrl.kind else {}
+    if kind != ctrl.kind:  # a compared classical kind on a table-driven aircraft: its derived gains
+        from uav_jsbsim.control.pid import resolve_classical_gains
+
+        gains = resolve_classical_gains(mission, kind) or gains
     try:
-        params = load_params(mission.aircraft.name).replace(**mission.aircraft.onboard_overrides)
+        params = load_params(mission.flown_aircraft).replace(**mission.aircraft.onboard_overrides)
     except (KeyError, TypeError, ValueError) as exc:
         raise ConfigError(f"aircraft.onboard_overrides: {exc}") from None
+    if getattr(backend, "mixed", False):  # members of different aircraft: each its own row
+        params = backend.params  # (mass, inertia, geometry and FCS limits per member)
     if params.table_driven:  # JSBSim's fleet: the FCS's limits, G identified on the flown FDM
         params = params.replace(limits=dict(backend.params.limits))
-        gains.setdefault("effectiveness", "identified")
+        if "effectiveness" in controller_kind(kind).gain_names:  # INDI's; the classical kinds have none
+            gains.setdefault("effectiveness", "identified")
     dt_control = mission.sim.dt_s * ctrl.every
     try:
         return build_controller(
@@ -186,7 +203,9 @@ def _steers_courses(mission: Mission) -> bool:
     courses and lay the slots along the leaders' courses, not their yaw angles."""
     from uav_jsbsim.model.aircraft_source import resolve_aircraft
 
-    return mission.reference.kind == "waypoints" and not resolve_aircraft(mission.aircraft.name).parametric
+    return mission.reference.kind == "waypoints" and not all(
+        resolve_aircraft(a).parametric for a in mission.member_aircraft()
+    )
 
 
 def build_references(mission: Mission, controller: Controller):
