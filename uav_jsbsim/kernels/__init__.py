@@ -36,6 +36,7 @@ import ast
 import hashlib
 import os
 import tempfile
+import types
 from collections.abc import Callable
 from pathlib import Path
 from typing import TypeVar
@@ -147,6 +148,50 @@ if MODE != "off":
 #: True when the laws run compiled
 COMPILED: bool = _numba is not None
 
+#: the wrappers a kernel only other kernels call does without: the one that unboxes Python arguments
+#: (the largest part of a small kernel's compile when it takes records) and the C-callback one
+_NO_WRAPPERS = {"no_cpython_wrapper": True, "no_cfunc_wrapper": True}
+
+
+def _renamed(fn: Callable, suffix: str) -> Callable:
+    """A copy of ``fn`` (same code, globals, defaults, closure) whose qualified name ends in ``suffix``.
+
+    numba names a function's cache files after its module and qualified name, and its cache index does
+    not tell a compile with the Python wrapper from one without: the two dispatchers of a kernel need
+    two names, or one would load the other's machine code.
+    """
+    copy = types.FunctionType(fn.__code__, fn.__globals__, fn.__name__, fn.__defaults__, fn.__closure__)
+    copy.__qualname__ = fn.__qualname__ + suffix
+    copy.__module__, copy.__doc__ = fn.__module__, fn.__doc__
+    copy.__kwdefaults__ = fn.__kwdefaults__
+    copy.__annotations__ = dict(getattr(fn, "__annotations__", {}))
+    return copy
+
+
+if _numba is not None:
+    from numba.core import types as _numba_types
+    from numba.core.registry import CPUDispatcher as _CPUDispatcher
+
+    class _Kernel(_CPUDispatcher):
+        """A kernel's dispatcher: called from Python it compiles with the wrapper that unboxes Python
+        arguments; called from another kernel it hands the call to its twin dispatcher
+        ``_in_kernels``, the same function compiled without that wrapper (numba types a global by its
+        ``_numba_type_``). A kernel tree is compiled once below its entry, without a Python wrapper at
+        every node: the wrappers were about a fifth of the first run's compile time."""
+
+        @property
+        def _numba_type_(self):
+            inner = self.__dict__.get("_in_kernels")
+            return _numba_types.Dispatcher(inner if inner is not None else self)
+
+        def get_call_template(self, args, kws):
+            """Typing a call from another kernel: constants passed as arguments are typed as their plain
+            types (``0`` as int64, not ``Literal[int](0)``), so that a kernel called with a constant at
+            one place and a variable at another compiles once, not once per constant."""
+            args = tuple(_numba_types.unliteral(a) for a in args)
+            kws = {name: _numba_types.unliteral(a) for name, a in kws.items()}
+            return super().get_call_template(args, kws)
+
 F = TypeVar("F", bound=Callable)
 
 
@@ -166,5 +211,11 @@ def kernel(fn: F | None = None, *, inline: bool = False):
         return lambda f: kernel(f, inline=inline)
     if _numba is None:
         return fn
-    inlining = "always" if inline else "never"
-    return _numba.njit(cache=True, nogil=True, error_model="numpy", inline=inlining)(fn)
+    options = {"nopython": True, "nogil": True, "error_model": "numpy", "inline": "always" if inline else "never"}
+    # what other kernels call: no Python wrapper (nor C-callback wrapper), cached under its own name
+    inner = _Kernel(py_func=_renamed(fn, "__in_kernels"), locals={}, targetoptions={**options, **_NO_WRAPPERS})
+    inner.enable_caching()
+    outer = _Kernel(py_func=fn, locals={}, targetoptions={**options, "no_cfunc_wrapper": True})
+    outer.enable_caching()
+    outer._in_kernels = inner
+    return outer
