@@ -192,6 +192,7 @@ if _numba is not None:
             kws = {name: _numba_types.unliteral(a) for name, a in kws.items()}
             return super().get_call_template(args, kws)
 
+
 F = TypeVar("F", bound=Callable)
 
 
@@ -211,9 +212,11 @@ def kernel(fn: F | None = None, *, inline: bool = False):
         return lambda f: kernel(f, inline=inline)
     if _numba is None:
         return fn
-    options = {"nopython": True, "nogil": True, "error_model": "numpy", "inline": "always" if inline else "never"}
+    inlining = "always" if inline else "never"
+    options = {"nopython": True, "nogil": True, "error_model": "numpy", "inline": inlining}
     # what other kernels call: no Python wrapper (nor C-callback wrapper), cached under its own name
-    inner = _Kernel(py_func=_renamed(fn, "__in_kernels"), locals={}, targetoptions={**options, **_NO_WRAPPERS})
+    inner_fn = _renamed(fn, "__in_kernels")
+    inner = _Kernel(py_func=inner_fn, locals={}, targetoptions={**options, **_NO_WRAPPERS})
     inner.enable_caching()
     outer = _Kernel(py_func=fn, locals={}, targetoptions={**options, "no_cfunc_wrapper": True})
     outer.enable_caching()
