@@ -54,8 +54,8 @@ def pytest_sessionstart(session):
 
     On a cold cache (a fresh clone) every worker would otherwise compile the same kernels at the
     same time, each on a share of the cores, and the tests that wait on a subprocess would wait on
-    that too. The warm step flies a few ticks of the missions above in child processes (which
-    compile as a user's first run does, the guidance in a second process); the workers then load
+    that too. The warm step flies a few ticks of the missions above in child processes, two at a
+    time (which compile as a user's first run does, the guidance in a second process); the workers then load
     the kernels from the cache. Done once per version of the kernels' sources (a stamp in their
     cache folder). It only fills a cache: whatever it meets (a compile error, a hang) the tests
     meet again and report.
@@ -81,12 +81,24 @@ def pytest_sessionstart(session):
     root = Path(__file__).resolve().parents[1]
     t0 = time.perf_counter()
     with tempfile.TemporaryDirectory(prefix="uav_jsbsim-warm-") as tmp:
-        for k, (mission, backend) in enumerate(_WARM_RUNS):
+
+        def start(k: int) -> subprocess.Popen:
+            mission, backend = _WARM_RUNS[k]
             cmd = [sys.executable, "-m", "uav_jsbsim", "run", mission, "--quiet", "--out", f"{tmp}/{k}"]
             cmd += ["--set", backend, "--set", "sim.duration_s=0.05", "--set", "logging.plots=false"]
+            return subprocess.Popen(cmd, cwd=root, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+
+        # two lanes on the two cores: the formation on JSBSim (the guidance, the DI + MPC) beside the
+        # attitude hold on the twin (the twin's kernels, the attitude DI); then the formation on the twin,
+        # which finds nearly all it needs in the cache
+        for lane in ((0, 2), (1,)):
+            procs = [start(k) for k in lane]
             try:
-                subprocess.run(cmd, cwd=root, capture_output=True, check=False, timeout=1800)
+                for p in procs:
+                    p.wait(timeout=1800)
             except subprocess.TimeoutExpired:
+                for p in procs:
+                    p.kill()
                 break
     done.touch()
     reporter = config.pluginmanager.get_plugin("terminalreporter")
