@@ -6,6 +6,9 @@ end of the listed range; the flaps' shift of the range against FGTrim with and w
 
 from __future__ import annotations
 
+import subprocess
+import sys
+
 import pytest
 
 from uav_jsbsim import kernels
@@ -192,7 +195,13 @@ def test_with_a_second_thread_the_children_come_from_a_fork_server(cold_cache):
         stop.set()
         other.join()
     assert row.flyable and row.trim_range_m_s == (26.0, 60.0), row  # docs/fleet.md's table
-    assert _context().get_start_method() == "fork"
+    # a process of one thread (the CLI) forks its children itself; asked in a fresh process, since
+    # this one's other tests (Dask, xdist) may have left threads running
+    code = "from uav_jsbsim.analysis.fleet_survey import _context; print(_context().get_start_method())"
+    out = subprocess.run(
+        [sys.executable, "-c", code], capture_output=True, text=True, timeout=300, check=True
+    )
+    assert out.stdout.split()[-1] == "fork", out
 
 
 def test_flaps_are_every_members_and_a_member_without_flaps_is_refused():

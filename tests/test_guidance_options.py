@@ -28,13 +28,18 @@ def literal_fields(cls: type) -> dict[str, tuple]:
     }
 
 
+#: an option that works only beside another setting (refused with the default, tested there)
+NEEDS = {("slot_altitude", "plan"): {"follower_correction": "waypoint"}}
+
+
 @pytest.mark.parametrize("cls, section", [(FormationParams, "formation"), (GuidanceSettings, "guidance")])
 def test_every_enumerated_field_refuses_a_misspelling(cls: type, section: str) -> None:
     fields = literal_fields(cls)
     assert fields, "no enumerated fields found"
     for name, options in fields.items():
-        for option in options:  # every option is accepted
-            assert getattr(cls(**{name: option}), name) == option
+        for option in options:  # every option is accepted (with the settings it needs)
+            kwargs = {name: option, **NEEDS.get((name, option), {})}
+            assert getattr(cls(**kwargs), name) == option
         with pytest.raises(UserError, match=rf"{section}\.{name}.*{options[-1]!r}"):
             cls(**{name: options[0] + "x"})  # e.g. 'allx', 'nedx'
 

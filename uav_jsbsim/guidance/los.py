@@ -105,6 +105,10 @@ __all__ = [
 ]
 
 
+#: The airspeed term's default dead zone (m/s): the airspeed errors turbulence alone makes.
+_DEFAULT_SPEED_DEADBAND_M_S = 1.5
+
+
 class LOSGains(NamedTuple):
     """The LOS law's gains and limits as the kernels read them (SI units, rad; :attr:`LOSParams.gains`)."""
 
@@ -207,7 +211,7 @@ class LOSParams:
     kp_alt_rad_m: float = 0.005
     ki_alt_rad_m_s: float = 2e-4
     k_speed_gamma_s_m: float = 0.0
-    speed_deadband_m_s: float = 1.5
+    speed_deadband_m_s: float = _DEFAULT_SPEED_DEADBAND_M_S
     min_speed_m_s: float = 1.0
     track: Literal["course", "heading"] = "course"
 
@@ -249,6 +253,11 @@ class LOSParams:
                     f"guidance.{name} must be a number in [0, {upper}], got {value!r} "
                     "(0.5 rad per m/s: 1 m/s already asks for 29 deg of flight path)"
                 )
+        if self.k_speed_gamma_s_m == 0 and self.speed_deadband_m_s != _DEFAULT_SPEED_DEADBAND_M_S:
+            raise UserError(
+                f"guidance.speed_deadband_m_s = {self.speed_deadband_m_s!r} is the airspeed term's dead "
+                "zone, and the term is off (guidance.k_speed_gamma_s_m = 0): set the gain too, or remove it"
+            )
         if self.k_speed_gamma_s_m > 0 and not self.altitude_hold:
             raise UserError(
                 "guidance.k_speed_gamma_s_m is a term of the altitude hold: set guidance.altitude_hold = true"
