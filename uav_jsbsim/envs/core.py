@@ -186,6 +186,22 @@ class FlightCore:
         self.x = self.simulation.x0.copy()
         self.k = 0
 
+    @classmethod
+    def open(
+        cls,
+        mission: str | Path | Mission,
+        backend: str | None,
+        overrides,
+        agent_every: int | None,
+        render_mode,
+    ) -> FlightCore:
+        """The core of an environment: :func:`resolve_mission`, refusing a ``render_mode`` (none exists)."""
+        if render_mode is not None:
+            raise ValueError(
+                f"render_mode {render_mode!r}: these environments do not render (use the replay files)"
+            )
+        return cls(resolve_mission(mission, backend, tuple(overrides)), agent_every=agent_every)
+
     # -- episode ------------------------------------------------------------------------------------
     def reset(self, rng: np.random.Generator, options: EpisodeOptions) -> np.ndarray:
         """Back to the mission's initial states (dispersed by ``options`` with ``rng``); observations."""
@@ -252,12 +268,9 @@ class FlightCore:
         return StepResult(self.observations(scene), rewards, terminated, truncated, info)
 
     def _first_ending(self, checks) -> Ending | None:
-        tick = Tick(self.k * self.simulation.dt_s, self.x, self._fallback, self.names)
-        for check in checks:
-            e = check(tick)
-            if e is not None:
-                return e
-        return None
+        return term.first_ending(
+            checks, Tick(self.k * self.simulation.dt_s, self.x, self._fallback, self.names)
+        )
 
     def _with_actions(self, ref: Reference, a: np.ndarray, agents: np.ndarray) -> Reference:
         """The guidance's references with the agents' rates and airspeeds in their rows (a copy)."""

@@ -16,7 +16,7 @@ import gymnasium as gym
 import numpy as np
 from pettingzoo import ParallelEnv
 
-from uav_jsbsim.envs.core import N_OBS, OBS_LIMIT, EpisodeOptions, FlightCore, resolve_mission
+from uav_jsbsim.envs.core import N_OBS, OBS_LIMIT, EpisodeOptions, FlightCore
 from uav_jsbsim.mission import Mission
 
 __all__ = ["FormationParallelEnv", "parallel_env"]
@@ -36,11 +36,7 @@ class FormationParallelEnv(ParallelEnv):
         agent_every: int | None = None,
         render_mode: None = None,
     ) -> None:
-        if render_mode is not None:
-            raise ValueError(
-                f"render_mode {render_mode!r}: these environments do not render (use the replay files)"
-            )
-        self.core = FlightCore(resolve_mission(mission, backend, tuple(overrides)), agent_every=agent_every)
+        self.core = FlightCore.open(mission, backend, overrides, agent_every, render_mode)
         self.possible_agents = list(self.core.names)
         self.agents: list[str] = []
         self.render_mode = None

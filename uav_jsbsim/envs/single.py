@@ -15,7 +15,7 @@ from typing import ClassVar
 import gymnasium as gym
 import numpy as np
 
-from uav_jsbsim.envs.core import N_OBS, OBS_LIMIT, EpisodeOptions, FlightCore, resolve_mission
+from uav_jsbsim.envs.core import N_OBS, OBS_LIMIT, EpisodeOptions, FlightCore
 from uav_jsbsim.errors import UserError
 from uav_jsbsim.mission import Mission
 
@@ -46,11 +46,7 @@ class MemberEnv(gym.Env):
         agent_every: int | None = None,
         render_mode: None = None,
     ) -> None:
-        if render_mode is not None:
-            raise ValueError(
-                f"render_mode {render_mode!r}: these environments do not render (use the replay files)"
-            )
-        self.core = FlightCore(resolve_mission(mission, backend, tuple(overrides)), agent_every=agent_every)
+        self.core = FlightCore.open(mission, backend, overrides, agent_every, render_mode)
         self.member = self._member_index(member)
         self.agent_name = self.core.names[self.member]
         self._agents = np.array([self.member])

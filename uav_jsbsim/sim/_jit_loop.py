@@ -11,51 +11,7 @@ import numpy as np
 
 from uav_jsbsim.kernels import kernel
 
-__all__ = ["count_equal", "tick_stats_kernel", "tick_stats_rows_kernel", "warm_up"]
-
-
-@kernel
-def tick_stats_kernel(
-    status: np.ndarray,
-    iterations: np.ndarray,
-    times_s: np.ndarray,
-    counts: np.ndarray,
-    hist: np.ndarray,
-    bins_s: np.ndarray,
-    acc: np.ndarray,
-    status_none: int,
-    status_fallback: int,
-) -> int:
-    """Count one control step into ``counts`` (4,), ``hist`` and ``acc`` = [iterations sum, iterations
-    max, solve-time sum (s), solve-time max (s)]; returns how many members fell back."""
-    fallbacks = 0
-    n_bins = bins_s.shape[0]
-    for i in range(status.shape[0]):
-        s = status[i]
-        c = s - status_none
-        if 0 <= c < counts.shape[0]:
-            counts[c] += 1
-        if s == status_none:
-            continue
-        if s == status_fallback:
-            fallbacks += 1
-        it = float(iterations[i])
-        acc[0] += it
-        if it > acc[1]:
-            acc[1] = it
-        st = times_s[i]
-        acc[2] += st
-        if st > acc[3]:
-            acc[3] = st
-        lo, hi = 0, n_bins  # bisection: the first bin edge >= st (np.searchsorted, side "left")
-        while lo < hi:
-            mid = (lo + hi) // 2
-            if bins_s[mid] < st:
-                lo = mid + 1
-            else:
-                hi = mid
-        hist[lo] += 1
-    return fallbacks
+__all__ = ["count_equal", "tick_stats_rows_kernel", "warm_up"]
 
 
 @kernel
@@ -70,13 +26,37 @@ def tick_stats_rows_kernel(
     status_none: int,
     status_fallback: int,
 ) -> int:
-    """:func:`tick_stats_kernel` of each row (one control tick) of the (ticks, N) arrays, in order;
-    returns the fallbacks of all of them."""
+    """Count the control steps of the (ticks, N) arrays, row by row in order, into ``counts`` (4,),
+    ``hist`` and ``acc`` = [iterations sum, iterations max, solve-time sum (s), solve-time max (s)];
+    returns how many member-steps fell back."""
     fallbacks = 0
+    n_bins = bins_s.shape[0]
     for k in range(status.shape[0]):
-        fallbacks += tick_stats_kernel(
-            status[k], iterations[k], times_s[k], counts, hist, bins_s, acc, status_none, status_fallback
-        )
+        for i in range(status.shape[1]):
+            s = status[k, i]
+            c = s - status_none
+            if 0 <= c < counts.shape[0]:
+                counts[c] += 1
+            if s == status_none:
+                continue
+            if s == status_fallback:
+                fallbacks += 1
+            it = float(iterations[k, i])
+            acc[0] += it
+            if it > acc[1]:
+                acc[1] = it
+            st = times_s[k, i]
+            acc[2] += st
+            if st > acc[3]:
+                acc[3] = st
+            lo, hi = 0, n_bins  # bisection: the first bin edge >= st (np.searchsorted, side "left")
+            while lo < hi:
+                mid = (lo + hi) // 2
+                if bins_s[mid] < st:
+                    lo = mid + 1
+                else:
+                    hi = mid
+            hist[lo] += 1
     return fallbacks
 
 

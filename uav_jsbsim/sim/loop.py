@@ -40,7 +40,7 @@ from uav_jsbsim.sim import _jit_csv, _jit_loop
 from uav_jsbsim.sim._jit_loop import count_equal, tick_stats_rows_kernel
 from uav_jsbsim.sim.logger import CsvLogger, LogSchema
 from uav_jsbsim.sim.references import GuidanceReferences, ReferenceSource
-from uav_jsbsim.sim.termination import Check, Ending, ExitStatus, Tick
+from uav_jsbsim.sim.termination import Check, Ending, ExitStatus, Tick, first_ending
 from uav_jsbsim.state import COMMAND_NAMES, STATE_NAMES, velocity_ned_m_s
 
 __all__ = [
@@ -126,13 +126,14 @@ def _interrupted(arrived: list[int], t_s: float) -> Ending:
 _SOLVE_BINS_S = np.logspace(-7, 1, 321)
 
 
-def _first_ending(checks: Sequence[Check], tick: Tick) -> Ending | None:
-    """The first check that ends the run at ``tick`` (a plain loop: the generator's cost is per tick)."""
-    for check in checks:
-        ending = check(tick)
-        if ending is not None:
-            return ending
-    return None
+def _drained(attribute: str, doc: str | None = None) -> property:
+    """A :class:`TickStats` figure, read after the buffered ticks are counted."""
+
+    def get(self: TickStats):
+        self._drain()
+        return getattr(self, attribute)
+
+    return property(get, doc=doc)
 
 
 #: Control ticks buffered by the compiled :class:`TickStats` before they are counted in one call.
@@ -161,37 +162,16 @@ class TickStats:
         self._buf: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
 
     # The figures, current whatever is still buffered.
-    @property
-    def status_counts(self) -> np.ndarray:
-        """(4,) member-steps per status ``STATUS_NONE`` .. ``STATUS_FALLBACK``."""
-        self._drain()
-        return self._status_counts
-
-    @property
-    def solve_time_hist(self) -> np.ndarray:
-        """Member-steps per solve-time bin (``np.searchsorted`` of the log-spaced bins, s)."""
-        self._drain()
-        return self._solve_time_hist
-
-    @property
-    def iterations_sum(self) -> float:
-        self._drain()
-        return self._iterations_sum
-
-    @property
-    def iterations_max(self) -> int:
-        self._drain()
-        return self._iterations_max
-
-    @property
-    def solve_time_sum_s(self) -> float:
-        self._drain()
-        return self._solve_time_sum_s
-
-    @property
-    def solve_time_max_s(self) -> float:
-        self._drain()
-        return self._solve_time_max_s
+    status_counts = _drained(
+        "_status_counts", "(4,) member-steps per status ``STATUS_NONE`` .. ``STATUS_FALLBACK``."
+    )
+    solve_time_hist = _drained(
+        "_solve_time_hist", "Member-steps per solve-time bin (``np.searchsorted`` of the log-spaced bins, s)."
+    )
+    iterations_sum = _drained("_iterations_sum")
+    iterations_max = _drained("_iterations_max")
+    solve_time_sum_s = _drained("_solve_time_sum_s")
+    solve_time_max_s = _drained("_solve_time_max_s")
 
     def add(self, info: StepInfo) -> int:
         """Count one control step; returns how many members fell back (``STATUS_FALLBACK``).
@@ -587,7 +567,7 @@ class Simulation:
                 logged = k % log_every == 0 or k == n_steps
                 if logged:
                     self._log(t, x, u, ref, info, wind)
-                ending = _first_ending(pre_checks, Tick(t, x, fallback_run, names))
+                ending = first_ending(pre_checks, Tick(t, x, fallback_run, names))
                 if ending is not None:
                     return ending, k, t, ""
                 if arrived:  # a signal: end here, with this tick's row in the log
@@ -597,7 +577,7 @@ class Simulation:
                 if k == n_steps:
                     return self.end_of_duration(), k, t, ""
                 x = backend_step(u)
-                ending = _first_ending(post_checks, Tick(t + dt_s, x, fallback_run, names))
+                ending = first_ending(post_checks, Tick(t + dt_s, x, fallback_run, names))
                 if ending is not None:
                     t += dt_s
                     self._log(t, x, u, ref, info, backend.wind_ned_m_s if windy else None)  # what went wrong

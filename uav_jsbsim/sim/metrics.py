@@ -40,6 +40,7 @@ __all__ = [
     "compute_metrics",
     "formation_metrics",
     "members",
+    "obstacle_geometry",
     "obstacle_metrics",
     "per_member_geometry",
     "separation_metrics",
@@ -248,6 +249,17 @@ def _wp_row(
     }
 
 
+def obstacle_geometry(
+    obstacles_ned_m: ArrayLike | None, safety_radius_m: ArrayLike | None
+) -> tuple[np.ndarray, np.ndarray]:
+    """Obstacle centres (K, 3) (NED, m) and their safety radii (K,) (m; NaN where none is given)."""
+    if obstacles_ned_m is None or np.size(obstacles_ned_m) == 0:
+        return np.zeros((0, 3)), np.zeros(0)
+    obs = np.asarray(obstacles_ned_m, dtype=float).reshape(-1, 3)
+    radius = np.asarray(np.nan if safety_radius_m is None else safety_radius_m, dtype=float)
+    return obs, np.broadcast_to(radius, (obs.shape[0],))
+
+
 def obstacle_metrics(
     log: pd.DataFrame,
     obstacles_ned_m: ArrayLike,
@@ -261,10 +273,7 @@ def obstacle_metrics(
     "safety_radius_m", "margin_m", "violated"}, ...]}, "min_clearance_m",
     "t_s", "member", "obstacle"}`` (overall minimum and where it happened).
     """
-    obs = np.asarray(obstacles_ned_m, dtype=float).reshape(-1, 3)
-    radius = np.broadcast_to(
-        np.asarray(np.nan if safety_radius_m is None else safety_radius_m, dtype=float), (obs.shape[0],)
-    )
+    obs, radius = obstacle_geometry(obstacles_ned_m, safety_radius_m)
     per_member: dict[str, list[dict[str, Any]]] = {}
     best: tuple[float, float, Any, int] = (np.inf, np.nan, None, -1)
     for m in members(log):
@@ -528,18 +537,6 @@ def air_metrics(log: pd.DataFrame, *, band_m_s: float = AIRSPEED_BAND_M_S) -> di
             row["groundspeed_mean_m_s"] = _f(tr["groundspeed_m_s"].mean())
         per[str(m)] = row
     return {"airspeed_band_m_s": float(band_m_s), "per_member": per}
-
-
-def _stats(values: np.ndarray) -> dict[str, float | None]:
-    if len(values) == 0:
-        return {"mean": None, "max": None, "p50": None, "p95": None, "p99": None}
-    return {
-        "mean": _f(np.mean(values)),
-        "max": _f(np.max(values)),
-        "p50": _f(np.percentile(values, 50)),
-        "p95": _f(np.percentile(values, 95)),
-        "p99": _f(np.percentile(values, 99)),
-    }
 
 
 SURFACE_COLUMNS = ("aileron_rad", "elevator_rad", "rudder_rad")

@@ -25,12 +25,13 @@ member's name, each reference line ``"<name> reference"``.
 
 from __future__ import annotations
 
+import inspect
 import numbers
-from collections.abc import Iterable, Mapping, Sequence
-from dataclasses import dataclass
+from collections.abc import Iterable, Iterator, Mapping, Sequence
+from dataclasses import dataclass, fields
 from itertools import combinations
 from pathlib import Path
-from typing import Any
+from typing import Any, NamedTuple
 
 import numpy as np
 import pandas as pd
@@ -41,7 +42,7 @@ from matplotlib.patches import Circle
 from mpl_toolkits.mplot3d import Axes3D  # noqa: F401  (registers the 3d projection)
 from numpy.typing import ArrayLike
 
-from uav_jsbsim.sim.metrics import per_member_geometry
+from uav_jsbsim.sim.metrics import members, obstacle_geometry, per_member_geometry
 
 __all__ = [
     "PlotScene",
@@ -86,11 +87,6 @@ def _finish(fig: Figure, path: str | Path | None) -> Figure:
     return fig
 
 
-def member_ids(log: pd.DataFrame) -> list[Any]:
-    """Members of the log in order of first appearance (the mission's order)."""
-    return list(pd.unique(log["member"]))
-
-
 def member_label(member: Any) -> str:
     """A member's name in a legend: its mission name, or ``member <i>`` for an integer index."""
     if isinstance(member, numbers.Integral) and not isinstance(member, bool):
@@ -98,25 +94,22 @@ def member_label(member: Any) -> str:
     return str(member)
 
 
-def _tracks(log: pd.DataFrame) -> list[tuple[int, Any, pd.DataFrame]]:
-    return [
-        (i, m, log[log["member"] == m].sort_values("t_s", kind="stable"))
-        for i, m in enumerate(member_ids(log))
-    ]
+def _tracks(log: pd.DataFrame) -> tuple[list[tuple[int, Any, pd.DataFrame]], list[Any]]:
+    """(colour index, member, its rows in time order) of each member, and the members in mission order."""
+    ids = members(log)
+    return [(i, m, log[log["member"] == m].sort_values("t_s", kind="stable")) for i, m in enumerate(ids)], ids
+
+
+def _waypoints(waypoints_ned_m: Geometry, ids: list[Any]) -> Iterator[tuple[int, np.ndarray]]:
+    """(colour index, (K, 3) waypoints NED m) of each member that has waypoints."""
+    for m, wps in per_member_geometry(waypoints_ned_m, ids).items():
+        yield ids.index(m), np.asarray(wps, dtype=float).reshape(-1, 3)
 
 
 def _member_legend(fig: Figure, ids: Sequence[Any], extra: Iterable[Line2D] = ()) -> None:
     handles = [Line2D([], [], color=_colour(i), label=member_label(m)) for i, m in enumerate(ids)]
     handles += list(extra)
     fig.legend(handles=handles, loc="outside upper center", ncol=min(len(handles), 6), fontsize="small")
-
-
-def _obstacles(obstacles_ned_m: ArrayLike | None, radius: ArrayLike | None) -> tuple[np.ndarray, np.ndarray]:
-    if obstacles_ned_m is None or np.size(obstacles_ned_m) == 0:
-        return np.zeros((0, 3)), np.zeros(0)
-    obs = np.asarray(obstacles_ned_m, dtype=float).reshape(-1, 3)
-    r = np.broadcast_to(np.asarray(np.nan if radius is None else radius, dtype=float), (obs.shape[0],))
-    return obs, np.asarray(r)
 
 
 #: Vertical exaggerations the 3-D plot picks from (a round number a reader can multiply by).
@@ -191,8 +184,7 @@ def plot_trajectory_3d(
         raise ValueError(f"vertical_scale must be within [1, 1000] (1: equal scale), got {vertical_scale}")
     fig = _new_figure(size=(10.0, 8.0))
     ax = fig.add_subplot(projection="3d")
-    tracks = _tracks(log)
-    ids = [m for _, m, _ in tracks]
+    tracks, ids = _tracks(log)
     extent = [np.zeros((0, 3))]
     for i, m, tr in tracks:
         e, n, h = tr["y_m"].to_numpy(float), tr["x_m"].to_numpy(float), -tr["z_m"].to_numpy(float)
@@ -203,13 +195,11 @@ def plot_trajectory_3d(
         Line2D([], [], color="k", marker="o", ls="", label="start"),
     ]
     if waypoints_ned_m is not None:
-        for m, wps in per_member_geometry(waypoints_ned_m, ids).items():
-            w = np.asarray(wps, dtype=float).reshape(-1, 3)
-            i = ids.index(m)
+        for i, w in _waypoints(waypoints_ned_m, ids):
             ax.scatter(w[:, 1], w[:, 0], -w[:, 2], color=_colour(i), marker="^", s=40, edgecolors="k")
             extent.append(np.column_stack([w[:, 1], w[:, 0], -w[:, 2]]))
         extra.append(Line2D([], [], color="k", marker="^", ls="", label="waypoint"))
-    obs, radius = _obstacles(obstacles_ned_m, safety_radius_m)
+    obs, radius = obstacle_geometry(obstacles_ned_m, safety_radius_m)
     u, v = np.mgrid[0 : 2 * np.pi : 24j, 0 : np.pi : 12j]
     for o, r in zip(obs, radius, strict=True):
         ax.scatter([o[1]], [o[0]], [-o[2]], color="k", marker="X", s=60)
@@ -253,8 +243,7 @@ def plot_top_view(
     """
     fig = _new_figure(size=(9.0, 9.0))
     ax = fig.add_subplot()
-    tracks = _tracks(log)
-    ids = [m for _, m, _ in tracks]
+    tracks, ids = _tracks(log)
     for i, m, tr in tracks:
         e, n = tr["y_m"].to_numpy(), tr["x_m"].to_numpy()
         ax.plot(e, n, color=_colour(i), lw=1.5, label=member_label(m))
@@ -265,9 +254,7 @@ def plot_top_view(
         Line2D([], [], color="k", marker="s", ls="", ms=4, label="end"),
     ]
     if waypoints_ned_m is not None:
-        for m, wps in per_member_geometry(waypoints_ned_m, ids).items():
-            w = np.asarray(wps, dtype=float).reshape(-1, 3)
-            i = ids.index(m)
+        for i, w in _waypoints(waypoints_ned_m, ids):
             ax.plot(w[:, 1], w[:, 0], "^", color=_colour(i), mec="k", ms=7)
             ax.plot(w[:, 1], w[:, 0], ":", color=_colour(i), lw=0.8)
             if acceptance_radius_m:
@@ -278,7 +265,7 @@ def plot_top_view(
                     )  # fmt: skip
         label = "waypoint" + (f" ({acceptance_radius_m:g} m acceptance)" if acceptance_radius_m else "")
         extra.append(Line2D([], [], color="k", marker="^", ls=":", label=label))
-    obs, radius = _obstacles(obstacles_ned_m, safety_radius_m)
+    obs, radius = obstacle_geometry(obstacles_ned_m, safety_radius_m)
     for o, r in zip(obs, radius, strict=True):
         ax.plot(o[1], o[0], "kX", ms=9)
         if np.isfinite(r) and r > 0:
@@ -317,9 +304,8 @@ def plot_clearance(
     """
     fig = _new_figure(size=(10.0, 7.5))
     ax_o, ax_m = fig.subplots(2, 1, sharex=True)
-    tracks = _tracks(log)
-    ids = [m for _, m, _ in tracks]
-    obs, radius = _obstacles(obstacles_ned_m, safety_radius_m)
+    tracks, ids = _tracks(log)
+    obs, radius = obstacle_geometry(obstacles_ned_m, safety_radius_m)
     styles = ["-", "--", "-.", ":"]
     if len(obs):
         for i, _m, tr in tracks:
@@ -383,42 +369,59 @@ def plot_clearance(
     return _finish(fig, path)
 
 
+class Panel(NamedTuple):
+    """One time-series panel: the first logged of ``signals`` solid, the first logged of ``references``
+    in the figure's reference style (labelled ``"<name> <ref_label>"``), both times ``scale``;
+    ``unwrap``: angles unwrapped (NaN gaps kept)."""
+
+    signals: Sequence[str]
+    references: Sequence[str]
+    ylabel: str
+    scale: float = 1.0
+    ref_label: str = "reference"
+    unwrap: bool = False
+
+
 def _panels(
     log: pd.DataFrame,
     path: str | Path | None,
-    panels: Sequence[tuple[Sequence[str], Sequence[str], str, float]],
+    panels: Sequence[Panel],
     title: str,
     *,
-    unwrap: Sequence[bool] | None = None,
+    ref_style: tuple[str, str] = ("--", "reference / command"),
+    panel_height_in: float = 2.4,
 ) -> Figure:
-    """Time-series panels: (signal candidates, reference candidates, y label, scale)."""
-    fig = _new_figure(size=(10.0, 2.4 * len(panels) + 1.0))
+    """Time-series panels, one per :class:`Panel`; ``ref_style``: the references' line style and legend."""
+    fig = _new_figure(size=(10.0, panel_height_in * len(panels) + 1.0))
     axes = np.atleast_1d(fig.subplots(len(panels), 1, sharex=True))
-    tracks = _tracks(log)
-    ids = [m for _, m, _ in tracks]
+    tracks, ids = _tracks(log)
+    ref_ls, ref_legend = ref_style
     any_ref = False
-    for k, (ax, (sig_names, ref_names, ylabel, scale)) in enumerate(zip(axes, panels, strict=True)):
-        sig = next((c for c in sig_names if c in log.columns), None)
-        ref = next((c for c in ref_names if c in log.columns), None)
-        if sig is None and ref is None:
-            ax.text(0.5, 0.5, f"{sig_names[0]} not logged", ha="center", va="center", transform=ax.transAxes)
+    for ax, panel in zip(axes, panels, strict=True):
+        sig = next((c for c in panel.signals if c in log.columns), None)
+        ref = next((c for c in panel.references if c in log.columns), None)
+        if sig is None:
+            text = f"{panel.signals[0]} not logged"
+            ax.text(0.5, 0.5, text, ha="center", va="center", transform=ax.transAxes)
         for i, m, tr in tracks:
             t = tr["t_s"].to_numpy(float)
-            for col, ls, label in ((sig, "-", member_label(m)), (ref, "--", f"{member_label(m)} reference")):
+            name = member_label(m)
+            for col, ls, label in ((sig, "-", name), (ref, ref_ls, f"{name} {panel.ref_label}")):
                 if col is None:
                     continue
-                y = tr[col].to_numpy(float)
-                if unwrap is not None and unwrap[k]:
+                y = tr[col].to_numpy(float).copy()
+                if panel.unwrap:
                     ok = np.isfinite(y)
-                    y = y.copy()
                     y[ok] = np.unwrap(y[ok])
-                ax.plot(t, y * scale, color=_colour(i), ls=ls, lw=1.2 if ls == "-" else 1.0, label=label)
+                ax.plot(
+                    t, y * panel.scale, color=_colour(i), ls=ls, lw=1.2 if ls == "-" else 1.0, label=label
+                )
         any_ref |= ref is not None
-        ax.set_ylabel(ylabel)
+        ax.set_ylabel(panel.ylabel)
         ax.grid(True, alpha=0.3)
     axes[-1].set_xlabel("time t (s)")
     axes[0].set_title(title)
-    extra = [Line2D([], [], color="k", ls="--", label="reference / command")] if any_ref else []
+    extra = [Line2D([], [], color="k", ls=ref_ls, label=ref_legend)] if any_ref else []
     _member_legend(fig, ids, extra)
     return _finish(fig, path)
 
@@ -429,9 +432,9 @@ DEG = 180.0 / np.pi
 def plot_rates(log: pd.DataFrame, path: str | Path | None = None) -> Figure:
     """Body rates p, q, r (deg/s) and their references/commands (``*_ref_rad_s``)."""
     panels = [
-        (["p_rad_s"], ["p_ref_rad_s", "p_cmd_rad_s"], "roll rate p (deg/s)", DEG),
-        (["q_rad_s"], ["q_ref_rad_s", "q_cmd_rad_s"], "pitch rate q (deg/s)", DEG),
-        (["r_rad_s"], ["r_ref_rad_s", "r_cmd_rad_s"], "yaw rate r (deg/s)", DEG),
+        Panel(["p_rad_s"], ["p_ref_rad_s", "p_cmd_rad_s"], "roll rate p (deg/s)", DEG),
+        Panel(["q_rad_s"], ["q_ref_rad_s", "q_cmd_rad_s"], "pitch rate q (deg/s)", DEG),
+        Panel(["r_rad_s"], ["r_ref_rad_s", "r_cmd_rad_s"], "yaw rate r (deg/s)", DEG),
     ]
     return _panels(log, path, panels, "Body rates and references")
 
@@ -439,10 +442,10 @@ def plot_rates(log: pd.DataFrame, path: str | Path | None = None) -> Figure:
 def plot_controls(log: pd.DataFrame, path: str | Path | None = None) -> Figure:
     """Surface deflections (deg) and throttle (0..1)."""
     panels = [
-        (CONTROL_COLUMNS["aileron"], (), "aileron (deg)", DEG),
-        (CONTROL_COLUMNS["elevator"], (), "elevator (deg, + nose down)", DEG),
-        (CONTROL_COLUMNS["rudder"], (), "rudder (deg)", DEG),
-        (CONTROL_COLUMNS["throttle"], (), "throttle (0..1)", 1.0),
+        Panel(CONTROL_COLUMNS["aileron"], (), "aileron (deg)", DEG),
+        Panel(CONTROL_COLUMNS["elevator"], (), "elevator (deg, + nose down)", DEG),
+        Panel(CONTROL_COLUMNS["rudder"], (), "rudder (deg)", DEG),
+        Panel(CONTROL_COLUMNS["throttle"], (), "throttle (0..1)"),
     ]
     return _panels(log, path, panels, "Actuator commands")
 
@@ -450,9 +453,9 @@ def plot_controls(log: pd.DataFrame, path: str | Path | None = None) -> Figure:
 def plot_air_data(log: pd.DataFrame, path: str | Path | None = None) -> Figure:
     """Airspeed (m/s), angle of attack and sideslip (deg), with references when logged."""
     panels = [
-        (["vt_m_s"], ["vt_ref_m_s", "airspeed_ref_m_s"], "airspeed V_T (m/s)", 1.0),
-        (["alpha_rad"], ["alpha_ref_rad"], "angle of attack alpha (deg)", DEG),
-        (["beta_rad"], ["beta_ref_rad"], "sideslip beta (deg)", DEG),
+        Panel(["vt_m_s"], ["vt_ref_m_s", "airspeed_ref_m_s"], "airspeed V_T (m/s)"),
+        Panel(["alpha_rad"], ["alpha_ref_rad"], "angle of attack alpha (deg)", DEG),
+        Panel(["beta_rad"], ["beta_ref_rad"], "sideslip beta (deg)", DEG),
     ]
     return _panels(log, path, panels, "Airspeed and aerodynamic angles")
 
@@ -460,20 +463,20 @@ def plot_air_data(log: pd.DataFrame, path: str | Path | None = None) -> Figure:
 def plot_attitude(log: pd.DataFrame, path: str | Path | None = None) -> Figure:
     """Euler angles phi, theta, psi (deg, psi unwrapped), with references when logged."""
     panels = [
-        (["phi_rad"], ["phi_ref_rad", "phi_cmd_rad"], "bank phi (deg)", DEG),
-        (["theta_rad"], ["theta_ref_rad"], "pitch theta (deg)", DEG),
-        (["psi_rad"], ["psi_ref_rad"], "heading psi (deg, unwrapped)", DEG),
+        Panel(["phi_rad"], ["phi_ref_rad", "phi_cmd_rad"], "bank phi (deg)", DEG),
+        Panel(["theta_rad"], ["theta_ref_rad"], "pitch theta (deg)", DEG),
+        Panel(["psi_rad"], ["psi_ref_rad"], "heading psi (deg, unwrapped)", DEG, unwrap=True),
     ]
-    return _panels(log, path, panels, "Euler angles", unwrap=[False, False, True])
+    return _panels(log, path, panels, "Euler angles")
 
 
-#: Panels of :func:`plot_wind`: (solid column, dotted column, dotted label, y label, scale, unwrap).
-WIND_PANELS: tuple[tuple[str, str | None, str, str, float, bool], ...] = (
-    ("wind_n_m_s", None, "", "wind north (m/s)", 1.0, False),
-    ("wind_e_m_s", None, "", "wind east (m/s)", 1.0, False),
-    ("wind_d_m_s", None, "", "wind down (m/s)", 1.0, False),
-    ("groundspeed_m_s", "vt_m_s", "airspeed", "ground speed, airspeed (m/s)", 1.0, False),
-    ("course_rad", "psi_rad", "heading", "course, heading (deg, unwrapped)", DEG, True),
+#: Panels of :func:`plot_wind`: the solid column, the dotted one (and its label).
+WIND_PANELS: tuple[Panel, ...] = (
+    Panel(["wind_n_m_s"], (), "wind north (m/s)"),
+    Panel(["wind_e_m_s"], (), "wind east (m/s)"),
+    Panel(["wind_d_m_s"], (), "wind down (m/s)"),
+    Panel(["groundspeed_m_s"], ["vt_m_s"], "ground speed, airspeed (m/s)", ref_label="airspeed"),
+    Panel(["course_rad"], ["psi_rad"], "course, heading (deg, unwrapped)", DEG, "heading", unwrap=True),
 )
 
 
@@ -487,30 +490,8 @@ def plot_wind(log: pd.DataFrame, path: str | Path | None = None) -> Figure:
     difference is the crab angle the crosswind asks for. Dotted lines are
     labelled ``"<name> airspeed"`` / ``"<name> heading"``.
     """
-    fig = _new_figure(size=(10.0, 2.2 * len(WIND_PANELS) + 1.0))
-    axes = np.atleast_1d(fig.subplots(len(WIND_PANELS), 1, sharex=True))
-    tracks = _tracks(log)
-    for ax, (col, other, other_label, ylabel, scale, unwrap) in zip(axes, WIND_PANELS, strict=True):
-        if col not in log.columns:
-            ax.text(0.5, 0.5, f"{col} not logged", ha="center", va="center", transform=ax.transAxes)
-        for i, m, tr in tracks:
-            t = tr["t_s"].to_numpy(float)
-            name = member_label(m)
-            for c, ls, label in ((col, "-", name), (other, ":", f"{name} {other_label}")):
-                if c is None or c not in tr.columns:
-                    continue
-                y = tr[c].to_numpy(float).copy()
-                if unwrap:
-                    ok = np.isfinite(y)
-                    y[ok] = np.unwrap(y[ok])
-                ax.plot(t, y * scale, color=_colour(i), ls=ls, lw=1.2 if ls == "-" else 1.0, label=label)
-        ax.set_ylabel(ylabel)
-        ax.grid(True, alpha=0.3)
-    axes[-1].set_xlabel("time t (s)")
-    axes[0].set_title("Wind felt by each member; ground speed and course")
-    extra = [Line2D([], [], color="k", ls=":", label="airspeed / heading")]
-    _member_legend(fig, [m for _, m, _ in tracks], extra)
-    return _finish(fig, path)
+    title = "Wind felt by each member; ground speed and course"
+    return _panels(log, path, WIND_PANELS, title, ref_style=(":", "airspeed / heading"), panel_height_in=2.2)
 
 
 @dataclass(frozen=True)
@@ -550,43 +531,20 @@ def plot_all(
     (default: :class:`PlotScene` ()) is the geometry drawn over the log.
     """
     sc = PlotScene() if scene is None else scene
-    out = Path(out_dir)
-
-    def p(name: str) -> Path:
-        return out / f"{prefix}{name}.png"
-
-    figures = {
-        "trajectory_3d": plot_trajectory_3d(
-            log,
-            p("trajectory_3d"),
-            waypoints_ned_m=sc.waypoints_ned_m,
-            obstacles_ned_m=sc.obstacles_ned_m,
-            safety_radius_m=sc.safety_radius_m,
-        ),
-        "top_view": plot_top_view(
-            log,
-            p("top_view"),
-            waypoints_ned_m=sc.waypoints_ned_m,
-            acceptance_radius_m=sc.acceptance_radius_m,
-            obstacles_ned_m=sc.obstacles_ned_m,
-            safety_radius_m=sc.safety_radius_m,
-            obstacle_trigger_m=sc.obstacle_trigger_m,
-        ),
-        "clearance": plot_clearance(
-            log,
-            p("clearance"),
-            obstacles_ned_m=sc.obstacles_ned_m,
-            safety_radius_m=sc.safety_radius_m,
-            obstacle_trigger_m=sc.obstacle_trigger_m,
-            d0_m=sc.d0_m,
-            min_separation_m=sc.min_separation_m,
-            d_max_m=sc.d_max_m,
-        ),
-        "rates": plot_rates(log, p("rates")),
-        "controls": plot_controls(log, p("controls")),
-        "air_data": plot_air_data(log, p("air_data")),
-        "attitude": plot_attitude(log, p("attitude")),
+    plots = {
+        "trajectory_3d": plot_trajectory_3d,
+        "top_view": plot_top_view,
+        "clearance": plot_clearance,
+        "rates": plot_rates,
+        "controls": plot_controls,
+        "air_data": plot_air_data,
+        "attitude": plot_attitude,
     }
     if sc.wind:
-        figures["wind"] = plot_wind(log, p("wind"))
-    return {name: p(name) for name in figures}
+        plots["wind"] = plot_wind
+    paths = {name: Path(out_dir) / f"{prefix}{name}.png" for name in plots}
+    scene_fields = {f.name for f in fields(sc)}
+    for name, plot in plots.items():  # each plot draws the scene's fields it takes as keywords
+        keys = scene_fields & inspect.signature(plot).parameters.keys()
+        plot(log, paths[name], **{k: getattr(sc, k) for k in keys})
+    return paths

@@ -25,6 +25,7 @@ __all__ = [
     "Tick",
     "crashed",
     "diverged",
+    "first_ending",
     "mission_done",
     "solver_failure",
 ]
@@ -67,6 +68,15 @@ class Tick:
 AIRSPEED_SANE_M_S = (1.0, 200.0)
 
 Check = Callable[[Tick], Ending | None]
+
+
+def first_ending(checks: Sequence[Check], tick: Tick) -> Ending | None:
+    """The first check that ends the run at ``tick`` (a plain loop: the generator's cost is per tick)."""
+    for check in checks:
+        ending = check(tick)
+        if ending is not None:
+            return ending
+    return None
 
 
 def diverged(tick: Tick) -> Ending | None:
