@@ -43,23 +43,24 @@ def _sub(parent: ET.Element, tag: str, text: str | None = None, ns: str = KML_NS
     return e
 
 
-def _point(folder: ET.Element, p: Point, style: str) -> ET.Element:
+def _placemark(folder: ET.Element, name: str, style: str, tag: str, ns: str = KML_NS) -> ET.Element:
+    """A named, styled Placemark in ``folder`` and its geometry element ``tag`` (absolute altitudes)."""
     pm = _sub(folder, "Placemark")
-    _sub(pm, "name", p.label)
+    _sub(pm, "name", name)
     _sub(pm, "styleUrl", style)
-    pt = _sub(pm, "Point")
-    _sub(pt, "altitudeMode", "absolute")
+    geometry = _sub(pm, tag, ns=ns)
+    _sub(geometry, "altitudeMode", "absolute")
+    return geometry
+
+
+def _point(folder: ET.Element, p: Point, style: str) -> None:
+    pt = _placemark(folder, p.label, style, "Point")
     _sub(pt, "coordinates", f"{p.lon_deg:.8f},{p.lat_deg:.8f},{p.alt_m:.2f}")
-    return pm
 
 
 def _circle(folder: ET.Element, o: Point, n: int = 72) -> None:
     """The safety radius as a horizontal circle (small-distance offsets on the sphere, plenty here)."""
-    pm = _sub(folder, "Placemark")
-    _sub(pm, "name", f"{o.label} safety radius {o.radius_m:g} m")
-    _sub(pm, "styleUrl", "#obstacle")
-    poly = _sub(pm, "Polygon")
-    _sub(poly, "altitudeMode", "absolute")
+    poly = _placemark(folder, f"{o.label} safety radius {o.radius_m:g} m", "#obstacle", "Polygon")
     ring = _sub(_sub(poly, "outerBoundaryIs"), "LinearRing")
     r_earth = 6371008.8  # mean radius: the circle is a picture, 0.3 % is well below a line's width
     pts = []
@@ -99,11 +100,7 @@ def kml_tree(replay: Replay, *, reference_time: str = "2000-01-01T12:00:00Z") ->
     members = _sub(doc, "Folder")
     _sub(members, "name", "members")
     for i, tr in enumerate(replay.tracks):
-        pm = _sub(members, "Placemark")
-        _sub(pm, "name", tr.name)
-        _sub(pm, "styleUrl", f"#member{i}")
-        track = _sub(pm, "Track", ns=GX_NS)
-        _sub(track, "altitudeMode", "absolute")
+        track = _placemark(members, tr.name, f"#member{i}", "Track", GX_NS)
         for t in tr.t_s:
             stamp = t0 + timedelta(seconds=float(t))
             _sub(track, "when", stamp.strftime("%Y-%m-%dT%H:%M:%S.%f")[:-3] + "Z")

@@ -8,7 +8,6 @@ writes the JSON atomically.
 
 from __future__ import annotations
 
-import math
 from pathlib import Path
 from typing import Any
 
@@ -19,6 +18,7 @@ from uav_jsbsim.mission import Mission, mission_to_toml_dict
 from uav_jsbsim.sim.jsonio import write_json_atomic
 from uav_jsbsim.sim.metrics import (
     WAYPOINT_OUTCOMES,
+    _f,
     compute_metrics,
     formation_metrics,
     settling_time,
@@ -28,14 +28,6 @@ from uav_jsbsim.sim.metrics import (
 #: Band for "settled" and "steady" attitude errors (rad). Our choice (0.57 deg): the paper
 #: gives no band, it shows the responses (Figs. 10-11).
 ATTITUDE_BAND_RAD = 0.01
-
-
-def _f(v: Any) -> float | None:
-    try:
-        x = float(v)
-    except (TypeError, ValueError):
-        return None
-    return x if math.isfinite(x) else None
 
 
 def rate_tracking_metrics(log: pd.DataFrame, mission: Mission) -> dict:
