@@ -16,6 +16,7 @@ the aircraft against the JSBSim root, an inputs file row by row.
 from __future__ import annotations
 
 import argparse
+import importlib
 import os
 import sys
 from collections.abc import Sequence
@@ -26,28 +27,19 @@ from uav_jsbsim.errors import UserError
 __all__ = ["build_parser", "main"]
 
 
-def build_parser() -> argparse.ArgumentParser:
-    from uav_jsbsim.cli.air import add_air_command
-    from uav_jsbsim.cli.aircraft import add_aircraft_command
-    from uav_jsbsim.cli.campaign import add_campaign_command
-    from uav_jsbsim.cli.crosscheck import add_crosscheck_command
-    from uav_jsbsim.cli.export import add_export_command
-    from uav_jsbsim.cli.model import add_model_commands
-    from uav_jsbsim.cli.run import add_run_commands
+#: the command modules, in the order ``--help`` lists their commands; each has ``add_commands(sub)``
+COMMAND_MODULES = ("model", "crosscheck", "run", "campaign", "export", "air", "aircraft")
 
+
+def build_parser() -> argparse.ArgumentParser:
     p = Parser(
         prog=PROG,
         description="UAV formation flight with dynamic inversion + MPC on JSBSim, and its Python twin.",
     )
     p.add_argument("--version", action="version", version=f"%(prog)s {package_version()}")
     sub = p.add_subparsers(dest="command", required=True, metavar="COMMAND")
-    add_model_commands(sub)
-    add_crosscheck_command(sub)
-    add_run_commands(sub)
-    add_campaign_command(sub)
-    add_export_command(sub)
-    add_air_command(sub)
-    add_aircraft_command(sub)
+    for name in COMMAND_MODULES:
+        importlib.import_module(f"uav_jsbsim.cli.{name}").add_commands(sub)
     return p
 
 

@@ -37,7 +37,7 @@ def cmd_air(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
-def add_air_command(sub) -> None:
+def add_commands(sub) -> None:
     """Register ``air`` on the ``uav-jsbsim`` sub-command parser."""
     a = sub.add_parser(
         "air",

@@ -61,7 +61,7 @@ def cmd_aircraft_list(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
-def add_aircraft_command(sub) -> None:
+def add_commands(sub) -> None:
     """Register ``aircraft list`` on the ``uav-jsbsim`` sub-command parser."""
     from uav_jsbsim.analysis.fleet_survey import TIME_LIMIT_S
     from uav_jsbsim.analysis.trim import TRIM_AIRSPEED_RANGE_M_S

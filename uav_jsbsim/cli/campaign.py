@@ -66,7 +66,7 @@ def cmd_campaign(args: argparse.Namespace) -> int:
     return EXIT_FAILED if res.by_status.get("error", 0) else EXIT_OK
 
 
-def add_campaign_command(sub) -> None:
+def add_commands(sub) -> None:
     """Register ``campaign`` on the ``uav-jsbsim`` sub-command parser."""
     c = sub.add_parser(
         "campaign", help="sweeps and Monte Carlo over a mission; write DIR/runs.csv, campaign.json, report.md"

@@ -79,7 +79,7 @@ def cmd_crosscheck(args: argparse.Namespace) -> int:
     return EXIT_OK if res.passed else EXIT_FAILED
 
 
-def add_crosscheck_command(sub) -> None:
+def add_commands(sub) -> None:
     """Register ``crosscheck`` on the ``uav-jsbsim`` sub-command parser."""
     from uav_jsbsim.analysis.crosscheck import DT_RANGE_S, MAX_STEPS
 

@@ -16,7 +16,7 @@ def cmd_export(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
-def add_export_command(sub) -> None:
+def add_commands(sub) -> None:
     e = sub.add_parser(
         "export",
         help="write a run folder's flight as a Tacview (ACMI 2.2) or Google Earth (KML) replay file",

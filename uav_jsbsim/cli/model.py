@@ -55,7 +55,7 @@ def cmd_modes(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
-def add_model_commands(sub) -> None:
+def add_commands(sub) -> None:
     """Register ``trim`` and ``modes`` on the ``uav-jsbsim`` sub-command parser."""
     t = sub.add_parser("trim", help="wings-level straight and level trim")
     add_flight_condition(t)

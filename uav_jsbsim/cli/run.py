@@ -63,7 +63,7 @@ def cmd_reproduce(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
-def add_run_commands(sub) -> None:
+def add_commands(sub) -> None:
     r = sub.add_parser("run", help="fly a mission file; write log.csv, summary.json and plots")
     r.add_argument(
         "mission", help="mission TOML (a path, or the name of a shipped mission such as waypoints.toml)"

@@ -150,13 +150,10 @@ def initial_conditions(mission: Mission, backend: Backend) -> tuple[np.ndarray, 
                 ) from None
         tr = cache[key]
         psi = m.initial_heading_rad
-        if psi is None:
-            if m.waypoints_m:
-                d = np.subtract(m.waypoints_m[0], m.initial_position_m)
-                psi = math.atan2(d[1], d[0])
-            else:
-                psi = 0.0
-        x0[i] = tr.state(m.initial_position_m, psi)
+        if psi is None and m.waypoints_m:  # towards the first waypoint (else north)
+            d = np.subtract(m.waypoints_m[0], m.initial_position_m)
+            psi = math.atan2(d[1], d[0])
+        x0[i] = tr.state(m.initial_position_m, 0.0 if psi is None else psi)
         u0[i] = tr.command()
         trims.append(tr)
     return x0, u0, trims

@@ -61,19 +61,12 @@ class LogSchema:
         return group in self.groups
 
     def slice(self, group: str) -> slice:
-        cached = self._slices.get(group)
-        if cached is not None:
-            return cached
-        self._slices[group] = found = self._find(group)
-        return found
-
-    def _find(self, group: str) -> slice:
-        start = 2
-        for g, names in self.groups.items():
-            if g == group:
-                return slice(start, start + len(names))
-            start += len(names)
-        raise KeyError(group)
+        if not self._slices:  # every group's slice, after the last add
+            start = 2
+            for g, names in self.groups.items():
+                self._slices[g] = slice(start, start + len(names))
+                start += len(names)
+        return self._slices[group]
 
 
 class CsvLogger:
