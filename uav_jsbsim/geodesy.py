@@ -48,14 +48,12 @@ def ecef_to_geodetic(xyz_m: np.ndarray, ell: Ellipsoid) -> tuple[float, float, f
     rho = math.hypot(x, y)
     e2 = ell.e2
     lat = math.atan2(z, rho * (1.0 - e2))
-    for _ in range(8):
+    for k in range(9):  # eight updates of the latitude, then the height at the last one
         sl = math.sin(lat)
         n = ell.a_m / math.sqrt(1.0 - e2 * sl * sl)
         h = rho / math.cos(lat) - n if abs(lat) < 1.4 else z / sl - n * (1.0 - e2)
-        lat = math.atan2(z, rho * (1.0 - e2 * n / (n + h)))
-    sl = math.sin(lat)
-    n = ell.a_m / math.sqrt(1.0 - e2 * sl * sl)
-    h = rho / math.cos(lat) - n if abs(lat) < 1.4 else z / sl - n * (1.0 - e2)
+        if k < 8:
+            lat = math.atan2(z, rho * (1.0 - e2 * n / (n + h)))
     return lat, lon, h
 
 

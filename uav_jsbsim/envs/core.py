@@ -126,6 +126,11 @@ class StepResult:
     truncated: bool
     info: dict = field(default_factory=dict)
 
+    def member_info(self, i: int, *per_member: str) -> dict:
+        """Member i's info: the time, the ending, and its entries of the ``per_member`` arrays (floats)."""
+        info = self.info
+        return {"t_s": info["t_s"], "ending": info["ending"], **{k: float(info[k][i]) for k in per_member}}
+
 
 def resolve_mission(
     mission: str | Path | Mission, backend: str | None, overrides: tuple[str, ...]

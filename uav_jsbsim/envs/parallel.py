@@ -71,9 +71,7 @@ class FormationParallelEnv(ParallelEnv):
         rewards = {n: float(r.rewards[i]) for i, n in enumerate(names)}
         terms = dict.fromkeys(names, r.terminated)
         truncs = dict.fromkeys(names, r.truncated)
-        infos = {n: {"t_s": r.info["t_s"], "ending": r.info["ending"],
-                     "target_distance_m": float(r.info["target_distance_m"][i])}
-                 for i, n in enumerate(names)}  # fmt: skip
+        infos = {n: r.member_info(i, "target_distance_m") for i, n in enumerate(names)}
         if r.terminated or r.truncated:
             self.agents = []
         return obs, rewards, terms, truncs, infos

@@ -75,10 +75,7 @@ class MemberEnv(gym.Env):
     def step(self, action):
         r = self.core.step(np.asarray(action, dtype=float)[None, :], self._agents)
         i = self.member
-        info = {"t_s": r.info["t_s"], "ending": r.info["ending"],
-                "target_distance_m": float(r.info["target_distance_m"][i]),
-                "obstacle_margin_m": float(r.info["obstacle_margin_m"][i]),
-                "neighbour_distance_m": float(r.info["neighbour_distance_m"][i])}  # fmt: skip
+        info = r.member_info(i, "target_distance_m", "obstacle_margin_m", "neighbour_distance_m")
         return r.observations[i], float(r.rewards[i]), r.terminated, r.truncated, info
 
     def close(self) -> None:

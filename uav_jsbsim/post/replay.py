@@ -124,10 +124,9 @@ def load_replay(run_dir: str | Path, mission: Mission | None = None) -> Replay:
     tracks = []
     for name, rows in log.groupby("member", sort=False):
         rows = rows.sort_values("t_s", kind="stable")
+        finite = np.isfinite(rows[["x_m", "y_m", "z_m"]].to_numpy(float)).all(axis=1)
+        rows = rows[finite]  # a diverged run's last row: not a place
         ned = rows[["x_m", "y_m", "z_m"]].to_numpy(float)
-        if not np.all(np.isfinite(ned)):
-            rows = rows[np.all(np.isfinite(ned), axis=1)]  # a diverged run's last row: not a place
-            ned = rows[["x_m", "y_m", "z_m"]].to_numpy(float)
         geo = place(mission, ned)
         tracks.append(
             Track(

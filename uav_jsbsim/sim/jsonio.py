@@ -32,11 +32,9 @@ def _finite(o):
     return o
 
 
-def _json_default(o):
+def _json_default(o):  # (arrays are lists already: _finite)
     if isinstance(o, np.generic):
         return o.item()
-    if isinstance(o, np.ndarray):
-        return o.tolist()
     if isinstance(o, Enum):
         return o.value
     raise TypeError(f"not JSON serialisable: {type(o)}")

@@ -249,7 +249,6 @@ class RunOutcome:
     status: ExitStatus
     reason: str
     steps: int
-    sim_time_s: float
     wall_time_s: float
     stats: TickStats
     rows_logged: int
@@ -510,7 +509,6 @@ class Simulation:
             status=ending.status,
             reason=ending.reason,
             steps=k,
-            sim_time_s=t,
             wall_time_s=wall,
             stats=stats,
             rows_logged=self.logger.rows_written if self.logger is not None else 0,

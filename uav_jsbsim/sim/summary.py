@@ -350,8 +350,7 @@ def _obstacle_headline(obs: dict) -> str:
 
 def comparison_table(main_kind: str, main: dict, others: dict[str, dict]) -> dict:
     """ISE and settling time of each controller on the same mission, and who wins."""
-    rows = {main_kind: main}
-    rows.update(others)
+    rows = {main_kind: main, **others}
     table: dict[str, Any] = {"controllers": {}, "headline": []}
     for kind, s in rows.items():
         att = s.get("attitude")
