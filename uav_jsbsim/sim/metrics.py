@@ -418,13 +418,9 @@ def formation_metrics(
 def _ref_pairs(columns: Sequence[str]) -> list[tuple[str, str]]:
     """(signal, reference) column pairs: ``p_ref_rad_s`` -> ``p_rad_s`` etc."""
     cols = set(columns)
-    pairs = []
-    for c in columns:
-        if "_ref" in c:
-            base = c.replace("_ref", "", 1)
-            if base in cols:
-                pairs.append((base, c))
-    return pairs
+    return [
+        (c.replace("_ref", "", 1), c) for c in columns if "_ref" in c and c.replace("_ref", "", 1) in cols
+    ]
 
 
 def tracking_metrics(log: pd.DataFrame, *, t_start_s: float | None = None) -> dict[str, dict[str, Any]]:

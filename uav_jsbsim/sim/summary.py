@@ -127,10 +127,7 @@ def write_outputs(
     from uav_jsbsim.sim.logger import read_log
 
     log_path = out / "log.csv"
-    torn = 0
-    log = pd.DataFrame()
-    if log_path.is_file():
-        log, torn = read_log(log_path)
+    log, torn = read_log(log_path) if log_path.is_file() else (pd.DataFrame(), 0)
     sim_time = float(log.t_s.max()) if len(log) else 0.0
     summary: dict[str, Any] = {
         "mission": mission.name,
