@@ -10,6 +10,7 @@ reference, generated from these sections).
 from __future__ import annotations
 
 import dataclasses
+import functools
 import math
 import re
 from dataclasses import dataclass, field
@@ -26,6 +27,10 @@ from uav_jsbsim.model.environment import WindSection
 from uav_jsbsim.sensing.settings import EstimationSection, SensorsSection, merge_member_sensors
 from uav_jsbsim.signals import Signal
 from uav_jsbsim.validate import require as _require
+from uav_jsbsim.validate import within
+
+#: the mission's refusals write the value as ``str`` does
+_within = functools.partial(within, shown=str)
 
 Vec3 = tuple[float, float, float]
 #: A gain on the three axes at once, or one per axis [roll, pitch, yaw].
@@ -103,38 +108,20 @@ class SimSection:
     twin_integrator: Literal["ab2", "rk4", "euler"] = "ab2"
 
     def __post_init__(self) -> None:
-        lo, hi = DT_RANGE_S
-        _require(lo <= self.dt_s <= hi, f"sim.dt_s must be within [{lo:g}, {hi:g}] s, got {self.dt_s}")
+        _within("sim.dt_s", self.dt_s, *DT_RANGE_S, "s")
         _require(
             self.dt_s <= self.duration_s <= MAX_STEPS * self.dt_s,
             f"sim.duration_s must be within [sim.dt_s, {MAX_STEPS:,} x sim.dt_s] = "
             f"[{self.dt_s:g}, {MAX_STEPS * self.dt_s:g}] s, got {self.duration_s}",
         )
-        _require(
-            1 <= self.guidance_every <= 1000,
-            f"sim.guidance_every must be within [1, 1000] steps, got {self.guidance_every}",
-        )
-        _require(-90 <= self.lat0_deg <= 90, f"sim.lat0_deg must be within [-90, 90], got {self.lat0_deg}")
-        _require(
-            -180 <= self.lon0_deg <= 360, f"sim.lon0_deg must be within [-180, 360], got {self.lon0_deg}"
-        )
-        _require(
-            1 <= self.max_solver_failures <= MAX_STEPS,
-            f"sim.max_solver_failures must be within [1, {MAX_STEPS}], got {self.max_solver_failures}",
-        )
-        _require(0 <= self.linger_s <= 3600, f"sim.linger_s must be within [0, 3600] s, got {self.linger_s}")
-        a_lo, a_hi = ALTITUDE_RANGE_M
+        _within("sim.guidance_every", self.guidance_every, 1, 1000, "steps")
+        _within("sim.lat0_deg", self.lat0_deg, -90, 90)
+        _within("sim.lon0_deg", self.lon0_deg, -180, 360)
+        _within("sim.max_solver_failures", self.max_solver_failures, 1, MAX_STEPS)
+        _within("sim.linger_s", self.linger_s, 0, 3600, "s")
         for name in ("h_ref_m", "ground_altitude_m"):
-            v = getattr(self, name)
-            _require(
-                a_lo <= v <= a_hi, f"sim.{name} must be within [{a_lo:g}, {a_hi:g}] m above MSL, got {v}"
-            )
-        t_lo, t_hi = TEMPERATURE_OFFSET_RANGE_K
-        _require(
-            t_lo <= self.temperature_offset_K <= t_hi,
-            f"sim.temperature_offset_K must be within [{t_lo:g}, {t_hi:g}] K, "
-            f"got {self.temperature_offset_K}",
-        )
+            _within(f"sim.{name}", getattr(self, name), *ALTITUDE_RANGE_M, "m above MSL")
+        _within("sim.temperature_offset_K", self.temperature_offset_K, *TEMPERATURE_OFFSET_RANGE_K, "K")
         # Settings one backend or earth cannot honour are refused, not ignored.
         _require(
             self.earth == "flat" or self.backend == "jsbsim",
@@ -189,12 +176,7 @@ def _check_gain(name: str, value: Gain | str) -> None:
     if name not in GAIN_LIMITS or isinstance(value, str):
         return
     hi, signed, unit, why = GAIN_LIMITS[name]
-    lo = -hi if signed else 0.0
-    for v in _axes(value):
-        _require(
-            lo <= v <= hi,  # also refuses NaN
-            f"controller.gains.{name} must be within [{lo:g}, {hi:g}] {unit} ({why}), got {value}",
-        )
+    _within(f"controller.gains.{name}", value, -hi if signed else 0.0, hi, f"{unit} ({why})")
 
 
 @dataclass(frozen=True)
@@ -215,7 +197,7 @@ class ControllerSection:
         from uav_jsbsim.control.registry import MPC_SETTINGS, WORD_GAINS, controller_kind
 
         entry = controller_kind(self.kind)
-        _require(1 <= self.every <= 100, f"controller.every must be within [1, 100] steps, got {self.every}")
+        _within("controller.every", self.every, 1, 100, "steps")
         for name, value in self.gains.items():
             if isinstance(value, str) and name not in WORD_GAINS:
                 raise ValueError(
@@ -269,20 +251,15 @@ class MPCSection:
     preview: Literal["path", "hold"] = "path"
 
     def __post_init__(self) -> None:
-        _require(0 < self.ts_s <= 1.0, f"mpc.ts_s must be within (0, 1] s, got {self.ts_s}")
-        _require(
-            1 <= self.horizon <= MAX_HORIZON,
-            f"mpc.horizon must be within [1, {MAX_HORIZON}] steps, got {self.horizon}",
-        )
+        _within("mpc.ts_s", self.ts_s, 0, 1, "s", open_low=True)
+        _within("mpc.horizon", self.horizon, 1, MAX_HORIZON, "steps")
         # Ranges that keep the condensed QP finite and well posed (weights are relative: only their
         # ratios matter, so 1e-6..1e6 spans every sensible tuning).
         for name, lo, hi, closed in (("w_rate", 1e-6, 1e6, False), ("w_input", 0.0, 1e6, True),
                                      ("w_dinput", 0.0, 1e6, True), ("v_max_rad_s2", 0.0, 1e4, False),
                                      ("rate_max_rad_s", 0.0, 100.0, False)):  # fmt: skip
-            for v in _axes(getattr(self, name)):
-                ok = (lo <= v if closed else lo < v) and v <= hi
-                bracket = "[" if closed else "("
-                _require(ok, f"mpc.{name} must be within {bracket}{lo:g}, {hi:g}], got {getattr(self, name)}")
+            if getattr(self, name) is not None:
+                _within(f"mpc.{name}", getattr(self, name), lo, hi, open_low=not closed)
         from uav_jsbsim.control.mpc import check_solver
 
         try:
@@ -298,12 +275,6 @@ class MPCSection:
         if self.solver_options:
             d["solver_options"] = dict(self.solver_options)
         return d
-
-
-def _axes(v: Gain | None) -> tuple[float, ...]:
-    if v is None:
-        return ()
-    return v if isinstance(v, tuple) else (v,)
 
 
 @dataclass(frozen=True)
@@ -415,10 +386,7 @@ class MemberSpec:
             self.name == "" or bool(_NAME_RE.match(self.name)),
             f"name {self.name!r} must be 1-40 letters, digits, '_', '.' or '-' (it names log rows and plots)",
         )
-        _require(
-            10.0 <= self.airspeed_m_s <= 60.0,
-            f"airspeed_m_s must be within [10, 60] m/s, got {self.airspeed_m_s}",
-        )
+        _within("airspeed_m_s", self.airspeed_m_s, 10, 60, "m/s")
         if self.initial_heading_rad is not None:
             _require(
                 -2 * math.pi <= self.initial_heading_rad <= 2 * math.pi,
@@ -443,10 +411,7 @@ class ObstacleSpec:
     safety_radius_m: float = 50.0
 
     def __post_init__(self) -> None:
-        _require(
-            0 <= self.safety_radius_m <= 10_000,
-            f"safety_radius_m must be within [0, 10000] m, got {self.safety_radius_m}",
-        )
+        _within("safety_radius_m", self.safety_radius_m, 0, 10_000, "m")
 
 
 @dataclass(frozen=True)
@@ -468,10 +433,7 @@ class LoggingSection:
     flightgear_rate_hz: float = 30.0
 
     def __post_init__(self) -> None:
-        _require(
-            1 <= self.every_n_steps <= MAX_STEPS,
-            f"logging.every_n_steps must be within [1, {MAX_STEPS}], got {self.every_n_steps}",
-        )
+        _within("logging.every_n_steps", self.every_n_steps, 1, MAX_STEPS)
         for i, fmt in enumerate(self.export):
             _require(
                 fmt in EXPORT_FORMATS,
@@ -487,10 +449,7 @@ class LoggingSection:
             )
         if self.flightgear:
             parse_flightgear_address(self.flightgear, "logging.flightgear")
-        _require(
-            0 < self.flightgear_rate_hz <= 1000,  # also refuses NaN
-            f"logging.flightgear_rate_hz must be within (0, 1000] Hz, got {self.flightgear_rate_hz}",
-        )
+        _within("logging.flightgear_rate_hz", self.flightgear_rate_hz, 0, 1000, "Hz", open_low=True)
 
 
 #: Replay formats of ``logging.export`` (and ``uav-jsbsim export --format``).

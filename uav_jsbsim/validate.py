@@ -7,13 +7,15 @@ value and the accepted range; the typed mission loader turns it into a
 
 from __future__ import annotations
 
+import dataclasses
 import math
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
+from typing import Any
 
 import numpy as np
 
 __all__ = [
-    "finite", "in_range", "member_count", "non_negative", "per_axis", "positive", "require", "vector3",
+    "at_defaults", "member_count", "non_negative", "per_axis", "positive", "require", "within",
 ]  # fmt: skip
 
 
@@ -23,32 +25,42 @@ def require(condition: bool, message: str) -> None:
         raise ValueError(message)
 
 
-def finite(name: str, value: float) -> float:
-    """``value`` as a float; refused unless finite."""
-    try:
-        v = float(value)
-    except (TypeError, ValueError):
-        raise ValueError(f"{name} must be a number, got {value!r}") from None
-    require(math.isfinite(v), f"{name} must be finite, got {value!r}")
-    return v
+def _bound(x: float) -> str:
+    return f"{x:g}" if isinstance(x, float) else str(x)
 
 
-def in_range(name: str, value: float, low: float, high: float, unit: str = "") -> float:
-    """``value`` as a float within the closed interval ``[low, high]``."""
-    v = finite(name, value)
-    u = f" {unit}" if unit else ""
-    require(low <= v <= high, f"{name} must be within [{low:g}, {high:g}]{u}, got {value!r}")
-    return v
+def within(
+    name: str,
+    value: Any,
+    low: float,
+    high: float,
+    unit: str = "",
+    *,
+    open_low: bool = False,
+    tail: str = "",
+    shown: Callable[[Any], str] = repr,
+) -> None:
+    """Refuse ``value`` outside ``[low, high]`` (``(low, high]`` with ``open_low``); NaN too.
+
+    A tuple ``value`` is checked element by element (one gain per axis). The message names
+    ``name``, the range (float bounds as ``%g``), ``unit``, the whole value (as ``shown`` writes
+    it), then ``tail``: ``name must be within [low, high] unit, got value tail``.
+    """
+    for v in value if isinstance(value, tuple) else (value,):
+        if not ((low < v if open_low else low <= v) and v <= high):
+            u = f" {unit}" if unit else ""
+            bracket = "(" if open_low else "["
+            raise ValueError(
+                f"{name} must be within {bracket}{_bound(low)}, {_bound(high)}]{u}, got {shown(value)}{tail}"
+            )
 
 
-def vector3(name: str, value: float | Sequence[float]) -> tuple[float, float, float]:
-    """A scalar (same value on the three axes) or three numbers, as a 3-tuple of floats."""
-    if isinstance(value, int | float):
-        v = finite(name, value)
-        return (v, v, v)
-    vals = tuple(value)
-    require(len(vals) == 3, f"{name} must be one number or three [p, q, r], got {len(vals)} values")
-    return tuple(finite(f"{name}[{i}]", x) for i, x in enumerate(vals))  # type: ignore[return-value]
+def at_defaults(obj: Any, keep: str, message: str) -> None:
+    """Refuse a field of the dataclass ``obj`` other than ``keep`` set off its default;
+    ``message`` names it through ``{name}``."""
+    for f in dataclasses.fields(obj):
+        default = f.default_factory() if f.default is dataclasses.MISSING else f.default
+        require(f.name == keep or getattr(obj, f.name) == default, message.format(name=f.name))
 
 
 def per_axis(name: str, value: float | Sequence[float], *, allow_zero: bool = True) -> np.ndarray:

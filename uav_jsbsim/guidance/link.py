@@ -30,14 +30,16 @@ member broadcasts (the truth, or an estimate when a mission flies on one).
 
 from __future__ import annotations
 
+import itertools
 import math
 from collections.abc import Sequence
-from dataclasses import dataclass, field, fields
+from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Literal
 
 import numpy as np
 
 from uav_jsbsim.guidance.dead_reckoning import dead_reckon, dead_reckon_kernel
+from uav_jsbsim.validate import at_defaults, within
 from uav_jsbsim.validate import require as _require
 
 if TYPE_CHECKING:
@@ -94,11 +96,8 @@ class LossSection:
 
     def __post_init__(self) -> None:
         _finite("loss.probability", self.probability)
-        _require(
-            0.0 <= self.probability <= MAX_LOSS,
-            f"loss.probability must be within [0, {MAX_LOSS}], got {self.probability!r} "
-            "(a link that loses everything is an outage: use [[comms.outages]])",
-        )
+        tail = " (a link that loses everything is an outage: use [[comms.outages]])"
+        within("loss.probability", self.probability, 0, MAX_LOSS, tail=tail)
         if self.model == "none":
             _require(
                 self.probability == 0.0 and self.mean_burst is None,
@@ -117,12 +116,9 @@ class LossSection:
         _require(self.mean_burst is not None, "loss.model = 'gilbert_elliott' needs loss.mean_burst")
         _finite("loss.mean_burst", self.mean_burst)
         lowest = max(1.0, self.probability / (1.0 - self.probability))
-        _require(
-            lowest <= self.mean_burst <= MAX_BURST,
-            f"loss.mean_burst must be within [{lowest:g}, {MAX_BURST:g}] messages for "
-            f"probability {self.probability:g} (a burst is at least one message, and P(good -> bad) "
-            f"= p / ((1 - p) b) must stay <= 1), got {self.mean_burst!r}",
-        )
+        unit = f"messages for probability {self.probability:g} (a burst is at least one message, and "
+        unit += "P(good -> bad) = p / ((1 - p) b) must stay <= 1)"
+        within("loss.mean_burst", self.mean_burst, lowest, MAX_BURST, unit)
 
     @property
     def p_good_to_bad(self) -> float:
@@ -204,14 +200,9 @@ class LinkOverride:
             ("range_m", 0.0, MAX_RANGE_M, True),
         ):
             v = getattr(self, name)
-            if v is None:
-                continue
-            _finite(name, v)
-            _require(
-                (lo < v if open_lo else lo <= v) and v <= hi,
-                f"{name} must be within {'(' if open_lo else '['}{lo:g}, {hi:g}], got {v!r} "
-                "(or absent: the mission's [comms] value)",
-            )
+            if v is not None:
+                _finite(name, v)
+                within(name, v, lo, hi, open_low=open_lo, tail=" (or absent: the mission's [comms] value)")
 
     @property
     def key(self) -> tuple[str, str]:
@@ -279,13 +270,12 @@ class CommsSection:
 
     def __post_init__(self) -> None:
         if self.model == "ideal":
-            default = CommsSection(model="radio")
-            for f in fields(self):
-                if f.name != "model" and getattr(self, f.name) != getattr(default, f.name):
-                    raise ValueError(
-                        f"comms.{f.name} applies to comms.model = 'radio'; the 'ideal' link delivers every "
-                        f"state exactly and instantly: set comms.model = 'radio' or remove comms.{f.name}"
-                    )
+            at_defaults(
+                self,
+                "model",
+                "comms.{name} applies to comms.model = 'radio'; the 'ideal' link delivers every state "
+                "exactly and instantly: set comms.model = 'radio' or remove comms.{name}",
+            )
             return
         for name in (
             "rate_hz",
@@ -296,26 +286,13 @@ class CommsSection:
             "age_margin_m_s",
         ):
             _finite(f"comms.{name}", getattr(self, name))
-        _require(
-            0.0 < self.rate_hz <= MAX_RATE_HZ,
-            f"comms.rate_hz must be within (0, {MAX_RATE_HZ:g}] Hz, got {self.rate_hz!r}",
-        )
+        within("comms.rate_hz", self.rate_hz, 0, MAX_RATE_HZ, "Hz", open_low=True)
         for name in ("latency_s", "jitter_s"):
-            v = getattr(self, name)
-            _require(
-                0.0 <= v <= MAX_LATENCY_S, f"comms.{name} must be within [0, {MAX_LATENCY_S:g}] s, got {v!r}"
-            )
+            within(f"comms.{name}", getattr(self, name), 0, MAX_LATENCY_S, "s")
         if self.range_m is not None:
             _finite("comms.range_m", self.range_m)
-            _require(
-                0.0 < self.range_m <= MAX_RANGE_M,
-                f"comms.range_m must be within (0, {MAX_RANGE_M:g}] m (or absent: no limit), "
-                f"got {self.range_m!r}",
-            )
-        _require(
-            0.0 < self.timeout_s <= MAX_TIMEOUT_S,
-            f"comms.timeout_s must be within (0, {MAX_TIMEOUT_S:g}] s, got {self.timeout_s!r}",
-        )
+            within("comms.range_m", self.range_m, 0, MAX_RANGE_M, "m (or absent: no limit)", open_low=True)
+        within("comms.timeout_s", self.timeout_s, 0, MAX_TIMEOUT_S, "s", open_low=True)
         # An intact link's newest message is up to latency + jitter + one broadcast period old.
         worst = self.settings(None).worst_age_s
         _require(
@@ -333,14 +310,8 @@ class CommsSection:
             "set comms.fallback_avoidance = 'leader', or comms.fallback_prediction = 'dead_reckoning' "
             "to avoid on its own",
         )
-        _require(
-            1.0 <= self.fallback_slot_scale <= 5.0,
-            f"comms.fallback_slot_scale must be within [1, 5], got {self.fallback_slot_scale!r}",
-        )
-        _require(
-            0.0 <= self.age_margin_m_s <= 100.0,
-            f"comms.age_margin_m_s must be within [0, 100] m/s, got {self.age_margin_m_s!r}",
-        )
+        within("comms.fallback_slot_scale", self.fallback_slot_scale, 1, 5)
+        within("comms.age_margin_m_s", self.age_margin_m_s, 0, 100, "m/s")
 
     def _check_links(self) -> None:
         seen: dict[tuple[str, str], int] = {}
@@ -432,16 +403,7 @@ class LinkStats:
 
     def loss_bursts(self) -> list[int]:
         """Lengths of the runs of consecutive messages lost by the loss process."""
-        runs, n = [], 0
-        for lost in self.loss_sequence:
-            if lost:
-                n += 1
-            elif n:
-                runs.append(n)
-                n = 0
-        if n:
-            runs.append(n)
-        return runs
+        return [len(list(run)) for lost, run in itertools.groupby(self.loss_sequence) if lost]
 
     def summary(self, t_end_s: float) -> dict:
         lat = np.asarray(self.latencies_s)

@@ -13,7 +13,7 @@ import math
 from dataclasses import dataclass, field, fields
 from typing import Literal
 
-from uav_jsbsim.validate import require
+from uav_jsbsim.validate import at_defaults, require, within
 
 __all__ = [
     "G0_M_S2",
@@ -33,17 +33,9 @@ _DEG = math.pi / 180.0
 MAX_RATE_HZ = 10_000.0
 
 
-def _nonneg(where: str, value: float, top: float, unit: str) -> None:
-    require(0.0 <= value <= top, f"{where} must be within [0, {top:g}] {unit}, got {value!r}")
-
-
-def _pos(where: str, value: float, top: float, unit: str) -> None:
-    require(0.0 < value <= top, f"{where} must be within (0, {top:g}] {unit}, got {value!r}")
-
-
-def _rate(where: str, value: float | None, low: float = 1e-3, top: float = MAX_RATE_HZ) -> None:
+def _rate(where: str, value: float | None) -> None:
     if value is not None:
-        require(low <= value <= top, f"{where} must be within [{low:g}, {top:g}] Hz, got {value!r}")
+        within(where, value, 1e-3, MAX_RATE_HZ, "Hz")
 
 
 @dataclass(frozen=True)
@@ -78,14 +70,14 @@ class ImuSpec:
     def __post_init__(self) -> None:
         w = "sensors.imu"
         _rate(f"{w}.rate_hz", self.rate_hz)
-        _nonneg(f"{w}.gyro_sigma_rad_s", self.gyro_sigma_rad_s, 1.0, "rad/s")
-        _nonneg(f"{w}.gyro_bias_sigma_rad_s", self.gyro_bias_sigma_rad_s, 1.0, "rad/s")
-        _pos(f"{w}.gyro_bias_tau_s", self.gyro_bias_tau_s, 1e7, "s")
-        _pos(f"{w}.gyro_saturation_rad_s", self.gyro_saturation_rad_s, 100.0, "rad/s")
-        _nonneg(f"{w}.accel_sigma_m_s2", self.accel_sigma_m_s2, 10.0, "m/s^2")
-        _nonneg(f"{w}.accel_bias_sigma_m_s2", self.accel_bias_sigma_m_s2, 10.0, "m/s^2")
-        _pos(f"{w}.accel_bias_tau_s", self.accel_bias_tau_s, 1e7, "s")
-        _pos(f"{w}.accel_saturation_m_s2", self.accel_saturation_m_s2, 1000.0, "m/s^2")
+        within(f"{w}.gyro_sigma_rad_s", self.gyro_sigma_rad_s, 0, 1.0, "rad/s")
+        within(f"{w}.gyro_bias_sigma_rad_s", self.gyro_bias_sigma_rad_s, 0, 1.0, "rad/s")
+        within(f"{w}.gyro_bias_tau_s", self.gyro_bias_tau_s, 0, 1e7, "s", open_low=True)
+        within(f"{w}.gyro_saturation_rad_s", self.gyro_saturation_rad_s, 0, 100.0, "rad/s", open_low=True)
+        within(f"{w}.accel_sigma_m_s2", self.accel_sigma_m_s2, 0, 10.0, "m/s^2")
+        within(f"{w}.accel_bias_sigma_m_s2", self.accel_bias_sigma_m_s2, 0, 10.0, "m/s^2")
+        within(f"{w}.accel_bias_tau_s", self.accel_bias_tau_s, 0, 1e7, "s", open_low=True)
+        within(f"{w}.accel_saturation_m_s2", self.accel_saturation_m_s2, 0, 1000.0, "m/s^2", open_low=True)
         require(
             self.accel_saturation_m_s2 > 1.5 * G0_M_S2,
             f"sensors.imu.accel_saturation_m_s2 = {self.accel_saturation_m_s2:g} m/s^2 would clip level "
@@ -124,11 +116,11 @@ class GpsSpec:
 
     def __post_init__(self) -> None:
         w = "sensors.gps"
-        _rate(f"{w}.rate_hz", self.rate_hz, 0.1, 50.0)
-        _nonneg(f"{w}.gm_sigma_ne_m", self.gm_sigma_ne_m, 100.0, "m")
-        _nonneg(f"{w}.gm_sigma_d_m", self.gm_sigma_d_m, 100.0, "m")
-        _pos(f"{w}.gm_k_per_s", self.gm_k_per_s, 10.0, "1/s")
-        _nonneg(f"{w}.velocity_sigma_m_s", self.velocity_sigma_m_s, 10.0, "m/s")
+        within(f"{w}.rate_hz", self.rate_hz, 0.1, 50.0, "Hz")
+        within(f"{w}.gm_sigma_ne_m", self.gm_sigma_ne_m, 0, 100.0, "m")
+        within(f"{w}.gm_sigma_d_m", self.gm_sigma_d_m, 0, 100.0, "m")
+        within(f"{w}.gm_k_per_s", self.gm_k_per_s, 0, 10.0, "1/s", open_low=True)
+        within(f"{w}.velocity_sigma_m_s", self.velocity_sigma_m_s, 0, 10.0, "m/s")
         require(
             0.0 <= self.latency_s < 1.0 / self.rate_hz,
             f"{w}.latency_s must be within [0, 1 / {w}.rate_hz) = [0, {1.0 / self.rate_hz:g}) s "
@@ -163,8 +155,8 @@ class AirDataSpec:
 
     def __post_init__(self) -> None:
         _rate("sensors.air_data.rate_hz", self.rate_hz)
-        _nonneg("sensors.air_data.static_pressure_sigma_pa", self.static_pressure_sigma_pa, 1e4, "Pa")
-        _nonneg("sensors.air_data.diff_pressure_sigma_pa", self.diff_pressure_sigma_pa, 1e3, "Pa")
+        within("sensors.air_data.static_pressure_sigma_pa", self.static_pressure_sigma_pa, 0, 1e4, "Pa")
+        within("sensors.air_data.diff_pressure_sigma_pa", self.diff_pressure_sigma_pa, 0, 1e3, "Pa")
 
 
 @dataclass(frozen=True)
@@ -184,11 +176,8 @@ class MagSpec:
 
     def __post_init__(self) -> None:
         _rate("sensors.mag.rate_hz", self.rate_hz)
-        _nonneg("sensors.mag.sigma_rad", self.sigma_rad, 1.0, "rad")
-        require(
-            abs(self.bias_rad) <= 0.5,
-            f"sensors.mag.bias_rad must be within [-0.5, 0.5] rad, got {self.bias_rad!r}",
-        )
+        within("sensors.mag.sigma_rad", self.sigma_rad, 0, 1.0, "rad")
+        within("sensors.mag.bias_rad", self.bias_rad, -0.5, 0.5, "rad")
 
 
 @dataclass(frozen=True)
@@ -205,13 +194,12 @@ class SensorsSection:
 
     def __post_init__(self) -> None:
         if self.model == "truth":
-            for f in fields(self):
-                if f.name != "model":
-                    require(
-                        getattr(self, f.name) == f.default_factory(),
-                        f"sensors.{f.name} is set but sensors.model = 'truth' measures nothing: "
-                        "set sensors.model = 'beard_mclain' or remove the table",
-                    )
+            at_defaults(
+                self,
+                "model",
+                "sensors.{name} is set but sensors.model = 'truth' measures nothing: "
+                "set sensors.model = 'beard_mclain' or remove the table",
+            )
 
     @property
     def on(self) -> bool:
@@ -287,19 +275,15 @@ class EstimationSection:
             if v is None:
                 continue
             top = next(t for s, t in tops.items() if f.name.endswith(s))
-            require(
-                0.0 < v <= top,
-                f"estimation.{f.name} must be within (0, {top:g}] (a deviation; 0 would make the "
-                f"filter certain of it), got {v!r}",
-            )
+            why = "(a deviation; 0 would make the filter certain of it)"
+            within(f"estimation.{f.name}", v, 0, top, why, open_low=True)
         if self.kind == "truth":
-            for f in fields(self):
-                if f.name != "kind":
-                    require(
-                        getattr(self, f.name) == f.default,
-                        f"estimation.{f.name} is set but estimation.kind = 'truth' estimates nothing: "
-                        "set estimation.kind = 'ekf' or remove it",
-                    )
+            at_defaults(
+                self,
+                "kind",
+                "estimation.{name} is set but estimation.kind = 'truth' estimates nothing: "
+                "set estimation.kind = 'ekf' or remove it",
+            )
 
     @property
     def on(self) -> bool:
