@@ -44,9 +44,11 @@ def _describe(tp: Any) -> str:
         if len(args) == 2 and args[1] is Ellipsis:
             return f"a list of {_plural(args[0])}"
         return f"a list of {len(args)} {_plural(args[0])}"
-    return {float: "a number", int: "a whole number", bool: "true or false", str: "a string"}.get(
-        tp, _type_name(tp)
-    )
+    return _SCALAR_WORDS.get(tp, _type_name(tp))
+
+
+#: what a TOML author writes for each scalar type
+_SCALAR_WORDS = {float: "a number", int: "a whole number", bool: "true or false", str: "a string"}
 
 
 _PLURALS = {"a number": "numbers", "a whole number": "whole numbers", "a string": "strings"}
@@ -82,25 +84,14 @@ def _convert(value: Any, tp: Any, path: str) -> Any:
         return value
     if tp is Any:
         return value
-    if tp is bool:
-        if not isinstance(value, bool):
-            raise ConfigError(f"{path} must be true or false, got {value!r}")
-        return value
-    if tp is int:
-        if isinstance(value, bool) or not isinstance(value, int):
-            raise ConfigError(f"{path} must be a whole number, got {value!r}")
-        return value
-    if tp is float:
-        if isinstance(value, bool) or not isinstance(value, int | float):
-            raise ConfigError(f"{path} must be a number, got {value!r}")
-        v = float(value)
-        if not math.isfinite(v):
+    if tp in _SCALAR_WORDS:
+        # a number may be written as an integer; true/false is no number
+        kinds = int | float if tp is float else tp
+        if not isinstance(value, kinds) or (isinstance(value, bool) and tp is not bool):
+            raise ConfigError(f"{path} must be {_SCALAR_WORDS[tp]}, got {value!r}")
+        if tp is float and not math.isfinite(float(value)):
             raise ConfigError(f"{path} must be finite, got {value!r}")
-        return v
-    if tp is str:
-        if not isinstance(value, str):
-            raise ConfigError(f"{path} must be a string, got {value!r}")
-        return value
+        return float(value) if tp is float else value
     if origin is tuple:
         if isinstance(value, dict) and value and all(str(k).isdigit() for k in value):
             # `--set comms.links.0.latency_s=...` on a mission without that entry builds {"0": ...}
@@ -269,16 +260,11 @@ def _dump_table(d: dict, prefix: list[str], lines: list[str]) -> None:
         if not isinstance(v, dict) and not _is_table_list(v):
             lines.append(f"{_key(k)} = {_toml_value(v)}")
     for k, v in d.items():
-        if isinstance(v, dict):
+        if isinstance(v, dict) or _is_table_list(v):
             name = ".".join(_key(p) for p in [*prefix, k])
-            lines.append("")
-            lines.append(f"[{name}]")
-            _dump_table(v, [*prefix, k], lines)
-        elif _is_table_list(v):
-            name = ".".join(_key(p) for p in [*prefix, k])
-            for item in v:
-                lines.append("")
-                lines.append(f"[[{name}]]")
+            header = f"[{name}]" if isinstance(v, dict) else f"[[{name}]]"
+            for item in [v] if isinstance(v, dict) else v:
+                lines.extend(("", header))
                 _dump_table(item, [*prefix, k], lines)
 
 

@@ -2,6 +2,9 @@
 
 from __future__ import annotations
 
+import contextlib
+from collections.abc import Iterator
+
 
 class UserError(Exception):
     """A problem with the user's input (file, option, setting) that the user can fix.
@@ -16,3 +19,14 @@ class TrimError(UserError):
     def __init__(self, message: str, residual: float) -> None:
         super().__init__(message)
         self.residual = residual
+
+
+@contextlib.contextmanager
+def prefixed(
+    prefix: str, catch: type[Exception] = UserError, raise_as: type[Exception] = UserError
+) -> Iterator[None]:
+    """Re-raise a ``catch`` raised inside as ``raise_as(prefix + its message)``: the field that named it."""
+    try:
+        yield
+    except catch as exc:
+        raise raise_as(f"{prefix}{exc}") from None

@@ -18,7 +18,7 @@ from pathlib import Path
 from typing import Any, Literal
 
 from uav_jsbsim.config import ConfigError, apply_override, build, dumps_toml, parse_override, read_toml
-from uav_jsbsim.errors import UserError
+from uav_jsbsim.errors import UserError, prefixed
 from uav_jsbsim.guidance.link import CommsSection
 from uav_jsbsim.guidance.settings import FormationSettings, GuidanceSettings, resolve_limits
 from uav_jsbsim.model.actuators import ActuatorSection
@@ -262,10 +262,8 @@ class MPCSection:
                 _within(f"mpc.{name}", getattr(self, name), lo, hi, open_low=not closed)
         from uav_jsbsim.control.mpc import check_solver
 
-        try:
+        with prefixed("mpc.solver: ", ValueError, ValueError):
             check_solver(self.solver, self.solver_options)
-        except ValueError as exc:
-            raise ValueError(f"mpc.solver: {exc}") from None
 
     def controller_kwargs(self) -> dict[str, Any]:
         d: dict[str, Any] = {"ts_s": self.ts_s, "horizon": self.horizon, "solver": self.solver}
@@ -720,17 +718,12 @@ class Mission:
             )
         if not speeds:
             return
-        names = self.member_aircraft()
-        for aircraft in dict.fromkeys(names):  # each aircraft flown, at the highest point of its members
-            flying = [m for m, a in zip(self.members, names, strict=True) if a == aircraft]
-            points = [m.initial_position_m for m in flying] + [w for m in flying for w in m.waypoints_m]
-            h_m = self.sim.h_ref_m - min(p[2] for p in points)
-            field_name = next(
-                (f"members[{i}].aircraft: " for i, m in enumerate(self.members) if m.aircraft == aircraft), ""
-            )
-            _check_trims_within(
-                aircraft, h_m, (self.sim.temperature_offset_K, self.aircraft.flaps_norm), speeds, field_name
-            )
+        from uav_jsbsim.guidance.settings import aircraft_field, mission_condition
+
+        for aircraft in dict.fromkeys(self.member_aircraft()):  # each at the highest point of its members
+            h_m = mission_condition(self, aircraft)[1]
+            air_flaps = (self.sim.temperature_offset_K, self.aircraft.flaps_norm)
+            _check_trims_within(aircraft, h_m, air_flaps, speeds, aircraft_field(self, aircraft))
 
     @property
     def n_members(self) -> int:

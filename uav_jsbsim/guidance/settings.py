@@ -21,7 +21,7 @@ import math
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Literal
 
-from uav_jsbsim.errors import UserError
+from uav_jsbsim.errors import UserError, prefixed
 from uav_jsbsim.guidance._choices import check_choices
 from uav_jsbsim.guidance.formation_types import FormationParams
 from uav_jsbsim.guidance.los import LOSParams
@@ -141,14 +141,14 @@ def _performances(mission: Mission) -> list[Performance]:
     for name in names:
         v, h_m = mission_condition(mission, name)
         # a member's own aircraft is named by its field, as the envelope check names it
-        where = next(
-            (f"members[{i}].aircraft: " for i, m in enumerate(mission.members) if m.aircraft == name), ""
-        )
-        try:
+        with prefixed(aircraft_field(mission, name)):
             out.append(aircraft_performance(name, v, h_m, mission.sim.temperature_offset_K))
-        except UserError as exc:
-            raise UserError(f"{where}{exc}") from None
     return out
+
+
+def aircraft_field(mission: Mission, name: str) -> str:
+    """``"members[i].aircraft: "`` of the first member whose own aircraft is ``name``, else ``""``."""
+    return next((f"members[{i}].aircraft: " for i, m in enumerate(mission.members) if m.aircraft == name), "")
 
 
 #: the attribute of a read mission naming the ``section.field`` :func:`resolve_limits` derived

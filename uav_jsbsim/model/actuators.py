@@ -64,19 +64,12 @@ def _per_surface(name: str, value: object, low: float, high: float, unit: str) -
     items = value if isinstance(value, tuple | list) else (value,) * 3
     if len(items) != 3:
         raise ValueError(f"{where} must be a number or 3 numbers [aileron, elevator, rudder], got {value!r}")
-    out = []
-    for v in items:
-        if (
-            isinstance(v, bool)
-            or not isinstance(v, int | float)
-            or not math.isfinite(v)
-            or not low < v <= high
-        ):
-            raise ValueError(
-                f"{where} must be within ({low:g}, {high:g}] {unit} (one or 3 numbers), got {value!r}"
-            )
-        out.append(float(v))
-    return out[0], out[1], out[2]
+    # a number (not true/false) within the range; the range is finite, so inf and NaN are refused too
+    if any(isinstance(v, bool) or not isinstance(v, int | float) or not low < v <= high for v in items):
+        raise ValueError(
+            f"{where} must be within ({low:g}, {high:g}] {unit} (one or 3 numbers), got {value!r}"
+        )
+    return tuple(float(v) for v in items)
 
 
 @dataclass(frozen=True)

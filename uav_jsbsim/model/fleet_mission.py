@@ -10,7 +10,7 @@ from __future__ import annotations
 
 from typing import TYPE_CHECKING
 
-from uav_jsbsim.errors import UserError
+from uav_jsbsim.errors import UserError, prefixed
 from uav_jsbsim.model.aircraft_source import AircraftRefused, AircraftSource, resolve_aircraft, static_refusal
 
 if TYPE_CHECKING:
@@ -33,13 +33,9 @@ def member_sources(mission: Mission) -> list[AircraftSource]:
 
 def _member_source(mission: Mission, i: int) -> AircraftSource:
     """Member ``i``'s own aircraft resolved, a refusal naming ``members[i].aircraft`` otherwise."""
-    from uav_jsbsim.model.aircraft_source import AircraftRefused
-
     name = mission.members[i].aircraft
-    try:
+    with prefixed(f"members[{i}].aircraft = {name!r}: ", AircraftRefused):
         return resolve_aircraft(name)
-    except AircraftRefused as exc:
-        raise UserError(f"members[{i}].aircraft = {name!r}: {exc}") from None
 
 
 def check_member_aircraft(mission: Mission) -> None:
@@ -87,22 +83,18 @@ def check_member_aircraft(mission: Mission) -> None:
             check_table_driven_mission(mission, source, field)
             _check_member_flaps(mission, i, field)
             for table in ("truth_overrides", "onboard_overrides"):
-                try:
+                with prefixed(f"{field}: "):
                     check_overrides(
                         mission.members[i].aircraft, getattr(mission.aircraft, table), f"aircraft.{table}"
                     )
-                except UserError as exc:
-                    raise UserError(f"{field}: {exc}") from None
 
 
 def _check_member_flaps(mission: Mission, i: int, field: str) -> None:
     """``aircraft.flaps_norm`` is every member's: member ``i``'s own aircraft must have flaps too."""
     from uav_jsbsim.model.aircraft_source import check_flaps
 
-    try:
+    with prefixed(f"{field}: ", ValueError):
         check_flaps(mission.members[i].aircraft, mission.aircraft.flaps_norm, "aircraft.flaps_norm")
-    except ValueError as exc:
-        raise UserError(f"{field}: {exc}") from None
 
 
 def check_table_driven_mission(

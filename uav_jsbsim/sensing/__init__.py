@@ -22,10 +22,8 @@ def _check_one(sensors: SensorsSection, where: str, dt_s: float, duration_s: flo
     from uav_jsbsim.sensing.sensors import ticks_per_sample
     from uav_jsbsim.validate import require
 
-    ticks_per_sample(sensors.imu.rate_hz, dt_s, f"{where}.imu.rate_hz")
-    ticks_per_sample(sensors.gps.rate_hz, dt_s, f"{where}.gps.rate_hz")
-    ticks_per_sample(sensors.air_data.rate_hz, dt_s, f"{where}.air_data.rate_hz")
-    ticks_per_sample(sensors.mag.rate_hz, dt_s, f"{where}.mag.rate_hz")
+    for name in ("imu", "gps", "air_data", "mag"):
+        ticks_per_sample(getattr(sensors, name).rate_hz, dt_s, f"{where}.{name}.rate_hz")
     lat = sensors.gps.latency_s / dt_s
     require(
         abs(lat - round(lat)) < 1e-6 * max(1.0, lat),
