@@ -212,11 +212,8 @@ def field_docs(cls: type) -> dict[str, str]:
 
 def unit_of(name: str) -> str:
     """The unit a key's name ends in (``airspeed_m_s`` -> m/s), or ``""``."""
-    best = ""
-    for suffix in UNITS:
-        if name.endswith(suffix) and len(suffix) > len(best) and len(name) > len(suffix):
-            best = suffix
-    return UNITS.get(best, "")
+    found = [s for s in UNITS if name.endswith(s) and len(name) > len(s)]
+    return UNITS[max(found, key=len)] if found else ""
 
 
 _SCALARS = {float: "number", int: "integer", bool: "boolean", str: "string"}

@@ -65,6 +65,8 @@ _LINK_STREAM = 0x4C494E4B  # "LINK"
 _DRAW_BLOCK = 256
 #: The keys of ``[comms]`` a ``[[comms.links]]`` entry can override.
 _LINK_FIELDS = ("rate_hz", "latency_s", "jitter_s", "loss", "range_m")
+#: The numbers of ``[comms]`` that are always set (each refused unless a finite number).
+_NUMBERS = ("rate_hz", "latency_s", "jitter_s", "timeout_s", "fallback_slot_scale", "age_margin_m_s")
 #: Bounds of the settings (refused beyond them).
 MAX_RATE_HZ = 1000.0
 MAX_LATENCY_S = 10.0
@@ -277,14 +279,7 @@ class CommsSection:
                 "exactly and instantly: set comms.model = 'radio' or remove comms.{name}",
             )
             return
-        for name in (
-            "rate_hz",
-            "latency_s",
-            "jitter_s",
-            "timeout_s",
-            "fallback_slot_scale",
-            "age_margin_m_s",
-        ):
+        for name in _NUMBERS:
             _finite(f"comms.{name}", getattr(self, name))
         within("comms.rate_hz", self.rate_hz, 0, MAX_RATE_HZ, "Hz", open_low=True)
         for name in ("latency_s", "jitter_s"):
