@@ -24,27 +24,20 @@ class ConfigError(UserError):
     """A mission file or override that does not fit the schema."""
 
 
-def _type_name(tp: Any) -> str:
-    origin = get_origin(tp)
-    if origin is Literal:
-        return " or ".join(repr(a) for a in get_args(tp))
-    if origin in (list, tuple):
-        return "a list"
-    if origin in (dict,):
-        return "a table"
-    if dataclasses.is_dataclass(tp):
-        return "a table"
-    return getattr(tp, "__name__", str(tp))
-
-
 def _describe(tp: Any) -> str:
-    origin = get_origin(tp)
+    """A type in the words of a TOML author (``a list of 3 numbers``)."""
+    origin, args = get_origin(tp), get_args(tp)
     if origin is tuple:
-        args = get_args(tp)
         if len(args) == 2 and args[1] is Ellipsis:
             return f"a list of {_plural(args[0])}"
         return f"a list of {len(args)} {_plural(args[0])}"
-    return _SCALAR_WORDS.get(tp, _type_name(tp))
+    if origin is Literal:
+        return " or ".join(repr(a) for a in args)
+    if origin is list:
+        return "a list"
+    if origin is dict or dataclasses.is_dataclass(tp):
+        return "a table"
+    return _SCALAR_WORDS.get(tp, getattr(tp, "__name__", str(tp)))
 
 
 #: what a TOML author writes for each scalar type

@@ -275,13 +275,9 @@ def default_text(f: dataclasses.Field) -> str:
 
 def _probes(tp: Any) -> tuple[Any, ...]:
     tp = _strip_optional(tp)
-    if tp is float or (get_origin(tp) in (typing.Union, types.UnionType) and float in get_args(tp)):
+    if get_origin(tp) in (typing.Union, types.UnionType) and float in get_args(tp):
         return FLOAT_PROBES
-    if tp is int:
-        return INT_PROBES
-    if tp is str:
-        return (_STR_PROBE,)
-    return ()
+    return {float: FLOAT_PROBES, int: INT_PROBES, str: (_STR_PROBE,)}.get(tp, ())
 
 
 #: parts of a message that depend on the machine, not on the code: (pattern, replacement)

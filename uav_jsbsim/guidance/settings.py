@@ -192,11 +192,8 @@ def limits_report(mission: Mission) -> dict | None:
         return None
     perf = perfs[0]
     sections = {"guidance": mission.guidance, "formation": mission.formation}
-    flown = {}
-    for key, names in DERIVED_FIELDS.items():
-        for n in names:
-            value = getattr(sections[key], n)
-            flown[f"{key}.{n}"] = list(value) if isinstance(value, tuple) else value
+    values = {f"{k}.{n}": getattr(sections[k], n) for k, names in DERIVED_FIELDS.items() for n in names}
+    flown = {key: list(v) if isinstance(v, tuple) else v for key, v in values.items()}
     derived = list(getattr(mission, DERIVED_ATTRIBUTE, ()))
     return {
         "aircraft": "+".join(p.aircraft for p in perfs), "airspeed_m_s": perf.airspeed_m_s,
