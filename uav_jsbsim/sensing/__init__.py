@@ -9,6 +9,7 @@ McLain's sensor models with an error-state INS/GPS EKF per member. See ``docs/se
 from __future__ import annotations
 
 from uav_jsbsim.sensing.settings import EstimationSection, SensorsSection
+from uav_jsbsim.validate import require
 
 __all__ = ["EstimationSection", "SensorsSection", "build_sensing", "check_sensing", "member_sensors"]
 
@@ -20,7 +21,6 @@ def member_sensors(mission) -> tuple[SensorsSection, ...]:
 
 def _check_one(sensors: SensorsSection, where: str, dt_s: float, duration_s: float) -> None:
     from uav_jsbsim.sensing.sensors import ticks_per_sample
-    from uav_jsbsim.validate import require
 
     for name in ("imu", "gps", "air_data", "mag"):
         ticks_per_sample(getattr(sensors, name).rate_hz, dt_s, f"{where}.{name}.rate_hz")
@@ -41,8 +41,6 @@ def _check_one(sensors: SensorsSection, where: str, dt_s: float, duration_s: flo
 def check_sensing(mission) -> None:
     """Mission-level checks (ValueError naming the field): the two sections together, the clock,
     and every member's own ``sensors`` table."""
-    from uav_jsbsim.validate import require
-
     sensors, estimation, sim = mission.sensors, mission.estimation, mission.sim
     require(
         not estimation.on or sensors.on,
