@@ -703,27 +703,20 @@ class Mission:
         """
         speeds = {}  # field -> the airspeeds (m/s) it asks for
         if self.reference.kind == "waypoints":
-            fp = self.formation
-            speeds = {
-                "formation.airspeed_min_m_s": fp.airspeed_min_m_s,
-                "formation.airspeed_max_m_s": fp.airspeed_max_m_s,
-            }
             # the ends left out come from the aircraft, inside its range by construction
-            speeds = {k: v for k, v in speeds.items() if v is not None}
+            ends = {
+                f"formation.{n}": getattr(self.formation, n) for n in ("airspeed_min_m_s", "airspeed_max_m_s")
+            }
+            speeds = {k: v for k, v in ends.items() if v is not None}
         elif self.reference.airspeed is not None:
             sig = self.reference.airspeed
             what = _signal_fields("airspeed", sig)
             speeds = dict(
                 zip((f"{what}: its lowest", f"{what}: its highest"), signal_extremes(sig), strict=True)
             )
-        if not speeds:
-            return
-        from uav_jsbsim.guidance.settings import aircraft_field, mission_condition
-
-        for aircraft in dict.fromkeys(self.member_aircraft()):  # each at the highest point of its members
-            h_m = mission_condition(self, aircraft)[1]
-            air_flaps = (self.sim.temperature_offset_K, self.aircraft.flaps_norm)
-            _check_trims_within(aircraft, h_m, air_flaps, speeds, aircraft_field(self, aircraft))
+        if speeds:
+            for aircraft in dict.fromkeys(self.member_aircraft()):
+                _check_trims_within(self, aircraft, speeds)
 
     @property
     def n_members(self) -> int:
@@ -750,15 +743,18 @@ class Mission:
         return self.member_aircraft()[0]
 
 
-def _check_trims_within(
-    aircraft: str, h_m: float, air_flaps: tuple[float, float], speeds: dict[str, float], field_name: str
-) -> None:
-    """Each of ``speeds`` (field -> m/s) within the airspeeds ``aircraft`` trims at ``h_m`` above MSL,
-    with ``air_flaps`` = (temperature offset K, ``aircraft.flaps_norm``)."""
+def _check_trims_within(mission: Mission, aircraft: str, speeds: dict[str, float]) -> None:
+    """Each of ``speeds`` (field -> m/s) within the airspeeds ``aircraft`` trims at, at the highest point
+    of the members flying it, in the mission's air (temperature offset) with its ``aircraft.flaps_norm``."""
     from uav_jsbsim.analysis.envelope import trimmable_airspeed_range
+    from uav_jsbsim.guidance.settings import aircraft_field, mission_condition
 
+    h_m = mission_condition(mission, aircraft)[1]
+    field_name = aircraft_field(mission, aircraft)
     try:
-        found = trimmable_airspeed_range(aircraft, h_m, *air_flaps)
+        found = trimmable_airspeed_range(
+            aircraft, h_m, mission.sim.temperature_offset_K, mission.aircraft.flaps_norm
+        )
     except UserError as exc:  # not flyable: say which member's field names it
         if not field_name:
             raise
