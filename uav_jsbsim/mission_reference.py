@@ -188,11 +188,9 @@ def _split_docstring(cls: type) -> tuple[str, dict[str, str]]:
                 m = _ATTR_ENTRY.match(lines[i])
                 if m and not lines[i].startswith(" "):
                     names = [n.strip() for n in m.group(1).split(",")]
-                    for n in names:
-                        entries[n] = m.group(2).strip()
-                else:
-                    for n in names:
-                        entries[n] = f"{entries[n]} {lines[i].strip()}".strip()
+                    entries.update(dict.fromkeys(names, m.group(2).strip()))
+                else:  # a continuation line of the names' entry
+                    entries.update({n: f"{entries[n]} {lines[i].strip()}".strip() for n in names})
                 i += 1
             continue
         kept.append(lines[i])
