@@ -188,11 +188,9 @@ def _split_docstring(cls: type) -> tuple[str, dict[str, str]]:
                 m = _ATTR_ENTRY.match(lines[i])
                 if m and not lines[i].startswith(" "):
                     names = [n.strip() for n in m.group(1).split(",")]
-                    for n in names:
-                        entries[n] = m.group(2).strip()
-                else:
-                    for n in names:
-                        entries[n] = f"{entries[n]} {lines[i].strip()}".strip()
+                    entries.update(dict.fromkeys(names, m.group(2).strip()))
+                else:  # a continuation line of the names' entry
+                    entries.update({n: f"{entries[n]} {lines[i].strip()}".strip() for n in names})
                 i += 1
             continue
         kept.append(lines[i])
@@ -212,11 +210,8 @@ def field_docs(cls: type) -> dict[str, str]:
 
 def unit_of(name: str) -> str:
     """The unit a key's name ends in (``airspeed_m_s`` -> m/s), or ``""``."""
-    best = ""
-    for suffix in UNITS:
-        if name.endswith(suffix) and len(suffix) > len(best) and len(name) > len(suffix):
-            best = suffix
-    return UNITS.get(best, "")
+    found = [s for s in UNITS if name.endswith(s) and len(name) > len(s)]
+    return UNITS[max(found, key=len)] if found else ""
 
 
 _SCALARS = {float: "number", int: "integer", bool: "boolean", str: "string"}
@@ -278,13 +273,9 @@ def default_text(f: dataclasses.Field) -> str:
 
 def _probes(tp: Any) -> tuple[Any, ...]:
     tp = _strip_optional(tp)
-    if tp is float or (get_origin(tp) in (typing.Union, types.UnionType) and float in get_args(tp)):
+    if get_origin(tp) in (typing.Union, types.UnionType) and float in get_args(tp):
         return FLOAT_PROBES
-    if tp is int:
-        return INT_PROBES
-    if tp is str:
-        return (_STR_PROBE,)
-    return ()
+    return {float: FLOAT_PROBES, int: INT_PROBES, str: (_STR_PROBE,)}.get(tp, ())
 
 
 #: parts of a message that depend on the machine, not on the code: (pattern, replacement)

@@ -21,7 +21,7 @@ import math
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Literal
 
-from uav_jsbsim.errors import UserError
+from uav_jsbsim.errors import UserError, prefixed
 from uav_jsbsim.guidance._choices import check_choices
 from uav_jsbsim.guidance.formation_types import FormationParams
 from uav_jsbsim.guidance.los import LOSParams
@@ -141,14 +141,14 @@ def _performances(mission: Mission) -> list[Performance]:
     for name in names:
         v, h_m = mission_condition(mission, name)
         # a member's own aircraft is named by its field, as the envelope check names it
-        where = next(
-            (f"members[{i}].aircraft: " for i, m in enumerate(mission.members) if m.aircraft == name), ""
-        )
-        try:
+        with prefixed(aircraft_field(mission, name)):
             out.append(aircraft_performance(name, v, h_m, mission.sim.temperature_offset_K))
-        except UserError as exc:
-            raise UserError(f"{where}{exc}") from None
     return out
+
+
+def aircraft_field(mission: Mission, name: str) -> str:
+    """``"members[i].aircraft: "`` of the first member whose own aircraft is ``name``, else ``""``."""
+    return next((f"members[{i}].aircraft: " for i, m in enumerate(mission.members) if m.aircraft == name), "")
 
 
 #: the attribute of a read mission naming the ``section.field`` :func:`resolve_limits` derived
@@ -192,11 +192,8 @@ def limits_report(mission: Mission) -> dict | None:
         return None
     perf = perfs[0]
     sections = {"guidance": mission.guidance, "formation": mission.formation}
-    flown = {}
-    for key, names in DERIVED_FIELDS.items():
-        for n in names:
-            value = getattr(sections[key], n)
-            flown[f"{key}.{n}"] = list(value) if isinstance(value, tuple) else value
+    values = {f"{k}.{n}": getattr(sections[k], n) for k, names in DERIVED_FIELDS.items() for n in names}
+    flown = {key: list(v) if isinstance(v, tuple) else v for key, v in values.items()}
     derived = list(getattr(mission, DERIVED_ATTRIBUTE, ()))
     return {
         "aircraft": "+".join(p.aircraft for p in perfs), "airspeed_m_s": perf.airspeed_m_s,
