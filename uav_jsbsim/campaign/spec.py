@@ -220,59 +220,60 @@ class CampaignSpec:
 # ----------------------------------------------------------------------------- parsing helpers
 
 
-def _where(src: Path, what: str) -> str:
-    return f"{src.name}: {what}"
+def _err(src: Path, what: str) -> CampaignSpecError:
+    """The error naming the campaign file ``src`` and what is wrong in it."""
+    return CampaignSpecError(f"{src.name}: {what}")
 
 
 def _check_keys(table: Any, known: tuple[str, ...], where: str, src: Path) -> dict[str, Any]:
     if not isinstance(table, dict):
-        raise CampaignSpecError(_where(src, f"{where} must be a table, got {table!r}"))
+        raise _err(src, f"{where} must be a table, got {table!r}")
     unknown = sorted(set(table) - set(known))
     if unknown:
-        raise CampaignSpecError(
-            _where(
-                src, f"unknown key {where + '.' if where else ''}{unknown[0]}; known keys: {', '.join(known)}"
-            )
+        raise _err(
+            src, f"unknown key {where + '.' if where else ''}{unknown[0]}; known keys: {', '.join(known)}"
         )
     return table
 
 
 def _number(value: Any, where: str, src: Path) -> float:
     if isinstance(value, bool) or not isinstance(value, int | float):
-        raise CampaignSpecError(_where(src, f"{where} must be a number, got {value!r}"))
+        raise _err(src, f"{where} must be a number, got {value!r}")
     v = float(value)
     if not math.isfinite(v):
-        raise CampaignSpecError(_where(src, f"{where} must be finite, got {value!r}"))
+        raise _err(src, f"{where} must be finite, got {value!r}")
     return v
 
 
 def _whole(value: Any, where: str, src: Path, lo: int, hi: int) -> int:
     if isinstance(value, bool) or not isinstance(value, int):
-        raise CampaignSpecError(_where(src, f"{where} must be a whole number, got {value!r}"))
+        raise _err(src, f"{where} must be a whole number, got {value!r}")
     if not lo <= value <= hi:
-        raise CampaignSpecError(_where(src, f"{where} must be within [{lo}, {hi}], got {value}"))
+        raise _err(src, f"{where} must be within [{lo}, {hi}], got {value}")
     return value
 
 
 def _string(value: Any, where: str, src: Path) -> str:
     if not isinstance(value, str):
-        raise CampaignSpecError(_where(src, f"{where} must be a string, got {value!r}"))
+        raise _err(src, f"{where} must be a string, got {value!r}")
+    return value
+
+
+def _one_of(value: Any, options: tuple[str, ...], where: str, src: Path) -> Any:
+    if value not in options:
+        raise _err(src, f"{where} = {value!r}; use one of {', '.join(options)}")
     return value
 
 
 def _field_path(value: Any, where: str, src: Path) -> str:
     text = _string(value, where, src).strip()
     if not text or any(not part or part != part.strip() for part in text.split(".")):
-        raise CampaignSpecError(
-            _where(src, f"{where} = {value!r} must be a dotted mission field, e.g. members.0.airspeed_m_s")
-        )
+        raise _err(src, f"{where} = {value!r} must be a dotted mission field, e.g. members.0.airspeed_m_s")
     if text.split(".")[0] in RESERVED_FIELDS:
-        raise CampaignSpecError(
-            _where(
-                src,
-                f"{where} = {text!r}: each run's seed is derived from the campaign seed; "
-                "set the campaign's top-level seed instead",
-            )
+        raise _err(
+            src,
+            f"{where} = {text!r}: each run's seed is derived from the campaign seed; "
+            "set the campaign's top-level seed instead",
         )
     return text
 
@@ -327,51 +328,34 @@ def _sweep(i: int, table: Any, src: Path) -> SweepAxis:
     where = f"sweep[{i}]"
     t = _check_keys(table, _SWEEP_KEYS, where, src)
     if ("field" in t) == ("fields" in t):
-        raise CampaignSpecError(
-            _where(src, f'{where} needs either field = "..." or fields = [...] (not both)')
-        )
+        raise _err(src, f'{where} needs either field = "..." or fields = [...] (not both)')
     if "field" in t:
         fields = (_field_path(t["field"], f"{where}.field", src),)
     else:
         raw = t["fields"]
         if not isinstance(raw, list) or not raw:
-            raise CampaignSpecError(_where(src, f"{where}.fields must be a non-empty list of dotted fields"))
+            raise _err(src, f"{where}.fields must be a non-empty list of dotted fields")
         fields = tuple(_field_path(f, f"{where}.fields[{k}]", src) for k, f in enumerate(raw))
     if "values" not in t:
-        raise CampaignSpecError(_where(src, f"{where}.values is missing; give the list of values to sweep"))
+        raise _err(src, f"{where}.values is missing; give the list of values to sweep")
     values = t["values"]
     if not isinstance(values, list) or not values:
-        raise CampaignSpecError(_where(src, f"{where}.values must be a non-empty list, got {values!r}"))
+        raise _err(src, f"{where}.values must be a non-empty list, got {values!r}")
     if len(values) > MAX_SWEEP_VALUES:
-        raise CampaignSpecError(
-            _where(src, f"{where}.values has {len(values)} entries; at most {MAX_SWEEP_VALUES}")
-        )
+        raise _err(src, f"{where}.values has {len(values)} entries; at most {MAX_SWEEP_VALUES}")
     rows: list[tuple[Any, ...]] = []
     for k, v in enumerate(values):
-        if len(fields) > 1:
-            if not isinstance(v, list) or len(v) != len(fields):
-                raise CampaignSpecError(
-                    _where(
-                        src,
-                        f"{where}.values[{k}] must be a list of {len(fields)} values (one per field), "
-                        f"got {v!r}",
-                    )
-                )
-            row = tuple(v)
-        else:
-            row = (v,)
-        for x in row:
-            if isinstance(x, float) and not math.isfinite(x):
-                raise CampaignSpecError(_where(src, f"{where}.values[{k}] must be finite, got {v!r}"))
-        rows.append(row)
-    seen: set[str] = set()
-    for k, row in enumerate(rows):
-        c = _canon(list(row))
-        if c in seen:
-            raise CampaignSpecError(
-                _where(src, f"{where}.values[{k}] = {values[k]!r} repeats an earlier value")
+        if len(fields) > 1 and (not isinstance(v, list) or len(v) != len(fields)):
+            raise _err(
+                src, f"{where}.values[{k}] must be a list of {len(fields)} values (one per field), got {v!r}"
             )
-        seen.add(c)
+        rows.append(tuple(v) if len(fields) > 1 else (v,))
+        if any(isinstance(x, float) and not math.isfinite(x) for x in rows[-1]):
+            raise _err(src, f"{where}.values[{k}] must be finite, got {v!r}")
+    canon = [_canon(list(row)) for row in rows]
+    dup = next((k for k, c in enumerate(canon) if c in canon[:k]), None)
+    if dup is not None:
+        raise _err(src, f"{where}.values[{dup}] = {values[dup]!r} repeats an earlier value")
     return SweepAxis(fields, tuple(rows))
 
 
@@ -379,16 +363,12 @@ def _dispersion(i: int, table: Any, src: Path) -> Dispersion:
     where = f"dispersion[{i}]"
     t = _check_keys(table, _DISP_KEYS, where, src)
     if "field" not in t:
-        raise CampaignSpecError(_where(src, f"{where}.field is missing"))
+        raise _err(src, f"{where}.field is missing")
     fld = _field_path(t["field"], f"{where}.field", src)
-    dist = t.get("distribution")
-    if dist not in DISTRIBUTIONS:
-        raise CampaignSpecError(
-            _where(src, f"{where}.distribution = {dist!r}; use one of {', '.join(DISTRIBUTIONS)}")
-        )
+    dist = _one_of(t.get("distribution"), DISTRIBUTIONS, f"{where}.distribution", src)
     relative = t.get("relative", False)
     if not isinstance(relative, bool):
-        raise CampaignSpecError(_where(src, f"{where}.relative must be true or false, got {relative!r}"))
+        raise _err(src, f"{where}.relative must be true or false, got {relative!r}")
     allowed = _DIST_PARAMS[dist] - ({"mean"} if relative else set())
     given = set(t) - {"field", "distribution", "relative"}
     extra = sorted(given - allowed)
@@ -398,21 +378,17 @@ def _dispersion(i: int, table: Any, src: Path) -> Dispersion:
             if extra[0] == "mean" and relative
             else ""
         )
-        raise CampaignSpecError(
-            _where(
-                src,
-                f"{where}.{extra[0]} does not apply to a {'relative ' if relative else ''}{dist} "
-                f"distribution{hint}; it takes {', '.join(sorted(allowed))}",
-            )
+        raise _err(
+            src,
+            f"{where}.{extra[0]} does not apply to a {'relative ' if relative else ''}{dist} "
+            f"distribution{hint}; it takes {', '.join(sorted(allowed))}",
         )
     if dist == "choice":
         if relative:
-            raise CampaignSpecError(_where(src, f"{where}: a choice picks values; it cannot be relative"))
+            raise _err(src, f"{where}: a choice picks values; it cannot be relative")
         vals = t.get("values")
         if not isinstance(vals, list) or not vals:
-            raise CampaignSpecError(
-                _where(src, f"{where}.values must be a non-empty list of values to pick from")
-            )
+            raise _err(src, f"{where}.values must be a non-empty list of values to pick from")
         return Dispersion(fld, dist, values=tuple(vals))
     p: dict[str, float | None] = {k: None for k in ("sigma", "low", "high", "mean")}
     for k in allowed:
@@ -420,28 +396,22 @@ def _dispersion(i: int, table: Any, src: Path) -> Dispersion:
             p[k] = _number(t[k], f"{where}.{k}", src)
     if dist in ("normal", "truncnormal"):
         if p["sigma"] is None:
-            raise CampaignSpecError(_where(src, f"{where}.sigma is missing; a {dist} distribution needs it"))
+            raise _err(src, f"{where}.sigma is missing; a {dist} distribution needs it")
         if p["sigma"] <= 0:
-            raise CampaignSpecError(_where(src, f"{where}.sigma must be > 0, got {p['sigma']:g}"))
+            raise _err(src, f"{where}.sigma must be > 0, got {p['sigma']:g}")
     if dist in ("uniform", "truncnormal"):
         for k in ("low", "high"):
             if p[k] is None:
-                raise CampaignSpecError(
-                    _where(src, f"{where}.{k} is missing; a {dist} distribution needs low and high")
-                )
+                raise _err(src, f"{where}.{k} is missing; a {dist} distribution needs low and high")
         if not p["low"] < p["high"]:
-            raise CampaignSpecError(
-                _where(src, f"{where}: low ({p['low']:g}) must be below high ({p['high']:g})")
-            )
+            raise _err(src, f"{where}: low ({p['low']:g}) must be below high ({p['high']:g})")
         if relative and not (-1.0 < p["low"] <= 0.0 <= p["high"]):
-            raise CampaignSpecError(
-                _where(
-                    src,
-                    f"{where}: relative low/high are fractions of the nominal value added to it "
-                    f"(value = nominal x (1 + d)); they must satisfy -1 < low <= 0 <= high, got "
-                    f"[{p['low']:g}, {p['high']:g}]. For +-10 % write low = -0.1, high = 0.1; "
-                    "for absolute values write relative = false",
-                )
+            raise _err(
+                src,
+                f"{where}: relative low/high are fractions of the nominal value added to it "
+                f"(value = nominal x (1 + d)); they must satisfy -1 < low <= 0 <= high, got "
+                f"[{p['low']:g}, {p['high']:g}]. For +-10 % write low = -0.1, high = 0.1; "
+                "for absolute values write relative = false",
             )
     if dist == "truncnormal":
         from scipy.special import ndtr
@@ -450,10 +420,11 @@ def _dispersion(i: int, table: Any, src: Path) -> Dispersion:
         if centre is not None:
             mass = ndtr((p["high"] - centre) / p["sigma"]) - ndtr((p["low"] - centre) / p["sigma"])
             if mass < 1e-9:
-                raise CampaignSpecError(
-                    _where(src, f"{where}: [low, high] holds almost none of the normal's probability "
-                           f"({mass:.1e}); widen the bounds or move the mean")
-                )  # fmt: skip
+                raise _err(
+                    src,
+                    f"{where}: [low, high] holds almost none of the normal's probability "
+                    f"({mass:.1e}); widen the bounds or move the mean",
+                )
     return Dispersion(fld, dist, relative=relative, **p)
 
 
@@ -462,21 +433,17 @@ def _criterion(i: int, table: Any, src: Path) -> Criterion:
     t = _check_keys(table, _CRIT_KEYS, where, src)
     for k in ("name", "metric"):
         if k not in t:
-            raise CampaignSpecError(_where(src, f"{where}.{k} is missing"))
+            raise _err(src, f"{where}.{k} is missing")
     name = _string(t["name"], f"{where}.name", src).strip()
     if not name or not all(c.isalnum() or c in "_-." for c in name):
-        raise CampaignSpecError(
-            _where(src, f"{where}.name = {t['name']!r}: use letters, digits, '_', '-', '.'")
-        )
+        raise _err(src, f"{where}.name = {t['name']!r}: use letters, digits, '_', '-', '.'")
     metric = _string(t["metric"], f"{where}.metric", src)
     lo = _number(t["min"], f"{where}.min", src) if "min" in t else None
     hi = _number(t["max"], f"{where}.max", src) if "max" in t else None
     if lo is None and hi is None:
-        raise CampaignSpecError(
-            _where(src, f"{where} needs min, max or both (pass when min <= {metric} <= max)")
-        )
+        raise _err(src, f"{where} needs min, max or both (pass when min <= {metric} <= max)")
     if lo is not None and hi is not None and not lo < hi:
-        raise CampaignSpecError(_where(src, f"{where}: min ({lo:g}) must be below max ({hi:g})"))
+        raise _err(src, f"{where}: min ({lo:g}) must be below max ({hi:g})")
     desc = _string(t.get("description", ""), f"{where}.description", src)
     return Criterion(name, metric, lo, hi, desc)
 
@@ -486,17 +453,13 @@ def _report(table: Any, src: Path) -> ReportSettings:
     heat = _string(t["heatmap"], "report.heatmap", src) if "heatmap" in t else None
     conf = _number(t.get("confidence", 0.95), "report.confidence", src)
     if not 0.5 <= conf <= 0.9999:
-        raise CampaignSpecError(_where(src, f"report.confidence must be within [0.5, 0.9999], got {conf:g}"))
+        raise _err(src, f"report.confidence must be within [0.5, 0.9999], got {conf:g}")
     pct = t.get("percentiles", [5.0, 25.0, 50.0, 75.0, 95.0])
     if not isinstance(pct, list) or not pct:
-        raise CampaignSpecError(
-            _where(src, "report.percentiles must be a non-empty list of numbers in [0, 100]")
-        )
+        raise _err(src, "report.percentiles must be a non-empty list of numbers in [0, 100]")
     pcts = tuple(_number(p, f"report.percentiles[{k}]", src) for k, p in enumerate(pct))
     if any(not 0 <= p <= 100 for p in pcts) or list(pcts) != sorted(set(pcts)):
-        raise CampaignSpecError(
-            _where(src, f"report.percentiles must rise strictly within [0, 100], got {pct}")
-        )
+        raise _err(src, f"report.percentiles must rise strictly within [0, 100], got {pct}")
     return ReportSettings(heat, conf, pcts)
 
 
@@ -511,10 +474,11 @@ def _resolve_mission_path(text: str, src: Path) -> Path:
     if shipped.is_file() and len(p.parts) <= 2:
         return shipped.resolve()
     known = ", ".join(sorted(q.name for q in missions_dir().glob("*.toml")))
-    raise CampaignSpecError(
-        _where(src, f"mission = {text!r}: no file {cand} (paths are relative to the campaign file; "
-               f"shipped missions: {known})")
-    )  # fmt: skip
+    raise _err(
+        src,
+        f"mission = {text!r}: no file {cand} (paths are relative to the campaign file; "
+        f"shipped missions: {known})",
+    )
 
 
 def campaign_from_dict(
@@ -530,10 +494,8 @@ def campaign_from_dict(
     src = Path(source).resolve()
     t = _check_keys(data, _TOP_KEYS, "", src)
     if "mission" not in t:
-        raise CampaignSpecError(
-            _where(
-                src, 'mission is missing; name the mission file, e.g. mission = "../missions/waypoints.toml"'
-            )
+        raise _err(
+            src, 'mission is missing; name the mission file, e.g. mission = "../missions/waypoints.toml"'
         )
     mission_path = _resolve_mission_path(_string(t["mission"], "mission", src), src)
     try:
@@ -542,15 +504,13 @@ def campaign_from_dict(
         raise CampaignSpecError(f"{mission_path}: not valid TOML ({exc})") from exc
     name = _string(t.get("name", src.stem), "name", src)
     if not name or not all(c.isalnum() or c in "_-." for c in name):
-        raise CampaignSpecError(_where(src, f"name = {name!r}: use letters, digits, '_', '-', '.'"))
+        raise _err(src, f"name = {name!r}: use letters, digits, '_', '-', '.'")
     runs = _whole(t.get("runs", 1), "runs", src, 1, MAX_TOTAL_RUNS)
     seed = _whole(t.get("seed", 0), "seed", src, 0, MAX_SEED - 1)
-    keep = t.get("keep_logs", "none")
-    if keep not in KEEP_LOGS:
-        raise CampaignSpecError(_where(src, f"keep_logs = {keep!r}; use one of {', '.join(KEEP_LOGS)}"))
+    keep = _one_of(t.get("keep_logs", "none"), KEEP_LOGS, "keep_logs", src)
     fixed_table = t.get("set", {})
     if not isinstance(fixed_table, dict):
-        raise CampaignSpecError(_where(src, f"set must be a table of field = value, got {fixed_table!r}"))
+        raise _err(src, f"set must be a table of field = value, got {fixed_table!r}")
     fixed = []
     for k, v in _flatten_set(fixed_table):
         fixed.append((_field_path(k, f"set.{k!s}", src), v))
@@ -559,18 +519,18 @@ def campaign_from_dict(
         fixed.append((_field_path(".".join(keys), f"--set {text}", src), value))
     for key in ("sweep", "dispersion", "criterion"):
         if key in t and not (isinstance(t[key], list) and all(isinstance(x, dict) for x in t[key])):
-            raise CampaignSpecError(_where(src, f"{key} must be written as [[{key}]] tables"))
+            raise _err(src, f"{key} must be written as [[{key}]] tables")
     sweeps = tuple(_sweep(i, s, src) for i, s in enumerate(t.get("sweep", [])))
     disps = tuple(_dispersion(i, d, src) for i, d in enumerate(t.get("dispersion", [])))
     crits = tuple(_criterion(i, c, src) for i, c in enumerate(t.get("criterion", [])))
     names = [c.name for c in crits]
     dup = next((n for n in names if names.count(n) > 1), None)
     if dup is not None:
-        raise CampaignSpecError(_where(src, f"two criteria are named {dup!r}; names must be unique"))
+        raise _err(src, f"two criteria are named {dup!r}; names must be unique")
     report = _report(t.get("report", {}), src)
     paired = t.get("paired", False)
     if not isinstance(paired, bool):
-        raise CampaignSpecError(_where(src, f"paired = {paired!r}; use true or false"))
+        raise _err(src, f"paired = {paired!r}; use true or false")
     _check_overlaps(sweeps, disps, fixed, src)
     spec = CampaignSpec(
         name=name, source=src, mission_path=mission_path, mission_data=mission_data, runs=runs, seed=seed,
@@ -578,15 +538,14 @@ def campaign_from_dict(
         fixed=tuple(fixed), sweeps=sweeps, dispersions=disps, criteria=crits, report=report, paired=paired,
     )  # fmt: skip
     if spec.n_runs > MAX_TOTAL_RUNS:
-        raise CampaignSpecError(
-            _where(src, f"runs x sweep points = {runs} x {spec.n_points} = {spec.n_runs} runs; at most "
-                   f"{MAX_TOTAL_RUNS} per campaign (fewer runs or values, or split the study)")
-        )  # fmt: skip
+        raise _err(
+            src,
+            f"runs x sweep points = {runs} x {spec.n_points} = {spec.n_runs} runs; at most "
+            f"{MAX_TOTAL_RUNS} per campaign (fewer runs or values, or split the study)",
+        )
     if report.heatmap is not None and len(sweeps) != 2:
-        raise CampaignSpecError(
-            _where(
-                src, f"report.heatmap draws a two-axis sweep; this campaign has {len(sweeps)} [[sweep]] axes"
-            )
+        raise _err(
+            src, f"report.heatmap draws a two-axis sweep; this campaign has {len(sweeps)} [[sweep]] axes"
         )
     return spec
 
@@ -602,20 +561,16 @@ def _check_overlaps(
         for b in range(a + 1, len(owners)):
             (fa, wa), (fb, wb) = owners[a], owners[b]
             if _overlaps(fa, fb) and not (wa.startswith("sweep") and wb.startswith("dispersion")):
-                raise CampaignSpecError(
-                    _where(
-                        src, f"{wb} field {fb!r} overlaps {wa} field {fa!r}; each field may vary in one place"
-                    )
+                raise _err(
+                    src, f"{wb} field {fb!r} overlaps {wa} field {fa!r}; each field may vary in one place"
                 )
     swept = {f for ax in sweeps for f in ax.fields}
     for k, _ in fixed:
         for f in swept:
             if _overlaps(k, f):
-                raise CampaignSpecError(
-                    _where(
-                        src,
-                        f"set.{k} is also swept ({f}); the sweep would override it, so remove it from [set]",
-                    )
+                raise _err(
+                    src,
+                    f"set.{k} is also swept ({f}); the sweep would override it, so remove it from [set]",
                 )
 
 
@@ -660,15 +615,11 @@ def _with_base(data: dict[str, Any], src: Path, chain: tuple[Path, ...]) -> dict
         return data
     ref = data["extends"]
     if not isinstance(ref, str) or not ref:
-        raise CampaignSpecError(
-            _where(src, f'extends = {ref!r}; name a campaign file, e.g. extends = "x.toml"')
-        )
+        raise _err(src, f'extends = {ref!r}; name a campaign file, e.g. extends = "x.toml"')
     here = src.resolve()
     if here in chain or len(chain) >= MAX_EXTENDS_DEPTH:
         names = " -> ".join(q.name for q in (*chain, here))
-        raise CampaignSpecError(
-            _where(src, f"extends makes a loop or a chain deeper than {MAX_EXTENDS_DEPTH}: {names}")
-        )
+        raise _err(src, f"extends makes a loop or a chain deeper than {MAX_EXTENDS_DEPTH}: {names}")
     base_path = Path(ref).expanduser()
     if not base_path.is_absolute():
         base_path = src.parent / base_path
@@ -676,9 +627,7 @@ def _with_base(data: dict[str, Any], src: Path, chain: tuple[Path, ...]) -> dict
     if not base_path.is_file() and shipped is not None and (shipped / Path(ref).name).is_file():
         base_path = shipped / Path(ref).name
     if not base_path.is_file():
-        raise CampaignSpecError(
-            _where(src, f"extends = {ref!r}: no such campaign file next to this one or shipped")
-        )
+        raise _err(src, f"extends = {ref!r}: no such campaign file next to this one or shipped")
     try:
         base = tomllib.loads(base_path.read_text())
     except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
