@@ -126,11 +126,14 @@ def _obstacle_margin(s: dict) -> float | None:
     return min(vals) if vals else None
 
 
-def _formation(s: dict, key: str) -> float | None:
-    f = _get(s, "metrics", "formation")
-    if not f:
-        return None
-    return _max_all(_values(m.get(key) for m in f.values()))
+def _formation(key: str) -> Callable[[dict], float | None]:
+    """The worst follower's ``metrics.formation[member][key]``."""
+
+    def f(s: dict) -> float | None:
+        per = _get(s, "metrics", "formation")
+        return _max_all(_values(m.get(key) for m in per.values())) if per else None
+
+    return f
 
 
 def _tracking_ise(signal: str) -> Callable[[dict], float | None]:
@@ -158,6 +161,11 @@ def _attitude_settled(s: dict) -> float | None:
     return float(all(_num(_get(s, "attitude", a, "settling_time_s")) is not None for a in _AXES))
 
 
+def _attitude_max(key: str) -> Callable[[dict], float | None]:
+    """The largest ``attitude[axis][key]`` over phi, theta, beta."""
+    return lambda s: _max_all(_values(_get(s, "attitude", a, key) for a in _AXES))
+
+
 def _compare_ise(kind: str) -> Callable[[dict], float | None]:
     return lambda s: _num(_get(s, "comparison", "total_ise_rad2_s", kind))
 
@@ -171,96 +179,78 @@ def _ise_ratio(main: str, kind: str) -> Callable[[dict], float | None]:
     return f
 
 
+#: Unit and description of each fixed-name metric (the ``ise_*``, ``compare_*`` and ``ise_ratio_*``
+#: columns are named after the mission's signals and controllers, below).
+_COLUMNS: dict[str, tuple[str, str]] = {
+    "sim_time_s": ("s", "simulated time flown"),
+    "wall_time_s": ("s", "wall-clock time of the flight loop"),
+    "wp_missed": (
+        "",
+        "waypoints whose closest approach is outside guidance.acceptance_radius_m (all members)",
+    ),
+    "wp_miss_max_m": ("m", "largest miss distance over all waypoints (empty if one was never approached)"),
+    "obstacle_clearance_min_m": ("m", "closest approach of any member to an obstacle centre"),
+    "obstacle_margin_min_m": ("m", "closest approach minus the safety radius (worst pair)"),
+    "separation_min_m": ("m", "smallest distance between two members"),
+    "separation_violated": ("", "1 if two members came closer than formation.min_separation_m"),
+    "slot_error_rms_m": ("m", "RMS slot error of the worst follower"),
+    "slot_error_max_m": ("m", "largest slot error of any follower"),
+    "slot_error_final_m": ("m", "slot error at the end of the run (worst follower)"),
+    "attitude_ise_rad2_s": ("rad^2 s", "ISE of phi + theta + beta after the step"),
+    "attitude_settled": ("", "1 if phi, theta and beta all settled in the 0.01 rad band"),
+    "attitude_settling_max_s": ("s", "slowest settling time of phi, theta, beta"),
+    "attitude_steady_error_max_rad": ("rad", "largest steady error of phi, theta, beta"),
+    "mpc_fallback_fraction": ("", "share of MPC solves that fell back"),
+    "mpc_iterations_mean": ("", "mean QP iterations per solve"),
+    "mpc_solve_time_mean_s": ("s", "mean MPC solve time"),
+    "mpc_solve_time_p99_s": ("s", "99th percentile MPC solve time"),
+    "run_time_s": ("s", "wall-clock time of the whole run in its worker"),
+}
+
+
+def _metric(name: str, extract: Callable[[dict], float | None], timing: bool = False) -> Metric:
+    """The metric ``name`` of :data:`_COLUMNS`, read from a summary by ``extract``."""
+    return Metric(name, *_COLUMNS[name], extract, timing)
+
+
+def _at(*keys: str) -> Callable[[dict], float | None]:
+    """The number at ``summary[keys[0]][keys[1]]...`` (None when missing)."""
+    return lambda s: _num(_get(s, *keys))
+
+
 def metrics_for(mission: Mission) -> list[Metric]:
     """The metrics that apply to ``mission``, in column order."""
-    m: list[Metric] = [
-        Metric("sim_time_s", "s", "simulated time flown", lambda s: _num(s.get("sim_time_s"))),
-    ]
+    m = [_metric("sim_time_s", _at("sim_time_s"))]
     m += _geometry_metrics(mission)
     m += _tracking_metrics(mission)
     m += _mpc_metrics(mission)
-    m.append(
-        Metric(
-            "wall_time_s",
-            "s",
-            "wall-clock time of the flight loop",
-            lambda s: _num(s.get("wall_time_s")),
-            timing=True,
-        )
-    )
+    m.append(_metric("wall_time_s", _at("wall_time_s"), timing=True))
     return m
 
 
 def _geometry_metrics(mission: Mission) -> list[Metric]:
     """Waypoints, obstacles, separation and slots: what the mission's geometry gives."""
     m: list[Metric] = []
-    kind = mission.reference.kind
-    if kind == "waypoints":
+    if mission.reference.kind == "waypoints":
         m += [
-            Metric(
-                "wp_missed",
-                "",
-                "waypoints whose closest approach is outside guidance.acceptance_radius_m (all members)",
-                _wp_missed(acceptance_radius_m(mission)),
-            ),
-            Metric(
+            _metric("wp_missed", _wp_missed(acceptance_radius_m(mission))),
+            _metric(
                 "wp_miss_max_m",
-                "m",
-                "largest miss distance over all waypoints (empty if one was never approached)",
                 lambda s: _max_all(_values(r.get("miss_distance_m") for r in _waypoint_rows(s))),
             ),
         ]
     if mission.obstacles:
         m += [
-            Metric(
-                "obstacle_clearance_min_m",
-                "m",
-                "closest approach of any member to an obstacle centre",
-                lambda s: _num(_get(s, "metrics", "obstacles", "min_clearance_m")),
-            ),
-            Metric(
-                "obstacle_margin_min_m",
-                "m",
-                "closest approach minus the safety radius (worst pair)",
-                _obstacle_margin,
-            ),
+            _metric("obstacle_clearance_min_m", _at("metrics", "obstacles", "min_clearance_m")),
+            _metric("obstacle_margin_min_m", _obstacle_margin),
         ]
     if mission.n_members > 1:
         m += [
-            Metric(
-                "separation_min_m",
-                "m",
-                "smallest distance between two members",
-                lambda s: _num(_get(s, "metrics", "separation", "min_distance_m")),
-            ),
-            Metric(
-                "separation_violated",
-                "",
-                "1 if two members came closer than formation.min_separation_m",
-                lambda s: _num(_get(s, "metrics", "separation", "violated")),
-            ),
+            _metric("separation_min_m", _at("metrics", "separation", "min_distance_m")),
+            _metric("separation_violated", _at("metrics", "separation", "violated")),
         ]
     if any(mm.leader is not None for mm in mission.members):
-        m += [
-            Metric(
-                "slot_error_rms_m",
-                "m",
-                "RMS slot error of the worst follower",
-                lambda s: _formation(s, "rms_m"),
-            ),
-            Metric(
-                "slot_error_max_m",
-                "m",
-                "largest slot error of any follower",
-                lambda s: _formation(s, "max_m"),
-            ),
-            Metric(
-                "slot_error_final_m",
-                "m",
-                "slot error at the end of the run (worst follower)",
-                lambda s: _formation(s, "final_m"),
-            ),
-        ]
+        m += [_metric(f"slot_error_{k}_m", _formation(k + "_m")) for k in ("rms", "max", "final")]
     return m
 
 
@@ -281,27 +271,10 @@ def _tracking_metrics(mission: Mission) -> list[Metric]:
         )
     if kind == "attitude":
         m += [
-            Metric(
-                "attitude_ise_rad2_s", "rad^2 s", "ISE of phi + theta + beta after the step", _attitude_sum
-            ),
-            Metric(
-                "attitude_settled",
-                "",
-                "1 if phi, theta and beta all settled in the 0.01 rad band",
-                _attitude_settled,
-            ),
-            Metric(
-                "attitude_settling_max_s",
-                "s",
-                "slowest settling time of phi, theta, beta",
-                lambda s: _max_all(_values(_get(s, "attitude", a, "settling_time_s") for a in _AXES)),
-            ),
-            Metric(
-                "attitude_steady_error_max_rad",
-                "rad",
-                "largest steady error of phi, theta, beta",
-                lambda s: _max_all(_values(_get(s, "attitude", a, "steady_error_rad") for a in _AXES)),
-            ),
+            _metric("attitude_ise_rad2_s", _attitude_sum),
+            _metric("attitude_settled", _attitude_settled),
+            _metric("attitude_settling_max_s", _attitude_max("settling_time_s")),
+            _metric("attitude_steady_error_max_rad", _attitude_max("steady_error_rad")),
         ]
         main = mission.controller.kind
         for other in mission.compare.controllers:
@@ -324,41 +297,19 @@ def _tracking_metrics(mission: Mission) -> list[Metric]:
 
 def _mpc_metrics(mission: Mission) -> list[Metric]:
     """The MPC's solves, when the controller has one."""
-    m: list[Metric] = []
     from uav_jsbsim.control.registry import controller_kind
 
-    if controller_kind(mission.controller.kind).uses_mpc:
+    if not controller_kind(mission.controller.kind).uses_mpc:
+        return []
+    m = [
+        _metric("mpc_fallback_fraction", _at("metrics", "mpc", "fallback_fraction")),
+        _metric("mpc_iterations_mean", _at("metrics", "mpc", "iterations", "mean")),
+    ]
+    if mission.logging.solve_time:
         m += [
-            Metric(
-                "mpc_fallback_fraction",
-                "",
-                "share of MPC solves that fell back",
-                lambda s: _num(_get(s, "metrics", "mpc", "fallback_fraction")),
-            ),
-            Metric(
-                "mpc_iterations_mean",
-                "",
-                "mean QP iterations per solve",
-                lambda s: _num(_get(s, "metrics", "mpc", "iterations", "mean")),
-            ),
+            _metric(f"mpc_solve_time_{k}_s", _at("metrics", "mpc", "solve_time_s", k), timing=True)
+            for k in ("mean", "p99")
         ]
-        if mission.logging.solve_time:
-            m += [
-                Metric(
-                    "mpc_solve_time_mean_s",
-                    "s",
-                    "mean MPC solve time",
-                    timing=True,
-                    extract=lambda s: _num(_get(s, "metrics", "mpc", "solve_time_s", "mean")),
-                ),
-                Metric(
-                    "mpc_solve_time_p99_s",
-                    "s",
-                    "99th percentile MPC solve time",
-                    timing=True,
-                    extract=lambda s: _num(_get(s, "metrics", "mpc", "solve_time_s", "p99")),
-                ),
-            ]
     return m
 
 
@@ -370,9 +321,7 @@ def campaign_metrics(missions: Iterable[Mission]) -> list[Metric]:
         for met in metrics_for(mission):
             (timing if met.timing else seen).setdefault(met.name, met)
     out = list(seen.values()) + list(timing.values())
-    out.append(
-        Metric("run_time_s", "s", "wall-clock time of the whole run in its worker", lambda s: None, True)
-    )
+    out.append(_metric("run_time_s", lambda s: None, timing=True))
     return out
 
 
@@ -391,6 +340,35 @@ def is_result(status: str) -> bool:
     return bool(status) and status not in NOT_A_RESULT
 
 
+#: The criteria :func:`default_criteria` picks from: each applies when its metric is recorded.
+_DEFAULT_CRITERIA = (
+    Criterion(
+        "waypoints_reached",
+        "wp_missed",
+        max=0.0,
+        description="every waypoint reached within the acceptance radius",
+    ),
+    Criterion(
+        "obstacle_clearance",
+        "obstacle_margin_min_m",
+        min=0.0,
+        description="no member inside an obstacle's safety radius",
+    ),
+    Criterion(
+        "separation",
+        "separation_violated",
+        max=0.0,
+        description="no two members closer than formation.min_separation_m",
+    ),
+    Criterion(
+        "attitude_settled",
+        "attitude_settled",
+        min=1.0,
+        description="phi, theta, beta settle in the 0.01 rad band",
+    ),
+)
+
+
 def default_criteria(missions: Iterable[Mission]) -> list[Criterion]:
     """Pass criteria when the campaign names none (each follows from the mission itself).
 
@@ -402,41 +380,4 @@ def default_criteria(missions: Iterable[Mission]) -> list[Criterion]:
     Every run must also have completed (the ``completed`` criterion, always first).
     """
     names = {m.name for mission in missions for m in metrics_for(mission)}
-    out = []
-    if "wp_missed" in names:
-        out.append(
-            Criterion(
-                "waypoints_reached",
-                "wp_missed",
-                max=0.0,
-                description="every waypoint reached within the acceptance radius",
-            )
-        )
-    if "obstacle_margin_min_m" in names:
-        out.append(
-            Criterion(
-                "obstacle_clearance",
-                "obstacle_margin_min_m",
-                min=0.0,
-                description="no member inside an obstacle's safety radius",
-            )
-        )
-    if "separation_violated" in names:
-        out.append(
-            Criterion(
-                "separation",
-                "separation_violated",
-                max=0.0,
-                description="no two members closer than formation.min_separation_m",
-            )
-        )
-    if "attitude_settled" in names:
-        out.append(
-            Criterion(
-                "attitude_settled",
-                "attitude_settled",
-                min=1.0,
-                description="phi, theta, beta settle in the 0.01 rad band",
-            )
-        )
-    return out
+    return [c for c in _DEFAULT_CRITERIA if c.metric in names]
