@@ -267,30 +267,21 @@ class _Flight:
     wall_time_s: float
 
 
-def _fly_jsbsim(jsb: JSBSimBackend, tr: Trim, u: np.ndarray, record_air: bool) -> _Flight:
-    """Fly JSBSim from the trim through the commands ``u`` (n, 4), recording its air if asked."""
+def _fly(backend: JSBSimBackend | TwinBackend, tr: Trim, u: np.ndarray, record_air: bool = False) -> _Flight:
+    """Fly ``backend`` from the trim through the commands ``u`` (n, 4), recording the air it applied if asked
+    (else the air is left zero)."""
     n = len(u)
     x = np.empty((n + 1, 12))
     wind_log, pqr_log = np.zeros((n + 1, 1, 3)), np.zeros((n + 1, 1, 3))
-    x[0] = jsb.reset(tr.state(), tr.command())[0]
-    wind_log[0], pqr_log[0] = jsb.wind_ned_m_s, jsb.turbulence_pqr_rad_s
+    x[0] = backend.reset(tr.state(), tr.command())[0]
+    if record_air:
+        wind_log[0], pqr_log[0] = backend.wind_ned_m_s, backend.turbulence_pqr_rad_s
     t0 = time.perf_counter()
     for k in range(n):
-        x[k + 1] = jsb.step(u[k : k + 1])[0]
+        x[k + 1] = backend.step(u[k : k + 1])[0]
         if record_air:
-            wind_log[k + 1], pqr_log[k + 1] = jsb.wind_ned_m_s, jsb.turbulence_pqr_rad_s
+            wind_log[k + 1], pqr_log[k + 1] = backend.wind_ned_m_s, backend.turbulence_pqr_rad_s
     return _Flight(x, wind_log, pqr_log, time.perf_counter() - t0)
-
-
-def _fly_twin(twin: TwinBackend, tr: Trim, u: np.ndarray) -> _Flight:
-    """Fly the twin from the same trim through the same commands."""
-    n = len(u)
-    x = np.empty((n + 1, 12))
-    x[0] = twin.reset(tr.state(), tr.command())[0]
-    t0 = time.perf_counter()
-    for k in range(n):
-        x[k + 1] = twin.step(u[k : k + 1])[0]
-    return _Flight(x, np.zeros((0, 1, 3)), np.zeros((0, 1, 3)), time.perf_counter() - t0)
 
 
 def _frame(s: CrosscheckSettings, jsb: _Flight, twin: _Flight, u: np.ndarray, with_air: bool) -> pd.DataFrame:
@@ -313,16 +304,21 @@ def _frame(s: CrosscheckSettings, jsb: _Flight, twin: _Flight, u: np.ndarray, wi
     return pd.concat(frames, ignore_index=True)
 
 
+#: the settings ``summary.json`` records
+_INFO_SETTINGS = (
+    "aircraft",
+    "airspeed_m_s",
+    "altitude_m",
+    "temperature_offset_K",
+    "duration_s",
+    "dt_s",
+    "earth",
+)
+
+
 def _info(s: CrosscheckSettings, jsb: _Flight, twin: _Flight, with_air: bool) -> dict:
     """The run's settings and wall times for ``summary.json``."""
-    info = {
-        "aircraft": s.aircraft,
-        "airspeed_m_s": s.airspeed_m_s,
-        "altitude_m": s.altitude_m,
-        "temperature_offset_K": s.temperature_offset_K,
-        "duration_s": s.duration_s,
-        "dt_s": s.dt_s,
-        "earth": s.earth,
+    info = {k: getattr(s, k) for k in _INFO_SETTINGS} | {
         "steps": len(jsb.x) - 1,
         "wall_time_jsbsim_s": jsb.wall_time_s,
         "wall_time_twin_s": twin.wall_time_s,
@@ -370,10 +366,10 @@ def run_crosscheck(
     u = command_schedule(
         builtin_inputs(tr, s.duration_s) if inputs is None else inputs, tr.command(), s.dt_s, n
     )
-    flown = _fly_jsbsim(jsb, tr, u, air is not None)
+    flown = _fly(jsb, tr, u, air is not None)
     replay = None if air is None else RecordedAir(flown.wind_ned_m_s, flown.turbulence_pqr_rad_s)
     env = Environment(h_ref_m=s.altitude_m, temperature_offset_K=s.temperature_offset_K)
-    twin = _fly_twin(TwinBackend(1, s.dt_s, params=jsb.params, env=env, air=replay), tr, u)
+    twin = _fly(TwinBackend(1, s.dt_s, params=jsb.params, env=env, air=replay), tr, u)
     diff = flown.x - twin.x
     diff[:, PSI] = wrap_pi(diff[:, PSI])
     max_err = {c: float(np.max(np.abs(diff[:, i]))) for i, c in enumerate(STATE_NAMES)}

@@ -57,6 +57,16 @@ def cell_float(text: str | None) -> float | None:
     return v if math.isfinite(v) else None
 
 
+def completed(rows: list[dict[str, str]]) -> list[dict[str, str]]:
+    """The rows of the runs that completed."""
+    return [r for r in rows if r.get("status") == "completed"]
+
+
+def column_values(rows: list[dict[str, str]], name: str) -> list[float]:
+    """The finite numbers of column ``name`` (empty and non-numeric cells left out)."""
+    return [v for v in (cell_float(r.get(name)) for r in rows) if v is not None]
+
+
 def passes(row: dict[str, str], c: Criterion) -> bool:
     return row.get("status") == "completed" and c.passes(cell_float(row.get(c.metric)))
 
@@ -75,25 +85,17 @@ def criteria_rates(
     The denominators are the runs that flew: ``untrimmable`` runs (:data:`NOT_FLOWN`) are not trials.
     """
     rows = [r for r in rows if r.get("status") not in NOT_FLOWN]
-    out = [
-        {"name": "completed", "condition": "status == completed", "description": "the run ended normally",
-         **_rate([r.get("status") == "completed" for r in rows], confidence)},
-    ]  # fmt: skip
-    for c in criteria:
-        out.append(
-            {"name": c.name, "condition": c.text(), "description": c.description,
-             **_rate([passes(r, c) for r in rows], confidence)}
-        )  # fmt: skip
-    every = [r.get("status") == "completed" and all(passes(r, c) for c in criteria) for r in rows]
-    out.append(
-        {
-            "name": "all",
-            "condition": "completed and every criterion",
-            "description": "",
-            **_rate(every, confidence),
-        }
-    )
-    return out
+    done = [r.get("status") == "completed" for r in rows]
+    every = [ok and all(passes(r, c) for c in criteria) for ok, r in zip(done, rows, strict=True)]
+    entries = [
+        ("completed", "status == completed", "the run ended normally", done),
+        *((c.name, c.text(), c.description, [passes(r, c) for r in rows]) for c in criteria),
+        ("all", "completed and every criterion", "", every),
+    ]
+    return [
+        {"name": name, "condition": cond, "description": desc, **_rate(flags, confidence)}
+        for name, cond, desc, flags in entries
+    ]
 
 
 def _stats(values: list[float], percentiles: Sequence[float]) -> dict[str, Any]:
@@ -113,17 +115,16 @@ def _stats(values: list[float], percentiles: Sequence[float]) -> dict[str, Any]:
 
 
 def metric_stats(rows: list[dict[str, str]], metrics: Sequence[Metric], percentiles: Sequence[float]) -> dict:
-    completed = [r for r in rows if r.get("status") == "completed"]
-    out = {}
-    for m in metrics:
-        vals = [v for v in (cell_float(r.get(m.name)) for r in completed) if v is not None]
-        out[m.name] = {
+    done = completed(rows)
+    return {
+        m.name: {
             "unit": m.unit,
             "description": m.description,
             "timing": m.timing,
-            **_stats(vals, percentiles),
+            **_stats(column_values(done, m.name), percentiles),
         }
-    return out
+        for m in metrics
+    }
 
 
 def _counts(rows: list[dict[str, str]]) -> dict[str, int]:
@@ -131,6 +132,10 @@ def _counts(rows: list[dict[str, str]]) -> dict[str, int]:
     for r in rows:
         out[r["status"]] = out.get(r["status"], 0) + 1
     return out
+
+
+def _median(values: list[float]) -> float | None:
+    return float(np.median(values)) if values else None
 
 
 def point_stats(
@@ -147,11 +152,8 @@ def point_stats(
     out = []
     for p, values in enumerate(points):
         rs = by_point.get(p, [])
-        done = [r for r in rs if r.get("status") == "completed"]
-        med = {}
-        for m in metrics:
-            vals = [v for v in (cell_float(r.get(m.name)) for r in done) if v is not None]
-            med[m.name] = float(np.median(vals)) if vals else None
+        done = completed(rs)
+        med = {m.name: _median(column_values(done, m.name)) for m in metrics}
         crit = {c["name"]: {k: c[k] for k in ("passed", "n", "rate", "interval")}
                 for c in criteria_rates(rs, criteria, confidence)}  # fmt: skip
         out.append({"point": p, "values": values, "runs": len(rs), "by_status": _counts(rs),

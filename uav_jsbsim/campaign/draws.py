@@ -18,6 +18,7 @@ run, the field and the value.
 from __future__ import annotations
 
 import copy
+import itertools
 import json
 from collections.abc import Iterable
 from dataclasses import dataclass
@@ -146,9 +147,8 @@ def assign(data: dict, field: str, value: Any, resolved: dict | None = None) -> 
 def _validate(data: dict, what: str) -> Mission:
     try:
         return mission_from_dict(data)
-    except (ConfigError, UserError) as exc:
-        raise CampaignSpecError(f"{what}: the mission refuses it: {exc}") from exc
-    except (ValueError, TypeError, KeyError) as exc:  # a law's own parameter check
+    # (ValueError, TypeError, KeyError: a law's own parameter check)
+    except (ConfigError, UserError, ValueError, TypeError, KeyError) as exc:
         raise CampaignSpecError(f"{what}: the mission refuses it: {exc}") from exc
 
 
@@ -248,23 +248,16 @@ def input_columns(spec: CampaignSpec) -> tuple[str, ...]:
 
 def _grid(spec: CampaignSpec) -> Iterable[dict[str, Any]]:
     """Sweep points in order: the last axis varies fastest."""
-    sizes = [len(ax.values) for ax in spec.sweeps]
-    for p in range(spec.n_points):
-        idx, rest = [], p
-        for n in reversed(sizes):
-            idx.append(rest % n)
-            rest //= n
-        idx.reverse()
+    for combo in itertools.product(*(ax.values for ax in spec.sweeps)):
         point: dict[str, Any] = {}
-        for ax, k in zip(spec.sweeps, idx, strict=True):
-            point.update(dict(zip(ax.fields, ax.values[k], strict=True)))
+        for ax, values in zip(spec.sweeps, combo, strict=True):
+            point.update(zip(ax.fields, values, strict=True))
         yield point
 
 
 def _base_data(spec: CampaignSpec) -> dict:
     data = copy.deepcopy(spec.mission_data)
-    if "seed" in data:
-        data.pop("seed")  # the run's seed replaces it
+    data.pop("seed", None)  # the run's seed replaces it
     for fld, value in spec.fixed:
         try:
             assign(data, fld, value)

@@ -103,8 +103,6 @@ class LocalPool(RunExecutor):
         self.workers = check_workers(workers)
         self.max_worker_deaths = max_worker_deaths
         self._pool: ProcessPoolExecutor | None = None
-        self.worker_deaths = 0
-        self.resubmitted = 0
 
     def describe(self) -> str:
         return f"local process pool, {self.workers} worker{'s' if self.workers > 1 else ''}"
@@ -245,8 +243,6 @@ class DaskExecutor(RunExecutor):
         self.workers = check_workers(workers if workers is not None else (os.cpu_count() or 1))
         self.client = None
         self.cluster = None
-        self.worker_deaths = 0
-        self.resubmitted = 0
         self._prefix = f"uav-campaign-{uuid.uuid4().hex[:8]}"
         self._dashboard = False
 

@@ -22,7 +22,7 @@ import numpy as np
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
-from uav_jsbsim.campaign.aggregate import cell_float, passes
+from uav_jsbsim.campaign.aggregate import cell_float, column_values, completed, passes
 from uav_jsbsim.campaign.spec import CampaignSpec, Criterion
 
 _MAX_PANELS = 12
@@ -56,17 +56,10 @@ def _grid(n: int, ncols: int = 3, size: tuple[float, float] = (4.0, 3.0)) -> tup
     return fig, axes
 
 
-def _completed(rows: list[dict[str, str]]) -> list[dict[str, str]]:
-    return [r for r in rows if r.get("status") == "completed"]
-
-
 def margins_ecdf(rows: list[dict[str, str]], criteria: Sequence[Criterion]) -> Figure | None:
     """ECDF of each criterion metric (completed runs), bounds as vertical lines."""
-    panels = []
-    for c in criteria:
-        vals = sorted(v for v in (cell_float(r.get(c.metric)) for r in _completed(rows)) if v is not None)
-        if vals:
-            panels.append((c, vals))
+    done = completed(rows)
+    panels = [(c, sorted(vals)) for c in criteria if (vals := column_values(done, c.metric))]
     if not panels:
         return None
     fig, axes = _grid(len(panels[:_MAX_PANELS]))
@@ -86,14 +79,10 @@ def margins_ecdf(rows: list[dict[str, str]], criteria: Sequence[Criterion]) -> F
 
 
 def metric_histograms(rows: list[dict[str, str]], metrics: Sequence[str]) -> Figure | None:
-    panels = []
-    for name in metrics:
-        vals = [v for v in (cell_float(r.get(name)) for r in _completed(rows)) if v is not None]
-        if vals:
-            panels.append((name, vals))
+    done = completed(rows)
+    panels = [(name, vals) for name in metrics if (vals := column_values(done, name))][:_MAX_PANELS]
     if not panels:
         return None
-    panels = panels[:_MAX_PANELS]
     fig, axes = _grid(len(panels))
     for ax, (name, vals) in zip(axes, panels, strict=True):
         ax.hist(vals, bins=min(30, max(5, int(math.sqrt(len(vals))) + 1)), color="C0", alpha=0.8)
@@ -134,7 +123,7 @@ def input_sensitivity(
     """
     from scipy.stats import spearmanr
 
-    done = _completed(rows)
+    done = completed(rows)
     out = []
     for col in inputs:
         x = _input_codes(done, col)
@@ -170,7 +159,7 @@ def input_scatter(
     """
     targets: list[tuple[str, Criterion | None]] = [(c.metric, c) for c in criteria]
     targets += [(m, None) for m in extra if m not in {t for t, _ in targets}]
-    targets = [(m, c) for m, c in targets if _numeric_column(_completed(rows), m)][:4]
+    targets = [(m, c) for m, c in targets if _numeric_column(completed(rows), m)][:4]
     ranked = input_sensitivity(rows, inputs, [m for m, _ in targets])
     xs = [e["input"] for e in ranked][:_MAX_SCATTER_INPUTS]
     xs = [c for c in inputs if c in xs]  # in the spec's order
@@ -182,7 +171,7 @@ def input_scatter(
     for i, (metric, crit) in enumerate(targets):
         for j, col in enumerate(xs):
             ax = fig.add_subplot(len(targets), len(xs), i * len(xs) + j + 1)
-            done = _completed(rows)
+            done = completed(rows)
             pts = [(xv, cell_float(r.get(metric)), crit is None or passes(r, crit))
                    for xv, r in zip(_input_codes(done, col), done, strict=True)]  # fmt: skip
             pts = [p for p in pts if p[0] is not None and p[1] is not None]
@@ -419,7 +408,7 @@ def write_report(
     )  # fmt: skip
     L += _sweep_section(agg, spec, criteria)
     crit_metrics = list(dict.fromkeys(c.metric for c in criteria))
-    n_done = len(_completed(rows))
+    n_done = len(completed(rows))
     ranked = input_sensitivity(rows, inputs, crit_metrics) if crit_metrics and n_done >= 3 else []
     if ranked:
         noise = 2.0 / math.sqrt(n_done)
