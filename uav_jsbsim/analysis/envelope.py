@@ -38,11 +38,29 @@ RESOLUTION_M_S = 0.25
 #: speeds tried, in order, for one that trims (the edges are bisected from it)
 _SEEDS_M_S = (25.0, 20.0, 30.0, 35.0, 15.0, 40.0, 45.0, 50.0, 55.0)
 _CACHE_VERSION = 2  # 2: table-driven aircraft (FGTrim), seeds widened
+_CACHE_NAME = "trimmable_airspeeds.json"
 
 
-def _cache_file() -> Path:
+def cache_file(name: str) -> Path:
+    """``name`` in the user's cache folder (``$XDG_CACHE_HOME/uav_jsbsim``, else ``~/.cache/uav_jsbsim``)."""
     base = os.environ.get("XDG_CACHE_HOME") or str(Path.home() / ".cache")
-    return Path(base) / "uav_jsbsim" / "trimmable_airspeeds.json"
+    return Path(base) / "uav_jsbsim" / name
+
+
+def read_cache(path: Path) -> dict:
+    """The JSON cache file at ``path`` ({} when it is missing or unreadable)."""
+    with contextlib.suppress(OSError, ValueError):
+        return json.loads(path.read_text())
+    return {}
+
+
+def write_cache(path: Path, stored: dict) -> None:
+    """Write the JSON cache file through a temporary file (a read-only home: recomputed next time)."""
+    with contextlib.suppress(OSError):
+        path.parent.mkdir(parents=True, exist_ok=True)
+        tmp = path.with_suffix(f".tmp{os.getpid()}")
+        tmp.write_text(json.dumps(stored, indent=0, sort_keys=True))
+        tmp.replace(path)
 
 
 def _file_digest(path: str) -> str:
@@ -82,7 +100,7 @@ def _cached_range(source: str, digest: str, altitude_m: float, temperature_offse
     key = f"v{_CACHE_VERSION}:{digest}:{altitude_m:g}:{temperature_offset_K:g}" + (
         f":flaps{flaps:g}" if flaps else ""
     )  # fmt: skip
-    stored = _read_cache()
+    stored = read_cache(cache_file(_CACHE_NAME))
     if key in stored:
         v = stored[key]
         return None if v is None else (float(v[0]), float(v[1]))
@@ -91,15 +109,9 @@ def _cached_range(source: str, digest: str, altitude_m: float, temperature_offse
     return found
 
 
-def _read_cache() -> dict:
-    with contextlib.suppress(OSError, ValueError):
-        return json.loads(_cache_file().read_text())
-    return {}
-
-
 def _store(key: str, value) -> None:
     """Add one entry to the cache file, read again under a lock: the list's children write it at once."""
-    path = _cache_file()
+    path = cache_file(_CACHE_NAME)
     with contextlib.suppress(OSError):  # a read-only home: recomputed next time, still correct
         path.parent.mkdir(parents=True, exist_ok=True)
         with open(path.with_suffix(".lock"), "w") as lock:
@@ -107,11 +119,9 @@ def _store(key: str, value) -> None:
                 import fcntl
 
                 fcntl.flock(lock, fcntl.LOCK_EX)
-            stored = _read_cache()
+            stored = read_cache(path)
             stored[key] = value
-            tmp = path.with_suffix(f".tmp{os.getpid()}")
-            tmp.write_text(json.dumps(stored, indent=0, sort_keys=True))
-            tmp.replace(path)
+            write_cache(path, stored)
 
 
 def _find_range(

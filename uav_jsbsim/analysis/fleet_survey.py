@@ -25,7 +25,6 @@ is surveyed again when a longer limit is asked for.
 
 from __future__ import annotations
 
-import contextlib
 import hashlib
 import json
 import math
@@ -168,7 +167,10 @@ def run_survey(
         if on_row is not None:
             on_row(row, len(rows), len(todo))
 
-    stored, keys = _load_cache(), {n: _row_key(n, altitude_m) for n in todo}
+    from uav_jsbsim.analysis.envelope import cache_file, read_cache, write_cache
+
+    cache = cache_file("aircraft_survey.json")  # a read-only home: surveyed again next time
+    stored, keys = read_cache(cache), {n: _row_key(n, altitude_m) for n in todo}
     for n in todo:
         row = _row(stored[keys[n]]) if keys[n] and keys[n] in stored else None
         if row is not None and not (row.time_limit_s and row.time_limit_s < time_limit_s):
@@ -191,7 +193,7 @@ def run_survey(
         _survey_in_children(pending, altitude_m, workers, time_limit_s, found) if pending else ({}, {})
     )
     t_end = time.perf_counter()
-    _store_cache(stored, {keys[n]: asdict(r) for n, r in rows.items() if keys[n]})
+    write_cache(cache, stored | {keys[n]: asdict(r) for n, r in rows.items() if keys[n]})
     stages = {"cache": t_cache - t0, "files": t_files - t_cache, "jsbsim": t_end - t_files}
     stages["total"] = time.perf_counter() - t0
     return SurveyResult([rows[n] for n in todo], stages, cpu, longest)
@@ -333,11 +335,6 @@ def _row(data: dict) -> SurveyRow:
     )
 
 
-def _cache_file() -> Path:
-    base = os.environ.get("XDG_CACHE_HOME") or str(Path.home() / ".cache")
-    return Path(base) / "uav_jsbsim" / "aircraft_survey.json"
-
-
 def _row_key(name: str, altitude_m: float) -> str:
     """The cache key of an aircraft's row: its file's digest and the altitude cell ('' if unresolved)."""
     from uav_jsbsim.analysis.envelope import ALTITUDE_GRID_M
@@ -349,22 +346,6 @@ def _row_key(name: str, altitude_m: float) -> str:
         return ""
     digest = hashlib.sha256(path.read_bytes()).hexdigest()[:16]
     return f"v{_CACHE_VERSION}:{name}:{digest}:{math.ceil(altitude_m / ALTITUDE_GRID_M) * ALTITUDE_GRID_M:g}"
-
-
-def _load_cache() -> dict:
-    with contextlib.suppress(OSError, ValueError):
-        return json.loads(_cache_file().read_text())
-    return {}
-
-
-def _store_cache(stored: dict, new: dict) -> None:
-    stored.update(new)
-    path = _cache_file()
-    with contextlib.suppress(OSError):  # a read-only home: surveyed again next time
-        path.parent.mkdir(parents=True, exist_ok=True)
-        tmp = path.with_suffix(f".tmp{os.getpid()}")
-        tmp.write_text(json.dumps(stored, indent=0, sort_keys=True))
-        tmp.replace(path)
 
 
 if __name__ == "__main__":  # pragma: no cover

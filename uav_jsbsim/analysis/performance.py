@@ -31,15 +31,11 @@ c172p (within 10 %) and the paper's on the Aerosonde at 25 m/s (see the constant
 
 from __future__ import annotations
 
-import contextlib
 import dataclasses
-import json
 import math
-import os
 from collections.abc import Mapping
 from dataclasses import asdict, dataclass
 from functools import cache
-from pathlib import Path
 from typing import Any
 
 from uav_jsbsim.errors import TrimError, UserError
@@ -251,27 +247,18 @@ def aircraft_performance(
     return Performance(aircraft, float(airspeed_m_s), h, found, climb)
 
 
-def _cache_file() -> Path:
-    base = os.environ.get("XDG_CACHE_HOME") or str(Path.home() / ".cache")
-    return Path(base) / "uav_jsbsim" / "performance.json"
-
-
 @cache
 def _cached_climb(source: str, digest: str, airspeed_m_s: float, altitude_m: float, dt_K: float) -> float:
+    from uav_jsbsim.analysis.envelope import cache_file, read_cache, write_cache
+
     key = f"v{_CACHE_VERSION}:{digest}:{airspeed_m_s:g}:{altitude_m:g}:{dt_K:g}"
-    path = _cache_file()
-    stored: dict = {}
-    with contextlib.suppress(OSError, ValueError):
-        stored = json.loads(path.read_text())
+    path = cache_file("performance.json")
+    stored = read_cache(path)
     if key in stored:
         return float(stored[key])
     climb = full_throttle_climb_rad(source, airspeed_m_s, altitude_m, dt_K)
     stored[key] = climb
-    with contextlib.suppress(OSError):  # a read-only home: recomputed next time, still correct
-        path.parent.mkdir(parents=True, exist_ok=True)
-        tmp = path.with_suffix(f".tmp{os.getpid()}")
-        tmp.write_text(json.dumps(stored, indent=0, sort_keys=True))
-        tmp.replace(path)
+    write_cache(path, stored)
     return climb
 
 
