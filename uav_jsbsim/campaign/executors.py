@@ -285,13 +285,8 @@ class DaskExecutor(RunExecutor):
         from distributed import as_completed
 
         self.start()
-        by_key = {}
-        futures = []
-        for job in jobs:
-            key = f"{self._prefix}-run{job.run:06d}"
-            fut = self.client.submit(run_job, job, key=key, pure=False)
-            by_key[key] = job
-            futures.append(fut)
+        by_key = {f"{self._prefix}-run{job.run:06d}": job for job in jobs}
+        futures = [self.client.submit(run_job, job, key=key, pure=False) for key, job in by_key.items()]
         try:
             for fut in as_completed(futures):
                 job = by_key[fut.key]

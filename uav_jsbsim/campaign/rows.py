@@ -261,14 +261,8 @@ def _tracking_metrics(mission: Mission) -> list[Metric]:
     signals = ("p_rad_s", "q_rad_s", "r_rad_s") if kind in ("rates", "waypoints") else ()
     for sig in (*signals, "vt_m_s"):
         unit = "m^2/s" if sig == "vt_m_s" else "rad^2/s"
-        m.append(
-            Metric(
-                f"ise_{sig}",
-                unit,
-                f"integral of the squared {sig} tracking error, summed over members",
-                _tracking_ise(sig),
-            )
-        )
+        text = f"integral of the squared {sig} tracking error, summed over members"
+        m.append(Metric(f"ise_{sig}", unit, text, _tracking_ise(sig)))
     if kind == "attitude":
         m += [
             _metric("attitude_ise_rad2_s", _attitude_sum),
@@ -278,19 +272,11 @@ def _tracking_metrics(mission: Mission) -> list[Metric]:
         ]
         main = mission.controller.kind
         for other in mission.compare.controllers:
+            same_run = f"attitude ISE of '{other}' on the same run"
+            ratio = f"ISE of '{other}' / ISE of '{main}' (> 1: '{main}' tracks better)"
             m += [
-                Metric(
-                    f"compare_{other}_ise_rad2_s",
-                    "rad^2 s",
-                    f"attitude ISE of '{other}' on the same run",
-                    _compare_ise(other),
-                ),
-                Metric(
-                    f"ise_ratio_{other}",
-                    "",
-                    f"ISE of '{other}' / ISE of '{main}' (> 1: '{main}' tracks better)",
-                    _ise_ratio(main, other),
-                ),
+                Metric(f"compare_{other}_ise_rad2_s", "rad^2 s", same_run, _compare_ise(other)),
+                Metric(f"ise_ratio_{other}", "", ratio, _ise_ratio(main, other)),
             ]
     return m
 
