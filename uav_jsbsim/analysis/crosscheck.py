@@ -139,68 +139,66 @@ def read_inputs(path: str | Path, params: AircraftParams, *, duration_s: float |
     the column.
     """
     path = Path(path)
+
+    def err(what: str) -> UserError:
+        return UserError(f"inputs file {path}{what}")
+
     if not path.is_file():
-        raise UserError(f"inputs file {path} does not exist (or is not a file)")
+        raise err(" does not exist (or is not a file)")
     size = path.stat().st_size
     if size > MAX_INPUTS_BYTES:
-        raise UserError(
-            f"inputs file {path} is {size / 1e6:.0f} MB; the limit is {MAX_INPUTS_BYTES / 1e6:.0f} MB"
-        )
+        raise err(f" is {size / 1e6:.0f} MB; the limit is {MAX_INPUTS_BYTES / 1e6:.0f} MB")
     try:
         text = path.read_bytes().decode("utf-8-sig")
     except UnicodeDecodeError as exc:
-        raise UserError(
-            f"inputs file {path} is not UTF-8 text (byte {exc.object[exc.start]:#04x} at offset "
+        raise err(
+            f" is not UTF-8 text (byte {exc.object[exc.start]:#04x} at offset "
             f"{exc.start}); save it as UTF-8 CSV"
         ) from None
     except OSError as exc:
-        raise UserError(f"inputs file {path} cannot be read ({exc.strerror or exc})") from None
+        raise err(f" cannot be read ({exc.strerror or exc})") from None
     if not text.strip():
-        raise UserError(
-            f"inputs file {path} is empty; it needs the header {','.join(INPUT_COLUMNS)} and rows"
-        )
+        raise err(f" is empty; it needs the header {','.join(INPUT_COLUMNS)} and rows")
     try:
         df = pd.read_csv(io.StringIO(text), dtype=str, keep_default_na=False, skipinitialspace=True)
     except Exception as exc:  # pandas raises several types for malformed text
         reason = " ".join(str(exc).split())
-        raise UserError(f"inputs file {path} is not a readable CSV ({reason})") from None
+        raise err(f" is not a readable CSV ({reason})") from None
     cols = [str(c).strip() for c in df.columns]
     df.columns = cols
     missing = [c for c in INPUT_COLUMNS if c not in cols]
     extra = [c for c in cols if c not in INPUT_COLUMNS]
     if missing or extra:
         what = f"lacks column(s) {missing}" if missing else f"has unknown column(s) {extra}"
-        raise UserError(
-            f"inputs file {path} {what}; it needs exactly the header "
+        raise err(
+            f" {what}; it needs exactly the header "
             f"{','.join(INPUT_COLUMNS)} (absolute commands, rad and 0..1)"
         )
     if df.empty:
-        raise UserError(f"inputs file {path} has a header but no rows")
+        raise err(" has a header but no rows")
     for c in INPUT_COLUMNS:
         vals = pd.to_numeric(df[c].str.strip(), errors="coerce").to_numpy(dtype=float, na_value=np.nan)
         bad = ~np.isfinite(vals)
         if bad.any():
             row = int(np.flatnonzero(bad)[0])
-            raise UserError(
-                f"inputs file {path}: column {c} has a missing, NaN, infinite or non-numeric value "
+            raise err(
+                f": column {c} has a missing, NaN, infinite or non-numeric value "
                 f"at data row {row + 1} ({df[c].iloc[row]!r}); every cell must be a finite number"
             )
         df[c] = vals
     t = df["t_s"].to_numpy()
     if t[0] < 0:
-        raise UserError(
-            f"inputs file {path}: t_s starts at {t[0]:g} s; times count from 0 s, the start of the run"
-        )
+        raise err(f": t_s starts at {t[0]:g} s; times count from 0 s, the start of the run")
     dt = np.diff(t)
     if np.any(dt <= 0):
         row = int(np.flatnonzero(dt <= 0)[0]) + 1
-        raise UserError(
-            f"inputs file {path}: t_s must be strictly increasing, but data row {row + 1} "
+        raise err(
+            f": t_s must be strictly increasing, but data row {row + 1} "
             f"(t_s={t[row]:g}) does not come after data row {row} (t_s={t[row - 1]:g})"
         )
     if duration_s is not None and t[0] >= duration_s:
-        raise UserError(
-            f"inputs file {path}: its first row is at t_s={t[0]:g} s, after the run ends "
+        raise err(
+            f": its first row is at t_s={t[0]:g} s, after the run ends "
             f"(--duration {duration_s:g} s), so no row would act"
         )
     for name, col in zip(("aileron", "elevator", "rudder", "throttle"), INPUT_COLUMNS[1:], strict=True):
@@ -209,8 +207,8 @@ def read_inputs(path: str | Path, params: AircraftParams, *, duration_s: float |
         out = (v < lo - 1e-12) | (v > hi + 1e-12)
         if out.any():
             row = int(np.flatnonzero(out)[0])
-            raise UserError(
-                f"inputs file {path}: {col}={v[row]:g} at data row {row + 1} is outside the "
+            raise err(
+                f": {col}={v[row]:g} at data row {row + 1} is outside the "
                 f"aircraft's limits [{lo:g}, {hi:g}]; scale the input into that range"
             )
     return df[list(INPUT_COLUMNS)].reset_index(drop=True)

@@ -47,6 +47,7 @@ in the mission, and what its nominal value is, is checked by
 
 from __future__ import annotations
 
+import itertools
 import json
 import math
 import tomllib
@@ -511,9 +512,7 @@ def campaign_from_dict(
     fixed_table = t.get("set", {})
     if not isinstance(fixed_table, dict):
         raise _err(src, f"set must be a table of field = value, got {fixed_table!r}")
-    fixed = []
-    for k, v in _flatten_set(fixed_table):
-        fixed.append((_field_path(k, f"set.{k!s}", src), v))
+    fixed = [(_field_path(k, f"set.{k!s}", src), v) for k, v in _flatten_set(fixed_table)]
     for text in overrides:
         keys, value = parse_override(text)
         fixed.append((_field_path(".".join(keys), f"--set {text}", src), value))
@@ -553,17 +552,11 @@ def campaign_from_dict(
 def _check_overlaps(
     sweeps: tuple[SweepAxis, ...], disps: tuple[Dispersion, ...], fixed: list[tuple[str, Any]], src: Path
 ) -> None:
-    owners: list[tuple[str, str]] = []
-    for i, ax in enumerate(sweeps):
-        owners += [(f, f"sweep[{i}]") for f in ax.fields]
+    owners = [(f, f"sweep[{i}]") for i, ax in enumerate(sweeps) for f in ax.fields]
     owners += [(d.field, f"dispersion[{i}]") for i, d in enumerate(disps)]
-    for a in range(len(owners)):
-        for b in range(a + 1, len(owners)):
-            (fa, wa), (fb, wb) = owners[a], owners[b]
-            if _overlaps(fa, fb) and not (wa.startswith("sweep") and wb.startswith("dispersion")):
-                raise _err(
-                    src, f"{wb} field {fb!r} overlaps {wa} field {fa!r}; each field may vary in one place"
-                )
+    for (fa, wa), (fb, wb) in itertools.combinations(owners, 2):
+        if _overlaps(fa, fb) and not (wa.startswith("sweep") and wb.startswith("dispersion")):
+            raise _err(src, f"{wb} field {fb!r} overlaps {wa} field {fa!r}; each field may vary in one place")
     swept = {f for ax in sweeps for f in ax.fields}
     for k, _ in fixed:
         for f in swept:
