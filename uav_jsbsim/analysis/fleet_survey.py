@@ -34,7 +34,7 @@ import time
 from collections.abc import Callable, Sequence
 from dataclasses import asdict, dataclass
 from pathlib import Path
-from typing import NamedTuple
+from typing import Any, NamedTuple
 
 from uav_jsbsim.errors import UserError
 
@@ -84,13 +84,8 @@ class SurveyResult(NamedTuple):
 def survey_one(name: str, altitude_m: float) -> SurveyRow:
     """Survey one aircraft in this process (its refusal from the files first, then JSBSim's)."""
     from uav_jsbsim.analysis.envelope import trimmable_airspeed_range
-    from uav_jsbsim.model.aircraft_source import resolve_aircraft
 
-    try:
-        source = resolve_aircraft(name)
-    except UserError as exc:
-        return SurveyRow(name, "?", "?", False, str(exc))
-    static = _from_files(name, source)
+    source, static = _from_files(name)
     if static is not None:
         return static
     base = {"name": name, "origin": source.origin, "kind": source.kind}
@@ -112,17 +107,20 @@ def survey_one(name: str, altitude_m: float) -> SurveyRow:
     )
 
 
-def _from_files(name: str, source) -> SurveyRow | None:
-    """The row of a table-driven aircraft its files alone refuse (no JSBSim), else None."""
-    from uav_jsbsim.model.aircraft_source import engine_types, static_refusal
+def _from_files(name: str) -> tuple[Any, SurveyRow | None]:
+    """The aircraft's source, and its row where it is not found or its files alone refuse it (a
+    table-driven aircraft; no JSBSim), else None."""
+    from uav_jsbsim.model.aircraft_source import engine_types, resolve_aircraft, static_refusal
 
-    if source.parametric:
-        return None
-    why = static_refusal(source)
+    try:
+        source = resolve_aircraft(name)
+    except UserError as exc:
+        return None, SurveyRow(name, "?", "?", False, str(exc))
+    why = None if source.parametric else static_refusal(source)
     if why is None:
-        return None
+        return source, None
     engines = tuple(e for e in engine_types(source)[0] if e != "unknown")
-    return SurveyRow(name, source.origin, source.kind, False, why, engines)
+    return source, SurveyRow(name, source.origin, source.kind, False, why, engines)
 
 
 def _all_names() -> list[str]:
@@ -156,8 +154,6 @@ def run_survey(
     on_row: OnRow | None = None,
 ) -> SurveyResult:
     """:func:`survey`, with the wall time of each stage and each child's CPU time."""
-    from uav_jsbsim.model.aircraft_source import resolve_aircraft
-
     t0 = time.perf_counter()
     todo = list(dict.fromkeys(names if names is not None else _all_names()))
     rows: dict[str, SurveyRow] = {}
@@ -180,10 +176,7 @@ def run_survey(
     for n in todo:
         if n in rows:
             continue
-        try:
-            static = _from_files(n, resolve_aircraft(n))
-        except UserError as exc:
-            static = SurveyRow(n, "?", "?", False, str(exc))
+        static = _from_files(n)[1]
         if static is None:
             pending.append(n)
         else:

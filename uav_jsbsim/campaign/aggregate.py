@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import csv
 import math
+from collections import Counter
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
@@ -128,10 +129,7 @@ def metric_stats(rows: list[dict[str, str]], metrics: Sequence[Metric], percenti
 
 
 def _counts(rows: list[dict[str, str]]) -> dict[str, int]:
-    out = dict.fromkeys(FINAL_STATUSES, 0)
-    for r in rows:
-        out[r["status"]] = out.get(r["status"], 0) + 1
-    return out
+    return {**dict.fromkeys(FINAL_STATUSES, 0), **Counter(r["status"] for r in rows)}
 
 
 def _median(values: list[float]) -> float | None:

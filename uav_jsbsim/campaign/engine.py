@@ -16,6 +16,7 @@ import json
 import sys
 import tempfile
 import time
+from collections import Counter
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -148,13 +149,9 @@ def _preflight(prep: Prepared) -> None:
 
 def _row(prep: Prepared, out: Outcome) -> dict[str, Any]:
     r = prep.plan.runs[out.run]
-    row: dict[str, Any] = {"run": r.run, "seed": r.seed, "point": r.point, "draw": r.draw,
-                           "status": out.status, "detail": out.detail}  # fmt: skip
-    row.update(r.inputs)
-    row.update(out.metrics)
-    row["run_time_s"] = out.run_time_s
-    row["worker"] = out.worker
-    return row
+    row = {"run": r.run, "seed": r.seed, "point": r.point, "draw": r.draw, "status": out.status}
+    row |= {"detail": out.detail, **r.inputs, **out.metrics}
+    return row | {"run_time_s": out.run_time_s, "worker": out.worker}
 
 
 def _progress_bar(total: int, initial: int, name: str, enabled: bool):
@@ -220,9 +217,7 @@ def run_campaign(
         if resume:
             say(f"resuming: {len(store.done)} of {spec.n_runs} runs already done, {len(jobs)} to fly")
         bar = _progress_bar(spec.n_runs, len(store.done), spec.name, progress)
-        counts = {s: 0 for s in FINAL_STATUSES}
-        for s in store.done.values():
-            counts[s] = counts.get(s, 0) + 1
+        counts = {**dict.fromkeys(FINAL_STATUSES, 0), **Counter(store.done.values())}
 
         def on_outcome(o: Outcome) -> None:
             nonlocal flown
