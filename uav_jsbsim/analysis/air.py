@@ -51,12 +51,6 @@ def _check_points(points: np.ndarray, n_members: int) -> np.ndarray:
     return pts
 
 
-def _states(pts: np.ndarray) -> np.ndarray:
-    x = np.zeros((pts.shape[0], 12))
-    x[:, 0:3] = pts[:, 2:5]
-    return x
-
-
 def sample_air(mission: Mission, points: np.ndarray) -> np.ndarray:
     """(K, 3) the wind (NED, m/s) of ``mission`` at the points (K, 5) ``t_s, member, x, y, z``."""
     n = mission.n_members
@@ -70,7 +64,8 @@ def sample_air(mission: Mission, points: np.ndarray) -> np.ndarray:
     out = np.zeros((pts.shape[0], 3))
     for t in np.unique(pts[:, 0]):  # the mean wind (and the shared field) at each time
         rows = np.flatnonzero(pts[:, 0] == t)
-        x = _states(pts[rows])
+        x = np.zeros((rows.size, 12))
+        x[:, 0:3] = pts[rows, 2:5]  # the points' positions, as states
         out[rows] = field.mean_wind_ned(float(t), x)
         if field.shared is not None:
             if field.shared.qr.shape[1] != n:

@@ -101,13 +101,13 @@ def _numeric_column(rows: list[dict[str, str]], col: str) -> bool:
 _MAX_SCATTER_INPUTS = 6
 
 
-def _input_codes(rows: list[dict[str, str]], col: str) -> list[float | None]:
+def _input_codes(rows: list[dict[str, str]], col: str) -> tuple[list[float | None], list[str] | None]:
     """An input column as numbers; a categorical one (e.g. a turbulence severity) as the index of its
-    value among the sorted distinct values (its label in :func:`input_sensitivity`'s ``levels``)."""
+    value among the sorted distinct values, its levels (None for a numeric column)."""
     if _numeric_column(rows, col):
-        return [cell_float(r.get(col, "")) for r in rows]
+        return [cell_float(r.get(col, "")) for r in rows], None
     levels = sorted({r.get(col, "") for r in rows} - {""})
-    return [float(levels.index(r[col])) if r.get(col, "") in levels else None for r in rows]
+    return [float(levels.index(r[col])) if r.get(col, "") in levels else None for r in rows], levels
 
 
 def input_sensitivity(
@@ -126,10 +126,9 @@ def input_sensitivity(
     done = completed(rows)
     out = []
     for col in inputs:
-        x = _input_codes(done, col)
+        x, levels = _input_codes(done, col)
         if len({v for v in x if v is not None}) < 2:
             continue
-        levels = None if _numeric_column(done, col) else sorted({r.get(col, "") for r in done} - {""})
         rho: dict[str, float | None] = {}
         for m in metrics:
             pairs = [(a, b) for a, b in zip(x, (cell_float(r.get(m)) for r in done), strict=True)
@@ -173,7 +172,7 @@ def input_scatter(
             ax = fig.add_subplot(len(targets), len(xs), i * len(xs) + j + 1)
             done = completed(rows)
             pts = [(xv, cell_float(r.get(metric)), crit is None or passes(r, crit))
-                   for xv, r in zip(_input_codes(done, col), done, strict=True)]  # fmt: skip
+                   for xv, r in zip(_input_codes(done, col)[0], done, strict=True)]  # fmt: skip
             pts = [p for p in pts if p[0] is not None and p[1] is not None]
             for ok, colour, label in ((True, "C2", "pass"), (False, "C3", "fail")):
                 sel = [(x, y) for x, y, o in pts if o == ok]

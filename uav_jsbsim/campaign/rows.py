@@ -166,14 +166,9 @@ def _attitude_max(key: str) -> Callable[[dict], float | None]:
     return lambda s: _max_all(_values(_get(s, "attitude", a, key) for a in _AXES))
 
 
-def _compare_ise(kind: str) -> Callable[[dict], float | None]:
-    return lambda s: _num(_get(s, "comparison", "total_ise_rad2_s", kind))
-
-
 def _ise_ratio(main: str, kind: str) -> Callable[[dict], float | None]:
     def f(s: dict) -> float | None:
-        a = _num(_get(s, "comparison", "total_ise_rad2_s", kind))
-        b = _num(_get(s, "comparison", "total_ise_rad2_s", main))
+        a, b = (_num(_get(s, "comparison", "total_ise_rad2_s", k)) for k in (kind, main))
         return a / b if a is not None and b else None
 
     return f
@@ -275,7 +270,12 @@ def _tracking_metrics(mission: Mission) -> list[Metric]:
             same_run = f"attitude ISE of '{other}' on the same run"
             ratio = f"ISE of '{other}' / ISE of '{main}' (> 1: '{main}' tracks better)"
             m += [
-                Metric(f"compare_{other}_ise_rad2_s", "rad^2 s", same_run, _compare_ise(other)),
+                Metric(
+                    f"compare_{other}_ise_rad2_s",
+                    "rad^2 s",
+                    same_run,
+                    _at("comparison", "total_ise_rad2_s", other),
+                ),
                 Metric(f"ise_ratio_{other}", "", ratio, _ise_ratio(main, other)),
             ]
     return m

@@ -209,11 +209,7 @@ class CampaignSpec:
             "criterion": [
                 {k: v for k, v in c.__dict__.items() if v not in (None, "")} for c in self.criteria
             ],
-            "report": {
-                "heatmap": self.report.heatmap,
-                "confidence": self.report.confidence,
-                "percentiles": list(self.report.percentiles),
-            },
+            "report": {**self.report.__dict__, "percentiles": list(self.report.percentiles)},
             "total_runs": self.n_runs,
         }
 

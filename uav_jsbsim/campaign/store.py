@@ -49,25 +49,22 @@ def format_value(v: Any) -> str:
     return json.dumps(v)
 
 
+#: stands in for a key one of two dicts lacks (it differs from any value)
+_MISSING = object()
+
+
 def _first_difference(a: Any, b: Any, path: str = "") -> str | None:
+    """Where two JSON trees first differ (keys in sorted order), None where they are equal."""
     if isinstance(a, dict) and isinstance(b, dict):
-        for k in sorted(set(a) | set(b), key=str):
-            sub = f"{path}.{k}" if path else str(k)
-            if k not in a or k not in b:
-                return sub
-            d = _first_difference(a[k], b[k], sub)
-            if d is not None:
-                return d
-        return None
-    if isinstance(a, list) and isinstance(b, list):
+        keys = sorted(set(a) | set(b), key=str)
+        subs = [(f"{path}.{k}" if path else str(k), a.get(k, _MISSING), b.get(k, _MISSING)) for k in keys]
+    elif isinstance(a, list) and isinstance(b, list):
         if len(a) != len(b):
             return path or "(list length)"
-        for i, (x, y) in enumerate(zip(a, b, strict=True)):
-            d = _first_difference(x, y, f"{path}[{i}]")
-            if d is not None:
-                return d
-        return None
-    return None if a == b else (path or "(value)")
+        subs = [(f"{path}[{i}]", x, y) for i, (x, y) in enumerate(zip(a, b, strict=True))]
+    else:
+        return None if a == b else (path or "(value)")
+    return next((d for sub, x, y in subs if (d := _first_difference(x, y, sub)) is not None), None)
 
 
 class RunStore:
