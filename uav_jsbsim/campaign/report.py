@@ -37,9 +37,7 @@ def fmt(v: Any) -> str:
     if isinstance(v, int):
         return str(v)
     if isinstance(v, float):
-        if not math.isfinite(v):
-            return "–"
-        return f"{v:.4g}"
+        return f"{v:.4g}" if math.isfinite(v) else "–"
     return str(v)
 
 
@@ -316,17 +314,18 @@ def _interval(c: dict) -> str:
     return "–" if c["interval"] is None else f"[{pct(c['interval'][0])}, {pct(c['interval'][1])}]"
 
 
+def _point_text(pt: dict[str, Any]) -> str:
+    return ", ".join(f"{k} = {fmt(v)}" for k, v in pt["values"].items())
+
+
 def _sweep_section(agg: dict[str, Any], spec: CampaignSpec, criteria: Sequence[Criterion]) -> list[str]:
     """The report's sweep points: a table per point, and where each criterion holds."""
     if not agg["points"]:
         return []
-    L: list[str] = []
-    L += ["", "## Sweep points", ""]
+    L = ["", "## Sweep points", ""]
     cols = list(agg["points"][0]["values"])
-    show = [c.metric for c in criteria]
-    if spec.report.heatmap and spec.report.heatmap not in show:
-        show.append(spec.report.heatmap)
-    show = list(dict.fromkeys(show))
+    extra = [spec.report.heatmap] if spec.report.heatmap else []
+    show = list(dict.fromkeys([c.metric for c in criteria] + extra))
     L += _table(
         ["point", *[f"`{c}`" for c in cols], "runs", "completed", "all criteria",
          *[f"median `{m}`" for m in show]],
@@ -337,7 +336,7 @@ def _sweep_section(agg: dict[str, Any], spec: CampaignSpec, criteria: Sequence[C
     L += ["", "### Where each criterion holds", ""]
     unflown = [pt for pt in agg["points"] if pt["runs"] and pt["criteria"]["all"]["n"] == 0]
     if unflown:
-        where = "; ".join(", ".join(f"{k} = {fmt(v)}" for k, v in pt["values"].items()) for pt in unflown)
+        where = "; ".join(_point_text(pt) for pt in unflown)
         L.append(f"- not flown (no trim, `untrimmable`): {where}.")
     for c in agg["criteria"]:
         if c["name"] == "all":
@@ -346,11 +345,7 @@ def _sweep_section(agg: dict[str, Any], spec: CampaignSpec, criteria: Sequence[C
         if not bad:
             L.append(f"- `{c['name']}` holds at every {'flown ' if unflown else ''}sweep point.")
         else:
-            where = "; ".join(
-                ", ".join(f"{k} = {fmt(v)}" for k, v in pt["values"].items())
-                + f" ({pct(pt['criteria'][c['name']]['rate'])})"
-                for pt in bad
-            )
+            where = "; ".join(f"{_point_text(pt)} ({pct(pt['criteria'][c['name']]['rate'])})" for pt in bad)
             L.append(f"- `{c['name']}` fails at {len(bad)} of {len(agg['points'])} points: {where}.")
     return L
 

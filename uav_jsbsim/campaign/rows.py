@@ -121,8 +121,7 @@ def _wp_missed(radius_m: float) -> Callable[[dict], float | None]:
 
 def _obstacle_margin(s: dict) -> float | None:
     per = _get(s, "metrics", "obstacles", "per_member") or {}
-    vals = _values(r.get("margin_m") for rows in per.values() for r in rows)
-    vals = [v for v in vals if v is not None]
+    vals = [v for v in _values(r.get("margin_m") for rows in per.values() for r in rows) if v is not None]
     return min(vals) if vals else None
 
 

@@ -179,10 +179,7 @@ class CampaignSpec:
 
     @property
     def n_points(self) -> int:
-        n = 1
-        for ax in self.sweeps:
-            n *= len(ax.values)
-        return n
+        return math.prod(len(ax.values) for ax in self.sweeps)
 
     @property
     def n_runs(self) -> int:

@@ -97,11 +97,10 @@ def _arm(fault: FaultPlan | None, run: int) -> FaultPlan | None:
     if fault is None or fault.run != run:
         return None
     try:
-        fd = os.open(fault.marker, os.O_CREAT | os.O_EXCL | os.O_WRONLY)
+        with open(fault.marker, "x") as f:  # created exclusively: one worker arms it
+            f.write(f"{os.getpid()}\n")
     except FileExistsError:
         return None
-    os.write(fd, f"{os.getpid()}\n".encode())
-    os.close(fd)
     return fault
 
 
