@@ -139,68 +139,66 @@ def read_inputs(path: str | Path, params: AircraftParams, *, duration_s: float |
     the column.
     """
     path = Path(path)
+
+    def err(what: str) -> UserError:
+        return UserError(f"inputs file {path}{what}")
+
     if not path.is_file():
-        raise UserError(f"inputs file {path} does not exist (or is not a file)")
+        raise err(" does not exist (or is not a file)")
     size = path.stat().st_size
     if size > MAX_INPUTS_BYTES:
-        raise UserError(
-            f"inputs file {path} is {size / 1e6:.0f} MB; the limit is {MAX_INPUTS_BYTES / 1e6:.0f} MB"
-        )
+        raise err(f" is {size / 1e6:.0f} MB; the limit is {MAX_INPUTS_BYTES / 1e6:.0f} MB")
     try:
         text = path.read_bytes().decode("utf-8-sig")
     except UnicodeDecodeError as exc:
-        raise UserError(
-            f"inputs file {path} is not UTF-8 text (byte {exc.object[exc.start]:#04x} at offset "
+        raise err(
+            f" is not UTF-8 text (byte {exc.object[exc.start]:#04x} at offset "
             f"{exc.start}); save it as UTF-8 CSV"
         ) from None
     except OSError as exc:
-        raise UserError(f"inputs file {path} cannot be read ({exc.strerror or exc})") from None
+        raise err(f" cannot be read ({exc.strerror or exc})") from None
     if not text.strip():
-        raise UserError(
-            f"inputs file {path} is empty; it needs the header {','.join(INPUT_COLUMNS)} and rows"
-        )
+        raise err(f" is empty; it needs the header {','.join(INPUT_COLUMNS)} and rows")
     try:
         df = pd.read_csv(io.StringIO(text), dtype=str, keep_default_na=False, skipinitialspace=True)
     except Exception as exc:  # pandas raises several types for malformed text
         reason = " ".join(str(exc).split())
-        raise UserError(f"inputs file {path} is not a readable CSV ({reason})") from None
+        raise err(f" is not a readable CSV ({reason})") from None
     cols = [str(c).strip() for c in df.columns]
     df.columns = cols
     missing = [c for c in INPUT_COLUMNS if c not in cols]
     extra = [c for c in cols if c not in INPUT_COLUMNS]
     if missing or extra:
         what = f"lacks column(s) {missing}" if missing else f"has unknown column(s) {extra}"
-        raise UserError(
-            f"inputs file {path} {what}; it needs exactly the header "
+        raise err(
+            f" {what}; it needs exactly the header "
             f"{','.join(INPUT_COLUMNS)} (absolute commands, rad and 0..1)"
         )
     if df.empty:
-        raise UserError(f"inputs file {path} has a header but no rows")
+        raise err(" has a header but no rows")
     for c in INPUT_COLUMNS:
         vals = pd.to_numeric(df[c].str.strip(), errors="coerce").to_numpy(dtype=float, na_value=np.nan)
         bad = ~np.isfinite(vals)
         if bad.any():
             row = int(np.flatnonzero(bad)[0])
-            raise UserError(
-                f"inputs file {path}: column {c} has a missing, NaN, infinite or non-numeric value "
+            raise err(
+                f": column {c} has a missing, NaN, infinite or non-numeric value "
                 f"at data row {row + 1} ({df[c].iloc[row]!r}); every cell must be a finite number"
             )
         df[c] = vals
     t = df["t_s"].to_numpy()
     if t[0] < 0:
-        raise UserError(
-            f"inputs file {path}: t_s starts at {t[0]:g} s; times count from 0 s, the start of the run"
-        )
+        raise err(f": t_s starts at {t[0]:g} s; times count from 0 s, the start of the run")
     dt = np.diff(t)
     if np.any(dt <= 0):
         row = int(np.flatnonzero(dt <= 0)[0]) + 1
-        raise UserError(
-            f"inputs file {path}: t_s must be strictly increasing, but data row {row + 1} "
+        raise err(
+            f": t_s must be strictly increasing, but data row {row + 1} "
             f"(t_s={t[row]:g}) does not come after data row {row} (t_s={t[row - 1]:g})"
         )
     if duration_s is not None and t[0] >= duration_s:
-        raise UserError(
-            f"inputs file {path}: its first row is at t_s={t[0]:g} s, after the run ends "
+        raise err(
+            f": its first row is at t_s={t[0]:g} s, after the run ends "
             f"(--duration {duration_s:g} s), so no row would act"
         )
     for name, col in zip(("aileron", "elevator", "rudder", "throttle"), INPUT_COLUMNS[1:], strict=True):
@@ -209,8 +207,8 @@ def read_inputs(path: str | Path, params: AircraftParams, *, duration_s: float |
         out = (v < lo - 1e-12) | (v > hi + 1e-12)
         if out.any():
             row = int(np.flatnonzero(out)[0])
-            raise UserError(
-                f"inputs file {path}: {col}={v[row]:g} at data row {row + 1} is outside the "
+            raise err(
+                f": {col}={v[row]:g} at data row {row + 1} is outside the "
                 f"aircraft's limits [{lo:g}, {hi:g}]; scale the input into that range"
             )
     return df[list(INPUT_COLUMNS)].reset_index(drop=True)
@@ -267,30 +265,21 @@ class _Flight:
     wall_time_s: float
 
 
-def _fly_jsbsim(jsb: JSBSimBackend, tr: Trim, u: np.ndarray, record_air: bool) -> _Flight:
-    """Fly JSBSim from the trim through the commands ``u`` (n, 4), recording its air if asked."""
+def _fly(backend: JSBSimBackend | TwinBackend, tr: Trim, u: np.ndarray, record_air: bool = False) -> _Flight:
+    """Fly ``backend`` from the trim through the commands ``u`` (n, 4), recording the air it applied if asked
+    (else the air is left zero)."""
     n = len(u)
     x = np.empty((n + 1, 12))
     wind_log, pqr_log = np.zeros((n + 1, 1, 3)), np.zeros((n + 1, 1, 3))
-    x[0] = jsb.reset(tr.state(), tr.command())[0]
-    wind_log[0], pqr_log[0] = jsb.wind_ned_m_s, jsb.turbulence_pqr_rad_s
+    x[0] = backend.reset(tr.state(), tr.command())[0]
+    if record_air:
+        wind_log[0], pqr_log[0] = backend.wind_ned_m_s, backend.turbulence_pqr_rad_s
     t0 = time.perf_counter()
     for k in range(n):
-        x[k + 1] = jsb.step(u[k : k + 1])[0]
+        x[k + 1] = backend.step(u[k : k + 1])[0]
         if record_air:
-            wind_log[k + 1], pqr_log[k + 1] = jsb.wind_ned_m_s, jsb.turbulence_pqr_rad_s
+            wind_log[k + 1], pqr_log[k + 1] = backend.wind_ned_m_s, backend.turbulence_pqr_rad_s
     return _Flight(x, wind_log, pqr_log, time.perf_counter() - t0)
-
-
-def _fly_twin(twin: TwinBackend, tr: Trim, u: np.ndarray) -> _Flight:
-    """Fly the twin from the same trim through the same commands."""
-    n = len(u)
-    x = np.empty((n + 1, 12))
-    x[0] = twin.reset(tr.state(), tr.command())[0]
-    t0 = time.perf_counter()
-    for k in range(n):
-        x[k + 1] = twin.step(u[k : k + 1])[0]
-    return _Flight(x, np.zeros((0, 1, 3)), np.zeros((0, 1, 3)), time.perf_counter() - t0)
 
 
 def _frame(s: CrosscheckSettings, jsb: _Flight, twin: _Flight, u: np.ndarray, with_air: bool) -> pd.DataFrame:
@@ -313,16 +302,21 @@ def _frame(s: CrosscheckSettings, jsb: _Flight, twin: _Flight, u: np.ndarray, wi
     return pd.concat(frames, ignore_index=True)
 
 
+#: the settings ``summary.json`` records
+_INFO_SETTINGS = (
+    "aircraft",
+    "airspeed_m_s",
+    "altitude_m",
+    "temperature_offset_K",
+    "duration_s",
+    "dt_s",
+    "earth",
+)
+
+
 def _info(s: CrosscheckSettings, jsb: _Flight, twin: _Flight, with_air: bool) -> dict:
     """The run's settings and wall times for ``summary.json``."""
-    info = {
-        "aircraft": s.aircraft,
-        "airspeed_m_s": s.airspeed_m_s,
-        "altitude_m": s.altitude_m,
-        "temperature_offset_K": s.temperature_offset_K,
-        "duration_s": s.duration_s,
-        "dt_s": s.dt_s,
-        "earth": s.earth,
+    info = {k: getattr(s, k) for k in _INFO_SETTINGS} | {
         "steps": len(jsb.x) - 1,
         "wall_time_jsbsim_s": jsb.wall_time_s,
         "wall_time_twin_s": twin.wall_time_s,
@@ -370,10 +364,10 @@ def run_crosscheck(
     u = command_schedule(
         builtin_inputs(tr, s.duration_s) if inputs is None else inputs, tr.command(), s.dt_s, n
     )
-    flown = _fly_jsbsim(jsb, tr, u, air is not None)
+    flown = _fly(jsb, tr, u, air is not None)
     replay = None if air is None else RecordedAir(flown.wind_ned_m_s, flown.turbulence_pqr_rad_s)
     env = Environment(h_ref_m=s.altitude_m, temperature_offset_K=s.temperature_offset_K)
-    twin = _fly_twin(TwinBackend(1, s.dt_s, params=jsb.params, env=env, air=replay), tr, u)
+    twin = _fly(TwinBackend(1, s.dt_s, params=jsb.params, env=env, air=replay), tr, u)
     diff = flown.x - twin.x
     diff[:, PSI] = wrap_pi(diff[:, PSI])
     max_err = {c: float(np.max(np.abs(diff[:, i]))) for i, c in enumerate(STATE_NAMES)}

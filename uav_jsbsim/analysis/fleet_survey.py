@@ -25,7 +25,6 @@ is surveyed again when a longer limit is asked for.
 
 from __future__ import annotations
 
-import contextlib
 import hashlib
 import json
 import math
@@ -35,7 +34,7 @@ import time
 from collections.abc import Callable, Sequence
 from dataclasses import asdict, dataclass
 from pathlib import Path
-from typing import NamedTuple
+from typing import Any, NamedTuple
 
 from uav_jsbsim.errors import UserError
 
@@ -85,13 +84,8 @@ class SurveyResult(NamedTuple):
 def survey_one(name: str, altitude_m: float) -> SurveyRow:
     """Survey one aircraft in this process (its refusal from the files first, then JSBSim's)."""
     from uav_jsbsim.analysis.envelope import trimmable_airspeed_range
-    from uav_jsbsim.model.aircraft_source import resolve_aircraft
 
-    try:
-        source = resolve_aircraft(name)
-    except UserError as exc:
-        return SurveyRow(name, "?", "?", False, str(exc))
-    static = _from_files(name, source)
+    source, static = _from_files(name)
     if static is not None:
         return static
     base = {"name": name, "origin": source.origin, "kind": source.kind}
@@ -113,17 +107,20 @@ def survey_one(name: str, altitude_m: float) -> SurveyRow:
     )
 
 
-def _from_files(name: str, source) -> SurveyRow | None:
-    """The row of a table-driven aircraft its files alone refuse (no JSBSim), else None."""
-    from uav_jsbsim.model.aircraft_source import engine_types, static_refusal
+def _from_files(name: str) -> tuple[Any, SurveyRow | None]:
+    """The aircraft's source, and its row where it is not found or its files alone refuse it (a
+    table-driven aircraft; no JSBSim), else None."""
+    from uav_jsbsim.model.aircraft_source import engine_types, resolve_aircraft, static_refusal
 
-    if source.parametric:
-        return None
-    why = static_refusal(source)
+    try:
+        source = resolve_aircraft(name)
+    except UserError as exc:
+        return None, SurveyRow(name, "?", "?", False, str(exc))
+    why = None if source.parametric else static_refusal(source)
     if why is None:
-        return None
+        return source, None
     engines = tuple(e for e in engine_types(source)[0] if e != "unknown")
-    return SurveyRow(name, source.origin, source.kind, False, why, engines)
+    return source, SurveyRow(name, source.origin, source.kind, False, why, engines)
 
 
 def _all_names() -> list[str]:
@@ -157,8 +154,6 @@ def run_survey(
     on_row: OnRow | None = None,
 ) -> SurveyResult:
     """:func:`survey`, with the wall time of each stage and each child's CPU time."""
-    from uav_jsbsim.model.aircraft_source import resolve_aircraft
-
     t0 = time.perf_counter()
     todo = list(dict.fromkeys(names if names is not None else _all_names()))
     rows: dict[str, SurveyRow] = {}
@@ -168,7 +163,10 @@ def run_survey(
         if on_row is not None:
             on_row(row, len(rows), len(todo))
 
-    stored, keys = _load_cache(), {n: _row_key(n, altitude_m) for n in todo}
+    from uav_jsbsim.analysis.envelope import cache_file, read_cache, write_cache
+
+    cache = cache_file("aircraft_survey.json")  # a read-only home: surveyed again next time
+    stored, keys = read_cache(cache), {n: _row_key(n, altitude_m) for n in todo}
     for n in todo:
         row = _row(stored[keys[n]]) if keys[n] and keys[n] in stored else None
         if row is not None and not (row.time_limit_s and row.time_limit_s < time_limit_s):
@@ -178,10 +176,7 @@ def run_survey(
     for n in todo:
         if n in rows:
             continue
-        try:
-            static = _from_files(n, resolve_aircraft(n))
-        except UserError as exc:
-            static = SurveyRow(n, "?", "?", False, str(exc))
+        static = _from_files(n)[1]
         if static is None:
             pending.append(n)
         else:
@@ -191,7 +186,7 @@ def run_survey(
         _survey_in_children(pending, altitude_m, workers, time_limit_s, found) if pending else ({}, {})
     )
     t_end = time.perf_counter()
-    _store_cache(stored, {keys[n]: asdict(r) for n, r in rows.items() if keys[n]})
+    write_cache(cache, stored | {keys[n]: asdict(r) for n, r in rows.items() if keys[n]})
     stages = {"cache": t_cache - t0, "files": t_files - t_cache, "jsbsim": t_end - t_files}
     stages["total"] = time.perf_counter() - t0
     return SurveyResult([rows[n] for n in todo], stages, cpu, longest)
@@ -333,11 +328,6 @@ def _row(data: dict) -> SurveyRow:
     )
 
 
-def _cache_file() -> Path:
-    base = os.environ.get("XDG_CACHE_HOME") or str(Path.home() / ".cache")
-    return Path(base) / "uav_jsbsim" / "aircraft_survey.json"
-
-
 def _row_key(name: str, altitude_m: float) -> str:
     """The cache key of an aircraft's row: its file's digest and the altitude cell ('' if unresolved)."""
     from uav_jsbsim.analysis.envelope import ALTITUDE_GRID_M
@@ -349,22 +339,6 @@ def _row_key(name: str, altitude_m: float) -> str:
         return ""
     digest = hashlib.sha256(path.read_bytes()).hexdigest()[:16]
     return f"v{_CACHE_VERSION}:{name}:{digest}:{math.ceil(altitude_m / ALTITUDE_GRID_M) * ALTITUDE_GRID_M:g}"
-
-
-def _load_cache() -> dict:
-    with contextlib.suppress(OSError, ValueError):
-        return json.loads(_cache_file().read_text())
-    return {}
-
-
-def _store_cache(stored: dict, new: dict) -> None:
-    stored.update(new)
-    path = _cache_file()
-    with contextlib.suppress(OSError):  # a read-only home: surveyed again next time
-        path.parent.mkdir(parents=True, exist_ok=True)
-        tmp = path.with_suffix(f".tmp{os.getpid()}")
-        tmp.write_text(json.dumps(stored, indent=0, sort_keys=True))
-        tmp.replace(path)
 
 
 if __name__ == "__main__":  # pragma: no cover

@@ -103,8 +103,6 @@ class LocalPool(RunExecutor):
         self.workers = check_workers(workers)
         self.max_worker_deaths = max_worker_deaths
         self._pool: ProcessPoolExecutor | None = None
-        self.worker_deaths = 0
-        self.resubmitted = 0
 
     def describe(self) -> str:
         return f"local process pool, {self.workers} worker{'s' if self.workers > 1 else ''}"
@@ -245,8 +243,6 @@ class DaskExecutor(RunExecutor):
         self.workers = check_workers(workers if workers is not None else (os.cpu_count() or 1))
         self.client = None
         self.cluster = None
-        self.worker_deaths = 0
-        self.resubmitted = 0
         self._prefix = f"uav-campaign-{uuid.uuid4().hex[:8]}"
         self._dashboard = False
 
@@ -289,13 +285,8 @@ class DaskExecutor(RunExecutor):
         from distributed import as_completed
 
         self.start()
-        by_key = {}
-        futures = []
-        for job in jobs:
-            key = f"{self._prefix}-run{job.run:06d}"
-            fut = self.client.submit(run_job, job, key=key, pure=False)
-            by_key[key] = job
-            futures.append(fut)
+        by_key = {f"{self._prefix}-run{job.run:06d}": job for job in jobs}
+        futures = [self.client.submit(run_job, job, key=key, pure=False) for key, job in by_key.items()]
         try:
             for fut in as_completed(futures):
                 job = by_key[fut.key]

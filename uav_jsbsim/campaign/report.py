@@ -22,7 +22,7 @@ import numpy as np
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
-from uav_jsbsim.campaign.aggregate import cell_float, passes
+from uav_jsbsim.campaign.aggregate import cell_float, column_values, completed, passes
 from uav_jsbsim.campaign.spec import CampaignSpec, Criterion
 
 _MAX_PANELS = 12
@@ -37,9 +37,7 @@ def fmt(v: Any) -> str:
     if isinstance(v, int):
         return str(v)
     if isinstance(v, float):
-        if not math.isfinite(v):
-            return "–"
-        return f"{v:.4g}"
+        return f"{v:.4g}" if math.isfinite(v) else "–"
     return str(v)
 
 
@@ -56,17 +54,10 @@ def _grid(n: int, ncols: int = 3, size: tuple[float, float] = (4.0, 3.0)) -> tup
     return fig, axes
 
 
-def _completed(rows: list[dict[str, str]]) -> list[dict[str, str]]:
-    return [r for r in rows if r.get("status") == "completed"]
-
-
 def margins_ecdf(rows: list[dict[str, str]], criteria: Sequence[Criterion]) -> Figure | None:
     """ECDF of each criterion metric (completed runs), bounds as vertical lines."""
-    panels = []
-    for c in criteria:
-        vals = sorted(v for v in (cell_float(r.get(c.metric)) for r in _completed(rows)) if v is not None)
-        if vals:
-            panels.append((c, vals))
+    done = completed(rows)
+    panels = [(c, sorted(vals)) for c in criteria if (vals := column_values(done, c.metric))]
     if not panels:
         return None
     fig, axes = _grid(len(panels[:_MAX_PANELS]))
@@ -86,14 +77,10 @@ def margins_ecdf(rows: list[dict[str, str]], criteria: Sequence[Criterion]) -> F
 
 
 def metric_histograms(rows: list[dict[str, str]], metrics: Sequence[str]) -> Figure | None:
-    panels = []
-    for name in metrics:
-        vals = [v for v in (cell_float(r.get(name)) for r in _completed(rows)) if v is not None]
-        if vals:
-            panels.append((name, vals))
+    done = completed(rows)
+    panels = [(name, vals) for name in metrics if (vals := column_values(done, name))][:_MAX_PANELS]
     if not panels:
         return None
-    panels = panels[:_MAX_PANELS]
     fig, axes = _grid(len(panels))
     for ax, (name, vals) in zip(axes, panels, strict=True):
         ax.hist(vals, bins=min(30, max(5, int(math.sqrt(len(vals))) + 1)), color="C0", alpha=0.8)
@@ -112,13 +99,13 @@ def _numeric_column(rows: list[dict[str, str]], col: str) -> bool:
 _MAX_SCATTER_INPUTS = 6
 
 
-def _input_codes(rows: list[dict[str, str]], col: str) -> list[float | None]:
+def _input_codes(rows: list[dict[str, str]], col: str) -> tuple[list[float | None], list[str] | None]:
     """An input column as numbers; a categorical one (e.g. a turbulence severity) as the index of its
-    value among the sorted distinct values (its label in :func:`input_sensitivity`'s ``levels``)."""
+    value among the sorted distinct values, its levels (None for a numeric column)."""
     if _numeric_column(rows, col):
-        return [cell_float(r.get(col, "")) for r in rows]
+        return [cell_float(r.get(col, "")) for r in rows], None
     levels = sorted({r.get(col, "") for r in rows} - {""})
-    return [float(levels.index(r[col])) if r.get(col, "") in levels else None for r in rows]
+    return [float(levels.index(r[col])) if r.get(col, "") in levels else None for r in rows], levels
 
 
 def input_sensitivity(
@@ -134,13 +121,12 @@ def input_sensitivity(
     """
     from scipy.stats import spearmanr
 
-    done = _completed(rows)
+    done = completed(rows)
     out = []
     for col in inputs:
-        x = _input_codes(done, col)
+        x, levels = _input_codes(done, col)
         if len({v for v in x if v is not None}) < 2:
             continue
-        levels = None if _numeric_column(done, col) else sorted({r.get(col, "") for r in done} - {""})
         rho: dict[str, float | None] = {}
         for m in metrics:
             pairs = [(a, b) for a, b in zip(x, (cell_float(r.get(m)) for r in done), strict=True)
@@ -170,7 +156,7 @@ def input_scatter(
     """
     targets: list[tuple[str, Criterion | None]] = [(c.metric, c) for c in criteria]
     targets += [(m, None) for m in extra if m not in {t for t, _ in targets}]
-    targets = [(m, c) for m, c in targets if _numeric_column(_completed(rows), m)][:4]
+    targets = [(m, c) for m, c in targets if _numeric_column(completed(rows), m)][:4]
     ranked = input_sensitivity(rows, inputs, [m for m, _ in targets])
     xs = [e["input"] for e in ranked][:_MAX_SCATTER_INPUTS]
     xs = [c for c in inputs if c in xs]  # in the spec's order
@@ -182,9 +168,9 @@ def input_scatter(
     for i, (metric, crit) in enumerate(targets):
         for j, col in enumerate(xs):
             ax = fig.add_subplot(len(targets), len(xs), i * len(xs) + j + 1)
-            done = _completed(rows)
+            done = completed(rows)
             pts = [(xv, cell_float(r.get(metric)), crit is None or passes(r, crit))
-                   for xv, r in zip(_input_codes(done, col), done, strict=True)]  # fmt: skip
+                   for xv, r in zip(_input_codes(done, col)[0], done, strict=True)]  # fmt: skip
             pts = [p for p in pts if p[0] is not None and p[1] is not None]
             for ok, colour, label in ((True, "C2", "pass"), (False, "C3", "fail")):
                 sel = [(x, y) for x, y, o in pts if o == ok]
@@ -328,17 +314,18 @@ def _interval(c: dict) -> str:
     return "–" if c["interval"] is None else f"[{pct(c['interval'][0])}, {pct(c['interval'][1])}]"
 
 
+def _point_text(pt: dict[str, Any]) -> str:
+    return ", ".join(f"{k} = {fmt(v)}" for k, v in pt["values"].items())
+
+
 def _sweep_section(agg: dict[str, Any], spec: CampaignSpec, criteria: Sequence[Criterion]) -> list[str]:
     """The report's sweep points: a table per point, and where each criterion holds."""
     if not agg["points"]:
         return []
-    L: list[str] = []
-    L += ["", "## Sweep points", ""]
+    L = ["", "## Sweep points", ""]
     cols = list(agg["points"][0]["values"])
-    show = [c.metric for c in criteria]
-    if spec.report.heatmap and spec.report.heatmap not in show:
-        show.append(spec.report.heatmap)
-    show = list(dict.fromkeys(show))
+    extra = [spec.report.heatmap] if spec.report.heatmap else []
+    show = list(dict.fromkeys([c.metric for c in criteria] + extra))
     L += _table(
         ["point", *[f"`{c}`" for c in cols], "runs", "completed", "all criteria",
          *[f"median `{m}`" for m in show]],
@@ -349,7 +336,7 @@ def _sweep_section(agg: dict[str, Any], spec: CampaignSpec, criteria: Sequence[C
     L += ["", "### Where each criterion holds", ""]
     unflown = [pt for pt in agg["points"] if pt["runs"] and pt["criteria"]["all"]["n"] == 0]
     if unflown:
-        where = "; ".join(", ".join(f"{k} = {fmt(v)}" for k, v in pt["values"].items()) for pt in unflown)
+        where = "; ".join(_point_text(pt) for pt in unflown)
         L.append(f"- not flown (no trim, `untrimmable`): {where}.")
     for c in agg["criteria"]:
         if c["name"] == "all":
@@ -358,11 +345,7 @@ def _sweep_section(agg: dict[str, Any], spec: CampaignSpec, criteria: Sequence[C
         if not bad:
             L.append(f"- `{c['name']}` holds at every {'flown ' if unflown else ''}sweep point.")
         else:
-            where = "; ".join(
-                ", ".join(f"{k} = {fmt(v)}" for k, v in pt["values"].items())
-                + f" ({pct(pt['criteria'][c['name']]['rate'])})"
-                for pt in bad
-            )
+            where = "; ".join(f"{_point_text(pt)} ({pct(pt['criteria'][c['name']]['rate'])})" for pt in bad)
             L.append(f"- `{c['name']}` fails at {len(bad)} of {len(agg['points'])} points: {where}.")
     return L
 
@@ -419,7 +402,7 @@ def write_report(
     )  # fmt: skip
     L += _sweep_section(agg, spec, criteria)
     crit_metrics = list(dict.fromkeys(c.metric for c in criteria))
-    n_done = len(_completed(rows))
+    n_done = len(completed(rows))
     ranked = input_sensitivity(rows, inputs, crit_metrics) if crit_metrics and n_done >= 3 else []
     if ranked:
         noise = 2.0 / math.sqrt(n_done)
