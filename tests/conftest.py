@@ -105,3 +105,32 @@ def pytest_sessionstart(session):
     if reporter is not None:
         took_s = time.perf_counter() - t0
         reporter.write_line(f"the compiled kernels' cache filled before the workers start: {took_s:.0f} s")
+
+
+#: Modules whose tests share an expensive module-scoped fixture (a flight, a campaign, a sampled field).
+#: xdist computes such a fixture once per worker process, so with their tests spread over both workers
+#: it would be flown twice; with ``--dist loadgroup`` each of these modules runs on one worker.
+_ONE_WORKER_MODULES = frozenset(
+    {
+        "test_campaign_report",
+        "test_campaign_run",
+        "test_cli_model",
+        "test_docs",
+        "test_mixed_formation",
+        "test_sensing_fields",
+        "test_sensing_lag",
+        "test_sensing_missions",
+        "test_turbulence_field",
+        "test_turbulence_field_backends",
+        "test_wind_missions_e2e",
+    }
+)
+
+
+@pytest.hookimpl(tryfirst=True)
+def pytest_collection_modifyitems(config, items):
+    """Pin each of :data:`_ONE_WORKER_MODULES` to one worker (tests naming their own group keep it)."""
+    for item in items:
+        module = item.module.__name__ if item.module is not None else ""
+        if module in _ONE_WORKER_MODULES and item.get_closest_marker("xdist_group") is None:
+            item.add_marker(pytest.mark.xdist_group(module))

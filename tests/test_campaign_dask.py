@@ -14,11 +14,11 @@ from uav_jsbsim.campaign.executors import DaskExecutor, ExecutorError, make_exec
 from uav_jsbsim.campaign.rows import TIMING_COLUMNS
 from uav_jsbsim.campaign.worker import FAULT_ENV
 
-#: Campaigns of real (short) flights in worker processes: end-to-end, so slow (still in CI).
-pytestmark = pytest.mark.slow
+#: Campaigns of real (short) flights in worker processes: end-to-end, so slow (still in CI). One worker of
+#: the suite runs them all, so that the local pool's reference campaign is flown once for both Dask tests.
+pytestmark = [pytest.mark.slow, pytest.mark.xdist_group("dask")]
 
 TIMING = (*TIMING_COLUMNS, "run_time_s")
-pytestmark = pytest.mark.slow
 
 
 def fly(folder, d, **kw):
@@ -27,8 +27,13 @@ def fly(folder, d, **kw):
     return res, read_rows(folder / "runs.csv")
 
 
-def test_dask_local_cluster_matches_the_local_pool_even_with_a_killed_worker(tmp_path, monkeypatch):
-    _, local = fly(tmp_path / "local", ATTITUDE, workers=2)
+@pytest.fixture(scope="module")
+def local(tmp_path_factory):
+    """The runs of the local process pool (2 workers): what every Dask campaign must give back."""
+    return fly(tmp_path_factory.mktemp("pool") / "local", ATTITUDE, workers=2)[1]
+
+
+def test_dask_local_cluster_matches_the_local_pool_even_with_a_killed_worker(tmp_path, monkeypatch, local):
     res, dask_rows = fly(tmp_path / "dask", ATTITUDE, executor="dask", workers=2)
     assert res.executor.startswith("Dask LocalCluster, 2 workers")
     assert without(dask_rows, TIMING) == without(local, TIMING)
@@ -55,10 +60,9 @@ def test_dask_options_that_do_not_go_together_are_refused():
         ).start()  # nothing listens on the discard port
 
 
-def test_campaign_on_an_existing_scheduler_by_address(tmp_path):
+def test_campaign_on_an_existing_scheduler_by_address(tmp_path, local):
     from distributed import LocalCluster
 
-    _, local = fly(tmp_path / "local", ATTITUDE, workers=2)
     with LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None) as cluster:
         res, rows = fly(tmp_path / "remote", ATTITUDE, executor="dask", scheduler=cluster.scheduler_address)
         assert res.executor.startswith(f"Dask scheduler {cluster.scheduler_address}, 2 workers")

@@ -95,7 +95,7 @@ FLY = (
     "from uav_jsbsim.sim.runner import run_mission\n"
     "import tempfile, pathlib\n"
     "m = load_mission('formation_obstacle.toml', ['sim.duration_s=3', 'sim.backend=twin'])\n"
-    "r = run_mission(m, pathlib.Path(tempfile.mkdtemp()) / 'run', progress=False)\n"
+    "r = run_mission(m, pathlib.Path(tempfile.mkdtemp()) / 'run', progress=False, plots=False)\n"
     "print(kernels.COMPILED, r.status.value, r.out_dir / 'log.csv')\n"
 )
 

@@ -17,7 +17,9 @@ BACKENDS = ["jsbsim", "twin"]
 
 
 def fly(name, out, *overrides):
-    m = load_mission(name, list(overrides))
+    """Fly a shipped mission (and its comparisons) without plots: these tests judge the flight; the plots
+    are judged by the README job below, ``reproduce`` and tests/test_plots.py."""
+    m = load_mission(name, ["logging.plots=false", *overrides])
     return m, run_with_comparisons(m, out, progress=False).summary
 
 
