@@ -615,15 +615,9 @@ class JSBSimBackend(Backend):
         self._fcs_dirty = False
 
     def _build(self) -> None:
-        """Create the executives and cache their property nodes."""
-        self._fdms = []
-        self._cmd_nodes = []
-        self._state_nodes = []
-        self._ecef_nodes = []
-        self._air_nodes = []
-        self._shear_nodes = []
-        self._gust_nodes = []
-        self._field_nodes = []
+        """Create the executives and cache their property nodes (bound methods of the hot path)."""
+        self._fdms, self._cmd_nodes, self._plan, self._air_getters = [], [], [], []
+        self._shear_nodes, self._gust_nodes, self._field_nodes = [], [], []
         with self._aircraft_dir(self._rewrite_file, self.actuators) as aircraft_dir:
             for i in range(self.n_members):
                 fdm = create_fdm(
@@ -634,34 +628,23 @@ class JSBSimBackend(Backend):
                     add_flightgear_output(fdm, self.flightgear, len(self._fdms))
                 pm = fdm.get_property_manager()
                 self._cmd_nodes.append(self._command_nodes(fdm, self.member_fleets[i]))
-                self._state_nodes.append([pm.get_node(n) for n in _STATE_PROPS])
-                self._ecef_nodes.append([pm.get_node(n) for n in _ECEF_PROPS])
+                #: still air: one flat tuple per member (run, 4 command setters, 9 state and 3 ECEF getters)
+                setters = (n.set_double_value for n in self._cmd_nodes[i])
+                getters = (pm.get_node(n).get_double_value for n in (*_STATE_PROPS, *_ECEF_PROPS))
+                self._plan.append((fdm.run, *setters, *getters))
                 if self.air is not None:
-                    self._air_nodes.append([pm.get_node(n) for n in _AIR_PROPS])
+                    #: in moving air: the 6 getters of the air each member felt, after its 12 state getters
+                    self._air_getters.append(tuple(pm.get_node(n).get_double_value for n in _AIR_PROPS))
                     self._shear_nodes.append(
                         [pm.get_node(f"atmosphere/wind-{c}-fps") for c in ("north", "east")]
                     )
                     self._gust_nodes.append(
-                        {k: pm.get_node(f"atmosphere/cosine-gust/{k}") for k in _GUST_KEYS}
+                        tuple(pm.get_node(f"atmosphere/cosine-gust/{k}").set_double_value for k in _GUST_KEYS)
                     )
                     self._field_nodes.append(
                         tuple(pm.get_node(f"atmosphere/gust-{c}-fps").set_double_value for c in _NED_NAMES)
                     )
                 self._fdms.append(fdm)
-        # Bound methods of the hot path, looked up once.
-        self._runs = [fdm.run for fdm in self._fdms]
-        self._cmd_setters = [tuple(n.set_double_value for n in nodes) for nodes in self._cmd_nodes]
-        self._state_getters = [tuple(n.get_double_value for n in nodes) for nodes in self._state_nodes]
-        self._ecef_getters = [tuple(n.get_double_value for n in nodes) for nodes in self._ecef_nodes]
-        #: still air: one flat tuple per member (run, 4 command setters, 9 state and 3 ECEF getters)
-        self._plan = [
-            (run, *setters, *getters, *ecef)
-            for run, setters, getters, ecef in zip(
-                self._runs, self._cmd_setters, self._state_getters, self._ecef_getters, strict=True
-            )
-        ]
-        #: in moving air: the 6 getters of the air each member felt, after its 12 state getters
-        self._air_getters = [tuple(n.get_double_value for n in nodes) for nodes in self._air_nodes]
         self._bind_field_rates()
         #: read on demand only (INDI): the getters of every member's angular accelerations and
         #: surface positions, flat (member-major), as the two reads take them
@@ -882,17 +865,11 @@ class JSBSimBackend(Backend):
             e.set_double_value(se * f / FT_M)
         g = self._gust_steps.get(self._steps + 1)
         if g is not None:
-            nodes = self._gust_nodes[i]
             peak = g.peak_ned_m_s
-            nodes["startup-duration-sec"].set_double_value(g.rise_s)
-            nodes["steady-duration-sec"].set_double_value(g.hold_s)
-            nodes["end-duration-sec"].set_double_value(g.decay_s)
-            nodes["magnitude-ft_sec"].set_double_value(math.sqrt(sum(v * v for v in peak)) / FT_M)
-            nodes["frame"].set_double_value(_GUST_FRAME_LOCAL)
-            nodes["X-velocity-ft_sec"].set_double_value(peak[0])
-            nodes["Y-velocity-ft_sec"].set_double_value(peak[1])
-            nodes["Z-velocity-ft_sec"].set_double_value(peak[2])
-            nodes["start"].set_double_value(1.0)
+            magnitude_ft_s = math.sqrt(sum(v * v for v in peak)) / FT_M
+            values = (g.rise_s, g.hold_s, g.decay_s, magnitude_ft_s, _GUST_FRAME_LOCAL, *peak, 1.0)
+            for set_value, value in zip(self._gust_nodes[i], values, strict=True):  # in _GUST_KEYS' order
+                set_value(value)
 
     def _bind_field_rates(self) -> None:
         """Where the aircraft file declares :data:`FIELD_RATE_PROPS`, the shared field's rotational
@@ -1037,12 +1014,7 @@ class JSBSimBackend(Backend):
         (``inertia/mass-slugs``). Read on demand (nodes looked up at the first call), off the step's path."""
         getters = getattr(self, "_force_getters", None)
         if getters is None or len(getters) != len(self._fdms):
-            props = (
-                "forces/fbx-total-lbs",
-                "forces/fby-total-lbs",
-                "forces/fbz-total-lbs",
-                "inertia/mass-slugs",
-            )
+            props = (*(f"forces/fb{c}-total-lbs" for c in "xyz"), "inertia/mass-slugs")
             getters = self._force_getters = [
                 tuple(fdm.get_property_manager().get_node(n).get_double_value for n in props)
                 for fdm in self._fdms
@@ -1122,17 +1094,6 @@ class JSBSimBackend(Backend):
         return self._steps * self.dt_s
 
     def close(self) -> None:
-        self._fdms.clear()
-        self._runs.clear()
-        self._cmd_setters.clear()
-        self._state_getters.clear()
-        self._ecef_getters.clear()
-        self._cmd_nodes.clear()
-        self._state_nodes.clear()
-        self._ecef_nodes.clear()
-        self._air_nodes.clear()
-        self._shear_nodes.clear()
-        self._gust_nodes.clear()
-        self._accel_getters.clear()
-        self._surface_getters.clear()
-        self._eval_fdms.clear()
+        held = (self._fdms, self._plan, self._cmd_nodes, self._air_getters, self._shear_nodes)
+        for cached in (*held, self._gust_nodes, self._accel_getters, self._surface_getters, self._eval_fdms):
+            cached.clear()
