@@ -17,15 +17,15 @@ from scipy.signal import welch
 
 from uav_jsbsim.errors import UserError
 from uav_jsbsim.mission import load_mission
+from uav_jsbsim.model._jit_air import dryden_scales, gust_factor
 from uav_jsbsim.model.environment import (
     DrydenTurbulence,
     GustSpec,
     ShearSpec,
     TurbulenceSection,
     WindSection,
-    cosine_gust_profile,
     cosine_gust_rate,
-    dryden_parameters,
+    dryden_table,
     member_seeds,
 )
 
@@ -184,7 +184,7 @@ def test_severity_maps_to_mil_f_8785c_curves_and_w20():
 
 def test_cosine_gust_is_one_minus_cosine_rise_hold_decay():
     rise, hold, decay = 2.0, 1.0, 4.0
-    f = lambda t: float(cosine_gust_profile(rise, hold, decay, t))  # noqa: E731
+    f = lambda t: gust_factor(rise, hold, decay, float(t))  # noqa: E731
     assert f(-0.1) == 0.0 and f(0.0) == 0.0
     assert f(0.5) == pytest.approx((1 - math.cos(math.pi / 4)) / 2, abs=1e-15)
     assert f(1.0) == pytest.approx(0.5, abs=1e-15)
@@ -193,14 +193,13 @@ def test_cosine_gust_is_one_minus_cosine_rise_hold_decay():
     assert f(3.0 + 1.0) == pytest.approx((1 + math.cos(math.pi / 4)) / 2, abs=1e-15)
     assert f(7.0) == pytest.approx(0.0, abs=1e-15) and f(7.01) == 0.0
     t = np.linspace(-1.0, 8.0, 9001)
-    vals = cosine_gust_profile(rise, hold, decay, t)
+    profile = np.vectorize(f)
+    vals = profile(t)
     assert np.max(np.abs(np.diff(vals))) < 2e-3  # continuous
     # The rate is the derivative of the profile (central differences).
     h = 1e-6
     tc = t[(np.abs(t - 0) > 1e-3) & (np.abs(t - 2) > 1e-3) & (np.abs(t - 3) > 1e-3) & (np.abs(t - 7) > 1e-3)]
-    fd = (cosine_gust_profile(rise, hold, decay, tc + h) - cosine_gust_profile(rise, hold, decay, tc - h)) / (
-        2 * h
-    )
+    fd = (profile(tc + h) - profile(tc - h)) / (2 * h)
     np.testing.assert_allclose(cosine_gust_rate(rise, hold, decay, tc), fd, atol=1e-6)
 
 
@@ -251,18 +250,19 @@ V_M_S = 25.0
 
 def test_intensities_and_scale_lengths_follow_mil_f_8785c():
     # Above 2000 ft: L = 1750 ft and sigma from Fig. 7 (1e-3 curve, 10.6 ft/s at 3750 ft).
-    s_u, s_w, l_u, l_w = dryden_parameters(3750 * FT, 4, 30 * KT)
+    table = dryden_table(4, 30 * KT, 1.0)
+    s_u, s_w, l_u, l_w = dryden_scales(3750 * FT, table)
     assert float(s_u) == pytest.approx(10.6 * FT) and float(s_w) == pytest.approx(10.6 * FT)
     assert float(l_u) == pytest.approx(1750 * FT) and float(l_w) == pytest.approx(1750 * FT)
     # Below 1000 ft: L_w = h, L_u = h / (0.177 + 0.000823 h)^1.2, sigma_w = 0.1 W20 (ft, ft/s).
     h = 300.0
-    s_u, s_w, l_u, l_w = dryden_parameters(h * FT, 4, 30 * KT)
+    s_u, s_w, l_u, l_w = dryden_scales(h * FT, table)
     assert float(l_w) == pytest.approx(h * FT)
     assert float(l_u) == pytest.approx(h / (0.177 + 0.000823 * h) ** 1.2 * FT)
     assert float(s_w) == pytest.approx(0.1 * 30 * KT)
     assert float(s_u) == pytest.approx(0.1 * 30 * KT / (0.177 + 0.000823 * h) ** 0.4)
     # In between, linear: half-way at 1500 ft.
-    _, s_w, l_u, l_w = dryden_parameters(1500 * FT, 4, 30 * KT)
+    _, s_w, l_u, l_w = dryden_scales(1500 * FT, table)
     assert float(l_u) == pytest.approx(1375 * FT) and float(l_w) == pytest.approx(1375 * FT)
     poe_1500 = 8.6 + (9.6 - 8.6) * (1500 - 500) / (1750 - 500)
     assert float(s_w) == pytest.approx((0.1 * 30 * KT / FT + 0.5 * (poe_1500 - 0.1 * 30 * KT / FT)) * FT)

@@ -98,6 +98,26 @@ def _finite(name: str, value: float | None) -> None:
     _require(value is None or math.isfinite(value), f"{name} must be a finite number, got {value}")
 
 
+def _within(
+    name: str, value: float | None, lo: float, hi: float, unit: str = "", open_lo: bool = False
+) -> None:
+    """Refuse ``value`` outside [lo, hi] (``open_lo``: (lo, hi]); None passes (not given)."""
+    inside = value is None or (((lo < value) if open_lo else (lo <= value)) and value <= hi)
+    _require(inside, f"{name} must be within {'(' if open_lo else '['}{lo}, {hi}]{unit}, got {value}")
+
+
+def _check_ned(key: str, ned_m_s: tuple, speed_m_s: float | None, from_deg: float | None) -> None:
+    """An air velocity given as ``ned_m_s``: not beside a speed and direction, three finite numbers."""
+    where = f"{key.rstrip('.')}: " if key else ""
+    _require(
+        speed_m_s is None and from_deg is None,
+        f"{where}give either speed_m_s and from_deg, or ned_m_s, not both",
+    )
+    _require(len(ned_m_s) == 3, f"{key}ned_m_s must be [north, east, down] in m/s")
+    for i, v in enumerate(ned_m_s):
+        _finite(f"{key}ned_m_s[{i}]", v)
+
+
 def _from_direction_ned(speed_m_s: float, from_deg: float) -> tuple[float, float, float]:
     """Air velocity (NED, m/s) of a horizontal wind of ``speed_m_s`` blowing from ``from_deg``."""
     a = math.radians(from_deg)
@@ -131,19 +151,13 @@ class ShearSpec:
         _require(self.law in ("power", "log"), f"wind.shear.law = {self.law!r}; use 'power' or 'log'")
         for name in ("reference_height_m", "exponent", "roughness_m"):
             _finite(f"wind.shear.{name}", getattr(self, name))
-        _require(
-            0.0 < self.reference_height_m <= 1000.0,
-            f"wind.shear.reference_height_m must be within (0, 1000] m, got {self.reference_height_m}",
-        )
+        _within("wind.shear.reference_height_m", self.reference_height_m, 0, 1000, " m", open_lo=True)
         if self.law == "power":
             _require(
                 self.roughness_m is None,
                 "wind.shear.roughness_m belongs to the log law; remove it or set wind.shear.law = 'log'",
             )
-            _require(
-                self.exponent is None or 0.0 < self.exponent <= 1.0,
-                f"wind.shear.exponent must be within (0, 1], got {self.exponent}",
-            )
+            _within("wind.shear.exponent", self.exponent, 0, 1, open_lo=True)
         else:
             _require(
                 self.exponent is None,
@@ -262,10 +276,7 @@ class TurbulenceSection:
         )
         w20 = self.windspeed_at_20ft_m_s
         _finite("wind.turbulence.windspeed_at_20ft_m_s", w20)
-        _require(
-            w20 is None or 0.0 <= w20 <= MAX_W20_M_S,
-            f"wind.turbulence.windspeed_at_20ft_m_s must be within [0, {MAX_W20_M_S}] m/s, got {w20}",
-        )
+        _within("wind.turbulence.windspeed_at_20ft_m_s", w20, 0, MAX_W20_M_S, " m/s")
 
     @property
     def enabled(self) -> bool:
@@ -316,13 +327,7 @@ class GustSpec:
         _require(self.decay_s > 0.0, f"decay_s must be > 0 s, got {self.decay_s}")
         _require(self.hold_s >= 0.0, f"hold_s must be >= 0 s, got {self.hold_s}")
         if self.ned_m_s is not None:
-            _require(
-                self.speed_m_s is None and self.from_deg is None,
-                "give either speed_m_s and from_deg, or ned_m_s, not both",
-            )
-            _require(len(self.ned_m_s) == 3, "ned_m_s must be [north, east, down] in m/s")
-            for i, v in enumerate(self.ned_m_s):
-                _finite(f"ned_m_s[{i}]", v)
+            _check_ned("", self.ned_m_s, self.speed_m_s, self.from_deg)
             mag = math.sqrt(sum(v * v for v in self.ned_m_s))
             _require(0.0 < mag <= MAX_GUST_M_S, f"ned_m_s has magnitude {mag:g} m/s; use (0, {MAX_GUST_M_S}]")
         else:
@@ -330,11 +335,8 @@ class GustSpec:
                 self.speed_m_s is not None and self.from_deg is not None,
                 "a gust needs speed_m_s and from_deg (or ned_m_s = [north, east, down])",
             )
-            _require(
-                0.0 < self.speed_m_s <= MAX_GUST_M_S,
-                f"speed_m_s must be within (0, {MAX_GUST_M_S}] m/s, got {self.speed_m_s}",
-            )
-            _require(0.0 <= self.from_deg <= 360.0, f"from_deg must be within [0, 360], got {self.from_deg}")
+            _within("speed_m_s", self.speed_m_s, 0, MAX_GUST_M_S, " m/s", open_lo=True)
+            _within("from_deg", self.from_deg, 0, 360)
 
     @property
     def end_s(self) -> float:
@@ -347,19 +349,8 @@ class GustSpec:
         return _from_direction_ned(self.speed_m_s, self.from_deg)
 
 
-def cosine_gust_profile(rise_s: float, hold_s: float, decay_s: float, elapsed_s: np.ndarray | float):
-    """Gust factor in [0, 1] at ``elapsed_s`` after its start (JSBSim's FGWinds definition).
-
-    (1 - cos(pi t / rise)) / 2 while rising, 1 while holding,
-    (1 - cos(pi (1 - (t - rise - hold) / decay))) / 2 while decaying, 0 outside.
-    """
-    t = np.asarray(elapsed_s, dtype=float)
-    f = [_jit_air.gust_factor(float(rise_s), float(hold_s), float(decay_s), float(v)) for v in t.reshape(-1)]
-    return np.array(f).reshape(t.shape)
-
-
 def cosine_gust_rate(rise_s: float, hold_s: float, decay_s: float, elapsed_s: np.ndarray | float):
-    """d(factor)/dt (1/s) of :func:`cosine_gust_profile`."""
+    """d(factor)/dt (1/s) of the gust factor (:func:`uav_jsbsim.model._jit_air.gust_factor`)."""
     t = np.asarray(elapsed_s, dtype=float)
     rising = np.pi / (2.0 * rise_s) * np.sin(np.pi * t / rise_s)
     decaying = -np.pi / (2.0 * decay_s) * np.sin(np.pi * (1.0 - (t - rise_s - hold_s) / decay_s))
@@ -395,13 +386,7 @@ class WindSection:
         for name in ("speed_m_s", "from_deg"):
             _finite(f"wind.{name}", getattr(self, name))
         if self.ned_m_s is not None:
-            _require(
-                self.speed_m_s is None and self.from_deg is None,
-                "wind: give either speed_m_s and from_deg, or ned_m_s, not both",
-            )
-            _require(len(self.ned_m_s) == 3, "wind.ned_m_s must be [north, east, down] in m/s")
-            for i, v in enumerate(self.ned_m_s):
-                _finite(f"wind.ned_m_s[{i}]", v)
+            _check_ned("wind.", self.ned_m_s, self.speed_m_s, self.from_deg)
             _require(
                 self.ned_m_s[2] == 0.0,
                 f"wind.ned_m_s[2] (down) = {self.ned_m_s[2]} must be 0: JSBSim's initial condition takes "
@@ -415,14 +400,8 @@ class WindSection:
         elif self.speed_m_s is not None or self.from_deg is not None:
             _require(self.speed_m_s is not None, "wind.from_deg is set but wind.speed_m_s is not; give both")
             _require(self.from_deg is not None, "wind.speed_m_s is set but wind.from_deg is not; give both")
-            _require(
-                0.0 <= self.speed_m_s <= MAX_STEADY_WIND_M_S,
-                f"wind.speed_m_s must be within [0, {MAX_STEADY_WIND_M_S}] m/s, got {self.speed_m_s}",
-            )
-            _require(
-                0.0 <= self.from_deg <= 360.0,
-                f"wind.from_deg must be within [0, 360] deg, got {self.from_deg}",
-            )
+            _within("wind.speed_m_s", self.speed_m_s, 0, MAX_STEADY_WIND_M_S, " m/s")
+            _within("wind.from_deg", self.from_deg, 0, 360, " deg")
         if self.shear is not None:
             _require(
                 math.hypot(*self.steady_ned_m_s[:2]) > 0.0,
@@ -592,22 +571,6 @@ def dryden_table(
     k_p = math.sqrt(0.1 * math.pi ** (7.0 / 3.0) * 4.0 ** (-1.0 / 3.0) * b ** (-4.0 / 3.0))
     table[2, :5] = (w20_m_s, b, k_p, rtol_airspeed, atol_altitude_m)
     return table
-
-
-def dryden_parameters(
-    altitude_m: np.ndarray | float, exceedance_index: int, w20_m_s: float
-) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """Intensities and scale lengths ``(sigma_u, sigma_w, L_u, L_w)`` (m/s, m) at an altitude (m).
-
-    sigma_v = sigma_u and L_v = L_u (MIL-F-8785C 3.7; the kernel
-    :func:`uav_jsbsim.model._jit_air.dryden_scales`). JSBSim, unlike the
-    specification's height above ground, uses the altitude above sea level; the
-    two agree for a ground at sea level.
-    """
-    table = dryden_table(exceedance_index, w20_m_s, 1.0)
-    h = np.asarray(altitude_m, dtype=float)
-    values = np.array([_jit_air.dryden_scales(float(v), table) for v in h.reshape(-1)]).reshape(-1, 4)
-    return tuple(values[:, j].reshape(h.shape) for j in range(4))
 
 
 class DrydenTurbulence:
