@@ -389,11 +389,7 @@ def _parse_params(path: Path, data: bytes | None) -> AircraftParams:
         )
     if not is_parametric(root):  # JSBSim's own tables (its fleet): no model coefficients
         return _table_params(root, path)
-    # negated_crossproduct_inertia="false" means ixz has the textbook sign; JSBSim's
-    # default (true) stores -Jxz. We convert to the textbook (Beard & McLain) Jxz.
-    negated = mb.get("negated_crossproduct_inertia", "true").lower() == "true"
-    ixz_el = mb.find("ixz")
-    ixz = _number(ixz_el, "ixz", _INERTIA_TO_KG_M2, path, positive=False) if ixz_el is not None else 0.0
+    inertia_geometry = _inertia_geometry(metrics, mb, path)
     coef: dict[str, float] = {}
     coef_property: dict[str, str] = {}
     declarations = set()
@@ -437,17 +433,10 @@ def _parse_params(path: Path, data: bytes | None) -> AircraftParams:
     limits = _limits(root, path)
     for ctl in CONTROL_NAMES:
         limits.setdefault(ctl, (-math.inf, math.inf) if ctl != "throttle" else (0.0, 1.0))
-    ixx = _number(mb.find("ixx"), "ixx", _INERTIA_TO_KG_M2, path)
     return AircraftParams(
         name=root.get("name", path.stem),
         mass_kg=_number(mb.find("emptywt"), "emptywt", _MASS_TO_KG, path),
-        Jx_kg_m2=ixx,
-        Jy_kg_m2=_number(mb.find("iyy"), "iyy", _INERTIA_TO_KG_M2, path),
-        Jz_kg_m2=_number(mb.find("izz"), "izz", _INERTIA_TO_KG_M2, path),
-        Jxz_kg_m2=-ixz if negated else ixz,
-        S_m2=_number(metrics.find("wingarea"), "wingarea", _AREA_TO_M2, path),
-        b_m=_number(metrics.find("wingspan"), "wingspan", _LENGTH_TO_M, path),
-        c_m=_number(metrics.find("chord"), "chord", _LENGTH_TO_M, path),
+        **inertia_geometry,
         coef=coef,
         limits=limits,
         coef_property=coef_property,
@@ -461,6 +450,24 @@ def _parse_params(path: Path, data: bytes | None) -> AircraftParams:
 _NEUTRAL_COEF = {n: (1.0 if n in _POSITIVE_COEFFICIENTS else 0.0) for n in MODEL_COEFFICIENTS}
 
 
+def _inertia_geometry(metrics: ET.Element, mb: ET.Element, path: Path) -> dict[str, float]:
+    """The inertias (kg m^2, textbook Jxz) and the wing's area, span and chord (m^2, m) of a file."""
+    # negated_crossproduct_inertia="false" means ixz has the textbook sign; JSBSim's
+    # default (true) stores -Jxz. We convert to the textbook (Beard & McLain) Jxz.
+    negated = mb.get("negated_crossproduct_inertia", "true").lower() == "true"
+    ixz_el = mb.find("ixz")
+    ixz = _number(ixz_el, "ixz", _INERTIA_TO_KG_M2, path, positive=False) if ixz_el is not None else 0.0
+    return {
+        "Jx_kg_m2": _number(mb.find("ixx"), "ixx", _INERTIA_TO_KG_M2, path),
+        "Jy_kg_m2": _number(mb.find("iyy"), "iyy", _INERTIA_TO_KG_M2, path),
+        "Jz_kg_m2": _number(mb.find("izz"), "izz", _INERTIA_TO_KG_M2, path),
+        "Jxz_kg_m2": -ixz if negated else ixz,
+        "S_m2": _number(metrics.find("wingarea"), "wingarea", _AREA_TO_M2, path),
+        "b_m": _number(metrics.find("wingspan"), "wingspan", _LENGTH_TO_M, path),
+        "c_m": _number(metrics.find("chord"), "chord", _LENGTH_TO_M, path),
+    }
+
+
 def _table_params(root: ET.Element, path: Path) -> AircraftParams:
     """Mass, inertia and geometry of a table-driven aircraft (JSBSim's fleet), from its file.
 
@@ -472,20 +479,10 @@ def _table_params(root: ET.Element, path: Path) -> AircraftParams:
     mass = _number(mb.find("emptywt"), "emptywt", _MASS_TO_KG, path)
     for pm in mb.findall("pointmass"):
         mass += _number(pm.find("weight"), "pointmass/weight", _MASS_TO_KG, path, positive=False)
-    negated = mb.get("negated_crossproduct_inertia", "true").lower() == "true"
-    ixz_el = mb.find("ixz")
-    ixz = _number(ixz_el, "ixz", _INERTIA_TO_KG_M2, path, positive=False) if ixz_el is not None else 0.0
     limits = {c: (-math.inf, math.inf) for c in CONTROL_NAMES[:3]}
     limits["throttle"] = (0.0, 1.0)
     return AircraftParams(
-        name=path.stem, mass_kg=mass,
-        Jx_kg_m2=_number(mb.find("ixx"), "ixx", _INERTIA_TO_KG_M2, path),
-        Jy_kg_m2=_number(mb.find("iyy"), "iyy", _INERTIA_TO_KG_M2, path),
-        Jz_kg_m2=_number(mb.find("izz"), "izz", _INERTIA_TO_KG_M2, path),
-        Jxz_kg_m2=-ixz if negated else ixz,
-        S_m2=_number(metrics.find("wingarea"), "wingarea", _AREA_TO_M2, path),
-        b_m=_number(metrics.find("wingspan"), "wingspan", _LENGTH_TO_M, path),
-        c_m=_number(metrics.find("chord"), "chord", _LENGTH_TO_M, path),
+        name=path.stem, mass_kg=mass, **_inertia_geometry(metrics, mb, path),
         coef=dict(_NEUTRAL_COEF), limits=limits, source=str(path),
         unused_coef=frozenset(MODEL_COEFFICIENTS), table_driven=True,
     )  # fmt: skip
