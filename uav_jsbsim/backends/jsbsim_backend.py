@@ -63,10 +63,8 @@ from uav_jsbsim.state import (
     THETA,
     VT,
     P,
-    Q,
     R,
     X,
-    Y,
     Z,
     as_members,
     dcm_body_to_ned,
@@ -425,9 +423,8 @@ def set_initial_condition(
     fdm["ic/h-sl-ft"] = h / FT_M
     # Attitude first, then body velocities: JSBSim keeps the body-axis
     # velocity when it is set last.
-    fdm["ic/phi-rad"] = x[PHI]
-    fdm["ic/theta-rad"] = x[THETA]
-    fdm["ic/psi-true-rad"] = x[PSI]
+    for name, value in zip(("phi", "theta", "psi-true"), x[PHI : PSI + 1], strict=True):
+        fdm[f"ic/{name}-rad"] = value
     u_b, v_b, w_b = vt * math.cos(a) * math.cos(b), vt * math.sin(b), vt * math.sin(a) * math.cos(b)
     if wind_ned_m_s is not None:
         # JSBSim's initial-condition wind is horizontal only (ic/vw-north-fps etc. are
@@ -441,12 +438,10 @@ def set_initial_condition(
         r = dcm_body_to_ned(np.array([x[PHI]]), np.array([x[THETA]]), np.array([x[PSI]]))[0]
         wb = r.T @ np.array([wn, we, wd])
         u_b, v_b, w_b = u_b + wb[0], v_b + wb[1], w_b + wb[2]
-    fdm["ic/u-fps"] = u_b / FT_M
-    fdm["ic/v-fps"] = v_b / FT_M
-    fdm["ic/w-fps"] = w_b / FT_M
-    fdm["ic/p-rad_sec"] = x[P]
-    fdm["ic/q-rad_sec"] = x[Q]
-    fdm["ic/r-rad_sec"] = x[R]
+    for name, value in zip("uvw", (u_b, v_b, w_b), strict=True):
+        fdm[f"ic/{name}-fps"] = value / FT_M
+    for name, value in zip("pqr", x[P : R + 1], strict=True):
+        fdm[f"ic/{name}-rad_sec"] = value
     for node, value in zip(cmd_nodes, u, strict=True):
         node.set_double_value(float(value))
     if not fdm.run_ic():
@@ -1074,15 +1069,9 @@ class JSBSimBackend(Backend):
             out[k, VT] = vtd * FT_M
             out[k, ALPHA] = (uu * wd - ww * ud) / (uu * uu + ww * ww)
             out[k, BETA] = (vt * vd - vv * vtd) / (vt * math.sqrt(uu * uu + ww * ww))
-            out[k, PHI] = fdm["velocities/phidot-rad_sec"]
-            out[k, THETA] = fdm["velocities/thetadot-rad_sec"]
-            out[k, PSI] = fdm["velocities/psidot-rad_sec"]
-            out[k, P] = fdm["accelerations/pdot-rad_sec2"]
-            out[k, Q] = fdm["accelerations/qdot-rad_sec2"]
-            out[k, R] = fdm["accelerations/rdot-rad_sec2"]
-            out[k, X] = fdm["velocities/v-north-fps"] * FT_M
-            out[k, Y] = fdm["velocities/v-east-fps"] * FT_M
-            out[k, Z] = fdm["velocities/v-down-fps"] * FT_M
+            out[k, PHI : PSI + 1] = [fdm[f"velocities/{c}dot-rad_sec"] for c in ("phi", "theta", "psi")]
+            out[k, P : R + 1] = [fdm[f"accelerations/{c}dot-rad_sec2"] for c in "pqr"]
+            out[k, X : Z + 1] = [fdm[f"velocities/v-{c}-fps"] * FT_M for c in _NED_NAMES]
         return out
 
     def read_property(self, member: int, name: str) -> float:
