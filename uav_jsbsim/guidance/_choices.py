@@ -1,9 +1,11 @@
-"""Refuse a value of an enumerated (``Literal``) dataclass field that is not one of its options."""
+"""Refuse a value of an enumerated (``Literal``) dataclass field that is not one of its options, or of a
+numeric field outside its sign."""
 
 from __future__ import annotations
 
 import dataclasses
 import functools
+import math
 from typing import Any, Literal, get_args, get_origin, get_type_hints
 
 from uav_jsbsim.errors import UserError
@@ -27,3 +29,18 @@ def check_choices(obj: Any, section: str) -> None:
             raise UserError(
                 f"{section}.{name} = {value!r} is not allowed; use one of {', '.join(map(repr, options))}"
             )
+
+
+def check_signs(
+    obj: Any, section: str, positive: tuple[str, ...], non_negative: tuple[str, ...] = ()
+) -> None:
+    """Raise :class:`UserError` naming ``section.field`` for a value of ``positive`` not a finite number > 0,
+    or of ``non_negative`` not one >= 0; None passes (the mission's "derive from the aircraft")."""
+    for name in (*positive, *non_negative):
+        value = getattr(obj, name)
+        if value is None:
+            continue
+        if name in positive and not (math.isfinite(value) and value > 0):
+            raise UserError(f"{section}.{name} must be a positive number, got {value!r}")
+        if not (math.isfinite(value) and value >= 0):
+            raise UserError(f"{section}.{name} must be a number >= 0, got {value!r}")

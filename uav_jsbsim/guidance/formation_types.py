@@ -21,7 +21,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from uav_jsbsim.errors import UserError
-from uav_jsbsim.guidance._choices import check_choices
+from uav_jsbsim.guidance._choices import check_choices, check_signs
 from uav_jsbsim.guidance.slots import FRAME_CODES, LeaderTree, SlotFrame, TreeArrays
 
 __all__ = [
@@ -259,22 +259,11 @@ class FormationParams:
             "max_repulsion_rad_s max_obstacle_rad_s max_along_m_s follower_obstacle_trigger_m "
             "max_cross_rad_s slot_lookahead_m airspeed_min_m_s"
         ).split()
-        for name in positive:
-            value = getattr(self, name)
-            if value is None:  # the mission's "derive from the aircraft" (guidance.settings)
-                continue
-            if not (np.isfinite(value) and value > 0):
-                raise UserError(f"formation.{name} must be a positive number, got {value!r}")
         nonneg = (
             "k_th_m_s k_rep_rad_s k_attract_1_s k_align_1_s k_obs_rad_s k_along_1_s k_cross_rad_s_m "
             "k_vert_rad_s_m rigid_margin_m"
         ).split()
-        for name in nonneg:
-            value = getattr(self, name)
-            if value is None:
-                continue
-            if not (np.isfinite(value) and value >= 0):
-                raise UserError(f"formation.{name} must be a number >= 0, got {value!r}")
+        check_signs(self, "formation", tuple(positive), tuple(nonneg))
         if self.d_max_m <= self.d0_m:
             raise UserError(
                 f"formation.d_max_m ({self.d_max_m}) must exceed formation.d0_m ({self.d0_m}): "

@@ -85,7 +85,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from uav_jsbsim.errors import UserError
-from uav_jsbsim.guidance._choices import check_choices
+from uav_jsbsim.guidance._choices import check_choices, check_signs
 from uav_jsbsim.kernels import kernel
 from uav_jsbsim.kernels.frames import velocity_ned_row
 from uav_jsbsim.kernels.scalar import clip, norm3, sign, wrap_pi
@@ -217,11 +217,7 @@ class LOSParams:
 
     def __post_init__(self) -> None:
         check_choices(self, "guidance")
-        positive = ("k_n_1_s", "k_phi_1_s", "k_gamma_1_s", "min_speed_m_s")
-        for name in positive:
-            value = getattr(self, name)
-            if not (np.isfinite(value) and value > 0):
-                raise UserError(f"guidance.{name} must be a positive number, got {value!r}")
+        check_signs(self, "guidance", ("k_n_1_s", "k_phi_1_s", "k_gamma_1_s", "min_speed_m_s"))
         for name, upper in (("max_bank_rad", math.radians(80.0)), ("max_climb_rad", math.radians(45.0))):
             value = getattr(self, name)
             if value is None:  # the mission's "derive from the aircraft" (guidance.settings)
