@@ -12,6 +12,7 @@ the manager ahead without changing what the flight records.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -170,6 +171,17 @@ class WaypointSnapshot:
     prev_t: float | None
 
 
+#: the manager's attributes a :class:`WaypointSnapshot` copies, in its fields' order
+_SNAPSHOT_ATTRS = tuple(
+    "index reached_time_s miss_distance_m closest_time_s _leg_start _last_dir _prev_pos _prev_t".split()
+)
+
+
+def _copied(value):
+    """A copy of an array (None and floats are immutable: as they are)."""
+    return value.copy() if isinstance(value, np.ndarray) else value
+
+
 class WaypointManager:
     """Per-member waypoint sequencing with reach times and miss distances.
 
@@ -287,34 +299,12 @@ class WaypointManager:
 
     def snapshot(self) -> WaypointSnapshot:
         """A copy of the whole state (index, records, leg and previous position)."""
-        return WaypointSnapshot(
-            index=self.index.copy(),
-            reached_time_s=self.reached_time_s.copy(),
-            miss_distance_m=self.miss_distance_m.copy(),
-            closest_time_s=self.closest_time_s.copy(),
-            leg_start=self._leg_start.copy(),
-            last_dir=self._last_dir.copy(),
-            prev_pos=None if self._prev_pos is None else self._prev_pos.copy(),
-            prev_t=self._prev_t,
-        )
+        return WaypointSnapshot(*(_copied(getattr(self, name)) for name in _SNAPSHOT_ATTRS))
 
     def restore(self, snap: WaypointSnapshot) -> None:
         """Put back a state saved by :meth:`snapshot` (copies: the snapshot stays reusable)."""
-        self.index = snap.index.copy()
-        self.reached_time_s = snap.reached_time_s.copy()
-        self.miss_distance_m = snap.miss_distance_m.copy()
-        self.closest_time_s = snap.closest_time_s.copy()
-        self._leg_start = snap.leg_start.copy()
-        self._last_dir = snap.last_dir.copy()
-        self._prev_pos = None if snap.prev_pos is None else snap.prev_pos.copy()
-        self._prev_t = snap.prev_t
-
-    def current(self) -> np.ndarray:
-        """(N, 3) active waypoint (NaN for finished members)."""
-        idx = np.minimum(self.index, self.waypoints_ned_m.shape[1] - 1)
-        wp = self.waypoints_ned_m[np.arange(self.n_members), idx].copy()
-        wp[self.finished] = np.nan
-        return wp
+        for name, field in zip(_SNAPSHOT_ATTRS, dataclasses.fields(snap), strict=True):
+            setattr(self, name, _copied(getattr(snap, field.name)))
 
     def update(self, t_s: float, pos_ned_m: ArrayLike) -> np.ndarray:
         """Advance the sequencing with the positions at time ``t_s``; return the targets (N, 3).
