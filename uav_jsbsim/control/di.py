@@ -47,10 +47,10 @@ from uav_jsbsim.control.airspeed import KI_AIRSPEED_1_M, KP_AIRSPEED_S_M
 from uav_jsbsim.control.base import Controller, Reference, StepInfo
 from uav_jsbsim.control.mpc import rate_mpc_from_options
 from uav_jsbsim.control.onboard import OnboardModel
-from uav_jsbsim.control.surface_loop import SurfaceLoop, as_f64, rate_reference
+from uav_jsbsim.control.surface_loop import SurfaceLoop, as_f64, attitude_reference, rate_reference
 from uav_jsbsim.model.params import AircraftParams
 from uav_jsbsim.model.twin import Environment
-from uav_jsbsim.state import BETA, N_STATE, PHI, RATES, THETA, as_members
+from uav_jsbsim.state import N_STATE, RATES, as_members
 from uav_jsbsim.validate import per_axis
 
 __all__ = [
@@ -271,15 +271,7 @@ class AttitudeDI(Controller):
         )
 
     def _attitude_ref(self, x: np.ndarray, ref: Reference, *, required: bool = True) -> np.ndarray:
-        att = ref.attitude_rad
-        if att is None:
-            if required:
-                raise ValueError("AttitudeDI needs Reference.attitude_rad (N, 3) = [phi, theta, beta] (rad)")
-            att = x[:, [PHI, THETA, BETA]]
-        att = np.asarray(att, dtype=float)
-        if att.shape != (self.n_members, 3):  # one row for all members
-            att = np.broadcast_to(att, (self.n_members, 3))
-        return as_f64(att)
+        return attitude_reference(x, ref, self.n_members, "AttitudeDI", required)
 
     def _tick(self, x: np.ndarray, att_ref: np.ndarray, ref: Reference) -> tuple[OuterOut, DIOut | None]:
         """The compiled outer loop (and, with a RateDI, its tick) on fresh outputs: nothing is written."""

@@ -52,10 +52,10 @@ import numpy as np
 from uav_jsbsim.control._jit_attitude import ClassicalGains, ClassicalOut, classical_attitude_tick
 from uav_jsbsim.control.airspeed import KI_AIRSPEED_1_M, KP_AIRSPEED_S_M, AirspeedPI
 from uav_jsbsim.control.base import Controller, Reference, StepInfo
-from uav_jsbsim.control.surface_loop import as_f64, rate_reference
+from uav_jsbsim.control.surface_loop import as_f64, attitude_reference, checked_members, rate_reference
 from uav_jsbsim.model.atmosphere import G0_M_S2
 from uav_jsbsim.model.params import AircraftParams
-from uav_jsbsim.state import BETA, N_CMD, N_STATE, PHI, RATES, THETA, THR, VT, as_members
+from uav_jsbsim.state import N_CMD, RATES, THR, VT, as_members
 from uav_jsbsim.validate import member_count, positive
 
 if TYPE_CHECKING:
@@ -225,10 +225,7 @@ class _Classical(Controller):
         self.airspeed.reset(u[:, THR])
 
     def _members(self, x: np.ndarray) -> np.ndarray:
-        x = as_members(x, N_STATE)
-        if x.shape[0] != self.n_members:
-            raise ValueError(f"state has {x.shape[0]} members, controller has {self.n_members}")
-        return x
+        return checked_members(x, self.n_members)
 
     def _surfaces(self, raw: np.ndarray, err: np.ndarray, ki: np.ndarray) -> np.ndarray:
         """Clip to the limits; integrate only where that does not deepen a saturation."""
@@ -337,17 +334,7 @@ class ClassicalAttitude(_Classical):
         self._gains_at_reset()
 
     def _attitude_ref(self, x: np.ndarray, ref: Reference, *, required: bool = True) -> np.ndarray:
-        att = ref.attitude_rad
-        if att is None:
-            if required:
-                raise ValueError(
-                    "ClassicalAttitude needs Reference.attitude_rad (N, 3) = [phi, theta, beta] (rad)"
-                )
-            att = x[:, [PHI, THETA, BETA]]
-        att = np.asarray(att, dtype=float)
-        if att.shape != (self.n_members, 3):  # one row for all members
-            att = np.broadcast_to(att, (self.n_members, 3))
-        return as_f64(att)
+        return attitude_reference(x, ref, self.n_members, "ClassicalAttitude", required)
 
     def _tick(self, x: np.ndarray, att_ref: np.ndarray, ref: Reference) -> ClassicalOut:
         """The compiled tick on fresh outputs; nothing of the controller is written."""

@@ -13,10 +13,10 @@ from uav_jsbsim.control.base import Controller, Reference
 from uav_jsbsim.control.onboard import OnboardModel
 from uav_jsbsim.model.params import AircraftParams
 from uav_jsbsim.model.twin import Environment
-from uav_jsbsim.state import N_CMD, N_STATE, THR, as_members
+from uav_jsbsim.state import BETA, N_CMD, N_STATE, PHI, THETA, THR, as_members
 from uav_jsbsim.validate import member_count, non_negative, positive
 
-__all__ = ["SurfaceLoop", "as_f64", "rate_reference"]
+__all__ = ["SurfaceLoop", "as_f64", "attitude_reference", "checked_members", "rate_reference"]
 
 
 def as_f64(a: np.ndarray) -> np.ndarray:
@@ -24,6 +24,28 @@ def as_f64(a: np.ndarray) -> np.ndarray:
     if type(a) is np.ndarray and a.dtype == np.float64 and a.flags.c_contiguous:
         return a
     return np.array(a, dtype=np.float64, order="C")
+
+
+def checked_members(x: np.ndarray, n_members: int) -> np.ndarray:
+    """``x`` as (N, 12) rows, checked against the controller's member count."""
+    x = as_members(x, N_STATE)
+    if x.shape[0] != n_members:
+        raise ValueError(f"state has {x.shape[0]} members, controller has {n_members}")
+    return x
+
+
+def attitude_reference(x: np.ndarray, ref: Reference, n_members: int, who: str, required: bool) -> np.ndarray:
+    """``ref.attitude_rad`` as (N, 3) [phi, theta, beta] float64 (one row broadcast to every member);
+    without one: refused naming ``who`` (``required``), else the present attitude (a warm-up)."""
+    att = ref.attitude_rad
+    if att is None:
+        if required:
+            raise ValueError(f"{who} needs Reference.attitude_rad (N, 3) = [phi, theta, beta] (rad)")
+        att = x[:, [PHI, THETA, BETA]]
+    att = np.asarray(att, dtype=float)
+    if att.shape != (n_members, 3):  # one row for all members
+        att = np.broadcast_to(att, (n_members, 3))
+    return as_f64(att)
 
 
 def rate_reference(ref: Reference, n_members: int, *, preview: bool = False) -> np.ndarray:
@@ -99,10 +121,7 @@ class SurfaceLoop(Controller):
 
     def _members(self, x: np.ndarray) -> np.ndarray:
         """``x`` as (N, 12) C-contiguous float64, checked against the member count."""
-        x = as_members(x, N_STATE)
-        if x.shape[0] != self.n_members:
-            raise ValueError(f"state has {x.shape[0]} members, controller has {self.n_members}")
-        return as_f64(x)
+        return as_f64(checked_members(x, self.n_members))
 
     def _airspeed_ref(self, ref: Reference) -> np.ndarray:
         """``ref.airspeed_m_s`` as a fresh (N,) float64 array."""
