@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from uav_jsbsim.guidance.los import LOSParams
-from uav_jsbsim.guidance.pipeline import FormationGuidance, FormationParams, hold_rates, kinematic_step
+from uav_jsbsim.guidance.pipeline import FormationGuidance, FormationParams, kinematic_step
 from uav_jsbsim.guidance.waypoints import WaypointManager
 from uav_jsbsim.state import PHI, POS, PSI, THETA, velocity_ned_m_s
 
@@ -47,10 +47,6 @@ def test_known_turn_enters_the_horizon_before_the_switch() -> None:
     assert np.abs(preview[0, before]).max() < 1e-9  # wings level until then
     assert preview[0, after, 0][0] > 0.95 * LOSParams().rate_limit_rad_s[0]  # a full right roll
     assert np.all(preview[0, after & (t < 2.3), 0] > 0.5)
-    # "hold" (today's behaviour) never shows the turn
-    held = hold_rates(now.rates_rad_s, h)
-    assert held.shape == preview.shape and np.all(held == now.rates_rad_s[:, None, :])
-    assert np.abs(held).max() == 0.0
 
 
 def test_preview_does_not_change_the_flight() -> None:

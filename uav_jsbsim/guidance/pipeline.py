@@ -101,7 +101,6 @@ __all__ = [
     "LazyDiagnostics",
     "follower_targets",
     "formation_commands",
-    "hold_rates",
     "kinematic_step",
     "leader_tree",
 ]
@@ -713,9 +712,3 @@ def kinematic_step(x: np.ndarray, rates_rad_s: np.ndarray, dt_s: float) -> np.nd
     x1 = np.empty_like(x0)
     kinematic_step_kernel(x0, np.ascontiguousarray(rates_rad_s, dtype=np.float64), float(dt_s), x1)
     return x1
-
-
-def hold_rates(rates_rad_s: np.ndarray, n_steps: int) -> np.ndarray:
-    """The ``"hold"`` preview: the present (N, 3) command repeated, (N, n_steps + 1, 3)."""
-    rates = np.asarray(rates_rad_s, dtype=float)
-    return np.repeat(rates[:, None, :], int(n_steps) + 1, axis=1)

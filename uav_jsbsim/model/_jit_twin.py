@@ -31,7 +31,7 @@ import numpy as np
 
 from uav_jsbsim.kernels import kernel
 from uav_jsbsim.kernels.scalar import div, exp, sign, sqrt
-from uav_jsbsim.model.atmosphere import StandardAtmosphere, density, layer_table
+from uav_jsbsim.model.atmosphere import density, layer_table
 from uav_jsbsim.model.params import AircraftParams
 
 __all__ = [
@@ -54,10 +54,8 @@ __all__ = [
     "forces_moments_rows",
     "inertia_constants",
     "layer_table",
-    "rk4_rows",
     "shift_air_row",
     "shift_air_rows",
-    "supports",
 ]
 
 #: The order of a constants row: parameters, derived constants, then the command limits.
@@ -152,11 +150,6 @@ def constants_rows(params: AircraftParams, n_members: int) -> np.ndarray | None:
             return None
         rows[:, j] = value
     return rows
-
-
-def supports(env: object) -> bool:
-    """Whether the kernels model ``env``: the stock environment with the 1976 standard atmosphere."""
-    return type(getattr(env, "atmosphere", None)) is StandardAtmosphere and hasattr(env, "gm_m3_s2")
 
 
 def environment_row(env) -> np.ndarray:
@@ -443,14 +436,6 @@ def rk4_row(k, x, u, env: np.ndarray, layers: np.ndarray, air, h_s: float, scrat
     _derivatives_core(k, xs, u, env, layers, air, k4)
     for j in range(12):
         out[j] = x[j] + (h_s / 6.0) * (k1[j] + 2.0 * k2[j] + 2.0 * k3[j] + k4[j])
-
-
-@kernel
-def rk4_rows(k, x, u, env: np.ndarray, layers: np.ndarray, air, h_s: float, out) -> None:
-    """:func:`rk4_row` of every member: ``x`` (N, 12), ``u`` (N, 4), ``air`` (N, 9) into ``out``."""
-    scratch = np.empty((5, 12))
-    for i in range(x.shape[0]):
-        rk4_row(k[i], x[i], u[i], env, layers, air[i], h_s, scratch, out[i])
 
 
 @kernel

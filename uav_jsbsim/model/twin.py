@@ -36,7 +36,6 @@ __all__ = [
     "derivatives",
     "flat_planet",
     "inertia_constants",
-    "rk4_step",
     "shift_air_velocity",
 ]
 
@@ -238,23 +237,6 @@ def aero_forces_moments(x: np.ndarray, u: np.ndarray, params: AircraftParams, rh
         out,
     )
     return out[:, 0].copy(), out[:, 1:4].copy(), out[:, 4:7].copy()
-
-
-def rk4_step(
-    x: np.ndarray,
-    u: np.ndarray,
-    dt_s: float,
-    params: AircraftParams,
-    env: Environment,
-    air: AirSample | None = None,
-) -> np.ndarray:
-    """One classical Runge-Kutta step of length ``dt_s`` with the command (and the air) held."""
-    x = np.asarray(x, dtype=np.float64)
-    n = x.shape[0]
-    out = np.empty((n, N_STATE))
-    k, u = constants(params, n), _members(u, n, N_CMD)
-    _jit_twin.rk4_rows(k, _members(x, n, N_STATE), u, env.row, env.layers, air_rows(air, n), float(dt_s), out)
-    return out
 
 
 def shift_air_velocity(x: np.ndarray, delta_wind_ned_m_s: np.ndarray) -> np.ndarray:
