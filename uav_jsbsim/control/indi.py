@@ -49,7 +49,7 @@ from uav_jsbsim.control._jit_indi import (
 from uav_jsbsim.control.airspeed import KI_AIRSPEED_1_M, KP_AIRSPEED_S_M
 from uav_jsbsim.control.base import STATUS_NONE, Reference, StepInfo
 from uav_jsbsim.control.di import K_RATE_1_S
-from uav_jsbsim.control.mpc import IntegratorMPC, MPCSettings
+from uav_jsbsim.control.mpc import IntegratorMPC, MPCSettings, horizon_columns
 from uav_jsbsim.control.surface_loop import SurfaceLoop, as_f64, rate_reference
 from uav_jsbsim.model.params import AircraftParams
 from uav_jsbsim.model.twin import Environment
@@ -370,10 +370,6 @@ class RateINDIMPC(RateINDI):
         super().reset(x0, u_trim)
         self.core.reset()
 
-    def _horizon(self, rates: np.ndarray) -> np.ndarray:
-        cols = np.minimum(np.arange(1, self.horizon + 1) + self._ref_shift, rates.shape[1] - 1)
-        return rates[:, cols, :].transpose(0, 2, 1)
-
     def _mpc_tick(
         self, x: np.ndarray, rates: np.ndarray, ref: Reference, fresh: bool = False
     ) -> tuple[bool, IndiOut, np.ndarray, float]:
@@ -388,16 +384,11 @@ class RateINDIMPC(RateINDI):
         x = self._members(x)
         rates = as_f64(rate_reference(ref, self.n_members, preview=True))
         done, out, surfaces, elapsed_s = self._mpc_tick(x, rates, ref)
-        times = np.empty(self.n_members)
-        times[:] = elapsed_s / self.n_members
-        if done:
-            sol = self.core.closed_form_solution(out.plan_v, out.plan_rates, times)
-            iterations, status = np.zeros(self.n_members, dtype=int), np.zeros(self.n_members, dtype=int)
-        else:  # the QPs for the pairs whose plan violates a bound, then the increment
-            sol = self.core.complete(out.omega_pred, self._horizon(rates), self._nu_prev, out.plan_v,
-                                     out.plan_rates, out.violated, times)  # fmt: skip
+        ref_h = None if done else horizon_columns(rates, self.horizon, self._ref_shift)
+        start = None if done else (out.omega_pred, ref_h, self._nu_prev)
+        sol, iterations, status = self.core.tick_solution(out, elapsed_s, start)
+        if not done:  # the QPs solved the pairs whose plan violates a bound: their first move's increment
             indi_command(self.onboard_args, x, as_f64(sol.v_rad_s2[:, :, 0]), tuple(out))
-            iterations, status = sol.iterations.sum(axis=1), sol.member_status()
         info = self._commit(out, surfaces)
         info.solve_time_s, info.iterations, info.status = sol.solve_time_s, iterations, status
         info.rate_cmd_rad_s = rates[:, 0, :].copy()

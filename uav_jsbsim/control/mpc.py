@@ -155,6 +155,13 @@ def check_solver(solver: str, options: Mapping[str, Any]) -> str:
     return solver
 
 
+def horizon_columns(rates: np.ndarray, horizon: int, shift: int) -> np.ndarray:
+    """References r_{k+1+s} .. r_{k+n+s} (N, 3, n) of a preview (N, H + 1, 3) (s: ``shift``; the last
+    column held where the preview is shorter)."""
+    cols = np.minimum(np.arange(1, horizon + 1) + shift, rates.shape[1] - 1)
+    return rates[:, cols, :].transpose(0, 2, 1)
+
+
 def _shift(a: np.ndarray) -> np.ndarray:
     """Shift a plan one step forward along the last axis, repeating the last entry."""
     return np.concatenate([a[..., 1:], a[..., -1:]], axis=-1)
@@ -550,6 +557,20 @@ class IntegratorMPC:
         self._v_plan = v
         return MPCSolution(v, rates, status, iterations, times)
 
+    def tick_solution(
+        self, out: Any, elapsed_s: float, start: tuple | None
+    ) -> tuple[MPCSolution, np.ndarray, np.ndarray]:
+        """The plans of a compiled tick (``out``: its plans, their rates and violations) and each member's
+        iterations and status: the closed form where no plan violated a bound (``start`` None), else
+        :meth:`complete` from ``start`` = (omega0 (N, 3), references (N, 3, n), v_prev (N, 3))."""
+        times = np.empty(self.n_members)
+        times[:] = elapsed_s / self.n_members  # each member's share of the compiled call (s)
+        if start is None:
+            sol = self.closed_form_solution(out.plan_v, out.plan_rates, times)
+            return sol, np.zeros(self.n_members, dtype=int), np.zeros(self.n_members, dtype=int)
+        sol = self.complete(*start, out.plan_v, out.plan_rates, out.violated, times)
+        return sol, sol.iterations.sum(axis=1), sol.member_status()
+
     def closed_form_solution(self, v: np.ndarray, rates: np.ndarray, times: np.ndarray) -> MPCSolution:
         """:meth:`complete` of a step where no plan violated a constraint.
 
@@ -736,11 +757,9 @@ class RateMPC(SurfaceLoop):
 
     def horizon_reference(self, ref: Reference) -> np.ndarray:
         """References r_{k+1+s} .. r_{k+n+s} as (N, 3, n) (s: latency shift; the last column held)."""
-        return self._horizon(rate_reference(ref, self.n_members, preview=True))
-
-    def _horizon(self, rates: np.ndarray) -> np.ndarray:
-        cols = np.minimum(np.arange(1, self.horizon + 1) + self._ref_shift, rates.shape[1] - 1)
-        return rates[:, cols, :].transpose(0, 2, 1)
+        return horizon_columns(
+            rate_reference(ref, self.n_members, preview=True), self.horizon, self._ref_shift
+        )
 
     def _memory(self) -> tuple:
         """The tick's :class:`~uav_jsbsim.control._jit_control.MPCMemory`, as a plain tuple."""
@@ -762,25 +781,13 @@ class RateMPC(SurfaceLoop):
         x = self._members(x)
         rates = as_f64(rate_reference(ref, self.n_members, preview=True))
         done, out, elapsed_s = self._tick(x, rates, ref)
-        times = np.empty(self.n_members)
-        times[:] = elapsed_s / self.n_members  # each member's share of the compiled call (s)
         self.airspeed.commit(out.air_integral)
-        if done:
-            sol = self.core.closed_form_solution(out.plan_v, out.plan_rates, times)
-            iterations, status = np.zeros(self.n_members, dtype=int), np.zeros(self.n_members, dtype=int)
-        else:  # the QPs for the pairs whose plan violates a bound, then the command
-            sol = self.core.complete(
-                out.x_pred[:, RATES],
-                self._horizon(rates),
-                self._v_prev,
-                out.plan_v,
-                out.plan_rates,
-                out.violated,
-                times,
-            )
+        ref_h = None if done else horizon_columns(rates, self.horizon, self._ref_shift)
+        start = None if done else (out.x_pred[:, RATES], ref_h, self._v_prev)
+        sol, iterations, status = self.core.tick_solution(out, elapsed_s, start)
+        if not done:  # the QPs solved the pairs whose plan violates a bound: their first move's command
             v0 = as_f64(sol.v_rad_s2[:, :, 0])
             mpc_command(self.onboard_args, self._gains_args, x, rates, v0, self._memory(), tuple(out))
-            iterations, status = sol.iterations.sum(axis=1), sol.member_status()
         self._u_prev = out.u
         self._v_prev = sol.v_rad_s2[:, :, 0].copy()
         self.rate_integral_rad = out.rate_integral
