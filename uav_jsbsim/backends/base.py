@@ -21,6 +21,7 @@ class Backend(ABC):
 
     n_members: int
     dt_s: float
+    _steps: int = 0
     #: Steps between writing a command and its first effect on the motion (advertised, so the
     #: wiring never assumes it): JSBSim integrates before it reads inputs, so 1.
     input_delay_steps: int = 1
@@ -51,9 +52,9 @@ class Backend(ABC):
         return self.derivatives(x, u)
 
     @property
-    @abstractmethod
     def time_s(self) -> float:
-        """Simulation time (s)."""
+        """Simulation time (s): the steps since the last :meth:`reset` (counted in ``_steps``)."""
+        return self._steps * self.dt_s
 
     @property
     def wind_ned_m_s(self) -> np.ndarray:

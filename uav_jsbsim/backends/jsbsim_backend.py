@@ -1078,10 +1078,6 @@ class JSBSimBackend(Backend):
         """Read any JSBSim property of one member (slow string look-up; not for loops)."""
         return float(self._fdms[member][name])
 
-    @property
-    def time_s(self) -> float:
-        return self._steps * self.dt_s
-
     def close(self) -> None:
         held = (self._fdms, self._plan, self._cmd_nodes, self._air_getters, self._shear_nodes)
         for cached in (*held, self._gust_nodes, self._accel_getters, self._surface_getters, self._eval_fdms):

@@ -271,10 +271,6 @@ class TwinBackend(Backend):
             return np.zeros((self.n_members, 3))
         return self._air.turbulence_pqr_rad_s.copy()
 
-    @property
-    def time_s(self) -> float:
-        return self._steps * self.dt_s
-
 
 def _rows3(a: np.ndarray, n: int) -> np.ndarray:
     """Air values (N, 3) as the kernels take them: float64, C order (broadcast from (1, 3) or (3,))."""

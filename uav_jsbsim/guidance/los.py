@@ -282,6 +282,12 @@ class LOSParams:
         )
 
 
+#: the :class:`LOSCommand` fields logged as they are, after the angle and the rotation vector
+_LOG_FIELDS = tuple(
+    "distance_m chi_err_rad psi_dot_cmd_rad_s gamma_cmd_rad gamma_dot_cmd_rad_s phi_cmd_rad".split()
+)
+
+
 @dataclass
 class LOSCommand:
     """Output of :func:`los_command` for one tick (one row per member).
@@ -328,18 +334,10 @@ class LOSCommand:
         by ~1e-16 / eps), ``eps n`` is not.
         """
         rot = self.eps_rad[:, None] * self.n_ned
-        return {
-            f"{prefix}eps_rad": self.eps_rad,
-            f"{prefix}rot_x_rad": rot[:, 0],
-            f"{prefix}rot_y_rad": rot[:, 1],
-            f"{prefix}rot_z_rad": rot[:, 2],
-            f"{prefix}distance_m": self.distance_m,
-            f"{prefix}chi_err_rad": self.chi_err_rad,
-            f"{prefix}psi_dot_cmd_rad_s": self.psi_dot_cmd_rad_s,
-            f"{prefix}gamma_cmd_rad": self.gamma_cmd_rad,
-            f"{prefix}gamma_dot_cmd_rad_s": self.gamma_dot_cmd_rad_s,
-            f"{prefix}phi_cmd_rad": self.phi_cmd_rad,
-        }
+        columns = {f"{prefix}eps_rad": self.eps_rad}
+        columns.update((f"{prefix}rot_{c}_rad", rot[:, k]) for k, c in enumerate("xyz"))
+        columns.update((f"{prefix}{name}", getattr(self, name)) for name in _LOG_FIELDS)
+        return columns
 
 
 def course_and_flight_path(v_ned_m_s: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

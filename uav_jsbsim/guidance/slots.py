@@ -290,16 +290,10 @@ class LeaderTree:
         """
         if not 0 <= leader_index < n_members:
             raise UserError(f"formation.leader_index {leader_index} is not a member (N = {n_members})")
-        slots = check_slots(slots_m, n_members)
-        follower = np.zeros(n_members, dtype=bool)
-        if slots is not None:
-            follower = np.all(np.isfinite(slots), axis=1)
-        follower[leader_index] = False
-        leader = np.where(follower, leader_index, -1)
-        root = np.where(follower, leader_index, np.arange(n_members))
-        exempt = np.zeros(n_members, dtype=bool)
-        exempt[leader_index] = True
-        return cls(leader, follower, root, exempt, follower.astype(int))
+        lead = int(leader_index)
+        tree = cls.from_leaders([None if i == lead else lead for i in range(n_members)], slots_m)
+        tree.exempt[lead] = True
+        return tree
 
 
 def lookahead_targets_ned_m(

@@ -800,18 +800,8 @@ class WindField:
         field[_jit_air.F_TURBULENT] = 1.0
         table, coef, at, state = (a.copy() for a in self._still)
         table[2, 1] = 1.0
-        _jit_air.windfield_sample(
-            0.005,
-            x,
-            field,
-            self.gust_rows,
-            table,
-            coef,
-            at,
-            state,
-            self._still_noise,
-            np.empty((2, self.n, 3)),
-        )
+        turbulence = (table, coef, at, state, self._still_noise)  # as _turbulence_args() hands them
+        _jit_air.windfield_sample(0.005, x, field, self.gust_rows, *turbulence, np.empty((2, self.n, 3)))
         # the reset's kernels, with the argument types the reset passes
         out = np.zeros((2, self.n, 3))
         _jit_air.mean_wind_rows(0.0, x, field, self.gust_rows, out[0])
