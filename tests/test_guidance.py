@@ -14,8 +14,8 @@ from uav_jsbsim.guidance.los import (
     AltitudeHold,
     LOSParams,
     coordinated_body_rates,
+    los_angle_axis,
     los_command,
-    los_geometry,
 )
 from uav_jsbsim.guidance.waypoints import WaypointManager
 from uav_jsbsim.model.atmosphere import G0_M_S2
@@ -62,8 +62,9 @@ def test_geometry_matches_paper_below_90_deg() -> None:
     pos = rng.normal(size=(50, 3)) * 100
     v = rng.normal(size=(50, 3)) * 20
     wp = pos + v * rng.uniform(1, 5, size=(50, 1)) + rng.normal(size=(50, 3)) * 30
-    los, eps, n = los_geometry(pos, wp, v)
-    np.testing.assert_allclose(los, pos - wp)
+    los = pos - wp  # eq. (4)
+    geometry = np.array([los_angle_axis(*row, *vel) for row, vel in zip(los, v, strict=True)])
+    eps, n = geometry[:, 0], geometry[:, 1:]
     cross = np.cross(los, v)
     scale = np.linalg.norm(v, axis=1) * np.linalg.norm(los, axis=1)
     acute = np.einsum("ni,ni->n", wp - pos, v) > 0

@@ -15,7 +15,7 @@ import pandas as pd
 import pytest
 
 from uav_jsbsim.errors import UserError
-from uav_jsbsim.guidance.los import LOSParams, course_and_flight_path, los_command
+from uav_jsbsim.guidance.los import LOSParams, los_command
 from uav_jsbsim.guidance.pipeline import FormationGuidance, FormationParams
 from uav_jsbsim.guidance.waypoints import WaypointManager
 from uav_jsbsim.mission import load_mission
@@ -80,8 +80,7 @@ def test_crab_angle_that_cancels_the_crosswind_asks_for_nothing():
     crab = -math.asin(w / v)
     x = make_x([0.0, 0.0, -50.0], psi=crab, vt=v)
     v_ground = velocity_ned_m_s(x) + wind_from(w, 270.0)
-    chi, _ = course_and_flight_path(v_ground)
-    assert chi[0] == pytest.approx(0.0, abs=1e-12)
+    assert math.atan2(v_ground[0, 1], v_ground[0, 0]) == pytest.approx(0.0, abs=1e-12)  # the course
     cmd = los_command(x, [[2000.0, 0.0, -50.0]], v_ground_ned_m_s=v_ground)
     assert abs(cmd.chi_err_rad[0]) < 1e-12 and abs(cmd.psi_dot_cmd_rad_s[0]) < 1e-12
 

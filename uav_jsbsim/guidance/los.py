@@ -99,9 +99,7 @@ __all__ = [
     "LOSInputs",
     "LOSParams",
     "coordinated_body_rates",
-    "course_and_flight_path",
     "los_command",
-    "los_geometry",
 ]
 
 
@@ -338,22 +336,6 @@ class LOSCommand:
         columns.update((f"{prefix}rot_{c}_rad", rot[:, k]) for k, c in enumerate("xyz"))
         columns.update((f"{prefix}{name}", getattr(self, name)) for name in _LOG_FIELDS)
         return columns
-
-
-def course_and_flight_path(v_ned_m_s: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Course chi (from north, positive toward east) and flight-path angle gamma (up positive).
-
-    Parameters
-    ----------
-    v_ned_m_s : (N, 3) NED velocity (m/s)
-
-    Returns
-    -------
-    chi_rad, gamma_rad : (N,) each
-    """
-    v = np.asarray(v_ned_m_s, dtype=float)
-    v_h = np.hypot(v[:, 0], v[:, 1])
-    return np.arctan2(v[:, 1], v[:, 0]), np.arctan2(-v[:, 2], v_h)
 
 
 # --- the laws, one member at a time ----------------------------------------------------------------
@@ -624,23 +606,6 @@ def altitude_hold_kernel(
     return new_integral, gamma
 
 
-@kernel
-def _geometry_kernel(
-    pos: np.ndarray, wp: np.ndarray, v: np.ndarray
-) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    n = pos.shape[0]
-    los = np.empty((n, 3))
-    eps = np.empty(n)
-    axis = np.empty((n, 3))
-    for i in range(n):
-        for c in range(3):
-            los[i, c] = pos[i, c] - wp[i, c]
-        eps[i], axis[i, 0], axis[i, 1], axis[i, 2] = los_angle_axis(
-            los[i, 0], los[i, 1], los[i, 2], v[i, 0], v[i, 1], v[i, 2]
-        )
-    return los, eps, axis
-
-
 # --- the public functions ------------------------------------------------------------------------
 
 _NONE = np.empty(0)
@@ -661,29 +626,6 @@ def _vector(value: ArrayLike | None, n: int) -> np.ndarray:
     if type(value) is np.ndarray and value.shape == (n,) and value.dtype == np.float64:
         return np.ascontiguousarray(value)
     return np.ascontiguousarray(np.broadcast_to(np.asarray(value, dtype=np.float64), (n,)))
-
-
-def los_geometry(
-    pos_ned_m: ArrayLike, wp_ned_m: ArrayLike, v_ned_m_s: ArrayLike
-) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Eqs. (4), (6), (7): LOS vector, LOS angle and unit rotation axis.
-
-    Parameters
-    ----------
-    pos_ned_m : (N, 3) UAV positions x_c (m, NED)
-    wp_ned_m : (N, 3) target waypoints x_w (m, NED)
-    v_ned_m_s : (N, 3) velocities V_T (m/s, NED)
-
-    Returns
-    -------
-    los_ned_m : (N, 3) ``x_c - x_w`` (m)
-    eps_rad : (N,) angle between V and ``x_w - x_c`` in [0, pi] (atan2 form)
-    n_ned : (N, 3) unit vector along ``LOS x V`` (zeros when eps = 0; the down
-        axis made orthogonal to V when the waypoint is dead behind)
-    """
-    pos = np.ascontiguousarray(as_members(pos_ned_m, 3))
-    n = pos.shape[0]
-    return _geometry_kernel(pos, _rows3(wp_ned_m, n, "wp_ned_m"), _rows3(v_ned_m_s, n, "v_ned_m_s"))
 
 
 def coordinated_body_rates(
