@@ -25,7 +25,7 @@ from uav_jsbsim.control import (
     RateMPC,
     Reference,
 )
-from uav_jsbsim.control.mpc import MPCSettings, RateMPCGains
+from uav_jsbsim.control.mpc import MPCSettings, RateMPCGains, horizon_columns
 from uav_jsbsim.model.twin import Environment
 
 # qpsolvers calls OSQP's solve() without raise_error, which OSQP 1.x warns about.
@@ -269,11 +269,12 @@ def test_rate_mpc_fallback_in_closed_loop_gives_a_finite_command(params):
 def test_short_preview_holds_the_last_reference_column(params):
     ctrl = RateMPC(params=params, env=ENV, mpc=MPCSettings(horizon=10, ts_s=TS))
     rates = np.arange(4 * 3, dtype=float).reshape(1, 4, 3)  # H = 3 < n_h = 10
-    r = ctrl.horizon_reference(Reference(airspeed_m_s=np.array([25.0]), rates_rad_s=rates))
+    r = horizon_columns(rates, ctrl.horizon, ctrl.preview_steps - ctrl.horizon)
     expected_cols = [1, 2, 3, 3, 3, 3, 3, 3, 3, 3]
     assert np.array_equal(r[0], rates[0, expected_cols, :].T)
     shifted = RateMPC(params=params, env=ENV, input_delay_s=TS, mpc=MPCSettings(horizon=10, ts_s=TS))
-    r = shifted.horizon_reference(Reference(airspeed_m_s=np.array([25.0]), rates_rad_s=rates))
+    assert shifted.preview_steps == shifted.horizon + 1  # the latency shifts the reference one sample
+    r = horizon_columns(rates, shifted.horizon, shifted.preview_steps - shifted.horizon)
     assert np.array_equal(r[0], rates[0, [2, 3, 3, 3, 3, 3, 3, 3, 3, 3], :].T)
 
 

@@ -14,10 +14,10 @@ from uav_jsbsim.guidance.pipeline import (
     LAW_REPULSION,
     FormationGuidance,
     FormationParams,
-    follower_targets,
     formation_commands,
+    leader_tree,
 )
-from uav_jsbsim.guidance.slots import slot_positions_ned_m
+from uav_jsbsim.guidance.slots import lookahead_targets_ned_m, slot_positions_ned_m
 from uav_jsbsim.guidance.swarm import log_law
 from uav_jsbsim.guidance.waypoints import WaypointManager
 from uav_jsbsim.state import velocity_ned_m_s
@@ -212,7 +212,8 @@ def test_slot_keeping_corrections() -> None:
 def test_follower_targets_lead_the_slot() -> None:
     fp = FormationParams(leader_index=0, slot_frame="heading", follower_correction="waypoint")
     x = make_x([[0, 0, -50], [0, 0, -50]], psi=math.pi / 2)
-    t = follower_targets(x, [[0, 0, 0], [-40, 40, 0]], fp)
+    slots = np.array([[0, 0, 0], [-40, 40, 0]], dtype=float)
+    t = lookahead_targets_ned_m(x, slots, leader_tree(2, fp, slots), fp.slot_frame, fp.slot_lookahead_m)
     assert np.all(np.isnan(t[0]))
     np.testing.assert_allclose(t[1], [-40, -40 + fp.slot_lookahead_m, -50])
 

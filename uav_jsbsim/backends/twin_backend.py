@@ -61,7 +61,7 @@ class TwinBackend(Backend):
     state, held over the next step (position rate = air-relative velocity +
     wind, damping on the air-relative rates), and its change between two steps
     applied to the air-relative velocity with the ground velocity kept
-    (:func:`~uav_jsbsim.model.twin.shift_air_velocity`). The continuous-time
+    (:func:`~uav_jsbsim.model._jit_twin.shift_air_row`). The continuous-time
     terms of a changing wind (``AirSample.wind_rate_ned_m_s2``) are for callers
     of :func:`~uav_jsbsim.model.twin.derivatives` with a known smooth field.
     """

@@ -755,12 +755,6 @@ class RateMPC(SurfaceLoop):
         self.rate_integral_rad = np.zeros((self.n_members, 3))
         self.last_solution = None
 
-    def horizon_reference(self, ref: Reference) -> np.ndarray:
-        """References r_{k+1+s} .. r_{k+n+s} as (N, 3, n) (s: latency shift; the last column held)."""
-        return horizon_columns(
-            rate_reference(ref, self.n_members, preview=True), self.horizon, self._ref_shift
-        )
-
     def _memory(self) -> tuple:
         """The tick's :class:`~uav_jsbsim.control._jit_control.MPCMemory`, as a plain tuple."""
         return (self._u_prev, self._v_prev, self.rate_integral_rad, self.airspeed.integral_m)

@@ -84,7 +84,7 @@ from uav_jsbsim.guidance.los import (
     velocities_ned,
 )
 from uav_jsbsim.guidance.preview import kinematic_step_kernel, preview_entry
-from uav_jsbsim.guidance.slots import LeaderTree, check_slots, lookahead_targets_ned_m
+from uav_jsbsim.guidance.slots import LeaderTree, check_slots
 from uav_jsbsim.guidance.waypoints import WaypointManager
 from uav_jsbsim.state import VT, as_members
 
@@ -99,7 +99,6 @@ __all__ = [
     "FormationParams",
     "GuidanceOutput",
     "LazyDiagnostics",
-    "follower_targets",
     "formation_commands",
     "kinematic_step",
     "leader_tree",
@@ -115,31 +114,6 @@ _NO_WIND = np.empty((0, 3))
 #: Position of ``avoiders`` in :class:`~uav_jsbsim.guidance.formation_types.FormationGains`.
 _AVOIDERS = FormationGains._fields.index("avoiders")
 _MEMBER_AXES = (0, 0, 0, 0, 1, 1, 0, 1, 1, 1, 0, 0, 0, 0, 0, 0, 0)
-
-
-def follower_targets(
-    x: np.ndarray,
-    slots_m: ArrayLike,
-    params: FormationParams,
-    *,
-    leaders: Sequence[int | None] | None = None,
-) -> np.ndarray:
-    """LOS targets of the followers in the ``"waypoint"`` mode: slot + lookahead along their leader.
-
-    Parameters
-    ----------
-    x : (N, 12) states
-    slots_m : (N, 3) slot offsets (frame ``params.slot_frame``)
-    params : formation parameters
-    leaders : per-member leaders (default: ``params.leader_index``)
-
-    Returns
-    -------
-    (N, 3) targets (m, NED); NaN rows for members that keep no slot
-    """
-    x = as_members(x, 12)
-    tree = leader_tree(x.shape[0], params, slots_m, leaders)
-    return lookahead_targets_ned_m(x, slots_m, tree, params.slot_frame, params.slot_lookahead_m)
 
 
 def formation_scene(

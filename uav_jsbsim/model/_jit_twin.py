@@ -55,7 +55,6 @@ __all__ = [
     "inertia_constants",
     "layer_table",
     "shift_air_row",
-    "shift_air_rows",
 ]
 
 #: The order of a constants row: parameters, derived constants, then the command limits.
@@ -457,10 +456,3 @@ def shift_air_row(x: np.ndarray, dn: float, de: float, dd: float, out: np.ndarra
     out[3] = math.sqrt(u_b * u_b + v_b * v_b + w_b * w_b)
     out[4] = math.atan2(w_b, u_b)
     out[5] = math.atan2(v_b, math.sqrt(u_b * u_b + w_b * w_b))
-
-
-@kernel
-def shift_air_rows(x: np.ndarray, delta_ned_m_s: np.ndarray, out: np.ndarray) -> None:
-    """:func:`shift_air_row` of every member: ``x`` (N, 12), ``delta_ned_m_s`` (N, 3) into ``out``."""
-    for i in range(x.shape[0]):
-        shift_air_row(x[i], delta_ned_m_s[i, 0], delta_ned_m_s[i, 1], delta_ned_m_s[i, 2], out[i])

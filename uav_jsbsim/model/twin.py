@@ -36,7 +36,6 @@ __all__ = [
     "derivatives",
     "flat_planet",
     "inertia_constants",
-    "shift_air_velocity",
 ]
 
 
@@ -237,21 +236,3 @@ def aero_forces_moments(x: np.ndarray, u: np.ndarray, params: AircraftParams, rh
         out,
     )
     return out[:, 0].copy(), out[:, 1:4].copy(), out[:, 4:7].copy()
-
-
-def shift_air_velocity(x: np.ndarray, delta_wind_ned_m_s: np.ndarray) -> np.ndarray:
-    """The state after the wind changed by ``delta_wind_ned_m_s`` (N, 3) with the motion over ground kept.
-
-    The ground velocity is the air-relative velocity plus the wind, so a wind
-    that changes by dW while the aircraft keeps its ground velocity changes its
-    air-relative velocity by -dW: V_T, alpha and beta are recomputed from the
-    body-axis air velocity ``[u, v, w] - R_ned->body dW`` (alpha = atan2(w, u),
-    beta = atan2(v, sqrt(u^2 + w^2)), as JSBSim's FGAuxiliary). This is what
-    JSBSim does when its wind changes between two steps: its state is the
-    ground velocity, the air-relative one is derived after every step.
-    """
-    x = np.asarray(x, dtype=np.float64)
-    n = x.shape[0]
-    out = np.empty((n, N_STATE))
-    _jit_twin.shift_air_rows(_members(x, n, N_STATE), _members(delta_wind_ned_m_s, n, 3), out)
-    return out
