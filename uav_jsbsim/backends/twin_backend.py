@@ -101,6 +101,8 @@ class TwinBackend(Backend):
         self.substeps = int(substeps)
         #: the kernels' inputs: constants rows, the plan of a step (see _jit_twin_backend)
         self._k = twin.constants(self.params, n)
+        #: the model the kernels fly, as each takes it first: constants rows, environment row, layers
+        self._model = (self._k, self.env.row, self.env.layers)
         self._plan = make_plan(self.dt_s, integrator, self.substeps, input_delay_steps == 0)
         self._x = np.zeros((n, N_STATE))
         #: [0] the command acting over the next step, [1] room for the one given to step()
@@ -164,18 +166,7 @@ class TwinBackend(Backend):
         if self.actuators is not None:  # the surfaces' servos, before the step clips their output
             actuators_step(self._act_coef, self._act_memory, self._commands[1])
         x_new = np.empty((self.n_members, N_STATE))
-        env = self.env
-        twin_step(
-            self._k,
-            env.row,
-            env.layers,
-            self._plan,
-            self._x,
-            self._commands,
-            self._air_rows,
-            self._f_hist,
-            x_new,
-        )
+        twin_step(*self._model, self._plan, self._x, self._commands, self._air_rows, self._f_hist, x_new)
         self._steps += 1
         if self.air_source is not None:
             new = self.air_source.sample(self._steps, self._steps * self.dt_s, x_new)
@@ -203,18 +194,7 @@ class TwinBackend(Backend):
         x = np.zeros((n, N_STATE))
         x[:, 3] = 20.0  # any finite state
         air = np.zeros((n, 9))
-        env = self.env
-        twin_step(
-            self._k,
-            env.row,
-            env.layers,
-            self._plan.copy(),
-            x,
-            np.zeros((2, n, N_CMD)),
-            air,
-            x.copy(),
-            x.copy(),
-        )
+        twin_step(*self._model, self._plan.copy(), x, np.zeros((2, n, N_CMD)), air, x.copy(), x.copy())
         twin_air_change(x, air, np.ones((n, 3)), np.zeros((n, 3)))  # C order, as step() passes them
 
     def derivatives(self, x: np.ndarray, u: np.ndarray) -> np.ndarray:
@@ -230,9 +210,7 @@ class TwinBackend(Backend):
         out = np.empty((self.n_members, 3))
         x = np.ascontiguousarray(self._x, dtype=np.float64)
         # commands[0]: the last command, within the limits (the one acting over the next step)
-        twin_rate_derivatives(
-            self._k, self.env.row, self.env.layers, x, self._commands[0], self._air_rows, out
-        )
+        twin_rate_derivatives(*self._model, x, self._commands[0], self._air_rows, out)
         return out
 
     @property
@@ -261,7 +239,7 @@ class TwinBackend(Backend):
         out = np.empty((self.n_members, 3))
         x = np.ascontiguousarray(self._x, dtype=np.float64)
         # commands[0]: the last command, within the limits (the one acting over the next step)
-        twin_specific_force(self._k, self.env.row, self.env.layers, x, self._commands[0], out)
+        twin_specific_force(*self._model, x, self._commands[0], out)
         return out
 
     @property
