@@ -203,13 +203,8 @@ def formation_commands(
         raise ValueError("followers need slot offsets (slots_m)")
     scene = formation_scene(n, slots, tree, obstacles_ned_m, obstacle_radius_m)
     los_vectors, los_scalars = np.zeros((3, n, 3)), np.zeros((8, n))
-    for row, value in (
-        (AIRSPEED, los.airspeed_m_s),
-        (PSI_DOT, los.psi_dot_cmd_rad_s),
-        (GAMMA_DOT, los.gamma_dot_cmd_rad_s),
-        (CHI_ERR, los.chi_err_rad),
-    ):
-        los_scalars[row] = value
+    rows = [AIRSPEED, PSI_DOT, GAMMA_DOT, CHI_ERR]
+    los_scalars[rows] = los.airspeed_m_s, los.psi_dot_cmd_rad_s, los.gamma_dot_cmd_rad_s, los.chi_err_rad
     if not lp.coordinated:
         if los.rates_rad_s is None:
             raise ValueError("the pure form needs the LOS command's body rates (los_command(..., full=True))")
@@ -488,15 +483,8 @@ class FormationGuidance:
 
         (:func:`~uav_jsbsim.guidance.evaluate.as_plain`; rebuilt if a constant of the laws was replaced.)
         """
-        key = (
-            id(self.tree),
-            id(self.slots_m),
-            id(self.obstacles_ned_m),
-            id(self.obstacle_radius_m),
-            id(self.formation_params),
-            id(self.los_params),
-            id(self.waypoints),
-        )
+        laws = (self.formation_params, self.los_params, self.waypoints)
+        key = tuple(map(id, (self.tree, self.slots_m, self.obstacles_ned_m, self.obstacle_radius_m, *laws)))
         if self._constants_cache is None or self._constants_cache[0] != key:
             fp, lp = self.formation_params, self.los_params
             scene = formation_scene(

@@ -627,6 +627,11 @@ class DrydenTurbulence:
         self._started = False
         self.reset_generators()
 
+    def _rows(self, values: np.ndarray) -> np.ndarray:
+        """(n,) float64, C-contiguous and writable (a broadcast view is read-only): the signature the
+        warm-up compiled."""
+        return np.require(np.broadcast_to(np.asarray(values, dtype=float), (self.n,)), None, ["C", "W"])
+
     def reset_generators(self) -> None:
         self._rngs = [np.random.Generator(np.random.PCG64(s)) for s in self.seeds]
         self._noise = np.empty((0, 6, self.n))
@@ -651,9 +656,7 @@ class DrydenTurbulence:
         variance; q_g, r_g start at 0. Returns (uvw (N, 3), pqr (N, 3)) in turbulence axes.
         """
         self.reset_generators()
-        # C-contiguous and writable (a broadcast view is read-only): the signature the warm-up compiled
-        v = np.require(np.broadcast_to(np.asarray(airspeed_m_s, dtype=float), (self.n,)), None, ["C", "W"])
-        alt = np.require(np.broadcast_to(np.asarray(altitude_m, dtype=float), (self.n,)), None, ["C", "W"])
+        v, alt = self._rows(airspeed_m_s), self._rows(altitude_m)
         _jit_air.dryden_coefficients(float(dt_s), v, alt, self.table, self.coef, self.at)
         nz = self.next_noise()
         a = 1.0 / self.coef[C_TAU2]
@@ -681,9 +684,7 @@ class DrydenTurbulence:
         """Advance by ``dt_s`` with the members' airspeeds and altitudes; return (uvw (N,3), pqr (N,3))."""
         if not self._started:
             raise RuntimeError("DrydenTurbulence.step before reset")
-        # C-contiguous and writable (a broadcast view is read-only): the signature the warm-up compiled
-        v = np.require(np.broadcast_to(np.asarray(airspeed_m_s, dtype=float), (self.n,)), None, ["C", "W"])
-        alt = np.require(np.broadcast_to(np.asarray(altitude_m, dtype=float), (self.n,)), None, ["C", "W"])
+        v, alt = self._rows(airspeed_m_s), self._rows(altitude_m)
         out = np.empty((self.n, 6))
         _jit_air.dryden_step(
             float(dt_s), v, alt, self.table, self.coef, self.at, self.state, self.next_noise(), out
