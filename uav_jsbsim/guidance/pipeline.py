@@ -84,7 +84,7 @@ from uav_jsbsim.guidance.los import (
     velocities_ned,
 )
 from uav_jsbsim.guidance.preview import kinematic_step_kernel, preview_entry
-from uav_jsbsim.guidance.slots import LeaderTree, check_slots, lookahead_targets_ned_m
+from uav_jsbsim.guidance.slots import LeaderTree, check_slots
 from uav_jsbsim.guidance.waypoints import WaypointManager
 from uav_jsbsim.state import VT, as_members
 
@@ -99,9 +99,7 @@ __all__ = [
     "FormationParams",
     "GuidanceOutput",
     "LazyDiagnostics",
-    "follower_targets",
     "formation_commands",
-    "hold_rates",
     "kinematic_step",
     "leader_tree",
 ]
@@ -116,31 +114,6 @@ _NO_WIND = np.empty((0, 3))
 #: Position of ``avoiders`` in :class:`~uav_jsbsim.guidance.formation_types.FormationGains`.
 _AVOIDERS = FormationGains._fields.index("avoiders")
 _MEMBER_AXES = (0, 0, 0, 0, 1, 1, 0, 1, 1, 1, 0, 0, 0, 0, 0, 0, 0)
-
-
-def follower_targets(
-    x: np.ndarray,
-    slots_m: ArrayLike,
-    params: FormationParams,
-    *,
-    leaders: Sequence[int | None] | None = None,
-) -> np.ndarray:
-    """LOS targets of the followers in the ``"waypoint"`` mode: slot + lookahead along their leader.
-
-    Parameters
-    ----------
-    x : (N, 12) states
-    slots_m : (N, 3) slot offsets (frame ``params.slot_frame``)
-    params : formation parameters
-    leaders : per-member leaders (default: ``params.leader_index``)
-
-    Returns
-    -------
-    (N, 3) targets (m, NED); NaN rows for members that keep no slot
-    """
-    x = as_members(x, 12)
-    tree = leader_tree(x.shape[0], params, slots_m, leaders)
-    return lookahead_targets_ned_m(x, slots_m, tree, params.slot_frame, params.slot_lookahead_m)
 
 
 def formation_scene(
@@ -230,13 +203,8 @@ def formation_commands(
         raise ValueError("followers need slot offsets (slots_m)")
     scene = formation_scene(n, slots, tree, obstacles_ned_m, obstacle_radius_m)
     los_vectors, los_scalars = np.zeros((3, n, 3)), np.zeros((8, n))
-    for row, value in (
-        (AIRSPEED, los.airspeed_m_s),
-        (PSI_DOT, los.psi_dot_cmd_rad_s),
-        (GAMMA_DOT, los.gamma_dot_cmd_rad_s),
-        (CHI_ERR, los.chi_err_rad),
-    ):
-        los_scalars[row] = value
+    rows = [AIRSPEED, PSI_DOT, GAMMA_DOT, CHI_ERR]
+    los_scalars[rows] = los.airspeed_m_s, los.psi_dot_cmd_rad_s, los.gamma_dot_cmd_rad_s, los.chi_err_rad
     if not lp.coordinated:
         if los.rates_rad_s is None:
             raise ValueError("the pure form needs the LOS command's body rates (los_command(..., full=True))")
@@ -515,15 +483,8 @@ class FormationGuidance:
 
         (:func:`~uav_jsbsim.guidance.evaluate.as_plain`; rebuilt if a constant of the laws was replaced.)
         """
-        key = (
-            id(self.tree),
-            id(self.slots_m),
-            id(self.obstacles_ned_m),
-            id(self.obstacle_radius_m),
-            id(self.formation_params),
-            id(self.los_params),
-            id(self.waypoints),
-        )
+        laws = (self.formation_params, self.los_params, self.waypoints)
+        key = tuple(map(id, (self.tree, self.slots_m, self.obstacles_ned_m, self.obstacle_radius_m, *laws)))
         if self._constants_cache is None or self._constants_cache[0] != key:
             fp, lp = self.formation_params, self.los_params
             scene = formation_scene(
@@ -713,9 +674,3 @@ def kinematic_step(x: np.ndarray, rates_rad_s: np.ndarray, dt_s: float) -> np.nd
     x1 = np.empty_like(x0)
     kinematic_step_kernel(x0, np.ascontiguousarray(rates_rad_s, dtype=np.float64), float(dt_s), x1)
     return x1
-
-
-def hold_rates(rates_rad_s: np.ndarray, n_steps: int) -> np.ndarray:
-    """The ``"hold"`` preview: the present (N, 3) command repeated, (N, n_steps + 1, 3)."""
-    rates = np.asarray(rates_rad_s, dtype=float)
-    return np.repeat(rates[:, None, :], int(n_steps) + 1, axis=1)

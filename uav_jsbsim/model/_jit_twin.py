@@ -31,7 +31,7 @@ import numpy as np
 
 from uav_jsbsim.kernels import kernel
 from uav_jsbsim.kernels.scalar import div, exp, sign, sqrt
-from uav_jsbsim.model.atmosphere import StandardAtmosphere, density, layer_table
+from uav_jsbsim.model.atmosphere import density, layer_table
 from uav_jsbsim.model.params import AircraftParams
 
 __all__ = [
@@ -54,10 +54,7 @@ __all__ = [
     "forces_moments_rows",
     "inertia_constants",
     "layer_table",
-    "rk4_rows",
     "shift_air_row",
-    "shift_air_rows",
-    "supports",
 ]
 
 #: The order of a constants row: parameters, derived constants, then the command limits.
@@ -152,11 +149,6 @@ def constants_rows(params: AircraftParams, n_members: int) -> np.ndarray | None:
             return None
         rows[:, j] = value
     return rows
-
-
-def supports(env: object) -> bool:
-    """Whether the kernels model ``env``: the stock environment with the 1976 standard atmosphere."""
-    return type(getattr(env, "atmosphere", None)) is StandardAtmosphere and hasattr(env, "gm_m3_s2")
 
 
 def environment_row(env) -> np.ndarray:
@@ -446,14 +438,6 @@ def rk4_row(k, x, u, env: np.ndarray, layers: np.ndarray, air, h_s: float, scrat
 
 
 @kernel
-def rk4_rows(k, x, u, env: np.ndarray, layers: np.ndarray, air, h_s: float, out) -> None:
-    """:func:`rk4_row` of every member: ``x`` (N, 12), ``u`` (N, 4), ``air`` (N, 9) into ``out``."""
-    scratch = np.empty((5, 12))
-    for i in range(x.shape[0]):
-        rk4_row(k[i], x[i], u[i], env, layers, air[i], h_s, scratch, out[i])
-
-
-@kernel
 def shift_air_row(x: np.ndarray, dn: float, de: float, dd: float, out: np.ndarray) -> None:
     """One member's state after the wind changed by ``(dn, de, dd)`` (NED, m/s), ground velocity kept.
 
@@ -472,10 +456,3 @@ def shift_air_row(x: np.ndarray, dn: float, de: float, dd: float, out: np.ndarra
     out[3] = math.sqrt(u_b * u_b + v_b * v_b + w_b * w_b)
     out[4] = math.atan2(w_b, u_b)
     out[5] = math.atan2(v_b, math.sqrt(u_b * u_b + w_b * w_b))
-
-
-@kernel
-def shift_air_rows(x: np.ndarray, delta_ned_m_s: np.ndarray, out: np.ndarray) -> None:
-    """:func:`shift_air_row` of every member: ``x`` (N, 12), ``delta_ned_m_s`` (N, 3) into ``out``."""
-    for i in range(x.shape[0]):
-        shift_air_row(x[i], delta_ned_m_s[i, 0], delta_ned_m_s[i, 1], delta_ned_m_s[i, 2], out[i])
