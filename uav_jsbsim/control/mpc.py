@@ -284,7 +284,6 @@ class _OsqpAxis:
     def __init__(self, prob: _AxisProblem, options: Mapping[str, Any]) -> None:
         import osqp
 
-        self._osqp = osqp
         self.prob = prob
         n = prob.n
         diff = sp.eye(n) - sp.eye(n, k=-1)

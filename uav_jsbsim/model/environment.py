@@ -43,6 +43,7 @@ from uav_jsbsim.errors import UserError
 from uav_jsbsim.model import _jit_air
 from uav_jsbsim.model._jit_air import C_GAIN1, C_GAIN2, C_SQ3TAU, C_TAU2, N_COEF, N_FIELD, N_STATE
 from uav_jsbsim.model.turbulence_field import TurbulenceField, field_seed
+from uav_jsbsim.validate import require
 
 FT_M = 0.3048
 KT_M_S = 1852.0 / 3600.0
@@ -89,13 +90,8 @@ _POE_SIGMA_FT_S = np.array(
 )
 
 
-def _require(cond: bool, msg: str) -> None:
-    if not cond:
-        raise ValueError(msg)
-
-
 def _finite(name: str, value: float | None) -> None:
-    _require(value is None or math.isfinite(value), f"{name} must be a finite number, got {value}")
+    require(value is None or math.isfinite(value), f"{name} must be a finite number, got {value}")
 
 
 def _within(
@@ -103,17 +99,17 @@ def _within(
 ) -> None:
     """Refuse ``value`` outside [lo, hi] (``open_lo``: (lo, hi]); None passes (not given)."""
     inside = value is None or (((lo < value) if open_lo else (lo <= value)) and value <= hi)
-    _require(inside, f"{name} must be within {'(' if open_lo else '['}{lo}, {hi}]{unit}, got {value}")
+    require(inside, f"{name} must be within {'(' if open_lo else '['}{lo}, {hi}]{unit}, got {value}")
 
 
 def _check_ned(key: str, ned_m_s: tuple, speed_m_s: float | None, from_deg: float | None) -> None:
     """An air velocity given as ``ned_m_s``: not beside a speed and direction, three finite numbers."""
     where = f"{key.rstrip('.')}: " if key else ""
-    _require(
+    require(
         speed_m_s is None and from_deg is None,
         f"{where}give either speed_m_s and from_deg, or ned_m_s, not both",
     )
-    _require(len(ned_m_s) == 3, f"{key}ned_m_s must be [north, east, down] in m/s")
+    require(len(ned_m_s) == 3, f"{key}ned_m_s must be [north, east, down] in m/s")
     for i, v in enumerate(ned_m_s):
         _finite(f"{key}ned_m_s[{i}]", v)
 
@@ -148,23 +144,23 @@ class ShearSpec:
     roughness_m: float | None = None
 
     def __post_init__(self) -> None:
-        _require(self.law in ("power", "log"), f"wind.shear.law = {self.law!r}; use 'power' or 'log'")
+        require(self.law in ("power", "log"), f"wind.shear.law = {self.law!r}; use 'power' or 'log'")
         for name in ("reference_height_m", "exponent", "roughness_m"):
             _finite(f"wind.shear.{name}", getattr(self, name))
         _within("wind.shear.reference_height_m", self.reference_height_m, 0, 1000, " m", open_lo=True)
         if self.law == "power":
-            _require(
+            require(
                 self.roughness_m is None,
                 "wind.shear.roughness_m belongs to the log law; remove it or set wind.shear.law = 'log'",
             )
             _within("wind.shear.exponent", self.exponent, 0, 1, open_lo=True)
         else:
-            _require(
+            require(
                 self.exponent is None,
                 "wind.shear.exponent belongs to the power law; remove it or set wind.shear.law = 'power'",
             )
             z0 = self.roughness_m
-            _require(
+            require(
                 z0 is None or 0.0 < z0 < self.reference_height_m,
                 f"wind.shear.roughness_m must be within (0, reference_height_m = "
                 f"{self.reference_height_m} m), got {z0}",
@@ -244,11 +240,11 @@ class TurbulenceSection:
     field: TurbulenceFieldKind | None = None
 
     def __post_init__(self) -> None:
-        _require(
+        require(
             self.model in ("none", "milspec", "tustin"),
             f"wind.turbulence.model = {self.model!r}; use 'none', 'milspec' or 'tustin'",
         )
-        _require(
+        require(
             self.field is None or self.field in ("shared", "independent"),
             f"wind.turbulence.field = {self.field!r}; use 'shared' (one frozen field for the formation) "
             "or 'independent' (one Dryden series per member)",
@@ -259,18 +255,18 @@ class TurbulenceSection:
                 for n in ("severity", "seed", "windspeed_at_20ft_m_s", "field")
                 if getattr(self, n) is not None
             ]
-            _require(
+            require(
                 not given,
                 f"wind.turbulence.{given[0] if given else ''} is set but wind.turbulence.model = 'none'; "
                 "set model to 'milspec' or 'tustin', or remove it",
             )
             return
-        _require(
+        require(
             self.severity in SEVERITY_TABLE,
             f"wind.turbulence.severity = {self.severity!r}: with model '{self.model}' it is required; "
             "use 'light', 'moderate' or 'severe'",
         )
-        _require(
+        require(
             self.seed is None or (not isinstance(self.seed, bool) and 0 <= self.seed < SEED_LIMIT),
             f"wind.turbulence.seed must be a whole number within [0, {SEED_LIMIT}), got {self.seed}",
         )
@@ -320,18 +316,16 @@ class GustSpec:
         # Messages name the key only: the loader prefixes the entry ("wind.gusts[1]: ...").
         for name in ("start_s", "rise_s", "hold_s", "decay_s", "speed_m_s", "from_deg"):
             _finite(name, getattr(self, name))
-        _require(
-            self.start_s > 0.0, f"start_s must be > 0 s (after the start of the run), got {self.start_s}"
-        )
-        _require(self.rise_s > 0.0, f"rise_s must be > 0 s, got {self.rise_s}")
-        _require(self.decay_s > 0.0, f"decay_s must be > 0 s, got {self.decay_s}")
-        _require(self.hold_s >= 0.0, f"hold_s must be >= 0 s, got {self.hold_s}")
+        require(self.start_s > 0.0, f"start_s must be > 0 s (after the start of the run), got {self.start_s}")
+        require(self.rise_s > 0.0, f"rise_s must be > 0 s, got {self.rise_s}")
+        require(self.decay_s > 0.0, f"decay_s must be > 0 s, got {self.decay_s}")
+        require(self.hold_s >= 0.0, f"hold_s must be >= 0 s, got {self.hold_s}")
         if self.ned_m_s is not None:
             _check_ned("", self.ned_m_s, self.speed_m_s, self.from_deg)
             mag = math.sqrt(sum(v * v for v in self.ned_m_s))
-            _require(0.0 < mag <= MAX_GUST_M_S, f"ned_m_s has magnitude {mag:g} m/s; use (0, {MAX_GUST_M_S}]")
+            require(0.0 < mag <= MAX_GUST_M_S, f"ned_m_s has magnitude {mag:g} m/s; use (0, {MAX_GUST_M_S}]")
         else:
-            _require(
+            require(
                 self.speed_m_s is not None and self.from_deg is not None,
                 "a gust needs speed_m_s and from_deg (or ned_m_s = [north, east, down])",
             )
@@ -387,29 +381,29 @@ class WindSection:
             _finite(f"wind.{name}", getattr(self, name))
         if self.ned_m_s is not None:
             _check_ned("wind.", self.ned_m_s, self.speed_m_s, self.from_deg)
-            _require(
+            require(
                 self.ned_m_s[2] == 0.0,
                 f"wind.ned_m_s[2] (down) = {self.ned_m_s[2]} must be 0: JSBSim's initial condition takes "
                 "only a horizontal wind; use a [[wind.gusts]] entry with ned_m_s for vertical air motion",
             )
             mag = math.hypot(self.ned_m_s[0], self.ned_m_s[1])
-            _require(
+            require(
                 mag <= MAX_STEADY_WIND_M_S,
                 f"wind.ned_m_s has a horizontal speed of {mag:g} m/s; use at most {MAX_STEADY_WIND_M_S} m/s",
             )
         elif self.speed_m_s is not None or self.from_deg is not None:
-            _require(self.speed_m_s is not None, "wind.from_deg is set but wind.speed_m_s is not; give both")
-            _require(self.from_deg is not None, "wind.speed_m_s is set but wind.from_deg is not; give both")
+            require(self.speed_m_s is not None, "wind.from_deg is set but wind.speed_m_s is not; give both")
+            require(self.from_deg is not None, "wind.speed_m_s is set but wind.from_deg is not; give both")
             _within("wind.speed_m_s", self.speed_m_s, 0, MAX_STEADY_WIND_M_S, " m/s")
             _within("wind.from_deg", self.from_deg, 0, 360, " deg")
         if self.shear is not None:
-            _require(
+            require(
                 math.hypot(*self.steady_ned_m_s[:2]) > 0.0,
                 "wind.shear scales the steady wind, but there is none; set wind.speed_m_s and wind.from_deg",
             )
         for i in range(1, len(self.gusts)):
             prev, g = self.gusts[i - 1], self.gusts[i]
-            _require(
+            require(
                 g.start_s > prev.end_s,
                 f"wind.gusts[{i}].start_s = {g.start_s} s is not after wind.gusts[{i - 1}] ends "
                 f"({prev.end_s:g} s); list gusts in time order without overlap (JSBSim runs one at a time)",
@@ -461,8 +455,8 @@ class AirConfig:
 
     def __post_init__(self) -> None:
         for s in self.member_seeds:
-            _require(0 <= s < SEED_LIMIT, f"member seeds must be within [0, {SEED_LIMIT}), got {s}")
-        _require(
+            require(0 <= s < SEED_LIMIT, f"member seeds must be within [0, {SEED_LIMIT}), got {s}")
+        require(
             self.field_seed is None or (self.wind.turbulence.enabled and 0 <= self.field_seed < SEED_LIMIT),
             f"a shared field needs turbulence and a seed within [0, {SEED_LIMIT}), got {self.field_seed}",
         )
@@ -609,17 +603,10 @@ class DrydenTurbulence:
         rtol_airspeed: float = 1e-2,
         atol_altitude_m: float = 0.5,
     ) -> None:
-        self.exceedance_index = int(exceedance_index)
-        self.w20_m_s = float(w20_m_s)
-        self.b_m = float(wingspan_m)
         self.seeds = tuple(int(s) for s in seeds)
         self.n = len(self.seeds)
         self.block = int(block)
-        self.rtol_airspeed = float(rtol_airspeed)
-        self.atol_altitude_m = float(atol_altitude_m)
-        self.table = dryden_table(
-            self.exceedance_index, self.w20_m_s, self.b_m, rtol_airspeed, atol_altitude_m
-        )
+        self.table = dryden_table(int(exceedance_index), w20_m_s, wingspan_m, rtol_airspeed, atol_altitude_m)
         #: the kernels' coefficients, the (V, h, dt) they hold for, the filters' states
         self.coef = np.zeros((N_COEF, 2, self.n))
         self.at = np.zeros((3, self.n))
