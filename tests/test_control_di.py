@@ -11,6 +11,7 @@ import pytest
 from uav_jsbsim.analysis.trim import trim
 from uav_jsbsim.backends.twin_backend import TwinBackend
 from uav_jsbsim.control import AttitudeDI, OnboardModel, RateDI, Reference, make_controller
+from uav_jsbsim.control._jit_attitude import attitude_rates_rows
 from uav_jsbsim.model.twin import Environment, derivatives
 from uav_jsbsim.state import ALPHA, BETA, PHI, RATES, THETA, VT
 
@@ -140,7 +141,10 @@ def test_rate_command_inverts_the_kinematics_and_sideslip_equation(params, trim2
     u_trim[:, 3] = thr
     ctrl.reset(x, u_trim)
     wanted = np.random.default_rng(5).uniform(-0.3, 0.3, (5, 3))
-    rates, singular = ctrl.rate_command(x, wanted)
+    inner = ctrl.inner  # the outer loop's inversion, on the controller's own records
+    rates, singular = attitude_rates_rows(
+        inner.onboard_args, inner._members(x), inner.last_command, wanted, ctrl._rate_cmd
+    )
     assert not singular.any()
     xc = x.copy()
     xc[:, RATES] = rates

@@ -14,8 +14,8 @@ Inner loop
 Outer loop
     :class:`AttitudeDI` chooses the wanted phi_dot, theta_dot, beta_dot by PI
     laws on the errors of phi, theta, beta and inverts the kinematics to get
-    the body-rate command (see :meth:`AttitudeDI.rate_command`), which the
-    inner loop (DI + P, or DI + MPC) tracks.
+    the body-rate command (see :func:`~uav_jsbsim.control._jit_attitude.attitude_rates_rows`),
+    which the inner loop (DI + P, or DI + MPC) tracks.
 
 Input latency
     Both backends apply a command one step late (it acts on the motion from
@@ -40,7 +40,6 @@ from uav_jsbsim.control._jit_attitude import (
     OuterOut,
     attitude_di_tick,
     attitude_outer,
-    attitude_rates_rows,
 )
 from uav_jsbsim.control._jit_control import DIOut, rate_di_tick
 from uav_jsbsim.control.airspeed import KI_AIRSPEED_1_M, KP_AIRSPEED_S_M
@@ -255,20 +254,6 @@ class AttitudeDI(Controller):
         self._integral = np.zeros((self.n_members, 3))
         x0 = np.broadcast_to(as_members(x0, N_STATE), (self.n_members, N_STATE))
         self._rate_cmd = x0[:, RATES].copy()
-
-    def rate_command(self, x: np.ndarray, wanted: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Body rates (N, 3) (rad/s) that give ``wanted`` = [phi_dot, theta_dot, beta_dot] (N, 3) (rad/s).
-
-        Returns the rates and a (N,) bool mask of members where the inversion
-        was singular (those keep their last command).
-        """
-        return attitude_rates_rows(
-            self.inner.onboard_args,
-            self.inner._members(x),
-            self.inner.last_command,
-            as_f64(wanted),
-            self._rate_cmd,
-        )
 
     def _attitude_ref(self, x: np.ndarray, ref: Reference, *, required: bool = True) -> np.ndarray:
         return attitude_reference(x, ref, self.n_members, "AttitudeDI", required)
