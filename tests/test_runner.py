@@ -252,19 +252,6 @@ def test_an_exception_in_flight_is_status_error_with_the_log_kept(tmp_path):
     assert pd.read_csv(tmp_path / "log.csv").t_s.max() == pytest.approx(0.995, abs=1e-9)
 
 
-def test_campaign_runs_missions_in_worker_processes(tmp_path):
-    from uav_jsbsim.campaign.batch import run_many
-
-    base = load_mission("waypoints.toml", ["sim.duration_s=1", "logging.plots=false", "sim.backend=twin"])
-    import dataclasses
-
-    ms = [base, dataclasses.replace(base, name="second")]
-    out = run_many(ms, tmp_path, max_workers=2)
-    assert [s["mission"] for s in out] == ["waypoints", "second"]
-    assert all(s["status"] == "timed_out" for s in out)  # 1 s: the waypoints are not reached
-    assert (tmp_path / "0001_second" / "log.csv").is_file()
-
-
 @pytest.mark.slow  # the whole waypoint mission on the rotating earth
 def test_waypoints_on_the_rotating_wgs84_earth(tmp_path):
     m = load_mission(

@@ -20,10 +20,9 @@ import numpy as np
 
 from uav_jsbsim.analysis.trim import Trim
 from uav_jsbsim.backends.base import Backend
-from uav_jsbsim.state import ALPHA, BETA, PHI, STATE_NAMES, THETA, VT, P, Q, R
+from uav_jsbsim.state import ALPHA, BETA, PHI, THETA, VT, P, Q, R
 
 LINEAR_STATES = (VT, ALPHA, BETA, PHI, THETA, P, Q, R)
-LINEAR_STATE_NAMES = tuple(STATE_NAMES[i] for i in LINEAR_STATES)
 _LON = (0, 1, 4, 6)  # indices into LINEAR_STATES
 _LAT = (2, 3, 5, 7)
 _STEP = np.array([1e-4, 1e-6, 1e-6, 1e-6, 1e-6, 1e-6, 1e-6, 1e-6])

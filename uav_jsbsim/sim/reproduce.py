@@ -106,34 +106,28 @@ def _rows(key: str, s: dict) -> list[tuple[str, str, str]]:
         if late:
             rows.append(("largest surface step per tick after the first second (a, e, r)",
                          ", ".join(f"{v:.2e}" for v in late.values()) + " rad", "smaller with n_h = 200 (Fig. 4b)"))  # fmt: skip
-    wps = m.get("waypoints")
-    if wps:
-        for member, rs in wps.items():
-            for r in rs:
-                rows.append(
-                    (f"member {member} waypoint {r['index']} {r['waypoint_ned_m']} miss distance",
-                     f"{_num(r['miss_distance_m'], '.2f')} m ({'reached' if r['reached'] else 'MISSED'})", "passed")
-                )  # fmt: skip
-    obs = m.get("obstacles")
-    if obs:
-        for member, rs in obs["per_member"].items():
-            for r in rs:
-                rows.append(
-                    (f"member {member} min clearance to obstacle {r['obstacle']}",
-                     f"{r['min_clearance_m']:.1f} m (safety radius {r['safety_radius_m']:g} m)",
-                     "avoidance triggered below 250 m (Fig. 6)")
-                )  # fmt: skip
+    for member, rs in (m.get("waypoints") or {}).items():
+        for r in rs:
+            rows.append(
+                (f"member {member} waypoint {r['index']} {r['waypoint_ned_m']} miss distance",
+                 f"{_num(r['miss_distance_m'], '.2f')} m ({'reached' if r['reached'] else 'MISSED'})", "passed")
+            )  # fmt: skip
+    for member, rs in (m.get("obstacles") or {}).get("per_member", {}).items():
+        for r in rs:
+            rows.append(
+                (f"member {member} min clearance to obstacle {r['obstacle']}",
+                 f"{r['min_clearance_m']:.1f} m (safety radius {r['safety_radius_m']:g} m)",
+                 "avoidance triggered below 250 m (Fig. 6)")
+            )  # fmt: skip
     sep = m.get("separation")
     if sep:
         rows.append(("minimum distance between members", f"{sep['min_distance_m']:.1f} m at {sep['t_s']:.1f} s",
                      "no collision (Fig. 9)"))  # fmt: skip
-    form = m.get("formation")
-    if form:
-        for member, f in form.items():
-            rows.append(
-                (f"member {member} slot error RMS / max / final",
-                 f"{f['rms_m']:.1f} / {f['max_m']:.1f} / {f['final_m']:.2f} m", "formation kept (Fig. 9)")
-            )  # fmt: skip
+    for member, f in (m.get("formation") or {}).items():
+        rows.append(
+            (f"member {member} slot error RMS / max / final",
+             f"{f['rms_m']:.1f} / {f['max_m']:.1f} / {f['final_m']:.2f} m", "formation kept (Fig. 9)")
+        )  # fmt: skip
     mpc = m.get("mpc", {})
     st = mpc.get("solve_time_s", {})
     if st.get("mean") is not None:
@@ -191,12 +185,9 @@ def _reproduce(out: Path, missions: list, backend: str, quick: bool) -> Path:
         ]
         lines += [f"| {a} | {b} | {c} |" for a, b, c in _rows(ex.key, s)]
         lines.append("")
-        for png in s.get("plots", []):
-            lines.append(f"![{ex.key} {png}]({os.path.join(ex.key, png)})")
-        if s.get("comparison"):
-            for kind in s["comparison"]["controllers"]:
-                if kind != s["controller"]:
-                    lines.append(f"![{kind} attitude]({ex.key}/compare_{kind}/attitude.png)")
+        lines += [f"![{ex.key} {png}]({os.path.join(ex.key, png)})" for png in s.get("plots", [])]
+        others = [k for k in (s.get("comparison") or {}).get("controllers", ()) if k != s["controller"]]
+        lines += [f"![{kind} attitude]({ex.key}/compare_{kind}/attitude.png)" for kind in others]
         lines.append("")
     report = out / "report.md"
     report.write_text("\n".join(lines))

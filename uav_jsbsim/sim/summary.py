@@ -47,8 +47,7 @@ def rate_tracking_metrics(log: pd.DataFrame, mission: Mission) -> dict:
         y = m0[f"{axis}_rad_s"].to_numpy()
         edges = []
         for te in sig.edges_s(t[-1] - 0.5):
-            before = float(sig(te - 1e-6))
-            after = float(sig(te + 1e-6))
+            before, after = (float(sig(te + d)) for d in (-1e-6, 1e-6))
             jump = after - before
             if abs(jump) < 1e-9 or sig.shape != "square":
                 continue
@@ -272,9 +271,8 @@ def _guidance_headlines(
                 f"preview ({mission.mpc.preview}, n_h = {mission.mpc.horizon}): the roll-rate response "
                 f"to the first waypoint switch starts {sw['lead_s']:+.3f} s before it"
             )
-    wps = metrics.get("waypoints")
-    if wps:
-        summary["headline"].append(_waypoint_headline(wps, geo["acceptance_radius_m"]))
+    if metrics.get("waypoints"):
+        summary["headline"].append(_waypoint_headline(metrics["waypoints"], geo["acceptance_radius_m"]))
     if metrics.get("obstacles"):
         summary["headline"].append(_obstacle_headline(metrics["obstacles"]))
     if metrics.get("separation"):
@@ -283,12 +281,11 @@ def _guidance_headlines(
             f"minimum separation {s['min_distance_m']:.1f} m between members {'-'.join(s['pair'])} "
             f"at t = {s['t_s']:.1f} s"
         )
-    if metrics.get("formation"):
-        for member, f in metrics["formation"].items():
-            summary["headline"].append(
-                f"slot error of member {member}: RMS {f['rms_m']:.1f} m, max {f['max_m']:.1f} m "
-                f"(t = {f['t_max_s']:.1f} s), final {f['final_m']:.2f} m"
-            )
+    for member, f in (metrics.get("formation") or {}).items():
+        summary["headline"].append(
+            f"slot error of member {member}: RMS {f['rms_m']:.1f} m, max {f['max_m']:.1f} m "
+            f"(t = {f['t_max_s']:.1f} s), final {f['final_m']:.2f} m"
+        )
 
 
 def _write_plots(log: pd.DataFrame, mission: Mission, geo: dict, out: Path) -> list[str]:
