@@ -54,6 +54,13 @@ def _grid(n: int, ncols: int = 3, size: tuple[float, float] = (4.0, 3.0)) -> tup
     return fig, axes
 
 
+def _bounds(line, c: Criterion | None, lw: float = 1) -> None:
+    """A criterion's bound(s) as dashed red lines (``line``: the axes' axvline or axhline); none for None."""
+    for bound in (c.min, c.max) if c is not None else ():
+        if bound is not None:
+            line(bound, color="C3", ls="--", lw=lw)
+
+
 def margins_ecdf(rows: list[dict[str, str]], criteria: Sequence[Criterion]) -> Figure | None:
     """ECDF of each criterion metric (completed runs), bounds as vertical lines."""
     done = completed(rows)
@@ -64,9 +71,7 @@ def margins_ecdf(rows: list[dict[str, str]], criteria: Sequence[Criterion]) -> F
     for ax, (c, vals) in zip(axes, panels, strict=False):
         y = np.arange(1, len(vals) + 1) / len(vals)
         ax.step(vals, y, where="post", color="C0")
-        for bound in (c.min, c.max):
-            if bound is not None:
-                ax.axvline(bound, color="C3", ls="--", lw=1)
+        _bounds(ax.axvline, c)
         k = sum(passes(r, c) for r in rows)
         ax.set_title(f"{c.name}: {k}/{len(rows)} pass", fontsize=9)
         ax.set_xlabel(c.metric, fontsize=8)
@@ -176,10 +181,7 @@ def input_scatter(
                 sel = [(x, y) for x, y, o in pts if o == ok]
                 if sel:
                     ax.scatter(*zip(*sel, strict=True), s=10, color=colour, label=label, alpha=0.8)
-            if crit is not None:
-                for bound in (crit.min, crit.max):
-                    if bound is not None:
-                        ax.axhline(bound, color="C3", ls="--", lw=0.8)
+            _bounds(ax.axhline, crit, lw=0.8)
             if levels.get(col):
                 ax.set_xticks(range(len(levels[col])), levels[col])
             if i == len(targets) - 1:
@@ -252,9 +254,7 @@ def sweep_lines(points: Sequence[dict], spec: CampaignSpec, criteria: Sequence[C
     for ax, c in zip(axes[1:], criteria, strict=False):
         med = [pt["median"].get(c.metric) for pt in points]
         ax.plot(xpos, [np.nan if v is None else v for v in med], marker="o", color="C1")
-        for bound in (c.min, c.max):
-            if bound is not None:
-                ax.axhline(bound, color="C3", ls="--", lw=1)
+        _bounds(ax.axhline, c)
         ax.set_ylabel(f"median {c.metric}", fontsize=8)
     for ax in axes:
         ax.set_xlabel(ax0.label, fontsize=8)
