@@ -268,20 +268,25 @@ def _survey_in_children(
             running[here] = _Child(proc, name, time.monotonic())
         for conn in wait(list(running), timeout=0.05):
             child = running[conn]
-            try:
-                what, data = conn.recv()
-            except (EOFError, OSError):
-                src = resolve_aircraft(child.name)
-                crashed = "JSBSim crashed loading or trimming it"
-                end(conn, SurveyRow(child.name, src.origin, src.kind, False, crashed))
-                continue
-            if what == "beat":
-                child.longest_s = max(child.longest_s, data - child.beat_cpu_s)
-                child.beat_cpu_s = data
-            else:
-                cpu[child.name] = data[1]
-                longest[child.name] = max(child.longest_s, data[1] - child.beat_cpu_s)
-                end(conn, _row(data[0]))
+            # every message sent so far is read before the limits are judged: on a loaded machine beats
+            # queue up, and a stale last beat would make the FGTrim under way look too long
+            while conn in running:
+                try:
+                    what, data = conn.recv()
+                except (EOFError, OSError):
+                    src = resolve_aircraft(child.name)
+                    crashed = "JSBSim crashed loading or trimming it"
+                    end(conn, SurveyRow(child.name, src.origin, src.kind, False, crashed))
+                    break
+                if what == "beat":
+                    child.longest_s = max(child.longest_s, data - child.beat_cpu_s)
+                    child.beat_cpu_s = data
+                else:
+                    cpu[child.name] = data[1]
+                    longest[child.name] = max(child.longest_s, data[1] - child.beat_cpu_s)
+                    end(conn, _row(data[0]))
+                if conn in running and not conn.poll():
+                    break
         for conn, child in list(running.items()):
             if child.name in parametric:  # the twin's trim always ends (and may compile its kernels first)
                 continue
