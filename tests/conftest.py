@@ -129,8 +129,17 @@ _ONE_WORKER_MODULES = frozenset(
 
 @pytest.hookimpl(tryfirst=True)
 def pytest_collection_modifyitems(config, items):
-    """Pin each of :data:`_ONE_WORKER_MODULES` to one worker (tests naming their own group keep it)."""
+    """Pin each of :data:`_ONE_WORKER_MODULES` to one worker (tests naming their own group keep it), and
+    hand out the modules that hold ``slow`` tests first.
+
+    The scheduler of ``--dist loadgroup`` sends the groups first, largest first, then the other tests in
+    this order, one at a time to whichever worker is free: a minute-long test sent last would keep one
+    worker busy while the other waits at the end. Modules move whole (a module fixture is set up once
+    per run of a module's tests), in their order, and so do the tests within them.
+    """
     for item in items:
         module = item.module.__name__ if item.module is not None else ""
         if module in _ONE_WORKER_MODULES and item.get_closest_marker("xdist_group") is None:
             item.add_marker(pytest.mark.xdist_group(module))
+    slow_modules = {item.module for item in items if item.get_closest_marker("slow") is not None}
+    items.sort(key=lambda item: item.module not in slow_modules)  # a stable sort: the order is kept

@@ -10,7 +10,7 @@ from pathlib import Path
 
 import pytest
 
-from uav_jsbsim.kernels import cache_key
+from uav_jsbsim.kernels import _remembered_cache_key, cache_key
 from uav_jsbsim.kernels.scalar import clip, norm2, norm3, sign, wrap_pi
 
 
@@ -47,6 +47,25 @@ def test_cache_key_follows_absolute_imports(tmp_path):
     first = cache_key(pkg)
     (pkg / "consts.py").write_text("G = 1.0\n")
     assert cache_key(pkg) != first
+
+
+def test_the_remembered_key_is_read_back_and_every_edit_computes_it_again(tmp_path):
+    pkg, root = _tree(tmp_path), tmp_path / "cache"
+    assert _remembered_cache_key(root, pkg) == cache_key(pkg)
+    (memo,) = (root / "uav_jsbsim-keys").iterdir()
+    memo.write_text("0123456789abcdef")  # planted: read back, not computed again
+    assert _remembered_cache_key(root, pkg) == "0123456789abcdef"
+    (pkg / "consts.py").write_text("G = 9.81\n")  # another size
+    assert _remembered_cache_key(root, pkg) == cache_key(pkg) != "0123456789abcdef"
+    for memo in (root / "uav_jsbsim-keys").iterdir():
+        memo.write_text("0123456789abcdef")
+    (pkg / "consts.py").write_text("G = 9.80\n")  # the same size, a later time
+    later_s = (pkg / "consts.py").stat().st_mtime + 5.0
+    os.utime(pkg / "consts.py", (later_s, later_s))
+    assert _remembered_cache_key(root, pkg) == cache_key(pkg) != "0123456789abcdef"
+    not_a_folder = tmp_path / "a-file"
+    not_a_folder.write_text("")  # nowhere to remember it: computed each time
+    assert _remembered_cache_key(not_a_folder, pkg) == cache_key(pkg)
 
 
 def _python(script: Path, code: str, **env: str) -> str:

@@ -110,19 +110,56 @@ def cache_key(package_dir: Path = _PACKAGE_DIR) -> str:
     return digest.hexdigest()[:16]
 
 
+def _sources_stamp(package_dir: Path = _PACKAGE_DIR) -> str:
+    """Digest of every package source file's path, size and modification time (no file is read)."""
+    digest = hashlib.sha256()
+    for path in sorted(package_dir.rglob("*.py")):
+        stat = path.stat()
+        digest.update(
+            f"{path.relative_to(package_dir).as_posix()}\0{stat.st_size}\0{stat.st_mtime_ns}\0".encode()
+        )
+    return digest.hexdigest()[:16]
+
+
+def _remembered_cache_key(root: Path, package_dir: Path = _PACKAGE_DIR) -> str:
+    """:func:`cache_key`, remembered in ``root`` under the sources' stamp.
+
+    Computing the key parses every kernel file, a few tenths of a second at every start of the package
+    (each CLI command, campaign worker and test process); the stamp only reads the files' sizes and
+    times, as numba's own cache index does. A file that cannot be read or written means computing it.
+    """
+    memo = root / "uav_jsbsim-keys" / _sources_stamp(package_dir)
+    try:
+        key = memo.read_text().strip()
+    except OSError:
+        key = ""
+    if len(key) == 16:
+        return key
+    key = cache_key(package_dir)
+    try:  # written aside then renamed: a process reading it meanwhile sees the whole key or none
+        memo.parent.mkdir(parents=True, exist_ok=True)
+        aside = memo.with_name(f"{memo.name}.{os.getpid()}")
+        aside.write_text(key)
+        os.replace(aside, memo)
+    except OSError:
+        pass
+    return key
+
+
 def _cache_dir() -> Path:
     """``$NUMBA_CACHE_DIR`` (or the user's cache folder) / ``uav_jsbsim-<cache_key()>``, created if needed."""
     base = os.environ.get("NUMBA_CACHE_DIR") or os.environ.get("XDG_CACHE_HOME")
     root = Path(base) if base else Path.home() / ".cache"
     if not os.environ.get("NUMBA_CACHE_DIR"):
         root = root / "uav_jsbsim"
-    folder = root / f"uav_jsbsim-{cache_key()}"
+    key = _remembered_cache_key(root)
+    folder = root / f"uav_jsbsim-{key}"
     try:
         folder.mkdir(parents=True, exist_ok=True)
         if not os.access(folder, os.W_OK):
             raise PermissionError(folder)
     except OSError:  # a read-only home: a per-user temporary folder still caches within the session
-        folder = Path(tempfile.gettempdir()) / f"uav_jsbsim-{os.getuid()}" / f"uav_jsbsim-{cache_key()}"
+        folder = Path(tempfile.gettempdir()) / f"uav_jsbsim-{os.getuid()}" / f"uav_jsbsim-{key}"
         folder.mkdir(parents=True, exist_ok=True)
     return folder
 
