@@ -296,8 +296,8 @@ class RunOptions:
 
 
 def _compile_guidance(references: GuidanceReferences, x: np.ndarray, wind: np.ndarray | None) -> None:
-    """The part of the warm-up compiled in a second process: the guidance laws without the preview."""
-    references.warm_up(x, wind, preview=False)
+    """The part of the warm-up compiled in a second process: the guidance laws and the path preview."""
+    references.warm_up(x, wind)
 
 
 class Simulation:

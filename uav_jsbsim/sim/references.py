@@ -245,12 +245,9 @@ class GuidanceReferences:
         """Prefixes of the diagnostics of laws that cannot act in this mission (their kernels differ)."""
         return self._absent
 
-    def warm_up(self, x: np.ndarray, wind_ned_m_s: np.ndarray | None = None, *, preview: bool = True) -> None:
-        """Compile (or load) the guidance's kernels before the run; its state is left as it was.
-
-        ``preview=False`` leaves out the path preview's kernels (the part compiled in a second process).
-        """
-        n_preview = self._n_predicted if self.preview_steps and preview else 0
+    def warm_up(self, x: np.ndarray, wind_ned_m_s: np.ndarray | None = None) -> None:
+        """Compile (or load) the guidance's kernels before the run; its state is left as it was."""
+        n_preview = self._n_predicted if self.preview_steps else 0
         self.laws.guidance.warm_up(0.0, x, wind_ned_m_s, n_preview, self.ts_s)
 
     def log_groups(self) -> dict[str, list[str]]:
