@@ -15,9 +15,8 @@ from uav_jsbsim.guidance.pipeline import (
     FormationGuidance,
     FormationParams,
     formation_commands,
-    leader_tree,
 )
-from uav_jsbsim.guidance.slots import lookahead_targets_ned_m, slot_positions_ned_m
+from uav_jsbsim.guidance.slots import slot_positions_ned_m
 from uav_jsbsim.guidance.swarm import log_law
 from uav_jsbsim.guidance.waypoints import WaypointManager
 from uav_jsbsim.state import velocity_ned_m_s
@@ -213,8 +212,9 @@ def test_follower_targets_lead_the_slot() -> None:
     fp = FormationParams(leader_index=0, slot_frame="heading", follower_correction="waypoint")
     x = make_x([[0, 0, -50], [0, 0, -50]], psi=math.pi / 2)
     slots = np.array([[0, 0, 0], [-40, 40, 0]], dtype=float)
-    t = lookahead_targets_ned_m(x, slots, leader_tree(2, fp, slots), fp.slot_frame, fp.slot_lookahead_m)
-    assert np.all(np.isnan(t[0]))
+    guid = FormationGuidance(WaypointManager([[(4000, 0, -50)], []]), LOSParams(), fp, slots_m=slots)
+    t = guid.step(0.0, x).target_ned_m
+    np.testing.assert_allclose(t[0], [4000, 0, -50])  # the leader flies its waypoint
     np.testing.assert_allclose(t[1], [-40, -40 + fp.slot_lookahead_m, -50])
 
 

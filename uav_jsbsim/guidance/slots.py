@@ -29,7 +29,6 @@ from numpy.typing import ArrayLike
 
 from uav_jsbsim.errors import UserError
 from uav_jsbsim.kernels import kernel
-from uav_jsbsim.state import as_members
 
 __all__ = [
     "FRAME_CODES",
@@ -40,7 +39,6 @@ __all__ = [
     "check_slots",
     "formation_offsets",
     "heading_axes",
-    "lookahead_targets_ned_m",
     "slot_error",
     "slot_offset_ned",
     "slot_positions_ned_m",
@@ -112,26 +110,6 @@ def formation_offsets(slots: np.ndarray, tree: TreeArrays, axis_rad: np.ndarray,
             d = slot_offset_ned(slots[i, 0], slots[i, 1], slots[i, 2], axis_rad[tree.root[i]], heading)
             for c in range(3):
                 out[i, c] = d[c] + out[tree.leader[i], c]
-    return out
-
-
-@kernel
-def lookahead_targets_kernel(
-    x: np.ndarray,
-    slots: np.ndarray,
-    tree: TreeArrays,
-    axis_rad: np.ndarray,
-    heading: bool,
-    lookahead_m: float,
-) -> np.ndarray:
-    """(N, 3) followers' lookahead targets; NaN rows for the others. ``axis_rad`` (0,): the yaw angles."""
-    n = x.shape[0]
-    out = np.full((n, 3), np.nan)
-    for i in range(n):
-        if tree.follower[i]:
-            j = tree.leader[i]
-            axis = axis_rad[j] if axis_rad.shape[0] == n else x[j, 8]
-            out[i, 0], out[i, 1], out[i, 2] = lookahead_target(x, slots, i, axis, heading, lookahead_m, j)
     return out
 
 
@@ -294,42 +272,3 @@ class LeaderTree:
         tree = cls.from_leaders([None if i == lead else lead for i in range(n_members)], slots_m)
         tree.exempt[lead] = True
         return tree
-
-
-def lookahead_targets_ned_m(
-    x: np.ndarray,
-    slots_m: ArrayLike,
-    tree: LeaderTree,
-    frame: SlotFrame,
-    lookahead_m: float,
-    axis_rad: ArrayLike | None = None,
-) -> np.ndarray:
-    """LOS targets of the followers in the ``"waypoint"`` mode: slot + lookahead along their leader.
-
-    Parameters
-    ----------
-    x : (N, 12) states
-    slots_m : (N, 3) slot offsets (frame ``frame``)
-    tree : who follows whom
-    frame : slot frame
-    lookahead_m : distance of the target ahead of the slot along the leader's heading (m)
-    axis_rad : optional (N,) forward axis of each member (rad from north; the
-        ground course in wind); default its yaw angle psi
-
-    Returns
-    -------
-    (N, 3) targets (m, NED); NaN rows for members that keep no slot
-    """
-    x = np.ascontiguousarray(as_members(x, 12))
-    slots = check_slots(slots_m, x.shape[0])
-    if slots is None or not tree.has_followers:
-        return np.full((x.shape[0], 3), np.nan)
-    if frame not in FRAME_CODES:
-        raise UserError(f"slot frame must be one of {', '.join(map(repr, SLOT_FRAMES))}, got {frame!r}")
-    axis = _NO_AXIS if axis_rad is None else np.ascontiguousarray(axis_rad, dtype=np.float64)
-    return lookahead_targets_kernel(
-        x, np.ascontiguousarray(slots), tree.arrays, axis, frame == "heading", float(lookahead_m)
-    )
-
-
-_NO_AXIS = np.zeros(0)
