@@ -13,7 +13,7 @@ from uav_jsbsim.errors import UserError
 from uav_jsbsim.guidance.los import (
     AltitudeHold,
     LOSParams,
-    coordinated_body_rates,
+    coordinated_rates,
     los_angle_axis,
     los_command,
 )
@@ -161,16 +161,16 @@ def test_coordinated_turn_rates_at_steady_bank() -> None:
     phi = math.radians(20)
     x = make_x([0, 0, -50], phi=phi, vt=25.0)
     psi_dot = G0_M_S2 * math.tan(phi) / 25.0  # the turn this bank produces
-    rates, phi_c = coordinated_body_rates(x, psi_dot, 0.0, p)
-    assert phi_c[0] == pytest.approx(phi)
-    np.testing.assert_allclose(rates[0], [0.0, psi_dot * math.sin(phi), psi_dot * math.cos(phi)], atol=1e-12)
+    *rates, phi_c = coordinated_rates(x[0, 3], phi, 0.0, 0.0, psi_dot, 0.0, p.gains)  # level: gamma = 0
+    assert phi_c == pytest.approx(phi)
+    np.testing.assert_allclose(rates, [0.0, psi_dot * math.sin(phi), psi_dot * math.cos(phi)], atol=1e-12)
 
 
 def test_bank_command_clipped_and_roll_loop() -> None:
     p = LOSParams()
-    rates, phi_c = coordinated_body_rates(make_x([0, 0, 0]), 5.0, 0.0, p)
-    assert phi_c[0] == pytest.approx(p.max_bank_rad)
-    assert rates[0, 0] == pytest.approx(min(p.k_phi_1_s * p.max_bank_rad, p.rate_limit_rad_s[0]))
+    p_c, _, _, phi_c = coordinated_rates(25.0, 0.0, 0.0, 0.0, 5.0, 0.0, p.gains)  # wings level, level flight
+    assert phi_c == pytest.approx(p.max_bank_rad)
+    assert p_c == pytest.approx(min(p.k_phi_1_s * p.max_bank_rad, p.rate_limit_rad_s[0]))
 
 
 def test_climb_angle_limit() -> None:

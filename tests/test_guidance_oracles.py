@@ -17,7 +17,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from uav_jsbsim.guidance.avoidance import clear_course
-from uav_jsbsim.guidance.los import LOSParams, coordinated_body_rates, los_command
+from uav_jsbsim.guidance.los import LOSParams, coordinated_rates, los_command
 from uav_jsbsim.guidance.pipeline import FormationParams, formation_commands
 from uav_jsbsim.guidance.swarm import log_law, log_law_scalar, side_toward
 from uav_jsbsim.guidance.waypoints import WaypointManager
@@ -107,10 +107,9 @@ def test_los_waypoint_behind_turns_right() -> None:
 
 def test_coordinated_rates_by_hand() -> None:
     # level, wings level: p = k_phi atan(V psi_dot_c / g), q = gamma_dot_c, r = 0 (no bank yet)
-    x = state([0.0, 0.0, 0.0])
-    rates, phi_c = coordinated_body_rates(x, [0.1], [0.02], LOSParams())
-    assert phi_c[0] == pytest.approx(math.atan(V * 0.1 / G), rel=1e-12)
-    np.testing.assert_allclose(rates[0], [K_PHI * phi_c[0], 0.02, 0.0], rtol=1e-12, atol=1e-15)
+    *rates, phi_c = coordinated_rates(V, 0.0, 0.0, 0.0, 0.1, 0.02, LOSParams().gains)
+    assert phi_c == pytest.approx(math.atan(V * 0.1 / G), rel=1e-12)
+    np.testing.assert_allclose(rates, [K_PHI * phi_c, 0.02, 0.0], rtol=1e-12, atol=1e-15)
 
 
 # --- eq. (9), the log law --------------------------------------------------------------------------

@@ -98,7 +98,6 @@ __all__ = [
     "LOSGains",
     "LOSInputs",
     "LOSParams",
-    "coordinated_body_rates",
     "los_command",
 ]
 
@@ -260,24 +259,12 @@ class LOSParams:
     @functools.cached_property
     def gains(self) -> LOSGains:
         """These settings as the kernels read them (built once: the parameters are frozen)."""
-        p, q, r = (float(v) for v in self.rate_limit_rad_s)
-        return LOSGains(
-            float(self.k_n_1_s),
-            float(self.max_bank_rad),
-            float(self.k_phi_1_s),
-            float(self.k_gamma_1_s),
-            float(self.max_climb_rad),
-            p,
-            q,
-            r,
-            float(self.min_speed_m_s),
-            bool(self.coordinated),
-            float(self.kp_alt_rad_m),
-            float(self.ki_alt_rad_m_s),
-            float(self.k_speed_gamma_s_m),
-            float(self.speed_deadband_m_s),
-            float(self.max_climb_rad if self.max_descent_rad is None else self.max_descent_rad),
-        )
+        # the other fields carry the parameters' own names
+        rates = ("limit_p_rad_s", "limit_q_rad_s", "limit_r_rad_s")
+        descent = self.max_climb_rad if self.max_descent_rad is None else self.max_descent_rad
+        own = {"coordinated": bool(self.coordinated), "max_descent_rad": float(descent)}
+        own.update(zip(rates, map(float, self.rate_limit_rad_s), strict=True))
+        return LOSGains(**{f: own[f] if f in own else float(getattr(self, f)) for f in LOSGains._fields})
 
 
 #: the :class:`LOSCommand` fields logged as they are, after the angle and the rotation vector
@@ -548,22 +535,6 @@ def velocities_ned(x: np.ndarray) -> np.ndarray:
 
 
 @kernel
-def _coordinated_kernel(
-    x: np.ndarray, v_air: np.ndarray, psi_dot_c: np.ndarray, gamma_dot_c: np.ndarray, g: LOSGains
-) -> tuple[np.ndarray, np.ndarray]:
-    """:func:`coordinated_body_rates` for all members: rates (N, 3) rad/s, bank commands (N,) rad."""
-    n = x.shape[0]
-    rates = np.empty((n, 3))
-    phi_cmd = np.empty(n)
-    for i in range(n):
-        gamma = flight_path_rad(v_air[i, 0], v_air[i, 1], v_air[i, 2])
-        p, q, r, phi_c = coordinated_rates(x[i, 3], x[i, 6], x[i, 7], gamma, psi_dot_c[i], gamma_dot_c[i], g)
-        rates[i, 0], rates[i, 1], rates[i, 2] = p, q, r
-        phi_cmd[i] = phi_c
-    return rates, phi_cmd
-
-
-@kernel
 def altitude_hold_law(
     err_m: float, integral_m_s: float, dt_s: float, speed_err_m_s: float, g: LOSGains
 ) -> tuple[float, float]:
@@ -626,43 +597,6 @@ def _vector(value: ArrayLike | None, n: int) -> np.ndarray:
     if type(value) is np.ndarray and value.shape == (n,) and value.dtype == np.float64:
         return np.ascontiguousarray(value)
     return np.ascontiguousarray(np.broadcast_to(np.asarray(value, dtype=np.float64), (n,)))
-
-
-def coordinated_body_rates(
-    x: np.ndarray,
-    psi_dot_cmd_rad_s: ArrayLike,
-    gamma_dot_cmd_rad_s: ArrayLike,
-    params: LOSParams,
-    *,
-    v_air_ned_m_s: np.ndarray | None = None,
-) -> tuple[np.ndarray, np.ndarray]:
-    """Body-rate commands of a coordinated turn for course-rate and flight-path-rate commands.
-
-    The flight-path-rate command is first limited so that gamma does not pass
-    ``+-params.max_climb_rad`` (``k_gamma (+-gamma_max - gamma)`` bounds), then
-    the relations of the module docstring give [p, q, r], clipped to
-    ``params.rate_limit_rad_s``.
-
-    Parameters
-    ----------
-    x : (N, 12) states
-    psi_dot_cmd_rad_s : (N,) course-rate command (rad/s, positive = turn right)
-    gamma_dot_cmd_rad_s : (N,) flight-path-rate command (rad/s, positive = pitch up)
-    params : guidance parameters
-    v_air_ned_m_s : optional (N, 3) air-relative NED velocity of ``x`` (m/s),
-        when the caller has it already (:func:`~uav_jsbsim.state.velocity_ned_m_s`)
-
-    Returns
-    -------
-    rates_rad_s : (N, 3) [p_c, q_c, r_c] (rad/s)
-    phi_cmd_rad : (N,) bank command (rad)
-    """
-    x = np.ascontiguousarray(as_members(x, 12))
-    n = x.shape[0]
-    v_air = velocities_ned(x) if v_air_ned_m_s is None else _rows3(v_air_ned_m_s, n, "v_air_ned_m_s")
-    return _coordinated_kernel(
-        x, v_air, _vector(psi_dot_cmd_rad_s, n), _vector(gamma_dot_cmd_rad_s, n), params.gains
-    )
 
 
 def los_fields(vectors: np.ndarray, scalars: np.ndarray, valid: np.ndarray, no_rates: bool) -> LOSCommand:
