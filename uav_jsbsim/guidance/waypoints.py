@@ -175,6 +175,8 @@ class WaypointSnapshot:
 _SNAPSHOT_ATTRS = tuple(
     "index reached_time_s miss_distance_m closest_time_s _leg_start _last_dir _prev_pos _prev_t".split()
 )
+#: the records of the summary, in its order
+_RECORDS = ("reached_time_s", "miss_distance_m", "closest_time_s")
 
 
 def _copied(value):
@@ -350,9 +352,5 @@ class WaypointManager:
         def clean(a: np.ndarray, i: int) -> list[float | None]:
             return [None if not np.isfinite(v) else float(v) for v in a[i, : self.counts[i]]]
 
-        return {
-            "reached_time_s": [clean(self.reached_time_s, i) for i in range(self.n_members)],
-            "miss_distance_m": [clean(self.miss_distance_m, i) for i in range(self.n_members)],
-            "closest_time_s": [clean(self.closest_time_s, i) for i in range(self.n_members)],
-            "finished": [bool(f) for f in self.finished],
-        }
+        records = {n: [clean(getattr(self, n), i) for i in range(self.n_members)] for n in _RECORDS}
+        return {**records, "finished": [bool(f) for f in self.finished]}
