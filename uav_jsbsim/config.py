@@ -218,6 +218,10 @@ def _key(k: str) -> str:
     return k if k and all(c.isalnum() or c in "_-" for c in k) else _toml_value(k)
 
 
+#: what a TOML basic string escapes: the quote and the backslash, and the control characters as \uXXXX
+_ESCAPES = {ord('"'): '\\"', ord("\\"): "\\\\"} | {c: f"\\u{c:04x}" for c in (*range(0x20), 0x7F)}
+
+
 def _toml_value(v: Any) -> str:
     if isinstance(v, bool):
         return "true" if v else "false"
@@ -228,15 +232,7 @@ def _toml_value(v: Any) -> str:
             raise ValueError(f"TOML cannot hold {v!r} here")
         return repr(v)
     if isinstance(v, str):
-        out = ['"']
-        for ch in v:
-            if ch in '"\\':
-                out.append("\\" + ch)
-            elif ord(ch) < 0x20 or ord(ch) == 0x7F:
-                out.append(f"\\u{ord(ch):04x}")
-            else:
-                out.append(ch)
-        return "".join(out) + '"'
+        return f'"{v.translate(_ESCAPES)}"'
     if isinstance(v, list | tuple):
         return "[" + ", ".join(_toml_value(x) for x in v) + "]"
     if isinstance(v, dict):
@@ -300,19 +296,17 @@ def apply_override(data: dict, keys: list[str], value: Any) -> None:
     node: Any = data
     for i, k in enumerate(keys[:-1]):
         if isinstance(node, list):
-            if not k.isdigit() or int(k) >= len(node):
-                raise ConfigError(
-                    f"--set {'.'.join(keys)}: {'.'.join(keys[: i + 1])} is not an index of the list"
-                )
-            node = node[int(k)]
+            node = node[_list_index(node, k, keys, ".".join(keys[: i + 1]))]
         else:
             node = node.setdefault(k, {})
         if not isinstance(node, dict | list):
             raise ConfigError(f"--set {'.'.join(keys)}: {'.'.join(keys[: i + 1])} is a value, not a table")
     last = keys[-1]
-    if isinstance(node, list):
-        if not last.isdigit() or int(last) >= len(node):
-            raise ConfigError(f"--set {'.'.join(keys)}: {last} is not an index of the list")
-        node[int(last)] = value
-    else:
-        node[last] = value
+    node[_list_index(node, last, keys, last) if isinstance(node, list) else last] = value
+
+
+def _list_index(node: list, k: str, keys: list[str], shown: str) -> int:
+    """``k`` as an index of ``node``; else refused, naming ``shown`` (the key's path so far)."""
+    if not k.isdigit() or int(k) >= len(node):
+        raise ConfigError(f"--set {'.'.join(keys)}: {shown} is not an index of the list")
+    return int(k)
