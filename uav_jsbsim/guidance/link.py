@@ -38,7 +38,7 @@ from typing import TYPE_CHECKING, Literal
 
 import numpy as np
 
-from uav_jsbsim.guidance.dead_reckoning import dead_reckon, dead_reckon_kernel
+from uav_jsbsim.guidance.dead_reckoning import dead_reckon
 from uav_jsbsim.validate import at_defaults, within
 from uav_jsbsim.validate import require as _require
 
@@ -55,7 +55,6 @@ __all__ = [
     "OutageSpec",
     "RadioLink",
     "dead_reckon",
-    "dead_reckon_kernel",
     "make_link",
 ]
 

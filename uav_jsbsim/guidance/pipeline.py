@@ -465,13 +465,11 @@ class FormationGuidance:
             self.airspeed_m_s = x[:, VT].copy()
         t = float(t_s)
         mgr = self.waypoints
-        if mgr._prev_pos is None:
+        if mgr._prev_pos is None:  # the first leg starts here
             mgr._leg_start = x[:, 0:3].copy()
-            prev, t_prev = mgr._leg_start.copy(), t
-        else:
-            prev, t_prev = mgr._prev_pos, float(mgr._prev_t)
+            mgr._prev_pos, mgr._prev_t = mgr._leg_start.copy(), t
         dt_alt = 0.0 if self._last_t is None else max(t - self._last_t, 0.0)
-        state = (tuple(mgr.state()), prev, t_prev, self.altitude_hold.integral_m_s, self.airspeed_m_s)
+        state = self._state()
         pos, target, integral, los_b, form_b = evaluate_entry(t, x, wind, dt_alt, state, k, bool(diagnostics))
         mgr._prev_pos, mgr._prev_t = pos, t
         self.altitude_hold.integral_m_s = integral
