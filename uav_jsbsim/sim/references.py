@@ -24,7 +24,7 @@ import numpy as np
 
 from uav_jsbsim.control.base import Reference
 from uav_jsbsim.guidance.formation_types import AVOIDER_CODES, LazyDiagnostics
-from uav_jsbsim.guidance.link import CommsSection, RadioLink, make_link
+from uav_jsbsim.guidance.link import RadioLink, make_link
 from uav_jsbsim.guidance.pipeline import FormationGuidance, kinematic_step
 from uav_jsbsim.guidance.waypoints import WaypointManager
 from uav_jsbsim.mission import Mission
@@ -122,14 +122,11 @@ class GuidanceLaws:
 
     def __init__(self, mission: Mission) -> None:
         g = mission.guidance
-        fp = mission.formation
         # Each follower keeps its slot on its own leader (chains allowed; cycles are refused by the mission).
         leaders = tuple(m.leader for m in mission.members)
         slots = None
         if any(m.slot_offset_m is not None for m in mission.members):
             slots = np.array([m.slot_offset_m or (0.0, 0.0, 0.0) for m in mission.members], dtype=float)
-        self.formation_params = fp
-        self.slots_m = slots
         self.manager = WaypointManager(
             [np.asarray(m.waypoints_m, dtype=float).reshape(-1, 3) for m in mission.members],
             acceptance_radius_m=g.acceptance_radius_m, switching=g.switching, lookahead_m=g.lookahead_m,
@@ -137,7 +134,7 @@ class GuidanceLaws:
         obs = np.array([o.position_m for o in mission.obstacles], dtype=float).reshape(-1, 3)
         radii = np.array([o.safety_radius_m for o in mission.obstacles], dtype=float)
         self.guidance = FormationGuidance(
-            self.manager, g.los_params(), fp,
+            self.manager, g.los_params(), mission.formation,
             leaders=leaders if any(x is not None for x in leaders) else None,
             slots_m=slots,
             obstacles_ned_m=obs if len(obs) else None, obstacle_radius_m=radii if len(radii) else None,
@@ -146,7 +143,6 @@ class GuidanceLaws:
         self.guidance.reset()
         self._with_waypoints: list[int] | None = None
         #: the link between members (``[comms]``): the null object when "ideal"
-        self.comms: CommsSection = mission.comms
         self.link = make_link(mission)
         self.leaders = leaders
 
@@ -216,7 +212,7 @@ class GuidanceReferences:
             self._absent += ("obstacle_", "law_obstacle", "delta_obstacle")
         if n_members == 1:
             self._absent += ("nn_", "separation_", "law_repulsion", "law_attraction", "law_alignment")
-        if laws.slots_m is None:
+        if g.slots_m is None:
             self._absent += ("slot_", "law_slot")
 
     def update(self, k: int, t_s: float, x: np.ndarray, wind_ned_m_s: np.ndarray | None = None) -> Reference:
@@ -295,9 +291,9 @@ class LinkedGuidanceReferences(GuidanceReferences):
         link = laws.link
         assert isinstance(link, RadioLink), "LinkedGuidanceReferences needs comms.model = 'radio'"
         self.link = link
-        c = laws.comms
+        c = link.comms
         self._leader = np.array([-1 if j is None else j for j in laws.leaders], dtype=np.int64)
-        self._d0_m = float(laws.formation_params.d0_m)
+        self._d0_m = float(laws.guidance.formation_params.d0_m)
         self._fallback = np.zeros(n_members, dtype=bool)
         self._scale_on = c.fallback_slot_scale if c.fallback == "widen" else 1.0
         #: (time s, member, "fallback" | "rejoin")
@@ -312,7 +308,7 @@ class LinkedGuidanceReferences(GuidanceReferences):
 
     def _member_constants(self, t_s: float, ages: np.ndarray) -> tuple[list[tuple], np.ndarray]:
         """Each member's constants from the ages (N, N) of its information; the leaders' ages (N,)."""
-        c, n = self.laws.comms, self._leader.size
+        c, n = self.link.comms, self._leader.size
         has = self._leader >= 0
         leader_age = np.full(n, np.nan)
         leader_age[has] = ages[np.flatnonzero(has), self._leader[has]]
