@@ -527,17 +527,8 @@ class FormationGuidance:
         saved, last_step = self._save_state(), self._last_step
         try:
             rates = self._evaluate(t_s, x, wind_ned_m_s)[2].rates_rad_s
-            if preview_steps > 0:
-                grid = (int(preview_steps), float(ts_s), PREVIEW_STEP_S)
-                preview_entry(
-                    float(t_s),
-                    np.ascontiguousarray(x),
-                    rates,
-                    grid,
-                    self._state(),
-                    self._constants(),
-                    float(t_s),
-                )
+            if preview_steps > 0:  # the preview right after that evaluation, as the run calls it
+                self.preview_rates(t_s, x, preview_steps, ts_s, rates_rad_s=rates)
         finally:
             self._restore_state(saved)
             self._last_step = last_step
