@@ -267,9 +267,8 @@ class MPCSection:
 
     def controller_kwargs(self) -> dict[str, Any]:
         d: dict[str, Any] = {"ts_s": self.ts_s, "horizon": self.horizon, "solver": self.solver}
-        for name in ("w_rate", "w_input", "w_dinput", "v_max_rad_s2", "rate_max_rad_s"):
-            if getattr(self, name) is not None:
-                d[name] = getattr(self, name)
+        names = ("w_rate", "w_input", "w_dinput", "v_max_rad_s2", "rate_max_rad_s")
+        d.update((name, getattr(self, name)) for name in names if getattr(self, name) is not None)
         if self.solver_options:
             d["solver_options"] = dict(self.solver_options)
         return d
