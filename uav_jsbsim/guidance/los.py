@@ -215,21 +215,16 @@ class LOSParams:
     def __post_init__(self) -> None:
         check_choices(self, "guidance")
         check_signs(self, "guidance", ("k_n_1_s", "k_phi_1_s", "k_gamma_1_s", "min_speed_m_s"))
-        for name, upper in (("max_bank_rad", math.radians(80.0)), ("max_climb_rad", math.radians(45.0))):
-            value = getattr(self, name)
-            if value is None:  # the mission's "derive from the aircraft" (guidance.settings)
-                continue
-            if not (0 < value <= upper):
-                raise UserError(
-                    f"guidance.{name} must be in (0, {upper:.3f}] rad, got {value!r}; give it in radians"
-                )
-        if self.max_descent_rad is not None and not (
-            isinstance(self.max_descent_rad, int | float) and 0 < self.max_descent_rad <= math.radians(45.0)
+        # None: the mission's "derive from the aircraft" (guidance.settings), the climb limit for the descent
+        for name, upper_deg, tail in (
+            ("max_bank_rad", 80, ""),
+            ("max_climb_rad", 45, ""),
+            ("max_descent_rad", 45, " (or absent: the climb limit)"),
         ):
-            raise UserError(
-                f"guidance.max_descent_rad must be in (0, 0.785] rad (or absent: the climb limit), "
-                f"got {self.max_descent_rad!r}; give it in radians"
-            )
+            value, upper = getattr(self, name), math.radians(upper_deg)
+            if value is not None and not (isinstance(value, int | float) and 0 < value <= upper):
+                msg = f"guidance.{name} must be in (0, {upper:.3f}] rad{tail}, got {value!r}"
+                raise UserError(f"{msg}; give it in radians")
         if self.rate_limit_rad_s is not None and (
             len(self.rate_limit_rad_s) != 3 or not all(v > 0 for v in self.rate_limit_rad_s)
         ):
