@@ -465,13 +465,11 @@ class FormationGuidance:
             self.airspeed_m_s = x[:, VT].copy()
         t = float(t_s)
         mgr = self.waypoints
-        if mgr._prev_pos is None:
+        if mgr._prev_pos is None:  # the first leg starts here
             mgr._leg_start = x[:, 0:3].copy()
-            prev, t_prev = mgr._leg_start.copy(), t
-        else:
-            prev, t_prev = mgr._prev_pos, float(mgr._prev_t)
+            mgr._prev_pos, mgr._prev_t = mgr._leg_start.copy(), t
         dt_alt = 0.0 if self._last_t is None else max(t - self._last_t, 0.0)
-        state = (tuple(mgr.state()), prev, t_prev, self.altitude_hold.integral_m_s, self.airspeed_m_s)
+        state = self._state()
         pos, target, integral, los_b, form_b = evaluate_entry(t, x, wind, dt_alt, state, k, bool(diagnostics))
         mgr._prev_pos, mgr._prev_t = pos, t
         self.altitude_hold.integral_m_s = integral
@@ -529,17 +527,8 @@ class FormationGuidance:
         saved, last_step = self._save_state(), self._last_step
         try:
             rates = self._evaluate(t_s, x, wind_ned_m_s)[2].rates_rad_s
-            if preview_steps > 0:
-                grid = (int(preview_steps), float(ts_s), PREVIEW_STEP_S)
-                preview_entry(
-                    float(t_s),
-                    np.ascontiguousarray(x),
-                    rates,
-                    grid,
-                    self._state(),
-                    self._constants(),
-                    float(t_s),
-                )
+            if preview_steps > 0:  # the preview right after that evaluation, as the run calls it
+                self.preview_rates(t_s, x, preview_steps, ts_s, rates_rad_s=rates)
         finally:
             self._restore_state(saved)
             self._last_step = last_step
