@@ -24,7 +24,6 @@ from uav_jsbsim.model.environment import (
     ShearSpec,
     TurbulenceSection,
     WindSection,
-    cosine_gust_rate,
     dryden_table,
     member_seeds,
 )
@@ -196,11 +195,6 @@ def test_cosine_gust_is_one_minus_cosine_rise_hold_decay():
     profile = np.vectorize(f)
     vals = profile(t)
     assert np.max(np.abs(np.diff(vals))) < 2e-3  # continuous
-    # The rate is the derivative of the profile (central differences).
-    h = 1e-6
-    tc = t[(np.abs(t - 0) > 1e-3) & (np.abs(t - 2) > 1e-3) & (np.abs(t - 3) > 1e-3) & (np.abs(t - 7) > 1e-3)]
-    fd = (profile(tc + h) - profile(tc - h)) / (2 * h)
-    np.testing.assert_allclose(cosine_gust_rate(rise, hold, decay, tc), fd, atol=1e-6)
 
 
 def test_gust_direction_is_where_it_blows_from():
@@ -219,10 +213,6 @@ def test_shear_laws():
     assert float(lg.factor(20 * FT)) == pytest.approx(1.0)
     assert float(lg.factor(200 * FT)) == pytest.approx(math.log(200 / 0.15) / math.log(20 / 0.15))
     assert float(lg.factor(z0 / 2)) == 0.0
-    for s in (p, lg, ShearSpec(exponent=0.3, reference_height_m=50.0)):
-        h = np.array([1.0, 30.0, 300.0])
-        fd = (s.factor(h + 1e-5) - s.factor(h - 1e-5)) / 2e-5
-        np.testing.assert_allclose(s.dfactor_dh(h), fd, rtol=1e-6)
     w = WindSection(speed_m_s=10.0, from_deg=180.0, shear=p)  # from the south: blows north
     np.testing.assert_allclose(
         w.steady_wind_at(np.array([20.0]))[0], (10 * 2 ** (1 / 7), 0.0, 0.0), atol=1e-12

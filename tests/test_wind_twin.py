@@ -127,10 +127,12 @@ def _rk4_in_continuous_air(x0, u0, commands, params, field, dt):
     """RK4 with the air (wind and its rate along the path) evaluated at every stage."""
 
     def f(t, x, u):
-        air = AirSample(field.mean_wind_ned(t, x), np.zeros((1, 3)), None)
-        v_ground = velocity_ned_m_s(x) + air.wind_ned_m_s
-        air.wind_rate_ned_m_s2 = field.mean_wind_rate_ned(t, x, v_ground)
-        return derivatives(x, u, params, ENV, air=air)
+        wind = field.mean_wind_ned(t, x)
+        path = np.zeros_like(x)  # the position's rate: the ground velocity
+        path[:, :3] = velocity_ned_m_s(x) + wind
+        h = 1e-6  # the wind's rate along the path, central differences in time and position
+        rate = (field.mean_wind_ned(t + h, x + h * path) - field.mean_wind_ned(t - h, x - h * path)) / (2 * h)
+        return derivatives(x, u, params, ENV, air=AirSample(wind, np.zeros((1, 3)), rate))
 
     x = x0[None].copy()
     out = [x[0].copy()]

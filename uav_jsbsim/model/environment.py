@@ -193,20 +193,6 @@ class ShearSpec:
         h = np.asarray(height_agl_m, dtype=float)
         return np.array([_jit_air.shear_factor(float(v), row) for v in h.reshape(-1)]).reshape(h.shape)
 
-    def dfactor_dh(self, height_agl_m: np.ndarray | float) -> np.ndarray:
-        """d(factor)/dh (1/m): for the wind's rate of change along a climbing path."""
-        h = np.asarray(height_agl_m, dtype=float)
-        with np.errstate(divide="ignore", invalid="ignore"):
-            if self.law == "power":
-                n = self.exponent_value
-                out = np.where(h > 0.0, n / np.maximum(h, 1e-300) * self.factor(h), 0.0)
-            else:
-                z0 = self.roughness_value_m
-                out = np.where(
-                    h > z0, 1.0 / (np.maximum(h, z0) * math.log(self.reference_height_m / z0)), 0.0
-                )
-        return out
-
 
 @dataclass(frozen=True)
 class TurbulenceSection:
@@ -341,18 +327,6 @@ class GustSpec:
         if self.ned_m_s is not None:
             return tuple(float(v) for v in self.ned_m_s)
         return _from_direction_ned(self.speed_m_s, self.from_deg)
-
-
-def cosine_gust_rate(rise_s: float, hold_s: float, decay_s: float, elapsed_s: np.ndarray | float):
-    """d(factor)/dt (1/s) of the gust factor (:func:`uav_jsbsim.model._jit_air.gust_factor`)."""
-    t = np.asarray(elapsed_s, dtype=float)
-    rising = np.pi / (2.0 * rise_s) * np.sin(np.pi * t / rise_s)
-    decaying = -np.pi / (2.0 * decay_s) * np.sin(np.pi * (1.0 - (t - rise_s - hold_s) / decay_s))
-    return np.select(
-        [(t >= 0) & (t <= rise_s), (t > rise_s + hold_s) & (t <= rise_s + hold_s + decay_s)],
-        [rising, decaying],
-        0.0,
-    )
 
 
 @dataclass(frozen=True)
@@ -730,11 +704,6 @@ class WindField:
         self.n = config.n_members
         self.h_ref_m = float(h_ref_m)
         self.ground_altitude_m = float(config.ground_altitude_m)
-        self._steady = np.array(self.wind.steady_ned_m_s, dtype=float)
-        self._gusts = []
-        for g in self.wind.gusts:
-            t0 = g.start_s if dt_s is None else math.ceil(g.start_s / dt_s - 1e-9) * dt_s
-            self._gusts.append((t0, g, np.array(g.peak_ned_m_s, dtype=float)))
         tb = self.wind.turbulence
         #: the shared frozen field (``wind.turbulence.field = "shared"``), or None
         self.shared = shared_turbulence_field(config, wingspan_m=wingspan_m, h_ref_m=h_ref_m)
@@ -746,13 +715,11 @@ class WindField:
         self._dt_s = dt_s
         self.field = self._field_row()
         #: per gust: t0, the end of its window, rise, hold, decay (s), peak air velocity (NED, m/s)
-        self.gust_rows = np.array(
-            [
-                [t0, t0 + g.end_s - g.start_s, g.rise_s, g.hold_s, g.decay_s, *peak]
-                for t0, g, peak in self._gusts
-            ],
-            dtype=np.float64,
-        ).reshape(len(self._gusts), 8)
+        rows = []
+        for g in self.wind.gusts:
+            t0 = g.start_s if dt_s is None else math.ceil(g.start_s / dt_s - 1e-9) * dt_s
+            rows.append([t0, t0 + g.end_s - g.start_s, g.rise_s, g.hold_s, g.decay_s, *g.peak_ned_m_s])
+        self.gust_rows = np.array(rows, dtype=np.float64).reshape(len(rows), 8)
         n = self.n
         self._still = np.zeros((3, 12)), np.zeros((N_COEF, 2, n)), np.zeros((3, n)), np.zeros((N_STATE, 2, n))
         self._still_noise = np.zeros((6, n))
@@ -763,7 +730,7 @@ class WindField:
         field = shear.row if shear is not None else np.zeros(N_FIELD)
         psi = self.wind.mean_heading_rad  # the turbulence's x axis
         field[_jit_air.F_H_REF], field[_jit_air.F_GROUND] = self.h_ref_m, self.ground_altitude_m
-        field[_jit_air.F_STEADY_N : _jit_air.F_STEADY_D + 1] = self._steady
+        field[_jit_air.F_STEADY_N : _jit_air.F_STEADY_D + 1] = self.wind.steady_ned_m_s
         field[_jit_air.F_TURBULENT] = 1.0 if self.turbulence is not None else 0.0
         field[_jit_air.F_COS], field[_jit_air.F_SIN] = math.cos(psi), math.sin(psi)
         return field
@@ -797,28 +764,12 @@ class WindField:
         _jit_air.dryden_coefficients(0.005, v, v.copy(), table, coef, at)
         _jit_air.turbulence_to_ned(x, field, np.zeros((self.n, 6)), out)
 
-    def altitude_m(self, x: np.ndarray) -> np.ndarray:
-        return self.h_ref_m - x[:, 2]
-
     def mean_wind_ned(self, t_s: float, x: np.ndarray) -> np.ndarray:
         """(N, 3) steady + shear + gust wind (no turbulence) at time ``t_s`` for states ``x``."""
         out = np.empty((x.shape[0], 3))
         _jit_air.mean_wind_rows(
             float(t_s), np.ascontiguousarray(x, dtype=np.float64), self.field, self.gust_rows, out
         )
-        return out
-
-    def mean_wind_rate_ned(self, t_s: float, x: np.ndarray, v_ground_ned_m_s: np.ndarray) -> np.ndarray:
-        """(N, 3) d/dt of :meth:`mean_wind_ned` along paths with ground velocities (N, 3), m/s^2."""
-        out = np.zeros((x.shape[0], 3))
-        if self.wind.shear is not None:
-            h_dot = -v_ground_ned_m_s[:, 2]
-            df = self.wind.shear.dfactor_dh(self.altitude_m(x) - self.ground_altitude_m) * h_dot
-            out[:, 0] = self._steady[0] * df
-            out[:, 1] = self._steady[1] * df
-        for t0, g, peak in self._gusts:
-            if t0 <= t_s <= t0 + g.end_s - g.start_s:
-                out += float(cosine_gust_rate(g.rise_s, g.hold_s, g.decay_s, t_s - t0)) * peak
         return out
 
     def reset(self, x0: np.ndarray) -> AirSample:
@@ -831,7 +782,7 @@ class WindField:
             return AirSample(out[0], out[1])
         _jit_air.mean_wind_rows(0.0, x0, self.field, self.gust_rows, out[0])
         if self.turbulence is not None:
-            uvw, pqr = self.turbulence.reset(x0[:, 3], self.altitude_m(x0), self._dt_s or 0.005)
+            uvw, pqr = self.turbulence.reset(x0[:, 3], self.h_ref_m - x0[:, 2], self._dt_s or 0.005)
             _jit_air.turbulence_to_ned(x0, self.field, np.ascontiguousarray(np.hstack([uvw, pqr])), out)
         return AirSample(out[0], out[1])
 
