@@ -185,7 +185,8 @@ def test_identified_coefficients_match_beard_mclain_formulas_on_the_aerosonde(ae
     # the published-style numbers of control/pid.py's table
     assert (c.a_phi1, c.a_phi2, c.a_theta3) == pytest.approx((19.8, 115.0, -31.7), rel=0.01)
     assert aerosonde_modes.qbar_pa == pytest.approx(0.5 * rho * v**2)
-    assert aerosonde_modes.mode("roll").real == pytest.approx(-c.a_phi1, rel=0.05)
+    roll = next(m for m in aerosonde_modes.modes if m.name == "roll")
+    assert roll.real == pytest.approx(-c.a_phi1, rel=0.05)
 
 
 def test_derived_gains_give_the_aerosonde_its_own_gains_back(aerosonde_modes):

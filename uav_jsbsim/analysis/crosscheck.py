@@ -12,7 +12,7 @@ import io
 import json
 import math
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, fields
 from pathlib import Path
 
 import numpy as np
@@ -282,8 +282,9 @@ def _fly(backend: JSBSimBackend | TwinBackend, tr: Trim, u: np.ndarray, record_a
     return _Flight(x, wind_log, pqr_log, time.perf_counter() - t0)
 
 
-def _frame(s: CrosscheckSettings, jsb: _Flight, twin: _Flight, u: np.ndarray, with_air: bool) -> pd.DataFrame:
-    """The long table: both flights and their difference, with the commands (and the air) of each step."""
+def _frame(s: CrosscheckSettings, jsb: _Flight, twin: _Flight, u: np.ndarray, with_air: bool) -> tuple:
+    """The long table: both flights and their difference, with the commands (and the air) of each step;
+    and the difference (n + 1, 12), heading wrapped."""
     diff = jsb.x - twin.x
     diff[:, PSI] = wrap_pi(diff[:, PSI])
     t = np.arange(len(u) + 1) * s.dt_s
@@ -299,18 +300,12 @@ def _frame(s: CrosscheckSettings, jsb: _Flight, twin: _Flight, u: np.ndarray, wi
             for i, c in enumerate(WIND_COLUMNS):
                 f[c] = jsb.wind_ned_m_s[:, 0, i] if source != "difference" else 0.0
         frames.append(f)
-    return pd.concat(frames, ignore_index=True)
+    return pd.concat(frames, ignore_index=True), diff
 
 
-#: the settings ``summary.json`` records
-_INFO_SETTINGS = (
-    "aircraft",
-    "airspeed_m_s",
-    "altitude_m",
-    "temperature_offset_K",
-    "duration_s",
-    "dt_s",
-    "earth",
+#: the settings ``summary.json`` records (the air's only when it flies in moving air)
+_INFO_SETTINGS = tuple(
+    f.name for f in fields(CrosscheckSettings) if f.name not in ("wind", "seed", "ground_altitude_m")
 )
 
 
@@ -368,13 +363,11 @@ def run_crosscheck(
     replay = None if air is None else RecordedAir(flown.wind_ned_m_s, flown.turbulence_pqr_rad_s)
     env = Environment(h_ref_m=s.altitude_m, temperature_offset_K=s.temperature_offset_K)
     twin = _fly(TwinBackend(1, s.dt_s, params=jsb.params, env=env, air=replay), tr, u)
-    diff = flown.x - twin.x
-    diff[:, PSI] = wrap_pi(diff[:, PSI])
+    frame, diff = _frame(s, flown, twin, u, air is not None)
     max_err = {c: float(np.max(np.abs(diff[:, i]))) for i, c in enumerate(STATE_NAMES)}
     rms_err = {c: float(np.sqrt(np.mean(diff[:, i] ** 2))) for i, c in enumerate(STATE_NAMES)}
     tols = {c: tol.for_column(c) for c in STATE_NAMES}
     passed = all(max_err[c] <= tols[c] for c in STATE_NAMES)
-    frame = _frame(s, flown, twin, u, air is not None)
     return CrosscheckResult(frame, max_err, rms_err, tols, passed, tr, _info(s, flown, twin, air is not None))
 
 

@@ -71,13 +71,6 @@ class IdentifiedModes:
     surface_power_per_qbar: tuple[tuple[float, float, float], ...]
     surface_limits_rad: tuple[tuple[float, float], ...]
 
-    def mode(self, name: str) -> Mode:
-        """The mode called ``name`` (``"short_period"``, ``"roll"``, ``"dutch_roll"``, ...)."""
-        for m in self.modes:
-            if m.name == name:
-                return m
-        raise KeyError(f"no {name} mode in {', '.join(m.name for m in self.modes)}")
-
     def travel_rad(self, axis: int) -> float:
         """The smaller of the two deflections of surface ``axis`` from 0 (rad): what it can give both ways."""
         lo, hi = self.surface_limits_rad[axis]

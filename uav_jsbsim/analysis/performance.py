@@ -275,10 +275,9 @@ def full_throttle_climb_rad(
     from uav_jsbsim.model.params import load_params
 
     params = load_params(aircraft)
-    if params.table_driven:
-        trims = _fleet_climb_trims(params.source, airspeed_m_s, altitude_m, temperature_offset_K)
-    else:
+    if not params.table_driven:
         return _parametric_climb_rad(params, airspeed_m_s, altitude_m, temperature_offset_K)
+    trims = _fleet_climb_trims(params.source, airspeed_m_s, altitude_m, temperature_offset_K)
     if not trims(0.0):
         return 0.0
     good, bad = 0.0, _CLIMB_SEARCH_MAX_RAD
@@ -292,23 +291,15 @@ def full_throttle_climb_rad(
 
 def _fleet_climb_trims(source: str, airspeed_m_s: float, altitude_m: float, temperature_offset_K: float):
     """``trims(gamma_rad) -> bool``: does FGTrim find a steady climb at ``gamma_rad`` with throttle <= 1."""
-    import numpy as np
-
-    from uav_jsbsim.backends.fleet import trim_in_place
-    from uav_jsbsim.backends.jsbsim_backend import EarthOptions, JSBSimBackend, set_initial_condition
-    from uav_jsbsim.state import ALPHA, N_STATE, THETA, VT
+    from uav_jsbsim.backends.jsbsim_backend import EarthOptions, JSBSimBackend
 
     earth = EarthOptions(h_ref_m=altitude_m, temperature_offset_K=temperature_offset_K)
     backend = JSBSimBackend(1, aircraft=source, earth=earth)
-    fdm, cmd = backend._evaluator()  # a still-air executive of its own
+    fdm = backend._evaluator()[0]  # a still-air executive of its own, where backend.fgtrim trims
 
     def trims(gamma_rad: float) -> bool:
-        x = np.zeros(N_STATE)
-        x[VT], x[ALPHA], x[THETA] = airspeed_m_s, 0.05, 0.05 + gamma_rad  # flight path = theta - alpha
-        set_initial_condition(fdm, backend.frame, x, np.array([0.0, 0.0, 0.0, 0.6]), cmd)
-        backend.fleet.start(fdm)
         try:
-            tr = trim_in_place(fdm, backend.fleet)
+            tr = backend.fgtrim(airspeed_m_s, 0.0, gamma_rad)
         except TrimError:
             return False
         return tr.throttle <= 1.0 and abs(float(fdm["flight-path/gamma-rad"]) - gamma_rad) < 1e-3

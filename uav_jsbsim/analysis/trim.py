@@ -144,10 +144,8 @@ def trim(
             break
     z, res = best
     if not res < TRIM_TOLERANCE:
-        where = f"{airspeed_m_s:g} m/s"
-        if altitude_m is not None:
-            where += f", {altitude_m:g} m above MSL"
-        where += f", temperature offset {temperature_offset_K:g} K"
+        above = "" if altitude_m is None else f", {altitude_m:g} m above MSL"
+        where = f"{airspeed_m_s:g} m/s{above}, temperature offset {temperature_offset_K:g} K"
         if saw_not_finite and res >= _NOT_FINITE:
             raise TrimError(
                 f"trim failed at {where}: the model's accelerations are not finite there (no usable "

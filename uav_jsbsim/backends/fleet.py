@@ -155,10 +155,8 @@ class FleetAircraft:
         """Mixture rich, engines running at their steady state, gear up (where it retracts), flaps
         (``flaps_norm``, else :attr:`flaps_norm`)."""
         flaps_norm = self.flaps_norm if flaps_norm is None else flaps_norm
-        for i in range(len(self.engines)):
-            fdm[_indexed("fcs/mixture-cmd-norm", i)] = (
-                1.0  # propeller pitch (advance) left as the file has it
-            )
+        for i in range(len(self.engines)):  # propeller pitch (advance) left as the file has it
+            fdm[_indexed("fcs/mixture-cmd-norm", i)] = 1.0
         fdm["propulsion/set-running"] = -1
         if self.gear_retracts:
             fdm["gear/gear-cmd-norm"] = 0.0

@@ -41,7 +41,7 @@ from uav_jsbsim.errors import TrimError, UserError
 from uav_jsbsim.geodesy import WGS84_A_M, WGS84_B_M, Ellipsoid, MissionFrame
 from uav_jsbsim.model._jit_air import F_H_REF, N_FIELD
 from uav_jsbsim.model.actuators import ActuatorSection, rewrite_actuators
-from uav_jsbsim.model.aircraft_source import AircraftRefused, AircraftSource, resolve_aircraft
+from uav_jsbsim.model.aircraft_source import AircraftRefused, AircraftSource, check_flaps, resolve_aircraft
 from uav_jsbsim.model.atmosphere import check_temperature_offset
 from uav_jsbsim.model.environment import AirConfig, field_advection_ned_m_s, shared_turbulence_field
 from uav_jsbsim.model.params import (
@@ -587,12 +587,8 @@ class JSBSimBackend(Backend):
         self._fleet_trims: dict[tuple[str, float, float], object] = {}
         self._gust_steps = self._schedule_gusts()
         #: the shared turbulence field, fed through atmosphere/gust-*-fps (JSBSim's generator off)
-        self._field = (
-            None
-            if self.air is None
-            else shared_turbulence_field(
-                self.air, wingspan_m=float(np.max(self.params.b_m)), h_ref_m=self.earth.h_ref_m
-            )
+        self._field = shared_turbulence_field(
+            self.air, wingspan_m=float(np.max(self.params.b_m)), h_ref_m=self.earth.h_ref_m
         )
         self._field_gust = np.zeros((self.n_members, 3))
         #: the still-air executives of :meth:`derivatives`, one per aircraft file (path -> (fdm, nodes))
@@ -748,8 +744,6 @@ class JSBSimBackend(Backend):
         """This backend with its table-driven aircraft's flaps at ``flaps_norm`` (0 retracted .. 1 out,
         ``aircraft.flaps_norm``; every member's) for every trim and reset from now on; 0 changes nothing."""
         if flaps_norm:
-            from uav_jsbsim.model.aircraft_source import check_flaps
-
             for name in dict.fromkeys(self.member_names):  # every member's aircraft has flaps
                 check_flaps(name, flaps_norm, "flaps_norm")
             self.member_fleets = [
@@ -769,16 +763,10 @@ class JSBSimBackend(Backend):
         """
         from uav_jsbsim.analysis.trim import Trim
 
-        fleet = self.member_fleets[member]
         key = (str(self.member_sources[member].path), float(airspeed_m_s), float(z_down_m))
         if key not in self._fleet_trims:
-            fdm, cmd = self._evaluator(member)
-            x = np.zeros(N_STATE)
-            x[Z], x[VT], x[ALPHA], x[THETA] = z_down_m, airspeed_m_s, 0.05, 0.05
-            set_initial_condition(fdm, self.frame, x, np.array([0.0, 0.0, 0.0, 0.6]), cmd)
-            fleet.start(fdm)
             try:
-                ft = trim_in_place(fdm, fleet)
+                ft = self.fgtrim(airspeed_m_s, z_down_m, member=member)
             except TrimError as exc:
                 h_m = self.earth.h_ref_m - z_down_m
                 raise TrimError(
@@ -788,12 +776,22 @@ class JSBSimBackend(Backend):
             h_m = float("nan") if altitude_m is None else float(altitude_m)
             self._fleet_trims[key] = Trim(
                 airspeed_m_s=float(airspeed_m_s), altitude_m=h_m,
-                temperature_offset_K=float(temperature_offset_K), alpha_rad=ft.alpha_rad,
-                beta_rad=ft.beta_rad,
-                theta_rad=ft.theta_rad, elevator_rad=ft.elevator_rad, aileron_rad=ft.aileron_rad,
-                rudder_rad=ft.rudder_rad, throttle=ft.throttle, residual=ft.residual, backend=name,
+                temperature_offset_K=float(temperature_offset_K), backend=name, **dataclasses.asdict(ft),
             )  # fmt: skip
         return self._fleet_trims[key]
+
+    def fgtrim(self, airspeed_m_s: float, z_down_m: float, gamma_rad: float = 0.0, member: int = 0):
+        """FGTrim (:func:`~uav_jsbsim.backends.fleet.trim_in_place`: a
+        :class:`~uav_jsbsim.backends.fleet.FleetTrim`) of member ``member``'s table-driven aircraft on
+        its still-air executive, from wings level at ``airspeed_m_s``, ``z_down_m`` and the flight
+        path ``gamma_rad`` (engines started, flaps set); :class:`TrimError` where it finds none."""
+        fdm, cmd = self._evaluator(member)
+        x = np.zeros(N_STATE)
+        # the flight path: gamma = theta - alpha
+        x[Z], x[VT], x[ALPHA], x[THETA] = z_down_m, airspeed_m_s, 0.05, 0.05 + gamma_rad
+        set_initial_condition(fdm, self.frame, x, np.array([0.0, 0.0, 0.0, 0.6]), cmd)
+        self.member_fleets[member].start(fdm)
+        return trim_in_place(fdm, self.member_fleets[member])
 
     def reset(self, x0: np.ndarray, u0: np.ndarray) -> np.ndarray:
         x0 = as_members(x0, N_STATE)

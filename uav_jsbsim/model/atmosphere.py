@@ -30,7 +30,6 @@ EARTH_RADIUS_1976_M = 6356766.0
 # JSBSim's sea-level pressure is 2116.228 psf, i.e. 101325.5447 Pa rather than
 # 101325 Pa; we use JSBSim's number so that densities agree to 1e-12.
 P_SL_PA = 2116.228 * 47.88025898033584
-T_SL_K = 288.15
 
 #: Geometric altitudes (m above MSL) where the model is the 1976 standard: its tables run
 #: from -5 km to 86 km (U.S. Standard Atmosphere, 1976, NOAA-S/T 76-1562, Table I); above

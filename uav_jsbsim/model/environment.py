@@ -43,7 +43,7 @@ from uav_jsbsim.errors import UserError
 from uav_jsbsim.model import _jit_air
 from uav_jsbsim.model._jit_air import C_GAIN1, C_GAIN2, C_SQ3TAU, C_TAU2, N_COEF, N_FIELD, N_STATE
 from uav_jsbsim.model.turbulence_field import TurbulenceField, field_seed
-from uav_jsbsim.validate import require
+from uav_jsbsim.validate import at_defaults, require
 
 FT_M = 0.3048
 KT_M_S = 1852.0 / 3600.0
@@ -236,14 +236,10 @@ class TurbulenceSection:
             "or 'independent' (one Dryden series per member)",
         )
         if self.model == "none":
-            given = [
-                n
-                for n in ("severity", "seed", "windspeed_at_20ft_m_s", "field")
-                if getattr(self, n) is not None
-            ]
-            require(
-                not given,
-                f"wind.turbulence.{given[0] if given else ''} is set but wind.turbulence.model = 'none'; "
+            at_defaults(
+                self,
+                "model",
+                "wind.turbulence.{name} is set but wind.turbulence.model = 'none'; "
                 "set model to 'milspec' or 'tustin', or remove it",
             )
             return
@@ -657,11 +653,11 @@ class DrydenTurbulence:
 
 
 def shared_turbulence_field(
-    config: AirConfig, *, wingspan_m: float, h_ref_m: float
+    config: AirConfig | None, *, wingspan_m: float, h_ref_m: float
 ) -> TurbulenceField | None:
     """The mission's shared turbulence field (:mod:`uav_jsbsim.model.turbulence_field`), or None
-    when the members fly independent series or no turbulence."""
-    if not config.shared_field:
+    when the members fly independent series, no turbulence or still air (``config`` None)."""
+    if config is None or not config.shared_field:
         return None
     tb = config.wind.turbulence
     table = dryden_table(tb.exceedance_index, tb.w20_m_s, wingspan_m)

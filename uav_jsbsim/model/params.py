@@ -376,19 +376,16 @@ def _parse_params(path: Path, data: bytes | None) -> AircraftParams:
     """:func:`load_params` of the file ``path`` holding ``data``, parsed once per content (a campaign
     builds hundreds of missions, each reading its aircraft file a few times)."""
     root = _read_xml(path, data)
-    metrics = root.find("metrics")
-    mb = root.find("mass_balance")
-    aero = root.find("aerodynamics")
-    if metrics is None or mb is None or aero is None:
-        missing = [
-            n for n, el in (("metrics", metrics), ("mass_balance", mb), ("aerodynamics", aero)) if el is None
-        ]
+    names = ("metrics", "mass_balance", "aerodynamics")
+    metrics, mb, aero = blocks = [root.find(n) for n in names]
+    missing = [n for n, el in zip(names, blocks, strict=True) if el is None]
+    if missing:
         raise AircraftFileError(
             f"{path}: lacks <{'>, <'.join(missing)}>; "
             "it needs <metrics>, <mass_balance> and <aerodynamics> blocks"
         )
     if not is_parametric(root):  # JSBSim's own tables (its fleet): no model coefficients
-        return _table_params(root, path)
+        return _table_params(path, metrics, mb)
     inertia_geometry = _inertia_geometry(metrics, mb, path)
     coef: dict[str, float] = {}
     coef_property: dict[str, str] = {}
@@ -468,14 +465,13 @@ def _inertia_geometry(metrics: ET.Element, mb: ET.Element, path: Path) -> dict[s
     }
 
 
-def _table_params(root: ET.Element, path: Path) -> AircraftParams:
+def _table_params(path: Path, metrics: ET.Element, mb: ET.Element) -> AircraftParams:
     """Mass, inertia and geometry of a table-driven aircraft (JSBSim's fleet), from its file.
 
     The mass is the empty weight plus the point masses (crew, payload; fuel excluded); the
     control limits are placeholders until the JSBSim adapter has read the FCS
     (:mod:`uav_jsbsim.backends.fleet`).
     """
-    metrics, mb = root.find("metrics"), root.find("mass_balance")
     mass = _number(mb.find("emptywt"), "emptywt", _MASS_TO_KG, path)
     for pm in mb.findall("pointmass"):
         mass += _number(pm.find("weight"), "pointmass/weight", _MASS_TO_KG, path, positive=False)

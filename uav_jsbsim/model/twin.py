@@ -108,11 +108,11 @@ def constants(params: AircraftParams, n_members: int) -> np.ndarray:
     return rows
 
 
-def _members(a: np.ndarray, n: int, width: int) -> np.ndarray:
-    """``a`` broadcast to (n, width) float64 in C order (a copy only when needed)."""
+def _members(a: np.ndarray, n: int, *width: int) -> np.ndarray:
+    """``a`` broadcast to (n, *width) float64 in C order (a copy only when needed)."""
     a = np.asarray(a, dtype=np.float64)
-    if a.shape != (n, width) or not a.flags.c_contiguous:
-        a = np.ascontiguousarray(np.broadcast_to(a, (n, width)))
+    if a.shape != (n, *width) or not a.flags.c_contiguous:
+        a = np.ascontiguousarray(np.broadcast_to(a, (n, *width)))
     return a
 
 
@@ -207,11 +207,7 @@ def angular_acceleration_basis(
     n = x.shape[0]
     out = np.empty((n, 4, 3))
     _jit_twin.basis_rows(
-        constants(params, n),
-        _members(x, n, N_STATE),
-        np.ascontiguousarray(np.broadcast_to(np.asarray(throttle, dtype=np.float64), (n,))),
-        np.ascontiguousarray(np.broadcast_to(np.asarray(rho, dtype=np.float64), (n,))),
-        out,
+        constants(params, n), _members(x, n, N_STATE), _members(throttle, n), _members(rho, n), out
     )
     return out.transpose(1, 0, 2)
 
@@ -229,10 +225,6 @@ def aero_forces_moments(x: np.ndarray, u: np.ndarray, params: AircraftParams, rh
     n = x.shape[0]
     out = np.empty((n, 7))
     _jit_twin.forces_moments_rows(
-        constants(params, n),
-        _members(x, n, N_STATE),
-        _members(u, n, N_CMD),
-        np.ascontiguousarray(np.broadcast_to(np.asarray(rho, dtype=np.float64), (n,))),
-        out,
+        constants(params, n), _members(x, n, N_STATE), _members(u, n, N_CMD), _members(rho, n), out
     )
     return out[:, 0].copy(), out[:, 1:4].copy(), out[:, 4:7].copy()
