@@ -74,12 +74,10 @@ def per_axis(name: str, value: float | Sequence[float], *, allow_zero: bool = Tr
     try:
         arr = np.asarray(value, dtype=float)
     except (TypeError, ValueError):
-        raise ValueError(
-            f"{name} must be a number or 3 numbers (roll, pitch, yaw axes), got {value!r}"
-        ) from None
+        arr = np.empty(0)  # refused below, as any other shape
     if arr.ndim == 0:
         arr = np.full(3, float(arr))
-    elif arr.shape != (3,):
+    if arr.shape != (3,):
         raise ValueError(f"{name} must be a number or 3 numbers (roll, pitch, yaw axes), got {value!r}")
     if not np.all(np.isfinite(arr)):
         raise ValueError(f"{name} must be finite, got {value!r}")

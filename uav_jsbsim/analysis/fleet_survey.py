@@ -25,9 +25,7 @@ is surveyed again when a longer limit is asked for.
 
 from __future__ import annotations
 
-import hashlib
 import json
-import math
 import os
 import sys
 import time
@@ -335,15 +333,14 @@ def _row(data: dict) -> SurveyRow:
 
 def _row_key(name: str, altitude_m: float) -> str:
     """The cache key of an aircraft's row: its file's digest and the altitude cell ('' if unresolved)."""
-    from uav_jsbsim.analysis.envelope import ALTITUDE_GRID_M
+    from uav_jsbsim.analysis.envelope import _cell, _file_digest
     from uav_jsbsim.model.aircraft_source import resolve_aircraft
 
     try:
         path = resolve_aircraft(name).path
     except UserError:
         return ""
-    digest = hashlib.sha256(path.read_bytes()).hexdigest()[:16]
-    return f"v{_CACHE_VERSION}:{name}:{digest}:{math.ceil(altitude_m / ALTITUDE_GRID_M) * ALTITUDE_GRID_M:g}"
+    return f"v{_CACHE_VERSION}:{name}:{_file_digest(path)}:{_cell(altitude_m, 0.0)[0]:g}"
 
 
 if __name__ == "__main__":  # pragma: no cover

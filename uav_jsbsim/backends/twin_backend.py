@@ -99,10 +99,9 @@ class TwinBackend(Backend):
         self.env = env or Environment()
         self.input_delay_steps = input_delay_steps
         self.substeps = int(substeps)
-        #: the kernels' inputs: constants rows, the plan of a step (see _jit_twin_backend)
-        self._k = twin.constants(self.params, n)
-        #: the model the kernels fly, as each takes it first: constants rows, environment row, layers
-        self._model = (self._k, self.env.row, self.env.layers)
+        #: the kernels' inputs (see _jit_twin_backend): the model they fly, as each takes it first
+        #: (constants rows, environment row, layers), and the plan of a step
+        self._model = (twin.constants(self.params, n), self.env.row, self.env.layers)
         self._plan = make_plan(self.dt_s, integrator, self.substeps, input_delay_steps == 0)
         self._x = np.zeros((n, N_STATE))
         #: [0] the command acting over the next step, [1] room for the one given to step()
@@ -227,9 +226,7 @@ class TwinBackend(Backend):
     @property
     def wind_ned_m_s(self) -> np.ndarray:
         """(N, 3) wind each member felt at the last step (its own field's, or the replayed), m/s."""
-        if self._air is None:
-            return np.zeros((self.n_members, 3))
-        return self._air.wind_ned_m_s.copy()
+        return super().wind_ned_m_s if self._air is None else self._air.wind_ned_m_s.copy()
 
     @property
     def specific_force_body_m_s2(self) -> np.ndarray:
@@ -245,9 +242,7 @@ class TwinBackend(Backend):
     @property
     def turbulence_pqr_rad_s(self) -> np.ndarray:
         """(N, 3) turbulence angular rates (body axes) at the last step, rad/s."""
-        if self._air is None:
-            return np.zeros((self.n_members, 3))
-        return self._air.turbulence_pqr_rad_s.copy()
+        return super().turbulence_pqr_rad_s if self._air is None else self._air.turbulence_pqr_rad_s.copy()
 
 
 def _rows3(a: np.ndarray, n: int) -> np.ndarray:

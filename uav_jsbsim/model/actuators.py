@@ -118,9 +118,7 @@ class ActuatorSection:
 
     def check_step(self, dt_s: float) -> None:
         """Refuse a time constant below the simulation step: Tustin's lag rings (cb < 0) there."""
-        if self.ideal:
-            return
-        if min(self.tau_s) < dt_s:
+        if not self.ideal and min(self.tau_s) < dt_s:
             raise ValueError(
                 f"aircraft.actuators.time_constant_s = {self.time_constant_s!r} is below sim.dt_s = "
                 f"{dt_s:g} s: a lag that fast cannot be flown at this step (its discrete form rings); "

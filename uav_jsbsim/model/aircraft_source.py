@@ -100,11 +100,8 @@ def _kind(path: Path) -> AircraftKind:
     """The file's kind; a file that is not a readable ``<fdm_config>`` counts as parametric, so that
     :func:`uav_jsbsim.model.params.load_params` refuses it with its own message (the markup, the
     root element)."""
-    try:
-        root = ET.parse(path).getroot()
-    except (ET.ParseError, ValueError, OSError):
-        return "parametric"
-    if root.tag != "fdm_config":
+    root = _parse(path)
+    if root is None or root.tag != "fdm_config":
         return "parametric"
     return "parametric" if is_parametric(root) else "table"
 

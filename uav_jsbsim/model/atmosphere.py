@@ -45,26 +45,24 @@ ALTITUDE_RANGE_M = (-5000.0, 86000.0)
 TEMPERATURE_OFFSET_RANGE_K = (-100.0, 60.0)
 
 
+def _number_within(value: float, bounds: tuple[float, float], where: str, unit: str, why: str) -> float:
+    """``value`` as a float, or a UserError: ``<where> = <value> <unit> is outside [lo, hi] <unit><why>``."""
+    lo, hi = bounds
+    if isinstance(value, bool) or not isinstance(value, numbers.Real) or not lo <= value <= hi:
+        raise UserError(f"{where} = {value!r} {unit} is outside [{lo:g}, {hi:g}] {unit}{why}")
+    return float(value)
+
+
 def check_altitude(h_m: float, where: str = "altitude") -> float:
     """``h_m`` (m above MSL) as a float, or a UserError naming ``where`` and :data:`ALTITUDE_RANGE_M`."""
-    lo, hi = ALTITUDE_RANGE_M
-    if isinstance(h_m, bool) or not isinstance(h_m, numbers.Real) or not lo <= h_m <= hi:
-        raise UserError(
-            f"{where} = {h_m!r} m is outside [{lo:g}, {hi:g}] m above MSL, the range of the "
-            "1976 standard atmosphere that JSBSim and the twin model"
-        )
-    return float(h_m)
+    why = " above MSL, the range of the 1976 standard atmosphere that JSBSim and the twin model"
+    return _number_within(h_m, ALTITUDE_RANGE_M, where, "m", why)
 
 
 def check_temperature_offset(dT_K: float, where: str = "temperature offset") -> float:
     """``dT_K`` as a float, or a UserError naming ``where`` and :data:`TEMPERATURE_OFFSET_RANGE_K`."""
-    lo, hi = TEMPERATURE_OFFSET_RANGE_K
-    if isinstance(dT_K, bool) or not isinstance(dT_K, numbers.Real) or not lo <= dT_K <= hi:
-        raise UserError(
-            f"{where} = {dT_K!r} K is outside [{lo:g}, {hi:g}] K (Earth's recorded extremes are "
-            "about ISA - 81 K and ISA + 41 K)"
-        )
-    return float(dT_K)
+    why = " (Earth's recorded extremes are about ISA - 81 K and ISA + 41 K)"
+    return _number_within(dT_K, TEMPERATURE_OFFSET_RANGE_K, where, "K", why)
 
 
 # Layer base geopotential altitudes (m) and standard temperatures (K). JSBSim's

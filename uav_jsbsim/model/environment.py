@@ -167,21 +167,15 @@ class ShearSpec:
             )
 
     @property
-    def exponent_value(self) -> float:
-        return 1.0 / 7.0 if self.exponent is None else self.exponent
-
-    @property
-    def roughness_value_m(self) -> float:
-        return 0.15 * FT_M if self.roughness_m is None else self.roughness_m
-
-    @property
     def row(self) -> np.ndarray:
-        """The shear entries of the wind field's kernel row (:mod:`uav_jsbsim.model._jit_air`)."""
+        """The shear entries of the wind field's kernel row (:mod:`uav_jsbsim.model._jit_air`), with the
+        defaults: the exponent 1/7, the roughness 0.15 ft."""
         field = np.zeros(N_FIELD)
         if self.law == "power":
-            field[_jit_air.F_LAW], field[_jit_air.F_PARAM] = _jit_air.SHEAR_POWER, self.exponent_value
+            n = 1.0 / 7.0 if self.exponent is None else self.exponent
+            field[_jit_air.F_LAW], field[_jit_air.F_PARAM] = _jit_air.SHEAR_POWER, n
         else:
-            z0 = self.roughness_value_m
+            z0 = 0.15 * FT_M if self.roughness_m is None else self.roughness_m
             field[_jit_air.F_LAW], field[_jit_air.F_PARAM] = _jit_air.SHEAR_LOG, z0
             field[_jit_air.F_LOG_REF] = math.log(self.reference_height_m / z0)
         field[_jit_air.F_REF] = self.reference_height_m

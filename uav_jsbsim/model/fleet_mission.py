@@ -75,26 +75,20 @@ def check_member_aircraft(mission: Mission) -> None:
                 "fleet; the DI's onboard model and the project's trim take one parametric aircraft for "
                 "all members); fly one aircraft for every member, or table-driven aircraft only"
             )
+    from uav_jsbsim.model.aircraft_source import check_flaps
     from uav_jsbsim.model.params import check_overrides
 
     for i, source in sources.items():
         if base is None or source.path != base.path:
             field = f"members[{i}].aircraft = {mission.members[i].aircraft!r}"
             check_table_driven_mission(mission, source, field)
-            _check_member_flaps(mission, i, field)
+            with prefixed(f"{field}: ", ValueError):  # aircraft.flaps_norm is every member's
+                check_flaps(mission.members[i].aircraft, mission.aircraft.flaps_norm, "aircraft.flaps_norm")
             for table in ("truth_overrides", "onboard_overrides"):
                 with prefixed(f"{field}: "):
                     check_overrides(
                         mission.members[i].aircraft, getattr(mission.aircraft, table), f"aircraft.{table}"
                     )
-
-
-def _check_member_flaps(mission: Mission, i: int, field: str) -> None:
-    """``aircraft.flaps_norm`` is every member's: member ``i``'s own aircraft must have flaps too."""
-    from uav_jsbsim.model.aircraft_source import check_flaps
-
-    with prefixed(f"{field}: ", ValueError):
-        check_flaps(mission.members[i].aircraft, mission.aircraft.flaps_norm, "aircraft.flaps_norm")
 
 
 def check_table_driven_mission(

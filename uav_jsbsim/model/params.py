@@ -133,9 +133,7 @@ class AircraftParams:
             raise UserError(
                 f"unknown aircraft parameter(s) {unknown}; known coefficients: {sorted(self.coef)}"
             )
-        new_coef = dict(self.coef)
-        new_coef.update(coefs)
-        return dataclasses.replace(self, coef=new_coef, **direct)
+        return dataclasses.replace(self, coef=self.coef | coefs, **direct)
 
     def override_names(self) -> tuple[str, ...]:
         """Names an override may set: :data:`OVERRIDABLE_FIELDS`, then the coefficients both models read."""
