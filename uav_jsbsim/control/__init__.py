@@ -23,7 +23,7 @@ from uav_jsbsim.control.base import (
     Reference,
     StepInfo,
 )
-from uav_jsbsim.control.di import AttitudeDI, RateDI, dynamic_inversion
+from uav_jsbsim.control.di import AttitudeDI, RateDI
 from uav_jsbsim.control.mpc import IntegratorMPC, MPCSettings, MPCSolution, RateMPC, RateMPCGains
 from uav_jsbsim.control.onboard import OnboardModel
 from uav_jsbsim.control.pid import ClassicalAttitude, ClassicalAttitudeGains, ClassicalRate
@@ -54,7 +54,6 @@ __all__ = [
     "StepInfo",
     "build_controller",
     "controller_kind",
-    "dynamic_inversion",
     "make_controller",
 ]
 

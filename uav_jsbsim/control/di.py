@@ -45,7 +45,6 @@ from uav_jsbsim.control._jit_control import DIOut, rate_di_tick
 from uav_jsbsim.control.airspeed import KI_AIRSPEED_1_M, KP_AIRSPEED_S_M
 from uav_jsbsim.control.base import Controller, Reference, StepInfo
 from uav_jsbsim.control.mpc import rate_mpc_from_options
-from uav_jsbsim.control.onboard import OnboardModel
 from uav_jsbsim.control.surface_loop import SurfaceLoop, as_f64, attitude_reference, rate_reference
 from uav_jsbsim.model.params import AircraftParams
 from uav_jsbsim.model.twin import Environment
@@ -59,7 +58,6 @@ __all__ = [
     "RATE_CMD_MAX_RAD_S",
     "AttitudeDI",
     "RateDI",
-    "dynamic_inversion",
 ]
 
 #: Default rate-loop gain K_omega of :class:`RateDI` per axis (1/s): a 0.05 s
@@ -73,18 +71,6 @@ K_ATT_1_S = (4.0, 4.0, 4.0)
 KI_ATT_1_S2 = (4.0, 4.0, 4.0)
 #: Default bound on the body-rate command of the attitude DI (rad/s).
 RATE_CMD_MAX_RAD_S = (1.5, 1.0, 1.0)
-
-
-def dynamic_inversion(
-    model: OnboardModel, x: np.ndarray, v: np.ndarray, throttle: np.ndarray
-) -> tuple[np.ndarray, np.ndarray]:
-    """Deflections (N, 3) that give the angular accelerations ``v`` (N, 3) (rad/s^2).
-
-    ``delta = G(x)^-1 (v - F(x, throttle))`` clipped to the aircraft's limits;
-    also returns which deflections saturated (N, 3) bool. See
-    :meth:`OnboardModel.invert`.
-    """
-    return model.invert(x, v, throttle)
 
 
 class RateDI(SurfaceLoop):

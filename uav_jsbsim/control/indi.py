@@ -189,7 +189,6 @@ class RateINDI(SurfaceLoop):
                 )
         if outputs is not None and outputs.n_members != self.n_members:
             raise ValueError(f"outputs has {outputs.n_members} members, controller has {self.n_members}")
-        self.indi_gains = gains
         self.outputs = outputs
         b, a = butterworth2(float(gains.filter_cutoff_hz), self.dt_s)
         k_rate = per_axis("k_rate_1_s", getattr(gains, "k_rate_1_s", K_RATE_1_S), allow_zero=False)
