@@ -19,6 +19,7 @@ from __future__ import annotations
 import inspect
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, fields
+from functools import partial
 from typing import Any
 
 from uav_jsbsim.backends.base import PlantOutputs
@@ -135,24 +136,21 @@ def _rate_di(*, params, env, n_members, dt_s, input_delay_s, mpc, gains) -> Cont
     )
 
 
-def _attitude(inner: str) -> Callable[..., Controller]:
+def _attitude(inner: str | type) -> Callable[..., Controller]:
+    """The outer attitude DI over the rate loop ``inner``: ``"di"``, ``"mpc"`` or an INDI class."""
     outer_names = _keywords(AttitudeDI)
 
-    def build(*, params, env, n_members, dt_s, input_delay_s, mpc, gains) -> Controller:
+    def build(*, params, env, n_members, dt_s, input_delay_s, mpc, gains, outputs=None) -> Controller:
         outer = {k: v for k, v in gains.items() if k in outer_names}
         inner_opts = {k: v for k, v in gains.items() if k not in outer_names}
+        common = {"params": params, "env": env, "n_members": n_members, "dt_s": dt_s}
+        if isinstance(inner, type):  # an INDI rate loop, built here on the backend's outputs
+            loop = _indi(inner, params, env, n_members, dt_s, input_delay_s, mpc, inner_opts, outputs)
+            return AttitudeDI(**common, inner=loop, **outer)
         inner_opts["input_delay_s"] = input_delay_s
         if inner == "mpc":
             inner_opts.update(mpc)
-        return AttitudeDI(
-            params=params,
-            env=env,
-            n_members=n_members,
-            dt_s=dt_s,
-            inner=inner,
-            inner_options=inner_opts,
-            **outer,
-        )
+        return AttitudeDI(**common, inner=inner, inner_options=inner_opts, **outer)
 
     return build
 
@@ -167,31 +165,12 @@ def _classical(cls: type) -> Callable[..., Controller]:
     return build
 
 
-def _indi_inner(cls: type, params, env, n_members, dt_s, input_delay_s, mpc, gains, outputs) -> Controller:
+def _indi(cls: type, params, env, n_members, dt_s, input_delay_s, mpc, gains, outputs=None) -> Controller:
     common = {"params": params, "env": env, "n_members": n_members, "dt_s": dt_s, "outputs": outputs}
     record = cls.GAINS(**gains)
     if cls is RateINDIMPC:
         return RateINDIMPC(**common, input_delay_s=input_delay_s, mpc=MPCSettings(**mpc), gains=record)
     return cls(**common, input_delay_s=input_delay_s, gains=record)
-
-
-def _indi(cls: type) -> Callable[..., Controller]:
-    def build(*, params, env, n_members, dt_s, input_delay_s, mpc, gains, outputs=None) -> Controller:
-        return _indi_inner(cls, params, env, n_members, dt_s, input_delay_s, mpc, gains, outputs)
-
-    return build
-
-
-def _attitude_indi(cls: type) -> Callable[..., Controller]:
-    outer_names = _keywords(AttitudeDI)
-
-    def build(*, params, env, n_members, dt_s, input_delay_s, mpc, gains, outputs=None) -> Controller:
-        outer = {k: v for k, v in gains.items() if k in outer_names}
-        inner_gains = {k: v for k, v in gains.items() if k not in outer_names}
-        inner = _indi_inner(cls, params, env, n_members, dt_s, input_delay_s, mpc, inner_gains, outputs)
-        return AttitudeDI(params=params, env=env, n_members=n_members, dt_s=dt_s, inner=inner, **outer)
-
-    return build
 
 
 _RATE_REFS = ("rates", "waypoints")
@@ -243,7 +222,7 @@ CONTROLLERS: dict[str, ControllerKind] = {
             True,
             True,
             (RateINDIMPC,),
-            _indi(RateINDIMPC),
+            partial(_indi, RateINDIMPC),
             needs_outputs=True,
             model_free=True,
         ),
@@ -254,7 +233,7 @@ CONTROLLERS: dict[str, ControllerKind] = {
             False,
             True,
             (RateINDI,),
-            _indi(RateINDI),
+            partial(_indi, RateINDI),
             needs_outputs=True,
             model_free=True,
         ),
@@ -265,7 +244,7 @@ CONTROLLERS: dict[str, ControllerKind] = {
             False,
             True,
             (AttitudeDI, RateINDI),
-            _attitude_indi(RateINDI),
+            _attitude(RateINDI),
             needs_outputs=True,
         ),
         ControllerKind(
@@ -275,7 +254,7 @@ CONTROLLERS: dict[str, ControllerKind] = {
             True,
             True,
             (AttitudeDI, RateINDIMPC),
-            _attitude_indi(RateINDIMPC),
+            _attitude(RateINDIMPC),
             needs_outputs=True,
         ),
         ControllerKind(
