@@ -312,14 +312,12 @@ class DaskExecutor(RunExecutor):
             raise
 
     def close(self) -> None:
-        if self.client is not None:
-            with contextlib.suppress(Exception):
-                self.client.close()
-            self.client = None
-        if self.cluster is not None:
-            with contextlib.suppress(Exception):
-                self.cluster.close()
-            self.cluster = None
+        for name in ("client", "cluster"):  # the client first, then the cluster it talks to
+            part = getattr(self, name)
+            if part is not None:
+                with contextlib.suppress(Exception):
+                    part.close()
+                setattr(self, name, None)
 
 
 def make_executor(kind: str, *, workers: int | None, scheduler: str | None) -> RunExecutor:

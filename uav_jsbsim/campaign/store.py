@@ -15,7 +15,6 @@ Only one campaign writes into a folder at a time (an ``flock`` on
 
 from __future__ import annotations
 
-import contextlib
 import csv
 import fcntl
 import io
@@ -28,6 +27,7 @@ from typing import Any
 
 from uav_jsbsim.campaign.rows import is_result
 from uav_jsbsim.campaign.spec import CampaignSpecError
+from uav_jsbsim.sim.outdir import OutDir
 
 SPEC_FILE = "spec.json"
 RUNS_FILE = "runs.csv"
@@ -75,7 +75,8 @@ class RunStore:
         self.columns = list(columns)
         # Compared after a JSON round trip (tuples become lists, as in the stored file).
         self.spec = json.loads(json.dumps(spec, default=str))
-        self._lock_fd: int | None = None
+        #: the folder's lock, released by close (the same flock as a run's --out)
+        self._held = OutDir(self.dir, None)
         self._file: io.TextIOWrapper | None = None
         self._writer = None
         self.done: dict[int, str] = {}
@@ -134,7 +135,7 @@ class RunStore:
         except BlockingIOError:
             os.close(fd)
             raise CampaignSpecError(f"--out {self.dir}: another campaign is writing there now") from None
-        self._lock_fd = fd
+        self._held = OutDir(self.dir, fd)
 
     def _read_existing(self) -> None:
         path = self.dir / RUNS_FILE
@@ -197,8 +198,4 @@ class RunStore:
         if self._file is not None:
             self._file.close()
             self._file = None
-        if self._lock_fd is not None:
-            with contextlib.suppress(OSError):
-                fcntl.flock(self._lock_fd, fcntl.LOCK_UN)
-                os.close(self._lock_fd)
-            self._lock_fd = None
+        self._held.release()

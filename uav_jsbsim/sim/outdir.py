@@ -38,7 +38,7 @@ class OutDirError(UserError):
 class OutDir:
     """A claimed output folder; release it with :meth:`release` (or use it as a context manager)."""
 
-    def __init__(self, path: Path, lock_fd: int) -> None:
+    def __init__(self, path: Path, lock_fd: int | None) -> None:
         self.path = path
         self._lock_fd: int | None = lock_fd
 
