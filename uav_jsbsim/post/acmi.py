@@ -113,19 +113,14 @@ class AcmiFile:
 
 
 def _split_unescaped(text: str, sep: str = ",") -> list[str]:
-    parts, cur, i = [], [], 0
-    while i < len(text):
-        c = text[i]
-        if c == "\\" and i + 1 < len(text):
-            cur.append(text[i + 1])
-            i += 2
-            continue
+    parts, cur = [], []
+    chars = iter(text)
+    for c in chars:
         if c == sep:
             parts.append("".join(cur))
             cur = []
-        else:
-            cur.append(c)
-        i += 1
+        else:  # an escaped character stands for itself (a trailing backslash for a backslash)
+            cur.append(next(chars, c) if c == "\\" else c)
     parts.append("".join(cur))
     return parts
 
