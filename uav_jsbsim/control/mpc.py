@@ -736,8 +736,6 @@ class RateMPC(SurfaceLoop):
         self._integral_on = bool(np.any(self.ki_rate_1_s2 > 0.0))
         #: (N, 3) integral of the rate error (rad/s * s = rad), see ``ki_rate_1_s2``
         self.rate_integral_rad = np.zeros((self.n_members, 3))
-        #: the last step's plans (None before the first step)
-        self.last_solution: MPCSolution | None = None
         #: the tick's MPC settings as the kernels read them
         self.gains = self.core.gains._replace(
             dt_s=float(self.dt_s),
@@ -752,7 +750,6 @@ class RateMPC(SurfaceLoop):
         self.core.reset()
         self._v_prev = np.zeros((self.n_members, 3))
         self.rate_integral_rad = np.zeros((self.n_members, 3))
-        self.last_solution = None
 
     def _memory(self) -> tuple:
         """The tick's :class:`~uav_jsbsim.control._jit_control.MPCMemory`, as a plain tuple."""
@@ -784,7 +781,6 @@ class RateMPC(SurfaceLoop):
         self._u_prev = out.u
         self._v_prev = sol.v_rad_s2[:, :, 0].copy()
         self.rate_integral_rad = out.rate_integral
-        self.last_solution = sol
         info = StepInfo(
             solve_time_s=sol.solve_time_s,
             iterations=iterations,

@@ -47,11 +47,6 @@ class OnboardModel:
     def __init__(self, params: AircraftParams, env: Environment) -> None:
         self.params = params
         self.env = env
-        lo, hi = params.limit_arrays()
-        #: (4,) lower and upper command limits (rad, rad, rad, 0..1); (4, N) where they differ per
-        #: member (members flying different aircraft)
-        self.u_min = np.array(np.broadcast_arrays(*lo), dtype=float)
-        self.u_max = np.array(np.broadcast_arrays(*hi), dtype=float)
         self._env_row = _jit_twin.environment_row(env)
         self._layers = _jit_twin.layer_table(env.atmosphere)
         self._records: dict[int, Onboard] = {}
