@@ -142,11 +142,6 @@ class RateDI(SurfaceLoop):
         info.extra = {"v_rad_s2": out.v, "di_saturated": out.saturated}
         return out.u.copy(), info
 
-    def warm_up(self, x: np.ndarray, ref: Reference) -> None:
-        """Compile (or load) the compiled tick before the run: the controller is untouched."""
-        x = self._members(x)
-        self._tick(x, as_f64(rate_reference(ref, self.n_members)[:, 0, :]), ref)
-
 
 class AttitudeDI(Controller):
     """Outer PI dynamic inversion of phi, theta, beta on top of a rate inner loop.

@@ -293,7 +293,7 @@ class RateINDI(SurfaceLoop):
         return StepInfo(zero_f, zero_i, none, extra=extra, log_values=out.log)
 
     def _tick(
-        self, x: np.ndarray, omega_ref: np.ndarray, ref: Reference, fresh: bool = False
+        self, x: np.ndarray, omega_ref: np.ndarray, ref: Reference, fresh: bool = True
     ) -> tuple[IndiOut, np.ndarray]:
         out, out_args, surfaces = self._next(fresh)
         indi_p_tick(self.onboard_args, self.airspeed.loop_args, self._loop_args, x, omega_ref,
@@ -303,15 +303,10 @@ class RateINDI(SurfaceLoop):
     def step(self, t_s: float, x: np.ndarray, ref: Reference) -> tuple[np.ndarray, StepInfo]:
         x = self._members(x)
         omega_ref = as_f64(rate_reference(ref, self.n_members)[:, 0, :])
-        out, surfaces = self._tick(x, omega_ref, ref)
+        out, surfaces = self._tick(x, omega_ref, ref, False)
         info = self._commit(out, surfaces)
         info.rate_cmd_rad_s = omega_ref.copy()
         return out.u.copy(), info
-
-    def warm_up(self, x: np.ndarray, ref: Reference) -> None:
-        """Compile (or load) the tick before the run: the controller is untouched."""
-        x = self._members(x)
-        self._tick(x, as_f64(rate_reference(ref, self.n_members)[:, 0, :]), ref, fresh=True)
 
 
 #: the ``[mpc]`` defaults
@@ -369,8 +364,8 @@ class RateINDIMPC(RateINDI):
         super().reset(x0, u_trim)
         self.core.reset()
 
-    def _mpc_tick(
-        self, x: np.ndarray, rates: np.ndarray, ref: Reference, fresh: bool = False
+    def _tick(
+        self, x: np.ndarray, rates: np.ndarray, ref: Reference, fresh: bool = True
     ) -> tuple[bool, IndiOut, np.ndarray, float]:
         out, out_args, surfaces = self._next(fresh)
         args = (self.onboard_args, self.airspeed.loop_args, self._loop_args, self._mpc_args, x, rates)
@@ -382,7 +377,7 @@ class RateINDIMPC(RateINDI):
     def step(self, t_s: float, x: np.ndarray, ref: Reference) -> tuple[np.ndarray, StepInfo]:
         x = self._members(x)
         rates = as_f64(rate_reference(ref, self.n_members, preview=True))
-        done, out, surfaces, elapsed_s = self._mpc_tick(x, rates, ref)
+        done, out, surfaces, elapsed_s = self._tick(x, rates, ref, False)
         ref_h = None if done else horizon_columns(rates, self.horizon, self._ref_shift)
         start = None if done else (out.omega_pred, ref_h, self._nu_prev)
         sol, iterations, status = self.core.tick_solution(out, elapsed_s, start)
@@ -393,8 +388,3 @@ class RateINDIMPC(RateINDI):
         info.rate_cmd_rad_s = rates[:, 0, :].copy()
         info.extra["mpc_axis_status"] = sol.status
         return out.u.copy(), info
-
-    def warm_up(self, x: np.ndarray, ref: Reference) -> None:
-        """Compile (or load) the tick before the run: the controller is untouched."""
-        x = self._members(x)
-        self._mpc_tick(x, as_f64(rate_reference(ref, self.n_members, preview=True)), ref, fresh=True)

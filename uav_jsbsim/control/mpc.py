@@ -790,11 +790,6 @@ class RateMPC(SurfaceLoop):
         )
         return out.u.copy(), info
 
-    def warm_up(self, x: np.ndarray, ref: Reference) -> None:
-        """Compile (or load) the compiled tick before the run: the controller is untouched."""
-        x = self._members(x)
-        self._tick(x, as_f64(rate_reference(ref, self.n_members, preview=True)), ref)
-
 
 def rate_mpc_from_options(options: Mapping[str, Any], **common: Any) -> RateMPC:
     """A :class:`RateMPC` from one flat mapping of ``[mpc]`` settings, gains and ``input_delay_s``.

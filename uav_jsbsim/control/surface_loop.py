@@ -123,6 +123,13 @@ class SurfaceLoop(Controller):
         """``x`` as (N, 12) C-contiguous float64, checked against the member count."""
         return as_f64(checked_members(x, self.n_members))
 
+    def warm_up(self, x: np.ndarray, ref: Reference) -> None:
+        """Compile (or load) the subclass's ``_tick`` before the run, on fresh outputs (the controller is
+        untouched); a kind that plans over a preview (``preview_steps``) gets all of it, the others "now"."""
+        x = self._members(x)
+        rates = rate_reference(ref, self.n_members, preview=self.preview_steps > 0)
+        self._tick(x, as_f64(rates if self.preview_steps else rates[:, 0, :]), ref)
+
     def _airspeed_ref(self, ref: Reference) -> np.ndarray:
         """``ref.airspeed_m_s`` as a fresh (N,) float64 array."""
         vt_ref = np.empty(self.n_members)
