@@ -141,12 +141,6 @@ class CsvLogger:
             finally:
                 self._fh.close()
 
-    def __enter__(self) -> CsvLogger:
-        return self
-
-    def __exit__(self, *exc: object) -> None:
-        self.close()
-
 
 def read_log(path: str | Path) -> tuple[pd.DataFrame, int]:
     """Read a run's ``log.csv``; returns the table and the number of torn lines dropped (0 or 1).

@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import dataclasses
 import sys
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 from typing import TextIO
 
@@ -32,7 +32,6 @@ class RunResult:
     out_dir: Path
     steps: int
     wall_time_s: float
-    extra: dict = field(default_factory=dict)
 
 
 def _progress_bar(mission: Mission, progress: bool | None):
