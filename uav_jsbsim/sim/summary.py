@@ -94,13 +94,16 @@ def attitude_metrics(log: pd.DataFrame, mission: Mission) -> dict:
 
 
 def _geometry(mission: Mission) -> dict:
+    """The mission's geometry as the metrics and the plots take it (waypoints: a waypoint mission's)."""
     names = mission.member_names()
     obstacles = mission.obstacles
     return {
         "waypoints_ned_m": {
             n: np.asarray(m.waypoints_m, dtype=float).reshape(-1, 3)
             for n, m in zip(names, mission.members, strict=True)
-        },
+        }
+        if mission.reference.kind == "waypoints"
+        else None,
         "acceptance_radius_m": mission.guidance.acceptance_radius_m,
         "obstacles_ned_m": np.array([o.position_m for o in obstacles], dtype=float).reshape(-1, 3)
         if obstacles
@@ -181,14 +184,7 @@ def _metrics_and_plots(summary: dict, log: pd.DataFrame, mission: Mission, refer
     windy = not mission.wind.is_still
     # in wind the guidance puts heading-frame slots on the leader's ground course (guidance.track)
     axis_column = "course_rad" if windy and mission.guidance.track == "course" else "psi_rad"
-    metrics = compute_metrics(
-        log,
-        waypoints_ned_m=geo["waypoints_ned_m"] if kind == "waypoints" else None,
-        acceptance_radius_m=geo["acceptance_radius_m"],
-        obstacles_ned_m=geo["obstacles_ned_m"],
-        safety_radius_m=geo["safety_radius_m"],
-        min_separation_m=fp.min_separation_m,
-    )
+    metrics = compute_metrics(log, **geo, min_separation_m=fp.min_separation_m)
     # Slot errors: each follower against its own leader (leader chains allowed).
     for li in sorted({m.leader for m in mission.members if m.leader is not None}):
         slots = {n: np.asarray(m.slot_offset_m, dtype=float)
@@ -293,10 +289,7 @@ def _write_plots(log: pd.DataFrame, mission: Mission, geo: dict, out: Path) -> l
     from uav_jsbsim.sim.plots import PlotScene, plot_all
 
     scene = PlotScene(
-        waypoints_ned_m=geo["waypoints_ned_m"] if mission.reference.kind == "waypoints" else None,
-        acceptance_radius_m=geo["acceptance_radius_m"],
-        obstacles_ned_m=geo["obstacles_ned_m"],
-        safety_radius_m=geo["safety_radius_m"],
+        **geo,
         obstacle_trigger_m=mission.formation.obstacle_trigger_m if mission.obstacles else None,
         d0_m=mission.formation.d0_m if mission.n_members > 1 else None,
         min_separation_m=mission.formation.min_separation_m if mission.n_members > 1 else None,
