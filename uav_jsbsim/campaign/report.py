@@ -19,11 +19,11 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
 from uav_jsbsim.campaign.aggregate import cell_float, column_values, completed, passes
 from uav_jsbsim.campaign.spec import CampaignSpec, Criterion
+from uav_jsbsim.sim.plots import new_figure
 
 _MAX_PANELS = 12
 
@@ -48,8 +48,7 @@ def pct(v: float | None) -> str:
 def _grid(n: int, ncols: int = 3, size: tuple[float, float] = (4.0, 3.0)) -> tuple[Figure, list]:
     ncols = max(1, min(ncols, n))
     nrows = max(1, math.ceil(n / ncols))
-    fig = Figure(figsize=(size[0] * ncols, size[1] * nrows), layout="constrained")
-    FigureCanvasAgg(fig)
+    fig = new_figure(size=(size[0] * ncols, size[1] * nrows))
     axes = [fig.add_subplot(nrows, ncols, k + 1) for k in range(n)]
     return fig, axes
 
@@ -168,8 +167,7 @@ def input_scatter(
     levels = {e["input"]: e["levels"] for e in ranked}
     if not xs or not targets:
         return None
-    fig = Figure(figsize=(3.2 * len(xs), 2.8 * len(targets)), layout="constrained")
-    FigureCanvasAgg(fig)
+    fig = new_figure(size=(3.2 * len(xs), 2.8 * len(targets)))
     for i, (metric, crit) in enumerate(targets):
         for j, col in enumerate(xs):
             ax = fig.add_subplot(len(targets), len(xs), i * len(xs) + j + 1)
@@ -214,8 +212,7 @@ def sweep_heatmap(points: Sequence[dict], spec: CampaignSpec, key: tuple[str, st
     from matplotlib.colors import TwoSlopeNorm
 
     grid = heatmap_grid(points, spec, key)
-    fig = Figure(figsize=(1.1 * grid.shape[1] + 3.0, 0.7 * grid.shape[0] + 2.0), layout="constrained")
-    FigureCanvasAgg(fig)
+    fig = new_figure(size=(1.1 * grid.shape[1] + 3.0, 0.7 * grid.shape[0] + 2.0))
     ax = fig.add_subplot()
     finite = grid[np.isfinite(grid)]
     norm = None

@@ -73,7 +73,8 @@ def _colour(i: int) -> str:
     return f"C{i % 10}"
 
 
-def _new_figure(*, size: tuple[float, float] = (10.0, 7.0)) -> Figure:
+def new_figure(*, size: tuple[float, float] = (10.0, 7.0)) -> Figure:
+    """A constrained-layout figure of ``size`` (inches) on its own Agg canvas (no pyplot state)."""
     fig = Figure(figsize=size, layout="constrained")
     FigureCanvasAgg(fig)
     return fig
@@ -182,7 +183,7 @@ def plot_trajectory_3d(
     """
     if vertical_scale is not None and not (1.0 <= float(vertical_scale) <= 1000.0):
         raise ValueError(f"vertical_scale must be within [1, 1000] (1: equal scale), got {vertical_scale}")
-    fig = _new_figure(size=(10.0, 8.0))
+    fig = new_figure(size=(10.0, 8.0))
     ax = fig.add_subplot(projection="3d")
     tracks, ids = _tracks(log)
     extent = [np.zeros((0, 3))]
@@ -241,7 +242,7 @@ def plot_top_view(
 
     Circles are patches with ``gid`` ``"safety"``, ``"trigger"`` or ``"acceptance"``.
     """
-    fig = _new_figure(size=(9.0, 9.0))
+    fig = new_figure(size=(9.0, 9.0))
     ax = fig.add_subplot()
     tracks, ids = _tracks(log)
     for i, m, tr in tracks:
@@ -302,7 +303,7 @@ def plot_clearance(
     Member-member: every pair when there are at most 10 pairs (N <= 5), else
     each member's nearest-neighbour distance.
     """
-    fig = _new_figure(size=(10.0, 7.5))
+    fig = new_figure(size=(10.0, 7.5))
     ax_o, ax_m = fig.subplots(2, 1, sharex=True)
     tracks, ids = _tracks(log)
     obs, radius = obstacle_geometry(obstacles_ned_m, safety_radius_m)
@@ -392,7 +393,7 @@ def _panels(
     panel_height_in: float = 2.4,
 ) -> Figure:
     """Time-series panels, one per :class:`Panel`; ``ref_style``: the references' line style and legend."""
-    fig = _new_figure(size=(10.0, panel_height_in * len(panels) + 1.0))
+    fig = new_figure(size=(10.0, panel_height_in * len(panels) + 1.0))
     axes = np.atleast_1d(fig.subplots(len(panels), 1, sharex=True))
     tracks, ids = _tracks(log)
     ref_ls, ref_legend = ref_style
