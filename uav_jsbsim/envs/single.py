@@ -86,7 +86,6 @@ class FormationFollowerEnv(MemberEnv):
     """The follower ("slave") of the paper's formation with the obstacle (``formation_obstacle.toml``)."""
 
     def __init__(self, mission: str | Path | Mission = "formation_obstacle.toml", **kwargs) -> None:
-        kwargs.setdefault("member", None)
         super().__init__(mission, **kwargs)
         if self.core.leaders[self.member] is None:
             raise UserError(f"FormationFollower needs a follower; member {self.agent_name!r} has no leader")

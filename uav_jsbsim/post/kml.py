@@ -32,10 +32,6 @@ ET.register_namespace("gx", GX_NS)
 _COLOURS = ("ffff7f1f", "ff0e7fff", "ff2ca02c", "ff2827d6", "ffbd6794", "ff4b568c", "ffc277e3", "ff7f7f7f")
 
 
-def _k(tag: str) -> str:
-    return f"{{{KML_NS}}}{tag}"
-
-
 def _sub(parent: ET.Element, tag: str, text: str | None = None, ns: str = KML_NS) -> ET.Element:
     e = ET.SubElement(parent, f"{{{ns}}}{tag}")
     if text is not None:
@@ -91,7 +87,7 @@ def _styles(doc: ET.Element, n_members: int) -> None:
 def kml_tree(replay: Replay, *, reference_time: str = "2000-01-01T12:00:00Z") -> ET.ElementTree:
     """The KML document of ``replay``; track times are ``reference_time`` + the log's t_s."""
     t0 = datetime.fromisoformat(reference_time.replace("Z", "+00:00"))
-    root = ET.Element(_k("kml"))
+    root = ET.Element(f"{{{KML_NS}}}kml")
     doc = _sub(root, "Document")
     _sub(doc, "name", replay.mission.name)
     if replay.mission.description:

@@ -346,13 +346,11 @@ def _trapz(y: np.ndarray, t: np.ndarray) -> float:
     return float(np.sum(0.5 * (y[1:] + y[:-1]) * np.diff(t)))
 
 
-def _rms(y: np.ndarray, t: np.ndarray) -> float:
-    """Time-weighted RMS (trapezoid); the sample RMS for a single sample."""
-    if len(t) == 0:
-        return np.nan
+def _time_mean(y: np.ndarray, t: np.ndarray) -> float:
+    """Time-weighted mean (trapezoid) of samples ``y`` at ``t``; the sample mean without a time span."""
     if len(t) < 2 or t[-1] <= t[0]:
-        return float(np.sqrt(np.mean(y**2)))
-    return float(np.sqrt(_trapz(y**2, t) / (t[-1] - t[0])))
+        return float(np.mean(y))
+    return _trapz(y, t) / (t[-1] - t[0])
 
 
 def formation_metrics(
@@ -404,12 +402,11 @@ def formation_metrics(
             out[str(m)] = {"rms_m": None, "max_m": None, "t_max_s": None, "mean_m": None, "final_m": None}
             continue
         k = int(np.argmax(err))
-        mean = _trapz(err, tk) / (tk[-1] - tk[0]) if len(tk) > 1 and tk[-1] > tk[0] else float(err.mean())
         out[str(m)] = {
-            "rms_m": _f(_rms(err, tk)),
+            "rms_m": _f(np.sqrt(_time_mean(err**2, tk))),
             "max_m": _f(err[k]),
             "t_max_s": _f(tk[k]),
-            "mean_m": _f(mean),
+            "mean_m": _f(_time_mean(err, tk)),
             "final_m": _f(err[-1]),
         }
     return out
@@ -449,7 +446,7 @@ def tracking_metrics(log: pd.DataFrame, *, t_start_s: float | None = None) -> di
             te, ee = t[ok], e[ok]
             out.setdefault(sig, {})[str(m)] = {
                 "ise": _f(_trapz(ee**2, te)) if len(ee) else None,
-                "rms": _f(_rms(ee, te)) if len(ee) else None,
+                "rms": _f(np.sqrt(_time_mean(ee**2, te))) if len(ee) else None,
                 "max_abs": _f(np.max(np.abs(ee))) if len(ee) else None,
             }
     return out
