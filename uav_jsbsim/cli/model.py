@@ -18,15 +18,7 @@ def cmd_trim(args: argparse.Namespace) -> int:
             f"Trim on {args.backend} ({args.aircraft}): V_T {tr.airspeed_m_s:g} m/s at {tr.altitude_m:g} m, "
             f"dT {tr.temperature_offset_K:g} K"
         )
-        for k in (
-            "alpha_rad",
-            "beta_rad",
-            "theta_rad",
-            "elevator_rad",
-            "aileron_rad",
-            "rudder_rad",
-            "throttle",
-        ):
+        for k in list(d)[3:10]:  # Trim's fields alpha_rad .. throttle: the trimmed angles and commands
             print(f"  {k:14s} {d[k]: .6f}")
         print(f"  {'residual':14s} {tr.residual:.2e}")
     return EXIT_OK
