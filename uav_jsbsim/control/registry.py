@@ -96,11 +96,11 @@ class ControllerKind:
     name : the ``controller.kind`` value
     description : one line for docs and error messages
     references : reference kinds (``reference.kind``) it can follow
-    uses_mpc : reads ``[mpc]`` and takes a preview of the rate reference
-    compensates_latency : predicts the state over the backend's input latency
     classes : the classes whose gains (see :func:`gain_defaults`) are its gains
     factory : ``factory(params=, env=, n_members=, dt_s=, input_delay_s=, mpc=, gains=)``
         (and ``outputs=`` with ``needs_outputs``)
+    uses_mpc : reads ``[mpc]`` and takes a preview of the rate reference
+    compensates_latency : predicts the state over the backend's input latency
     needs_outputs : reads the backend's measured outputs
         (:class:`~uav_jsbsim.backends.base.PlantOutputs`, handed over at build time)
     model_free : flies a table-driven aircraft (JSBSim's fleet): needs no parametric
@@ -112,10 +112,10 @@ class ControllerKind:
     name: str
     description: str
     references: tuple[str, ...]
-    uses_mpc: bool
-    compensates_latency: bool
     classes: tuple[type, ...]
     factory: Callable[..., Controller]
+    uses_mpc: bool = False
+    compensates_latency: bool = True
     needs_outputs: bool = False
     model_free: bool = False
 
@@ -183,17 +183,14 @@ CONTROLLERS: dict[str, ControllerKind] = {
             "di_mpc",
             "rate tracking: dynamic inversion + MPC with preview",
             _RATE_REFS,
-            True,
-            True,
             (RateMPC,),
             _rate_mpc,
+            uses_mpc=True,
         ),
         ControllerKind(
             "di",
             "rate tracking: dynamic inversion + proportional rate loop",
             _RATE_REFS,
-            False,
-            True,
             (RateDI,),
             _rate_di,
         ),
@@ -201,8 +198,6 @@ CONTROLLERS: dict[str, ControllerKind] = {
             "attitude_di",
             "outer PI inversion of phi, theta, beta + DI rate loop",
             ("attitude",),
-            False,
-            True,
             (AttitudeDI, RateDI),
             _attitude("di"),
         ),
@@ -210,19 +205,17 @@ CONTROLLERS: dict[str, ControllerKind] = {
             "attitude_di_mpc",
             "outer PI inversion of phi, theta, beta + DI + MPC",
             ("attitude",),
-            True,
-            True,
             (AttitudeDI, RateMPC),
             _attitude("mpc"),
+            uses_mpc=True,
         ),
         ControllerKind(
             "indi_mpc",
             "rate tracking: incremental NDI (measured angular acceleration, G only) + MPC with preview",
             _RATE_REFS,
-            True,
-            True,
             (RateINDIMPC,),
             partial(_indi, RateINDIMPC),
+            uses_mpc=True,
             needs_outputs=True,
             model_free=True,
         ),
@@ -230,8 +223,6 @@ CONTROLLERS: dict[str, ControllerKind] = {
             "indi",
             "rate tracking: incremental NDI + proportional rate loop",
             _RATE_REFS,
-            False,
-            True,
             (RateINDI,),
             partial(_indi, RateINDI),
             needs_outputs=True,
@@ -241,8 +232,6 @@ CONTROLLERS: dict[str, ControllerKind] = {
             "attitude_indi",
             "outer PI inversion of phi, theta, beta + INDI rate loop",
             ("attitude",),
-            False,
-            True,
             (AttitudeDI, RateINDI),
             _attitude(RateINDI),
             needs_outputs=True,
@@ -251,30 +240,27 @@ CONTROLLERS: dict[str, ControllerKind] = {
             "attitude_indi_mpc",
             "outer PI inversion of phi, theta, beta + INDI + MPC",
             ("attitude",),
-            True,
-            True,
             (AttitudeDI, RateINDIMPC),
             _attitude(RateINDIMPC),
+            uses_mpc=True,
             needs_outputs=True,
         ),
         ControllerKind(
             "classical",
             "successive-loop PID on roll, pitch, sideslip (Beard & McLain ch. 6)",
             ("attitude",),
-            False,
-            False,
             (ClassicalAttitude,),
             _classical(ClassicalAttitude),
+            compensates_latency=False,
             model_free=True,
         ),
         ControllerKind(
             "classical_rate",
             "PI rate loops on the surfaces",
             _RATE_REFS,
-            False,
-            False,
             (ClassicalRate,),
             _classical(ClassicalRate),
+            compensates_latency=False,
             model_free=True,
         ),
     )
