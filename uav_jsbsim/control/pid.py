@@ -235,12 +235,6 @@ class _Classical(Controller):
         self._integral = np.where(wind_up, self._integral, self._integral + err * self.dt_s)
         return out
 
-    def _command(self, delta: np.ndarray, throttle: np.ndarray) -> np.ndarray:
-        u = np.empty((self.n_members, N_CMD))
-        u[:, :3] = delta
-        u[:, THR] = throttle
-        return u
-
 
 @dataclass(frozen=True)
 class ClassicalAttitudeGains:
@@ -413,4 +407,7 @@ class ClassicalRate(_Classical):
         delta = self._surfaces(raw, err, self.ki)
         info = StepInfo.empty(self.n_members)
         info.rate_cmd_rad_s = omega_ref.copy()
-        return self._command(delta, throttle), info
+        u = np.empty((self.n_members, N_CMD))
+        u[:, :3] = delta
+        u[:, THR] = throttle
+        return u, info

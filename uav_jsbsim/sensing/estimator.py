@@ -28,7 +28,6 @@ from uav_jsbsim.sensing._jit_ekf import (
     DIAG_NAMES,
     E_BA,
     E_BG,
-    E_GPS,
     E_P,
     E_TH,
     E_V,
@@ -186,7 +185,7 @@ class EstimatedSensing:
         d[E_TH : E_TH + 3] = e.initial_attitude_sigma_rad**2
         d[E_BG : E_BG + 3] = e.initial_gyro_bias_sigma_rad_s**2
         d[E_BA : E_BA + 3] = e.initial_accel_bias_sigma_m_s2**2
-        d[E_GPS : E_GPS + 3] = 0.0  # the sensor's error starts at zero (B&M, mavsim_python)
+        # (the GPS error states E_GPS stay 0: the sensor's error starts at zero, B&M, mavsim_python)
         d[E_W : E_W + 2] = e.initial_wind_sigma_m_s**2
         return np.diag(d)
 
