@@ -19,6 +19,7 @@ from __future__ import annotations
 import inspect
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, fields
+from functools import partial
 from typing import Any
 
 from uav_jsbsim.backends.base import PlantOutputs
@@ -95,11 +96,11 @@ class ControllerKind:
     name : the ``controller.kind`` value
     description : one line for docs and error messages
     references : reference kinds (``reference.kind``) it can follow
-    uses_mpc : reads ``[mpc]`` and takes a preview of the rate reference
-    compensates_latency : predicts the state over the backend's input latency
     classes : the classes whose gains (see :func:`gain_defaults`) are its gains
     factory : ``factory(params=, env=, n_members=, dt_s=, input_delay_s=, mpc=, gains=)``
         (and ``outputs=`` with ``needs_outputs``)
+    uses_mpc : reads ``[mpc]`` and takes a preview of the rate reference
+    compensates_latency : predicts the state over the backend's input latency
     needs_outputs : reads the backend's measured outputs
         (:class:`~uav_jsbsim.backends.base.PlantOutputs`, handed over at build time)
     model_free : flies a table-driven aircraft (JSBSim's fleet): needs no parametric
@@ -111,10 +112,10 @@ class ControllerKind:
     name: str
     description: str
     references: tuple[str, ...]
-    uses_mpc: bool
-    compensates_latency: bool
     classes: tuple[type, ...]
     factory: Callable[..., Controller]
+    uses_mpc: bool = False
+    compensates_latency: bool = True
     needs_outputs: bool = False
     model_free: bool = False
 
@@ -135,24 +136,21 @@ def _rate_di(*, params, env, n_members, dt_s, input_delay_s, mpc, gains) -> Cont
     )
 
 
-def _attitude(inner: str) -> Callable[..., Controller]:
+def _attitude(inner: str | type) -> Callable[..., Controller]:
+    """The outer attitude DI over the rate loop ``inner``: ``"di"``, ``"mpc"`` or an INDI class."""
     outer_names = _keywords(AttitudeDI)
 
-    def build(*, params, env, n_members, dt_s, input_delay_s, mpc, gains) -> Controller:
+    def build(*, params, env, n_members, dt_s, input_delay_s, mpc, gains, outputs=None) -> Controller:
         outer = {k: v for k, v in gains.items() if k in outer_names}
         inner_opts = {k: v for k, v in gains.items() if k not in outer_names}
+        common = {"params": params, "env": env, "n_members": n_members, "dt_s": dt_s}
+        if isinstance(inner, type):  # an INDI rate loop, built here on the backend's outputs
+            loop = _indi(inner, params, env, n_members, dt_s, input_delay_s, mpc, inner_opts, outputs)
+            return AttitudeDI(**common, inner=loop, **outer)
         inner_opts["input_delay_s"] = input_delay_s
         if inner == "mpc":
             inner_opts.update(mpc)
-        return AttitudeDI(
-            params=params,
-            env=env,
-            n_members=n_members,
-            dt_s=dt_s,
-            inner=inner,
-            inner_options=inner_opts,
-            **outer,
-        )
+        return AttitudeDI(**common, inner=inner, inner_options=inner_opts, **outer)
 
     return build
 
@@ -167,31 +165,12 @@ def _classical(cls: type) -> Callable[..., Controller]:
     return build
 
 
-def _indi_inner(cls: type, params, env, n_members, dt_s, input_delay_s, mpc, gains, outputs) -> Controller:
+def _indi(cls: type, params, env, n_members, dt_s, input_delay_s, mpc, gains, outputs=None) -> Controller:
     common = {"params": params, "env": env, "n_members": n_members, "dt_s": dt_s, "outputs": outputs}
     record = cls.GAINS(**gains)
     if cls is RateINDIMPC:
         return RateINDIMPC(**common, input_delay_s=input_delay_s, mpc=MPCSettings(**mpc), gains=record)
     return cls(**common, input_delay_s=input_delay_s, gains=record)
-
-
-def _indi(cls: type) -> Callable[..., Controller]:
-    def build(*, params, env, n_members, dt_s, input_delay_s, mpc, gains, outputs=None) -> Controller:
-        return _indi_inner(cls, params, env, n_members, dt_s, input_delay_s, mpc, gains, outputs)
-
-    return build
-
-
-def _attitude_indi(cls: type) -> Callable[..., Controller]:
-    outer_names = _keywords(AttitudeDI)
-
-    def build(*, params, env, n_members, dt_s, input_delay_s, mpc, gains, outputs=None) -> Controller:
-        outer = {k: v for k, v in gains.items() if k in outer_names}
-        inner_gains = {k: v for k, v in gains.items() if k not in outer_names}
-        inner = _indi_inner(cls, params, env, n_members, dt_s, input_delay_s, mpc, inner_gains, outputs)
-        return AttitudeDI(params=params, env=env, n_members=n_members, dt_s=dt_s, inner=inner, **outer)
-
-    return build
 
 
 _RATE_REFS = ("rates", "waypoints")
@@ -204,17 +183,14 @@ CONTROLLERS: dict[str, ControllerKind] = {
             "di_mpc",
             "rate tracking: dynamic inversion + MPC with preview",
             _RATE_REFS,
-            True,
-            True,
             (RateMPC,),
             _rate_mpc,
+            uses_mpc=True,
         ),
         ControllerKind(
             "di",
             "rate tracking: dynamic inversion + proportional rate loop",
             _RATE_REFS,
-            False,
-            True,
             (RateDI,),
             _rate_di,
         ),
@@ -222,8 +198,6 @@ CONTROLLERS: dict[str, ControllerKind] = {
             "attitude_di",
             "outer PI inversion of phi, theta, beta + DI rate loop",
             ("attitude",),
-            False,
-            True,
             (AttitudeDI, RateDI),
             _attitude("di"),
         ),
@@ -231,19 +205,17 @@ CONTROLLERS: dict[str, ControllerKind] = {
             "attitude_di_mpc",
             "outer PI inversion of phi, theta, beta + DI + MPC",
             ("attitude",),
-            True,
-            True,
             (AttitudeDI, RateMPC),
             _attitude("mpc"),
+            uses_mpc=True,
         ),
         ControllerKind(
             "indi_mpc",
             "rate tracking: incremental NDI (measured angular acceleration, G only) + MPC with preview",
             _RATE_REFS,
-            True,
-            True,
             (RateINDIMPC,),
-            _indi(RateINDIMPC),
+            partial(_indi, RateINDIMPC),
+            uses_mpc=True,
             needs_outputs=True,
             model_free=True,
         ),
@@ -251,10 +223,8 @@ CONTROLLERS: dict[str, ControllerKind] = {
             "indi",
             "rate tracking: incremental NDI + proportional rate loop",
             _RATE_REFS,
-            False,
-            True,
             (RateINDI,),
-            _indi(RateINDI),
+            partial(_indi, RateINDI),
             needs_outputs=True,
             model_free=True,
         ),
@@ -262,40 +232,35 @@ CONTROLLERS: dict[str, ControllerKind] = {
             "attitude_indi",
             "outer PI inversion of phi, theta, beta + INDI rate loop",
             ("attitude",),
-            False,
-            True,
             (AttitudeDI, RateINDI),
-            _attitude_indi(RateINDI),
+            _attitude(RateINDI),
             needs_outputs=True,
         ),
         ControllerKind(
             "attitude_indi_mpc",
             "outer PI inversion of phi, theta, beta + INDI + MPC",
             ("attitude",),
-            True,
-            True,
             (AttitudeDI, RateINDIMPC),
-            _attitude_indi(RateINDIMPC),
+            _attitude(RateINDIMPC),
+            uses_mpc=True,
             needs_outputs=True,
         ),
         ControllerKind(
             "classical",
             "successive-loop PID on roll, pitch, sideslip (Beard & McLain ch. 6)",
             ("attitude",),
-            False,
-            False,
             (ClassicalAttitude,),
             _classical(ClassicalAttitude),
+            compensates_latency=False,
             model_free=True,
         ),
         ControllerKind(
             "classical_rate",
             "PI rate loops on the surfaces",
             _RATE_REFS,
-            False,
-            False,
             (ClassicalRate,),
             _classical(ClassicalRate),
+            compensates_latency=False,
             model_free=True,
         ),
     )
