@@ -47,8 +47,8 @@ def test_readme_starts_with_the_two_commands():
     assert blocks[:2] == [
         "python3.11 -m venv .venv && .venv/bin/pip install . && "
         ".venv/bin/uav-jsbsim run missions/formation_obstacle.toml --out runs/formation_obstacle",
-        "python3.11 -m venv .venv && .venv/bin/pip install '.[dev]' && "
-        ".venv/bin/pytest -n 2 --dist loadgroup",
+        "python3.11 -m venv .venv && .venv/bin/pip install --no-compile '.[dev]' && "
+        ".venv/bin/python -m compileall -qj0 .venv/lib && .venv/bin/pytest -n 2 --dist loadgroup",
     ]
 
 
