@@ -43,6 +43,14 @@ def reference(tmp_path_factory):
     return folder, res, rows
 
 
+@pytest.fixture(scope="module")
+def straight_eight(tmp_path_factory):
+    """The ctrl-c tests' campaign (4 runs at each of 2 points) flown uninterrupted on two local workers:
+    what each interrupted-then-resumed campaign must give back (flown once for both signals)."""
+    folder = tmp_path_factory.mktemp("straight") / "straight"
+    return fly(folder, spec_dict(ATTITUDE, runs=4), workers=2)[1]
+
+
 def test_one_worker_and_two_give_the_same_runs_and_match_a_direct_flight(reference, tmp_path):
     _, res, rows = reference
     assert res.recorded == res.planned == 4 and res.by_status["completed"] == 4
@@ -137,7 +145,7 @@ def _sigint_default() -> None:
 
 @pytest.mark.slow
 @pytest.mark.parametrize("signum", [signal.SIGINT, signal.SIGTERM], ids=["ctrl-c", "sigterm"])
-def test_ctrl_c_keeps_the_finished_runs_and_resume_completes(tmp_path, signum):
+def test_ctrl_c_keeps_the_finished_runs_and_resume_completes(tmp_path, signum, straight_eight):
     d = spec_dict(ATTITUDE, runs=4)
     spec = write_spec(tmp_path, d)
     out = tmp_path / "out"
@@ -170,8 +178,7 @@ def test_ctrl_c_keeps_the_finished_runs_and_resume_completes(tmp_path, signum):
     # Carry on: only the missing runs fly, and the result is what one uninterrupted campaign gives.
     res, rows_all = fly(out, d, workers=2, resume=True)
     assert res.flown_now == 8 - len(rows) and res.recorded == 8
-    _, straight = fly(tmp_path / "straight", d, workers=2)
-    assert without(rows_all, TIMING) == without(straight, TIMING)
+    assert without(rows_all, TIMING) == without(straight_eight, TIMING)
 
 
 @pytest.mark.slow
