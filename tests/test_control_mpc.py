@@ -43,24 +43,57 @@ def dense_qp(n, ts, w_y, w_v, w_dv, v_max, w_max, omega0, ref, v_prev):
 
     sum_i w_y (omega_i - r_i)^2 + w_v v_{i-1}^2 + w_dv (v_{i-1} - v_{i-2})^2, |v| <= v_max, |omega| <= w_max.
     """
-    low = np.tril(np.ones((n, n)))  # omega_{k+1..k+n} = omega0 + ts * low @ v
-    diff = np.eye(n) - np.eye(n, k=-1)
+    low, diff, h, c = _dense_matrices(n, ts, w_y, w_v, w_dv)
     e1 = np.eye(n)[0]
-    h = 2.0 * (w_y * ts**2 * low.T @ low + w_v * np.eye(n) + w_dv * diff.T @ diff)
     f = 2.0 * (w_y * ts * low.T @ (omega0 - ref) - w_dv * v_prev * diff.T @ e1)
-    c = np.vstack([np.eye(n), -np.eye(n), ts * low, -ts * low])
     d = np.concatenate([np.full(2 * n, v_max), np.full(n, w_max - omega0), np.full(n, w_max + omega0)])
     return h, f, c, d
 
 
+@functools.cache
+def _dense_matrices(n, ts, w_y, w_v, w_dv):
+    """dense_qp's matrices that do not depend on the state (once per horizon and weights; read-only)."""
+    low = np.tril(np.ones((n, n)))  # omega_{k+1..k+n} = omega0 + ts * low @ v
+    diff = np.eye(n) - np.eye(n, k=-1)
+    h = 2.0 * (w_y * ts**2 * low.T @ low + w_v * np.eye(n) + w_dv * diff.T @ diff)
+    c = np.vstack([np.eye(n), -np.eye(n), ts * low, -ts * low])
+    for a in (low, diff, h, c):
+        a.flags.writeable = False
+    return low, diff, h, c
+
+
 def reference_qp(h, f, c, d):
-    """Exact solution of min 0.5 x'Hx + f'x s.t. Cx <= d (Lawson & Hanson, ch. 23: LDP by NNLS)."""
-    r = np.linalg.cholesky(h).T  # H = R'R
-    r_inv = np.linalg.inv(r)
-    x0 = -np.linalg.solve(h, f)
+    """Exact solution of min 0.5 x'Hx + f'x s.t. Cx <= d (Lawson & Hanson, ch. 23: LDP by NNLS).
+
+    The LDP is solved on a working set of the constraints, grown by those the solution violates until it
+    violates none: the optimum over a subset that satisfies every constraint is the optimum of the whole
+    problem (its feasible set holds the whole problem's), so this is the same exact, unique optimum with
+    NNLS on the few constraints that can bind instead of all 4 n (the same answer, a fraction of the time).
+    """
+    r_inv = _r_inv(h.tobytes(), h.shape[0])
+    x0 = -r_inv @ (r_inv.T @ f)  # H^-1 = R^-1 R^-T
+    work = np.zeros(len(d), dtype=bool)  # first those the unconstrained optimum x0 violates
+    x = x0
+    while True:
+        violated = c @ x > d + 1e-12 * (1.0 + np.abs(d))
+        if not np.any(violated & ~work):
+            return x
+        work |= violated
+        x = _ldp(r_inv, x0, c[work], d[work])
+
+
+@functools.cache
+def _r_inv(h_bytes, n):
+    """R^-1 of H = R'R (Cholesky), once per H: the members' and the steps' problems share their H."""
+    h = np.frombuffer(h_bytes).reshape(n, n)
+    return np.linalg.inv(np.linalg.cholesky(h).T)
+
+
+def _ldp(r_inv, x0, c, d):
+    """min 0.5 x'Hx + f'x s.t. Cx <= d, as the least-distance problem min |w| s.t. G w >= hh by NNLS."""
     g = -c @ r_inv  # with x = R^-1 w + x0: G w >= hh
     hh = c @ x0 - d
-    n = h.shape[0]
+    n = r_inv.shape[0]
     e = np.vstack([g.T, hh[None, :]])
     rhs = np.zeros(n + 1)
     rhs[-1] = 1.0
