@@ -118,3 +118,20 @@ def read_rows(path: Path) -> list[dict[str, str]]:
 
 def without(rows: list[dict[str, str]], columns: tuple[str, ...]) -> list[dict[str, str]]:
     return [{k: v for k, v in r.items() if k not in columns} for r in rows]
+
+
+_FLOWN: dict[str, tuple[Path, Any, list[dict[str, str]]]] = {}
+
+
+def attitude_on_two_workers(tmp_path_factory: Any) -> tuple[Path, Any, list[dict[str, str]]]:
+    """(folder, result, rows) of :data:`ATTITUDE` flown on a local pool of 2 workers, flown once per test
+    process: the reference of tests/test_campaign_run.py and tests/test_campaign_dask.py (one xdist group,
+    so one worker flies it for both). Read it, never write into its folder."""
+    from uav_jsbsim.campaign import campaign_from_dict, run_campaign
+
+    if "attitude" not in _FLOWN:  # a test process has one session, so one tmp_path_factory
+        folder = tmp_path_factory.mktemp("pool") / "two_workers"
+        spec = campaign_from_dict(ATTITUDE, folder.parent / f"{folder.name}.toml")
+        res = run_campaign(spec, folder, progress=False, workers=2)
+        _FLOWN["attitude"] = (folder, res, read_rows(folder / "runs.csv"))
+    return _FLOWN["attitude"]

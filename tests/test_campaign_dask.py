@@ -7,7 +7,7 @@ import os
 
 import distributed  # noqa: F401 - a dev dependency: fail, never skip, without it
 import pytest
-from campaign_util import ATTITUDE, read_rows, without
+from campaign_util import ATTITUDE, attitude_on_two_workers, read_rows, without
 
 from uav_jsbsim.campaign import campaign_from_dict, run_campaign
 from uav_jsbsim.campaign.executors import DaskExecutor, ExecutorError, make_executor
@@ -15,8 +15,9 @@ from uav_jsbsim.campaign.rows import TIMING_COLUMNS
 from uav_jsbsim.campaign.worker import FAULT_ENV
 
 #: Campaigns of real (short) flights in worker processes: end-to-end, so slow (still in CI). One worker of
-#: the suite runs them all, so that the local pool's reference campaign is flown once for both Dask tests.
-pytestmark = [pytest.mark.slow, pytest.mark.xdist_group("dask")]
+#: the suite runs them all and tests/test_campaign_run.py, so that the local pool's reference campaign is
+#: flown once for both Dask tests and that module.
+pytestmark = [pytest.mark.slow, pytest.mark.xdist_group("campaign_pool")]
 
 TIMING = (*TIMING_COLUMNS, "run_time_s")
 
@@ -30,7 +31,7 @@ def fly(folder, d, **kw):
 @pytest.fixture(scope="module")
 def local(tmp_path_factory):
     """The runs of the local process pool (2 workers): what every Dask campaign must give back."""
-    return fly(tmp_path_factory.mktemp("pool") / "local", ATTITUDE, workers=2)[1]
+    return attitude_on_two_workers(tmp_path_factory)[2]
 
 
 def test_dask_local_cluster_matches_the_local_pool_even_with_a_killed_worker(tmp_path, monkeypatch, local):

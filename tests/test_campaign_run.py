@@ -12,7 +12,7 @@ import time
 from pathlib import Path
 
 import pytest
-from campaign_util import ATTITUDE, read_rows, spec_dict, without, write_spec
+from campaign_util import ATTITUDE, attitude_on_two_workers, read_rows, spec_dict, without, write_spec
 
 from uav_jsbsim.campaign import CampaignSpecError, campaign_from_dict, run_campaign
 from uav_jsbsim.campaign.batch import run_with_comparisons
@@ -23,8 +23,9 @@ from uav_jsbsim.campaign.worker import FAULT_ENV
 from uav_jsbsim.cli import main
 from uav_jsbsim.mission import load_mission
 
-#: Campaigns of real (short) flights in worker processes: end-to-end, so slow (still in CI).
-pytestmark = pytest.mark.slow
+#: Campaigns of real (short) flights in worker processes: end-to-end, so slow (still in CI). One worker of
+#: the suite runs these and tests/test_campaign_dask.py, which share the reference campaign.
+pytestmark = [pytest.mark.slow, pytest.mark.xdist_group("campaign_pool")]
 
 TIMING = (*TIMING_COLUMNS, "run_time_s")
 
@@ -37,10 +38,8 @@ def fly(folder: Path, d: dict, **kw):
 
 @pytest.fixture(scope="module")
 def reference(tmp_path_factory):
-    """The tiny attitude campaign flown on two local workers."""
-    folder = tmp_path_factory.mktemp("ref") / "two_workers"
-    res, rows = fly(folder, ATTITUDE, workers=2)
-    return folder, res, rows
+    """The tiny attitude campaign flown on two local workers (flown once for this module and the Dask one)."""
+    return attitude_on_two_workers(tmp_path_factory)
 
 
 @pytest.fixture(scope="module")
