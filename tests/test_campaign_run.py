@@ -12,7 +12,7 @@ import time
 from pathlib import Path
 
 import pytest
-from campaign_util import ATTITUDE, read_rows, spec_dict, without, write_spec
+from campaign_util import ATTITUDE, attitude_on_two_workers, read_rows, spec_dict, without, write_spec
 
 from uav_jsbsim.campaign import CampaignSpecError, campaign_from_dict, run_campaign
 from uav_jsbsim.campaign.batch import run_with_comparisons
@@ -23,8 +23,9 @@ from uav_jsbsim.campaign.worker import FAULT_ENV
 from uav_jsbsim.cli import main
 from uav_jsbsim.mission import load_mission
 
-#: Campaigns of real (short) flights in worker processes: end-to-end, so slow (still in CI).
-pytestmark = pytest.mark.slow
+#: Campaigns of real (short) flights in worker processes: end-to-end, so slow (still in CI). One worker of
+#: the suite runs these and tests/test_campaign_dask.py, which share the reference campaign.
+pytestmark = [pytest.mark.slow, pytest.mark.xdist_group("campaign_pool")]
 
 TIMING = (*TIMING_COLUMNS, "run_time_s")
 
@@ -37,10 +38,16 @@ def fly(folder: Path, d: dict, **kw):
 
 @pytest.fixture(scope="module")
 def reference(tmp_path_factory):
-    """The tiny attitude campaign flown on two local workers."""
-    folder = tmp_path_factory.mktemp("ref") / "two_workers"
-    res, rows = fly(folder, ATTITUDE, workers=2)
-    return folder, res, rows
+    """The tiny attitude campaign flown on two local workers (flown once for this module and the Dask one)."""
+    return attitude_on_two_workers(tmp_path_factory)
+
+
+@pytest.fixture(scope="module")
+def straight_eight(tmp_path_factory):
+    """The ctrl-c tests' campaign (4 runs at each of 2 points) flown uninterrupted on two local workers:
+    what each interrupted-then-resumed campaign must give back (flown once for both signals)."""
+    folder = tmp_path_factory.mktemp("straight") / "straight"
+    return fly(folder, spec_dict(ATTITUDE, runs=4), workers=2)[1]
 
 
 def test_one_worker_and_two_give_the_same_runs_and_match_a_direct_flight(reference, tmp_path):
@@ -137,7 +144,7 @@ def _sigint_default() -> None:
 
 @pytest.mark.slow
 @pytest.mark.parametrize("signum", [signal.SIGINT, signal.SIGTERM], ids=["ctrl-c", "sigterm"])
-def test_ctrl_c_keeps_the_finished_runs_and_resume_completes(tmp_path, signum):
+def test_ctrl_c_keeps_the_finished_runs_and_resume_completes(tmp_path, signum, straight_eight):
     d = spec_dict(ATTITUDE, runs=4)
     spec = write_spec(tmp_path, d)
     out = tmp_path / "out"
@@ -170,8 +177,7 @@ def test_ctrl_c_keeps_the_finished_runs_and_resume_completes(tmp_path, signum):
     # Carry on: only the missing runs fly, and the result is what one uninterrupted campaign gives.
     res, rows_all = fly(out, d, workers=2, resume=True)
     assert res.flown_now == 8 - len(rows) and res.recorded == 8
-    _, straight = fly(tmp_path / "straight", d, workers=2)
-    assert without(rows_all, TIMING) == without(straight, TIMING)
+    assert without(rows_all, TIMING) == without(straight_eight, TIMING)
 
 
 @pytest.mark.slow
