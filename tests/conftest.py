@@ -5,6 +5,10 @@ from hypothesis import HealthCheck, settings
 
 os.environ.setdefault("JSBSIM_DEBUG", "0")
 os.environ.setdefault("MPLBACKEND", "Agg")
+# One BLAS thread per process (set before numpy is imported; the workers and their children inherit
+# it): two workers on two cores, each with a pool of BLAS threads, spent most of the QP tests' time
+# contending for the cores (those tests: 43.5 -> 18.2 CPU s, 240 -> 35 s wall).
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 
 # Property tests are derandomised (the same examples on every run, so CI is reproducible) and judged
 # on their assertions, not on how fast a shared machine generates examples.
