@@ -12,6 +12,7 @@ from matplotlib.patches import Circle
 
 from uav_jsbsim.sim.plots import (
     DEG,
+    DPI,
     PlotScene,
     member_label,
     plot_air_data,
@@ -221,3 +222,17 @@ def test_plots_tolerate_missing_columns_and_geometry_for_one_member(tmp_path) ->
     fig = plot_rates(log, tmp_path / "nested" / "r.png")
     assert (tmp_path / "nested" / "r.png").is_file()
     assert [t.get_text() for t in fig.axes[0].texts] == ["p_rad_s not logged"]
+
+
+@pytest.mark.parametrize("plot", [plot_rates, plot_top_view, plot_trajectory_3d], ids=lambda f: f.__name__)
+def test_a_saved_plot_has_the_pixels_matplotlib_saves_with_its_layout_engine(tmp_path, plot) -> None:
+    """The plots are laid out once and saved without the engine (savefig would lay out twice and draw
+    once unseen); the file must be what matplotlib's own path writes: the figure handed back keeps
+    its engine, and saving it again lays it out in savefig."""
+    from matplotlib.image import imread
+
+    fig = plot(synthetic_log([0, 1]), tmp_path / "once.png")
+    assert fig.get_layout_engine() is not None
+    fig.savefig(tmp_path / "engine.png", dpi=DPI)
+    once, engine = imread(tmp_path / "once.png"), imread(tmp_path / "engine.png")
+    assert once.shape == engine.shape and np.array_equal(once, engine)

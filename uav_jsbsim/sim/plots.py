@@ -74,8 +74,9 @@ def _colour(i: int) -> str:
 
 
 def new_figure(*, size: tuple[float, float] = (10.0, 7.0)) -> Figure:
-    """A constrained-layout figure of ``size`` (inches) on its own Agg canvas (no pyplot state)."""
-    fig = Figure(figsize=size, layout="constrained")
+    """A constrained-layout figure of ``size`` (inches, at the plots' dpi) on its own Agg canvas (no
+    pyplot state)."""
+    fig = Figure(figsize=size, dpi=DPI, layout="constrained")
     FigureCanvasAgg(fig)
     return fig
 
@@ -84,7 +85,13 @@ def _finish(fig: Figure, path: str | Path | None) -> Figure:
     if path is not None:
         out = Path(path)
         out.parent.mkdir(parents=True, exist_ok=True)
+        # laid out once, then saved with the layout engine set aside: with it set, savefig lays the
+        # figure out twice and draws it once unseen first, which costs as much as the drawing itself
+        engine = fig.get_layout_engine()
+        engine.execute(fig)
+        fig.set_layout_engine(None)  # (not "none": a placeholder engine still makes savefig draw twice)
         fig.savefig(out, dpi=DPI)
+        fig.set_layout_engine(engine)  # the figure handed back lays itself out again when changed
     return fig
 
 
