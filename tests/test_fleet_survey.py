@@ -12,7 +12,7 @@ import sys
 import pytest
 
 from uav_jsbsim import kernels
-from uav_jsbsim.analysis.fleet_survey import TIMED_OUT, run_survey
+from uav_jsbsim.analysis.fleet_survey import CALL_LIMIT_S, TIMED_OUT, run_survey
 from uav_jsbsim.backends.fleet import trim_in_place
 from uav_jsbsim.backends.jsbsim_backend import EarthOptions, JSBSimBackend, create_fdm, fleet_adapter
 from uav_jsbsim.errors import TrimError, UserError
@@ -72,7 +72,7 @@ def test_a_runaway_fgtrim_is_listed_as_timed_out_and_flyable_rows_trim_there(col
     res = run_survey(["pc7", "J3Cub", "paraglider"], workers=2)
     pc7, cub, para = res.rows
     assert not pc7.flyable and pc7.reason.startswith(TIMED_OUT) and pc7.kind == "table", pc7
-    assert res.cpu_s["pc7"] < 3.0  # ended after its first long FGTrim, not after minutes
+    assert res.cpu_s["pc7"] < CALL_LIMIT_S + 2.0  # ended after its first long FGTrim, not after minutes
     assert not para.flyable and "lacks an aileron" in para.reason
     assert cub.flyable and cub.trim_range_m_s == (19.0, 46.0), cub  # docs/fleet.md's table
     b = JSBSimBackend(1, aircraft="J3Cub", earth=EarthOptions(h_ref_m=1000.0))
