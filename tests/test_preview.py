@@ -166,6 +166,40 @@ def test_preview_arguments_checked(kwargs: dict, match: str) -> None:
     args = {"n_steps": 10, "ts_s": 0.005} | kwargs
     with pytest.raises(ValueError, match=match):
         turn_east().preview_rates(0.0, north([(0.0, 0.0, -50.0)]), **args)
+    guid = turn_east()
+    with pytest.raises(ValueError, match=match):  # refused before the step: nothing advanced
+        guid.step_and_preview(0.0, north([(190.0, 0.0, -50.0)]), **args)
+    assert guid.waypoints.index[0] == 0 and guid._last_t is None
+
+
+def test_step_and_preview_is_the_step_then_the_preview() -> None:
+    """The one call the run makes per guidance tick gives the two calls' numbers, switches included.
+
+    Through both waypoints with the altitude hold on: the same commands, diagnostics and previews,
+    tick after tick, and the same waypoint records at the end (the state the step leaves is the
+    one the preview starts from, and the preview writes none of it).
+    """
+    a, b = turn_east(400.0, altitude_hold=True), turn_east(400.0, altitude_hold=True)
+    x, dt, h, ts = north([(0.0, 0.0, -40.0)]), 0.1, 150, 0.01
+    switch_seen = False
+    for k in range(int(25 / dt)):
+        oa = a.step(k * dt, x)
+        pa = a.preview_rates(k * dt, x, h, ts)
+        ob, pb = b.step_and_preview(k * dt, x, h, ts)
+        np.testing.assert_array_equal(pb, pa)
+        np.testing.assert_array_equal(pb[:, 0], ob.rates_rad_s)
+        np.testing.assert_array_equal(ob.rates_rad_s, oa.rates_rad_s)
+        np.testing.assert_array_equal(ob.airspeed_m_s, oa.airspeed_m_s)
+        da, db = dict(oa.diagnostics), dict(ob.diagnostics)
+        assert da.keys() == db.keys()
+        for name in da:
+            np.testing.assert_array_equal(db[name], da[name], err_msg=name)
+        switch_seen |= bool(np.abs(pb[0, :, 0] - pb[0, 0, 0]).max() > 0.5)  # a roll ahead in the horizon
+        x = kinematic_step(x, ob.rates_rad_s, dt)
+    assert switch_seen and b.waypoints.index[0] == 2
+    for name in ("reached_time_s", "miss_distance_m", "closest_time_s"):
+        np.testing.assert_array_equal(getattr(b.waypoints, name), getattr(a.waypoints, name))
+    np.testing.assert_array_equal(b.altitude_hold.integral_m_s, a.altitude_hold.integral_m_s)
 
 
 def test_kinematic_step_coordinated_turn() -> None:

@@ -83,7 +83,7 @@ from uav_jsbsim.guidance.los import (
     los_fields,
     velocities_ned,
 )
-from uav_jsbsim.guidance.preview import kinematic_step_kernel, preview_entry
+from uav_jsbsim.guidance.preview import kinematic_step_kernel, preview_entry, step_preview_entry
 from uav_jsbsim.guidance.slots import LeaderTree, check_slots
 from uav_jsbsim.guidance.waypoints import WaypointManager
 from uav_jsbsim.state import VT, as_members
@@ -243,6 +243,15 @@ def _same_states(a: np.ndarray, b: np.ndarray) -> bool:
     return bool(np.array_equal(a, b))
 
 
+def _preview_grid(n_steps: int, ts_s: float, step_s: float) -> tuple[int, float, float]:
+    """The preview kernels' ``(n_steps, ts_s, step_s)``, checked (ValueError naming the bad one)."""
+    if isinstance(n_steps, bool) or int(n_steps) != n_steps or n_steps < 0:
+        raise ValueError(f"n_steps must be an integer >= 0, got {n_steps!r}")
+    if not (math.isfinite(ts_s) and ts_s > 0 and math.isfinite(step_s) and step_s > 0):
+        raise ValueError(f"ts_s and step_s must be positive (s), got {ts_s!r} and {step_s!r}")
+    return int(n_steps), float(ts_s), float(step_s)
+
+
 class FormationGuidance:
     """Waypoints -> LOS -> formation laws for all members, one call per guidance tick.
 
@@ -323,12 +332,40 @@ class FormationGuidance:
         ``los_params.track = "course"`` the laws then steer the ground velocity
         (air-relative + wind); None (still air) or ``"heading"``: the air-relative one.
         """
-        x = as_members(x, 12)
-        if x.shape[0] != self.n_members:
-            raise ValueError(f"x has {x.shape[0]} rows for {self.n_members} members")
+        x = self._members_states(x)
         target, los, form = self._evaluate(t_s, x, wind_ned_m_s)
         self._last_step = (float(t_s), x.copy(), form.rates_rad_s.copy())
         return self._output(target, los, form)
+
+    def step_and_preview(
+        self,
+        t_s: float,
+        x: np.ndarray,
+        n_steps: int,
+        ts_s: float,
+        wind_ned_m_s: np.ndarray | None = None,
+        *,
+        step_s: float = PREVIEW_STEP_S,
+    ) -> tuple[GuidanceOutput, np.ndarray]:
+        """:meth:`step` and then :meth:`preview_rates` from where it leaves the laws, in one compiled call.
+
+        The same numbers as the two calls (arguments as theirs); one call is one compiled entry, whose
+        machine code holds the laws once instead of twice (about 9 s less of a first run's compile).
+        Returns the step's output and the (N, n_steps + 1, 3) preview (rad/s).
+        """
+        x = self._members_states(x)
+        grid = _preview_grid(n_steps, ts_s, step_s)
+        _, target, _, los_b, form_b, preview = self._evaluate_raw(t_s, x, wind_ned_m_s, True, None, grid)
+        los, form = los_fields(*los_b, False), formation_output(form_b, True)
+        self._last_step = (float(t_s), x.copy(), form.rates_rad_s.copy())
+        return self._output(target, los, form), preview
+
+    def _members_states(self, x: np.ndarray) -> np.ndarray:
+        """``x`` as (N, 12) states of this guidance's N members (ValueError otherwise)."""
+        x = as_members(x, 12)
+        if x.shape[0] != self.n_members:
+            raise ValueError(f"x has {x.shape[0]} rows for {self.n_members} members")
+        return x
 
     def _output(self, target: np.ndarray, los: LOSCommand, form: FormationOutput) -> GuidanceOutput:
         """The :class:`GuidanceOutput` of one evaluation (the waypoints' progress read now)."""
@@ -454,8 +491,10 @@ class FormationGuidance:
         wind_ned_m_s: np.ndarray | None,
         diagnostics: bool,
         constants: tuple | None,
+        grid: tuple | None = None,
     ) -> tuple:
-        """:meth:`_evaluate`'s kernel buffers ``(pos, target, integral, los buffers, formation buffers)``."""
+        """:meth:`_evaluate`'s kernel buffers ``(pos, target, integral, los buffers, formation buffers)``,
+        and with a preview ``grid`` ``(n_steps, ts_s, step_s)`` the preview after them (N, H + 1, 3)."""
         k = self._constants() if constants is None else constants
         x = np.ascontiguousarray(x, dtype=np.float64)
         wind = _NO_WIND
@@ -470,11 +509,15 @@ class FormationGuidance:
             mgr._prev_pos, mgr._prev_t = mgr._leg_start.copy(), t
         dt_alt = 0.0 if self._last_t is None else max(t - self._last_t, 0.0)
         state = self._state()
-        pos, target, integral, los_b, form_b = evaluate_entry(t, x, wind, dt_alt, state, k, bool(diagnostics))
+        if grid is None:
+            out = evaluate_entry(t, x, wind, dt_alt, state, k, bool(diagnostics))
+        else:
+            out = step_preview_entry(t, x, wind, dt_alt, state, k, bool(diagnostics), grid)
+        pos, integral = out[0], out[2]
         mgr._prev_pos, mgr._prev_t = pos, t
         self.altitude_hold.integral_m_s = integral
         self._last_t = t
-        return pos, target, integral, los_b, form_b
+        return out
 
     def _constants(self) -> tuple:
         """This guidance's :class:`~uav_jsbsim.guidance.evaluate.GuidanceConstants` as a plain tuple.
@@ -517,8 +560,11 @@ class FormationGuidance:
         wind_ned_m_s: np.ndarray | None = None,
         preview_steps: int = 0,
         ts_s: float = 0.005,
+        *,
+        combined: bool = False,
     ) -> None:
-        """Compile (or load from disk) the kernels :meth:`step` and :meth:`preview_rates` call.
+        """Compile (or load from disk) the kernels :meth:`step` and :meth:`preview_rates` call, or with
+        ``combined`` (and ``preview_steps > 0``) the one :meth:`step_and_preview` calls.
 
         Runs them once at ``(t_s, x)`` and puts every piece of state back: the next
         :meth:`step` is as if this had not been called.
@@ -526,6 +572,9 @@ class FormationGuidance:
         x = as_members(x, 12)
         saved, last_step = self._save_state(), self._last_step
         try:
+            if combined and preview_steps > 0:
+                self.step_and_preview(t_s, x, preview_steps, ts_s, wind_ned_m_s)
+                return
             rates = self._evaluate(t_s, x, wind_ned_m_s)[2].rates_rad_s
             if preview_steps > 0:  # the preview right after that evaluation, as the run calls it
                 self.preview_rates(t_s, x, preview_steps, ts_s, rates_rad_s=rates)
@@ -599,13 +648,8 @@ class FormationGuidance:
         (N, n_steps + 1, 3) body-rate commands [p, q, r] (rad/s) at
         ``t_s + j ts_s``, j = 0 .. n_steps
         """
-        x = np.ascontiguousarray(as_members(x, 12), dtype=np.float64)
-        if x.shape[0] != self.n_members:
-            raise ValueError(f"x has {x.shape[0]} rows for {self.n_members} members")
-        if isinstance(n_steps, bool) or int(n_steps) != n_steps or n_steps < 0:
-            raise ValueError(f"n_steps must be an integer >= 0, got {n_steps!r}")
-        if not (math.isfinite(ts_s) and ts_s > 0 and math.isfinite(step_s) and step_s > 0):
-            raise ValueError(f"ts_s and step_s must be positive (s), got {ts_s!r} and {step_s!r}")
+        x = np.ascontiguousarray(self._members_states(x), dtype=np.float64)
+        grid = _preview_grid(n_steps, ts_s, step_s)
         last = self._last_step
         # right after step(t_s, x) the command of column 0 is known and the state is at t_s
         fresh = constants is None and last is not None and last[0] == t_s and _same_states(last[1], x)
@@ -618,7 +662,6 @@ class FormationGuidance:
                 if fresh
                 else self._evaluate(t_s, x, diagnostics=False, constants=constants)[2].rates_rad_s
             )
-            grid = (int(n_steps), float(ts_s), float(step_s))
             last_t = math.nan if self._last_t is None else float(self._last_t)
             return preview_entry(
                 float(t_s),

@@ -31,6 +31,7 @@ __all__ = [
     "preview_entry",
     "preview_interpolate_kernel",
     "preview_kernel",
+    "step_preview_entry",
 ]
 
 
@@ -247,3 +248,28 @@ def preview_entry(
     """:func:`preview_kernel` with the records as plain tuples (the call from Python; see
     :func:`~uav_jsbsim.guidance.evaluate.as_plain`)."""
     return preview_kernel(t_s, x, rates0, PreviewGrid(*grid), state_of(st), constants_of(k), last_t_s)
+
+
+@kernel
+def step_preview_entry(
+    t_s: float,
+    x: np.ndarray,
+    wind: np.ndarray,
+    dt_alt_s: float,
+    st: tuple,
+    k: tuple,
+    full: bool,
+    grid: tuple,
+):
+    """One evaluation of the laws at ``(t_s, x)`` and the preview that follows it, in one call.
+
+    Returns :func:`~uav_jsbsim.guidance.evaluate.evaluate_kernel`'s buffers and then the preview
+    (N, H + 1, 3): the numbers of ``evaluate_entry`` followed by :func:`preview_entry` from the state
+    it leaves. One entry instead of two: an entry's machine code holds every law below it, so two
+    entries over the same laws compiled them twice (about 9 s of the first run's compile).
+    """
+    s, c = state_of(st), constants_of(k)
+    pos, targets, integral, los, form = evaluate_kernel(t_s, x, wind, dt_alt_s, s, c, full)
+    after = GuidanceState(s.waypoints, pos, t_s, integral, s.airspeed_m_s)
+    preview = preview_kernel(t_s, x, form[3], PreviewGrid(*grid), after, c, t_s)
+    return pos, targets, integral, los, form, preview

@@ -445,7 +445,7 @@ class Simulation:
             return None
         n = self.x0.shape[0]
         wind = np.zeros((n, 3)) if self.windy else None  # the type backend.wind_ned_m_s has
-        shape = "-".join(("wind" if self.windy else "still", *refs.absent_laws))
+        shape = "-".join(("wind" if self.windy else "still", *refs.compile_shape))
         return start_aside(partial(_compile_guidance, refs, self.x0, wind), f"guidance-{shape}")
 
     def _warm_up(self, x: np.ndarray, aside: CompileAside | None, arrived: list[int]) -> float:

@@ -146,13 +146,6 @@ class GuidanceLaws:
         self.link = make_link(mission)
         self.leaders = leaders
 
-    def update(
-        self, t_s: float, x: np.ndarray, wind_ned_m_s: np.ndarray | None = None
-    ) -> tuple[np.ndarray, np.ndarray, dict[str, np.ndarray]]:
-        """Rates (N, 3), airspeeds (N,) and diagnostics; ``wind_ned_m_s`` (N, 3) or None (still air)."""
-        out = self.guidance.step(t_s, x, wind_ned_m_s)
-        return out.rates_rad_s, out.airspeed_m_s, out.diagnostics
-
     @property
     def done(self) -> bool:
         """Every member that has waypoints has passed its last one."""
@@ -218,15 +211,16 @@ class GuidanceReferences:
     def update(self, k: int, t_s: float, x: np.ndarray, wind_ned_m_s: np.ndarray | None = None) -> Reference:
         """Guidance on the ticks ``k`` that are multiples of ``every`` (held in between)."""
         if k % self.every == 0:
-            rates, airspeed, diag = self.laws.update(t_s, x, wind_ned_m_s)
-            self.reference.airspeed_m_s[:] = airspeed
-            self.diagnostics = diag
-            self._done = self.laws.done  # waypoints only switch here: checked once, not every tick
-            if self.preview_steps:
-                self._predicted = self.laws.guidance.preview_rates(t_s, x, self._n_predicted, self.ts_s)
+            g = self.laws.guidance
+            if self.preview_steps:  # the step and the preview from it: one compiled call
+                out, self._predicted = g.step_and_preview(t_s, x, self._n_predicted, self.ts_s, wind_ned_m_s)
                 self._k_guidance = k
             else:
-                self.reference.rates_rad_s[:, 0, :] = rates
+                out = g.step(t_s, x, wind_ned_m_s)
+                self.reference.rates_rad_s[:, 0, :] = out.rates_rad_s
+            self.reference.airspeed_m_s[:] = out.airspeed_m_s
+            self.diagnostics = out.diagnostics
+            self._done = self.laws.done  # waypoints only switch here: checked once, not every tick
         if self.preview_steps:
             s = round((k - self._k_guidance) / self._ticks_per_sample)
             self.reference.rates_rad_s[:] = self._predicted[:, s : s + self.preview_steps + 1, :]
@@ -236,15 +230,20 @@ class GuidanceReferences:
     def done(self) -> bool:
         return self._done
 
-    @property
-    def absent_laws(self) -> tuple[str, ...]:
-        """Prefixes of the diagnostics of laws that cannot act in this mission (their kernels differ)."""
-        return self._absent
+    #: the guidance ticks call :meth:`~uav_jsbsim.guidance.pipeline.FormationGuidance.step_and_preview`
+    #: (not ``step`` and ``preview_rates``) when the preview is on
+    combined_preview = True
 
     def warm_up(self, x: np.ndarray, wind_ned_m_s: np.ndarray | None = None) -> None:
         """Compile (or load) the guidance's kernels before the run; its state is left as it was."""
         n_preview = self._n_predicted if self.preview_steps else 0
-        self.laws.guidance.warm_up(0.0, x, wind_ned_m_s, n_preview, self.ts_s)
+        self.laws.guidance.warm_up(0.0, x, wind_ned_m_s, n_preview, self.ts_s, combined=self.combined_preview)
+
+    @property
+    def compile_shape(self) -> tuple[str, ...]:
+        """Besides the air, what decides which guidance kernels compile: the calls, the laws absent."""
+        calls = ("combined" if self.combined_preview else "separate") if self.preview_steps else "step"
+        return (calls, *self._absent)
 
     def log_groups(self) -> dict[str, list[str]]:
         return {"guidance": sorted(k for k in self.diagnostics if not k.startswith(self._absent))}
@@ -282,6 +281,8 @@ class LinkedGuidanceReferences(GuidanceReferences):
     ``leader_link_age_s`` (NaN without a leader) and ``link_fallback``; the fallback episodes and
     the per-link statistics go to summary.json.
     """
+
+    combined_preview = False  # each member previews on its own view (:meth:`update`)
 
     def __init__(self, laws: GuidanceLaws, n_members: int, every: int, **kwargs) -> None:
         super().__init__(laws, n_members, every, **kwargs)
