@@ -117,7 +117,8 @@ def test_the_guidance_part_of_a_mission_travels_to_the_second_process(mission_fi
     try:
         sim._start_aside()
         ((task, name),) = handed
-        assert name == ("guidance-wind" if "wind" in mission_file else "guidance-still")
+        # the air and the one call a guidance tick makes with the path preview (all laws present)
+        assert name == ("guidance-wind" if "wind" in mission_file else "guidance-still") + "-combined"
         pickle.loads(pickle.dumps(task))()  # the guidance's evaluation, on the run's state and wind types
         assert sim.references.diagnostics == {}  # the warm-up left the guidance as it was
     finally:

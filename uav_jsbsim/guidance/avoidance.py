@@ -214,17 +214,24 @@ def _formation_blocked(
     """Collision cones of every slot of root r's formation (slot-major), and whether any slot is near."""
     root, c, rad = scene.tree.root, scene.centres_ned_m, scene.radius_m
     m = c.shape[0]
-    members = np.flatnonzero(root == r)
-    bearing = np.empty(members.shape[0] * m)
-    half = np.empty(members.shape[0] * m)
+    n_slots = 0  # loops, not np.flatnonzero(root == r): numba compiles those two for every signature
+    for i in range(root.shape[0]):
+        if root[i] == r:
+            n_slots += 1
+    bearing = np.empty(n_slots * m)
+    half = np.empty(n_slots * m)
     near = False
-    for k in range(members.shape[0]):
+    k = 0  # the slot's place among root r's members
+    for i in range(root.shape[0]):
+        if root[i] != r:
+            continue
         for j in range(m):
-            r0 = c[j, 0] - (x[r, 0] + offsets[members[k], 0])
-            r1 = c[j, 1] - (x[r, 1] + offsets[members[k], 1])
-            r2 = c[j, 2] - (x[r, 2] + offsets[members[k], 2])
+            r0 = c[j, 0] - (x[r, 0] + offsets[i, 0])
+            r1 = c[j, 1] - (x[r, 1] + offsets[i, 1])
+            r2 = c[j, 2] - (x[r, 2] + offsets[i, 2])
             near = near or norm3(r0, r1, r2) < fg.obstacle_trigger_m
             bearing[k * m + j], half[k * m + j] = collision_cone(r0, r1, r2, rad[j] + fg.rigid_margin_m)
+        k += 1
     return bearing, half, near
 
 

@@ -235,7 +235,9 @@ def preview_kernel(
         times.append(t_s)
         samples.append(rates0.copy())
     times_a, samples_a = _samples_array(times, samples, n)
-    tau = t_s + grid.ts_s * np.arange(grid.n_steps + 1)
+    tau = np.empty(grid.n_steps + 1)  # t_s + ts_s j, j = 0 .. H (a loop compiles less than np.arange)
+    for j in range(grid.n_steps + 1):
+        tau[j] = t_s + grid.ts_s * j
     out = np.empty((n, grid.n_steps + 1, 3))
     preview_interpolate_kernel(times_a, samples_a, tau, out)
     return out

@@ -146,6 +146,13 @@ class GuidanceLaws:
         self.link = make_link(mission)
         self.leaders = leaders
 
+    def update(
+        self, t_s: float, x: np.ndarray, wind_ned_m_s: np.ndarray | None = None
+    ) -> tuple[np.ndarray, np.ndarray, dict[str, np.ndarray]]:
+        """Rates (N, 3), airspeeds (N,) and diagnostics; ``wind_ned_m_s`` (N, 3) or None (still air)."""
+        out = self.guidance.step(t_s, x, wind_ned_m_s)
+        return out.rates_rad_s, out.airspeed_m_s, out.diagnostics
+
     @property
     def done(self) -> bool:
         """Every member that has waypoints has passed its last one."""
