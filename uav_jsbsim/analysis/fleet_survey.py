@@ -42,7 +42,7 @@ __all__ = ["TIME_LIMIT_S", "SurveyResult", "SurveyRow", "run_survey", "survey", 
 TIME_LIMIT_S = 6.0
 #: CPU seconds one FGTrim call may take (at the default time limit; scaled with it): on the
 #: shipped models that finish one takes 0.01-0.97 s (the J3Cub's, failing near its stall at
-#: 17.7 m/s), on a few (pc7, B17, C130, L410, Short_S23, pogo-jsbsim) seconds to minutes. Twice
+#: 17.7 m/s), on a few (pc7, B17, C130, L410, pogo-jsbsim) seconds to minutes. Twice
 #: the longest that finishes: a loaded machine's CPU time for the same work runs 30-50 % longer
 CALL_LIMIT_S = 2.0
 _CACHE_VERSION = 2  # 2: XML-only refusals, timed-out rows keep their limit
