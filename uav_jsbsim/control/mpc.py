@@ -45,7 +45,6 @@ from dataclasses import dataclass, fields
 from typing import Any
 
 import numpy as np
-import scipy.sparse as sp
 
 from uav_jsbsim.control._jit_control import (
     MPCGains,
@@ -283,6 +282,7 @@ class _OsqpAxis:
 
     def __init__(self, prob: _AxisProblem, options: Mapping[str, Any]) -> None:
         import osqp
+        import scipy.sparse as sp  # with the solver: the closed-form default needs neither
 
         self.prob = prob
         n = prob.n
@@ -328,6 +328,7 @@ class _QpsolversAxis:
 
     def __init__(self, prob: _AxisProblem, name: str, options: Mapping[str, Any]) -> None:
         import qpsolvers
+        import scipy.sparse as sp
 
         self._qp = qpsolvers
         self.prob = prob

@@ -20,12 +20,14 @@ import time
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import TextIO
+from typing import TYPE_CHECKING, TextIO
 
 import numpy as np
-import pandas as pd
 
 from uav_jsbsim.sim import _jit_csv
+
+if TYPE_CHECKING:
+    import pandas as pd
 
 __all__ = ["CsvLogger", "LogSchema", "read_log"]
 
@@ -148,6 +150,8 @@ def read_log(path: str | Path) -> tuple[pd.DataFrame, int]:
     A line counts as torn when the file does not end with a newline (the
     process was killed while writing it).
     """
+    import pandas as pd  # here, not at the top: every run and its compiling process import this module
+
     path = Path(path)
     text = path.read_text()
     torn = 0
