@@ -74,12 +74,13 @@ def pytest_sessionstart(session):
     if hasattr(config, "workerinput") or not getattr(config.option, "numprocesses", None):
         return  # a worker, or a run without workers
     try:
-        from uav_jsbsim.kernels import CACHE_DIR
+        from uav_jsbsim.kernels import CACHE_DIR, LOCATION_MARK
     except ImportError:  # a bad UAV_JSBSIM_JIT: the tests say so
         return
     if CACHE_DIR is None:
         return  # nothing compiles (UAV_JSBSIM_JIT=off)
-    done = CACHE_DIR / "suite-warm.done"  # the folder is keyed by the kernels' sources: a change warms again
+    # the folder is keyed by the kernels' sources (a change warms again), the mark by this copy's location
+    done = CACHE_DIR / f"suite-warm-{LOCATION_MARK}.done"
     if done.exists():
         return
     root = Path(__file__).resolve().parents[1]

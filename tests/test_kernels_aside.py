@@ -14,7 +14,7 @@ from pathlib import Path
 
 import pytest
 
-from uav_jsbsim.kernels import aside
+from uav_jsbsim.kernels import aside, location_mark
 from uav_jsbsim.kernels.scalar import wrap_pi
 from uav_jsbsim.mission import load_mission
 from uav_jsbsim.sim import loop
@@ -27,14 +27,13 @@ MISSIONS = Path(__file__).resolve().parent.parent / "missions"
 _CHILD_COMPILES_PARENT_LOADS = textwrap.dedent(
     """
     import math
-    from uav_jsbsim.kernels import CACHE_DIR
-    from uav_jsbsim.kernels.aside import start_aside
+    from uav_jsbsim.kernels.aside import _stamp, start_aside
     from uav_jsbsim.kernels.scalar import wrap_pi
     from aside_task import task
     job = start_aside(task, "test-wrap")
     assert job is not None, "no second process was started"
     assert job.finish(), "the second process failed"
-    assert (CACHE_DIR / "aside-test-wrap.done").exists()
+    assert _stamp("test-wrap").exists()
     assert abs(wrap_pi(4.0) - (4.0 - 2 * math.pi)) < 1e-15
     hits, misses = sum(wrap_pi.stats.cache_hits.values()), sum(wrap_pi.stats.cache_misses.values())
     print(hits, misses)
@@ -72,7 +71,7 @@ def test_the_second_process_compiles_and_this_one_loads_from_the_cache(tmp_path)
 def test_nothing_starts_where_it_cannot_pay_off(tmp_path, monkeypatch):
     monkeypatch.setattr(aside, "CACHE_DIR", tmp_path)
     task = partial(wrap_pi, 1.0)
-    (tmp_path / "aside-done-part.done").touch()
+    aside._stamp("done-part").touch()
     assert aside.start_aside(task, "done-part") is None  # already compiled on this machine
     monkeypatch.setattr(aside, "_cpus", lambda: 1)
     assert aside.start_aside(task, "fresh") is None  # one CPU: no second process to gain from
@@ -97,13 +96,35 @@ def test_a_failing_or_stopped_second_process_only_means_compiling_here(tmp_path,
     monkeypatch.setattr(aside, "_cpus", lambda: 2)
     failing = aside.start_aside(_fails, "fails")
     assert failing is not None and failing.finish() is False
-    assert not (tmp_path / "aside-fails.done").exists()  # the part is compiled again next time
+    assert not aside._stamp("fails").exists()  # the part is compiled again next time
     sleeping = aside.start_aside(_sleeps, "sleeps")
     assert sleeping is not None
     assert sleeping.finish(stop=lambda: True) is False  # a signal arrived: stop waiting, end it
     assert not sleeping._process.is_alive()
     assert sleeping._process.exitcode == -15  # ended by SIGTERM, not by finishing its minute of sleep
-    assert not (tmp_path / "aside-sleeps.done").exists()
+    assert not aside._stamp("sleeps").exists()
+
+
+def _quick() -> None:
+    pass
+
+
+def test_each_copy_of_the_package_has_its_own_stamp(tmp_path, monkeypatch):
+    """numba files machine code under the source files' folder: a second install of the same sources
+    shares the cache folder but compiles on its own, so another copy's stamp must not stop its second
+    process (it did: a second clone compiled everything in one process, 54 s instead of 33-39 s)."""
+    copy_a, copy_b = tmp_path / "venv-a" / "uav_jsbsim", tmp_path / "venv-b" / "uav_jsbsim"
+    assert location_mark(copy_a) == location_mark(copy_a) != location_mark(copy_b)
+    monkeypatch.setattr(aside, "CACHE_DIR", tmp_path)
+    monkeypatch.setattr(aside, "COMPILED", True)
+    monkeypatch.setattr(aside, "_cpus", lambda: 2)
+    monkeypatch.setattr(aside, "LOCATION_MARK", location_mark(copy_a))
+    aside._stamp("part").touch()  # copy a compiled the part
+    assert aside.start_aside(_quick, "part") is None
+    monkeypatch.setattr(aside, "LOCATION_MARK", location_mark(copy_b))
+    job = aside.start_aside(_quick, "part")  # copy b has not
+    assert job is not None and job.finish() is True
+    assert aside._stamp("part").exists()
 
 
 @pytest.mark.parametrize("mission_file", ["formation_obstacle.toml", "formation_wind.toml"])

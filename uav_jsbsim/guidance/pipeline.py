@@ -350,7 +350,7 @@ class FormationGuidance:
         """:meth:`step` and then :meth:`preview_rates` from where it leaves the laws, in one compiled call.
 
         The same numbers as the two calls (arguments as theirs); one call is one compiled entry, whose
-        machine code holds the laws once instead of twice (about 9 s less of a first run's compile).
+        machine code holds the laws once instead of twice (the guidance compiled in 40 CPU s instead of 47).
         Returns the step's output and the (N, n_steps + 1, 3) preview (rad/s).
         """
         x = self._members_states(x)

@@ -268,7 +268,7 @@ def step_preview_entry(
     Returns :func:`~uav_jsbsim.guidance.evaluate.evaluate_kernel`'s buffers and then the preview
     (N, H + 1, 3): the numbers of ``evaluate_entry`` followed by :func:`preview_entry` from the state
     it leaves. One entry instead of two: an entry's machine code holds every law below it, so two
-    entries over the same laws compiled them twice (about 9 s of the first run's compile).
+    entries over the same laws compiled them twice (the guidance compiled in 47 CPU s, one entry in 40).
     """
     s, c = state_of(st), constants_of(k)
     pos, targets, integral, los, form = evaluate_kernel(t_s, x, wind, dt_alt_s, s, c, full)

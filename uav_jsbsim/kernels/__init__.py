@@ -43,7 +43,17 @@ from typing import TypeVar
 
 from uav_jsbsim.errors import UserError
 
-__all__ = ["CACHE_DIR", "COMPILED", "JIT_ENV", "MODE", "JitSettingError", "cache_key", "kernel"]
+__all__ = [
+    "CACHE_DIR",
+    "COMPILED",
+    "JIT_ENV",
+    "LOCATION_MARK",
+    "MODE",
+    "JitSettingError",
+    "cache_key",
+    "kernel",
+    "location_mark",
+]
 
 
 class JitSettingError(UserError, ImportError):
@@ -144,6 +154,20 @@ def _remembered_cache_key(root: Path, package_dir: Path = _PACKAGE_DIR) -> str:
     except OSError:
         pass
     return key
+
+
+def location_mark(package_dir: Path = _PACKAGE_DIR) -> str:
+    """A short digest of where the package's files are.
+
+    numba files a function's machine code under its source file's folder, so two copies of the same
+    sources (two virtual environments, two clones) share the cache folder (:func:`cache_key`) but not
+    what is compiled in it: a file that says "compiled" must name the copy too (:data:`LOCATION_MARK`).
+    """
+    return hashlib.sha256(str(package_dir.resolve()).encode()).hexdigest()[:8]
+
+
+#: :func:`location_mark` of this copy of the package
+LOCATION_MARK = location_mark()
 
 
 def _cache_dir() -> Path:

@@ -11,7 +11,7 @@ It starts only where it can pay off and cannot hurt: kernels compiled (not
 ``UAV_JSBSIM_JIT=off``), at least two CPUs available, not inside a daemonic
 worker (campaign pools cannot have children), and the part not yet compiled
 on this machine (a stamp file in the cache folder, written when the second
-process finished). Anything that goes wrong in the second process only means
+process finished, for this copy of the package). Anything that goes wrong in the second process only means
 this one compiles the part itself: the results never depend on it.
 """
 
@@ -23,7 +23,7 @@ import signal
 from collections.abc import Callable
 from pathlib import Path
 
-from uav_jsbsim.kernels import CACHE_DIR, COMPILED
+from uav_jsbsim.kernels import CACHE_DIR, COMPILED, LOCATION_MARK
 
 __all__ = ["CompileAside", "start_aside"]
 
@@ -32,11 +32,12 @@ _POLL_S = 0.1
 
 
 def _stamp(name: str) -> Path | None:
-    """The file that says ``name``'s kernels are in the cache (None when nothing is cached)."""
+    """The file that says ``name``'s kernels are in the cache for this copy of the package (None when
+    nothing is cached): numba keeps each copy's machine code apart (:func:`.location_mark`)."""
     if CACHE_DIR is None:
         return None
     safe = "".join(c if c.isalnum() or c in "-_." else "_" for c in name)
-    return CACHE_DIR / f"aside-{safe}.done"
+    return CACHE_DIR / f"aside-{safe}-{LOCATION_MARK}.done"
 
 
 def _child(task: Callable[[], object], stamp: str) -> None:
